@@ -1,0 +1,30 @@
+# Quick start: `make demo` and `make test` set everything up in .venv (created or reused).
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.hand_arm_planning-installed
+OUT ?= demo_out
+
+.PHONY: setup demo test bench colcon-test clean
+
+setup: $(STAMP)
+
+$(STAMP): setup.py package.xml
+	@$(PYTHON) -c 'import sys; assert (3, 10) <= sys.version_info[:2] <= (3, 12), "Python 3.10-3.12 needed, this is " + sys.version.split()[0]'
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { \
+	  echo "error: '$(PYTHON) -m venv' failed; on Debian/Ubuntu install the venv module: sudo apt-get install python3-venv" >&2; exit 1; }
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test,ros]' ros-jazzy-ament-package colcon-common-extensions
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/hand-arm-plan demo
+
+test: $(STAMP)
+	$(BIN)/python -m pytest test
+
+bench: $(STAMP)
+	$(BIN)/hand-arm-plan bench kernels --json
+
+clean:
+	rm -rf $(VENV) build install log *.egg-info $(OUT)

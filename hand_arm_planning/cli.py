@@ -1,0 +1,112 @@
+"""The `hand-arm-plan` command (also `python -m hand_arm_planning`)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from . import __version__
+
+
+def _system(args):
+    from .system import load_system
+
+    return load_system(urdf=getattr(args, "urdf", None), scene=getattr(args, "scene", None),
+                       collision_config=getattr(args, "collision_config", None))
+
+
+def cmd_info(args) -> int:
+    """Print the robot's joints and check the scene's named configurations."""
+    system = _system(args)
+    m, scene = system.model, system.scene
+    print(f"robot {m.name} from {m.urdf_path}: {m.dof} actuated joints")
+    print(f"  {'joint':<22}{'lower [deg]':>12}{'upper [deg]':>12}{'max vel [deg/s]':>17}")
+    for i, n in enumerate(m.joint_names):
+        print(f"  {n:<22}{np.degrees(m.lower[i]):>12.1f}{np.degrees(m.upper[i]):>12.1f}"
+              f"{np.degrees(m.velocity_limits[i]):>17.1f}")
+    mimics = [j for j in m.joints if j.mimic]
+    print(f"  mimic joints: " + ", ".join(f"{j.name} = {j.multiplier:g} * {j.mimic}" for j in mimics))
+    print(f"scene {scene.name} from {scene.path}: {len(scene.obstacles)} obstacles "
+          f"({', '.join(o.name for o in scene.obstacles)})")
+    ok = True
+    for name, q in scene.configurations.items():
+        problem = system.checker.describe(q)
+        sight = system.sight_pose(q)
+        p = sight[:3, 3] + 0.14 * sight[:3, 0]
+        print(f"  configuration {name}: {'valid' if not problem else 'INVALID: ' + problem}; "
+              f"point P at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m")
+        ok &= not problem
+    return 0 if ok else 1
+
+
+def cmd_bench_kernels(args) -> int:
+    from .bench import kernel_figures
+
+    figures = kernel_figures(seed=args.seed, repeats=args.repeats)
+    if args.json:
+        print(json.dumps(figures, indent=None if args.compact else 2))
+    else:
+        for k, v in figures.items():
+            print(f"{k:32s} {v}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hand-arm-plan",
+        description="Reach-to-grasp planning for a TX90 arm with a SAH hand (PMDs + palm constraint + PRM).")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    def files(p):
+        p.add_argument("--urdf", help="robot URDF (default: the installed urdf/tx90_sah.urdf)")
+        p.add_argument("--scene", help="scene YAML (default: the installed config/scenes/two_cans.yaml)")
+        p.add_argument("--collision-config", help="allowed collision pairs YAML (default: config/collision.yaml)")
+
+    p = sub.add_parser("info", help="print the robot's joints and check the scene's configurations",
+                       description=cmd_info.__doc__)
+    files(p)
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("demo", help="the main job (for now: show the model and check the scene)",
+                       description="Show the robot model and check the scene's configurations.")
+    files(p)
+    p.set_defaults(func=cmd_info)
+
+    bench = sub.add_parser("bench", help="benchmarks that print figures",
+                           description="Benchmarks that print figures.")
+    bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH")
+    bsub.required = True
+    p = bsub.add_parser("kernels", help="FK, IK and collision-check throughput",
+                        description="Time batched FK (1,000 configurations a call), IK (all branches) and "
+                                    "collision checks (random valid configurations in the two-can scene).")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--compact", action="store_true", help="with --json: on one line")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--repeats", type=int, default=7, help="timed repeats; medians are reported (default 7)")
+    p.set_defaults(func=cmd_bench_kernels)
+
+    try:
+        from . import pmd_cli
+    except ImportError:  # the PMD commands live in their own module
+        pmd_cli = None
+    if pmd_cli is not None:
+        pmd_cli.add_pmd_commands(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,311 @@
+"""Collision checking of the robot against a scene and against itself (python-fcl).
+
+Three stages, so that the common case (no collision) never leaves numpy:
+1. batched forward kinematics poses every collision primitive of N configurations;
+2. a bounding-sphere test and then an exact separating-axis test between oriented boxes
+   (each primitive's tight box: boxes are exact, cylinders and spheres are bounded) discard
+   pairs that cannot touch;
+3. the remaining pairs go to python-fcl's exact narrow phase, which decides.
+Pairs of links that are adjacent in the kinematic tree (directly, or through links that
+have no geometry) never collide; more allowed pairs can be listed in the config.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import fcl
+import numpy as np
+import yaml
+
+from .robot_model import RobotModel
+from .scene import Obstacle, Scene
+
+CATEGORIES = ("environment", "arm", "hand", "hand_arm")
+
+
+@dataclass(frozen=True)
+class CollisionPair:
+    """A pair found in collision: robot link against an obstacle or another link."""
+    first: str
+    second: str
+    category: str
+
+    def __str__(self):
+        return f"{self.first} <-> {self.second}"
+
+
+def _fcl_geometry(kind, size, mesh_file=None, scale=(1, 1, 1)):
+    if kind == "box":
+        return fcl.Box(*size)
+    if kind == "cylinder":
+        return fcl.Cylinder(size[0], size[1])
+    if kind == "sphere":
+        return fcl.Sphere(size[0])
+    if kind == "mesh":
+        verts, tris = _load_mesh(mesh_file, scale)
+        m = fcl.BVHModel()
+        m.beginModel(len(verts), len(tris))
+        m.addSubModel(verts, tris)
+        m.endModel()
+        return m
+    raise ValueError(f"unsupported geometry type {kind!r}")
+
+
+def _load_mesh(mesh_file, scale):
+    import trimesh  # comes with yourdfpy; only needed for mesh obstacles
+
+    try:
+        mesh = trimesh.load(mesh_file, force="mesh")
+    except Exception as exc:
+        raise ValueError(f"mesh file {mesh_file}: cannot be read: {exc}") from None
+    verts = np.asarray(mesh.vertices, float) * np.asarray(scale, float)
+    tris = np.asarray(mesh.faces, np.int64)
+    if len(verts) == 0 or len(tris) == 0:
+        raise ValueError(f"mesh file {mesh_file}: no triangles")
+    return verts, tris
+
+
+def _half_extents(kind, size, mesh_file=None, scale=(1, 1, 1)):
+    """Half extents and centre offset of a box that holds the primitive, in its own frame."""
+    if kind == "box":
+        return np.asarray(size, float) / 2.0, np.zeros(3)
+    if kind == "cylinder":
+        return np.array([size[0], size[0], size[1] / 2.0]), np.zeros(3)
+    if kind == "sphere":
+        return np.full(3, size[0]), np.zeros(3)
+    verts, _ = _load_mesh(mesh_file, scale)
+    lo, hi = verts.min(0), verts.max(0)
+    return (hi - lo) / 2.0, (hi + lo) / 2.0
+
+
+def obb_overlap(ca, ra, ha, cb, rb, hb, eps=1e-9):
+    """Separating-axis test of oriented boxes, batched over M pairs.
+
+    c*: (M, 3) centres, r*: (M, 3, 3) rotations (columns = box axes), h*: (M, 3) half extents.
+    Returns a bool (M,) that is False only where the boxes are certainly apart.
+    """
+    rot = np.einsum("mji,mjk->mik", ra, rb)  # B's axes in A's frame
+    t = np.einsum("mji,mj->mi", ra, cb - ca)
+    absr = np.abs(rot) + eps
+    # A's face axes
+    sep = np.any(np.abs(t) > ha + np.einsum("mij,mj->mi", absr, hb), axis=1)
+    # B's face axes
+    tb = np.einsum("mji,mj->mi", rot, t)
+    sep |= np.any(np.abs(tb) > np.einsum("mji,mj->mi", absr, ha) + hb, axis=1)
+    # Edge-edge axes a_i x b_j
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            proj = np.abs(t[:, i2] * rot[:, i1, j] - t[:, i1] * rot[:, i2, j])
+            ra_ = ha[:, i1] * absr[:, i2, j] + ha[:, i2] * absr[:, i1, j]
+            rb_ = hb[:, j1] * absr[:, i, j2] + hb[:, j2] * absr[:, i, j1]
+            sep |= proj > ra_ + rb_
+    return ~sep
+
+
+def load_allowed_pairs(path) -> list[tuple[str, str]]:
+    """`allowed_pairs: [[link_a, link_b], ...]` from a YAML file."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"collision config {path}: cannot be read: {exc}") from None
+    pairs = data.get("allowed_pairs", []) if isinstance(data, dict) else None
+    if not isinstance(pairs, list):
+        raise ValueError(f"collision config {path}: allowed_pairs must be a list of [link, link]")
+    out = []
+    for i, p in enumerate(pairs):
+        if not (isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p)):
+            raise ValueError(f"collision config {path}: allowed_pairs[{i}] must be [link_a, link_b], got {p!r}")
+        out.append((p[0], p[1]))
+    return out
+
+
+class CollisionChecker:
+    """Validity of configurations: collisions with the scene and self-collisions.
+
+    `hand_links`: links that belong to the hand (default: every link whose name starts with
+    'sah_'); they decide which self-collision category a pair falls in.
+    """
+
+    def __init__(self, model: RobotModel, scene: Scene | None = None, allowed_pairs=(),
+                 hand_prefix: str = "sah_"):
+        self.model = model
+        self.scene = scene or Scene(name="empty")
+        self.base = self.scene.robot_base
+        geoms = model.geometries
+        if not geoms:
+            raise ValueError(f"robot {model.name}: no collision geometry in the URDF")
+        self._geom_link = np.array([model.link_index[g.link] for g in geoms])
+        self._geom_origin = np.stack([g.origin for g in geoms])
+        self._geom_names = [g.link for g in geoms]
+        half, off = zip(*(_half_extents(g.type, g.size, g.mesh_file, g.mesh_scale) for g in geoms))
+        self._geom_half = np.array(half)
+        # Box centre offset folded into the geometry origin (non-zero only for meshes).
+        self._geom_box_origin = self._geom_origin.copy()
+        self._geom_box_origin[:, :3, 3] += np.einsum("gij,gj->gi", self._geom_origin[:, :3, :3], np.array(off))
+        self._geom_radius = np.linalg.norm(self._geom_half, axis=1)
+        self._geom_fcl = [fcl.CollisionObject(_fcl_geometry(g.type, g.size, g.mesh_file, g.mesh_scale))
+                          for g in geoms]
+        self._geom_is_hand = np.array([g.link.startswith(hand_prefix) for g in geoms])
+
+        for a, b in allowed_pairs:
+            for link in (a, b):
+                if link not in model.link_index:
+                    raise ValueError(f"allowed collision pair ({a}, {b}): unknown link {link!r}")
+        allowed = {frozenset(p) for p in allowed_pairs} | self._adjacent_pairs()
+        self.allowed_pairs = allowed
+
+        # Robot-robot pairs, with their category.
+        si, sj, scat = [], [], []
+        for i in range(len(geoms)):
+            for j in range(i + 1, len(geoms)):
+                li, lj = geoms[i].link, geoms[j].link
+                if li == lj or frozenset((li, lj)) in allowed:
+                    continue
+                hi, hj = self._geom_is_hand[i], self._geom_is_hand[j]
+                si.append(i); sj.append(j)
+                scat.append("hand" if hi and hj else "arm" if not (hi or hj) else "hand_arm")
+        self._self_i, self._self_j = np.array(si, int), np.array(sj, int)
+        self._self_cat = np.array(scat)
+
+        # Obstacles: static, so their boxes and fcl objects are built once.
+        obs = self.scene.obstacles
+        self.obstacle_names = [o.name for o in obs]
+        self._obs_fcl, centres, rots, halves = [], [], [], []
+        for o in obs:
+            geom = _fcl_geometry(o.type, o.size, o.mesh_file, o.mesh_scale)
+            self._obs_fcl.append(fcl.CollisionObject(geom, fcl.Transform(o.pose[:3, :3], o.pose[:3, 3])))
+            h, off = _half_extents(o.type, o.size, o.mesh_file, o.mesh_scale)
+            centres.append(o.pose[:3, 3] + o.pose[:3, :3] @ off)
+            rots.append(o.pose[:3, :3])
+            halves.append(h)
+        self._obs_centre = np.array(centres).reshape(-1, 3)
+        self._obs_rot = np.array(rots).reshape(-1, 3, 3)
+        self._obs_half = np.array(halves).reshape(-1, 3)
+        self._obs_radius = np.linalg.norm(self._obs_half, axis=1)
+        self._request = fcl.CollisionRequest()
+        self.narrow_phase_calls = 0
+
+    def _adjacent_pairs(self) -> set:
+        """Links joined by a joint, or by a chain of links that carry no geometry."""
+        with_geom = {g.link for g in self.model.geometries}
+        parent_of = {j.child: j.parent for j in self.model.joints}
+        pairs = set()
+        for link in with_geom:
+            p = parent_of.get(link)
+            while p is not None:
+                if p in with_geom:
+                    pairs.add(frozenset((link, p)))
+                    break
+                p = parent_of.get(p)
+        # Siblings through geometry-less links (e.g. two fingers on one knuckle) stay checked.
+        return pairs
+
+    # ------------------------------------------------------------------ internals
+    def geometry_poses(self, q) -> np.ndarray:
+        """(N, G, 4, 4) world poses of the collision boxes."""
+        poses = self.model.fk(np.atleast_2d(q), self.base)
+        return poses[:, self._geom_link] @ self._geom_box_origin
+
+    def _candidates(self, gp, categories, stop_at_first):
+        """Pairs that pass the sphere and box tests: list of (config, kind, a, b) arrays."""
+        n = gp.shape[0]
+        centres, rots = gp[..., :3, 3], gp[..., :3, :3]
+        found = []
+        if "environment" in categories and len(self._obs_fcl):
+            d = np.linalg.norm(centres[:, :, None, :] - self._obs_centre[None, None], axis=-1)
+            k, g, o = np.nonzero(d < self._geom_radius[None, :, None] + self._obs_radius[None, None, :])
+            if len(k):
+                hit = obb_overlap(centres[k, g], rots[k, g], self._geom_half[g],
+                                  self._obs_centre[o], self._obs_rot[o], self._obs_half[o])
+                found.append((k[hit], np.zeros(hit.sum(), int), g[hit], o[hit]))
+        cats = [c for c in ("arm", "hand", "hand_arm") if c in categories]
+        if cats and len(self._self_i):
+            sel = np.isin(self._self_cat, cats)
+            pi, pj = self._self_i[sel], self._self_j[sel]
+            d = np.linalg.norm(centres[:, pi] - centres[:, pj], axis=-1)
+            k, p = np.nonzero(d < self._geom_radius[pi] + self._geom_radius[pj])
+            if len(k):
+                a, b = pi[p], pj[p]
+                hit = obb_overlap(centres[k, a], rots[k, a], self._geom_half[a],
+                                  centres[k, b], rots[k, b], self._geom_half[b])
+                found.append((k[hit], np.ones(hit.sum(), int), a[hit], b[hit]))
+        if not found:
+            return np.zeros((0, 4), int)
+        cand = np.concatenate([np.stack(f, 1) for f in found])
+        return cand[np.argsort(cand[:, 0], kind="stable")]
+
+    def _narrow(self, gp, k, kind, a, b):
+        """Exact fcl test of one candidate pair."""
+        self.narrow_phase_calls += 1
+        poses = gp[k]
+        # fcl primitives are centred at their frame; box origin == geometry origin for them.
+        oa = self._geom_fcl[a]
+        oa.setTransform(fcl.Transform(poses[a, :3, :3], poses[a, :3, 3]))
+        if kind == 0:
+            ob = self._obs_fcl[b]
+        else:
+            ob = self._geom_fcl[b]
+            ob.setTransform(fcl.Transform(poses[b, :3, :3], poses[b, :3, 3]))
+        return fcl.collide(oa, ob, self._request, fcl.CollisionResult()) > 0
+
+    def _check_categories(self, categories):
+        categories = set(categories)
+        unknown = categories - set(CATEGORIES)
+        if unknown:
+            raise ValueError(f"unknown collision categories {sorted(unknown)}; known: {CATEGORIES}")
+        return categories
+
+    # ------------------------------------------------------------------ public API
+    def in_collision(self, q, categories=CATEGORIES) -> np.ndarray:
+        """Bool (N,) for a batch q (N, dof): True where some pair collides."""
+        categories = self._check_categories(categories)
+        q = self.model.check_configuration(q, batch=True)
+        gp = self.geometry_poses(q)
+        colliding = np.zeros(q.shape[0], bool)
+        for k, kind, a, b in self._candidates(gp, categories, True):
+            if not colliding[k] and self._narrow(gp, k, kind, a, b):
+                colliding[k] = True
+        return colliding
+
+    def valid(self, q, categories=CATEGORIES) -> np.ndarray:
+        """Bool (N,): within joint limits and collision-free."""
+        q = self.model.check_configuration(q, batch=True)
+        ok = self.model.within_limits(q)
+        if np.any(ok):
+            ok[ok] = ~self.in_collision(q[ok], categories)
+        return ok
+
+    def is_valid(self, q, categories=CATEGORIES) -> bool:
+        """One configuration (dof,): within limits and collision-free."""
+        q = self.model.check_configuration(q)
+        return bool(self.valid(q[None], categories)[0])
+
+    def colliding_pairs(self, q, categories=CATEGORIES) -> list[CollisionPair]:
+        """Every colliding pair of one configuration, by link and obstacle names."""
+        categories = self._check_categories(categories)
+        q = self.model.check_configuration(q)
+        gp = self.geometry_poses(q[None])
+        pairs = []
+        for k, kind, a, b in self._candidates(gp, categories, False):
+            if self._narrow(gp, k, kind, a, b):
+                if kind == 0:
+                    pair = CollisionPair(self._geom_names[a], self.obstacle_names[b], "environment")
+                else:
+                    cat = ("hand" if self._geom_is_hand[a] and self._geom_is_hand[b] else
+                           "arm" if not (self._geom_is_hand[a] or self._geom_is_hand[b]) else "hand_arm")
+                    pair = CollisionPair(self._geom_names[a], self._geom_names[b], cat)
+                if pair not in pairs:
+                    pairs.append(pair)
+        return pairs
+
+    def describe(self, q) -> str:
+        """'' for a valid configuration, else what is wrong (limits, then colliding pairs)."""
+        problems = self.model.limit_violations(q)
+        pairs = self.colliding_pairs(q)
+        if pairs:
+            problems.append("in collision: " + ", ".join(str(p) for p in pairs))
+        return "; ".join(problems)

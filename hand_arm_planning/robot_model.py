@@ -1,0 +1,275 @@
+"""The robot model: joints, limits, kinematic tree and batched forward kinematics.
+
+Built once from a URDF (parsed with yourdfpy); after that everything is numpy. Forward
+kinematics takes N configurations of the actuated joints and returns the world poses of
+all links at once, so samplers and edge checks pay the Python overhead once per batch
+instead of once per configuration (yourdfpy's own FK costs about 200 us per call).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["JointInfo", "LinkGeometry", "RobotModel"]
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    name: str
+    type: str  # revolute, continuous, prismatic or fixed
+    parent: str
+    child: str
+    origin: np.ndarray  # 4x4, parent link -> joint frame at q = 0
+    axis: np.ndarray  # unit 3-vector in the joint frame
+    lower: float
+    upper: float
+    velocity: float
+    effort: float
+    mimic: str | None = None
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class LinkGeometry:
+    """One collision primitive of a link, in the link frame."""
+    link: str
+    type: str  # box, cylinder, sphere or mesh
+    origin: np.ndarray  # 4x4 link -> geometry
+    size: tuple = ()  # box: (x, y, z); cylinder: (radius, length); sphere: (radius,)
+    mesh_file: str | None = None
+    mesh_scale: tuple = (1.0, 1.0, 1.0)
+
+    @property
+    def bounding_radius(self) -> float:
+        """Radius of a sphere about the geometry origin that holds the primitive."""
+        if self.type == "box":
+            return 0.5 * float(np.linalg.norm(self.size))
+        if self.type == "cylinder":
+            return float(np.hypot(self.size[0], self.size[1] / 2.0))
+        if self.type == "sphere":
+            return float(self.size[0])
+        raise ValueError(f"link {self.link}: no bounding radius for geometry type {self.type}")
+
+
+@dataclass
+class RobotModel:
+    """Kinematic model of a URDF robot.
+
+    `joint_names` lists the actuated joints (movable, not mimic) in URDF order: the order
+    of every configuration vector `q` in this package.
+    """
+    name: str
+    joints: list[JointInfo]
+    link_names: list[str]
+    root: str
+    geometries: list[LinkGeometry]
+    urdf_path: Path | None = None
+    joint_names: list[str] = field(init=False)
+    lower: np.ndarray = field(init=False)
+    upper: np.ndarray = field(init=False)
+    velocity_limits: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        by_name = {j.name: j for j in self.joints}
+        self.joint_names = [j.name for j in self.joints if j.type != "fixed" and j.mimic is None]
+        self._joint_index = {n: i for i, n in enumerate(self.joint_names)}
+        for j in self.joints:
+            if j.mimic is not None and j.mimic not in self._joint_index:
+                raise ValueError(f"joint {j.name}: mimics unknown or non-actuated joint {j.mimic}")
+        act = [by_name[n] for n in self.joint_names]
+        self.lower = np.array([j.lower for j in act])
+        self.upper = np.array([j.upper for j in act])
+        self.velocity_limits = np.array([j.velocity for j in act])
+        self.link_index = {n: i for i, n in enumerate(self.link_names)}
+        self.parent_joint = {j.child: j for j in self.joints}
+        # Joints in an order where each parent link is posed before its children.
+        order, posed = [], {self.root}
+        pending = list(self.joints)
+        while pending:
+            ready = [j for j in pending if j.parent in posed]
+            if not ready:
+                raise ValueError(f"URDF {self.urdf_path}: links not connected to root {self.root}: "
+                                 f"{sorted(j.child for j in pending)}")
+            for j in ready:
+                order.append(j)
+                posed.add(j.child)
+            pending = [j for j in pending if j.child not in posed]
+        self._fk_plan = []
+        for j in order:
+            if j.type == "fixed":
+                src, mult, off = -1, 0.0, 0.0
+            elif j.mimic is not None:
+                src, mult, off = self._joint_index[j.mimic], j.multiplier, j.offset
+            else:
+                src, mult, off = self._joint_index[j.name], 1.0, 0.0
+            self._fk_plan.append((self.link_index[j.parent], self.link_index[j.child], j.origin,
+                                  j.axis, j.type, src, mult, off))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_urdf(cls, path) -> "RobotModel":
+        import yourdfpy  # parsing only; imported here so numpy users need not pay for it
+
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"URDF file not found: {path}")
+        try:
+            urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
+                                      build_collision_scene_graph=False, load_collision_meshes=False)
+        except Exception as exc:  # yourdfpy raises assorted parser errors
+            raise ValueError(f"URDF file {path}: cannot be parsed: {exc}") from exc
+        robot = urdf.robot
+        joints = []
+        for j in robot.joints:
+            origin = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
+            axis = np.array([1.0, 0, 0]) if j.axis is None else np.asarray(j.axis, float)
+            if j.type != "fixed":
+                n = np.linalg.norm(axis)
+                if not n > 0:
+                    raise ValueError(f"URDF {path}: joint {j.name} has a zero axis")
+                axis = axis / n
+            lim = j.limit
+            lower = -np.inf if lim is None or lim.lower is None else float(lim.lower)
+            upper = np.inf if lim is None or lim.upper is None else float(lim.upper)
+            if j.type == "continuous":
+                lower, upper = -np.inf, np.inf
+            if j.type in ("planar", "floating"):
+                raise ValueError(f"URDF {path}: joint {j.name}: type {j.type} is not supported")
+            joints.append(JointInfo(
+                name=j.name, type=j.type, parent=j.parent, child=j.child, origin=origin, axis=axis,
+                lower=lower, upper=upper,
+                velocity=np.inf if lim is None or lim.velocity is None else float(lim.velocity),
+                effort=np.inf if lim is None or lim.effort is None else float(lim.effort),
+                mimic=None if j.mimic is None else j.mimic.joint,
+                multiplier=1.0 if j.mimic is None or j.mimic.multiplier is None else float(j.mimic.multiplier),
+                offset=0.0 if j.mimic is None or j.mimic.offset is None else float(j.mimic.offset)))
+        children = {j.child for j in joints}
+        roots = [l.name for l in robot.links if l.name not in children]
+        if len(roots) != 1:
+            raise ValueError(f"URDF {path}: expected one root link, found {roots}")
+        geoms = []
+        for link in robot.links:
+            for c in link.collisions:
+                origin = np.eye(4) if c.origin is None else np.asarray(c.origin, float)
+                g = c.geometry
+                if g.box is not None:
+                    geoms.append(LinkGeometry(link.name, "box", origin, tuple(map(float, g.box.size))))
+                elif g.cylinder is not None:
+                    geoms.append(LinkGeometry(link.name, "cylinder", origin,
+                                              (float(g.cylinder.radius), float(g.cylinder.length))))
+                elif g.sphere is not None:
+                    geoms.append(LinkGeometry(link.name, "sphere", origin, (float(g.sphere.radius),)))
+                elif g.mesh is not None:
+                    scale = g.mesh.scale if g.mesh.scale is not None else (1.0, 1.0, 1.0)
+                    scale = tuple(np.broadcast_to(np.asarray(scale, float), (3,)))
+                    geoms.append(LinkGeometry(link.name, "mesh", origin, (), g.mesh.filename, scale))
+        return cls(name=robot.name, joints=joints, link_names=[l.name for l in robot.links],
+                   root=roots[0], geometries=geoms, urdf_path=path)
+
+    # ------------------------------------------------------------------ configurations
+    @property
+    def dof(self) -> int:
+        return len(self.joint_names)
+
+    def joint_index(self, name: str) -> int:
+        try:
+            return self._joint_index[name]
+        except KeyError:
+            raise ValueError(f"unknown joint {name!r}; the robot's joints are {self.joint_names}") from None
+
+    def check_configuration(self, q, what: str = "configuration", batch: bool = False) -> np.ndarray:
+        """Validate shape and finiteness; returns a float array ((dof,) or (N, dof))."""
+        arr = np.asarray(q, dtype=float) if not isinstance(q, np.ndarray) else q.astype(float, copy=False)
+        if batch:
+            arr = np.atleast_2d(arr)
+            if arr.ndim != 2 or arr.shape[1] != self.dof:
+                raise ValueError(f"{what} must have shape (N, {self.dof}), got {arr.shape}")
+        elif arr.shape != (self.dof,):
+            raise ValueError(f"{what} has {arr.size if arr.ndim == 1 else arr.shape} values, "
+                             f"expected {self.dof} ({', '.join(self.joint_names)})")
+        if not np.all(np.isfinite(arr)):
+            bad = np.unique(np.nonzero(~np.isfinite(np.atleast_2d(arr)))[1])
+            raise ValueError(f"{what} is not finite at joint(s) {[self.joint_names[i] for i in bad]}")
+        return arr
+
+    def configuration_from_dict(self, values: dict, what: str = "configuration",
+                                default: np.ndarray | None = None) -> np.ndarray:
+        """Joint-name -> value mapping to a vector; every joint needed unless `default`."""
+        unknown = [k for k in values if k not in self._joint_index]
+        if unknown:
+            raise ValueError(f"{what}: unknown joint(s) {unknown}")
+        missing = [n for n in self.joint_names if n not in values]
+        if missing and default is None:
+            raise ValueError(f"{what}: missing joint(s) {missing}")
+        q = np.array(default, float) if default is not None else np.zeros(self.dof)
+        for k, v in values.items():
+            try:
+                q[self._joint_index[k]] = float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f"{what}: joint {k} has non-numeric value {v!r}") from None
+        return self.check_configuration(q, what)
+
+    def limit_violations(self, q, tol: float = 1e-9) -> list[str]:
+        """Human-readable list of the joints of q outside their limits."""
+        q = self.check_configuration(q)
+        out = []
+        for i in np.nonzero((q < self.lower - tol) | (q > self.upper + tol))[0]:
+            out.append(f"{self.joint_names[i]}={q[i]:.6g} outside [{self.lower[i]:.6g}, {self.upper[i]:.6g}]")
+        return out
+
+    def within_limits(self, q, tol: float = 1e-9) -> np.ndarray:
+        q = np.asarray(q, float)
+        return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=-1)
+
+    # ------------------------------------------------------------------ kinematics
+    def fk(self, q, base: np.ndarray | None = None) -> np.ndarray:
+        """World poses of all links.
+
+        q: (dof,) or (N, dof). Returns (L, 4, 4) or (N, L, 4, 4), links in `link_names` order,
+        expressed in the frame of `base` (the root's pose; identity if None).
+        """
+        single = np.ndim(q) == 1
+        q = self.check_configuration(q)[None] if single else self.check_configuration(q, batch=True)
+        n = q.shape[0]
+        poses = np.empty((n, len(self.link_names), 4, 4))
+        poses[:, self.link_index[self.root]] = np.eye(4) if base is None else base
+        for parent, child, origin, axis, jtype, src, mult, off in self._fk_plan:
+            tp = poses[:, parent] @ origin
+            if jtype == "fixed":
+                poses[:, child] = tp
+                continue
+            theta = q[:, src] * mult + off
+            if jtype == "prismatic":
+                motion = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+                motion[:, :3, 3] = theta[:, None] * axis
+            else:
+                motion = _axis_rotations(axis, theta)
+            poses[:, child] = tp @ motion
+        return poses[0] if single else poses
+
+    def link_pose(self, q, link: str, base: np.ndarray | None = None) -> np.ndarray:
+        if link not in self.link_index:
+            raise ValueError(f"unknown link {link!r}")
+        return self.fk(q, base)[..., self.link_index[link], :, :]
+
+
+def _axis_rotations(axis: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) rotations about a fixed unit axis by N angles (Rodrigues, batched)."""
+    n = theta.shape[0]
+    c, s = np.cos(theta), np.sin(theta)
+    x, y, z = axis
+    out = np.zeros((n, 4, 4))
+    if x == 0.0 and y == 0.0:  # the common z-axis case without the general formula
+        sz = s * np.sign(z)
+        out[:, 0, 0] = c; out[:, 0, 1] = -sz
+        out[:, 1, 0] = sz; out[:, 1, 1] = c
+        out[:, 2, 2] = 1.0
+    else:
+        k = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+        kk = k @ k
+        out[:, :3, :3] = np.eye(3) + s[:, None, None] * k + (1 - c)[:, None, None] * kk
+    out[:, 3, 3] = 1.0
+    return out

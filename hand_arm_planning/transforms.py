@@ -1,0 +1,51 @@
+"""Small rigid-transform helpers shared by the scene, collision and constraint code."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def rpy_matrix(rpy) -> np.ndarray:
+    """3x3 rotation of URDF roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def pose_matrix(xyz=(0, 0, 0), rpy=(0, 0, 0)) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, :3] = rpy_matrix(rpy)
+    t[:3, 3] = np.asarray(xyz, float)
+    return t
+
+
+def invert(t: np.ndarray) -> np.ndarray:
+    """Inverse of rigid transform(s), (..., 4, 4)."""
+    out = np.zeros_like(t)
+    rt = np.swapaxes(t[..., :3, :3], -1, -2)
+    out[..., :3, :3] = rt
+    out[..., :3, 3] = -(rt @ t[..., :3, 3, None])[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def axis_angle_matrix(axis, angle) -> np.ndarray:
+    """Rotation(s) by angle(s) about unit axis/axes (Rodrigues); (..., 3) and (...) -> (..., 3, 3)."""
+    axis = np.asarray(axis, float)
+    angle = np.asarray(angle, float)
+    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
+    c, s = np.cos(angle), np.sin(angle)
+    cc = 1 - c
+    return np.stack([
+        np.stack([c + x * x * cc, x * y * cc - z * s, x * z * cc + y * s], -1),
+        np.stack([y * x * cc + z * s, c + y * y * cc, y * z * cc - x * s], -1),
+        np.stack([z * x * cc - y * s, z * y * cc + x * s, c + z * z * cc], -1)], -2)
+
+
+def rotation_angle(r: np.ndarray) -> np.ndarray:
+    """Angle(s) of rotation matrices (..., 3, 3), robust near 0 and pi."""
+    tr = np.trace(r, axis1=-2, axis2=-1)
+    skew = np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0],
+                     r[..., 1, 0] - r[..., 0, 1]], -1)
+    return np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), 0.5 * (tr - 1.0))

@@ -1,0 +1,21 @@
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run from a checkout without installing
+    sys.path.insert(0, str(ROOT))
+
+
+@pytest.fixture(scope="session")
+def system():
+    from hand_arm_planning.system import load_system
+
+    return load_system()
+
+
+@pytest.fixture(scope="session")
+def model(system):
+    return system.model

@@ -1,0 +1,106 @@
+"""The URDF and the batched forward kinematics."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hand_arm_planning.ik import tx90_fk
+from hand_arm_planning.resources import data_path
+from hand_arm_planning.robot_model import RobotModel
+
+ROOT = Path(__file__).resolve().parents[1]
+HAND = ["sah_thumb_roll", "sah_thumb_base", "sah_thumb_proximal", "sah_thumb_medium",
+        "sah_index_base", "sah_index_proximal", "sah_index_medium", "sah_middle_base",
+        "sah_middle_proximal", "sah_middle_medium", "sah_ring_base", "sah_ring_proximal",
+        "sah_ring_medium"]
+
+
+def test_committed_urdf_matches_generator(tmp_path):
+    out = tmp_path / "gen.urdf"
+    subprocess.run([sys.executable, str(ROOT / "tools" / "generate_urdf.py"), str(out)], check=True,
+                   capture_output=True)
+    assert out.read_text() == (ROOT / "urdf" / "tx90_sah.urdf").read_text()
+
+
+def test_joint_names_order_and_mimics(model):
+    assert model.joint_names == [f"joint_{i}" for i in range(1, 7)] + HAND
+    mimics = {j.name: j.mimic for j in model.joints if j.mimic}
+    assert mimics == {f"sah_{f}_distal": f"sah_{f}_medium" for f in ("thumb", "index", "middle", "ring")}
+    assert {"sah_palm", "sah_sight"} <= set(model.link_names)
+
+
+def test_limits_from_figures(model):
+    deg = np.degrees
+    assert deg(model.lower[:6]) == pytest.approx([-180, -130, -145, -270, -115, -270])
+    assert deg(model.upper[:6]) == pytest.approx([180, 147.5, 145, 270, 140, 270])
+    assert deg(model.velocity_limits[:6]) == pytest.approx([400, 400, 430, 540, 475, 760])
+    i = model.joint_index
+    assert deg(model.upper[i("sah_thumb_roll")]) == pytest.approx(90)
+    assert deg(model.lower[i("sah_index_proximal")]) == pytest.approx(-4)
+    assert deg(model.upper[i("sah_ring_medium")]) == pytest.approx(75)
+
+
+def test_fk_matches_yourdfpy(model):
+    import yourdfpy
+
+    urdf = yourdfpy.URDF.load(str(data_path("urdf/tx90_sah.urdf")), load_meshes=False)
+    rng = np.random.default_rng(3)
+    qs = rng.uniform(model.lower, model.upper, (25, model.dof))
+    ours = model.fk(qs)
+    worst = 0.0
+    for q, poses in zip(qs, ours):
+        urdf.update_cfg(dict(zip(model.joint_names, q)))
+        for link in model.link_names:
+            ref = urdf.get_transform(link, model.root)
+            worst = max(worst, np.abs(poses[model.link_index[link]] - ref).max())
+    assert worst < 1e-9
+
+
+def test_fk_batch_equals_single_and_arm_closed_form(model):
+    rng = np.random.default_rng(4)
+    qs = rng.uniform(model.lower, model.upper, (50, model.dof))
+    batch = model.fk(qs)
+    assert np.allclose(batch[7], model.fk(qs[7]), atol=1e-14)
+    link6 = batch[:, model.link_index["link_6"]]
+    assert np.abs(link6 - tx90_fk(qs[:, :6])).max() < 1e-12
+
+
+def test_palm_and_sight_frames(model):
+    q = np.zeros(model.dof)
+    poses = model.fk(q)
+    palm, sight, flange = (poses[model.link_index[n]] for n in ("sah_palm", "sah_sight", "link_6"))
+    assert np.allclose(palm, flange)
+    x_p = np.linalg.inv(palm[:3, :3]) @ sight[:3, 0]
+    assert np.allclose(x_p, [0.5, 0, np.sqrt(3) / 2])
+    assert np.allclose(sight[:3, 3], palm[:3, 3])
+    # Fingers close towards the palm normal (+x): flexing the index moves its tip that way.
+    tip = lambda qq: np.linalg.inv(palm) @ model.link_pose(qq, "sah_index_distal_link")[:, 3]
+    flexed = q.copy()
+    flexed[model.joint_index("sah_index_proximal")] = 1.0
+    assert tip(flexed)[0] > tip(q)[0] + 0.05
+
+
+def test_bad_configurations(model):
+    with pytest.raises(ValueError, match="expected 19"):
+        model.fk(np.zeros(18))
+    bad = np.zeros(19)
+    bad[3] = np.nan
+    with pytest.raises(ValueError, match="joint_4"):
+        model.fk(bad)
+    with pytest.raises(ValueError, match="unknown joint 'elbow'"):
+        model.joint_index("elbow")
+    with pytest.raises(ValueError, match="missing joint"):
+        model.configuration_from_dict({"joint_1": 0.0})
+    with pytest.raises(ValueError, match="non-numeric"):
+        model.configuration_from_dict({n: ("x" if n == "joint_2" else 0.0) for n in model.joint_names})
+    with pytest.raises(ValueError, match="not found"):
+        RobotModel.from_urdf("/nonexistent/robot.urdf")
+
+
+def test_unparsable_urdf(tmp_path):
+    f = tmp_path / "bad.urdf"
+    f.write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>")
+    with pytest.raises(ValueError, match="bad.urdf"):
+        RobotModel.from_urdf(f)

@@ -1,0 +1,74 @@
+"""Scene files: the paper's two-can scene and loading errors."""
+import numpy as np
+import pytest
+import yaml
+
+from hand_arm_planning.resources import data_path
+from hand_arm_planning.scene import load_scene
+
+
+def test_two_cans_configurations(system):
+    scene, checker, m = system.scene, system.checker, system.model
+    assert scene.name == "two_cans"
+    assert {o.name for o in scene.obstacles} == {"floor", "table", "goal_can", "can_low", "can_high"}
+    for name in ("start", "goal"):
+        q = scene.configuration(name)
+        assert m.within_limits(q), name
+        assert checker.colliding_pairs(q) == [], name
+        assert checker.is_valid(q)
+    # The goal puts point P (0.14 m along x_p) near the goal can's axis.
+    sight = system.sight_pose(scene.configuration("goal"))
+    p = sight[:3, 3] + 0.14 * sight[:3, 0]
+    can = next(o for o in scene.obstacles if o.name == "goal_can")
+    radial = np.linalg.norm(p[:2] - can.pose[:2, 3])
+    assert radial < 0.06
+    assert abs(p[2] - can.pose[2, 3]) < can.size[1] / 2
+    # ... with the palm where the paper's figures put it.
+    palm = system.palm_pose(scene.configuration("goal"))
+    assert np.allclose(palm[:3, 3], [-0.367, 0.950, 0.606], atol=0.005)
+
+
+def _write(tmp_path, data):
+    f = tmp_path / "scene.yaml"
+    f.write_text(yaml.safe_dump(data))
+    return f
+
+
+@pytest.fixture
+def base_scene():
+    return yaml.safe_load(data_path("config/scenes/two_cans.yaml").read_text())
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda d: d["obstacles"][1].update(type="cone"), r"obstacles\[1\] \(table\): unknown obstacle type 'cone'"),
+    (lambda d: d["obstacles"][1].pop("size"), r"obstacles\[1\] \(table\): missing field 'size'"),
+    (lambda d: d["obstacles"][2].pop("length"), r"goal_can\): missing field 'length'"),
+    (lambda d: d["obstacles"][2].update(radius="wide"), r"goal_can\)\.radius: expected a positive number"),
+    (lambda d: d["configurations"]["start"].update(elbow=0.3), r"configurations\.start: unknown joint\(s\) \['elbow'\]"),
+    (lambda d: d["configurations"]["goal"].pop("joint_3"), r"configurations\.goal: missing joint\(s\) \['joint_3'\]"),
+    (lambda d: d["configurations"]["goal"].update(joint_2="abc"), r"configurations\.goal: joint joint_2 has non-numeric"),
+    (lambda d: d["robot_base"].update(xyz=[0, 0]), r"robot_base\.xyz: expected a list of 3 numbers"),
+    (lambda d: d.update(target_point=[0, "x", 1]), r"target_point: non-numeric"),
+    (lambda d: d.update(colour="red"), r"unknown field\(s\) \['colour'\]"),
+    (lambda d: d.pop("name"), r"missing field 'name'"),
+])
+def test_loading_errors_name_file_and_field(tmp_path, model, base_scene, mutate, message):
+    mutate(base_scene)
+    path = _write(tmp_path, base_scene)
+    with pytest.raises(ValueError, match=message) as info:
+        load_scene(path, model)
+    assert str(path) in str(info.value)
+
+
+def test_missing_and_invalid_files(tmp_path, model):
+    with pytest.raises(ValueError, match="scene file not found"):
+        load_scene(tmp_path / "nope.yaml", model)
+    f = tmp_path / "broken.yaml"
+    f.write_text("name: [unclosed")
+    with pytest.raises(ValueError, match="not valid YAML"):
+        load_scene(f, model)
+
+
+def test_unknown_configuration_name(system):
+    with pytest.raises(ValueError, match="no configuration named 'home'"):
+        system.scene.configuration("home")
