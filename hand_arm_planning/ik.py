@@ -446,3 +446,50 @@ class TX90IK:
         if P.ndim != 3 or P.shape[1:] != (4, 4):
             raise ValueError(f"poses must have shape (N, 4, 4), got shape {P.shape}")
         return [self.solve(p, q_ref) for p in P]
+
+
+def tx90_ik_branches(poses, h=0.478, a1=0.05, d=0.05, l2=0.425, l3=0.425, l6=0.1):
+    """All 8 closed-form branches for N flange poses at once (numpy, no limit handling).
+
+    Returns (q, ok): q (N, 8, 6) with every angle in (-pi, pi], ok (N, 8) False where the
+    branch does not reach the pose. Branch b = 4 * shoulder + 2 * elbow + wrist (bits of the
+    sign choices). Used along edges, where the branch is known and the joints are unwrapped
+    for continuity afterwards; `TX90IK.solve` is the general, limit-aware solver.
+    """
+    poses = np.asarray(poses, float)
+    n = poses.shape[0]
+    rot, p = poses[:, :3, :3], poses[:, :3, 3]
+    w = p - l6 * rot[:, :, 2]
+    wx, wy, wz = w[:, 0], w[:, 1], w[:, 2] - h
+    r2 = wx * wx + wy * wy
+    q = np.zeros((n, 8, 6))
+    ok = np.zeros((n, 8), bool)
+    reach_sh = r2 >= d * d
+    root = np.sqrt(np.maximum(r2 - d * d, 0.0))
+    for shoulder, ux in enumerate((root, -root)):
+        q1 = np.arctan2(wy, wx) - np.arctan2(d, ux)
+        x = ux - a1
+        c3 = (x * x + wz * wz - l2 * l2 - l3 * l3) / (2 * l2 * l3)
+        reach = reach_sh & (np.abs(c3) <= 1.0 + 1e-12)
+        s3abs = np.sqrt(np.maximum(1.0 - c3 * c3, 0.0))
+        for elbow, s3 in enumerate((s3abs, -s3abs)):
+            q3 = np.arctan2(s3, np.clip(c3, -1, 1))
+            q2 = np.arctan2(x, wz) - np.arctan2(l3 * s3, l2 + l3 * np.clip(c3, -1, 1))
+            c1, s1 = np.cos(q1), np.sin(q1)
+            c23, s23 = np.cos(q2 + q3), np.sin(q2 + q3)
+            # R03 = Rz(q1) Ry(q2 + q3); R36 = R03^T R = Rz(q4) Ry(q5) Rz(q6)
+            r03 = np.zeros((n, 3, 3))
+            r03[:, 0, 0] = c1 * c23; r03[:, 0, 1] = -s1; r03[:, 0, 2] = c1 * s23
+            r03[:, 1, 0] = s1 * c23; r03[:, 1, 1] = c1; r03[:, 1, 2] = s1 * s23
+            r03[:, 2, 0] = -s23; r03[:, 2, 2] = c23
+            r36 = np.einsum("nji,njk->nik", r03, rot)
+            s5abs = np.hypot(r36[:, 0, 2], r36[:, 1, 2])
+            for wrist, sgn in enumerate((1.0, -1.0)):
+                b = 4 * shoulder + 2 * elbow + wrist
+                q5 = np.arctan2(sgn * s5abs, r36[:, 2, 2])
+                q4 = np.arctan2(sgn * r36[:, 1, 2], sgn * r36[:, 0, 2])
+                q6 = np.arctan2(sgn * r36[:, 2, 1], -sgn * r36[:, 2, 0])
+                q[:, b] = np.stack([q1, q2, q3, q4, q5, q6], 1)
+                ok[:, b] = reach
+    q = np.angle(np.exp(1j * q))  # wrap to (-pi, pi]
+    return q, ok

@@ -41,9 +41,13 @@ class HandArmSystem:
         """World pose(s) of the line-of-sight frame (its +x is the paper's x_p)."""
         return self.model.link_pose(q, SIGHT_LINK, self.scene.robot_base)
 
+    def flange_poses(self, palm_world: np.ndarray) -> np.ndarray:
+        """Flange (link_6) poses in the robot base frame for world palm poses (..., 4, 4)."""
+        return invert(self.scene.robot_base) @ palm_world @ invert(self.flange_to_palm)
+
     def arm_solutions(self, palm_world: np.ndarray, q_ref=None) -> np.ndarray:
         """All arm joint solutions (M, 6) within limits that put the palm at palm_world."""
-        flange_in_base = invert(self.scene.robot_base) @ palm_world @ invert(self.flange_to_palm)
+        flange_in_base = self.flange_poses(palm_world)
         ref = None if q_ref is None else np.asarray(q_ref, float)[self.arm_index]
         return self.ik.solve(flange_in_base, ref)
 

@@ -1,0 +1,113 @@
+"""The palm's virtual constraint (paper Sec. IV): the line of sight x_p points at P_W.
+
+The constrained palm poses form a 4-D submanifold of SE(3), parameterised by the palm
+origin O_p = (x, y, z) and the roll alpha about x_p. With r the unit vector from O_p to
+P_W, the sight frame's orientation is
+
+    R_sight = Rot(alpha, r) Rot(beta, n) R_ref          (Eqs. 2-5)
+
+where R_ref is a reference sight orientation whose x axis x_ref defines alpha = 0,
+n = x_ref x r / |x_ref x r| and beta the angle from x_ref to r: Rot(beta, n) turns x_ref onto
+r (the paper's R_1), Rot(alpha, r) rolls about it (R_2). The palm pose follows from the
+fixed palm -> sight transform of the URDF. The map is smooth except where r = -x_ref
+(beta = pi), which samplers avoid.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .transforms import axis_angle_matrix, invert
+
+SIGHT_DISTANCE = 0.14  # P is 14 cm along x_p from the palm origin (paper Sec. II)
+
+
+class PalmConstraint:
+    """Pointing constraint towards `target` (P_W, world frame).
+
+    palm_to_sight: the fixed 4x4 palm -> sight frame transform (rotation only here).
+    reference_sight: a world rotation of the sight frame that fixes alpha = 0 (the
+    planner uses the goal's, so the goal has alpha = 0). min_distance: palm origins closer
+    than this to P_W are not allowed (the direction to P_W degenerates there).
+    """
+
+    def __init__(self, target, palm_to_sight: np.ndarray, reference_sight: np.ndarray,
+                 min_distance: float = 0.05):
+        target = np.asarray(target, float)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ValueError(f"target_point must be 3 finite numbers, got {target!r}")
+        self.target = target
+        self.palm_to_sight = np.asarray(palm_to_sight, float)
+        self.sight_to_palm = invert(self.palm_to_sight)
+        self.reference = np.asarray(reference_sight, float)[:3, :3]
+        self.x_ref = self.reference[:, 0]
+        self.min_distance = float(min_distance)
+
+    # -------------------------------------------------------------- the map
+    def _align(self, r):
+        """Rot(beta, n): rotations (N, 3, 3) taking x_ref onto the unit vectors r (N, 3)."""
+        cross = np.cross(self.x_ref, r)
+        s = np.linalg.norm(cross, axis=1)
+        c = r @ self.x_ref
+        beta = np.arctan2(s, c)
+        n = np.empty_like(r)
+        ok = s > 1e-12
+        n[ok] = cross[ok] / s[ok, None]
+        # beta = 0 or pi: any axis perpendicular to x_ref works (a fixed one, for determinism).
+        perp = np.cross(self.x_ref, [0.0, 0.0, 1.0])
+        if np.linalg.norm(perp) < 1e-6:
+            perp = np.cross(self.x_ref, [0.0, 1.0, 0.0])
+        n[~ok] = perp / np.linalg.norm(perp)
+        return axis_angle_matrix(n, beta)
+
+    def sight_rotation(self, xyz, alpha) -> np.ndarray:
+        """(N, 3, 3) sight orientations for palm origins xyz (N, 3) and rolls alpha (N,)."""
+        xyz = np.atleast_2d(np.asarray(xyz, float))
+        alpha = np.atleast_1d(np.asarray(alpha, float))
+        d = self.target - xyz
+        dist = np.linalg.norm(d, axis=1)
+        if np.any(dist < 1e-9):
+            raise ValueError("palm origin at the target point: the direction to P_W is undefined")
+        r = d / dist[:, None]
+        return axis_angle_matrix(r, alpha) @ self._align(r) @ self.reference
+
+    def palm_pose_on_constraint(self, xyz, alpha) -> np.ndarray:
+        """World palm poses (N, 4, 4) whose x_p points at P_W (paper Eq. 4)."""
+        xyz = np.atleast_2d(np.asarray(xyz, float))
+        sight = np.zeros((len(xyz), 4, 4))
+        sight[:, :3, :3] = self.sight_rotation(xyz, alpha)
+        sight[:, :3, 3] = xyz  # the sight frame's origin is the palm origin
+        sight[:, 3, 3] = 1.0
+        return sight @ self.sight_to_palm
+
+    def coordinates(self, palm_pose) -> np.ndarray:
+        """(x, y, z, alpha) of palm pose(s) (N, 4, 4) -> (N, 4); the inverse of the map.
+
+        For a pose off the constraint, alpha is the roll of the nearest constrained pose
+        with the same origin (the start configuration uses this)."""
+        palm_pose = np.asarray(palm_pose, float)
+        single = palm_pose.ndim == 2
+        palm_pose = np.atleast_3d(palm_pose) if not single else palm_pose[None]
+        sight = palm_pose @ self.palm_to_sight
+        xyz = sight[:, :3, 3]
+        d = self.target - xyz
+        r = d / np.linalg.norm(d, axis=1)[:, None]
+        # Rot(alpha, r) = R_sight R_ref^T Rot(beta, n)^T restricted to the plane normal to r;
+        # measure it on the reference y axis, which is normal to r after alignment.
+        base = self._align(r) @ self.reference
+        y0 = base[:, :, 1]
+        y1 = sight[:, :3, 1]
+        y1 = y1 - np.sum(y1 * r, axis=1)[:, None] * r  # off the constraint: project first
+        alpha = np.arctan2(np.sum(np.cross(y0, y1) * r, axis=1), np.sum(y0 * y1, axis=1))
+        out = np.concatenate([xyz, alpha[:, None]], axis=1)
+        return out[0] if single else out
+
+    def pointing_error(self, sight_pose) -> np.ndarray:
+        """Angle [rad] between x_p and the direction to P_W, for sight pose(s) (..., 4, 4)."""
+        sight_pose = np.asarray(sight_pose, float)
+        d = self.target - sight_pose[..., :3, 3]
+        x = sight_pose[..., :3, 0]
+        cross = np.linalg.norm(np.cross(x, d), axis=-1)
+        return np.arctan2(cross, np.sum(x * d, axis=-1))
+
+    def distance_to_target(self, xyz) -> np.ndarray:
+        return np.linalg.norm(self.target - np.atleast_2d(xyz), axis=1)

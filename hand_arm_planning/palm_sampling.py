@@ -1,0 +1,92 @@
+"""Palm samplers (the paper's SamplePalm, Algorithm 2) and the unconstrained baseline.
+
+Both draw the palm origin in a cube around a reference position; the constrained sampler
+draws alpha around the reference roll and builds the orientation from the constraint
+(Eq. 4), the baseline draws the orientation uniformly over SO(3). The arm follows by
+closed-form IK (the solution nearest to a reference arm configuration); samples without
+an IK solution within limits, or whose arm collides with itself, are rejected.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .constraint import PalmConstraint
+from .system import HandArmSystem
+
+
+@dataclass
+class PalmSample:
+    arm: np.ndarray  # (6,) arm joints
+    palm: np.ndarray | None  # (x, y, z, alpha) on the constraint, None for the baseline
+    pose: np.ndarray  # 4x4 world palm pose
+
+
+def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n, 3, 3) rotations uniform over SO(3) (unit quaternions from 4-D Gaussians)."""
+    quat = rng.normal(size=(n, 4))
+    w, x, y, z = (quat / np.linalg.norm(quat, axis=1)[:, None]).T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+class PalmSampler:
+    """SamplePalm: rho_x = rho_x0 + k rho_x1, rho_alpha = rho_a0 + k rho_a1 (paper: 5 + 20k cm,
+    pi/4 + k pi/4), k = 0 at the goal and 1 at the start."""
+
+    def __init__(self, system: HandArmSystem, constraint: PalmConstraint | None, hand_posture: np.ndarray,
+                 rho_x=(0.05, 0.20), rho_alpha=(np.pi / 4, np.pi / 4), batch: int = 16,
+                 max_attempts: int = 200, antipode_margin: float = 0.05):
+        self.system = system
+        self.constraint = constraint
+        self.hand_posture = np.asarray(hand_posture, float)  # for the arm self-collision test
+        self.rho_x = rho_x
+        self.rho_alpha = rho_alpha
+        self.batch = batch
+        self.max_attempts = max_attempts
+        self.antipode_margin = antipode_margin
+        self.attempts = 0
+
+    def sample(self, rng: np.random.Generator, position, alpha, k: float, arm_ref) -> PalmSample | None:
+        """One palm sample around (position, alpha); None after max_attempts rejections."""
+        sys_ = self.system
+        rho_x = self.rho_x[0] + k * self.rho_x[1]
+        rho_a = self.rho_alpha[0] + k * self.rho_alpha[1]
+        tried = 0
+        while tried < self.max_attempts:
+            xyz = position + rng.uniform(-rho_x, rho_x, (self.batch, 3))
+            if self.constraint is not None:
+                c = self.constraint
+                a = alpha + rng.uniform(-rho_a, rho_a, self.batch)
+                d = c.target - xyz
+                r = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
+                keep = (c.distance_to_target(xyz) >= c.min_distance) & (r @ c.x_ref > -1 + self.antipode_margin)
+                xyz, a = xyz[keep], a[keep]
+                poses = c.palm_pose_on_constraint(xyz, a) if len(xyz) else np.zeros((0, 4, 4))
+            else:
+                a = np.zeros(len(xyz))
+                poses = np.tile(np.eye(4), (len(xyz), 1, 1))
+                poses[:, :3, :3] = random_rotations(rng, len(xyz))
+                poses[:, :3, 3] = xyz
+            tried += self.batch
+            self.attempts += self.batch
+            for i in range(len(poses)):
+                sols = sys_.arm_solutions(poses[i])
+                if len(sols) == 0:
+                    continue
+                j = np.argmin(np.abs(sols - arm_ref).max(axis=1))
+                q = self.hand_full(sols[j])
+                if not sys_.checker.valid(q[None], categories={"arm"})[0]:
+                    continue
+                palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
+                return PalmSample(sols[j], palm, poses[i])
+        return None
+
+    def hand_full(self, arm):
+        q = np.empty(self.system.model.dof)
+        q[self.system.hand_index] = self.hand_posture
+        q[self.system.arm_index] = arm
+        return q

@@ -1,0 +1,356 @@
+"""The hand-arm planner: the paper's PRM with its samplers and local planner plugged in.
+
+    planner = HandArmPlanner.from_files(scene="two_cans.yaml")
+    result = planner.plan(start, goal, max_time=5.0, seed=1)
+
+`plan` never raises for a bad request: it returns a PlanResult with success=False and a
+failure reason from FAILURE_REASONS, with a message that names the offending field.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .constraint import SIGHT_DISTANCE, PalmConstraint
+from .local_planner import HandArmLocalPlanner
+from .palm_sampling import PalmSampler
+from .planning.prm import build_prm, smooth_path
+from .resources import DEFAULT_PLANNER_CONFIG, data_path
+from .system import HandArmSystem, load_system
+
+FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
+                   "target_invalid", "timeout")
+
+
+@dataclass
+class PlannerConfig:
+    cloudsize: int = 3
+    k_neighbors: int = 10
+    max_time: float = 10.0
+    resolution: float = 0.005
+    max_joint_step: float = 0.2
+    rho_x: tuple = (0.05, 0.20)
+    rho_alpha: tuple = (np.pi / 4, np.pi / 4)
+    goal_sample_fraction: float = 0.5
+    endpoint_probability: float = 0.1
+    min_target_distance: float = 0.05
+    hand_weight: float = 0.5
+    subspace_tolerance: float = 1e-6
+    smoothing: bool = True
+    constrained: bool = True
+    use_pmd: bool = True
+    pmd_file: str = "config/pmd_sah_paper.yaml"
+    seed: int = 0
+    target_point: tuple | None = None
+
+    _RANGES = {"cloudsize": (1, 1000), "k_neighbors": (1, 1000), "max_time": (0.0, 3600.0),
+               "resolution": (1e-4, 0.5), "max_joint_step": (1e-3, np.pi),
+               "goal_sample_fraction": (0.0, 1.0), "endpoint_probability": (0.0, 1.0),
+               "min_target_distance": (0.0, 1.0), "hand_weight": (0.0, 100.0),
+               "subspace_tolerance": (0.0, 1.0)}
+
+    def updated(self, **overrides) -> "PlannerConfig":
+        """A copy with overrides applied and every value checked; ValueError names the key."""
+        known = set(self.__dataclass_fields__) - {"_RANGES"}
+        unknown = set(overrides) - known
+        if unknown:
+            raise ValueError(f"unknown planner parameter(s) {sorted(unknown)}; known: {sorted(known)}")
+        values = {k: getattr(self, k) for k in known}
+        values.update(overrides)
+        for key in ("cloudsize", "k_neighbors", "seed"):
+            v = values[key]
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                if isinstance(v, float) and v.is_integer():
+                    values[key] = int(v)
+                else:
+                    raise ValueError(f"planner parameter {key} must be an integer, got {v!r}")
+        for key, (lo, hi) in self._RANGES.items():
+            v = values[key]
+            try:
+                fv = float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f"planner parameter {key} must be a number, got {v!r}") from None
+            if not np.isfinite(fv) or fv < lo or fv > hi or (key in ("max_time", "resolution") and fv <= 0):
+                bound = f"in ({lo}, {hi}]" if key in ("max_time", "resolution") else f"in [{lo}, {hi}]"
+                raise ValueError(f"planner parameter {key} must be {bound}, got {v!r}")
+        for key in ("rho_x", "rho_alpha"):
+            v = values[key]
+            try:
+                pair = tuple(float(x) for x in v)
+            except (TypeError, ValueError):
+                raise ValueError(f"planner parameter {key} must be two numbers [base, per_k], got {v!r}") from None
+            if len(pair) != 2 or not all(np.isfinite(pair)) or min(pair) < 0 or pair[0] <= 0:
+                raise ValueError(f"planner parameter {key} must be two numbers [base > 0, per_k >= 0], got {v!r}")
+            values[key] = pair
+        for key in ("smoothing", "constrained", "use_pmd"):
+            if not isinstance(values[key], (bool, np.bool_)):
+                raise ValueError(f"planner parameter {key} must be true or false, got {values[key]!r}")
+        if values["target_point"] is not None:
+            tp = np.asarray(values["target_point"], float) if not isinstance(values["target_point"], str) else None
+            if tp is None or tp.shape != (3,) or not np.all(np.isfinite(tp)):
+                raise ValueError(f"target_point must be 3 finite numbers, got {values['target_point']!r}")
+            values["target_point"] = tuple(tp)
+        if not isinstance(values["pmd_file"], str):
+            raise ValueError(f"planner parameter pmd_file must be a path, got {values['pmd_file']!r}")
+        return PlannerConfig(**values)
+
+    @classmethod
+    def from_yaml(cls, path=None) -> "PlannerConfig":
+        path = Path(path) if path else data_path(DEFAULT_PLANNER_CONFIG)
+        try:
+            data = yaml.safe_load(path.read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise ValueError(f"planner config {path}: cannot be read: {exc}") from None
+        if not isinstance(data, dict) or not isinstance(data.get("planner", {}), dict):
+            raise ValueError(f"planner config {path}: expected a 'planner:' mapping")
+        try:
+            return cls().updated(**data.get("planner", {}))
+        except ValueError as exc:
+            raise ValueError(f"planner config {path}: {exc}") from None
+
+
+@dataclass
+class Node:
+    q: np.ndarray
+    palm: np.ndarray | None  # (x, y, z, alpha) for nodes on the constraint
+    kind: str = "sample"  # start, goal or sample
+
+
+@dataclass
+class PlanResult:
+    success: bool
+    joint_names: list
+    failure_reason: str | None = None
+    message: str = ""
+    waypoints: np.ndarray | None = None  # (W, dof): start, path nodes, goal
+    path: np.ndarray | None = None  # (P, dof): every densified configuration along the path
+    waypoint_index: list = field(default_factory=list)  # index of each waypoint in `path`
+    edge_constrained: list = field(default_factory=list)  # per waypoint edge
+    target_point: np.ndarray | None = None
+    constrained: bool = True
+    use_pmd: bool = True
+    goal_on_subspace: bool = True
+    goal_subspace_residual: float = 0.0
+    stats: dict = field(default_factory=dict)
+    config: dict = field(default_factory=dict)
+
+    def to_json_dict(self) -> dict:
+        arr = lambda a: None if a is None else np.asarray(a).tolist()
+        return {"success": self.success, "failure_reason": self.failure_reason, "message": self.message,
+                "joint_names": list(self.joint_names), "waypoints": arr(self.waypoints),
+                "path": arr(self.path), "waypoint_index": list(self.waypoint_index),
+                "edge_constrained": list(self.edge_constrained), "target_point": arr(self.target_point),
+                "constrained": self.constrained, "use_pmd": self.use_pmd,
+                "goal_on_subspace": self.goal_on_subspace,
+                "goal_subspace_residual": self.goal_subspace_residual, "stats": self.stats,
+                "config": self.config}
+
+
+class PlanningFailure(Exception):
+    def __init__(self, reason, message):
+        super().__init__(message)
+        self.reason = reason
+
+
+class HandArmPlanner:
+    def __init__(self, system: HandArmSystem, config: PlannerConfig | None = None):
+        self.system = system
+        self.config = config or PlannerConfig.from_yaml()
+        self._pmd_cache = {}
+        palm0 = system.model.fk(np.clip(np.zeros(system.model.dof), system.model.lower, system.model.upper))
+        li = system.model.link_index
+        self.palm_to_sight = np.linalg.inv(palm0[li["sah_palm"]]) @ palm0[li["sah_sight"]]
+
+    @classmethod
+    def from_files(cls, urdf=None, scene=None, config=None, collision_config=None) -> "HandArmPlanner":
+        return cls(load_system(urdf, scene, collision_config), PlannerConfig.from_yaml(config))
+
+    # ---------------------------------------------------------------- helpers
+    def _pmd(self, path: str):
+        from .pmd import load_pmd
+
+        full = Path(path)
+        if not full.is_absolute() and not full.is_file():
+            full = data_path(path)
+        if full not in self._pmd_cache:
+            pmd = load_pmd(full)
+            self._pmd_cache[full] = pmd.reorder(self.system.hand_joint_names)
+        return self._pmd_cache[full]
+
+    def _finger_sampler(self, cfg: PlannerConfig, pmd):
+        from .pmd import FingerSampler, UniformFingerSampler
+
+        m, checker = self.system.model, self.system.checker
+        if cfg.use_pmd:
+            return FingerSampler.from_robot(pmd, m, checker)
+        return UniformFingerSampler.from_robot(self.system.hand_joint_names, m, checker)
+
+    def _configuration(self, q, what: str, reason: str) -> np.ndarray:
+        m = self.system.model
+        try:
+            if isinstance(q, dict):
+                q = m.configuration_from_dict(q, what)
+            return m.check_configuration(q, what)
+        except ValueError as exc:
+            raise PlanningFailure(reason, str(exc)) from None
+
+    def _check_valid(self, q, what, reason):
+        problem = self.system.checker.describe(q)
+        if problem:
+            raise PlanningFailure(reason, f"{what} is invalid: {problem}")
+
+    # ---------------------------------------------------------------- planning
+    def plan(self, start, goal, **overrides) -> PlanResult:
+        """Plan from start to goal (19-vectors or {joint: value} dicts); see PlanResult."""
+        t0 = time.perf_counter()
+        names = list(self.system.model.joint_names)
+        try:
+            cfg = self.config.updated(**overrides)
+        except ValueError as exc:
+            return PlanResult(False, names, "invalid_request", str(exc))
+        try:
+            return self._plan(start, goal, cfg, t0)
+        except PlanningFailure as f:
+            return PlanResult(False, names, f.reason, str(f), constrained=cfg.constrained, use_pmd=cfg.use_pmd,
+                              stats={"total_time": time.perf_counter() - t0}, config=_config_dict(cfg))
+
+    def _plan(self, start, goal, cfg: PlannerConfig, t0: float) -> PlanResult:
+        sys_, m = self.system, self.system.model
+        qs = self._configuration(start, "start", "start_invalid")
+        qg = self._configuration(goal, "goal", "goal_invalid")
+        self._check_valid(qs, "start", "start_invalid")
+        self._check_valid(qg, "goal", "goal_invalid")
+        try:
+            pmd = self._pmd(cfg.pmd_file)
+        except (ValueError, OSError) as exc:
+            raise PlanningFailure("invalid_request", f"pmd_file: {exc}") from None
+        rng = np.random.default_rng(cfg.seed)
+        deadline = t0 + cfg.max_time
+
+        goal_palm_pose = sys_.palm_pose(qg)
+        goal_sight = sys_.sight_pose(qg)
+        if cfg.target_point is not None:
+            target = np.array(cfg.target_point)
+        elif sys_.scene.target_point is not None:
+            target = sys_.scene.target_point.copy()
+        else:
+            target = goal_sight[:3, 3] + SIGHT_DISTANCE * goal_sight[:3, 0]
+        constraint = PalmConstraint(target, self.palm_to_sight, goal_sight, cfg.min_target_distance)
+        gap = float(constraint.distance_to_target(goal_sight[:3, 3])[0])
+        if gap < max(cfg.min_target_distance, 1e-6):
+            raise PlanningFailure("target_invalid", f"target_point {target.tolist()} is {gap:.4f} m from the goal's "
+                                  f"palm origin (minimum min_target_distance={cfg.min_target_distance} m)")
+        goal_error = float(constraint.pointing_error(goal_sight))
+        if cfg.constrained and goal_error > 1e-6:
+            raise PlanningFailure("target_invalid", f"target_point {target.tolist()} is not on the goal's line of sight "
+                                  f"(pointing error {goal_error:.3g} rad): the goal cannot satisfy the constraint")
+        sols = sys_.arm_solutions(goal_palm_pose, qg)
+        if len(sols) == 0 or np.abs(sols[0] - qg[sys_.arm_index]).max() > 1e-6:
+            raise PlanningFailure("goal_unreachable", "the IK finds no arm solution for the goal's palm pose")
+
+        # Goal on the PMD subspace: a roadmap node like any other; else connected like the start.
+        _, residual = pmd.project(qg[sys_.hand_index])
+        residual = float(np.max(np.abs(residual)))
+        on_subspace = residual <= cfg.subspace_tolerance
+
+        use_constraint = cfg.constrained
+        start_node = Node(qs, None, "start")
+        goal_node = Node(qg, constraint.coordinates(goal_palm_pose) if use_constraint else None, "goal")
+        local = HandArmLocalPlanner(sys_, constraint if use_constraint else None, cfg.resolution,
+                                    cfg.max_joint_step, cfg.hand_weight)
+        fingers = self._finger_sampler(cfg, pmd)
+        palms = PalmSampler(sys_, constraint if use_constraint else None, qg[sys_.hand_index],
+                            cfg.rho_x, cfg.rho_alpha)
+        start_palm = constraint.coordinates(sys_.palm_pose(qs))
+        goal_palm = constraint.coordinates(goal_palm_pose)
+        timers = {"sampling": 0.0, "local": 0.0}
+        samples = {"palm": 0, "nodes": 0}
+
+        def sample():
+            ts = time.perf_counter()
+            try:
+                if rng.random() < cfg.goal_sample_fraction:
+                    k = 0.0
+                else:
+                    k = float(rng.random())
+                # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
+                ref = goal_palm + k * (start_palm - goal_palm)
+                arm_ref = qg[sys_.arm_index] + k * (qs[sys_.arm_index] - qg[sys_.arm_index])
+                ps = palms.sample(rng, ref[:3], ref[3], k, arm_ref)
+                if ps is None:
+                    return []
+                samples["palm"] += 1
+                hands = fingers.sample(rng, cfg.cloudsize)
+                q = np.empty((len(hands), m.dof))
+                q[:, sys_.arm_index] = ps.arm
+                q[:, sys_.hand_index] = hands
+                ok = sys_.checker.valid(q)
+                nodes = [Node(qi, ps.palm, "sample") for qi in q[ok]]
+                samples["nodes"] += len(nodes)
+                return nodes
+            finally:
+                timers["sampling"] += time.perf_counter() - ts
+
+        def connect(a, b):
+            tl = time.perf_counter()
+            try:
+                return local.connect(a, b)
+            finally:
+                timers["local"] += time.perf_counter() - tl
+
+        if not on_subspace:
+            # Off-subspace goal fingers: its edges still keep the palm on the constraint and
+            # move the fingers linearly in joint space, which connect() does for every edge.
+            pass
+        outcome = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=local.distance,
+                            connect=connect, should_stop=lambda: time.perf_counter() > deadline,
+                            k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability, rng=rng)
+        rm = outcome.roadmap
+        stats = {"nodes": len(rm.nodes), "edges": len(rm.edges), "iterations": outcome.iterations,
+                 "palm_samples": samples["palm"], "local_plans": local.local_plans}
+        if not outcome.success:
+            stats.update(collision_checks=local.collision_checks, sampling_time=timers["sampling"],
+                         local_planning_time=timers["local"], total_time=time.perf_counter() - t0)
+            raise_timeout = PlanningFailure("timeout", f"no path within max_time={cfg.max_time} s "
+                                            f"({len(rm.nodes)} nodes, {len(rm.edges)} edges)")
+            raise_timeout.stats = stats
+            return PlanResult(False, list(m.joint_names), "timeout", str(raise_timeout), target_point=target,
+                              constrained=cfg.constrained, use_pmd=cfg.use_pmd, goal_on_subspace=on_subspace,
+                              goal_subspace_residual=residual, stats=stats, config=_config_dict(cfg))
+        path = outcome.path
+        raw_nodes = len(path)
+        added = 0
+        if cfg.smoothing:
+            path, added = smooth_path(rm, path, local.distance, connect)
+        # Assemble the densified path.
+        dense, index, edge_c = [rm.nodes[path[0]].q[None]], [0], []
+        for a, b in zip(path, path[1:]):
+            e = rm.edge(a, b)
+            pts = e.oriented(rm.nodes[a].q)
+            dense.append(pts[1:])
+            index.append(index[-1] + len(pts) - 1)
+            edge_c.append(bool(e.constrained))
+        dense = np.concatenate(dense)
+        waypoints = np.stack([rm.nodes[i].q for i in path])
+        palm_xyz = sys_.palm_pose(dense)[:, :3, 3]
+        stats.update(
+            collision_checks=local.collision_checks, local_plans=local.local_plans,
+            sampling_time=timers["sampling"], local_planning_time=timers["local"],
+            total_time=time.perf_counter() - t0, path_nodes_before_smoothing=raw_nodes,
+            path_nodes=len(path), smoothing_edges_added=added,
+            path_length=local.path_cost(dense),
+            joint_path_length=float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum()),
+            palm_path_length=float(np.linalg.norm(np.diff(palm_xyz, axis=0), axis=1).sum()),
+            max_pointing_error=float(constraint.pointing_error(sys_.sight_pose(dense[index[1]:])).max())
+            if len(index) > 1 else 0.0)
+        return PlanResult(True, list(m.joint_names), None, "ok", waypoints, dense, index, edge_c, target,
+                          cfg.constrained, cfg.use_pmd, on_subspace, residual, stats, _config_dict(cfg))
+
+
+def _config_dict(cfg: PlannerConfig) -> dict:
+    d = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__ if k != "_RANGES"}
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}

@@ -1,0 +1,1 @@
+"""Planning pieces that know nothing about hands: roadmap, graph search, smoothing."""

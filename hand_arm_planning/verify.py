@@ -1,0 +1,62 @@
+"""An independent check of a planned path, for tests and for users who doubt a result.
+
+It looks only at the configurations the planner returned: the densified path must start
+at the start and end at the goal, move no collision primitive more than `resolution`
+between consecutive configurations (so checking them is checking the motion), stay within
+the joint limits, be collision-free, keep the pointing error below `tolerance` on every
+constrained edge, and have the fingers on the PMD subspace at every waypoint but the start.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .constraint import PalmConstraint
+from .local_planner import HandArmLocalPlanner
+
+
+def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005,
+                tolerance: float = 1e-6, subspace_tolerance: float = 1e-6) -> list[str]:
+    """Problems found (an empty list for a good path)."""
+    problems = []
+    if not result.success:
+        return [f"plan failed: {result.failure_reason}: {result.message}"]
+    path, wp, idx = np.asarray(result.path), np.asarray(result.waypoints), list(result.waypoint_index)
+    m = system.model
+    if np.abs(path[0] - start).max() > 1e-9 or np.abs(wp[0] - start).max() > 1e-9:
+        problems.append("path does not begin at the start")
+    if np.abs(path[-1] - goal).max() > 1e-9 or np.abs(wp[-1] - goal).max() > 1e-9:
+        problems.append("path does not end at the goal")
+    if len(idx) != len(wp) or np.abs(path[idx] - wp).max() > 1e-12:
+        problems.append("waypoints are not on the densified path")
+    lp = HandArmLocalPlanner(system, None, resolution)
+    gp = system.checker.geometry_poses(path)
+    steps = [lp.max_displacement(gp[i:i + 2]) for i in range(len(path) - 1)]
+    if steps and max(steps) > resolution * (1 + 1e-9):
+        problems.append(f"a primitive moves {max(steps) * 1000:.2f} mm between checks (> {resolution * 1000:.2f} mm)")
+    inside = m.within_limits(path)
+    if not np.all(inside):
+        problems.append(f"{np.sum(~inside)} configurations outside joint limits, first: "
+                        + "; ".join(m.limit_violations(path[np.argmin(inside)])))
+    colliding = system.checker.in_collision(path)
+    if np.any(colliding):
+        bad = path[np.argmax(colliding)]
+        problems.append(f"{colliding.sum()} configurations in collision, first: "
+                        + ", ".join(str(p) for p in system.checker.colliding_pairs(bad)))
+    if result.constrained:
+        target = np.asarray(result.target_point)
+        sight = system.sight_pose(path)
+        c = PalmConstraint(target, np.eye(4), sight[-1])
+        err = c.pointing_error(sight)
+        for e, (a, b) in enumerate(zip(idx, idx[1:])):
+            if result.edge_constrained[e]:
+                worst = err[a:b + 1].max()
+                if worst > tolerance:
+                    problems.append(f"edge {e}: pointing error {worst:.3g} rad > {tolerance:g}")
+    if pmd is not None and result.use_pmd:
+        for i, q in enumerate(wp[1:], start=1):
+            if i == len(wp) - 1 and not result.goal_on_subspace:
+                continue
+            _, res = pmd.project(q[system.hand_index])
+            if np.abs(res).max() > subspace_tolerance:
+                problems.append(f"waypoint {i}: fingers {np.abs(res).max():.3g} rad off the PMD subspace")
+    return problems
