@@ -16,6 +16,7 @@ Units are radians, flexion positive (the URDF's). No ROS here.
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -297,7 +298,7 @@ def load_pmd(path) -> PmdSet:
         raise ValueError(f"PMD file {path}: field 'directions' must be a non-empty list of vectors")
     if len(dirs) > n:
         raise ValueError(f"PMD file {path}: {len(dirs)} directions for {n} joints")
-    cols = [_vector({"d": d}, "d", path, None) for d in dirs] if False else []
+    cols = []
     for j, d in enumerate(dirs):
         if not isinstance(d, list):
             raise ValueError(f"PMD file {path}: field 'directions'[{j}] must be a list of {n} numbers")
@@ -339,7 +340,7 @@ def save_pmd(pmd: PmdSet, path, header: str = "") -> Path:
     lines = [("# " + h).rstrip() for h in header.splitlines()] if header else []
     lines += [f"format: {FORMAT}", f"name: {pmd.name}"]
     if pmd.source:
-        lines.append(f"source: {yaml.safe_dump(pmd.source, default_style=None, width=1000).strip().removesuffix('...').strip()}")
+        lines.append(f"source: {json.dumps(pmd.source)}")
     lines.append("joint_names: [" + ", ".join(pmd.joint_names) + "]")
     lines.append("mean: " + _fmt(pmd.mean))
     lines.append("directions:")
