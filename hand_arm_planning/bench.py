@@ -64,3 +64,34 @@ def kernel_figures(seed: int = 0, repeats: int = 7) -> dict:
         "collision_batch_size": 100,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
     }
+
+
+VARIANTS = {"constrained": {}, "unconstrained": {"constrained": False}, "no_pmd": {"use_pmd": False}}
+
+
+def planner_figures(runs=30, max_time=10.0, scene=None, variants=("constrained", "unconstrained")) -> str:
+    """A markdown table of seeded planner runs per variant on the scene's start/goal."""
+    from .planner import HandArmPlanner
+    from .system import load_system
+
+    if runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {runs}")
+    system = load_system(scene=scene)
+    planner = HandArmPlanner(system)
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    lines = [f"{runs} seeds per variant, max_time {max_time} s, scene {system.scene.name}; "
+             f"{platform.machine()}, {os.cpu_count()} cores",
+             "", "| variant | success | nodes | sampling time [s] | total time [s] | median total [s] |",
+             "|---|---|---|---|---|---|"]
+    for name in variants:
+        rows = []
+        for seed in range(runs):
+            r = planner.plan(start, goal, seed=seed, max_time=max_time, **VARIANTS[name])
+            rows.append((r.success, r.stats.get("nodes", 0), r.stats.get("sampling_time", 0.0),
+                         r.stats.get("total_time", 0.0)))
+        ok = np.array([x[0] for x in rows])
+        nodes, samp, tot = (np.array([x[i] for x in rows], float) for i in (1, 2, 3))
+        f = lambda a: f"{a.mean():.2f} +- {a.std():.2f}"
+        lines.append(f"| {name} | {ok.mean() * 100:.0f} % | {nodes.mean():.0f} +- {nodes.std():.0f} | {f(samp)} | "
+                     f"{f(tot)} | {np.median(tot):.2f} |")
+    return "\n".join(lines)

@@ -53,6 +53,66 @@ def cmd_bench_kernels(args) -> int:
     return 0
 
 
+def _load_configuration(system, value, what):
+    """A scene configuration name, or a JSON file / inline JSON object {joint: radians}."""
+    from pathlib import Path
+
+    text = value
+    if value.endswith(".json") or Path(value).is_file():
+        try:
+            text = Path(value).read_text()
+        except OSError as exc:
+            raise ValueError(f"--{what}: cannot read {value}: {exc}") from None
+    if text.lstrip().startswith("{"):
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--{what}: not valid JSON: {exc}") from None
+        return system.model.configuration_from_dict(data, what)
+    return system.scene.configuration(value)
+
+
+def cmd_plan(args) -> int:
+    """Plan from the start to the goal configuration and write the result as JSON."""
+    from pathlib import Path
+
+    from .planner import HandArmPlanner, PlannerConfig
+
+    system = _system(args)
+    planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
+    start = _load_configuration(system, args.start, "start")
+    goal = _load_configuration(system, args.goal, "goal")
+    overrides = {}
+    if args.no_constraint:
+        overrides["constrained"] = False
+    if args.no_pmd:
+        overrides["use_pmd"] = False
+    for key in ("seed", "max_time", "pmd_file", "cloudsize", "k_neighbors"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    result = planner.plan(start, goal, **overrides)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result.to_json_dict(), indent=1))
+    s = result.stats
+    if result.success:
+        print(f"success: {s['nodes']} nodes, {s['edges']} edges, sampling {s['sampling_time']:.3f} s, "
+              f"total {s['total_time']:.3f} s, path length {s['path_length']:.3f}, "
+              f"{len(result.waypoints)} waypoints, max pointing error {s['max_pointing_error']:.2e} rad -> {out}")
+        return 0
+    print(f"failure ({result.failure_reason}): {result.message} -> {out}", file=sys.stderr)
+    return 1
+
+
+def cmd_bench_plan(args) -> int:
+    from .bench import planner_figures
+
+    report = planner_figures(runs=args.runs, max_time=args.max_time, scene=args.scene,
+                             variants=args.variants)
+    print(report)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hand-arm-plan",
@@ -88,6 +148,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--repeats", type=int, default=7, help="timed repeats; medians are reported (default 7)")
     p.set_defaults(func=cmd_bench_kernels)
+
+    p = sub.add_parser("plan", help="plan a reach-to-grasp motion and write it as JSON",
+                       description=cmd_plan.__doc__ + " START/GOAL: a configuration name of the scene, a JSON "
+                       "file or an inline JSON object {joint_name: radians}.")
+    files(p)
+    p.add_argument("--start", default="start", help="start configuration (default: the scene's 'start')")
+    p.add_argument("--goal", default="goal", help="goal configuration (default: the scene's 'goal')")
+    p.add_argument("--config", help="planner defaults YAML (default: the installed config/planner.yaml)")
+    p.add_argument("--no-constraint", action="store_true", help="baseline: palm orientation uniform over SO(3)")
+    p.add_argument("--no-pmd", action="store_true", help="baseline: fingers uniform in their 13 joint limits")
+    p.add_argument("--seed", type=int, help="random seed (default from the config: 0)")
+    p.add_argument("--max-time", type=float, help="time limit in seconds (default from the config: 10)")
+    p.add_argument("--pmd-file", help="PMD set YAML (default from the config: config/pmd_sah_paper.yaml)")
+    p.add_argument("--cloudsize", type=int, help="finger samples per palm sample (default 3)")
+    p.add_argument("--k-neighbors", type=int, help="neighbours tried per node (default 10)")
+    p.add_argument("--out", required=True, help="output JSON file")
+    p.set_defaults(func=cmd_plan)
+
+    p = bsub.add_parser("plan", help="seeded planner runs with and without the constraint",
+                        description="N seeded runs of each variant on the scene's start/goal: success rate, "
+                                    "nodes, sampling and total time (mean +- std, median).")
+    p.add_argument("--runs", type=int, default=30, help="seeds per variant (default 30)")
+    p.add_argument("--max-time", type=float, default=10.0, help="time limit per run in s (default 10)")
+    p.add_argument("--scene", help="scene YAML (default: two_cans)")
+    p.add_argument("--variants", nargs="+", default=["constrained", "unconstrained"],
+                   choices=["constrained", "unconstrained", "no_pmd"], help="variants to run")
+    p.set_defaults(func=cmd_bench_plan)
 
     try:
         from . import pmd_cli

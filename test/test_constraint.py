@@ -1,0 +1,62 @@
+"""The palm constraint's equations against forward kinematics."""
+import numpy as np
+import pytest
+
+from hand_arm_planning.constraint import PalmConstraint
+from hand_arm_planning.ik import TX90_LIMITS, tx90_fk, tx90_ik_branches
+
+
+@pytest.fixture(scope="module")
+def setup(system):
+    m = system.model
+    goal = system.scene.configuration("goal")
+    sight = system.sight_pose(goal)
+    target = sight[:3, 3] + 0.14 * sight[:3, 0]
+    q0 = np.clip(np.zeros(m.dof), m.lower, m.upper)
+    poses = m.fk(q0)
+    p2s = np.linalg.inv(poses[m.link_index["sah_palm"]]) @ poses[m.link_index["sah_sight"]]
+    return system, PalmConstraint(target, p2s, sight), goal
+
+
+def test_map_points_x_p_at_target_through_fk(setup):
+    system, c, goal = setup
+    rng = np.random.default_rng(0)
+    xyz = c.target + rng.uniform(-0.3, 0.3, (400, 3))
+    xyz = xyz[c.distance_to_target(xyz) > 0.05]
+    alpha = rng.uniform(-np.pi, np.pi, len(xyz))
+    palms = c.palm_pose_on_constraint(xyz, alpha)
+    checked = 0
+    for palm, p, a in zip(palms, xyz, alpha):
+        sols = system.arm_solutions(palm)
+        if not len(sols):
+            continue
+        q = goal.copy()
+        q[system.arm_index] = sols[0]
+        sight = system.sight_pose(q)  # through the URDF, not the constraint's own transform
+        assert np.allclose(sight[:3, 3], p, atol=1e-9)
+        assert c.pointing_error(sight) < 1e-9
+        assert np.allclose(c.coordinates(system.palm_pose(q)), [*p, a], atol=1e-8)
+        checked += 1
+    assert checked > 50
+
+
+def test_goal_has_alpha_zero_and_error_of_a_turned_palm(setup):
+    system, c, goal = setup
+    coords = c.coordinates(system.palm_pose(goal))
+    assert abs(coords[3]) < 1e-12
+    turned = goal.copy()
+    turned[system.model.joint_index("joint_6")] += 0.0  # roll about the flange z is not about x_p
+    turned[system.model.joint_index("joint_5")] += 0.2
+    assert c.pointing_error(system.sight_pose(turned)) > 0.05
+    with pytest.raises(ValueError, match="target point"):
+        c.palm_pose_on_constraint(c.target[None], [0.0])
+
+
+def test_batched_branches_match_fk():
+    rng = np.random.default_rng(2)
+    q = rng.uniform(TX90_LIMITS[:, 0], TX90_LIMITS[:, 1], (2000, 6))
+    br, ok = tx90_ik_branches(tx90_fk(q))
+    err = np.abs(tx90_fk(br.reshape(-1, 6)).reshape(-1, 8, 4, 4) - tx90_fk(q)[:, None]).max(axis=(2, 3))
+    assert err[ok].max() < 1e-9
+    wrapped = np.abs(np.angle(np.exp(1j * (br - q[:, None])))).max(axis=2)
+    assert np.all(wrapped.min(axis=1) < 1e-7)  # the generating configuration's branch is there

@@ -1,0 +1,131 @@
+"""The planner on the paper's two-can task: paths checked by the independent verifier."""
+import json
+
+import numpy as np
+import pytest
+
+from hand_arm_planning.planner import FAILURE_REASONS, HandArmPlanner
+from hand_arm_planning.verify import verify_plan
+
+
+@pytest.fixture(scope="module")
+def planner(system):
+    return HandArmPlanner(system)
+
+
+@pytest.fixture(scope="module")
+def task(system):
+    return system.scene.configuration("start"), system.scene.configuration("goal")
+
+
+@pytest.fixture(scope="module")
+def pmd(planner):
+    return planner._pmd(planner.config.pmd_file)
+
+
+@pytest.mark.parametrize("variant", [{}, {"constrained": False}, {"use_pmd": False}])
+def test_plans_are_valid(planner, task, pmd, variant):
+    start, goal = task
+    r = planner.plan(start, goal, seed=1, max_time=60, **variant)
+    assert r.success, r.message
+    assert verify_plan(planner.system, r, start, goal, pmd) == []
+    assert r.constrained == variant.get("constrained", True)
+    s = r.stats
+    for key in ("nodes", "edges", "collision_checks", "sampling_time", "local_planning_time",
+                "total_time", "path_length"):
+        assert key in s
+    assert s["nodes"] >= 2 and s["path_length"] > 0
+    if r.constrained:
+        # Every configuration after the start's edge points at P_W.
+        assert s["max_pointing_error"] < 1e-6
+        assert r.edge_constrained[0] is False and all(r.edge_constrained[1:])
+
+
+def test_same_seed_same_path(planner, task):
+    a = planner.plan(*task, seed=3, max_time=60)
+    b = planner.plan(*task, seed=3, max_time=60)
+    assert a.success and b.success
+    assert np.array_equal(a.path, b.path)
+
+
+def test_verifier_catches_a_broken_path(planner, task, pmd):
+    start, goal = task
+    r = planner.plan(start, goal, seed=1, max_time=60)
+    r.path = r.path.copy()
+    mid = r.waypoint_index[1] + (r.waypoint_index[2] - r.waypoint_index[1]) // 2
+    r.path[mid, 4] += 0.3  # kink the arm in a constrained edge
+    problems = verify_plan(planner.system, r, start, goal, pmd)
+    assert any("pointing error" in p for p in problems)
+    assert any("moves" in p for p in problems)
+
+
+def test_off_subspace_goal_fingers(planner, task, pmd):
+    start, goal = task
+    goal = goal.copy()
+    goal[planner.system.model.joint_index("sah_middle_base")] = 0.05  # the PMDs fix it at 0
+    assert planner.system.checker.is_valid(goal)
+    r = planner.plan(start, goal, seed=1, max_time=60)
+    assert r.success, r.message
+    assert not r.goal_on_subspace and r.goal_subspace_residual > 1e-3
+    assert verify_plan(planner.system, r, start, goal, pmd) == []
+
+
+def _colliding_goal(planner, goal):
+    q = goal.copy()
+    q[planner.system.model.joint_index("sah_thumb_proximal")] = np.radians(70)
+    return q
+
+
+@pytest.mark.parametrize("make, reason, text", [
+    (lambda p, s, g: (s[:5], g), "start_invalid", "start has 5 values"),
+    (lambda p, s, g: (s, np.where(np.arange(19) == 2, np.nan, g)), "goal_invalid", "joint_3"),
+    (lambda p, s, g: (np.where(np.arange(19) == 0, 9.0, s), g), "start_invalid", "joint_1=9 outside"),
+    (lambda p, s, g: (s, {"joint_1": 0.0}), "goal_invalid", "missing joint"),
+    (lambda p, s, g: (s, {**dict(zip(p.system.model.joint_names, g)), "wrist": 1.0}), "goal_invalid", "unknown joint"),
+])
+def test_bad_start_and_goal(planner, task, make, reason, text):
+    start, goal = make(planner, *task)
+    r = planner.plan(start, goal)
+    assert not r.success and r.failure_reason == reason and text in r.message
+    assert r.failure_reason in FAILURE_REASONS
+
+
+def test_goal_in_collision_names_the_pair(planner, task):
+    start, goal = task
+    r = planner.plan(start, _colliding_goal(planner, goal))
+    assert r.failure_reason == "goal_invalid"
+    assert "in collision: " in r.message and "sah_thumb_distal_link <->" in r.message
+
+
+@pytest.mark.parametrize("overrides, text", [
+    ({"max_time": 0}, "max_time"), ({"max_time": -1}, "max_time"), ({"cloudsize": 0}, "cloudsize"),
+    ({"k_neighbors": 2.5}, "k_neighbors"), ({"resolution": "fine"}, "resolution"),
+    ({"rho_x": [0.1]}, "rho_x"), ({"colour": 1}, "unknown planner parameter"),
+    ({"target_point": [0, 1]}, "target_point"), ({"pmd_file": "/nope.yaml"}, "pmd_file"),
+])
+def test_bad_overrides(planner, task, overrides, text):
+    r = planner.plan(*task, **overrides)
+    assert not r.success and r.failure_reason == "invalid_request" and text in r.message
+
+
+def test_target_on_the_palm_and_timeout(planner, task, system):
+    start, goal = task
+    palm = system.palm_pose(goal)[:3, 3]
+    r = planner.plan(start, goal, target_point=palm.tolist())
+    assert r.failure_reason == "target_invalid" and "target_point" in r.message
+    off = planner.plan(start, goal, target_point=(palm + [0.0, 0.0, 0.3]).tolist())
+    assert off.failure_reason == "target_invalid" and "line of sight" in off.message
+    t = planner.plan(start, goal, max_time=0.05, seed=2)
+    assert not t.success and t.failure_reason == "timeout"
+
+
+def test_cli_plan_writes_json(tmp_path):
+    from hand_arm_planning.cli import main
+
+    out = tmp_path / "plan.json"
+    assert main(["plan", "--seed", "1", "--max-time", "60", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    for key in ("joint_names", "waypoints", "target_point", "constrained", "stats"):
+        assert key in data
+    assert len(data["joint_names"]) == 19 and data["success"] and len(data["waypoints"][0]) == 19
+    assert main(["plan", "--start", "nowhere", "--out", str(out)]) == 2

@@ -1,0 +1,71 @@
+"""The generic PRM, A* and smoothing on a 2-D toy: no hands involved."""
+import numpy as np
+
+from hand_arm_planning.planning.graph import UnionFind, astar
+from hand_arm_planning.planning.prm import build_prm, smooth_path
+
+
+class Seg:
+    def __init__(self, cost):
+        self.cost = cost
+
+
+def toy_problem(seed):
+    """Unit square with a wall at x = 0.5 that has a gap at y in [0.8, 0.9]."""
+    rng = np.random.default_rng(seed)
+
+    def free(p):
+        return not (0.45 < p[0] < 0.55 and not (0.8 < p[1] < 0.9))
+
+    def connect(a, b):
+        n = int(np.ceil(np.linalg.norm(b - a) / 0.005)) + 1
+        pts = a + np.linspace(0, 1, n)[:, None] * (b - a)
+        return Seg(float(np.linalg.norm(b - a))) if all(free(p) for p in pts) else None
+
+    def sample():
+        p = rng.uniform(0, 1, 2)
+        return [p] if free(p) else []
+
+    dist = lambda keys, k: np.linalg.norm(keys - k, axis=1)
+    return rng, free, connect, sample, dist
+
+
+def test_prm_finds_a_path_through_the_gap_and_smoothing_shortens_it():
+    rng, free, connect, sample, dist = toy_problem(0)
+    start, goal = np.array([0.1, 0.1]), np.array([0.9, 0.1])
+    out = build_prm(start, goal, key=lambda n: n, sample=sample, distance=dist, connect=connect,
+                    should_stop=lambda: False, k_neighbors=8, rng=rng)
+    assert out.success
+    nodes = [out.roadmap.nodes[i] for i in out.path]
+    assert np.array_equal(nodes[0], start) and np.array_equal(nodes[-1], goal)
+    for a, b in zip(out.path, out.path[1:]):
+        assert connect(out.roadmap.nodes[a], out.roadmap.nodes[b]) is not None
+    # The path must pass through the gap.
+    assert any(n[1] > 0.75 for n in nodes)
+    length = lambda p: sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
+    smoothed, _ = smooth_path(out.roadmap, out.path, dist, connect)
+    assert smoothed[0] == out.path[0] and smoothed[-1] == out.path[-1]
+    assert length(smoothed) <= length(out.path) + 1e-12
+
+
+def test_prm_stops_when_told():
+    rng, free, connect, sample, dist = toy_problem(1)
+    calls = []
+    out = build_prm(np.array([0.1, 0.1]), np.array([0.9, 0.1]), key=lambda n: n, sample=lambda: [],
+                    distance=dist, connect=connect, should_stop=lambda: calls.append(1) or len(calls) > 5,
+                    rng=rng)
+    assert not out.success and out.path is None and len(calls) == 6
+
+
+def test_union_find_and_astar():
+    uf = UnionFind()
+    for _ in range(4):
+        uf.add()
+    uf.union(0, 1)
+    uf.union(2, 3)
+    assert uf.same(0, 1) and not uf.same(1, 2)
+    uf.union(1, 3)
+    assert uf.same(0, 2)
+    adj = {0: {1: 1.0, 2: 5.0}, 1: {0: 1.0, 2: 1.0}, 2: {0: 5.0, 1: 1.0, 3: 1.0}, 3: {2: 1.0}, 4: {}}
+    assert astar(adj, 0, 3, lambda n: 0.0) == [0, 1, 2, 3]
+    assert astar(adj, 0, 4, lambda n: 0.0) is None
