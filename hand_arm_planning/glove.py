@@ -30,6 +30,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .yamlio import read_yaml_mapping
+
 MAPPING_FORMAT = "hand_arm_planning/glove-mapping-v1"
 _MISSING = {"", "nan", "NaN", "NAN", "na", "NA", "N/A", "null", "None"}
 
@@ -99,14 +101,7 @@ def load_mapping(path, joint_names=None) -> GloveMapping:
     """Read a glove mapping YAML. joint_names: the required target joints and their order
     (default: the file's own `joint_names`, or its `joints` keys in file order)."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"glove mapping {path}: cannot be read: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f"glove mapping {path}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"glove mapping {path}: expected a mapping at the top level")
+    data = read_yaml_mapping(path, "glove mapping")
     if data.get("format") != MAPPING_FORMAT:
         raise ValueError(f"glove mapping {path}: unknown format {data.get('format')!r} "
                          f"(expected {MAPPING_FORMAT!r})")

@@ -25,6 +25,8 @@ from typing import Callable, Optional
 import numpy as np
 import yaml
 
+from .yamlio import read_yaml_mapping
+
 FORMAT = "hand_arm_planning/pmd-v1"
 # The SAH's 13 independent joints in the paper's Table I order.
 SAH_JOINTS = ["sah_thumb_roll", "sah_thumb_base", "sah_thumb_proximal", "sah_thumb_medium",
@@ -275,14 +277,7 @@ def _vector(data, key, path, length=None):
 def load_pmd(path) -> PmdSet:
     """Read a hand_arm_planning/pmd-v1 YAML file (see docs/pmd.md)."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"PMD file {path}: cannot be read: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f"PMD file {path}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"PMD file {path}: expected a mapping at the top level")
+    data = read_yaml_mapping(path, "PMD file")
     fmt = data.get("format")
     if fmt != FORMAT:
         raise ValueError(f"PMD file {path}: unknown format {fmt!r} (expected {FORMAT!r})")

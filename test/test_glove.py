@@ -1,7 +1,6 @@
 """Tests for hand_arm_planning.glove (glove CSV -> SAH postures via a mapping YAML)."""
 
 import gzip
-import os
 from pathlib import Path
 
 import numpy as np
@@ -13,13 +12,7 @@ from hand_arm_planning.glove import (GloveMapping, apply_mapping, load_glove_pos
 from hand_arm_planning.pmd import SAH_JOINTS
 from hand_arm_planning.resources import data_path
 
-REPO = Path(__file__).resolve().parents[1]
-GLOVE_DIR = Path(os.environ.get("HAND_ARM_PLANNING_GLOVE_DIR")
-                 or REPO.parent / "shared/data/glove")
-GLOVE_CSV = GLOVE_DIR / "cyberglove_reach_to_grasp.csv.gz"
-needs_glove = pytest.mark.skipif(
-    not GLOVE_CSV.is_file(),
-    reason=f"glove recordings not found at {GLOVE_CSV} (set HAND_ARM_PLANNING_GLOVE_DIR)")
+from glove_data import GLOVE_CSV, GLOVE_DIR, REPO, needs_glove  # noqa: F401
 
 MAPPING = data_path("config/glove_mapping_cyberglove.yaml")
 COLUMNS = ["thumb_rot", "thumb_mcp", "thumb_ip", "thumb_abd", "index_mcp", "index_pip", "index_dip",

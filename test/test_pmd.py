@@ -2,7 +2,6 @@
 `pmd fit` / `pmd show` commands."""
 
 import argparse
-import os
 from pathlib import Path
 
 import numpy as np
@@ -14,13 +13,7 @@ from hand_arm_planning.pmd import (FORMAT, SAH_JOINTS, FingerSampler, PmdSet, Sa
                                    load_pmd, save_pmd)
 from hand_arm_planning.resources import data_path
 
-REPO = Path(__file__).resolve().parents[1]
-GLOVE_DIR = Path(os.environ.get("HAND_ARM_PLANNING_GLOVE_DIR")
-                 or REPO.parent / "shared/data/glove")
-GLOVE_CSV = GLOVE_DIR / "cyberglove_reach_to_grasp.csv.gz"
-needs_glove = pytest.mark.skipif(
-    not GLOVE_CSV.is_file(),
-    reason=f"glove recordings not found at {GLOVE_CSV} (set HAND_ARM_PLANNING_GLOVE_DIR)")
+from glove_data import GLOVE_CSV, GLOVE_DIR, REPO, needs_glove  # noqa: F401
 
 
 def _orthonormal(rng, d, k):
