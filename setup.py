@@ -24,7 +24,7 @@ setup(
     packages=find_packages(exclude=["test", "test.*"]),
     data_files=data_files(),
     python_requires=">=3.10",
-    install_requires=["setuptools", "numpy", "python-fcl", "yourdfpy", "PyYAML", "matplotlib"],
+    install_requires=["setuptools", "numpy", "python-fcl", "yourdfpy", "PyYAML", "matplotlib", "toppra"],
     extras_require={"test": ["pytest"],
                     "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"]},
     zip_safe=True,
@@ -35,6 +35,8 @@ setup(
     entry_points={
         "console_scripts": [
             "hand-arm-plan = hand_arm_planning.cli:main",
+            "planner_node = hand_arm_planning.ros.planner_node:main",
+            "fake_controller = hand_arm_planning.ros.fake_controller:main",
         ],
     },
 )

@@ -1,20 +1,23 @@
-# Defaults of the planner (hand-arm-plan plan, the Python API and the ROS node).
-# Every key can be overridden per request. Units: m, rad, s.
-planner:
-  cloudsize: 3              # finger samples per palm sample (paper: 3)
-  k_neighbors: 10           # K of ConnectSample (Kautham's default for the paper's problem)
-  max_time: 10.0            # s; failure (timeout) after this (paper: 300)
-  resolution: 0.005         # m; no collision primitive moves more than this between checks
-  max_joint_step: 0.2       # rad; an arm joint jumping more between checks invalidates an edge
-  rho_x: [0.05, 0.20]       # m; palm cube half-size rho_x = rho_x[0] + k rho_x[1] (paper: 5 + 20k cm)
-  rho_alpha: [0.7853981633974483, 0.7853981633974483]  # rad; pi/4 + k pi/4
-  goal_sample_fraction: 0.5 # share of palm samples drawn around the goal (k = 0)
-  endpoint_probability: 0.1 # chance of also trying the start and goal as neighbours
-  min_target_distance: 0.05 # m; palm origins closer to P_W are rejected
-  hand_weight: 0.5          # weight of the hand joints in the joint-space distance
-  subspace_tolerance: 1.0e-6  # rad; a goal posture farther from the PMD subspace is "off" it
-  smoothing: true
-  constrained: true         # the palm constraint (false: the unconstrained baseline)
-  use_pmd: true             # PMD fingers (false: uniform in the 13 joint limits)
-  pmd_file: config/pmd_sah_paper.yaml   # relative paths: to the package's share directory
-  seed: 0
+# Defaults of the planner: used by `hand-arm-plan plan`, the Python API
+# (PlannerConfig.from_yaml) and the ROS node (ros2 run hand_arm_planning planner_node
+# --ros-args --params-file config/planner.yaml). Units: m, rad, s.
+# Every planner key can be overridden per request.
+hand_arm_planner:
+  ros__parameters:
+    cloudsize: 3              # finger samples per palm sample (paper: 3)
+    k_neighbors: 10           # K of ConnectSample (Kautham's default for the paper's problem)
+    max_time: 10.0            # s; failure (timeout) after this (paper: 300)
+    resolution: 0.005         # m; no collision primitive moves more than this between checks
+    max_joint_step: 0.2       # rad; an arm joint jumping more between checks invalidates an edge
+    rho_x: [0.05, 0.20]       # m; palm cube half-size rho_x = rho_x[0] + k rho_x[1] (paper: 5 + 20k cm)
+    rho_alpha: [0.7853981633974483, 0.7853981633974483]  # rad; pi/4 + k pi/4
+    goal_sample_fraction: 0.5 # share of palm samples drawn around the goal (k = 0)
+    endpoint_probability: 0.1 # chance of also trying the start and goal as neighbours
+    min_target_distance: 0.05 # m; palm origins closer to P_W are rejected
+    hand_weight: 0.5          # weight of the hand joints in the joint-space distance
+    subspace_tolerance: 1.0e-6  # rad; a goal posture farther from the PMD subspace is "off" it
+    smoothing: true
+    constrained: true         # the palm constraint (false: the unconstrained baseline)
+    use_pmd: true             # PMD fingers (false: uniform in the 13 joint limits)
+    pmd_file: config/pmd_sah_paper.yaml   # relative paths: to the package's share directory
+    seed: 0

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import platform
+import sys
 import time
 
 import numpy as np
@@ -87,8 +88,10 @@ def planner_figures(runs=30, max_time=10.0, scene=None, variants=("constrained",
         rows = []
         for seed in range(runs):
             r = planner.plan(start, goal, seed=seed, max_time=max_time, **VARIANTS[name])
+            print(f"\r{name}: run {seed + 1}/{runs}", end="", file=sys.stderr, flush=True)
             rows.append((r.success, r.stats.get("nodes", 0), r.stats.get("sampling_time", 0.0),
                          r.stats.get("total_time", 0.0)))
+        print(file=sys.stderr)
         ok = np.array([x[0] for x in rows])
         nodes, samp, tot = (np.array([x[i] for x in rows], float) for i in (1, 2, 3))
         f = lambda a: f"{a.mean():.2f} +- {a.std():.2f}"

@@ -23,7 +23,7 @@ from .resources import DEFAULT_PLANNER_CONFIG, data_path
 from .system import HandArmSystem, load_system
 
 FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
-                   "target_invalid", "timeout")
+                   "target_invalid", "timeout", "cancelled")
 
 
 @dataclass
@@ -100,15 +100,22 @@ class PlannerConfig:
 
     @classmethod
     def from_yaml(cls, path=None) -> "PlannerConfig":
+        """Planner keys of a ROS parameters file (`hand_arm_planner: ros__parameters:` or
+        `/**: ros__parameters:`); other keys there (the node's own) are ignored."""
+        from .yamlio import read_yaml_mapping
+
         path = Path(path) if path else data_path(DEFAULT_PLANNER_CONFIG)
+        data = read_yaml_mapping(path, "planner config")
+        section = None
+        for node in ("hand_arm_planner", "/**"):
+            if isinstance(data.get(node), dict) and isinstance(data[node].get("ros__parameters"), dict):
+                section = data[node]["ros__parameters"]
+                break
+        if section is None:
+            raise ValueError(f"planner config {path}: expected 'hand_arm_planner: ros__parameters:' mapping")
+        known = set(cls.__dataclass_fields__) - {"_RANGES"}
         try:
-            data = yaml.safe_load(path.read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise ValueError(f"planner config {path}: cannot be read: {exc}") from None
-        if not isinstance(data, dict) or not isinstance(data.get("planner", {}), dict):
-            raise ValueError(f"planner config {path}: expected a 'planner:' mapping")
-        try:
-            return cls().updated(**data.get("planner", {}))
+            return cls().updated(**{k: v for k, v in section.items() if k in known})
         except ValueError as exc:
             raise ValueError(f"planner config {path}: {exc}") from None
 
@@ -204,8 +211,11 @@ class HandArmPlanner:
             raise PlanningFailure(reason, f"{what} is invalid: {problem}")
 
     # ---------------------------------------------------------------- planning
-    def plan(self, start, goal, **overrides) -> PlanResult:
-        """Plan from start to goal (19-vectors or {joint: value} dicts); see PlanResult."""
+    def plan(self, start, goal, cancel=None, **overrides) -> PlanResult:
+        """Plan from start to goal (19-vectors or {joint: value} dicts); see PlanResult.
+
+        cancel: an optional threading.Event; once set, planning stops within one roadmap
+        iteration and returns failure_reason 'cancelled'."""
         t0 = time.perf_counter()
         names = list(self.system.model.joint_names)
         try:
@@ -213,12 +223,12 @@ class HandArmPlanner:
         except ValueError as exc:
             return PlanResult(False, names, "invalid_request", str(exc))
         try:
-            return self._plan(start, goal, cfg, t0)
+            return self._plan(start, goal, cfg, t0, cancel)
         except PlanningFailure as f:
             return PlanResult(False, names, f.reason, str(f), constrained=cfg.constrained, use_pmd=cfg.use_pmd,
                               stats={"total_time": time.perf_counter() - t0}, config=_config_dict(cfg))
 
-    def _plan(self, start, goal, cfg: PlannerConfig, t0: float) -> PlanResult:
+    def _plan(self, start, goal, cfg: PlannerConfig, t0: float, cancel=None) -> PlanResult:
         sys_, m = self.system, self.system.model
         qs = self._configuration(start, "start", "start_invalid")
         qg = self._configuration(goal, "goal", "goal_invalid")
@@ -288,7 +298,8 @@ class HandArmPlanner:
                 q = np.empty((len(hands), m.dof))
                 q[:, sys_.arm_index] = ps.arm
                 q[:, sys_.hand_index] = hands
-                ok = sys_.checker.valid(q)
+                # The finger samplers already rejected hand self-collisions.
+                ok = sys_.checker.valid(q, categories=("environment", "arm", "hand_arm"))
                 nodes = [Node(qi, ps.palm, "sample") for qi in q[ok]]
                 samples["nodes"] += len(nodes)
                 return nodes
@@ -307,7 +318,8 @@ class HandArmPlanner:
             # move the fingers linearly in joint space, which connect() does for every edge.
             pass
         outcome = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=local.distance,
-                            connect=connect, should_stop=lambda: time.perf_counter() > deadline,
+                            connect=connect, should_stop=lambda: time.perf_counter() > deadline or (
+                                cancel is not None and cancel.is_set()),
                             k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability, rng=rng)
         rm = outcome.roadmap
         stats = {"nodes": len(rm.nodes), "edges": len(rm.edges), "iterations": outcome.iterations,
@@ -315,10 +327,12 @@ class HandArmPlanner:
         if not outcome.success:
             stats.update(collision_checks=local.collision_checks, sampling_time=timers["sampling"],
                          local_planning_time=timers["local"], total_time=time.perf_counter() - t0)
-            raise_timeout = PlanningFailure("timeout", f"no path within max_time={cfg.max_time} s "
-                                            f"({len(rm.nodes)} nodes, {len(rm.edges)} edges)")
-            raise_timeout.stats = stats
-            return PlanResult(False, list(m.joint_names), "timeout", str(raise_timeout), target_point=target,
+            if cancel is not None and cancel.is_set():
+                reason, message = "cancelled", f"cancelled after {stats['total_time']:.2f} s"
+            else:
+                reason, message = "timeout", (f"no path within max_time={cfg.max_time} s "
+                                              f"({len(rm.nodes)} nodes, {len(rm.edges)} edges)")
+            return PlanResult(False, list(m.joint_names), reason, message, target_point=target,
                               constrained=cfg.constrained, use_pmd=cfg.use_pmd, goal_on_subspace=on_subspace,
                               goal_subspace_residual=residual, stats=stats, config=_config_dict(cfg))
         path = outcome.path

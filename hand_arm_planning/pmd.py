@@ -382,7 +382,7 @@ def robot_limits(model, joint_names):
 class _RejectionSampler:
     """Common loop: draw a batch, map it, keep what passes the limits and the validity test."""
 
-    def __init__(self, joint_names, lower, upper, valid=None, batch_size=256,
+    def __init__(self, joint_names, lower, upper, valid=None, batch_size=8,
                  max_attempts=200_000, limit_tol=1e-9):
         self.joint_names = list(joint_names)
         self.lower = np.asarray(lower, float)
@@ -421,7 +421,11 @@ class _RejectionSampler:
                     f"{type(self).__name__}: only {have} of {n} valid postures after {tries} draws "
                     f"(max_attempts={self.max_attempts}; {self.rejected_limits} outside the joint "
                     f"limits, {self.rejected_collision} in self-collision so far)")
-            m = min(self.max_attempts - tries, max(self.batch_size, 2 * (n - have)))
+            # Draw about what the acceptance rate so far says is needed (self-collision checks
+            # dominate the cost, so a large fixed batch would waste most of them).
+            rate = self.acceptance_rate() if self.attempts >= 50 else 0.5
+            want = math.ceil(1.3 * (n - have) / max(rate, 0.02))
+            m = min(self.max_attempts - tries, max(self.batch_size, want))
             e, q = self._draw(rng, m)
             tries += m
             self.attempts += m

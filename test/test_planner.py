@@ -129,3 +129,25 @@ def test_cli_plan_writes_json(tmp_path):
         assert key in data
     assert len(data["joint_names"]) == 19 and data["success"] and len(data["waypoints"][0]) == 19
     assert main(["plan", "--start", "nowhere", "--out", str(out)]) == 2
+
+
+def test_cancel_stops_planning(planner, task):
+    import threading
+
+    cancel = threading.Event()
+    threading.Timer(0.2, cancel.set).start()
+    r = planner.plan(*task, cancel=cancel, seed=2, max_time=30)  # seed 2 takes seconds
+    assert r.failure_reason == "cancelled" and r.stats["total_time"] < 5
+
+
+def test_planner_config_file_errors(tmp_path):
+    from hand_arm_planning.planner import PlannerConfig
+
+    f = tmp_path / "p.yaml"
+    f.write_text("hand_arm_planner:\n  ros__parameters:\n    cloudsize: -1\n")
+    with pytest.raises(ValueError, match=r"p.yaml: planner parameter cloudsize"):
+        PlannerConfig.from_yaml(f)
+    f.write_text("planner: {}\n")
+    with pytest.raises(ValueError, match="ros__parameters"):
+        PlannerConfig.from_yaml(f)
+    assert PlannerConfig.from_yaml().cloudsize == 3
