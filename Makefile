@@ -18,7 +18,7 @@ $(STAMP): setup.py package.xml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/hand-arm-plan demo
+	$(BIN)/hand-arm-plan demo --out $(OUT)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest test

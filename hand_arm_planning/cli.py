@@ -93,7 +93,7 @@ def cmd_plan(args) -> int:
     result = planner.plan(start, goal, **overrides)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result.to_json_dict(), indent=1))
+    out.write_text(json.dumps(timed_plan_json(system, result), indent=1))
     s = result.stats
     if result.success:
         print(f"success: {s['nodes']} nodes, {s['edges']} edges, sampling {s['sampling_time']:.3f} s, "
@@ -102,6 +102,85 @@ def cmd_plan(args) -> int:
         return 0
     print(f"failure ({result.failure_reason}): {result.message} -> {out}", file=sys.stderr)
     return 1
+
+
+def timed_plan_json(system, result, velocity_scaling=1.0, acceleration_scaling=1.0):
+    """The plan's JSON with the timed `points` (the same data as the ROS message)."""
+    from .trajectory import default_acceleration_limits, time_parameterize
+
+    data = result.to_json_dict()
+    if result.success:
+        traj = time_parameterize(result.path, system.model.velocity_limits,
+                                 default_acceleration_limits(system.model), velocity_scaling,
+                                 acceleration_scaling, joint_names=system.model.joint_names)
+        timed = traj.to_json_dict()
+        data["points"] = timed["points"]
+        data["duration"] = timed["duration"]
+        data["timing_method"] = timed["method"]
+    else:
+        data["points"] = []
+    return data
+
+
+def cmd_demo(args) -> int:
+    """Plan the paper's two-can task with the constraint; write the trajectory, snapshots and statistics."""
+    from pathlib import Path
+
+    from .planner import HandArmPlanner, PlannerConfig
+    from .render import render_snapshots
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    system = _system(args)
+    planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    print(f"planning {system.scene.name}: start -> goal with PMD fingers and the palm constraint (seed {args.seed})")
+    result = planner.plan(start, goal, seed=args.seed, max_time=args.max_time)
+    data = timed_plan_json(system, result)
+    (out / "trajectory.json").write_text(json.dumps(data, indent=1))
+    summary = {"success": result.success, "failure_reason": result.failure_reason, "message": result.message,
+               **result.stats, "trajectory_duration": data.get("duration"), "seed": args.seed,
+               "scene": system.scene.name}
+    (out / "result.json").write_text(json.dumps(summary, indent=1))
+    if not result.success:
+        print(f"failure ({result.failure_reason}): {result.message}", file=sys.stderr)
+        return 1
+    times = [p["time_from_start"] for p in data["points"]]
+    idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)
+    s = result.stats
+    print(f"success: {s['nodes']} nodes, sampling {s['sampling_time']:.2f} s, total {s['total_time']:.2f} s")
+    print(f"path: {len(result.waypoints)} waypoints, length {s['path_length']:.2f} (weighted joint space), "
+          f"palm {s['palm_path_length']:.2f} m, max pointing error {s['max_pointing_error']:.1e} rad")
+    print(f"trajectory: {len(times)} points, {data['duration']:.2f} s ({data['timing_method']})")
+    print(f"wrote {out / 'trajectory.json'}, {out / 'snapshots.png'} ({len(idx)} snapshots), {out / 'result.json'}")
+    return 0
+
+
+def cmd_render(args) -> int:
+    """Draw a planned trajectory (the JSON of `plan` or `demo`) as snapshots along the path."""
+    from pathlib import Path
+
+    from .render import render_snapshots
+
+    system = _system(args)
+    try:
+        data = json.loads(Path(args.file).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{args.file}: cannot be read as JSON: {exc}") from None
+    if not isinstance(data, dict) or not data.get("path") and not data.get("waypoints"):
+        raise ValueError(f"{args.file}: no 'path' or 'waypoints' (a failed plan has nothing to draw)")
+    names = data.get("joint_names", [])
+    if names != system.model.joint_names:
+        raise ValueError(f"{args.file}: joint_names do not match the robot's {system.model.joint_names}")
+    path = np.asarray(data.get("path") or data["waypoints"], float)
+    render_snapshots(system, path, args.out, data.get("target_point"), count=args.count)
+    print(f"wrote {args.out}")
+    if args.gif:
+        from .render import render_animation
+
+        render_animation(system, path, args.gif, data.get("target_point"))
+        print(f"wrote {args.gif}")
+    return 0
 
 
 def cmd_bench_plan(args) -> int:
@@ -131,10 +210,23 @@ def build_parser() -> argparse.ArgumentParser:
     files(p)
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("demo", help="the main job (for now: show the model and check the scene)",
-                       description="Show the robot model and check the scene's configurations.")
+    p = sub.add_parser("demo", help="the main job: plan the paper's two-can task, write trajectory and pictures",
+                       description=cmd_demo.__doc__)
     files(p)
-    p.set_defaults(func=cmd_info)
+    p.add_argument("--config", help="planner defaults YAML (default: the installed config/planner.yaml)")
+    p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    p.add_argument("--max-time", type=float, default=10.0, help="time limit in seconds (default 10)")
+    p.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("render", help="draw a planned trajectory as snapshots (PNG, optional GIF)",
+                       description=cmd_render.__doc__)
+    files(p)
+    p.add_argument("file", help="the JSON written by `plan` or `demo`")
+    p.add_argument("--out", required=True, help="output PNG")
+    p.add_argument("--count", type=int, default=6, help="number of snapshots (default 6)")
+    p.add_argument("--gif", help="also write an animated GIF here")
+    p.set_defaults(func=cmd_render)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures",
                            description="Benchmarks that print figures.")

@@ -79,3 +79,75 @@ def set_view(ax, centre, half_size, elev=20, azim=-60):
     ax.set_zlim(c[2] - half_size, c[2] + half_size)
     ax.set_box_aspect((1, 1, 1))
     ax.view_init(elev=elev, azim=azim)
+
+
+def snapshot_indices(n_points: int, count: int = 6) -> list[int]:
+    """`count` indices spread evenly over a path of n_points, first and last included."""
+    if n_points <= 0:
+        raise ValueError("the path has no configurations")
+    return sorted({int(round(i)) for i in np.linspace(0, n_points - 1, min(count, n_points))})
+
+
+def render_snapshots(system, path, out, target_point=None, count: int = 6, titles=None, dpi: int = 80):
+    """A row of 3-D snapshots along `path` (like the paper's Fig. 6): robot, obstacles, and
+    the line of sight from the palm to P_W. Writes a PNG to `out`; returns the indices drawn."""
+    _use_agg()
+    import matplotlib.pyplot as plt
+
+    path = np.asarray(path, float)
+    system.model.check_configuration(path, "path", batch=True)
+    idx = snapshot_indices(len(path), count)
+    palms = system.palm_pose(path[idx])
+    sights = system.sight_pose(path[idx])
+    centre = palms[:, :3, 3].mean(axis=0)
+    if target_point is not None:
+        centre = 0.5 * (centre + np.asarray(target_point, float))
+    half = max(0.25, 0.6 * np.ptp(palms[:, :3, 3], axis=0).max() + 0.12)
+    cols = len(idx)
+    fig = plt.figure(figsize=(3.2 * cols, 3.6))
+    for k, (i, sight) in enumerate(zip(idx, sights)):
+        ax = fig.add_subplot(1, cols, k + 1, projection="3d")
+        draw_obstacles(ax, system.scene)
+        draw_robot(ax, system.checker, path[i], alpha=0.85)
+        if target_point is not None:
+            o, p = sight[:3, 3], np.asarray(target_point, float)
+            ax.plot(*zip(o, p), color="#2060d0", linewidth=1.2, linestyle="--")
+            ax.scatter(*p, color="#2060d0", s=12)
+        set_view(ax, centre, half, elev=25, azim=-120)
+        ax.set_xticks([]); ax.set_yticks([]); ax.set_zticks([])
+        ax.set_title(titles[k] if titles else f"{k + 1}: configuration {i}", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return idx
+
+
+def render_animation(system, path, out, target_point=None, frames: int = 40, fps: int = 10):
+    """An animated GIF of the robot moving along `path` (matplotlib + Pillow)."""
+    _use_agg()
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    path = np.asarray(path, float)
+    idx = snapshot_indices(len(path), frames)
+    palms = system.palm_pose(path[idx])
+    centre = palms[:, :3, 3].mean(axis=0)
+    if target_point is not None:
+        centre = 0.5 * (centre + np.asarray(target_point, float))
+    half = max(0.25, 0.6 * np.ptp(palms[:, :3, 3], axis=0).max() + 0.12)
+    fig = plt.figure(figsize=(4, 4))
+    ax = fig.add_subplot(projection="3d")
+
+    def frame(k):
+        ax.cla()
+        draw_obstacles(ax, system.scene)
+        draw_robot(ax, system.checker, path[idx[k]])
+        if target_point is not None:
+            o = system.sight_pose(path[idx[k]])[:3, 3]
+            ax.plot(*zip(o, target_point), color="#2060d0", linestyle="--")
+        set_view(ax, centre, half, elev=25, azim=-120)
+        ax.set_xticks([]); ax.set_yticks([]); ax.set_zticks([])
+        return []
+
+    FuncAnimation(fig, frame, frames=len(idx)).save(out, writer=PillowWriter(fps=fps))
+    plt.close(fig)
