@@ -98,3 +98,155 @@ def planner_figures(runs=30, max_time=10.0, scene=None, variants=("constrained",
         lines.append(f"| {name} | {ok.mean() * 100:.0f} % | {nodes.mean():.0f} +- {nodes.std():.0f} | {f(samp)} | "
                      f"{f(tot)} | {np.median(tot):.2f} |")
     return "\n".join(lines)
+
+
+# The paper's Table II (C++, PC at 3 GHz, maxtime 300 s): success, nodes, sampling, total.
+PAPER_TABLE2 = {
+    "with": ("100 %", "90 ± 71", "8.9 ± 6.7", "85 ± 68"),
+    "without": ("62 %", "37 ± 9", "169 ± 85", "198 ± 80"),
+}
+TABLE2_VARIANTS = {
+    "with": ("PMDs + palm constraint (the paper's method)", {}),
+    "without": ("PMDs, no palm constraint", {"constrained": False}),
+    "no_pmd": ("palm constraint, no PMDs", {"use_pmd": False}),
+}
+OMPL_PLANNERS = ("RRTConnect", "PRM", "ProjectedRRTConnect")
+CSV_FIELDS = ["variant", "seed", "success", "failure_reason", "nodes", "sampling_time", "total_time",
+              "path_length", "max_pointing_error"]
+
+
+def _progress(done, total, label, width=30):
+    filled = int(width * done / total)
+    print(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:<28}", end="",
+          file=sys.stderr, flush=True)
+
+
+def _mean_std(values, digits=2):
+    a = np.asarray(values, float)
+    if len(a) == 0:
+        return "-"
+    return f"{a.mean():.{digits}f} ± {a.std():.{digits}f}"
+
+
+def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=True) -> dict:
+    """Run the Table II comparison; write runs.csv, table2.md and table2.png into out_dir."""
+    import csv
+    from pathlib import Path
+
+    from .planner import HandArmPlanner
+    from .system import load_system
+
+    if runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {runs}")
+    if not max_time > 0:
+        raise ValueError(f"--max-time must be positive, got {max_time}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    system = load_system(scene=scene)
+    planner = HandArmPlanner(system)
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    ompl_rows = []
+    planners = []
+    if use_ompl:
+        from . import ompl_baselines
+
+        if ompl_baselines.ompl_available():
+            planners = list(OMPL_PLANNERS)
+    total = runs * (len(TABLE2_VARIANTS) + len(planners))
+    done = 0
+    rows = []
+    for variant, (_, overrides) in TABLE2_VARIANTS.items():
+        for seed in range(runs):
+            if progress:
+                _progress(done, total, f"{variant} seed {seed}")
+            r = planner.plan(start, goal, seed=seed, max_time=max_time, **overrides)
+            s = r.stats
+            rows.append({"variant": variant, "seed": seed, "success": int(r.success),
+                         "failure_reason": r.failure_reason or "", "nodes": s.get("nodes", 0),
+                         "sampling_time": s.get("sampling_time", 0.0), "total_time": s.get("total_time", 0.0),
+                         "path_length": s.get("joint_path_length", ""),
+                         "max_pointing_error": s.get("max_pointing_error", "")})
+            done += 1
+    for name in planners:
+        from .ompl_baselines import run_ompl
+
+        for seed in range(runs):
+            if progress:
+                _progress(done, total, f"OMPL {name} seed {seed}")
+            r = run_ompl(system, start, goal, name, max_time, seed)
+            ompl_rows.append({"variant": f"ompl_{name}", "seed": seed, "success": int(r["success"]),
+                              "failure_reason": "" if r["success"] else r.get("message", "failed"),
+                              "nodes": "", "sampling_time": "", "total_time": r["time"],
+                              "path_length": r.get("path_length", ""),
+                              "max_pointing_error": r.get("max_pointing_error", "")})
+            done += 1
+    if progress:
+        _progress(total, total, "done")
+        print(file=sys.stderr)
+    all_rows = rows + ompl_rows
+    with open(out / "runs.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        w.writeheader()
+        w.writerows(all_rows)
+    summary = summarize(all_rows)
+    (out / "table2.md").write_text(table2_markdown(summary, runs, max_time, system.scene.name))
+    table2_plot(summary, out / "table2.png")
+    return summary
+
+
+def summarize(rows) -> dict:
+    """Per variant: success rate, and mean/std/median of the numeric columns over successes."""
+    by = {}
+    for r in rows:
+        by.setdefault(r["variant"], []).append(r)
+    out = {}
+    for variant, rs in by.items():
+        ok = [r for r in rs if int(r["success"])]
+        col = lambda k: [float(r[k]) for r in ok if r[k] not in ("", None)]
+        out[variant] = {"runs": len(rs), "success": len(ok) / len(rs), "nodes": col("nodes"),
+                        "sampling_time": col("sampling_time"), "total_time": col("total_time"),
+                        "all_total_time": [float(r["total_time"]) for r in rs],
+                        "path_length": col("path_length"), "max_pointing_error": col("max_pointing_error")}
+    return out
+
+
+def table2_markdown(summary, runs, max_time, scene_name) -> str:
+    lines = [f"# Table II on {scene_name}: {runs} seeded runs per planner, max_time {max_time} s",
+             "", f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
+             "Nodes, times, path length and pointing error: mean ± std (median) over the successful runs.",
+             "", "| planner | success | # nodes | sampling time [s] | total time [s] | median total [s] | "
+             "path length [rad] | max pointing error [rad] |",
+             "|---|---|---|---|---|---|---|---|"]
+    labels = {k: v[0] for k, v in TABLE2_VARIANTS.items()}
+    for variant, s in summary.items():
+        label = labels.get(variant, variant.replace("ompl_", "OMPL "))
+        med = f"{np.median(s['total_time']):.2f}" if s["total_time"] else "-"
+        err = f"{max(s['max_pointing_error']):.1e}" if s["max_pointing_error"] else "-"
+        lines.append(f"| {label} | {s['success'] * 100:.0f} % | {_mean_std(s['nodes'], 0)} | "
+                     f"{_mean_std(s['sampling_time'])} | {_mean_std(s['total_time'])} | {med} | "
+                     f"{_mean_std(s['path_length'])} | {err} |")
+        if variant in PAPER_TABLE2:
+            p = PAPER_TABLE2[variant]
+            lines.append(f"| *paper: {variant} constraints (C++, 3 GHz)* | {p[0]} | {p[1]} | {p[2]} | {p[3]} | | | |")
+    return "\n".join(lines) + "\n"
+
+
+def table2_plot(summary, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(summary)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    data = [summary[n]["total_time"] or [np.nan] for n in names]
+    a1.boxplot(data, showfliers=True)
+    a1.set_xticks(range(1, len(names) + 1), names, rotation=30, ha="right", fontsize=8)
+    a1.set_ylabel("total time of successful runs [s]")
+    a1.set_yscale("log")
+    a2.bar(range(len(names)), [summary[n]["success"] * 100 for n in names], color="#4080c0")
+    a2.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
+    a2.set_ylabel("success [%]")
+    a2.set_ylim(0, 105)
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+    plt.close(fig)

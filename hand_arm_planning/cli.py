@@ -192,6 +192,15 @@ def cmd_bench_plan(args) -> int:
     return 0
 
 
+def cmd_bench_table2(args) -> int:
+    from .bench import table2
+
+    summary = table2(args.out, runs=args.runs, max_time=args.max_time, scene=args.scene,
+                     use_ompl=not args.no_ompl)
+    print((__import__("pathlib").Path(args.out) / "table2.md").read_text())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hand-arm-plan",
@@ -267,6 +276,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--variants", nargs="+", default=["constrained", "unconstrained"],
                    choices=["constrained", "unconstrained", "no_pmd"], help="variants to run")
     p.set_defaults(func=cmd_bench_plan)
+
+    p = bsub.add_parser("table2", help="the paper's Table II: our method, its baselines and OMPL planners",
+                        description="N seeded runs of each variant (with the constraint and PMDs, without the "
+                                    "constraint, without PMDs) and, if the optional ompl package is installed, "
+                                    "OMPL's RRTConnect, PRM and constrained RRTConnect on the same problem; "
+                                    "writes DIR/runs.csv, DIR/table2.md and DIR/table2.png.")
+    p.add_argument("--runs", type=int, default=10, help="seeded runs per planner (default 10)")
+    p.add_argument("--max-time", type=float, default=10.0, help="time limit per run in s (default 10)")
+    p.add_argument("--scene", help="scene YAML (default: two_cans)")
+    p.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners even if ompl is installed")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=cmd_bench_table2)
 
     try:
         from . import pmd_cli
