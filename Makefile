@@ -14,7 +14,7 @@ $(STAMP): setup.py package.xml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { \
 	  echo "error: '$(PYTHON) -m venv' failed; on Debian/Ubuntu install the venv module: sudo apt-get install python3-venv" >&2; exit 1; }
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,ros]' ros-jazzy-ament-package colcon-common-extensions
+	$(BIN)/python -m pip install --quiet -e '.[test,ros,ompl]' ros-jazzy-ament-package colcon-common-extensions
 	@touch $(STAMP)
 
 demo: $(STAMP)

@@ -262,7 +262,9 @@ class HandArmPlanner:
         if len(sols) == 0 or np.abs(sols[0] - qg[sys_.arm_index]).max() > 1e-6:
             raise PlanningFailure("goal_unreachable", "the IK finds no arm solution for the goal's palm pose")
 
-        # Goal on the PMD subspace: a roadmap node like any other; else connected like the start.
+        # A goal off the PMD subspace (a user's own preshape) needs nothing special: every
+        # edge moves the fingers linearly in joint space (on the subspace that is the same as
+        # linear in PMD coordinates), and the palm stays on the constraint. The residual is reported.
         _, residual = pmd.project(qg[sys_.hand_index])
         residual = float(np.max(np.abs(residual)))
         on_subspace = residual <= cfg.subspace_tolerance
@@ -313,10 +315,6 @@ class HandArmPlanner:
             finally:
                 timers["local"] += time.perf_counter() - tl
 
-        if not on_subspace:
-            # Off-subspace goal fingers: its edges still keep the palm on the constraint and
-            # move the fingers linearly in joint space, which connect() does for every edge.
-            pass
         outcome = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=local.distance,
                             connect=connect, should_stop=lambda: time.perf_counter() > deadline or (
                                 cancel is not None and cancel.is_set()),
