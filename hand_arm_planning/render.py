@@ -113,9 +113,9 @@ def render_snapshots(system, path, out, target_point=None, count: int = 6, title
             o, p = sight[:3, 3], np.asarray(target_point, float)
             ax.plot(*zip(o, p), color="#2060d0", linewidth=1.2, linestyle="--")
             ax.scatter(*p, color="#2060d0", s=12)
-        set_view(ax, centre, half, elev=25, azim=-120)
+        set_view(ax, centre, half, elev=30, azim=-30)
         ax.set_xticks([]); ax.set_yticks([]); ax.set_zticks([])
-        ax.set_title(titles[k] if titles else f"{k + 1}: configuration {i}", fontsize=8)
+        ax.set_title(titles[k] if titles else f"{k + 1}: path point {i} of {len(path) - 1}", fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=dpi)
     plt.close(fig)
@@ -145,7 +145,7 @@ def render_animation(system, path, out, target_point=None, frames: int = 40, fps
         if target_point is not None:
             o = system.sight_pose(path[idx[k]])[:3, 3]
             ax.plot(*zip(o, target_point), color="#2060d0", linestyle="--")
-        set_view(ax, centre, half, elev=25, azim=-120)
+        set_view(ax, centre, half, elev=30, azim=-30)
         ax.set_xticks([]); ax.set_yticks([]); ax.set_zticks([])
         return []
 
