@@ -1,0 +1,133 @@
+"""A short rclpy client of the `hand_arm_planner` node: what `ros2 topic pub` and
+`ros2 service call` do, for setups without the ros2 CLI.
+
+    example_client                      # publish the scene's 'goal' as a grasp goal, print the result
+    example_client --goal start         # another named configuration of the scene
+    example_client --no-goal --plan     # call ~/plan (plan to the latest goal again)
+    example_client --cancel             # call ~/cancel
+    example_client --ns /robot1         # the node runs in namespace /robot1
+
+Exit code 0 when the plan succeeded (or the cancel was accepted), 1 otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+
+
+def _parse(argv):
+    ap = argparse.ArgumentParser(prog="example_client", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--ns", default="", help="namespace of the planner node (default: none)")
+    ap.add_argument("--node", default="hand_arm_planner", help="name of the planner node")
+    ap.add_argument("--goal", default="goal", help="scene configuration to send as the goal")
+    ap.add_argument("--scene", default=None, help="scene file (default: the installed two-can scene)")
+    ap.add_argument("--no-goal", action="store_true", help="do not publish a goal")
+    ap.add_argument("--plan", action="store_true", help="call ~/plan and print its answer")
+    ap.add_argument("--cancel", action="store_true", help="call ~/cancel and exit")
+    ap.add_argument("--timeout", type=float, default=60.0, help="s to wait for the node / result")
+    return ap.parse_args(argv)
+
+
+def main(args=None) -> int:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+    from trajectory_msgs.msg import JointTrajectory
+
+    argv = rclpy.utilities.remove_ros_args(sys.argv if args is None else ["example_client", *args])[1:]
+    opts = _parse(argv)
+    rclpy.init(args=args)
+    node = rclpy.create_node("hand_arm_planner_example_client", namespace=opts.ns or "/")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    base = f"{opts.node}"
+    results, trajectories = [], []
+    node.create_subscription(DiagnosticStatus, f"{base}/result", results.append, 100)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(JointTrajectory, f"{base}/trajectory", trajectories.append, latched)
+    goal_pub = node.create_publisher(JointState, f"{base}/grasp_goal", 10)
+    log = node.get_logger()
+
+    def call(name):
+        cli = node.create_client(Trigger, f"{base}/{name}")
+        if not cli.wait_for_service(timeout_sec=opts.timeout):
+            raise TimeoutError(f"service {cli.srv_name} not available")
+        future = cli.call_async(Trigger.Request())
+        done = threading.Event()
+        future.add_done_callback(lambda f: done.set())
+        done.wait(opts.timeout * 10)
+        return future.result()
+
+    def wait(pred, timeout):
+        end = time.monotonic() + timeout
+        while not pred() and time.monotonic() < end:
+            time.sleep(0.02)
+        return pred()
+
+    code = 1
+    try:
+        if opts.cancel:
+            r = call("cancel")
+            print(f"cancel: success={r.success}: {r.message}")
+            return 0 if r.success else 1
+        n0 = 0
+        if not opts.no_goal:
+            from ..resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
+            from ..robot_model import RobotModel
+            from ..scene import load_scene
+
+            model = RobotModel.from_urdf(data_path(DEFAULT_URDF))
+            q = load_scene(opts.scene or data_path(DEFAULT_SCENE), model).configuration(opts.goal)
+            if not wait(lambda: goal_pub.get_subscription_count() > 0, opts.timeout):
+                raise TimeoutError(f"nobody subscribes to {goal_pub.topic_name}: is the planner node running?")
+            wait(lambda: node.count_publishers(node.resolve_topic_name(f"{base}/result")) > 0, opts.timeout)
+            time.sleep(0.2)  # let the result subscription match too
+            n0 = len(results)
+            goal_pub.publish(JointState(name=list(model.joint_names), position=[float(v) for v in q]))
+            log.info(f"goal '{opts.goal}' published on {goal_pub.topic_name}")
+        if opts.plan:
+            for _ in range(50):  # the goal may not have arrived yet
+                r = call("plan")
+                if "no goal yet" not in r.message or opts.no_goal:
+                    break
+                time.sleep(0.1)
+            print(f"plan: success={r.success}: {r.message}")
+            code = 0 if r.success else 1
+        else:
+            if not wait(lambda: len(results) > n0, opts.timeout):
+                print("no result (is plan_on_goal false? then add --plan)")
+                return 1
+            s = results[n0]
+            ok = s.level == DiagnosticStatus.OK
+            print(f"result: {'OK' if ok else 'ERROR'}: {s.message}")
+            for kv in s.values:
+                print(f"  {kv.key}: {kv.value}")
+            code = 0 if ok else 1
+        if code == 0 and wait(lambda: trajectories, 5.0):
+            t = trajectories[-1]
+            end = t.points[-1].time_from_start
+            print(f"trajectory: {len(t.points)} points, {end.sec + end.nanosec * 1e-9:.3f} s, "
+                  f"joints {', '.join(t.joint_names)}")
+    except (TimeoutError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 1
+    except KeyboardInterrupt:
+        code = 1
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        spinner.join(2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

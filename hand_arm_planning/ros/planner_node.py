@@ -1,0 +1,635 @@
+"""The `hand_arm_planner` node: grasp goals in, a JointTrajectory for the 19 joints out.
+
+    ros2 run hand_arm_planning planner_node --ros-args --params-file config/planner.yaml
+
+Topics (relative to the node, ~ = /<namespace>/hand_arm_planner):
+  in:  ~/grasp_goal (sensor_msgs/JointState)    goal configuration by joint name
+       joint_states (sensor_msgs/JointState)    current state, used as the start
+  out: ~/trajectory (trajectory_msgs/JointTrajectory, transient local, depth 1)
+       ~/result (diagnostic_msgs/DiagnosticStatus)     OK / ERROR per goal or plan request
+       ~/markers (visualization_msgs/MarkerArray, transient local)
+       robot_description (std_msgs/String, transient local)
+Services: ~/plan, ~/cancel (std_srvs/Trigger).
+
+A thin shell: messages are converted to plain values (conversions.py), the work is done by
+HandArmPlanner.plan and trajectory.time_parameterize in a worker thread, so the executor
+keeps answering while a plan runs. See docs/ros.md.
+"""
+from __future__ import annotations
+
+import functools
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from ..planner import HandArmPlanner, PlannerConfig
+from ..resources import (DEFAULT_COLLISION_CONFIG, DEFAULT_PLANNER_CONFIG, DEFAULT_SCENE,
+                         DEFAULT_URDF, data_path)
+from ..system import load_system
+from . import conversions as conv
+
+NODE_NAME = "hand_arm_planner"
+MAX_WAITING_PLAN_CALLS = 4  # ~/plan calls waiting at once; more are answered at once
+
+LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RESULTS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+GOALS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+# Descriptions of the planner's parameters (defaults: config/planner.yaml).
+PLANNER_DESCRIPTIONS = {
+    "cloudsize": "finger samples per palm sample",
+    "k_neighbors": "K nearest neighbours tried per new roadmap node",
+    "max_time": "s; a plan fails with 'timeout' after this",
+    "resolution": "m; no collision primitive moves more than this between two checks",
+    "max_joint_step": "rad; an arm joint jumping more between checks invalidates an edge",
+    "rho_x": "m; [base, per_k]: palm sampling cube half-size rho_x[0] + k rho_x[1]",
+    "rho_alpha": "rad; [base, per_k]: palm roll interval half-width",
+    "goal_sample_fraction": "share of palm samples drawn around the goal (k = 0)",
+    "endpoint_probability": "chance of also trying the start and goal as neighbours",
+    "min_target_distance": "m; palm origins closer to P_W are rejected",
+    "hand_weight": "weight of the hand joints in the joint-space distance",
+    "subspace_tolerance": "rad; a goal posture farther from the PMD subspace is off it",
+    "smoothing": "smooth the path after the search",
+    "constrained": "keep the palm's line of sight on P_W (false: unconstrained baseline)",
+    "use_pmd": "sample fingers on the PMD subspace (false: uniform in the joint limits)",
+    "pmd_file": "PMD file; relative paths are resolved in the package's share directory",
+    "seed": "random seed (the same seed gives the same path unless max_time is hit)",
+    "target_point": "[x, y, z] m, P_W in the world frame; not set: the scene's target_point, "
+                    "else 0.14 m along the goal's line of sight",
+}
+INT_KEYS = ("cloudsize", "k_neighbors", "seed")
+SEED_MAX = 2**31 - 1
+
+# The node's own parameters: name -> (default, description, range or None, read_only).
+NODE_PARAMETERS = {
+    "urdf": ("", "robot URDF ('' = the installed " + DEFAULT_URDF + ")", None, True),
+    "scene": ("", "scene YAML ('' = the installed " + DEFAULT_SCENE + ")", None, True),
+    "collision_config": ("", "allowed collision pairs ('' = the installed " + DEFAULT_COLLISION_CONFIG + ")",
+                         None, True),
+    "start_configuration": ("start", "scene configuration used as the start while no joint_states "
+                            "has been received", None, False),
+    "plan_on_goal": (True, "every goal on ~/grasp_goal starts a plan (false: only ~/plan does)", None, False),
+    "joint_states_timeout": (1.0, "s; joint_states older than this are stale and refused as a "
+                             "start (0: never stale)", (0.0, 3600.0), False),
+    "velocity_scaling": (1.0, "(0, 1]: share of the URDF velocity limits used by the trajectory",
+                         (0.0, 1.0), False),
+    "acceleration_scaling": (1.0, "(0, 1]: share of the default acceleration limits (arm 5, "
+                             "hand 10 rad/s^2) used by the trajectory", (0.0, 1.0), False),
+    "publish_markers": (True, "publish ~/markers for RViz", None, False),
+    "frame_id": ("world", "frame of the markers (the scene's world frame)", None, False),
+}
+
+
+class StartupError(Exception):
+    pass
+
+
+@dataclass
+class Goal:
+    seq: int
+    q: np.ndarray | None  # None when rejected
+    error: str = ""
+    received: float = field(default_factory=time.monotonic)
+
+
+@dataclass
+class Job:
+    id: int
+    goal: Goal
+    trigger: str
+    cancel: threading.Event = field(default_factory=threading.Event)
+    cancel_reason: str = ""
+    done: threading.Event = field(default_factory=threading.Event)
+    success: bool = False
+    message: str = ""
+
+
+def _guarded(callback):
+    """A callback that logs (and, for a service, answers) instead of letting an unexpected
+    exception end the executor's spin: the node never dies from a message."""
+    @functools.wraps(callback)
+    def wrapper(self, *args):
+        try:
+            return callback(self, *args)
+        except Exception as exc:  # noqa: BLE001
+            text = f"{callback.__name__}: internal error: {type(exc).__name__}: {exc}"
+            self.get_logger().error(f"{text}\n{traceback.format_exc()}")
+            self._publish_result(False, text, {"failure_reason": "internal_error", "error": text})
+            if len(args) == 2:  # a service: (request, response)
+                args[1].success, args[1].message = False, text
+                return args[1]
+            return None
+    return wrapper
+
+
+def _descriptor(description, rng=None, integer=False, read_only=False, type_=None) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=description, read_only=read_only)
+    if type_ is not None:
+        d.type = type_
+    if rng is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]))]
+    return d
+
+
+class PlannerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self._lock = threading.Condition()
+        self._stopping = threading.Event()
+        self._goal: Goal | None = None
+        self._goal_seq = 0
+        self._job_seq = 0
+        self._pending: Job | None = None
+        self._running: Job | None = None
+        self._waiting_calls = 0
+        self._js_lock = threading.Lock()
+        self._js: dict[str, tuple[float, float]] = {}  # joint -> (position, monotonic receive time)
+        self._js_bad = ""  # why the latest joint_states message was discarded
+        self._js_messages = 0  # joint_states messages received, ours or not
+
+        self._base_config = PlannerConfig.from_yaml(data_path(DEFAULT_PLANNER_CONFIG))
+        self._declare_parameters()
+        try:
+            self._planner_config(self._planner_values())
+            for name in ("velocity_scaling", "acceleration_scaling"):
+                self._check_node_value(name, self.get_parameter(name).value)
+        except ValueError as exc:
+            raise StartupError(f"invalid parameter: {exc}") from None
+
+        urdf, scene, coll = (self.get_parameter(n).value or None for n in ("urdf", "scene", "collision_config"))
+        try:
+            self.system = load_system(urdf, scene, coll)
+        except (ValueError, OSError) as exc:
+            raise StartupError(f"cannot load the robot/scene: {exc}") from None
+        self.model = self.system.model
+        self.planner = HandArmPlanner(self.system, self._base_config)
+        try:
+            self._check_node_value("start_configuration", self.get_parameter("start_configuration").value)
+            self._check_node_value("pmd_file", self.get_parameter("pmd_file").value)
+        except ValueError as exc:
+            raise StartupError(f"invalid parameter: {exc}") from None
+        from ..trajectory import default_acceleration_limits
+
+        self._acc_limits = default_acceleration_limits(self.model)
+        self._log_loaded()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._group = MutuallyExclusiveCallbackGroup()
+        self._plan_group = ReentrantCallbackGroup()
+        self.traj_pub = self.create_publisher(JointTrajectory, "~/trajectory", LATCHED)
+        self.result_pub = self.create_publisher(DiagnosticStatus, "~/result", RESULTS)
+        self.marker_pub = self.create_publisher(MarkerArray, "~/markers", LATCHED)
+        self.description_pub = self.create_publisher(String, "robot_description", LATCHED)
+        self.create_subscription(JointState, "~/grasp_goal", self._on_goal, GOALS, callback_group=self._group)
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data,
+                                 callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(Trigger, "~/plan", self._on_plan, callback_group=self._plan_group)
+        self.create_service(Trigger, "~/cancel", self._on_cancel, callback_group=self._group)
+
+        self.description_pub.publish(String(data=Path(self.model.urdf_path).read_text()))
+        if self.get_parameter("publish_markers").value:
+            self.marker_pub.publish(conv.plan_markers(self.system, None, self.get_parameter("frame_id").value))
+
+        self._worker = threading.Thread(target=self._work, name="hand_arm_planner_worker", daemon=True)
+        self._worker.start()
+        self.get_logger().info(
+            f"ready: goals on {self.resolve_topic_name('~/grasp_goal')}, services "
+            f"{self.resolve_service_name('~/plan')} and {self.resolve_service_name('~/cancel')}, "
+            f"trajectories on {self.resolve_topic_name('~/trajectory')}")
+
+    # ------------------------------------------------------------------ parameters
+    def _declare_parameters(self):
+        cfg = self._base_config
+        ranges = PlannerConfig._RANGES
+        for key, desc in PLANNER_DESCRIPTIONS.items():
+            value = getattr(cfg, key)
+            if key == "target_point":
+                d = _descriptor(desc)
+                if value is None:
+                    self.declare_parameter(key, Parameter.Type.DOUBLE_ARRAY, d)
+                else:
+                    self.declare_parameter(key, [float(v) for v in value], d)
+                continue
+            if key == "seed":
+                d = _descriptor(desc, (0, SEED_MAX), integer=True)
+            elif key in INT_KEYS:
+                d = _descriptor(desc, ranges.get(key), integer=True)
+            else:
+                d = _descriptor(desc, ranges.get(key))
+            if isinstance(value, tuple):
+                value = [float(v) for v in value]
+            elif key not in INT_KEYS and isinstance(value, (int, float)) and not isinstance(value, bool):
+                value = float(value)
+            self.declare_parameter(key, value, d)
+        for key, (default, desc, rng, ro) in NODE_PARAMETERS.items():
+            self.declare_parameter(key, default, _descriptor(desc, rng, read_only=ro))
+
+    def _planner_values(self, changes: dict | None = None) -> dict:
+        values = {}
+        for key in PLANNER_DESCRIPTIONS:
+            try:
+                values[key] = self.get_parameter(key).value
+            except ParameterUninitializedException:  # target_point not set
+                values[key] = None
+        values.update(changes or {})
+        for key in ("rho_x", "rho_alpha"):
+            if values[key] is not None and not isinstance(values[key], str):
+                values[key] = list(values[key])
+        tp = values.get("target_point")
+        values["target_point"] = None if tp is None or len(tp) == 0 else list(tp)
+        return values
+
+    def _planner_config(self, values: dict) -> PlannerConfig:
+        seed = values.get("seed")
+        if isinstance(seed, int) and not 0 <= seed <= SEED_MAX:
+            raise ValueError(f"planner parameter seed must be in [0, {SEED_MAX}], got {seed!r}")
+        return self._base_config.updated(**values)
+
+    def _check_node_value(self, name, value):
+        if name in ("velocity_scaling", "acceleration_scaling"):
+            if not (isinstance(value, float) and np.isfinite(value) and 0.0 < value <= 1.0):
+                raise ValueError(f"{name} must be in (0, 1], got {value!r}")
+        elif name == "joint_states_timeout":
+            if not (isinstance(value, float) and np.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be >= 0 s, got {value!r}")
+        elif name == "start_configuration":
+            self.system.scene.configuration(value)  # ValueError names the scene's configurations
+        elif name == "pmd_file":
+            p = Path(value)
+            if not (p.is_file() or (not p.is_absolute() and data_path(value).is_file())):
+                raise ValueError(f"pmd_file {value!r}: no such file (relative paths are looked up in "
+                                 f"{data_path('')})")
+        elif name == "frame_id":
+            if not value:
+                raise ValueError("frame_id must not be empty")
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changes = {}
+        try:
+            for p in params:
+                if p.name in PLANNER_DESCRIPTIONS:
+                    changes[p.name] = p.value
+                elif p.name in NODE_PARAMETERS:
+                    if NODE_PARAMETERS[p.name][3]:
+                        raise ValueError(f"{p.name} is read-only (set it at start-up)")
+                    self._check_node_value(p.name, p.value)
+            if changes:
+                self._planner_config(self._planner_values(changes))
+                if "pmd_file" in changes:
+                    self._check_node_value("pmd_file", changes["pmd_file"])
+        except ValueError as exc:
+            self.get_logger().warning(f"parameter change refused: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _param(self, name):
+        return self.get_parameter(name).value
+
+    # ------------------------------------------------------------------ logging
+    def _log_loaded(self):
+        s, m = self.system.scene, self.model
+        arm, hand = len(self.system.arm_index), len(self.system.hand_index)
+        target = ("P_W " + np.array2string(s.target_point, precision=3) if s.target_point is not None
+                  else "P_W 0.14 m along each goal's line of sight")
+        cfg = self._planner_config(self._planner_values())
+        log = self.get_logger()
+        log.info(f"URDF {m.urdf_path}: {m.dof} joints ({arm} arm + {hand} hand)")
+        log.info(f"scene {s.path} '{s.name}': {len(s.obstacles)} obstacles "
+                 f"({', '.join(o.name for o in s.obstacles)}); {target}")
+        log.info(f"PMD file {cfg.pmd_file}; seed {cfg.seed}, max_time {cfg.max_time} s, "
+                 f"constrained {cfg.constrained}, use_pmd {cfg.use_pmd}")
+        log.info(f"start: {self.resolve_topic_name('joint_states')} when received, else scene "
+                 f"configuration '{self._param('start_configuration')}'; plan_on_goal "
+                 f"{self._param('plan_on_goal')}")
+
+    def _publish_result(self, ok: bool, message: str, values: dict):
+        try:
+            self.result_pub.publish(conv.diagnostic_status(ok, message, values, f"{self.get_name()}/plan",
+                                                           self.model.name))
+        except Exception as exc:  # noqa: BLE001 - e.g. the context is already shut down
+            if not self._stopping.is_set():
+                self.get_logger().error(f"cannot publish the result: {exc}")
+
+    # ------------------------------------------------------------------ inputs
+    @_guarded
+    def _on_joint_states(self, msg: JointState):
+        now = time.monotonic()
+        try:
+            values = conv.joint_state_to_dict(msg, "joint_states")
+        except ValueError as exc:
+            with self._js_lock:
+                self._js_bad = str(exc)
+            self.get_logger().warning(f"{exc}: message ignored", throttle_duration_sec=5.0)
+            return
+        known = set(self.model.joint_names)
+        with self._js_lock:
+            first = not self._js
+            self._js_bad = ""
+            self._js_messages += 1
+            for k, v in values.items():
+                if k in known:  # other joints (mimic joints, other robots) are not ours
+                    self._js[k] = (v, now)
+        if first and self._js:
+            self.get_logger().info(f"first joint_states received ({len(self._js)} of our joints): plans "
+                                   "start from the current state from now on")
+
+    def start_state(self):
+        """(q, source) of the start; ValueError when the joint states cannot be used."""
+        with self._js_lock:
+            js, bad, count = dict(self._js), self._js_bad, self._js_messages
+        if not js and count:
+            raise ValueError(f"joint_states is partial: {count} message(s) received but none has any of "
+                             f"our joints {list(self.model.joint_names)}; not used as the start")
+        if not js:
+            name = self._param("start_configuration")
+            suffix = f" (latest joint_states ignored: {bad})" if bad else " (no joint_states received)"
+            return self.system.scene.configuration(name), f"scene configuration '{name}'" + suffix
+        names = self.model.joint_names
+        missing = [n for n in names if n not in js]
+        if missing:
+            raise ValueError(f"joint_states is partial: no position for joint(s) {missing} "
+                             f"(has {sorted(js)}); not used as the start")
+        timeout = float(self._param("joint_states_timeout"))
+        if timeout > 0:
+            now = time.monotonic()
+            stale = {n: now - js[n][1] for n in names if now - js[n][1] > timeout}
+            if stale:
+                worst = max(stale.values())
+                raise ValueError(f"joint_states is stale: joint(s) {sorted(stale)} last received {worst:.2f} s "
+                                 f"ago (joint_states_timeout={timeout:g} s); not used as the start")
+        q = np.array([js[n][0] for n in names])
+        bad_values = [f"{n}={js[n][0]}" for n in names if not np.isfinite(js[n][0])]
+        if bad_values:
+            raise ValueError(f"joint_states has non-finite position(s) {', '.join(bad_values)}; "
+                             "not used as the start")
+        return q, "joint_states"
+
+    @_guarded
+    def _on_goal(self, msg: JointState):
+        with self._lock:
+            self._goal_seq += 1
+            seq = self._goal_seq
+        try:
+            q = conv.joint_state_to_configuration(msg, self.model, "goal")
+            problem = self.system.checker.describe(q)
+            if problem:
+                raise ValueError(f"goal is invalid: {problem}")
+        except ValueError as exc:
+            goal = Goal(seq, None, str(exc))
+            with self._lock:
+                self._goal = goal
+                self._cancel_jobs(f"preempted by goal #{seq}")
+            self.get_logger().error(f"goal #{seq} rejected: {exc}")
+            self._publish_result(False, f"goal #{seq} rejected: {exc}",
+                                 {"goal": seq, "failure_reason": "goal_invalid", "error": str(exc)})
+            return
+        goal = Goal(seq, q)
+        with self._lock:
+            self._goal = goal
+            if self._param("plan_on_goal"):
+                job = self._submit(goal, "goal")
+                self.get_logger().info(f"goal #{seq} received: plan {job.id} queued")
+            else:
+                n = self._cancel_jobs(f"preempted by goal #{seq}")
+                self.get_logger().info(f"goal #{seq} received (plan_on_goal is false: call "
+                                       f"{self.resolve_service_name('~/plan')})"
+                                       + (f"; {n} plan(s) preempted" if n else ""))
+
+    # ------------------------------------------------------------------ jobs
+    def _cancel_jobs(self, reason: str) -> int:
+        """Cancel the pending and running job (call with self._lock held)."""
+        n = 0
+        for job in (self._pending, self._running):
+            if job is not None and not job.cancel.is_set():
+                job.cancel_reason = reason
+                job.cancel.set()
+                n += 1
+        return n
+
+    def _submit(self, goal: Goal, trigger: str) -> Job:
+        """Queue a plan to `goal`, preempting the pending and running ones (lock held)."""
+        self._job_seq += 1
+        job = Job(self._job_seq, goal, trigger)
+        self._cancel_jobs(f"preempted by plan {job.id} (goal #{goal.seq}, {trigger})")
+        old = self._pending
+        self._pending = job
+        self._lock.notify_all()
+        if old is not None:  # never started: report it here
+            self._finish(old, False, f"plan {old.id} (goal #{old.goal.seq}) {old.cancel_reason}",
+                         {"plan": old.id, "goal": old.goal.seq, "failure_reason": "preempted"})
+        return job
+
+    def _finish(self, job: Job, ok: bool, message: str, values: dict):
+        job.success, job.message = ok, message
+        self._publish_result(ok, message, values)
+        job.done.set()
+
+    def _work(self):
+        while True:
+            with self._lock:
+                while self._pending is None and not self._stopping.is_set():
+                    self._lock.wait()
+                if self._stopping.is_set():
+                    return
+                job, self._pending = self._pending, None
+                self._running = job
+            try:
+                self._run(job)
+            except Exception as exc:  # noqa: BLE001 - the node must survive any bug in a plan
+                self.get_logger().error(f"plan {job.id} crashed: {exc}\n{traceback.format_exc()}")
+                self._finish(job, False, f"plan {job.id}: internal error: {type(exc).__name__}: {exc}",
+                             {"plan": job.id, "goal": job.goal.seq, "failure_reason": "internal_error"})
+            finally:
+                with self._lock:
+                    self._running = None
+                    job.done.set()
+
+    def _run(self, job: Job):
+        log = self.get_logger()
+        base = {"plan": job.id, "goal": job.goal.seq, "trigger": job.trigger}
+        if job.cancel.is_set():
+            self._finish(job, False, f"plan {job.id} {job.cancel_reason}", {**base, "failure_reason": "preempted"})
+            return
+        try:
+            start, source = self.start_state()
+        except ValueError as exc:
+            msg = f"plan {job.id} (goal #{job.goal.seq}) failed: start_invalid: {exc}"
+            log.error(msg)
+            self._finish(job, False, msg, {**base, "failure_reason": "start_invalid", "error": str(exc)})
+            return
+        values = self._planner_values()
+        vs, acs = self._param("velocity_scaling"), self._param("acceleration_scaling")
+        log.info(f"plan {job.id}: goal #{job.goal.seq} ({job.trigger}), start from {source}, "
+                 f"seed {values['seed']}, max_time {values['max_time']} s")
+        result = self.planner.plan(start, job.goal.q, cancel=job.cancel, **values)
+        base["start_source"] = source
+        stats = {k: v for k, v in result.stats.items() if isinstance(v, (int, float, np.number))}
+        if not result.success:
+            reason = result.failure_reason
+            text = result.message
+            if reason == "cancelled" and job.cancel_reason:
+                reason = "preempted" if job.cancel_reason.startswith("preempted") else "cancelled"
+                text = f"{job.cancel_reason} ({result.message})"
+            msg = f"plan {job.id} (goal #{job.goal.seq}) failed: {reason}: {text}"
+            log.error(msg)
+            if self._param("publish_markers"):
+                self.marker_pub.publish(conv.plan_markers(self.system, result, self._param("frame_id")))
+            self._finish(job, False, msg, {**base, "failure_reason": reason, "error": text, **stats})
+            return
+        from ..trajectory import time_parameterize
+
+        try:
+            traj = time_parameterize(result.path, self.model.velocity_limits, self._acc_limits,
+                                     velocity_scaling=vs, acceleration_scaling=acs,
+                                     joint_names=self.model.joint_names)
+        except ValueError as exc:
+            msg = f"plan {job.id} (goal #{job.goal.seq}) failed: trajectory: {exc}"
+            log.error(msg)
+            self._finish(job, False, msg, {**base, "failure_reason": "trajectory_failed", "error": str(exc)})
+            return
+        if job.cancel.is_set():  # cancelled while timing: do not publish a stale trajectory
+            reason = "preempted" if job.cancel_reason.startswith("preempted") else "cancelled"
+            msg = f"plan {job.id} (goal #{job.goal.seq}) failed: {reason}: {job.cancel_reason}"
+            log.warning(msg)
+            self._finish(job, False, msg, {**base, "failure_reason": reason, "error": job.cancel_reason})
+            return
+        self.traj_pub.publish(conv.trajectory_to_msg(traj))
+        wp_idx = conv.waypoint_points(traj, result.waypoints)
+        if self._param("publish_markers"):
+            self.marker_pub.publish(conv.plan_markers(self.system, result, self._param("frame_id"),
+                                                      roadmap_palm=conv.roadmap_palm_positions(self.system, result)))
+        summary = (f"{len(traj)} points, {traj.duration:.2f} s trajectory ({traj.method}); "
+                   f"{stats.get('nodes', 0)} nodes, {stats.get('edges', 0)} edges, "
+                   f"{stats.get('path_nodes', len(result.waypoints))} waypoints, planned in "
+                   f"{stats.get('total_time', 0.0):.2f} s; max pointing error "
+                   f"{stats.get('max_pointing_error', 0.0):.2g} rad")
+        msg = f"plan {job.id} (goal #{job.goal.seq}) ok: {summary}"
+        log.info(msg)
+        self._finish(job, True, msg, {
+            **base, **stats, "points": len(traj), "duration": traj.duration,
+            "time_parameterization": traj.method, "target_point": list(result.target_point),
+            "waypoint_times": [float(traj.time_from_start[i]) for i in wp_idx],
+            "edge_constrained": list(result.edge_constrained),
+            "goal_on_subspace": bool(result.goal_on_subspace)})
+
+    # ------------------------------------------------------------------ services
+    @_guarded
+    def _on_plan(self, request, response):
+        job = None
+        with self._lock:
+            goal = self._goal
+            if goal is None:
+                response.success = False
+                response.message = (f"no goal yet: publish a sensor_msgs/JointState on "
+                                    f"{self.resolve_topic_name('~/grasp_goal')} first")
+            elif goal.q is None:
+                response.success = False
+                response.message = f"the latest goal (#{goal.seq}) was rejected: {goal.error}"
+            elif self._waiting_calls >= MAX_WAITING_PLAN_CALLS:
+                response.success = False
+                response.message = (f"busy: {self._waiting_calls} plan requests are already waiting; "
+                                    "try again later")
+            else:
+                for j in (self._pending, self._running):  # a plan to this goal is under way: wait for it
+                    if j is not None and j.goal is goal and not j.cancel.is_set():
+                        job = j
+                attached = job is not None
+                if job is None:
+                    job = self._submit(goal, "service")
+                self._waiting_calls += 1
+        if job is None:
+            self.get_logger().error(f"~/plan refused: {response.message}")
+            self._publish_result(False, response.message,
+                                 {"failure_reason": "invalid_request", "error": response.message})
+            return response
+        self.get_logger().info(f"~/plan: waiting for plan {job.id} (goal #{goal.seq}"
+                               + (", already under way)" if attached else ")"))
+        try:
+            while not job.done.wait(0.2):
+                if self._stopping.is_set() or not rclpy.ok(context=self.context):
+                    job.done.wait(2.0)
+                    break
+        finally:
+            with self._lock:
+                self._waiting_calls -= 1
+        response.success = job.success
+        response.message = job.message or f"plan {job.id} interrupted: the node is shutting down"
+        return response
+
+    @_guarded
+    def _on_cancel(self, request, response):
+        with self._lock:
+            active = [j for j in (self._pending, self._running) if j is not None and not j.cancel.is_set()]
+            self._cancel_jobs("cancelled by ~/cancel")
+        if active:
+            response.success = True
+            response.message = "cancelled plan(s) " + ", ".join(str(j.id) for j in active)
+        else:
+            response.success = False
+            response.message = "nothing to cancel: no plan is running"
+        self.get_logger().info(f"~/cancel: {response.message}")
+        return response
+
+    # ------------------------------------------------------------------ shutdown
+    def shutdown(self):
+        self._stopping.set()
+        with self._lock:
+            self._cancel_jobs("cancelled: the node is shutting down")
+            self._lock.notify_all()
+        self._worker.join(timeout=10.0)
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node, code = None, 0
+    try:
+        node = PlannerNode()
+        executor = MultiThreadedExecutor(num_threads=MAX_WAITING_PLAN_CALLS + 3)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except StartupError as exc:
+        rclpy.logging.get_logger(NODE_NAME).fatal(str(exc))
+        code = 2
+    except Exception as exc:  # noqa: BLE001 - e.g. a parameter refused at declaration
+        if type(exc).__name__.startswith(("InvalidParameter", "ParameterException")):
+            rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid parameter: {exc}")
+            code = 2
+        else:
+            raise
+    finally:
+        if node is not None:
+            node.shutdown()
+            rclpy.logging.get_logger(NODE_NAME).info("shut down")
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,276 @@
+"""Helpers for the DDS tests: isolation, finding the installed executables, running them as
+processes, and an rclpy client with its own Context and executor thread."""
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+PACKAGE = "hand_arm_planning"
+
+
+def isolate_dds():
+    """Call before any rclpy.init: localhost-only discovery on a random domain for this run."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 101))
+
+
+def fresh_namespace() -> str:
+    return "/test_" + uuid.uuid4().hex[:8]
+
+
+def find_executable(name: str) -> Path:
+    """What `ros2 run hand_arm_planning NAME` runs: $HAND_ARM_PLANNING_NODE_DIR/NAME if that is
+    set, else NAME on PATH, else next to this Python, else <prefix>/lib/hand_arm_planning/NAME
+    for each AMENT_PREFIX_PATH entry."""
+    env = os.environ.get("HAND_ARM_PLANNING_NODE_DIR")
+    if env:
+        p = Path(env) / name
+        if not p.is_file():
+            raise FileNotFoundError(f"HAND_ARM_PLANNING_NODE_DIR={env} has no {name}")
+        return p
+    which = shutil.which(name)
+    if which:
+        return Path(which)
+    p = Path(sys.executable).parent / name
+    if p.is_file():
+        return p
+    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        p = Path(prefix) / "lib" / PACKAGE / name
+        if p.is_file():
+            return p
+    raise FileNotFoundError(f"cannot find the {name} executable (install the package: "
+                            f"pip install -e . or colcon build; or set HAND_ARM_PLANNING_NODE_DIR)")
+
+
+class NodeProcess:
+    """An installed executable run as a process in `namespace`, its output collected."""
+
+    def __init__(self, name: str, namespace: str, params: dict | None = None, extra_args=()):
+        args = [str(find_executable(name)), "--ros-args", "-r", f"__ns:={namespace}"]
+        for k, v in (params or {}).items():
+            args += ["-p", f"{k}:={_param_text(v)}"]
+        args += list(extra_args)
+        self.args = args
+        self.lines: list[str] = []
+        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    @property
+    def output(self) -> str:
+        return "\n".join(self.lines)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def wait(self, timeout=60.0) -> int:
+        code = self.proc.wait(timeout)
+        self._reader.join(5.0)
+        return code
+
+    def interrupt(self, timeout=30.0) -> int:
+        """Ctrl-C; the exit code (the process is killed if it does not stop in `timeout`)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            return self.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.wait(10.0)
+            return -9
+
+
+def _param_text(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(_param_text(x) for x in v) + "]"
+    return str(v)
+
+
+def wait_until(predicate, timeout=30.0, interval=0.02) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval)
+    return bool(predicate())
+
+
+class Client:
+    """A test node in `namespace` on its own Context, spun by a MultiThreadedExecutor thread."""
+
+    def __init__(self, namespace: str, node_name: str = "hand_arm_planner"):
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import String
+        from std_srvs.srv import Trigger
+        from trajectory_msgs.msg import JointTrajectory
+        from visualization_msgs.msg import MarkerArray
+
+        self.rclpy = rclpy
+        self.ns, self.target = namespace, node_name
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("test_client_" + uuid.uuid4().hex[:6], namespace=namespace,
+                                      context=self.context)
+        self.latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        reliable = QoSProfile(depth=200, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+        self._cv = threading.Condition()
+        self.results, self.trajectories, self.markers, self.descriptions, self.joint_states = [], [], [], [], []
+        n = self.node
+        t = node_name
+        n.create_subscription(DiagnosticStatus, f"{t}/result", lambda m: self._add(self.results, m), reliable)
+        n.create_subscription(JointTrajectory, f"{t}/trajectory", lambda m: self._add(self.trajectories, m),
+                              self.latched)
+        n.create_subscription(MarkerArray, f"{t}/markers", lambda m: self._add(self.markers, m), self.latched)
+        n.create_subscription(String, "robot_description", lambda m: self._add(self.descriptions, m), self.latched)
+        n.create_subscription(JointState, "joint_states", lambda m: self._add(self.joint_states, m, keep=5), 10)
+        self.goal_pub = n.create_publisher(JointState, f"{t}/grasp_goal", reliable)
+        self.js_pub = n.create_publisher(JointState, "joint_states", 10)
+        self.plan_client = n.create_client(Trigger, f"{t}/plan")
+        self.cancel_client = n.create_client(Trigger, f"{t}/cancel")
+        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        self.executor.add_node(n)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown of the context ends the spin
+            pass
+
+    def _add(self, store, msg, keep=None):
+        with self._cv:
+            store.append(msg)
+            if keep and len(store) > keep:
+                del store[:-keep]
+            self._cv.notify_all()
+
+    def wait_for(self, predicate, timeout=60.0):
+        """Wait (under the lock) until predicate() is truthy; returns its value or None."""
+        deadline = time.monotonic() + timeout
+        with self._cv:
+            while True:
+                v = predicate()
+                if v:
+                    return v
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._cv.wait(min(left, 0.1))
+
+    def wait_ready(self, timeout=90.0) -> bool:
+        """The node's services are up and our goal publisher / result subscriber are matched."""
+        if not self.plan_client.wait_for_service(timeout_sec=timeout):
+            return False
+        if not self.cancel_client.wait_for_service(timeout_sec=timeout):
+            return False
+        return wait_until(lambda: self.goal_pub.get_subscription_count() >= 1
+                          and self.node.count_publishers(f"{self.ns}/{self.target}/result") >= 1, timeout)
+
+    def next_result(self, after: int, timeout=60.0):
+        """The first result with index >= after (results are kept in arrival order)."""
+        got = self.wait_for(lambda: len(self.results) > after, timeout)
+        return self.results[after] if got else None
+
+    def call(self, client, timeout=120.0):
+        from std_srvs.srv import Trigger
+
+        future = client.call_async(Trigger.Request())
+        done = threading.Event()
+        future.add_done_callback(lambda f: done.set())
+        if not done.wait(timeout):
+            raise TimeoutError(f"no answer from {client.srv_name} within {timeout} s")
+        return future.result()
+
+    def call_async(self, client):
+        from std_srvs.srv import Trigger
+
+        return client.call_async(Trigger.Request())
+
+    def publish_goal(self, msg):
+        self.goal_pub.publish(msg)
+
+    def set_parameters(self, node_name: str, values: dict, timeout=30.0):
+        """SetParameters on /<ns>/<node_name>; the list of SetParametersResult."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        cli = self.node.create_client(SetParameters, f"{node_name}/set_parameters")
+        try:
+            assert cli.wait_for_service(timeout_sec=timeout)
+            req = SetParameters.Request()
+            req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+            return self._wait_future(cli.call_async(req), timeout).results
+        finally:
+            self.node.destroy_client(cli)
+
+    def get_parameters(self, node_name: str, names, timeout=30.0) -> dict:
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        cli = self.node.create_client(GetParameters, f"{node_name}/get_parameters")
+        try:
+            assert cli.wait_for_service(timeout_sec=timeout)
+            req = GetParameters.Request(names=list(names))
+            res = self._wait_future(cli.call_async(req), timeout)
+            return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+        finally:
+            self.node.destroy_client(cli)
+
+    def describe_parameters(self, node_name: str, names, timeout=30.0) -> dict:
+        from rcl_interfaces.srv import DescribeParameters
+
+        cli = self.node.create_client(DescribeParameters, f"{node_name}/describe_parameters")
+        try:
+            assert cli.wait_for_service(timeout_sec=timeout)
+            res = self._wait_future(cli.call_async(DescribeParameters.Request(names=list(names))), timeout)
+            return {d.name: d for d in res.descriptors}
+        finally:
+            self.node.destroy_client(cli)
+
+    def _wait_future(self, future, timeout):
+        done = threading.Event()
+        future.add_done_callback(lambda f: done.set())
+        if not done.wait(timeout):
+            raise TimeoutError("service call timed out")
+        return future.result()
+
+    def subscribe_latched_trajectory(self):
+        """A late subscriber to ~/trajectory: a list that receives what the node latched."""
+        from trajectory_msgs.msg import JointTrajectory
+
+        store = []
+        self.node.create_subscription(JointTrajectory, f"{self.target}/trajectory",
+                                      lambda m: self._add(store, m), self.latched)
+        return store
+
+    def close(self):
+        try:
+            self.executor.shutdown(timeout_sec=5.0)
+        except Exception:  # noqa: BLE001
+            pass
+        self._thread.join(5.0)
+        try:
+            self.node.destroy_node()
+        finally:
+            self.rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,466 @@
+"""The ROS 2 node over real DDS: the installed `planner_node` (what `ros2 run` runs) as a
+process in a fresh namespace per test, a test client on its own rclpy Context.
+
+Isolation (docs: ros2-from-pip.md): localhost-only discovery, a random ROS_DOMAIN_ID per run,
+a fresh namespace per test. Waits are generous; nothing asserts on timing.
+"""
+import math
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("diagnostic_msgs.msg")  # common_interfaces
+
+import ros_helpers as rh  # noqa: E402  (test/ is on sys.path under pytest)
+
+rh.isolate_dds()
+
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from hand_arm_planning.constraint import PalmConstraint  # noqa: E402
+from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path  # noqa: E402
+
+SEED = 0  # solves the two-can task (start -> goal and goal -> start) in < 1 s here
+WAIT = 90.0  # generous: node start-up, discovery, plans on a loaded 2-core machine
+
+
+def values(status) -> dict:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def goal_msg(names, q, order=None) -> JointState:
+    msg = JointState()
+    idx = list(range(len(names))) if order is None else list(order)
+    msg.name = [names[i] for i in idx]
+    msg.position = [float(q[i]) for i in idx]
+    return msg
+
+
+def traj_arrays(msg):
+    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+    q = np.array([p.positions for p in msg.points])
+    v = np.array([p.velocities for p in msg.points])
+    return t, q, v
+
+
+def check_trajectory(system, msg, status, start, goal):
+    """The spec's checks on a received JointTrajectory; returns the arrays."""
+    m = system.model
+    assert list(msg.joint_names) == list(m.joint_names)
+    t, q, v = traj_arrays(msg)
+    assert len(t) >= 2
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0), "time_from_start must increase strictly"
+    np.testing.assert_allclose(q[0], start, atol=1e-12)
+    np.testing.assert_allclose(q[-1], goal, atol=1e-12)
+    assert np.all(np.abs(v) <= m.velocity_limits * (1 + 1e-6)), "velocity limits exceeded"
+    assert np.all(m.within_limits(q))
+    valid = system.checker.valid(q)
+    assert valid.all(), f"{(~valid).sum()} points in collision, first: {system.checker.describe(q[~valid][0])}"
+    # P_W of the two-can scene: 0.14 m along the goal's line of sight
+    sight_goal = system.sight_pose(goal)
+    target = sight_goal[:3, 3] + 0.14 * sight_goal[:3, 0]
+    kv = values(status)
+    np.testing.assert_allclose([float(x) for x in kv["target_point"].split(",")], target, atol=1e-5)
+    wp_times = [float(x) for x in kv["waypoint_times"].split(",")]
+    assert wp_times[0] == 0.0 and wp_times[-1] == pytest.approx(t[-1], abs=1e-6)
+    after_first_edge = t >= wp_times[1] - 1e-9
+    err = PalmConstraint(target, np.eye(4), np.eye(4)).pointing_error(system.sight_pose(q[after_first_edge]))
+    assert err.max() <= 1e-4, f"pointing error {err.max():.3g} rad after the start's edge"
+    return t, q, v
+
+
+@pytest.fixture
+def ros_node(request):
+    """Factory: start installed executables in this test's namespace; Ctrl-C them at the end
+    and check they exit with code 0."""
+    ns = rh.fresh_namespace()
+    procs, clients = [], []
+
+    def start(name="planner_node", params=None, extra_args=(), client=True, expect_exit=False):
+        p = rh.NodeProcess(name, ns, params, extra_args)
+        p.expect_exit = expect_exit
+        procs.append(p)
+        if not client:
+            return p, None
+        c = rh.Client(ns)
+        clients.append(c)
+        return p, c
+
+    start.namespace = ns
+    yield start
+    for c in clients:
+        c.close()
+    failures = []
+    for p in procs:
+        if p.expect_exit:
+            p.interrupt()
+            continue
+        if not p.alive():
+            failures.append(f"{p.args[0]} died during the test:\n{p.output[-3000:]}")
+            continue
+        code = p.interrupt()
+        if code != 0:
+            failures.append(f"{p.args[0]} exited with {code} after Ctrl-C:\n{p.output[-3000:]}")
+    assert not failures, "\n".join(failures)
+
+
+def ready(proc, client):
+    assert client.wait_ready(WAIT), f"node not ready; its output:\n{proc.output}"
+    assert rh.wait_until(lambda: "ready:" in proc.output, WAIT), proc.output
+
+
+def expect_result(client, index, ok, *needles):
+    status = client.next_result(index, WAIT)
+    assert status is not None, f"no result #{index}"
+    level = DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR
+    assert status.level == level, f"expected {'OK' if ok else 'ERROR'}, got: {status.message}"
+    for n in needles:
+        assert n in status.message, f"{n!r} not in {status.message!r}"
+    return status
+
+
+# --------------------------------------------------------------------------- the main path
+def test_goal_plan_trajectory_over_dds(ros_node, system):
+    proc, client = ros_node(params={"seed": SEED})
+    ready(proc, client)
+    assert "URDF" in proc.output and "scene" in proc.output  # start-up log says what was loaded
+    names = system.model.joint_names
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    # robot_description is latched
+    desc = client.wait_for(lambda: client.descriptions, WAIT)
+    assert desc and "<robot" in desc[0].data
+
+    # goal by name in a shuffled order: planned at once (plan_on_goal defaults to true)
+    order = np.random.default_rng(3).permutation(len(names))
+    client.publish_goal(goal_msg(names, goal, order))
+    status = expect_result(client, 0, True, "ok")
+    kv = values(status)
+    assert kv["start_source"].startswith("scene configuration 'start'")
+    assert int(kv["nodes"]) > 0 and float(kv["duration"]) > 0
+    traj = client.wait_for(lambda: client.trajectories, WAIT)[0]
+    t, q, v = check_trajectory(system, traj, status, start, goal)
+
+    # ~/plan: plans again from the start to the latest goal; same seed, same trajectory
+    response = client.call(client.plan_client, WAIT)
+    assert response.success, response.message
+    assert "ok" in response.message and "nodes" in response.message and "points" in response.message
+    status2 = expect_result(client, 1, True)
+    assert status2.message == response.message
+    traj2 = client.wait_for(lambda: client.trajectories[1:], WAIT)[0]
+    t2, q2, _ = check_trajectory(system, traj2, status2, start, goal)
+    np.testing.assert_array_equal(q2, q)
+
+    # a late subscriber gets the last plan (transient local, depth 1)
+    late = client.subscribe_latched_trajectory()
+    assert client.wait_for(lambda: late, WAIT)
+    assert len(late) == 1 and traj_arrays(late[0])[1].shape == q.shape
+
+    # markers for RViz
+    markers = client.wait_for(lambda: [m for m in client.markers if len(m.markers) > 6], WAIT)
+    spaces = {mk.ns for mk in markers[-1].markers}
+    assert {"obstacles", "target", "line_of_sight", "palm_path", "waypoints"} <= spaces
+    assert len([mk for mk in markers[-1].markers if mk.ns == "obstacles"]) == len(system.scene.obstacles)
+    assert "plan 1" in proc.output and "plan 2" in proc.output  # a log line per plan
+
+
+# --------------------------------------------------------------------------- closed loop
+def test_closed_loop_with_fake_controller(ros_node, system):
+    m = system.model
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    controller, _ = ros_node("fake_controller", {"rate": 50.0}, client=False)
+    proc, client = ros_node(params={"seed": SEED})
+    ready(proc, client)
+    # the controller publishes the scene's start and listens to the planner's trajectory
+    assert client.wait_for(lambda: client.joint_states, WAIT), controller.output
+    assert rh.wait_until(lambda: client.node.count_subscribers(
+        f"{ros_node.namespace}/hand_arm_planner/trajectory") >= 2, WAIT), controller.output
+
+    def settled_at(q):
+        def check():
+            js = client.joint_states[-1]
+            got = dict(zip(js.name, js.position))
+            return all(abs(got[n] - q[i]) <= 1e-9 for i, n in enumerate(m.joint_names))
+        return client.wait_for(check, WAIT)
+
+    assert settled_at(start)
+    assert client.wait_for(lambda: "first joint_states received" in proc.output, WAIT), proc.output
+    n_results = 0
+    for target, origin in ((goal, start), (start, goal)):  # plan, execute, plan again from there
+        time.sleep(0.5)  # at rest: the planner has processed the joint states we saw
+        client.publish_goal(goal_msg(m.joint_names, target))
+        status = expect_result(client, n_results, True)
+        n_results += 1
+        assert values(status)["start_source"] == "joint_states"
+        traj = client.wait_for(lambda: client.trajectories[n_results - 1:], WAIT)[0]
+        check_trajectory(system, traj, status, origin, target)
+        assert settled_at(target), f"joint_states did not reach the goal:\n{controller.output}"
+    assert "trajectory finished" in controller.output
+
+
+# --------------------------------------------------------------------------- preempt, cancel
+def test_preemption_and_cancel(ros_node, system):
+    # max_joint_step tiny: no edge is ever valid, so a plan runs until max_time or cancel
+    proc, client = ros_node(params={"seed": SEED, "max_joint_step": 0.001, "max_time": 120.0})
+    ready(proc, client)
+    names = system.model.joint_names
+    goal = system.scene.configuration("goal")
+
+    client.publish_goal(goal_msg(names, goal))  # plan 1
+    time.sleep(1.0)  # let it run
+    client.publish_goal(goal_msg(names, goal))  # plan 2 preempts plan 1
+    s1 = expect_result(client, 0, False, "plan 1", "preempted by plan 2")
+    assert values(s1)["failure_reason"] == "preempted"
+
+    # ~/plan waits for the running plan to the latest goal; ~/cancel is answered meanwhile
+    pending = client.call_async(client.plan_client)
+    assert rh.wait_until(lambda: "waiting for plan 2 (goal #2, already under way)" in proc.output, WAIT), \
+        proc.output
+    cancel = client.call(client.cancel_client, WAIT)
+    assert cancel.success and "2" in cancel.message, cancel.message
+    s2 = expect_result(client, 1, False, "plan 2", "cancelled by ~/cancel")
+    assert values(s2)["failure_reason"] == "cancelled"
+    response = client._wait_future(pending, WAIT)
+    assert not response.success and "cancelled" in response.message
+    again = client.call(client.cancel_client, WAIT)
+    assert not again.success and "nothing to cancel" in again.message
+
+    # a valid parameter change takes effect for the next plan
+    res = client.set_parameters("hand_arm_planner", {"max_joint_step": 0.2, "max_time": 30.0})
+    assert all(r.successful for r in res), [r.reason for r in res]
+    response = client.call(client.plan_client, WAIT)
+    assert response.success, response.message
+    status = expect_result(client, 2, True, "plan 3")
+    traj = client.wait_for(lambda: client.trajectories, WAIT)[-1]
+    check_trajectory(system, traj, status, system.scene.configuration("start"), goal)
+
+
+# --------------------------------------------------------------------------- bad input
+def test_bad_inputs_never_kill_the_node(ros_node, system):
+    proc, client = ros_node(params={"seed": SEED, "joint_states_timeout": 0.5})
+    ready(proc, client)
+    m = system.model
+    names = list(m.joint_names)
+    goal = system.scene.configuration("goal")
+    n = 0
+
+    # a plan request before any goal
+    response = client.call(client.plan_client, WAIT)
+    assert not response.success and "no goal yet" in response.message
+    expect_result(client, n, False, "no goal yet")
+    n += 1
+
+    def bad(msg, *needles):
+        nonlocal n
+        client.publish_goal(msg)
+        status = expect_result(client, n, False, *needles)
+        n += 1
+        assert values(status)["failure_reason"] == "goal_invalid"
+        response = client.call(client.plan_client, WAIT)
+        assert not response.success
+        for needle in needles:
+            assert needle in response.message, response.message
+        expect_result(client, n, False, *needles)  # the refused request is reported too
+        n += 1
+
+    mismatch = goal_msg(names, goal)
+    mismatch.position = mismatch.position[:-1]
+    bad(mismatch, "19 names but 18 positions")
+    bad(goal_msg(names + ["foo_joint"], list(goal) + [0.0]), "unknown joint(s) ['foo_joint']")
+    bad(goal_msg(names[:-1], goal[:-1]), "missing joint(s) ['sah_ring_medium']")
+    dup = goal_msg(names, goal)
+    dup.name = dup.name + ["joint_1"]
+    dup.position = list(dup.position) + [0.0]
+    bad(dup, "['joint_1'] appear more than once")
+    bad(JointState(), "no joint names")
+    q = goal.copy()
+    q[2] = math.nan
+    bad(goal_msg(names, q), "non-finite", "joint_3=nan")
+    q = goal.copy()
+    q[3] = -math.inf
+    bad(goal_msg(names, q), "non-finite", "joint_4=-inf")
+    q = goal.copy()
+    q[1] += 0.2  # the arm into the table
+    bad(goal_msg(names, q), "goal is invalid", "in collision", "table")
+    q = goal.copy()
+    q[0] = m.upper[0] + 0.5
+    bad(goal_msg(names, q), "goal is invalid", "joint_1=", "outside")
+    assert proc.alive()
+
+    # a flood of goals (every 5th with a NaN): each preempts the previous plan; the bad ones
+    # are rejected; the last one is planned
+    flood = 40
+    nan_goal = goal.copy()
+    nan_goal[0] = math.nan
+    for i in range(flood):
+        client.publish_goal(goal_msg(names, nan_goal if i % 5 == 2 else goal))
+    assert client.wait_for(lambda: [s for s in client.results[n:] if s.level == DiagnosticStatus.OK], WAIT), \
+        f"no OK result after the flood:\n{proc.output[-3000:]}"
+    count = -1
+    while count != len(client.results):  # until no result arrives for a while
+        count = len(client.results)
+        time.sleep(1.5)
+    after = client.results[n:]
+    reasons = {values(s).get("failure_reason", "ok") for s in after}
+    assert reasons <= {"ok", "preempted", "goal_invalid"}, reasons
+    assert after[-1].level == DiagnosticStatus.OK and len(after) <= flood
+    n += len(after)
+
+    # max_time so small the plan fails: ERROR timeout, and ~/plan says so
+    res = client.set_parameters("hand_arm_planner", {"max_time": 0.001})
+    assert res[0].successful, res[0].reason
+    response = client.call(client.plan_client, WAIT)
+    assert not response.success and "timeout" in response.message
+    status = expect_result(client, n, False, "timeout")
+    n += 1
+    assert values(status)["failure_reason"] == "timeout"
+    assert client.set_parameters("hand_arm_planner", {"max_time": 30.0})[0].successful
+
+    # joint states: partial, stale, non-finite -> reported, not used; fresh -> used
+    start = system.scene.configuration("start")
+    assert rh.wait_until(lambda: client.node.count_subscribers(f"{ros_node.namespace}/joint_states") >= 2, WAIT)
+    deadline = time.monotonic() + WAIT
+    while True:  # joint_states is best effort: repeat until the node has it
+        client.js_pub.publish(goal_msg(names[:6], start[:6]))
+        response = client.call(client.plan_client, WAIT)
+        if "partial" in response.message or time.monotonic() > deadline:
+            break
+        n += 1
+        time.sleep(0.1)
+    assert not response.success and "joint_states is partial" in response.message
+    assert "sah_thumb_roll" in response.message
+    status = expect_result(client, n, False, "partial")
+    n += 1
+    assert values(status)["failure_reason"] == "start_invalid"
+
+    full = goal_msg(names, start)
+    for _ in range(5):
+        client.js_pub.publish(full)
+        time.sleep(0.05)
+    time.sleep(1.0)  # > joint_states_timeout
+    response = client.call(client.plan_client, WAIT)
+    assert not response.success and "joint_states is stale" in response.message
+    expect_result(client, n, False, "stale")
+    n += 1
+
+    q = start.copy()
+    q[5] = math.nan
+    nan_state = goal_msg(names, q)
+    timer = client.node.create_timer(0.02, lambda: client.js_pub.publish(nan_state))
+    time.sleep(0.5)
+    response = client.call(client.plan_client, WAIT)
+    client.node.destroy_timer(timer)
+    assert not response.success and "non-finite" in response.message and "joint_6" in response.message
+    expect_result(client, n, False, "non-finite")
+    n += 1
+
+    timer = client.node.create_timer(0.02, lambda: client.js_pub.publish(full))
+    time.sleep(0.5)
+    response = client.call(client.plan_client, WAIT)
+    client.node.destroy_timer(timer)
+    assert response.success, response.message
+    status = expect_result(client, n, True)
+    assert values(status)["start_source"] == "joint_states"
+    assert proc.alive()
+
+
+# --------------------------------------------------------------------------- parameters
+def test_parameters(ros_node, system, tmp_path):
+    # the installed params file, keyed for any namespace, plus node-only keys
+    text = data_path(DEFAULT_PLANNER_CONFIG).read_text()
+    assert "/**/hand_arm_planner:" in text
+    params = tmp_path / "planner.yaml"
+    params.write_text(text.replace("max_time: 10.0", "max_time: 7.5")
+                      .replace("plan_on_goal: true", "plan_on_goal: false")
+                      .replace("velocity_scaling: 1.0", "velocity_scaling: 0.5"))
+    extra = tmp_path / "node.yaml"
+    extra.write_text("/**:\n  ros__parameters:\n    seed: 3\n")
+    proc, client = ros_node(extra_args=["--params-file", str(params), "--params-file", str(extra)])
+    ready(proc, client)
+    got = client.get_parameters("hand_arm_planner", ["plan_on_goal", "velocity_scaling", "seed", "max_time",
+                                                     "rho_x", "urdf"])
+    assert got["plan_on_goal"] is False and got["velocity_scaling"] == 0.5 and got["seed"] == 3
+    assert got["max_time"] == 7.5 and list(got["rho_x"]) == [0.05, 0.2] and got["urdf"] == ""
+    desc = client.describe_parameters("hand_arm_planner", ["max_time", "seed", "velocity_scaling", "urdf"])
+    assert all(d.description for d in desc.values())
+    assert desc["max_time"].floating_point_range[0].to_value == 3600.0
+    assert desc["urdf"].read_only
+
+    refused = {"max_time": -1.0, "resolution": 0.0, "velocity_scaling": 1.5, "acceleration_scaling": 0.0,
+               "k_neighbors": 0, "rho_x": [0.05], "seed": -1, "start_configuration": "nowhere",
+               "pmd_file": "config/missing.yaml", "target_point": [1.0, 2.0], "urdf": "/tmp/x.urdf",
+               "constrained": 1.0}
+    for key, value in refused.items():
+        res = client.set_parameters("hand_arm_planner", {key: value})[0]
+        assert not res.successful, key
+        assert res.reason, key
+    assert client.get_parameters("hand_arm_planner", ["max_time"])["max_time"] == 7.5
+    res = client.set_parameters("hand_arm_planner", {"start_configuration": "nowhere"})[0]
+    assert "nowhere" in res.reason and "start" in res.reason
+    res = client.set_parameters("hand_arm_planner", {"max_time": 0.0})[0]
+    assert "max_time" in res.reason
+
+    # plan_on_goal false: a goal does not plan; ~/plan does
+    client.publish_goal(goal_msg(system.model.joint_names, system.scene.configuration("goal")))
+    assert client.wait_for(lambda: "goal #1 received" in proc.output, WAIT)
+    assert not client.results
+    client.set_parameters("hand_arm_planner", {"seed": SEED})
+    response = client.call(client.plan_client, WAIT)
+    assert response.success, response.message
+
+
+def test_invalid_startup_parameter_exits_with_reason(ros_node):
+    proc, _ = ros_node(params={"velocity_scaling": 2.0}, client=False, expect_exit=True)
+    code = proc.wait(WAIT)
+    assert code == 2 and "velocity_scaling" in proc.output, proc.output
+    proc, _ = ros_node(params={"scene": "/nonexistent/scene.yaml"}, client=False, expect_exit=True)
+    code = proc.wait(WAIT)
+    assert code == 2 and "scene file not found" in proc.output, proc.output
+
+
+# --------------------------------------------------------------------------- conversions (no DDS)
+def test_conversions(system):
+    from hand_arm_planning.ros import conversions as conv
+    from hand_arm_planning.ros.fake_controller import Segmented
+    from hand_arm_planning.trajectory import TimedTrajectory
+    from hand_arm_planning.transforms import pose_matrix
+
+    m = system.model
+    goal = system.scene.configuration("goal")
+    order = np.arange(m.dof)[::-1]
+    q = conv.joint_state_to_configuration(goal_msg(m.joint_names, goal, order), m, "goal")
+    np.testing.assert_array_equal(q, goal)
+    with pytest.raises(ValueError, match="positions"):
+        msg = goal_msg(m.joint_names, goal)
+        msg.position = []
+        conv.joint_state_to_configuration(msg, m)
+    with pytest.raises(ValueError, match=r"missing joint\(s\) \['joint_1'\]"):
+        conv.joint_state_to_configuration(goal_msg(m.joint_names[1:], goal[1:]), m)
+    bad = goal.copy()
+    bad[7] = math.inf
+    with pytest.raises(ValueError, match="sah_thumb_base=inf"):
+        conv.joint_state_to_configuration(goal_msg(m.joint_names, bad), m)
+
+    # times rounded to ns stay strictly increasing
+    t = np.array([0.0, 1e-10, 2e-10, 1.0])
+    traj = TimedTrajectory(list(m.joint_names), t, np.tile(goal, (4, 1)), np.zeros((4, m.dof)),
+                           np.zeros((4, m.dof)), "test")
+    msg = conv.trajectory_to_msg(traj)
+    ns = [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec for p in msg.points]
+    assert ns == [0, 1, 2, 10**9]
+
+    T = pose_matrix(np.array([0.1, -0.2, 0.3]), np.array([0.3, -1.2, 2.9]))
+    x, y, z, w = conv.quaternion_xyzw(T)
+    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    np.testing.assert_allclose(R, T[:3, :3], atol=1e-12)
+
+    # the fake controller's interpolation passes through the points and ends exactly
+    q0, q1 = np.zeros(3), np.array([1.0, -2.0, 0.5])
+    seg = Segmented(np.array([0.5, 1.5]), np.stack([q0 + 0.1, q1]), np.zeros((2, 3)), q0, t0=10.0)
+    np.testing.assert_allclose(seg.sample(10.5)[0], q0 + 0.1)
+    p, _, done = seg.sample(12.0)
+    assert done and np.array_equal(p, q1)
