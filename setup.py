@@ -38,6 +38,7 @@ setup(
             "hand-arm-plan = hand_arm_planning.cli:main",
             "planner_node = hand_arm_planning.ros.planner_node:main",
             "fake_controller = hand_arm_planning.ros.fake_controller:main",
+            "example_client = hand_arm_planning.ros.example_client:main",
         ],
     },
 )

@@ -1,8 +1,9 @@
 # Defaults of the planner: used by `hand-arm-plan plan`, the Python API
 # (PlannerConfig.from_yaml) and the ROS node (ros2 run hand_arm_planning planner_node
 # --ros-args --params-file config/planner.yaml). Units: m, rad, s.
-# Every planner key can be overridden per request.
-hand_arm_planner:
+# Every planner key can be overridden per request. The section key /**/hand_arm_planner
+# matches the node in any namespace.
+/**/hand_arm_planner:
   ros__parameters:
     cloudsize: 3              # finger samples per palm sample (paper: 3)
     k_neighbors: 10           # K of ConnectSample (Kautham's default for the paper's problem)
@@ -21,3 +22,11 @@ hand_arm_planner:
     use_pmd: true             # PMD fingers (false: uniform in the 13 joint limits)
     pmd_file: config/pmd_sah_paper.yaml   # relative paths: to the package's share directory
     seed: 0
+    # Node-only parameters (the ROS node; the Python API ignores them), see docs/ros.md:
+    plan_on_goal: true        # every ~/grasp_goal starts a plan
+    joint_states_timeout: 1.0 # s; older joint_states are stale (0 = never)
+    velocity_scaling: 1.0     # (0, 1], times the URDF velocity limits
+    acceleration_scaling: 1.0 # (0, 1], times the default acceleration limits
+    publish_markers: true
+    start_configuration: start  # scene configuration used until joint_states arrive
+    frame_id: world

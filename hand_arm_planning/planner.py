@@ -106,13 +106,15 @@ class PlannerConfig:
 
         path = Path(path) if path else data_path(DEFAULT_PLANNER_CONFIG)
         data = read_yaml_mapping(path, "planner config")
-        section = None
-        for node in ("hand_arm_planner", "/**"):
-            if isinstance(data.get(node), dict) and isinstance(data[node].get("ros__parameters"), dict):
-                section = data[node]["ros__parameters"]
-                break
-        if section is None:
-            raise ValueError(f"planner config {path}: expected 'hand_arm_planner: ros__parameters:' mapping")
+        # Node keys as ROS writes them: hand_arm_planner, /ns/hand_arm_planner, /**/hand_arm_planner, /**
+        section = {}
+        for key in sorted(data, key=lambda k: k != "/**"):  # the wildcard first, specific keys win
+            if str(key) == "/**" or str(key).rstrip("/").split("/")[-1] == "hand_arm_planner":
+                params = data[key].get("ros__parameters") if isinstance(data[key], dict) else None
+                if isinstance(params, dict):
+                    section.update(params)
+        if not section:
+            raise ValueError(f"planner config {path}: expected a '/**/hand_arm_planner: ros__parameters:' mapping")
         known = set(cls.__dataclass_fields__) - {"_RANGES"}
         try:
             return cls().updated(**{k: v for k, v in section.items() if k in known})
@@ -144,6 +146,7 @@ class PlanResult:
     goal_subspace_residual: float = 0.0
     stats: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
+    roadmap_palm_positions: np.ndarray | None = None  # (N, 3) world palm origins of all nodes
 
     def to_json_dict(self) -> dict:
         arr = lambda a: None if a is None else np.asarray(a).tolist()
@@ -320,6 +323,7 @@ class HandArmPlanner:
                                 cancel is not None and cancel.is_set()),
                             k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability, rng=rng)
         rm = outcome.roadmap
+        roadmap_palms = sys_.palm_pose(np.stack([n.q for n in rm.nodes]))[:, :3, 3]
         stats = {"nodes": len(rm.nodes), "edges": len(rm.edges), "iterations": outcome.iterations,
                  "palm_samples": samples["palm"], "local_plans": local.local_plans}
         if not outcome.success:
@@ -332,7 +336,8 @@ class HandArmPlanner:
                                               f"({len(rm.nodes)} nodes, {len(rm.edges)} edges)")
             return PlanResult(False, list(m.joint_names), reason, message, target_point=target,
                               constrained=cfg.constrained, use_pmd=cfg.use_pmd, goal_on_subspace=on_subspace,
-                              goal_subspace_residual=residual, stats=stats, config=_config_dict(cfg))
+                              goal_subspace_residual=residual, stats=stats, config=_config_dict(cfg),
+                              roadmap_palm_positions=roadmap_palms)
         path = outcome.path
         raw_nodes = len(path)
         added = 0
@@ -360,7 +365,8 @@ class HandArmPlanner:
             max_pointing_error=float(constraint.pointing_error(sys_.sight_pose(dense[index[1]:])).max())
             if len(index) > 1 else 0.0)
         return PlanResult(True, list(m.joint_names), None, "ok", waypoints, dense, index, edge_c, target,
-                          cfg.constrained, cfg.use_pmd, on_subspace, residual, stats, _config_dict(cfg))
+                          cfg.constrained, cfg.use_pmd, on_subspace, residual, stats, _config_dict(cfg),
+                          roadmap_palms)
 
 
 def _config_dict(cfg: PlannerConfig) -> dict:

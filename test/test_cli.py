@@ -7,8 +7,8 @@ import pytest
 
 from hand_arm_planning.cli import build_parser, main
 
-SUBCOMMANDS = [[], ["info"], ["demo"], ["plan"], ["bench"], ["bench", "kernels"], ["bench", "plan"],
-               ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
+SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
+               ["bench", "plan"], ["bench", "table2"], ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")
