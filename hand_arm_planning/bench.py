@@ -173,7 +173,7 @@ def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=
         for seed in range(runs):
             if progress:
                 _progress(done, total, f"OMPL {name} seed {seed}")
-            r = run_ompl(system, start, goal, name, max_time, seed)
+            r = run_ompl(system, start, goal, name, max_time, seed + 1)  # OMPL ignores seed 0
             ompl_rows.append({"variant": f"ompl_{name}", "seed": seed, "success": int(r["success"]),
                               "failure_reason": "" if r["success"] else r.get("message", "failed"),
                               "nodes": "", "sampling_time": "", "total_time": r["time"],

@@ -56,3 +56,18 @@ def test_table2_tiny(tmp_path, capsys):
         if times:
             assert f"{np.median(times):.2f}" in line
     assert mpimg.imread(out / "table2.png").ndim == 3
+
+
+def test_table2_with_ompl_rows(tmp_path):
+    import pytest
+
+    pytest.importorskip("ompl")
+    out = tmp_path / "t2o"
+    assert main(["bench", "table2", "--runs", "1", "--max-time", "2", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "runs.csv")))
+    variants = [r["variant"] for r in rows]
+    assert variants.count("ompl_RRTConnect") == 1 and "ompl_ProjectedRRTConnect" in variants
+    for r in rows:
+        if r["variant"].startswith("ompl_") and not int(r["success"]):
+            assert r["failure_reason"]  # a failed OMPL run says why
+    assert "OMPL ProjectedRRTConnect" in (out / "table2.md").read_text()

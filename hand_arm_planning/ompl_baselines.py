@@ -1,0 +1,479 @@
+"""OMPL baselines on our hand-arm problem: same system, same collision checker, same time limit.
+
+`run_ompl(system, start, goal, planner, max_time, seed)` runs one of
+
+* ``"RRTConnect"`` / ``"PRM"``: OMPL's planners in the 19-D joint space (a
+  ``RealVectorStateSpace`` bounded by the URDF limits, widened by the checker's 1e-9
+  tolerance because the scene's start sits 2e-10 below a limit), no constraint.
+* ``"ProjectedRRTConnect"``: RRTConnect on a ``ProjectedStateSpace`` over the same ambient
+  space with the pointing constraint (`PointingConstraint`, co-dimension 2) of the paper.
+
+Common setup
+------------
+* State validity: ``system.checker.is_valid(q)`` (joint limits + python-fcl collisions incl.
+  self-collisions), called under a lock: PRM grows its roadmap in a second thread and the
+  checker's fcl objects are shared state.
+* Motion validation: OMPL's discrete motion validator with
+  ``setStateValidityCheckingResolution(resolution / maximum_extent)``, i.e. states along an
+  edge are checked every ``resolution`` rad of joint-space Euclidean distance (default
+  0.01 rad, so no joint moves more than 0.01 rad between checks; the extent of the 19-D box is
+  17.4 rad). For the constrained space the edges are discrete geodesics whose step is the
+  space's delta, set to the same ``resolution`` (OMPL's default is 0.05).
+* Seed: ``ompl.util.RNG.setSeed(seed)``. OMPL only honours it before its first random number
+  in the process (it warns and ignores it afterwards), so runs are reproducible only as the
+  first OMPL run of a fresh process; later runs in the same process are merely seeded
+  differently. The result's ``seed_effective`` says which case applies.
+* Time: the planner's ``solve`` gets ``max_time`` minus the setup time; the solution is then
+  simplified with SimpleSetup's ``simplifySolution(remaining time)`` (OMPL's PathSimplifier:
+  vertex reduction, shortcutting, B-spline smoothing; it runs until no improvement or the
+  time is up; OMPL runs a first pass even when the time is up, hence the guard below).
+  ``time`` is the wall time of the whole call up to the final path (setup + solve +
+  simplification + interpolation), not counting the post-hoc metrics.
+* Deadline guard: OMPL tests its termination condition only between iterations and one
+  iteration (a long geodesic, a PRM connection round, a simplification pass) can take
+  seconds with Python callbacks, so past ``max_time`` the validity checker reports every
+  state invalid and the constraint makes every projection fail: OMPL then returns within
+  ~0.1 s, and nothing checked after the deadline is accepted. One exception needs care: the
+  simplifier's final ``checkAndRepair`` overwrites states it cannot validate with random
+  nearby samples, so if the guard fired during simplification every segment of the
+  simplified path is re-checked with ``checkMotion`` (guard off; this time counts, so
+  ``time`` can exceed ``max_time`` by ~0.1-1 s) and the planner's unsimplified path is
+  returned if a segment fails (``simplified`` says which).
+
+ProjectedRRTConnect
+-------------------
+Constraint: with o, (x_s, y_s, z_s) the sight frame's origin and axes (x_s = the paper's
+x_p) and r = (P_W - o) / |P_W - o|, f(q) = [y_s . r, z_s . r]. f = 0 iff x_s is parallel to
+r; the antipode (x_s . r = -1) also zeroes f, so the validity checker additionally requires
+x_s . r > 0 (and |P_W - o| >= 5 cm, the planner's min_target_distance). Near the manifold
+|f| = sin(pointing error). Jacobian: analytic, from the joint axes of the root -> sah_sight
+chain (`SightChain`, a single-configuration FK of that chain only, ~10x cheaper than
+``model.fk``; both are checked against ``model.fk`` / central differences in the tests).
+Projection: OMPL's own Newton projection (``Constraint.project``, SVD least squares,
+tolerance 1e-4 on |f|, at most 50 iterations). Other ProjectedStateSpace parameters are
+OMPL's defaults (lambda = 2); RRTConnect's range is its default (0.2 * extent = 3.5 rad).
+P_W is the scene's target_point if it has one, else the goal's sight origin + 0.14 m * x_p
+(as in ``HandArmPlanner``).
+
+The start configuration is not on the manifold (the paper's unconstrained first edge). We
+project the start onto the manifold with ``Constraint.project`` (Newton from the start),
+check the straight joint-space edge start -> projected start with the checker at steps of
+at most ``resolution`` rad (max-norm), and fail if it collides; the constrained planner then
+plans from the projected start to the goal. The returned path is [start] + the constrained
+path (interpolated along its geodesics by ``PathGeometric.interpolate``), and
+``max_pointing_error`` excludes the first edge (its own error is ``start_pointing_error``).
+
+Success
+-------
+``success`` is True only if OMPL reports an exact solution AND the returned path, densified
+linearly in joint space so consecutive states are <= 0.01 rad apart (max-norm), passes
+``system.checker.valid`` AND (ProjectedRRTConnect) its pointing error after the first edge
+is <= ``POINTING_TOLERANCE``. Otherwise ``success`` is False with a ``message``.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+
+from .constraint import SIGHT_DISTANCE
+
+PLANNERS = ("RRTConnect", "PRM", "ProjectedRRTConnect")
+LIMIT_TOLERANCE = 1e-9  # the checker's joint-limit tolerance
+DENSIFY_STEP = 0.01  # rad, max-norm, for the reported metrics and the path check
+POINTING_TOLERANCE = 1e-3  # rad, success criterion of the constrained planner
+MIN_TARGET_DISTANCE = 0.05  # m, as the planner's default min_target_distance
+_RNG_STARTED = False  # OMPL's global seed can only be set before its first random number
+
+
+class OMPLNotAvailable(ImportError):
+    pass
+
+
+def ompl_available() -> bool:
+    try:
+        _ompl()
+    except OMPLNotAvailable:
+        return False
+    return True
+
+
+def _ompl():
+    try:
+        import ompl.base as ob
+        import ompl.geometric as og
+        import ompl.util as ou
+    except ImportError as exc:
+        raise OMPLNotAvailable(f"ompl not installed ({exc}); install it with `pip install ompl` "
+                               "(or the package's [ompl] extra)") from None
+    return ob, og, ou
+
+
+# ---------------------------------------------------------------- helpers
+def densify(path, step: float = DENSIFY_STEP) -> np.ndarray:
+    """Linear joint-space densification so consecutive states are <= step apart (max-norm)."""
+    path = np.asarray(path, float)
+    if len(path) < 2:
+        return path.copy()
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(math.ceil(np.abs(b - a).max() / step)))
+        t = np.arange(1, n + 1)[:, None] / n
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
+
+
+def path_length(path) -> float:
+    path = np.asarray(path, float)
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
+
+
+def pointing_target(system, goal) -> np.ndarray:
+    """P_W: the scene's target_point, else goal sight origin + 0.14 m along x_p."""
+    if getattr(system.scene, "target_point", None) is not None:
+        return np.asarray(system.scene.target_point, float).copy()
+    sight = system.sight_pose(goal)
+    return sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0]
+
+
+def pointing_error(system, target, Q) -> np.ndarray:
+    """Angle [rad] between x_p and the direction to target for configurations Q (N, 19)."""
+    sight = system.sight_pose(np.atleast_2d(Q))
+    d = target - sight[..., :3, 3]
+    x = sight[..., :3, 0]
+    return np.arctan2(np.linalg.norm(np.cross(x, d), axis=-1), np.sum(x * d, axis=-1))
+
+
+def _pointing_residual(sight: np.ndarray, target: np.ndarray):
+    """f = [y_s . r, z_s . r], x_s . r and |P_W - o| for sight poses (N, 4, 4)."""
+    d = target - sight[:, :3, 3]
+    dist = np.linalg.norm(d, axis=1)
+    r = d / np.maximum(dist, 1e-12)[:, None]
+    f = np.stack([np.sum(sight[:, :3, 1] * r, axis=1), np.sum(sight[:, :3, 2] * r, axis=1)], axis=1)
+    return f, np.sum(sight[:, :3, 0] * r, axis=1), dist
+
+
+class SightChain:
+    """Forward kinematics of the sight frame alone (the root -> sah_sight chain), single config.
+
+    ``model.fk`` poses all 26 links (~220 us per call); OMPL's projection calls the constraint
+    thousands of times per second, so the constraint uses this chain (~30 us) instead. It is
+    built from the model's public joint data and agrees with ``model.fk`` (tested)."""
+
+    def __init__(self, model, base=None, link: str = "sah_sight"):
+        chain, name = [], link
+        while name != model.root:
+            j = model.parent_joint[name]
+            chain.append(j)
+            name = j.parent
+        self.base = np.eye(4) if base is None else np.asarray(base, float)
+        self.steps = []
+        for j in reversed(chain):
+            if j.type == "fixed":
+                src, mult, off = -1, 0.0, 0.0
+            elif j.mimic is not None:
+                src, mult, off = model.joint_index(j.mimic), j.multiplier, j.offset
+            else:
+                src, mult, off = model.joint_index(j.name), 1.0, 0.0
+            k = np.array([[0, -j.axis[2], j.axis[1]], [j.axis[2], 0, -j.axis[0]], [-j.axis[1], j.axis[0], 0]])
+            self.steps.append((np.asarray(j.origin, float), j.type, src, mult, off, np.asarray(j.axis, float),
+                               k, k @ k))
+        self.dof = model.dof
+        self._last = None
+
+    def pose(self, q, joints: list | None = None) -> np.ndarray:
+        """World pose of the link; if `joints` is a list, append (src, mult, type, world axis,
+        world position) of every moving joint (for the Jacobian)."""
+        T = self.base
+        for origin, jtype, src, mult, off, axis, k, kk in self.steps:
+            T = T @ origin
+            if jtype == "fixed":
+                continue
+            theta = q[src] * mult + off
+            if joints is not None:
+                joints.append((src, mult, jtype, T[:3, :3] @ axis, T[:3, 3].copy()))
+            M = np.eye(4)
+            if jtype == "prismatic":
+                M[:3, 3] = theta * axis
+            else:
+                M[:3, :3] += math.sin(theta) * k + (1.0 - math.cos(theta)) * kk
+            T = T @ M
+        return T
+
+    def _pose_cached(self, q):
+        """pose(q) and its joint list, reusing the last evaluation (Newton evaluates f and J
+        at the same x)."""
+        key = q.tobytes()
+        if self._last is None or self._last[0] != key:
+            joints = []
+            self._last = (key, self.pose(q, joints), joints)
+        return self._last[1], self._last[2]
+
+    def pointing(self, q, target):
+        """(f, x_s . r, |P_W - o|) for one configuration; f = [y_s . r, z_s . r]."""
+        T, _ = self._pose_cached(np.asarray(q, float))
+        d = target - T[:3, 3]
+        dist = math.sqrt(d @ d)
+        r = d / max(dist, 1e-12)
+        return np.array([T[:3, 1] @ r, T[:3, 2] @ r]), float(T[:3, 0] @ r), dist
+
+    def pointing_jacobian(self, q, target) -> np.ndarray:
+        """Analytic (2, dof) Jacobian of f = [y_s . r, z_s . r].
+
+        A revolute joint with world axis a at p (times its mimic multiplier) turns the frame at
+        w = a and moves its origin o at v = a x (o - p); a prismatic one gives w = 0, v = a.
+        Then dy = w x y, dz = w x z and dr = -(I - r r^T) v / |P_W - o|."""
+        T, joints = self._pose_cached(np.asarray(q, float))
+        o, y, z = T[:3, 3], T[:3, 1], T[:3, 2]
+        d = target - o
+        dist = max(math.sqrt(d @ d), 1e-12)
+        r = d / dist
+        src = np.array([j[0] for j in joints], int)
+        w = np.array([j[3] * j[1] for j in joints])  # axis * multiplier
+        prism = np.array([j[2] == "prismatic" for j in joints])
+        v = np.where(prism[:, None], w, np.cross(w, o - np.array([j[4] for j in joints])))
+        w[prism] = 0.0
+        dr = -(v - np.outer(v @ r, r)) / dist
+        J = np.zeros((2, self.dof))
+        np.add.at(J[0], src, np.cross(w, y) @ r + dr @ y)
+        np.add.at(J[1], src, np.cross(w, z) @ r + dr @ z)
+        return J
+
+
+def _make_constraint(ob, chain: SightChain, target, guard):
+    dof = chain.dof
+
+    class PointingConstraint(ob.Constraint):
+        """f(q) = [y_s . r, z_s . r] (see the module docstring), analytic Jacobian."""
+
+        def __init__(self):
+            super().__init__(dof, 2)
+
+        def function(self, x, out):
+            if guard["stop"]():  # past the deadline: make projections fail so OMPL returns
+                out[:] = 1.0
+                return
+            out[:] = chain.pointing(np.asarray(x, float), target)[0]
+
+        def jacobian(self, x, out):
+            out[:, :] = chain.pointing_jacobian(np.asarray(x, float), target)
+
+    return PointingConstraint()
+
+
+def _check_args(system, start, goal, planner, max_time, seed, resolution):
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner {planner!r}; valid planners: {', '.join(PLANNERS)}")
+    try:
+        max_time = float(max_time)
+    except (TypeError, ValueError):
+        raise ValueError(f"max_time must be a number, got {max_time!r}") from None
+    if not math.isfinite(max_time) or max_time <= 0:
+        raise ValueError(f"max_time must be finite and > 0, got {max_time!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 1 <= seed < 2 ** 32:
+        raise ValueError(f"seed must be an integer in [1, 2**32) (OMPL ignores seed 0), got {seed!r}")
+    try:
+        resolution = float(resolution)
+    except (TypeError, ValueError):
+        raise ValueError(f"resolution must be a number, got {resolution!r}") from None
+    if not math.isfinite(resolution) or not 0 < resolution <= 0.5:
+        raise ValueError(f"resolution must be in (0, 0.5] rad, got {resolution!r}")
+    dof = system.model.dof
+    qs, qg = (np.asarray(q, float) for q in (start, goal))
+    for name, q in (("start", qs), ("goal", qg)):
+        if q.shape != (dof,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"{name} must be {dof} finite joint values, got shape {q.shape}")
+    return qs.copy(), qg.copy(), max_time, int(seed), resolution
+
+
+# ---------------------------------------------------------------- entry point
+def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
+             resolution: float = 0.01, verbose: bool = False) -> dict:
+    """Run one OMPL baseline; returns a result dict (see the module docstring).
+
+    resolution: joint-space step [rad, Euclidean] between validity checks along edges (and
+    the constrained space's geodesic step). Raises ValueError for bad arguments and
+    OMPLNotAvailable if ompl is not installed; planning failures are reported, not raised.
+    """
+    qs, qg, max_time, seed, resolution = _check_args(system, start, goal, planner, max_time, seed,
+                                                     resolution)
+    ob, og, ou = _ompl()
+    t0 = time.perf_counter()
+    model, checker = system.model, system.checker
+    dof = model.dof
+    constrained = planner == "ProjectedRRTConnect"
+    target = pointing_target(system, qg)
+    result = {"planner": planner, "success": False, "time": 0.0, "solve_time": 0.0, "simplify_time": 0.0,
+              "path_length": None, "n_states": 0, "max_pointing_error": None, "message": "",
+              "seed": seed, "seed_effective": None, "resolution": resolution, "max_time": max_time,
+              "path": None}
+
+    def fail(msg):
+        result["time"] = time.perf_counter() - t0
+        result["message"] = msg
+        return result
+
+    for name, q in (("start", qs), ("goal", qg)):
+        if not checker.is_valid(q):
+            return fail(f"{name} configuration is invalid: {checker.describe(q)}")
+
+    ou.setLogLevel(ou.LogLevel.LOG_INFO if verbose else ou.LogLevel.LOG_ERROR)
+    global _RNG_STARTED
+    ou.RNG.setSeed(seed)  # ignored by OMPL once its RNG has started (see the module docstring)
+    result["seed_effective"] = bool(not _RNG_STARTED and ou.RNG.getSeed() == seed)
+    _RNG_STARTED = True
+
+    space = ob.RealVectorStateSpace(dof)
+    bounds = ob.RealVectorBounds(dof)
+    for i in range(dof):
+        bounds.setLow(i, float(model.lower[i]) - LIMIT_TOLERANCE)
+        bounds.setHigh(i, float(model.upper[i]) + LIMIT_TOLERANCE)
+    space.setBounds(bounds)
+    lock = threading.Lock()
+    # Deadline guard (module docstring): past it, states are invalid and projections fail.
+    deadline = t0 + max_time
+    fired = []
+
+    def past_deadline():
+        if time.perf_counter() > deadline:
+            fired.append(True)
+            return True
+        return False
+
+    guard = {"stop": past_deadline}
+    chain = SightChain(model, system.scene.robot_base)
+
+    if constrained:
+        # The goal must be on the manifold, pointing at (not away from) P_W.
+        f, cos, dist = chain.pointing(qg, target)
+        if np.linalg.norm(f) > 1e-6 or cos <= 0 or dist < MIN_TARGET_DISTANCE:
+            return fail(f"target_point {target.tolist()} is not on the goal's line of sight (|f|="
+                        f"{np.linalg.norm(f):.3g}, distance {dist:.3f} m)")
+        constraint = _make_constraint(ob, chain, target, guard)
+        cspace = ob.ProjectedStateSpace(space, constraint)
+        cspace.setDelta(resolution)
+        si = ob.ConstrainedSpaceInformation(cspace)
+        ss = og.SimpleSetup(si)
+        # Unconstrained first edge: start -> its Newton projection onto the manifold.
+        q1 = qs.copy()
+        if not constraint.project(q1):
+            return fail("the start configuration could not be projected onto the constraint manifold")
+        _, cos1, dist1 = chain.pointing(q1, target)
+        if cos1 <= 0 or dist1 < MIN_TARGET_DISTANCE:
+            return fail("the start's projection onto the manifold points away from P_W or is too close to it")
+        if not checker.is_valid(q1):
+            return fail(f"the start's projection onto the manifold is invalid: {checker.describe(q1)}")
+        first_edge = densify(np.stack([qs, q1]), min(resolution, DENSIFY_STEP))
+        bad = np.flatnonzero(~checker.valid(first_edge))
+        result["first_edge_length"] = float(np.linalg.norm(q1 - qs))
+        result["start_pointing_error"] = float(pointing_error(system, target, qs)[0])
+        if len(bad):
+            return fail(f"the unconstrained first edge (start -> projected start, {result['first_edge_length']:.3f} rad) "
+                        f"collides at state {bad[0]} of {len(first_edge)}: {checker.describe(first_edge[bad[0]])}")
+        plan_start = q1
+
+        def valid(state):
+            if guard["stop"]():
+                return False
+            q = np.array([state[i] for i in range(dof)])
+            _, c, d = chain.pointing(q, target)
+            if not (c > 0 and d >= MIN_TARGET_DISTANCE):
+                return False
+            with lock:
+                return bool(checker.is_valid(q))
+    else:
+        ss = og.SimpleSetup(space)
+        si = ss.getSpaceInformation()
+        plan_start = qs
+
+        def valid(state):
+            if guard["stop"]():
+                return False
+            q = np.array(state[0:dof])
+            with lock:
+                return bool(checker.is_valid(q))
+
+    ss.setStateValidityChecker(valid)
+    si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
+    ss.setPlanner(og.RRTConnect(si) if planner != "PRM" else og.PRM(si))
+    s_state, g_state = ss.getStateSpace().allocState(), ss.getStateSpace().allocState()
+    _set_state(s_state, plan_start, constrained)
+    _set_state(g_state, qg, constrained)
+    ss.setStartAndGoalStates(s_state, g_state)
+    ss.setup()
+
+    remaining = deadline - time.perf_counter()
+    if remaining <= 0:
+        return fail(f"setup used the whole time limit ({max_time} s)")
+    ts = time.perf_counter()
+    status = ss.solve(remaining)
+    result["solve_time"] = time.perf_counter() - ts
+    result["ompl_status"] = status.asString()
+    if not ss.haveExactSolutionPath():
+        return fail(f"no exact solution within {max_time} s (OMPL status: {status.asString()})")
+    raw = og.PathGeometric(ss.getSolutionPath())  # validated by the planner
+    remaining = deadline - time.perf_counter()
+    result["simplified"] = remaining > 1e-3
+    if result["simplified"]:  # simplifySolution(0) would mean "no time limit"
+        ts = time.perf_counter()
+        del fired[:]
+        ss.simplifySolution(remaining)
+        result["simplify_time"] = time.perf_counter() - ts
+    guard["stop"] = lambda: False  # the re-check / interpolation below must not be cut off
+    path = ss.getSolutionPath()
+    if result["simplified"] and fired:
+        # The guard fired inside the simplifier. Its final checkAndRepair overwrites states it
+        # cannot validate with random nearby samples, so re-check every segment (this time
+        # counts) and fall back to the planner's own path if any segment fails.
+        states = path.getStates()
+        if not all(si.checkMotion(a, b) for a, b in zip(states[:-1], states[1:])):
+            path = raw
+            result["simplified"] = "interrupted: simplified path failed the re-check, raw path returned"
+        else:
+            result["simplified"] = "interrupted: simplified path re-checked"
+    if constrained:
+        path.interpolate()  # states along the discrete geodesics (spacing ~delta)
+    P = np.array([_get_state(st, dof, constrained) for st in path.getStates()])
+    if constrained and np.abs(P[0] - qs).max() > 0:
+        P = np.concatenate([qs[None], P])
+    result["time"] = time.perf_counter() - t0
+
+    # ---- honest post-hoc metrics on the densified path
+    result["path"] = P
+    result["n_states"] = len(P)
+    result["path_length"] = path_length(P)
+    dense = densify(P)
+    result["n_dense_states"] = len(dense)
+    ok = checker.valid(dense)
+    if constrained:
+        k = len(densify(P[:2]))  # the first edge's states (excluded from the error)
+        err = pointing_error(system, target, dense[k - 1:])
+    else:
+        err = pointing_error(system, target, dense)
+    result["max_pointing_error"] = float(err.max())
+    msgs = []
+    if np.abs(P[0] - qs).max() > 1e-6 or np.abs(P[-1] - qg).max() > 1e-6:
+        msgs.append("path endpoints differ from start/goal")
+    if not ok.all():
+        i = int(np.flatnonzero(~ok)[0])
+        msgs.append(f"the densified path collides at state {i} of {len(dense)}: {checker.describe(dense[i])}")
+    if constrained and result["max_pointing_error"] > POINTING_TOLERANCE:
+        msgs.append(f"pointing error {result['max_pointing_error']:.3g} rad > {POINTING_TOLERANCE} rad")
+    result["success"] = not msgs
+    result["message"] = "; ".join(msgs)
+    return result
+
+
+def _set_state(state, q, constrained):
+    if constrained:
+        state.copy([float(v) for v in q])
+    else:
+        state[0:len(q)] = [float(v) for v in q]
+
+
+def _get_state(state, dof, constrained):
+    if constrained:
+        return [state[i] for i in range(dof)]
+    return state[0:dof]

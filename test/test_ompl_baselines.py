@@ -1,0 +1,106 @@
+"""OMPL baselines (optional dependency): result structure and honesty of the reported fields."""
+import numpy as np
+import pytest
+
+pytest.importorskip("ompl")
+
+from hand_arm_planning.constraint import SIGHT_DISTANCE, PalmConstraint  # noqa: E402
+from hand_arm_planning.ompl_baselines import (PLANNERS, SightChain, densify, ompl_available,  # noqa: E402
+                                              path_length, pointing_target, run_ompl)
+
+KEYS = {"planner", "success", "time", "path_length", "n_states", "max_pointing_error", "message", "path"}
+
+
+@pytest.fixture(scope="module")
+def task(system):
+    return system.scene.configuration("start"), system.scene.configuration("goal")
+
+
+def _independent_pointing_error(system, goal, Q):
+    sight = system.sight_pose(goal)
+    target = sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0]
+    return PalmConstraint(target, np.eye(4), sight).pointing_error(system.sight_pose(Q))
+
+
+def test_available():
+    assert ompl_available()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"planner": "RRT*"}, "RRTConnect, PRM, ProjectedRRTConnect"),
+    ({"max_time": 0}, "max_time"),
+    ({"max_time": -1.0}, "max_time"),
+    ({"max_time": float("nan")}, "max_time"),
+    ({"seed": 0}, "seed"),
+    ({"resolution": 0.0}, "resolution"),
+])
+def test_bad_arguments(system, task, kwargs, match):
+    args = {"planner": "RRTConnect", "max_time": 1.0, "seed": 1, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        run_ompl(system, task[0], task[1], **args)
+
+
+def test_bad_configuration_shape(system, task):
+    with pytest.raises(ValueError, match="start"):
+        run_ompl(system, task[0][:5], task[1], "PRM", 1.0, 1)
+
+
+def test_invalid_start_is_a_reported_failure(system, task):
+    q = task[0].copy()
+    q[0] = system.model.upper[0] + 1.0  # outside the joint limits
+    r = run_ompl(system, q, task[1], "RRTConnect", 1.0, 1)
+    assert r["success"] is False and "start" in r["message"]
+
+
+def test_sight_chain_matches_fk_and_finite_differences(system):
+    m = system.model
+    chain = SightChain(m, system.scene.robot_base)
+    goal = system.scene.configuration("goal")
+    target = pointing_target(system, goal)
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for _ in range(5):
+        q = m.lower + rng.random(m.dof) * (m.upper - m.lower)
+        np.testing.assert_allclose(chain.pose(q), system.sight_pose(q), atol=1e-12)
+        fd = np.empty((2, m.dof))
+        for i in range(m.dof):
+            e = np.zeros(m.dof)
+            e[i] = h
+            fd[:, i] = (chain.pointing(q + e, target)[0] - chain.pointing(q - e, target)[0]) / (2 * h)
+        np.testing.assert_allclose(chain.pointing_jacobian(q, target), fd, atol=1e-7)
+    f, cos, _ = chain.pointing(goal, target)
+    assert np.abs(f).max() < 1e-9 and cos > 0.999
+
+
+def test_densify_and_length():
+    P = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, -0.035]])
+    D = densify(P, 0.01)
+    assert np.abs(np.diff(D, axis=0)).max() <= 0.01 + 1e-12
+    assert np.allclose(D[0], P[0]) and np.allclose(D[-1], P[-1]) and len(D) == 1 + 10 + 4
+    assert path_length(P) == pytest.approx(0.135)
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_planner_result_is_honest(system, task, planner):
+    start, goal = task
+    r = run_ompl(system, start, goal, planner, max_time=15.0, seed=1)
+    assert KEYS <= set(r) and r["planner"] == planner
+    assert isinstance(r["success"], bool) and r["time"] > 0
+    assert r["time"] < 15.0 + 5.0  # the deadline guard keeps OMPL near the limit
+    if not r["success"]:
+        assert isinstance(r["message"], str) and r["message"]
+        return
+    P = r["path"]
+    assert P.shape[1] == system.model.dof and r["n_states"] == len(P)
+    assert np.abs(P[0] - start).max() <= 1e-6 and np.abs(P[-1] - goal).max() <= 1e-6
+    assert r["path_length"] == pytest.approx(path_length(P))
+    dense = densify(P)
+    assert np.abs(np.diff(dense, axis=0)).max() <= 0.01 + 1e-12
+    assert system.checker.valid(dense).all()
+    if planner == "ProjectedRRTConnect":
+        # Everything after the unconstrained first edge (start -> projected start) points at P_W.
+        rest = densify(P[1:])
+        err = _independent_pointing_error(system, goal, rest)
+        assert err.max() <= 1e-3
+        assert r["max_pointing_error"] == pytest.approx(err.max(), abs=1e-9)
+        assert r["first_edge_length"] == pytest.approx(np.linalg.norm(P[1] - P[0]))
