@@ -81,7 +81,8 @@ def planner_figures(runs=30, max_time=10.0, scene=None, variants=("constrained",
     planner = HandArmPlanner(system)
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
     lines = [f"{runs} seeds per variant, max_time {max_time} s, scene {system.scene.name}; "
-             f"{platform.machine()}, {os.cpu_count()} cores",
+             f"{platform.machine()}, {os.cpu_count()} cores; mean +- std and median over all runs "
+             "(a failed run counts with the time it took, about max_time)",
              "", "| variant | success | nodes | sampling time [s] | total time [s] | median total [s] |",
              "|---|---|---|---|---|---|"]
     for name in variants:
