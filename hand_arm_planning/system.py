@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .collision import CollisionChecker, load_allowed_pairs
-from .ik import TX90IK
+from .ik import TX90IK, tx90_fk
 from .resources import DEFAULT_COLLISION_CONFIG, DEFAULT_SCENE, DEFAULT_URDF, data_path
 from .robot_model import RobotModel
 from .scene import Scene, load_scene
@@ -52,6 +52,17 @@ class HandArmSystem:
         return self.ik.solve(flange_in_base, ref)
 
 
+def _check_arm_is_tx90(model: RobotModel, arm_index, limits) -> None:
+    """The IK is the TX90's closed form: refuse a URDF whose arm chain is another one."""
+    rng = np.random.default_rng(0)
+    q = np.tile(np.clip(np.zeros(model.dof), model.lower, model.upper), (8, 1))
+    q[:, arm_index] = rng.uniform(np.maximum(limits[:, 0], -np.pi), np.minimum(limits[:, 1], np.pi), (8, 6))
+    err = np.abs(model.fk(q)[:, model.link_index[FLANGE_LINK]] - tx90_fk(q[:, arm_index])).max()
+    if err > 1e-9:
+        raise ValueError(f"URDF {model.urdf_path}: the chain base_link -> {FLANGE_LINK} is not the Staubli TX90's "
+                         f"(link poses differ by {err:.3g} from the closed-form IK's model)")
+
+
 def load_system(urdf=None, scene=None, collision_config=None) -> HandArmSystem:
     """Build the system from files; None means the installed default of each."""
     model = RobotModel.from_urdf(urdf or data_path(DEFAULT_URDF))
@@ -71,4 +82,5 @@ def load_system(urdf=None, scene=None, collision_config=None) -> HandArmSystem:
     flange_to_palm = invert(poses[model.link_index[FLANGE_LINK]]) @ poses[model.link_index[PALM_LINK]]
     limits = np.stack([model.lower[arm_index], model.upper[arm_index]], 1)
     ik = TX90IK(limits=limits)
+    _check_arm_is_tx90(model, arm_index, limits)
     return HandArmSystem(model, scene_obj, checker, ik, arm_index, hand_index, flange_to_palm)

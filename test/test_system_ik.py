@@ -23,3 +23,17 @@ def test_goal_palm_reachable_and_unreachable(system):
     far = palm.copy()
     far[:3, 3] += [3.0, 0, 0]
     assert system.arm_solutions(far).shape == (0, 6)
+
+
+def test_a_urdf_with_another_arm_is_refused(tmp_path):
+    import pytest
+
+    from hand_arm_planning.resources import data_path
+    from hand_arm_planning.system import load_system
+
+    text = data_path("urdf/tx90_sah.urdf").read_text()
+    assert 'xyz="0 0 0.425"' in text  # joint_5's origin: the forearm length
+    other = tmp_path / "long_forearm.urdf"
+    other.write_text(text.replace('xyz="0 0 0.425"', 'xyz="0 0 0.45"', 1))
+    with pytest.raises(ValueError, match="is not the Staubli TX90"):
+        load_system(urdf=other)
