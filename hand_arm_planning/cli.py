@@ -134,12 +134,14 @@ def cmd_demo(args) -> int:
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
-    print(f"planning {system.scene.name}: start -> goal with PMD fingers and the palm constraint (seed {args.seed})")
-    result = planner.plan(start, goal, seed=args.seed, max_time=args.max_time)
+    overrides = {k: v for k, v in (("seed", args.seed), ("max_time", args.max_time)) if v is not None}
+    seed = overrides.get("seed", planner.config.seed)
+    print(f"planning {system.scene.name}: start -> goal with PMD fingers and the palm constraint (seed {seed})")
+    result = planner.plan(start, goal, **overrides)
     data = timed_plan_json(system, result)
     (out / "trajectory.json").write_text(json.dumps(data, indent=1))
     summary = {"success": result.success, "failure_reason": result.failure_reason, "message": result.message,
-               **result.stats, "trajectory_duration": data.get("duration"), "seed": args.seed,
+               **result.stats, "trajectory_duration": data.get("duration"), "seed": seed,
                "scene": system.scene.name}
     (out / "result.json").write_text(json.dumps(summary, indent=1))
     if not result.success:
@@ -223,8 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description=cmd_demo.__doc__)
     files(p)
     p.add_argument("--config", help="planner defaults YAML (default: the installed config/planner.yaml)")
-    p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
-    p.add_argument("--max-time", type=float, default=10.0, help="time limit in seconds (default 10)")
+    p.add_argument("--seed", type=int, help="random seed (default from the config: 0)")
+    p.add_argument("--max-time", type=float, help="time limit in seconds (default from the config: 10)")
     p.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
     p.set_defaults(func=cmd_demo)
 
