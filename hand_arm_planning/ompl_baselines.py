@@ -321,7 +321,8 @@ def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
 
     ou.setLogLevel(ou.LogLevel.LOG_INFO if verbose else ou.LogLevel.LOG_ERROR)
     global _RNG_STARTED
-    ou.RNG.setSeed(seed)  # ignored by OMPL once its RNG has started (see the module docstring)
+    if not _RNG_STARTED:  # later calls would be ignored, with an error message each time
+        ou.RNG.setSeed(seed)
     result["seed_effective"] = bool(not _RNG_STARTED and ou.RNG.getSeed() == seed)
     _RNG_STARTED = True
 
