@@ -11,6 +11,7 @@ have no geometry) never collide; more allowed pairs can be listed in the config.
 """
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import numpy as np
 import yaml
 
 from .robot_model import RobotModel
-from .scene import Obstacle, Scene
+from .scene import Scene
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
 
@@ -147,6 +148,10 @@ class CollisionChecker:
         self._geom_box_origin = self._geom_origin.copy()
         self._geom_box_origin[:, :3, 3] += np.einsum("gij,gj->gi", self._geom_origin[:, :3, :3], np.array(off))
         self._geom_radius = np.linalg.norm(self._geom_half, axis=1)
+        # From the culling box back to the fcl object's frame (identity but for meshes, whose
+        # vertices need not be centred on their box).
+        self._box_to_fcl = np.tile(np.eye(4), (len(geoms), 1, 1))
+        self._box_to_fcl[:, :3, 3] = -np.array(off)
         self._geom_fcl = [fcl.CollisionObject(_fcl_geometry(g.type, g.size, g.mesh_file, g.mesh_scale))
                           for g in geoms]
         self._geom_is_hand = np.array([g.link.startswith(hand_prefix) for g in geoms])
@@ -187,6 +192,9 @@ class CollisionChecker:
         self._obs_half = np.array(halves).reshape(-1, 3)
         self._obs_radius = np.linalg.norm(self._obs_half, axis=1)
         self._request = fcl.CollisionRequest()
+        # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
+        # node can check a goal while its planning thread checks edges.
+        self._fcl_lock = threading.Lock()
         self.narrow_phase_calls = 0
 
     def _adjacent_pairs(self) -> set:
@@ -210,9 +218,8 @@ class CollisionChecker:
         poses = self.model.fk(np.atleast_2d(q), self.base)
         return poses[:, self._geom_link] @ self._geom_box_origin
 
-    def _candidates(self, gp, categories, stop_at_first):
+    def _candidates(self, gp, categories):
         """Pairs that pass the sphere and box tests: list of (config, kind, a, b) arrays."""
-        n = gp.shape[0]
         centres, rots = gp[..., :3, 3], gp[..., :3, :3]
         found = []
         if "environment" in categories and len(self._obs_fcl):
@@ -239,18 +246,20 @@ class CollisionChecker:
         return cand[np.argsort(cand[:, 0], kind="stable")]
 
     def _narrow(self, gp, k, kind, a, b):
-        """Exact fcl test of one candidate pair."""
-        self.narrow_phase_calls += 1
+        """Exact fcl test of one candidate pair (gp: the culling boxes' poses)."""
         poses = gp[k]
-        # fcl primitives are centred at their frame; box origin == geometry origin for them.
-        oa = self._geom_fcl[a]
-        oa.setTransform(fcl.Transform(poses[a, :3, :3], poses[a, :3, 3]))
-        if kind == 0:
-            ob = self._obs_fcl[b]
-        else:
-            ob = self._geom_fcl[b]
-            ob.setTransform(fcl.Transform(poses[b, :3, :3], poses[b, :3, 3]))
-        return fcl.collide(oa, ob, self._request, fcl.CollisionResult()) > 0
+        pa = poses[a] @ self._box_to_fcl[a]
+        with self._fcl_lock:
+            self.narrow_phase_calls += 1
+            oa = self._geom_fcl[a]
+            oa.setTransform(fcl.Transform(pa[:3, :3], pa[:3, 3]))
+            if kind == 0:
+                ob = self._obs_fcl[b]
+            else:
+                pb = poses[b] @ self._box_to_fcl[b]
+                ob = self._geom_fcl[b]
+                ob.setTransform(fcl.Transform(pb[:3, :3], pb[:3, 3]))
+            return fcl.collide(oa, ob, self._request, fcl.CollisionResult()) > 0
 
     def _check_categories(self, categories):
         categories = set(categories)
@@ -260,13 +269,15 @@ class CollisionChecker:
         return categories
 
     # ------------------------------------------------------------------ public API
-    def in_collision(self, q, categories=CATEGORIES) -> np.ndarray:
-        """Bool (N,) for a batch q (N, dof): True where some pair collides."""
+    def in_collision(self, q, categories=CATEGORIES, geometry_poses=None) -> np.ndarray:
+        """Bool (N,) for a batch q (N, dof): True where some pair collides.
+
+        geometry_poses: the (N, G, 4, 4) result of `geometry_poses(q)` if the caller has it."""
         categories = self._check_categories(categories)
         q = self.model.check_configuration(q, batch=True)
-        gp = self.geometry_poses(q)
+        gp = self.geometry_poses(q) if geometry_poses is None else geometry_poses
         colliding = np.zeros(q.shape[0], bool)
-        for k, kind, a, b in self._candidates(gp, categories, True):
+        for k, kind, a, b in self._candidates(gp, categories):
             if not colliding[k] and self._narrow(gp, k, kind, a, b):
                 colliding[k] = True
         return colliding
@@ -290,7 +301,7 @@ class CollisionChecker:
         q = self.model.check_configuration(q)
         gp = self.geometry_poses(q[None])
         pairs = []
-        for k, kind, a, b in self._candidates(gp, categories, False):
+        for k, kind, a, b in self._candidates(gp, categories):
             if self._narrow(gp, k, kind, a, b):
                 if kind == 0:
                     pair = CollisionPair(self._geom_names[a], self.obstacle_names[b], "environment")

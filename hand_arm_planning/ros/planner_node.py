@@ -511,13 +511,19 @@ class PlannerNode(Node):
             log.error(msg)
             self._finish(job, False, msg, {**base, "failure_reason": "trajectory_failed", "error": str(exc)})
             return
-        if job.cancel.is_set():  # cancelled while timing: do not publish a stale trajectory
+        traj_msg = conv.trajectory_to_msg(traj)
+        # Check and publish under the lock that preemption takes, so a goal arriving now either
+        # cancels this job before it publishes or comes after the publication.
+        with self._lock:
+            stale = job.cancel.is_set()
+            if not stale:
+                self.traj_pub.publish(traj_msg)
+        if stale:  # cancelled while timing: do not publish a stale trajectory
             reason = "preempted" if job.cancel_reason.startswith("preempted") else "cancelled"
             msg = f"plan {job.id} (goal #{job.goal.seq}) failed: {reason}: {job.cancel_reason}"
             log.warning(msg)
             self._finish(job, False, msg, {**base, "failure_reason": reason, "error": job.cancel_reason})
             return
-        self.traj_pub.publish(conv.trajectory_to_msg(traj))
         wp_idx = conv.waypoint_points(traj, result.waypoints)
         if self._param("publish_markers"):
             self.marker_pub.publish(conv.plan_markers(self.system, result, self._param("frame_id"),
