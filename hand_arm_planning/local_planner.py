@@ -71,8 +71,6 @@ class HandArmLocalPlanner:
         self.weights[system.hand_index] = hand_weight
         self.collision_checks = 0
         self.local_plans = 0
-        # Bounding radius of each collision primitive, for the displacement bound.
-        self._radius = np.linalg.norm(self.checker._geom_half, axis=1)
 
     # ---------------------------------------------------------------- metrics
     def distance(self, keys: np.ndarray, key: np.ndarray) -> np.ndarray:
@@ -88,7 +86,7 @@ class HandArmLocalPlanner:
         r0, r1 = geom_poses[:-1, :, :3, :3], geom_poses[1:, :, :3, :3]
         rel = np.einsum("ngji,ngjk->ngik", r0, r1)
         cos = np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
-        return float((dc + np.arccos(cos) * self._radius).max()) if len(dc) else 0.0
+        return float((dc + np.arccos(cos) * self.checker._geom_radius).max()) if len(dc) else 0.0
 
     # ---------------------------------------------------------------- interpolation
     def joint_space_points(self, qa, qb, n: int) -> np.ndarray:
@@ -101,7 +99,8 @@ class HandArmLocalPlanner:
         t = np.linspace(0.0, 1.0, n + 1)
         pa, pb = a.palm, b.palm
         xyz = pa[:3] + t[:, None] * (pb[:3] - pa[:3])
-        alpha = pa[3] + t * (pb[3] - pa[3])
+        # Roll the short way round: alphas 2 pi apart are the same palm orientation.
+        alpha = pa[3] + t * _wrap(pb[3] - pa[3])
         if np.any(c.distance_to_target(xyz) < c.min_distance):
             return None
         palms = c.palm_pose_on_constraint(xyz, alpha)
@@ -158,6 +157,7 @@ class HandArmLocalPlanner:
             if len(chunk) == 0:
                 continue
             self.collision_checks += len(chunk)
-            if np.any(self.checker.in_collision(inner[chunk])):
+            # The boxes were posed for the step bound already: reuse them.
+            if np.any(self.checker.in_collision(inner[chunk], geometry_poses=gp[1:-1][chunk])):
                 return None
         return Edge(q, self.path_cost(q), constrained)

@@ -9,11 +9,10 @@ failure reason from FAILURE_REASONS, with a message that names the offending fie
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from .constraint import SIGHT_DISTANCE, PalmConstraint
 from .local_planner import HandArmLocalPlanner
@@ -23,7 +22,7 @@ from .resources import DEFAULT_PLANNER_CONFIG, data_path
 from .system import HandArmSystem, load_system
 
 FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
-                   "target_invalid", "timeout", "cancelled")
+                   "target_invalid", "sampling_failed", "timeout", "cancelled")
 
 
 @dataclass
@@ -55,7 +54,7 @@ class PlannerConfig:
 
     def updated(self, **overrides) -> "PlannerConfig":
         """A copy with overrides applied and every value checked; ValueError names the key."""
-        known = set(self.__dataclass_fields__) - {"_RANGES"}
+        known = set(self.__dataclass_fields__)
         unknown = set(overrides) - known
         if unknown:
             raise ValueError(f"unknown planner parameter(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -68,6 +67,8 @@ class PlannerConfig:
                     values[key] = int(v)
                 else:
                     raise ValueError(f"planner parameter {key} must be an integer, got {v!r}")
+        if values["seed"] < 0 or values["seed"] >= 2 ** 63:
+            raise ValueError(f"planner parameter seed must be in [0, 2^63), got {values['seed']!r}")
         for key, (lo, hi) in self._RANGES.items():
             v = values[key]
             try:
@@ -115,7 +116,7 @@ class PlannerConfig:
                     section.update(params)
         if not section:
             raise ValueError(f"planner config {path}: expected a '/**/hand_arm_planner: ros__parameters:' mapping")
-        known = set(cls.__dataclass_fields__) - {"_RANGES"}
+        known = set(cls.__dataclass_fields__)
         try:
             return cls().updated(**{k: v for k, v in section.items() if k in known})
         except ValueError as exc:
@@ -225,8 +226,14 @@ class HandArmPlanner:
             cfg = self.config.updated(**overrides)
         except ValueError as exc:
             return PlanResult(False, names, "invalid_request", str(exc))
+        from .pmd import SamplingError
+
         try:
             return self._plan(start, goal, cfg, t0, cancel)
+        except SamplingError as exc:  # e.g. a user's PMD box that holds no posture within limits
+            return PlanResult(False, names, "sampling_failed", str(exc), constrained=cfg.constrained,
+                              use_pmd=cfg.use_pmd, stats={"total_time": time.perf_counter() - t0},
+                              config=_config_dict(cfg))
         except PlanningFailure as f:
             return PlanResult(False, names, f.reason, str(f), constrained=cfg.constrained, use_pmd=cfg.use_pmd,
                               stats={"total_time": time.perf_counter() - t0}, config=_config_dict(cfg))
@@ -318,9 +325,11 @@ class HandArmPlanner:
             finally:
                 timers["local"] += time.perf_counter() - tl
 
+        def should_stop():
+            return time.perf_counter() > deadline or (cancel is not None and cancel.is_set())
+
         outcome = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=local.distance,
-                            connect=connect, should_stop=lambda: time.perf_counter() > deadline or (
-                                cancel is not None and cancel.is_set()),
+                            connect=connect, should_stop=should_stop,
                             k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability, rng=rng)
         rm = outcome.roadmap
         roadmap_palms = sys_.palm_pose(np.stack([n.q for n in rm.nodes]))[:, :3, 3]
@@ -342,7 +351,8 @@ class HandArmPlanner:
         raw_nodes = len(path)
         added = 0
         if cfg.smoothing:
-            path, added = smooth_path(rm, path, local.distance, connect)
+            # Smoothing only shortens a path already found: it stops at max_time or cancel too.
+            path, added = smooth_path(rm, path, local.distance, connect, should_stop)
         # Assemble the densified path.
         dense, index, edge_c = [rm.nodes[path[0]].q[None]], [0], []
         for a, b in zip(path, path[1:]):
@@ -370,5 +380,5 @@ class HandArmPlanner:
 
 
 def _config_dict(cfg: PlannerConfig) -> dict:
-    d = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__ if k != "_RANGES"}
+    d = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}

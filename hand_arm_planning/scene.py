@@ -185,6 +185,9 @@ def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
             configs[str(cname)] = model.configuration_from_dict(values, cw)
         except ValueError as exc:
             raise SceneError(str(exc)) from None
+    missing = [n for n in ("start", "goal") if n not in configs]
+    if missing:
+        raise SceneError(f"{where}: configurations must include {' and '.join(missing)}")
     target = data.get("target_point")
     if target is not None:
         target = _vector(target, 3, f"{where}: target_point")

@@ -16,8 +16,15 @@ from .local_planner import HandArmLocalPlanner
 
 def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005,
                 tolerance: float = 1e-6, subspace_tolerance: float = 1e-6) -> list[str]:
-    """Problems found (an empty list for a good path)."""
+    """Problems found (an empty list for a good path).
+
+    pmd: the PMD set for the subspace check; None loads the one the plan used
+    (result.config['pmd_file'])."""
     problems = []
+    if pmd is None and result.use_pmd and result.config.get("pmd_file"):
+        from .planner import HandArmPlanner
+
+        pmd = HandArmPlanner(system)._pmd(result.config["pmd_file"])
     if not result.success:
         return [f"plan failed: {result.failure_reason}: {result.message}"]
     path, wp, idx = np.asarray(result.path), np.asarray(result.waypoints), list(result.waypoint_index)

@@ -102,6 +102,7 @@ def test_goal_in_collision_names_the_pair(planner, task):
     ({"k_neighbors": 2.5}, "k_neighbors"), ({"resolution": "fine"}, "resolution"),
     ({"rho_x": [0.1]}, "rho_x"), ({"colour": 1}, "unknown planner parameter"),
     ({"target_point": [0, 1]}, "target_point"), ({"pmd_file": "/nope.yaml"}, "pmd_file"),
+    ({"seed": -1}, "seed"),
 ])
 def test_bad_overrides(planner, task, overrides, text):
     r = planner.plan(*task, **overrides)
@@ -151,3 +152,25 @@ def test_planner_config_file_errors(tmp_path):
     with pytest.raises(ValueError, match="ros__parameters"):
         PlannerConfig.from_yaml(f)
     assert PlannerConfig.from_yaml().cloudsize == 3
+
+
+def test_a_pmd_box_outside_the_limits_is_a_failure_not_a_crash(planner, task, tmp_path):
+    from hand_arm_planning.pmd import load_pmd, save_pmd
+    from hand_arm_planning.resources import data_path
+
+    pmd = load_pmd(data_path("config/pmd_sah_paper.yaml"))
+    pmd.mean = pmd.mean + 10.0  # every posture far outside the joint limits
+    bad = tmp_path / "far.yaml"
+    save_pmd(pmd, bad)
+    r = planner.plan(*task, pmd_file=str(bad), max_time=5)
+    assert not r.success and r.failure_reason == "sampling_failed" and "valid postures" in r.message
+
+
+def test_verifier_loads_the_plans_pmd_set(planner, task):
+    start, goal = task
+    r = planner.plan(start, goal, seed=0, max_time=60)
+    r.waypoints = r.waypoints.copy()
+    r.waypoints[1, planner.system.model.joint_index("sah_middle_base")] += 0.1
+    r.path = r.path.copy()
+    r.path[r.waypoint_index[1]] = r.waypoints[1]
+    assert any("off the PMD subspace" in p for p in verify_plan(planner.system, r, start, goal))

@@ -51,6 +51,7 @@ def base_scene():
     (lambda d: d.update(target_point=[0, "x", 1]), r"target_point: non-numeric"),
     (lambda d: d.update(colour="red"), r"unknown field\(s\) \['colour'\]"),
     (lambda d: d.pop("name"), r"missing field 'name'"),
+    (lambda d: d["configurations"].pop("goal"), r"configurations must include goal"),
 ])
 def test_loading_errors_name_file_and_field(tmp_path, model, base_scene, mutate, message):
     mutate(base_scene)
