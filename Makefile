@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.hand_arm_planning-installed
 OUT ?= demo_out
 
-.PHONY: setup demo test bench colcon-test clean
+.PHONY: setup demo test bench clean
 
 setup: $(STAMP)
 
@@ -14,7 +14,9 @@ $(STAMP): setup.py package.xml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { \
 	  echo "error: '$(PYTHON) -m venv' failed; on Debian/Ubuntu install the venv module: sudo apt-get install python3-venv" >&2; exit 1; }
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,ros,ompl]' ros-jazzy-ament-package colcon-common-extensions
+	$(BIN)/python -m pip install --quiet -e '.[test,ros]' ros-jazzy-ament-package colcon-common-extensions
+	@# Optional: OMPL baselines of `bench table2` (their tests skip without it).
+	-$(BIN)/python -m pip install --quiet ompl || echo "note: ompl did not install; the OMPL baselines are skipped"
 	@touch $(STAMP)
 
 demo: $(STAMP)

@@ -13,6 +13,9 @@
   <buildtool_depend>ament_python</buildtool_depend>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -23,9 +26,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-trimesh</exec_depend>
   <!-- Not in rosdep's base keys everywhere: install from PyPI (see README). -->
   <exec_depend>python3-fcl</exec_depend>
   <exec_depend>python3-yourdfpy-pip</exec_depend>
+  <exec_depend>python3-toppra-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

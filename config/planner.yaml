@@ -22,7 +22,9 @@
     use_pmd: true             # PMD fingers (false: uniform in the 13 joint limits)
     pmd_file: config/pmd_sah_paper.yaml   # relative paths: to the package's share directory
     seed: 0
-    # Node-only parameters (the ROS node; the Python API ignores them), see docs/ros.md:
+    # Node-only parameters (the ROS node; the Python API ignores them), see docs/ros.md.
+    # Their defaults also live in the node (planner_node.py): these lines apply when this
+    # file is passed with --params-file, and show the values it would use without it.
     plan_on_goal: true        # every ~/grasp_goal starts a plan
     joint_states_timeout: 1.0 # s; older joint_states are stale (0 = never)
     velocity_scaling: 1.0     # (0, 1], times the URDF velocity limits

@@ -214,7 +214,10 @@ def summarize(rows) -> dict:
 def table2_markdown(summary, runs, max_time, scene_name) -> str:
     lines = [f"# Table II on {scene_name}: {runs} seeded runs per planner, max_time {max_time} s",
              "", f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
-             "Nodes, times, path length and pointing error: mean ± std (median) over the successful runs.",
+             "Nodes, times, path length and pointing error: mean ± std (median) over the successful runs. "
+             "Path length: joint-space Euclidean length of the returned path; pointing error: the largest "
+             "along the path after the start's edge (not held without the constraint). OMPL rows: OMPL "
+             "takes a seed only once per process, so only the first OMPL run of a table is reproducible.",
              "", "| planner | success | # nodes | sampling time [s] | total time [s] | median total [s] | "
              "path length [rad] | max pointing error [rad] |",
              "|---|---|---|---|---|---|---|---|"]

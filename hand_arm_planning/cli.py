@@ -8,6 +8,7 @@ import sys
 import numpy as np
 
 from . import __version__
+from .constraint import SIGHT_DISTANCE
 
 
 def _system(args):
@@ -27,14 +28,14 @@ def cmd_info(args) -> int:
         print(f"  {n:<22}{np.degrees(m.lower[i]):>12.1f}{np.degrees(m.upper[i]):>12.1f}"
               f"{np.degrees(m.velocity_limits[i]):>17.1f}")
     mimics = [j for j in m.joints if j.mimic]
-    print(f"  mimic joints: " + ", ".join(f"{j.name} = {j.multiplier:g} * {j.mimic}" for j in mimics))
+    print("  mimic joints: " + ", ".join(f"{j.name} = {j.multiplier:g} * {j.mimic}" for j in mimics))
     print(f"scene {scene.name} from {scene.path}: {len(scene.obstacles)} obstacles "
           f"({', '.join(o.name for o in scene.obstacles)})")
     ok = True
     for name, q in scene.configurations.items():
         problem = system.checker.describe(q)
         sight = system.sight_pose(q)
-        p = sight[:3, 3] + 0.14 * sight[:3, 0]
+        p = sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0]
         print(f"  configuration {name}: {'valid' if not problem else 'INVALID: ' + problem}; "
               f"point P at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m")
         ok &= not problem
@@ -197,9 +198,10 @@ def cmd_bench_plan(args) -> int:
 def cmd_bench_table2(args) -> int:
     from .bench import table2
 
-    summary = table2(args.out, runs=args.runs, max_time=args.max_time, scene=args.scene,
-                     use_ompl=not args.no_ompl)
-    print((__import__("pathlib").Path(args.out) / "table2.md").read_text())
+    from pathlib import Path
+
+    table2(args.out, runs=args.runs, max_time=args.max_time, scene=args.scene, use_ompl=not args.no_ompl)
+    print((Path(args.out) / "table2.md").read_text())
     return 0
 
 

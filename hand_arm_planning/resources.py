@@ -14,7 +14,6 @@ from pathlib import Path
 PACKAGE = "hand_arm_planning"
 DEFAULT_URDF = "urdf/tx90_sah.urdf"
 DEFAULT_SCENE = "config/scenes/two_cans.yaml"
-DEFAULT_PMD = "config/pmd_sah_paper.yaml"
 DEFAULT_PLANNER_CONFIG = "config/planner.yaml"
 DEFAULT_COLLISION_CONFIG = "config/collision.yaml"
 

@@ -42,18 +42,6 @@ class LinkGeometry:
     mesh_file: str | None = None
     mesh_scale: tuple = (1.0, 1.0, 1.0)
 
-    @property
-    def bounding_radius(self) -> float:
-        """Radius of a sphere about the geometry origin that holds the primitive."""
-        if self.type == "box":
-            return 0.5 * float(np.linalg.norm(self.size))
-        if self.type == "cylinder":
-            return float(np.hypot(self.size[0], self.size[1] / 2.0))
-        if self.type == "sphere":
-            return float(self.size[0])
-        raise ValueError(f"link {self.link}: no bounding radius for geometry type {self.type}")
-
-
 @dataclass
 class RobotModel:
     """Kinematic model of a URDF robot.

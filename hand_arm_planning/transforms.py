@@ -42,10 +42,3 @@ def axis_angle_matrix(axis, angle) -> np.ndarray:
         np.stack([y * x * cc + z * s, c + y * y * cc, y * z * cc - x * s], -1),
         np.stack([z * x * cc - y * s, z * y * cc + x * s, c + z * z * cc], -1)], -2)
 
-
-def rotation_angle(r: np.ndarray) -> np.ndarray:
-    """Angle(s) of rotation matrices (..., 3, 3), robust near 0 and pi."""
-    tr = np.trace(r, axis1=-2, axis2=-1)
-    skew = np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0],
-                     r[..., 1, 0] - r[..., 0, 1]], -1)
-    return np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), 0.5 * (tr - 1.0))

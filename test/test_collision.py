@@ -44,7 +44,7 @@ def test_sphere_at_fingertip(model, gap, expected):
     empty = CollisionChecker(model, _scene_with([]))
     g = empty._geom_names.index("sah_middle_distal_link")
     pose = empty.geometry_poses(q[None])[0, g]
-    r_finger, half_len = 0.010, empty._geom_half[g][2]  # cylinder: axis is its local z
+    half_len = empty._geom_half[g][2]  # cylinder: axis is its local z
     centre = pose[:3, 3] + pose[:3, 2] * (half_len + 0.02 + gap)
     ball = Obstacle("ball", "sphere", pose_matrix(centre), (0.02,))
     checker = CollisionChecker(model, _scene_with([ball]))

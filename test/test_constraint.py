@@ -45,7 +45,6 @@ def test_goal_has_alpha_zero_and_error_of_a_turned_palm(setup):
     coords = c.coordinates(system.palm_pose(goal))
     assert abs(coords[3]) < 1e-12
     turned = goal.copy()
-    turned[system.model.joint_index("joint_6")] += 0.0  # roll about the flange z is not about x_p
     turned[system.model.joint_index("joint_5")] += 0.2
     assert c.pointing_error(system.sight_pose(turned)) > 0.05
     with pytest.raises(ValueError, match="target point"):

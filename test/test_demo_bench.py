@@ -52,9 +52,15 @@ def test_table2_tiny(tmp_path, capsys):
         ok = [int(r["success"]) for r in rows if r["variant"] == variant]
         line = next(l for l in table.splitlines() if label in l)
         assert re.search(rf"\| {sum(ok) / len(ok) * 100:.0f} % \|", line)
-        times = [float(r["total_time"]) for r in rows if r["variant"] == variant and int(r["success"])]
-        if times:
+        good = [r for r in rows if r["variant"] == variant and int(r["success"])]
+        if good:
+            times = np.array([float(r["total_time"]) for r in good])
+            nodes = np.array([float(r["nodes"]) for r in good])
+            samp = np.array([float(r["sampling_time"]) for r in good])
             assert f"{np.median(times):.2f}" in line
+            assert f"{times.mean():.2f} ± {times.std():.2f}" in line
+            assert f"{nodes.mean():.0f} ± {nodes.std():.0f}" in line
+            assert f"{samp.mean():.2f} ± {samp.std():.2f}" in line
     assert mpimg.imread(out / "table2.png").ndim == 3
 
 

@@ -1,18 +1,16 @@
 """Tests for hand_arm_planning.glove (glove CSV -> SAH postures via a mapping YAML)."""
 
 import gzip
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from hand_arm_planning.glove import (GloveMapping, apply_mapping, load_glove_postures,
-                                     load_mapping, read_columns)
+from hand_arm_planning.glove import load_glove_postures, load_mapping, read_columns
 from hand_arm_planning.pmd import SAH_JOINTS
 from hand_arm_planning.resources import data_path
 
-from glove_data import GLOVE_CSV, GLOVE_DIR, REPO, needs_glove  # noqa: F401
+from glove_data import GLOVE_CSV, needs_glove
 
 MAPPING = data_path("config/glove_mapping_cyberglove.yaml")
 COLUMNS = ["thumb_rot", "thumb_mcp", "thumb_ip", "thumb_abd", "index_mcp", "index_pip", "index_dip",

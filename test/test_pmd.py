@@ -2,18 +2,17 @@
 `pmd fit` / `pmd show` commands."""
 
 import argparse
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from hand_arm_planning import pmd_cli
-from hand_arm_planning.pmd import (FORMAT, SAH_JOINTS, FingerSampler, PmdSet, SamplingError,
+from hand_arm_planning.pmd import (SAH_JOINTS, FingerSampler, PmdSet, SamplingError,
                                    UniformFingerSampler, box_coverage, choose_k, fit_pmds,
                                    load_pmd, save_pmd)
 from hand_arm_planning.resources import data_path
 
-from glove_data import GLOVE_CSV, GLOVE_DIR, REPO, needs_glove  # noqa: F401
+from glove_data import GLOVE_CSV, needs_glove
 
 
 def _orthonormal(rng, d, k):

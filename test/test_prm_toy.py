@@ -43,9 +43,28 @@ def test_prm_finds_a_path_through_the_gap_and_smoothing_shortens_it():
     # The path must pass through the gap.
     assert any(n[1] > 0.75 for n in nodes)
     length = lambda p: sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
-    smoothed, _ = smooth_path(out.roadmap, out.path, dist, connect)
+    smoothed, added = smooth_path(out.roadmap, out.path, dist, connect)
     assert smoothed[0] == out.path[0] and smoothed[-1] == out.path[-1]
     assert length(smoothed) <= length(out.path) + 1e-12
+    for a, b in zip(smoothed, smoothed[1:]):  # every edge of the smoothed path is valid
+        assert connect(out.roadmap.nodes[a], out.roadmap.nodes[b]) is not None
+    return out.path, smoothed, added, length
+
+
+def test_smoothing_takes_shortcuts():
+    """Over a few seeds the PRM's path has detours that smoothing removes."""
+    shorter = 0
+    for seed in range(5):
+        rng, free, connect, sample, dist = toy_problem(seed)
+        out = build_prm(np.array([0.1, 0.1]), np.array([0.9, 0.1]), key=lambda n: n, sample=sample,
+                        distance=dist, connect=connect, should_stop=lambda: False, k_neighbors=8, rng=rng)
+        length = lambda p: sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
+        smoothed, added = smooth_path(out.roadmap, out.path, dist, connect)
+        assert smoothed[1] == out.path[1]  # the start's edge is kept (the paper's exception)
+        if added and length(smoothed) < length(out.path) - 1e-9:
+            shorter += 1
+            assert len(smoothed) < len(out.path)
+    assert shorter >= 1
 
 
 def test_prm_stops_when_told():

@@ -11,7 +11,7 @@ Nothing here knows about hands or arms. The caller provides:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -50,7 +50,6 @@ class PrmOutcome:
     path: list[int] | None  # node indices, start first
     iterations: int
     local_plans: int
-    smoothing_edges_added: int = 0
 
 
 def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, connect: Callable,

@@ -52,25 +52,7 @@ def joint_state_to_configuration(msg, model, what: str = "goal") -> np.ndarray:
     return model.configuration_from_dict(values, what)
 
 
-def joint_state_msg(names, positions, velocities=None, stamp=None):
-    from sensor_msgs.msg import JointState
-
-    msg = JointState()
-    if stamp is not None:
-        msg.header.stamp = stamp
-    msg.name = list(names)
-    msg.position = [float(v) for v in positions]
-    if velocities is not None:
-        msg.velocity = [float(v) for v in velocities]
-    return msg
-
-
 # --------------------------------------------------------------------------- trajectories
-def duration_msg(seconds: float) -> Duration:
-    ns = int(round(float(seconds) * 1e9))
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
 def duration_to_seconds(d) -> float:
     return d.sec + d.nanosec * 1e-9
 
@@ -132,10 +114,6 @@ def diagnostic_status(ok: bool, message: str, values: dict, name: str = "hand_ar
     status.hardware_id = hardware_id
     status.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items() if v is not None]
     return status
-
-
-def status_values(status) -> dict:
-    return {kv.key: kv.value for kv in status.values}
 
 
 # --------------------------------------------------------------------------- markers
