@@ -112,8 +112,8 @@ TABLE2_VARIANTS = {
     "no_pmd": ("palm constraint, no PMDs", {"use_pmd": False}),
 }
 OMPL_PLANNERS = ("RRTConnect", "PRM", "ProjectedRRTConnect")
-CSV_FIELDS = ["variant", "seed", "success", "failure_reason", "nodes", "sampling_time", "total_time",
-              "path_length", "max_pointing_error"]
+CSV_FIELDS = ["variant", "seed", "success", "failure_reason", "nodes", "sampling_time", "first_path_time",
+              "total_time", "path_length", "max_pointing_error"]
 
 
 def _progress(done, total, label, width=30):
@@ -164,7 +164,8 @@ def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=
             s = r.stats
             rows.append({"variant": variant, "seed": seed, "success": int(r.success),
                          "failure_reason": r.failure_reason or "", "nodes": s.get("nodes", 0),
-                         "sampling_time": s.get("sampling_time", 0.0), "total_time": s.get("total_time", 0.0),
+                         "sampling_time": s.get("sampling_time", 0.0),
+                         "first_path_time": s.get("first_path_time", ""), "total_time": s.get("total_time", 0.0),
                          "path_length": s.get("joint_path_length", ""),
                          "max_pointing_error": s.get("max_pointing_error", "")})
             done += 1
@@ -177,7 +178,8 @@ def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=
             r = run_ompl(system, start, goal, name, max_time, seed + 1)  # OMPL ignores seed 0
             ompl_rows.append({"variant": f"ompl_{name}", "seed": seed, "success": int(r["success"]),
                               "failure_reason": "" if r["success"] else r.get("message", "failed"),
-                              "nodes": "", "sampling_time": "", "total_time": r["time"],
+                              "nodes": "", "sampling_time": "", "first_path_time": r.get("solve_time", ""),
+                              "total_time": r["time"],
                               "path_length": r.get("path_length", ""),
                               "max_pointing_error": r.get("max_pointing_error", "")})
             done += 1
@@ -205,7 +207,8 @@ def summarize(rows) -> dict:
         ok = [r for r in rs if int(r["success"])]
         col = lambda k: [float(r[k]) for r in ok if r[k] not in ("", None)]
         out[variant] = {"runs": len(rs), "success": len(ok) / len(rs), "nodes": col("nodes"),
-                        "sampling_time": col("sampling_time"), "total_time": col("total_time"),
+                        "sampling_time": col("sampling_time"), "first_path_time": col("first_path_time"),
+                        "total_time": col("total_time"),
                         "all_total_time": [float(r["total_time"]) for r in rs],
                         "path_length": col("path_length"), "max_pointing_error": col("max_pointing_error")}
     return out
@@ -215,23 +218,25 @@ def table2_markdown(summary, runs, max_time, scene_name) -> str:
     lines = [f"# Table II on {scene_name}: {runs} seeded runs per planner, max_time {max_time} s",
              "", f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
              "Nodes, times, path length and pointing error: mean ± std (median) over the successful runs. "
-             "Path length: joint-space Euclidean length of the returned path; pointing error: the largest "
+             "First path: before smoothing (ours) or simplification (OMPL, which then simplifies until the "
+             "time limit). Path length: joint-space Euclidean length of the returned path; pointing error: the largest "
              "along the path after the start's edge (not held without the constraint). OMPL rows: OMPL "
              "takes a seed only once per process, so only the first OMPL run of a table is reproducible.",
              "", "| planner | success | # nodes | sampling time [s] | total time [s] | median total [s] | "
-             "path length [rad] | max pointing error [rad] |",
-             "|---|---|---|---|---|---|---|---|"]
+             "median first path [s] | path length [rad] | max pointing error [rad] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     labels = {k: v[0] for k, v in TABLE2_VARIANTS.items()}
     for variant, s in summary.items():
         label = labels.get(variant, variant.replace("ompl_", "OMPL "))
         med = f"{np.median(s['total_time']):.2f}" if s["total_time"] else "-"
         err = f"{max(s['max_pointing_error']):.1e}" if s["max_pointing_error"] else "-"
+        first = f"{np.median(s['first_path_time']):.2f}" if s["first_path_time"] else "-"
         lines.append(f"| {label} | {s['success'] * 100:.0f} % | {_mean_std(s['nodes'], 0)} | "
-                     f"{_mean_std(s['sampling_time'])} | {_mean_std(s['total_time'])} | {med} | "
+                     f"{_mean_std(s['sampling_time'])} | {_mean_std(s['total_time'])} | {med} | {first} | "
                      f"{_mean_std(s['path_length'])} | {err} |")
         if variant in PAPER_TABLE2:
             p = PAPER_TABLE2[variant]
-            lines.append(f"| *paper: {variant} constraints (C++, 3 GHz)* | {p[0]} | {p[1]} | {p[2]} | {p[3]} | | | |")
+            lines.append(f"| *paper: {variant} constraints (C++, 3 GHz)* | {p[0]} | {p[1]} | {p[2]} | {p[3]} | | | | |")
     return "\n".join(lines) + "\n"
 
 

@@ -350,6 +350,7 @@ class HandArmPlanner:
         path = outcome.path
         raw_nodes = len(path)
         added = 0
+        first_path_time = time.perf_counter() - t0
         if cfg.smoothing:
             # Smoothing only shortens a path already found: it stops at max_time or cancel too.
             path, added = smooth_path(rm, path, local.distance, connect, should_stop)
@@ -367,7 +368,8 @@ class HandArmPlanner:
         stats.update(
             collision_checks=local.collision_checks, local_plans=local.local_plans,
             sampling_time=timers["sampling"], local_planning_time=timers["local"],
-            total_time=time.perf_counter() - t0, path_nodes_before_smoothing=raw_nodes,
+            total_time=time.perf_counter() - t0, first_path_time=first_path_time,
+            path_nodes_before_smoothing=raw_nodes,
             path_nodes=len(path), smoothing_edges_added=added,
             path_length=local.path_cost(dense),
             joint_path_length=float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum()),
