@@ -37,9 +37,9 @@ def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005
         problems.append("waypoints are not on the densified path")
     lp = HandArmLocalPlanner(system, None, resolution)
     gp = system.checker.geometry_poses(path)
-    steps = [lp.max_displacement(gp[i:i + 2]) for i in range(len(path) - 1)]
-    if steps and max(steps) > resolution * (1 + 1e-9):
-        problems.append(f"a primitive moves {max(steps) * 1000:.2f} mm between checks (> {resolution * 1000:.2f} mm)")
+    step = lp.max_displacement(gp)  # the largest over all consecutive pairs, in one batch
+    if step > resolution * (1 + 1e-9):
+        problems.append(f"a primitive moves {step * 1000:.2f} mm between checks (> {resolution * 1000:.2f} mm)")
     inside = m.within_limits(path)
     if not np.all(inside):
         problems.append(f"{np.sum(~inside)} configurations outside joint limits, first: "
