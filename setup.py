@@ -35,7 +35,7 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "hand-arm-plan = hand_arm_planning.cli:main",
+            "hand-arm-plan = hand_arm_planning.cli.main:main",
             "planner_node = hand_arm_planning.ros.planner_node:main",
             "fake_controller = hand_arm_planning.ros.fake_controller:main",
             "example_client = hand_arm_planning.ros.example_client:main",

@@ -1,5 +1,5 @@
 import sys
 
-from .cli import main
+from hand_arm_planning.cli.main import main
 
 sys.exit(main())

@@ -90,7 +90,7 @@ class TimedTrajectory:
 def default_acceleration_limits(model) -> np.ndarray:
     """Per-joint acceleration limits [rad/s^2] for `model.joint_names`: the arm joints
     (system.ARM_JOINTS) DEFAULT_ARM_ACCELERATION, every other joint DEFAULT_HAND_ACCELERATION."""
-    from .system import ARM_JOINTS
+    from hand_arm_planning.robot.system import ARM_JOINTS
 
     arm = set(ARM_JOINTS)
     return np.array([DEFAULT_ARM_ACCELERATION if n in arm else DEFAULT_HAND_ACCELERATION

@@ -10,7 +10,7 @@ if str(ROOT) not in sys.path:  # run from a checkout without installing
 
 @pytest.fixture(scope="session")
 def system():
-    from hand_arm_planning.system import load_system
+    from hand_arm_planning.robot.system import load_system
 
     return load_system()
 

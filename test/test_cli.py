@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from hand_arm_planning.cli import build_parser, main
+from hand_arm_planning.cli.main import build_parser, main
 
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
                ["bench", "plan"], ["bench", "table2"], ["pmd"], ["pmd", "fit"], ["pmd", "show"]]

@@ -3,9 +3,9 @@ import fcl
 import numpy as np
 import pytest
 
-from hand_arm_planning.collision import CollisionChecker
-from hand_arm_planning.scene import Obstacle, Scene
-from hand_arm_planning.transforms import pose_matrix
+from hand_arm_planning.robot.collision import CollisionChecker
+from hand_arm_planning.robot.scene import Obstacle, Scene
+from hand_arm_planning.robot.transforms import pose_matrix
 
 
 def _home(model):

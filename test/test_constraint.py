@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from hand_arm_planning.constraint import PalmConstraint
-from hand_arm_planning.ik import TX90_LIMITS, tx90_fk, tx90_ik_branches
+from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.robot.ik import TX90_LIMITS, tx90_fk, tx90_ik_branches
 
 
 @pytest.fixture(scope="module")

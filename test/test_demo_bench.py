@@ -6,7 +6,7 @@ import re
 import matplotlib.image as mpimg
 import numpy as np
 
-from hand_arm_planning.cli import main
+from hand_arm_planning.cli.main import main
 
 
 def test_demo_writes_trajectory_snapshots_and_result(tmp_path, capsys):

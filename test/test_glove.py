@@ -1,4 +1,4 @@
-"""Tests for hand_arm_planning.glove (glove CSV -> SAH postures via a mapping YAML)."""
+"""Tests for hand_arm_planning.hand.glove (glove CSV -> SAH postures via a mapping YAML)."""
 
 import gzip
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
-from hand_arm_planning.glove import load_glove_postures, load_mapping, read_columns
-from hand_arm_planning.pmd import SAH_JOINTS
+from hand_arm_planning.hand.glove import load_glove_postures, load_mapping, read_columns
+from hand_arm_planning.hand.pmd import SAH_JOINTS
 from hand_arm_planning.resources import data_path
 
 from glove_data import GLOVE_CSV, needs_glove
@@ -42,7 +42,7 @@ def mapping():
 
 @pytest.fixture(scope="module")
 def limits():
-    from hand_arm_planning.robot_model import RobotModel
+    from hand_arm_planning.robot.model import RobotModel
     m = RobotModel.from_urdf(data_path("urdf/tx90_sah.urdf"))
     idx = [m.joint_index(j) for j in SAH_JOINTS]
     return m.lower[idx], m.upper[idx]

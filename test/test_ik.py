@@ -1,11 +1,11 @@
-"""Tests for hand_arm_planning.ik (closed-form TX90 inverse kinematics)."""
+"""Tests for hand_arm_planning.robot.ik (closed-form TX90 inverse kinematics)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from hand_arm_planning.ik import TX90_LIMITS, TX90IK, tx90_fk
+from hand_arm_planning.robot.ik import TX90_LIMITS, TX90IK, tx90_fk
 
 LO, HI = TX90_LIMITS[:, 0], TX90_LIMITS[:, 1]
 

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hand_arm_planning.ik import tx90_fk
+from hand_arm_planning.robot.ik import tx90_fk
 from hand_arm_planning.resources import data_path
-from hand_arm_planning.robot_model import RobotModel
+from hand_arm_planning.robot.model import RobotModel
 
 ROOT = Path(__file__).resolve().parents[1]
 HAND = ["sah_thumb_roll", "sah_thumb_base", "sah_thumb_proximal", "sah_thumb_medium",

@@ -4,8 +4,8 @@ import pytest
 
 pytest.importorskip("ompl")
 
-from hand_arm_planning.constraint import SIGHT_DISTANCE, PalmConstraint  # noqa: E402
-from hand_arm_planning.ompl_baselines import (PLANNERS, SightChain, densify, ompl_available,  # noqa: E402
+from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint  # noqa: E402
+from hand_arm_planning.cli.ompl_baselines import (PLANNERS, SightChain, densify, ompl_available,  # noqa: E402
                                               path_length, pointing_target, run_ompl)
 
 KEYS = {"planner", "success", "time", "path_length", "n_states", "max_pointing_error", "message", "path"}

@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from hand_arm_planning.planner import FAILURE_REASONS, HandArmPlanner
-from hand_arm_planning.verify import verify_plan
+from hand_arm_planning.method.planner import FAILURE_REASONS, HandArmPlanner
+from hand_arm_planning.method.verify import verify_plan
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +121,7 @@ def test_target_on_the_palm_and_timeout(planner, task, system):
 
 
 def test_cli_plan_writes_json(tmp_path):
-    from hand_arm_planning.cli import main
+    from hand_arm_planning.cli.main import main
 
     out = tmp_path / "plan.json"
     assert main(["plan", "--seed", "1", "--max-time", "60", "--out", str(out)]) == 0
@@ -142,7 +142,7 @@ def test_cancel_stops_planning(planner, task):
 
 
 def test_planner_config_file_errors(tmp_path):
-    from hand_arm_planning.planner import PlannerConfig
+    from hand_arm_planning.method.planner import PlannerConfig
 
     f = tmp_path / "p.yaml"
     f.write_text("hand_arm_planner:\n  ros__parameters:\n    cloudsize: -1\n")
@@ -155,7 +155,7 @@ def test_planner_config_file_errors(tmp_path):
 
 
 def test_a_pmd_box_outside_the_limits_is_a_failure_not_a_crash(planner, task, tmp_path):
-    from hand_arm_planning.pmd import load_pmd, save_pmd
+    from hand_arm_planning.hand.pmd import load_pmd, save_pmd
     from hand_arm_planning.resources import data_path
 
     pmd = load_pmd(data_path("config/pmd_sah_paper.yaml"))

@@ -1,4 +1,4 @@
-"""Tests for hand_arm_planning.pmd (PMD fit, files, Eq. (1), projection, samplers) and the
+"""Tests for hand_arm_planning.hand.pmd (PMD fit, files, Eq. (1), projection, samplers) and the
 `pmd fit` / `pmd show` commands."""
 
 import argparse
@@ -6,8 +6,8 @@ import argparse
 import numpy as np
 import pytest
 
-from hand_arm_planning import pmd_cli
-from hand_arm_planning.pmd import (SAH_JOINTS, FingerSampler, PmdSet, SamplingError,
+from hand_arm_planning.cli import pmd_commands as pmd_cli
+from hand_arm_planning.hand.pmd import (SAH_JOINTS, FingerSampler, PmdSet, SamplingError,
                                    UniformFingerSampler, box_coverage, choose_k, fit_pmds,
                                    load_pmd, save_pmd)
 from hand_arm_planning.resources import data_path
@@ -30,7 +30,7 @@ def _synthetic(rng, n=20000, sig=(0.3, 0.2, 0.1), noise=1e-3, d=13):
 
 @pytest.fixture(scope="module")
 def system():
-    from hand_arm_planning.system import load_system
+    from hand_arm_planning.robot.system import load_system
     return load_system()
 
 
@@ -358,7 +358,7 @@ def test_show_command(tmp_path, capsys):
 def test_mean_postures_bend_towards_palm(system, paper):
     """The pictures' check in numbers: flexing from the mean moves the fingertips to +x."""
     glove_set = load_pmd(data_path("config/pmd_sah_glove.yaml"))
-    from hand_arm_planning.transforms import invert
+    from hand_arm_planning.robot.transforms import invert
     m = system.model
     for p in (paper, glove_set):
         q = np.clip(np.zeros(m.dof), m.lower, m.upper)

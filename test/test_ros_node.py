@@ -20,7 +20,7 @@ rh.isolate_dds()
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from hand_arm_planning.constraint import PalmConstraint  # noqa: E402
+from hand_arm_planning.method.constraint import PalmConstraint  # noqa: E402
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path  # noqa: E402
 
 SEED = 0  # solves the two-can task (start -> goal and goal -> start) in < 1 s here
@@ -425,7 +425,7 @@ def test_conversions(system):
     from hand_arm_planning.ros import conversions as conv
     from hand_arm_planning.ros.fake_controller import Segmented
     from hand_arm_planning.trajectory import TimedTrajectory
-    from hand_arm_planning.transforms import pose_matrix
+    from hand_arm_planning.robot.transforms import pose_matrix
 
     m = system.model
     goal = system.scene.configuration("goal")

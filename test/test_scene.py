@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from hand_arm_planning.resources import data_path
-from hand_arm_planning.scene import load_scene
+from hand_arm_planning.robot.scene import load_scene
 
 
 def test_two_cans_configurations(system):

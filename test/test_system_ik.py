@@ -29,7 +29,7 @@ def test_a_urdf_with_another_arm_is_refused(tmp_path):
     import pytest
 
     from hand_arm_planning.resources import data_path
-    from hand_arm_planning.system import load_system
+    from hand_arm_planning.robot.system import load_system
 
     text = data_path("urdf/tx90_sah.urdf").read_text()
     assert 'xyz="0 0 0.425"' in text  # joint_5's origin: the forearm length

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from hand_arm_planning import trajectory as trajmod
-from hand_arm_planning.constraint import PalmConstraint
-from hand_arm_planning.planner import HandArmPlanner
+from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.trajectory import default_acceleration_limits, time_parameterize
 
 ACC_TOL = 1e-6

@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from .graph import UnionFind, astar
+from hand_arm_planning.planning.graph import UnionFind, astar
 
 
 @dataclass

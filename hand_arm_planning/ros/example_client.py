@@ -80,9 +80,9 @@ def main(args=None) -> int:
             return 0 if r.success else 1
         n0 = 0
         if not opts.no_goal:
-            from ..resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
-            from ..robot_model import RobotModel
-            from ..scene import load_scene
+            from hand_arm_planning.resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
+            from hand_arm_planning.robot.model import RobotModel
+            from hand_arm_planning.robot.scene import load_scene
 
             model = RobotModel.from_urdf(data_path(DEFAULT_URDF))
             q = load_scene(opts.scene or data_path(DEFAULT_SCENE), model).configuration(opts.goal)

@@ -24,10 +24,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from ..resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
-from ..robot_model import RobotModel
-from ..scene import load_scene
-from .conversions import duration_to_seconds
+from hand_arm_planning.resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
+from hand_arm_planning.robot.model import RobotModel
+from hand_arm_planning.robot.scene import load_scene
+from hand_arm_planning.ros.conversions import duration_to_seconds
 
 NODE_NAME = "fake_controller"
 

@@ -42,11 +42,11 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from ..planner import HandArmPlanner, PlannerConfig
-from ..resources import (DEFAULT_COLLISION_CONFIG, DEFAULT_PLANNER_CONFIG, DEFAULT_SCENE,
+from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+from hand_arm_planning.resources import (DEFAULT_COLLISION_CONFIG, DEFAULT_PLANNER_CONFIG, DEFAULT_SCENE,
                          DEFAULT_URDF, data_path)
-from ..system import load_system
-from . import conversions as conv
+from hand_arm_planning.robot.system import load_system
+from hand_arm_planning.ros import conversions as conv
 
 NODE_NAME = "hand_arm_planner"
 MAX_WAITING_PLAN_CALLS = 4  # ~/plan calls waiting at once; more are answered at once
@@ -192,7 +192,7 @@ class PlannerNode(Node):
             self._check_node_value("pmd_file", self.get_parameter("pmd_file").value)
         except ValueError as exc:
             raise StartupError(f"invalid parameter: {exc}") from None
-        from ..trajectory import default_acceleration_limits
+        from hand_arm_planning.trajectory import default_acceleration_limits
 
         self._acc_limits = default_acceleration_limits(self.model)
         self._log_loaded()
@@ -500,7 +500,7 @@ class PlannerNode(Node):
                 self.marker_pub.publish(conv.plan_markers(self.system, result, self._param("frame_id")))
             self._finish(job, False, msg, {**base, "failure_reason": reason, "error": text, **stats})
             return
-        from ..trajectory import time_parameterize
+        from hand_arm_planning.trajectory import time_parameterize
 
         try:
             traj = time_parameterize(result.path, self.model.velocity_limits, self._acc_limits,

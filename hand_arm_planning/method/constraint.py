@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .transforms import axis_angle_matrix, invert
+from hand_arm_planning.robot.transforms import axis_angle_matrix, invert
 
 SIGHT_DISTANCE = 0.14  # P is 14 cm along x_p from the palm origin (paper Sec. II)
 

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .robot_model import RobotModel
-from .transforms import pose_matrix
+from hand_arm_planning.robot.model import RobotModel
+from hand_arm_planning.robot.transforms import pose_matrix
 
 OBSTACLE_TYPES = ("box", "cylinder", "sphere", "mesh")
 

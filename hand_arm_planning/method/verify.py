@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constraint import PalmConstraint
-from .local_planner import HandArmLocalPlanner
+from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 
 
 def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005,
@@ -22,7 +22,7 @@ def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005
     (result.config['pmd_file'])."""
     problems = []
     if pmd is None and result.use_pmd and result.config.get("pmd_file"):
-        from .planner import HandArmPlanner
+        from hand_arm_planning.method.planner import HandArmPlanner
 
         pmd = HandArmPlanner(system)._pmd(result.config["pmd_file"])
     if not result.success:

@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .constraint import SIGHT_DISTANCE, PalmConstraint
-from .local_planner import HandArmLocalPlanner
-from .palm_sampling import PalmSampler
-from .planning.prm import build_prm, smooth_path
-from .resources import DEFAULT_PLANNER_CONFIG, data_path
-from .system import HandArmSystem, load_system
+from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
+from hand_arm_planning.method.local_planner import HandArmLocalPlanner
+from hand_arm_planning.method.palm_sampling import PalmSampler
+from hand_arm_planning.planning.prm import build_prm, smooth_path
+from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
+from hand_arm_planning.robot.system import HandArmSystem, load_system
 
 FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
                    "target_invalid", "sampling_failed", "timeout", "cancelled")
@@ -103,7 +103,7 @@ class PlannerConfig:
     def from_yaml(cls, path=None) -> "PlannerConfig":
         """Planner keys of a ROS parameters file (`hand_arm_planner: ros__parameters:` or
         `/**: ros__parameters:`); other keys there (the node's own) are ignored."""
-        from .yamlio import read_yaml_mapping
+        from hand_arm_planning.yamlio import read_yaml_mapping
 
         path = Path(path) if path else data_path(DEFAULT_PLANNER_CONFIG)
         data = read_yaml_mapping(path, "planner config")
@@ -182,7 +182,7 @@ class HandArmPlanner:
 
     # ---------------------------------------------------------------- helpers
     def _pmd(self, path: str):
-        from .pmd import load_pmd
+        from hand_arm_planning.hand.pmd import load_pmd
 
         full = Path(path)
         if not full.is_absolute() and not full.is_file():
@@ -193,7 +193,7 @@ class HandArmPlanner:
         return self._pmd_cache[full]
 
     def _finger_sampler(self, cfg: PlannerConfig, pmd):
-        from .pmd import FingerSampler, UniformFingerSampler
+        from hand_arm_planning.hand.pmd import FingerSampler, UniformFingerSampler
 
         m, checker = self.system.model, self.system.checker
         if cfg.use_pmd:
@@ -226,7 +226,7 @@ class HandArmPlanner:
             cfg = self.config.updated(**overrides)
         except ValueError as exc:
             return PlanResult(False, names, "invalid_request", str(exc))
-        from .pmd import SamplingError
+        from hand_arm_planning.hand.pmd import SamplingError
 
         try:
             return self._plan(start, goal, cfg, t0, cancel)

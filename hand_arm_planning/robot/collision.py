@@ -19,8 +19,8 @@ import fcl
 import numpy as np
 import yaml
 
-from .robot_model import RobotModel
-from .scene import Scene
+from hand_arm_planning.robot.model import RobotModel
+from hand_arm_planning.robot.scene import Scene
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
 

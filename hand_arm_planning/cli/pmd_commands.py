@@ -1,7 +1,7 @@
 """`hand-arm-plan pmd fit|show`: fit PMDs from glove data, draw a PMD set.
 
 The main CLI calls add_pmd_commands(subparsers) and then args.func(args) -> exit code.
-Standalone: python -m hand_arm_planning.pmd_cli pmd fit ...
+Standalone: python -m hand_arm_planning.cli.pmd_commands pmd fit ...
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import glove, pmd as pmdmod
+from hand_arm_planning.hand import glove, pmd as pmdmod
 
 
 def _error(msg) -> int:
@@ -84,9 +84,9 @@ def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .render import draw_robot, set_view
-    from .system import load_system
-    from .transforms import invert
+    from hand_arm_planning.cli.render import draw_robot, set_view
+    from hand_arm_planning.robot.system import load_system
+    from hand_arm_planning.robot.transforms import invert
 
     system = system or load_system()
     model = system.model

@@ -7,12 +7,12 @@ import sys
 
 import numpy as np
 
-from . import __version__
-from .constraint import SIGHT_DISTANCE
+from hand_arm_planning import __version__
+from hand_arm_planning.method.constraint import SIGHT_DISTANCE
 
 
 def _system(args):
-    from .system import load_system
+    from hand_arm_planning.robot.system import load_system
 
     return load_system(urdf=getattr(args, "urdf", None), scene=getattr(args, "scene", None),
                        collision_config=getattr(args, "collision_config", None))
@@ -43,7 +43,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_bench_kernels(args) -> int:
-    from .bench import kernel_figures
+    from hand_arm_planning.cli.bench import kernel_figures
 
     figures = kernel_figures(seed=args.seed, repeats=args.repeats)
     if args.json:
@@ -77,7 +77,7 @@ def cmd_plan(args) -> int:
     """Plan from the start to the goal configuration and write the result as JSON."""
     from pathlib import Path
 
-    from .planner import HandArmPlanner, PlannerConfig
+    from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
 
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
@@ -107,7 +107,7 @@ def cmd_plan(args) -> int:
 
 def timed_plan_json(system, result, velocity_scaling=1.0, acceleration_scaling=1.0):
     """The plan's JSON with the timed `points` (the same data as the ROS message)."""
-    from .trajectory import default_acceleration_limits, time_parameterize
+    from hand_arm_planning.trajectory import default_acceleration_limits, time_parameterize
 
     data = result.to_json_dict()
     if result.success:
@@ -127,8 +127,8 @@ def cmd_demo(args) -> int:
     """Plan the paper's two-can task with the constraint; write the trajectory, snapshots and statistics."""
     from pathlib import Path
 
-    from .planner import HandArmPlanner, PlannerConfig
-    from .render import render_snapshots
+    from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+    from hand_arm_planning.cli.render import render_snapshots
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -163,7 +163,7 @@ def cmd_render(args) -> int:
     """Draw a planned trajectory (the JSON of `plan` or `demo`) as snapshots along the path."""
     from pathlib import Path
 
-    from .render import render_snapshots
+    from hand_arm_planning.cli.render import render_snapshots
 
     system = _system(args)
     try:
@@ -179,7 +179,7 @@ def cmd_render(args) -> int:
     render_snapshots(system, path, args.out, data.get("target_point"), count=args.count)
     print(f"wrote {args.out}")
     if args.gif:
-        from .render import render_animation
+        from hand_arm_planning.cli.render import render_animation
 
         render_animation(system, path, args.gif, data.get("target_point"))
         print(f"wrote {args.gif}")
@@ -187,7 +187,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_bench_plan(args) -> int:
-    from .bench import planner_figures
+    from hand_arm_planning.cli.bench import planner_figures
 
     report = planner_figures(runs=args.runs, max_time=args.max_time, scene=args.scene,
                              variants=args.variants)
@@ -196,7 +196,7 @@ def cmd_bench_plan(args) -> int:
 
 
 def cmd_bench_table2(args) -> int:
-    from .bench import table2
+    from hand_arm_planning.cli.bench import table2
 
     from pathlib import Path
 
@@ -293,12 +293,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=cmd_bench_table2)
 
-    try:
-        from . import pmd_cli
-    except ImportError:  # the PMD commands live in their own module
-        pmd_cli = None
-    if pmd_cli is not None:
-        pmd_cli.add_pmd_commands(sub)
+    from hand_arm_planning.cli.pmd_commands import add_pmd_commands
+
+    add_pmd_commands(sub)
     return parser
 
 

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constraint import PalmConstraint
-from .ik import tx90_ik_branches
-from .system import HandArmSystem
+from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.robot.ik import tx90_ik_branches
+from hand_arm_planning.robot.system import HandArmSystem
 
 
 @dataclass

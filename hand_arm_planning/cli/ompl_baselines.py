@@ -78,7 +78,7 @@ import time
 
 import numpy as np
 
-from .constraint import SIGHT_DISTANCE
+from hand_arm_planning.method.constraint import SIGHT_DISTANCE
 
 PLANNERS = ("RRTConnect", "PRM", "ProjectedRRTConnect")
 LIMIT_TOLERANCE = 1e-9  # the checker's joint-limit tolerance

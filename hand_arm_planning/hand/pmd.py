@@ -25,7 +25,7 @@ from typing import Callable, Optional
 import numpy as np
 import yaml
 
-from .yamlio import read_yaml_mapping
+from hand_arm_planning.yamlio import read_yaml_mapping
 
 FORMAT = "hand_arm_planning/pmd-v1"
 # The SAH's 13 independent joints in the paper's Table I order.

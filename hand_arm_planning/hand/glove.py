@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .yamlio import read_yaml_mapping
+from hand_arm_planning.yamlio import read_yaml_mapping
 
 MAPPING_FORMAT = "hand_arm_planning/glove-mapping-v1"
 _MISSING = {"", "nan", "NaN", "NAN", "na", "NA", "N/A", "null", "None"}

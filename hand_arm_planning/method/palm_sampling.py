@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constraint import PalmConstraint
-from .system import HandArmSystem
+from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.robot.system import HandArmSystem
 
 
 @dataclass

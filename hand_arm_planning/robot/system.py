@@ -4,12 +4,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 import numpy as np
 
-from .collision import CollisionChecker, load_allowed_pairs
-from .ik import TX90IK, tx90_fk
-from .resources import DEFAULT_COLLISION_CONFIG, DEFAULT_SCENE, DEFAULT_URDF, data_path
-from .robot_model import RobotModel
-from .scene import Scene, load_scene
-from .transforms import invert
+from hand_arm_planning.robot.collision import CollisionChecker, load_allowed_pairs
+from hand_arm_planning.robot.ik import TX90IK, tx90_fk
+from hand_arm_planning.resources import DEFAULT_COLLISION_CONFIG, DEFAULT_SCENE, DEFAULT_URDF, data_path
+from hand_arm_planning.robot.model import RobotModel
+from hand_arm_planning.robot.scene import Scene, load_scene
+from hand_arm_planning.robot.transforms import invert
 
 ARM_JOINTS = [f"joint_{i}" for i in range(1, 7)]
 PALM_LINK = "sah_palm"

@@ -19,7 +19,7 @@ def _median_time(fn, repeats):
 
 
 def kernel_figures(seed: int = 0, repeats: int = 7) -> dict:
-    from .system import load_system
+    from hand_arm_planning.robot.system import load_system
 
     system = load_system()
     m, checker = system.model, system.checker
@@ -72,8 +72,8 @@ VARIANTS = {"constrained": {}, "unconstrained": {"constrained": False}, "no_pmd"
 
 def planner_figures(runs=30, max_time=10.0, scene=None, variants=("constrained", "unconstrained")) -> str:
     """A markdown table of seeded planner runs per variant on the scene's start/goal."""
-    from .planner import HandArmPlanner
-    from .system import load_system
+    from hand_arm_planning.method.planner import HandArmPlanner
+    from hand_arm_planning.robot.system import load_system
 
     if runs < 1:
         raise ValueError(f"--runs must be at least 1, got {runs}")
@@ -134,8 +134,8 @@ def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=
     import csv
     from pathlib import Path
 
-    from .planner import HandArmPlanner
-    from .system import load_system
+    from hand_arm_planning.method.planner import HandArmPlanner
+    from hand_arm_planning.robot.system import load_system
 
     if runs < 1:
         raise ValueError(f"--runs must be at least 1, got {runs}")
@@ -149,7 +149,7 @@ def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=
     ompl_rows = []
     planners = []
     if use_ompl:
-        from . import ompl_baselines
+        from hand_arm_planning.cli import ompl_baselines
 
         if ompl_baselines.ompl_available():
             planners = list(OMPL_PLANNERS)
@@ -170,7 +170,7 @@ def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=
                          "max_pointing_error": s.get("max_pointing_error", "")})
             done += 1
     for name in planners:
-        from .ompl_baselines import run_ompl
+        from hand_arm_planning.cli.ompl_baselines import run_ompl
 
         for seed in range(runs):
             if progress:

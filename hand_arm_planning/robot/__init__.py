@@ -1,0 +1,1 @@
+"""The robot and its world: URDF model and batched FK, closed-form TX90 IK, scenes, collision checking."""
