@@ -78,6 +78,7 @@ def cmd_plan(args) -> int:
     from pathlib import Path
 
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+    from hand_arm_planning.method.timed_plan import plan_and_time
 
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
@@ -91,36 +92,19 @@ def cmd_plan(args) -> int:
     for key in ("seed", "max_time", "pmd_file", "cloudsize", "k_neighbors"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
-    result = planner.plan(start, goal, **overrides)
+    timed = plan_and_time(planner, start, goal, **overrides)
+    result = timed.result
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(timed_plan_json(system, result), indent=1))
+    out.write_text(json.dumps(timed.to_json_dict(), indent=1))
     s = result.stats
-    if result.success:
+    if timed.success:
         print(f"success: {s['nodes']} nodes, {s['edges']} edges, sampling {s['sampling_time']:.3f} s, "
               f"total {s['total_time']:.3f} s, path length {s['path_length']:.3f}, "
               f"{len(result.waypoints)} waypoints, max pointing error {s['max_pointing_error']:.2e} rad -> {out}")
         return 0
-    print(f"failure ({result.failure_reason}): {result.message} -> {out}", file=sys.stderr)
+    print(f"failure ({timed.failure_reason}): {result.message or timed.trajectory_error} -> {out}", file=sys.stderr)
     return 1
-
-
-def timed_plan_json(system, result, velocity_scaling=1.0, acceleration_scaling=1.0):
-    """The plan's JSON with the timed `points` (the same data as the ROS message)."""
-    from hand_arm_planning.trajectory import default_acceleration_limits, time_parameterize
-
-    data = result.to_json_dict()
-    if result.success:
-        traj = time_parameterize(result.path, system.model.velocity_limits,
-                                 default_acceleration_limits(system.model), velocity_scaling,
-                                 acceleration_scaling, joint_names=system.model.joint_names)
-        timed = traj.to_json_dict()
-        data["points"] = timed["points"]
-        data["duration"] = timed["duration"]
-        data["timing_method"] = timed["method"]
-    else:
-        data["points"] = []
-    return data
 
 
 def cmd_demo(args) -> int:
@@ -128,6 +112,7 @@ def cmd_demo(args) -> int:
     from pathlib import Path
 
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+    from hand_arm_planning.method.timed_plan import plan_and_time
     from hand_arm_planning.cli.render import render_snapshots
 
     out = Path(args.out)
@@ -138,15 +123,15 @@ def cmd_demo(args) -> int:
     overrides = {k: v for k, v in (("seed", args.seed), ("max_time", args.max_time)) if v is not None}
     seed = overrides.get("seed", planner.config.seed)
     print(f"planning {system.scene.name}: start -> goal with PMD fingers and the palm constraint (seed {seed})")
-    result = planner.plan(start, goal, **overrides)
-    data = timed_plan_json(system, result)
+    timed = plan_and_time(planner, start, goal, **overrides)
+    result, data = timed.result, timed.to_json_dict()
     (out / "trajectory.json").write_text(json.dumps(data, indent=1))
     summary = {"success": result.success, "failure_reason": result.failure_reason, "message": result.message,
                **result.stats, "trajectory_duration": data.get("duration"), "seed": seed,
                "scene": system.scene.name}
     (out / "result.json").write_text(json.dumps(summary, indent=1))
-    if not result.success:
-        print(f"failure ({result.failure_reason}): {result.message}", file=sys.stderr)
+    if not timed.success:
+        print(f"failure ({timed.failure_reason}): {result.message or timed.trajectory_error}", file=sys.stderr)
         return 1
     times = [p["time_from_start"] for p in data["points"]]
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)

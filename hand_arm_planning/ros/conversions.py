@@ -14,18 +14,64 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 
+# --------------------------------------------------------------------------- bounds
+# What one message may hold; more is refused with an error naming the limit. Far above any
+# real use (the robot has 19 joints; a whole-robot joint_states of a big system has ~100),
+# small enough that checking and reporting a message stays cheap (every check is linear).
+MAX_JOINTS = 1000        # names / positions in a sensor_msgs/JointState
+MAX_MARKERS = 1000       # markers in a visualization_msgs/MarkerArray on ~/obstacles
+MAX_POSES = 100          # poses in a geometry_msgs/PoseArray on ~/grasp_poses
+MAX_NAME_LENGTH = 256    # characters of a joint name, frame_id, marker ns or mesh path
+SHOWN = 5                # offending names shown in an error message (then the count)
+
+
+def short(text, limit: int = 40) -> str:
+    """repr of a name cut to `limit` characters: an error never echoes a huge value."""
+    text = str(text)
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + f"...({len(text)} chars)"
+
+
+def few(names, limit: int = SHOWN) -> str:
+    """At most `limit` names (each cut short) and how many there are in all."""
+    names = list(names)
+    shown = "[" + ", ".join(short(n) for n in names[:limit]) + "]"
+    return shown if len(names) <= limit else f"{shown} and {len(names) - limit} more ({len(names)} in all)"
+
+
+def check_count(what: str, field: str, n: int, limit: int):
+    if n > limit:
+        raise ValueError(f"{what}: {field} has {n} entries, more than the limit of {limit} per message")
+
+
+def duplicates(names) -> list:
+    """Names appearing more than once, in first-appearance order (linear)."""
+    seen, dup = set(), {}
+    for n in names:
+        if n in seen:
+            dup[n] = None
+        seen.add(n)
+    return list(dup)
+
+
 # --------------------------------------------------------------------------- JointState
 def joint_state_to_dict(msg, what: str = "goal") -> dict:
-    """{name: position} of a sensor_msgs/JointState; ValueError for a malformed message."""
+    """{name: position} of a sensor_msgs/JointState; ValueError for a malformed message
+    (more than MAX_JOINTS names or positions, lengths that differ, duplicates, names longer
+    than MAX_NAME_LENGTH)."""
+    check_count(what, "name", len(msg.name), MAX_JOINTS)
+    check_count(what, "position", len(msg.position), MAX_JOINTS)
     names, positions = list(msg.name), list(msg.position)
     if not names:
         raise ValueError(f"{what}: the JointState has no joint names")
     if len(names) != len(positions):
         raise ValueError(f"{what}: the JointState has {len(names)} names but {len(positions)} positions "
                          "(name and position must have the same length)")
-    dup = sorted({n for n in names if names.count(n) > 1})
+    long_names = [n for n in names if len(n) > MAX_NAME_LENGTH]
+    if long_names:
+        raise ValueError(f"{what}: joint name(s) {few(long_names)} longer than {MAX_NAME_LENGTH} characters")
+    dup = duplicates(names)
     if dup:
-        raise ValueError(f"{what}: joint(s) {dup} appear more than once in the JointState")
+        raise ValueError(f"{what}: joint(s) {few(dup)} appear more than once in the JointState")
     return dict(zip(names, (float(p) for p in positions)))
 
 
@@ -36,12 +82,12 @@ def nonfinite_joints(values: dict) -> list:
 def joint_state_to_configuration(msg, model, what: str = "goal") -> np.ndarray:
     """The model's configuration vector from a JointState naming every actuated joint once
     (any order). ValueError names length mismatches, duplicates, unknown or missing joints
-    and NaN/inf values."""
+    and NaN/inf values (at most SHOWN of them, and the count)."""
     values = joint_state_to_dict(msg, what)
     known = set(model.joint_names)
     unknown = [k for k in values if k not in known]
     if unknown:
-        raise ValueError(f"{what}: unknown joint(s) {unknown}; the planner's joints are "
+        raise ValueError(f"{what}: unknown joint(s) {few(unknown)}; the planner's joints are "
                          f"{list(model.joint_names)}")
     missing = [n for n in model.joint_names if n not in values]
     if missing:

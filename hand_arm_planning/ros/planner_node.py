@@ -18,6 +18,7 @@ keeps answering while a plan runs. See docs/ros.md.
 from __future__ import annotations
 
 import functools
+import signal
 import threading
 import time
 import traceback
@@ -36,13 +37,17 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from hand_arm_planning.jobs import Busy, Closed, JobQueue
+from hand_arm_planning.joint_state_monitor import JointStateMonitor
 from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import (DEFAULT_COLLISION_CONFIG, DEFAULT_PLANNER_CONFIG, DEFAULT_SCENE,
                          DEFAULT_URDF, data_path)
 from hand_arm_planning.robot.system import load_system
@@ -55,6 +60,12 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=Relia
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RESULTS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 GOALS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+# Service request queues: deep, so that a burst of callers is queued, not dropped by the
+# middleware before a callback sees it (the default depth 10 lost requests); each queued
+# ~/plan request is then answered, "busy" beyond MAX_WAITING_PLAN_CALLS.
+SERVICE_QUEUE_DEPTH = 1000
+SERVICES = QoSProfile(depth=SERVICE_QUEUE_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE)
 
 # Descriptions of the planner's parameters (defaults: config/planner.yaml).
 PLANNER_DESCRIPTIONS = {
@@ -113,23 +124,13 @@ class Goal:
     received: float = field(default_factory=time.monotonic)
 
 
-@dataclass
-class Job:
-    id: int
-    goal: Goal
-    trigger: str
-    cancel: threading.Event = field(default_factory=threading.Event)
-    cancel_reason: str = ""
-    done: threading.Event = field(default_factory=threading.Event)
-    success: bool = False
-    message: str = ""
-
-
 def _guarded(callback):
     """A callback that logs (and, for a service, answers) instead of letting an unexpected
     exception end the executor's spin: the node never dies from a message."""
     @functools.wraps(callback)
     def wrapper(self, *args):
+        with self._inflight_lock:
+            self._inflight += 1
         try:
             return callback(self, *args)
         except Exception as exc:  # noqa: BLE001
@@ -140,6 +141,9 @@ def _guarded(callback):
                 args[1].success, args[1].message = False, text
                 return args[1]
             return None
+        finally:
+            with self._inflight_lock:
+                self._inflight -= 1
     return wrapper
 
 
@@ -158,18 +162,14 @@ def _descriptor(description, rng=None, integer=False, read_only=False, type_=Non
 class PlannerNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self._lock = threading.Condition()
-        self._stopping = threading.Event()
+        self._inflight_lock = threading.Lock()
+        self._inflight = 0  # callbacks running now (shutdown waits for them to return)
+        self._pub_lock = threading.Lock()
+        self._closed = False  # publishers destroyed: nothing is published any more
+        self._accepting = True
+        self._goal_lock = threading.Lock()
         self._goal: Goal | None = None
         self._goal_seq = 0
-        self._job_seq = 0
-        self._pending: Job | None = None
-        self._running: Job | None = None
-        self._waiting_calls = 0
-        self._js_lock = threading.Lock()
-        self._js: dict[str, tuple[float, float]] = {}  # joint -> (position, monotonic receive time)
-        self._js_bad = ""  # why the latest joint_states message was discarded
-        self._js_messages = 0  # joint_states messages received, ours or not
 
         self._base_config = PlannerConfig.from_yaml(data_path(DEFAULT_PLANNER_CONFIG))
         self._declare_parameters()
@@ -192,30 +192,34 @@ class PlannerNode(Node):
             self._check_node_value("pmd_file", self.get_parameter("pmd_file").value)
         except ValueError as exc:
             raise StartupError(f"invalid parameter: {exc}") from None
-        from hand_arm_planning.trajectory import default_acceleration_limits
-
-        self._acc_limits = default_acceleration_limits(self.model)
+        self.joint_states = JointStateMonitor(self.model.joint_names, self._fallback_start)
         self._log_loaded()
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._group = MutuallyExclusiveCallbackGroup()
-        self._plan_group = ReentrantCallbackGroup()
         self.traj_pub = self.create_publisher(JointTrajectory, "~/trajectory", LATCHED)
         self.result_pub = self.create_publisher(DiagnosticStatus, "~/result", RESULTS)
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", LATCHED)
         self.description_pub = self.create_publisher(String, "robot_description", LATCHED)
-        self.create_subscription(JointState, "~/grasp_goal", self._on_goal, GOALS, callback_group=self._group)
+        # The job queue: one worker thread; preemption, cancel, waiting ~/plan callers, shutdown.
+        self.jobs = JobQueue(self._run, self._report, MAX_WAITING_PLAN_CALLS, name="hand_arm_planner_worker",
+                             log=self.get_logger().error, label=self._label)
+        # Callback groups: goals (and other inputs that change what is planned) one at a time;
+        # joint states on their own; ~/plan callers wait in parallel; ~/cancel never waits
+        # behind any of them.
+        self._input_group = MutuallyExclusiveCallbackGroup()
+        self._cancel_group = MutuallyExclusiveCallbackGroup()
+        self._plan_group = ReentrantCallbackGroup()
+        self.create_subscription(JointState, "~/grasp_goal", self._on_goal, GOALS, callback_group=self._input_group)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data,
                                  callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_service(Trigger, "~/plan", self._on_plan, callback_group=self._plan_group)
-        self.create_service(Trigger, "~/cancel", self._on_cancel, callback_group=self._group)
+        self.create_service(Trigger, "~/plan", self._on_plan, qos_profile=SERVICES,
+                            callback_group=self._plan_group)
+        self.create_service(Trigger, "~/cancel", self._on_cancel, qos_profile=SERVICES,
+                            callback_group=self._cancel_group)
 
-        self.description_pub.publish(String(data=Path(self.model.urdf_path).read_text()))
-        if self.get_parameter("publish_markers").value:
-            self.marker_pub.publish(conv.plan_markers(self.system, None, self.get_parameter("frame_id").value))
-
-        self._worker = threading.Thread(target=self._work, name="hand_arm_planner_worker", daemon=True)
-        self._worker.start()
+        self._publish(self.description_pub, String(data=Path(self.model.urdf_path).read_text()))
+        if self._param("publish_markers"):
+            self._publish(self.marker_pub, conv.plan_markers(self.system, None, self._param("frame_id")))
         self.get_logger().info(
             f"ready: goals on {self.resolve_topic_name('~/grasp_goal')}, services "
             f"{self.resolve_service_name('~/plan')} and {self.resolve_service_name('~/cancel')}, "
@@ -326,274 +330,195 @@ class PlannerNode(Node):
                  f"configuration '{self._param('start_configuration')}'; plan_on_goal "
                  f"{self._param('plan_on_goal')}")
 
+    # ------------------------------------------------------------------ publishing
+    def _publish(self, pub, msg) -> bool:
+        """Publish unless the node is closing (then the message is dropped: no traceback from a
+        publisher whose context is gone)."""
+        with self._pub_lock:
+            if self._closed:
+                return False
+            try:
+                pub.publish(msg)
+                return True
+            except Exception as exc:  # noqa: BLE001 - e.g. the context was shut down under us
+                self.get_logger().error(f"cannot publish on {pub.topic_name}: {exc}")
+                return False
+
     def _publish_result(self, ok: bool, message: str, values: dict):
-        try:
-            self.result_pub.publish(conv.diagnostic_status(ok, message, values, f"{self.get_name()}/plan",
-                                                           self.model.name))
-        except Exception as exc:  # noqa: BLE001 - e.g. the context is already shut down
-            if not self._stopping.is_set():
-                self.get_logger().error(f"cannot publish the result: {exc}")
+        self._publish(self.result_pub, conv.diagnostic_status(ok, message, values, f"{self.get_name()}/plan",
+                                                              self.model.name))
 
     # ------------------------------------------------------------------ inputs
     @_guarded
     def _on_joint_states(self, msg: JointState):
-        now = time.monotonic()
         try:
             values = conv.joint_state_to_dict(msg, "joint_states")
         except ValueError as exc:
-            with self._js_lock:
-                self._js_bad = str(exc)
+            self.joint_states.reject(str(exc))
             self.get_logger().warning(f"{exc}: message ignored", throttle_duration_sec=5.0)
             return
-        known = set(self.model.joint_names)
-        with self._js_lock:
-            first = not self._js
-            self._js_bad = ""
-            self._js_messages += 1
-            for k, v in values.items():
-                if k in known:  # other joints (mimic joints, other robots) are not ours
-                    self._js[k] = (v, now)
-        if first and self._js:
-            self.get_logger().info(f"first joint_states received ({len(self._js)} of our joints): plans "
-                                   "start from the current state from now on")
+        if self.joint_states.update(values):
+            self.get_logger().info(f"first joint_states received ({self.joint_states.received} of our joints): "
+                                   "plans start from the current state from now on")
+
+    def _fallback_start(self):
+        name = self._param("start_configuration")
+        return self.system.scene.configuration(name), f"scene configuration '{name}'"
 
     def start_state(self):
         """(q, source) of the start; ValueError when the joint states cannot be used."""
-        with self._js_lock:
-            js, bad, count = dict(self._js), self._js_bad, self._js_messages
-        if not js and count:
-            raise ValueError(f"joint_states is partial: {count} message(s) received but none has any of "
-                             f"our joints {list(self.model.joint_names)}; not used as the start")
-        if not js:
-            name = self._param("start_configuration")
-            suffix = f" (latest joint_states ignored: {bad})" if bad else " (no joint_states received)"
-            return self.system.scene.configuration(name), f"scene configuration '{name}'" + suffix
-        names = self.model.joint_names
-        missing = [n for n in names if n not in js]
-        if missing:
-            raise ValueError(f"joint_states is partial: no position for joint(s) {missing} "
-                             f"(has {sorted(js)}); not used as the start")
-        timeout = float(self._param("joint_states_timeout"))
-        if timeout > 0:
-            now = time.monotonic()
-            stale = {n: now - js[n][1] for n in names if now - js[n][1] > timeout}
-            if stale:
-                worst = max(stale.values())
-                raise ValueError(f"joint_states is stale: joint(s) {sorted(stale)} last received {worst:.2f} s "
-                                 f"ago (joint_states_timeout={timeout:g} s); not used as the start")
-        q = np.array([js[n][0] for n in names])
-        bad_values = [f"{n}={js[n][0]}" for n in names if not np.isfinite(js[n][0])]
-        if bad_values:
-            raise ValueError(f"joint_states has non-finite position(s) {', '.join(bad_values)}; "
-                             "not used as the start")
-        return q, "joint_states"
+        return self.joint_states.start(float(self._param("joint_states_timeout")))
+
+    def _new_goal_seq(self) -> int:
+        with self._goal_lock:
+            self._goal_seq += 1
+            return self._goal_seq
+
+    def _reject_goal(self, seq: int, error: str, field_name: str = "goal"):
+        """A bad goal: the latest goal (so ~/plan says why), running plans preempted, an ERROR."""
+        with self._goal_lock:
+            self._goal = Goal(seq, None, error)
+        self.jobs.cancel(f"preempted by goal #{seq}")
+        self.get_logger().error(f"goal #{seq} rejected: {error}")
+        self._publish_result(False, f"goal #{seq} rejected: {error}",
+                             {"goal": seq, "failure_reason": "goal_invalid", "error": error, "field": field_name})
+
+    def _accept_goal(self, goal: Goal):
+        with self._goal_lock:
+            self._goal = goal
+        if self._param("plan_on_goal"):
+            try:
+                job = self.jobs.submit(goal, "goal")
+            except Closed:
+                return
+            self.get_logger().info(f"goal #{goal.seq} received: plan {job.id} queued")
+        else:
+            n = len(self.jobs.cancel(f"preempted by goal #{goal.seq}"))
+            self.get_logger().info(f"goal #{goal.seq} received (plan_on_goal is false: call "
+                                   f"{self.resolve_service_name('~/plan')})"
+                                   + (f"; {n} plan(s) preempted" if n else ""))
 
     @_guarded
     def _on_goal(self, msg: JointState):
-        with self._lock:
-            self._goal_seq += 1
-            seq = self._goal_seq
+        if not self._accepting:
+            return
+        seq = self._new_goal_seq()
         try:
             q = conv.joint_state_to_configuration(msg, self.model, "goal")
             problem = self.system.checker.describe(q)
             if problem:
                 raise ValueError(f"goal is invalid: {problem}")
         except ValueError as exc:
-            goal = Goal(seq, None, str(exc))
-            with self._lock:
-                self._goal = goal
-                self._cancel_jobs(f"preempted by goal #{seq}")
-            self.get_logger().error(f"goal #{seq} rejected: {exc}")
-            self._publish_result(False, f"goal #{seq} rejected: {exc}",
-                                 {"goal": seq, "failure_reason": "goal_invalid", "error": str(exc)})
+            self._reject_goal(seq, str(exc))
             return
-        goal = Goal(seq, q)
-        with self._lock:
-            self._goal = goal
-            if self._param("plan_on_goal"):
-                job = self._submit(goal, "goal")
-                self.get_logger().info(f"goal #{seq} received: plan {job.id} queued")
-            else:
-                n = self._cancel_jobs(f"preempted by goal #{seq}")
-                self.get_logger().info(f"goal #{seq} received (plan_on_goal is false: call "
-                                       f"{self.resolve_service_name('~/plan')})"
-                                       + (f"; {n} plan(s) preempted" if n else ""))
+        self._accept_goal(Goal(seq, q))
 
     # ------------------------------------------------------------------ jobs
-    def _cancel_jobs(self, reason: str) -> int:
-        """Cancel the pending and running job (call with self._lock held)."""
-        n = 0
-        for job in (self._pending, self._running):
-            if job is not None and not job.cancel.is_set():
-                job.cancel_reason = reason
-                job.cancel.set()
-                n += 1
-        return n
+    @staticmethod
+    def _label(job) -> str:
+        return f"plan {job.id} (goal #{job.payload.seq}, {job.trigger})"
 
-    def _submit(self, goal: Goal, trigger: str) -> Job:
-        """Queue a plan to `goal`, preempting the pending and running ones (lock held)."""
-        self._job_seq += 1
-        job = Job(self._job_seq, goal, trigger)
-        self._cancel_jobs(f"preempted by plan {job.id} (goal #{goal.seq}, {trigger})")
-        old = self._pending
-        self._pending = job
-        self._lock.notify_all()
-        if old is not None:  # never started: report it here
-            self._finish(old, False, f"plan {old.id} (goal #{old.goal.seq}) {old.cancel_reason}",
-                         {"plan": old.id, "goal": old.goal.seq, "failure_reason": "preempted"})
-        return job
+    def _report(self, job):
+        """Every finished job: one result on ~/result (the job queue calls this once per job)."""
+        values = {"plan": job.id, "goal": job.payload.seq, "trigger": job.trigger, **job.values}
+        self._publish_result(job.success, job.message, values)
 
-    def _finish(self, job: Job, ok: bool, message: str, values: dict):
-        job.success, job.message = ok, message
-        self._publish_result(ok, message, values)
-        job.done.set()
-
-    def _work(self):
-        while True:
-            with self._lock:
-                while self._pending is None and not self._stopping.is_set():
-                    self._lock.wait()
-                if self._stopping.is_set():
-                    return
-                job, self._pending = self._pending, None
-                self._running = job
-            try:
-                self._run(job)
-            except Exception as exc:  # noqa: BLE001 - the node must survive any bug in a plan
-                self.get_logger().error(f"plan {job.id} crashed: {exc}\n{traceback.format_exc()}")
-                self._finish(job, False, f"plan {job.id}: internal error: {type(exc).__name__}: {exc}",
-                             {"plan": job.id, "goal": job.goal.seq, "failure_reason": "internal_error"})
-            finally:
-                with self._lock:
-                    self._running = None
-                    job.done.set()
-
-    def _run(self, job: Job):
+    def _run(self, job):
+        """Plan and time one job (in the worker thread): (success, message, values)."""
         log = self.get_logger()
-        base = {"plan": job.id, "goal": job.goal.seq, "trigger": job.trigger}
-        if job.cancel.is_set():
-            self._finish(job, False, f"plan {job.id} {job.cancel_reason}", {**base, "failure_reason": "preempted"})
-            return
         try:
             start, source = self.start_state()
         except ValueError as exc:
-            msg = f"plan {job.id} (goal #{job.goal.seq}) failed: start_invalid: {exc}"
+            msg = f"plan {job.id} (goal #{job.payload.seq}) failed: start_invalid: {exc}"
             log.error(msg)
-            self._finish(job, False, msg, {**base, "failure_reason": "start_invalid", "error": str(exc)})
-            return
+            return False, msg, {"failure_reason": "start_invalid", "error": str(exc)}
         values = self._planner_values()
         vs, acs = self._param("velocity_scaling"), self._param("acceleration_scaling")
-        log.info(f"plan {job.id}: goal #{job.goal.seq} ({job.trigger}), start from {source}, "
+        log.info(f"plan {job.id}: goal #{job.payload.seq} ({job.trigger}), start from {source}, "
                  f"seed {values['seed']}, max_time {values['max_time']} s")
-        result = self.planner.plan(start, job.goal.q, cancel=job.cancel, **values)
-        base["start_source"] = source
+        timed = plan_and_time(self.planner, start, job.payload.q, velocity_scaling=vs, acceleration_scaling=acs,
+                              cancel=job.cancel, **values)
+        result = timed.result
+        base = {"start_source": source}
         stats = {k: v for k, v in result.stats.items() if isinstance(v, (int, float, np.number))}
         if not result.success:
-            reason = result.failure_reason
-            text = result.message
+            reason, text = result.failure_reason, result.message
             if reason == "cancelled" and job.cancel_reason:
-                reason = "preempted" if job.cancel_reason.startswith("preempted") else "cancelled"
-                text = f"{job.cancel_reason} ({result.message})"
-            msg = f"plan {job.id} (goal #{job.goal.seq}) failed: {reason}: {text}"
+                reason, text = job.cancel_kind, f"{job.cancel_reason} ({result.message})"
+            msg = f"plan {job.id} (goal #{job.payload.seq}) failed: {reason}: {text}"
             log.error(msg)
             if self._param("publish_markers"):
-                self.marker_pub.publish(conv.plan_markers(self.system, result, self._param("frame_id")))
-            self._finish(job, False, msg, {**base, "failure_reason": reason, "error": text, **stats})
-            return
-        from hand_arm_planning.trajectory import time_parameterize
-
-        try:
-            traj = time_parameterize(result.path, self.model.velocity_limits, self._acc_limits,
-                                     velocity_scaling=vs, acceleration_scaling=acs,
-                                     joint_names=self.model.joint_names)
-        except ValueError as exc:
-            msg = f"plan {job.id} (goal #{job.goal.seq}) failed: trajectory: {exc}"
+                self._publish(self.marker_pub, conv.plan_markers(self.system, result, self._param("frame_id")))
+            return False, msg, {**base, "failure_reason": reason, "error": text, **stats}
+        if timed.trajectory is None:
+            msg = f"plan {job.id} (goal #{job.payload.seq}) failed: trajectory: {timed.trajectory_error}"
             log.error(msg)
-            self._finish(job, False, msg, {**base, "failure_reason": "trajectory_failed", "error": str(exc)})
-            return
+            return False, msg, {**base, "failure_reason": "trajectory_failed", "error": timed.trajectory_error}
+        traj = timed.trajectory
         traj_msg = conv.trajectory_to_msg(traj)
         # Check and publish under the lock that preemption takes, so a goal arriving now either
         # cancels this job before it publishes or comes after the publication.
-        with self._lock:
+        with self.jobs.lock:
             stale = job.cancel.is_set()
             if not stale:
-                self.traj_pub.publish(traj_msg)
+                self._publish(self.traj_pub, traj_msg)
         if stale:  # cancelled while timing: do not publish a stale trajectory
-            reason = "preempted" if job.cancel_reason.startswith("preempted") else "cancelled"
-            msg = f"plan {job.id} (goal #{job.goal.seq}) failed: {reason}: {job.cancel_reason}"
+            msg = f"plan {job.id} (goal #{job.payload.seq}) failed: {job.cancel_kind}: {job.cancel_reason}"
             log.warning(msg)
-            self._finish(job, False, msg, {**base, "failure_reason": reason, "error": job.cancel_reason})
-            return
+            return False, msg, {**base, "failure_reason": job.cancel_kind, "error": job.cancel_reason}
         wp_idx = conv.waypoint_points(traj, result.waypoints)
         if self._param("publish_markers"):
-            self.marker_pub.publish(conv.plan_markers(self.system, result, self._param("frame_id"),
-                                                      roadmap_palm=conv.roadmap_palm_positions(self.system, result)))
+            self._publish(self.marker_pub, conv.plan_markers(
+                self.system, result, self._param("frame_id"),
+                roadmap_palm=conv.roadmap_palm_positions(self.system, result)))
         summary = (f"{len(traj)} points, {traj.duration:.2f} s trajectory ({traj.method}); "
                    f"{stats.get('nodes', 0)} nodes, {stats.get('edges', 0)} edges, "
                    f"{stats.get('path_nodes', len(result.waypoints))} waypoints, planned in "
                    f"{stats.get('total_time', 0.0):.2f} s; max pointing error "
                    f"{stats.get('max_pointing_error', 0.0):.2g} rad")
-        msg = f"plan {job.id} (goal #{job.goal.seq}) ok: {summary}"
+        msg = f"plan {job.id} (goal #{job.payload.seq}) ok: {summary}"
         log.info(msg)
-        self._finish(job, True, msg, {
+        return True, msg, {
             **base, **stats, "points": len(traj), "duration": traj.duration,
             "time_parameterization": traj.method, "target_point": list(result.target_point),
             "waypoint_times": [float(traj.time_from_start[i]) for i in wp_idx],
             "edge_constrained": list(result.edge_constrained),
-            "goal_on_subspace": bool(result.goal_on_subspace)})
+            "goal_on_subspace": bool(result.goal_on_subspace)}
 
     # ------------------------------------------------------------------ services
+    def _refuse(self, response, text):
+        response.success, response.message = False, text
+        self.get_logger().error(f"~/plan refused: {text}")
+        self._publish_result(False, text, {"failure_reason": "invalid_request", "error": text})
+        return response
+
     @_guarded
     def _on_plan(self, request, response):
-        job = None
-        with self._lock:
+        with self._goal_lock:
             goal = self._goal
-            if goal is None:
-                response.success = False
-                response.message = (f"no goal yet: publish a sensor_msgs/JointState on "
-                                    f"{self.resolve_topic_name('~/grasp_goal')} first")
-            elif goal.q is None:
-                response.success = False
-                response.message = f"the latest goal (#{goal.seq}) was rejected: {goal.error}"
-            elif self._waiting_calls >= MAX_WAITING_PLAN_CALLS:
-                response.success = False
-                response.message = (f"busy: {self._waiting_calls} plan requests are already waiting; "
-                                    "try again later")
-            else:
-                for j in (self._pending, self._running):  # a plan to this goal is under way: wait for it
-                    if j is not None and j.goal is goal and not j.cancel.is_set():
-                        job = j
-                attached = job is not None
-                if job is None:
-                    job = self._submit(goal, "service")
-                self._waiting_calls += 1
-        if job is None:
-            self.get_logger().error(f"~/plan refused: {response.message}")
-            self._publish_result(False, response.message,
-                                 {"failure_reason": "invalid_request", "error": response.message})
-            return response
+        if not self._accepting or self.jobs.closed:
+            return self._refuse(response, "cancelled: the node is shutting down")
+        if goal is None:
+            return self._refuse(response, f"no goal yet: publish a sensor_msgs/JointState on "
+                                          f"{self.resolve_topic_name('~/grasp_goal')} first")
+        if goal.q is None:
+            return self._refuse(response, f"the latest goal (#{goal.seq}) was rejected: {goal.error}")
+        try:
+            job, attached = self.jobs.request(goal, "service")
+        except (Busy, Closed) as exc:
+            return self._refuse(response, str(exc))
         self.get_logger().info(f"~/plan: waiting for plan {job.id} (goal #{goal.seq}"
                                + (", already under way)" if attached else ")"))
-        try:
-            while not job.done.wait(0.2):
-                if self._stopping.is_set() or not rclpy.ok(context=self.context):
-                    job.done.wait(2.0)
-                    break
-        finally:
-            with self._lock:
-                self._waiting_calls -= 1
-        response.success = job.success
-        response.message = job.message or f"plan {job.id} interrupted: the node is shutting down"
+        self.jobs.wait(job)
+        response.success, response.message = job.success, job.message
         return response
 
     @_guarded
     def _on_cancel(self, request, response):
-        with self._lock:
-            active = [j for j in (self._pending, self._running) if j is not None and not j.cancel.is_set()]
-            self._cancel_jobs("cancelled by ~/cancel")
-        if active:
+        cancelled = self.jobs.cancel("cancelled by ~/cancel")
+        if cancelled:
             response.success = True
-            response.message = "cancelled plan(s) " + ", ".join(str(j.id) for j in active)
+            response.message = "cancelled plan(s) " + ", ".join(str(j.id) for j in cancelled)
         else:
             response.success = False
             response.message = "nothing to cancel: no plan is running"
@@ -601,40 +526,88 @@ class PlannerNode(Node):
         return response
 
     # ------------------------------------------------------------------ shutdown
-    def shutdown(self):
-        self._stopping.set()
-        with self._lock:
-            self._cancel_jobs("cancelled: the node is shutting down")
-            self._lock.notify_all()
-        self._worker.join(timeout=10.0)
+    def shutdown(self, timeout: float = 10.0) -> bool:
+        """Stop accepting, cancel the running plan, answer every waiting ~/plan caller
+        (cancelled: the node is shutting down), join the worker and wait until every callback
+        has returned. The executor and the publishers are still alive while this runs."""
+        self._accepting = False
+        stopped = self.jobs.shutdown("cancelled: the node is shutting down", timeout)
+        if not stopped:
+            self.get_logger().warning(f"the planner did not stop within {timeout:g} s of the cancel")
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            with self._inflight_lock:
+                if self._inflight == 0:
+                    break
+            time.sleep(0.05)
+        return stopped
+
+    def close(self):
+        """After the executor stopped: no publication from now on, then destroy the node."""
+        with self._pub_lock:
+            self._closed = True
+        self.destroy_node()
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, code = None, 0
+    """Start the node; SIGINT / SIGTERM shut it down in order (see PlannerNode.shutdown),
+    exit code 0; a start-up error is logged as FATAL with exit code 2."""
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    logger = rclpy.logging.get_logger(NODE_NAME)
+
+    def on_signal(signum, frame):
+        if stop.is_set():
+            logger.warning(f"{signal.Signals(signum).name} again: still shutting down")
+        stop.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node, executor, spinner, code = None, None, None, 0
     try:
         node = PlannerNode()
-        executor = MultiThreadedExecutor(num_threads=MAX_WAITING_PLAN_CALLS + 3)
+        executor = MultiThreadedExecutor(num_threads=MAX_WAITING_PLAN_CALLS + 4)
         executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spinner = threading.Thread(target=_spin, args=(executor, stop), name="executor", daemon=True)
+        spinner.start()
+        while not stop.wait(0.2):
+            pass
+        logger.info("shutting down: refusing new requests, cancelling the running plan")
     except StartupError as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(str(exc))
+        logger.fatal(str(exc))
         code = 2
     except Exception as exc:  # noqa: BLE001 - e.g. a parameter refused at declaration
         if type(exc).__name__.startswith(("InvalidParameter", "ParameterException")):
-            rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid parameter: {exc}")
+            logger.fatal(f"invalid parameter: {exc}")
             code = 2
         else:
-            raise
+            logger.fatal(f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}")
+            code = 1
     finally:
         if node is not None:
             node.shutdown()
-            rclpy.logging.get_logger(NODE_NAME).info("shut down")
-            node.destroy_node()
+            time.sleep(0.2)  # let the executor send the last service responses
+        if executor is not None:
+            executor.shutdown(timeout_sec=2.0)
+        if spinner is not None:
+            spinner.join(5.0)
+        if node is not None:
+            node.close()
+            logger.info("shut down")
         rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return code
+
+
+def _spin(executor, stop):
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
+    except Exception as exc:  # noqa: BLE001 - never expected: stop the node cleanly
+        rclpy.logging.get_logger(NODE_NAME).error(f"executor stopped: {type(exc).__name__}: {exc}")
+    finally:
+        stop.set()
 
 
 if __name__ == "__main__":

@@ -1,0 +1,66 @@
+"""Plan and time in one call: what the CLI (`plan`, `demo`), the ROS node and the benchmarks
+use, so a trajectory is made the same way everywhere.
+
+    timed = plan_and_time(planner, start, goal, velocity_scaling=0.5, seed=3, max_time=5.0)
+    timed.success, timed.result (PlanResult), timed.trajectory (TimedTrajectory or None)
+
+The planner plans (`HandArmPlanner.plan(start, goal, cancel=..., **overrides)`); a
+successful path is timed by `trajectory.time_parameterize` with the URDF velocity limits and
+`default_acceleration_limits`, both scaled. A timing failure (ValueError) keeps the plan and
+sets `trajectory_error`; `failure_reason` is then 'trajectory_failed'.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hand_arm_planning.trajectory import TimedTrajectory, default_acceleration_limits, time_parameterize
+
+
+@dataclass
+class TimedPlan:
+    result: object  # PlanResult
+    trajectory: TimedTrajectory | None = None
+    trajectory_error: str = ""
+
+    @property
+    def success(self) -> bool:
+        return bool(self.result.success) and self.trajectory is not None
+
+    @property
+    def failure_reason(self) -> str | None:
+        if not self.result.success:
+            return self.result.failure_reason
+        return None if self.trajectory is not None else "trajectory_failed"
+
+    def to_json_dict(self) -> dict:
+        """The plan's JSON with the timed `points` (the same data as the ROS message)."""
+        data = self.result.to_json_dict()
+        if self.trajectory is not None:
+            timed = self.trajectory.to_json_dict()
+            data["points"] = timed["points"]
+            data["duration"] = timed["duration"]
+            data["timing_method"] = timed["method"]
+        else:
+            data["points"] = []
+            if self.trajectory_error:
+                data["trajectory_error"] = self.trajectory_error
+        return data
+
+
+def time_result(model, result, velocity_scaling=1.0, acceleration_scaling=1.0) -> TimedPlan:
+    """Time an existing PlanResult (no timing when it failed)."""
+    if not result.success:
+        return TimedPlan(result)
+    try:
+        traj = time_parameterize(result.path, model.velocity_limits, default_acceleration_limits(model),
+                                 velocity_scaling, acceleration_scaling, joint_names=model.joint_names)
+    except ValueError as exc:
+        return TimedPlan(result, None, str(exc))
+    return TimedPlan(result, traj)
+
+
+def plan_and_time(planner, start, goal, velocity_scaling=1.0, acceleration_scaling=1.0, cancel=None,
+                  **overrides) -> TimedPlan:
+    """planner.plan(start, goal, cancel=cancel, **overrides), then the time parameterization."""
+    result = planner.plan(start, goal, cancel=cancel, **overrides)
+    return time_result(planner.system.model, result, velocity_scaling, acceleration_scaling)

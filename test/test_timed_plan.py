@@ -1,0 +1,37 @@
+"""plan_and_time: the one plan + toppra timing used by the CLI, the node and the benchmarks."""
+import threading
+
+import numpy as np
+
+from hand_arm_planning.method.planner import HandArmPlanner
+from hand_arm_planning.method.timed_plan import plan_and_time, time_result
+
+
+def test_plan_and_time(system):
+    planner = HandArmPlanner(system)
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    timed = plan_and_time(planner, start, goal, velocity_scaling=0.5, seed=0, max_time=30.0)
+    assert timed.success and timed.failure_reason is None, timed.result.message
+    traj = timed.trajectory
+    np.testing.assert_array_equal(traj.positions[0], start)
+    np.testing.assert_array_equal(traj.positions[-1], goal)
+    assert np.all(np.abs(traj.velocities) <= 0.5 * system.model.velocity_limits * (1 + 1e-6))
+    data = timed.to_json_dict()
+    assert len(data["points"]) == len(traj) and data["duration"] == traj.duration
+    # the same plan timed at full speed is faster, from the same PlanResult
+    fast = time_result(system.model, timed.result)
+    assert fast.trajectory.duration < traj.duration
+
+
+def test_plan_and_time_failure_and_cancel(system):
+    planner = HandArmPlanner(system)
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    cancel = threading.Event()
+    cancel.set()
+    timed = plan_and_time(planner, start, goal, cancel=cancel, seed=0)
+    assert not timed.success and timed.failure_reason == "cancelled" and timed.trajectory is None
+    assert timed.to_json_dict()["points"] == []
+    bad = goal.copy()
+    bad[0] = np.nan
+    timed = plan_and_time(planner, start, bad, seed=0)
+    assert not timed.success and timed.failure_reason in ("invalid_request", "goal_invalid")
