@@ -13,6 +13,9 @@ import time
 import uuid
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 PACKAGE = "hand_arm_planning"
 
 
@@ -274,3 +277,109 @@ class Client:
             self.node.destroy_node()
         finally:
             self.rclpy.try_shutdown(context=self.context)
+
+
+# --------------------------------------------------------------------------- shared by the DDS tests
+SEED = 0  # solves the two-can task (start -> goal and goal -> start) in < 1 s here
+WAIT = 90.0  # generous: node start-up, discovery, plans on a loaded 2-core machine
+
+
+def values(status) -> dict:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def goal_msg(names, q, order=None):
+    from sensor_msgs.msg import JointState
+
+    msg = JointState()
+    idx = list(range(len(names))) if order is None else list(order)
+    msg.name = [names[i] for i in idx]
+    msg.position = [float(q[i]) for i in idx]
+    return msg
+
+
+def traj_arrays(msg):
+    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+    q = np.array([p.positions for p in msg.points])
+    v = np.array([p.velocities for p in msg.points])
+    return t, q, v
+
+
+def check_trajectory(system, msg, status, start, goal):
+    """The spec's checks on a received JointTrajectory; returns the arrays."""
+    from hand_arm_planning.method.constraint import PalmConstraint
+
+    m = system.model
+    assert list(msg.joint_names) == list(m.joint_names)
+    t, q, v = traj_arrays(msg)
+    assert len(t) >= 2
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0), "time_from_start must increase strictly"
+    np.testing.assert_allclose(q[0], start, atol=1e-12)
+    np.testing.assert_allclose(q[-1], goal, atol=1e-12)
+    assert np.all(np.abs(v) <= m.velocity_limits * (1 + 1e-6)), "velocity limits exceeded"
+    assert np.all(m.within_limits(q))
+    valid = system.checker.valid(q)
+    assert valid.all(), f"{(~valid).sum()} points in collision, first: {system.checker.describe(q[~valid][0])}"
+    # P_W of the two-can scene: 0.14 m along the goal's line of sight
+    sight_goal = system.sight_pose(goal)
+    target = sight_goal[:3, 3] + 0.14 * sight_goal[:3, 0]
+    kv = values(status)
+    np.testing.assert_allclose([float(x) for x in kv["target_point"].split(",")], target, atol=1e-5)
+    wp_times = [float(x) for x in kv["waypoint_times"].split(",")]
+    assert wp_times[0] == 0.0 and wp_times[-1] == pytest.approx(t[-1], abs=1e-6)
+    after_first_edge = t >= wp_times[1] - 1e-9
+    err = PalmConstraint(target, np.eye(4), np.eye(4)).pointing_error(system.sight_pose(q[after_first_edge]))
+    assert err.max() <= 1e-4, f"pointing error {err.max():.3g} rad after the start's edge"
+    return t, q, v
+
+
+@pytest.fixture
+def ros_node(request):
+    """Factory: start installed executables in this test's namespace; Ctrl-C them at the end
+    and check they exit with code 0."""
+    ns = fresh_namespace()
+    procs, clients = [], []
+
+    def start(name="planner_node", params=None, extra_args=(), client=True, expect_exit=False):
+        p = NodeProcess(name, ns, params, extra_args)
+        p.expect_exit = expect_exit
+        procs.append(p)
+        if not client:
+            return p, None
+        c = Client(ns)
+        clients.append(c)
+        return p, c
+
+    start.namespace = ns
+    yield start
+    for c in clients:
+        c.close()
+    failures = []
+    for p in procs:
+        if p.expect_exit:
+            p.interrupt()
+            continue
+        if not p.alive():
+            failures.append(f"{p.args[0]} died during the test:\n{p.output[-3000:]}")
+            continue
+        code = p.interrupt()
+        if code != 0:
+            failures.append(f"{p.args[0]} exited with {code} after Ctrl-C:\n{p.output[-3000:]}")
+    assert not failures, "\n".join(failures)
+
+
+def ready(proc, client):
+    assert client.wait_ready(WAIT), f"node not ready; its output:\n{proc.output}"
+    assert wait_until(lambda: "ready:" in proc.output, WAIT), proc.output
+
+
+def expect_result(client, index, ok, *needles):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    status = client.next_result(index, WAIT)
+    assert status is not None, f"no result #{index}"
+    level = DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR
+    assert status.level == level, f"expected {'OK' if ok else 'ERROR'}, got: {status.message}"
+    for n in needles:
+        assert n in status.message, f"{n!r} not in {status.message!r}"
+    return status
