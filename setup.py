@@ -39,6 +39,7 @@ setup(
             "planner_node = hand_arm_planning.ros.planner_node:main",
             "fake_controller = hand_arm_planning.ros.fake_controller:main",
             "example_client = hand_arm_planning.ros.example_client:main",
+            "planner_soak = hand_arm_planning.ros.soak:main",
         ],
     },
 )

@@ -5,6 +5,7 @@ Isolation (docs: ros2-from-pip.md): localhost-only discovery, a random ROS_DOMAI
 a fresh namespace per test. Waits are generous; nothing asserts on timing.
 """
 import math
+import threading
 import time
 
 import numpy as np
@@ -368,3 +369,39 @@ def test_conversions(system):
     np.testing.assert_allclose(seg.sample(10.5)[0], q0 + 0.1)
     p, _, done = seg.sample(12.0)
     assert done and np.array_equal(p, q1)
+
+
+# --------------------------------------------------------------------------- example_client
+def test_example_client_reports_a_service_that_never_answers(ros_node):
+    """Issue 12.6: a service that does not answer in time gives one error line and exit 1
+    (it raised AttributeError on the missing response)."""
+    import subprocess
+    import sys
+
+    from std_srvs.srv import Trigger
+
+    client = rh.Client(ros_node.namespace)
+    release, calls, answered = threading.Event(), [], threading.Semaphore(0)
+
+    def never_in_time(request, response):  # a stand-in server that answers too late
+        calls.append(1)
+        release.wait(30.0)
+        response.success, response.message = True, "too late"
+        answered.release()
+        return response
+
+    srv = client.node.create_service(Trigger, "hand_arm_planner/cancel", never_in_time)
+    try:
+        out = subprocess.run([sys.executable, "-m", "hand_arm_planning.ros.example_client", "--ns",
+                              ros_node.namespace, "--cancel", "--timeout", "3"],
+                             capture_output=True, text=True, timeout=WAIT)
+    finally:
+        release.set()
+        for _ in calls:  # let the late answers go out before the service is destroyed
+            answered.acquire(timeout=10.0)
+        client.node.destroy_service(srv)
+        client.close()
+    assert calls  # the request reached the stand-in server
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert "Traceback" not in out.stderr and "AttributeError" not in out.stderr, out.stderr
+    assert "no answer from hand_arm_planner/cancel after 2 attempts" in out.stderr, out.stderr

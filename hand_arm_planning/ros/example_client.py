@@ -35,6 +35,9 @@ def main(args=None) -> int:
     from diagnostic_msgs.msg import DiagnosticStatus
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    # deep response queue: with Fast DDS every client sees every caller's response (docs/ros.md)
+    SERVICE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     from sensor_msgs.msg import JointState
     from std_srvs.srv import Trigger
     from trajectory_msgs.msg import JointTrajectory
@@ -56,15 +59,25 @@ def main(args=None) -> int:
     goal_pub = node.create_publisher(JointState, f"{base}/grasp_goal", 10)
     log = node.get_logger()
 
-    def call(name):
-        cli = node.create_client(Trigger, f"{base}/{name}")
-        if not cli.wait_for_service(timeout_sec=opts.timeout):
-            raise TimeoutError(f"service {cli.srv_name} not available")
-        future = cli.call_async(Trigger.Request())
-        done = threading.Event()
-        future.add_done_callback(lambda f: done.set())
-        done.wait(opts.timeout * 10)
-        return future.result()
+    def call(name, attempts=2):
+        """Call ~/<name>; a call left unanswered (e.g. sent just after the node restarted,
+        before discovery settled) is retried once on a fresh client (docs/ros.md)."""
+        for attempt in range(1, attempts + 1):
+            cli = node.create_client(Trigger, f"{base}/{name}", qos_profile=SERVICE_QOS)
+            try:
+                if not cli.wait_for_service(timeout_sec=opts.timeout):
+                    raise TimeoutError(f"service {cli.srv_name} not available within {opts.timeout:g} s")
+                future = cli.call_async(Trigger.Request())
+                done = threading.Event()
+                future.add_done_callback(lambda f: done.set())
+                # ~/plan answers when the plan ends: allow for max_time on top of the timeout
+                if done.wait(opts.timeout * (10 if name == "plan" else 1)) and future.result() is not None:
+                    return future.result()
+                cli.remove_pending_request(future)
+                log.warning(f"no answer from {cli.srv_name} (attempt {attempt} of {attempts})")
+            finally:
+                node.destroy_client(cli)
+        raise TimeoutError(f"no answer from {base}/{name} after {attempts} attempts")
 
     def wait(pred, timeout):
         end = time.monotonic() + timeout
