@@ -4,6 +4,7 @@ names the field or joint at fault."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from builtin_interfaces.msg import Duration
@@ -280,3 +281,232 @@ def roadmap_palm_positions(system, result):
     if qs is not None and len(qs):
         return system.palm_pose(np.asarray(qs, float))[:, :3, 3]
     return None
+
+
+# --------------------------------------------------------------------------- poses
+def quaternion_matrix(x, y, z, w, where: str = "pose.orientation") -> np.ndarray:
+    """3x3 rotation of a quaternion, normalised; ValueError for a non-finite or zero one."""
+    q = np.array([x, y, z, w], float)
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"{where}: the quaternion has non-finite components {q.tolist()}")
+    n = float(np.linalg.norm(q))
+    if n < 1e-9:
+        raise ValueError(f"{where}: the quaternion is zero (x=y=z=w=0); a unit quaternion is needed")
+    x, y, z, w = q / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def pose_to_matrix(pose, where: str = "pose") -> np.ndarray:
+    """geometry_msgs/Pose -> 4x4; ValueError naming the field for NaN/inf or a zero quaternion."""
+    p = np.array([pose.position.x, pose.position.y, pose.position.z], float)
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"{where}.position has non-finite components {p.tolist()}")
+    o = pose.orientation
+    T = np.eye(4)
+    T[:3, :3] = quaternion_matrix(o.x, o.y, o.z, o.w, f"{where}.orientation")
+    T[:3, 3] = p
+    return T
+
+
+def matrix_rpy(R) -> list:
+    """URDF roll-pitch-yaw of a rotation (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    R = np.asarray(R, float)
+    pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
+    if abs(R[2, 0]) < 1.0 - 1e-12:
+        roll, yaw = math.atan2(R[2, 1], R[2, 2]), math.atan2(R[1, 0], R[0, 0])
+    else:  # gimbal lock: yaw absorbs the roll
+        roll, yaw = 0.0, math.atan2(-R[0, 1], R[1, 1])
+    return [roll, pitch, yaw]
+
+
+def frame_transform(frame_id: str, frames: dict, what: str) -> np.ndarray:
+    """World pose of a frame the node knows ({name: 4x4}); ValueError naming the known frames."""
+    if frame_id in frames:
+        return frames[frame_id]
+    raise ValueError(f"{what}: header.frame_id {short(frame_id)} is not a frame this node knows: "
+                     f"{sorted(frames)} (there is no tf2 here: express poses in one of these)")
+
+
+def pose_stamped_to_world(msg, frames: dict, what: str = "grasp_pose") -> np.ndarray:
+    """geometry_msgs/PoseStamped -> the 4x4 pose in the world frame."""
+    T = frame_transform(msg.header.frame_id, frames, what)
+    return T @ pose_to_matrix(msg.pose, f"{what}.pose")
+
+
+def pose_array_to_world(msg, frames: dict, what: str = "grasp_poses") -> list:
+    """geometry_msgs/PoseArray -> a list of 4x4 world poses (at most MAX_POSES, at least one)."""
+    check_count(what, "poses", len(msg.poses), MAX_POSES)
+    if not msg.poses:
+        raise ValueError(f"{what}: the PoseArray has no poses")
+    T = frame_transform(msg.header.frame_id, frames, what)
+    return [T @ pose_to_matrix(p, f"{what}.poses[{i}]") for i, p in enumerate(msg.poses)]
+
+
+def hand_preshape(msg, model, hand_names, what: str = "hand_preshape") -> dict:
+    """{hand joint: radians} from a JointState naming each of the hand joints once; ValueError
+    names unknown, missing, non-finite or out-of-limit joints."""
+    values = joint_state_to_dict(msg, what)
+    known = set(hand_names)
+    unknown = [k for k in values if k not in known]
+    if unknown:
+        raise ValueError(f"{what}: unknown hand joint(s) {few(unknown)}; the hand joints are {list(hand_names)}")
+    missing = [n for n in hand_names if n not in values]
+    if missing:
+        raise ValueError(f"{what}: missing hand joint(s) {missing} (a preshape names all {len(hand_names)})")
+    bad = nonfinite_joints(values)
+    if bad:
+        raise ValueError(f"{what}: non-finite position(s) {', '.join(bad)}")
+    index = {n: i for i, n in enumerate(model.joint_names)}
+    out_of = [f"{n}={values[n]:.6g} outside [{model.lower[index[n]]:.6g}, {model.upper[index[n]]:.6g}]"
+              for n in hand_names if not model.lower[index[n]] <= values[n] <= model.upper[index[n]]]
+    if out_of:
+        raise ValueError(f"{what}: joint(s) outside their limits: {', '.join(out_of[:SHOWN])}")
+    return {n: values[n] for n in hand_names}
+
+
+# --------------------------------------------------------------------------- obstacles from markers
+SCENE_NS = "scene"  # markers in this namespace address the scene's own obstacles by `text` (their name)
+
+
+def marker_label(m) -> str:
+    return f"marker (ns {short(m.ns)}, id {m.id})"
+
+
+def marker_obstacle_name(m) -> str:
+    """The obstacle name of a marker: '<ns>/<id>', or the scene obstacle's name (ns 'scene')."""
+    return m.text if m.ns == SCENE_NS else f"{m.ns}/{m.id}"
+
+
+def resolve_mesh_resource(uri: str, where: str) -> str:
+    """file:///abs/path or package://pkg/rel/path -> a local path; ValueError otherwise."""
+    if uri.startswith("file://"):
+        path = uri[len("file://"):]
+        if not path.startswith("/"):
+            raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: a file:// URI needs an absolute path")
+        return path
+    if uri.startswith("package://"):
+        rest = uri[len("package://"):]
+        pkg, _, rel = rest.partition("/")
+        if not pkg or not rel:
+            raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: expected package://<package>/<path>")
+        try:
+            from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        except ImportError:  # pragma: no cover - ament_index_python comes with rclpy
+            raise ValueError(f"{where}: cannot resolve {short(uri, 120)}: ament_index_python is missing") from None
+        try:
+            return str(Path(get_package_share_directory(pkg)) / rel)
+        except PackageNotFoundError:
+            raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: package {short(pkg)} not found "
+                             "(AMENT_PREFIX_PATH)") from None
+    raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: only local file:// and package:// "
+                     "meshes (STL, OBJ, DAE) are supported")
+
+
+MESH_SUFFIXES = (".stl", ".obj", ".dae")
+
+
+def check_mesh_file(path: str, where: str):
+    """The mesh must load as a non-empty triangle mesh (trimesh); ValueError naming it otherwise."""
+    if not path.lower().endswith(MESH_SUFFIXES):
+        raise ValueError(f"{where}: mesh {short(path, 120)}: not an STL, OBJ or DAE file")
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{where}: mesh file not found: {short(path, 120)}")
+    try:
+        import trimesh
+
+        mesh = trimesh.load(str(p), force="mesh")
+        ok = len(getattr(mesh, "vertices", ())) >= 3 and len(getattr(mesh, "faces", ())) >= 1
+    except Exception as exc:  # noqa: BLE001 - any loader error means: unreadable
+        raise ValueError(f"{where}: cannot read mesh {short(path, 120)}: {type(exc).__name__}: "
+                         f"{short(exc, 200)}") from None
+    if not ok:
+        raise ValueError(f"{where}: mesh {short(path, 120)} has no triangles")
+
+
+def marker_to_obstacle(m, world_frame: str):
+    """A CUBE / SPHERE / CYLINDER / MESH_RESOURCE marker (ADD or MODIFY) -> scene.Obstacle,
+    through the scene file's obstacle parser (one schema). ValueError names the marker."""
+    from dataclasses import replace
+
+    from hand_arm_planning.robot.scene import parse_obstacle
+
+    where = marker_label(m)
+    if len(m.ns) > MAX_NAME_LENGTH or len(m.text) > MAX_NAME_LENGTH:
+        raise ValueError(f"{where}: ns or text longer than {MAX_NAME_LENGTH} characters")
+    if m.header.frame_id != world_frame:
+        raise ValueError(f"{where}: header.frame_id {short(m.header.frame_id)} is not the world frame "
+                         f"{world_frame!r} (obstacles are given in the world frame)")
+    if m.ns == SCENE_NS and not m.text:
+        raise ValueError(f"{where}: a marker in ns {SCENE_NS!r} names a scene obstacle in `text`")
+    s = [m.scale.x, m.scale.y, m.scale.z]
+    if not all(math.isfinite(v) and v > 0 for v in s):
+        raise ValueError(f"{where}: scale must be positive and finite, got {s}")
+    T = pose_to_matrix(m.pose, f"{where}: pose")
+    entry = {"name": marker_obstacle_name(m), "xyz": T[:3, 3].tolist(), "rpy": matrix_rpy(T[:3, :3])}
+    if m.type == Marker.CUBE:
+        entry.update(type="box", size=s)
+    elif m.type == Marker.SPHERE:
+        if not (s[0] == s[1] == s[2]):
+            raise ValueError(f"{where}: a SPHERE needs equal scale x, y, z (diameter), got {s} "
+                             "(ellipsoids are not supported)")
+        entry.update(type="sphere", radius=s[0] / 2.0)
+    elif m.type == Marker.CYLINDER:
+        if s[0] != s[1]:
+            raise ValueError(f"{where}: a CYLINDER needs scale.x == scale.y (diameter), got {s} "
+                             "(elliptic cylinders are not supported)")
+        entry.update(type="cylinder", radius=s[0] / 2.0, length=s[2])
+    elif m.type == Marker.MESH_RESOURCE:
+        path = resolve_mesh_resource(m.mesh_resource, where)
+        check_mesh_file(path, where)
+        entry.update(type="mesh", file=path, scale=s)
+    else:
+        raise ValueError(f"{where}: unsupported marker type {m.type} (obstacles are CUBE={Marker.CUBE}, "
+                         f"SPHERE={Marker.SPHERE}, CYLINDER={Marker.CYLINDER}, MESH_RESOURCE={Marker.MESH_RESOURCE})")
+    try:
+        ob = parse_obstacle(entry, where)
+    except ValueError as exc:
+        raise ValueError(str(exc)) from None
+    return replace(ob, pose=T)  # exactly the marker's pose (the rpy round trip only validated it)
+
+
+def apply_markers(current: list, msg, world_frame: str, scene_names) -> tuple:
+    """Apply a MarkerArray to a list of obstacles as RViz applies markers, in order:
+    ADD/MODIFY (0) adds or replaces the obstacle of (ns, id), DELETE (2) removes it, DELETEALL (3)
+    removes every marker obstacle (those of `ns` only, when ns is set); the scene's obstacles
+    (`scene_names`) stay unless a marker in ns 'scene' names one in `text` (DELETE removes it,
+    ADD replaces it). Bad markers are skipped with an error each; the rest is applied.
+    Returns (new list, errors, counts {'added', 'replaced', 'removed'})."""
+    check_count("obstacles", "markers", len(msg.markers), MAX_MARKERS)
+    world = {o.name: o for o in current}
+    scene = set(scene_names)
+    errors, counts = [], {"added": 0, "replaced": 0, "removed": 0}
+    for m in msg.markers:
+        try:
+            if m.action in (Marker.ADD, 1):  # ADD == MODIFY == 0; 1 was MODIFY in ROS 1
+                ob = marker_to_obstacle(m, world_frame)
+                if m.ns == SCENE_NS and ob.name not in scene:
+                    raise ValueError(f"{marker_label(m)}: text {short(m.text)} is not a scene obstacle "
+                                     f"(scene obstacles: {few(sorted(scene))})")
+                counts["replaced" if ob.name in world else "added"] += 1
+                world[ob.name] = ob
+            elif m.action == Marker.DELETE:
+                name = marker_obstacle_name(m)
+                if m.ns == SCENE_NS and name not in world:
+                    raise ValueError(f"{marker_label(m)}: DELETE of {short(name)}: no such scene obstacle "
+                                     f"(scene obstacles: {few(sorted(scene & set(world)))})")
+                if world.pop(name, None) is not None:  # an unknown marker: ignored, as RViz does
+                    counts["removed"] += 1
+            elif m.action == Marker.DELETEALL:
+                doomed = [n for n in world if n not in scene and (not m.ns or n.startswith(m.ns + "/"))]
+                for n in doomed:
+                    del world[n]
+                counts["removed"] += len(doomed)
+            else:
+                raise ValueError(f"{marker_label(m)}: unknown action {m.action} (ADD/MODIFY=0, DELETE=2, "
+                                 "DELETEALL=3)")
+        except ValueError as exc:
+            errors.append(str(exc))
+    return list(world.values()), errors, counts
