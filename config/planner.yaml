@@ -1,8 +1,12 @@
 # Defaults of the planner: used by `hand-arm-plan plan`, the Python API
 # (PlannerConfig.from_yaml) and the ROS node (ros2 run hand_arm_planning planner_node
 # --ros-args --params-file config/planner.yaml). Units: m, rad, s.
+# Every key, its type, default and range is declared once in
+# hand_arm_planning/method/parameters.py; a test checks that this file's values are those
+# defaults, and loading it rejects an unknown key or a value out of range (naming the key).
 # Every planner key can be overridden per request. The section key /**/hand_arm_planner
-# matches the node in any namespace.
+# matches the node in any namespace; a /<ns>/hand_arm_planner section applies only to the
+# node in <ns> and wins over it (PlannerConfig.from_yaml(path, node_name, namespace)).
 /**/hand_arm_planner:
   ros__parameters:
     cloudsize: 3              # finger samples per palm sample (paper: 3)
@@ -22,9 +26,11 @@
     use_pmd: true             # PMD fingers (false: uniform in the 13 joint limits)
     pmd_file: config/pmd_sah_paper.yaml   # relative paths: to the package's share directory
     seed: 0
-    # Node-only parameters (the ROS node; the Python API ignores them), see docs/ros.md.
-    # Their defaults also live in the node (planner_node.py): these lines apply when this
-    # file is passed with --params-file, and show the values it would use without it.
+    # target_point: [x, y, z]  # m, P_W in the world frame; not set: the scene's, else 0.14 m along the goal's x_p
+    # Node-only parameters (the ROS node; the Python API checks but ignores them), see docs/ros.md.
+    urdf: ''                  # '' = the installed urdf/tx90_sah.urdf (read-only)
+    scene: ''                 # '' = the installed config/scenes/two_cans.yaml (read-only)
+    collision_config: ''      # '' = the installed config/collision.yaml (read-only)
     plan_on_goal: true        # every ~/grasp_goal starts a plan
     joint_states_timeout: 1.0 # s; older joint_states are stale (0 = never)
     velocity_scaling: 1.0     # (0, 1], times the URDF velocity limits

@@ -17,110 +17,13 @@ import numpy as np
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
 from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.palm_sampling import PalmSampler
+from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.planning.prm import build_prm, smooth_path
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import HandArmSystem, load_system
 
 FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
                    "target_invalid", "sampling_failed", "timeout", "cancelled")
-
-
-@dataclass
-class PlannerConfig:
-    cloudsize: int = 3
-    k_neighbors: int = 10
-    max_time: float = 10.0
-    resolution: float = 0.005
-    max_joint_step: float = 0.2
-    rho_x: tuple = (0.05, 0.20)
-    rho_alpha: tuple = (np.pi / 4, np.pi / 4)
-    goal_sample_fraction: float = 0.5
-    endpoint_probability: float = 0.1
-    min_target_distance: float = 0.05
-    hand_weight: float = 0.5
-    subspace_tolerance: float = 1e-6
-    smoothing: bool = True
-    constrained: bool = True
-    use_pmd: bool = True
-    pmd_file: str = "config/pmd_sah_paper.yaml"
-    seed: int = 0
-    target_point: tuple | None = None
-
-    _RANGES = {"cloudsize": (1, 1000), "k_neighbors": (1, 1000), "max_time": (0.0, 3600.0),
-               "resolution": (1e-4, 0.5), "max_joint_step": (1e-3, np.pi),
-               "goal_sample_fraction": (0.0, 1.0), "endpoint_probability": (0.0, 1.0),
-               "min_target_distance": (0.0, 1.0), "hand_weight": (0.0, 100.0),
-               "subspace_tolerance": (0.0, 1.0)}
-
-    def updated(self, **overrides) -> "PlannerConfig":
-        """A copy with overrides applied and every value checked; ValueError names the key."""
-        known = set(self.__dataclass_fields__)
-        unknown = set(overrides) - known
-        if unknown:
-            raise ValueError(f"unknown planner parameter(s) {sorted(unknown)}; known: {sorted(known)}")
-        values = {k: getattr(self, k) for k in known}
-        values.update(overrides)
-        for key in ("cloudsize", "k_neighbors", "seed"):
-            v = values[key]
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-                if isinstance(v, float) and v.is_integer():
-                    values[key] = int(v)
-                else:
-                    raise ValueError(f"planner parameter {key} must be an integer, got {v!r}")
-        if values["seed"] < 0 or values["seed"] >= 2 ** 63:
-            raise ValueError(f"planner parameter seed must be in [0, 2^63), got {values['seed']!r}")
-        for key, (lo, hi) in self._RANGES.items():
-            v = values[key]
-            try:
-                fv = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"planner parameter {key} must be a number, got {v!r}") from None
-            if not np.isfinite(fv) or fv < lo or fv > hi or (key in ("max_time", "resolution") and fv <= 0):
-                bound = f"in ({lo}, {hi}]" if key in ("max_time", "resolution") else f"in [{lo}, {hi}]"
-                raise ValueError(f"planner parameter {key} must be {bound}, got {v!r}")
-        for key in ("rho_x", "rho_alpha"):
-            v = values[key]
-            try:
-                pair = tuple(float(x) for x in v)
-            except (TypeError, ValueError):
-                raise ValueError(f"planner parameter {key} must be two numbers [base, per_k], got {v!r}") from None
-            if len(pair) != 2 or not all(np.isfinite(pair)) or min(pair) < 0 or pair[0] <= 0:
-                raise ValueError(f"planner parameter {key} must be two numbers [base > 0, per_k >= 0], got {v!r}")
-            values[key] = pair
-        for key in ("smoothing", "constrained", "use_pmd"):
-            if not isinstance(values[key], (bool, np.bool_)):
-                raise ValueError(f"planner parameter {key} must be true or false, got {values[key]!r}")
-        if values["target_point"] is not None:
-            tp = np.asarray(values["target_point"], float) if not isinstance(values["target_point"], str) else None
-            if tp is None or tp.shape != (3,) or not np.all(np.isfinite(tp)):
-                raise ValueError(f"target_point must be 3 finite numbers, got {values['target_point']!r}")
-            values["target_point"] = tuple(tp)
-        if not isinstance(values["pmd_file"], str):
-            raise ValueError(f"planner parameter pmd_file must be a path, got {values['pmd_file']!r}")
-        return PlannerConfig(**values)
-
-    @classmethod
-    def from_yaml(cls, path=None) -> "PlannerConfig":
-        """Planner keys of a ROS parameters file (`hand_arm_planner: ros__parameters:` or
-        `/**: ros__parameters:`); other keys there (the node's own) are ignored."""
-        from hand_arm_planning.yamlio import read_yaml_mapping
-
-        path = Path(path) if path else data_path(DEFAULT_PLANNER_CONFIG)
-        data = read_yaml_mapping(path, "planner config")
-        # Node keys as ROS writes them: hand_arm_planner, /ns/hand_arm_planner, /**/hand_arm_planner, /**
-        section = {}
-        for key in sorted(data, key=lambda k: k != "/**"):  # the wildcard first, specific keys win
-            if str(key) == "/**" or str(key).rstrip("/").split("/")[-1] == "hand_arm_planner":
-                params = data[key].get("ros__parameters") if isinstance(data[key], dict) else None
-                if isinstance(params, dict):
-                    section.update(params)
-        if not section:
-            raise ValueError(f"planner config {path}: expected a '/**/hand_arm_planner: ros__parameters:' mapping")
-        known = set(cls.__dataclass_fields__)
-        try:
-            return cls().updated(**{k: v for k, v in section.items() if k in known})
-        except ValueError as exc:
-            raise ValueError(f"planner config {path}: {exc}") from None
 
 
 @dataclass
@@ -382,5 +285,4 @@ class HandArmPlanner:
 
 
 def _config_dict(cfg: PlannerConfig) -> dict:
-    d = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+    return cfg.as_dict()

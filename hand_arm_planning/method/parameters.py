@@ -1,0 +1,336 @@
+"""Every parameter of the planner and of its ROS node, declared once.
+
+A `Parameter` holds a key's name, type, default, range and description. From these tables
+come `PlannerConfig` (its fields, defaults and checks), the check of parameter files
+(`read_parameters_file`, `PlannerConfig.from_yaml`), the node's ROS parameter descriptors
+(built in `hand_arm_planning/ros/`, this module imports no ROS) and the help text
+(`describe_parameters`). A new planner key is one line in PLANNER_PARAMETERS.
+
+Types: 'bool', 'int', 'float', 'str', 'float_list' (with a `length`). `low`/`high` bound a
+number (each element of a float_list); `low_open` makes the lower bound exclusive.
+`optional` allows None (not set). `node_only` marks the node's own keys (NODE_PARAMETERS);
+`read_only` the node keys that can only be set at start-up.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, make_dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+SEED_MAX = 2 ** 63 - 1  # one range for the API, the node and the files
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    type: str  # 'bool' | 'int' | 'float' | 'str' | 'float_list'
+    default: object
+    low: float | None = None
+    high: float | None = None
+    description: str = ""
+    length: int | None = None  # float_list
+    optional: bool = False  # None allowed (not set)
+    node_only: bool = False
+    low_open: bool = False  # the lower bound itself is not allowed
+    read_only: bool = False  # node: set at start-up only
+    check_extra: Callable | None = field(default=None, compare=False, repr=False)  # value -> error text or ''
+
+    def range_text(self) -> str:
+        if self.low is None and self.high is None:
+            return ""
+        lo = "-inf" if self.low is None else _num(self.low)
+        hi = "inf" if self.high is None else _num(self.high)
+        return f"{'(' if self.low_open else '['}{lo}, {hi}]"
+
+    def check(self, value, where: str = "planner parameter"):
+        """The value normalised (int, float, bool, str, tuple of floats or None); ValueError
+        naming `where` and the key otherwise."""
+        name = f"{where} {self.name}"
+        if value is None:
+            if self.optional:
+                return None
+            raise ValueError(f"{name} must be set (got null)")
+        t = self.type
+        if t == "bool":
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be true or false, got {value!r}")
+            out = bool(value)
+        elif t == "int":
+            if isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be an integer, got {value!r}")
+            if isinstance(value, (int, np.integer)):
+                out = int(value)
+            elif isinstance(value, (float, np.floating)) and float(value).is_integer():
+                out = int(value)
+            else:
+                raise ValueError(f"{name} must be an integer, got {value!r}")
+            self._check_range(out, name)
+        elif t == "float":
+            if isinstance(value, (bool, np.bool_)) or isinstance(value, str):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            try:
+                out = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a number, got {value!r}") from None
+            self._check_range(out, name)
+        elif t == "str":
+            if not isinstance(value, str):
+                raise ValueError(f"{name} must be a string, got {value!r}")
+            out = value
+        elif t == "float_list":
+            what = f"{self.length} numbers" if self.length else "a list of numbers"
+            if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+                raise ValueError(f"{name} must be {what}, got {value!r}")
+            try:
+                items = list(value)
+                if any(isinstance(x, (bool, np.bool_, str)) for x in items):
+                    raise TypeError
+                out = tuple(float(x) for x in items)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be {what}, got {value!r}") from None
+            if self.length is not None and len(out) != self.length:
+                raise ValueError(f"{name} must be {what}, got {len(out)}: {value!r}")
+            for x in out:
+                self._check_range(x, name, value)
+        else:  # a schema error, not a user's
+            raise TypeError(f"parameter {self.name}: unknown type {t!r}")
+        if self.check_extra is not None:
+            problem = self.check_extra(out)
+            if problem:
+                raise ValueError(f"{name} {problem}, got {value!r}")
+        return out
+
+    def _check_range(self, x, name, shown=None):
+        shown = x if shown is None else shown
+        if not math.isfinite(x):
+            raise ValueError(f"{name} must be finite, got {shown!r}")
+        lo_bad = self.low is not None and (x <= self.low if self.low_open else x < self.low)
+        hi_bad = self.high is not None and x > self.high
+        if lo_bad or hi_bad:
+            raise ValueError(f"{name} must be in {self.range_text()}, got {shown!r}")
+
+
+def _num(x) -> str:
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e6:
+        return str(int(x)) if x != 0 else "0"
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def _base_positive(v) -> str:
+    return "" if v[0] > 0 else "must be [base > 0, per_k >= 0]"
+
+
+def _not_empty(v) -> str:
+    return "" if v else "must not be empty"
+
+
+P = Parameter
+PLANNER_PARAMETERS: tuple[Parameter, ...] = (
+    P("cloudsize", "int", 3, 1, 1000, "finger samples per palm sample (paper: 3)"),
+    P("k_neighbors", "int", 10, 1, 1000, "K nearest neighbours tried per new roadmap node"),
+    P("max_time", "float", 10.0, 0.0, 3600.0, "s; a plan fails with 'timeout' after this (paper: 300)",
+      low_open=True),
+    P("resolution", "float", 0.005, 1e-4, 0.5, "m; no collision primitive moves more than this between checks"),
+    P("max_joint_step", "float", 0.2, 1e-3, math.pi,
+      "rad; an arm joint jumping more between checks invalidates an edge"),
+    P("rho_x", "float_list", (0.05, 0.20), 0.0, None,
+      "m; [base, per_k]: palm cube half-size rho_x[0] + k rho_x[1] (paper: 5 + 20k cm)", length=2,
+      check_extra=_base_positive),
+    P("rho_alpha", "float_list", (math.pi / 4, math.pi / 4), 0.0, None,
+      "rad; [base, per_k]: palm roll interval half-width (paper: pi/4 + k pi/4)", length=2,
+      check_extra=_base_positive),
+    P("goal_sample_fraction", "float", 0.5, 0.0, 1.0, "share of palm samples drawn around the goal (k = 0)"),
+    P("endpoint_probability", "float", 0.1, 0.0, 1.0, "chance of also trying the start and goal as neighbours"),
+    P("min_target_distance", "float", 0.05, 0.0, 1.0, "m; palm origins closer to P_W are rejected"),
+    P("hand_weight", "float", 0.5, 0.0, 100.0, "weight of the hand joints in the joint-space distance"),
+    P("subspace_tolerance", "float", 1e-6, 0.0, 1.0,
+      "rad; a goal posture farther from the PMD subspace is off it"),
+    P("smoothing", "bool", True, description="smooth the path after the search"),
+    P("constrained", "bool", True,
+      description="keep the palm's line of sight on P_W (false: the unconstrained baseline)"),
+    P("use_pmd", "bool", True,
+      description="sample fingers on the PMD subspace (false: uniform in the 13 joint limits)"),
+    P("pmd_file", "str", "config/pmd_sah_paper.yaml",
+      description="PMD file; relative paths are resolved in the package's share directory",
+      check_extra=_not_empty),
+    P("seed", "int", 0, 0, SEED_MAX, "random seed (the same seed gives the same path unless max_time is hit)"),
+    P("target_point", "float_list", None, description="[x, y, z] m, P_W in the world frame; not set: the "
+      "scene's target_point, else 0.14 m along the goal's line of sight", length=3, optional=True),
+)
+
+NODE_PARAMETERS: tuple[Parameter, ...] = (
+    P("urdf", "str", "", description="robot URDF ('' = the installed urdf/tx90_sah.urdf)",
+      node_only=True, read_only=True),
+    P("scene", "str", "", description="scene YAML ('' = the installed config/scenes/two_cans.yaml)",
+      node_only=True, read_only=True),
+    P("collision_config", "str", "", description="allowed collision pairs ('' = the installed "
+      "config/collision.yaml)", node_only=True, read_only=True),
+    P("start_configuration", "str", "start", description="scene configuration used as the start while no "
+      "joint_states has been received", node_only=True, check_extra=_not_empty),
+    P("plan_on_goal", "bool", True, description="every goal on ~/grasp_goal starts a plan (false: only "
+      "~/plan does)", node_only=True),
+    P("joint_states_timeout", "float", 1.0, 0.0, 3600.0, "s; joint_states older than this are stale and "
+      "refused as a start (0: never stale)", node_only=True),
+    P("velocity_scaling", "float", 1.0, 0.0, 1.0, "share of the URDF velocity limits used by the "
+      "trajectory", node_only=True, low_open=True),
+    P("acceleration_scaling", "float", 1.0, 0.0, 1.0, "share of the default acceleration limits (arm 5, "
+      "hand 10 rad/s^2) used by the trajectory", node_only=True, low_open=True),
+    P("publish_markers", "bool", True, description="publish ~/markers for RViz", node_only=True),
+    P("frame_id", "str", "world", description="frame of the markers (the scene's world frame)",
+      node_only=True, check_extra=_not_empty),
+)
+del P
+
+PARAMETERS = {p.name: p for p in PLANNER_PARAMETERS + NODE_PARAMETERS}
+assert len(PARAMETERS) == len(PLANNER_PARAMETERS) + len(NODE_PARAMETERS), "a key is declared twice"
+# Parameters every ROS node has; allowed in a parameters file, not checked here.
+ROS_BUILTIN_PARAMETERS = ("use_sim_time", "start_type_description_service", "qos_overrides")
+
+
+def describe_parameters(node: bool = True, width: int = 100) -> str:
+    """Help text: one block per key (name, type, default, range, description); the CLI
+    (`hand-arm-plan ... --help` epilogs) and docs use it."""
+    import textwrap
+
+    groups = [("planner parameters (any of them can be overridden per request)", PLANNER_PARAMETERS)]
+    if node:
+        groups.append(("node-only parameters (the ROS node; ignored by the Python API)", NODE_PARAMETERS))
+    lines = []
+    for title, params in groups:
+        lines.append(title + ":")
+        for p in params:
+            default = "not set" if p.default is None else _shown(p.default)
+            meta = [p.type + (f"[{p.length}]" if p.length else ""), f"default {default}"]
+            if p.range_text():
+                meta.append(f"range {p.range_text()}" + (" (each)" if p.type == "float_list" else ""))
+            if p.read_only:
+                meta.append("read-only")
+            head = f"  {p.name} ({', '.join(meta)})"
+            lines.append(head)
+            lines.extend(textwrap.wrap(p.description, width, initial_indent="      ", subsequent_indent="      "))
+    return "\n".join(lines)
+
+
+def _shown(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, tuple):
+        return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+    if isinstance(v, str):
+        return repr(v)
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+# ---------------------------------------------------------------------------- PlannerConfig
+class _PlannerConfigMethods:
+    """Methods of PlannerConfig (its fields come from PLANNER_PARAMETERS)."""
+
+    def __post_init__(self):
+        for p in PLANNER_PARAMETERS:
+            object.__setattr__(self, p.name, p.check(getattr(self, p.name)))
+
+    def updated(self, **overrides) -> "PlannerConfig":
+        """A copy with overrides applied and every value checked; ValueError names the key."""
+        known = [p.name for p in PLANNER_PARAMETERS]
+        unknown = set(overrides) - set(known)
+        if unknown:
+            raise ValueError(f"unknown planner parameter(s) {sorted(unknown)}; known: {sorted(known)}")
+        values = {k: getattr(self, k) for k in known}
+        values.update(overrides)
+        return PlannerConfig(**values)
+
+    def as_dict(self) -> dict:
+        """Plain values (lists for tuples), as in PlanResult.config."""
+        return {p.name: (list(v) if isinstance(v, tuple) else v)
+                for p in PLANNER_PARAMETERS for v in [getattr(self, p.name)]}
+
+    @classmethod
+    def from_yaml(cls, path=None, node_name: str = "hand_arm_planner", namespace: str = "/") -> "PlannerConfig":
+        """The planner keys of a ROS parameters file, from the sections that apply to the node
+        `namespace/node_name` (see `read_parameters_file`); the node's own keys are checked
+        there and left out here. None: the installed config/planner.yaml."""
+        from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
+
+        path = Path(path) if path else data_path(DEFAULT_PLANNER_CONFIG)
+        values = read_parameters_file(path, node_name, namespace)
+        planner = {k: v for k, v in values.items() if k in _PLANNER_NAMES}
+        try:
+            return cls().updated(**planner)
+        except ValueError as exc:
+            raise ValueError(f"planner config {path}: {exc}") from None
+
+
+
+_PLANNER_NAMES = {p.name for p in PLANNER_PARAMETERS}
+# (low, high) of the numeric planner keys but the seed: the node's descriptor tables read
+# PlannerConfig._RANGES until they are generated from the schema.
+_PlannerConfigMethods._RANGES = {p.name: (p.low, p.high) for p in PLANNER_PARAMETERS
+                                 if p.type in ("int", "float") and p.low is not None and p.name != "seed"}
+
+PlannerConfig = make_dataclass(
+    "PlannerConfig", [(p.name, object, field(default=p.default)) for p in PLANNER_PARAMETERS],
+    bases=(_PlannerConfigMethods,), namespace={"__module__": __name__})
+PlannerConfig.__doc__ = ("The planner's parameters (fields: PLANNER_PARAMETERS, checked on construction; "
+                         "ValueError names the key).")
+
+
+def _fully_qualified(namespace: str, node_name: str) -> str:
+    ns = "/" + str(namespace).strip("/")
+    return (ns.rstrip("/") + "/" + node_name) if ns != "/" else "/" + node_name
+
+
+def applicable_sections(data: dict, node_name: str = "hand_arm_planner", namespace: str = "/") -> list[str]:
+    """Keys of a parameters file's top level that apply to the node, least specific first:
+    `/**`, then `/**/<node>` and `<node>`, then the exact `/<namespace>/<node>`. Sections of the
+    same node in other namespaces (`/r2/<node>` for a node in /r1) do not apply."""
+    exact = _fully_qualified(namespace, node_name)
+    tiers = {0: [], 1: [], 2: []}
+    for key in data:
+        k = str(key)
+        if k == "/**":
+            tiers[0].append(key)
+        elif k in (f"/**/{node_name}", node_name):
+            tiers[1].append(key)
+        elif k.rstrip("/") == exact:
+            tiers[2].append(key)
+    return tiers[0] + tiers[1] + tiers[2]
+
+
+def read_parameters_file(path, node_name: str = "hand_arm_planner", namespace: str = "/") -> dict:
+    """The parameter values of a ROS parameters file that apply to the node, checked.
+
+    Sections are layered as ROS applies them (see `applicable_sections`; a more specific
+    section's value wins). In the node's own sections every key must be a planner or node
+    parameter (or a ROS built-in such as use_sim_time) with a valid value; in `/**`, which
+    applies to every node, unknown keys are left alone. ValueError names the file and the key."""
+    from hand_arm_planning.yamlio import read_yaml_mapping
+
+    path = Path(path)
+    data = read_yaml_mapping(path, "planner config")
+    keys = applicable_sections(data, node_name, namespace)
+    found = False
+    values = {}
+    for key in keys:
+        section = data[key]
+        params = section.get("ros__parameters") if isinstance(section, dict) else None
+        if not isinstance(params, dict):
+            raise ValueError(f"planner config {path}: section {key!r} needs a 'ros__parameters:' mapping")
+        found = True
+        for name, value in params.items():
+            p = PARAMETERS.get(str(name))
+            if p is None:
+                if str(key) == "/**" or name in ROS_BUILTIN_PARAMETERS:
+                    continue
+                raise ValueError(f"planner config {path}: unknown parameter {name!r} (section {key}); "
+                                 f"known: {sorted(PARAMETERS)}")
+            try:
+                values[p.name] = p.check(value, "node parameter" if p.node_only else "planner parameter")
+            except ValueError as exc:
+                raise ValueError(f"planner config {path}: {exc} (section {key})") from None
+    if not found:
+        raise ValueError(f"planner config {path}: no section for node {_fully_qualified(namespace, node_name)} "
+                         f"(expected a '/**/{node_name}: ros__parameters:' mapping)")
+    return values
