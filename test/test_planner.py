@@ -174,3 +174,47 @@ def test_verifier_loads_the_plans_pmd_set(planner, task):
     r.path = r.path.copy()
     r.path[r.waypoint_index[1]] = r.waypoints[1]
     assert any("off the PMD subspace" in p for p in verify_plan(planner.system, r, start, goal))
+
+
+def _always_self_colliding_pmd(tmp_path):
+    """The paper's PMD set shrunk around its mean, where the thumb touches the index finger."""
+    from hand_arm_planning.hand.pmd import load_pmd, save_pmd
+    from hand_arm_planning.resources import data_path
+
+    pmd = load_pmd(data_path("config/pmd_sah_paper.yaml"))
+    pmd.lambdas = pmd.lambdas * 1e-4
+    path = tmp_path / "self_colliding.yaml"
+    save_pmd(pmd, path)
+    return path
+
+
+def test_a_pmd_box_always_in_self_collision_stops_at_max_time(planner, task, tmp_path, system):
+    from hand_arm_planning.hand.pmd import load_pmd
+
+    path = _always_self_colliding_pmd(tmp_path)
+    box = load_pmd(path).reorder(system.hand_joint_names)
+    q = task[1].copy()
+    q[system.hand_index] = box.mean
+    assert system.checker.in_collision(q[None], categories={"hand"})[0]  # the premise
+    r = planner.plan(*task, pmd_file=str(path), max_time=1.0, seed=1)
+    assert r.failure_reason == "timeout"
+    assert "finger sampling was cut short" in r.message and "in self-collision" in r.message
+    # Stopped by the deadline, long before the sampler's own limit of 200,000 draws.
+    assert 0 < r.stats["finger_draws"] < 200_000
+    assert r.stats["total_time"] < 5.0  # a generous sanity bound (it returns near 1 s)
+
+
+def test_cancel_stops_the_finger_sampler(planner, task, tmp_path):
+    import threading
+
+    cancel = threading.Event()
+    threading.Timer(0.3, cancel.set).start()
+    r = planner.plan(*task, pmd_file=str(_always_self_colliding_pmd(tmp_path)), max_time=60, cancel=cancel)
+    assert r.failure_reason == "cancelled" and "finger sampling was cut short" in r.message
+    assert 0 < r.stats["finger_draws"] < 200_000
+
+
+def test_config_goal_reports_its_ik_branch(planner, task):
+    r = planner.plan(*task, seed=0, max_time=60)
+    assert r.success and r.goal_info == {"type": "configuration",
+                                         "branch": planner.system.kinematics.branch_of(task[1])}

@@ -48,7 +48,6 @@ def test_prm_finds_a_path_through_the_gap_and_smoothing_shortens_it():
     assert length(smoothed) <= length(out.path) + 1e-12
     for a, b in zip(smoothed, smoothed[1:]):  # every edge of the smoothed path is valid
         assert connect(out.roadmap.nodes[a], out.roadmap.nodes[b]) is not None
-    return out.path, smoothed, added, length
 
 
 def test_smoothing_takes_shortcuts():

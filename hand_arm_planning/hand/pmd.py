@@ -40,6 +40,16 @@ class SamplingError(RuntimeError):
     """The sampler ran out of attempts before collecting the requested postures."""
 
 
+class SamplingInterrupted(SamplingError):
+    """The sampler's stop condition fired (deadline or cancel) before it had the postures;
+    `reason` is the stop condition's ('timeout' or 'cancelled'), `attempts` the draws made."""
+
+    def __init__(self, message, reason, attempts):
+        super().__init__(message)
+        self.reason = reason
+        self.attempts = attempts
+
+
 # ---------------------------------------------------------------------------- the PMD set
 @dataclass
 class PmdSet:
@@ -410,12 +420,18 @@ class _RejectionSampler:
         accepted = self.attempts - self.rejected_limits - self.rejected_collision
         return accepted / self.attempts if self.attempts else float("nan")
 
-    def sample_with_coordinates(self, rng: np.random.Generator, n: int):
+    def sample_with_coordinates(self, rng: np.random.Generator, n: int, stop=None):
         """n valid postures (n, dim) and their sampler coordinates; SamplingError if more than
-        max_attempts draws are needed."""
+        max_attempts draws are needed, SamplingInterrupted when `stop` (an object with
+        `stop()` and `reason`, e.g. planning.stop.StopCondition) fires between batches."""
         n = int(n)
         got_q, got_e, have, tries = [], [], 0, 0
         while have < n:
+            if stop is not None and tries and stop.stop():
+                raise SamplingInterrupted(
+                    f"{type(self).__name__}: stopped ({stop.reason}) with {have} of {n} valid postures "
+                    f"after {tries} draws ({self.rejected_limits} outside the joint limits, "
+                    f"{self.rejected_collision} in self-collision so far)", stop.reason, tries)
             if tries >= self.max_attempts:
                 raise SamplingError(
                     f"{type(self).__name__}: only {have} of {n} valid postures after {tries} draws "
@@ -443,9 +459,9 @@ class _RejectionSampler:
         self.last_coordinates = e
         return q, e
 
-    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+    def sample(self, rng: np.random.Generator, n: int, stop=None) -> np.ndarray:
         """n valid postures (n, dim); their coordinates are in `last_coordinates`."""
-        return self.sample_with_coordinates(rng, n)[0]
+        return self.sample_with_coordinates(rng, n, stop)[0]
 
 
 class FingerSampler(_RejectionSampler):

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
-from hand_arm_planning.robot.ik import tx90_ik_branches
 from hand_arm_planning.robot.system import HandArmSystem
 
 
@@ -106,8 +105,7 @@ class HandArmLocalPlanner:
         palms = c.palm_pose_on_constraint(xyz, alpha)
         q = a.q + t[:, None] * (b.q - a.q)  # fingers linear; the arm is replaced below
         arm = sys_.arm_index
-        flanges = sys_.flange_poses(palms)
-        branches, reach = tx90_ik_branches(flanges)
+        branches, reach = sys_.kinematics.arm_branches(palms)
         # The branch of the first endpoint, followed along the edge with unwrapped angles.
         first = np.abs(_wrap(branches[0] - a.q[arm])).max(axis=1)
         first[~reach[0]] = np.inf

@@ -4,7 +4,8 @@ Both draw the palm origin in a cube around a reference position; the constrained
 draws alpha around the reference roll and builds the orientation from the constraint
 (Eq. 4), the baseline draws the orientation uniformly over SO(3). The arm follows by
 closed-form IK (the solution nearest to a reference arm configuration); samples without
-an IK solution within limits, or whose arm collides with itself, are rejected.
+an IK solution within limits, or whose arm collides with itself, are rejected. The IK and
+FK are the system's (`system.kinematics`).
 """
 from __future__ import annotations
 
@@ -48,15 +49,17 @@ class PalmSampler:
         self.batch = batch
         self.max_attempts = max_attempts
         self.antipode_margin = antipode_margin
-        self.attempts = 0
 
-    def sample(self, rng: np.random.Generator, position, alpha, k: float, arm_ref) -> PalmSample | None:
-        """One palm sample around (position, alpha); None after max_attempts rejections."""
-        sys_ = self.system
+    def sample(self, rng: np.random.Generator, position, alpha, k: float, arm_ref, stop=None) -> PalmSample | None:
+        """One palm sample around (position, alpha); None after max_attempts rejections or
+        when `stop` (planning.stop.StopCondition or anything with `stop()`) fires."""
+        sys_, kin = self.system, self.system.kinematics
         rho_x = self.rho_x[0] + k * self.rho_x[1]
         rho_a = self.rho_alpha[0] + k * self.rho_alpha[1]
         tried = 0
         while tried < self.max_attempts:
+            if tried and stop is not None and stop.stop():
+                return None
             xyz = position + rng.uniform(-rho_x, rho_x, (self.batch, 3))
             if self.constraint is not None:
                 c = self.constraint
@@ -72,9 +75,8 @@ class PalmSampler:
                 poses[:, :3, :3] = random_rotations(rng, len(xyz))
                 poses[:, :3, 3] = xyz
             tried += self.batch
-            self.attempts += self.batch
             for i in range(len(poses)):
-                sols = sys_.arm_solutions(poses[i])
+                sols = kin.arm_solutions(poses[i])
                 if len(sols) == 0:
                     continue
                 j = np.argmin(np.abs(sols - arm_ref).max(axis=1))
@@ -86,7 +88,4 @@ class PalmSampler:
         return None
 
     def hand_full(self, arm):
-        q = np.empty(self.system.model.dof)
-        q[self.system.hand_index] = self.hand_posture
-        q[self.system.arm_index] = arm
-        return q
+        return self.system.kinematics.configuration(arm, self.hand_posture)

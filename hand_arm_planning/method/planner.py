@@ -3,34 +3,35 @@
     planner = HandArmPlanner.from_files(scene="two_cans.yaml")
     result = planner.plan(start, goal, max_time=5.0, seed=1)
 
-`plan` never raises for a bad request: it returns a PlanResult with success=False and a
-failure reason from FAILURE_REASONS, with a message that names the offending field.
+`goal` is a 19-vector, a {joint: value} dict, a `GraspGoal` (palm pose + preshape,
+method/goals.py) or a list of GraspGoal candidates. `plan` never raises for a bad request:
+it returns a PlanResult with success=False and a failure reason from FAILURE_REASONS, with a
+message that names the offending field.
+
+The world can change between plans (`add_obstacles`, `remove_obstacles`,
+`replace_obstacles`); each plan keeps the world it started with.
 """
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
-from hand_arm_planning.method.local_planner import HandArmLocalPlanner
-from hand_arm_planning.method.palm_sampling import PalmSampler
+from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
+from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
+                                              check_configuration, make_problem)
 from hand_arm_planning.planning.prm import build_prm, smooth_path
-from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
+from hand_arm_planning.planning.stop import StopCondition
+from hand_arm_planning.resources import data_path
+from hand_arm_planning.robot.scene import Obstacle
 from hand_arm_planning.robot.system import HandArmSystem, load_system
 
 FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
                    "target_invalid", "sampling_failed", "timeout", "cancelled")
-
-
-@dataclass
-class Node:
-    q: np.ndarray
-    palm: np.ndarray | None  # (x, y, z, alpha) for nodes on the constraint
-    kind: str = "sample"  # start, goal or sample
 
 
 @dataclass
@@ -51,6 +52,8 @@ class PlanResult:
     stats: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
     roadmap_palm_positions: np.ndarray | None = None  # (N, 3) world palm origins of all nodes
+    goal_info: dict = field(default_factory=dict)  # the goal: type, IK branch, solutions, rejections
+    candidates: list = field(default_factory=list)  # per GraspGoal candidate: index, status, reason, message
 
     def to_json_dict(self) -> dict:
         arr = lambda a: None if a is None else np.asarray(a).tolist()
@@ -61,27 +64,63 @@ class PlanResult:
                 "constrained": self.constrained, "use_pmd": self.use_pmd,
                 "goal_on_subspace": self.goal_on_subspace,
                 "goal_subspace_residual": self.goal_subspace_residual, "stats": self.stats,
-                "config": self.config}
+                "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates}
 
 
-class PlanningFailure(Exception):
-    def __init__(self, reason, message):
-        super().__init__(message)
-        self.reason = reason
+def _key(node: Node) -> np.ndarray:
+    return node.q
 
 
 class HandArmPlanner:
     def __init__(self, system: HandArmSystem, config: PlannerConfig | None = None):
-        self.system = system
+        self.system = system  # the current world; a plan takes it once, at its start
         self.config = config or PlannerConfig.from_yaml()
         self._pmd_cache = {}
-        palm0 = system.model.fk(np.clip(np.zeros(system.model.dof), system.model.lower, system.model.upper))
-        li = system.model.link_index
-        self.palm_to_sight = np.linalg.inv(palm0[li["sah_palm"]]) @ palm0[li["sah_sight"]]
+        self._world_lock = threading.Lock()
 
     @classmethod
     def from_files(cls, urdf=None, scene=None, config=None, collision_config=None) -> "HandArmPlanner":
         return cls(load_system(urdf, scene, collision_config), PlannerConfig.from_yaml(config))
+
+    @property
+    def palm_to_sight(self) -> np.ndarray:
+        return self.system.kinematics.palm_to_sight
+
+    # ---------------------------------------------------------------- the world
+    @property
+    def obstacles(self) -> list[Obstacle]:
+        """The current world's obstacles (the scene's, as changed since)."""
+        return self.system.obstacles
+
+    def add_obstacles(self, obstacles) -> None:
+        """Add obstacles (scene.Obstacle, or dicts in the scene file's obstacle format); a name
+        already in the world is a ValueError naming it (use replace_obstacles)."""
+        new = _as_obstacles(obstacles, "add_obstacles")
+        with self._world_lock:
+            have = {o.name for o in self.system.obstacles}
+            clash = sorted({o.name for o in new} & have)
+            if clash:
+                raise ValueError(f"add_obstacles: obstacle name(s) {clash} already in the world "
+                                 "(replace_obstacles changes them)")
+            self.system = self.system.with_obstacles(self.system.obstacles + new)
+
+    def remove_obstacles(self, names) -> None:
+        """Remove obstacles by name; unknown names are a ValueError naming them (nothing removed)."""
+        names = [names] if isinstance(names, str) else list(names)
+        with self._world_lock:
+            have = [o.name for o in self.system.obstacles]
+            unknown = sorted(set(names) - set(have))
+            if unknown:
+                raise ValueError(f"remove_obstacles: unknown obstacle name(s) {unknown}; the world has {have}")
+            self.system = self.system.with_obstacles([o for o in self.system.obstacles if o.name not in set(names)])
+
+    def replace_obstacles(self, obstacles) -> None:
+        """Replace obstacles by name (in place), adding those whose name is new."""
+        new = _as_obstacles(obstacles, "replace_obstacles")
+        with self._world_lock:
+            by_name = {o.name: o for o in new}
+            kept = [by_name.pop(o.name, o) for o in self.system.obstacles]
+            self.system = self.system.with_obstacles(kept + [o for o in new if o.name in by_name])
 
     # ---------------------------------------------------------------- helpers
     def _pmd(self, path: str):
@@ -95,193 +134,193 @@ class HandArmPlanner:
             self._pmd_cache[full] = pmd.reorder(self.system.hand_joint_names)
         return self._pmd_cache[full]
 
-    def _finger_sampler(self, cfg: PlannerConfig, pmd):
-        from hand_arm_planning.hand.pmd import FingerSampler, UniformFingerSampler
-
-        m, checker = self.system.model, self.system.checker
-        if cfg.use_pmd:
-            return FingerSampler.from_robot(pmd, m, checker)
-        return UniformFingerSampler.from_robot(self.system.hand_joint_names, m, checker)
-
-    def _configuration(self, q, what: str, reason: str) -> np.ndarray:
-        m = self.system.model
-        try:
-            if isinstance(q, dict):
-                q = m.configuration_from_dict(q, what)
-            return m.check_configuration(q, what)
-        except ValueError as exc:
-            raise PlanningFailure(reason, str(exc)) from None
-
-    def _check_valid(self, q, what, reason):
-        problem = self.system.checker.describe(q)
-        if problem:
-            raise PlanningFailure(reason, f"{what} is invalid: {problem}")
-
     # ---------------------------------------------------------------- planning
     def plan(self, start, goal, cancel=None, **overrides) -> PlanResult:
-        """Plan from start to goal (19-vectors or {joint: value} dicts); see PlanResult.
+        """Plan from start to goal; see PlanResult and the module docstring.
 
-        cancel: an optional threading.Event; once set, planning stops within one roadmap
-        iteration and returns failure_reason 'cancelled'."""
+        cancel: an optional threading.Event; once set, planning stops (samplers, roadmap and
+        smoothing ask the same stop condition) and returns failure_reason 'cancelled'."""
         t0 = time.perf_counter()
-        names = list(self.system.model.joint_names)
+        system = self.system  # this plan's world, whatever happens to self.system meanwhile
+        names = list(system.model.joint_names)
         try:
             cfg = self.config.updated(**overrides)
         except ValueError as exc:
             return PlanResult(False, names, "invalid_request", str(exc))
+        stop = StopCondition(cfg.max_time, cancel, start=t0)
         from hand_arm_planning.hand.pmd import SamplingError
 
         try:
-            return self._plan(start, goal, cfg, t0, cancel)
+            if isinstance(goal, (list, tuple)) and any(isinstance(g, GraspGoal) for g in goal):
+                return self._plan_candidates(system, cfg, start, list(goal), stop)
+            goal_info = {}
+            if isinstance(goal, GraspGoal):
+                qs = check_configuration(system, start, "start", "start_invalid")
+                goal, goal_info = self._resolve(system, goal, qs, "goal")
+            return self._plan_to(system, cfg, start, goal, stop, goal_info)
         except SamplingError as exc:  # e.g. a user's PMD box that holds no posture within limits
-            return PlanResult(False, names, "sampling_failed", str(exc), constrained=cfg.constrained,
-                              use_pmd=cfg.use_pmd, stats={"total_time": time.perf_counter() - t0},
-                              config=_config_dict(cfg))
+            return self._failed(cfg, names, "sampling_failed", str(exc), stop)
         except PlanningFailure as f:
-            return PlanResult(False, names, f.reason, str(f), constrained=cfg.constrained, use_pmd=cfg.use_pmd,
-                              stats={"total_time": time.perf_counter() - t0}, config=_config_dict(cfg))
+            return self._failed(cfg, names, f.reason, str(f), stop)
 
-    def _plan(self, start, goal, cfg: PlannerConfig, t0: float, cancel=None) -> PlanResult:
-        sys_, m = self.system, self.system.model
-        qs = self._configuration(start, "start", "start_invalid")
-        qg = self._configuration(goal, "goal", "goal_invalid")
-        self._check_valid(qs, "start", "start_invalid")
-        self._check_valid(qg, "goal", "goal_invalid")
+    def _failed(self, cfg, names, reason, message, stop, **extra) -> PlanResult:
+        return PlanResult(False, names, reason, message, constrained=cfg.constrained, use_pmd=cfg.use_pmd,
+                          stats={"total_time": stop.elapsed()}, config=cfg.as_dict(), **extra)
+
+    @staticmethod
+    def _resolve(system, grasp: GraspGoal, qs, where):
         try:
-            pmd = self._pmd(cfg.pmd_file)
-        except (ValueError, OSError) as exc:
-            raise PlanningFailure("invalid_request", f"pmd_file: {exc}") from None
-        rng = np.random.default_rng(cfg.seed)
-        deadline = t0 + cfg.max_time
+            res = resolve_grasp_goal(system, grasp, qs, where)
+        except ValueError as exc:
+            raise PlanningFailure("invalid_request", str(exc)) from None
+        if res.q is None:
+            raise PlanningFailure(res.reason, res.message)
+        return res.q, res.info
 
-        goal_palm_pose = sys_.palm_pose(qg)
-        goal_sight = sys_.sight_pose(qg)
-        if cfg.target_point is not None:
-            target = np.array(cfg.target_point)
-        elif sys_.scene.target_point is not None:
-            target = sys_.scene.target_point.copy()
+    def _plan_to(self, system, cfg, start, goal, stop, goal_info) -> PlanResult:
+        """One goal configuration: build the problem, then run the paper's algorithm on it."""
+        problem = make_problem(system, cfg, start, goal, stop, self._pmd)
+        result = solve(problem)
+        result.goal_info = goal_info or {"type": "configuration",
+                                         "branch": system.kinematics.branch_of(problem.goal)}
+        return result
+
+    def _plan_candidates(self, system, cfg, start, goals, stop) -> PlanResult:
+        """Grasp candidates: each resolved by IK (unreachable or colliding ones skipped with
+        their reason), the rest tried nearest-first (the IK solution's joint distance to the
+        start's arm). Time: the k-th tried of n gets an equal share of what is left,
+        remaining / (n - k), so time a fast failure leaves goes to the next ones."""
+        names = list(system.model.joint_names)
+        bad = [i for i, g in enumerate(goals) if not isinstance(g, GraspGoal)]
+        if bad:
+            raise PlanningFailure("invalid_request", f"goal[{bad[0]}]: a list of grasp candidates holds only "
+                                  f"GraspGoal objects, got {type(goals[bad[0]]).__name__}")
+        qs = check_configuration(system, start, "start", "start_invalid")
+        resolved, cands = [], []
+        for i, g in enumerate(goals):
+            try:
+                res = resolve_grasp_goal(system, g, qs, f"goal[{i}]")
+            except ValueError as exc:
+                raise PlanningFailure("invalid_request", str(exc)) from None
+            resolved.append(res)
+            cands.append({"index": i, "status": "not_tried" if res.q is not None else "skipped",
+                          "reason": res.reason, "message": res.message, "distance": res.distance,
+                          "goal_info": res.info})
+        order = sorted((i for i, r in enumerate(resolved) if r.q is not None), key=lambda i: resolved[i].distance)
+        for k, i in enumerate(order):
+            part = stop.child(stop.remaining() / (len(order) - k))
+            r = self._plan_to(system, cfg, qs, resolved[i].q, part, resolved[i].info)
+            if r.success:
+                cands[i].update(status="used", reason=None, message="ok")
+                r.candidates = cands
+                r.stats["total_time"] = stop.elapsed()
+                r.message = f"planned to candidate {i}" + "".join(
+                    f"; goal[{c['index']}] {c['status']}: {c['reason']}" for c in cands if c["status"] != "not_tried"
+                    and c["index"] != i)
+                return r
+            cands[i].update(status="failed", reason=r.failure_reason, message=r.message)
+            if stop.cancel is not None and stop.cancel.is_set():
+                break
+        tried = [c for c in cands if c["status"] == "failed"]
+        if not tried:
+            reason = "goal_invalid" if all(c["reason"] == "goal_invalid" for c in cands) else "goal_unreachable"
+        elif any(c["reason"] == "cancelled" for c in tried):
+            reason = "cancelled"
         else:
-            target = goal_sight[:3, 3] + SIGHT_DISTANCE * goal_sight[:3, 0]
-        constraint = PalmConstraint(target, self.palm_to_sight, goal_sight, cfg.min_target_distance)
-        gap = float(constraint.distance_to_target(goal_sight[:3, 3])[0])
-        if gap < max(cfg.min_target_distance, 1e-6):
-            raise PlanningFailure("target_invalid", f"target_point {target.tolist()} is {gap:.4f} m from the goal's "
-                                  f"palm origin (minimum min_target_distance={cfg.min_target_distance} m)")
-        goal_error = float(constraint.pointing_error(goal_sight))
-        if cfg.constrained and goal_error > 1e-6:
-            raise PlanningFailure("target_invalid", f"target_point {target.tolist()} is not on the goal's line of sight "
-                                  f"(pointing error {goal_error:.3g} rad): the goal cannot satisfy the constraint")
-        sols = sys_.arm_solutions(goal_palm_pose, qg)
-        if len(sols) == 0 or np.abs(sols[0] - qg[sys_.arm_index]).max() > 1e-6:
-            raise PlanningFailure("goal_unreachable", "the IK finds no arm solution for the goal's palm pose")
+            reason = "timeout" if any(c["reason"] == "timeout" for c in tried) else tried[-1]["reason"]
+        message = f"none of the {len(goals)} grasp candidates could be planned: " + "; ".join(
+            f"goal[{c['index']}] {c['status']}: {c['reason']}: {c['message']}" for c in cands)
+        return self._failed(cfg, names, reason, message, stop, candidates=cands)
 
-        # A goal off the PMD subspace (a user's own preshape) needs nothing special: every
-        # edge moves the fingers linearly in joint space (on the subspace that is the same as
-        # linear in PMD coordinates), and the palm stays on the constraint. The residual is reported.
-        _, residual = pmd.project(qg[sys_.hand_index])
-        residual = float(np.max(np.abs(residual)))
-        on_subspace = residual <= cfg.subspace_tolerance
 
-        use_constraint = cfg.constrained
-        start_node = Node(qs, None, "start")
-        goal_node = Node(qg, constraint.coordinates(goal_palm_pose) if use_constraint else None, "goal")
-        local = HandArmLocalPlanner(sys_, constraint if use_constraint else None, cfg.resolution,
-                                    cfg.max_joint_step, cfg.hand_weight)
-        fingers = self._finger_sampler(cfg, pmd)
-        palms = PalmSampler(sys_, constraint if use_constraint else None, qg[sys_.hand_index],
-                            cfg.rho_x, cfg.rho_alpha)
-        start_palm = constraint.coordinates(sys_.palm_pose(qs))
-        goal_palm = constraint.coordinates(goal_palm_pose)
-        timers = {"sampling": 0.0, "local": 0.0}
-        samples = {"palm": 0, "nodes": 0}
+def solve(problem: PlanningProblem) -> PlanResult:
+    """The paper's Algorithms 3-4 on a built problem: sample palms and fingers and connect
+    them (ConnectSample) until start and goal share a component, A* through the roadmap,
+    smooth the path, assemble the densified result."""
+    cfg, stop = problem.config, problem.stop
+    outcome = build_prm(problem.start_node, problem.goal_node, key=_key, sample=problem.sample,
+                        distance=problem.distance, connect=problem.connect, should_stop=stop,
+                        k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability,
+                        rng=problem.rng)
+    if not outcome.success:
+        return _failure(problem, outcome)
+    first_path_time = stop.elapsed()
+    path, added = outcome.path, 0
+    if cfg.smoothing:  # only shortens a path already found: it stops at max_time or cancel too
+        path, added = smooth_path(outcome.roadmap, path, problem.distance, problem.connect, stop)
+    return _assemble(problem, outcome, path, added, first_path_time)
 
-        def sample():
-            ts = time.perf_counter()
-            try:
-                if rng.random() < cfg.goal_sample_fraction:
-                    k = 0.0
-                else:
-                    k = float(rng.random())
-                # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
-                ref = goal_palm + k * (start_palm - goal_palm)
-                arm_ref = qg[sys_.arm_index] + k * (qs[sys_.arm_index] - qg[sys_.arm_index])
-                ps = palms.sample(rng, ref[:3], ref[3], k, arm_ref)
-                if ps is None:
-                    return []
-                samples["palm"] += 1
-                hands = fingers.sample(rng, cfg.cloudsize)
-                q = np.empty((len(hands), m.dof))
-                q[:, sys_.arm_index] = ps.arm
-                q[:, sys_.hand_index] = hands
-                # The finger samplers already rejected hand self-collisions.
-                ok = sys_.checker.valid(q, categories=("environment", "arm", "hand_arm"))
-                nodes = [Node(qi, ps.palm, "sample") for qi in q[ok]]
-                samples["nodes"] += len(nodes)
-                return nodes
-            finally:
-                timers["sampling"] += time.perf_counter() - ts
 
-        def connect(a, b):
-            tl = time.perf_counter()
-            try:
-                return local.connect(a, b)
-            finally:
-                timers["local"] += time.perf_counter() - tl
+def _stats(problem: PlanningProblem, outcome) -> dict:
+    rm, local = outcome.roadmap, problem.local
+    return {"nodes": len(rm.nodes), "edges": len(rm.edges), "iterations": outcome.iterations,
+            "palm_samples": problem.counts["palm"], "local_plans": local.local_plans,
+            "finger_draws": problem.fingers.attempts, "collision_checks": local.collision_checks,
+            "sampling_time": problem.timers["sampling"], "local_planning_time": problem.timers["local"]}
 
-        def should_stop():
-            return time.perf_counter() > deadline or (cancel is not None and cancel.is_set())
 
-        outcome = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=local.distance,
-                            connect=connect, should_stop=should_stop,
-                            k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability, rng=rng)
-        rm = outcome.roadmap
-        roadmap_palms = sys_.palm_pose(np.stack([n.q for n in rm.nodes]))[:, :3, 3]
-        stats = {"nodes": len(rm.nodes), "edges": len(rm.edges), "iterations": outcome.iterations,
-                 "palm_samples": samples["palm"], "local_plans": local.local_plans}
-        if not outcome.success:
-            stats.update(collision_checks=local.collision_checks, sampling_time=timers["sampling"],
-                         local_planning_time=timers["local"], total_time=time.perf_counter() - t0)
-            if cancel is not None and cancel.is_set():
-                reason, message = "cancelled", f"cancelled after {stats['total_time']:.2f} s"
-            else:
-                reason, message = "timeout", (f"no path within max_time={cfg.max_time} s "
-                                              f"({len(rm.nodes)} nodes, {len(rm.edges)} edges)")
-            return PlanResult(False, list(m.joint_names), reason, message, target_point=target,
-                              constrained=cfg.constrained, use_pmd=cfg.use_pmd, goal_on_subspace=on_subspace,
-                              goal_subspace_residual=residual, stats=stats, config=_config_dict(cfg),
-                              roadmap_palm_positions=roadmap_palms)
-        path = outcome.path
-        raw_nodes = len(path)
-        added = 0
-        first_path_time = time.perf_counter() - t0
-        if cfg.smoothing:
-            # Smoothing only shortens a path already found: it stops at max_time or cancel too.
-            path, added = smooth_path(rm, path, local.distance, connect, should_stop)
-        # Assemble the densified path.
-        dense, index, edge_c = [rm.nodes[path[0]].q[None]], [0], []
-        for a, b in zip(path, path[1:]):
-            e = rm.edge(a, b)
-            pts = e.oriented(rm.nodes[a].q)
-            dense.append(pts[1:])
-            index.append(index[-1] + len(pts) - 1)
-            edge_c.append(bool(e.constrained))
-        dense = np.concatenate(dense)
-        waypoints = np.stack([rm.nodes[i].q for i in path])
-        palm_xyz = sys_.palm_pose(dense)[:, :3, 3]
-        stats.update(
-            collision_checks=local.collision_checks, local_plans=local.local_plans,
-            sampling_time=timers["sampling"], local_planning_time=timers["local"],
-            total_time=time.perf_counter() - t0, first_path_time=first_path_time,
-            path_nodes_before_smoothing=raw_nodes,
-            path_nodes=len(path), smoothing_edges_added=added,
-            path_length=local.path_cost(dense),
-            joint_path_length=float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum()),
-            palm_path_length=float(np.linalg.norm(np.diff(palm_xyz, axis=0), axis=1).sum()),
-            max_pointing_error=float(constraint.pointing_error(sys_.sight_pose(dense[index[1]:])).max())
-            if len(index) > 1 else 0.0)
-        return PlanResult(True, list(m.joint_names), None, "ok", waypoints, dense, index, edge_c, target,
-                          cfg.constrained, cfg.use_pmd, on_subspace, residual, stats, _config_dict(cfg),
-                          roadmap_palms)
+def _common(problem: PlanningProblem, outcome) -> dict:
+    cfg, kin = problem.config, problem.system.kinematics
+    palms = kin.palm_pose(np.stack([n.q for n in outcome.roadmap.nodes]))[:, :3, 3]
+    return dict(target_point=problem.target, constrained=cfg.constrained, use_pmd=cfg.use_pmd,
+                goal_on_subspace=problem.goal_on_subspace, goal_subspace_residual=problem.goal_subspace_residual,
+                config=cfg.as_dict(), roadmap_palm_positions=palms)
+
+
+def _failure(problem: PlanningProblem, outcome) -> PlanResult:
+    stop, cfg, rm = problem.stop, problem.config, outcome.roadmap
+    stats = _stats(problem, outcome)
+    stats["total_time"] = stop.elapsed()
+    if stop.reason == "cancelled":
+        reason, message = "cancelled", f"cancelled after {stats['total_time']:.2f} s"
+    else:
+        reason, message = "timeout", (f"no path within max_time={cfg.max_time} s "
+                                      f"({len(rm.nodes)} nodes, {len(rm.edges)} edges)")
+    if problem.interrupted:
+        message += f"; finger sampling was cut short: {problem.interrupted}"
+    return PlanResult(False, list(problem.system.model.joint_names), reason, message, stats=stats,
+                      **_common(problem, outcome))
+
+
+def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time) -> PlanResult:
+    """The densified path from the roadmap's edges, its waypoints and statistics."""
+    rm, kin, local = outcome.roadmap, problem.system.kinematics, problem.local
+    dense, index, edge_c = [rm.nodes[path[0]].q[None]], [0], []
+    for a, b in zip(path, path[1:]):
+        e = rm.edge(a, b)
+        pts = e.oriented(rm.nodes[a].q)
+        dense.append(pts[1:])
+        index.append(index[-1] + len(pts) - 1)
+        edge_c.append(bool(e.constrained))
+    dense = np.concatenate(dense)
+    waypoints = np.stack([rm.nodes[i].q for i in path])
+    palm_xyz = kin.palm_pose(dense)[:, :3, 3]
+    stats = _stats(problem, outcome)
+    stats.update(
+        total_time=problem.stop.elapsed(), first_path_time=first_path_time,
+        path_nodes_before_smoothing=len(outcome.path), path_nodes=len(path), smoothing_edges_added=added,
+        path_length=local.path_cost(dense),
+        joint_path_length=float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum()),
+        palm_path_length=float(np.linalg.norm(np.diff(palm_xyz, axis=0), axis=1).sum()),
+        max_pointing_error=float(problem.constraint.pointing_error(kin.sight_pose(dense[index[1]:])).max())
+        if len(index) > 1 else 0.0)
+    return PlanResult(True, list(problem.system.model.joint_names), None, "ok", waypoints, dense, index, edge_c,
+                      stats=stats, **_common(problem, outcome))
+
+
+def _as_obstacles(items, where) -> list[Obstacle]:
+    from hand_arm_planning.robot.scene import parse_obstacle
+
+    if isinstance(items, (Obstacle, dict)):
+        items = [items]
+    out = []
+    for i, o in enumerate(items):
+        out.append(o if isinstance(o, Obstacle) else parse_obstacle(o, f"{where}[{i}]"))
+    names = [o.name for o in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"{where}: duplicate obstacle name(s) {dup}")
+    return out
 
 
 def _config_dict(cfg: PlannerConfig) -> dict:

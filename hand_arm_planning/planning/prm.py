@@ -6,7 +6,9 @@ Nothing here knows about hands or arms. The caller provides:
 - `key(node)`: a 1-D numpy vector used for nearest-neighbour search;
 - `distance(keys, key)`: distances from many keys (M, d) to one key (d,);
 - `connect(a, b)`: the local planner: an edge object with a `.cost`, or None;
-- `should_stop()`: True when the time budget is spent.
+- `should_stop()`: True when the time budget is spent or the run is cancelled (e.g. a
+  planning.stop.StopCondition); asked before each iteration, between the nodes of one
+  sample and between the neighbours tried for one node.
 """
 from __future__ import annotations
 
@@ -49,11 +51,10 @@ class PrmOutcome:
     roadmap: Roadmap
     path: list[int] | None  # node indices, start first
     iterations: int
-    local_plans: int
 
 
 def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, connect: Callable,
-                 extra: tuple[int, ...] = (), counter: list | None = None) -> None:
+                 extra: tuple[int, ...] = (), should_stop: Callable[[], bool] | None = None) -> None:
     """ConnectSample (Algorithm 3): try the K nearest nodes in other components."""
     if len(roadmap.nodes) < 2:
         return
@@ -65,8 +66,8 @@ def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, conne
     for j in candidates:
         if j == index or roadmap.components.same(index, j):
             continue
-        if counter is not None:
-            counter[0] += 1
+        if should_stop is not None and should_stop():
+            return
         edge = connect(roadmap.nodes[j], roadmap.nodes[index])
         if edge is not None:
             roadmap.add_edge(j, index, edge)
@@ -78,22 +79,21 @@ def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_nei
     rm = Roadmap()
     s = rm.add_node(start, key(start))
     g = rm.add_node(goal, key(goal))
-    counter = [0]
-    connect_node(rm, g, k_neighbors, distance, connect, counter=counter)
+    connect_node(rm, g, k_neighbors, distance, connect, should_stop=should_stop)
     iterations = 0
     while not rm.components.same(s, g):
         if should_stop():
-            return PrmOutcome(False, rm, None, iterations, counter[0])
+            return PrmOutcome(False, rm, None, iterations)
         iterations += 1
         for node in sample():
             i = rm.add_node(node, key(node))
             # With a small probability the start and goal are tried as neighbours too.
             extra = tuple(e for e in (s, g) if rng.random() < endpoint_probability)
-            connect_node(rm, i, k_neighbors, distance, connect, extra, counter)
-            if rm.components.same(s, g):
+            connect_node(rm, i, k_neighbors, distance, connect, extra, should_stop)
+            if rm.components.same(s, g) or should_stop():
                 break
     path = astar(rm.adjacency, s, g, lambda n: float(distance(rm.keys[n][None], rm.keys[g])[0]))
-    return PrmOutcome(path is not None, rm, path, iterations, counter[0])
+    return PrmOutcome(path is not None, rm, path, iterations)
 
 
 def smooth_path(roadmap: Roadmap, path: list[int], distance: Callable, connect: Callable,

@@ -1,20 +1,18 @@
-"""The hand-arm system of one scene: robot model, scene, collision checker and arm IK together."""
+"""The hand-arm system of one scene: robot model, scene, collision checker and kinematics together."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+
 import numpy as np
 
 from hand_arm_planning.robot.collision import CollisionChecker, load_allowed_pairs
-from hand_arm_planning.robot.ik import TX90IK, tx90_fk
+from hand_arm_planning.robot.ik import TX90IK
+from hand_arm_planning.robot.kinematics import (ARM_JOINTS, FLANGE_LINK, PALM_LINK, SIGHT_LINK,  # noqa: F401
+                                                HandArmKinematics)
 from hand_arm_planning.resources import DEFAULT_COLLISION_CONFIG, DEFAULT_SCENE, DEFAULT_URDF, data_path
 from hand_arm_planning.robot.model import RobotModel
-from hand_arm_planning.robot.scene import Scene, load_scene
-from hand_arm_planning.robot.transforms import invert
-
-ARM_JOINTS = [f"joint_{i}" for i in range(1, 7)]
-PALM_LINK = "sah_palm"
-SIGHT_LINK = "sah_sight"
-FLANGE_LINK = "link_6"
+from hand_arm_planning.robot.scene import Obstacle, Scene, load_scene
 
 
 @dataclass
@@ -22,63 +20,102 @@ class HandArmSystem:
     model: RobotModel
     scene: Scene
     checker: CollisionChecker
-    ik: TX90IK
-    arm_index: np.ndarray  # positions of the 6 arm joints in a configuration vector
-    hand_index: np.ndarray  # positions of the hand joints
-    flange_to_palm: np.ndarray  # 4x4 fixed transform link_6 -> palm
+    kinematics: HandArmKinematics
+
+    # The kinematics' data, for the many callers that index configurations.
+    @property
+    def ik(self) -> TX90IK:
+        return self.kinematics.ik
+
+    @property
+    def arm_index(self) -> np.ndarray:  # positions of the 6 arm joints in a configuration vector
+        return self.kinematics.arm_index
+
+    @property
+    def hand_index(self) -> np.ndarray:  # positions of the hand joints
+        return self.kinematics.hand_index
+
+    @property
+    def flange_to_palm(self) -> np.ndarray:  # 4x4 fixed transform link_6 -> palm
+        return self.kinematics.flange_to_palm
 
     @property
     def hand_joint_names(self) -> list[str]:
-        return [self.model.joint_names[i] for i in self.hand_index]
+        return self.kinematics.hand_joint_names
 
     def palm_pose(self, q) -> np.ndarray:
         """World pose(s) of the palm frame for configuration(s) q."""
-        return self.model.link_pose(q, PALM_LINK, self.scene.robot_base)
+        return self.kinematics.palm_pose(q)
 
     def sight_pose(self, q) -> np.ndarray:
         """World pose(s) of the line-of-sight frame (its +x is the paper's x_p)."""
-        return self.model.link_pose(q, SIGHT_LINK, self.scene.robot_base)
+        return self.kinematics.sight_pose(q)
 
     def flange_poses(self, palm_world: np.ndarray) -> np.ndarray:
         """Flange (link_6) poses in the robot base frame for world palm poses (..., 4, 4)."""
-        return invert(self.scene.robot_base) @ palm_world @ invert(self.flange_to_palm)
+        return self.kinematics.flange_poses(palm_world)
 
     def arm_solutions(self, palm_world: np.ndarray, q_ref=None) -> np.ndarray:
         """All arm joint solutions (M, 6) within limits that put the palm at palm_world."""
-        flange_in_base = self.flange_poses(palm_world)
-        ref = None if q_ref is None else np.asarray(q_ref, float)[self.arm_index]
-        return self.ik.solve(flange_in_base, ref)
+        return self.kinematics.arm_solutions(palm_world, q_ref)
 
+    # ------------------------------------------------------------------ the world
+    @property
+    def obstacles(self) -> list[Obstacle]:
+        return list(self.scene.obstacles)
 
-def _check_arm_is_tx90(model: RobotModel, arm_index, limits) -> None:
-    """The IK is the TX90's closed form: refuse a URDF whose arm chain is another one."""
-    rng = np.random.default_rng(0)
-    q = np.tile(np.clip(np.zeros(model.dof), model.lower, model.upper), (8, 1))
-    q[:, arm_index] = rng.uniform(np.maximum(limits[:, 0], -np.pi), np.minimum(limits[:, 1], np.pi), (8, 6))
-    err = np.abs(model.fk(q)[:, model.link_index[FLANGE_LINK]] - tx90_fk(q[:, arm_index])).max()
-    if err > 1e-9:
-        raise ValueError(f"URDF {model.urdf_path}: the chain base_link -> {FLANGE_LINK} is not the Staubli TX90's "
-                         f"(link poses differ by {err:.3g} from the closed-form IK's model)")
+    def with_obstacles(self, obstacles) -> "HandArmSystem":
+        """The same robot in a world whose obstacles are exactly `obstacles` (a list of
+        scene.Obstacle with unique names). Nothing is reloaded: the model, the kinematics and
+        the robot's collision geometry are shared; only the obstacles' part is built. This
+        system is not changed (a running plan keeps it)."""
+        obstacles = list(obstacles)
+        for i, o in enumerate(obstacles):
+            if not isinstance(o, Obstacle):
+                raise ValueError(f"obstacles[{i}]: expected a scene.Obstacle, got {type(o).__name__}")
+        names = [o.name for o in obstacles]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"duplicate obstacle name(s) {dup}")
+        scene = dataclasses.replace(self.scene, obstacles=obstacles)
+        return HandArmSystem(self.model, scene, self.checker.with_obstacles(obstacles, scene), self.kinematics)
 
 
 def load_system(urdf=None, scene=None, collision_config=None) -> HandArmSystem:
     """Build the system from files; None means the installed default of each."""
     model = RobotModel.from_urdf(urdf or data_path(DEFAULT_URDF))
-    missing = [j for j in ARM_JOINTS if j not in model.joint_names]
-    if missing:
-        raise ValueError(f"URDF {model.urdf_path}: arm joint(s) {missing} missing (the IK is the TX90's)")
-    for link in (PALM_LINK, SIGHT_LINK, FLANGE_LINK):
-        if link not in model.link_index:
-            raise ValueError(f"URDF {model.urdf_path}: link {link!r} missing")
+    HandArmKinematics.check_model(model)
     scene_obj = scene if isinstance(scene, Scene) else load_scene(scene or data_path(DEFAULT_SCENE), model)
     allowed = load_allowed_pairs(collision_config or data_path(DEFAULT_COLLISION_CONFIG))
     checker = CollisionChecker(model, scene_obj, allowed)
-    arm_index = np.array([model.joint_index(j) for j in ARM_JOINTS])
-    hand_index = np.array([i for i in range(model.dof) if i not in set(arm_index)])
-    q0 = np.zeros(model.dof)
-    poses = model.fk(q0)
-    flange_to_palm = invert(poses[model.link_index[FLANGE_LINK]]) @ poses[model.link_index[PALM_LINK]]
-    limits = np.stack([model.lower[arm_index], model.upper[arm_index]], 1)
-    ik = TX90IK(limits=limits)
-    _check_arm_is_tx90(model, arm_index, limits)
-    return HandArmSystem(model, scene_obj, checker, ik, arm_index, hand_index, flange_to_palm)
+    return HandArmSystem(model, scene_obj, checker, HandArmKinematics(model, scene_obj.robot_base))
+
+
+def bench_world_rebuild(system: HandArmSystem | None = None, n: int = 100, repeats: int = 5,
+                        seed: int = 0) -> dict:
+    """Time `system.with_obstacles` for n random primitive obstacles (boxes, cylinders and
+    spheres around the robot): {'obstacles': n, 'repeats', 'best_ms', 'median_ms'}. The
+    robot's part is shared, so this is the whole cost of a world change."""
+    import statistics
+    import time
+
+    from hand_arm_planning.robot.transforms import pose_matrix
+
+    system = system or load_system()
+    rng = np.random.default_rng(seed)
+    kinds = ("box", "cylinder", "sphere")
+    obstacles = []
+    for i in range(n):
+        kind = kinds[i % 3]
+        size = {"box": tuple(rng.uniform(0.02, 0.2, 3)), "cylinder": tuple(rng.uniform(0.02, 0.2, 2)),
+                "sphere": (float(rng.uniform(0.02, 0.1)),)}[kind]
+        pose = pose_matrix(rng.uniform([-1.0, -1.0, 0.0], [1.0, 1.0, 1.5]), rng.uniform(-np.pi, np.pi, 3))
+        obstacles.append(Obstacle(f"bench_{i}", kind, pose, size))
+    times = []
+    for _ in range(max(1, int(repeats))):
+        t = time.perf_counter()
+        world = system.with_obstacles(system.obstacles + obstacles)
+        times.append(time.perf_counter() - t)
+    assert len(world.checker.obstacle_names) == len(system.obstacles) + n
+    return {"obstacles": n, "repeats": len(times), "best_ms": 1000 * min(times),
+            "median_ms": 1000 * statistics.median(times)}

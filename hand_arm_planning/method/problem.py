@@ -1,0 +1,175 @@
+"""One planning problem of the paper's method, built once per request by `make_problem`.
+
+The factory checks the request (start, goal, target point, PMD file) and builds what the
+roadmap needs: the constraint (Eqs. 2-5), the palm and finger samplers (Algorithms 1-2),
+the local planner (LOCALPLAN) and ONE stop condition (deadline + cancel event) that every
+long loop asks. `HandArmPlanner.plan` then runs the algorithm over it (`solve`).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
+from hand_arm_planning.method.local_planner import HandArmLocalPlanner
+from hand_arm_planning.method.palm_sampling import PalmSampler
+from hand_arm_planning.method.parameters import PlannerConfig
+from hand_arm_planning.planning.stop import StopCondition
+from hand_arm_planning.robot.system import HandArmSystem
+
+
+class PlanningFailure(Exception):
+    def __init__(self, reason, message):
+        super().__init__(message)
+        self.reason = reason
+
+
+@dataclass
+class Node:
+    q: np.ndarray
+    palm: np.ndarray | None  # (x, y, z, alpha) for nodes on the constraint
+    kind: str = "sample"  # start, goal or sample
+
+
+def check_configuration(system: HandArmSystem, q, what: str, reason: str) -> np.ndarray:
+    """A 19-vector or {joint: value} dict, checked: shape, values, limits and collisions
+    (PlanningFailure(reason) naming the joint or the colliding pair)."""
+    m = system.model
+    try:
+        if isinstance(q, dict):
+            q = m.configuration_from_dict(q, what)
+        q = m.check_configuration(q, what)
+    except ValueError as exc:
+        raise PlanningFailure(reason, str(exc)) from None
+    problem = system.checker.describe(q)
+    if problem:
+        raise PlanningFailure(reason, f"{what} is invalid: {problem}")
+    return q
+
+
+@dataclass
+class PlanningProblem:
+    """Everything one run needs; `sample` and `connect` are the PRM's injected callables."""
+    system: HandArmSystem
+    config: PlannerConfig
+    start: np.ndarray
+    goal: np.ndarray
+    stop: StopCondition
+    rng: np.random.Generator
+    target: np.ndarray
+    constraint: PalmConstraint
+    local: HandArmLocalPlanner
+    palms: PalmSampler
+    fingers: object  # FingerSampler or UniformFingerSampler
+    start_node: Node
+    goal_node: Node
+    goal_on_subspace: bool
+    goal_subspace_residual: float
+    timers: dict = field(default_factory=lambda: {"sampling": 0.0, "local": 0.0})
+    counts: dict = field(default_factory=lambda: {"palm": 0, "nodes": 0})
+    interrupted: str = ""  # the sampler's message when the stop condition cut it short
+
+    def __post_init__(self):
+        kin = self.system.kinematics
+        self._start_palm = self.constraint.coordinates(kin.palm_pose(self.start))
+        self._goal_palm = self.constraint.coordinates(kin.palm_pose(self.goal))
+
+    # ------------------------------------------------------------ the PRM's callables
+    def sample(self) -> list[Node]:
+        """One palm sample (SamplePalm around a point of the goal-start segment) with its cloud
+        of finger samples; [] when the palm sampler gives up or the stop condition fires."""
+        from hand_arm_planning.hand.pmd import SamplingInterrupted
+
+        ts = time.perf_counter()
+        cfg, rng, kin = self.config, self.rng, self.system.kinematics
+        try:
+            k = 0.0 if rng.random() < cfg.goal_sample_fraction else float(rng.random())
+            # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
+            ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
+            arm_g, arm_s = self.goal[kin.arm_index], self.start[kin.arm_index]
+            ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_g + k * (arm_s - arm_g), stop=self.stop)
+            if ps is None:
+                return []
+            self.counts["palm"] += 1
+            try:
+                hands = self.fingers.sample(rng, cfg.cloudsize, stop=self.stop)
+            except SamplingInterrupted as exc:
+                self.interrupted = str(exc)
+                return []
+            q = kin.configuration(ps.arm, hands)
+            # The finger samplers already rejected hand self-collisions.
+            ok = self.system.checker.valid(q, categories=("environment", "arm", "hand_arm"))
+            nodes = [Node(qi, ps.palm, "sample") for qi in q[ok]]
+            self.counts["nodes"] += len(nodes)
+            return nodes
+        finally:
+            self.timers["sampling"] += time.perf_counter() - ts
+
+    def connect(self, a: Node, b: Node):
+        tl = time.perf_counter()
+        try:
+            return self.local.connect(a, b)
+        finally:
+            self.timers["local"] += time.perf_counter() - tl
+
+    def distance(self, keys, key):
+        return self.local.distance(keys, key)
+
+
+def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: StopCondition,
+                 load_pmd) -> PlanningProblem:
+    """Check the request and build the problem; PlanningFailure names what is wrong.
+
+    start, goal: 19-vectors or {joint: value} dicts; load_pmd(path) -> the PMD set in the
+    system's hand joint order."""
+    from hand_arm_planning.hand.pmd import FingerSampler, UniformFingerSampler
+
+    kin = system.kinematics
+    qs = check_configuration(system, start, "start", "start_invalid")
+    qg = check_configuration(system, goal, "goal", "goal_invalid")
+    try:
+        pmd = load_pmd(cfg.pmd_file)
+    except (ValueError, OSError) as exc:
+        raise PlanningFailure("invalid_request", f"pmd_file: {exc}") from None
+    goal_palm_pose = kin.palm_pose(qg)
+    goal_sight = kin.sight_pose(qg)
+    if cfg.target_point is not None:
+        target = np.array(cfg.target_point)
+    elif system.scene.target_point is not None:
+        target = system.scene.target_point.copy()
+    else:
+        target = goal_sight[:3, 3] + SIGHT_DISTANCE * goal_sight[:3, 0]
+    constraint = PalmConstraint(target, kin.palm_to_sight, goal_sight, cfg.min_target_distance)
+    gap = float(constraint.distance_to_target(goal_sight[:3, 3])[0])
+    if gap < max(cfg.min_target_distance, 1e-6):
+        raise PlanningFailure("target_invalid", f"target_point {target.tolist()} is {gap:.4f} m from the goal's "
+                              f"palm origin (minimum min_target_distance={cfg.min_target_distance} m)")
+    goal_error = float(constraint.pointing_error(goal_sight))
+    if cfg.constrained and goal_error > 1e-6:
+        raise PlanningFailure("target_invalid", f"target_point {target.tolist()} is not on the goal's line of sight "
+                              f"(pointing error {goal_error:.3g} rad): the goal cannot satisfy the constraint")
+    sols = kin.arm_solutions(goal_palm_pose, qg)
+    if len(sols) == 0 or np.abs(sols[0] - qg[kin.arm_index]).max() > 1e-6:
+        raise PlanningFailure("goal_unreachable", "the IK finds no arm solution for the goal's palm pose")
+
+    # A goal off the PMD subspace (a user's own preshape) needs nothing special: every
+    # edge moves the fingers linearly in joint space (on the subspace that is the same as
+    # linear in PMD coordinates), and the palm stays on the constraint. The residual is reported.
+    _, residual = pmd.project(qg[kin.hand_index])
+    residual = float(np.max(np.abs(residual)))
+
+    on = constraint if cfg.constrained else None
+    local = HandArmLocalPlanner(system, on, cfg.resolution, cfg.max_joint_step, cfg.hand_weight)
+    if cfg.use_pmd:
+        fingers = FingerSampler.from_robot(pmd, system.model, system.checker)
+    else:
+        fingers = UniformFingerSampler.from_robot(kin.hand_joint_names, system.model, system.checker)
+    palms = PalmSampler(system, on, qg[kin.hand_index], cfg.rho_x, cfg.rho_alpha)
+    return PlanningProblem(
+        system=system, config=cfg, start=qs, goal=qg, stop=stop, rng=np.random.default_rng(cfg.seed),
+        target=target, constraint=constraint, local=local, palms=palms, fingers=fingers,
+        start_node=Node(qs, None, "start"),
+        goal_node=Node(qg, constraint.coordinates(goal_palm_pose) if cfg.constrained else None, "goal"),
+        goal_on_subspace=residual <= cfg.subspace_tolerance, goal_subspace_residual=residual)
