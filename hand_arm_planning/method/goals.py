@@ -1,0 +1,144 @@
+"""Grasp goals as a grasp planner gives them: a palm pose and a hand preshape.
+
+    GraspGoal(palm_pose, preshape=None)
+
+palm_pose: the 4x4 pose of the `sah_palm` frame in the scene's world frame. preshape: the
+13 hand joints by name ({joint: radians}, all of them), or None for DEFAULT_PRESHAPE.
+
+The arm goal comes from the closed-form IK (`resolve_grasp_goal`): every solution within the
+joint limits (up to 8 branches, each with its 2 pi equivalents of joints 1, 4 and 6), those
+in collision with the preshape (the world or the robot itself) dropped, and the one nearest
+the start's arm kept (the planner's joint distance: Euclidean over the 6 arm joints, the
+hand being the same for all). The result says which branch was used and why the others were
+not (`GoalResolution.info`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# The default hand preshape: the paper's two-can grasp preshape (config/scenes/two_cans.yaml,
+# `goal`), half-open around a 6.5 cm can; within the SAH's limits, free of self-collision
+# and on the PMD subspace of config/pmd_sah_paper.yaml (test_goals.py checks all three).
+DEFAULT_PRESHAPE = {
+    "sah_thumb_roll": 1.334159058, "sah_thumb_base": -0.182920298, "sah_thumb_proximal": 0.740573718,
+    "sah_thumb_medium": 0.742645945, "sah_index_base": -0.141145616, "sah_index_proximal": 0.142045820,
+    "sah_index_medium": 0.816062549, "sah_middle_base": 0.0, "sah_middle_proximal": 0.007603610,
+    "sah_middle_medium": 1.117733641, "sah_ring_base": 0.120427123, "sah_ring_proximal": 0.135893763,
+    "sah_ring_medium": 0.984077451,
+}
+
+
+@dataclass
+class GraspGoal:
+    palm_pose: np.ndarray  # 4x4 world pose of sah_palm
+    preshape: dict | None = None  # {hand joint: radians} (all 13) or None: DEFAULT_PRESHAPE
+
+
+@dataclass
+class GoalResolution:
+    """The arm goal found for a grasp goal, or why there is none (q is None then)."""
+    q: np.ndarray | None
+    reason: str | None = None  # None | 'goal_unreachable' | 'goal_invalid'
+    message: str = ""
+    distance: float = np.inf  # joint distance of the chosen arm solution to the start's arm
+    info: dict = field(default_factory=dict)
+
+
+def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray, np.ndarray]:
+    """(palm pose 4x4, hand vector in the system's hand order); ValueError naming the field
+    (`goal.palm_pose`, `goal.preshape`, a joint) otherwise."""
+    if not isinstance(goal, GraspGoal):
+        raise ValueError(f"{where}: expected a GraspGoal, got {type(goal).__name__}")
+    try:
+        pose = np.array(goal.palm_pose, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}.palm_pose must be a 4x4 matrix of numbers, got {goal.palm_pose!r}") from None
+    if pose.shape != (4, 4):
+        raise ValueError(f"{where}.palm_pose must be a 4x4 matrix, got shape {pose.shape}")
+    if not np.all(np.isfinite(pose)):
+        raise ValueError(f"{where}.palm_pose contains NaN or inf")
+    rot = pose[:3, :3]
+    err = np.abs(rot.T @ rot - np.eye(3)).max()
+    if err > 1e-6:
+        raise ValueError(f"{where}.palm_pose: the rotation is not orthonormal (max |R^T R - I| = {err:.3g})")
+    if np.linalg.det(rot) < 0:
+        raise ValueError(f"{where}.palm_pose: the rotation is a reflection (det < 0)")
+    if np.abs(pose[3] - [0, 0, 0, 1]).max() > 1e-9:
+        raise ValueError(f"{where}.palm_pose: the bottom row must be [0, 0, 0, 1], got {pose[3].tolist()}")
+    names = kinematics.hand_joint_names
+    pre = DEFAULT_PRESHAPE if goal.preshape is None else goal.preshape
+    if not isinstance(pre, dict):
+        raise ValueError(f"{where}.preshape must be a mapping {{hand joint: radians}}, got {type(pre).__name__}")
+    unknown = sorted(str(k) for k in pre if k not in names)
+    if unknown:
+        raise ValueError(f"{where}.preshape: unknown hand joint(s) {unknown}; the hand joints are {names}")
+    missing = [n for n in names if n not in pre]
+    if missing:
+        raise ValueError(f"{where}.preshape: missing hand joint(s) {missing} (give all {len(names)})")
+    hand = np.empty(len(names))
+    for i, n in enumerate(names):
+        v = pre[n]
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(v):
+            raise ValueError(f"{where}.preshape.{n} must be a finite number, got {v!r}")
+        hand[i] = float(v)
+    model = kinematics.model
+    idx = kinematics.hand_index
+    lo, hi = model.lower[idx], model.upper[idx]
+    bad = [f"{n}={v:.4g} outside [{a:.4g}, {b:.4g}]" for n, v, a, b in zip(names, hand, lo, hi)
+           if not (a - 1e-9 <= v <= b + 1e-9)]
+    if bad:
+        raise ValueError(f"{where}.preshape: " + "; ".join(bad))
+    # Poses at the origin orthonormalised exactly (1e-6 of slack above would otherwise reach the IK).
+    u, _, vt = np.linalg.svd(rot)
+    pose[:3, :3] = u @ vt
+    return pose, hand
+
+
+def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = "goal") -> GoalResolution:
+    """The arm goal for a grasp goal (see the module docstring). ValueError for bad input."""
+    kin, checker = system.kinematics, system.checker
+    pose, hand = check_grasp_goal(goal, kin, where)
+    start = np.asarray(start, float)
+    branches, reach = kin.arm_branches(pose[None])
+    branches, reach = branches[0], reach[0]
+    sols = kin.arm_solutions(pose, start)  # within limits, nearest to the start's arm first
+    info = {"type": "pose", "preshape": "default" if goal.preshape is None else "given",
+            "branches_reachable": int(reach.sum()), "solutions": int(len(sols)),
+            "rejected": {"limits": 0, "collision": 0}, "rejections": [], "branch": None}
+    if not reach.any():
+        return GoalResolution(None, "goal_unreachable", f"{where}: no IK branch reaches the palm pose "
+                              f"(out of the arm's reach)", info=info)
+    sol_branch = [_branch(branches, reach, s) for s in sols]
+    for b in range(len(branches)):
+        if reach[b] and b not in sol_branch:
+            info["rejected"]["limits"] += 1
+            info["rejections"].append({"branch": b, "reason": "limits"})
+    q = kin.configuration(sols, np.tile(hand, (len(sols), 1))) if len(sols) else np.zeros((0, system.model.dof))
+    ok = checker.valid(q) if len(q) else np.zeros(0, bool)
+    first_pairs = None
+    for i in np.flatnonzero(~ok):
+        pairs = [str(p) for p in checker.colliding_pairs(q[i])]
+        first_pairs = first_pairs or pairs
+        info["rejected"]["collision"] += 1
+        info["rejections"].append({"branch": sol_branch[i], "reason": "collision", "pairs": pairs})
+    if not ok.any():
+        if not len(sols):
+            return GoalResolution(None, "goal_unreachable", f"{where}: {int(reach.sum())} IK branch(es) reach "
+                                  "the palm pose, none within the joint limits", info=info)
+        return GoalResolution(None, "goal_invalid", f"{where}: every IK solution within limits "
+                              f"({len(sols)}) collides with the preshape, e.g. in collision: "
+                              f"{', '.join(first_pairs)}", info=info)
+    i = int(np.flatnonzero(ok)[0])  # sols are sorted nearest the start first
+    dist = float(np.linalg.norm(sols[i] - start[kin.arm_index]))
+    info.update(branch=sol_branch[i], distance=dist)
+    return GoalResolution(q[i].copy(), None, "ok", dist, info)
+
+
+def _branch(branches, reach, arm) -> int | None:
+    d = np.abs(np.angle(np.exp(1j * (branches - arm)))).max(axis=1)
+    d[~reach] = np.inf
+    b = int(np.argmin(d))
+    return b if d[b] < 1e-6 else None
