@@ -176,8 +176,15 @@ class CollisionChecker:
         self._self_i, self._self_j = np.array(si, int), np.array(sj, int)
         self._self_cat = np.array(scat)
 
-        # Obstacles: static, so their boxes and fcl objects are built once.
-        obs = self.scene.obstacles
+        self._set_obstacles(self.scene.obstacles)
+        self._request = fcl.CollisionRequest()
+        # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
+        # node can check a goal while its planning thread checks edges.
+        self._fcl_lock = threading.Lock()
+        self.narrow_phase_calls = 0
+
+    def _set_obstacles(self, obs) -> None:
+        """Build the obstacles' part: their culling boxes and fcl objects (static per world)."""
         self.obstacle_names = [o.name for o in obs]
         self._obs_fcl, centres, rots, halves = [], [], [], []
         for o in obs:
@@ -191,11 +198,19 @@ class CollisionChecker:
         self._obs_rot = np.array(rots).reshape(-1, 3, 3)
         self._obs_half = np.array(halves).reshape(-1, 3)
         self._obs_radius = np.linalg.norm(self._obs_half, axis=1)
-        self._request = fcl.CollisionRequest()
-        # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
-        # node can check a goal while its planning thread checks edges.
-        self._fcl_lock = threading.Lock()
-        self.narrow_phase_calls = 0
+
+    def with_obstacles(self, obstacles, scene: Scene | None = None) -> "CollisionChecker":
+        """A checker of the same robot among other obstacles (the robot's geometry, allowed
+        pairs and fcl lock are shared; only the obstacles' part is built). `scene`: the scene
+        the new checker reports (default: this one's with the new obstacles)."""
+        import copy
+        import dataclasses
+
+        other = copy.copy(self)
+        other.scene = scene if scene is not None else dataclasses.replace(self.scene, obstacles=list(obstacles))
+        other._set_obstacles(list(obstacles))
+        other.narrow_phase_calls = 0
+        return other
 
     def _adjacent_pairs(self) -> set:
         """Links joined by a joint, or by a chain of links that carry no geometry."""
