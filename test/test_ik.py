@@ -195,7 +195,7 @@ def test_unreachable_returns_empty(position):
     P[:3, 3] = position
     S = ik.solve(P)
     assert S.shape == (0, 6)
-    assert ik.nearest(P, np.zeros(6)) is None
+    assert ik.solve(P, np.zeros(6)).shape == (0, 6)
 
 
 def test_reachable_only_outside_limits_is_empty():
@@ -246,7 +246,7 @@ def test_wrist_singularity():
         dsum = np.mod(sing[:, 3] + sing[:, 5] - q[3] - q[5] + np.pi, 2 * np.pi) - np.pi
         assert np.abs(dsum).max() < 1e-9
         assert contains(S, q)
-        np.testing.assert_allclose(ik.nearest(P, q), q, atol=1e-7)
+        np.testing.assert_allclose(ik.solve(P, q)[0], q, atol=1e-7)
 
 
 def test_wrist_singularity_q_ref_q4_out_of_limits_uses_zero():
@@ -324,32 +324,30 @@ def test_tool_transform():
         S = ik.solve(P_tool)
         assert contains(S, q)
         assert_reproduces(S, P_tool, tool=tool)
-        np.testing.assert_allclose(ik.nearest(P_tool, q), q, atol=1e-7)
+        np.testing.assert_allclose(ik.solve(P_tool, q)[0], q, atol=1e-7)
     # Without the tool the same pose is (generally) a different problem.
     q = np.array([0.3, 0.2, 0.5, 1.0, 0.7, -1.2])
     assert not contains(TX90IK().solve(tx90_fk(q) @ tool), q)
 
 
-# ---------------------------------------------------------------------- nearest
-def test_nearest_recovers_generating_config():
+# ---------------------------------------------------------------------- nearest first
+def test_solve_with_q_ref_puts_the_generating_config_first():
     rng = np.random.default_rng(11)
     ik = TX90IK()
     for q in random_q(rng, 200):
         P = tx90_fk(q)
         q_ref = q + rng.normal(scale=1e-4, size=6)
-        best = ik.nearest(P, q_ref)
-        assert best is not None
-        np.testing.assert_allclose(best, q, atol=1e-7)
-        # solve() with q_ref is sorted nearest first.
         S = ik.solve(P, q_ref)
+        np.testing.assert_allclose(S[0], q, atol=1e-7)
+        # solve() with q_ref is sorted nearest first.
         dist = np.linalg.norm(S - q_ref, axis=1)
         assert np.all(np.diff(dist) >= 0)
 
 
-def test_nearest_unreachable_is_none():
+def test_unreachable_with_q_ref_is_empty():
     P = np.eye(4)
     P[:3, 3] = (0.0, 3.0, 0.478)
-    assert TX90IK().nearest(P, np.zeros(6)) is None
+    assert TX90IK().solve(P, np.zeros(6)).shape == (0, 6)
 
 
 # ---------------------------------------------------------------------- bad input
@@ -400,9 +398,9 @@ def test_bad_q_ref():
     with pytest.raises(ValueError, match="q_ref has 5 values, expected 6"):
         ik.solve(P, q_ref=np.zeros(5))
     with pytest.raises(ValueError, match="q_ref has 7 values, expected 6"):
-        ik.nearest(P, np.zeros(7))
+        ik.solve(P, np.zeros(7))
     with pytest.raises(ValueError, match="q_ref contains NaN or inf"):
-        ik.nearest(P, [0, 0, np.nan, 0, 0, 0])
+        ik.solve(P, [0, 0, np.nan, 0, 0, 0])
     with pytest.raises(ValueError, match="q_ref must be a 1-D"):
         ik.solve(P, q_ref=np.zeros((2, 3)))
 
@@ -412,14 +410,3 @@ def test_bad_tool_and_limits():
         TX90IK(tool=np.zeros((3, 4)))
     with pytest.raises(ValueError, match=r"limits must have shape \(6, 2\)"):
         TX90IK(limits=np.zeros((5, 2)))
-
-
-def test_solve_many_matches_solve():
-    rng = np.random.default_rng(5)
-    Q = random_q(rng, 20)
-    T = tx90_fk(Q)
-    ik = TX90IK()
-    many = ik.solve_many(T)
-    assert len(many) == 20
-    for P, S in zip(T, many):
-        np.testing.assert_array_equal(S, ik.solve(P))

@@ -5,8 +5,8 @@ import pytest
 pytest.importorskip("ompl")
 
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint  # noqa: E402
-from hand_arm_planning.cli.ompl_baselines import (PLANNERS, SightChain, densify, ompl_available,  # noqa: E402
-                                              path_length, pointing_target, run_ompl)
+from hand_arm_planning.cli.ompl_baselines import (PLANNERS, SightResidual, densify, ompl_available,  # noqa: E402
+                                                  path_length, pointing_error, pointing_target, run_ompl)
 
 KEYS = {"planner", "success", "time", "path_length", "n_states", "max_pointing_error", "message", "path"}
 
@@ -52,24 +52,29 @@ def test_invalid_start_is_a_reported_failure(system, task):
     assert r["success"] is False and "start" in r["message"]
 
 
-def test_sight_chain_matches_fk_and_finite_differences(system):
+def test_the_constraint_is_the_projects_and_its_jacobian_matches_finite_differences(system):
     m = system.model
-    chain = SightChain(m, system.scene.robot_base)
     goal = system.scene.configuration("goal")
     target = pointing_target(system, goal)
+    sight = system.sight_pose(goal)
+    np.testing.assert_allclose(target, sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0], atol=1e-12)
+    chain = SightResidual(system, goal, target)
     rng = np.random.default_rng(3)
     h = 1e-6
     for _ in range(5):
         q = m.lower + rng.random(m.dof) * (m.upper - m.lower)
-        np.testing.assert_allclose(chain.pose(q), system.sight_pose(q), atol=1e-12)
+        f, cos, dist = chain.pointing(q)
+        assert np.arcsin(min(1.0, np.linalg.norm(f))) == pytest.approx(
+            pointing_error(system, target, q)[0], abs=1e-9) or cos < 0
         fd = np.empty((2, m.dof))
         for i in range(m.dof):
             e = np.zeros(m.dof)
             e[i] = h
-            fd[:, i] = (chain.pointing(q + e, target)[0] - chain.pointing(q - e, target)[0]) / (2 * h)
-        np.testing.assert_allclose(chain.pointing_jacobian(q, target), fd, atol=1e-7)
-    f, cos, _ = chain.pointing(goal, target)
+            fd[:, i] = (chain.pointing(q + e)[0] - chain.pointing(q - e)[0]) / (2 * h)
+        np.testing.assert_allclose(chain.jacobian(q), fd, atol=1e-7)
+    f, cos, _ = chain.pointing(goal)
     assert np.abs(f).max() < 1e-9 and cos > 0.999
+    assert pointing_error(system, target, goal)[0] < 1e-9
 
 
 def test_densify_and_length():

@@ -43,17 +43,18 @@ Common setup
 ProjectedRRTConnect
 -------------------
 Constraint: with o, (x_s, y_s, z_s) the sight frame's origin and axes (x_s = the paper's
-x_p) and r = (P_W - o) / |P_W - o|, f(q) = [y_s . r, z_s . r]. f = 0 iff x_s is parallel to
-r; the antipode (x_s . r = -1) also zeroes f, so the validity checker additionally requires
-x_s . r > 0 (and |P_W - o| >= 5 cm, the planner's min_target_distance). Near the manifold
-|f| = sin(pointing error). Jacobian: analytic, from the joint axes of the root -> sah_sight
-chain (`SightChain`, a single-configuration FK of that chain only, ~10x cheaper than
-``model.fk``; both are checked against ``model.fk`` / central differences in the tests).
+x_p) and r = (P_W - o) / |P_W - o|, f(q) = [y_s . r, z_s . r] (the project's
+``PalmConstraint.residual``). f = 0 iff x_s is parallel to r; the antipode (x_s . r = -1)
+also zeroes f, so the validity checker additionally requires x_s . r > 0 (and
+|P_W - o| >= 5 cm, the planner's min_target_distance). Near the manifold
+|f| = sin(pointing error). Jacobian: analytic (``PalmConstraint.residual_jacobian`` over the
+frame Jacobian ``system.kinematics.sight_jacobian``, the project's FK; tested against
+central differences).
 Projection: OMPL's own Newton projection (``Constraint.project``, SVD least squares,
 tolerance 1e-4 on |f|, at most 50 iterations). Other ProjectedStateSpace parameters are
 OMPL's defaults (lambda = 2); RRTConnect's range is its default (0.2 * extent = 3.5 rad).
-P_W is the scene's target_point if it has one, else the goal's sight origin + 0.14 m * x_p
-(as in ``HandArmPlanner``).
+P_W is the planner's (``method.problem.target_point``: the scene's target_point if it has
+one, else the goal's sight origin + 0.14 m * x_p).
 
 The start configuration is not on the manifold (the paper's unconstrained first edge). We
 project the start onto the manifold with ``Constraint.project`` (Newton from the start),
@@ -78,7 +79,8 @@ import time
 
 import numpy as np
 
-from hand_arm_planning.method.constraint import SIGHT_DISTANCE
+from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.method.problem import pointing_constraint, target_point
 
 PLANNERS = ("RRTConnect", "PRM", "ProjectedRRTConnect")
 LIMIT_TOLERANCE = 1e-9  # the checker's joint-limit tolerance
@@ -131,119 +133,46 @@ def path_length(path) -> float:
 
 
 def pointing_target(system, goal) -> np.ndarray:
-    """P_W: the scene's target_point, else goal sight origin + 0.14 m along x_p."""
-    if getattr(system.scene, "target_point", None) is not None:
-        return np.asarray(system.scene.target_point, float).copy()
-    sight = system.sight_pose(goal)
-    return sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0]
+    """P_W as the planner takes it (method.problem.target_point)."""
+    return target_point(system, np.asarray(goal, float))
 
 
 def pointing_error(system, target, Q) -> np.ndarray:
     """Angle [rad] between x_p and the direction to target for configurations Q (N, 19)."""
-    sight = system.sight_pose(np.atleast_2d(Q))
-    d = target - sight[..., :3, 3]
-    x = sight[..., :3, 0]
-    return np.arctan2(np.linalg.norm(np.cross(x, d), axis=-1), np.sum(x * d, axis=-1))
+    # The pointing error does not depend on the constraint's alpha reference (identity here).
+    return PalmConstraint(target, system.kinematics.palm_to_sight, np.eye(4)).pointing_error(
+        system.kinematics.sight_pose(np.atleast_2d(Q)))
 
 
-def _pointing_residual(sight: np.ndarray, target: np.ndarray):
-    """f = [y_s . r, z_s . r], x_s . r and |P_W - o| for sight poses (N, 4, 4)."""
-    d = target - sight[:, :3, 3]
-    dist = np.linalg.norm(d, axis=1)
-    r = d / np.maximum(dist, 1e-12)[:, None]
-    f = np.stack([np.sum(sight[:, :3, 1] * r, axis=1), np.sum(sight[:, :3, 2] * r, axis=1)], axis=1)
-    return f, np.sum(sight[:, :3, 0] * r, axis=1), dist
+class SightResidual:
+    """f, x_s . r, |P_W - o| and the Jacobian of f at one configuration, from the project's
+    kinematics and constraint, reusing the last evaluation (Newton evaluates f and J at the
+    same x)."""
 
-
-class SightChain:
-    """Forward kinematics of the sight frame alone (the root -> sah_sight chain), single config.
-
-    ``model.fk`` poses all 26 links (~220 us per call); OMPL's projection calls the constraint
-    thousands of times per second, so the constraint uses this chain (~30 us) instead. It is
-    built from the model's public joint data and agrees with ``model.fk`` (tested)."""
-
-    def __init__(self, model, base=None, link: str = "sah_sight"):
-        chain, name = [], link
-        while name != model.root:
-            j = model.parent_joint[name]
-            chain.append(j)
-            name = j.parent
-        self.base = np.eye(4) if base is None else np.asarray(base, float)
-        self.steps = []
-        for j in reversed(chain):
-            if j.type == "fixed":
-                src, mult, off = -1, 0.0, 0.0
-            elif j.mimic is not None:
-                src, mult, off = model.joint_index(j.mimic), j.multiplier, j.offset
-            else:
-                src, mult, off = model.joint_index(j.name), 1.0, 0.0
-            k = np.array([[0, -j.axis[2], j.axis[1]], [j.axis[2], 0, -j.axis[0]], [-j.axis[1], j.axis[0], 0]])
-            self.steps.append((np.asarray(j.origin, float), j.type, src, mult, off, np.asarray(j.axis, float),
-                               k, k @ k))
-        self.dof = model.dof
+    def __init__(self, system, goal, target):
+        self.kinematics = system.kinematics
+        self.constraint = pointing_constraint(system, goal, target)
         self._last = None
 
-    def pose(self, q, joints: list | None = None) -> np.ndarray:
-        """World pose of the link; if `joints` is a list, append (src, mult, type, world axis,
-        world position) of every moving joint (for the Jacobian)."""
-        T = self.base
-        for origin, jtype, src, mult, off, axis, k, kk in self.steps:
-            T = T @ origin
-            if jtype == "fixed":
-                continue
-            theta = q[src] * mult + off
-            if joints is not None:
-                joints.append((src, mult, jtype, T[:3, :3] @ axis, T[:3, 3].copy()))
-            M = np.eye(4)
-            if jtype == "prismatic":
-                M[:3, 3] = theta * axis
-            else:
-                M[:3, :3] += math.sin(theta) * k + (1.0 - math.cos(theta)) * kk
-            T = T @ M
-        return T
-
-    def _pose_cached(self, q):
-        """pose(q) and its joint list, reusing the last evaluation (Newton evaluates f and J
-        at the same x)."""
+    def _at(self, q):
+        q = np.asarray(q, float)
         key = q.tobytes()
         if self._last is None or self._last[0] != key:
-            joints = []
-            self._last = (key, self.pose(q, joints), joints)
+            sight, jac = self.kinematics.sight_jacobian(q)
+            self._last = (key, sight, jac)
         return self._last[1], self._last[2]
 
-    def pointing(self, q, target):
-        """(f, x_s . r, |P_W - o|) for one configuration; f = [y_s . r, z_s . r]."""
-        T, _ = self._pose_cached(np.asarray(q, float))
-        d = target - T[:3, 3]
-        dist = math.sqrt(d @ d)
-        r = d / max(dist, 1e-12)
-        return np.array([T[:3, 1] @ r, T[:3, 2] @ r]), float(T[:3, 0] @ r), dist
+    def pointing(self, q):
+        """(f, x_s . r, |P_W - o|) for one configuration."""
+        f, cos, dist = self.constraint.residual(self._at(q)[0])
+        return f, float(cos), float(dist)
 
-    def pointing_jacobian(self, q, target) -> np.ndarray:
-        """Analytic (2, dof) Jacobian of f = [y_s . r, z_s . r].
-
-        A revolute joint with world axis a at p (times its mimic multiplier) turns the frame at
-        w = a and moves its origin o at v = a x (o - p); a prismatic one gives w = 0, v = a.
-        Then dy = w x y, dz = w x z and dr = -(I - r r^T) v / |P_W - o|."""
-        T, joints = self._pose_cached(np.asarray(q, float))
-        o, y, z = T[:3, 3], T[:3, 1], T[:3, 2]
-        d = target - o
-        dist = max(math.sqrt(d @ d), 1e-12)
-        r = d / dist
-        src = np.array([j[0] for j in joints], int)
-        w = np.array([j[3] * j[1] for j in joints])  # axis * multiplier
-        prism = np.array([j[2] == "prismatic" for j in joints])
-        v = np.where(prism[:, None], w, np.cross(w, o - np.array([j[4] for j in joints])))
-        w[prism] = 0.0
-        dr = -(v - np.outer(v @ r, r)) / dist
-        J = np.zeros((2, self.dof))
-        np.add.at(J[0], src, np.cross(w, y) @ r + dr @ y)
-        np.add.at(J[1], src, np.cross(w, z) @ r + dr @ z)
-        return J
+    def jacobian(self, q) -> np.ndarray:
+        sight, jac = self._at(q)
+        return self.constraint.residual_jacobian(sight, jac)
 
 
-def _make_constraint(ob, chain: SightChain, target, guard):
-    dof = chain.dof
+def _make_constraint(ob, chain: SightResidual, dof, guard):
 
     class PointingConstraint(ob.Constraint):
         """f(q) = [y_s . r, z_s . r] (see the module docstring), analytic Jacobian."""
@@ -255,10 +184,10 @@ def _make_constraint(ob, chain: SightChain, target, guard):
             if guard["stop"]():  # past the deadline: make projections fail so OMPL returns
                 out[:] = 1.0
                 return
-            out[:] = chain.pointing(np.asarray(x, float), target)[0]
+            out[:] = chain.pointing(np.asarray(x, float))[0]
 
         def jacobian(self, x, out):
-            out[:, :] = chain.pointing_jacobian(np.asarray(x, float), target)
+            out[:, :] = chain.jacobian(np.asarray(x, float))
 
     return PointingConstraint()
 
@@ -344,15 +273,15 @@ def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
         return False
 
     guard = {"stop": past_deadline}
-    chain = SightChain(model, system.scene.robot_base)
+    chain = SightResidual(system, qg, target)
 
     if constrained:
         # The goal must be on the manifold, pointing at (not away from) P_W.
-        f, cos, dist = chain.pointing(qg, target)
+        f, cos, dist = chain.pointing(qg)
         if np.linalg.norm(f) > 1e-6 or cos <= 0 or dist < MIN_TARGET_DISTANCE:
             return fail(f"target_point {target.tolist()} is not on the goal's line of sight (|f|="
                         f"{np.linalg.norm(f):.3g}, distance {dist:.3f} m)")
-        constraint = _make_constraint(ob, chain, target, guard)
+        constraint = _make_constraint(ob, chain, dof, guard)
         cspace = ob.ProjectedStateSpace(space, constraint)
         cspace.setDelta(resolution)
         si = ob.ConstrainedSpaceInformation(cspace)
@@ -361,7 +290,7 @@ def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
         q1 = qs.copy()
         if not constraint.project(q1):
             return fail("the start configuration could not be projected onto the constraint manifold")
-        _, cos1, dist1 = chain.pointing(q1, target)
+        _, cos1, dist1 = chain.pointing(q1)
         if cos1 <= 0 or dist1 < MIN_TARGET_DISTANCE:
             return fail("the start's projection onto the manifold points away from P_W or is too close to it")
         if not checker.is_valid(q1):
@@ -379,7 +308,7 @@ def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
             if guard["stop"]():
                 return False
             q = np.array([state[i] for i in range(dof)])
-            _, c, d = chain.pointing(q, target)
+            _, c, d = chain.pointing(q)
             if not (c > 0 and d >= MIN_TARGET_DISTANCE):
                 return False
             with lock:

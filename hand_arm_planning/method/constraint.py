@@ -109,5 +109,30 @@ class PalmConstraint:
         cross = np.linalg.norm(np.cross(x, d), axis=-1)
         return np.arctan2(cross, np.sum(x * d, axis=-1))
 
+    def residual(self, sight_pose):
+        """The constraint as equations, for projection-based planners: f = [y_s . r, z_s . r]
+        (zero iff x_p is parallel to r, the unit vector to P_W; |f| = sin(pointing error) near
+        the manifold), x_p . r (> 0 on the right side, not the antipode) and |P_W - o|, for
+        sight pose(s) (..., 4, 4)."""
+        sight_pose = np.asarray(sight_pose, float)
+        d = self.target - sight_pose[..., :3, 3]
+        dist = np.linalg.norm(d, axis=-1)
+        r = d / np.maximum(dist, 1e-12)[..., None]
+        f = np.stack([np.sum(sight_pose[..., :3, 1] * r, axis=-1), np.sum(sight_pose[..., :3, 2] * r, axis=-1)], -1)
+        return f, np.sum(sight_pose[..., :3, 0] * r, axis=-1), dist
+
+    def residual_jacobian(self, sight_pose, jacobian) -> np.ndarray:
+        """(2, dof) Jacobian of `residual`'s f for one sight pose and its (6, dof) frame
+        Jacobian (angular rows first, as HandArmKinematics.sight_jacobian): with w, v the
+        frame's angular and linear velocity, dy = w x y, dz = w x z, dr = -(I - r r^T) v / |d|."""
+        sight_pose = np.asarray(sight_pose, float)
+        o, y, z = sight_pose[:3, 3], sight_pose[:3, 1], sight_pose[:3, 2]
+        d = self.target - o
+        dist = max(float(np.linalg.norm(d)), 1e-12)
+        r = d / dist
+        w, v = jacobian[:3], jacobian[3:]
+        dr = -(v - np.outer(r, r @ v)) / dist  # (3, dof)
+        return np.stack([r @ np.cross(w.T, y).T + y @ dr, r @ np.cross(w.T, z).T + z @ dr])
+
     def distance_to_target(self, xyz) -> np.ndarray:
         return np.linalg.norm(self.target - np.atleast_2d(xyz), axis=1)

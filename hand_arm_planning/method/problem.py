@@ -118,6 +118,23 @@ class PlanningProblem:
         return self.local.distance(keys, key)
 
 
+def target_point(system: HandArmSystem, goal: np.ndarray, override=None) -> np.ndarray:
+    """P_W: `override` (the target_point parameter) if given, else the scene's target_point,
+    else the point SIGHT_DISTANCE (0.14 m) along the goal's line of sight x_p."""
+    if override is not None:
+        return np.array(override, float)
+    if system.scene.target_point is not None:
+        return np.asarray(system.scene.target_point, float).copy()
+    sight = system.kinematics.sight_pose(goal)
+    return sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0]
+
+
+def pointing_constraint(system: HandArmSystem, goal: np.ndarray, target, min_distance: float = 0.05) -> PalmConstraint:
+    """The palm constraint towards `target` with the goal's sight orientation as alpha = 0."""
+    kin = system.kinematics
+    return PalmConstraint(target, kin.palm_to_sight, kin.sight_pose(goal), min_distance)
+
+
 def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: StopCondition,
                  load_pmd) -> PlanningProblem:
     """Check the request and build the problem; PlanningFailure names what is wrong.
@@ -135,13 +152,8 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
         raise PlanningFailure("invalid_request", f"pmd_file: {exc}") from None
     goal_palm_pose = kin.palm_pose(qg)
     goal_sight = kin.sight_pose(qg)
-    if cfg.target_point is not None:
-        target = np.array(cfg.target_point)
-    elif system.scene.target_point is not None:
-        target = system.scene.target_point.copy()
-    else:
-        target = goal_sight[:3, 3] + SIGHT_DISTANCE * goal_sight[:3, 0]
-    constraint = PalmConstraint(target, kin.palm_to_sight, goal_sight, cfg.min_target_distance)
+    target = target_point(system, qg, cfg.target_point)
+    constraint = pointing_constraint(system, qg, target, cfg.min_target_distance)
     gap = float(constraint.distance_to_target(goal_sight[:3, 3])[0])
     if gap < max(cfg.min_target_distance, 1e-6):
         raise PlanningFailure("target_invalid", f"target_point {target.tolist()} is {gap:.4f} m from the goal's "

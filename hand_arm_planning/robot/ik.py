@@ -296,7 +296,7 @@ class TX90IK:
         qr = None if q_ref is None else self._check_q_ref(q_ref)
         if self._tool_inv is not None:
             P = P @ self._tool_inv
-        sols = self._solve_flange(P.tolist(), qr)
+        sols = self._solve_flange(P, qr)
         if not sols:
             return np.empty((0, 6))
         out = np.array(sols)
@@ -306,98 +306,21 @@ class TX90IK:
         return out
 
     def _solve_flange(self, P, qr) -> List[tuple]:
-        """Core solver on a validated flange pose given as nested lists."""
-        h, a1, d, l2, l3, l6 = self.h, self.a1, self.d, self.l2, self.l3, self.l6
-        (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz) = P[0], P[1], P[2]
-        # Wrist centre: back off l6 along the flange z axis (Rz(q6) keeps z).
-        wx = px - l6 * r02
-        wy = py - l6 * r12
-        wz = pz - l6 * r22
-
-        # --- joint 1.  In the link_1 frame the wrist centre is (x, d, z) with the
-        # fixed sideways offset d, so r^2 = x^2 + d^2 (PUMA-style offset).
-        r2 = wx * wx + wy * wy
-        if not math.isfinite(r2 + wz):
-            return []  # absurdly far (overflow): unreachable, never NaN downstream
-        disc = r2 - d * d
-        if disc < -1e-14:
-            return []  # wrist centre inside the column of radius d around axis 1
-        xs = math.sqrt(disc) if disc > 0.0 else 0.0
-        if r2 < 1e-24:
-            # Only possible with d == 0: q1 is free (shoulder singularity); keep q_ref.
-            q1_free = qr[0] if qr is not None else 0.0
-        else:
-            q1_free = None
-
-        # --- elbow (the same for both shoulder branches up to the sign of x).
-        v = wz - h
-        k3 = 2.0 * l2 * l3
-        base = []  # (q1, q2, q3, q4, q5, q6, wrist_singular) base values
-        for x in (xs, -xs) if xs > 0.0 else (xs,):
-            # Rz(q1) (x, d) = (wx, wy)  ->  one atan2, no offset bookkeeping.
-            if q1_free is None:
-                q1 = math.atan2(x * wy - d * wx, x * wx + d * wy)
-            else:
-                q1 = q1_free
-            if not self._equivalents(q1, 0):
+        """Core solver on a validated flange pose (4x4 array): the 8 closed-form branches of
+        `_branches` (the one place the geometry is solved), pruned by the limits of joints
+        1-3, merged where they coincide and expanded to every 2*pi equivalent in the limits."""
+        lo4, hi4 = self._lim[3]
+        q4_singular = qr[3] if qr is not None and lo4 <= qr[3] <= hi4 else min(max(0.0, lo4), hi4)
+        q1_free = qr[0] if qr is not None else 0.0
+        q, ok, singular = _branches(P[None], self.h, self.a1, self.d, self.l2, self.l3, self.l6,
+                                    q4_singular=q4_singular, q1_free=q1_free, wrist_tol=self.wrist_tol)
+        eq = self._equivalents
+        base = []
+        for b in np.flatnonzero(ok[0]).tolist():
+            row = q[0, b].tolist()
+            if not (eq(row[0], 0) and eq(row[2], 2) and eq(row[1], 1)):
                 continue
-            u = x - a1
-            c3 = (u * u + v * v - l2 * l2 - l3 * l3) / k3
-            if c3 > 1.0 + 1e-12 or c3 < -1.0 - 1e-12:
-                continue  # out of reach (too far or too close)
-            s3sq = 1.0 - c3 * c3
-            s3a = math.sqrt(s3sq) if s3sq > 0.0 else 0.0
-            c1, s1 = math.cos(q1), math.sin(q1)
-            # Rotate the flange orientation into the link_1 frame: B = Rz(-q1) R.
-            b00 = c1 * r00 + s1 * r10
-            b01 = c1 * r01 + s1 * r11
-            b02 = c1 * r02 + s1 * r12
-            b10 = -s1 * r00 + c1 * r10
-            b11 = -s1 * r01 + c1 * r11
-            b12 = -s1 * r02 + c1 * r12
-            for s3 in (s3a, -s3a) if s3a > 0.0 else (s3a,):
-                q3 = math.atan2(s3, c3)
-                if not self._equivalents(q3, 2):
-                    continue  # prune before the wrist work
-                A = l2 + l3 * c3
-                B = l3 * s3
-                # u = A sin q2 + B cos q2, v = A cos q2 - B sin q2  (solved for q2).
-                q2 = math.atan2(A * u - B * v, A * v + B * u)
-                if not self._equivalents(q2, 1):
-                    continue
-                q23 = q2 + q3
-                c23, s23 = math.cos(q23), math.sin(q23)
-                # Wrist rotation M = Ry(-q23) B = Rz(q4) Ry(q5) Rz(q6)  (ZYZ).
-                m00 = c23 * b00 - s23 * r20
-                m01 = c23 * b01 - s23 * r21
-                m02 = c23 * b02 - s23 * r22
-                m12 = b12
-                m22 = s23 * b02 + c23 * r22
-                sb = math.hypot(m02, m12)
-                if sb >= self.wrist_tol:
-                    c4, s4 = m02 / sb, m12 / sb
-                    q4 = math.atan2(m12, m02)
-                    q5 = math.atan2(sb, m22)
-                    # q6 from the residual Rz(-q4) M = Ry(q5) Rz(q6) (row 1 = (s6, c6, 0));
-                    # this keeps the orientation exact even when q4 is ill-conditioned.
-                    q6 = math.atan2(-s4 * m00 + c4 * b10, -s4 * m01 + c4 * b11)
-                    # Wrist flip: (q4 + pi, -q5, q6 + pi).
-                    q4f = q4 - _PI if q4 > 0.0 else q4 + _PI
-                    q6f = q6 - _PI if q6 > 0.0 else q6 + _PI
-                    base.append((q1, q2, q3, q4, q5, q6, False))
-                    base.append((q1, q2, q3, q4f, -q5, q6f, False))
-                else:
-                    # Singular wrist: only q4 +- q6 is defined.  Fix q4, let q6 absorb it.
-                    lo4, hi4 = self._lim[3]
-                    if qr is not None and lo4 <= qr[3] <= hi4:
-                        q4 = qr[3]
-                    else:
-                        q4 = min(max(0.0, lo4), hi4)
-                    c4, s4 = math.cos(q4), math.sin(q4)
-                    q5 = math.atan2(c4 * m02 + s4 * m12, m22)
-                    q6 = math.atan2(-s4 * m00 + c4 * b10, -s4 * m01 + c4 * b11)
-                    # Flag: q4 is a choice here, so it is not expanded by 2*pi.
-                    base.append((q1, q2, q3, q4, q5, q6, True))
+            base.append((*row, bool(singular[0, b])))
         if not base:
             return []
 
@@ -420,32 +343,92 @@ class TX90IK:
             base = kept
 
         # Expand every joint to all its 2*pi equivalents inside the limits.
-        eq = self._equivalents
         sols = []
         for b in base:
-            q4s = [b[3]] if b[6] else eq(b[3], 3)
+            q4s = [b[3]] if b[6] else eq(b[3], 3)  # a singular wrist's q4 is a choice: not expanded
             lists = [eq(b[0], 0), eq(b[1], 1), eq(b[2], 2), q4s, eq(b[4], 4), eq(b[5], 5)]
             sols.extend(itertools.product(*lists))
         return sols
 
-    def nearest(self, pose, q_ref: Sequence[float]) -> Optional[np.ndarray]:
-        """Solution closest to ``q_ref`` (Euclidean norm in joint space), or None.
 
-        ``q_ref`` is also used for the wrist singularity (see :meth:`solve`).
-        """
-        if q_ref is None:
-            raise ValueError("q_ref is required for nearest()")
-        sols = self.solve(pose, q_ref)  # already sorted by distance to q_ref
-        if sols.shape[0] == 0:
-            return None
-        return sols[0].copy()
+def _branches(poses, h, a1, d, l2, l3, l6, q4_singular=None, q1_free=0.0, wrist_tol=1e-10):
+    """The closed-form IK of N flange poses (N, 4, 4), every branch at once.
 
-    def solve_many(self, poses, q_ref: Optional[Sequence[float]] = None) -> List[np.ndarray]:
-        """Convenience loop: ``[solve(p, q_ref) for p in poses]`` for an (N, 4, 4) stack."""
-        P = np.asarray(poses, dtype=float)
-        if P.ndim != 3 or P.shape[1:] != (4, 4):
-            raise ValueError(f"poses must have shape (N, 4, 4), got shape {P.shape}")
-        return [self.solve(p, q_ref) for p in P]
+    Returns q (N, 8, 6), ok (N, 8) (the branch reaches the pose) and singular (N, 8) (the
+    wrist is singular, |sin q5| < wrist_tol). Branch b = 4 * shoulder + 2 * elbow + wrist.
+    Angles are in (-pi, pi] except q4 at a singular wrist when `q4_singular` is given: then
+    q4 := q4_singular, q6 takes up the coupled sum, and the wrist-flip branch (the same
+    self-motion family) is marked not ok. Without `q4_singular` singular wrists are not
+    treated apart (q4 = atan2 of ~0, q6 exact for it). The wrist centre on the joint-1 axis
+    (only possible with d = 0) takes q1 := q1_free.
+    """
+    poses = np.asarray(poses, float)
+    n = poses.shape[0]
+    rot, p = poses[:, :3, :3], poses[:, :3, 3]
+    # Wrist centre: back off l6 along the flange z axis (Rz(q6) keeps z).
+    w = p - l6 * rot[:, :, 2]
+    wx, wy, v = w[:, 0], w[:, 1], w[:, 2] - h
+    # Joint 1. In the link_1 frame the wrist centre is (x, d, z) with the fixed sideways
+    # offset d, so r^2 = x^2 + d^2 (PUMA-style offset); x = +-root: the two shoulder branches.
+    with np.errstate(over="ignore", invalid="ignore"):
+        r2 = wx * wx + wy * wy
+        finite = np.isfinite(r2 + v)
+        disc = r2 - d * d
+    reach_sh = finite & (disc >= -1e-14)
+    root = np.sqrt(np.where(reach_sh, np.maximum(disc, 0.0), 0.0))
+    wx, wy, v = (np.where(finite, a, 0.0)[:, None] for a in (wx, wy, v))
+    axis_1 = r2 < 1e-24
+    x = root[:, None] * _SIGNS  # (n, 2): shoulder
+    # Rz(q1) (x, d) = (wx, wy): one atan2, no offset bookkeeping.
+    q1 = np.where(axis_1[:, None], q1_free, np.arctan2(x * wy - d * wx, x * wx + d * wy))
+    u = x - a1
+    c3 = (u * u + v * v - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+    reach = reach_sh[:, None] & (np.abs(c3) <= 1.0 + 1e-12)  # (n, 2)
+    c3 = np.clip(c3, -1.0, 1.0)
+    c1, s1 = np.cos(q1)[..., None], np.sin(q1)[..., None]
+    # The flange orientation in the link_1 frame: B = Rz(-q1) R, rows (n, 2, 3).
+    b0 = c1 * rot[:, None, 0] + s1 * rot[:, None, 1]
+    b1 = -s1 * rot[:, None, 0] + c1 * rot[:, None, 1]
+    b2 = rot[:, None, 2]
+    # Elbow: (n, 2, 2) for shoulder x elbow.
+    s3 = np.sqrt(np.maximum(1.0 - c3 * c3, 0.0))[..., None] * _SIGNS
+    c3, u, v = c3[..., None], u[..., None], v[..., None]
+    q3 = np.arctan2(s3, c3)
+    A, B = l2 + l3 * c3, l3 * s3
+    # u = A sin q2 + B cos q2, v = A cos q2 - B sin q2 (solved for q2).
+    q2 = np.arctan2(A * u - B * v, A * v + B * u)
+    c23, s23 = np.cos(q2 + q3)[..., None], np.sin(q2 + q3)[..., None]
+    # Wrist rotation M = Ry(-q23) B = Rz(q4) Ry(q5) Rz(q6) (ZYZ), rows (n, 2, 2, 3).
+    m0 = c23 * b0[:, :, None] - s23 * b2[:, :, None]
+    m1 = np.broadcast_to(b1[:, :, None], m0.shape)
+    m2 = s23 * b0[:, :, None] + c23 * b2[:, :, None]
+    sb = np.hypot(m0[..., 2], m1[..., 2])
+    is_sing = (sb < wrist_tol) if q4_singular is not None else np.zeros(sb.shape, bool)
+    # Wrist: (n, 2, 2, 2); the flip is (q4 + pi, -q5, q6 + pi).
+    q4 = np.arctan2(m1[..., 2, None] * _SIGNS, m0[..., 2, None] * _SIGNS)
+    sing = np.broadcast_to(is_sing[..., None], q4.shape)
+    if q4_singular is not None:
+        q4 = np.where(sing, q4_singular, q4)
+    c4, s4 = np.cos(q4), np.sin(q4)
+    q5 = np.arctan2(c4 * m0[..., 2, None] + s4 * m1[..., 2, None], m2[..., 2, None])
+    # q6 from the residual Rz(-q4) M = Ry(q5) Rz(q6) (row 1 = (s6, c6, 0)); this keeps the
+    # orientation exact even when q4 is ill-conditioned.
+    q6 = np.arctan2(-s4 * m0[..., 0, None] + c4 * m1[..., 0, None], -s4 * m0[..., 1, None] + c4 * m1[..., 1, None])
+    shape = q4.shape
+    q = np.stack([np.broadcast_to(q1[:, :, None, None], shape), np.broadcast_to(q2[..., None], shape),
+                  np.broadcast_to(q3[..., None], shape), q4, q5, q6], -1).reshape(n, 8, 6)
+    ok = (np.broadcast_to(reach[:, :, None, None], shape) & ~(sing & _FLIP)).reshape(n, 8)
+    singular = sing.reshape(n, 8)
+    # Wrap to (-pi, pi] (q1_free and a chosen singular q4 are kept as given).
+    wrapped = np.angle(np.exp(1j * q))
+    keep = np.zeros_like(q, bool)
+    keep[:, :, 0] = axis_1[:, None]
+    keep[:, :, 3] = singular
+    return np.where(keep, q, wrapped), ok, singular
+
+
+_SIGNS = np.array([1.0, -1.0])
+_FLIP = np.array([False, True])  # the wrist-flip branch (last axis of the (n, 2, 2, 2) layout)
 
 
 def tx90_ik_branches(poses, h=0.478, a1=0.05, d=0.05, l2=0.425, l3=0.425, l6=0.1):
@@ -454,42 +437,8 @@ def tx90_ik_branches(poses, h=0.478, a1=0.05, d=0.05, l2=0.425, l3=0.425, l6=0.1
     Returns (q, ok): q (N, 8, 6) with every angle in (-pi, pi], ok (N, 8) False where the
     branch does not reach the pose. Branch b = 4 * shoulder + 2 * elbow + wrist (bits of the
     sign choices). Used along edges, where the branch is known and the joints are unwrapped
-    for continuity afterwards; `TX90IK.solve` is the general, limit-aware solver.
+    for continuity afterwards; `TX90IK.solve` is the general, limit-aware solver built on the
+    same `_branches`.
     """
-    poses = np.asarray(poses, float)
-    n = poses.shape[0]
-    rot, p = poses[:, :3, :3], poses[:, :3, 3]
-    w = p - l6 * rot[:, :, 2]
-    wx, wy, wz = w[:, 0], w[:, 1], w[:, 2] - h
-    r2 = wx * wx + wy * wy
-    q = np.zeros((n, 8, 6))
-    ok = np.zeros((n, 8), bool)
-    reach_sh = r2 >= d * d
-    root = np.sqrt(np.maximum(r2 - d * d, 0.0))
-    for shoulder, ux in enumerate((root, -root)):
-        q1 = np.arctan2(wy, wx) - np.arctan2(d, ux)
-        x = ux - a1
-        c3 = (x * x + wz * wz - l2 * l2 - l3 * l3) / (2 * l2 * l3)
-        reach = reach_sh & (np.abs(c3) <= 1.0 + 1e-12)
-        s3abs = np.sqrt(np.maximum(1.0 - c3 * c3, 0.0))
-        for elbow, s3 in enumerate((s3abs, -s3abs)):
-            q3 = np.arctan2(s3, np.clip(c3, -1, 1))
-            q2 = np.arctan2(x, wz) - np.arctan2(l3 * s3, l2 + l3 * np.clip(c3, -1, 1))
-            c1, s1 = np.cos(q1), np.sin(q1)
-            c23, s23 = np.cos(q2 + q3), np.sin(q2 + q3)
-            # R03 = Rz(q1) Ry(q2 + q3); R36 = R03^T R = Rz(q4) Ry(q5) Rz(q6)
-            r03 = np.zeros((n, 3, 3))
-            r03[:, 0, 0] = c1 * c23; r03[:, 0, 1] = -s1; r03[:, 0, 2] = c1 * s23
-            r03[:, 1, 0] = s1 * c23; r03[:, 1, 1] = c1; r03[:, 1, 2] = s1 * s23
-            r03[:, 2, 0] = -s23; r03[:, 2, 2] = c23
-            r36 = np.einsum("nji,njk->nik", r03, rot)
-            s5abs = np.hypot(r36[:, 0, 2], r36[:, 1, 2])
-            for wrist, sgn in enumerate((1.0, -1.0)):
-                b = 4 * shoulder + 2 * elbow + wrist
-                q5 = np.arctan2(sgn * s5abs, r36[:, 2, 2])
-                q4 = np.arctan2(sgn * r36[:, 1, 2], sgn * r36[:, 0, 2])
-                q6 = np.arctan2(sgn * r36[:, 2, 1], -sgn * r36[:, 2, 0])
-                q[:, b] = np.stack([q1, q2, q3, q4, q5, q6], 1)
-                ok[:, b] = reach
-    q = np.angle(np.exp(1j * q))  # wrap to (-pi, pi]
+    q, ok, _ = _branches(np.asarray(poses, float), h, a1, d, l2, l3, l6)
     return q, ok

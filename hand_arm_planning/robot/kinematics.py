@@ -46,6 +46,16 @@ class HandArmKinematics:
         self.arm_limits = np.stack([model.lower[self.arm_index], model.upper[self.arm_index]], 1)
         self.ik = TX90IK(limits=self.arm_limits)
         self._check_arm_is_tx90()
+        # The moving joints between the root and the sight frame, for sight_jacobian.
+        chain, name = [], SIGHT_LINK
+        while name != model.root:
+            j = model.parent_joint[name]
+            if j.type != "fixed":
+                src = model.joint_index(j.mimic if j.mimic is not None else j.name)
+                chain.append((li[j.parent], np.asarray(j.origin, float), np.asarray(j.axis, float), j.type, src,
+                              j.multiplier if j.mimic is not None else 1.0))
+            name = j.parent
+        self._sight_chain = chain[::-1]
 
     # ------------------------------------------------------------------ names
     @property
@@ -73,6 +83,24 @@ class HandArmKinematics:
     def sight_pose(self, q) -> np.ndarray:
         """World pose(s) of the line-of-sight frame (its +x is the paper's x_p)."""
         return self.model.link_pose(q, SIGHT_LINK, self.base)
+
+    def sight_jacobian(self, q):
+        """(sight pose 4x4, J (6, dof)) for one configuration: J's rows are the sight frame's
+        angular velocity (0:3) and its origin's linear velocity (3:6), world frame, per joint
+        velocity (mimic joints add to the joint they follow)."""
+        poses = self.model.fk(np.asarray(q, float), self.base)
+        sight = poses[self.model.link_index[SIGHT_LINK]]
+        o = sight[:3, 3]
+        J = np.zeros((6, self.model.dof))
+        for parent, origin, axis, jtype, src, mult in self._sight_chain:
+            frame = poses[parent] @ origin
+            a = frame[:3, :3] @ axis * mult
+            if jtype == "prismatic":
+                J[3:, src] += a
+            else:
+                J[:3, src] += a
+                J[3:, src] += np.cross(a, o - frame[:3, 3])
+        return sight, J
 
     def flange_poses(self, palm_world: np.ndarray) -> np.ndarray:
         """Flange (link_6) poses in the robot base frame for world palm poses (..., 4, 4)."""
