@@ -43,12 +43,13 @@ def draw_robot(ax, checker, q, color="#c8a020", hand_color="#8090a0", alpha=0.9,
     if frame is not None:
         gp = frame @ gp
     faces, colours = [], []
+    is_hand, half = checker.geometry_is_hand, checker.geometry_half_extents
     for g in range(gp.shape[0]):
-        if hand_only and not checker._geom_is_hand[g]:
+        if hand_only and not is_hand[g]:
             continue
-        f = box_faces(gp[g], checker._geom_half[g])
+        f = box_faces(gp[g], half[g])
         faces += f
-        colours += [hand_color if checker._geom_is_hand[g] else color] * len(f)
+        colours += [hand_color if is_hand[g] else color] * len(f)
     ax.add_collection3d(Poly3DCollection(faces, facecolors=colours, edgecolors="k",
                                          linewidths=0.2, alpha=alpha))
     return gp[:, :3, 3]

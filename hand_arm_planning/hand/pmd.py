@@ -325,6 +325,23 @@ def load_pmd(path) -> PmdSet:
         raise ValueError(f"PMD file {path}: {exc}") from None
 
 
+def resolve_pmd_path(path) -> Path:
+    """Where the planner reads a `pmd_file` from: the path itself when it is absolute or an
+    existing file, else the package's data file of that name (resources.data_path)."""
+    from hand_arm_planning.resources import data_path
+
+    full = Path(path)
+    if not full.is_absolute() and not full.is_file():
+        full = data_path(str(path))
+    return full
+
+
+def load_pmd_for(path, joint_names) -> PmdSet:
+    """A PMD file as the planner uses it (`pmd_file`): resolved by resolve_pmd_path and
+    reordered to `joint_names` (the system's hand joints). ValueError/OSError name the file."""
+    return load_pmd(resolve_pmd_path(path)).reorder(joint_names)
+
+
 def _fmt(v, digits=9):
     return "[" + ", ".join(f"{float(x):.{digits}f}" for x in v) + "]"
 

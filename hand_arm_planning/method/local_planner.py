@@ -8,14 +8,20 @@ Two ways to move between two configurations:
   land on the second endpoint's arm configuration) or a joint would jump;
 - in joint space: linear interpolation of all 19 joints (edges to the start, which is not
   on the constraint, and every edge of the unconstrained baseline).
-Edges are densified so that no collision primitive moves more than `resolution` metres
-between consecutive checked configurations, and checked coarse-to-fine (bisection order)
-so that collisions are found early.
+Edges are densified (`CollisionChecker.densify`) so that no collision primitive moves more
+than `resolution` metres between consecutive checked configurations, and checked
+coarse-to-fine (bisection order) so that collisions are found early.
+
+The work is split for lazy planners: `interpolate(a, b)` builds the densified Edge without
+any collision check (None when the interpolation itself fails: IK branch change, a joint
+jump, joint limits), `validate(edge)` checks it once and caches the answer in
+`edge.status`, `validate_many(edges)` checks many edges in one batch (one forward
+kinematics and one collision call per stage for all of them), and `connect(a, b)` is both.
 """
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,11 +30,18 @@ from hand_arm_planning.robot.ik import tx90_ik_branches
 from hand_arm_planning.robot.system import HandArmSystem
 
 
+EDGE_STATUSES = ("unchecked", "valid", "invalid")
+
+
 @dataclass
 class Edge:
     points: np.ndarray  # (M, dof) from the first endpoint to the second, both included
     cost: float
     constrained: bool
+    status: str = "unchecked"  # 'unchecked' | 'valid' | 'invalid' (set by validate)
+    # The points' geometry poses, kept from the densification only until the edge is
+    # validated (connect uses them; lazy planners do not keep them: memory).
+    geometry_poses: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def oriented(self, q_from: np.ndarray) -> np.ndarray:
         """The points in the direction that starts at q_from."""
@@ -56,7 +69,7 @@ def _wrap(a):
 
 
 class HandArmLocalPlanner:
-    """Validity of the motion between two nodes; returns an Edge or None."""
+    """Validity of the motion between two nodes: interpolate, validate, connect."""
 
     def __init__(self, system: HandArmSystem, constraint: PalmConstraint | None,
                  resolution: float = 0.005, max_joint_step: float = 0.2, hand_weight: float = 0.5,
@@ -69,8 +82,9 @@ class HandArmLocalPlanner:
         self.max_points = int(max_points)
         self.weights = np.ones(system.model.dof)
         self.weights[system.hand_index] = hand_weight
-        self.collision_checks = 0
-        self.local_plans = 0
+        self.collision_checks = 0  # configurations checked for collision
+        self.local_plans = 0  # interpolations attempted
+        self.validations = 0  # edges validated (not counting cached answers)
 
     # ---------------------------------------------------------------- metrics
     def distance(self, keys: np.ndarray, key: np.ndarray) -> np.ndarray:
@@ -80,18 +94,12 @@ class HandArmLocalPlanner:
     def path_cost(self, points: np.ndarray) -> float:
         return float(self.distance(points[1:], points[:-1]).sum()) if len(points) > 1 else 0.0
 
-    def max_displacement(self, geom_poses: np.ndarray) -> float:
-        """Upper bound of how far any primitive's point moves between consecutive poses."""
-        dc = np.linalg.norm(np.diff(geom_poses[:, :, :3, 3], axis=0), axis=-1)
-        r0, r1 = geom_poses[:-1, :, :3, :3], geom_poses[1:, :, :3, :3]
-        rel = np.einsum("ngji,ngjk->ngik", r0, r1)
-        cos = np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
-        return float((dc + np.arccos(cos) * self.checker._geom_radius).max()) if len(dc) else 0.0
-
     # ---------------------------------------------------------------- interpolation
     def joint_space_points(self, qa, qb, n: int) -> np.ndarray:
         t = np.linspace(0.0, 1.0, n + 1)[:, None]
-        return qa + t * (qb - qa)
+        q = qa + t * (qb - qa)
+        q[0], q[-1] = qa, qb  # exactly the nodes (qa + 1 * (qb - qa) may differ from qb by round-off)
+        return q
 
     def constrained_points(self, a, b, n: int) -> np.ndarray | None:
         """n+1 configurations on the constraint from node a to node b, or None."""
@@ -127,37 +135,80 @@ class HandArmLocalPlanner:
     def _points(self, a, b, constrained: bool, n: int):
         return self.constrained_points(a, b, n) if constrained else self.joint_space_points(a.q, b.q, n)
 
+    def is_constrained(self, a, b) -> bool:
+        """Whether the edge a-b moves on the constraint (else linearly in joint space)."""
+        return self.constraint is not None and a.palm is not None and b.palm is not None
+
+    def interpolate(self, a, b, keep_poses: bool = False) -> Edge | None:
+        """The densified edge from node a to node b, not checked for collision (status
+        'unchecked'); None when the interpolation fails (IK branch change, a joint jump,
+        more than max_points steps, or a configuration outside the joint limits).
+
+        keep_poses: keep the points' geometry poses on the edge for its validation (saves one
+        forward kinematics; `connect` does it, lazy planners should not: memory)."""
+        self.local_plans += 1
+        constrained = self.is_constrained(a, b)
+        dense = self.checker.densify(lambda n: self._points(a, b, constrained, n), a.q, b.q,
+                                     self.resolution, self.max_points)
+        if dense is None:
+            return None
+        q, gp = dense
+        if len(q) > 2 and not np.all(self.system.model.within_limits(q[1:-1])):
+            return None
+        return Edge(q, self.path_cost(q), constrained, geometry_poses=gp if keep_poses else None)
+
+    # ---------------------------------------------------------------- validation
+    def validate(self, edge: Edge) -> bool:
+        """Collision check of an edge's inner points; the answer is cached in edge.status."""
+        return self.validate_many([edge])[0]
+
+    def validate_many(self, edges) -> list[bool]:
+        """validate() of many edges at once: the coarse eighth of every edge's points (in
+        bisection order) in one forward kinematics and one collision call, then the rest of
+        the edges that survived in one more. Cached answers are reused."""
+        todo = []
+        for e in edges:
+            if e.status not in EDGE_STATUSES:
+                raise ValueError(f"edge status must be one of {EDGE_STATUSES}, got {e.status!r}")
+            if e.status == "unchecked":
+                if len(e.points) <= 2:
+                    e.status = "valid"  # no inner point: the endpoints are nodes, checked already
+                    e.geometry_poses = None
+                else:
+                    todo.append(e)
+        self.validations += len(todo)
+        orders = [bisection_order(len(e.points) - 2) + 1 for e in todo]  # indices into e.points
+        stages = [[o[:max(1, len(o) // 8)] for o in orders], [o[max(1, len(o) // 8):] for o in orders]]
+        alive = list(range(len(todo)))
+        for stage in stages:
+            alive = [i for i in alive if len(stage[i])]
+            if not alive:
+                break
+            q = np.concatenate([todo[i].points[stage[i]] for i in alive])
+            if all(todo[i].geometry_poses is not None for i in alive):
+                gp = np.concatenate([todo[i].geometry_poses[stage[i]] for i in alive])
+            else:
+                gp = None
+            self.collision_checks += len(q)
+            hit = self.checker.in_collision(q, geometry_poses=gp)
+            bounds = np.cumsum([0] + [len(stage[i]) for i in alive])
+            survivors = []
+            for i, lo, hi in zip(alive, bounds[:-1], bounds[1:]):
+                if np.any(hit[lo:hi]):
+                    todo[i].status = "invalid"
+                else:
+                    survivors.append(i)
+            alive = survivors
+        for e in todo:
+            if e.status == "unchecked":
+                e.status = "valid"
+            e.geometry_poses = None
+        return [e.status == "valid" for e in edges]
+
     # ---------------------------------------------------------------- the local planner
     def connect(self, a, b) -> Edge | None:
         """LOCALPLAN(a, b): the edge if the motion is valid, else None."""
-        self.local_plans += 1
-        constrained = self.constraint is not None and a.palm is not None and b.palm is not None
-        ends = self.checker.geometry_poses(np.stack([a.q, b.q]))
-        # First guess of the step count from the endpoints' displacement, then refine.
-        n = max(2, int(np.ceil(1.5 * self.max_displacement(ends) / self.resolution)))
-        while True:
-            if n > self.max_points:
-                return None
-            q = self._points(a, b, constrained, n)
-            if q is None:
-                return None
-            gp = self.checker.geometry_poses(q)
-            disp = self.max_displacement(gp)
-            if disp <= self.resolution:
-                break
-            n = int(np.ceil(n * disp / self.resolution * 1.1)) + 1
-        inner = q[1:-1]
-        if len(inner) == 0:
-            return Edge(q, self.path_cost(q), constrained)
-        if not np.all(self.system.model.within_limits(inner)):
+        edge = self.interpolate(a, b, keep_poses=True)
+        if edge is None or not self.validate(edge):
             return None
-        order = bisection_order(len(inner))
-        coarse = max(1, len(order) // 8)
-        for chunk in (order[:coarse], order[coarse:]):
-            if len(chunk) == 0:
-                continue
-            self.collision_checks += len(chunk)
-            # The boxes were posed for the step bound already: reuse them.
-            if np.any(self.checker.in_collision(inner[chunk], geometry_poses=gp[1:-1][chunk])):
-                return None
-        return Edge(q, self.path_cost(q), constrained)
+        return edge

@@ -182,14 +182,11 @@ class HandArmPlanner:
 
     # ---------------------------------------------------------------- helpers
     def _pmd(self, path: str):
-        from hand_arm_planning.hand.pmd import load_pmd
+        from hand_arm_planning.hand.pmd import load_pmd_for, resolve_pmd_path
 
-        full = Path(path)
-        if not full.is_absolute() and not full.is_file():
-            full = data_path(path)
+        full = resolve_pmd_path(path)
         if full not in self._pmd_cache:
-            pmd = load_pmd(full)
-            self._pmd_cache[full] = pmd.reorder(self.system.hand_joint_names)
+            self._pmd_cache[full] = load_pmd_for(full, self.system.hand_joint_names)
         return self._pmd_cache[full]
 
     def _finger_sampler(self, cfg: PlannerConfig, pmd):

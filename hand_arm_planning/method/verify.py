@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
-from hand_arm_planning.method.local_planner import HandArmLocalPlanner
+from hand_arm_planning.hand.pmd import load_pmd_for
 
 
 def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005,
@@ -21,12 +21,13 @@ def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005
     pmd: the PMD set for the subspace check; None loads the one the plan used
     (result.config['pmd_file'])."""
     problems = []
-    if pmd is None and result.use_pmd and result.config.get("pmd_file"):
-        from hand_arm_planning.method.planner import HandArmPlanner
-
-        pmd = HandArmPlanner(system)._pmd(result.config["pmd_file"])
     if not result.success:
         return [f"plan failed: {result.failure_reason}: {result.message}"]
+    if pmd is None and result.use_pmd and result.config.get("pmd_file"):
+        try:
+            pmd = load_pmd_for(result.config["pmd_file"], system.hand_joint_names)
+        except (ValueError, OSError) as exc:
+            return [f"pmd_file {result.config['pmd_file']!r} cannot be loaded: {exc}"]
     path, wp, idx = np.asarray(result.path), np.asarray(result.waypoints), list(result.waypoint_index)
     m = system.model
     if np.abs(path[0] - start).max() > 1e-9 or np.abs(wp[0] - start).max() > 1e-9:
@@ -35,9 +36,8 @@ def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005
         problems.append("path does not end at the goal")
     if len(idx) != len(wp) or np.abs(path[idx] - wp).max() > 1e-12:
         problems.append("waypoints are not on the densified path")
-    lp = HandArmLocalPlanner(system, None, resolution)
-    gp = system.checker.geometry_poses(path)
-    step = lp.max_displacement(gp)  # the largest over all consecutive pairs, in one batch
+    steps = system.checker.displacement_bound(path)  # every consecutive pair, in one batch
+    step = float(steps.max()) if len(steps) else 0.0
     if step > resolution * (1 + 1e-9):
         problems.append(f"a primitive moves {step * 1000:.2f} mm between checks (> {resolution * 1000:.2f} mm)")
     inside = m.within_limits(path)

@@ -313,6 +313,59 @@ class CollisionChecker:
                     pairs.append(pair)
         return pairs
 
+    # ------------------------------------------------------------------ geometry and edges
+    @property
+    def geometry_links(self) -> list[str]:
+        """The link of each collision primitive, in the order of `geometry_poses`' axis 1."""
+        return list(self._geom_names)
+
+    @property
+    def geometry_half_extents(self) -> np.ndarray:
+        """(G, 3) half extents of each primitive's box (exact for boxes, bounding otherwise)."""
+        return self._geom_half.copy()
+
+    @property
+    def geometry_is_hand(self) -> np.ndarray:
+        """(G,) True for the hand's primitives."""
+        return self._geom_is_hand.copy()
+
+    def displacement_bound(self, q_points=None, geometry_poses=None) -> np.ndarray:
+        """(N-1,) per step of a sequence of N configurations: an upper bound of how far any
+        point of any primitive's box lies from where it was at the previous configuration
+        (box centre displacement + rotation angle x the box's circumradius).
+
+        Pass q_points (N, dof) or their `geometry_poses` (N, G, 4, 4)."""
+        gp = self.geometry_poses(q_points) if geometry_poses is None else geometry_poses
+        if len(gp) < 2:
+            return np.zeros(0)
+        dc = np.linalg.norm(np.diff(gp[:, :, :3, 3], axis=0), axis=-1)
+        r0, r1 = gp[:-1, :, :3, :3], gp[1:, :, :3, :3]
+        rel = np.einsum("ngji,ngjk->ngik", r0, r1)
+        cos = np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
+        return (dc + np.arccos(cos) * self._geom_radius).max(axis=1)
+
+    def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000):
+        """Subdivide an interpolation until no primitive moves more than `resolution` per step.
+
+        points(n) -> (n+1, dof) configurations from q_from to q_to, or None when the
+        interpolation itself fails. The first step count comes from the endpoints'
+        displacement, then it is refined. Returns (q, geometry_poses) or None (interpolation
+        failed, or more than max_points steps would be needed)."""
+        resolution = float(resolution)
+        ends = self.displacement_bound(np.stack([q_from, q_to]))
+        n = max(2, int(np.ceil(1.5 * float(ends.max()) / resolution)))
+        while True:
+            if n > max_points:
+                return None
+            q = points(n)
+            if q is None:
+                return None
+            gp = self.geometry_poses(q)
+            disp = float(self.displacement_bound(geometry_poses=gp).max())
+            if disp <= resolution:
+                return q, gp
+            n = int(np.ceil(n * disp / resolution * 1.1)) + 1
+
     def describe(self, q) -> str:
         """'' for a valid configuration, else what is wrong (limits, then colliding pairs)."""
         problems = self.model.limit_violations(q)

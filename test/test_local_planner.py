@@ -1,0 +1,153 @@
+"""The local planner (LOCALPLAN) on the two-can scene: interpolate, validate, connect."""
+import numpy as np
+import pytest
+
+from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
+from hand_arm_planning.method.local_planner import HandArmLocalPlanner, bisection_order
+from hand_arm_planning.method.planner import HandArmPlanner, Node
+
+
+@pytest.fixture(scope="module")
+def setup(system):
+    """The planner's constraint for the two-can goal, the goal node and the start node."""
+    scene = system.scene
+    qs, qg = scene.configuration("start"), scene.configuration("goal")
+    sight = system.sight_pose(qg)
+    target = scene.target_point if scene.target_point is not None else \
+        sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0]
+    c = PalmConstraint(target, HandArmPlanner(system).palm_to_sight, sight)
+    goal = Node(qg, c.coordinates(system.palm_pose(qg)), "goal")
+    start = Node(qs, None, "start")
+    return c, start, goal
+
+
+def _node_at(system, c, palm, q_ref, which=0):
+    """A node on the constraint at palm coordinates (x, y, z, alpha); the `which`-th IK solution
+    (0: the one nearest to q_ref's arm)."""
+    pose = c.palm_pose_on_constraint(palm[None, :3], palm[None, 3])[0]
+    sols = system.arm_solutions(pose, q_ref)
+    if len(sols) <= which:
+        return None
+    q = q_ref.copy()
+    q[system.arm_index] = sols[which]
+    return Node(q, np.asarray(palm, float), "sample")
+
+
+def _local(system, c, **kw):
+    return HandArmLocalPlanner(system, c, **kw)
+
+
+def test_constrained_edge_keeps_pointing_and_the_step_bound(system, setup):
+    c, _, goal = setup
+    lp = _local(system, c)
+    other = _node_at(system, c, goal.palm + [0.05, 0.03, 0.03, 0.2], goal.q)
+    assert other is not None
+    edge = lp.interpolate(goal, other)
+    assert edge is not None and edge.constrained and edge.status == "unchecked"
+    assert np.array_equal(edge.points[0], goal.q) and np.array_equal(edge.points[-1], other.q)
+    err = c.pointing_error(system.sight_pose(edge.points))
+    assert err.max() < 1e-9
+    # Densification: no primitive moves more than `resolution` between consecutive points,
+    # and the edge is not padded with far more points than needed.
+    steps = system.checker.displacement_bound(edge.points)
+    assert steps.max() <= lp.resolution
+    assert len(edge.points) > 5 and steps.mean() > 0.3 * lp.resolution
+    finer = _local(system, c, resolution=0.001).interpolate(goal, other)
+    assert system.checker.displacement_bound(finer.points).max() <= 0.001
+    assert len(finer.points) > 3 * len(edge.points)
+    # The fingers move linearly in joint space.
+    h = system.hand_index
+    t = np.linalg.norm(edge.points[:, h] - goal.q[h], axis=1) / np.linalg.norm(other.q[h] - goal.q[h]) \
+        if np.any(other.q[h] != goal.q[h]) else None
+    assert t is None or np.all(np.diff(t) >= 0)
+
+
+def test_branch_change_is_rejected(system, setup):
+    c, _, goal = setup
+    lp = _local(system, c)
+    palm = goal.palm + [0.03, 0.0, 0.02, 0.1]
+    near = _node_at(system, c, palm, goal.q, 0)
+    assert lp.interpolate(goal, near) is not None
+    found = 0
+    for which in range(1, 8):
+        far = _node_at(system, c, palm, goal.q, which)
+        if far is None:
+            break
+        if np.abs(far.q[system.arm_index] - near.q[system.arm_index]).max() < 1e-3:
+            continue  # the same arm configuration (a duplicate solution)
+        found += 1
+        assert lp.interpolate(goal, far) is None, f"IK solution {which} reached across a branch change"
+        assert lp.connect(goal, far) is None
+    assert found >= 1
+
+
+def test_joint_space_edge_to_the_start(system, setup):
+    c, start, goal = setup
+    lp = _local(system, c)
+    edge = lp.interpolate(start, goal)
+    assert edge is not None and not edge.constrained
+    d = edge.points - start.q
+    direction = (goal.q - start.q) / np.linalg.norm(goal.q - start.q)
+    assert np.abs(d - np.outer(d @ direction, direction)).max() < 1e-12  # on the segment
+    assert system.checker.displacement_bound(edge.points).max() <= lp.resolution
+    assert edge.oriented(goal.q)[0] is not None and np.array_equal(edge.oriented(goal.q)[0], goal.q)
+    # Without a constraint every edge is a joint-space one.
+    free = _local(system, None)
+    e2 = free.interpolate(goal, _node_at(system, c, goal.palm + [0.02, 0, 0, 0], goal.q))
+    assert e2 is not None and not e2.constrained
+
+
+def test_validate_caches_its_answer(system, setup):
+    c, start, goal = setup
+    lp = _local(system, c)
+    edge = lp.interpolate(start, goal)
+    assert edge.geometry_poses is None  # not kept unless asked
+    checks = lp.collision_checks
+    ok = lp.validate(edge)
+    assert edge.status == ("valid" if ok else "invalid")
+    assert lp.collision_checks > checks and lp.validations == 1
+    checks = lp.collision_checks
+    assert lp.validate(edge) is ok and lp.validate_many([edge, edge]) == [ok, ok]
+    assert lp.collision_checks == checks and lp.validations == 1
+    edge.status = "maybe"
+    with pytest.raises(ValueError, match="edge status"):
+        lp.validate(edge)
+
+
+def test_bisection_order_is_a_permutation():
+    for n in (0, 1, 2, 7, 64, 100):
+        o = bisection_order(n)
+        assert sorted(o.tolist()) == list(range(n))
+    assert bisection_order(7).tolist()[:3] == [3, 1, 5]
+
+
+def test_validate_many_agrees_with_connect(system, setup):
+    c, start, goal = setup
+    rng = np.random.default_rng(5)
+    m = system.model
+    # Nodes around the goal on the constraint, some of whose edges cross the cans.
+    nodes = [start, goal]
+    while len(nodes) < 14:
+        palm = goal.palm + np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(-0.8, 0.8, 1)])
+        n = _node_at(system, c, palm, goal.q)
+        if n is None:
+            continue
+        n.q[system.hand_index] = np.clip(goal.q[system.hand_index] + rng.normal(0, 0.2, len(system.hand_index)),
+                                         m.lower[system.hand_index], m.upper[system.hand_index])
+        if system.checker.is_valid(n.q):
+            nodes.append(n)
+    pairs = [(a, b) for i, a in enumerate(nodes) for b in nodes[i + 1:]]
+    lp, ref = _local(system, c), _local(system, c)
+    edges, expected = [], []
+    for a, b in pairs:
+        e = lp.interpolate(a, b)
+        assert (e is None) == (ref.interpolate(a, b) is None)
+        if e is not None:
+            edges.append(e)
+            expected.append(ref.connect(a, b) is not None)
+    assert 3 <= sum(expected) <= len(expected) - 3  # both outcomes exercised
+    got = lp.validate_many(edges)
+    assert got == expected
+    assert [e.status for e in edges] == ["valid" if x else "invalid" for x in expected]
+    # Batched and coarse-to-fine: fewer configurations checked than all inner points.
+    assert lp.collision_checks < sum(len(e.points) - 2 for e in edges)
