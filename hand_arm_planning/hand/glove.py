@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hand_arm_planning.yamlio import read_yaml_mapping
+from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, read_yaml_mapping, short
 
 MAPPING_FORMAT = "hand_arm_planning/glove-mapping-v1"
 _MISSING = {"", "nan", "NaN", "NAN", "na", "NA", "N/A", "null", "None"}
@@ -89,10 +89,8 @@ def _pair(entry, key, where):
     v = entry.get(key)
     if (not isinstance(v, (list, tuple)) or len(v) != 2
             or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
-        raise ValueError(f"{where}: {key!r} must be two numbers [lo, hi], got {v!r}")
-    a, b = float(v[0]), float(v[1])
-    if not (math.isfinite(a) and math.isfinite(b)):
-        raise ValueError(f"{where}: {key!r} must be finite, got {v!r}")
+        raise ValueError(f"{where}: {key!r} must be two numbers [lo, hi], got {excerpt(v)}")
+    a, b = (number(x, f"{where}: {key!r}[{i}]") for i, x in enumerate(v))
     return a, b
 
 
@@ -102,34 +100,38 @@ def load_mapping(path, joint_names=None) -> GloveMapping:
     path = Path(path)
     data = read_yaml_mapping(path, "glove mapping")
     if data.get("format") != MAPPING_FORMAT:
-        raise ValueError(f"glove mapping {path}: unknown format {data.get('format')!r} "
+        raise ValueError(f"glove mapping {path}: unknown format {excerpt(data.get('format'))} "
                          f"(expected {MAPPING_FORMAT!r})")
     units = data.get("units", "rad")
     if units not in ("rad", "deg"):
-        raise ValueError(f"glove mapping {path}: units must be 'rad' or 'deg', got {units!r}")
+        raise ValueError(f"glove mapping {path}: units must be 'rad' or 'deg', got {excerpt(units)}")
     joints = data.get("joints")
     if not isinstance(joints, dict) or not joints:
         raise ValueError(f"glove mapping {path}: 'joints' must map joint names to entries")
     if joint_names is None:
         joint_names = data.get("joint_names") or list(joints)
+        if not isinstance(joint_names, list) or not all(isinstance(j, str) for j in joint_names):
+            raise ValueError(f"glove mapping {path}: 'joint_names' must be a list of names, "
+                             f"got {excerpt(joint_names)}")
     joint_names = list(joint_names)
+    dup = duplicates(joint_names)
+    if dup:
+        raise ValueError(f"glove mapping {path}: 'joint_names' has duplicates: {listing(dup)}")
     missing = [j for j in joint_names if j not in joints]
     if missing:
-        raise ValueError(f"glove mapping {path}: no entry for joint(s) {missing}")
+        raise ValueError(f"glove mapping {path}: no entry for joint(s) {listing(missing)}")
     unknown = [j for j in joints if j not in joint_names]
     if unknown:
-        raise ValueError(f"glove mapping {path}: entries for unknown joint(s) {unknown}; "
-                         f"expected {joint_names}")
+        raise ValueError(f"glove mapping {path}: entries for unknown joint(s) {listing(unknown)}; "
+                         f"expected {listing(joint_names, 20)}")
     maps = []
     for j in joint_names:
         e = joints[j]
-        where = f"glove mapping {path}: joint {j}"
+        where = f"glove mapping {path}: joint {short(j)}"
         if not isinstance(e, dict):
-            raise ValueError(f"{where}: entry must be a mapping, got {e!r}")
+            raise ValueError(f"{where}: entry must be a mapping, got {excerpt(e)}")
         if "constant" in e:
-            c = e["constant"]
-            if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
-                raise ValueError(f"{where}: 'constant' must be a number, got {c!r}")
+            c = number(e["constant"], f"{where}: 'constant'")
             if "column" in e:
                 raise ValueError(f"{where}: give either 'constant' or 'column', not both")
             maps.append(JointMap(j, constant=float(c)))
@@ -138,8 +140,8 @@ def load_mapping(path, joint_names=None) -> GloveMapping:
         if not isinstance(col, str) or not col:
             raise ValueError(f"{where}: needs 'column' (a CSV column name) or 'constant'")
         sign = e.get("sign", 1)
-        if sign not in (1, -1):
-            raise ValueError(f"{where}: 'sign' must be 1 or -1, got {sign!r}")
+        if isinstance(sign, bool) or sign not in (1, -1):
+            raise ValueError(f"{where}: 'sign' must be 1 or -1, got {excerpt(sign)}")
         src = _pair(e, "from", where)
         dst = _pair(e, "to", where)
         if src[0] == src[1]:

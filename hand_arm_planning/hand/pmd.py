@@ -25,7 +25,7 @@ from typing import Callable, Optional
 import numpy as np
 import yaml
 
-from hand_arm_planning.yamlio import read_yaml_mapping
+from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, one_line, read_yaml_mapping
 
 FORMAT = "hand_arm_planning/pmd-v1"
 # The SAH's 13 independent joints in the paper's Table I order.
@@ -265,12 +265,10 @@ def _vector(data, key, path, length=None):
     out = []
     for i, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise ValueError(f"PMD file {path}: field {key!r}[{i}] = {x!r} is not a number")
-        out.append(float(x))
+            raise ValueError(f"PMD file {path}: field {key!r}[{i}] = {excerpt(x)} is not a number")
+        out.append(number(x, f"PMD file {path}: field {key!r}[{i}]"))
     if length is not None and len(out) != length:
         raise ValueError(f"PMD file {path}: field {key!r} has {len(out)} values, expected {length}")
-    if not all(math.isfinite(x) for x in out):
-        raise ValueError(f"PMD file {path}: field {key!r} has a non-finite value")
     return out
 
 
@@ -280,12 +278,12 @@ def load_pmd(path) -> PmdSet:
     data = read_yaml_mapping(path, "PMD file")
     fmt = data.get("format")
     if fmt != FORMAT:
-        raise ValueError(f"PMD file {path}: unknown format {fmt!r} (expected {FORMAT!r})")
+        raise ValueError(f"PMD file {path}: unknown format {excerpt(fmt)} (expected {FORMAT!r})")
     names = data.get("joint_names")
     if not isinstance(names, list) or not names or not all(isinstance(j, str) for j in names):
         raise ValueError(f"PMD file {path}: field 'joint_names' must be a non-empty list of names")
     if len(set(names)) != len(names):
-        raise ValueError(f"PMD file {path}: field 'joint_names' has duplicates")
+        raise ValueError(f"PMD file {path}: field 'joint_names' has duplicates: {listing(duplicates(names))}")
     n = len(names)
     mean = _vector(data, "mean", path, n)
     dirs = data.get("directions")
@@ -296,11 +294,12 @@ def load_pmd(path) -> PmdSet:
     cols = []
     for j, d in enumerate(dirs):
         if not isinstance(d, list):
-            raise ValueError(f"PMD file {path}: field 'directions'[{j}] must be a list of {n} numbers")
+            raise ValueError(f"PMD file {path}: field 'directions'[{j}] must be a list of {n} numbers, "
+                             f"got {excerpt(d)}")
         cols.append(_vector({f"directions[{j}]": d}, f"directions[{j}]", path, n))
     lambdas = _vector(data, "lambdas", path, len(dirs))
     if any(x <= 0 for x in lambdas):
-        raise ValueError(f"PMD file {path}: field 'lambdas' must be > 0, got {lambdas}")
+        raise ValueError(f"PMD file {path}: field 'lambdas' must be > 0, got {excerpt(lambdas)}")
     opt = {}
     if "explained_variance_ratio" in data:
         opt["explained_variance_ratio"] = np.array(_vector(data, "explained_variance_ratio", path))
@@ -309,12 +308,9 @@ def load_pmd(path) -> PmdSet:
                              f"than the {len(dirs)} directions")
     for key in ("box_coverage", "box_fraction"):
         if key in data:
-            v = data[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v <= 1):
-                raise ValueError(f"PMD file {path}: field {key!r} must be a number in [0, 1], got {v!r}")
-            opt[key] = float(v)
+            opt[key] = number(data[key], f"PMD file {path}: field {key!r}", low=0, high=1)
     if "n_samples" in data:
-        opt["n_samples"] = int(data["n_samples"])
+        opt["n_samples"] = number(data["n_samples"], f"PMD file {path}: field 'n_samples'", integer=True, low=0)
     known = {"format", "name", "source", "joint_names", "mean", "directions", "lambdas",
              "explained_variance_ratio", "box_coverage", "box_fraction", "n_samples"}
     extra = {k: v for k, v in data.items() if k not in known}
@@ -322,7 +318,7 @@ def load_pmd(path) -> PmdSet:
         return PmdSet(names, mean, np.array(cols).T, lambdas, name=str(data.get("name", path.stem)),
                       source=str(data.get("source", "")), extra=extra, **opt)
     except ValueError as exc:
-        raise ValueError(f"PMD file {path}: {exc}") from None
+        raise ValueError(f"PMD file {path}: {one_line(exc)}") from None
 
 
 def _fmt(v, digits=9):

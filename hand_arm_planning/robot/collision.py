@@ -17,10 +17,10 @@ from pathlib import Path
 
 import fcl
 import numpy as np
-import yaml
 
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Scene
+from hand_arm_planning.yamlio import excerpt, load_yaml, one_line
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
 
@@ -59,11 +59,16 @@ def _load_mesh(mesh_file, scale):
     try:
         mesh = trimesh.load(mesh_file, force="mesh")
     except Exception as exc:
-        raise ValueError(f"mesh file {mesh_file}: cannot be read: {exc}") from None
-    verts = np.asarray(mesh.vertices, float) * np.asarray(scale, float)
-    tris = np.asarray(mesh.faces, np.int64)
-    if len(verts) == 0 or len(tris) == 0:
+        raise ValueError(f"mesh file {mesh_file}: cannot be read: {one_line(exc, 200)}") from None
+    try:
+        verts = np.asarray(mesh.vertices, float) * np.asarray(scale, float)
+        tris = np.asarray(mesh.faces, np.int64)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ValueError(f"mesh file {mesh_file}: not a triangle mesh: {one_line(exc, 200)}") from None
+    if len(verts) == 0 or len(tris) == 0 or tris.ndim != 2 or tris.shape[1] != 3:
         raise ValueError(f"mesh file {mesh_file}: no triangles")
+    if not np.all(np.isfinite(verts)):
+        raise ValueError(f"mesh file {mesh_file}: vertices not finite")
     return verts, tris
 
 
@@ -109,17 +114,15 @@ def obb_overlap(ca, ra, ha, cb, rb, hb, eps=1e-9):
 def load_allowed_pairs(path) -> list[tuple[str, str]]:
     """`allowed_pairs: [[link_a, link_b], ...]` from a YAML file."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ValueError(f"collision config {path}: cannot be read: {exc}") from None
+    data = load_yaml(path, "collision config")
+    data = {} if data is None else data
     pairs = data.get("allowed_pairs", []) if isinstance(data, dict) else None
     if not isinstance(pairs, list):
         raise ValueError(f"collision config {path}: allowed_pairs must be a list of [link, link]")
     out = []
     for i, p in enumerate(pairs):
         if not (isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p)):
-            raise ValueError(f"collision config {path}: allowed_pairs[{i}] must be [link_a, link_b], got {p!r}")
+            raise ValueError(f"collision config {path}: allowed_pairs[{i}] must be [link_a, link_b], got {excerpt(p)}")
         out.append((p[0], p[1]))
     return out
 

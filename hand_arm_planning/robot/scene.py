@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.transforms import pose_matrix
+from hand_arm_planning.yamlio import duplicates, excerpt, listing, load_yaml, number, numbers, short
 
 OBSTACLE_TYPES = ("box", "cylinder", "sphere", "mesh")
 
@@ -62,62 +62,90 @@ class SceneError(ValueError):
     pass
 
 
+MAX_MESH_BYTES = 32 * 1024 * 1024  # a mesh obstacle file (STL/OBJ/DAE) larger than this is refused
+
+
 def _vector(value, n, where):
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise SceneError(f"{where}: expected a list of {n} numbers, got {value!r}")
     try:
-        out = np.array([float(v) for v in value])
-    except (TypeError, ValueError):
-        raise SceneError(f"{where}: non-numeric value in {value!r}") from None
-    if not np.all(np.isfinite(out)):
-        raise SceneError(f"{where}: not finite: {value!r}")
-    return out
+        return numbers(value, where, n)
+    except ValueError as exc:
+        raise SceneError(str(exc)) from None
 
 
 def _positive(value, where):
     try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise SceneError(f"{where}: expected a positive number, got {value!r}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise SceneError(f"{where}: expected a positive number, got {value!r}")
-    return v
+        return number(value, where, positive=True)
+    except ValueError as exc:
+        raise SceneError(str(exc)) from None
+
+
+def _unknown(entry, allowed, where, what="field(s)", suffix=""):
+    unknown = sorted(str(k) for k in entry if k not in allowed)
+    if unknown:
+        raise SceneError(f"{where}: unknown {what} {listing(unknown)}{suffix}")
 
 
 def _pose(entry, where):
     if not isinstance(entry, dict):
-        raise SceneError(f"{where}: expected a mapping with xyz and rpy, got {entry!r}")
-    unknown = set(entry) - {"xyz", "rpy"}
-    if unknown:
-        raise SceneError(f"{where}: unknown key(s) {sorted(unknown)}")
+        raise SceneError(f"{where}: expected a mapping with xyz and rpy, got {excerpt(entry)}")
+    _unknown(entry, {"xyz", "rpy"}, where, "key(s)")
     return pose_matrix(_vector(entry.get("xyz", [0, 0, 0]), 3, f"{where}.xyz"),
                        _vector(entry.get("rpy", [0, 0, 0]), 3, f"{where}.rpy"))
 
 
+def _mesh_path(value, where, base_dir):
+    if not isinstance(value, str) or not value:
+        raise SceneError(f"{where}: missing field 'file' for a mesh")
+    try:
+        mesh = Path(value)
+        if not mesh.is_absolute() and base_dir is not None:
+            mesh = base_dir / mesh
+        ok = mesh.is_file()
+        size = mesh.stat().st_size if ok else 0
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+        raise SceneError(f"{where}.file: not a usable path {excerpt(value)}: "
+                         f"{getattr(exc, 'strerror', None) or exc}") from None
+    if not ok:
+        raise SceneError(f"{where}.file: mesh file not found: {excerpt(str(mesh), 200)}")
+    if size > MAX_MESH_BYTES:
+        raise SceneError(f"{where}.file: {mesh} is larger than the limit of {MAX_MESH_BYTES // 2**20} MiB")
+    return mesh
+
+
+def _mesh_scale(value, where):
+    """A positive finite scale: one number or [sx, sy, sz] (NaN, 0 and negative refused)."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != 3:
+            raise SceneError(f"{where}: expected a number or a list of 3 numbers, got {excerpt(value)}")
+        return tuple(_positive(v, f"{where}[{i}]") for i, v in enumerate(value))
+    return (_positive(value, where),) * 3
+
+
 def parse_obstacle(entry, where, base_dir: Path | None = None) -> Obstacle:
+    """One obstacle from its mapping (the scene file's format); SceneError names `where` and the field."""
     if not isinstance(entry, dict):
-        raise SceneError(f"{where}: expected a mapping, got {entry!r}")
+        raise SceneError(f"{where}: expected a mapping, got {excerpt(entry)}")
     name = entry.get("name")
-    if not isinstance(name, str) or not name:
+    if "name" not in entry:
         raise SceneError(f"{where}: missing field 'name'")
-    where = f"{where} ({name})"
+    if not isinstance(name, str) or not name:
+        raise SceneError(f"{where}.name: expected a non-empty string, got {excerpt(name)}")
+    where = f"{where} ({short(name)})"
     kind = entry.get("type")
     if kind not in OBSTACLE_TYPES:
-        raise SceneError(f"{where}: unknown obstacle type {kind!r} (expected one of {', '.join(OBSTACLE_TYPES)})")
+        raise SceneError(f"{where}: unknown obstacle type {excerpt(kind)} (expected one of {', '.join(OBSTACLE_TYPES)})")
     allowed = {"name", "type", "xyz", "rpy", {"box": "size", "cylinder": "radius", "sphere": "radius",
                                               "mesh": "file"}[kind]}
     allowed |= {"length"} if kind == "cylinder" else {"scale"} if kind == "mesh" else set()
-    unknown = set(entry) - allowed
-    if unknown:
-        raise SceneError(f"{where}: unknown field(s) {sorted(unknown)} for type {kind}")
+    _unknown(entry, allowed, where, suffix=f" for type {kind}")
     pose = _pose({k: entry[k] for k in ("xyz", "rpy") if k in entry}, where)
     if kind == "box":
         if "size" not in entry:
             raise SceneError(f"{where}: missing field 'size' ([x, y, z]) for a box")
         size = _vector(entry["size"], 3, f"{where}.size")
         if np.any(size <= 0):
-            raise SceneError(f"{where}.size: every side must be positive, got {entry['size']!r}")
-        return Obstacle(name, kind, pose, tuple(size))
+            raise SceneError(f"{where}.size: every side must be positive, got {excerpt(entry['size'])}")
+        return Obstacle(name, kind, pose, tuple(size.tolist()))
     if kind == "cylinder":
         for key in ("radius", "length"):
             if key not in entry:
@@ -128,63 +156,93 @@ def parse_obstacle(entry, where, base_dir: Path | None = None) -> Obstacle:
         if "radius" not in entry:
             raise SceneError(f"{where}: missing field 'radius' for a sphere")
         return Obstacle(name, kind, pose, (_positive(entry["radius"], f"{where}.radius"),))
-    if "file" not in entry or not isinstance(entry["file"], str):
+    if "file" not in entry:
         raise SceneError(f"{where}: missing field 'file' for a mesh")
-    mesh = Path(entry["file"])
-    if not mesh.is_absolute() and base_dir is not None:
-        mesh = base_dir / mesh
-    if not mesh.is_file():
-        raise SceneError(f"{where}.file: mesh file not found: {mesh}")
-    scale = entry.get("scale", [1.0, 1.0, 1.0])
-    scale = (float(scale),) * 3 if isinstance(scale, (int, float)) else tuple(_vector(scale, 3, f"{where}.scale"))
+    mesh = _mesh_path(entry["file"], where, base_dir)
+    scale = _mesh_scale(entry.get("scale", [1.0, 1.0, 1.0]), f"{where}.scale")
     return Obstacle(name, kind, pose, (), str(mesh), scale)
+
+
+def parse_obstacles(entries, where: str, base_dir: Path | None = None) -> list[Obstacle]:
+    """A list of obstacle mappings (the scene's `obstacles` format) -> Obstacles with unique names.
+
+    The one obstacle schema: scene files, `hand-arm-plan plan --obstacles` and the node's
+    markers all go through it. SceneError (a ValueError) names `where`, the index and the field.
+    """
+    if entries is None:
+        return []
+    if not isinstance(entries, list):
+        raise SceneError(f"{where}: expected a list of obstacles, got {excerpt(entries)}")
+    obstacles = [parse_obstacle(o, f"{where}[{i}]", base_dir) for i, o in enumerate(entries)]
+    dup = duplicates(o.name for o in obstacles)
+    if dup:
+        raise SceneError(f"{where}: duplicate obstacle name(s) {listing(dup)}")
+    return obstacles
+
+
+def joint_values(model: RobotModel, values, where: str, default: np.ndarray | None = None) -> np.ndarray:
+    """A {joint_name: radians} mapping -> configuration vector; every joint needed unless `default`.
+
+    Values must be finite numbers (booleans and strings are refused); joint limits are
+    checked where the configuration is used (the planner names the joint).
+    """
+    if not isinstance(values, dict):
+        raise SceneError(f"{where}: expected a mapping joint_name -> radians, got {excerpt(values)}")
+    known = set(model.joint_names)
+    unknown = [k for k in values if k not in known]
+    if unknown:
+        raise SceneError(f"{where}: unknown joint(s) {listing(unknown)}")
+    clean = {}
+    for k, v in values.items():
+        try:
+            clean[k] = number(v, f"{where}: joint {k}")
+        except ValueError as exc:
+            raise SceneError(str(exc)) from None
+    try:
+        return model.configuration_from_dict(clean, where, default)
+    except ValueError as exc:
+        raise SceneError(str(exc)) from None
 
 
 def load_scene(path, model: RobotModel) -> Scene:
     """Read and validate a scene file against the robot model."""
     path = Path(path)
-    if not path.is_file():
-        raise SceneError(f"scene file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise SceneError(f"scene {path}: not valid YAML: {exc}") from None
+        found = path.is_file()
+    except (OSError, ValueError):
+        found = False
+    if not found:
+        raise SceneError(f"scene file not found: {excerpt(str(path), 300)}")
+    try:
+        data = load_yaml(path, "scene")
+    except ValueError as exc:
+        raise SceneError(str(exc)) from None
     return scene_from_dict(data, model, path)
+
+
+SCENE_FIELDS = ("name", "robot_base", "obstacles", "configurations", "target_point")
 
 
 def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
     where = f"scene {path}" if path else "scene"
     if not isinstance(data, dict):
         raise SceneError(f"{where}: expected a mapping at the top level")
-    known = {"name", "robot_base", "obstacles", "configurations", "target_point"}
-    unknown = set(data) - known
-    if unknown:
-        raise SceneError(f"{where}: unknown field(s) {sorted(unknown)} (known: {sorted(known)})")
+    _unknown(data, SCENE_FIELDS, where, suffix=f" (known: {list(SCENE_FIELDS)})")
     name = data.get("name")
-    if not isinstance(name, str) or not name:
+    if "name" not in data:
         raise SceneError(f"{where}: missing field 'name'")
+    if not isinstance(name, str) or not name:
+        raise SceneError(f"{where}: field 'name' must be a non-empty string, got {excerpt(name)}")
     base = _pose(data.get("robot_base", {}), f"{where}: robot_base")
-    obstacles_data = data.get("obstacles") or []
-    if not isinstance(obstacles_data, list):
-        raise SceneError(f"{where}: obstacles must be a list")
     base_dir = path.parent if path else None
-    obstacles = [parse_obstacle(o, f"{where}: obstacles[{i}]", base_dir) for i, o in enumerate(obstacles_data)]
-    names = [o.name for o in obstacles]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise SceneError(f"{where}: duplicate obstacle name(s) {dup}")
+    obstacles = parse_obstacles(data.get("obstacles"), f"{where}: obstacles", base_dir)
     configs = {}
-    cdata = data.get("configurations") or {}
+    cdata = {} if data.get("configurations") is None else data["configurations"]
     if not isinstance(cdata, dict):
-        raise SceneError(f"{where}: configurations must be a mapping of name -> {{joint: value}}")
+        raise SceneError(f"{where}: configurations must be a mapping of name -> {{joint: value}}, "
+                         f"got {excerpt(cdata)}")
     for cname, values in cdata.items():
-        cw = f"{where}: configurations.{cname}"
-        if not isinstance(values, dict):
-            raise SceneError(f"{cw}: expected a mapping joint_name -> radians")
-        try:
-            configs[str(cname)] = model.configuration_from_dict(values, cw)
-        except ValueError as exc:
-            raise SceneError(str(exc)) from None
+        configs[str(cname)] = joint_values(model, values, f"{where}: configurations.{short(cname)}")
     missing = [n for n in ("start", "goal") if n not in configs]
     if missing:
         raise SceneError(f"{where}: configurations must include {' and '.join(missing)}")
