@@ -3,12 +3,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from hand_arm_planning import __version__
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
+from hand_arm_planning.yamlio import excerpt, listing, one_line, short
 
 
 def _system(args):
@@ -54,31 +57,74 @@ def cmd_bench_kernels(args) -> int:
     return 0
 
 
-def _load_configuration(system, value, what):
-    """A scene configuration name, or a JSON file / inline JSON object {joint: radians}."""
-    from pathlib import Path
+def _is_file(path) -> bool:
+    try:
+        return Path(path).is_file()
+    except (OSError, ValueError):  # a name too long for the file system, a NUL byte
+        return False
 
-    text = value
-    if value.endswith(".json") or Path(value).is_file():
-        try:
-            text = Path(value).read_text()
-        except OSError as exc:
-            raise ValueError(f"--{what}: cannot read {value}: {exc}") from None
-    if text.lstrip().startswith("{"):
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"--{what}: not valid JSON: {exc}") from None
-        return system.model.configuration_from_dict(data, what)
-    return system.scene.configuration(value)
+
+def _load_configuration(system, value, what):
+    """A scene configuration name, an inline JSON object {joint: radians} or a JSON file of one."""
+    from hand_arm_planning.robot.scene import joint_values
+    from hand_arm_planning.yamlio import parse_json, read_json
+
+    flag = f"--{what}"
+    if value.lstrip().startswith("{"):  # inline JSON first: it can be longer than a file name may be
+        return joint_values(system.model, parse_json(value, f"{flag} (inline JSON)"), flag)
+    if value in system.scene.configurations:
+        return system.scene.configuration(value)
+    if value.endswith(".json") or _is_file(value):
+        return joint_values(system.model, read_json(value, f"{flag} file"), f"{flag} file {short(value, 200)}")
+    raise ValueError(f"{flag}: {excerpt(value)} is neither a configuration of scene {system.scene.name} "
+                     f"({listing(sorted(system.scene.configurations), 10)}), a JSON file nor an inline JSON "
+                     "object {\"joint_name\": radians, ...}")
+
+
+def check_output_file(value, flag: str) -> Path:
+    """An output file path that can be written: not a directory, no file in the way of its folder.
+
+    Checked before any work, so that a bad --out costs one line and exit 2, not a plan."""
+    out = Path(value)
+    try:
+        if out.is_dir():
+            raise ValueError(f"{flag} {short(value, 200)}: is a directory (give a file name)")
+        _check_folder(out.parent, flag, value)
+        if out.exists() and not os.access(out, os.W_OK):
+            raise ValueError(f"{flag} {short(value, 200)}: not writable")
+    except OSError as exc:
+        raise ValueError(f"{flag} {short(value, 200)}: {exc.strerror or exc}") from None
+    return out
+
+
+def check_output_folder(value, flag: str) -> Path:
+    """An output folder that exists or can be made (no file in its place or in its path)."""
+    out = Path(value)
+    try:
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"{flag} {short(value, 200)}: exists and is not a directory")
+        _check_folder(out, flag, value)
+    except OSError as exc:
+        raise ValueError(f"{flag} {short(value, 200)}: {exc.strerror or exc}") from None
+    return out
+
+
+def _check_folder(folder: Path, flag: str, value) -> None:
+    """The nearest existing ancestor of `folder` must be a writable directory."""
+    probe = folder if str(folder) else Path(".")
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"{flag} {short(value, 200)}: {short(probe, 200)} is a file, not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag} {short(value, 200)}: directory {short(probe, 200)} is not writable")
 
 
 def cmd_plan(args) -> int:
     """Plan from the start to the goal configuration and write the result as JSON."""
-    from pathlib import Path
-
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
 
+    out = check_output_file(args.out, "--out")
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
     start = _load_configuration(system, args.start, "start")
@@ -92,17 +138,25 @@ def cmd_plan(args) -> int:
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     result = planner.plan(start, goal, **overrides)
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(timed_plan_json(system, result), indent=1))
     s = result.stats
     if result.success:
         print(f"success: {s['nodes']} nodes, {s['edges']} edges, sampling {s['sampling_time']:.3f} s, "
               f"total {s['total_time']:.3f} s, path length {s['path_length']:.3f}, "
-              f"{len(result.waypoints)} waypoints, max pointing error {s['max_pointing_error']:.2e} rad -> {out}")
+              f"{len(result.waypoints)} waypoints, max pointing error {s['max_pointing_error']:.2e} rad"
+              f"{_clearance_text(s)} -> {out}")
         return 0
-    print(f"failure ({result.failure_reason}): {result.message} -> {out}", file=sys.stderr)
+    print(f"failure ({result.failure_reason}): {one_line(result.message)} -> {out}", file=sys.stderr)
     return 1
+
+
+def _clearance_text(stats) -> str:
+    """', min clearance 0.0123 m (link <-> obstacle)' when the stats have it, else ''."""
+    if stats.get("min_clearance") is None:
+        return ""
+    pair = " <-> ".join(str(stats[k]) for k in ("min_clearance_link", "min_clearance_obstacle") if stats.get(k))
+    return f", min clearance {stats['min_clearance']:.4f} m" + (f" ({pair})" if pair else "")
 
 
 def timed_plan_json(system, result, velocity_scaling=1.0, acceleration_scaling=1.0):
@@ -125,13 +179,10 @@ def timed_plan_json(system, result, velocity_scaling=1.0, acceleration_scaling=1
 
 def cmd_demo(args) -> int:
     """Plan the paper's two-can task with the constraint; write the trajectory, snapshots and statistics."""
-    from pathlib import Path
-
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.cli.render import render_snapshots
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_folder(args.out, "--out")
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
@@ -140,13 +191,14 @@ def cmd_demo(args) -> int:
     print(f"planning {system.scene.name}: start -> goal with PMD fingers and the palm constraint (seed {seed})")
     result = planner.plan(start, goal, **overrides)
     data = timed_plan_json(system, result)
+    out.mkdir(parents=True, exist_ok=True)
     (out / "trajectory.json").write_text(json.dumps(data, indent=1))
     summary = {"success": result.success, "failure_reason": result.failure_reason, "message": result.message,
                **result.stats, "trajectory_duration": data.get("duration"), "seed": seed,
                "scene": system.scene.name}
     (out / "result.json").write_text(json.dumps(summary, indent=1))
     if not result.success:
-        print(f"failure ({result.failure_reason}): {result.message}", file=sys.stderr)
+        print(f"failure ({result.failure_reason}): {one_line(result.message)}", file=sys.stderr)
         return 1
     times = [p["time_from_start"] for p in data["points"]]
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)
@@ -159,29 +211,47 @@ def cmd_demo(args) -> int:
     return 0
 
 
+MAX_SNAPSHOTS = 100  # render --count
+MAX_RENDER_POINTS = 200_000  # configurations in a trajectory to render
+
+
 def cmd_render(args) -> int:
     """Draw a planned trajectory (the JSON of `plan` or `demo`) as snapshots along the path."""
-    from pathlib import Path
-
     from hand_arm_planning.cli.render import render_snapshots
 
+    from hand_arm_planning.yamlio import numbers, read_json
+
+    if not 1 <= args.count <= MAX_SNAPSHOTS:
+        raise ValueError(f"--count must be in [1, {MAX_SNAPSHOTS}], got {args.count}")
+    check_output_file(args.out, "--out")
+    if args.gif:
+        check_output_file(args.gif, "--gif")
     system = _system(args)
-    try:
-        data = json.loads(Path(args.file).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{args.file}: cannot be read as JSON: {exc}") from None
-    if not isinstance(data, dict) or not data.get("path") and not data.get("waypoints"):
-        raise ValueError(f"{args.file}: no 'path' or 'waypoints' (a failed plan has nothing to draw)")
+    data = read_json(args.file, "trajectory")
+    where = f"trajectory {short(args.file, 200)}"
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a JSON object (the output of plan or demo)")
+    key = "path" if data.get("path") else "waypoints"
+    if not data.get(key):
+        raise ValueError(f"{where}: no 'path' or 'waypoints' (a failed plan has nothing to draw)")
     names = data.get("joint_names", [])
     if names != system.model.joint_names:
-        raise ValueError(f"{args.file}: joint_names do not match the robot's {system.model.joint_names}")
-    path = np.asarray(data.get("path") or data["waypoints"], float)
-    render_snapshots(system, path, args.out, data.get("target_point"), count=args.count)
+        raise ValueError(f"{where}: joint_names {excerpt(names)} do not match the robot's "
+                         f"{listing(system.model.joint_names, 3)}")
+    rows = data[key]
+    if not isinstance(rows, list) or len(rows) > MAX_RENDER_POINTS:
+        raise ValueError(f"{where}: '{key}' must be a list of at most {MAX_RENDER_POINTS:,} configurations")
+    dof = system.model.dof
+    path = np.array([numbers(r, f"{where}: {key}[{i}]", dof) for i, r in enumerate(rows)]).reshape(-1, dof)
+    target = data.get("target_point")
+    if target is not None:
+        target = numbers(target, f"{where}: target_point", 3)
+    render_snapshots(system, path, args.out, target, count=args.count)
     print(f"wrote {args.out}")
     if args.gif:
         from hand_arm_planning.cli.render import render_animation
 
-        render_animation(system, path, args.gif, data.get("target_point"))
+        render_animation(system, path, args.gif, target)
         print(f"wrote {args.gif}")
     return 0
 
@@ -197,8 +267,6 @@ def cmd_bench_plan(args) -> int:
 
 def cmd_bench_table2(args) -> int:
     from hand_arm_planning.cli.bench import table2
-
-    from pathlib import Path
 
     table2(args.out, runs=args.runs, max_time=args.max_time, scene=args.scene, use_ompl=not args.no_ompl)
     print((Path(args.out) / "table2.md").read_text())
@@ -300,12 +368,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run one command; a bad file or argument gives one line `error: ...` and exit 2."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except ValueError as exc:  # every input check raises ValueError naming the file and field
+        print(f"error: {one_line(exc, 1000)}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file that vanished or cannot be written after the checks
+        name = f" {short(exc.filename, 200)}" if getattr(exc, "filename", None) else ""
+        print(f"error:{name} {exc.strerror or one_line(exc, 1000)}", file=sys.stderr)
         return 2
 
 
