@@ -123,6 +123,7 @@ def _check_folder(folder: Path, flag: str, value) -> None:
 def cmd_plan(args) -> int:
     """Plan from the start to the goal configuration and write the result as JSON."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+    from hand_arm_planning.method.timed_plan import plan_and_time
 
     out = check_output_file(args.out, "--out")
     system = _system(args)
@@ -137,17 +138,18 @@ def cmd_plan(args) -> int:
     for key in ("seed", "max_time", "pmd_file", "cloudsize", "k_neighbors"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
-    result = planner.plan(start, goal, **overrides)
+    timed = plan_and_time(planner, start, goal, **overrides)
+    result = timed.result
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(timed_plan_json(system, result), indent=1))
+    out.write_text(json.dumps(timed.to_json_dict(), indent=1))
     s = result.stats
-    if result.success:
+    if timed.success:
         print(f"success: {s['nodes']} nodes, {s['edges']} edges, sampling {s['sampling_time']:.3f} s, "
               f"total {s['total_time']:.3f} s, path length {s['path_length']:.3f}, "
               f"{len(result.waypoints)} waypoints, max pointing error {s['max_pointing_error']:.2e} rad"
               f"{_clearance_text(s)} -> {out}")
         return 0
-    print(f"failure ({result.failure_reason}): {one_line(result.message)} -> {out}", file=sys.stderr)
+    print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)} -> {out}", file=sys.stderr)
     return 1
 
 
@@ -159,27 +161,10 @@ def _clearance_text(stats) -> str:
     return f", min clearance {stats['min_clearance']:.4f} m" + (f" ({pair})" if pair else "")
 
 
-def timed_plan_json(system, result, velocity_scaling=1.0, acceleration_scaling=1.0):
-    """The plan's JSON with the timed `points` (the same data as the ROS message)."""
-    from hand_arm_planning.trajectory import default_acceleration_limits, time_parameterize
-
-    data = result.to_json_dict()
-    if result.success:
-        traj = time_parameterize(result.path, system.model.velocity_limits,
-                                 default_acceleration_limits(system.model), velocity_scaling,
-                                 acceleration_scaling, joint_names=system.model.joint_names)
-        timed = traj.to_json_dict()
-        data["points"] = timed["points"]
-        data["duration"] = timed["duration"]
-        data["timing_method"] = timed["method"]
-    else:
-        data["points"] = []
-    return data
-
-
 def cmd_demo(args) -> int:
     """Plan the paper's two-can task with the constraint; write the trajectory, snapshots and statistics."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+    from hand_arm_planning.method.timed_plan import plan_and_time
     from hand_arm_planning.cli.render import render_snapshots
 
     out = check_output_folder(args.out, "--out")
@@ -189,16 +174,16 @@ def cmd_demo(args) -> int:
     overrides = {k: v for k, v in (("seed", args.seed), ("max_time", args.max_time)) if v is not None}
     seed = overrides.get("seed", planner.config.seed)
     print(f"planning {system.scene.name}: start -> goal with PMD fingers and the palm constraint (seed {seed})")
-    result = planner.plan(start, goal, **overrides)
-    data = timed_plan_json(system, result)
+    timed = plan_and_time(planner, start, goal, **overrides)
+    result, data = timed.result, timed.to_json_dict()
     out.mkdir(parents=True, exist_ok=True)
     (out / "trajectory.json").write_text(json.dumps(data, indent=1))
     summary = {"success": result.success, "failure_reason": result.failure_reason, "message": result.message,
                **result.stats, "trajectory_duration": data.get("duration"), "seed": seed,
                "scene": system.scene.name}
     (out / "result.json").write_text(json.dumps(summary, indent=1))
-    if not result.success:
-        print(f"failure ({result.failure_reason}): {one_line(result.message)}", file=sys.stderr)
+    if not timed.success:
+        print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)}", file=sys.stderr)
         return 1
     times = [p["time_from_start"] for p in data["points"]]
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)
