@@ -101,7 +101,7 @@ def test_validate_caches_its_answer(system, setup):
     c, start, goal = setup
     lp = _local(system, c)
     edge = lp.interpolate(start, goal)
-    assert edge.geometry_poses is None  # not kept unless asked
+    assert edge.link_poses is None  # not kept unless asked
     checks = lp.collision_checks
     ok = lp.validate(edge)
     assert edge.status == ("valid" if ok else "invalid")

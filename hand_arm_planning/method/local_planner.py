@@ -1,4 +1,4 @@
-"""Local planners (the paper's LOCALPLAN) for the hand-arm system, and edge densification.
+"""Local planners (the paper's LOCALPLAN) for the hand-arm system: densified, certified edges.
 
 Two ways to move between two configurations:
 - on the constraint: the palm is interpolated linearly in (x, y, z, alpha), the fingers
@@ -9,14 +9,22 @@ Two ways to move between two configurations:
 - in joint space: linear interpolation of all 19 joints (edges to the start, which is not
   on the constraint, and every edge of the unconstrained baseline).
 Edges are densified (`CollisionChecker.densify`) so that no collision primitive moves more
-than `resolution` metres between consecutive checked configurations, and checked
-coarse-to-fine (bisection order) so that collisions are found early.
+than `resolution` metres between consecutive configurations. The motion between two
+consecutive configurations is the straight joint-space segment (what a controller
+interpolating the trajectory linearly executes); an edge is valid only when every segment
+is certified to keep the safety margins (`robot.edges`: distance queries at the points and
+a bound on how far any point of each link moves along the segment, conservative
+advancement). A segment that cannot be certified is bisected: the midpoint of its
+interpolation (on the constraint for constrained edges) is inserted, until it is certified
+or a point violates a margin. Points are checked coarse-to-fine (bisection order) so that
+an edge through an obstacle is refuted early.
 
 The work is split for lazy planners: `interpolate(a, b)` builds the densified Edge without
 any collision check (None when the interpolation itself fails: IK branch change, a joint
-jump, joint limits), `validate(edge)` checks it once and caches the answer in
-`edge.status`, `validate_many(edges)` checks many edges in one batch (one forward
-kinematics and one collision call per stage for all of them), and `connect(a, b)` is both.
+jump, joint limits), `validate(edge)` certifies it once and caches the answer in
+`edge.status` (its points gain the bisection midpoints), `validate_many(edges)` does many
+edges in one batch (one forward kinematics and one distance query per stage for all of
+them), and `connect(a, b)` is both.
 """
 from __future__ import annotations
 
@@ -26,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.robot.edges import EdgeCertifier, Margins
 from hand_arm_planning.robot.ik import tx90_ik_branches
 from hand_arm_planning.robot.system import HandArmSystem
 
@@ -39,9 +48,14 @@ class Edge:
     cost: float
     constrained: bool
     status: str = "unchecked"  # 'unchecked' | 'valid' | 'invalid' (set by validate)
-    # The points' geometry poses, kept from the densification only until the edge is
-    # validated (connect uses them; lazy planners do not keep them: memory).
-    geometry_poses: np.ndarray | None = field(default=None, repr=False, compare=False)
+    # The points' link poses, kept from the densification only until the edge is validated
+    # (connect uses them; lazy planners do not keep them: memory).
+    link_poses: np.ndarray | None = field(default=None, repr=False, compare=False)
+    # Interpolation parameter of each point (0 at the first node, 1 at the second) and
+    # refine(t (k,), left (k, dof), right (k, dof)) -> (k, dof) configurations at t or None:
+    # how validation inserts bisection midpoints.
+    params: np.ndarray | None = field(default=None, repr=False, compare=False)
+    refine: object = field(default=None, repr=False, compare=False)
 
     def oriented(self, q_from: np.ndarray) -> np.ndarray:
         """The points in the direction that starts at q_from."""
@@ -73,7 +87,7 @@ class HandArmLocalPlanner:
 
     def __init__(self, system: HandArmSystem, constraint: PalmConstraint | None,
                  resolution: float = 0.005, max_joint_step: float = 0.2, hand_weight: float = 0.5,
-                 max_points: int = 4000):
+                 max_points: int = 4000, margins: Margins | None = None):
         self.system = system
         self.checker = system.checker
         self.constraint = constraint
@@ -82,7 +96,10 @@ class HandArmLocalPlanner:
         self.max_points = int(max_points)
         self.weights = np.ones(system.model.dof)
         self.weights[system.hand_index] = hand_weight
-        self.collision_checks = 0  # configurations checked for collision
+        # The margins kept along every edge (None: no padding, contact-free only).
+        self.certifier = EdgeCertifier(self.checker, margins)
+        self.margins = self.certifier.margins
+        self.collision_checks = 0  # configurations whose clearance was queried
         self.local_plans = 0  # interpolations attempted
         self.validations = 0  # edges validated (not counting cached answers)
 
@@ -132,6 +149,29 @@ class HandArmLocalPlanner:
         q[0], q[-1] = a.q, b.q
         return q
 
+    def constrained_midpoints(self, a, b, t, left, right) -> np.ndarray | None:
+        """Configurations on the constraint at parameters t (k,) of the edge a-b, on the arm
+        branch of their neighbours `left` and `right` (k, dof); None if one is off it."""
+        sys_, c = self.system, self.constraint
+        pa, pb = a.palm, b.palm
+        xyz = pa[:3] + t[:, None] * (pb[:3] - pa[:3])
+        alpha = pa[3] + t * _wrap(pb[3] - pa[3])
+        palms = c.palm_pose_on_constraint(xyz, alpha)
+        q = a.q + t[:, None] * (b.q - a.q)
+        arm = sys_.arm_index
+        branches, reach = tx90_ik_branches(sys_.flange_poses(palms))  # (k, 8, 6), (k, 8)
+        lo = left[:, None, arm] + _wrap(branches - left[:, None, arm])
+        step = np.maximum(np.abs(lo - left[:, None, arm]).max(axis=2), np.abs(lo - right[:, None, arm]).max(axis=2))
+        step[~reach] = np.inf
+        bi = np.argmin(step, axis=1)
+        best = step[np.arange(len(t)), bi]
+        if np.any(best > self.max_joint_step):
+            return None
+        q[:, arm] = lo[np.arange(len(t)), bi]
+        if not np.all(self.system.model.within_limits(q)):
+            return None
+        return q
+
     def _points(self, a, b, constrained: bool, n: int):
         return self.constrained_points(a, b, n) if constrained else self.joint_space_points(a.q, b.q, n)
 
@@ -144,71 +184,188 @@ class HandArmLocalPlanner:
         'unchecked'); None when the interpolation fails (IK branch change, a joint jump,
         more than max_points steps, or a configuration outside the joint limits).
 
-        keep_poses: keep the points' geometry poses on the edge for its validation (saves one
+        keep_poses: keep the points' link poses on the edge for its validation (saves one
         forward kinematics; `connect` does it, lazy planners should not: memory)."""
         self.local_plans += 1
         constrained = self.is_constrained(a, b)
         dense = self.checker.densify(lambda n: self._points(a, b, constrained, n), a.q, b.q,
-                                     self.resolution, self.max_points)
+                                     self.resolution, self.max_points, with_link_poses=True)
         if dense is None:
             return None
-        q, gp = dense
+        q, _, lp = dense
         if len(q) > 2 and not np.all(self.system.model.within_limits(q[1:-1])):
             return None
-        return Edge(q, self.path_cost(q), constrained, geometry_poses=gp if keep_poses else None)
+        if constrained:
+            def refine(t, left, right):
+                return self.constrained_midpoints(a, b, t, left, right)
+        else:
+            def refine(t, left, right):
+                return 0.5 * (left + right)  # the midpoint of a straight segment is on it
+        return Edge(q, self.path_cost(q), constrained, link_poses=lp if keep_poses else None,
+                    params=np.linspace(0.0, 1.0, len(q)), refine=refine)
 
     # ---------------------------------------------------------------- validation
+    def configurations_clear(self, q) -> np.ndarray:
+        """(N,) True where configurations keep every margin and are free of self-collision
+        (what every node must satisfy; joint limits not checked here)."""
+        q = np.atleast_2d(np.asarray(q, float))
+        if len(q) == 0:
+            return np.zeros(0, bool)
+        return self.certifier.points_ok(q)
+
     def validate(self, edge: Edge) -> bool:
-        """Collision check of an edge's inner points; the answer is cached in edge.status."""
+        """Certify an edge (see the module docstring); the answer is cached in edge.status."""
         return self.validate_many([edge])[0]
 
     def validate_many(self, edges) -> list[bool]:
-        """validate() of many edges at once: the coarse eighth of every edge's points (in
-        bisection order) in one forward kinematics and one collision call, then the rest of
-        the edges that survived in one more. Cached answers are reused."""
+        """validate() of many edges at once. Stage 1: the coarse eighth of every edge's inner
+        points (in bisection order), one forward kinematics and one distance query for all;
+        an edge with a point inside a margin is refuted. Stage 2: every other point of the
+        survivors, then the segment test; segments that fail are bisected in rounds (all
+        edges' midpoints of a round in one batch). Cached answers are reused."""
         todo = []
         for e in edges:
             if e.status not in EDGE_STATUSES:
                 raise ValueError(f"edge status must be one of {EDGE_STATUSES}, got {e.status!r}")
             if e.status == "unchecked":
-                if len(e.points) <= 2:
-                    e.status = "valid"  # no inner point: the endpoints are nodes, checked already
-                    e.geometry_poses = None
-                else:
-                    todo.append(e)
+                todo.append(e)
         self.validations += len(todo)
-        orders = [bisection_order(len(e.points) - 2) + 1 for e in todo]  # indices into e.points
-        stages = [[o[:max(1, len(o) // 8)] for o in orders], [o[max(1, len(o) // 8):] for o in orders]]
-        alive = list(range(len(todo)))
-        for stage in stages:
-            alive = [i for i in alive if len(stage[i])]
-            if not alive:
-                break
-            q = np.concatenate([todo[i].points[stage[i]] for i in alive])
-            if all(todo[i].geometry_poses is not None for i in alive):
-                gp = np.concatenate([todo[i].geometry_poses[stage[i]] for i in alive])
-            else:
-                gp = None
-            self.collision_checks += len(q)
-            hit = self.checker.in_collision(q, geometry_poses=gp)
-            bounds = np.cumsum([0] + [len(stage[i]) for i in alive])
-            survivors = []
-            for i, lo, hi in zip(alive, bounds[:-1], bounds[1:]):
-                if np.any(hit[lo:hi]):
-                    todo[i].status = "invalid"
-                else:
-                    survivors.append(i)
-            alive = survivors
-        for e in todo:
-            if e.status == "unchecked":
-                e.status = "valid"
-            e.geometry_poses = None
+        if todo:
+            self._certify(todo)
         return [e.status == "valid" for e in edges]
+
+    def _certify(self, todo):
+        cert, checker = self.certifier, self.checker
+        # One FK and one step bound over all points of all edges.
+        sizes = [len(e.points) for e in todo]
+        offs = np.concatenate([[0], np.cumsum(sizes)])
+        q = np.concatenate([e.points for e in todo])
+        if all(e.link_poses is not None for e in todo):
+            lp = np.concatenate([e.link_poses for e in todo])
+        else:
+            lp = checker.link_poses(q)
+        gp = checker.geometry_poses_from_links(lp)
+        lam_env, lam_self = cert.bound.bounds(q, lp, gp)
+        inside = np.ones(len(q) - 1, bool)
+        inside[offs[1:-1] - 1] = False  # steps from one edge's last point to the next's first
+        cut_env, cut_self = cert.cutoffs(lam_env, lam_self, inside)
+        env = np.full(gp.shape[:2], np.nan)
+        slf = np.full((len(q), len(cert.pairs)), np.nan)
+        # Stage 1: coarse inner points.
+        coarse = []
+        for i, e in enumerate(todo):
+            order = bisection_order(sizes[i] - 2) + 1
+            coarse.append(offs[i] + order[:max(1, len(order) // 8)] if len(order) else np.zeros(0, int))
+        alive = np.ones(len(todo), bool)
+        done = np.zeros(len(q), bool)
+        none = [np.zeros(0, int)]
+        for stage in (np.concatenate(coarse + none), None):
+            if stage is None:  # Stage 2: every other point of the survivors, endpoints included
+                stage = np.concatenate([np.arange(offs[i], offs[i + 1]) for i in range(len(todo)) if alive[i]] + none)
+                stage = stage[~done[stage]]
+            if len(stage) == 0:
+                continue
+            done[stage] = True
+            self.collision_checks += len(stage)
+            env[stage], slf[stage] = cert.values(gp[stage], cut_env[stage], cut_self[stage])
+            bad = ~(np.all(env[stage] > 0, axis=1) & np.all(slf[stage] > 0, axis=1))
+            if np.any(bad):
+                owner = np.searchsorted(offs, stage[bad], side="right") - 1
+                alive[owner] = False
+        for i, e in enumerate(todo):
+            e.link_poses = None
+            if not alive[i]:
+                e.status = "invalid"
+        live = [i for i in range(len(todo)) if alive[i]]
+        states = [_EdgeState(todo[i], q[offs[i]:offs[i + 1]], lp[offs[i]:offs[i + 1]], gp[offs[i]:offs[i + 1]],
+                             env[offs[i]:offs[i + 1]], slf[offs[i]:offs[i + 1]],
+                             lam_env[offs[i]:offs[i + 1] - 1], lam_self[offs[i]:offs[i + 1] - 1]) for i in live]
+        self._bisect(states)
+
+    def _bisect(self, states):
+        """Certify the segments of the edges; bisect those that fail, in batched rounds."""
+        cert, checker = self.certifier, self.checker
+        while states:
+            work, still = [], []
+            for st in states:
+                bad = np.nonzero(~(np.all(st.lam_env < st.env[:-1] + st.env[1:], axis=1)
+                                   & np.all(st.lam_self < st.slf[:-1] + st.slf[1:], axis=1)))[0]
+                if len(bad) == 0:
+                    st.edge.status = "valid"
+                    st.edge.points, st.edge.params = st.q, st.t
+                elif len(st.q) + len(bad) > self.max_points:
+                    st.edge.status = "invalid"
+                else:
+                    tm = 0.5 * (st.t[bad] + st.t[bad + 1])
+                    qm = st.edge.refine(tm, st.q[bad], st.q[bad + 1])
+                    if qm is None:
+                        st.edge.status = "invalid"
+                    else:
+                        work.append((st, bad, tm, qm))
+            if not work:
+                return
+            # One FK for all midpoints; the bounds of the two halves of each bisected segment.
+            qm = np.concatenate([w[3] for w in work])
+            lpm = checker.link_poses(qm)
+            gpm = checker.geometry_poses_from_links(lpm)
+            left = np.concatenate([w[0].q[w[1]] for w in work])
+            right = np.concatenate([w[0].q[w[1] + 1] for w in work])
+            lp_l = np.concatenate([w[0].lp[w[1]] for w in work])
+            lp_r = np.concatenate([w[0].lp[w[1] + 1] for w in work])
+            gp_l = np.concatenate([w[0].gp[w[1]] for w in work])
+            gp_r = np.concatenate([w[0].gp[w[1] + 1] for w in work])
+            trip = lambda a, b, c: np.stack([a, b, c], axis=1).reshape((-1,) + a.shape[1:])
+            qs3, lp3, gp3 = trip(left, qm, right), trip(lp_l, lpm, lp_r), trip(gp_l, gpm, gp_r)
+            k = len(qm)
+            # Steps left-mid, mid-right, right-(next left): the third of each triple is dropped.
+            le3, ls3 = cert.bound.bounds(qs3, lp3, gp3)
+            le3 = np.concatenate([le3, np.zeros((1,) + le3.shape[1:])]).reshape(k, 3, -1)[:, :2]
+            ls3 = np.concatenate([ls3, np.zeros((1,) + ls3.shape[1:])]).reshape(k, 3, -1)[:, :2]
+            cut_e = np.maximum(le3[:, 0], le3[:, 1]) * (1 + 1e-9) + 1e-9
+            cut_s = np.maximum(ls3[:, 0], ls3[:, 1]) * (1 + 1e-9) + 1e-9
+            self.collision_checks += k
+            em, sm = cert.values(gpm, cut_e, cut_s)
+            pos, nxt = 0, []
+            for st, bad, tm, _ in work:
+                n = len(bad)
+                e_m, s_m = em[pos:pos + n], sm[pos:pos + n]
+                if not (np.all(e_m > 0) and np.all(s_m > 0)):
+                    st.edge.status = "invalid"
+                else:
+                    st.insert(bad, tm, qm[pos:pos + n], lpm[pos:pos + n], gpm[pos:pos + n], e_m, s_m,
+                              le3[pos:pos + n], ls3[pos:pos + n])
+                    nxt.append(st)
+                pos += n
+            states = nxt
 
     # ---------------------------------------------------------------- the local planner
     def connect(self, a, b) -> Edge | None:
-        """LOCALPLAN(a, b): the edge if the motion is valid, else None."""
+        """LOCALPLAN(a, b): the edge if the motion is certified, else None."""
         edge = self.interpolate(a, b, keep_poses=True)
         if edge is None or not self.validate(edge):
             return None
         return edge
+
+
+class _EdgeState:
+    """An edge under certification: its points with their poses, values and step bounds."""
+
+    def __init__(self, edge, q, lp, gp, env, slf, lam_env, lam_self):
+        self.edge, self.q, self.lp, self.gp = edge, q, lp, gp
+        self.env, self.slf, self.lam_env, self.lam_self = env, slf, lam_env, lam_self
+        self.t = edge.params if edge.params is not None else np.linspace(0.0, 1.0, len(q))
+
+    def insert(self, bad, tm, qm, lpm, gpm, em, sm, lam_e, lam_s):
+        """Insert midpoints after the points `bad`; lam_*: (k, 2, .) bounds of both halves."""
+        at = bad + 1
+        self.q = np.insert(self.q, at, qm, axis=0)
+        self.lp = np.insert(self.lp, at, lpm, axis=0)
+        self.gp = np.insert(self.gp, at, gpm, axis=0)
+        self.env = np.insert(self.env, at, em, axis=0)
+        self.slf = np.insert(self.slf, at, sm, axis=0)
+        self.t = np.insert(self.t, at, tm)
+        # Step `bad` becomes two: replace it by its first half and insert the second.
+        lam_env, lam_self = self.lam_env.copy(), self.lam_self.copy()
+        lam_env[bad], lam_self[bad] = lam_e[:, 0], lam_s[:, 0]
+        self.lam_env = np.insert(lam_env, at, lam_e[:, 1], axis=0)
+        self.lam_self = np.insert(lam_self, at, lam_s[:, 1], axis=0)

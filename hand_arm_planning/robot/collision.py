@@ -36,6 +36,15 @@ class CollisionPair:
         return f"{self.first} <-> {self.second}"
 
 
+@dataclass(frozen=True)
+class ClearanceResult:
+    """Per configuration: the minimum distance [m] between the robot and what was asked for
+    (0 in contact), and the pair where it occurs (robot link, obstacle or link name)."""
+    distance: np.ndarray  # (N,)
+    link: list  # (N,) robot link names
+    other: list  # (N,) obstacle names (environment) or link names (self-collision)
+
+
 def _fcl_geometry(kind, size, mesh_file=None, scale=(1, 1, 1)):
     if kind == "box":
         return fcl.Box(*size)
@@ -104,6 +113,32 @@ def obb_overlap(ca, ra, ha, cb, rb, hb, eps=1e-9):
             rb_ = hb[:, j1] * absr[:, i, j2] + hb[:, j2] * absr[:, i, j1]
             sep |= proj > ra_ + rb_
     return ~sep
+
+
+def obb_distance_lower_bound(ca, ra, ha, cb, rb, hb, eps=1e-9):
+    """A lower bound of the distance between oriented boxes, batched over M pairs (same
+    arguments as obb_overlap): the largest gap between the boxes' projections on the 15
+    separating axes (a projection on a unit axis never lengthens a distance), 0 where no
+    axis separates them."""
+    rot = np.einsum("mji,mjk->mik", ra, rb)
+    t = np.einsum("mji,mj->mi", ra, cb - ca)
+    absr = np.abs(rot) + eps
+    gap = (np.abs(t) - ha - np.einsum("mij,mj->mi", absr, hb)).max(axis=1)
+    tb = np.einsum("mji,mj->mi", rot, t)
+    gap = np.maximum(gap, (np.abs(tb) - np.einsum("mji,mj->mi", absr, ha) - hb).max(axis=1))
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            norm = np.sqrt(np.clip(1.0 - rot[:, i, j] ** 2, 0.0, None))  # |a_i x b_j|
+            proj = np.abs(t[:, i2] * rot[:, i1, j] - t[:, i1] * rot[:, i2, j])
+            ra_ = ha[:, i1] * absr[:, i2, j] + ha[:, i2] * absr[:, i1, j]
+            rb_ = hb[:, j1] * absr[:, i, j2] + hb[:, j2] * absr[:, i, j1]
+            ok = norm > 1e-6  # (nearly) parallel axes: the face axes cover them
+            g = np.full(len(t), -np.inf)
+            g[ok] = (proj[ok] - ra_[ok] - rb_[ok]) / norm[ok]
+            gap = np.maximum(gap, g)
+    return np.clip(gap, 0.0, None)
 
 
 def load_allowed_pairs(path) -> list[tuple[str, str]]:
@@ -192,6 +227,7 @@ class CollisionChecker:
         self._obs_half = np.array(halves).reshape(-1, 3)
         self._obs_radius = np.linalg.norm(self._obs_half, axis=1)
         self._request = fcl.CollisionRequest()
+        self._distance_request = fcl.DistanceRequest()
         # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
         # node can check a goal while its planning thread checks edges.
         self._fcl_lock = threading.Lock()
@@ -217,6 +253,14 @@ class CollisionChecker:
         """(N, G, 4, 4) world poses of the collision boxes."""
         poses = self.model.fk(np.atleast_2d(q), self.base)
         return poses[:, self._geom_link] @ self._geom_box_origin
+
+    def link_poses(self, q) -> np.ndarray:
+        """(N, L, 4, 4) world poses of every link (the model's FK in the scene's base frame)."""
+        return self.model.fk(np.atleast_2d(q), self.base)
+
+    def geometry_poses_from_links(self, link_poses) -> np.ndarray:
+        """geometry_poses from the (N, L, 4, 4) result of link_poses (saves a second FK)."""
+        return link_poses[:, self._geom_link] @ self._geom_box_origin
 
     def _candidates(self, gp, categories):
         """Pairs that pass the sphere and box tests: list of (config, kind, a, b) arrays."""
@@ -325,6 +369,12 @@ class CollisionChecker:
         return self._geom_half.copy()
 
     @property
+    def geometry_radius(self) -> np.ndarray:
+        """(G,) circumradius of each primitive's box: no point of the primitive is farther
+        from the box centre (the position part of `geometry_poses`)."""
+        return self._geom_radius.copy()
+
+    @property
     def geometry_is_hand(self) -> np.ndarray:
         """(G,) True for the hand's primitives."""
         return self._geom_is_hand.copy()
@@ -344,13 +394,15 @@ class CollisionChecker:
         cos = np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
         return (dc + np.arccos(cos) * self._geom_radius).max(axis=1)
 
-    def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000):
+    def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000,
+                with_link_poses: bool = False):
         """Subdivide an interpolation until no primitive moves more than `resolution` per step.
 
         points(n) -> (n+1, dof) configurations from q_from to q_to, or None when the
         interpolation itself fails. The first step count comes from the endpoints'
-        displacement, then it is refined. Returns (q, geometry_poses) or None (interpolation
-        failed, or more than max_points steps would be needed)."""
+        displacement, then it is refined. Returns (q, geometry_poses), or (q, geometry_poses,
+        link_poses) with with_link_poses, or None (interpolation failed, or more than
+        max_points steps would be needed)."""
         resolution = float(resolution)
         ends = self.displacement_bound(np.stack([q_from, q_to]))
         n = max(2, int(np.ceil(1.5 * float(ends.max()) / resolution)))
@@ -360,11 +412,180 @@ class CollisionChecker:
             q = points(n)
             if q is None:
                 return None
-            gp = self.geometry_poses(q)
+            lp = self.link_poses(q)
+            gp = self.geometry_poses_from_links(lp)
             disp = float(self.displacement_bound(geometry_poses=gp).max())
             if disp <= resolution:
-                return q, gp
+                return (q, gp, lp) if with_link_poses else (q, gp)
             n = int(np.ceil(n * disp / resolution * 1.1)) + 1
+
+    # ------------------------------------------------------------------ distances
+    # Distances are lower-bounded in numpy first (bounding spheres, then the separating-axis
+    # gap of the culling boxes, which contain the primitives) and computed exactly with
+    # python-fcl only where the bound does not settle the question asked (`cutoff`).
+    DISTANCE_TOLERANCE = 1e-6  # m; subtracted from fcl's distances (GJK round-off)
+
+    @property
+    def self_pairs(self) -> list[tuple[str, str, str]]:
+        """The checked robot-robot pairs: (link_a, link_b, category), in the order of the
+        self-pair axis of `geometry_clearance`."""
+        return [(self._geom_names[a], self._geom_names[b], str(c))
+                for a, b, c in zip(self._self_i, self._self_j, self._self_cat)]
+
+    def self_pair_indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(P,) geometry indices of both primitives of each checked self pair."""
+        return self._self_i.copy(), self._self_j.copy()
+
+    def _fcl_distance(self, pa, oa, ob) -> float:
+        oa.setTransform(fcl.Transform(pa[:3, :3], pa[:3, 3]))
+        d = fcl.distance(oa, ob, self._distance_request, fcl.DistanceResult())
+        return max(0.0, d - self.DISTANCE_TOLERANCE) if d > 0 else 0.0
+
+    def _env_distance(self, gp, k, g, o) -> float:
+        with self._fcl_lock:
+            return self._fcl_distance(gp[k, g] @ self._box_to_fcl[g], self._geom_fcl[g], self._obs_fcl[o])
+
+    def _self_distance(self, gp, k, a, b) -> float:
+        with self._fcl_lock:
+            pb = gp[k, b] @ self._box_to_fcl[b]
+            self._geom_fcl[b].setTransform(fcl.Transform(pb[:3, :3], pb[:3, 3]))
+            return self._fcl_distance(gp[k, a] @ self._box_to_fcl[a], self._geom_fcl[a], self._geom_fcl[b])
+
+    def _env_lower_bounds(self, gp, pad, cutoff, exact=True):
+        """(N, G, O) lower bounds of distance - pad, exact (fcl) wherever the bound is below
+        cutoff (N, G) (exact=False: box bounds there, no fcl); +inf where pad = +inf."""
+        n, g_count, o_count = gp.shape[0], gp.shape[1], len(self._obs_fcl)
+        out = np.full((n, g_count, o_count), np.inf)
+        if o_count == 0 or n == 0:
+            return out
+        centres, rots = gp[..., :3, 3], gp[..., :3, :3]
+        active = np.isfinite(pad)
+        sph = (np.linalg.norm(centres[:, :, None, :] - self._obs_centre[None, None], axis=-1)
+               - self._geom_radius[None, :, None] - self._obs_radius[None, None, :])
+        val = np.where(active[None], np.maximum(sph, 0.0) - pad[None], np.inf)
+        k, g, o = np.nonzero(val < cutoff[:, :, None])
+        if len(k):
+            box = obb_distance_lower_bound(centres[k, g], rots[k, g], self._geom_half[g],
+                                           self._obs_centre[o], self._obs_rot[o], self._obs_half[o])
+            val[k, g, o] = np.maximum(val[k, g, o], box - pad[g, o])
+            near = (val[k, g, o] < cutoff[k, g]) & exact
+            for kk, gg, oo in zip(k[near], g[near], o[near]):
+                val[kk, gg, oo] = self._env_distance(gp, kk, gg, oo) - pad[gg, oo]
+        return val
+
+    def _self_lower_bounds(self, gp, pairs, cutoff, exact=True):
+        """(N, P') lower bounds of the distance of the self pairs `pairs` (indices into the
+        checked pairs), exact wherever the bound is below cutoff (N, P') (exact=False: box
+        bounds there, no fcl)."""
+        a, b = self._self_i[pairs], self._self_j[pairs]
+        centres, rots = gp[..., :3, 3], gp[..., :3, :3]
+        val = np.maximum(np.linalg.norm(centres[:, a] - centres[:, b], axis=-1)
+                         - self._geom_radius[a] - self._geom_radius[b], 0.0)
+        k, p = np.nonzero(val < cutoff)
+        if len(k):
+            box = obb_distance_lower_bound(centres[k, a[p]], rots[k, a[p]], self._geom_half[a[p]],
+                                           centres[k, b[p]], rots[k, b[p]], self._geom_half[b[p]])
+            val[k, p] = np.maximum(val[k, p], box)
+            near = (val[k, p] < cutoff[k, p]) & exact
+            for kk, pp in zip(k[near], p[near]):
+                val[kk, pp] = self._self_distance(gp, kk, a[pp], b[pp])
+        return val
+
+    def padding_matrix(self, padding=0.0, exclude_obstacles=()) -> np.ndarray:
+        """(G, O) margin of each robot primitive against each obstacle: `padding` (a number,
+        or a (G, O) array), +inf (not checked) for the obstacles named in exclude_obstacles."""
+        pad = np.broadcast_to(np.asarray(padding, float), (len(self._geom_names), len(self._obs_fcl))).copy()
+        for name in exclude_obstacles:
+            if name not in self.obstacle_names:
+                raise ValueError(f"unknown obstacle {name!r}; the scene's obstacles are {self.obstacle_names}")
+            pad[:, self.obstacle_names.index(name)] = np.inf
+        return pad
+
+    def geometry_clearance(self, q=None, padding=0.0, cutoff=np.inf, geometry_poses=None):
+        """Per configuration and primitive, the clearance to the environment minus the margin.
+
+        q (N, dof) or geometry_poses (N, G, 4, 4); padding: a number or (G, O) margins
+        (`padding_matrix`; +inf: obstacle not checked); cutoff: a number or (N, G): where
+        the value is below it, it is exact, elsewhere it is a lower bound >= cutoff (so
+        callers asking "is it at least c?" pay fcl only near c).
+
+        Returns (clearance (N, G), index of the nearest obstacle (N, G))."""
+        gp = self.geometry_poses(q) if geometry_poses is None else geometry_poses
+        n, g_count = gp.shape[:2]
+        pad = padding if np.ndim(padding) == 2 else self.padding_matrix(padding)
+        cut = np.broadcast_to(np.asarray(cutoff, float), (n, g_count))
+        vals = self._env_lower_bounds(gp, pad, cut)
+        if vals.shape[2]:
+            nearest = np.argmin(vals, axis=2)
+            env = np.take_along_axis(vals, nearest[..., None], axis=2)[..., 0]
+        else:
+            nearest, env = np.zeros((n, g_count), int), np.full((n, g_count), np.inf)
+        return env, nearest
+
+    def self_clearance(self, q=None, pairs=None, cutoff=np.inf, geometry_poses=None) -> np.ndarray:
+        """(N, P') distances of the checked self pairs `pairs` (default: all), exact where
+        below cutoff (a number or (N, P')), else lower bounds >= cutoff."""
+        gp = self.geometry_poses(q) if geometry_poses is None else geometry_poses
+        pairs = np.arange(len(self._self_i)) if pairs is None else np.asarray(pairs, int)
+        cut = np.broadcast_to(np.asarray(cutoff, float), (gp.shape[0], len(pairs)))
+        return self._self_lower_bounds(gp, pairs, cut)
+
+    def point_distances(self, point) -> np.ndarray:
+        """(O,) distance of a world point to each obstacle (0 inside it)."""
+        probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform(np.eye(3), np.asarray(point, float)))
+        with self._fcl_lock:
+            d = [fcl.distance(probe, o, self._distance_request, fcl.DistanceResult()) for o in self._obs_fcl]
+        return np.maximum(np.array(d, float), 0.0)
+
+    def clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=()) -> ClearanceResult:
+        """The exact minimum distance of each configuration (N, dof) (or one (dof,)) to the
+        environment (but the obstacles named in exclude_obstacles) and/or between the robot's
+        own checked pairs of the given categories, with the pair where it occurs (0: contact;
+        +inf and '' when nothing is checked). exclude_links: robot links left out of the
+        environment part (e.g. a fixed base)."""
+        categories = self._check_categories(categories)
+        q = self.model.check_configuration(q, batch=True)
+        gp = self.geometry_poses(q)
+        n = len(q)
+        best = np.full(n, np.inf)
+        link, other = [""] * n, [""] * n
+        if "environment" in categories and len(self._obs_fcl):
+            pad = self.padding_matrix(0.0, exclude_obstacles)
+            for link in exclude_links:
+                if link not in self.model.link_index:
+                    raise ValueError(f"unknown link {link!r}")
+                pad[[g for g, name in enumerate(self._geom_names) if name == link]] = np.inf
+            # Pass 1: bounds only, then the exact value of each configuration's most promising
+            # pair gives an upper bound of its minimum; pass 2 is exact below that bound.
+            lb = self._env_lower_bounds(gp, pad, np.full(gp.shape[:2], np.inf), exact=False)
+            flat = lb.reshape(n, -1)
+            first = np.argmin(flat, axis=1)
+            upper = np.empty(n)
+            for k in range(n):
+                g, o = np.unravel_index(first[k], lb.shape[1:])
+                upper[k] = self._env_distance(gp, k, g, o) - pad[g, o] if np.isfinite(flat[k, first[k]]) else np.inf
+            vals = self._env_lower_bounds(gp, pad, np.repeat(upper[:, None] + 1e-12, gp.shape[1], 1))
+            flat = vals.reshape(n, -1)
+            idx = np.argmin(flat, axis=1)
+            for k in range(n):
+                if flat[k, idx[k]] < best[k]:
+                    g, o = np.unravel_index(idx[k], vals.shape[1:])
+                    best[k], link[k], other[k] = flat[k, idx[k]], self._geom_names[g], self.obstacle_names[o]
+        cats = [c for c in ("arm", "hand", "hand_arm") if c in categories]
+        if cats and len(self._self_i):
+            pairs = np.nonzero(np.isin(self._self_cat, cats))[0]
+            lb = self._self_lower_bounds(gp, pairs, np.full((n, len(pairs)), np.inf), exact=False)
+            first = np.argmin(lb, axis=1)
+            upper = np.array([self._self_distance(gp, k, self._self_i[pairs[first[k]]], self._self_j[pairs[first[k]]])
+                              for k in range(n)])
+            vals = self._self_lower_bounds(gp, pairs, np.repeat(upper[:, None] + 1e-12, len(pairs), 1))
+            idx = np.argmin(vals, axis=1)
+            for k in range(n):
+                if vals[k, idx[k]] < best[k]:
+                    p = pairs[idx[k]]
+                    best[k] = vals[k, idx[k]]
+                    link[k], other[k] = self._geom_names[self._self_i[p]], self._geom_names[self._self_j[p]]
+        return ClearanceResult(best, link, other)
 
     def describe(self, q) -> str:
         """'' for a valid configuration, else what is wrong (limits, then colliding pairs)."""

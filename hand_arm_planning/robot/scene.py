@@ -13,6 +13,7 @@ A scene is a YAML file in SI units:
       start: {joint_1: 0.0, ...}
       goal: {joint_1: 0.0, ...}
     target_point: [x, y, z]                              # optional P_W
+    target_object: NAME                                  # optional: the obstacle being grasped
 
 Every loading error names the file and the field.
 """
@@ -48,6 +49,7 @@ class Scene:
     configurations: dict[str, np.ndarray] = field(default_factory=dict)
     target_point: np.ndarray | None = None
     path: Path | None = None
+    target_object: str | None = None  # the obstacle being grasped (None: the one nearest P_W)
 
     def configuration(self, name: str) -> np.ndarray:
         try:
@@ -156,7 +158,7 @@ def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
     where = f"scene {path}" if path else "scene"
     if not isinstance(data, dict):
         raise SceneError(f"{where}: expected a mapping at the top level")
-    known = {"name", "robot_base", "obstacles", "configurations", "target_point"}
+    known = {"name", "robot_base", "obstacles", "configurations", "target_point", "target_object"}
     unknown = set(data) - known
     if unknown:
         raise SceneError(f"{where}: unknown field(s) {sorted(unknown)} (known: {sorted(known)})")
@@ -191,5 +193,8 @@ def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
     target = data.get("target_point")
     if target is not None:
         target = _vector(target, 3, f"{where}: target_point")
+    target_object = data.get("target_object")
+    if target_object is not None and target_object not in names:
+        raise SceneError(f"{where}: target_object {target_object!r} is not one of the obstacles {names}")
     return Scene(name=name, robot_base=base, obstacles=obstacles, configurations=configs,
-                 target_point=target, path=path)
+                 target_point=target, path=path, target_object=target_object)

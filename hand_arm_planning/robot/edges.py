@@ -1,0 +1,329 @@
+"""Certified motions: a safety margin kept along a path, proved between the checked points.
+
+The motion between two consecutive configurations q0, q1 of a path is the straight joint-space
+segment q(s) = q0 + s (q1 - q0), s in [0, 1] (what a controller interpolating linearly
+between trajectory points executes; see `trajectory.interpolation_deviation` for cubic).
+
+The bound (conservative advancement, after Schwarzer, Saha and Latombe's exact path checking):
+a point p of a primitive g moves with velocity dp/ds = sum_j dtheta_j u_j x (p - o_j) over the
+moving joints j that carry g (u_j the axis, o_j a point on it; mimic joints count with their
+multiplier), so along the segment it travels at most
+
+    lambda_g = sum_j |dtheta_j| R_jg,        R_jg >= max over s of dist(p(s), axis j).
+
+R_jg: the primitive lies within its box's circumradius r_g of its box centre c_g, and the
+distance of c_g to axis j changes only through the joints after j (the axis is fixed in j's
+own frame), each moving c_g at most |dtheta_k| L_kg per unit s, where L_kg is a fixed chain
+length bounding |c_g - o_k| in every configuration (the sum of the joint origin offsets
+from k down to g's link plus c_g's offset in it). With a0, a1 the distances of c_g to the axis
+at both ends and mu_jg = sum_{k after j} |dtheta_k| L_kg, the distance at s is at most
+min(a0 + s mu, a1 + (1 - s) mu) <= (a0 + a1 + mu) / 2, so
+
+    R_jg = min(L_jg, (a0 + a1 + mu_jg) / 2) + r_g.
+
+Certification: let e_g = min over obstacles o of (dist(g, o) - margin_go), a function of the
+configuration that changes no faster than the points of g move. At s it is at least
+max(e_g(q0) - s lambda_g, e_g(q1) - (1 - s) lambda_g) >= (e_g(q0) + e_g(q1) - lambda_g) / 2.
+So the segment keeps every margin (distance > margin everywhere on it) when
+
+    lambda_g < e_g(q0) + e_g(q1)     for every primitive g,
+
+and a segment that fails is bisected (the local planner inserts the midpoint of its
+interpolation) until it passes or a point violates a margin. Self-collision pairs (a, b)
+(margin 0, the checker's allowed pairs excluded) use the same test with their relative
+displacement: the joints both links share move them rigidly together, so only the joints
+that carry one of them and not the other count, lambda_ab = sum_{j carries a only} |dtheta_j|
+R_ja + sum_{j carries b only} |dtheta_j| R_jb. Distances are fcl's (GJK) minus 1e-6 m
+(CollisionChecker.DISTANCE_TOLERANCE) wherever they are small enough to matter, lower bounds
+(bounding spheres, separating-axis gaps) elsewhere: both err on the safe side.
+
+Margins (`Margins`): `padding` between every moving primitive and every obstacle;
+`target_padding` between the hand's primitives and the target object (the one being
+grasped); for the target, a goal that sits closer than its margin relaxes that margin to
+half the goal's distance, per primitive (the goal must be contact-free, never inside the
+margin of another obstacle). Primitives no joint moves (the fixed base) keep margin 0: the
+scene puts them where they are.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+# ------------------------------------------------------------------------------- motion bound
+class MotionBound:
+    """lambda_g (world) and lambda_ab (relative) of straight joint-space steps (see above)."""
+
+    def __init__(self, checker):
+        model = checker.model
+        self.checker = checker
+        moving = [j for j in model.joints if j.type != "fixed"]
+        self.joint_names = [j.name for j in moving]
+        self._child = np.array([model.link_index[j.child] for j in moving], int)
+        self._axis = np.array([j.axis for j in moving], float).reshape(-1, 3)
+        self._prismatic = np.array([j.type == "prismatic" for j in moving], bool)
+        src, mult = [], []
+        for j in moving:
+            if j.mimic is not None:
+                src.append(model.joint_index(j.mimic)); mult.append(j.multiplier)
+            else:
+                src.append(model.joint_index(j.name)); mult.append(1.0)
+        self._src, self._mult = np.array(src, int), np.array(mult, float)
+        jindex = {j.name: i for i, j in enumerate(moving)}
+
+        links = checker.geometry_links
+        g_count, j_count = len(links), len(moving)
+        # Chain of each geometry's link: the joints from the root down, fixed ones included.
+        carries = np.zeros((j_count, g_count), bool)
+        depth = np.zeros(j_count, int)
+        length = np.zeros((j_count, g_count))  # L_jg: fixed bound of |c_g - o_j|
+        q0 = np.clip(np.zeros(model.dof), model.lower, model.upper)
+        lp0 = checker.link_poses(q0)[0]
+        gp0 = checker.geometry_poses_from_links(lp0[None])[0]
+        for g, link in enumerate(links):
+            chain = []
+            name = link
+            while name in model.parent_joint:
+                j = model.parent_joint[name]
+                chain.append(j)
+                name = j.parent
+            chain.reverse()  # root first
+            offset = float(np.linalg.norm(gp0[g, :3, 3] - lp0[model.link_index[link], :3, 3]))
+            below = offset  # sum of the origin offsets strictly below the current joint
+            for j in reversed(chain):
+                if j.type != "fixed":
+                    carries[jindex[j.name], g] = True
+                    length[jindex[j.name], g] = below
+                below += float(np.linalg.norm(j.origin[:3, 3]))
+            for d, j in enumerate(chain):
+                if j.type != "fixed":
+                    depth[jindex[j.name]] = d
+        self.carries = carries
+        self.length = length
+        self.radius = checker.geometry_radius
+        # after[j, k, g]: joint k is below joint j on g's chain.
+        self._after = (carries[:, None, :] & carries[None, :, :]
+                       & (depth[None, :, None] > depth[:, None, None])).astype(float)
+        ia, ib = checker.self_pair_indices()
+        self._pair_a, self._pair_b = ia, ib
+        self._only_a = (carries[:, ia] & ~carries[:, ib]).T.astype(float)  # (P, J)
+        self._only_b = (carries[:, ib] & ~carries[:, ia]).T.astype(float)
+
+    def joint_steps(self, q) -> np.ndarray:
+        """(N-1, J) |dtheta_j| of every moving joint (mimic joints with their multiplier)."""
+        q = np.asarray(q, float)
+        return np.abs(np.diff(q[:, self._src], axis=0) * self._mult)
+
+    def contributions(self, q, link_poses, geometry_poses) -> np.ndarray:
+        """(N-1, J, G) |dtheta_j| R_jg of every step, joint and primitive."""
+        steps = self.joint_steps(q)
+        if len(steps) == 0:
+            return np.zeros((0,) + self.carries.shape)
+        frames = link_poses[:, self._child]  # (N, J, 4, 4): each joint's frame (its child link's)
+        o = frames[..., :3, 3]
+        u = np.einsum("njab,jb->nja", frames[..., :3, :3], self._axis)
+        v = geometry_poses[..., :3, 3][:, None, :, :] - o[:, :, None, :]  # (N, J, G, 3)
+        along = np.einsum("njgc,njc->njg", v, u)
+        perp = np.sqrt(np.clip(np.einsum("njgc,njgc->njg", v, v) - along ** 2, 0.0, None))
+        mu = np.einsum("nk,jkg,kg->njg", steps, self._after, self.length)
+        reach = np.minimum(self.length[None], 0.5 * (perp[:-1] + perp[1:] + mu)) + self.radius[None, None, :]
+        reach = np.where(self._prismatic[None, :, None], 1.0, reach)
+        return steps[:, :, None] * reach * self.carries[None]
+
+    def bounds(self, q, link_poses, geometry_poses):
+        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs)."""
+        c = self.contributions(q, link_poses, geometry_poses)
+        world = c.sum(axis=1)
+        rel = (np.einsum("njp,pj->np", c[:, :, self._pair_a], self._only_a)
+               + np.einsum("njp,pj->np", c[:, :, self._pair_b], self._only_b))
+        return world, rel
+
+    def world_bound(self, q) -> np.ndarray:
+        """(N-1, G) lambda_g of the straight steps between the rows of q (N, dof)."""
+        q = np.atleast_2d(np.asarray(q, float))
+        lp = self.checker.link_poses(q)
+        return self.bounds(q, lp, self.checker.geometry_poses_from_links(lp))[0]
+
+    def deviation_bound(self, dq) -> np.ndarray:
+        """(M, G) how far any point of each primitive can lie from where it would be if the
+        configuration were off by at most |dq| (M, dof) per joint: sum_j |dq_j| (L_jg + r_g),
+        valid in every configuration (the fixed chain lengths)."""
+        d = np.abs(np.atleast_2d(dq))[:, self._src] * np.abs(self._mult)
+        reach = np.where(self._prismatic[:, None], 1.0, self.length + self.radius[None])
+        return d @ (reach * self.carries)
+
+
+# ------------------------------------------------------------------------------- margins
+@dataclass
+class Margins:
+    """Safety margins [m] of each robot primitive against each obstacle.
+
+    matrix: (G, O) the margins used (goal relaxation applied); target: the target obstacle's
+    name (None: no target); padding / target_padding: the requested values."""
+    padding: float
+    target_padding: float
+    target: str | None
+    matrix: np.ndarray
+    relaxed: list = field(default_factory=list)  # (link, obstacle, margin) relaxed at the goal
+
+    def describe(self) -> str:
+        t = f", target {self.target!r} {self.target_padding * 1000:g} mm for the hand" if self.target else ""
+        return f"padding {self.padding * 1000:g} mm{t}"
+
+
+def static_geometries(checker) -> np.ndarray:
+    """(G,) True for the primitives that no joint moves (the robot's fixed base)."""
+    model = checker.model
+    out = []
+    for link in checker.geometry_links:
+        moving = False
+        while link in model.parent_joint:
+            j = model.parent_joint[link]
+            moving |= j.type != "fixed"
+            link = j.parent
+        out.append(not moving)
+    return np.array(out, bool)
+
+
+def nearest_obstacle(checker, point) -> str | None:
+    """The name of the obstacle nearest to a point (distance 0 inside it; ties: the first)."""
+    d = checker.point_distances(point)
+    return checker.obstacle_names[int(np.argmin(d))] if len(d) else None
+
+
+def margins_for(checker, padding: float, target_padding: float = 0.0, target_object: str | None = None,
+                target_point=None, goal=None) -> Margins:
+    """The margins of a planning problem (see the module docstring).
+
+    target_object: the obstacle being grasped; None: the one nearest to target_point (if
+    given), else no target. goal: the goal configuration, whose distance to the target relaxes
+    the target's margin where it is smaller. ValueError names a bad value."""
+    values = {}
+    for name, v in (("padding", padding), ("target_padding", target_padding)):
+        try:
+            fv = float(v)
+        except (TypeError, ValueError):
+            fv = np.nan
+        if isinstance(v, bool) or not np.isfinite(fv) or fv < 0:
+            raise ValueError(f"{name} must be a number >= 0 (m), got {v!r}")
+        values[name] = fv
+    padding, target_padding = values["padding"], values["target_padding"]
+    names = checker.obstacle_names
+    if target_object is not None and target_object not in names:
+        raise ValueError(f"target_object {target_object!r} is not an obstacle of the scene; "
+                         f"its obstacles are {names}")
+    target = target_object
+    if target is None and target_point is not None:
+        target = nearest_obstacle(checker, target_point)
+    pad = np.full((len(checker.geometry_links), len(names)), padding)
+    relaxed = []
+    if target is not None:
+        t = names.index(target)
+        pad[checker.geometry_is_hand, t] = target_padding
+        if goal is not None:
+            only_target = checker.padding_matrix(0.0, [n for n in names if n != target])
+            d = checker.geometry_clearance(np.asarray(goal, float)[None], only_target)[0][0]
+            for g in np.nonzero(d < pad[:, t])[0]:
+                pad[g, t] = 0.5 * max(float(d[g]), 0.0)
+                relaxed.append((checker.geometry_links[g], target, float(pad[g, t])))
+    pad[static_geometries(checker)] = 0.0
+    return Margins(padding, target_padding, target, pad, relaxed)
+
+
+# ------------------------------------------------------------------------------- certification
+@dataclass
+class PathCertificate:
+    """What `certify_path` checked and found."""
+    points: int
+    segments: int
+    certified: np.ndarray  # (points - 1,) bool: the segment provably keeps the margins
+    point_ok: np.ndarray  # (points,) bool: margins kept and no self-collision at the point
+    min_clearance: float  # exact, at the points, to every obstacle but the target (moving parts)
+    min_clearance_link: str
+    min_clearance_obstacle: str
+    min_clearance_index: int
+    target_clearance: float | None  # exact minimum to the target at the points (None: no target)
+    segment_lower_bound: float  # certified minimum of (distance - margin) between the points
+
+    @property
+    def ok(self) -> bool:
+        return bool(np.all(self.certified) and np.all(self.point_ok))
+
+
+class EdgeCertifier:
+    """Certification of paths and of edges' segments with given margins (module docstring)."""
+
+    def __init__(self, checker, margins: Margins | None = None, bound: MotionBound | None = None):
+        self.checker = checker
+        self.bound = bound or MotionBound(checker)
+        self.margins = margins if margins is not None else margins_for(checker, 0.0)
+        self.pad = self.margins.matrix
+        self.pairs = np.arange(len(self.checker.self_pairs))
+
+    def evaluate(self, q):
+        """(q (N, dof), link poses, geometry poses): one forward kinematics."""
+        q = np.atleast_2d(np.asarray(q, float))
+        lp = self.checker.link_poses(q)
+        return q, lp, self.checker.geometry_poses_from_links(lp)
+
+    @staticmethod
+    def cutoffs(lam_env, lam_self, inside=None):
+        """Per point, the value below which its clearance must be exact: a little above the
+        bound of either adjacent step (`inside`: (N-1,) False for steps to ignore)."""
+        def adjacent(lam):
+            lam = lam if inside is None else np.where(inside[:, None], lam, 0.0)
+            cut = np.zeros((len(lam) + 1, lam.shape[1]))
+            cut[:-1] = lam
+            cut[1:] = np.maximum(cut[1:], lam)
+            return cut * (1.0 + 1e-9) + 1e-9
+        return adjacent(lam_env), adjacent(lam_self)
+
+    def values(self, gp, cut_env, cut_self):
+        """Padded clearance e (N, G) and self-pair distances s (N, P) at configurations with
+        geometry poses gp, exact below the cutoffs (N, G), (N, P), lower bounds above."""
+        env, _ = self.checker.geometry_clearance(geometry_poses=gp, padding=self.pad, cutoff=cut_env)
+        slf = self.checker.self_clearance(geometry_poses=gp, pairs=self.pairs, cutoff=cut_self)
+        return env, slf
+
+    def points_ok(self, q) -> np.ndarray:
+        """(N,) every margin kept and no self-collision at the configurations q (N, dof)."""
+        gp = self.checker.geometry_poses(q)
+        n = len(gp)
+        env, slf = self.values(gp, np.full((n, gp.shape[1]), 1e-9), np.full((n, len(self.pairs)), 1e-9))
+        return np.all(env > 0, axis=1) & np.all(slf > 0, axis=1)
+
+    def point_values(self, gp, lam_env, lam_self):
+        """values() with the cutoffs of consecutive points' steps lam (N-1, .)."""
+        cut_env, cut_self = self.cutoffs(lam_env, lam_self)
+        return self.values(gp, cut_env, cut_self)
+
+    def check(self, q, lp=None, gp=None):
+        """(point_ok (N,), certified (N-1,), env (N, G), self (N, P), lam_env, lam_self)."""
+        if lp is None:
+            q, lp, gp = self.evaluate(q)
+        lam_env, lam_self = self.bound.bounds(q, lp, gp)
+        env, slf = self.point_values(gp, lam_env, lam_self)
+        point_ok = np.all(env > 0, axis=1) & np.all(slf > 0, axis=1)
+        certified = (np.all(lam_env < env[:-1] + env[1:], axis=1)
+                     & np.all(lam_self < slf[:-1] + slf[1:], axis=1))
+        return point_ok, certified, env, slf, lam_env, lam_self
+
+    def certify_path(self, path) -> PathCertificate:
+        """Certify every segment of a path (N, dof) and measure its clearance at the points."""
+        q, lp, gp = self.evaluate(path)
+        point_ok, certified, env, slf, lam_env, lam_self = self.check(q, lp, gp)
+        names = self.checker.obstacle_names
+        target = self.margins.target
+        static = [self.checker.geometry_links[g] for g in np.nonzero(static_geometries(self.checker))[0]]
+        others = self.checker.clearance(q, exclude_obstacles=[target] if target else [], exclude_links=static)
+        k = int(np.argmin(others.distance))
+        min_c, link, obst = float(others.distance[k]), others.link[k], others.other[k]
+        target_c = None
+        if target is not None:
+            tr = self.checker.clearance(q, exclude_obstacles=[n for n in names if n != target])
+            target_c = float(tr.distance.min())
+        seg = np.min(0.5 * (np.concatenate([env[:-1] + env[1:] - lam_env, slf[:-1] + slf[1:] - lam_self], axis=1)),
+                     initial=np.inf)
+        return PathCertificate(len(q), len(q) - 1, certified, point_ok, min_c, link, obst, int(k),
+                               target_c, float(seg))
