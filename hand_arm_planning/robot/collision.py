@@ -17,10 +17,10 @@ from pathlib import Path
 
 import fcl
 import numpy as np
-import yaml
 
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Scene
+from hand_arm_planning.yamlio import excerpt, load_yaml, one_line
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
 
@@ -68,11 +68,16 @@ def _load_mesh(mesh_file, scale):
     try:
         mesh = trimesh.load(mesh_file, force="mesh")
     except Exception as exc:
-        raise ValueError(f"mesh file {mesh_file}: cannot be read: {exc}") from None
-    verts = np.asarray(mesh.vertices, float) * np.asarray(scale, float)
-    tris = np.asarray(mesh.faces, np.int64)
-    if len(verts) == 0 or len(tris) == 0:
+        raise ValueError(f"mesh file {mesh_file}: cannot be read: {one_line(exc, 200)}") from None
+    try:
+        verts = np.asarray(mesh.vertices, float) * np.asarray(scale, float)
+        tris = np.asarray(mesh.faces, np.int64)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ValueError(f"mesh file {mesh_file}: not a triangle mesh: {one_line(exc, 200)}") from None
+    if len(verts) == 0 or len(tris) == 0 or tris.ndim != 2 or tris.shape[1] != 3:
         raise ValueError(f"mesh file {mesh_file}: no triangles")
+    if not np.all(np.isfinite(verts)):
+        raise ValueError(f"mesh file {mesh_file}: vertices not finite")
     return verts, tris
 
 
@@ -144,17 +149,15 @@ def obb_distance_lower_bound(ca, ra, ha, cb, rb, hb, eps=1e-9):
 def load_allowed_pairs(path) -> list[tuple[str, str]]:
     """`allowed_pairs: [[link_a, link_b], ...]` from a YAML file."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ValueError(f"collision config {path}: cannot be read: {exc}") from None
+    data = load_yaml(path, "collision config")
+    data = {} if data is None else data
     pairs = data.get("allowed_pairs", []) if isinstance(data, dict) else None
     if not isinstance(pairs, list):
         raise ValueError(f"collision config {path}: allowed_pairs must be a list of [link, link]")
     out = []
     for i, p in enumerate(pairs):
         if not (isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p)):
-            raise ValueError(f"collision config {path}: allowed_pairs[{i}] must be [link_a, link_b], got {p!r}")
+            raise ValueError(f"collision config {path}: allowed_pairs[{i}] must be [link_a, link_b], got {excerpt(p)}")
         out.append((p[0], p[1]))
     return out
 
@@ -211,8 +214,16 @@ class CollisionChecker:
         self._self_i, self._self_j = np.array(si, int), np.array(sj, int)
         self._self_cat = np.array(scat)
 
-        # Obstacles: static, so their boxes and fcl objects are built once.
-        obs = self.scene.obstacles
+        self._set_obstacles(self.scene.obstacles)
+        self._request = fcl.CollisionRequest()
+        self._distance_request = fcl.DistanceRequest()
+        # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
+        # node can check a goal while its planning thread checks edges.
+        self._fcl_lock = threading.Lock()
+        self.narrow_phase_calls = 0
+
+    def _set_obstacles(self, obs) -> None:
+        """Build the obstacles' part: their culling boxes and fcl objects (static per world)."""
         self.obstacle_names = [o.name for o in obs]
         self._obs_fcl, centres, rots, halves = [], [], [], []
         for o in obs:
@@ -226,12 +237,19 @@ class CollisionChecker:
         self._obs_rot = np.array(rots).reshape(-1, 3, 3)
         self._obs_half = np.array(halves).reshape(-1, 3)
         self._obs_radius = np.linalg.norm(self._obs_half, axis=1)
-        self._request = fcl.CollisionRequest()
-        self._distance_request = fcl.DistanceRequest()
-        # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
-        # node can check a goal while its planning thread checks edges.
-        self._fcl_lock = threading.Lock()
-        self.narrow_phase_calls = 0
+
+    def with_obstacles(self, obstacles, scene: Scene | None = None) -> "CollisionChecker":
+        """A checker of the same robot among other obstacles (the robot's geometry, allowed
+        pairs and fcl lock are shared; only the obstacles' part is built). `scene`: the scene
+        the new checker reports (default: this one's with the new obstacles)."""
+        import copy
+        import dataclasses
+
+        other = copy.copy(self)
+        other.scene = scene if scene is not None else dataclasses.replace(self.scene, obstacles=list(obstacles))
+        other._set_obstacles(list(obstacles))
+        other.narrow_phase_calls = 0
+        return other
 
     def _adjacent_pairs(self) -> set:
         """Links joined by a joint, or by a chain of links that carry no geometry."""
