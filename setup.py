@@ -8,10 +8,11 @@ HERE = Path(__file__).parent
 
 
 def data_files():
-    """urdf/ and config/ go to share/<package>/ where resources.py looks for them."""
+    """urdf/ and config/ go to share/<package>/ where resources.py looks for them; launch/ to
+    share/<package>/launch/ where `ros2 launch` looks."""
     out = [("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
            ("share/" + PACKAGE, ["package.xml"])]
-    for top in ("urdf", "config"):
+    for top in ("urdf", "config", "launch"):
         for folder in sorted({p.parent for p in (HERE / top).rglob("*") if p.is_file()}):
             files = sorted(str(p.relative_to(HERE)) for p in folder.iterdir() if p.is_file())
             out.append((f"share/{PACKAGE}/{folder.relative_to(HERE)}", files))

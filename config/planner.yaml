@@ -36,5 +36,6 @@
     velocity_scaling: 1.0     # (0, 1], times the URDF velocity limits
     acceleration_scaling: 1.0 # (0, 1], times the default acceleration limits
     publish_markers: true
+    publish_robot_description: true  # false when robot_state_publisher publishes the URDF (read-only)
     start_configuration: start  # scene configuration used until joint_states arrive
     frame_id: world

@@ -271,6 +271,13 @@ def test_bad_inputs_never_kill_the_node(ros_node, system):
     assert proc.alive()
 
 
+def test_robot_description_can_be_left_to_robot_state_publisher(ros_node):
+    proc, client = ros_node(params={"publish_robot_description": False})
+    ready(proc, client)
+    assert client.node.count_publishers(f"{ros_node.namespace}/robot_description") == 0
+    assert not client.wait_for(lambda: client.descriptions, 2.0)
+
+
 # --------------------------------------------------------------------------- parameters
 def test_parameters(ros_node, system, tmp_path):
     # the installed params file, keyed for any namespace, plus node-only keys
@@ -288,10 +295,21 @@ def test_parameters(ros_node, system, tmp_path):
                                                      "rho_x", "urdf"])
     assert got["plan_on_goal"] is False and got["velocity_scaling"] == 0.5 and got["seed"] == 3
     assert got["max_time"] == 7.5 and list(got["rho_x"]) == [0.05, 0.2] and got["urdf"] == ""
-    desc = client.describe_parameters("hand_arm_planner", ["max_time", "seed", "velocity_scaling", "urdf"])
-    assert all(d.description for d in desc.values())
+    # descriptors come from the one schema (method/parameters.py)
+    from hand_arm_planning.method.parameters import PARAMETERS, SEED_MAX
+
+    keys = sorted(PARAMETERS)
+    desc = client.describe_parameters("hand_arm_planner", keys)
+    assert sorted(desc) == keys
+    for key, d in desc.items():
+        assert d.description.startswith(PARAMETERS[key].description), key
+        assert d.read_only == PARAMETERS[key].read_only, key
     assert desc["max_time"].floating_point_range[0].to_value == 3600.0
-    assert desc["urdf"].read_only
+    assert desc["seed"].integer_range[0].to_value == SEED_MAX == 2**63 - 1
+    assert desc["urdf"].read_only and desc["publish_robot_description"].read_only
+    res = client.set_parameters("hand_arm_planner", {"seed": SEED_MAX})[0]
+    assert res.successful, res.reason
+    assert client.get_parameters("hand_arm_planner", ["seed"])["seed"] == SEED_MAX
 
     refused = {"max_time": -1.0, "resolution": 0.0, "velocity_scaling": 1.5, "acceleration_scaling": 0.0,
                "k_neighbors": 0, "rho_x": [0.05], "seed": -1, "start_configuration": "nowhere",

@@ -179,6 +179,8 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
     P("acceleration_scaling", "float", 1.0, 0.0, 1.0, "share of the default acceleration limits (arm 5, "
       "hand 10 rad/s^2) used by the trajectory", node_only=True, low_open=True),
     P("publish_markers", "bool", True, description="publish ~/markers for RViz", node_only=True),
+    P("publish_robot_description", "bool", True, description="publish the URDF on robot_description "
+      "(false when robot_state_publisher already does)", node_only=True, read_only=True),
     P("frame_id", "str", "world", description="frame of the markers (the scene's world frame)",
       node_only=True, check_extra=_not_empty),
 )

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.exceptions import ParameterUninitializedException
@@ -46,10 +46,10 @@ from visualization_msgs.msg import MarkerArray
 
 from hand_arm_planning.jobs import Busy, Closed, JobQueue
 from hand_arm_planning.joint_state_monitor import JointStateMonitor
-from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+from hand_arm_planning.method.parameters import NODE_PARAMETERS, PLANNER_PARAMETERS, PlannerConfig
+from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.method.timed_plan import plan_and_time
-from hand_arm_planning.resources import (DEFAULT_COLLISION_CONFIG, DEFAULT_PLANNER_CONFIG, DEFAULT_SCENE,
-                         DEFAULT_URDF, data_path)
+from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import load_system
 from hand_arm_planning.ros import conversions as conv
 
@@ -67,49 +67,11 @@ SERVICE_QUEUE_DEPTH = 1000
 SERVICES = QoSProfile(depth=SERVICE_QUEUE_DEPTH, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
 
-# Descriptions of the planner's parameters (defaults: config/planner.yaml).
-PLANNER_DESCRIPTIONS = {
-    "cloudsize": "finger samples per palm sample",
-    "k_neighbors": "K nearest neighbours tried per new roadmap node",
-    "max_time": "s; a plan fails with 'timeout' after this",
-    "resolution": "m; no collision primitive moves more than this between two checks",
-    "max_joint_step": "rad; an arm joint jumping more between checks invalidates an edge",
-    "rho_x": "m; [base, per_k]: palm sampling cube half-size rho_x[0] + k rho_x[1]",
-    "rho_alpha": "rad; [base, per_k]: palm roll interval half-width",
-    "goal_sample_fraction": "share of palm samples drawn around the goal (k = 0)",
-    "endpoint_probability": "chance of also trying the start and goal as neighbours",
-    "min_target_distance": "m; palm origins closer to P_W are rejected",
-    "hand_weight": "weight of the hand joints in the joint-space distance",
-    "subspace_tolerance": "rad; a goal posture farther from the PMD subspace is off it",
-    "smoothing": "smooth the path after the search",
-    "constrained": "keep the palm's line of sight on P_W (false: unconstrained baseline)",
-    "use_pmd": "sample fingers on the PMD subspace (false: uniform in the joint limits)",
-    "pmd_file": "PMD file; relative paths are resolved in the package's share directory",
-    "seed": "random seed (the same seed gives the same path unless max_time is hit)",
-    "target_point": "[x, y, z] m, P_W in the world frame; not set: the scene's target_point, "
-                    "else 0.14 m along the goal's line of sight",
-}
-INT_KEYS = ("cloudsize", "k_neighbors", "seed")
-SEED_MAX = 2**31 - 1
-
-# The node's own parameters: name -> (default, description, range or None, read_only).
-NODE_PARAMETERS = {
-    "urdf": ("", "robot URDF ('' = the installed " + DEFAULT_URDF + ")", None, True),
-    "scene": ("", "scene YAML ('' = the installed " + DEFAULT_SCENE + ")", None, True),
-    "collision_config": ("", "allowed collision pairs ('' = the installed " + DEFAULT_COLLISION_CONFIG + ")",
-                         None, True),
-    "start_configuration": ("start", "scene configuration used as the start while no joint_states "
-                            "has been received", None, False),
-    "plan_on_goal": (True, "every goal on ~/grasp_goal starts a plan (false: only ~/plan does)", None, False),
-    "joint_states_timeout": (1.0, "s; joint_states older than this are stale and refused as a "
-                             "start (0: never stale)", (0.0, 3600.0), False),
-    "velocity_scaling": (1.0, "(0, 1]: share of the URDF velocity limits used by the trajectory",
-                         (0.0, 1.0), False),
-    "acceleration_scaling": (1.0, "(0, 1]: share of the default acceleration limits (arm 5, "
-                             "hand 10 rad/s^2) used by the trajectory", (0.0, 1.0), False),
-    "publish_markers": (True, "publish ~/markers for RViz", None, False),
-    "frame_id": ("world", "frame of the markers (the scene's world frame)", None, False),
-}
+# Parameters: declared once in hand_arm_planning/method/parameters.py (name, type, default,
+# range, description); the node's ROS descriptors are generated from that schema here.
+PLANNER_KEYS = tuple(p.name for p in PLANNER_PARAMETERS)
+NODE_SCHEMA = {p.name: p for p in NODE_PARAMETERS}
+SCHEMA = {**{p.name: p for p in PLANNER_PARAMETERS}, **NODE_SCHEMA}
 
 
 class StartupError(Exception):
@@ -147,16 +109,40 @@ def _guarded(callback):
     return wrapper
 
 
-def _descriptor(description, rng=None, integer=False, read_only=False, type_=None) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=description, read_only=read_only)
-    if type_ is not None:
-        d.type = type_
-    if rng is not None:
-        if integer:
-            d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]))]
+_ROS_TYPES = {"bool": ParameterType.PARAMETER_BOOL, "int": ParameterType.PARAMETER_INTEGER,
+              "float": ParameterType.PARAMETER_DOUBLE, "str": ParameterType.PARAMETER_STRING,
+              "float_list": ParameterType.PARAMETER_DOUBLE_ARRAY}
+
+
+def descriptor(p) -> ParameterDescriptor:
+    """The ROS descriptor of a schema Parameter: type, description (with the range and whether
+    the lower bound is open), read-only, and an integer or floating-point range for numbers.
+    ROS ranges are closed: an open lower bound (max_time > 0) is checked by the schema."""
+    text = p.description
+    rng = p.range_text()
+    if rng:
+        text += f" (range {rng}" + (", each element" if p.type == "float_list" else "") + ")"
+    if p.length:
+        text += f"; {p.length} numbers"
+    if p.optional:
+        text += "; may be left unset"
+    d = ParameterDescriptor(description=text, read_only=p.read_only, type=_ROS_TYPES[p.type])
+    if p.type == "int" and p.low is not None and p.high is not None:
+        d.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high), step=1)]
+    elif p.type == "float" and p.low is not None and p.high is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.low), to_value=float(p.high), step=0.0)]
     return d
+
+
+def _ros_value(p, value):
+    """A schema value as ROS declares it (lists for float_list, float for doubles)."""
+    if value is None:
+        return None
+    if p.type == "float_list":
+        return [float(v) for v in value]
+    if p.type == "float":
+        return float(value)
+    return value
 
 
 class PlannerNode(Node):
@@ -175,8 +161,9 @@ class PlannerNode(Node):
         self._declare_parameters()
         try:
             self._planner_config(self._planner_values())
-            for name in ("velocity_scaling", "acceleration_scaling"):
-                self._check_node_value(name, self.get_parameter(name).value)
+            for name in NODE_SCHEMA:
+                if name not in ("start_configuration",):  # needs the scene: checked below
+                    self._check_node_value(name, self.get_parameter(name).value)
         except ValueError as exc:
             raise StartupError(f"invalid parameter: {exc}") from None
 
@@ -199,7 +186,8 @@ class PlannerNode(Node):
         self.traj_pub = self.create_publisher(JointTrajectory, "~/trajectory", LATCHED)
         self.result_pub = self.create_publisher(DiagnosticStatus, "~/result", RESULTS)
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", LATCHED)
-        self.description_pub = self.create_publisher(String, "robot_description", LATCHED)
+        self.description_pub = (self.create_publisher(String, "robot_description", LATCHED)
+                                if self._param("publish_robot_description") else None)
         # The job queue: one worker thread; preemption, cancel, waiting ~/plan callers, shutdown.
         self.jobs = JobQueue(self._run, self._report, MAX_WAITING_PLAN_CALLS, name="hand_arm_planner_worker",
                              log=self.get_logger().error, label=self._label)
@@ -217,7 +205,8 @@ class PlannerNode(Node):
         self.create_service(Trigger, "~/cancel", self._on_cancel, qos_profile=SERVICES,
                             callback_group=self._cancel_group)
 
-        self._publish(self.description_pub, String(data=Path(self.model.urdf_path).read_text()))
+        if self._param("publish_robot_description"):  # false when robot_state_publisher publishes it
+            self._publish(self.description_pub, String(data=Path(self.model.urdf_path).read_text()))
         if self._param("publish_markers"):
             self._publish(self.marker_pub, conv.plan_markers(self.system, None, self._param("frame_id")))
         self.get_logger().info(
@@ -227,78 +216,53 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _declare_parameters(self):
+        """Every schema key as a ROS parameter: planner keys default to config/planner.yaml's
+        values, node keys to the schema's defaults."""
         cfg = self._base_config
-        ranges = PlannerConfig._RANGES
-        for key, desc in PLANNER_DESCRIPTIONS.items():
-            value = getattr(cfg, key)
-            if key == "target_point":
-                d = _descriptor(desc)
-                if value is None:
-                    self.declare_parameter(key, Parameter.Type.DOUBLE_ARRAY, d)
-                else:
-                    self.declare_parameter(key, [float(v) for v in value], d)
-                continue
-            if key == "seed":
-                d = _descriptor(desc, (0, SEED_MAX), integer=True)
-            elif key in INT_KEYS:
-                d = _descriptor(desc, ranges.get(key), integer=True)
+        for key, p in SCHEMA.items():
+            value = _ros_value(p, getattr(cfg, key) if key in PLANNER_KEYS else p.default)
+            if value is None:  # optional and not set (target_point)
+                self.declare_parameter(key, Parameter.Type.DOUBLE_ARRAY, descriptor(p))
             else:
-                d = _descriptor(desc, ranges.get(key))
-            if isinstance(value, tuple):
-                value = [float(v) for v in value]
-            elif key not in INT_KEYS and isinstance(value, (int, float)) and not isinstance(value, bool):
-                value = float(value)
-            self.declare_parameter(key, value, d)
-        for key, (default, desc, rng, ro) in NODE_PARAMETERS.items():
-            self.declare_parameter(key, default, _descriptor(desc, rng, read_only=ro))
+                self.declare_parameter(key, value, descriptor(p))
 
     def _planner_values(self, changes: dict | None = None) -> dict:
         values = {}
-        for key in PLANNER_DESCRIPTIONS:
+        for key in PLANNER_KEYS:
             try:
                 values[key] = self.get_parameter(key).value
             except ParameterUninitializedException:  # target_point not set
                 values[key] = None
         values.update(changes or {})
-        for key in ("rho_x", "rho_alpha"):
-            if values[key] is not None and not isinstance(values[key], str):
-                values[key] = list(values[key])
-        tp = values.get("target_point")
-        values["target_point"] = None if tp is None or len(tp) == 0 else list(tp)
+        for key, v in values.items():
+            if SCHEMA[key].type == "float_list" and v is not None and not isinstance(v, str):
+                values[key] = None if (SCHEMA[key].optional and len(v) == 0) else list(v)
         return values
 
     def _planner_config(self, values: dict) -> PlannerConfig:
-        seed = values.get("seed")
-        if isinstance(seed, int) and not 0 <= seed <= SEED_MAX:
-            raise ValueError(f"planner parameter seed must be in [0, {SEED_MAX}], got {seed!r}")
-        return self._base_config.updated(**values)
+        return self._base_config.updated(**values)  # the schema checks each value, naming the key
 
     def _check_node_value(self, name, value):
-        if name in ("velocity_scaling", "acceleration_scaling"):
-            if not (isinstance(value, float) and np.isfinite(value) and 0.0 < value <= 1.0):
-                raise ValueError(f"{name} must be in (0, 1], got {value!r}")
-        elif name == "joint_states_timeout":
-            if not (isinstance(value, float) and np.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{name} must be >= 0 s, got {value!r}")
-        elif name == "start_configuration":
+        """The schema's check of a node key, then what only the node can check (the scene's
+        configurations, the PMD file on disk)."""
+        if name in NODE_SCHEMA:
+            NODE_SCHEMA[name].check(value, "node parameter")
+        if name == "start_configuration":
             self.system.scene.configuration(value)  # ValueError names the scene's configurations
         elif name == "pmd_file":
             p = Path(value)
             if not (p.is_file() or (not p.is_absolute() and data_path(value).is_file())):
                 raise ValueError(f"pmd_file {value!r}: no such file (relative paths are looked up in "
                                  f"{data_path('')})")
-        elif name == "frame_id":
-            if not value:
-                raise ValueError("frame_id must not be empty")
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         changes = {}
         try:
             for p in params:
-                if p.name in PLANNER_DESCRIPTIONS:
+                if p.name in PLANNER_KEYS:
                     changes[p.name] = p.value
-                elif p.name in NODE_PARAMETERS:
-                    if NODE_PARAMETERS[p.name][3]:
+                elif p.name in NODE_SCHEMA:
+                    if NODE_SCHEMA[p.name].read_only:
                         raise ValueError(f"{p.name} is read-only (set it at start-up)")
                     self._check_node_value(p.name, p.value)
             if changes:
