@@ -510,3 +510,23 @@ def apply_markers(current: list, msg, world_frame: str, scene_names) -> tuple:
         except ValueError as exc:
             errors.append(str(exc))
     return list(world.values()), errors, counts
+
+
+def goal_values(result) -> dict:
+    """Result key-values of a grasp goal: the IK branch used, solutions, rejections and, for
+    candidates, each one's status ('index:status:reason', ';'-separated) and the one used."""
+    out = {}
+    info = getattr(result, "goal_info", None) or {}
+    if info.get("branch") is not None:
+        out["ik_branch"] = info["branch"]
+    if info.get("type") == "pose":
+        out["ik_solutions"] = info.get("solutions")
+        rej = info.get("rejected") or {}
+        out["ik_rejected"] = ",".join(f"{k}={v}" for k, v in rej.items())
+    cands = getattr(result, "candidates", None) or []
+    if cands:
+        out["candidates"] = ";".join(f"{c['index']}:{c['status']}:{c.get('reason') or ''}" for c in cands)
+        used = [c["index"] for c in cands if c["status"] == "used"]
+        if used:
+            out["candidate_used"] = used[0]
+    return out

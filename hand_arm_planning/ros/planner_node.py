@@ -38,6 +38,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 from rclpy.signals import SignalHandlerOptions
+from geometry_msgs.msg import PoseArray, PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -47,6 +48,7 @@ from visualization_msgs.msg import MarkerArray
 from hand_arm_planning.jobs import Busy, Closed, JobQueue
 from hand_arm_planning.joint_state_monitor import JointStateMonitor
 from hand_arm_planning.method.parameters import NODE_PARAMETERS, PLANNER_PARAMETERS, PlannerConfig
+from hand_arm_planning.method.goals import GraspGoal, check_grasp_goal
 from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
@@ -81,8 +83,9 @@ class StartupError(Exception):
 @dataclass
 class Goal:
     seq: int
-    q: np.ndarray | None  # None when rejected
+    q: object  # a 19-vector, a GraspGoal, a list of GraspGoal (candidates); None when rejected
     error: str = ""
+    kind: str = "configuration"  # 'configuration' (~/grasp_goal), 'pose' (~/grasp_pose), 'candidates'
     received: float = field(default_factory=time.monotonic)
 
 
@@ -169,11 +172,13 @@ class PlannerNode(Node):
 
         urdf, scene, coll = (self.get_parameter(n).value or None for n in ("urdf", "scene", "collision_config"))
         try:
-            self.system = load_system(urdf, scene, coll)
+            system = load_system(urdf, scene, coll)
         except (ValueError, OSError) as exc:
             raise StartupError(f"cannot load the robot/scene: {exc}") from None
-        self.model = self.system.model
-        self.planner = HandArmPlanner(self.system, self._base_config)
+        self.model = system.model
+        self.planner = HandArmPlanner(system, self._base_config)  # holds the live world
+        self._scene_names = [o.name for o in system.scene.obstacles]
+        self._preshape: dict | None = None  # the latest ~/hand_preshape (None: DEFAULT_PRESHAPE)
         try:
             self._check_node_value("start_configuration", self.get_parameter("start_configuration").value)
             self._check_node_value("pmd_file", self.get_parameter("pmd_file").value)
@@ -198,6 +203,14 @@ class PlannerNode(Node):
         self._cancel_group = MutuallyExclusiveCallbackGroup()
         self._plan_group = ReentrantCallbackGroup()
         self.create_subscription(JointState, "~/grasp_goal", self._on_goal, GOALS, callback_group=self._input_group)
+        self.create_subscription(PoseStamped, "~/grasp_pose", self._on_grasp_pose, GOALS,
+                                 callback_group=self._input_group)
+        self.create_subscription(PoseArray, "~/grasp_poses", self._on_grasp_poses, GOALS,
+                                 callback_group=self._input_group)
+        self.create_subscription(JointState, "~/hand_preshape", self._on_hand_preshape, GOALS,
+                                 callback_group=self._input_group)
+        self.create_subscription(MarkerArray, "~/obstacles", self._on_obstacles, GOALS,
+                                 callback_group=self._input_group)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data,
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(Trigger, "~/plan", self._on_plan, qos_profile=SERVICES,
@@ -294,6 +307,11 @@ class PlannerNode(Node):
                  f"configuration '{self._param('start_configuration')}'; plan_on_goal "
                  f"{self._param('plan_on_goal')}")
 
+    @property
+    def system(self):
+        """The current world (the planner's; ~/obstacles replaces it, a running plan keeps its own)."""
+        return self.planner.system
+
     # ------------------------------------------------------------------ publishing
     def _publish(self, pub, msg) -> bool:
         """Publish unless the node is closing (then the message is dropped: no traceback from a
@@ -308,8 +326,8 @@ class PlannerNode(Node):
                 self.get_logger().error(f"cannot publish on {pub.topic_name}: {exc}")
                 return False
 
-    def _publish_result(self, ok: bool, message: str, values: dict):
-        self._publish(self.result_pub, conv.diagnostic_status(ok, message, values, f"{self.get_name()}/plan",
+    def _publish_result(self, ok: bool, message: str, values: dict, topic: str = "plan"):
+        self._publish(self.result_pub, conv.diagnostic_status(ok, message, values, f"{self.get_name()}/{topic}",
                                                               self.model.name))
 
     # ------------------------------------------------------------------ inputs
@@ -377,6 +395,94 @@ class PlannerNode(Node):
             return
         self._accept_goal(Goal(seq, q))
 
+    def frames(self) -> dict:
+        """The frames a pose may be given in: the world frame (`frame_id`) and the robot's base
+        frame (the URDF root, at the scene's robot_base). There is no tf2 here."""
+        return {self._param("frame_id"): np.eye(4), self.model.root: np.array(self.system.scene.robot_base)}
+
+    def _grasp_goal(self, palm_pose, where: str) -> GraspGoal:
+        goal = GraspGoal(palm_pose, None if self._preshape is None else dict(self._preshape))
+        check_grasp_goal(goal, self.system.kinematics, where)  # ValueError naming the field
+        return goal
+
+    @_guarded
+    def _on_grasp_pose(self, msg: PoseStamped):
+        if not self._accepting:
+            return
+        seq = self._new_goal_seq()
+        try:
+            goal = self._grasp_goal(conv.pose_stamped_to_world(msg, self.frames(), "grasp_pose"), "grasp_pose")
+        except ValueError as exc:
+            self._reject_goal(seq, str(exc), "grasp_pose")
+            return
+        self._accept_goal(Goal(seq, goal, kind="pose"))
+
+    @_guarded
+    def _on_grasp_poses(self, msg: PoseArray):
+        if not self._accepting:
+            return
+        seq = self._new_goal_seq()
+        try:
+            poses = conv.pose_array_to_world(msg, self.frames(), "grasp_poses")
+            goals = [self._grasp_goal(T, f"grasp_poses.poses[{i}]") for i, T in enumerate(poses)]
+        except ValueError as exc:
+            self._reject_goal(seq, str(exc), "grasp_poses")
+            return
+        self._accept_goal(Goal(seq, goals, kind="candidates"))
+
+    @_guarded
+    def _on_hand_preshape(self, msg: JointState):
+        try:
+            pre = conv.hand_preshape(msg, self.model, self.system.hand_joint_names, "hand_preshape")
+        except ValueError as exc:
+            self.get_logger().error(f"hand preshape rejected (the previous one stays): {exc}")
+            self._publish_result(False, f"hand_preshape rejected: {exc}",
+                                 {"failure_reason": "invalid_request", "error": str(exc), "field": "hand_preshape"},
+                                 "hand_preshape")
+            return
+        self._preshape = pre
+        self.get_logger().info("hand preshape set: the next ~/grasp_pose and ~/grasp_poses use it")
+
+    @_guarded
+    def _on_obstacles(self, msg: MarkerArray):
+        """Markers -> the live world (conversions.apply_markers): a running plan keeps the world
+        it started with; the next plan uses the new one."""
+        if not self._accepting:
+            return
+        frame = self._param("frame_id")
+        try:
+            new, errors, counts = conv.apply_markers(self.planner.obstacles, msg, frame, self._scene_names)
+        except ValueError as exc:  # more markers than allowed: nothing applied
+            new, errors, counts = None, [str(exc)], {}
+        changed = bool(new is not None and any(counts.values()))
+        if changed:
+            t0 = time.perf_counter()
+            try:
+                world = self.system.with_obstacles(new)
+            except Exception as exc:  # noqa: BLE001 - e.g. a mesh fcl cannot use: the world stays as it was
+                errors.append(f"the new world could not be built: {type(exc).__name__}: {exc}")
+                changed = False
+            else:
+                self.planner.system = world  # one swap: a plan starting now sees all or nothing
+                ms = (time.perf_counter() - t0) * 1e3
+                self.get_logger().info(f"world: {len(new)} obstacles ({counts['added']} added, {counts['replaced']} "
+                                       f"replaced, {counts['removed']} removed by ~/obstacles), rebuilt in {ms:.1f} ms")
+                if self._param("publish_markers"):
+                    self._publish(self.marker_pub, conv.plan_markers(self.system, None, frame))
+        size = len(self.planner.obstacles)
+        summary = (f"{counts.get('added', 0)} added, {counts.get('replaced', 0)} replaced, "
+                   f"{counts.get('removed', 0)} removed; the world has {size} obstacles")
+        values = {"obstacles": size, **{k: v for k, v in counts.items()}}
+        if errors:
+            shown = "; ".join(errors[:conv.SHOWN]) + (f"; and {len(errors) - conv.SHOWN} more" if
+                                                     len(errors) > conv.SHOWN else "")
+            text = f"obstacles: {len(errors)} marker(s) refused ({summary}): {shown}"
+            self.get_logger().error(text)
+            self._publish_result(False, text, {**values, "failure_reason": "obstacle_invalid", "field": "obstacles",
+                                               "error": shown}, "obstacles")
+        else:
+            self._publish_result(True, f"obstacles: {summary}", values, "obstacles")
+
     # ------------------------------------------------------------------ jobs
     @staticmethod
     def _label(job) -> str:
@@ -403,7 +509,7 @@ class PlannerNode(Node):
         timed = plan_and_time(self.planner, start, job.payload.q, velocity_scaling=vs, acceleration_scaling=acs,
                               cancel=job.cancel, **values)
         result = timed.result
-        base = {"start_source": source}
+        base = {"start_source": source, "goal_type": job.payload.kind, **conv.goal_values(result)}
         stats = {k: v for k, v in result.stats.items() if isinstance(v, (int, float, np.number))}
         if not result.success:
             reason, text = result.failure_reason, result.message
@@ -440,6 +546,10 @@ class PlannerNode(Node):
                    f"{stats.get('path_nodes', len(result.waypoints))} waypoints, planned in "
                    f"{stats.get('total_time', 0.0):.2f} s; max pointing error "
                    f"{stats.get('max_pointing_error', 0.0):.2g} rad")
+        if result.candidates:  # which candidate, and why the others were skipped
+            summary += f"; {result.message}"
+        elif "ik_branch" in base and job.payload.kind == "pose":
+            summary += f"; IK branch {base['ik_branch']}"
         msg = f"plan {job.id} (goal #{job.payload.seq}) ok: {summary}"
         log.info(msg)
         return True, msg, {
@@ -463,8 +573,8 @@ class PlannerNode(Node):
         if not self._accepting or self.jobs.closed:
             return self._refuse(response, "cancelled: the node is shutting down")
         if goal is None:
-            return self._refuse(response, f"no goal yet: publish a sensor_msgs/JointState on "
-                                          f"{self.resolve_topic_name('~/grasp_goal')} first")
+            return self._refuse(response, f"no goal yet: publish a goal on {self.resolve_topic_name('~/grasp_goal')}, "
+                                          "~/grasp_pose or ~/grasp_poses first")
         if goal.q is None:
             return self._refuse(response, f"the latest goal (#{goal.seq}) was rejected: {goal.error}")
         try:
