@@ -193,6 +193,62 @@ def _fuzz_joint_state(rng: random.Random, names):
     return JointState()
 
 
+def _fuzz_pose(rng: random.Random, T):
+    """A malformed ~/grasp_pose: bad frame, zero / NaN quaternion, NaN / inf position."""
+    from geometry_msgs.msg import PoseStamped
+
+    from hand_arm_planning.ros.conversions import pose_msg
+
+    msg = PoseStamped()
+    msg.header.frame_id = "world"
+    msg.pose = pose_msg(T)
+    kind = rng.randrange(4)
+    if kind == 0:
+        msg.header.frame_id = rng.choice(["camera", "", "map", "x" * 300, "wörld"])
+        return msg, "header.frame_id"
+    if kind == 1:
+        o = msg.pose.orientation
+        o.x = o.y = o.z = o.w = 0.0
+        return msg, "quaternion is zero"
+    if kind == 2:
+        msg.pose.orientation.z = rng.choice([math.nan, math.inf])
+        return msg, "non-finite"
+    setattr(msg.pose.position, rng.choice("xyz"), rng.choice([math.nan, -math.inf]))
+    return msg, "non-finite"
+
+
+def _fuzz_markers(rng: random.Random):
+    """A MarkerArray of malformed obstacles (each must be refused, naming the marker)."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    out = []
+    for i in range(rng.randrange(1, 6)):
+        m = Marker()
+        m.header.frame_id = "world"
+        m.ns, m.id = rng.choice(["det", "perception", "ü", "n" * 40]), rng.randrange(-5, 10**6)
+        m.type = rng.choice([Marker.CUBE, Marker.SPHERE, Marker.CYLINDER, Marker.MESH_RESOURCE])
+        m.pose.orientation.w = 1.0
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = 2.0, -2.0, 0.5
+        m.scale.x = m.scale.y = m.scale.z = 0.1
+        kind = rng.randrange(6)
+        if kind == 0:
+            m.header.frame_id = rng.choice(["camera", "", "base_link"])
+        elif kind == 1:
+            setattr(m.scale, rng.choice("xyz"), rng.choice([0.0, -1.0, math.nan, math.inf]))
+        elif kind == 2:
+            m.type = rng.choice([Marker.ARROW, Marker.TEXT_VIEW_FACING, Marker.POINTS, 42])
+        elif kind == 3:
+            m.type = Marker.MESH_RESOURCE
+            m.mesh_resource = rng.choice(["", "http://x/y.stl", "file:///nonexistent/m.stl", "package://nopkg/m.dae",
+                                          "file://relative.obj"])
+        elif kind == 4:
+            m.pose.orientation.w = 0.0
+        else:
+            m.action = rng.choice([5, 7, 200])
+        out.append(m)
+    return MarkerArray(markers=out)
+
+
 def test_dds_fuzz_then_a_valid_goal_plans_correctly(ros_node, system):
     proc, client = ros_node(params={"seed": SEED})
     ready(proc, client)
@@ -213,7 +269,31 @@ def test_dds_fuzz_then_a_valid_goal_plans_correctly(ros_node, system):
     for _ in range(n_states // 2):
         client.js_pub.publish(_fuzz_joint_state(rng, names))
         time.sleep(0.002)
+    # pose goals and obstacles (the pipeline topics), each paced by its ERROR result
+    from geometry_msgs.msg import PoseStamped
+    from visualization_msgs.msg import MarkerArray
+
+    qos = QoSProfile(depth=100)
+    pose_pub = client.node.create_publisher(PoseStamped, "hand_arm_planner/grasp_pose", qos)
+    obstacles_pub = client.node.create_publisher(MarkerArray, "hand_arm_planner/obstacles", qos)
+    assert rh.wait_until(lambda: pose_pub.get_subscription_count() and obstacles_pub.get_subscription_count(), WAIT)
+    T = system.palm_pose(goal)
+    n = len(client.results)
+    for i in range(100):
+        if i % 2:
+            msg, needle = _fuzz_pose(rng, T)
+            pose_pub.publish(msg)
+        else:
+            msg, needle = _fuzz_markers(rng), "refused"
+            obstacles_pub.publish(msg)
+        status = expect_result(client, n, False)
+        n += 1
+        assert needle in status.message, (needle, status.message[:300])
+        assert len(status.message) < 3000, f"error message of {len(status.message)} characters"
+    n_goals = n
     assert proc.alive()
+    world = [s for s in client.results if s.name.endswith("/obstacles")]
+    assert world and all(f"the world has {len(system.scene.obstacles)} obstacles" in s.message for s in world)
     # the valid goal: planned from the scene's start (no bad joint state was used), correctly
     client.publish_goal(goal_msg(names, goal))
     status = client.wait_for(lambda: [s for s in client.results[n_goals:] if s.level == DiagnosticStatus.OK],

@@ -397,9 +397,13 @@ def resolve_mesh_resource(uri: str, where: str) -> str:
             raise ValueError(f"{where}: cannot resolve {short(uri, 120)}: ament_index_python is missing") from None
         try:
             return str(Path(get_package_share_directory(pkg)) / rel)
-        except PackageNotFoundError:
+        except (PackageNotFoundError, OSError, ValueError) as exc:  # OSError: AMENT_PREFIX_PATH unset
+            if pkg == "hand_arm_planning":  # this package: its share directory without the ament index
+                from hand_arm_planning.resources import data_path
+
+                return str(data_path(rel))
             raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: package {short(pkg)} not found "
-                             "(AMENT_PREFIX_PATH)") from None
+                             f"({type(exc).__name__}: {short(exc, 120)})") from None
     raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: only local file:// and package:// "
                      "meshes (STL, OBJ, DAE) are supported")
 
