@@ -302,3 +302,30 @@ def test_bad_pipeline_input_is_named_and_changes_nothing(ros_node, system, tmp_p
     assert st.level == DiagnosticStatus.OK, st.message
     assert values(st)["start_source"].startswith("scene configuration 'start'")
     time.sleep(0.1)
+
+
+def test_example_client_pose_and_obstacle_modes(ros_node, system):
+    import subprocess
+    import sys
+
+    proc, client = ros_node(params={"seed": SEED})
+    ready(proc, client)
+    n_scene = len(system.scene.obstacles)
+
+    def run(*args):
+        out = subprocess.run([sys.executable, "-m", "hand_arm_planning.ros.example_client", "--ns",
+                              ros_node.namespace, *args], capture_output=True, text=True, timeout=WAIT * 2)
+        assert "Traceback" not in out.stderr, out.stderr
+        return out
+
+    out = run("--obstacle", "1.5", "-1.5", "0.5", "0.1", "--id", "3")
+    assert out.returncode == 0 and f"the world has {n_scene + 1} obstacles" in out.stdout, out.stdout + out.stderr
+    out = run("--obstacle-delete", "3")
+    assert out.returncode == 0 and f"the world has {n_scene} obstacles" in out.stdout, out.stdout + out.stderr
+    out = run("--pose")
+    assert out.returncode == 0 and "goal_type: pose" in out.stdout and "trajectory:" in out.stdout, \
+        out.stdout + out.stderr
+    out = run("--pose", "0", "0", "0", "0", "0", "0", "0")
+    assert out.returncode == 1 and "quaternion is zero" in out.stdout, out.stdout + out.stderr
+    out = run("--pose", "1", "2")
+    assert out.returncode == 2 and "--pose takes 7 numbers" in out.stderr

@@ -5,9 +5,13 @@
     example_client --goal start         # another named configuration of the scene
     example_client --no-goal --plan     # call ~/plan (plan to the latest goal again)
     example_client --cancel             # call ~/cancel
+    example_client --pose               # the palm pose of the scene's 'goal' on ~/grasp_pose
+    example_client --pose -0.37 0.95 0.61 0 0 0 1 --frame world   # a palm pose x y z qx qy qz qw
+    example_client --obstacle -0.27 0.63 0.62 0.05   # a 5 cm cube on ~/obstacles (ns example_client, id 0)
+    example_client --obstacle-delete 0  # remove it again (DELETE of ns example_client, id 0)
     example_client --ns /robot1         # the node runs in namespace /robot1
 
-Exit code 0 when the plan succeeded (or the cancel was accepted), 1 otherwise.
+Exit code 0 when the plan succeeded (the cancel was accepted, the obstacles applied), 1 otherwise.
 """
 from __future__ import annotations
 
@@ -26,8 +30,19 @@ def _parse(argv):
     ap.add_argument("--no-goal", action="store_true", help="do not publish a goal")
     ap.add_argument("--plan", action="store_true", help="call ~/plan and print its answer")
     ap.add_argument("--cancel", action="store_true", help="call ~/cancel and exit")
+    ap.add_argument("--pose", nargs="*", type=float, metavar="V",
+                    help="send a palm pose on ~/grasp_pose instead of a configuration: x y z qx qy qz qw, or "
+                         "nothing for the palm pose of the --goal configuration")
+    ap.add_argument("--frame", default="world", help="frame of --pose (the world frame or the robot's base frame)")
+    ap.add_argument("--obstacle", nargs=4, type=float, metavar=("X", "Y", "Z", "SIZE"),
+                    help="add (or move) a cube obstacle of side SIZE m at X Y Z (world frame) on ~/obstacles")
+    ap.add_argument("--obstacle-delete", type=int, metavar="ID", help="delete the obstacle marker ID")
+    ap.add_argument("--id", type=int, default=0, help="marker id of --obstacle (default 0)")
     ap.add_argument("--timeout", type=float, default=60.0, help="s to wait for the node / result")
-    return ap.parse_args(argv)
+    opts = ap.parse_args(argv)
+    if opts.pose is not None and len(opts.pose) not in (0, 7):
+        ap.error(f"--pose takes 7 numbers (x y z qx qy qz qw) or none, got {len(opts.pose)}")
+    return opts
 
 
 def main(args=None) -> int:
@@ -41,6 +56,8 @@ def main(args=None) -> int:
     from sensor_msgs.msg import JointState
     from std_srvs.srv import Trigger
     from trajectory_msgs.msg import JointTrajectory
+    from geometry_msgs.msg import PoseStamped
+    from visualization_msgs.msg import Marker, MarkerArray
 
     argv = rclpy.utilities.remove_ros_args(sys.argv if args is None else ["example_client", *args])[1:]
     opts = _parse(argv)
@@ -57,6 +74,8 @@ def main(args=None) -> int:
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     node.create_subscription(JointTrajectory, f"{base}/trajectory", trajectories.append, latched)
     goal_pub = node.create_publisher(JointState, f"{base}/grasp_goal", 10)
+    pose_pub = node.create_publisher(PoseStamped, f"{base}/grasp_pose", 10)
+    obstacles_pub = node.create_publisher(MarkerArray, f"{base}/obstacles", 10)
     log = node.get_logger()
 
     def call(name, attempts=2):
@@ -91,8 +110,60 @@ def main(args=None) -> int:
             r = call("cancel")
             print(f"cancel: success={r.success}: {r.message}")
             return 0 if r.success else 1
+        def matched(pub):
+            if not wait(lambda: pub.get_subscription_count() > 0, opts.timeout):
+                raise TimeoutError(f"nobody subscribes to {pub.topic_name}: is the planner node running?")
+            wait(lambda: node.count_publishers(node.resolve_topic_name(f"{base}/result")) > 0, opts.timeout)
+            time.sleep(0.2)  # let the result subscription match too
+
+        def print_result(s):
+            ok = s.level == DiagnosticStatus.OK
+            print(f"result: {'OK' if ok else 'ERROR'}: {s.message}")
+            for kv in s.values:
+                print(f"  {kv.key}: {kv.value}")
+            return 0 if ok else 1
+
+        if opts.obstacle is not None or opts.obstacle_delete is not None:
+            m = Marker()
+            m.header.frame_id = opts.frame
+            m.ns = "example_client"
+            m.pose.orientation.w = 1.0
+            if opts.obstacle is not None:
+                x, y, z, size = opts.obstacle
+                m.id, m.type, m.action = opts.id, Marker.CUBE, Marker.ADD
+                m.pose.position.x, m.pose.position.y, m.pose.position.z = x, y, z
+                m.scale.x = m.scale.y = m.scale.z = size
+            else:
+                m.id, m.action = opts.obstacle_delete, Marker.DELETE
+            matched(obstacles_pub)
+            n0 = len(results)
+            obstacles_pub.publish(MarkerArray(markers=[m]))
+            if not wait(lambda: len(results) > n0, opts.timeout):
+                print("no answer on ~/result", file=sys.stderr)
+                return 1
+            return print_result(results[n0])
         n0 = 0
-        if not opts.no_goal:
+        if opts.pose is not None:
+            if len(opts.pose) == 7:
+                xyz, quat = opts.pose[:3], opts.pose[3:]
+            else:
+                from hand_arm_planning.robot.system import load_system
+                from hand_arm_planning.ros.conversions import pose_msg
+
+                system = load_system(None, opts.scene)
+                p = pose_msg(system.palm_pose(system.scene.configuration(opts.goal)))
+                xyz = [p.position.x, p.position.y, p.position.z]
+                quat = [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+            msg = PoseStamped()
+            msg.header.frame_id = opts.frame
+            msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = xyz
+            o = msg.pose.orientation
+            o.x, o.y, o.z, o.w = quat
+            matched(pose_pub)
+            n0 = len(results)
+            pose_pub.publish(msg)
+            log.info(f"palm pose {xyz} {quat} ({opts.frame}) published on {pose_pub.topic_name}")
+        elif not opts.no_goal:
             from hand_arm_planning.resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
             from hand_arm_planning.robot.model import RobotModel
             from hand_arm_planning.robot.scene import load_scene
@@ -118,12 +189,7 @@ def main(args=None) -> int:
             if not wait(lambda: len(results) > n0, opts.timeout):
                 print("no result (is plan_on_goal false? then add --plan)")
                 return 1
-            s = results[n0]
-            ok = s.level == DiagnosticStatus.OK
-            print(f"result: {'OK' if ok else 'ERROR'}: {s.message}")
-            for kv in s.values:
-                print(f"  {kv.key}: {kv.value}")
-            code = 0 if ok else 1
+            code = print_result(results[n0])
         if code == 0 and wait(lambda: trajectories, 5.0):
             t = trajectories[-1]
             end = t.points[-1].time_from_start
