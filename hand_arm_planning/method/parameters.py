@@ -170,8 +170,8 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
       "config/collision.yaml)", node_only=True, read_only=True),
     P("start_configuration", "str", "start", description="scene configuration used as the start while no "
       "joint_states has been received", node_only=True, check_extra=_not_empty),
-    P("plan_on_goal", "bool", True, description="every goal on ~/grasp_goal starts a plan (false: only "
-      "~/plan does)", node_only=True),
+    P("plan_on_goal", "bool", True, description="every goal (~/grasp_goal, ~/grasp_pose, ~/grasp_poses) "
+      "starts a plan (false: only ~/plan does)", node_only=True),
     P("joint_states_timeout", "float", 1.0, 0.0, 3600.0, "s; joint_states older than this are stale and "
       "refused as a start (0: never stale)", node_only=True),
     P("velocity_scaling", "float", 1.0, 0.0, 1.0, "share of the URDF velocity limits used by the "
@@ -181,8 +181,8 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
     P("publish_markers", "bool", True, description="publish ~/markers for RViz", node_only=True),
     P("publish_robot_description", "bool", True, description="publish the URDF on robot_description "
       "(false when robot_state_publisher already does)", node_only=True, read_only=True),
-    P("frame_id", "str", "world", description="frame of the markers (the scene's world frame)",
-      node_only=True, check_extra=_not_empty),
+    P("frame_id", "str", "world", description="the scene's world frame: frame of ~/markers and of ~/obstacles "
+      "markers; poses may be given in it or in the robot's base frame", node_only=True, check_extra=_not_empty),
 )
 del P
 
