@@ -217,6 +217,12 @@ def _fuzz_pose(rng: random.Random, T):
     return msg, "non-finite"
 
 
+def conv_pose(T):
+    from hand_arm_planning.ros.conversions import pose_msg
+
+    return pose_msg(T)
+
+
 def _fuzz_markers(rng: random.Random):
     """A MarkerArray of malformed obstacles (each must be refused, naming the marker)."""
     from visualization_msgs.msg import Marker, MarkerArray
@@ -279,13 +285,38 @@ def test_dds_fuzz_then_a_valid_goal_plans_correctly(ros_node, system):
     assert rh.wait_until(lambda: pose_pub.get_subscription_count() and obstacles_pub.get_subscription_count(), WAIT)
     T = system.palm_pose(goal)
     n = len(client.results)
-    for i in range(100):
-        if i % 2:
+    from geometry_msgs.msg import PoseArray
+
+    poses_pub = client.node.create_publisher(PoseArray, "hand_arm_planner/grasp_poses", qos)
+    preshape_pub = client.node.create_publisher(JointState, "hand_arm_planner/hand_preshape", qos)
+    assert rh.wait_until(lambda: poses_pub.get_subscription_count() and preshape_pub.get_subscription_count(), WAIT)
+    hand = [nm for nm in names if nm.startswith("sah_")]
+    for i in range(140):
+        if i % 4 == 1:
             msg, needle = _fuzz_pose(rng, T)
             pose_pub.publish(msg)
-        else:
+        elif i % 4 == 3 and i < 100:
             msg, needle = _fuzz_markers(rng), "refused"
             obstacles_pub.publish(msg)
+        elif i % 4 == 3:  # candidates: one bad pose among good ones, or too many
+            good, (bad, needle) = conv_pose(T), _fuzz_pose(rng, T)
+            arr = PoseArray(poses=[good] * rng.randrange(3) + [bad.pose])
+            arr.header.frame_id = bad.header.frame_id
+            if rng.random() < 0.3:
+                arr.header.frame_id, arr.poses, needle = "world", [good] * 101, "limit of 100"
+            poses_pub.publish(arr)
+        else:  # preshapes: wrong joints, NaN, out of limits (a bad one leaves the preshape as it was)
+            kind = rng.randrange(3)
+            pos = [0.1] * len(hand)
+            if kind == 0:
+                msg, needle = JointState(name=hand[:-1] + ["sah_pinky"], position=pos), "unknown hand joint"
+            elif kind == 1:
+                pos[rng.randrange(len(pos))] = math.nan
+                msg, needle = JointState(name=hand, position=pos), "non-finite"
+            else:
+                pos[rng.randrange(len(pos))] = 9.0
+                msg, needle = JointState(name=hand, position=pos), "outside their limits"
+            preshape_pub.publish(msg)
         status = expect_result(client, n, False)
         n += 1
         assert needle in status.message, (needle, status.message[:300])
