@@ -235,6 +235,15 @@ def test_marker_actions_meshes_and_scene_obstacles(ros_node, system, tmp_path):
     assert status.level == DiagnosticStatus.OK and values(status)["obstacles"] == str(n_scene - 1)
     shown = client.wait_for(lambda: client.markers and [mk.text for mk in client.markers[-1].markers], WAIT)
     assert "can_high" not in shown and "can_low" in shown
+    # a goal that collides with the new world is refused with the colliding pair named
+    goal = system.scene.configuration("goal")
+    palm = system.palm_pose(goal)[:3, 3]
+    status = pipe.result(lambda: pipe.obstacles_pub.publish(MarkerArray(markers=[
+        marker("det", 9, Marker.SPHERE, palm, (0.03, 0.03, 0.03))])), "obstacles")
+    assert status.level == DiagnosticStatus.OK, status.message
+    status = pipe.result(lambda: client.publish_goal(goal_msg(system.model.joint_names, goal)))
+    assert status.level == DiagnosticStatus.ERROR and "in collision" in status.message and "det/9" in status.message, \
+        status.message
 
 
 def test_bad_pipeline_input_is_named_and_changes_nothing(ros_node, system, tmp_path):
