@@ -116,3 +116,12 @@ def test_describe_parameters_lists_every_key_with_default_and_range():
         assert f"  {p.name} (" in text
     assert "seed (int, default 0, range [0, 9223372036854775807])" in text
     assert "velocity_scaling" not in describe_parameters(node=False)
+
+
+def test_cli_plan_help_lists_the_schema(capsys):
+    from hand_arm_planning.cli.main import main
+
+    with pytest.raises(SystemExit):
+        main(["plan", "--help"])
+    out = capsys.readouterr().out
+    assert "k_neighbors (int, default 10, range [1, 1000])" in out and "target_point (float_list[3]" in out

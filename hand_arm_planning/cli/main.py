@@ -307,9 +307,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=7, help="timed repeats; medians are reported (default 7)")
     p.set_defaults(func=cmd_bench_kernels)
 
+    from hand_arm_planning.method.parameters import describe_parameters  # the parameter schema's help
+
     p = sub.add_parser("plan", help="plan a reach-to-grasp motion and write it as JSON",
                        description=cmd_plan.__doc__ + " START/GOAL: a configuration name of the scene, a JSON "
-                       "file or an inline JSON object {joint_name: radians}.")
+                       "file or an inline JSON object {joint_name: radians}.",
+                       epilog=describe_parameters(node=False), formatter_class=argparse.RawDescriptionHelpFormatter)
     files(p)
     p.add_argument("--start", default="start", help="start configuration (default: the scene's 'start')")
     p.add_argument("--goal", default="goal", help="goal configuration (default: the scene's 'goal')")

@@ -48,12 +48,13 @@ TX90_LIMITS.setflags(write=False)
 
 #: Default geometric parameters [m] (see module docstring).
 TX90_GEOMETRY = dict(h=0.478, a1=0.05, d=0.05, l2=0.425, l3=0.425, l6=0.1)
+_G = TX90_GEOMETRY  # the defaults below
 
 _TWO_PI = 2.0 * math.pi
 _PI = math.pi
 
 
-def tx90_fk(q, h=0.478, a1=0.05, d=0.05, l2=0.425, l3=0.425, l6=0.1) -> np.ndarray:
+def tx90_fk(q, h=_G["h"], a1=_G["a1"], d=_G["d"], l2=_G["l2"], l3=_G["l3"], l6=_G["l6"]) -> np.ndarray:
     """Forward kinematics of the TX90 flange (``link_6``) in ``base_link``.
 
     Parameters
@@ -193,12 +194,12 @@ class TX90IK:
         limits=TX90_LIMITS,
         tool=None,
         *,
-        h: float = 0.478,
-        a1: float = 0.05,
-        d: float = 0.05,
-        l2: float = 0.425,
-        l3: float = 0.425,
-        l6: float = 0.1,
+        h: float = _G["h"],
+        a1: float = _G["a1"],
+        d: float = _G["d"],
+        l2: float = _G["l2"],
+        l3: float = _G["l3"],
+        l6: float = _G["l6"],
         wrist_tol: float = 1e-10,
         limit_tol: float = 1e-12,
         dup_tol: float = 1e-9,
@@ -431,7 +432,7 @@ _SIGNS = np.array([1.0, -1.0])
 _FLIP = np.array([False, True])  # the wrist-flip branch (last axis of the (n, 2, 2, 2) layout)
 
 
-def tx90_ik_branches(poses, h=0.478, a1=0.05, d=0.05, l2=0.425, l3=0.425, l6=0.1):
+def tx90_ik_branches(poses, h=_G["h"], a1=_G["a1"], d=_G["d"], l2=_G["l2"], l3=_G["l3"], l6=_G["l6"]):
     """All 8 closed-form branches for N flange poses at once (numpy, no limit handling).
 
     Returns (q, ok): q (N, 8, 6) with every angle in (-pi, pi], ok (N, 8) False where the

@@ -92,10 +92,10 @@ def load_system(urdf=None, scene=None, collision_config=None) -> HandArmSystem:
 
 
 def bench_world_rebuild(system: HandArmSystem | None = None, n: int = 100, repeats: int = 5,
-                        seed: int = 0) -> dict:
+                        seed: int = 0, verbose: bool = False) -> dict:
     """Time `system.with_obstacles` for n random primitive obstacles (boxes, cylinders and
     spheres around the robot): {'obstacles': n, 'repeats', 'best_ms', 'median_ms'}. The
-    robot's part is shared, so this is the whole cost of a world change."""
+    robot's part is shared, so this is the whole cost of a world change. verbose: print one line."""
     import statistics
     import time
 
@@ -117,5 +117,9 @@ def bench_world_rebuild(system: HandArmSystem | None = None, n: int = 100, repea
         world = system.with_obstacles(system.obstacles + obstacles)
         times.append(time.perf_counter() - t)
     assert len(world.checker.obstacle_names) == len(system.obstacles) + n
-    return {"obstacles": n, "repeats": len(times), "best_ms": 1000 * min(times),
-            "median_ms": 1000 * statistics.median(times)}
+    out = {"obstacles": n, "repeats": len(times), "best_ms": 1000 * min(times),
+           "median_ms": 1000 * statistics.median(times)}
+    if verbose:
+        print(f"world rebuild with {n} primitive obstacles: best {out['best_ms']:.2f} ms, "
+              f"median {out['median_ms']:.2f} ms over {out['repeats']} runs")
+    return out
