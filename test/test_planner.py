@@ -46,6 +46,7 @@ def test_same_seed_same_path(planner, task):
     b = planner.plan(*task, seed=3, max_time=60)
     assert a.success and b.success
     assert np.array_equal(a.path, b.path)
+    assert verify_plan(planner.system, a, *task) == []
 
 
 def test_verifier_catches_a_broken_path(planner, task, pmd):
@@ -218,3 +219,5 @@ def test_config_goal_reports_its_ik_branch(planner, task):
     r = planner.plan(*task, seed=0, max_time=60)
     assert r.success and r.goal_info == {"type": "configuration",
                                          "branch": planner.system.kinematics.branch_of(task[1])}
+    assert verify_plan(planner.system, r, *task) == []
+    assert planner.system.kinematics.branch_of(r.path[-1]) == r.goal_info["branch"]

@@ -37,3 +37,41 @@ def test_a_urdf_with_another_arm_is_refused(tmp_path):
     other.write_text(text.replace('xyz="0 0 0.425"', 'xyz="0 0 0.45"', 1))
     with pytest.raises(ValueError, match="is not the Staubli TX90"):
         load_system(urdf=other)
+
+
+def test_one_kinematics_object_through_the_system(system):
+    kin = system.kinematics
+    assert kin.arm_joint_names == [f"joint_{i}" for i in range(1, 7)]
+    assert len(kin.hand_joint_names) == 13 and kin.hand_joint_names == system.hand_joint_names
+    rng = np.random.default_rng(8)
+    m = system.model
+    qs = rng.uniform(m.lower, m.upper, (50, m.dof))
+    palms = kin.palm_pose(qs)
+    br, ok = kin.arm_branches(palms)  # batched, world palm poses
+    for q, b_all, ok_all, palm in zip(qs, br, ok, palms):
+        b = kin.branch_of(q)
+        assert ok_all[b]
+        assert np.abs(np.angle(np.exp(1j * (b_all[b] - q[kin.arm_index])))).max() < 1e-7
+        full = kin.configuration(b_all[ok_all], np.tile(q[kin.hand_index], (ok_all.sum(), 1)))
+        assert np.abs(kin.palm_pose(full) - palm).max() < 1e-9  # every reachable branch solves the pose
+        # The scalar limit-aware IK finds q's own solution among its rows.
+        sols = kin.arm_solutions(palm, q)
+        assert np.abs(sols[0] - q[kin.arm_index]).max() < 1e-7
+
+
+def test_sight_jacobian_matches_finite_differences(system):
+    kin, m = system.kinematics, system.model
+    q = system.scene.configuration("goal")
+    sight, J = kin.sight_jacobian(q)
+    np.testing.assert_allclose(sight, kin.sight_pose(q), atol=1e-12)
+    h = 1e-6
+    for i in range(m.dof):
+        e = np.zeros(m.dof)
+        e[i] = h
+        a, b = kin.sight_pose(q + e), kin.sight_pose(q - e)
+        v = (a[:3, 3] - b[:3, 3]) / (2 * h)
+        dr = (a[:3, :3] - b[:3, :3]) / (2 * h) @ sight[:3, :3].T  # skew(w)
+        w = np.array([dr[2, 1], dr[0, 2], dr[1, 0]])
+        np.testing.assert_allclose(J[3:, i], v, atol=1e-7)
+        np.testing.assert_allclose(J[:3, i], w, atol=1e-7)
+    assert np.abs(J[:, system.hand_index]).max() == 0.0  # the sight frame is on the palm
