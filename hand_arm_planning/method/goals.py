@@ -91,7 +91,8 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
            if not (a - 1e-9 <= v <= b + 1e-9)]
     if bad:
         raise ValueError(f"{where}.preshape: " + "; ".join(bad))
-    # Poses at the origin orthonormalised exactly (1e-6 of slack above would otherwise reach the IK).
+    # The rotation made exactly orthonormal (the nearest rotation, by SVD): the 1e-6 accepted
+    # above would otherwise reach the IK and the constraint as a slightly non-rigid pose.
     u, _, vt = np.linalg.svd(rot)
     pose[:3, :3] = u @ vt
     return pose, hand
