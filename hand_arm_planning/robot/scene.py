@@ -13,6 +13,7 @@ A scene is a YAML file in SI units:
       start: {joint_1: 0.0, ...}
       goal: {joint_1: 0.0, ...}
     target_point: [x, y, z]                              # optional P_W
+    target_object: NAME                                  # optional: the obstacle being grasped
 
 Every loading error names the file and the field.
 """
@@ -48,6 +49,7 @@ class Scene:
     configurations: dict[str, np.ndarray] = field(default_factory=dict)
     target_point: np.ndarray | None = None
     path: Path | None = None
+    target_object: str | None = None  # the obstacle being grasped (None: the one nearest P_W)
 
     def configuration(self, name: str) -> np.ndarray:
         try:
@@ -220,7 +222,7 @@ def load_scene(path, model: RobotModel) -> Scene:
     return scene_from_dict(data, model, path)
 
 
-SCENE_FIELDS = ("name", "robot_base", "obstacles", "configurations", "target_point")
+SCENE_FIELDS = ("name", "robot_base", "obstacles", "configurations", "target_point", "target_object")
 
 
 def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
@@ -249,5 +251,9 @@ def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
     target = data.get("target_point")
     if target is not None:
         target = _vector(target, 3, f"{where}: target_point")
+    target_object = data.get("target_object")
+    names = [o.name for o in obstacles]
+    if target_object is not None and target_object not in names:
+        raise SceneError(f"{where}: target_object {target_object!r} is not one of the obstacles {names}")
     return Scene(name=name, robot_base=base, obstacles=obstacles, configurations=configs,
-                 target_point=target, path=path)
+                 target_point=target, path=path, target_object=target_object)
