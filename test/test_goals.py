@@ -123,6 +123,10 @@ def test_start_or_goal_colliding_with_the_new_world_names_the_pair(planner, task
     assert r.failure_reason == "goal_invalid" and "<-> on_start" in r.message
     r = planner.plan(start, GraspGoal(kin.palm_pose(goal)))
     assert r.failure_reason == "goal_invalid" and "<-> on_start" in r.message
+    rej = r.goal_info["rejections"]
+    assert r.goal_info["rejected"]["collision"] == r.goal_info["solutions"] >= 1
+    assert all(x["reason"] == "collision" and any("on_start" in p for p in x["pairs"]) for x in rej
+               if x["reason"] == "collision")
 
 
 def test_world_edits_refuse_bad_names(planner):

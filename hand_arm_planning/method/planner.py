@@ -158,7 +158,7 @@ class HandArmPlanner:
         except SamplingError as exc:  # e.g. a user's PMD box that holds no posture within limits
             return self._failed(cfg, names, "sampling_failed", str(exc), stop)
         except PlanningFailure as f:
-            return self._failed(cfg, names, f.reason, str(f), stop)
+            return self._failed(cfg, names, f.reason, str(f), stop, goal_info=f.goal_info)
 
     def _failed(self, cfg, names, reason, message, stop, **extra) -> PlanResult:
         return PlanResult(False, names, reason, message, constrained=cfg.constrained, use_pmd=cfg.use_pmd,
@@ -171,7 +171,7 @@ class HandArmPlanner:
         except ValueError as exc:
             raise PlanningFailure("invalid_request", str(exc)) from None
         if res.q is None:
-            raise PlanningFailure(res.reason, res.message)
+            raise PlanningFailure(res.reason, res.message, res.info)
         return res.q, res.info
 
     def _plan_to(self, system, cfg, start, goal, stop, goal_info) -> PlanResult:

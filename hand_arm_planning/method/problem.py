@@ -21,9 +21,10 @@ from hand_arm_planning.robot.system import HandArmSystem
 
 
 class PlanningFailure(Exception):
-    def __init__(self, reason, message):
+    def __init__(self, reason, message, goal_info=None):
         super().__init__(message)
         self.reason = reason
+        self.goal_info = goal_info or {}  # a grasp goal's IK findings, when that is what failed
 
 
 @dataclass
