@@ -32,6 +32,8 @@
   <exec_depend>python3-fcl</exec_depend>
   <exec_depend>python3-yourdfpy-pip</exec_depend>
   <exec_depend>python3-toppra-pip</exec_depend>
+  <!-- numba (PyPI, compiled FK and collision/distance kernels): no rosdep key; python3-numba-pip. -->
+  <exec_depend>python3-numba-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

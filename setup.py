@@ -24,7 +24,7 @@ setup(
     packages=find_packages(exclude=["test", "test.*"]),
     data_files=data_files(),
     python_requires=">=3.10",
-    install_requires=["setuptools", "numpy", "scipy", "python-fcl", "yourdfpy", "PyYAML", "matplotlib", "toppra"],
+    install_requires=["setuptools", "numpy", "scipy", "python-fcl", "yourdfpy", "PyYAML", "matplotlib", "toppra", "numba"],
     extras_require={"test": ["pytest"],
                     "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
                     "ompl": ["ompl"]},

@@ -1,16 +1,23 @@
-"""Collision checking of the robot against a scene and against itself (python-fcl).
+"""Collision checking and distances of the robot against a scene and against itself.
 
-Three stages, so that the common case (no collision) never leaves numpy:
-1. batched forward kinematics poses every collision primitive of N configurations;
-2. a bounding-sphere test and then an exact separating-axis test between oriented boxes
-   (each primitive's tight box: boxes are exact, cylinders and spheres are bounded) discard
-   pairs that cannot touch;
-3. the remaining pairs go to python-fcl's exact narrow phase, which decides.
+The primitives (box, cylinder, sphere, capsule) are checked by compiled kernels
+(`robot/kernels.py`, numba), per configuration in one call for a whole batch:
+1. forward kinematics poses every collision primitive;
+2. a bounding-sphere test and then a separating-axis test between the primitives' oriented
+   boxes discard the pairs that cannot touch (the box test is exact for two boxes);
+3. the rest is decided exactly: closed forms for sphere and capsule pairs, the cylinders'
+   inscribed and circumscribed capsules, then GJK on the shapes' support functions.
+The same kernels give signed distances (`clearance`, `distances`): a branch and bound over
+the pairs ordered by a cheap lower bound, exact (GJK to 1e-10 m) for the pair that decides.
+Meshes (obstacles or robot links) go through python-fcl, culled by their bounding boxes;
+python-fcl is also the reference the kernels are tested against (test/test_collision.py).
 Pairs of links that are adjacent in the kinematic tree (directly, or through links that
 have no geometry) never collide; more allowed pairs can be listed in the config.
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,10 +26,38 @@ import fcl
 import numpy as np
 import yaml
 
+from hand_arm_planning.robot import kernels
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Scene
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
+
+
+def _kernel_params(kind, size, half):
+    """The kernels' (type code, 3 parameters) of a primitive (see kernels.py)."""
+    if kind == "box":
+        return kernels.BOX, (size[0] / 2.0, size[1] / 2.0, size[2] / 2.0)
+    if kind == "cylinder":
+        return kernels.CYLINDER, (size[0], size[1] / 2.0, 0.0)
+    if kind == "sphere":
+        return kernels.SPHERE, (size[0], 0.0, 0.0)
+    if kind == "capsule":
+        return kernels.CAPSULE, (size[0], size[1] / 2.0, 0.0)
+    return kernels.MESH, tuple(half)
+
+
+@dataclass(frozen=True)
+class ClearanceResult:
+    """Per configuration: the minimum signed distance (m; <= 0 in contact; inf when no pair
+    was checked) and the pair it occurs at: `link` (a robot link) and `other` (an obstacle
+    name for the environment, a link name for self pairs; '' when none)."""
+    distance: np.ndarray
+    link: list
+    other: list
+
+
+_PAIR_CODES = {"arm": 1, "hand": 2, "hand_arm": 3}
+_WARMED_UP = []  # the kernels' cold start is paid once per process (see kernels.warm_up)
 
 
 @dataclass(frozen=True)
@@ -43,6 +78,8 @@ def _fcl_geometry(kind, size, mesh_file=None, scale=(1, 1, 1)):
         return fcl.Cylinder(size[0], size[1])
     if kind == "sphere":
         return fcl.Sphere(size[0])
+    if kind == "capsule":
+        return fcl.Capsule(size[0], size[1])
     if kind == "mesh":
         verts, tris = _load_mesh(mesh_file, scale)
         m = fcl.BVHModel()
@@ -75,6 +112,8 @@ def _half_extents(kind, size, mesh_file=None, scale=(1, 1, 1)):
         return np.array([size[0], size[0], size[1] / 2.0]), np.zeros(3)
     if kind == "sphere":
         return np.full(3, size[0]), np.zeros(3)
+    if kind == "capsule":
+        return np.array([size[0], size[0], size[1] / 2.0 + size[0]]), np.zeros(3)
     verts, _ = _load_mesh(mesh_file, scale)
     lo, hi = verts.min(0), verts.max(0)
     return (hi - lo) / 2.0, (hi + lo) / 2.0
@@ -129,17 +168,22 @@ class CollisionChecker:
 
     `hand_links`: links that belong to the hand (default: every link whose name starts with
     'sah_'); they decide which self-collision category a pair falls in.
+    `padding` (in_collision, valid, is_valid): a distance (m) within which an obstacle counts
+    as hit; `obstacle_padding` ({name: m}) overrides it per obstacle. Self-collision pairs
+    never have padding.
     """
+
+    categories = CATEGORIES
 
     def __init__(self, model: RobotModel, scene: Scene | None = None, allowed_pairs=(),
                  hand_prefix: str = "sah_"):
         self.model = model
         self.scene = scene or Scene(name="empty")
-        self.base = self.scene.robot_base
+        self.base = np.ascontiguousarray(self.scene.robot_base, dtype=float)
         geoms = model.geometries
         if not geoms:
             raise ValueError(f"robot {model.name}: no collision geometry in the URDF")
-        self._geom_link = np.array([model.link_index[g.link] for g in geoms])
+        self._geom_link = np.array([model.link_index[g.link] for g in geoms], np.int64)
         self._geom_origin = np.stack([g.origin for g in geoms])
         self._geom_names = [g.link for g in geoms]
         half, off = zip(*(_half_extents(g.type, g.size, g.mesh_file, g.mesh_scale) for g in geoms))
@@ -147,6 +191,7 @@ class CollisionChecker:
         # Box centre offset folded into the geometry origin (non-zero only for meshes).
         self._geom_box_origin = self._geom_origin.copy()
         self._geom_box_origin[:, :3, 3] += np.einsum("gij,gj->gi", self._geom_origin[:, :3, :3], np.array(off))
+        self._geom_box_origin = np.ascontiguousarray(self._geom_box_origin)
         self._geom_radius = np.linalg.norm(self._geom_half, axis=1)
         # From the culling box back to the fcl object's frame (identity but for meshes, whose
         # vertices need not be centred on their box).
@@ -155,6 +200,9 @@ class CollisionChecker:
         self._geom_fcl = [fcl.CollisionObject(_fcl_geometry(g.type, g.size, g.mesh_file, g.mesh_scale))
                           for g in geoms]
         self._geom_is_hand = np.array([g.link.startswith(hand_prefix) for g in geoms])
+        params = [_kernel_params(g.type, g.size, h) for g, h in zip(geoms, half)]
+        self._geom_type = np.array([p[0] for p in params], np.int64)
+        self._geom_par = np.array([p[1] for p in params], float).reshape(-1, 3)
 
         for a, b in allowed_pairs:
             for link in (a, b):
@@ -173,29 +221,65 @@ class CollisionChecker:
                 hi, hj = self._geom_is_hand[i], self._geom_is_hand[j]
                 si.append(i); sj.append(j)
                 scat.append("hand" if hi and hj else "arm" if not (hi or hj) else "hand_arm")
-        self._self_i, self._self_j = np.array(si, int), np.array(sj, int)
+        self._self_i, self._self_j = np.array(si, np.int64), np.array(sj, np.int64)
         self._self_cat = np.array(scat)
+        self._pairs = np.ascontiguousarray(np.stack([self._self_i, self._self_j], 1).reshape(-1, 2))
+        self._pair_code = np.array([_PAIR_CODES[c] for c in scat], np.int64)
+        self._mesh_self = [p for p in range(len(si)) if kernels.MESH in
+                           (self._geom_type[si[p]], self._geom_type[sj[p]])]
+        self._request = fcl.CollisionRequest()
+        # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
+        # node can check a goal while its planning thread checks edges. Copies made by
+        # `with_obstacles` share the robot's objects and so this lock.
+        self._fcl_lock = threading.Lock()
+        self._set_obstacles(self.scene.obstacles)
+        if not _WARMED_UP:
+            _WARMED_UP.append(kernels.warm_up())
 
-        # Obstacles: static, so their boxes and fcl objects are built once.
-        obs = self.scene.obstacles
-        self.obstacle_names = [o.name for o in obs]
-        self._obs_fcl, centres, rots, halves = [], [], [], []
+    def _set_obstacles(self, obs):
+        """The obstacle part: names, fcl objects, boxes and the kernels' arrays."""
+        names = [o.name for o in obs]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"obstacle names must be unique; repeated: {dup}")
+        self.obstacle_names = names
+        self._obstacle_index = {n: i for i, n in enumerate(names)}
+        self._obs_fcl, centres, rots, halves, types, pars, poses = [], [], [], [], [], [], []
         for o in obs:
+            h, off = _half_extents(o.type, o.size, o.mesh_file, o.mesh_scale)
             geom = _fcl_geometry(o.type, o.size, o.mesh_file, o.mesh_scale)
             self._obs_fcl.append(fcl.CollisionObject(geom, fcl.Transform(o.pose[:3, :3], o.pose[:3, 3])))
-            h, off = _half_extents(o.type, o.size, o.mesh_file, o.mesh_scale)
-            centres.append(o.pose[:3, 3] + o.pose[:3, :3] @ off)
+            centre = o.pose[:3, 3] + o.pose[:3, :3] @ off
+            centres.append(centre)
             rots.append(o.pose[:3, :3])
             halves.append(h)
+            code, par = _kernel_params(o.type, o.size, h)
+            types.append(code)
+            pars.append(par)
+            box_pose = np.array(o.pose, float)
+            box_pose[:3, 3] = centre
+            poses.append(box_pose)
+        self._obs = list(obs)
         self._obs_centre = np.array(centres).reshape(-1, 3)
         self._obs_rot = np.array(rots).reshape(-1, 3, 3)
         self._obs_half = np.array(halves).reshape(-1, 3)
         self._obs_radius = np.linalg.norm(self._obs_half, axis=1)
-        self._request = fcl.CollisionRequest()
-        # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
-        # node can check a goal while its planning thread checks edges.
-        self._fcl_lock = threading.Lock()
-        self.narrow_phase_calls = 0
+        self._obs_type = np.array(types, np.int64)
+        self._obs_par = np.array(pars, float).reshape(-1, 3)
+        self._obs_pose = np.ascontiguousarray(np.array(poses, float).reshape(-1, 4, 4))
+        self._mesh_env = [(g, o) for g in range(len(self._geom_type)) for o in range(len(obs))
+                          if kernels.MESH in (self._geom_type[g], self._obs_type[o])]
+        self._mask_cache = {}
+
+    def with_obstacles(self, obstacles) -> "CollisionChecker":
+        """A checker for the same robot in a world with exactly these obstacles (a list of
+        `scene.Obstacle`): the robot's geometry, pairs and fcl objects are shared, only the
+        obstacle arrays are built."""
+        obstacles = list(obstacles)
+        new = copy.copy(self)
+        new.scene = dataclasses.replace(self.scene, obstacles=obstacles)
+        new._set_obstacles(obstacles)
+        return new
 
     def _adjacent_pairs(self) -> set:
         """Links joined by a joint, or by a chain of links that carry no geometry."""
@@ -213,104 +297,183 @@ class CollisionChecker:
         return pairs
 
     # ------------------------------------------------------------------ internals
+    @property
+    def geometry_links(self) -> list[str]:
+        """The link of each collision primitive (the G axis of `geometry_poses`, `distances`)."""
+        return list(self._geom_names)
+
     def geometry_poses(self, q) -> np.ndarray:
-        """(N, G, 4, 4) world poses of the collision boxes."""
-        poses = self.model.fk(np.atleast_2d(q), self.base)
-        return poses[:, self._geom_link] @ self._geom_box_origin
-
-    def _candidates(self, gp, categories):
-        """Pairs that pass the sphere and box tests: list of (config, kind, a, b) arrays."""
-        centres, rots = gp[..., :3, 3], gp[..., :3, :3]
-        found = []
-        if "environment" in categories and len(self._obs_fcl):
-            d = np.linalg.norm(centres[:, :, None, :] - self._obs_centre[None, None], axis=-1)
-            k, g, o = np.nonzero(d < self._geom_radius[None, :, None] + self._obs_radius[None, None, :])
-            if len(k):
-                hit = obb_overlap(centres[k, g], rots[k, g], self._geom_half[g],
-                                  self._obs_centre[o], self._obs_rot[o], self._obs_half[o])
-                found.append((k[hit], np.zeros(hit.sum(), int), g[hit], o[hit]))
-        cats = [c for c in ("arm", "hand", "hand_arm") if c in categories]
-        if cats and len(self._self_i):
-            sel = np.isin(self._self_cat, cats)
-            pi, pj = self._self_i[sel], self._self_j[sel]
-            d = np.linalg.norm(centres[:, pi] - centres[:, pj], axis=-1)
-            k, p = np.nonzero(d < self._geom_radius[pi] + self._geom_radius[pj])
-            if len(k):
-                a, b = pi[p], pj[p]
-                hit = obb_overlap(centres[k, a], rots[k, a], self._geom_half[a],
-                                  centres[k, b], rots[k, b], self._geom_half[b])
-                found.append((k[hit], np.ones(hit.sum(), int), a[hit], b[hit]))
-        if not found:
-            return np.zeros((0, 4), int)
-        cand = np.concatenate([np.stack(f, 1) for f in found])
-        return cand[np.argsort(cand[:, 0], kind="stable")]
-
-    def _narrow(self, gp, k, kind, a, b):
-        """Exact fcl test of one candidate pair (gp: the culling boxes' poses)."""
-        poses = gp[k]
-        pa = poses[a] @ self._box_to_fcl[a]
-        with self._fcl_lock:
-            self.narrow_phase_calls += 1
-            oa = self._geom_fcl[a]
-            oa.setTransform(fcl.Transform(pa[:3, :3], pa[:3, 3]))
-            if kind == 0:
-                ob = self._obs_fcl[b]
-            else:
-                pb = poses[b] @ self._box_to_fcl[b]
-                ob = self._geom_fcl[b]
-                ob.setTransform(fcl.Transform(pb[:3, :3], pb[:3, 3]))
-            return fcl.collide(oa, ob, self._request, fcl.CollisionResult()) > 0
+        """(N, G, 4, 4) world poses of the collision boxes (the primitives' frames; for a mesh
+        the centre of its bounding box)."""
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        out = np.empty((q.shape[0], len(self._geom_link), 4, 4))
+        m = self.model
+        kernels.pose_geometries(q, self.base, m._root_index, m._fk_int, m._fk_float,
+                                len(m.link_names), self._geom_link, self._geom_box_origin, out)
+        return out
 
     def _check_categories(self, categories):
-        categories = set(categories)
+        if isinstance(categories, str):
+            categories = (categories,)
+        categories = frozenset(categories)
         unknown = categories - set(CATEGORIES)
         if unknown:
             raise ValueError(f"unknown collision categories {sorted(unknown)}; known: {CATEGORIES}")
         return categories
 
+    def _masks(self, categories):
+        """(env_geoms (G,) bool, pair_on (P,) bool) for a set of categories (cached)."""
+        cats = self._check_categories(categories)
+        masks = self._mask_cache.get(cats)
+        if masks is None:
+            env = np.full(len(self._geom_type), "environment" in cats)
+            codes = [_PAIR_CODES[c] for c in cats if c in _PAIR_CODES]
+            pair_on = np.isin(self._pair_code, codes) if codes else np.zeros(len(self._pair_code), bool)
+            masks = self._mask_cache[cats] = (env, np.ascontiguousarray(pair_on), cats)
+        return masks
+
+    def _margins(self, padding, obstacle_padding, exclude=()):
+        """Per obstacle the margin of `in_collision` (negative: skipped)."""
+        pad = float(padding)
+        if not (np.isfinite(pad) and pad >= 0):
+            raise ValueError(f"padding must be a finite distance >= 0 m, got {padding!r}")
+        margin = np.full(len(self.obstacle_names), pad)
+        for name, value in (obstacle_padding or {}).items():
+            value = float(value)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"obstacle_padding[{name!r}] must be a finite distance >= 0 m, got {value!r}")
+            margin[self._obstacle(name, "obstacle_padding")] = value
+        for name in exclude:
+            margin[self._obstacle(name, "exclude_obstacles")] = -1.0
+        return margin
+
+    def _obstacle(self, name, what):
+        try:
+            return self._obstacle_index[name]
+        except KeyError:
+            raise ValueError(f"{what}: unknown obstacle {name!r}; the scene has {self.obstacle_names}") from None
+
+    def _pose_fcl(self, gp_k, g):
+        pa = gp_k[g] @ self._box_to_fcl[g]
+        obj = self._geom_fcl[g]
+        obj.setTransform(fcl.Transform(pa[:3, :3], pa[:3, 3]))
+        return obj
+
+    def _mesh_pairs(self, gp_k, env_on, pair_on, margin):
+        """The mesh pairs of one configuration (through fcl) that collide: list of
+        (kind, a, b), kind 0 = primitive a vs obstacle b, 1 = self pair index a."""
+        hits = []
+        with self._fcl_lock:
+            for g, o in self._mesh_env:
+                if not env_on or margin[o] < 0:
+                    continue
+                d = np.linalg.norm(gp_k[g, :3, 3] - self._obs_centre[o])
+                if d > self._geom_radius[g] + self._obs_radius[o] + margin[o]:
+                    continue
+                if not obb_overlap(gp_k[g, :3, 3][None], gp_k[g, :3, :3][None], self._geom_half[g][None] + margin[o],
+                                   self._obs_centre[o][None], self._obs_rot[o][None], self._obs_half[o][None])[0]:
+                    continue
+                a, b = self._pose_fcl(gp_k, g), self._obs_fcl[o]
+                if margin[o] > 0:
+                    hit = fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult()) <= margin[o]
+                else:
+                    hit = fcl.collide(a, b, self._request, fcl.CollisionResult()) > 0
+                if hit:
+                    hits.append((0, g, o))
+            for p in self._mesh_self:
+                if not pair_on[p]:
+                    continue
+                i, j = self._self_i[p], self._self_j[p]
+                if np.linalg.norm(gp_k[i, :3, 3] - gp_k[j, :3, 3]) > self._geom_radius[i] + self._geom_radius[j]:
+                    continue
+                if fcl.collide(self._pose_fcl(gp_k, i), self._pose_fcl(gp_k, j), self._request,
+                               fcl.CollisionResult()) > 0:
+                    hits.append((1, p, p))
+        return hits
+
     # ------------------------------------------------------------------ public API
-    def in_collision(self, q, categories=CATEGORIES, geometry_poses=None) -> np.ndarray:
-        """Bool (N,) for a batch q (N, dof): True where some pair collides.
+    def in_collision(self, q, categories=CATEGORIES, geometry_poses=None, padding=0.0,
+                     obstacle_padding=None) -> np.ndarray:
+        """Bool (N,) for a batch q (N, dof): True where some pair collides (or an obstacle is
+        closer than its padding).
 
         geometry_poses: the (N, G, 4, 4) result of `geometry_poses(q)` if the caller has it."""
-        categories = self._check_categories(categories)
-        q = self.model.check_configuration(q, batch=True)
-        gp = self.geometry_poses(q) if geometry_poses is None else geometry_poses
-        colliding = np.zeros(q.shape[0], bool)
-        for k, kind, a, b in self._candidates(gp, categories):
-            if not colliding[k] and self._narrow(gp, k, kind, a, b):
-                colliding[k] = True
-        return colliding
+        env, pair_on, cats = self._masks(categories)
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        margin = self._margins(padding, obstacle_padding) if (padding or obstacle_padding) else \
+            self._zero_margin()
+        out = np.empty(q.shape[0], bool)
+        m = self.model
+        if geometry_poses is None:
+            if self._mesh_env or self._mesh_self:
+                geometry_poses = self.geometry_poses(q)
+            else:
+                kernels.in_collision_batch(q, self.base, m._root_index, m._fk_int, m._fk_float,
+                                           len(m.link_names), self._geom_link, self._geom_box_origin,
+                                           self._geom_type, self._geom_par, self._geom_radius,
+                                           self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                                           margin, env, self._pairs, pair_on, out)
+                return out
+        gp = np.ascontiguousarray(geometry_poses, dtype=float)
+        if gp.shape != (q.shape[0], len(self._geom_link), 4, 4):
+            raise ValueError(f"geometry_poses must have shape ({q.shape[0]}, {len(self._geom_link)}, 4, 4), "
+                             f"got {gp.shape}")
+        kernels.in_collision_posed(gp, self._geom_type, self._geom_par, self._geom_radius,
+                                   self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                                   margin, env, self._pairs, pair_on, out)
+        if self._mesh_env or self._mesh_self:
+            env_on = "environment" in cats
+            for k in np.flatnonzero(~out):
+                if self._mesh_pairs(gp[k], env_on, pair_on, margin):
+                    out[k] = True
+        return out
 
-    def valid(self, q, categories=CATEGORIES) -> np.ndarray:
+    def _zero_margin(self):
+        z = self._mask_cache.get("zero_margin")
+        if z is None:
+            z = self._mask_cache["zero_margin"] = np.zeros(len(self.obstacle_names))
+        return z
+
+    def valid(self, q, categories=CATEGORIES, padding=0.0, obstacle_padding=None) -> np.ndarray:
         """Bool (N,): within joint limits and collision-free."""
         q = self.model.check_configuration(q, batch=True)
         ok = self.model.within_limits(q)
+        if ok.all():
+            return ~self.in_collision(q, categories, padding=padding, obstacle_padding=obstacle_padding)
         if np.any(ok):
-            ok[ok] = ~self.in_collision(q[ok], categories)
+            ok[ok] = ~self.in_collision(q[ok], categories, padding=padding, obstacle_padding=obstacle_padding)
         return ok
 
-    def is_valid(self, q, categories=CATEGORIES) -> bool:
+    def is_valid(self, q, categories=CATEGORIES, padding=0.0, obstacle_padding=None) -> bool:
         """One configuration (dof,): within limits and collision-free."""
         q = self.model.check_configuration(q)
-        return bool(self.valid(q[None], categories)[0])
+        return bool(self.valid(q[None], categories, padding, obstacle_padding)[0])
 
     def colliding_pairs(self, q, categories=CATEGORIES) -> list[CollisionPair]:
         """Every colliding pair of one configuration, by link and obstacle names."""
-        categories = self._check_categories(categories)
+        env, pair_on, cats = self._masks(categories)
         q = self.model.check_configuration(q)
         gp = self.geometry_poses(q[None])
+        env_hit = np.zeros((len(self._geom_type), len(self.obstacle_names)), bool)
+        self_hit = np.zeros(len(self._pair_code), bool)
+        kernels.colliding_pair_mask(gp[0], self._geom_type, self._geom_par, self._geom_radius,
+                                    self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                                    self._zero_margin(), env, self._pairs, pair_on, env_hit, self_hit)
+        for kind, a, b in self._mesh_pairs(gp[0], "environment" in cats, pair_on, self._zero_margin()):
+            if kind == 0:
+                env_hit[a, b] = True
+            else:
+                self_hit[a] = True
         pairs = []
-        for k, kind, a, b in self._candidates(gp, categories):
-            if self._narrow(gp, k, kind, a, b):
-                if kind == 0:
-                    pair = CollisionPair(self._geom_names[a], self.obstacle_names[b], "environment")
-                else:
-                    cat = ("hand" if self._geom_is_hand[a] and self._geom_is_hand[b] else
-                           "arm" if not (self._geom_is_hand[a] or self._geom_is_hand[b]) else "hand_arm")
-                    pair = CollisionPair(self._geom_names[a], self._geom_names[b], cat)
-                if pair not in pairs:
-                    pairs.append(pair)
+        for g, o in zip(*np.nonzero(env_hit)):
+            pair = CollisionPair(self._geom_names[g], self.obstacle_names[o], "environment")
+            if pair not in pairs:
+                pairs.append(pair)
+        for p in np.flatnonzero(self_hit):
+            pair = CollisionPair(self._geom_names[self._self_i[p]], self._geom_names[self._self_j[p]],
+                                 str(self._self_cat[p]))
+            if pair not in pairs:
+                pairs.append(pair)
         return pairs
 
     def describe(self, q) -> str:
@@ -320,3 +483,85 @@ class CollisionChecker:
         if pairs:
             problems.append("in collision: " + ", ".join(str(p) for p in pairs))
         return "; ".join(problems)
+
+    # ------------------------------------------------------------------ distances
+    def _distance_inputs(self, q, categories, exclude_obstacles, geometry_poses):
+        env, pair_on, cats = self._masks(categories)
+        env_on = np.full(len(self.obstacle_names), "environment" in cats)
+        for name in exclude_obstacles:
+            env_on[self._obstacle(name, "exclude_obstacles")] = False
+        if geometry_poses is None:
+            gp = self.geometry_poses(q)
+        else:
+            gp = np.ascontiguousarray(geometry_poses, dtype=float)
+            if gp.ndim != 4 or gp.shape[1:] != (len(self._geom_link), 4, 4):
+                raise ValueError(f"geometry_poses must have shape (N, {len(self._geom_link)}, 4, 4), got {gp.shape}")
+        return gp, env, env_on, pair_on
+
+    def _mesh_distances(self, gp_k, env_on, pair_on):
+        """(distance, kind, a, b) for every active mesh pair of one configuration (fcl)."""
+        out = []
+        with self._fcl_lock:
+            for g, o in self._mesh_env:
+                if env_on[o]:
+                    d = fcl.distance(self._pose_fcl(gp_k, g), self._obs_fcl[o], fcl.DistanceRequest(),
+                                     fcl.DistanceResult())
+                    out.append((min(float(d), 0.0) if d < 0 else float(d), 0, g, o))
+            for p in self._mesh_self:
+                if pair_on[p]:
+                    i, j = self._self_i[p], self._self_j[p]
+                    d = fcl.distance(self._pose_fcl(gp_k, i), self._pose_fcl(gp_k, j), fcl.DistanceRequest(),
+                                     fcl.DistanceResult())
+                    out.append((min(float(d), 0.0) if d < 0 else float(d), 1, i, j))
+        return out
+
+    def clearance(self, q, categories=("environment",), exclude_obstacles=(), geometry_poses=None) -> ClearanceResult:
+        """Per configuration of q ((dof,) or (N, dof)) the minimum signed distance over the
+        pairs of `categories` (default: robot against obstacles), obstacles in
+        `exclude_obstacles` left out, and the link and obstacle (or second link) where it
+        occurs. Exact for primitives apart (GJK to 1e-10 m); <= 0 in contact."""
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        gp, env, env_on, pair_on = self._distance_inputs(q, categories, exclude_obstacles, geometry_poses)
+        n = gp.shape[0]
+        dist = np.empty(n)
+        kind = np.empty(n, np.int64)
+        ia = np.empty(n, np.int64)
+        ib = np.empty(n, np.int64)
+        kernels.min_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                                   self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
+                                   self._pairs, pair_on, dist, kind, ia, ib)
+        if self._mesh_env or self._mesh_self:
+            for k in range(n):
+                for d, kd, a, b in self._mesh_distances(gp[k], env_on, pair_on):
+                    if d < dist[k]:
+                        dist[k], kind[k], ia[k], ib[k] = d, kd, a, b
+        links, others = [], []
+        for k in range(n):
+            if kind[k] == 0:
+                links.append(self._geom_names[ia[k]])
+                others.append(self.obstacle_names[ib[k]])
+            elif kind[k] == 1:
+                links.append(self._geom_names[ia[k]])
+                others.append(self._geom_names[ib[k]])
+            else:
+                links.append("")
+                others.append("")
+        return ClearanceResult(dist, links, others)
+
+    def distances(self, q, categories=CATEGORIES, exclude_obstacles=(), geometry_poses=None) -> np.ndarray:
+        """(N, G): each collision primitive's minimum signed distance to everything it is
+        checked against in `categories` (inf where nothing is); G follows `geometry_links`.
+        For per-primitive bounds such as conservative advancement."""
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        gp, env, env_on, pair_on = self._distance_inputs(q, categories, exclude_obstacles, geometry_poses)
+        out = np.empty((gp.shape[0], gp.shape[1]))
+        kernels.geometry_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                                        self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
+                                        self._pairs, pair_on, out)
+        if self._mesh_env or self._mesh_self:
+            for k in range(gp.shape[0]):
+                for d, kd, a, b in self._mesh_distances(gp[k], env_on, pair_on):
+                    out[k, a] = min(out[k, a], d)
+                    if kd == 1:
+                        out[k, b] = min(out[k, b], d)
+        return out

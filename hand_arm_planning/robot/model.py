@@ -1,9 +1,10 @@
 """The robot model: joints, limits, kinematic tree and batched forward kinematics.
 
-Built once from a URDF (parsed with yourdfpy); after that everything is numpy. Forward
+Built once from a URDF (parsed with yourdfpy); after that everything is arrays. Forward
 kinematics takes N configurations of the actuated joints and returns the world poses of
-all links at once, so samplers and edge checks pay the Python overhead once per batch
-instead of once per configuration (yourdfpy's own FK costs about 200 us per call).
+all links at once through a compiled kernel (`kernels.fk_batch`, numba), so samplers and
+edge checks pay the Python overhead once per batch (yourdfpy's own FK costs about 200 us
+per call). `fk_reference` is the plain numpy version the kernel is tested against.
 """
 from __future__ import annotations
 
@@ -95,6 +96,10 @@ class RobotModel:
                 src, mult, off = self._joint_index[j.name], 1.0, 0.0
             self._fk_plan.append((self.link_index[j.parent], self.link_index[j.child], j.origin,
                                   j.axis, j.type, src, mult, off))
+        from hand_arm_planning.robot.kernels import pack_fk_plan
+
+        self._fk_int, self._fk_float = pack_fk_plan(self._fk_plan, len(self.link_names))
+        self._root_index = self.link_index[self.root]
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -219,6 +224,26 @@ class RobotModel:
         q: (dof,) or (N, dof). Returns (L, 4, 4) or (N, L, 4, 4), links in `link_names` order,
         expressed in the frame of `base` (the root's pose; identity if None).
         """
+        from hand_arm_planning.robot.kernels import fk_batch
+
+        single = np.ndim(q) == 1
+        q = self.check_configuration(q)[None] if single else self.check_configuration(q, batch=True)
+        poses = np.empty((q.shape[0], len(self.link_names), 4, 4))
+        fk_batch(np.ascontiguousarray(q), self._base_array(base), self._root_index,
+                 self._fk_int, self._fk_float, poses)
+        return poses[0] if single else poses
+
+    @staticmethod
+    def _base_array(base) -> np.ndarray:
+        if base is None:
+            return _EYE4
+        base = np.ascontiguousarray(base, dtype=float)
+        if base.shape != (4, 4):
+            raise ValueError(f"base pose must be a 4x4 matrix, got shape {base.shape}")
+        return base
+
+    def fk_reference(self, q, base: np.ndarray | None = None) -> np.ndarray:
+        """`fk` in plain numpy (the reference the compiled kernel is tested against)."""
         single = np.ndim(q) == 1
         q = self.check_configuration(q)[None] if single else self.check_configuration(q, batch=True)
         n = q.shape[0]
@@ -242,6 +267,9 @@ class RobotModel:
         if link not in self.link_index:
             raise ValueError(f"unknown link {link!r}")
         return self.fk(q, base)[..., self.link_index[link], :, :]
+
+
+_EYE4 = np.eye(4)
 
 
 def _axis_rotations(axis: np.ndarray, theta: np.ndarray) -> np.ndarray:

@@ -1,0 +1,961 @@
+"""Compiled (numba) kernels: forward kinematics, primitive collision tests and distances.
+
+numpy's fixed cost per call dominated the planner (thousands of small FK and collision calls
+per plan), so the inner loops are compiled here. Everything is plain arrays in, arrays out;
+`RobotModel` and `CollisionChecker` pack their data once and call these. Compilation is
+cached on disk (`cache=True`: next to this module, or in NUMBA_CACHE_DIR / the user's cache
+when that is not writable), so a new process loads machine code instead of compiling it.
+
+Shapes are described as a *core* and a *margin* (the radius added around the core):
+box (core: the box, margin 0), cylinder (the cylinder, 0), sphere (its centre point, r),
+capsule (its axis segment, r). The distance of two shapes is the distance of their cores
+minus both margins, so sphere and capsule pairs have closed forms and every other pair goes
+through GJK on the cores (support functions of boxes, cylinders, points and segments).
+
+Conventions of the pose arrays: (..., 4, 4) homogeneous matrices; a shape's local frame has
+its centre at the origin and, for cylinders and capsules, its axis along local z.
+
+Distances: `pair_distance` is exact (to 1e-10 m for GJK pairs) when the shapes are apart and
+<= 0 when they touch or overlap. A negative value is the depth of the overlap of the margins
+(spheres, capsules); overlapping cores give minus the sum of the margins (0 for box and
+cylinder pairs): a contact flag with a penetration measure, not a penetration depth.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["BOX", "CYLINDER", "SPHERE", "CAPSULE", "MESH", "TYPE_CODES",
+           "fk_batch", "pose_geometries", "in_collision_batch", "colliding_pair_mask",
+           "min_distance_batch", "geometry_distance_batch", "pair_distance", "pair_collide",
+           "warm_up"]
+
+BOX, CYLINDER, SPHERE, CAPSULE, MESH = 0, 1, 2, 3, 4
+TYPE_CODES = {"box": BOX, "cylinder": CYLINDER, "sphere": SPHERE, "capsule": CAPSULE, "mesh": MESH}
+
+# Joint codes of the FK plan.
+J_FIXED, J_REV_X, J_REV_Y, J_REV_Z, J_REV_GENERAL, J_PRISMATIC = 0, 1, 2, 3, 4, 5
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+GJK_TOLERANCE = 1e-10  # m: GJK stops when its upper and lower distance bounds are this close
+GJK_MAX_ITERATIONS = 128
+
+
+# ====================================================================== forward kinematics
+# sin and cos together: Cody-Waite reduction by pi/2 and fdlibm's minimax polynomials on
+# [-pi/4, pi/4] (about 1 ulp), about 3x faster than two libm calls, which dominated FK.
+_PIO2_HI = 1.57079632673412561417e+00
+_PIO2_LO = 6.07710050650619224932e-11
+_TWO_OVER_PI = 6.36619772367581382433e-01
+
+
+@njit(inline="always", **_JIT)
+def _sincos(x):
+    if not abs(x) < 1e5:
+        return math.sin(x), math.cos(x)
+    k = math.floor(x * _TWO_OVER_PI + 0.5)
+    r = (x - k * _PIO2_HI) - k * _PIO2_LO
+    z = r * r
+    sr = r + r * z * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (
+        -1.98412698298579493134e-04 + z * (2.75573137070700676789e-06 + z * (
+            -2.50507602534068634195e-08 + z * 1.58969099521155010221e-10)))))
+    cr = 1.0 - 0.5 * z + z * z * (4.16666666666666019037e-02 + z * (-1.38888888888741095749e-03 + z * (
+        2.48015872894767294178e-05 + z * (-2.75573143513906633035e-07 + z * (
+            2.08757232129817482790e-09 + z * -1.13596475577881948265e-11)))))
+    quadrant = int(k) & 3
+    if quadrant == 0:
+        return sr, cr
+    if quadrant == 1:
+        return cr, -sr
+    if quadrant == 2:
+        return -sr, -cr
+    return -cr, sr
+
+
+@njit(**_JIT)
+def sincos_array(x, s, c):
+    """s, c <- sin(x), cos(x) by `_sincos` (exposed for its test)."""
+    for i in range(x.shape[0]):
+        s[i], c[i] = _sincos(x[i])
+
+def pack_fk_plan(plan, link_count):
+    """The RobotModel's joint plan as two arrays for `fk_batch`.
+
+    plan: tuples (parent, child, origin 4x4, axis, type, src, mult, off) in posing order.
+    Returns fi (J, 4) int64 [parent, child, code, src] and ff (J, 18) float64
+    [origin rotation (9, row-major), origin translation (3), axis (3), mult, off,
+    origin-rotation-is-identity flag].
+    """
+    fi = np.zeros((len(plan), 4), np.int64)
+    ff = np.zeros((len(plan), 18))
+    for j, (parent, child, origin, axis, jtype, src, mult, off) in enumerate(plan):
+        axis = np.asarray(axis, float)
+        sign = 1.0
+        if jtype == "fixed":
+            code = J_FIXED
+        elif jtype == "prismatic":
+            code = J_PRISMATIC
+        else:
+            nz = np.flatnonzero(np.abs(axis) > 0)
+            if len(nz) == 1:
+                code = (J_REV_X, J_REV_Y, J_REV_Z)[nz[0]]
+                sign = float(np.sign(axis[nz[0]]))
+            else:
+                code = J_REV_GENERAL
+        fi[j] = (parent, child, code, max(src, 0))
+        ff[j, 0:9] = np.asarray(origin)[:3, :3].ravel()
+        ff[j, 9:12] = np.asarray(origin)[:3, 3]
+        ff[j, 12:15] = axis
+        ff[j, 15] = mult * sign
+        ff[j, 16] = off * sign
+        ff[j, 17] = 1.0 if np.array_equal(np.asarray(origin)[:3, :3], np.eye(3)) else 0.0
+    return fi, ff
+
+
+@njit(inline="always", **_JIT)
+def _fk_one(q, base, root, fi, ff, out):
+    """Poses of all links of one configuration into out (L, 4, 4) (rows 0..2 written)."""
+    for r in range(3):
+        for c in range(4):
+            out[root, r, c] = base[r, c]
+    for j in range(fi.shape[0]):
+        p = fi[j, 0]
+        ch = fi[j, 1]
+        code = fi[j, 2]
+        # C = P @ origin
+        tx = ff[j, 9]
+        ty = ff[j, 10]
+        tz = ff[j, 11]
+        for r in range(3):
+            p0 = out[p, r, 0]
+            p1 = out[p, r, 1]
+            p2 = out[p, r, 2]
+            out[ch, r, 3] = p0 * tx + p1 * ty + p2 * tz + out[p, r, 3]
+            if ff[j, 17] != 0.0:
+                out[ch, r, 0] = p0
+                out[ch, r, 1] = p1
+                out[ch, r, 2] = p2
+            else:
+                out[ch, r, 0] = p0 * ff[j, 0] + p1 * ff[j, 3] + p2 * ff[j, 6]
+                out[ch, r, 1] = p0 * ff[j, 1] + p1 * ff[j, 4] + p2 * ff[j, 7]
+                out[ch, r, 2] = p0 * ff[j, 2] + p1 * ff[j, 5] + p2 * ff[j, 8]
+        if code == J_FIXED:
+            continue
+        theta = q[fi[j, 3]] * ff[j, 15] + ff[j, 16]
+        if code == J_PRISMATIC:
+            ax = ff[j, 12] * theta
+            ay = ff[j, 13] * theta
+            az = ff[j, 14] * theta
+            for r in range(3):
+                out[ch, r, 3] += out[ch, r, 0] * ax + out[ch, r, 1] * ay + out[ch, r, 2] * az
+            continue
+        s, c = _sincos(theta)
+        if code == J_REV_Z:
+            for r in range(3):
+                a0 = out[ch, r, 0]
+                a1 = out[ch, r, 1]
+                out[ch, r, 0] = c * a0 + s * a1
+                out[ch, r, 1] = c * a1 - s * a0
+        elif code == J_REV_Y:
+            for r in range(3):
+                a0 = out[ch, r, 0]
+                a2 = out[ch, r, 2]
+                out[ch, r, 0] = c * a0 - s * a2
+                out[ch, r, 2] = s * a0 + c * a2
+        elif code == J_REV_X:
+            for r in range(3):
+                a1 = out[ch, r, 1]
+                a2 = out[ch, r, 2]
+                out[ch, r, 1] = c * a1 + s * a2
+                out[ch, r, 2] = c * a2 - s * a1
+        else:  # Rodrigues: R = c I + s K + (1 - c) a a^T about the unit axis a = (x, y, z)
+            x = ff[j, 12]
+            y = ff[j, 13]
+            z = ff[j, 14]
+            k = 1.0 - c
+            r00 = c + k * x * x
+            r01 = k * x * y - s * z
+            r02 = k * x * z + s * y
+            r10 = k * x * y + s * z
+            r11 = c + k * y * y
+            r12 = k * y * z - s * x
+            r20 = k * x * z - s * y
+            r21 = k * y * z + s * x
+            r22 = c + k * z * z
+            for r in range(3):
+                a0 = out[ch, r, 0]
+                a1 = out[ch, r, 1]
+                a2 = out[ch, r, 2]
+                out[ch, r, 0] = a0 * r00 + a1 * r10 + a2 * r20
+                out[ch, r, 1] = a0 * r01 + a1 * r11 + a2 * r21
+                out[ch, r, 2] = a0 * r02 + a1 * r12 + a2 * r22
+
+
+@njit(**_JIT)
+def fk_batch(q, base, root, fi, ff, out):
+    """out (N, L, 4, 4) <- the link poses of the N configurations q (N, dof)."""
+    n_links = out.shape[1]
+    for n in range(q.shape[0]):
+        o = out[n]
+        _fk_one(q[n], base, root, fi, ff, o)
+        for link in range(n_links):
+            o[link, 3, 0] = 0.0
+            o[link, 3, 1] = 0.0
+            o[link, 3, 2] = 0.0
+            o[link, 3, 3] = 1.0
+
+
+@njit(inline="always", **_JIT)
+def _pose_geoms_one(links, glink, gorigin, gp):
+    """gp (G, 4, 4) <- links[glink[g]] @ gorigin[g] (rows 0..2 and the last row)."""
+    for g in range(glink.shape[0]):
+        lk = glink[g]
+        for r in range(3):
+            p0 = links[lk, r, 0]
+            p1 = links[lk, r, 1]
+            p2 = links[lk, r, 2]
+            for c in range(4):
+                gp[g, r, c] = p0 * gorigin[g, 0, c] + p1 * gorigin[g, 1, c] + p2 * gorigin[g, 2, c]
+            gp[g, r, 3] += links[lk, r, 3]
+        gp[g, 3, 0] = 0.0
+        gp[g, 3, 1] = 0.0
+        gp[g, 3, 2] = 0.0
+        gp[g, 3, 3] = 1.0
+
+
+@njit(**_JIT)
+def pose_geometries(q, base, root, fi, ff, n_links, glink, gorigin, out):
+    """out (N, G, 4, 4) <- world poses of the G collision primitives of each configuration."""
+    links = np.empty((n_links, 4, 4))
+    for n in range(q.shape[0]):
+        _fk_one(q[n], base, root, fi, ff, links)
+        _pose_geoms_one(links, glink, gorigin, out[n])
+
+
+# ====================================================================== small geometry
+@njit(inline="always", **_JIT)
+def _support(typ, p0, p1, p2, P, dx, dy, dz):
+    """World support point of a shape's core in world direction d (P: its 4x4 pose)."""
+    lx = P[0, 0] * dx + P[1, 0] * dy + P[2, 0] * dz
+    ly = P[0, 1] * dx + P[1, 1] * dy + P[2, 1] * dz
+    lz = P[0, 2] * dx + P[1, 2] * dy + P[2, 2] * dz
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    if typ == BOX:
+        sx = p0 if lx >= 0.0 else -p0
+        sy = p1 if ly >= 0.0 else -p1
+        sz = p2 if lz >= 0.0 else -p2
+    elif typ == CYLINDER:
+        nxy = math.sqrt(lx * lx + ly * ly)
+        if nxy > 0.0:
+            sx = p0 * lx / nxy
+            sy = p0 * ly / nxy
+        sz = p1 if lz >= 0.0 else -p1
+    elif typ == CAPSULE:
+        sz = p1 if lz >= 0.0 else -p1
+    return (P[0, 0] * sx + P[0, 1] * sy + P[0, 2] * sz + P[0, 3],
+            P[1, 0] * sx + P[1, 1] * sy + P[1, 2] * sz + P[1, 3],
+            P[2, 0] * sx + P[2, 1] * sy + P[2, 2] * sz + P[2, 3])
+
+
+@njit(inline="always", **_JIT)
+def _margin(typ, p0):
+    return p0 if (typ == SPHERE or typ == CAPSULE) else 0.0
+
+
+@njit(**_JIT)
+def _closest_triangle(ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Closest point to the origin on triangle abc (Ericson, Real-Time Collision Detection
+    5.1.5). Returns (x, y, z, mask) with mask bits 1, 2, 4 for the vertices a, b, c kept."""
+    abx = bx - ax
+    aby = by - ay
+    abz = bz - az
+    acx = cx - ax
+    acy = cy - ay
+    acz = cz - az
+    d1 = -(abx * ax + aby * ay + abz * az)
+    d2 = -(acx * ax + acy * ay + acz * az)
+    if d1 <= 0.0 and d2 <= 0.0:
+        return ax, ay, az, 1
+    d3 = -(abx * bx + aby * by + abz * bz)
+    d4 = -(acx * bx + acy * by + acz * bz)
+    if d3 >= 0.0 and d4 <= d3:
+        return bx, by, bz, 2
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return ax + v * abx, ay + v * aby, az + v * abz, 3
+    d5 = -(abx * cx + aby * cy + abz * cz)
+    d6 = -(acx * cx + acy * cy + acz * cz)
+    if d6 >= 0.0 and d5 <= d6:
+        return cx, cy, cz, 4
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return ax + w * acx, ay + w * acy, az + w * acz, 5
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return bx + w * (cx - bx), by + w * (cy - by), bz + w * (cz - bz), 6
+    denom = va + vb + vc
+    if not denom > 0.0:  # degenerate (collinear) triangle: fall back to its edges
+        best = np.inf
+        rx = ry = rz = 0.0
+        rm = 0
+        for e in range(3):
+            if e == 0:
+                px, py, pz, qx, qy, qz, m = ax, ay, az, bx, by, bz, 3
+            elif e == 1:
+                px, py, pz, qx, qy, qz, m = ax, ay, az, cx, cy, cz, 5
+            else:
+                px, py, pz, qx, qy, qz, m = bx, by, bz, cx, cy, cz, 6
+            ex = qx - px
+            ey = qy - py
+            ez = qz - pz
+            ee = ex * ex + ey * ey + ez * ez
+            t = 0.0
+            if ee > 0.0:
+                t = min(1.0, max(0.0, -(px * ex + py * ey + pz * ez) / ee))
+            x = px + t * ex
+            y = py + t * ey
+            z = pz + t * ez
+            dd = x * x + y * y + z * z
+            if dd < best:
+                best = dd
+                rx, ry, rz, rm = x, y, z, m
+        return rx, ry, rz, rm
+    denom = 1.0 / denom
+    v = vb * denom
+    w = vc * denom
+    return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, 7
+
+
+@njit(**_JIT)
+def _gjk(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, hit, prune, simplex):
+    """GJK distance between the cores of shapes A and B.
+
+    Returns (d, status): status 0 = converged, d is the core distance (to GJK_TOLERANCE);
+    1 = the cores overlap (d = 0); 2 = stopped early because d <= hit (d is an upper bound
+    <= hit); 3 = stopped early because d > prune (d is a lower bound > prune).
+    simplex: an (8, 3) scratch array (rows 0..3 used).
+    """
+    vx = Pa[0, 3] - Pb[0, 3]
+    vy = Pa[1, 3] - Pb[1, 3]
+    vz = Pa[2, 3] - Pb[2, 3]
+    if vx == 0.0 and vy == 0.0 and vz == 0.0:
+        return 0.0, 1  # the frames' origins lie in the cores: they share a point
+    n = 0
+    for _ in range(GJK_MAX_ITERATIONS):
+        sax, say, saz = _support(ta, a0, a1, a2, Pa, -vx, -vy, -vz)
+        sbx, sby, sbz = _support(tb, b0, b1, b2, Pb, vx, vy, vz)
+        wx = sax - sbx
+        wy = say - sby
+        wz = saz - sbz
+        vv = vx * vx + vy * vy + vz * vz
+        vw = vx * wx + vy * wy + vz * wz
+        nv = math.sqrt(vv)
+        # v is a point of A - B: |v| is an upper bound of the distance, vw / |v| a lower one.
+        if vw > prune * nv:
+            return vw / nv, 3
+        if nv - vw / nv <= GJK_TOLERANCE or vv - vw <= 1e-14 * vv:
+            return nv, 0
+        if n > 0:
+            dup = False
+            for i in range(n):
+                if simplex[i, 0] == wx and simplex[i, 1] == wy and simplex[i, 2] == wz:
+                    dup = True
+            if dup:
+                return nv, 0
+        simplex[n, 0] = wx
+        simplex[n, 1] = wy
+        simplex[n, 2] = wz
+        n += 1
+        # Closest point of the simplex to the origin; keep the smallest sub-simplex holding it.
+        if n == 1:
+            vx, vy, vz = wx, wy, wz
+        elif n == 2:
+            ax, ay, az = simplex[0, 0], simplex[0, 1], simplex[0, 2]
+            ex = wx - ax
+            ey = wy - ay
+            ez = wz - az
+            ee = ex * ex + ey * ey + ez * ez
+            t = -(ax * ex + ay * ey + az * ez) / ee if ee > 0.0 else 0.0
+            if t <= 0.0:
+                n = 1
+                vx, vy, vz = ax, ay, az
+            elif t >= 1.0:
+                n = 1
+                simplex[0, 0], simplex[0, 1], simplex[0, 2] = wx, wy, wz
+                vx, vy, vz = wx, wy, wz
+            else:
+                vx, vy, vz = ax + t * ex, ay + t * ey, az + t * ez
+        elif n == 3:
+            x, y, z, m = _closest_triangle(simplex[0, 0], simplex[0, 1], simplex[0, 2],
+                                           simplex[1, 0], simplex[1, 1], simplex[1, 2],
+                                           wx, wy, wz)
+            vx, vy, vz = x, y, z
+            n = _keep(simplex, 3, m)
+        else:
+            # Tetrahedron: the origin is inside unless it is beyond one of the faces.
+            best = np.inf
+            bm = 0
+            inside = True
+            bx_ = by_ = bz_ = 0.0
+            for f in range(4):
+                # face f omits vertex f
+                i0 = 1 if f == 0 else 0
+                i1 = 2 if f <= 1 else 1
+                i2 = 3 if f <= 2 else 2
+                px, py, pz = simplex[i0, 0], simplex[i0, 1], simplex[i0, 2]
+                qx, qy, qz = simplex[i1, 0], simplex[i1, 1], simplex[i1, 2]
+                rx, ry, rz = simplex[i2, 0], simplex[i2, 1], simplex[i2, 2]
+                ux, uy, uz = qx - px, qy - py, qz - pz
+                wx2, wy2, wz2 = rx - px, ry - py, rz - pz
+                nx = uy * wz2 - uz * wy2
+                ny = uz * wx2 - ux * wz2
+                nz = ux * wy2 - uy * wx2
+                s_origin = -(nx * px + ny * py + nz * pz)
+                s_vertex = (nx * (simplex[f, 0] - px) + ny * (simplex[f, 1] - py)
+                            + nz * (simplex[f, 2] - pz))
+                outside = s_origin * s_vertex < 0.0 or abs(s_vertex) <= 1e-30
+                if outside:
+                    inside = False
+                    x, y, z, m = _closest_triangle(px, py, pz, qx, qy, qz, rx, ry, rz)
+                    dd = x * x + y * y + z * z
+                    if dd < best:
+                        best = dd
+                        bx_, by_, bz_ = x, y, z
+                        # map the face's vertex bits back to simplex indices
+                        bm = 0
+                        if m & 1:
+                            bm |= 1 << i0
+                        if m & 2:
+                            bm |= 1 << i1
+                        if m & 4:
+                            bm |= 1 << i2
+            if inside:
+                return 0.0, 1
+            vx, vy, vz = bx_, by_, bz_
+            n = _keep(simplex, 4, bm)
+        dd = vx * vx + vy * vy + vz * vz
+        if dd <= 1e-24:
+            return 0.0, 1
+        if hit >= 0.0 and dd <= hit * hit:
+            return math.sqrt(dd), 2
+    return math.sqrt(vx * vx + vy * vy + vz * vz), 0
+
+
+@njit(inline="always", **_JIT)
+def _keep(simplex, n, mask):
+    """Compact the simplex to the vertices whose bits are set in mask; returns the count."""
+    k = 0
+    for i in range(n):
+        if mask & (1 << i):
+            if k != i:
+                simplex[k, 0] = simplex[i, 0]
+                simplex[k, 1] = simplex[i, 1]
+                simplex[k, 2] = simplex[i, 2]
+            k += 1
+    return k
+
+
+@njit(inline="always", **_JIT)
+def _point_segment(px, py, pz, P, hl):
+    """Distance of a point to the segment of half-length hl along P's local z."""
+    dx = px - P[0, 3]
+    dy = py - P[1, 3]
+    dz = pz - P[2, 3]
+    t = dx * P[0, 2] + dy * P[1, 2] + dz * P[2, 2]
+    t = min(hl, max(-hl, t))
+    ex = dx - t * P[0, 2]
+    ey = dy - t * P[1, 2]
+    ez = dz - t * P[2, 2]
+    return math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+@njit(**_JIT)
+def _segment_segment(Pa, ha, Pb, hb):
+    """Distance between the axis segments of two capsules (Ericson 5.1.9)."""
+    d1x, d1y, d1z = 2 * ha * Pa[0, 2], 2 * ha * Pa[1, 2], 2 * ha * Pa[2, 2]
+    d2x, d2y, d2z = 2 * hb * Pb[0, 2], 2 * hb * Pb[1, 2], 2 * hb * Pb[2, 2]
+    p1x, p1y, p1z = Pa[0, 3] - 0.5 * d1x, Pa[1, 3] - 0.5 * d1y, Pa[2, 3] - 0.5 * d1z
+    p2x, p2y, p2z = Pb[0, 3] - 0.5 * d2x, Pb[1, 3] - 0.5 * d2y, Pb[2, 3] - 0.5 * d2z
+    rx, ry, rz = p1x - p2x, p1y - p2y, p1z - p2z
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    eps = 1e-30
+    if a <= eps and e <= eps:
+        s = 0.0
+        t = 0.0
+    elif a <= eps:
+        s = 0.0
+        t = min(1.0, max(0.0, f / e))
+    else:
+        c = d1x * rx + d1y * ry + d1z * rz
+        if e <= eps:
+            t = 0.0
+            s = min(1.0, max(0.0, -c / a))
+        else:
+            b = d1x * d2x + d1y * d2y + d1z * d2z
+            denom = a * e - b * b
+            s = min(1.0, max(0.0, (b * f - c * e) / denom)) if denom > 1e-20 * a * e else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                t = 0.0
+                s = min(1.0, max(0.0, -c / a))
+            elif t > 1.0:
+                t = 1.0
+                s = min(1.0, max(0.0, (b - c) / a))
+    cx = p1x + d1x * s - (p2x + d2x * t)
+    cy = p1y + d1y * s - (p2y + d2y * t)
+    cz = p1z + d1z * s - (p2z + d2z * t)
+    return math.sqrt(cx * cx + cy * cy + cz * cz)
+
+
+@njit(inline="always", **_JIT)
+def _point_box(px, py, pz, P, h0, h1, h2):
+    """Distance of a world point to a box (0 inside)."""
+    dx = px - P[0, 3]
+    dy = py - P[1, 3]
+    dz = pz - P[2, 3]
+    lx = abs(dx * P[0, 0] + dy * P[1, 0] + dz * P[2, 0]) - h0
+    ly = abs(dx * P[0, 1] + dy * P[1, 1] + dz * P[2, 1]) - h1
+    lz = abs(dx * P[0, 2] + dy * P[1, 2] + dz * P[2, 2]) - h2
+    lx = max(lx, 0.0)
+    ly = max(ly, 0.0)
+    lz = max(lz, 0.0)
+    return math.sqrt(lx * lx + ly * ly + lz * lz)
+
+
+@njit(**_JIT)
+def _obb_separated(Pa, ha0, ha1, ha2, Pb, hb0, hb1, hb2, scratch):
+    """Separating-axis test of two oriented boxes (the boxes' own frames in Pa, Pb).
+    True only where the boxes are certainly apart (15 axes, a small epsilon for parallel
+    edges). scratch: (8, 3) work array (rows 4..6 and 7 used)."""
+    eps = 1e-9
+    R = scratch[4:7]
+    t = scratch[7]
+    dx = Pb[0, 3] - Pa[0, 3]
+    dy = Pb[1, 3] - Pa[1, 3]
+    dz = Pb[2, 3] - Pa[2, 3]
+    for i in range(3):
+        t[i] = Pa[0, i] * dx + Pa[1, i] * dy + Pa[2, i] * dz
+        for j in range(3):
+            R[i, j] = Pa[0, i] * Pb[0, j] + Pa[1, i] * Pb[1, j] + Pa[2, i] * Pb[2, j]
+    ha = (ha0, ha1, ha2)
+    hb = (hb0, hb1, hb2)
+    for i in range(3):
+        if abs(t[i]) > ha[i] + hb[0] * (abs(R[i, 0]) + eps) + hb[1] * (abs(R[i, 1]) + eps) + hb[2] * (abs(R[i, 2]) + eps):
+            return True
+    for j in range(3):
+        tb = t[0] * R[0, j] + t[1] * R[1, j] + t[2] * R[2, j]
+        if abs(tb) > ha[0] * (abs(R[0, j]) + eps) + ha[1] * (abs(R[1, j]) + eps) + ha[2] * (abs(R[2, j]) + eps) + hb[j]:
+            return True
+    for i in range(3):
+        i1 = (i + 1) % 3
+        i2 = (i + 2) % 3
+        for j in range(3):
+            j1 = (j + 1) % 3
+            j2 = (j + 2) % 3
+            proj = abs(t[i2] * R[i1, j] - t[i1] * R[i2, j])
+            ra = ha[i1] * (abs(R[i2, j]) + eps) + ha[i2] * (abs(R[i1, j]) + eps)
+            rb = hb[j1] * (abs(R[i, j2]) + eps) + hb[j2] * (abs(R[i, j1]) + eps)
+            if proj > ra + rb:
+                return True
+    return False
+
+
+# ====================================================================== pair queries
+@njit(**_JIT)
+def _core_distance(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, hit, prune, simplex):
+    """(core distance, status) as `_gjk`, with closed forms where they exist."""
+    if ta == SPHERE and tb == SPHERE:
+        dx = Pa[0, 3] - Pb[0, 3]
+        dy = Pa[1, 3] - Pb[1, 3]
+        dz = Pa[2, 3] - Pb[2, 3]
+        return math.sqrt(dx * dx + dy * dy + dz * dz), 0
+    if ta == SPHERE and tb == CAPSULE:
+        return _point_segment(Pa[0, 3], Pa[1, 3], Pa[2, 3], Pb, b1), 0
+    if ta == CAPSULE and tb == SPHERE:
+        return _point_segment(Pb[0, 3], Pb[1, 3], Pb[2, 3], Pa, a1), 0
+    if ta == CAPSULE and tb == CAPSULE:
+        return _segment_segment(Pa, a1, Pb, b1), 0
+    if ta == SPHERE and tb == BOX:
+        return _point_box(Pa[0, 3], Pa[1, 3], Pa[2, 3], Pb, b0, b1, b2), 0
+    if ta == BOX and tb == SPHERE:
+        return _point_box(Pb[0, 3], Pb[1, 3], Pb[2, 3], Pa, a0, a1, a2), 0
+    return _gjk(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, hit, prune, simplex)
+
+
+@njit(**_JIT)
+def _half(typ, p0, p1, p2):
+    """Half extents of the box that holds a shape, in its frame."""
+    if typ == BOX:
+        return p0, p1, p2
+    if typ == CYLINDER:
+        return p0, p0, p1
+    if typ == SPHERE:
+        return p0, p0, p0
+    return p0, p0, p1 + p0  # capsule
+
+
+@njit(**_JIT)
+def _pair_collide(ta, a0, a1, a2, Pa, ra, tb, b0, b1, b2, Pb, rb, margin, simplex):
+    """True when shapes A and B are closer than margin (>= 0): touching counts.
+    ra, rb: bounding-sphere radii about the frames' origins."""
+    dx = Pa[0, 3] - Pb[0, 3]
+    dy = Pa[1, 3] - Pb[1, 3]
+    dz = Pa[2, 3] - Pb[2, 3]
+    reach = ra + rb + margin
+    if dx * dx + dy * dy + dz * dz > reach * reach:
+        return False
+    ha0, ha1, ha2 = _half(ta, a0, a1, a2)
+    hb0, hb1, hb2 = _half(tb, b0, b1, b2)
+    if _obb_separated(Pa, ha0 + margin, ha1 + margin, ha2 + margin, Pb, hb0, hb1, hb2, simplex):
+        return False
+    if ta == BOX and tb == BOX and margin == 0.0:
+        return True  # the separating-axis test is exact for two boxes
+    ma = _margin(ta, a0)
+    mb = _margin(tb, b0)
+    thr = margin + ma + mb
+    # Cylinders between their inscribed and circumscribed capsules.
+    if (ta == CYLINDER or ta == CAPSULE or ta == SPHERE) and (tb == CYLINDER or tb == CAPSULE or tb == SPHERE) \
+            and (ta == CYLINDER or tb == CYLINDER):
+        oa = a1 if ta != SPHERE else 0.0
+        ob = b1 if tb != SPHERE else 0.0
+        d_out = _capsule_like(ta, Pa, oa, tb, Pb, ob)
+        if d_out - a0 - b0 > margin:
+            return False  # circumscribed capsules (or the sphere) are apart
+        # The inscribed capsule of a cylinder (radius r, half-length h): radius min(r, h),
+        # half-length h - min(r, h).
+        ria = min(a0, a1) if ta == CYLINDER else a0
+        rib = min(b0, b1) if tb == CYLINDER else b0
+        ia = a1 - ria if ta == CYLINDER else oa
+        ib = b1 - rib if tb == CYLINDER else ob
+        d_in = _capsule_like(ta, Pa, ia, tb, Pb, ib)
+        if d_in - ria - rib <= margin:
+            return True  # inscribed capsules touch
+    d, status = _core_distance(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, thr, thr, simplex)
+    if status == 1 or status == 2:
+        return True
+    if status == 3:
+        return False
+    return d <= thr
+
+
+@njit(inline="always", **_JIT)
+def _capsule_like(ta, Pa, ha, tb, Pb, hb):
+    """Distance of the axis segments (half-lengths ha, hb; 0 for a sphere's point)."""
+    if ha == 0.0 and hb == 0.0:
+        dx = Pa[0, 3] - Pb[0, 3]
+        dy = Pa[1, 3] - Pb[1, 3]
+        dz = Pa[2, 3] - Pb[2, 3]
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
+    if ha == 0.0:
+        return _point_segment(Pa[0, 3], Pa[1, 3], Pa[2, 3], Pb, hb)
+    if hb == 0.0:
+        return _point_segment(Pb[0, 3], Pb[1, 3], Pb[2, 3], Pa, ha)
+    return _segment_segment(Pa, ha, Pb, hb)
+
+
+@njit(**_JIT)
+def _pair_distance(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, prune, simplex):
+    """(distance, exact): the signed distance of A and B; exact False when GJK stopped
+    because the distance is certainly above prune (then it is a lower bound)."""
+    ma = _margin(ta, a0)
+    mb = _margin(tb, b0)
+    d, status = _core_distance(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, -1.0, prune + ma + mb, simplex)
+    return d - ma - mb, status != 3
+
+
+@njit(**_JIT)
+def pair_distance(ta, pa, Pa, tb, pb, Pb):
+    """Signed distance of two shapes (type codes, params (3,), 4x4 poses): > 0 apart."""
+    simplex = np.empty((8, 3))
+    d, _ = _pair_distance(ta, pa[0], pa[1], pa[2], Pa, tb, pb[0], pb[1], pb[2], Pb, np.inf, simplex)
+    return d
+
+
+@njit(**_JIT)
+def pair_collide(ta, pa, Pa, tb, pb, Pb, margin):
+    """True when the shapes are closer than margin (touching counts)."""
+    simplex = np.empty((8, 3))
+    ha0, ha1, ha2 = _half(ta, pa[0], pa[1], pa[2])
+    hb0, hb1, hb2 = _half(tb, pb[0], pb[1], pb[2])
+    ra = math.sqrt(ha0 * ha0 + ha1 * ha1 + ha2 * ha2)
+    rb = math.sqrt(hb0 * hb0 + hb1 * hb1 + hb2 * hb2)
+    return _pair_collide(ta, pa[0], pa[1], pa[2], Pa, ra, tb, pb[0], pb[1], pb[2], Pb, rb, margin, simplex)
+
+
+# ====================================================================== the checker's kernels
+# Geometry arrays (robot G primitives, obstacles O): type (int), params (., 3), radius (.,)
+# of the bounding sphere about the primitive's centre; robot poses come posed per
+# configuration (N, G, 4, 4), obstacle poses are (O, 4, 4). Meshes (type MESH) are skipped
+# here: the checker sends their pairs to fcl.
+
+@njit(**_JIT)
+def _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms,
+                  pairs, pair_on, simplex):
+    for g in range(gp.shape[0]):
+        tg = gtype[g]
+        if tg == MESH or not env_geoms[g]:
+            continue
+        for o in range(otype.shape[0]):
+            to = otype[o]
+            if to == MESH or omargin[o] < 0.0:
+                continue
+            if _pair_collide(tg, gpar[g, 0], gpar[g, 1], gpar[g, 2], gp[g], grad[g],
+                             to, opar[o, 0], opar[o, 1], opar[o, 2], opose[o], orad[o],
+                             omargin[o], simplex):
+                return True
+    for p in range(pairs.shape[0]):
+        if not pair_on[p]:
+            continue
+        a = pairs[p, 0]
+        b = pairs[p, 1]
+        ta = gtype[a]
+        tb = gtype[b]
+        if ta == MESH or tb == MESH:
+            continue
+        if _pair_collide(ta, gpar[a, 0], gpar[a, 1], gpar[a, 2], gp[a], grad[a],
+                         tb, gpar[b, 0], gpar[b, 1], gpar[b, 2], gp[b], grad[b], 0.0, simplex):
+            return True
+    return False
+
+
+@njit(**_JIT)
+def in_collision_batch(q, base, root, fi, ff, n_links, glink, gorigin,
+                       gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms,
+                       pairs, pair_on, out):
+    """out (N,) bool <- some primitive pair of configuration n collides.
+
+    omargin (O,): per obstacle the margin (padding) within which it counts as a collision,
+    negative to skip the obstacle; env_geoms (G,) bool: robot primitives tested against
+    obstacles (all False to skip the environment); pair_on (P,): self pairs tested."""
+    links = np.empty((n_links, 4, 4))
+    gp = np.empty((glink.shape[0], 4, 4))
+    simplex = np.empty((8, 3))
+    for n in range(q.shape[0]):
+        _fk_one(q[n], base, root, fi, ff, links)
+        _pose_geoms_one(links, glink, gorigin, gp)
+        out[n] = _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin,
+                               env_geoms, pairs, pair_on, simplex)
+
+
+@njit(**_JIT)
+def in_collision_posed(gps, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms,
+                       pairs, pair_on, out):
+    """As `in_collision_batch` for primitives already posed: gps (N, G, 4, 4)."""
+    simplex = np.empty((8, 3))
+    for n in range(gps.shape[0]):
+        out[n] = _collides_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, omargin,
+                               env_geoms, pairs, pair_on, simplex)
+
+
+@njit(**_JIT)
+def colliding_pair_mask(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms,
+                        pairs, pair_on, env_out, self_out):
+    """One configuration (gp: (G, 4, 4)): env_out (G, O) and self_out (P,) <- which pairs
+    collide (mesh pairs left False)."""
+    simplex = np.empty((8, 3))
+    for g in range(gp.shape[0]):
+        if gtype[g] == MESH or not env_geoms[g]:
+            continue
+        for o in range(otype.shape[0]):
+            if otype[o] == MESH or omargin[o] < 0.0:
+                continue
+            env_out[g, o] = _pair_collide(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gp[g], grad[g],
+                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose[o],
+                                          orad[o], omargin[o], simplex)
+    for p in range(pairs.shape[0]):
+        a = pairs[p, 0]
+        b = pairs[p, 1]
+        if not pair_on[p] or gtype[a] == MESH or gtype[b] == MESH:
+            continue
+        self_out[p] = _pair_collide(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp[a], grad[a],
+                                    gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp[b], grad[b],
+                                    0.0, simplex)
+
+
+@njit(inline="always", **_JIT)
+def _lower_bound(Pa, ta, a0, a1, a2, ra, Pb, tb, b0, b1, b2, rb):
+    """A cheap lower bound of the distance of two primitives: their bounding spheres, and
+    each one's bounding sphere against the other's box."""
+    dx = Pa[0, 3] - Pb[0, 3]
+    dy = Pa[1, 3] - Pb[1, 3]
+    dz = Pa[2, 3] - Pb[2, 3]
+    lb = math.sqrt(dx * dx + dy * dy + dz * dz) - ra - rb
+    hb0, hb1, hb2 = _half(tb, b0, b1, b2)
+    lb = max(lb, _point_box(Pa[0, 3], Pa[1, 3], Pa[2, 3], Pb, hb0, hb1, hb2) - ra)
+    ha0, ha1, ha2 = _half(ta, a0, a1, a2)
+    lb = max(lb, _point_box(Pb[0, 3], Pb[1, 3], Pb[2, 3], Pa, ha0, ha1, ha2) - rb)
+    return lb
+
+
+@njit(**_JIT)
+def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
+                   pairs, pair_on, per_geom, best_geom, lbs, idx, simplex):
+    """Branch and bound over the active pairs of one configuration.
+
+    Returns (distance, kind, a, b): the minimum signed distance, kind 0 (robot primitive a
+    against obstacle b), 1 (self pair a, b) or -1 (no pair). With per_geom, best_geom (G,)
+    receives each robot primitive's own minimum (over the pairs it belongs to)."""
+    G = gp.shape[0]
+    O = otype.shape[0]
+    P = pairs.shape[0]
+    m = 0
+    for g in range(G):
+        if gtype[g] == MESH or not env_geoms[g]:
+            continue
+        for o in range(O):
+            if otype[o] == MESH or not env_on[o]:
+                continue
+            lbs[m] = _lower_bound(gp[g], gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
+                                  opose[o], otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
+            idx[m] = g * O + o
+            m += 1
+    for p in range(P):
+        a = pairs[p, 0]
+        b = pairs[p, 1]
+        if not pair_on[p] or gtype[a] == MESH or gtype[b] == MESH:
+            continue
+        lbs[m] = _lower_bound(gp[a], gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                              gp[b], gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b])
+        idx[m] = G * O + p
+        m += 1
+    for g in range(G):
+        best_geom[g] = np.inf
+    best = np.inf
+    kind = -1
+    ba = -1
+    bb = -1
+    if m == 0:
+        return best, kind, ba, bb
+    order = np.argsort(lbs[:m])
+    for k in range(m):
+        i = order[k]
+        lb = lbs[i]
+        code = idx[i]
+        if code < G * O:
+            a = code // O
+            o = code % O
+            bound = best_geom[a] if per_geom else best
+            if lb >= bound:
+                if not per_geom:
+                    break
+                continue
+            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp[a],
+                                      otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose[o],
+                                      bound, simplex)
+            if exact:
+                if d < best_geom[a]:
+                    best_geom[a] = d
+                if d < best:
+                    best, kind, ba, bb = d, 0, a, o
+        else:
+            p = code - G * O
+            a = pairs[p, 0]
+            b = pairs[p, 1]
+            bound = max(best_geom[a], best_geom[b]) if per_geom else best
+            if lb >= bound:
+                if not per_geom:
+                    break
+                continue
+            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp[a],
+                                      gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp[b],
+                                      bound, simplex)
+            if exact:
+                if d < best_geom[a]:
+                    best_geom[a] = d
+                if d < best_geom[b]:
+                    best_geom[b] = d
+                if d < best:
+                    best, kind, ba, bb = d, 1, a, b
+    return best, kind, ba, bb
+
+
+@njit(**_JIT)
+def min_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
+                       pairs, pair_on, dist, kind, ia, ib):
+    """Per configuration of gps (N, G, 4, 4): the minimum signed distance over the active
+    pairs (dist), and which pair (kind 0: primitive ia vs obstacle ib; 1: primitives ia, ib;
+    -1: none, dist = inf)."""
+    G = gps.shape[1]
+    cap = G * otype.shape[0] + pairs.shape[0] + 1
+    lbs = np.empty(cap)
+    idx = np.empty(cap, np.int64)
+    best_geom = np.empty(G)
+    simplex = np.empty((8, 3))
+    for n in range(gps.shape[0]):
+        d, k, a, b = _distances_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, env_on,
+                                    env_geoms, pairs, pair_on, False, best_geom, lbs, idx, simplex)
+        dist[n] = d
+        kind[n] = k
+        ia[n] = a
+        ib[n] = b
+
+
+@njit(**_JIT)
+def geometry_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
+                            pairs, pair_on, out):
+    """out (N, G) <- each robot primitive's minimum signed distance over the active pairs
+    it belongs to (inf when none)."""
+    G = gps.shape[1]
+    cap = G * otype.shape[0] + pairs.shape[0] + 1
+    lbs = np.empty(cap)
+    idx = np.empty(cap, np.int64)
+    simplex = np.empty((8, 3))
+    for n in range(gps.shape[0]):
+        _distances_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
+                       pairs, pair_on, True, out[n], lbs, idx, simplex)
+
+
+def warm_up():
+    """Run every kernel once on tiny inputs, so compilation (or loading it from the disk
+    cache) happens here and not in the first plan. Returns the seconds it took."""
+    import time
+
+    t0 = time.perf_counter()
+    eye = np.eye(4)
+    fi = np.array([[0, 1, J_REV_Z, 0], [1, 2, J_REV_GENERAL, 0], [1, 3, J_PRISMATIC, 0],
+                   [1, 4, J_FIXED, 0], [1, 5, J_REV_X, 0], [1, 6, J_REV_Y, 0]], np.int64)
+    ff = np.zeros((6, 18))
+    ff[:, [0, 4, 8]] = 1.0
+    ff[:, 12:15] = (0.0, 0.6, 0.8)
+    ff[:, 15] = 1.0
+    q = np.zeros((1, 1))
+    fk_batch(q, eye, 0, fi, ff, np.empty((1, 7, 4, 4)))
+    glink = np.array([1, 2, 3, 4], np.int64)
+    gorigin = np.tile(eye, (4, 1, 1))
+    gtype = np.array([BOX, CYLINDER, SPHERE, CAPSULE], np.int64)
+    gpar = np.full((4, 3), 0.1)
+    grad = np.full(4, 0.2)
+    gps = np.empty((1, 4, 4, 4))
+    pose_geometries(q, eye, 0, fi, ff, 7, glink, gorigin, gps)
+    opose = np.tile(eye, (4, 1, 1))
+    opose[:, 0, 3] = (0.3, 0.6, 0.9, 1.2)
+    omargin = np.zeros(4)
+    env_geoms = np.ones(4, np.bool_)
+    pairs = np.array([[0, 1], [0, 2], [1, 3]], np.int64)
+    pair_on = np.ones(3, np.bool_)
+    out = np.empty(1, np.bool_)
+    in_collision_batch(q, eye, 0, fi, ff, 7, glink, gorigin, gtype, gpar, grad, gtype, gpar,
+                       opose, grad, omargin, env_geoms, pairs, pair_on, out)
+    in_collision_posed(gps, gtype, gpar, grad, gtype, gpar, opose, grad, omargin, env_geoms,
+                       pairs, pair_on, out)
+    colliding_pair_mask(gps[0], gtype, gpar, grad, gtype, gpar, opose, grad, omargin, env_geoms,
+                        pairs, pair_on, np.zeros((4, 4), np.bool_), np.zeros(3, np.bool_))
+    env_on = np.ones(4, np.bool_)
+    min_distance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, env_on, env_geoms,
+                       pairs, pair_on, np.empty(1), np.empty(1, np.int64), np.empty(1, np.int64),
+                       np.empty(1, np.int64))
+    geometry_distance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, env_on, env_geoms,
+                            pairs, pair_on, np.empty((1, 4)))
+    pair_distance(BOX, gpar[0], eye, CYLINDER, gpar[1], opose[0])
+    pair_collide(BOX, gpar[0], eye, CYLINDER, gpar[1], opose[0], 0.0)
+    return time.perf_counter() - t0
