@@ -237,11 +237,11 @@ def pose_geometries(q, base, root, fi, ff, n_links, glink, gorigin, out):
 
 # ====================================================================== small geometry
 @njit(inline="always", **_JIT)
-def _support(typ, p0, p1, p2, P, dx, dy, dz):
+def _support(typ, p0, p1, p2, P, ip, dx, dy, dz):
     """World support point of a shape's core in world direction d (P: its 4x4 pose)."""
-    lx = P[0, 0] * dx + P[1, 0] * dy + P[2, 0] * dz
-    ly = P[0, 1] * dx + P[1, 1] * dy + P[2, 1] * dz
-    lz = P[0, 2] * dx + P[1, 2] * dy + P[2, 2] * dz
+    lx = P[ip, 0, 0] * dx + P[ip, 1, 0] * dy + P[ip, 2, 0] * dz
+    ly = P[ip, 0, 1] * dx + P[ip, 1, 1] * dy + P[ip, 2, 1] * dz
+    lz = P[ip, 0, 2] * dx + P[ip, 1, 2] * dy + P[ip, 2, 2] * dz
     sx = 0.0
     sy = 0.0
     sz = 0.0
@@ -257,9 +257,9 @@ def _support(typ, p0, p1, p2, P, dx, dy, dz):
         sz = p1 if lz >= 0.0 else -p1
     elif typ == CAPSULE:
         sz = p1 if lz >= 0.0 else -p1
-    return (P[0, 0] * sx + P[0, 1] * sy + P[0, 2] * sz + P[0, 3],
-            P[1, 0] * sx + P[1, 1] * sy + P[1, 2] * sz + P[1, 3],
-            P[2, 0] * sx + P[2, 1] * sy + P[2, 2] * sz + P[2, 3])
+    return (P[ip, 0, 0] * sx + P[ip, 0, 1] * sy + P[ip, 0, 2] * sz + P[ip, 0, 3],
+            P[ip, 1, 0] * sx + P[ip, 1, 1] * sy + P[ip, 1, 2] * sz + P[ip, 1, 3],
+            P[ip, 2, 0] * sx + P[ip, 2, 1] * sy + P[ip, 2, 2] * sz + P[ip, 2, 3])
 
 
 @njit(inline="always", **_JIT)
@@ -335,7 +335,7 @@ def _closest_triangle(ax, ay, az, bx, by, bz, cx, cy, cz):
 
 
 @njit(**_JIT)
-def _gjk(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, hit, prune, simplex):
+def _gjk(ta, a0, a1, a2, Pa, ia, tb, b0, b1, b2, Pb, ib, hit, prune, simplex):
     """GJK distance between the cores of shapes A and B.
 
     Returns (d, status): status 0 = converged, d is the core distance (to GJK_TOLERANCE);
@@ -343,15 +343,15 @@ def _gjk(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, hit, prune, simplex):
     <= hit); 3 = stopped early because d > prune (d is a lower bound > prune).
     simplex: an (8, 3) scratch array (rows 0..3 used).
     """
-    vx = Pa[0, 3] - Pb[0, 3]
-    vy = Pa[1, 3] - Pb[1, 3]
-    vz = Pa[2, 3] - Pb[2, 3]
+    vx = Pa[ia, 0, 3] - Pb[ib, 0, 3]
+    vy = Pa[ia, 1, 3] - Pb[ib, 1, 3]
+    vz = Pa[ia, 2, 3] - Pb[ib, 2, 3]
     if vx == 0.0 and vy == 0.0 and vz == 0.0:
         return 0.0, 1  # the frames' origins lie in the cores: they share a point
     n = 0
     for _ in range(GJK_MAX_ITERATIONS):
-        sax, say, saz = _support(ta, a0, a1, a2, Pa, -vx, -vy, -vz)
-        sbx, sby, sbz = _support(tb, b0, b1, b2, Pb, vx, vy, vz)
+        sax, say, saz = _support(ta, a0, a1, a2, Pa, ia, -vx, -vy, -vz)
+        sbx, sby, sbz = _support(tb, b0, b1, b2, Pb, ib, vx, vy, vz)
         wx = sax - sbx
         wy = say - sby
         wz = saz - sbz
@@ -464,26 +464,26 @@ def _keep(simplex, n, mask):
 
 
 @njit(inline="always", **_JIT)
-def _point_segment(px, py, pz, P, hl):
+def _point_segment(px, py, pz, P, ip, hl):
     """Distance of a point to the segment of half-length hl along P's local z."""
-    dx = px - P[0, 3]
-    dy = py - P[1, 3]
-    dz = pz - P[2, 3]
-    t = dx * P[0, 2] + dy * P[1, 2] + dz * P[2, 2]
+    dx = px - P[ip, 0, 3]
+    dy = py - P[ip, 1, 3]
+    dz = pz - P[ip, 2, 3]
+    t = dx * P[ip, 0, 2] + dy * P[ip, 1, 2] + dz * P[ip, 2, 2]
     t = min(hl, max(-hl, t))
-    ex = dx - t * P[0, 2]
-    ey = dy - t * P[1, 2]
-    ez = dz - t * P[2, 2]
+    ex = dx - t * P[ip, 0, 2]
+    ey = dy - t * P[ip, 1, 2]
+    ez = dz - t * P[ip, 2, 2]
     return math.sqrt(ex * ex + ey * ey + ez * ez)
 
 
 @njit(**_JIT)
-def _segment_segment(Pa, ha, Pb, hb):
+def _segment_segment(Pa, ia, ha, Pb, ib, hb):
     """Distance between the axis segments of two capsules (Ericson 5.1.9)."""
-    d1x, d1y, d1z = 2 * ha * Pa[0, 2], 2 * ha * Pa[1, 2], 2 * ha * Pa[2, 2]
-    d2x, d2y, d2z = 2 * hb * Pb[0, 2], 2 * hb * Pb[1, 2], 2 * hb * Pb[2, 2]
-    p1x, p1y, p1z = Pa[0, 3] - 0.5 * d1x, Pa[1, 3] - 0.5 * d1y, Pa[2, 3] - 0.5 * d1z
-    p2x, p2y, p2z = Pb[0, 3] - 0.5 * d2x, Pb[1, 3] - 0.5 * d2y, Pb[2, 3] - 0.5 * d2z
+    d1x, d1y, d1z = 2 * ha * Pa[ia, 0, 2], 2 * ha * Pa[ia, 1, 2], 2 * ha * Pa[ia, 2, 2]
+    d2x, d2y, d2z = 2 * hb * Pb[ib, 0, 2], 2 * hb * Pb[ib, 1, 2], 2 * hb * Pb[ib, 2, 2]
+    p1x, p1y, p1z = Pa[ia, 0, 3] - 0.5 * d1x, Pa[ia, 1, 3] - 0.5 * d1y, Pa[ia, 2, 3] - 0.5 * d1z
+    p2x, p2y, p2z = Pb[ib, 0, 3] - 0.5 * d2x, Pb[ib, 1, 3] - 0.5 * d2y, Pb[ib, 2, 3] - 0.5 * d2z
     rx, ry, rz = p1x - p2x, p1y - p2y, p1z - p2z
     a = d1x * d1x + d1y * d1y + d1z * d1z
     e = d2x * d2x + d2y * d2y + d2z * d2z
@@ -518,14 +518,14 @@ def _segment_segment(Pa, ha, Pb, hb):
 
 
 @njit(inline="always", **_JIT)
-def _point_box(px, py, pz, P, h0, h1, h2):
+def _point_box(px, py, pz, P, ip, h0, h1, h2):
     """Distance of a world point to a box (0 inside)."""
-    dx = px - P[0, 3]
-    dy = py - P[1, 3]
-    dz = pz - P[2, 3]
-    lx = abs(dx * P[0, 0] + dy * P[1, 0] + dz * P[2, 0]) - h0
-    ly = abs(dx * P[0, 1] + dy * P[1, 1] + dz * P[2, 1]) - h1
-    lz = abs(dx * P[0, 2] + dy * P[1, 2] + dz * P[2, 2]) - h2
+    dx = px - P[ip, 0, 3]
+    dy = py - P[ip, 1, 3]
+    dz = pz - P[ip, 2, 3]
+    lx = abs(dx * P[ip, 0, 0] + dy * P[ip, 1, 0] + dz * P[ip, 2, 0]) - h0
+    ly = abs(dx * P[ip, 0, 1] + dy * P[ip, 1, 1] + dz * P[ip, 2, 1]) - h1
+    lz = abs(dx * P[ip, 0, 2] + dy * P[ip, 1, 2] + dz * P[ip, 2, 2]) - h2
     lx = max(lx, 0.0)
     ly = max(ly, 0.0)
     lz = max(lz, 0.0)
@@ -533,20 +533,20 @@ def _point_box(px, py, pz, P, h0, h1, h2):
 
 
 @njit(**_JIT)
-def _obb_separated(Pa, ha0, ha1, ha2, Pb, hb0, hb1, hb2, scratch):
-    """Separating-axis test of two oriented boxes (the boxes' own frames in Pa, Pb).
+def _obb_separated(Pa, ia, ha0, ha1, ha2, Pb, ib, hb0, hb1, hb2, scratch):
+    """Separating-axis test of two oriented boxes (the boxes' frames Pa[ia], Pb[ib]).
     True only where the boxes are certainly apart (15 axes, a small epsilon for parallel
     edges). scratch: (8, 3) work array (rows 4..6 and 7 used)."""
     eps = 1e-9
     R = scratch[4:7]
     t = scratch[7]
-    dx = Pb[0, 3] - Pa[0, 3]
-    dy = Pb[1, 3] - Pa[1, 3]
-    dz = Pb[2, 3] - Pa[2, 3]
+    dx = Pb[ib, 0, 3] - Pa[ia, 0, 3]
+    dy = Pb[ib, 1, 3] - Pa[ia, 1, 3]
+    dz = Pb[ib, 2, 3] - Pa[ia, 2, 3]
     for i in range(3):
-        t[i] = Pa[0, i] * dx + Pa[1, i] * dy + Pa[2, i] * dz
+        t[i] = Pa[ia, 0, i] * dx + Pa[ia, 1, i] * dy + Pa[ia, 2, i] * dz
         for j in range(3):
-            R[i, j] = Pa[0, i] * Pb[0, j] + Pa[1, i] * Pb[1, j] + Pa[2, i] * Pb[2, j]
+            R[i, j] = Pa[ia, 0, i] * Pb[ib, 0, j] + Pa[ia, 1, i] * Pb[ib, 1, j] + Pa[ia, 2, i] * Pb[ib, 2, j]
     ha = (ha0, ha1, ha2)
     hb = (hb0, hb1, hb2)
     for i in range(3):
@@ -572,24 +572,24 @@ def _obb_separated(Pa, ha0, ha1, ha2, Pb, hb0, hb1, hb2, scratch):
 
 # ====================================================================== pair queries
 @njit(**_JIT)
-def _core_distance(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, hit, prune, simplex):
+def _core_distance(ta, a0, a1, a2, Pa, ia, tb, b0, b1, b2, Pb, ib, hit, prune, simplex):
     """(core distance, status) as `_gjk`, with closed forms where they exist."""
     if ta == SPHERE and tb == SPHERE:
-        dx = Pa[0, 3] - Pb[0, 3]
-        dy = Pa[1, 3] - Pb[1, 3]
-        dz = Pa[2, 3] - Pb[2, 3]
+        dx = Pa[ia, 0, 3] - Pb[ib, 0, 3]
+        dy = Pa[ia, 1, 3] - Pb[ib, 1, 3]
+        dz = Pa[ia, 2, 3] - Pb[ib, 2, 3]
         return math.sqrt(dx * dx + dy * dy + dz * dz), 0
     if ta == SPHERE and tb == CAPSULE:
-        return _point_segment(Pa[0, 3], Pa[1, 3], Pa[2, 3], Pb, b1), 0
+        return _point_segment(Pa[ia, 0, 3], Pa[ia, 1, 3], Pa[ia, 2, 3], Pb, ib, b1), 0
     if ta == CAPSULE and tb == SPHERE:
-        return _point_segment(Pb[0, 3], Pb[1, 3], Pb[2, 3], Pa, a1), 0
+        return _point_segment(Pb[ib, 0, 3], Pb[ib, 1, 3], Pb[ib, 2, 3], Pa, ia, a1), 0
     if ta == CAPSULE and tb == CAPSULE:
-        return _segment_segment(Pa, a1, Pb, b1), 0
+        return _segment_segment(Pa, ia, a1, Pb, ib, b1), 0
     if ta == SPHERE and tb == BOX:
-        return _point_box(Pa[0, 3], Pa[1, 3], Pa[2, 3], Pb, b0, b1, b2), 0
+        return _point_box(Pa[ia, 0, 3], Pa[ia, 1, 3], Pa[ia, 2, 3], Pb, ib, b0, b1, b2), 0
     if ta == BOX and tb == SPHERE:
-        return _point_box(Pb[0, 3], Pb[1, 3], Pb[2, 3], Pa, a0, a1, a2), 0
-    return _gjk(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, hit, prune, simplex)
+        return _point_box(Pb[ib, 0, 3], Pb[ib, 1, 3], Pb[ib, 2, 3], Pa, ia, a0, a1, a2), 0
+    return _gjk(ta, a0, a1, a2, Pa, ia, tb, b0, b1, b2, Pb, ib, hit, prune, simplex)
 
 
 @njit(**_JIT)
@@ -605,18 +605,18 @@ def _half(typ, p0, p1, p2):
 
 
 @njit(**_JIT)
-def _pair_collide(ta, a0, a1, a2, Pa, ra, tb, b0, b1, b2, Pb, rb, margin, simplex):
+def _pair_collide(ta, a0, a1, a2, Pa, ia, ra, tb, b0, b1, b2, Pb, ib, rb, margin, simplex):
     """True when shapes A and B are closer than margin (>= 0): touching counts.
     ra, rb: bounding-sphere radii about the frames' origins."""
-    dx = Pa[0, 3] - Pb[0, 3]
-    dy = Pa[1, 3] - Pb[1, 3]
-    dz = Pa[2, 3] - Pb[2, 3]
+    dx = Pa[ia, 0, 3] - Pb[ib, 0, 3]
+    dy = Pa[ia, 1, 3] - Pb[ib, 1, 3]
+    dz = Pa[ia, 2, 3] - Pb[ib, 2, 3]
     reach = ra + rb + margin
     if dx * dx + dy * dy + dz * dz > reach * reach:
         return False
     ha0, ha1, ha2 = _half(ta, a0, a1, a2)
     hb0, hb1, hb2 = _half(tb, b0, b1, b2)
-    if _obb_separated(Pa, ha0 + margin, ha1 + margin, ha2 + margin, Pb, hb0, hb1, hb2, simplex):
+    if _obb_separated(Pa, ia, ha0 + margin, ha1 + margin, ha2 + margin, Pb, ib, hb0, hb1, hb2, simplex):
         return False
     if ta == BOX and tb == BOX and margin == 0.0:
         return True  # the separating-axis test is exact for two boxes
@@ -628,19 +628,19 @@ def _pair_collide(ta, a0, a1, a2, Pa, ra, tb, b0, b1, b2, Pb, rb, margin, simple
             and (ta == CYLINDER or tb == CYLINDER):
         oa = a1 if ta != SPHERE else 0.0
         ob = b1 if tb != SPHERE else 0.0
-        d_out = _capsule_like(ta, Pa, oa, tb, Pb, ob)
+        d_out = _capsule_like(ta, Pa, ia, oa, tb, Pb, ib, ob)
         if d_out - a0 - b0 > margin:
             return False  # circumscribed capsules (or the sphere) are apart
         # The inscribed capsule of a cylinder (radius r, half-length h): radius min(r, h),
         # half-length h - min(r, h).
         ria = min(a0, a1) if ta == CYLINDER else a0
         rib = min(b0, b1) if tb == CYLINDER else b0
-        ia = a1 - ria if ta == CYLINDER else oa
-        ib = b1 - rib if tb == CYLINDER else ob
-        d_in = _capsule_like(ta, Pa, ia, tb, Pb, ib)
+        ina = a1 - ria if ta == CYLINDER else oa
+        inb = b1 - rib if tb == CYLINDER else ob
+        d_in = _capsule_like(ta, Pa, ia, ina, tb, Pb, ib, inb)
         if d_in - ria - rib <= margin:
             return True  # inscribed capsules touch
-    d, status = _core_distance(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, thr, thr, simplex)
+    d, status = _core_distance(ta, a0, a1, a2, Pa, ia, tb, b0, b1, b2, Pb, ib, thr, thr, simplex)
     if status == 1 or status == 2:
         return True
     if status == 3:
@@ -649,47 +649,58 @@ def _pair_collide(ta, a0, a1, a2, Pa, ra, tb, b0, b1, b2, Pb, rb, margin, simple
 
 
 @njit(inline="always", **_JIT)
-def _capsule_like(ta, Pa, ha, tb, Pb, hb):
+def _capsule_like(ta, Pa, ia, ha, tb, Pb, ib, hb):
     """Distance of the axis segments (half-lengths ha, hb; 0 for a sphere's point)."""
     if ha == 0.0 and hb == 0.0:
-        dx = Pa[0, 3] - Pb[0, 3]
-        dy = Pa[1, 3] - Pb[1, 3]
-        dz = Pa[2, 3] - Pb[2, 3]
+        dx = Pa[ia, 0, 3] - Pb[ib, 0, 3]
+        dy = Pa[ia, 1, 3] - Pb[ib, 1, 3]
+        dz = Pa[ia, 2, 3] - Pb[ib, 2, 3]
         return math.sqrt(dx * dx + dy * dy + dz * dz)
     if ha == 0.0:
-        return _point_segment(Pa[0, 3], Pa[1, 3], Pa[2, 3], Pb, hb)
+        return _point_segment(Pa[ia, 0, 3], Pa[ia, 1, 3], Pa[ia, 2, 3], Pb, ib, hb)
     if hb == 0.0:
-        return _point_segment(Pb[0, 3], Pb[1, 3], Pb[2, 3], Pa, ha)
-    return _segment_segment(Pa, ha, Pb, hb)
+        return _point_segment(Pb[ib, 0, 3], Pb[ib, 1, 3], Pb[ib, 2, 3], Pa, ia, ha)
+    return _segment_segment(Pa, ia, ha, Pb, ib, hb)
 
 
 @njit(**_JIT)
-def _pair_distance(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, prune, simplex):
+def _pair_distance(ta, a0, a1, a2, Pa, ia, tb, b0, b1, b2, Pb, ib, prune, simplex):
     """(distance, exact): the signed distance of A and B; exact False when GJK stopped
     because the distance is certainly above prune (then it is a lower bound)."""
     ma = _margin(ta, a0)
     mb = _margin(tb, b0)
-    d, status = _core_distance(ta, a0, a1, a2, Pa, tb, b0, b1, b2, Pb, -1.0, prune + ma + mb, simplex)
+    d, status = _core_distance(ta, a0, a1, a2, Pa, ia, tb, b0, b1, b2, Pb, ib, -1.0, prune + ma + mb, simplex)
     return d - ma - mb, status != 3
 
 
-@njit(**_JIT)
-def pair_distance(ta, pa, Pa, tb, pb, Pb):
+def pair_distance(ta, pa, Pa, tb, pb, Pb) -> float:
     """Signed distance of two shapes (type codes, params (3,), 4x4 poses): > 0 apart."""
+    return _pair_distance_k(int(ta), np.asarray(pa, float), np.ascontiguousarray(Pa, float).reshape(1, 4, 4), 0,
+                            int(tb), np.asarray(pb, float), np.ascontiguousarray(Pb, float).reshape(1, 4, 4), 0)
+
+
+def pair_collide(ta, pa, Pa, tb, pb, Pb, margin=0.0) -> bool:
+    """True when two shapes (as `pair_distance`) are closer than margin (touching counts)."""
+    return _pair_collide_k(int(ta), np.asarray(pa, float), np.ascontiguousarray(Pa, float).reshape(1, 4, 4), 0,
+                           int(tb), np.asarray(pb, float), np.ascontiguousarray(Pb, float).reshape(1, 4, 4), 0,
+                           float(margin))
+
+
+@njit(**_JIT)
+def _pair_distance_k(ta, pa, Pa, ia, tb, pb, Pb, ib):
     simplex = np.empty((8, 3))
-    d, _ = _pair_distance(ta, pa[0], pa[1], pa[2], Pa, tb, pb[0], pb[1], pb[2], Pb, np.inf, simplex)
+    d, _ = _pair_distance(ta, pa[0], pa[1], pa[2], Pa, ia, tb, pb[0], pb[1], pb[2], Pb, ib, np.inf, simplex)
     return d
 
 
 @njit(**_JIT)
-def pair_collide(ta, pa, Pa, tb, pb, Pb, margin):
-    """True when the shapes are closer than margin (touching counts)."""
+def _pair_collide_k(ta, pa, Pa, ia, tb, pb, Pb, ib, margin):
     simplex = np.empty((8, 3))
     ha0, ha1, ha2 = _half(ta, pa[0], pa[1], pa[2])
     hb0, hb1, hb2 = _half(tb, pb[0], pb[1], pb[2])
     ra = math.sqrt(ha0 * ha0 + ha1 * ha1 + ha2 * ha2)
     rb = math.sqrt(hb0 * hb0 + hb1 * hb1 + hb2 * hb2)
-    return _pair_collide(ta, pa[0], pa[1], pa[2], Pa, ra, tb, pb[0], pb[1], pb[2], Pb, rb, margin, simplex)
+    return _pair_collide(ta, pa[0], pa[1], pa[2], Pa, ia, ra, tb, pb[0], pb[1], pb[2], Pb, ib, rb, margin, simplex)
 
 
 # ====================================================================== the checker's kernels
@@ -705,12 +716,21 @@ def _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_
         tg = gtype[g]
         if tg == MESH or not env_geoms[g]:
             continue
+        cx = gp[g, 0, 3]
+        cy = gp[g, 1, 3]
+        cz = gp[g, 2, 3]
         for o in range(otype.shape[0]):
             to = otype[o]
             if to == MESH or omargin[o] < 0.0:
                 continue
-            if _pair_collide(tg, gpar[g, 0], gpar[g, 1], gpar[g, 2], gp[g], grad[g],
-                             to, opar[o, 0], opar[o, 1], opar[o, 2], opose[o], orad[o],
+            dx = cx - opose[o, 0, 3]
+            dy = cy - opose[o, 1, 3]
+            dz = cz - opose[o, 2, 3]
+            reach = grad[g] + orad[o] + omargin[o]
+            if dx * dx + dy * dy + dz * dz > reach * reach:
+                continue
+            if _pair_collide(tg, gpar[g, 0], gpar[g, 1], gpar[g, 2], gp, g, grad[g],
+                             to, opar[o, 0], opar[o, 1], opar[o, 2], opose, o, orad[o],
                              omargin[o], simplex):
                 return True
     for p in range(pairs.shape[0]):
@@ -722,8 +742,14 @@ def _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_
         tb = gtype[b]
         if ta == MESH or tb == MESH:
             continue
-        if _pair_collide(ta, gpar[a, 0], gpar[a, 1], gpar[a, 2], gp[a], grad[a],
-                         tb, gpar[b, 0], gpar[b, 1], gpar[b, 2], gp[b], grad[b], 0.0, simplex):
+        dx = gp[a, 0, 3] - gp[b, 0, 3]
+        dy = gp[a, 1, 3] - gp[b, 1, 3]
+        dz = gp[a, 2, 3] - gp[b, 2, 3]
+        reach = grad[a] + grad[b]
+        if dx * dx + dy * dy + dz * dz > reach * reach:
+            continue
+        if _pair_collide(ta, gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a, grad[a],
+                         tb, gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b, grad[b], 0.0, simplex):
             return True
     return False
 
@@ -769,31 +795,49 @@ def colliding_pair_mask(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin
         for o in range(otype.shape[0]):
             if otype[o] == MESH or omargin[o] < 0.0:
                 continue
-            env_out[g, o] = _pair_collide(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gp[g], grad[g],
-                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose[o],
+            env_out[g, o] = _pair_collide(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gp, g, grad[g],
+                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
                                           orad[o], omargin[o], simplex)
     for p in range(pairs.shape[0]):
         a = pairs[p, 0]
         b = pairs[p, 1]
         if not pair_on[p] or gtype[a] == MESH or gtype[b] == MESH:
             continue
-        self_out[p] = _pair_collide(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp[a], grad[a],
-                                    gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp[b], grad[b],
+        self_out[p] = _pair_collide(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a, grad[a],
+                                    gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b, grad[b],
                                     0.0, simplex)
 
 
 @njit(inline="always", **_JIT)
-def _lower_bound(Pa, ta, a0, a1, a2, ra, Pb, tb, b0, b1, b2, rb):
-    """A cheap lower bound of the distance of two primitives: their bounding spheres, and
-    each one's bounding sphere against the other's box."""
-    dx = Pa[0, 3] - Pb[0, 3]
-    dy = Pa[1, 3] - Pb[1, 3]
-    dz = Pa[2, 3] - Pb[2, 3]
+def _point_box_at(px, py, pz, poses, i, h0, h1, h2):
+    """`_point_box` against the box of poses[i] (no array view: views cost a refcount)."""
+    dx = px - poses[i, 0, 3]
+    dy = py - poses[i, 1, 3]
+    dz = pz - poses[i, 2, 3]
+    lx = max(abs(dx * poses[i, 0, 0] + dy * poses[i, 1, 0] + dz * poses[i, 2, 0]) - h0, 0.0)
+    ly = max(abs(dx * poses[i, 0, 1] + dy * poses[i, 1, 1] + dz * poses[i, 2, 1]) - h1, 0.0)
+    lz = max(abs(dx * poses[i, 0, 2] + dy * poses[i, 1, 2] + dz * poses[i, 2, 2]) - h2, 0.0)
+    return math.sqrt(lx * lx + ly * ly + lz * lz)
+
+
+@njit(inline="always", **_JIT)
+def _lower_bound(A, i, ta, a0, a1, a2, ra, B, j, tb, b0, b1, b2, rb):
+    """A cheap lower bound of the distance of primitives A[i] and B[j]: their bounding
+    spheres, and each one's bounding sphere against the other's box."""
+    ax = A[i, 0, 3]
+    ay = A[i, 1, 3]
+    az = A[i, 2, 3]
+    bx = B[j, 0, 3]
+    by = B[j, 1, 3]
+    bz = B[j, 2, 3]
+    dx = ax - bx
+    dy = ay - by
+    dz = az - bz
     lb = math.sqrt(dx * dx + dy * dy + dz * dz) - ra - rb
     hb0, hb1, hb2 = _half(tb, b0, b1, b2)
-    lb = max(lb, _point_box(Pa[0, 3], Pa[1, 3], Pa[2, 3], Pb, hb0, hb1, hb2) - ra)
+    lb = max(lb, _point_box_at(ax, ay, az, B, j, hb0, hb1, hb2) - ra)
     ha0, ha1, ha2 = _half(ta, a0, a1, a2)
-    lb = max(lb, _point_box(Pb[0, 3], Pb[1, 3], Pb[2, 3], Pa, ha0, ha1, ha2) - rb)
+    lb = max(lb, _point_box_at(bx, by, bz, A, i, ha0, ha1, ha2) - rb)
     return lb
 
 
@@ -815,8 +859,8 @@ def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_
         for o in range(O):
             if otype[o] == MESH or not env_on[o]:
                 continue
-            lbs[m] = _lower_bound(gp[g], gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
-                                  opose[o], otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
+            lbs[m] = _lower_bound(gp, g, gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
+                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
             idx[m] = g * O + o
             m += 1
     for p in range(P):
@@ -824,8 +868,8 @@ def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_
         b = pairs[p, 1]
         if not pair_on[p] or gtype[a] == MESH or gtype[b] == MESH:
             continue
-        lbs[m] = _lower_bound(gp[a], gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
-                              gp[b], gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b])
+        lbs[m] = _lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                              gp, b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b])
         idx[m] = G * O + p
         m += 1
     for g in range(G):
@@ -849,8 +893,8 @@ def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_
                 if not per_geom:
                     break
                 continue
-            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp[a],
-                                      otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose[o],
+            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                      otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
                                       bound, simplex)
             if exact:
                 if d < best_geom[a]:
@@ -866,8 +910,8 @@ def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_
                 if not per_geom:
                     break
                 continue
-            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp[a],
-                                      gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp[b],
+            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                      gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b,
                                       bound, simplex)
             if exact:
                 if d < best_geom[a]:
