@@ -143,3 +143,256 @@ def test_batch_equals_single_and_bad_input(system):
         checker.valid(np.full((2, 19), np.inf))
     with pytest.raises(ValueError, match="unknown collision categories"):
         checker.in_collision(qs, categories={"fingers"})
+
+
+# ---------------------------------------------------------------- compiled kernels vs fcl
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from hand_arm_planning.robot import kernels  # noqa: E402
+
+KINDS = ("box", "cylinder", "sphere", "capsule")
+PAIR_KINDS = [(a, b) for i, a in enumerate(KINDS) for b in KINDS[i:]]
+# fcl's GJK-based distance (pairs without a closed form in fcl) stops early and reports the
+# distance of its witness points: an upper bound that was up to 0.45 mm above the exact
+# value in these tests. Ours converges to 1e-10 m (checked against independent references
+# below); against fcl those pairs are compared one-sided with this slack.
+FCL_GJK_PAIRS = {("box", "box"), ("box", "cylinder"), ("box", "capsule"), ("cylinder", "cylinder"), ("cylinder", "capsule")}
+FCL_GJK_SLACK = 1e-3
+TOUCH_BAND = 1e-6  # m: boolean agreement with fcl.collide is required outside |distance| < this
+
+
+def _random_shape(kind, rng):
+    """(kernel code, kernel params, fcl geometry, size for the checker)."""
+    if kind == "box":
+        h = rng.uniform(0.005, 0.2, 3)
+        return kernels.BOX, h, fcl.Box(*(2 * h))
+    r, h = rng.uniform(0.005, 0.1), rng.uniform(0.005, 0.2)
+    if kind == "cylinder":
+        return kernels.CYLINDER, np.array([r, h, 0.0]), fcl.Cylinder(r, 2 * h)
+    if kind == "capsule":
+        return kernels.CAPSULE, np.array([r, h, 0.0]), fcl.Capsule(r, 2 * h)
+    r = rng.uniform(0.005, 0.15)
+    return kernels.SPHERE, np.array([r, 0.0, 0.0]), fcl.Sphere(r)
+
+
+def _random_pose(rng, spread=0.2):
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
+    pose[:3, 3] = rng.uniform(-spread, spread, 3)
+    return pose
+
+
+def _fcl_pair(ga, pa, gb, pb):
+    oa = fcl.CollisionObject(ga, fcl.Transform(pa[:3, :3], pa[:3, 3]))
+    ob = fcl.CollisionObject(gb, fcl.Transform(pb[:3, :3], pb[:3, 3]))
+    hit = fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+    dist = fcl.distance(oa, ob, fcl.DistanceRequest(), fcl.DistanceResult())
+    return hit, dist
+
+
+@pytest.mark.parametrize("kind_a, kind_b", PAIR_KINDS)
+def test_primitive_pairs_agree_with_fcl(kind_a, kind_b):
+    rng = np.random.default_rng(100 + PAIR_KINDS.index((kind_a, kind_b)))
+    separated = touching = 0
+    for _ in range(1500):
+        ta, pa, ga = _random_shape(kind_a, rng)
+        tb, pb, gb = _random_shape(kind_b, rng)
+        Pa, Pb = _random_pose(rng), _random_pose(rng)
+        hit, dist = _fcl_pair(ga, Pa, gb, Pb)
+        ours = kernels.pair_distance(ta, pa, Pa, tb, pb, Pb)
+        collide = kernels.pair_collide(ta, pa, Pa, tb, pb, Pb)
+        # The boolean test and the distance agree with each other, and with fcl.collide.
+        assert collide == (ours <= 0.0) or abs(ours) < TOUCH_BAND, (ours, collide)
+        if abs(ours) >= TOUCH_BAND:
+            assert collide == hit, (kind_a, kind_b, ours, dist)
+        if dist > 0:
+            separated += 1
+            if (kind_a, kind_b) in FCL_GJK_PAIRS:
+                assert ours <= dist + 1e-9 and dist - ours < FCL_GJK_SLACK, (ours, dist)
+            else:
+                assert abs(ours - dist) < 1e-6, (ours, dist)
+        else:
+            touching += 1
+            assert ours <= TOUCH_BAND
+        # Swapping the shapes changes nothing.
+        assert kernels.pair_distance(tb, pb, Pb, ta, pa, Pa) == pytest.approx(ours, abs=1e-9)
+    assert separated > 150 and touching > 150  # both outcomes exercised
+
+
+def _reference_distance(kind_a, pa, Pa, kind_b, pb, Pb):
+    """Independent exact distances: a convex program over points of both shapes (SLSQP),
+    solved in each shape's local coordinates."""
+    from scipy.optimize import minimize
+
+    def point(kind, par, pose, x):
+        if kind == "box":
+            local = x
+        else:  # cylinder or capsule axis along z
+            local = x
+        return pose[:3, :3] @ local + pose[:3, 3]
+
+    def cons(kind, par, sl):
+        if kind == "box":
+            return [], [(-par[0], par[0]), (-par[1], par[1]), (-par[2], par[2])]
+        if kind == "cylinder":
+            return [{"type": "ineq", "fun": lambda x: par[0] ** 2 - x[sl][0] ** 2 - x[sl][1] ** 2}], \
+                [(-par[0], par[0]), (-par[0], par[0]), (-par[1], par[1])]
+        if kind == "capsule":  # the axis segment; the radius is subtracted after
+            return [], [(0, 0), (0, 0), (-par[1], par[1])]
+        return [], [(0, 0)] * 3
+
+    ca, ba = cons(kind_a, pa, slice(0, 3))
+    cb, bb = cons(kind_b, pb, slice(3, 6))
+    f = lambda x: np.sum((point(kind_a, pa, Pa, x[:3]) - point(kind_b, pb, Pb, x[3:])) ** 2)
+    best = np.inf
+    for x0 in (np.zeros(6), np.r_[np.array(ba)[:, 1] * 0.5, np.array(bb)[:, 0] * 0.5]):
+        r = minimize(f, x0, method="SLSQP", bounds=ba + bb, constraints=ca + cb,
+                     options={"ftol": 1e-16, "maxiter": 500})
+        best = min(best, np.sqrt(max(r.fun, 0.0)))
+    margin = (pa[0] if kind_a in ("sphere", "capsule") else 0) + (pb[0] if kind_b in ("sphere", "capsule") else 0)
+    return best - margin
+
+
+@pytest.mark.parametrize("kind_a, kind_b", sorted(FCL_GJK_PAIRS))
+def test_gjk_distances_are_exact(kind_a, kind_b):
+    """Where fcl's distance is approximate, ours against an independent convex program."""
+    rng = np.random.default_rng(7)
+    checked = 0
+    while checked < 150:
+        ta, pa, _ = _random_shape(kind_a, rng)
+        tb, pb, _ = _random_shape(kind_b, rng)
+        Pa, Pb = _random_pose(rng, 0.25), _random_pose(rng, 0.25)
+        ours = kernels.pair_distance(ta, pa, Pa, tb, pb, Pb)
+        if ours <= 1e-4:
+            continue
+        ref = _reference_distance(kind_a, pa, Pa, kind_b, pb, Pb)
+        assert abs(ours - ref) < 1e-6, (kind_a, kind_b, ours, ref)
+        checked += 1
+
+
+def test_sincos_matches_libm():
+    x = np.concatenate([np.linspace(-20, 20, 200001), [0.0, np.pi / 4, np.pi / 2, -np.pi, 1e6, -3e5]])
+    s, c = np.empty_like(x), np.empty_like(x)
+    kernels.sincos_array(x, s, c)
+    assert np.abs(s - np.sin(x)).max() < 1e-15 and np.abs(c - np.cos(x)).max() < 1e-15
+
+
+# ---------------------------------------------------------------- clearance and padding
+def _probe_checker(model, obstacles):
+    return CollisionChecker(model, _scene_with(obstacles))
+
+
+def test_clearance_known_answer_and_names(model):
+    q = _home(model)
+    empty = CollisionChecker(model, _scene_with([]))
+    pose, half = _link_box_world(empty, q, "link_4")
+    out = []
+    for gap in (0.0301, 0.05):
+        centre = pose[:3, 3] + pose[:3, 0] * (half[0] + 0.05 + gap)
+        out.append(Obstacle(f"cube_{gap}", "box", pose_matrix(centre, rpy=_rpy_of(pose)), (0.1, 0.1, 0.1)))
+    checker = _probe_checker(model, out)
+    res = checker.clearance(q)
+    assert res.distance.shape == (1,)
+    assert res.distance[0] == pytest.approx(0.0301, abs=1e-9)
+    assert (res.link[0], res.other[0]) == ("link_4", "cube_0.0301")
+    # Excluding the nearer cube finds the other; the per-primitive view agrees.
+    res2 = checker.clearance(q[None], exclude_obstacles=["cube_0.0301"])
+    assert res2.distance[0] == pytest.approx(0.05, abs=1e-9) and res2.other == ["cube_0.05"]
+    per = checker.distances(q, categories=("environment",))
+    g = checker.geometry_links.index("link_4")
+    assert per.shape == (1, len(checker.geometry_links)) and per[0, g] == pytest.approx(0.0301, abs=1e-9)
+    assert per[0].min() == pytest.approx(res.distance[0], abs=1e-12)
+    # Padding: the cube 30.1 mm away is hit with 31 mm of padding, not with 30 mm.
+    assert not checker.in_collision(q[None], padding=0.030)[0]
+    assert checker.in_collision(q[None], padding=0.031)[0]
+    assert not checker.in_collision(q[None], padding=0.031, obstacle_padding={"cube_0.0301": 0.0})[0]
+    with pytest.raises(ValueError, match="unknown obstacle 'nope'"):
+        checker.clearance(q, exclude_obstacles=["nope"])
+    with pytest.raises(ValueError, match="padding"):
+        checker.in_collision(q[None], padding=-1.0)
+
+
+def _rpy_of(pose):
+    return Rotation.from_matrix(pose[:3, :3]).as_euler("xyz")
+
+
+def test_clearance_agrees_with_fcl_on_the_scene(system):
+    """Minimum distance to the environment over random configurations against brute-force
+    fcl.distance over every primitive-obstacle pair (fcl's slack on curved pairs)."""
+    m, checker = system.model, system.checker
+    rng = np.random.default_rng(5)
+    goal = system.scene.configuration("goal")
+    qs = np.clip(np.concatenate([goal + rng.normal(0, 0.05, (60, m.dof)), rng.uniform(m.lower, m.upper, (60, m.dof))]),
+                 m.lower, m.upper)
+    res = checker.clearance(qs)
+    gps = checker.geometry_poses(qs)
+    per = checker.distances(qs, categories=("environment",))
+    for k in range(len(qs)):
+        ref, where = np.inf, None
+        for g, obj in enumerate(checker._geom_fcl):
+            obj.setTransform(fcl.Transform(gps[k, g, :3, :3], gps[k, g, :3, 3]))
+            for o, ob in enumerate(checker._obs_fcl):
+                d = fcl.distance(obj, ob, fcl.DistanceRequest(), fcl.DistanceResult())
+                if d < ref:
+                    ref, where = d, (checker._geom_names[g], checker.obstacle_names[o])
+        if ref > 0:
+            assert res.distance[k] <= ref + 1e-9 and ref - res.distance[k] < FCL_GJK_SLACK
+            if ref - res.distance[k] < 1e-9:
+                assert (res.link[k], res.other[k]) == where
+        else:
+            assert res.distance[k] <= TOUCH_BAND
+        assert per[k].min() == pytest.approx(res.distance[k], abs=1e-12)
+    assert (res.distance > 0).any() and (res.distance <= 0).any()
+
+
+def test_self_clearance_matches_pairs(system):
+    m, checker = system.model, system.checker
+    rng = np.random.default_rng(8)
+    qs = rng.uniform(m.lower, m.upper, (200, m.dof))
+    res = checker.clearance(qs, categories=("arm", "hand", "hand_arm"))
+    colliding = checker.in_collision(qs, categories=("arm", "hand", "hand_arm"))
+    agree = (res.distance <= 0) == colliding
+    assert agree[np.abs(res.distance) >= TOUCH_BAND].all()
+    assert colliding.any() and (~colliding).any()
+    k = int(np.argmax(res.distance <= 0))
+    pair = {res.link[k], res.other[k]}
+    assert pair in [{p.first, p.second} for p in checker.colliding_pairs(qs[k])]
+
+
+# ---------------------------------------------------------------- world updates and meshes
+def test_with_obstacles_shares_the_robot(system):
+    checker = system.checker
+    goal = system.scene.configuration("goal")
+    table = next(o for o in system.scene.obstacles if o.name == "table")
+    only_table = checker.with_obstacles([table])
+    assert only_table.obstacle_names == ["table"]
+    assert only_table._geom_fcl is checker._geom_fcl and only_table._fcl_lock is checker._fcl_lock
+    assert checker.obstacle_names == [o.name for o in system.scene.obstacles]  # unchanged
+    rng = np.random.default_rng(9)
+    many = [Obstacle(f"ball_{i}", "sphere", pose_matrix(rng.uniform(-1, 1, 3) + (0, 0, 2.5)), (0.05,))
+            for i in range(100)]
+    crowded = checker.with_obstacles(list(system.scene.obstacles) + many)
+    qs = np.clip(goal + rng.normal(0, 0.1, (50, system.model.dof)), system.model.lower, system.model.upper)
+    assert np.array_equal(crowded.in_collision(qs), checker.in_collision(qs))  # the balls are far above
+    with pytest.raises(ValueError, match="unique"):
+        checker.with_obstacles([table, table])
+
+
+def test_mesh_obstacle_goes_through_fcl(model, tmp_path):
+    import trimesh
+
+    q = _home(model)
+    empty = CollisionChecker(model, _scene_with([]))
+    pose, half = _link_box_world(empty, q, "link_4")
+    path = tmp_path / "cube.stl"
+    trimesh.creation.box(extents=(0.1, 0.1, 0.1)).export(path)
+    results = {}
+    for gap in (-0.002, 0.002):
+        centre = pose[:3, 3] + pose[:3, 0] * (half[0] + 0.05 + gap)
+        mesh = Obstacle("mesh_cube", "mesh", pose_matrix(centre, rpy=_rpy_of(pose)), (), str(path))
+        checker = CollisionChecker(model, _scene_with([mesh]))
+        results[gap] = (checker.is_valid(q), checker.colliding_pairs(q), checker.clearance(q).distance[0])
+    assert results[0.002][0] and results[0.002][1] == []
+    assert results[0.002][2] == pytest.approx(0.002, abs=1e-6)
+    assert not results[-0.002][0] and [str(p) for p in results[-0.002][1]] == ["link_4 <-> mesh_cube"]
+    assert results[-0.002][2] <= 0
