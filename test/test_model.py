@@ -104,3 +104,56 @@ def test_unparsable_urdf(tmp_path):
     f.write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>")
     with pytest.raises(ValueError, match="bad.urdf"):
         RobotModel.from_urdf(f)
+
+
+def test_compiled_fk_matches_numpy_reference(model):
+    rng = np.random.default_rng(5)
+    qs = rng.uniform(model.lower, model.upper, (500, model.dof))
+    base = np.eye(4)
+    base[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    base[:3, 3] = (0.3, -0.2, 0.1)
+    assert np.abs(model.fk(qs, base) - model.fk_reference(qs, base)).max() < 1e-12
+    # Non-contiguous input and a single configuration give the same poses.
+    wide = np.repeat(qs, 2, axis=1)[:, ::2]
+    assert np.array_equal(model.fk(wide), model.fk(qs))
+    assert np.array_equal(model.fk(qs[3]), model.fk(qs)[3])
+
+
+GENERAL_URDF = """<robot name="general">
+  <link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="d"/><link name="e"/>
+  <joint name="slide" type="prismatic"><parent link="base"/><child link="a"/>
+    <origin xyz="0.1 0.2 0.3" rpy="0.3 -0.2 0.1"/><axis xyz="0.6 0 0.8"/>
+    <limit lower="-0.5" upper="0.5" effort="1" velocity="1"/></joint>
+  <joint name="tilt" type="revolute"><parent link="a"/><child link="b"/>
+    <origin xyz="0 0.1 0" rpy="0.5 0.4 -0.3"/><axis xyz="1 2 3"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="spin" type="continuous"><parent link="b"/><child link="c"/>
+    <origin xyz="0.2 0 0" rpy="0 0 0"/><axis xyz="-1 0 0"/></joint>
+  <joint name="follow" type="revolute"><parent link="c"/><child link="d"/>
+    <origin xyz="0 0 0.1" rpy="1.0 0 0"/><axis xyz="0 -1 0"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/>
+    <mimic joint="tilt" multiplier="-1.7" offset="0.25"/></joint>
+  <joint name="branch" type="fixed"><parent link="a"/><child link="e"/>
+    <origin xyz="0 0 0.5" rpy="0.1 0.2 0.3"/></joint>
+</robot>"""
+
+
+def test_compiled_fk_general_joints_against_yourdfpy(tmp_path):
+    """Prismatic, general-axis, negative-axis, mimic (multiplier, offset), fixed branch."""
+    import yourdfpy
+
+    f = tmp_path / "general.urdf"
+    f.write_text(GENERAL_URDF)
+    m = RobotModel.from_urdf(f)
+    assert m.joint_names == ["slide", "tilt", "spin"]
+    urdf = yourdfpy.URDF.load(str(f), load_meshes=False)
+    rng = np.random.default_rng(6)
+    qs = np.column_stack([rng.uniform(-0.5, 0.5, 40), rng.uniform(-3, 3, 40), rng.uniform(-20, 20, 40)])
+    ours = m.fk(qs)
+    assert np.abs(ours - m.fk_reference(qs)).max() < 1e-12
+    worst = 0.0
+    for q, poses in zip(qs, ours):
+        urdf.update_cfg(dict(zip(m.joint_names, q)))
+        for link in m.link_names:
+            worst = max(worst, np.abs(poses[m.link_index[link]] - urdf.get_transform(link, m.root)).max())
+    assert worst < 1e-9
