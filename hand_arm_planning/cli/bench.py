@@ -1,4 +1,5 @@
-"""Benchmark figures of the kernels (FK, IK, collision). Printed by `hand-arm-plan bench kernels`."""
+"""Benchmark figures of the kernels (FK, IK, collision, clearance, the compiled kernels' start-up).
+Printed by `hand-arm-plan bench kernels`."""
 from __future__ import annotations
 
 import os
@@ -18,9 +19,39 @@ def _median_time(fn, repeats):
     return float(np.median(times))
 
 
-def kernel_figures(seed: int = 0, repeats: int = 7) -> dict:
+_START_SCRIPT = """
+import time
+t0 = time.perf_counter()
+from hand_arm_planning.robot import kernels
+t1 = time.perf_counter()
+kernels.warm_up()
+print(t1 - t0, time.perf_counter() - t1)
+"""
+
+
+def start_costs() -> dict:
+    """Seconds a new process pays for the compiled kernels: importing numba and the kernels
+    module, then compiling them (cold: an empty NUMBA_CACHE_DIR) or loading them from the
+    on-disk cache (warm: the cache a previous run left)."""
+    import subprocess
+    import tempfile
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, env in (("cold", {"NUMBA_CACHE_DIR": tmp}), ("warm", {})):
+            if label == "warm":  # make sure the regular cache exists, then time a fresh process
+                subprocess.run([sys.executable, "-c", _START_SCRIPT], check=True, capture_output=True)
+            res = subprocess.run([sys.executable, "-c", _START_SCRIPT], check=True, capture_output=True,
+                                 text=True, env={**os.environ, **env})
+            imp, compile_s = map(float, res.stdout.split())
+            out[f"{label}_start_s"] = round(imp + compile_s, 3)
+    return out
+
+
+def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> dict:
     from hand_arm_planning.robot.system import load_system
 
+    starts = start_costs() if cold_start else {}
     system = load_system()
     m, checker = system.model, system.checker
     rng = np.random.default_rng(seed)
@@ -57,13 +88,33 @@ def kernel_figures(seed: int = 0, repeats: int = 7) -> dict:
         t = time.perf_counter()
         checker.is_valid(q)
         single.append(time.perf_counter() - t)
+    # Clearance: minimum distance to the environment with the pair's names, same batches.
+    clear = []
+    for _ in range(repeats):
+        for b in batches:
+            t = time.perf_counter()
+            checker.clearance(b)
+            clear.append((time.perf_counter() - t) / len(b))
+    clear_single = []
+    for q in q_valid[:200]:
+        t = time.perf_counter()
+        checker.clearance(q)
+        clear_single.append(time.perf_counter() - t)
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        load = float("nan")
     return {
         "fk_configs_per_s": round(1000 / t_fk),
         "ik_us_per_pose": round(ik_us, 1),
         "collision_us_per_config": round(float(np.median(per_cfg)) * 1e6, 1),
         "collision_us_single_call": round(float(np.median(single)) * 1e6, 1),
+        "clearance_us_per_config": round(float(np.median(clear)) * 1e6, 1),
+        "clearance_us_single_call": round(float(np.median(clear_single)) * 1e6, 1),
         "collision_batch_size": 100,
+        **{f"kernels_{k}": v for k, v in starts.items()},
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "load_average_1min": round(load, 2),
     }
 
 

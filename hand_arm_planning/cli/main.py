@@ -45,7 +45,7 @@ def cmd_info(args) -> int:
 def cmd_bench_kernels(args) -> int:
     from hand_arm_planning.cli.bench import kernel_figures
 
-    figures = kernel_figures(seed=args.seed, repeats=args.repeats)
+    figures = kernel_figures(seed=args.seed, repeats=args.repeats, cold_start=not args.no_cold_start)
     if args.json:
         print(json.dumps(figures, indent=None if args.compact else 2))
     else:
@@ -246,8 +246,12 @@ def build_parser() -> argparse.ArgumentParser:
     bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH")
     bsub.required = True
     p = bsub.add_parser("kernels", help="FK, IK and collision-check throughput",
-                        description="Time batched FK (1,000 configurations a call), IK (all branches) and "
-                                    "collision checks (random valid configurations in the two-can scene).")
+                        description="Time batched FK (1,000 configurations a call), IK (all branches), "
+                                    "collision checks and clearance (random valid configurations in the two-can "
+                                    "scene), and a new process's start-up cost of the compiled kernels (cold: "
+                                    "compiling them, warm: loading numba's disk cache).")
+    p.add_argument("--no-cold-start", action="store_true",
+                   help="skip timing the kernels' cold compilation (it takes 10-30 s)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--compact", action="store_true", help="with --json: on one line")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

@@ -65,14 +65,15 @@ def _sincos(x):
     cr = 1.0 - 0.5 * z + z * z * (4.16666666666666019037e-02 + z * (-1.38888888888741095749e-03 + z * (
         2.48015872894767294178e-05 + z * (-2.75573143513906633035e-07 + z * (
             2.08757232129817482790e-09 + z * -1.13596475577881948265e-11)))))
+    # Quadrant k mod 4: (sin, cos) = (sr, cr), (cr, -sr), (-sr, -cr), (-cr, sr); selects and
+    # sign flips instead of branches (random joint angles mispredict branches).
     quadrant = int(k) & 3
-    if quadrant == 0:
-        return sr, cr
-    if quadrant == 1:
-        return cr, -sr
-    if quadrant == 2:
-        return -sr, -cr
-    return -cr, sr
+    swap = (quadrant & 1) != 0
+    s_out = cr if swap else sr
+    c_out = sr if swap else cr
+    s_sign = -1.0 if (quadrant & 2) != 0 else 1.0
+    c_sign = -1.0 if (quadrant == 1 or quadrant == 2) else 1.0
+    return s_out * s_sign, c_out * c_sign
 
 
 @njit(**_JIT)
@@ -960,7 +961,7 @@ def geometry_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, en
 
 
 def warm_up():
-    """Run every kernel once on tiny inputs, so compilation (or loading it from the disk
+    """Run every kernel the checker and the model use once on tiny inputs, so compilation (or loading it from the disk
     cache) happens here and not in the first plan. Returns the seconds it took."""
     import time
 
@@ -1000,6 +1001,4 @@ def warm_up():
                        np.empty(1, np.int64))
     geometry_distance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, env_on, env_geoms,
                             pairs, pair_on, np.empty((1, 4)))
-    pair_distance(BOX, gpar[0], eye, CYLINDER, gpar[1], opose[0])
-    pair_collide(BOX, gpar[0], eye, CYLINDER, gpar[1], opose[0], 0.0)
     return time.perf_counter() - t0
