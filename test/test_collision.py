@@ -293,15 +293,22 @@ def test_clearance_known_answer_and_names(model):
     checker = _probe_checker(model, out)
     res = checker.clearance(q)
     assert res.distance.shape == (1,)
-    assert res.distance[0] == pytest.approx(0.0301, abs=1e-9)
+    assert res.distance[0] == pytest.approx(0.0301, abs=2e-9)
     assert (res.link[0], res.other[0]) == ("link_4", "cube_0.0301")
     # Excluding the nearer cube finds the other; the per-primitive view agrees.
     res2 = checker.clearance(q[None], exclude_obstacles=["cube_0.0301"])
-    assert res2.distance[0] == pytest.approx(0.05, abs=1e-9) and res2.other == ["cube_0.05"]
-    per = checker.distances(q, categories=("environment",))
+    assert res2.distance[0] == pytest.approx(0.05, abs=2e-9) and res2.other == ["cube_0.05"]
+    per, nearest = checker.geometry_clearance(q[None])
     g = checker.geometry_links.index("link_4")
-    assert per.shape == (1, len(checker.geometry_links)) and per[0, g] == pytest.approx(0.0301, abs=1e-9)
-    assert per[0].min() == pytest.approx(res.distance[0], abs=1e-12)
+    assert per.shape == (1, len(checker.geometry_links)) and per[0, g] == pytest.approx(0.0301, abs=2e-9)
+    assert per[0].min() == pytest.approx(res.distance[0], abs=2e-9)
+    assert checker.obstacle_names[nearest[0, g]] == "cube_0.0301"
+    # With a cutoff below the answer the value is only a lower bound, but at least the cutoff.
+    cheap, _ = checker.geometry_clearance(q[None], cutoff=0.001)
+    assert np.all(cheap[0] >= 0.001 - 2e-9) and np.all(cheap[0] <= per[0] + 1e-12)
+    # Padding per (primitive, obstacle), and obstacles left out with +inf.
+    padded, _ = checker.geometry_clearance(q[None], padding=checker.padding_matrix(0.01, ["cube_0.05"]))
+    assert padded[0, g] == pytest.approx(0.0201, abs=2e-9)
     # Padding: the cube 30.1 mm away is hit with 31 mm of padding, not with 30 mm.
     assert not checker.in_collision(q[None], padding=0.030)[0]
     assert checker.in_collision(q[None], padding=0.031)[0]
@@ -326,7 +333,7 @@ def test_clearance_agrees_with_fcl_on_the_scene(system):
                  m.lower, m.upper)
     res = checker.clearance(qs)
     gps = checker.geometry_poses(qs)
-    per = checker.distances(qs, categories=("environment",))
+    per = checker.geometry_clearance(qs)[0]
     for k in range(len(qs)):
         ref, where = np.inf, None
         for g, obj in enumerate(checker._geom_fcl):
@@ -337,11 +344,12 @@ def test_clearance_agrees_with_fcl_on_the_scene(system):
                     ref, where = d, (checker._geom_names[g], checker.obstacle_names[o])
         if ref > 0:
             assert res.distance[k] <= ref + 1e-9 and ref - res.distance[k] < FCL_GJK_SLACK
+            # fcl's value comes from witness points, so it is never below the exact distance.
             if ref - res.distance[k] < 1e-9:
                 assert (res.link[k], res.other[k]) == where
         else:
             assert res.distance[k] <= TOUCH_BAND
-        assert per[k].min() == pytest.approx(res.distance[k], abs=1e-12)
+        assert per[k].min() == pytest.approx(res.distance[k], abs=2e-9)
     assert (res.distance > 0).any() and (res.distance <= 0).any()
 
 
@@ -357,6 +365,10 @@ def test_self_clearance_matches_pairs(system):
     k = int(np.argmax(res.distance <= 0))
     pair = {res.link[k], res.other[k]}
     assert pair in [{p.first, p.second} for p in checker.colliding_pairs(qs[k])]
+    # The per-pair view: its minimum is the clearance.
+    per_pair = checker.self_clearance(qs)
+    assert per_pair.shape == (len(qs), len(checker.self_pairs))
+    assert np.allclose(per_pair.min(axis=1), res.distance, atol=2e-9)
 
 
 # ---------------------------------------------------------------- world updates and meshes

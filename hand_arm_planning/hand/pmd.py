@@ -25,7 +25,7 @@ from typing import Callable, Optional
 import numpy as np
 import yaml
 
-from hand_arm_planning.yamlio import read_yaml_mapping
+from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, one_line, read_yaml_mapping
 
 FORMAT = "hand_arm_planning/pmd-v1"
 # The SAH's 13 independent joints in the paper's Table I order.
@@ -38,6 +38,16 @@ DEFAULT_TOL = 1e-6  # rad: a posture farther than this from the subspace is "off
 
 class SamplingError(RuntimeError):
     """The sampler ran out of attempts before collecting the requested postures."""
+
+
+class SamplingInterrupted(SamplingError):
+    """The sampler's stop condition fired (deadline or cancel) before it had the postures;
+    `reason` is the stop condition's ('timeout' or 'cancelled'), `attempts` the draws made."""
+
+    def __init__(self, message, reason, attempts):
+        super().__init__(message)
+        self.reason = reason
+        self.attempts = attempts
 
 
 # ---------------------------------------------------------------------------- the PMD set
@@ -265,12 +275,10 @@ def _vector(data, key, path, length=None):
     out = []
     for i, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise ValueError(f"PMD file {path}: field {key!r}[{i}] = {x!r} is not a number")
-        out.append(float(x))
+            raise ValueError(f"PMD file {path}: field {key!r}[{i}] = {excerpt(x)} is not a number")
+        out.append(number(x, f"PMD file {path}: field {key!r}[{i}]"))
     if length is not None and len(out) != length:
         raise ValueError(f"PMD file {path}: field {key!r} has {len(out)} values, expected {length}")
-    if not all(math.isfinite(x) for x in out):
-        raise ValueError(f"PMD file {path}: field {key!r} has a non-finite value")
     return out
 
 
@@ -280,12 +288,12 @@ def load_pmd(path) -> PmdSet:
     data = read_yaml_mapping(path, "PMD file")
     fmt = data.get("format")
     if fmt != FORMAT:
-        raise ValueError(f"PMD file {path}: unknown format {fmt!r} (expected {FORMAT!r})")
+        raise ValueError(f"PMD file {path}: unknown format {excerpt(fmt)} (expected {FORMAT!r})")
     names = data.get("joint_names")
     if not isinstance(names, list) or not names or not all(isinstance(j, str) for j in names):
         raise ValueError(f"PMD file {path}: field 'joint_names' must be a non-empty list of names")
     if len(set(names)) != len(names):
-        raise ValueError(f"PMD file {path}: field 'joint_names' has duplicates")
+        raise ValueError(f"PMD file {path}: field 'joint_names' has duplicates: {listing(duplicates(names))}")
     n = len(names)
     mean = _vector(data, "mean", path, n)
     dirs = data.get("directions")
@@ -296,11 +304,12 @@ def load_pmd(path) -> PmdSet:
     cols = []
     for j, d in enumerate(dirs):
         if not isinstance(d, list):
-            raise ValueError(f"PMD file {path}: field 'directions'[{j}] must be a list of {n} numbers")
+            raise ValueError(f"PMD file {path}: field 'directions'[{j}] must be a list of {n} numbers, "
+                             f"got {excerpt(d)}")
         cols.append(_vector({f"directions[{j}]": d}, f"directions[{j}]", path, n))
     lambdas = _vector(data, "lambdas", path, len(dirs))
     if any(x <= 0 for x in lambdas):
-        raise ValueError(f"PMD file {path}: field 'lambdas' must be > 0, got {lambdas}")
+        raise ValueError(f"PMD file {path}: field 'lambdas' must be > 0, got {excerpt(lambdas)}")
     opt = {}
     if "explained_variance_ratio" in data:
         opt["explained_variance_ratio"] = np.array(_vector(data, "explained_variance_ratio", path))
@@ -309,12 +318,9 @@ def load_pmd(path) -> PmdSet:
                              f"than the {len(dirs)} directions")
     for key in ("box_coverage", "box_fraction"):
         if key in data:
-            v = data[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v <= 1):
-                raise ValueError(f"PMD file {path}: field {key!r} must be a number in [0, 1], got {v!r}")
-            opt[key] = float(v)
+            opt[key] = number(data[key], f"PMD file {path}: field {key!r}", low=0, high=1)
     if "n_samples" in data:
-        opt["n_samples"] = int(data["n_samples"])
+        opt["n_samples"] = number(data["n_samples"], f"PMD file {path}: field 'n_samples'", integer=True, low=0)
     known = {"format", "name", "source", "joint_names", "mean", "directions", "lambdas",
              "explained_variance_ratio", "box_coverage", "box_fraction", "n_samples"}
     extra = {k: v for k, v in data.items() if k not in known}
@@ -322,7 +328,24 @@ def load_pmd(path) -> PmdSet:
         return PmdSet(names, mean, np.array(cols).T, lambdas, name=str(data.get("name", path.stem)),
                       source=str(data.get("source", "")), extra=extra, **opt)
     except ValueError as exc:
-        raise ValueError(f"PMD file {path}: {exc}") from None
+        raise ValueError(f"PMD file {path}: {one_line(exc)}") from None
+
+
+def resolve_pmd_path(path) -> Path:
+    """Where the planner reads a `pmd_file` from: the path itself when it is absolute or an
+    existing file, else the package's data file of that name (resources.data_path)."""
+    from hand_arm_planning.resources import data_path
+
+    full = Path(path)
+    if not full.is_absolute() and not full.is_file():
+        full = data_path(str(path))
+    return full
+
+
+def load_pmd_for(path, joint_names) -> PmdSet:
+    """A PMD file as the planner uses it (`pmd_file`): resolved by resolve_pmd_path and
+    reordered to `joint_names` (the system's hand joints). ValueError/OSError name the file."""
+    return load_pmd(resolve_pmd_path(path)).reorder(joint_names)
 
 
 def _fmt(v, digits=9):
@@ -410,12 +433,18 @@ class _RejectionSampler:
         accepted = self.attempts - self.rejected_limits - self.rejected_collision
         return accepted / self.attempts if self.attempts else float("nan")
 
-    def sample_with_coordinates(self, rng: np.random.Generator, n: int):
+    def sample_with_coordinates(self, rng: np.random.Generator, n: int, stop=None):
         """n valid postures (n, dim) and their sampler coordinates; SamplingError if more than
-        max_attempts draws are needed."""
+        max_attempts draws are needed, SamplingInterrupted when `stop` (an object with
+        `stop()` and `reason`, e.g. planning.stop.StopCondition) fires between batches."""
         n = int(n)
         got_q, got_e, have, tries = [], [], 0, 0
         while have < n:
+            if stop is not None and tries and stop.stop():
+                raise SamplingInterrupted(
+                    f"{type(self).__name__}: stopped ({stop.reason}) with {have} of {n} valid postures "
+                    f"after {tries} draws ({self.rejected_limits} outside the joint limits, "
+                    f"{self.rejected_collision} in self-collision so far)", stop.reason, tries)
             if tries >= self.max_attempts:
                 raise SamplingError(
                     f"{type(self).__name__}: only {have} of {n} valid postures after {tries} draws "
@@ -443,9 +472,9 @@ class _RejectionSampler:
         self.last_coordinates = e
         return q, e
 
-    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+    def sample(self, rng: np.random.Generator, n: int, stop=None) -> np.ndarray:
         """n valid postures (n, dim); their coordinates are in `last_coordinates`."""
-        return self.sample_with_coordinates(rng, n)[0]
+        return self.sample_with_coordinates(rng, n, stop)[0]
 
 
 class FingerSampler(_RejectionSampler):

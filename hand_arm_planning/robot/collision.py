@@ -24,11 +24,10 @@ from pathlib import Path
 
 import fcl
 import numpy as np
-import yaml
-
 from hand_arm_planning.robot import kernels
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Scene
+from hand_arm_planning.yamlio import excerpt, load_yaml, one_line
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
 
@@ -48,12 +47,12 @@ def _kernel_params(kind, size, half):
 
 @dataclass(frozen=True)
 class ClearanceResult:
-    """Per configuration: the minimum signed distance (m; <= 0 in contact; inf when no pair
-    was checked) and the pair it occurs at: `link` (a robot link) and `other` (an obstacle
-    name for the environment, a link name for self pairs; '' when none)."""
-    distance: np.ndarray
-    link: list
-    other: list
+    """Per configuration: the minimum distance [m] between the robot and what was asked for
+    (0 in contact; inf when nothing was checked), and the pair where it occurs (robot link,
+    obstacle or link name; '' when nothing was checked)."""
+    distance: np.ndarray  # (N,)
+    link: list  # (N,) robot link names
+    other: list  # (N,) obstacle names (environment) or link names (self-collision)
 
 
 _PAIR_CODES = {"arm": 1, "hand": 2, "hand_arm": 3}
@@ -96,11 +95,16 @@ def _load_mesh(mesh_file, scale):
     try:
         mesh = trimesh.load(mesh_file, force="mesh")
     except Exception as exc:
-        raise ValueError(f"mesh file {mesh_file}: cannot be read: {exc}") from None
-    verts = np.asarray(mesh.vertices, float) * np.asarray(scale, float)
-    tris = np.asarray(mesh.faces, np.int64)
-    if len(verts) == 0 or len(tris) == 0:
+        raise ValueError(f"mesh file {mesh_file}: cannot be read: {one_line(exc, 200)}") from None
+    try:
+        verts = np.asarray(mesh.vertices, float) * np.asarray(scale, float)
+        tris = np.asarray(mesh.faces, np.int64)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ValueError(f"mesh file {mesh_file}: not a triangle mesh: {one_line(exc, 200)}") from None
+    if len(verts) == 0 or len(tris) == 0 or tris.ndim != 2 or tris.shape[1] != 3:
         raise ValueError(f"mesh file {mesh_file}: no triangles")
+    if not np.all(np.isfinite(verts)):
+        raise ValueError(f"mesh file {mesh_file}: vertices not finite")
     return verts, tris
 
 
@@ -145,20 +149,44 @@ def obb_overlap(ca, ra, ha, cb, rb, hb, eps=1e-9):
     return ~sep
 
 
+def obb_distance_lower_bound(ca, ra, ha, cb, rb, hb, eps=1e-9):
+    """A lower bound of the distance between oriented boxes, batched over M pairs (same
+    arguments as obb_overlap): the largest gap between the boxes' projections on the 15
+    separating axes (a projection on a unit axis never lengthens a distance), 0 where no
+    axis separates them."""
+    rot = np.einsum("mji,mjk->mik", ra, rb)
+    t = np.einsum("mji,mj->mi", ra, cb - ca)
+    absr = np.abs(rot) + eps
+    gap = (np.abs(t) - ha - np.einsum("mij,mj->mi", absr, hb)).max(axis=1)
+    tb = np.einsum("mji,mj->mi", rot, t)
+    gap = np.maximum(gap, (np.abs(tb) - np.einsum("mji,mj->mi", absr, ha) - hb).max(axis=1))
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            norm = np.sqrt(np.clip(1.0 - rot[:, i, j] ** 2, 0.0, None))  # |a_i x b_j|
+            proj = np.abs(t[:, i2] * rot[:, i1, j] - t[:, i1] * rot[:, i2, j])
+            ra_ = ha[:, i1] * absr[:, i2, j] + ha[:, i2] * absr[:, i1, j]
+            rb_ = hb[:, j1] * absr[:, i, j2] + hb[:, j2] * absr[:, i, j1]
+            ok = norm > 1e-6  # (nearly) parallel axes: the face axes cover them
+            g = np.full(len(t), -np.inf)
+            g[ok] = (proj[ok] - ra_[ok] - rb_[ok]) / norm[ok]
+            gap = np.maximum(gap, g)
+    return np.clip(gap, 0.0, None)
+
+
 def load_allowed_pairs(path) -> list[tuple[str, str]]:
     """`allowed_pairs: [[link_a, link_b], ...]` from a YAML file."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ValueError(f"collision config {path}: cannot be read: {exc}") from None
+    data = load_yaml(path, "collision config")
+    data = {} if data is None else data
     pairs = data.get("allowed_pairs", []) if isinstance(data, dict) else None
     if not isinstance(pairs, list):
         raise ValueError(f"collision config {path}: allowed_pairs must be a list of [link, link]")
     out = []
     for i, p in enumerate(pairs):
         if not (isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p)):
-            raise ValueError(f"collision config {path}: allowed_pairs[{i}] must be [link_a, link_b], got {p!r}")
+            raise ValueError(f"collision config {path}: allowed_pairs[{i}] must be [link_a, link_b], got {excerpt(p)}")
         out.append((p[0], p[1]))
     return out
 
@@ -271,13 +299,14 @@ class CollisionChecker:
                           if kernels.MESH in (self._geom_type[g], self._obs_type[o])]
         self._mask_cache = {}
 
-    def with_obstacles(self, obstacles) -> "CollisionChecker":
+    def with_obstacles(self, obstacles, scene: Scene | None = None) -> "CollisionChecker":
         """A checker for the same robot in a world with exactly these obstacles (a list of
-        `scene.Obstacle`): the robot's geometry, pairs and fcl objects are shared, only the
-        obstacle arrays are built."""
+        `scene.Obstacle`): the robot's geometry, allowed pairs, fcl objects and fcl lock are
+        shared, only the obstacle arrays are built. `scene`: the scene the new checker
+        reports (default: this one's with the new obstacles)."""
         obstacles = list(obstacles)
         new = copy.copy(self)
-        new.scene = dataclasses.replace(self.scene, obstacles=obstacles)
+        new.scene = scene if scene is not None else dataclasses.replace(self.scene, obstacles=obstacles)
         new._set_obstacles(obstacles)
         return new
 
@@ -311,6 +340,14 @@ class CollisionChecker:
         kernels.pose_geometries(q, self.base, m._root_index, m._fk_int, m._fk_float,
                                 len(m.link_names), self._geom_link, self._geom_box_origin, out)
         return out
+
+    def link_poses(self, q) -> np.ndarray:
+        """(N, L, 4, 4) world poses of every link (the model's FK in the scene's base frame)."""
+        return self.model.fk(np.atleast_2d(q), self.base)
+
+    def geometry_poses_from_links(self, link_poses) -> np.ndarray:
+        """geometry_poses from the (N, L, 4, 4) result of link_poses (saves a second FK)."""
+        return link_poses[:, self._geom_link] @ self._geom_box_origin
 
     def _check_categories(self, categories):
         if isinstance(categories, str):
@@ -484,44 +521,191 @@ class CollisionChecker:
             problems.append("in collision: " + ", ".join(str(p) for p in pairs))
         return "; ".join(problems)
 
+    # ------------------------------------------------------------------ geometry and edges
+    @property
+    def geometry_half_extents(self) -> np.ndarray:
+        """(G, 3) half extents of each primitive's box (exact for boxes, bounding otherwise)."""
+        return self._geom_half.copy()
+
+    @property
+    def geometry_radius(self) -> np.ndarray:
+        """(G,) circumradius of each primitive's box: no point of the primitive is farther
+        from the box centre (the position part of `geometry_poses`)."""
+        return self._geom_radius.copy()
+
+    @property
+    def geometry_is_hand(self) -> np.ndarray:
+        """(G,) True for the hand's primitives."""
+        return self._geom_is_hand.copy()
+
+    def displacement_bound(self, q_points=None, geometry_poses=None) -> np.ndarray:
+        """(N-1,) per step of a sequence of N configurations: an upper bound of how far any
+        point of any primitive's box lies from where it was at the previous configuration
+        (box centre displacement + rotation angle x the box's circumradius).
+
+        Pass q_points (N, dof) or their `geometry_poses` (N, G, 4, 4)."""
+        gp = self.geometry_poses(q_points) if geometry_poses is None else geometry_poses
+        if len(gp) < 2:
+            return np.zeros(0)
+        dc = np.linalg.norm(np.diff(gp[:, :, :3, 3], axis=0), axis=-1)
+        r0, r1 = gp[:-1, :, :3, :3], gp[1:, :, :3, :3]
+        rel = np.einsum("ngji,ngjk->ngik", r0, r1)
+        cos = np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
+        return (dc + np.arccos(cos) * self._geom_radius).max(axis=1)
+
+    def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000,
+                with_link_poses: bool = False):
+        """Subdivide an interpolation until no primitive moves more than `resolution` per step.
+
+        points(n) -> (n+1, dof) configurations from q_from to q_to, or None when the
+        interpolation itself fails. The first step count comes from the endpoints'
+        displacement, then it is refined. Returns (q, geometry_poses), or (q, geometry_poses,
+        link_poses) with with_link_poses, or None (interpolation failed, or more than
+        max_points steps would be needed)."""
+        resolution = float(resolution)
+        ends = self.displacement_bound(np.stack([q_from, q_to]))
+        n = max(2, int(np.ceil(1.5 * float(ends.max()) / resolution)))
+        while True:
+            if n > max_points:
+                return None
+            q = points(n)
+            if q is None:
+                return None
+            lp = self.link_poses(q)
+            gp = self.geometry_poses_from_links(lp)
+            disp = float(self.displacement_bound(geometry_poses=gp).max())
+            if disp <= resolution:
+                return (q, gp, lp) if with_link_poses else (q, gp)
+            n = int(np.ceil(n * disp / resolution * 1.1)) + 1
+
     # ------------------------------------------------------------------ distances
-    def _distance_inputs(self, q, categories, exclude_obstacles, geometry_poses):
+    # Distances come from the compiled kernels: a cheap lower bound per pair (bounding
+    # spheres, each sphere against the other's box), then exact distances in increasing order
+    # of the bound only where the question asked (`cutoff`, or the running minimum) needs
+    # them: closed forms for sphere/capsule pairs, GJK (to 1e-10 m) for the others. Meshes go
+    # through fcl.distance. DISTANCE_TOLERANCE is subtracted from every distance so that
+    # each value is a lower bound of the true one (GJK's round-off); contact is 0.
+    DISTANCE_TOLERANCE = 1e-9  # m
+
+    @property
+    def self_pairs(self) -> list[tuple[str, str, str]]:
+        """The checked robot-robot pairs: (link_a, link_b, category), in the order of the
+        self-pair axis of `self_clearance`."""
+        return [(self._geom_names[a], self._geom_names[b], str(c))
+                for a, b, c in zip(self._self_i, self._self_j, self._self_cat)]
+
+    def self_pair_indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(P,) geometry indices of both primitives of each checked self pair."""
+        return self._self_i.copy(), self._self_j.copy()
+
+    def padding_matrix(self, padding=0.0, exclude_obstacles=()) -> np.ndarray:
+        """(G, O) margin of each robot primitive against each obstacle: `padding` (a number,
+        or a (G, O) array), +inf (not checked) for the obstacles named in exclude_obstacles."""
+        pad = np.broadcast_to(np.asarray(padding, float), (len(self._geom_names), len(self.obstacle_names))).copy()
+        for name in exclude_obstacles:
+            pad[:, self._obstacle(name, "exclude_obstacles")] = np.inf
+        return pad
+
+    def _posed(self, q, geometry_poses):
+        if geometry_poses is None:
+            if q is None:
+                raise ValueError("pass q or geometry_poses")
+            return self.geometry_poses(q)
+        gp = np.ascontiguousarray(geometry_poses, dtype=float)
+        if gp.ndim != 4 or gp.shape[1:] != (len(self._geom_link), 4, 4):
+            raise ValueError(f"geometry_poses must have shape (N, {len(self._geom_link)}, 4, 4), got {gp.shape}")
+        return gp
+
+    def _fcl_pair_distance(self, gp_k, a, b, kind) -> float:
+        """fcl distance (>= 0) of primitive a against obstacle b (kind 0) or primitive b."""
+        with self._fcl_lock:
+            oa = self._pose_fcl(gp_k, a)
+            ob = self._obs_fcl[b] if kind == 0 else self._pose_fcl(gp_k, b)
+            d = fcl.distance(oa, ob, fcl.DistanceRequest(), fcl.DistanceResult())
+        return max(float(d), 0.0)
+
+    def geometry_clearance(self, q=None, padding=0.0, cutoff=np.inf, geometry_poses=None):
+        """Per configuration and primitive, the clearance to the environment minus the margin.
+
+        q (N, dof) or geometry_poses (N, G, 4, 4); padding: a number or (G, O) margins
+        (`padding_matrix`; +inf: obstacle not checked); cutoff: a number or (N, G): where
+        the value is below it, it is exact, elsewhere it is a lower bound >= cutoff (so
+        callers asking "is it at least c?" pay exact distances only near c).
+
+        Returns (clearance (N, G), index of the nearest obstacle (N, G); inf and 0 where no
+        obstacle is checked)."""
+        gp = self._posed(q, geometry_poses)
+        n, g_count = gp.shape[:2]
+        pad = np.ascontiguousarray(padding if np.ndim(padding) == 2 else self.padding_matrix(padding), dtype=float)
+        if pad.shape != (g_count, len(self.obstacle_names)):
+            raise ValueError(f"padding must be a number or a ({g_count}, {len(self.obstacle_names)}) matrix, "
+                             f"got shape {pad.shape}")
+        cut = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, float), (n, g_count)))
+        env = np.empty((n, g_count))
+        nearest = np.empty((n, g_count), np.int64)
+        kernels.env_clearance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                                    self._obs_par, self._obs_pose, self._obs_radius, pad, cut, env, nearest)
+        for g, o in self._mesh_env:
+            if np.isfinite(pad[g, o]):
+                for k in range(n):
+                    v = self._fcl_pair_distance(gp[k], g, o, 0) - pad[g, o]
+                    if v < env[k, g]:
+                        env[k, g], nearest[k, g] = v, o
+        env -= self.DISTANCE_TOLERANCE
+        nearest[nearest < 0] = 0
+        return env, nearest
+
+    def self_clearance(self, q=None, pairs=None, cutoff=np.inf, geometry_poses=None) -> np.ndarray:
+        """(N, P') distances of the checked self pairs `pairs` (indices into `self_pairs`;
+        default: all), exact where below cutoff (a number or (N, P')), else lower bounds >= cutoff."""
+        gp = self._posed(q, geometry_poses)
+        pairs = np.arange(len(self._self_i)) if pairs is None else np.asarray(pairs, np.int64).reshape(-1)
+        sel = np.ascontiguousarray(self._pairs[pairs].reshape(-1, 2))
+        cut = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, float), (gp.shape[0], len(pairs))))
+        out = np.empty((gp.shape[0], len(pairs)))
+        kernels.self_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, sel, cut, out)
+        mesh = set(self._mesh_self)
+        for col, p in enumerate(pairs):
+            if p in mesh:
+                for k in range(gp.shape[0]):
+                    out[k, col] = self._fcl_pair_distance(gp[k], self._self_i[p], self._self_j[p], 1)
+        return out - self.DISTANCE_TOLERANCE
+
+    def point_distances(self, point) -> np.ndarray:
+        """(O,) distance of a world point to each obstacle (0 inside it)."""
+        point = np.asarray(point, float)
+        probe = np.eye(4)
+        probe[:3, 3] = point
+        out = np.empty(len(self.obstacle_names))
+        for o in range(len(out)):
+            if self._obs_type[o] == kernels.MESH:
+                obj = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform(np.eye(3), point))
+                with self._fcl_lock:
+                    out[o] = fcl.distance(obj, self._obs_fcl[o], fcl.DistanceRequest(), fcl.DistanceResult())
+            else:
+                out[o] = kernels.pair_distance(kernels.SPHERE, (0.0, 0.0, 0.0), probe, self._obs_type[o],
+                                               self._obs_par[o], self._obs_pose[o])
+        return np.maximum(out, 0.0)
+
+    def clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=(),
+                  geometry_poses=None) -> ClearanceResult:
+        """The exact minimum distance of each configuration (N, dof) (or one (dof,)) to the
+        environment (but the obstacles named in exclude_obstacles) and/or between the robot's
+        own checked pairs of the given categories, with the pair where it occurs (0: contact;
+        +inf and '' when nothing is checked). exclude_links: robot links left out of the
+        environment part (e.g. a fixed base)."""
         env, pair_on, cats = self._masks(categories)
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        gp = self._posed(q, geometry_poses)
         env_on = np.full(len(self.obstacle_names), "environment" in cats)
         for name in exclude_obstacles:
             env_on[self._obstacle(name, "exclude_obstacles")] = False
-        if geometry_poses is None:
-            gp = self.geometry_poses(q)
-        else:
-            gp = np.ascontiguousarray(geometry_poses, dtype=float)
-            if gp.ndim != 4 or gp.shape[1:] != (len(self._geom_link), 4, 4):
-                raise ValueError(f"geometry_poses must have shape (N, {len(self._geom_link)}, 4, 4), got {gp.shape}")
-        return gp, env, env_on, pair_on
-
-    def _mesh_distances(self, gp_k, env_on, pair_on):
-        """(distance, kind, a, b) for every active mesh pair of one configuration (fcl)."""
-        out = []
-        with self._fcl_lock:
-            for g, o in self._mesh_env:
-                if env_on[o]:
-                    d = fcl.distance(self._pose_fcl(gp_k, g), self._obs_fcl[o], fcl.DistanceRequest(),
-                                     fcl.DistanceResult())
-                    out.append((min(float(d), 0.0) if d < 0 else float(d), 0, g, o))
-            for p in self._mesh_self:
-                if pair_on[p]:
-                    i, j = self._self_i[p], self._self_j[p]
-                    d = fcl.distance(self._pose_fcl(gp_k, i), self._pose_fcl(gp_k, j), fcl.DistanceRequest(),
-                                     fcl.DistanceResult())
-                    out.append((min(float(d), 0.0) if d < 0 else float(d), 1, i, j))
-        return out
-
-    def clearance(self, q, categories=("environment",), exclude_obstacles=(), geometry_poses=None) -> ClearanceResult:
-        """Per configuration of q ((dof,) or (N, dof)) the minimum signed distance over the
-        pairs of `categories` (default: robot against obstacles), obstacles in
-        `exclude_obstacles` left out, and the link and obstacle (or second link) where it
-        occurs. Exact for primitives apart (GJK to 1e-10 m); <= 0 in contact."""
-        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
-        gp, env, env_on, pair_on = self._distance_inputs(q, categories, exclude_obstacles, geometry_poses)
+        if exclude_links:
+            env = env.copy()
+            for link in exclude_links:
+                if link not in self.model.link_index:
+                    raise ValueError(f"exclude_links: unknown link {link!r}")
+                env[[g for g, name in enumerate(self._geom_names) if name == link]] = False
         n = gp.shape[0]
         dist = np.empty(n)
         kind = np.empty(n, np.int64)
@@ -530,11 +714,18 @@ class CollisionChecker:
         kernels.min_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
                                    self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
                                    self._pairs, pair_on, dist, kind, ia, ib)
-        if self._mesh_env or self._mesh_self:
-            for k in range(n):
-                for d, kd, a, b in self._mesh_distances(gp[k], env_on, pair_on):
+        for g, o in self._mesh_env:
+            if env[g] and env_on[o]:
+                for k in range(n):
+                    d = self._fcl_pair_distance(gp[k], g, o, 0)
                     if d < dist[k]:
-                        dist[k], kind[k], ia[k], ib[k] = d, kd, a, b
+                        dist[k], kind[k], ia[k], ib[k] = d, 0, g, o
+        for p in self._mesh_self:
+            if pair_on[p]:
+                for k in range(n):
+                    d = self._fcl_pair_distance(gp[k], self._self_i[p], self._self_j[p], 1)
+                    if d < dist[k]:
+                        dist[k], kind[k], ia[k], ib[k] = d, 1, self._self_i[p], self._self_j[p]
         links, others = [], []
         for k in range(n):
             if kind[k] == 0:
@@ -546,22 +737,5 @@ class CollisionChecker:
             else:
                 links.append("")
                 others.append("")
-        return ClearanceResult(dist, links, others)
-
-    def distances(self, q, categories=CATEGORIES, exclude_obstacles=(), geometry_poses=None) -> np.ndarray:
-        """(N, G): each collision primitive's minimum signed distance to everything it is
-        checked against in `categories` (inf where nothing is); G follows `geometry_links`.
-        For per-primitive bounds such as conservative advancement."""
-        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
-        gp, env, env_on, pair_on = self._distance_inputs(q, categories, exclude_obstacles, geometry_poses)
-        out = np.empty((gp.shape[0], gp.shape[1]))
-        kernels.geometry_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
-                                        self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
-                                        self._pairs, pair_on, out)
-        if self._mesh_env or self._mesh_self:
-            for k in range(gp.shape[0]):
-                for d, kd, a, b in self._mesh_distances(gp[k], env_on, pair_on):
-                    out[k, a] = min(out[k, a], d)
-                    if kd == 1:
-                        out[k, b] = min(out[k, b], d)
-        return out
+        dist = np.where(np.isfinite(dist), np.maximum(dist, 0.0) - self.DISTANCE_TOLERANCE, dist)
+        return ClearanceResult(np.maximum(dist, 0.0), links, others)

@@ -29,7 +29,7 @@ from numba import njit
 
 __all__ = ["BOX", "CYLINDER", "SPHERE", "CAPSULE", "MESH", "TYPE_CODES",
            "fk_batch", "pose_geometries", "in_collision_batch", "colliding_pair_mask",
-           "min_distance_batch", "geometry_distance_batch", "pair_distance", "pair_collide",
+           "min_distance_batch", "env_clearance_batch", "self_distance_batch", "pair_distance", "pair_collide",
            "warm_up"]
 
 BOX, CYLINDER, SPHERE, CAPSULE, MESH = 0, 1, 2, 3, 4
@@ -946,18 +946,84 @@ def min_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on,
 
 
 @njit(**_JIT)
-def geometry_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
-                            pairs, pair_on, out):
-    """out (N, G) <- each robot primitive's minimum signed distance over the active pairs
-    it belongs to (inf when none)."""
+def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, cutoff, out, nearest):
+    """Per configuration n and robot primitive g: out[n, g] <- the minimum over obstacles o
+    with a finite pad[g, o] of max(distance, 0) - pad[g, o]; exact where it is below
+    cutoff[n, g], elsewhere a lower bound >= cutoff[n, g] (so a question "is it at least c?"
+    pays exact distances only near c). nearest[n, g]: the obstacle of that minimum (-1: none;
+    inf in out). Mesh primitives and obstacles are skipped (the checker adds them)."""
     G = gps.shape[1]
-    cap = G * otype.shape[0] + pairs.shape[0] + 1
-    lbs = np.empty(cap)
-    idx = np.empty(cap, np.int64)
+    O = otype.shape[0]
+    lbs = np.empty(O + 1)
+    ids = np.empty(O + 1, np.int64)
     simplex = np.empty((8, 3))
     for n in range(gps.shape[0]):
-        _distances_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
-                       pairs, pair_on, True, out[n], lbs, idx, simplex)
+        for g in range(G):
+            out[n, g] = np.inf
+            nearest[n, g] = -1
+            if gtype[g] == MESH:
+                continue
+            m = 0
+            for o in range(O):
+                if otype[o] == MESH or not (pad[g, o] < np.inf):
+                    continue
+                lb = _lower_bound(gps[n], g, gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
+                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
+                lbs[m] = max(lb, 0.0) - pad[g, o]
+                ids[m] = o
+                m += 1
+            best = np.inf
+            best_o = -1
+            cut = cutoff[n, g]
+            for _ in range(m):
+                k = 0
+                for i in range(1, m):
+                    if lbs[i] < lbs[k]:
+                        k = i
+                lb = lbs[k]
+                if lb == np.inf:
+                    break
+                o = ids[k]
+                bound = min(best, cut)
+                if lb >= bound:
+                    if lb < best:  # a lower bound >= cutoff is the answer
+                        best = lb
+                        best_o = o
+                    break
+                lbs[k] = np.inf
+                d, exact = _pair_distance(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gps[n], g,
+                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
+                                          bound + pad[g, o], simplex)
+                val = max(d, 0.0) - pad[g, o]
+                if val < best:  # exact, or a lower bound above min(best, cut): see the docstring
+                    best = val
+                    best_o = o
+            out[n, g] = best
+            nearest[n, g] = best_o
+
+
+@njit(**_JIT)
+def self_distance_batch(gps, gtype, gpar, grad, pairs, cutoff, out):
+    """out[n, p] <- max(distance, 0) of the primitives pairs[p] at configuration n, exact
+    where below cutoff[n, p], elsewhere a lower bound >= cutoff[n, p] (meshes: skipped)."""
+    simplex = np.empty((8, 3))
+    for n in range(gps.shape[0]):
+        gp = gps[n]
+        for p in range(pairs.shape[0]):
+            a = pairs[p, 0]
+            b = pairs[p, 1]
+            if gtype[a] == MESH or gtype[b] == MESH:
+                out[n, p] = np.inf
+                continue
+            lb = max(_lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                                  gp, b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b]), 0.0)
+            if lb >= cutoff[n, p]:
+                out[n, p] = lb
+                continue
+            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                      gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b,
+                                      cutoff[n, p], simplex)
+            out[n, p] = max(d, 0.0)
 
 
 def warm_up():
@@ -999,6 +1065,7 @@ def warm_up():
     min_distance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, env_on, env_geoms,
                        pairs, pair_on, np.empty(1), np.empty(1, np.int64), np.empty(1, np.int64),
                        np.empty(1, np.int64))
-    geometry_distance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, env_on, env_geoms,
-                            pairs, pair_on, np.empty((1, 4)))
+    env_clearance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, np.zeros((4, 4)), np.full((1, 4), np.inf),
+                        np.empty((1, 4)), np.empty((1, 4), np.int64))
+    self_distance_batch(gps, gtype, gpar, grad, pairs, np.full((1, 3), np.inf), np.empty((1, 3)))
     return time.perf_counter() - t0
