@@ -56,7 +56,8 @@ _TWO_OVER_PI = 6.36619772367581382433e-01
 def _sincos(x):
     if not abs(x) < 1e5:
         return math.sin(x), math.cos(x)
-    k = math.floor(x * _TWO_OVER_PI + 0.5)
+    # Round to the nearest integer by the 1.5 * 2^52 trick (no call, no int conversion).
+    k = (x * _TWO_OVER_PI + 6755399441055744.0) - 6755399441055744.0
     r = (x - k * _PIO2_HI) - k * _PIO2_LO
     z = r * r
     sr = r + r * z * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (
@@ -86,11 +87,13 @@ def pack_fk_plan(plan, link_count):
     """The RobotModel's joint plan as two arrays for `fk_batch`.
 
     plan: tuples (parent, child, origin 4x4, axis, type, src, mult, off) in posing order.
-    Returns fi (J, 4) int64 [parent, child, code, src] and ff (J, 18) float64
+    Returns fi (J, 5) int64 [parent, child, code, src, twin: an earlier joint with the same
+    angle (a mimic with multiplier 1 and offset 0 of its source's angle), or -1] and ff (J, 18) float64
     [origin rotation (9, row-major), origin translation (3), axis (3), mult, off,
     origin-rotation-is-identity flag].
     """
-    fi = np.zeros((len(plan), 4), np.int64)
+    fi = np.zeros((len(plan), 5), np.int64)
+    seen = {}
     ff = np.zeros((len(plan), 18))
     for j, (parent, child, origin, axis, jtype, src, mult, off) in enumerate(plan):
         axis = np.asarray(axis, float)
@@ -106,7 +109,11 @@ def pack_fk_plan(plan, link_count):
                 sign = float(np.sign(axis[nz[0]]))
             else:
                 code = J_REV_GENERAL
-        fi[j] = (parent, child, code, max(src, 0))
+        key = (max(src, 0), mult * sign, off * sign)
+        twin = seen.get(key, -1) if code not in (J_FIXED, J_PRISMATIC) else -1
+        if code not in (J_FIXED, J_PRISMATIC) and twin < 0:
+            seen[key] = j
+        fi[j] = (parent, child, code, max(src, 0), twin)
         ff[j, 0:9] = np.asarray(origin)[:3, :3].ravel()
         ff[j, 9:12] = np.asarray(origin)[:3, 3]
         ff[j, 12:15] = axis
@@ -117,8 +124,9 @@ def pack_fk_plan(plan, link_count):
 
 
 @njit(inline="always", **_JIT)
-def _fk_one(q, base, root, fi, ff, out):
-    """Poses of all links of one configuration into out (L, 4, 4) (rows 0..2 written)."""
+def _fk_one(q, base, root, fi, ff, out, sc):
+    """Poses of all links of one configuration into out (L, 4, 4) (rows 0..2 written);
+    sc: (2, J) scratch holding each joint's sine and cosine (reused by its twins)."""
     for r in range(3):
         for c in range(4):
             out[root, r, c] = base[r, c]
@@ -153,7 +161,14 @@ def _fk_one(q, base, root, fi, ff, out):
             for r in range(3):
                 out[ch, r, 3] += out[ch, r, 0] * ax + out[ch, r, 1] * ay + out[ch, r, 2] * az
             continue
-        s, c = _sincos(theta)
+        twin = fi[j, 4]
+        if twin >= 0:
+            s = sc[0, twin]
+            c = sc[1, twin]
+        else:
+            s, c = _sincos(theta)
+        sc[0, j] = s
+        sc[1, j] = c
         if code == J_REV_Z:
             for r in range(3):
                 a0 = out[ch, r, 0]
@@ -199,9 +214,10 @@ def _fk_one(q, base, root, fi, ff, out):
 def fk_batch(q, base, root, fi, ff, out):
     """out (N, L, 4, 4) <- the link poses of the N configurations q (N, dof)."""
     n_links = out.shape[1]
+    sc = np.empty((2, fi.shape[0]))
     for n in range(q.shape[0]):
         o = out[n]
-        _fk_one(q[n], base, root, fi, ff, o)
+        _fk_one(q[n], base, root, fi, ff, o, sc)
         for link in range(n_links):
             o[link, 3, 0] = 0.0
             o[link, 3, 1] = 0.0
@@ -231,8 +247,9 @@ def _pose_geoms_one(links, glink, gorigin, gp):
 def pose_geometries(q, base, root, fi, ff, n_links, glink, gorigin, out):
     """out (N, G, 4, 4) <- world poses of the G collision primitives of each configuration."""
     links = np.empty((n_links, 4, 4))
+    sc = np.empty((2, fi.shape[0]))
     for n in range(q.shape[0]):
-        _fk_one(q[n], base, root, fi, ff, links)
+        _fk_one(q[n], base, root, fi, ff, links, sc)
         _pose_geoms_one(links, glink, gorigin, out[n])
 
 
@@ -767,8 +784,9 @@ def in_collision_batch(q, base, root, fi, ff, n_links, glink, gorigin,
     links = np.empty((n_links, 4, 4))
     gp = np.empty((glink.shape[0], 4, 4))
     simplex = np.empty((8, 3))
+    sc = np.empty((2, fi.shape[0]))
     for n in range(q.shape[0]):
-        _fk_one(q[n], base, root, fi, ff, links)
+        _fk_one(q[n], base, root, fi, ff, links, sc)
         _pose_geoms_one(links, glink, gorigin, gp)
         out[n] = _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin,
                                env_geoms, pairs, pair_on, simplex)
@@ -1033,8 +1051,8 @@ def warm_up():
 
     t0 = time.perf_counter()
     eye = np.eye(4)
-    fi = np.array([[0, 1, J_REV_Z, 0], [1, 2, J_REV_GENERAL, 0], [1, 3, J_PRISMATIC, 0],
-                   [1, 4, J_FIXED, 0], [1, 5, J_REV_X, 0], [1, 6, J_REV_Y, 0]], np.int64)
+    fi = np.array([[0, 1, J_REV_Z, 0, -1], [1, 2, J_REV_GENERAL, 0, -1], [1, 3, J_PRISMATIC, 0, -1],
+                   [1, 4, J_FIXED, 0, -1], [1, 5, J_REV_X, 0, -1], [1, 6, J_REV_Y, 0, 0]], np.int64)
     ff = np.zeros((6, 18))
     ff[:, [0, 4, 8]] = 1.0
     ff[:, 12:15] = (0.0, 0.6, 0.8)
