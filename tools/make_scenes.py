@@ -1,0 +1,340 @@
+#!/usr/bin/env python3
+"""Write the harder benchmark scenes config/scenes/{open_box,shelf,window,clutter}.yaml.
+
+    python tools/make_scenes.py            # writes the four files, prints each check
+    python tools/make_scenes.py --check    # only checks that the committed files are what it writes
+
+Every scene keeps the two-can scene's robot base and start configuration (a valid,
+unconstrained start next to the robot). The goals:
+- shelf, window, clutter: the two-can goal (a side grasp of the can on the table, the
+  paper's preshape), with new obstacles placed around it;
+- open_box: a can lying in an open box, grasped from above. The goal is the two-can goal's
+  hand and can rigidly rotated together (so the preshape keeps the same clearance to its can)
+  until the line of sight points down into the box, then the arm from the closed-form IK.
+Each start and goal is checked here: within limits, collision-free, and at least
+MIN_CLEARANCE from every obstacle but the target and the floor the robot
+stands on (fcl distance), so a safety padding of up to
+that much still leaves them valid. The planner was not tuned to these scenes.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import fcl
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hand_arm_planning.robot.scene import scene_from_dict  # noqa: E402
+from hand_arm_planning.robot.system import load_system  # noqa: E402
+from hand_arm_planning.robot.transforms import pose_matrix  # noqa: E402
+
+MIN_CLEARANCE = 0.012  # m, from every non-target obstacle at the start and the goal
+BASE = {"xyz": [-0.2005, 0.2301, 0.0], "rpy": [0.0, 0.0, 3.141592653589793]}
+FLOOR = {"name": "floor", "type": "box", "size": [1.5, 2.5, 0.01], "xyz": [-0.75, 1.25, -0.011], "rpy": [0, 0, 0]}
+TABLE = {"name": "table", "type": "box", "size": [0.5, 0.5, 0.5], "xyz": [-0.5, 1.15, 0.25], "rpy": [0, 0, 0]}
+CAN_R, CAN_L = 0.0317, 0.1206
+GOAL_CAN = {"name": "goal_can", "type": "cylinder", "radius": CAN_R, "length": CAN_L,
+            "xyz": [-0.47, 1.10, 0.56], "rpy": [0, 0, 0]}
+CAN_LOW = {"name": "can_low", "type": "cylinder", "radius": CAN_R, "length": CAN_L,
+           "xyz": [-0.35, 1.18, 0.56], "rpy": [0, 0, 0]}
+CAN_HIGH = {"name": "can_high", "type": "cylinder", "radius": CAN_R, "length": CAN_L,
+            "xyz": [-0.35, 1.18, 0.68], "rpy": [0, 0, 0]}
+
+
+def box(name, lo, hi):
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    return {"name": name, "type": "box", "size": [round(float(v), 4) for v in hi - lo],
+            "xyz": [round(float(v), 4) for v in (lo + hi) / 2], "rpy": [0, 0, 0]}
+
+
+def two_cans():
+    return load_system()  # the installed two-can scene
+
+
+def clearances(system, q, skip=()):
+    """{obstacle: minimum fcl distance to any robot primitive} for one configuration."""
+    c = system.checker
+    gp = c.geometry_poses(q[None])[0]
+    out = {}
+    for o, name in enumerate(c.obstacle_names):
+        if name in skip:
+            continue
+        best = np.inf
+        for g in range(len(gp)):
+            p = gp[g] @ c._box_to_fcl[g]  # a tool: private access to the checker's fcl objects
+            a = c._geom_fcl[g]
+            a.setTransform(fcl.Transform(p[:3, :3], p[:3, 3]))
+            r = fcl.DistanceResult()
+            best = min(best, fcl.distance(a, c._obs_fcl[o], fcl.DistanceRequest(), r))
+        out[name] = best
+    return out
+
+
+def check(system, q, what, target=None):
+    problem = system.checker.describe(q)
+    if problem:
+        raise SystemExit(f"{system.scene.name}: {what} invalid: {problem}")
+    # The floor is left out: the robot's base stands on it (6 mm in the two-can scene too).
+    cl = clearances(system, q, skip=("floor",) if target is None else (target, "floor"))
+    worst = min(cl, key=cl.get)
+    if cl[worst] < MIN_CLEARANCE:
+        raise SystemExit(f"{system.scene.name}: {what} only {cl[worst] * 1000:.1f} mm from {worst}")
+    return worst, cl[worst]
+
+
+def config_dict(system, q):
+    return {n: round(float(v), 9) for n, v in zip(system.model.joint_names, q)}
+
+
+# ------------------------------------------------------------------------- scenes
+def shelf_obstacles():
+    """A shelf unit standing on the floor around the table: the table top is its lower board,
+    an upper board 0.34 m above it, two side panels (the right one 0.09 m from the table's
+    edge: the forearm passes there at the goal) and a back panel, 2 cm boards."""
+    t = 0.02
+    x0, x1, y0, y1, z1 = -0.77, -0.14, 0.90, 1.42, 0.86
+    return [FLOOR, TABLE, GOAL_CAN, CAN_LOW, CAN_HIGH,
+            box("shelf_top", [x0, y0, z1 - t], [x1, y1, z1]),
+            box("shelf_left", [x0, y0, 0.0], [x0 + t, y1, z1 - t]),
+            box("shelf_right", [x1 - t, y0, 0.0], [x1, y1, z1 - t]),
+            box("shelf_back", [x0 + t, y1 - t, 0.0], [x1 - t, y1, z1 - t])]
+
+
+def window_obstacles():
+    """A 2 cm wall across the room at y = 0.87..0.89 (between the robot and the table) with a
+    0.30 m x 0.30 m window centred on where the forearm passes at the goal."""
+    t, y = 0.02, 0.87
+    wx0, wx1, wz0, wz1 = -0.50, -0.20, 0.50, 0.80  # the window
+    X0, X1, Z1 = -1.20, 0.40, 1.40  # the wall
+    return [FLOOR, TABLE, GOAL_CAN, CAN_LOW, CAN_HIGH,
+            box("wall_left", [X0, y, 0.0], [wx0, y + t, Z1]),
+            box("wall_right", [wx1, y, 0.0], [X1, y + t, Z1]),
+            box("wall_below", [wx0, y, 0.0], [wx1, y + t, wz0]),
+            box("wall_above", [wx0, y, wz1], [wx1, y + t, Z1])]
+
+
+def clutter_obstacles(system, goal, start, count=22, seed=7):
+    """count small objects (cans, boxes, balls) dropped at random on the table around the goal
+    can: rejected where they overlap another object, would touch the start or goal closer than
+    MIN_CLEARANCE + 5 mm, or hang over the table's edge."""
+    rng = np.random.default_rng(seed)
+    base = [FLOOR, TABLE, GOAL_CAN, CAN_LOW, CAN_HIGH]
+    placed = []  # (x, y, r)
+    for o in (GOAL_CAN, CAN_LOW):
+        placed.append((o["xyz"][0], o["xyz"][1], CAN_R))
+    out = list(base)
+    tries = 0
+    while len(out) - len(base) < count:
+        tries += 1
+        if tries > 20000:
+            raise SystemExit("clutter: could not place the objects")
+        kind = ["cylinder", "box", "sphere"][rng.integers(3)]
+        r = float(rng.uniform(0.015, 0.03))
+        x, y = float(rng.uniform(-0.74 + r, -0.26 - r)), float(rng.uniform(0.91 + r, 1.39 - r))
+        if any(np.hypot(x - px, y - py) < r + pr + 0.01 for px, py, pr in placed):
+            continue
+        name = f"clutter_{len(out) - len(base):02d}"
+        if kind == "cylinder":
+            h = float(rng.uniform(0.04, 0.14))
+            o = {"name": name, "type": "cylinder", "radius": round(r, 4), "length": round(h, 4),
+                 "xyz": [round(x, 4), round(y, 4), round(0.5 + h / 2, 4)], "rpy": [0, 0, 0]}
+        elif kind == "box":
+            s = [round(1.4 * r, 4), round(1.4 * r, 4), round(float(rng.uniform(0.03, 0.10)), 4)]
+            yaw = round(float(rng.uniform(0, np.pi)), 4)
+            o = {"name": name, "type": "box", "size": s, "xyz": [round(x, 4), round(y, 4), round(0.5 + s[2] / 2, 4)],
+                 "rpy": [0, 0, yaw]}
+        else:
+            o = {"name": name, "type": "sphere", "radius": round(r, 4), "xyz": [round(x, 4), round(y, 4), round(0.5 + r, 4)],
+                 "rpy": [0, 0, 0]}
+        trial = system_with(out + [o], goal, start)
+        cl_g = clearances(trial, goal, skip=[n["name"] for n in out])
+        cl_s = clearances(trial, start, skip=[n["name"] for n in out])
+        if min(cl_g[name], cl_s[name]) < MIN_CLEARANCE + 0.005:
+            continue
+        out.append(o)
+        placed.append((x, y, r))
+    return out
+
+
+def system_with(obstacles, goal, start, target=None):
+    data = {"name": "trial", "robot_base": BASE, "obstacles": obstacles,
+            "configurations": {"start": {}, "goal": {}}}
+    sys0 = two_cans()
+    data["configurations"] = {"start": config_dict(sys0, start), "goal": config_dict(sys0, goal)}
+    if target is not None:
+        data["target_point"] = list(target)
+    return load_system(scene=scene_from_dict(data, sys0.model))
+
+
+def rotation_about(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+def open_box_goal(sys0):
+    """The two-can goal's hand and can rotated rigidly about the can's centre so that the line
+    of sight points down (tilt), turned about the vertical (yaw), and moved (shift) so that the
+    lying can rests on the box floor; the arm from the IK solution nearest the two-can goal's.
+    Searched over tilt, yaw and shift for the first combination whose goal is valid with the
+    box around it."""
+    g = sys0.scene.configuration("goal")
+    palm = sys0.palm_pose(g)
+    sight = sys0.sight_pose(g)
+    can = pose_matrix(GOAL_CAN["xyz"])
+    d = sight[:3, 0]
+    horiz = np.array([d[0], d[1], 0.0]) / np.linalg.norm(d[:2])
+    axis = np.cross([0, 0, 1.0], horiz)  # tilting about it turns the sight direction downwards
+    floor_z = 0.52  # the box floor's top
+    for yaw in np.radians([0, 15, -15, 30, -30, 45, -45, 60, -60, 90, -90]):
+        for tilt in np.radians([60, 55, 65, 50, 70, 45, 75, 80]):
+            R = np.eye(4)
+            R[:3, :3] = rotation_about([0, 0, 1], yaw) @ rotation_about(axis, tilt)
+            # Rotate about the can centre, then drop so the lying can's lowest point is on the floor.
+            T = can @ R @ np.linalg.inv(can)
+            new_can = T @ can
+            ax = new_can[:3, 2]
+            low = new_can[2, 3] - abs(ax[2]) * CAN_L / 2 - np.sqrt(max(0.0, 1 - ax[2] ** 2)) * CAN_R
+            for shift in ([0, 0, 0], [0.0, 0.05, 0], [0.05, 0, 0], [-0.05, 0, 0], [0, -0.05, 0]):
+                S = pose_matrix(np.array(shift) + [0, 0, floor_z + 0.002 - low])
+                M = S @ T
+                new_palm = M @ palm
+                q = g.copy()
+                sols = sys0.arm_solutions(new_palm, g)
+                if len(sols) == 0:
+                    continue
+                q[sys0.arm_index] = sols[0]
+                can_pose = M @ can
+                yield q, can_pose, np.degrees([yaw, tilt]), shift
+
+
+def open_box_obstacles(can_pose, inner=0.30, height=0.20, t=0.015):
+    """An open box (floor and four walls, 1.5 cm thick) on the table, centred under the can."""
+    cx, cy = can_pose[0, 3], can_pose[1, 3]
+    h = inner / 2
+    z0, z1 = 0.50, 0.50 + height
+    rpy = [round(float(v), 6) for v in _rpy(can_pose[:3, :3])]
+    lying = {"name": "goal_can", "type": "cylinder", "radius": CAN_R, "length": CAN_L,
+             "xyz": [round(float(v), 4) for v in can_pose[:3, 3]], "rpy": rpy}
+    return [FLOOR, TABLE, lying,
+            box("box_floor", [cx - h - t, cy - h - t, z0], [cx + h + t, cy + h + t, z0 + 0.02]),
+            box("box_wall_near", [cx - h - t, cy - h - t, z0], [cx + h + t, cy - h, z1]),
+            box("box_wall_far", [cx - h - t, cy + h, z0], [cx + h + t, cy + h + t, z1]),
+            box("box_wall_left", [cx - h - t, cy - h, z0], [cx - h, cy + h, z1]),
+            box("box_wall_right", [cx + h, cy - h, z0], [cx + h + t, cy + h, z1])]
+
+
+def _rpy(R):
+    """Roll, pitch, yaw (URDF convention R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    pitch = np.arcsin(-np.clip(R[2, 0], -1, 1))
+    roll = np.arctan2(R[2, 1], R[2, 2])
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    return roll, pitch, yaw
+
+
+HEADERS = {
+    "shelf": """# A shelf above the table (made by tools/make_scenes.py): the two-can table and cans, with a
+# shelf unit standing on the floor around the table: the table top is its lower board, an
+# upper board 0.34 m above it (z 0.84-0.86), side panels (x -0.77 and -0.14) and a back
+# panel, 2 cm boards.
+# The hand must reach under the upper board between the side panels. Start and goal: the
+# two-can scene's (checked here: valid, >= 12 mm from every obstacle but the goal can).""",
+    "window": """# A wall with a window (made by tools/make_scenes.py; the scene of issue 10): the two-can table
+# with a 2 cm wall across the room at y = 0.87-0.89, between the robot and the cans, and a
+# 0.30 m x 0.30 m window (x -0.50..-0.20, z 0.50..0.80, its sill at the table top) the arm
+# must reach through. Start and
+# goal: the two-can scene's (checked: valid, >= 12 mm from every obstacle but the goal can).""",
+    "clutter": """# Clutter (made by tools/make_scenes.py, seed 7): the two-can table with 22 more objects (cans,
+# boxes, balls of 1.5-3 cm radius) dropped at random on the table around the goal can,
+# rejected where they overlap or come closer than 17 mm to the start or goal configuration.
+# Start and goal: the two-can scene's (checked: valid, >= 12 mm from every obstacle but the
+# goal can).""",
+    "open_box": """# An open box (made by tools/make_scenes.py): a can lying in an open box on the table (inner
+# 0.30 m x 0.30 m, walls 0.20 m high, 1.5 cm thick), grasped from above. The goal is the
+# two-can goal's hand and can rotated rigidly together about the can's centre (line of sight
+# tilted down by TILT deg, turned YAW deg about the vertical, the most clearance among tilts
+# 60-80 deg and yaws -90..90 deg) and moved (horizontally by SHIFT m) so the can rests on the
+# box floor; the arm joints from the closed-form IK (the solution nearest the two-can
+# goal's arm), the fingers are the two-can goal's preshape unchanged. The hand reaches below
+# the box's rim. Start: the two-can scene's. Both checked: valid, >= 12 mm from every
+# obstacle but the goal can.""",
+}
+
+
+def to_yaml(name, header, obstacles, start, goal, system):
+    lines = [header, f"name: {name}", f"robot_base: {{xyz: {BASE['xyz']}, rpy: {BASE['rpy']}}}", "obstacles:"]
+    for o in obstacles:
+        fields = ", ".join(f"{k}: {v}" for k, v in o.items())
+        lines.append(f"  - {{{fields}}}")
+    lines.append("configurations:")
+    for cname, q in (("start", start), ("goal", goal)):
+        lines.append(f"  {cname}:")
+        for n, v in zip(system.model.joint_names, q):
+            lines.append(f"    {n}: {v:.9f}")
+    return "\n".join(lines) + "\n"
+
+
+def build():
+    sys0 = two_cans()
+    start, goal = sys0.scene.configuration("start"), sys0.scene.configuration("goal")
+    files = {}
+    for name, obs in (("shelf", shelf_obstacles()), ("window", window_obstacles()),
+                      ("clutter", clutter_obstacles(sys0, goal, start))):
+        s = system_with(obs, goal, start)
+        for what, q in (("start", start), ("goal", goal)):
+            worst, d = check(s, q, what, target="goal_can")
+            print(f"{name}: {what} valid, nearest non-target obstacle {worst} at {d * 1000:.1f} mm")
+        files[name] = to_yaml(name, HEADERS[name], obs, start, goal, s)
+    best = None  # the candidate with the most clearance, among those tilted >= 60 deg
+    for q, can_pose, (yaw, tilt), shift in open_box_goal(sys0):
+        if tilt < 60 - 1e-6:
+            continue
+        obs = open_box_obstacles(can_pose)
+        s = system_with(obs, q, start)
+        if s.checker.describe(q) or s.checker.describe(start):
+            continue
+        cl = min(clearances(s, q, skip=("goal_can", "floor")).values())
+        # The hand must be inside the box: its lowest primitive well below the rim.
+        gp = s.checker.geometry_poses(q[None])[0]
+        hand = [i for i, n in enumerate(s.checker._geom_names) if n.startswith("sah_")]
+        low = gp[hand, 2, 3].min()
+        if cl >= MIN_CLEARANCE and low < 0.70 - 0.05 and (best is None or cl > best[0]):
+            best = (cl, q, obs, s, yaw, tilt, shift, low)
+    if best is None:
+        raise SystemExit("open_box: no valid goal found")
+    cl, q, obs, s, yaw, tilt, shift, low = best
+    for what, qq in (("start", start), ("goal", q)):
+        worst, d = check(s, qq, what, target="goal_can")
+        print(f"open_box: {what} valid, nearest non-target obstacle {worst} at {d * 1000:.1f} mm")
+    print(f"open_box: tilt {tilt:.0f} deg, yaw {yaw:.0f} deg, shift {shift}; lowest hand primitive at "
+          f"z {low:.3f} m (rim 0.70)")
+    header = (HEADERS["open_box"].replace("TILT", f"{tilt:.0f}").replace("YAW", f"{yaw:.0f}")
+              .replace("SHIFT", f"{shift}"))
+    files["open_box"] = to_yaml("open_box", header, obs, start, q, s)
+    return files
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="compare with the committed files instead of writing")
+    args = ap.parse_args()
+    files = build()
+    bad = 0
+    for name, text in files.items():
+        path = ROOT / "config" / "scenes" / f"{name}.yaml"
+        if args.check:
+            if not path.is_file() or path.read_text() != text:
+                print(f"{path} differs from what tools/make_scenes.py writes")
+                bad += 1
+        else:
+            path.write_text(text)
+            print(f"wrote {path}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
