@@ -259,3 +259,216 @@ def table2_plot(summary, out):
     fig.tight_layout()
     fig.savefig(out, dpi=90)
     plt.close(fig)
+
+
+# ----------------------------------------------------------------------------- bench scenes
+def scene_files(names=None) -> list:
+    """The scene files of config/scenes/ (installed share directory), sorted; names: a subset
+    by file stem or paths to other scene files."""
+    from pathlib import Path
+
+    from hand_arm_planning.resources import data_path
+
+    folder = data_path("config/scenes")
+    available = {p.stem: p for p in sorted(Path(folder).glob("*.yaml"))}
+    if not names:
+        return list(available.values())
+    out = []
+    for n in names:
+        if n in available:
+            out.append(available[n])
+        elif Path(n).is_file():
+            out.append(Path(n))
+        else:
+            raise ValueError(f"--scenes: no scene {n!r} in {folder} (there: {sorted(available)}) and no such file")
+    return out
+
+
+def _percentile(values, q):
+    return float(np.percentile(np.asarray(values, float), q)) if len(values) else None
+
+
+def _git_commit() -> str | None:
+    import subprocess
+    from pathlib import Path
+
+    try:
+        r = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent,
+                           capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=Path(__file__).resolve().parent, capture_output=True, text=True, timeout=5)
+        return (r.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")) if r.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs=0, verify=True,
+                  progress=True) -> dict:
+    """Seeded runs of the planner on every scene: success, median/p95/max total time (a failed
+    run counts with the time it took), nodes, edges created vs edges checked, path length and
+    the independent verifier (verify_plan) on every success; OMPL RRTConnect (same checker,
+    same time limit) when ompl_runs > 0."""
+    from hand_arm_planning.method.planner import HandArmPlanner
+    from hand_arm_planning.method.verify import verify_plan
+    from hand_arm_planning.robot.system import load_system
+
+    if runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {runs}")
+    if not max_time > 0:
+        raise ValueError(f"--max-time must be positive, got {max_time}")
+    if ompl_runs < 0:
+        raise ValueError(f"--ompl-runs must be >= 0, got {ompl_runs}")
+    overrides = dict(overrides or {})
+    files = scene_files(scenes)
+    load_start = os.getloadavg()
+    t_start = time.perf_counter()
+    report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+              "commit": _git_commit(), "runs": runs, "max_time": max_time, "overrides": overrides,
+              "load_average_start": [round(x, 2) for x in load_start], "scenes": {}}
+    planner = None
+    for file in files:
+        system = load_system(scene=file)
+        if planner is None:
+            planner = HandArmPlanner(system)
+            planner.plan(system.scene.configuration("start"), system.scene.configuration("goal"),
+                         seed=0, max_time=min(max_time, 2.0), **overrides)  # warm-up: imports, caches
+        planner = HandArmPlanner(system, planner.config)
+        # Any bad override is reported once, before the runs.
+        planner.config.updated(**overrides)
+        start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+        rows = []
+        for seed in range(runs):
+            if progress:
+                _progress(seed, runs, f"{system.scene.name} seed {seed}")
+            r = planner.plan(start, goal, seed=seed, max_time=max_time, **overrides)
+            s = r.stats
+            problems = verify_plan(system, r, start, goal) if (verify and r.success) else []
+            rows.append({"seed": seed, "success": bool(r.success), "failure_reason": r.failure_reason,
+                         "total_time": float(s.get("total_time", 0.0)), "nodes": s.get("nodes", 0),
+                         "edges_created": s.get("edges_created", s.get("local_plans", 0)),
+                         "edges_checked": s.get("edges_checked", s.get("local_plans", 0)),
+                         "path_length": s.get("path_length"), "joint_path_length": s.get("joint_path_length"),
+                         "verified": (not problems) if r.success and verify else None,
+                         "verify_problems": problems[:3]})
+        if progress:
+            _progress(runs, runs, f"{system.scene.name} done")
+            print(file=sys.stderr)
+        report["scenes"][system.scene.name] = _scene_summary(rows)
+        if ompl_runs:
+            report["scenes"][system.scene.name]["ompl_rrtconnect"] = _ompl_summary(system, start, goal, ompl_runs,
+                                                                                    max_time, progress)
+    report["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
+    report["wall_time"] = round(time.perf_counter() - t_start, 1)
+    return report
+
+
+def _scene_summary(rows) -> dict:
+    times = [r["total_time"] for r in rows]
+    ok = [r for r in rows if r["success"]]
+    med = lambda k: float(np.median([r[k] for r in ok if r[k] is not None])) if ok else None
+    verified = [r["verified"] for r in ok if r["verified"] is not None]
+    return {"runs": len(rows), "success": len(ok) / len(rows),
+            "median_time": _percentile(times, 50), "p95_time": _percentile(times, 95), "max_time": max(times),
+            "median_nodes": med("nodes"), "median_edges_created": med("edges_created"),
+            "median_edges_checked": med("edges_checked"),
+            "mean_edges_created": float(np.mean([r["edges_created"] for r in rows])),
+            "mean_edges_checked": float(np.mean([r["edges_checked"] for r in rows])),
+            "median_path_length": med("path_length"), "median_joint_path_length": med("joint_path_length"),
+            "verified": f"{sum(verified)}/{len(verified)}" if verified else "-",
+            "failures": sorted({r["failure_reason"] for r in rows if not r["success"]}),
+            "verify_problems": [p for r in ok for p in (r["verify_problems"] or [])][:3],
+            "per_run": [{k: r[k] for k in ("seed", "success", "total_time", "nodes", "edges_created",
+                                           "edges_checked", "joint_path_length")} for r in rows]}
+
+
+def _ompl_summary(system, start, goal, runs, max_time, progress) -> dict:
+    from hand_arm_planning.cli import ompl_baselines
+
+    if not ompl_baselines.ompl_available():
+        return {"error": "ompl is not installed (pip install -e '.[ompl]')"}
+    rows = []
+    for seed in range(runs):
+        if progress:
+            _progress(seed, runs, f"OMPL RRTConnect {system.scene.name} {seed}")
+        r = ompl_baselines.run_ompl(system, start, goal, "RRTConnect", max_time, seed + 1)
+        rows.append(r)
+    if progress:
+        _progress(runs, runs, "OMPL done")
+        print(file=sys.stderr)
+    first = [r["solve_time"] for r in rows]
+    ok = [r for r in rows if r["success"]]
+    return {"runs": runs, "success": len(ok) / runs,
+            "median_first_path_time": _percentile([r["solve_time"] for r in ok], 50) if ok else None,
+            "median_time": _percentile([r["time"] for r in rows], 50), "max_first_path_time": max(first),
+            "median_path_length": _percentile([r["path_length"] for r in ok], 50) if ok else None}
+
+
+def scenes_markdown(report) -> str:
+    lines = [f"{report['runs']} seeds per scene, max_time {report['max_time']} s, overrides {report['overrides']}; "
+             f"{report['machine']}; commit {report['commit']}; load average {report['load_average_start']} at the start, "
+             f"{report['load_average_end']} at the end. Times over all runs (a failure counts with its time); "
+             "nodes, edges and path length: medians over the successes; verified: verify_plan on every success.",
+             "", "| scene | success | median [s] | p95 [s] | max [s] | nodes | edges created | edges checked | "
+             "path length | verified | OMPL RRTConnect (success, median first path [s]) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    fmt = lambda v, d=2: "-" if v is None else f"{v:.{d}f}"
+    for name, s in report["scenes"].items():
+        o = s.get("ompl_rrtconnect")
+        ompl = "-" if not o else (o.get("error") or f"{o['success'] * 100:.0f} % of {o['runs']}, "
+                                  f"{fmt(o['median_first_path_time'])}")
+        lines.append(f"| {name} | {s['success'] * 100:.0f} % | {fmt(s['median_time'])} | {fmt(s['p95_time'])} | "
+                     f"{fmt(s['max_time'])} | {fmt(s['median_nodes'], 0)} | {fmt(s['median_edges_created'], 0)} | "
+                     f"{fmt(s['median_edges_checked'], 0)} | {fmt(s['median_path_length'])} | {s['verified']} | {ompl} |")
+    return "\n".join(lines)
+
+
+def add_scenes_command(bsub, run) -> None:
+    """The `bench scenes` subcommand (called from cli/main.py)."""
+    p = bsub.add_parser("scenes", help="seeded planner runs on every scene of config/scenes/",
+                        description="Seeded planner runs on every scene in config/scenes/ (or --scenes): success, "
+                                    "median, p95 and max time, nodes, edges created vs checked, path length; the "
+                                    "independent verifier on every success; optionally OMPL RRTConnect.")
+    p.add_argument("--runs", type=int, default=20, help="seeds per scene (default 20)")
+    p.add_argument("--max-time", type=float, default=10.0, help="time limit per run in s (default 10)")
+    p.add_argument("--scenes", nargs="+", help="scene names (file stems in config/scenes/) or files (default: all)")
+    p.add_argument("--planner", help="planner parameter 'planner' (prm or rrt_connect)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="any planner parameter, YAML value (e.g. --set lazy=false --set k_neighbors=15); repeatable")
+    p.add_argument("--ompl-runs", type=int, default=0, help="also OMPL RRTConnect, this many seeds per scene (default 0)")
+    p.add_argument("--no-verify", action="store_true", help="skip verify_plan on the successes")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the markdown table")
+    p.add_argument("--per-run", action="store_true", help="with --json: keep every run's row")
+    p.set_defaults(func=run)
+
+
+def parse_set_options(items, planner=None) -> dict:
+    import yaml
+
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
+        k, v = item.split("=", 1)
+        try:
+            out[k.strip()] = yaml.safe_load(v)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"--set {item!r}: value is not valid YAML: {exc}") from None
+    if planner is not None:
+        out["planner"] = planner
+    return out
+
+
+def cmd_bench_scenes(args) -> int:
+    import json
+
+    overrides = parse_set_options(args.set, args.planner)
+    report = scene_figures(runs=args.runs, max_time=args.max_time, scenes=args.scenes, overrides=overrides,
+                           ompl_runs=args.ompl_runs, verify=not args.no_verify)
+    if args.json:
+        if not args.per_run:
+            for s in report["scenes"].values():
+                s.pop("per_run", None)
+        print(json.dumps(report, indent=1))
+    else:
+        print(scenes_markdown(report))
+    return 0

@@ -293,6 +293,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=cmd_bench_table2)
 
+    from hand_arm_planning.cli.bench import add_scenes_command, cmd_bench_scenes
+
+    add_scenes_command(bsub, cmd_bench_scenes)  # bench scenes (speed helper, issue 11)
+
     from hand_arm_planning.cli.pmd_commands import add_pmd_commands
 
     add_pmd_commands(sub)
