@@ -7,6 +7,16 @@ Nothing here knows about hands or arms. The caller provides:
 - `distance(keys, key)`: distances from many keys (M, d) to one key (d,);
 - `connect(a, b)`: the local planner: an edge object with a `.cost`, or None;
 - `should_stop()`: True when the time budget is spent.
+
+Two ways to evaluate edges:
+- eager (`build_prm`, the paper's Algorithms 3-4 as in Table II): every neighbour is tried
+  with `connect(a, b)` (interpolation and collision check) when a node is added;
+- lazy (`build_lazy_prm`, after Bohlin and Kavraki's LazyPRM): neighbours are joined with
+  `interpolate(a, b)` only (an edge object with `.cost`, no collision check, or None when the
+  interpolation itself fails), A* searches the unchecked roadmap, and only the edges of the
+  candidate path are checked with `validate(edge) -> bool`, the most likely to fail first
+  (`edge_priority`); a refuted edge is removed and the search repeats, a certified edge is
+  remembered. Most edges of the roadmap are never checked.
 """
 from __future__ import annotations
 
@@ -43,13 +53,34 @@ class Roadmap:
         return self.edges[(i, j) if i < j else (j, i)]
 
 
+    def remove_edge(self, i: int, j: int) -> None:
+        """Drop an edge; components are then stale until `rebuild_components`."""
+        a, b = (i, j) if i < j else (j, i)
+        del self.edges[(a, b)]
+        self.adjacency[i].pop(j, None)
+        self.adjacency[j].pop(i, None)
+
+    def rebuild_components(self) -> None:
+        uf = UnionFind()
+        for _ in self.nodes:
+            uf.add()
+        for a, b in self.edges:
+            uf.union(a, b)
+        self.components = uf
+
+
 @dataclass
 class PrmOutcome:
     success: bool
     roadmap: Roadmap
     path: list[int] | None  # node indices, start first
     iterations: int
-    local_plans: int
+    local_plans: int  # eager: connect calls; lazy: validate calls
+    edges_created: int = 0  # interpolate (lazy) or connect (eager) calls
+    edges_checked: int = 0  # collision-checked edges (validate or connect calls)
+    refuted: int = 0  # lazy: candidate-path edges found in collision
+    searches: int = 0  # lazy: A* runs on the unchecked roadmap
+    certified: set = field(default_factory=set)  # lazy: (i, j) edges known valid
 
 
 def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, connect: Callable,
@@ -73,8 +104,9 @@ def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, conne
 
 
 def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_neighbors=10,
-              endpoint_probability=0.1, rng: np.random.Generator) -> PrmOutcome:
-    """Algorithm 4: grow the roadmap until start and goal share a component."""
+              endpoint_probability=0.1, rng: np.random.Generator, goal_neighbors: int | None = None) -> PrmOutcome:
+    """Algorithm 4: grow the roadmap until start and goal share a component. goal_neighbors:
+    a new node among the goal's goal_neighbors nearest (> k_neighbors) also tries the goal."""
     rm = Roadmap()
     s = rm.add_node(start, key(start))
     g = rm.add_node(goal, key(goal))
@@ -90,10 +122,154 @@ def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_nei
             # With a small probability the start and goal are tried as neighbours too.
             extra = tuple(e for e in (s, g) if rng.random() < endpoint_probability)
             connect_node(rm, i, k_neighbors, distance, connect, extra, counter)
+            if (goal_neighbors is not None and goal_neighbors > k_neighbors and not rm.components.same(i, g)
+                    and among_nearest(rm, g, i, goal_neighbors, distance)):
+                counter[0] += 1
+                edge = connect(rm.nodes[g], rm.nodes[i])
+                if edge is not None:
+                    rm.add_edge(g, i, edge)
             if rm.components.same(s, g):
                 break
     path = astar(rm.adjacency, s, g, lambda n: float(distance(rm.keys[n][None], rm.keys[g])[0]))
-    return PrmOutcome(path is not None, rm, path, iterations, counter[0])
+    return PrmOutcome(path is not None, rm, path, iterations, counter[0], counter[0], counter[0])
+
+
+def among_nearest(roadmap: Roadmap, center: int, index: int, k: int, distance: Callable) -> bool:
+    """Is node `index` among the k nearest nodes of node `center` (itself excluded)?"""
+    d = distance(np.stack(roadmap.keys), roadmap.keys[center])
+    d[center] = np.inf
+    return int(np.sum(d < d[index])) < k
+
+
+def longest_first(edge) -> float:
+    """The default validation order of the lazy PRM: longest edge first. A longer edge sweeps
+    more of the space, so it is more likely to collide; checked coarse to fine, a colliding
+    edge costs a few checks whatever its length, so the likeliest failures are the cheapest
+    refutations, while certifying an edge that another one then refutes is the waste."""
+    return -float(edge.cost)
+
+
+class LazyEdges:
+    """The lazy evaluation state over a roadmap: which edges are certified, checking a path."""
+
+    def __init__(self, roadmap: Roadmap, validate: Callable, should_stop: Callable,
+                 edge_priority: Callable = longest_first, validate_many: Callable | None = None):
+        self.rm = roadmap
+        self.validate = validate
+        self.validate_many = validate_many
+        self.should_stop = should_stop
+        self.edge_priority = edge_priority
+        self.certified: set = set()
+        self.checked = 0
+        self.refuted = 0
+
+    def check_path(self, path: list[int]) -> bool | None:
+        """Validate the path's unchecked edges in priority order until one fails. True: every
+        edge is certified; False: an edge was refuted and removed; None: told to stop."""
+        pending = [(a, b) if a < b else (b, a) for a, b in zip(path, path[1:])]
+        pending = [e for e in pending if e not in self.certified]
+        pending.sort(key=lambda e: self.edge_priority(self.rm.edges[e]))
+        if self.validate_many is not None and pending:
+            # One batched call for the whole path (no early stop between edges).
+            if self.should_stop():
+                return None
+            ok = self.validate_many([self.rm.edges[e] for e in pending])
+            self.checked += len(pending)
+            result = True
+            for e, good in zip(pending, ok):
+                if good:
+                    self.certified.add(e)
+                else:
+                    self.rm.remove_edge(*e)
+                    self.refuted += 1
+                    result = False
+            return result
+        for e in pending:
+            if self.should_stop():
+                return None
+            self.checked += 1
+            if self.validate(self.rm.edges[e]):
+                self.certified.add(e)
+            else:
+                self.rm.remove_edge(*e)
+                self.refuted += 1
+                return False
+        return True
+
+
+def connect_node_lazy(roadmap: Roadmap, index: int, k: int, distance: Callable, interpolate: Callable,
+                      extra: tuple[int, ...] = (), counter: list | None = None,
+                      skip_same_component: bool = True) -> None:
+    """ConnectSample with unchecked edges: join the K nearest nodes (in other components of the
+    unchecked roadmap, unless skip_same_component is False) whose interpolation succeeds."""
+    if len(roadmap.nodes) < 2:
+        return
+    keys = np.stack(roadmap.keys)
+    d = distance(keys, roadmap.keys[index])
+    d[index] = np.inf
+    order = np.argsort(d, kind="stable")[:k]
+    candidates = list(dict.fromkeys([int(i) for i in order if np.isfinite(d[i])] + list(extra)))
+    for j in candidates:
+        if j == index or (skip_same_component and roadmap.components.same(index, j)):
+            continue
+        if (min(j, index), max(j, index)) in roadmap.edges:
+            continue
+        if counter is not None:
+            counter[0] += 1
+        edge = interpolate(roadmap.nodes[j], roadmap.nodes[index])
+        if edge is not None:
+            roadmap.add_edge(j, index, edge)
+
+
+def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate, should_stop,
+                   k_neighbors=10, endpoint_probability=0.1, rng: np.random.Generator,
+                   edge_priority: Callable = longest_first, validate_many: Callable | None = None,
+                   skip_same_component: bool = True, goal_neighbors: int | None = None) -> PrmOutcome:
+    """Algorithm 4 with lazy edges: grow the unchecked roadmap until start and goal share a
+    component, then search it with A* and certify the candidate path (LazyEdges.check_path);
+    a refuted edge is removed (splitting the component) and the search repeats; when start and
+    goal fall apart, sampling goes on. goal_neighbors: K for the goal's own connection (None:
+    k_neighbors); more makes the goal's region, usually the cluttered one, better connected."""
+    rm = Roadmap()
+    s = rm.add_node(start, key(start))
+    g = rm.add_node(goal, key(goal))
+    created = [0]
+    lazy = LazyEdges(rm, validate, should_stop, edge_priority, validate_many)
+    gk = k_neighbors if goal_neighbors is None else goal_neighbors
+    heuristic = lambda n: float(distance(rm.keys[n][None], rm.keys[g])[0])
+    iterations = searches = 0
+
+    def outcome(success, path):
+        return PrmOutcome(success, rm, path, iterations, lazy.checked, created[0], lazy.checked, lazy.refuted,
+                          searches, lazy.certified)
+
+    while True:
+        while rm.components.same(s, g):
+            path = astar(rm.adjacency, s, g, heuristic)
+            searches += 1
+            if path is None:  # cannot happen while the components agree; be safe
+                rm.rebuild_components()
+                break
+            verdict = lazy.check_path(path)
+            if verdict is None:
+                return outcome(False, None)
+            if verdict:
+                return outcome(True, path)
+            rm.rebuild_components()
+        if should_stop():
+            return outcome(False, None)
+        iterations += 1
+        for node in sample():
+            i = rm.add_node(node, key(node))
+            extra = tuple(e for e in (s, g) if rng.random() < endpoint_probability)
+            connect_node_lazy(rm, i, k_neighbors, distance, interpolate, extra, created, skip_same_component)
+            if gk > k_neighbors and not rm.components.same(i, g) and among_nearest(rm, g, i, gk, distance):
+                created[0] += 1
+                edge = interpolate(rm.nodes[g], rm.nodes[i])
+                if edge is not None:
+                    rm.add_edge(g, i, edge)
+            if rm.components.same(s, g):
+                break
 
 
 def smooth_path(roadmap: Roadmap, path: list[int], distance: Callable, connect: Callable,
@@ -123,3 +299,48 @@ def smooth_path(roadmap: Roadmap, path: list[int], distance: Callable, connect: 
     new = astar(adjacency, path[0], goal,
                 lambda n: float(distance(roadmap.keys[n][None], roadmap.keys[goal])[0]))
     return (new if new is not None else path), added
+
+
+def smooth_path_lazy(roadmap: Roadmap, path: list[int], distance: Callable, interpolate: Callable,
+                     lazy: "LazyEdges", should_stop: Callable[[], bool] = lambda: False) -> tuple[list[int], int, int]:
+    """The paper's smoothing with lazy edges: interpolate every pair of path nodes but the
+    start (no check), A* on that graph, certify the result's unchecked edges (refuted ones are
+    dropped and A* runs again; the original path is certified, so this ends). Returns the path,
+    the shortcut edges added and the edges checked."""
+    if len(path) <= 3:
+        return path, 0, 0
+    before = lazy.checked
+    adjacency = {n: {} for n in path}
+    for a, b in zip(path, path[1:]):
+        adjacency[a][b] = adjacency[b][a] = roadmap.edge(a, b).cost
+    added = 0
+    rest = path[1:]
+    for i in range(len(rest)):
+        for j in range(len(rest) - 1, i + 1, -1):
+            if should_stop():
+                break
+            a, b = rest[i], rest[j]
+            if b in adjacency[a]:
+                continue
+            key_ab = (a, b) if a < b else (b, a)
+            edge = roadmap.edges.get(key_ab) or interpolate(roadmap.nodes[a], roadmap.nodes[b])
+            if edge is not None:
+                if key_ab not in roadmap.edges:
+                    roadmap.add_edge(a, b, edge)
+                adjacency[a][b] = adjacency[b][a] = edge.cost
+                added += 1
+    goal = path[-1]
+    heuristic = lambda n: float(distance(roadmap.keys[n][None], roadmap.keys[goal])[0])
+    while True:
+        new = astar(adjacency, path[0], goal, heuristic)
+        if new is None:
+            return path, added, lazy.checked - before
+        verdict = lazy.check_path(new)
+        if verdict is None:  # out of time: the certified original path
+            return path, added, lazy.checked - before
+        if verdict:
+            return new, added, lazy.checked - before
+        for a in list(adjacency):  # drop the refuted edge(s) from the smoothing graph too
+            for b in list(adjacency[a]):
+                if (min(a, b), max(a, b)) not in roadmap.edges:
+                    del adjacency[a][b]

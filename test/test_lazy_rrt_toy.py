@@ -1,0 +1,192 @@
+"""Lazy PRM and RRT-Connect on a 2-D toy (no hands): the same injected-callable style as
+test_prm_toy.py. Every path found is checked against the obstacle independently."""
+import numpy as np
+import pytest
+
+from hand_arm_planning.planning.prm import (Roadmap, LazyEdges, build_lazy_prm, build_prm, longest_first,
+                                            smooth_path_lazy)
+from hand_arm_planning.planning.rrt_connect import rrt_connect
+
+
+class Seg:
+    def __init__(self, a, b):
+        self.a, self.b = np.asarray(a, float), np.asarray(b, float)
+        self.cost = float(np.linalg.norm(self.b - self.a))
+        self.status = "unchecked"
+
+
+def free(p):
+    """Unit square with a wall at x = 0.5 that has a gap at y in [0.8, 0.9]."""
+    return 0.0 <= p[0] <= 1.0 and 0.0 <= p[1] <= 1.0 and not (0.45 < p[0] < 0.55 and not (0.8 < p[1] < 0.9))
+
+
+def seg_free(a, b):
+    n = int(np.ceil(np.linalg.norm(b - a) / 0.005)) + 1
+    return all(free(a + t * (b - a)) for t in np.linspace(0, 1, n))
+
+
+class Toy:
+    def __init__(self, seed):
+        self.rng = np.random.default_rng(seed)
+        self.validations = 0
+        self.connects = 0
+
+    def sample(self):
+        p = self.rng.uniform(0, 1, 2)
+        return [p] if free(p) else []
+
+    def interpolate(self, a, b):
+        return Seg(a, b)
+
+    def validate(self, e):
+        self.validations += 1
+        e.status = "valid" if seg_free(e.a, e.b) else "invalid"
+        return e.status == "valid"
+
+    def connect(self, a, b):
+        self.connects += 1
+        return Seg(a, b) if seg_free(a, b) else None
+
+
+dist = lambda keys, k: np.linalg.norm(keys - k, axis=1)
+START, GOAL = np.array([0.1, 0.1]), np.array([0.9, 0.1])
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_lazy_prm_finds_a_valid_path_through_the_gap(seed):
+    toy = Toy(seed)
+    out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist,
+                         interpolate=toy.interpolate, validate=toy.validate, should_stop=lambda: False,
+                         k_neighbors=8, rng=toy.rng)
+    assert out.success
+    nodes = [out.roadmap.nodes[i] for i in out.path]
+    assert np.array_equal(nodes[0], START) and np.array_equal(nodes[-1], GOAL)
+    for a, b in zip(nodes, nodes[1:]):
+        assert seg_free(a, b)  # independently: every path edge is free
+    for a, b in zip(out.path, out.path[1:]):
+        assert (min(a, b), max(a, b)) in out.certified
+    assert any(n[1] > 0.75 for n in nodes)  # through the gap
+    assert out.edges_checked == toy.validations and out.refuted >= 1  # the wall refutes straight paths
+    # Every checked edge was either certified or refuted; the rest of the roadmap never was.
+    assert out.edges_checked == len(out.certified) + out.refuted
+    assert out.edges_checked < out.edges_created
+
+
+def test_lazy_checks_fewer_edges_than_eager():
+    lazy_checks, eager_checks = [], []
+    for seed in range(5):
+        toy = Toy(seed)
+        out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist,
+                             interpolate=toy.interpolate, validate=toy.validate, should_stop=lambda: False,
+                             k_neighbors=8, rng=toy.rng)
+        assert out.success
+        lazy_checks.append(toy.validations)
+        toy = Toy(seed)
+        out = build_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist, connect=toy.connect,
+                        should_stop=lambda: False, k_neighbors=8, rng=toy.rng)
+        assert out.success
+        eager_checks.append(toy.connects)
+    assert np.median(lazy_checks) < np.median(eager_checks), (lazy_checks, eager_checks)
+
+
+def test_check_path_goes_longest_first_and_stops_at_the_first_refutation():
+    rm = Roadmap()
+    pts = [np.array(p) for p in ([0.1, 0.5], [0.3, 0.5], [0.7, 0.5], [0.75, 0.5])]
+    for p in pts:
+        rm.add_node(p, p)
+    for i in range(3):
+        rm.add_edge(i, i + 1, Seg(pts[i], pts[i + 1]))
+    seen = []
+
+    def validate(e):
+        seen.append(round(e.cost, 3))
+        return seg_free(e.a, e.b)
+
+    lazy = LazyEdges(rm, validate, lambda: False, longest_first)
+    assert lazy.check_path([0, 1, 2, 3]) is False
+    assert seen == [0.4]  # the longest edge, through the wall: refuted first, nothing else checked
+    assert (1, 2) not in rm.edges and (0, 1) in rm.edges
+    rm.rebuild_components()
+    assert not rm.components.same(0, 3) and rm.components.same(0, 1)
+    assert lazy.check_path([0, 1]) is True and (0, 1) in lazy.certified
+    assert lazy.check_path([0, 1]) is True and seen == [0.4, 0.2]  # certified edges are not checked again
+
+
+def test_lazy_prm_stops_when_told():
+    toy = Toy(1)
+    calls = []
+    out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=lambda: [], distance=dist,
+                         interpolate=toy.interpolate, validate=toy.validate,
+                         should_stop=lambda: calls.append(1) or len(calls) > 5, rng=toy.rng)
+    assert not out.success and out.path is None
+
+
+def test_lazy_smoothing_keeps_a_valid_shorter_path():
+    shorter = 0
+    for seed in range(5):
+        toy = Toy(seed)
+        out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist,
+                             interpolate=toy.interpolate, validate=toy.validate, should_stop=lambda: False,
+                             k_neighbors=8, rng=toy.rng)
+        lazy = LazyEdges(out.roadmap, toy.validate, lambda: False)
+        lazy.certified = set(out.certified)
+        length = lambda p: sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
+        smoothed, added, checked = smooth_path_lazy(out.roadmap, out.path, dist, toy.interpolate, lazy)
+        assert smoothed[0] == out.path[0] and smoothed[-1] == out.path[-1] and smoothed[1] == out.path[1]
+        assert length(smoothed) <= length(out.path) + 1e-12
+        for a, b in zip(smoothed, smoothed[1:]):
+            assert seg_free(out.roadmap.nodes[a], out.roadmap.nodes[b])
+        shorter += length(smoothed) < length(out.path) - 1e-9
+    assert shorter >= 1
+
+
+def test_goal_neighbors_connects_the_goal_more():
+    toy = Toy(3)
+    out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist,
+                         interpolate=toy.interpolate, validate=toy.validate, should_stop=lambda: False,
+                         k_neighbors=3, rng=toy.rng, goal_neighbors=30)
+    assert out.success
+    toy = Toy(3)
+    out = build_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist, connect=toy.connect,
+                    should_stop=lambda: False, k_neighbors=3, rng=toy.rng, goal_neighbors=30)
+    assert out.success
+
+
+# ----------------------------------------------------------------------------- RRT-Connect
+def rrt_toy(seed, step=0.05):
+    rng = np.random.default_rng(seed)
+    toy = Toy(seed)
+
+    def steer(a, target):
+        d = np.linalg.norm(target - a)
+        return target.copy() if d <= step else a + (target - a) * (step / d)
+
+    return toy, dict(key=lambda n: n, distance=dist, sample=lambda: rng.uniform(0, 1, 2), steer=steer,
+                     valid=free, interpolate=toy.interpolate, validate=toy.validate)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_rrt_connect_finds_a_valid_path_through_the_gap(seed):
+    toy, kw = rrt_toy(seed)
+    out = rrt_connect(START, GOAL, should_stop=lambda: False, max_iterations=20000, **kw)
+    assert out.success
+    assert np.array_equal(out.nodes[0], START) and np.array_equal(out.nodes[-1], GOAL)
+    assert len(out.edges) == len(out.nodes) - 1
+    for (a, b), e, rev in zip(zip(out.nodes, out.nodes[1:]), out.edges, out.reversed_edges):
+        assert seg_free(a, b)
+        # Each edge joins exactly these two nodes, built in the direction it says.
+        ea, eb = (e.b, e.a) if rev else (e.a, e.b)
+        assert np.allclose(ea, a) and np.allclose(eb, b)
+        assert np.linalg.norm(b - a) <= 0.05 + 1e-12
+    assert any(n[1] > 0.75 for n in out.nodes)
+    assert out.edges_checked == toy.validations
+
+
+def test_rrt_connect_reports_failure_when_there_is_no_way():
+    toy, kw = rrt_toy(0)
+    blocked = lambda p: free(p) and not (0.45 < p[0] < 0.55)  # the gap closed
+    kw["valid"] = blocked
+    kw["validate"] = lambda e: all(blocked(e.a + t * (e.b - e.a)) for t in np.linspace(0, 1, 30))
+    out = rrt_connect(START, GOAL, should_stop=lambda: False, max_iterations=300, **kw)
+    assert not out.success and out.nodes is None and out.iterations == 300
+    assert out.tree_sizes[0] > 1 and out.tree_sizes[1] > 1
