@@ -17,7 +17,7 @@ import numpy as np
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
 from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.palm_sampling import PalmSampler
-from hand_arm_planning.planning.prm import build_prm, smooth_path
+from hand_arm_planning.method.search import PLANNERS, search, smooth
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import HandArmSystem, load_system
 
@@ -45,12 +45,18 @@ class PlannerConfig:
     pmd_file: str = "config/pmd_sah_paper.yaml"
     seed: int = 0
     target_point: tuple | None = None
+    planner: str = "prm"  # prm | rrt_connect (method/search.py)
+    lazy: bool = True  # prm: check only the candidate path's edges (false: the paper's eager PRM)
+    goal_neighbors: int = 0  # > k_neighbors: a new node among the goal's this many nearest tries the goal
+    rrt_range: float = 1.0  # rrt_connect: the longest step (weighted joint-space distance)
+    defer_interpolation: bool = False  # lazy prm: interpolate an edge only when a candidate path needs it
+    same_branch_neighbors: bool = True  # prm: neighbours only among nodes on the same arm IK branch
 
     _RANGES = {"cloudsize": (1, 1000), "k_neighbors": (1, 1000), "max_time": (0.0, 3600.0),
                "resolution": (1e-4, 0.5), "max_joint_step": (1e-3, np.pi),
                "goal_sample_fraction": (0.0, 1.0), "endpoint_probability": (0.0, 1.0),
                "min_target_distance": (0.0, 1.0), "hand_weight": (0.0, 100.0),
-               "subspace_tolerance": (0.0, 1.0)}
+               "subspace_tolerance": (0.0, 1.0), "goal_neighbors": (0, 1000), "rrt_range": (1e-3, 100.0)}
 
     def updated(self, **overrides) -> "PlannerConfig":
         """A copy with overrides applied and every value checked; ValueError names the key."""
@@ -60,7 +66,7 @@ class PlannerConfig:
             raise ValueError(f"unknown planner parameter(s) {sorted(unknown)}; known: {sorted(known)}")
         values = {k: getattr(self, k) for k in known}
         values.update(overrides)
-        for key in ("cloudsize", "k_neighbors", "seed"):
+        for key in ("cloudsize", "k_neighbors", "seed", "goal_neighbors"):
             v = values[key]
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 if isinstance(v, float) and v.is_integer():
@@ -87,7 +93,9 @@ class PlannerConfig:
             if len(pair) != 2 or not all(np.isfinite(pair)) or min(pair) < 0 or pair[0] <= 0:
                 raise ValueError(f"planner parameter {key} must be two numbers [base > 0, per_k >= 0], got {v!r}")
             values[key] = pair
-        for key in ("smoothing", "constrained", "use_pmd"):
+        if values["planner"] not in PLANNERS:
+            raise ValueError(f"planner parameter planner must be one of {list(PLANNERS)}, got {values['planner']!r}")
+        for key in ("smoothing", "constrained", "use_pmd", "lazy", "defer_interpolation", "same_branch_neighbors"):
             if not isinstance(values[key], (bool, np.bool_)):
                 raise ValueError(f"planner parameter {key} must be true or false, got {values[key]!r}")
         if values["target_point"] is not None:
@@ -328,16 +336,27 @@ class HandArmPlanner:
         def should_stop():
             return time.perf_counter() > deadline or (cancel is not None and cancel.is_set())
 
-        outcome = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=local.distance,
-                            connect=connect, should_stop=should_stop,
-                            k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability, rng=rng)
+        outcome = search(cfg, start_node, goal_node, sample=sample, local=local, connect=connect,
+                         distance=local.distance, should_stop=should_stop, rng=rng, node_type=Node,
+                         system=sys_, timers=timers)
         rm = outcome.roadmap
         roadmap_palms = sys_.palm_pose(np.stack([n.q for n in rm.nodes]))[:, :3, 3]
-        stats = {"nodes": len(rm.nodes), "edges": len(rm.edges), "iterations": outcome.iterations,
-                 "palm_samples": samples["palm"], "local_plans": local.local_plans}
+        stats = {"nodes": getattr(outcome, "tree_nodes", len(rm.nodes)), "edges": len(rm.edges),
+                 "iterations": outcome.iterations, "palm_samples": samples["palm"], "local_plans": local.local_plans,
+                 "planner": cfg.planner, "lazy": cfg.lazy}
+
+        def edge_counts():
+            split = getattr(outcome, "split", None)
+            if split is None:  # eager: every connect call interpolates and checks
+                return {"edges_created": local.local_plans, "edges_checked": local.local_plans}
+            return {"edges_created": split.interpolations, "edges_checked": split.validations,
+                    "interpolation_time": timers.get("interpolate", 0.0),
+                    "validation_time": timers.get("validate", 0.0)}
+
         if not outcome.success:
+            stats.update(edge_counts())
             stats.update(collision_checks=local.collision_checks, sampling_time=timers["sampling"],
-                         local_planning_time=timers["local"], total_time=time.perf_counter() - t0)
+                         local_planning_time=timers["local"] + timers.get("interpolate", 0.0) + timers.get("validate", 0.0), total_time=time.perf_counter() - t0)
             if cancel is not None and cancel.is_set():
                 reason, message = "cancelled", f"cancelled after {stats['total_time']:.2f} s"
             else:
@@ -353,7 +372,7 @@ class HandArmPlanner:
         first_path_time = time.perf_counter() - t0
         if cfg.smoothing:
             # Smoothing only shortens a path already found: it stops at max_time or cancel too.
-            path, added = smooth_path(rm, path, local.distance, connect, should_stop)
+            path, added, _ = smooth(cfg, outcome, local.distance, connect, should_stop)
         # Assemble the densified path.
         dense, index, edge_c = [rm.nodes[path[0]].q[None]], [0], []
         for a, b in zip(path, path[1:]):
@@ -365,9 +384,10 @@ class HandArmPlanner:
         dense = np.concatenate(dense)
         waypoints = np.stack([rm.nodes[i].q for i in path])
         palm_xyz = sys_.palm_pose(dense)[:, :3, 3]
+        stats.update(edge_counts())
         stats.update(
             collision_checks=local.collision_checks, local_plans=local.local_plans,
-            sampling_time=timers["sampling"], local_planning_time=timers["local"],
+            sampling_time=timers["sampling"], local_planning_time=timers["local"] + timers.get("interpolate", 0.0) + timers.get("validate", 0.0),
             total_time=time.perf_counter() - t0, first_path_time=first_path_time,
             path_nodes_before_smoothing=raw_nodes,
             path_nodes=len(path), smoothing_edges_added=added,

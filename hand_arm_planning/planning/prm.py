@@ -83,14 +83,31 @@ class PrmOutcome:
     certified: set = field(default_factory=set)  # lazy: (i, j) edges known valid
 
 
+def _neighbour_distances(roadmap: Roadmap, index: int, distance: Callable, label: Callable | None):
+    """Distances from node `index` to every node; inf for itself and, with `label`, for nodes
+    whose label differs from its own (a label of None is compatible with every node)."""
+    d = distance(np.stack(roadmap.keys), roadmap.keys[index])
+    d[index] = np.inf
+    if label is not None:
+        own = label(roadmap.nodes[index])
+        if own is not None:
+            for j, n in enumerate(roadmap.nodes):
+                other = label(n)
+                if other is not None and other != own:
+                    d[j] = np.inf
+    return d
+
+
 def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, connect: Callable,
-                 extra: tuple[int, ...] = (), counter: list | None = None) -> None:
-    """ConnectSample (Algorithm 3): try the K nearest nodes in other components."""
+                 extra: tuple[int, ...] = (), counter: list | None = None, label: Callable | None = None) -> None:
+    """ConnectSample (Algorithm 3): try the K nearest nodes in other components.
+
+    label: optional node -> hashable (or None): only nodes with the same label (or None) are
+    neighbours; for a local planner that cannot join nodes of different labels (e.g. IK
+    branches), this skips attempts that would fail anyway."""
     if len(roadmap.nodes) < 2:
         return
-    keys = np.stack(roadmap.keys)
-    d = distance(keys, roadmap.keys[index])
-    d[index] = np.inf
+    d = _neighbour_distances(roadmap, index, distance, label)
     order = np.argsort(d, kind="stable")[:k]
     candidates = list(dict.fromkeys([int(i) for i in order if np.isfinite(d[i])] + list(extra)))
     for j in candidates:
@@ -104,14 +121,15 @@ def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, conne
 
 
 def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_neighbors=10,
-              endpoint_probability=0.1, rng: np.random.Generator, goal_neighbors: int | None = None) -> PrmOutcome:
+              endpoint_probability=0.1, rng: np.random.Generator, goal_neighbors: int | None = None,
+              label: Callable | None = None) -> PrmOutcome:
     """Algorithm 4: grow the roadmap until start and goal share a component. goal_neighbors:
     a new node among the goal's goal_neighbors nearest (> k_neighbors) also tries the goal."""
     rm = Roadmap()
     s = rm.add_node(start, key(start))
     g = rm.add_node(goal, key(goal))
     counter = [0]
-    connect_node(rm, g, k_neighbors, distance, connect, counter=counter)
+    connect_node(rm, g, k_neighbors, distance, connect, counter=counter, label=label)
     iterations = 0
     while not rm.components.same(s, g):
         if should_stop():
@@ -121,9 +139,9 @@ def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_nei
             i = rm.add_node(node, key(node))
             # With a small probability the start and goal are tried as neighbours too.
             extra = tuple(e for e in (s, g) if rng.random() < endpoint_probability)
-            connect_node(rm, i, k_neighbors, distance, connect, extra, counter)
+            connect_node(rm, i, k_neighbors, distance, connect, extra, counter, label)
             if (goal_neighbors is not None and goal_neighbors > k_neighbors and not rm.components.same(i, g)
-                    and among_nearest(rm, g, i, goal_neighbors, distance)):
+                    and compatible(label, rm.nodes[g], rm.nodes[i]) and among_nearest(rm, g, i, goal_neighbors, distance)):
                 counter[0] += 1
                 edge = connect(rm.nodes[g], rm.nodes[i])
                 if edge is not None:
@@ -132,6 +150,13 @@ def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_nei
                 break
     path = astar(rm.adjacency, s, g, lambda n: float(distance(rm.keys[n][None], rm.keys[g])[0]))
     return PrmOutcome(path is not None, rm, path, iterations, counter[0], counter[0], counter[0])
+
+
+def compatible(label: Callable | None, a, b) -> bool:
+    if label is None:
+        return True
+    la, lb = label(a), label(b)
+    return la is None or lb is None or la == lb
 
 
 def among_nearest(roadmap: Roadmap, center: int, index: int, k: int, distance: Callable) -> bool:
@@ -149,12 +174,28 @@ def longest_first(edge) -> float:
     return -float(edge.cost)
 
 
+class Pending:
+    """A roadmap edge not interpolated yet (deferred interpolation): its cost is the distance
+    between its nodes' keys until `LazyEdges` interpolates it."""
+
+    __slots__ = ("cost",)
+
+    def __init__(self, cost: float):
+        self.cost = float(cost)
+
+
 class LazyEdges:
-    """The lazy evaluation state over a roadmap: which edges are certified, checking a path."""
+    """The lazy evaluation state over a roadmap: which edges are certified, checking a path.
+
+    interpolate: needed for Pending edges (deferred interpolation): they are interpolated when
+    a candidate path first needs them; a failed interpolation refutes the edge."""
 
     def __init__(self, roadmap: Roadmap, validate: Callable, should_stop: Callable,
-                 edge_priority: Callable = longest_first, validate_many: Callable | None = None):
+                 edge_priority: Callable = longest_first, validate_many: Callable | None = None,
+                 interpolate: Callable | None = None):
         self.rm = roadmap
+        self.interpolate = interpolate
+        self.interpolated = 0
         self.validate = validate
         self.validate_many = validate_many
         self.should_stop = should_stop
@@ -169,6 +210,21 @@ class LazyEdges:
         pending = [(a, b) if a < b else (b, a) for a, b in zip(path, path[1:])]
         pending = [e for e in pending if e not in self.certified]
         pending.sort(key=lambda e: self.edge_priority(self.rm.edges[e]))
+        if any(isinstance(self.rm.edges[e], Pending) for e in pending):
+            kept = []
+            for e in pending:
+                if isinstance(self.rm.edges[e], Pending):
+                    if self.should_stop():
+                        return None
+                    self.interpolated += 1
+                    real = self.interpolate(self.rm.nodes[e[0]], self.rm.nodes[e[1]])
+                    if real is None:
+                        self.rm.remove_edge(*e)
+                        self.refuted += 1
+                        return False
+                    self.rm.add_edge(e[0], e[1], real)  # replaces the estimate, real cost
+                kept.append(e)
+            pending = kept
         if self.validate_many is not None and pending:
             # One batched call for the whole path (no early stop between edges).
             if self.should_stop():
@@ -197,22 +253,24 @@ class LazyEdges:
         return True
 
 
-def connect_node_lazy(roadmap: Roadmap, index: int, k: int, distance: Callable, interpolate: Callable,
+def connect_node_lazy(roadmap: Roadmap, index: int, k: int, distance: Callable, interpolate: Callable | None,
                       extra: tuple[int, ...] = (), counter: list | None = None,
-                      skip_same_component: bool = True) -> None:
+                      skip_same_component: bool = True, label: Callable | None = None) -> None:
     """ConnectSample with unchecked edges: join the K nearest nodes (in other components of the
-    unchecked roadmap, unless skip_same_component is False) whose interpolation succeeds."""
+    unchecked roadmap, unless skip_same_component is False) whose interpolation succeeds
+    (label: as in connect_node)."""
     if len(roadmap.nodes) < 2:
         return
-    keys = np.stack(roadmap.keys)
-    d = distance(keys, roadmap.keys[index])
-    d[index] = np.inf
+    d = _neighbour_distances(roadmap, index, distance, label)
     order = np.argsort(d, kind="stable")[:k]
     candidates = list(dict.fromkeys([int(i) for i in order if np.isfinite(d[i])] + list(extra)))
     for j in candidates:
         if j == index or (skip_same_component and roadmap.components.same(index, j)):
             continue
         if (min(j, index), max(j, index)) in roadmap.edges:
+            continue
+        if interpolate is None:  # deferred: an estimate now, interpolated when a path needs it
+            roadmap.add_edge(j, index, Pending(d[j]))
             continue
         if counter is not None:
             counter[0] += 1
@@ -224,24 +282,29 @@ def connect_node_lazy(roadmap: Roadmap, index: int, k: int, distance: Callable, 
 def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate, should_stop,
                    k_neighbors=10, endpoint_probability=0.1, rng: np.random.Generator,
                    edge_priority: Callable = longest_first, validate_many: Callable | None = None,
-                   skip_same_component: bool = True, goal_neighbors: int | None = None) -> PrmOutcome:
+                   skip_same_component: bool = True, goal_neighbors: int | None = None,
+                   defer_interpolation: bool = False, label: Callable | None = None) -> PrmOutcome:
     """Algorithm 4 with lazy edges: grow the unchecked roadmap until start and goal share a
     component, then search it with A* and certify the candidate path (LazyEdges.check_path);
     a refuted edge is removed (splitting the component) and the search repeats; when start and
     goal fall apart, sampling goes on. goal_neighbors: K for the goal's own connection (None:
-    k_neighbors); more makes the goal's region, usually the cluttered one, better connected."""
+    k_neighbors); more makes the goal's region, usually the cluttered one, better connected.
+    defer_interpolation: join neighbours with Pending edges (cost: the key distance) and
+    interpolate only the edges a candidate path needs."""
     rm = Roadmap()
     s = rm.add_node(start, key(start))
     g = rm.add_node(goal, key(goal))
     created = [0]
-    lazy = LazyEdges(rm, validate, should_stop, edge_priority, validate_many)
+    lazy = LazyEdges(rm, validate, should_stop, edge_priority, validate_many, interpolate)
+    join = None if defer_interpolation else interpolate
     gk = k_neighbors if goal_neighbors is None else goal_neighbors
     heuristic = lambda n: float(distance(rm.keys[n][None], rm.keys[g])[0])
     iterations = searches = 0
+    connect_node_lazy(rm, g, k_neighbors, distance, join, (), created, skip_same_component, label)
 
     def outcome(success, path):
-        return PrmOutcome(success, rm, path, iterations, lazy.checked, created[0], lazy.checked, lazy.refuted,
-                          searches, lazy.certified)
+        return PrmOutcome(success, rm, path, iterations, lazy.checked, created[0] + lazy.interpolated, lazy.checked,
+                          lazy.refuted, searches, lazy.certified)
 
     while True:
         while rm.components.same(s, g):
@@ -262,10 +325,14 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
         for node in sample():
             i = rm.add_node(node, key(node))
             extra = tuple(e for e in (s, g) if rng.random() < endpoint_probability)
-            connect_node_lazy(rm, i, k_neighbors, distance, interpolate, extra, created, skip_same_component)
-            if gk > k_neighbors and not rm.components.same(i, g) and among_nearest(rm, g, i, gk, distance):
-                created[0] += 1
-                edge = interpolate(rm.nodes[g], rm.nodes[i])
+            connect_node_lazy(rm, i, k_neighbors, distance, join, extra, created, skip_same_component, label)
+            if (gk > k_neighbors and not rm.components.same(i, g) and compatible(label, rm.nodes[g], rm.nodes[i])
+                    and among_nearest(rm, g, i, gk, distance)):
+                if join is None:
+                    edge = Pending(distance(rm.keys[g][None], rm.keys[i])[0])
+                else:
+                    created[0] += 1
+                    edge = interpolate(rm.nodes[g], rm.nodes[i])
                 if edge is not None:
                     rm.add_edge(g, i, edge)
             if rm.components.same(s, g):
@@ -302,9 +369,11 @@ def smooth_path(roadmap: Roadmap, path: list[int], distance: Callable, connect: 
 
 
 def smooth_path_lazy(roadmap: Roadmap, path: list[int], distance: Callable, interpolate: Callable,
-                     lazy: "LazyEdges", should_stop: Callable[[], bool] = lambda: False) -> tuple[list[int], int, int]:
+                     lazy: "LazyEdges", should_stop: Callable[[], bool] = lambda: False,
+                     defer_interpolation: bool = False) -> tuple[list[int], int, int]:
     """The paper's smoothing with lazy edges: interpolate every pair of path nodes but the
-    start (no check), A* on that graph, certify the result's unchecked edges (refuted ones are
+    start (no check; with defer_interpolation not even interpolated), A* on that graph, certify
+    the result's unchecked edges (refuted ones are
     dropped and A* runs again; the original path is certified, so this ends). Returns the path,
     the shortcut edges added and the edges checked."""
     if len(path) <= 3:
@@ -323,7 +392,10 @@ def smooth_path_lazy(roadmap: Roadmap, path: list[int], distance: Callable, inte
             if b in adjacency[a]:
                 continue
             key_ab = (a, b) if a < b else (b, a)
-            edge = roadmap.edges.get(key_ab) or interpolate(roadmap.nodes[a], roadmap.nodes[b])
+            edge = roadmap.edges.get(key_ab)
+            if edge is None:
+                edge = (Pending(distance(roadmap.keys[a][None], roadmap.keys[b])[0]) if defer_interpolation
+                        else interpolate(roadmap.nodes[a], roadmap.nodes[b]))
             if edge is not None:
                 if key_ab not in roadmap.edges:
                     roadmap.add_edge(a, b, edge)

@@ -1,0 +1,273 @@
+"""The roadmap search of the hand-arm planner: the paper's eager PRM, the lazy PRM, or
+RRT-Connect on the same chart, all over the same samplers and local planner.
+
+The planner builds the pieces (start and goal nodes, the sampler, the local planner, the stop
+condition) and calls `search`; it gets back a roadmap, the path's node indices and counts,
+whichever algorithm ran, so the result (PlanResult) is assembled the same way for all.
+
+- planner 'prm', lazy false: Algorithms 3-4 as in the paper (every neighbour checked when a
+  node is added); Table II uses this;
+- planner 'prm', lazy true: planning/prm.py's build_lazy_prm: neighbours interpolated only,
+  A*, the candidate path's edges checked longest first;
+- planner 'rrt_connect': planning/rrt_connect.py on the chart (x, y, z, alpha) + fingers: a
+  tree from the start and one from the goal; every step moves the palm linearly in
+  (x, y, z, alpha) and the fingers linearly towards a sample, the arm following by IK on the
+  branch of the node it grows from (the constrained local planner); edges from the start are
+  in joint space, as in the PRM. The paper names RRTs as future work.
+Smoothing (the paper's) follows in every case: eager with `connect`, lazy with interpolation
+and certification of the shortened path only.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hand_arm_planning.method.local_planner import Edge, bisection_order
+from hand_arm_planning.planning.prm import (LazyEdges, Roadmap, build_lazy_prm, build_prm, smooth_path,
+                                            smooth_path_lazy)
+from hand_arm_planning.planning.rrt_connect import rrt_connect
+from hand_arm_planning.robot.ik import tx90_ik_branches
+
+PLANNERS = ("prm", "rrt_connect")
+
+
+class SplitLocalPlanner:
+    """interpolate / validate / connect over the hand-arm local planner.
+
+    Uses the local planner's own `interpolate` and `validate` when it has them (the certified
+    split of CONTRACTS API 5); otherwise the same steps as HandArmLocalPlanner.connect, split
+    in two: `interpolate` densifies (IK branch, jumps, the step bound), `validate` checks the
+    joint limits and collisions coarse to fine, caching the verdict on the edge."""
+
+    def __init__(self, local, timers: dict | None = None):
+        self.local = local
+        self.native = callable(getattr(local, "interpolate", None)) and callable(getattr(local, "validate", None))
+        self.timers = timers if timers is not None else {}
+        self.timers.setdefault("interpolate", 0.0)
+        self.timers.setdefault("validate", 0.0)
+        self.interpolations = 0  # interpolate calls (edges created or tried)
+        self.validations = 0  # edges collision-checked (unchecked ones passed to validate)
+
+    def interpolate(self, a, b):
+        import time
+
+        t = time.perf_counter()
+        self.interpolations += 1
+        try:
+            if self.native:
+                return self.local.interpolate(a, b)
+            return self._interpolate(a, b)
+        finally:
+            self.timers["interpolate"] += time.perf_counter() - t
+
+    def validate(self, edge) -> bool:
+        import time
+
+        t = time.perf_counter()
+        if getattr(edge, "status", "unchecked") == "unchecked":
+            self.validations += 1
+        try:
+            if self.native:
+                return bool(self.local.validate(edge))
+            return self._validate(edge)
+        finally:
+            self.timers["validate"] += time.perf_counter() - t
+
+    def validate_many(self, edges) -> list:
+        if self.native and callable(getattr(self.local, "validate_many", None)):
+            self.validations += sum(getattr(e, "status", "unchecked") == "unchecked" for e in edges)
+            return list(self.local.validate_many(edges))
+        return [self.validate(e) for e in edges]
+
+    # ------------------------------------------------ the fallback split (today's connect)
+    def _interpolate(self, a, b):
+        lp = self.local
+        lp.local_plans += 1
+        constrained = lp.constraint is not None and a.palm is not None and b.palm is not None
+        ends = lp.checker.geometry_poses(np.stack([a.q, b.q]))
+        n = max(2, int(np.ceil(1.5 * lp.max_displacement(ends) / lp.resolution)))
+        while True:
+            if n > lp.max_points:
+                return None
+            q = lp._points(a, b, constrained, n)
+            if q is None:
+                return None
+            disp = lp.max_displacement(lp.checker.geometry_poses(q))
+            if disp <= lp.resolution:
+                break
+            n = int(np.ceil(n * disp / lp.resolution * 1.1)) + 1
+        edge = Edge(q, lp.path_cost(q), constrained)
+        edge.status = "unchecked"
+        return edge
+
+    def _validate(self, edge) -> bool:
+        status = getattr(edge, "status", "unchecked")
+        if status != "unchecked":
+            return status == "valid"
+        lp = self.local
+        inner = edge.points[1:-1]
+        ok = True
+        if len(inner):
+            if not np.all(lp.system.model.within_limits(inner)):
+                ok = False
+            else:
+                order = bisection_order(len(inner))
+                coarse = max(1, len(order) // 8)
+                for chunk in (order[:coarse], order[coarse:]):
+                    if len(chunk) == 0:
+                        continue
+                    lp.collision_checks += len(chunk)
+                    if np.any(lp.checker.in_collision(inner[chunk])):
+                        ok = False
+                        break
+        edge.status = "valid" if ok else "invalid"
+        return ok
+
+    def connect(self, a, b):
+        e = self.interpolate(a, b)
+        return e if e is not None and self.validate(e) else None
+
+
+@dataclass
+class SearchOutcome:
+    success: bool
+    roadmap: Roadmap
+    path: list | None
+    iterations: int
+    stats: dict = field(default_factory=dict)
+
+
+def ik_branch_label(system, constrained: bool):
+    """node -> the index of the closed-form IK branch its arm is on (cached on the node), or
+    None for nodes off the constraint (the start: its edges are in joint space, any branch).
+    The constrained local planner follows one branch, so nodes on different branches never
+    connect: with this label the PRM does not try them."""
+    if not constrained:
+        return None
+
+    def label(node):
+        if node.palm is None:
+            return None
+        cached = getattr(node, "_ik_branch", None)
+        if cached is None:
+            flange = system.flange_poses(system.palm_pose(node.q)[None])
+            branches, reach = tx90_ik_branches(flange)
+            diff = np.abs(_wrap(branches[0] - node.q[system.arm_index])).max(axis=1)
+            diff[~reach[0]] = np.inf
+            cached = int(np.argmin(diff))
+            node._ik_branch = cached
+        return cached
+
+    return label
+
+
+def search(cfg, start_node, goal_node, *, sample, local, connect, distance, should_stop, rng, node_type,
+           system=None, timers=None) -> SearchOutcome:
+    """Run the configured algorithm (cfg.planner, cfg.lazy) up to a first path."""
+    planner = getattr(cfg, "planner", "prm")
+    lazy = bool(getattr(cfg, "lazy", False))
+    goal_k = getattr(cfg, "goal_neighbors", 0) or None
+    defer = bool(getattr(cfg, "defer_interpolation", False))
+    label = ik_branch_label(system or local.system, local.constraint is not None) \
+        if getattr(cfg, "same_branch_neighbors", False) else None
+    if planner == "prm" and not lazy:
+        out = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=distance,
+                        connect=connect, should_stop=should_stop, k_neighbors=cfg.k_neighbors,
+                        endpoint_probability=cfg.endpoint_probability, rng=rng, goal_neighbors=goal_k,
+                        label=label)
+        return SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
+                             {"edges_created": out.edges_created, "edges_checked": out.edges_checked})
+    split = SplitLocalPlanner(local, timers)
+    if planner == "prm":
+        out = build_lazy_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=distance,
+                             interpolate=split.interpolate, validate=split.validate, should_stop=should_stop,
+                             k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability,
+                             rng=rng, goal_neighbors=goal_k, defer_interpolation=defer, label=label)
+        res = SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
+                            {"edges_created": out.edges_created, "edges_checked": out.edges_checked,
+                             "edges_refuted": out.refuted, "searches": out.searches})
+        res.lazy = LazyEdges(out.roadmap, split.validate, should_stop, interpolate=split.interpolate)
+        res.defer = defer
+        res.lazy.certified = set(out.certified)
+        res.lazy.checked = out.edges_checked
+        res.split = split
+        return res
+    if planner == "rrt_connect":
+        return _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system)
+    raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+
+
+def _wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system):
+    sys_ = system or local.system
+    c = local.constraint
+    arm, hand = sys_.arm_index, sys_.hand_index
+    step = float(getattr(cfg, "rrt_range", 1.0))
+    pending = []
+
+    def draw():
+        if not pending:
+            pending.extend(sample())
+        return pending.pop() if pending else None
+
+    def steer(a, target):
+        d = float(distance(target.q[None], a.q)[0])
+        if d <= step or a.palm is None or target.palm is None or c is None:
+            return target  # edges to or from the start (joint space) are taken whole
+        t = step / d
+        palm = a.palm + t * np.concatenate([target.palm[:3] - a.palm[:3], [_wrap(target.palm[3] - a.palm[3])]])
+        if c.distance_to_target(palm[None, :3])[0] < c.min_distance:
+            return None
+        pose = c.palm_pose_on_constraint(palm[None, :3], palm[None, 3])
+        branches, reach = tx90_ik_branches(sys_.flange_poses(pose))
+        diff = np.abs(_wrap(branches[0] - a.q[arm])).max(axis=1)
+        diff[~reach[0]] = np.inf
+        bi = int(np.argmin(diff))
+        if not np.isfinite(diff[bi]):
+            return None
+        q = a.q.copy()
+        # The same turn of each joint as a's (unwrapped), then the fingers linearly.
+        q[arm] = a.q[arm] + _wrap(branches[0, bi] - a.q[arm])
+        q[hand] = a.q[hand] + t * (target.q[hand] - a.q[hand])
+        return node_type(q, palm, "sample")
+
+    def valid(node):
+        return node.kind != "sample" or bool(sys_.checker.valid(node.q[None])[0])
+
+    out = rrt_connect(start_node, goal_node, key=lambda n: n.q, distance=distance, sample=draw, steer=steer,
+                      valid=valid, interpolate=split.interpolate, validate=split.validate, should_stop=should_stop)
+    rm = Roadmap()
+    stats = {"edges_created": out.edges_created, "edges_checked": out.edges_checked,
+             "tree_nodes": int(sum(out.tree_sizes))}
+    if not out.success:
+        rm.add_node(start_node, start_node.q)
+        rm.add_node(goal_node, goal_node.q)
+        res = SearchOutcome(False, rm, None, out.iterations, stats)
+        res.tree_nodes = int(sum(out.tree_sizes))
+        return res
+    for n in out.nodes:
+        rm.add_node(n, n.q)
+    for i, e in enumerate(out.edges):
+        rm.add_edge(i, i + 1, e)
+    res = SearchOutcome(True, rm, list(range(len(out.nodes))), out.iterations, stats)
+    res.lazy = LazyEdges(rm, split.validate, should_stop, interpolate=split.interpolate)
+    res.defer = False
+    res.lazy.certified = {(i, i + 1) for i in range(len(out.edges))}
+    res.lazy.checked = out.edges_checked
+    res.split = split
+    res.tree_nodes = int(sum(out.tree_sizes))
+    return res
+
+
+def smooth(cfg, res: SearchOutcome, distance, connect, should_stop):
+    """The paper's smoothing of the first path: returns (path, shortcut edges added, edges checked)."""
+    lazy = getattr(res, "lazy", None)
+    if lazy is None:
+        path, added = smooth_path(res.roadmap, res.path, distance, connect, should_stop)
+        return path, added, None
+    return smooth_path_lazy(res.roadmap, res.path, distance, res.split.interpolate, lazy, should_stop,
+                            defer_interpolation=getattr(res, "defer", False))
