@@ -17,7 +17,7 @@ import numpy as np
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
 from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.palm_sampling import PalmSampler
-from hand_arm_planning.method.search import PLANNERS, search, smooth
+from hand_arm_planning.method.search import PLANNERS, arm_on_branch, ik_branch_label, search, smooth
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import HandArmSystem, load_system
 
@@ -51,12 +51,17 @@ class PlannerConfig:
     rrt_range: float = 1.0  # rrt_connect: the longest step (weighted joint-space distance)
     defer_interpolation: bool = False  # lazy prm: interpolate an edge only when a candidate path needs it
     same_branch_neighbors: bool = True  # prm: neighbours only among nodes on the same arm IK branch
+    lazy_cycles: bool = False  # lazy prm: join all K neighbours, also those already in the node's component
+    defer_smoothing: bool = True  # lazy: smoothing shortcuts interpolated only when the shortened path uses them
+    goal_branch_only: bool = False  # constrained samples take the goal's arm IK branch
+    goal_finger_blend: float = 0.0  # chance that a goal-region sample's fingers blend towards the goal's
 
     _RANGES = {"cloudsize": (1, 1000), "k_neighbors": (1, 1000), "max_time": (0.0, 3600.0),
                "resolution": (1e-4, 0.5), "max_joint_step": (1e-3, np.pi),
                "goal_sample_fraction": (0.0, 1.0), "endpoint_probability": (0.0, 1.0),
                "min_target_distance": (0.0, 1.0), "hand_weight": (0.0, 100.0),
-               "subspace_tolerance": (0.0, 1.0), "goal_neighbors": (0, 1000), "rrt_range": (1e-3, 100.0)}
+               "subspace_tolerance": (0.0, 1.0), "goal_neighbors": (0, 1000), "rrt_range": (1e-3, 100.0),
+               "goal_finger_blend": (0.0, 1.0)}
 
     def updated(self, **overrides) -> "PlannerConfig":
         """A copy with overrides applied and every value checked; ValueError names the key."""
@@ -95,7 +100,8 @@ class PlannerConfig:
             values[key] = pair
         if values["planner"] not in PLANNERS:
             raise ValueError(f"planner parameter planner must be one of {list(PLANNERS)}, got {values['planner']!r}")
-        for key in ("smoothing", "constrained", "use_pmd", "lazy", "defer_interpolation", "same_branch_neighbors"):
+        for key in ("smoothing", "constrained", "use_pmd", "lazy", "defer_interpolation", "same_branch_neighbors",
+                    "goal_branch_only", "defer_smoothing", "lazy_cycles"):
             if not isinstance(values[key], (bool, np.bool_)):
                 raise ValueError(f"planner parameter {key} must be true or false, got {values[key]!r}")
         if values["target_point"] is not None:
@@ -298,6 +304,8 @@ class HandArmPlanner:
         start_palm = constraint.coordinates(sys_.palm_pose(qs))
         goal_palm = constraint.coordinates(goal_palm_pose)
         timers = {"sampling": 0.0, "local": 0.0}
+        goal_branch = (ik_branch_label(sys_, True)(goal_node)
+                       if use_constraint and cfg.goal_branch_only else None)
         samples = {"palm": 0, "nodes": 0}
 
         def sample():
@@ -313,13 +321,28 @@ class HandArmPlanner:
                 ps = palms.sample(rng, ref[:3], ref[3], k, arm_ref)
                 if ps is None:
                     return []
+                if goal_branch is not None:
+                    # One IK branch for every constrained node (the goal's): the constrained local
+                    # planner cannot change branch, so nodes on others reach the goal only
+                    # through the start's joint-space edges.
+                    arm = arm_on_branch(sys_, ps.pose, arm_ref, goal_branch)
+                    if arm is None:
+                        return []
+                    ps.arm = arm
                 samples["palm"] += 1
                 hands = fingers.sample(rng, cfg.cloudsize)
+                categories = ("environment", "arm", "hand_arm")  # the samplers rejected hand self-collisions
+                if k == 0.0 and cfg.goal_finger_blend > 0 and rng.random() < cfg.goal_finger_blend:
+                    # Goal-region connectivity: fingers between the goal's preshape and the sampled
+                    # postures (on the PMD subspace when the goal is: it is affine), so samples
+                    # around the goal look like it and connect to it more often.
+                    u = rng.random((len(hands), 1))
+                    hands = qg[sys_.hand_index] + u * (hands - qg[sys_.hand_index])
+                    categories = categories + ("hand",)
                 q = np.empty((len(hands), m.dof))
                 q[:, sys_.arm_index] = ps.arm
                 q[:, sys_.hand_index] = hands
-                # The finger samplers already rejected hand self-collisions.
-                ok = sys_.checker.valid(q, categories=("environment", "arm", "hand_arm"))
+                ok = sys_.checker.valid(q, categories=categories)
                 nodes = [Node(qi, ps.palm, "sample") for qi in q[ok]]
                 samples["nodes"] += len(nodes)
                 return nodes

@@ -162,6 +162,22 @@ def ik_branch_label(system, constrained: bool):
     return label
 
 
+def arm_on_branch(system, palm_pose, arm_ref, branch: int):
+    """The arm solution for palm_pose on closed-form IK branch `branch` (within the limits,
+    the turn of joints 4 and 6 nearest arm_ref), or None when that branch has none."""
+    sols = system.arm_solutions(palm_pose)
+    if len(sols) == 0:
+        return None
+    branches, reach = tx90_ik_branches(system.flange_poses(palm_pose[None]))
+    if not reach[0, branch]:
+        return None
+    on = np.abs(_wrap(sols - branches[0, branch])).max(axis=1) < 1e-6
+    if not np.any(on):
+        return None
+    sols = sols[on]
+    return sols[int(np.argmin(np.abs(sols - arm_ref).max(axis=1)))]
+
+
 def search(cfg, start_node, goal_node, *, sample, local, connect, distance, should_stop, rng, node_type,
            system=None, timers=None) -> SearchOutcome:
     """Run the configured algorithm (cfg.planner, cfg.lazy) up to a first path."""
@@ -183,7 +199,8 @@ def search(cfg, start_node, goal_node, *, sample, local, connect, distance, shou
         out = build_lazy_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=distance,
                              interpolate=split.interpolate, validate=split.validate, should_stop=should_stop,
                              k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability,
-                             rng=rng, goal_neighbors=goal_k, defer_interpolation=defer, label=label)
+                             rng=rng, goal_neighbors=goal_k, defer_interpolation=defer, label=label,
+                             skip_same_component=not bool(getattr(cfg, "lazy_cycles", False)))
         res = SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
                             {"edges_created": out.edges_created, "edges_checked": out.edges_checked,
                              "edges_refuted": out.refuted, "searches": out.searches})
@@ -270,4 +287,4 @@ def smooth(cfg, res: SearchOutcome, distance, connect, should_stop):
         path, added = smooth_path(res.roadmap, res.path, distance, connect, should_stop)
         return path, added, None
     return smooth_path_lazy(res.roadmap, res.path, distance, res.split.interpolate, lazy, should_stop,
-                            defer_interpolation=getattr(res, "defer", False))
+                            defer_interpolation=bool(getattr(cfg, "defer_smoothing", True)))

@@ -1,0 +1,86 @@
+"""The planner's search variants (method/search.py) on real scenes: eager and lazy PRM and
+RRT-Connect, each path checked by the independent verifier; bad values of the new parameters."""
+import numpy as np
+import pytest
+
+from hand_arm_planning.method.planner import HandArmPlanner
+from hand_arm_planning.method.search import arm_on_branch, ik_branch_label
+from hand_arm_planning.method.verify import verify_plan
+from hand_arm_planning.robot.system import load_system
+
+
+@pytest.fixture(scope="module")
+def planner(system):
+    return HandArmPlanner(system)
+
+
+@pytest.fixture(scope="module")
+def task(system):
+    return system.scene.configuration("start"), system.scene.configuration("goal")
+
+
+VARIANTS = [
+    {"planner": "prm", "lazy": False},
+    {"planner": "prm", "lazy": True},
+    {"planner": "prm", "lazy": True, "defer_interpolation": True, "lazy_cycles": True},
+    {"planner": "prm", "lazy": True, "goal_branch_only": False, "same_branch_neighbors": False},
+    {"planner": "rrt_connect"},
+]
+
+
+@pytest.mark.parametrize("variant", VARIANTS, ids=lambda v: ",".join(f"{k}={v[k]}" for k in v))
+def test_every_search_variant_gives_a_verified_path(planner, task, variant):
+    start, goal = task
+    r = planner.plan(start, goal, seed=2, max_time=60, **variant)
+    assert r.success, r.message
+    assert verify_plan(planner.system, r, start, goal) == []
+    s = r.stats
+    assert s["planner"] == variant["planner"]
+    assert 1 <= s["edges_checked"] <= s["edges_created"]
+    if variant.get("lazy", True) and variant["planner"] == "prm":
+        # Lazy: most interpolated edges are never collision-checked.
+        assert s["edges_checked"] < s["edges_created"]
+    assert s["max_pointing_error"] < 1e-6
+
+
+def test_lazy_is_deterministic_per_seed(planner, task):
+    start, goal = task
+    a = planner.plan(start, goal, seed=4, max_time=60, lazy=True)
+    b = planner.plan(start, goal, seed=4, max_time=60, lazy=True)
+    assert a.success and b.success
+    assert np.array_equal(a.path, b.path)
+
+
+def test_ik_branch_label_and_arm_on_branch(planner, task):
+    system = planner.system
+    start, goal = task
+    label = ik_branch_label(system, True)
+
+    class N:
+        def __init__(self, q, palm):
+            self.q, self.palm = q, palm
+
+    g = N(goal, np.zeros(4))
+    b = label(g)
+    assert 0 <= b < 8
+    assert label(N(start, None)) is None  # the start is off the constraint: any branch
+    # The goal's own arm is the solution on its branch nearest to itself.
+    pose = system.palm_pose(goal)
+    arm = arm_on_branch(system, pose, goal[system.arm_index], b)
+    assert np.allclose(arm, goal[system.arm_index], atol=1e-6)
+    # Another branch gives another arm for the same palm pose (or none).
+    other = arm_on_branch(system, pose, goal[system.arm_index], b ^ 1)
+    assert other is None or np.abs(other - goal[system.arm_index]).max() > 1e-3
+    if other is not None:
+        q = goal.copy()
+        q[system.arm_index] = other
+        assert np.allclose(system.palm_pose(q), pose, atol=1e-6)
+
+
+@pytest.mark.parametrize("overrides, text", [
+    ({"planner": "rrt"}, "planner"), ({"lazy": "yes"}, "lazy"), ({"goal_neighbors": -1}, "goal_neighbors"),
+    ({"rrt_range": 0}, "rrt_range"), ({"goal_finger_blend": 2}, "goal_finger_blend"),
+    ({"goal_branch_only": 1}, "goal_branch_only")])
+def test_bad_new_parameters_are_named(planner, task, overrides, text):
+    r = planner.plan(*task, **overrides)
+    assert not r.success and r.failure_reason == "invalid_request" and text in r.message
