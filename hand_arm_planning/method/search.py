@@ -19,114 +19,54 @@ and certification of the shortened path only.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hand_arm_planning.method.local_planner import Edge, bisection_order
 from hand_arm_planning.planning.prm import (LazyEdges, Roadmap, build_lazy_prm, build_prm, smooth_path,
                                             smooth_path_lazy)
 from hand_arm_planning.planning.rrt_connect import rrt_connect
-from hand_arm_planning.robot.ik import tx90_ik_branches
 
 PLANNERS = ("prm", "rrt_connect")
 
 
 class SplitLocalPlanner:
-    """interpolate / validate / connect over the hand-arm local planner.
-
-    Uses the local planner's own `interpolate` and `validate` when it has them (the certified
-    split of CONTRACTS API 5); otherwise the same steps as HandArmLocalPlanner.connect, split
-    in two: `interpolate` densifies (IK branch, jumps, the step bound), `validate` checks the
-    joint limits and collisions coarse to fine, caching the verdict on the edge."""
+    """interpolate / validate over the hand-arm local planner (CONTRACTS API 5), timed and
+    counted: `interpolations` (edges created or tried), `validations` (edges certified)."""
 
     def __init__(self, local, timers: dict | None = None):
         self.local = local
-        self.native = callable(getattr(local, "interpolate", None)) and callable(getattr(local, "validate", None))
         self.timers = timers if timers is not None else {}
         self.timers.setdefault("interpolate", 0.0)
         self.timers.setdefault("validate", 0.0)
-        self.interpolations = 0  # interpolate calls (edges created or tried)
-        self.validations = 0  # edges collision-checked (unchecked ones passed to validate)
+        self.interpolations = 0
+        self.validations = 0
 
     def interpolate(self, a, b):
-        import time
-
         t = time.perf_counter()
         self.interpolations += 1
         try:
-            if self.native:
-                return self.local.interpolate(a, b)
-            return self._interpolate(a, b)
+            return self.local.interpolate(a, b)
         finally:
             self.timers["interpolate"] += time.perf_counter() - t
 
     def validate(self, edge) -> bool:
-        import time
-
         t = time.perf_counter()
         if getattr(edge, "status", "unchecked") == "unchecked":
             self.validations += 1
         try:
-            if self.native:
-                return bool(self.local.validate(edge))
-            return self._validate(edge)
+            return bool(self.local.validate(edge))
         finally:
             self.timers["validate"] += time.perf_counter() - t
 
     def validate_many(self, edges) -> list:
-        if self.native and callable(getattr(self.local, "validate_many", None)):
-            self.validations += sum(getattr(e, "status", "unchecked") == "unchecked" for e in edges)
+        t = time.perf_counter()
+        self.validations += sum(getattr(e, "status", "unchecked") == "unchecked" for e in edges)
+        try:
             return list(self.local.validate_many(edges))
-        return [self.validate(e) for e in edges]
-
-    # ------------------------------------------------ the fallback split (today's connect)
-    def _interpolate(self, a, b):
-        lp = self.local
-        lp.local_plans += 1
-        constrained = lp.constraint is not None and a.palm is not None and b.palm is not None
-        ends = lp.checker.geometry_poses(np.stack([a.q, b.q]))
-        n = max(2, int(np.ceil(1.5 * lp.max_displacement(ends) / lp.resolution)))
-        while True:
-            if n > lp.max_points:
-                return None
-            q = lp._points(a, b, constrained, n)
-            if q is None:
-                return None
-            disp = lp.max_displacement(lp.checker.geometry_poses(q))
-            if disp <= lp.resolution:
-                break
-            n = int(np.ceil(n * disp / lp.resolution * 1.1)) + 1
-        edge = Edge(q, lp.path_cost(q), constrained)
-        edge.status = "unchecked"
-        return edge
-
-    def _validate(self, edge) -> bool:
-        status = getattr(edge, "status", "unchecked")
-        if status != "unchecked":
-            return status == "valid"
-        lp = self.local
-        inner = edge.points[1:-1]
-        ok = True
-        if len(inner):
-            if not np.all(lp.system.model.within_limits(inner)):
-                ok = False
-            else:
-                order = bisection_order(len(inner))
-                coarse = max(1, len(order) // 8)
-                for chunk in (order[:coarse], order[coarse:]):
-                    if len(chunk) == 0:
-                        continue
-                    lp.collision_checks += len(chunk)
-                    if np.any(lp.checker.in_collision(inner[chunk])):
-                        ok = False
-                        break
-        edge.status = "valid" if ok else "invalid"
-        return ok
-
-    def connect(self, a, b):
-        e = self.interpolate(a, b)
-        return e if e is not None and self.validate(e) else None
+        finally:
+            self.timers["validate"] += time.perf_counter() - t
 
 
 @dataclass
@@ -145,17 +85,14 @@ def ik_branch_label(system, constrained: bool):
     connect: with this label the PRM does not try them."""
     if not constrained:
         return None
+    kin = system.kinematics
 
     def label(node):
         if node.palm is None:
             return None
         cached = getattr(node, "_ik_branch", None)
         if cached is None:
-            flange = system.flange_poses(system.palm_pose(node.q)[None])
-            branches, reach = tx90_ik_branches(flange)
-            diff = np.abs(_wrap(branches[0] - node.q[system.arm_index])).max(axis=1)
-            diff[~reach[0]] = np.inf
-            cached = int(np.argmin(diff))
+            cached = kin.branch_of(node.q)
             node._ik_branch = cached
         return cached
 
@@ -165,10 +102,11 @@ def ik_branch_label(system, constrained: bool):
 def arm_on_branch(system, palm_pose, arm_ref, branch: int):
     """The arm solution for palm_pose on closed-form IK branch `branch` (within the limits,
     the turn of joints 4 and 6 nearest arm_ref), or None when that branch has none."""
-    sols = system.arm_solutions(palm_pose)
+    kin = system.kinematics
+    sols = kin.arm_solutions(palm_pose)
     if len(sols) == 0:
         return None
-    branches, reach = tx90_ik_branches(system.flange_poses(palm_pose[None]))
+    branches, reach = kin.arm_branches(palm_pose[None])
     if not reach[0, branch]:
         return None
     on = np.abs(_wrap(sols - branches[0, branch])).max(axis=1) < 1e-6
@@ -185,7 +123,8 @@ def search(cfg, start_node, goal_node, *, sample, local, connect, distance, shou
     lazy = bool(getattr(cfg, "lazy", False))
     goal_k = getattr(cfg, "goal_neighbors", 0) or None
     defer = bool(getattr(cfg, "defer_interpolation", False))
-    label = ik_branch_label(system or local.system, local.constraint is not None) \
+    system = system or local.system
+    label = ik_branch_label(system, local.constraint is not None) \
         if getattr(cfg, "same_branch_neighbors", False) else None
     if planner == "prm" and not lazy:
         out = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=distance,
@@ -222,7 +161,7 @@ def _wrap(a):
 def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system):
     sys_ = system or local.system
     c = local.constraint
-    arm, hand = sys_.arm_index, sys_.hand_index
+    arm, hand = sys_.kinematics.arm_index, sys_.kinematics.hand_index
     step = float(getattr(cfg, "rrt_range", 1.0))
     pending = []
 
@@ -240,7 +179,7 @@ def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop
         if c.distance_to_target(palm[None, :3])[0] < c.min_distance:
             return None
         pose = c.palm_pose_on_constraint(palm[None, :3], palm[None, 3])
-        branches, reach = tx90_ik_branches(sys_.flange_poses(pose))
+        branches, reach = sys_.kinematics.arm_branches(pose)
         diff = np.abs(_wrap(branches[0] - a.q[arm])).max(axis=1)
         diff[~reach[0]] = np.inf
         bi = int(np.argmin(diff))
@@ -253,7 +192,10 @@ def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop
         return node_type(q, palm, "sample")
 
     def valid(node):
-        return node.kind != "sample" or bool(sys_.checker.valid(node.q[None])[0])
+        if node.kind != "sample":
+            return True
+        q = node.q[None]
+        return bool(sys_.model.within_limits(q)[0] and local.configurations_clear(q)[0])
 
     out = rrt_connect(start_node, goal_node, key=lambda n: n.q, distance=distance, sample=draw, steer=steer,
                       valid=valid, interpolate=split.interpolate, validate=split.validate, should_stop=should_stop)

@@ -6,7 +6,9 @@ Nothing here knows about hands or arms. The caller provides:
 - `key(node)`: a 1-D numpy vector used for nearest-neighbour search;
 - `distance(keys, key)`: distances from many keys (M, d) to one key (d,);
 - `connect(a, b)`: the local planner: an edge object with a `.cost`, or None;
-- `should_stop()`: True when the time budget is spent.
+- `should_stop()`: True when the time budget is spent or the run is cancelled (e.g. a
+  planning.stop.StopCondition); asked before each iteration, between the nodes of one
+  sample and between the neighbours tried for one node.
 
 Two ways to evaluate edges:
 - eager (`build_prm`, the paper's Algorithms 3-4 as in Table II): every neighbour is tried
@@ -99,7 +101,8 @@ def _neighbour_distances(roadmap: Roadmap, index: int, distance: Callable, label
 
 
 def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, connect: Callable,
-                 extra: tuple[int, ...] = (), counter: list | None = None, label: Callable | None = None) -> None:
+                 extra: tuple[int, ...] = (), should_stop: Callable[[], bool] | None = None,
+                 label: Callable | None = None, counter: list | None = None) -> None:
     """ConnectSample (Algorithm 3): try the K nearest nodes in other components.
 
     label: optional node -> hashable (or None): only nodes with the same label (or None) are
@@ -113,6 +116,8 @@ def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, conne
     for j in candidates:
         if j == index or roadmap.components.same(index, j):
             continue
+        if should_stop is not None and should_stop():
+            return
         if counter is not None:
             counter[0] += 1
         edge = connect(roadmap.nodes[j], roadmap.nodes[index])
@@ -129,24 +134,24 @@ def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_nei
     s = rm.add_node(start, key(start))
     g = rm.add_node(goal, key(goal))
     counter = [0]
-    connect_node(rm, g, k_neighbors, distance, connect, counter=counter, label=label)
+    connect_node(rm, g, k_neighbors, distance, connect, should_stop=should_stop, label=label, counter=counter)
     iterations = 0
     while not rm.components.same(s, g):
         if should_stop():
-            return PrmOutcome(False, rm, None, iterations, counter[0])
+            return PrmOutcome(False, rm, None, iterations, counter[0], counter[0], counter[0])
         iterations += 1
         for node in sample():
             i = rm.add_node(node, key(node))
             # With a small probability the start and goal are tried as neighbours too.
             extra = tuple(e for e in (s, g) if rng.random() < endpoint_probability)
-            connect_node(rm, i, k_neighbors, distance, connect, extra, counter, label)
+            connect_node(rm, i, k_neighbors, distance, connect, extra, should_stop, label, counter)
             if (goal_neighbors is not None and goal_neighbors > k_neighbors and not rm.components.same(i, g)
                     and compatible(label, rm.nodes[g], rm.nodes[i]) and among_nearest(rm, g, i, goal_neighbors, distance)):
                 counter[0] += 1
                 edge = connect(rm.nodes[g], rm.nodes[i])
                 if edge is not None:
                     rm.add_edge(g, i, edge)
-            if rm.components.same(s, g):
+            if rm.components.same(s, g) or should_stop():
                 break
     path = astar(rm.adjacency, s, g, lambda n: float(distance(rm.keys[n][None], rm.keys[g])[0]))
     return PrmOutcome(path is not None, rm, path, iterations, counter[0], counter[0], counter[0])
