@@ -156,6 +156,26 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("pmd_file", "str", "config/pmd_sah_paper.yaml",
       description="PMD file; relative paths are resolved in the package's share directory",
       check_extra=_not_empty),
+    P("planner", "str", "prm", description="the search: prm (the paper's roadmap) or rrt_connect (two trees on "
+      "the same chart: (x, y, z, alpha) + fingers)", check_extra=lambda v: "" if v in ("prm", "rrt_connect")
+      else "must be prm or rrt_connect"),
+    P("lazy", "bool", True, description="prm: join neighbours without collision checks and certify only the "
+      "candidate path's edges (false: the paper's eager PRM, Table II)"),
+    P("defer_interpolation", "bool", True, description="lazy prm: an edge is interpolated only when a "
+      "candidate path needs it (its cost until then: the nodes' distance)"),
+    P("lazy_cycles", "bool", True, description="lazy prm: join all K neighbours, also those already in the "
+      "new node's component (alternatives when an edge is refuted)"),
+    P("defer_smoothing", "bool", True, description="lazy: smoothing shortcuts are interpolated and certified "
+      "only when the shortened path uses them"),
+    P("same_branch_neighbors", "bool", True, description="prm: neighbours only among nodes on the same arm IK "
+      "branch (the constrained local planner cannot change branch)"),
+    P("goal_branch_only", "bool", True, description="constrained samples take the goal's arm IK branch"),
+    P("goal_neighbors", "int", 0, 0, 1000, "> k_neighbors: a new node among the goal's this many nearest "
+      "nodes also tries the goal (0: off)"),
+    P("goal_finger_blend", "float", 0.0, 0.0, 1.0, "chance that a goal-region sample's fingers are blended "
+      "towards the goal's preshape"),
+    P("rrt_range", "float", 1.0, 1e-3, 100.0, "rrt_connect: the longest step, in the weighted joint-space "
+      "distance", low_open=True),
     P("seed", "int", 0, 0, SEED_MAX, "random seed (the same seed gives the same path unless max_time is hit)"),
     P("target_point", "float_list", None, description="[x, y, z] m, P_W in the world frame; not set: the "
       "scene's target_point, else 0.14 m along the goal's line of sight", length=3, optional=True),

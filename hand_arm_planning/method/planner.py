@@ -24,7 +24,7 @@ from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, make_problem)
-from hand_arm_planning.planning.prm import build_prm, smooth_path
+from hand_arm_planning.method.search import search, smooth
 from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.resources import data_path
 from hand_arm_planning.robot.scene import Obstacle
@@ -231,29 +231,37 @@ class HandArmPlanner:
 
 
 def solve(problem: PlanningProblem) -> PlanResult:
-    """The paper's Algorithms 3-4 on a built problem: sample palms and fingers and connect
-    them (ConnectSample) until start and goal share a component, A* through the roadmap,
-    smooth the path, assemble the densified result."""
+    """The roadmap search on a built problem (method/search.py: the paper's Algorithms 3-4,
+    eager or with lazy edges, or RRT-Connect on the same chart, by `planner` and `lazy`), then
+    the paper's smoothing and the densified result."""
     cfg, stop = problem.config, problem.stop
-    outcome = build_prm(problem.start_node, problem.goal_node, key=_key, sample=problem.sample,
-                        distance=problem.distance, connect=problem.connect, should_stop=stop,
-                        k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability,
-                        rng=problem.rng)
+    outcome = search(cfg, problem.start_node, problem.goal_node, sample=problem.sample, local=problem.local,
+                     connect=problem.connect, distance=problem.distance, should_stop=stop, rng=problem.rng,
+                     node_type=type(problem.start_node), system=problem.system, timers=problem.timers)
     if not outcome.success:
         return _failure(problem, outcome)
     first_path_time = stop.elapsed()
     path, added = outcome.path, 0
     if cfg.smoothing:  # only shortens a path already found: it stops at max_time or cancel too
-        path, added = smooth_path(outcome.roadmap, path, problem.distance, problem.connect, stop)
+        path, added, _ = smooth(cfg, outcome, problem.distance, problem.connect, stop)
     return _assemble(problem, outcome, path, added, first_path_time)
 
 
 def _stats(problem: PlanningProblem, outcome) -> dict:
-    rm, local = outcome.roadmap, problem.local
-    return {"nodes": len(rm.nodes), "edges": len(rm.edges), "iterations": outcome.iterations,
-            "palm_samples": problem.counts["palm"], "local_plans": local.local_plans,
+    rm, local, t = outcome.roadmap, problem.local, problem.timers
+    split = getattr(outcome, "split", None)
+    if split is None:  # eager: every connect call interpolates and certifies
+        edges = {"edges_created": local.local_plans, "edges_checked": local.validations}
+    else:
+        edges = {"edges_created": split.interpolations, "edges_checked": split.validations,
+                 "interpolation_time": t.get("interpolate", 0.0), "validation_time": t.get("validate", 0.0)}
+    return {"nodes": getattr(outcome, "tree_nodes", len(rm.nodes)), "edges": len(rm.edges),
+            "iterations": outcome.iterations, "palm_samples": problem.counts["palm"],
+            "local_plans": local.local_plans, **edges, "planner": problem.config.planner,
+            "lazy": problem.config.lazy,
             "finger_draws": problem.fingers.attempts, "collision_checks": local.collision_checks,
-            "sampling_time": problem.timers["sampling"], "local_planning_time": problem.timers["local"]}
+            "sampling_time": t["sampling"],
+            "local_planning_time": t["local"] + t.get("interpolate", 0.0) + t.get("validate", 0.0)}
 
 
 def _common(problem: PlanningProblem, outcome) -> dict:

@@ -16,6 +16,7 @@ from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
 from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.palm_sampling import PalmSampler
 from hand_arm_planning.method.parameters import PlannerConfig
+from hand_arm_planning.method.search import arm_on_branch
 from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.robot.system import HandArmSystem
 
@@ -74,6 +75,8 @@ class PlanningProblem:
 
     def __post_init__(self):
         kin = self.system.kinematics
+        self.goal_branch = (kin.branch_of(self.goal) if self.config.constrained and self.config.goal_branch_only
+                            else None)
         self._start_palm = self.constraint.coordinates(kin.palm_pose(self.start))
         self._goal_palm = self.constraint.coordinates(kin.palm_pose(self.goal))
 
@@ -90,18 +93,35 @@ class PlanningProblem:
             # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
             ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
             arm_g, arm_s = self.goal[kin.arm_index], self.start[kin.arm_index]
-            ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_g + k * (arm_s - arm_g), stop=self.stop)
+            arm_ref = arm_g + k * (arm_s - arm_g)
+            ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop)
             if ps is None:
                 return []
+            if self.goal_branch is not None:
+                # One IK branch for every constrained node, the goal's (goal_branch_only): the
+                # constrained local planner cannot change branch, so nodes on another branch
+                # reach the goal only through the start's joint-space edges (method/search.py).
+                arm = arm_on_branch(self.system, ps.pose, arm_ref, self.goal_branch)
+                if arm is None:
+                    return []
+                ps.arm = arm
             self.counts["palm"] += 1
             try:
                 hands = self.fingers.sample(rng, cfg.cloudsize, stop=self.stop)
             except SamplingInterrupted as exc:
                 self.interrupted = str(exc)
                 return []
-            q = kin.configuration(ps.arm, hands)
             # The finger samplers already rejected hand self-collisions.
-            ok = self.system.checker.valid(q, categories=("environment", "arm", "hand_arm"))
+            categories = ("environment", "arm", "hand_arm")
+            if k == 0.0 and cfg.goal_finger_blend > 0 and rng.random() < cfg.goal_finger_blend:
+                # Goal-region connectivity (goal_finger_blend): fingers between the goal's
+                # preshape and the sampled postures (on the PMD subspace when the goal is: it
+                # is affine), so the samples around the goal look like it and connect to it.
+                g = self.goal[kin.hand_index]
+                hands = g + rng.random((len(hands), 1)) * (hands - g)
+                categories = categories + ("hand",)
+            q = kin.configuration(ps.arm, hands)
+            ok = self.system.checker.valid(q, categories=categories)
             nodes = [Node(qi, ps.palm, "sample") for qi in q[ok]]
             self.counts["nodes"] += len(nodes)
             return nodes
