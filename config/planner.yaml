@@ -25,6 +25,16 @@
     constrained: true         # the palm constraint (false: the unconstrained baseline)
     use_pmd: true             # PMD fingers (false: uniform in the 13 joint limits)
     pmd_file: config/pmd_sah_paper.yaml   # relative paths: to the package's share directory
+    planner: prm              # prm (the paper's roadmap) | rrt_connect (two trees on the same chart)
+    lazy: true                # prm: certify only the candidate path's edges (false: the paper's eager PRM, Table II)
+    defer_interpolation: true # lazy prm: interpolate an edge only when a candidate path needs it
+    lazy_cycles: true         # lazy prm: join all K neighbours, also in the node's own component
+    defer_smoothing: true     # lazy: smoothing shortcuts interpolated/certified only when used
+    same_branch_neighbors: true  # prm: neighbours only on the same arm IK branch
+    goal_branch_only: true    # constrained samples take the goal's arm IK branch
+    goal_neighbors: 0         # > k_neighbors: a new node among the goal's this many nearest also tries the goal
+    goal_finger_blend: 0.0    # chance that a goal-region sample's fingers blend towards the goal's preshape
+    rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)
     seed: 0
     # target_point: [x, y, z]  # m, P_W in the world frame; not set: the scene's, else 0.14 m along the goal's x_p
     # Node-only parameters (the ROS node; the Python API checks but ignores them), see docs/ros.md.

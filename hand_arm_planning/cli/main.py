@@ -48,7 +48,7 @@ def cmd_info(args) -> int:
 def cmd_bench_kernels(args) -> int:
     from hand_arm_planning.cli.bench import kernel_figures
 
-    figures = kernel_figures(seed=args.seed, repeats=args.repeats)
+    figures = kernel_figures(seed=args.seed, repeats=args.repeats, cold_start=not args.no_cold_start)
     if args.json:
         print(json.dumps(figures, indent=None if args.compact else 2))
     else:
@@ -299,17 +299,24 @@ def build_parser() -> argparse.ArgumentParser:
     bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH")
     bsub.required = True
     p = bsub.add_parser("kernels", help="FK, IK and collision-check throughput",
-                        description="Time batched FK (1,000 configurations a call), IK (all branches) and "
-                                    "collision checks (random valid configurations in the two-can scene).")
+                        description="Time batched FK (1,000 configurations a call), IK (all branches), "
+                                    "collision checks and clearance (random valid configurations in the two-can "
+                                    "scene), and a new process's start-up cost of the compiled kernels (cold: "
+                                    "compiling them, warm: loading numba's disk cache).")
+    p.add_argument("--no-cold-start", action="store_true",
+                   help="skip timing the kernels' cold compilation (it takes 10-30 s)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--compact", action="store_true", help="with --json: on one line")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--repeats", type=int, default=7, help="timed repeats; medians are reported (default 7)")
     p.set_defaults(func=cmd_bench_kernels)
 
+    from hand_arm_planning.method.parameters import describe_parameters  # the parameter schema's help
+
     p = sub.add_parser("plan", help="plan a reach-to-grasp motion and write it as JSON",
                        description=cmd_plan.__doc__ + " START/GOAL: a configuration name of the scene, a JSON "
-                       "file or an inline JSON object {joint_name: radians}.")
+                       "file or an inline JSON object {joint_name: radians}.",
+                       epilog=describe_parameters(node=False), formatter_class=argparse.RawDescriptionHelpFormatter)
     files(p)
     p.add_argument("--start", default="start", help="start configuration (default: the scene's 'start')")
     p.add_argument("--goal", default="goal", help="goal configuration (default: the scene's 'goal')")
@@ -345,6 +352,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners even if ompl is installed")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=cmd_bench_table2)
+
+    from hand_arm_planning.cli.bench import add_scenes_command, cmd_bench_scenes
+
+    add_scenes_command(bsub, cmd_bench_scenes)  # bench scenes (speed helper, issue 11)
 
     from hand_arm_planning.cli.pmd_commands import add_pmd_commands
 

@@ -1,28 +1,62 @@
-"""Collision checking of the robot against a scene and against itself (python-fcl).
+"""Collision checking and distances of the robot against a scene and against itself.
 
-Three stages, so that the common case (no collision) never leaves numpy:
-1. batched forward kinematics poses every collision primitive of N configurations;
-2. a bounding-sphere test and then an exact separating-axis test between oriented boxes
-   (each primitive's tight box: boxes are exact, cylinders and spheres are bounded) discard
-   pairs that cannot touch;
-3. the remaining pairs go to python-fcl's exact narrow phase, which decides.
+The primitives (box, cylinder, sphere, capsule) are checked by compiled kernels
+(`robot/kernels.py`, numba), per configuration in one call for a whole batch:
+1. forward kinematics poses every collision primitive;
+2. a bounding-sphere test and then a separating-axis test between the primitives' oriented
+   boxes discard the pairs that cannot touch (the box test is exact for two boxes);
+3. the rest is decided exactly: closed forms for sphere and capsule pairs, the cylinders'
+   inscribed and circumscribed capsules, then GJK on the shapes' support functions.
+The same kernels give signed distances (`clearance`, `distances`): a branch and bound over
+the pairs ordered by a cheap lower bound, exact (GJK to 1e-10 m) for the pair that decides.
+Meshes (obstacles or robot links) go through python-fcl, culled by their bounding boxes;
+python-fcl is also the reference the kernels are tested against (test/test_collision.py).
 Pairs of links that are adjacent in the kinematic tree (directly, or through links that
 have no geometry) never collide; more allowed pairs can be listed in the config.
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
 import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import fcl
 import numpy as np
-
+from hand_arm_planning.robot import kernels
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Scene
 from hand_arm_planning.yamlio import excerpt, load_yaml, one_line
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
+
+
+def _kernel_params(kind, size, half):
+    """The kernels' (type code, 3 parameters) of a primitive (see kernels.py)."""
+    if kind == "box":
+        return kernels.BOX, (size[0] / 2.0, size[1] / 2.0, size[2] / 2.0)
+    if kind == "cylinder":
+        return kernels.CYLINDER, (size[0], size[1] / 2.0, 0.0)
+    if kind == "sphere":
+        return kernels.SPHERE, (size[0], 0.0, 0.0)
+    if kind == "capsule":
+        return kernels.CAPSULE, (size[0], size[1] / 2.0, 0.0)
+    return kernels.MESH, tuple(half)
+
+
+@dataclass(frozen=True)
+class ClearanceResult:
+    """Per configuration: the minimum distance [m] between the robot and what was asked for
+    (0 in contact; inf when nothing was checked), and the pair where it occurs (robot link,
+    obstacle or link name; '' when nothing was checked)."""
+    distance: np.ndarray  # (N,)
+    link: list  # (N,) robot link names
+    other: list  # (N,) obstacle names (environment) or link names (self-collision)
+
+
+_PAIR_CODES = {"arm": 1, "hand": 2, "hand_arm": 3}
+_WARMED_UP = []  # the kernels' cold start is paid once per process (see kernels.warm_up)
 
 
 @dataclass(frozen=True)
@@ -36,15 +70,6 @@ class CollisionPair:
         return f"{self.first} <-> {self.second}"
 
 
-@dataclass(frozen=True)
-class ClearanceResult:
-    """Per configuration: the minimum distance [m] between the robot and what was asked for
-    (0 in contact), and the pair where it occurs (robot link, obstacle or link name)."""
-    distance: np.ndarray  # (N,)
-    link: list  # (N,) robot link names
-    other: list  # (N,) obstacle names (environment) or link names (self-collision)
-
-
 def _fcl_geometry(kind, size, mesh_file=None, scale=(1, 1, 1)):
     if kind == "box":
         return fcl.Box(*size)
@@ -52,6 +77,8 @@ def _fcl_geometry(kind, size, mesh_file=None, scale=(1, 1, 1)):
         return fcl.Cylinder(size[0], size[1])
     if kind == "sphere":
         return fcl.Sphere(size[0])
+    if kind == "capsule":
+        return fcl.Capsule(size[0], size[1])
     if kind == "mesh":
         verts, tris = _load_mesh(mesh_file, scale)
         m = fcl.BVHModel()
@@ -89,6 +116,8 @@ def _half_extents(kind, size, mesh_file=None, scale=(1, 1, 1)):
         return np.array([size[0], size[0], size[1] / 2.0]), np.zeros(3)
     if kind == "sphere":
         return np.full(3, size[0]), np.zeros(3)
+    if kind == "capsule":
+        return np.array([size[0], size[0], size[1] / 2.0 + size[0]]), np.zeros(3)
     verts, _ = _load_mesh(mesh_file, scale)
     lo, hi = verts.min(0), verts.max(0)
     return (hi - lo) / 2.0, (hi + lo) / 2.0
@@ -167,17 +196,22 @@ class CollisionChecker:
 
     `hand_links`: links that belong to the hand (default: every link whose name starts with
     'sah_'); they decide which self-collision category a pair falls in.
+    `padding` (in_collision, valid, is_valid): a distance (m) within which an obstacle counts
+    as hit; `obstacle_padding` ({name: m}) overrides it per obstacle. Self-collision pairs
+    never have padding.
     """
+
+    categories = CATEGORIES
 
     def __init__(self, model: RobotModel, scene: Scene | None = None, allowed_pairs=(),
                  hand_prefix: str = "sah_"):
         self.model = model
         self.scene = scene or Scene(name="empty")
-        self.base = self.scene.robot_base
+        self.base = np.ascontiguousarray(self.scene.robot_base, dtype=float)
         geoms = model.geometries
         if not geoms:
             raise ValueError(f"robot {model.name}: no collision geometry in the URDF")
-        self._geom_link = np.array([model.link_index[g.link] for g in geoms])
+        self._geom_link = np.array([model.link_index[g.link] for g in geoms], np.int64)
         self._geom_origin = np.stack([g.origin for g in geoms])
         self._geom_names = [g.link for g in geoms]
         half, off = zip(*(_half_extents(g.type, g.size, g.mesh_file, g.mesh_scale) for g in geoms))
@@ -185,6 +219,7 @@ class CollisionChecker:
         # Box centre offset folded into the geometry origin (non-zero only for meshes).
         self._geom_box_origin = self._geom_origin.copy()
         self._geom_box_origin[:, :3, 3] += np.einsum("gij,gj->gi", self._geom_origin[:, :3, :3], np.array(off))
+        self._geom_box_origin = np.ascontiguousarray(self._geom_box_origin)
         self._geom_radius = np.linalg.norm(self._geom_half, axis=1)
         # From the culling box back to the fcl object's frame (identity but for meshes, whose
         # vertices need not be centred on their box).
@@ -193,6 +228,9 @@ class CollisionChecker:
         self._geom_fcl = [fcl.CollisionObject(_fcl_geometry(g.type, g.size, g.mesh_file, g.mesh_scale))
                           for g in geoms]
         self._geom_is_hand = np.array([g.link.startswith(hand_prefix) for g in geoms])
+        params = [_kernel_params(g.type, g.size, h) for g, h in zip(geoms, half)]
+        self._geom_type = np.array([p[0] for p in params], np.int64)
+        self._geom_par = np.array([p[1] for p in params], float).reshape(-1, 3)
 
         for a, b in allowed_pairs:
             for link in (a, b):
@@ -211,45 +249,66 @@ class CollisionChecker:
                 hi, hj = self._geom_is_hand[i], self._geom_is_hand[j]
                 si.append(i); sj.append(j)
                 scat.append("hand" if hi and hj else "arm" if not (hi or hj) else "hand_arm")
-        self._self_i, self._self_j = np.array(si, int), np.array(sj, int)
+        self._self_i, self._self_j = np.array(si, np.int64), np.array(sj, np.int64)
         self._self_cat = np.array(scat)
-
-        self._set_obstacles(self.scene.obstacles)
+        self._pairs = np.ascontiguousarray(np.stack([self._self_i, self._self_j], 1).reshape(-1, 2))
+        self._pair_code = np.array([_PAIR_CODES[c] for c in scat], np.int64)
+        self._mesh_self = [p for p in range(len(si)) if kernels.MESH in
+                           (self._geom_type[si[p]], self._geom_type[sj[p]])]
         self._request = fcl.CollisionRequest()
-        self._distance_request = fcl.DistanceRequest()
         # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
-        # node can check a goal while its planning thread checks edges.
+        # node can check a goal while its planning thread checks edges. Copies made by
+        # `with_obstacles` share the robot's objects and so this lock.
         self._fcl_lock = threading.Lock()
-        self.narrow_phase_calls = 0
+        self._set_obstacles(self.scene.obstacles)
+        if not _WARMED_UP:
+            _WARMED_UP.append(kernels.warm_up())
 
-    def _set_obstacles(self, obs) -> None:
-        """Build the obstacles' part: their culling boxes and fcl objects (static per world)."""
-        self.obstacle_names = [o.name for o in obs]
-        self._obs_fcl, centres, rots, halves = [], [], [], []
+    def _set_obstacles(self, obs):
+        """The obstacle part: names, fcl objects, boxes and the kernels' arrays."""
+        names = [o.name for o in obs]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"obstacle names must be unique; repeated: {dup}")
+        self.obstacle_names = names
+        self._obstacle_index = {n: i for i, n in enumerate(names)}
+        self._obs_fcl, centres, rots, halves, types, pars, poses = [], [], [], [], [], [], []
         for o in obs:
+            h, off = _half_extents(o.type, o.size, o.mesh_file, o.mesh_scale)
             geom = _fcl_geometry(o.type, o.size, o.mesh_file, o.mesh_scale)
             self._obs_fcl.append(fcl.CollisionObject(geom, fcl.Transform(o.pose[:3, :3], o.pose[:3, 3])))
-            h, off = _half_extents(o.type, o.size, o.mesh_file, o.mesh_scale)
-            centres.append(o.pose[:3, 3] + o.pose[:3, :3] @ off)
+            centre = o.pose[:3, 3] + o.pose[:3, :3] @ off
+            centres.append(centre)
             rots.append(o.pose[:3, :3])
             halves.append(h)
+            code, par = _kernel_params(o.type, o.size, h)
+            types.append(code)
+            pars.append(par)
+            box_pose = np.array(o.pose, float)
+            box_pose[:3, 3] = centre
+            poses.append(box_pose)
+        self._obs = list(obs)
         self._obs_centre = np.array(centres).reshape(-1, 3)
         self._obs_rot = np.array(rots).reshape(-1, 3, 3)
         self._obs_half = np.array(halves).reshape(-1, 3)
         self._obs_radius = np.linalg.norm(self._obs_half, axis=1)
+        self._obs_type = np.array(types, np.int64)
+        self._obs_par = np.array(pars, float).reshape(-1, 3)
+        self._obs_pose = np.ascontiguousarray(np.array(poses, float).reshape(-1, 4, 4))
+        self._mesh_env = [(g, o) for g in range(len(self._geom_type)) for o in range(len(obs))
+                          if kernels.MESH in (self._geom_type[g], self._obs_type[o])]
+        self._mask_cache = {}
 
     def with_obstacles(self, obstacles, scene: Scene | None = None) -> "CollisionChecker":
-        """A checker of the same robot among other obstacles (the robot's geometry, allowed
-        pairs and fcl lock are shared; only the obstacles' part is built). `scene`: the scene
-        the new checker reports (default: this one's with the new obstacles)."""
-        import copy
-        import dataclasses
-
-        other = copy.copy(self)
-        other.scene = scene if scene is not None else dataclasses.replace(self.scene, obstacles=list(obstacles))
-        other._set_obstacles(list(obstacles))
-        other.narrow_phase_calls = 0
-        return other
+        """A checker for the same robot in a world with exactly these obstacles (a list of
+        `scene.Obstacle`): the robot's geometry, allowed pairs, fcl objects and fcl lock are
+        shared, only the obstacle arrays are built. `scene`: the scene the new checker
+        reports (default: this one's with the new obstacles)."""
+        obstacles = list(obstacles)
+        new = copy.copy(self)
+        new.scene = scene if scene is not None else dataclasses.replace(self.scene, obstacles=obstacles)
+        new._set_obstacles(obstacles)
+        return new
 
     def _adjacent_pairs(self) -> set:
         """Links joined by a joint, or by a chain of links that carry no geometry."""
@@ -267,10 +326,20 @@ class CollisionChecker:
         return pairs
 
     # ------------------------------------------------------------------ internals
+    @property
+    def geometry_links(self) -> list[str]:
+        """The link of each collision primitive (the G axis of `geometry_poses`, `distances`)."""
+        return list(self._geom_names)
+
     def geometry_poses(self, q) -> np.ndarray:
-        """(N, G, 4, 4) world poses of the collision boxes."""
-        poses = self.model.fk(np.atleast_2d(q), self.base)
-        return poses[:, self._geom_link] @ self._geom_box_origin
+        """(N, G, 4, 4) world poses of the collision boxes (the primitives' frames; for a mesh
+        the centre of its bounding box)."""
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        out = np.empty((q.shape[0], len(self._geom_link), 4, 4))
+        m = self.model
+        kernels.pose_geometries(q, self.base, m._root_index, m._fk_int, m._fk_float,
+                                len(m.link_names), self._geom_link, self._geom_box_origin, out)
+        return out
 
     def link_poses(self, q) -> np.ndarray:
         """(N, L, 4, 4) world poses of every link (the model's FK in the scene's base frame)."""
@@ -280,107 +349,179 @@ class CollisionChecker:
         """geometry_poses from the (N, L, 4, 4) result of link_poses (saves a second FK)."""
         return link_poses[:, self._geom_link] @ self._geom_box_origin
 
-    def _candidates(self, gp, categories):
-        """Pairs that pass the sphere and box tests: list of (config, kind, a, b) arrays."""
-        centres, rots = gp[..., :3, 3], gp[..., :3, :3]
-        found = []
-        if "environment" in categories and len(self._obs_fcl):
-            d = np.linalg.norm(centres[:, :, None, :] - self._obs_centre[None, None], axis=-1)
-            k, g, o = np.nonzero(d < self._geom_radius[None, :, None] + self._obs_radius[None, None, :])
-            if len(k):
-                hit = obb_overlap(centres[k, g], rots[k, g], self._geom_half[g],
-                                  self._obs_centre[o], self._obs_rot[o], self._obs_half[o])
-                found.append((k[hit], np.zeros(hit.sum(), int), g[hit], o[hit]))
-        cats = [c for c in ("arm", "hand", "hand_arm") if c in categories]
-        if cats and len(self._self_i):
-            sel = np.isin(self._self_cat, cats)
-            pi, pj = self._self_i[sel], self._self_j[sel]
-            d = np.linalg.norm(centres[:, pi] - centres[:, pj], axis=-1)
-            k, p = np.nonzero(d < self._geom_radius[pi] + self._geom_radius[pj])
-            if len(k):
-                a, b = pi[p], pj[p]
-                hit = obb_overlap(centres[k, a], rots[k, a], self._geom_half[a],
-                                  centres[k, b], rots[k, b], self._geom_half[b])
-                found.append((k[hit], np.ones(hit.sum(), int), a[hit], b[hit]))
-        if not found:
-            return np.zeros((0, 4), int)
-        cand = np.concatenate([np.stack(f, 1) for f in found])
-        return cand[np.argsort(cand[:, 0], kind="stable")]
-
-    def _narrow(self, gp, k, kind, a, b):
-        """Exact fcl test of one candidate pair (gp: the culling boxes' poses)."""
-        poses = gp[k]
-        pa = poses[a] @ self._box_to_fcl[a]
-        with self._fcl_lock:
-            self.narrow_phase_calls += 1
-            oa = self._geom_fcl[a]
-            oa.setTransform(fcl.Transform(pa[:3, :3], pa[:3, 3]))
-            if kind == 0:
-                ob = self._obs_fcl[b]
-            else:
-                pb = poses[b] @ self._box_to_fcl[b]
-                ob = self._geom_fcl[b]
-                ob.setTransform(fcl.Transform(pb[:3, :3], pb[:3, 3]))
-            return fcl.collide(oa, ob, self._request, fcl.CollisionResult()) > 0
-
     def _check_categories(self, categories):
-        categories = set(categories)
+        if isinstance(categories, str):
+            categories = (categories,)
+        categories = frozenset(categories)
         unknown = categories - set(CATEGORIES)
         if unknown:
             raise ValueError(f"unknown collision categories {sorted(unknown)}; known: {CATEGORIES}")
         return categories
 
+    def _masks(self, categories):
+        """(env_geoms (G,) bool, pair_on (P,) bool) for a set of categories (cached)."""
+        cats = self._check_categories(categories)
+        masks = self._mask_cache.get(cats)
+        if masks is None:
+            env = np.full(len(self._geom_type), "environment" in cats)
+            codes = [_PAIR_CODES[c] for c in cats if c in _PAIR_CODES]
+            pair_on = np.isin(self._pair_code, codes) if codes else np.zeros(len(self._pair_code), bool)
+            masks = self._mask_cache[cats] = (env, np.ascontiguousarray(pair_on), cats)
+        return masks
+
+    def _margins(self, padding, obstacle_padding, exclude=()):
+        """Per obstacle the margin of `in_collision` (negative: skipped)."""
+        pad = float(padding)
+        if not (np.isfinite(pad) and pad >= 0):
+            raise ValueError(f"padding must be a finite distance >= 0 m, got {padding!r}")
+        margin = np.full(len(self.obstacle_names), pad)
+        for name, value in (obstacle_padding or {}).items():
+            value = float(value)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"obstacle_padding[{name!r}] must be a finite distance >= 0 m, got {value!r}")
+            margin[self._obstacle(name, "obstacle_padding")] = value
+        for name in exclude:
+            margin[self._obstacle(name, "exclude_obstacles")] = -1.0
+        return margin
+
+    def _obstacle(self, name, what):
+        try:
+            return self._obstacle_index[name]
+        except KeyError:
+            raise ValueError(f"{what}: unknown obstacle {name!r}; the scene has {self.obstacle_names}") from None
+
+    def _pose_fcl(self, gp_k, g):
+        pa = gp_k[g] @ self._box_to_fcl[g]
+        obj = self._geom_fcl[g]
+        obj.setTransform(fcl.Transform(pa[:3, :3], pa[:3, 3]))
+        return obj
+
+    def _mesh_pairs(self, gp_k, env_on, pair_on, margin):
+        """The mesh pairs of one configuration (through fcl) that collide: list of
+        (kind, a, b), kind 0 = primitive a vs obstacle b, 1 = self pair index a."""
+        hits = []
+        with self._fcl_lock:
+            for g, o in self._mesh_env:
+                if not env_on or margin[o] < 0:
+                    continue
+                d = np.linalg.norm(gp_k[g, :3, 3] - self._obs_centre[o])
+                if d > self._geom_radius[g] + self._obs_radius[o] + margin[o]:
+                    continue
+                if not obb_overlap(gp_k[g, :3, 3][None], gp_k[g, :3, :3][None], self._geom_half[g][None] + margin[o],
+                                   self._obs_centre[o][None], self._obs_rot[o][None], self._obs_half[o][None])[0]:
+                    continue
+                a, b = self._pose_fcl(gp_k, g), self._obs_fcl[o]
+                if margin[o] > 0:
+                    hit = fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult()) <= margin[o]
+                else:
+                    hit = fcl.collide(a, b, self._request, fcl.CollisionResult()) > 0
+                if hit:
+                    hits.append((0, g, o))
+            for p in self._mesh_self:
+                if not pair_on[p]:
+                    continue
+                i, j = self._self_i[p], self._self_j[p]
+                if np.linalg.norm(gp_k[i, :3, 3] - gp_k[j, :3, 3]) > self._geom_radius[i] + self._geom_radius[j]:
+                    continue
+                if fcl.collide(self._pose_fcl(gp_k, i), self._pose_fcl(gp_k, j), self._request,
+                               fcl.CollisionResult()) > 0:
+                    hits.append((1, p, p))
+        return hits
+
     # ------------------------------------------------------------------ public API
-    def in_collision(self, q, categories=CATEGORIES, geometry_poses=None) -> np.ndarray:
-        """Bool (N,) for a batch q (N, dof): True where some pair collides.
+    def in_collision(self, q, categories=CATEGORIES, geometry_poses=None, padding=0.0,
+                     obstacle_padding=None) -> np.ndarray:
+        """Bool (N,) for a batch q (N, dof): True where some pair collides (or an obstacle is
+        closer than its padding).
 
         geometry_poses: the (N, G, 4, 4) result of `geometry_poses(q)` if the caller has it."""
-        categories = self._check_categories(categories)
-        q = self.model.check_configuration(q, batch=True)
-        gp = self.geometry_poses(q) if geometry_poses is None else geometry_poses
-        colliding = np.zeros(q.shape[0], bool)
-        for k, kind, a, b in self._candidates(gp, categories):
-            if not colliding[k] and self._narrow(gp, k, kind, a, b):
-                colliding[k] = True
-        return colliding
+        env, pair_on, cats = self._masks(categories)
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        margin = self._margins(padding, obstacle_padding) if (padding or obstacle_padding) else \
+            self._zero_margin()
+        out = np.empty(q.shape[0], bool)
+        m = self.model
+        if geometry_poses is None:
+            if self._mesh_env or self._mesh_self:
+                geometry_poses = self.geometry_poses(q)
+            else:
+                kernels.in_collision_batch(q, self.base, m._root_index, m._fk_int, m._fk_float,
+                                           len(m.link_names), self._geom_link, self._geom_box_origin,
+                                           self._geom_type, self._geom_par, self._geom_radius,
+                                           self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                                           margin, env, self._pairs, pair_on, out)
+                return out
+        gp = np.ascontiguousarray(geometry_poses, dtype=float)
+        if gp.shape != (q.shape[0], len(self._geom_link), 4, 4):
+            raise ValueError(f"geometry_poses must have shape ({q.shape[0]}, {len(self._geom_link)}, 4, 4), "
+                             f"got {gp.shape}")
+        kernels.in_collision_posed(gp, self._geom_type, self._geom_par, self._geom_radius,
+                                   self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                                   margin, env, self._pairs, pair_on, out)
+        if self._mesh_env or self._mesh_self:
+            env_on = "environment" in cats
+            for k in np.flatnonzero(~out):
+                if self._mesh_pairs(gp[k], env_on, pair_on, margin):
+                    out[k] = True
+        return out
 
-    def valid(self, q, categories=CATEGORIES) -> np.ndarray:
+    def _zero_margin(self):
+        z = self._mask_cache.get("zero_margin")
+        if z is None:
+            z = self._mask_cache["zero_margin"] = np.zeros(len(self.obstacle_names))
+        return z
+
+    def valid(self, q, categories=CATEGORIES, padding=0.0, obstacle_padding=None) -> np.ndarray:
         """Bool (N,): within joint limits and collision-free."""
         q = self.model.check_configuration(q, batch=True)
         ok = self.model.within_limits(q)
+        if ok.all():
+            return ~self.in_collision(q, categories, padding=padding, obstacle_padding=obstacle_padding)
         if np.any(ok):
-            ok[ok] = ~self.in_collision(q[ok], categories)
+            ok[ok] = ~self.in_collision(q[ok], categories, padding=padding, obstacle_padding=obstacle_padding)
         return ok
 
-    def is_valid(self, q, categories=CATEGORIES) -> bool:
+    def is_valid(self, q, categories=CATEGORIES, padding=0.0, obstacle_padding=None) -> bool:
         """One configuration (dof,): within limits and collision-free."""
         q = self.model.check_configuration(q)
-        return bool(self.valid(q[None], categories)[0])
+        return bool(self.valid(q[None], categories, padding, obstacle_padding)[0])
 
     def colliding_pairs(self, q, categories=CATEGORIES) -> list[CollisionPair]:
         """Every colliding pair of one configuration, by link and obstacle names."""
-        categories = self._check_categories(categories)
+        env, pair_on, cats = self._masks(categories)
         q = self.model.check_configuration(q)
         gp = self.geometry_poses(q[None])
+        env_hit = np.zeros((len(self._geom_type), len(self.obstacle_names)), bool)
+        self_hit = np.zeros(len(self._pair_code), bool)
+        kernels.colliding_pair_mask(gp[0], self._geom_type, self._geom_par, self._geom_radius,
+                                    self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                                    self._zero_margin(), env, self._pairs, pair_on, env_hit, self_hit)
+        for kind, a, b in self._mesh_pairs(gp[0], "environment" in cats, pair_on, self._zero_margin()):
+            if kind == 0:
+                env_hit[a, b] = True
+            else:
+                self_hit[a] = True
         pairs = []
-        for k, kind, a, b in self._candidates(gp, categories):
-            if self._narrow(gp, k, kind, a, b):
-                if kind == 0:
-                    pair = CollisionPair(self._geom_names[a], self.obstacle_names[b], "environment")
-                else:
-                    cat = ("hand" if self._geom_is_hand[a] and self._geom_is_hand[b] else
-                           "arm" if not (self._geom_is_hand[a] or self._geom_is_hand[b]) else "hand_arm")
-                    pair = CollisionPair(self._geom_names[a], self._geom_names[b], cat)
-                if pair not in pairs:
-                    pairs.append(pair)
+        for g, o in zip(*np.nonzero(env_hit)):
+            pair = CollisionPair(self._geom_names[g], self.obstacle_names[o], "environment")
+            if pair not in pairs:
+                pairs.append(pair)
+        for p in np.flatnonzero(self_hit):
+            pair = CollisionPair(self._geom_names[self._self_i[p]], self._geom_names[self._self_j[p]],
+                                 str(self._self_cat[p]))
+            if pair not in pairs:
+                pairs.append(pair)
         return pairs
 
-    # ------------------------------------------------------------------ geometry and edges
-    @property
-    def geometry_links(self) -> list[str]:
-        """The link of each collision primitive, in the order of `geometry_poses`' axis 1."""
-        return list(self._geom_names)
+    def describe(self, q) -> str:
+        """'' for a valid configuration, else what is wrong (limits, then colliding pairs)."""
+        problems = self.model.limit_violations(q)
+        pairs = self.colliding_pairs(q)
+        if pairs:
+            problems.append("in collision: " + ", ".join(str(p) for p in pairs))
+        return "; ".join(problems)
 
+    # ------------------------------------------------------------------ geometry and edges
     @property
     def geometry_half_extents(self) -> np.ndarray:
         """(G, 3) half extents of each primitive's box (exact for boxes, bounding otherwise)."""
@@ -438,15 +579,18 @@ class CollisionChecker:
             n = int(np.ceil(n * disp / resolution * 1.1)) + 1
 
     # ------------------------------------------------------------------ distances
-    # Distances are lower-bounded in numpy first (bounding spheres, then the separating-axis
-    # gap of the culling boxes, which contain the primitives) and computed exactly with
-    # python-fcl only where the bound does not settle the question asked (`cutoff`).
-    DISTANCE_TOLERANCE = 1e-6  # m; subtracted from fcl's distances (GJK round-off)
+    # Distances come from the compiled kernels: a cheap lower bound per pair (bounding
+    # spheres, each sphere against the other's box), then exact distances in increasing order
+    # of the bound only where the question asked (`cutoff`, or the running minimum) needs
+    # them: closed forms for sphere/capsule pairs, GJK (to 1e-10 m) for the others. Meshes go
+    # through fcl.distance. DISTANCE_TOLERANCE is subtracted from every distance so that
+    # each value is a lower bound of the true one (GJK's round-off); contact is 0.
+    DISTANCE_TOLERANCE = 1e-9  # m
 
     @property
     def self_pairs(self) -> list[tuple[str, str, str]]:
         """The checked robot-robot pairs: (link_a, link_b, category), in the order of the
-        self-pair axis of `geometry_clearance`."""
+        self-pair axis of `self_clearance`."""
         return [(self._geom_names[a], self._geom_names[b], str(c))
                 for a, b, c in zip(self._self_i, self._self_j, self._self_cat)]
 
@@ -454,70 +598,31 @@ class CollisionChecker:
         """(P,) geometry indices of both primitives of each checked self pair."""
         return self._self_i.copy(), self._self_j.copy()
 
-    def _fcl_distance(self, pa, oa, ob) -> float:
-        oa.setTransform(fcl.Transform(pa[:3, :3], pa[:3, 3]))
-        d = fcl.distance(oa, ob, self._distance_request, fcl.DistanceResult())
-        return max(0.0, d - self.DISTANCE_TOLERANCE) if d > 0 else 0.0
-
-    def _env_distance(self, gp, k, g, o) -> float:
-        with self._fcl_lock:
-            return self._fcl_distance(gp[k, g] @ self._box_to_fcl[g], self._geom_fcl[g], self._obs_fcl[o])
-
-    def _self_distance(self, gp, k, a, b) -> float:
-        with self._fcl_lock:
-            pb = gp[k, b] @ self._box_to_fcl[b]
-            self._geom_fcl[b].setTransform(fcl.Transform(pb[:3, :3], pb[:3, 3]))
-            return self._fcl_distance(gp[k, a] @ self._box_to_fcl[a], self._geom_fcl[a], self._geom_fcl[b])
-
-    def _env_lower_bounds(self, gp, pad, cutoff, exact=True):
-        """(N, G, O) lower bounds of distance - pad, exact (fcl) wherever the bound is below
-        cutoff (N, G) (exact=False: box bounds there, no fcl); +inf where pad = +inf."""
-        n, g_count, o_count = gp.shape[0], gp.shape[1], len(self._obs_fcl)
-        out = np.full((n, g_count, o_count), np.inf)
-        if o_count == 0 or n == 0:
-            return out
-        centres, rots = gp[..., :3, 3], gp[..., :3, :3]
-        active = np.isfinite(pad)
-        sph = (np.linalg.norm(centres[:, :, None, :] - self._obs_centre[None, None], axis=-1)
-               - self._geom_radius[None, :, None] - self._obs_radius[None, None, :])
-        val = np.where(active[None], np.maximum(sph, 0.0) - pad[None], np.inf)
-        k, g, o = np.nonzero(val < cutoff[:, :, None])
-        if len(k):
-            box = obb_distance_lower_bound(centres[k, g], rots[k, g], self._geom_half[g],
-                                           self._obs_centre[o], self._obs_rot[o], self._obs_half[o])
-            val[k, g, o] = np.maximum(val[k, g, o], box - pad[g, o])
-            near = (val[k, g, o] < cutoff[k, g]) & exact
-            for kk, gg, oo in zip(k[near], g[near], o[near]):
-                val[kk, gg, oo] = self._env_distance(gp, kk, gg, oo) - pad[gg, oo]
-        return val
-
-    def _self_lower_bounds(self, gp, pairs, cutoff, exact=True):
-        """(N, P') lower bounds of the distance of the self pairs `pairs` (indices into the
-        checked pairs), exact wherever the bound is below cutoff (N, P') (exact=False: box
-        bounds there, no fcl)."""
-        a, b = self._self_i[pairs], self._self_j[pairs]
-        centres, rots = gp[..., :3, 3], gp[..., :3, :3]
-        val = np.maximum(np.linalg.norm(centres[:, a] - centres[:, b], axis=-1)
-                         - self._geom_radius[a] - self._geom_radius[b], 0.0)
-        k, p = np.nonzero(val < cutoff)
-        if len(k):
-            box = obb_distance_lower_bound(centres[k, a[p]], rots[k, a[p]], self._geom_half[a[p]],
-                                           centres[k, b[p]], rots[k, b[p]], self._geom_half[b[p]])
-            val[k, p] = np.maximum(val[k, p], box)
-            near = (val[k, p] < cutoff[k, p]) & exact
-            for kk, pp in zip(k[near], p[near]):
-                val[kk, pp] = self._self_distance(gp, kk, a[pp], b[pp])
-        return val
-
     def padding_matrix(self, padding=0.0, exclude_obstacles=()) -> np.ndarray:
         """(G, O) margin of each robot primitive against each obstacle: `padding` (a number,
         or a (G, O) array), +inf (not checked) for the obstacles named in exclude_obstacles."""
-        pad = np.broadcast_to(np.asarray(padding, float), (len(self._geom_names), len(self._obs_fcl))).copy()
+        pad = np.broadcast_to(np.asarray(padding, float), (len(self._geom_names), len(self.obstacle_names))).copy()
         for name in exclude_obstacles:
-            if name not in self.obstacle_names:
-                raise ValueError(f"unknown obstacle {name!r}; the scene's obstacles are {self.obstacle_names}")
-            pad[:, self.obstacle_names.index(name)] = np.inf
+            pad[:, self._obstacle(name, "exclude_obstacles")] = np.inf
         return pad
+
+    def _posed(self, q, geometry_poses):
+        if geometry_poses is None:
+            if q is None:
+                raise ValueError("pass q or geometry_poses")
+            return self.geometry_poses(q)
+        gp = np.ascontiguousarray(geometry_poses, dtype=float)
+        if gp.ndim != 4 or gp.shape[1:] != (len(self._geom_link), 4, 4):
+            raise ValueError(f"geometry_poses must have shape (N, {len(self._geom_link)}, 4, 4), got {gp.shape}")
+        return gp
+
+    def _fcl_pair_distance(self, gp_k, a, b, kind) -> float:
+        """fcl distance (>= 0) of primitive a against obstacle b (kind 0) or primitive b."""
+        with self._fcl_lock:
+            oa = self._pose_fcl(gp_k, a)
+            ob = self._obs_fcl[b] if kind == 0 else self._pose_fcl(gp_k, b)
+            d = fcl.distance(oa, ob, fcl.DistanceRequest(), fcl.DistanceResult())
+        return max(float(d), 0.0)
 
     def geometry_clearance(self, q=None, padding=0.0, cutoff=np.inf, geometry_poses=None):
         """Per configuration and primitive, the clearance to the environment minus the margin.
@@ -525,90 +630,112 @@ class CollisionChecker:
         q (N, dof) or geometry_poses (N, G, 4, 4); padding: a number or (G, O) margins
         (`padding_matrix`; +inf: obstacle not checked); cutoff: a number or (N, G): where
         the value is below it, it is exact, elsewhere it is a lower bound >= cutoff (so
-        callers asking "is it at least c?" pay fcl only near c).
+        callers asking "is it at least c?" pay exact distances only near c).
 
-        Returns (clearance (N, G), index of the nearest obstacle (N, G))."""
-        gp = self.geometry_poses(q) if geometry_poses is None else geometry_poses
+        Returns (clearance (N, G), index of the nearest obstacle (N, G); inf and 0 where no
+        obstacle is checked)."""
+        gp = self._posed(q, geometry_poses)
         n, g_count = gp.shape[:2]
-        pad = padding if np.ndim(padding) == 2 else self.padding_matrix(padding)
-        cut = np.broadcast_to(np.asarray(cutoff, float), (n, g_count))
-        vals = self._env_lower_bounds(gp, pad, cut)
-        if vals.shape[2]:
-            nearest = np.argmin(vals, axis=2)
-            env = np.take_along_axis(vals, nearest[..., None], axis=2)[..., 0]
-        else:
-            nearest, env = np.zeros((n, g_count), int), np.full((n, g_count), np.inf)
+        pad = np.ascontiguousarray(padding if np.ndim(padding) == 2 else self.padding_matrix(padding), dtype=float)
+        if pad.shape != (g_count, len(self.obstacle_names)):
+            raise ValueError(f"padding must be a number or a ({g_count}, {len(self.obstacle_names)}) matrix, "
+                             f"got shape {pad.shape}")
+        cut = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, float), (n, g_count)))
+        env = np.empty((n, g_count))
+        nearest = np.empty((n, g_count), np.int64)
+        kernels.env_clearance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                                    self._obs_par, self._obs_pose, self._obs_radius, pad, cut, env, nearest)
+        for g, o in self._mesh_env:
+            if np.isfinite(pad[g, o]):
+                for k in range(n):
+                    v = self._fcl_pair_distance(gp[k], g, o, 0) - pad[g, o]
+                    if v < env[k, g]:
+                        env[k, g], nearest[k, g] = v, o
+        env -= self.DISTANCE_TOLERANCE
+        nearest[nearest < 0] = 0
         return env, nearest
 
     def self_clearance(self, q=None, pairs=None, cutoff=np.inf, geometry_poses=None) -> np.ndarray:
-        """(N, P') distances of the checked self pairs `pairs` (default: all), exact where
-        below cutoff (a number or (N, P')), else lower bounds >= cutoff."""
-        gp = self.geometry_poses(q) if geometry_poses is None else geometry_poses
-        pairs = np.arange(len(self._self_i)) if pairs is None else np.asarray(pairs, int)
-        cut = np.broadcast_to(np.asarray(cutoff, float), (gp.shape[0], len(pairs)))
-        return self._self_lower_bounds(gp, pairs, cut)
+        """(N, P') distances of the checked self pairs `pairs` (indices into `self_pairs`;
+        default: all), exact where below cutoff (a number or (N, P')), else lower bounds >= cutoff."""
+        gp = self._posed(q, geometry_poses)
+        pairs = np.arange(len(self._self_i)) if pairs is None else np.asarray(pairs, np.int64).reshape(-1)
+        sel = np.ascontiguousarray(self._pairs[pairs].reshape(-1, 2))
+        cut = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, float), (gp.shape[0], len(pairs))))
+        out = np.empty((gp.shape[0], len(pairs)))
+        kernels.self_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, sel, cut, out)
+        mesh = set(self._mesh_self)
+        for col, p in enumerate(pairs):
+            if p in mesh:
+                for k in range(gp.shape[0]):
+                    out[k, col] = self._fcl_pair_distance(gp[k], self._self_i[p], self._self_j[p], 1)
+        return out - self.DISTANCE_TOLERANCE
 
     def point_distances(self, point) -> np.ndarray:
         """(O,) distance of a world point to each obstacle (0 inside it)."""
-        probe = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform(np.eye(3), np.asarray(point, float)))
-        with self._fcl_lock:
-            d = [fcl.distance(probe, o, self._distance_request, fcl.DistanceResult()) for o in self._obs_fcl]
-        return np.maximum(np.array(d, float), 0.0)
+        point = np.asarray(point, float)
+        probe = np.eye(4)
+        probe[:3, 3] = point
+        out = np.empty(len(self.obstacle_names))
+        for o in range(len(out)):
+            if self._obs_type[o] == kernels.MESH:
+                obj = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform(np.eye(3), point))
+                with self._fcl_lock:
+                    out[o] = fcl.distance(obj, self._obs_fcl[o], fcl.DistanceRequest(), fcl.DistanceResult())
+            else:
+                out[o] = kernels.pair_distance(kernels.SPHERE, (0.0, 0.0, 0.0), probe, self._obs_type[o],
+                                               self._obs_par[o], self._obs_pose[o])
+        return np.maximum(out, 0.0)
 
-    def clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=()) -> ClearanceResult:
+    def clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=(),
+                  geometry_poses=None) -> ClearanceResult:
         """The exact minimum distance of each configuration (N, dof) (or one (dof,)) to the
         environment (but the obstacles named in exclude_obstacles) and/or between the robot's
         own checked pairs of the given categories, with the pair where it occurs (0: contact;
         +inf and '' when nothing is checked). exclude_links: robot links left out of the
         environment part (e.g. a fixed base)."""
-        categories = self._check_categories(categories)
-        q = self.model.check_configuration(q, batch=True)
-        gp = self.geometry_poses(q)
-        n = len(q)
-        best = np.full(n, np.inf)
-        link, other = [""] * n, [""] * n
-        if "environment" in categories and len(self._obs_fcl):
-            pad = self.padding_matrix(0.0, exclude_obstacles)
+        env, pair_on, cats = self._masks(categories)
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        gp = self._posed(q, geometry_poses)
+        env_on = np.full(len(self.obstacle_names), "environment" in cats)
+        for name in exclude_obstacles:
+            env_on[self._obstacle(name, "exclude_obstacles")] = False
+        if exclude_links:
+            env = env.copy()
             for link in exclude_links:
                 if link not in self.model.link_index:
-                    raise ValueError(f"unknown link {link!r}")
-                pad[[g for g, name in enumerate(self._geom_names) if name == link]] = np.inf
-            # Pass 1: bounds only, then the exact value of each configuration's most promising
-            # pair gives an upper bound of its minimum; pass 2 is exact below that bound.
-            lb = self._env_lower_bounds(gp, pad, np.full(gp.shape[:2], np.inf), exact=False)
-            flat = lb.reshape(n, -1)
-            first = np.argmin(flat, axis=1)
-            upper = np.empty(n)
-            for k in range(n):
-                g, o = np.unravel_index(first[k], lb.shape[1:])
-                upper[k] = self._env_distance(gp, k, g, o) - pad[g, o] if np.isfinite(flat[k, first[k]]) else np.inf
-            vals = self._env_lower_bounds(gp, pad, np.repeat(upper[:, None] + 1e-12, gp.shape[1], 1))
-            flat = vals.reshape(n, -1)
-            idx = np.argmin(flat, axis=1)
-            for k in range(n):
-                if flat[k, idx[k]] < best[k]:
-                    g, o = np.unravel_index(idx[k], vals.shape[1:])
-                    best[k], link[k], other[k] = flat[k, idx[k]], self._geom_names[g], self.obstacle_names[o]
-        cats = [c for c in ("arm", "hand", "hand_arm") if c in categories]
-        if cats and len(self._self_i):
-            pairs = np.nonzero(np.isin(self._self_cat, cats))[0]
-            lb = self._self_lower_bounds(gp, pairs, np.full((n, len(pairs)), np.inf), exact=False)
-            first = np.argmin(lb, axis=1)
-            upper = np.array([self._self_distance(gp, k, self._self_i[pairs[first[k]]], self._self_j[pairs[first[k]]])
-                              for k in range(n)])
-            vals = self._self_lower_bounds(gp, pairs, np.repeat(upper[:, None] + 1e-12, len(pairs), 1))
-            idx = np.argmin(vals, axis=1)
-            for k in range(n):
-                if vals[k, idx[k]] < best[k]:
-                    p = pairs[idx[k]]
-                    best[k] = vals[k, idx[k]]
-                    link[k], other[k] = self._geom_names[self._self_i[p]], self._geom_names[self._self_j[p]]
-        return ClearanceResult(best, link, other)
-
-    def describe(self, q) -> str:
-        """'' for a valid configuration, else what is wrong (limits, then colliding pairs)."""
-        problems = self.model.limit_violations(q)
-        pairs = self.colliding_pairs(q)
-        if pairs:
-            problems.append("in collision: " + ", ".join(str(p) for p in pairs))
-        return "; ".join(problems)
+                    raise ValueError(f"exclude_links: unknown link {link!r}")
+                env[[g for g, name in enumerate(self._geom_names) if name == link]] = False
+        n = gp.shape[0]
+        dist = np.empty(n)
+        kind = np.empty(n, np.int64)
+        ia = np.empty(n, np.int64)
+        ib = np.empty(n, np.int64)
+        kernels.min_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                                   self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
+                                   self._pairs, pair_on, dist, kind, ia, ib)
+        for g, o in self._mesh_env:
+            if env[g] and env_on[o]:
+                for k in range(n):
+                    d = self._fcl_pair_distance(gp[k], g, o, 0)
+                    if d < dist[k]:
+                        dist[k], kind[k], ia[k], ib[k] = d, 0, g, o
+        for p in self._mesh_self:
+            if pair_on[p]:
+                for k in range(n):
+                    d = self._fcl_pair_distance(gp[k], self._self_i[p], self._self_j[p], 1)
+                    if d < dist[k]:
+                        dist[k], kind[k], ia[k], ib[k] = d, 1, self._self_i[p], self._self_j[p]
+        links, others = [], []
+        for k in range(n):
+            if kind[k] == 0:
+                links.append(self._geom_names[ia[k]])
+                others.append(self.obstacle_names[ib[k]])
+            elif kind[k] == 1:
+                links.append(self._geom_names[ia[k]])
+                others.append(self._geom_names[ib[k]])
+            else:
+                links.append("")
+                others.append("")
+        dist = np.where(np.isfinite(dist), np.maximum(dist, 0.0) - self.DISTANCE_TOLERANCE, dist)
+        return ClearanceResult(np.maximum(dist, 0.0), links, others)
