@@ -27,10 +27,27 @@ from hand_arm_planning.ros import conversions as conv  # noqa: E402
 SEED, WAIT = rh.SEED, rh.WAIT
 values, goal_msg, traj_arrays = rh.values, rh.goal_msg, rh.traj_arrays
 ready, ros_node = rh.ready, rh.ros_node
-# An obstacle across the path seed 0 takes in the two-can scene (found with the Python API:
-# 68 of the path's configurations collide with it, start and goal do not).
-ACROSS = [-0.2687, 0.6333, 0.6201]
-ACROSS_RADIUS = 0.025
+ACROSS_RADIUS = 0.025  # m, the sphere put across the path
+
+
+def obstacle_across(system, path, start, goal):
+    """A sphere centre near the palm along `path` (beside it, along a palm axis) that at least
+    10 of the path's configurations collide with and neither start nor goal does."""
+    from hand_arm_planning.robot.scene import parse_obstacle
+
+    palm = system.palm_pose(path)
+    for frac in (0.3, 0.5, 0.2, 0.4, 0.6):
+        T = palm[int(frac * (len(palm) - 1))]
+        for ax in range(3):
+            for sgn in (1, -1):
+                for off in (0.06, 0.12):
+                    c = (T[:3, 3] + sgn * off * T[:3, ax]).tolist()
+                    ob = parse_obstacle({"name": "perception/7", "type": "sphere", "radius": ACROSS_RADIUS,
+                                         "xyz": c}, "test")
+                    world = system.with_obstacles(list(system.obstacles) + [ob])
+                    if world.checker.valid(np.stack([start, goal])).all() and (~world.checker.valid(path)).sum() >= 10:
+                        return c, world
+    pytest.fail("no obstacle position across the path found")
 
 
 class Pipeline:
@@ -172,18 +189,15 @@ def test_obstacle_across_the_path_is_avoided_and_delete_restores(ros_node, syste
     traj0 = client.wait_for(lambda: client.trajectories, WAIT)[-1]
     q0 = traj_arrays(traj0)[1]
 
-    add = MarkerArray(markers=[marker("perception", 7, Marker.SPHERE, ACROSS, [2 * ACROSS_RADIUS] * 3)])
+    across, world = obstacle_across(system, q0, start, goal)
+    add = MarkerArray(markers=[marker("perception", 7, Marker.SPHERE, across, [2 * ACROSS_RADIUS] * 3)])
     status = pipe.result(lambda: pipe.obstacles_pub.publish(add), "obstacles")
     assert status.level == DiagnosticStatus.OK and values(status)["obstacles"] == str(n_scene + 1), status.message
     assert client.wait_for(lambda: f"world: {n_scene + 1} obstacles" in proc.output, WAIT)
     shown = client.wait_for(lambda: [m for m in client.markers
                                      if any(mk.text == "perception/7" for mk in m.markers)], WAIT)
     assert shown, "~/markers not republished with the new obstacle"
-    from hand_arm_planning.robot.scene import parse_obstacle
-
-    world = system.with_obstacles(list(system.obstacles) + [parse_obstacle(
-        {"name": "perception/7", "type": "sphere", "radius": ACROSS_RADIUS, "xyz": ACROSS}, "test")])
-    assert (~world.checker.valid(q0)).sum() > 0, "precondition: the obstacle is across the old path"
+    assert (~world.checker.valid(q0)).sum() >= 10, "precondition: the obstacle is across the old path"
 
     second = pipe.result(lambda: client.publish_goal(goal_msg(names, goal)))
     assert second.level == DiagnosticStatus.OK, second.message
