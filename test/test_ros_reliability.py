@@ -75,6 +75,8 @@ def test_fifty_concurrent_plan_callers_are_all_answered(ros_node, system):
     assert rh.wait_until(lambda: len(answered) == n, WAIT), \
         (f"{n - len(answered)} of {n} ~/plan calls never answered; the node logged "
          f"{proc.output.count('refused: busy')} busy, {proc.output.count('waiting for plan')} waiting")
+    plan1 = client.wait_for(lambda: [s for s in client.results if s.message.startswith("plan 1 ")], WAIT)
+    own = float(values(plan1[0])["total_time"])  # the plan's own time, as the planner measured it
     kinds = {"busy": 0, "timeout": 0}
     for i, (t_answer, r) in sorted(answered.items()):
         assert not r.success
@@ -82,7 +84,7 @@ def test_fifty_concurrent_plan_callers_are_all_answered(ros_node, system):
         assert kind in kinds, r.message
         kinds[kind] += 1
         # none waits longer than the plan's own time plus 1 s
-        assert t_answer - sent[i] <= max_time + 1.0, (i, t_answer - sent[i], r.message)
+        assert t_answer - sent[i] <= own + 1.0, (i, t_answer - sent[i], own, r.message)
     assert kinds["timeout"] == 4 and kinds["busy"] == n - 4, kinds  # docs/ros.md: at most 4 wait
     # afterwards, the node answers a fresh caller and plans (the same goal, now solvable)
     assert client.set_parameters("hand_arm_planner", {"max_joint_step": 0.2, "max_time": 30.0})[0].successful
