@@ -4,16 +4,22 @@
 
 Topics (relative to the node, ~ = /<namespace>/hand_arm_planner):
   in:  ~/grasp_goal (sensor_msgs/JointState)    goal configuration by joint name
+       ~/grasp_pose (geometry_msgs/PoseStamped) goal as a palm pose (world or base frame)
+       ~/grasp_poses (geometry_msgs/PoseArray)  grasp candidates
+       ~/hand_preshape (sensor_msgs/JointState) the hand of the next pose goals
+       ~/obstacles (visualization_msgs/MarkerArray)  the live world
        joint_states (sensor_msgs/JointState)    current state, used as the start
   out: ~/trajectory (trajectory_msgs/JointTrajectory, transient local, depth 1)
-       ~/result (diagnostic_msgs/DiagnosticStatus)     OK / ERROR per goal or plan request
+       ~/result (diagnostic_msgs/DiagnosticStatus)     OK / ERROR per goal, plan, request, world change
        ~/markers (visualization_msgs/MarkerArray, transient local)
-       robot_description (std_msgs/String, transient local)
+       robot_description (std_msgs/String, transient local; parameter publish_robot_description)
 Services: ~/plan, ~/cancel (std_srvs/Trigger).
 
-A thin shell: messages are converted to plain values (conversions.py), the work is done by
-HandArmPlanner.plan and trajectory.time_parameterize in a worker thread, so the executor
-keeps answering while a plan runs. See docs/ros.md.
+A thin shell: messages are converted to plain values (conversions.py); the job queue
+(hand_arm_planning/jobs.py: preemption, cancel, waiting callers, shutdown) runs
+`plan_and_time` (method/timed_plan.py) in its worker thread, so the executor keeps answering
+while a plan runs; the start comes from the JointStateMonitor (joint_state_monitor.py); the
+parameters' descriptors are generated from method/parameters.py. See docs/ros.md.
 """
 from __future__ import annotations
 
