@@ -100,6 +100,9 @@ def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> 
         t = time.perf_counter()
         checker.clearance(q)
         clear_single.append(time.perf_counter() - t)
+    from hand_arm_planning.robot.system import bench_world_rebuild
+
+    rebuild = bench_world_rebuild(system, n=100, repeats=repeats, seed=seed)
     try:
         load = os.getloadavg()[0]
     except OSError:
@@ -112,6 +115,7 @@ def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> 
         "clearance_us_per_config": round(float(np.median(clear)) * 1e6, 1),
         "clearance_us_single_call": round(float(np.median(clear_single)) * 1e6, 1),
         "collision_batch_size": 100,
+        "world_rebuild_ms_100_obstacles": round(rebuild["median_ms"], 2),
         **{f"kernels_{k}": v for k, v in starts.items()},
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "load_average_1min": round(load, 2),

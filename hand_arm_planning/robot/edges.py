@@ -33,9 +33,10 @@ interpolation) until it passes or a point violates a margin. Self-collision pair
 (margin 0, the checker's allowed pairs excluded) use the same test with their relative
 displacement: the joints both links share move them rigidly together, so only the joints
 that carry one of them and not the other count, lambda_ab = sum_{j carries a only} |dtheta_j|
-R_ja + sum_{j carries b only} |dtheta_j| R_jb. Distances are fcl's (GJK) minus 1e-6 m
-(CollisionChecker.DISTANCE_TOLERANCE) wherever they are small enough to matter, lower bounds
-(bounding spheres, separating-axis gaps) elsewhere: both err on the safe side.
+R_ja + sum_{j carries b only} |dtheta_j| R_jb. Distances are the checker's exact ones (compiled kernels:
+closed forms or GJK to 1e-10 m; fcl for meshes) minus CollisionChecker.DISTANCE_TOLERANCE
+wherever they are small enough to matter, lower bounds (bounding spheres, each sphere against
+the other's box) elsewhere: both err on the safe side.
 
 Margins (`Margins`): `padding` between every moving primitive and every obstacle;
 `target_padding` between the hand's primitives and the target object (the one being
