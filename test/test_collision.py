@@ -408,3 +408,17 @@ def test_mesh_obstacle_goes_through_fcl(model, tmp_path):
     assert results[0.002][2] == pytest.approx(0.002, abs=1e-6)
     assert not results[-0.002][0] and [str(p) for p in results[-0.002][1]] == ["link_4 <-> mesh_cube"]
     assert results[-0.002][2] <= 0
+
+
+def test_concurrent_checks_agree(system):
+    """The kernels keep no shared state: threads checking at once get the serial answers."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    m, checker = system.model, system.checker
+    rng = np.random.default_rng(13)
+    batches = [rng.uniform(m.lower, m.upper, (200, m.dof)) for _ in range(8)]
+    serial = [(checker.in_collision(b), checker.clearance(b).distance) for b in batches]
+    with ThreadPoolExecutor(4) as pool:
+        parallel = list(pool.map(lambda b: (checker.in_collision(b), checker.clearance(b).distance), batches))
+    for (c0, d0), (c1, d1) in zip(serial, parallel):
+        assert np.array_equal(c0, c1) and np.array_equal(d0, d1)
