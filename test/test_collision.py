@@ -422,3 +422,14 @@ def test_concurrent_checks_agree(system):
         parallel = list(pool.map(lambda b: (checker.in_collision(b), checker.clearance(b).distance), batches))
     for (c0, d0), (c1, d1) in zip(serial, parallel):
         assert np.array_equal(c0, c1) and np.array_equal(d0, d1)
+
+
+def test_geometry_poses_from_links_equals_geometry_poses(system):
+    m, checker = system.model, system.checker
+    q = np.random.default_rng(14).uniform(m.lower, m.upper, (30, m.dof))
+    lp = checker.link_poses(q)
+    ref = lp[:, checker._geom_link] @ checker._geom_box_origin
+    assert np.abs(checker.geometry_poses_from_links(lp) - ref).max() < 1e-14
+    assert np.array_equal(checker.geometry_poses_from_links(lp), checker.geometry_poses(q))
+    with pytest.raises(ValueError, match="link_poses must have shape"):
+        checker.geometry_poses_from_links(lp[:, :3])

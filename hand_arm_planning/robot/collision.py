@@ -347,7 +347,12 @@ class CollisionChecker:
 
     def geometry_poses_from_links(self, link_poses) -> np.ndarray:
         """geometry_poses from the (N, L, 4, 4) result of link_poses (saves a second FK)."""
-        return link_poses[:, self._geom_link] @ self._geom_box_origin
+        lp = np.ascontiguousarray(link_poses, dtype=float)
+        if lp.ndim != 4 or lp.shape[1:] != (len(self.model.link_names), 4, 4):
+            raise ValueError(f"link_poses must have shape (N, {len(self.model.link_names)}, 4, 4), got {lp.shape}")
+        out = np.empty((lp.shape[0], len(self._geom_link), 4, 4))
+        kernels.geometries_from_links(lp, self._geom_link, self._geom_box_origin, out)
+        return out
 
     def _check_categories(self, categories):
         if isinstance(categories, str):

@@ -253,6 +253,13 @@ def pose_geometries(q, base, root, fi, ff, n_links, glink, gorigin, out):
         _pose_geoms_one(links, glink, gorigin, out[n])
 
 
+@njit(**_JIT)
+def geometries_from_links(links, glink, gorigin, out):
+    """out (N, G, 4, 4) <- links[n, glink[g]] @ gorigin[g] for link poses links (N, L, 4, 4)."""
+    for n in range(links.shape[0]):
+        _pose_geoms_one(links[n], glink, gorigin, out[n])
+
+
 # ====================================================================== small geometry
 @njit(inline="always", **_JIT)
 def _support(typ, p0, p1, p2, P, ip, dx, dy, dz):
@@ -1066,6 +1073,9 @@ def warm_up():
     grad = np.full(4, 0.2)
     gps = np.empty((1, 4, 4, 4))
     pose_geometries(q, eye, 0, fi, ff, 7, glink, gorigin, gps)
+    links = np.empty((1, 7, 4, 4))
+    fk_batch(q, eye, 0, fi, ff, links)
+    geometries_from_links(links, glink, gorigin, gps)
     opose = np.tile(eye, (4, 1, 1))
     opose[:, 0, 3] = (0.3, 0.6, 0.9, 1.2)
     omargin = np.zeros(4)
