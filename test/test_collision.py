@@ -433,3 +433,24 @@ def test_geometry_poses_from_links_equals_geometry_poses(system):
     assert np.array_equal(checker.geometry_poses_from_links(lp), checker.geometry_poses(q))
     with pytest.raises(ValueError, match="link_poses must have shape"):
         checker.geometry_poses_from_links(lp[:, :3])
+
+
+def test_compiled_motion_bounds_match_numpy(system):
+    """edges.MotionBound.bounds (compiled) against its numpy reference on random paths."""
+    from hand_arm_planning.robot.edges import MotionBound
+
+    m, checker = system.model, system.checker
+    bound = MotionBound(checker)
+    rng = np.random.default_rng(15)
+    for scale in (0.01, 0.3):
+        a, b = rng.uniform(m.lower, m.upper, (2, m.dof))
+        q = a + np.linspace(0, 1, 40)[:, None] * (b - a) * scale
+        lp = checker.link_poses(q)
+        gp = checker.geometry_poses_from_links(lp)
+        world, rel = bound.bounds(q, lp, gp)
+        ref_world, ref_rel = bound.bounds_reference(q, lp, gp)
+        assert world.shape == ref_world.shape and rel.shape == ref_rel.shape
+        assert np.abs(world - ref_world).max() < 1e-10 and np.abs(rel - ref_rel).max() < 1e-10  # sqrt round-off
+        assert world.max() > 0
+    one = bound.bounds(q[:1], lp[:1], gp[:1])
+    assert one[0].shape == (0, len(checker.geometry_links))

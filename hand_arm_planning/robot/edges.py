@@ -110,6 +110,7 @@ class MotionBound:
         self._pair_a, self._pair_b = ia, ib
         self._only_a = (carries[:, ia] & ~carries[:, ib]).T.astype(float)  # (P, J)
         self._only_b = (carries[:, ib] & ~carries[:, ia]).T.astype(float)
+        self._kernel_args = None  # the compiled bounds' arrays, packed on first use
 
     def joint_steps(self, q) -> np.ndarray:
         """(N-1, J) |dtheta_j| of every moving joint (mimic joints with their multiplier)."""
@@ -133,7 +134,28 @@ class MotionBound:
         return steps[:, :, None] * reach * self.carries[None]
 
     def bounds(self, q, link_poses, geometry_poses):
-        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs)."""
+        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs);
+        compiled (`kernels.motion_bounds`), `bounds_reference` is the numpy version."""
+        from hand_arm_planning.robot import kernels
+
+        steps = np.ascontiguousarray(self.joint_steps(q))
+        n, g_count, p_count = max(len(steps), 0), self.carries.shape[1], len(self._pair_a)
+        world, rel = np.empty((n, g_count)), np.empty((n, p_count))
+        if n:
+            if self._kernel_args is None:
+                self._kernel_args = (np.ascontiguousarray(self._child, np.int64), np.ascontiguousarray(self._axis),
+                                     np.ascontiguousarray(self._prismatic), np.ascontiguousarray(self.carries),
+                                     np.ascontiguousarray(self._after), np.ascontiguousarray(self.length),
+                                     np.ascontiguousarray(self.radius), np.ascontiguousarray(self._pair_a, np.int64),
+                                     np.ascontiguousarray(self._pair_b, np.int64),
+                                     np.ascontiguousarray(self._only_a), np.ascontiguousarray(self._only_b))
+            ch, ax, pr, ca, af, ln, rd, pa, pb, oa, ob = self._kernel_args
+            kernels.motion_bounds(steps, ch, ax, pr, ca, af, ln, rd, np.ascontiguousarray(link_poses, dtype=float),
+                                  np.ascontiguousarray(geometry_poses, dtype=float), pa, pb, oa, ob, world, rel)
+        return world, rel
+
+    def bounds_reference(self, q, link_poses, geometry_poses):
+        """`bounds` in numpy (the reference the compiled kernel is tested against)."""
         c = self.contributions(q, link_poses, geometry_poses)
         world = c.sum(axis=1)
         rel = (np.einsum("njp,pj->np", c[:, :, self._pair_a], self._only_a)

@@ -1051,6 +1051,69 @@ def self_distance_batch(gps, gtype, gpar, grad, pairs, cutoff, out):
             out[n, p] = max(d, 0.0)
 
 
+@njit(**_JIT)
+def motion_bounds(steps, child, axis, prismatic, carries, after, length, radius, link_poses,
+                  geometry_poses, pair_a, pair_b, only_a, only_b, world, rel):
+    """The per-step motion bounds of `edges.MotionBound.bounds` (its docstring has the
+    derivation), compiled: steps (N-1, J) |dtheta_j|; link_poses (N, L, 4, 4) and
+    geometry_poses (N, G, 4, 4) of the N configurations. world (N-1, G) <- lambda_g;
+    rel (N-1, P) <- lambda_ab of the self pairs (pair_a, pair_b) with only_a, only_b (P, J)
+    the joints that carry one primitive of the pair and not the other."""
+    n_pts = link_poses.shape[0]
+    J = child.shape[0]
+    G = geometry_poses.shape[1]
+    P = pair_a.shape[0]
+    perp = np.empty((n_pts, J, G))
+    for n in range(n_pts):
+        for j in range(J):
+            c = child[j]
+            ox = link_poses[n, c, 0, 3]
+            oy = link_poses[n, c, 1, 3]
+            oz = link_poses[n, c, 2, 3]
+            ux = link_poses[n, c, 0, 0] * axis[j, 0] + link_poses[n, c, 0, 1] * axis[j, 1] + link_poses[n, c, 0, 2] * axis[j, 2]
+            uy = link_poses[n, c, 1, 0] * axis[j, 0] + link_poses[n, c, 1, 1] * axis[j, 1] + link_poses[n, c, 1, 2] * axis[j, 2]
+            uz = link_poses[n, c, 2, 0] * axis[j, 0] + link_poses[n, c, 2, 1] * axis[j, 1] + link_poses[n, c, 2, 2] * axis[j, 2]
+            for g in range(G):
+                if not carries[j, g]:
+                    continue
+                vx = geometry_poses[n, g, 0, 3] - ox
+                vy = geometry_poses[n, g, 1, 3] - oy
+                vz = geometry_poses[n, g, 2, 3] - oz
+                al = vx * ux + vy * uy + vz * uz
+                perp[n, j, g] = math.sqrt(max(vx * vx + vy * vy + vz * vz - al * al, 0.0))
+    contrib = np.zeros((J, G))
+    w = np.empty((J, G))
+    for n in range(n_pts - 1):
+        for k in range(J):
+            for g in range(G):
+                w[k, g] = steps[n, k] * length[k, g]
+        for g in range(G):
+            world[n, g] = 0.0
+        for j in range(J):
+            for g in range(G):
+                if not carries[j, g]:
+                    contrib[j, g] = 0.0
+                    continue
+                if prismatic[j]:
+                    reach = 1.0
+                else:
+                    mu = 0.0
+                    for k in range(J):
+                        if after[j, k, g] != 0.0:
+                            mu += w[k, g]
+                    reach = min(length[j, g], 0.5 * (perp[n, j, g] + perp[n + 1, j, g] + mu)) + radius[g]
+                cv = steps[n, j] * reach
+                contrib[j, g] = cv
+                world[n, g] += cv
+        for p in range(P):
+            a = pair_a[p]
+            b = pair_b[p]
+            acc = 0.0
+            for j in range(J):
+                acc += contrib[j, a] * only_a[p, j] + contrib[j, b] * only_b[p, j]
+            rel[n, p] = acc
+
+
 def warm_up():
     """Run every kernel the checker and the model use once on tiny inputs, so compilation (or loading it from the disk
     cache) happens here and not in the first plan. Returns the seconds it took."""
@@ -1096,4 +1159,8 @@ def warm_up():
     env_clearance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, np.zeros((4, 4)), np.full((1, 4), np.inf),
                         np.empty((1, 4)), np.empty((1, 4), np.int64))
     self_distance_batch(gps, gtype, gpar, grad, pairs, np.full((1, 3), np.inf), np.empty((1, 3)))
+    motion_bounds(np.zeros((0, 2)), np.array([1, 2], np.int64), np.zeros((2, 3)), np.zeros(2, np.bool_),
+                  np.ones((2, 4), np.bool_), np.zeros((2, 2, 4)), np.zeros((2, 4)), np.zeros(4), links, gps,
+                  pairs[:, 0].copy(), pairs[:, 1].copy(), np.zeros((3, 2)), np.zeros((3, 2)),
+                  np.empty((0, 4)), np.empty((0, 3)))
     return time.perf_counter() - t0
