@@ -58,6 +58,13 @@ def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> 
 
     q_fk = rng.uniform(m.lower, m.upper, (1000, m.dof))
     t_fk = _median_time(lambda: m.fk(q_fk, system.scene.robot_base), repeats)
+    # The same by the process's CPU time: less sensitive to other processes on a loaded machine.
+    cpu = []
+    for _ in range(repeats):
+        t = time.process_time()
+        m.fk(q_fk, system.scene.robot_base)
+        cpu.append(time.process_time() - t)
+    t_fk_cpu = float(np.median(cpu))
 
     # IK: poses of random in-limit arm configurations, all branches solved per pose.
     q_arm = rng.uniform(m.lower, m.upper, (2000, m.dof))
@@ -109,6 +116,7 @@ def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> 
         load = float("nan")
     return {
         "fk_configs_per_s": round(1000 / t_fk),
+        "fk_configs_per_cpu_s": round(1000 / t_fk_cpu) if t_fk_cpu > 0 else None,
         "ik_us_per_pose": round(ik_us, 1),
         "collision_us_per_config": round(float(np.median(per_cfg)) * 1e6, 1),
         "collision_us_single_call": round(float(np.median(single)) * 1e6, 1),

@@ -7,8 +7,9 @@ The primitives (box, cylinder, sphere, capsule) are checked by compiled kernels
    boxes discard the pairs that cannot touch (the box test is exact for two boxes);
 3. the rest is decided exactly: closed forms for sphere and capsule pairs, the cylinders'
    inscribed and circumscribed capsules, then GJK on the shapes' support functions.
-The same kernels give signed distances (`clearance`, `distances`): a branch and bound over
-the pairs ordered by a cheap lower bound, exact (GJK to 1e-10 m) for the pair that decides.
+The same kernels give distances (`clearance`, `geometry_clearance`, `self_clearance`): a
+branch and bound over the pairs ordered by a cheap lower bound, exact (GJK to 1e-10 m) for the
+pairs that decide, 0 in contact.
 Meshes (obstacles or robot links) go through python-fcl, culled by their bounding boxes;
 python-fcl is also the reference the kernels are tested against (test/test_collision.py).
 Pairs of links that are adjacent in the kinematic tree (directly, or through links that
@@ -328,7 +329,7 @@ class CollisionChecker:
     # ------------------------------------------------------------------ internals
     @property
     def geometry_links(self) -> list[str]:
-        """The link of each collision primitive (the G axis of `geometry_poses`, `distances`)."""
+        """The link of each collision primitive (the G axis of `geometry_poses`, `geometry_clearance`)."""
         return list(self._geom_names)
 
     def geometry_poses(self, q) -> np.ndarray:
