@@ -59,7 +59,7 @@ def time_result(model, result, velocity_scaling=1.0, acceleration_scaling=1.0) -
     return TimedPlan(result, traj)
 
 
-def plan_and_time(planner, start, goal, velocity_scaling=1.0, acceleration_scaling=1.0, cancel=None,
+def plan_and_time(planner, start, goal, /, velocity_scaling=1.0, acceleration_scaling=1.0, cancel=None,
                   **overrides) -> TimedPlan:
     """planner.plan(start, goal, cancel=cancel, **overrides), then the time parameterization."""
     result = planner.plan(start, goal, cancel=cancel, **overrides)
