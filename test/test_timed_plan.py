@@ -35,3 +35,12 @@ def test_plan_and_time_failure_and_cancel(system):
     bad[0] = np.nan
     timed = plan_and_time(planner, start, bad, seed=0)
     assert not timed.success and timed.failure_reason in ("invalid_request", "goal_invalid")
+
+
+def test_every_planner_parameter_passes_as_an_override(system):
+    """The planner's keys (one is named 'planner') reach planner.plan through plan_and_time."""
+    planner = HandArmPlanner(system)
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    timed = plan_and_time(planner, start, goal, planner="rrt_connect", seed=0, max_time=30.0)
+    assert timed.result.config["planner"] == "rrt_connect"
+    assert timed.success, timed.result.message
