@@ -408,3 +408,49 @@ def test_mesh_obstacle_goes_through_fcl(model, tmp_path):
     assert results[0.002][2] == pytest.approx(0.002, abs=1e-6)
     assert not results[-0.002][0] and [str(p) for p in results[-0.002][1]] == ["link_4 <-> mesh_cube"]
     assert results[-0.002][2] <= 0
+
+
+def test_concurrent_checks_agree(system):
+    """The kernels keep no shared state: threads checking at once get the serial answers."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    m, checker = system.model, system.checker
+    rng = np.random.default_rng(13)
+    batches = [rng.uniform(m.lower, m.upper, (200, m.dof)) for _ in range(8)]
+    serial = [(checker.in_collision(b), checker.clearance(b).distance) for b in batches]
+    with ThreadPoolExecutor(4) as pool:
+        parallel = list(pool.map(lambda b: (checker.in_collision(b), checker.clearance(b).distance), batches))
+    for (c0, d0), (c1, d1) in zip(serial, parallel):
+        assert np.array_equal(c0, c1) and np.array_equal(d0, d1)
+
+
+def test_geometry_poses_from_links_equals_geometry_poses(system):
+    m, checker = system.model, system.checker
+    q = np.random.default_rng(14).uniform(m.lower, m.upper, (30, m.dof))
+    lp = checker.link_poses(q)
+    ref = lp[:, checker._geom_link] @ checker._geom_box_origin
+    assert np.abs(checker.geometry_poses_from_links(lp) - ref).max() < 1e-14
+    assert np.array_equal(checker.geometry_poses_from_links(lp), checker.geometry_poses(q))
+    with pytest.raises(ValueError, match="link_poses must have shape"):
+        checker.geometry_poses_from_links(lp[:, :3])
+
+
+def test_compiled_motion_bounds_match_numpy(system):
+    """edges.MotionBound.bounds (compiled) against its numpy reference on random paths."""
+    from hand_arm_planning.robot.edges import MotionBound
+
+    m, checker = system.model, system.checker
+    bound = MotionBound(checker)
+    rng = np.random.default_rng(15)
+    for scale in (0.01, 0.3):
+        a, b = rng.uniform(m.lower, m.upper, (2, m.dof))
+        q = a + np.linspace(0, 1, 40)[:, None] * (b - a) * scale
+        lp = checker.link_poses(q)
+        gp = checker.geometry_poses_from_links(lp)
+        world, rel = bound.bounds(q, lp, gp)
+        ref_world, ref_rel = bound.bounds_reference(q, lp, gp)
+        assert world.shape == ref_world.shape and rel.shape == ref_rel.shape
+        assert np.abs(world - ref_world).max() < 1e-10 and np.abs(rel - ref_rel).max() < 1e-10  # sqrt round-off
+        assert world.max() > 0
+    one = bound.bounds(q[:1], lp[:1], gp[:1])
+    assert one[0].shape == (0, len(checker.geometry_links))

@@ -33,9 +33,10 @@ interpolation) until it passes or a point violates a margin. Self-collision pair
 (margin 0, the checker's allowed pairs excluded) use the same test with their relative
 displacement: the joints both links share move them rigidly together, so only the joints
 that carry one of them and not the other count, lambda_ab = sum_{j carries a only} |dtheta_j|
-R_ja + sum_{j carries b only} |dtheta_j| R_jb. Distances are fcl's (GJK) minus 1e-6 m
-(CollisionChecker.DISTANCE_TOLERANCE) wherever they are small enough to matter, lower bounds
-(bounding spheres, separating-axis gaps) elsewhere: both err on the safe side.
+R_ja + sum_{j carries b only} |dtheta_j| R_jb. Distances are the checker's exact ones (compiled kernels:
+closed forms or GJK to 1e-10 m; fcl for meshes) minus CollisionChecker.DISTANCE_TOLERANCE
+wherever they are small enough to matter, lower bounds (bounding spheres, each sphere against
+the other's box) elsewhere: both err on the safe side.
 
 Margins (`Margins`): `padding` between every moving primitive and every obstacle;
 `target_padding` between the hand's primitives and the target object (the one being
@@ -109,6 +110,7 @@ class MotionBound:
         self._pair_a, self._pair_b = ia, ib
         self._only_a = (carries[:, ia] & ~carries[:, ib]).T.astype(float)  # (P, J)
         self._only_b = (carries[:, ib] & ~carries[:, ia]).T.astype(float)
+        self._kernel_args = None  # the compiled bounds' arrays, packed on first use
 
     def joint_steps(self, q) -> np.ndarray:
         """(N-1, J) |dtheta_j| of every moving joint (mimic joints with their multiplier)."""
@@ -132,7 +134,28 @@ class MotionBound:
         return steps[:, :, None] * reach * self.carries[None]
 
     def bounds(self, q, link_poses, geometry_poses):
-        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs)."""
+        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs);
+        compiled (`kernels.motion_bounds`), `bounds_reference` is the numpy version."""
+        from hand_arm_planning.robot import kernels
+
+        steps = np.ascontiguousarray(self.joint_steps(q))
+        n, g_count, p_count = max(len(steps), 0), self.carries.shape[1], len(self._pair_a)
+        world, rel = np.empty((n, g_count)), np.empty((n, p_count))
+        if n:
+            if self._kernel_args is None:
+                self._kernel_args = (np.ascontiguousarray(self._child, np.int64), np.ascontiguousarray(self._axis),
+                                     np.ascontiguousarray(self._prismatic), np.ascontiguousarray(self.carries),
+                                     np.ascontiguousarray(self._after), np.ascontiguousarray(self.length),
+                                     np.ascontiguousarray(self.radius), np.ascontiguousarray(self._pair_a, np.int64),
+                                     np.ascontiguousarray(self._pair_b, np.int64),
+                                     np.ascontiguousarray(self._only_a), np.ascontiguousarray(self._only_b))
+            ch, ax, pr, ca, af, ln, rd, pa, pb, oa, ob = self._kernel_args
+            kernels.motion_bounds(steps, ch, ax, pr, ca, af, ln, rd, np.ascontiguousarray(link_poses, dtype=float),
+                                  np.ascontiguousarray(geometry_poses, dtype=float), pa, pb, oa, ob, world, rel)
+        return world, rel
+
+    def bounds_reference(self, q, link_poses, geometry_poses):
+        """`bounds` in numpy (the reference the compiled kernel is tested against)."""
         c = self.contributions(q, link_poses, geometry_poses)
         world = c.sum(axis=1)
         rel = (np.einsum("njp,pj->np", c[:, :, self._pair_a], self._only_a)
