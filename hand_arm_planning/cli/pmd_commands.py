@@ -17,7 +17,9 @@ from hand_arm_planning.hand import glove, pmd as pmdmod
 
 
 def _error(msg) -> int:
-    print(f"error: {msg}", file=sys.stderr)
+    from hand_arm_planning.yamlio import one_line
+
+    print(f"error: {one_line(msg, 1000)}", file=sys.stderr)
     return 2
 
 
@@ -26,7 +28,10 @@ def _sha256(path) -> str:
 
 
 def fit_command(args) -> int:
+    from hand_arm_planning.cli.main import check_output_file
+
     try:
+        check_output_file(args.out, "--out")
         if args.k is not None and args.variance is not None:
             raise ValueError("give --k or --variance, not both")
         variance = args.variance if args.k is None and args.variance is not None else (
@@ -128,7 +133,10 @@ def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list
 
 
 def show_command(args) -> int:
+    from hand_arm_planning.cli.main import check_output_file
+
     try:
+        check_output_file(args.out, "--out")
         pmd_set = pmdmod.load_pmd(args.pmd)
         notes = render_pmd(pmd_set, args.out)
     except (ValueError, OSError) as exc:
