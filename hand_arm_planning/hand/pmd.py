@@ -40,6 +40,16 @@ class SamplingError(RuntimeError):
     """The sampler ran out of attempts before collecting the requested postures."""
 
 
+class SamplingInterrupted(SamplingError):
+    """The sampler's stop condition fired (deadline or cancel) before it had the postures;
+    `reason` is the stop condition's ('timeout' or 'cancelled'), `attempts` the draws made."""
+
+    def __init__(self, message, reason, attempts):
+        super().__init__(message)
+        self.reason = reason
+        self.attempts = attempts
+
+
 # ---------------------------------------------------------------------------- the PMD set
 @dataclass
 class PmdSet:
@@ -321,6 +331,23 @@ def load_pmd(path) -> PmdSet:
         raise ValueError(f"PMD file {path}: {one_line(exc)}") from None
 
 
+def resolve_pmd_path(path) -> Path:
+    """Where the planner reads a `pmd_file` from: the path itself when it is absolute or an
+    existing file, else the package's data file of that name (resources.data_path)."""
+    from hand_arm_planning.resources import data_path
+
+    full = Path(path)
+    if not full.is_absolute() and not full.is_file():
+        full = data_path(str(path))
+    return full
+
+
+def load_pmd_for(path, joint_names) -> PmdSet:
+    """A PMD file as the planner uses it (`pmd_file`): resolved by resolve_pmd_path and
+    reordered to `joint_names` (the system's hand joints). ValueError/OSError name the file."""
+    return load_pmd(resolve_pmd_path(path)).reorder(joint_names)
+
+
 def _fmt(v, digits=9):
     return "[" + ", ".join(f"{float(x):.{digits}f}" for x in v) + "]"
 
@@ -406,12 +433,18 @@ class _RejectionSampler:
         accepted = self.attempts - self.rejected_limits - self.rejected_collision
         return accepted / self.attempts if self.attempts else float("nan")
 
-    def sample_with_coordinates(self, rng: np.random.Generator, n: int):
+    def sample_with_coordinates(self, rng: np.random.Generator, n: int, stop=None):
         """n valid postures (n, dim) and their sampler coordinates; SamplingError if more than
-        max_attempts draws are needed."""
+        max_attempts draws are needed, SamplingInterrupted when `stop` (an object with
+        `stop()` and `reason`, e.g. planning.stop.StopCondition) fires between batches."""
         n = int(n)
         got_q, got_e, have, tries = [], [], 0, 0
         while have < n:
+            if stop is not None and tries and stop.stop():
+                raise SamplingInterrupted(
+                    f"{type(self).__name__}: stopped ({stop.reason}) with {have} of {n} valid postures "
+                    f"after {tries} draws ({self.rejected_limits} outside the joint limits, "
+                    f"{self.rejected_collision} in self-collision so far)", stop.reason, tries)
             if tries >= self.max_attempts:
                 raise SamplingError(
                     f"{type(self).__name__}: only {have} of {n} valid postures after {tries} draws "
@@ -439,9 +472,9 @@ class _RejectionSampler:
         self.last_coordinates = e
         return q, e
 
-    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+    def sample(self, rng: np.random.Generator, n: int, stop=None) -> np.ndarray:
         """n valid postures (n, dim); their coordinates are in `last_coordinates`."""
-        return self.sample_with_coordinates(rng, n)[0]
+        return self.sample_with_coordinates(rng, n, stop)[0]
 
 
 class FingerSampler(_RejectionSampler):
