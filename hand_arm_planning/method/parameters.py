@@ -20,6 +20,8 @@ from typing import Callable
 
 import numpy as np
 
+from hand_arm_planning.yamlio import excerpt
+
 SEED_MAX = 2 ** 63 - 1  # one range for the API, the node and the files
 
 
@@ -56,43 +58,43 @@ class Parameter:
         t = self.type
         if t == "bool":
             if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f"{name} must be true or false, got {value!r}")
+                raise ValueError(f"{name} must be true or false, got {excerpt(value)}")
             out = bool(value)
         elif t == "int":
             if isinstance(value, (bool, np.bool_)):
-                raise ValueError(f"{name} must be an integer, got {value!r}")
+                raise ValueError(f"{name} must be an integer, got {excerpt(value)}")
             if isinstance(value, (int, np.integer)):
                 out = int(value)
             elif isinstance(value, (float, np.floating)) and float(value).is_integer():
                 out = int(value)
             else:
-                raise ValueError(f"{name} must be an integer, got {value!r}")
+                raise ValueError(f"{name} must be an integer, got {excerpt(value)}")
             self._check_range(out, name)
         elif t == "float":
             if isinstance(value, (bool, np.bool_)) or isinstance(value, str):
-                raise ValueError(f"{name} must be a number, got {value!r}")
+                raise ValueError(f"{name} must be a number, got {excerpt(value)}")
             try:
                 out = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name} must be a number, got {value!r}") from None
+            except (TypeError, ValueError, OverflowError):
+                raise ValueError(f"{name} must be a number, got {excerpt(value)}") from None
             self._check_range(out, name)
         elif t == "str":
             if not isinstance(value, str):
-                raise ValueError(f"{name} must be a string, got {value!r}")
+                raise ValueError(f"{name} must be a string, got {excerpt(value)}")
             out = value
         elif t == "float_list":
             what = f"{self.length} numbers" if self.length else "a list of numbers"
             if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
-                raise ValueError(f"{name} must be {what}, got {value!r}")
+                raise ValueError(f"{name} must be {what}, got {excerpt(value)}")
             try:
                 items = list(value)
                 if any(isinstance(x, (bool, np.bool_, str)) for x in items):
                     raise TypeError
                 out = tuple(float(x) for x in items)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name} must be {what}, got {value!r}") from None
+            except (TypeError, ValueError, OverflowError):
+                raise ValueError(f"{name} must be {what}, got {excerpt(value)}") from None
             if self.length is not None and len(out) != self.length:
-                raise ValueError(f"{name} must be {what}, got {len(out)}: {value!r}")
+                raise ValueError(f"{name} must be {what}, got {len(out)}: {excerpt(value)}")
             for x in out:
                 self._check_range(x, name, value)
         else:  # a schema error, not a user's
@@ -100,17 +102,17 @@ class Parameter:
         if self.check_extra is not None:
             problem = self.check_extra(out)
             if problem:
-                raise ValueError(f"{name} {problem}, got {value!r}")
+                raise ValueError(f"{name} {problem}, got {excerpt(value)}")
         return out
 
     def _check_range(self, x, name, shown=None):
         shown = x if shown is None else shown
-        if not math.isfinite(x):
-            raise ValueError(f"{name} must be finite, got {shown!r}")
+        if isinstance(x, float) and not math.isfinite(x):
+            raise ValueError(f"{name} must be finite, got {excerpt(shown)}")
         lo_bad = self.low is not None and (x <= self.low if self.low_open else x < self.low)
         hi_bad = self.high is not None and x > self.high
         if lo_bad or hi_bad:
-            raise ValueError(f"{name} must be in {self.range_text()}, got {shown!r}")
+            raise ValueError(f"{name} must be in {self.range_text()}, got {excerpt(shown)}")
 
 
 def _num(x) -> str:
@@ -317,19 +319,19 @@ def read_parameters_file(path, node_name: str = "hand_arm_planner", namespace: s
         section = data[key]
         params = section.get("ros__parameters") if isinstance(section, dict) else None
         if not isinstance(params, dict):
-            raise ValueError(f"planner config {path}: section {key!r} needs a 'ros__parameters:' mapping")
+            raise ValueError(f"planner config {path}: section {excerpt(key)} needs a 'ros__parameters:' mapping")
         found = True
         for name, value in params.items():
             p = PARAMETERS.get(str(name))
             if p is None:
                 if str(key) == "/**" or name in ROS_BUILTIN_PARAMETERS:
                     continue
-                raise ValueError(f"planner config {path}: unknown parameter {name!r} (section {key}); "
+                raise ValueError(f"planner config {path}: unknown parameter {excerpt(name)} (section {excerpt(key)}); "
                                  f"known: {sorted(PARAMETERS)}")
             try:
                 values[p.name] = p.check(value, "node parameter" if p.node_only else "planner parameter")
             except ValueError as exc:
-                raise ValueError(f"planner config {path}: {exc} (section {key})") from None
+                raise ValueError(f"planner config {path}: {exc} (section {excerpt(key)})") from None
     if not found:
         raise ValueError(f"planner config {path}: no section for node {_fully_qualified(namespace, node_name)} "
                          f"(expected a '/**/{node_name}: ros__parameters:' mapping)")
