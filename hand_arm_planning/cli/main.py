@@ -120,15 +120,100 @@ def _check_folder(folder: Path, flag: str, value) -> None:
         raise ValueError(f"{flag} {short(value, 200)}: directory {short(probe, 200)} is not writable")
 
 
+def _goal_pose(values) -> np.ndarray:
+    """`--goal-pose X Y Z QX QY QZ QW` -> the 4x4 palm pose (quaternion normalised)."""
+    labels = ("X", "Y", "Z", "QX", "QY", "QZ", "QW")
+    v = []
+    for label, text in zip(labels, values):
+        try:
+            x = float(text)
+        except ValueError:
+            raise ValueError(f"--goal-pose {label}: not a number: {excerpt(text)}") from None
+        if not np.isfinite(x):
+            raise ValueError(f"--goal-pose {label}: not finite: {excerpt(text)}")
+        v.append(x)
+    quat = np.array(v[3:])
+    biggest = float(np.abs(quat).max())
+    if biggest < 1e-12:
+        raise ValueError(f"--goal-pose: the quaternion QX QY QZ QW = {quat.tolist()} is zero (no rotation); "
+                         "give a rotation, e.g. 0 0 0 1 for the world's axes")
+    quat = quat / biggest  # scaled first: components near 1e308 would overflow the norm
+    x, y, z, w = quat / np.linalg.norm(quat)
+    pose = np.eye(4)
+    pose[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    pose[:3, 3] = v[:3]
+    return pose
+
+
+def _preshape(system, value):
+    """`--preshape`: None/'default', a scene configuration name (its hand joints), inline JSON
+    or a YAML/JSON file {hand_joint: radians} with all the hand joints."""
+    from hand_arm_planning.yamlio import load_yaml, number, parse_json
+
+    if value is None or value == "default":
+        return None
+    names = system.hand_joint_names
+    if value.lstrip().startswith("{"):
+        data, where = parse_json(value, "--preshape (inline JSON)"), "--preshape"
+    elif value in system.scene.configurations:
+        q = system.scene.configuration(value)
+        return {n: float(q[i]) for n, i in zip(names, system.hand_index)}
+    elif _is_file(value):
+        data, where = load_yaml(value, "--preshape file"), f"--preshape file {short(value, 200)}"
+    else:
+        raise ValueError(f"--preshape: {excerpt(value)} is neither 'default', a configuration of scene "
+                         f"{system.scene.name} ({listing(sorted(system.scene.configurations), 10)}), a file "
+                         "nor an inline JSON object {\"hand_joint\": radians, ...}")
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a mapping hand_joint -> radians, got {excerpt(data)}")
+    unknown = [k for k in data if k not in names]
+    if unknown:
+        raise ValueError(f"{where}: unknown hand joint(s) {listing(unknown)}; the hand joints are "
+                         f"{listing(names, len(names))}")
+    missing = [n for n in names if n not in data]
+    if missing:
+        raise ValueError(f"{where}: missing hand joint(s) {listing(missing, len(names))} (give all {len(names)})")
+    return {k: number(v, f"{where}: joint {k}") for k, v in data.items()}
+
+
+def _extra_obstacles(value):
+    """`--obstacles FILE.yaml`: a YAML list in the scene's obstacle format."""
+    from hand_arm_planning.robot.scene import parse_obstacles
+    from hand_arm_planning.yamlio import load_yaml
+
+    path = Path(value)
+    data = load_yaml(path, "--obstacles file")
+    where = f"--obstacles file {short(value, 200)}"
+    if not isinstance(data, list):
+        raise ValueError(f"{where}: expected a YAML list of obstacles in the scene's format "
+                         f"(- {{name: box1, type: box, size: [x, y, z], xyz: [...]}}), got "
+                         f"{'an empty file' if data is None else excerpt(data)}")
+    return parse_obstacles(data, where, path.parent)
+
+
 def cmd_plan(args) -> int:
-    """Plan from the start to the goal configuration and write the result as JSON."""
+    """Plan from the start to the goal (a configuration, or a palm pose with --goal-pose) and
+    write the result as JSON."""
+    from hand_arm_planning.method.goals import GraspGoal
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
 
     out = check_output_file(args.out, "--out")
+    if args.goal_pose is not None and args.goal is not None:
+        raise ValueError("give --goal or --goal-pose, not both")
+    if args.preshape is not None and args.goal_pose is None:
+        raise ValueError("--preshape goes with --goal-pose (a --goal configuration has its own hand joints)")
+    pose = _goal_pose(args.goal_pose) if args.goal_pose is not None else None
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
+    if args.obstacles is not None:
+        planner.add_obstacles(_extra_obstacles(args.obstacles))
     start = _load_configuration(system, args.start, "start")
-    goal = _load_configuration(system, args.goal, "goal")
+    if pose is not None:
+        goal = GraspGoal(pose, _preshape(system, args.preshape))
+    else:
+        goal = _load_configuration(system, args.goal or "goal", "goal")
     overrides = {}
     if args.no_constraint:
         overrides["constrained"] = False
@@ -139,13 +224,14 @@ def cmd_plan(args) -> int:
             overrides[key] = getattr(args, key)
     result = planner.plan(start, goal, **overrides)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(timed_plan_json(system, result), indent=1))
+    out.write_text(json.dumps(timed_plan_json(planner.system, result), indent=1))
     s = result.stats
     if result.success:
+        branch = result.goal_info.get("branch") if pose is not None else None
         print(f"success: {s['nodes']} nodes, {s['edges']} edges, sampling {s['sampling_time']:.3f} s, "
               f"total {s['total_time']:.3f} s, path length {s['path_length']:.3f}, "
               f"{len(result.waypoints)} waypoints, max pointing error {s['max_pointing_error']:.2e} rad"
-              f"{_clearance_text(s)} -> {out}")
+              f"{_clearance_text(s)}" + (f", IK branch {branch}" if branch is not None else "") + f" -> {out}")
         return 0
     print(f"failure ({result.failure_reason}): {one_line(result.message)} -> {out}", file=sys.stderr)
     return 1
@@ -327,7 +413,16 @@ def build_parser() -> argparse.ArgumentParser:
                        "file or an inline JSON object {joint_name: radians}.")
     files(p)
     p.add_argument("--start", default="start", help="start configuration (default: the scene's 'start')")
-    p.add_argument("--goal", default="goal", help="goal configuration (default: the scene's 'goal')")
+    p.add_argument("--goal", help="goal configuration (default: the scene's 'goal')")
+    p.add_argument("--goal-pose", nargs=7, metavar=("X", "Y", "Z", "QX", "QY", "QZ", "QW"),
+                   help="instead of --goal: the palm (sah_palm) pose in the scene's world frame, position in m "
+                        "and quaternion (normalised here; zero or non-finite is an error); the arm goal is the "
+                        "collision-free IK solution nearest the start")
+    p.add_argument("--preshape", help="with --goal-pose: the hand preshape: 'default' (the default), a scene "
+                   "configuration name (its hand joints), a YAML/JSON file or inline JSON {hand_joint: radians} "
+                   "of all 13 hand joints")
+    p.add_argument("--obstacles", help="YAML list of obstacles in the scene's format (name, type, size/radius/"
+                   "length/file/scale, xyz, rpy), added to the scene's")
     p.add_argument("--config", help="planner defaults YAML (default: the installed config/planner.yaml)")
     p.add_argument("--no-constraint", action="store_true", help="baseline: palm orientation uniform over SO(3)")
     p.add_argument("--no-pmd", action="store_true", help="baseline: fingers uniform in their 13 joint limits")
