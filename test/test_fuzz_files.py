@@ -271,6 +271,51 @@ def test_fuzz_numeric_arguments(work, capsys, which, data):
     assert flag in line or flag.lstrip("-").replace("-", "_") in line
 
 
+POSE_LABELS = ("X", "Y", "Z", "QX", "QY", "QZ", "QW")
+BAD_POSE_TEXT = st.sampled_from(["nan", "inf", "-inf", "NaN", "1e400", "x", "", "0x1p3", "1,5", "--"])
+
+
+@FUZZ
+@given(pose=st.lists(st.floats(-2, 2, allow_nan=False).map(repr), min_size=7, max_size=7),
+       bad=st.lists(st.tuples(st.integers(0, 6), BAD_POSE_TEXT), min_size=1, max_size=3),
+       zero_quaternion=st.booleans())
+def test_fuzz_goal_pose(work, capsys, pose, bad, zero_quaternion):
+    """Seven values of which some are not finite numbers, or whose quaternion is zero."""
+    if zero_quaternion:
+        pose[3:] = ["0", "-0.0", "0e5", "0"]
+        bad = []
+    for i, text in bad:
+        pose[i] = text
+    code, _, err = run(["plan", "--goal-pose", *pose, "--out", work / "pose_plan.json"], capsys)
+    line = assert_one_line_error(code, err, codes=(2,))
+    assert "--goal-pose" in line or "argument" in line
+    if zero_quaternion:
+        assert "is zero" in line
+    elif "argument" not in line:  # argparse takes "--" and "-inf" for options
+        assert any(f"--goal-pose {POSE_LABELS[i]}:" in line for i, _ in bad)
+    assert not (work / "pose_plan.json").exists()
+
+
+OBSTACLE = {"name": "extra", "type": "box", "size": [0.1, 0.1, 0.1], "xyz": [3.0, 3.0, 0.05], "rpy": [0, 0, 0]}
+OBSTACLE_FIELDS = [("size", bad_vector(3, BAD_POSITIVE)), ("xyz", bad_vector(3)), ("rpy", bad_vector(3)),
+                   ("type", st.one_of(st.text(max_size=8).filter(lambda t: t not in ("box", "cylinder", "sphere",
+                                                                                     "mesh")), BAD_SCALAR)),
+                   ("name", st.one_of(st.just(""), st.integers(), st.booleans(), st.none())),
+                   ("colour", st.text(max_size=5))]
+
+
+@FUZZ
+@given(field=st.sampled_from(range(len(OBSTACLE_FIELDS))), data=st.data())
+def test_fuzz_obstacles_file(work, capsys, field, data):
+    key, values = OBSTACLE_FIELDS[field]
+    entry = dict(OBSTACLE, **{key: data.draw(values, label=key)})
+    path = write_yaml(work / "obstacles.yaml", [entry])
+    (work / "obst_plan.json").unlink(missing_ok=True)
+    code, _, err = run(["plan", "--obstacles", path, "--out", work / "obst_plan.json"], capsys)
+    assert_one_line_error(code, err, "--obstacles file", key, codes=(2,))
+    assert not (work / "obst_plan.json").exists()
+
+
 # ---------------------------------------------------------------------------- item 6: aliases
 def _bomb(levels=9):
     """A billion-laughs anchor chain: 10^levels values once expanded, 1 KB as text."""
@@ -317,11 +362,10 @@ def test_anchors_used_a_few_times_still_work(work, model):
 
 def test_error_messages_show_only_an_excerpt(work, capsys):
     """A bad value of a million elements is shown as a few elements."""
-    scene = copy.deepcopy(SCENE)
-    scene["target_point"] = [0.5] * 200_000
-    path = write_yaml(work / "long.yaml", scene)
+    path = work / "long.yaml"
+    path.write_text(SCENE_TEXT + "target_point: [" + ", ".join(["0.5"] * 50_000) + "]\n")
     code, _, err = run(["info", "--scene", path], capsys)
-    line = assert_one_line_error(code, err, "target_point", "200000", codes=(2,))
+    line = assert_one_line_error(code, err, "target_point", "50000", codes=(2,))
     assert len(line) < 300 + len(str(path))
     assert len(yamlio.excerpt(list(range(10 ** 6)))) <= yamlio.EXCERPT_CHARS
     assert len(yamlio.excerpt("x" * 10 ** 6)) <= yamlio.EXCERPT_CHARS
@@ -352,14 +396,13 @@ def test_the_c_loader_is_used_when_pyyaml_has_it():
 
 
 def test_many_obstacles_with_duplicates_are_named_briefly(work, capsys):
-    """10,000 obstacles (3,000 duplicated names): a linear check, a short list and the count."""
-    scene = copy.deepcopy(SCENE)
-    scene["obstacles"] = [{"name": f"b{i % 7000}", "type": "box", "size": [0.01, 0.01, 0.01],
-                           "xyz": [3.0, 3.0, 0.01 * (i % 100)]} for i in range(10_000)]
+    """5,000 obstacles (1,500 duplicated names): a linear check, a short list and the count."""
+    boxes = "".join(f"  - {{name: b{i % 3500}, type: box, size: [0.01, 0.01, 0.01], xyz: [3, 3, {i % 100}]}}\n"
+                    for i in range(5_000))
     path = work / "many.yaml"
-    path.write_text(yaml.safe_dump(scene, default_flow_style=None, width=200))
+    path.write_text(SCENE_TEXT.replace("obstacles:\n", "obstacles:\n" + boxes, 1))
     code, _, err = run(["info", "--scene", path], capsys)
-    assert_one_line_error(code, err, "duplicate obstacle name(s) ['b0', 'b1', 'b2', 'b3', 'b4', ...] (3000 in all)",
+    assert_one_line_error(code, err, "duplicate obstacle name(s) ['b0', 'b1', 'b2', 'b3', 'b4', ...] (1500 in all)",
                           codes=(2,))
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -213,7 +214,7 @@ def cmd_plan(args) -> int:
     if pose is not None:
         goal = GraspGoal(pose, _preshape(system, args.preshape))
     else:
-        goal = _load_configuration(system, args.goal or "goal", "goal")
+        goal = _load_configuration(system, "goal" if args.goal is None else args.goal, "goal")
     overrides = {}
     if args.no_constraint:
         overrides["constrained"] = False
@@ -359,6 +360,9 @@ def cmd_bench_table2(args) -> int:
     return 0
 
 
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hand-arm-plan",
@@ -433,6 +437,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--k-neighbors", type=int, help="neighbours tried per node (default 10)")
     p.add_argument("--out", required=True, help="output JSON file")
     p.set_defaults(func=cmd_plan)
+    # --goal-pose takes negative numbers: argparse reads only -1 and -1.5 as numbers, so that
+    # -1e-3 or -inf would be taken for options; they reach the --goal-pose check instead.
+    p._negative_number_matcher = NEGATIVE_NUMBER
 
     p = bsub.add_parser("plan", help="seeded planner runs with and without the constraint",
                         description="N seeded runs of each variant on the scene's start/goal: success rate, "
