@@ -25,7 +25,7 @@ setup(
     data_files=data_files(),
     python_requires=">=3.10",
     install_requires=["setuptools", "numpy", "scipy", "python-fcl", "yourdfpy", "PyYAML", "matplotlib", "toppra"],
-    extras_require={"test": ["pytest"],
+    extras_require={"test": ["pytest", "hypothesis"],
                     "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
                     "ompl": ["ompl"]},
     zip_safe=True,

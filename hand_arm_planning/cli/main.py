@@ -6,6 +6,7 @@ import json
 import os
 import re
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -360,10 +361,24 @@ def cmd_bench_table2(args) -> int:
     return 0
 
 
+def planner_option(parser, flag: str, key: str, kind) -> None:
+    """An option overriding planner parameter `key`, its help text from the parameter schema."""
+    from hand_arm_planning.method.parameters import PARAMETERS
+
+    p = PARAMETERS[key]
+    extra = [f"schema default {p.default!r}" if isinstance(p.default, str) else f"schema default {p.default:g}"]
+    if p.range_text():
+        extra.append(f"range {p.range_text()}")
+    text = f"{p.description} (default: the --config file's; {', '.join(extra)})"
+    parser.add_argument(flag, type=kind, help=text.replace("%", "%%"))
+
+
 NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from hand_arm_planning.method.parameters import describe_parameters
+
     parser = argparse.ArgumentParser(
         prog="hand-arm-plan",
         description="Reach-to-grasp planning for a TX90 arm with a SAH hand (PMDs + palm constraint + PRM).")
@@ -384,9 +399,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the main job: plan the paper's two-can task, write trajectory and pictures",
                        description=cmd_demo.__doc__)
     files(p)
-    p.add_argument("--config", help="planner defaults YAML (default: the installed config/planner.yaml)")
-    p.add_argument("--seed", type=int, help="random seed (default from the config: 0)")
-    p.add_argument("--max-time", type=float, help="time limit in seconds (default from the config: 10)")
+    p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
+    planner_option(p, "--seed", "seed", int)
+    planner_option(p, "--max-time", "max_time", float)
     p.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
     p.set_defaults(func=cmd_demo)
 
@@ -413,8 +428,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench_kernels)
 
     p = sub.add_parser("plan", help="plan a reach-to-grasp motion and write it as JSON",
-                       description=cmd_plan.__doc__ + " START/GOAL: a configuration name of the scene, a JSON "
-                       "file or an inline JSON object {joint_name: radians}.")
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description=textwrap.fill(" ".join(cmd_plan.__doc__.split()) + " START/GOAL: a configuration "
+                                                 "name of the scene, a JSON file or an inline JSON object "
+                                                 "{joint_name: radians}.", 100),
+                       epilog="The --config file sets every planner parameter (the options above override a few):\n\n"
+                              + describe_parameters(node=False).replace("%", "%%"))
     files(p)
     p.add_argument("--start", default="start", help="start configuration (default: the scene's 'start')")
     p.add_argument("--goal", help="goal configuration (default: the scene's 'goal')")
@@ -427,14 +446,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "of all 13 hand joints")
     p.add_argument("--obstacles", help="YAML list of obstacles in the scene's format (name, type, size/radius/"
                    "length/file/scale, xyz, rpy), added to the scene's")
-    p.add_argument("--config", help="planner defaults YAML (default: the installed config/planner.yaml)")
+    p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
     p.add_argument("--no-constraint", action="store_true", help="baseline: palm orientation uniform over SO(3)")
     p.add_argument("--no-pmd", action="store_true", help="baseline: fingers uniform in their 13 joint limits")
-    p.add_argument("--seed", type=int, help="random seed (default from the config: 0)")
-    p.add_argument("--max-time", type=float, help="time limit in seconds (default from the config: 10)")
-    p.add_argument("--pmd-file", help="PMD set YAML (default from the config: config/pmd_sah_paper.yaml)")
-    p.add_argument("--cloudsize", type=int, help="finger samples per palm sample (default 3)")
-    p.add_argument("--k-neighbors", type=int, help="neighbours tried per node (default 10)")
+    for flag, key, kind in (("--seed", "seed", int), ("--max-time", "max_time", float), ("--pmd-file", "pmd_file", str),
+                            ("--cloudsize", "cloudsize", int), ("--k-neighbors", "k_neighbors", int)):
+        planner_option(p, flag, key, kind)
     p.add_argument("--out", required=True, help="output JSON file")
     p.set_defaults(func=cmd_plan)
     # --goal-pose takes negative numbers: argparse reads only -1 and -1.5 as numbers, so that
