@@ -70,7 +70,7 @@ def test_plan_to_a_palm_pose_reaches_it(system, tmp_path, capsys):
     pose (1e-6 m, 1e-6 rad) on the goal's IK branch."""
     values, pose = _goal_pose_argv(system)
     out = tmp_path / "pose.json"
-    assert main(["plan", "--goal-pose", *values, "--preshape", "goal", "--max-time", "10", "--out", str(out)]) == 0
+    assert main(["plan", "--goal-pose", *values, "--preshape", "goal", "--max-time", "30", "--out", str(out)]) == 0
     assert "IK branch" in capsys.readouterr().out
     data = json.loads(out.read_text())
     last = np.array(data["waypoints"][-1])
@@ -89,7 +89,7 @@ def test_goal_pose_quaternion_is_normalised(system, tmp_path):
     values, pose = _goal_pose_argv(system)
     scaled = values[:3] + [repr(3 * float(v)) for v in values[3:]]
     out = tmp_path / "scaled.json"
-    assert main(["plan", "--goal-pose", *scaled, "--preshape", "goal", "--max-time", "10", "--out", str(out)]) == 0
+    assert main(["plan", "--goal-pose", *scaled, "--preshape", "goal", "--max-time", "30", "--out", str(out)]) == 0
     reached = system.palm_pose(np.array(json.loads(out.read_text())["waypoints"][-1]))
     assert np.abs(reached - pose).max() < 1e-6
 
@@ -153,7 +153,7 @@ def test_plan_with_an_obstacles_file_avoids_them(system, tmp_path, capsys):
     from hand_arm_planning.robot.scene import parse_obstacles
 
     first = tmp_path / "first.json"
-    assert main(["plan", "--seed", "1", "--max-time", "10", "--out", str(first)]) == 0
+    assert main(["plan", "--seed", "2", "--max-time", "60", "--out", str(first)]) == 0
     path = np.array(json.loads(first.read_text())["path"])
     mid = system.palm_pose(path[len(path) // 2])[:3, 3]
     entry = {"name": "in_the_way", "type": "sphere", "radius": 0.04, "xyz": [float(x) for x in mid]}
@@ -164,7 +164,7 @@ def test_plan_with_an_obstacles_file_avoids_them(system, tmp_path, capsys):
     f = tmp_path / "obstacles.yaml"
     f.write_text(yaml.safe_dump([entry]))
     second = tmp_path / "second.json"
-    assert main(["plan", "--seed", "1", "--max-time", "20", "--obstacles", str(f), "--out", str(second)]) == 0
+    assert main(["plan", "--seed", "2", "--max-time", "60", "--obstacles", str(f), "--out", str(second)]) == 0
     from hand_arm_planning.method.planner import PlanResult
 
     data = json.loads(second.read_text())

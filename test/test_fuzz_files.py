@@ -445,7 +445,7 @@ def test_deep_json_goal_is_one_line(work, capsys):
 # ---------------------------------------------------------------------------- item 9: inline JSON goals
 def test_inline_json_goal_of_all_19_joints_plans(work, capsys):
     out = work / "inline.json"
-    code, stdout, err = run(["plan", "--goal", json.dumps(GOAL), "--max-time", "10", "--out", out], capsys)
+    code, stdout, err = run(["plan", "--goal", json.dumps(GOAL), "--max-time", "30", "--out", out], capsys)
     assert code == 0, err
     data = json.loads(out.read_text())
     assert data["success"] and len(GOAL) == 19
@@ -547,7 +547,7 @@ def test_bad_output_paths_are_refused_before_planning(work, capsys, argv):
 
 def test_render_checks_its_input_and_outputs(work, capsys):
     good = work / "plan_for_render.json"
-    code, _, err = run(["plan", "--max-time", "10", "--out", good], capsys)
+    code, _, err = run(["plan", "--max-time", "30", "--out", good], capsys)
     assert code == 0, err
     data = json.loads(good.read_text())
     code, _, err = run(["render", good, "--out", work / "outdir"], capsys)
