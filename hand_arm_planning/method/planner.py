@@ -29,6 +29,7 @@ from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.resources import data_path
 from hand_arm_planning.robot.scene import Obstacle
 from hand_arm_planning.robot.system import HandArmSystem, load_system
+from hand_arm_planning.yamlio import duplicates, listing
 
 FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
                    "target_invalid", "sampling_failed", "timeout", "cancelled")
@@ -100,7 +101,7 @@ class HandArmPlanner:
             have = {o.name for o in self.system.obstacles}
             clash = sorted({o.name for o in new} & have)
             if clash:
-                raise ValueError(f"add_obstacles: obstacle name(s) {clash} already in the world "
+                raise ValueError(f"add_obstacles: obstacle name(s) {listing(clash)} already in the world "
                                  "(replace_obstacles changes them)")
             self.system = self.system.with_obstacles(self.system.obstacles + new)
 
@@ -111,7 +112,8 @@ class HandArmPlanner:
             have = [o.name for o in self.system.obstacles]
             unknown = sorted(set(names) - set(have))
             if unknown:
-                raise ValueError(f"remove_obstacles: unknown obstacle name(s) {unknown}; the world has {have}")
+                raise ValueError(f"remove_obstacles: unknown obstacle name(s) {listing(unknown)}; the world has "
+                                 f"{listing(have)}")
             self.system = self.system.with_obstacles([o for o in self.system.obstacles if o.name not in set(names)])
 
     def replace_obstacles(self, obstacles) -> None:
@@ -313,10 +315,9 @@ def _as_obstacles(items, where) -> list[Obstacle]:
     out = []
     for i, o in enumerate(items):
         out.append(o if isinstance(o, Obstacle) else parse_obstacle(o, f"{where}[{i}]"))
-    names = [o.name for o in out]
-    dup = sorted({n for n in names if names.count(n) > 1})
+    dup = duplicates(o.name for o in out)  # linear: a perception pipeline may send thousands
     if dup:
-        raise ValueError(f"{where}: duplicate obstacle name(s) {dup}")
+        raise ValueError(f"{where}: duplicate obstacle name(s) {listing(dup)}")
     return out
 
 
