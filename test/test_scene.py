@@ -73,3 +73,29 @@ def test_missing_and_invalid_files(tmp_path, model):
 def test_unknown_configuration_name(system):
     with pytest.raises(ValueError, match="no configuration named 'home'"):
         system.scene.configuration("home")
+
+
+@pytest.mark.parametrize("mutate, message", [
+    # Finite but absurd sizes broke the collision culling: a 1e308 m table was "valid" around the robot.
+    (lambda d: d["obstacles"][1].update(size=[1e308, 0.5, 0.5]), r"\(table\)\.size\[0\]: 1e\+308 m is beyond the limit"),
+    (lambda d: d["obstacles"][2].update(radius=2e4), r"\(goal_can\)\.radius: 20000 m is beyond the limit of 10000 m"),
+    (lambda d: d["robot_base"].update(xyz=[0, -1e300, 0]), r"robot_base\.xyz\[1\]: -1e\+300 m is beyond"),
+    (lambda d: d.update(target_point=[0, 0, 1e5]), r"target_point\[2\]: 100000 m is beyond"),
+    (lambda d: d["obstacles"][1].update(size=[True, 0.5, 0.5]), r"\(table\)\.size\[0\]: expected a number, got True"),
+    (lambda d: d["configurations"]["goal"].update(joint_2=True), r"configurations\.goal: joint joint_2: expected a number, got True"),
+    (lambda d: d["configurations"]["goal"].update(joint_2=10 ** 400), r"joint joint_2: number out of range"),
+    (lambda d: d["obstacles"].append(dict(d["obstacles"][0])), r"duplicate obstacle name\(s\) \['floor'\]"),
+    (lambda d: d["obstacles"][0].update(name=""), r"obstacles\[0\]\.name: expected a non-empty string"),
+    (lambda d: d.update({1: 2}), r"unknown field\(s\) \['1'\]"),
+])
+def test_values_that_are_not_usable_numbers(tmp_path, model, base_scene, mutate, message):
+    mutate(base_scene)
+    path = _write(tmp_path, base_scene)
+    with pytest.raises(ValueError, match=message):
+        load_scene(path, model)
+
+
+def test_rpy_may_be_any_finite_angle(tmp_path, model, base_scene):
+    base_scene["obstacles"][1]["rpy"] = [0.0, 0.0, 2 * np.pi + 0.5]
+    scene = load_scene(_write(tmp_path, base_scene), model)
+    assert np.allclose(scene.obstacles[1].pose[:2, 0], [np.cos(0.5), np.sin(0.5)])

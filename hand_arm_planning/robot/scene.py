@@ -65,18 +65,36 @@ class SceneError(ValueError):
 MAX_MESH_BYTES = 32 * 1024 * 1024  # a mesh obstacle file (STL/OBJ/DAE) larger than this is refused
 
 
-def _vector(value, n, where):
-    try:
-        return numbers(value, where, n)
-    except ValueError as exc:
-        raise SceneError(str(exc)) from None
+MAX_LENGTH = 1.0e4  # m: coordinates and sizes beyond 10 km are refused (a typo, or values at which the
+# collision culling's products overflow: a 1e308 m table was "valid" around the robot)
 
 
-def _positive(value, where):
+def _vector(value, n, where, bound: float | None = MAX_LENGTH):
     try:
-        return number(value, where, positive=True)
+        out = numbers(value, where, n)
     except ValueError as exc:
         raise SceneError(str(exc)) from None
+    if bound is not None:
+        _bounded(out, where, bound)
+    return out
+
+
+def _bounded(values, where, bound=MAX_LENGTH, unit=" m"):
+    big = np.flatnonzero(np.abs(np.atleast_1d(values)) > bound)
+    if big.size:
+        i = int(big[0])
+        shown = f"{where}[{i}]" if np.ndim(values) else where
+        raise SceneError(f"{shown}: {float(np.atleast_1d(values)[i]):g}{unit} is beyond the limit of "
+                         f"{bound:g}{unit}")
+
+
+def _positive(value, where, bound: float = MAX_LENGTH, unit=" m"):
+    try:
+        v = number(value, where, positive=True)
+    except ValueError as exc:
+        raise SceneError(str(exc)) from None
+    _bounded(v, where, bound, unit)
+    return v
 
 
 def _unknown(entry, allowed, where, what="field(s)", suffix=""):
@@ -90,7 +108,7 @@ def _pose(entry, where):
         raise SceneError(f"{where}: expected a mapping with xyz and rpy, got {excerpt(entry)}")
     _unknown(entry, {"xyz", "rpy"}, where, "key(s)")
     return pose_matrix(_vector(entry.get("xyz", [0, 0, 0]), 3, f"{where}.xyz"),
-                       _vector(entry.get("rpy", [0, 0, 0]), 3, f"{where}.rpy"))
+                       _vector(entry.get("rpy", [0, 0, 0]), 3, f"{where}.rpy", bound=None))
 
 
 def _mesh_path(value, where, base_dir):
@@ -117,8 +135,8 @@ def _mesh_scale(value, where):
     if isinstance(value, (list, tuple)):
         if len(value) != 3:
             raise SceneError(f"{where}: expected a number or a list of 3 numbers, got {excerpt(value)}")
-        return tuple(_positive(v, f"{where}[{i}]") for i, v in enumerate(value))
-    return (_positive(value, where),) * 3
+        return tuple(_positive(v, f"{where}[{i}]", unit="") for i, v in enumerate(value))
+    return (_positive(value, where, unit=""),) * 3
 
 
 def parse_obstacle(entry, where, base_dir: Path | None = None) -> Obstacle:
