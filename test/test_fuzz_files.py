@@ -316,6 +316,42 @@ def test_fuzz_obstacles_file(work, capsys, field, data):
     assert not (work / "obst_plan.json").exists()
 
 
+MAPPING = yaml.safe_load(data_path("config/glove_mapping_cyberglove.yaml").read_text())
+MAPPING_FIELDS = [
+    (["joints", "sah_index_proximal", "from"], bad_vector(2), "'from'"),
+    (["joints", "sah_index_proximal", "to"], bad_vector(2), "'to'"),
+    (["joints", "sah_index_proximal", "sign"], st.one_of(BAD_SCALAR, st.integers().filter(lambda i: i not in (1, -1))),
+     "'sign'"),
+    (["joints", "sah_index_proximal", "column"], st.one_of(st.integers(), st.booleans(), st.just("")), "column"),
+    (["joints", "sah_middle_base", "constant"], BAD_SCALAR, "'constant'"),
+    (["joints", "sah_ring_medium"], st.one_of(st.integers(), st.text(max_size=5), st.lists(st.integers())), "entry"),
+    (["units"], st.one_of(st.text(max_size=5).filter(lambda t: t not in ("rad", "deg")), BAD_SCALAR), "units"),
+    (["format"], st.one_of(st.text(max_size=10), BAD_SCALAR), "format"),
+]
+
+
+@FUZZ
+@given(field=st.sampled_from(range(len(MAPPING_FIELDS))), data=st.data())
+def test_fuzz_glove_mapping_field(work, capsys, field, data):
+    keys, values, needle = MAPPING_FIELDS[field]
+    mapping = copy.deepcopy(MAPPING)
+    set_at(mapping, keys, data.draw(values, label=".".join(keys)))
+    path = write_yaml(work / "mapping.yaml", mapping)
+    code, _, err = run(["pmd", "fit", work / "no_data.csv", "--mapping", path, "--out", work / "fit.yaml"], capsys)
+    assert_one_line_error(code, err, needle, str(path), codes=(2,))
+    assert not (work / "fit.yaml").exists()
+
+
+@FUZZ
+@given(pairs=st.one_of(BAD_SCALAR.filter(lambda v: not isinstance(v, list) and v is not None),
+                       st.lists(st.one_of(st.lists(st.text(max_size=6), max_size=3).filter(lambda p: len(p) != 2),
+                                          BAD_SCALAR), min_size=1, max_size=3)))
+def test_fuzz_collision_config(work, capsys, pairs):
+    path = write_yaml(work / "collision.yaml", {"allowed_pairs": pairs})
+    code, _, err = run(["info", "--collision-config", path], capsys)
+    assert_one_line_error(code, err, "allowed_pairs", str(path), codes=(2,))
+
+
 # ---------------------------------------------------------------------------- item 6: aliases
 def _bomb(levels=9):
     """A billion-laughs anchor chain: 10^levels values once expanded, 1 KB as text."""
