@@ -202,3 +202,21 @@ def test_an_obstacle_on_the_goal_names_the_pair(system, tmp_path, capsys):
     assert main(["plan", "--obstacles", str(f), "--out", str(tmp_path / "x.json")]) == 1
     err = capsys.readouterr().err
     assert "failure (goal_invalid)" in err and "on_palm" in err
+
+
+def test_clearance_is_printed_only_when_the_stats_have_it():
+    from hand_arm_planning.cli.main import _clearance_text
+
+    assert _clearance_text({"nodes": 3}) == ""
+    assert _clearance_text({"min_clearance": None}) == ""
+    assert _clearance_text({"min_clearance": 0.01234, "min_clearance_link": "sah_palm",
+                            "min_clearance_obstacle": "goal_can"}) == \
+        ", min clearance 0.0123 m (sah_palm <-> goal_can)"
+    assert _clearance_text({"min_clearance": 0.5}) == ", min clearance 0.5000 m"
+
+
+def test_bench_table2_checks_its_folder_first(tmp_path, capsys):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    assert main(["bench", "table2", "--runs", "1", "--no-ompl", "--out", str(f)]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err

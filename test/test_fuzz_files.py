@@ -352,6 +352,29 @@ def test_fuzz_collision_config(work, capsys, pairs):
     assert_one_line_error(code, err, "allowed_pairs", str(path), codes=(2,))
 
 
+GLOVE_COLUMNS = sorted({e["column"] for e in MAPPING["joints"].values() if "column" in e})
+
+
+@FUZZ
+@given(header=st.booleans(), cells=st.lists(st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "1e999", "x", "", '"', "1,2", "0.1", "\x00", "NA"]),
+    st.text(max_size=8)), min_size=1, max_size=40), gz=st.booleans())
+def test_fuzz_glove_csv(work, capsys, header, cells, gz):
+    """A CSV with (or without) the mapping's columns and hostile cells: one line naming the file."""
+    import gzip
+
+    head = ",".join(GLOVE_COLUMNS) if header else ",".join(cells[:3])
+    rows = [",".join(cells[i:i + len(GLOVE_COLUMNS)]) for i in range(0, len(cells), len(GLOVE_COLUMNS))]
+    rows.append(",".join(["oops"] * len(GLOVE_COLUMNS)))  # at least one bad row: never a valid file
+    raw = ("\n".join([head] + rows) + "\n").encode("utf-8")
+    path = work / ("glove.csv.gz" if gz else "glove.csv")
+    path.write_bytes(gzip.compress(raw) if gz else raw)
+    code, _, err = run(["pmd", "fit", path, "--mapping", data_path("config/glove_mapping_cyberglove.yaml"),
+                        "--out", work / "glove_fit.yaml"], capsys)
+    assert_one_line_error(code, err, str(path), codes=(2,))
+    assert not (work / "glove_fit.yaml").exists()
+
+
 # ---------------------------------------------------------------------------- item 6: aliases
 def _bomb(levels=9):
     """A billion-laughs anchor chain: 10^levels values once expanded, 1 KB as text."""

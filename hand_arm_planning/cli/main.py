@@ -356,6 +356,7 @@ def cmd_bench_plan(args) -> int:
 def cmd_bench_table2(args) -> int:
     from hand_arm_planning.cli.bench import table2
 
+    check_output_folder(args.out, "--out")  # before the runs, which take minutes
     table2(args.out, runs=args.runs, max_time=args.max_time, scene=args.scene, use_ompl=not args.no_ompl)
     print((Path(args.out) / "table2.md").read_text())
     return 0

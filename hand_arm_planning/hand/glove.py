@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, read_yaml_mapping, short
+from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, one_line, read_yaml_mapping, short
 
 MAPPING_FORMAT = "hand_arm_planning/glove-mapping-v1"
 _MISSING = {"", "nan", "NaN", "NAN", "na", "NA", "N/A", "null", "None"}
@@ -154,17 +154,28 @@ def load_mapping(path, joint_names=None) -> GloveMapping:
                         math.pi / 180 if units == "deg" else 1.0, str(path))
 
 
+MAX_GLOVE_BYTES = 512 * 1024 * 1024  # a glove CSV, after gunzip (the recordings here: ~10 MB)
+
+
 def _open_text(path: Path):
-    raw = path.read_bytes()
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_GLOVE_BYTES + 1)
+    except OSError as exc:
+        raise ValueError(f"glove file {path}: cannot be read: {exc.strerror or exc}") from None
     if raw[:2] == b"\x1f\x8b":
         try:
-            raw = gzip.decompress(raw)
+            with gzip.GzipFile(fileobj=io.BytesIO(raw)) as z:
+                raw = z.read(MAX_GLOVE_BYTES + 1)  # bounded: a small gzip can expand to gigabytes
         except (OSError, EOFError) as exc:
-            raise ValueError(f"glove file {path}: broken gzip data: {exc}") from None
+            raise ValueError(f"glove file {path}: broken gzip data: {one_line(exc, 200)}") from None
+    if len(raw) > MAX_GLOVE_BYTES:
+        raise ValueError(f"glove file {path}: larger than the limit of {MAX_GLOVE_BYTES // 2 ** 20} MiB")
     try:
         return io.StringIO(raw.decode("utf-8-sig"))
     except UnicodeDecodeError as exc:
-        raise ValueError(f"glove file {path}: not UTF-8 text ({exc})") from None
+        raise ValueError(f"glove file {path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset "
+                         f"{exc.start})") from None
 
 
 def read_columns(path, columns, nan_policy="drop"):
@@ -181,11 +192,12 @@ def read_columns(path, columns, nan_policy="drop"):
     except StopIteration:
         raise ValueError(f"glove file {path}: empty (no header row)") from None
     except csv.Error as exc:
-        raise ValueError(f"glove file {path}: bad CSV header: {exc}") from None
+        raise ValueError(f"glove file {path}: bad CSV header: {one_line(exc, 200)}") from None
     header = [h.strip() for h in header]
     missing = [c for c in columns if c not in header]
     if missing:
-        raise ValueError(f"glove file {path}: missing column(s) {missing}; the file has {header}")
+        raise ValueError(f"glove file {path}: missing column(s) {listing(missing)}; the file has "
+                         f"{listing(header, 30)}")
     idx = [header.index(c) for c in columns]
     rows, n_read, dropped = [], 0, 0
     try:
@@ -207,12 +219,12 @@ def read_columns(path, columns, nan_policy="drop"):
                     v = float(cell)
                 except ValueError:
                     raise ValueError(f"glove file {path}: line {line_no}, column {c!r}: "
-                                     f"value {cell!r} is not a number") from None
+                                     f"value {excerpt(cell)} is not a number") from None
                 if math.isnan(v):
                     missing_here = missing_here or c
                 elif not math.isfinite(v):
                     raise ValueError(f"glove file {path}: line {line_no}, column {c!r}: "
-                                     f"value {cell!r} is not finite")
+                                     f"value {excerpt(cell)} is not finite")
                 vals.append(v)
             if missing_here is not None:
                 if nan_policy == "refuse":
@@ -222,7 +234,7 @@ def read_columns(path, columns, nan_policy="drop"):
                 continue
             rows.append(vals)
     except csv.Error as exc:
-        raise ValueError(f"glove file {path}: bad CSV near line {reader.line_num}: {exc}") from None
+        raise ValueError(f"glove file {path}: bad CSV near line {reader.line_num}: {one_line(exc, 200)}") from None
     arr = np.array(rows, float).reshape(-1, len(columns))
     return arr, n_read, dropped
 
