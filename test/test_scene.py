@@ -99,3 +99,11 @@ def test_rpy_may_be_any_finite_angle(tmp_path, model, base_scene):
     base_scene["obstacles"][1]["rpy"] = [0.0, 0.0, 2 * np.pi + 0.5]
     scene = load_scene(_write(tmp_path, base_scene), model)
     assert np.allclose(scene.obstacles[1].pose[:2, 0], [np.cos(0.5), np.sin(0.5)])
+
+
+def test_target_object_must_name_an_obstacle(tmp_path, model, base_scene):
+    base_scene["target_object"] = ["goal_can"]
+    with pytest.raises(ValueError, match=r"target_object \['goal_can'\] is not one of the obstacles \['floor', "):
+        load_scene(_write(tmp_path, base_scene), model)
+    base_scene["target_object"] = "goal_can"
+    assert load_scene(_write(tmp_path, base_scene), model).target_object == "goal_can"

@@ -56,8 +56,8 @@ class Scene:
             return self.configurations[name].copy()
         except KeyError:
             where = f"scene {self.path or self.name}"
-            raise ValueError(f"{where}: no configuration named {name!r}; it has "
-                             f"{sorted(self.configurations)}") from None
+            raise ValueError(f"{where}: no configuration named {excerpt(name)}; it has "
+                             f"{listing(sorted(self.configurations), 10)}") from None
 
 
 class SceneError(ValueError):
@@ -270,8 +270,10 @@ def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
     if target is not None:
         target = _vector(target, 3, f"{where}: target_point")
     target_object = data.get("target_object")
-    names = [o.name for o in obstacles]
-    if target_object is not None and target_object not in names:
-        raise SceneError(f"{where}: target_object {target_object!r} is not one of the obstacles {names}")
+    if target_object is not None:
+        names = [o.name for o in obstacles]
+        if not isinstance(target_object, str) or target_object not in names:
+            raise SceneError(f"{where}: target_object {excerpt(target_object)} is not one of the obstacles "
+                             f"{listing(names)}")
     return Scene(name=name, robot_base=base, obstacles=obstacles, configurations=configs,
                  target_point=target, path=path, target_object=target_object)
