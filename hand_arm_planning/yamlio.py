@@ -14,7 +14,8 @@ or broken file gives one line of error instead of a hang, a traceback or a wrong
   times are fine, a "billion laughs" file is refused), nesting at most MAX_YAML_DEPTH deep,
   no recursive aliases;
 - YAML 1.2 exponents without a dot (`1e-3`) are read as numbers, not strings;
-- JSON refuses NaN and Infinity (not JSON) and deep nesting with one line.
+- JSON's NaN and Infinity (not JSON) are refused where a number is expected, naming the
+  field; deep nesting gives one line.
 
 Error messages show at most a short excerpt of a value (`excerpt`), so a huge value can
 never produce a huge message. `number` is the one check of a numeric field: booleans,
@@ -239,19 +240,27 @@ def read_yaml_mapping(path, what: str, max_bytes: int = MAX_YAML_BYTES) -> dict:
     return data
 
 
-def _no_constant(name):
-    raise ValueError(f"{name} is not a number in JSON (give a finite number)")
+class JsonConstant:
+    """NaN, Infinity or -Infinity in a JSON text (not JSON, though Python writes them): kept as
+    this marker, which no number check accepts, so that the error names the field."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def __repr__(self):
+        return self.name
 
 
 def parse_json(text: str, where: str):
-    """Parse JSON text; NaN/Infinity, bad syntax and deep nesting give one line naming `where`."""
+    """Parse JSON text; bad syntax and deep nesting give one line naming `where`. NaN and
+    Infinity become JsonConstant markers, refused by `number` naming the field."""
     try:
-        return json.loads(text, parse_constant=_no_constant)
+        return json.loads(text, parse_constant=JsonConstant)
     except json.JSONDecodeError as exc:
         raise ValueError(f"{where}: not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
     except RecursionError:
         raise ValueError(f"{where}: JSON nested too deeply") from None
-    except ValueError as exc:  # _no_constant, or an integer of more than 4,300 digits
+    except ValueError as exc:  # an integer of more than 4,300 digits
         raise ValueError(f"{where}: {one_line(exc, 200)}") from None
 
 

@@ -24,7 +24,7 @@ from hand_arm_planning.cli.main import main
 from hand_arm_planning.resources import data_path
 from hand_arm_planning import yamlio
 
-FUZZ = settings(max_examples=40, deadline=None, derandomize=True, database=None,
+FUZZ = settings(max_examples=int(os.environ.get("FUZZ_EXAMPLES", 40)), deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 SCENE = yaml.safe_load(data_path("config/scenes/two_cans.yaml").read_text())
@@ -104,7 +104,7 @@ SCENE_FIELDS = [  # (keys in the scene dict, strategy of bad values, text the er
     (["obstacles", 2, "rpy"], bad_vector(3), "(goal_can).rpy"),
     (["configurations", "goal", "joint_2"], BAD_SCALAR, "joint_2"),
     (["configurations", "start", "sah_index_base"], BAD_SCALAR, "sah_index_base"),
-    (["target_point"], bad_vector(3), "target_point"),
+    (["target_point"], bad_vector(3).filter(lambda v: v is not None), "target_point"),  # None: not set
     (["obstacles", 0, "type"], st.one_of(st.text(max_size=10).filter(
         lambda t: t not in ("box", "cylinder", "sphere", "mesh")), BAD_SCALAR), "type"),
     (["obstacles", 0, "name"], st.one_of(st.just(""), st.integers(), st.booleans(), st.lists(st.integers())), "name"),
@@ -196,6 +196,21 @@ def test_fuzz_pmd_field_gives_one_line_naming_it(work, capsys, field, data):
     assert not (work / "pmd.png").exists()
 
 
+@FUZZ
+@given(field=st.sampled_from(range(len(PMD_FIELDS))), value=ANY_VALUE)
+def test_fuzz_pmd_any_value_never_crashes(work, capsys, field, value):
+    """Any value in a PMD field: loaded (0) or refused in one line (2), never a traceback."""
+    from hand_arm_planning.hand.pmd import load_pmd
+
+    pmd = copy.deepcopy(PMD)
+    set_at(pmd, PMD_FIELDS[field][0], value)
+    path = write_yaml(work / "pmd_any.yaml", pmd)
+    try:
+        load_pmd(path)
+    except ValueError as exc:
+        assert str(path) in str(exc) and "\n" not in str(exc) and len(str(exc)) < MAX_ERROR_CHARS
+
+
 # ---------------------------------------------------------------------------- fuzz: parameter files
 PARAM_FIELDS = [  # planner keys whose bad values are refused when the file is read
     ("cloudsize", st.one_of(BAD_SCALAR, st.integers(max_value=0), st.integers(min_value=1001), st.just(2.5))),
@@ -221,6 +236,22 @@ def test_fuzz_params_field_gives_one_line_naming_it(work, capsys, field, data):
     code, out, err = run(["plan", "--config", path, "--out", work / "params_plan.json"], capsys)
     assert_one_line_error(code, err, key, codes=(2,))
     assert not (work / "params_plan.json").exists()
+
+
+@FUZZ
+@given(key=st.sampled_from([k for k, _ in PARAM_FIELDS] + ["target_point", "rho_alpha", "hand_weight", "frame_id",
+                                                           "velocity_scaling", "unknown_key"]), value=ANY_VALUE)
+def test_fuzz_params_any_value_never_crashes(work, capsys, key, value):
+    """Any value for a parameter: read (and the file's other keys kept) or refused in one line naming the key."""
+    from hand_arm_planning.method.planner import PlannerConfig
+
+    params = copy.deepcopy(PARAMS)
+    params["/**/hand_arm_planner"]["ros__parameters"][key] = value
+    path = write_yaml(work / "params_any.yaml", params)
+    try:
+        PlannerConfig.from_yaml(path)
+    except ValueError as exc:
+        assert key in str(exc) and "\n" not in str(exc) and len(str(exc)) < MAX_ERROR_CHARS
 
 
 # ---------------------------------------------------------------------------- fuzz: arguments
@@ -512,7 +543,9 @@ def test_inline_json_goal_of_all_19_joints_plans(work, capsys):
     assert data["waypoints"][-1] == pytest.approx([GOAL[n] for n in names], abs=1e-12)
 
 
-@pytest.mark.parametrize("value, needle", [("NaN", "NaN is not a number"), ('"0.5"', "joint_1: expected a number"),
+@pytest.mark.parametrize("value, needle", [("NaN", "joint_1: expected a number, got NaN"),
+                                           ("-Infinity", "joint_1: expected a number, got -Infinity"),
+                                           ('"0.5"', "joint_1: expected a number"),
                                            ("true", "joint_1: expected a number, got True"),
                                            ("1e999", "joint_1: not finite")])
 def test_inline_json_goal_bad_values(work, capsys, value, needle):
