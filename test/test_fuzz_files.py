@@ -6,6 +6,9 @@ real CLI: in-process `main()` for most, and the installed `hand-arm-plan` execut
 process for a few (no traceback on stderr). Each bad input must give exit 1 or 2 and one
 line naming the field; never a traceback, a hang or a wrong success. Explicit cases
 follow for each item of the issue.
+
+FUZZ_EXAMPLES=N in the environment runs N examples per fuzz test instead of 40 (deeper
+local runs; still derandomized).
 """
 import copy
 import json
