@@ -713,3 +713,11 @@ def test_installed_executable_never_prints_a_traceback(work, mesh_file, case):
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr[:500]
+
+
+@pytest.mark.parametrize("text", [b"<robot", b"name: caf\xe9", b'<robot name="x"><link name="a"/></robot>'])
+def test_broken_urdf_is_one_line(work, capsys, text):
+    f = work / "broken.urdf"
+    f.write_bytes(text)
+    code, _, err = run(["info", "--urdf", f], capsys)
+    assert_one_line_error(code, err, "URDF", str(f), codes=(2,))

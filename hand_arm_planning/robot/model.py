@@ -7,6 +7,7 @@ instead of once per configuration (yourdfpy's own FK costs about 200 us per call
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -104,11 +105,16 @@ class RobotModel:
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"URDF file not found: {path}")
+        log = logging.getLogger("yourdfpy")  # it logs "Using different parsing approach." before failing
+        level = log.level
+        log.setLevel(logging.CRITICAL)
         try:
             urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
                                       build_collision_scene_graph=False, load_collision_meshes=False)
         except Exception as exc:  # yourdfpy raises assorted parser errors
-            raise ValueError(f"URDF file {path}: cannot be parsed: {exc}") from exc
+            raise ValueError(f"URDF file {path}: cannot be parsed: {' '.join(str(exc).split())[:300]}") from exc
+        finally:
+            log.setLevel(level)
         robot = urdf.robot
         joints = []
         for j in robot.joints:
