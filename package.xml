@@ -16,6 +16,9 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- launch/planner.launch.py only (not needed to run the executables) -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -32,6 +35,8 @@
   <exec_depend>python3-fcl</exec_depend>
   <exec_depend>python3-yourdfpy-pip</exec_depend>
   <exec_depend>python3-toppra-pip</exec_depend>
+  <!-- numba (PyPI, compiled FK and collision/distance kernels): no rosdep key; python3-numba-pip. -->
+  <exec_depend>python3-numba-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
