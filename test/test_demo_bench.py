@@ -42,13 +42,13 @@ def test_table2_tiny(tmp_path, capsys):
     out = tmp_path / "t2"
     assert main(["bench", "table2", "--runs", "2", "--max-time", "5", "--no-ompl", "--out", str(out)]) == 0
     rows = list(csv.DictReader(open(out / "runs.csv")))
-    assert len(rows) == 2 * 3
-    assert {r["variant"] for r in rows} == {"with", "without", "no_pmd"}
+    assert len(rows) == 2 * 4
+    assert {r["variant"] for r in rows} == {"with", "without", "no_pmd", "lazy"}
     table = (out / "table2.md").read_text()
     assert "paper: with constraints" in table
     # The table's success column matches the CSV.
     for variant, label in (("with", "the paper's method"), ("without", "no palm constraint"),
-                           ("no_pmd", "no PMDs")):
+                           ("no_pmd", "no PMDs"), ("lazy", "lazy PRM")):
         ok = [int(r["success"]) for r in rows if r["variant"] == variant]
         line = next(l for l in table.splitlines() if label in l)
         assert re.search(rf"\| {sum(ok) / len(ok) * 100:.0f} % \|", line)

@@ -190,3 +190,55 @@ def test_rrt_connect_reports_failure_when_there_is_no_way():
     out = rrt_connect(START, GOAL, should_stop=lambda: False, max_iterations=300, **kw)
     assert not out.success and out.nodes is None and out.iterations == 300
     assert out.tree_sizes[0] > 1 and out.tree_sizes[1] > 1
+
+
+def test_deferred_interpolation_searches_again_when_an_edge_costs_more_than_estimated():
+    from hand_arm_planning.planning.prm import AGAIN, Pending
+
+    rm = Roadmap()
+    pts = [np.array(p) for p in ([0.1, 0.1], [0.2, 0.3], [0.3, 0.1])]
+    for p in pts:
+        rm.add_node(p, p)
+    rm.add_edge(0, 2, Pending(0.2))  # direct, estimated 0.2, really a detour of cost 1.0
+    rm.add_edge(0, 1, Pending(0.23))
+    rm.add_edge(1, 2, Pending(0.23))
+
+    def interpolate(a, b):
+        e = Seg(a, b)
+        if {tuple(a), tuple(b)} == {tuple(pts[0]), tuple(pts[2])}:
+            e.cost = 1.0
+        return e
+
+    checked = []
+    lazy = LazyEdges(rm, lambda e: checked.append(e) or True, lambda: False, interpolate=interpolate)
+    assert lazy.check_path([0, 2]) is AGAIN and checked == []  # nothing certified on the dearer path
+    from hand_arm_planning.planning.graph import astar
+    path = astar(rm.adjacency, 0, 2, lambda n: 0.0)
+    assert path == [0, 1, 2]
+    assert lazy.check_path(path) is AGAIN or lazy.check_path(path) is True
+    assert lazy.check_path(path) is True and len(checked) == 2
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_lazy_prm_with_deferred_interpolation_and_cycles(seed):
+    toy = Toy(seed)
+    calls = []
+
+    def interpolate(a, b):
+        calls.append(1)
+        return Seg(a, b)
+
+    out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist, interpolate=interpolate,
+                         validate=toy.validate, should_stop=lambda: False, k_neighbors=8, rng=toy.rng,
+                         defer_interpolation=True, skip_same_component=False)
+    assert out.success
+    nodes = [out.roadmap.nodes[i] for i in out.path]
+    for a, b in zip(nodes, nodes[1:]):
+        assert seg_free(a, b)
+    from hand_arm_planning.planning.prm import Pending
+
+    # Only edges some candidate path needed were interpolated: others stay estimates.
+    assert len(calls) == out.edges_created
+    assert any(isinstance(e, Pending) for e in out.roadmap.edges.values())
+    for a, b in zip(out.path, out.path[1:]):
+        assert not isinstance(out.roadmap.edge(a, b), Pending)

@@ -23,7 +23,8 @@ def pmd(planner):
     return planner._pmd(planner.config.pmd_file)
 
 
-@pytest.mark.parametrize("variant", [{}, {"constrained": False}, {"use_pmd": False}])
+# The baselines as in Table II: the paper's eager PRM (lazy: false) without the constraint.
+@pytest.mark.parametrize("variant", [{}, {"constrained": False, "lazy": False}, {"use_pmd": False}])
 def test_plans_are_valid(planner, task, pmd, variant):
     start, goal = task
     r = planner.plan(start, goal, seed=1, max_time=60, **variant)

@@ -106,10 +106,14 @@ PAPER_TABLE2 = {
     "with": ("100 %", "90 ± 71", "8.9 ± 6.7", "85 ± 68"),
     "without": ("62 %", "37 ± 9", "169 ± 85", "198 ± 80"),
 }
+# The paper's Algorithms 3-4 as published: every neighbour checked (eager), no IK-branch
+# filtering; the planner's defaults (lazy PRM, one IK branch) are the last row.
+PAPER_PRM = {"lazy": False, "same_branch_neighbors": False, "goal_branch_only": False}
 TABLE2_VARIANTS = {
-    "with": ("PMDs + palm constraint (the paper's method)", {}),
-    "without": ("PMDs, no palm constraint", {"constrained": False}),
-    "no_pmd": ("palm constraint, no PMDs", {"use_pmd": False}),
+    "with": ("PMDs + palm constraint (the paper's method)", dict(PAPER_PRM)),
+    "without": ("PMDs, no palm constraint", dict(PAPER_PRM, constrained=False)),
+    "no_pmd": ("palm constraint, no PMDs", dict(PAPER_PRM, use_pmd=False)),
+    "lazy": ("PMDs + palm constraint, lazy PRM (the planner's defaults)", {}),
 }
 OMPL_PLANNERS = ("RRTConnect", "PRM", "ProjectedRRTConnect")
 CSV_FIELDS = ["variant", "seed", "success", "failure_reason", "nodes", "sampling_time", "first_path_time",
@@ -325,16 +329,16 @@ def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs
     report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
               "commit": _git_commit(), "runs": runs, "max_time": max_time, "overrides": overrides,
               "load_average_start": [round(x, 2) for x in load_start], "scenes": {}}
-    planner = None
+    config = None
     for file in files:
         system = load_system(scene=file)
-        if planner is None:
+        if config is None:
             planner = HandArmPlanner(system)
+            config = planner.config
+            config.updated(**overrides)  # a bad override: ValueError naming it, before any run
             planner.plan(system.scene.configuration("start"), system.scene.configuration("goal"),
                          seed=0, max_time=min(max_time, 2.0), **overrides)  # warm-up: imports, caches
-        planner = HandArmPlanner(system, planner.config)
-        # Any bad override is reported once, before the runs.
-        planner.config.updated(**overrides)
+        planner = HandArmPlanner(system, config)
         start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
         rows = []
         for seed in range(runs):

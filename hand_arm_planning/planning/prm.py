@@ -179,6 +179,9 @@ def longest_first(edge) -> float:
     return -float(edge.cost)
 
 
+AGAIN = "again"  # LazyEdges.check_path: search again with the real costs
+
+
 class Pending:
     """A roadmap edge not interpolated yet (deferred interpolation): its cost is the distance
     between its nodes' keys until `LazyEdges` interpolates it."""
@@ -209,13 +212,16 @@ class LazyEdges:
         self.checked = 0
         self.refuted = 0
 
-    def check_path(self, path: list[int]) -> bool | None:
+    def check_path(self, path: list[int], adjacency: dict | None = None):
         """Validate the path's unchecked edges in priority order until one fails. True: every
-        edge is certified; False: an edge was refuted and removed; None: told to stop."""
+        edge is certified; False: an edge was refuted and removed; None: told to stop; AGAIN:
+        interpolating its Pending edges made the path costlier than estimated, so search again
+        (with the real costs, in the roadmap and in `adjacency` if given) before any check."""
         pending = [(a, b) if a < b else (b, a) for a, b in zip(path, path[1:])]
         pending = [e for e in pending if e not in self.certified]
         pending.sort(key=lambda e: self.edge_priority(self.rm.edges[e]))
         if any(isinstance(self.rm.edges[e], Pending) for e in pending):
+            estimate = sum(self.rm.edges[e].cost for e in pending)
             kept = []
             for e in pending:
                 if isinstance(self.rm.edges[e], Pending):
@@ -228,8 +234,12 @@ class LazyEdges:
                         self.refuted += 1
                         return False
                     self.rm.add_edge(e[0], e[1], real)  # replaces the estimate, real cost
+                    if adjacency is not None and e[1] in adjacency.get(e[0], {}):
+                        adjacency[e[0]][e[1]] = adjacency[e[1]][e[0]] = real.cost
                 kept.append(e)
             pending = kept
+            if sum(self.rm.edges[e].cost for e in pending) > estimate * (1 + 1e-9) + 1e-12:
+                return AGAIN
         if self.validate_many is not None and pending:
             # One batched call for the whole path (no early stop between edges).
             if self.should_stop():
@@ -321,7 +331,9 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
             verdict = lazy.check_path(path)
             if verdict is None:
                 return outcome(False, None)
-            if verdict:
+            if verdict is AGAIN:
+                continue
+            if verdict is True:
                 return outcome(True, path)
             rm.rebuild_components()
         if should_stop():
@@ -412,10 +424,12 @@ def smooth_path_lazy(roadmap: Roadmap, path: list[int], distance: Callable, inte
         new = astar(adjacency, path[0], goal, heuristic)
         if new is None:
             return path, added, lazy.checked - before
-        verdict = lazy.check_path(new)
+        verdict = lazy.check_path(new, adjacency)
         if verdict is None:  # out of time: the certified original path
             return path, added, lazy.checked - before
-        if verdict:
+        if verdict is AGAIN:
+            continue
+        if verdict is True:
             return new, added, lazy.checked - before
         for a in list(adjacency):  # drop the refuted edge(s) from the smoothing graph too
             for b in list(adjacency[a]):
