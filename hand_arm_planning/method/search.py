@@ -24,11 +24,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hand_arm_planning.planning.prm import (LazyEdges, Roadmap, build_lazy_prm, build_prm, smooth_path,
-                                            smooth_path_lazy)
+from hand_arm_planning.planning.prm import (LazyEdges, Roadmap, build_lazy_prm, build_prm, longest_first,
+                                            smooth_path, smooth_path_lazy)
 from hand_arm_planning.planning.rrt_connect import rrt_connect
 
 PLANNERS = ("prm", "rrt_connect")
+EDGE_ORDERS = ("longest", "shortest", "goal_first")
+
+
+def edge_priority(order: str, distance, goal_key):
+    """The lazy PRM's validation order: 'longest' (default: a long edge sweeps more space, so
+    it is the likeliest to collide, and a colliding edge costs a few coarse checks whatever its
+    length), 'shortest', or 'goal_first' (the edges nearest the goal first: its region is the
+    cluttered one)."""
+    if order == "longest":
+        return longest_first
+    if order == "shortest":
+        return lambda e, a=None, b=None: float(e.cost)
+    if order == "goal_first":
+        return lambda e, a, b: float(min(distance(np.stack([a, b]), goal_key)))
+    raise ValueError(f"lazy_edge_order must be one of {EDGE_ORDERS}, got {order!r}")
 
 
 class SplitLocalPlanner:
@@ -139,6 +154,8 @@ def search(cfg, start_node, goal_node, *, sample, local, connect, distance, shou
                              interpolate=split.interpolate, validate=split.validate, should_stop=should_stop,
                              k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability,
                              rng=rng, goal_neighbors=goal_k, defer_interpolation=defer, label=label,
+                             edge_priority=edge_priority(getattr(cfg, "lazy_edge_order", "longest"), distance,
+                                                         np.asarray(goal_node.q, float)),
                              skip_same_component=not bool(getattr(cfg, "lazy_cycles", False)))
         res = SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
                             {"edges_created": out.edges_created, "edges_checked": out.edges_checked,

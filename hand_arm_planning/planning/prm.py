@@ -171,7 +171,7 @@ def among_nearest(roadmap: Roadmap, center: int, index: int, k: int, distance: C
     return int(np.sum(d < d[index])) < k
 
 
-def longest_first(edge) -> float:
+def longest_first(edge, key_a=None, key_b=None) -> float:
     """The default validation order of the lazy PRM: longest edge first. A longer edge sweeps
     more of the space, so it is more likely to collide; checked coarse to fine, a colliding
     edge costs a few checks whatever its length, so the likeliest failures are the cheapest
@@ -219,7 +219,7 @@ class LazyEdges:
         (with the real costs, in the roadmap and in `adjacency` if given) before any check."""
         pending = [(a, b) if a < b else (b, a) for a, b in zip(path, path[1:])]
         pending = [e for e in pending if e not in self.certified]
-        pending.sort(key=lambda e: self.edge_priority(self.rm.edges[e]))
+        pending.sort(key=lambda e: self.edge_priority(self.rm.edges[e], self.rm.keys[e[0]], self.rm.keys[e[1]]))
         if any(isinstance(self.rm.edges[e], Pending) for e in pending):
             estimate = sum(self.rm.edges[e].cost for e in pending)
             kept = []
