@@ -8,6 +8,7 @@ per call). `fk_reference` is the plain numpy version the kernel is tested agains
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -109,11 +110,16 @@ class RobotModel:
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"URDF file not found: {path}")
+        log = logging.getLogger("yourdfpy")  # it logs "Using different parsing approach." before failing
+        level = log.level
+        log.setLevel(logging.CRITICAL)
         try:
             urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
                                       build_collision_scene_graph=False, load_collision_meshes=False)
         except Exception as exc:  # yourdfpy raises assorted parser errors
-            raise ValueError(f"URDF file {path}: cannot be parsed: {exc}") from exc
+            raise ValueError(f"URDF file {path}: cannot be parsed: {' '.join(str(exc).split())[:300]}") from exc
+        finally:
+            log.setLevel(level)
         robot = urdf.robot
         joints = []
         for j in robot.joints:
