@@ -454,3 +454,24 @@ def test_compiled_motion_bounds_match_numpy(system):
         assert world.max() > 0
     one = bound.bounds(q[:1], lp[:1], gp[:1])
     assert one[0].shape == (0, len(checker.geometry_links))
+
+
+def test_primitive_pairs_over_scales():
+    """Sizes and distances from 0.1 mm to 10 m (every type pair mixed): the boolean test
+    agrees with fcl.collide and with the sign of our distance. (Beyond aspect ratios of about
+    1e8, e.g. a 1 nm thin 1 km wide box, GJK's distance may stop early: not supported.)"""
+    rng = np.random.default_rng(21)
+    fcl_geom = (lambda p: fcl.Box(*(2 * p)), lambda p: fcl.Cylinder(p[0], 2 * p[1]),
+                lambda p: fcl.Sphere(p[0]), lambda p: fcl.Capsule(p[0], 2 * p[1]))
+    for i in range(2000):
+        ta, tb = (int(t) for t in rng.integers(0, 4, 2))
+        pa, pb = 10.0 ** rng.uniform(-4, 1, 3), 10.0 ** rng.uniform(-4, 1, 3)
+        spread = 10.0 ** rng.uniform(-4, 1)
+        Pa, Pb = _random_pose(rng, spread), _random_pose(rng, spread)
+        ours = kernels.pair_distance(ta, pa, Pa, tb, pb, Pb)
+        collide = kernels.pair_collide(ta, pa, Pa, tb, pb, Pb)
+        oa = fcl.CollisionObject(fcl_geom[ta](pa), fcl.Transform(Pa[:3, :3], Pa[:3, 3]))
+        ob = fcl.CollisionObject(fcl_geom[tb](pb), fcl.Transform(Pb[:3, :3], Pb[:3, 3]))
+        if abs(ours) >= TOUCH_BAND:
+            assert collide == (ours <= 0.0), (ta, tb, ours)
+            assert collide == (fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0), (ta, tb, ours)
