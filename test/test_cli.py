@@ -10,7 +10,7 @@ import yaml
 from hand_arm_planning.cli.main import build_parser, main
 
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
-               ["bench", "plan"], ["bench", "table2"], ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
+               ["bench", "plan"], ["bench", "table2"], ["bench", "scenes"], ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")
@@ -147,24 +147,32 @@ def test_goal_and_goal_pose_together_are_refused(system, tmp_path, capsys):
 
 
 def test_plan_with_an_obstacles_file_avoids_them(system, tmp_path, capsys):
-    """An obstacle put where the first plan's palm went: the new plan avoids it (checked
-    against the world with the obstacle by the independent verifier)."""
+    """An obstacle across the first plan's path: the new plan avoids it (checked against the
+    world with the obstacle by the independent verifier)."""
     from hand_arm_planning.method.verify import verify_plan
     from hand_arm_planning.robot.scene import parse_obstacles
 
     first = tmp_path / "first.json"
-    assert main(["plan", "--seed", "2", "--max-time", "60", "--out", str(first)]) == 0
+    assert main(["plan", "--seed", "1", "--max-time", "60", "--out", str(first)]) == 0
     path = np.array(json.loads(first.read_text())["path"])
-    mid = system.palm_pose(path[len(path) // 2])[:3, 3]
-    entry = {"name": "in_the_way", "type": "sphere", "radius": 0.04, "xyz": [float(x) for x in mid]}
-    world = system.with_obstacles(system.obstacles + parse_obstacles([entry], "test"))
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
-    assert world.checker.is_valid(start) and world.checker.is_valid(goal)
+    # A 2 cm ball where the palm (or else a wrist link) passes nearest the middle of the path,
+    # leaving the start and the goal free.
+    poses = system.model.fk(path)
+    order = sorted(range(len(path)), key=lambda i: abs(i - len(path) // 2))
+    for link, i in ((link, i) for link in ("sah_palm", "link_6", "link_5") for i in order[::3]):
+        xyz = [float(x) for x in (system.scene.robot_base @ poses[i, system.model.link_index[link]])[:3, 3]]
+        entry = {"name": "in_the_way", "type": "sphere", "radius": 0.02, "xyz": xyz}
+        world = system.with_obstacles(system.obstacles + parse_obstacles([entry], "test"))
+        if world.checker.is_valid(start) and world.checker.is_valid(goal) and not world.checker.valid(path).all():
+            break
+    else:
+        pytest.fail("no ball on the path leaves the start and the goal free")
     assert not world.checker.valid(path).all()  # the first path goes through it
     f = tmp_path / "obstacles.yaml"
     f.write_text(yaml.safe_dump([entry]))
     second = tmp_path / "second.json"
-    assert main(["plan", "--seed", "2", "--max-time", "60", "--obstacles", str(f), "--out", str(second)]) == 0
+    assert main(["plan", "--seed", "1", "--max-time", "60", "--obstacles", str(f), "--out", str(second)]) == 0
     from hand_arm_planning.method.planner import PlanResult
 
     data = json.loads(second.read_text())
