@@ -112,7 +112,8 @@ SCENE_FIELDS = [  # (keys in the scene dict, strategy of bad values, text the er
         lambda t: t not in ("box", "cylinder", "sphere", "mesh")), BAD_SCALAR), "type"),
     (["obstacles", 0, "name"], st.one_of(st.just(""), st.integers(), st.booleans(), st.lists(st.integers())), "name"),
     (["name"], st.one_of(st.just(""), st.integers(), st.booleans(), st.lists(st.integers()), st.none()), "name"),
-    (["obstacles"], st.one_of(st.integers(), st.text(min_size=1), st.dictionaries(st.text(), st.integers(), min_size=1)),
+    (["obstacles"], st.one_of(st.integers(), st.text(min_size=1),
+                              st.dictionaries(st.text(), st.integers(), min_size=1)),
      "obstacles"),
     (["configurations"], st.one_of(st.integers(), st.text(min_size=1), st.lists(st.integers(), min_size=1)),
      "configurations"),
@@ -443,7 +444,8 @@ def test_anchors_used_a_few_times_still_work(work, model):
     """The bound is on the expanded size, not on anchors: a shared hand posture is fine."""
     from hand_arm_planning.robot.scene import load_scene
 
-    text = SCENE_TEXT.replace("robot_base: {xyz: [-0.2005, 0.2301, 0.0]", "robot_base: {xyz: &base [-0.2005, 0.2301, 0.0]", 1)
+    text = SCENE_TEXT.replace("robot_base: {xyz: [-0.2005, 0.2301, 0.0]",
+                              "robot_base: {xyz: &base [-0.2005, 0.2301, 0.0]", 1)
     text = text.replace("configurations:", "  - {name: extra, type: box, size: [0.1, 0.1, 0.1], xyz: *base}\n"
                         "configurations:", 1)
     path = work / "anchors.yaml"
@@ -602,7 +604,8 @@ def test_mesh_obstacle_with_a_good_scale_loads(work, capsys, mesh_file):
 
 @pytest.mark.parametrize("kind, mutate, needle", [
     ("scene", lambda d: d["configurations"]["goal"].update(joint_2=True), "joint joint_2: expected a number, got True"),
-    ("scene", lambda d: d["obstacles"][1].update(size=[True, 1.0, 1.0]), "(table).size[0]: expected a number, got True"),
+    ("scene", lambda d: d["obstacles"][1].update(size=[True, 1.0, 1.0]),
+     "(table).size[0]: expected a number, got True"),
     ("scene", lambda d: d["obstacles"][2].update(radius=True), "(goal_can).radius: expected a positive number"),
     ("scene", lambda d: d.update(target_point=[0.1, False, 0.2]), "target_point[1]: expected a number, got False"),
     ("pmd", lambda d: d.update(lambdas=[True, 0.5, 0.5, 0.5, 0.5]), "'lambdas'[0] = True is not a number"),

@@ -272,7 +272,8 @@ def cmd_demo(args) -> int:
                "scene": system.scene.name}
     (out / "result.json").write_text(json.dumps(summary, indent=1))
     if not timed.success:
-        print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)}", file=sys.stderr)
+        print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)}",
+              file=sys.stderr)
         return 1
     times = [p["time_from_start"] for p in data["points"]]
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)

@@ -117,7 +117,9 @@ def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list
             ax.quiver(0, 0, 0, 0.08, 0, 0, color="red", linewidth=1.2)
             ax.quiver(0, 0, 0, 0, 0, 0.05, color="blue", linewidth=1.0)
             set_view(ax, [0.0, 0.0, 0.1], 0.13, elev=elev, azim=azim)
-            ax.set_xticks([]); ax.set_yticks([]); ax.set_zticks([])
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_zticks([])
             bad = model.limit_violations(q, tol=1e-6)
             label = "mean" if s == 0 else f"PMD {i + 1} {'+' if s > 0 else '-'}lambda"
             ax.set_title(label + (" (limits!)" if bad else ""), fontsize=8,

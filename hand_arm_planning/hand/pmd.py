@@ -320,8 +320,8 @@ def load_pmd(path) -> PmdSet:
         if key in data:
             opt[key] = number(data[key], f"PMD file {path}: field {key!r}", low=0, high=1)
     if "n_samples" in data:
-        opt["n_samples"] = number(data["n_samples"], f"PMD file {path}: field 'n_samples'", integer=True, low=0,
-                                   high=2 ** 63 - 1)
+        opt["n_samples"] = number(data["n_samples"], f"PMD file {path}: field 'n_samples'", integer=True,
+                                  low=0, high=2 ** 63 - 1)
     known = {"format", "name", "source", "joint_names", "mean", "directions", "lambdas",
              "explained_variance_ratio", "box_coverage", "box_fraction", "n_samples"}
     extra = {k: v for k, v in data.items() if k not in known}

@@ -153,7 +153,8 @@ def parse_obstacle(entry, where, base_dir: Path | None = None) -> Obstacle:
     where = f"{where} ({short(name)})"
     kind = entry.get("type")
     if kind not in OBSTACLE_TYPES:
-        raise SceneError(f"{where}: unknown obstacle type {excerpt(kind)} (expected one of {', '.join(OBSTACLE_TYPES)})")
+        raise SceneError(f"{where}: unknown obstacle type {excerpt(kind)} "
+                         f"(expected one of {', '.join(OBSTACLE_TYPES)})")
     allowed = {"name", "type", "xyz", "rpy", {"box": "size", "cylinder": "radius", "sphere": "radius",
                                               "mesh": "file"}[kind]}
     allowed |= {"length"} if kind == "cylinder" else {"scale"} if kind == "mesh" else set()
