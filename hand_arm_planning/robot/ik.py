@@ -1,6 +1,8 @@
 """Closed-form inverse kinematics of the Staubli TX90 (6 DOF, spherical wrist).
 
-Pure numpy / ``math``; no ROS dependency.
+The closed form is one compiled (numba) kernel for the 8 branches of a pose, shared by the
+limit-aware solver (``TX90IK.solve``) and the batched one (``tx90_ik_branches``); no ROS
+dependency.
 
 Kinematic chain (URDF style, every joint origin has rpy = 0)::
 
@@ -23,13 +25,13 @@ inside the limits.  Consequently ``TX90IK.solve`` may return more than 8 rows
 
 from __future__ import annotations
 
-import itertools
 import math
-from typing import List, Optional, Sequence
+from typing import Optional, Sequence
 
 import numpy as np
+from numba import njit
 
-__all__ = ["TX90_LIMITS", "TX90_GEOMETRY", "tx90_fk", "TX90IK"]
+__all__ = ["TX90_LIMITS", "TX90_GEOMETRY", "tx90_fk", "TX90IK", "tx90_ik_branches", "warm_up"]
 
 #: Joint limits [rad], shape (6, 2): columns are (lower, upper).
 TX90_LIMITS = np.deg2rad(
@@ -123,35 +125,39 @@ def tx90_fk(q, h=_G["h"], a1=_G["a1"], d=_G["d"], l2=_G["l2"], l3=_G["l3"], l6=_
     return T[0] if single else T
 
 
-def _check_transform(T, name: str, orth_tol: float) -> np.ndarray:
-    """Validate a 4x4 rigid transform, return it as a float array."""
+def _as_matrix(T, name: str) -> np.ndarray:
+    """T as a float64 4x4 array in the layout the kernels are compiled for (C order, writable:
+    numba compiles other layouts and read-only arrays apart)."""
     try:
         M = np.asarray(T, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a 4x4 matrix of numbers: {exc}") from None
     if M.shape != (4, 4):
         raise ValueError(f"{name} must be a 4x4 matrix, got shape {M.shape}")
-    if not np.isfinite(M).all():
+    return np.require(M, np.float64, ("C", "W"))
+
+
+def _raise_for_status(name: str, M: np.ndarray, status: int, err: float):
+    """The ValueError for a `_transform_status` code (status 5: q_ref, see `_solve_kernel`)."""
+    if status == 1:
         raise ValueError(f"{name} contains NaN or inf")
-    # Plain-float checks: ~3x faster than numpy on a 3x3 (this runs on every solve).
-    (a, b, c, _), (e, f, g, _), (i, j, k, _), last = M.tolist()
-    err = max(
-        abs(a * a + e * e + i * i - 1.0),
-        abs(b * b + f * f + j * j - 1.0),
-        abs(c * c + g * g + k * k - 1.0),
-        abs(a * b + e * f + i * j),
-        abs(a * c + e * g + i * k),
-        abs(b * c + f * g + j * k),
-    )
-    if err > orth_tol:
-        raise ValueError(
-            f"{name} rotation part is not orthonormal (max |R^T R - I| = {err:.3g})"
-        )
-    # Columns orthonormal: det = +-1; (col0 x col1) . col2 < 0 means a reflection.
-    if (e * j - i * f) * c + (i * b - a * j) * g + (a * f - e * b) * k < 0.0:
+    if status == 2:
+        raise ValueError(f"{name} rotation part is not orthonormal (max |R^T R - I| = {err:.3g})")
+    if status == 3:
         raise ValueError(f"{name} rotation part is a reflection (det < 0)")
-    if max(abs(last[0]), abs(last[1]), abs(last[2]), abs(last[3] - 1.0)) > orth_tol:
-        raise ValueError(f"{name} bottom row must be [0, 0, 0, 1], got {last}")
+    if status == 4:
+        raise ValueError(f"{name} bottom row must be [0, 0, 0, 1], got {M[3].tolist()}")
+    if status == 5:
+        raise ValueError("q_ref contains NaN or inf")
+    raise AssertionError(f"unknown status {status}")
+
+
+def _check_transform(T, name: str, orth_tol: float) -> np.ndarray:
+    """Validate a 4x4 rigid transform, return it as a float array."""
+    M = _as_matrix(T, name)
+    status, err = _transform_status_kernel(M, orth_tol)
+    if status:
+        _raise_for_status(name, M, status, err)
     return M
 
 
@@ -213,7 +219,6 @@ class TX90IK:
         if (lim[:, 0] > lim[:, 1]).any():
             raise ValueError("limits: lower bound above upper bound")
         self.limits = lim.copy()
-        self._lim = [tuple(r) for r in lim.tolist()]
         self.h, self.a1, self.d, self.l2, self.l3, self.l6 = (
             float(h), float(a1), float(d), float(l2), float(l3), float(l6))
         if self.l2 <= 0.0 or self.l3 <= 0.0:
@@ -222,9 +227,13 @@ class TX90IK:
         self.limit_tol = float(limit_tol)
         self.dup_tol = float(dup_tol)
         self.orth_tol = float(orth_tol)
+        # The kernel's parameters (layout: _P_* below the class).
+        self._params = np.array([self.h, self.a1, self.d, self.l2, self.l3, self.l6,
+                                 self.wrist_tol, self.limit_tol, self.dup_tol, self.orth_tol])
+        warm_up()
         if tool is None:
             self.tool = None
-            self._tool_inv = None
+            self._tool_inv = np.eye(4)  # unused (has_tool False), for the kernel's signature
         else:
             self.tool = _check_transform(tool, "tool", orth_tol).copy()
             self._tool_inv = _rigid_inverse(self.tool)
@@ -235,7 +244,7 @@ class TX90IK:
         T = tx90_fk(q, self.h, self.a1, self.d, self.l2, self.l3, self.l6)
         return T if self.tool is None else T @ self.tool
 
-    def _check_q_ref(self, q_ref) -> List[float]:
+    def _check_q_ref(self, q_ref) -> np.ndarray:
         try:
             q = np.asarray(q_ref, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -244,20 +253,7 @@ class TX90IK:
             raise ValueError(f"q_ref must be a 1-D sequence of 6 values, got shape {q.shape}")
         if q.size != 6:
             raise ValueError(f"q_ref has {q.size} values, expected 6")
-        if not np.isfinite(q).all():
-            raise ValueError("q_ref contains NaN or inf")
-        return q.tolist()
-
-    def _equivalents(self, q: float, j: int) -> List[float]:
-        """All q + 2*pi*k inside the limits of joint j (clipped within limit_tol)."""
-        lo, hi = self._lim[j]
-        tol = self.limit_tol
-        v = q + _TWO_PI * math.ceil((lo - tol - q) / _TWO_PI)
-        out = []
-        while v <= hi + tol:
-            out.append(lo if v < lo else (hi if v > hi else v))
-            v += _TWO_PI
-        return out
+        return np.require(q, np.float64, ("C", "W"))  # NaN/inf: checked in the kernel
 
     # ------------------------------------------------------------------ solve
     def solve(self, pose, q_ref: Optional[Sequence[float]] = None) -> np.ndarray:
@@ -293,153 +289,383 @@ class TX90IK:
             Malformed pose (shape, NaN/inf, non-orthonormal rotation, bottom row)
             or q_ref (length, NaN/inf).
         """
-        P = _check_transform(pose, "pose", self.orth_tol)
-        qr = None if q_ref is None else self._check_q_ref(q_ref)
-        if self._tool_inv is not None:
-            P = P @ self._tool_inv
-        sols = self._solve_flange(P, qr)
-        if not sols:
-            return np.empty((0, 6))
-        out = np.array(sols)
-        if qr is not None and len(sols) > 1:
-            dist = ((out - np.asarray(qr)) ** 2).sum(axis=1)
-            out = out[np.argsort(dist, kind="stable")]
+        P = _as_matrix(pose, "pose")
+        if q_ref is None:
+            qr, has_qr = _NO_REF, False
+        else:
+            try:
+                qr, has_qr = self._check_q_ref(q_ref), True
+            except ValueError:
+                _check_transform(P, "pose", self.orth_tol)  # a bad pose is reported first
+                raise
+        # One compiled call: validation, the tool, the branches, limits, turns and order.
+        status, err, out = _solve_kernel(P, self._tool_inv, self.tool is not None, self._params,
+                                         self.limits, qr, has_qr)
+        if status:
+            _raise_for_status("pose", P, status, err)
         return out
 
-    def _solve_flange(self, P, qr) -> List[tuple]:
-        """Core solver on a validated flange pose (4x4 array): the 8 closed-form branches of
-        `_branches` (the one place the geometry is solved), pruned by the limits of joints
-        1-3, merged where they coincide and expanded to every 2*pi equivalent in the limits."""
-        lo4, hi4 = self._lim[3]
-        q4_singular = qr[3] if qr is not None and lo4 <= qr[3] <= hi4 else min(max(0.0, lo4), hi4)
-        q1_free = qr[0] if qr is not None else 0.0
-        q, ok, singular = _branches(P[None], self.h, self.a1, self.d, self.l2, self.l3, self.l6,
-                                    q4_singular=q4_singular, q1_free=q1_free, wrist_tol=self.wrist_tol)
-        eq = self._equivalents
-        base = []
-        for b in np.flatnonzero(ok[0]).tolist():
-            row = q[0, b].tolist()
-            if not (eq(row[0], 0) and eq(row[2], 2) and eq(row[1], 1)):
-                continue
-            base.append((*row, bool(singular[0, b])))
-        if not base:
-            return []
 
-        # Merge branches that coincide (shoulder/elbow singular, x ~ 0 or s3 ~ 0).
-        if len(base) > 1:
-            tol = self.dup_tol
-            kept = []
-            for b in base:
-                for k in kept:
-                    for i in range(6):
-                        dq = (b[i] - k[i]) % _TWO_PI
-                        if dq > _PI:
-                            dq = _TWO_PI - dq
-                        if dq >= tol:
-                            break
-                    else:
-                        break  # all 6 joints equal mod 2*pi: duplicate
-                else:
-                    kept.append(b)
-            base = kept
-
-        # Expand every joint to all its 2*pi equivalents inside the limits.
-        sols = []
-        for b in base:
-            q4s = [b[3]] if b[6] else eq(b[3], 3)  # a singular wrist's q4 is a choice: not expanded
-            lists = [eq(b[0], 0), eq(b[1], 1), eq(b[2], 2), q4s, eq(b[4], 4), eq(b[5], 5)]
-            sols.extend(itertools.product(*lists))
-        return sols
+# ====================================================================== compiled kernels
+# The closed form is written once, in `_branches_one` (8 branches of one flange pose);
+# `_solve_kernel` (limits, merging, 2*pi turns, q_ref order: `TX90IK.solve`) and
+# `_branches_batch` (N poses, no limits: `tx90_ik_branches`) are built on it. Compilation is
+# cached on disk (cache=True) like robot/kernels.py's; `warm_up` loads it once per process.
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+_NO_REF = np.zeros(6)  # writable, like every array passed to the kernels: numba compiles read-only arrays apart
+# Layout of TX90IK._params: geometry (h, a1, d, l2, l3, l6), then the tolerances.
+_P_WRIST_TOL, _P_LIMIT_TOL, _P_DUP_TOL, _P_ORTH_TOL = 6, 7, 8, 9
 
 
-def _branches(poses, h, a1, d, l2, l3, l6, q4_singular=None, q1_free=0.0, wrist_tol=1e-10):
-    """The closed-form IK of N flange poses (N, 4, 4), every branch at once.
+@njit(inline="always", **_JIT)
+def _transform_status(M, orth_tol):
+    """(code, err) of a 4x4 matrix: 0 a rigid transform; 1 NaN or inf; 2 rotation not
+    orthonormal (err = max |R^T R - I|); 3 a reflection (det < 0); 4 bottom row not
+    [0, 0, 0, 1] (within orth_tol)."""
+    for r in range(4):
+        for c in range(4):
+            if not math.isfinite(M[r, c]):
+                return 1, 0.0
+    a, b, c = M[0, 0], M[0, 1], M[0, 2]
+    e, f, g = M[1, 0], M[1, 1], M[1, 2]
+    i, j, k = M[2, 0], M[2, 1], M[2, 2]
+    err = max(abs(a * a + e * e + i * i - 1.0), abs(b * b + f * f + j * j - 1.0),
+              abs(c * c + g * g + k * k - 1.0), abs(a * b + e * f + i * j),
+              abs(a * c + e * g + i * k), abs(b * c + f * g + j * k))
+    if err > orth_tol:
+        return 2, err
+    # Columns orthonormal: det = +-1; (col0 x col1) . col2 < 0 means a reflection.
+    if (e * j - i * f) * c + (i * b - a * j) * g + (a * f - e * b) * k < 0.0:
+        return 3, 0.0
+    if max(abs(M[3, 0]), abs(M[3, 1]), abs(M[3, 2]), abs(M[3, 3] - 1.0)) > orth_tol:
+        return 4, 0.0
+    return 0, 0.0
 
-    Returns q (N, 8, 6), ok (N, 8) (the branch reaches the pose) and singular (N, 8) (the
-    wrist is singular, |sin q5| < wrist_tol). Branch b = 4 * shoulder + 2 * elbow + wrist.
-    Angles are in (-pi, pi] except q4 at a singular wrist when `q4_singular` is given: then
+
+@njit(**_JIT)
+def _transform_status_kernel(M, orth_tol):
+    return _transform_status(M, orth_tol)
+
+
+@njit(inline="always", **_JIT)
+def _matmul4(A, B, out):
+    """out <- A @ B (4x4)."""
+    for r in range(4):
+        for c in range(4):
+            out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c] + A[r, 3] * B[3, c]
+
+
+@njit(inline="always", **_JIT)
+def _wrap(a):
+    """a in [-3 pi, 3 pi] -> (-pi, pi] (atan2 results: only -pi moves)."""
+    if a > _PI:
+        return a - _TWO_PI
+    if a <= -_PI:
+        return a + _TWO_PI
+    return a
+
+
+@njit(inline="always", **_JIT)
+def _branches_one(P, geom, use_singular, q4_singular, q1_free, wrist_tol, q, ok, singular):
+    """The closed-form IK of one flange pose P (4x4): every branch into q (8, 6), ok (8,)
+    (the branch reaches the pose) and singular (8,) (the wrist is singular, |sin q5| <
+    wrist_tol). Branch b = 4 * shoulder + 2 * elbow + wrist (bit set: the negative root).
+
+    Angles are in (-pi, pi] except q1 when the wrist centre is on the joint-1 axis (only
+    possible with d = 0: q1 := q1_free) and q4 at a singular wrist when `use_singular`: then
     q4 := q4_singular, q6 takes up the coupled sum, and the wrist-flip branch (the same
-    self-motion family) is marked not ok. Without `q4_singular` singular wrists are not
-    treated apart (q4 = atan2 of ~0, q6 exact for it). The wrist centre on the joint-1 axis
-    (only possible with d = 0) takes q1 := q1_free.
-    """
-    poses = np.asarray(poses, float)
-    n = poses.shape[0]
-    rot, p = poses[:, :3, :3], poses[:, :3, 3]
+    self-motion family) is marked not ok. Without `use_singular` singular wrists are not
+    treated apart (q4 = atan2 of ~0, q6 exact for it). A non-finite pose reaches nothing
+    (q = 0, ok False)."""
+    h, a1, d, l2, l3, l6 = geom[0], geom[1], geom[2], geom[3], geom[4], geom[5]
     # Wrist centre: back off l6 along the flange z axis (Rz(q6) keeps z).
-    w = p - l6 * rot[:, :, 2]
-    wx, wy, v = w[:, 0], w[:, 1], w[:, 2] - h
+    wx = P[0, 3] - l6 * P[0, 2]
+    wy = P[1, 3] - l6 * P[1, 2]
+    v = P[2, 3] - l6 * P[2, 2] - h
+    r2 = wx * wx + wy * wy
+    finite = math.isfinite(r2 + v)
+    for r in range(3):
+        for c in range(3):
+            finite = finite and math.isfinite(P[r, c])
+    if not finite:
+        for b in range(8):
+            ok[b] = False
+            singular[b] = False
+            for j in range(6):
+                q[b, j] = 0.0
+        return
     # Joint 1. In the link_1 frame the wrist centre is (x, d, z) with the fixed sideways
     # offset d, so r^2 = x^2 + d^2 (PUMA-style offset); x = +-root: the two shoulder branches.
-    with np.errstate(over="ignore", invalid="ignore"):
-        r2 = wx * wx + wy * wy
-        finite = np.isfinite(r2 + v)
-        disc = r2 - d * d
-    reach_sh = finite & (disc >= -1e-14)
-    root = np.sqrt(np.where(reach_sh, np.maximum(disc, 0.0), 0.0))
-    wx, wy, v = (np.where(finite, a, 0.0)[:, None] for a in (wx, wy, v))
+    disc = r2 - d * d
+    reach_sh = disc >= -1e-14
+    root = math.sqrt(max(disc, 0.0)) if reach_sh else 0.0
     axis_1 = r2 < 1e-24
-    x = root[:, None] * _SIGNS  # (n, 2): shoulder
-    # Rz(q1) (x, d) = (wx, wy): one atan2, no offset bookkeeping.
-    q1 = np.where(axis_1[:, None], q1_free, np.arctan2(x * wy - d * wx, x * wx + d * wy))
-    u = x - a1
-    c3 = (u * u + v * v - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
-    reach = reach_sh[:, None] & (np.abs(c3) <= 1.0 + 1e-12)  # (n, 2)
-    c3 = np.clip(c3, -1.0, 1.0)
-    c1, s1 = np.cos(q1)[..., None], np.sin(q1)[..., None]
-    # The flange orientation in the link_1 frame: B = Rz(-q1) R, rows (n, 2, 3).
-    b0 = c1 * rot[:, None, 0] + s1 * rot[:, None, 1]
-    b1 = -s1 * rot[:, None, 0] + c1 * rot[:, None, 1]
-    b2 = rot[:, None, 2]
-    # Elbow: (n, 2, 2) for shoulder x elbow.
-    s3 = np.sqrt(np.maximum(1.0 - c3 * c3, 0.0))[..., None] * _SIGNS
-    c3, u, v = c3[..., None], u[..., None], v[..., None]
-    q3 = np.arctan2(s3, c3)
-    A, B = l2 + l3 * c3, l3 * s3
-    # u = A sin q2 + B cos q2, v = A cos q2 - B sin q2 (solved for q2).
-    q2 = np.arctan2(A * u - B * v, A * v + B * u)
-    c23, s23 = np.cos(q2 + q3)[..., None], np.sin(q2 + q3)[..., None]
-    # Wrist rotation M = Ry(-q23) B = Rz(q4) Ry(q5) Rz(q6) (ZYZ), rows (n, 2, 2, 3).
-    m0 = c23 * b0[:, :, None] - s23 * b2[:, :, None]
-    m1 = np.broadcast_to(b1[:, :, None], m0.shape)
-    m2 = s23 * b0[:, :, None] + c23 * b2[:, :, None]
-    sb = np.hypot(m0[..., 2], m1[..., 2])
-    is_sing = (sb < wrist_tol) if q4_singular is not None else np.zeros(sb.shape, bool)
-    # Wrist: (n, 2, 2, 2); the flip is (q4 + pi, -q5, q6 + pi).
-    q4 = np.arctan2(m1[..., 2, None] * _SIGNS, m0[..., 2, None] * _SIGNS)
-    sing = np.broadcast_to(is_sing[..., None], q4.shape)
-    if q4_singular is not None:
-        q4 = np.where(sing, q4_singular, q4)
-    c4, s4 = np.cos(q4), np.sin(q4)
-    q5 = np.arctan2(c4 * m0[..., 2, None] + s4 * m1[..., 2, None], m2[..., 2, None])
-    # q6 from the residual Rz(-q4) M = Ry(q5) Rz(q6) (row 1 = (s6, c6, 0)); this keeps the
-    # orientation exact even when q4 is ill-conditioned.
-    q6 = np.arctan2(-s4 * m0[..., 0, None] + c4 * m1[..., 0, None], -s4 * m0[..., 1, None] + c4 * m1[..., 1, None])
-    shape = q4.shape
-    q = np.stack([np.broadcast_to(q1[:, :, None, None], shape), np.broadcast_to(q2[..., None], shape),
-                  np.broadcast_to(q3[..., None], shape), q4, q5, q6], -1).reshape(n, 8, 6)
-    ok = (np.broadcast_to(reach[:, :, None, None], shape) & ~(sing & _FLIP)).reshape(n, 8)
-    singular = sing.reshape(n, 8)
-    # Wrap to (-pi, pi] (q1_free and a chosen singular q4 are kept as given).
-    wrapped = np.angle(np.exp(1j * q))
-    keep = np.zeros_like(q, bool)
-    keep[:, :, 0] = axis_1[:, None]
-    keep[:, :, 3] = singular
-    return np.where(keep, q, wrapped), ok, singular
+    for sh in range(2):
+        x = root if sh == 0 else -root
+        # Rz(q1) (x, d) = (wx, wy): one atan2, no offset bookkeeping.
+        q1 = q1_free if axis_1 else _wrap(math.atan2(x * wy - d * wx, x * wx + d * wy))
+        u = x - a1
+        c3 = (u * u + v * v - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+        reach = reach_sh and abs(c3) <= 1.0 + 1e-12
+        c3 = min(max(c3, -1.0), 1.0)
+        c1, s1 = math.cos(q1), math.sin(q1)
+        # The flange orientation in the link_1 frame: B = Rz(-q1) R (rows b0, b1, b2).
+        b00 = c1 * P[0, 0] + s1 * P[1, 0]
+        b01 = c1 * P[0, 1] + s1 * P[1, 1]
+        b02 = c1 * P[0, 2] + s1 * P[1, 2]
+        b10 = -s1 * P[0, 0] + c1 * P[1, 0]
+        b11 = -s1 * P[0, 1] + c1 * P[1, 1]
+        b12 = -s1 * P[0, 2] + c1 * P[1, 2]
+        b22 = P[2, 2]
+        root3 = math.sqrt(max(1.0 - c3 * c3, 0.0))
+        for el in range(2):
+            s3 = root3 if el == 0 else -root3
+            q3 = math.atan2(s3, c3)
+            A = l2 + l3 * c3
+            B = l3 * s3
+            # u = A sin q2 + B cos q2, v = A cos q2 - B sin q2 (solved for q2).
+            q2 = math.atan2(A * u - B * v, A * v + B * u)
+            q23 = q2 + q3
+            c23, s23 = math.cos(q23), math.sin(q23)
+            # Wrist rotation M = Ry(-q23) B = Rz(q4) Ry(q5) Rz(q6) (ZYZ); row 1 of M is b1.
+            m00 = c23 * b00 - s23 * P[2, 0]
+            m01 = c23 * b01 - s23 * P[2, 1]
+            m02 = c23 * b02 - s23 * b22
+            m22 = s23 * b02 + c23 * b22
+            is_sing = use_singular and math.hypot(m02, b12) < wrist_tol
+            for wr in range(2):
+                b = 4 * sh + 2 * el + wr
+                # The flip (wr = 1) is (q4 + pi, -q5, q6 + pi).
+                sg = 1.0 if wr == 0 else -1.0
+                q4 = q4_singular if is_sing else math.atan2(sg * b12, sg * m02)
+                c4, s4 = math.cos(q4), math.sin(q4)
+                q5 = math.atan2(c4 * m02 + s4 * b12, m22)
+                # q6 from the residual Rz(-q4) M = Ry(q5) Rz(q6) (row 1 = (s6, c6, 0)); this
+                # keeps the orientation exact even when q4 is ill-conditioned.
+                q6 = math.atan2(-s4 * m00 + c4 * b10, -s4 * m01 + c4 * b11)
+                q[b, 0] = q1
+                q[b, 1] = _wrap(q2)
+                q[b, 2] = _wrap(q3)
+                q[b, 3] = q4 if is_sing else _wrap(q4)
+                q[b, 4] = _wrap(q5)
+                q[b, 5] = _wrap(q6)
+                ok[b] = reach and not (is_sing and wr == 1)
+                singular[b] = is_sing
 
 
-_SIGNS = np.array([1.0, -1.0])
-_FLIP = np.array([False, True])  # the wrist-flip branch (last axis of the (n, 2, 2, 2) layout)
+@njit(**_JIT)
+def _branches_batch(poses, left, right, has_frames, geom, q, ok):
+    """`_branches_one` for N poses (N, 4, 4) into q (N, 8, 6), ok (N, 8): of the flange poses
+    left @ poses[n] @ right when has_frames, else poses[n]; singular wrists not treated
+    apart, q1 := 0 on the joint-1 axis."""
+    singular = np.empty(8, np.bool_)
+    tmp = np.empty((4, 4))
+    flange = np.empty((4, 4))
+    for n in range(poses.shape[0]):
+        if has_frames:
+            _matmul4(left, poses[n], tmp)
+            _matmul4(tmp, right, flange)
+            _branches_one(flange, geom, False, 0.0, 0.0, 0.0, q[n], ok[n], singular)
+        else:
+            _branches_one(poses[n], geom, False, 0.0, 0.0, 0.0, q[n], ok[n], singular)
 
 
-def tx90_ik_branches(poses, h=_G["h"], a1=_G["a1"], d=_G["d"], l2=_G["l2"], l3=_G["l3"], l6=_G["l6"]):
-    """All 8 closed-form branches for N flange poses at once (numpy, no limit handling).
+@njit(inline="always", **_JIT)
+def _first_equivalent(q, lo, tol):
+    """The smallest q + 2*pi*k >= lo - tol."""
+    return q + _TWO_PI * np.ceil((lo - tol - q) / _TWO_PI)
+
+
+@njit(inline="always", **_JIT)
+def _n_equivalents(q, lo, hi, tol):
+    """How many q + 2*pi*k lie inside [lo - tol, hi + tol]."""
+    v = _first_equivalent(q, lo, tol)
+    n = 0
+    while v <= hi + tol:
+        n += 1
+        v += _TWO_PI
+    return n
+
+
+@njit(inline="always", **_JIT)
+def _mod_two_pi(a):
+    """a mod 2 pi in [0, 2 pi) (Python's float %)."""
+    r = np.fmod(a, _TWO_PI)
+    return r + _TWO_PI if r < 0.0 else r
+
+
+@njit(**_JIT)
+def _solve_kernel(P, tool_inv, has_tool, params, lim, qr, has_qr):
+    """(status, err, solutions): status and err of `_transform_status` for pose P (4x4), or
+    5 when qr (used only if has_qr) is not finite; solutions (0, 6) unless status is 0.
+
+    The solutions (M, 6) of flange pose P (P @ tool_inv if has_tool) within the limits lim
+    (6, 2): the branches of
+    `_branches_one` pruned by the limits of joints 1-3, merged where all joints agree mod
+    2*pi within dup_tol, each joint expanded to all its 2*pi equivalents inside the limits
+    (a value within limit_tol outside a limit is clipped onto it; a singular wrist's q4 is a
+    choice and is not expanded), in branch order (itertools.product order within a branch),
+    or sorted nearest-first (stable, squared joint distance) to qr when has_qr. At a singular
+    wrist q4 := qr[3] when has_qr and it lies within joint 4's limits, else 0 clipped into
+    them; on the joint-1 axis q1 := qr[0] (0 without qr)."""
+    status, err = _transform_status(P, params[_P_ORTH_TOL])
+    if status == 0 and has_qr:
+        for j in range(6):
+            if not math.isfinite(qr[j]):
+                status = 5
+    if status != 0:
+        return status, err, np.empty((0, 6))
+    if has_tool:
+        flange = np.empty((4, 4))
+        _matmul4(P, tool_inv, flange)
+        P = flange
+    wrist_tol, tol, dup_tol = params[_P_WRIST_TOL], params[_P_LIMIT_TOL], params[_P_DUP_TOL]
+    lo4, hi4 = lim[3, 0], lim[3, 1]
+    if has_qr and lo4 <= qr[3] <= hi4:
+        q4_singular = qr[3]
+    else:
+        q4_singular = min(max(0.0, lo4), hi4)
+    q1_free = qr[0] if has_qr else 0.0
+    q = np.empty((8, 6))
+    ok = np.empty(8, np.bool_)
+    singular = np.empty(8, np.bool_)
+    _branches_one(P, params, True, q4_singular, q1_free, wrist_tol, q, ok, singular)
+
+    # Branches within the limits of joints 1-3 (4-6 always have a turn inside them), merged
+    # where they coincide (shoulder/elbow singular, x ~ 0 or s3 ~ 0).
+    kept = np.empty(8, np.int64)
+    n_kept = 0
+    for b in range(8):
+        if not ok[b]:
+            continue
+        if (_n_equivalents(q[b, 0], lim[0, 0], lim[0, 1], tol) == 0
+                or _n_equivalents(q[b, 2], lim[2, 0], lim[2, 1], tol) == 0
+                or _n_equivalents(q[b, 1], lim[1, 0], lim[1, 1], tol) == 0):
+            continue
+        duplicate = False
+        for k in range(n_kept):
+            same = True
+            for j in range(6):
+                dq = _mod_two_pi(q[b, j] - q[kept[k], j])
+                if dq > _PI:
+                    dq = _TWO_PI - dq
+                if dq >= dup_tol:
+                    same = False
+                    break
+            if same:
+                duplicate = True
+                break
+        if not duplicate:
+            kept[n_kept] = b
+            n_kept += 1
+
+    # Expand every joint to all its 2*pi equivalents inside the limits.
+    counts = np.empty((n_kept, 6), np.int64)
+    total = 0
+    for k in range(n_kept):
+        b = kept[k]
+        prod = 1
+        for j in range(6):
+            if j == 3 and singular[b]:
+                counts[k, j] = 1
+            else:
+                counts[k, j] = _n_equivalents(q[b, j], lim[j, 0], lim[j, 1], tol)
+            prod *= counts[k, j]
+        total += prod
+    out = np.empty((total, 6))
+    row = 0
+    idx = np.zeros(6, np.int64)
+    for k in range(n_kept):
+        b = kept[k]
+        n_rows = 1
+        for j in range(6):
+            n_rows *= counts[k, j]
+        if n_rows == 0:
+            continue
+        for j in range(6):
+            idx[j] = 0
+        for _ in range(n_rows):
+            for j in range(6):
+                if j == 3 and singular[b]:
+                    v = q[b, j]
+                else:
+                    # The same cumulative sum as counting (v += 2 pi), then clipped.
+                    lo, hi = lim[j, 0], lim[j, 1]
+                    v = _first_equivalent(q[b, j], lo, tol)
+                    for _i in range(idx[j]):
+                        v += _TWO_PI
+                    v = lo if v < lo else (hi if v > hi else v)
+                out[row, j] = v
+            row += 1
+            # Next index tuple, the last joint fastest.
+            j = 5
+            while j >= 0:
+                idx[j] += 1
+                if idx[j] < counts[k, j]:
+                    break
+                idx[j] = 0
+                j -= 1
+    if has_qr and total > 1:
+        dist = np.empty(total)
+        for i in range(total):
+            s = 0.0
+            for j in range(6):
+                e = out[i, j] - qr[j]
+                s += e * e
+            dist[i] = s
+        order = np.argsort(dist, kind="mergesort")
+        return 0, 0.0, out[order]
+    return 0, 0.0, out
+
+
+_WARMED_UP = []
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's disk cache) the IK kernels once per process, so the first
+    solve of a plan does not pay it. Returns the seconds it took (0 after the first call)."""
+    if _WARMED_UP:
+        return 0.0
+    import time
+
+    t0 = time.perf_counter()
+    P = tx90_fk(np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]))
+    params = np.array([*(_G[k] for k in ("h", "a1", "d", "l2", "l3", "l6")), 1e-10, 1e-12, 1e-9, 1e-6])
+    eye = np.eye(4)
+    _transform_status_kernel(P, 1e-6)
+    _solve_kernel(P, eye, True, params, np.array(TX90_LIMITS), np.zeros(6), True)
+    _branches_batch(P[None], eye, eye, True, params[:6], np.empty((1, 8, 6)), np.empty((1, 8), np.bool_))
+    _WARMED_UP.append(time.perf_counter() - t0)
+    return _WARMED_UP[0]
+
+
+def tx90_ik_branches(poses, h=_G["h"], a1=_G["a1"], d=_G["d"], l2=_G["l2"], l3=_G["l3"], l6=_G["l6"], *,
+                     left=None, right=None):
+    """All 8 closed-form branches for N flange poses at once (compiled, no limit handling).
+
+    poses (N, 4, 4): flange poses in the base frame, or, with `left` and/or `right` (4x4),
+    poses whose flange poses are left @ poses[n] @ right (e.g. world palm poses, the base's
+    inverse and the palm -> flange transform), applied inside the kernel.
 
     Returns (q, ok): q (N, 8, 6) with every angle in (-pi, pi], ok (N, 8) False where the
-    branch does not reach the pose. Branch b = 4 * shoulder + 2 * elbow + wrist (bits of the
-    sign choices). Used along edges, where the branch is known and the joints are unwrapped
-    for continuity afterwards; `TX90IK.solve` is the general, limit-aware solver built on the
-    same `_branches`.
+    branch does not reach the pose (or the pose is not finite). Branch b = 4 * shoulder +
+    2 * elbow + wrist (bits of the sign choices: shoulder x = +-sqrt(r^2 - d^2) in the link_1
+    frame, elbow sin q3 >= 0 or <= 0, wrist sin q5 >= 0 or <= 0). Used along edges, where
+    the branch is known and the joints are unwrapped for continuity afterwards;
+    `TX90IK.solve` is the general, limit-aware solver built on the same `_branches_one`.
     """
-    q, ok, _ = _branches(np.asarray(poses, float), h, a1, d, l2, l3, l6)
+    P = np.asarray(poses, float)
+    if P.ndim != 3 or P.shape[1:] != (4, 4):
+        raise ValueError(f"poses must have shape (N, 4, 4), got shape {P.shape}")
+    n = P.shape[0]
+    q = np.empty((n, 8, 6))
+    ok = np.empty((n, 8), np.bool_)
+    has_frames = left is not None or right is not None
+    frames = [np.eye(4) if T is None else np.require(np.asarray(T, float), np.float64, ("C", "W"))
+              for T in (left, right)]
+    for T, name in zip(frames, ("left", "right")):
+        if T.shape != (4, 4):
+            raise ValueError(f"{name} must be a 4x4 matrix, got shape {T.shape}")
+    _branches_batch(np.require(P, np.float64, ("C", "W")), frames[0], frames[1], has_frames,
+                    np.array([h, a1, d, l2, l3, l6], float), q, ok)
     return q, ok

@@ -37,12 +37,14 @@ class HandArmKinematics:
         self.check_model(model)
         self.model = model
         self.base = np.asarray(base, float)
+        self._base_inv = invert(self.base)  # the IK's frame changes, computed once (hot path)
         self.arm_index = np.array([model.joint_index(j) for j in ARM_JOINTS])
         self.hand_index = np.array([i for i in range(model.dof) if i not in set(self.arm_index)])
         poses = model.fk(np.clip(np.zeros(model.dof), model.lower, model.upper))
         li = model.link_index
         self.flange_to_palm = invert(poses[li[FLANGE_LINK]]) @ poses[li[PALM_LINK]]
         self.palm_to_sight = invert(poses[li[PALM_LINK]]) @ poses[li[SIGHT_LINK]]
+        self._palm_to_flange = invert(self.flange_to_palm)
         self.arm_limits = np.stack([model.lower[self.arm_index], model.upper[self.arm_index]], 1)
         self.ik = TX90IK(limits=self.arm_limits)
         self._check_arm_is_tx90()
@@ -104,7 +106,7 @@ class HandArmKinematics:
 
     def flange_poses(self, palm_world: np.ndarray) -> np.ndarray:
         """Flange (link_6) poses in the robot base frame for world palm poses (..., 4, 4)."""
-        return invert(self.base) @ palm_world @ invert(self.flange_to_palm)
+        return self._base_inv @ palm_world @ self._palm_to_flange
 
     # ------------------------------------------------------------------ IK
     def arm_solutions(self, palm_world: np.ndarray, q_ref=None) -> np.ndarray:
@@ -119,8 +121,8 @@ class HandArmKinematics:
         """The 8 closed-form branches for N world palm poses at once (no limits): q (N, 8, 6)
         with angles in (-pi, pi], ok (N, 8) where the branch reaches the pose."""
         ik = self.ik
-        return tx90_ik_branches(self.flange_poses(np.asarray(palm_world, float)),
-                                ik.h, ik.a1, ik.d, ik.l2, ik.l3, ik.l6)
+        return tx90_ik_branches(palm_world, ik.h, ik.a1, ik.d, ik.l2, ik.l3, ik.l6,
+                                left=self._base_inv, right=self._palm_to_flange)
 
     def branch_of(self, q) -> int:
         """Which of the 8 branches (4 shoulder + 2 elbow + wrist) configuration q's arm is on."""
@@ -147,6 +149,7 @@ class HandArmKinematics:
 
         k = copy.copy(self)
         k.base = np.asarray(base, float)
+        k._base_inv = invert(k.base)
         return k
 
 
