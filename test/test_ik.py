@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hand_arm_planning.robot.ik import TX90_LIMITS, TX90IK, tx90_fk
+from hand_arm_planning.robot.ik import TX90_LIMITS, TX90IK, tx90_fk, tx90_ik_branches
 
 LO, HI = TX90_LIMITS[:, 0], TX90_LIMITS[:, 1]
 
@@ -177,6 +177,111 @@ def test_eight_branches_with_one_turn_limits():
         flip = np.mod(flip + np.pi, 2 * np.pi) - np.pi
         assert contains(S, flip)
     assert n_eight > 20
+
+
+# ---------------------------------------------------------------------- the compiled kernel
+def _wrap(a):
+    return np.angle(np.exp(1j * a))
+
+
+def _branch_index(q):
+    """The branch (4 * shoulder + 2 * elbow + wrist) of configurations q (N, 6), from the URDF
+    table alone: shoulder bit = the wrist centre's x in the link_1 frame is negative (x =
+    0.05 + 0.425 sin q2 + 0.425 sin(q2 + q3): joint 2's offset, then the two 0.425 m links
+    turned by Ry), elbow bit = sin q3 < 0, wrist bit = sin q5 < 0. Also returns how far each
+    configuration is from a bit's boundary (degenerate samples are left out)."""
+    x = 0.05 + 0.425 * np.sin(q[:, 1]) + 0.425 * np.sin(q[:, 1] + q[:, 2])
+    s3, s5 = np.sin(q[:, 2]), np.sin(q[:, 4])
+    b = 4 * (x < 0) + 2 * (s3 < 0) + (s5 < 0)
+    return b, np.minimum(np.minimum(np.abs(x), np.abs(s3)), np.abs(s5))
+
+
+def test_compiled_branches_agree_with_numpy_fk_round_trips():
+    # Reference: numpy only (tx90_fk, checked against the URDF product above, and the branch
+    # bits of _branch_index); the compiled kernel must put the generating configuration on
+    # its own branch index, and every branch it calls reachable must reproduce the pose.
+    rng = np.random.default_rng(21)
+    q = rng.uniform(np.maximum(LO, -np.pi), np.minimum(HI, np.pi), size=(3000, 6))
+    b, margin = _branch_index(q)
+    keep = margin > 1e-6
+    q, b = q[keep], b[keep]
+    poses = tx90_fk(q)
+    br, ok = tx90_ik_branches(poses)
+    n = len(q)
+    assert br.shape == (n, 8, 6) and ok.shape == (n, 8)
+    rows = np.arange(n)
+    assert ok[rows, b].all()
+    np.testing.assert_allclose(_wrap(br[rows, b] - q), 0.0, atol=1e-9)
+    assert np.all(br > -np.pi) and np.all(br <= np.pi)  # every angle in (-pi, pi]
+    # Every reachable branch solves the pose, and lies on the branch its index names.
+    F = tx90_fk(br[ok])
+    target = np.repeat(poses, ok.sum(axis=1), axis=0)
+    assert np.abs(F[:, :3, 3] - target[:, :3, 3]).max() < 1e-9
+    assert rot_err(F[:, :3, :3], target[:, :3, :3]).max() < 1e-9
+    own, own_margin = _branch_index(br[ok])
+    index = np.broadcast_to(np.arange(8), ok.shape)[ok]
+    assert np.all((own == index) | (own_margin < 1e-6))
+    # Reachability per shoulder: the planar triangle closes (4 branches each), else none.
+    w = poses[:, :3, 3] - 0.1 * poses[:, :3, 2]
+    x = np.sqrt(w[:, 0] ** 2 + w[:, 1] ** 2 - 0.05 ** 2)
+    for shoulder, xs in ((0, x), (1, -x)):
+        reach = np.hypot(xs - 0.05, w[:, 2] - 0.478) < 0.85
+        far = np.abs(np.hypot(xs - 0.05, w[:, 2] - 0.478) - 0.85) > 1e-9
+        got = ok[:, 4 * shoulder:4 * shoulder + 4]
+        assert np.all(got[far] == reach[far, None])
+
+
+def test_compiled_solve_agrees_with_compiled_branches():
+    # The limit-aware solver (one-turn limits: no pruning, no expansion) returns exactly the
+    # reachable branches of the batched kernel, in branch order.
+    lim = np.tile([-np.pi, np.pi], (6, 1))
+    ik = TX90IK(limits=lim)
+    rng = np.random.default_rng(22)
+    q = rng.uniform(-2.5, 2.5, size=(300, 6))
+    poses = tx90_fk(q)
+    br, ok = tx90_ik_branches(poses)
+    for P, rows, reach in zip(poses, br, ok):
+        np.testing.assert_allclose(ik.solve(P), rows[reach], rtol=0, atol=1e-12)
+
+
+def test_branches_frames_and_bad_input():
+    rng = np.random.default_rng(23)
+    poses = tx90_fk(random_q(rng, 50))
+    left, right = np.eye(4), np.eye(4)
+    left[:3, :3], left[:3, 3] = random_rotation(rng), (0.3, -0.2, 0.1)
+    right[:3, :3], right[:3, 3] = random_rotation(rng), (0.0, 0.02, 0.1)
+    # poses given as P such that the flange is left @ P @ right
+    given = np.linalg.inv(left) @ poses @ np.linalg.inv(right)
+    br, ok = tx90_ik_branches(given, left=left, right=right)
+    br0, ok0 = tx90_ik_branches(poses)
+    assert np.array_equal(ok, ok0)
+    np.testing.assert_allclose(_wrap(br[ok] - br0[ok]), 0.0, atol=1e-9)
+    # Not finite: reaches nothing (no NaN branch marked reachable).
+    bad = poses[:3].copy()
+    bad[0, 0, 3] = np.nan
+    bad[1, 2, 2] = np.inf
+    _, ok_bad = tx90_ik_branches(bad)
+    assert not ok_bad[:2].any() and ok_bad[2].any()
+    with pytest.raises(ValueError, match=r"poses must have shape \(N, 4, 4\), got shape \(4, 4\)"):
+        tx90_ik_branches(poses[0])
+    with pytest.raises(ValueError, match=r"left must be a 4x4 matrix"):
+        tx90_ik_branches(poses, left=np.eye(3))
+
+
+def test_solve_does_not_depend_on_the_pose_layout():
+    # Read-only, Fortran-ordered, strided and list poses (numba compiles array layouts apart;
+    # the solver converts them) give the same solutions.
+    ik = TX90IK()
+    q = np.array([0.3, 0.2, 0.5, 1.0, 0.7, -1.2])
+    P = tx90_fk(q)
+    expected = ik.solve(P, q)
+    ro = P.copy()
+    ro.setflags(write=False)
+    stack = np.stack([P, P], axis=-1)  # P = stack[..., 0]: a strided view
+    q_ro = q.copy()
+    q_ro.setflags(write=False)
+    for pose, q_ref in ((ro, q_ro), (np.asfortranarray(P), q.tolist()), (stack[..., 0], q), (P.tolist(), q)):
+        np.testing.assert_array_equal(ik.solve(pose, q_ref), expected)
 
 
 # ---------------------------------------------------------------------- unreachable

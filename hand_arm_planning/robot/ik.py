@@ -418,9 +418,10 @@ def _branches_one(P, geom, use_singular, q4_singular, q1_free, wrist_tol, q, ok,
         b12 = -s1 * P[0, 2] + c1 * P[1, 2]
         b22 = P[2, 2]
         root3 = math.sqrt(max(1.0 - c3 * c3, 0.0))
+        q3_up = math.atan2(root3, c3)
         for el in range(2):
             s3 = root3 if el == 0 else -root3
-            q3 = math.atan2(s3, c3)
+            q3 = q3_up if el == 0 else -q3_up  # atan2 is odd in y
             A = l2 + l3 * c3
             B = l3 * s3
             # u = A sin q2 + B cos q2, v = A cos q2 - B sin q2 (solved for q2).
@@ -432,25 +433,47 @@ def _branches_one(P, geom, use_singular, q4_singular, q1_free, wrist_tol, q, ok,
             m01 = c23 * b01 - s23 * P[2, 1]
             m02 = c23 * b02 - s23 * b22
             m22 = s23 * b02 + c23 * b22
-            is_sing = use_singular and math.hypot(m02, b12) < wrist_tol
-            for wr in range(2):
-                b = 4 * sh + 2 * el + wr
-                # The flip (wr = 1) is (q4 + pi, -q5, q6 + pi).
-                sg = 1.0 if wr == 0 else -1.0
-                q4 = q4_singular if is_sing else math.atan2(sg * b12, sg * m02)
+            sb = math.hypot(m02, b12)  # |sin q5|
+            is_sing = use_singular and sb < wrist_tol
+            if is_sing:
+                q4 = q4_singular
                 c4, s4 = math.cos(q4), math.sin(q4)
-                q5 = math.atan2(c4 * m02 + s4 * b12, m22)
-                # q6 from the residual Rz(-q4) M = Ry(q5) Rz(q6) (row 1 = (s6, c6, 0)); this
-                # keeps the orientation exact even when q4 is ill-conditioned.
-                q6 = math.atan2(-s4 * m00 + c4 * b10, -s4 * m01 + c4 * b11)
-                q[b, 0] = q1
-                q[b, 1] = _wrap(q2)
-                q[b, 2] = _wrap(q3)
-                q[b, 3] = q4 if is_sing else _wrap(q4)
-                q[b, 4] = _wrap(q5)
-                q[b, 5] = _wrap(q6)
-                ok[b] = reach and not (is_sing and wr == 1)
-                singular[b] = is_sing
+            else:
+                q4 = math.atan2(b12, m02)
+                if sb > 0.0:
+                    c4, s4 = m02 / sb, b12 / sb  # cos and sin of that atan2, without the calls
+                else:
+                    c4, s4 = math.cos(q4), math.sin(q4)
+            q5 = math.atan2(c4 * m02 + s4 * b12, m22)
+            # q6 from the residual Rz(-q4) M = Ry(q5) Rz(q6) (row 1 = (s6, c6, 0)); this keeps
+            # the orientation exact even when q4 is ill-conditioned.
+            q6 = math.atan2(-s4 * m00 + c4 * b10, -s4 * m01 + c4 * b11)
+            b = 4 * sh + 2 * el
+            q[b, 0] = q1
+            q[b, 1] = _wrap(q2)
+            q[b, 2] = _wrap(q3)
+            q[b, 3] = q4 if is_sing else _wrap(q4)
+            q[b, 4] = _wrap(q5)
+            q[b, 5] = _wrap(q6)
+            ok[b] = reach
+            singular[b] = is_sing
+            # The wrist flip (q4 + pi, -q5, q6 + pi): Rz(pi) Ry(-q5) Rz(pi) = Ry(q5). At a
+            # singular wrist it is the same self-motion family: the same row, not ok.
+            b += 1
+            q[b, 0] = q1
+            q[b, 1] = q[b - 1, 1]
+            q[b, 2] = q[b - 1, 2]
+            if is_sing:
+                q[b, 3] = q4
+                q[b, 4] = q[b - 1, 4]
+                q[b, 5] = q[b - 1, 5]
+            else:
+                q[b, 3] = _wrap(q4 + _PI if q4 <= 0.0 else q4 - _PI)
+                q[b, 4] = _wrap(-q5)
+                q6 = q[b - 1, 5]
+                q[b, 5] = q6 + _PI if q6 <= 0.0 else q6 - _PI
+            ok[b] = reach and not is_sing
+            singular[b] = is_sing
 
 
 @njit(**_JIT)
