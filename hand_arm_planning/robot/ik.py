@@ -125,16 +125,22 @@ def tx90_fk(q, h=_G["h"], a1=_G["a1"], d=_G["d"], l2=_G["l2"], l3=_G["l3"], l6=_
     return T[0] if single else T
 
 
+def _kernel_layout(a: np.ndarray) -> np.ndarray:
+    """A float64 array in the layout the kernels are compiled for: C order and writable (numba
+    compiles other layouts and read-only arrays apart, at run time). Copies only if needed."""
+    flags = a.flags
+    return a if flags.c_contiguous and flags.writeable else np.array(a, dtype=np.float64, order="C")
+
+
 def _as_matrix(T, name: str) -> np.ndarray:
-    """T as a float64 4x4 array in the layout the kernels are compiled for (C order, writable:
-    numba compiles other layouts and read-only arrays apart)."""
+    """T as a float64 4x4 array in the kernels' layout (`_kernel_layout`)."""
     try:
         M = np.asarray(T, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a 4x4 matrix of numbers: {exc}") from None
     if M.shape != (4, 4):
         raise ValueError(f"{name} must be a 4x4 matrix, got shape {M.shape}")
-    return np.require(M, np.float64, ("C", "W"))
+    return _kernel_layout(M)
 
 
 def _raise_for_status(name: str, M: np.ndarray, status: int, err: float):
@@ -219,6 +225,7 @@ class TX90IK:
         if (lim[:, 0] > lim[:, 1]).any():
             raise ValueError("limits: lower bound above upper bound")
         self.limits = lim.copy()
+        self._lim = np.array(lim, dtype=np.float64, order="C")  # the kernel's own copy
         self.h, self.a1, self.d, self.l2, self.l3, self.l6 = (
             float(h), float(a1), float(d), float(l2), float(l3), float(l6))
         if self.l2 <= 0.0 or self.l3 <= 0.0:
@@ -253,7 +260,7 @@ class TX90IK:
             raise ValueError(f"q_ref must be a 1-D sequence of 6 values, got shape {q.shape}")
         if q.size != 6:
             raise ValueError(f"q_ref has {q.size} values, expected 6")
-        return np.require(q, np.float64, ("C", "W"))  # NaN/inf: checked in the kernel
+        return _kernel_layout(q)  # NaN/inf: checked in the kernel
 
     # ------------------------------------------------------------------ solve
     def solve(self, pose, q_ref: Optional[Sequence[float]] = None) -> np.ndarray:
@@ -300,7 +307,7 @@ class TX90IK:
                 raise
         # One compiled call: validation, the tool, the branches, limits, turns and order.
         status, err, out = _solve_kernel(P, self._tool_inv, self.tool is not None, self._params,
-                                         self.limits, qr, has_qr)
+                                         self._lim, qr, has_qr)
         if status:
             _raise_for_status("pose", P, status, err)
         return out
@@ -684,11 +691,10 @@ def tx90_ik_branches(poses, h=_G["h"], a1=_G["a1"], d=_G["d"], l2=_G["l2"], l3=_
     q = np.empty((n, 8, 6))
     ok = np.empty((n, 8), np.bool_)
     has_frames = left is not None or right is not None
-    frames = [np.eye(4) if T is None else np.require(np.asarray(T, float), np.float64, ("C", "W"))
-              for T in (left, right)]
+    frames = [np.eye(4) if T is None else _kernel_layout(np.asarray(T, float)) for T in (left, right)]
     for T, name in zip(frames, ("left", "right")):
         if T.shape != (4, 4):
             raise ValueError(f"{name} must be a 4x4 matrix, got shape {T.shape}")
-    _branches_batch(np.require(P, np.float64, ("C", "W")), frames[0], frames[1], has_frames,
+    _branches_batch(_kernel_layout(P), frames[0], frames[1], has_frames,
                     np.array([h, a1, d, l2, l3, l6], float), q, ok)
     return q, ok
