@@ -44,9 +44,11 @@ def base_scene():
     (lambda d: d["obstacles"][1].pop("size"), r"obstacles\[1\] \(table\): missing field 'size'"),
     (lambda d: d["obstacles"][2].pop("length"), r"goal_can\): missing field 'length'"),
     (lambda d: d["obstacles"][2].update(radius="wide"), r"goal_can\)\.radius: expected a positive number"),
-    (lambda d: d["configurations"]["start"].update(elbow=0.3), r"configurations\.start: unknown joint\(s\) \['elbow'\]"),
+    (lambda d: d["configurations"]["start"].update(elbow=0.3),
+     r"configurations\.start: unknown joint\(s\) \['elbow'\]"),
     (lambda d: d["configurations"]["goal"].pop("joint_3"), r"configurations\.goal: missing joint\(s\) \['joint_3'\]"),
-    (lambda d: d["configurations"]["goal"].update(joint_2="abc"), r"configurations\.goal: joint joint_2: expected a number, got 'abc'"),
+    (lambda d: d["configurations"]["goal"].update(joint_2="abc"),
+     r"configurations\.goal: joint joint_2: expected a number, got 'abc'"),
     (lambda d: d["robot_base"].update(xyz=[0, 0]), r"robot_base\.xyz: expected a list of 3 numbers"),
     (lambda d: d.update(target_point=[0, "x", 1]), r"target_point\[1\]: expected a number, got 'x'"),
     (lambda d: d.update(colour="red"), r"unknown field\(s\) \['colour'\]"),
@@ -73,3 +75,39 @@ def test_missing_and_invalid_files(tmp_path, model):
 def test_unknown_configuration_name(system):
     with pytest.raises(ValueError, match="no configuration named 'home'"):
         system.scene.configuration("home")
+
+
+@pytest.mark.parametrize("mutate, message", [
+    # Finite but absurd sizes broke the collision culling: a 1e308 m table was "valid" around the robot.
+    (lambda d: d["obstacles"][1].update(size=[1e308, 0.5, 0.5]),
+     r"\(table\)\.size\[0\]: 1e\+308 m is beyond the limit"),
+    (lambda d: d["obstacles"][2].update(radius=2e4), r"\(goal_can\)\.radius: 20000 m is beyond the limit of 10000 m"),
+    (lambda d: d["robot_base"].update(xyz=[0, -1e300, 0]), r"robot_base\.xyz\[1\]: -1e\+300 m is beyond"),
+    (lambda d: d.update(target_point=[0, 0, 1e5]), r"target_point\[2\]: 100000 m is beyond"),
+    (lambda d: d["obstacles"][1].update(size=[True, 0.5, 0.5]), r"\(table\)\.size\[0\]: expected a number, got True"),
+    (lambda d: d["configurations"]["goal"].update(joint_2=True),
+     r"configurations\.goal: joint joint_2: expected a number, got True"),
+    (lambda d: d["configurations"]["goal"].update(joint_2=10 ** 400), r"joint joint_2: number out of range"),
+    (lambda d: d["obstacles"].append(dict(d["obstacles"][0])), r"duplicate obstacle name\(s\) \['floor'\]"),
+    (lambda d: d["obstacles"][0].update(name=""), r"obstacles\[0\]\.name: expected a non-empty string"),
+    (lambda d: d.update({1: 2}), r"unknown field\(s\) \['1'\]"),
+])
+def test_values_that_are_not_usable_numbers(tmp_path, model, base_scene, mutate, message):
+    mutate(base_scene)
+    path = _write(tmp_path, base_scene)
+    with pytest.raises(ValueError, match=message):
+        load_scene(path, model)
+
+
+def test_rpy_may_be_any_finite_angle(tmp_path, model, base_scene):
+    base_scene["obstacles"][1]["rpy"] = [0.0, 0.0, 2 * np.pi + 0.5]
+    scene = load_scene(_write(tmp_path, base_scene), model)
+    assert np.allclose(scene.obstacles[1].pose[:2, 0], [np.cos(0.5), np.sin(0.5)])
+
+
+def test_target_object_must_name_an_obstacle(tmp_path, model, base_scene):
+    base_scene["target_object"] = ["goal_can"]
+    with pytest.raises(ValueError, match=r"target_object \['goal_can'\] is not one of the obstacles \['floor', "):
+        load_scene(_write(tmp_path, base_scene), model)
+    base_scene["target_object"] = "goal_can"
+    assert load_scene(_write(tmp_path, base_scene), model).target_object == "goal_can"

@@ -17,7 +17,9 @@ from hand_arm_planning.hand import glove, pmd as pmdmod
 
 
 def _error(msg) -> int:
-    print(f"error: {msg}", file=sys.stderr)
+    from hand_arm_planning.yamlio import one_line
+
+    print(f"error: {one_line(msg, 1000)}", file=sys.stderr)
     return 2
 
 
@@ -26,7 +28,10 @@ def _sha256(path) -> str:
 
 
 def fit_command(args) -> int:
+    from hand_arm_planning.cli.main import check_output_file
+
     try:
+        check_output_file(args.out, "--out")
         if args.k is not None and args.variance is not None:
             raise ValueError("give --k or --variance, not both")
         variance = args.variance if args.k is None and args.variance is not None else (
@@ -112,7 +117,9 @@ def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list
             ax.quiver(0, 0, 0, 0.08, 0, 0, color="red", linewidth=1.2)
             ax.quiver(0, 0, 0, 0, 0, 0.05, color="blue", linewidth=1.0)
             set_view(ax, [0.0, 0.0, 0.1], 0.13, elev=elev, azim=azim)
-            ax.set_xticks([]); ax.set_yticks([]); ax.set_zticks([])
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_zticks([])
             bad = model.limit_violations(q, tol=1e-6)
             label = "mean" if s == 0 else f"PMD {i + 1} {'+' if s > 0 else '-'}lambda"
             ax.set_title(label + (" (limits!)" if bad else ""), fontsize=8,
@@ -128,7 +135,10 @@ def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list
 
 
 def show_command(args) -> int:
+    from hand_arm_planning.cli.main import check_output_file
+
     try:
+        check_output_file(args.out, "--out")
         pmd_set = pmdmod.load_pmd(args.pmd)
         notes = render_pmd(pmd_set, args.out)
     except (ValueError, OSError) as exc:

@@ -56,8 +56,8 @@ class Scene:
             return self.configurations[name].copy()
         except KeyError:
             where = f"scene {self.path or self.name}"
-            raise ValueError(f"{where}: no configuration named {name!r}; it has "
-                             f"{sorted(self.configurations)}") from None
+            raise ValueError(f"{where}: no configuration named {excerpt(name)}; it has "
+                             f"{listing(sorted(self.configurations), 10)}") from None
 
 
 class SceneError(ValueError):
@@ -67,18 +67,36 @@ class SceneError(ValueError):
 MAX_MESH_BYTES = 32 * 1024 * 1024  # a mesh obstacle file (STL/OBJ/DAE) larger than this is refused
 
 
-def _vector(value, n, where):
-    try:
-        return numbers(value, where, n)
-    except ValueError as exc:
-        raise SceneError(str(exc)) from None
+MAX_LENGTH = 1.0e4  # m: coordinates and sizes beyond 10 km are refused (a typo, or values at which the
+# collision culling's products overflow: a 1e308 m table was "valid" around the robot)
 
 
-def _positive(value, where):
+def _vector(value, n, where, bound: float | None = MAX_LENGTH):
     try:
-        return number(value, where, positive=True)
+        out = numbers(value, where, n)
     except ValueError as exc:
         raise SceneError(str(exc)) from None
+    if bound is not None:
+        _bounded(out, where, bound)
+    return out
+
+
+def _bounded(values, where, bound=MAX_LENGTH, unit=" m"):
+    big = np.flatnonzero(np.abs(np.atleast_1d(values)) > bound)
+    if big.size:
+        i = int(big[0])
+        shown = f"{where}[{i}]" if np.ndim(values) else where
+        raise SceneError(f"{shown}: {float(np.atleast_1d(values)[i]):g}{unit} is beyond the limit of "
+                         f"{bound:g}{unit}")
+
+
+def _positive(value, where, bound: float = MAX_LENGTH, unit=" m"):
+    try:
+        v = number(value, where, positive=True)
+    except ValueError as exc:
+        raise SceneError(str(exc)) from None
+    _bounded(v, where, bound, unit)
+    return v
 
 
 def _unknown(entry, allowed, where, what="field(s)", suffix=""):
@@ -92,7 +110,7 @@ def _pose(entry, where):
         raise SceneError(f"{where}: expected a mapping with xyz and rpy, got {excerpt(entry)}")
     _unknown(entry, {"xyz", "rpy"}, where, "key(s)")
     return pose_matrix(_vector(entry.get("xyz", [0, 0, 0]), 3, f"{where}.xyz"),
-                       _vector(entry.get("rpy", [0, 0, 0]), 3, f"{where}.rpy"))
+                       _vector(entry.get("rpy", [0, 0, 0]), 3, f"{where}.rpy", bound=None))
 
 
 def _mesh_path(value, where, base_dir):
@@ -119,8 +137,8 @@ def _mesh_scale(value, where):
     if isinstance(value, (list, tuple)):
         if len(value) != 3:
             raise SceneError(f"{where}: expected a number or a list of 3 numbers, got {excerpt(value)}")
-        return tuple(_positive(v, f"{where}[{i}]") for i, v in enumerate(value))
-    return (_positive(value, where),) * 3
+        return tuple(_positive(v, f"{where}[{i}]", unit="") for i, v in enumerate(value))
+    return (_positive(value, where, unit=""),) * 3
 
 
 def parse_obstacle(entry, where, base_dir: Path | None = None) -> Obstacle:
@@ -135,7 +153,8 @@ def parse_obstacle(entry, where, base_dir: Path | None = None) -> Obstacle:
     where = f"{where} ({short(name)})"
     kind = entry.get("type")
     if kind not in OBSTACLE_TYPES:
-        raise SceneError(f"{where}: unknown obstacle type {excerpt(kind)} (expected one of {', '.join(OBSTACLE_TYPES)})")
+        raise SceneError(f"{where}: unknown obstacle type {excerpt(kind)} "
+                         f"(expected one of {', '.join(OBSTACLE_TYPES)})")
     allowed = {"name", "type", "xyz", "rpy", {"box": "size", "cylinder": "radius", "sphere": "radius",
                                               "mesh": "file"}[kind]}
     allowed |= {"length"} if kind == "cylinder" else {"scale"} if kind == "mesh" else set()
@@ -252,8 +271,10 @@ def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
     if target is not None:
         target = _vector(target, 3, f"{where}: target_point")
     target_object = data.get("target_object")
-    names = [o.name for o in obstacles]
-    if target_object is not None and target_object not in names:
-        raise SceneError(f"{where}: target_object {target_object!r} is not one of the obstacles {names}")
+    if target_object is not None:
+        names = [o.name for o in obstacles]
+        if not isinstance(target_object, str) or target_object not in names:
+            raise SceneError(f"{where}: target_object {excerpt(target_object)} is not one of the obstacles "
+                             f"{listing(names)}")
     return Scene(name=name, robot_base=base, obstacles=obstacles, configurations=configs,
                  target_point=target, path=path, target_object=target_object)
