@@ -27,6 +27,7 @@ SEED, WAIT = rh.SEED, rh.WAIT
 values, goal_msg, traj_arrays, check_trajectory = rh.values, rh.goal_msg, rh.traj_arrays, rh.check_trajectory
 ready, expect_result, ros_node = rh.ready, rh.expect_result, rh.ros_node
 
+
 # --------------------------------------------------------------------------- the main path
 def test_goal_plan_trajectory_over_dds(ros_node, system):
     proc, client = ros_node(params={"seed": SEED})

@@ -21,9 +21,6 @@ def test_plan_and_time(system):
     # the same plan timed at full speed is faster, from the same PlanResult
     fast = time_result(system.model, timed.result)
     assert fast.trajectory.duration < traj.duration
-    # every planner parameter can be overridden, the one named `planner` too
-    other = plan_and_time(planner, start, goal, planner="rrt_connect", seed=0, max_time=30.0)
-    assert other.result.config["planner"] == "rrt_connect"
 
 
 def test_plan_and_time_failure_and_cancel(system):

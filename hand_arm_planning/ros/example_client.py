@@ -110,6 +110,7 @@ def main(args=None) -> int:
             r = call("cancel")
             print(f"cancel: success={r.success}: {r.message}")
             return 0 if r.success else 1
+
         def matched(pub):
             if not wait(lambda: pub.get_subscription_count() > 0, opts.timeout):
                 raise TimeoutError(f"nobody subscribes to {pub.topic_name}: is the planner node running?")

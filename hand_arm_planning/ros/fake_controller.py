@@ -71,23 +71,25 @@ class Segmented:
 class FakeController(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        d = lambda text, **kw: ParameterDescriptor(description=text, **kw)
+
+        def d(text, **kw):
+            return ParameterDescriptor(description=text, read_only=True, **kw)
+
         self.declare_parameter("trajectory_topic", "hand_arm_planner/trajectory",
-                               d("JointTrajectory topic to follow", read_only=True))
-        self.declare_parameter("joint_states_topic", "joint_states", d("where joint states are published",
-                                                                     read_only=True))
-        self.declare_parameter("rate", 50.0, d("Hz; joint_states publishing rate", read_only=True,
-                                               floating_point_range=[FloatingPointRange(from_value=1.0,
-                                                                                        to_value=1000.0)]))
-        self.declare_parameter("urdf", "", d(f"robot URDF ('' = the installed {DEFAULT_URDF}): the joints",
-                                            read_only=True))
+                               d("JointTrajectory topic to follow"))
+        self.declare_parameter("joint_states_topic", "joint_states", d("where joint states are published"))
+        self.declare_parameter("rate", 50.0, d("Hz; joint_states publishing rate", floating_point_range=[
+            FloatingPointRange(from_value=1.0, to_value=1000.0)]))
+        self.declare_parameter("urdf", "", d(f"robot URDF ('' = the installed {DEFAULT_URDF}): the joints"))
         self.declare_parameter("scene", "", d(f"scene ('' = the installed {DEFAULT_SCENE}) holding "
-                                             "initial_configuration", read_only=True))
-        self.declare_parameter("initial_configuration", "start",
-                               d("scene configuration the robot starts in", read_only=True))
-        self.declare_parameter("initial_positions", Parameter.Type.DOUBLE_ARRAY, d("if given (one value per joint, URDF order), "
-                                                            "overrides initial_configuration", read_only=True))
-        p = lambda n: self.get_parameter(n).value
+                                              "initial_configuration"))
+        self.declare_parameter("initial_configuration", "start", d("scene configuration the robot starts in"))
+        self.declare_parameter("initial_positions", Parameter.Type.DOUBLE_ARRAY,
+                               d("if given (one value per joint, URDF order), overrides initial_configuration"))
+
+        def p(name):
+            return self.get_parameter(name).value
+
         self.model = RobotModel.from_urdf(p("urdf") or data_path(DEFAULT_URDF))
         names = self.model.joint_names
         try:

@@ -480,8 +480,8 @@ class PlannerNode(Node):
                    f"{counts.get('removed', 0)} removed; the world has {size} obstacles")
         values = {"obstacles": size, **{k: v for k, v in counts.items()}}
         if errors:
-            shown = "; ".join(errors[:conv.SHOWN]) + (f"; and {len(errors) - conv.SHOWN} more" if
-                                                     len(errors) > conv.SHOWN else "")
+            more = len(errors) - conv.SHOWN
+            shown = "; ".join(errors[:conv.SHOWN]) + (f"; and {more} more" if more > 0 else "")
             text = f"obstacles: {len(errors)} marker(s) refused ({summary}): {shown}"
             self.get_logger().error(text)
             self._publish_result(False, text, {**values, "failure_reason": "obstacle_invalid", "field": "obstacles",
