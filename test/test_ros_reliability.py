@@ -94,32 +94,32 @@ def test_fifty_concurrent_plan_callers_are_all_answered(ros_node, system):
         client.node.destroy_client(c)
 
 
-def test_cancel_is_answered_during_a_goal_flood(ros_node, system):
-    proc, client = ros_node(params={**SLOW, "max_time": 60.0})
+def test_every_call_is_answered_during_a_goal_storm(ros_node, system):
+    """Issue 13's storm: goals at ~200/s (every other one a 1,000-name goal to refuse), a ~/plan
+    call every 10 goals and a ~/cancel every 15: every call is answered."""
+    proc, client = ros_node(params={**SLOW, "max_time": 5.0})
     ready(proc, client)
     names, goal = system.model.joint_names, system.scene.configuration("goal")
     big = JointState(name=[f"unknown_{i}" for i in range(MAX_JOINTS)], position=[0.0] * MAX_JOINTS)
-    answers = []
-    stop = threading.Event()
-
-    def flood():
-        i = 0
-        while not stop.is_set() and i < 400:
-            client.publish_goal(big if i % 2 else goal_msg(names, goal))
-            i += 1
-            time.sleep(0.005)
-
-    t = threading.Thread(target=flood)
-    t.start()
-    try:
-        for _ in range(5):
-            answers.append(client.call(client.cancel_client, WAIT))
-            time.sleep(0.2)
-    finally:
-        stop.set()
-        t.join(WAIT)
-    assert len(answers) == 5 and all(isinstance(a.success, bool) and a.message for a in answers)
-    assert any(a.success and "cancelled plan(s)" in a.message for a in answers), [a.message for a in answers]
+    qos = QoSProfile(depth=200)  # the callers' response queues (see concurrent_calls)
+    plan_cli = client.node.create_client(Trigger, "hand_arm_planner/plan", qos_profile=qos)
+    cancel_cli = client.node.create_client(Trigger, "hand_arm_planner/cancel", qos_profile=qos)
+    assert plan_cli.wait_for_service(timeout_sec=WAIT) and cancel_cli.wait_for_service(timeout_sec=WAIT)
+    futures = []
+    for i in range(400):
+        client.publish_goal(big if i % 2 else goal_msg(names, goal))
+        if i % 10 == 9:
+            futures.append(("plan", plan_cli.call_async(Trigger.Request())))
+        if i % 15 == 14:
+            futures.append(("cancel", cancel_cli.call_async(Trigger.Request())))
+        time.sleep(0.005)
+    assert rh.wait_until(lambda: all(f.done() for _, f in futures), WAIT), \
+        f"{sum(not f.done() for _, f in futures)} of {len(futures)} calls never answered"
+    plans = [f.result() for k, f in futures if k == "plan"]
+    cancels = [f.result() for k, f in futures if k == "cancel"]
+    assert len(plans) == 40 and len(cancels) == 26
+    assert all(r.message for r in plans + cancels)
+    assert any(r.success and "cancelled plan(s)" in r.message for r in cancels), [r.message for r in cancels]
     assert proc.alive()
 
 
