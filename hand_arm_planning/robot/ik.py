@@ -530,8 +530,8 @@ def _solve_kernel(P, tool_inv, has_tool, params, lim, qr, has_qr):
     5 when qr (used only if has_qr) is not finite; solutions (0, 6) unless status is 0.
 
     The solutions (M, 6) of flange pose P (P @ tool_inv if has_tool) within the limits lim
-    (6, 2): the branches of
-    `_branches_one` pruned by the limits of joints 1-3, merged where all joints agree mod
+    (6, 2): the branches of `_branches_one` pruned by the limits of joints 1-3, merged where
+    all joints agree mod
     2*pi within dup_tol, each joint expanded to all its 2*pi equivalents inside the limits
     (a value within limit_tol outside a limit is clipped onto it; a singular wrist's q4 is a
     choice and is not expanded), in branch order (itertools.product order within a branch),
@@ -561,8 +561,9 @@ def _solve_kernel(P, tool_inv, has_tool, params, lim, qr, has_qr):
     singular = np.empty(8, np.bool_)
     _branches_one(P, params, True, q4_singular, q1_free, wrist_tol, q, ok, singular)
 
-    # Branches within the limits of joints 1-3 (4-6 always have a turn inside them), merged
-    # where they coincide (shoulder/elbow singular, x ~ 0 or s3 ~ 0).
+    # Branches within the limits of joints 1-3, merged where they coincide (shoulder/elbow
+    # singular, x ~ 0 or s3 ~ 0); joints 4-6 are checked by the expansion below (no turn of
+    # one of them inside its limits: no rows).
     kept = np.empty(8, np.int64)
     n_kept = 0
     for b in range(8):
