@@ -58,6 +58,13 @@ def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> 
 
     q_fk = rng.uniform(m.lower, m.upper, (1000, m.dof))
     t_fk = _median_time(lambda: m.fk(q_fk, system.scene.robot_base), repeats)
+    # The same by the process's CPU time: less sensitive to other processes on a loaded machine.
+    cpu = []
+    for _ in range(repeats):
+        t = time.process_time()
+        m.fk(q_fk, system.scene.robot_base)
+        cpu.append(time.process_time() - t)
+    t_fk_cpu = float(np.median(cpu))
 
     # IK: poses of random in-limit arm configurations, all branches solved per pose.
     q_arm = rng.uniform(m.lower, m.upper, (2000, m.dof))
@@ -100,18 +107,23 @@ def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> 
         t = time.perf_counter()
         checker.clearance(q)
         clear_single.append(time.perf_counter() - t)
+    from hand_arm_planning.robot.system import bench_world_rebuild
+
+    rebuild = bench_world_rebuild(system, n=100, repeats=repeats, seed=seed)
     try:
         load = os.getloadavg()[0]
     except OSError:
         load = float("nan")
     return {
         "fk_configs_per_s": round(1000 / t_fk),
+        "fk_configs_per_cpu_s": round(1000 / t_fk_cpu) if t_fk_cpu > 0 else None,
         "ik_us_per_pose": round(ik_us, 1),
         "collision_us_per_config": round(float(np.median(per_cfg)) * 1e6, 1),
         "collision_us_single_call": round(float(np.median(single)) * 1e6, 1),
         "clearance_us_per_config": round(float(np.median(clear)) * 1e6, 1),
         "clearance_us_single_call": round(float(np.median(clear_single)) * 1e6, 1),
         "collision_batch_size": 100,
+        "world_rebuild_ms_100_obstacles": round(rebuild["median_ms"], 2),
         **{f"kernels_{k}": v for k, v in starts.items()},
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "load_average_1min": round(load, 2),
@@ -157,10 +169,14 @@ PAPER_TABLE2 = {
     "with": ("100 %", "90 ± 71", "8.9 ± 6.7", "85 ± 68"),
     "without": ("62 %", "37 ± 9", "169 ± 85", "198 ± 80"),
 }
+# The paper's Algorithms 3-4 as published: every neighbour checked (eager), no IK-branch
+# filtering; the planner's defaults (lazy PRM, one IK branch) are the last row.
+PAPER_PRM = {"lazy": False, "same_branch_neighbors": False, "goal_branch_only": False}
 TABLE2_VARIANTS = {
-    "with": ("PMDs + palm constraint (the paper's method)", {}),
-    "without": ("PMDs, no palm constraint", {"constrained": False}),
-    "no_pmd": ("palm constraint, no PMDs", {"use_pmd": False}),
+    "with": ("PMDs + palm constraint (the paper's method)", dict(PAPER_PRM)),
+    "without": ("PMDs, no palm constraint", dict(PAPER_PRM, constrained=False)),
+    "no_pmd": ("palm constraint, no PMDs", dict(PAPER_PRM, use_pmd=False)),
+    "lazy": ("PMDs + palm constraint, lazy PRM (the planner's defaults)", {}),
 }
 OMPL_PLANNERS = ("RRTConnect", "PRM", "ProjectedRRTConnect")
 CSV_FIELDS = ["variant", "seed", "success", "failure_reason", "nodes", "sampling_time", "first_path_time",
@@ -376,16 +392,16 @@ def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs
     report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
               "commit": _git_commit(), "runs": runs, "max_time": max_time, "overrides": overrides,
               "load_average_start": [round(x, 2) for x in load_start], "scenes": {}}
-    planner = None
+    config = None
     for file in files:
         system = load_system(scene=file)
-        if planner is None:
+        if config is None:
             planner = HandArmPlanner(system)
+            config = planner.config
+            config.updated(**overrides)  # a bad override: ValueError naming it, before any run
             planner.plan(system.scene.configuration("start"), system.scene.configuration("goal"),
                          seed=0, max_time=min(max_time, 2.0), **overrides)  # warm-up: imports, caches
-        planner = HandArmPlanner(system, planner.config)
-        # Any bad override is reported once, before the runs.
-        planner.config.updated(**overrides)
+        planner = HandArmPlanner(system, config)
         start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
         rows = []
         for seed in range(runs):
