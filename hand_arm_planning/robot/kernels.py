@@ -27,9 +27,10 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["BOX", "CYLINDER", "SPHERE", "CAPSULE", "MESH", "TYPE_CODES",
-           "fk_batch", "pose_geometries", "in_collision_batch", "colliding_pair_mask",
-           "min_distance_batch", "env_clearance_batch", "self_distance_batch", "pair_distance", "pair_collide",
+__all__ = ["BOX", "CYLINDER", "SPHERE", "CAPSULE", "MESH", "TYPE_CODES", "pack_fk_plan",
+           "fk_batch", "pose_geometries", "geometries_from_links", "in_collision_batch",
+           "in_collision_posed", "colliding_pair_mask", "min_distance_batch", "env_clearance_batch",
+           "self_distance_batch", "motion_bounds", "pair_distance", "pair_collide", "sincos_array",
            "warm_up"]
 
 BOX, CYLINDER, SPHERE, CAPSULE, MESH = 0, 1, 2, 3, 4
