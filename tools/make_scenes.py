@@ -302,7 +302,8 @@ def build():
         gp = s.checker.geometry_poses(q[None])[0]
         hand = [i for i, n in enumerate(s.checker._geom_names) if n.startswith("sah_")]
         low = gp[hand, 2, 3].min()
-        if cl >= MIN_CLEARANCE and low < 0.70 - 0.05 and (best is None or cl > best[0]):
+        # Ties (equal to round-off: many candidates share the same nearest pair) go to the first.
+        if cl >= MIN_CLEARANCE and low < 0.70 - 0.05 and (best is None or cl > best[0] + 1e-9):
             best = (cl, q, obs, s, yaw, tilt, shift, low)
     if best is None:
         raise SystemExit("open_box: no valid goal found")
