@@ -138,10 +138,14 @@ def test_fuzz_scene_field_gives_one_line_naming_it(work, capsys, field, data):
     assert_one_line_error(code, err, needle, str(path), codes=(2,))
 
 
+def _containers(inner):
+    return st.one_of(st.lists(inner, min_size=1, max_size=4),
+                     st.dictionaries(st.text(max_size=8), inner, min_size=1, max_size=3))
+
+
 ANY_VALUE = st.recursive(
-    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=30)),
-    lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=3)),
-    max_leaves=12)
+    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=30), st.just([]), st.just({})),
+    _containers, max_leaves=12)
 
 
 @FUZZ
