@@ -27,7 +27,7 @@ import numpy as np
 from hand_arm_planning.robot import kernels
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Scene
-from hand_arm_planning.yamlio import excerpt, load_yaml, one_line
+from hand_arm_planning.yamlio import excerpt, load_yaml, one_line, short
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
 
@@ -235,7 +235,8 @@ class CollisionChecker:
         for a, b in allowed_pairs:
             for link in (a, b):
                 if link not in model.link_index:
-                    raise ValueError(f"allowed collision pair ({a}, {b}): unknown link {link!r}")
+                    raise ValueError(f"allowed collision pair ({short(a)}, {short(b)}): unknown link "
+                                     f"{excerpt(link)}")
         allowed = {frozenset(p) for p in allowed_pairs} | self._adjacent_pairs()
         self.allowed_pairs = allowed
 
