@@ -163,10 +163,13 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       else "must be prm or rrt_connect"),
     P("lazy", "bool", True, description="prm: join neighbours without collision checks and certify only the "
       "candidate path's edges (false: the paper's eager PRM, Table II)"),
-    P("defer_interpolation", "bool", True, description="lazy prm: an edge is interpolated only when a "
+    P("defer_interpolation", "bool", False, description="lazy prm: an edge is interpolated only when a "
       "candidate path needs it (its cost until then: the nodes' distance)"),
-    P("lazy_cycles", "bool", True, description="lazy prm: join all K neighbours, also those already in the "
+    P("lazy_cycles", "bool", False, description="lazy prm: join all K neighbours, also those already in the "
       "new node's component (alternatives when an edge is refuted)"),
+    P("lazy_edge_order", "str", "longest", description="lazy prm: which candidate-path edge is certified "
+      "first: longest, shortest or goal_first", check_extra=lambda v: "" if v in ("longest", "shortest",
+      "goal_first") else "must be longest, shortest or goal_first"),
     P("defer_smoothing", "bool", True, description="lazy: smoothing shortcuts are interpolated and certified "
       "only when the shortened path uses them"),
     P("same_branch_neighbors", "bool", True, description="prm: neighbours only among nodes on the same arm IK "
@@ -192,8 +195,8 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
       "config/collision.yaml)", node_only=True, read_only=True),
     P("start_configuration", "str", "start", description="scene configuration used as the start while no "
       "joint_states has been received", node_only=True, check_extra=_not_empty),
-    P("plan_on_goal", "bool", True, description="every goal on ~/grasp_goal starts a plan (false: only "
-      "~/plan does)", node_only=True),
+    P("plan_on_goal", "bool", True, description="every goal (~/grasp_goal, ~/grasp_pose, ~/grasp_poses) "
+      "starts a plan (false: only ~/plan does)", node_only=True),
     P("joint_states_timeout", "float", 1.0, 0.0, 3600.0, "s; joint_states older than this are stale and "
       "refused as a start (0: never stale)", node_only=True),
     P("velocity_scaling", "float", 1.0, 0.0, 1.0, "share of the URDF velocity limits used by the "
@@ -203,8 +206,8 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
     P("publish_markers", "bool", True, description="publish ~/markers for RViz", node_only=True),
     P("publish_robot_description", "bool", True, description="publish the URDF on robot_description "
       "(false when robot_state_publisher already does)", node_only=True, read_only=True),
-    P("frame_id", "str", "world", description="frame of the markers (the scene's world frame)",
-      node_only=True, check_extra=_not_empty),
+    P("frame_id", "str", "world", description="the scene's world frame: frame of ~/markers and of ~/obstacles "
+      "markers; poses may be given in it or in the robot's base frame", node_only=True, check_extra=_not_empty),
 )
 del P
 
