@@ -693,7 +693,7 @@ def _executable():
 
 
 @pytest.mark.skipif(_executable() is None, reason="hand-arm-plan is not installed")
-@pytest.mark.parametrize("case", ["bomb", "deep", "nan_scale", "latin1", "out_dir", "inline_nan", "huge", "random"])
+@pytest.mark.parametrize("case", ["bomb", "deep", "nan_scale", "latin1", "inline_nan"])  # the rest in-process above
 def test_installed_executable_never_prints_a_traceback(work, mesh_file, case):
     f = work / f"exe_{case}.yaml"
     argv = ["info", "--scene", str(f)]
