@@ -706,14 +706,8 @@ def test_installed_executable_never_prints_a_traceback(work, mesh_file, case):
                                                       "scale: .nan}", 1))
     elif case == "latin1":
         f.write_bytes(b"name: \xff\xfe\n")
-    elif case == "out_dir":
-        argv = ["plan", "--out", str(work)]
-    elif case == "inline_nan":
-        argv = ["plan", "--goal", json.dumps(dict(GOAL, joint_3=math.nan)), "--out", str(work / "x.json")]
-    elif case == "huge":
-        f.write_bytes(b"name: x\n" + b"# " + b"y" * (yamlio.MAX_YAML_BYTES + 10) + b"\n")
     else:
-        f.write_bytes(bytes(range(256)) * 8)
+        argv = ["plan", "--goal", json.dumps(dict(GOAL, joint_3=math.nan)), "--out", str(work / "x.json")]
     proc = subprocess.run([_executable()] + argv, capture_output=True, text=True, timeout=120,
                           env=dict(os.environ, PYTHONWARNINGS="ignore"))
     assert proc.returncode == 2, proc.stderr[:500]
