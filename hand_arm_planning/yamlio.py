@@ -153,6 +153,20 @@ def _size(n: int) -> str:
     return f"{n // (1024 * 1024)} MiB ({n:,} bytes)" if n >= 1024 * 1024 else f"{n:,} bytes"
 
 
+def _check_depth(root, where: str) -> None:
+    """Nesting depth of a composed YAML tree (no aliases: every node has one parent)."""
+    stack = [(root, 1)]
+    seq, mapping = yaml.SequenceNode, yaml.MappingNode
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_YAML_DEPTH:
+            raise ValueError(f"{where}: nested more than {MAX_YAML_DEPTH} levels deep")
+        if isinstance(node, seq):  # a scalar counts as a level, as in _check_graph
+            stack.extend((c, depth + 1) for c in node.value)
+        elif isinstance(node, mapping):
+            stack.extend((c, depth + 1) for pair in node.value for c in pair)
+
+
 def _check_graph(root, where: str) -> None:
     """Expanded node count, depth and recursion of a composed YAML graph, without expanding it."""
     size: dict[int, int] = {}  # id(node) -> expanded node count of its subtree
@@ -212,7 +226,10 @@ def parse_yaml(text: str, where: str):
             raise ValueError(f"{where}: nested too deeply") from None
         if node is None:
             return None
-        _check_graph(node, where)
+        if "&" in text:  # anchors, so maybe aliases: count the values as if expanded
+            _check_graph(node, where)
+        else:  # no anchor, no alias: a tree of at most MAX_YAML_BYTES, only its depth to check
+            _check_depth(node, where)
         try:
             return loader.construct_document(node)
         except yaml.YAMLError as exc:

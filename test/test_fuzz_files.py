@@ -722,3 +722,15 @@ def test_broken_urdf_is_one_line(work, capsys, text):
     f.write_bytes(text)
     code, _, err = run(["info", "--urdf", f], capsys)
     assert_one_line_error(code, err, "URDF", str(f), codes=(2,))
+
+
+@pytest.mark.parametrize("anchor", [False, True])
+def test_depth_limit_is_the_same_with_and_without_anchors(anchor):
+    """The alias-free fast path and the full graph check refuse the same depth."""
+    limit = yamlio.MAX_YAML_DEPTH
+    prefix = "&x " if anchor else ""
+    ok = prefix + "[" * (limit - 1) + "1" + "]" * (limit - 1)
+    deep = prefix + "[" * limit + "1" + "]" * limit
+    assert yamlio.parse_yaml(ok, "t") is not None
+    with pytest.raises(ValueError, match=f"nested more than {limit} levels deep"):
+        yamlio.parse_yaml(deep, "t")
