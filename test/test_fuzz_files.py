@@ -138,10 +138,14 @@ def test_fuzz_scene_field_gives_one_line_naming_it(work, capsys, field, data):
     assert_one_line_error(code, err, needle, str(path), codes=(2,))
 
 
+def _containers(inner):
+    return st.one_of(st.lists(inner, min_size=1, max_size=4),
+                     st.dictionaries(st.text(max_size=8), inner, min_size=1, max_size=3))
+
+
 ANY_VALUE = st.recursive(
-    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=30)),
-    lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=3)),
-    max_leaves=12)
+    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=30), st.just([]), st.just({})),
+    _containers, max_leaves=12)
 
 
 @FUZZ
@@ -689,7 +693,7 @@ def _executable():
 
 
 @pytest.mark.skipif(_executable() is None, reason="hand-arm-plan is not installed")
-@pytest.mark.parametrize("case", ["bomb", "deep", "nan_scale", "latin1", "out_dir", "inline_nan", "huge", "random"])
+@pytest.mark.parametrize("case", ["bomb", "deep", "nan_scale", "latin1", "inline_nan"])  # the rest in-process above
 def test_installed_executable_never_prints_a_traceback(work, mesh_file, case):
     f = work / f"exe_{case}.yaml"
     argv = ["info", "--scene", str(f)]
@@ -702,14 +706,8 @@ def test_installed_executable_never_prints_a_traceback(work, mesh_file, case):
                                                       "scale: .nan}", 1))
     elif case == "latin1":
         f.write_bytes(b"name: \xff\xfe\n")
-    elif case == "out_dir":
-        argv = ["plan", "--out", str(work)]
-    elif case == "inline_nan":
-        argv = ["plan", "--goal", json.dumps(dict(GOAL, joint_3=math.nan)), "--out", str(work / "x.json")]
-    elif case == "huge":
-        f.write_bytes(b"name: x\n" + b"# " + b"y" * (yamlio.MAX_YAML_BYTES + 10) + b"\n")
     else:
-        f.write_bytes(bytes(range(256)) * 8)
+        argv = ["plan", "--goal", json.dumps(dict(GOAL, joint_3=math.nan)), "--out", str(work / "x.json")]
     proc = subprocess.run([_executable()] + argv, capture_output=True, text=True, timeout=120,
                           env=dict(os.environ, PYTHONWARNINGS="ignore"))
     assert proc.returncode == 2, proc.stderr[:500]
@@ -724,3 +722,15 @@ def test_broken_urdf_is_one_line(work, capsys, text):
     f.write_bytes(text)
     code, _, err = run(["info", "--urdf", f], capsys)
     assert_one_line_error(code, err, "URDF", str(f), codes=(2,))
+
+
+@pytest.mark.parametrize("anchor", [False, True])
+def test_depth_limit_is_the_same_with_and_without_anchors(anchor):
+    """The alias-free fast path and the full graph check refuse the same depth."""
+    limit = yamlio.MAX_YAML_DEPTH
+    prefix = "&x " if anchor else ""
+    ok = prefix + "[" * (limit - 1) + "1" + "]" * (limit - 1)
+    deep = prefix + "[" * limit + "1" + "]" * limit
+    assert yamlio.parse_yaml(ok, "t") is not None
+    with pytest.raises(ValueError, match=f"nested more than {limit} levels deep"):
+        yamlio.parse_yaml(deep, "t")
