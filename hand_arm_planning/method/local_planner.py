@@ -234,57 +234,68 @@ class HandArmLocalPlanner:
 
     def _certify(self, todo):
         cert, checker = self.certifier, self.checker
-        # One FK and one step bound over all points of all edges.
         sizes = [len(e.points) for e in todo]
         offs = np.concatenate([[0], np.cumsum(sizes)])
         q = np.concatenate([e.points for e in todo])
         if all(e.link_poses is not None for e in todo):
             lp = np.concatenate([e.link_poses for e in todo])
         else:
-            lp = checker.link_poses(q)
+            lp = checker.link_poses(q)  # one FK for all edges
         gp = checker.geometry_poses_from_links(lp)
-        lam_env, lam_self = cert.bound.bounds(q, lp, gp)
-        inside = np.ones(len(q) - 1, bool)
-        inside[offs[1:-1] - 1] = False  # steps from one edge's last point to the next's first
-        cut_env, cut_self = cert.cutoffs(lam_env, lam_self, inside)
-        env = np.full(gp.shape[:2], np.nan)
-        slf = np.full((len(q), len(cert.pairs)), np.nan)
-        # Stage 1: coarse inner points.
-        coarse = []
-        for i, e in enumerate(todo):
-            order = bisection_order(sizes[i] - 2) + 1
-            coarse.append(offs[i] + order[:max(1, len(order) // 8)] if len(order) else np.zeros(0, int))
-        alive = np.ones(len(todo), bool)
-        done = np.zeros(len(q), bool)
-        none = [np.zeros(0, int)]
-        for stage in (np.concatenate(coarse + none), None):
-            if stage is None:  # Stage 2: every other point of the survivors, endpoints included
-                stage = np.concatenate([np.arange(offs[i], offs[i + 1]) for i in range(len(todo)) if alive[i]] + none)
-                stage = stage[~done[stage]]
-            if len(stage) == 0:
-                continue
-            done[stage] = True
-            self.collision_checks += len(stage)
-            env[stage], slf[stage] = cert.values(gp[stage], cut_env[stage], cut_self[stage])
-            bad = ~(np.all(env[stage] > 0, axis=1) & np.all(slf[stage] > 0, axis=1))
-            if np.any(bad):
-                owner = np.searchsorted(offs, stage[bad], side="right") - 1
-                alive[owner] = False
-        for i, e in enumerate(todo):
+        for e in todo:
             e.link_poses = None
-            if not alive[i]:
-                e.status = "invalid"
-        live = [i for i in range(len(todo)) if alive[i]]
-        states = [_EdgeState(todo[i], q[offs[i]:offs[i + 1]], lp[offs[i]:offs[i + 1]], gp[offs[i]:offs[i + 1]],
-                             env[offs[i]:offs[i + 1]], slf[offs[i]:offs[i + 1]],
-                             lam_env[offs[i]:offs[i + 1] - 1], lam_self[offs[i]:offs[i + 1] - 1]) for i in live]
+        # Stage 1: the coarse inner points. Is one inside a margin? (fcl only near 0)
+        none = [np.zeros(0, int)]
+        coarse = []
+        for i in range(len(todo)):
+            order = bisection_order(sizes[i] - 2) + 1
+            coarse.append(offs[i] + order[:max(1, len(order) // 8)] if len(order) else none[0])
+        coarse = np.concatenate(coarse + none)
+        alive = np.ones(len(todo), bool)
+        if len(coarse):
+            self.collision_checks += len(coarse)
+            tiny = 1e-9
+            e1, s1 = cert.values(gp[coarse], np.full((len(coarse), gp.shape[1]), tiny),
+                                 np.full((len(coarse), len(cert.pairs)), tiny))
+            bad = ~(np.all(e1 > 0, axis=1) & np.all(s1 > 0, axis=1))
+            alive[np.searchsorted(offs, coarse[bad], side="right") - 1] = False
+        for i in np.nonzero(~alive)[0]:
+            todo[i].status = "invalid"
+        live = np.nonzero(alive)[0]
+        if len(live) == 0:
+            return
+        # Stage 2: every point of the survivors. The configuration-free step bound first (no
+        # extra work); only the steps it cannot certify get the configuration-dependent one.
+        idx = np.concatenate([np.arange(offs[i], offs[i + 1]) for i in live])
+        q, lp, gp = q[idx], lp[idx], gp[idx]
+        loffs = np.concatenate([[0], np.cumsum([sizes[i] for i in live])])
+        inside = np.ones(len(q) - 1, bool)
+        inside[loffs[1:-1] - 1] = False  # steps from one edge's last point to the next's first
+        lam_env, lam_self = cert.bound.bounds(q)
+        cut_env, cut_self = cert.cutoffs(lam_env, lam_self, inside)
+        self.collision_checks += len(q)
+        env, slf = cert.values(gp, cut_env, cut_self)
+        point_ok = np.all(env > 0, axis=1) & np.all(slf > 0, axis=1)
+        need = np.nonzero(inside & ~(np.all(lam_env < env[:-1] + env[1:], axis=1)
+                                     & np.all(lam_self < slf[:-1] + slf[1:], axis=1)))[0]
+        if len(need):
+            lam_env[need], lam_self[need] = cert.bound.step_bounds(q[need], q[need + 1], lp[need], lp[need + 1],
+                                                                   gp[need], gp[need + 1])
+        states = []
+        for k, i in enumerate(live):
+            a, b = loffs[k], loffs[k + 1]
+            if not np.all(point_ok[a:b]):
+                todo[i].status = "invalid"
+                continue
+            states.append(_EdgeState(todo[i], q[a:b], lp[a:b], gp[a:b], env[a:b], slf[a:b],
+                                     lam_env[a:b - 1], lam_self[a:b - 1]))
         self._bisect(states)
 
     def _bisect(self, states):
         """Certify the segments of the edges; bisect those that fail, in batched rounds."""
         cert, checker = self.certifier, self.checker
         while states:
-            work, still = [], []
+            work = []
             for st in states:
                 bad = np.nonzero(~(np.all(st.lam_env < st.env[:-1] + st.env[1:], axis=1)
                                    & np.all(st.lam_self < st.slf[:-1] + st.slf[1:], axis=1)))[0]

@@ -159,6 +159,12 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("seed", "int", 0, 0, SEED_MAX, "random seed (the same seed gives the same path unless max_time is hit)"),
     P("target_point", "float_list", None, description="[x, y, z] m, P_W in the world frame; not set: the "
       "scene's target_point, else 0.14 m along the goal's line of sight", length=3, optional=True),
+    P("padding", "float", 0.005, 0.0, 0.1, "m; safety margin kept between the robot and every obstacle "
+      "along the whole path, certified between the path's points (docs/safety.md)"),
+    P("target_padding", "float", 0.0, 0.0, 0.1, "m; margin between the hand and the target object (the "
+      "arm keeps `padding` from it); where the goal is closer, half the goal's distance"),
+    P("target_object", "str", "", description="name of the obstacle being grasped ('': the scene's "
+      "target_object, else the obstacle nearest P_W)"),
 )
 
 NODE_PARAMETERS: tuple[Parameter, ...] = (

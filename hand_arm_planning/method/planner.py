@@ -301,6 +301,7 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time) -
         palm_path_length=float(np.linalg.norm(np.diff(palm_xyz, axis=0), axis=1).sum()),
         max_pointing_error=float(problem.constraint.pointing_error(kin.sight_pose(dense[index[1]:])).max())
         if len(index) > 1 else 0.0)
+    stats.update(local.certifier.path_clearance(dense))  # min_clearance and where (issue 10)
     return PlanResult(True, list(problem.system.model.joint_names), None, "ok", waypoints, dense, index, edge_c,
                       stats=stats, **_common(problem, outcome))
 

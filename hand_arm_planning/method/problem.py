@@ -101,6 +101,7 @@ class PlanningProblem:
             q = kin.configuration(ps.arm, hands)
             # The finger samplers already rejected hand self-collisions.
             ok = self.system.checker.valid(q, categories=("environment", "arm", "hand_arm"))
+            ok[ok] = self.local.configurations_clear(q[ok])  # the safety margins (padding)
             nodes = [Node(qi, ps.palm, "sample") for qi in q[ok]]
             self.counts["nodes"] += len(nodes)
             return nodes
@@ -161,7 +162,8 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
     residual = float(np.max(np.abs(residual)))
 
     on = constraint if cfg.constrained else None
-    local = HandArmLocalPlanner(system, on, cfg.resolution, cfg.max_joint_step, cfg.hand_weight)
+    local = HandArmLocalPlanner(system, on, cfg.resolution, cfg.max_joint_step, cfg.hand_weight,
+                                margins=_margins(system, cfg, target, qs, qg))
     if cfg.use_pmd:
         fingers = FingerSampler.from_robot(pmd, system.model, system.checker)
     else:
@@ -173,3 +175,21 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
         start_node=Node(qs, None, "start"),
         goal_node=Node(qg, constraint.coordinates(goal_palm_pose) if cfg.constrained else None, "goal"),
         goal_on_subspace=residual <= cfg.subspace_tolerance, goal_subspace_residual=residual)
+
+
+def _margins(system: HandArmSystem, cfg: PlannerConfig, target, qs, qg):
+    """The safety margins of the request (robot.edges.margins_for); start and goal must keep
+    them (the goal may sit inside the target's margin, never in contact)."""
+    from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
+
+    try:
+        margins = margins_for(system.checker, cfg.padding, cfg.target_padding,
+                              cfg.target_object or system.scene.target_object, target_point=target, goal=qg)
+    except ValueError as exc:
+        raise PlanningFailure("invalid_request", str(exc)) from None
+    cert = EdgeCertifier(system.checker, margins)
+    for q, what, reason in ((qs, "start", "start_invalid"), (qg, "goal", "goal_invalid")):
+        problem = cert.describe_point(q)
+        if problem:
+            raise PlanningFailure(reason, f"{what} is inside the safety margin ({margins.describe()}): {problem}")
+    return margins

@@ -1,17 +1,54 @@
 """An independent check of a planned path, for tests and for users who doubt a result.
 
-It looks only at the configurations the planner returned: the densified path must start
-at the start and end at the goal, move no collision primitive more than `resolution`
-between consecutive configurations (so checking them is checking the motion), stay within
-the joint limits, be collision-free, keep the pointing error below `tolerance` on every
-constrained edge, and have the fingers on the PMD subspace at every waypoint but the start.
+It looks only at the configurations the planner returned and the request's parameters: the
+densified path must start at the start and end at the goal, move no collision primitive
+more than `resolution` between consecutive configurations, stay within the joint limits, be
+collision-free, keep the safety margins (`padding`, `target_padding`, `target_object` of
+the result's config) at every configuration, have every segment between consecutive
+configurations certified to keep them (robot.edges: distances at the points and a bound on
+how far any point of the robot moves along the straight joint-space segment; checking the
+points alone does not prove the motion between them), keep the pointing error below
+`tolerance` on every constrained edge, and have the fingers on the PMD subspace at every
+waypoint but the start. `verify_plan_report` also says what was checked and the minimum
+clearance found, and where.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.hand.pmd import load_pmd_for
+
+
+@dataclass
+class VerifyReport:
+    """What verify_plan_report checked and found."""
+    problems: list = field(default_factory=list)
+    points: int = 0
+    segments: int = 0
+    certified_segments: int = 0
+    margins: str = ""
+    min_clearance: float | None = None  # to every obstacle but the target, at the points [m]
+    min_clearance_link: str = ""
+    min_clearance_obstacle: str = ""
+    min_clearance_index: int | None = None
+    target_object: str | None = None
+    target_clearance: float | None = None
+    segment_margin: float | None = None  # certified minimum of (distance - margin) between points
+
+    def summary(self) -> str:
+        if self.points == 0:
+            return "; ".join(self.problems)
+        mm = lambda v: "n/a" if v is None else f"{v * 1000:.2f} mm"
+        text = (f"checked {self.points} configurations and {self.segments} segments, "
+                f"{self.certified_segments} certified ({self.margins}); minimum clearance {mm(self.min_clearance)}"
+                f" ({self.min_clearance_link} - {self.min_clearance_obstacle}, configuration "
+                f"{self.min_clearance_index}); certified margin left between the points >= {mm(self.segment_margin)}")
+        if self.target_object:
+            text += f"; target {self.target_object!r} at {mm(self.target_clearance)}"
+        return text + (f"; {len(self.problems)} problem(s)" if self.problems else "; no problems")
 
 
 def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005,
@@ -20,14 +57,35 @@ def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005
 
     pmd: the PMD set for the subspace check; None loads the one the plan used
     (result.config['pmd_file'])."""
-    problems = []
+    return verify_plan_report(system, result, start, goal, pmd, resolution, tolerance, subspace_tolerance).problems
+
+
+def margins_of_result(system, result, goal):
+    """The safety margins a result was planned with (its config; 0 if it has none)."""
+    from hand_arm_planning.robot.edges import margins_for
+
+    cfg = result.config or {}
+    target_object = cfg.get("target_object") or system.scene.target_object
+    return margins_for(system.checker, cfg.get("padding", 0.0), cfg.get("target_padding", 0.0),
+                       target_object, target_point=result.target_point, goal=goal)
+
+
+def verify_plan_report(system, result, start, goal, pmd=None, resolution: float = 0.005,
+                       tolerance: float = 1e-6, subspace_tolerance: float = 1e-6) -> VerifyReport:
+    """verify_plan's checks, with what was checked (see VerifyReport)."""
+    from hand_arm_planning.robot.edges import EdgeCertifier
+
+    report = VerifyReport()
+    problems = report.problems
     if not result.success:
-        return [f"plan failed: {result.failure_reason}: {result.message}"]
+        problems.append(f"plan failed: {result.failure_reason}: {result.message}")
+        return report
     if pmd is None and result.use_pmd and result.config.get("pmd_file"):
         try:
             pmd = load_pmd_for(result.config["pmd_file"], system.hand_joint_names)
         except (ValueError, OSError) as exc:
-            return [f"pmd_file {result.config['pmd_file']!r} cannot be loaded: {exc}"]
+            problems.append(f"pmd_file {result.config['pmd_file']!r} cannot be loaded: {exc}")
+            return report
     path, wp, idx = np.asarray(result.path), np.asarray(result.waypoints), list(result.waypoint_index)
     m = system.model
     if np.abs(path[0] - start).max() > 1e-9 or np.abs(wp[0] - start).max() > 1e-9:
@@ -49,6 +107,29 @@ def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005
         bad = path[np.argmax(colliding)]
         problems.append(f"{colliding.sum()} configurations in collision, first: "
                         + ", ".join(str(p) for p in system.checker.colliding_pairs(bad)))
+    # Safety margins at the points and certified between them.
+    try:
+        margins = margins_of_result(system, result, goal)
+    except ValueError as exc:
+        problems.append(f"the result's safety margins cannot be rebuilt: {exc}")
+    else:
+        cert = EdgeCertifier(system.checker, margins).certify_path(path)
+        report.points, report.segments = cert.points, cert.segments
+        report.certified_segments = int(np.sum(cert.certified))
+        report.margins = margins.describe()
+        report.min_clearance, report.min_clearance_link = cert.min_clearance, cert.min_clearance_link
+        report.min_clearance_obstacle, report.min_clearance_index = cert.min_clearance_obstacle, cert.min_clearance_index
+        report.target_object, report.target_clearance = margins.target, cert.target_clearance
+        report.segment_margin = cert.segment_lower_bound
+        if not np.all(cert.point_ok):
+            i = int(np.argmin(cert.point_ok))
+            problems.append(f"{int(np.sum(~cert.point_ok))} configurations inside the safety margin "
+                            f"({margins.describe()}), first {i}: "
+                            + EdgeCertifier(system.checker, margins).describe_point(path[i]))
+        if not np.all(cert.certified):
+            i = int(np.argmin(cert.certified))
+            problems.append(f"{cert.segments - report.certified_segments} of {cert.segments} segments not "
+                            f"certified to keep the safety margin ({margins.describe()}), first {i}-{i + 1}")
     if result.constrained:
         target = np.asarray(result.target_point)
         sight = system.sight_pose(path)
@@ -66,4 +147,4 @@ def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005
             _, res = pmd.project(q[system.hand_index])
             if np.abs(res).max() > subspace_tolerance:
                 problems.append(f"waypoint {i}: fingers {np.abs(res).max():.3g} rad off the PMD subspace")
-    return problems
+    return report

@@ -569,10 +569,10 @@ class CollisionChecker:
         link, other = [""] * n, [""] * n
         if "environment" in categories and len(self._obs_fcl):
             pad = self.padding_matrix(0.0, exclude_obstacles)
-            for link in exclude_links:
-                if link not in self.model.link_index:
-                    raise ValueError(f"unknown link {link!r}")
-                pad[[g for g, name in enumerate(self._geom_names) if name == link]] = np.inf
+            for excluded in exclude_links:
+                if excluded not in self.model.link_index:
+                    raise ValueError(f"unknown link {excluded!r}")
+                pad[[g for g, name in enumerate(self._geom_names) if name == excluded]] = np.inf
             # Pass 1: bounds only, then the exact value of each configuration's most promising
             # pair gives an upper bound of its minimum; pass 2 is exact below that bound.
             lb = self._env_lower_bounds(gp, pad, np.full(gp.shape[:2], np.inf), exact=False)

@@ -102,13 +102,21 @@ class MotionBound:
         self.carries = carries
         self.length = length
         self.radius = checker.geometry_radius
-        # after[j, k, g]: joint k is below joint j on g's chain.
-        self._after = (carries[:, None, :] & carries[None, :, :]
-                       & (depth[None, :, None] > depth[:, None, None])).astype(float)
+        # The chain layout used by the bounds: per primitive its moving joints root first,
+        # padded to K with a dummy joint (index J, step 0).
+        chains = [sorted(np.nonzero(carries[:, g])[0], key=lambda j: depth[j]) for g in range(g_count)]
+        k_max = max([len(c) for c in chains] + [1])
+        self._chain = np.full((g_count, k_max), j_count, int)
+        for g, c in enumerate(chains):
+            self._chain[g, :len(c)] = c
+        real = self._chain < j_count
+        lengths = np.vstack([length, np.zeros((1, g_count))])
+        self._chain_length = np.where(real, lengths[self._chain, np.arange(g_count)[:, None]], 0.0)  # (G, K)
+        self._chain_prismatic = np.append(self._prismatic, False)[self._chain]
+        # Self pairs: the number of moving joints both chains share (a common prefix of both).
         ia, ib = checker.self_pair_indices()
         self._pair_a, self._pair_b = ia, ib
-        self._only_a = (carries[:, ia] & ~carries[:, ib]).T.astype(float)  # (P, J)
-        self._only_b = (carries[:, ib] & ~carries[:, ia]).T.astype(float)
+        self._shared = np.array([int(np.sum(carries[:, a] & carries[:, b])) for a, b in zip(ia, ib)], int)
 
     def joint_steps(self, q) -> np.ndarray:
         """(N-1, J) |dtheta_j| of every moving joint (mimic joints with their multiplier)."""
@@ -116,28 +124,48 @@ class MotionBound:
         return np.abs(np.diff(q[:, self._src], axis=0) * self._mult)
 
     def contributions(self, q, link_poses, geometry_poses) -> np.ndarray:
-        """(N-1, J, G) |dtheta_j| R_jg of every step, joint and primitive."""
+        """(N-1, G, K) |dtheta_j| R_jg of every step, primitive and joint of its chain (root
+        first; `_chain` says which joint, padding contributes 0)."""
         steps = self.joint_steps(q)
+        g_count, k_max = self._chain.shape
         if len(steps) == 0:
-            return np.zeros((0,) + self.carries.shape)
+            return np.zeros((0, g_count, k_max))
         frames = link_poses[:, self._child]  # (N, J, 4, 4): each joint's frame (its child link's)
-        o = frames[..., :3, 3]
-        u = np.einsum("njab,jb->nja", frames[..., :3, :3], self._axis)
-        v = geometry_poses[..., :3, 3][:, None, :, :] - o[:, :, None, :]  # (N, J, G, 3)
-        along = np.einsum("njgc,njc->njg", v, u)
-        perp = np.sqrt(np.clip(np.einsum("njgc,njgc->njg", v, v) - along ** 2, 0.0, None))
-        mu = np.einsum("nk,jkg,kg->njg", steps, self._after, self.length)
-        reach = np.minimum(self.length[None], 0.5 * (perp[:-1] + perp[1:] + mu)) + self.radius[None, None, :]
-        reach = np.where(self._prismatic[None, :, None], 1.0, reach)
-        return steps[:, :, None] * reach * self.carries[None]
+        o = np.concatenate([frames[..., :3, 3], np.zeros((len(q), 1, 3))], axis=1)[:, self._chain]
+        axes = np.einsum("njab,jb->nja", frames[..., :3, :3], self._axis)
+        u = np.concatenate([axes, np.zeros((len(q), 1, 3))], axis=1)[:, self._chain]  # (N, G, K, 3)
+        v = geometry_poses[..., :3, 3][:, :, None, :] - o
+        along = (v * u).sum(axis=-1)
+        perp = np.sqrt(np.clip((v * v).sum(axis=-1) - along ** 2, 0.0, None))  # (N, G, K)
+        st = np.concatenate([steps, np.zeros((len(steps), 1))], axis=1)[:, self._chain]  # (N-1, G, K)
+        moved = st * self._chain_length  # joint k moves the box centre at most this much
+        # mu at position k: the joints below it on the chain.
+        mu = np.cumsum(moved[:, :, ::-1], axis=2)[:, :, ::-1] - moved
+        reach = np.minimum(self._chain_length, 0.5 * (perp[:-1] + perp[1:] + mu)) + self.radius[None, :, None]
+        reach = np.where(self._chain_prismatic, 1.0, reach)
+        return st * reach
 
-    def bounds(self, q, link_poses, geometry_poses):
-        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs)."""
-        c = self.contributions(q, link_poses, geometry_poses)
-        world = c.sum(axis=1)
-        rel = (np.einsum("njp,pj->np", c[:, :, self._pair_a], self._only_a)
-               + np.einsum("njp,pj->np", c[:, :, self._pair_b], self._only_b))
+    def bounds(self, q, link_poses=None, geometry_poses=None):
+        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs).
+
+        Without poses: the configuration-free bound R_jg = L_jg + r_g (no FK, larger)."""
+        if link_poses is None:
+            st = np.concatenate([self.joint_steps(q), np.zeros((len(q) - 1, 1))], axis=1)[:, self._chain]
+            c = st * np.where(self._chain_prismatic, 1.0, self._chain_length + self.radius[:, None])
+        else:
+            c = self.contributions(q, link_poses, geometry_poses)
+        world = c.sum(axis=2)
+        # Suffix sums along each chain: the joints below the shared prefix of a pair's chains.
+        tail = np.concatenate([np.cumsum(c[:, :, ::-1], axis=2)[:, :, ::-1], np.zeros(c.shape[:2] + (1,))], axis=2)
+        rel = tail[:, self._pair_a, self._shared] + tail[:, self._pair_b, self._shared]
         return world, rel
+
+    def step_bounds(self, left, right, lp_left, lp_right, gp_left, gp_right):
+        """bounds() of k independent steps left[i] -> right[i] (arrays with a leading k)."""
+        k = len(left)
+        inter = lambda a, b: np.stack([a, b], axis=1).reshape((2 * k,) + a.shape[1:])
+        world, rel = self.bounds(inter(left, right), inter(lp_left, lp_right), inter(gp_left, gp_right))
+        return world[::2], rel[::2]
 
     def world_bound(self, q) -> np.ndarray:
         """(N-1, G) lambda_g of the straight steps between the rows of q (N, dof)."""
@@ -309,21 +337,67 @@ class EdgeCertifier:
                      & np.all(lam_self < slf[:-1] + slf[1:], axis=1))
         return point_ok, certified, env, slf, lam_env, lam_self
 
-    def certify_path(self, path) -> PathCertificate:
-        """Certify every segment of a path (N, dof) and measure its clearance at the points."""
-        q, lp, gp = self.evaluate(path)
-        point_ok, certified, env, slf, lam_env, lam_self = self.check(q, lp, gp)
+    def describe_point(self, q) -> str:
+        """'' when the configuration (dof,) keeps every margin and no self pair touches, else
+        which primitive is how close to what (the closest offence first)."""
+        gp = self.checker.geometry_poses(np.asarray(q, float)[None])
+        env, nearest = self.checker.geometry_clearance(geometry_poses=gp, padding=self.pad, cutoff=1e-9)
+        slf = self.checker.self_clearance(geometry_poses=gp, pairs=self.pairs, cutoff=1e-9)
+        out = []
+        links, names = self.checker.geometry_links, self.checker.obstacle_names
+        for g in np.argsort(env[0]):
+            if env[0, g] > 0:
+                break
+            o = nearest[0, g]
+            margin = self.pad[g, o]
+            out.append(f"{links[g]} is {(env[0, g] + margin) * 1000:.2f} mm from {names[o]} "
+                       f"(margin {margin * 1000:g} mm)")
+        pairs = self.checker.self_pairs
+        for p in np.nonzero(slf[0] <= 0)[0]:
+            out.append(f"{pairs[p][0]} touches {pairs[p][1]}")
+        return "; ".join(out)
+
+    def path_clearance(self, path) -> dict:
+        """The exact minimum clearance at the configurations of a path (N, dof): to every
+        obstacle but the target, of the moving primitives (min_clearance, _link, _obstacle,
+        _index), and to the target (target_clearance; None without a target)."""
+        q = np.atleast_2d(np.asarray(path, float))
         names = self.checker.obstacle_names
         target = self.margins.target
         static = [self.checker.geometry_links[g] for g in np.nonzero(static_geometries(self.checker))[0]]
         others = self.checker.clearance(q, exclude_obstacles=[target] if target else [], exclude_links=static)
         k = int(np.argmin(others.distance))
-        min_c, link, obst = float(others.distance[k]), others.link[k], others.other[k]
-        target_c = None
+        out = {"min_clearance": float(others.distance[k]), "min_clearance_link": others.link[k],
+               "min_clearance_obstacle": others.other[k], "min_clearance_index": k,
+               "target_object": target, "target_clearance": None}
         if target is not None:
             tr = self.checker.clearance(q, exclude_obstacles=[n for n in names if n != target])
-            target_c = float(tr.distance.min())
+            out["target_clearance"] = float(tr.distance.min())
+        return out
+
+    def certify_segment(self, q0, q1, max_points: int = 100000):
+        """Conservative advancement on the straight joint-space segment q0-q1: bisect the
+        steps that are not certified until all are, or a point violates a margin, or more
+        than max_points would be needed. Returns (certified, points (M, dof))."""
+        q = np.stack([np.asarray(q0, float), np.asarray(q1, float)])
+        while True:
+            point_ok, certified = self.check(q)[:2]
+            if not np.all(point_ok):
+                return False, q
+            if np.all(certified):
+                return True, q
+            bad = np.nonzero(~certified)[0]
+            if len(q) + len(bad) > max_points:
+                return False, q
+            q = np.insert(q, bad + 1, 0.5 * (q[bad] + q[bad + 1]), axis=0)
+
+    def certify_path(self, path) -> PathCertificate:
+        """Certify every segment of a path (N, dof) and measure its clearance at the points."""
+        q, lp, gp = self.evaluate(path)
+        point_ok, certified, env, slf, lam_env, lam_self = self.check(q, lp, gp)
+        c = self.path_clearance(q)
         seg = np.min(0.5 * (np.concatenate([env[:-1] + env[1:] - lam_env, slf[:-1] + slf[1:] - lam_self], axis=1)),
                      initial=np.inf)
-        return PathCertificate(len(q), len(q) - 1, certified, point_ok, min_c, link, obst, int(k),
-                               target_c, float(seg))
+        return PathCertificate(len(q), len(q) - 1, certified, point_ok, c["min_clearance"], c["min_clearance_link"],
+                               c["min_clearance_obstacle"], c["min_clearance_index"], c["target_clearance"],
+                               float(seg))

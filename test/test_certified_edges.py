@@ -1,0 +1,128 @@
+"""Certified motions (robot/edges.py) against cases with a known answer.
+
+2-D: a box translating in the plane (two prismatic joints) along a diagonal that passes the
+corner of an obstacle at a known distance. 3-D: a box on a revolute joint swept past a sphere
+at a known distance. In both, +0.1 mm of clearance must be certified and -0.1 mm (the sweep
+cuts the corner between checked points that are all free) refused; the bound itself is
+checked against the motion sampled finely.
+"""
+import itertools
+
+import numpy as np
+import pytest
+
+from hand_arm_planning.robot.collision import CollisionChecker
+from hand_arm_planning.robot.edges import EdgeCertifier, MotionBound, margins_for
+from hand_arm_planning.robot.model import RobotModel
+from hand_arm_planning.robot.scene import Obstacle, Scene
+from hand_arm_planning.robot.transforms import pose_matrix
+
+PLANAR = """<robot name="planar">
+  <link name="base"/><link name="slider"/>
+  <link name="body"><collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+  <joint name="x" type="prismatic"><parent link="base"/><child link="slider"/><axis xyz="1 0 0"/>
+    <limit lower="-2" upper="2" velocity="1" effort="1"/></joint>
+  <joint name="y" type="prismatic"><parent link="slider"/><child link="body"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" velocity="1" effort="1"/></joint>
+</robot>"""
+
+ROTARY = """<robot name="rotary">
+  <link name="base"/>
+  <link name="arm"><collision><origin xyz="0.5 0 0"/><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+  <joint name="theta" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+</robot>"""
+
+
+def _robot(tmp_path, text, obstacles):
+    f = tmp_path / "robot.urdf"
+    f.write_text(text)
+    model = RobotModel.from_urdf(f)
+    return CollisionChecker(model, Scene(name="known", obstacles=obstacles))
+
+
+def _certifier(checker, padding=0.0):
+    return EdgeCertifier(checker, margins_for(checker, padding))
+
+
+def _planar(tmp_path, gap):
+    """The moving box's centre runs along x + y = 0.3 + gap sqrt(2): the box passes the
+    obstacle's corner at distance `gap` (negative: it cuts through the corner)."""
+    block = Obstacle("block", "box", pose_matrix((0, 0, 0)), (0.2, 0.2, 0.2))
+    checker = _robot(tmp_path, PLANAR, [block])
+    c = 0.3 + gap * np.sqrt(2)
+    return checker, np.array([-0.05, c + 0.05]), np.array([c + 0.05, -0.05])
+
+
+def _rotary(tmp_path, gap):
+    """A sphere beyond the box's outer corners: the sweep from -0.3 to 0.3 rad passes it at
+    `gap` (the corners reach sqrt(0.55^2 + 0.05^2) from the axis)."""
+    rho = 0.02
+    r = np.hypot(0.55, 0.05) + rho + gap
+    ball = Obstacle("ball", "sphere", pose_matrix((r, 0, 0)), (rho,))
+    return _robot(tmp_path, ROTARY, [ball]), np.array([-0.3]), np.array([0.3])
+
+
+CASES = {"2d": _planar, "3d": _rotary}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_clearing_sweep_is_certified(tmp_path, case):
+    checker, q0, q1 = CASES[case](tmp_path, 1e-4)
+    fine = q0 + np.linspace(0, 1, 20001)[:, None] * (q1 - q0)
+    assert checker.clearance(fine).distance.min() == pytest.approx(1e-4, abs=2e-6)  # the known answer
+    ok, points = _certifier(checker).certify_segment(q0, q1)
+    assert ok and np.all(~checker.in_collision(points))
+    # The bisection refined where it had to: near the corner, not everywhere.
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    assert steps.min() < 0.05 * steps.max()
+    cert = _certifier(checker).certify_path(points)
+    assert cert.ok and cert.segment_lower_bound > 0
+    assert cert.min_clearance >= 1e-4 - 2e-6
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_corner_cut_between_free_points_is_refused(tmp_path, case):
+    checker, q0, q1 = CASES[case](tmp_path, -1e-4)
+    fine = q0 + np.linspace(0, 1, 20001)[:, None] * (q1 - q0)
+    assert np.any(checker.in_collision(fine))  # the motion does touch
+    coarse = q0 + np.linspace(0, 1, 28)[:, None] * (q1 - q0)
+    assert not np.any(checker.in_collision(coarse))  # ... between checked points that are all free
+    cert = _certifier(checker).certify_path(coarse)
+    assert np.all(cert.point_ok) and not np.all(cert.certified)
+    ok, _ = _certifier(checker).certify_segment(q0, q1)
+    assert not ok
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_padding_is_kept_along_the_sweep(tmp_path, case):
+    padding = 0.005
+    for gap, expected in ((padding + 1e-4, True), (padding - 1e-4, False)):
+        checker, q0, q1 = CASES[case](tmp_path, gap)
+        coarse = q0 + np.linspace(0, 1, 28)[:, None] * (q1 - q0)
+        ok, points = _certifier(checker, padding).certify_segment(q0, q1)
+        assert ok is expected, gap
+        if ok:
+            fine = points[0] + np.linspace(0, 1, 20001)[:, None] * (points[-1] - points[0])
+            assert checker.clearance(fine).distance.min() >= padding
+    # With padding the clearance at the points alone does not tell: the coarse points keep it.
+    assert checker.clearance(coarse).distance.min() > padding
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_motion_bound_holds(tmp_path, case):
+    """No corner of the moving box travels farther than the bound along a step."""
+    checker, q0, q1 = CASES[case](tmp_path, 0.01)
+    bound = MotionBound(checker)
+    cube = np.array(list(itertools.product((-1, 1), repeat=3)), float) * checker.geometry_half_extents[0]
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        a = q0 + rng.uniform(0, 1) * (q1 - q0)
+        b = a + rng.normal(0, 0.05, a.shape)
+        lam = bound.world_bound(np.stack([a, b]))[0, 0]
+        qs = a + np.linspace(0, 1, 2001)[:, None] * (b - a)
+        gp = checker.geometry_poses(qs)[:, 0]
+        corners = np.einsum("nij,cj->nci", gp[:, :3, :3], cube) + gp[:, None, :3, 3]
+        travelled = np.linalg.norm(np.diff(corners, axis=0), axis=-1).sum(axis=0).max()
+        assert travelled <= lam * (1 + 1e-9)
+        assert lam <= 1.5 * travelled + 1e-12  # not wildly loose (prismatic pairs add |dx| + |dy|)
