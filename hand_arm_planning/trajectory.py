@@ -97,6 +97,47 @@ def default_acceleration_limits(model) -> np.ndarray:
                      for n in model.joint_names], float)
 
 
+# ---------------------------------------------------------------------------- interpolation
+def interpolation_deviation(traj: "TimedTrajectory") -> np.ndarray:
+    """(M-1, dof) per segment and joint: how far a cubic (Hermite) interpolation between
+    consecutive points (positions and velocities at their times, as a joint trajectory
+    controller does) can stray from the straight joint-space segment between them (the
+    certified motion: robot.edges), as a set: a configuration that runs ahead or behind
+    along the segment is still on it. Linear interpolation: 0.
+
+    On a segment of duration T with D = q1 - q0, write each end velocity as
+    v_i = alpha_i D / T + p_i with p_i orthogonal to D. The cubic is
+    q(s) = q0 + sigma(s) D + T (h10(s) p0 + h11(s) p1), h10 = s (1 - s)^2 >= 0,
+    h11 = -s^2 (1 - s) <= 0, |h10| + |h11| = s (1 - s) <= 1/4, and
+    sigma(s) = h01 + alpha0 h10 + alpha1 h11 (from 0 to 1). So joint j stays within
+    T/4 max(|p0_j|, |p1_j|) of a point of the line through the segment, and that point lies on
+    the segment except where sigma leaves [0, 1] (never for 0 <= alpha_i <= 3), which adds
+    the overshoot times |D_j|."""
+    t, q, v = traj.time_from_start, traj.positions, traj.velocities
+    if len(t) < 2:
+        return np.zeros((0, q.shape[1]))
+    dt = np.diff(t)[:, None]
+    d = np.diff(q, axis=0)
+    dd = np.maximum((d * d).sum(axis=1, keepdims=True), 1e-300)
+    a0 = dt * (v[:-1] * d).sum(axis=1, keepdims=True) / dd
+    a1 = dt * (v[1:] * d).sum(axis=1, keepdims=True) / dd
+    p0, p1 = v[:-1] - a0 * d / dt, v[1:] - a1 * d / dt
+    dev = 0.25 * dt * np.maximum(np.abs(p0), np.abs(p1))
+    # sigma(s) = A s^3 + B s^2 + alpha0 s; its extremes in (0, 1) where sigma' = 0.
+    a0, a1 = a0[:, 0], a1[:, 0]
+    A, B = a0 + a1 - 2.0, 3.0 - 2.0 * a0 - a1
+    over = np.zeros(len(a0))
+    odd = (a0 < 0) | (a1 < 0) | (a0 > 3) | (a1 > 3)
+    for i in np.nonzero(odd)[0]:
+        roots = np.roots([3 * A[i], 2 * B[i], a0[i]]) if abs(A[i]) > 1e-12 or abs(B[i]) > 1e-12 else []
+        for r in np.atleast_1d(roots):
+            if abs(np.imag(r)) < 1e-12 and 0 < np.real(r) < 1:
+                x = np.real(r)
+                sig = A[i] * x ** 3 + B[i] * x ** 2 + a0[i] * x
+                over[i] = max(over[i], sig - 1.0, -sig)
+    return dev + over[:, None] * np.abs(d)
+
+
 # ---------------------------------------------------------------------------- validation
 def _scaling(value, name) -> float:
     if isinstance(value, (bool, np.bool_)):

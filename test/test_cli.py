@@ -8,7 +8,7 @@ import pytest
 from hand_arm_planning.cli.main import build_parser, main
 
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
-               ["bench", "plan"], ["bench", "table2"], ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
+               ["bench", "plan"], ["bench", "table2"], ["bench", "padding"], ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")

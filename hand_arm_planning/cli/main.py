@@ -345,6 +345,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners even if ompl is installed")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=cmd_bench_table2)
+    from hand_arm_planning.cli.bench import add_padding_command
+
+    add_padding_command(bsub)  # `bench padding` (issue 10), in cli/bench.py
 
     from hand_arm_planning.cli.pmd_commands import add_pmd_commands
 

@@ -198,7 +198,7 @@ class HandArmLocalPlanner:
                 return self.constrained_midpoints(a, b, t, left, right)
         else:
             def refine(t, left, right):
-                return 0.5 * (left + right)  # the midpoint of a straight segment is on it
+                return a.q + t[:, None] * (b.q - a.q)  # on the straight edge: its segments do not change
         return Edge(q, self.path_cost(q), constrained, link_poses=lp if keep_poses else None,
                     params=np.linspace(0.0, 1.0, len(q)), refine=refine)
 
@@ -346,6 +346,36 @@ class HandArmLocalPlanner:
                     nxt.append(st)
                 pos += n
             states = nxt
+
+    def refine_ends(self, edge: Edge, levels: int = 4) -> bool:
+        """Grade a valid edge's first and last segments: insert points at 1/2, 1/4, ...,
+        1/2^levels of them (on the edge's interpolation), so that at the path's corners
+        (waypoints) consecutive points are close and a controller's cubic interpolation cuts
+        the corner by little (trajectory.interpolation_deviation). The edge is certified
+        again; if that fails, it keeps its points. Returns whether points were added."""
+        if edge.status != "valid" or edge.refine is None or len(edge.points) < 2 or levels < 1:
+            return False
+        q, t = edge.points, edge.params
+        frac = 0.5 ** np.arange(1, levels + 1)
+        t_lo = t[0] + frac[::-1] * (t[1] - t[0])
+        t_hi = t[-1] - frac * (t[-1] - t[-2])
+        new_lo = edge.refine(t_lo, np.repeat(q[:1], levels, 0), np.repeat(q[1:2], levels, 0))
+        new_hi = edge.refine(t_hi, np.repeat(q[-2:-1], levels, 0), np.repeat(q[-1:], levels, 0))
+        if new_lo is None or new_hi is None:
+            return False
+        if len(q) == 2:  # one segment: both gradings in it, in order
+            pts = np.concatenate([q[:1], new_lo, new_hi, q[-1:]])
+            params = np.concatenate([t[:1], t_lo, t_hi, t[-1:]])
+            keep = np.concatenate([[True], np.diff(params) > 0])
+            pts, params = pts[keep], params[keep]
+        else:
+            pts = np.concatenate([q[:1], new_lo, q[1:-1], new_hi, q[-1:]])
+            params = np.concatenate([t[:1], t_lo, t[1:-1], t_hi, t[-1:]])
+        trial = Edge(pts, edge.cost, edge.constrained, params=params, refine=edge.refine)
+        if not self.validate(trial):
+            return False
+        edge.points, edge.params = trial.points, trial.params
+        return True
 
     # ---------------------------------------------------------------- the local planner
     def connect(self, a, b) -> Edge | None:

@@ -285,6 +285,7 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time) -
     dense, index, edge_c = [rm.nodes[path[0]].q[None]], [0], []
     for a, b in zip(path, path[1:]):
         e = rm.edge(a, b)
+        local.refine_ends(e)  # short segments at the corners: cubic interpolation stays close (issue 10)
         pts = e.oriented(rm.nodes[a].q)
         dense.append(pts[1:])
         index.append(index[-1] + len(pts) - 1)

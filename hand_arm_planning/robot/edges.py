@@ -391,6 +391,30 @@ class EdgeCertifier:
                 return False, q
             q = np.insert(q, bad + 1, 0.5 * (q[bad] + q[bad + 1]), axis=0)
 
+    def interpolation_check(self, path, deviation) -> dict:
+        """Does an interpolation that strays at most `deviation` (M-1, dof) per joint from each
+        straight segment of `path` (M, dof) (e.g. trajectory.interpolation_deviation) stay in
+        the certified tube? Along a certified segment every primitive keeps
+        distance - margin >= slack = (e0 + e1 - lambda) / 2 to every obstacle; the interpolated
+        robot is within eps = sum_j |dev_j| (L_jg + r_g) of a configuration on the segment
+        (MotionBound.deviation_bound), so its clearance is >= margin + slack - eps.
+
+        Returns eps_max [m] (the largest eps), worst_ratio (max eps / (margin + slack); < 1:
+        no contact anywhere) and the segments where the ratio is >= 1."""
+        q, lp, gp = self.evaluate(path)
+        _, _, env, slf, lam_env, lam_self = self.check(q, lp, gp)
+        eps = self.bound.deviation_bound(deviation)  # (M-1, G)
+        slack = 0.5 * (env[:-1] + env[1:] - lam_env)
+        finite = np.where(np.isfinite(self.pad), self.pad, np.inf)
+        room = slack + finite.min(axis=1)[None, :]
+        ratio = np.where(room > 0, eps / np.maximum(room, 1e-300), np.inf)
+        self_slack = 0.5 * (slf[:-1] + slf[1:] - lam_self)
+        a, b = self.checker.self_pair_indices()
+        self_ratio = (eps[:, a] + eps[:, b]) / np.maximum(self_slack, 1e-300)
+        worst = float(max(ratio.max(initial=0.0), self_ratio.max(initial=0.0)))
+        bad = np.nonzero(np.any(ratio >= 1, axis=1) | np.any(self_ratio >= 1, axis=1))[0]
+        return {"eps_max": float(eps.max(initial=0.0)), "worst_ratio": worst, "segments_outside": bad.tolist()}
+
     def certify_path(self, path) -> PathCertificate:
         """Certify every segment of a path (N, dof) and measure its clearance at the points."""
         q, lp, gp = self.evaluate(path)
