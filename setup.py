@@ -8,10 +8,11 @@ HERE = Path(__file__).parent
 
 
 def data_files():
-    """urdf/ and config/ go to share/<package>/ where resources.py looks for them."""
+    """urdf/ and config/ go to share/<package>/ where resources.py looks for them; launch/ to
+    share/<package>/launch/ where `ros2 launch` looks."""
     out = [("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
            ("share/" + PACKAGE, ["package.xml"])]
-    for top in ("urdf", "config"):
+    for top in ("urdf", "config", "launch"):
         for folder in sorted({p.parent for p in (HERE / top).rglob("*") if p.is_file()}):
             files = sorted(str(p.relative_to(HERE)) for p in folder.iterdir() if p.is_file())
             out.append((f"share/{PACKAGE}/{folder.relative_to(HERE)}", files))
@@ -24,7 +25,7 @@ setup(
     packages=find_packages(exclude=["test", "test.*"]),
     data_files=data_files(),
     python_requires=">=3.10",
-    install_requires=["setuptools", "numpy", "scipy", "python-fcl", "yourdfpy", "PyYAML", "matplotlib", "toppra"],
+    install_requires=["setuptools", "numpy", "scipy", "python-fcl", "yourdfpy", "PyYAML", "matplotlib", "toppra", "numba"],
     extras_require={"test": ["pytest"],
                     "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
                     "ompl": ["ompl"]},
@@ -39,6 +40,7 @@ setup(
             "planner_node = hand_arm_planning.ros.planner_node:main",
             "fake_controller = hand_arm_planning.ros.fake_controller:main",
             "example_client = hand_arm_planning.ros.example_client:main",
+            "planner_soak = hand_arm_planning.ros.soak:main",
         ],
     },
 )

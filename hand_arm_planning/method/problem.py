@@ -16,14 +16,16 @@ from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
 from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.palm_sampling import PalmSampler
 from hand_arm_planning.method.parameters import PlannerConfig
+from hand_arm_planning.method.search import arm_on_branch
 from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.robot.system import HandArmSystem
 
 
 class PlanningFailure(Exception):
-    def __init__(self, reason, message):
+    def __init__(self, reason, message, goal_info=None):
         super().__init__(message)
         self.reason = reason
+        self.goal_info = goal_info or {}  # a grasp goal's IK findings, when that is what failed
 
 
 @dataclass
@@ -73,6 +75,8 @@ class PlanningProblem:
 
     def __post_init__(self):
         kin = self.system.kinematics
+        self.goal_branch = (kin.branch_of(self.goal) if self.config.constrained and self.config.goal_branch_only
+                            else None)
         self._start_palm = self.constraint.coordinates(kin.palm_pose(self.start))
         self._goal_palm = self.constraint.coordinates(kin.palm_pose(self.goal))
 
@@ -89,18 +93,35 @@ class PlanningProblem:
             # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
             ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
             arm_g, arm_s = self.goal[kin.arm_index], self.start[kin.arm_index]
-            ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_g + k * (arm_s - arm_g), stop=self.stop)
+            arm_ref = arm_g + k * (arm_s - arm_g)
+            ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop)
             if ps is None:
                 return []
+            if self.goal_branch is not None:
+                # One IK branch for every constrained node, the goal's (goal_branch_only): the
+                # constrained local planner cannot change branch, so nodes on another branch
+                # reach the goal only through the start's joint-space edges (method/search.py).
+                arm = arm_on_branch(self.system, ps.pose, arm_ref, self.goal_branch)
+                if arm is None:
+                    return []
+                ps.arm = arm
             self.counts["palm"] += 1
             try:
                 hands = self.fingers.sample(rng, cfg.cloudsize, stop=self.stop)
             except SamplingInterrupted as exc:
                 self.interrupted = str(exc)
                 return []
-            q = kin.configuration(ps.arm, hands)
             # The finger samplers already rejected hand self-collisions.
-            ok = self.system.checker.valid(q, categories=("environment", "arm", "hand_arm"))
+            categories = ("environment", "arm", "hand_arm")
+            if k == 0.0 and cfg.goal_finger_blend > 0 and rng.random() < cfg.goal_finger_blend:
+                # Goal-region connectivity (goal_finger_blend): fingers between the goal's
+                # preshape and the sampled postures (on the PMD subspace when the goal is: it
+                # is affine), so the samples around the goal look like it and connect to it.
+                g = self.goal[kin.hand_index]
+                hands = g + rng.random((len(hands), 1)) * (hands - g)
+                categories = categories + ("hand",)
+            q = kin.configuration(ps.arm, hands)
+            ok = self.system.checker.valid(q, categories=categories)
             ok[ok] = self.local.configurations_clear(q[ok])  # the safety margins (padding)
             nodes = [Node(qi, ps.palm, "sample") for qi in q[ok]]
             self.counts["nodes"] += len(nodes)
@@ -117,6 +138,23 @@ class PlanningProblem:
 
     def distance(self, keys, key):
         return self.local.distance(keys, key)
+
+
+def target_point(system: HandArmSystem, goal: np.ndarray, override=None) -> np.ndarray:
+    """P_W: `override` (the target_point parameter) if given, else the scene's target_point,
+    else the point SIGHT_DISTANCE (0.14 m) along the goal's line of sight x_p."""
+    if override is not None:
+        return np.array(override, float)
+    if system.scene.target_point is not None:
+        return np.asarray(system.scene.target_point, float).copy()
+    sight = system.kinematics.sight_pose(goal)
+    return sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0]
+
+
+def pointing_constraint(system: HandArmSystem, goal: np.ndarray, target, min_distance: float = 0.05) -> PalmConstraint:
+    """The palm constraint towards `target` with the goal's sight orientation as alpha = 0."""
+    kin = system.kinematics
+    return PalmConstraint(target, kin.palm_to_sight, kin.sight_pose(goal), min_distance)
 
 
 def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: StopCondition,
@@ -136,13 +174,8 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
         raise PlanningFailure("invalid_request", f"pmd_file: {exc}") from None
     goal_palm_pose = kin.palm_pose(qg)
     goal_sight = kin.sight_pose(qg)
-    if cfg.target_point is not None:
-        target = np.array(cfg.target_point)
-    elif system.scene.target_point is not None:
-        target = system.scene.target_point.copy()
-    else:
-        target = goal_sight[:3, 3] + SIGHT_DISTANCE * goal_sight[:3, 0]
-    constraint = PalmConstraint(target, kin.palm_to_sight, goal_sight, cfg.min_target_distance)
+    target = target_point(system, qg, cfg.target_point)
+    constraint = pointing_constraint(system, qg, target, cfg.min_target_distance)
     gap = float(constraint.distance_to_target(goal_sight[:3, 3])[0])
     if gap < max(cfg.min_target_distance, 1e-6):
         raise PlanningFailure("target_invalid", f"target_point {target.tolist()} is {gap:.4f} m from the goal's "
