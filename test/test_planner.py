@@ -25,7 +25,7 @@ def pmd(planner):
 
 # The unconstrained baseline rarely reaches the two-can goal with certified edges and a 5 mm
 # margin (docs/benchmarks.md, "cost of safety"): its plan here is checked without the margin.
-@pytest.mark.parametrize("variant", [{}, {"constrained": False, "padding": 0.0}, {"use_pmd": False}])
+@pytest.mark.parametrize("variant", [{}, {"constrained": False, "lazy": False, "padding": 0.0}, {"use_pmd": False}])
 def test_plans_are_valid(planner, task, pmd, variant):
     start, goal = task
     r = planner.plan(start, goal, seed=1, max_time=60, **variant)

@@ -21,7 +21,7 @@ def planner(system):
 def plans(planner, system):
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
     out = {}
-    for name, variant in (("constrained", {}), ("baseline", {"constrained": False, "padding": 0.0})):
+    for name, variant in (("constrained", {}), ("baseline", {"constrained": False, "lazy": False, "padding": 0.0})):
         r = planner.plan(start, goal, seed=1, max_time=60, **variant)
         assert r.success, r.message
         out[name] = r
