@@ -45,6 +45,9 @@ def test_goal_plan_trajectory_over_dds(ros_node, system):
     kv = values(status)
     assert kv["start_source"].startswith("scene configuration 'start'")
     assert int(kv["nodes"]) > 0 and float(kv["duration"]) > 0
+    # issue 10: the path's minimum clearance and where it is (the default padding is 5 mm)
+    assert float(kv["min_clearance"]) >= 0.005 - 1e-9 and kv["min_clearance_link"] and kv["min_clearance_obstacle"]
+    assert "min clearance" in status.message
     traj = client.wait_for(lambda: client.trajectories, WAIT)[0]
     t, q, v = check_trajectory(system, traj, status, start, goal)
 

@@ -59,8 +59,10 @@ def time_result(model, result, velocity_scaling=1.0, acceleration_scaling=1.0) -
     return TimedPlan(result, traj)
 
 
-def plan_and_time(planner, start, goal, velocity_scaling=1.0, acceleration_scaling=1.0, cancel=None,
+def plan_and_time(planner, start, goal, /, velocity_scaling=1.0, acceleration_scaling=1.0, cancel=None,
                   **overrides) -> TimedPlan:
-    """planner.plan(start, goal, cancel=cancel, **overrides), then the time parameterization."""
+    """planner.plan(start, goal, cancel=cancel, **overrides), then the time parameterization.
+
+    The first three are positional-only: the overrides may hold a planner key named `planner`."""
     result = planner.plan(start, goal, cancel=cancel, **overrides)
     return time_result(planner.system.model, result, velocity_scaling, acceleration_scaling)

@@ -510,7 +510,8 @@ class PlannerNode(Node):
                               cancel=job.cancel, **values)
         result = timed.result
         base = {"start_source": source, "goal_type": job.payload.kind, **conv.goal_values(result)}
-        stats = {k: v for k, v in result.stats.items() if isinstance(v, (int, float, np.number))}
+        # Numbers, and the names of where the minimum clearance is (issue 10: ~/result says it).
+        stats = {k: v for k, v in result.stats.items() if isinstance(v, (int, float, np.number, str))}
         if not result.success:
             reason, text = result.failure_reason, result.message
             if reason == "cancelled" and job.cancel_reason:
@@ -546,6 +547,9 @@ class PlannerNode(Node):
                    f"{stats.get('path_nodes', len(result.waypoints))} waypoints, planned in "
                    f"{stats.get('total_time', 0.0):.2f} s; max pointing error "
                    f"{stats.get('max_pointing_error', 0.0):.2g} rad")
+        if stats.get("min_clearance") is not None:
+            summary += (f"; min clearance {stats['min_clearance'] * 1000:.2f} mm "
+                        f"({stats.get('min_clearance_link')} - {stats.get('min_clearance_obstacle')})")
         if result.candidates:  # which candidate, and why the others were skipped
             summary += f"; {result.message}"
         elif "ik_branch" in base and job.payload.kind == "pose":
