@@ -149,5 +149,9 @@ def test_validate_many_agrees_with_connect(system, setup):
     got = lp.validate_many(edges)
     assert got == expected
     assert [e.status for e in edges] == ["valid" if x else "invalid" for x in expected]
+    # A valid edge's final points (bisection midpoints included) certify on their own.
+    for e in edges:
+        if e.status == "valid":
+            assert lp.certifier.certify_path(e.points).ok
     # Batched and coarse-to-fine: fewer configurations checked than all inner points.
     assert lp.collision_checks < sum(len(e.points) - 2 for e in edges)

@@ -302,8 +302,8 @@ class HandArmLocalPlanner:
                 if len(bad) == 0:
                     st.edge.status = "valid"
                     st.edge.points, st.edge.params = st.q, st.t
-                elif len(st.q) + len(bad) > self.max_points:
-                    st.edge.status = "invalid"
+                elif len(st.q) + len(bad) > self.max_points or st.edge.refine is None:
+                    st.edge.status = "invalid"  # too many points, or an edge that cannot be refined
                 else:
                     tm = 0.5 * (st.t[bad] + st.t[bad + 1])
                     qm = st.edge.refine(tm, st.q[bad], st.q[bad + 1])
