@@ -870,12 +870,12 @@ def _lower_bound(A, i, ta, a0, a1, a2, ra, B, j, tb, b0, b1, b2, rb):
 
 @njit(**_JIT)
 def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
-                   pairs, pair_on, per_geom, best_geom, lbs, idx, simplex):
-    """Branch and bound over the active pairs of one configuration.
+                   pairs, pair_on, lbs, idx, simplex):
+    """Branch and bound over the active pairs of one configuration: exact distances in
+    increasing order of the pairs' lower bounds until a bound reaches the best found.
 
     Returns (distance, kind, a, b): the minimum signed distance, kind 0 (robot primitive a
-    against obstacle b), 1 (self pair a, b) or -1 (no pair). With per_geom, best_geom (G,)
-    receives each robot primitive's own minimum (over the pairs it belongs to)."""
+    against obstacle b), 1 (self pair a, b) or -1 (no pair)."""
     G = gp.shape[0]
     O = otype.shape[0]
     P = pairs.shape[0]
@@ -899,8 +899,6 @@ def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_
                               gp, b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b])
         idx[m] = G * O + p
         m += 1
-    for g in range(G):
-        best_geom[g] = np.inf
     best = np.inf
     kind = -1
     ba = -1
@@ -910,43 +908,26 @@ def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_
     order = np.argsort(lbs[:m])
     for k in range(m):
         i = order[k]
-        lb = lbs[i]
+        if lbs[i] >= best:
+            break
         code = idx[i]
         if code < G * O:
             a = code // O
             o = code % O
-            bound = best_geom[a] if per_geom else best
-            if lb >= bound:
-                if not per_geom:
-                    break
-                continue
             d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
                                       otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
-                                      bound, simplex)
-            if exact:
-                if d < best_geom[a]:
-                    best_geom[a] = d
-                if d < best:
-                    best, kind, ba, bb = d, 0, a, o
+                                      best, simplex)
+            if exact and d < best:
+                best, kind, ba, bb = d, 0, a, o
         else:
             p = code - G * O
             a = pairs[p, 0]
             b = pairs[p, 1]
-            bound = max(best_geom[a], best_geom[b]) if per_geom else best
-            if lb >= bound:
-                if not per_geom:
-                    break
-                continue
             d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
                                       gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b,
-                                      bound, simplex)
-            if exact:
-                if d < best_geom[a]:
-                    best_geom[a] = d
-                if d < best_geom[b]:
-                    best_geom[b] = d
-                if d < best:
-                    best, kind, ba, bb = d, 1, a, b
+                                      best, simplex)
+            if exact and d < best:
+                best, kind, ba, bb = d, 1, a, b
     return best, kind, ba, bb
 
 
@@ -960,11 +941,10 @@ def min_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on,
     cap = G * otype.shape[0] + pairs.shape[0] + 1
     lbs = np.empty(cap)
     idx = np.empty(cap, np.int64)
-    best_geom = np.empty(G)
     simplex = np.empty((8, 3))
     for n in range(gps.shape[0]):
         d, k, a, b = _distances_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, env_on,
-                                    env_geoms, pairs, pair_on, False, best_geom, lbs, idx, simplex)
+                                    env_geoms, pairs, pair_on, lbs, idx, simplex)
         dist[n] = d
         kind[n] = k
         ia[n] = a
