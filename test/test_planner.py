@@ -198,7 +198,8 @@ def test_a_pmd_box_always_in_self_collision_stops_at_max_time(planner, task, tmp
     q = task[1].copy()
     q[system.hand_index] = box.mean
     assert system.checker.in_collision(q[None], categories={"hand"})[0]  # the premise
-    r = planner.plan(*task, pmd_file=str(path), max_time=1.0, seed=1)
+    # A short limit: with the compiled checker 200,000 draws take well under a second.
+    r = planner.plan(*task, pmd_file=str(path), max_time=0.2, seed=1)
     assert r.failure_reason == "timeout"
     assert "finger sampling was cut short" in r.message and "in self-collision" in r.message
     # Stopped by the deadline, long before the sampler's own limit of 200,000 draws.
