@@ -22,7 +22,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import fcl
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,21 +55,16 @@ def two_cans():
 
 
 def clearances(system, q, skip=()):
-    """{obstacle: minimum fcl distance to any robot primitive} for one configuration."""
+    """{obstacle: minimum distance to any robot primitive} for one configuration (the
+    checker's exact clearance, one obstacle at a time)."""
     c = system.checker
-    gp = c.geometry_poses(q[None])[0]
+    names = list(c.obstacle_names)
     out = {}
-    for o, name in enumerate(c.obstacle_names):
+    for name in names:
         if name in skip:
             continue
-        best = np.inf
-        for g in range(len(gp)):
-            p = gp[g] @ c._box_to_fcl[g]  # a tool: private access to the checker's fcl objects
-            a = c._geom_fcl[g]
-            a.setTransform(fcl.Transform(p[:3, :3], p[:3, 3]))
-            r = fcl.DistanceResult()
-            best = min(best, fcl.distance(a, c._obs_fcl[o], fcl.DistanceRequest(), r))
-        out[name] = best
+        others = [n for n in names if n != name]
+        out[name] = float(c.clearance(q, exclude_obstacles=others).distance[0])
     return out
 
 
@@ -278,7 +272,13 @@ def to_yaml(name, header, obstacles, start, goal, system):
     return "\n".join(lines) + "\n"
 
 
-def build():
+# The open box's goal as chosen by `--search` when the scene was made (the most clearance
+# then, 19.1 mm, tied with others at the box floor); fixed here so that the file is reproducible
+# whatever the tie-breaking of later checker versions.
+OPEN_BOX_CHOICE = (60, 15, (0, 0, 0))
+
+
+def build(search=False):
     sys0 = two_cans()
     start, goal = sys0.scene.configuration("start"), sys0.scene.configuration("goal")
     files = {}
@@ -297,13 +297,18 @@ def build():
         s = system_with(obs, q, start)
         if s.checker.describe(q) or s.checker.describe(start):
             continue
-        cl = min(clearances(s, q, skip=("goal_can", "floor")).values())
+        # Rounded to 0.1 mm: among equal clearances the first candidate in search order wins.
+        cl = round(min(clearances(s, q, skip=("goal_can", "floor")).values()), 4)
         # The hand must be inside the box: its lowest primitive well below the rim.
         gp = s.checker.geometry_poses(q[None])[0]
         hand = [i for i, n in enumerate(s.checker._geom_names) if n.startswith("sah_")]
         low = gp[hand, 2, 3].min()
-        if cl >= MIN_CLEARANCE and low < 0.70 - 0.05 and (best is None or cl > best[0]):
-            best = (cl, q, obs, s, yaw, tilt, shift, low)
+        if cl >= MIN_CLEARANCE and low < 0.70 - 0.05:
+            if search:
+                print(f"  candidate: tilt {tilt:.0f} yaw {yaw:.0f} shift {shift}: clearance {cl * 1000:.1f} mm")
+            chosen = (round(tilt), round(yaw), tuple(shift)) == OPEN_BOX_CHOICE
+            if (search and (best is None or cl > best[0])) or (not search and chosen):
+                best = (cl, q, obs, s, yaw, tilt, shift, low)
     if best is None:
         raise SystemExit("open_box: no valid goal found")
     cl, q, obs, s, yaw, tilt, shift, low = best
@@ -321,8 +326,10 @@ def build():
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="compare with the committed files instead of writing")
+    ap.add_argument("--search", action="store_true", help="open_box: list the candidate goals and take the one "
+                    "with the most clearance instead of OPEN_BOX_CHOICE")
     args = ap.parse_args()
-    files = build()
+    files = build(args.search)
     bad = 0
     for name, text in files.items():
         path = ROOT / "config" / "scenes" / f"{name}.yaml"
