@@ -33,3 +33,12 @@ def test_limits_quoted_are_the_codes():
     assert f"at most {conv.MAX_JOINTS} names/positions" in " ".join(DOC.replace(",", "").split())
     assert f"{conv.MAX_MARKERS} markers" in DOC.replace(",", "") and f"{conv.MAX_POSES} poses" in DOC
     assert f"at most {conv.MAX_NAME_LENGTH} characters" in " ".join(DOC.split())
+
+
+def test_parameter_tables_are_current():
+    import subprocess
+    import sys
+
+    tool = Path(__file__).resolve().parents[1] / "tools" / "ros_param_tables.py"
+    out = subprocess.run([sys.executable, str(tool), "--check"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
