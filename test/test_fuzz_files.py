@@ -112,7 +112,8 @@ SCENE_FIELDS = [  # (keys in the scene dict, strategy of bad values, text the er
         lambda t: t not in ("box", "cylinder", "sphere", "mesh")), BAD_SCALAR), "type"),
     (["obstacles", 0, "name"], st.one_of(st.just(""), st.integers(), st.booleans(), st.lists(st.integers())), "name"),
     (["name"], st.one_of(st.just(""), st.integers(), st.booleans(), st.lists(st.integers()), st.none()), "name"),
-    (["obstacles"], st.one_of(st.integers(), st.text(min_size=1), st.dictionaries(st.text(), st.integers(), min_size=1)),
+    (["obstacles"], st.one_of(st.integers(), st.text(min_size=1),
+                              st.dictionaries(st.text(), st.integers(), min_size=1)),
      "obstacles"),
     (["configurations"], st.one_of(st.integers(), st.text(min_size=1), st.lists(st.integers(), min_size=1)),
      "configurations"),
@@ -137,10 +138,14 @@ def test_fuzz_scene_field_gives_one_line_naming_it(work, capsys, field, data):
     assert_one_line_error(code, err, needle, str(path), codes=(2,))
 
 
+def _containers(inner):
+    return st.one_of(st.lists(inner, min_size=1, max_size=4),
+                     st.dictionaries(st.text(max_size=8), inner, min_size=1, max_size=3))
+
+
 ANY_VALUE = st.recursive(
-    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=30)),
-    lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=3)),
-    max_leaves=12)
+    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=30), st.just([]), st.just({})),
+    _containers, max_leaves=12)
 
 
 @FUZZ
@@ -443,7 +448,8 @@ def test_anchors_used_a_few_times_still_work(work, model):
     """The bound is on the expanded size, not on anchors: a shared hand posture is fine."""
     from hand_arm_planning.robot.scene import load_scene
 
-    text = SCENE_TEXT.replace("robot_base: {xyz: [-0.2005, 0.2301, 0.0]", "robot_base: {xyz: &base [-0.2005, 0.2301, 0.0]", 1)
+    text = SCENE_TEXT.replace("robot_base: {xyz: [-0.2005, 0.2301, 0.0]",
+                              "robot_base: {xyz: &base [-0.2005, 0.2301, 0.0]", 1)
     text = text.replace("configurations:", "  - {name: extra, type: box, size: [0.1, 0.1, 0.1], xyz: *base}\n"
                         "configurations:", 1)
     path = work / "anchors.yaml"
@@ -602,7 +608,8 @@ def test_mesh_obstacle_with_a_good_scale_loads(work, capsys, mesh_file):
 
 @pytest.mark.parametrize("kind, mutate, needle", [
     ("scene", lambda d: d["configurations"]["goal"].update(joint_2=True), "joint joint_2: expected a number, got True"),
-    ("scene", lambda d: d["obstacles"][1].update(size=[True, 1.0, 1.0]), "(table).size[0]: expected a number, got True"),
+    ("scene", lambda d: d["obstacles"][1].update(size=[True, 1.0, 1.0]),
+     "(table).size[0]: expected a number, got True"),
     ("scene", lambda d: d["obstacles"][2].update(radius=True), "(goal_can).radius: expected a positive number"),
     ("scene", lambda d: d.update(target_point=[0.1, False, 0.2]), "target_point[1]: expected a number, got False"),
     ("pmd", lambda d: d.update(lambdas=[True, 0.5, 0.5, 0.5, 0.5]), "'lambdas'[0] = True is not a number"),
@@ -686,7 +693,7 @@ def _executable():
 
 
 @pytest.mark.skipif(_executable() is None, reason="hand-arm-plan is not installed")
-@pytest.mark.parametrize("case", ["bomb", "deep", "nan_scale", "latin1", "out_dir", "inline_nan", "huge", "random"])
+@pytest.mark.parametrize("case", ["bomb", "deep", "nan_scale", "latin1", "inline_nan"])  # the rest in-process above
 def test_installed_executable_never_prints_a_traceback(work, mesh_file, case):
     f = work / f"exe_{case}.yaml"
     argv = ["info", "--scene", str(f)]
@@ -699,14 +706,8 @@ def test_installed_executable_never_prints_a_traceback(work, mesh_file, case):
                                                       "scale: .nan}", 1))
     elif case == "latin1":
         f.write_bytes(b"name: \xff\xfe\n")
-    elif case == "out_dir":
-        argv = ["plan", "--out", str(work)]
-    elif case == "inline_nan":
-        argv = ["plan", "--goal", json.dumps(dict(GOAL, joint_3=math.nan)), "--out", str(work / "x.json")]
-    elif case == "huge":
-        f.write_bytes(b"name: x\n" + b"# " + b"y" * (yamlio.MAX_YAML_BYTES + 10) + b"\n")
     else:
-        f.write_bytes(bytes(range(256)) * 8)
+        argv = ["plan", "--goal", json.dumps(dict(GOAL, joint_3=math.nan)), "--out", str(work / "x.json")]
     proc = subprocess.run([_executable()] + argv, capture_output=True, text=True, timeout=120,
                           env=dict(os.environ, PYTHONWARNINGS="ignore"))
     assert proc.returncode == 2, proc.stderr[:500]
@@ -721,3 +722,15 @@ def test_broken_urdf_is_one_line(work, capsys, text):
     f.write_bytes(text)
     code, _, err = run(["info", "--urdf", f], capsys)
     assert_one_line_error(code, err, "URDF", str(f), codes=(2,))
+
+
+@pytest.mark.parametrize("anchor", [False, True])
+def test_depth_limit_is_the_same_with_and_without_anchors(anchor):
+    """The alias-free fast path and the full graph check refuse the same depth."""
+    limit = yamlio.MAX_YAML_DEPTH
+    prefix = "&x " if anchor else ""
+    ok = prefix + "[" * (limit - 1) + "1" + "]" * (limit - 1)
+    deep = prefix + "[" * limit + "1" + "]" * limit
+    assert yamlio.parse_yaml(ok, "t") is not None
+    with pytest.raises(ValueError, match=f"nested more than {limit} levels deep"):
+        yamlio.parse_yaml(deep, "t")

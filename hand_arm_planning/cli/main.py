@@ -272,7 +272,8 @@ def cmd_demo(args) -> int:
                "scene": system.scene.name}
     (out / "result.json").write_text(json.dumps(summary, indent=1))
     if not timed.success:
-        print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)}", file=sys.stderr)
+        print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)}",
+              file=sys.stderr)
         return 1
     times = [p["time_from_start"] for p in data["points"]]
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)
@@ -470,6 +471,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners even if ompl is installed")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=cmd_bench_table2)
+    from hand_arm_planning.cli.bench import add_padding_command
+
+    add_padding_command(bsub)  # `bench padding` (issue 10), in cli/bench.py
 
     from hand_arm_planning.cli.bench import add_scenes_command, cmd_bench_scenes
 
