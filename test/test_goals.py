@@ -71,14 +71,22 @@ def test_pose_goal_from_the_scene_goal_lands_on_the_pose_and_branch(planner, tas
 
 
 def _blocker(planner, path, start, goal):
-    """A sphere at a palm position in the middle of the path that leaves start and goal free."""
-    kin, checker = planner.system.kinematics, planner.system.checker
+    """A sphere on the path, at a link's origin in its middle part, that leaves start and goal
+    free by more than the planner's margin (the palm's positions on an approach lie where the
+    goal's forearm ends up, so every link is tried, from the path's middle outwards)."""
+    model = planner.system.model
+    links = [model.link_index[name] for name in dict.fromkeys(planner.system.checker.geometry_links)]
+    others = tuple(o.name for o in planner.obstacles)
+    margin = 2 * planner.config.padding
+    n = len(path)
     for frac in (0.5, 0.4, 0.6, 0.3, 0.7):
-        centre = kin.palm_pose(path[int(frac * (len(path) - 1))])[:3, 3]
-        ob = Obstacle("blocker", "sphere", pose_matrix(centre, [0, 0, 0]), (0.04,))
-        world = planner.system.with_obstacles(planner.obstacles + [ob])
-        if world.checker.is_valid(start) and world.checker.is_valid(goal) and world.checker.in_collision(path).any():
-            return ob
+        poses = model.fk(path[int(frac * (n - 1))], planner.system.scene.robot_base)
+        for li in links:
+            ob = Obstacle("blocker", "sphere", pose_matrix(poses[li][:3, 3], [0, 0, 0]), (0.03,))
+            world = planner.system.with_obstacles(planner.obstacles + [ob])
+            gap = world.checker.clearance(np.stack([start, goal]), exclude_obstacles=others).distance
+            if gap.min() > margin and world.checker.in_collision(path).any():
+                return ob
     pytest.fail("no blocking sphere found")
 
 
