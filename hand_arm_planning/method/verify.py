@@ -45,7 +45,8 @@ class VerifyReport:
         text = (f"checked {self.points} configurations and {self.segments} segments, "
                 f"{self.certified_segments} certified ({self.margins}); minimum clearance {mm(self.min_clearance)}"
                 f" ({self.min_clearance_link} - {self.min_clearance_obstacle}, configuration "
-                f"{self.min_clearance_index}); certified margin left between the points >= {mm(self.segment_margin)}")
+                f"{self.min_clearance_index}); certified margin left between the points >= "
+                f"{'n/a' if self.segment_margin is None else f'{self.segment_margin * 1000:.3f} mm'}")
         if self.target_object:
             text += f"; target {self.target_object!r} at {mm(self.target_clearance)}"
         return text + (f"; {len(self.problems)} problem(s)" if self.problems else "; no problems")
