@@ -14,7 +14,8 @@ or broken file gives one line of error instead of a hang, a traceback or a wrong
   times are fine, a "billion laughs" file is refused), nesting at most MAX_YAML_DEPTH deep,
   no recursive aliases;
 - YAML 1.2 exponents without a dot (`1e-3`) are read as numbers, not strings;
-- JSON refuses NaN and Infinity (not JSON) and deep nesting with one line.
+- JSON's NaN and Infinity (not JSON) are refused where a number is expected, naming the
+  field; deep nesting gives one line.
 
 Error messages show at most a short excerpt of a value (`excerpt`), so a huge value can
 never produce a huge message. `number` is the one check of a numeric field: booleans,
@@ -152,6 +153,20 @@ def _size(n: int) -> str:
     return f"{n // (1024 * 1024)} MiB ({n:,} bytes)" if n >= 1024 * 1024 else f"{n:,} bytes"
 
 
+def _check_depth(root, where: str) -> None:
+    """Nesting depth of a composed YAML tree (no aliases: every node has one parent)."""
+    stack = [(root, 1)]
+    seq, mapping = yaml.SequenceNode, yaml.MappingNode
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_YAML_DEPTH:
+            raise ValueError(f"{where}: nested more than {MAX_YAML_DEPTH} levels deep")
+        if isinstance(node, seq):  # a scalar counts as a level, as in _check_graph
+            stack.extend((c, depth + 1) for c in node.value)
+        elif isinstance(node, mapping):
+            stack.extend((c, depth + 1) for pair in node.value for c in pair)
+
+
 def _check_graph(root, where: str) -> None:
     """Expanded node count, depth and recursion of a composed YAML graph, without expanding it."""
     size: dict[int, int] = {}  # id(node) -> expanded node count of its subtree
@@ -211,7 +226,10 @@ def parse_yaml(text: str, where: str):
             raise ValueError(f"{where}: nested too deeply") from None
         if node is None:
             return None
-        _check_graph(node, where)
+        if "&" in text:  # anchors, so maybe aliases: count the values as if expanded
+            _check_graph(node, where)
+        else:  # no anchor, no alias: a tree of at most MAX_YAML_BYTES, only its depth to check
+            _check_depth(node, where)
         try:
             return loader.construct_document(node)
         except yaml.YAMLError as exc:
@@ -239,19 +257,27 @@ def read_yaml_mapping(path, what: str, max_bytes: int = MAX_YAML_BYTES) -> dict:
     return data
 
 
-def _no_constant(name):
-    raise ValueError(f"{name} is not a number in JSON (give a finite number)")
+class JsonConstant:
+    """NaN, Infinity or -Infinity in a JSON text (not JSON, though Python writes them): kept as
+    this marker, which no number check accepts, so that the error names the field."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def __repr__(self):
+        return self.name
 
 
 def parse_json(text: str, where: str):
-    """Parse JSON text; NaN/Infinity, bad syntax and deep nesting give one line naming `where`."""
+    """Parse JSON text; bad syntax and deep nesting give one line naming `where`. NaN and
+    Infinity become JsonConstant markers, refused by `number` naming the field."""
     try:
-        return json.loads(text, parse_constant=_no_constant)
+        return json.loads(text, parse_constant=JsonConstant)
     except json.JSONDecodeError as exc:
         raise ValueError(f"{where}: not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
     except RecursionError:
         raise ValueError(f"{where}: JSON nested too deeply") from None
-    except ValueError as exc:  # _no_constant, or an integer of more than 4,300 digits
+    except ValueError as exc:  # an integer of more than 4,300 digits
         raise ValueError(f"{where}: {one_line(exc, 200)}") from None
 
 

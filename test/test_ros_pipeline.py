@@ -27,10 +27,27 @@ from hand_arm_planning.ros import conversions as conv  # noqa: E402
 SEED, WAIT = rh.SEED, rh.WAIT
 values, goal_msg, traj_arrays = rh.values, rh.goal_msg, rh.traj_arrays
 ready, ros_node = rh.ready, rh.ros_node
-# An obstacle across the path seed 0 takes in the two-can scene (found with the Python API:
-# 68 of the path's configurations collide with it, start and goal do not).
-ACROSS = [-0.2687, 0.6333, 0.6201]
-ACROSS_RADIUS = 0.025
+ACROSS_RADIUS = 0.025  # m, the sphere put across the path
+
+
+def obstacle_across(system, path, start, goal):
+    """A sphere centre near the palm along `path` (beside it, along a palm axis) that at least
+    10 of the path's configurations collide with and neither start nor goal does."""
+    from hand_arm_planning.robot.scene import parse_obstacle
+
+    palm = system.palm_pose(path)
+    for frac in (0.3, 0.5, 0.2, 0.4, 0.6):
+        T = palm[int(frac * (len(palm) - 1))]
+        for ax in range(3):
+            for sgn in (1, -1):
+                for off in (0.06, 0.12):
+                    c = (T[:3, 3] + sgn * off * T[:3, ax]).tolist()
+                    ob = parse_obstacle({"name": "perception/7", "type": "sphere", "radius": ACROSS_RADIUS,
+                                         "xyz": c}, "test")
+                    world = system.with_obstacles(list(system.obstacles) + [ob])
+                    if world.checker.valid(np.stack([start, goal])).all() and (~world.checker.valid(path)).sum() >= 10:
+                        return c, world
+    pytest.fail("no obstacle position across the path found")
 
 
 class Pipeline:
@@ -172,18 +189,15 @@ def test_obstacle_across_the_path_is_avoided_and_delete_restores(ros_node, syste
     traj0 = client.wait_for(lambda: client.trajectories, WAIT)[-1]
     q0 = traj_arrays(traj0)[1]
 
-    add = MarkerArray(markers=[marker("perception", 7, Marker.SPHERE, ACROSS, [2 * ACROSS_RADIUS] * 3)])
+    across, world = obstacle_across(system, q0, start, goal)
+    add = MarkerArray(markers=[marker("perception", 7, Marker.SPHERE, across, [2 * ACROSS_RADIUS] * 3)])
     status = pipe.result(lambda: pipe.obstacles_pub.publish(add), "obstacles")
     assert status.level == DiagnosticStatus.OK and values(status)["obstacles"] == str(n_scene + 1), status.message
     assert client.wait_for(lambda: f"world: {n_scene + 1} obstacles" in proc.output, WAIT)
     shown = client.wait_for(lambda: [m for m in client.markers
                                      if any(mk.text == "perception/7" for mk in m.markers)], WAIT)
     assert shown, "~/markers not republished with the new obstacle"
-    from hand_arm_planning.robot.scene import parse_obstacle
-
-    world = system.with_obstacles(list(system.obstacles) + [parse_obstacle(
-        {"name": "perception/7", "type": "sphere", "radius": ACROSS_RADIUS, "xyz": ACROSS}, "test")])
-    assert (~world.checker.valid(q0)).sum() > 0, "precondition: the obstacle is across the old path"
+    assert (~world.checker.valid(q0)).sum() >= 10, "precondition: the obstacle is across the old path"
 
     second = pipe.result(lambda: client.publish_goal(goal_msg(names, goal)))
     assert second.level == DiagnosticStatus.OK, second.message
@@ -235,6 +249,15 @@ def test_marker_actions_meshes_and_scene_obstacles(ros_node, system, tmp_path):
     assert status.level == DiagnosticStatus.OK and values(status)["obstacles"] == str(n_scene - 1)
     shown = client.wait_for(lambda: client.markers and [mk.text for mk in client.markers[-1].markers], WAIT)
     assert "can_high" not in shown and "can_low" in shown
+    # a goal that collides with the new world is refused with the colliding pair named
+    goal = system.scene.configuration("goal")
+    palm = system.palm_pose(goal)[:3, 3]
+    status = pipe.result(lambda: pipe.obstacles_pub.publish(MarkerArray(markers=[
+        marker("det", 9, Marker.SPHERE, palm, (0.03, 0.03, 0.03))])), "obstacles")
+    assert status.level == DiagnosticStatus.OK, status.message
+    status = pipe.result(lambda: client.publish_goal(goal_msg(system.model.joint_names, goal)))
+    assert status.level == DiagnosticStatus.ERROR and "in collision" in status.message and "det/9" in status.message, \
+        status.message
 
 
 def test_bad_pipeline_input_is_named_and_changes_nothing(ros_node, system, tmp_path):
@@ -302,3 +325,30 @@ def test_bad_pipeline_input_is_named_and_changes_nothing(ros_node, system, tmp_p
     assert st.level == DiagnosticStatus.OK, st.message
     assert values(st)["start_source"].startswith("scene configuration 'start'")
     time.sleep(0.1)
+
+
+def test_example_client_pose_and_obstacle_modes(ros_node, system):
+    import subprocess
+    import sys
+
+    proc, client = ros_node(params={"seed": SEED})
+    ready(proc, client)
+    n_scene = len(system.scene.obstacles)
+
+    def run(*args):
+        out = subprocess.run([sys.executable, "-m", "hand_arm_planning.ros.example_client", "--ns",
+                              ros_node.namespace, *args], capture_output=True, text=True, timeout=WAIT * 2)
+        assert "Traceback" not in out.stderr, out.stderr
+        return out
+
+    out = run("--obstacle", "1.5", "-1.5", "0.5", "0.1", "--id", "3")
+    assert out.returncode == 0 and f"the world has {n_scene + 1} obstacles" in out.stdout, out.stdout + out.stderr
+    out = run("--obstacle-delete", "3")
+    assert out.returncode == 0 and f"the world has {n_scene} obstacles" in out.stdout, out.stdout + out.stderr
+    out = run("--pose")
+    assert out.returncode == 0 and "goal_type: pose" in out.stdout and "trajectory:" in out.stdout, \
+        out.stdout + out.stderr
+    out = run("--pose", "0", "0", "0", "0", "0", "0", "0")
+    assert out.returncode == 1 and "quaternion is zero" in out.stdout, out.stdout + out.stderr
+    out = run("--pose", "1", "2")
+    assert out.returncode == 2 and "--pose takes 7 numbers" in out.stderr

@@ -20,6 +20,8 @@ from typing import Callable
 
 import numpy as np
 
+from hand_arm_planning.yamlio import excerpt
+
 SEED_MAX = 2 ** 63 - 1  # one range for the API, the node and the files
 
 
@@ -56,43 +58,43 @@ class Parameter:
         t = self.type
         if t == "bool":
             if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f"{name} must be true or false, got {value!r}")
+                raise ValueError(f"{name} must be true or false, got {excerpt(value)}")
             out = bool(value)
         elif t == "int":
             if isinstance(value, (bool, np.bool_)):
-                raise ValueError(f"{name} must be an integer, got {value!r}")
+                raise ValueError(f"{name} must be an integer, got {excerpt(value)}")
             if isinstance(value, (int, np.integer)):
                 out = int(value)
             elif isinstance(value, (float, np.floating)) and float(value).is_integer():
                 out = int(value)
             else:
-                raise ValueError(f"{name} must be an integer, got {value!r}")
+                raise ValueError(f"{name} must be an integer, got {excerpt(value)}")
             self._check_range(out, name)
         elif t == "float":
             if isinstance(value, (bool, np.bool_)) or isinstance(value, str):
-                raise ValueError(f"{name} must be a number, got {value!r}")
+                raise ValueError(f"{name} must be a number, got {excerpt(value)}")
             try:
                 out = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name} must be a number, got {value!r}") from None
+            except (TypeError, ValueError, OverflowError):
+                raise ValueError(f"{name} must be a number, got {excerpt(value)}") from None
             self._check_range(out, name)
         elif t == "str":
             if not isinstance(value, str):
-                raise ValueError(f"{name} must be a string, got {value!r}")
+                raise ValueError(f"{name} must be a string, got {excerpt(value)}")
             out = value
         elif t == "float_list":
             what = f"{self.length} numbers" if self.length else "a list of numbers"
             if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
-                raise ValueError(f"{name} must be {what}, got {value!r}")
+                raise ValueError(f"{name} must be {what}, got {excerpt(value)}")
             try:
                 items = list(value)
                 if any(isinstance(x, (bool, np.bool_, str)) for x in items):
                     raise TypeError
                 out = tuple(float(x) for x in items)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name} must be {what}, got {value!r}") from None
+            except (TypeError, ValueError, OverflowError):
+                raise ValueError(f"{name} must be {what}, got {excerpt(value)}") from None
             if self.length is not None and len(out) != self.length:
-                raise ValueError(f"{name} must be {what}, got {len(out)}: {value!r}")
+                raise ValueError(f"{name} must be {what}, got {len(out)}: {excerpt(value)}")
             for x in out:
                 self._check_range(x, name, value)
         else:  # a schema error, not a user's
@@ -100,17 +102,17 @@ class Parameter:
         if self.check_extra is not None:
             problem = self.check_extra(out)
             if problem:
-                raise ValueError(f"{name} {problem}, got {value!r}")
+                raise ValueError(f"{name} {problem}, got {excerpt(value)}")
         return out
 
     def _check_range(self, x, name, shown=None):
         shown = x if shown is None else shown
-        if not math.isfinite(x):
-            raise ValueError(f"{name} must be finite, got {shown!r}")
+        if isinstance(x, float) and not math.isfinite(x):
+            raise ValueError(f"{name} must be finite, got {excerpt(shown)}")
         lo_bad = self.low is not None and (x <= self.low if self.low_open else x < self.low)
         hi_bad = self.high is not None and x > self.high
         if lo_bad or hi_bad:
-            raise ValueError(f"{name} must be in {self.range_text()}, got {shown!r}")
+            raise ValueError(f"{name} must be in {self.range_text()}, got {excerpt(shown)}")
 
 
 def _num(x) -> str:
@@ -161,10 +163,13 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       else "must be prm or rrt_connect"),
     P("lazy", "bool", True, description="prm: join neighbours without collision checks and certify only the "
       "candidate path's edges (false: the paper's eager PRM, Table II)"),
-    P("defer_interpolation", "bool", True, description="lazy prm: an edge is interpolated only when a "
+    P("defer_interpolation", "bool", False, description="lazy prm: an edge is interpolated only when a "
       "candidate path needs it (its cost until then: the nodes' distance)"),
-    P("lazy_cycles", "bool", True, description="lazy prm: join all K neighbours, also those already in the "
+    P("lazy_cycles", "bool", False, description="lazy prm: join all K neighbours, also those already in the "
       "new node's component (alternatives when an edge is refuted)"),
+    P("lazy_edge_order", "str", "longest", description="lazy prm: which candidate-path edge is certified "
+      "first: longest, shortest or goal_first", check_extra=lambda v: "" if v in ("longest", "shortest",
+      "goal_first") else "must be longest, shortest or goal_first"),
     P("defer_smoothing", "bool", True, description="lazy: smoothing shortcuts are interpolated and certified "
       "only when the shortened path uses them"),
     P("same_branch_neighbors", "bool", True, description="prm: neighbours only among nodes on the same arm IK "
@@ -196,8 +201,8 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
       "config/collision.yaml)", node_only=True, read_only=True),
     P("start_configuration", "str", "start", description="scene configuration used as the start while no "
       "joint_states has been received", node_only=True, check_extra=_not_empty),
-    P("plan_on_goal", "bool", True, description="every goal on ~/grasp_goal starts a plan (false: only "
-      "~/plan does)", node_only=True),
+    P("plan_on_goal", "bool", True, description="every goal (~/grasp_goal, ~/grasp_pose, ~/grasp_poses) "
+      "starts a plan (false: only ~/plan does)", node_only=True),
     P("joint_states_timeout", "float", 1.0, 0.0, 3600.0, "s; joint_states older than this are stale and "
       "refused as a start (0: never stale)", node_only=True),
     P("velocity_scaling", "float", 1.0, 0.0, 1.0, "share of the URDF velocity limits used by the "
@@ -207,8 +212,8 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
     P("publish_markers", "bool", True, description="publish ~/markers for RViz", node_only=True),
     P("publish_robot_description", "bool", True, description="publish the URDF on robot_description "
       "(false when robot_state_publisher already does)", node_only=True, read_only=True),
-    P("frame_id", "str", "world", description="frame of the markers (the scene's world frame)",
-      node_only=True, check_extra=_not_empty),
+    P("frame_id", "str", "world", description="the scene's world frame: frame of ~/markers and of ~/obstacles "
+      "markers; poses may be given in it or in the robot's base frame", node_only=True, check_extra=_not_empty),
 )
 del P
 
@@ -345,19 +350,19 @@ def read_parameters_file(path, node_name: str = "hand_arm_planner", namespace: s
         section = data[key]
         params = section.get("ros__parameters") if isinstance(section, dict) else None
         if not isinstance(params, dict):
-            raise ValueError(f"planner config {path}: section {key!r} needs a 'ros__parameters:' mapping")
+            raise ValueError(f"planner config {path}: section {excerpt(key)} needs a 'ros__parameters:' mapping")
         found = True
         for name, value in params.items():
             p = PARAMETERS.get(str(name))
             if p is None:
                 if str(key) == "/**" or name in ROS_BUILTIN_PARAMETERS:
                     continue
-                raise ValueError(f"planner config {path}: unknown parameter {name!r} (section {key}); "
+                raise ValueError(f"planner config {path}: unknown parameter {excerpt(name)} (section {excerpt(key)}); "
                                  f"known: {sorted(PARAMETERS)}")
             try:
                 values[p.name] = p.check(value, "node parameter" if p.node_only else "planner parameter")
             except ValueError as exc:
-                raise ValueError(f"planner config {path}: {exc} (section {key})") from None
+                raise ValueError(f"planner config {path}: {exc} (section {excerpt(key)})") from None
     if not found:
         raise ValueError(f"planner config {path}: no section for node {_fully_qualified(namespace, node_name)} "
                          f"(expected a '/**/{node_name}: ros__parameters:' mapping)")
