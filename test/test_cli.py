@@ -157,18 +157,15 @@ def test_plan_with_an_obstacles_file_avoids_them(system, tmp_path, capsys):
     assert main(["plan", "--seed", "1", "--max-time", "60", "--out", str(first)]) == 0
     path = np.array(json.loads(first.read_text())["path"])
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
-    # A 1 cm ball where the palm (or else a wrist or arm link) passes nearest the middle of the path,
+    # A 2 cm ball where the palm (or else a wrist link) passes nearest the middle of the path,
     # leaving the start and the goal free.
     poses = system.model.fk(path)
     order = sorted(range(len(path)), key=lambda i: abs(i - len(path) // 2))
-    # (A path that stays near the goal's arm for long needs the forearm's or elbow's origin.)
-    for link, i in ((link, i) for link in ("sah_palm", "link_6", "link_5", "link_4", "link_3") for i in order[::3]):
+    for link, i in ((link, i) for link in ("sah_palm", "link_6", "link_5") for i in order[::3]):
         xyz = [float(x) for x in (system.scene.robot_base @ poses[i, system.model.link_index[link]])[:3, 3]]
-        entry = {"name": "in_the_way", "type": "sphere", "radius": 0.01, "xyz": xyz}
+        entry = {"name": "in_the_way", "type": "sphere", "radius": 0.02, "xyz": xyz}
         world = system.with_obstacles(system.obstacles + parse_obstacles([entry], "test"))
-        others = [o.name for o in system.obstacles]  # the ball must keep the 5 mm padding from start and goal
-        clear = world.checker.clearance(np.stack([start, goal]), exclude_obstacles=others).distance.min() > 0.006
-        if clear and not world.checker.valid(path).all():
+        if world.checker.is_valid(start) and world.checker.is_valid(goal) and not world.checker.valid(path).all():
             break
     else:
         pytest.fail("no ball on the path leaves the start and the goal free")
