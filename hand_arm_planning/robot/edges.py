@@ -117,13 +117,14 @@ class MotionBound:
         # Self pairs: the number of moving joints both chains share (a common prefix of both).
         ia, ib = checker.self_pair_indices()
         self._pair_a, self._pair_b = ia, ib
-        self._shared = np.array([int(np.sum(carries[:, a] & carries[:, b])) for a, b in zip(ia, ib)], int)
-        # The compiled kernel's layout (kernels.motion_bounds): joints x primitives.
+        # The compiled bounds' layout (kernels.motion_bounds): after[j, k, g]: joint k is below
+        # joint j on g's chain; only_a/only_b: the joints that move one primitive of a pair only.
         self._after = (carries[:, None, :] & carries[None, :, :]
                        & (depth[None, :, None] > depth[:, None, None])).astype(float)
         self._only_a = (carries[:, ia] & ~carries[:, ib]).T.astype(float)  # (P, J)
         self._only_b = (carries[:, ib] & ~carries[:, ia]).T.astype(float)
         self._kernel_args = None  # the compiled bounds' arrays, packed on first use
+        self._shared = np.array([int(np.sum(carries[:, a] & carries[:, b])) for a, b in zip(ia, ib)], int)
 
     def joint_steps(self, q) -> np.ndarray:
         """(N-1, J) |dtheta_j| of every moving joint (mimic joints with their multiplier)."""
@@ -153,15 +154,16 @@ class MotionBound:
         return st * reach
 
     def bounds(self, q, link_poses=None, geometry_poses=None):
-        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs);
-        compiled (`kernels.motion_bounds`), `bounds_reference` is the numpy version.
+        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs).
 
-        Without poses: the configuration-free bound R_jg = L_jg + r_g (no FK, larger)."""
-        if link_poses is None:
-            st = np.concatenate([self.joint_steps(q), np.zeros((len(q) - 1, 1))], axis=1)[:, self._chain]
-            return self._sums(st * np.where(self._chain_prismatic, 1.0, self._chain_length + self.radius[:, None]))
+        Without poses: the configuration-free bound R_jg = L_jg + r_g (no FK, larger). With
+        poses: compiled (`kernels.motion_bounds`); `bounds_reference` is the numpy version."""
         from hand_arm_planning.robot import kernels
 
+        if link_poses is None:
+            st = np.concatenate([self.joint_steps(q), np.zeros((len(q) - 1, 1))], axis=1)[:, self._chain]
+            c = st * np.where(self._chain_prismatic, 1.0, self._chain_length + self.radius[:, None])
+            return self._sum_bounds(c)
         steps = np.ascontiguousarray(self.joint_steps(q))
         n, g_count, p_count = max(len(steps), 0), self.carries.shape[1], len(self._pair_a)
         world, rel = np.empty((n, g_count)), np.empty((n, p_count))
@@ -179,11 +181,11 @@ class MotionBound:
         return world, rel
 
     def bounds_reference(self, q, link_poses, geometry_poses):
-        """`bounds` in numpy (the reference the compiled kernel is tested against)."""
-        return self._sums(self.contributions(q, link_poses, geometry_poses))
+        """`bounds` with poses, in numpy (the reference the compiled kernel is tested against)."""
+        return self._sum_bounds(self.contributions(q, link_poses, geometry_poses))
 
-    def _sums(self, c):
-        """(world, relative) from the contributions c (N-1, G, K) in the chain layout."""
+    def _sum_bounds(self, c):
+        """World and relative bounds from per-chain contributions c (N-1, G, K)."""
         world = c.sum(axis=2)
         # Suffix sums along each chain: the joints below the shared prefix of a pair's chains.
         tail = np.concatenate([np.cumsum(c[:, :, ::-1], axis=2)[:, :, ::-1], np.zeros(c.shape[:2] + (1,))], axis=2)
