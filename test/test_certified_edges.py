@@ -126,3 +126,29 @@ def test_motion_bound_holds(tmp_path, case):
         travelled = np.linalg.norm(np.diff(corners, axis=0), axis=-1).sum(axis=0).max()
         assert travelled <= lam * (1 + 1e-9)
         assert lam <= 1.5 * travelled + 1e-12  # not wildly loose (prismatic pairs add |dx| + |dy|)
+
+
+def test_motion_bound_holds_on_the_hand_arm(system):
+    """On the TX90/SAH: along random straight steps no corner of any primitive's box travels
+    farther than lambda_g, and no corner-to-corner distance of a self pair changes by more
+    than lambda_ab."""
+    checker, m = system.checker, system.model
+    bound = MotionBound(checker)
+    unit = np.array(list(itertools.product((-1, 1), repeat=3)), float)
+    corners_of = lambda gp: (np.einsum("ngij,gcj->ngci", gp[..., :3, :3], unit[None] * checker.geometry_half_extents[:, None])
+                             + gp[..., None, :3, 3])
+    a_idx, b_idx = checker.self_pair_indices()
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        q0 = rng.uniform(m.lower, m.upper)
+        q1 = np.clip(q0 + rng.normal(0, rng.choice([0.01, 0.1]), m.dof), m.lower, m.upper)
+        lp = checker.link_poses(np.stack([q0, q1]))
+        world, rel = bound.bounds(np.stack([q0, q1]), lp, checker.geometry_poses_from_links(lp))
+        qs = q0 + np.linspace(0, 1, 201)[:, None] * (q1 - q0)
+        pts = corners_of(checker.geometry_poses(qs))  # (T, G, 8, 3)
+        travelled = np.linalg.norm(np.diff(pts, axis=0), axis=-1).sum(axis=0).max(axis=1)
+        assert np.all(travelled <= world[0] * (1 + 1e-9) + 1e-12)
+        d = np.linalg.norm(pts[:, a_idx][:, :, :, None] - pts[:, b_idx][:, :, None], axis=-1)  # (T, P, 8, 8)
+        assert np.all(np.abs(d - d[0]).max(axis=(0, 2, 3)) <= rel[0] * (1 + 1e-9) + 1e-12)
+        fixed_world, fixed_rel = bound.bounds(np.stack([q0, q1]))  # the configuration-free bound is larger
+        assert np.all(fixed_world >= world - 1e-12) and np.all(fixed_rel >= rel - 1e-12)
