@@ -23,8 +23,8 @@ def pmd(planner):
     return planner._pmd(planner.config.pmd_file)
 
 
-# The unconstrained baseline rarely reaches the two-can goal with certified edges and a 5 mm
-# margin (docs/benchmarks.md, "cost of safety"): its plan here is checked without the margin.
+# The unconstrained baseline (eager, as in Table II) needs more time to reach the two-can goal
+# with a 5 mm margin (docs/benchmarks.md, "cost of safety"): its plan here is checked without it.
 @pytest.mark.parametrize("variant", [{}, {"constrained": False, "lazy": False, "padding": 0.0}, {"use_pmd": False}])
 def test_plans_are_valid(planner, task, pmd, variant):
     start, goal = task
