@@ -98,6 +98,11 @@ def test_closed_loop_with_fake_controller(ros_node, system):
     assert client.wait_for(lambda: "first joint_states received" in proc.output, WAIT), proc.output
     n_results = 0
     for target, origin in ((goal, start), (start, goal)):  # plan, execute, plan again from there
+        if origin is goal:
+            # leaving the grasp: the hand starts at the can, inside the 5 mm safety padding of any
+            # obstacle but the target object; name it (else P_W of the way back picks the table)
+            res = client.set_parameters("hand_arm_planner", {"target_object": "goal_can"})
+            assert res[0].successful, res[0].reason
         time.sleep(0.5)  # at rest: the planner has processed the joint states we saw
         client.publish_goal(goal_msg(m.joint_names, target))
         status = expect_result(client, n_results, True)
