@@ -593,21 +593,6 @@ def padding_runs(runs: int = 50, max_time: float = 10.0, scenes=None, paddings=(
     return out
 
 
-def padding_summary_from_log(log) -> dict:
-    """The summary of `padding_runs` from its per-run log (e.g. of an interrupted run)."""
-    import json
-
-    rows = {}
-    with open(log) as f:
-        for line in f:
-            r = json.loads(line)
-            rows.setdefault((r["scene"], r["padding"]), []).append(r)
-    out = {"scenes": {}}
-    for (scene, pad), rs in rows.items():
-        out["scenes"].setdefault(scene, {})[str(pad)] = _padding_summary(rs)
-    return out
-
-
 def _padding_summary(rows) -> dict:
     ok = [r for r in rows if r["success"]]
     times = np.array([r["total_time"] for r in ok]) if ok else np.zeros(0)

@@ -16,7 +16,6 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -26,7 +25,6 @@ from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningPro
                                               check_configuration, make_problem)
 from hand_arm_planning.method.search import search, smooth
 from hand_arm_planning.planning.stop import StopCondition
-from hand_arm_planning.resources import data_path
 from hand_arm_planning.robot.scene import Obstacle
 from hand_arm_planning.robot.system import HandArmSystem, load_system
 from hand_arm_planning.yamlio import duplicates, listing
@@ -66,10 +64,6 @@ class PlanResult:
                 "goal_on_subspace": self.goal_on_subspace,
                 "goal_subspace_residual": self.goal_subspace_residual, "stats": self.stats,
                 "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates}
-
-
-def _key(node: Node) -> np.ndarray:
-    return node.q
 
 
 class HandArmPlanner:
@@ -331,5 +325,3 @@ def _as_obstacles(items, where) -> list[Obstacle]:
     return out
 
 
-def _config_dict(cfg: PlannerConfig) -> dict:
-    return cfg.as_dict()

@@ -150,32 +150,6 @@ def obb_overlap(ca, ra, ha, cb, rb, hb, eps=1e-9):
     return ~sep
 
 
-def obb_distance_lower_bound(ca, ra, ha, cb, rb, hb, eps=1e-9):
-    """A lower bound of the distance between oriented boxes, batched over M pairs (same
-    arguments as obb_overlap): the largest gap between the boxes' projections on the 15
-    separating axes (a projection on a unit axis never lengthens a distance), 0 where no
-    axis separates them."""
-    rot = np.einsum("mji,mjk->mik", ra, rb)
-    t = np.einsum("mji,mj->mi", ra, cb - ca)
-    absr = np.abs(rot) + eps
-    gap = (np.abs(t) - ha - np.einsum("mij,mj->mi", absr, hb)).max(axis=1)
-    tb = np.einsum("mji,mj->mi", rot, t)
-    gap = np.maximum(gap, (np.abs(tb) - np.einsum("mji,mj->mi", absr, ha) - hb).max(axis=1))
-    for i in range(3):
-        i1, i2 = (i + 1) % 3, (i + 2) % 3
-        for j in range(3):
-            j1, j2 = (j + 1) % 3, (j + 2) % 3
-            norm = np.sqrt(np.clip(1.0 - rot[:, i, j] ** 2, 0.0, None))  # |a_i x b_j|
-            proj = np.abs(t[:, i2] * rot[:, i1, j] - t[:, i1] * rot[:, i2, j])
-            ra_ = ha[:, i1] * absr[:, i2, j] + ha[:, i2] * absr[:, i1, j]
-            rb_ = hb[:, j1] * absr[:, i, j2] + hb[:, j2] * absr[:, i, j1]
-            ok = norm > 1e-6  # (nearly) parallel axes: the face axes cover them
-            g = np.full(len(t), -np.inf)
-            g[ok] = (proj[ok] - ra_[ok] - rb_[ok]) / norm[ok]
-            gap = np.maximum(gap, g)
-    return np.clip(gap, 0.0, None)
-
-
 def load_allowed_pairs(path) -> list[tuple[str, str]]:
     """`allowed_pairs: [[link_a, link_b], ...]` from a YAML file."""
     path = Path(path)
@@ -339,7 +313,7 @@ class CollisionChecker:
         q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
         out = np.empty((q.shape[0], len(self._geom_link), 4, 4))
         m = self.model
-        kernels.pose_geometries(q, self.base, m._root_index, m._fk_int, m._fk_float,
+        kernels.pose_geometries(q, self.base, *m.fk_tables,
                                 len(m.link_names), self._geom_link, self._geom_box_origin, out)
         return out
 
@@ -452,7 +426,7 @@ class CollisionChecker:
             if self._mesh_env or self._mesh_self:
                 geometry_poses = self.geometry_poses(q)
             else:
-                kernels.in_collision_batch(q, self.base, m._root_index, m._fk_int, m._fk_float,
+                kernels.in_collision_batch(q, self.base, *m.fk_tables,
                                            len(m.link_names), self._geom_link, self._geom_box_origin,
                                            self._geom_type, self._geom_par, self._geom_radius,
                                            self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,

@@ -143,15 +143,6 @@ class HandArmKinematics:
             raise ValueError(f"URDF {model.urdf_path}: the chain base_link -> {FLANGE_LINK} is not the Staubli "
                              f"TX90's (link poses differ by {err:.3g} from the closed-form IK's model)")
 
-    def with_base(self, base) -> "HandArmKinematics":
-        """The same robot placed at another base pose (no recomputation of the robot's data)."""
-        import copy
-
-        k = copy.copy(self)
-        k.base = np.asarray(base, float)
-        k._base_inv = invert(k.base)
-        return k
-
 
 __all__ = ["ARM_JOINTS", "PALM_LINK", "SIGHT_LINK", "FLANGE_LINK", "N_BRANCHES", "HandArmKinematics",
            "TX90IK"]

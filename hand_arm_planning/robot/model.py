@@ -102,6 +102,11 @@ class RobotModel:
         self._fk_int, self._fk_float = pack_fk_plan(self._fk_plan, len(self.link_names))
         self._root_index = self.link_index[self.root]
 
+    @property
+    def fk_tables(self):
+        """(root link index, int table, float table): the packed FK plan the compiled kernels take."""
+        return self._root_index, self._fk_int, self._fk_float
+
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_urdf(cls, path) -> "RobotModel":
