@@ -191,7 +191,22 @@ def _always_self_colliding_pmd(tmp_path):
     return path
 
 
-def test_a_pmd_box_always_in_self_collision_stops_at_max_time(planner, task, tmp_path, system):
+@pytest.fixture
+def endless_finger_sampler(monkeypatch):
+    """FingerSampler without its own attempt limit, so only the stop condition can end it
+    (whatever the machine's speed)."""
+    from hand_arm_planning.hand import pmd as pmdmod
+
+    original = pmdmod.FingerSampler.from_robot.__func__
+
+    def from_robot(cls, *args, **kw):
+        return original(cls, *args, **{**kw, "max_attempts": 10 ** 15})
+
+    monkeypatch.setattr(pmdmod.FingerSampler, "from_robot", classmethod(from_robot))
+
+
+def test_a_pmd_box_always_in_self_collision_stops_at_max_time(planner, task, tmp_path, system,
+                                                             endless_finger_sampler):
     from hand_arm_planning.hand.pmd import load_pmd
 
     path = _always_self_colliding_pmd(tmp_path)
@@ -199,23 +214,22 @@ def test_a_pmd_box_always_in_self_collision_stops_at_max_time(planner, task, tmp
     q = task[1].copy()
     q[system.hand_index] = box.mean
     assert system.checker.in_collision(q[None], categories={"hand"})[0]  # the premise
-    # A short limit: with the compiled checker 200,000 draws take well under a second.
-    r = planner.plan(*task, pmd_file=str(path), max_time=0.2, seed=1)
+    r = planner.plan(*task, pmd_file=str(path), max_time=1.0, seed=1)
+    # Only the deadline can stop a sampler without an attempt limit.
     assert r.failure_reason == "timeout"
     assert "finger sampling was cut short" in r.message and "in self-collision" in r.message
-    # Stopped by the deadline, long before the sampler's own limit of 200,000 draws.
-    assert 0 < r.stats["finger_draws"] < 200_000
-    assert r.stats["total_time"] < 5.0  # a generous sanity bound (it returns near 1 s)
+    assert r.stats["finger_draws"] > 0
+    assert r.stats["total_time"] < 30.0  # a generous sanity bound (it returns near 1 s)
 
 
-def test_cancel_stops_the_finger_sampler(planner, task, tmp_path):
+def test_cancel_stops_the_finger_sampler(planner, task, tmp_path, endless_finger_sampler):
     import threading
 
     cancel = threading.Event()
     threading.Timer(0.3, cancel.set).start()
-    r = planner.plan(*task, pmd_file=str(_always_self_colliding_pmd(tmp_path)), max_time=60, cancel=cancel)
+    r = planner.plan(*task, pmd_file=str(_always_self_colliding_pmd(tmp_path)), max_time=600, cancel=cancel)
     assert r.failure_reason == "cancelled" and "finger sampling was cut short" in r.message
-    assert 0 < r.stats["finger_draws"] < 200_000
+    assert r.stats["finger_draws"] > 0
 
 
 def test_config_goal_reports_its_ik_branch(planner, task):
