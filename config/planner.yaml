@@ -32,7 +32,7 @@
     lazy_edge_order: longest  # lazy prm: certify the candidate path's edges longest | shortest | goal_first first
     defer_smoothing: true     # lazy: smoothing shortcuts interpolated/certified only when used
     same_branch_neighbors: true  # prm: neighbours only on the same arm IK branch
-    goal_branch_only: true    # constrained samples take the goal's arm IK branch
+    goal_branch_only: false   # constrained samples take the goal's arm IK branch
     goal_neighbors: 0         # > k_neighbors: a new node among the goal's this many nearest also tries the goal
     goal_finger_blend: 0.0    # chance that a goal-region sample's fingers blend towards the goal's preshape
     rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)

@@ -174,7 +174,7 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "only when the shortened path uses them"),
     P("same_branch_neighbors", "bool", True, description="prm: neighbours only among nodes on the same arm IK "
       "branch (the constrained local planner cannot change branch)"),
-    P("goal_branch_only", "bool", True, description="constrained samples take the goal's arm IK branch"),
+    P("goal_branch_only", "bool", False, description="constrained samples take the goal's arm IK branch"),
     P("goal_neighbors", "int", 0, 0, 1000, "> k_neighbors: a new node among the goal's this many nearest "
       "nodes also tries the goal (0: off)"),
     P("goal_finger_blend", "float", 0.0, 0.0, 1.0, "chance that a goal-region sample's fingers are blended "
