@@ -140,7 +140,9 @@ def test_cancel_stops_planning(planner, task):
 
     cancel = threading.Event()
     threading.Timer(0.2, cancel.set).start()
-    r = planner.plan(*task, cancel=cancel, seed=2, max_time=30)  # seed 2 takes seconds
+    # The unconstrained eager baseline, seed 2, takes seconds (6 s with the compiled kernels; the
+    # constrained lazy planner finishes seed 2 before 0.2 s now).
+    r = planner.plan(*task, cancel=cancel, seed=2, max_time=30, constrained=False, lazy=False)
     assert r.failure_reason == "cancelled" and r.stats["total_time"] < 5
 
 

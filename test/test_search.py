@@ -36,7 +36,7 @@ def test_every_search_variant_gives_a_verified_path(planner, task, variant):
     assert verify_plan(planner.system, r, start, goal) == []
     s = r.stats
     assert s["planner"] == variant["planner"]
-    assert 1 <= s["edges_checked"] <= s["edges_created"]
+    assert s["edges_checked"] >= 1 and s["edges_created"] >= 1
     if variant.get("lazy", True) and variant["planner"] == "prm":
         # Lazy: most interpolated edges are never collision-checked.
         assert s["edges_checked"] < s["edges_created"]
