@@ -135,8 +135,10 @@ def test_motion_bound_holds_on_the_hand_arm(system):
     checker, m = system.checker, system.model
     bound = MotionBound(checker)
     unit = np.array(list(itertools.product((-1, 1), repeat=3)), float)
-    corners_of = lambda gp: (np.einsum("ngij,gcj->ngci", gp[..., :3, :3], unit[None] * checker.geometry_half_extents[:, None])
-                             + gp[..., None, :3, 3])
+
+    def corners_of(gp): return (np.einsum("ngij,gcj->ngci", gp[..., :3, :3],
+                                          unit[None] * checker.geometry_half_extents[:, None])
+                                + gp[..., None, :3, 3])
     a_idx, b_idx = checker.self_pair_indices()
     rng = np.random.default_rng(7)
     for _ in range(10):

@@ -156,7 +156,8 @@ PAIR_KINDS = [(a, b) for i, a in enumerate(KINDS) for b in KINDS[i:]]
 # distance of its witness points: an upper bound that was up to 0.45 mm above the exact
 # value in these tests. Ours converges to 1e-10 m (checked against independent references
 # below); against fcl those pairs are compared one-sided with this slack.
-FCL_GJK_PAIRS = {("box", "box"), ("box", "cylinder"), ("box", "capsule"), ("cylinder", "cylinder"), ("cylinder", "capsule")}
+FCL_GJK_PAIRS = {("box", "box"), ("box", "cylinder"), ("box", "capsule"), ("cylinder", "cylinder"),
+                 ("cylinder", "capsule")}
 FCL_GJK_SLACK = 1e-3
 TOUCH_BAND = 1e-6  # m: boolean agreement with fcl.collide is required outside |distance| < this
 
@@ -243,7 +244,7 @@ def _reference_distance(kind_a, pa, Pa, kind_b, pb, Pb):
 
     ca, ba = cons(kind_a, pa, slice(0, 3))
     cb, bb = cons(kind_b, pb, slice(3, 6))
-    f = lambda x: np.sum((point(kind_a, pa, Pa, x[:3]) - point(kind_b, pb, Pb, x[3:])) ** 2)
+    def f(x): return np.sum((point(kind_a, pa, Pa, x[:3]) - point(kind_b, pb, Pb, x[3:])) ** 2)
     best = np.inf
     for x0 in (np.zeros(6), np.r_[np.array(ba)[:, 1] * 0.5, np.array(bb)[:, 0] * 0.5]):
         r = minimize(f, x0, method="SLSQP", bounds=ba + bb, constraints=ca + cb,

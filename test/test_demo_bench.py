@@ -50,7 +50,7 @@ def test_table2_tiny(tmp_path, capsys):
     for variant, label in (("with", "the paper's method"), ("without", "no palm constraint"),
                            ("no_pmd", "no PMDs"), ("lazy", "lazy PRM")):
         ok = [int(r["success"]) for r in rows if r["variant"] == variant]
-        line = next(l for l in table.splitlines() if label in l)
+        line = next(row for row in table.splitlines() if label in row)
         assert re.search(rf"\| {sum(ok) / len(ok) * 100:.0f} % \|", line)
         good = [r for r in rows if r["variant"] == variant and int(r["success"])]
         if good:

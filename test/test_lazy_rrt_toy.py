@@ -48,7 +48,9 @@ class Toy:
         return Seg(a, b) if seg_free(a, b) else None
 
 
-dist = lambda keys, k: np.linalg.norm(keys - k, axis=1)
+def dist(keys, k): return np.linalg.norm(keys - k, axis=1)
+
+
 START, GOAL = np.array([0.1, 0.1]), np.array([0.9, 0.1])
 
 
@@ -130,7 +132,7 @@ def test_lazy_smoothing_keeps_a_valid_shorter_path():
                              k_neighbors=8, rng=toy.rng)
         lazy = LazyEdges(out.roadmap, toy.validate, lambda: False)
         lazy.certified = set(out.certified)
-        length = lambda p: sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
+        def length(p): return sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
         smoothed, added, checked = smooth_path_lazy(out.roadmap, out.path, dist, toy.interpolate, lazy)
         assert smoothed[0] == out.path[0] and smoothed[-1] == out.path[-1] and smoothed[1] == out.path[1]
         assert length(smoothed) <= length(out.path) + 1e-12
@@ -184,7 +186,7 @@ def test_rrt_connect_finds_a_valid_path_through_the_gap(seed):
 
 def test_rrt_connect_reports_failure_when_there_is_no_way():
     toy, kw = rrt_toy(0)
-    blocked = lambda p: free(p) and not (0.45 < p[0] < 0.55)  # the gap closed
+    def blocked(p): return free(p) and not (0.45 < p[0] < 0.55)  # the gap closed
     kw["valid"] = blocked
     kw["validate"] = lambda e: all(blocked(e.a + t * (e.b - e.a)) for t in np.linspace(0, 1, 30))
     out = rrt_connect(START, GOAL, should_stop=lambda: False, max_iterations=300, **kw)

@@ -76,7 +76,7 @@ def test_palm_and_sight_frames(model):
     assert np.allclose(x_p, [0.5, 0, np.sqrt(3) / 2])
     assert np.allclose(sight[:3, 3], palm[:3, 3])
     # Fingers close towards the palm normal (+x): flexing the index moves its tip that way.
-    tip = lambda qq: np.linalg.inv(palm) @ model.link_pose(qq, "sah_index_distal_link")[:, 3]
+    def tip(qq): return np.linalg.inv(palm) @ model.link_pose(qq, "sah_index_distal_link")[:, 3]
     flexed = q.copy()
     flexed[model.joint_index("sah_index_proximal")] = 1.0
     assert tip(flexed)[0] > tip(q)[0] + 0.05

@@ -208,7 +208,7 @@ def endless_finger_sampler(monkeypatch):
 
 
 def test_a_pmd_box_always_in_self_collision_stops_at_max_time(planner, task, tmp_path, system,
-                                                             endless_finger_sampler):
+                                                              endless_finger_sampler):
     from hand_arm_planning.hand.pmd import load_pmd
 
     path = _always_self_colliding_pmd(tmp_path)

@@ -8,8 +8,8 @@ import pytest
 
 from hand_arm_planning.cli import pmd_commands as pmd_cli
 from hand_arm_planning.hand.pmd import (SAH_JOINTS, FingerSampler, PmdSet, SamplingError,
-                                   UniformFingerSampler, box_coverage, choose_k, fit_pmds,
-                                   load_pmd, save_pmd)
+                                        UniformFingerSampler, box_coverage, choose_k, fit_pmds,
+                                        load_pmd, save_pmd)
 from hand_arm_planning.resources import data_path
 
 from glove_data import GLOVE_CSV, needs_glove

@@ -26,7 +26,7 @@ def toy_problem(seed):
         p = rng.uniform(0, 1, 2)
         return [p] if free(p) else []
 
-    dist = lambda keys, k: np.linalg.norm(keys - k, axis=1)
+    def dist(keys, k): return np.linalg.norm(keys - k, axis=1)
     return rng, free, connect, sample, dist
 
 
@@ -42,7 +42,7 @@ def test_prm_finds_a_path_through_the_gap_and_smoothing_shortens_it():
         assert connect(out.roadmap.nodes[a], out.roadmap.nodes[b]) is not None
     # The path must pass through the gap.
     assert any(n[1] > 0.75 for n in nodes)
-    length = lambda p: sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
+    def length(p): return sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
     smoothed, added = smooth_path(out.roadmap, out.path, dist, connect)
     assert smoothed[0] == out.path[0] and smoothed[-1] == out.path[-1]
     assert length(smoothed) <= length(out.path) + 1e-12
@@ -57,7 +57,8 @@ def test_smoothing_takes_shortcuts():
         rng, free, connect, sample, dist = toy_problem(seed)
         out = build_prm(np.array([0.1, 0.1]), np.array([0.9, 0.1]), key=lambda n: n, sample=sample,
                         distance=dist, connect=connect, should_stop=lambda: False, k_neighbors=8, rng=rng)
-        length = lambda p: sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
+
+        def length(p): return sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
         smoothed, added = smooth_path(out.roadmap, out.path, dist, connect)
         assert smoothed[1] == out.path[1]  # the start's edge is kept (the paper's exception)
         if added and length(smoothed) < length(out.path) - 1e-9:

@@ -6,7 +6,6 @@ import pytest
 from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.method.search import arm_on_branch, ik_branch_label
 from hand_arm_planning.method.verify import verify_plan
-from hand_arm_planning.robot.system import load_system
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,6 @@ e_j = |d_j| (c_j - 0.5), so the box half-width is lambda_j = |d_j| / 2 (radians)
 Usage: python tools/convert_paper_pmds.py [OUT]   (default config/pmd_sah_paper.yaml);
 also prints the two-can query's hand postures (figures.md Sec. 4).
 """
-import math
 import sys
 from pathlib import Path
 
@@ -80,7 +79,7 @@ def main(argv):
         "directions:",
     ]
     for j in range(u.shape[1]):
-        lines.append(f"  - [" + ", ".join(f"{x:.9f}" for x in u[:, j]) + f"]  # {NAMES[j]}")
+        lines.append("  - [" + ", ".join(f"{x:.9f}" for x in u[:, j]) + f"]  # {NAMES[j]}")
     lines.append("lambdas: [" + ", ".join(f"{x:.9f}" for x in norms / 2) + "]")
     lines.append("kautham_eigenvalues: [" + ", ".join(f"{x:.4f}" for x in EIGENVALUES) + "]")
     out.write_text("\n".join(lines) + "\n")

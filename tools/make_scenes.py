@@ -142,7 +142,8 @@ def clutter_obstacles(system, goal, start, count=22, seed=7):
             o = {"name": name, "type": "box", "size": s, "xyz": [round(x, 4), round(y, 4), round(0.5 + s[2] / 2, 4)],
                  "rpy": [0, 0, yaw]}
         else:
-            o = {"name": name, "type": "sphere", "radius": round(r, 4), "xyz": [round(x, 4), round(y, 4), round(0.5 + r, 4)],
+            o = {"name": name, "type": "sphere", "radius": round(r, 4),
+                 "xyz": [round(x, 4), round(y, 4), round(0.5 + r, 4)],
                  "rpy": [0, 0, 0]}
         trial = system_with(out + [o], goal, start)
         cl_g = clearances(trial, goal, skip=[n["name"] for n in out])

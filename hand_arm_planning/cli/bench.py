@@ -158,7 +158,7 @@ def planner_figures(runs=30, max_time=10.0, scene=None, variants=("constrained",
         print(file=sys.stderr)
         ok = np.array([x[0] for x in rows])
         nodes, samp, tot = (np.array([x[i] for x in rows], float) for i in (1, 2, 3))
-        f = lambda a: f"{a.mean():.2f} +- {a.std():.2f}"
+        def f(a): return f"{a.mean():.2f} +- {a.std():.2f}"
         lines.append(f"| {name} | {ok.mean() * 100:.0f} % | {nodes.mean():.0f} +- {nodes.std():.0f} | {f(samp)} | "
                      f"{f(tot)} | {np.median(tot):.2f} |")
     return "\n".join(lines)
@@ -272,7 +272,7 @@ def summarize(rows) -> dict:
     out = {}
     for variant, rs in by.items():
         ok = [r for r in rs if int(r["success"])]
-        col = lambda k: [float(r[k]) for r in ok if r[k] not in ("", None)]
+        def col(k): return [float(r[k]) for r in ok if r[k] not in ("", None)]
         out[variant] = {"runs": len(rs), "success": len(ok) / len(rs), "nodes": col("nodes"),
                         "sampling_time": col("sampling_time"), "first_path_time": col("first_path_time"),
                         "total_time": col("total_time"),
@@ -423,7 +423,7 @@ def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs
         report["scenes"][system.scene.name] = _scene_summary(rows)
         if ompl_runs:
             report["scenes"][system.scene.name]["ompl_rrtconnect"] = _ompl_summary(system, start, goal, ompl_runs,
-                                                                                    max_time, progress)
+                                                                                   max_time, progress)
     report["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
     report["wall_time"] = round(time.perf_counter() - t_start, 1)
     return report
@@ -432,7 +432,7 @@ def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs
 def _scene_summary(rows) -> dict:
     times = [r["total_time"] for r in rows]
     ok = [r for r in rows if r["success"]]
-    med = lambda k: float(np.median([r[k] for r in ok if r[k] is not None])) if ok else None
+    def med(k): return float(np.median([r[k] for r in ok if r[k] is not None])) if ok else None
     verified = [r["verified"] for r in ok if r["verified"] is not None]
     return {"runs": len(rows), "success": len(ok) / len(rows),
             "median_time": _percentile(times, 50), "p95_time": _percentile(times, 95), "max_time": max(times),
@@ -472,20 +472,23 @@ def _ompl_summary(system, start, goal, runs, max_time, progress) -> dict:
 
 def scenes_markdown(report) -> str:
     lines = [f"{report['runs']} seeds per scene, max_time {report['max_time']} s, overrides {report['overrides']}; "
-             f"{report['machine']}; commit {report['commit']}; load average {report['load_average_start']} at the start, "
+             f"{report['machine']}; commit {report['commit']}; load average {report['load_average_start']} "
+             "at the start, "
              f"{report['load_average_end']} at the end. Times over all runs (a failure counts with its time); "
              "nodes, edges and path length: medians over the successes; verified: verify_plan on every success.",
              "", "| scene | success | median [s] | p95 [s] | max [s] | nodes | edges created | edges checked | "
              "path length | verified | OMPL RRTConnect (success, median first path [s]) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
-    fmt = lambda v, d=2: "-" if v is None else f"{v:.{d}f}"
+
+    def fmt(v, d=2): return "-" if v is None else f"{v:.{d}f}"
     for name, s in report["scenes"].items():
         o = s.get("ompl_rrtconnect")
         ompl = "-" if not o else (o.get("error") or f"{o['success'] * 100:.0f} % of {o['runs']}, "
                                   f"{fmt(o['median_first_path_time'])}")
         lines.append(f"| {name} | {s['success'] * 100:.0f} % | {fmt(s['median_time'])} | {fmt(s['p95_time'])} | "
                      f"{fmt(s['max_time'])} | {fmt(s['median_nodes'], 0)} | {fmt(s['median_edges_created'], 0)} | "
-                     f"{fmt(s['median_edges_checked'], 0)} | {fmt(s['median_path_length'])} | {s['verified']} | {ompl} |")
+                     f"{fmt(s['median_edges_checked'], 0)} | {fmt(s['median_path_length'])} | {s['verified']} | "
+                     f"{ompl} |")
     return "\n".join(lines)
 
 
@@ -501,7 +504,8 @@ def add_scenes_command(bsub, run) -> None:
     p.add_argument("--planner", help="planner parameter 'planner' (prm or rrt_connect)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any planner parameter, YAML value (e.g. --set lazy=false --set k_neighbors=15); repeatable")
-    p.add_argument("--ompl-runs", type=int, default=0, help="also OMPL RRTConnect, this many seeds per scene (default 0)")
+    p.add_argument("--ompl-runs", type=int, default=0,
+                   help="also OMPL RRTConnect, this many seeds per scene (default 0)")
     p.add_argument("--no-verify", action="store_true", help="skip verify_plan on the successes")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the markdown table")
     p.add_argument("--per-run", action="store_true", help="with --json: keep every run's row")
@@ -609,12 +613,14 @@ def padding_table(figures: dict) -> str:
     """Markdown: one row per scene and padding."""
     lines = ["| scene | padding | success | median time | p95 time | safe / verified | min clearance | points |",
              "|---|---|---|---|---|---|---|---|"]
-    fmt = lambda v, f: "-" if v is None else f.format(v)
+
+    def fmt(v, f): return "-" if v is None else f.format(v)
     for scene, per in figures["scenes"].items():
         for pad, s in per.items():
             lines.append(f"| {scene} | {float(pad) * 1000:g} mm | {s['successes']}/{s['runs']} | "
                          f"{fmt(s['median_time'], '{:.2f} s')} | {fmt(s['p95_time'], '{:.2f} s')} | "
-                         f"{s['safe']} / {s['verified']} | {fmt(s['min_clearance'] and s['min_clearance'] * 1000, '{:.2f} mm')} | "
+                         f"{s['safe']} / {s['verified']} | "
+                         f"{fmt(s['min_clearance'] and s['min_clearance'] * 1000, '{:.2f} mm')} | "
                          f"{fmt(s['median_path_points'], '{:.0f}')} |")
     return "\n".join(lines)
 

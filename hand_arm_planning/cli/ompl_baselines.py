@@ -300,7 +300,8 @@ def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
         result["first_edge_length"] = float(np.linalg.norm(q1 - qs))
         result["start_pointing_error"] = float(pointing_error(system, target, qs)[0])
         if len(bad):
-            return fail(f"the unconstrained first edge (start -> projected start, {result['first_edge_length']:.3f} rad) "
+            return fail("the unconstrained first edge (start -> projected start, "
+                        f"{result['first_edge_length']:.3f} rad) "
                         f"collides at state {bad[0]} of {len(first_edge)}: {checker.describe(first_edge[bad[0]])}")
         plan_start = q1
 

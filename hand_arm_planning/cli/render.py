@@ -24,7 +24,7 @@ def cylinder_faces(pose, radius, length, n=16):
     ring = np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(n)], 1)
     bottom = ring - [0, 0, length / 2]
     top = ring + [0, 0, length / 2]
-    to_world = lambda p: p @ pose[:3, :3].T + pose[:3, 3]
+    def to_world(p): return p @ pose[:3, :3].T + pose[:3, 3]
     bottom, top = to_world(bottom), to_world(top)
     sides = [np.array([bottom[i], bottom[(i + 1) % n], top[(i + 1) % n], top[i]]) for i in range(n)]
     return sides + [bottom, top]
@@ -115,7 +115,9 @@ def render_snapshots(system, path, out, target_point=None, count: int = 6, title
             ax.plot(*zip(o, p), color="#2060d0", linewidth=1.2, linestyle="--")
             ax.scatter(*p, color="#2060d0", s=12)
         set_view(ax, centre, half, elev=30, azim=-30)
-        ax.set_xticks([]); ax.set_yticks([]); ax.set_zticks([])
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_zticks([])
         ax.set_title(titles[k] if titles else f"{k + 1}: path point {i} of {len(path) - 1}", fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=dpi)
@@ -147,7 +149,9 @@ def render_animation(system, path, out, target_point=None, frames: int = 40, fps
             o = system.sight_pose(path[idx[k]])[:3, 3]
             ax.plot(*zip(o, target_point), color="#2060d0", linestyle="--")
         set_view(ax, centre, half, elev=30, azim=-30)
-        ax.set_xticks([]); ax.set_yticks([]); ax.set_zticks([])
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_zticks([])
         return []
 
     FuncAnimation(fig, frame, frames=len(idx)).save(out, writer=PillowWriter(fps=fps))

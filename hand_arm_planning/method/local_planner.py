@@ -323,7 +323,7 @@ class HandArmLocalPlanner:
             lp_r = np.concatenate([w[0].lp[w[1] + 1] for w in work])
             gp_l = np.concatenate([w[0].gp[w[1]] for w in work])
             gp_r = np.concatenate([w[0].gp[w[1] + 1] for w in work])
-            trip = lambda a, b, c: np.stack([a, b, c], axis=1).reshape((-1,) + a.shape[1:])
+            def trip(a, b, c): return np.stack([a, b, c], axis=1).reshape((-1,) + a.shape[1:])
             qs3, lp3, gp3 = trip(left, qm, right), trip(lp_l, lpm, lp_r), trip(gp_l, gpm, gp_r)
             k = len(qm)
             # Steps left-mid, mid-right, right-(next left): the third of each triple is dropped.

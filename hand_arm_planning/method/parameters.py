@@ -168,8 +168,9 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("lazy_cycles", "bool", False, description="lazy prm: join all K neighbours, also those already in the "
       "new node's component (alternatives when an edge is refuted)"),
     P("lazy_edge_order", "str", "longest", description="lazy prm: which candidate-path edge is certified "
-      "first: longest, shortest or goal_first", check_extra=lambda v: "" if v in ("longest", "shortest",
-      "goal_first") else "must be longest, shortest or goal_first"),
+      "first: longest, shortest or goal_first",
+      check_extra=lambda v: "" if v in ("longest", "shortest", "goal_first")
+      else "must be longest, shortest or goal_first"),
     P("defer_smoothing", "bool", True, description="lazy: smoothing shortcuts are interpolated and certified "
       "only when the shortened path uses them"),
     P("same_branch_neighbors", "bool", True, description="prm: neighbours only among nodes on the same arm IK "
@@ -294,7 +295,6 @@ class _PlannerConfigMethods:
             return cls().updated(**planner)
         except ValueError as exc:
             raise ValueError(f"planner config {path}: {exc}") from None
-
 
 
 _PLANNER_NAMES = {p.name for p in PLANNER_PARAMETERS}

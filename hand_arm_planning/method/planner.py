@@ -55,7 +55,7 @@ class PlanResult:
     candidates: list = field(default_factory=list)  # per GraspGoal candidate: index, status, reason, message
 
     def to_json_dict(self) -> dict:
-        arr = lambda a: None if a is None else np.asarray(a).tolist()
+        def arr(a): return None if a is None else np.asarray(a).tolist()
         return {"success": self.success, "failure_reason": self.failure_reason, "message": self.message,
                 "joint_names": list(self.joint_names), "waypoints": arr(self.waypoints),
                 "path": arr(self.path), "waypoint_index": list(self.waypoint_index),
@@ -323,5 +323,3 @@ def _as_obstacles(items, where) -> list[Obstacle]:
     if dup:
         raise ValueError(f"{where}: duplicate obstacle name(s) {listing(dup)}")
     return out
-
-

@@ -41,7 +41,8 @@ class VerifyReport:
     def summary(self) -> str:
         if self.points == 0:
             return "; ".join(self.problems)
-        mm = lambda v: "n/a" if v is None else f"{v * 1000:.2f} mm"
+
+        def mm(v): return "n/a" if v is None else f"{v * 1000:.2f} mm"
         text = (f"checked {self.points} configurations and {self.segments} segments, "
                 f"{self.certified_segments} certified ({self.margins}); minimum clearance {mm(self.min_clearance)}"
                 f" ({self.min_clearance_link} - {self.min_clearance_obstacle}, configuration "
@@ -119,7 +120,8 @@ def verify_plan_report(system, result, start, goal, pmd=None, resolution: float 
         report.certified_segments = int(np.sum(cert.certified))
         report.margins = margins.describe()
         report.min_clearance, report.min_clearance_link = cert.min_clearance, cert.min_clearance_link
-        report.min_clearance_obstacle, report.min_clearance_index = cert.min_clearance_obstacle, cert.min_clearance_index
+        report.min_clearance_obstacle = cert.min_clearance_obstacle
+        report.min_clearance_index = cert.min_clearance_index
         report.target_object, report.target_clearance = margins.target, cert.target_clearance
         report.segment_margin = cert.segment_lower_bound
         if not np.all(cert.point_ok):

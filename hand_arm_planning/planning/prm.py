@@ -54,7 +54,6 @@ class Roadmap:
     def edge(self, i: int, j: int):
         return self.edges[(i, j) if i < j else (j, i)]
 
-
     def remove_edge(self, i: int, j: int) -> None:
         """Drop an edge; components are then stale until `rebuild_components`."""
         a, b = (i, j) if i < j else (j, i)
@@ -146,7 +145,8 @@ def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_nei
             extra = tuple(e for e in (s, g) if rng.random() < endpoint_probability)
             connect_node(rm, i, k_neighbors, distance, connect, extra, should_stop, label, counter)
             if (goal_neighbors is not None and goal_neighbors > k_neighbors and not rm.components.same(i, g)
-                    and compatible(label, rm.nodes[g], rm.nodes[i]) and among_nearest(rm, g, i, goal_neighbors, distance)):
+                    and compatible(label, rm.nodes[g], rm.nodes[i])
+                    and among_nearest(rm, g, i, goal_neighbors, distance)):
                 counter[0] += 1
                 edge = connect(rm.nodes[g], rm.nodes[i])
                 if edge is not None:
@@ -313,7 +313,7 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
     lazy = LazyEdges(rm, validate, should_stop, edge_priority, validate_many, interpolate)
     join = None if defer_interpolation else interpolate
     gk = k_neighbors if goal_neighbors is None else goal_neighbors
-    heuristic = lambda n: float(distance(rm.keys[n][None], rm.keys[g])[0])
+    def heuristic(n): return float(distance(rm.keys[n][None], rm.keys[g])[0])
     iterations = searches = 0
     connect_node_lazy(rm, g, k_neighbors, distance, join, (), created, skip_same_component, label)
 
@@ -419,7 +419,7 @@ def smooth_path_lazy(roadmap: Roadmap, path: list[int], distance: Callable, inte
                 adjacency[a][b] = adjacency[b][a] = edge.cost
                 added += 1
     goal = path[-1]
-    heuristic = lambda n: float(distance(roadmap.keys[n][None], roadmap.keys[goal])[0])
+    def heuristic(n): return float(distance(roadmap.keys[n][None], roadmap.keys[goal])[0])
     while True:
         new = astar(adjacency, path[0], goal, heuristic)
         if new is None:

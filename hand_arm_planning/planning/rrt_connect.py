@@ -18,7 +18,6 @@ returned as a list of nodes with the edges between them.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

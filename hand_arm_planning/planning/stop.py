@@ -55,5 +55,3 @@ class StopCondition:
 
     def __repr__(self):
         return f"StopCondition(remaining={self.remaining():.3f} s, reason={self.reason!r})"
-
-

@@ -223,7 +223,8 @@ class CollisionChecker:
                 if li == lj or frozenset((li, lj)) in allowed:
                     continue
                 hi, hj = self._geom_is_hand[i], self._geom_is_hand[j]
-                si.append(i); sj.append(j)
+                si.append(i)
+                sj.append(j)
                 scat.append("hand" if hi and hj else "arm" if not (hi or hj) else "hand_arm")
         self._self_i, self._self_j = np.array(si, np.int64), np.array(sj, np.int64)
         self._self_cat = np.array(scat)

@@ -67,9 +67,11 @@ class MotionBound:
         src, mult = [], []
         for j in moving:
             if j.mimic is not None:
-                src.append(model.joint_index(j.mimic)); mult.append(j.multiplier)
+                src.append(model.joint_index(j.mimic))
+                mult.append(j.multiplier)
             else:
-                src.append(model.joint_index(j.name)); mult.append(1.0)
+                src.append(model.joint_index(j.name))
+                mult.append(1.0)
         self._src, self._mult = np.array(src, int), np.array(mult, float)
         jindex = {j.name: i for i, j in enumerate(moving)}
 
@@ -195,7 +197,7 @@ class MotionBound:
     def step_bounds(self, left, right, lp_left, lp_right, gp_left, gp_right):
         """bounds() of k independent steps left[i] -> right[i] (arrays with a leading k)."""
         k = len(left)
-        inter = lambda a, b: np.stack([a, b], axis=1).reshape((2 * k,) + a.shape[1:])
+        def inter(a, b): return np.stack([a, b], axis=1).reshape((2 * k,) + a.shape[1:])
         world, rel = self.bounds(inter(left, right), inter(lp_left, lp_right), inter(gp_left, gp_right))
         return world[::2], rel[::2]
 

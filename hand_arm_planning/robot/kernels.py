@@ -84,6 +84,7 @@ def sincos_array(x, s, c):
     for i in range(x.shape[0]):
         s[i], c[i] = _sincos(x[i])
 
+
 def pack_fk_plan(plan, link_count):
     """The RobotModel's joint plan as two arrays for `fk_batch`.
 
@@ -576,7 +577,8 @@ def _obb_separated(Pa, ia, ha0, ha1, ha2, Pb, ib, hb0, hb1, hb2, scratch):
     ha = (ha0, ha1, ha2)
     hb = (hb0, hb1, hb2)
     for i in range(3):
-        if abs(t[i]) > ha[i] + hb[0] * (abs(R[i, 0]) + eps) + hb[1] * (abs(R[i, 1]) + eps) + hb[2] * (abs(R[i, 2]) + eps):
+        if abs(t[i]) > (ha[i] + hb[0] * (abs(R[i, 0]) + eps) + hb[1] * (abs(R[i, 1]) + eps)
+                        + hb[2] * (abs(R[i, 2]) + eps)):
             return True
     for j in range(3):
         tb = t[0] * R[0, j] + t[1] * R[1, j] + t[2] * R[2, j]
@@ -877,7 +879,7 @@ def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_
     Returns (distance, kind, a, b): the minimum signed distance, kind 0 (robot primitive a
     against obstacle b), 1 (self pair a, b) or -1 (no pair)."""
     G = gp.shape[0]
-    O = otype.shape[0]
+    O = otype.shape[0]  # noqa: E741 (the obstacle count, as in the comments above)
     P = pairs.shape[0]
     m = 0
     for g in range(G):
@@ -959,7 +961,7 @@ def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, c
     pays exact distances only near c). nearest[n, g]: the obstacle of that minimum (-1: none;
     inf in out). Mesh primitives and obstacles are skipped (the checker adds them)."""
     G = gps.shape[1]
-    O = otype.shape[0]
+    O = otype.shape[0]  # noqa: E741
     lbs = np.empty(O + 1)
     ids = np.empty(O + 1, np.int64)
     simplex = np.empty((8, 3))
@@ -1051,9 +1053,12 @@ def motion_bounds(steps, child, axis, prismatic, carries, after, length, radius,
             ox = link_poses[n, c, 0, 3]
             oy = link_poses[n, c, 1, 3]
             oz = link_poses[n, c, 2, 3]
-            ux = link_poses[n, c, 0, 0] * axis[j, 0] + link_poses[n, c, 0, 1] * axis[j, 1] + link_poses[n, c, 0, 2] * axis[j, 2]
-            uy = link_poses[n, c, 1, 0] * axis[j, 0] + link_poses[n, c, 1, 1] * axis[j, 1] + link_poses[n, c, 1, 2] * axis[j, 2]
-            uz = link_poses[n, c, 2, 0] * axis[j, 0] + link_poses[n, c, 2, 1] * axis[j, 1] + link_poses[n, c, 2, 2] * axis[j, 2]
+            ux = (link_poses[n, c, 0, 0] * axis[j, 0] + link_poses[n, c, 0, 1] * axis[j, 1]
+                  + link_poses[n, c, 0, 2] * axis[j, 2])
+            uy = (link_poses[n, c, 1, 0] * axis[j, 0] + link_poses[n, c, 1, 1] * axis[j, 1]
+                  + link_poses[n, c, 1, 2] * axis[j, 2])
+            uz = (link_poses[n, c, 2, 0] * axis[j, 0] + link_poses[n, c, 2, 1] * axis[j, 1]
+                  + link_poses[n, c, 2, 2] * axis[j, 2])
             for g in range(G):
                 if not carries[j, g]:
                     continue

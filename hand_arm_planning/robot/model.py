@@ -44,6 +44,7 @@ class LinkGeometry:
     mesh_file: str | None = None
     mesh_scale: tuple = (1.0, 1.0, 1.0)
 
+
 @dataclass
 class RobotModel:
     """Kinematic model of a URDF robot.
@@ -151,7 +152,7 @@ class RobotModel:
                 multiplier=1.0 if j.mimic is None or j.mimic.multiplier is None else float(j.mimic.multiplier),
                 offset=0.0 if j.mimic is None or j.mimic.offset is None else float(j.mimic.offset)))
         children = {j.child for j in joints}
-        roots = [l.name for l in robot.links if l.name not in children]
+        roots = [link.name for link in robot.links if link.name not in children]
         if len(roots) != 1:
             raise ValueError(f"URDF {path}: expected one root link, found {roots}")
         geoms = []
@@ -170,7 +171,7 @@ class RobotModel:
                     scale = g.mesh.scale if g.mesh.scale is not None else (1.0, 1.0, 1.0)
                     scale = tuple(np.broadcast_to(np.asarray(scale, float), (3,)))
                     geoms.append(LinkGeometry(link.name, "mesh", origin, (), g.mesh.filename, scale))
-        return cls(name=robot.name, joints=joints, link_names=[l.name for l in robot.links],
+        return cls(name=robot.name, joints=joints, link_names=[link.name for link in robot.links],
                    root=roots[0], geometries=geoms, urdf_path=path)
 
     # ------------------------------------------------------------------ configurations
@@ -291,8 +292,10 @@ def _axis_rotations(axis: np.ndarray, theta: np.ndarray) -> np.ndarray:
     out = np.zeros((n, 4, 4))
     if x == 0.0 and y == 0.0:  # the common z-axis case without the general formula
         sz = s * np.sign(z)
-        out[:, 0, 0] = c; out[:, 0, 1] = -sz
-        out[:, 1, 0] = sz; out[:, 1, 1] = c
+        out[:, 0, 0] = c
+        out[:, 0, 1] = -sz
+        out[:, 1, 0] = sz
+        out[:, 1, 1] = c
         out[:, 2, 2] = 1.0
     else:
         k = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])

@@ -41,4 +41,3 @@ def axis_angle_matrix(axis, angle) -> np.ndarray:
         np.stack([c + x * x * cc, x * y * cc - z * s, x * z * cc + y * s], -1),
         np.stack([y * x * cc + z * s, c + y * y * cc, y * z * cc - x * s], -1),
         np.stack([z * x * cc - y * s, z * y * cc + x * s, c + z * z * cc], -1)], -2)
-
