@@ -59,6 +59,7 @@ class PmdSet:
     Optional fit figures: explained_variance_ratio (of every component, length n_joints or
     at least k), box_coverage (fraction of the fit samples inside the box), n_samples.
     """
+
     joint_names: list
     mean: np.ndarray
     directions: np.ndarray

@@ -39,6 +39,7 @@ class GraspGoal:
 @dataclass
 class GoalResolution:
     """The arm goal found for a grasp goal, or why there is none (q is None then)."""
+
     q: np.ndarray | None
     reason: str | None = None  # None | 'goal_unreachable' | 'goal_invalid'
     message: str = ""

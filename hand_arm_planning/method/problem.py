@@ -54,6 +54,7 @@ def check_configuration(system: HandArmSystem, q, what: str, reason: str) -> np.
 @dataclass
 class PlanningProblem:
     """Everything one run needs; `sample` and `connect` are the PRM's injected callables."""
+
     system: HandArmSystem
     config: PlannerConfig
     start: np.ndarray

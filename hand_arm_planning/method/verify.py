@@ -25,6 +25,7 @@ from hand_arm_planning.hand.pmd import load_pmd_for
 @dataclass
 class VerifyReport:
     """What verify_plan_report checked and found."""
+
     problems: list = field(default_factory=list)
     points: int = 0
     segments: int = 0

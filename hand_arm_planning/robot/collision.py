@@ -51,6 +51,7 @@ class ClearanceResult:
     """Per configuration: the minimum distance [m] between the robot and what was asked for
     (0 in contact; inf when nothing was checked), and the pair where it occurs (robot link,
     obstacle or link name; '' when nothing was checked)."""
+
     distance: np.ndarray  # (N,)
     link: list  # (N,) robot link names
     other: list  # (N,) obstacle names (environment) or link names (self-collision)
@@ -63,6 +64,7 @@ _WARMED_UP = []  # the kernels' cold start is paid once per process (see kernels
 @dataclass(frozen=True)
 class CollisionPair:
     """A pair found in collision: robot link against an obstacle or another link."""
+
     first: str
     second: str
     category: str

@@ -223,6 +223,7 @@ class Margins:
 
     matrix: (G, O) the margins used (goal relaxation applied); target: the target obstacle's
     name (None: no target); padding / target_padding: the requested values."""
+
     padding: float
     target_padding: float
     target: str | None
@@ -297,6 +298,7 @@ def margins_for(checker, padding: float, target_padding: float = 0.0, target_obj
 @dataclass
 class PathCertificate:
     """What `certify_path` checked and found."""
+
     points: int
     segments: int
     certified: np.ndarray  # (points - 1,) bool: the segment provably keeps the margins

@@ -70,6 +70,7 @@ def tx90_fk(q, h=_G["h"], a1=_G["a1"], d=_G["d"], l2=_G["l2"], l3=_G["l3"], l6=_
     -------
     np.ndarray, shape (4, 4) or (N, 4, 4)
         Homogeneous transform(s) ``T_base_link6``.
+
     """
     q = np.asarray(q, dtype=float)
     single = q.ndim == 1
@@ -199,6 +200,7 @@ class TX90IK:
         Solutions whose joints all agree within this [rad] are merged.
     orth_tol : float
         Tolerance on ``|R^T R - I|`` for input rotations.
+
     """
 
     def __init__(
@@ -295,6 +297,7 @@ class TX90IK:
         ValueError
             Malformed pose (shape, NaN/inf, non-orthonormal rotation, bottom row)
             or q_ref (length, NaN/inf).
+
         """
         P = _as_matrix(pose, "pose")
         if q_ref is None:

@@ -37,6 +37,7 @@ class JointInfo:
 @dataclass(frozen=True)
 class LinkGeometry:
     """One collision primitive of a link, in the link frame."""
+
     link: str
     type: str  # box, cylinder, sphere or mesh
     origin: np.ndarray  # 4x4 link -> geometry
@@ -52,6 +53,7 @@ class RobotModel:
     `joint_names` lists the actuated joints (movable, not mimic) in URDF order: the order
     of every configuration vector `q` in this package.
     """
+
     name: str
     joints: list[JointInfo]
     link_names: list[str]
