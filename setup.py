@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """ament_python package, also installable with plain pip (pip install .)."""
 from pathlib import Path
 

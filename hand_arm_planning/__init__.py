@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """hand_arm_planning: natural reach-to-grasp motion planning for a TX90 arm with a SAH hand.
 
 Rosell et al., "Including virtual constraints in motion planning for anthropomorphic

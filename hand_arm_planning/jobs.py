@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """A one-worker job queue with preemption, cancel, bounded waiting callers and an orderly
 shutdown. It knows nothing of ROS or of planning: the node (ros/planner_node.py) gives it a
 `run(job)` function and a `report(job)` function and wires its methods to topics and

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The latest joint state, merged per joint, and the start configuration it gives (no ROS in
 here: the node converts each sensor_msgs/JointState to a {name: position} dict and calls
 `update`).

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Where the package's data files (urdf/, config/) are, however it was installed.
 
 Looked up in this order: $HAND_ARM_PLANNING_SHARE; the source tree (a checkout or an

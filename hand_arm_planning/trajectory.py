@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Time parameterization of a planned path (no ROS in here).
 
     traj = time_parameterize(result.path, model.velocity_limits, default_acceleration_limits(model),

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Reading the files the CLI and the node are given (YAML and JSON), safely and with errors
 that name the file.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The planner with its stand-in robot (ROS 2 Jazzy launch file; NOT run here: the launch
 packages are not installable from a registry on the machine this package was developed on).
 

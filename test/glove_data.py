@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Where the glove recordings are: ../shared/data/glove beside the checkout, or
 $HAND_ARM_PLANNING_GLOVE_DIR. Tests that need them skip with a reason when absent."""
 import os

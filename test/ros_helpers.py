@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Helpers for the DDS tests: isolation, finding the installed executables, running them as
 processes, and an rclpy client with its own Context and executor thread."""
 from __future__ import annotations

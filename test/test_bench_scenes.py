@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """`hand-arm-plan bench scenes`: seeded runs per scene, verified successes, clear errors."""
 import json
 

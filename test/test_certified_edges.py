@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Certified motions (robot/edges.py) against cases with a known answer.
 
 2-D: a box translating in the plane (two prismatic joints) along a diagonal that passes the

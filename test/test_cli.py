@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The command line: --help everywhere, info, bench kernels."""
 import json
 import subprocess

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Collision checking against known answers and against brute-force fcl."""
 import fcl
 import numpy as np

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The palm constraint's equations against forward kinematics."""
 import numpy as np
 import pytest

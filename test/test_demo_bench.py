@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The main job and the Table II benchmark at a tiny size: the files exist and hold what they claim."""
 import csv
 import json

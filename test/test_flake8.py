@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """flake8 over the package, as the ament_python template's test_flake8.py does.
 
 ament_flake8 runs with the [flake8] section of setup.cfg (a documented subset of ament's

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Hostile input files and arguments for `hand-arm-plan` (issue 13, items 6-12).
 
 Malformed scenes, PMD files, planner parameter files and command lines, generated with

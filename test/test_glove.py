@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Tests for hand_arm_planning.hand.glove (glove CSV -> SAH postures via a mapping YAML)."""
 
 import gzip

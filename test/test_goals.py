@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Grasp goals as palm poses, grasp candidates and a live world (issue 9's Python API).
 Every plan is checked by the independent verifier against the world it was planned in."""
 import threading

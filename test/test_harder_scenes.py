@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The harder benchmark scenes (config/scenes/{open_box,shelf,window,clutter}.yaml)."""
 import subprocess
 import sys

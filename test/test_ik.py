@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Tests for hand_arm_planning.robot.ik (closed-form TX90 inverse kinematics)."""
 
 import math

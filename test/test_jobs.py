@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The ROS-free job queue (hand_arm_planning/jobs.py) and joint-state monitor, without DDS.
 
 The queue is generic: its `run` function here is a test double (`BlockingRun`, a job that

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """launch/planner.launch.py cannot be executed here (no launch / launch_ros wheels): check what
 can be checked without them: it parses, starts executables the package installs, passes the
 installed params file, and setup.py installs it under share/<package>/launch."""

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Lazy PRM and RRT-Connect on a 2-D toy (no hands): the same injected-callable style as
 test_prm_toy.py. Every path found is checked against the obstacle independently."""
 import numpy as np

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The local planner (LOCALPLAN) on the two-can scene: interpolate, validate, connect."""
 import numpy as np
 import pytest

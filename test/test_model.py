@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The URDF and the batched forward kinematics."""
 import subprocess
 import sys

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """OMPL baselines (optional dependency): result structure and honesty of the reported fields."""
 import numpy as np
 import pytest

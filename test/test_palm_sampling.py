@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """SamplePalm (Algorithm 2) and the SO(3) baseline: samples on the constraint, in the box,
 reachable within limits; the baseline's rotations uniform; the stop condition honoured."""
 import numpy as np

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The one parameter schema: PlannerConfig, config/planner.yaml and the help come from it."""
 import math
 

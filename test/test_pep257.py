@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Docstring conventions (PEP 257), as the ament_python template's test_pep257.py does.
 
 ament_pep257 with ament's convention (its ignore list: D100-D107 missing docstrings, D203,

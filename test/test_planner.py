@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The planner on the paper's two-can task: paths checked by the independent verifier."""
 import json
 

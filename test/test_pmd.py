@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Tests for hand_arm_planning.hand.pmd (PMD fit, files, Eq. (1), projection, samplers) and the
 `pmd fit` / `pmd show` commands."""
 

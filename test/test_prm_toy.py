@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The generic PRM, A* and smoothing on a 2-D toy: no hands involved."""
 import numpy as np
 

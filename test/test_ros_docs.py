@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """docs/ros.md stays true to the code: every parameter of the schema is in its tables (with the
 schema's default), every topic the node subscribes or publishes is in the interface table, and
 the message limits quoted are the code's."""

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The ROS 2 node over real DDS: the installed `planner_node` (what `ros2 run` runs) as a
 process in a fresh namespace per test, a test client on its own rclpy Context.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Perception-driven pipelines over real DDS (issue 9): palm-pose goals (~/grasp_pose with
 ~/hand_preshape), candidates (~/grasp_poses) and a live world (~/obstacles), against the
 installed planner_node; checks by the project's independent verifier (verify_plan)."""

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The node under many callers, hostile input and signals, over real DDS (issue 13): the
 installed `planner_node` as a process, test clients on their own rclpy Context.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Scene files: the paper's two-can scene and loading errors."""
 import numpy as np
 import pytest

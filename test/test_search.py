@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The planner's search variants (method/search.py) on real scenes: eager and lazy PRM and
 RRT-Connect, each path checked by the independent verifier; bad values of the new parameters."""
 import numpy as np

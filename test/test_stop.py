@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The stop condition shared by every loop of a planning run."""
 import threading
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The arm IK through the system: world palm poses, the scene's base, the URDF limits."""
 import numpy as np
 

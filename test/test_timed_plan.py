@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """plan_and_time: the one plan + toppra timing used by the CLI, the node and the benchmarks."""
 import threading
 

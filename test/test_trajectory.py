@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Time parameterization of planned paths (hand_arm_planning.trajectory)."""
 import json
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The timed trajectory stays in the certified tube when a controller interpolates it (issue 10).
 
 The planner certifies the straight joint-space segments between consecutive path points; a

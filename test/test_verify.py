@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The independent verifier (method/verify.py) on failed and broken plans."""
 import pytest
 

@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: BSD-3-Clause
 """Convert the paper authors' 5 PMDs of the SAH (Kautham TX90_RHand_5PMD) to this project.
 
 Source: figures.md Sec. 5. Kautham normalises every hand joint to [0, 1] over its own

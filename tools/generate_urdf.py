@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: BSD-3-Clause
 """Write urdf/tx90_sah.urdf from the published figures (shared docs/figures.md).
 
 The URDF is generated rather than typed so that every number in it can be traced to

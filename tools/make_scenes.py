@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: BSD-3-Clause
 """Write the harder benchmark scenes config/scenes/{open_box,shelf,window,clutter}.yaml.
 
     python tools/make_scenes.py            # writes the four files, prints each check

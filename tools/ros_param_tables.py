@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Rewrite the two parameter tables of docs/ros.md from the schema (method/parameters.py).
 
     python tools/ros_param_tables.py          # rewrites docs/ros.md in place

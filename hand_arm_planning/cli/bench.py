@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Benchmark figures of the kernels (FK, IK, collision, clearance, the compiled kernels' start-up).
 Printed by `hand-arm-plan bench kernels`."""
 from __future__ import annotations

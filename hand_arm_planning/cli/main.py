@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The `hand-arm-plan` command (also `python -m hand_arm_planning`)."""
 from __future__ import annotations
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """OMPL baselines on our hand-arm problem: same system, same collision checker, same time limit.
 
 `run_ompl(system, start, goal, planner, max_time, seed)` runs one of

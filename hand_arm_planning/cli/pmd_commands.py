@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """`hand-arm-plan pmd fit|show`: fit PMDs from glove data, draw a PMD set.
 
 The main CLI calls add_pmd_commands(subparsers) and then args.func(args) -> exit code.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Matplotlib drawings of the robot's collision boxes and the scene (no screen needed)."""
 from __future__ import annotations
 

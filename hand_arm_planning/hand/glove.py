@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Glove recordings -> hand postures, through a mapping file (paper Sec. III-A, Table I).
 
 CSV: a header row of column names, then one posture per row (plain or .gz). Only the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Principal motion directions (PMDs) of a hand: fitting, files, sampling, projection.
 
 The finger half of the paper's dimension reduction (Sec. III):

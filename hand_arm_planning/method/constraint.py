@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The palm's virtual constraint (paper Sec. IV): the line of sight x_p points at P_W.
 
 The constrained palm poses form a 4-D submanifold of SE(3), parameterised by the palm

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Grasp goals as a grasp planner gives them: a palm pose and a hand preshape.
 
     GraspGoal(palm_pose, preshape=None)

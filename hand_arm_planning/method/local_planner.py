@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Local planners (the paper's LOCALPLAN) for the hand-arm system: densified, certified edges.
 
 Two ways to move between two configurations:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Palm samplers (the paper's SamplePalm, Algorithm 2) and the unconstrained baseline.
 
 Both draw the palm origin in a cube around a reference position; the constrained sampler

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Every parameter of the planner and of its ROS node, declared once.
 
 A `Parameter` holds a key's name, type, default, range and description. From these tables

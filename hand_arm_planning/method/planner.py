@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The hand-arm planner: the paper's PRM with its samplers and local planner plugged in.
 
     planner = HandArmPlanner.from_files(scene="two_cans.yaml")

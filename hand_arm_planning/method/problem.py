@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """One planning problem of the paper's method, built once per request by `make_problem`.
 
 The factory checks the request (start, goal, target point, PMD file) and builds what the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The roadmap search of the hand-arm planner: the paper's eager PRM, the lazy PRM, or
 RRT-Connect on the same chart, all over the same samplers and local planner.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Plan and time in one call: what the CLI (`plan`, `demo`), the ROS node and the benchmarks
 use, so a trajectory is made the same way everywhere.
 

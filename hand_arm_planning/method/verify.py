@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """An independent check of a planned path, for tests and for users who doubt a result.
 
 It looks only at the configurations the planner returned and the request's parameters: the

@@ -1,1 +1,2 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Planning pieces that know nothing about hands: roadmap, graph search, smoothing."""

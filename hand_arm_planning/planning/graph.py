@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Union-find and A* over an adjacency-dict graph."""
 from __future__ import annotations
 

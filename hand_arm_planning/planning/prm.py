@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """A PRM over injected callables (the paper's Algorithms 3 and 4, plus A* and smoothing).
 
 Nothing here knows about hands or arms. The caller provides:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """RRT-Connect (Kuffner and LaValle, 2000) over injected callables.
 
 Nothing here knows about hands or arms. The caller provides:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """One stop condition for a planning run: a deadline and a cancel event (OMPL's ptc).
 
 Every loop that can run long (samplers, the roadmap, smoothing) asks `stop()` between

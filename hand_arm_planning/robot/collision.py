@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Collision checking and distances of the robot against a scene and against itself.
 
 The primitives (box, cylinder, sphere, capsule) are checked by compiled kernels

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Certified motions: a safety margin kept along a path, proved between the checked points.
 
 The motion between two consecutive configurations q0, q1 of a path is the straight joint-space

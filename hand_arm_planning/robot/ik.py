@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Closed-form inverse kinematics of the Staubli TX90 (6 DOF, spherical wrist).
 
 The closed form is one compiled (numba) kernel for the 8 branches of a pose, shared by the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Compiled (numba) kernels: forward kinematics, primitive collision tests and distances.
 
 numpy's fixed cost per call dominated the planner (thousands of small FK and collision calls

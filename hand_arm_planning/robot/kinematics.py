@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The hand-arm kinematics in one place: palm and sight frames, the arm's closed-form IK.
 
 `HandArmKinematics` is reached through the system (`system.kinematics`); the planner, the

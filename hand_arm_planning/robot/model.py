@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The robot model: joints, limits, kinematic tree and batched forward kinematics.
 
 Built once from a URDF (parsed with yourdfpy); after that everything is arrays. Forward

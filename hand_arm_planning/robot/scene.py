@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Scenes: the robot's base pose, obstacles, named configurations and the target point.
 
 A scene is a YAML file in SI units:

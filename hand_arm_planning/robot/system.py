@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The hand-arm system of one scene: robot model, scene, collision checker and kinematics together."""
 from __future__ import annotations
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Small rigid-transform helpers shared by the scene, collision and constraint code."""
 from __future__ import annotations
 

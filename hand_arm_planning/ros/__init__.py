@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """ROS 2 (rclpy) front end of the planner: the only part of the package that imports ROS.
 
 - `planner_node`: the `hand_arm_planner` node (grasp goals in, JointTrajectory out).

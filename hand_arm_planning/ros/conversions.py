@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Messages <-> plain values: JointState -> configuration, TimedTrajectory -> JointTrajectory,
 plan -> DiagnosticStatus and MarkerArray. Every conversion error is a ValueError whose message
 names the field or joint at fault."""

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """A short rclpy client of the `hand_arm_planner` node: what `ros2 topic pub` and
 `ros2 service call` do, for setups without the ros2 CLI.
 

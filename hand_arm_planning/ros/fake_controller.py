@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """`fake_controller`: a stand-in for the robot (like ros2_control's mock hardware with a
 joint_trajectory_controller). It publishes `joint_states` at `rate` Hz and follows each
 trajectory_msgs/JointTrajectory received on `trajectory_topic`: a new trajectory replaces the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The `hand_arm_planner` node: grasp goals in, a JointTrajectory for the 19 joints out.
 
     ros2 run hand_arm_planning planner_node --ros-args --params-file config/planner.yaml

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Soak test of the planner node: N plans with hostile input between them, printing the node's
 resident memory, thread and file-descriptor counts as it goes.
 
