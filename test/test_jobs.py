@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""The ROS-free job queue (hand_arm_planning/jobs.py) and joint-state monitor, without DDS.
+"""The ROS-free job queue (hand_arm_planning/execution/jobs.py) and joint-state monitor, without DDS.
 
 The queue is generic: its `run` function here is a test double (`BlockingRun`, a job that
 runs until cancelled or released) because these tests are about the queue's semantics, not
@@ -11,8 +11,8 @@ import threading
 import numpy as np
 import pytest
 
-from hand_arm_planning.jobs import Busy, Closed, JobQueue
-from hand_arm_planning.joint_state_monitor import JointStateMonitor
+from hand_arm_planning.execution.jobs import Busy, Closed, JobQueue
+from hand_arm_planning.execution.joint_state_monitor import JointStateMonitor
 
 WAIT = 30.0
 

@@ -357,7 +357,7 @@ def test_invalid_startup_parameter_exits_with_reason(ros_node):
 def test_conversions(system):
     from hand_arm_planning.ros import conversions as conv
     from hand_arm_planning.ros.fake_controller import Segmented
-    from hand_arm_planning.trajectory import TimedTrajectory
+    from hand_arm_planning.execution.trajectory import TimedTrajectory
     from hand_arm_planning.robot.transforms import pose_matrix
 
     m = system.model

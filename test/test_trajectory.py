@@ -1,14 +1,14 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Time parameterization of planned paths (hand_arm_planning.trajectory)."""
+"""Time parameterization of planned paths (hand_arm_planning.execution.trajectory)."""
 import json
 
 import numpy as np
 import pytest
 
-from hand_arm_planning import trajectory as trajmod
+from hand_arm_planning.execution import trajectory as trajmod
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.method.planner import HandArmPlanner
-from hand_arm_planning.trajectory import default_acceleration_limits, time_parameterize
+from hand_arm_planning.execution.trajectory import default_acceleration_limits, time_parameterize
 
 ACC_TOL = 1e-6
 

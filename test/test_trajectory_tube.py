@@ -11,9 +11,10 @@ import pytest
 from scipy.interpolate import CubicHermiteSpline
 
 from hand_arm_planning.method.planner import HandArmPlanner
+from hand_arm_planning.execution.trajectory import (default_acceleration_limits, interpolation_deviation,
+                                                    time_parameterize)
 from hand_arm_planning.method.verify import margins_of_result
 from hand_arm_planning.robot.edges import EdgeCertifier
-from hand_arm_planning.trajectory import default_acceleration_limits, interpolation_deviation, time_parameterize
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +29,7 @@ def timed(system):
 
 
 def test_deviation_bound_is_zero_for_straight_motion():
-    from hand_arm_planning.trajectory import TimedTrajectory
+    from hand_arm_planning.execution.trajectory import TimedTrajectory
 
     q = np.outer(np.linspace(0, 1, 5) ** 2, [1.0, -2.0])  # on a line, accelerating
     t = np.linspace(0, 1, 5)

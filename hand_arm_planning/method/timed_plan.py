@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hand_arm_planning.trajectory import TimedTrajectory, default_acceleration_limits, time_parameterize
+from hand_arm_planning.execution.trajectory import TimedTrajectory, default_acceleration_limits, time_parameterize
 
 
 @dataclass

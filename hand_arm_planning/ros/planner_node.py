@@ -17,7 +17,7 @@ Topics (relative to the node, ~ = /<namespace>/hand_arm_planner):
 Services: ~/plan, ~/cancel (std_srvs/Trigger).
 
 A thin shell: messages are converted to plain values (conversions.py); the job queue
-(hand_arm_planning/jobs.py: preemption, cancel, waiting callers, shutdown) runs
+(hand_arm_planning/execution/jobs.py: preemption, cancel, waiting callers, shutdown) runs
 `plan_and_time` (method/timed_plan.py) in its worker thread, so the executor keeps answering
 while a plan runs; the start comes from the JointStateMonitor (joint_state_monitor.py); the
 parameters' descriptors are generated from method/parameters.py. See docs/ros.md.
@@ -52,8 +52,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from hand_arm_planning.jobs import Busy, Closed, JobQueue
-from hand_arm_planning.joint_state_monitor import JointStateMonitor
+from hand_arm_planning.execution.jobs import Busy, Closed, JobQueue
+from hand_arm_planning.execution.joint_state_monitor import JointStateMonitor
 from hand_arm_planning.method.parameters import NODE_PARAMETERS, PLANNER_PARAMETERS, PlannerConfig
 from hand_arm_planning.method.goals import GraspGoal, check_grasp_goal
 from hand_arm_planning.method.planner import HandArmPlanner
