@@ -56,9 +56,7 @@ def test_ik_branch_label_and_arm_on_branch(planner, task):
     start, goal = task
     label = ik_branch_label(system, True)
 
-    class N:
-        def __init__(self, q, palm):
-            self.q, self.palm = q, palm
+    from hand_arm_planning.method.problem import Node as N
 
     g = N(goal, np.zeros(4))
     b = label(g)

@@ -34,6 +34,7 @@ class Node:
     q: np.ndarray
     palm: np.ndarray | None  # (x, y, z, alpha) for nodes on the constraint
     kind: str = "sample"  # start, goal or sample
+    ik_branch: int | None = None  # the arm's IK branch, once asked (search.branch_label)
 
 
 def check_configuration(system: HandArmSystem, q, what: str, reason: str) -> np.ndarray:

@@ -106,11 +106,9 @@ def ik_branch_label(system, constrained: bool):
     def label(node):
         if node.palm is None:
             return None
-        cached = getattr(node, "_ik_branch", None)
-        if cached is None:
-            cached = kin.branch_of(node.q)
-            node._ik_branch = cached
-        return cached
+        if node.ik_branch is None:
+            node.ik_branch = kin.branch_of(node.q)
+        return node.ik_branch
 
     return label
 

@@ -77,7 +77,6 @@ class PrmOutcome:
     roadmap: Roadmap
     path: list[int] | None  # node indices, start first
     iterations: int
-    local_plans: int  # eager: connect calls; lazy: validate calls
     edges_created: int = 0  # interpolate (lazy) or connect (eager) calls
     edges_checked: int = 0  # collision-checked edges (validate or connect calls)
     refuted: int = 0  # lazy: candidate-path edges found in collision
@@ -138,7 +137,7 @@ def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_nei
     iterations = 0
     while not rm.components.same(s, g):
         if should_stop():
-            return PrmOutcome(False, rm, None, iterations, counter[0], counter[0], counter[0])
+            return PrmOutcome(False, rm, None, iterations, counter[0], counter[0])
         iterations += 1
         for node in sample():
             i = rm.add_node(node, key(node))
@@ -155,7 +154,7 @@ def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_nei
             if rm.components.same(s, g) or should_stop():
                 break
     path = astar(rm.adjacency, s, g, lambda n: float(distance(rm.keys[n][None], rm.keys[g])[0]))
-    return PrmOutcome(path is not None, rm, path, iterations, counter[0], counter[0], counter[0])
+    return PrmOutcome(path is not None, rm, path, iterations, counter[0], counter[0])
 
 
 def compatible(label: Callable | None, a, b) -> bool:
@@ -319,7 +318,7 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
     connect_node_lazy(rm, g, k_neighbors, distance, join, (), created, skip_same_component, label)
 
     def outcome(success, path):
-        return PrmOutcome(success, rm, path, iterations, lazy.checked, created[0] + lazy.interpolated, lazy.checked,
+        return PrmOutcome(success, rm, path, iterations, created[0] + lazy.interpolated, lazy.checked,
                           lazy.refuted, searches, lazy.certified)
 
     while True:
