@@ -15,6 +15,8 @@ from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from hand_arm_planning.yamlio import duplicates
+
 
 # --------------------------------------------------------------------------- bounds
 # What one message may hold; more is refused with an error naming the limit. Far above any
@@ -43,16 +45,6 @@ def few(names, limit: int = SHOWN) -> str:
 def check_count(what: str, field: str, n: int, limit: int):
     if n > limit:
         raise ValueError(f"{what}: {field} has {n} entries, more than the limit of {limit} per message")
-
-
-def duplicates(names) -> list:
-    """Names appearing more than once, in first-appearance order (linear)."""
-    seen, dup = set(), {}
-    for n in names:
-        if n in seen:
-            dup[n] = None
-        seen.add(n)
-    return list(dup)
 
 
 # --------------------------------------------------------------------------- JointState
