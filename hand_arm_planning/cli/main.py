@@ -14,6 +14,7 @@ import numpy as np
 
 from hand_arm_planning import __version__
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
+from hand_arm_planning.robot.transforms import unit_quaternion_matrix
 from hand_arm_planning.yamlio import excerpt, listing, one_line, short
 
 
@@ -141,11 +142,8 @@ def _goal_pose(values) -> np.ndarray:
         raise ValueError(f"--goal-pose: the quaternion QX QY QZ QW = {quat.tolist()} is zero (no rotation); "
                          "give a rotation, e.g. 0 0 0 1 for the world's axes")
     quat = quat / biggest  # scaled first: components near 1e308 would overflow the norm
-    x, y, z, w = quat / np.linalg.norm(quat)
     pose = np.eye(4)
-    pose[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    pose[:3, :3] = unit_quaternion_matrix(quat / np.linalg.norm(quat))
     pose[:3, 3] = v[:3]
     return pose
 

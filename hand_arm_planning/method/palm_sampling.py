@@ -16,6 +16,7 @@ import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.robot.system import HandArmSystem
+from hand_arm_planning.robot.transforms import unit_quaternion_matrix
 
 
 @dataclass
@@ -28,11 +29,8 @@ class PalmSample:
 def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
     """(n, 3, 3) rotations uniform over SO(3) (unit quaternions from 4-D Gaussians)."""
     quat = rng.normal(size=(n, 4))
-    w, x, y, z = (quat / np.linalg.norm(quat, axis=1)[:, None]).T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
+    unit = quat / np.linalg.norm(quat, axis=1)[:, None]
+    return unit_quaternion_matrix(unit[:, [1, 2, 3, 0]])  # the draws' columns are (w, x, y, z)
 
 
 class PalmSampler:

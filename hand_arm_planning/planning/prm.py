@@ -99,6 +99,14 @@ def _neighbour_distances(roadmap: Roadmap, index: int, distance: Callable, label
     return d
 
 
+def _neighbour_candidates(roadmap: Roadmap, index: int, k: int, distance: Callable, label: Callable | None,
+                          extra: tuple[int, ...]):
+    """(distances, node indices to try): the k nearest compatible nodes, then `extra`, once each."""
+    d = _neighbour_distances(roadmap, index, distance, label)
+    order = np.argsort(d, kind="stable")[:k]
+    return d, list(dict.fromkeys([int(i) for i in order if np.isfinite(d[i])] + list(extra)))
+
+
 def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, connect: Callable,
                  extra: tuple[int, ...] = (), should_stop: Callable[[], bool] | None = None,
                  label: Callable | None = None, counter: list | None = None) -> None:
@@ -109,9 +117,7 @@ def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, conne
     branches), this skips attempts that would fail anyway."""
     if len(roadmap.nodes) < 2:
         return
-    d = _neighbour_distances(roadmap, index, distance, label)
-    order = np.argsort(d, kind="stable")[:k]
-    candidates = list(dict.fromkeys([int(i) for i in order if np.isfinite(d[i])] + list(extra)))
+    _, candidates = _neighbour_candidates(roadmap, index, k, distance, label, extra)
     for j in candidates:
         if j == index or roadmap.components.same(index, j):
             continue
@@ -276,9 +282,7 @@ def connect_node_lazy(roadmap: Roadmap, index: int, k: int, distance: Callable, 
     (label: as in connect_node)."""
     if len(roadmap.nodes) < 2:
         return
-    d = _neighbour_distances(roadmap, index, distance, label)
-    order = np.argsort(d, kind="stable")[:k]
-    candidates = list(dict.fromkeys([int(i) for i in order if np.isfinite(d[i])] + list(extra)))
+    d, candidates = _neighbour_candidates(roadmap, index, k, distance, label, extra)
     for j in candidates:
         if j == index or (skip_same_component and roadmap.components.same(index, j)):
             continue

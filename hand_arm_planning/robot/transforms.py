@@ -21,6 +21,16 @@ def pose_matrix(xyz=(0, 0, 0), rpy=(0, 0, 0)) -> np.ndarray:
     return t
 
 
+def unit_quaternion_matrix(xyzw) -> np.ndarray:
+    """Rotation(s) of unit quaternion(s) (x, y, z, w): (..., 4) -> (..., 3, 3)."""
+    q = np.asarray(xyzw, float)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
 def invert(t: np.ndarray) -> np.ndarray:
     """Inverse of rigid transform(s), (..., 4, 4)."""
     out = np.zeros_like(t)

@@ -15,6 +15,7 @@ from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from hand_arm_planning.robot.transforms import unit_quaternion_matrix
 from hand_arm_planning.yamlio import duplicates
 
 
@@ -285,10 +286,7 @@ def quaternion_matrix(x, y, z, w, where: str = "pose.orientation") -> np.ndarray
     n = float(np.linalg.norm(q))
     if n < 1e-9:
         raise ValueError(f"{where}: the quaternion is zero (x=y=z=w=0); a unit quaternion is needed")
-    x, y, z, w = q / n
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return unit_quaternion_matrix(q / n)
 
 
 def pose_to_matrix(pose, where: str = "pose") -> np.ndarray:
