@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from hand_arm_planning.robot.transforms import axis_angle_matrix, invert
+from hand_arm_planning.yamlio import excerpt
 
 SIGHT_DISTANCE = 0.14  # P is 14 cm along x_p from the palm origin (paper Sec. II)
 
@@ -35,7 +36,7 @@ class PalmConstraint:
                  min_distance: float = 0.05):
         target = np.asarray(target, float)
         if target.shape != (3,) or not np.all(np.isfinite(target)):
-            raise ValueError(f"target_point must be 3 finite numbers, got {target!r}")
+            raise ValueError(f"target_point must be 3 finite numbers, got {excerpt(target)}")
         self.target = target
         self.palm_to_sight = np.asarray(palm_to_sight, float)
         self.sight_to_palm = invert(self.palm_to_sight)

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.yamlio import excerpt
+
 # The default hand preshape: the paper's two-can grasp preshape (config/scenes/two_cans.yaml,
 # `goal`), half-open around a 6.5 cm can; within the SAH's limits, free of self-collision
 # and on the PMD subspace of config/pmd_sah_paper.yaml (test_goals.py checks all three).
@@ -56,7 +58,7 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
     try:
         pose = np.array(goal.palm_pose, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{where}.palm_pose must be a 4x4 matrix of numbers, got {goal.palm_pose!r}") from None
+        raise ValueError(f"{where}.palm_pose must be a 4x4 matrix of numbers, got {excerpt(goal.palm_pose)}") from None
     if pose.shape != (4, 4):
         raise ValueError(f"{where}.palm_pose must be a 4x4 matrix, got shape {pose.shape}")
     if not np.all(np.isfinite(pose)):
@@ -84,7 +86,7 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
         v = pre[n]
         if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
                 or not np.isfinite(v):
-            raise ValueError(f"{where}.preshape.{n} must be a finite number, got {v!r}")
+            raise ValueError(f"{where}.preshape.{n} must be a finite number, got {excerpt(v)}")
         hand[i] = float(v)
     model = kinematics.model
     idx = kinematics.hand_index

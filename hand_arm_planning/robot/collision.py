@@ -358,7 +358,7 @@ class CollisionChecker:
         """Per obstacle the margin of `in_collision` (negative: skipped)."""
         pad = float(padding)
         if not (np.isfinite(pad) and pad >= 0):
-            raise ValueError(f"padding must be a finite distance >= 0 m, got {padding!r}")
+            raise ValueError(f"padding must be a finite distance >= 0 m, got {excerpt(padding)}")
         margin = np.full(len(self.obstacle_names), pad)
         for name, value in (obstacle_padding or {}).items():
             value = float(value)

@@ -52,6 +52,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.yamlio import excerpt
+
 
 # ------------------------------------------------------------------------------- motion bound
 class MotionBound:
@@ -270,7 +272,7 @@ def margins_for(checker, padding: float, target_padding: float = 0.0, target_obj
         except (TypeError, ValueError):
             fv = np.nan
         if isinstance(v, bool) or not np.isfinite(fv) or fv < 0:
-            raise ValueError(f"{name} must be a number >= 0 (m), got {v!r}")
+            raise ValueError(f"{name} must be a number >= 0 (m), got {excerpt(v)}")
         values[name] = fv
     padding, target_padding = values["padding"], values["target_padding"]
     names = checker.obstacle_names

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hand_arm_planning.yamlio import excerpt
+
 __all__ = ["JointInfo", "LinkGeometry", "RobotModel"]
 
 
@@ -217,7 +219,7 @@ class RobotModel:
             try:
                 q[self._joint_index[k]] = float(v)
             except (TypeError, ValueError):
-                raise ValueError(f"{what}: joint {k} has non-numeric value {v!r}") from None
+                raise ValueError(f"{what}: joint {k} has non-numeric value {excerpt(v)}") from None
         return self.check_configuration(q, what)
 
     def limit_violations(self, q, tol: float = 1e-9) -> list[str]:
