@@ -10,6 +10,7 @@ linear), and at the end the last point is held exactly.
 """
 from __future__ import annotations
 
+import signal
 import threading
 import time
 
@@ -21,6 +22,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -180,13 +182,21 @@ class FakeController(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    """Run until SIGINT / SIGTERM (exit code 0); a start-up error is logged as FATAL, exit code 2.
+
+    rclpy's own signal handler shuts the context down under a spinning executor, which can
+    then fail in its wait set instead of returning (seen under load); here the signal only
+    sets an event and the loop ends between two spins, before the context goes away."""
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, lambda signum, frame: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     node, code = None, 0
     try:
         node = FakeController()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:
@@ -196,6 +206,8 @@ def main(args=None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return code
 
 
