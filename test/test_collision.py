@@ -477,3 +477,21 @@ def test_primitive_pairs_over_scales():
         if abs(ours) >= TOUCH_BAND:
             assert collide == (ours <= 0.0), (ta, tb, ours)
             assert collide == (fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) > 0), (ta, tb, ours)
+
+
+def test_compiled_displacement_bound_matches_numpy(system):
+    """displacement_bound (compiled) against the formula in numpy, on a random walk."""
+    ch, m = system.checker, system.model
+    rng = np.random.default_rng(5)
+    q = np.clip(system.scene.configuration("goal") + np.cumsum(rng.normal(0, 0.05, (40, m.dof)), axis=0),
+                m.lower, m.upper)
+    gp = ch.geometry_poses(q)
+    dc = np.linalg.norm(np.diff(gp[:, :, :3, 3], axis=0), axis=-1)
+    rel = np.einsum("ngji,ngjk->ngik", gp[:-1, :, :3, :3], gp[1:, :, :3, :3])
+    angle = np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1))
+    want = (dc + angle * ch.geometry_radius).max(axis=1)
+    assert np.allclose(ch.displacement_bound(q), want, atol=1e-12)
+    assert np.allclose(ch.displacement_bound(geometry_poses=gp), want, atol=1e-12)
+    assert ch.displacement_bound(q[:1]).shape == (0,)
+    with pytest.raises(ValueError, match="geometry_poses must have shape"):
+        ch.displacement_bound(geometry_poses=gp[:, :3])

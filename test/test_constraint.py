@@ -60,3 +60,23 @@ def test_batched_branches_match_fk():
     assert err[ok].max() < 1e-9
     wrapped = np.abs(np.angle(np.exp(1j * (br - q[:, None])))).max(axis=2)
     assert np.all(wrapped.min(axis=1) < 1e-7)  # the generating configuration's branch is there
+
+
+def test_compiled_map_matches_the_numpy_equations(setup):
+    """palm_pose_on_constraint (compiled) against sight_rotation (Eqs. 2-5 in numpy), with
+    origins on the x_ref axis through P_W too (beta = 0 and pi: the fixed perpendicular axis)."""
+    _, c, _ = setup
+    rng = np.random.default_rng(3)
+    xyz = c.target + rng.uniform(-0.4, 0.4, (300, 3))
+    xyz = np.concatenate([xyz, c.target - 0.2 * c.x_ref[None], c.target + 0.2 * c.x_ref[None]])
+    alpha = rng.uniform(-4, 4, len(xyz))
+    want = np.zeros((len(xyz), 4, 4))
+    want[:, :3, :3] = c.sight_rotation(xyz, alpha)
+    want[:, :3, 3] = xyz
+    want[:, 3, 3] = 1.0
+    want = want @ c.sight_to_palm
+    got = c.palm_pose_on_constraint(xyz, alpha)
+    assert np.abs(got - want).max() < 1e-12
+    assert np.allclose(c.palm_pose_on_constraint(xyz[:1], 0.3), c.palm_pose_on_constraint(xyz[:1], [0.3]))
+    with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
+        c.palm_pose_on_constraint(np.zeros((2, 2)), [0.0, 0.0])

@@ -516,3 +516,34 @@ def test_bad_tool_and_limits():
         TX90IK(tool=np.zeros((3, 4)))
     with pytest.raises(ValueError, match=r"limits must have shape \(6, 2\)"):
         TX90IK(limits=np.zeros((5, 2)))
+
+
+def test_follow_branch_reproduces_a_continuous_arm_motion_and_names_failures():
+    from hand_arm_planning.robot.ik import (FOLLOW_END, FOLLOW_JUMP, FOLLOW_NO_START, FOLLOW_OK,
+                                            FOLLOW_UNREACHED, follow_branch, tx90_ik_branches)
+
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(20):
+        qa = rng.uniform(-2.0, 2.0, 6)
+        qa[2] = rng.uniform(0.5, 2.0)  # away from the elbow and wrist singularities: one branch
+        qa[4] = rng.uniform(0.5, 1.5)
+        qb = qa + rng.uniform(-0.3, 0.3, 6)
+        path = qa + np.linspace(0, 1, 60)[:, None] * (qb - qa)
+        br, ok = tx90_ik_branches(tx90_fk(path))
+        code, arm = follow_branch(br, ok, qa, qb, 0.2)
+        if code == FOLLOW_UNREACHED:
+            continue
+        assert code == FOLLOW_OK
+        assert np.abs(arm - path).max() < 1e-8  # unwrapped: the same angles, not mod 2 pi
+        assert np.array_equal(arm[0], qa) and np.array_equal(arm[-1], qb)
+        other = qb.copy()
+        other[5] += 2 * np.pi  # the same pose, another turn of joint 6
+        assert follow_branch(br, ok, qa, other, 0.2)[0] == FOLLOW_END
+        assert follow_branch(br, ok, qa + 0.01, qb, 0.2)[0] == FOLLOW_NO_START
+        assert follow_branch(br[::6], ok[::6], qa, qb, 1e-3)[0] == FOLLOW_JUMP
+        lost = ok.copy()
+        lost[30] = False
+        assert follow_branch(br, lost, qa, qb, 0.2)[0] == FOLLOW_UNREACHED
+        checked += 1
+    assert checked >= 10

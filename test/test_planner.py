@@ -120,7 +120,7 @@ def test_target_on_the_palm_and_timeout(planner, task, system):
     assert r.failure_reason == "target_invalid" and "target_point" in r.message
     off = planner.plan(start, goal, target_point=(palm + [0.0, 0.0, 0.3]).tolist())
     assert off.failure_reason == "target_invalid" and "line of sight" in off.message
-    t = planner.plan(start, goal, max_time=0.05, seed=2)
+    t = planner.plan(start, goal, max_time=0.001, seed=2)
     assert not t.success and t.failure_reason == "timeout"
 
 

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The generic PRM, A* and smoothing on a 2-D toy: no hands involved."""
 import numpy as np
+import pytest
 
 from hand_arm_planning.planning.graph import UnionFind, astar
 from hand_arm_planning.planning.prm import build_prm, smooth_path
@@ -89,3 +90,38 @@ def test_union_find_and_astar():
     adj = {0: {1: 1.0, 2: 5.0}, 1: {0: 1.0, 2: 1.0}, 2: {0: 5.0, 1: 1.0, 3: 1.0}, 3: {2: 1.0}, 4: {}}
     assert astar(adj, 0, 3, lambda n: 0.0) == [0, 1, 2, 3]
     assert astar(adj, 0, 4, lambda n: 0.0) is None
+
+
+def test_roadmap_key_matrix_labels_and_heuristic_follow_the_nodes():
+    from hand_arm_planning.planning.prm import Roadmap, _neighbour_distances
+
+    def dist(keys, k): return np.linalg.norm(keys - k, axis=1)
+    rm = Roadmap()
+    rng = np.random.default_rng(0)
+    keys = rng.uniform(0, 1, (150, 2))  # past the first buffer (64 rows): it grows
+    labels = [None if i % 7 == 0 else i % 3 for i in range(150)]
+    calls = []
+
+    def label(node):
+        calls.append(node)
+        return labels[node]
+    for i, k in enumerate(keys[:100]):
+        rm.add_node(i, k)
+    assert np.array_equal(rm.key_matrix(), keys[:100])
+    d = _neighbour_distances(rm, 5, dist, label)
+    for i, k in enumerate(keys[100:], 100):
+        rm.add_node(i, k)
+    assert np.array_equal(rm.key_matrix(), keys)
+    d = _neighbour_distances(rm, 5, dist, label)
+    assert len(calls) == 150  # each node's label once
+    want = dist(keys, keys[5])
+    want[5] = np.inf
+    want[[j for j in range(150) if labels[j] is not None and labels[j] != labels[5]]] = np.inf
+    assert np.array_equal(d, want)
+    # A node labelled None is compatible with every node.
+    d0 = _neighbour_distances(rm, 7, dist, label)
+    assert np.isfinite(np.delete(d0, 7)).all()
+    h = rm.heuristic_to(3, dist)
+    rm.add_node(150, [2.0, 2.0])
+    assert h(10) == pytest.approx(float(np.linalg.norm(keys[10] - keys[3])))
+    assert h(150) == pytest.approx(float(np.linalg.norm(np.array([2.0, 2.0]) - keys[3])))

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The arm IK through the system: world palm poses, the scene's base, the URDF limits."""
 import numpy as np
+import pytest
 
 
 def test_palm_pose_round_trip_in_scene(system):
@@ -76,3 +77,27 @@ def test_sight_jacobian_matches_finite_differences(system):
         np.testing.assert_allclose(J[3:, i], v, atol=1e-7)
         np.testing.assert_allclose(J[:3, i], w, atol=1e-7)
     assert np.abs(J[:, system.hand_index]).max() == 0.0  # the sight frame is on the palm
+
+
+def test_nearest_arm_solutions_is_the_max_norm_nearest_of_all_solutions(system):
+    """The batched choice (palm sampler, goal-branch samples) against arm_solutions' full list."""
+    kin, m = system.kinematics, system.model
+    rng = np.random.default_rng(4)
+    q = rng.uniform(m.lower, m.upper, (200, m.dof))
+    palms = kin.palm_pose(q)
+    ref = rng.uniform(kin.arm_limits[:, 0], kin.arm_limits[:, 1], 6)
+    arm, ok = kin.nearest_arm_solutions(palms, ref)
+    assert ok.all()  # poses of in-limit configurations are reachable
+    for k in range(len(q)):
+        sols = kin.arm_solutions(palms[k])
+        best = sols[np.argmin(np.abs(sols - ref).max(axis=1))]
+        assert np.abs(arm[k] - ref).max() == pytest.approx(np.abs(best - ref).max(), abs=1e-9)
+        assert np.abs(kin.palm_pose(kin.configuration(arm[k], q[k, kin.hand_index])) - palms[k]).max() < 1e-9
+    # One branch only: the branch's own solution; unreachable poses are not ok.
+    b = kin.branch_of(q[0])
+    arm_b, ok_b = kin.nearest_arm_solutions(palms[:1], q[0, kin.arm_index], branch=b)
+    assert ok_b[0] and np.abs(arm_b[0] - q[0, kin.arm_index]).max() < 1e-9
+    far = palms[:1].copy()
+    far[0, :3, 3] += 10.0
+    assert not kin.nearest_arm_solutions(far, ref)[1][0]
+    assert kin.nearest_arm_solutions(np.zeros((0, 4, 4)), ref)[0].shape == (0, 6)

@@ -15,12 +15,73 @@ fixed palm -> sight transform of the URDF. The map is smooth except where r = -x
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from hand_arm_planning.robot.transforms import axis_angle_matrix, invert
 from hand_arm_planning.yamlio import excerpt
 
 SIGHT_DISTANCE = 0.14  # P is 14 cm along x_p from the palm origin (paper Sec. II)
+
+
+@njit(inline="always", cache=True, nogil=True)
+def _rotation_about(x, y, z, c, s, out):
+    """Rodrigues: out (3, 3) = Rot(angle, (x, y, z)) from c = cos(angle), s = sin(angle)."""
+    cc = 1.0 - c
+    out[0, 0] = c + x * x * cc
+    out[0, 1] = x * y * cc - z * s
+    out[0, 2] = x * z * cc + y * s
+    out[1, 0] = y * x * cc + z * s
+    out[1, 1] = c + y * y * cc
+    out[1, 2] = y * z * cc - x * s
+    out[2, 0] = z * x * cc - y * s
+    out[2, 1] = z * y * cc + x * s
+    out[2, 2] = c + z * z * cc
+
+
+@njit(cache=True, nogil=True)
+def palm_poses_kernel(xyz, alpha, target, x_ref, perp, reference, sight_to_palm, out):
+    """Compiled Eq. 4 for N palm origins: out (N, 4, 4) = [Rot(alpha, r) Rot(beta, n) R_ref | O_p]
+    @ sight_to_palm (see PalmConstraint.sight_rotation; perp: the fixed axis used where r is
+    parallel to x_ref). numpy's cost per call dominated the planner's many small batches."""
+    align = np.empty((3, 3))
+    roll = np.empty((3, 3))
+    tmp = np.empty((3, 3))
+    sight = np.empty((3, 3))
+    for i in range(xyz.shape[0]):
+        dx, dy, dz = target[0] - xyz[i, 0], target[1] - xyz[i, 1], target[2] - xyz[i, 2]
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        rx, ry, rz = dx / dist, dy / dist, dz / dist
+        # n = x_ref x r / |x_ref x r|, cos(beta) = x_ref . r, sin(beta) = |x_ref x r|
+        cx = x_ref[1] * rz - x_ref[2] * ry
+        cy = x_ref[2] * rx - x_ref[0] * rz
+        cz = x_ref[0] * ry - x_ref[1] * rx
+        s = math.sqrt(cx * cx + cy * cy + cz * cz)
+        c = rx * x_ref[0] + ry * x_ref[1] + rz * x_ref[2]
+        beta = math.atan2(s, c)
+        if s > 1e-12:
+            nx, ny, nz = cx / s, cy / s, cz / s
+        else:
+            nx, ny, nz = perp[0], perp[1], perp[2]
+        _rotation_about(nx, ny, nz, math.cos(beta), math.sin(beta), align)
+        _rotation_about(rx, ry, rz, math.cos(alpha[i]), math.sin(alpha[i]), roll)
+        for a in range(3):
+            for b in range(3):
+                tmp[a, b] = roll[a, 0] * align[0, b] + roll[a, 1] * align[1, b] + roll[a, 2] * align[2, b]
+        for a in range(3):
+            for b in range(3):
+                sight[a, b] = tmp[a, 0] * reference[0, b] + tmp[a, 1] * reference[1, b] + tmp[a, 2] * reference[2, b]
+        for a in range(3):
+            for b in range(4):
+                out[i, a, b] = (sight[a, 0] * sight_to_palm[0, b] + sight[a, 1] * sight_to_palm[1, b]
+                                + sight[a, 2] * sight_to_palm[2, b])
+            out[i, a, 3] += xyz[i, a]
+        out[i, 3, 0] = 0.0
+        out[i, 3, 1] = 0.0
+        out[i, 3, 2] = 0.0
+        out[i, 3, 3] = 1.0
 
 
 class PalmConstraint:
@@ -41,8 +102,15 @@ class PalmConstraint:
         self.palm_to_sight = np.asarray(palm_to_sight, float)
         self.sight_to_palm = invert(self.palm_to_sight)
         self.reference = np.asarray(reference_sight, float)[:3, :3]
-        self.x_ref = self.reference[:, 0]
+        self.x_ref = np.ascontiguousarray(self.reference[:, 0])
         self.min_distance = float(min_distance)
+        # beta = 0 or pi: any axis perpendicular to x_ref works (a fixed one, for determinism).
+        perp = np.cross(self.x_ref, [0.0, 0.0, 1.0])
+        if np.linalg.norm(perp) < 1e-6:
+            perp = np.cross(self.x_ref, [0.0, 1.0, 0.0])
+        self._perp = perp / np.linalg.norm(perp)
+        self._reference = np.ascontiguousarray(self.reference)
+        self._sight_to_palm = np.ascontiguousarray(self.sight_to_palm)
 
     # -------------------------------------------------------------- the map
     def _align(self, r):
@@ -54,11 +122,7 @@ class PalmConstraint:
         n = np.empty_like(r)
         ok = s > 1e-12
         n[ok] = cross[ok] / s[ok, None]
-        # beta = 0 or pi: any axis perpendicular to x_ref works (a fixed one, for determinism).
-        perp = np.cross(self.x_ref, [0.0, 0.0, 1.0])
-        if np.linalg.norm(perp) < 1e-6:
-            perp = np.cross(self.x_ref, [0.0, 1.0, 0.0])
-        n[~ok] = perp / np.linalg.norm(perp)
+        n[~ok] = self._perp
         return axis_angle_matrix(n, beta)
 
     def sight_rotation(self, xyz, alpha) -> np.ndarray:
@@ -73,13 +137,18 @@ class PalmConstraint:
         return axis_angle_matrix(r, alpha) @ self._align(r) @ self.reference
 
     def palm_pose_on_constraint(self, xyz, alpha) -> np.ndarray:
-        """World palm poses (N, 4, 4) whose x_p points at P_W (paper Eq. 4)."""
-        xyz = np.atleast_2d(np.asarray(xyz, float))
-        sight = np.zeros((len(xyz), 4, 4))
-        sight[:, :3, :3] = self.sight_rotation(xyz, alpha)
-        sight[:, :3, 3] = xyz  # the sight frame's origin is the palm origin
-        sight[:, 3, 3] = 1.0
-        return sight @ self.sight_to_palm
+        """World palm poses (N, 4, 4) whose x_p points at P_W (paper Eq. 4): the sight frame
+        (origin: the palm origin, orientation: `sight_rotation`) times the sight -> palm
+        transform; one compiled pass (palm_poses_kernel)."""
+        xyz = np.ascontiguousarray(np.atleast_2d(np.asarray(xyz, float)))
+        alpha = np.ascontiguousarray(np.broadcast_to(np.asarray(alpha, float), (len(xyz),)))
+        if xyz.ndim != 2 or xyz.shape[1] != 3:
+            raise ValueError(f"palm origins must have shape (N, 3), got {xyz.shape}")
+        if np.any(np.linalg.norm(self.target - xyz, axis=1) < 1e-9):
+            raise ValueError("palm origin at the target point: the direction to P_W is undefined")
+        out = np.empty((len(xyz), 4, 4))
+        palm_poses_kernel(xyz, alpha, self.target, self.x_ref, self._perp, self._reference, self._sight_to_palm, out)
+        return out
 
     def coordinates(self, palm_pose) -> np.ndarray:
         """(x, y, z, alpha) of palm pose(s) (N, 4, 4) -> (N, 4); the inverse of the map.

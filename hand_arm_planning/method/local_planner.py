@@ -36,6 +36,7 @@ import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.robot.edges import EdgeCertifier, Margins
+from hand_arm_planning.robot.ik import FOLLOW_OK, follow_branch
 from hand_arm_planning.robot.system import HandArmSystem
 
 
@@ -132,18 +133,12 @@ class HandArmLocalPlanner:
         q = a.q + t[:, None] * (b.q - a.q)  # fingers linear; the arm is replaced below
         arm = sys_.arm_index
         branches, reach = sys_.kinematics.arm_branches(palms)
-        # The branch of the first endpoint, followed along the edge with unwrapped angles.
-        first = np.abs(_wrap(branches[0] - a.q[arm])).max(axis=1)
-        first[~reach[0]] = np.inf
-        bi = int(np.argmin(first))
-        if first[bi] > 1e-6 or not np.all(reach[:, bi]):
+        # The branch of the first endpoint, followed along the edge with unwrapped angles;
+        # None on a singularity or branch change (a joint jump), or when b is on another
+        # branch (or another turn of joints 4 and 6).
+        code, arm_q = follow_branch(branches, reach, a.q[arm], b.q[arm], self.max_joint_step)
+        if code != FOLLOW_OK:
             return None
-        steps = _wrap(np.diff(branches[:, bi], axis=0))
-        if np.abs(steps).max() > self.max_joint_step:
-            return None  # a singularity or a branch change makes the arm jump
-        arm_q = a.q[arm] + np.concatenate([np.zeros((1, 6)), np.cumsum(steps, axis=0)])
-        if np.abs(arm_q[-1] - b.q[arm]).max() > 1e-6:
-            return None  # b lies on another branch (or another turn of joints 4 and 6)
         q[:, arm] = arm_q
         q[0], q[-1] = a.q, b.q
         return q

@@ -74,16 +74,18 @@ class PalmSampler:
                 poses[:, :3, :3] = random_rotations(rng, len(xyz))
                 poses[:, :3, 3] = xyz
             tried += self.batch
-            for i in range(len(poses)):
-                sols = kin.arm_solutions(poses[i])
-                if len(sols) == 0:
-                    continue
-                j = np.argmin(np.abs(sols - arm_ref).max(axis=1))
-                q = self.hand_full(sols[j])
-                if not sys_.checker.valid(q[None], categories={"arm"})[0]:
-                    continue
-                palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
-                return PalmSample(sols[j], palm, poses[i])
+            # The whole batch at once: IK (the solution nearest arm_ref), then the arm's
+            # self-collision test of those that have one; the first that passes is taken.
+            arms, ok = kin.nearest_arm_solutions(poses, arm_ref)
+            cand = np.flatnonzero(ok)
+            if len(cand) == 0:
+                continue
+            free = sys_.checker.valid(self.hand_full(arms[cand]), categories={"arm"})
+            if not free.any():
+                continue
+            i = cand[np.argmax(free)]
+            palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
+            return PalmSample(arms[i], palm, poses[i])
         return None
 
     def hand_full(self, arm):

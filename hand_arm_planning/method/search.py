@@ -117,19 +117,9 @@ def arm_on_branch(system, palm_pose, arm_ref, branch: int):
     """The arm solution for palm_pose on closed-form IK branch `branch` within the joint
     limits, each joint's turn (+- 2 pi k) nearest arm_ref (which also minimises the largest
     joint difference, as the palm sampler's choice does), or None when that branch does not
-    reach the pose or no turn of some joint is within its limits. One batched branch solve."""
-    kin, m = system.kinematics, system.model
-    branches, reach = kin.arm_branches(palm_pose[None])
-    if not reach[0, branch]:
-        return None
-    base = branches[0, branch]
-    lo, hi = m.lower[kin.arm_index], m.upper[kin.arm_index]
-    turns = base[:, None] + 2 * np.pi * np.arange(-2, 3)[None, :]  # (6, 5)
-    inside = (turns >= lo[:, None] - 1e-9) & (turns <= hi[:, None] + 1e-9)
-    if not np.all(inside.any(axis=1)):
-        return None
-    gap = np.where(inside, np.abs(turns - np.asarray(arm_ref, float)[:, None]), np.inf)
-    return turns[np.arange(6), np.argmin(gap, axis=1)]
+    reach the pose or no turn of some joint is within its limits."""
+    arm, ok = system.kinematics.nearest_arm_solutions(palm_pose[None], arm_ref, branch)
+    return arm[0] if ok[0] else None
 
 
 def search(cfg, start_node, goal_node, *, sample, local, connect, distance, should_stop, rng, node_type,

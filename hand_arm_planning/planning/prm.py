@@ -38,12 +38,52 @@ class Roadmap:
     edges: dict = field(default_factory=dict)  # (i, j) with i < j -> edge
     adjacency: dict = field(default_factory=dict)  # i -> {j: cost}
     components: UnionFind = field(default_factory=UnionFind)
+    # Row i: keys[i], grown by doubling (neighbour queries read all keys at every new node).
+    _key_rows: np.ndarray | None = field(default=None, repr=False)
+    _key_filled: int = field(default=0, repr=False)
+    _labels: tuple = field(default=(None, [], {}), repr=False)  # (label function, codes, code of label)
 
     def add_node(self, node, key) -> int:
         self.nodes.append(node)
         self.keys.append(np.asarray(key, float))
         self.adjacency[len(self.nodes) - 1] = {}
         return self.components.add()
+
+    def key_matrix(self) -> np.ndarray:
+        """(N, d) all keys, in node order (a view: do not modify)."""
+        n = len(self.keys)
+        rows = self._key_rows
+        filled = self._key_filled
+        if rows is None or len(rows) < n:
+            grown = np.empty((max(64, 2 * n), len(self.keys[0])))
+            if rows is not None:
+                grown[:filled] = rows[:filled]
+            self._key_rows = rows = grown
+        if filled < n:
+            rows[filled:n] = self.keys[filled:n]
+            self._key_filled = n
+        return rows[:n]
+
+    def label_codes(self, label: Callable) -> np.ndarray:
+        """(N,) an integer per node for label(node) (equal labels, equal codes; -1 for None),
+        each node's label computed once."""
+        fn, codes, code_of = self._labels
+        if fn is not label:
+            fn, codes, code_of = label, [], {}
+            self._labels = (fn, codes, code_of)
+        for node in self.nodes[len(codes):]:
+            value = label(node)
+            codes.append(-1 if value is None else code_of.setdefault(value, len(code_of)))
+        return np.asarray(codes)
+
+    def heuristic_to(self, goal: int, distance: Callable) -> Callable[[int], float]:
+        """node -> distance(key, goal's key), for A*: one batched distance call for all the
+        current nodes (nodes added later are computed one by one)."""
+        h = distance(self.key_matrix(), self.keys[goal])
+
+        def heuristic(n: int) -> float:
+            return float(h[n]) if n < len(h) else float(distance(self.keys[n][None], self.keys[goal])[0])
+        return heuristic
 
     def add_edge(self, i: int, j: int, edge) -> None:
         a, b = (i, j) if i < j else (j, i)
@@ -87,15 +127,12 @@ class PrmOutcome:
 def _neighbour_distances(roadmap: Roadmap, index: int, distance: Callable, label: Callable | None):
     """Distances from node `index` to every node; inf for itself and, with `label`, for nodes
     whose label differs from its own (a label of None is compatible with every node)."""
-    d = distance(np.stack(roadmap.keys), roadmap.keys[index])
+    d = distance(roadmap.key_matrix(), roadmap.keys[index])
     d[index] = np.inf
     if label is not None:
-        own = label(roadmap.nodes[index])
-        if own is not None:
-            for j, n in enumerate(roadmap.nodes):
-                other = label(n)
-                if other is not None and other != own:
-                    d[j] = np.inf
+        codes = roadmap.label_codes(label)
+        if codes[index] >= 0:
+            d[(codes >= 0) & (codes != codes[index])] = np.inf
     return d
 
 
@@ -159,7 +196,7 @@ def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_nei
                     rm.add_edge(g, i, edge)
             if rm.components.same(s, g) or should_stop():
                 break
-    path = astar(rm.adjacency, s, g, lambda n: float(distance(rm.keys[n][None], rm.keys[g])[0]))
+    path = astar(rm.adjacency, s, g, rm.heuristic_to(g, distance))
     return PrmOutcome(path is not None, rm, path, iterations, counter[0], counter[0])
 
 
@@ -172,7 +209,7 @@ def compatible(label: Callable | None, a, b) -> bool:
 
 def among_nearest(roadmap: Roadmap, center: int, index: int, k: int, distance: Callable) -> bool:
     """Is node `index` among the k nearest nodes of node `center` (itself excluded)?"""
-    d = distance(np.stack(roadmap.keys), roadmap.keys[center])
+    d = distance(roadmap.key_matrix(), roadmap.keys[center])
     d[center] = np.inf
     return int(np.sum(d < d[index])) < k
 
@@ -317,7 +354,6 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
     lazy = LazyEdges(rm, validate, should_stop, edge_priority, validate_many, interpolate)
     join = None if defer_interpolation else interpolate
     gk = k_neighbors if goal_neighbors is None else goal_neighbors
-    def heuristic(n): return float(distance(rm.keys[n][None], rm.keys[g])[0])
     iterations = searches = 0
     connect_node_lazy(rm, g, k_neighbors, distance, join, (), created, skip_same_component, label)
 
@@ -327,7 +363,7 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
 
     while True:
         while rm.components.same(s, g):
-            path = astar(rm.adjacency, s, g, heuristic)
+            path = astar(rm.adjacency, s, g, rm.heuristic_to(g, distance))
             searches += 1
             if path is None:  # cannot happen while the components agree; be safe
                 rm.rebuild_components()
@@ -384,8 +420,7 @@ def smooth_path(roadmap: Roadmap, path: list[int], distance: Callable, connect: 
                 adjacency[a][b] = adjacency[b][a] = edge.cost
                 added += 1
     goal = path[-1]
-    new = astar(adjacency, path[0], goal,
-                lambda n: float(distance(roadmap.keys[n][None], roadmap.keys[goal])[0]))
+    new = astar(adjacency, path[0], goal, roadmap.heuristic_to(goal, distance))
     return (new if new is not None else path), added
 
 
@@ -423,7 +458,7 @@ def smooth_path_lazy(roadmap: Roadmap, path: list[int], distance: Callable, inte
                 adjacency[a][b] = adjacency[b][a] = edge.cost
                 added += 1
     goal = path[-1]
-    def heuristic(n): return float(distance(roadmap.keys[n][None], roadmap.keys[goal])[0])
+    heuristic = roadmap.heuristic_to(goal, distance)
     while True:
         new = astar(adjacency, path[0], goal, heuristic)
         if new is None:

@@ -529,14 +529,10 @@ class CollisionChecker:
         (box centre displacement + rotation angle x the box's circumradius).
 
         Pass q_points (N, dof) or their `geometry_poses` (N, G, 4, 4)."""
-        gp = self.geometry_poses(q_points) if geometry_poses is None else geometry_poses
-        if len(gp) < 2:
-            return np.zeros(0)
-        dc = np.linalg.norm(np.diff(gp[:, :, :3, 3], axis=0), axis=-1)
-        r0, r1 = gp[:-1, :, :3, :3], gp[1:, :, :3, :3]
-        rel = np.einsum("ngji,ngjk->ngik", r0, r1)
-        cos = np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
-        return (dc + np.arccos(cos) * self._geom_radius).max(axis=1)
+        gp = self.geometry_poses(q_points) if geometry_poses is None else self._posed(None, geometry_poses)
+        out = np.zeros(max(len(gp) - 1, 0))
+        kernels.step_displacements(gp, self._geom_radius, out)
+        return out
 
     def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000,
                 with_link_poses: bool = False):

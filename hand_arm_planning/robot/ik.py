@@ -32,7 +32,8 @@ from typing import Optional, Sequence
 import numpy as np
 from numba import njit
 
-__all__ = ["TX90_LIMITS", "TX90_GEOMETRY", "tx90_fk", "TX90IK", "tx90_ik_branches", "warm_up"]
+__all__ = ["TX90_LIMITS", "TX90_GEOMETRY", "tx90_fk", "TX90IK", "tx90_ik_branches", "follow_branch",
+           "nearest_solutions", "warm_up"]
 
 #: Joint limits [rad], shape (6, 2): columns are (lower, upper).
 TX90_LIMITS = np.deg2rad(
@@ -653,6 +654,128 @@ def _solve_kernel(P, tool_inv, has_tool, params, lim, qr, has_qr):
     return 0, 0.0, out
 
 
+@njit(inline="always", **_JIT)
+def _wrap_any(a):
+    """Any angle -> [-pi, pi), as (a + pi) mod 2 pi - pi with the floored modulo."""
+    return a - _TWO_PI * math.floor((a + _PI) / _TWO_PI)
+
+
+FOLLOW_OK, FOLLOW_NO_START, FOLLOW_UNREACHED, FOLLOW_JUMP, FOLLOW_END = 0, 1, 2, 3, 4
+
+
+@njit(**_JIT)
+def _follow_branch(branches, reach, arm_from, arm_to, max_step, out):
+    """Continue the IK branch of arm_from along N poses: see `follow_branch`."""
+    n = branches.shape[0]
+    best, bi = np.inf, 0
+    for b in range(8):
+        if not reach[0, b]:
+            continue
+        worst = 0.0
+        for j in range(6):
+            e = abs(_wrap_any(branches[0, b, j] - arm_from[j]))
+            worst = max(worst, e)
+        if worst < best:
+            best, bi = worst, b
+    if best > 1e-6:
+        return FOLLOW_NO_START
+    for i in range(n):
+        if not reach[i, bi]:
+            return FOLLOW_UNREACHED
+    for j in range(6):
+        out[0, j] = arm_from[j]
+    for i in range(1, n):
+        for j in range(6):
+            step = _wrap_any(branches[i, bi, j] - branches[i - 1, bi, j])
+            if abs(step) > max_step:
+                return FOLLOW_JUMP
+            out[i, j] = out[i - 1, j] + step
+    for j in range(6):
+        if abs(out[n - 1, j] - arm_to[j]) > 1e-6:
+            return FOLLOW_END
+        out[n - 1, j] = arm_to[j]
+    return FOLLOW_OK
+
+
+def follow_branch(branches, reach, arm_from, arm_to, max_step: float):
+    """The arm along N poses on the closed-form branch of arm_from, unwrapped for continuity.
+
+    branches (N, 8, 6), reach (N, 8): `tx90_ik_branches` of the poses (the first pose is
+    arm_from's, the last arm_to's). The branch is the one that gives arm_from at the first
+    pose (to 1e-6 rad, mod 2 pi); its joints are followed pose to pose with steps wrapped to
+    (-pi, pi]. Returns (code, arm (N, 6)): code FOLLOW_OK, or why the motion is not one
+    continuous branch: FOLLOW_NO_START (arm_from is on no reaching branch), FOLLOW_UNREACHED
+    (the branch loses a pose), FOLLOW_JUMP (a joint steps more than max_step: a singularity
+    or a branch change), FOLLOW_END (the last pose lands elsewhere than arm_to: another
+    branch, or another turn of a joint). arm[0] is arm_from, arm[-1] arm_to exactly."""
+    out = np.empty((branches.shape[0], 6))
+    code = _follow_branch(np.ascontiguousarray(branches, dtype=float), np.ascontiguousarray(reach, dtype=np.bool_),
+                          np.ascontiguousarray(arm_from, dtype=float), np.ascontiguousarray(arm_to, dtype=float),
+                          float(max_step), out)
+    return int(code), out
+
+
+@njit(inline="always", **_JIT)
+def _nearest_turn(q, lo, hi, r, tol):
+    """(turn, |turn - r|): the angle q + 2 pi k inside [lo - tol, hi + tol] nearest to r, or
+    (0, inf) when no turn of q is inside. It is the turn just below or just above r, or, when
+    r is outside the range, the range's first or last turn."""
+    v = q + _TWO_PI * math.floor((r - q) / _TWO_PI)
+    pick, gap = 0.0, np.inf
+    for cand in (v, v + _TWO_PI):
+        if lo - tol <= cand <= hi + tol and abs(cand - r) < gap:
+            pick, gap = cand, abs(cand - r)
+    if gap == np.inf:
+        first = _first_equivalent(q, lo, tol)
+        if first <= hi + tol:
+            last = first
+            while last + _TWO_PI <= hi + tol:
+                last += _TWO_PI
+            pick = first if abs(first - r) <= abs(last - r) else last
+            gap = abs(pick - r)
+    return pick, gap
+
+
+@njit(**_JIT)
+def _nearest_turns(branches, reach, lim, ref, out, ok):
+    """See `nearest_solutions`; out (N, 6), ok (N,)."""
+    pick = np.empty(6)
+    for n in range(branches.shape[0]):
+        best = np.inf
+        for b in range(branches.shape[1]):
+            if not reach[n, b]:
+                continue
+            worst = 0.0
+            for j in range(6):
+                pick[j], gap = _nearest_turn(branches[n, b, j], lim[j, 0], lim[j, 1], ref[n, j], 1e-9)
+                worst = max(worst, gap)
+                if worst >= best:
+                    break
+            if worst < best:
+                best = worst
+                for j in range(6):
+                    out[n, j] = min(max(pick[j], lim[j, 0]), lim[j, 1])
+        ok[n] = best < np.inf
+
+
+def nearest_solutions(branches, reach, limits, ref):
+    """Per pose, the solution within the limits nearest to ref in the max norm, over the
+    reaching branches and every turn (+- 2 pi k) of each joint (per branch each joint's
+    turn is chosen alone: that minimises the max norm; then the best branch).
+
+    branches (N, B, 6), reach (N, B) (`tx90_ik_branches`, or a subset of its branches),
+    limits (6, 2), ref (6,) or (N, 6). Returns (arm (N, 6), ok (N,)); ok False where no
+    branch reaches the pose with every joint inside its limits (to 1e-9 rad)."""
+    branches = np.ascontiguousarray(branches, dtype=float)
+    n = branches.shape[0]
+    ref = np.ascontiguousarray(np.broadcast_to(np.asarray(ref, float), (n, 6)))
+    out = np.zeros((n, 6))
+    ok = np.zeros(n, np.bool_)
+    _nearest_turns(branches, np.ascontiguousarray(reach, dtype=np.bool_), np.ascontiguousarray(limits, dtype=float),
+                   ref, out, ok)
+    return out, ok
+
+
 _WARMED_UP = []
 
 
@@ -670,6 +793,9 @@ def warm_up() -> float:
     _transform_status_kernel(P, 1e-6)
     _solve_kernel(P, eye, True, params, np.array(TX90_LIMITS), np.zeros(6), True)
     _branches_batch(P[None], eye, eye, True, params[:6], np.empty((1, 8, 6)), np.empty((1, 8), np.bool_))
+    _nearest_turns(np.zeros((1, 8, 6)), np.ones((1, 8), np.bool_), np.array(TX90_LIMITS), np.zeros((1, 6)),
+                   np.empty((1, 6)), np.empty(1, np.bool_))
+    _follow_branch(np.zeros((2, 8, 6)), np.ones((2, 8), np.bool_), np.zeros(6), np.zeros(6), 0.1, np.empty((2, 6)))
     _WARMED_UP.append(time.perf_counter() - t0)
     return _WARMED_UP[0]
 

@@ -31,8 +31,8 @@ from numba import njit
 __all__ = ["BOX", "CYLINDER", "SPHERE", "CAPSULE", "MESH", "TYPE_CODES", "pack_fk_plan",
            "fk_batch", "pose_geometries", "geometries_from_links", "in_collision_batch",
            "in_collision_posed", "colliding_pair_mask", "min_distance_batch", "env_clearance_batch",
-           "self_distance_batch", "motion_bounds", "pair_distance", "pair_collide", "sincos_array",
-           "warm_up"]
+           "self_distance_batch", "motion_bounds", "step_displacements", "pair_distance", "pair_collide",
+           "sincos_array", "warm_up"]
 
 BOX, CYLINDER, SPHERE, CAPSULE, MESH = 0, 1, 2, 3, 4
 TYPE_CODES = {"box": BOX, "cylinder": CYLINDER, "sphere": SPHERE, "capsule": CAPSULE, "mesh": MESH}
@@ -1101,6 +1101,28 @@ def motion_bounds(steps, child, axis, prismatic, carries, after, length, radius,
             rel[n, p] = acc
 
 
+@njit(**_JIT)
+def step_displacements(gps, radius, out):
+    """out (N-1,): per step of N posed geometry sets (N, G, 4, 4), the largest over the
+    primitives of |centre displacement| + rotation angle x circumradius (an upper bound of how
+    far any point of the primitive's box moved); trace(R0^T R1) gives the angle."""
+    for n in range(gps.shape[0] - 1):
+        worst = 0.0
+        for g in range(gps.shape[1]):
+            dx = gps[n + 1, g, 0, 3] - gps[n, g, 0, 3]
+            dy = gps[n + 1, g, 1, 3] - gps[n, g, 1, 3]
+            dz = gps[n + 1, g, 2, 3] - gps[n, g, 2, 3]
+            tr = 0.0
+            for i in range(3):
+                for j in range(3):
+                    tr += gps[n, g, i, j] * gps[n + 1, g, i, j]
+            c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
+            d = math.sqrt(dx * dx + dy * dy + dz * dz) + math.acos(c) * radius[g]
+            if d > worst:
+                worst = d
+        out[n] = worst
+
+
 def warm_up():
     """Run every kernel the checker and the model use once on tiny inputs, so compilation (or loading it from the disk
     cache) happens here and not in the first plan. Returns the seconds it took."""
@@ -1146,6 +1168,7 @@ def warm_up():
     env_clearance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, np.zeros((4, 4)), np.full((1, 4), np.inf),
                         np.empty((1, 4)), np.empty((1, 4), np.int64))
     self_distance_batch(gps, gtype, gpar, grad, pairs, np.full((1, 3), np.inf), np.empty((1, 3)))
+    step_displacements(gps, grad, np.empty(0))
     motion_bounds(np.zeros((0, 2)), np.array([1, 2], np.int64), np.zeros((2, 3)), np.zeros(2, np.bool_),
                   np.ones((2, 4), np.bool_), np.zeros((2, 2, 4)), np.zeros((2, 4)), np.zeros(4), links, gps,
                   pairs[:, 0].copy(), pairs[:, 1].copy(), np.zeros((3, 2)), np.zeros((3, 2)),

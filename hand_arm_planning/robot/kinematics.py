@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hand_arm_planning.robot.ik import TX90IK, tx90_fk, tx90_ik_branches
+from hand_arm_planning.robot.ik import TX90IK, nearest_solutions, tx90_fk, tx90_ik_branches
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.transforms import invert
 
@@ -124,6 +124,23 @@ class HandArmKinematics:
         ik = self.ik
         return tx90_ik_branches(palm_world, ik.h, ik.a1, ik.d, ik.l2, ik.l3, ik.l6,
                                 left=self._base_inv, right=self._palm_to_flange)
+
+    def nearest_arm_solutions(self, palm_world: np.ndarray, arm_ref, branch: int | None = None):
+        """For N world palm poses at once, the arm solution within the joint limits nearest
+        to arm_ref in the largest joint difference (max norm), over every branch (or only
+        `branch`) and every turn (+- 2 pi k) of each joint: the first row `arm_solutions`
+        gives when sorted by that norm. Per branch each joint's turn is chosen alone (that
+        minimises the max norm), then the branch with the smallest maximum wins.
+
+        arm_ref: (6,) or (N, 6). Returns (arm (N, 6), ok (N,)): ok False where no branch
+        reaches the pose with every joint inside its limits. One batched branch solve."""
+        palm_world = np.asarray(palm_world, float)
+        if len(palm_world) == 0:
+            return np.zeros((0, 6)), np.zeros(0, bool)
+        branches, reach = self.arm_branches(palm_world)  # (N, 8, 6), (N, 8)
+        if branch is not None:
+            branches, reach = branches[:, branch:branch + 1], reach[:, branch:branch + 1]
+        return nearest_solutions(branches, reach, self.arm_limits, arm_ref)
 
     def branch_of(self, q) -> int:
         """Which of the 8 branches (4 shoulder + 2 elbow + wrist) configuration q's arm is on."""
