@@ -156,3 +156,50 @@ def test_validate_many_agrees_with_connect(system, setup):
             assert lp.certifier.certify_path(e.points).ok
     # Batched and coarse-to-fine: fewer configurations checked than all inner points.
     assert lp.collision_checks < sum(len(e.points) - 2 for e in edges)
+
+
+def test_refine_ends_grades_the_corners_and_recertifies_only_them(system, setup):
+    c, start, goal = setup
+    lp = _local(system, c)
+    rng = np.random.default_rng(8)
+    edges, tiny = [], None
+    for _ in range(200):  # valid edges between nodes above the cans, and one of a single segment
+        palm = goal.palm + np.concatenate([rng.uniform(-0.1, 0.1, 3) + [0, 0, 0.15], rng.uniform(-0.5, 0.5, 1)])
+        a = _node_at(system, c, palm, goal.q)
+        b = _node_at(system, c, palm + np.concatenate([rng.uniform(-0.08, 0.08, 3), [0.1]]), goal.q)
+        if a is None or b is None or not (system.checker.is_valid(a.q) and system.checker.is_valid(b.q)):
+            continue
+        e = lp.interpolate(a, b)
+        if e is not None and lp.validate(e) and len(edges) < 3:
+            edges.append(e)
+        if tiny is None:
+            near = _node_at(system, c, palm + [0.0, 0.0, 0.001, 0.0], goal.q)
+            t = lp.interpolate(a, near) if near is not None and system.checker.is_valid(near.q) else None
+            if t is not None:  # its two ends only (interpolate gives at least 3 points)
+                t = type(t)(t.points[[0, -1]], t.cost, True, params=np.array([0.0, 1.0]), refine=t.refine)
+                tiny = t if lp.validate(t) else None
+        if len(edges) == 3 and tiny is not None:
+            break
+    assert len(edges) == 3 and tiny is not None
+    edges.append(tiny)  # one segment: both gradings go into it
+    before = [(e.points.copy(), e.params.copy()) for e in edges]
+    unchecked = lp.interpolate(start, goal)
+    checks = lp.collision_checks
+    assert lp.refine_ends(edges + [unchecked], levels=3) == [True, True, True, True, False]
+    assert lp.collision_checks - checks < sum(len(p) for p, _ in before)  # not every point again
+    for e, (pts, params) in zip(edges, before):
+        assert len(e.points) >= len(pts) + (5 if len(pts) == 2 else 6)  # one segment: 1/2 is shared
+        assert len(e.params) == len(e.points)
+        assert np.array_equal(e.points[0], pts[0]) and np.array_equal(e.points[-1], pts[-1])
+        assert np.all(np.diff(e.params) > 0)
+        # The first and last steps are an eighth of the old ones (levels=3; on the constraint
+        # the joints are not linear in the parameter), the old points kept.
+        assert e.params[1] - e.params[0] == pytest.approx((params[1] - params[0]) / 8, abs=1e-12)
+        assert e.params[-1] - e.params[-2] == pytest.approx((params[-1] - params[-2]) / 8, abs=1e-12)
+        assert np.abs(e.points[1] - e.points[0]).max() <= np.abs(pts[1] - pts[0]).max() / 4
+        assert np.abs(e.points[-1] - e.points[-2]).max() <= np.abs(pts[-1] - pts[-2]).max() / 4
+        assert all(np.abs(e.points - p).max(axis=1).min() < 1e-12 for p in pts)
+        assert c.pointing_error(system.sight_pose(e.points)).max() < 1e-9
+        # The whole refined edge certifies from scratch.
+        fresh = type(e)(e.points.copy(), e.cost, e.constrained, params=e.params, refine=e.refine)
+        assert lp.validate(fresh)

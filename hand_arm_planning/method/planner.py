@@ -288,9 +288,10 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time) -
     """The densified path from the roadmap's edges, its waypoints and statistics."""
     rm, kin, local = outcome.roadmap, problem.system.kinematics, problem.local
     dense, index, edge_c = [rm.nodes[path[0]].q[None]], [0], []
+    # Short segments at the corners: cubic interpolation stays close (issue 10).
+    local.refine_ends([rm.edge(a, b) for a, b in zip(path, path[1:])])
     for a, b in zip(path, path[1:]):
         e = rm.edge(a, b)
-        local.refine_ends(e)  # short segments at the corners: cubic interpolation stays close (issue 10)
         pts = e.oriented(rm.nodes[a].q)
         dense.append(pts[1:])
         index.append(index[-1] + len(pts) - 1)
