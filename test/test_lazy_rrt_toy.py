@@ -245,3 +245,41 @@ def test_lazy_prm_with_deferred_interpolation_and_cycles(seed):
     assert any(isinstance(e, Pending) for e in out.roadmap.edges.values())
     for a, b in zip(out.path, out.path[1:]):
         assert not isinstance(out.roadmap.edge(a, b), Pending)
+
+
+@pytest.mark.parametrize("defer", [False, True])
+def test_labels_keep_incompatible_endpoints_apart_also_when_deferred(defer):
+    """Nodes of two labels (left half 0, right half 1; the start unlabelled) that cannot be
+    joined across labels: with the start and goal tried as extra neighbours of every node
+    (endpoint_probability=1), no edge may join the goal to a node of the other label. A
+    deferred edge there once joined the components with a cost of inf, so A* never found the
+    path the components promised and the planner sampled until its time ran out."""
+    toy = Toy(3)
+    start, goal = np.array([0.2, 0.5]), np.array([0.8, 0.5])
+
+    def label(p):
+        return None if p is start else int(p[0] > 0.5)
+
+    def sample():
+        p = toy.rng.uniform(0, 1, 2)
+        return [p] if abs(p[0] - 0.5) > 0.02 else []
+
+    def interpolate(a, b):  # across labels the local planner fails (an IK branch change)
+        if {id(a), id(b)} == {id(start), id(goal)}:
+            return None  # no direct edge: the path goes through samples
+        la, lb = label(a), label(b)
+        return None if la is not None and lb is not None and la != lb else Seg(a, b)
+
+    calls = [0]
+
+    def stop():
+        calls[0] += 1
+        return calls[0] > 3000
+    out = build_lazy_prm(start, goal, key=lambda n: n, sample=sample, distance=dist, interpolate=interpolate,
+                         validate=lambda e: True, should_stop=stop, k_neighbors=5, endpoint_probability=1.0,
+                         rng=toy.rng, label=label, defer_interpolation=defer)
+    assert out.success
+    for a, b in out.roadmap.edges:
+        la, lb = label(out.roadmap.nodes[a]), label(out.roadmap.nodes[b])
+        assert la is None or lb is None or la == lb
+    assert all(np.isfinite(e.cost) for e in out.roadmap.edges.values())

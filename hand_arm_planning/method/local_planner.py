@@ -390,7 +390,6 @@ class HandArmLocalPlanner:
             added.append(True)
         return added
 
-
     def connect(self, a, b) -> Edge | None:
         """LOCALPLAN(a, b): the edge if the motion is certified, else None."""
         edge = self.interpolate(a, b, keep_poses=True)

@@ -126,7 +126,9 @@ class PlanningProblem:
             q = kin.configuration(ps.arm, hands)
             ok = self.system.checker.valid(q, categories=categories)
             ok[ok] = self.local.configurations_clear(q[ok])  # the safety margins (padding)
-            nodes = [Node(qi, ps.palm, "sample") for qi in q[ok]]
+            # The cloud shares one arm, hence one IK branch (the PRM's neighbour label).
+            branch = kin.branch_of(q[0]) if ps.palm is not None and ok.any() else None
+            nodes = [Node(qi, ps.palm, "sample", ik_branch=branch) for qi in q[ok]]
             self.counts["nodes"] += len(nodes)
             return nodes
         finally:

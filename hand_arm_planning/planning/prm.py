@@ -138,10 +138,13 @@ def _neighbour_distances(roadmap: Roadmap, index: int, distance: Callable, label
 
 def _neighbour_candidates(roadmap: Roadmap, index: int, k: int, distance: Callable, label: Callable | None,
                           extra: tuple[int, ...]):
-    """(distances, node indices to try): the k nearest compatible nodes, then `extra`, once each."""
+    """(distances, node indices to try): the k nearest compatible nodes, then the compatible
+    nodes of `extra`, once each (an incompatible node is never a neighbour: a deferred edge
+    to it would join the components with a cost of inf that A* cannot cross)."""
     d = _neighbour_distances(roadmap, index, distance, label)
     order = np.argsort(d, kind="stable")[:k]
-    return d, list(dict.fromkeys([int(i) for i in order if np.isfinite(d[i])] + list(extra)))
+    return d, list(dict.fromkeys([int(i) for i in order if np.isfinite(d[i])]
+                                 + [e for e in extra if np.isfinite(d[e])]))
 
 
 def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, connect: Callable,

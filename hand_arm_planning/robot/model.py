@@ -10,6 +10,7 @@ per call). `fk_reference` is the plain numpy version the kernel is tested agains
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -200,7 +201,9 @@ class RobotModel:
         elif arr.shape != (self.dof,):
             raise ValueError(f"{what} has {arr.size if arr.ndim == 1 else arr.shape} values, "
                              f"expected {self.dof} ({', '.join(self.joint_names)})")
-        if not np.all(np.isfinite(arr)):
+        # One reduction in the common case (this runs on every call of the hot paths); a
+        # non-finite sum may also be an overflow of finite values: check them one by one.
+        if not math.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
             bad = np.unique(np.nonzero(~np.isfinite(np.atleast_2d(arr)))[1])
             raise ValueError(f"{what} is not finite at joint(s) {[self.joint_names[i] for i in bad]}")
         return arr
