@@ -27,8 +27,8 @@
     pmd_file: config/pmd_sah_paper.yaml   # relative paths: to the package's share directory
     planner: prm              # prm (the paper's roadmap) | rrt_connect (two trees on the same chart)
     lazy: true                # prm: certify only the candidate path's edges (false: the paper's eager PRM, Table II)
-    defer_interpolation: false  # lazy prm: interpolate an edge only when a candidate path needs it
-    lazy_cycles: false        # lazy prm: join all K neighbours, also in the node's own component
+    defer_interpolation: true   # lazy prm: interpolate an edge only when a candidate path needs it
+    lazy_cycles: true         # lazy prm: join all K neighbours, also in the node's own component
     lazy_edge_order: longest  # lazy prm: certify the candidate path's edges longest | shortest | goal_first first
     defer_smoothing: true     # lazy: smoothing shortcuts interpolated/certified only when used
     same_branch_neighbors: true  # prm: neighbours only on the same arm IK branch

@@ -21,8 +21,8 @@ def task(system):
 
 VARIANTS = [
     {"planner": "prm", "lazy": False},
-    {"planner": "prm", "lazy": True},
-    {"planner": "prm", "lazy": True, "defer_interpolation": True, "lazy_cycles": True},
+    {"planner": "prm", "lazy": True},  # the defaults: deferred interpolation, cycles
+    {"planner": "prm", "lazy": True, "defer_interpolation": False, "lazy_cycles": False},
     {"planner": "prm", "lazy": True, "goal_branch_only": False, "same_branch_neighbors": False},
     {"planner": "rrt_connect"},
 ]

@@ -164,9 +164,9 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       else "must be prm or rrt_connect"),
     P("lazy", "bool", True, description="prm: join neighbours without collision checks and certify only the "
       "candidate path's edges (false: the paper's eager PRM, Table II)"),
-    P("defer_interpolation", "bool", False, description="lazy prm: an edge is interpolated only when a "
+    P("defer_interpolation", "bool", True, description="lazy prm: an edge is interpolated only when a "
       "candidate path needs it (its cost until then: the nodes' distance)"),
-    P("lazy_cycles", "bool", False, description="lazy prm: join all K neighbours, also those already in the "
+    P("lazy_cycles", "bool", True, description="lazy prm: join all K neighbours, also those already in the "
       "new node's component (alternatives when an edge is refuted)"),
     P("lazy_edge_order", "str", "longest", description="lazy prm: which candidate-path edge is certified "
       "first: longest, shortest or goal_first",

@@ -125,13 +125,13 @@ def arm_on_branch(system, palm_pose, arm_ref, branch: int):
 def search(cfg, start_node, goal_node, *, sample, local, connect, distance, should_stop, rng, node_type,
            system=None, timers=None) -> SearchOutcome:
     """Run the configured algorithm (cfg.planner, cfg.lazy) up to a first path."""
-    planner = getattr(cfg, "planner", "prm")
-    lazy = bool(getattr(cfg, "lazy", False))
-    goal_k = getattr(cfg, "goal_neighbors", 0) or None
-    defer = bool(getattr(cfg, "defer_interpolation", False))
+    planner = cfg.planner
+    lazy = bool(cfg.lazy)
+    goal_k = cfg.goal_neighbors or None
+    defer = bool(cfg.defer_interpolation)
     system = system or local.system
     label = ik_branch_label(system, local.constraint is not None) \
-        if getattr(cfg, "same_branch_neighbors", False) else None
+        if cfg.same_branch_neighbors else None
     if planner == "prm" and not lazy:
         out = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=distance,
                         connect=connect, should_stop=should_stop, k_neighbors=cfg.k_neighbors,
@@ -145,9 +145,9 @@ def search(cfg, start_node, goal_node, *, sample, local, connect, distance, shou
                              interpolate=split.interpolate, validate=split.validate, should_stop=should_stop,
                              k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability,
                              rng=rng, goal_neighbors=goal_k, defer_interpolation=defer, label=label,
-                             edge_priority=edge_priority(getattr(cfg, "lazy_edge_order", "longest"), distance,
+                             edge_priority=edge_priority(cfg.lazy_edge_order, distance,
                                                          np.asarray(goal_node.q, float)),
-                             skip_same_component=not bool(getattr(cfg, "lazy_cycles", False)))
+                             skip_same_component=not bool(cfg.lazy_cycles))
         res = SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
                             {"edges_created": out.edges_created, "edges_checked": out.edges_checked,
                              "edges_refuted": out.refuted, "searches": out.searches})
@@ -170,7 +170,7 @@ def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop
     sys_ = system or local.system
     c = local.constraint
     arm, hand = sys_.kinematics.arm_index, sys_.kinematics.hand_index
-    step = float(getattr(cfg, "rrt_range", 1.0))
+    step = float(cfg.rrt_range)
     pending = []
 
     def draw():
@@ -237,4 +237,4 @@ def smooth(cfg, res: SearchOutcome, distance, connect, should_stop):
         path, added = smooth_path(res.roadmap, res.path, distance, connect, should_stop)
         return path, added, None
     return smooth_path_lazy(res.roadmap, res.path, distance, res.split.interpolate, lazy, should_stop,
-                            defer_interpolation=bool(getattr(cfg, "defer_smoothing", True)))
+                            defer_interpolation=bool(cfg.defer_smoothing))
