@@ -127,15 +127,16 @@ def pack_fk_plan(plan, link_count):
 
 
 @njit(inline="always", **_JIT)
-def _fk_one(q, base, root, fi, ff, out, sc):
-    """Poses of all links of one configuration into out (L, 4, 4) (rows 0..2 written);
-    sc: (2, J) scratch holding each joint's sine and cosine (reused by its twins)."""
+def _fk_one(q, row, base, root, fi, ff, out, off, sc):
+    """Poses of all links of configuration q[row] into out[off:off + L] (rows 0..2 written;
+    out (M, 4, 4)); sc: (2, J) scratch holding each joint's sine and cosine (reused by its
+    twins). Indices instead of array views: a view per configuration costs a reference count."""
     for r in range(3):
         for c in range(4):
-            out[root, r, c] = base[r, c]
+            out[off + root, r, c] = base[r, c]
     for j in range(fi.shape[0]):
-        p = fi[j, 0]
-        ch = fi[j, 1]
+        p = off + fi[j, 0]
+        ch = off + fi[j, 1]
         code = fi[j, 2]
         # C = P @ origin
         tx = ff[j, 9]
@@ -156,7 +157,7 @@ def _fk_one(q, base, root, fi, ff, out, sc):
                 out[ch, r, 2] = p0 * ff[j, 2] + p1 * ff[j, 5] + p2 * ff[j, 8]
         if code == J_FIXED:
             continue
-        theta = q[fi[j, 3]] * ff[j, 15] + ff[j, 16]
+        theta = q[row, fi[j, 3]] * ff[j, 15] + ff[j, 16]
         if code == J_PRISMATIC:
             ax = ff[j, 12] * theta
             ay = ff[j, 13] * theta
@@ -218,14 +219,15 @@ def fk_batch(q, base, root, fi, ff, out):
     """out (N, L, 4, 4) <- the link poses of the N configurations q (N, dof)."""
     n_links = out.shape[1]
     sc = np.empty((2, fi.shape[0]))
+    flat = out.reshape((-1, 4, 4))
     for n in range(q.shape[0]):
-        o = out[n]
-        _fk_one(q[n], base, root, fi, ff, o, sc)
-        for link in range(n_links):
-            o[link, 3, 0] = 0.0
-            o[link, 3, 1] = 0.0
-            o[link, 3, 2] = 0.0
-            o[link, 3, 3] = 1.0
+        off = n * n_links
+        _fk_one(q, n, base, root, fi, ff, flat, off, sc)
+        for link in range(off, off + n_links):
+            flat[link, 3, 0] = 0.0
+            flat[link, 3, 1] = 0.0
+            flat[link, 3, 2] = 0.0
+            flat[link, 3, 3] = 1.0
 
 
 @njit(inline="always", **_JIT)
@@ -252,7 +254,7 @@ def pose_geometries(q, base, root, fi, ff, n_links, glink, gorigin, out):
     links = np.empty((n_links, 4, 4))
     sc = np.empty((2, fi.shape[0]))
     for n in range(q.shape[0]):
-        _fk_one(q[n], base, root, fi, ff, links, sc)
+        _fk_one(q, n, base, root, fi, ff, links, 0, sc)
         _pose_geoms_one(links, glink, gorigin, out[n])
 
 
@@ -797,7 +799,7 @@ def in_collision_batch(q, base, root, fi, ff, n_links, glink, gorigin,
     simplex = np.empty((8, 3))
     sc = np.empty((2, fi.shape[0]))
     for n in range(q.shape[0]):
-        _fk_one(q[n], base, root, fi, ff, links, sc)
+        _fk_one(q, n, base, root, fi, ff, links, 0, sc)
         _pose_geoms_one(links, glink, gorigin, gp)
         out[n] = _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin,
                                env_geoms, pairs, pair_on, simplex)
