@@ -283,3 +283,21 @@ def test_labels_keep_incompatible_endpoints_apart_also_when_deferred(defer):
         la, lb = label(out.roadmap.nodes[a]), label(out.roadmap.nodes[b])
         assert la is None or lb is None or la == lb
     assert all(np.isfinite(e.cost) for e in out.roadmap.edges.values())
+
+
+def test_refutations_rebuild_the_components_only_when_they_split():
+    """components_changed: False while a refuted edge's ends stay connected (a cycle), True
+    once one is cut off; the union-find then agrees with reachability."""
+    rm = Roadmap()
+    for p in ([0, 0], [1, 0], [1, 1], [0, 1], [5, 5]):
+        rm.add_node(np.array(p, float), np.array(p, float))
+    for a, b in ((0, 1), (1, 2), (2, 3), (3, 0)):
+        rm.add_edge(a, b, Seg(rm.nodes[a], rm.nodes[b]))
+    lazy = LazyEdges(rm, validate=lambda e: False, should_stop=lambda: False)
+    assert lazy.check_path([0, 1]) is False and (0, 1) not in rm.edges
+    assert not lazy.components_changed() and rm.connected(0, 1)  # the way round: 0-3-2-1
+    assert lazy.check_path([2, 3]) is False
+    assert lazy.components_changed()  # {0, 3} and {1, 2} now
+    rm.rebuild_components()
+    assert rm.components.same(0, 3) and rm.components.same(1, 2) and not rm.components.same(0, 1)
+    assert not rm.connected(0, 4) and lazy.removed == []

@@ -125,3 +125,29 @@ def test_roadmap_key_matrix_labels_and_heuristic_follow_the_nodes():
     rm.add_node(150, [2.0, 2.0])
     assert h(10) == pytest.approx(float(np.linalg.norm(keys[10] - keys[3])))
     assert h(150) == pytest.approx(float(np.linalg.norm(np.array([2.0, 2.0]) - keys[3])))
+
+
+def test_rebuild_components_matches_unions_of_the_edges():
+    from hand_arm_planning.planning.prm import Roadmap
+
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        rm = Roadmap()
+        n = int(rng.integers(1, 60))
+        for i in range(n):
+            rm.add_node(i, [float(i)])
+        for _ in range(int(rng.integers(0, 2 * n))):
+            a, b = (int(x) for x in rng.integers(0, n, 2))
+            if a != b:
+                rm.add_edge(a, b, type("E", (), {"cost": 1.0})())
+        ref = UnionFind()
+        for _ in range(n):
+            ref.add()
+        for a, b in rm.edges:
+            ref.union(a, b)
+        rm.rebuild_components()
+        for a in range(n):
+            for b in range(n):
+                assert rm.components.same(a, b) == ref.same(a, b) == rm.connected(a, b)
+        i = rm.add_node(n, [float(n)])  # the rebuilt union-find grows as before
+        assert i == n and not rm.components.same(0, n) if n else True

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -65,8 +66,8 @@ class Edge:
         return self.points[::-1]
 
 
-def bisection_order(n: int) -> np.ndarray:
-    """Indices 0..n-1 ordered coarse to fine: the middle, then the middles of each half, ..."""
+@lru_cache(maxsize=4096)
+def _bisection_order(n: int) -> np.ndarray:
     out, queue = [], deque([(0, n - 1)])
     while queue:
         lo, hi = queue.popleft()
@@ -76,7 +77,15 @@ def bisection_order(n: int) -> np.ndarray:
         out.append(mid)
         queue.append((lo, mid - 1))
         queue.append((mid + 1, hi))
-    return np.array(out, int)
+    order = np.array(out, int)
+    order.setflags(write=False)  # shared by every caller (cached)
+    return order
+
+
+def bisection_order(n: int) -> np.ndarray:
+    """Indices 0..n-1 ordered coarse to fine: the middle, then the middles of each half, ...
+    (read-only: cached per n, every edge of a length shares it)."""
+    return _bisection_order(int(n))
 
 
 def _wrap(a):

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from hand_arm_planning.planning.graph import UnionFind, astar
 
@@ -102,12 +104,37 @@ class Roadmap:
         self.adjacency[i].pop(j, None)
         self.adjacency[j].pop(i, None)
 
+    def connected(self, a: int, b: int) -> bool:
+        """Whether b is reachable from a over the current edges (breadth-first, stops at b)."""
+        if a == b:
+            return True
+        seen, frontier = {a}, [a]
+        while frontier:
+            nxt = []
+            for u in frontier:
+                for v in self.adjacency[u]:
+                    if v == b:
+                        return True
+                    if v not in seen:
+                        seen.add(v)
+                        nxt.append(v)
+            frontier = nxt
+        return False
+
     def rebuild_components(self) -> None:
+        """The union-find from the current edges (after removals): one sparse connected-
+        components pass; each node's parent is the smallest node of its component."""
+        n = len(self.nodes)
         uf = UnionFind()
-        for _ in self.nodes:
-            uf.add()
-        for a, b in self.edges:
-            uf.union(a, b)
+        if not self.edges:
+            uf.parent = list(range(n))
+        else:
+            ij = np.array(list(self.edges), dtype=np.int64)
+            graph = coo_matrix((np.ones(len(ij)), (ij[:, 0], ij[:, 1])), shape=(n, n))
+            _, labels = connected_components(graph, directed=False)
+            first = np.full(labels.max() + 1, n)
+            np.minimum.at(first, labels, np.arange(n))
+            uf.parent = first[labels].tolist()
         self.components = uf
 
 
@@ -257,6 +284,19 @@ class LazyEdges:
         self.certified: set = set()
         self.checked = 0
         self.refuted = 0
+        self.removed: list = []  # refuted edges since the caller last looked (`components_changed`)
+
+    def _refute(self, e) -> None:
+        self.rm.remove_edge(*e)
+        self.refuted += 1
+        self.removed.append(e)
+
+    def components_changed(self) -> bool:
+        """After refutations: whether removing the refuted edges split a component (some
+        refuted edge's ends are no longer connected). If not, the union-find is still right
+        and need not be rebuilt (with cycles it mostly is: a rebuild is a union per edge)."""
+        removed, self.removed = self.removed, []
+        return any(not self.rm.connected(a, b) for a, b in removed)
 
     def check_path(self, path: list[int], adjacency: dict | None = None):
         """Validate the path's unchecked edges in priority order until one fails. True: every
@@ -276,8 +316,7 @@ class LazyEdges:
                     self.interpolated += 1
                     real = self.interpolate(self.rm.nodes[e[0]], self.rm.nodes[e[1]])
                     if real is None:
-                        self.rm.remove_edge(*e)
-                        self.refuted += 1
+                        self._refute(e)
                         return False
                     self.rm.add_edge(e[0], e[1], real)  # replaces the estimate, real cost
                     if adjacency is not None and e[1] in adjacency.get(e[0], {}):
@@ -297,8 +336,7 @@ class LazyEdges:
                 if good:
                     self.certified.add(e)
                 else:
-                    self.rm.remove_edge(*e)
-                    self.refuted += 1
+                    self._refute(e)
                     result = False
             return result
         for e in pending:
@@ -308,8 +346,7 @@ class LazyEdges:
             if self.validate(self.rm.edges[e]):
                 self.certified.add(e)
             else:
-                self.rm.remove_edge(*e)
-                self.refuted += 1
+                self._refute(e)
                 return False
         return True
 
@@ -378,7 +415,8 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
                 continue
             if verdict is True:
                 return outcome(True, path)
-            rm.rebuild_components()
+            if lazy.components_changed():
+                rm.rebuild_components()
         if should_stop():
             return outcome(False, None)
         iterations += 1
