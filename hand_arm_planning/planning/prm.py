@@ -33,6 +33,16 @@ from scipy.sparse.csgraph import connected_components
 from hand_arm_planning.planning.graph import UnionFind, astar
 
 
+class _DistanceTable(dict):
+    """node -> heuristic value; `fill(node)` for a node not in the table yet."""
+
+    fill: Callable[[int], float]
+
+    def __missing__(self, n: int) -> float:
+        value = self[n] = self.fill(n)
+        return value
+
+
 @dataclass
 class Roadmap:
     nodes: list = field(default_factory=list)
@@ -80,12 +90,11 @@ class Roadmap:
 
     def heuristic_to(self, goal: int, distance: Callable) -> Callable[[int], float]:
         """node -> distance(key, goal's key), for A*: one batched distance call for all the
-        current nodes (nodes added later are computed one by one)."""
-        h = distance(self.key_matrix(), self.keys[goal])
-
-        def heuristic(n: int) -> float:
-            return float(h[n]) if n < len(h) else float(distance(self.keys[n][None], self.keys[goal])[0])
-        return heuristic
+        current nodes, looked up by a dict's own __getitem__ (A* calls it per edge it relaxes);
+        nodes added later are computed when first asked."""
+        h = _DistanceTable(zip(range(len(self.keys)), distance(self.key_matrix(), self.keys[goal]).tolist()))
+        h.fill = lambda n: float(distance(self.keys[n][None], self.keys[goal])[0])
+        return h.__getitem__
 
     def add_edge(self, i: int, j: int, edge) -> None:
         a, b = (i, j) if i < j else (j, i)
