@@ -48,6 +48,7 @@ scene puts them where they are.
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,6 +57,18 @@ from hand_arm_planning.yamlio import excerpt
 
 
 # ------------------------------------------------------------------------------- motion bound
+_MOTION_BOUNDS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def motion_bound_for(checker) -> "MotionBound":
+    """The checker's MotionBound, built once per checker (a few ms; every plan's certifiers
+    use it, and it depends on the checker's robot only)."""
+    bound = _MOTION_BOUNDS.get(checker)
+    if bound is None:
+        bound = _MOTION_BOUNDS[checker] = MotionBound(checker)
+    return bound
+
+
 class MotionBound:
     """lambda_g (world) and lambda_ab (relative) of straight joint-space steps (see above)."""
 
@@ -323,7 +336,7 @@ class EdgeCertifier:
 
     def __init__(self, checker, margins: Margins | None = None, bound: MotionBound | None = None):
         self.checker = checker
-        self.bound = bound or MotionBound(checker)
+        self.bound = bound or motion_bound_for(checker)
         self.margins = margins if margins is not None else margins_for(checker, 0.0)
         self.pad = self.margins.matrix
         self.pairs = np.arange(len(self.checker.self_pairs))
