@@ -11,7 +11,11 @@ import time
 import numpy as np
 
 
-def _median_time(fn, repeats):
+def _median_time(fn, repeats, warm_up=3):
+    """Median wall time of fn over `repeats` calls, after `warm_up` untimed calls (the first
+    calls of a fresh process pay page faults of new buffers and cache misses)."""
+    for _ in range(warm_up):
+        fn()
     times = []
     for _ in range(repeats):
         t = time.perf_counter()

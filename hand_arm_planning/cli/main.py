@@ -409,7 +409,8 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Time batched FK (1,000 configurations a call), IK (all branches), "
                                     "collision checks and clearance (random valid configurations in the two-can "
                                     "scene), and a new process's start-up cost of the compiled kernels (cold: "
-                                    "compiling them, warm: loading numba's disk cache).")
+                                    "compiling them, warm: loading numba's disk cache). Medians of --repeats "
+                                    "timed calls after 3 untimed ones.")
     p.add_argument("--no-cold-start", action="store_true",
                    help="skip timing the kernels' cold compilation (it takes 10-30 s)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
