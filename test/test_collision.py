@@ -495,3 +495,22 @@ def test_compiled_displacement_bound_matches_numpy(system):
     assert ch.displacement_bound(q[:1]).shape == (0,)
     with pytest.raises(ValueError, match="geometry_poses must have shape"):
         ch.displacement_bound(geometry_poses=gp[:, :3])
+
+
+def test_motion_bound_is_shared_by_worlds_and_does_not_keep_them_alive(system):
+    """One MotionBound per robot: the checkers with_obstacles makes share it; a world that is
+    dropped is freed (a cache keyed by checker once kept every world of a node alive)."""
+    import gc
+    import weakref
+
+    from hand_arm_planning.robot.edges import EdgeCertifier, motion_bound_for
+
+    ch = system.checker
+    bound = ch.motion_bound
+    world = ch.with_obstacles(list(system.scene.obstacles)[:1])
+    assert world.motion_bound is bound and motion_bound_for(world) is bound
+    assert EdgeCertifier(world).bound is bound
+    ref = weakref.ref(world)
+    del world
+    gc.collect()
+    assert ref() is None

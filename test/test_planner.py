@@ -241,3 +241,32 @@ def test_config_goal_reports_its_ik_branch(planner, task):
                                          "branch": planner.system.kinematics.branch_of(task[1])}
     assert verify_plan(planner.system, r, *task) == []
     assert planner.system.kinematics.branch_of(r.path[-1]) == r.goal_info["branch"]
+
+
+def test_first_plan_uses_the_warmed_up_kernels_only():
+    """The compiled kernels a plan calls are loaded when the planner is built (not inside the
+    first plan's max_time): after building the planner and one plan, each has one compiled
+    version, the warmed-up one (a read-only or other-typed argument would add a second)."""
+    import subprocess
+    import sys
+
+    code = """
+from hand_arm_planning.method import constraint
+from hand_arm_planning.method.planner import HandArmPlanner
+from hand_arm_planning.robot import ik, kernels
+from hand_arm_planning.robot.system import load_system
+system = load_system()
+planner = HandArmPlanner(system)
+before = {k.__name__: len(k.signatures) for k in (constraint.palm_poses_kernel, ik._nearest_turns,
+          ik._follow_branch, kernels.step_displacements)}
+r = planner.plan(system.scene.configuration("start"), system.scene.configuration("goal"), seed=1)
+after = {k.__name__: len(k.signatures) for k in (constraint.palm_poses_kernel, ik._nearest_turns,
+         ik._follow_branch, kernels.step_displacements)}
+print(r.success, before, after)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    success, before, after = out.stdout.strip().split(" ", 1)[0], *out.stdout.strip().split(" ", 1)[1].split("} ")
+    assert success == "True"
+    assert before + "}" == after, out.stdout
+    assert all(int(v.split(": ")[1]) == 1 for v in after.strip("{}").split(", ")), out.stdout

@@ -84,6 +84,12 @@ def palm_poses_kernel(xyz, alpha, target, x_ref, perp, reference, sight_to_palm,
         out[i, 3, 3] = 1.0
 
 
+def warm_up() -> None:
+    """Load (or compile) palm_poses_kernel once per process, outside any plan's time."""
+    palm_poses_kernel(np.zeros((1, 3)), np.zeros(1), np.ones(3), np.array([1.0, 0.0, 0.0]),
+                      np.array([0.0, 1.0, 0.0]), np.eye(3), np.eye(4), np.empty((1, 4, 4)))
+
+
 class PalmConstraint:
     """Pointing constraint towards `target` (P_W, world frame).
 
@@ -141,7 +147,11 @@ class PalmConstraint:
         (origin: the palm origin, orientation: `sight_rotation`) times the sight -> palm
         transform; one compiled pass (palm_poses_kernel)."""
         xyz = np.ascontiguousarray(np.atleast_2d(np.asarray(xyz, float)))
-        alpha = np.ascontiguousarray(np.broadcast_to(np.asarray(alpha, float), (len(xyz),)))
+        # A fresh array: numba compiles a separate version for read-only arrays (a broadcast
+        # view) or other strides, and warm_up loads only this one.
+        alphas = np.empty(len(xyz))
+        alphas[:] = np.asarray(alpha, float)
+        alpha = alphas
         if xyz.ndim != 2 or xyz.shape[1] != 3:
             raise ValueError(f"palm origins must have shape (N, 3), got {xyz.shape}")
         if np.any(np.linalg.norm(self.target - xyz, axis=1) < 1e-9):

@@ -37,6 +37,8 @@ class PalmSampler:
     """SamplePalm: rho_x = rho_x0 + k rho_x1, rho_alpha = rho_a0 + k rho_a1 (paper: 5 + 20k cm,
     pi/4 + k pi/4), k = 0 at the goal and 1 at the start."""
 
+    CHECK_CHUNK = 4  # candidates per arm self-collision call
+
     def __init__(self, system: HandArmSystem, constraint: PalmConstraint | None, hand_posture: np.ndarray,
                  rho_x=(0.05, 0.20), rho_alpha=(np.pi / 4, np.pi / 4), batch: int = 16,
                  max_attempts: int = 200, antipode_margin: float = 0.05):
@@ -74,18 +76,18 @@ class PalmSampler:
                 poses[:, :3, :3] = random_rotations(rng, len(xyz))
                 poses[:, :3, 3] = xyz
             tried += self.batch
-            # The whole batch at once: IK (the solution nearest arm_ref), then the arm's
-            # self-collision test of those that have one; the first that passes is taken.
+            # IK for the whole batch at once (the solution nearest arm_ref), then the arm's
+            # self-collision test of those that have one, a few at a time (usually the first
+            # passes); the first that passes is taken.
             arms, ok = kin.nearest_arm_solutions(poses, arm_ref)
             cand = np.flatnonzero(ok)
-            if len(cand) == 0:
-                continue
-            free = sys_.checker.valid(self.hand_full(arms[cand]), categories={"arm"})
-            if not free.any():
-                continue
-            i = cand[np.argmax(free)]
-            palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
-            return PalmSample(arms[i], palm, poses[i])
+            for lo in range(0, len(cand), self.CHECK_CHUNK):
+                chunk = cand[lo:lo + self.CHECK_CHUNK]
+                free = sys_.checker.valid(self.hand_full(arms[chunk]), categories={"arm"})
+                if free.any():
+                    i = chunk[np.argmax(free)]
+                    palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
+                    return PalmSample(arms[i], palm, poses[i])
         return None
 
     def hand_full(self, arm):

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
@@ -72,6 +73,7 @@ class HandArmPlanner:
         self.system = system  # the current world; a plan takes it once, at its start
         self.config = config or PlannerConfig.from_yaml()
         self._pmd_cache = {}
+        constraint_warm_up()  # the constraint map's compiled kernel: loaded here, not in the first plan
         self._world_lock = threading.Lock()
 
     @classmethod

@@ -53,7 +53,8 @@ class Roadmap:
     # Row i: keys[i], grown by doubling (neighbour queries read all keys at every new node).
     _key_rows: np.ndarray | None = field(default=None, repr=False)
     _key_filled: int = field(default=0, repr=False)
-    _labels: tuple = field(default=(None, [], {}), repr=False)  # (label function, codes, code of label)
+    # (label function, codes, code of label), reset when another label function asks.
+    _labels: tuple = field(default_factory=lambda: (None, [], {}), repr=False)
 
     def add_node(self, node, key) -> int:
         self.nodes.append(node)

@@ -186,6 +186,7 @@ class CollisionChecker:
         self.model = model
         self.scene = scene or Scene(name="empty")
         self.base = np.ascontiguousarray(self.scene.robot_base, dtype=float)
+        self._motion_bound_holder = []  # [MotionBound] once built; shared by with_obstacles' copies
         geoms = model.geometries
         if not geoms:
             raise ValueError(f"robot {model.name}: no collision geometry in the URDF")
@@ -289,6 +290,18 @@ class CollisionChecker:
         new.scene = scene if scene is not None else dataclasses.replace(self.scene, obstacles=obstacles)
         new._set_obstacles(obstacles)
         return new
+
+    @property
+    def motion_bound(self):
+        """The robot's `edges.MotionBound` (bounds of how far the primitives move along a
+        joint-space step), built on first use. It depends on the robot only, so the checkers
+        `with_obstacles` makes share it (a shallow copy shares the holder)."""
+        holder = self._motion_bound_holder
+        if not holder:
+            from hand_arm_planning.robot.edges import MotionBound
+
+            holder.append(MotionBound(self))
+        return holder[0]
 
     def _adjacent_pairs(self) -> set:
         """Links joined by a joint, or by a chain of links that carry no geometry."""

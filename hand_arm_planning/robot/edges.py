@@ -48,7 +48,6 @@ scene puts them where they are.
 """
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,16 +56,10 @@ from hand_arm_planning.yamlio import excerpt
 
 
 # ------------------------------------------------------------------------------- motion bound
-_MOTION_BOUNDS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
 def motion_bound_for(checker) -> "MotionBound":
-    """The checker's MotionBound, built once per checker (a few ms; every plan's certifiers
-    use it, and it depends on the checker's robot only)."""
-    bound = _MOTION_BOUNDS.get(checker)
-    if bound is None:
-        bound = _MOTION_BOUNDS[checker] = MotionBound(checker)
-    return bound
+    """The checker's MotionBound (`CollisionChecker.motion_bound`): built once per robot, a
+    few ms; every plan's certifiers use it."""
+    return checker.motion_bound
 
 
 class MotionBound:

@@ -703,7 +703,7 @@ def follow_branch(branches, reach, arm_from, arm_to, max_step: float):
     branches (N, 8, 6), reach (N, 8): `tx90_ik_branches` of the poses (the first pose is
     arm_from's, the last arm_to's). The branch is the one that gives arm_from at the first
     pose (to 1e-6 rad, mod 2 pi); its joints are followed pose to pose with steps wrapped to
-    (-pi, pi]. Returns (code, arm (N, 6)): code FOLLOW_OK, or why the motion is not one
+    [-pi, pi). Returns (code, arm (N, 6)): code FOLLOW_OK, or why the motion is not one
     continuous branch: FOLLOW_NO_START (arm_from is on no reaching branch), FOLLOW_UNREACHED
     (the branch loses a pose), FOLLOW_JUMP (a joint steps more than max_step: a singularity
     or a branch change), FOLLOW_END (the last pose lands elsewhere than arm_to: another
@@ -768,7 +768,9 @@ def nearest_solutions(branches, reach, limits, ref):
     branch reaches the pose with every joint inside its limits (to 1e-9 rad)."""
     branches = np.ascontiguousarray(branches, dtype=float)
     n = branches.shape[0]
-    ref = np.ascontiguousarray(np.broadcast_to(np.asarray(ref, float), (n, 6)))
+    ref_rows = np.empty((n, 6))  # writable, C strides: the one compiled version (warm_up's)
+    ref_rows[:] = np.asarray(ref, float)
+    ref = ref_rows
     out = np.zeros((n, 6))
     ok = np.zeros(n, np.bool_)
     _nearest_turns(branches, np.ascontiguousarray(reach, dtype=np.bool_), np.ascontiguousarray(limits, dtype=float),

@@ -128,8 +128,9 @@ class HandArmKinematics:
     def nearest_arm_solutions(self, palm_world: np.ndarray, arm_ref, branch: int | None = None):
         """For N world palm poses at once, the arm solution within the joint limits nearest
         to arm_ref in the largest joint difference (max norm), over every branch (or only
-        `branch`) and every turn (+- 2 pi k) of each joint: the first row `arm_solutions`
-        gives when sorted by that norm. Per branch each joint's turn is chosen alone (that
+        `branch`) and every turn (+- 2 pi k) of each joint: a solution of `arm_solutions` with
+        the smallest max-norm distance (ties aside; singular wrists, where `arm_solutions`
+        chooses q4, are not treated apart). Per branch each joint's turn is chosen alone (that
         minimises the max norm), then the branch with the smallest maximum wins.
 
         arm_ref: (6,) or (N, 6). Returns (arm (N, 6), ok (N,)): ok False where no branch
