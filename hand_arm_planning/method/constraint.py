@@ -147,13 +147,13 @@ class PalmConstraint:
         (origin: the palm origin, orientation: `sight_rotation`) times the sight -> palm
         transform; one compiled pass (palm_poses_kernel)."""
         xyz = np.ascontiguousarray(np.atleast_2d(np.asarray(xyz, float)))
+        if xyz.ndim != 2 or xyz.shape[1] != 3:
+            raise ValueError(f"palm origins must have shape (N, 3), got {xyz.shape}")
         # A fresh array: numba compiles a separate version for read-only arrays (a broadcast
         # view) or other strides, and warm_up loads only this one.
         alphas = np.empty(len(xyz))
         alphas[:] = np.asarray(alpha, float)
         alpha = alphas
-        if xyz.ndim != 2 or xyz.shape[1] != 3:
-            raise ValueError(f"palm origins must have shape (N, 3), got {xyz.shape}")
         if np.any(np.linalg.norm(self.target - xyz, axis=1) < 1e-9):
             raise ValueError("palm origin at the target point: the direction to P_W is undefined")
         out = np.empty((len(xyz), 4, 4))

@@ -24,6 +24,7 @@ class PalmSample:
     arm: np.ndarray  # (6,) arm joints
     palm: np.ndarray | None  # (x, y, z, alpha) on the constraint, None for the baseline
     pose: np.ndarray  # 4x4 world palm pose
+    branch: int | None = None  # the arm's closed-form IK branch (`kinematics.branch_of` numbering)
 
 
 def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -79,7 +80,7 @@ class PalmSampler:
             # IK for the whole batch at once (the solution nearest arm_ref), then the arm's
             # self-collision test of those that have one, a few at a time (usually the first
             # passes); the first that passes is taken.
-            arms, ok = kin.nearest_arm_solutions(poses, arm_ref)
+            arms, ok, branches = kin.nearest_arm_solutions(poses, arm_ref, return_branch=True)
             cand = np.flatnonzero(ok)
             for lo in range(0, len(cand), self.CHECK_CHUNK):
                 chunk = cand[lo:lo + self.CHECK_CHUNK]
@@ -87,7 +88,7 @@ class PalmSampler:
                 if free.any():
                     i = chunk[np.argmax(free)]
                     palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
-                    return PalmSample(arms[i], palm, poses[i])
+                    return PalmSample(arms[i], palm, poses[i], int(branches[i]))
         return None
 
     def hand_full(self, arm):

@@ -107,7 +107,7 @@ class PlanningProblem:
                 arm = arm_on_branch(self.system, ps.pose, arm_ref, self.goal_branch)
                 if arm is None:
                     return []
-                ps.arm = arm
+                ps.arm, ps.branch = arm, self.goal_branch
             self.counts["palm"] += 1
             try:
                 hands = self.fingers.sample(rng, cfg.cloudsize, stop=self.stop)
@@ -126,8 +126,8 @@ class PlanningProblem:
             q = kin.configuration(ps.arm, hands)
             ok = self.system.checker.valid(q, categories=categories)
             ok[ok] = self.local.configurations_clear(q[ok])  # the safety margins (padding)
-            # The cloud shares one arm, hence one IK branch (the PRM's neighbour label).
-            branch = kin.branch_of(q[0]) if ps.palm is not None and ok.any() else None
+            # The cloud shares one arm, hence the sampler's IK branch (the PRM's neighbour label).
+            branch = ps.branch if ps.palm is not None else None
             nodes = [Node(qi, ps.palm, "sample", ik_branch=branch) for qi in q[ok]]
             self.counts["nodes"] += len(nodes)
             return nodes

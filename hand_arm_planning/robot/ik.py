@@ -737,8 +737,8 @@ def _nearest_turn(q, lo, hi, r, tol):
 
 
 @njit(**_JIT)
-def _nearest_turns(branches, reach, lim, ref, out, ok):
-    """See `nearest_solutions`; out (N, 6), ok (N,)."""
+def _nearest_turns(branches, reach, lim, ref, out, ok, which):
+    """See `nearest_solutions`; out (N, 6), ok (N,), which (N,): the chosen branch's index."""
     pick = np.empty(6)
     for n in range(branches.shape[0]):
         best = np.inf
@@ -753,6 +753,7 @@ def _nearest_turns(branches, reach, lim, ref, out, ok):
                     break
             if worst < best:
                 best = worst
+                which[n] = b
                 for j in range(6):
                     out[n, j] = min(max(pick[j], lim[j, 0]), lim[j, 1])
         ok[n] = best < np.inf
@@ -764,8 +765,9 @@ def nearest_solutions(branches, reach, limits, ref):
     turn is chosen alone: that minimises the max norm; then the best branch).
 
     branches (N, B, 6), reach (N, B) (`tx90_ik_branches`, or a subset of its branches),
-    limits (6, 2), ref (6,) or (N, 6). Returns (arm (N, 6), ok (N,)); ok False where no
-    branch reaches the pose with every joint inside its limits (to 1e-9 rad)."""
+    limits (6, 2), ref (6,) or (N, 6). Returns (arm (N, 6), ok (N,), branch (N,)): ok False
+    where no branch reaches the pose with every joint inside its limits (to 1e-9 rad); branch:
+    the index (along B) of the branch chosen, -1 where none."""
     branches = np.ascontiguousarray(branches, dtype=float)
     n = branches.shape[0]
     ref_rows = np.empty((n, 6))  # writable, C strides: the one compiled version (warm_up's)
@@ -773,9 +775,10 @@ def nearest_solutions(branches, reach, limits, ref):
     ref = ref_rows
     out = np.zeros((n, 6))
     ok = np.zeros(n, np.bool_)
+    which = np.full(n, -1, np.int64)
     _nearest_turns(branches, np.ascontiguousarray(reach, dtype=np.bool_), np.ascontiguousarray(limits, dtype=float),
-                   ref, out, ok)
-    return out, ok
+                   ref, out, ok, which)
+    return out, ok, which
 
 
 _WARMED_UP = []
@@ -796,7 +799,7 @@ def warm_up() -> float:
     _solve_kernel(P, eye, True, params, np.array(TX90_LIMITS), np.zeros(6), True)
     _branches_batch(P[None], eye, eye, True, params[:6], np.empty((1, 8, 6)), np.empty((1, 8), np.bool_))
     _nearest_turns(np.zeros((1, 8, 6)), np.ones((1, 8), np.bool_), np.array(TX90_LIMITS), np.zeros((1, 6)),
-                   np.empty((1, 6)), np.empty(1, np.bool_))
+                   np.empty((1, 6)), np.empty(1, np.bool_), np.empty(1, np.int64))
     _follow_branch(np.zeros((2, 8, 6)), np.ones((2, 8), np.bool_), np.zeros(6), np.zeros(6), 0.1, np.empty((2, 6)))
     _WARMED_UP.append(time.perf_counter() - t0)
     return _WARMED_UP[0]

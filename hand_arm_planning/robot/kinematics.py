@@ -125,7 +125,8 @@ class HandArmKinematics:
         return tx90_ik_branches(palm_world, ik.h, ik.a1, ik.d, ik.l2, ik.l3, ik.l6,
                                 left=self._base_inv, right=self._palm_to_flange)
 
-    def nearest_arm_solutions(self, palm_world: np.ndarray, arm_ref, branch: int | None = None):
+    def nearest_arm_solutions(self, palm_world: np.ndarray, arm_ref, branch: int | None = None,
+                              return_branch: bool = False):
         """For N world palm poses at once, the arm solution within the joint limits nearest
         to arm_ref in the largest joint difference (max norm), over every branch (or only
         `branch`) and every turn (+- 2 pi k) of each joint: a solution of `arm_solutions` with
@@ -134,14 +135,20 @@ class HandArmKinematics:
         minimises the max norm), then the branch with the smallest maximum wins.
 
         arm_ref: (6,) or (N, 6). Returns (arm (N, 6), ok (N,)): ok False where no branch
-        reaches the pose with every joint inside its limits. One batched branch solve."""
+        reaches the pose with every joint inside its limits; with return_branch also the
+        branch (N,) each solution is on (as `branch_of` numbers them; -1 where not ok). One
+        batched branch solve."""
         palm_world = np.asarray(palm_world, float)
         if len(palm_world) == 0:
-            return np.zeros((0, 6)), np.zeros(0, bool)
+            empty = (np.zeros((0, 6)), np.zeros(0, bool), np.zeros(0, np.int64))
+            return empty if return_branch else empty[:2]
         branches, reach = self.arm_branches(palm_world)  # (N, 8, 6), (N, 8)
         if branch is not None:
             branches, reach = branches[:, branch:branch + 1], reach[:, branch:branch + 1]
-        return nearest_solutions(branches, reach, self.arm_limits, arm_ref)
+        arm, ok, which = nearest_solutions(branches, reach, self.arm_limits, arm_ref)
+        if branch is not None:
+            which[ok] = branch
+        return (arm, ok, which) if return_branch else (arm, ok)
 
     def branch_of(self, q) -> int:
         """Which of the 8 branches (4 shoulder + 2 elbow + wrist) configuration q's arm is on."""
