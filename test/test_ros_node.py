@@ -251,30 +251,59 @@ def test_bad_inputs_never_kill_the_node(ros_node, system):
     assert values(status)["failure_reason"] == "start_invalid"
 
     full = goal_msg(names, start)
-    for _ in range(5):
-        client.js_pub.publish(full)
-        time.sleep(0.05)
-    time.sleep(1.0)  # > joint_states_timeout
-    response = client.call(client.plan_client, WAIT)
-    assert not response.success and "joint_states is stale" in response.message
+    deadline = time.monotonic() + WAIT
+    while True:  # until a full message got through (best effort), then it goes stale
+        for _ in range(5):
+            client.js_pub.publish(full)
+            time.sleep(0.05)
+        time.sleep(1.0)  # > joint_states_timeout
+        response = client.call(client.plan_client, WAIT)
+        if "partial" not in response.message or time.monotonic() > deadline:
+            break
+        expect_result(client, n, False, "partial")
+        n += 1
+    assert not response.success and "joint_states is stale" in response.message, response.message
     expect_result(client, n, False, "stale")
     n += 1
 
+    def plan_while_streaming(msg, done, earlier):
+        """Call ~/plan while `msg` streams at 50 Hz, until `done(response)` or WAIT runs out.
+        joint_states is best effort and a loaded machine can delay the stream by more than
+        joint_states_timeout, so an early answer about the `earlier` states (stale, or still
+        the previous stream) is retried, not taken as the result."""
+        nonlocal n
+        stop = threading.Event()
+
+        def stream():  # a plain thread, so the stream does not wait on the client's executor
+            while not stop.wait(0.02):
+                client.js_pub.publish(msg)
+
+        streamer = threading.Thread(target=stream, daemon=True)
+        streamer.start()
+        try:
+            deadline = time.monotonic() + WAIT
+            time.sleep(0.3)
+            while True:
+                response = client.call(client.plan_client, WAIT)
+                if done(response) or time.monotonic() > deadline:
+                    return response
+                assert any(e in response.message for e in earlier), response.message
+                expect_result(client, n, False)
+                n += 1
+                time.sleep(0.2)
+        finally:
+            stop.set()
+            streamer.join(5.0)
+
     q = start.copy()
     q[5] = math.nan
-    nan_state = goal_msg(names, q)
-    timer = client.node.create_timer(0.02, lambda: client.js_pub.publish(nan_state))
-    time.sleep(0.5)
-    response = client.call(client.plan_client, WAIT)
-    client.node.destroy_timer(timer)
+    response = plan_while_streaming(goal_msg(names, q), lambda r: "non-finite" in r.message,
+                                    ["joint_states is stale"])
     assert not response.success and "non-finite" in response.message and "joint_6" in response.message
     expect_result(client, n, False, "non-finite")
     n += 1
 
-    timer = client.node.create_timer(0.02, lambda: client.js_pub.publish(full))
-    time.sleep(0.5)
-    response = client.call(client.plan_client, WAIT)
-    client.node.destroy_timer(timer)
+    response = plan_while_streaming(full, lambda r: r.success, ["joint_states is stale", "non-finite"])
     assert response.success, response.message
     status = expect_result(client, n, True)
     assert values(status)["start_source"] == "joint_states"
