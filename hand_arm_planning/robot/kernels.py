@@ -127,91 +127,94 @@ def pack_fk_plan(plan, link_count):
 
 
 @njit(inline="always", **_JIT)
-def _fk_one(q, row, base, root, fi, ff, out, off, sc):
-    """Poses of all links of configuration q[row] into out[off:off + L] (rows 0..2 written;
-    out (M, 4, 4)); sc: (2, J) scratch holding each joint's sine and cosine (reused by its
-    twins). Indices instead of array views: a view per configuration costs a reference count."""
+def _fk_one(q, row, base, root, fi, ff, out, off, sc, full):
+    """Poses of all links of configuration q[row] into out[off:off + L] (out (M, 4, 4)); rows
+    0..2 written, and row 3 too when `full` (a constant at each call site, so the compiler drops
+    the test); sc: (2, J) scratch holding each joint's sine and cosine (reused by its twins).
+
+    Each child is computed in registers and stored once (parent @ origin @ joint motion), and
+    indices are used instead of array views: a view per configuration costs a reference count."""
     for r in range(3):
         for c in range(4):
             out[off + root, r, c] = base[r, c]
+    if full:
+        _last_row(out, off + root)
     for j in range(fi.shape[0]):
         p = off + fi[j, 0]
         ch = off + fi[j, 1]
         code = fi[j, 2]
-        # C = P @ origin
+        s = 0.0
+        c = 1.0
+        if code != J_FIXED and code != J_PRISMATIC:
+            twin = fi[j, 4]
+            if twin >= 0:
+                s = sc[0, twin]
+                c = sc[1, twin]
+            else:
+                s, c = _sincos(q[row, fi[j, 3]] * ff[j, 15] + ff[j, 16])
+                sc[0, j] = s
+                sc[1, j] = c
         tx = ff[j, 9]
         ty = ff[j, 10]
         tz = ff[j, 11]
+        identity = ff[j, 17] != 0.0
         for r in range(3):
             p0 = out[p, r, 0]
             p1 = out[p, r, 1]
             p2 = out[p, r, 2]
-            out[ch, r, 3] = p0 * tx + p1 * ty + p2 * tz + out[p, r, 3]
-            if ff[j, 17] != 0.0:
-                out[ch, r, 0] = p0
-                out[ch, r, 1] = p1
-                out[ch, r, 2] = p2
+            t = p0 * tx + p1 * ty + p2 * tz + out[p, r, 3]
+            if identity:  # row r of parent @ origin rotation
+                a0 = p0
+                a1 = p1
+                a2 = p2
             else:
-                out[ch, r, 0] = p0 * ff[j, 0] + p1 * ff[j, 3] + p2 * ff[j, 6]
-                out[ch, r, 1] = p0 * ff[j, 1] + p1 * ff[j, 4] + p2 * ff[j, 7]
-                out[ch, r, 2] = p0 * ff[j, 2] + p1 * ff[j, 5] + p2 * ff[j, 8]
-        if code == J_FIXED:
-            continue
-        theta = q[row, fi[j, 3]] * ff[j, 15] + ff[j, 16]
-        if code == J_PRISMATIC:
-            ax = ff[j, 12] * theta
-            ay = ff[j, 13] * theta
-            az = ff[j, 14] * theta
-            for r in range(3):
-                out[ch, r, 3] += out[ch, r, 0] * ax + out[ch, r, 1] * ay + out[ch, r, 2] * az
-            continue
-        twin = fi[j, 4]
-        if twin >= 0:
-            s = sc[0, twin]
-            c = sc[1, twin]
-        else:
-            s, c = _sincos(theta)
-        sc[0, j] = s
-        sc[1, j] = c
-        if code == J_REV_Z:
-            for r in range(3):
-                a0 = out[ch, r, 0]
-                a1 = out[ch, r, 1]
-                out[ch, r, 0] = c * a0 + s * a1
-                out[ch, r, 1] = c * a1 - s * a0
-        elif code == J_REV_Y:
-            for r in range(3):
-                a0 = out[ch, r, 0]
-                a2 = out[ch, r, 2]
-                out[ch, r, 0] = c * a0 - s * a2
-                out[ch, r, 2] = s * a0 + c * a2
-        elif code == J_REV_X:
-            for r in range(3):
-                a1 = out[ch, r, 1]
-                a2 = out[ch, r, 2]
-                out[ch, r, 1] = c * a1 + s * a2
-                out[ch, r, 2] = c * a2 - s * a1
-        else:  # Rodrigues: R = c I + s K + (1 - c) a a^T about the unit axis a = (x, y, z)
-            x = ff[j, 12]
-            y = ff[j, 13]
-            z = ff[j, 14]
-            k = 1.0 - c
-            r00 = c + k * x * x
-            r01 = k * x * y - s * z
-            r02 = k * x * z + s * y
-            r10 = k * x * y + s * z
-            r11 = c + k * y * y
-            r12 = k * y * z - s * x
-            r20 = k * x * z - s * y
-            r21 = k * y * z + s * x
-            r22 = c + k * z * z
-            for r in range(3):
-                a0 = out[ch, r, 0]
-                a1 = out[ch, r, 1]
-                a2 = out[ch, r, 2]
-                out[ch, r, 0] = a0 * r00 + a1 * r10 + a2 * r20
-                out[ch, r, 1] = a0 * r01 + a1 * r11 + a2 * r21
-                out[ch, r, 2] = a0 * r02 + a1 * r12 + a2 * r22
+                a0 = p0 * ff[j, 0] + p1 * ff[j, 3] + p2 * ff[j, 6]
+                a1 = p0 * ff[j, 1] + p1 * ff[j, 4] + p2 * ff[j, 7]
+                a2 = p0 * ff[j, 2] + p1 * ff[j, 5] + p2 * ff[j, 8]
+            if code == J_REV_Z:  # then @ the joint's rotation (or translation)
+                b0 = c * a0 + s * a1
+                b1 = c * a1 - s * a0
+                b2 = a2
+            elif code == J_REV_Y:
+                b0 = c * a0 - s * a2
+                b1 = a1
+                b2 = s * a0 + c * a2
+            elif code == J_REV_X:
+                b0 = a0
+                b1 = c * a1 + s * a2
+                b2 = c * a2 - s * a1
+            elif code == J_FIXED:
+                b0 = a0
+                b1 = a1
+                b2 = a2
+            elif code == J_PRISMATIC:
+                d = q[row, fi[j, 3]] * ff[j, 15] + ff[j, 16]
+                t += (a0 * ff[j, 12] + a1 * ff[j, 13] + a2 * ff[j, 14]) * d
+                b0 = a0
+                b1 = a1
+                b2 = a2
+            else:  # Rodrigues: R = c I + s K + (1 - c) a a^T about the unit axis a = (x, y, z)
+                x = ff[j, 12]
+                y = ff[j, 13]
+                z = ff[j, 14]
+                k = 1.0 - c
+                b0 = a0 * (c + k * x * x) + a1 * (k * x * y + s * z) + a2 * (k * x * z - s * y)
+                b1 = a0 * (k * x * y - s * z) + a1 * (c + k * y * y) + a2 * (k * y * z + s * x)
+                b2 = a0 * (k * x * z + s * y) + a1 * (k * y * z - s * x) + a2 * (c + k * z * z)
+            out[ch, r, 0] = b0
+            out[ch, r, 1] = b1
+            out[ch, r, 2] = b2
+            out[ch, r, 3] = t
+        if full:
+            _last_row(out, ch)
+
+
+@njit(inline="always", **_JIT)
+def _last_row(out, i):
+    out[i, 3, 0] = 0.0
+    out[i, 3, 1] = 0.0
+    out[i, 3, 2] = 0.0
+    out[i, 3, 3] = 1.0
 
 
 @njit(**_JIT)
@@ -221,13 +224,7 @@ def fk_batch(q, base, root, fi, ff, out):
     sc = np.empty((2, fi.shape[0]))
     flat = out.reshape((-1, 4, 4))
     for n in range(q.shape[0]):
-        off = n * n_links
-        _fk_one(q, n, base, root, fi, ff, flat, off, sc)
-        for link in range(off, off + n_links):
-            flat[link, 3, 0] = 0.0
-            flat[link, 3, 1] = 0.0
-            flat[link, 3, 2] = 0.0
-            flat[link, 3, 3] = 1.0
+        _fk_one(q, n, base, root, fi, ff, flat, n * n_links, sc, True)
 
 
 @njit(inline="always", **_JIT)
@@ -254,7 +251,7 @@ def pose_geometries(q, base, root, fi, ff, n_links, glink, gorigin, out):
     links = np.empty((n_links, 4, 4))
     sc = np.empty((2, fi.shape[0]))
     for n in range(q.shape[0]):
-        _fk_one(q, n, base, root, fi, ff, links, 0, sc)
+        _fk_one(q, n, base, root, fi, ff, links, 0, sc, False)
         _pose_geoms_one(links, glink, gorigin, out[n])
 
 
@@ -799,7 +796,7 @@ def in_collision_batch(q, base, root, fi, ff, n_links, glink, gorigin,
     simplex = np.empty((8, 3))
     sc = np.empty((2, fi.shape[0]))
     for n in range(q.shape[0]):
-        _fk_one(q, n, base, root, fi, ff, links, 0, sc)
+        _fk_one(q, n, base, root, fi, ff, links, 0, sc, False)
         _pose_geoms_one(links, glink, gorigin, gp)
         out[n] = _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin,
                                env_geoms, pairs, pair_on, simplex)
