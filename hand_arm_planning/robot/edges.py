@@ -128,12 +128,6 @@ class MotionBound:
         # Self pairs: the number of moving joints both chains share (a common prefix of both).
         ia, ib = checker.self_pair_indices()
         self._pair_a, self._pair_b = ia, ib
-        # The compiled bounds' layout (kernels.motion_bounds): after[j, k, g]: joint k is below
-        # joint j on g's chain; only_a/only_b: the joints that move one primitive of a pair only.
-        self._after = (carries[:, None, :] & carries[None, :, :]
-                       & (depth[None, :, None] > depth[:, None, None])).astype(float)
-        self._only_a = (carries[:, ia] & ~carries[:, ib]).T.astype(float)  # (P, J)
-        self._only_b = (carries[:, ib] & ~carries[:, ia]).T.astype(float)
         self._kernel_args = None  # the compiled bounds' arrays, packed on first use
         self._shared = np.array([int(np.sum(carries[:, a] & carries[:, b])) for a, b in zip(ia, ib)], int)
 
@@ -181,14 +175,14 @@ class MotionBound:
         if n:
             if self._kernel_args is None:
                 self._kernel_args = (np.ascontiguousarray(self._child, np.int64), np.ascontiguousarray(self._axis),
-                                     np.ascontiguousarray(self._prismatic), np.ascontiguousarray(self.carries),
-                                     np.ascontiguousarray(self._after), np.ascontiguousarray(self.length),
-                                     np.ascontiguousarray(self.radius), np.ascontiguousarray(self._pair_a, np.int64),
+                                     np.ascontiguousarray(self._prismatic), np.ascontiguousarray(self._chain, np.int64),
+                                     np.ascontiguousarray(self.length), np.ascontiguousarray(self.radius),
+                                     np.ascontiguousarray(self._pair_a, np.int64),
                                      np.ascontiguousarray(self._pair_b, np.int64),
-                                     np.ascontiguousarray(self._only_a), np.ascontiguousarray(self._only_b))
-            ch, ax, pr, ca, af, ln, rd, pa, pb, oa, ob = self._kernel_args
-            kernels.motion_bounds(steps, ch, ax, pr, ca, af, ln, rd, np.ascontiguousarray(link_poses, dtype=float),
-                                  np.ascontiguousarray(geometry_poses, dtype=float), pa, pb, oa, ob, world, rel)
+                                     np.ascontiguousarray(self._shared, np.int64))
+            ch, ax, pr, chain, ln, rd, pa, pb, sh = self._kernel_args
+            kernels.motion_bounds(steps, ch, ax, pr, chain, ln, rd, np.ascontiguousarray(link_poses, dtype=float),
+                                  np.ascontiguousarray(geometry_poses, dtype=float), pa, pb, sh, world, rel)
         return world, rel
 
     def bounds_reference(self, q, link_poses, geometry_poses):

@@ -1035,69 +1035,62 @@ def self_distance_batch(gps, gtype, gpar, grad, pairs, cutoff, out):
 
 
 @njit(**_JIT)
-def motion_bounds(steps, child, axis, prismatic, carries, after, length, radius, link_poses,
-                  geometry_poses, pair_a, pair_b, only_a, only_b, world, rel):
+def motion_bounds(steps, child, axis, prismatic, chain, length, radius, link_poses, geometry_poses,
+                  pair_a, pair_b, shared, world, rel):
     """The per-step motion bounds of `edges.MotionBound.bounds` (its docstring has the
     derivation), compiled: steps (N-1, J) |dtheta_j|; link_poses (N, L, 4, 4) and
-    geometry_poses (N, G, 4, 4) of the N configurations. world (N-1, G) <- lambda_g;
-    rel (N-1, P) <- lambda_ab of the self pairs (pair_a, pair_b) with only_a, only_b (P, J)
-    the joints that carry one primitive of the pair and not the other."""
+    geometry_poses (N, G, 4, 4) of the N configurations; chain (G, K): each primitive's moving
+    joints root first, padded with J. world (N-1, G) <- lambda_g; rel (N-1, P) <- lambda_ab of
+    the self pairs (pair_a, pair_b), whose chains share their first shared[p] joints (a tree:
+    the joints that move one primitive and not the other are the rest of its chain).
+    Work per step: O(G K + P), the chain's suffix sums giving each joint's mu."""
     n_pts = link_poses.shape[0]
     J = child.shape[0]
-    G = geometry_poses.shape[1]
+    G = chain.shape[0]
+    K = chain.shape[1]
     P = pair_a.shape[0]
-    perp = np.empty((n_pts, J, G))
+    perp = np.zeros((n_pts, G, K))
     for n in range(n_pts):
-        for j in range(J):
-            c = child[j]
-            ox = link_poses[n, c, 0, 3]
-            oy = link_poses[n, c, 1, 3]
-            oz = link_poses[n, c, 2, 3]
-            ux = (link_poses[n, c, 0, 0] * axis[j, 0] + link_poses[n, c, 0, 1] * axis[j, 1]
-                  + link_poses[n, c, 0, 2] * axis[j, 2])
-            uy = (link_poses[n, c, 1, 0] * axis[j, 0] + link_poses[n, c, 1, 1] * axis[j, 1]
-                  + link_poses[n, c, 1, 2] * axis[j, 2])
-            uz = (link_poses[n, c, 2, 0] * axis[j, 0] + link_poses[n, c, 2, 1] * axis[j, 1]
-                  + link_poses[n, c, 2, 2] * axis[j, 2])
-            for g in range(G):
-                if not carries[j, g]:
-                    continue
-                vx = geometry_poses[n, g, 0, 3] - ox
-                vy = geometry_poses[n, g, 1, 3] - oy
-                vz = geometry_poses[n, g, 2, 3] - oz
-                al = vx * ux + vy * uy + vz * uz
-                perp[n, j, g] = math.sqrt(max(vx * vx + vy * vy + vz * vz - al * al, 0.0))
-    contrib = np.zeros((J, G))
-    w = np.empty((J, G))
-    for n in range(n_pts - 1):
-        for k in range(J):
-            for g in range(G):
-                w[k, g] = steps[n, k] * length[k, g]
         for g in range(G):
-            world[n, g] = 0.0
-        for j in range(J):
-            for g in range(G):
-                if not carries[j, g]:
-                    contrib[j, g] = 0.0
+            gx = geometry_poses[n, g, 0, 3]
+            gy = geometry_poses[n, g, 1, 3]
+            gz = geometry_poses[n, g, 2, 3]
+            for k in range(K):
+                j = chain[g, k]
+                if j >= J:
+                    break
+                c = child[j]
+                ux = (link_poses[n, c, 0, 0] * axis[j, 0] + link_poses[n, c, 0, 1] * axis[j, 1]
+                      + link_poses[n, c, 0, 2] * axis[j, 2])
+                uy = (link_poses[n, c, 1, 0] * axis[j, 0] + link_poses[n, c, 1, 1] * axis[j, 1]
+                      + link_poses[n, c, 1, 2] * axis[j, 2])
+                uz = (link_poses[n, c, 2, 0] * axis[j, 0] + link_poses[n, c, 2, 1] * axis[j, 1]
+                      + link_poses[n, c, 2, 2] * axis[j, 2])
+                vx = gx - link_poses[n, c, 0, 3]
+                vy = gy - link_poses[n, c, 1, 3]
+                vz = gz - link_poses[n, c, 2, 3]
+                al = vx * ux + vy * uy + vz * uz
+                perp[n, g, k] = math.sqrt(max(vx * vx + vy * vy + vz * vz - al * al, 0.0))
+    tail = np.zeros((G, K + 1))  # tail[g, k]: the contributions of chain positions >= k
+    for n in range(n_pts - 1):
+        for g in range(G):
+            mu = 0.0  # how far the joints below position k move the box centre
+            acc = 0.0
+            for k in range(K - 1, -1, -1):
+                j = chain[g, k]
+                if j >= J:
+                    tail[g, k] = 0.0
                     continue
                 if prismatic[j]:
                     reach = 1.0
                 else:
-                    mu = 0.0
-                    for k in range(J):
-                        if after[j, k, g] != 0.0:
-                            mu += w[k, g]
-                    reach = min(length[j, g], 0.5 * (perp[n, j, g] + perp[n + 1, j, g] + mu)) + radius[g]
-                cv = steps[n, j] * reach
-                contrib[j, g] = cv
-                world[n, g] += cv
+                    reach = min(length[j, g], 0.5 * (perp[n, g, k] + perp[n + 1, g, k] + mu)) + radius[g]
+                acc += steps[n, j] * reach
+                tail[g, k] = acc
+                mu += steps[n, j] * length[j, g]
+            world[n, g] = acc
         for p in range(P):
-            a = pair_a[p]
-            b = pair_b[p]
-            acc = 0.0
-            for j in range(J):
-                acc += contrib[j, a] * only_a[p, j] + contrib[j, b] * only_b[p, j]
-            rel[n, p] = acc
+            rel[n, p] = tail[pair_a[p], shared[p]] + tail[pair_b[p], shared[p]]
 
 
 @njit(**_JIT)
@@ -1169,7 +1162,7 @@ def warm_up():
     self_distance_batch(gps, gtype, gpar, grad, pairs, np.full((1, 3), np.inf), np.empty((1, 3)))
     step_displacements(gps, grad, np.empty(0))
     motion_bounds(np.zeros((0, 2)), np.array([1, 2], np.int64), np.zeros((2, 3)), np.zeros(2, np.bool_),
-                  np.ones((2, 4), np.bool_), np.zeros((2, 2, 4)), np.zeros((2, 4)), np.zeros(4), links, gps,
-                  pairs[:, 0].copy(), pairs[:, 1].copy(), np.zeros((3, 2)), np.zeros((3, 2)),
+                  np.full((4, 2), 2, np.int64), np.zeros((2, 4)), np.zeros(4), links, gps,
+                  pairs[:, 0].copy(), pairs[:, 1].copy(), np.zeros(3, np.int64),
                   np.empty((0, 4)), np.empty((0, 3)))
     return time.perf_counter() - t0
