@@ -203,3 +203,88 @@ def test_refine_ends_grades_the_corners_and_recertifies_only_them(system, setup)
         # The whole refined edge certifies from scratch.
         fresh = type(e)(e.points.copy(), e.cost, e.constrained, params=e.params, refine=e.refine)
         assert lp.validate(fresh)
+
+
+def _nodes_around_goal(system, c, start, goal, seed=5, count=14):
+    rng = np.random.default_rng(seed)
+    m = system.model
+    nodes = [start, goal]
+    while len(nodes) < count:
+        palm = goal.palm + np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(-0.8, 0.8, 1)])
+        n = _node_at(system, c, palm, goal.q)
+        if n is None:
+            continue
+        n.q[system.hand_index] = np.clip(goal.q[system.hand_index] + rng.normal(0, 0.2, len(system.hand_index)),
+                                         m.lower[system.hand_index], m.upper[system.hand_index])
+        if system.checker.is_valid(n.q):
+            nodes.append(n)
+    return nodes
+
+
+def test_probe_refutes_only_invalid_edges(system, setup):
+    """probe_many (before any interpolation) refutes only edges that certification refutes
+    too, and catches most of those; valid edges always pass it."""
+    c, start, goal = setup
+    nodes = _nodes_around_goal(system, c, start, goal, seed=7, count=16)
+    pairs = [(a, b) for i, a in enumerate(nodes) for b in nodes[i + 1:]]
+    lp = _local(system, c)
+    probe = lp.probe_many(pairs)
+    assert len(probe) == len(pairs) and lp.probe_many([]) == []
+    truth = [lp.connect(a, b) is not None for a, b in pairs]
+    assert not any(t and not p for t, p in zip(truth, probe)), "a probe refuted a valid edge"
+    invalid = [p for t, p in zip(truth, probe) if not t]
+    assert sum(truth) >= 3 and len(invalid) >= 10
+    assert sum(not p for p in invalid) >= 0.5 * len(invalid)  # most refutations found by the probe
+
+
+def test_densify_subdivides_where_the_edge_moves_most(system, setup):
+    """Densified constrained edges: parameters increasing from 0 to 1, each point on the
+    constraint at its parameter (palm position linear in t), the step bound kept. Where the
+    first pass is not fine enough, only the steps that move too far are subdivided: fewer
+    points than redoing the whole edge uniformly."""
+    c, start, goal = setup
+    lp = _local(system, c)
+    nodes = _nodes_around_goal(system, c, start, goal, seed=3, count=12)[2:]
+    refined = 0
+    for i, a in enumerate(nodes):
+        for b in nodes[i + 1:]:
+            edge = lp.interpolate(a, b)
+            if edge is None:
+                continue
+            t = edge.params
+            assert t[0] == 0.0 and t[-1] == 1.0 and np.all(np.diff(t) > 0) and len(t) == len(edge.points)
+            xyz = system.palm_pose(edge.points)[:, :3, 3]
+            assert np.abs(xyz - (a.palm[:3] + t[:, None] * (b.palm[:3] - a.palm[:3]))).max() < 1e-9
+            assert system.checker.displacement_bound(edge.points).max() <= lp.resolution
+            if np.ptp(np.diff(t)) < 1e-12:
+                continue  # the first, uniform pass was fine enough
+            refined += 1
+            uniform = system.checker.densify(lambda n: lp.constrained_points(a, b, n), a.q, b.q,
+                                             lp.resolution, lp.max_points)  # no refine: redone uniformly
+            assert np.allclose(np.diff(uniform.t), 1.0 / (len(uniform.t) - 1))
+            assert system.checker.displacement_bound(uniform.q).max() <= lp.resolution
+            assert len(edge.points) < len(uniform.q)
+    assert refined >= 2
+
+
+def test_multi_split_certification_agrees_with_bisection(system, setup, monkeypatch):
+    """Splitting a failing step into many parts at once gives the verdicts of plain bisection
+    (MAX_SPLIT = 2), and each valid edge's final points certify on their own."""
+    import hand_arm_planning.method.local_planner as local_planner
+
+    c, start, goal = setup
+    nodes = _nodes_around_goal(system, c, start, goal, seed=11, count=12)
+    pairs = [(a, b) for i, a in enumerate(nodes) for b in nodes[i + 1:]]
+    verdicts = {}
+    for split in (2, local_planner.MAX_SPLIT):
+        monkeypatch.setattr(local_planner, "MAX_SPLIT", split)
+        lp = _local(system, c)
+        edges = [lp.interpolate(a, b) for a, b in pairs]
+        ok = lp.validate_many([e for e in edges if e is not None])
+        verdicts[split] = ok
+        for e in edges:
+            if e is not None and e.status == "valid":
+                assert lp.certifier.certify_path(e.points).ok
+                assert np.all(np.diff(e.params) > 0)
+    assert verdicts[2] == verdicts[local_planner.MAX_SPLIT]
+    assert 2 <= sum(verdicts[2]) < len(verdicts[2])

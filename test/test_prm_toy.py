@@ -151,3 +151,42 @@ def test_rebuild_components_matches_unions_of_the_edges():
                 assert rm.components.same(a, b) == ref.same(a, b) == rm.connected(a, b)
         i = rm.add_node(n, [float(n)])  # the rebuilt union-find grows as before
         assert i == n and not rm.components.same(0, n) if n else True
+
+
+def test_lazy_probe_refutes_before_interpolating():
+    """A probe that refutes a Pending edge removes it without interpolating it; a probe that
+    passes leaves the edge to interpolation and validation as before."""
+    from hand_arm_planning.planning.prm import LazyEdges, Pending, Roadmap
+
+    rm = Roadmap()
+    pts = [np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([2.0, 0.0])]
+    for p in pts:
+        rm.add_node(p, p)
+    rm.add_edge(0, 1, Pending(1.0))
+    rm.add_edge(1, 2, Pending(1.0))
+    interpolated, probed = [], []
+
+    class E:
+        def __init__(self, a, b):
+            self.cost, self.a, self.b = float(np.linalg.norm(a - b)), a, b
+
+    def interpolate(a, b):
+        interpolated.append((a[0], b[0]))
+        return E(a, b)
+
+    def probe(pairs):
+        probed.extend((a[0], b[0]) for a, b in pairs)
+        return [not (min(a[0], b[0]) == 1.0) for a, b in pairs]  # the edge 1-2 "crosses an obstacle"
+
+    lazy = LazyEdges(rm, validate=lambda e: True, should_stop=lambda: False, interpolate=interpolate,
+                     probe_many=probe)
+    assert lazy.check_path([0, 1, 2]) is False
+    assert (1, 2) not in rm.edges and (0, 1) in rm.edges
+    assert interpolated == [] and sorted(probed) == [(0.0, 1.0), (1.0, 2.0)]
+    assert lazy.refuted == 1 and lazy.probe_refuted == 1
+    # Probed once: the surviving edge is interpolated and certified without a second probe.
+    rm.add_edge(1, 2, Pending(1.0))
+    lazy.probe_many = lambda pairs: [True] * len(pairs)
+    assert lazy.check_path([0, 1, 2]) is True
+    assert sorted(interpolated) == [(0.0, 1.0), (1.0, 2.0)]
+    assert lazy.certified == {(0, 1), (1, 2)}

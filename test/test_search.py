@@ -38,8 +38,9 @@ def test_every_search_variant_gives_a_verified_path(planner, task, variant):
     assert s["planner"] == variant["planner"]
     assert s["edges_checked"] >= 1 and s["edges_created"] >= 1
     if variant.get("lazy", True) and variant["planner"] == "prm":
-        # Lazy: most interpolated edges are never collision-checked.
-        assert s["edges_checked"] < s["edges_created"]
+        # Lazy: most roadmap edges are never collision-checked (with deferred interpolation
+        # most are not even interpolated: probes refute most candidates first).
+        assert s["edges_checked"] <= s["edges_created"] and s["edges_checked"] < s["edges"] / 2
     assert s["max_pointing_error"] < 1e-6
 
 

@@ -76,6 +76,14 @@ class SplitLocalPlanner:
         finally:
             self.timers["validate"] += time.perf_counter() - t
 
+    def probe_many(self, pairs) -> list:
+        """local.probe_many, timed as validation (a probe is the first look of a check)."""
+        t = time.perf_counter()
+        try:
+            return self.local.probe_many(pairs)
+        finally:
+            self.timers["validate"] += time.perf_counter() - t
+
     def validate_many(self, edges) -> list:
         t = time.perf_counter()
         self.validations += sum(getattr(e, "status", "unchecked") == "unchecked" for e in edges)
@@ -147,13 +155,16 @@ def search(cfg, start_node, goal_node, *, sample, local, connect, distance, shou
                              rng=rng, goal_neighbors=goal_k, defer_interpolation=defer, label=label,
                              edge_priority=edge_priority(cfg.lazy_edge_order, distance,
                                                          np.asarray(goal_node.q, float)),
-                             skip_same_component=not bool(cfg.lazy_cycles))
+                             skip_same_component=not bool(cfg.lazy_cycles), probe_many=split.probe_many)
         res = SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
                             {"edges_created": out.edges_created, "edges_checked": out.edges_checked,
-                             "edges_refuted": out.refuted, "searches": out.searches})
-        res.lazy = LazyEdges(out.roadmap, split.validate, should_stop, interpolate=split.interpolate)
+                             "edges_refuted": out.refuted, "edges_probe_refuted": out.probe_refuted,
+                             "searches": out.searches})
+        res.lazy = LazyEdges(out.roadmap, split.validate, should_stop, interpolate=split.interpolate,
+                             probe_many=split.probe_many)
         res.defer = defer
         res.lazy.certified = set(out.certified)
+        res.lazy.probed = set(out.probed)
         res.lazy.checked = out.edges_checked
         res.split = split
         return res

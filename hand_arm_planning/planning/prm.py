@@ -159,6 +159,8 @@ class PrmOutcome:
     refuted: int = 0  # lazy: candidate-path edges found in collision
     searches: int = 0  # lazy: A* runs on the unchecked roadmap
     certified: set = field(default_factory=set)  # lazy: (i, j) edges known valid
+    probe_refuted: int = 0  # lazy: of `refuted`, those a probe refuted before interpolation
+    probed: set = field(default_factory=set)  # lazy: (i, j) edges probed
 
 
 def _neighbour_distances(roadmap: Roadmap, index: int, distance: Callable, label: Callable | None):
@@ -283,10 +285,13 @@ class LazyEdges:
 
     def __init__(self, roadmap: Roadmap, validate: Callable, should_stop: Callable,
                  edge_priority: Callable = longest_first, validate_many: Callable | None = None,
-                 interpolate: Callable | None = None):
+                 interpolate: Callable | None = None, probe_many: Callable | None = None):
         self.rm = roadmap
         self.interpolate = interpolate
         self.interpolated = 0
+        self.probe_many = probe_many
+        self.probed: set = set()
+        self.probe_refuted = 0
         self.validate = validate
         self.validate_many = validate_many
         self.should_stop = should_stop
@@ -309,13 +314,30 @@ class LazyEdges:
         return any(not self.rm.connected(a, b) for a, b in removed)
 
     def check_path(self, path: list[int], adjacency: dict | None = None):
-        """Validate the path's unchecked edges in priority order until one fails. True: every
+        """Validate the path's unchecked edges in priority order until one fails (Pending edges
+        are first probed, when `probe_many` is given: pairs of nodes -> False where the edge is
+        certainly invalid; every edge that fails is refuted). True: every
         edge is certified; False: an edge was refuted and removed; None: told to stop; AGAIN:
         interpolating its Pending edges made the path costlier than estimated, so search again
         (with the real costs, in the roadmap and in `adjacency` if given) before any check."""
         pending = [(a, b) if a < b else (b, a) for a, b in zip(path, path[1:])]
         pending = [e for e in pending if e not in self.certified]
         pending.sort(key=lambda e: self.edge_priority(self.rm.edges[e], self.rm.keys[e[0]], self.rm.keys[e[1]]))
+        if self.probe_many is not None:
+            # Pending edges are probed (one batch) before any is interpolated: most edges a
+            # search proposes are refuted, and a probe costs a fraction of an interpolation.
+            fresh = [e for e in pending if isinstance(self.rm.edges[e], Pending) and e not in self.probed]
+            if fresh:
+                if self.should_stop():
+                    return None
+                ok = self.probe_many([(self.rm.nodes[a], self.rm.nodes[b]) for a, b in fresh])
+                self.probed.update(fresh)
+                failed = [e for e, good in zip(fresh, ok) if not good]
+                for e in failed:
+                    self._refute(e)
+                    self.probe_refuted += 1
+                if failed:
+                    return False
         if any(isinstance(self.rm.edges[e], Pending) for e in pending):
             estimate = sum(self.rm.edges[e].cost for e in pending)
             kept = []
@@ -389,19 +411,20 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
                    k_neighbors=10, endpoint_probability=0.1, rng: np.random.Generator,
                    edge_priority: Callable = longest_first, validate_many: Callable | None = None,
                    skip_same_component: bool = True, goal_neighbors: int | None = None,
-                   defer_interpolation: bool = False, label: Callable | None = None) -> PrmOutcome:
+                   defer_interpolation: bool = False, label: Callable | None = None,
+                   probe_many: Callable | None = None) -> PrmOutcome:
     """Algorithm 4 with lazy edges: grow the unchecked roadmap until start and goal share a
     component, then search it with A* and certify the candidate path (LazyEdges.check_path);
     a refuted edge is removed (splitting the component) and the search repeats; when start and
     goal fall apart, sampling goes on. goal_neighbors: K for the goal's own connection (None:
     k_neighbors); more makes the goal's region, usually the cluttered one, better connected.
     defer_interpolation: join neighbours with Pending edges (cost: the key distance) and
-    interpolate only the edges a candidate path needs."""
+    interpolate only the edges a candidate path needs. probe_many: see LazyEdges.check_path."""
     rm = Roadmap()
     s = rm.add_node(start, key(start))
     g = rm.add_node(goal, key(goal))
     created = [0]
-    lazy = LazyEdges(rm, validate, should_stop, edge_priority, validate_many, interpolate)
+    lazy = LazyEdges(rm, validate, should_stop, edge_priority, validate_many, interpolate, probe_many)
     join = None if defer_interpolation else interpolate
     gk = k_neighbors if goal_neighbors is None else goal_neighbors
     iterations = searches = 0
@@ -409,7 +432,7 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
 
     def outcome(success, path):
         return PrmOutcome(success, rm, path, iterations, created[0] + lazy.interpolated, lazy.checked,
-                          lazy.refuted, searches, lazy.certified)
+                          lazy.refuted, searches, lazy.certified, lazy.probe_refuted, lazy.probed)
 
     while True:
         while rm.components.same(s, g):

@@ -48,6 +48,18 @@ def _kernel_params(kind, size, half):
 
 
 @dataclass(frozen=True)
+class Densified:
+    """A densified interpolation (`CollisionChecker.densify`): configurations q (M, dof) at
+    interpolation parameters t (M,) (0 at the first end, 1 at the last, increasing), with
+    their geometry poses (M, G, 4, 4) and link poses (M, L, 4, 4)."""
+
+    q: np.ndarray
+    t: np.ndarray
+    geometry_poses: np.ndarray
+    link_poses: np.ndarray
+
+
+@dataclass(frozen=True)
 class ClearanceResult:
     """Per configuration: the minimum distance [m] between the robot and what was asked for
     (0 in contact; inf when nothing was checked), and the pair where it occurs (robot link,
@@ -547,30 +559,58 @@ class CollisionChecker:
         kernels.step_displacements(gp, self._geom_radius, out)
         return out
 
-    def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000,
-                with_link_poses: bool = False):
+    def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000, refine=None):
         """Subdivide an interpolation until no primitive moves more than `resolution` per step.
 
-        points(n) -> (n+1, dof) configurations from q_from to q_to, or None when the
-        interpolation itself fails. The first step count comes from the endpoints'
-        displacement, then it is refined. Returns (q, geometry_poses), or (q, geometry_poses,
-        link_poses) with with_link_poses, or None (interpolation failed, or more than
-        max_points steps would be needed)."""
+        points(n) -> (n+1, dof) configurations at the parameters t = 0, 1/n, ..., 1 from
+        q_from to q_to, or None when the interpolation itself fails. The first step count
+        comes from the endpoints' displacement. Steps that still move too far are then
+        subdivided in place by refine(t (k,), left (k, dof), right (k, dof)) -> (k, dof)
+        configurations at parameters t between their neighbours, or None (then, and without
+        `refine`, the whole interpolation is redone with a larger n): an edge that curves only
+        in part gets points only there, and no pass is thrown away.
+
+        Returns a `Densified` (q, t, geometry poses, link poses), or None (the interpolation
+        failed, or more than max_points steps would be needed)."""
         resolution = float(resolution)
         ends = self.displacement_bound(np.stack([q_from, q_to]))
         n = max(2, int(np.ceil(1.5 * float(ends.max()) / resolution)))
+        q = None
         while True:
-            if n > max_points:
-                return None
-            q = points(n)
             if q is None:
+                if n > max_points:
+                    return None
+                q = points(n)
+                if q is None:
+                    return None
+                t = np.linspace(0.0, 1.0, len(q))
+                lp = self.link_poses(q)
+                gp = self.geometry_poses_from_links(lp)
+            disp = self.displacement_bound(geometry_poses=gp)
+            worst = float(disp.max()) if len(disp) else 0.0
+            if worst <= resolution:
+                return Densified(q, t, gp, lp)
+            far = np.nonzero(disp > resolution)[0]
+            # Sub-steps per far step, 5 % to spare (the motion within a step is not uniform).
+            extra = np.ceil(disp[far] * (1.05 / resolution)).astype(int) - 1
+            if len(q) - 1 + int(extra.sum()) > max_points:
                 return None
-            lp = self.link_poses(q)
-            gp = self.geometry_poses_from_links(lp)
-            disp = float(self.displacement_bound(geometry_poses=gp).max())
-            if disp <= resolution:
-                return (q, gp, lp) if with_link_poses else (q, gp)
-            n = int(np.ceil(n * disp / resolution * 1.1)) + 1
+            new_q = None
+            if refine is not None:
+                at = np.repeat(far, extra)
+                frac = np.concatenate([np.arange(1, k + 1) / (k + 1) for k in extra])
+                tm = t[at] + frac * (t[at + 1] - t[at])
+                new_q = refine(tm, q[at], q[at + 1])
+            if new_q is None:  # redo the whole interpolation, finer
+                n = int(np.ceil((len(q) - 1) * worst / resolution * 1.1)) + 1
+                q = None
+                continue
+            new_lp = self.link_poses(new_q)
+            new_gp = self.geometry_poses_from_links(new_lp)
+            q = np.insert(q, at + 1, new_q, axis=0)
+            t = np.insert(t, at + 1, tm)
+            lp = np.insert(lp, at + 1, new_lp, axis=0)
+            gp = np.insert(gp, at + 1, new_gp, axis=0)
 
     # ------------------------------------------------------------------ distances
     # Distances come from the compiled kernels: a cheap lower bound per pair (bounding
