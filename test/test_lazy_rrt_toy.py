@@ -301,3 +301,28 @@ def test_refutations_rebuild_the_components_only_when_they_split():
     rm.rebuild_components()
     assert rm.components.same(0, 3) and rm.components.same(1, 2) and not rm.components.same(0, 1)
     assert not rm.connected(0, 4) and lazy.removed == []
+
+
+def test_rrt_connect_stops_extending_when_a_step_makes_no_progress():
+    """A steer that lands farther from its target (on the hand-arm chart: another turn of a
+    joint) is a trapped extension, not a new node: else the same near node is extended to the
+    same place until the time runs out."""
+    calls = [0]
+
+    def should_stop():
+        calls[0] += 1
+        return calls[0] > 2000
+
+    class Edge:
+        cost = 1.0
+
+    def distance(keys, key):
+        return np.abs(np.atleast_2d(keys) - key).sum(axis=-1)
+
+    samples = iter([np.array([5.0])] * 20)
+    out = rrt_connect(np.array([0.0]), np.array([10.0]), key=lambda n: n, distance=distance,
+                      sample=lambda: next(samples, None), steer=lambda a, t: a + np.sign(a - t),  # always away
+                      valid=lambda n: True, interpolate=lambda a, b: Edge(), validate=lambda e: True,
+                      should_stop=should_stop, max_iterations=20)
+    assert not out.success and out.tree_sizes == (1, 1) and out.edges_created == 0
+    assert calls[0] < 100  # ended by max_iterations, not by the stop condition

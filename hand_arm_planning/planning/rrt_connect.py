@@ -79,6 +79,13 @@ def rrt_connect(start, goal, *, key, distance, sample, steer, valid, interpolate
         new = steer(tree.nodes[near], target)
         if new is None or not valid(new):
             return TRAPPED, None
+        target_key = np.asarray(target_key, float)
+        before = float(distance(np.asarray(tree.keys[near], float)[None], target_key)[0])
+        after = float(distance(np.asarray(key(new), float)[None], target_key)[0])
+        if after > 1e-12 and after >= before * (1 - 1e-9):
+            # No progress (a steer on the chart can land farther in the metric, e.g. another
+            # turn of a joint): the same near node would be extended to the same node forever.
+            return TRAPPED, None
         counts["created"] += 1
         edge = interpolate(tree.nodes[near], new)
         if edge is None:
