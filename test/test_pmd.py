@@ -393,3 +393,35 @@ def test_glove_fit_matches_shipped_file(tmp_path, capsys):
     header = data_path("config/pmd_sah_glove.yaml").read_text()
     assert "# command: hand-arm-plan pmd fit" in header
     assert "cyberglove_reach_to_grasp.csv.gz" in header and "cumulative" in header
+
+
+def test_prefetch_pool_hands_out_valid_postures_in_order():
+    """prefetch: postures come from a pool drawn many at a time; each request gets valid ones
+    with their own coordinates, the pool refills when short, and the errors stay the same."""
+    p = PmdSet(["a", "b"], [0.0, 0.0], [[1.0], [0.5]], [1.0])
+    calls = []
+
+    def valid(t):
+        calls.append(len(t))
+        return t[:, 0] > -0.5
+
+    s = FingerSampler(p, [-1, -1], [1, 1], valid=valid, prefetch=20)
+    rng = np.random.default_rng(3)
+    got = []
+    for _ in range(12):
+        q, e = s.sample_with_coordinates(rng, 3)
+        assert q.shape == (3, 2) and e.shape == (3, 1)
+        assert np.allclose(p.postures_from_coordinates(e), q) and np.array_equal(s.last_coordinates, e)
+        assert np.all(q[:, 0] > -0.5) and np.all(np.abs(q) <= 1)
+        got.append(q)
+    got = np.concatenate(got)
+    assert len(np.unique(got[:, 0])) == len(got)  # no posture handed out twice
+    assert len(calls) < 12 / 2  # far fewer validity calls than requests (36 postures, pools of 20)
+    # A request larger than the pool is drawn directly; errors name the request's count.
+    assert s.sample(rng, 25).shape == (25, 2)
+    bad = FingerSampler(PmdSet(["a"], [5.0], [[1.0]], [0.1]), [-1], [1], batch_size=10, max_attempts=500,
+                        prefetch=20)
+    with pytest.raises(SamplingError, match="0 of 3 valid postures after 500 draws"):
+        bad.sample(np.random.default_rng(0), 3)
+    with pytest.raises(ValueError, match="prefetch"):
+        FingerSampler(p, [-1, -1], [1, 1], prefetch=-1)

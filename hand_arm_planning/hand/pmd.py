@@ -409,7 +409,7 @@ class _RejectionSampler:
     """Common loop: draw a batch, map it, keep what passes the limits and the validity test."""
 
     def __init__(self, joint_names, lower, upper, valid=None, batch_size=8,
-                 max_attempts=200_000, limit_tol=1e-9):
+                 max_attempts=200_000, limit_tol=1e-9, prefetch=0):
         self.joint_names = list(joint_names)
         self.lower = np.asarray(lower, float)
         self.upper = np.asarray(upper, float)
@@ -428,6 +428,12 @@ class _RejectionSampler:
         self.rejected_limits = 0
         self.rejected_collision = 0
         self.last_coordinates = None
+        # prefetch > 0: valid postures are drawn this many at a time and handed out in order
+        # (the same i.i.d. draws; one validity call serves many small requests).
+        self.prefetch = int(prefetch)
+        if self.prefetch < 0:
+            raise ValueError(f"prefetch must be >= 0, got {prefetch}")
+        self._pool_q = self._pool_e = None
 
     def _draw(self, rng, n):  # -> (coords, postures)
         raise NotImplementedError
@@ -439,25 +445,47 @@ class _RejectionSampler:
     def sample_with_coordinates(self, rng: np.random.Generator, n: int, stop=None):
         """n valid postures (n, dim) and their sampler coordinates; SamplingError if more than
         max_attempts draws are needed, SamplingInterrupted when `stop` (an object with
-        `stop()` and `reason`, e.g. planning.stop.StopCondition) fires between batches."""
+        `stop()` and `reason`, e.g. planning.stop.StopCondition) fires between batches.
+        With `prefetch`, from the pool of postures drawn earlier, refilled when short."""
         n = int(n)
+        if self.prefetch <= n:
+            q, e = self._draw_valid(rng, n, n, stop)
+        else:
+            have = 0 if self._pool_q is None else len(self._pool_q)
+            if have < n:
+                q, e = self._draw_valid(rng, n - have, self.prefetch, stop)
+                if have:
+                    q, e = np.concatenate([self._pool_q, q]), np.concatenate([self._pool_e, e])
+            else:
+                q, e = self._pool_q, self._pool_e
+            self._pool_q, self._pool_e = q[n:], e[n:]
+            q, e = q[:n], e[:n]
+        self.last_coordinates = e
+        return q, e
+
+    def _draw_valid(self, rng, need: int, want: int, stop):
+        """At least `need` (up to `want`) valid postures and their coordinates."""
         got_q, got_e, have, tries = [], [], 0, 0
-        while have < n:
+        while have < want:
             if stop is not None and tries and stop.stop():
+                if have >= need:
+                    break
                 raise SamplingInterrupted(
-                    f"{type(self).__name__}: stopped ({stop.reason}) with {have} of {n} valid postures "
+                    f"{type(self).__name__}: stopped ({stop.reason}) with {have} of {need} valid postures "
                     f"after {tries} draws ({self.rejected_limits} outside the joint limits, "
                     f"{self.rejected_collision} in self-collision so far)", stop.reason, tries)
             if tries >= self.max_attempts:
+                if have >= need:
+                    break
                 raise SamplingError(
-                    f"{type(self).__name__}: only {have} of {n} valid postures after {tries} draws "
+                    f"{type(self).__name__}: only {have} of {need} valid postures after {tries} draws "
                     f"(max_attempts={self.max_attempts}; {self.rejected_limits} outside the joint "
                     f"limits, {self.rejected_collision} in self-collision so far)")
             # Draw about what the acceptance rate so far says is needed (self-collision checks
             # dominate the cost, so a large fixed batch would waste most of them).
             rate = self.acceptance_rate() if self.attempts >= 50 else 0.5
-            want = math.ceil(1.3 * (n - have) / max(rate, 0.02))
-            m = min(self.max_attempts - tries, max(self.batch_size, want))
+            wanted = math.ceil(1.3 * (want - have) / max(rate, 0.02))
+            m = min(self.max_attempts - tries, max(self.batch_size, wanted))
             e, q = self._draw(rng, m)
             tries += m
             self.attempts += m
@@ -470,9 +498,8 @@ class _RejectionSampler:
             got_q.append(q[ok])
             got_e.append(e[ok])
             have += int(ok.sum())
-        q = np.concatenate(got_q)[:n]
-        e = np.concatenate(got_e)[:n]
-        self.last_coordinates = e
+        q = np.concatenate(got_q)[:want] if got_q else np.zeros((0, len(self.joint_names)))
+        e = np.concatenate(got_e)[:want] if got_e else np.zeros((0, 0))
         return q, e
 
     def sample(self, rng: np.random.Generator, n: int, stop=None) -> np.ndarray:

@@ -29,6 +29,11 @@ class PlanningFailure(Exception):
         self.goal_info = goal_info or {}  # a grasp goal's IK findings, when that is what failed
 
 
+# The finger samplers draw the postures of this many clouds at once (one self-collision call
+# instead of one per palm sample; the same i.i.d. draws).
+FINGER_POOL_CLOUDS = 8
+
+
 @dataclass
 class Node:
     q: np.ndarray
@@ -202,10 +207,12 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
     on = constraint if cfg.constrained else None
     local = HandArmLocalPlanner(system, on, cfg.resolution, cfg.max_joint_step, cfg.hand_weight,
                                 margins=_margins(system, cfg, target, qs, qg))
+    pool = FINGER_POOL_CLOUDS * cfg.cloudsize
     if cfg.use_pmd:
-        fingers = FingerSampler.from_robot(pmd, system.model, system.checker)
+        fingers = FingerSampler.from_robot(pmd, system.model, system.checker, prefetch=pool)
     else:
-        fingers = UniformFingerSampler.from_robot(kin.hand_joint_names, system.model, system.checker)
+        fingers = UniformFingerSampler.from_robot(kin.hand_joint_names, system.model, system.checker,
+                                                  prefetch=pool)
     palms = PalmSampler(system, on, qg[kin.hand_index], cfg.rho_x, cfg.rho_alpha)
     return PlanningProblem(
         system=system, config=cfg, start=qs, goal=qg, stop=stop, rng=np.random.default_rng(cfg.seed),
