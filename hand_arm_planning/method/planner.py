@@ -148,16 +148,23 @@ class HandArmPlanner:
 
         try:
             if isinstance(goal, (list, tuple)) and any(isinstance(g, GraspGoal) for g in goal):
-                return self._plan_candidates(system, cfg, start, list(goal), stop)
+                return self._timed(self._plan_candidates(system, cfg, start, list(goal), stop), stop)
             goal_info = {}
             if isinstance(goal, GraspGoal):
                 qs = check_configuration(system, start, "start", "start_invalid")
                 goal, goal_info = self._resolve(system, goal, qs, "goal")
-            return self._plan_to(system, cfg, start, goal, stop, goal_info)
+            return self._timed(self._plan_to(system, cfg, start, goal, stop, goal_info), stop)
         except SamplingError as exc:  # e.g. a user's PMD box that holds no posture within limits
             return self._failed(cfg, names, "sampling_failed", str(exc), stop)
         except PlanningFailure as f:
             return self._failed(cfg, names, f.reason, str(f), stop, goal_info=f.goal_info)
+
+    @staticmethod
+    def _timed(result: PlanResult, stop) -> PlanResult:
+        """total_time: the whole call, the result's statistics and clearance included."""
+        if result.stats is not None:
+            result.stats["total_time"] = stop.elapsed()
+        return result
 
     def _failed(self, cfg, names, reason, message, stop, **extra) -> PlanResult:
         return PlanResult(False, names, reason, message, constrained=cfg.constrained, use_pmd=cfg.use_pmd,
