@@ -41,6 +41,7 @@ def test_every_search_variant_gives_a_verified_path(planner, task, variant):
         # Lazy: most roadmap edges are never collision-checked (with deferred interpolation
         # most are not even interpolated: probes refute most candidates first).
         assert s["edges_checked"] <= s["edges_created"] and s["edges_checked"] < s["edges"] / 2
+        assert 0 <= s["edges_probe_refuted"] <= s["edges_refuted"] and s["searches"] >= 1
     assert s["max_pointing_error"] < 1e-6
 
 

@@ -265,6 +265,9 @@ def _stats(problem: PlanningProblem, outcome) -> dict:
             "iterations": outcome.iterations, "palm_samples": problem.counts["palm"],
             "local_plans": local.local_plans, **edges, "planner": problem.config.planner,
             "lazy": problem.config.lazy,
+            # lazy PRM: candidate-path edges refuted (of them by a probe, before interpolation), A* runs
+            **{k: v for k, v in getattr(outcome, "stats", {}).items()
+               if k in ("edges_refuted", "edges_probe_refuted", "searches")},
             "finger_draws": problem.fingers.attempts, "collision_checks": local.collision_checks,
             "sampling_time": t["sampling"],
             "local_planning_time": t["local"] + t.get("interpolate", 0.0) + t.get("validate", 0.0)}
