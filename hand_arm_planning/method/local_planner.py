@@ -10,20 +10,23 @@ Two ways to move between two configurations:
 - in joint space: linear interpolation of all 19 joints (edges to the start, which is not
   on the constraint, and every edge of the unconstrained baseline).
 Edges are densified (`CollisionChecker.densify`) so that no collision primitive moves more
-than `resolution` metres between consecutive configurations. The motion between two
+than `resolution` metres between consecutive configurations (subdivided in place where the
+first, uniform pass was not fine enough). The motion between two
 consecutive configurations is the straight joint-space segment (what a controller
 interpolating the trajectory linearly executes); an edge is valid only when every segment
 is certified to keep the safety margins (`robot.edges`: distance queries at the points and
 a bound on how far any point of each link moves along the segment, conservative
-advancement). A segment that cannot be certified is bisected: the midpoint of its
-interpolation (on the constraint for constrained edges) is inserted, until it is certified
-or a point violates a margin. Points are checked coarse-to-fine (bisection order) so that
-an edge through an obstacle is refuted early.
+advancement). A segment that cannot be certified is split: points of its interpolation (on
+the constraint for constrained edges) are inserted, as many as its bound over its ends'
+clearances asks (2 to MAX_SPLIT parts a round), until it is certified or a point violates a
+margin. Points are checked coarse-to-fine (bisection order) so that an edge through an
+obstacle is refuted early; before an edge is even interpolated, `probe_many` looks at a few
+points of its interpolation (lazy planners refute most candidate edges that way).
 
 The work is split for lazy planners: `interpolate(a, b)` builds the densified Edge without
 any collision check (None when the interpolation itself fails: IK branch change, a joint
 jump, joint limits), `validate(edge)` certifies it once and caches the answer in
-`edge.status` (its points gain the bisection midpoints), `validate_many(edges)` does many
+`edge.status` (its points gain the inserted points), `validate_many(edges)` does many
 edges in one batch (one forward kinematics and one distance query per stage for all of
 them), and `connect(a, b)` is both.
 """
@@ -62,7 +65,7 @@ class Edge:
     link_poses: np.ndarray | None = field(default=None, repr=False, compare=False)
     # Interpolation parameter of each point (0 at the first node, 1 at the second) and
     # refine(t (k,), left (k, dof), right (k, dof)) -> (k, dof) configurations at t or None:
-    # how validation inserts bisection midpoints.
+    # how validation inserts points.
     params: np.ndarray | None = field(default=None, repr=False, compare=False)
     refine: object = field(default=None, repr=False, compare=False)
 
@@ -292,8 +295,8 @@ class HandArmLocalPlanner:
         """validate() of many edges at once. Stage 1: the coarse eighth of every edge's inner
         points (in bisection order), one forward kinematics and one distance query for all;
         an edge with a point inside a margin is refuted. Stage 2: every other point of the
-        survivors, then the segment test; segments that fail are bisected in rounds (all
-        edges' midpoints of a round in one batch). Cached answers are reused."""
+        survivors, then the segment test; segments that fail are split in rounds (`_bisect`;
+        all edges' new points of a round in one batch). Cached answers are reused."""
         todo = []
         for e in edges:
             if e.status not in EDGE_STATUSES:

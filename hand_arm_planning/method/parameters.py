@@ -165,7 +165,7 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("lazy", "bool", True, description="prm: join neighbours without collision checks and certify only the "
       "candidate path's edges (false: the paper's eager PRM, Table II)"),
     P("defer_interpolation", "bool", True, description="lazy prm: an edge is interpolated only when a "
-      "candidate path needs it (its cost until then: the nodes' distance)"),
+      "candidate path needs it and a probe of 7 of its points passed (its cost until then: the nodes' distance)"),
     P("lazy_cycles", "bool", True, description="lazy prm: join all K neighbours, also those already in the "
       "new node's component (alternatives when an edge is refuted)"),
     P("lazy_edge_order", "str", "longest", description="lazy prm: which candidate-path edge is certified "

@@ -29,8 +29,9 @@ So the segment keeps every margin (distance > margin everywhere on it) when
 
     lambda_g < e_g(q0) + e_g(q1)     for every primitive g,
 
-and a segment that fails is bisected (the local planner inserts the midpoint of its
-interpolation) until it passes or a point violates a margin. Self-collision pairs (a, b)
+and a segment that fails is split (the local planner inserts points of its interpolation:
+as many as lambda over the clearances asks, at most MAX_SPLIT - 1 a round) until it passes or a
+point violates a margin. Self-collision pairs (a, b)
 (margin 0, the checker's allowed pairs excluded) use the same test with their relative
 displacement: the joints both links share move them rigidly together, so only the joints
 that carry one of them and not the other count, lambda_ab = sum_{j carries a only} |dtheta_j|
