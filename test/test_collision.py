@@ -514,3 +514,22 @@ def test_motion_bound_is_shared_by_worlds_and_does_not_keep_them_alive(system):
     del world
     gc.collect()
     assert ref() is None
+
+
+def test_min_clearance_over_a_path_matches_the_per_configuration_minimum(system):
+    """min_clearance (one branch and bound over the whole sequence) gives the minimum, the
+    pair and the first index of `clearance`'s per-configuration values."""
+    m, checker = system.model, system.checker
+    rng = np.random.default_rng(31)
+    names = checker.obstacle_names
+    for trial in range(6):
+        a, b = rng.uniform(m.lower, m.upper, (2, m.dof))
+        q = a + np.linspace(0, 1, 60)[:, None] * (b - a)
+        for kw in ({}, {"exclude_obstacles": [names[0]]}, {"exclude_obstacles": names[1:]},
+                   {"categories": ("environment", "hand", "arm", "hand_arm")}):
+            ref = checker.clearance(q, **kw)
+            d, link, other, k = checker.min_clearance(q, **kw)
+            i = int(np.argmin(ref.distance))
+            assert abs(d - ref.distance[i]) < 1e-12 and k == i  # the same exact distances
+            assert (link, other) == (ref.link[i], ref.other[i]) and link != ""
+    assert checker.min_clearance(q, exclude_obstacles=names) == (np.inf, "", "", -1)

@@ -38,6 +38,23 @@ def _local(system, c, **kw):
     return HandArmLocalPlanner(system, c, **kw)
 
 
+def _nodes_around_goal(system, c, start, goal, seed=5, count=14):
+    """start, goal and valid nodes on the constraint around the goal (fingers near the goal's)."""
+    rng = np.random.default_rng(seed)
+    m = system.model
+    nodes = [start, goal]
+    while len(nodes) < count:
+        palm = goal.palm + np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(-0.8, 0.8, 1)])
+        n = _node_at(system, c, palm, goal.q)
+        if n is None:
+            continue
+        n.q[system.hand_index] = np.clip(goal.q[system.hand_index] + rng.normal(0, 0.2, len(system.hand_index)),
+                                         m.lower[system.hand_index], m.upper[system.hand_index])
+        if system.checker.is_valid(n.q):
+            nodes.append(n)
+    return nodes
+
+
 def test_constrained_edge_keeps_pointing_and_the_step_bound(system, setup):
     c, _, goal = setup
     lp = _local(system, c)
@@ -124,19 +141,8 @@ def test_bisection_order_is_a_permutation():
 
 def test_validate_many_agrees_with_connect(system, setup):
     c, start, goal = setup
-    rng = np.random.default_rng(5)
-    m = system.model
     # Nodes around the goal on the constraint, some of whose edges cross the cans.
-    nodes = [start, goal]
-    while len(nodes) < 14:
-        palm = goal.palm + np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(-0.8, 0.8, 1)])
-        n = _node_at(system, c, palm, goal.q)
-        if n is None:
-            continue
-        n.q[system.hand_index] = np.clip(goal.q[system.hand_index] + rng.normal(0, 0.2, len(system.hand_index)),
-                                         m.lower[system.hand_index], m.upper[system.hand_index])
-        if system.checker.is_valid(n.q):
-            nodes.append(n)
+    nodes = _nodes_around_goal(system, c, start, goal, seed=5, count=14)
     pairs = [(a, b) for i, a in enumerate(nodes) for b in nodes[i + 1:]]
     lp, ref = _local(system, c), _local(system, c)
     edges, expected = [], []
@@ -203,22 +209,6 @@ def test_refine_ends_grades_the_corners_and_recertifies_only_them(system, setup)
         # The whole refined edge certifies from scratch.
         fresh = type(e)(e.points.copy(), e.cost, e.constrained, params=e.params, refine=e.refine)
         assert lp.validate(fresh)
-
-
-def _nodes_around_goal(system, c, start, goal, seed=5, count=14):
-    rng = np.random.default_rng(seed)
-    m = system.model
-    nodes = [start, goal]
-    while len(nodes) < count:
-        palm = goal.palm + np.concatenate([rng.uniform(-0.15, 0.15, 3), rng.uniform(-0.8, 0.8, 1)])
-        n = _node_at(system, c, palm, goal.q)
-        if n is None:
-            continue
-        n.q[system.hand_index] = np.clip(goal.q[system.hand_index] + rng.normal(0, 0.2, len(system.hand_index)),
-                                         m.lower[system.hand_index], m.upper[system.hand_index])
-        if system.checker.is_valid(n.q):
-            nodes.append(n)
-    return nodes
 
 
 def test_probe_refutes_only_invalid_edges(system, setup):

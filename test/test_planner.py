@@ -257,11 +257,11 @@ from hand_arm_planning.robot import ik, kernels
 from hand_arm_planning.robot.system import load_system
 system = load_system()
 planner = HandArmPlanner(system)
-before = {k.__name__: len(k.signatures) for k in (constraint.palm_poses_kernel, ik._nearest_turns,
-          ik._follow_branch, kernels.step_displacements)}
+KERNELS = (constraint.palm_poses_kernel, ik._nearest_turns, ik._follow_branch, kernels.step_displacements,
+           kernels.motion_bounds, kernels.min_distance_over, kernels.fk_batch)
+before = {k.__name__: len(k.signatures) for k in KERNELS}
 r = planner.plan(system.scene.configuration("start"), system.scene.configuration("goal"), seed=1)
-after = {k.__name__: len(k.signatures) for k in (constraint.palm_poses_kernel, ik._nearest_turns,
-         ik._follow_branch, kernels.step_displacements)}
+after = {k.__name__: len(k.signatures) for k in KERNELS}
 print(r.success, before, after)
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)

@@ -721,16 +721,9 @@ class CollisionChecker:
                                                self._obs_par[o], self._obs_pose[o])
         return np.maximum(out, 0.0)
 
-    def clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=(),
-                  geometry_poses=None) -> ClearanceResult:
-        """The exact minimum distance of each configuration (N, dof) (or one (dof,)) to the
-        environment (but the obstacles named in exclude_obstacles) and/or between the robot's
-        own checked pairs of the given categories, with the pair where it occurs (0: contact;
-        +inf and '' when nothing is checked). exclude_links: robot links left out of the
-        environment part (e.g. a fixed base)."""
+    def _clearance_masks(self, categories, exclude_obstacles, exclude_links):
+        """(robot primitives tested against obstacles, self pairs on, obstacles on)."""
         env, pair_on, cats = self._masks(categories)
-        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
-        gp = self._posed(q, geometry_poses)
         env_on = np.full(len(self.obstacle_names), "environment" in cats)
         for name in exclude_obstacles:
             env_on[self._obstacle(name, "exclude_obstacles")] = False
@@ -740,6 +733,48 @@ class CollisionChecker:
                 if link not in self.model.link_index:
                     raise ValueError(f"exclude_links: unknown link {link!r}")
                 env[[g for g, name in enumerate(self._geom_names) if name == link]] = False
+        return env, pair_on, env_on
+
+    def min_clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=()):
+        """The smallest `clearance` over the configurations q (N, dof): (distance, link, other,
+        index of the first configuration where it occurs); (inf, '', '', -1) when nothing is
+        checked. One branch and bound over the whole sequence: what a path's minimum needs,
+        at a fraction of the per-configuration values' cost."""
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        gp = self._posed(q, None)
+        env, pair_on, env_on = self._clearance_masks(categories, exclude_obstacles, exclude_links)
+        info = np.empty(4, np.int64)
+        best = kernels.min_distance_over(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                                         self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
+                                         self._pairs, pair_on, info)
+        kind, ia, ib, at = (int(v) for v in info)
+        for g, o in self._mesh_env:
+            if env[g] and env_on[o]:
+                for k in range(len(gp)):
+                    d = self._fcl_pair_distance(gp[k], g, o, 0)
+                    if d < best or (d == best and k < at):
+                        best, kind, ia, ib, at = d, 0, g, o, k
+        for p in self._mesh_self:
+            if pair_on[p]:
+                for k in range(len(gp)):
+                    d = self._fcl_pair_distance(gp[k], self._self_i[p], self._self_j[p], 1)
+                    if d < best or (d == best and k < at):
+                        best, kind, ia, ib, at = d, 1, self._self_i[p], self._self_j[p], k
+        if kind < 0:
+            return np.inf, "", "", -1
+        other = self.obstacle_names[ib] if kind == 0 else self._geom_names[ib]
+        return max(max(best, 0.0) - self.DISTANCE_TOLERANCE, 0.0), self._geom_names[ia], other, at
+
+    def clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=(),
+                  geometry_poses=None) -> ClearanceResult:
+        """The exact minimum distance of each configuration (N, dof) (or one (dof,)) to the
+        environment (but the obstacles named in exclude_obstacles) and/or between the robot's
+        own checked pairs of the given categories, with the pair where it occurs (0: contact;
+        +inf and '' when nothing is checked). exclude_links: robot links left out of the
+        environment part (e.g. a fixed base)."""
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        gp = self._posed(q, geometry_poses)
+        env, pair_on, env_on = self._clearance_masks(categories, exclude_obstacles, exclude_links)
         n = gp.shape[0]
         dist = np.empty(n)
         kind = np.empty(n, np.int64)

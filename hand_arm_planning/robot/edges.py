@@ -405,14 +405,13 @@ class EdgeCertifier:
         names = self.checker.obstacle_names
         target = self.margins.target
         static = [self.checker.geometry_links[g] for g in np.nonzero(static_geometries(self.checker))[0]]
-        others = self.checker.clearance(q, exclude_obstacles=[target] if target else [], exclude_links=static)
-        k = int(np.argmin(others.distance))
-        out = {"min_clearance": float(others.distance[k]), "min_clearance_link": others.link[k],
-               "min_clearance_obstacle": others.other[k], "min_clearance_index": k,
-               "target_object": target, "target_clearance": None}
+        d, link, other, k = self.checker.min_clearance(q, exclude_obstacles=[target] if target else [],
+                                                       exclude_links=static)
+        out = {"min_clearance": float(d), "min_clearance_link": link, "min_clearance_obstacle": other,
+               "min_clearance_index": max(k, 0), "target_object": target, "target_clearance": None}
         if target is not None:
-            tr = self.checker.clearance(q, exclude_obstacles=[n for n in names if n != target])
-            out["target_clearance"] = float(tr.distance.min())
+            out["target_clearance"] = float(self.checker.min_clearance(
+                q, exclude_obstacles=[n for n in names if n != target])[0])
         return out
 
     def certify_segment(self, q0, q1, max_points: int = 100000):

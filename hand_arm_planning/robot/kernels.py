@@ -31,8 +31,8 @@ from numba import njit
 __all__ = ["BOX", "CYLINDER", "SPHERE", "CAPSULE", "MESH", "TYPE_CODES", "pack_fk_plan",
            "fk_batch", "pose_geometries", "geometries_from_links", "in_collision_batch",
            "in_collision_posed", "colliding_pair_mask", "min_distance_batch", "env_clearance_batch",
-           "self_distance_batch", "motion_bounds", "step_displacements", "pair_distance", "pair_collide",
-           "sincos_array", "warm_up"]
+           "self_distance_batch", "min_distance_over", "motion_bounds", "step_displacements",
+           "pair_distance", "pair_collide", "sincos_array", "warm_up"]
 
 BOX, CYLINDER, SPHERE, CAPSULE, MESH = 0, 1, 2, 3, 4
 TYPE_CODES = {"box": BOX, "cylinder": CYLINDER, "sphere": SPHERE, "capsule": CAPSULE, "mesh": MESH}
@@ -872,12 +872,14 @@ def _lower_bound(A, i, ta, a0, a1, a2, ra, B, j, tb, b0, b1, b2, rb):
 
 @njit(**_JIT)
 def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
-                   pairs, pair_on, lbs, idx, simplex):
+                   pairs, pair_on, lbs, idx, simplex, best0=np.inf, ordered=True):
     """Branch and bound over the active pairs of one configuration: exact distances in
     increasing order of the pairs' lower bounds until a bound reaches the best found.
 
     Returns (distance, kind, a, b): the minimum signed distance, kind 0 (robot primitive a
-    against obstacle b), 1 (self pair a, b) or -1 (no pair)."""
+    against obstacle b), 1 (self pair a, b) or -1 (no pair, or none below best0: pairs whose
+    bound reaches best0 are never computed). ordered=False skips sorting the bounds (for a
+    tight best0, when few pairs are below it, the sort costs more than it saves)."""
     G = gp.shape[0]
     O = otype.shape[0]  # noqa: E741 (the obstacle count, as in the comments above)
     P = pairs.shape[0]
@@ -901,17 +903,19 @@ def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_
                               gp, b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b])
         idx[m] = G * O + p
         m += 1
-    best = np.inf
+    best = best0
     kind = -1
     ba = -1
     bb = -1
     if m == 0:
         return best, kind, ba, bb
-    order = np.argsort(lbs[:m])
+    order = np.argsort(lbs[:m]) if ordered else np.arange(m)
     for k in range(m):
         i = order[k]
         if lbs[i] >= best:
-            break
+            if ordered:
+                break
+            continue
         code = idx[i]
         if code < G * O:
             a = code // O
@@ -951,6 +955,33 @@ def min_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on,
         kind[n] = k
         ia[n] = a
         ib[n] = b
+
+
+@njit(**_JIT)
+def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
+                      pairs, pair_on, out_i):
+    """The minimum of `min_distance_batch` over all N configurations of gps, the running
+    minimum bounding every configuration's search (most pairs of most configurations are never
+    computed). Returns the distance (inf: none); out_i (4,) <- kind, ia, ib and the first
+    configuration where it occurs (-1s when none)."""
+    G = gps.shape[1]
+    cap = G * otype.shape[0] + pairs.shape[0] + 1
+    lbs = np.empty(cap)
+    idx = np.empty(cap, np.int64)
+    simplex = np.empty((8, 3))
+    best = np.inf
+    for k in range(4):
+        out_i[k] = -1
+    for n in range(gps.shape[0]):
+        d, k, a, b = _distances_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, env_on,
+                                    env_geoms, pairs, pair_on, lbs, idx, simplex, best, n == 0)
+        if k >= 0 and d < best:
+            best = d
+            out_i[0] = k
+            out_i[1] = a
+            out_i[2] = b
+            out_i[3] = n
+    return best
 
 
 @njit(**_JIT)
@@ -1157,6 +1188,8 @@ def warm_up():
     min_distance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, env_on, env_geoms,
                        pairs, pair_on, np.empty(1), np.empty(1, np.int64), np.empty(1, np.int64),
                        np.empty(1, np.int64))
+    min_distance_over(gps, gtype, gpar, grad, gtype, gpar, opose, grad, env_on, env_geoms,
+                      pairs, pair_on, np.empty(4, np.int64))
     env_clearance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, np.zeros((4, 4)), np.full((1, 4), np.inf),
                         np.empty((1, 4)), np.empty((1, 4), np.int64))
     self_distance_batch(gps, gtype, gpar, grad, pairs, np.full((1, 3), np.inf), np.empty((1, 3)))
