@@ -98,10 +98,26 @@ def bisection_order(n: int) -> np.ndarray:
     return _bisection_order(int(n))
 
 
+def _offsets(counts) -> np.ndarray:
+    """Where each of consecutive runs of `counts` items starts (the exclusive cumulative sum)."""
+    counts = np.asarray(counts, int)
+    return np.cumsum(counts) - counts
+
+
 def _ranges(starts, counts) -> np.ndarray:
     """The concatenation of arange(s, s + c) over the pairs of starts and counts."""
     counts = np.asarray(counts, int)
-    return np.repeat(starts, counts) + (np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts))
+    return np.repeat(starts, counts) + (np.arange(int(counts.sum())) - np.repeat(_offsets(counts), counts))
+
+
+def palm_between(pa, pb, t):
+    """(x, y, z) (..., 3) and alpha (...) at parameters t of the palm's interpolation from
+    pa to pb ((x, y, z, alpha) arrays broadcast against t's shape): linear, the roll the short
+    way round (alphas 2 pi apart are the same palm orientation)."""
+    t = np.asarray(t, float)[..., None]
+    xyz = pa[..., :3] + t * (pb[..., :3] - pa[..., :3])
+    alpha = pa[..., 3:] + t * _wrap(pb[..., 3:] - pa[..., 3:])
+    return xyz, alpha[..., 0]
 
 
 def _wrap(a):
@@ -148,10 +164,7 @@ class HandArmLocalPlanner:
         """n+1 configurations on the constraint from node a to node b, or None."""
         sys_, c = self.system, self.constraint
         t = np.linspace(0.0, 1.0, n + 1)
-        pa, pb = a.palm, b.palm
-        xyz = pa[:3] + t[:, None] * (pb[:3] - pa[:3])
-        # Roll the short way round: alphas 2 pi apart are the same palm orientation.
-        alpha = pa[3] + t * _wrap(pb[3] - pa[3])
+        xyz, alpha = palm_between(a.palm, b.palm, t)
         if np.any(c.distance_to_target(xyz) < c.min_distance):
             return None
         palms = c.palm_pose_on_constraint(xyz, alpha)
@@ -172,10 +185,7 @@ class HandArmLocalPlanner:
         """Configurations on the constraint at parameters t (k,) of the edge a-b, on the arm
         branch of their neighbours `left` and `right` (k, dof); None if one is off it."""
         sys_, c = self.system, self.constraint
-        pa, pb = a.palm, b.palm
-        xyz = pa[:3] + t[:, None] * (pb[:3] - pa[:3])
-        alpha = pa[3] + t * _wrap(pb[3] - pa[3])
-        palms = c.palm_pose_on_constraint(xyz, alpha)
+        palms = c.palm_pose_on_constraint(*palm_between(a.palm, b.palm, t))
         q = a.q + t[:, None] * (b.q - a.q)
         arm = sys_.arm_index
         branches, reach = sys_.kinematics.arm_branches(palms)  # (k, 8, 6), (k, 8)
@@ -242,18 +252,17 @@ class HandArmLocalPlanner:
         t = np.asarray(PROBE_FRACTIONS if fractions is None else fractions, float)
         sys_, kin = self.system, self.system.kinematics
         arm = sys_.arm_index
-        q = np.empty((len(pairs), len(t), sys_.model.dof))
+        qa = np.stack([a.q for a, _ in pairs])[:, None]
+        qb = np.stack([b.q for _, b in pairs])[:, None]
+        q = qa + t[None, :, None] * (qb - qa)  # (pairs, t, dof): the fingers (and joint-space edges)
         constrained = np.array([self.is_constrained(a, b) for a, b in pairs], bool)
-        for i, (a, b) in enumerate(pairs):
-            q[i] = a.q + t[:, None] * (b.q - a.q)  # the fingers (and joint-space edges)
         known = np.ones(len(pairs), bool)
         idx = np.nonzero(constrained)[0]
         if len(idx):
             c = self.constraint
-            pa = np.stack([pairs[i][0].palm for i in idx])
-            pb = np.stack([pairs[i][1].palm for i in idx])
-            xyz = pa[:, None, :3] + t[None, :, None] * (pb[:, None, :3] - pa[:, None, :3])
-            alpha = pa[:, None, 3] + t[None, :] * _wrap(pb[:, None, 3] - pa[:, None, 3])
+            pa = np.stack([pairs[i][0].palm for i in idx])[:, None]
+            pb = np.stack([pairs[i][1].palm for i in idx])[:, None]
+            xyz, alpha = palm_between(pa, pb, t)  # (k, t, 3), (k, t)
             palms = c.palm_pose_on_constraint(xyz.reshape(-1, 3), alpha.reshape(-1))
             branches, reach = kin.arm_branches(palms)  # (n t, 8, 6), (n t, 8)
             branch = np.repeat([self._branch(pairs[i][0]) for i in idx], len(t))
@@ -261,9 +270,7 @@ class HandArmLocalPlanner:
             arm_q = branches[rows, branch].reshape(len(idx), len(t), -1)
             reached = reach[rows, branch].reshape(len(idx), len(t)).all(axis=1)
             reached &= c.distance_to_target(xyz.reshape(-1, 3)).reshape(len(idx), len(t)).min(axis=1) >= c.min_distance
-            sub = q[idx]
-            sub[:, :, arm] = arm_q
-            q[idx] = sub
+            q[np.ix_(idx, np.arange(len(t)), arm)] = arm_q
             known[idx[~reached]] = False  # the interpolation itself decides those
         self.collision_checks += int(known.sum()) * len(t)
         clear = np.ones(len(pairs), bool)
@@ -401,59 +408,55 @@ class HandArmLocalPlanner:
                 if qm is None:
                     st.edge.status = "invalid"
                 else:
-                    work.append((st, bad, parts, at, tm, qm))
+                    work.append(_Split(st, bad, parts, at, tm, qm))
             if not work:
                 return
             # One FK for all new points.
-            qm_all = np.concatenate([w[5] for w in work])
+            qm_all = np.concatenate([w.qm for w in work])
             lpm_all = checker.link_poses(qm_all)
             gpm_all = checker.geometry_poses_from_links(lpm_all)
-            # Each split step as a block of its end points with the new points between them;
-            # all blocks of all edges in one bound computation (steps across blocks dropped).
-            blocks, pos = [], 0
-            for st, bad, parts, at, tm, qm in work:
-                k = len(at)
-                sl = slice(pos, pos + k)
-                q2 = np.insert(st.q, at + 1, qm, axis=0)
-                lp2 = np.insert(st.lp, at + 1, lpm_all[sl], axis=0)
-                gp2 = np.insert(st.gp, at + 1, gpm_all[sl], axis=0)
-                start = bad + (np.cumsum(parts - 1) - (parts - 1))  # each split step's first point, new indices
-                rows = _ranges(start, parts + 1)
-                blocks.append((st, bad, parts, at, tm, sl, q2, lp2, gp2, start, rows))
-                pos += k
-            rows_q = np.concatenate([b[6][b[10]] for b in blocks])
-            rows_lp = np.concatenate([b[7][b[10]] for b in blocks])
-            rows_gp = np.concatenate([b[8][b[10]] for b in blocks])
-            lam_e_rows, lam_s_rows = cert.bound.bounds(rows_q, rows_lp, rows_gp)
-            keep = np.ones(len(rows_q) - 1, bool)
-            ends = np.cumsum(np.concatenate([b[2] + 1 for b in blocks])) - 1  # each block's last row
-            keep[ends[:-1]] = False
+            # Each split step as a block of its end points with the new points between them
+            # (rows of the edge with its new points inserted); all blocks of all edges in one
+            # bound computation, the steps across blocks dropped.
+            pos = 0
+            for w in work:
+                w.new = slice(pos, pos + len(w.at))
+                pos += len(w.at)
+                w.q = np.insert(w.st.q, w.at + 1, w.qm, axis=0)
+                w.lp = np.insert(w.st.lp, w.at + 1, lpm_all[w.new], axis=0)
+                w.gp = np.insert(w.st.gp, w.at + 1, gpm_all[w.new], axis=0)
+                w.start = w.bad + _offsets(w.parts - 1)  # each split step's first point, new indices
+                w.rows = _ranges(w.start, w.parts + 1)
+            lam_e_rows, lam_s_rows = cert.bound.bounds(np.concatenate([w.q[w.rows] for w in work]),
+                                                       np.concatenate([w.lp[w.rows] for w in work]),
+                                                       np.concatenate([w.gp[w.rows] for w in work]))
+            all_parts = np.concatenate([w.parts for w in work])
+            keep = np.ones(len(lam_e_rows), bool)
+            keep[(np.cumsum(all_parts + 1) - 1)[:-1]] = False  # each block's last row to the next block
             lam_e_sub, lam_s_sub = lam_e_rows[keep], lam_s_rows[keep]  # the sub-steps, block by block
             # Cutoffs of the new points: a little above their two sub-steps' bounds.
-            all_parts = np.concatenate([b[2] for b in blocks])
-            sub_first = np.cumsum(all_parts) - all_parts  # each block's first sub-step
-            inner = _ranges(sub_first, all_parts - 1)
+            inner = _ranges(_offsets(all_parts), all_parts - 1)
             cut_e = np.maximum(lam_e_sub[inner], lam_e_sub[inner + 1]) * (1 + 1e-9) + 1e-9
             cut_s = np.maximum(lam_s_sub[inner], lam_s_sub[inner + 1]) * (1 + 1e-9) + 1e-9
             self.collision_checks += len(qm_all)
             em, sm = cert.values(gpm_all, cut_e, cut_s)
             nxt, sub_pos = [], 0
-            for st, bad, parts, at, tm, sl, q2, lp2, gp2, start, rows in blocks:
-                n_sub = int(parts.sum())
-                e_m, s_m = em[sl], sm[sl]
+            for w in work:
+                st, n_sub = w.st, int(w.parts.sum())
+                e_m, s_m = em[w.new], sm[w.new]
                 if not (np.all(e_m > 0) and np.all(s_m > 0)):
                     st.edge.status = "invalid"
                 else:
                     counts = np.ones(len(st.q) - 1, int)
-                    counts[bad] = parts
+                    counts[w.bad] = w.parts
                     lam_env = np.repeat(st.lam_env, counts, axis=0)
                     lam_self = np.repeat(st.lam_self, counts, axis=0)
-                    steps = _ranges(start, parts)
+                    steps = _ranges(w.start, w.parts)
                     lam_env[steps] = lam_e_sub[sub_pos:sub_pos + n_sub]
                     lam_self[steps] = lam_s_sub[sub_pos:sub_pos + n_sub]
-                    st.q, st.lp, st.gp, st.t = q2, lp2, gp2, np.insert(st.t, at + 1, tm)
-                    st.env = np.insert(st.env, at + 1, e_m, axis=0)
-                    st.slf = np.insert(st.slf, at + 1, s_m, axis=0)
+                    st.q, st.lp, st.gp, st.t = w.q, w.lp, w.gp, np.insert(st.t, w.at + 1, w.tm)
+                    st.env = np.insert(st.env, w.at + 1, e_m, axis=0)
+                    st.slf = np.insert(st.slf, w.at + 1, s_m, axis=0)
                     st.lam_env, st.lam_self = lam_env, lam_self
                     nxt.append(st)
                 sub_pos += n_sub
@@ -521,3 +524,14 @@ class _EdgeState:
         self.edge, self.q, self.lp, self.gp = edge, q, lp, gp
         self.env, self.slf, self.lam_env, self.lam_self = env, slf, lam_env, lam_self
         self.t = edge.params if edge.params is not None else np.linspace(0.0, 1.0, len(q))
+
+
+class _Split:
+    """One round's split of an edge under certification: its failing steps `bad`, the parts
+    of each, the new points (inserted after `at`, at parameters tm: configurations qm) and,
+    once posed, the edge's rows with them (q, lp, gp), `start` of each split step in those and
+    the block `rows` of each; `new`: the new points' slice in the round's batch."""
+
+    def __init__(self, st, bad, parts, at, tm, qm):
+        self.st, self.bad, self.parts, self.at, self.tm, self.qm = st, bad, parts, at, tm, qm
+        self.new = self.q = self.lp = self.gp = self.start = self.rows = None

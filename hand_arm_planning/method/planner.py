@@ -162,8 +162,7 @@ class HandArmPlanner:
     @staticmethod
     def _timed(result: PlanResult, stop) -> PlanResult:
         """total_time: the whole call, the result's statistics and clearance included."""
-        if result.stats is not None:
-            result.stats["total_time"] = stop.elapsed()
+        result.stats["total_time"] = stop.elapsed()
         return result
 
     def _failed(self, cfg, names, reason, message, stop, **extra) -> PlanResult:

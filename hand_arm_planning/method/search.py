@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.method.local_planner import palm_between
 from hand_arm_planning.planning.prm import (LazyEdges, Roadmap, build_lazy_prm, build_prm, longest_first,
                                             smooth_path, smooth_path_lazy)
 from hand_arm_planning.planning.rrt_connect import rrt_connect
@@ -194,7 +195,8 @@ def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop
         if d <= step or a.palm is None or target.palm is None or c is None:
             return target  # edges to or from the start (joint space) are taken whole
         t = step / d
-        palm = a.palm + t * np.concatenate([target.palm[:3] - a.palm[:3], [_wrap(target.palm[3] - a.palm[3])]])
+        xyz, alpha = palm_between(a.palm, target.palm, t)
+        palm = np.append(xyz, alpha)
         if c.distance_to_target(palm[None, :3])[0] < c.min_distance:
             return None
         pose = c.palm_pose_on_constraint(palm[None, :3], palm[None, 3])

@@ -748,22 +748,32 @@ class CollisionChecker:
                                          self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
                                          self._pairs, pair_on, info)
         kind, ia, ib, at = (int(v) for v in info)
-        for g, o in self._mesh_env:
-            if env[g] and env_on[o]:
-                for k in range(len(gp)):
-                    d = self._fcl_pair_distance(gp[k], g, o, 0)
-                    if d < best or (d == best and k < at):
-                        best, kind, ia, ib, at = d, 0, g, o, k
-        for p in self._mesh_self:
-            if pair_on[p]:
-                for k in range(len(gp)):
-                    d = self._fcl_pair_distance(gp[k], self._self_i[p], self._self_j[p], 1)
-                    if d < best or (d == best and k < at):
-                        best, kind, ia, ib, at = d, 1, self._self_i[p], self._self_j[p], k
+        for c, a, b in self._active_mesh_pairs(env, env_on, pair_on):
+            for k in range(len(gp)):
+                d = self._fcl_pair_distance(gp[k], a, b, c)
+                if d < best or (d == best and k < at):
+                    best, kind, ia, ib, at = d, c, a, b, k
         if kind < 0:
             return np.inf, "", "", -1
-        other = self.obstacle_names[ib] if kind == 0 else self._geom_names[ib]
-        return max(max(best, 0.0) - self.DISTANCE_TOLERANCE, 0.0), self._geom_names[ia], other, at
+        return (max(max(best, 0.0) - self.DISTANCE_TOLERANCE, 0.0), *self._pair_names(kind, ia, ib), at)
+
+    def _active_mesh_pairs(self, env, env_on, pair_on):
+        """(kind, a, b) of the mesh pairs the compiled distances skip: kind 0 robot primitive a
+        against obstacle b, 1 the self pair of primitives a and b."""
+        for g, o in self._mesh_env:
+            if env[g] and env_on[o]:
+                yield 0, g, o
+        for p in self._mesh_self:
+            if pair_on[p]:
+                yield 1, self._self_i[p], self._self_j[p]
+
+    def _pair_names(self, kind, a, b) -> tuple[str, str]:
+        """(link, other) of a distance's pair: an obstacle (kind 0), a robot link (1), or none."""
+        if kind == 0:
+            return self._geom_names[a], self.obstacle_names[b]
+        if kind == 1:
+            return self._geom_names[a], self._geom_names[b]
+        return "", ""
 
     def clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=(),
                   geometry_poses=None) -> ClearanceResult:
@@ -783,28 +793,12 @@ class CollisionChecker:
         kernels.min_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
                                    self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
                                    self._pairs, pair_on, dist, kind, ia, ib)
-        for g, o in self._mesh_env:
-            if env[g] and env_on[o]:
-                for k in range(n):
-                    d = self._fcl_pair_distance(gp[k], g, o, 0)
-                    if d < dist[k]:
-                        dist[k], kind[k], ia[k], ib[k] = d, 0, g, o
-        for p in self._mesh_self:
-            if pair_on[p]:
-                for k in range(n):
-                    d = self._fcl_pair_distance(gp[k], self._self_i[p], self._self_j[p], 1)
-                    if d < dist[k]:
-                        dist[k], kind[k], ia[k], ib[k] = d, 1, self._self_i[p], self._self_j[p]
-        links, others = [], []
-        for k in range(n):
-            if kind[k] == 0:
-                links.append(self._geom_names[ia[k]])
-                others.append(self.obstacle_names[ib[k]])
-            elif kind[k] == 1:
-                links.append(self._geom_names[ia[k]])
-                others.append(self._geom_names[ib[k]])
-            else:
-                links.append("")
-                others.append("")
+        for c, a, b in self._active_mesh_pairs(env, env_on, pair_on):
+            for k in range(n):
+                d = self._fcl_pair_distance(gp[k], a, b, c)
+                if d < dist[k]:
+                    dist[k], kind[k], ia[k], ib[k] = d, c, a, b
+        names = [self._pair_names(kind[k], ia[k], ib[k]) for k in range(n)]
+        links, others = [nm[0] for nm in names], [nm[1] for nm in names]
         dist = np.where(np.isfinite(dist), np.maximum(dist, 0.0) - self.DISTANCE_TOLERANCE, dist)
         return ClearanceResult(np.maximum(dist, 0.0), links, others)
