@@ -97,7 +97,7 @@ def test_goal_pose_quaternion_is_normalised(system, tmp_path):
 
 
 @pytest.mark.parametrize("pose, needle", [
-    (["0.5", "0.5", "0.5", "0", "0", "0", "0"], "the quaternion QX QY QZ QW = [0.0, 0.0, 0.0, 0.0] is zero"),
+    (["0.5", "0.5", "0.5", "0", "0", "0", "0"], "--goal-pose QX QY QZ QW: the quaternion is zero"),
     (["0.5", "0.5", "0.5", "0", "0", "nan", "1"], "--goal-pose QZ: not finite"),
     (["-1e-1", "-.5", "0.5", "-0e3", "0", "0", "0"], "is zero"),  # negative exponents are numbers, not options
     (["0.5", "0.5", "0.5", "0", "0", "-inf", "1"], "--goal-pose QZ: not finite"),

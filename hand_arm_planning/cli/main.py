@@ -14,7 +14,8 @@ import numpy as np
 
 from hand_arm_planning import __version__
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
-from hand_arm_planning.robot.transforms import unit_quaternion_matrix
+from hand_arm_planning.robot.scene import MAX_LENGTH
+from hand_arm_planning.robot.transforms import quaternion_rotation
 from hand_arm_planning.yamlio import excerpt, listing, one_line, short
 
 
@@ -136,14 +137,11 @@ def _goal_pose(values) -> np.ndarray:
         if not np.isfinite(x):
             raise ValueError(f"--goal-pose {label}: not finite: {excerpt(text)}")
         v.append(x)
-    quat = np.array(v[3:])
-    biggest = float(np.abs(quat).max())
-    if biggest < 1e-12:
-        raise ValueError(f"--goal-pose: the quaternion QX QY QZ QW = {quat.tolist()} is zero (no rotation); "
-                         "give a rotation, e.g. 0 0 0 1 for the world's axes")
-    quat = quat / biggest  # scaled first: components near 1e308 would overflow the norm
+    big = [f"{label}={x:g}" for label, x in zip(labels, v[:3]) if abs(x) > MAX_LENGTH]
+    if big:
+        raise ValueError(f"--goal-pose: {', '.join(big)} m is beyond the limit of {MAX_LENGTH:g} m")
     pose = np.eye(4)
-    pose[:3, :3] = unit_quaternion_matrix(quat / np.linalg.norm(quat))
+    pose[:3, :3] = quaternion_rotation(v[3:], "--goal-pose QX QY QZ QW")
     pose[:3, 3] = v[:3]
     return pose
 
@@ -151,7 +149,7 @@ def _goal_pose(values) -> np.ndarray:
 def _preshape(system, value):
     """`--preshape`: None/'default', a scene configuration name (its hand joints), inline JSON
     or a YAML/JSON file {hand_joint: radians} with all the hand joints."""
-    from hand_arm_planning.yamlio import load_yaml, number, parse_json
+    from hand_arm_planning.yamlio import load_yaml, parse_json
 
     if value is None or value == "default":
         return None
@@ -167,16 +165,7 @@ def _preshape(system, value):
         raise ValueError(f"--preshape: {excerpt(value)} is neither 'default', a configuration of scene "
                          f"{system.scene.name} ({listing(sorted(system.scene.configurations), 10)}), a file "
                          "nor an inline JSON object {\"hand_joint\": radians, ...}")
-    if not isinstance(data, dict):
-        raise ValueError(f"{where}: expected a mapping hand_joint -> radians, got {excerpt(data)}")
-    unknown = [k for k in data if k not in names]
-    if unknown:
-        raise ValueError(f"{where}: unknown hand joint(s) {listing(unknown)}; the hand joints are "
-                         f"{listing(names, len(names))}")
-    missing = [n for n in names if n not in data]
-    if missing:
-        raise ValueError(f"{where}: missing hand joint(s) {listing(missing, len(names))} (give all {len(names)})")
-    return {k: number(v, f"{where}: joint {k}") for k, v in data.items()}
+    return system.model.joint_values(data, where, names, limits=True, kind="hand joint")
 
 
 def _extra_obstacles(value):

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.robot.scene import MAX_LENGTH
 from hand_arm_planning.yamlio import excerpt
 
 # The default hand preshape: the paper's two-can grasp preshape (config/scenes/two_cans.yaml,
@@ -63,6 +64,9 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
         raise ValueError(f"{where}.palm_pose must be a 4x4 matrix, got shape {pose.shape}")
     if not np.all(np.isfinite(pose)):
         raise ValueError(f"{where}.palm_pose contains NaN or inf")
+    far = [f"{axis}={v:g}" for axis, v in zip("xyz", pose[:3, 3]) if abs(v) > MAX_LENGTH]
+    if far:
+        raise ValueError(f"{where}.palm_pose: position {', '.join(far)} m is beyond the limit of {MAX_LENGTH:g} m")
     rot = pose[:3, :3]
     err = np.abs(rot.T @ rot - np.eye(3)).max()
     if err > 1e-6:
@@ -73,28 +77,8 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
         raise ValueError(f"{where}.palm_pose: the bottom row must be [0, 0, 0, 1], got {pose[3].tolist()}")
     names = kinematics.hand_joint_names
     pre = DEFAULT_PRESHAPE if goal.preshape is None else goal.preshape
-    if not isinstance(pre, dict):
-        raise ValueError(f"{where}.preshape must be a mapping {{hand joint: radians}}, got {type(pre).__name__}")
-    unknown = sorted(str(k) for k in pre if k not in names)
-    if unknown:
-        raise ValueError(f"{where}.preshape: unknown hand joint(s) {unknown}; the hand joints are {names}")
-    missing = [n for n in names if n not in pre]
-    if missing:
-        raise ValueError(f"{where}.preshape: missing hand joint(s) {missing} (give all {len(names)})")
-    hand = np.empty(len(names))
-    for i, n in enumerate(names):
-        v = pre[n]
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not np.isfinite(v):
-            raise ValueError(f"{where}.preshape.{n} must be a finite number, got {excerpt(v)}")
-        hand[i] = float(v)
-    model = kinematics.model
-    idx = kinematics.hand_index
-    lo, hi = model.lower[idx], model.upper[idx]
-    bad = [f"{n}={v:.4g} outside [{a:.4g}, {b:.4g}]" for n, v, a, b in zip(names, hand, lo, hi)
-           if not (a - 1e-9 <= v <= b + 1e-9)]
-    if bad:
-        raise ValueError(f"{where}.preshape: " + "; ".join(bad))
+    values = kinematics.model.joint_values(pre, f"{where}.preshape", names, limits=True, kind="hand joint")
+    hand = np.array([values[n] for n in names])
     # The rotation made exactly orthonormal (the nearest rotation, by SVD): the 1e-6 accepted
     # above would otherwise reach the IK and the constraint as a slightly non-rigid pose.
     u, _, vt = np.linalg.svd(rot)

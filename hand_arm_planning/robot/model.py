@@ -16,9 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from hand_arm_planning.yamlio import excerpt
+from hand_arm_planning.yamlio import excerpt, listing, number
 
-__all__ = ["JointInfo", "LinkGeometry", "RobotModel"]
+__all__ = ["JointInfo", "LinkGeometry", "RobotModel", "LIMIT_TOLERANCE"]
+
+# How far (rad, or m for a prismatic joint) a joint value may lie beyond a limit and still be
+# within it: the round-off of IK solutions and of scene files written with 9-10 digits. The one
+# tolerance of every joint check (joint dicts from files, messages and the API; limit checks).
+LIMIT_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -208,24 +213,53 @@ class RobotModel:
             raise ValueError(f"{what} is not finite at joint(s) {[self.joint_names[i] for i in bad]}")
         return arr
 
+    def joint_values(self, values, what: str, joints=None, *, partial: bool = False, limits: bool = False,
+                     kind: str = "joint") -> dict:
+        """The one check of a {joint name: value} mapping (files, messages, the API): {name:
+        float} in `joints` order (default: every actuated joint). ValueError naming `what` and
+        the joints for: not a mapping, unknown or (unless `partial`) missing names, a value that
+        is not a finite number (booleans and strings refused) and, with `limits`, values beyond
+        a limit by more than LIMIT_TOLERANCE. `kind` names them in messages ('hand joint')."""
+        joints = list(self.joint_names if joints is None else joints)
+        if not isinstance(values, dict):
+            raise ValueError(f"{what}: expected a mapping {kind} -> value, got {excerpt(values)}")
+        known = set(joints)
+        unknown = [k for k in values if k not in known]
+        if unknown:
+            raise ValueError(f"{what}: unknown {kind}(s) {listing(unknown)}; the {kind}s are "
+                             f"{listing(joints, len(joints))}")
+        missing = [n for n in joints if n not in values]
+        if missing and not partial:
+            raise ValueError(f"{what}: missing {kind}(s) {listing(missing, len(joints))} (give all {len(joints)})")
+        out = {}
+        for name in joints:
+            if name in values:
+                v = values[name]
+                if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+                    raise ValueError(f"{what}: joint {name} has non-numeric value {excerpt(v)}")
+                out[name] = number(v, f"{what}: joint {name}")
+        if limits:
+            bad = []
+            for name, v in out.items():
+                i = self._joint_index[name]
+                if not self.lower[i] - LIMIT_TOLERANCE <= v <= self.upper[i] + LIMIT_TOLERANCE:
+                    bad.append(f"{name}={v:.10g} outside [{self.lower[i]:.10g}, {self.upper[i]:.10g}]")
+            if bad:
+                raise ValueError(f"{what}: {kind}(s) outside their limits: {'; '.join(bad[:5])}"
+                                 + (f"; and {len(bad) - 5} more" if len(bad) > 5 else ""))
+        return out
+
     def configuration_from_dict(self, values: dict, what: str = "configuration",
                                 default: np.ndarray | None = None) -> np.ndarray:
-        """Joint-name -> value mapping to a vector; every joint needed unless `default`."""
-        unknown = [k for k in values if k not in self._joint_index]
-        if unknown:
-            raise ValueError(f"{what}: unknown joint(s) {unknown}")
-        missing = [n for n in self.joint_names if n not in values]
-        if missing and default is None:
-            raise ValueError(f"{what}: missing joint(s) {missing}")
+        """Joint-name -> value mapping (checked by `joint_values`) to a vector; every joint
+        needed unless `default` gives the others."""
+        checked = self.joint_values(values, what, partial=default is not None)
         q = np.array(default, float) if default is not None else np.zeros(self.dof)
-        for k, v in values.items():
-            try:
-                q[self._joint_index[k]] = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"{what}: joint {k} has non-numeric value {excerpt(v)}") from None
+        for k, v in checked.items():
+            q[self._joint_index[k]] = v
         return self.check_configuration(q, what)
 
-    def limit_violations(self, q, tol: float = 1e-9) -> list[str]:
+    def limit_violations(self, q, tol: float = LIMIT_TOLERANCE) -> list[str]:
         """Human-readable list of the joints of q outside their limits."""
         q = self.check_configuration(q)
         out = []
@@ -233,7 +267,7 @@ class RobotModel:
             out.append(f"{self.joint_names[i]}={q[i]:.6g} outside [{self.lower[i]:.6g}, {self.upper[i]:.6g}]")
         return out
 
-    def within_limits(self, q, tol: float = 1e-9) -> np.ndarray:
+    def within_limits(self, q, tol: float = LIMIT_TOLERANCE) -> np.ndarray:
         q = np.asarray(q, float)
         return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=-1)
 

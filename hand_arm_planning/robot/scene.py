@@ -205,23 +205,12 @@ def parse_obstacles(entries, where: str, base_dir: Path | None = None) -> list[O
 def joint_values(model: RobotModel, values, where: str, default: np.ndarray | None = None) -> np.ndarray:
     """A {joint_name: radians} mapping -> configuration vector; every joint needed unless `default`.
 
-    Values must be finite numbers (booleans and strings are refused); joint limits are
-    checked where the configuration is used (the planner names the joint).
+    Checked by the model's one joint-dict check (RobotModel.joint_values: finite numbers,
+    booleans and strings refused); joint limits are checked where the configuration is used
+    (the planner names the joint). SceneError names `where`.
     """
-    if not isinstance(values, dict):
-        raise SceneError(f"{where}: expected a mapping joint_name -> radians, got {excerpt(values)}")
-    known = set(model.joint_names)
-    unknown = [k for k in values if k not in known]
-    if unknown:
-        raise SceneError(f"{where}: unknown joint(s) {listing(unknown)}")
-    clean = {}
-    for k, v in values.items():
-        try:
-            clean[k] = number(v, f"{where}: joint {k}")
-        except ValueError as exc:
-            raise SceneError(str(exc)) from None
     try:
-        return model.configuration_from_dict(clean, where, default)
+        return model.configuration_from_dict(values, where, default)
     except ValueError as exc:
         raise SceneError(str(exc)) from None
 

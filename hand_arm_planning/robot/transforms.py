@@ -31,6 +31,28 @@ def unit_quaternion_matrix(xyzw) -> np.ndarray:
         np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
 
 
+def quaternion_rotation(xyzw, where: str = "quaternion") -> np.ndarray:
+    """3x3 rotation of a quaternion (x, y, z, w) of any finite, non-zero size: the one check of
+    a quaternion from a user (API, CLI and node). It is scaled by its largest absolute
+    component before it is normalised, so that components near 1e308 neither overflow the norm
+    (which made (1e200, 1e200, 0, 0) the identity) nor underflow it; ValueError naming `where`
+    for a non-finite or zero quaternion."""
+    try:
+        q = np.array(xyzw, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: a quaternion is 4 numbers (x, y, z, w), got {xyzw!r:.80}") from None
+    if q.shape != (4,):
+        raise ValueError(f"{where}: a quaternion is 4 numbers (x, y, z, w), got {q.size}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"{where}: the quaternion has non-finite components {q.tolist()}")
+    biggest = float(np.abs(q).max())
+    if biggest == 0.0:
+        raise ValueError(f"{where}: the quaternion is zero (x=y=z=w=0); a unit quaternion is needed, "
+                         "e.g. (0, 0, 0, 1) for no rotation")
+    q = q / biggest  # now the largest |component| is 1: the norm is in [1, 2]
+    return unit_quaternion_matrix(q / np.linalg.norm(q))
+
+
 def invert(t: np.ndarray) -> np.ndarray:
     """Inverse of rigid transform(s), (..., 4, 4)."""
     out = np.zeros_like(t)

@@ -15,7 +15,8 @@ from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from hand_arm_planning.robot.transforms import unit_quaternion_matrix
+from hand_arm_planning.robot.scene import MAX_LENGTH
+from hand_arm_planning.robot.transforms import quaternion_rotation
 from hand_arm_planning.yamlio import duplicates
 
 
@@ -70,27 +71,11 @@ def joint_state_to_dict(msg, what: str = "goal") -> dict:
     return dict(zip(names, (float(p) for p in positions)))
 
 
-def nonfinite_joints(values: dict) -> list:
-    return [f"{k}={v}" for k, v in values.items() if not math.isfinite(v)]
-
-
 def joint_state_to_configuration(msg, model, what: str = "goal") -> np.ndarray:
     """The model's configuration vector from a JointState naming every actuated joint once
-    (any order). ValueError names length mismatches, duplicates, unknown or missing joints
-    and NaN/inf values (at most SHOWN of them, and the count)."""
-    values = joint_state_to_dict(msg, what)
-    known = set(model.joint_names)
-    unknown = [k for k in values if k not in known]
-    if unknown:
-        raise ValueError(f"{what}: unknown joint(s) {few(unknown)}; the planner's joints are "
-                         f"{list(model.joint_names)}")
-    missing = [n for n in model.joint_names if n not in values]
-    if missing:
-        raise ValueError(f"{what}: missing joint(s) {missing} (a goal needs all {model.dof} joints)")
-    bad = nonfinite_joints(values)
-    if bad:
-        raise ValueError(f"{what}: non-finite position(s) {', '.join(bad)}")
-    return model.configuration_from_dict(values, what)
+    (any order). ValueError names length mismatches and duplicates, then (the model's one
+    joint-dict check, RobotModel.joint_values) unknown, missing and NaN/inf joints."""
+    return model.configuration_from_dict(joint_state_to_dict(msg, what), what)
 
 
 # --------------------------------------------------------------------------- trajectories
@@ -278,25 +263,19 @@ def roadmap_palm_positions(system, result):
 
 
 # --------------------------------------------------------------------------- poses
-def quaternion_matrix(x, y, z, w, where: str = "pose.orientation") -> np.ndarray:
-    """3x3 rotation of a quaternion, normalised; ValueError for a non-finite or zero one."""
-    q = np.array([x, y, z, w], float)
-    if not np.all(np.isfinite(q)):
-        raise ValueError(f"{where}: the quaternion has non-finite components {q.tolist()}")
-    n = float(np.linalg.norm(q))
-    if n < 1e-9:
-        raise ValueError(f"{where}: the quaternion is zero (x=y=z=w=0); a unit quaternion is needed")
-    return unit_quaternion_matrix(q / n)
-
-
 def pose_to_matrix(pose, where: str = "pose") -> np.ndarray:
-    """geometry_msgs/Pose -> 4x4; ValueError naming the field for NaN/inf or a zero quaternion."""
+    """geometry_msgs/Pose -> 4x4; ValueError naming the field for NaN/inf, a coordinate beyond
+    MAX_LENGTH (10 km, as for obstacles: checked here, before any frame transform can overflow
+    it) or a zero quaternion (transforms.quaternion_rotation: scaled, normalised, checked)."""
     p = np.array([pose.position.x, pose.position.y, pose.position.z], float)
     if not np.all(np.isfinite(p)):
         raise ValueError(f"{where}.position has non-finite components {p.tolist()}")
+    big = [f"{axis}={v:g}" for axis, v in zip("xyz", p) if abs(v) > MAX_LENGTH]
+    if big:
+        raise ValueError(f"{where}.position: {', '.join(big)} m is beyond the limit of {MAX_LENGTH:g} m")
     o = pose.orientation
     T = np.eye(4)
-    T[:3, :3] = quaternion_matrix(o.x, o.y, o.z, o.w, f"{where}.orientation")
+    T[:3, :3] = quaternion_rotation((o.x, o.y, o.z, o.w), f"{where}.orientation")
     T[:3, 3] = p
     return T
 
@@ -337,24 +316,9 @@ def pose_array_to_world(msg, frames: dict, what: str = "grasp_poses") -> list:
 
 def hand_preshape(msg, model, hand_names, what: str = "hand_preshape") -> dict:
     """{hand joint: radians} from a JointState naming each of the hand joints once; ValueError
-    names unknown, missing, non-finite or out-of-limit joints."""
-    values = joint_state_to_dict(msg, what)
-    known = set(hand_names)
-    unknown = [k for k in values if k not in known]
-    if unknown:
-        raise ValueError(f"{what}: unknown hand joint(s) {few(unknown)}; the hand joints are {list(hand_names)}")
-    missing = [n for n in hand_names if n not in values]
-    if missing:
-        raise ValueError(f"{what}: missing hand joint(s) {missing} (a preshape names all {len(hand_names)})")
-    bad = nonfinite_joints(values)
-    if bad:
-        raise ValueError(f"{what}: non-finite position(s) {', '.join(bad)}")
-    index = {n: i for i, n in enumerate(model.joint_names)}
-    out_of = [f"{n}={values[n]:.6g} outside [{model.lower[index[n]]:.6g}, {model.upper[index[n]]:.6g}]"
-              for n in hand_names if not model.lower[index[n]] <= values[n] <= model.upper[index[n]]]
-    if out_of:
-        raise ValueError(f"{what}: joint(s) outside their limits: {', '.join(out_of[:SHOWN])}")
-    return {n: values[n] for n in hand_names}
+    names unknown, missing, non-finite or out-of-limit joints (RobotModel.joint_values, with
+    the tolerance of every joint check, LIMIT_TOLERANCE)."""
+    return model.joint_values(joint_state_to_dict(msg, what), what, hand_names, limits=True, kind="hand joint")
 
 
 # --------------------------------------------------------------------------- obstacles from markers
@@ -407,7 +371,12 @@ def check_mesh_file(path: str, where: str):
     if not path.lower().endswith(MESH_SUFFIXES):
         raise ValueError(f"{where}: mesh {short(path, 120)}: not an STL, OBJ or DAE file")
     p = Path(path)
-    if not p.is_file():
+    try:
+        found = p.is_file()
+    except (OSError, ValueError) as exc:  # a name too long for the file system, a NUL byte
+        raise ValueError(f"{where}: mesh {short(path, 120)}: not a usable path "
+                         f"({short(getattr(exc, 'strerror', None) or exc, 120)})") from None
+    if not found:
         raise ValueError(f"{where}: mesh file not found: {short(path, 120)}")
     try:
         import trimesh
@@ -429,8 +398,11 @@ def marker_to_obstacle(m, world_frame: str):
     from hand_arm_planning.robot.scene import parse_obstacle
 
     where = marker_label(m)
-    if len(m.ns) > MAX_NAME_LENGTH or len(m.text) > MAX_NAME_LENGTH:
-        raise ValueError(f"{where}: ns or text longer than {MAX_NAME_LENGTH} characters")
+    for name in ("ns", "text", "mesh_resource"):
+        value = getattr(m, name)
+        if len(value) > MAX_NAME_LENGTH:
+            raise ValueError(f"{where}: {name} {short(value)} is longer than the limit of {MAX_NAME_LENGTH} "
+                             "characters")
     if m.header.frame_id != world_frame:
         raise ValueError(f"{where}: header.frame_id {short(m.header.frame_id)} is not the world frame "
                          f"{world_frame!r} (obstacles are given in the world frame)")

@@ -61,6 +61,7 @@ from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import load_system
 from hand_arm_planning.ros import conversions as conv
+from hand_arm_planning.yamlio import one_line
 
 NODE_NAME = "hand_arm_planner"
 MAX_WAITING_PLAN_CALLS = 4  # ~/plan calls waiting at once; more are answered at once
@@ -96,6 +97,10 @@ class Goal:
     received: float = field(default_factory=time.monotonic)
 
 
+# The ~/result status name (<node>/<topic>) of the inputs that do not report under /plan.
+RESULT_TOPICS = {"_on_obstacles": "obstacles", "_on_hand_preshape": "hand_preshape"}
+
+
 def _guarded(callback):
     """A callback that logs (and, for a service, answers) instead of letting an unexpected
     exception end the executor's spin: the node never dies from a message."""
@@ -106,9 +111,12 @@ def _guarded(callback):
         try:
             return callback(self, *args)
         except Exception as exc:  # noqa: BLE001
-            text = f"{callback.__name__}: internal error: {type(exc).__name__}: {exc}"
-            self.get_logger().error(f"{text}\n{traceback.format_exc()}")
-            self._publish_result(False, text, {"failure_reason": "internal_error", "error": text})
+            # An excerpt of the exception only: its text may quote a whole hostile message.
+            text = f"{callback.__name__}: internal error: {type(exc).__name__}: {one_line(exc, 300)}"
+            tb = traceback.format_exc()
+            self.get_logger().error(f"{text}\n{tb if len(tb) <= 4000 else tb[:2000] + ' ... ' + tb[-2000:]}")
+            self._publish_result(False, text, {"failure_reason": "internal_error", "error": text},
+                                 RESULT_TOPICS.get(callback.__name__, "plan"))
             if len(args) == 2:  # a service: (request, response)
                 args[1].success, args[1].message = False, text
                 return args[1]
