@@ -94,7 +94,7 @@ def test_bad_configurations(model):
         model.joint_index("elbow")
     with pytest.raises(ValueError, match="missing joint"):
         model.configuration_from_dict({"joint_1": 0.0})
-    with pytest.raises(ValueError, match="non-numeric"):
+    with pytest.raises(ValueError, match="joint_2: expected a number, got .x."):
         model.configuration_from_dict({n: ("x" if n == "joint_2" else 0.0) for n in model.joint_names})
     with pytest.raises(ValueError, match="not found"):
         RobotModel.from_urdf("/nonexistent/robot.urdf")

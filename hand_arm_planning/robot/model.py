@@ -234,10 +234,7 @@ class RobotModel:
         out = {}
         for name in joints:
             if name in values:
-                v = values[name]
-                if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
-                    raise ValueError(f"{what}: joint {name} has non-numeric value {excerpt(v)}")
-                out[name] = number(v, f"{what}: joint {name}")
+                out[name] = number(values[name], f"{what}: joint {name}")
         if limits:
             bad = []
             for name, v in out.items():
