@@ -40,7 +40,7 @@
     # target_point: [x, y, z]  # m, P_W in the world frame; not set: the scene's, else 0.14 m along the goal's x_p
     padding: 0.005            # m; safety margin to every obstacle along the whole path (docs/safety.md)
     target_padding: 0.0       # m; the hand's margin to the target object (the goal may be closer)
-    target_object: ''         # obstacle being grasped; '' = the scene's target_object, else the one nearest P_W
+    target_object: ''         # obstacle being grasped; '' = the scene's target_object, else the one the goal hand grasps
     # Node-only parameters (the ROS node; the Python API checks but ignores them), see docs/ros.md.
     urdf: ''                  # '' = the installed urdf/tx90_sah.urdf (read-only)
     scene: ''                 # '' = the installed config/scenes/two_cans.yaml (read-only)

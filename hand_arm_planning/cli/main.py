@@ -223,7 +223,9 @@ def cmd_plan(args) -> int:
         print(f"success: {s['nodes']} nodes, {s['edges']} edges, sampling {s['sampling_time']:.3f} s, "
               f"total {s['total_time']:.3f} s, path length {s['path_length']:.3f}, "
               f"{len(result.waypoints)} waypoints, max pointing error {s['max_pointing_error']:.2e} rad"
-              f"{_clearance_text(s)}" + (f", IK branch {branch}" if branch is not None else "") + f" -> {out}")
+              f"{_clearance_text(s)}, target object {s.get('target_object') or 'none'} "
+              f"({s.get('target_object_from', 'none')})" + (f", IK branch {branch}" if branch is not None else "")
+              + f" -> {out}")
         return 0
     print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)} -> {out}",
           file=sys.stderr)

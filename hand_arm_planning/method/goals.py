@@ -9,7 +9,8 @@ palm_pose: the 4x4 pose of the `sah_palm` frame in the scene's world frame. pres
 The arm goal comes from the closed-form IK (`resolve_grasp_goal`): every solution within the
 joint limits (up to 8 branches, each with its 2 pi equivalents of joints 1, 4 and 6), those
 in collision with the preshape (the world or the robot itself) dropped, and the one nearest
-the start's arm kept (the planner's joint distance: Euclidean over the 6 arm joints, the
+the start's arm kept, preferring those that keep the request's safety margins (padding) over
+those only free of contact (the planner's joint distance: Euclidean over the 6 arm joints, the
 hand being the same for all). The result says which branch was used and why the others were
 not (`GoalResolution.info`).
 """
@@ -86,8 +87,14 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
     return pose, hand
 
 
-def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = "goal") -> GoalResolution:
-    """The arm goal for a grasp goal (see the module docstring). ValueError for bad input."""
+def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = "goal",
+                       margin_problem=None) -> GoalResolution:
+    """The arm goal for a grasp goal (see the module docstring). ValueError for bad input.
+
+    margin_problem(q) -> '' when the configuration keeps the request's safety margins, else
+    what is too close (method/problem.goal_margin_problem): the solutions that keep them are
+    preferred over those only free of contact (counted in info['rejected']['margin']); when
+    none does, the nearest contact-free one is kept (the planner then names the margin)."""
     kin, checker = system.kinematics, system.checker
     pose, hand = check_grasp_goal(goal, kin, where)
     start = np.asarray(start, float)
@@ -96,7 +103,7 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
     sols = kin.arm_solutions(pose, start)  # within limits, nearest to the start's arm first
     info = {"type": "pose", "preshape": "default" if goal.preshape is None else "given",
             "branches_reachable": int(reach.sum()), "solutions": int(len(sols)),
-            "rejected": {"limits": 0, "collision": 0}, "rejections": [], "branch": None}
+            "rejected": {"limits": 0, "collision": 0, "margin": 0}, "rejections": [], "branch": None}
     if not reach.any():
         return GoalResolution(None, "goal_unreachable", f"{where}: no IK branch reaches the palm pose "
                               f"(out of the arm's reach)", info=info)
@@ -120,7 +127,18 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
         return GoalResolution(None, "goal_invalid", f"{where}: every IK solution within limits "
                               f"({len(sols)}) collides with the preshape, e.g. in collision: "
                               f"{', '.join(first_pairs)}", info=info)
-    i = int(np.flatnonzero(ok)[0])  # sols are sorted nearest the start first
+    free = np.flatnonzero(ok)  # sols are sorted nearest the start first
+    i = int(free[0])
+    if margin_problem is not None:
+        for k in free:
+            problem = margin_problem(q[k])
+            if not problem:
+                i = int(k)
+                break
+            info["rejected"]["margin"] += 1
+            info["rejections"].append({"branch": sol_branch[k], "reason": "margin", "detail": problem})
+        else:  # none keeps the margins: the nearest contact-free one (the planner names the margin)
+            i = int(free[0])
     dist = float(np.linalg.norm(sols[i] - start[kin.arm_index]))
     info.update(branch=sol_branch[i], distance=dist)
     return GoalResolution(q[i].copy(), None, "ok", dist, info)

@@ -24,7 +24,7 @@ from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
-                                              check_configuration, make_problem)
+                                              check_configuration, goal_margin_problem, make_problem)
 from hand_arm_planning.method.search import search, smooth
 from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.robot.scene import Obstacle
@@ -152,7 +152,7 @@ class HandArmPlanner:
             goal_info = {}
             if isinstance(goal, GraspGoal):
                 qs = check_configuration(system, start, "start", "start_invalid")
-                goal, goal_info = self._resolve(system, goal, qs, "goal")
+                goal, goal_info = self._resolve(system, cfg, goal, qs, "goal")
             return self._timed(self._plan_to(system, cfg, start, goal, stop, goal_info), stop)
         except SamplingError as exc:  # e.g. a user's PMD box that holds no posture within limits
             return self._failed(cfg, names, "sampling_failed", str(exc), stop)
@@ -170,9 +170,9 @@ class HandArmPlanner:
                           stats={"total_time": stop.elapsed()}, config=cfg.as_dict(), **extra)
 
     @staticmethod
-    def _resolve(system, grasp: GraspGoal, qs, where):
+    def _resolve(system, cfg, grasp: GraspGoal, qs, where):
         try:
-            res = resolve_grasp_goal(system, grasp, qs, where)
+            res = resolve_grasp_goal(system, grasp, qs, where, goal_margin_problem(system, cfg))
         except ValueError as exc:
             raise PlanningFailure("invalid_request", str(exc)) from None
         if res.q is None:
@@ -199,9 +199,10 @@ class HandArmPlanner:
                                   f"GraspGoal objects, got {type(goals[bad[0]]).__name__}")
         qs = check_configuration(system, start, "start", "start_invalid")
         resolved, cands = [], []
+        margin_problem = goal_margin_problem(system, cfg)
         for i, g in enumerate(goals):
             try:
-                res = resolve_grasp_goal(system, g, qs, f"goal[{i}]")
+                res = resolve_grasp_goal(system, g, qs, f"goal[{i}]", margin_problem)
             except ValueError as exc:
                 raise PlanningFailure("invalid_request", str(exc)) from None
             resolved.append(res)
@@ -211,7 +212,11 @@ class HandArmPlanner:
         order = sorted((i for i, r in enumerate(resolved) if r.q is not None), key=lambda i: resolved[i].distance)
         for k, i in enumerate(order):
             part = stop.child(stop.remaining() / (len(order) - k))
-            r = self._plan_to(system, cfg, qs, resolved[i].q, part, resolved[i].info)
+            try:
+                r = self._plan_to(system, cfg, qs, resolved[i].q, part, resolved[i].info)
+            except PlanningFailure as f:  # this candidate's request is refused (e.g. inside the margin): the next
+                cands[i].update(status="skipped", reason=f.reason, message=str(f))
+                continue
             if r.success:
                 cands[i].update(status="used", reason=None, message="ok")
                 r.candidates = cands
@@ -224,8 +229,9 @@ class HandArmPlanner:
             if stop.cancel is not None and stop.cancel.is_set():
                 break
         tried = [c for c in cands if c["status"] == "failed"]
-        if not tried:
-            reason = "goal_invalid" if all(c["reason"] == "goal_invalid" for c in cands) else "goal_unreachable"
+        if not tried:  # every candidate skipped: their one reason, else goal_unreachable
+            reasons = {c["reason"] for c in cands}
+            reason = reasons.pop() if len(reasons) == 1 else "goal_unreachable"
         elif any(c["reason"] == "cancelled" for c in tried):
             reason = "cancelled"
         else:
@@ -267,6 +273,7 @@ def _stats(problem: PlanningProblem, outcome) -> dict:
             # lazy PRM: candidate-path edges refuted (of them by a probe, before interpolation), A* runs
             **{k: v for k, v in getattr(outcome, "stats", {}).items()
                if k in ("edges_refuted", "edges_probe_refuted", "searches")},
+            "target_object": problem.target_object or "", "target_object_from": problem.target_object_from,
             "finger_draws": problem.fingers.attempts, "collision_checks": local.collision_checks,
             "sampling_time": t["sampling"],
             "local_planning_time": t["local"] + t.get("interpolate", 0.0) + t.get("validate", 0.0)}

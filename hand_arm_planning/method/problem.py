@@ -80,6 +80,8 @@ class PlanningProblem:
     timers: dict = field(default_factory=lambda: {"sampling": 0.0, "local": 0.0})
     counts: dict = field(default_factory=lambda: {"palm": 0, "nodes": 0})
     interrupted: str = ""  # the sampler's message when the stop condition cut it short
+    target_object: str | None = None  # the obstacle being grasped (the target's margins), None: none
+    target_object_from: str = "none"  # 'target_object parameter', 'scene target_object', 'goal hand', 'none'
 
     def __post_init__(self):
         kin = self.system.kinematics
@@ -205,8 +207,8 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
     residual = float(np.max(np.abs(residual)))
 
     on = constraint if cfg.constrained else None
-    local = HandArmLocalPlanner(system, on, cfg.resolution, cfg.max_joint_step, cfg.hand_weight,
-                                margins=_margins(system, cfg, target, qs, qg))
+    margins, target_source = _margins(system, cfg, target, qs, qg)
+    local = HandArmLocalPlanner(system, on, cfg.resolution, cfg.max_joint_step, cfg.hand_weight, margins=margins)
     pool = FINGER_POOL_CLOUDS * cfg.cloudsize
     if cfg.use_pmd:
         fingers = FingerSampler.from_robot(pmd, system.model, system.checker, prefetch=pool)
@@ -219,22 +221,55 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
         target=target, constraint=constraint, local=local, palms=palms, fingers=fingers,
         start_node=Node(qs, None, "start"),
         goal_node=Node(qg, constraint.coordinates(goal_palm_pose) if cfg.constrained else None, "goal"),
-        goal_on_subspace=residual <= cfg.subspace_tolerance, goal_subspace_residual=residual)
+        goal_on_subspace=residual <= cfg.subspace_tolerance, goal_subspace_residual=residual,
+        target_object=margins.target, target_object_from=target_source)
+
+
+def request_margins(system: HandArmSystem, cfg: PlannerConfig, qg, target=None):
+    """The safety margins of a request to goal `qg` (robot.edges.margins_for): the target
+    object is `target_object` (the parameter, else the scene's), else the obstacle the goal's
+    hand grasps. target: P_W (default: target_point(system, qg, cfg.target_point)).
+    Returns (margins, where the target came from: 'target_object parameter', 'scene
+    target_object', 'goal hand' or 'none'); ValueError names a bad value."""
+    from hand_arm_planning.robot.edges import margins_for
+
+    target = target_point(system, qg, cfg.target_point) if target is None else target
+    explicit = cfg.target_object or system.scene.target_object
+    margins = margins_for(system.checker, cfg.padding, cfg.target_padding, explicit or None, target_point=target,
+                          goal=qg)
+    source = ("target_object parameter" if cfg.target_object else "scene target_object" if explicit
+              else margins.target_source)
+    return margins, source
+
+
+def goal_margin_problem(system: HandArmSystem, cfg: PlannerConfig):
+    """problem(q) -> '' when the goal configuration q keeps the request's safety margins, else
+    what is too close: how the IK choice of a grasp goal prefers the solutions that keep them
+    over those only free of contact (method/goals.py)."""
+    from hand_arm_planning.robot.edges import EdgeCertifier
+
+    def problem(q) -> str:
+        try:
+            margins, _ = request_margins(system, cfg, q)
+        except ValueError as exc:
+            return str(exc)
+        return EdgeCertifier(system.checker, margins).describe_point(q)
+    return problem
 
 
 def _margins(system: HandArmSystem, cfg: PlannerConfig, target, qs, qg):
-    """The safety margins of the request (robot.edges.margins_for); start and goal must keep
-    them (the goal may sit inside the target's margin, never in contact)."""
-    from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
+    """The safety margins of the request (`request_margins`); start and goal must keep them
+    (the goal may sit inside the target's margin, never in contact)."""
+    from hand_arm_planning.robot.edges import EdgeCertifier
 
     try:
-        margins = margins_for(system.checker, cfg.padding, cfg.target_padding,
-                              cfg.target_object or system.scene.target_object, target_point=target, goal=qg)
+        margins, source = request_margins(system, cfg, qg, target)
     except ValueError as exc:
         raise PlanningFailure("invalid_request", str(exc)) from None
     cert = EdgeCertifier(system.checker, margins)
     for q, what, reason in ((qs, "start", "start_invalid"), (qg, "goal", "goal_invalid")):
         problem = cert.describe_point(q)
         if problem:
-            raise PlanningFailure(reason, f"{what} is inside the safety margin ({margins.describe()}): {problem}")
-    return margins
+            raise PlanningFailure(reason, f"{what} is inside the safety margin ({margins.describe()}; target object "
+                                  f"from the {source}): {problem}")
+    return margins, source

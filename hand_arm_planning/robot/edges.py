@@ -233,6 +233,7 @@ class Margins:
     target: str | None
     matrix: np.ndarray
     relaxed: list = field(default_factory=list)  # (link, obstacle, margin) relaxed at the goal
+    target_source: str = "none"  # where `target` came from: 'target_object', 'goal hand', 'target_point', 'none'
 
     def describe(self) -> str:
         t = f", target {self.target!r} {self.target_padding * 1000:g} mm for the hand" if self.target else ""
@@ -259,13 +260,36 @@ def nearest_obstacle(checker, point) -> str | None:
     return checker.obstacle_names[int(np.argmin(d))] if len(d) else None
 
 
+def grasped_obstacle(checker, goal) -> str | None:
+    """The obstacle the hand grasps at the goal configuration: of the obstacles nearest to
+    some hand primitive, the one the hand's primitives are nearest to on average (distances
+    clipped at 0: touched counts as enclosed). Fingers closed around a can are all within a
+    few mm of it, while the table under it is near the fingertips only. None without obstacles."""
+    names = checker.obstacle_names
+    if not names:
+        return None
+    q = np.asarray(goal, float)[None]
+    hand = checker.geometry_is_hand
+    _, nearest = checker.geometry_clearance(q, 0.0)
+    best, best_score = None, np.inf
+    for o in dict.fromkeys(int(i) for i in nearest[0][hand]):  # first-seen order: ties keep the first
+        only = checker.padding_matrix(0.0, [n for k, n in enumerate(names) if k != o])
+        d = checker.geometry_clearance(q, only)[0][0][hand]
+        score = float(np.clip(d, 0.0, None).mean())
+        if score < best_score:
+            best, best_score = names[o], score
+    return best
+
+
 def margins_for(checker, padding: float, target_padding: float = 0.0, target_object: str | None = None,
                 target_point=None, goal=None) -> Margins:
     """The margins of a planning problem (see the module docstring).
 
-    target_object: the obstacle being grasped; None: the one nearest to target_point (if
-    given), else no target. goal: the goal configuration, whose distance to the target relaxes
-    the target's margin where it is smaller. ValueError names a bad value."""
+    target_object: the obstacle being grasped (an explicit choice); None: the one the goal's
+    hand grasps (`grasped_obstacle`) when a goal is given, else the one nearest to
+    target_point (if given), else no target. goal: the goal configuration, whose distance to
+    the target relaxes the target's margin where it is smaller. Margins.target_source says
+    which rule chose the target. ValueError names a bad value."""
     values = {}
     for name, v in (("padding", padding), ("target_padding", target_padding)):
         try:
@@ -280,9 +304,13 @@ def margins_for(checker, padding: float, target_padding: float = 0.0, target_obj
     if target_object is not None and target_object not in names:
         raise ValueError(f"target_object {target_object!r} is not an obstacle of the scene; "
                          f"its obstacles are {names}")
-    target = target_object
-    if target is None and target_point is not None:
-        target = nearest_obstacle(checker, target_point)
+    target, source = target_object, "target_object"
+    if target is None and goal is not None:
+        target, source = grasped_obstacle(checker, goal), "goal hand"
+    elif target is None and target_point is not None:
+        target, source = nearest_obstacle(checker, target_point), "target_point"
+    if target is None:
+        source = "none"
     pad = np.full((len(checker.geometry_links), len(names)), padding)
     relaxed = []
     if target is not None:
@@ -295,7 +323,7 @@ def margins_for(checker, padding: float, target_padding: float = 0.0, target_obj
                 pad[g, t] = 0.5 * max(float(d[g]), 0.0)
                 relaxed.append((checker.geometry_links[g], target, float(pad[g, t])))
     pad[static_geometries(checker)] = 0.0
-    return Margins(padding, target_padding, target, pad, relaxed)
+    return Margins(padding, target_padding, target, pad, relaxed, source)
 
 
 # ------------------------------------------------------------------------------- certification

@@ -50,7 +50,7 @@ class Scene:
     configurations: dict[str, np.ndarray] = field(default_factory=dict)
     target_point: np.ndarray | None = None
     path: Path | None = None
-    target_object: str | None = None  # the obstacle being grasped (None: the one nearest P_W)
+    target_object: str | None = None  # the obstacle being grasped (None: the one the goal's hand grasps)
 
     def configuration(self, name: str) -> np.ndarray:
         try:
