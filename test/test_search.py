@@ -84,3 +84,34 @@ def test_ik_branch_label_and_arm_on_branch(planner, task):
 def test_bad_new_parameters_are_named(planner, task, overrides, text):
     r = planner.plan(*task, **overrides)
     assert not r.success and r.failure_reason == "invalid_request" and text in r.message
+
+
+def test_rrt_connect_failure_reports_the_trees_not_the_two_node_roadmap(planner, task):
+    """Issue 20 point 8: the message said '(2 nodes, 0 edges)', the roadmap's (start and goal)."""
+    start, goal = task
+    r = planner.plan(start, goal, planner="rrt_connect", max_time=0.5, seed=1)
+    assert not r.success and r.failure_reason == "timeout"
+    n, e = r.stats["nodes"], r.stats["edges"]
+    assert n > 2 and e == n - 2
+    assert f"({n} nodes, {e} edges in the two trees)" in r.message
+
+
+@pytest.mark.parametrize("planner_name", ["prm", "rrt_connect"])
+def test_the_lazy_edge_order_reaches_smoothing(planner, task, planner_name):
+    """Issue 20 point 8: the LazyEdges handed to smoothing was rebuilt without edge_priority, so
+    smoothing validated longest-first whatever lazy_edge_order said; SearchOutcome declares it."""
+    from hand_arm_planning.method.problem import make_problem
+    from hand_arm_planning.method.search import SearchOutcome, search
+    from hand_arm_planning.planning.prm import longest_first
+    from hand_arm_planning.planning.stop import StopCondition
+
+    start, goal = task
+    cfg = planner.config.updated(lazy=True, lazy_edge_order="shortest", planner=planner_name, seed=1, max_time=60)
+    p = make_problem(planner.system, cfg, start, goal, StopCondition(cfg.max_time), planner._pmd)
+    out = search(cfg, p.start_node, p.goal_node, sample=p.sample, local=p.local, connect=p.connect,
+                 distance=p.distance, should_stop=p.stop, rng=p.rng, node_type=type(p.start_node),
+                 system=p.system, timers=p.timers)
+    assert isinstance(out, SearchOutcome) and out.success and out.lazy is not None
+    assert out.lazy.edge_priority is not longest_first
+    e = next(iter(out.roadmap.edges.values()))
+    assert out.lazy.edge_priority(e, None, None) == float(e.cost)  # 'shortest': the edge's cost

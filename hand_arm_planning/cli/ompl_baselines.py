@@ -11,9 +11,10 @@
 
 Common setup
 ------------
-* State validity: ``system.checker.is_valid(q)`` (joint limits + python-fcl collisions incl.
-  self-collisions), called under a lock: PRM grows its roadmap in a second thread and the
-  checker's fcl objects are shared state.
+* State validity: ``system.checker.is_valid(q)`` (joint limits + the project's collision
+  checker: its compiled distance kernels on the convex primitives, python-fcl only for meshes,
+  self-collisions included). OMPL's PRM grows its roadmap in a second thread; the checker is
+  safe for that by itself (its python-fcl objects are behind its own lock), so no lock here.
 * Motion validation: OMPL's discrete motion validator with
   ``setStateValidityCheckingResolution(resolution / maximum_extent)``, i.e. states along an
   edge are checked every ``resolution`` rad of joint-space Euclidean distance (default
@@ -75,7 +76,6 @@ is <= ``POINTING_TOLERANCE``. Otherwise ``success`` is False with a ``message``.
 from __future__ import annotations
 
 import math
-import threading
 import time
 
 import numpy as np
@@ -83,8 +83,9 @@ import numpy as np
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.method.problem import pointing_constraint, target_point
 
+from hand_arm_planning.robot.model import LIMIT_TOLERANCE  # the checker's joint-limit tolerance
+
 PLANNERS = ("RRTConnect", "PRM", "ProjectedRRTConnect")
-LIMIT_TOLERANCE = 1e-9  # the checker's joint-limit tolerance
 DENSIFY_STEP = 0.01  # rad, max-norm, for the reported metrics and the path check
 POINTING_TOLERANCE = 1e-3  # rad, success criterion of the constrained planner
 MIN_TARGET_DISTANCE = 0.05  # m, as the planner's default min_target_distance
@@ -262,7 +263,6 @@ def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
         bounds.setLow(i, float(model.lower[i]) - LIMIT_TOLERANCE)
         bounds.setHigh(i, float(model.upper[i]) + LIMIT_TOLERANCE)
     space.setBounds(bounds)
-    lock = threading.Lock()
     # Deadline guard (module docstring): past it, states are invalid and projections fail.
     deadline = t0 + max_time
     fired = []
@@ -313,8 +313,7 @@ def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
             _, c, d = chain.pointing(q)
             if not (c > 0 and d >= MIN_TARGET_DISTANCE):
                 return False
-            with lock:
-                return bool(checker.is_valid(q))
+            return bool(checker.is_valid(q))
     else:
         ss = og.SimpleSetup(space)
         si = ss.getSpaceInformation()
@@ -324,8 +323,7 @@ def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
             if guard["stop"]():
                 return False
             q = np.array(state[0:dof])
-            with lock:
-                return bool(checker.is_valid(q))
+            return bool(checker.is_valid(q))
 
     ss.setStateValidityChecker(valid)
     si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())

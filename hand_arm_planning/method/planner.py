@@ -260,23 +260,32 @@ def solve(problem: PlanningProblem) -> PlanResult:
 
 def _stats(problem: PlanningProblem, outcome) -> dict:
     rm, local, t = outcome.roadmap, problem.local, problem.timers
-    split = getattr(outcome, "split", None)
+    split = outcome.split
     if split is None:  # eager: every connect call interpolates and certifies
         edges = {"edges_created": local.local_plans, "edges_checked": local.validations}
     else:
         edges = {"edges_created": split.interpolations, "edges_checked": split.validations,
                  "interpolation_time": t.get("interpolate", 0.0), "validation_time": t.get("validate", 0.0)}
-    return {"nodes": getattr(outcome, "tree_nodes", len(rm.nodes)), "edges": len(rm.edges),
+    n_nodes, n_edges = _graph_size(outcome)
+    return {"nodes": n_nodes, "edges": n_edges,
             "iterations": outcome.iterations, "palm_samples": problem.counts["palm"],
             "local_plans": local.local_plans, **edges, "planner": problem.config.planner,
             "lazy": problem.config.lazy,
             # lazy PRM: candidate-path edges refuted (of them by a probe, before interpolation), A* runs
-            **{k: v for k, v in getattr(outcome, "stats", {}).items()
+            **{k: v for k, v in outcome.stats.items()
                if k in ("edges_refuted", "edges_probe_refuted", "searches")},
             "target_object": problem.target_object or "", "target_object_from": problem.target_object_from,
             "finger_draws": problem.fingers.attempts, "collision_checks": local.collision_checks,
             "sampling_time": t["sampling"],
             "local_planning_time": t["local"] + t.get("interpolate", 0.0) + t.get("validate", 0.0)}
+
+
+def _graph_size(outcome) -> tuple[int, int]:
+    """(nodes, edges) of what the search built: rrt_connect's two trees (its roadmap holds the
+    path only), else the roadmap."""
+    if outcome.tree_nodes is not None:
+        return outcome.tree_nodes, outcome.tree_edges
+    return len(outcome.roadmap.nodes), len(outcome.roadmap.edges)
 
 
 def _common(problem: PlanningProblem, outcome) -> dict:
@@ -288,14 +297,16 @@ def _common(problem: PlanningProblem, outcome) -> dict:
 
 
 def _failure(problem: PlanningProblem, outcome) -> PlanResult:
-    stop, cfg, rm = problem.stop, problem.config, outcome.roadmap
+    stop, cfg = problem.stop, problem.config
     stats = _stats(problem, outcome)
     stats["total_time"] = stop.elapsed()
     if stop.reason == "cancelled":
         reason, message = "cancelled", f"cancelled after {stats['total_time']:.2f} s"
     else:
+        nodes, edges = _graph_size(outcome)
+        graph = "in the two trees" if outcome.tree_nodes is not None else "in the roadmap"
         reason, message = "timeout", (f"no path within max_time={cfg.max_time} s "
-                                      f"({len(rm.nodes)} nodes, {len(rm.edges)} edges)")
+                                      f"({nodes} nodes, {edges} edges {graph})")
     if problem.interrupted:
         message += f"; finger sampling was cut short: {problem.interrupted}"
     return PlanResult(False, list(problem.system.model.joint_names), reason, message, stats=stats,

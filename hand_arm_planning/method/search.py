@@ -49,7 +49,8 @@ def edge_priority(order: str, distance, goal_key):
 
 
 class SplitLocalPlanner:
-    """interpolate / validate over the hand-arm local planner (CONTRACTS API 5), timed and
+    """interpolate / validate over the hand-arm local planner (its split API: `interpolate`
+    makes an unchecked edge, `validate` certifies it; method/local_planner.py), timed and
     counted: `interpolations` (edges created or tried), `validations` (edges certified)."""
 
     def __init__(self, local, timers: dict | None = None):
@@ -101,6 +102,10 @@ class SearchOutcome:
     path: list | None
     iterations: int
     stats: dict = field(default_factory=dict)
+    lazy: LazyEdges | None = None  # the lazy searches' edge checker (smoothing goes on with it); None: eager
+    split: SplitLocalPlanner | None = None  # the lazy searches' timed interpolate / validate
+    tree_nodes: int | None = None  # rrt_connect: the nodes of both trees (the roadmap holds the path only)
+    tree_edges: int | None = None  # rrt_connect: the edges of both trees
 
 
 def ik_branch_label(system, constrained: bool):
@@ -149,28 +154,23 @@ def search(cfg, start_node, goal_node, *, sample, local, connect, distance, shou
         return SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
                              {"edges_created": out.edges_created, "edges_checked": out.edges_checked})
     split = SplitLocalPlanner(local, timers)
+    priority = edge_priority(cfg.lazy_edge_order, distance, np.asarray(goal_node.q, float))
     if planner == "prm":
         out = build_lazy_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=distance,
                              interpolate=split.interpolate, validate=split.validate, should_stop=should_stop,
                              k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability,
                              rng=rng, goal_neighbors=goal_k, defer_interpolation=defer, label=label,
-                             edge_priority=edge_priority(cfg.lazy_edge_order, distance,
-                                                         np.asarray(goal_node.q, float)),
-                             skip_same_component=not bool(cfg.lazy_cycles), probe_many=split.probe_many)
-        res = SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
-                            {"edges_created": out.edges_created, "edges_checked": out.edges_checked,
-                             "edges_refuted": out.refuted, "edges_probe_refuted": out.probe_refuted,
-                             "searches": out.searches})
-        res.lazy = LazyEdges(out.roadmap, split.validate, should_stop, interpolate=split.interpolate,
+                             edge_priority=priority, skip_same_component=not bool(cfg.lazy_cycles),
                              probe_many=split.probe_many)
-        res.defer = defer
-        res.lazy.certified = set(out.certified)
-        res.lazy.probed = set(out.probed)
-        res.lazy.checked = out.edges_checked
-        res.split = split
-        return res
+        # The build's own edge checker goes on to smoothing: its edge_priority, certified and
+        # probed edges and counts (a rebuilt one dropped the priority: lazy_edge_order).
+        return SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
+                             {"edges_created": out.edges_created, "edges_checked": out.edges_checked,
+                              "edges_refuted": out.refuted, "edges_probe_refuted": out.probe_refuted,
+                              "searches": out.searches}, lazy=out.lazy, split=split)
     if planner == "rrt_connect":
-        return _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system)
+        return _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system,
+                    priority)
     raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
 
 
@@ -178,7 +178,7 @@ def _wrap(a):
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system):
+def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system, priority):
     sys_ = system or local.system
     c = local.constraint
     arm, hand = sys_.kinematics.arm_index, sys_.kinematics.hand_index
@@ -221,31 +221,27 @@ def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop
     out = rrt_connect(start_node, goal_node, key=lambda n: n.q, distance=distance, sample=draw, steer=steer,
                       valid=valid, interpolate=split.interpolate, validate=split.validate, should_stop=should_stop)
     rm = Roadmap()
-    stats = {"edges_created": out.edges_created, "edges_checked": out.edges_checked,
-             "tree_nodes": int(sum(out.tree_sizes))}
+    nodes = int(sum(out.tree_sizes))
+    trees = {"tree_nodes": nodes, "tree_edges": nodes - 2}  # every node but the two roots has its parent's edge
+    stats = {"edges_created": out.edges_created, "edges_checked": out.edges_checked, **trees}
     if not out.success:
         rm.add_node(start_node, start_node.q)
         rm.add_node(goal_node, goal_node.q)
-        res = SearchOutcome(False, rm, None, out.iterations, stats)
-        res.tree_nodes = int(sum(out.tree_sizes))
-        return res
+        return SearchOutcome(False, rm, None, out.iterations, stats, **trees)
     for n in out.nodes:
         rm.add_node(n, n.q)
     for i, e in enumerate(out.edges):
         rm.add_edge(i, i + 1, e)
-    res = SearchOutcome(True, rm, list(range(len(out.nodes))), out.iterations, stats)
-    res.lazy = LazyEdges(rm, split.validate, should_stop, interpolate=split.interpolate)
-    res.defer = False
-    res.lazy.certified = {(i, i + 1) for i in range(len(out.edges))}
-    res.lazy.checked = out.edges_checked
-    res.split = split
-    res.tree_nodes = int(sum(out.tree_sizes))
-    return res
+    lazy = LazyEdges(rm, split.validate, should_stop, priority, interpolate=split.interpolate)
+    lazy.certified = {(i, i + 1) for i in range(len(out.edges))}
+    lazy.checked = out.edges_checked
+    return SearchOutcome(True, rm, list(range(len(out.nodes))), out.iterations, stats, lazy=lazy, split=split,
+                         **trees)
 
 
 def smooth(cfg, res: SearchOutcome, distance, connect, should_stop):
     """The paper's smoothing of the first path: returns (path, shortcut edges added, edges checked)."""
-    lazy = getattr(res, "lazy", None)
+    lazy = res.lazy
     if lazy is None:
         path, added = smooth_path(res.roadmap, res.path, distance, connect, should_stop)
         return path, added, None

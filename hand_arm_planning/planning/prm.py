@@ -8,8 +8,10 @@ Nothing here knows about hands or arms. The caller provides:
 - `distance(keys, key)`: distances from many keys (M, d) to one key (d,);
 - `connect(a, b)`: the local planner: an edge object with a `.cost`, or None;
 - `should_stop()`: True when the time budget is spent or the run is cancelled (e.g. a
-  planning.stop.StopCondition); asked before each iteration, between the nodes of one
-  sample and between the neighbours tried for one node.
+  planning.stop.StopCondition); the eager builder asks it before each iteration, between the
+  nodes of one sample and between the neighbours tried for one node; the lazy builder before
+  each iteration and between the edges of a candidate path it validates (its neighbour links
+  are not interpolated, so they are cheap), and smoothing between its shortcuts.
 
 Two ways to evaluate edges:
 - eager (`build_prm`, the paper's Algorithms 3-4 as in Table II): every neighbour is tried
@@ -161,6 +163,7 @@ class PrmOutcome:
     certified: set = field(default_factory=set)  # lazy: (i, j) edges known valid
     probe_refuted: int = 0  # lazy: of `refuted`, those a probe refuted before interpolation
     probed: set = field(default_factory=set)  # lazy: (i, j) edges probed
+    lazy: "LazyEdges | None" = None  # lazy: the edge checker the build used (smoothing goes on with it)
 
 
 def _neighbour_distances(roadmap: Roadmap, index: int, distance: Callable, label: Callable | None):
@@ -432,7 +435,7 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
 
     def outcome(success, path):
         return PrmOutcome(success, rm, path, iterations, created[0] + lazy.interpolated, lazy.checked,
-                          lazy.refuted, searches, lazy.certified, lazy.probe_refuted, lazy.probed)
+                          lazy.refuted, searches, lazy.certified, lazy.probe_refuted, lazy.probed, lazy)
 
     while True:
         while rm.components.same(s, g):
