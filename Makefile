@@ -17,6 +17,8 @@ $(STAMP): setup.py package.xml
 	$(BIN)/python -m pip install --quiet -e '.[test,ros]' ros-jazzy-ament-package colcon-common-extensions
 	@# Optional: OMPL baselines of `bench table2` (their tests skip without it).
 	-$(BIN)/python -m pip install --quiet ompl || echo "note: ompl did not install; the OMPL baselines are skipped"
+	@# Compile the numba kernels once (cached next to the package): the first plan then loads them.
+	$(BIN)/hand-arm-plan warmup
 	@touch $(STAMP)
 
 demo: $(STAMP)

@@ -557,7 +557,7 @@ def test_inline_json_goal_of_all_19_joints_plans(work, capsys):
                                            ("-Infinity", "joint_1: expected a number, got -Infinity"),
                                            ('"0.5"', "joint_1: expected a number"),
                                            ("true", "joint_1: expected a number, got True"),
-                                           ("1e999", "joint_1: not finite")])
+                                           ("1e999", "non-finite value(s) joint_1=inf")])
 def test_inline_json_goal_bad_values(work, capsys, value, needle):
     text = json.dumps(dict(GOAL, joint_1=0.0)).replace('"joint_1": 0.0', f'"joint_1": {value}')
     code, _, err = run(["plan", "--goal", text, "--out", work / "bad_inline.json"], capsys)

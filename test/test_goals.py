@@ -193,8 +193,10 @@ def test_all_candidates_unreachable_is_one_failure_listing_each(planner, task):
     (lambda p: GraspGoal(p, {**DEFAULT_PRESHAPE, "sah_pinky": 0.1}),
      r"goal.preshape: unknown hand joint\(s\) \['sah_pinky'\]"),
     (lambda p: GraspGoal(p, {"sah_thumb_roll": 0.1}), r"goal.preshape: missing hand joint"),
-    (lambda p: GraspGoal(p, {**DEFAULT_PRESHAPE, "sah_ring_base": float("nan")}), "goal.preshape: joint sah_ring_base: not finite"),
-    (lambda p: GraspGoal(p, {**DEFAULT_PRESHAPE, "sah_ring_base": 2.0}), "goal.preshape: hand joint(s) outside their limits: sah_ring_base=2 outside"),
+    (lambda p: GraspGoal(p, {**DEFAULT_PRESHAPE, "sah_ring_base": float("nan")}),
+     "goal.preshape: non-finite value(s) sah_ring_base=nan"),
+    (lambda p: GraspGoal(p, {**DEFAULT_PRESHAPE, "sah_ring_base": 2.0}),
+     "goal.preshape: hand joint(s) outside their limits: sah_ring_base=2 outside"),
     (lambda p: GraspGoal("pose"), "goal.palm_pose must be a 4x4 matrix"),
     (lambda p: [GraspGoal(p), GraspGoal(p[:2])], r"goal\[1\].palm_pose must be a 4x4"),
     (lambda p: [GraspGoal(p), np.zeros(19)], r"goal\[1\]: a list of grasp candidates holds only GraspGoal"),
@@ -209,3 +211,31 @@ def test_bad_grasp_goals_are_invalid_requests_naming_the_field(planner, task, ma
 def test_world_rebuild_figure_is_measured():
     out = bench_world_rebuild(n=20, repeats=2)
     assert out["obstacles"] == 20 and out["repeats"] == 2 and out["best_ms"] > 0
+
+
+def test_the_planner_owns_the_live_world(planner):
+    """Issue 20 point 7: the node set `planner.system` directly, past the world lock; the world
+    now changes only through the planner's locked API (set_obstacles for the node's markers)."""
+    with pytest.raises(AttributeError):
+        planner.system = planner.system.with_obstacles([])
+    scene = list(planner.obstacles)
+    ball = {"name": "det/1", "type": "sphere", "radius": 0.05, "xyz": [1.5, -1.5, 0.5]}
+    world = planner.set_obstacles(scene + [ball])
+    assert world is planner.system and [o.name for o in planner.obstacles][-1] == "det/1"
+    with pytest.raises(ValueError, match="duplicate obstacle name"):
+        planner.set_obstacles(scene + [ball, ball])
+    assert planner.system is world  # an error leaves the world as it was
+    errors = []
+
+    def writer(k):
+        try:
+            for i in range(10):
+                planner.set_obstacles(scene + [dict(ball, name=f"t{k}/{i}")])
+        except Exception as exc:  # noqa: BLE001
+            errors.append(exc)
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and len(planner.obstacles) == len(scene) + 1

@@ -237,8 +237,9 @@ def test_scene_start_hand_is_a_valid_preshape_everywhere(system, tmp_path):
     assert _preshape(system, "start") == hand
     assert m.limit_violations(start) == []
     far = dict(hand, sah_thumb_base=lo - 2 * LIMIT_TOLERANCE)  # beyond the tolerance: refused by each
+    outside = r"hand joint\(s\) outside their limits: sah_thumb_base=-0.2617993898 outside"
     for call in (lambda: conv.hand_preshape(JointState(name=list(far), position=list(far.values())), m, names),
                  lambda: check_grasp_goal(GraspGoal(T, far), system.kinematics),
                  lambda: _preshape(system, __import__("json").dumps(far))):
-        with pytest.raises(ValueError, match=r"hand joint\(s\) outside their limits: sah_thumb_base=-0.2617993898 outside"):
+        with pytest.raises(ValueError, match=outside):
             call()

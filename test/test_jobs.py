@@ -225,3 +225,30 @@ def test_joint_state_monitor():
     mon.update({"j3": math.nan})
     with pytest.raises(ValueError, match="non-finite position.*j3=nan"):
         mon.start(0.0)
+
+
+def test_report_runs_once_when_shutdown_and_the_worker_finish_together():
+    """Issue 20 point 7: _finish checked `done` and acted without a lock, so shutdown's forced
+    finish and the worker's own could both report. A slow report keeps the window open."""
+    import time
+
+    reports, running = [], threading.Event()
+
+    def run(job):
+        running.set()
+        job.cancel.wait(5.0)  # returns as soon as shutdown cancels, while shutdown's finish reports
+        time.sleep(0.05)
+        return False, "worker finished", {"failure_reason": "cancelled"}
+
+    def report(job):
+        reports.append((job.id, job.message))
+        time.sleep(0.3)
+
+    q = JobQueue(run, report, name="test_finish_race")
+    job = q.submit("payload", "test")
+    assert running.wait(5.0)
+    q.shutdown("cancelled: test", timeout=0.0)  # the worker is still in run: forced finish
+    assert job.done.wait(5.0)
+    time.sleep(0.5)  # the worker's late finish has happened by now
+    assert len(reports) == 1, reports
+    assert job.message == reports[0][1]

@@ -353,3 +353,48 @@ def test_example_client_pose_and_obstacle_modes(ros_node, system):
     assert out.returncode == 1 and "quaternion is zero" in out.stdout, out.stdout + out.stderr
     out = run("--pose", "1", "2")
     assert out.returncode == 2 and "--pose takes 7 numbers" in out.stderr
+
+
+def test_hostile_values_strings_and_tolerances_over_dds(ros_node, system):
+    """Issue 20 points 1, 3, 4, 5, 6 on the running node: a quaternion of 1e200-sized components
+    plans to the pose it names (it was the identity); a max-float position is refused on
+    arrival naming the field; a 5,000-character mesh_resource is refused by the 256 limit under
+    the obstacles status, quoted short; the scene's own start hand (2e-10 rad below a limit) is
+    a valid preshape; ~/result says which object was taken as the grasped one."""
+    proc, client = ros_node(params={"seed": SEED})
+    ready(proc, client)
+    pipe = Pipeline(client)
+    goal = system.scene.configuration("goal")
+    T = system.palm_pose(goal)
+    hand = {n: float(goal[i]) for n, i in zip(system.hand_joint_names, system.hand_index)}
+    pipe.preshape_pub.publish(JointState(name=list(hand), position=list(hand.values())))
+    assert client.wait_for(lambda: "hand preshape set" in proc.output, WAIT), proc.output
+    huge = stamped(T)
+    o = huge.pose.orientation
+    o.x, o.y, o.z, o.w = (v * 1e200 for v in (o.x, o.y, o.z, o.w))
+    status = pipe.result(lambda: pipe.pose_pub.publish(huge))
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert values(status)["target_object"] == "goal_can" and values(status)["target_object_from"] == "goal hand"
+    last = np.array(client.wait_for(lambda: client.trajectories, WAIT)[-1].points[-1].positions)
+    dp, ang = palm_error(system, last, T)
+    assert dp <= 1e-6 and ang <= 1e-6, (dp, ang)
+
+    far = stamped(T, system.model.root)
+    far.pose.position.x = 1.7976931348623157e308
+    status = pipe.result(lambda: pipe.pose_pub.publish(far))
+    assert status.level == DiagnosticStatus.ERROR
+    assert "grasp_pose.pose.position: x=1.79769e+308 m is beyond the limit of 10000 m" in status.message
+
+    long_mesh = marker("det", 9, Marker.MESH_RESOURCE, mesh_resource="file:///" + "m" * 5000 + ".stl")
+    status = pipe.result(lambda: pipe.obstacles_pub.publish(MarkerArray(markers=[long_mesh])), "obstacles")
+    assert status.level == DiagnosticStatus.ERROR and values(status)["failure_reason"] == "obstacle_invalid"
+    assert "mesh_resource" in status.message and "limit of 256 characters" in status.message
+    assert len(status.message) < 1000 and all(len(kv.value) < 1000 for kv in status.values)
+
+    start = system.scene.configuration("start")
+    start_hand = {n: float(start[i]) for n, i in zip(system.hand_joint_names, system.hand_index)}
+    n0 = len(client.results)
+    pipe.preshape_pub.publish(JointState(name=list(start_hand), position=list(start_hand.values())))
+    assert client.wait_for(lambda: proc.output.count("hand preshape set") >= 2, WAIT), proc.output
+    assert not [s for s in client.results[n0:] if s.name.endswith("/hand_preshape")]
+    assert proc.alive()

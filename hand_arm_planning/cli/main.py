@@ -276,6 +276,49 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def numba_cache_files() -> list:
+    """The on-disk numba cache of this package's kernels (index files, *.nbi): next to the
+    modules (their __pycache__) when the package folder is writable, as after `make setup`
+    (pip -e) or `colcon build` (in install/ or, with --symlink-install, the source tree); in
+    NUMBA_CACHE_DIR when that is set."""
+    import hand_arm_planning
+
+    root = os.environ.get("NUMBA_CACHE_DIR") or str(Path(hand_arm_planning.__file__).parent)
+    return sorted(Path(root).rglob("*.nbi"))
+
+
+def cmd_warmup(args) -> int:
+    """Compile every cached kernel with the types a plan uses (or load them, when the cache is
+    warm): the kernels' own warm-ups, then a seeded plan of the demo task to a configuration and
+    to a palm pose, timed as the node times them. `make setup` runs it, so that the first
+    `hand-arm-plan demo` and a started node load machine code instead of compiling it."""
+    import time
+
+    from hand_arm_planning.method.goals import GraspGoal
+    from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+    from hand_arm_planning.method.timed_plan import plan_and_time
+    from hand_arm_planning.robot import ik, kernels
+
+    before = {p: p.stat().st_mtime for p in numba_cache_files()}
+    t0 = time.perf_counter()
+    kernels.warm_up()
+    ik.warm_up()
+    system = _system(args)
+    planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    hand = {n: float(goal[i]) for n, i in zip(system.hand_joint_names, system.hand_index)}
+    for target in (goal, GraspGoal(system.palm_pose(goal), hand)):
+        timed = plan_and_time(planner, start, target, seed=1, max_time=60)
+        if not timed.success:
+            print(f"warmup: a plan failed ({timed.failure_reason}): {one_line(timed.result.message)}", file=sys.stderr)
+            return 1
+    after = numba_cache_files()
+    written = [p for p in after if before.get(p) != p.stat().st_mtime]
+    print(f"warmup: {time.perf_counter() - t0:.1f} s; numba cache {len(after)} kernels in "
+          f"{os.environ.get('NUMBA_CACHE_DIR') or Path(kernels.__file__).parents[1]}, {len(written)} compiled now")
+    return 0
+
+
 MAX_SNAPSHOTS = 100  # render --count
 MAX_RENDER_POINTS = 200_000  # configurations in a trajectory to render
 
@@ -383,6 +426,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
     p.set_defaults(func=cmd_demo)
 
+    p = sub.add_parser("warmup", help="compile the numba kernels once (make setup runs it: the first plan then "
+                       "loads them)", description=cmd_warmup.__doc__)
+    files(p)
+    p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
+    p.set_defaults(func=cmd_warmup)
     p = sub.add_parser("render", help="draw a planned trajectory as snapshots (PNG, optional GIF)",
                        description=cmd_render.__doc__)
     files(p)

@@ -49,6 +49,7 @@ class Job:
     cancel_reason: str = ""
     done: threading.Event = field(default_factory=threading.Event)
     started: bool = False
+    finishing: bool = False  # claimed by the first _finish (under the queue's finish lock)
     success: bool = False
     message: str = ""
     values: dict = field(default_factory=dict)
@@ -70,6 +71,7 @@ class JobQueue:
         self._log = log or (lambda text: None)
         self.label = label or (lambda job: f"job {job.id}")
         self._cv = threading.Condition()
+        self._finish_lock = threading.Lock()  # not _cv: report() may publish while submitters wait
         self._seq = 0
         self._pending: Job | None = None
         self._running: Job | None = None
@@ -161,9 +163,13 @@ class JobQueue:
 
     # ------------------------------------------------------------------ the worker
     def _finish(self, job: Job, ok: bool, message: str, values: dict):
-        """First finish wins (a job force-finished at shutdown ignores the worker's late one)."""
-        if job.done.is_set():
-            return
+        """First finish wins (a job force-finished at shutdown ignores the worker's late one):
+        the check and the claim are one step under the finish lock, so `report` runs exactly
+        once even when shutdown's forced finish and the worker's race."""
+        with self._finish_lock:
+            if job.finishing:
+                return
+            job.finishing = True
         job.success, job.message, job.values = ok, message, dict(values)
         try:
             if self._report is not None:

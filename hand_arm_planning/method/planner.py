@@ -70,11 +70,17 @@ class PlanResult:
 
 class HandArmPlanner:
     def __init__(self, system: HandArmSystem, config: PlannerConfig | None = None):
-        self.system = system  # the current world; a plan takes it once, at its start
+        self._system = system  # the current world; a plan takes it once, at its start
         self.config = config or PlannerConfig.from_yaml()
         self._pmd_cache = {}
         constraint_warm_up()  # the constraint map's compiled kernel: loaded here, not in the first plan
         self._world_lock = threading.Lock()
+
+    @property
+    def system(self) -> HandArmSystem:
+        """The current world (read-only: it changes only through add_obstacles,
+        remove_obstacles, replace_obstacles and set_obstacles, under the world lock)."""
+        return self._system
 
     @classmethod
     def from_files(cls, urdf=None, scene=None, config=None, collision_config=None) -> "HandArmPlanner":
@@ -100,7 +106,7 @@ class HandArmPlanner:
             if clash:
                 raise ValueError(f"add_obstacles: obstacle name(s) {listing(clash)} already in the world "
                                  "(replace_obstacles changes them)")
-            self.system = self.system.with_obstacles(self.system.obstacles + new)
+            self._system = self._system.with_obstacles(self._system.obstacles + new)
 
     def remove_obstacles(self, names) -> None:
         """Remove obstacles by name; unknown names are a ValueError naming them (nothing removed)."""
@@ -111,7 +117,7 @@ class HandArmPlanner:
             if unknown:
                 raise ValueError(f"remove_obstacles: unknown obstacle name(s) {listing(unknown)}; the world has "
                                  f"{listing(have)}")
-            self.system = self.system.with_obstacles([o for o in self.system.obstacles if o.name not in set(names)])
+            self._system = self._system.with_obstacles([o for o in self._system.obstacles if o.name not in set(names)])
 
     def replace_obstacles(self, obstacles) -> None:
         """Replace obstacles by name (in place), adding those whose name is new."""
@@ -119,7 +125,16 @@ class HandArmPlanner:
         with self._world_lock:
             by_name = {o.name: o for o in new}
             kept = [by_name.pop(o.name, o) for o in self.system.obstacles]
-            self.system = self.system.with_obstacles(kept + [o for o in new if o.name in by_name])
+            self._system = self._system.with_obstacles(kept + [o for o in new if o.name in by_name])
+
+    def set_obstacles(self, obstacles) -> HandArmSystem:
+        """The world's obstacles become exactly `obstacles` (scene.Obstacle or dicts; unique
+        names); returns the new world. Built before the swap, under the world lock: a plan
+        starting now sees all of it or none, and an error leaves the world as it was."""
+        new = _as_obstacles(obstacles, "set_obstacles")
+        with self._world_lock:
+            self._system = self._system.with_obstacles(new)
+            return self._system
 
     # ---------------------------------------------------------------- helpers
     def _pmd(self, path: str):
@@ -259,7 +274,7 @@ def solve(problem: PlanningProblem) -> PlanResult:
 
 
 def _stats(problem: PlanningProblem, outcome) -> dict:
-    rm, local, t = outcome.roadmap, problem.local, problem.timers
+    local, t = problem.local, problem.timers
     split = outcome.split
     if split is None:  # eager: every connect call interpolates and certifies
         edges = {"edges_created": local.local_plans, "edges_checked": local.validations}

@@ -231,10 +231,17 @@ class RobotModel:
         missing = [n for n in joints if n not in values]
         if missing and not partial:
             raise ValueError(f"{what}: missing {kind}(s) {listing(missing, len(joints))} (give all {len(joints)})")
-        out = {}
+        out, nonfinite = {}, []
         for name in joints:
             if name in values:
-                out[name] = number(values[name], f"{what}: joint {name}")
+                v = values[name]
+                if isinstance(v, (float, np.floating)) and not math.isfinite(v):
+                    nonfinite.append(f"{name}={v}")
+                else:
+                    out[name] = number(v, f"{what}: joint {name}")
+        if nonfinite:
+            raise ValueError(f"{what}: non-finite value(s) {', '.join(nonfinite[:5])}"
+                             + (f" and {len(nonfinite) - 5} more" if len(nonfinite) > 5 else ""))
         if limits:
             bad = []
             for name, v in out.items():

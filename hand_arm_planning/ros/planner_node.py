@@ -89,6 +89,34 @@ class StartupError(Exception):
 
 
 @dataclass
+class Request:
+    """What one plan runs with, frozen when it is asked for (a goal's arrival with
+    plan_on_goal, or ~/plan): the goal, the start (or why there is none) and the parameters.
+    A parameter or joint state that changes later does not change a queued plan."""
+
+    goal: "Goal"
+    start: object  # the start configuration, None when start_error says why not
+    start_source: str
+    start_error: str
+    values: dict  # the planner parameters
+    velocity_scaling: float
+    acceleration_scaling: float
+
+    @property
+    def seq(self) -> int:
+        return self.goal.seq
+
+    @property
+    def kind(self) -> str:
+        return self.goal.kind
+
+
+def same_request(a: Request, b: Request) -> bool:
+    """A ~/plan call attaches to a queued or running plan of the same goal and parameters."""
+    return a.goal is b.goal and a.values == b.values
+
+
+@dataclass
 class Goal:
     seq: int
     q: object  # a 19-vector, a GraspGoal, a list of GraspGoal (candidates); None when rejected
@@ -375,22 +403,38 @@ class PlannerNode(Node):
         """A bad goal: the latest goal (so ~/plan says why), running plans preempted, an ERROR."""
         with self._goal_lock:
             self._goal = Goal(seq, None, error)
-        self.jobs.cancel(f"preempted by goal #{seq}")
+            self.jobs.cancel(f"preempted by goal #{seq}")
         self.get_logger().error(f"goal #{seq} rejected: {error}")
         self._publish_result(False, f"goal #{seq} rejected: {error}",
                              {"goal": seq, "failure_reason": "goal_invalid", "error": error, "field": field_name})
 
+    def _freeze(self, goal: Goal) -> Request:
+        """The request of a plan to `goal`, as things are now (see Request)."""
+        try:
+            start, source = self.start_state()
+            error = ""
+        except ValueError as exc:
+            start, source, error = None, "", str(exc)
+        return Request(goal, start, source, error, self._planner_values(), self._param("velocity_scaling"),
+                       self._param("acceleration_scaling"))
+
     def _accept_goal(self, goal: Goal):
+        # The latest goal and its plan in one step under the goal lock: a ~/plan call (which
+        # reads the goal and asks for its plan under the same lock) cannot preempt it with an
+        # older goal.
         with self._goal_lock:
             self._goal = goal
-        if self._param("plan_on_goal"):
-            try:
-                job = self.jobs.submit(goal, "goal")
-            except Closed:
-                return
+            job, n = None, 0
+            if self._param("plan_on_goal"):
+                try:
+                    job = self.jobs.submit(self._freeze(goal), "goal")
+                except Closed:
+                    return
+            else:
+                n = len(self.jobs.cancel(f"preempted by goal #{goal.seq}"))
+        if job is not None:
             self.get_logger().info(f"goal #{goal.seq} received: plan {job.id} queued")
         else:
-            n = len(self.jobs.cancel(f"preempted by goal #{goal.seq}"))
             self.get_logger().info(f"goal #{goal.seq} received (plan_on_goal is false: call "
                                    f"{self.resolve_service_name('~/plan')})"
                                    + (f"; {n} plan(s) preempted" if n else ""))
@@ -472,13 +516,12 @@ class PlannerNode(Node):
         changed = bool(new is not None and any(counts.values()))
         if changed:
             t0 = time.perf_counter()
-            try:
-                world = self.system.with_obstacles(new)
+            try:  # the planner owns the live world: one locked swap, all or nothing
+                self.planner.set_obstacles(new)
             except Exception as exc:  # noqa: BLE001 - e.g. a mesh fcl cannot use: the world stays as it was
-                errors.append(f"the new world could not be built: {type(exc).__name__}: {exc}")
+                errors.append(f"the new world could not be built: {type(exc).__name__}: {one_line(exc, 300)}")
                 changed = False
             else:
-                self.planner.system = world  # one swap: a plan starting now sees all or nothing
                 ms = (time.perf_counter() - t0) * 1e3
                 self.get_logger().info(f"world: {len(new)} obstacles ({counts['added']} added, {counts['replaced']} "
                                        f"replaced, {counts['removed']} removed by ~/obstacles), rebuilt in {ms:.1f} ms")
@@ -511,18 +554,16 @@ class PlannerNode(Node):
     def _run(self, job):
         """Plan and time one job (in the worker thread): (success, message, values)."""
         log = self.get_logger()
-        try:
-            start, source = self.start_state()
-        except ValueError as exc:
-            msg = f"plan {job.id} (goal #{job.payload.seq}) failed: start_invalid: {exc}"
+        req: Request = job.payload  # frozen when the plan was asked for
+        if req.start is None:
+            msg = f"plan {job.id} (goal #{req.seq}) failed: start_invalid: {req.start_error}"
             log.error(msg)
-            return False, msg, {"failure_reason": "start_invalid", "error": str(exc)}
-        values = self._planner_values()
-        vs, acs = self._param("velocity_scaling"), self._param("acceleration_scaling")
-        log.info(f"plan {job.id}: goal #{job.payload.seq} ({job.trigger}), start from {source}, "
+            return False, msg, {"failure_reason": "start_invalid", "error": req.start_error}
+        source, values = req.start_source, req.values
+        log.info(f"plan {job.id}: goal #{req.seq} ({job.trigger}), start from {source}, "
                  f"seed {values['seed']}, max_time {values['max_time']} s")
-        timed = plan_and_time(self.planner, start, job.payload.q, velocity_scaling=vs, acceleration_scaling=acs,
-                              cancel=job.cancel, **values)
+        timed = plan_and_time(self.planner, req.start, req.goal.q, velocity_scaling=req.velocity_scaling,
+                              acceleration_scaling=req.acceleration_scaling, cancel=job.cancel, **values)
         result = timed.result
         base = {"start_source": source, "goal_type": job.payload.kind, **conv.goal_values(result)}
         # Numbers, and the names of where the minimum clearance is (issue 10: ~/result says it).
@@ -587,19 +628,20 @@ class PlannerNode(Node):
 
     @_guarded
     def _on_plan(self, request, response):
-        with self._goal_lock:
-            goal = self._goal
         if not self._accepting or self.jobs.closed:
             return self._refuse(response, "cancelled: the node is shutting down")
-        if goal is None:
-            return self._refuse(response, f"no goal yet: publish a goal on {self.resolve_topic_name('~/grasp_goal')}, "
-                                          "~/grasp_pose or ~/grasp_poses first")
-        if goal.q is None:
-            return self._refuse(response, f"the latest goal (#{goal.seq}) was rejected: {goal.error}")
-        try:
-            job, attached = self.jobs.request(goal, "service")
-        except (Busy, Closed) as exc:
-            return self._refuse(response, str(exc))
+        with self._goal_lock:  # the latest goal and its request in one step (see _accept_goal)
+            goal = self._goal
+            refusal = (f"no goal yet: publish a goal on {self.resolve_topic_name('~/grasp_goal')}, ~/grasp_pose or "
+                       "~/grasp_poses first" if goal is None else
+                       f"the latest goal (#{goal.seq}) was rejected: {goal.error}" if goal.q is None else "")
+            if not refusal:
+                try:
+                    job, attached = self.jobs.request(self._freeze(goal), "service", same=same_request)
+                except (Busy, Closed) as exc:
+                    refusal = str(exc)
+        if refusal:
+            return self._refuse(response, refusal)
         self.get_logger().info(f"~/plan: waiting for plan {job.id} (goal #{goal.seq}"
                                + (", already under way)" if attached else ")"))
         self.jobs.wait(job)
