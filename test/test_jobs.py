@@ -252,3 +252,42 @@ def test_report_runs_once_when_shutdown_and_the_worker_finish_together():
     time.sleep(0.5)  # the worker's late finish has happened by now
     assert len(reports) == 1, reports
     assert job.message == reports[0][1]
+
+
+def test_a_plan_request_never_preempts_a_newer_goal_with_an_older_one():
+    """Issue 20 point 7: ~/plan read the latest goal under the lock and asked for its plan after
+    releasing it, so a goal arriving in between was preempted by the older one. LatestGoal does
+    both in one step: here the request is held inside its step while a newer goal arrives; the
+    newer goal's plan must be the last one, not preempted by the request's."""
+    from hand_arm_planning.execution.jobs import LatestGoal
+
+    started, hold = threading.Event(), threading.Event()
+    first_request = []
+
+    def freeze(goal):
+        if goal == "A" and not first_request:  # the request's freeze: hold it inside its step
+            first_request.append(True)
+            started.set()
+            hold.wait(5.0)
+        return {"goal": goal}
+
+    q = JobQueue(lambda job: (not job.cancel.wait(0.2), "ran", {}), name="test_latest_goal")
+    latest = LatestGoal(q, freeze)
+    latest.accept("A", False, "preempted")
+    out = {}
+    requester = threading.Thread(target=lambda: out.update(r=latest.request("service", lambda g: "")))
+    requester.start()
+    assert started.wait(5.0)
+    arrival = threading.Thread(target=lambda: out.update(b=latest.accept("B", True, "preempted")))
+    arrival.start()
+    arrival.join(0.3)
+    assert arrival.is_alive()  # B waits for the request's step to end
+    hold.set()
+    requester.join(5.0)
+    arrival.join(5.0)
+    job_a, job_b = out["r"][1], out["b"][0]
+    assert latest.goal == "B" and job_b.payload == {"goal": "B"}
+    assert job_a.cancel.is_set() and job_a.cancel_reason.startswith("preempted")
+    assert not job_b.cancel.is_set()
+    assert q.wait(job_a).done.is_set()
+    q.shutdown(timeout=5.0)

@@ -221,3 +221,56 @@ class JobQueue:
             while self._waiting and time.monotonic() < deadline + 5.0:
                 self._cv.wait(0.1)
         return stopped
+
+
+class LatestGoal:
+    """The latest goal of a planner fed by a JobQueue, and the plans asked for it, under one
+    lock: a goal's arrival and a caller's request for the latest goal's plan are each one step,
+    so a request can never preempt a newer goal's plan with an older goal (the node read the
+    goal, released the lock, then asked for its plan).
+
+    freeze(goal) -> the job payload (what the plan runs with, made when it is asked for);
+    same(a, b): whether a caller's payload may attach to a queued or running job's."""
+
+    def __init__(self, jobs: JobQueue, freeze: Callable[[Any], Any], same: Callable[[Any, Any], bool] | None = None):
+        self.jobs = jobs
+        self._freeze, self._same = freeze, same
+        self._lock = threading.Lock()
+        self._goal = None
+        self._seq = 0
+
+    @property
+    def goal(self):
+        with self._lock:
+            return self._goal
+
+    def next_seq(self) -> int:
+        """The sequence number of the next goal (1, 2, ...)."""
+        with self._lock:
+            self._seq += 1
+            return self._seq
+
+    def accept(self, goal, plan: bool, reason: str) -> tuple[Job | None, int]:
+        """`goal` becomes the latest; with `plan` its plan is submitted (preempting the earlier
+        ones), else the queued and running plans are cancelled with `reason`. Returns (the new
+        job or None, how many plans were cancelled); Closed when shutting down."""
+        with self._lock:
+            self._goal = goal
+            if plan:
+                return self.jobs.submit(self._freeze(goal), "goal"), 0
+            return None, len(self.jobs.cancel(reason))
+
+    def request(self, trigger: str, refusal: Callable[[Any], str]):
+        """(goal, job, attached, '') for a caller that will `jobs.wait(job)`, or (goal, None,
+        False, why not): refusal(latest goal) says why the goal cannot be planned ('' if it
+        can); Busy and Closed become the reason too."""
+        with self._lock:
+            goal = self._goal
+            why = refusal(goal)
+            if why:
+                return goal, None, False, why
+            try:
+                job, attached = self.jobs.request(self._freeze(goal), trigger, same=self._same)
+            except (Busy, Closed) as exc:
+                return goal, None, False, str(exc)
+            return goal, job, attached, ""

@@ -52,7 +52,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from hand_arm_planning.execution.jobs import Busy, Closed, JobQueue
+from hand_arm_planning.execution.jobs import Closed, JobQueue, LatestGoal
 from hand_arm_planning.execution.joint_state_monitor import JointStateMonitor
 from hand_arm_planning.method.parameters import NODE_PARAMETERS, PLANNER_PARAMETERS, PlannerConfig
 from hand_arm_planning.method.goals import GraspGoal, check_grasp_goal
@@ -199,9 +199,6 @@ class PlannerNode(Node):
         self._pub_lock = threading.Lock()
         self._closed = False  # publishers destroyed: nothing is published any more
         self._accepting = True
-        self._goal_lock = threading.Lock()
-        self._goal: Goal | None = None
-        self._goal_seq = 0
 
         self._base_config = PlannerConfig.from_yaml(data_path(DEFAULT_PLANNER_CONFIG))
         self._declare_parameters()
@@ -239,6 +236,8 @@ class PlannerNode(Node):
         # The job queue: one worker thread; preemption, cancel, waiting ~/plan callers, shutdown.
         self.jobs = JobQueue(self._run, self._report, MAX_WAITING_PLAN_CALLS, name="hand_arm_planner_worker",
                              log=self.get_logger().error, label=self._label)
+        # The latest goal and the plans asked for it, one lock for both (jobs.LatestGoal).
+        self.goals = LatestGoal(self.jobs, self._freeze, same_request)
         # Callback groups: goals (and other inputs that change what is planned) one at a time;
         # joint states on their own; ~/plan callers wait in parallel; ~/cancel never waits
         # behind any of them.
@@ -395,15 +394,11 @@ class PlannerNode(Node):
         return self.joint_states.start(float(self._param("joint_states_timeout")))
 
     def _new_goal_seq(self) -> int:
-        with self._goal_lock:
-            self._goal_seq += 1
-            return self._goal_seq
+        return self.goals.next_seq()
 
     def _reject_goal(self, seq: int, error: str, field_name: str = "goal"):
         """A bad goal: the latest goal (so ~/plan says why), running plans preempted, an ERROR."""
-        with self._goal_lock:
-            self._goal = Goal(seq, None, error)
-            self.jobs.cancel(f"preempted by goal #{seq}")
+        self.goals.accept(Goal(seq, None, error), False, f"preempted by goal #{seq}")
         self.get_logger().error(f"goal #{seq} rejected: {error}")
         self._publish_result(False, f"goal #{seq} rejected: {error}",
                              {"goal": seq, "failure_reason": "goal_invalid", "error": error, "field": field_name})
@@ -419,19 +414,12 @@ class PlannerNode(Node):
                        self._param("acceleration_scaling"))
 
     def _accept_goal(self, goal: Goal):
-        # The latest goal and its plan in one step under the goal lock: a ~/plan call (which
-        # reads the goal and asks for its plan under the same lock) cannot preempt it with an
-        # older goal.
-        with self._goal_lock:
-            self._goal = goal
-            job, n = None, 0
-            if self._param("plan_on_goal"):
-                try:
-                    job = self.jobs.submit(self._freeze(goal), "goal")
-                except Closed:
-                    return
-            else:
-                n = len(self.jobs.cancel(f"preempted by goal #{goal.seq}"))
+        # The latest goal and its plan in one step (jobs.LatestGoal): a ~/plan call cannot
+        # preempt it with an older goal.
+        try:
+            job, n = self.goals.accept(goal, self._param("plan_on_goal"), f"preempted by goal #{goal.seq}")
+        except Closed:
+            return
         if job is not None:
             self.get_logger().info(f"goal #{goal.seq} received: plan {job.id} queued")
         else:
@@ -630,16 +618,14 @@ class PlannerNode(Node):
     def _on_plan(self, request, response):
         if not self._accepting or self.jobs.closed:
             return self._refuse(response, "cancelled: the node is shutting down")
-        with self._goal_lock:  # the latest goal and its request in one step (see _accept_goal)
-            goal = self._goal
-            refusal = (f"no goal yet: publish a goal on {self.resolve_topic_name('~/grasp_goal')}, ~/grasp_pose or "
-                       "~/grasp_poses first" if goal is None else
-                       f"the latest goal (#{goal.seq}) was rejected: {goal.error}" if goal.q is None else "")
-            if not refusal:
-                try:
-                    job, attached = self.jobs.request(self._freeze(goal), "service", same=same_request)
-                except (Busy, Closed) as exc:
-                    refusal = str(exc)
+
+        def why_not(goal) -> str:
+            if goal is None:
+                return (f"no goal yet: publish a goal on {self.resolve_topic_name('~/grasp_goal')}, ~/grasp_pose or "
+                        "~/grasp_poses first")
+            return f"the latest goal (#{goal.seq}) was rejected: {goal.error}" if goal.q is None else ""
+
+        goal, job, attached, refusal = self.goals.request("service", why_not)  # one step: see jobs.LatestGoal
         if refusal:
             return self._refuse(response, refusal)
         self.get_logger().info(f"~/plan: waiting for plan {job.id} (goal #{goal.seq}"
