@@ -12,7 +12,7 @@ from hand_arm_planning.cli.main import build_parser, main
 
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
                ["bench", "plan"], ["bench", "table2"], ["bench", "padding"], ["bench", "scenes"],
-               ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
+               ["pmd"], ["pmd", "fit"], ["pmd", "show"], ["warmup"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")
@@ -35,6 +35,27 @@ def test_every_subcommand_is_listed_above():
                     walk(sub, prefix + [name])
     walk(parser, [])
     assert sorted(found) == sorted(w for w in SUBCOMMANDS if w)
+
+
+def test_warmup_leaves_a_cache_a_new_process_plans_from_without_compiling():
+    """Issue 20 point 13: `make setup` runs `hand-arm-plan warmup`; after one run, a new process
+    (the first demo, a node) compiles nothing. The first run here may compile (sources changed
+    since the last warm-up); the run after it must not."""
+    import re
+    import subprocess
+    import sys
+
+    def run():
+        res = subprocess.run([sys.executable, "-m", "hand_arm_planning", "warmup"], capture_output=True, text=True,
+                             timeout=900)
+        assert res.returncode == 0, res.stderr[-2000:]
+        m = re.search(r"numba cache (\d+) kernels in .*, (\d+) compiled now", res.stdout)
+        assert m, res.stdout
+        return int(m.group(1)), int(m.group(2))
+    kernels, compiled = run()
+    if compiled:
+        kernels, compiled = run()
+    assert kernels >= 20 and compiled == 0
 
 
 def test_info_checks_the_scene(capsys):
