@@ -94,7 +94,9 @@ def test_plan_to_a_palm_pose_reaches_it(system, tmp_path, capsys):
     values, pose = _goal_pose_argv(system)
     out = tmp_path / "pose.json"
     assert main(["plan", "--goal-pose", *values, "--preshape", "goal", "--max-time", "30", "--out", str(out)]) == 0
-    assert "IK branch" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "IK branch" in printed
+    assert "target object goal_can (goal hand)" in printed  # issue 20 point 3: which object was taken
     data = json.loads(out.read_text())
     last = np.array(data["waypoints"][-1])
     reached = system.palm_pose(last)

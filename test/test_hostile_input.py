@@ -84,6 +84,18 @@ def test_huge_quaternion_is_the_rotation_it_names_not_the_identity():
     np.testing.assert_allclose(tiny, reference_rotation([0, 0, 1, 1]), atol=1e-12)
 
 
+def test_marker_with_a_huge_quaternion_is_added_rotated():
+    """An obstacle with (1e200, 0, 0, 1e200) was added unrotated: it is a quarter turn about x."""
+    box = sphere(5, type=Marker.CUBE)
+    box.scale.x, box.scale.y, box.scale.z = 0.4, 0.1, 0.02
+    o = box.pose.orientation
+    o.x, o.y, o.z, o.w = 1e200, 0.0, 0.0, 1e200
+    new, errors, _ = conv.apply_markers([], MarkerArray(markers=[box]), "world", [])
+    assert not errors
+    np.testing.assert_allclose(new[0].pose[:3, :3], reference_rotation([1, 0, 0, 1]), atol=1e-12)
+    assert np.allclose(new[0].pose[:3, :3] @ [0, 1, 0], [0, 0, 1])
+
+
 @pytest.mark.parametrize("xyzw, needle", [
     ((0, 0, 0, 0), "the quaternion is zero"),
     ((math.nan, 0, 0, 1), "non-finite"),
