@@ -259,7 +259,7 @@ def test_a_plan_request_never_preempts_a_newer_goal_with_an_older_one():
     releasing it, so a goal arriving in between was preempted by the older one. LatestGoal does
     both in one step: here the request is held inside its step while a newer goal arrives; the
     newer goal's plan must be the last one, not preempted by the request's."""
-    from hand_arm_planning.execution.jobs import LatestGoal
+    from hand_arm_planning.execution.requests import LatestGoal
 
     started, hold = threading.Event(), threading.Event()
     first_request = []

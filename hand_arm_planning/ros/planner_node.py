@@ -17,7 +17,8 @@ Topics (relative to the node, ~ = /<namespace>/hand_arm_planner):
 Services: ~/plan, ~/cancel (std_srvs/Trigger).
 
 A thin shell: messages are converted to plain values (conversions.py); the job queue
-(hand_arm_planning/execution/jobs.py: preemption, cancel, waiting callers, shutdown) runs
+(hand_arm_planning/execution/jobs.py: preemption, cancel, waiting callers, shutdown; the
+latest goal and the requests frozen from it in execution/requests.py) runs
 `plan_and_time` (method/timed_plan.py) in its worker thread, so the executor keeps answering
 while a plan runs; the start comes from the JointStateMonitor (joint_state_monitor.py); the
 parameters' descriptors are generated from method/parameters.py. See docs/ros.md.
@@ -29,7 +30,6 @@ import signal
 import threading
 import time
 import traceback
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +52,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from hand_arm_planning.execution.jobs import Closed, JobQueue, LatestGoal
+from hand_arm_planning.execution.jobs import Closed, JobQueue
+from hand_arm_planning.execution.requests import Goal, LatestGoal, Request, same_request
 from hand_arm_planning.execution.joint_state_monitor import JointStateMonitor
 from hand_arm_planning.method.parameters import NODE_PARAMETERS, PLANNER_PARAMETERS, PlannerConfig
 from hand_arm_planning.method.goals import GraspGoal, check_grasp_goal
@@ -86,43 +87,6 @@ SCHEMA = {**{p.name: p for p in PLANNER_PARAMETERS}, **NODE_SCHEMA}
 
 class StartupError(Exception):
     pass
-
-
-@dataclass
-class Request:
-    """What one plan runs with, frozen when it is asked for (a goal's arrival with
-    plan_on_goal, or ~/plan): the goal, the start (or why there is none) and the parameters.
-    A parameter or joint state that changes later does not change a queued plan."""
-
-    goal: "Goal"
-    start: object  # the start configuration, None when start_error says why not
-    start_source: str
-    start_error: str
-    values: dict  # the planner parameters
-    velocity_scaling: float
-    acceleration_scaling: float
-
-    @property
-    def seq(self) -> int:
-        return self.goal.seq
-
-    @property
-    def kind(self) -> str:
-        return self.goal.kind
-
-
-def same_request(a: Request, b: Request) -> bool:
-    """A ~/plan call attaches to a queued or running plan of the same goal and parameters."""
-    return a.goal is b.goal and a.values == b.values
-
-
-@dataclass
-class Goal:
-    seq: int
-    q: object  # a 19-vector, a GraspGoal, a list of GraspGoal (candidates); None when rejected
-    error: str = ""
-    kind: str = "configuration"  # 'configuration' (~/grasp_goal), 'pose' (~/grasp_pose), 'candidates'
-    received: float = field(default_factory=time.monotonic)
 
 
 # The ~/result status name (<node>/<topic>) of the inputs that do not report under /plan.
