@@ -35,6 +35,9 @@
     goal_branch_only: false   # constrained samples take the goal's arm IK branch
     goal_neighbors: 0         # > k_neighbors: a new node among the goal's this many nearest also tries the goal
     goal_finger_blend: 0.0    # chance that a goal-region sample's fingers blend towards the goal's preshape
+    approach_distance: 0.0    # m; plan to a pre-grasp this far back along the line of sight, then straight in
+    pregrasp_open: 0.5        # default pre-grasp: the preshape this share of the way to the PMD box's open end
+    approach_finger_share: 0.5  # the fingers close during this last share of the approach
     rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)
     seed: 0
     # target_point: [x, y, z]  # m, P_W in the world frame; not set: the scene's, else 0.14 m along the goal's x_p

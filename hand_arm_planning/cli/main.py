@@ -148,23 +148,23 @@ def _goal_pose(values) -> np.ndarray:
     return pose
 
 
-def _preshape(system, value):
-    """`--preshape`: None/'default', a scene configuration name (its hand joints), inline JSON
-    or a YAML/JSON file {hand_joint: radians} with all the hand joints."""
+def _preshape(system, value, flag="--preshape"):
+    """`--preshape` (or `--pregrasp`): None/'default', a scene configuration name (its hand
+    joints), inline JSON or a YAML/JSON file {hand_joint: radians} with all the hand joints."""
     from hand_arm_planning.yamlio import load_yaml, number, parse_json
 
     if value is None or value == "default":
         return None
     names = system.hand_joint_names
     if value.lstrip().startswith("{"):
-        data, where = parse_json(value, "--preshape (inline JSON)"), "--preshape"
+        data, where = parse_json(value, f"{flag} (inline JSON)"), flag
     elif value in system.scene.configurations:
         q = system.scene.configuration(value)
         return {n: float(q[i]) for n, i in zip(names, system.hand_index)}
     elif _is_file(value):
-        data, where = load_yaml(value, "--preshape file"), f"--preshape file {short(value, 200)}"
+        data, where = load_yaml(value, f"{flag} file"), f"{flag} file {short(value, 200)}"
     else:
-        raise ValueError(f"--preshape: {excerpt(value)} is neither 'default', a configuration of scene "
+        raise ValueError(f"{flag}: {excerpt(value)} is neither 'default', a configuration of scene "
                          f"{system.scene.name} ({listing(sorted(system.scene.configurations), 10)}), a file "
                          "nor an inline JSON object {\"hand_joint\": radians, ...}")
     if not isinstance(data, dict):
@@ -206,14 +206,24 @@ def cmd_plan(args) -> int:
         raise ValueError("give --goal or --goal-pose, not both")
     if args.preshape is not None and args.goal_pose is None:
         raise ValueError("--preshape goes with --goal-pose (a --goal configuration has its own hand joints)")
+    if args.pregrasp is not None and args.approach is None:
+        raise ValueError("--pregrasp goes with --approach D (the pre-grasp hand of the approach)")
+    if args.approach is not None and not (np.isfinite(args.approach) and args.approach >= 0):
+        raise ValueError(f"--approach must be a finite distance >= 0 (m), got {args.approach}")
     pose = _goal_pose(args.goal_pose) if args.goal_pose is not None else None
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
     if args.obstacles is not None:
         planner.add_obstacles(_extra_obstacles(args.obstacles))
     start = _load_configuration(system, args.start, "start")
-    if pose is not None:
-        goal = GraspGoal(pose, _preshape(system, args.preshape))
+    pregrasp = _preshape(system, args.pregrasp, "--pregrasp")
+    if pose is None and pregrasp is not None:  # a configuration goal: its pose, its hand as the preshape
+        q = _load_configuration(system, "goal" if args.goal is None else args.goal, "goal")
+        pose, pre = system.kinematics.palm_pose(q), {n: float(q[i]) for n, i in zip(system.hand_joint_names,
+                                                                                 system.hand_index)}
+        goal = GraspGoal(pose, pre, args.approach, pregrasp)
+    elif pose is not None:
+        goal = GraspGoal(pose, _preshape(system, args.preshape), args.approach, pregrasp)
     else:
         goal = _load_configuration(system, "goal" if args.goal is None else args.goal, "goal")
     overrides = {}
@@ -224,6 +234,8 @@ def cmd_plan(args) -> int:
     for key in ("seed", "max_time", "pmd_file", "cloudsize", "k_neighbors"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
+    if args.approach is not None:
+        overrides["approach_distance"] = args.approach
     timed = plan_and_time(planner, start, goal, **overrides)
     result = timed.result
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -234,6 +246,8 @@ def cmd_plan(args) -> int:
         print(f"success: {s['nodes']} nodes, {s['edges']} edges, sampling {s['sampling_time']:.3f} s, "
               f"total {s['total_time']:.3f} s, path length {s['path_length']:.3f}, "
               f"{len(result.waypoints)} waypoints, max pointing error {s['max_pointing_error']:.2e} rad"
+              + (f", approach from path index {result.phases[1]['start']}" if len(result.phases) > 1 else "")
+              +
               f"{_clearance_text(s)}" + (f", IK branch {branch}" if branch is not None else "") + f" -> {out}")
         return 0
     print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)} -> {out}",
@@ -436,6 +450,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preshape", help="with --goal-pose: the hand preshape: 'default' (the default), a scene "
                    "configuration name (its hand joints), a YAML/JSON file or inline JSON {hand_joint: radians} "
                    "of all 13 hand joints")
+    p.add_argument("--approach", type=float, metavar="D",
+                   help="approach: plan to the pre-grasp D m back along the goal's line of sight, then move the "
+                        "palm straight in (the approach_distance parameter; 0: the direct reach)")
+    p.add_argument("--pregrasp", help="with --approach: the pre-grasp hand, as --preshape ('default': the "
+                   "preshape opened by pregrasp_open). With a --goal configuration the goal becomes its palm pose "
+                   "and hand (the IK solution nearest the start)")
     p.add_argument("--obstacles", help="YAML list of obstacles in the scene's format (name, type, size/radius/"
                    "length/file/scale, xyz, rpy), added to the scene's")
     p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")

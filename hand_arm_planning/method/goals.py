@@ -1,10 +1,13 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Grasp goals as a grasp planner gives them: a palm pose and a hand preshape.
 
-    GraspGoal(palm_pose, preshape=None)
+    GraspGoal(palm_pose, preshape=None, approach_distance=None, pregrasp=None)
 
 palm_pose: the 4x4 pose of the `sah_palm` frame in the scene's world frame. preshape: the
 13 hand joints by name ({joint: radians}, all of them), or None for DEFAULT_PRESHAPE.
+approach_distance (m) and pregrasp (13 hand joints by name): the goal's approach
+(method/approach.py); None takes the planner parameters `approach_distance` and
+`pregrasp_open`.
 
 The arm goal comes from the closed-form IK (`resolve_grasp_goal`): every solution within the
 joint limits (up to 8 branches, each with its 2 pi equivalents of joints 1, 4 and 6), those
@@ -37,6 +40,8 @@ DEFAULT_PRESHAPE = {
 class GraspGoal:
     palm_pose: np.ndarray  # 4x4 world pose of sah_palm
     preshape: dict | None = None  # {hand joint: radians} (all 13) or None: DEFAULT_PRESHAPE
+    approach_distance: float | None = None  # m; None: the planner parameter approach_distance
+    pregrasp: dict | None = None  # {hand joint: radians} (all 13); None: opened by pregrasp_open
 
 
 @dataclass
@@ -71,22 +76,33 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
         raise ValueError(f"{where}.palm_pose: the rotation is a reflection (det < 0)")
     if np.abs(pose[3] - [0, 0, 0, 1]).max() > 1e-9:
         raise ValueError(f"{where}.palm_pose: the bottom row must be [0, 0, 0, 1], got {pose[3].tolist()}")
-    names = kinematics.hand_joint_names
     pre = DEFAULT_PRESHAPE if goal.preshape is None else goal.preshape
-    if not isinstance(pre, dict):
-        raise ValueError(f"{where}.preshape must be a mapping {{hand joint: radians}}, got {type(pre).__name__}")
-    unknown = sorted(str(k) for k in pre if k not in names)
+    hand = hand_vector(pre, kinematics, f"{where}.preshape")
+    # The rotation made exactly orthonormal (the nearest rotation, by SVD): the 1e-6 accepted
+    # above would otherwise reach the IK and the constraint as a slightly non-rigid pose.
+    u, _, vt = np.linalg.svd(rot)
+    pose[:3, :3] = u @ vt
+    return pose, hand
+
+
+def hand_vector(values, kinematics, where: str) -> np.ndarray:
+    """{hand joint: radians} (all of them, within the joint limits) -> the hand vector in the
+    system's hand order; ValueError naming `where` and the joint otherwise."""
+    names = kinematics.hand_joint_names
+    if not isinstance(values, dict):
+        raise ValueError(f"{where} must be a mapping {{hand joint: radians}}, got {type(values).__name__}")
+    unknown = sorted(str(k) for k in values if k not in names)
     if unknown:
-        raise ValueError(f"{where}.preshape: unknown hand joint(s) {unknown}; the hand joints are {names}")
-    missing = [n for n in names if n not in pre]
+        raise ValueError(f"{where}: unknown hand joint(s) {unknown}; the hand joints are {names}")
+    missing = [n for n in names if n not in values]
     if missing:
-        raise ValueError(f"{where}.preshape: missing hand joint(s) {missing} (give all {len(names)})")
+        raise ValueError(f"{where}: missing hand joint(s) {missing} (give all {len(names)})")
     hand = np.empty(len(names))
     for i, n in enumerate(names):
-        v = pre[n]
+        v = values[n]
         if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
                 or not np.isfinite(v):
-            raise ValueError(f"{where}.preshape.{n} must be a finite number, got {excerpt(v)}")
+            raise ValueError(f"{where}.{n} must be a finite number, got {excerpt(v)}")
         hand[i] = float(v)
     model = kinematics.model
     idx = kinematics.hand_index
@@ -94,12 +110,8 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
     bad = [f"{n}={v:.4g} outside [{a:.4g}, {b:.4g}]" for n, v, a, b in zip(names, hand, lo, hi)
            if not (a - 1e-9 <= v <= b + 1e-9)]
     if bad:
-        raise ValueError(f"{where}.preshape: " + "; ".join(bad))
-    # The rotation made exactly orthonormal (the nearest rotation, by SVD): the 1e-6 accepted
-    # above would otherwise reach the IK and the constraint as a slightly non-rigid pose.
-    u, _, vt = np.linalg.svd(rot)
-    pose[:3, :3] = u @ vt
-    return pose, hand
+        raise ValueError(f"{where}: " + "; ".join(bad))
+    return hand
 
 
 def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = "goal") -> GoalResolution:

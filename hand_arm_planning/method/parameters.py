@@ -181,6 +181,13 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "nodes also tries the goal (0: off)"),
     P("goal_finger_blend", "float", 0.0, 0.0, 1.0, "chance that a goal-region sample's fingers are blended "
       "towards the goal's preshape"),
+    P("approach_distance", "float", 0.0, 0.0, 1.0, "m; a grasp's approach: plan to the pre-grasp, this far back "
+      "along the goal's line of sight, then move the palm straight in (0: the paper's direct reach); a "
+      "GraspGoal's own approach_distance wins"),
+    P("pregrasp_open", "float", 0.5, 0.0, 1.0, "approach: the default pre-grasp hand, the goal's preshape "
+      "moved this share of the way to the PMD box's open end (0: the preshape itself)"),
+    P("approach_finger_share", "float", 0.5, 0.0, 1.0, "approach: the fingers move from the pre-grasp to the "
+      "preshape during this last share of the approach (1: along all of it)", low_open=True),
     P("rrt_range", "float", 1.0, 1e-3, 100.0, "rrt_connect: the longest step, in the weighted joint-space "
       "distance", low_open=True),
     P("seed", "int", 0, 0, SEED_MAX, "random seed (the same seed gives the same path unless max_time is hit)"),

@@ -5,7 +5,9 @@
     result = planner.plan(start, goal, max_time=5.0, seed=1)
 
 `goal` is a 19-vector, a {joint: value} dict, a `GraspGoal` (palm pose + preshape,
-method/goals.py) or a list of GraspGoal candidates. `plan` never raises for a bad request:
+method/goals.py) or a list of GraspGoal candidates. Any of them may have an approach
+(method/approach.py: `approach_distance` > 0): the plan then reaches the pre-grasp and moves
+the palm straight in; `PlanResult.phases` says where each part of `path` is. `plan` never raises for a bad request:
 it returns a PlanResult with success=False and a failure reason from FAILURE_REASONS, with a
 message that names the offending field.
 
@@ -20,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.method.approach import approach_request, build_approach, reach_problem
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
@@ -32,7 +35,7 @@ from hand_arm_planning.robot.system import HandArmSystem, load_system
 from hand_arm_planning.yamlio import duplicates, listing
 
 FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
-                   "target_invalid", "sampling_failed", "timeout", "cancelled")
+                   "target_invalid", "approach_blocked", "sampling_failed", "timeout", "cancelled")
 
 
 @dataclass
@@ -55,6 +58,9 @@ class PlanResult:
     roadmap_palm_positions: np.ndarray | None = None  # (N, 3) world palm origins of all nodes
     goal_info: dict = field(default_factory=dict)  # the goal: type, IK branch, solutions, rejections
     candidates: list = field(default_factory=list)  # per GraspGoal candidate: index, status, reason, message
+    # [{"name": "reach" | "approach", "start": i, "end": j}]: index ranges of `path` (shared ends);
+    # one reach phase without an approach
+    phases: list = field(default_factory=list)
 
     def to_json_dict(self) -> dict:
         def arr(a): return None if a is None else np.asarray(a).tolist()
@@ -65,7 +71,8 @@ class PlanResult:
                 "constrained": self.constrained, "use_pmd": self.use_pmd,
                 "goal_on_subspace": self.goal_on_subspace,
                 "goal_subspace_residual": self.goal_subspace_residual, "stats": self.stats,
-                "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates}
+                "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates,
+                "phases": [dict(p) for p in self.phases]}
 
 
 class HandArmPlanner:
@@ -150,10 +157,14 @@ class HandArmPlanner:
             if isinstance(goal, (list, tuple)) and any(isinstance(g, GraspGoal) for g in goal):
                 return self._timed(self._plan_candidates(system, cfg, start, list(goal), stop), stop)
             goal_info = {}
+            try:
+                approach = approach_request(cfg, system.kinematics, goal if isinstance(goal, GraspGoal) else None)
+            except ValueError as exc:
+                raise PlanningFailure("invalid_request", str(exc)) from None
             if isinstance(goal, GraspGoal):
                 qs = check_configuration(system, start, "start", "start_invalid")
                 goal, goal_info = self._resolve(system, goal, qs, "goal")
-            return self._timed(self._plan_to(system, cfg, start, goal, stop, goal_info), stop)
+            return self._timed(self._plan_to(system, cfg, start, goal, stop, goal_info, approach), stop)
         except SamplingError as exc:  # e.g. a user's PMD box that holds no posture within limits
             return self._failed(cfg, names, "sampling_failed", str(exc), stop)
         except PlanningFailure as f:
@@ -179,12 +190,22 @@ class HandArmPlanner:
             raise PlanningFailure(res.reason, res.message, res.info)
         return res.q, res.info
 
-    def _plan_to(self, system, cfg, start, goal, stop, goal_info) -> PlanResult:
-        """One goal configuration: build the problem, then run the paper's algorithm on it."""
+    def _plan_to(self, system, cfg, start, goal, stop, goal_info, approach) -> PlanResult:
+        """One goal configuration: build the problem, then run the paper's algorithm on it; with
+        an approach, first the approach (checked at once), then the roadmap to its pre-grasp."""
         problem = make_problem(system, cfg, start, goal, stop, self._pmd)
-        result = solve(problem)
-        result.goal_info = goal_info or {"type": "configuration",
-                                         "branch": system.kinematics.branch_of(problem.goal)}
+        goal_info = goal_info or {"type": "configuration", "branch": system.kinematics.branch_of(problem.goal)}
+        path_to = None
+        if approach.distance > 0:
+            try:
+                path_to = build_approach(problem, approach, self._pmd(cfg.pmd_file))
+            except PlanningFailure as f:
+                return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop,
+                                    goal_info={**goal_info, **f.goal_info})
+            goal_info = {**goal_info, "approach": path_to.info}
+            problem = reach_problem(problem, path_to)
+        result = solve(problem, path_to)
+        result.goal_info = goal_info
         return result
 
     def _plan_candidates(self, system, cfg, start, goals, stop) -> PlanResult:
@@ -198,9 +219,10 @@ class HandArmPlanner:
             raise PlanningFailure("invalid_request", f"goal[{bad[0]}]: a list of grasp candidates holds only "
                                   f"GraspGoal objects, got {type(goals[bad[0]]).__name__}")
         qs = check_configuration(system, start, "start", "start_invalid")
-        resolved, cands = [], []
+        resolved, cands, approaches = [], [], []
         for i, g in enumerate(goals):
             try:
+                approaches.append(approach_request(cfg, system.kinematics, g, f"goal[{i}]"))
                 res = resolve_grasp_goal(system, g, qs, f"goal[{i}]")
             except ValueError as exc:
                 raise PlanningFailure("invalid_request", str(exc)) from None
@@ -211,7 +233,11 @@ class HandArmPlanner:
         order = sorted((i for i, r in enumerate(resolved) if r.q is not None), key=lambda i: resolved[i].distance)
         for k, i in enumerate(order):
             part = stop.child(stop.remaining() / (len(order) - k))
-            r = self._plan_to(system, cfg, qs, resolved[i].q, part, resolved[i].info)
+            r = self._plan_to(system, cfg, qs, resolved[i].q, part, resolved[i].info, approaches[i])
+            if r.failure_reason == "approach_blocked":  # known at once: the next candidate gets the time
+                cands[i].update(status="skipped", reason=r.failure_reason, message=r.message,
+                                goal_info=r.goal_info)
+                continue
             if r.success:
                 cands[i].update(status="used", reason=None, message="ok")
                 r.candidates = cands
@@ -225,7 +251,9 @@ class HandArmPlanner:
                 break
         tried = [c for c in cands if c["status"] == "failed"]
         if not tried:
-            reason = "goal_invalid" if all(c["reason"] == "goal_invalid" for c in cands) else "goal_unreachable"
+            reasons = {c["reason"] for c in cands}
+            reason = reasons.pop() if len(reasons) == 1 and reasons <= {"goal_invalid", "approach_blocked"} \
+                else "goal_unreachable"
         elif any(c["reason"] == "cancelled" for c in tried):
             reason = "cancelled"
         else:
@@ -235,21 +263,22 @@ class HandArmPlanner:
         return self._failed(cfg, names, reason, message, stop, candidates=cands)
 
 
-def solve(problem: PlanningProblem) -> PlanResult:
+def solve(problem: PlanningProblem, approach=None) -> PlanResult:
     """The roadmap search on a built problem (method/search.py: the paper's Algorithms 3-4,
     eager or with lazy edges, or RRT-Connect on the same chart, by `planner` and `lazy`), then
-    the paper's smoothing and the densified result."""
+    the paper's smoothing and the densified result; `approach` (method/approach.Approach, its
+    pre-grasp the problem's goal) is appended to the path."""
     cfg, stop = problem.config, problem.stop
     outcome = search(cfg, problem.start_node, problem.goal_node, sample=problem.sample, local=problem.local,
                      connect=problem.connect, distance=problem.distance, should_stop=stop, rng=problem.rng,
                      node_type=type(problem.start_node), system=problem.system, timers=problem.timers)
     if not outcome.success:
-        return _failure(problem, outcome)
+        return _failure(problem, outcome, approach)
     first_path_time = stop.elapsed()
     path, added = outcome.path, 0
     if cfg.smoothing:  # only shortens a path already found: it stops at max_time or cancel too
         path, added, _ = smooth(cfg, outcome, problem.distance, problem.connect, stop)
-    return _assemble(problem, outcome, path, added, first_path_time)
+    return _assemble(problem, outcome, path, added, first_path_time, approach)
 
 
 def _stats(problem: PlanningProblem, outcome) -> dict:
@@ -280,7 +309,7 @@ def _common(problem: PlanningProblem, outcome) -> dict:
                 config=cfg.as_dict(), roadmap_palm_positions=palms)
 
 
-def _failure(problem: PlanningProblem, outcome) -> PlanResult:
+def _failure(problem: PlanningProblem, outcome, approach=None) -> PlanResult:
     stop, cfg, rm = problem.stop, problem.config, outcome.roadmap
     stats = _stats(problem, outcome)
     stats["total_time"] = stop.elapsed()
@@ -291,24 +320,35 @@ def _failure(problem: PlanningProblem, outcome) -> PlanResult:
                                       f"({len(rm.nodes)} nodes, {len(rm.edges)} edges)")
     if problem.interrupted:
         message += f"; finger sampling was cut short: {problem.interrupted}"
+    if approach is not None:
+        message += f" to the pre-grasp ({approach.info['distance']:g} m before the grasp; the approach is free)"
     return PlanResult(False, list(problem.system.model.joint_names), reason, message, stats=stats,
                       **_common(problem, outcome))
 
 
-def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time) -> PlanResult:
-    """The densified path from the roadmap's edges, its waypoints and statistics."""
+def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time, approach=None) -> PlanResult:
+    """The densified path from the roadmap's edges (then the approach's), its waypoints and
+    statistics (of the whole motion)."""
     rm, kin, local = outcome.roadmap, problem.system.kinematics, problem.local
-    dense, index, edge_c = [rm.nodes[path[0]].q[None]], [0], []
+    steps = [(rm.nodes[a].q, rm.edge(a, b)) for a, b in zip(path, path[1:])]
+    nodes = [rm.nodes[i].q for i in path]
+    if approach is not None:
+        steps += [(n.q, e) for n, e in zip(approach.nodes, approach.edges)]
+        nodes += [n.q for n in approach.nodes[1:]]
     # Short segments at the corners: cubic interpolation stays close (issue 10).
-    local.refine_ends([rm.edge(a, b) for a, b in zip(path, path[1:])])
-    for a, b in zip(path, path[1:]):
-        e = rm.edge(a, b)
-        pts = e.oriented(rm.nodes[a].q)
+    local.refine_ends([e for _, e in steps])
+    dense, index, edge_c = [nodes[0][None]], [0], []
+    for q_from, e in steps:
+        pts = e.oriented(q_from)
         dense.append(pts[1:])
         index.append(index[-1] + len(pts) - 1)
         edge_c.append(bool(e.constrained))
     dense = np.concatenate(dense)
-    waypoints = np.stack([rm.nodes[i].q for i in path])
+    waypoints = np.stack(nodes)
+    reach_end = index[len(path) - 1]
+    phases = [{"name": "reach", "start": 0, "end": reach_end}]
+    if approach is not None:
+        phases.append({"name": "approach", "start": reach_end, "end": len(dense) - 1})
     palm_xyz = kin.palm_pose(dense)[:, :3, 3]
     stats = _stats(problem, outcome)
     stats.update(
@@ -319,9 +359,11 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time) -
         palm_path_length=float(np.linalg.norm(np.diff(palm_xyz, axis=0), axis=1).sum()),
         max_pointing_error=float(problem.constraint.pointing_error(kin.sight_pose(dense[index[1]:])).max())
         if len(index) > 1 else 0.0)
+    if approach is not None:
+        stats["approach_points"] = len(dense) - reach_end
     stats.update(local.certifier.path_clearance(dense))  # min_clearance and where (issue 10)
     return PlanResult(True, list(problem.system.model.joint_names), None, "ok", waypoints, dense, index, edge_c,
-                      stats=stats, **_common(problem, outcome))
+                      stats=stats, phases=phases, **_common(problem, outcome))
 
 
 def _as_obstacles(items, where) -> list[Obstacle]:

@@ -10,7 +10,8 @@ configurations certified to keep them (robot.edges: distances at the points and 
 how far any point of the robot moves along the straight joint-space segment; checking the
 points alone does not prove the motion between them), keep the pointing error below
 `tolerance` on every constrained edge, and have the fingers on the PMD subspace at every
-waypoint but the start. `verify_plan_report` also says what was checked and the minimum
+waypoint but the start (and but an approach's waypoints with a given pre-grasp hand off the
+subspace). `verify_plan_report` also says what was checked and the minimum
 clearance found, and where.
 """
 from __future__ import annotations
@@ -146,8 +147,13 @@ def verify_plan_report(system, result, start, goal, pmd=None, resolution: float 
                 if worst > tolerance:
                     problems.append(f"edge {e}: pointing error {worst:.3g} rad > {tolerance:g}")
     if pmd is not None and result.use_pmd:
+        approach = (result.goal_info or {}).get("approach") or {}
+        # A given pre-grasp hand off the subspace: the approach's waypoints with it are exempt.
+        off_hand = None if approach.get("pregrasp_on_subspace", True) else np.asarray(approach["pregrasp_hand"])
         for i, q in enumerate(wp[1:], start=1):
             if i == len(wp) - 1 and not result.goal_on_subspace:
+                continue
+            if off_hand is not None and np.abs(q[system.hand_index] - off_hand).max() <= 1e-12:
                 continue
             _, res = pmd.project(q[system.hand_index])
             if np.abs(res).max() > subspace_tolerance:

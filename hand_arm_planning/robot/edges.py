@@ -377,24 +377,31 @@ class EdgeCertifier:
                      & np.all(lam_self < slf[:-1] + slf[1:], axis=1))
         return point_ok, certified, env, slf, lam_env, lam_self
 
+    def closest(self, q, cutoff: float = 1.0) -> tuple[list, list]:
+        """What a configuration (dof,) is closest to: ([(link, obstacle, distance, margin)] of
+        every primitive, smallest distance - margin first, exact where that is below `cutoff`
+        m; [(link a, link b)] of the self pairs that touch)."""
+        gp = self.checker.geometry_poses(np.asarray(q, float)[None])
+        env, nearest = self.checker.geometry_clearance(geometry_poses=gp, padding=self.pad, cutoff=cutoff)
+        slf = self.checker.self_clearance(geometry_poses=gp, pairs=self.pairs, cutoff=1e-9)
+        links, names = self.checker.geometry_links, self.checker.obstacle_names
+        world = []
+        for g in np.argsort(env[0]):
+            if not np.isfinite(env[0, g]):
+                break
+            o = nearest[0, g]
+            margin = float(self.pad[g, o])
+            world.append((links[g], names[o], float(env[0, g]) + margin, margin))
+        pairs = self.checker.self_pairs
+        return world, [tuple(pairs[p][:2]) for p in np.nonzero(slf[0] <= 0)[0]]
+
     def describe_point(self, q) -> str:
         """'' when the configuration (dof,) keeps every margin and no self pair touches, else
         which primitive is how close to what (the closest offence first)."""
-        gp = self.checker.geometry_poses(np.asarray(q, float)[None])
-        env, nearest = self.checker.geometry_clearance(geometry_poses=gp, padding=self.pad, cutoff=1e-9)
-        slf = self.checker.self_clearance(geometry_poses=gp, pairs=self.pairs, cutoff=1e-9)
-        out = []
-        links, names = self.checker.geometry_links, self.checker.obstacle_names
-        for g in np.argsort(env[0]):
-            if env[0, g] > 0:
-                break
-            o = nearest[0, g]
-            margin = self.pad[g, o]
-            out.append(f"{links[g]} is {(env[0, g] + margin) * 1000:.2f} mm from {names[o]} "
-                       f"(margin {margin * 1000:g} mm)")
-        pairs = self.checker.self_pairs
-        for p in np.nonzero(slf[0] <= 0)[0]:
-            out.append(f"{pairs[p][0]} touches {pairs[p][1]}")
+        world, touching = self.closest(q, cutoff=1e-9)
+        out = [f"{link} is {d * 1000:.2f} mm from {obstacle} (margin {margin * 1000:g} mm)"
+               for link, obstacle, d, margin in world if d - margin <= 0]
+        out += [f"{a} touches {b}" for a, b in touching]
         return "; ".join(out)
 
     def path_clearance(self, path) -> dict:

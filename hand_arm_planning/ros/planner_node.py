@@ -568,7 +568,9 @@ class PlannerNode(Node):
             "time_parameterization": traj.method, "target_point": list(result.target_point),
             "waypoint_times": [float(traj.time_from_start[i]) for i in wp_idx],
             "edge_constrained": list(result.edge_constrained),
-            "goal_on_subspace": bool(result.goal_on_subspace)}
+            "goal_on_subspace": bool(result.goal_on_subspace),
+            # The phases' boundaries as trajectory times (reach, and approach with an approach)
+            **{f"phase_{p['name']}_{end}_s": p[f"{end}_time"] for p in timed.phases for end in ("start", "end")}}
 
     # ------------------------------------------------------------------ services
     def _refuse(self, response, text):
