@@ -190,3 +190,74 @@ def test_lazy_probe_refutes_before_interpolating():
     assert lazy.check_path([0, 1, 2]) is True
     assert sorted(interpolated) == [(0.0, 1.0), (1.0, 2.0)]
     assert lazy.certified == {(0, 1), (1, 2)}
+
+
+def pocket_problem(seed, region_fraction, budget=200):
+    """Unit square with a block x in [0.3, 0.56], y in [0, 0.4] that has a bent pocket: a slot
+    x in [0.49, 0.51] up from the goal (0.5, 0.03) to y = 0.08, then a channel y in [0.06, 0.08]
+    out to the block's right side. No straight line from outside reaches the goal, and 0.5 % of
+    uniform samples land in the pocket. A share `region_fraction` of the samples is drawn in the
+    goal's adaptive region; sampling stops after `budget` samples."""
+    from hand_arm_planning.planning.regions import AdaptiveRegion
+
+    rng = np.random.default_rng(seed)
+
+    def free(p):
+        if not ((0 <= p[0] <= 1) and (0 <= p[1] <= 1)):
+            return False
+        in_block = 0.3 < p[0] < 0.56 and p[1] < 0.4
+        in_pocket = (0.49 < p[0] < 0.51 and p[1] < 0.08) or (0.06 < p[1] < 0.08 and p[0] > 0.49)
+        return not in_block or in_pocket
+
+    def connect(a, b):
+        n = int(np.ceil(np.linalg.norm(b - a) / 0.002)) + 1
+        pts = a + np.linspace(0, 1, n)[:, None] * (b - a)
+        return Seg(float(np.linalg.norm(b - a))) if all(free(p) for p in pts) else None
+
+    goal = np.array([0.5, 0.03])
+    region = AdaptiveRegion(goal, 0.05, 0.002, 0.5)
+    calls = []
+
+    def sample():
+        calls.append(1)
+        if rng.random() < region_fraction:
+            p = region.draw(rng)
+            region.report(p, free(p))
+        else:
+            p = rng.uniform(0, 1, 2)
+        return [p] if free(p) else []
+
+    def dist(keys, k): return np.linalg.norm(keys - k, axis=1)
+    out = build_prm(np.array([0.1, 0.9]), goal, key=lambda n: n, sample=sample, distance=dist, connect=connect,
+                    should_stop=lambda: len(calls) >= budget, k_neighbors=8, rng=rng)
+    return out, connect, region
+
+
+def test_goal_region_sampling_solves_a_tight_pocket():
+    """Uniform samples almost never enter the slot; the adaptive goal region fills it (its
+    radius shrinks to the slot's width where samples collide, and grows up it)."""
+    solved = {0.0: 0, 0.5: 0}
+    for fraction in solved:
+        for seed in range(10):
+            out, connect, region = pocket_problem(seed, fraction)
+            if out.success:
+                solved[fraction] += 1
+                nodes = [out.roadmap.nodes[i] for i in out.path]
+                for a, b in zip(nodes, nodes[1:]):
+                    assert connect(a, b) is not None
+                assert np.array_equal(nodes[-1], [0.5, 0.03])
+            if fraction:
+                assert region.valid > 0 and region.invalid > 0 and region.low <= region.radius <= region.high
+    assert solved[0.5] >= 7 and solved[0.0] <= 2, solved
+
+
+def test_gaussian_pair_keeps_samples_next_to_obstacles():
+    from hand_arm_planning.planning.regions import gaussian_pair
+
+    rng = np.random.default_rng(0)
+
+    def valid(pts): return pts[:, 0] < 0.5  # free left of a wall at x = 0.5
+    kept = [p for p in (gaussian_pair(rng, rng.uniform(0, 1, 2), 0.02, valid) for _ in range(2000)) if p is not None]
+    assert len(kept) > 20
+    xs = np.array(kept)[:, 0]
+    assert np.all(xs < 0.5) and np.all(xs > 0.5 - 0.12)  # free, and near the wall

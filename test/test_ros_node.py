@@ -76,6 +76,35 @@ def test_goal_plan_trajectory_over_dds(ros_node, system):
     assert "plan 1" in proc.output and "plan 2" in proc.output  # a log line per plan
 
 
+# --------------------------------------------------------------------------- approach (issue 17)
+def test_approach_trajectory_over_dds(ros_node, system):
+    proc, client = ros_node(params={"seed": SEED, "approach_distance": 0.06})
+    ready(proc, client)
+    names = system.model.joint_names
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    client.publish_goal(goal_msg(names, goal))
+    status = expect_result(client, 0, True, "ok")
+    kv = values(status)
+    traj = client.wait_for(lambda: client.trajectories, WAIT)[0]
+    t, q, v = check_trajectory(system, traj, status, start, goal)
+    # The phases as times: the reach ends where the approach starts, at rest at the pre-grasp.
+    reach_end, approach_start = float(kv["phase_reach_end_s"]), float(kv["phase_approach_start_s"])
+    assert float(kv["phase_reach_start_s"]) == 0.0 and reach_end == approach_start
+    assert float(kv["phase_approach_end_s"]) == pytest.approx(t[-1], abs=1e-6)
+    k = int(np.argmin(np.abs(t - reach_end)))
+    assert abs(t[k] - reach_end) <= 1e-6 and np.abs(v[k]).max() <= 1e-9
+    # The approach: the palm on the straight line of sight into the grasp, 6 cm long.
+    sight, goal_sight = system.sight_pose(q[k:]), system.sight_pose(goal)
+    rel = sight[:, :3, 3] - goal_sight[:3, 3]
+    back = -(rel @ goal_sight[:3, 0])
+    assert back[0] == pytest.approx(0.06, abs=1e-6) and np.all(np.diff(back) < 0)
+    assert np.linalg.norm(rel + back[:, None] * goal_sight[:3, 0], axis=1).max() <= 1e-6
+    # A bad distance is refused by the parameter's range; the node keeps running.
+    res = client.set_parameters("hand_arm_planner", {"approach_distance": -0.01})
+    assert not res[0].successful and "approach_distance" in res[0].reason
+    assert proc.alive()
+
+
 # --------------------------------------------------------------------------- closed loop
 def test_closed_loop_with_fake_controller(ros_node, system):
     m = system.model

@@ -219,9 +219,8 @@ def cmd_plan(args) -> int:
     pregrasp = _preshape(system, args.pregrasp, "--pregrasp")
     if pose is None and pregrasp is not None:  # a configuration goal: its pose, its hand as the preshape
         q = _load_configuration(system, "goal" if args.goal is None else args.goal, "goal")
-        pose, pre = system.kinematics.palm_pose(q), {n: float(q[i]) for n, i in zip(system.hand_joint_names,
-                                                                                 system.hand_index)}
-        goal = GraspGoal(pose, pre, args.approach, pregrasp)
+        hand = {n: float(q[i]) for n, i in zip(system.hand_joint_names, system.hand_index)}
+        goal = GraspGoal(system.kinematics.palm_pose(q), hand, args.approach, pregrasp)
     elif pose is not None:
         goal = GraspGoal(pose, _preshape(system, args.preshape), args.approach, pregrasp)
     else:
