@@ -35,6 +35,8 @@
     goal_branch_only: false   # constrained samples take the goal's arm IK branch
     goal_neighbors: 0         # > k_neighbors: a new node among the goal's this many nearest also tries the goal
     goal_finger_blend: 0.0    # chance that a goal-region sample's fingers blend towards the goal's preshape
+    goal_region_fraction: 0.0  # share of palm samples in the goal's adaptive region
+    goal_region_radius: [0.02, 0.003, 0.1]  # m; [initial, min, max] half-size of the goal region
     approach_distance: 0.0    # m; plan to a pre-grasp this far back along the line of sight, then straight in
     pregrasp_open: 0.5        # default pre-grasp: the preshape this share of the way to the PMD box's open end
     approach_finger_share: 0.5  # the fingers close during this last share of the approach

@@ -35,3 +35,19 @@ def test_the_committed_scenes_are_what_the_generator_writes():
     r = subprocess.run([sys.executable, str(ROOT / "tools" / "make_scenes.py"), "--check"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+TIGHT = ["can_under_can", "can_row", "low_shelf"]
+
+
+@pytest.mark.parametrize("name", TIGHT)
+def test_tight_pocket_scenes_keep_7_mm_and_are_tight(name):
+    """Issue 17's scenes: the goal keeps the default padding (5 mm) and 2 mm more from every
+    obstacle but the goal can, and some obstacle is within 12 mm of the goal hand."""
+    system = load_system(scene=ROOT / "config" / "scenes" / f"{name}.yaml")
+    c = system.checker
+    goal = system.scene.configuration("goal")
+    assert c.describe(system.scene.configuration("start")) == "" and c.describe(goal) == ""
+    others = c.padding_matrix(0.0, ["goal_can", "floor"])
+    nearest = c.geometry_clearance(goal[None], padding=others)[0].min()
+    assert 0.007 - 1e-6 <= nearest <= 0.012, nearest

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 # SPDX-License-Identifier: BSD-3-Clause
-"""Write the harder benchmark scenes config/scenes/{open_box,shelf,window,clutter}.yaml.
+"""Write the harder benchmark scenes config/scenes/{open_box,shelf,window,clutter}.yaml and the
+tight-pocket scenes config/scenes/{can_under_can,can_row,low_shelf}.yaml (issue 17).
 
-    python tools/make_scenes.py            # writes the four files, prints each check
+    python tools/make_scenes.py            # writes the files, prints each check
     python tools/make_scenes.py --check    # only checks that the committed files are what it writes
 
 Every scene keeps the two-can scene's robot base and start configuration (a valid,
@@ -16,6 +17,17 @@ Each start and goal is checked here: within limits, collision-free, and at least
 MIN_CLEARANCE from every obstacle but the target and the floor the robot
 stands on (fcl distance), so a safety padding of up to
 that much still leaves them valid. The planner was not tuned to these scenes.
+
+The tight-pocket scenes keep the two-can start and put obstacles a few millimetres around the
+goal hand: TIGHT_CLEARANCE (7 mm: the default 5 mm padding and 2 mm to spare) from every
+obstacle but the goal can, checked the same way:
+- can_under_can: a can standing on the goal can; the goal's thumb opened just enough to clear
+  it (`open_thumb`: the nearest thumb posture of a grid that keeps TIGHT_CLEARANCE + 2 mm);
+- can_row: the goal can at the end of a row of cans 2.5 cm apart (the row's direction the
+  first of a scan whose goal keeps the clearance);
+- low_shelf: the goal can at the back of a low shelf: a board over the can, as low as the goal
+  hand allows (TIGHT_CLEARANCE + 1 mm above its highest point), a back panel behind the can and
+  side panels, all as close as the same clearance allows.
 """
 from __future__ import annotations
 
@@ -33,6 +45,7 @@ from hand_arm_planning.robot.system import load_system  # noqa: E402
 from hand_arm_planning.robot.transforms import pose_matrix  # noqa: E402
 
 MIN_CLEARANCE = 0.012  # m, from every non-target obstacle at the start and the goal
+TIGHT_CLEARANCE = 0.007  # m, the same for the tight-pocket scenes' goals
 BASE = {"xyz": [-0.2005, 0.2301, 0.0], "rpy": [0.0, 0.0, 3.141592653589793]}
 FLOOR = {"name": "floor", "type": "box", "size": [1.5, 2.5, 0.01], "xyz": [-0.75, 1.25, -0.011], "rpy": [0, 0, 0]}
 TABLE = {"name": "table", "type": "box", "size": [0.5, 0.5, 0.5], "xyz": [-0.5, 1.15, 0.25], "rpy": [0, 0, 0]}
@@ -69,14 +82,14 @@ def clearances(system, q, skip=()):
     return out
 
 
-def check(system, q, what, target=None):
+def check(system, q, what, target=None, minimum=MIN_CLEARANCE):
     problem = system.checker.describe(q)
     if problem:
         raise SystemExit(f"{system.scene.name}: {what} invalid: {problem}")
     # The floor is left out: the robot's base stands on it (6 mm in the two-can scene too).
     cl = clearances(system, q, skip=("floor",) if target is None else (target, "floor"))
     worst = min(cl, key=cl.get)
-    if cl[worst] < MIN_CLEARANCE:
+    if cl[worst] < minimum:
         raise SystemExit(f"{system.scene.name}: {what} only {cl[worst] * 1000:.1f} mm from {worst}")
     return worst, cl[worst]
 
@@ -154,6 +167,93 @@ def clutter_obstacles(system, goal, start, count=22, seed=7):
         out.append(o)
         placed.append((x, y, r))
     return out
+
+
+# ------------------------------------------------------------------------- tight-pocket scenes
+def can(name, xyz):
+    return {"name": name, "type": "cylinder", "radius": CAN_R, "length": CAN_L,
+            "xyz": [round(float(v), 4) for v in xyz], "rpy": [0, 0, 0]}
+
+
+def goal_clearance(obstacles, goal, start):
+    s = system_with(obstacles, goal, start)
+    if s.checker.describe(goal) or s.checker.describe(start):
+        return -1.0
+    return min(clearances(s, goal, skip=("goal_can", "floor")).values())
+
+
+def open_thumb(goal, start, obstacles, steps=9):
+    """The goal with its thumb joints moved to the grid posture (steps per joint over the
+    limits) nearest the goal's (L1) whose hand keeps TIGHT_CLEARANCE + 2 mm from every
+    obstacle but the goal can and the floor, and 0.5 mm from the goal can."""
+    import itertools
+
+    s = system_with(obstacles, goal, start)
+    m, c = s.model, s.checker
+    joints = [m.joint_names.index(n) for n in ("sah_thumb_roll", "sah_thumb_base", "sah_thumb_proximal",
+                                               "sah_thumb_medium")]
+    grid = np.array(list(itertools.product(*[np.linspace(m.lower[j], m.upper[j], steps) for j in joints])))
+    q = np.tile(goal, (len(grid), 1))
+    q[:, joints] = grid
+    names = c.obstacle_names
+    others = c.padding_matrix(0.0, ["goal_can", "floor"])
+    target = c.padding_matrix(0.0, [n for n in names if n != "goal_can"])
+    ok = c.valid(q, categories=("hand", "hand_arm")) & \
+        (c.geometry_clearance(q, padding=others)[0].min(axis=1) >= TIGHT_CLEARANCE + 0.002) & \
+        (c.geometry_clearance(q, padding=target)[0].min(axis=1) >= 0.0005)
+    if not ok.any():
+        raise SystemExit("can_under_can: no thumb posture clears the can above")
+    cand = np.flatnonzero(ok)
+    best = cand[np.argmin(np.abs(grid[cand] - goal[joints]).sum(axis=1))]
+    return q[best]
+
+
+def can_under_can(goal, start):
+    obs = [FLOOR, TABLE, GOAL_CAN, CAN_LOW, CAN_HIGH, can("can_above", np.add(GOAL_CAN["xyz"], [0, 0, CAN_L + 0.001]))]
+    return obs, open_thumb(goal, start, obs)
+
+
+def can_row(goal, start, gap=0.025):
+    """The goal can and three more in a row, gap m apart, along the first direction (degrees
+    from the world x axis, scanned in steps of 5) whose goal keeps TIGHT_CLEARANCE."""
+    c0 = np.array(GOAL_CAN["xyz"])
+    for deg in range(0, 360, 5):
+        u = np.array([np.cos(np.radians(deg)), np.sin(np.radians(deg)), 0.0])
+        row = [can(f"row_can_{k}", c0 + k * (2 * CAN_R + gap) * u) for k in (1, 2, 3)]
+        inside = all(-0.75 + CAN_R < o["xyz"][0] < -0.25 - CAN_R and 0.90 + CAN_R < o["xyz"][1] < 1.40 - CAN_R
+                     for o in row)
+        obs = [FLOOR, TABLE, GOAL_CAN] + row
+        if inside and goal_clearance(obs, goal, start) >= TIGHT_CLEARANCE:
+            return obs, deg
+    raise SystemExit("can_row: no direction keeps the clearance")
+
+
+def low_shelf(goal, start):
+    """A shelf on the table around the goal can: a board over it, a back panel behind it and
+    side panels, each moved in (1 mm steps) until the next step would leave less than
+    TIGHT_CLEARANCE + 1 mm between it and the goal hand."""
+    cx, cy = GOAL_CAN["xyz"][:2]
+    t = 0.015
+    # Start wide open: board 0.25 m over the table, panels 0.2 m from the can's axis.
+    lim = {"top": 0.75, "back": cy + 0.20, "left": cx - 0.20, "right": cx + 0.20}
+
+    def panels(v):
+        z1 = v["top"]
+        return [box("shelf_board", [v["left"] - t, v["back"] - 0.30, z1], [v["right"] + t, v["back"] + t, z1 + t]),
+                box("shelf_back", [v["left"] - t, v["back"], 0.50], [v["right"] + t, v["back"] + t, z1]),
+                box("shelf_left", [v["left"] - t, v["back"] - 0.30, 0.50], [v["left"], v["back"], z1]),
+                box("shelf_right", [v["right"], v["back"] - 0.30, 0.50], [v["right"] + t, v["back"], z1])]
+
+    step = {"top": -0.001, "back": -0.001, "left": 0.001, "right": -0.001}
+    floor = {"top": 0.5 + CAN_L + 0.005, "back": cy + CAN_R + 0.005, "left": cx - 0.2, "right": cx + 0.2}
+    for key in ("top", "back", "left", "right"):
+        while True:
+            trial = dict(lim, **{key: lim[key] + step[key]})
+            past = trial[key] < floor[key] if step[key] < 0 else trial[key] > cx - CAN_R - 0.005
+            if past or goal_clearance([FLOOR, TABLE, GOAL_CAN] + panels(trial), goal, start) < TIGHT_CLEARANCE + 0.001:
+                break
+            lim = trial
+    return [FLOOR, TABLE, GOAL_CAN] + panels(lim), lim
 
 
 def system_with(obstacles, goal, start, target=None):
@@ -249,6 +349,22 @@ HEADERS = {
 # rejected where they overlap or come closer than 17 mm to the start or goal configuration.
 # Start and goal: the two-can scene's (checked: valid, >= 12 mm from every obstacle but the
 # goal can).""",
+    "can_under_can": """# A can under a can (made by tools/make_scenes.py; issue 17): the two-can table and stack with a
+# second can standing on the goal can. The goal is the two-can goal with the thumb opened just
+# enough to clear the can above (the nearest posture of a 9^4 grid of the thumb's joints that
+# keeps 9 mm from it; off the PMD subspace); the fingers wrap the goal can 0.5-2 mm from it.
+# Start: the two-can scene's (>= 12 mm from everything); goal >= 7 mm from every obstacle
+# but the goal can.""",
+    "can_row": """# A can in a row (made by tools/make_scenes.py; issue 17): the goal can at the end of a row of
+# four cans 2.5 cm apart on the table, the row running ROW_DEG deg from the world x axis (the
+# first direction of a 5-deg scan whose goal keeps 7 mm). Start and goal: the two-can scene's
+# (the start >= 12 mm from everything, the goal >= 7 mm from every obstacle but the goal can).""",
+    "low_shelf": """# A can at the back of a low shelf (made by tools/make_scenes.py; issue 17): a shelf on the table
+# around the goal can (1.5 cm boards), each part moved in mm by mm while the goal hand keeps
+# 8 mm: the board over the can at z SHELF_TOP (5 cm above the can), the back panel at
+# y SHELF_BACK, the left panel at x SHELF_LEFT, the right one at x SHELF_RIGHT (where the arm
+# comes in: it could not move in). Start and goal: the two-can scene's (the start >= 12 mm
+# from everything, the goal >= 7 mm from every obstacle but the goal can).""",
     "open_box": """# An open box (made by tools/make_scenes.py): a can lying in an open box on the table (inner
 # 0.30 m x 0.30 m, walls 0.20 m high, 1.5 cm thick), grasped from above. The goal is the
 # two-can goal's hand and can rotated rigidly together about the can's centre (line of sight
@@ -291,6 +407,19 @@ def build(search=False):
             worst, d = check(s, q, what, target="goal_can")
             print(f"{name}: {what} valid, nearest non-target obstacle {worst} at {d * 1000:.1f} mm")
         files[name] = to_yaml(name, HEADERS[name], obs, start, goal, s)
+    obs, q_thumb = can_under_can(goal, start)
+    obs_row, row_deg = can_row(goal, start)
+    obs_shelf, lim = low_shelf(goal, start)
+    for name, obs_t, q_t in (("can_under_can", obs, q_thumb), ("can_row", obs_row, goal),
+                             ("low_shelf", obs_shelf, goal)):
+        s = system_with(obs_t, q_t, start)
+        for what, q in (("start", start), ("goal", q_t)):
+            worst, d = check(s, q, what, target="goal_can", minimum=MIN_CLEARANCE if what == "start" else TIGHT_CLEARANCE)
+            print(f"{name}: {what} valid, nearest non-target obstacle {worst} at {d * 1000:.1f} mm")
+        header = HEADERS[name].replace("ROW_DEG", f"{row_deg}")
+        for key, v in lim.items():
+            header = header.replace(f"SHELF_{key.upper()}", f"{v:.3f}")
+        files[name] = to_yaml(name, header, obs_t, start, q_t, s)
     best = None  # the candidate with the most clearance, among those tilted >= 60 deg
     for q, can_pose, (yaw, tilt), shift in open_box_goal(sys0):
         if tilt < 60 - 1e-6:

@@ -52,12 +52,17 @@ class PalmSampler:
         self.max_attempts = max_attempts
         self.antipode_margin = antipode_margin
 
-    def sample(self, rng: np.random.Generator, position, alpha, k: float, arm_ref, stop=None) -> PalmSample | None:
+    def sample(self, rng: np.random.Generator, position, alpha, k: float, arm_ref, stop=None,
+               rho=None) -> PalmSample | None:
         """One palm sample around (position, alpha); None after max_attempts rejections or
-        when `stop` (planning.stop.StopCondition or anything with `stop()`) fires."""
+        when `stop` (planning.stop.StopCondition or anything with `stop()`) fires. rho:
+        (rho_x, rho_alpha) instead of those of k (the goal region's)."""
         sys_, kin = self.system, self.system.kinematics
-        rho_x = self.rho_x[0] + k * self.rho_x[1]
-        rho_a = self.rho_alpha[0] + k * self.rho_alpha[1]
+        if rho is None:
+            rho_x = self.rho_x[0] + k * self.rho_x[1]
+            rho_a = self.rho_alpha[0] + k * self.rho_alpha[1]
+        else:
+            rho_x, rho_a = rho
         tried = 0
         while tried < self.max_attempts:
             if tried and stop is not None and stop.stop():

@@ -181,6 +181,13 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "nodes also tries the goal (0: off)"),
     P("goal_finger_blend", "float", 0.0, 0.0, 1.0, "chance that a goal-region sample's fingers are blended "
       "towards the goal's preshape"),
+    P("goal_region_fraction", "float", 0.0, 0.0, 1.0, "share of palm samples drawn in the goal's adaptive "
+      "region (around the goal's palm or a valid region sample; grows where samples give nodes, shrinks where "
+      "they do not), fingers between the goal's and the PMD box's"),
+    P("goal_region_radius", "float_list", (0.02, 0.003, 0.10), 0.0, None, "m; [initial, min, max] half-size of "
+      "the goal region in (x, y, z) (alpha: x rho_alpha[0] / rho_x[0])", length=3,
+      check_extra=lambda v: "" if 0 < v[1] <= v[0] <= v[2] else "must be [initial, min, max], 0 < min <= initial "
+      "<= max"),
     P("approach_distance", "float", 0.0, 0.0, 1.0, "m; a grasp's approach: plan to the pre-grasp, this far back "
       "along the goal's line of sight, then move the palm straight in (0: the paper's direct reach); a "
       "GraspGoal's own approach_distance wins"),

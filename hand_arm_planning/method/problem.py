@@ -80,6 +80,7 @@ class PlanningProblem:
     timers: dict = field(default_factory=lambda: {"sampling": 0.0, "local": 0.0})
     counts: dict = field(default_factory=lambda: {"palm": 0, "nodes": 0})
     interrupted: str = ""  # the sampler's message when the stop condition cut it short
+    region: object = None  # the goal's AdaptiveRegion (planning/regions.py), made at its first sample
 
     def __post_init__(self):
         kin = self.system.kinematics
@@ -90,54 +91,82 @@ class PlanningProblem:
 
     # ------------------------------------------------------------ the PRM's callables
     def sample(self) -> list[Node]:
-        """One palm sample (SamplePalm around a point of the goal-start segment) with its cloud
-        of finger samples; [] when the palm sampler gives up or the stop condition fires."""
-        from hand_arm_planning.hand.pmd import SamplingInterrupted
-
+        """One palm sample (SamplePalm around a point of the goal-start segment, or in the goal's
+        adaptive region: `goal_region_fraction`) with its cloud of finger samples; [] when the
+        palm sampler gives up or the stop condition fires."""
         ts = time.perf_counter()
         cfg, rng, kin = self.config, self.rng, self.system.kinematics
         try:
+            if cfg.goal_region_fraction > 0 and rng.random() < cfg.goal_region_fraction:
+                return self._sample_goal_region()
             k = 0.0 if rng.random() < cfg.goal_sample_fraction else float(rng.random())
             # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
             ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
             arm_g, arm_s = self.goal[kin.arm_index], self.start[kin.arm_index]
             arm_ref = arm_g + k * (arm_s - arm_g)
-            ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop)
-            if ps is None:
-                return []
-            if self.goal_branch is not None:
-                # One IK branch for every constrained node, the goal's (goal_branch_only): the
-                # constrained local planner cannot change branch, so nodes on another branch
-                # reach the goal only through the start's joint-space edges (method/search.py).
-                arm = arm_on_branch(self.system, ps.pose, arm_ref, self.goal_branch)
-                if arm is None:
-                    return []
-                ps.arm, ps.branch = arm, self.goal_branch
-            self.counts["palm"] += 1
-            try:
-                hands = self.fingers.sample(rng, cfg.cloudsize, stop=self.stop)
-            except SamplingInterrupted as exc:
-                self.interrupted = str(exc)
-                return []
-            # The finger samplers already rejected hand self-collisions.
-            categories = ("environment", "arm", "hand_arm")
-            if k == 0.0 and cfg.goal_finger_blend > 0 and rng.random() < cfg.goal_finger_blend:
-                # Goal-region connectivity (goal_finger_blend): fingers between the goal's
-                # preshape and the sampled postures (on the PMD subspace when the goal is: it
-                # is affine), so the samples around the goal look like it and connect to it.
-                g = self.goal[kin.hand_index]
-                hands = g + rng.random((len(hands), 1)) * (hands - g)
-                categories = categories + ("hand",)
-            q = kin.configuration(ps.arm, hands)
-            ok = self.system.checker.valid(q, categories=categories)
-            ok[ok] = self.local.configurations_clear(q[ok])  # the safety margins (padding)
-            # The cloud shares one arm, hence the sampler's IK branch (the PRM's neighbour label).
-            branch = ps.branch if ps.palm is not None else None
-            nodes = [Node(qi, ps.palm, "sample", ik_branch=branch) for qi in q[ok]]
-            self.counts["nodes"] += len(nodes)
-            return nodes
+            return self._cloud(ref, k, arm_ref, None, False)
         finally:
             self.timers["sampling"] += time.perf_counter() - ts
+
+    def _sample_goal_region(self) -> list[Node]:
+        """A palm sample in the goal's adaptive region (planning.regions.AdaptiveRegion: around
+        the goal's palm or a valid region sample, half-size the region's radius in (x, y, z) and
+        radius x rho_alpha[0] / rho_x[0] in alpha), fingers between the goal's and the PMD box's;
+        the region grows when the sample gives a node, shrinks when it gives none."""
+        cfg = self.config
+        if self.region is None:
+            from hand_arm_planning.planning.regions import AdaptiveRegion
+
+            r0, lo, hi = cfg.goal_region_radius
+            self.region = AdaptiveRegion(self._goal_palm, r0, lo, hi)
+        centre = self.region.pick(self.rng)
+        r = self.region.radius
+        rho = (r, r * cfg.rho_alpha[0] / cfg.rho_x[0])
+        nodes = self._cloud(centre, 0.0, self.goal[self.system.kinematics.arm_index], rho, True)
+        if nodes or not self.stop.stop():
+            self.region.report(nodes[0].palm if nodes else centre, bool(nodes))
+        return nodes
+
+    def _cloud(self, ref, k, arm_ref, rho, blend: bool) -> list[Node]:
+        """The palm sample around ref (rho: its half-sizes, None: those of k) and its finger
+        cloud; blend: always blend the fingers towards the goal's (else by goal_finger_blend)."""
+        from hand_arm_planning.hand.pmd import SamplingInterrupted
+
+        cfg, rng, kin = self.config, self.rng, self.system.kinematics
+        ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop, rho=rho)
+        if ps is None:
+            return []
+        if self.goal_branch is not None:
+            # One IK branch for every constrained node, the goal's (goal_branch_only): the
+            # constrained local planner cannot change branch, so nodes on another branch
+            # reach the goal only through the start's joint-space edges (method/search.py).
+            arm = arm_on_branch(self.system, ps.pose, arm_ref, self.goal_branch)
+            if arm is None:
+                return []
+            ps.arm, ps.branch = arm, self.goal_branch
+        self.counts["palm"] += 1
+        try:
+            hands = self.fingers.sample(rng, cfg.cloudsize, stop=self.stop)
+        except SamplingInterrupted as exc:
+            self.interrupted = str(exc)
+            return []
+        # The finger samplers already rejected hand self-collisions.
+        categories = ("environment", "arm", "hand_arm")
+        if blend or (k == 0.0 and cfg.goal_finger_blend > 0 and rng.random() < cfg.goal_finger_blend):
+            # Goal-region connectivity (goal_finger_blend, goal-region samples): fingers between
+            # the goal's preshape and the sampled postures (on the PMD subspace when the goal
+            # is: it is affine), so the samples around the goal look like it and connect to it.
+            g = self.goal[kin.hand_index]
+            hands = g + rng.random((len(hands), 1)) * (hands - g)
+            categories = categories + ("hand",)
+        q = kin.configuration(ps.arm, hands)
+        ok = self.system.checker.valid(q, categories=categories)
+        ok[ok] = self.local.configurations_clear(q[ok])  # the safety margins (padding)
+        # The cloud shares one arm, hence the sampler's IK branch (the PRM's neighbour label).
+        branch = ps.branch if ps.palm is not None else None
+        nodes = [Node(qi, ps.palm, "sample", ik_branch=branch) for qi in q[ok]]
+        self.counts["nodes"] += len(nodes)
+        return nodes
 
     def connect(self, a: Node, b: Node):
         tl = time.perf_counter()

@@ -35,14 +35,18 @@ class AdaptiveRegion:
         self.valid = 0
         self.invalid = 0
 
-    def draw(self, rng: np.random.Generator, scale=1.0) -> np.ndarray:
-        """One point uniform in c +- radius * scale (per coordinate), c the centre or (with
-        probability `expand`) a valid sample drawn before."""
-        c = self.centre
+    def pick(self, rng: np.random.Generator) -> np.ndarray:
+        """Where the next sample is drawn around: the centre or (with probability `expand`) a
+        valid sample drawn before."""
         if self.points and rng.random() < self.expand:
             # The farther of two valid samples from the centre: a gentle push to the frontier.
             a, b = (self.points[int(i)] for i in rng.integers(len(self.points), size=2))
-            c = a if np.linalg.norm(a - self.centre) >= np.linalg.norm(b - self.centre) else b
+            return a if np.linalg.norm(a - self.centre) >= np.linalg.norm(b - self.centre) else b
+        return self.centre
+
+    def draw(self, rng: np.random.Generator, scale=1.0) -> np.ndarray:
+        """One point uniform in c +- radius * scale (per coordinate), c = pick(rng)."""
+        c = self.pick(rng)
         half = self.radius * np.broadcast_to(np.asarray(scale, float), c.shape)
         return c + rng.uniform(-1.0, 1.0, c.shape) * half
 
