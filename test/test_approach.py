@@ -136,7 +136,14 @@ def test_a_blocked_approach_fails_at_once_naming_the_obstacle(planner, system, t
     p = _blocked_planner(planner, system, task)
     direct = p.plan(start, goal, seed=1, approach_distance=0.0)
     assert direct.success, direct.message  # the direct reach is free
-    r = p.plan(start, goal, seed=1, approach_distance=APPROACH)
+    kin = system.kinematics
+    pose, hand = kin.palm_pose(goal), _hand(system, goal)
+    # The pre-grasp hand that passed the corridor without the blocker, given: the only candidate.
+    free = planner.plan(start, goal, seed=1, approach_distance=APPROACH).goal_info["approach"]
+    assert free["pregrasp_directions"] == list(range(5))  # the first opening: every PMD direction
+    pre = dict(zip(system.hand_joint_names, free["pregrasp_hand"]))
+    blocked = GraspGoal(pose, hand, approach_distance=APPROACH, pregrasp=pre)
+    r = p.plan(start, blocked, seed=1)
     assert not r.success and r.failure_reason == "approach_blocked" and "approach_blocked" in FAILURE_REASONS
     info = r.goal_info["approach"]
     assert info["blocked_obstacle"] == "blocker" and info["blocked_link"] in r.message
@@ -144,9 +151,7 @@ def test_a_blocked_approach_fails_at_once_naming_the_obstacle(planner, system, t
     assert f"{info['blocked_at']:.4f} m along it" in r.message
     assert r.stats["total_time"] < p.config.max_time  # no roadmap was tried
     # In a candidate list the blocked candidate is skipped with that reason, the next planned.
-    kin = system.kinematics
-    pose, hand = kin.palm_pose(goal), _hand(system, goal)
-    cands = [GraspGoal(pose, hand, approach_distance=APPROACH), GraspGoal(pose, hand, approach_distance=0.0)]
+    cands = [blocked, GraspGoal(pose, hand, approach_distance=0.0)]
     r = p.plan(start, cands, seed=1)
     assert r.success, r.message
     assert r.candidates[0]["status"] == "skipped" and r.candidates[0]["reason"] == "approach_blocked"
@@ -154,6 +159,10 @@ def test_a_blocked_approach_fails_at_once_naming_the_obstacle(planner, system, t
     assert verify_plan(p.system, r, start, r.path[-1]) == []
     r = p.plan(start, cands[:1], seed=1)
     assert r.failure_reason == "approach_blocked" and "blocker" in r.message
+    # The default pre-grasp tries other openings when the first one's corridor is blocked.
+    r = p.plan(start, goal, seed=1, approach_distance=APPROACH)
+    assert r.success and r.goal_info["approach"]["pregrasp_directions"] != list(range(5)), r.message
+    assert verify_plan(p.system, r, start, goal) == []
 
 
 @pytest.mark.parametrize("make, field", [

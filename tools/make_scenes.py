@@ -414,7 +414,8 @@ def build(search=False):
                              ("low_shelf", obs_shelf, goal)):
         s = system_with(obs_t, q_t, start)
         for what, q in (("start", start), ("goal", q_t)):
-            worst, d = check(s, q, what, target="goal_can", minimum=MIN_CLEARANCE if what == "start" else TIGHT_CLEARANCE)
+            minimum = MIN_CLEARANCE if what == "start" else TIGHT_CLEARANCE
+            worst, d = check(s, q, what, target="goal_can", minimum=minimum)
             print(f"{name}: {what} valid, nearest non-target obstacle {worst} at {d * 1000:.1f} mm")
         header = HEADERS[name].replace("ROW_DEG", f"{row_deg}")
         for key, v in lim.items():

@@ -12,7 +12,9 @@ the planner parameter; 0: the paper's direct reach, no approach). Then:
   corner where the sum of the joint angles, flexion positive, is least) along the PMD
   directions (so a preshape on the PMD subspace gives a pre-grasp on it). Where that would
   leave the joint limits or make the hand touch itself, the opening is reduced (the share
-  used is reported in goal_info['approach']['pregrasp_open_used']);
+  used is reported in goal_info['approach']['pregrasp_open_used']). When that pre-grasp's
+  corridor is blocked, the openings along each PMD direction alone and along all but one are
+  tried in turn (`opening_masks`), the first free one kept (`pregrasp_directions`);
 - the arm at the pre-grasp is the closed-form IK solution on the goal's branch;
 - the approach is one or two constrained edges of the local planner: the palm on the straight
   line (x, y, z) from the pre-grasp to the grasp (alpha constant), the arm by the IK on that
@@ -89,12 +91,16 @@ def open_end(pmd) -> np.ndarray:
     return -pmd.lambdas * np.sign(pmd.directions.sum(axis=0))
 
 
-def default_pregrasp(pmd, preshape, share: float, lower, upper, hand_free) -> tuple[np.ndarray, float]:
+def default_pregrasp(pmd, preshape, share: float, lower, upper, hand_free, mask=None) -> tuple[np.ndarray, float]:
     """(pre-grasp hand, share used): the preshape moved `share` of the way to the PMD box's
-    open end along the PMD directions, the share reduced to stay within [lower, upper] and
-    halved (up to 6 times) while hand_free(posture) is False."""
+    open end along the PMD directions (only those where `mask` is True; None: all), the share
+    reduced to stay within [lower, upper] and halved (up to 6 times) while hand_free(posture)
+    is False."""
     e, _ = pmd.project(preshape)
-    step = pmd.directions @ (open_end(pmd) - e)  # the posture's change at share 1
+    delta = open_end(pmd) - e
+    if mask is not None:
+        delta = np.where(mask, delta, 0.0)
+    step = pmd.directions @ delta  # the posture's change at share 1
     s = float(share)
     with np.errstate(divide="ignore", invalid="ignore"):
         room = np.where(step > 0, (upper - preshape) / step, np.where(step < 0, (lower - preshape) / step, np.inf))
@@ -105,6 +111,19 @@ def default_pregrasp(pmd, preshape, share: float, lower, upper, hand_free) -> tu
             return hand, s
         s *= 0.5
     return preshape.copy(), 0.0
+
+
+def opening_masks(k: int) -> list:
+    """The default pre-grasp's candidate openings, tried in order: every PMD direction towards
+    the open end, then each one alone, then all but one."""
+    every = np.ones(k, bool)
+    out = [every] + [np.eye(k, dtype=bool)[i] for i in range(k)] + [~np.eye(k, dtype=bool)[i] for i in range(k)]
+    seen, unique = set(), []
+    for m in out:
+        if m.any() and m.tobytes() not in seen:
+            seen.add(m.tobytes())
+            unique.append(m)
+    return unique
 
 
 def build_approach(problem: PlanningProblem, request: ApproachRequest, pmd) -> Approach:
@@ -121,16 +140,18 @@ def build_approach(problem: PlanningProblem, request: ApproachRequest, pmd) -> A
 
     info = {"distance": d, "finger_share": cfg.approach_finger_share}
     if request.pregrasp is not None:
-        pre_hand = request.pregrasp
-        if not hand_free(pre_hand):
-            pairs = ", ".join(str(p) for p in checker.colliding_pairs(kin.configuration(qg[kin.arm_index], pre_hand)))
+        if not hand_free(request.pregrasp):
+            pairs = ", ".join(str(p) for p in checker.colliding_pairs(kin.configuration(qg[kin.arm_index],
+                                                                                        request.pregrasp)))
             raise PlanningFailure("invalid_request", f"{where}.pregrasp: the hand collides with itself ({pairs})")
-        info.update(pregrasp="given")
+        candidates = [(request.pregrasp, {"pregrasp": "given"})]
     else:
-        pre_hand, used = default_pregrasp(pmd, grasp_hand, cfg.pregrasp_open, lower, upper, hand_free)
-        info.update(pregrasp="default", pregrasp_open=cfg.pregrasp_open, pregrasp_open_used=used)
-    info["pregrasp_on_subspace"] = bool(pmd.project(pre_hand)[1] <= cfg.subspace_tolerance)
-    info["pregrasp_hand"] = pre_hand.tolist()
+        candidates = []
+        for mask in opening_masks(pmd.k):
+            hand, used = default_pregrasp(pmd, grasp_hand, cfg.pregrasp_open, lower, upper, hand_free, mask)
+            candidates.append((hand, {"pregrasp": "default", "pregrasp_open": cfg.pregrasp_open,
+                                      "pregrasp_open_used": used,
+                                      "pregrasp_directions": np.flatnonzero(mask).tolist()}))
 
     c = problem.constraint
     local = problem.local
@@ -154,7 +175,24 @@ def build_approach(problem: PlanningProblem, request: ApproachRequest, pmd) -> A
                                   f"{branch}", {"approach": info})
         return Node(kin.configuration(arm, hand), c.coordinates(pose), kind, ik_branch=branch)
 
-    share = cfg.approach_finger_share
+    first_failure = None
+    for pre_hand, what in candidates:  # the first whose corridor is free
+        attempt = dict(info, **what, pregrasp_hand=pre_hand.tolist(),
+                       pregrasp_on_subspace=bool(pmd.project(pre_hand)[1] <= cfg.subspace_tolerance))
+        try:
+            return _corridor(local, node_at, grasp_node, pre_hand, d, cfg.approach_finger_share, where, branch,
+                             attempt)
+        except PlanningFailure as f:
+            first_failure = first_failure or f
+            if f.reason != "approach_blocked":
+                raise
+    raise first_failure
+
+
+def _corridor(local, node_at, grasp_node, pre_hand, d, share, where, branch, info) -> Approach:
+    """The approach with this pre-grasp hand, checked: every point of its corridor in one batch
+    (a point inside a margin: approach_blocked), then its certification."""
+    kin = local.system.kinematics
     nodes = [node_at(d, pre_hand, "pregrasp")]
     if share < 1.0:
         nodes.append(node_at(share * d, pre_hand, "approach"))
@@ -164,7 +202,6 @@ def build_approach(problem: PlanningProblem, request: ApproachRequest, pmd) -> A
         raise PlanningFailure("goal_unreachable", f"{where}: the arm cannot follow the approach's straight palm line "
                               f"on the goal's IK branch {branch} (a joint limit, a singularity or a branch change)",
                               {"approach": info})
-    # The corridor: every point of the approach in one batch, before any roadmap.
     points = np.concatenate([edges[0].points] + [e.points[1:] for e in edges[1:]])
     clear = local.configurations_clear(points)
     along = np.linalg.norm(kin.sight_pose(points)[:, :3, 3] - kin.sight_pose(points[0])[:3, 3], axis=1)

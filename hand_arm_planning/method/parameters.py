@@ -188,6 +188,10 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "the goal region in (x, y, z) (alpha: x rho_alpha[0] / rho_x[0])", length=3,
       check_extra=lambda v: "" if 0 < v[1] <= v[0] <= v[2] else "must be [initial, min, max], 0 < min <= initial "
       "<= max"),
+    P("gaussian_fraction", "float", 0.0, 0.0, 1.0, "share of samples from the Gaussian narrow-passage test "
+      "on the chart (a sample and a partner at a Gaussian distance; the valid one kept when the other is not)"),
+    P("gaussian_sigma", "float", 0.02, 0.0, 1.0, "m; the Gaussian test's spread in (x, y, z) (alpha and the "
+      "PMD coordinates in proportion to rho_alpha[0] and the box)", low_open=True),
     P("approach_distance", "float", 0.0, 0.0, 1.0, "m; a grasp's approach: plan to the pre-grasp, this far back "
       "along the goal's line of sight, then move the palm straight in (0: the paper's direct reach); a "
       "GraspGoal's own approach_distance wins"),

@@ -99,37 +99,103 @@ class PlanningProblem:
         try:
             if cfg.goal_region_fraction > 0 and rng.random() < cfg.goal_region_fraction:
                 return self._sample_goal_region()
+            if cfg.gaussian_fraction > 0 and rng.random() < cfg.gaussian_fraction:
+                return self._sample_gaussian()
             k = 0.0 if rng.random() < cfg.goal_sample_fraction else float(rng.random())
             # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
             ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
             arm_g, arm_s = self.goal[kin.arm_index], self.start[kin.arm_index]
             arm_ref = arm_g + k * (arm_s - arm_g)
-            return self._cloud(ref, k, arm_ref, None, False)
+            return self._cloud(ref, k, arm_ref, None)
         finally:
             self.timers["sampling"] += time.perf_counter() - ts
 
     def _sample_goal_region(self) -> list[Node]:
-        """A palm sample in the goal's adaptive region (planning.regions.AdaptiveRegion: around
-        the goal's palm or a valid region sample, half-size the region's radius in (x, y, z) and
-        radius x rho_alpha[0] / rho_x[0] in alpha), fingers between the goal's and the PMD box's;
-        the region grows when the sample gives a node, shrinks when it gives none."""
-        cfg = self.config
+        """A sample in the goal's adaptive region (planning.regions.AdaptiveRegion over the
+        palm chart and the fingers: around the goal or a valid region sample, half-size the
+        region's radius in (x, y, z) and radius x rho_alpha[0] / rho_x[0] in alpha), its
+        fingers between those of that centre and the PMD box's; the region grows when the
+        sample gives a node, shrinks when it gives none."""
+        cfg, kin = self.config, self.system.kinematics
         if self.region is None:
             from hand_arm_planning.planning.regions import AdaptiveRegion
 
             r0, lo, hi = cfg.goal_region_radius
-            self.region = AdaptiveRegion(self._goal_palm, r0, lo, hi)
+            # Only the palm part (the first 4) measures the distance to the centre.
+            self.region = AdaptiveRegion(np.concatenate([self._goal_palm, self.goal[kin.hand_index]]), r0, lo, hi,
+                                         dims=4)
         centre = self.region.pick(self.rng)
         r = self.region.radius
         rho = (r, r * cfg.rho_alpha[0] / cfg.rho_x[0])
-        nodes = self._cloud(centre, 0.0, self.goal[self.system.kinematics.arm_index], rho, True)
+        nodes = self._cloud(centre[:4], 0.0, self.goal[kin.arm_index], rho, centre[4:])
         if nodes or not self.stop.stop():
-            self.region.report(nodes[0].palm if nodes else centre, bool(nodes))
+            point = np.concatenate([nodes[0].palm, nodes[0].q[kin.hand_index]]) if nodes else centre
+            self.region.report(point, bool(nodes))
         return nodes
 
-    def _cloud(self, ref, k, arm_ref, rho, blend: bool) -> list[Node]:
+    def _sample_gaussian(self) -> list[Node]:
+        """The Gaussian narrow-passage test on the chart (planning.regions.gaussian_pair): a
+        palm sample as SamplePalm draws it (k uniform) with one finger posture, a partner at a
+        Gaussian distance on the chart (sigma gaussian_sigma m in x, y, z; x rho_alpha[0] /
+        rho_x[0] in alpha; x lambda_i / rho_x[0] in each PMD coordinate, or x the joint range
+        without PMDs), the arm by IK nearest the first's; the valid one is kept when exactly one
+        of the two is valid (a node next to an obstacle)."""
+        from hand_arm_planning.hand.pmd import SamplingInterrupted
+        from hand_arm_planning.planning.regions import gaussian_pair
+
+        cfg, rng, kin, c = self.config, self.rng, self.system.kinematics, self.constraint
+        if not cfg.constrained:
+            return self._cloud(self._start_palm, float(rng.random()), self.start[kin.arm_index], None)
+        k = float(rng.random())
+        ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
+        arm_ref = self.goal[kin.arm_index] + k * (self.start[kin.arm_index] - self.goal[kin.arm_index])
+        ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop)
+        if ps is None:
+            return []
+        self.counts["palm"] += 1
+        try:
+            hand = self.fingers.sample(rng, 1, stop=self.stop)[0]
+        except SamplingInterrupted as exc:
+            self.interrupted = str(exc)
+            return []
+        pmd = getattr(self.fingers, "pmd", None)
+        if pmd is not None:
+            basis, spread = pmd.directions, pmd.lambdas
+        else:
+            basis, spread = np.eye(len(hand)), self.fingers.upper - self.fingers.lower
+        e0 = np.linalg.lstsq(basis, hand - (pmd.mean if pmd is not None else 0.0), rcond=None)[0]
+        sigma = cfg.gaussian_sigma * np.concatenate([[1.0, 1.0, 1.0, cfg.rho_alpha[0] / cfg.rho_x[0]],
+                                                     spread / cfg.rho_x[0]])
+        arms = {}
+
+        def configurations(points):
+            palms = c.palm_pose_on_constraint(points[:, :3], points[:, 3])
+            arm, ok = kin.nearest_arm_solutions(palms, ps.arm)
+            hands = hand + (points[:, 4:] - e0) @ basis.T
+            q = kin.configuration(arm, hands)
+            ok &= c.distance_to_target(points[:, :3]) >= c.min_distance
+            return q, ok
+
+        def valid(points):
+            q, ok = configurations(points)
+            ok[ok] = self.system.checker.valid(q[ok])
+            ok[ok] = self.local.configurations_clear(q[ok])
+            for p, qi in zip(points, q):
+                arms[p.tobytes()] = qi
+            return ok
+
+        kept = gaussian_pair(rng, np.concatenate([ps.palm, e0]), sigma, valid)
+        if kept is None:
+            return []
+        q = arms[kept.tobytes()]
+        node = Node(q, kept[:4].copy(), "sample", ik_branch=kin.branch_of(q))
+        self.counts["nodes"] += 1
+        return [node]
+
+    def _cloud(self, ref, k, arm_ref, rho, blend=None) -> list[Node]:
         """The palm sample around ref (rho: its half-sizes, None: those of k) and its finger
-        cloud; blend: always blend the fingers towards the goal's (else by goal_finger_blend)."""
+        cloud; blend: a hand posture the fingers are blended towards (None: the goal's, by
+        goal_finger_blend)."""
         from hand_arm_planning.hand.pmd import SamplingInterrupted
 
         cfg, rng, kin = self.config, self.rng, self.system.kinematics
@@ -152,11 +218,11 @@ class PlanningProblem:
             return []
         # The finger samplers already rejected hand self-collisions.
         categories = ("environment", "arm", "hand_arm")
-        if blend or (k == 0.0 and cfg.goal_finger_blend > 0 and rng.random() < cfg.goal_finger_blend):
+        if blend is not None or (k == 0.0 and cfg.goal_finger_blend > 0 and rng.random() < cfg.goal_finger_blend):
             # Goal-region connectivity (goal_finger_blend, goal-region samples): fingers between
-            # the goal's preshape and the sampled postures (on the PMD subspace when the goal
-            # is: it is affine), so the samples around the goal look like it and connect to it.
-            g = self.goal[kin.hand_index]
+            # the goal's preshape (or the region sample's) and the sampled postures (on the PMD
+            # subspace when that one is: it is affine), so the samples look like it and connect.
+            g = self.goal[kin.hand_index] if blend is None else blend
             hands = g + rng.random((len(hands), 1)) * (hands - g)
             categories = categories + ("hand",)
         q = kin.configuration(ps.arm, hands)

@@ -25,12 +25,13 @@ class AdaptiveRegion:
     """A neighbourhood whose half-size adapts to the validity of its samples (module docstring)."""
 
     def __init__(self, centre, radius: float, low: float, high: float, grow: float = 1.25, shrink: float = 0.8,
-                 expand: float = 0.5, keep: int = 1000):
+                 expand: float = 0.5, keep: int = 1000, dims: int | None = None):
         if not (0 < low <= radius <= high):
             raise ValueError(f"AdaptiveRegion needs 0 < low <= radius <= high, got {low}, {radius}, {high}")
         self.centre = np.asarray(centre, float)
         self.radius, self.low, self.high = float(radius), float(low), float(high)
         self.grow, self.shrink, self.expand, self.keep = float(grow), float(shrink), float(expand), int(keep)
+        self.dims = dims  # the leading coordinates that measure the distance to the centre (None: all)
         self.points = []  # the valid samples (expansion centres), the latest `keep`
         self.valid = 0
         self.invalid = 0
@@ -41,7 +42,8 @@ class AdaptiveRegion:
         if self.points and rng.random() < self.expand:
             # The farther of two valid samples from the centre: a gentle push to the frontier.
             a, b = (self.points[int(i)] for i in rng.integers(len(self.points), size=2))
-            return a if np.linalg.norm(a - self.centre) >= np.linalg.norm(b - self.centre) else b
+            d = slice(None, self.dims)
+            return a if np.linalg.norm((a - self.centre)[d]) >= np.linalg.norm((b - self.centre)[d]) else b
         return self.centre
 
     def draw(self, rng: np.random.Generator, scale=1.0) -> np.ndarray:
