@@ -19,3 +19,9 @@ def system():
 @pytest.fixture(scope="session")
 def model(system):
     return system.model
+
+
+@pytest.fixture(scope="session")
+def two_can_task(system):
+    """(start, goal) of the two-can scene."""
+    return system.scene.configuration("start"), system.scene.configuration("goal")

@@ -22,8 +22,8 @@ def planner(system):
 
 
 @pytest.fixture(scope="module")
-def task(system):
-    return system.scene.configuration("start"), system.scene.configuration("goal")
+def task(two_can_task):
+    return two_can_task
 
 
 def _hand(system, q):
