@@ -1,10 +1,13 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Grasp goals as a grasp planner gives them: a palm pose and a hand preshape.
 
-    GraspGoal(palm_pose, preshape=None)
+    GraspGoal(palm_pose, preshape=None, approach_distance=None, pregrasp=None)
 
 palm_pose: the 4x4 pose of the `sah_palm` frame in the scene's world frame. preshape: the
 13 hand joints by name ({joint: radians}, all of them), or None for DEFAULT_PRESHAPE.
+approach_distance (m) and pregrasp (13 hand joints by name): the goal's approach
+(method/approach.py); None takes the planner parameters `approach_distance` and
+`pregrasp_open`.
 
 The arm goal comes from the closed-form IK (`resolve_grasp_goal`): every solution within the
 joint limits (up to 8 branches, each with its 2 pi equivalents of joints 1, 4 and 6), those
@@ -39,6 +42,8 @@ DEFAULT_PRESHAPE = {
 class GraspGoal:
     palm_pose: np.ndarray  # 4x4 world pose of sah_palm
     preshape: dict | None = None  # {hand joint: radians} (all 13) or None: DEFAULT_PRESHAPE
+    approach_distance: float | None = None  # m; None: the planner parameter approach_distance
+    pregrasp: dict | None = None  # {hand joint: radians} (all 13); None: opened by pregrasp_open
 
 
 @dataclass
@@ -76,15 +81,22 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
         raise ValueError(f"{where}.palm_pose: the rotation is a reflection (det < 0)")
     if np.abs(pose[3] - [0, 0, 0, 1]).max() > 1e-9:
         raise ValueError(f"{where}.palm_pose: the bottom row must be [0, 0, 0, 1], got {pose[3].tolist()}")
-    names = kinematics.hand_joint_names
     pre = DEFAULT_PRESHAPE if goal.preshape is None else goal.preshape
-    values = kinematics.model.joint_values(pre, f"{where}.preshape", names, limits=True, kind="hand joint")
-    hand = np.array([values[n] for n in names])
+    hand = hand_vector(pre, kinematics, f"{where}.preshape")
     # The rotation made exactly orthonormal (the nearest rotation, by SVD): the 1e-6 accepted
     # above would otherwise reach the IK and the constraint as a slightly non-rigid pose.
     u, _, vt = np.linalg.svd(rot)
     pose[:3, :3] = u @ vt
     return pose, hand
+
+
+def hand_vector(values, kinematics, where: str) -> np.ndarray:
+    """{hand joint: radians} (all of them, within the joint limits) -> the hand vector in the
+    system's hand order; ValueError naming `where` and the joint otherwise (the model's one
+    joint check, RobotModel.joint_values)."""
+    names = kinematics.hand_joint_names
+    values = kinematics.model.joint_values(values, where, names, limits=True, kind="hand joint")
+    return np.array([values[n] for n in names])
 
 
 def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = "goal",
