@@ -39,6 +39,8 @@
     goal_region_radius: [0.02, 0.003, 0.1]  # m; [initial, min, max] half-size of the goal region
     gaussian_fraction: 0.0    # share of samples from the Gaussian narrow-passage test on the chart
     gaussian_sigma: 0.02      # m; its spread in (x, y, z)
+    goal_escape_fraction: 0.0  # share of samples grown straight out of the goal (RRT-like extend)
+    goal_escape_step: 0.04    # m; the longest goal-escape move
     approach_distance: 0.0    # m; plan to a pre-grasp this far back along the line of sight, then straight in
     pregrasp_open: 0.5        # default pre-grasp: the preshape this share of the way to the PMD box's open end
     approach_finger_share: 0.5  # the fingers close during this last share of the approach

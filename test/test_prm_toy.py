@@ -261,3 +261,18 @@ def test_gaussian_pair_keeps_samples_next_to_obstacles():
     assert len(kept) > 20
     xs = np.array(kept)[:, 0]
     assert np.all(xs < 0.5) and np.all(xs > 0.5 - 0.12)  # free, and near the wall
+
+
+def test_straight_extend_stops_one_step_short_of_the_first_invalid_point():
+    from hand_arm_planning.planning.regions import straight_extend
+
+    def wall(points):  # free where x < 0.45
+        return points[:, 0] < 0.45
+
+    i, point = straight_extend([0.0, 0.0], [1.0, 0.2], 10, wall)
+    # 0.1 .. 0.4 are free, 0.5 is not: kept one step short, at 0.3.
+    assert i == 2 and np.allclose(point, [0.3, 0.06])
+    i, point = straight_extend([0.0, 0.0], [0.4, 0.0], 4, wall)
+    assert i == 3 and np.allclose(point, [0.4, 0.0])  # all free: the end itself
+    assert straight_extend([0.0, 0.0], [1.0, 0.0], 10, wall, min_share=0.5) is None  # 0.3 < half the way
+    assert straight_extend([0.4, 0.0], [1.0, 0.0], 10, wall) is None  # blocked at the first step

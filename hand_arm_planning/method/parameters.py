@@ -192,6 +192,12 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "on the chart (a sample and a partner at a Gaussian distance; the valid one kept when the other is not)"),
     P("gaussian_sigma", "float", 0.02, 0.0, 1.0, "m; the Gaussian test's spread in (x, y, z) (alpha and the "
       "PMD coordinates in proportion to rho_alpha[0] and the box)", low_open=True),
+    P("goal_escape_fraction", "float", 0.0, 0.0, 1.0, "share of samples grown from the goal outwards: a straight "
+      "chart move (x, y, z, alpha) of up to goal_escape_step from the goal or an earlier escape node, the fingers "
+      "moving towards a PMD box sample, kept up to one step short of the first invalid point (an RRT-like "
+      "extend out of a pocket)"),
+    P("goal_escape_step", "float", 0.04, 0.0, 0.5, "m; the longest goal-escape move in (x, y, z) (alpha: x "
+      "rho_alpha[0] / rho_x[0])", low_open=True),
     P("approach_distance", "float", 0.0, 0.0, 1.0, "m; a grasp's approach: plan to the pre-grasp, this far back "
       "along the goal's line of sight, then move the palm straight in (0: the paper's direct reach); a "
       "GraspGoal's own approach_distance wins"),

@@ -83,6 +83,7 @@ class PlanningProblem:
     target_object: str | None = None  # the obstacle being grasped (the target's margins), None: none
     target_object_from: str = "none"  # 'target_object parameter', 'scene target_object', 'goal hand', 'none'
     region: object = None  # the goal's AdaptiveRegion (planning/regions.py), made at its first sample
+    escape: object = None  # the goal-escape nodes' AdaptiveRegion (its points: where the next moves start)
 
     def __post_init__(self):
         kin = self.system.kinematics
@@ -103,6 +104,8 @@ class PlanningProblem:
                 return self._sample_goal_region()
             if cfg.gaussian_fraction > 0 and rng.random() < cfg.gaussian_fraction:
                 return self._sample_gaussian()
+            if cfg.goal_escape_fraction > 0 and cfg.constrained and rng.random() < cfg.goal_escape_fraction:
+                return self._sample_goal_escape()
             k = 0.0 if rng.random() < cfg.goal_sample_fraction else float(rng.random())
             # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
             ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
@@ -134,6 +137,64 @@ class PlanningProblem:
             point = np.concatenate([nodes[0].palm, nodes[0].q[kin.hand_index]]) if nodes else centre
             self.region.report(point, bool(nodes))
         return nodes
+
+    def _sample_goal_escape(self) -> list[Node]:
+        """A goal-escape node (goal_escape_fraction): from the goal or an earlier escape node
+        (AdaptiveRegion.pick: the farther of two from the goal), a straight chart move (a random
+        direction in (x, y, z) of length goal_escape_step, alpha by up to goal_escape_step x
+        rho_alpha[0] / rho_x[0]) with the fingers moving a random share of the way towards a
+        PMD box sample (so they stay between the goal posture and the box), the arm by IK
+        on the start point's branch, nearest its arm; checked at 2 mm steps like any node (limits,
+        collisions, margins, the target distance) and kept one step short of the first invalid
+        point (planning.regions.straight_extend). The PRM connects it like any node; in a pocket
+        these moves follow the free directions out, which uniform samples almost never hit."""
+        from hand_arm_planning.hand.pmd import SamplingInterrupted
+        from hand_arm_planning.planning.regions import AdaptiveRegion, straight_extend
+
+        cfg, rng, kin, c = self.config, self.rng, self.system.kinematics, self.constraint
+        step = cfg.goal_escape_step
+        if self.escape is None:
+            self.escape = AdaptiveRegion(np.concatenate([self._goal_palm, self.goal[kin.hand_index]]), step, step,
+                                         step, expand=0.7, dims=4)
+            self._escape_configurations = {self.escape.centre.tobytes(): self.goal}
+        centre = self.escape.pick(rng)
+        q_centre = self._escape_configurations[centre.tobytes()]
+        arm_ref, branch = q_centre[kin.arm_index], kin.branch_of(q_centre)
+        try:
+            box_hand = self.fingers.sample(rng, 1, stop=self.stop)[0]
+        except SamplingInterrupted as exc:
+            self.interrupted = str(exc)
+            return []
+        direction = rng.normal(size=3)
+        direction *= step / max(np.linalg.norm(direction), 1e-12)
+        d_alpha = rng.uniform(-1.0, 1.0) * step * cfg.rho_alpha[0] / cfg.rho_x[0]
+        # Half the moves keep the fingers (a pure palm move), half move them towards the box sample.
+        hand = centre[4:] + (rng.random() if rng.random() < 0.5 else 0.0) * (box_hand - centre[4:])
+        end = np.concatenate([centre[:3] + direction, [centre[3] + d_alpha], hand])
+        self.counts["palm"] += 1
+        arms = {}
+
+        def valid(points):
+            poses = c.palm_pose_on_constraint(points[:, :3], points[:, 3])
+            arm, ok = kin.nearest_arm_solutions(poses, arm_ref, branch=branch)  # the centre's branch
+            q = kin.configuration(arm, points[:, 4:])
+            ok &= c.distance_to_target(points[:, :3]) >= c.min_distance
+            ok[ok] = self.system.checker.valid(q[ok])
+            ok[ok] = self.local.configurations_clear(q[ok])
+            arms["q"] = q
+            return ok
+
+        n = max(2, int(np.ceil(step / 0.002)))
+        found = straight_extend(centre, end, n, valid, min_share=0.1)
+        if found is None:
+            self.escape.report(centre, False)
+            return []
+        i, point = found
+        q = arms["q"][i]
+        self.escape.report(point, True)
+        self._escape_configurations[point.tobytes()] = q
+        self.counts["nodes"] += 1
+        return [Node(q, point[:4].copy(), "sample", ik_branch=kin.branch_of(q))]
 
     def _sample_gaussian(self) -> list[Node]:
         """The Gaussian narrow-passage test on the chart (planning.regions.gaussian_pair): a

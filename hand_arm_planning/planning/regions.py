@@ -73,3 +73,20 @@ def gaussian_pair(rng: np.random.Generator, first, sigma, valid):
     pair = np.stack([first, first + rng.normal(0.0, 1.0, first.shape) * np.asarray(sigma, float)])
     ok = np.asarray(valid(pair), bool)
     return pair[int(np.argmax(ok))] if ok.sum() == 1 else None
+
+
+def straight_extend(start, end, n: int, valid, min_share: float = 0.25):
+    """An RRT-like extend from `start` (a valid point) towards `end`: the n points start +
+    (i / n) (end - start), i = 1..n, checked in one call (valid(points (n, d)) -> (n,) bools);
+    returns (i, point) for the last point before the first invalid one, one step short of it
+    (so the segment back to `start` keeps a step's room from the obstacle), or None when that
+    is less than min_share of the way."""
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    t = np.arange(1, int(n) + 1) / int(n)
+    points = start + t[:, None] * (end - start)
+    ok = np.asarray(valid(points), bool)
+    free = len(ok) if ok.all() else int(np.argmin(ok))  # the number of valid points before the first invalid
+    keep = free if free == len(ok) else free - 1
+    if keep < 1 or t[keep - 1] < min_share:
+        return None
+    return keep - 1, points[keep - 1]
