@@ -194,7 +194,7 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "PMD coordinates in proportion to rho_alpha[0] and the box)", low_open=True),
     P("goal_escape_fraction", "float", 0.0, 0.0, 1.0, "share of samples grown from the goal outwards: a straight "
       "chart move (x, y, z, alpha) of up to goal_escape_step from the goal or an earlier escape node, the fingers "
-      "moving towards a PMD box sample, kept up to one step short of the first invalid point (an RRT-like "
+      "kept or moved towards a PMD box sample, kept up to one step short of the first invalid point (an RRT-like "
       "extend out of a pocket)"),
     P("goal_escape_step", "float", 0.04, 0.0, 0.5, "m; the longest goal-escape move in (x, y, z) (alpha: x "
       "rho_alpha[0] / rho_x[0])", low_open=True),

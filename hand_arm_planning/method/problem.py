@@ -142,8 +142,9 @@ class PlanningProblem:
         """A goal-escape node (goal_escape_fraction): from the goal or an earlier escape node
         (AdaptiveRegion.pick: the farther of two from the goal), a straight chart move (a random
         direction in (x, y, z) of length goal_escape_step, alpha by up to goal_escape_step x
-        rho_alpha[0] / rho_x[0]) with the fingers moving a random share of the way towards a
-        PMD box sample (so they stay between the goal posture and the box), the arm by IK
+        rho_alpha[0] / rho_x[0]) with the fingers kept (half the moves) or moved a random share
+        of the way towards a PMD box sample (so they stay between the goal posture and the
+        box), the arm by IK
         on the start point's branch, nearest its arm; checked at 2 mm steps like any node (limits,
         collisions, margins, the target distance) and kept one step short of the first invalid
         point (planning.regions.straight_extend). The PRM connects it like any node; in a pocket
