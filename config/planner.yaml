@@ -49,6 +49,7 @@
     joint_states_timeout: 1.0 # s; older joint_states are stale (0 = never)
     velocity_scaling: 1.0     # (0, 1], times the URDF velocity limits
     acceleration_scaling: 1.0 # (0, 1], times the default acceleration limits
+    max_jerk: 0.0             # rad/s^3, every joint; 0 = no jerk limit
     publish_markers: true
     publish_robot_description: true  # false when robot_state_publisher publishes the URDF (read-only)
     start_configuration: start  # scene configuration used until joint_states arrive

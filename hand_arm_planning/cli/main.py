@@ -285,6 +285,42 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_check_trajectory(args) -> int:
+    """Check a timed trajectory (JSON: joint_names and points with positions, velocities, optional
+    accelerations and time_from_start, e.g. what `plan` or `demo` writes) the way a joint trajectory
+    controller runs it: velocity/acceleration (and jerk) limits under the cubic and quintic
+    interpolation between the points, collision and the safety margin at sub-steps, the pointing
+    constraint on the constrained edges, start and goal. Exit 0: every check passed; 1: a check
+    failed (the first reason on the last line); 2: the file or an option is bad."""
+    from hand_arm_planning.method.trajectory_check import check_trajectory
+    from hand_arm_planning.yamlio import read_json
+
+    system = _system(args)
+    data = read_json(args.file, "trajectory")
+    configs = system.scene.configurations
+    start = _load_configuration(system, args.start, "start") if args.start else (
+        system.scene.configuration("start") if "start" in configs else None)
+    goal = _load_configuration(system, args.goal, "goal") if args.goal else (
+        system.scene.configuration("goal") if "goal" in configs else None)
+    for flag, value in (("--velocity-scaling", args.velocity_scaling), ("--acceleration-scaling",
+                                                                        args.acceleration_scaling)):
+        if not (np.isfinite(value) and 0 < value <= 1):
+            raise ValueError(f"{flag} must be in (0, 1], got {value}")
+    if not (np.isfinite(args.max_jerk) and args.max_jerk >= 0):
+        raise ValueError(f"--max-jerk must be >= 0 (0: not checked), got {args.max_jerk}")
+    if args.padding is not None and not (np.isfinite(args.padding) and args.padding >= 0):
+        raise ValueError(f"--padding must be >= 0 m, got {args.padding}")
+    report = check_trajectory(system, data, start, goal, args.velocity_scaling, args.acceleration_scaling,
+                              args.max_jerk or None, args.substeps, args.padding,
+                              where=f"trajectory {short(args.file, 200)}")
+    for line in report.lines():
+        print(line)
+    if not report.ok:
+        print(f"check-trajectory: {report.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
 MAX_SNAPSHOTS = 100  # render --count
 MAX_RENDER_POINTS = 200_000  # configurations in a trajectory to render
 
@@ -391,6 +427,24 @@ def build_parser() -> argparse.ArgumentParser:
     planner_option(p, "--max-time", "max_time", float)
     p.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("check-trajectory", help="check a timed trajectory as a controller would run it "
+                       "(limits between the points, collision, pointing, start/goal); exit 1 on a failure",
+                       description=cmd_check_trajectory.__doc__)
+    files(p)
+    p.add_argument("file", help="trajectory JSON (joint_names, points), e.g. from `plan` or `demo`")
+    p.add_argument("--start", help="start configuration (scene name, JSON file or inline JSON; default: the "
+                   "scene's 'start' if it has one)")
+    p.add_argument("--goal", help="goal configuration (default: the scene's 'goal' if it has one)")
+    p.add_argument("--velocity-scaling", type=float, default=1.0, help="share of the URDF velocity limits (default 1)")
+    p.add_argument("--acceleration-scaling", type=float, default=1.0,
+                   help="share of the default acceleration limits, arm 5 and hand 10 rad/s^2 (default 1)")
+    p.add_argument("--max-jerk", type=float, default=0.0, help="jerk limit [rad/s^3] for every joint (default 0: "
+                   "not checked)")
+    p.add_argument("--substeps", type=int, default=10, help="samples per segment for the collision check "
+                   "(default 10)")
+    p.add_argument("--padding", type=float, help="safety margin [m] (default: the file's config, else 0.005)")
+    p.set_defaults(func=cmd_check_trajectory)
 
     p = sub.add_parser("render", help="draw a planned trajectory as snapshots (PNG, optional GIF)",
                        description=cmd_render.__doc__)

@@ -68,8 +68,12 @@ class TimedTrajectory:
     positions: np.ndarray  # (M, dof)
     velocities: np.ndarray  # (M, dof)
     accelerations: np.ndarray  # (M, dof)
-    method: str  # "toppra", "fallback_conservative", "rest_to_rest" or "single_point"
+    method: str  # "toppra", "fallback_conservative", "rest_to_rest" or "single_point" ('+'-joined per piece)
     note: str = ""  # why a fallback was used, or other remarks
+    # For each row of the input path, the index of the point that holds it (exact consecutive
+    # duplicates share one); None when the trajectory was not made from a path.
+    path_point_index: np.ndarray | None = None
+    stop_points: list | None = None  # indices of the points where the motion is at rest
 
     @property
     def duration(self) -> float:
@@ -85,7 +89,9 @@ class TimedTrajectory:
                    "time_from_start": float(self.time_from_start[i])}
                   for i in range(len(self.time_from_start))]
         return {"joint_names": list(self.joint_names), "points": points,
-                "duration": self.duration, "method": self.method, "note": self.note}
+                "duration": self.duration, "method": self.method, "note": self.note,
+                "path_point_index": None if self.path_point_index is None else [int(i) for i in self.path_point_index],
+                "stop_points": None if self.stop_points is None else [int(i) for i in self.stop_points]}
 
 
 def default_acceleration_limits(model) -> np.ndarray:
@@ -99,21 +105,29 @@ def default_acceleration_limits(model) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- interpolation
-def interpolation_deviation(traj: "TimedTrajectory") -> np.ndarray:
-    """(M-1, dof) per segment and joint: how far a cubic (Hermite) interpolation between
-    consecutive points (positions and velocities at their times, as a joint trajectory
-    controller does) can stray from the straight joint-space segment between them (the
+def interpolation_deviation(traj: "TimedTrajectory", interpolation: str = "cubic") -> np.ndarray:
+    """(M-1, dof) per segment and joint: how far the controller's interpolation between
+    consecutive points can stray from the straight joint-space segment between them (the
     certified motion: robot.edges), as a set: a configuration that runs ahead or behind
     along the segment is still on it. Linear interpolation: 0.
 
+    interpolation 'cubic' (Hermite: positions and velocities, as a joint trajectory controller
+    does without accelerations) or 'quintic' (positions, velocities and accelerations).
     On a segment of duration T with D = q1 - q0, write each end velocity as
-    v_i = alpha_i D / T + p_i with p_i orthogonal to D. The cubic is
-    q(s) = q0 + sigma(s) D + T (h10(s) p0 + h11(s) p1), h10 = s (1 - s)^2 >= 0,
-    h11 = -s^2 (1 - s) <= 0, |h10| + |h11| = s (1 - s) <= 1/4, and
-    sigma(s) = h01 + alpha0 h10 + alpha1 h11 (from 0 to 1). So joint j stays within
-    T/4 max(|p0_j|, |p1_j|) of a point of the line through the segment, and that point lies on
-    the segment except where sigma leaves [0, 1] (never for 0 <= alpha_i <= 3), which adds
-    the overshoot times |D_j|."""
+    v_i = alpha_i D / T + p_i and each end acceleration as a_i = beta_i D / T^2 + r_i, with
+    p_i, r_i orthogonal to D. The polynomial is q0 + sigma(s) D + T (H_v0 p0 + H_v1 p1)
+    + T^2 (H_a0 r0 + H_a1 r1) with the Hermite basis functions H of the interpolation, and
+    sigma(s) = H_q1 + alpha0 H_v0 + alpha1 H_v1 + beta0 H_a0 + beta1 H_a1 (from 0 to 1).
+    So joint j stays within T max(|p0_j|, |p1_j|) max(|H_v0| + |H_v1|)
+    + T^2 max(|r0_j|, |r1_j|) max(|H_a0| + |H_a1|) of a point of the line through the segment
+    (cubic: 1/4 and no acceleration term; quintic: the constants QUINTIC_VELOCITY_BASIS and
+    QUINTIC_ACCELERATION_BASIS), and that point lies on the segment except where sigma leaves
+    [0, 1], which adds the overshoot times |D_j| (sigma's extremes from the roots of its
+    derivative, controller_splines)."""
+    from hand_arm_planning.execution.controller_splines import derivative, evaluate, real_roots_in_unit
+
+    if interpolation not in ("cubic", "quintic"):
+        raise ValueError(f"interpolation must be 'cubic' or 'quintic', got {interpolation!r}")
     t, q, v = traj.time_from_start, traj.positions, traj.velocities
     if len(t) < 2:
         return np.zeros((0, q.shape[1]))
@@ -123,20 +137,41 @@ def interpolation_deviation(traj: "TimedTrajectory") -> np.ndarray:
     a0 = dt * (v[:-1] * d).sum(axis=1, keepdims=True) / dd
     a1 = dt * (v[1:] * d).sum(axis=1, keepdims=True) / dd
     p0, p1 = v[:-1] - a0 * d / dt, v[1:] - a1 * d / dt
-    dev = 0.25 * dt * np.maximum(np.abs(p0), np.abs(p1))
-    # sigma(s) = A s^3 + B s^2 + alpha0 s; its extremes in (0, 1) where sigma' = 0.
-    a0, a1 = a0[:, 0], a1[:, 0]
-    A, B = a0 + a1 - 2.0, 3.0 - 2.0 * a0 - a1
-    over = np.zeros(len(a0))
-    odd = (a0 < 0) | (a1 < 0) | (a0 > 3) | (a1 > 3)
-    for i in np.nonzero(odd)[0]:
-        roots = np.roots([3 * A[i], 2 * B[i], a0[i]]) if abs(A[i]) > 1e-12 or abs(B[i]) > 1e-12 else []
-        for r in np.atleast_1d(roots):
-            if abs(np.imag(r)) < 1e-12 and 0 < np.real(r) < 1:
-                x = np.real(r)
-                sig = A[i] * x ** 3 + B[i] * x ** 2 + a0[i] * x
-                over[i] = max(over[i], sig - 1.0, -sig)
+    if interpolation == "cubic":
+        dev = 0.25 * dt * np.maximum(np.abs(p0), np.abs(p1))
+        # sigma = h01 + alpha0 h10 + alpha1 h11 = alpha0 s + (3 - 2 alpha0 - alpha1) s^2 + (alpha0 + alpha1 - 2) s^3
+        sig = np.concatenate([np.zeros_like(a0), a0, 3 - 2 * a0 - a1, a0 + a1 - 2, np.zeros((len(a0), 2))], axis=1)
+    else:
+        acc = traj.accelerations
+        b0 = dt ** 2 * (acc[:-1] * d).sum(axis=1, keepdims=True) / dd
+        b1 = dt ** 2 * (acc[1:] * d).sum(axis=1, keepdims=True) / dd
+        r0, r1 = acc[:-1] - b0 * d / dt ** 2, acc[1:] - b1 * d / dt ** 2
+        dev = (dt * np.maximum(np.abs(p0), np.abs(p1)) * QUINTIC_VELOCITY_BASIS
+               + dt ** 2 * np.maximum(np.abs(r0), np.abs(r1)) * QUINTIC_ACCELERATION_BASIS)
+        basis = _QUINTIC_BASIS
+        sig = (basis["q1"] + a0 * basis["v0"] + a1 * basis["v1"] + b0 * basis["a0"] + b1 * basis["a1"])
+    cand = np.concatenate([np.broadcast_to([0.0, 1.0], (len(sig), 2)), real_roots_in_unit(derivative(sig))], axis=1)
+    values = evaluate(sig, cand)
+    over = np.maximum(np.maximum(values.max(axis=1) - 1.0, -values.min(axis=1)), 0.0)
     return dev + over[:, None] * np.abs(d)
+
+
+# The quintic Hermite basis on [0, 1] (ascending powers), named by the end value it carries.
+_QUINTIC_BASIS = {"q1": np.array([0, 0, 0, 10, -15, 6], float),
+                  "v0": np.array([0, 1, 0, -6, 8, -3], float), "v1": np.array([0, 0, 0, -4, 7, -3], float),
+                  "a0": np.array([0, 0, 0.5, -1.5, 1.5, -0.5]), "a1": np.array([0, 0, 0, 0.5, -1, 0.5])}
+
+
+def _basis_bound(first, second) -> float:
+    """An upper bound of max over [0, 1] of |first| + |second| (fine grid; both derivatives
+    are below 10 there, so 1e-4 covers the grid's step of 1e-5)."""
+    s = np.linspace(0.0, 1.0, 100_001)
+    powers = s[:, None] ** np.arange(6)
+    return float((np.abs(powers @ first) + np.abs(powers @ second)).max() + 1e-4)
+
+
+QUINTIC_VELOCITY_BASIS = _basis_bound(_QUINTIC_BASIS["v0"], _QUINTIC_BASIS["v1"])
+QUINTIC_ACCELERATION_BASIS = _basis_bound(_QUINTIC_BASIS["a0"], _QUINTIC_BASIS["a1"])
 
 
 # ---------------------------------------------------------------------------- validation
@@ -194,18 +229,117 @@ def _validate(path, velocity_limits, acceleration_limits, velocity_scaling, acce
 
 # ---------------------------------------------------------------------------- main entry
 def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scaling=1.0,
-                      acceleration_scaling=1.0, joint_names=None) -> TimedTrajectory:
-    """Timed trajectory through the rows of `path` (P, dof), at rest at both ends.
+                      acceleration_scaling=1.0, joint_names=None, stops=(), max_jerk=None) -> TimedTrajectory:
+    """Timed trajectory through the rows of `path` (P, dof), at rest at both ends and at `stops`,
+    that a joint trajectory controller can follow within the limits.
 
     Limits are per joint; the effective limits are velocity_limits * velocity_scaling and
-    acceleration_limits * acceleration_scaling (scalings in (0, 1], as in MoveIt). Raises
-    ValueError (naming the field) for bad inputs; otherwise never raises.
+    acceleration_limits * acceleration_scaling (scalings in (0, 1], as in MoveIt).
+    stops: indices into `path` where the motion comes to rest (zero velocity and acceleration),
+    e.g. the waypoint corners of a piecewise-linear path. max_jerk: None or 0 (no jerk limit),
+    a positive number (every joint) or one per joint [rad/s^3]. The path is cut at the stops,
+    each piece is timed on its own (`pointwise_time_parameterize`), then each piece is slowed
+    down uniformly (time * k) until the controller's cubic and quintic interpolation between
+    every two consecutive points keep every joint within the limits (controller_splines).
+    Raises ValueError (naming the field) for bad inputs; otherwise never raises.
     """
     q, vmax, amax, names = _validate(path, velocity_limits, acceleration_limits, velocity_scaling,
                                      acceleration_scaling, joint_names)
+    jmax = _jerk_limits(max_jerk, q.shape[1])
+    stop_rows = _stops(stops, len(q))
+    keep = _distinct(q)
+    path_point = np.cumsum(keep) - 1  # the timed point that holds each path row
+    q = q[keep]
+    if len(q) <= 2:
+        traj = pointwise_time_parameterize(q, vmax, amax, names=names)
+        traj.path_point_index = path_point
+        traj.stop_points = [0, len(q) - 1] if len(q) == 2 else [0]
+        return traj
+    cuts = sorted({0, len(q) - 1, *(int(path_point[i]) for i in stop_rows)})
+    pieces = [pointwise_time_parameterize(q[a:b + 1], vmax, amax, names=names) for a, b in zip(cuts, cuts[1:])]
+    t, vel, acc = [np.zeros(1)], [np.zeros((1, q.shape[1]))], [np.zeros((1, q.shape[1]))]
+    for piece in pieces:  # each at rest at both ends: zero velocity and acceleration there
+        t.append(t[-1][-1] + piece.time_from_start[1:])
+        vel.append(piece.velocities[1:])
+        acc.append(piece.accelerations[1:])
+        vel[-1][-1] = 0.0
+        acc[-1][-1] = 0.0
+    t, vel, acc = np.concatenate(t), np.concatenate(vel), np.concatenate(acc)
+    t, vel, acc, stretched = _stretch_for_controller(t, q, vel, acc, cuts, vmax, amax, jmax)
+    methods = list(dict.fromkeys(p.method for p in pieces))
+    notes = [p.note for p in pieces if p.note]
+    if stretched:
+        notes.append(f"{len(stretched)} of {len(pieces)} pieces slowed down (by up to "
+                     f"{max(stretched):.3f}) for the controller's interpolation")
+    traj = TimedTrajectory(names, t, q, vel, acc, "+".join(methods), "; ".join(dict.fromkeys(notes)))
+    traj.path_point_index = path_point
+    traj.stop_points = cuts
+    return traj
+
+
+def _distinct(q) -> np.ndarray:
     keep = np.ones(len(q), bool)
     keep[1:] = np.any(q[1:] != q[:-1], axis=1)  # drop exact consecutive duplicates
-    q = q[keep]
+    return keep
+
+
+def _stops(stops, n) -> list:
+    if stops is None:
+        return []
+    try:
+        items = list(stops)
+    except TypeError:
+        raise ValueError(f"stops must be a list of path indices, got {stops!r}") from None
+    out = []
+    for i in items:
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)) or not 0 <= int(i) < n:
+            raise ValueError(f"stops must hold path indices in [0, {n - 1}], got {i!r}")
+        out.append(int(i))
+    return out
+
+
+def _jerk_limits(max_jerk, dof):
+    if max_jerk is None or (np.ndim(max_jerk) == 0 and not isinstance(max_jerk, (bool, np.bool_))
+                            and isinstance(max_jerk, (int, float, np.number)) and float(max_jerk) == 0.0):
+        return None
+    if np.ndim(max_jerk) == 0:
+        if isinstance(max_jerk, (bool, np.bool_)) or not isinstance(max_jerk, (int, float, np.number)):
+            raise ValueError(f"max_jerk must be a positive number or one per joint, got {max_jerk!r}")
+        max_jerk = np.full(dof, float(max_jerk))
+    return _limits(max_jerk, "max_jerk", dof)
+
+
+def _stretch_for_controller(t, q, vel, acc, cuts, vmax, amax, jmax):
+    """Slow every piece between two consecutive rest points (cuts) down uniformly by the
+    largest factor its segments need (controller_splines.stretch_needed): a uniform stretch
+    of a piece that starts and ends at rest scales every interpolation exactly (velocities
+    1/k, accelerations 1/k^2, jerks 1/k^3), so after it both interpolations are within the
+    limits. Returns (t, vel, acc, the factors > 1 applied)."""
+    from hand_arm_planning.execution.controller_splines import limit_ratios, stretch_needed
+
+    need = stretch_needed(limit_ratios(t, q, vel, acc, vmax, amax, jmax))
+    seg = np.diff(t)
+    vel, acc = vel.copy(), acc.copy()
+    applied = []
+    for a, b in zip(cuts, cuts[1:]):
+        k = float(need[a:b].max()) * (1.0 + 1e-9)  # the factor, with a hair of round-off room
+        if k > 1.0 + 1e-9:
+            seg[a:b] *= k
+            vel[a + 1:b] /= k
+            acc[a + 1:b] /= k * k
+            applied.append(k)
+    return np.concatenate(([0.0], np.cumsum(seg))), vel, acc, applied
+
+
+def pointwise_time_parameterize(path, velocity_limits, acceleration_limits, velocity_scaling=1.0,
+                                acceleration_scaling=1.0, names=None) -> TimedTrajectory:
+    """One piece, limits held AT the points (not between them): toppra, then the fallbacks
+    (module docstring). What `time_parameterize` did before issue 19, without stops or the
+    controller's interpolation; time_parameterize uses it per piece and `bench trajectories`
+    compares against it."""
+    q, vmax, amax, names = _validate(path, velocity_limits, acceleration_limits, velocity_scaling,
+                                     acceleration_scaling, names)
+    q = q[_distinct(q)]
     dof = q.shape[1]
     if len(q) == 1:
         z = np.zeros((1, dof))

@@ -211,6 +211,8 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
       "trajectory", node_only=True, low_open=True),
     P("acceleration_scaling", "float", 1.0, 0.0, 1.0, "share of the default acceleration limits (arm 5, "
       "hand 10 rad/s^2) used by the trajectory", node_only=True, low_open=True),
+    P("max_jerk", "float", 0.0, 0.0, 1e6, "rad/s^3; every joint's jerk limit for the trajectory, held by the "
+      "controller's cubic and quintic interpolation between the points (0: no jerk limit)", node_only=True),
     P("publish_markers", "bool", True, description="publish ~/markers for RViz", node_only=True),
     P("publish_robot_description", "bool", True, description="publish the URDF on robot_description "
       "(false when robot_state_publisher already does)", node_only=True, read_only=True),

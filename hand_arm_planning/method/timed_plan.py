@@ -7,8 +7,11 @@ use, so a trajectory is made the same way everywhere.
 
 The planner plans (`HandArmPlanner.plan(start, goal, cancel=..., **overrides)`); a
 successful path is timed by `trajectory.time_parameterize` with the URDF velocity limits and
-`default_acceleration_limits`, both scaled. A timing failure (ValueError) keeps the plan and
-sets `trajectory_error`; `failure_reason` is then 'trajectory_failed'.
+`default_acceleration_limits`, both scaled, an optional jerk limit (`max_jerk`), at rest at
+every inner waypoint (the corners of the piecewise-linear joint path, not blended) and at the
+start and end of every phase the result has (`result.phases`, if any). A timing failure
+(ValueError) keeps the plan and sets `trajectory_error`; `failure_reason` is then
+'trajectory_failed'.
 """
 from __future__ import annotations
 
@@ -41,6 +44,8 @@ class TimedPlan:
             data["points"] = timed["points"]
             data["duration"] = timed["duration"]
             data["timing_method"] = timed["method"]
+            data["path_point_index"] = timed["path_point_index"]
+            data["stop_points"] = timed["stop_points"]
         else:
             data["points"] = []
             if self.trajectory_error:
@@ -48,22 +53,32 @@ class TimedPlan:
         return data
 
 
-def time_result(model, result, velocity_scaling=1.0, acceleration_scaling=1.0) -> TimedPlan:
+def rest_indices(result) -> list:
+    """Indices into result.path where the trajectory stops: the inner waypoints (corners) and
+    the ends of the result's phases (a list of {"name", "start", "end"} dicts, if it has one)."""
+    stops = set(int(i) for i in list(result.waypoint_index)[1:-1])
+    for phase in getattr(result, "phases", None) or []:
+        stops.update(int(phase[k]) for k in ("start", "end") if k in phase)
+    return sorted(i for i in stops if 0 <= i < len(result.path))
+
+
+def time_result(model, result, velocity_scaling=1.0, acceleration_scaling=1.0, max_jerk=None) -> TimedPlan:
     """Time an existing PlanResult (no timing when it failed)."""
     if not result.success:
         return TimedPlan(result)
     try:
         traj = time_parameterize(result.path, model.velocity_limits, default_acceleration_limits(model),
-                                 velocity_scaling, acceleration_scaling, joint_names=model.joint_names)
+                                 velocity_scaling, acceleration_scaling, joint_names=model.joint_names,
+                                 stops=rest_indices(result), max_jerk=max_jerk)
     except ValueError as exc:
         return TimedPlan(result, None, str(exc))
     return TimedPlan(result, traj)
 
 
 def plan_and_time(planner, start, goal, /, velocity_scaling=1.0, acceleration_scaling=1.0, cancel=None,
-                  **overrides) -> TimedPlan:
+                  max_jerk=None, **overrides) -> TimedPlan:
     """planner.plan(start, goal, cancel=cancel, **overrides), then the time parameterization.
 
     The first three are positional-only: the overrides may hold a planner key named `planner`."""
     result = planner.plan(start, goal, cancel=cancel, **overrides)
-    return time_result(planner.system.model, result, velocity_scaling, acceleration_scaling)
+    return time_result(planner.system.model, result, velocity_scaling, acceleration_scaling, max_jerk)

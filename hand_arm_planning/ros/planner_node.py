@@ -514,7 +514,7 @@ class PlannerNode(Node):
         log.info(f"plan {job.id}: goal #{job.payload.seq} ({job.trigger}), start from {source}, "
                  f"seed {values['seed']}, max_time {values['max_time']} s")
         timed = plan_and_time(self.planner, start, job.payload.q, velocity_scaling=vs, acceleration_scaling=acs,
-                              cancel=job.cancel, **values)
+                              cancel=job.cancel, max_jerk=self._param("max_jerk") or None, **values)
         result = timed.result
         base = {"start_source": source, "goal_type": job.payload.kind, **conv.goal_values(result)}
         # Numbers, and the names of where the minimum clearance is (issue 10: ~/result says it).
