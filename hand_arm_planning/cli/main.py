@@ -250,7 +250,8 @@ def _clearance_text(stats) -> str:
 
 
 def cmd_demo(args) -> int:
-    """Plan the paper's two-can task with the constraint; write the trajectory, snapshots and statistics."""
+    """Plan the paper's two-can task with the constraint; write the trajectory, snapshots, the
+    trajectory's profile (profile.png) and statistics."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
     from hand_arm_planning.cli.render import render_snapshots
@@ -276,12 +277,19 @@ def cmd_demo(args) -> int:
         return 1
     times = [p["time_from_start"] for p in data["points"]]
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)
+    from hand_arm_planning.cli.render import render_profile
+    from hand_arm_planning.execution.trajectory import default_acceleration_limits
+    from hand_arm_planning.robot.system import ARM_JOINTS
+
+    render_profile(timed.trajectory, system.model.velocity_limits, default_acceleration_limits(system.model),
+                   out / "profile.png", ARM_JOINTS, getattr(result, "phases", None))
     s = result.stats
     print(f"success: {s['nodes']} nodes, sampling {s['sampling_time']:.2f} s, total {s['total_time']:.2f} s")
     print(f"path: {len(result.waypoints)} waypoints, length {s['path_length']:.2f} (weighted joint space), "
           f"palm {s['palm_path_length']:.2f} m, max pointing error {s['max_pointing_error']:.1e} rad")
     print(f"trajectory: {len(times)} points, {data['duration']:.2f} s ({data['timing_method']})")
-    print(f"wrote {out / 'trajectory.json'}, {out / 'snapshots.png'} ({len(idx)} snapshots), {out / 'result.json'}")
+    print(f"wrote {out / 'trajectory.json'}, {out / 'snapshots.png'} ({len(idx)} snapshots), {out / 'profile.png'}, "
+          f"{out / 'result.json'}")
     return 0
 
 

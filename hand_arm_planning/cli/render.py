@@ -157,3 +157,59 @@ def render_animation(system, path, out, target_point=None, frames: int = 40, fps
 
     FuncAnimation(fig, frame, frames=len(idx)).save(out, writer=PillowWriter(fps=fps))
     plt.close(fig)
+
+
+def phase_spans(traj, phases) -> list:
+    """[(name, t_start, t_end)] of a result's phases ({"name", "start", "end"}: indices into the
+    path) on the trajectory's time axis (through traj.path_point_index); [] without phases."""
+    out = []
+    index = traj.path_point_index
+    t = traj.time_from_start
+    for k, ph in enumerate(phases or []):
+        try:
+            a, b = int(index[int(ph["start"])]), int(index[int(ph["end"])])
+        except (KeyError, IndexError, TypeError, ValueError):
+            continue
+        out.append((str(ph.get("name", f"phase {k}")), float(t[a]), float(t[b])))
+    return out
+
+
+def render_profile(traj, velocity_limits, acceleration_limits, out, arm_joints=(), phases=None,
+                   per_segment: int = 20, dpi: int = 80):
+    """Joint positions, velocities / limit and accelerations / limit against time, as the
+    controller's quintic interpolation runs them (sampled per_segment a segment), with the
+    limits (+-1), the rest points (dashed) and the phases (shaded, named) marked."""
+    _use_agg()
+    import matplotlib.pyplot as plt
+
+    from hand_arm_planning.execution.controller_splines import sample
+
+    t, q, v, a = sample(traj.time_from_start, traj.positions, traj.velocities, traj.accelerations, per_segment)
+    vr, ar = v / velocity_limits, a / acceleration_limits
+    names = list(traj.joint_names)
+    arm = [i for i, n in enumerate(names) if n in set(arm_joints)]
+    hand = [i for i in range(len(names)) if i not in arm]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for ax, data, label in zip(axes, (q, vr, ar), ("position [rad]", "velocity / limit", "acceleration / limit")):
+        for i in hand:
+            ax.plot(t, data[:, i], color="0.7", lw=0.6)
+        for i in arm:
+            ax.plot(t, data[:, i], lw=1.2, label=names[i])
+        ax.set_ylabel(label)
+        if ax is not axes[0]:
+            for y in (-1, 1):
+                ax.axhline(y, color="red", lw=1.0, ls="-")
+            ax.set_ylim(-1.15, 1.15)
+        for p in traj.stop_points or []:
+            ax.axvline(traj.time_from_start[p], color="k", lw=0.6, ls="--")
+        for k, (name, t0, t1) in enumerate(phase_spans(traj, phases)):
+            ax.axvspan(t0, t1, color=f"C{k % 10}", alpha=0.08)
+            if ax is axes[0]:
+                ax.text(0.5 * (t0 + t1), 1.0, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom",
+                        fontsize=8)
+    axes[0].legend(fontsize=6, ncol=6, loc="lower left")
+    axes[-1].set_xlabel("time [s] (grey: hand joints; dashed: at rest; red: limits)")
+    fig.suptitle(f"trajectory profile under quintic interpolation, {traj.duration:.2f} s", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
