@@ -12,7 +12,7 @@ from hand_arm_planning.cli.main import build_parser, main
 
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
                ["bench", "plan"], ["bench", "table2"], ["bench", "padding"], ["bench", "scenes"],
-               ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
+               ["check-trajectory"], ["bench", "trajectories"], ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")
