@@ -306,6 +306,10 @@ def traj_arrays(msg):
     return t, q, v
 
 
+def traj_accelerations(msg):
+    return np.array([p.accelerations for p in msg.points])
+
+
 def check_trajectory(system, msg, status, start, goal):
     """The spec's checks on a received JointTrajectory; returns the arrays."""
     from hand_arm_planning.method.constraint import PalmConstraint

@@ -76,6 +76,41 @@ def test_goal_plan_trajectory_over_dds(ros_node, system):
     assert "plan 1" in proc.output and "plan 2" in proc.output  # a log line per plan
 
 
+def test_published_trajectory_within_limits_between_the_points(ros_node, system):
+    """Issue 19: the controller's cubic and quintic between the published points keep every
+    joint within its velocity and acceleration limits (and, with max_jerk set, its jerk limit);
+    the splines are computed here (spline_reference), from the message's fields."""
+    from spline_reference import worst_ratios
+
+    from hand_arm_planning.execution.trajectory import default_acceleration_limits
+
+    m = system.model
+    vlim, alim = m.velocity_limits, default_acceleration_limits(m)
+    proc, client = ros_node(params={"seed": SEED})
+    ready(proc, client)
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    client.publish_goal(goal_msg(m.joint_names, goal))
+    status = expect_result(client, 0, True)
+    free = client.wait_for(lambda: client.trajectories, WAIT)[0]
+    # 1e-4: the message's times are rounded to nanoseconds (segments are >= ~0.1 ms)
+    for jlim, msg in ((None, free), (60.0, None)):
+        if msg is None:  # the same plan with a jerk limit: set it, plan again with ~/plan
+            res = client.set_parameters("hand_arm_planner", {"max_jerk": jlim})
+            assert res[0].successful, res[0].reason
+            assert client.call(client.plan_client, WAIT).success
+            status = expect_result(client, 1, True)
+            msg = client.wait_for(lambda: client.trajectories[1:], WAIT)[0]
+        t, q, v = check_trajectory(system, msg, status, start, goal)
+        a = rh.traj_accelerations(msg)
+        assert a.shape == q.shape
+        ratios = worst_ratios(t, q, v, a, vlim, alim, None if jlim is None else np.full(m.dof, jlim), samples=25)
+        for interp, (vr, ar, jr) in ratios.items():
+            assert vr <= 1 + 1e-4 and ar <= 1 + 1e-4, (interp, jlim, vr, ar)
+            assert jr is None or jr <= 1 + 1e-4, (interp, jlim, jr)
+    t_free = rh.traj_arrays(free)[0][-1]
+    assert t[-1] > t_free  # the jerk limit slowed it down
+
+
 # --------------------------------------------------------------------------- closed loop
 def test_closed_loop_with_fake_controller(ros_node, system):
     m = system.model

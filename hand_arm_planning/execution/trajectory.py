@@ -322,7 +322,7 @@ def _stretch_for_controller(t, q, vel, acc, cuts, vmax, amax, jmax):
     vel, acc = vel.copy(), acc.copy()
     applied = []
     for a, b in zip(cuts, cuts[1:]):
-        k = float(need[a:b].max()) * (1.0 + 1e-9)  # the factor, with a hair of round-off room
+        k = float(need[a:b].max()) * (1.0 + 1e-6)  # room for round-off (and for nanosecond message times)
         if k > 1.0 + 1e-9:
             seg[a:b] *= k
             vel[a + 1:b] /= k
