@@ -76,6 +76,16 @@ def real_roots_in_unit(b):
         rows = np.nonzero(degree == deg)[0]
         if len(rows) == 0:
             continue
+        if deg <= 2:  # closed forms (the real part of a complex pair: -b / 2a)
+            c0, c1 = b[rows, 0], b[rows, 1]
+            if deg == 1:
+                out[rows, 0] = np.clip(-c0 / c1, 0.0, 1.0)
+                continue
+            c2 = b[rows, 2]
+            disc = np.sqrt(np.maximum(c1 * c1 - 4 * c0 * c2, 0.0))
+            out[rows, 0] = np.clip((-c1 + disc) / (2 * c2), 0.0, 1.0)
+            out[rows, 1] = np.clip((-c1 - disc) / (2 * c2), 0.0, 1.0)
+            continue
         c = b[rows, :deg + 1] / b[rows, deg:deg + 1]  # monic
         comp = np.zeros((len(rows), deg, deg))
         comp[:, 0, :] = -c[:, deg - 1::-1]
@@ -93,15 +103,15 @@ def max_abs_on_unit(b):
     return np.abs(evaluate(b, cand)).max(axis=1)
 
 
-def segment_extremes(t, q, v, a=None) -> dict:
-    """Per segment (S, dof): the largest |velocity|, |acceleration| and |jerk| of the
-    controller's interpolation over the segment (a=None: cubic Hermite; else quintic)."""
+def segment_extremes(t, q, v, a=None, jerk=True) -> dict:
+    """Per segment (S, dof): the largest |velocity|, |acceleration| and (jerk=True) |jerk| of
+    the controller's interpolation over the segment (a=None: cubic Hermite; else quintic)."""
     T, b = spline_coefficients(t, q, v, a)
     S, dof, n = b.shape
     flat = b.reshape(-1, n)
     out = {}
     d = flat
-    for k, name in enumerate(("velocity", "acceleration", "jerk"), start=1):
+    for k, name in enumerate(("velocity", "acceleration", "jerk")[:3 if jerk else 2], start=1):
         d = derivative(d)
         out[name] = max_abs_on_unit(d).reshape(S, dof) / (T[:, None] ** k)
     return out
@@ -114,7 +124,7 @@ def limit_ratios(t, q, v, a, velocity_limits, acceleration_limits, jerk_limits=N
     max over the joints of the extreme on the segment divided by the joint's limit."""
     out = {}
     for name, acc in (("cubic", None), ("quintic", a)):
-        ext = segment_extremes(t, q, v, acc)
+        ext = segment_extremes(t, q, v, acc, jerk=jerk_limits is not None)
         r = {"velocity": (ext["velocity"] / velocity_limits).max(axis=1, initial=0.0),
              "acceleration": (ext["acceleration"] / acceleration_limits).max(axis=1, initial=0.0)}
         if jerk_limits is not None:

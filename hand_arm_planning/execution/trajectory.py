@@ -53,6 +53,8 @@ DEFAULT_HAND_ACCELERATION = 10.0
 # Grid for toppra: every dense configuration is a grid point; short paths get evenly
 # subdivided intervals so the grid has at least this many intervals.
 MIN_GRID_INTERVALS = 100
+# Rounds of local slow-down (time_parameterize) before a uniform stretch removes what is left.
+LOCAL_SLOWDOWN_ROUNDS = 4
 # Minimum duration of one rest-to-rest segment [s] (keeps times strictly increasing).
 MIN_SEGMENT_TIME = 1e-6
 # Rest-to-rest segment of length d and duration T: a quintic between rest states peaks at
@@ -256,25 +258,65 @@ def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scali
         traj.stop_points = [0, len(q) - 1] if len(q) == 2 else [0]
         return traj
     cuts = sorted({0, len(q) - 1, *(int(path_point[i]) for i in stop_rows)})
-    pieces = [pointwise_time_parameterize(q[a:b + 1], vmax, amax, names=names) for a, b in zip(cuts, cuts[1:])]
+    pieces, stretched = [], []
+    for a, b in zip(cuts, cuts[1:]):
+        piece, k = _controller_piece(q[a:b + 1], vmax, amax, jmax, names)
+        pieces.append(piece)
+        if k > 1.001:
+            stretched.append(k)
     t, vel, acc = [np.zeros(1)], [np.zeros((1, q.shape[1]))], [np.zeros((1, q.shape[1]))]
-    for piece in pieces:  # each at rest at both ends: zero velocity and acceleration there
+    for piece in pieces:
         t.append(t[-1][-1] + piece.time_from_start[1:])
         vel.append(piece.velocities[1:])
         acc.append(piece.accelerations[1:])
-        vel[-1][-1] = 0.0
-        acc[-1][-1] = 0.0
     t, vel, acc = np.concatenate(t), np.concatenate(vel), np.concatenate(acc)
-    t, vel, acc, stretched = _stretch_for_controller(t, q, vel, acc, cuts, vmax, amax, jmax)
     methods = list(dict.fromkeys(p.method for p in pieces))
     notes = [p.note for p in pieces if p.note]
     if stretched:
-        notes.append(f"{len(stretched)} of {len(pieces)} pieces slowed down (by up to "
+        notes.append(f"{len(stretched)} of {len(pieces)} pieces slowed down uniformly (by up to "
                      f"{max(stretched):.3f}) for the controller's interpolation")
     traj = TimedTrajectory(names, t, q, vel, acc, "+".join(methods), "; ".join(dict.fromkeys(notes)))
     traj.path_point_index = path_point
     traj.stop_points = cuts
     return traj
+
+
+def _controller_piece(q, vmax, amax, jmax, names):
+    """One piece from rest to rest (zero velocity and acceleration at both ends) whose cubic
+    and quintic interpolation keep the limits: toppra (accelerations at the points centred
+    between the two intervals' path accelerations), then up to LOCAL_SLOWDOWN_ROUNDS rounds
+    that divide the limits on the segments that break them and, by the square root, on their
+    neighbours (velocity by the factor the segment needs, acceleration by its square:
+    controller_splines.stretch_needed) and time again; what is left, and the jerk limit, is
+    removed by a uniform stretch of the piece (exact: velocities scale with 1/k,
+    accelerations 1/k^2, jerks 1/k^3, and the ends stay at rest). Returns (piece, k)."""
+    from hand_arm_planning.execution.controller_splines import limit_ratios, stretch_needed
+
+    slow = None
+    for _ in range(LOCAL_SLOWDOWN_ROUNDS + 1):
+        piece = _time_piece(q, vmax, amax, names, slow, centred=True)
+        for arr in (piece.velocities, piece.accelerations):
+            arr[0] = arr[-1] = 0.0
+        if len(piece) < 3 or piece.method != "toppra":
+            break
+        need = stretch_needed(limit_ratios(piece.time_from_start, q, piece.velocities, piece.accelerations,
+                                           vmax, amax))
+        if need.max() <= 1.0:
+            break
+        # the neighbours too (by the square root): the violation sits where the profile switches
+        spread = need.copy()
+        spread[1:] = np.maximum(spread[1:], np.sqrt(need[:-1]))
+        spread[:-1] = np.maximum(spread[:-1], np.sqrt(need[1:]))
+        slow = spread if slow is None else slow * spread
+    need = stretch_needed(limit_ratios(piece.time_from_start, piece.positions, piece.velocities,
+                                       piece.accelerations, vmax, amax, jmax))
+    k = float(need.max()) * (1.0 + 1e-6)  # room for round-off (and for nanosecond message times)
+    if k <= 1.0 + 1e-6:
+        return piece, 1.0
+    piece.time_from_start = piece.time_from_start * k
+    piece.velocities = piece.velocities / k
+    piece.accelerations = piece.accelerations / (k * k)
+    return piece, k
 
 
 def _distinct(q) -> np.ndarray:
@@ -309,28 +351,6 @@ def _jerk_limits(max_jerk, dof):
     return _limits(max_jerk, "max_jerk", dof)
 
 
-def _stretch_for_controller(t, q, vel, acc, cuts, vmax, amax, jmax):
-    """Slow every piece between two consecutive rest points (cuts) down uniformly by the
-    largest factor its segments need (controller_splines.stretch_needed): a uniform stretch
-    of a piece that starts and ends at rest scales every interpolation exactly (velocities
-    1/k, accelerations 1/k^2, jerks 1/k^3), so after it both interpolations are within the
-    limits. Returns (t, vel, acc, the factors > 1 applied)."""
-    from hand_arm_planning.execution.controller_splines import limit_ratios, stretch_needed
-
-    need = stretch_needed(limit_ratios(t, q, vel, acc, vmax, amax, jmax))
-    seg = np.diff(t)
-    vel, acc = vel.copy(), acc.copy()
-    applied = []
-    for a, b in zip(cuts, cuts[1:]):
-        k = float(need[a:b].max()) * (1.0 + 1e-6)  # room for round-off (and for nanosecond message times)
-        if k > 1.0 + 1e-9:
-            seg[a:b] *= k
-            vel[a + 1:b] /= k
-            acc[a + 1:b] /= k * k
-            applied.append(k)
-    return np.concatenate(([0.0], np.cumsum(seg))), vel, acc, applied
-
-
 def pointwise_time_parameterize(path, velocity_limits, acceleration_limits, velocity_scaling=1.0,
                                 acceleration_scaling=1.0, names=None) -> TimedTrajectory:
     """One piece, limits held AT the points (not between them): toppra, then the fallbacks
@@ -339,7 +359,11 @@ def pointwise_time_parameterize(path, velocity_limits, acceleration_limits, velo
     compares against it."""
     q, vmax, amax, names = _validate(path, velocity_limits, acceleration_limits, velocity_scaling,
                                      acceleration_scaling, names)
-    q = q[_distinct(q)]
+    return _time_piece(q[_distinct(q)], vmax, amax, names)
+
+
+def _time_piece(q, vmax, amax, names, slow=None, centred=False) -> TimedTrajectory:
+    """pointwise_time_parameterize on checked input without duplicates; slow, centred: see _toppra_profile."""
     dof = q.shape[1]
     if len(q) == 1:
         z = np.zeros((1, dof))
@@ -364,7 +388,7 @@ def pointwise_time_parameterize(path, velocity_limits, acceleration_limits, velo
     note = ""
     traj = None
     try:
-        x, u, t = _toppra_profile(s, q, vmax, amax)
+        x, u, t = _toppra_profile(s, q, vmax, amax, slow, centred)
         traj = _assemble(q, s, qs, qss, x, u, t, vmax, amax, names, "toppra")
         if traj is None:
             note = "toppra result not usable (non-finite or non-increasing times); "
@@ -380,8 +404,13 @@ def pointwise_time_parameterize(path, velocity_limits, acceleration_limits, velo
 
 
 # ---------------------------------------------------------------------------- profiles
-def _toppra_profile(s, q, vmax, amax):
-    """x = sdot^2 at each knot and u = sddot of the interval starting there (last: last interval)."""
+def _toppra_profile(s, q, vmax, amax, slow=None, centred=False):
+    """x = sdot^2 at each knot and u = sddot of the interval starting there (last: last interval).
+
+    slow: None or (n,) factors >= 1 per knot interval: there the velocity limits are divided
+    by the factor and the acceleration limits by its square (time_parameterize's local slow-down).
+    centred: u at an inner knot is the mean of the path accelerations of the intervals before
+    and after it (the joint accelerations stay within the limits: they are linear in u)."""
     import toppra
     import toppra.algorithm as algo
     import toppra.constraint as constraint
@@ -391,9 +420,14 @@ def _toppra_profile(s, q, vmax, amax):
     grid = np.append((s[:-1, None] + np.diff(s)[:, None] * (np.arange(sub) / sub)).ravel(), s[-1])
     knot = np.arange(n + 1) * sub
     path = toppra.SplineInterpolator(s, q, bc_type="not-a-knot")
-    cons = [constraint.JointVelocityConstraint(vmax),
-            constraint.JointAccelerationConstraint(
-                amax, discretization_scheme=constraint.DiscretizationType.Interpolation)]
+    if slow is None:
+        cons = [constraint.JointVelocityConstraint(vmax),
+                constraint.JointAccelerationConstraint(
+                    amax, discretization_scheme=constraint.DiscretizationType.Interpolation)]
+    else:
+        per_interval = np.repeat(np.asarray(slow, float), sub)  # each grid interval's factor
+        factor = np.maximum(np.append(per_interval, per_interval[-1]), np.insert(per_interval, 0, per_interval[0]))
+        cons = _slowed_constraints(constraint, vmax, amax, factor)
     instance = algo.TOPPRA(cons, path, gridpoints=grid, solver_wrapper="seidel")
     out = instance.compute_parameterization(0.0, 0.0)
     sd = None if out is None else out[1]
@@ -410,7 +444,32 @@ def _toppra_profile(s, q, vmax, amax):
     dtg = 2.0 * np.diff(grid) / den
     tg = np.concatenate(([0.0], np.cumsum(dtg)))
     u = np.append(ug[knot[:-1]], ug[-1])
+    if centred:  # the mean of the two intervals' path accelerations (a switch is seen half on each side)
+        u[1:-1] = 0.5 * (ug[knot[1:-1] - 1] + ug[knot[1:-1]])
     return (xg[knot], u, tg[knot])
+
+
+def _slowed_constraints(constraint, vmax, amax, factor):
+    """toppra's joint velocity and acceleration constraints with the limits at grid point i
+    divided by factor[i] (velocity) and factor[i]^2 (acceleration)."""
+
+    class SlowedVelocity(constraint.JointVelocityConstraint):
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            out = list(super().compute_constraint_params(path, gridpoints, *args, **kwargs))
+            out[-1] = np.array(out[-1], float)
+            out[-1][:, 1] /= factor ** 2  # the upper bound of x = sdot^2
+            return tuple(out)
+
+    class SlowedAcceleration(constraint.JointAccelerationConstraint):
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            class Scaled:  # the path with q' and q'' multiplied by factor^2: |q' u + q'' x| <= a / factor^2
+                dof = path.dof
+
+                def __call__(self, x, order=0):
+                    return path(x, order) * (factor ** 2)[:, None]
+            return super().compute_constraint_params(Scaled(), gridpoints, *args, **kwargs)
+
+    return [SlowedVelocity(vmax), SlowedAcceleration(amax, discretization_scheme=constraint.DiscretizationType.Interpolation)]
 
 
 def _conservative_profile(s, qs, qss, vmax, amax):
