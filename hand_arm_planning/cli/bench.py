@@ -762,7 +762,8 @@ def trajectories_markdown(report) -> str:
                       if "median_duration_vs_old" in x else "1")
             jerk = (f", jerk {max(x.get('cubic_jerk', 0), x.get('quintic_jerk', 0)):.3f}" if variant == "jerk" else "")
             lines.append(f"| {name} | {s['plans']} | {variant}{jerk} | {pair('cubic_velocity')} | "
-                         f"{pair('cubic_acceleration')} | {pair('quintic_velocity')} | {pair('quintic_acceleration')} | "
+                         f"{pair('cubic_acceleration')} | {pair('quintic_velocity')} | "
+                         f"{pair('quintic_acceleration')} | "
                          f"{x['median_duration']:.3f} | {vs_old} | {x['median_timing_time']:.3f} |")
     return "\n".join(lines)
 

@@ -469,7 +469,8 @@ def _slowed_constraints(constraint, vmax, amax, factor):
                     return path(x, order) * (factor ** 2)[:, None]
             return super().compute_constraint_params(Scaled(), gridpoints, *args, **kwargs)
 
-    return [SlowedVelocity(vmax), SlowedAcceleration(amax, discretization_scheme=constraint.DiscretizationType.Interpolation)]
+    return [SlowedVelocity(vmax),
+            SlowedAcceleration(amax, discretization_scheme=constraint.DiscretizationType.Interpolation)]
 
 
 def _conservative_profile(s, qs, qss, vmax, amax):

@@ -137,8 +137,9 @@ def check_trajectory(system, data, start=None, goal=None, velocity_scaling=1.0, 
     amax = default_acceleration_limits(model) * acceleration_scaling
     jmax = None if not max_jerk else np.full(model.dof, float(max_jerk))
     t, q, v, a = traj.t, traj.q, traj.v, traj.a
-    info(f"{len(t)} points, {t[-1]:.3f} s, " + ("positions, velocities and accelerations: cubic and quintic"
-                                                 if a is not None else "positions and velocities: cubic only"))
+    kinds = "positions, velocities and accelerations: cubic and quintic" if a is not None else \
+        "positions and velocities: cubic only"
+    info(f"{len(t)} points, {t[-1]:.3f} s, {kinds}")
 
     # -- limits
     interps = INTERPOLATIONS if a is not None else ("cubic",)
