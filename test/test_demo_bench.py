@@ -25,6 +25,8 @@ def test_demo_writes_trajectory_snapshots_and_result(tmp_path, capsys):
     assert result["success"] and result["nodes"] >= 2 and result["trajectory_duration"] == traj["duration"]
     img = mpimg.imread(out / "snapshots.png")
     assert img.ndim == 3 and img.shape[1] > 5 * 100
+    profile = mpimg.imread(out / "profile.png")  # issue 19: positions, velocities, accelerations vs time
+    assert profile.ndim == 3 and profile.shape[0] > 400 and "profile.png" in printed
 
 
 def test_render_and_gif(tmp_path):
