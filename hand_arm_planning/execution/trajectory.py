@@ -270,6 +270,7 @@ def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scali
         vel.append(piece.velocities[1:])
         acc.append(piece.accelerations[1:])
     t, vel, acc = np.concatenate(t), np.concatenate(vel), np.concatenate(acc)
+    t, vel, acc = _on_nanoseconds(t, q, vel, acc, cuts, vmax, amax, jmax)
     methods = list(dict.fromkeys(p.method for p in pieces))
     notes = [p.note for p in pieces if p.note]
     if stretched:
@@ -317,6 +318,33 @@ def _controller_piece(q, vmax, amax, jmax, names):
     piece.velocities = piece.velocities / k
     piece.accelerations = piece.accelerations / (k * k)
     return piece, k
+
+
+def _on_nanoseconds(t, q, vel, acc, cuts, vmax, amax, jmax, rounds: int = 5):
+    """Times rounded to whole nanoseconds (what a JointTrajectory message carries), the limits
+    checked again on them: on a segment of 1 ms the controller's cubic acceleration
+    6 D/T^2 - (4 v0 + 2 v1)/T is a small difference of large terms, and half a nanosecond moves
+    it by ~0.05 % of the limit. A piece that breaks a limit after rounding is stretched by what
+    it needs (its ends are at rest) and the times rounded again."""
+    from hand_arm_planning.execution.controller_splines import limit_ratios, stretch_needed
+
+    seg = np.diff(t)
+    for _ in range(rounds):
+        t = np.round(np.concatenate(([0.0], np.cumsum(seg))) * 1e9) / 1e9
+        if np.any(np.diff(t) <= 0):  # segments below a nanosecond: keep them one long
+            t = np.concatenate(([0.0], np.cumsum(np.maximum(np.diff(t), 1e-9))))
+        need = stretch_needed(limit_ratios(t, q, vel, acc, vmax, amax, jmax))
+        if need.max() <= 1.0:
+            break
+        seg = np.diff(t)
+        for a, b in zip(cuts, cuts[1:]):
+            k = float(need[a:b].max())
+            if k > 1.0:
+                k = 1.0 + 2.0 * (k - 1.0) + 1e-9  # over-correct a little: the rounding moves again
+                seg[a:b] *= k
+                vel[a + 1:b] /= k
+                acc[a + 1:b] /= k * k
+    return t, vel, acc
 
 
 def _distinct(q) -> np.ndarray:
