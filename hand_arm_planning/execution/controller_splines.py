@@ -86,6 +86,9 @@ def real_roots_in_unit(b):
             out[rows, 0] = np.clip((-c1 + disc) / (2 * c2), 0.0, 1.0)
             out[rows, 1] = np.clip((-c1 - disc) / (2 * c2), 0.0, 1.0)
             continue
+        if deg == 3:
+            out[rows, :3] = np.clip(_cubic_roots(b[rows, :4] / b[rows, 3:4]), 0.0, 1.0)
+            continue
         c = b[rows, :deg + 1] / b[rows, deg:deg + 1]  # monic
         comp = np.zeros((len(rows), deg, deg))
         comp[:, 0, :] = -c[:, deg - 1::-1]
@@ -93,6 +96,32 @@ def real_roots_in_unit(b):
             comp[:, np.arange(1, deg), np.arange(deg - 1)] = 1.0
         roots = np.linalg.eigvals(comp)
         out[rows, :deg] = np.clip(np.real(roots), 0.0, 1.0)
+    return out
+
+
+def _cubic_roots(c):
+    """(N, 3) real roots (or the real parts of a complex pair) of monic cubics
+    c0 + c1 x + c2 x^2 + x^3, by Cardano's and the trigonometric formula."""
+    a, b_, c0 = c[:, 2], c[:, 1], c[:, 0]
+    p = b_ - a * a / 3.0
+    q = 2.0 * a ** 3 / 27.0 - a * b_ / 3.0 + c0
+    disc = (q / 2.0) ** 2 + (p / 3.0) ** 3
+    shift = -a / 3.0
+    out = np.empty((len(c), 3))
+    one = disc > 0
+    if np.any(one):  # one real root; the complex pair's real part is -t/2
+        r = np.sqrt(disc[one])
+        t = np.cbrt(-q[one] / 2.0 + r) + np.cbrt(-q[one] / 2.0 - r)
+        out[one] = np.stack([t, -t / 2.0, -t / 2.0], axis=1) + shift[one, None]
+    three = ~one
+    if np.any(three):  # three real roots (p <= 0)
+        pp, qq = np.minimum(p[three], 0.0), q[three]
+        m = 2.0 * np.sqrt(-pp / 3.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            arg = np.where(m > 0, 3.0 * qq / (pp * np.where(m > 0, m, 1.0)), 0.0)
+        theta = np.arccos(np.clip(arg, -1.0, 1.0)) / 3.0
+        k = np.arange(3) * (2.0 * np.pi / 3.0)
+        out[three] = m[:, None] * np.cos(theta[:, None] - k) + shift[three, None]
     return out
 
 
