@@ -79,12 +79,22 @@ def test_collision_at_sub_steps(planned, tmp_path, capsys, system):
     (lambda d: d["points"][2].update(time_from_start=0.0), "time_from_start must start at 0 and increase"),
     (lambda d: d["points"][1].update(positions=[0.0] * 3), "points[1].positions: expected a list of 19"),
     (lambda d: d.update(joint_names=d["joint_names"][:-1]), "missing ['sah_ring_medium']"),
+    (lambda d: d.update(joint_names=d["joint_names"][:-1] + ["joint_1"]), "once each"),
+    (lambda d: d["points"][3]["velocities"].__setitem__(2, float("nan")), "points[3].velocities"),
+    (lambda d: d["points"][1].update(velocities="fast"), "points[1].velocities"),
+    (lambda d: d["points"][1].update(time_from_start=[1]), "points[1].time_from_start"),
+    (lambda d: d["points"][1].pop("accelerations"), "points have accelerations (all or none)"),
+    (lambda d: d["points"].__setitem__(0, 7), "points[0] must be an object"),
+    (lambda d: d.update(target_point=[1, 2]), "target_point"),
+    (lambda d: d.update(config={"padding": "thick"}), "padding"),
+    (lambda d: d.update(waypoint_index=["a", "b", "c"]), "waypoint_index"),
 ])
 def test_bad_files(planned, tmp_path, capsys, mutate, needle):
     data = json.loads(json.dumps(planned[1]))
     mutate(data)
     code, _, err = run(capsys, write(tmp_path, data))
     assert code == 2 and err.startswith("error: trajectory") and needle in err, err
+    assert len(err.strip().splitlines()) == 1
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     code, _, err = run(capsys, bad)

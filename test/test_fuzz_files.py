@@ -678,6 +678,7 @@ def test_render_checks_its_input_and_outputs(work, capsys):
     ["pmd", "show", "{f}", "--out", "{out}.png"],
     ["render", "{f}", "--out", "{out}.png"],
     ["plan", "--pmd-file", "{f}", "--out", "{out}"],
+    ["check-trajectory", "{f}"],
 ])
 def test_not_utf8_names_the_file(work, capsys, argv):
     f = work / "latin1.json"  # the goal is read as a file because of its suffix

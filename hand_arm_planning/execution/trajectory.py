@@ -3,7 +3,18 @@
 
     traj = time_parameterize(result.path, model.velocity_limits, default_acceleration_limits(model),
                              velocity_scaling=0.5, acceleration_scaling=0.5,
-                             joint_names=model.joint_names)
+                             joint_names=model.joint_names, stops=result.waypoint_index[1:-1])
+
+A joint trajectory controller runs the points by interpolating each segment with a cubic
+(positions, velocities) or a quintic (with accelerations); `time_parameterize` makes both keep
+the limits between the points, not only at them (issue 19): the path is cut at `stops` (the
+motion rests there: zero velocity and acceleration), each piece is timed as below with the
+point accelerations centred between the adjacent grid intervals' path accelerations, the
+limits are divided locally where a segment's cubic or quintic breaks them and the piece is
+timed again (LOCAL_SLOWDOWN_ROUNDS), what is left (and `max_jerk`) is removed by a uniform
+stretch of the piece, and the times are put on whole nanoseconds and checked again
+(execution/controller_splines.py evaluates the splines). `pointwise_time_parameterize` is
+one piece timed as below, limits at the points only (what was published before issue 19).
 
 The trajectory points ARE the planner's densified configurations (`result.path`, minus
 exact consecutive duplicates): on constrained edges the true motion is curved and the
