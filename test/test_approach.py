@@ -7,7 +7,7 @@ import pytest
 from hand_arm_planning.method.approach import open_end
 from hand_arm_planning.method.goals import GraspGoal
 from hand_arm_planning.method.planner import FAILURE_REASONS, HandArmPlanner
-from hand_arm_planning.method.timed_plan import plan_and_time, point_index
+from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.method.verify import verify_plan
 from hand_arm_planning.robot.scene import Obstacle
 from hand_arm_planning.robot.system import load_system
@@ -79,7 +79,10 @@ def test_the_timed_plan_rests_at_the_pre_grasp(planner, system, task):
     timed = plan_and_time(planner, start, goal, approach_distance=APPROACH, seed=2)
     assert timed.success, timed.result.message
     traj, r = timed.trajectory, timed.result
-    points = point_index(r.path)
+    keep = np.ones(len(r.path), bool)  # the points: the path without exact consecutive duplicates
+    keep[1:] = np.any(r.path[1:] != r.path[:-1], axis=1)
+    points = np.cumsum(keep) - 1
+    assert np.array_equal(traj.path_point_index, points)
     assert len(traj) == points[-1] + 1
     reach, approach = timed.phases
     k = reach["end_point"]

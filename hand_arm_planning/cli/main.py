@@ -253,7 +253,8 @@ def _clearance_text(stats) -> str:
 
 
 def cmd_demo(args) -> int:
-    """Plan the paper's two-can task with the constraint; write the trajectory, snapshots and statistics."""
+    """Plan the paper's two-can task with the constraint; write the trajectory, snapshots, the
+    trajectory's profile (profile.png) and statistics."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
     from hand_arm_planning.cli.render import render_snapshots
@@ -279,12 +280,55 @@ def cmd_demo(args) -> int:
         return 1
     times = [p["time_from_start"] for p in data["points"]]
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)
+    from hand_arm_planning.cli.render import render_profile
+    from hand_arm_planning.execution.trajectory import default_acceleration_limits
+    from hand_arm_planning.robot.system import ARM_JOINTS
+
+    render_profile(timed.trajectory, system.model.velocity_limits, default_acceleration_limits(system.model),
+                   out / "profile.png", ARM_JOINTS, getattr(result, "phases", None))
     s = result.stats
     print(f"success: {s['nodes']} nodes, sampling {s['sampling_time']:.2f} s, total {s['total_time']:.2f} s")
     print(f"path: {len(result.waypoints)} waypoints, length {s['path_length']:.2f} (weighted joint space), "
           f"palm {s['palm_path_length']:.2f} m, max pointing error {s['max_pointing_error']:.1e} rad")
     print(f"trajectory: {len(times)} points, {data['duration']:.2f} s ({data['timing_method']})")
-    print(f"wrote {out / 'trajectory.json'}, {out / 'snapshots.png'} ({len(idx)} snapshots), {out / 'result.json'}")
+    print(f"wrote {out / 'trajectory.json'}, {out / 'snapshots.png'} ({len(idx)} snapshots), {out / 'profile.png'}, "
+          f"{out / 'result.json'}")
+    return 0
+
+
+def cmd_check_trajectory(args) -> int:
+    """Check a timed trajectory (JSON: joint_names and points with positions, velocities, optional
+    accelerations and time_from_start, e.g. what `plan` or `demo` writes) the way a joint trajectory
+    controller runs it: velocity/acceleration (and jerk) limits under the cubic and quintic
+    interpolation between the points, collision and the safety margin at sub-steps, the pointing
+    constraint on the constrained edges, start and goal. Exit 0: every check passed; 1: a check
+    failed (the first reason on the last line); 2: the file or an option is bad."""
+    from hand_arm_planning.method.trajectory_check import check_trajectory
+    from hand_arm_planning.yamlio import read_json
+
+    system = _system(args)
+    data = read_json(args.file, "trajectory")
+    configs = system.scene.configurations
+    start = _load_configuration(system, args.start, "start") if args.start else (
+        system.scene.configuration("start") if "start" in configs else None)
+    goal = _load_configuration(system, args.goal, "goal") if args.goal else (
+        system.scene.configuration("goal") if "goal" in configs else None)
+    for flag, value in (("--velocity-scaling", args.velocity_scaling), ("--acceleration-scaling",
+                                                                        args.acceleration_scaling)):
+        if not (np.isfinite(value) and 0 < value <= 1):
+            raise ValueError(f"{flag} must be in (0, 1], got {value}")
+    if not (np.isfinite(args.max_jerk) and args.max_jerk >= 0):
+        raise ValueError(f"--max-jerk must be >= 0 (0: not checked), got {args.max_jerk}")
+    if args.padding is not None and not (np.isfinite(args.padding) and args.padding >= 0):
+        raise ValueError(f"--padding must be >= 0 m, got {args.padding}")
+    report = check_trajectory(system, data, start, goal, args.velocity_scaling, args.acceleration_scaling,
+                              args.max_jerk or None, args.substeps, args.padding,
+                              where=f"trajectory {short(args.file, 200)}")
+    for line in report.lines():
+        print(line)
+    if not report.ok:
+        print(f"check-trajectory: {report.reason}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -443,6 +487,25 @@ def build_parser() -> argparse.ArgumentParser:
     files(p)
     p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
     p.set_defaults(func=cmd_warmup)
+
+    p = sub.add_parser("check-trajectory", help="check a timed trajectory as a controller would run it "
+                       "(limits between the points, collision, pointing, start/goal); exit 1 on a failure",
+                       description=cmd_check_trajectory.__doc__)
+    files(p)
+    p.add_argument("file", help="trajectory JSON (joint_names, points), e.g. from `plan` or `demo`")
+    p.add_argument("--start", help="start configuration (scene name, JSON file or inline JSON; default: the "
+                   "scene's 'start' if it has one)")
+    p.add_argument("--goal", help="goal configuration (default: the scene's 'goal' if it has one)")
+    p.add_argument("--velocity-scaling", type=float, default=1.0, help="share of the URDF velocity limits (default 1)")
+    p.add_argument("--acceleration-scaling", type=float, default=1.0,
+                   help="share of the default acceleration limits, arm 5 and hand 10 rad/s^2 (default 1)")
+    p.add_argument("--max-jerk", type=float, default=0.0, help="jerk limit [rad/s^3] for every joint (default 0: "
+                   "not checked)")
+    p.add_argument("--substeps", type=int, default=10, help="samples per segment for the collision check "
+                   "(default 10)")
+    p.add_argument("--padding", type=float, help="safety margin [m] (default: the file's config, else 0.005)")
+    p.set_defaults(func=cmd_check_trajectory)
+
     p = sub.add_parser("render", help="draw a planned trajectory as snapshots (PNG, optional GIF)",
                        description=cmd_render.__doc__)
     files(p)
@@ -535,6 +598,9 @@ def build_parser() -> argparse.ArgumentParser:
     from hand_arm_planning.cli.bench import add_scenes_command, cmd_bench_scenes
 
     add_scenes_command(bsub, cmd_bench_scenes)  # bench scenes (speed helper, issue 11)
+    from hand_arm_planning.cli.bench import add_trajectories_command
+
+    add_trajectories_command(bsub)  # bench trajectories (issue 19)
 
     from hand_arm_planning.cli.pmd_commands import add_pmd_commands
 

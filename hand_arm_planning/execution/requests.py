@@ -36,6 +36,7 @@ class Request:
     values: dict  # the planner parameters
     velocity_scaling: float
     acceleration_scaling: float
+    max_jerk: float | None = None  # rad/s^3 for every joint, None: no jerk limit
 
     @property
     def seq(self) -> int:

@@ -7,13 +7,12 @@ use, so a trajectory is made the same way everywhere.
 
 The planner plans (`HandArmPlanner.plan(start, goal, cancel=..., **overrides)`); a
 successful path is timed by `trajectory.time_parameterize` with the URDF velocity limits and
-`default_acceleration_limits`, both scaled. A timing failure (ValueError) keeps the plan and
+`default_acceleration_limits`, both scaled, an optional jerk limit (`max_jerk`), at rest at
+every inner waypoint (the corners of the piecewise-linear joint path, not blended) and at the
+start and end of every phase the result has (`result.phases`: a reach and an approach,
+method/approach.py). The phases are given in the trajectory's points too (`TimedPlan.phases`,
+through `TimedTrajectory.path_point_index`). A timing failure (ValueError) keeps the plan and
 sets `trajectory_error`; `failure_reason` is then 'trajectory_failed'.
-
-A path with phases (a reach and an approach, method/approach.py) is timed phase by phase, at
-rest at each phase boundary (the pre-grasp), and the phases are given in the trajectory's
-points too (`TimedPlan.phases`): the points are the path's configurations without exact
-consecutive duplicates, so a path index maps to a point index by counting the kept ones.
 """
 from __future__ import annotations
 
@@ -52,6 +51,8 @@ class TimedPlan:
             data["duration"] = timed["duration"]
             data["timing_method"] = timed["method"]
             data["phases"] = [dict(p) for p in self.phases]
+            data["path_point_index"] = timed["path_point_index"]
+            data["stop_points"] = timed["stop_points"]
         else:
             data["points"] = []
             if self.trajectory_error:
@@ -59,57 +60,36 @@ class TimedPlan:
         return data
 
 
-def point_index(path) -> np.ndarray:
-    """(P,) the trajectory point of each path configuration: the points are the path without
-    exact consecutive duplicates (`time_parameterize` drops them)."""
-    q = np.asarray(path)
-    keep = np.ones(len(q), bool)
-    keep[1:] = np.any(q[1:] != q[:-1], axis=1)
-    return np.cumsum(keep) - 1
+def rest_indices(result) -> list:
+    """Indices into result.path where the trajectory stops: the inner waypoints (corners) and
+    the ends of the result's phases (a list of {"name", "start", "end"} dicts, if it has one)."""
+    stops = set(int(i) for i in list(result.waypoint_index)[1:-1])
+    for phase in result.phases:
+        stops.update(int(phase[k]) for k in ("start", "end") if k in phase)
+    return sorted(i for i in stops if 0 <= i < len(result.path))
 
 
-def time_result(model, result, velocity_scaling=1.0, acceleration_scaling=1.0) -> TimedPlan:
-    """Time an existing PlanResult (no timing when it failed), phase by phase."""
+def time_result(model, result, velocity_scaling=1.0, acceleration_scaling=1.0, max_jerk=None) -> TimedPlan:
+    """Time an existing PlanResult (no timing when it failed)."""
     if not result.success:
         return TimedPlan(result)
-    phases = result.phases or [{"name": "path", "start": 0, "end": len(result.path) - 1}]
-    parts = []
     try:
-        for ph in phases:
-            parts.append(time_parameterize(result.path[ph["start"]:ph["end"] + 1], model.velocity_limits,
-                                           default_acceleration_limits(model), velocity_scaling,
-                                           acceleration_scaling, joint_names=model.joint_names))
+        traj = time_parameterize(result.path, model.velocity_limits, default_acceleration_limits(model),
+                                 velocity_scaling, acceleration_scaling, joint_names=model.joint_names,
+                                 stops=rest_indices(result), max_jerk=max_jerk)
     except ValueError as exc:
         return TimedPlan(result, None, str(exc))
-    traj = parts[0] if len(parts) == 1 else _joined(parts)
-    points = point_index(result.path)
+    points = traj.path_point_index
     timed_phases = [{**ph, "start_point": int(points[ph["start"]]), "end_point": int(points[ph["end"]]),
                      "start_time": float(traj.time_from_start[points[ph["start"]]]),
                      "end_time": float(traj.time_from_start[points[ph["end"]]])} for ph in result.phases]
     return TimedPlan(result, traj, phases=timed_phases)
 
 
-def _joined(parts) -> TimedTrajectory:
-    """Trajectories one after the other, each starting where (and at rest as) the previous ends:
-    the shared point once (with the earlier part's values)."""
-    times, pos, vel, acc, offset = [], [], [], [], 0.0
-    for k, tr in enumerate(parts):
-        first = 0 if k == 0 else 1
-        times.append(tr.time_from_start[first:] + offset)
-        pos.append(tr.positions[first:])
-        vel.append(tr.velocities[first:])
-        acc.append(tr.accelerations[first:])
-        offset += tr.duration
-    methods = list(dict.fromkeys(tr.method for tr in parts))
-    note = "; ".join(f"phase {k}: {tr.note}" for k, tr in enumerate(parts) if tr.note)
-    return TimedTrajectory(parts[0].joint_names, np.concatenate(times), np.concatenate(pos), np.concatenate(vel),
-                           np.concatenate(acc), "+".join(methods), note)
-
-
 def plan_and_time(planner, start, goal, /, velocity_scaling=1.0, acceleration_scaling=1.0, cancel=None,
-                  **overrides) -> TimedPlan:
+                  max_jerk=None, **overrides) -> TimedPlan:
     """planner.plan(start, goal, cancel=cancel, **overrides), then the time parameterization.
 
     The first three are positional-only: the overrides may hold a planner key named `planner`."""
     result = planner.plan(start, goal, cancel=cancel, **overrides)
-    return time_result(planner.system.model, result, velocity_scaling, acceleration_scaling)
+    return time_result(planner.system.model, result, velocity_scaling, acceleration_scaling, max_jerk)
