@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from hand_arm_planning.execution.trajectory import TimedTrajectory, default_acceleration_limits, time_parameterize
 
