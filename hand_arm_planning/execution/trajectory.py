@@ -50,6 +50,8 @@ point at t = 0 (method "single_point"). `TimedTrajectory.note` says why a fallba
 """
 from __future__ import annotations
 
+import copy
+import functools
 import math
 from dataclasses import dataclass
 
@@ -452,7 +454,6 @@ def _toppra_profile(s, q, vmax, amax, slow=None, centred=False):
     and after it (the joint accelerations stay within the limits: they are linear in u)."""
     import toppra
     import toppra.algorithm as algo
-    import toppra.constraint as constraint
 
     n = len(s) - 1
     sub = max(1, math.ceil(MIN_GRID_INTERVALS / n))
@@ -460,13 +461,11 @@ def _toppra_profile(s, q, vmax, amax, slow=None, centred=False):
     knot = np.arange(n + 1) * sub
     path = toppra.SplineInterpolator(s, q, bc_type="not-a-knot")
     if slow is None:
-        cons = [constraint.JointVelocityConstraint(vmax),
-                constraint.JointAccelerationConstraint(
-                    amax, discretization_scheme=constraint.DiscretizationType.Interpolation)]
+        cons = _toppra_constraints(vmax, amax)
     else:
         per_interval = np.repeat(np.asarray(slow, float), sub)  # each grid interval's factor
         factor = np.maximum(np.append(per_interval, per_interval[-1]), np.insert(per_interval, 0, per_interval[0]))
-        cons = _slowed_constraints(constraint, vmax, amax, factor)
+        cons = _toppra_constraints(vmax, amax, factor)
     instance = algo.TOPPRA(cons, path, gridpoints=grid, solver_wrapper="seidel")
     out = instance.compute_parameterization(0.0, 0.0)
     sd = None if out is None else out[1]
@@ -488,19 +487,56 @@ def _toppra_profile(s, q, vmax, amax, slow=None, centred=False):
     return (xg[knot], u, tg[knot])
 
 
-def _slowed_constraints(constraint, vmax, amax, factor):
-    """toppra's joint velocity and acceleration constraints with the limits at grid point i
-    divided by factor[i] (velocity) and factor[i]^2 (acceleration)."""
+_CONSTRAINT_PROTOTYPES = {}  # (vmax, amax) bytes -> toppra constraint objects, built once
+
+
+def _toppra_constraints(vmax, amax, factor=None):
+    """toppra's joint velocity and acceleration constraints; with `factor` (one per grid point)
+    the limits at grid point i divided by factor[i] (velocity) and factor[i]^2 (acceleration).
+
+    toppra's constructors format every joint's limits into a description string (about 15 ms
+    for 19 joints), and a timing builds them up to five times a piece: the constraints are
+    built once per pair of limit vectors and copied (shallow) with this call's factor."""
+    key = (vmax.tobytes(), amax.tobytes())
+    protos = _CONSTRAINT_PROTOTYPES.get(key)
+    if protos is None:
+        import toppra.constraint as constraint
+
+        interp = constraint.DiscretizationType.Interpolation
+        protos = (constraint.JointVelocityConstraint(vmax),
+                  constraint.JointAccelerationConstraint(amax, discretization_scheme=interp),
+                  _slowed_classes()[0](vmax), _slowed_classes()[1](amax, discretization_scheme=interp))
+        if len(_CONSTRAINT_PROTOTYPES) > 64:  # a user timing with many different limits: keep it bounded
+            _CONSTRAINT_PROTOTYPES.clear()
+        _CONSTRAINT_PROTOTYPES[key] = protos
+    if factor is None:
+        return [protos[0], protos[1]]  # stateless during a parameterization: shared
+    out = [copy.copy(protos[2]), copy.copy(protos[3])]
+    for c in out:
+        c.factor = factor
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def _slowed_classes():
+    """The slowed-down constraint classes (toppra is imported only when a timing runs)."""
+    import toppra.constraint as constraint
 
     class SlowedVelocity(constraint.JointVelocityConstraint):
+        factor = None
+
         def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
             out = list(super().compute_constraint_params(path, gridpoints, *args, **kwargs))
             out[-1] = np.array(out[-1], float)
-            out[-1][:, 1] /= factor ** 2  # the upper bound of x = sdot^2
+            out[-1][:, 1] /= self.factor ** 2  # the upper bound of x = sdot^2
             return tuple(out)
 
     class SlowedAcceleration(constraint.JointAccelerationConstraint):
+        factor = None
+
         def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            factor = self.factor
+
             class Scaled:  # the path with q' and q'' multiplied by factor^2: |q' u + q'' x| <= a / factor^2
                 dof = path.dof
 
@@ -508,8 +544,7 @@ def _slowed_constraints(constraint, vmax, amax, factor):
                     return path(x, order) * (factor ** 2)[:, None]
             return super().compute_constraint_params(Scaled(), gridpoints, *args, **kwargs)
 
-    return [SlowedVelocity(vmax),
-            SlowedAcceleration(amax, discretization_scheme=constraint.DiscretizationType.Interpolation)]
+    return SlowedVelocity, SlowedAcceleration
 
 
 def _conservative_profile(s, qs, qss, vmax, amax):
