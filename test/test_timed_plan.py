@@ -62,7 +62,8 @@ def test_rests_at_corners_and_phase_ends_and_profile(system, tmp_path):
     r = planner.plan(start, goal, seed=1, max_time=30.0)
     assert r.success, r.message
     corners = list(r.waypoint_index[1:-1])
-    assert corners and rest_indices(r) == corners
+    assert r.phases == [{"name": "reach", "start": 0, "end": len(r.path) - 1}]  # no approach: one phase
+    assert corners and rest_indices(r) == [0, *corners, len(r.path) - 1]
     middle = (r.waypoint_index[-2] + r.waypoint_index[-1]) // 2
     r.phases = [{"name": "transfer", "start": 0, "end": middle}, {"name": "approach", "start": middle,
                                                                   "end": len(r.path) - 1}]
