@@ -70,7 +70,7 @@ def excerpt(value, limit: int = EXCERPT_CHARS) -> str:
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
-def short(text, limit: int = 40) -> str:
+def one_line_name(text, limit: int = 40) -> str:
     """A name or path for a message: str(text) on one line, cut to `limit` characters."""
     return one_line(text, limit)
 

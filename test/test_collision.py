@@ -149,7 +149,9 @@ def test_batch_equals_single_and_bad_input(system):
 # ---------------------------------------------------------------- compiled kernels vs fcl
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from hand_arm_planning.robot import kernels  # noqa: E402
+from hand_arm_planning.robot.kernels.fk import sincos_array  # noqa: E402
+from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, SPHERE  # noqa: E402
+from hand_arm_planning.robot.kernels.queries import pair_collide, pair_distance  # noqa: E402
 
 KINDS = ("box", "cylinder", "sphere", "capsule")
 PAIR_KINDS = [(a, b) for i, a in enumerate(KINDS) for b in KINDS[i:]]
@@ -167,14 +169,14 @@ def _random_shape(kind, rng):
     """(kernel code, kernel params, fcl geometry, size for the checker)."""
     if kind == "box":
         h = rng.uniform(0.005, 0.2, 3)
-        return kernels.BOX, h, fcl.Box(*(2 * h))
+        return BOX, h, fcl.Box(*(2 * h))
     r, h = rng.uniform(0.005, 0.1), rng.uniform(0.005, 0.2)
     if kind == "cylinder":
-        return kernels.CYLINDER, np.array([r, h, 0.0]), fcl.Cylinder(r, 2 * h)
+        return CYLINDER, np.array([r, h, 0.0]), fcl.Cylinder(r, 2 * h)
     if kind == "capsule":
-        return kernels.CAPSULE, np.array([r, h, 0.0]), fcl.Capsule(r, 2 * h)
+        return CAPSULE, np.array([r, h, 0.0]), fcl.Capsule(r, 2 * h)
     r = rng.uniform(0.005, 0.15)
-    return kernels.SPHERE, np.array([r, 0.0, 0.0]), fcl.Sphere(r)
+    return SPHERE, np.array([r, 0.0, 0.0]), fcl.Sphere(r)
 
 
 def _random_pose(rng, spread=0.2):
@@ -201,8 +203,8 @@ def test_primitive_pairs_agree_with_fcl(kind_a, kind_b):
         tb, pb, gb = _random_shape(kind_b, rng)
         Pa, Pb = _random_pose(rng), _random_pose(rng)
         hit, dist = _fcl_pair(ga, Pa, gb, Pb)
-        ours = kernels.pair_distance(ta, pa, Pa, tb, pb, Pb)
-        collide = kernels.pair_collide(ta, pa, Pa, tb, pb, Pb)
+        ours = pair_distance(ta, pa, Pa, tb, pb, Pb)
+        collide = pair_collide(ta, pa, Pa, tb, pb, Pb)
         # The boolean test and the distance agree with each other, and with fcl.collide.
         assert collide == (ours <= 0.0) or abs(ours) < TOUCH_BAND, (ours, collide)
         if abs(ours) >= TOUCH_BAND:
@@ -217,7 +219,7 @@ def test_primitive_pairs_agree_with_fcl(kind_a, kind_b):
             touching += 1
             assert ours <= TOUCH_BAND
         # Swapping the shapes changes nothing.
-        assert kernels.pair_distance(tb, pb, Pb, ta, pa, Pa) == pytest.approx(ours, abs=1e-9)
+        assert pair_distance(tb, pb, Pb, ta, pa, Pa) == pytest.approx(ours, abs=1e-9)
     assert separated > 150 and touching > 150  # both outcomes exercised
 
 
@@ -264,7 +266,7 @@ def test_gjk_distances_are_exact(kind_a, kind_b):
         ta, pa, _ = _random_shape(kind_a, rng)
         tb, pb, _ = _random_shape(kind_b, rng)
         Pa, Pb = _random_pose(rng, 0.25), _random_pose(rng, 0.25)
-        ours = kernels.pair_distance(ta, pa, Pa, tb, pb, Pb)
+        ours = pair_distance(ta, pa, Pa, tb, pb, Pb)
         if ours <= 1e-4:
             continue
         ref = _reference_distance(kind_a, pa, Pa, kind_b, pb, Pb)
@@ -275,7 +277,7 @@ def test_gjk_distances_are_exact(kind_a, kind_b):
 def test_sincos_matches_libm():
     x = np.concatenate([np.linspace(-20, 20, 200001), [0.0, np.pi / 4, np.pi / 2, -np.pi, 1e6, -3e5]])
     s, c = np.empty_like(x), np.empty_like(x)
-    kernels.sincos_array(x, s, c)
+    sincos_array(x, s, c)
     assert np.abs(s - np.sin(x)).max() < 1e-15 and np.abs(c - np.cos(x)).max() < 1e-15
 
 
@@ -470,8 +472,8 @@ def test_primitive_pairs_over_scales():
         pa, pb = 10.0 ** rng.uniform(-4, 1, 3), 10.0 ** rng.uniform(-4, 1, 3)
         spread = 10.0 ** rng.uniform(-4, 1)
         Pa, Pb = _random_pose(rng, spread), _random_pose(rng, spread)
-        ours = kernels.pair_distance(ta, pa, Pa, tb, pb, Pb)
-        collide = kernels.pair_collide(ta, pa, Pa, tb, pb, Pb)
+        ours = pair_distance(ta, pa, Pa, tb, pb, Pb)
+        collide = pair_collide(ta, pa, Pa, tb, pb, Pb)
         oa = fcl.CollisionObject(fcl_geom[ta](pa), fcl.Transform(Pa[:3, :3], Pa[:3, 3]))
         ob = fcl.CollisionObject(fcl_geom[tb](pb), fcl.Transform(Pb[:3, :3], Pb[:3, 3]))
         if abs(ours) >= TOUCH_BAND:

@@ -253,12 +253,13 @@ def test_first_plan_uses_the_warmed_up_kernels_only():
     code = """
 from hand_arm_planning.method import constraint
 from hand_arm_planning.method.planner import HandArmPlanner
-from hand_arm_planning.robot import ik, kernels
+from hand_arm_planning.robot import ik
+from hand_arm_planning.robot.kernels import fk, motion, queries
 from hand_arm_planning.robot.system import load_system
 system = load_system()
 planner = HandArmPlanner(system)
-KERNELS = (constraint.palm_poses_kernel, ik._nearest_turns, ik._follow_branch, kernels.step_displacements,
-           kernels.motion_bounds, kernels.min_distance_over, kernels.fk_batch)
+KERNELS = (constraint.palm_poses_kernel, ik._nearest_turns, ik._follow_branch, motion.step_displacements,
+           motion.motion_bounds, queries.min_distance_over, fk.fk_batch)
 before = {k.__name__: len(k.signatures) for k in KERNELS}
 r = planner.plan(system.scene.configuration("start"), system.scene.configuration("goal"), seed=1)
 after = {k.__name__: len(k.signatures) for k in KERNELS}

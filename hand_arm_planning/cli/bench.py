@@ -27,9 +27,9 @@ def _median_time(fn, repeats, warm_up=3):
 _START_SCRIPT = """
 import time
 t0 = time.perf_counter()
-from hand_arm_planning.robot import kernels
+from hand_arm_planning.robot.kernels.warmup import warm_up
 t1 = time.perf_counter()
-kernels.warm_up()
+warm_up()
 print(t1 - t0, time.perf_counter() - t1)
 """
 

@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from hand_arm_planning import __version__
+from hand_arm_planning.cli.paths import check_output_file, check_output_folder, is_file
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
 from hand_arm_planning.robot.scene import MAX_LENGTH
 from hand_arm_planning.robot.transforms import quaternion_rotation
-from hand_arm_planning.yamlio import excerpt, listing, one_line, short
+from hand_arm_planning.yamlio import excerpt, listing, one_line, one_line_name
 
 
 def _system(args):
@@ -62,13 +63,6 @@ def cmd_bench_kernels(args) -> int:
     return 0
 
 
-def _is_file(path) -> bool:
-    try:
-        return Path(path).is_file()
-    except (OSError, ValueError):  # a name too long for the file system, a NUL byte
-        return False
-
-
 def _load_configuration(system, value, what):
     """A scene configuration name, an inline JSON object {joint: radians} or a JSON file of one."""
     from hand_arm_planning.robot.scene import joint_values
@@ -79,50 +73,11 @@ def _load_configuration(system, value, what):
         return joint_values(system.model, parse_json(value, f"{flag} (inline JSON)"), flag)
     if value in system.scene.configurations:
         return system.scene.configuration(value)
-    if value.endswith(".json") or _is_file(value):
-        return joint_values(system.model, read_json(value, f"{flag} file"), f"{flag} file {short(value, 200)}")
+    if value.endswith(".json") or is_file(value):
+        return joint_values(system.model, read_json(value, f"{flag} file"), f"{flag} file {one_line_name(value, 200)}")
     raise ValueError(f"{flag}: {excerpt(value)} is neither a configuration of scene {system.scene.name} "
                      f"({listing(sorted(system.scene.configurations), 10)}), a JSON file nor an inline JSON "
                      "object {\"joint_name\": radians, ...}")
-
-
-def check_output_file(value, flag: str) -> Path:
-    """An output file path that can be written: not a directory, no file in the way of its folder.
-
-    Checked before any work, so that a bad --out costs one line and exit 2, not a plan."""
-    out = Path(value)
-    try:
-        if out.is_dir():
-            raise ValueError(f"{flag} {short(value, 200)}: is a directory (give a file name)")
-        _check_folder(out.parent, flag, value)
-        if out.exists() and not os.access(out, os.W_OK):
-            raise ValueError(f"{flag} {short(value, 200)}: not writable")
-    except OSError as exc:
-        raise ValueError(f"{flag} {short(value, 200)}: {exc.strerror or exc}") from None
-    return out
-
-
-def check_output_folder(value, flag: str) -> Path:
-    """An output folder that exists or can be made (no file in its place or in its path)."""
-    out = Path(value)
-    try:
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"{flag} {short(value, 200)}: exists and is not a directory")
-        _check_folder(out, flag, value)
-    except OSError as exc:
-        raise ValueError(f"{flag} {short(value, 200)}: {exc.strerror or exc}") from None
-    return out
-
-
-def _check_folder(folder: Path, flag: str, value) -> None:
-    """The nearest existing ancestor of `folder` must be a writable directory."""
-    probe = folder if str(folder) else Path(".")
-    while not probe.exists() and probe.parent != probe:
-        probe = probe.parent
-    if not probe.is_dir():
-        raise ValueError(f"{flag} {short(value, 200)}: {short(probe, 200)} is a file, not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise ValueError(f"{flag} {short(value, 200)}: directory {short(probe, 200)} is not writable")
 
 
 def _goal_pose(values) -> np.ndarray:
@@ -159,8 +114,8 @@ def _preshape(system, value):
     elif value in system.scene.configurations:
         q = system.scene.configuration(value)
         return {n: float(q[i]) for n, i in zip(names, system.hand_index)}
-    elif _is_file(value):
-        data, where = load_yaml(value, "--preshape file"), f"--preshape file {short(value, 200)}"
+    elif is_file(value):
+        data, where = load_yaml(value, "--preshape file"), f"--preshape file {one_line_name(value, 200)}"
     else:
         raise ValueError(f"--preshape: {excerpt(value)} is neither 'default', a configuration of scene "
                          f"{system.scene.name} ({listing(sorted(system.scene.configurations), 10)}), a file "
@@ -175,7 +130,7 @@ def _extra_obstacles(value):
 
     path = Path(value)
     data = load_yaml(path, "--obstacles file")
-    where = f"--obstacles file {short(value, 200)}"
+    where = f"--obstacles file {one_line_name(value, 200)}"
     if not isinstance(data, list):
         raise ValueError(f"{where}: expected a YAML list of obstacles in the scene's format "
                          f"(- {{name: box1, type: box, size: [x, y, z], xyz: [...]}}), got "
@@ -297,11 +252,12 @@ def cmd_warmup(args) -> int:
     from hand_arm_planning.method.goals import GraspGoal
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
-    from hand_arm_planning.robot import ik, kernels
+    from hand_arm_planning.robot import ik
+    from hand_arm_planning.robot.kernels import warmup as kernel_warmup
 
     before = {p: p.stat().st_mtime for p in numba_cache_files()}
     t0 = time.perf_counter()
-    kernels.warm_up()
+    kernel_warmup.warm_up()
     ik.warm_up()
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
@@ -315,7 +271,7 @@ def cmd_warmup(args) -> int:
     after = numba_cache_files()
     written = [p for p in after if before.get(p) != p.stat().st_mtime]
     print(f"warmup: {time.perf_counter() - t0:.1f} s; numba cache {len(after)} kernels in "
-          f"{os.environ.get('NUMBA_CACHE_DIR') or Path(kernels.__file__).parents[1]}, {len(written)} compiled now")
+          f"{os.environ.get('NUMBA_CACHE_DIR') or Path(__file__).parents[1]}, {len(written)} compiled now")
     return 0
 
 
@@ -336,7 +292,7 @@ def cmd_render(args) -> int:
         check_output_file(args.gif, "--gif")
     system = _system(args)
     data = read_json(args.file, "trajectory")
-    where = f"trajectory {short(args.file, 200)}"
+    where = f"trajectory {one_line_name(args.file, 200)}"
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected a JSON object (the output of plan or demo)")
     key = "path" if data.get("path") else "waypoints"
@@ -534,7 +490,7 @@ def main(argv=None) -> int:
         print(f"error: {one_line(exc, 1000)}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file that vanished or cannot be written after the checks
-        name = f" {short(exc.filename, 200)}" if getattr(exc, "filename", None) else ""
+        name = f" {one_line_name(exc.filename, 200)}" if getattr(exc, "filename", None) else ""
         print(f"error:{name} {exc.strerror or one_line(exc, 1000)}", file=sys.stderr)
         return 2
 

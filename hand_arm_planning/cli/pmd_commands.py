@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hand_arm_planning.cli.paths import check_output_file
 from hand_arm_planning.hand import glove, pmd as pmdmod
 
 
@@ -29,8 +30,6 @@ def _sha256(path) -> str:
 
 
 def fit_command(args) -> int:
-    from hand_arm_planning.cli.main import check_output_file
-
     try:
         check_output_file(args.out, "--out")
         if args.k is not None and args.variance is not None:
@@ -136,8 +135,6 @@ def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list
 
 
 def show_command(args) -> int:
-    from hand_arm_planning.cli.main import check_output_file
-
     try:
         check_output_file(args.out, "--out")
         pmd_set = pmdmod.load_pmd(args.pmd)

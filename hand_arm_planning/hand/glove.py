@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, one_line, read_yaml_mapping, short
+from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, one_line, read_yaml_mapping, one_line_name
 
 MAPPING_FORMAT = "hand_arm_planning/glove-mapping-v1"
 _MISSING = {"", "nan", "NaN", "NAN", "na", "NA", "N/A", "null", "None"}
@@ -128,7 +128,7 @@ def load_mapping(path, joint_names=None) -> GloveMapping:
     maps = []
     for j in joint_names:
         e = joints[j]
-        where = f"glove mapping {path}: joint {short(j)}"
+        where = f"glove mapping {path}: joint {one_line_name(j)}"
         if not isinstance(e, dict):
             raise ValueError(f"{where}: entry must be a mapping, got {excerpt(e)}")
         if "constant" in e:

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.robot.angles import wrap_angle
 from hand_arm_planning.robot.scene import MAX_LENGTH
 from hand_arm_planning.yamlio import excerpt
 
@@ -145,7 +146,7 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
 
 
 def _branch(branches, reach, arm) -> int | None:
-    d = np.abs(np.angle(np.exp(1j * (branches - arm)))).max(axis=1)
+    d = np.abs(wrap_angle(branches - arm)).max(axis=1)
     d[~reach] = np.inf
     b = int(np.argmin(d))
     return b if d[b] < 1e-6 else None

@@ -39,6 +39,7 @@ from functools import lru_cache
 import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.robot.angles import wrap_angle
 from hand_arm_planning.robot.edges import EdgeCertifier, Margins
 from hand_arm_planning.robot.ik import FOLLOW_OK, follow_branch
 from hand_arm_planning.robot.system import HandArmSystem
@@ -116,12 +117,8 @@ def palm_between(pa, pb, t):
     way round (alphas 2 pi apart are the same palm orientation)."""
     t = np.asarray(t, float)[..., None]
     xyz = pa[..., :3] + t * (pb[..., :3] - pa[..., :3])
-    alpha = pa[..., 3:] + t * _wrap(pb[..., 3:] - pa[..., 3:])
+    alpha = pa[..., 3:] + t * wrap_angle(pb[..., 3:] - pa[..., 3:])
     return xyz, alpha[..., 0]
-
-
-def _wrap(a):
-    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 class HandArmLocalPlanner:
@@ -189,7 +186,7 @@ class HandArmLocalPlanner:
         q = a.q + t[:, None] * (b.q - a.q)
         arm = sys_.arm_index
         branches, reach = sys_.kinematics.arm_branches(palms)  # (k, 8, 6), (k, 8)
-        lo = left[:, None, arm] + _wrap(branches - left[:, None, arm])
+        lo = left[:, None, arm] + wrap_angle(branches - left[:, None, arm])
         step = np.maximum(np.abs(lo - left[:, None, arm]).max(axis=2), np.abs(lo - right[:, None, arm]).max(axis=2))
         step[~reach] = np.inf
         bi = np.argmin(step, axis=1)

@@ -29,6 +29,7 @@ from hand_arm_planning.method.local_planner import palm_between
 from hand_arm_planning.planning.prm import (LazyEdges, Roadmap, build_lazy_prm, build_prm, longest_first,
                                             smooth_path, smooth_path_lazy)
 from hand_arm_planning.planning.rrt_connect import rrt_connect
+from hand_arm_planning.robot.angles import wrap_angle
 
 PLANNERS = ("prm", "rrt_connect")
 EDGE_ORDERS = ("longest", "shortest", "goal_first")
@@ -174,10 +175,6 @@ def search(cfg, start_node, goal_node, *, sample, local, connect, distance, shou
     raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
 
 
-def _wrap(a):
-    return (a + np.pi) % (2 * np.pi) - np.pi
-
-
 def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system, priority):
     sys_ = system or local.system
     c = local.constraint
@@ -201,14 +198,14 @@ def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop
             return None
         pose = c.palm_pose_on_constraint(palm[None, :3], palm[None, 3])
         branches, reach = sys_.kinematics.arm_branches(pose)
-        diff = np.abs(_wrap(branches[0] - a.q[arm])).max(axis=1)
+        diff = np.abs(wrap_angle(branches[0] - a.q[arm])).max(axis=1)
         diff[~reach[0]] = np.inf
         bi = int(np.argmin(diff))
         if not np.isfinite(diff[bi]):
             return None
         q = a.q.copy()
         # The same turn of each joint as a's (unwrapped), then the fingers linearly.
-        q[arm] = a.q[arm] + _wrap(branches[0, bi] - a.q[arm])
+        q[arm] = a.q[arm] + wrap_angle(branches[0, bi] - a.q[arm])
         q[hand] = a.q[hand] + t * (target.q[hand] - a.q[hand])
         return node_type(q, palm, "sample")
 

@@ -2,7 +2,7 @@
 """Collision checking and distances of the robot against a scene and against itself.
 
 The primitives (box, cylinder, sphere, capsule) are checked by compiled kernels
-(`robot/kernels.py`, numba), per configuration in one call for a whole batch:
+(`robot/kernels/`, numba), per configuration in one call for a whole batch:
 1. forward kinematics poses every collision primitive;
 2. a bounding-sphere test and then a separating-axis test between the primitives' oriented
    boxes discard the pairs that cannot touch (the box test is exact for two boxes);
@@ -26,25 +26,31 @@ from pathlib import Path
 
 import fcl
 import numpy as np
-from hand_arm_planning.robot import kernels
+from hand_arm_planning.robot.kernels.fk import geometries_from_links, pose_geometries
+from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, MESH, SPHERE
+from hand_arm_planning.robot.kernels.motion import step_displacements
+from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch, in_collision_batch,
+                                                     in_collision_posed, min_distance_batch, min_distance_over,
+                                                     pair_distance, self_distance_batch)
+from hand_arm_planning.robot.kernels.warmup import warm_up
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Scene
-from hand_arm_planning.yamlio import excerpt, load_yaml, one_line, short
+from hand_arm_planning.yamlio import excerpt, load_yaml, one_line, one_line_name
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
 
 
 def _kernel_params(kind, size, half):
-    """The kernels' (type code, 3 parameters) of a primitive (see kernels.py)."""
+    """The kernels' (type code, 3 parameters) of a primitive (see kernels/geometry.py)."""
     if kind == "box":
-        return kernels.BOX, (size[0] / 2.0, size[1] / 2.0, size[2] / 2.0)
+        return BOX, (size[0] / 2.0, size[1] / 2.0, size[2] / 2.0)
     if kind == "cylinder":
-        return kernels.CYLINDER, (size[0], size[1] / 2.0, 0.0)
+        return CYLINDER, (size[0], size[1] / 2.0, 0.0)
     if kind == "sphere":
-        return kernels.SPHERE, (size[0], 0.0, 0.0)
+        return SPHERE, (size[0], 0.0, 0.0)
     if kind == "capsule":
-        return kernels.CAPSULE, (size[0], size[1] / 2.0, 0.0)
-    return kernels.MESH, tuple(half)
+        return CAPSULE, (size[0], size[1] / 2.0, 0.0)
+    return MESH, tuple(half)
 
 
 @dataclass(frozen=True)
@@ -71,7 +77,7 @@ class ClearanceResult:
 
 
 _PAIR_CODES = {"arm": 1, "hand": 2, "hand_arm": 3}
-_WARMED_UP = []  # the kernels' cold start is paid once per process (see kernels.warm_up)
+_WARMED_UP = []  # the kernels' cold start is paid once per process (see warm_up)
 
 
 @dataclass(frozen=True)
@@ -226,7 +232,7 @@ class CollisionChecker:
         for a, b in allowed_pairs:
             for link in (a, b):
                 if link not in model.link_index:
-                    raise ValueError(f"allowed collision pair ({short(a)}, {short(b)}): unknown link "
+                    raise ValueError(f"allowed collision pair ({one_line_name(a)}, {one_line_name(b)}): unknown link "
                                      f"{excerpt(link)}")
         allowed = {frozenset(p) for p in allowed_pairs} | self._adjacent_pairs()
         self.allowed_pairs = allowed
@@ -246,7 +252,7 @@ class CollisionChecker:
         self._self_cat = np.array(scat)
         self._pairs = np.ascontiguousarray(np.stack([self._self_i, self._self_j], 1).reshape(-1, 2))
         self._pair_code = np.array([_PAIR_CODES[c] for c in scat], np.int64)
-        self._mesh_self = [p for p in range(len(si)) if kernels.MESH in
+        self._mesh_self = [p for p in range(len(si)) if MESH in
                            (self._geom_type[si[p]], self._geom_type[sj[p]])]
         self._request = fcl.CollisionRequest()
         # The fcl objects are shared state (set pose, then collide): one thread at a time, so a
@@ -255,7 +261,7 @@ class CollisionChecker:
         self._fcl_lock = threading.Lock()
         self._set_obstacles(self.scene.obstacles)
         if not _WARMED_UP:
-            _WARMED_UP.append(kernels.warm_up())
+            _WARMED_UP.append(warm_up())
 
     def _set_obstacles(self, obs):
         """The obstacle part: names, fcl objects, boxes and the kernels' arrays."""
@@ -289,7 +295,7 @@ class CollisionChecker:
         self._obs_par = np.array(pars, float).reshape(-1, 3)
         self._obs_pose = np.ascontiguousarray(np.array(poses, float).reshape(-1, 4, 4))
         self._mesh_env = [(g, o) for g in range(len(self._geom_type)) for o in range(len(obs))
-                          if kernels.MESH in (self._geom_type[g], self._obs_type[o])]
+                          if MESH in (self._geom_type[g], self._obs_type[o])]
         self._mask_cache = {}
 
     def with_obstacles(self, obstacles, scene: Scene | None = None) -> "CollisionChecker":
@@ -342,8 +348,8 @@ class CollisionChecker:
         q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
         out = np.empty((q.shape[0], len(self._geom_link), 4, 4))
         m = self.model
-        kernels.pose_geometries(q, self.base, *m.fk_tables,
-                                len(m.link_names), self._geom_link, self._geom_box_origin, out)
+        pose_geometries(q, self.base, *m.fk_tables,
+                        len(m.link_names), self._geom_link, self._geom_box_origin, out)
         return out
 
     def link_poses(self, q) -> np.ndarray:
@@ -356,7 +362,7 @@ class CollisionChecker:
         if lp.ndim != 4 or lp.shape[1:] != (len(self.model.link_names), 4, 4):
             raise ValueError(f"link_poses must have shape (N, {len(self.model.link_names)}, 4, 4), got {lp.shape}")
         out = np.empty((lp.shape[0], len(self._geom_link), 4, 4))
-        kernels.geometries_from_links(lp, self._geom_link, self._geom_box_origin, out)
+        geometries_from_links(lp, self._geom_link, self._geom_box_origin, out)
         return out
 
     def _check_categories(self, categories):
@@ -455,19 +461,19 @@ class CollisionChecker:
             if self._mesh_env or self._mesh_self:
                 geometry_poses = self.geometry_poses(q)
             else:
-                kernels.in_collision_batch(q, self.base, *m.fk_tables,
-                                           len(m.link_names), self._geom_link, self._geom_box_origin,
-                                           self._geom_type, self._geom_par, self._geom_radius,
-                                           self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
-                                           margin, env, self._pairs, pair_on, out)
+                in_collision_batch(q, self.base, *m.fk_tables,
+                                   len(m.link_names), self._geom_link, self._geom_box_origin,
+                                   self._geom_type, self._geom_par, self._geom_radius,
+                                   self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                                   margin, env, self._pairs, pair_on, out)
                 return out
         gp = np.ascontiguousarray(geometry_poses, dtype=float)
         if gp.shape != (q.shape[0], len(self._geom_link), 4, 4):
             raise ValueError(f"geometry_poses must have shape ({q.shape[0]}, {len(self._geom_link)}, 4, 4), "
                              f"got {gp.shape}")
-        kernels.in_collision_posed(gp, self._geom_type, self._geom_par, self._geom_radius,
-                                   self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
-                                   margin, env, self._pairs, pair_on, out)
+        in_collision_posed(gp, self._geom_type, self._geom_par, self._geom_radius,
+                           self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                           margin, env, self._pairs, pair_on, out)
         if self._mesh_env or self._mesh_self:
             env_on = "environment" in cats
             for k in np.flatnonzero(~out):
@@ -503,9 +509,9 @@ class CollisionChecker:
         gp = self.geometry_poses(q[None])
         env_hit = np.zeros((len(self._geom_type), len(self.obstacle_names)), bool)
         self_hit = np.zeros(len(self._pair_code), bool)
-        kernels.colliding_pair_mask(gp[0], self._geom_type, self._geom_par, self._geom_radius,
-                                    self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
-                                    self._zero_margin(), env, self._pairs, pair_on, env_hit, self_hit)
+        colliding_pair_mask(gp[0], self._geom_type, self._geom_par, self._geom_radius,
+                            self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                            self._zero_margin(), env, self._pairs, pair_on, env_hit, self_hit)
         for kind, a, b in self._mesh_pairs(gp[0], "environment" in cats, pair_on, self._zero_margin()):
             if kind == 0:
                 env_hit[a, b] = True
@@ -556,7 +562,7 @@ class CollisionChecker:
         Pass q_points (N, dof) or their `geometry_poses` (N, G, 4, 4)."""
         gp = self.geometry_poses(q_points) if geometry_poses is None else self._posed(None, geometry_poses)
         out = np.zeros(max(len(gp) - 1, 0))
-        kernels.step_displacements(gp, self._geom_radius, out)
+        step_displacements(gp, self._geom_radius, out)
         return out
 
     def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000, refine=None):
@@ -677,8 +683,8 @@ class CollisionChecker:
         cut = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, float), (n, g_count)))
         env = np.empty((n, g_count))
         nearest = np.empty((n, g_count), np.int64)
-        kernels.env_clearance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
-                                    self._obs_par, self._obs_pose, self._obs_radius, pad, cut, env, nearest)
+        env_clearance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                            self._obs_par, self._obs_pose, self._obs_radius, pad, cut, env, nearest)
         for g, o in self._mesh_env:
             if np.isfinite(pad[g, o]):
                 for k in range(n):
@@ -697,7 +703,7 @@ class CollisionChecker:
         sel = np.ascontiguousarray(self._pairs[pairs].reshape(-1, 2))
         cut = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, float), (gp.shape[0], len(pairs))))
         out = np.empty((gp.shape[0], len(pairs)))
-        kernels.self_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, sel, cut, out)
+        self_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, sel, cut, out)
         mesh = set(self._mesh_self)
         for col, p in enumerate(pairs):
             if p in mesh:
@@ -712,13 +718,13 @@ class CollisionChecker:
         probe[:3, 3] = point
         out = np.empty(len(self.obstacle_names))
         for o in range(len(out)):
-            if self._obs_type[o] == kernels.MESH:
+            if self._obs_type[o] == MESH:
                 obj = fcl.CollisionObject(fcl.Sphere(1e-9), fcl.Transform(np.eye(3), point))
                 with self._fcl_lock:
                     out[o] = fcl.distance(obj, self._obs_fcl[o], fcl.DistanceRequest(), fcl.DistanceResult())
             else:
-                out[o] = kernels.pair_distance(kernels.SPHERE, (0.0, 0.0, 0.0), probe, self._obs_type[o],
-                                               self._obs_par[o], self._obs_pose[o])
+                out[o] = pair_distance(SPHERE, (0.0, 0.0, 0.0), probe, self._obs_type[o],
+                                       self._obs_par[o], self._obs_pose[o])
         return np.maximum(out, 0.0)
 
     def _clearance_masks(self, categories, exclude_obstacles, exclude_links):
@@ -744,9 +750,9 @@ class CollisionChecker:
         gp = self._posed(q, None)
         env, pair_on, env_on = self._clearance_masks(categories, exclude_obstacles, exclude_links)
         info = np.empty(4, np.int64)
-        best = kernels.min_distance_over(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
-                                         self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
-                                         self._pairs, pair_on, info)
+        best = min_distance_over(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                                 self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
+                                 self._pairs, pair_on, info)
         kind, ia, ib, at = (int(v) for v in info)
         for c, a, b in self._active_mesh_pairs(env, env_on, pair_on):
             for k in range(len(gp)):
@@ -790,9 +796,9 @@ class CollisionChecker:
         kind = np.empty(n, np.int64)
         ia = np.empty(n, np.int64)
         ib = np.empty(n, np.int64)
-        kernels.min_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
-                                   self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
-                                   self._pairs, pair_on, dist, kind, ia, ib)
+        min_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                           self._obs_par, self._obs_pose, self._obs_radius, env_on, env,
+                           self._pairs, pair_on, dist, kind, ia, ib)
         for c, a, b in self._active_mesh_pairs(env, env_on, pair_on):
             for k in range(n):
                 d = self._fcl_pair_distance(gp[k], a, b, c)

@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.robot.kernels.motion import motion_bounds
 from hand_arm_planning.yamlio import excerpt
 
 
@@ -163,9 +164,7 @@ class MotionBound:
         """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs).
 
         Without poses: the configuration-free bound R_jg = L_jg + r_g (no FK, larger). With
-        poses: compiled (`kernels.motion_bounds`); `bounds_reference` is the numpy version."""
-        from hand_arm_planning.robot import kernels
-
+        poses: compiled (`kernels/motion.py` `motion_bounds`); `bounds_reference` is the numpy version."""
         if link_poses is None:
             st = np.concatenate([self.joint_steps(q), np.zeros((len(q) - 1, 1))], axis=1)[:, self._chain]
             c = st * np.where(self._chain_prismatic, 1.0, self._chain_length + self.radius[:, None])
@@ -182,8 +181,8 @@ class MotionBound:
                                      np.ascontiguousarray(self._pair_b, np.int64),
                                      np.ascontiguousarray(self._shared, np.int64))
             ch, ax, pr, chain, ln, rd, pa, pb, sh = self._kernel_args
-            kernels.motion_bounds(steps, ch, ax, pr, chain, ln, rd, np.ascontiguousarray(link_poses, dtype=float),
-                                  np.ascontiguousarray(geometry_poses, dtype=float), pa, pb, sh, world, rel)
+            motion_bounds(steps, ch, ax, pr, chain, ln, rd, np.ascontiguousarray(link_poses, dtype=float),
+                          np.ascontiguousarray(geometry_poses, dtype=float), pa, pb, sh, world, rel)
         return world, rel
 
     def bounds_reference(self, q, link_poses, geometry_poses):

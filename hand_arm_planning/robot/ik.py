@@ -32,6 +32,9 @@ from typing import Optional, Sequence
 import numpy as np
 from numba import njit
 
+from hand_arm_planning.robot.angles import wrap_angle_scalar
+from hand_arm_planning.robot.kernels.jit import JIT_OPTIONS
+
 __all__ = ["TX90_LIMITS", "TX90_GEOMETRY", "tx90_fk", "TX90IK", "tx90_ik_branches", "follow_branch",
            "nearest_solutions", "warm_up"]
 
@@ -322,14 +325,13 @@ class TX90IK:
 # The closed form is written once, in `_branches_one` (8 branches of one flange pose);
 # `_solve_kernel` (limits, merging, 2*pi turns, q_ref order: `TX90IK.solve`) and
 # `_branches_batch` (N poses, no limits: `tx90_ik_branches`) are built on it. Compilation is
-# cached on disk (cache=True) like robot/kernels.py's; `warm_up` loads it once per process.
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+# cached on disk (cache=True) like robot/kernels/'s; `warm_up` loads it once per process.
 _NO_REF = np.zeros(6)  # writable, like every array passed to the kernels: numba compiles read-only arrays apart
 # Layout of TX90IK._params: geometry (h, a1, d, l2, l3, l6), then the tolerances.
 _P_WRIST_TOL, _P_LIMIT_TOL, _P_DUP_TOL, _P_ORTH_TOL = 6, 7, 8, 9
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT_OPTIONS)
 def _transform_status(M, orth_tol):
     """(code, err) of a 4x4 matrix: 0 a rigid transform; 1 NaN or inf; 2 rotation not
     orthonormal (err = max |R^T R - I|); 3 a reflection (det < 0); 4 bottom row not
@@ -354,12 +356,12 @@ def _transform_status(M, orth_tol):
     return 0, 0.0
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def _transform_status_kernel(M, orth_tol):
     return _transform_status(M, orth_tol)
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT_OPTIONS)
 def _matmul4(A, B, out):
     """out <- A @ B (4x4)."""
     for r in range(4):
@@ -367,7 +369,7 @@ def _matmul4(A, B, out):
             out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c] + A[r, 3] * B[3, c]
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT_OPTIONS)
 def _wrap(a):
     """a in [-3 pi, 3 pi] -> (-pi, pi] (atan2 results: only -pi moves)."""
     if a > _PI:
@@ -377,7 +379,7 @@ def _wrap(a):
     return a
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT_OPTIONS)
 def _branches_one(P, geom, use_singular, q4_singular, q1_free, wrist_tol, q, ok, singular):
     """The closed-form IK of one flange pose P (4x4): every branch into q (8, 6), ok (8,)
     (the branch reaches the pose) and singular (8,) (the wrist is singular, |sin q5| <
@@ -488,7 +490,7 @@ def _branches_one(P, geom, use_singular, q4_singular, q1_free, wrist_tol, q, ok,
             singular[b] = is_sing
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def _branches_batch(poses, left, right, has_frames, geom, q, ok):
     """`_branches_one` for N poses (N, 4, 4) into q (N, 8, 6), ok (N, 8): of the flange poses
     left @ poses[n] @ right when has_frames, else poses[n]; singular wrists not treated
@@ -505,13 +507,13 @@ def _branches_batch(poses, left, right, has_frames, geom, q, ok):
             _branches_one(poses[n], geom, False, 0.0, 0.0, 0.0, q[n], ok[n], singular)
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT_OPTIONS)
 def _first_equivalent(q, lo, tol):
     """The smallest q + 2*pi*k >= lo - tol."""
     return q + _TWO_PI * np.ceil((lo - tol - q) / _TWO_PI)
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT_OPTIONS)
 def _n_equivalents(q, lo, hi, tol):
     """How many q + 2*pi*k lie inside [lo - tol, hi + tol]."""
     v = _first_equivalent(q, lo, tol)
@@ -522,14 +524,14 @@ def _n_equivalents(q, lo, hi, tol):
     return n
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT_OPTIONS)
 def _mod_two_pi(a):
     """a mod 2 pi in [0, 2 pi) (Python's float %)."""
     r = np.fmod(a, _TWO_PI)
     return r + _TWO_PI if r < 0.0 else r
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def _solve_kernel(P, tool_inv, has_tool, params, lim, qr, has_qr):
     """(status, err, solutions): status and err of `_transform_status` for pose P (4x4), or
     5 when qr (used only if has_qr) is not finite; solutions (0, 6) unless status is 0.
@@ -654,16 +656,10 @@ def _solve_kernel(P, tool_inv, has_tool, params, lim, qr, has_qr):
     return 0, 0.0, out
 
 
-@njit(inline="always", **_JIT)
-def _wrap_any(a):
-    """Any angle -> [-pi, pi), as (a + pi) mod 2 pi - pi with the floored modulo."""
-    return a - _TWO_PI * math.floor((a + _PI) / _TWO_PI)
-
-
 FOLLOW_OK, FOLLOW_NO_START, FOLLOW_UNREACHED, FOLLOW_JUMP, FOLLOW_END = 0, 1, 2, 3, 4
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def _follow_branch(branches, reach, arm_from, arm_to, max_step, out):
     """Continue the IK branch of arm_from along N poses: see `follow_branch`."""
     n = branches.shape[0]
@@ -673,7 +669,7 @@ def _follow_branch(branches, reach, arm_from, arm_to, max_step, out):
             continue
         worst = 0.0
         for j in range(6):
-            e = abs(_wrap_any(branches[0, b, j] - arm_from[j]))
+            e = abs(wrap_angle_scalar(branches[0, b, j] - arm_from[j]))
             worst = max(worst, e)
         if worst < best:
             best, bi = worst, b
@@ -686,7 +682,7 @@ def _follow_branch(branches, reach, arm_from, arm_to, max_step, out):
         out[0, j] = arm_from[j]
     for i in range(1, n):
         for j in range(6):
-            step = _wrap_any(branches[i, bi, j] - branches[i - 1, bi, j])
+            step = wrap_angle_scalar(branches[i, bi, j] - branches[i - 1, bi, j])
             if abs(step) > max_step:
                 return FOLLOW_JUMP
             out[i, j] = out[i - 1, j] + step
@@ -715,7 +711,7 @@ def follow_branch(branches, reach, arm_from, arm_to, max_step: float):
     return int(code), out
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT_OPTIONS)
 def _nearest_turn(q, lo, hi, r, tol):
     """(turn, |turn - r|): the angle q + 2 pi k inside [lo - tol, hi + tol] nearest to r, or
     (0, inf) when no turn of q is inside. It is the turn just below or just above r, or, when
@@ -736,7 +732,7 @@ def _nearest_turn(q, lo, hi, r, tol):
     return pick, gap
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def _nearest_turns(branches, reach, lim, ref, out, ok, which):
     """See `nearest_solutions`; out (N, 6), ok (N,), which (N,): the chosen branch's index."""
     pick = np.empty(6)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hand_arm_planning.robot.angles import wrap_angle
 from hand_arm_planning.robot.ik import TX90IK, nearest_solutions, tx90_fk, tx90_ik_branches
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.transforms import invert
@@ -154,7 +155,7 @@ class HandArmKinematics:
         """Which of the 8 branches (4 shoulder + 2 elbow + wrist) configuration q's arm is on."""
         q = np.asarray(q, float)
         br, ok = self.arm_branches(self.palm_pose(q)[None])
-        d = np.abs(np.angle(np.exp(1j * (br[0] - q[self.arm_index])))).max(axis=1)
+        d = np.abs(wrap_angle(br[0] - q[self.arm_index])).max(axis=1)
         d[~ok[0]] = np.inf
         return int(np.argmin(d))
 

@@ -3,7 +3,7 @@
 
 Built once from a URDF (parsed with yourdfpy); after that everything is arrays. Forward
 kinematics takes N configurations of the actuated joints and returns the world poses of
-all links at once through a compiled kernel (`kernels.fk_batch`, numba), so samplers and
+all links at once through a compiled kernel (`kernels/fk.py` `fk_batch`, numba), so samplers and
 edge checks pay the Python overhead once per batch (yourdfpy's own FK costs about 200 us
 per call). `fk_reference` is the plain numpy version the kernel is tested against.
 """
@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hand_arm_planning.robot.kernels.fk import fk_batch, pack_fk_plan
 from hand_arm_planning.yamlio import excerpt, listing, number
 
 __all__ = ["JointInfo", "LinkGeometry", "RobotModel", "LIMIT_TOLERANCE"]
@@ -109,8 +110,6 @@ class RobotModel:
                 src, mult, off = self._joint_index[j.name], 1.0, 0.0
             self._fk_plan.append((self.link_index[j.parent], self.link_index[j.child], j.origin,
                                   j.axis, j.type, src, mult, off))
-        from hand_arm_planning.robot.kernels import pack_fk_plan
-
         self._fk_int, self._fk_float = pack_fk_plan(self._fk_plan, len(self.link_names))
         self._root_index = self.link_index[self.root]
 
@@ -282,8 +281,6 @@ class RobotModel:
         q: (dof,) or (N, dof). Returns (L, 4, 4) or (N, L, 4, 4), links in `link_names` order,
         expressed in the frame of `base` (the root's pose; identity if None).
         """
-        from hand_arm_planning.robot.kernels import fk_batch
-
         single = np.ndim(q) == 1
         q = self.check_configuration(q)[None] if single else self.check_configuration(q, batch=True)
         poses = np.empty((q.shape[0], len(self.link_names), 4, 4))

@@ -27,7 +27,7 @@ import numpy as np
 
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.transforms import pose_matrix
-from hand_arm_planning.yamlio import duplicates, excerpt, listing, load_yaml, number, numbers, short
+from hand_arm_planning.yamlio import duplicates, excerpt, listing, load_yaml, number, numbers, one_line_name
 
 OBSTACLE_TYPES = ("box", "cylinder", "sphere", "mesh")
 
@@ -151,7 +151,7 @@ def parse_obstacle(entry, where, base_dir: Path | None = None) -> Obstacle:
         raise SceneError(f"{where}: missing field 'name'")
     if not isinstance(name, str) or not name:
         raise SceneError(f"{where}.name: expected a non-empty string, got {excerpt(name)}")
-    where = f"{where} ({short(name)})"
+    where = f"{where} ({one_line_name(name)})"
     kind = entry.get("type")
     if kind not in OBSTACLE_TYPES:
         raise SceneError(f"{where}: unknown obstacle type {excerpt(kind)} "
@@ -253,7 +253,7 @@ def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
         raise SceneError(f"{where}: configurations must be a mapping of name -> {{joint: value}}, "
                          f"got {excerpt(cdata)}")
     for cname, values in cdata.items():
-        configs[str(cname)] = joint_values(model, values, f"{where}: configurations.{short(cname)}")
+        configs[str(cname)] = joint_values(model, values, f"{where}: configurations.{one_line_name(cname)}")
     missing = [n for n in ("start", "goal") if n not in configs]
     if missing:
         raise SceneError(f"{where}: configurations must include {' and '.join(missing)}")

@@ -31,7 +31,7 @@ MAX_NAME_LENGTH = 256    # characters of a joint name, frame_id, marker ns or me
 SHOWN = 5                # offending names shown in an error message (then the count)
 
 
-def short(text, limit: int = 40) -> str:
+def quoted_name(text, limit: int = 40) -> str:
     """repr of a name cut to `limit` characters: an error never echoes a huge value."""
     text = str(text)
     return repr(text) if len(text) <= limit else repr(text[:limit]) + f"...({len(text)} chars)"
@@ -40,7 +40,7 @@ def short(text, limit: int = 40) -> str:
 def few(names, limit: int = SHOWN) -> str:
     """At most `limit` names (each cut short) and how many there are in all."""
     names = list(names)
-    shown = "[" + ", ".join(short(n) for n in names[:limit]) + "]"
+    shown = "[" + ", ".join(quoted_name(n) for n in names[:limit]) + "]"
     return shown if len(names) <= limit else f"{shown} and {len(names) - limit} more ({len(names)} in all)"
 
 
@@ -295,7 +295,7 @@ def frame_transform(frame_id: str, frames: dict, what: str) -> np.ndarray:
     """World pose of a frame the node knows ({name: 4x4}); ValueError naming the known frames."""
     if frame_id in frames:
         return frames[frame_id]
-    raise ValueError(f"{what}: header.frame_id {short(frame_id)} is not a frame this node knows: "
+    raise ValueError(f"{what}: header.frame_id {quoted_name(frame_id)} is not a frame this node knows: "
                      f"{sorted(frames)} (there is no tf2 here: express poses in one of these)")
 
 
@@ -326,7 +326,7 @@ SCENE_NS = "scene"  # markers in this namespace address the scene's own obstacle
 
 
 def marker_label(m) -> str:
-    return f"marker (ns {short(m.ns)}, id {m.id})"
+    return f"marker (ns {quoted_name(m.ns)}, id {m.id})"
 
 
 def marker_obstacle_name(m) -> str:
@@ -339,17 +339,18 @@ def resolve_mesh_resource(uri: str, where: str) -> str:
     if uri.startswith("file://"):
         path = uri[len("file://"):]
         if not path.startswith("/"):
-            raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: a file:// URI needs an absolute path")
+            raise ValueError(f"{where}: mesh_resource {quoted_name(uri, 120)}: a file:// URI needs an absolute path")
         return path
     if uri.startswith("package://"):
         rest = uri[len("package://"):]
         pkg, _, rel = rest.partition("/")
         if not pkg or not rel:
-            raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: expected package://<package>/<path>")
+            raise ValueError(f"{where}: mesh_resource {quoted_name(uri, 120)}: expected package://<package>/<path>")
         try:
             from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
         except ImportError:  # pragma: no cover - ament_index_python comes with rclpy
-            raise ValueError(f"{where}: cannot resolve {short(uri, 120)}: ament_index_python is missing") from None
+            raise ValueError(f"{where}: cannot resolve {quoted_name(uri, 120)}: "
+                             "ament_index_python is missing") from None
         try:
             return str(Path(get_package_share_directory(pkg)) / rel)
         except (PackageNotFoundError, OSError, ValueError) as exc:  # OSError: AMENT_PREFIX_PATH unset
@@ -357,9 +358,9 @@ def resolve_mesh_resource(uri: str, where: str) -> str:
                 from hand_arm_planning.resources import data_path
 
                 return str(data_path(rel))
-            raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: package {short(pkg)} not found "
-                             f"({type(exc).__name__}: {short(exc, 120)})") from None
-    raise ValueError(f"{where}: mesh_resource {short(uri, 120)}: only local file:// and package:// "
+            raise ValueError(f"{where}: mesh_resource {quoted_name(uri, 120)}: package {quoted_name(pkg)} not found "
+                             f"({type(exc).__name__}: {quoted_name(exc, 120)})") from None
+    raise ValueError(f"{where}: mesh_resource {quoted_name(uri, 120)}: only local file:// and package:// "
                      "meshes (STL, OBJ, DAE) are supported")
 
 
@@ -369,25 +370,25 @@ MESH_SUFFIXES = (".stl", ".obj", ".dae")
 def check_mesh_file(path: str, where: str):
     """The mesh must load as a non-empty triangle mesh (trimesh); ValueError naming it otherwise."""
     if not path.lower().endswith(MESH_SUFFIXES):
-        raise ValueError(f"{where}: mesh {short(path, 120)}: not an STL, OBJ or DAE file")
+        raise ValueError(f"{where}: mesh {quoted_name(path, 120)}: not an STL, OBJ or DAE file")
     p = Path(path)
     try:
         found = p.is_file()
     except (OSError, ValueError) as exc:  # a name too long for the file system, a NUL byte
-        raise ValueError(f"{where}: mesh {short(path, 120)}: not a usable path "
-                         f"({short(getattr(exc, 'strerror', None) or exc, 120)})") from None
+        raise ValueError(f"{where}: mesh {quoted_name(path, 120)}: not a usable path "
+                         f"({quoted_name(getattr(exc, 'strerror', None) or exc, 120)})") from None
     if not found:
-        raise ValueError(f"{where}: mesh file not found: {short(path, 120)}")
+        raise ValueError(f"{where}: mesh file not found: {quoted_name(path, 120)}")
     try:
         import trimesh
 
         mesh = trimesh.load(str(p), force="mesh")
         ok = len(getattr(mesh, "vertices", ())) >= 3 and len(getattr(mesh, "faces", ())) >= 1
     except Exception as exc:  # noqa: BLE001 - any loader error means: unreadable
-        raise ValueError(f"{where}: cannot read mesh {short(path, 120)}: {type(exc).__name__}: "
-                         f"{short(exc, 200)}") from None
+        raise ValueError(f"{where}: cannot read mesh {quoted_name(path, 120)}: {type(exc).__name__}: "
+                         f"{quoted_name(exc, 200)}") from None
     if not ok:
-        raise ValueError(f"{where}: mesh {short(path, 120)} has no triangles")
+        raise ValueError(f"{where}: mesh {quoted_name(path, 120)} has no triangles")
 
 
 def marker_to_obstacle(m, world_frame: str):
@@ -401,10 +402,10 @@ def marker_to_obstacle(m, world_frame: str):
     for name in ("ns", "text", "mesh_resource"):
         value = getattr(m, name)
         if len(value) > MAX_NAME_LENGTH:
-            raise ValueError(f"{where}: {name} {short(value)} is longer than the limit of {MAX_NAME_LENGTH} "
+            raise ValueError(f"{where}: {name} {quoted_name(value)} is longer than the limit of {MAX_NAME_LENGTH} "
                              "characters")
     if m.header.frame_id != world_frame:
-        raise ValueError(f"{where}: header.frame_id {short(m.header.frame_id)} is not the world frame "
+        raise ValueError(f"{where}: header.frame_id {quoted_name(m.header.frame_id)} is not the world frame "
                          f"{world_frame!r} (obstacles are given in the world frame)")
     if m.ns == SCENE_NS and not m.text:
         raise ValueError(f"{where}: a marker in ns {SCENE_NS!r} names a scene obstacle in `text`")
@@ -455,14 +456,14 @@ def apply_markers(current: list, msg, world_frame: str, scene_names) -> tuple:
             if m.action in (Marker.ADD, 1):  # ADD == MODIFY == 0; 1 was MODIFY in ROS 1
                 ob = marker_to_obstacle(m, world_frame)
                 if m.ns == SCENE_NS and ob.name not in scene:
-                    raise ValueError(f"{marker_label(m)}: text {short(m.text)} is not a scene obstacle "
+                    raise ValueError(f"{marker_label(m)}: text {quoted_name(m.text)} is not a scene obstacle "
                                      f"(scene obstacles: {few(sorted(scene))})")
                 counts["replaced" if ob.name in world else "added"] += 1
                 world[ob.name] = ob
             elif m.action == Marker.DELETE:
                 name = marker_obstacle_name(m)
                 if m.ns == SCENE_NS and name not in world:
-                    raise ValueError(f"{marker_label(m)}: DELETE of {short(name)}: no such scene obstacle "
+                    raise ValueError(f"{marker_label(m)}: DELETE of {quoted_name(name)}: no such scene obstacle "
                                      f"(scene obstacles: {few(sorted(scene & set(world)))})")
                 if world.pop(name, None) is not None:  # an unknown marker: ignored, as RViz does
                     counts["removed"] += 1

@@ -1,0 +1,431 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Compiled distance and collision queries: one pair (`pair_distance`, `pair_collide`) and
+the checker's batches (`in_collision_batch`/`_posed`, `colliding_pair_mask`,
+`min_distance_batch`/`_over`, `env_clearance_batch`, `self_distance_batch`).
+
+Distances: `pair_distance` is exact (to 1e-10 m for GJK pairs) when the shapes are apart and
+<= 0 when they touch or overlap. A negative value is the depth of the overlap of the margins
+(spheres, capsules); overlapping cores give minus the sum of the margins (0 for box and
+cylinder pairs): a contact flag with a penetration measure, not a penetration depth.
+The shapes, their cores and margins are described in `geometry.py`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hand_arm_planning.robot.kernels.fk import _fk_one, _pose_geoms_one
+from hand_arm_planning.robot.kernels.geometry import (BOX, CAPSULE, CYLINDER, MESH, SPHERE, _capsule_like,
+                                                      _core_distance, _half, _margin, _obb_separated,
+                                                      _point_box_at)
+from hand_arm_planning.robot.kernels.jit import JIT_OPTIONS
+
+__all__ = ["pair_distance", "pair_collide", "in_collision_batch", "in_collision_posed", "colliding_pair_mask",
+           "min_distance_batch", "min_distance_over", "env_clearance_batch", "self_distance_batch"]
+
+
+@njit(**JIT_OPTIONS)
+def _pair_collide(ta, a0, a1, a2, Pa, ia, ra, tb, b0, b1, b2, Pb, ib, rb, margin, simplex):
+    """True when shapes A and B are closer than margin (>= 0): touching counts.
+    ra, rb: bounding-sphere radii about the frames' origins."""
+    dx = Pa[ia, 0, 3] - Pb[ib, 0, 3]
+    dy = Pa[ia, 1, 3] - Pb[ib, 1, 3]
+    dz = Pa[ia, 2, 3] - Pb[ib, 2, 3]
+    reach = ra + rb + margin
+    if dx * dx + dy * dy + dz * dz > reach * reach:
+        return False
+    ha0, ha1, ha2 = _half(ta, a0, a1, a2)
+    hb0, hb1, hb2 = _half(tb, b0, b1, b2)
+    if _obb_separated(Pa, ia, ha0 + margin, ha1 + margin, ha2 + margin, Pb, ib, hb0, hb1, hb2, simplex):
+        return False
+    if ta == BOX and tb == BOX and margin == 0.0:
+        return True  # the separating-axis test is exact for two boxes
+    ma = _margin(ta, a0)
+    mb = _margin(tb, b0)
+    thr = margin + ma + mb
+    # Cylinders between their inscribed and circumscribed capsules.
+    if (ta == CYLINDER or ta == CAPSULE or ta == SPHERE) and (tb == CYLINDER or tb == CAPSULE or tb == SPHERE) \
+            and (ta == CYLINDER or tb == CYLINDER):
+        oa = a1 if ta != SPHERE else 0.0
+        ob = b1 if tb != SPHERE else 0.0
+        d_out = _capsule_like(ta, Pa, ia, oa, tb, Pb, ib, ob)
+        if d_out - a0 - b0 > margin:
+            return False  # circumscribed capsules (or the sphere) are apart
+        # The inscribed capsule of a cylinder (radius r, half-length h): radius min(r, h),
+        # half-length h - min(r, h).
+        ria = min(a0, a1) if ta == CYLINDER else a0
+        rib = min(b0, b1) if tb == CYLINDER else b0
+        ina = a1 - ria if ta == CYLINDER else oa
+        inb = b1 - rib if tb == CYLINDER else ob
+        d_in = _capsule_like(ta, Pa, ia, ina, tb, Pb, ib, inb)
+        if d_in - ria - rib <= margin:
+            return True  # inscribed capsules touch
+    d, status = _core_distance(ta, a0, a1, a2, Pa, ia, tb, b0, b1, b2, Pb, ib, thr, thr, simplex)
+    if status == 1 or status == 2:
+        return True
+    if status == 3:
+        return False
+    return d <= thr
+
+
+@njit(**JIT_OPTIONS)
+def _pair_distance(ta, a0, a1, a2, Pa, ia, tb, b0, b1, b2, Pb, ib, prune, simplex):
+    """(distance, exact): the signed distance of A and B; exact False when GJK stopped
+    because the distance is certainly above prune (then it is a lower bound)."""
+    ma = _margin(ta, a0)
+    mb = _margin(tb, b0)
+    d, status = _core_distance(ta, a0, a1, a2, Pa, ia, tb, b0, b1, b2, Pb, ib, -1.0, prune + ma + mb, simplex)
+    return d - ma - mb, status != 3
+
+
+def pair_distance(ta, pa, Pa, tb, pb, Pb) -> float:
+    """Signed distance of two shapes (type codes, params (3,), 4x4 poses): > 0 apart."""
+    return _pair_distance_k(int(ta), np.asarray(pa, float), np.ascontiguousarray(Pa, float).reshape(1, 4, 4), 0,
+                            int(tb), np.asarray(pb, float), np.ascontiguousarray(Pb, float).reshape(1, 4, 4), 0)
+
+
+def pair_collide(ta, pa, Pa, tb, pb, Pb, margin=0.0) -> bool:
+    """True when two shapes (as `pair_distance`) are closer than margin (touching counts)."""
+    return _pair_collide_k(int(ta), np.asarray(pa, float), np.ascontiguousarray(Pa, float).reshape(1, 4, 4), 0,
+                           int(tb), np.asarray(pb, float), np.ascontiguousarray(Pb, float).reshape(1, 4, 4), 0,
+                           float(margin))
+
+
+@njit(**JIT_OPTIONS)
+def _pair_distance_k(ta, pa, Pa, ia, tb, pb, Pb, ib):
+    simplex = np.empty((8, 3))
+    d, _ = _pair_distance(ta, pa[0], pa[1], pa[2], Pa, ia, tb, pb[0], pb[1], pb[2], Pb, ib, np.inf, simplex)
+    return d
+
+
+@njit(**JIT_OPTIONS)
+def _pair_collide_k(ta, pa, Pa, ia, tb, pb, Pb, ib, margin):
+    simplex = np.empty((8, 3))
+    ha0, ha1, ha2 = _half(ta, pa[0], pa[1], pa[2])
+    hb0, hb1, hb2 = _half(tb, pb[0], pb[1], pb[2])
+    ra = math.sqrt(ha0 * ha0 + ha1 * ha1 + ha2 * ha2)
+    rb = math.sqrt(hb0 * hb0 + hb1 * hb1 + hb2 * hb2)
+    return _pair_collide(ta, pa[0], pa[1], pa[2], Pa, ia, ra, tb, pb[0], pb[1], pb[2], Pb, ib, rb, margin, simplex)
+
+
+# Geometry arrays (robot G primitives, obstacles O): type (int), params (., 3), radius (.,)
+# of the bounding sphere about the primitive's centre; robot poses come posed per
+# configuration (N, G, 4, 4), obstacle poses are (O, 4, 4). Meshes (type MESH) are skipped
+# here: the checker sends their pairs to fcl.
+
+@njit(**JIT_OPTIONS)
+def _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms,
+                  pairs, pair_on, simplex):
+    for g in range(gp.shape[0]):
+        tg = gtype[g]
+        if tg == MESH or not env_geoms[g]:
+            continue
+        cx = gp[g, 0, 3]
+        cy = gp[g, 1, 3]
+        cz = gp[g, 2, 3]
+        for o in range(otype.shape[0]):
+            to = otype[o]
+            if to == MESH or omargin[o] < 0.0:
+                continue
+            dx = cx - opose[o, 0, 3]
+            dy = cy - opose[o, 1, 3]
+            dz = cz - opose[o, 2, 3]
+            reach = grad[g] + orad[o] + omargin[o]
+            if dx * dx + dy * dy + dz * dz > reach * reach:
+                continue
+            if _pair_collide(tg, gpar[g, 0], gpar[g, 1], gpar[g, 2], gp, g, grad[g],
+                             to, opar[o, 0], opar[o, 1], opar[o, 2], opose, o, orad[o],
+                             omargin[o], simplex):
+                return True
+    for p in range(pairs.shape[0]):
+        if not pair_on[p]:
+            continue
+        a = pairs[p, 0]
+        b = pairs[p, 1]
+        ta = gtype[a]
+        tb = gtype[b]
+        if ta == MESH or tb == MESH:
+            continue
+        dx = gp[a, 0, 3] - gp[b, 0, 3]
+        dy = gp[a, 1, 3] - gp[b, 1, 3]
+        dz = gp[a, 2, 3] - gp[b, 2, 3]
+        reach = grad[a] + grad[b]
+        if dx * dx + dy * dy + dz * dz > reach * reach:
+            continue
+        if _pair_collide(ta, gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a, grad[a],
+                         tb, gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b, grad[b], 0.0, simplex):
+            return True
+    return False
+
+
+@njit(**JIT_OPTIONS)
+def in_collision_batch(q, base, root, fi, ff, n_links, glink, gorigin,
+                       gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms,
+                       pairs, pair_on, out):
+    """out (N,) bool <- some primitive pair of configuration n collides.
+
+    omargin (O,): per obstacle the margin (padding) within which it counts as a collision,
+    negative to skip the obstacle; env_geoms (G,) bool: robot primitives tested against
+    obstacles (all False to skip the environment); pair_on (P,): self pairs tested."""
+    links = np.empty((n_links, 4, 4))
+    gp = np.empty((glink.shape[0], 4, 4))
+    simplex = np.empty((8, 3))
+    sc = np.empty((2, fi.shape[0]))
+    for n in range(q.shape[0]):
+        _fk_one(q, n, base, root, fi, ff, links, 0, sc, False)
+        _pose_geoms_one(links, glink, gorigin, gp)
+        out[n] = _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin,
+                               env_geoms, pairs, pair_on, simplex)
+
+
+@njit(**JIT_OPTIONS)
+def in_collision_posed(gps, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms,
+                       pairs, pair_on, out):
+    """As `in_collision_batch` for primitives already posed: gps (N, G, 4, 4)."""
+    simplex = np.empty((8, 3))
+    for n in range(gps.shape[0]):
+        out[n] = _collides_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, omargin,
+                               env_geoms, pairs, pair_on, simplex)
+
+
+@njit(**JIT_OPTIONS)
+def colliding_pair_mask(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms,
+                        pairs, pair_on, env_out, self_out):
+    """One configuration (gp: (G, 4, 4)): env_out (G, O) and self_out (P,) <- which pairs
+    collide (mesh pairs left False)."""
+    simplex = np.empty((8, 3))
+    for g in range(gp.shape[0]):
+        if gtype[g] == MESH or not env_geoms[g]:
+            continue
+        for o in range(otype.shape[0]):
+            if otype[o] == MESH or omargin[o] < 0.0:
+                continue
+            env_out[g, o] = _pair_collide(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gp, g, grad[g],
+                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
+                                          orad[o], omargin[o], simplex)
+    for p in range(pairs.shape[0]):
+        a = pairs[p, 0]
+        b = pairs[p, 1]
+        if not pair_on[p] or gtype[a] == MESH or gtype[b] == MESH:
+            continue
+        self_out[p] = _pair_collide(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a, grad[a],
+                                    gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b, grad[b],
+                                    0.0, simplex)
+
+
+@njit(inline="always", **JIT_OPTIONS)
+def _lower_bound(A, i, ta, a0, a1, a2, ra, B, j, tb, b0, b1, b2, rb):
+    """A cheap lower bound of the distance of primitives A[i] and B[j]: their bounding
+    spheres, and each one's bounding sphere against the other's box."""
+    ax = A[i, 0, 3]
+    ay = A[i, 1, 3]
+    az = A[i, 2, 3]
+    bx = B[j, 0, 3]
+    by = B[j, 1, 3]
+    bz = B[j, 2, 3]
+    dx = ax - bx
+    dy = ay - by
+    dz = az - bz
+    lb = math.sqrt(dx * dx + dy * dy + dz * dz) - ra - rb
+    hb0, hb1, hb2 = _half(tb, b0, b1, b2)
+    lb = max(lb, _point_box_at(ax, ay, az, B, j, hb0, hb1, hb2) - ra)
+    ha0, ha1, ha2 = _half(ta, a0, a1, a2)
+    lb = max(lb, _point_box_at(bx, by, bz, A, i, ha0, ha1, ha2) - rb)
+    return lb
+
+
+@njit(**JIT_OPTIONS)
+def _distances_one(gp, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
+                   pairs, pair_on, lbs, idx, simplex, best0=np.inf, ordered=True):
+    """Branch and bound over the active pairs of one configuration: exact distances in
+    increasing order of the pairs' lower bounds until a bound reaches the best found.
+
+    Returns (distance, kind, a, b): the minimum signed distance, kind 0 (robot primitive a
+    against obstacle b), 1 (self pair a, b) or -1 (no pair, or none below best0: pairs whose
+    bound reaches best0 are never computed). ordered=False skips sorting the bounds (for a
+    tight best0, when few pairs are below it, the sort costs more than it saves)."""
+    G = gp.shape[0]
+    O = otype.shape[0]  # noqa: E741 (the obstacle count, as in the comments above)
+    P = pairs.shape[0]
+    m = 0
+    for g in range(G):
+        if gtype[g] == MESH or not env_geoms[g]:
+            continue
+        for o in range(O):
+            if otype[o] == MESH or not env_on[o]:
+                continue
+            lbs[m] = _lower_bound(gp, g, gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
+                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
+            idx[m] = g * O + o
+            m += 1
+    for p in range(P):
+        a = pairs[p, 0]
+        b = pairs[p, 1]
+        if not pair_on[p] or gtype[a] == MESH or gtype[b] == MESH:
+            continue
+        lbs[m] = _lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                              gp, b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b])
+        idx[m] = G * O + p
+        m += 1
+    best = best0
+    kind = -1
+    ba = -1
+    bb = -1
+    if m == 0:
+        return best, kind, ba, bb
+    order = np.argsort(lbs[:m]) if ordered else np.arange(m)
+    for k in range(m):
+        i = order[k]
+        if lbs[i] >= best:
+            if ordered:
+                break
+            continue
+        code = idx[i]
+        if code < G * O:
+            a = code // O
+            o = code % O
+            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                      otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
+                                      best, simplex)
+            if exact and d < best:
+                best, kind, ba, bb = d, 0, a, o
+        else:
+            p = code - G * O
+            a = pairs[p, 0]
+            b = pairs[p, 1]
+            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                      gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b,
+                                      best, simplex)
+            if exact and d < best:
+                best, kind, ba, bb = d, 1, a, b
+    return best, kind, ba, bb
+
+
+@njit(**JIT_OPTIONS)
+def min_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
+                       pairs, pair_on, dist, kind, ia, ib):
+    """Per configuration of gps (N, G, 4, 4): the minimum signed distance over the active
+    pairs (dist), and which pair (kind 0: primitive ia vs obstacle ib; 1: primitives ia, ib;
+    -1: none, dist = inf)."""
+    G = gps.shape[1]
+    cap = G * otype.shape[0] + pairs.shape[0] + 1
+    lbs = np.empty(cap)
+    idx = np.empty(cap, np.int64)
+    simplex = np.empty((8, 3))
+    for n in range(gps.shape[0]):
+        d, k, a, b = _distances_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, env_on,
+                                    env_geoms, pairs, pair_on, lbs, idx, simplex)
+        dist[n] = d
+        kind[n] = k
+        ia[n] = a
+        ib[n] = b
+
+
+@njit(**JIT_OPTIONS)
+def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
+                      pairs, pair_on, out_i):
+    """The minimum of `min_distance_batch` over all N configurations of gps, the running
+    minimum bounding every configuration's search (most pairs of most configurations are never
+    computed). Returns the distance (inf: none); out_i (4,) <- kind, ia, ib and the first
+    configuration where it occurs (-1s when none)."""
+    G = gps.shape[1]
+    cap = G * otype.shape[0] + pairs.shape[0] + 1
+    lbs = np.empty(cap)
+    idx = np.empty(cap, np.int64)
+    simplex = np.empty((8, 3))
+    best = np.inf
+    for k in range(4):
+        out_i[k] = -1
+    for n in range(gps.shape[0]):
+        d, k, a, b = _distances_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, env_on,
+                                    env_geoms, pairs, pair_on, lbs, idx, simplex, best, n == 0)
+        if k >= 0 and d < best:
+            best = d
+            out_i[0] = k
+            out_i[1] = a
+            out_i[2] = b
+            out_i[3] = n
+    return best
+
+
+@njit(**JIT_OPTIONS)
+def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, cutoff, out, nearest):
+    """Per configuration n and robot primitive g: out[n, g] <- the minimum over obstacles o
+    with a finite pad[g, o] of max(distance, 0) - pad[g, o]; exact where it is below
+    cutoff[n, g], elsewhere a lower bound >= cutoff[n, g] (so a question "is it at least c?"
+    pays exact distances only near c). nearest[n, g]: the obstacle of that minimum (-1: none;
+    inf in out). Mesh primitives and obstacles are skipped (the checker adds them)."""
+    G = gps.shape[1]
+    O = otype.shape[0]  # noqa: E741
+    lbs = np.empty(O + 1)
+    ids = np.empty(O + 1, np.int64)
+    simplex = np.empty((8, 3))
+    for n in range(gps.shape[0]):
+        for g in range(G):
+            out[n, g] = np.inf
+            nearest[n, g] = -1
+            if gtype[g] == MESH:
+                continue
+            m = 0
+            for o in range(O):
+                if otype[o] == MESH or not (pad[g, o] < np.inf):
+                    continue
+                lb = _lower_bound(gps[n], g, gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
+                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
+                lbs[m] = max(lb, 0.0) - pad[g, o]
+                ids[m] = o
+                m += 1
+            best = np.inf
+            best_o = -1
+            cut = cutoff[n, g]
+            for _ in range(m):
+                k = 0
+                for i in range(1, m):
+                    if lbs[i] < lbs[k]:
+                        k = i
+                lb = lbs[k]
+                if lb == np.inf:
+                    break
+                o = ids[k]
+                bound = min(best, cut)
+                if lb >= bound:
+                    if lb < best:  # a lower bound >= cutoff is the answer
+                        best = lb
+                        best_o = o
+                    break
+                lbs[k] = np.inf
+                d, exact = _pair_distance(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gps[n], g,
+                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
+                                          bound + pad[g, o], simplex)
+                val = max(d, 0.0) - pad[g, o]
+                if val < best:  # exact, or a lower bound above min(best, cut): see the docstring
+                    best = val
+                    best_o = o
+            out[n, g] = best
+            nearest[n, g] = best_o
+
+
+@njit(**JIT_OPTIONS)
+def self_distance_batch(gps, gtype, gpar, grad, pairs, cutoff, out):
+    """out[n, p] <- max(distance, 0) of the primitives pairs[p] at configuration n, exact
+    where below cutoff[n, p], elsewhere a lower bound >= cutoff[n, p] (meshes: skipped)."""
+    simplex = np.empty((8, 3))
+    for n in range(gps.shape[0]):
+        gp = gps[n]
+        for p in range(pairs.shape[0]):
+            a = pairs[p, 0]
+            b = pairs[p, 1]
+            if gtype[a] == MESH or gtype[b] == MESH:
+                out[n, p] = np.inf
+                continue
+            lb = max(_lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                                  gp, b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b]), 0.0)
+            if lb >= cutoff[n, p]:
+                out[n, p] = lb
+                continue
+            d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                      gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b,
+                                      cutoff[n, p], simplex)
+            out[n, p] = max(d, 0.0)
