@@ -3,12 +3,20 @@
 Printed by `hand-arm-plan bench kernels`."""
 from __future__ import annotations
 
+import csv
+import json
 import os
 import platform
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+import yaml
+
+from hand_arm_planning.resources import data_path
 
 
 def _median_time(fn, repeats, warm_up=3):
@@ -38,9 +46,6 @@ def start_costs() -> dict:
     """Seconds a new process pays for the compiled kernels: importing numba and the kernels
     module, then compiling them (cold: an empty NUMBA_CACHE_DIR) or loading them from the
     on-disk cache (warm: the cache a previous run left)."""
-    import subprocess
-    import tempfile
-
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, env in (("cold", {"NUMBA_CACHE_DIR": tmp}), ("warm", {})):
@@ -203,9 +208,6 @@ def _mean_std(values, digits=2):
 
 def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=True) -> dict:
     """Run the Table II comparison; write runs.csv, table2.md and table2.png into out_dir."""
-    import csv
-    from pathlib import Path
-
     from hand_arm_planning.method.planner import HandArmPlanner
     from hand_arm_planning.robot.system import load_system
 
@@ -337,10 +339,6 @@ def table2_plot(summary, out):
 def scene_files(names=None) -> list:
     """The scene files of config/scenes/ (installed share directory), sorted; names: a subset
     by file stem or paths to other scene files."""
-    from pathlib import Path
-
-    from hand_arm_planning.resources import data_path
-
     folder = data_path("config/scenes")
     available = {p.stem: p for p in sorted(Path(folder).glob("*.yaml"))}
     if not names:
@@ -361,9 +359,6 @@ def _percentile(values, q):
 
 
 def _git_commit() -> str | None:
-    import subprocess
-    from pathlib import Path
-
     try:
         r = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent,
                            capture_output=True, text=True, timeout=5)
@@ -518,8 +513,6 @@ def add_scenes_command(bsub, run) -> None:
 
 
 def parse_set_options(items, planner=None) -> dict:
-    import yaml
-
     out = {}
     for item in items:
         if "=" not in item:
@@ -535,8 +528,6 @@ def parse_set_options(items, planner=None) -> dict:
 
 
 def cmd_bench_scenes(args) -> int:
-    import json
-
     overrides = parse_set_options(args.set, args.planner)
     report = scene_figures(runs=args.runs, max_time=args.max_time, scenes=args.scenes, overrides=overrides,
                            ompl_runs=args.ompl_runs, verify=not args.no_verify)
@@ -559,8 +550,6 @@ def padding_runs(runs: int = 50, max_time: float = 10.0, scenes=None, paddings=(
     certified, every configuration outside the margins, and the minimum clearance to every
     non-target obstacle at the points >= padding ("safe"). log: a file to append one JSON
     line per run to (partial results survive an interrupted benchmark)."""
-    import json
-
     from hand_arm_planning.method.planner import HandArmPlanner
     from hand_arm_planning.method.verify import verify_plan_report
     from hand_arm_planning.robot.system import load_system
@@ -631,8 +620,6 @@ def padding_table(figures: dict) -> str:
 
 
 def cmd_bench_padding(args) -> int:
-    import json
-
     figures = padding_runs(args.runs, args.max_time, args.scenes, args.paddings, args.log)
     print(json.dumps(figures, indent=1) if args.json else padding_table(figures))
     return 0

@@ -8,16 +8,29 @@ import os
 import re
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
 
+import hand_arm_planning
 from hand_arm_planning import __version__
+from hand_arm_planning.cli.bench import (add_padding_command, add_scenes_command, cmd_bench_scenes, kernel_figures,
+                                         planner_figures, table2)
 from hand_arm_planning.cli.paths import check_output_file, check_output_folder, is_file
+from hand_arm_planning.cli.pmd_commands import add_pmd_commands
+from hand_arm_planning.cli.render import render_animation, render_snapshots
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
-from hand_arm_planning.robot.scene import MAX_LENGTH
+from hand_arm_planning.method.goals import GraspGoal
+from hand_arm_planning.method.parameters import PARAMETERS, describe_parameters
+from hand_arm_planning.robot.scene import MAX_LENGTH, joint_values, parse_obstacles
 from hand_arm_planning.robot.transforms import quaternion_rotation
-from hand_arm_planning.yamlio import excerpt, listing, one_line, one_line_name
+from hand_arm_planning.yamlio import (excerpt, listing, load_yaml, numbers, one_line, one_line_name, parse_json,
+                                      read_json)
+
+# The planner stack (robot.system, method.planner, method.timed_plan: python-fcl, the URDF and
+# the compiled kernels) costs seconds to import, so the commands that plan import it when they
+# run: `--help`, `info --help` and the pmd commands start without it.
 
 
 def _system(args):
@@ -52,8 +65,6 @@ def cmd_info(args) -> int:
 
 
 def cmd_bench_kernels(args) -> int:
-    from hand_arm_planning.cli.bench import kernel_figures
-
     figures = kernel_figures(seed=args.seed, repeats=args.repeats, cold_start=not args.no_cold_start)
     if args.json:
         print(json.dumps(figures, indent=None if args.compact else 2))
@@ -65,9 +76,6 @@ def cmd_bench_kernels(args) -> int:
 
 def _load_configuration(system, value, what):
     """A scene configuration name, an inline JSON object {joint: radians} or a JSON file of one."""
-    from hand_arm_planning.robot.scene import joint_values
-    from hand_arm_planning.yamlio import parse_json, read_json
-
     flag = f"--{what}"
     if value.lstrip().startswith("{"):  # inline JSON first: it can be longer than a file name may be
         return joint_values(system.model, parse_json(value, f"{flag} (inline JSON)"), flag)
@@ -104,8 +112,6 @@ def _goal_pose(values) -> np.ndarray:
 def _preshape(system, value):
     """`--preshape`: None/'default', a scene configuration name (its hand joints), inline JSON
     or a YAML/JSON file {hand_joint: radians} with all the hand joints."""
-    from hand_arm_planning.yamlio import load_yaml, parse_json
-
     if value is None or value == "default":
         return None
     names = system.hand_joint_names
@@ -125,9 +131,6 @@ def _preshape(system, value):
 
 def _extra_obstacles(value):
     """`--obstacles FILE.yaml`: a YAML list in the scene's obstacle format."""
-    from hand_arm_planning.robot.scene import parse_obstacles
-    from hand_arm_planning.yamlio import load_yaml
-
     path = Path(value)
     data = load_yaml(path, "--obstacles file")
     where = f"--obstacles file {one_line_name(value, 200)}"
@@ -141,7 +144,6 @@ def _extra_obstacles(value):
 def cmd_plan(args) -> int:
     """Plan from the start to the goal (a configuration, or a palm pose with --goal-pose) and
     write the result as JSON."""
-    from hand_arm_planning.method.goals import GraspGoal
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
 
@@ -199,7 +201,6 @@ def cmd_demo(args) -> int:
     """Plan the paper's two-can task with the constraint; write the trajectory, snapshots and statistics."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
-    from hand_arm_planning.cli.render import render_snapshots
 
     out = check_output_folder(args.out, "--out")
     system = _system(args)
@@ -236,8 +237,6 @@ def numba_cache_files() -> list:
     modules (their __pycache__) when the package folder is writable, as after `make setup`
     (pip -e) or `colcon build` (in install/ or, with --symlink-install, the source tree); in
     NUMBA_CACHE_DIR when that is set."""
-    import hand_arm_planning
-
     root = os.environ.get("NUMBA_CACHE_DIR") or str(Path(hand_arm_planning.__file__).parent)
     return sorted(Path(root).rglob("*.nbi"))
 
@@ -247,9 +246,6 @@ def cmd_warmup(args) -> int:
     warm): the kernels' own warm-ups, then a seeded plan of the demo task to a configuration and
     to a palm pose, timed as the node times them. `make setup` runs it, so that the first
     `hand-arm-plan demo` and a started node load machine code instead of compiling it."""
-    import time
-
-    from hand_arm_planning.method.goals import GraspGoal
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
     from hand_arm_planning.robot import ik
@@ -281,10 +277,6 @@ MAX_RENDER_POINTS = 200_000  # configurations in a trajectory to render
 
 def cmd_render(args) -> int:
     """Draw a planned trajectory (the JSON of `plan` or `demo`) as snapshots along the path."""
-    from hand_arm_planning.cli.render import render_snapshots
-
-    from hand_arm_planning.yamlio import numbers, read_json
-
     if not 1 <= args.count <= MAX_SNAPSHOTS:
         raise ValueError(f"--count must be in [1, {MAX_SNAPSHOTS}], got {args.count}")
     check_output_file(args.out, "--out")
@@ -313,16 +305,12 @@ def cmd_render(args) -> int:
     render_snapshots(system, path, args.out, target, count=args.count)
     print(f"wrote {args.out}")
     if args.gif:
-        from hand_arm_planning.cli.render import render_animation
-
         render_animation(system, path, args.gif, target)
         print(f"wrote {args.gif}")
     return 0
 
 
 def cmd_bench_plan(args) -> int:
-    from hand_arm_planning.cli.bench import planner_figures
-
     report = planner_figures(runs=args.runs, max_time=args.max_time, scene=args.scene,
                              variants=args.variants)
     print(report)
@@ -330,8 +318,6 @@ def cmd_bench_plan(args) -> int:
 
 
 def cmd_bench_table2(args) -> int:
-    from hand_arm_planning.cli.bench import table2
-
     check_output_folder(args.out, "--out")  # before the runs, which take minutes
     table2(args.out, runs=args.runs, max_time=args.max_time, scene=args.scene, use_ompl=not args.no_ompl)
     print((Path(args.out) / "table2.md").read_text())
@@ -340,8 +326,6 @@ def cmd_bench_table2(args) -> int:
 
 def planner_option(parser, flag: str, key: str, kind) -> None:
     """An option overriding planner parameter `key`, its help text from the parameter schema."""
-    from hand_arm_planning.method.parameters import PARAMETERS
-
     p = PARAMETERS[key]
     extra = [f"schema default {p.default!r}" if isinstance(p.default, str) else f"schema default {p.default:g}"]
     if p.range_text():
@@ -354,8 +338,6 @@ NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?$|^-(inf|infinity|
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hand_arm_planning.method.parameters import describe_parameters
-
     parser = argparse.ArgumentParser(
         prog="hand-arm-plan",
         description="Reach-to-grasp planning for a TX90 arm with a SAH hand (PMDs + palm constraint + PRM).")
@@ -466,16 +448,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners even if ompl is installed")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=cmd_bench_table2)
-    from hand_arm_planning.cli.bench import add_padding_command
 
     add_padding_command(bsub)  # `bench padding` (issue 10), in cli/bench.py
-
-    from hand_arm_planning.cli.bench import add_scenes_command, cmd_bench_scenes
-
     add_scenes_command(bsub, cmd_bench_scenes)  # bench scenes (speed helper, issue 11)
-
-    from hand_arm_planning.cli.pmd_commands import add_pmd_commands
-
     add_pmd_commands(sub)
     return parser
 

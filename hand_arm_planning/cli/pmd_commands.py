@@ -15,12 +15,13 @@ from pathlib import Path
 import numpy as np
 
 from hand_arm_planning.cli.paths import check_output_file
+from hand_arm_planning.cli.render import draw_robot, set_view
 from hand_arm_planning.hand import glove, pmd as pmdmod
+from hand_arm_planning.robot.transforms import invert
+from hand_arm_planning.yamlio import one_line
 
 
 def _error(msg) -> int:
-    from hand_arm_planning.yamlio import one_line
-
     print(f"error: {one_line(msg, 1000)}", file=sys.stderr)
     return 2
 
@@ -89,9 +90,7 @@ def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hand_arm_planning.cli.render import draw_robot, set_view
     from hand_arm_planning.robot.system import load_system
-    from hand_arm_planning.robot.transforms import invert
 
     system = system or load_system()
     model = system.model

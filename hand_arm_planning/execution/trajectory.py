@@ -43,6 +43,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
+
+from hand_arm_planning.robot.system import ARM_JOINTS
 
 # Default joint acceleration limits [rad/s^2] (the URDF has none). Conservative values in
 # the spirit of MoveIt's joint_limits.yaml: the TX90 arm joints reach their 7-13 rad/s URDF
@@ -91,8 +94,6 @@ class TimedTrajectory:
 def default_acceleration_limits(model) -> np.ndarray:
     """Per-joint acceleration limits [rad/s^2] for `model.joint_names`: the arm joints
     (system.ARM_JOINTS) DEFAULT_ARM_ACCELERATION, every other joint DEFAULT_HAND_ACCELERATION."""
-    from hand_arm_planning.robot.system import ARM_JOINTS
-
     arm = set(ARM_JOINTS)
     return np.array([DEFAULT_ARM_ACCELERATION if n in arm else DEFAULT_HAND_ACCELERATION
                      for n in model.joint_names], float)
@@ -218,8 +219,6 @@ def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scali
     if not np.all(np.diff(s) > 0):
         return _rest_to_rest(q, vmax, amax, names, "arc-length parameter not strictly increasing")
     try:
-        from scipy.interpolate import CubicSpline
-
         spline = CubicSpline(s, q, bc_type="not-a-knot")
         qs, qss = spline(s, 1), spline(s, 2)
         if not (np.all(np.isfinite(qs)) and np.all(np.isfinite(qss))):

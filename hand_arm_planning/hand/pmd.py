@@ -26,6 +26,7 @@ from typing import Callable, Optional
 import numpy as np
 import yaml
 
+from hand_arm_planning.resources import data_path
 from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, one_line, read_yaml_mapping
 
 FORMAT = "hand_arm_planning/pmd-v1"
@@ -337,8 +338,6 @@ def load_pmd(path) -> PmdSet:
 def resolve_pmd_path(path) -> Path:
     """Where the planner reads a `pmd_file` from: the path itself when it is absolute or an
     existing file, else the package's data file of that name (resources.data_path)."""
-    from hand_arm_planning.resources import data_path
-
     full = Path(path)
     if not full.is_absolute() and not full.is_file():
         full = data_path(str(path))

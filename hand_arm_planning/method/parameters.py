@@ -15,13 +15,15 @@ number (each element of a float_list); `low_open` makes the lower bound exclusiv
 from __future__ import annotations
 
 import math
+import textwrap
 from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from hand_arm_planning.yamlio import excerpt
+from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
+from hand_arm_planning.yamlio import excerpt, read_yaml_mapping
 
 SEED_MAX = 2 ** 63 - 1  # one range for the API, the node and the files
 
@@ -228,8 +230,6 @@ ROS_BUILTIN_PARAMETERS = ("use_sim_time", "start_type_description_service", "qos
 def describe_parameters(node: bool = True, width: int = 100) -> str:
     """Help text: one block per key (name, type, default, range, description); the CLI
     (`hand-arm-plan ... --help` epilogs) and docs use it."""
-    import textwrap
-
     groups = [("planner parameters (any of them can be overridden per request)", PLANNER_PARAMETERS)]
     if node:
         groups.append(("node-only parameters (the ROS node; ignored by the Python API)", NODE_PARAMETERS))
@@ -287,8 +287,6 @@ class _PlannerConfigMethods:
         """The planner keys of a ROS parameters file, from the sections that apply to the node
         `namespace/node_name` (see `read_parameters_file`); the node's own keys are checked
         there and left out here. None: the installed config/planner.yaml."""
-        from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
-
         path = Path(path) if path else data_path(DEFAULT_PLANNER_CONFIG)
         values = read_parameters_file(path, node_name, namespace)
         planner = {k: v for k, v in values.items() if k in _PLANNER_NAMES}
@@ -340,8 +338,6 @@ def read_parameters_file(path, node_name: str = "hand_arm_planner", namespace: s
     section's value wins). In the node's own sections every key must be a planner or node
     parameter (or a ROS built-in such as use_sim_time) with a valid value; in `/**`, which
     applies to every node, unknown keys are left alone. ValueError names the file and the key."""
-    from hand_arm_planning.yamlio import read_yaml_mapping
-
     path = Path(path)
     data = read_yaml_mapping(path, "planner config")
     keys = applicable_sections(data, node_name, namespace)

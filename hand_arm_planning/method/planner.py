@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.hand.pmd import SamplingError, load_pmd_for, resolve_pmd_path
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
@@ -27,7 +28,7 @@ from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningPro
                                               check_configuration, goal_margin_problem, make_problem)
 from hand_arm_planning.method.search import search, smooth
 from hand_arm_planning.planning.stop import StopCondition
-from hand_arm_planning.robot.scene import Obstacle
+from hand_arm_planning.robot.scene import Obstacle, parse_obstacle
 from hand_arm_planning.robot.system import HandArmSystem, load_system
 from hand_arm_planning.yamlio import duplicates, listing
 
@@ -138,8 +139,6 @@ class HandArmPlanner:
 
     # ---------------------------------------------------------------- helpers
     def _pmd(self, path: str):
-        from hand_arm_planning.hand.pmd import load_pmd_for, resolve_pmd_path
-
         full = resolve_pmd_path(path)
         if full not in self._pmd_cache:
             self._pmd_cache[full] = load_pmd_for(full, self.system.hand_joint_names)
@@ -159,7 +158,6 @@ class HandArmPlanner:
         except ValueError as exc:
             return PlanResult(False, names, "invalid_request", str(exc))
         stop = StopCondition(cfg.max_time, cancel, start=t0)
-        from hand_arm_planning.hand.pmd import SamplingError
 
         try:
             if isinstance(goal, (list, tuple)) and any(isinstance(g, GraspGoal) for g in goal):
@@ -358,8 +356,6 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time) -
 
 
 def _as_obstacles(items, where) -> list[Obstacle]:
-    from hand_arm_planning.robot.scene import parse_obstacle
-
     if isinstance(items, (Obstacle, dict)):
         items = [items]
     out = []

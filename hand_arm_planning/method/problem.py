@@ -13,12 +13,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.hand.pmd import FingerSampler, SamplingInterrupted, UniformFingerSampler
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
 from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.palm_sampling import PalmSampler
 from hand_arm_planning.method.parameters import PlannerConfig
 from hand_arm_planning.method.search import arm_on_branch
 from hand_arm_planning.planning.stop import StopCondition
+from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
 from hand_arm_planning.robot.system import HandArmSystem
 
 
@@ -94,8 +96,6 @@ class PlanningProblem:
     def sample(self) -> list[Node]:
         """One palm sample (SamplePalm around a point of the goal-start segment) with its cloud
         of finger samples; [] when the palm sampler gives up or the stop condition fires."""
-        from hand_arm_planning.hand.pmd import SamplingInterrupted
-
         ts = time.perf_counter()
         cfg, rng, kin = self.config, self.rng, self.system.kinematics
         try:
@@ -175,8 +175,6 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
 
     start, goal: 19-vectors or {joint: value} dicts; load_pmd(path) -> the PMD set in the
     system's hand joint order."""
-    from hand_arm_planning.hand.pmd import FingerSampler, UniformFingerSampler
-
     kin = system.kinematics
     qs = check_configuration(system, start, "start", "start_invalid")
     qg = check_configuration(system, goal, "goal", "goal_invalid")
@@ -231,8 +229,6 @@ def request_margins(system: HandArmSystem, cfg: PlannerConfig, qg, target=None):
     hand grasps. target: P_W (default: target_point(system, qg, cfg.target_point)).
     Returns (margins, where the target came from: 'target_object parameter', 'scene
     target_object', 'goal hand' or 'none'); ValueError names a bad value."""
-    from hand_arm_planning.robot.edges import margins_for
-
     target = target_point(system, qg, cfg.target_point) if target is None else target
     explicit = cfg.target_object or system.scene.target_object
     margins = margins_for(system.checker, cfg.padding, cfg.target_padding, explicit or None, target_point=target,
@@ -246,8 +242,6 @@ def goal_margin_problem(system: HandArmSystem, cfg: PlannerConfig):
     """problem(q) -> '' when the goal configuration q keeps the request's safety margins, else
     what is too close: how the IK choice of a grasp goal prefers the solutions that keep them
     over those only free of contact (method/goals.py)."""
-    from hand_arm_planning.robot.edges import EdgeCertifier
-
     def problem(q) -> str:
         try:
             margins, _ = request_margins(system, cfg, q)
@@ -260,8 +254,6 @@ def goal_margin_problem(system: HandArmSystem, cfg: PlannerConfig):
 def _margins(system: HandArmSystem, cfg: PlannerConfig, target, qs, qg):
     """The safety margins of the request (`request_margins`); start and goal must keep them
     (the goal may sit inside the target's margin, never in contact)."""
-    from hand_arm_planning.robot.edges import EdgeCertifier
-
     try:
         margins, source = request_margins(system, cfg, qg, target)
     except ValueError as exc:

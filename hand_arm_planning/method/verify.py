@@ -21,6 +21,7 @@ import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.hand.pmd import load_pmd_for
+from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
 
 
 @dataclass
@@ -66,8 +67,6 @@ def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005
 
 def margins_of_result(system, result, goal):
     """The safety margins a result was planned with (its config; 0 if it has none)."""
-    from hand_arm_planning.robot.edges import margins_for
-
     cfg = result.config or {}
     target_object = cfg.get("target_object") or system.scene.target_object
     return margins_for(system.checker, cfg.get("padding", 0.0), cfg.get("target_padding", 0.0),
@@ -77,8 +76,6 @@ def margins_of_result(system, result, goal):
 def verify_plan_report(system, result, start, goal, pmd=None, resolution: float = 0.005,
                        tolerance: float = 1e-6, subspace_tolerance: float = 1e-6) -> VerifyReport:
     """verify_plan's checks, with what was checked (see VerifyReport)."""
-    from hand_arm_planning.robot.edges import EdgeCertifier
-
     report = VerifyReport()
     problems = report.problems
     if not result.success:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import fcl
 import numpy as np
+from hand_arm_planning.robot.edges import MotionBound
 from hand_arm_planning.robot.kernels.fk import geometries_from_links, pose_geometries
 from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, MESH, SPHERE
 from hand_arm_planning.robot.kernels.motion import step_displacements
@@ -316,8 +317,6 @@ class CollisionChecker:
         `with_obstacles` makes share it (a shallow copy shares the holder)."""
         holder = self._motion_bound_holder
         if not holder:
-            from hand_arm_planning.robot.edges import MotionBound
-
             holder.append(MotionBound(self))
         return holder[0]
 

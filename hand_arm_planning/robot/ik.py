@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from typing import Optional, Sequence
+import time
 
 import numpy as np
 from numba import njit
@@ -785,7 +786,6 @@ def warm_up() -> float:
     solve of a plan does not pay it. Returns the seconds it took (0 after the first call)."""
     if _WARMED_UP:
         return 0.0
-    import time
 
     t0 = time.perf_counter()
     P = tx90_fk(np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]))

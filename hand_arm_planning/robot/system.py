@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import statistics
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,6 +16,7 @@ from hand_arm_planning.robot.kinematics import (ARM_JOINTS, FLANGE_LINK, PALM_LI
 from hand_arm_planning.resources import DEFAULT_COLLISION_CONFIG, DEFAULT_SCENE, DEFAULT_URDF, data_path
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Obstacle, Scene, load_scene
+from hand_arm_planning.robot.transforms import pose_matrix
 
 
 @dataclass
@@ -97,11 +100,6 @@ def bench_world_rebuild(system: HandArmSystem | None = None, n: int = 100, repea
     """Time `system.with_obstacles` for n random primitive obstacles (boxes, cylinders and
     spheres around the robot): {'obstacles': n, 'repeats', 'best_ms', 'median_ms'}. The
     robot's part is shared, so this is the whole cost of a world change. verbose: print one line."""
-    import statistics
-    import time
-
-    from hand_arm_planning.robot.transforms import pose_matrix
-
     system = system or load_system()
     rng = np.random.default_rng(seed)
     kinds = ("box", "cylinder", "sphere")

@@ -5,6 +5,7 @@ names the field or joint at fault."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,8 @@ from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from hand_arm_planning.robot.scene import MAX_LENGTH
+from hand_arm_planning.resources import data_path
+from hand_arm_planning.robot.scene import MAX_LENGTH, parse_obstacle
 from hand_arm_planning.robot.transforms import quaternion_rotation
 from hand_arm_planning.yamlio import duplicates
 
@@ -355,7 +357,6 @@ def resolve_mesh_resource(uri: str, where: str) -> str:
             return str(Path(get_package_share_directory(pkg)) / rel)
         except (PackageNotFoundError, OSError, ValueError) as exc:  # OSError: AMENT_PREFIX_PATH unset
             if pkg == "hand_arm_planning":  # this package: its share directory without the ament index
-                from hand_arm_planning.resources import data_path
 
                 return str(data_path(rel))
             raise ValueError(f"{where}: mesh_resource {quoted_name(uri, 120)}: package {quoted_name(pkg)} not found "
@@ -394,10 +395,6 @@ def check_mesh_file(path: str, where: str):
 def marker_to_obstacle(m, world_frame: str):
     """A CUBE / SPHERE / CYLINDER / MESH_RESOURCE marker (ADD or MODIFY) -> scene.Obstacle,
     through the scene file's obstacle parser (one schema). ValueError names the marker."""
-    from dataclasses import replace
-
-    from hand_arm_planning.robot.scene import parse_obstacle
-
     where = marker_label(m)
     for name in ("ns", "text", "mesh_resource"):
         value = getattr(m, name)

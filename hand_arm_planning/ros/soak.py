@@ -27,6 +27,10 @@ import time
 import uuid
 from pathlib import Path
 
+from hand_arm_planning.resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
+from hand_arm_planning.robot.model import RobotModel
+from hand_arm_planning.robot.scene import load_scene
+
 
 def proc_stats(pid: int) -> dict:
     """RSS (MB), threads and open fds of a process, from /proc."""
@@ -64,15 +68,12 @@ def main(args=None) -> int:
     if own:
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
+    # rclpy after the environment above (discovery range, domain id) is set.
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-
-    from hand_arm_planning.resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
-    from hand_arm_planning.robot.model import RobotModel
-    from hand_arm_planning.robot.scene import load_scene
 
     model = RobotModel.from_urdf(data_path(DEFAULT_URDF))
     scene = load_scene(data_path(DEFAULT_SCENE), model)
