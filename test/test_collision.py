@@ -281,6 +281,30 @@ def test_sincos_matches_libm():
     assert np.abs(s - np.sin(x)).max() < 1e-15 and np.abs(c - np.cos(x)).max() < 1e-15
 
 
+def test_warm_up_compiles_every_public_kernel_of_the_kernel_modules():
+    """`kernels.warmup.warm_up` reaches each module's public compiled kernels (a new process, so
+    nothing else compiled them first): a kernel added to a module must be added to the warm-up,
+    or the first plan compiles it. sincos_array is exposed for its test only."""
+    import subprocess
+    import sys
+
+    code = """
+from numba.core.registry import CPUDispatcher
+from hand_arm_planning.robot.kernels import fk, geometry, motion, queries, warmup
+warmup.warm_up()
+cold = [f"{m.__name__}.{n}" for m in (fk, geometry, motion, queries) for n, k in vars(m).items()
+        if isinstance(k, CPUDispatcher) and not n.startswith("_") and k.__module__ == m.__name__
+        and not k.signatures and n != "sincos_array"]
+public = [n for m in (fk, motion, queries) for n, k in vars(m).items()
+          if isinstance(k, CPUDispatcher) and not n.startswith("_") and k.__module__ == m.__name__]
+print(len(public), cold)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr[-2000:]
+    count, cold = out.stdout.strip().split(" ", 1)
+    assert int(count) >= 10 and cold == "[]", out.stdout
+
+
 # ---------------------------------------------------------------- clearance and padding
 def _probe_checker(model, obstacles):
     return CollisionChecker(model, _scene_with(obstacles))

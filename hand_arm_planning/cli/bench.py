@@ -18,6 +18,10 @@ import yaml
 
 from hand_arm_planning.resources import data_path
 
+# cli/main.py imports this module at every start (its subcommands' parsers), so the planner stack
+# (robot.system, method.planner: python-fcl, the URDF, the compiled kernels), matplotlib and ompl
+# are imported by the functions that use them.
+
 
 def _median_time(fn, repeats, warm_up=3):
     """Median wall time of fn over `repeats` calls, after `warm_up` untimed calls (the first

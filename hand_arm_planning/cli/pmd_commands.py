@@ -86,6 +86,7 @@ def _fit_argv(args):
 def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list[str]:
     """Grid of 3-D renders in the palm frame: a row per PMD, columns -lambda, mean, +lambda.
     Returns notes on postures outside the joint limits."""
+    # matplotlib and the planner stack only for the plots: the other pmd commands start without them.
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -11,7 +11,7 @@ _FACES = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], 
 
 
 def _use_agg():
-    import matplotlib
+    import matplotlib  # only when drawing: the CLI starts without it
     matplotlib.use("Agg")
 
 

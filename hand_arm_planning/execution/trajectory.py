@@ -247,7 +247,7 @@ def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scali
 # ---------------------------------------------------------------------------- profiles
 def _toppra_profile(s, q, vmax, amax):
     """x = sdot^2 at each knot and u = sddot of the interval starting there (last: last interval)."""
-    import toppra
+    import toppra  # when a path is timed, not at import (it is slow to import)
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 

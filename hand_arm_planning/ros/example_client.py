@@ -149,6 +149,7 @@ def main(args=None) -> int:
             if len(opts.pose) == 7:
                 xyz, quat = opts.pose[:3], opts.pose[3:]
             else:
+                # Only on this branch (a pose from the scene): the planner stack costs seconds to import.
                 from hand_arm_planning.robot.system import load_system
                 from hand_arm_planning.ros.conversions import pose_msg
 
@@ -166,6 +167,7 @@ def main(args=None) -> int:
             pose_pub.publish(msg)
             log.info(f"palm pose {xyz} {quat} ({opts.frame}) published on {pose_pub.topic_name}")
         elif not opts.no_goal:
+            # The robot model (and its compiled FK) only when a goal is sent.
             from hand_arm_planning.resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
             from hand_arm_planning.robot.model import RobotModel
             from hand_arm_planning.robot.scene import load_scene
