@@ -35,6 +35,13 @@
     goal_branch_only: false   # constrained samples take the goal's arm IK branch
     goal_neighbors: 0         # > k_neighbors: a new node among the goal's this many nearest also tries the goal
     goal_finger_blend: 0.0    # chance that a goal-region sample's fingers blend towards the goal's preshape
+    goal_region_fraction: 0.0  # share of palm samples in the goal's adaptive region
+    goal_region_radius: [0.02, 0.003, 0.1]  # m; [initial, min, max] half-size of the goal region
+    gaussian_fraction: 0.0    # share of samples from the Gaussian narrow-passage test on the chart
+    gaussian_sigma: 0.02      # m; its spread in (x, y, z)
+    approach_distance: 0.0    # m; plan to a pre-grasp this far back along the line of sight, then straight in
+    pregrasp_open: 0.5        # default pre-grasp: the preshape this share of the way to the PMD box's open end
+    approach_finger_share: 0.5  # the fingers close during this last share of the approach
     rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)
     seed: 0
     # target_point: [x, y, z]  # m, P_W in the world frame; not set: the scene's, else 0.14 m along the goal's x_p
@@ -49,6 +56,7 @@
     joint_states_timeout: 1.0 # s; older joint_states are stale (0 = never)
     velocity_scaling: 1.0     # (0, 1], times the URDF velocity limits
     acceleration_scaling: 1.0 # (0, 1], times the default acceleration limits
+    max_jerk: 0.0             # rad/s^3, every joint; 0 = no jerk limit
     publish_markers: true
     publish_robot_description: true  # false when robot_state_publisher publishes the URDF (read-only)
     start_configuration: start  # scene configuration used until joint_states arrive

@@ -15,8 +15,8 @@ import numpy as np
 
 import hand_arm_planning
 from hand_arm_planning import __version__
-from hand_arm_planning.cli.bench import (add_padding_command, add_scenes_command, cmd_bench_scenes, kernel_figures,
-                                         planner_figures, table2)
+from hand_arm_planning.cli.bench import (add_padding_command, add_scenes_command, add_trajectories_command,
+                                         cmd_bench_scenes, kernel_figures, planner_figures, table2)
 from hand_arm_planning.cli.paths import check_output_file, check_output_folder, is_file
 from hand_arm_planning.cli.pmd_commands import add_pmd_commands
 from hand_arm_planning.cli.render import render_animation, render_snapshots
@@ -109,21 +109,21 @@ def _goal_pose(values) -> np.ndarray:
     return pose
 
 
-def _preshape(system, value):
-    """`--preshape`: None/'default', a scene configuration name (its hand joints), inline JSON
-    or a YAML/JSON file {hand_joint: radians} with all the hand joints."""
+def _preshape(system, value, flag="--preshape"):
+    """`--preshape` (or `--pregrasp`): None/'default', a scene configuration name (its hand
+    joints), inline JSON or a YAML/JSON file {hand_joint: radians} with all the hand joints."""
     if value is None or value == "default":
         return None
     names = system.hand_joint_names
     if value.lstrip().startswith("{"):
-        data, where = parse_json(value, "--preshape (inline JSON)"), "--preshape"
+        data, where = parse_json(value, f"{flag} (inline JSON)"), flag
     elif value in system.scene.configurations:
         q = system.scene.configuration(value)
         return {n: float(q[i]) for n, i in zip(names, system.hand_index)}
     elif is_file(value):
-        data, where = load_yaml(value, "--preshape file"), f"--preshape file {one_line_name(value, 200)}"
+        data, where = load_yaml(value, f"{flag} file"), f"{flag} file {one_line_name(value, 200)}"
     else:
-        raise ValueError(f"--preshape: {excerpt(value)} is neither 'default', a configuration of scene "
+        raise ValueError(f"{flag}: {excerpt(value)} is neither 'default', a configuration of scene "
                          f"{system.scene.name} ({listing(sorted(system.scene.configurations), 10)}), a file "
                          "nor an inline JSON object {\"hand_joint\": radians, ...}")
     return system.model.joint_values(data, where, names, limits=True, kind="hand joint")
@@ -152,14 +152,23 @@ def cmd_plan(args) -> int:
         raise ValueError("give --goal or --goal-pose, not both")
     if args.preshape is not None and args.goal_pose is None:
         raise ValueError("--preshape goes with --goal-pose (a --goal configuration has its own hand joints)")
+    if args.pregrasp is not None and args.approach is None:
+        raise ValueError("--pregrasp goes with --approach D (the pre-grasp hand of the approach)")
+    if args.approach is not None and not (np.isfinite(args.approach) and args.approach >= 0):
+        raise ValueError(f"--approach must be a finite distance >= 0 (m), got {args.approach}")
     pose = _goal_pose(args.goal_pose) if args.goal_pose is not None else None
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
     if args.obstacles is not None:
         planner.add_obstacles(_extra_obstacles(args.obstacles))
     start = _load_configuration(system, args.start, "start")
-    if pose is not None:
-        goal = GraspGoal(pose, _preshape(system, args.preshape))
+    pregrasp = _preshape(system, args.pregrasp, "--pregrasp")
+    if pose is None and pregrasp is not None:  # a configuration goal: its pose, its hand as the preshape
+        q = _load_configuration(system, "goal" if args.goal is None else args.goal, "goal")
+        hand = {n: float(q[i]) for n, i in zip(system.hand_joint_names, system.hand_index)}
+        goal = GraspGoal(system.kinematics.palm_pose(q), hand, args.approach, pregrasp)
+    elif pose is not None:
+        goal = GraspGoal(pose, _preshape(system, args.preshape), args.approach, pregrasp)
     else:
         goal = _load_configuration(system, "goal" if args.goal is None else args.goal, "goal")
     overrides = {}
@@ -170,6 +179,8 @@ def cmd_plan(args) -> int:
     for key in ("seed", "max_time", "pmd_file", "cloudsize", "k_neighbors"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
+    if args.approach is not None:
+        overrides["approach_distance"] = args.approach
     timed = plan_and_time(planner, start, goal, **overrides)
     result = timed.result
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -181,8 +192,9 @@ def cmd_plan(args) -> int:
               f"total {s['total_time']:.3f} s, path length {s['path_length']:.3f}, "
               f"{len(result.waypoints)} waypoints, max pointing error {s['max_pointing_error']:.2e} rad"
               f"{_clearance_text(s)}, target object {s.get('target_object') or 'none'} "
-              f"({s.get('target_object_from', 'none')})" + (f", IK branch {branch}" if branch is not None else "")
-              + f" -> {out}")
+              f"({s.get('target_object_from', 'none')})"
+              + (f", approach from path index {result.phases[1]['start']}" if len(result.phases) > 1 else "")
+              + (f", IK branch {branch}" if branch is not None else "") + f" -> {out}")
         return 0
     print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)} -> {out}",
           file=sys.stderr)
@@ -198,7 +210,8 @@ def _clearance_text(stats) -> str:
 
 
 def cmd_demo(args) -> int:
-    """Plan the paper's two-can task with the constraint; write the trajectory, snapshots and statistics."""
+    """Plan the paper's two-can task with the constraint; write the trajectory, snapshots, the
+    trajectory's profile (profile.png) and statistics."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
 
@@ -223,12 +236,55 @@ def cmd_demo(args) -> int:
         return 1
     times = [p["time_from_start"] for p in data["points"]]
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)
+    from hand_arm_planning.cli.render import render_profile
+    from hand_arm_planning.execution.trajectory import default_acceleration_limits
+    from hand_arm_planning.robot.system import ARM_JOINTS
+
+    render_profile(timed.trajectory, system.model.velocity_limits, default_acceleration_limits(system.model),
+                   out / "profile.png", ARM_JOINTS, getattr(result, "phases", None))
     s = result.stats
     print(f"success: {s['nodes']} nodes, sampling {s['sampling_time']:.2f} s, total {s['total_time']:.2f} s")
     print(f"path: {len(result.waypoints)} waypoints, length {s['path_length']:.2f} (weighted joint space), "
           f"palm {s['palm_path_length']:.2f} m, max pointing error {s['max_pointing_error']:.1e} rad")
     print(f"trajectory: {len(times)} points, {data['duration']:.2f} s ({data['timing_method']})")
-    print(f"wrote {out / 'trajectory.json'}, {out / 'snapshots.png'} ({len(idx)} snapshots), {out / 'result.json'}")
+    print(f"wrote {out / 'trajectory.json'}, {out / 'snapshots.png'} ({len(idx)} snapshots), {out / 'profile.png'}, "
+          f"{out / 'result.json'}")
+    return 0
+
+
+def cmd_check_trajectory(args) -> int:
+    """Check a timed trajectory (JSON: joint_names and points with positions, velocities, optional
+    accelerations and time_from_start, e.g. what `plan` or `demo` writes) the way a joint trajectory
+    controller runs it: velocity/acceleration (and jerk) limits under the cubic and quintic
+    interpolation between the points, collision and the safety margin at sub-steps, the pointing
+    constraint on the constrained edges, start and goal. Exit 0: every check passed; 1: a check
+    failed (the first reason on the last line); 2: the file or an option is bad."""
+    from hand_arm_planning.method.trajectory_check import check_trajectory
+    from hand_arm_planning.yamlio import read_json
+
+    system = _system(args)
+    data = read_json(args.file, "trajectory")
+    configs = system.scene.configurations
+    start = _load_configuration(system, args.start, "start") if args.start else (
+        system.scene.configuration("start") if "start" in configs else None)
+    goal = _load_configuration(system, args.goal, "goal") if args.goal else (
+        system.scene.configuration("goal") if "goal" in configs else None)
+    for flag, value in (("--velocity-scaling", args.velocity_scaling), ("--acceleration-scaling",
+                                                                        args.acceleration_scaling)):
+        if not (np.isfinite(value) and 0 < value <= 1):
+            raise ValueError(f"{flag} must be in (0, 1], got {value}")
+    if not (np.isfinite(args.max_jerk) and args.max_jerk >= 0):
+        raise ValueError(f"--max-jerk must be >= 0 (0: not checked), got {args.max_jerk}")
+    if args.padding is not None and not (np.isfinite(args.padding) and args.padding >= 0):
+        raise ValueError(f"--padding must be >= 0 m, got {args.padding}")
+    report = check_trajectory(system, data, start, goal, args.velocity_scaling, args.acceleration_scaling,
+                              args.max_jerk or None, args.substeps, args.padding,
+                              where=f"trajectory {one_line_name(args.file, 200)}")
+    for line in report.lines():
+        print(line)
+    if not report.ok:
+        print(f"check-trajectory: {report.reason}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -369,6 +425,25 @@ def build_parser() -> argparse.ArgumentParser:
     files(p)
     p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
     p.set_defaults(func=cmd_warmup)
+
+    p = sub.add_parser("check-trajectory", help="check a timed trajectory as a controller would run it "
+                       "(limits between the points, collision, pointing, start/goal); exit 1 on a failure",
+                       description=cmd_check_trajectory.__doc__)
+    files(p)
+    p.add_argument("file", help="trajectory JSON (joint_names, points), e.g. from `plan` or `demo`")
+    p.add_argument("--start", help="start configuration (scene name, JSON file or inline JSON; default: the "
+                   "scene's 'start' if it has one)")
+    p.add_argument("--goal", help="goal configuration (default: the scene's 'goal' if it has one)")
+    p.add_argument("--velocity-scaling", type=float, default=1.0, help="share of the URDF velocity limits (default 1)")
+    p.add_argument("--acceleration-scaling", type=float, default=1.0,
+                   help="share of the default acceleration limits, arm 5 and hand 10 rad/s^2 (default 1)")
+    p.add_argument("--max-jerk", type=float, default=0.0, help="jerk limit [rad/s^3] for every joint (default 0: "
+                   "not checked)")
+    p.add_argument("--substeps", type=int, default=10, help="samples per segment for the collision check "
+                   "(default 10)")
+    p.add_argument("--padding", type=float, help="safety margin [m] (default: the file's config, else 0.005)")
+    p.set_defaults(func=cmd_check_trajectory)
+
     p = sub.add_parser("render", help="draw a planned trajectory as snapshots (PNG, optional GIF)",
                        description=cmd_render.__doc__)
     files(p)
@@ -413,6 +488,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preshape", help="with --goal-pose: the hand preshape: 'default' (the default), a scene "
                    "configuration name (its hand joints), a YAML/JSON file or inline JSON {hand_joint: radians} "
                    "of all 13 hand joints")
+    p.add_argument("--approach", type=float, metavar="D",
+                   help="approach: plan to the pre-grasp D m back along the goal's line of sight, then move the "
+                        "palm straight in (the approach_distance parameter; 0: the direct reach)")
+    p.add_argument("--pregrasp", help="with --approach: the pre-grasp hand, as --preshape ('default': the "
+                   "preshape opened by pregrasp_open). With a --goal configuration the goal becomes its palm pose "
+                   "and hand (the IK solution nearest the start)")
     p.add_argument("--obstacles", help="YAML list of obstacles in the scene's format (name, type, size/radius/"
                    "length/file/scale, xyz, rpy), added to the scene's")
     p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
@@ -451,6 +532,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_padding_command(bsub)  # `bench padding` (issue 10), in cli/bench.py
     add_scenes_command(bsub, cmd_bench_scenes)  # bench scenes (speed helper, issue 11)
+    add_trajectories_command(bsub)  # bench trajectories (issue 19)
     add_pmd_commands(sub)
     return parser
 

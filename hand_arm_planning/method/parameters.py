@@ -183,6 +183,24 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "nodes also tries the goal (0: off)"),
     P("goal_finger_blend", "float", 0.0, 0.0, 1.0, "chance that a goal-region sample's fingers are blended "
       "towards the goal's preshape"),
+    P("goal_region_fraction", "float", 0.0, 0.0, 1.0, "share of palm samples drawn in the goal's adaptive "
+      "region (around the goal's palm or a valid region sample; grows where samples give nodes, shrinks where "
+      "they do not), fingers between the goal's and the PMD box's"),
+    P("goal_region_radius", "float_list", (0.02, 0.003, 0.10), 0.0, None, "m; [initial, min, max] half-size of "
+      "the goal region in (x, y, z) (alpha: x rho_alpha[0] / rho_x[0])", length=3,
+      check_extra=lambda v: "" if 0 < v[1] <= v[0] <= v[2] else "must be [initial, min, max], 0 < min <= initial "
+      "<= max"),
+    P("gaussian_fraction", "float", 0.0, 0.0, 1.0, "share of samples from the Gaussian narrow-passage test "
+      "on the chart (a sample and a partner at a Gaussian distance; the valid one kept when the other is not)"),
+    P("gaussian_sigma", "float", 0.02, 0.0, 1.0, "m; the Gaussian test's spread in (x, y, z) (alpha and the "
+      "PMD coordinates in proportion to rho_alpha[0] and the box)", low_open=True),
+    P("approach_distance", "float", 0.0, 0.0, 1.0, "m; a grasp's approach: plan to the pre-grasp, this far back "
+      "along the goal's line of sight, then move the palm straight in (0: the paper's direct reach); a "
+      "GraspGoal's own approach_distance wins"),
+    P("pregrasp_open", "float", 0.5, 0.0, 1.0, "approach: the default pre-grasp hand, the goal's preshape "
+      "moved this share of the way to the PMD box's open end (0: the preshape itself)"),
+    P("approach_finger_share", "float", 0.5, 0.0, 1.0, "approach: the fingers move from the pre-grasp to the "
+      "preshape during this last share of the approach (1: along all of it)", low_open=True),
     P("rrt_range", "float", 1.0, 1e-3, 100.0, "rrt_connect: the longest step, in the weighted joint-space "
       "distance", low_open=True),
     P("seed", "int", 0, 0, SEED_MAX, "random seed (the same seed gives the same path unless max_time is hit)"),
@@ -213,6 +231,8 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
       "trajectory", node_only=True, low_open=True),
     P("acceleration_scaling", "float", 1.0, 0.0, 1.0, "share of the default acceleration limits (arm 5, "
       "hand 10 rad/s^2) used by the trajectory", node_only=True, low_open=True),
+    P("max_jerk", "float", 0.0, 0.0, 1e6, "rad/s^3; every joint's jerk limit for the trajectory, held by the "
+      "controller's cubic and quintic interpolation between the points (0: no jerk limit)", node_only=True),
     P("publish_markers", "bool", True, description="publish ~/markers for RViz", node_only=True),
     P("publish_robot_description", "bool", True, description="publish the URDF on robot_description "
       "(false when robot_state_publisher already does)", node_only=True, read_only=True),

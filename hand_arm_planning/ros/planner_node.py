@@ -375,7 +375,7 @@ class PlannerNode(Node):
         except ValueError as exc:
             start, source, error = None, "", str(exc)
         return Request(goal, start, source, error, self._planner_values(), self._param("velocity_scaling"),
-                       self._param("acceleration_scaling"))
+                       self._param("acceleration_scaling"), self._param("max_jerk") or None)
 
     def _accept_goal(self, goal: Goal):
         # The latest goal and its plan in one step (jobs.LatestGoal): a ~/plan call cannot
@@ -515,7 +515,8 @@ class PlannerNode(Node):
         log.info(f"plan {job.id}: goal #{req.seq} ({job.trigger}), start from {source}, "
                  f"seed {values['seed']}, max_time {values['max_time']} s")
         timed = plan_and_time(self.planner, req.start, req.goal.q, velocity_scaling=req.velocity_scaling,
-                              acceleration_scaling=req.acceleration_scaling, cancel=job.cancel, **values)
+                              acceleration_scaling=req.acceleration_scaling, cancel=job.cancel,
+                              max_jerk=req.max_jerk, **values)
         result = timed.result
         base = {"start_source": source, "goal_type": job.payload.kind, **conv.goal_values(result)}
         # Numbers, and the names of where the minimum clearance is (issue 10: ~/result says it).
@@ -569,7 +570,9 @@ class PlannerNode(Node):
             "time_parameterization": traj.method, "target_point": list(result.target_point),
             "waypoint_times": [float(traj.time_from_start[i]) for i in wp_idx],
             "edge_constrained": list(result.edge_constrained),
-            "goal_on_subspace": bool(result.goal_on_subspace)}
+            "goal_on_subspace": bool(result.goal_on_subspace),
+            # The phases' boundaries as trajectory times (reach, and approach with an approach)
+            **{f"phase_{p['name']}_{end}_s": p[f"{end}_time"] for p in timed.phases for end in ("start", "end")}}
 
     # ------------------------------------------------------------------ services
     def _refuse(self, response, text):
