@@ -8,15 +8,29 @@ import os
 import re
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
 
+import hand_arm_planning
 from hand_arm_planning import __version__
+from hand_arm_planning.cli.bench import (add_padding_command, add_scenes_command, add_trajectories_command,
+                                         cmd_bench_scenes, kernel_figures, planner_figures, table2)
+from hand_arm_planning.cli.paths import check_output_file, check_output_folder, is_file
+from hand_arm_planning.cli.pmd_commands import add_pmd_commands
+from hand_arm_planning.cli.render import render_animation, render_snapshots
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
-from hand_arm_planning.robot.scene import MAX_LENGTH
+from hand_arm_planning.method.goals import GraspGoal
+from hand_arm_planning.method.parameters import PARAMETERS, describe_parameters
+from hand_arm_planning.robot.scene import MAX_LENGTH, joint_values, parse_obstacles
 from hand_arm_planning.robot.transforms import quaternion_rotation
-from hand_arm_planning.yamlio import excerpt, listing, one_line, short
+from hand_arm_planning.yamlio import (excerpt, listing, load_yaml, numbers, one_line, one_line_name, parse_json,
+                                      read_json)
+
+# The planner stack (robot.system, method.planner, method.timed_plan: python-fcl, the URDF and
+# the compiled kernels) costs seconds to import, so the commands that plan import it when they
+# run: `--help`, `info --help` and the pmd commands start without it.
 
 
 def _system(args):
@@ -51,8 +65,6 @@ def cmd_info(args) -> int:
 
 
 def cmd_bench_kernels(args) -> int:
-    from hand_arm_planning.cli.bench import kernel_figures
-
     figures = kernel_figures(seed=args.seed, repeats=args.repeats, cold_start=not args.no_cold_start)
     if args.json:
         print(json.dumps(figures, indent=None if args.compact else 2))
@@ -62,67 +74,18 @@ def cmd_bench_kernels(args) -> int:
     return 0
 
 
-def _is_file(path) -> bool:
-    try:
-        return Path(path).is_file()
-    except (OSError, ValueError):  # a name too long for the file system, a NUL byte
-        return False
-
-
 def _load_configuration(system, value, what):
     """A scene configuration name, an inline JSON object {joint: radians} or a JSON file of one."""
-    from hand_arm_planning.robot.scene import joint_values
-    from hand_arm_planning.yamlio import parse_json, read_json
-
     flag = f"--{what}"
     if value.lstrip().startswith("{"):  # inline JSON first: it can be longer than a file name may be
         return joint_values(system.model, parse_json(value, f"{flag} (inline JSON)"), flag)
     if value in system.scene.configurations:
         return system.scene.configuration(value)
-    if value.endswith(".json") or _is_file(value):
-        return joint_values(system.model, read_json(value, f"{flag} file"), f"{flag} file {short(value, 200)}")
+    if value.endswith(".json") or is_file(value):
+        return joint_values(system.model, read_json(value, f"{flag} file"), f"{flag} file {one_line_name(value, 200)}")
     raise ValueError(f"{flag}: {excerpt(value)} is neither a configuration of scene {system.scene.name} "
                      f"({listing(sorted(system.scene.configurations), 10)}), a JSON file nor an inline JSON "
                      "object {\"joint_name\": radians, ...}")
-
-
-def check_output_file(value, flag: str) -> Path:
-    """An output file path that can be written: not a directory, no file in the way of its folder.
-
-    Checked before any work, so that a bad --out costs one line and exit 2, not a plan."""
-    out = Path(value)
-    try:
-        if out.is_dir():
-            raise ValueError(f"{flag} {short(value, 200)}: is a directory (give a file name)")
-        _check_folder(out.parent, flag, value)
-        if out.exists() and not os.access(out, os.W_OK):
-            raise ValueError(f"{flag} {short(value, 200)}: not writable")
-    except OSError as exc:
-        raise ValueError(f"{flag} {short(value, 200)}: {exc.strerror or exc}") from None
-    return out
-
-
-def check_output_folder(value, flag: str) -> Path:
-    """An output folder that exists or can be made (no file in its place or in its path)."""
-    out = Path(value)
-    try:
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"{flag} {short(value, 200)}: exists and is not a directory")
-        _check_folder(out, flag, value)
-    except OSError as exc:
-        raise ValueError(f"{flag} {short(value, 200)}: {exc.strerror or exc}") from None
-    return out
-
-
-def _check_folder(folder: Path, flag: str, value) -> None:
-    """The nearest existing ancestor of `folder` must be a writable directory."""
-    probe = folder if str(folder) else Path(".")
-    while not probe.exists() and probe.parent != probe:
-        probe = probe.parent
-    if not probe.is_dir():
-        raise ValueError(f"{flag} {short(value, 200)}: {short(probe, 200)} is a file, not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise ValueError(f"{flag} {short(value, 200)}: directory {short(probe, 200)} is not writable")
 
 
 def _goal_pose(values) -> np.ndarray:
@@ -149,8 +112,6 @@ def _goal_pose(values) -> np.ndarray:
 def _preshape(system, value, flag="--preshape"):
     """`--preshape` (or `--pregrasp`): None/'default', a scene configuration name (its hand
     joints), inline JSON or a YAML/JSON file {hand_joint: radians} with all the hand joints."""
-    from hand_arm_planning.yamlio import load_yaml, parse_json
-
     if value is None or value == "default":
         return None
     names = system.hand_joint_names
@@ -159,8 +120,8 @@ def _preshape(system, value, flag="--preshape"):
     elif value in system.scene.configurations:
         q = system.scene.configuration(value)
         return {n: float(q[i]) for n, i in zip(names, system.hand_index)}
-    elif _is_file(value):
-        data, where = load_yaml(value, f"{flag} file"), f"{flag} file {short(value, 200)}"
+    elif is_file(value):
+        data, where = load_yaml(value, f"{flag} file"), f"{flag} file {one_line_name(value, 200)}"
     else:
         raise ValueError(f"{flag}: {excerpt(value)} is neither 'default', a configuration of scene "
                          f"{system.scene.name} ({listing(sorted(system.scene.configurations), 10)}), a file "
@@ -170,12 +131,9 @@ def _preshape(system, value, flag="--preshape"):
 
 def _extra_obstacles(value):
     """`--obstacles FILE.yaml`: a YAML list in the scene's obstacle format."""
-    from hand_arm_planning.robot.scene import parse_obstacles
-    from hand_arm_planning.yamlio import load_yaml
-
     path = Path(value)
     data = load_yaml(path, "--obstacles file")
-    where = f"--obstacles file {short(value, 200)}"
+    where = f"--obstacles file {one_line_name(value, 200)}"
     if not isinstance(data, list):
         raise ValueError(f"{where}: expected a YAML list of obstacles in the scene's format "
                          f"(- {{name: box1, type: box, size: [x, y, z], xyz: [...]}}), got "
@@ -186,7 +144,6 @@ def _extra_obstacles(value):
 def cmd_plan(args) -> int:
     """Plan from the start to the goal (a configuration, or a palm pose with --goal-pose) and
     write the result as JSON."""
-    from hand_arm_planning.method.goals import GraspGoal
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
 
@@ -257,7 +214,6 @@ def cmd_demo(args) -> int:
     trajectory's profile (profile.png) and statistics."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
-    from hand_arm_planning.cli.render import render_snapshots
 
     out = check_output_folder(args.out, "--out")
     system = _system(args)
@@ -323,7 +279,7 @@ def cmd_check_trajectory(args) -> int:
         raise ValueError(f"--padding must be >= 0 m, got {args.padding}")
     report = check_trajectory(system, data, start, goal, args.velocity_scaling, args.acceleration_scaling,
                               args.max_jerk or None, args.substeps, args.padding,
-                              where=f"trajectory {short(args.file, 200)}")
+                              where=f"trajectory {one_line_name(args.file, 200)}")
     for line in report.lines():
         print(line)
     if not report.ok:
@@ -337,8 +293,6 @@ def numba_cache_files() -> list:
     modules (their __pycache__) when the package folder is writable, as after `make setup`
     (pip -e) or `colcon build` (in install/ or, with --symlink-install, the source tree); in
     NUMBA_CACHE_DIR when that is set."""
-    import hand_arm_planning
-
     root = os.environ.get("NUMBA_CACHE_DIR") or str(Path(hand_arm_planning.__file__).parent)
     return sorted(Path(root).rglob("*.nbi"))
 
@@ -348,16 +302,14 @@ def cmd_warmup(args) -> int:
     warm): the kernels' own warm-ups, then a seeded plan of the demo task to a configuration and
     to a palm pose, timed as the node times them. `make setup` runs it, so that the first
     `hand-arm-plan demo` and a started node load machine code instead of compiling it."""
-    import time
-
-    from hand_arm_planning.method.goals import GraspGoal
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
-    from hand_arm_planning.robot import ik, kernels
+    from hand_arm_planning.robot import ik
+    from hand_arm_planning.robot.kernels import warmup as kernel_warmup
 
     before = {p: p.stat().st_mtime for p in numba_cache_files()}
     t0 = time.perf_counter()
-    kernels.warm_up()
+    kernel_warmup.warm_up()
     ik.warm_up()
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
@@ -371,7 +323,7 @@ def cmd_warmup(args) -> int:
     after = numba_cache_files()
     written = [p for p in after if before.get(p) != p.stat().st_mtime]
     print(f"warmup: {time.perf_counter() - t0:.1f} s; numba cache {len(after)} kernels in "
-          f"{os.environ.get('NUMBA_CACHE_DIR') or Path(kernels.__file__).parents[1]}, {len(written)} compiled now")
+          f"{os.environ.get('NUMBA_CACHE_DIR') or Path(__file__).parents[1]}, {len(written)} compiled now")
     return 0
 
 
@@ -381,10 +333,6 @@ MAX_RENDER_POINTS = 200_000  # configurations in a trajectory to render
 
 def cmd_render(args) -> int:
     """Draw a planned trajectory (the JSON of `plan` or `demo`) as snapshots along the path."""
-    from hand_arm_planning.cli.render import render_snapshots
-
-    from hand_arm_planning.yamlio import numbers, read_json
-
     if not 1 <= args.count <= MAX_SNAPSHOTS:
         raise ValueError(f"--count must be in [1, {MAX_SNAPSHOTS}], got {args.count}")
     check_output_file(args.out, "--out")
@@ -392,7 +340,7 @@ def cmd_render(args) -> int:
         check_output_file(args.gif, "--gif")
     system = _system(args)
     data = read_json(args.file, "trajectory")
-    where = f"trajectory {short(args.file, 200)}"
+    where = f"trajectory {one_line_name(args.file, 200)}"
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected a JSON object (the output of plan or demo)")
     key = "path" if data.get("path") else "waypoints"
@@ -413,16 +361,12 @@ def cmd_render(args) -> int:
     render_snapshots(system, path, args.out, target, count=args.count)
     print(f"wrote {args.out}")
     if args.gif:
-        from hand_arm_planning.cli.render import render_animation
-
         render_animation(system, path, args.gif, target)
         print(f"wrote {args.gif}")
     return 0
 
 
 def cmd_bench_plan(args) -> int:
-    from hand_arm_planning.cli.bench import planner_figures
-
     report = planner_figures(runs=args.runs, max_time=args.max_time, scene=args.scene,
                              variants=args.variants)
     print(report)
@@ -430,8 +374,6 @@ def cmd_bench_plan(args) -> int:
 
 
 def cmd_bench_table2(args) -> int:
-    from hand_arm_planning.cli.bench import table2
-
     check_output_folder(args.out, "--out")  # before the runs, which take minutes
     table2(args.out, runs=args.runs, max_time=args.max_time, scene=args.scene, use_ompl=not args.no_ompl)
     print((Path(args.out) / "table2.md").read_text())
@@ -440,8 +382,6 @@ def cmd_bench_table2(args) -> int:
 
 def planner_option(parser, flag: str, key: str, kind) -> None:
     """An option overriding planner parameter `key`, its help text from the parameter schema."""
-    from hand_arm_planning.method.parameters import PARAMETERS
-
     p = PARAMETERS[key]
     extra = [f"schema default {p.default!r}" if isinstance(p.default, str) else f"schema default {p.default:g}"]
     if p.range_text():
@@ -454,8 +394,6 @@ NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?$|^-(inf|infinity|
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hand_arm_planning.method.parameters import describe_parameters
-
     parser = argparse.ArgumentParser(
         prog="hand-arm-plan",
         description="Reach-to-grasp planning for a TX90 arm with a SAH hand (PMDs + palm constraint + PRM).")
@@ -591,19 +529,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners even if ompl is installed")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=cmd_bench_table2)
-    from hand_arm_planning.cli.bench import add_padding_command
 
     add_padding_command(bsub)  # `bench padding` (issue 10), in cli/bench.py
-
-    from hand_arm_planning.cli.bench import add_scenes_command, cmd_bench_scenes
-
     add_scenes_command(bsub, cmd_bench_scenes)  # bench scenes (speed helper, issue 11)
-    from hand_arm_planning.cli.bench import add_trajectories_command
-
     add_trajectories_command(bsub)  # bench trajectories (issue 19)
-
-    from hand_arm_planning.cli.pmd_commands import add_pmd_commands
-
     add_pmd_commands(sub)
     return parser
 
@@ -618,7 +547,7 @@ def main(argv=None) -> int:
         print(f"error: {one_line(exc, 1000)}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file that vanished or cannot be written after the checks
-        name = f" {short(exc.filename, 200)}" if getattr(exc, "filename", None) else ""
+        name = f" {one_line_name(exc.filename, 200)}" if getattr(exc, "filename", None) else ""
         print(f"error:{name} {exc.strerror or one_line(exc, 1000)}", file=sys.stderr)
         return 2
 

@@ -14,12 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
+from hand_arm_planning.cli.paths import check_output_file
+from hand_arm_planning.cli.render import draw_robot, set_view
 from hand_arm_planning.hand import glove, pmd as pmdmod
+from hand_arm_planning.robot.transforms import invert
+from hand_arm_planning.yamlio import one_line
 
 
 def _error(msg) -> int:
-    from hand_arm_planning.yamlio import one_line
-
     print(f"error: {one_line(msg, 1000)}", file=sys.stderr)
     return 2
 
@@ -29,8 +31,6 @@ def _sha256(path) -> str:
 
 
 def fit_command(args) -> int:
-    from hand_arm_planning.cli.main import check_output_file
-
     try:
         check_output_file(args.out, "--out")
         if args.k is not None and args.variance is not None:
@@ -86,13 +86,12 @@ def _fit_argv(args):
 def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list[str]:
     """Grid of 3-D renders in the palm frame: a row per PMD, columns -lambda, mean, +lambda.
     Returns notes on postures outside the joint limits."""
+    # matplotlib and the planner stack only for the plots: the other pmd commands start without them.
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hand_arm_planning.cli.render import draw_robot, set_view
     from hand_arm_planning.robot.system import load_system
-    from hand_arm_planning.robot.transforms import invert
 
     system = system or load_system()
     model = system.model
@@ -136,8 +135,6 @@ def render_pmd(pmd_set, out, system=None, title=None, elev=12, azim=-65) -> list
 
 
 def show_command(args) -> int:
-    from hand_arm_planning.cli.main import check_output_file
-
     try:
         check_output_file(args.out, "--out")
         pmd_set = pmdmod.load_pmd(args.pmd)

@@ -6,12 +6,14 @@ import itertools
 
 import numpy as np
 
+from hand_arm_planning.execution.controller_splines import sample
+
 _CUBE = np.array(list(itertools.product((-1, 1), repeat=3)), float)
 _FACES = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
 
 
 def _use_agg():
-    import matplotlib
+    import matplotlib  # only when drawing: the CLI starts without it
     matplotlib.use("Agg")
 
 
@@ -181,8 +183,6 @@ def render_profile(traj, velocity_limits, acceleration_limits, out, arm_joints=(
     limits (+-1), the rest points (dashed) and the phases (shaded, named) marked."""
     _use_agg()
     import matplotlib.pyplot as plt
-
-    from hand_arm_planning.execution.controller_splines import sample
 
     t, q, v, a = sample(traj.time_from_start, traj.positions, traj.velocities, traj.accelerations, per_segment)
     vr, ar = v / velocity_limits, a / acceleration_limits

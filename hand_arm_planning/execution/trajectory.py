@@ -56,6 +56,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
+
+from hand_arm_planning.execution.controller_splines import (derivative, evaluate, limit_ratios, real_roots_in_unit,
+                                                            stretch_needed)
+from hand_arm_planning.robot.system import ARM_JOINTS
 
 # Default joint acceleration limits [rad/s^2] (the URDF has none). Conservative values in
 # the spirit of MoveIt's joint_limits.yaml: the TX90 arm joints reach their 7-13 rad/s URDF
@@ -112,8 +117,6 @@ class TimedTrajectory:
 def default_acceleration_limits(model) -> np.ndarray:
     """Per-joint acceleration limits [rad/s^2] for `model.joint_names`: the arm joints
     (system.ARM_JOINTS) DEFAULT_ARM_ACCELERATION, every other joint DEFAULT_HAND_ACCELERATION."""
-    from hand_arm_planning.robot.system import ARM_JOINTS
-
     arm = set(ARM_JOINTS)
     return np.array([DEFAULT_ARM_ACCELERATION if n in arm else DEFAULT_HAND_ACCELERATION
                      for n in model.joint_names], float)
@@ -139,8 +142,6 @@ def interpolation_deviation(traj: "TimedTrajectory", interpolation: str = "cubic
     QUINTIC_ACCELERATION_BASIS), and that point lies on the segment except where sigma leaves
     [0, 1], which adds the overshoot times |D_j| (sigma's extremes from the roots of its
     derivative, controller_splines)."""
-    from hand_arm_planning.execution.controller_splines import derivative, evaluate, real_roots_in_unit
-
     if interpolation not in ("cubic", "quintic"):
         raise ValueError(f"interpolation must be 'cubic' or 'quintic', got {interpolation!r}")
     t, q, v = traj.time_from_start, traj.positions, traj.velocities
@@ -304,8 +305,6 @@ def _controller_piece(q, vmax, amax, jmax, names):
     controller_splines.stretch_needed) and time again; what is left, and the jerk limit, is
     removed by a uniform stretch of the piece (exact: velocities scale with 1/k,
     accelerations 1/k^2, jerks 1/k^3, and the ends stay at rest). Returns (piece, k)."""
-    from hand_arm_planning.execution.controller_splines import limit_ratios, stretch_needed
-
     slow = None
     for _ in range(LOCAL_SLOWDOWN_ROUNDS + 1):
         piece = _time_piece(q, vmax, amax, names, slow, centred=True)
@@ -339,8 +338,6 @@ def _on_nanoseconds(t, q, vel, acc, cuts, vmax, amax, jmax, rounds: int = 5):
     6 D/T^2 - (4 v0 + 2 v1)/T is a small difference of large terms, and half a nanosecond moves
     it by ~0.05 % of the limit. A piece that breaks a limit after rounding is stretched by what
     it needs (its ends are at rest) and the times rounded again."""
-    from hand_arm_planning.execution.controller_splines import limit_ratios, stretch_needed
-
     seg = np.diff(t)
     for _ in range(rounds):
         t = np.round(np.concatenate(([0.0], np.cumsum(seg))) * 1e9) / 1e9
@@ -417,8 +414,6 @@ def _time_piece(q, vmax, amax, names, slow=None, centred=False) -> TimedTrajecto
     if not np.all(np.diff(s) > 0):
         return _rest_to_rest(q, vmax, amax, names, "arc-length parameter not strictly increasing")
     try:
-        from scipy.interpolate import CubicSpline
-
         spline = CubicSpline(s, q, bc_type="not-a-knot")
         qs, qss = spline(s, 1), spline(s, 2)
         if not (np.all(np.isfinite(qs)) and np.all(np.isfinite(qss))):
@@ -452,7 +447,7 @@ def _toppra_profile(s, q, vmax, amax, slow=None, centred=False):
     by the factor and the acceleration limits by its square (time_parameterize's local slow-down).
     centred: u at an inner knot is the mean of the path accelerations of the intervals before
     and after it (the joint accelerations stay within the limits: they are linear in u)."""
-    import toppra
+    import toppra  # when a path is timed, not at import (it is slow to import)
     import toppra.algorithm as algo
 
     n = len(s) - 1

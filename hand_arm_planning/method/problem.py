@@ -13,12 +13,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.hand.pmd import FingerSampler, SamplingInterrupted, UniformFingerSampler
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
 from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.palm_sampling import PalmSampler
 from hand_arm_planning.method.parameters import PlannerConfig
 from hand_arm_planning.method.search import arm_on_branch
+from hand_arm_planning.planning.regions import AdaptiveRegion, gaussian_pair
 from hand_arm_planning.planning.stop import StopCondition
+from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
 from hand_arm_planning.robot.system import HandArmSystem
 
 
@@ -120,8 +123,6 @@ class PlanningProblem:
         sample gives a node, shrinks when it gives none."""
         cfg, kin = self.config, self.system.kinematics
         if self.region is None:
-            from hand_arm_planning.planning.regions import AdaptiveRegion
-
             r0, lo, hi = cfg.goal_region_radius
             # Only the palm part (the first 4) measures the distance to the centre.
             self.region = AdaptiveRegion(np.concatenate([self._goal_palm, self.goal[kin.hand_index]]), r0, lo, hi,
@@ -142,9 +143,6 @@ class PlanningProblem:
         rho_x[0] in alpha; x lambda_i / rho_x[0] in each PMD coordinate, or x the joint range
         without PMDs), the arm by IK nearest the first's; the valid one is kept when exactly one
         of the two is valid (a node next to an obstacle)."""
-        from hand_arm_planning.hand.pmd import SamplingInterrupted
-        from hand_arm_planning.planning.regions import gaussian_pair
-
         cfg, rng, kin, c = self.config, self.rng, self.system.kinematics, self.constraint
         if not cfg.constrained:
             return self._cloud(self._start_palm, float(rng.random()), self.start[kin.arm_index], None)
@@ -198,8 +196,6 @@ class PlanningProblem:
         """The palm sample around ref (rho: its half-sizes, None: those of k) and its finger
         cloud; blend: a hand posture the fingers are blended towards (None: the goal's, by
         goal_finger_blend)."""
-        from hand_arm_planning.hand.pmd import SamplingInterrupted
-
         cfg, rng, kin = self.config, self.rng, self.system.kinematics
         ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop, rho=rho)
         if ps is None:
@@ -270,8 +266,6 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
 
     start, goal: 19-vectors or {joint: value} dicts; load_pmd(path) -> the PMD set in the
     system's hand joint order."""
-    from hand_arm_planning.hand.pmd import FingerSampler, UniformFingerSampler
-
     kin = system.kinematics
     qs = check_configuration(system, start, "start", "start_invalid")
     qg = check_configuration(system, goal, "goal", "goal_invalid")
@@ -326,8 +320,6 @@ def request_margins(system: HandArmSystem, cfg: PlannerConfig, qg, target=None):
     hand grasps. target: P_W (default: target_point(system, qg, cfg.target_point)).
     Returns (margins, where the target came from: 'target_object parameter', 'scene
     target_object', 'goal hand' or 'none'); ValueError names a bad value."""
-    from hand_arm_planning.robot.edges import margins_for
-
     target = target_point(system, qg, cfg.target_point) if target is None else target
     explicit = cfg.target_object or system.scene.target_object
     margins = margins_for(system.checker, cfg.padding, cfg.target_padding, explicit or None, target_point=target,
@@ -341,8 +333,6 @@ def goal_margin_problem(system: HandArmSystem, cfg: PlannerConfig):
     """problem(q) -> '' when the goal configuration q keeps the request's safety margins, else
     what is too close: how the IK choice of a grasp goal prefers the solutions that keep them
     over those only free of contact (method/goals.py)."""
-    from hand_arm_planning.robot.edges import EdgeCertifier
-
     def problem(q) -> str:
         try:
             margins, _ = request_margins(system, cfg, q)
@@ -355,8 +345,6 @@ def goal_margin_problem(system: HandArmSystem, cfg: PlannerConfig):
 def _margins(system: HandArmSystem, cfg: PlannerConfig, target, qs, qg):
     """The safety margins of the request (`request_margins`); start and goal must keep them
     (the goal may sit inside the target's margin, never in contact)."""
-    from hand_arm_planning.robot.edges import EdgeCertifier
-
     try:
         margins, source = request_margins(system, cfg, qg, target)
     except ValueError as exc:

@@ -29,6 +29,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.execution.controller_splines import INTERPOLATIONS, limit_ratios, sample, segment_extremes
+from hand_arm_planning.execution.trajectory import TimedTrajectory, default_acceleration_limits, interpolation_deviation
+from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.method.parameters import PARAMETERS
+from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
 from hand_arm_planning.yamlio import excerpt, listing, numbers
 
 ENDPOINT_TOLERANCE = 1e-6  # rad
@@ -122,10 +127,6 @@ def check_trajectory(system, data, start=None, goal=None, velocity_scaling=1.0, 
 
     start/goal: configurations (dof,) the trajectory must begin/end at (None: not checked).
     padding: the margin to every obstacle (None: the file's config, else the planner's default)."""
-    from hand_arm_planning.execution.controller_splines import INTERPOLATIONS, limit_ratios, segment_extremes
-    from hand_arm_planning.execution.trajectory import default_acceleration_limits
-    from hand_arm_planning.method.parameters import PARAMETERS
-
     model = system.model
     traj = parse_trajectory(model, data, where)
     if not isinstance(substeps, int) or not 1 <= substeps <= 1000:
@@ -195,8 +196,6 @@ def check_trajectory(system, data, start=None, goal=None, velocity_scaling=1.0, 
 
 
 def _margins(system, cfg, pad, target_point, goal, where):
-    from hand_arm_planning.robot.edges import margins_for
-
     target_object = cfg.get("target_object") or system.scene.target_object
     try:
         return margins_for(system.checker, pad, cfg.get("target_padding", 0.0), target_object or None,
@@ -206,10 +205,6 @@ def _margins(system, cfg, pad, target_point, goal, where):
 
 
 def _check_motion(system, margins, t, q, v, a, interps, substeps, report):
-    from hand_arm_planning.execution.controller_splines import sample
-    from hand_arm_planning.execution.trajectory import TimedTrajectory, interpolation_deviation
-    from hand_arm_planning.robot.edges import EdgeCertifier
-
     cert = EdgeCertifier(system.checker, margins)
     fail, info = report.failures.append, report.info.append
     if len(t) < 2:
@@ -244,8 +239,6 @@ def _check_motion(system, margins, t, q, v, a, interps, substeps, report):
 
 
 def _check_pointing(system, traj, target_point, report):
-    from hand_arm_planning.method.constraint import PalmConstraint
-
     src = traj.source
     if target_point is None or not src.get("constrained", False):
         report.info.append("pointing constraint: not checked (no target_point, or not a constrained plan)")
