@@ -14,7 +14,7 @@ $(STAMP): setup.py package.xml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { \
 	  echo "error: '$(PYTHON) -m venv' failed; on Debian/Ubuntu install the venv module: sudo apt-get install python3-venv" >&2; exit 1; }
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,ros]' ros-jazzy-ament-package colcon-common-extensions
+	$(BIN)/python -m pip install --quiet -e '.[test,ros,viewer]' ros-jazzy-ament-package colcon-common-extensions
 	@# Optional: OMPL baselines of `bench table2` (their tests skip without it).
 	-$(BIN)/python -m pip install --quiet ompl || echo "note: ompl did not install; the OMPL baselines are skipped"
 	@touch $(STAMP)

@@ -8,6 +8,7 @@ import os
 import re
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -286,13 +287,12 @@ def cmd_demo(args) -> int:
 
 
 MAX_SNAPSHOTS = 100  # render --count
-MAX_RENDER_POINTS = 200_000  # configurations in a trajectory to render
 
 
 def cmd_render(args) -> int:
     """Draw a planned trajectory (the JSON of `plan` or `demo`) as snapshots along the path."""
     from hand_arm_planning.cli.render import render_snapshots
-
+    from hand_arm_planning.viewer.plan_file import path_of
     from hand_arm_planning.yamlio import numbers, read_json
 
     if not 1 <= args.count <= MAX_SNAPSHOTS:
@@ -303,20 +303,7 @@ def cmd_render(args) -> int:
     system = _system(args)
     data = read_json(args.file, "trajectory")
     where = f"trajectory {short(args.file, 200)}"
-    if not isinstance(data, dict):
-        raise ValueError(f"{where}: expected a JSON object (the output of plan or demo)")
-    key = "path" if data.get("path") else "waypoints"
-    if not data.get(key):
-        raise ValueError(f"{where}: no 'path' or 'waypoints' (a failed plan has nothing to draw)")
-    names = data.get("joint_names", [])
-    if names != system.model.joint_names:
-        raise ValueError(f"{where}: joint_names {excerpt(names)} do not match the robot's "
-                         f"{listing(system.model.joint_names, 3)}")
-    rows = data[key]
-    if not isinstance(rows, list) or len(rows) > MAX_RENDER_POINTS:
-        raise ValueError(f"{where}: '{key}' must be a list of at most {MAX_RENDER_POINTS:,} configurations")
-    dof = system.model.dof
-    path = np.array([numbers(r, f"{where}: {key}[{i}]", dof) for i, r in enumerate(rows)]).reshape(-1, dof)
+    path = path_of(data, system.model, where)
     target = data.get("target_point")
     if target is not None:
         target = numbers(target, f"{where}: target_point", 3)
@@ -327,6 +314,34 @@ def cmd_render(args) -> int:
 
         render_animation(system, path, args.gif, target)
         print(f"wrote {args.gif}")
+    return 0
+
+
+def cmd_view(args) -> int:
+    """Serve a 3-D page of a planned result in the browser (viser): the robot, the obstacles, P_W
+    and the goal's line of sight, the palm path (by phase, where the file has `phases`), the
+    roadmap's palm positions and grasp candidates where the file has them; a time slider and
+    play/pause. It plays in a loop when opened; --time T opens it paused at T seconds."""
+    from hand_arm_planning.viewer.plan_file import read_plan_file
+    from hand_arm_planning.viewer.server import PlanViewer, check_port
+
+    check_port(args.host, args.port)  # before loading anything: a taken port costs one line
+    system = _system(args)
+    plan = read_plan_file(args.file, system.model)
+    if args.time is not None and not (np.isfinite(args.time) and 0 <= args.time <= plan.duration):
+        raise ValueError(f"--time {args.time:g}: must be in [0, {plan.duration:.3f}] s (the plan's duration)")
+    viewer = PlanViewer(system, args.host, args.port, title=f"hand-arm-plan view {Path(args.file).name}")
+    viewer.set_plan(plan, args.time)
+    state = "playing in a loop" if args.time is None else f"paused at {args.time:g} s"
+    print(f"serving {short(args.file, 200)} ({len(plan.times)} points, {plan.duration:.2f} s, {state}) at "
+          f"{viewer.url} (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.close()
     return 0
 
 
@@ -400,6 +415,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--count", type=int, default=6, help="number of snapshots (default 6)")
     p.add_argument("--gif", help="also write an animated GIF here")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("view", help="look at a plan in 3-D in the browser: robot, world, line of sight, playback",
+                       description=cmd_view.__doc__)
+    files(p)
+    p.add_argument("file", help="the JSON written by `plan` or `demo` (trajectory.json), or a trajectory")
+    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1; 0.0.0.0 for "
+                   "every interface)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--time", type=float, help="open paused at this time [s] instead of playing in a loop")
+    p.set_defaults(func=cmd_view)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures",
                            description="Benchmarks that print figures.")

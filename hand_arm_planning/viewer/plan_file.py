@@ -1,0 +1,210 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""What the viewer shows of one plan (`PlanView`), read from a file or from a planner result.
+
+A file is the JSON of `hand-arm-plan plan` / `demo` (result + timed `points`) or a bare
+trajectory ({"joint_names", "points"}); a file with only `path` or `waypoints` is timed here
+with the project's time parameterization. Optional keys the viewer shows when present:
+`target_point` [x, y, z], `phases` [{"name", "start", "end"}] (indices into `points`),
+`roadmap_palm_positions` [[x, y, z], ...] and `candidate_poses` [4x4, ...] (world palm poses
+of grasp candidates). Every check raises ValueError naming the file and the field.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hand_arm_planning.yamlio import excerpt, listing, number, numbers, read_json, short
+
+MAX_POINTS = 200_000  # configurations in a file to show or render
+MAX_MARKERS = 100_000  # roadmap positions or candidate poses in a file
+
+
+@dataclass(frozen=True)
+class Phase:
+    """A named part of the motion: points start..end (inclusive) of the trajectory."""
+
+    name: str
+    start: int
+    end: int
+
+
+@dataclass
+class PlanView:
+    """A timed motion of the robot and what goes with it, in the scene's world frame."""
+
+    joint_names: list
+    times: np.ndarray  # (T,) seconds from the start, non-decreasing
+    positions: np.ndarray  # (T, dof), the model's joint order
+    target_point: np.ndarray | None = None
+    phases: list = field(default_factory=list)  # Phase
+    roadmap_palm_positions: np.ndarray | None = None  # (N, 3)
+    candidate_poses: np.ndarray | None = None  # (K, 4, 4)
+    source: str = ""
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1]) if len(self.times) else 0.0
+
+    def configuration_at(self, t: float) -> np.ndarray:
+        """The configuration at time t (clipped to [0, duration]), linear between points."""
+        times, q = self.times, self.positions
+        if len(times) == 1 or t <= times[0]:
+            return q[0].copy()
+        if t >= times[-1]:
+            return q[-1].copy()
+        i = int(np.searchsorted(times, t, side="right")) - 1
+        span = times[i + 1] - times[i]
+        s = 0.0 if span <= 0 else (t - times[i]) / span
+        return q[i] + s * (q[i + 1] - q[i])
+
+    def phase_at(self, t: float) -> Phase | None:
+        """The phase whose points hold time t (the last one that does), None outside every phase."""
+        found = None
+        for p in self.phases:
+            if self.times[p.start] <= t <= self.times[p.end]:
+                found = p
+        return found
+
+
+def configuration_rows(rows, model, where: str, limit: int = MAX_POINTS) -> np.ndarray:
+    """A JSON list of configurations (lists of model.dof numbers) -> (N, dof) array."""
+    if not isinstance(rows, list) or len(rows) > limit:
+        raise ValueError(f"{where} must be a list of at most {limit:,} configurations")
+    dof = model.dof
+    return np.array([numbers(r, f"{where}[{i}]", dof) for i, r in enumerate(rows)], float).reshape(-1, dof)
+
+
+def check_joint_names(data: dict, model, where: str) -> None:
+    names = data.get("joint_names")
+    if names != model.joint_names:
+        missing = [n for n in model.joint_names if not isinstance(names, list) or n not in names]
+        extra = [n for n in names if n not in model.joint_names] if isinstance(names, list) else []
+        detail = (f"; not in the URDF: {listing(extra)}" if extra else "") + \
+                 (f"; missing: {listing(missing)}" if missing else "")
+        raise ValueError(f"{where}: joint_names {excerpt(names)} do not match the robot's "
+                         f"{len(model.joint_names)} joints ({listing(model.joint_names, 3)}) of URDF "
+                         f"{short(model.urdf_path, 200)}{detail or ' (another order)'}")
+
+
+def path_of(data, model, where: str) -> np.ndarray:
+    """The configurations of a result dict: its `path`, else its `waypoints` (checked)."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a JSON object (the output of plan or demo)")
+    key = "path" if data.get("path") else "waypoints"
+    if not data.get(key):
+        raise ValueError(f"{where}: no 'path' or 'waypoints' (a failed plan has nothing to draw)")
+    check_joint_names(data, model, where)
+    return configuration_rows(data[key], model, f"{where}: '{key}'")
+
+
+def read_plan_file(path, model) -> PlanView:
+    """The PlanView of a plan or trajectory JSON file (see the module docstring)."""
+    where = f"result file {short(path, 200)}"
+    data = read_json(path, "result file")
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a JSON object (the output of plan or demo, or a trajectory)")
+    points = data.get("points")
+    if points:
+        check_joint_names(data, model, where)
+        times, positions = _timed_points(points, model, f"{where}: points")
+    else:
+        if data.get("success") is False:
+            reason = data.get("failure_reason") or "no reason given"
+            raise ValueError(f"{where}: the plan failed ({excerpt(reason)}): there is no motion to show")
+        if data.get("phases"):
+            raise ValueError(f"{where}: 'phases' index 'points', and the file has none")
+        times, positions = _timed_path(path_of(data, model, where), model, where)
+    view = PlanView(list(model.joint_names), times, positions, source=str(path))
+    if data.get("target_point") is not None:
+        view.target_point = numbers(data["target_point"], f"{where}: target_point", 3)
+    view.phases = parse_phases(data.get("phases"), len(times), f"{where}: phases")
+    if data.get("roadmap_palm_positions"):
+        view.roadmap_palm_positions = _rows(data["roadmap_palm_positions"], 3,
+                                            f"{where}: roadmap_palm_positions").reshape(-1, 3)
+    if data.get("candidate_poses"):
+        poses = _rows(data["candidate_poses"], 16, f"{where}: candidate_poses", flatten=True).reshape(-1, 4, 4)
+        view.candidate_poses = poses
+    return view
+
+
+def parse_phases(value, n_points: int, where: str) -> list:
+    """[{"name", "start", "end"}, ...] -> [Phase]; indices in [0, n_points), start <= end."""
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise ValueError(f"{where}: expected a list of {{\"name\", \"start\", \"end\"}}, got {excerpt(value)}")
+    phases = []
+    for i, p in enumerate(value):
+        at = f"{where}[{i}]"
+        if not isinstance(p, dict):
+            raise ValueError(f"{at}: expected an object {{\"name\", \"start\", \"end\"}}, got {excerpt(p)}")
+        missing = [k for k in ("name", "start", "end") if k not in p]
+        if missing:
+            raise ValueError(f"{at}: missing {listing(missing)}")
+        if not isinstance(p["name"], str) or not p["name"]:
+            raise ValueError(f"{at}.name: expected a non-empty string, got {excerpt(p['name'])}")
+        start = int(number(p["start"], f"{at}.start", integer=True, low=0, high=n_points - 1))
+        end = int(number(p["end"], f"{at}.end", integer=True, low=0, high=n_points - 1))
+        if end < start:
+            raise ValueError(f"{at}: end {end} is before start {start}")
+        phases.append(Phase(p["name"], start, end))
+    return phases
+
+
+def plan_view_from_trajectory(model, trajectory, target_point=None, roadmap_palm_positions=None,
+                              candidate_poses=None, phases=None, source: str = "") -> PlanView:
+    """A PlanView of a TimedTrajectory (execution/trajectory.py), e.g. the node's last plan."""
+    times = np.asarray(trajectory.time_from_start, float)
+    view = PlanView(list(model.joint_names), times, np.asarray(trajectory.positions, float), source=source)
+    view.target_point = None if target_point is None else np.asarray(target_point, float).reshape(3)
+    if roadmap_palm_positions is not None and len(roadmap_palm_positions):
+        view.roadmap_palm_positions = np.asarray(roadmap_palm_positions, float).reshape(-1, 3)
+    if candidate_poses is not None and len(candidate_poses):
+        view.candidate_poses = np.asarray(candidate_poses, float).reshape(-1, 4, 4)
+    view.phases = parse_phases(phases, len(times), "phases")
+    return view
+
+
+def _timed_points(points, model, where):
+    if not isinstance(points, list) or len(points) > MAX_POINTS:
+        raise ValueError(f"{where} must be a list of at most {MAX_POINTS:,} trajectory points")
+    dof = model.dof
+    positions = np.empty((len(points), dof))
+    times = np.empty(len(points))
+    for i, p in enumerate(points):
+        if not isinstance(p, dict) or "positions" not in p or "time_from_start" not in p:
+            raise ValueError(f"{where}[{i}]: expected an object with 'positions' and 'time_from_start', "
+                             f"got {excerpt(p)}")
+        positions[i] = numbers(p["positions"], f"{where}[{i}].positions", dof)
+        times[i] = number(p["time_from_start"], f"{where}[{i}].time_from_start", low=0)
+    back = np.flatnonzero(np.diff(times) < 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise ValueError(f"{where}[{i}].time_from_start: {times[i]:g} s is before the previous point's "
+                         f"{times[i - 1]:g} s")
+    return times, positions
+
+
+def _timed_path(path, model, where):
+    from hand_arm_planning.execution.trajectory import default_acceleration_limits, time_parameterize
+
+    if len(path) == 1:
+        return np.zeros(1), path
+    try:
+        traj = time_parameterize(path, model.velocity_limits, default_acceleration_limits(model),
+                                 joint_names=model.joint_names)
+    except ValueError as exc:
+        raise ValueError(f"{where}: the path cannot be timed: {exc}") from None
+    return np.asarray(traj.time_from_start, float), np.asarray(traj.positions, float)
+
+
+def _rows(value, width, where, flatten=False):
+    if not isinstance(value, list) or len(value) > MAX_MARKERS:
+        raise ValueError(f"{where}: expected a list of at most {MAX_MARKERS:,} entries")
+    out = []
+    for i, row in enumerate(value):
+        if flatten and isinstance(row, list) and row and isinstance(row[0], list):
+            row = [x for r in row for x in (r if isinstance(r, list) else [r])]
+        out.append(numbers(row, f"{where}[{i}]", width))
+    return np.array(out, float).reshape(len(out), width)

@@ -1,0 +1,285 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The 3-D viewer (viser): reading plan files, the scene it serves, `hand-arm-plan view`, the
+live viewer the node uses, and the page in a real browser (Chromium driven by playwright)."""
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hand_arm_planning.cli.main import main
+from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
+from hand_arm_planning.method.timed_plan import plan_and_time
+from hand_arm_planning.viewer.plan_file import PlanView, read_plan_file
+
+viser = pytest.importorskip("viser", reason="the viewer needs viser: pip install -e '.[viewer]' (make setup does)")
+from hand_arm_planning.viewer.server import LiveViewer, PlanViewer  # noqa: E402
+
+ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(predicate, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return bool(predicate())
+
+
+@pytest.fixture(scope="module")
+def planned(system):
+    """A real timed plan of the two-can task (seed 0) as the JSON `plan` writes."""
+    planner = HandArmPlanner(system, PlannerConfig.from_yaml())
+    timed = plan_and_time(planner, system.scene.configuration("start"), system.scene.configuration("goal"), seed=0)
+    assert timed.success, timed.result.message
+    return timed.to_json_dict()
+
+
+def write(path: Path, data) -> Path:
+    path.write_text(json.dumps(data) if not isinstance(data, str) else data)
+    return path
+
+
+def with_phases(data: dict) -> dict:
+    n = len(data["points"])
+    return {**data, "phases": [{"name": "reach", "start": 0, "end": n // 2},
+                               {"name": "approach", "start": n // 2, "end": n - 1}]}
+
+
+# ---------------------------------------------------------------------------- the file
+def test_plan_file_gives_the_timed_points_and_phases(planned, system, tmp_path):
+    view = read_plan_file(write(tmp_path / "p.json", with_phases(planned)), system.model)
+    pts = planned["points"]
+    assert view.positions.shape == (len(pts), system.model.dof)
+    np.testing.assert_allclose(view.positions[-1], pts[-1]["positions"])
+    assert view.duration == pytest.approx(pts[-1]["time_from_start"])
+    np.testing.assert_allclose(view.configuration_at(0.0), pts[0]["positions"])
+    np.testing.assert_allclose(view.configuration_at(view.duration + 1), pts[-1]["positions"])
+    mid = 0.5 * (view.times[10] + view.times[11])
+    np.testing.assert_allclose(view.configuration_at(mid), 0.5 * (view.positions[10] + view.positions[11]))
+    np.testing.assert_allclose(view.target_point, planned["target_point"])
+    assert [p.name for p in view.phases] == ["reach", "approach"]
+    assert view.phase_at(0.0).name == "reach" and view.phase_at(view.duration).name == "approach"
+    # Without phases, and a file with only the path: timed here, start and goal kept.
+    assert read_plan_file(write(tmp_path / "q.json", planned), system.model).phases == []
+    path_only = {k: v for k, v in planned.items() if k not in ("points", "duration")}
+    view = read_plan_file(write(tmp_path / "r.json", path_only), system.model)
+    np.testing.assert_allclose(view.positions[0], planned["path"][0], atol=1e-9)
+    np.testing.assert_allclose(view.positions[-1], planned["path"][-1], atol=1e-9)
+    assert view.duration > 0 and np.all(np.diff(view.times) >= 0)
+
+
+def bad_files(planned):
+    names = list(planned["joint_names"])
+    swapped = names[1:] + names[:1]
+    point = planned["points"][0]
+    yield "missing.json", None, "cannot be read"
+    yield "broken.json", "{not json", "result file"
+    yield "list.json", [1, 2], "expected a JSON object"
+    yield "names.json", {**planned, "joint_names": swapped}, "do not match the robot's"
+    yield "unknown.json", {**planned, "joint_names": names[:-1] + ["elbow_9"]}, "not in the URDF: ['elbow_9']; missing: ['sah_ring_medium']"
+    yield "failed.json", {"success": False, "failure_reason": "timeout", "joint_names": names, "points": []}, \
+        "the plan failed ('timeout')"
+    yield "point.json", {**planned, "points": [point, {"positions": [0.0] * 3, "time_from_start": 1.0}]}, \
+        "points[1].positions"
+    yield "time.json", {**planned, "points": [{**point, "time_from_start": 1.0}, point]}, \
+        "points[1].time_from_start"
+    yield "phase.json", {**planned, "phases": [{"name": "reach", "start": 0, "end": 10 ** 6}]}, "phases[0].end"
+    yield "phase2.json", {**planned, "phases": [{"name": "reach", "start": 5, "end": 2}]}, "end 2 is before start 5"
+    yield "phase3.json", {**planned, "phases": [{"start": 0, "end": 1}]}, "phases[0]: missing ['name']"
+
+
+def test_bad_input_is_one_line_naming_the_problem(planned, tmp_path, capsys):
+    port = free_port()
+    for name, content, expected in bad_files(planned):
+        path = tmp_path / name
+        if content is not None:
+            write(path, content)
+        assert main(["view", str(path), "--port", str(port)]) == 2, name
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and expected in err and name in err, (name, err)
+    good = write(tmp_path / "good.json", planned)
+    assert main(["view", str(good), "--port", str(port), "--time", "1e6"]) == 2
+    assert "--time 1e+06: must be in [0," in capsys.readouterr().err
+    assert main(["view", str(good), "--port", "70000"]) == 2
+    assert "--port: 70000 is not a port number" in capsys.readouterr().err
+
+
+def test_view_serves_the_page_and_stops_on_ctrl_c(planned, tmp_path):
+    """The installed command as a process: a taken port is refused in one line, no traceback."""
+    good = write(tmp_path / "good.json", with_phases(planned))
+    port = free_port()
+    cmd = [sys.executable, "-m", "hand_arm_planning", "view", str(good), "--port", str(port), "--time", "0.5"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert f"at http://127.0.0.1:{port}" in line and "paused at 0.5 s" in line, line
+        import urllib.request
+
+        page = urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10).read()
+        assert b"<html" in page.lower()[:200]
+        second = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2
+        assert f"--port {port}: port {port} on 127.0.0.1 is in use" in second.stderr
+        assert "Traceback" not in second.stderr + second.stdout
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out
+
+
+# ---------------------------------------------------------------------------- the scene
+@pytest.fixture
+def viewer(system):
+    v = PlanViewer(system, port=free_port())
+    yield v
+    v.close()
+
+
+def link_nodes(system):
+    return {f"/robot/{g.link}" for g in system.model.geometries}
+
+
+def test_scene_has_every_link_and_obstacle_and_follows_the_plan(viewer, system, planned, tmp_path):
+    names = set(viewer.scene_node_names())
+    assert link_nodes(system) <= names
+    assert {f"/world/obstacles/{o.name}" for o in system.scene.obstacles} <= names
+    plan = read_plan_file(write(tmp_path / "p.json", with_phases(planned)), system.model)
+    viewer.set_plan(plan, time_s=0.7)
+    names = set(viewer.scene_node_names())
+    assert {"/plan/palm_path", "/goal/target", "/goal/sight", "/goal/sight_now"} <= names
+    assert not viewer.playing and viewer.time == pytest.approx(0.7)
+    # The links' frames are where FK puts them at that time.
+    poses = system.model.fk(plan.configuration_at(0.7), system.scene.robot_base)
+    palm = viewer.server.scene._handle_from_node_name["/robot/sah_palm"]
+    np.testing.assert_allclose(palm.position, poses[system.model.link_index["sah_palm"], :3, 3], atol=1e-6)
+    # The palm path is coloured by phase: the first segment the first phase's colour.
+    path = viewer.server.scene._handle_from_node_name["/plan/palm_path"]
+    from hand_arm_planning.viewer.server import PHASE_COLOURS
+
+    assert tuple(np.asarray(path.colors)[0, 0]) == PHASE_COLOURS[0]
+    assert tuple(np.asarray(path.colors)[-1, 0]) == PHASE_COLOURS[1]
+    # The world changes: one obstacle gone, one new.
+    from hand_arm_planning.robot.scene import Obstacle
+
+    world = [o for o in system.scene.obstacles if o.name != "can_low"] + [
+        Obstacle("crate", "box", np.eye(4), (0.1, 0.2, 0.3))]
+    viewer.set_world(world)
+    names = set(viewer.scene_node_names())
+    assert "/world/obstacles/crate" in names and "/world/obstacles/can_low" not in names
+    # Candidates and roadmap palm positions, when given.
+    extra = PlanView(plan.joint_names, plan.times, plan.positions, plan.target_point,
+                     roadmap_palm_positions=np.random.default_rng(0).uniform(-1, 1, (50, 3)),
+                     candidate_poses=np.stack([np.eye(4)] * 3))
+    viewer.set_plan(extra)
+    assert {"/plan/roadmap", "/goal/candidates"} <= set(viewer.scene_node_names())
+    assert viewer.playing
+
+
+def test_live_viewer_draws_the_newest_and_survives_bad_data(system, planned, tmp_path):
+    logs = []
+    live = LiveViewer(system, port=free_port(), log=logs.append)
+    try:
+        from hand_arm_planning.robot.scene import Obstacle
+
+        plan = read_plan_file(write(tmp_path / "p.json", planned), system.model)
+        for i in range(20):  # a burst: only the newest world is drawn
+            live.show_world([Obstacle(f"box_{i}", "box", np.eye(4), (0.1, 0.1, 0.1))])
+        live.show_plan(plan)
+        assert live.wait_idle(30)
+        names = set(live.viewer.scene_node_names())
+        assert "/world/obstacles/box_19" in names and "/world/obstacles/box_3" not in names
+        assert "/plan/palm_path" in names and live.viewer.playing
+        bad = PlanView(["a", "b"], plan.times, plan.positions)
+        live.show_plan(bad)
+        assert live.wait_idle(30)
+        assert logs and "cannot show the plan" in logs[-1] and "joint names" in logs[-1]
+        live.show_goal(np.array([0.2, 0.3, 0.4]), np.stack([np.eye(4)]), plan.positions[-1])
+        assert live.wait_idle(30)
+        assert "/goal/candidates" in live.viewer.scene_node_names()
+    finally:
+        live.close()
+
+
+# ---------------------------------------------------------------------------- a real browser
+def browser_args():
+    return ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+            "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
+            "--disable-sync"]
+
+
+def changed_pixels(a: Path, b: Path) -> float:
+    from PIL import Image
+
+    x = np.asarray(Image.open(a).convert("RGB"), int)
+    y = np.asarray(Image.open(b).convert("RGB"), int)
+    return float(np.mean(np.abs(x - y).sum(axis=2) > 30))
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no Chromium: install it with `apt-get update && apt-get install -y "
+                    "chromium` (Debian) to run the browser test")
+def test_page_in_a_real_browser(system, planned, tmp_path):
+    playwright = pytest.importorskip("playwright.sync_api", reason="playwright is in the test extra: "
+                                     "pip install -e '.[test]'")
+    plan = read_plan_file(write(tmp_path / "p.json", with_phases(planned)), system.model)
+    viewer = PlanViewer(system, port=free_port())
+    viewer.set_plan(plan, time_s=0.0)  # as `view --time 0`: paused at the start
+    out = ARTIFACTS / "viewer"
+    out.mkdir(parents=True, exist_ok=True)
+    requests, failed = [], []
+    try:
+        with playwright.sync_playwright() as p:
+            browser = p.chromium.launch_persistent_context(
+                str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=browser_args(),
+                viewport={"width": 1100, "height": 720})
+            try:
+                page = browser.new_page()
+                page.on("request", lambda r: requests.append(r.url))
+                page.on("requestfailed", lambda r: failed.append(f"{r.url} {r.failure}"))
+                page.goto(viewer.url, wait_until="load", timeout=60_000)
+                page.wait_for_selector("canvas", timeout=60_000)
+                assert wait_for(lambda: viewer.client_count() >= 1, 60), "the page never connected"
+                names = set(viewer.scene_node_names())
+                missing = (link_nodes(system) | {f"/world/obstacles/{o.name}" for o in system.scene.obstacles}) - names
+                assert not missing, f"not in the scene tree: {sorted(missing)}"
+                page.get_by_text("phases: reach, approach").wait_for(timeout=60_000)  # the GUI arrived
+                for button in page.locator(".mantine-Notification-closeButton").all():
+                    button.click()  # "software WebGL rendering detected": true here, not for the picture
+                time.sleep(4)  # software GL: let the scene draw
+                first, second = out / "start.png", out / "end.png"
+                page.screenshot(path=str(first))
+                slider = page.locator("[role=slider]").first
+                slider.focus()
+                slider.press("End")  # the time slider to the end, as a user would
+                assert wait_for(lambda: abs(viewer.time - round(plan.duration, 2)) < 0.011, 30), viewer.time
+                assert not viewer.playing
+                page.get_by_text("phase: approach").wait_for(timeout=30_000)
+                time.sleep(3)
+                page.screenshot(path=str(second))
+            finally:
+                browser.close()
+    finally:
+        viewer.close()
+    shutil.copy(first, tmp_path / first.name)
+    shutil.copy(second, tmp_path / second.name)
+    assert changed_pixels(first, second) > 0.002, "moving the slider did not change the picture"
+    offsite = [u for u in requests if not u.startswith((viewer.url, "blob:", "data:"))]
+    assert not offsite and not failed, (offsite, failed)
+    if os.environ.get("HAND_ARM_PLANNING_UPDATE_DOCS"):  # the docs' screenshot: the motion's end
+        shutil.copy(second, Path(__file__).resolve().parent.parent / "docs" / "viewer.png")
