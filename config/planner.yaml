@@ -53,3 +53,5 @@
     publish_robot_description: true  # false when robot_state_publisher publishes the URDF (read-only)
     start_configuration: start  # scene configuration used until joint_states arrive
     frame_id: world
+    viewer_port: 0            # a 3-D page of the live state in the browser on this port (0 = off; read-only)
+    viewer_host: 127.0.0.1    # the viewer's address (0.0.0.0: every interface; read-only)

@@ -283,3 +283,27 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
     assert not offsite and not failed, (offsite, failed)
     if os.environ.get("HAND_ARM_PLANNING_UPDATE_DOCS"):  # the docs' screenshot: the motion's end
         shutil.copy(second, Path(__file__).resolve().parent.parent / "docs" / "viewer.png")
+
+
+def test_live_viewer_shows_the_nodes_goals_and_results(system):
+    """What the node posts: a configuration goal, grasp candidates, a result with its trajectory."""
+    from hand_arm_planning.method.goals import GraspGoal
+
+    planner = HandArmPlanner(system, PlannerConfig.from_yaml())
+    goal = system.scene.configuration("goal")
+    timed = plan_and_time(planner, system.scene.configuration("start"), goal, seed=1)
+    assert timed.success
+    live = LiveViewer(system, port=free_port(), log=pytest.fail)
+    try:
+        live.show_request(goal)
+        assert live.wait_idle(30)
+        assert {"/goal/target", "/goal/sight"} <= set(live.viewer.scene_node_names())
+        palms = system.palm_pose(np.stack([goal, goal]))
+        live.show_request([GraspGoal(palms[0]), GraspGoal(palms[1])])
+        live.show_result(timed.result, timed.trajectory)
+        assert live.wait_idle(30)
+        names = set(live.viewer.scene_node_names())
+        assert {"/goal/candidates", "/plan/palm_path", "/plan/roadmap"} <= names
+        assert live.viewer.playing and live.viewer._plan.duration == pytest.approx(timed.trajectory.duration)
+    finally:
+        live.close()

@@ -18,7 +18,7 @@ from hand_arm_planning.method.parameters import NODE_PARAMETERS, PLANNER_PARAMET
 
 HEAD = "| parameter | type | default | range | description |"
 EXTRA_RANGES = {"pmd_file": "an existing file", "start_configuration": "a scene configuration",
-                "frame_id": "non-empty"}
+                "frame_id": "non-empty", "viewer_host": "non-empty"}
 
 
 def table(group) -> str:

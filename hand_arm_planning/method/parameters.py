@@ -216,6 +216,11 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
       "(false when robot_state_publisher already does)", node_only=True, read_only=True),
     P("frame_id", "str", "world", description="the scene's world frame: frame of ~/markers and of ~/obstacles "
       "markers; poses may be given in it or in the robot's base frame", node_only=True, check_extra=_not_empty),
+    P("viewer_port", "int", 0, 0, 65535, "port of a 3-D page in the browser (viser) of the live state: the "
+      "world, the latest goal or candidates, the last plan with playback (0 = no viewer)", node_only=True,
+      read_only=True),
+    P("viewer_host", "str", "127.0.0.1", description="address the viewer serves on (0.0.0.0: every "
+      "interface)", node_only=True, read_only=True, check_extra=_not_empty),
 )
 del P
 

@@ -61,6 +61,7 @@ from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import load_system
 from hand_arm_planning.ros import conversions as conv
+from hand_arm_planning.viewer.server import start_live_viewer
 
 NODE_NAME = "hand_arm_planner"
 MAX_WAITING_PLAN_CALLS = 4  # ~/plan calls waiting at once; more are answered at once
@@ -193,6 +194,13 @@ class PlannerNode(Node):
             raise StartupError(f"invalid parameter: {exc}") from None
         self.joint_states = JointStateMonitor(self.model.joint_names, self._fallback_start)
         self._log_loaded()
+        try:  # the 3-D page of the live state (viewer/server.py); it never waits on planning nor planning on it
+            self.viewer = start_live_viewer(system, self._param("viewer_host"), self._param("viewer_port"),
+                                            self.get_logger().warning)
+        except ValueError as exc:
+            raise StartupError(f"invalid parameter: {exc}") from None
+        if self.viewer is not None:
+            self.get_logger().info(f"viewer: the live state at {self.viewer.url}")
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.traj_pub = self.create_publisher(JointTrajectory, "~/trajectory", LATCHED)
@@ -375,6 +383,8 @@ class PlannerNode(Node):
     def _accept_goal(self, goal: Goal):
         with self._goal_lock:
             self._goal = goal
+        if self.viewer is not None:
+            self.viewer.show_request(goal.q)
         if self._param("plan_on_goal"):
             try:
                 job = self.jobs.submit(goal, "goal")
@@ -471,6 +481,8 @@ class PlannerNode(Node):
                 changed = False
             else:
                 self.planner.system = world  # one swap: a plan starting now sees all or nothing
+                if self.viewer is not None:
+                    self.viewer.show_world(new)
                 ms = (time.perf_counter() - t0) * 1e3
                 self.get_logger().info(f"world: {len(new)} obstacles ({counts['added']} added, {counts['replaced']} "
                                        f"replaced, {counts['removed']} removed by ~/obstacles), rebuilt in {ms:.1f} ms")
@@ -545,6 +557,8 @@ class PlannerNode(Node):
             log.warning(msg)
             return False, msg, {**base, "failure_reason": job.cancel_kind, "error": job.cancel_reason}
         wp_idx = conv.waypoint_points(traj, result.waypoints)
+        if self.viewer is not None:
+            self.viewer.show_result(result, traj)
         if self._param("publish_markers"):
             self._publish(self.marker_pub, conv.plan_markers(
                 self.system, result, self._param("frame_id"),
@@ -631,6 +645,8 @@ class PlannerNode(Node):
         """After the executor stopped: no publication from now on, then destroy the node."""
         with self._pub_lock:
             self._closed = True
+        if self.viewer is not None:
+            self.viewer.close()
         self.destroy_node()
 
 

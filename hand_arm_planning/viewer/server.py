@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from hand_arm_planning.method.constraint import SIGHT_DISTANCE
 from hand_arm_planning.robot.kinematics import SIGHT_LINK
-from hand_arm_planning.viewer.plan_file import PlanView
+from hand_arm_planning.viewer.plan_file import PlanView, plan_view_from_trajectory
 from hand_arm_planning.yamlio import short
 
 ARM_COLOUR = (200, 160, 32)  # Staubli yellow, as render.py draws it
@@ -277,7 +278,7 @@ class PlanViewer:
             self._sight_now = None
             self._target = None if target_point is None else np.asarray(target_point, float).reshape(3)
             if self._target is not None:
-                self._goal_nodes.append(scene.add_icosphere("/goal/target", radius=0.012, color=TARGET_COLOUR,
+                self._goal_nodes.append(scene.add_icosphere("/goal/target", radius=0.02, color=TARGET_COLOUR,
                                                             position=self._target))
                 self._sight_now = scene.add_line_segments("/goal/sight_now", np.zeros((1, 2, 3)),
                                                           SIGHT_NOW_COLOUR, thickness=0.004)
@@ -285,7 +286,7 @@ class PlanViewer:
                 if goal_configuration is not None:
                     origin = self.system.sight_pose(np.asarray(goal_configuration, float))[:3, 3]
                     self._goal_nodes.append(scene.add_line_segments(
-                        "/goal/sight", np.array([[origin, self._target]]), TARGET_COLOUR, thickness=0.006))
+                        "/goal/sight", np.array([[origin, self._target]]), TARGET_COLOUR, thickness=0.008))
             if candidate_poses is not None and len(candidate_poses):
                 poses = np.asarray(candidate_poses, float).reshape(-1, 4, 4)
                 self._goal_nodes.append(scene.add_batched_axes(
@@ -319,7 +320,7 @@ class PlanViewer:
                           plan.candidate_poses, plan.positions[-1])
             palms = self.system.palm_pose(plan.positions)[:, :3, 3]
             self._plan_nodes.append(scene.add_line_segments("/plan/palm_path", *self._path_segments(plan, palms),
-                                                            thickness=0.004))
+                                                            thickness=0.008))
             if plan.roadmap_palm_positions is not None:
                 pts = plan.roadmap_palm_positions
                 self._plan_nodes.append(scene.add_point_cloud("/plan/roadmap", pts, ROADMAP_COLOUR,
@@ -465,6 +466,7 @@ class LiveViewer:
                  port_flag: str = "viewer_port"):
         self.viewer = PlanViewer(system, host, port, title="hand_arm_planner (live)", port_flag=port_flag)
         self._log = log
+        self._candidates = None  # the latest goal's grasp candidates (K, 4, 4), shown with its plan
         self._slots: dict = {}
         self._cond = threading.Condition()
         self._closed = False
@@ -484,6 +486,36 @@ class LiveViewer:
     def show_plan(self, plan: PlanView) -> None:
         self._post("plan", plan)
 
+    # What the node has: its goals and its planner's results, turned into views in this thread.
+    def show_request(self, goal) -> None:
+        """A goal as the node holds it: a configuration (dof,), a GraspGoal or a list of them."""
+        self._post("request", goal)
+
+    def show_result(self, result, trajectory) -> None:
+        """A planner result (method/planner.py PlanResult) with its TimedTrajectory."""
+        self._post("result", (result, trajectory))
+
+    def _draw_request(self, goal) -> None:
+        system = self.viewer.system
+        if isinstance(goal, np.ndarray):
+            sight = system.sight_pose(goal)
+            self._candidates = None
+            self.viewer.set_goal(sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0], None, goal)
+            return
+        goals = goal if isinstance(goal, (list, tuple)) else [goal]
+        self._candidates = np.stack([np.asarray(g.palm_pose, float) for g in goals])
+        palm_to_sight = system.kinematics.palm_to_sight
+        sight = self._candidates[0] @ palm_to_sight
+        target = sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0] if len(goals) == 1 else None
+        self.viewer.set_goal(target, self._candidates)
+
+    def _draw_result(self, value) -> None:
+        result, trajectory = value
+        phases = getattr(result, "phases", None) or getattr(trajectory, "phases", None)
+        self.viewer.set_plan(plan_view_from_trajectory(
+            self.viewer.model, trajectory, result.target_point, getattr(result, "roadmap_palm_positions", None),
+            self._candidates, phases, source="the node's last plan"))
+
     def _post(self, kind, value) -> None:
         with self._cond:
             self._slots[kind] = value
@@ -502,7 +534,7 @@ class LiveViewer:
 
     def _run(self) -> None:
         draw = {"world": self.viewer.set_world, "goal": lambda v: self.viewer.set_goal(*v),
-                "plan": self.viewer.set_plan}
+                "plan": self.viewer.set_plan, "request": self._draw_request, "result": self._draw_result}
         while True:
             with self._cond:
                 while not self._slots and not self._closed:
@@ -511,7 +543,7 @@ class LiveViewer:
                     return
                 slots, self._slots = self._slots, {}
                 self._busy = True
-            for kind in ("world", "goal", "plan"):
+            for kind in ("world", "goal", "request", "plan", "result"):
                 if kind in slots:
                     try:
                         draw[kind](slots[kind])
@@ -527,3 +559,15 @@ class LiveViewer:
             self._cond.notify_all()
         self._thread.join(2.0)
         self.viewer.close()
+
+
+def start_live_viewer(system, host: str, port: int, log=print) -> LiveViewer | None:
+    """The node's viewer: None when port is 0 (off); ValueError naming viewer_port when it cannot serve."""
+    if port == 0:
+        return None
+    try:
+        import viser  # noqa: F401
+    except ImportError:
+        raise ValueError("viewer_port: the viewer needs viser (pip install -e '.[viewer]'; make setup "
+                         "installs it)") from None
+    return LiveViewer(system, host, port, log=log, port_flag="viewer_port")
