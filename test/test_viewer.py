@@ -192,29 +192,41 @@ def test_scene_has_every_link_and_obstacle_and_follows_the_plan(viewer, system, 
     assert viewer.playing
 
 
-def test_live_viewer_draws_the_newest_and_survives_bad_data(system, planned, tmp_path):
-    logs = []
-    live = LiveViewer(system, port=free_port(), log=logs.append)
-    try:
-        from hand_arm_planning.robot.scene import Obstacle
+def test_live_viewer_draws_the_newest_and_survives_bad_data(system, planned):
+    """The node's viewer process: a burst of worlds (the newest drawn), a plan, bad data logged."""
+    from hand_arm_planning.execution.trajectory import TimedTrajectory
+    from hand_arm_planning.method.planner import PlanResult
+    from hand_arm_planning.robot.scene import Obstacle
 
-        plan = read_plan_file(write(tmp_path / "p.json", planned), system.model)
-        for i in range(20):  # a burst: only the newest world is drawn
+    logs = []
+    live = LiveViewer(port=free_port(), log=logs.append)
+    try:
+        assert live.state()["names"]  # the scene is up
+        for i in range(20):
             live.show_world([Obstacle(f"box_{i}", "box", np.eye(4), (0.1, 0.1, 0.1))])
-        live.show_plan(plan)
-        assert live.wait_idle(30)
-        names = set(live.viewer.scene_node_names())
-        assert "/world/obstacles/box_19" in names and "/world/obstacles/box_3" not in names
-        assert "/plan/palm_path" in names and live.viewer.playing
-        bad = PlanView(["a", "b"], plan.times, plan.positions)
-        live.show_plan(bad)
-        assert live.wait_idle(30)
-        assert logs and "cannot show the plan" in logs[-1] and "joint names" in logs[-1]
-        live.show_goal(np.array([0.2, 0.3, 0.4]), np.stack([np.eye(4)]), plan.positions[-1])
-        assert live.wait_idle(30)
-        assert "/goal/candidates" in live.viewer.scene_node_names()
+        state = live.state()
+        assert "/world/obstacles/box_19" in state["names"]
+        assert not any(n.startswith("/world/obstacles/") and n != "/world/obstacles/box_19" for n in state["names"])
+        times = np.array([p["time_from_start"] for p in planned["points"]])
+        traj = TimedTrajectory(list(planned["joint_names"]), times, np.array([p["positions"] for p in planned["points"]]),
+                               np.zeros((len(times), 19)), np.zeros((len(times), 19)), "toppra")
+        bad = PlanResult(True, ["a", "b"], target_point=np.array(planned["target_point"]))
+        live.show_result(bad, traj)
+        state = live.state()
+        assert logs and "cannot show the plan" in logs[-1] and "joint names" in logs[-1], logs
+        assert "/plan/palm_path" not in state["names"]
     finally:
         live.close()
+    assert not live._process.is_alive()
+
+
+def test_live_viewer_refuses_a_taken_port(system):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(ValueError, match=f"viewer_port {port}: port {port} on 127.0.0.1 is in use"):
+            LiveViewer(port=port)
 
 
 # ---------------------------------------------------------------------------- a real browser
@@ -293,17 +305,17 @@ def test_live_viewer_shows_the_nodes_goals_and_results(system):
     goal = system.scene.configuration("goal")
     timed = plan_and_time(planner, system.scene.configuration("start"), goal, seed=1)
     assert timed.success
-    live = LiveViewer(system, port=free_port(), log=pytest.fail)
+    logs = []
+    live = LiveViewer(port=free_port(), log=logs.append)
     try:
         live.show_request(goal)
-        assert live.wait_idle(30)
-        assert {"/goal/target", "/goal/sight"} <= set(live.viewer.scene_node_names())
+        assert {"/goal/target", "/goal/sight_now"} <= set(live.state()["names"])
         palms = system.palm_pose(np.stack([goal, goal]))
         live.show_request([GraspGoal(palms[0]), GraspGoal(palms[1])])
         live.show_result(timed.result, timed.trajectory)
-        assert live.wait_idle(30)
-        names = set(live.viewer.scene_node_names())
-        assert {"/goal/candidates", "/plan/palm_path", "/plan/roadmap"} <= names
-        assert live.viewer.playing and live.viewer._plan.duration == pytest.approx(timed.trajectory.duration)
+        state = live.state()
+        assert {"/goal/candidates", "/goal/sight", "/plan/palm_path", "/plan/roadmap"} <= set(state["names"])
+        assert state["duration"] == pytest.approx(timed.trajectory.duration)
+        assert not logs
     finally:
         live.close()

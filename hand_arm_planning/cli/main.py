@@ -503,6 +503,9 @@ def build_parser() -> argparse.ArgumentParser:
     from hand_arm_planning.cli.bench import add_scenes_command, cmd_bench_scenes
 
     add_scenes_command(bsub, cmd_bench_scenes)  # bench scenes (speed helper, issue 11)
+    from hand_arm_planning.viewer.bench import add_viewer_command
+
+    add_viewer_command(bsub)  # bench viewer (issue 21)
 
     from hand_arm_planning.cli.pmd_commands import add_pmd_commands
 

@@ -195,8 +195,8 @@ class PlannerNode(Node):
         self.joint_states = JointStateMonitor(self.model.joint_names, self._fallback_start)
         self._log_loaded()
         try:  # the 3-D page of the live state (viewer/server.py); it never waits on planning nor planning on it
-            self.viewer = start_live_viewer(system, self._param("viewer_host"), self._param("viewer_port"),
-                                            self.get_logger().warning)
+            self.viewer = start_live_viewer((urdf, scene, coll), self._param("viewer_host"),
+                                            self._param("viewer_port"), self.get_logger().warning)
         except ValueError as exc:
             raise StartupError(f"invalid parameter: {exc}") from None
         if self.viewer is not None:

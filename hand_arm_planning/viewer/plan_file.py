@@ -152,11 +152,11 @@ def parse_phases(value, n_points: int, where: str) -> list:
     return phases
 
 
-def plan_view_from_trajectory(model, trajectory, target_point=None, roadmap_palm_positions=None,
+def plan_view_from_trajectory(joint_names, trajectory, target_point=None, roadmap_palm_positions=None,
                               candidate_poses=None, phases=None, source: str = "") -> PlanView:
     """A PlanView of a TimedTrajectory (execution/trajectory.py), e.g. the node's last plan."""
     times = np.asarray(trajectory.time_from_start, float)
-    view = PlanView(list(model.joint_names), times, np.asarray(trajectory.positions, float), source=source)
+    view = PlanView(list(joint_names), times, np.asarray(trajectory.positions, float), source=source)
     view.target_point = None if target_point is None else np.asarray(target_point, float).reshape(3)
     if roadmap_palm_positions is not None and len(roadmap_palm_positions):
         view.roadmap_palm_positions = np.asarray(roadmap_palm_positions, float).reshape(-1, 3)

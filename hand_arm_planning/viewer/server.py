@@ -305,6 +305,8 @@ class PlanViewer:
 
         time_s None: play it in a loop from the start; a number: paused at that time."""
         scene = self.server.scene
+        if plan is not None and plan.joint_names != self.model.joint_names:
+            raise ValueError(f"the plan's joint names {plan.joint_names[:3]}... do not match the robot's")
         with self._lock:
             for handle in self._plan_nodes:
                 handle.remove()
@@ -314,8 +316,6 @@ class PlanViewer:
                 self._playing = False
                 self._update_controls()
                 return
-            if plan.joint_names != self.model.joint_names:
-                raise ValueError(f"the plan's joint names {plan.joint_names[:3]}... do not match the robot's")
             self.set_goal(plan.target_point if plan.target_point is not None else self.system.scene.target_point,
                           plan.candidate_poses, plan.positions[-1])
             palms = self.system.palm_pose(plan.positions)[:, :3, 3]
@@ -455,38 +455,120 @@ class PlanViewer:
                 self._show_time(self._time)
 
 
+class _LiveScene:
+    """The child process's side: a PlanViewer drawing what the node posts."""
+
+    def __init__(self, viewer: PlanViewer):
+        self.viewer = viewer
+        self.candidates = None  # the latest goal's grasp candidates (K, 4, 4), shown with its plan
+
+    def draw(self, kind, value) -> None:
+        if kind == "world":
+            self.viewer.set_world(value)
+        elif kind == "request":
+            self._draw_request(value)
+        elif kind == "plan":
+            if value.candidate_poses is None and self.candidates is not None:
+                value.candidate_poses = self.candidates
+            self.viewer.set_plan(value)
+        else:
+            raise ValueError(f"unknown update {kind!r}")
+
+    def _draw_request(self, goal) -> None:
+        system = self.viewer.system
+        if isinstance(goal, np.ndarray):
+            sight = system.sight_pose(goal)
+            self.candidates = None
+            self.viewer.set_goal(sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0], None, goal)
+            return
+        goals = goal if isinstance(goal, (list, tuple)) else [goal]
+        self.candidates = np.stack([np.asarray(g.palm_pose, float) for g in goals])
+        sight = self.candidates[0] @ system.kinematics.palm_to_sight
+        target = sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0] if len(goals) == 1 else None
+        self.viewer.set_goal(target, self.candidates)
+
+    def state(self) -> dict:
+        v = self.viewer
+        return {"names": v.scene_node_names(), "playing": v.playing, "time": v.time, "clients": v.client_count(),
+                "duration": None if v._plan is None else v._plan.duration}
+
+
+def _serve(updates, replies, files, host, port, port_flag) -> None:
+    """The viewer process: draw every update from `updates` until it closes (or the parent dies)."""
+    from hand_arm_planning.robot.system import load_system
+
+    try:
+        viewer = PlanViewer(load_system(*files), host, port, title="hand_arm_planner (live)", port_flag=port_flag)
+    except Exception as exc:  # noqa: BLE001 - told to the parent, which raises it
+        replies.send(("error", f"{exc}" if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"))
+        return
+    scene = _LiveScene(viewer)
+    replies.send(("ready", viewer.url))
+    try:
+        while True:
+            try:
+                kind, value = updates.recv()
+            except (EOFError, OSError):  # the node is gone
+                break
+            if kind == "close":
+                break
+            if kind == "state":
+                replies.send(("state", scene.state()))
+                continue
+            try:
+                scene.draw(kind, value)
+            except Exception as exc:  # noqa: BLE001 - a view must not stop: say it, go on
+                replies.send(("log", f"viewer: cannot show the {kind}: {type(exc).__name__}: {exc}"))
+    finally:
+        viewer.close()
+
+
 class LiveViewer:
-    """A PlanViewer fed from other threads without waiting: the newest world, goal and plan.
+    """The node's viewer: a PlanViewer in a process of its own, fed without waiting.
 
-    `show_world`, `show_goal` and `show_plan` store what they are given and return; the
-    viewer's own thread draws the newest of each (older ones not yet drawn are dropped).
-    A drawing error is logged through `log` and the viewer goes on."""
+    `show_world`, `show_request` and `show_result` store what they are given and return; a
+    thread sends the newest of each to the viewer process (older ones not yet sent are
+    dropped), which draws them: the viewer's work (drawing, playback, the clients' traffic)
+    never takes the planner's interpreter. A drawing error comes back through `log` and the
+    viewer goes on. files: (urdf, scene, collision_config) as load_system takes them."""
 
-    def __init__(self, system, host: str = "127.0.0.1", port: int = 8080, log=print,
-                 port_flag: str = "viewer_port"):
-        self.viewer = PlanViewer(system, host, port, title="hand_arm_planner (live)", port_flag=port_flag)
+    def __init__(self, files=(None, None, None), host: str = "127.0.0.1", port: int = 8080, log=print,
+                 port_flag: str = "viewer_port", timeout: float = 120.0):
+        import multiprocessing
+
+        check_port(host, port, port_flag)
+        ctx = multiprocessing.get_context("spawn")  # no fork of a process with ROS threads
+        child_updates, self._updates = ctx.Pipe(duplex=False)  # (receiving end, sending end)
+        self._replies, child_replies = ctx.Pipe(duplex=False)
+        self._process = ctx.Process(target=_serve, name="hand_arm_planning_viewer", daemon=True,
+                                    args=(child_updates, child_replies, tuple(files), host, port, port_flag))
+        self._process.start()
+        child_updates.close()
+        child_replies.close()
+        if not self._replies.poll(timeout):
+            self._process.terminate()
+            raise ValueError(f"{port_flag} {port}: the viewer did not start within {timeout:g} s")
+        kind, value = self._replies.recv()
+        if kind != "ready":
+            self._process.join(5.0)
+            raise ValueError(value)
+        self.url = value
         self._log = log
-        self._candidates = None  # the latest goal's grasp candidates (K, 4, 4), shown with its plan
         self._slots: dict = {}
+        self._states = []
         self._cond = threading.Condition()
+        self._send_lock = threading.Lock()
         self._closed = False
-        self._thread = threading.Thread(target=self._run, name="viewer_updates", daemon=True)
-        self._thread.start()
+        self._sender = threading.Thread(target=self._send_loop, name="viewer_updates", daemon=True)
+        self._reader = threading.Thread(target=self._read_loop, name="viewer_replies", daemon=True)
+        self._sender.start()
+        self._reader.start()
 
-    @property
-    def url(self) -> str:
-        return self.viewer.url
-
+    # ------------------------------------------------------------------ what the node posts
     def show_world(self, obstacles) -> None:
+        """The world's obstacles now (scene.Obstacle)."""
         self._post("world", list(obstacles))
 
-    def show_goal(self, target_point=None, candidate_poses=None, goal_configuration=None) -> None:
-        self._post("goal", (target_point, candidate_poses, goal_configuration))
-
-    def show_plan(self, plan: PlanView) -> None:
-        self._post("plan", plan)
-
-    # What the node has: its goals and its planner's results, turned into views in this thread.
     def show_request(self, goal) -> None:
         """A goal as the node holds it: a configuration (dof,), a GraspGoal or a list of them."""
         self._post("request", goal)
@@ -495,46 +577,13 @@ class LiveViewer:
         """A planner result (method/planner.py PlanResult) with its TimedTrajectory."""
         self._post("result", (result, trajectory))
 
-    def _draw_request(self, goal) -> None:
-        system = self.viewer.system
-        if isinstance(goal, np.ndarray):
-            sight = system.sight_pose(goal)
-            self._candidates = None
-            self.viewer.set_goal(sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0], None, goal)
-            return
-        goals = goal if isinstance(goal, (list, tuple)) else [goal]
-        self._candidates = np.stack([np.asarray(g.palm_pose, float) for g in goals])
-        palm_to_sight = system.kinematics.palm_to_sight
-        sight = self._candidates[0] @ palm_to_sight
-        target = sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0] if len(goals) == 1 else None
-        self.viewer.set_goal(target, self._candidates)
-
-    def _draw_result(self, value) -> None:
-        result, trajectory = value
-        phases = getattr(result, "phases", None) or getattr(trajectory, "phases", None)
-        self.viewer.set_plan(plan_view_from_trajectory(
-            self.viewer.model, trajectory, result.target_point, getattr(result, "roadmap_palm_positions", None),
-            self._candidates, phases, source="the node's last plan"))
-
     def _post(self, kind, value) -> None:
         with self._cond:
             self._slots[kind] = value
-            self._cond.notify()
+            self._cond.notify_all()
 
-    def wait_idle(self, timeout: float = 5.0) -> bool:
-        """True once everything posted has been drawn (for tests and benchmarks)."""
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while self._slots or self._busy:
-                if not self._cond.wait(max(0.0, deadline - time.monotonic())) and time.monotonic() >= deadline:
-                    return False
-        return True
-
-    _busy = False
-
-    def _run(self) -> None:
-        draw = {"world": self.viewer.set_world, "goal": lambda v: self.viewer.set_goal(*v),
-                "plan": self.viewer.set_plan, "request": self._draw_request, "result": self._draw_result}
+    # ------------------------------------------------------------------ the threads
+    def _send_loop(self) -> None:
         while True:
             with self._cond:
                 while not self._slots and not self._closed:
@@ -543,25 +592,90 @@ class LiveViewer:
                     return
                 slots, self._slots = self._slots, {}
                 self._busy = True
-            for kind in ("world", "goal", "request", "plan", "result"):
-                if kind in slots:
-                    try:
-                        draw[kind](slots[kind])
-                    except Exception as exc:  # noqa: BLE001 - a view must not stop the node
-                        self._log(f"viewer: cannot show the {kind}: {type(exc).__name__}: {exc}")
+            for kind in ("world", "request", "result"):
+                if kind not in slots:
+                    continue
+                value = slots[kind]
+                try:
+                    if kind == "result":
+                        kind, value = "plan", _plan_of(*value)
+                    self._send((kind, value))
+                except Exception as exc:  # noqa: BLE001 - a view must not stop the node
+                    self._log(f"viewer: cannot show the {kind}: {type(exc).__name__}: {exc}")
             with self._cond:
                 self._busy = False
                 self._cond.notify_all()
 
+    _busy = False
+
+    def _send(self, message) -> None:
+        with self._send_lock:
+            try:
+                self._updates.send(message)
+            except (OSError, ValueError, BrokenPipeError):
+                if not self._closed:
+                    self._log("viewer: the viewer process has stopped; nothing more is shown")
+                    self._closed = True
+
+    def _read_loop(self) -> None:
+        while True:
+            try:
+                kind, value = self._replies.recv()
+            except (EOFError, OSError):
+                return
+            if kind == "log":
+                self._log(value)
+            elif kind == "state":
+                with self._cond:
+                    self._states.append(value)
+                    self._cond.notify_all()
+
+    # ------------------------------------------------------------------ tests, benchmarks, shutdown
+    def state(self, timeout: float = 30.0) -> dict:
+        """Once everything posted so far is drawn: {'names', 'playing', 'time', 'clients', 'duration'}."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while (self._slots or self._busy) and time.monotonic() < deadline:
+                self._cond.wait(0.05)
+            self._states.clear()
+        self._send(("state", None))
+        with self._cond:
+            while not self._states and time.monotonic() < deadline:
+                self._cond.wait(0.05)
+            if not self._states:
+                raise TimeoutError(f"the viewer process did not answer within {timeout:g} s")
+            return self._states.pop()
+
     def close(self) -> None:
         with self._cond:
-            self._closed = True
+            closed, self._closed = self._closed, True
             self._cond.notify_all()
-        self._thread.join(2.0)
-        self.viewer.close()
+        self._sender.join(2.0)
+        if not closed:
+            self._send_after_close(("close", None))
+        self._process.join(5.0)
+        if self._process.is_alive():
+            self._process.terminate()
+            self._process.join(5.0)
+        self._updates.close()
+
+    def _send_after_close(self, message) -> None:
+        with self._send_lock:
+            try:
+                self._updates.send(message)
+            except (OSError, ValueError):
+                pass
 
 
-def start_live_viewer(system, host: str, port: int, log=print) -> LiveViewer | None:
+def _plan_of(result, trajectory) -> PlanView:
+    """The PlanView of the node's last plan (built in the sender thread: arrays only, no FK)."""
+    phases = getattr(result, "phases", None) or getattr(trajectory, "phases", None)
+    return plan_view_from_trajectory(result.joint_names, trajectory, result.target_point,
+                                     getattr(result, "roadmap_palm_positions", None), None, phases,
+                                     source="the node's last plan")
+
+
+def start_live_viewer(files, host: str, port: int, log=print) -> LiveViewer | None:
     """The node's viewer: None when port is 0 (off); ValueError naming viewer_port when it cannot serve."""
     if port == 0:
         return None
@@ -570,4 +684,4 @@ def start_live_viewer(system, host: str, port: int, log=print) -> LiveViewer | N
     except ImportError:
         raise ValueError("viewer_port: the viewer needs viser (pip install -e '.[viewer]'; make setup "
                          "installs it)") from None
-    return LiveViewer(system, host, port, log=log, port_flag="viewer_port")
+    return LiveViewer(files, host, port, log=log, port_flag="viewer_port")
