@@ -11,7 +11,8 @@ import yaml
 from hand_arm_planning.cli.main import build_parser, main
 
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
-               ["bench", "plan"], ["bench", "table2"], ["view"], ["bench", "padding"], ["bench", "scenes"], ["bench", "viewer"],
+               ["bench", "plan"], ["bench", "table2"], ["view"], ["bench", "padding"], ["bench", "scenes"],
+               ["bench", "viewer"],
                ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
 
 

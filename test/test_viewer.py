@@ -92,7 +92,8 @@ def bad_files(planned):
     yield "broken.json", "{not json", "result file"
     yield "list.json", [1, 2], "expected a JSON object"
     yield "names.json", {**planned, "joint_names": swapped}, "do not match the robot's"
-    yield "unknown.json", {**planned, "joint_names": names[:-1] + ["elbow_9"]}, "not in the URDF: ['elbow_9']; missing: ['sah_ring_medium']"
+    yield "unknown.json", {**planned, "joint_names": names[:-1] + ["elbow_9"]}, \
+        "not in the URDF: ['elbow_9']; missing: ['sah_ring_medium']"
     yield "failed.json", {"success": False, "failure_reason": "timeout", "joint_names": names, "points": []}, \
         "the plan failed ('timeout')"
     yield "point.json", {**planned, "points": [point, {"positions": [0.0] * 3, "time_from_start": 1.0}]}, \
@@ -208,8 +209,9 @@ def test_live_viewer_draws_the_newest_and_survives_bad_data(system, planned):
         assert "/world/obstacles/box_19" in state["names"]
         assert not any(n.startswith("/world/obstacles/") and n != "/world/obstacles/box_19" for n in state["names"])
         times = np.array([p["time_from_start"] for p in planned["points"]])
-        traj = TimedTrajectory(list(planned["joint_names"]), times, np.array([p["positions"] for p in planned["points"]]),
-                               np.zeros((len(times), 19)), np.zeros((len(times), 19)), "toppra")
+        positions = np.array([p["positions"] for p in planned["points"]])
+        traj = TimedTrajectory(list(planned["joint_names"]), times, positions, np.zeros_like(positions),
+                               np.zeros_like(positions), "toppra")
         bad = PlanResult(True, ["a", "b"], target_point=np.array(planned["target_point"]))
         live.show_result(bad, traj)
         state = live.state()
@@ -319,3 +321,25 @@ def test_live_viewer_shows_the_nodes_goals_and_results(system):
         assert not logs
     finally:
         live.close()
+
+
+def test_visual_meshes_of_the_urdf_are_shown(tmp_path):
+    """A URDF with a visual mesh (an STL next to it) gets it drawn on its link."""
+    import trimesh
+
+    from hand_arm_planning.resources import DEFAULT_URDF, data_path
+    from hand_arm_planning.robot.system import load_system
+
+    trimesh.creation.box((0.1, 0.1, 0.1)).export(tmp_path / "cover.stl")
+    text = Path(data_path(DEFAULT_URDF)).read_text()
+    visual = '<visual><geometry><mesh filename="cover.stl" scale="2 2 2"/></geometry></visual>'
+    head, tail = text.split('<link name="link_1">', 1)
+    (tmp_path / "robot.urdf").write_text(head + '<link name="link_1">' + visual + tail)
+    v = PlanViewer(load_system(urdf=tmp_path / "robot.urdf"), port=free_port())
+    try:
+        meshes = [n for n in v.scene_node_names() if n.startswith("/robot/link_1/visual_")]
+        assert len(meshes) == 1
+        handle = v.server.scene._handle_from_node_name[meshes[0]]
+        assert np.ptp(np.asarray(handle.vertices), axis=0) == pytest.approx([0.2, 0.2, 0.2])
+    finally:
+        v.close()

@@ -96,7 +96,8 @@ def cmd_bench_viewer(args) -> int:
     print(f"{f['runs']} seeded plans per case: plans/s; CPU ms per plan of the planning process and of the "
           "viewer's process (the browser is a third)")
     for key, label in (("no_viewer", "no viewer"), ("viewer_no_client", "viewer serving, no client"),
-                       ("viewer_browser", "viewer + headless Chromium playing"), ("no_viewer_again", "no viewer again")):
+                       ("viewer_browser", "viewer + headless Chromium playing"),
+                       ("no_viewer_again", "no viewer again")):
         value = f[key]
         text = "skipped (no Chromium or playwright)" if value is None else \
             f"{value[0]:6.2f} plans/s  planner {1000 * value[1]:6.1f} CPU ms/plan" + (
