@@ -295,8 +295,8 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
     assert changed_pixels(first, second) > 0.002, "moving the slider did not change the picture"
     offsite = [u for u in requests if not u.startswith((viewer.url, "blob:", "data:"))]
     assert not offsite and not failed, (offsite, failed)
-    if os.environ.get("HAND_ARM_PLANNING_UPDATE_DOCS"):  # the docs' screenshot: the motion's end
-        shutil.copy(second, Path(__file__).resolve().parent.parent / "docs" / "viewer.png")
+    if os.environ.get("HAND_ARM_PLANNING_UPDATE_DOCS"):  # the docs' screenshot: the start, path and P_W in view
+        shutil.copy(first, Path(__file__).resolve().parent.parent / "docs" / "viewer.png")
 
 
 def test_live_viewer_shows_the_nodes_goals_and_results(system):

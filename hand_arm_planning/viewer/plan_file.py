@@ -95,7 +95,7 @@ def path_of(data, model, where: str) -> np.ndarray:
     if not data.get(key):
         raise ValueError(f"{where}: no 'path' or 'waypoints' (a failed plan has nothing to draw)")
     check_joint_names(data, model, where)
-    return configuration_rows(data[key], model, f"{where}: '{key}'")
+    return configuration_rows(data[key], model, f"{where}: {key}")
 
 
 def read_plan_file(path, model) -> PlanView:
