@@ -22,14 +22,9 @@ from hand_arm_planning.viewer.plan_file import PlanView, read_plan_file
 viser = pytest.importorskip("viser", reason="the viewer needs viser: pip install -e '.[viewer]' (make setup does)")
 from hand_arm_planning.viewer.server import LiveViewer, PlanViewer  # noqa: E402
 
+from viewer_browser import CHROMIUM, NO_CHROMIUM, client_scene_tree, free_port, launch  # noqa: E402
+
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def wait_for(predicate, timeout=30.0):
@@ -232,12 +227,6 @@ def test_live_viewer_refuses_a_taken_port(system):
 
 
 # ---------------------------------------------------------------------------- a real browser
-def browser_args():
-    return ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
-            "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
-            "--disable-sync"]
-
-
 def changed_pixels(a: Path, b: Path) -> float:
     from PIL import Image
 
@@ -246,8 +235,7 @@ def changed_pixels(a: Path, b: Path) -> float:
     return float(np.mean(np.abs(x - y).sum(axis=2) > 30))
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="no Chromium: install it with `apt-get update && apt-get install -y "
-                    "chromium` (Debian) to run the browser test")
+@pytest.mark.skipif(CHROMIUM is None, reason=NO_CHROMIUM)
 def test_page_in_a_real_browser(system, planned, tmp_path):
     playwright = pytest.importorskip("playwright.sync_api", reason="playwright is in the test extra: "
                                      "pip install -e '.[test]'")
@@ -259,9 +247,7 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
     requests, failed = [], []
     try:
         with playwright.sync_playwright() as p:
-            browser = p.chromium.launch_persistent_context(
-                str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=browser_args(),
-                viewport={"width": 1100, "height": 720})
+            browser = launch(p, tmp_path / "profile", viewport={"width": 1100, "height": 720})
             try:
                 page = browser.new_page()
                 page.on("request", lambda r: requests.append(r.url))
@@ -269,10 +255,12 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
                 page.goto(viewer.url, wait_until="load", timeout=60_000)
                 page.wait_for_selector("canvas", timeout=60_000)
                 assert wait_for(lambda: viewer.client_count() >= 1, 60), "the page never connected"
-                names = set(viewer.scene_node_names())
-                missing = (link_nodes(system) | {f"/world/obstacles/{o.name}" for o in system.scene.obstacles}) - names
-                assert not missing, f"not in the scene tree: {sorted(missing)}"
                 page.get_by_text("phases: reach, approach").wait_for(timeout=60_000)  # the GUI arrived
+                expected = link_nodes(system) | {f"/world/obstacles/{o.name}" for o in system.scene.obstacles}
+                missing = expected - set(viewer.scene_node_names())
+                assert not missing, f"not in the server's scene tree: {sorted(missing)}"
+                missing = expected - client_scene_tree(page)
+                assert not missing, f"not in the page's scene tree: {sorted(missing)}"
                 for button in page.locator(".mantine-Notification-closeButton").all():
                     button.click()  # "software WebGL rendering detected": true here, not for the picture
                 time.sleep(4)  # software GL: let the scene draw

@@ -1,9 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The node's viewer (parameter viewer_port) over real DDS: the installed planner_node serves the
-page of its live state; its last plan reaches a real browser; a taken port stops the start-up
-with a reason."""
-import shutil
-import socket
+page of its live state; its last plan and a world change by ~/obstacles reach a real browser;
+a taken port stops the start-up with a reason."""
 import time
 import urllib.request
 
@@ -16,15 +14,23 @@ import ros_helpers as rh  # noqa: E402  (test/ is on sys.path under pytest)
 
 rh.isolate_dds()
 
+from viewer_browser import CHROMIUM, NO_CHROMIUM, client_scene_tree, free_port, launch  # noqa: E402
+
 SEED, WAIT = rh.SEED, rh.WAIT
 ready, expect_result, ros_node, goal_msg = rh.ready, rh.expect_result, rh.ros_node, rh.goal_msg
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def sphere_markers():
+    """~/obstacles: one sphere far from the robot's motion (perception/7 in the node's world)."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    m = Marker()
+    m.header.frame_id = "world"
+    m.ns, m.id, m.type, m.action = "perception", 7, Marker.SPHERE, Marker.ADD
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = -1.5, -1.5, 0.3
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = 0.1
+    return MarkerArray(markers=[m])
 
 
 def test_node_serves_its_live_state(ros_node, system, tmp_path):
@@ -37,22 +43,27 @@ def test_node_serves_its_live_state(ros_node, system, tmp_path):
     # a second node on the same port: refused at start-up, naming the parameter
     other, _ = ros_node(params={"viewer_port": port}, client=False, expect_exit=True)
     assert other.wait(WAIT) == 2 and "viewer_port" in other.output and "in use" in other.output, other.output
+    from visualization_msgs.msg import MarkerArray
+
+    obstacles = client.node.create_publisher(MarkerArray, "hand_arm_planner/obstacles", 10)
+    assert rh.wait_until(lambda: obstacles.get_subscription_count() > 0, WAIT)
+    obstacles.publish(sphere_markers())
+    expect_result(client, 0, True, "obstacles: 1 added")
     client.publish_goal(goal_msg(system.model.joint_names, system.scene.configuration("goal")))
-    expect_result(client, 0, True, "ok")
+    expect_result(client, 1, True, "ok")
     if CHROMIUM is None:
-        pytest.skip("no Chromium for the browser half: apt-get update && apt-get install -y chromium")
+        pytest.skip(NO_CHROMIUM)
     playwright = pytest.importorskip("playwright.sync_api")
     with playwright.sync_playwright() as p:
-        browser = p.chromium.launch_persistent_context(
-            str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True,
-            args=["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
-                  "--enable-unsafe-swiftshader", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"])
+        browser = launch(p, tmp_path / "profile")
         try:
             page = browser.new_page()
             page.goto(url, wait_until="load", timeout=60_000)
             page.get_by_text("the node's last plan").wait_for(timeout=60_000)  # the plan, with playback
             assert page.get_by_role("button", name="Pause").count() == 1  # playing in a loop
+            names = client_scene_tree(page, ("/world", "/world/obstacles", "/world/obstacles/perception", "/plan"))
+            world = {f"/world/obstacles/{o.name}" for o in system.scene.obstacles} | {"/world/obstacles/perception/7"}
+            assert world <= names and "/plan/palm_path" in names, sorted(names)
             time.sleep(1)
         finally:
             browser.close()

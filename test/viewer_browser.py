@@ -1,0 +1,44 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Helpers for the viewer's browser tests: Debian's Chromium driven by playwright, and the scene
+tree as the page's client holds it (viser's "Scene tree" panel, rows named by data-scene-node)."""
+from __future__ import annotations
+
+import shutil
+import socket
+import time
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+NO_CHROMIUM = "no Chromium: install it with `apt-get update && apt-get install -y chromium` (Debian) to run the browser test"
+# Headless, software GL for WebGL, and nothing that reaches out to the network.
+BROWSER_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+                "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
+                "--disable-sync"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def launch(playwright, profile, **kwargs):
+    """A persistent context (a fresh profile folder: playwright refuses --user-data-dir)."""
+    return playwright.chromium.launch_persistent_context(str(profile), executable_path=CHROMIUM, headless=True,
+                                                         args=BROWSER_ARGS, **kwargs)
+
+
+def client_scene_tree(page, expand=("/robot", "/world", "/world/obstacles"), timeout=30.0) -> set[str]:
+    """The scene node names the page's client has: opens the panel's configuration view, expands
+    the rows `expand` (in order), reads every row's data-scene-node, and returns to the GUI."""
+    page.locator("svg.tabler-icon-adjustments").first.click()
+    page.get_by_text("Scene tree").wait_for(timeout=timeout * 1000)
+    for name in expand:
+        row = page.locator(f'[data-scene-node="{name}"]').first
+        row.wait_for(timeout=timeout * 1000)
+        row.click()
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not page.locator(f'[data-scene-node^="{name}/"]').count():
+            time.sleep(0.1)
+    names = set(page.eval_on_selector_all("[data-scene-node]", "rows => rows.map(r => r.dataset.sceneNode)"))
+    page.locator("svg.tabler-icon-arrow-back").first.click()  # the same button, now "Return to GUI"
+    return names
