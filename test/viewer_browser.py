@@ -8,7 +8,8 @@ import socket
 import time
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-NO_CHROMIUM = "no Chromium: install it with `apt-get update && apt-get install -y chromium` (Debian) to run the browser test"
+NO_CHROMIUM = ("no Chromium: install it with `apt-get update && apt-get install -y chromium` (Debian) to run the "
+               "browser test")
 # Headless, software GL for WebGL, and nothing that reaches out to the network.
 BROWSER_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
                 "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
