@@ -69,6 +69,7 @@ def test_plan_file_gives_the_timed_points_and_phases(planned, system, tmp_path):
     np.testing.assert_allclose(view.configuration_at(mid), 0.5 * (view.positions[10] + view.positions[11]))
     np.testing.assert_allclose(view.target_point, planned["target_point"])
     assert [p.name for p in view.phases] == ["reach", "approach"]
+    assert view.roadmap_palm_positions.shape == (len(planned["roadmap_palm_positions"]), 3)  # `plan` writes them
     assert view.phase_at(0.0).name == "reach" and view.phase_at(view.duration).name == "approach"
     # Without phases, and a file with only the path: timed here, start and goal kept.
     assert read_plan_file(write(tmp_path / "q.json", planned), system.model).phases == []

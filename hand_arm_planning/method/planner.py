@@ -65,7 +65,8 @@ class PlanResult:
                 "constrained": self.constrained, "use_pmd": self.use_pmd,
                 "goal_on_subspace": self.goal_on_subspace,
                 "goal_subspace_residual": self.goal_subspace_residual, "stats": self.stats,
-                "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates}
+                "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates,
+                "roadmap_palm_positions": arr(self.roadmap_palm_positions)}
 
 
 class HandArmPlanner:
