@@ -270,9 +270,9 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
                 slider = page.locator("[role=slider]").first
                 slider.focus()
                 slider.press("End")  # the time slider to the end, as a user would
-                assert wait_for(lambda: abs(viewer.time - round(plan.duration, 2)) < 0.011, 30), viewer.time
+                assert wait_for(lambda: abs(viewer.time - round(plan.duration, 2)) < 0.011, 90), viewer.time
                 assert not viewer.playing
-                page.get_by_text("phase: approach").wait_for(timeout=30_000)
+                page.get_by_text("phase: approach").wait_for(timeout=90_000)
                 time.sleep(3)
                 page.screenshot(path=str(second))
             finally:

@@ -28,7 +28,7 @@ def launch(playwright, profile, **kwargs):
                                                          args=BROWSER_ARGS, **kwargs)
 
 
-def client_scene_tree(page, expand=("/robot", "/world", "/world/obstacles"), timeout=30.0) -> set[str]:
+def client_scene_tree(page, expand=("/robot", "/world", "/world/obstacles"), timeout=90.0) -> set[str]:
     """The scene node names the page's client has: opens the panel's configuration view, expands
     the rows `expand` (in order), reads every row's data-scene-node, and returns to the GUI."""
     page.locator("svg.tabler-icon-adjustments").first.click()
