@@ -23,9 +23,12 @@ def free_port() -> int:
 
 
 def launch(playwright, profile, **kwargs):
-    """A persistent context (a fresh profile folder: playwright refuses --user-data-dir)."""
-    return playwright.chromium.launch_persistent_context(str(profile), executable_path=CHROMIUM, headless=True,
-                                                         args=BROWSER_ARGS, **kwargs)
+    """A persistent context (a fresh profile folder: playwright refuses --user-data-dir); every
+    action may take 90 s (software GL on a loaded machine)."""
+    context = playwright.chromium.launch_persistent_context(str(profile), executable_path=CHROMIUM, headless=True,
+                                                            args=BROWSER_ARGS, **kwargs)
+    context.set_default_timeout(90_000)
+    return context
 
 
 def client_scene_tree(page, expand=("/robot", "/world", "/world/obstacles"), timeout=90.0) -> set[str]:
