@@ -3,23 +3,13 @@
 tree as the page's client holds it (viser's "Scene tree" panel, rows named by data-scene-node)."""
 from __future__ import annotations
 
-import shutil
-import socket
 import time
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+from hand_arm_planning.viewer.bench import BROWSER_ARGS, chromium_path, free_port  # noqa: F401 (re-exported)
+
+CHROMIUM = chromium_path()
 NO_CHROMIUM = ("no Chromium: install it with `apt-get update && apt-get install -y chromium` (Debian) to run the "
                "browser test")
-# Headless, software GL for WebGL, and nothing that reaches out to the network.
-BROWSER_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
-                "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                "--disable-sync"]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def launch(playwright, profile, **kwargs):

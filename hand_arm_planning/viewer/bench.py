@@ -9,12 +9,20 @@ import socket
 import tempfile
 import time
 
+# A headless Chromium as the benchmark and the browser tests run it: software GL for WebGL, and
+# nothing that reaches out to the network.
 BROWSER_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
                 "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
                 "--disable-sync"]
 
 
-def _free_port() -> int:
+def chromium_path() -> str | None:
+    """Debian's Chromium (apt-get install chromium), or None."""
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -62,11 +70,11 @@ def viewer_figures(runs: int = 20, scene=None) -> dict:
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
     _plans(planner, start, goal, 2)  # warm-up: compiled kernels, caches
     out = {"runs": runs, "no_viewer": _plans(planner, start, goal, runs)}
-    live = LiveViewer((None, scene, None), port=_free_port())
+    live = LiveViewer((None, scene, None), port=free_port())
     try:
         out["viewer_no_client"] = _plans(planner, start, goal, runs, live)
         out["viewer_browser"] = None
-        chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+        chromium = chromium_path()
         try:
             from playwright.sync_api import sync_playwright
         except ImportError:
