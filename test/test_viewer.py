@@ -199,6 +199,8 @@ def test_live_viewer_draws_the_newest_and_survives_bad_data(system, planned):
     live = LiveViewer(port=free_port(), log=logs.append)
     try:
         assert live.state()["names"]  # the scene is up
+        os.kill(live._process.pid, signal.SIGINT)  # Ctrl-C in a terminal reaches it too: the node stops it
+        assert live.state()["names"] and live._process.is_alive()
         for i in range(20):
             live.show_world([Obstacle(f"box_{i}", "box", np.eye(4), (0.1, 0.1, 0.1))])
         state = live.state()

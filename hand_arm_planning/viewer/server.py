@@ -495,7 +495,13 @@ class _LiveScene:
 
 def _serve(updates, replies, files, host, port, port_flag) -> None:
     """The viewer process: draw every update from `updates` until it closes (or the parent dies)."""
+    import signal
+
     from hand_arm_planning.robot.system import load_system
+
+    # Ctrl-C in a terminal reaches the whole process group: the node shuts this process down in
+    # its own order (or it ends when the node's end of the pipe closes).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     try:
         viewer = PlanViewer(load_system(*files), host, port, title="hand_arm_planner (live)", port_flag=port_flag)
