@@ -11,9 +11,9 @@ import yaml
 from hand_arm_planning.cli.main import build_parser, main
 
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
-               ["bench", "plan"], ["bench", "table2"], ["view"], ["bench", "padding"], ["bench", "scenes"],
-               ["bench", "viewer"],
-               ["pmd"], ["pmd", "fit"], ["pmd", "show"]]
+               ["bench", "plan"], ["bench", "table2"], ["bench", "padding"], ["bench", "scenes"],
+               ["check-trajectory"], ["bench", "trajectories"], ["pmd"], ["pmd", "fit"], ["pmd", "show"],
+               ["warmup"], ["view"], ["bench", "viewer"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")
@@ -36,6 +36,27 @@ def test_every_subcommand_is_listed_above():
                     walk(sub, prefix + [name])
     walk(parser, [])
     assert sorted(found) == sorted(w for w in SUBCOMMANDS if w)
+
+
+def test_warmup_leaves_a_cache_a_new_process_plans_from_without_compiling():
+    """Issue 20 point 13: `make setup` runs `hand-arm-plan warmup`; after one run, a new process
+    (the first demo, a node) compiles nothing. The first run here may compile (sources changed
+    since the last warm-up); the run after it must not."""
+    import re
+    import subprocess
+    import sys
+
+    def run():
+        res = subprocess.run([sys.executable, "-m", "hand_arm_planning", "warmup"], capture_output=True, text=True,
+                             timeout=900)
+        assert res.returncode == 0, res.stderr[-2000:]
+        m = re.search(r"numba cache (\d+) kernels in .*, (\d+) compiled now", res.stdout)
+        assert m, res.stdout
+        return int(m.group(1)), int(m.group(2))
+    kernels, compiled = run()
+    if compiled:
+        kernels, compiled = run()
+    assert kernels >= 20 and compiled == 0
 
 
 def test_info_checks_the_scene(capsys):
@@ -74,7 +95,9 @@ def test_plan_to_a_palm_pose_reaches_it(system, tmp_path, capsys):
     values, pose = _goal_pose_argv(system)
     out = tmp_path / "pose.json"
     assert main(["plan", "--goal-pose", *values, "--preshape", "goal", "--max-time", "30", "--out", str(out)]) == 0
-    assert "IK branch" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "IK branch" in printed
+    assert "target object goal_can (goal hand)" in printed  # issue 20 point 3: which object was taken
     data = json.loads(out.read_text())
     last = np.array(data["waypoints"][-1])
     reached = system.palm_pose(last)
@@ -98,7 +121,7 @@ def test_goal_pose_quaternion_is_normalised(system, tmp_path):
 
 
 @pytest.mark.parametrize("pose, needle", [
-    (["0.5", "0.5", "0.5", "0", "0", "0", "0"], "the quaternion QX QY QZ QW = [0.0, 0.0, 0.0, 0.0] is zero"),
+    (["0.5", "0.5", "0.5", "0", "0", "0", "0"], "--goal-pose QX QY QZ QW: the quaternion is zero"),
     (["0.5", "0.5", "0.5", "0", "0", "nan", "1"], "--goal-pose QZ: not finite"),
     (["-1e-1", "-.5", "0.5", "-0e3", "0", "0", "0"], "is zero"),  # negative exponents are numbers, not options
     (["0.5", "0.5", "0.5", "0", "0", "-inf", "1"], "--goal-pose QZ: not finite"),

@@ -76,6 +76,70 @@ def test_goal_plan_trajectory_over_dds(ros_node, system):
     assert "plan 1" in proc.output and "plan 2" in proc.output  # a log line per plan
 
 
+# --------------------------------------------------------------------------- approach (issue 17)
+def test_approach_trajectory_over_dds(ros_node, system):
+    proc, client = ros_node(params={"seed": SEED, "approach_distance": 0.06})
+    ready(proc, client)
+    names = system.model.joint_names
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    client.publish_goal(goal_msg(names, goal))
+    status = expect_result(client, 0, True, "ok")
+    kv = values(status)
+    traj = client.wait_for(lambda: client.trajectories, WAIT)[0]
+    t, q, v = check_trajectory(system, traj, status, start, goal)
+    # The phases as times: the reach ends where the approach starts, at rest at the pre-grasp.
+    reach_end, approach_start = float(kv["phase_reach_end_s"]), float(kv["phase_approach_start_s"])
+    assert float(kv["phase_reach_start_s"]) == 0.0 and reach_end == approach_start
+    assert float(kv["phase_approach_end_s"]) == pytest.approx(t[-1], abs=1e-6)
+    k = int(np.argmin(np.abs(t - reach_end)))
+    assert abs(t[k] - reach_end) <= 1e-6 and np.abs(v[k]).max() <= 1e-9
+    # The approach: the palm on the straight line of sight into the grasp, 6 cm long.
+    sight, goal_sight = system.sight_pose(q[k:]), system.sight_pose(goal)
+    rel = sight[:, :3, 3] - goal_sight[:3, 3]
+    back = -(rel @ goal_sight[:3, 0])
+    assert back[0] == pytest.approx(0.06, abs=1e-6) and np.all(np.diff(back) < 0)
+    assert np.linalg.norm(rel + back[:, None] * goal_sight[:3, 0], axis=1).max() <= 1e-6
+    # A bad distance is refused by the parameter's range; the node keeps running.
+    res = client.set_parameters("hand_arm_planner", {"approach_distance": -0.01})
+    assert not res[0].successful and "approach_distance" in res[0].reason
+    assert proc.alive()
+
+
+def test_published_trajectory_within_limits_between_the_points(ros_node, system):
+    """Issue 19: the controller's cubic and quintic between the published points keep every
+    joint within its velocity and acceleration limits (and, with max_jerk set, its jerk limit);
+    the splines are computed here (spline_reference), from the message's fields."""
+    from spline_reference import worst_ratios
+
+    from hand_arm_planning.execution.trajectory import default_acceleration_limits
+
+    m = system.model
+    vlim, alim = m.velocity_limits, default_acceleration_limits(m)
+    proc, client = ros_node(params={"seed": SEED})
+    ready(proc, client)
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    client.publish_goal(goal_msg(m.joint_names, goal))
+    status = expect_result(client, 0, True)
+    free = client.wait_for(lambda: client.trajectories, WAIT)[0]
+    # 1e-4: the message's times are rounded to nanoseconds (segments are >= ~0.1 ms)
+    for jlim, msg in ((None, free), (60.0, None)):
+        if msg is None:  # the same plan with a jerk limit: set it, plan again with ~/plan
+            res = client.set_parameters("hand_arm_planner", {"max_jerk": jlim})
+            assert res[0].successful, res[0].reason
+            assert client.call(client.plan_client, WAIT).success
+            status = expect_result(client, 1, True)
+            msg = client.wait_for(lambda: client.trajectories[1:], WAIT)[0]
+        t, q, v = check_trajectory(system, msg, status, start, goal)
+        a = rh.traj_accelerations(msg)
+        assert a.shape == q.shape
+        ratios = worst_ratios(t, q, v, a, vlim, alim, None if jlim is None else np.full(m.dof, jlim), samples=25)
+        for interp, (vr, ar, jr) in ratios.items():
+            assert vr <= 1 + 1e-4 and ar <= 1 + 1e-4, (interp, jlim, vr, ar)
+            assert jr is None or jr <= 1 + 1e-4, (interp, jlim, jr)
+    t_free = rh.traj_arrays(free)[0][-1]
+    assert t[-1] > t_free  # the jerk limit slowed it down
+
+
 # --------------------------------------------------------------------------- closed loop
 def test_closed_loop_with_fake_controller(ros_node, system):
     m = system.model

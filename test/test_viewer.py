@@ -72,8 +72,13 @@ def test_plan_file_gives_the_timed_points_and_phases(planned, system, tmp_path):
     assert view.roadmap_palm_positions.shape == (len(planned["roadmap_palm_positions"]), 3)  # `plan` writes them
     assert view.phase_at(0.0).name == "reach" and view.phase_at(view.duration).name == "approach"
     # Without phases, and a file with only the path: timed here, start and goal kept.
-    assert read_plan_file(write(tmp_path / "q.json", planned), system.model).phases == []
-    path_only = {k: v for k, v in planned.items() if k not in ("points", "duration")}
+    bare = {k: v for k, v in planned.items() if k != "phases"}
+    assert read_plan_file(write(tmp_path / "q.json", bare), system.model).phases == []
+    # The planner's own phases (timed_plan.py): their trajectory points are used.
+    own = read_plan_file(write(tmp_path / "o.json", planned), system.model).phases
+    assert [(p.name, p.start, p.end) for p in own] == [(p["name"], p["start_point"], p["end_point"])
+                                                       for p in planned["phases"]]
+    path_only = {k: v for k, v in bare.items() if k not in ("points", "duration")}
     view = read_plan_file(write(tmp_path / "r.json", path_only), system.model)
     np.testing.assert_allclose(view.positions[0], planned["path"][0], atol=1e-9)
     np.testing.assert_allclose(view.positions[-1], planned["path"][-1], atol=1e-9)
@@ -305,9 +310,10 @@ def test_live_viewer_shows_the_nodes_goals_and_results(system):
         assert {"/goal/target", "/goal/sight_now"} <= set(live.state()["names"])
         palms = system.palm_pose(np.stack([goal, goal]))
         live.show_request([GraspGoal(palms[0]), GraspGoal(palms[1])])
-        live.show_result(timed.result, timed.trajectory)
+        live.show_result(timed.result, timed.trajectory, timed.phases)
         state = live.state()
         assert {"/goal/candidates", "/goal/sight", "/plan/palm_path", "/plan/roadmap"} <= set(state["names"])
+        assert state["phases"] == [p["name"] for p in timed.phases]
         assert state["duration"] == pytest.approx(timed.trajectory.duration)
         assert not logs
     finally:

@@ -1,15 +1,19 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Grasp goals as a grasp planner gives them: a palm pose and a hand preshape.
 
-    GraspGoal(palm_pose, preshape=None)
+    GraspGoal(palm_pose, preshape=None, approach_distance=None, pregrasp=None)
 
 palm_pose: the 4x4 pose of the `sah_palm` frame in the scene's world frame. preshape: the
 13 hand joints by name ({joint: radians}, all of them), or None for DEFAULT_PRESHAPE.
+approach_distance (m) and pregrasp (13 hand joints by name): the goal's approach
+(method/approach.py); None takes the planner parameters `approach_distance` and
+`pregrasp_open`.
 
 The arm goal comes from the closed-form IK (`resolve_grasp_goal`): every solution within the
 joint limits (up to 8 branches, each with its 2 pi equivalents of joints 1, 4 and 6), those
 in collision with the preshape (the world or the robot itself) dropped, and the one nearest
-the start's arm kept (the planner's joint distance: Euclidean over the 6 arm joints, the
+the start's arm kept, preferring those that keep the request's safety margins (padding) over
+those only free of contact (the planner's joint distance: Euclidean over the 6 arm joints, the
 hand being the same for all). The result says which branch was used and why the others were
 not (`GoalResolution.info`).
 """
@@ -19,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.robot.scene import MAX_LENGTH
 from hand_arm_planning.yamlio import excerpt
 
 # The default hand preshape: the paper's two-can grasp preshape (config/scenes/two_cans.yaml,
@@ -37,6 +42,8 @@ DEFAULT_PRESHAPE = {
 class GraspGoal:
     palm_pose: np.ndarray  # 4x4 world pose of sah_palm
     preshape: dict | None = None  # {hand joint: radians} (all 13) or None: DEFAULT_PRESHAPE
+    approach_distance: float | None = None  # m; None: the planner parameter approach_distance
+    pregrasp: dict | None = None  # {hand joint: radians} (all 13); None: opened by pregrasp_open
 
 
 @dataclass
@@ -63,6 +70,9 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
         raise ValueError(f"{where}.palm_pose must be a 4x4 matrix, got shape {pose.shape}")
     if not np.all(np.isfinite(pose)):
         raise ValueError(f"{where}.palm_pose contains NaN or inf")
+    far = [f"{axis}={v:g}" for axis, v in zip("xyz", pose[:3, 3]) if abs(v) > MAX_LENGTH]
+    if far:
+        raise ValueError(f"{where}.palm_pose: position {', '.join(far)} m is beyond the limit of {MAX_LENGTH:g} m")
     rot = pose[:3, :3]
     err = np.abs(rot.T @ rot - np.eye(3)).max()
     if err > 1e-6:
@@ -71,30 +81,8 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
         raise ValueError(f"{where}.palm_pose: the rotation is a reflection (det < 0)")
     if np.abs(pose[3] - [0, 0, 0, 1]).max() > 1e-9:
         raise ValueError(f"{where}.palm_pose: the bottom row must be [0, 0, 0, 1], got {pose[3].tolist()}")
-    names = kinematics.hand_joint_names
     pre = DEFAULT_PRESHAPE if goal.preshape is None else goal.preshape
-    if not isinstance(pre, dict):
-        raise ValueError(f"{where}.preshape must be a mapping {{hand joint: radians}}, got {type(pre).__name__}")
-    unknown = sorted(str(k) for k in pre if k not in names)
-    if unknown:
-        raise ValueError(f"{where}.preshape: unknown hand joint(s) {unknown}; the hand joints are {names}")
-    missing = [n for n in names if n not in pre]
-    if missing:
-        raise ValueError(f"{where}.preshape: missing hand joint(s) {missing} (give all {len(names)})")
-    hand = np.empty(len(names))
-    for i, n in enumerate(names):
-        v = pre[n]
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not np.isfinite(v):
-            raise ValueError(f"{where}.preshape.{n} must be a finite number, got {excerpt(v)}")
-        hand[i] = float(v)
-    model = kinematics.model
-    idx = kinematics.hand_index
-    lo, hi = model.lower[idx], model.upper[idx]
-    bad = [f"{n}={v:.4g} outside [{a:.4g}, {b:.4g}]" for n, v, a, b in zip(names, hand, lo, hi)
-           if not (a - 1e-9 <= v <= b + 1e-9)]
-    if bad:
-        raise ValueError(f"{where}.preshape: " + "; ".join(bad))
+    hand = hand_vector(pre, kinematics, f"{where}.preshape")
     # The rotation made exactly orthonormal (the nearest rotation, by SVD): the 1e-6 accepted
     # above would otherwise reach the IK and the constraint as a slightly non-rigid pose.
     u, _, vt = np.linalg.svd(rot)
@@ -102,8 +90,23 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
     return pose, hand
 
 
-def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = "goal") -> GoalResolution:
-    """The arm goal for a grasp goal (see the module docstring). ValueError for bad input."""
+def hand_vector(values, kinematics, where: str) -> np.ndarray:
+    """{hand joint: radians} (all of them, within the joint limits) -> the hand vector in the
+    system's hand order; ValueError naming `where` and the joint otherwise (the model's one
+    joint check, RobotModel.joint_values)."""
+    names = kinematics.hand_joint_names
+    values = kinematics.model.joint_values(values, where, names, limits=True, kind="hand joint")
+    return np.array([values[n] for n in names])
+
+
+def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = "goal",
+                       margin_problem=None) -> GoalResolution:
+    """The arm goal for a grasp goal (see the module docstring). ValueError for bad input.
+
+    margin_problem(q) -> '' when the configuration keeps the request's safety margins, else
+    what is too close (method/problem.goal_margin_problem): the solutions that keep them are
+    preferred over those only free of contact (counted in info['rejected']['margin']); when
+    none does, the nearest contact-free one is kept (the planner then names the margin)."""
     kin, checker = system.kinematics, system.checker
     pose, hand = check_grasp_goal(goal, kin, where)
     start = np.asarray(start, float)
@@ -112,7 +115,7 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
     sols = kin.arm_solutions(pose, start)  # within limits, nearest to the start's arm first
     info = {"type": "pose", "preshape": "default" if goal.preshape is None else "given",
             "branches_reachable": int(reach.sum()), "solutions": int(len(sols)),
-            "rejected": {"limits": 0, "collision": 0}, "rejections": [], "branch": None}
+            "rejected": {"limits": 0, "collision": 0, "margin": 0}, "rejections": [], "branch": None}
     if not reach.any():
         return GoalResolution(None, "goal_unreachable", f"{where}: no IK branch reaches the palm pose "
                               f"(out of the arm's reach)", info=info)
@@ -136,7 +139,18 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
         return GoalResolution(None, "goal_invalid", f"{where}: every IK solution within limits "
                               f"({len(sols)}) collides with the preshape, e.g. in collision: "
                               f"{', '.join(first_pairs)}", info=info)
-    i = int(np.flatnonzero(ok)[0])  # sols are sorted nearest the start first
+    free = np.flatnonzero(ok)  # sols are sorted nearest the start first
+    i = int(free[0])
+    if margin_problem is not None:
+        for k in free:
+            problem = margin_problem(q[k])
+            if not problem:
+                i = int(k)
+                break
+            info["rejected"]["margin"] += 1
+            info["rejections"].append({"branch": sol_branch[k], "reason": "margin", "detail": problem})
+        else:  # none keeps the margins: the nearest contact-free one (the planner names the margin)
+            i = int(free[0])
     dist = float(np.linalg.norm(sols[i] - start[kin.arm_index]))
     info.update(branch=sol_branch[i], distance=dist)
     return GoalResolution(q[i].copy(), None, "ok", dist, info)

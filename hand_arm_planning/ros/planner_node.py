@@ -17,7 +17,8 @@ Topics (relative to the node, ~ = /<namespace>/hand_arm_planner):
 Services: ~/plan, ~/cancel (std_srvs/Trigger).
 
 A thin shell: messages are converted to plain values (conversions.py); the job queue
-(hand_arm_planning/execution/jobs.py: preemption, cancel, waiting callers, shutdown) runs
+(hand_arm_planning/execution/jobs.py: preemption, cancel, waiting callers, shutdown; the
+latest goal and the requests frozen from it in execution/requests.py) runs
 `plan_and_time` (method/timed_plan.py) in its worker thread, so the executor keeps answering
 while a plan runs; the start comes from the JointStateMonitor (joint_state_monitor.py); the
 parameters' descriptors are generated from method/parameters.py. See docs/ros.md.
@@ -29,7 +30,6 @@ import signal
 import threading
 import time
 import traceback
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +52,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from hand_arm_planning.execution.jobs import Busy, Closed, JobQueue
+from hand_arm_planning.execution.jobs import Closed, JobQueue
+from hand_arm_planning.execution.requests import Goal, LatestGoal, Request, same_request
 from hand_arm_planning.execution.joint_state_monitor import JointStateMonitor
 from hand_arm_planning.method.parameters import NODE_PARAMETERS, PLANNER_PARAMETERS, PlannerConfig
 from hand_arm_planning.method.goals import GraspGoal, check_grasp_goal
@@ -61,6 +62,7 @@ from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import load_system
 from hand_arm_planning.ros import conversions as conv
+from hand_arm_planning.yamlio import one_line
 from hand_arm_planning.viewer.server import start_live_viewer
 
 NODE_NAME = "hand_arm_planner"
@@ -88,13 +90,8 @@ class StartupError(Exception):
     pass
 
 
-@dataclass
-class Goal:
-    seq: int
-    q: object  # a 19-vector, a GraspGoal, a list of GraspGoal (candidates); None when rejected
-    error: str = ""
-    kind: str = "configuration"  # 'configuration' (~/grasp_goal), 'pose' (~/grasp_pose), 'candidates'
-    received: float = field(default_factory=time.monotonic)
+# The ~/result status name (<node>/<topic>) of the inputs that do not report under /plan.
+RESULT_TOPICS = {"_on_obstacles": "obstacles", "_on_hand_preshape": "hand_preshape"}
 
 
 def _guarded(callback):
@@ -107,9 +104,12 @@ def _guarded(callback):
         try:
             return callback(self, *args)
         except Exception as exc:  # noqa: BLE001
-            text = f"{callback.__name__}: internal error: {type(exc).__name__}: {exc}"
-            self.get_logger().error(f"{text}\n{traceback.format_exc()}")
-            self._publish_result(False, text, {"failure_reason": "internal_error", "error": text})
+            # An excerpt of the exception only: its text may quote a whole hostile message.
+            text = f"{callback.__name__}: internal error: {type(exc).__name__}: {one_line(exc, 300)}"
+            tb = traceback.format_exc()
+            self.get_logger().error(f"{text}\n{tb if len(tb) <= 4000 else tb[:2000] + ' ... ' + tb[-2000:]}")
+            self._publish_result(False, text, {"failure_reason": "internal_error", "error": text},
+                                 RESULT_TOPICS.get(callback.__name__, "plan"))
             if len(args) == 2:  # a service: (request, response)
                 args[1].success, args[1].message = False, text
                 return args[1]
@@ -164,9 +164,6 @@ class PlannerNode(Node):
         self._pub_lock = threading.Lock()
         self._closed = False  # publishers destroyed: nothing is published any more
         self._accepting = True
-        self._goal_lock = threading.Lock()
-        self._goal: Goal | None = None
-        self._goal_seq = 0
 
         self._base_config = PlannerConfig.from_yaml(data_path(DEFAULT_PLANNER_CONFIG))
         self._declare_parameters()
@@ -211,6 +208,8 @@ class PlannerNode(Node):
         # The job queue: one worker thread; preemption, cancel, waiting ~/plan callers, shutdown.
         self.jobs = JobQueue(self._run, self._report, MAX_WAITING_PLAN_CALLS, name="hand_arm_planner_worker",
                              log=self.get_logger().error, label=self._label)
+        # The latest goal and the plans asked for it, one lock for both (jobs.LatestGoal).
+        self.goals = LatestGoal(self.jobs, self._freeze, same_request)
         # Callback groups: goals (and other inputs that change what is planned) one at a time;
         # joint states on their own; ~/plan callers wait in parallel; ~/cancel never waits
         # behind any of them.
@@ -367,32 +366,37 @@ class PlannerNode(Node):
         return self.joint_states.start(float(self._param("joint_states_timeout")))
 
     def _new_goal_seq(self) -> int:
-        with self._goal_lock:
-            self._goal_seq += 1
-            return self._goal_seq
+        return self.goals.next_seq()
 
     def _reject_goal(self, seq: int, error: str, field_name: str = "goal"):
         """A bad goal: the latest goal (so ~/plan says why), running plans preempted, an ERROR."""
-        with self._goal_lock:
-            self._goal = Goal(seq, None, error)
-        self.jobs.cancel(f"preempted by goal #{seq}")
+        self.goals.accept(Goal(seq, None, error), False, f"preempted by goal #{seq}")
         self.get_logger().error(f"goal #{seq} rejected: {error}")
         self._publish_result(False, f"goal #{seq} rejected: {error}",
                              {"goal": seq, "failure_reason": "goal_invalid", "error": error, "field": field_name})
 
+    def _freeze(self, goal: Goal) -> Request:
+        """The request of a plan to `goal`, as things are now (see Request)."""
+        try:
+            start, source = self.start_state()
+            error = ""
+        except ValueError as exc:
+            start, source, error = None, "", str(exc)
+        return Request(goal, start, source, error, self._planner_values(), self._param("velocity_scaling"),
+                       self._param("acceleration_scaling"), self._param("max_jerk") or None)
+
     def _accept_goal(self, goal: Goal):
-        with self._goal_lock:
-            self._goal = goal
         if self.viewer is not None:
             self.viewer.show_request(goal.q)
-        if self._param("plan_on_goal"):
-            try:
-                job = self.jobs.submit(goal, "goal")
-            except Closed:
-                return
+        # The latest goal and its plan in one step (jobs.LatestGoal): a ~/plan call cannot
+        # preempt it with an older goal.
+        try:
+            job, n = self.goals.accept(goal, self._param("plan_on_goal"), f"preempted by goal #{goal.seq}")
+        except Closed:
+            return
+        if job is not None:
             self.get_logger().info(f"goal #{goal.seq} received: plan {job.id} queued")
         else:
-            n = len(self.jobs.cancel(f"preempted by goal #{goal.seq}"))
             self.get_logger().info(f"goal #{goal.seq} received (plan_on_goal is false: call "
                                    f"{self.resolve_service_name('~/plan')})"
                                    + (f"; {n} plan(s) preempted" if n else ""))
@@ -474,13 +478,12 @@ class PlannerNode(Node):
         changed = bool(new is not None and any(counts.values()))
         if changed:
             t0 = time.perf_counter()
-            try:
-                world = self.system.with_obstacles(new)
+            try:  # the planner owns the live world: one locked swap, all or nothing
+                self.planner.set_obstacles(new)
             except Exception as exc:  # noqa: BLE001 - e.g. a mesh fcl cannot use: the world stays as it was
-                errors.append(f"the new world could not be built: {type(exc).__name__}: {exc}")
+                errors.append(f"the new world could not be built: {type(exc).__name__}: {one_line(exc, 300)}")
                 changed = False
             else:
-                self.planner.system = world  # one swap: a plan starting now sees all or nothing
                 if self.viewer is not None:
                     self.viewer.show_world(new)
                 ms = (time.perf_counter() - t0) * 1e3
@@ -515,18 +518,17 @@ class PlannerNode(Node):
     def _run(self, job):
         """Plan and time one job (in the worker thread): (success, message, values)."""
         log = self.get_logger()
-        try:
-            start, source = self.start_state()
-        except ValueError as exc:
-            msg = f"plan {job.id} (goal #{job.payload.seq}) failed: start_invalid: {exc}"
+        req: Request = job.payload  # frozen when the plan was asked for
+        if req.start is None:
+            msg = f"plan {job.id} (goal #{req.seq}) failed: start_invalid: {req.start_error}"
             log.error(msg)
-            return False, msg, {"failure_reason": "start_invalid", "error": str(exc)}
-        values = self._planner_values()
-        vs, acs = self._param("velocity_scaling"), self._param("acceleration_scaling")
-        log.info(f"plan {job.id}: goal #{job.payload.seq} ({job.trigger}), start from {source}, "
+            return False, msg, {"failure_reason": "start_invalid", "error": req.start_error}
+        source, values = req.start_source, req.values
+        log.info(f"plan {job.id}: goal #{req.seq} ({job.trigger}), start from {source}, "
                  f"seed {values['seed']}, max_time {values['max_time']} s")
-        timed = plan_and_time(self.planner, start, job.payload.q, velocity_scaling=vs, acceleration_scaling=acs,
-                              cancel=job.cancel, **values)
+        timed = plan_and_time(self.planner, req.start, req.goal.q, velocity_scaling=req.velocity_scaling,
+                              acceleration_scaling=req.acceleration_scaling, cancel=job.cancel,
+                              max_jerk=req.max_jerk, **values)
         result = timed.result
         base = {"start_source": source, "goal_type": job.payload.kind, **conv.goal_values(result)}
         # Numbers, and the names of where the minimum clearance is (issue 10: ~/result says it).
@@ -558,7 +560,7 @@ class PlannerNode(Node):
             return False, msg, {**base, "failure_reason": job.cancel_kind, "error": job.cancel_reason}
         wp_idx = conv.waypoint_points(traj, result.waypoints)
         if self.viewer is not None:
-            self.viewer.show_result(result, traj)
+            self.viewer.show_result(result, traj, timed.phases)
         if self._param("publish_markers"):
             self._publish(self.marker_pub, conv.plan_markers(
                 self.system, result, self._param("frame_id"),
@@ -582,7 +584,9 @@ class PlannerNode(Node):
             "time_parameterization": traj.method, "target_point": list(result.target_point),
             "waypoint_times": [float(traj.time_from_start[i]) for i in wp_idx],
             "edge_constrained": list(result.edge_constrained),
-            "goal_on_subspace": bool(result.goal_on_subspace)}
+            "goal_on_subspace": bool(result.goal_on_subspace),
+            # The phases' boundaries as trajectory times (reach, and approach with an approach)
+            **{f"phase_{p['name']}_{end}_s": p[f"{end}_time"] for p in timed.phases for end in ("start", "end")}}
 
     # ------------------------------------------------------------------ services
     def _refuse(self, response, text):
@@ -593,19 +597,18 @@ class PlannerNode(Node):
 
     @_guarded
     def _on_plan(self, request, response):
-        with self._goal_lock:
-            goal = self._goal
         if not self._accepting or self.jobs.closed:
             return self._refuse(response, "cancelled: the node is shutting down")
-        if goal is None:
-            return self._refuse(response, f"no goal yet: publish a goal on {self.resolve_topic_name('~/grasp_goal')}, "
-                                          "~/grasp_pose or ~/grasp_poses first")
-        if goal.q is None:
-            return self._refuse(response, f"the latest goal (#{goal.seq}) was rejected: {goal.error}")
-        try:
-            job, attached = self.jobs.request(goal, "service")
-        except (Busy, Closed) as exc:
-            return self._refuse(response, str(exc))
+
+        def why_not(goal) -> str:
+            if goal is None:
+                return (f"no goal yet: publish a goal on {self.resolve_topic_name('~/grasp_goal')}, ~/grasp_pose or "
+                        "~/grasp_poses first")
+            return f"the latest goal (#{goal.seq}) was rejected: {goal.error}" if goal.q is None else ""
+
+        goal, job, attached, refusal = self.goals.request("service", why_not)  # one step: see jobs.LatestGoal
+        if refusal:
+            return self._refuse(response, refusal)
         self.get_logger().info(f"~/plan: waiting for plan {job.id} (goal #{goal.seq}"
                                + (", already under way)" if attached else ")"))
         self.jobs.wait(job)

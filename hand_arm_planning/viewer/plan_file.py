@@ -4,7 +4,8 @@
 A file is the JSON of `hand-arm-plan plan` / `demo` (result + timed `points`) or a bare
 trajectory ({"joint_names", "points"}); a file with only `path` or `waypoints` is timed here
 with the project's time parameterization. Optional keys the viewer shows when present:
-`target_point` [x, y, z], `phases` [{"name", "start", "end"}] (indices into `points`),
+`target_point` [x, y, z], `phases` [{"name", "start", "end"}] (indices into `points`; the
+planner's own phases give them as `start_point` / `end_point`),
 `roadmap_palm_positions` [[x, y, z], ...] and `candidate_poses` [4x4, ...] (world palm poses
 of grasp candidates). Every check raises ValueError naming the file and the field.
 """
@@ -129,7 +130,10 @@ def read_plan_file(path, model) -> PlanView:
 
 
 def parse_phases(value, n_points: int, where: str) -> list:
-    """[{"name", "start", "end"}, ...] -> [Phase]; indices in [0, n_points), start <= end."""
+    """[{"name", "start", "end"}, ...] -> [Phase]; indices in [0, n_points), start <= end.
+
+    The planner's timed phases (method/timed_plan.py) carry `start_point` / `end_point`
+    (trajectory points) beside `start` / `end` (path indices): the point indices are used then."""
     if value is None:
         return []
     if not isinstance(value, list):
@@ -139,13 +143,14 @@ def parse_phases(value, n_points: int, where: str) -> list:
         at = f"{where}[{i}]"
         if not isinstance(p, dict):
             raise ValueError(f"{at}: expected an object {{\"name\", \"start\", \"end\"}}, got {excerpt(p)}")
-        missing = [k for k in ("name", "start", "end") if k not in p]
+        keys = ("start_point", "end_point") if "start_point" in p or "end_point" in p else ("start", "end")
+        missing = [k for k in ("name",) + keys if k not in p]
         if missing:
             raise ValueError(f"{at}: missing {listing(missing)}")
         if not isinstance(p["name"], str) or not p["name"]:
             raise ValueError(f"{at}.name: expected a non-empty string, got {excerpt(p['name'])}")
-        start = int(number(p["start"], f"{at}.start", integer=True, low=0, high=n_points - 1))
-        end = int(number(p["end"], f"{at}.end", integer=True, low=0, high=n_points - 1))
+        start = int(number(p[keys[0]], f"{at}.{keys[0]}", integer=True, low=0, high=n_points - 1))
+        end = int(number(p[keys[1]], f"{at}.{keys[1]}", integer=True, low=0, high=n_points - 1))
         if end < start:
             raise ValueError(f"{at}: end {end} is before start {start}")
         phases.append(Phase(p["name"], start, end))

@@ -490,7 +490,8 @@ class _LiveScene:
     def state(self) -> dict:
         v = self.viewer
         return {"names": v.scene_node_names(), "playing": v.playing, "time": v.time, "clients": v.client_count(),
-                "duration": None if v._plan is None else v._plan.duration}
+                "duration": None if v._plan is None else v._plan.duration,
+                "phases": [] if v._plan is None else [p.name for p in v._plan.phases]}
 
 
 def _serve(updates, replies, files, host, port, port_flag) -> None:
@@ -579,9 +580,10 @@ class LiveViewer:
         """A goal as the node holds it: a configuration (dof,), a GraspGoal or a list of them."""
         self._post("request", goal)
 
-    def show_result(self, result, trajectory) -> None:
-        """A planner result (method/planner.py PlanResult) with its TimedTrajectory."""
-        self._post("result", (result, trajectory))
+    def show_result(self, result, trajectory, phases=None) -> None:
+        """A planner result (method/planner.py PlanResult) with its TimedTrajectory and the timed
+        phases (TimedPlan.phases: {"name", "start_point", "end_point", ...}) if any."""
+        self._post("result", (result, trajectory, phases))
 
     def _post(self, kind, value) -> None:
         with self._cond:
@@ -638,7 +640,7 @@ class LiveViewer:
 
     # ------------------------------------------------------------------ tests, benchmarks, shutdown
     def state(self, timeout: float = 30.0) -> dict:
-        """Once everything posted so far is drawn: {'names', 'playing', 'time', 'clients', 'duration'}."""
+        """Once everything posted so far is drawn: {'names', 'playing', 'time', 'clients', 'duration', 'phases'}."""
         deadline = time.monotonic() + timeout
         with self._cond:
             while (self._slots or self._busy) and time.monotonic() < deadline:
@@ -673,9 +675,8 @@ class LiveViewer:
                 pass
 
 
-def _plan_of(result, trajectory) -> PlanView:
+def _plan_of(result, trajectory, phases=None) -> PlanView:
     """The PlanView of the node's last plan (built in the sender thread: arrays only, no FK)."""
-    phases = getattr(result, "phases", None) or getattr(trajectory, "phases", None)
     return plan_view_from_trajectory(result.joint_names, trajectory, result.target_point,
                                      getattr(result, "roadmap_palm_positions", None), None, phases,
                                      source="the node's last plan")
