@@ -73,7 +73,8 @@ class PlanResult:
                 "goal_on_subspace": self.goal_on_subspace,
                 "goal_subspace_residual": self.goal_subspace_residual, "stats": self.stats,
                 "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates,
-                "phases": [dict(p) for p in self.phases]}
+                "phases": [dict(p) for p in self.phases],
+                "roadmap_palm_positions": arr(self.roadmap_palm_positions)}
 
 
 class HandArmPlanner:
