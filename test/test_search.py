@@ -86,11 +86,31 @@ def test_bad_new_parameters_are_named(planner, task, overrides, text):
     assert not r.success and r.failure_reason == "invalid_request" and text in r.message
 
 
+class SteppingClock:
+    """Test double for the stop condition's clock: every reading is `step` seconds after the
+    last, so a search is stopped after a fixed number of readings whatever the machine's speed
+    (a real 0.5 s limit let rrt_connect succeed on an idle machine)."""
+
+    def __init__(self, step: float):
+        self.now, self.step = 0.0, step
+
+    def __call__(self) -> float:
+        self.now += self.step
+        return self.now
+
+
 def test_rrt_connect_failure_reports_the_trees_not_the_two_node_roadmap(planner, task):
     """Issue 20 point 8: the message said '(2 nodes, 0 edges)', the roadmap's (start and goal)."""
+    from hand_arm_planning.method.planner import solve
+    from hand_arm_planning.method.problem import make_problem
+    from hand_arm_planning.planning.stop import StopCondition
+
     start, goal = task
-    r = planner.plan(start, goal, planner="rrt_connect", max_time=0.5, seed=1)
-    assert not r.success and r.failure_reason == "timeout"
+    cfg = planner.config.updated(planner="rrt_connect", max_time=1.0, seed=1)
+    problem = make_problem(planner.system, cfg, start, goal, StopCondition(1.0, clock=SteppingClock(0.02)),
+                           planner._pmd)
+    r = solve(problem)
+    assert not r.success and r.failure_reason == "timeout", r.message
     n, e = r.stats["nodes"], r.stats["edges"]
     assert n > 2 and e == n - 2
     assert f"({n} nodes, {e} edges in the two trees)" in r.message
