@@ -8,15 +8,31 @@ import os
 import re
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
 
+import hand_arm_planning
 from hand_arm_planning import __version__
+from hand_arm_planning.cli.bench import (add_padding_command, add_scenes_command, add_trajectories_command,
+                                         cmd_bench_scenes, kernel_figures, planner_figures, table2)
+from hand_arm_planning.cli.paths import check_output_file, check_output_folder, is_file
+from hand_arm_planning.cli.pmd_commands import add_pmd_commands
+from hand_arm_planning.cli.render import render_animation, render_snapshots
+from hand_arm_planning.viewer.bench import add_viewer_command
+from hand_arm_planning.viewer.plan_file import path_of
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
-from hand_arm_planning.robot.scene import MAX_LENGTH
+from hand_arm_planning.method.goals import GraspGoal
+from hand_arm_planning.method.parameters import PARAMETERS, describe_parameters
+from hand_arm_planning.robot.scene import MAX_LENGTH, joint_values, parse_obstacles
 from hand_arm_planning.robot.transforms import quaternion_rotation
-from hand_arm_planning.yamlio import excerpt, listing, one_line, short
+from hand_arm_planning.yamlio import (excerpt, listing, load_yaml, numbers, one_line, one_line_name, parse_json,
+                                      read_json)
+
+# The planner stack (robot.system, method.planner, method.timed_plan: python-fcl, the URDF and
+# the compiled kernels) costs seconds to import, so the commands that plan import it when they
+# run: `--help`, `info --help` and the pmd commands start without it.
 
 
 def _system(args):
@@ -51,8 +67,6 @@ def cmd_info(args) -> int:
 
 
 def cmd_bench_kernels(args) -> int:
-    from hand_arm_planning.cli.bench import kernel_figures
-
     figures = kernel_figures(seed=args.seed, repeats=args.repeats, cold_start=not args.no_cold_start)
     if args.json:
         print(json.dumps(figures, indent=None if args.compact else 2))
@@ -62,67 +76,18 @@ def cmd_bench_kernels(args) -> int:
     return 0
 
 
-def _is_file(path) -> bool:
-    try:
-        return Path(path).is_file()
-    except (OSError, ValueError):  # a name too long for the file system, a NUL byte
-        return False
-
-
 def _load_configuration(system, value, what):
     """A scene configuration name, an inline JSON object {joint: radians} or a JSON file of one."""
-    from hand_arm_planning.robot.scene import joint_values
-    from hand_arm_planning.yamlio import parse_json, read_json
-
     flag = f"--{what}"
     if value.lstrip().startswith("{"):  # inline JSON first: it can be longer than a file name may be
         return joint_values(system.model, parse_json(value, f"{flag} (inline JSON)"), flag)
     if value in system.scene.configurations:
         return system.scene.configuration(value)
-    if value.endswith(".json") or _is_file(value):
-        return joint_values(system.model, read_json(value, f"{flag} file"), f"{flag} file {short(value, 200)}")
+    if value.endswith(".json") or is_file(value):
+        return joint_values(system.model, read_json(value, f"{flag} file"), f"{flag} file {one_line_name(value, 200)}")
     raise ValueError(f"{flag}: {excerpt(value)} is neither a configuration of scene {system.scene.name} "
                      f"({listing(sorted(system.scene.configurations), 10)}), a JSON file nor an inline JSON "
                      "object {\"joint_name\": radians, ...}")
-
-
-def check_output_file(value, flag: str) -> Path:
-    """An output file path that can be written: not a directory, no file in the way of its folder.
-
-    Checked before any work, so that a bad --out costs one line and exit 2, not a plan."""
-    out = Path(value)
-    try:
-        if out.is_dir():
-            raise ValueError(f"{flag} {short(value, 200)}: is a directory (give a file name)")
-        _check_folder(out.parent, flag, value)
-        if out.exists() and not os.access(out, os.W_OK):
-            raise ValueError(f"{flag} {short(value, 200)}: not writable")
-    except OSError as exc:
-        raise ValueError(f"{flag} {short(value, 200)}: {exc.strerror or exc}") from None
-    return out
-
-
-def check_output_folder(value, flag: str) -> Path:
-    """An output folder that exists or can be made (no file in its place or in its path)."""
-    out = Path(value)
-    try:
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"{flag} {short(value, 200)}: exists and is not a directory")
-        _check_folder(out, flag, value)
-    except OSError as exc:
-        raise ValueError(f"{flag} {short(value, 200)}: {exc.strerror or exc}") from None
-    return out
-
-
-def _check_folder(folder: Path, flag: str, value) -> None:
-    """The nearest existing ancestor of `folder` must be a writable directory."""
-    probe = folder if str(folder) else Path(".")
-    while not probe.exists() and probe.parent != probe:
-        probe = probe.parent
-    if not probe.is_dir():
-        raise ValueError(f"{flag} {short(value, 200)}: {short(probe, 200)} is a file, not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise ValueError(f"{flag} {short(value, 200)}: directory {short(probe, 200)} is not writable")
 
 
 def _goal_pose(values) -> np.ndarray:
@@ -149,8 +114,6 @@ def _goal_pose(values) -> np.ndarray:
 def _preshape(system, value, flag="--preshape"):
     """`--preshape` (or `--pregrasp`): None/'default', a scene configuration name (its hand
     joints), inline JSON or a YAML/JSON file {hand_joint: radians} with all the hand joints."""
-    from hand_arm_planning.yamlio import load_yaml, parse_json
-
     if value is None or value == "default":
         return None
     names = system.hand_joint_names
@@ -159,8 +122,8 @@ def _preshape(system, value, flag="--preshape"):
     elif value in system.scene.configurations:
         q = system.scene.configuration(value)
         return {n: float(q[i]) for n, i in zip(names, system.hand_index)}
-    elif _is_file(value):
-        data, where = load_yaml(value, f"{flag} file"), f"{flag} file {short(value, 200)}"
+    elif is_file(value):
+        data, where = load_yaml(value, f"{flag} file"), f"{flag} file {one_line_name(value, 200)}"
     else:
         raise ValueError(f"{flag}: {excerpt(value)} is neither 'default', a configuration of scene "
                          f"{system.scene.name} ({listing(sorted(system.scene.configurations), 10)}), a file "
@@ -170,12 +133,9 @@ def _preshape(system, value, flag="--preshape"):
 
 def _extra_obstacles(value):
     """`--obstacles FILE.yaml`: a YAML list in the scene's obstacle format."""
-    from hand_arm_planning.robot.scene import parse_obstacles
-    from hand_arm_planning.yamlio import load_yaml
-
     path = Path(value)
     data = load_yaml(path, "--obstacles file")
-    where = f"--obstacles file {short(value, 200)}"
+    where = f"--obstacles file {one_line_name(value, 200)}"
     if not isinstance(data, list):
         raise ValueError(f"{where}: expected a YAML list of obstacles in the scene's format "
                          f"(- {{name: box1, type: box, size: [x, y, z], xyz: [...]}}), got "
@@ -186,7 +146,6 @@ def _extra_obstacles(value):
 def cmd_plan(args) -> int:
     """Plan from the start to the goal (a configuration, or a palm pose with --goal-pose) and
     write the result as JSON."""
-    from hand_arm_planning.method.goals import GraspGoal
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
 
@@ -253,10 +212,10 @@ def _clearance_text(stats) -> str:
 
 
 def cmd_demo(args) -> int:
-    """Plan the paper's two-can task with the constraint; write the trajectory, snapshots and statistics."""
+    """Plan the paper's two-can task with the constraint; write the trajectory, snapshots, the
+    trajectory's profile (profile.png) and statistics."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
-    from hand_arm_planning.cli.render import render_snapshots
 
     out = check_output_folder(args.out, "--out")
     system = _system(args)
@@ -279,12 +238,55 @@ def cmd_demo(args) -> int:
         return 1
     times = [p["time_from_start"] for p in data["points"]]
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)
+    from hand_arm_planning.cli.render import render_profile
+    from hand_arm_planning.execution.trajectory import default_acceleration_limits
+    from hand_arm_planning.robot.system import ARM_JOINTS
+
+    render_profile(timed.trajectory, system.model.velocity_limits, default_acceleration_limits(system.model),
+                   out / "profile.png", ARM_JOINTS, getattr(result, "phases", None))
     s = result.stats
     print(f"success: {s['nodes']} nodes, sampling {s['sampling_time']:.2f} s, total {s['total_time']:.2f} s")
     print(f"path: {len(result.waypoints)} waypoints, length {s['path_length']:.2f} (weighted joint space), "
           f"palm {s['palm_path_length']:.2f} m, max pointing error {s['max_pointing_error']:.1e} rad")
     print(f"trajectory: {len(times)} points, {data['duration']:.2f} s ({data['timing_method']})")
-    print(f"wrote {out / 'trajectory.json'}, {out / 'snapshots.png'} ({len(idx)} snapshots), {out / 'result.json'}")
+    print(f"wrote {out / 'trajectory.json'}, {out / 'snapshots.png'} ({len(idx)} snapshots), {out / 'profile.png'}, "
+          f"{out / 'result.json'}")
+    return 0
+
+
+def cmd_check_trajectory(args) -> int:
+    """Check a timed trajectory (JSON: joint_names and points with positions, velocities, optional
+    accelerations and time_from_start, e.g. what `plan` or `demo` writes) the way a joint trajectory
+    controller runs it: velocity/acceleration (and jerk) limits under the cubic and quintic
+    interpolation between the points, collision and the safety margin at sub-steps, the pointing
+    constraint on the constrained edges, start and goal. Exit 0: every check passed; 1: a check
+    failed (the first reason on the last line); 2: the file or an option is bad."""
+    from hand_arm_planning.method.trajectory_check import check_trajectory
+    from hand_arm_planning.yamlio import read_json
+
+    system = _system(args)
+    data = read_json(args.file, "trajectory")
+    configs = system.scene.configurations
+    start = _load_configuration(system, args.start, "start") if args.start else (
+        system.scene.configuration("start") if "start" in configs else None)
+    goal = _load_configuration(system, args.goal, "goal") if args.goal else (
+        system.scene.configuration("goal") if "goal" in configs else None)
+    for flag, value in (("--velocity-scaling", args.velocity_scaling), ("--acceleration-scaling",
+                                                                        args.acceleration_scaling)):
+        if not (np.isfinite(value) and 0 < value <= 1):
+            raise ValueError(f"{flag} must be in (0, 1], got {value}")
+    if not (np.isfinite(args.max_jerk) and args.max_jerk >= 0):
+        raise ValueError(f"--max-jerk must be >= 0 (0: not checked), got {args.max_jerk}")
+    if args.padding is not None and not (np.isfinite(args.padding) and args.padding >= 0):
+        raise ValueError(f"--padding must be >= 0 m, got {args.padding}")
+    report = check_trajectory(system, data, start, goal, args.velocity_scaling, args.acceleration_scaling,
+                              args.max_jerk or None, args.substeps, args.padding,
+                              where=f"trajectory {one_line_name(args.file, 200)}")
+    for line in report.lines():
+        print(line)
+    if not report.ok:
+        print(f"check-trajectory: {report.reason}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -293,8 +295,6 @@ def numba_cache_files() -> list:
     modules (their __pycache__) when the package folder is writable, as after `make setup`
     (pip -e) or `colcon build` (in install/ or, with --symlink-install, the source tree); in
     NUMBA_CACHE_DIR when that is set."""
-    import hand_arm_planning
-
     root = os.environ.get("NUMBA_CACHE_DIR") or str(Path(hand_arm_planning.__file__).parent)
     return sorted(Path(root).rglob("*.nbi"))
 
@@ -304,16 +304,14 @@ def cmd_warmup(args) -> int:
     warm): the kernels' own warm-ups, then a seeded plan of the demo task to a configuration and
     to a palm pose, timed as the node times them. `make setup` runs it, so that the first
     `hand-arm-plan demo` and a started node load machine code instead of compiling it."""
-    import time
-
-    from hand_arm_planning.method.goals import GraspGoal
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
-    from hand_arm_planning.robot import ik, kernels
+    from hand_arm_planning.robot import ik
+    from hand_arm_planning.robot.kernels import warmup as kernel_warmup
 
     before = {p: p.stat().st_mtime for p in numba_cache_files()}
     t0 = time.perf_counter()
-    kernels.warm_up()
+    kernel_warmup.warm_up()
     ik.warm_up()
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
@@ -327,20 +325,15 @@ def cmd_warmup(args) -> int:
     after = numba_cache_files()
     written = [p for p in after if before.get(p) != p.stat().st_mtime]
     print(f"warmup: {time.perf_counter() - t0:.1f} s; numba cache {len(after)} kernels in "
-          f"{os.environ.get('NUMBA_CACHE_DIR') or Path(kernels.__file__).parents[1]}, {len(written)} compiled now")
+          f"{os.environ.get('NUMBA_CACHE_DIR') or Path(__file__).parents[1]}, {len(written)} compiled now")
     return 0
 
 
 MAX_SNAPSHOTS = 100  # render --count
-MAX_RENDER_POINTS = 200_000  # configurations in a trajectory to render
 
 
 def cmd_render(args) -> int:
     """Draw a planned trajectory (the JSON of `plan` or `demo`) as snapshots along the path."""
-    from hand_arm_planning.cli.render import render_snapshots
-
-    from hand_arm_planning.yamlio import numbers, read_json
-
     if not 1 <= args.count <= MAX_SNAPSHOTS:
         raise ValueError(f"--count must be in [1, {MAX_SNAPSHOTS}], got {args.count}")
     check_output_file(args.out, "--out")
@@ -348,37 +341,48 @@ def cmd_render(args) -> int:
         check_output_file(args.gif, "--gif")
     system = _system(args)
     data = read_json(args.file, "trajectory")
-    where = f"trajectory {short(args.file, 200)}"
-    if not isinstance(data, dict):
-        raise ValueError(f"{where}: expected a JSON object (the output of plan or demo)")
-    key = "path" if data.get("path") else "waypoints"
-    if not data.get(key):
-        raise ValueError(f"{where}: no 'path' or 'waypoints' (a failed plan has nothing to draw)")
-    names = data.get("joint_names", [])
-    if names != system.model.joint_names:
-        raise ValueError(f"{where}: joint_names {excerpt(names)} do not match the robot's "
-                         f"{listing(system.model.joint_names, 3)}")
-    rows = data[key]
-    if not isinstance(rows, list) or len(rows) > MAX_RENDER_POINTS:
-        raise ValueError(f"{where}: '{key}' must be a list of at most {MAX_RENDER_POINTS:,} configurations")
-    dof = system.model.dof
-    path = np.array([numbers(r, f"{where}: {key}[{i}]", dof) for i, r in enumerate(rows)]).reshape(-1, dof)
+    where = f"trajectory {one_line_name(args.file, 200)}"
+    path = path_of(data, system.model, where)
     target = data.get("target_point")
     if target is not None:
         target = numbers(target, f"{where}: target_point", 3)
     render_snapshots(system, path, args.out, target, count=args.count)
     print(f"wrote {args.out}")
     if args.gif:
-        from hand_arm_planning.cli.render import render_animation
-
         render_animation(system, path, args.gif, target)
         print(f"wrote {args.gif}")
     return 0
 
 
-def cmd_bench_plan(args) -> int:
-    from hand_arm_planning.cli.bench import planner_figures
+def cmd_view(args) -> int:
+    """Serve a 3-D page of a planned result in the browser (viser): the robot, the obstacles, P_W
+    and the goal's line of sight, the palm path (by phase, where the file has `phases`), the
+    roadmap's palm positions and grasp candidates where the file has them; a time slider and
+    play/pause. It plays in a loop when opened; --time T opens it paused at T seconds."""
+    from hand_arm_planning.viewer.plan_file import read_plan_file
+    from hand_arm_planning.viewer.server import PlanViewer, check_port
 
+    check_port(args.host, args.port)  # before loading anything: a taken port costs one line
+    system = _system(args)
+    plan = read_plan_file(args.file, system.model)
+    if args.time is not None and not (np.isfinite(args.time) and 0 <= args.time <= plan.duration):
+        raise ValueError(f"--time {args.time:g}: must be in [0, {plan.duration:.3f}] s (the plan's duration)")
+    viewer = PlanViewer(system, args.host, args.port, title=f"hand-arm-plan view {Path(args.file).name}")
+    viewer.set_plan(plan, args.time)
+    state = "playing in a loop" if args.time is None else f"paused at {args.time:g} s"
+    print(f"serving {one_line_name(args.file, 200)} ({len(plan.times)} points, {plan.duration:.2f} s, {state}) at "
+          f"{viewer.url} (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.close()
+    return 0
+
+
+def cmd_bench_plan(args) -> int:
     report = planner_figures(runs=args.runs, max_time=args.max_time, scene=args.scene,
                              variants=args.variants)
     print(report)
@@ -386,8 +390,6 @@ def cmd_bench_plan(args) -> int:
 
 
 def cmd_bench_table2(args) -> int:
-    from hand_arm_planning.cli.bench import table2
-
     check_output_folder(args.out, "--out")  # before the runs, which take minutes
     table2(args.out, runs=args.runs, max_time=args.max_time, scene=args.scene, use_ompl=not args.no_ompl)
     print((Path(args.out) / "table2.md").read_text())
@@ -396,8 +398,6 @@ def cmd_bench_table2(args) -> int:
 
 def planner_option(parser, flag: str, key: str, kind) -> None:
     """An option overriding planner parameter `key`, its help text from the parameter schema."""
-    from hand_arm_planning.method.parameters import PARAMETERS
-
     p = PARAMETERS[key]
     extra = [f"schema default {p.default!r}" if isinstance(p.default, str) else f"schema default {p.default:g}"]
     if p.range_text():
@@ -410,8 +410,6 @@ NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?$|^-(inf|infinity|
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hand_arm_planning.method.parameters import describe_parameters
-
     parser = argparse.ArgumentParser(
         prog="hand-arm-plan",
         description="Reach-to-grasp planning for a TX90 arm with a SAH hand (PMDs + palm constraint + PRM).")
@@ -443,6 +441,25 @@ def build_parser() -> argparse.ArgumentParser:
     files(p)
     p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
     p.set_defaults(func=cmd_warmup)
+
+    p = sub.add_parser("check-trajectory", help="check a timed trajectory as a controller would run it "
+                       "(limits between the points, collision, pointing, start/goal); exit 1 on a failure",
+                       description=cmd_check_trajectory.__doc__)
+    files(p)
+    p.add_argument("file", help="trajectory JSON (joint_names, points), e.g. from `plan` or `demo`")
+    p.add_argument("--start", help="start configuration (scene name, JSON file or inline JSON; default: the "
+                   "scene's 'start' if it has one)")
+    p.add_argument("--goal", help="goal configuration (default: the scene's 'goal' if it has one)")
+    p.add_argument("--velocity-scaling", type=float, default=1.0, help="share of the URDF velocity limits (default 1)")
+    p.add_argument("--acceleration-scaling", type=float, default=1.0,
+                   help="share of the default acceleration limits, arm 5 and hand 10 rad/s^2 (default 1)")
+    p.add_argument("--max-jerk", type=float, default=0.0, help="jerk limit [rad/s^3] for every joint (default 0: "
+                   "not checked)")
+    p.add_argument("--substeps", type=int, default=10, help="samples per segment for the collision check "
+                   "(default 10)")
+    p.add_argument("--padding", type=float, help="safety margin [m] (default: the file's config, else 0.005)")
+    p.set_defaults(func=cmd_check_trajectory)
+
     p = sub.add_parser("render", help="draw a planned trajectory as snapshots (PNG, optional GIF)",
                        description=cmd_render.__doc__)
     files(p)
@@ -451,6 +468,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--count", type=int, default=6, help="number of snapshots (default 6)")
     p.add_argument("--gif", help="also write an animated GIF here")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("view", help="look at a plan in 3-D in the browser: robot, world, line of sight, playback",
+                       description=cmd_view.__doc__)
+    files(p)
+    p.add_argument("file", help="the JSON written by `plan` or `demo` (trajectory.json), or a trajectory")
+    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1; 0.0.0.0 for "
+                   "every interface)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    p.add_argument("--time", type=float, help="open paused at this time [s] instead of playing in a loop")
+    p.set_defaults(func=cmd_view)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures",
                            description="Benchmarks that print figures.")
@@ -528,16 +555,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners even if ompl is installed")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=cmd_bench_table2)
-    from hand_arm_planning.cli.bench import add_padding_command
 
     add_padding_command(bsub)  # `bench padding` (issue 10), in cli/bench.py
-
-    from hand_arm_planning.cli.bench import add_scenes_command, cmd_bench_scenes
-
     add_scenes_command(bsub, cmd_bench_scenes)  # bench scenes (speed helper, issue 11)
-
-    from hand_arm_planning.cli.pmd_commands import add_pmd_commands
-
+    add_trajectories_command(bsub)  # bench trajectories (issue 19)
+    add_viewer_command(bsub)  # bench viewer (issue 21)
     add_pmd_commands(sub)
     return parser
 
@@ -552,7 +574,7 @@ def main(argv=None) -> int:
         print(f"error: {one_line(exc, 1000)}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file that vanished or cannot be written after the checks
-        name = f" {short(exc.filename, 200)}" if getattr(exc, "filename", None) else ""
+        name = f" {one_line_name(exc.filename, 200)}" if getattr(exc, "filename", None) else ""
         print(f"error:{name} {exc.strerror or one_line(exc, 1000)}", file=sys.stderr)
         return 2
 

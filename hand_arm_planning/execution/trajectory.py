@@ -3,7 +3,18 @@
 
     traj = time_parameterize(result.path, model.velocity_limits, default_acceleration_limits(model),
                              velocity_scaling=0.5, acceleration_scaling=0.5,
-                             joint_names=model.joint_names)
+                             joint_names=model.joint_names, stops=result.waypoint_index[1:-1])
+
+A joint trajectory controller runs the points by interpolating each segment with a cubic
+(positions, velocities) or a quintic (with accelerations); `time_parameterize` makes both keep
+the limits between the points, not only at them (issue 19): the path is cut at `stops` (the
+motion rests there: zero velocity and acceleration), each piece is timed as below with the
+point accelerations centred between the adjacent grid intervals' path accelerations, the
+limits are divided locally where a segment's cubic or quintic breaks them and the piece is
+timed again (LOCAL_SLOWDOWN_ROUNDS), what is left (and `max_jerk`) is removed by a uniform
+stretch of the piece, and the times are put on whole nanoseconds and checked again
+(execution/controller_splines.py evaluates the splines). `pointwise_time_parameterize` is
+one piece timed as below, limits at the points only (what was published before issue 19).
 
 The trajectory points ARE the planner's densified configurations (`result.path`, minus
 exact consecutive duplicates): on constrained edges the true motion is curved and the
@@ -39,10 +50,17 @@ point at t = 0 (method "single_point"). `TimedTrajectory.note` says why a fallba
 """
 from __future__ import annotations
 
+import copy
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
+
+from hand_arm_planning.execution.controller_splines import (derivative, evaluate, limit_ratios, real_roots_in_unit,
+                                                            stretch_needed)
+from hand_arm_planning.robot.system import ARM_JOINTS
 
 # Default joint acceleration limits [rad/s^2] (the URDF has none). Conservative values in
 # the spirit of MoveIt's joint_limits.yaml: the TX90 arm joints reach their 7-13 rad/s URDF
@@ -53,6 +71,8 @@ DEFAULT_HAND_ACCELERATION = 10.0
 # Grid for toppra: every dense configuration is a grid point; short paths get evenly
 # subdivided intervals so the grid has at least this many intervals.
 MIN_GRID_INTERVALS = 100
+# Rounds of local slow-down (time_parameterize) before a uniform stretch removes what is left.
+LOCAL_SLOWDOWN_ROUNDS = 4
 # Minimum duration of one rest-to-rest segment [s] (keeps times strictly increasing).
 MIN_SEGMENT_TIME = 1e-6
 # Rest-to-rest segment of length d and duration T: a quintic between rest states peaks at
@@ -68,8 +88,12 @@ class TimedTrajectory:
     positions: np.ndarray  # (M, dof)
     velocities: np.ndarray  # (M, dof)
     accelerations: np.ndarray  # (M, dof)
-    method: str  # "toppra", "fallback_conservative", "rest_to_rest" or "single_point"
+    method: str  # "toppra", "fallback_conservative", "rest_to_rest" or "single_point" ('+'-joined per piece)
     note: str = ""  # why a fallback was used, or other remarks
+    # For each row of the input path, the index of the point that holds it (exact consecutive
+    # duplicates share one); None when the trajectory was not made from a path.
+    path_point_index: np.ndarray | None = None
+    stop_points: list | None = None  # indices of the points where the motion is at rest
 
     @property
     def duration(self) -> float:
@@ -85,35 +109,41 @@ class TimedTrajectory:
                    "time_from_start": float(self.time_from_start[i])}
                   for i in range(len(self.time_from_start))]
         return {"joint_names": list(self.joint_names), "points": points,
-                "duration": self.duration, "method": self.method, "note": self.note}
+                "duration": self.duration, "method": self.method, "note": self.note,
+                "path_point_index": None if self.path_point_index is None else [int(i) for i in self.path_point_index],
+                "stop_points": None if self.stop_points is None else [int(i) for i in self.stop_points]}
 
 
 def default_acceleration_limits(model) -> np.ndarray:
     """Per-joint acceleration limits [rad/s^2] for `model.joint_names`: the arm joints
     (system.ARM_JOINTS) DEFAULT_ARM_ACCELERATION, every other joint DEFAULT_HAND_ACCELERATION."""
-    from hand_arm_planning.robot.system import ARM_JOINTS
-
     arm = set(ARM_JOINTS)
     return np.array([DEFAULT_ARM_ACCELERATION if n in arm else DEFAULT_HAND_ACCELERATION
                      for n in model.joint_names], float)
 
 
 # ---------------------------------------------------------------------------- interpolation
-def interpolation_deviation(traj: "TimedTrajectory") -> np.ndarray:
-    """(M-1, dof) per segment and joint: how far a cubic (Hermite) interpolation between
-    consecutive points (positions and velocities at their times, as a joint trajectory
-    controller does) can stray from the straight joint-space segment between them (the
+def interpolation_deviation(traj: "TimedTrajectory", interpolation: str = "cubic") -> np.ndarray:
+    """(M-1, dof) per segment and joint: how far the controller's interpolation between
+    consecutive points can stray from the straight joint-space segment between them (the
     certified motion: robot.edges), as a set: a configuration that runs ahead or behind
     along the segment is still on it. Linear interpolation: 0.
 
+    interpolation 'cubic' (Hermite: positions and velocities, as a joint trajectory controller
+    does without accelerations) or 'quintic' (positions, velocities and accelerations).
     On a segment of duration T with D = q1 - q0, write each end velocity as
-    v_i = alpha_i D / T + p_i with p_i orthogonal to D. The cubic is
-    q(s) = q0 + sigma(s) D + T (h10(s) p0 + h11(s) p1), h10 = s (1 - s)^2 >= 0,
-    h11 = -s^2 (1 - s) <= 0, |h10| + |h11| = s (1 - s) <= 1/4, and
-    sigma(s) = h01 + alpha0 h10 + alpha1 h11 (from 0 to 1). So joint j stays within
-    T/4 max(|p0_j|, |p1_j|) of a point of the line through the segment, and that point lies on
-    the segment except where sigma leaves [0, 1] (never for 0 <= alpha_i <= 3), which adds
-    the overshoot times |D_j|."""
+    v_i = alpha_i D / T + p_i and each end acceleration as a_i = beta_i D / T^2 + r_i, with
+    p_i, r_i orthogonal to D. The polynomial is q0 + sigma(s) D + T (H_v0 p0 + H_v1 p1)
+    + T^2 (H_a0 r0 + H_a1 r1) with the Hermite basis functions H of the interpolation, and
+    sigma(s) = H_q1 + alpha0 H_v0 + alpha1 H_v1 + beta0 H_a0 + beta1 H_a1 (from 0 to 1).
+    So joint j stays within T max(|p0_j|, |p1_j|) max(|H_v0| + |H_v1|)
+    + T^2 max(|r0_j|, |r1_j|) max(|H_a0| + |H_a1|) of a point of the line through the segment
+    (cubic: 1/4 and no acceleration term; quintic: the constants QUINTIC_VELOCITY_BASIS and
+    QUINTIC_ACCELERATION_BASIS), and that point lies on the segment except where sigma leaves
+    [0, 1], which adds the overshoot times |D_j| (sigma's extremes from the roots of its
+    derivative, controller_splines)."""
+    if interpolation not in ("cubic", "quintic"):
+        raise ValueError(f"interpolation must be 'cubic' or 'quintic', got {interpolation!r}")
     t, q, v = traj.time_from_start, traj.positions, traj.velocities
     if len(t) < 2:
         return np.zeros((0, q.shape[1]))
@@ -123,20 +153,41 @@ def interpolation_deviation(traj: "TimedTrajectory") -> np.ndarray:
     a0 = dt * (v[:-1] * d).sum(axis=1, keepdims=True) / dd
     a1 = dt * (v[1:] * d).sum(axis=1, keepdims=True) / dd
     p0, p1 = v[:-1] - a0 * d / dt, v[1:] - a1 * d / dt
-    dev = 0.25 * dt * np.maximum(np.abs(p0), np.abs(p1))
-    # sigma(s) = A s^3 + B s^2 + alpha0 s; its extremes in (0, 1) where sigma' = 0.
-    a0, a1 = a0[:, 0], a1[:, 0]
-    A, B = a0 + a1 - 2.0, 3.0 - 2.0 * a0 - a1
-    over = np.zeros(len(a0))
-    odd = (a0 < 0) | (a1 < 0) | (a0 > 3) | (a1 > 3)
-    for i in np.nonzero(odd)[0]:
-        roots = np.roots([3 * A[i], 2 * B[i], a0[i]]) if abs(A[i]) > 1e-12 or abs(B[i]) > 1e-12 else []
-        for r in np.atleast_1d(roots):
-            if abs(np.imag(r)) < 1e-12 and 0 < np.real(r) < 1:
-                x = np.real(r)
-                sig = A[i] * x ** 3 + B[i] * x ** 2 + a0[i] * x
-                over[i] = max(over[i], sig - 1.0, -sig)
+    if interpolation == "cubic":
+        dev = 0.25 * dt * np.maximum(np.abs(p0), np.abs(p1))
+        # sigma = h01 + alpha0 h10 + alpha1 h11 = alpha0 s + (3 - 2 alpha0 - alpha1) s^2 + (alpha0 + alpha1 - 2) s^3
+        sig = np.concatenate([np.zeros_like(a0), a0, 3 - 2 * a0 - a1, a0 + a1 - 2, np.zeros((len(a0), 2))], axis=1)
+    else:
+        acc = traj.accelerations
+        b0 = dt ** 2 * (acc[:-1] * d).sum(axis=1, keepdims=True) / dd
+        b1 = dt ** 2 * (acc[1:] * d).sum(axis=1, keepdims=True) / dd
+        r0, r1 = acc[:-1] - b0 * d / dt ** 2, acc[1:] - b1 * d / dt ** 2
+        dev = (dt * np.maximum(np.abs(p0), np.abs(p1)) * QUINTIC_VELOCITY_BASIS
+               + dt ** 2 * np.maximum(np.abs(r0), np.abs(r1)) * QUINTIC_ACCELERATION_BASIS)
+        basis = _QUINTIC_BASIS
+        sig = (basis["q1"] + a0 * basis["v0"] + a1 * basis["v1"] + b0 * basis["a0"] + b1 * basis["a1"])
+    cand = np.concatenate([np.broadcast_to([0.0, 1.0], (len(sig), 2)), real_roots_in_unit(derivative(sig))], axis=1)
+    values = evaluate(sig, cand)
+    over = np.maximum(np.maximum(values.max(axis=1) - 1.0, -values.min(axis=1)), 0.0)
     return dev + over[:, None] * np.abs(d)
+
+
+# The quintic Hermite basis on [0, 1] (ascending powers), named by the end value it carries.
+_QUINTIC_BASIS = {"q1": np.array([0, 0, 0, 10, -15, 6], float),
+                  "v0": np.array([0, 1, 0, -6, 8, -3], float), "v1": np.array([0, 0, 0, -4, 7, -3], float),
+                  "a0": np.array([0, 0, 0.5, -1.5, 1.5, -0.5]), "a1": np.array([0, 0, 0, 0.5, -1, 0.5])}
+
+
+def _basis_bound(first, second) -> float:
+    """An upper bound of max over [0, 1] of |first| + |second| (fine grid; both derivatives
+    are below 10 there, so 1e-4 covers the grid's step of 1e-5)."""
+    s = np.linspace(0.0, 1.0, 100_001)
+    powers = s[:, None] ** np.arange(6)
+    return float((np.abs(powers @ first) + np.abs(powers @ second)).max() + 1e-4)
+
+
+QUINTIC_VELOCITY_BASIS = _basis_bound(_QUINTIC_BASIS["v0"], _QUINTIC_BASIS["v1"])
+QUINTIC_ACCELERATION_BASIS = _basis_bound(_QUINTIC_BASIS["a0"], _QUINTIC_BASIS["a1"])
 
 
 # ---------------------------------------------------------------------------- validation
@@ -194,18 +245,163 @@ def _validate(path, velocity_limits, acceleration_limits, velocity_scaling, acce
 
 # ---------------------------------------------------------------------------- main entry
 def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scaling=1.0,
-                      acceleration_scaling=1.0, joint_names=None) -> TimedTrajectory:
-    """Timed trajectory through the rows of `path` (P, dof), at rest at both ends.
+                      acceleration_scaling=1.0, joint_names=None, stops=(), max_jerk=None) -> TimedTrajectory:
+    """Timed trajectory through the rows of `path` (P, dof), at rest at both ends and at `stops`,
+    that a joint trajectory controller can follow within the limits.
 
     Limits are per joint; the effective limits are velocity_limits * velocity_scaling and
-    acceleration_limits * acceleration_scaling (scalings in (0, 1], as in MoveIt). Raises
-    ValueError (naming the field) for bad inputs; otherwise never raises.
+    acceleration_limits * acceleration_scaling (scalings in (0, 1], as in MoveIt).
+    stops: indices into `path` where the motion comes to rest (zero velocity and acceleration),
+    e.g. the waypoint corners of a piecewise-linear path. max_jerk: None or 0 (no jerk limit),
+    a positive number (every joint) or one per joint [rad/s^3]. The path is cut at the stops,
+    each piece is timed on its own (`pointwise_time_parameterize`), then each piece is slowed
+    down uniformly (time * k) until the controller's cubic and quintic interpolation between
+    every two consecutive points keep every joint within the limits (controller_splines).
+    Raises ValueError (naming the field) for bad inputs; otherwise never raises.
     """
     q, vmax, amax, names = _validate(path, velocity_limits, acceleration_limits, velocity_scaling,
                                      acceleration_scaling, joint_names)
+    jmax = _jerk_limits(max_jerk, q.shape[1])
+    stop_rows = _stops(stops, len(q))
+    keep = _distinct(q)
+    path_point = np.cumsum(keep) - 1  # the timed point that holds each path row
+    q = q[keep]
+    if len(q) <= 2:
+        traj = pointwise_time_parameterize(q, vmax, amax, names=names)
+        traj.path_point_index = path_point
+        traj.stop_points = [0, len(q) - 1] if len(q) == 2 else [0]
+        return traj
+    cuts = sorted({0, len(q) - 1, *(int(path_point[i]) for i in stop_rows)})
+    pieces, stretched = [], []
+    for a, b in zip(cuts, cuts[1:]):
+        piece, k = _controller_piece(q[a:b + 1], vmax, amax, jmax, names)
+        pieces.append(piece)
+        if k > 1.001:
+            stretched.append(k)
+    t, vel, acc = [np.zeros(1)], [np.zeros((1, q.shape[1]))], [np.zeros((1, q.shape[1]))]
+    for piece in pieces:
+        t.append(t[-1][-1] + piece.time_from_start[1:])
+        vel.append(piece.velocities[1:])
+        acc.append(piece.accelerations[1:])
+    t, vel, acc = np.concatenate(t), np.concatenate(vel), np.concatenate(acc)
+    t, vel, acc = _on_nanoseconds(t, q, vel, acc, cuts, vmax, amax, jmax)
+    methods = list(dict.fromkeys(p.method for p in pieces))
+    notes = [p.note for p in pieces if p.note]
+    if stretched:
+        notes.append(f"{len(stretched)} of {len(pieces)} pieces slowed down uniformly (by up to "
+                     f"{max(stretched):.3f}) for the controller's interpolation")
+    traj = TimedTrajectory(names, t, q, vel, acc, "+".join(methods), "; ".join(dict.fromkeys(notes)))
+    traj.path_point_index = path_point
+    traj.stop_points = cuts
+    return traj
+
+
+def _controller_piece(q, vmax, amax, jmax, names):
+    """One piece from rest to rest (zero velocity and acceleration at both ends) whose cubic
+    and quintic interpolation keep the limits: toppra (accelerations at the points centred
+    between the two intervals' path accelerations), then up to LOCAL_SLOWDOWN_ROUNDS rounds
+    that divide the limits on the segments that break them and, by the square root, on their
+    neighbours (velocity by the factor the segment needs, acceleration by its square:
+    controller_splines.stretch_needed) and time again; what is left, and the jerk limit, is
+    removed by a uniform stretch of the piece (exact: velocities scale with 1/k,
+    accelerations 1/k^2, jerks 1/k^3, and the ends stay at rest). Returns (piece, k)."""
+    slow = None
+    for _ in range(LOCAL_SLOWDOWN_ROUNDS + 1):
+        piece = _time_piece(q, vmax, amax, names, slow, centred=True)
+        for arr in (piece.velocities, piece.accelerations):
+            arr[0] = arr[-1] = 0.0
+        if len(piece) < 3 or piece.method != "toppra":
+            break
+        need = stretch_needed(limit_ratios(piece.time_from_start, q, piece.velocities, piece.accelerations,
+                                           vmax, amax))
+        if need.max() <= 1.0:
+            break
+        # the neighbours too (by the square root): the violation sits where the profile switches
+        spread = need.copy()
+        spread[1:] = np.maximum(spread[1:], np.sqrt(need[:-1]))
+        spread[:-1] = np.maximum(spread[:-1], np.sqrt(need[1:]))
+        slow = spread if slow is None else slow * spread
+    need = stretch_needed(limit_ratios(piece.time_from_start, piece.positions, piece.velocities,
+                                       piece.accelerations, vmax, amax, jmax))
+    k = float(need.max()) * (1.0 + 1e-6)  # room for round-off (and for nanosecond message times)
+    if k <= 1.0 + 1e-6:
+        return piece, 1.0
+    piece.time_from_start = piece.time_from_start * k
+    piece.velocities = piece.velocities / k
+    piece.accelerations = piece.accelerations / (k * k)
+    return piece, k
+
+
+def _on_nanoseconds(t, q, vel, acc, cuts, vmax, amax, jmax, rounds: int = 5):
+    """Times rounded to whole nanoseconds (what a JointTrajectory message carries), the limits
+    checked again on them: on a segment of 1 ms the controller's cubic acceleration
+    6 D/T^2 - (4 v0 + 2 v1)/T is a small difference of large terms, and half a nanosecond moves
+    it by ~0.05 % of the limit. A piece that breaks a limit after rounding is stretched by what
+    it needs (its ends are at rest) and the times rounded again."""
+    seg = np.diff(t)
+    for _ in range(rounds):
+        t = np.round(np.concatenate(([0.0], np.cumsum(seg))) * 1e9) / 1e9
+        if np.any(np.diff(t) <= 0):  # segments below a nanosecond: keep them one long
+            t = np.concatenate(([0.0], np.cumsum(np.maximum(np.diff(t), 1e-9))))
+        need = stretch_needed(limit_ratios(t, q, vel, acc, vmax, amax, jmax))
+        if need.max() <= 1.0:
+            break
+        seg = np.diff(t)
+        for a, b in zip(cuts, cuts[1:]):
+            k = float(need[a:b].max())
+            if k > 1.0:
+                k = 1.0 + 2.0 * (k - 1.0) + 1e-9  # over-correct a little: the rounding moves again
+                seg[a:b] *= k
+                vel[a + 1:b] /= k
+                acc[a + 1:b] /= k * k
+    return t, vel, acc
+
+
+def _distinct(q) -> np.ndarray:
     keep = np.ones(len(q), bool)
     keep[1:] = np.any(q[1:] != q[:-1], axis=1)  # drop exact consecutive duplicates
-    q = q[keep]
+    return keep
+
+
+def _stops(stops, n) -> list:
+    if stops is None:
+        return []
+    try:
+        items = list(stops)
+    except TypeError:
+        raise ValueError(f"stops must be a list of path indices, got {stops!r}") from None
+    out = []
+    for i in items:
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)) or not 0 <= int(i) < n:
+            raise ValueError(f"stops must hold path indices in [0, {n - 1}], got {i!r}")
+        out.append(int(i))
+    return out
+
+
+def _jerk_limits(max_jerk, dof):
+    if max_jerk is None or (np.ndim(max_jerk) == 0 and not isinstance(max_jerk, (bool, np.bool_))
+                            and isinstance(max_jerk, (int, float, np.number)) and float(max_jerk) == 0.0):
+        return None
+    if np.ndim(max_jerk) == 0:
+        if isinstance(max_jerk, (bool, np.bool_)) or not isinstance(max_jerk, (int, float, np.number)):
+            raise ValueError(f"max_jerk must be a positive number or one per joint, got {max_jerk!r}")
+        max_jerk = np.full(dof, float(max_jerk))
+    return _limits(max_jerk, "max_jerk", dof)
+
+
+def pointwise_time_parameterize(path, velocity_limits, acceleration_limits, velocity_scaling=1.0,
+                                acceleration_scaling=1.0, names=None) -> TimedTrajectory:
+    """One piece, limits held AT the points (not between them): toppra, then the fallbacks
+    (module docstring). What `time_parameterize` did before issue 19, without stops or the
+    controller's interpolation; time_parameterize uses it per piece and `bench trajectories`
+    compares against it."""
+    q, vmax, amax, names = _validate(path, velocity_limits, acceleration_limits, velocity_scaling,
+                                     acceleration_scaling, names)
+    return _time_piece(q[_distinct(q)], vmax, amax, names)
+
+
+def _time_piece(q, vmax, amax, names, slow=None, centred=False) -> TimedTrajectory:
+    """pointwise_time_parameterize on checked input without duplicates; slow, centred: see _toppra_profile."""
     dof = q.shape[1]
     if len(q) == 1:
         z = np.zeros((1, dof))
@@ -218,8 +414,6 @@ def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scali
     if not np.all(np.diff(s) > 0):
         return _rest_to_rest(q, vmax, amax, names, "arc-length parameter not strictly increasing")
     try:
-        from scipy.interpolate import CubicSpline
-
         spline = CubicSpline(s, q, bc_type="not-a-knot")
         qs, qss = spline(s, 1), spline(s, 2)
         if not (np.all(np.isfinite(qs)) and np.all(np.isfinite(qss))):
@@ -230,7 +424,7 @@ def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scali
     note = ""
     traj = None
     try:
-        x, u, t = _toppra_profile(s, q, vmax, amax)
+        x, u, t = _toppra_profile(s, q, vmax, amax, slow, centred)
         traj = _assemble(q, s, qs, qss, x, u, t, vmax, amax, names, "toppra")
         if traj is None:
             note = "toppra result not usable (non-finite or non-increasing times); "
@@ -246,20 +440,27 @@ def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scali
 
 
 # ---------------------------------------------------------------------------- profiles
-def _toppra_profile(s, q, vmax, amax):
-    """x = sdot^2 at each knot and u = sddot of the interval starting there (last: last interval)."""
-    import toppra
+def _toppra_profile(s, q, vmax, amax, slow=None, centred=False):
+    """x = sdot^2 at each knot and u = sddot of the interval starting there (last: last interval).
+
+    slow: None or (n,) factors >= 1 per knot interval: there the velocity limits are divided
+    by the factor and the acceleration limits by its square (time_parameterize's local slow-down).
+    centred: u at an inner knot is the mean of the path accelerations of the intervals before
+    and after it (the joint accelerations stay within the limits: they are linear in u)."""
+    import toppra  # when a path is timed, not at import (it is slow to import)
     import toppra.algorithm as algo
-    import toppra.constraint as constraint
 
     n = len(s) - 1
     sub = max(1, math.ceil(MIN_GRID_INTERVALS / n))
     grid = np.append((s[:-1, None] + np.diff(s)[:, None] * (np.arange(sub) / sub)).ravel(), s[-1])
     knot = np.arange(n + 1) * sub
     path = toppra.SplineInterpolator(s, q, bc_type="not-a-knot")
-    cons = [constraint.JointVelocityConstraint(vmax),
-            constraint.JointAccelerationConstraint(
-                amax, discretization_scheme=constraint.DiscretizationType.Interpolation)]
+    if slow is None:
+        cons = _toppra_constraints(vmax, amax)
+    else:
+        per_interval = np.repeat(np.asarray(slow, float), sub)  # each grid interval's factor
+        factor = np.maximum(np.append(per_interval, per_interval[-1]), np.insert(per_interval, 0, per_interval[0]))
+        cons = _toppra_constraints(vmax, amax, factor)
     instance = algo.TOPPRA(cons, path, gridpoints=grid, solver_wrapper="seidel")
     out = instance.compute_parameterization(0.0, 0.0)
     sd = None if out is None else out[1]
@@ -276,7 +477,69 @@ def _toppra_profile(s, q, vmax, amax):
     dtg = 2.0 * np.diff(grid) / den
     tg = np.concatenate(([0.0], np.cumsum(dtg)))
     u = np.append(ug[knot[:-1]], ug[-1])
+    if centred:  # the mean of the two intervals' path accelerations (a switch is seen half on each side)
+        u[1:-1] = 0.5 * (ug[knot[1:-1] - 1] + ug[knot[1:-1]])
     return (xg[knot], u, tg[knot])
+
+
+_CONSTRAINT_PROTOTYPES = {}  # (vmax, amax) bytes -> toppra constraint objects, built once
+
+
+def _toppra_constraints(vmax, amax, factor=None):
+    """toppra's joint velocity and acceleration constraints; with `factor` (one per grid point)
+    the limits at grid point i divided by factor[i] (velocity) and factor[i]^2 (acceleration).
+
+    toppra's constructors format every joint's limits into a description string (about 15 ms
+    for 19 joints), and a timing builds them up to five times a piece: the constraints are
+    built once per pair of limit vectors and copied (shallow) with this call's factor."""
+    key = (vmax.tobytes(), amax.tobytes())
+    protos = _CONSTRAINT_PROTOTYPES.get(key)
+    if protos is None:
+        import toppra.constraint as constraint
+
+        interp = constraint.DiscretizationType.Interpolation
+        protos = (constraint.JointVelocityConstraint(vmax),
+                  constraint.JointAccelerationConstraint(amax, discretization_scheme=interp),
+                  _slowed_classes()[0](vmax), _slowed_classes()[1](amax, discretization_scheme=interp))
+        if len(_CONSTRAINT_PROTOTYPES) > 64:  # a user timing with many different limits: keep it bounded
+            _CONSTRAINT_PROTOTYPES.clear()
+        _CONSTRAINT_PROTOTYPES[key] = protos
+    if factor is None:
+        return [protos[0], protos[1]]  # stateless during a parameterization: shared
+    out = [copy.copy(protos[2]), copy.copy(protos[3])]
+    for c in out:
+        c.factor = factor
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def _slowed_classes():
+    """The slowed-down constraint classes (toppra is imported only when a timing runs)."""
+    import toppra.constraint as constraint
+
+    class SlowedVelocity(constraint.JointVelocityConstraint):
+        factor = None
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            out = list(super().compute_constraint_params(path, gridpoints, *args, **kwargs))
+            out[-1] = np.array(out[-1], float)
+            out[-1][:, 1] /= self.factor ** 2  # the upper bound of x = sdot^2
+            return tuple(out)
+
+    class SlowedAcceleration(constraint.JointAccelerationConstraint):
+        factor = None
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            factor = self.factor
+
+            class Scaled:  # the path with q' and q'' multiplied by factor^2: |q' u + q'' x| <= a / factor^2
+                dof = path.dof
+
+                def __call__(self, x, order=0):
+                    return path(x, order) * (factor ** 2)[:, None]
+            return super().compute_constraint_params(Scaled(), gridpoints, *args, **kwargs)
+
+    return SlowedVelocity, SlowedAcceleration
 
 
 def _conservative_profile(s, qs, qss, vmax, amax):

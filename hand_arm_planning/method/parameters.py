@@ -15,13 +15,15 @@ number (each element of a float_list); `low_open` makes the lower bound exclusiv
 from __future__ import annotations
 
 import math
+import textwrap
 from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from hand_arm_planning.yamlio import excerpt
+from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
+from hand_arm_planning.yamlio import excerpt, read_yaml_mapping
 
 SEED_MAX = 2 ** 63 - 1  # one range for the API, the node and the files
 
@@ -235,11 +237,18 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
       "trajectory", node_only=True, low_open=True),
     P("acceleration_scaling", "float", 1.0, 0.0, 1.0, "share of the default acceleration limits (arm 5, "
       "hand 10 rad/s^2) used by the trajectory", node_only=True, low_open=True),
+    P("max_jerk", "float", 0.0, 0.0, 1e6, "rad/s^3; every joint's jerk limit for the trajectory, held by the "
+      "controller's cubic and quintic interpolation between the points (0: no jerk limit)", node_only=True),
     P("publish_markers", "bool", True, description="publish ~/markers for RViz", node_only=True),
     P("publish_robot_description", "bool", True, description="publish the URDF on robot_description "
       "(false when robot_state_publisher already does)", node_only=True, read_only=True),
     P("frame_id", "str", "world", description="the scene's world frame: frame of ~/markers and of ~/obstacles "
       "markers; poses may be given in it or in the robot's base frame", node_only=True, check_extra=_not_empty),
+    P("viewer_port", "int", 0, 0, 65535, "port of a 3-D page in the browser (viser) of the live state: the "
+      "world, the latest goal or candidates, the last plan with playback (0 = no viewer)", node_only=True,
+      read_only=True),
+    P("viewer_host", "str", "127.0.0.1", description="address the viewer serves on (0.0.0.0: every "
+      "interface)", node_only=True, read_only=True, check_extra=_not_empty),
 )
 del P
 
@@ -252,8 +261,6 @@ ROS_BUILTIN_PARAMETERS = ("use_sim_time", "start_type_description_service", "qos
 def describe_parameters(node: bool = True, width: int = 100) -> str:
     """Help text: one block per key (name, type, default, range, description); the CLI
     (`hand-arm-plan ... --help` epilogs) and docs use it."""
-    import textwrap
-
     groups = [("planner parameters (any of them can be overridden per request)", PLANNER_PARAMETERS)]
     if node:
         groups.append(("node-only parameters (the ROS node; ignored by the Python API)", NODE_PARAMETERS))
@@ -311,8 +318,6 @@ class _PlannerConfigMethods:
         """The planner keys of a ROS parameters file, from the sections that apply to the node
         `namespace/node_name` (see `read_parameters_file`); the node's own keys are checked
         there and left out here. None: the installed config/planner.yaml."""
-        from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
-
         path = Path(path) if path else data_path(DEFAULT_PLANNER_CONFIG)
         values = read_parameters_file(path, node_name, namespace)
         planner = {k: v for k, v in values.items() if k in _PLANNER_NAMES}
@@ -364,8 +369,6 @@ def read_parameters_file(path, node_name: str = "hand_arm_planner", namespace: s
     section's value wins). In the node's own sections every key must be a planner or node
     parameter (or a ROS built-in such as use_sim_time) with a valid value; in `/**`, which
     applies to every node, unknown keys are left alone. ValueError names the file and the key."""
-    from hand_arm_planning.yamlio import read_yaml_mapping
-
     path = Path(path)
     data = read_yaml_mapping(path, "planner config")
     keys = applicable_sections(data, node_name, namespace)

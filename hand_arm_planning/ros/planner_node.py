@@ -63,6 +63,7 @@ from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import load_system
 from hand_arm_planning.ros import conversions as conv
 from hand_arm_planning.yamlio import one_line
+from hand_arm_planning.viewer.server import start_live_viewer
 
 NODE_NAME = "hand_arm_planner"
 MAX_WAITING_PLAN_CALLS = 4  # ~/plan calls waiting at once; more are answered at once
@@ -190,6 +191,13 @@ class PlannerNode(Node):
             raise StartupError(f"invalid parameter: {exc}") from None
         self.joint_states = JointStateMonitor(self.model.joint_names, self._fallback_start)
         self._log_loaded()
+        try:  # the 3-D page of the live state (viewer/server.py); it never waits on planning nor planning on it
+            self.viewer = start_live_viewer((urdf, scene, coll), self._param("viewer_host"),
+                                            self._param("viewer_port"), self.get_logger().warning)
+        except ValueError as exc:
+            raise StartupError(f"invalid parameter: {exc}") from None
+        if self.viewer is not None:
+            self.get_logger().info(f"viewer: the live state at {self.viewer.url}")
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.traj_pub = self.create_publisher(JointTrajectory, "~/trajectory", LATCHED)
@@ -375,9 +383,11 @@ class PlannerNode(Node):
         except ValueError as exc:
             start, source, error = None, "", str(exc)
         return Request(goal, start, source, error, self._planner_values(), self._param("velocity_scaling"),
-                       self._param("acceleration_scaling"))
+                       self._param("acceleration_scaling"), self._param("max_jerk") or None)
 
     def _accept_goal(self, goal: Goal):
+        if self.viewer is not None:
+            self.viewer.show_request(goal.q)
         # The latest goal and its plan in one step (jobs.LatestGoal): a ~/plan call cannot
         # preempt it with an older goal.
         try:
@@ -474,6 +484,8 @@ class PlannerNode(Node):
                 errors.append(f"the new world could not be built: {type(exc).__name__}: {one_line(exc, 300)}")
                 changed = False
             else:
+                if self.viewer is not None:
+                    self.viewer.show_world(new)
                 ms = (time.perf_counter() - t0) * 1e3
                 self.get_logger().info(f"world: {len(new)} obstacles ({counts['added']} added, {counts['replaced']} "
                                        f"replaced, {counts['removed']} removed by ~/obstacles), rebuilt in {ms:.1f} ms")
@@ -515,7 +527,8 @@ class PlannerNode(Node):
         log.info(f"plan {job.id}: goal #{req.seq} ({job.trigger}), start from {source}, "
                  f"seed {values['seed']}, max_time {values['max_time']} s")
         timed = plan_and_time(self.planner, req.start, req.goal.q, velocity_scaling=req.velocity_scaling,
-                              acceleration_scaling=req.acceleration_scaling, cancel=job.cancel, **values)
+                              acceleration_scaling=req.acceleration_scaling, cancel=job.cancel,
+                              max_jerk=req.max_jerk, **values)
         result = timed.result
         base = {"start_source": source, "goal_type": job.payload.kind, **conv.goal_values(result)}
         # Numbers, and the names of where the minimum clearance is (issue 10: ~/result says it).
@@ -546,6 +559,8 @@ class PlannerNode(Node):
             log.warning(msg)
             return False, msg, {**base, "failure_reason": job.cancel_kind, "error": job.cancel_reason}
         wp_idx = conv.waypoint_points(traj, result.waypoints)
+        if self.viewer is not None:
+            self.viewer.show_result(result, traj, timed.phases)
         if self._param("publish_markers"):
             self._publish(self.marker_pub, conv.plan_markers(
                 self.system, result, self._param("frame_id"),
@@ -633,6 +648,8 @@ class PlannerNode(Node):
         """After the executor stopped: no publication from now on, then destroy the node."""
         with self._pub_lock:
             self._closed = True
+        if self.viewer is not None:
+            self.viewer.close()
         self.destroy_node()
 
 

@@ -1,0 +1,38 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Helpers for the viewer's browser tests: Debian's Chromium driven by playwright, and the scene
+tree as the page's client holds it (viser's "Scene tree" panel, rows named by data-scene-node)."""
+from __future__ import annotations
+
+import time
+
+from hand_arm_planning.viewer.bench import BROWSER_ARGS, chromium_path, free_port  # noqa: F401 (re-exported)
+
+CHROMIUM = chromium_path()
+NO_CHROMIUM = ("no Chromium: install it with `apt-get update && apt-get install -y chromium` (Debian) to run the "
+               "browser test")
+
+
+def launch(playwright, profile, **kwargs):
+    """A persistent context (a fresh profile folder: playwright refuses --user-data-dir); every
+    action may take 90 s (software GL on a loaded machine)."""
+    context = playwright.chromium.launch_persistent_context(str(profile), executable_path=CHROMIUM, headless=True,
+                                                            args=BROWSER_ARGS, **kwargs)
+    context.set_default_timeout(90_000)
+    return context
+
+
+def client_scene_tree(page, expand=("/robot", "/world", "/world/obstacles"), timeout=90.0) -> set[str]:
+    """The scene node names the page's client has: opens the panel's configuration view, expands
+    the rows `expand` (in order), reads every row's data-scene-node, and returns to the GUI."""
+    page.locator("svg.tabler-icon-adjustments").first.click()
+    page.get_by_text("Scene tree").wait_for(timeout=timeout * 1000)
+    for name in expand:
+        row = page.locator(f'[data-scene-node="{name}"]').first
+        row.wait_for(timeout=timeout * 1000)
+        row.click()
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not page.locator(f'[data-scene-node^="{name}/"]').count():
+            time.sleep(0.1)
+    names = set(page.eval_on_selector_all("[data-scene-node]", "rows => rows.map(r => r.dataset.sceneNode)"))
+    page.locator("svg.tabler-icon-arrow-back").first.click()  # the same button, now "Return to GUI"
+    return names
