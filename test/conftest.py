@@ -21,7 +21,7 @@ def model(system):
     return system.model
 
 
-@pytest.fixture(scope="session")
-def two_can_task(system):
-    """(start, goal) of the two-can scene."""
+@pytest.fixture(scope="module")
+def task(system):
+    """(start, goal) of the two-can scene (a module's own copy: tests may modify the arrays)."""
     return system.scene.configuration("start"), system.scene.configuration("goal")

@@ -21,11 +21,6 @@ def planner(system):
     return HandArmPlanner(system)
 
 
-@pytest.fixture(scope="module")
-def task(two_can_task):
-    return two_can_task
-
-
 def _hand(system, q):
     return {n: float(v) for n, v in zip(system.hand_joint_names, q[system.hand_index])}
 

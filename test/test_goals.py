@@ -25,11 +25,6 @@ def planner():
     return HandArmPlanner(load_system())  # its own world: these tests change it
 
 
-@pytest.fixture(scope="module")
-def task(system):
-    return system.scene.configuration("start"), system.scene.configuration("goal")
-
-
 def _hand(system, q):
     return {n: float(v) for n, v in zip(system.hand_joint_names, q[system.hand_index])}
 

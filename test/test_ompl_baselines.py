@@ -12,11 +12,6 @@ from hand_arm_planning.cli.ompl_baselines import (PLANNERS, SightResidual, densi
 KEYS = {"planner", "success", "time", "path_length", "n_states", "max_pointing_error", "message", "path"}
 
 
-@pytest.fixture(scope="module")
-def task(system):
-    return system.scene.configuration("start"), system.scene.configuration("goal")
-
-
 def _independent_pointing_error(system, goal, Q):
     sight = system.sight_pose(goal)
     target = sight[:3, 3] + SIGHT_DISTANCE * sight[:3, 0]

@@ -15,11 +15,6 @@ def planner(system):
 
 
 @pytest.fixture(scope="module")
-def task(system):
-    return system.scene.configuration("start"), system.scene.configuration("goal")
-
-
-@pytest.fixture(scope="module")
 def pmd(planner):
     return planner._pmd(planner.config.pmd_file)
 

@@ -14,11 +14,6 @@ def planner(system):
     return HandArmPlanner(system)
 
 
-@pytest.fixture(scope="module")
-def task(system):
-    return system.scene.configuration("start"), system.scene.configuration("goal")
-
-
 VARIANTS = [
     {"planner": "prm", "lazy": False},
     {"planner": "prm", "lazy": True},  # the defaults: deferred interpolation, cycles

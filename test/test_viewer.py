@@ -22,18 +22,10 @@ from hand_arm_planning.viewer.plan_file import PlanView, read_plan_file
 viser = pytest.importorskip("viser", reason="the viewer needs viser: pip install -e '.[viewer]' (make setup does)")
 from hand_arm_planning.viewer.server import LiveViewer, PlanViewer  # noqa: E402
 
+from ros_helpers import wait_until  # noqa: E402
 from viewer_browser import CHROMIUM, NO_CHROMIUM, client_scene_tree, free_port, launch  # noqa: E402
 
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
-
-
-def wait_for(predicate, timeout=30.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return bool(predicate())
 
 
 @pytest.fixture(scope="module")
@@ -262,7 +254,7 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
                 page.on("requestfailed", lambda r: failed.append(f"{r.url} {r.failure}"))
                 page.goto(viewer.url, wait_until="load", timeout=60_000)
                 page.wait_for_selector("canvas", timeout=60_000)
-                assert wait_for(lambda: viewer.client_count() >= 1, 60), "the page never connected"
+                assert wait_until(lambda: viewer.client_count() >= 1, 60, 0.05), "the page never connected"
                 page.get_by_text("phases: reach, approach").wait_for(timeout=60_000)  # the GUI arrived
                 expected = link_nodes(system) | {f"/world/obstacles/{o.name}" for o in system.scene.obstacles}
                 missing = expected - set(viewer.scene_node_names())
@@ -277,7 +269,7 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
                 slider = page.locator("[role=slider]").first
                 slider.focus()
                 slider.press("End")  # the time slider to the end, as a user would
-                assert wait_for(lambda: abs(viewer.time - round(plan.duration, 2)) < 0.011, 90), viewer.time
+                assert wait_until(lambda: abs(viewer.time - round(plan.duration, 2)) < 0.011, 90, 0.05), viewer.time
                 assert not viewer.playing
                 page.get_by_text("phase: approach").wait_for(timeout=90_000)
                 time.sleep(3)
