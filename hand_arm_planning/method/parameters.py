@@ -200,6 +200,16 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "extend out of a pocket)"),
     P("goal_escape_step", "float", 0.04, 0.0, 0.5, "m; the longest goal-escape move in (x, y, z) (alpha: x "
       "rho_alpha[0] / rho_x[0])", low_open=True),
+    P("pocket_threshold", "float", 0.0, 0.0, 1.0, "the goal is in a pocket when fewer than this share of "
+      "palm samples within pocket_radius of its palm, with PMD box fingers, are valid nodes; then a tree grown "
+      "from the goal by finger-only and palm-only moves finds the way out and the roadmap is planned to its exit "
+      "(method/pocket.py; 0: never)"),
+    P("pocket_radius", "float", 0.04, 0.0, 0.5, "m; half-size of the pocket test's palm cube in (x, y, z) "
+      "(alpha: x rho_alpha[0] / rho_x[0])", low_open=True),
+    P("pocket_step", "float", 0.03, 0.0, 0.5, "m; the escape tree's longest palm move in (x, y, z) (alpha: x "
+      "rho_alpha[0] / rho_x[0])", low_open=True),
+    P("pocket_time_share", "float", 0.5, 0.0, 1.0, "the longest share of the time left that the escape tree "
+      "may take (without an exit by then the roadmap is planned to the goal itself)", low_open=True),
     P("approach_distance", "float", 0.0, 0.0, 1.0, "m; a grasp's approach: plan to the pre-grasp, this far back "
       "along the goal's line of sight, then move the palm straight in (0: the paper's direct reach); a "
       "GraspGoal's own approach_distance wins"),

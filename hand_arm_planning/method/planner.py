@@ -27,6 +27,7 @@ from hand_arm_planning.method.approach import approach_request, build_approach, 
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
+from hand_arm_planning.method.pocket import escape_pocket, exit_problem
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, goal_margin_problem, make_problem)
 from hand_arm_planning.method.search import search, smooth
@@ -218,8 +219,13 @@ class HandArmPlanner:
                                     goal_info={**goal_info, **f.goal_info})
             goal_info = {**goal_info, "approach": path_to.info}
             problem = reach_problem(problem, path_to)
-        result = solve(problem, path_to)
+        escape, pocket = escape_pocket(problem)  # a goal in a pocket: the roadmap goes to the way out's exit
+        if escape is not None:
+            problem = exit_problem(problem, escape)
+        result = solve(problem, path_to, escape)
         result.goal_info = goal_info
+        if pocket:
+            result.goal_info = {**goal_info, "pocket": pocket}
         return result
 
     def _plan_candidates(self, system, cfg, start, goals, stop) -> PlanResult:
@@ -281,11 +287,12 @@ class HandArmPlanner:
         return self._failed(cfg, names, reason, message, stop, candidates=cands)
 
 
-def solve(problem: PlanningProblem, approach=None) -> PlanResult:
+def solve(problem: PlanningProblem, approach=None, escape=None) -> PlanResult:
     """The roadmap search on a built problem (method/search.py: the paper's Algorithms 3-4,
     eager or with lazy edges, or RRT-Connect on the same chart, by `planner` and `lazy`), then
-    the paper's smoothing and the densified result; `approach` (method/approach.Approach, its
-    pre-grasp the problem's goal) is appended to the path."""
+    the paper's smoothing and the densified result; `escape` (method/pocket.Escape, its exit
+    the problem's goal: the way into the goal's pocket) and `approach` (method/approach.Approach,
+    its pre-grasp the goal the escape leads to) are appended to the path, in that order."""
     cfg, stop = problem.config, problem.stop
     outcome = search(cfg, problem.start_node, problem.goal_node, sample=problem.sample, local=problem.local,
                      connect=problem.connect, distance=problem.distance, should_stop=stop, rng=problem.rng,
@@ -296,7 +303,7 @@ def solve(problem: PlanningProblem, approach=None) -> PlanResult:
     path, added = outcome.path, 0
     if cfg.smoothing:  # only shortens a path already found: it stops at max_time or cancel too
         path, added, _ = smooth(cfg, outcome, problem.distance, problem.connect, stop)
-    return _assemble(problem, outcome, path, added, first_path_time, approach)
+    return _assemble(problem, outcome, path, added, first_path_time, approach, escape)
 
 
 def _stats(problem: PlanningProblem, outcome) -> dict:
@@ -356,12 +363,18 @@ def _failure(problem: PlanningProblem, outcome, approach=None) -> PlanResult:
                       **_common(problem, outcome))
 
 
-def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time, approach=None) -> PlanResult:
-    """The densified path from the roadmap's edges (then the approach's), its waypoints and
-    statistics (of the whole motion)."""
+def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time, approach=None,
+              escape=None) -> PlanResult:
+    """The densified path from the roadmap's edges (then the pocket escape's, reversed: into the
+    pocket, then the approach's), its waypoints and statistics (of the whole motion)."""
     rm, kin, local = outcome.roadmap, problem.system.kinematics, problem.local
     steps = [(rm.nodes[a].q, rm.edge(a, b)) for a, b in zip(path, path[1:])]
     nodes = [rm.nodes[i].q for i in path]
+    reach_edges = len(steps)
+    if escape is not None:
+        steps += [(n.q, e) for n, e in zip(escape.nodes, escape.edges)]
+        nodes += [n.q for n in escape.nodes[1:]]
+        reach_edges = len(steps)
     if approach is not None:
         steps += [(n.q, e) for n, e in zip(approach.nodes, approach.edges)]
         nodes += [n.q for n in approach.nodes[1:]]
@@ -375,7 +388,7 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time, a
         edge_c.append(bool(e.constrained))
     dense = np.concatenate(dense)
     waypoints = np.stack(nodes)
-    reach_end = index[len(path) - 1]
+    reach_end = index[reach_edges]
     phases = [{"name": "reach", "start": 0, "end": reach_end}]
     if approach is not None:
         phases.append({"name": "approach", "start": reach_end, "end": len(dense) - 1})
@@ -391,6 +404,8 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time, a
         if len(index) > 1 else 0.0)
     if approach is not None:
         stats["approach_points"] = len(dense) - reach_end
+    if escape is not None:
+        stats.update(pocket_escape_nodes=len(escape.nodes), pocket_escape_points=reach_end - index[len(path) - 1])
     stats.update(local.certifier.path_clearance(dense))  # min_clearance and where (issue 10)
     return PlanResult(True, list(problem.system.model.joint_names), None, "ok", waypoints, dense, index, edge_c,
                       stats=stats, phases=phases, **_common(problem, outcome))

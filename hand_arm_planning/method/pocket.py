@@ -1,0 +1,244 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The way out of a pocket (issue 17): a goal whose neighbourhood holds almost no roadmap node.
+
+A tight grasp puts the hand among the target's neighbours: near the goal the palm points at
+P_W, and a hand with the PMD box's postures does not fit there (a can standing on the goal
+can, a board just above the hand). The ordinary samplers then almost never give a node near
+the goal, and the goal's own hand (often off the PMD subspace: a thumb opened to clear the
+can above) is the only kind of hand that fits. So:
+
+1. **The pocket test** (`pocket_share`, one batch, its own random stream): palm samples
+   uniform in a cube of half-size `pocket_radius` around the goal's palm on the constraint
+   (alpha by pocket_radius x rho_alpha[0] / rho_x[0]), the arm by IK on the goal's branch,
+   each with a posture of the finger sampler (the PMD box): the share that are valid nodes
+   (limits, collisions, margins, the target distance). Below `pocket_threshold` the goal is
+   in a pocket. Decided from the problem only (every goal of the existing scenes: 9-17 % at
+   4 cm; the two pockets of config/scenes: 0 %). Not in a pocket: nothing else happens, the
+   planner's random numbers are untouched.
+2. **The escape tree** (`escape_pocket`): a tree from the goal, grown by two kinds of moves
+   that keep what fits: a finger move (the palm and arm fixed: the hand moved a random share
+   of the way towards a PMD box posture, so it leaves the goal's hand towards box postures in
+   place) and a palm move (the hand fixed: a straight chart move (x, y, z, alpha) of up to
+   `pocket_step` in a random direction, the arm by IK on the node's branch nearest its arm).
+   Each move is checked at its points first (planning.regions.straight_extend: kept up to a
+   step short of the first invalid point), then its edge is certified by the local planner
+   (`HandArmLocalPlanner.connect`: the same edges as the roadmap's, constrained, densified and
+   certified with the request's margins). A node is grown from the farther of two tree nodes
+   from the goal's palm (half the time; else any node), so the tree follows the free space out.
+3. **The exit**: the first tree node whose own neighbourhood passes the pocket test again
+   (share >= 2 x pocket_threshold, half the samples). The roadmap is then planned to that
+   node (it sits where the ordinary samplers give nodes), and the tree's branch from it to
+   the goal is appended to the path (part of the reach phase; stats `pocket_*`).
+
+The escape gets at most `pocket_time_share` of the time left; without an exit by then the
+plan goes on to the goal itself with the time that is left, as without the escape.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hand_arm_planning.hand.pmd import FingerSampler, SamplingInterrupted, UniformFingerSampler
+from hand_arm_planning.method.problem import Node, PlanningProblem
+from hand_arm_planning.planning.regions import straight_extend
+
+# The pocket test draws this many palm samples (each with one box posture) around the goal;
+# the exit test around a tree node half as many.
+POCKET_SAMPLES = 128
+# Finger moves are checked at steps of at most this many radians of any hand joint; palm moves
+# at steps of this many metres.
+FINGER_STEP = 0.05
+PALM_STEP = 0.004
+# A tree node is the exit when at least EXIT_FIT of EXIT_SAMPLES box postures fit at its palm.
+EXIT_SAMPLES = 64
+MIN_SHARE = 0.1  # a move shorter than this share of its full length is dropped
+EXIT_FIT = 3
+EXIT_DISTANCE = 1.0  # x pocket_radius: the exit's palm is at least this far from the goal's
+
+
+@dataclass
+class Escape:
+    """A way out of the goal's pocket: nodes from the exit to the goal, their certified edges
+    (nodes[i] - nodes[i + 1]) and what is reported (`info`)."""
+
+    nodes: list
+    edges: list
+    info: dict = field(default_factory=dict)
+
+    @property
+    def exit(self) -> Node:
+        return self.nodes[0]
+
+
+def box_sampler(problem: PlanningProblem):
+    """A finger sampler like the problem's, with no shared pool (so the pocket's draws leave
+    the planner's own random stream and pool as they are)."""
+    system, fingers = problem.system, problem.fingers
+    pmd = getattr(fingers, "pmd", None)
+    if pmd is not None:
+        return FingerSampler.from_robot(pmd, system.model, system.checker)
+    return UniformFingerSampler.from_robot(system.kinematics.hand_joint_names, system.model, system.checker)
+
+
+def pocket_share(problem: PlanningProblem, palm, arm_ref, branch, rng, hands, radius: float) -> float:
+    """The share of palm samples in the cube of half-size `radius` around `palm` (x, y, z,
+    alpha), each with one of `hands` (n, 13), that are valid nodes (module docstring, 1)."""
+    cfg, kin, c, system = problem.config, problem.system.kinematics, problem.constraint, problem.system
+    n = len(hands)
+    half = np.array([radius, radius, radius, radius * cfg.rho_alpha[0] / cfg.rho_x[0]])
+    points = np.asarray(palm, float) + rng.uniform(-1.0, 1.0, (n, 4)) * half
+    poses = c.palm_pose_on_constraint(points[:, :3], points[:, 3])
+    arm, ok = kin.nearest_arm_solutions(poses, arm_ref, branch=branch)
+    q = kin.configuration(arm, hands)
+    ok &= c.distance_to_target(points[:, :3]) >= c.min_distance
+    ok &= system.model.within_limits(q)
+    ok[ok] = system.checker.valid(q[ok])
+    ok[ok] = problem.local.configurations_clear(q[ok])
+    return float(ok.mean())
+
+
+def in_pocket(problem: PlanningProblem, rng=None, sampler=None) -> tuple[bool, float]:
+    """(whether the goal is in a pocket, its share): the pocket test at the goal."""
+    cfg, kin, goal = problem.config, problem.system.kinematics, problem.goal_node
+    rng = np.random.default_rng([cfg.seed, 17]) if rng is None else rng
+    sampler = box_sampler(problem) if sampler is None else sampler
+    hands = sampler.sample(rng, POCKET_SAMPLES, stop=problem.stop)
+    share = pocket_share(problem, goal.palm, goal.q[kin.arm_index], kin.branch_of(goal.q), rng, hands,
+                         cfg.pocket_radius)
+    return share < cfg.pocket_threshold, share
+
+
+def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
+    """(the way out of the goal's pocket (module docstring) or None, what was found): None when
+    the test is off, the goal is not in a pocket or no exit was found within the escape's time
+    (the info says which)."""
+    cfg, kin, c, system = problem.config, problem.system.kinematics, problem.constraint, problem.system
+    if not cfg.constrained or cfg.pocket_threshold <= 0 or problem.goal_node.palm is None:
+        return None, {}
+    t0 = time.perf_counter()
+    rng = np.random.default_rng([cfg.seed, 17])
+    sampler = box_sampler(problem)
+    try:
+        pocket, share = in_pocket(problem, rng, sampler)
+    except SamplingInterrupted:
+        return None, {}
+    info = {"goal_share": share, "in_pocket": bool(pocket)}
+    if not pocket:
+        info["test_time"] = time.perf_counter() - t0
+        return None, info
+    stop = problem.stop.child(problem.stop.remaining() * cfg.pocket_time_share)
+    goal = problem.goal_node
+    goal = Node(goal.q, np.asarray(goal.palm, float), "goal", ik_branch=kin.branch_of(goal.q))
+    nodes, parents, edges = [goal], [-1], [None]
+    palms = [goal.palm[:3]]
+    alpha_scale = cfg.rho_alpha[0] / cfg.rho_x[0]
+    exit_index, moves, tries = None, 0, 0
+    while exit_index is None and not stop.stop():
+        tries += 1
+        i = _pick(rng, palms, goal.palm[:3])
+        a = nodes[i]
+        try:
+            box = sampler.sample(rng, 1, stop=stop)[0]
+        except SamplingInterrupted:
+            break
+        arm_a, hand_a, branch = a.q[kin.arm_index], a.q[kin.hand_index], a.ik_branch
+        if rng.random() < 0.5:  # a finger move: the palm and arm stay
+            end_hand = hand_a + rng.uniform(0.2, 1.0) * (box - hand_a)
+            n = max(2, int(np.ceil(np.abs(end_hand - hand_a).max() / FINGER_STEP)))
+            start, end = np.concatenate([a.palm, hand_a]), np.concatenate([a.palm, end_hand])
+        else:  # a palm move: the hand stays; half of them biased away from P_W (out of the target's way)
+            d = rng.normal(size=3)
+            if rng.random() < 0.5:
+                out = a.palm[:3] - problem.target
+                d = out / max(np.linalg.norm(out), 1e-12) + 0.5 * d / max(np.linalg.norm(d), 1e-12)
+            d *= cfg.pocket_step / max(np.linalg.norm(d), 1e-12)
+            target = np.concatenate([a.palm[:3] + d, [a.palm[3] + rng.uniform(-1, 1) * cfg.pocket_step * alpha_scale]])
+            n = max(2, int(np.ceil(cfg.pocket_step / PALM_STEP)))
+            start, end = np.concatenate([a.palm, hand_a]), np.concatenate([target, hand_a])
+        found_q = {}
+
+        def valid(points):
+            poses = c.palm_pose_on_constraint(points[:, :3], points[:, 3])
+            arm, ok = kin.nearest_arm_solutions(poses, arm_ref=arm_a, branch=branch)
+            q = kin.configuration(arm, points[:, 4:])
+            ok &= c.distance_to_target(points[:, :3]) >= c.min_distance
+            ok &= system.model.within_limits(q)
+            ok[ok] = system.checker.valid(q[ok])
+            ok[ok] = problem.local.configurations_clear(q[ok])
+            found_q["q"] = q
+            return ok
+
+        got = straight_extend(start, end, n, valid, min_share=MIN_SHARE)
+        if got is None:
+            continue
+        k, point = got
+        b = Node(found_q["q"][k], point[:4].copy(), "sample", ik_branch=branch)
+        edge = problem.local.connect(a, b)
+        if edge is None:
+            continue
+        moves += 1
+        nodes.append(b)
+        parents.append(i)
+        edges.append(edge)
+        palms.append(b.palm[:3])
+        far = np.linalg.norm(b.palm[:3] - goal.palm[:3]) >= EXIT_DISTANCE * cfg.pocket_radius
+        out = _box_exit(problem, b, sampler, rng, stop) if far else None
+        if out is not None:
+            nodes.append(out[0])
+            parents.append(len(nodes) - 2)
+            edges.append(out[1])
+            palms.append(b.palm[:3])
+            exit_index = len(nodes) - 1
+    info.update(escape_time=time.perf_counter() - t0, tree_nodes=len(nodes), moves_tried=tries,
+                farthest=float(np.max(np.linalg.norm(np.array(palms) - goal.palm[:3], axis=1))))
+    if exit_index is None:
+        info["exit"] = "none found"
+        return None, info
+    chain, chain_edges, j = [], [], exit_index
+    while j >= 0:
+        chain.append(nodes[j])
+        if parents[j] >= 0:
+            chain_edges.append(edges[j])
+        j = parents[j]
+    info.update(exit="found", chain_nodes=len(chain),
+                exit_distance=float(np.linalg.norm(nodes[exit_index].palm[:3] - goal.palm[:3])))
+    return Escape(chain, chain_edges, info), info
+
+
+def _box_exit(problem: PlanningProblem, node: Node, sampler, rng, stop):
+    """(exit node, its edge from `node`) when the PMD box's postures fit at node's palm: at
+    least EXIT_FIT of EXIT_SAMPLES box postures are valid there (the same arm), and the
+    finger-only edge from node's hand to one of them is certified; else None."""
+    kin, system = problem.system.kinematics, problem.system
+    try:
+        hands = sampler.sample(rng, EXIT_SAMPLES, stop=stop)
+    except SamplingInterrupted:
+        return None
+    q = kin.configuration(node.q[kin.arm_index], hands)
+    ok = system.checker.valid(q)
+    ok[ok] = problem.local.configurations_clear(q[ok])
+    if ok.sum() < EXIT_FIT:
+        return None
+    for qi in q[ok][:EXIT_FIT]:
+        box = Node(qi, node.palm.copy(), "sample", ik_branch=node.ik_branch)
+        edge = problem.local.connect(node, box)
+        if edge is not None:
+            return box, edge
+    return None
+
+
+def _pick(rng, palms, origin) -> int:
+    """A tree node to grow from: any one half the time, else the farther of two from origin."""
+    a, b = (int(x) for x in rng.integers(len(palms), size=2))
+    if rng.random() < 0.5:
+        return a
+    return a if np.linalg.norm(palms[a] - origin) >= np.linalg.norm(palms[b] - origin) else b
+
+
+def exit_problem(problem: PlanningProblem, escape: Escape) -> PlanningProblem:
+    """The problem of the roadmap: the same one, with the escape's exit as its goal."""
+    e = escape.exit
+    return dataclasses.replace(problem, goal=e.q, goal_node=Node(e.q, e.palm, "goal", ik_branch=e.ik_branch))
