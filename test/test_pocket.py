@@ -36,19 +36,20 @@ def test_the_pocket_test_tells_the_tight_goals_from_the_open_ones(scene, pocket)
     assert (share == 0.0) if pocket else (share >= 0.05)
 
 
-def test_the_escape_is_off_by_default_and_the_test_leaves_the_random_stream_alone():
+def test_an_open_goal_is_planned_as_without_the_pocket_test():
+    # The test draws from its own random stream: an open goal's plan is the one without it.
     planner = _planner("two_cans")
-    assert planner.config.pocket_threshold == 0.0
-    assert escape_pocket(_problem(planner)) == (None, {})
+    assert planner.config.pocket_threshold > 0  # on by default
+    assert escape_pocket(_problem(planner, pocket_threshold=0.0)) == (None, {})
     start, goal = planner.system.scene.configuration("start"), planner.system.scene.configuration("goal")
-    plain = planner.plan(start, goal, max_time=20.0, seed=1)
-    tested = planner.plan(start, goal, max_time=20.0, seed=1, pocket_threshold=0.03)
+    plain = planner.plan(start, goal, max_time=20.0, seed=1, pocket_threshold=0.0)
+    tested = planner.plan(start, goal, max_time=20.0, seed=1)
     assert plain.success and tested.success
-    assert tested.goal_info["pocket"]["in_pocket"] is False
+    assert tested.goal_info["pocket"]["in_pocket"] is False and "pocket" not in plain.goal_info
     np.testing.assert_array_equal(plain.path, tested.path)
 
 
-def test_escape_tree_moves_are_finger_only_or_palm_only_certified_and_end_in_a_box_posture():
+def test_escape_tree_moves_are_finger_only_or_palm_only_certified_and_lead_out():
     planner = _planner("can_under_can")
     problem = _problem(planner, pocket_threshold=0.03, pocket_time_share=1.0, seed=1, max_time=30.0)
     escape, info = escape_pocket(problem)
@@ -65,10 +66,11 @@ def test_escape_tree_moves_are_finger_only_or_palm_only_certified_and_end_in_a_b
         assert problem.constraint.pointing_error(kin.sight_pose(points)).max() <= 1e-9
         assert np.all(problem.local.configurations_clear(points))
         assert np.all(system.model.within_limits(points))
-    pmd = planner._pmd(problem.config.pmd_file)
-    _, residual = pmd.project(escape.exit.q[kin.hand_index])
-    assert np.max(np.abs(residual)) <= 1e-6  # the exit's hand is a PMD box posture
     assert info["exit_distance"] >= problem.config.pocket_radius * 0.999
+    assert info["exit_kind"] in ("box posture", "open neighbourhood")
+    if info["exit_kind"] == "box posture":  # its hand is on the PMD subspace, reached by a finger-only edge
+        _, residual = planner._pmd(problem.config.pmd_file).project(escape.exit.q[kin.hand_index])
+        assert np.max(np.abs(residual)) <= 1e-6
 
 
 def test_a_plan_through_an_escape_verifies_and_ends_at_the_goal():

@@ -27,7 +27,7 @@ from hand_arm_planning.method.approach import approach_request, build_approach, 
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
-from hand_arm_planning.method.pocket import escape_pocket, exit_problem
+from hand_arm_planning.method.pocket import escape_pocket, escape_problem
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, goal_margin_problem, make_problem)
 from hand_arm_planning.method.search import search, smooth
@@ -220,8 +220,7 @@ class HandArmPlanner:
             goal_info = {**goal_info, "approach": path_to.info}
             problem = reach_problem(problem, path_to)
         escape, pocket = escape_pocket(problem)  # a goal in a pocket: the roadmap goes to the way out's exit
-        if escape is not None:
-            problem = exit_problem(problem, escape)
+        problem, escape = escape_problem(problem, escape)
         result = solve(problem, path_to, escape)
         result.goal_info = goal_info
         if pocket:

@@ -25,13 +25,18 @@ can above) is the only kind of hand that fits. So:
    (`HandArmLocalPlanner.connect`: the same edges as the roadmap's, constrained, densified and
    certified with the request's margins). A node is grown from the farther of two tree nodes
    from the goal's palm (half the time; else any node), so the tree follows the free space out.
-3. **The exit**: the first tree node whose own neighbourhood passes the pocket test again
-   (share >= 2 x pocket_threshold, half the samples). The roadmap is then planned to that
-   node (it sits where the ordinary samplers give nodes), and the tree's branch from it to
-   the goal is appended to the path (part of the reach phase; stats `pocket_*`).
+3. **The exit**: the first tree node at least `pocket_radius` from the goal's palm where the
+   PMD box's postures fit (EXIT_FIT of EXIT_SAMPLES box postures valid at its palm and arm)
+   and the finger-only edge from its hand to one of them is certified: that box posture is
+   the exit (on the PMD subspace, like the roadmap's nodes); or a tree node there whose own
+   neighbourhood passes the pocket test (share >= pocket_threshold, half the samples). The
+   roadmap is then planned to the exit, and the tree's branch from it to the goal is appended
+   to the path (part of the reach phase; stats `pocket_escape_nodes`, `pocket_escape_points`;
+   `goal_info['pocket']`).
 
-The escape gets at most `pocket_time_share` of the time left; without an exit by then the
-plan goes on to the goal itself with the time that is left, as without the escape.
+The escape gets at most `pocket_time_share` of the time left. Without an exit by then, the
+roadmap gets the tree's nodes (the first sample hands them over; each is connected to its
+nearest nodes like any sample) and is planned to the goal itself with the time that is left.
 """
 from __future__ import annotations
 
@@ -52,11 +57,11 @@ POCKET_SAMPLES = 128
 # at steps of this many metres.
 FINGER_STEP = 0.05
 PALM_STEP = 0.004
+BOX_POOL = 512  # the pocket's box sampler draws its postures this many at a time
 # A tree node is the exit when at least EXIT_FIT of EXIT_SAMPLES box postures fit at its palm.
 EXIT_SAMPLES = 64
 MIN_SHARE = 0.1  # a move shorter than this share of its full length is dropped
 EXIT_FIT = 3
-EXIT_DISTANCE = 1.0  # x pocket_radius: the exit's palm is at least this far from the goal's
 
 
 @dataclass
@@ -67,6 +72,7 @@ class Escape:
     nodes: list
     edges: list
     info: dict = field(default_factory=dict)
+    tree: list = field(default_factory=list)  # every node of the tree but the goal, parents first
 
     @property
     def exit(self) -> Node:
@@ -79,8 +85,9 @@ def box_sampler(problem: PlanningProblem):
     system, fingers = problem.system, problem.fingers
     pmd = getattr(fingers, "pmd", None)
     if pmd is not None:
-        return FingerSampler.from_robot(pmd, system.model, system.checker)
-    return UniformFingerSampler.from_robot(system.kinematics.hand_joint_names, system.model, system.checker)
+        return FingerSampler.from_robot(pmd, system.model, system.checker, prefetch=BOX_POOL)
+    return UniformFingerSampler.from_robot(system.kinematics.hand_joint_names, system.model, system.checker,
+                                           prefetch=BOX_POOL)
 
 
 def pocket_share(problem: PlanningProblem, palm, arm_ref, branch, rng, hands, radius: float) -> float:
@@ -134,8 +141,9 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
     goal = Node(goal.q, np.asarray(goal.palm, float), "goal", ik_branch=kin.branch_of(goal.q))
     nodes, parents, edges = [goal], [-1], [None]
     palms = [goal.palm[:3]]
+    heading = [None]  # per node: the unit direction of the last palm move on its branch
     alpha_scale = cfg.rho_alpha[0] / cfg.rho_x[0]
-    exit_index, moves, tries = None, 0, 0
+    exit_index, exit_kind, moves, tries = None, "", 0, 0
     while exit_index is None and not stop.stop():
         tries += 1
         i = _pick(rng, palms, goal.palm[:3])
@@ -151,9 +159,13 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
             start, end = np.concatenate([a.palm, hand_a]), np.concatenate([a.palm, end_hand])
         else:  # a palm move: the hand stays; half of them biased away from P_W (out of the target's way)
             d = rng.normal(size=3)
-            if rng.random() < 0.5:
+            d /= max(np.linalg.norm(d), 1e-12)
+            way = rng.random()
+            if way < 0.35 and heading[i] is not None:  # on in the direction that led here
+                d = heading[i] + 0.5 * d
+            elif way < 0.7:  # away from P_W
                 out = a.palm[:3] - problem.target
-                d = out / max(np.linalg.norm(out), 1e-12) + 0.5 * d / max(np.linalg.norm(d), 1e-12)
+                d = out / max(np.linalg.norm(out), 1e-12) + 0.5 * d
             d *= cfg.pocket_step / max(np.linalg.norm(d), 1e-12)
             target = np.concatenate([a.palm[:3] + d, [a.palm[3] + rng.uniform(-1, 1) * cfg.pocket_step * alpha_scale]])
             n = max(2, int(np.ceil(cfg.pocket_step / PALM_STEP)))
@@ -184,28 +196,41 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
         parents.append(i)
         edges.append(edge)
         palms.append(b.palm[:3])
-        far = np.linalg.norm(b.palm[:3] - goal.palm[:3]) >= EXIT_DISTANCE * cfg.pocket_radius
-        out = _box_exit(problem, b, sampler, rng, stop) if far else None
-        if out is not None:
+        step = b.palm[:3] - a.palm[:3]
+        heading.append(step / np.linalg.norm(step) if np.linalg.norm(step) > 1e-9 else heading[i])
+        if np.linalg.norm(b.palm[:3] - goal.palm[:3]) < cfg.pocket_radius:
+            continue
+        candidate = len(nodes) - 1
+        out = _box_exit(problem, b, sampler, rng, stop)
+        if out is not None:  # box postures fit here: the tree gets one (the finger-only edge to it)
             nodes.append(out[0])
-            parents.append(len(nodes) - 2)
+            parents.append(candidate)
             edges.append(out[1])
             palms.append(b.palm[:3])
-            exit_index = len(nodes) - 1
-    info.update(escape_time=time.perf_counter() - t0, tree_nodes=len(nodes), moves_tried=tries,
+            heading.append(heading[-1])
+            exit_index, exit_kind = len(nodes) - 1, "box posture"
+            continue
+        try:
+            hands = sampler.sample(rng, POCKET_SAMPLES // 2, stop=stop)
+        except SamplingInterrupted:
+            break
+        if pocket_share(problem, b.palm, b.q[kin.arm_index], branch, rng, hands,
+                        cfg.pocket_radius) >= cfg.pocket_threshold:
+            exit_index, exit_kind = candidate, "open neighbourhood"
+    info.update(escape_time=time.perf_counter() - t0, tree_nodes=len(nodes), moves_tried=tries, moves_kept=moves,
                 farthest=float(np.max(np.linalg.norm(np.array(palms) - goal.palm[:3], axis=1))))
-    if exit_index is None:
+    if exit_index is None:  # the roadmap gets the tree's nodes and plans to the goal itself
         info["exit"] = "none found"
-        return None, info
+        return Escape([], [], info, tree=nodes[1:]), info
     chain, chain_edges, j = [], [], exit_index
     while j >= 0:
         chain.append(nodes[j])
         if parents[j] >= 0:
             chain_edges.append(edges[j])
         j = parents[j]
-    info.update(exit="found", chain_nodes=len(chain),
+    info.update(exit="found", exit_kind=exit_kind, chain_nodes=len(chain),
                 exit_distance=float(np.linalg.norm(nodes[exit_index].palm[:3] - goal.palm[:3])))
-    return Escape(chain, chain_edges, info), info
+    return Escape(chain, chain_edges, info, tree=nodes[1:]), info
 
 
 def _box_exit(problem: PlanningProblem, node: Node, sampler, rng, stop):
@@ -238,7 +263,14 @@ def _pick(rng, palms, origin) -> int:
     return a if np.linalg.norm(palms[a] - origin) >= np.linalg.norm(palms[b] - origin) else b
 
 
-def exit_problem(problem: PlanningProblem, escape: Escape) -> PlanningProblem:
-    """The problem of the roadmap: the same one, with the escape's exit as its goal."""
+def escape_problem(problem: PlanningProblem, escape: Escape | None) -> tuple[PlanningProblem, Escape | None]:
+    """(the problem of the roadmap, the chain to append to its path or None): with an exit,
+    the same problem with the exit as its goal and the chain from it into the goal; without
+    one, the same problem whose first sample hands the tree's nodes to the roadmap (each
+    connected to its nearest nodes like any sample: the tree's edges among them)."""
+    if escape is None:
+        return problem, None
+    if not escape.nodes:
+        return dataclasses.replace(problem, seeds=list(escape.tree)), None
     e = escape.exit
-    return dataclasses.replace(problem, goal=e.q, goal_node=Node(e.q, e.palm, "goal", ik_branch=e.ik_branch))
+    return dataclasses.replace(problem, goal=e.q, goal_node=Node(e.q, e.palm, "goal", ik_branch=e.ik_branch)), escape
