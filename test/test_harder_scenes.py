@@ -37,7 +37,7 @@ def test_the_committed_scenes_are_what_the_generator_writes():
     assert r.returncode == 0, r.stdout + r.stderr
 
 
-TIGHT = ["can_under_can", "can_row", "low_shelf"]
+TIGHT = ["can_under_can", "can_row", "low_shelf", "stacks_and_stick"]
 
 
 @pytest.mark.parametrize("name", TIGHT)

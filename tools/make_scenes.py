@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 # SPDX-License-Identifier: BSD-3-Clause
 """Write the harder benchmark scenes config/scenes/{open_box,shelf,window,clutter}.yaml and the
-tight-pocket scenes config/scenes/{can_under_can,can_row,low_shelf}.yaml (issue 17).
+tight-pocket scenes config/scenes/{can_under_can,can_row,low_shelf,stacks_and_stick}.yaml (issue 17).
 
     python tools/make_scenes.py            # writes the files, prints each check
     python tools/make_scenes.py --check    # only checks that the committed files are what it writes
@@ -27,7 +27,10 @@ obstacle but the goal can, checked the same way:
   first of a scan whose goal keeps the clearance);
 - low_shelf: the goal can at the back of a low shelf: a board over the can, as low as the goal
   hand allows (TIGHT_CLEARANCE + 1 mm above its highest point), a back panel behind the can and
-  side panels, all as close as the same clearance allows.
+  side panels, all as close as the same clearance allows;
+- stacks_and_stick: can_under_can with a third stack of two cans and a stick lying across the
+  tops of the two other stacks (the paper authors' cluttered table in small), the thumb opened
+  against all of them.
 """
 from __future__ import annotations
 
@@ -56,6 +59,7 @@ CAN_LOW = {"name": "can_low", "type": "cylinder", "radius": CAN_R, "length": CAN
            "xyz": [-0.35, 1.18, 0.56], "rpy": [0, 0, 0]}
 CAN_HIGH = {"name": "can_high", "type": "cylinder", "radius": CAN_R, "length": CAN_L,
             "xyz": [-0.35, 1.18, 0.68], "rpy": [0, 0, 0]}
+THIRD_STACK = (-0.59, 1.18)  # stacks_and_stick: the third stack's axis (x, y), level with can_low's
 
 
 def box(name, lo, hi):
@@ -213,6 +217,20 @@ def can_under_can(goal, start):
     return obs, open_thumb(goal, start, obs)
 
 
+def stacks_and_stick(goal, start):
+    """The paper authors' cluttered table in small (issue 17's testers' problem): can_under_can's
+    two stacks (the goal can with a can on it; can_low and can_high), a third stack of two cans
+    behind the goal can, and a stick (2 cm square) lying across the tops of the two other
+    stacks, over the can above; the goal's thumb opened against all of them (`open_thumb`)."""
+    top = CAN_HIGH["xyz"][2] + CAN_L / 2  # the stacks' tops
+    x0, x1 = CAN_HIGH["xyz"][0], THIRD_STACK[0]
+    stick = box("stick", [x1 - 0.05, THIRD_STACK[1] - 0.01, top], [x0 + 0.05, THIRD_STACK[1] + 0.01, top + 0.02])
+    obs = [FLOOR, TABLE, GOAL_CAN, CAN_LOW, CAN_HIGH, can("can_above", np.add(GOAL_CAN["xyz"], [0, 0, CAN_L + 0.001])),
+           can("stack_low", [THIRD_STACK[0], THIRD_STACK[1], CAN_LOW["xyz"][2]]),
+           can("stack_high", [THIRD_STACK[0], THIRD_STACK[1], CAN_HIGH["xyz"][2]]), stick]
+    return obs, open_thumb(goal, start, obs)
+
+
 def can_row(goal, start, gap=0.025):
     """The goal can and three more in a row, gap m apart, along the first direction (degrees
     from the world x axis, scanned in steps of 5) whose goal keeps TIGHT_CLEARANCE."""
@@ -355,6 +373,12 @@ HEADERS = {
 # keeps 9 mm from it; off the PMD subspace); the fingers wrap the goal can 0.5-2 mm from it.
 # Start: the two-can scene's (>= 12 mm from everything); goal >= 7 mm from every obstacle
 # but the goal can.""",
+    "stacks_and_stick": """# Stacks and a stick (made by tools/make_scenes.py; issue 17): the paper authors' cluttered
+# table in small: three stacks of two cans (the goal can with a can standing on it, the
+# two-can scene's stack, a third one behind the goal can) and a stick (2 cm square) lying across
+# the tops of the other two stacks. The goal is the two-can goal with the thumb opened just
+# enough to clear the can above (as in can_under_can, off the PMD subspace). Start: the two-can
+# scene's (>= 12 mm from everything); goal >= 7 mm from every obstacle but the goal can.""",
     "can_row": """# A can in a row (made by tools/make_scenes.py; issue 17): the goal can at the end of a row of
 # four cans 2.5 cm apart on the table, the row running ROW_DEG deg from the world x axis (the
 # first direction of a 5-deg scan whose goal keeps 7 mm). Start and goal: the two-can scene's
@@ -410,8 +434,9 @@ def build(search=False):
     obs, q_thumb = can_under_can(goal, start)
     obs_row, row_deg = can_row(goal, start)
     obs_shelf, lim = low_shelf(goal, start)
+    obs_stick, q_stick = stacks_and_stick(goal, start)
     for name, obs_t, q_t in (("can_under_can", obs, q_thumb), ("can_row", obs_row, goal),
-                             ("low_shelf", obs_shelf, goal)):
+                             ("low_shelf", obs_shelf, goal), ("stacks_and_stick", obs_stick, q_stick)):
         s = system_with(obs_t, q_t, start)
         for what, q in (("start", start), ("goal", q_t)):
             minimum = MIN_CLEARANCE if what == "start" else TIGHT_CLEARANCE

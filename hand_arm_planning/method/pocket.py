@@ -20,10 +20,12 @@ can above) is the only kind of hand that fits. So:
    of the way towards a PMD box posture, so it leaves the goal's hand towards box postures in
    place) and a palm move (the hand fixed: a straight chart move (x, y, z, alpha) of up to
    `pocket_step` in a random direction, the arm by IK on the node's branch nearest its arm).
-   Each move is checked at its points first (planning.regions.straight_extend: kept up to a
-   step short of the first invalid point), then its edge is certified by the local planner
-   (`HandArmLocalPlanner.connect`: the same edges as the roadmap's, constrained, densified and
-   certified with the request's margins). A node is grown from the farther of two tree nodes
+   Each move is checked at its points (planning.regions.straight_extend: kept up to a step
+   short of the first invalid point) and its edge interpolated by the local planner
+   (`HandArmLocalPlanner.interpolate`: the same constrained, densified edges as the roadmap's);
+   the edges are certified lazily, those of an exit's chain in one batch
+   (`HandArmLocalPlanner.validate_many`, the request's margins): a failed edge cuts its node's
+   subtree off the tree and the growth goes on. A node is grown from the farther of two tree nodes
    from the goal's palm (half the time; else any node), so the tree follows the free space out.
 3. **The exit**: the first tree node at least `pocket_radius` from the goal's palm where the
    PMD box's postures fit (EXIT_FIT of EXIT_SAMPLES box postures valid at its palm and arm)
@@ -144,9 +146,28 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
     heading = [None]  # per node: the unit direction of the last palm move on its branch
     alpha_scale = cfg.rho_alpha[0] / cfg.rho_x[0]
     exit_index, exit_kind, moves, tries = None, "", 0, 0
-    while exit_index is None and not stop.stop():
+    dead = set()  # nodes whose edge from their parent failed certification (with their subtrees)
+
+    def usable(j):
+        while j >= 0:
+            if j in dead:
+                return False
+            j = parents[j]
+        return True
+
+    while not stop.stop():
+        if exit_index is not None:
+            # The chain's edges, certified in one batch; a failed one cuts its subtree off the tree.
+            chain = _branch(parents, exit_index)
+            ok = problem.local.validate_many([edges[j] for j in chain[1:]])
+            if all(ok):
+                break
+            dead.update(j for j, good in zip(chain[1:], ok) if not good)
+            exit_index = None
         tries += 1
         i = _pick(rng, palms, goal.palm[:3])
+        if not usable(i):
+            continue
         a = nodes[i]
         try:
             box = sampler.sample(rng, 1, stop=stop)[0]
@@ -188,7 +209,7 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
             continue
         k, point = got
         b = Node(found_q["q"][k], point[:4].copy(), "sample", ik_branch=branch)
-        edge = problem.local.connect(a, b)
+        edge = problem.local.interpolate(a, b)  # certified once it is on an exit's chain
         if edge is None:
             continue
         moves += 1
@@ -219,15 +240,11 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
             exit_index, exit_kind = candidate, "open neighbourhood"
     info.update(escape_time=time.perf_counter() - t0, tree_nodes=len(nodes), moves_tried=tries, moves_kept=moves,
                 farthest=float(np.max(np.linalg.norm(np.array(palms) - goal.palm[:3], axis=1))))
-    if exit_index is None:  # the roadmap gets the tree's nodes and plans to the goal itself
-        info["exit"] = "none found"
+    if exit_index is None or stop.reason is not None:  # no exit (or its chain not certified in time): the
+        info["exit"] = "none found"                     # roadmap gets the tree's nodes, plans to the goal itself
         return Escape([], [], info, tree=nodes[1:]), info
-    chain, chain_edges, j = [], [], exit_index
-    while j >= 0:
-        chain.append(nodes[j])
-        if parents[j] >= 0:
-            chain_edges.append(edges[j])
-        j = parents[j]
+    branch = _branch(parents, exit_index)[::-1]  # from the exit to the goal
+    chain, chain_edges = [nodes[j] for j in branch], [edges[j] for j in branch[:-1]]
     info.update(exit="found", exit_kind=exit_kind, chain_nodes=len(chain),
                 exit_distance=float(np.linalg.norm(nodes[exit_index].palm[:3] - goal.palm[:3])))
     return Escape(chain, chain_edges, info, tree=nodes[1:]), info
@@ -236,7 +253,8 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
 def _box_exit(problem: PlanningProblem, node: Node, sampler, rng, stop):
     """(exit node, its edge from `node`) when the PMD box's postures fit at node's palm: at
     least EXIT_FIT of EXIT_SAMPLES box postures are valid there (the same arm), and the
-    finger-only edge from node's hand to one of them is certified; else None."""
+    finger-only edge from node's hand to one of them can be interpolated (it is certified with
+    the rest of the exit's chain); else None."""
     kin, system = problem.system.kinematics, problem.system
     try:
         hands = sampler.sample(rng, EXIT_SAMPLES, stop=stop)
@@ -247,12 +265,17 @@ def _box_exit(problem: PlanningProblem, node: Node, sampler, rng, stop):
     ok[ok] = problem.local.configurations_clear(q[ok])
     if ok.sum() < EXIT_FIT:
         return None
-    for qi in q[ok][:EXIT_FIT]:
-        box = Node(qi, node.palm.copy(), "sample", ik_branch=node.ik_branch)
-        edge = problem.local.connect(node, box)
-        if edge is not None:
-            return box, edge
-    return None
+    box = Node(q[ok][0], node.palm.copy(), "sample", ik_branch=node.ik_branch)
+    edge = problem.local.interpolate(node, box)
+    return None if edge is None else (box, edge)
+
+
+def _branch(parents, j) -> list:
+    """The tree's node indices from the root (the goal) to node j."""
+    out = [j]
+    while parents[out[-1]] >= 0:
+        out.append(parents[out[-1]])
+    return out[::-1]
 
 
 def _pick(rng, palms, origin) -> int:
