@@ -41,7 +41,7 @@
     gaussian_sigma: 0.02      # m; its spread in (x, y, z)
     goal_escape_fraction: 0.0  # share of samples grown straight out of the goal (RRT-like extend)
     goal_escape_step: 0.04    # m; the longest goal-escape move
-    pocket_threshold: 0.03    # (0: off) a goal where fewer box-finger samples around its palm are valid is in a pocket
+    pocket_threshold: 0.01    # (0: off) a goal where fewer box-finger samples around its palm are valid is in a pocket
     pocket_radius: 0.04       # m; the pocket test's palm cube half-size
     pocket_step: 0.03         # m; the escape tree's longest palm move
     pocket_time_share: 0.5    # the longest share of the time left for the escape tree

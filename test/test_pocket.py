@@ -28,12 +28,14 @@ def _problem(planner, max_time=60.0, **overrides):
     return make_problem(system, cfg, start, goal, StopCondition(max_time), planner._pmd)
 
 
-@pytest.mark.parametrize("scene, pocket", [("two_cans", False), ("can_under_can", True), ("low_shelf", True)])
+@pytest.mark.parametrize("scene, pocket", [("two_cans", False), ("window", False), ("can_under_can", True),
+                                           ("low_shelf", True), ("stacks_and_stick", True)])
 def test_the_pocket_test_tells_the_tight_goals_from_the_open_ones(scene, pocket):
-    problem = _problem(_planner(scene), pocket_threshold=0.03, seed=0)
+    problem = _problem(_planner(scene), seed=0)
     found, share = in_pocket(problem)
     assert found == pocket, share
-    assert (share == 0.0) if pocket else (share >= 0.05)
+    threshold = problem.config.pocket_threshold
+    assert (share < threshold) if pocket else (share >= 2 * threshold)
 
 
 def test_an_open_goal_is_planned_as_without_the_pocket_test():
@@ -51,7 +53,7 @@ def test_an_open_goal_is_planned_as_without_the_pocket_test():
 
 def test_escape_tree_moves_are_finger_only_or_palm_only_certified_and_lead_out():
     planner = _planner("can_under_can")
-    problem = _problem(planner, pocket_threshold=0.03, pocket_time_share=1.0, seed=1, max_time=30.0)
+    problem = _problem(planner, pocket_time_share=1.0, seed=1, max_time=30.0)
     escape, info = escape_pocket(problem)
     assert info["in_pocket"] and escape is not None, info
     system, kin = problem.system, problem.system.kinematics

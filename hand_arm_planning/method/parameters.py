@@ -200,7 +200,7 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "extend out of a pocket)"),
     P("goal_escape_step", "float", 0.04, 0.0, 0.5, "m; the longest goal-escape move in (x, y, z) (alpha: x "
       "rho_alpha[0] / rho_x[0])", low_open=True),
-    P("pocket_threshold", "float", 0.03, 0.0, 1.0, "the goal is in a pocket when fewer than this share of "
+    P("pocket_threshold", "float", 0.01, 0.0, 1.0, "the goal is in a pocket when fewer than this share of "
       "palm samples within pocket_radius of its palm, with PMD box fingers, are valid nodes; then a tree grown "
       "from the goal by finger-only and palm-only moves finds the way out and the roadmap is planned to its exit "
       "(method/pocket.py; 0: never)"),

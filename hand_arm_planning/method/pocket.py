@@ -12,9 +12,10 @@ can above) is the only kind of hand that fits. So:
    (alpha by pocket_radius x rho_alpha[0] / rho_x[0]), the arm by IK on the goal's branch,
    each with a posture of the finger sampler (the PMD box): the share that are valid nodes
    (limits, collisions, margins, the target distance). Below `pocket_threshold` the goal is
-   in a pocket. Decided from the problem only (every goal of the existing scenes: 9-17 % at
-   4 cm; the two pockets of config/scenes: 0 %). Not in a pocket: nothing else happens, the
-   planner's random numbers are untouched.
+   in a pocket. Decided from the problem only (POCKET_SAMPLES samples, 4 cm, seeds 0-9: the
+   two-can goal 3.9-7.8 %, window's 2.0-5.9 %, can_row's 0.4-2.7 %, can_under_can's and
+   stacks_and_stick's 0-0.8 %, low_shelf's 0 %; the threshold 1 %). Not in a pocket: nothing
+   else happens, the planner's random numbers are untouched (the test costs one batch).
 2. **The escape tree** (`escape_pocket`): a tree from the goal, grown by two kinds of moves
    that keep what fits: a finger move (the palm and arm fixed: the hand moved a random share
    of the way towards a PMD box posture, so it leaves the goal's hand towards box postures in
@@ -54,7 +55,7 @@ from hand_arm_planning.planning.regions import straight_extend
 
 # The pocket test draws this many palm samples (each with one box posture) around the goal;
 # the exit test around a tree node half as many.
-POCKET_SAMPLES = 128
+POCKET_SAMPLES = 256
 # Finger moves are checked at steps of at most this many radians of any hand joint; palm moves
 # at steps of this many metres.
 FINGER_STEP = 0.05
@@ -81,15 +82,15 @@ class Escape:
         return self.nodes[0]
 
 
-def box_sampler(problem: PlanningProblem):
-    """A finger sampler like the problem's, with no shared pool (so the pocket's draws leave
-    the planner's own random stream and pool as they are)."""
+def box_sampler(problem: PlanningProblem, prefetch: int = 0):
+    """A finger sampler like the problem's with its own pool (so the pocket's draws leave the
+    planner's own random stream and pool as they are)."""
     system, fingers = problem.system, problem.fingers
     pmd = getattr(fingers, "pmd", None)
     if pmd is not None:
-        return FingerSampler.from_robot(pmd, system.model, system.checker, prefetch=BOX_POOL)
+        return FingerSampler.from_robot(pmd, system.model, system.checker, prefetch=prefetch)
     return UniformFingerSampler.from_robot(system.kinematics.hand_joint_names, system.model, system.checker,
-                                           prefetch=BOX_POOL)
+                                           prefetch=prefetch)
 
 
 def pocket_share(problem: PlanningProblem, palm, arm_ref, branch, rng, hands, radius: float) -> float:
@@ -129,9 +130,8 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
         return None, {}
     t0 = time.perf_counter()
     rng = np.random.default_rng([cfg.seed, 17])
-    sampler = box_sampler(problem)
     try:
-        pocket, share = in_pocket(problem, rng, sampler)
+        pocket, share = in_pocket(problem, rng, box_sampler(problem))
     except SamplingInterrupted:
         return None, {}
     info = {"goal_share": share, "in_pocket": bool(pocket)}
@@ -139,6 +139,7 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
         info["test_time"] = time.perf_counter() - t0
         return None, info
     stop = problem.stop.child(problem.stop.remaining() * cfg.pocket_time_share)
+    sampler = box_sampler(problem, BOX_POOL)
     goal = problem.goal_node
     goal = Node(goal.q, np.asarray(goal.palm, float), "goal", ik_branch=kin.branch_of(goal.q))
     nodes, parents, edges = [goal], [-1], [None]
