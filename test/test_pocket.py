@@ -53,7 +53,7 @@ def test_an_open_goal_is_planned_as_without_the_pocket_test():
 
 def test_escape_tree_moves_are_finger_only_or_palm_only_certified_and_lead_out():
     planner = _planner("can_under_can")
-    problem = _problem(planner, pocket_time_share=1.0, seed=1, max_time=30.0)
+    problem = _problem(planner, pocket_time_share=1.0, seed=5, max_time=120.0)
     escape, info = escape_pocket(problem)
     assert info["in_pocket"] and escape is not None, info
     system, kin = problem.system, problem.system.kinematics

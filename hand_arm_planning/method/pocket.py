@@ -96,18 +96,25 @@ def box_sampler(problem: PlanningProblem, prefetch: int = 0):
 def pocket_share(problem: PlanningProblem, palm, arm_ref, branch, rng, hands, radius: float) -> float:
     """The share of palm samples in the cube of half-size `radius` around `palm` (x, y, z,
     alpha), each with one of `hands` (n, 13), that are valid nodes (module docstring, 1)."""
-    cfg, kin, c, system = problem.config, problem.system.kinematics, problem.constraint, problem.system
-    n = len(hands)
+    cfg = problem.config
     half = np.array([radius, radius, radius, radius * cfg.rho_alpha[0] / cfg.rho_x[0]])
-    points = np.asarray(palm, float) + rng.uniform(-1.0, 1.0, (n, 4)) * half
-    poses = c.palm_pose_on_constraint(points[:, :3], points[:, 3])
+    points = np.asarray(palm, float) + rng.uniform(-1.0, 1.0, (len(hands), 4)) * half
+    return float(node_configurations(problem, points, hands, arm_ref, branch)[1].mean())
+
+
+def node_configurations(problem: PlanningProblem, palms, hands, arm_ref, branch):
+    """(q (n, dof), valid (n,)): the configurations of chart palms (n, 4) with hands (n, 13),
+    the arm by IK on `branch` nearest arm_ref, and whether each is a valid node (reached, the
+    target distance, joint limits, collisions, the request's margins)."""
+    kin, c, system = problem.system.kinematics, problem.constraint, problem.system
+    poses = c.palm_pose_on_constraint(palms[:, :3], palms[:, 3])
     arm, ok = kin.nearest_arm_solutions(poses, arm_ref, branch=branch)
     q = kin.configuration(arm, hands)
-    ok &= c.distance_to_target(points[:, :3]) >= c.min_distance
+    ok &= c.distance_to_target(palms[:, :3]) >= c.min_distance
     ok &= system.model.within_limits(q)
     ok[ok] = system.checker.valid(q[ok])
     ok[ok] = problem.local.configurations_clear(q[ok])
-    return float(ok.mean())
+    return q, ok
 
 
 def in_pocket(problem: PlanningProblem, rng=None, sampler=None) -> tuple[bool, float]:
@@ -125,7 +132,7 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
     """(the way out of the goal's pocket (module docstring) or None, what was found): None when
     the test is off, the goal is not in a pocket or no exit was found within the escape's time
     (the info says which)."""
-    cfg, kin, c, system = problem.config, problem.system.kinematics, problem.constraint, problem.system
+    cfg, kin = problem.config, problem.system.kinematics
     if not cfg.constrained or cfg.pocket_threshold <= 0 or problem.goal_node.palm is None:
         return None, {}
     t0 = time.perf_counter()
@@ -195,14 +202,7 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
         found_q = {}
 
         def valid(points):
-            poses = c.palm_pose_on_constraint(points[:, :3], points[:, 3])
-            arm, ok = kin.nearest_arm_solutions(poses, arm_ref=arm_a, branch=branch)
-            q = kin.configuration(arm, points[:, 4:])
-            ok &= c.distance_to_target(points[:, :3]) >= c.min_distance
-            ok &= system.model.within_limits(q)
-            ok[ok] = system.checker.valid(q[ok])
-            ok[ok] = problem.local.configurations_clear(q[ok])
-            found_q["q"] = q
+            found_q["q"], ok = node_configurations(problem, points[:, :4], points[:, 4:], arm_a, branch)
             return ok
 
         got = straight_extend(start, end, n, valid, min_share=MIN_SHARE)
