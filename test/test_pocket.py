@@ -47,7 +47,7 @@ def test_an_open_goal_is_planned_as_without_the_pocket_test():
     plain = planner.plan(start, goal, max_time=20.0, seed=1, pocket_threshold=0.0)
     tested = planner.plan(start, goal, max_time=20.0, seed=1)
     assert plain.success and tested.success
-    assert tested.goal_info["pocket"]["in_pocket"] is False and "pocket" not in plain.goal_info
+    assert "pocket" not in tested.goal_info and "pocket" not in plain.goal_info  # reported for pockets only
     np.testing.assert_array_equal(plain.path, tested.path)
 
 

@@ -223,7 +223,7 @@ class HandArmPlanner:
         problem, escape = escape_problem(problem, escape)
         result = solve(problem, path_to, escape)
         result.goal_info = goal_info
-        if pocket:
+        if pocket.get("in_pocket"):
             result.goal_info = {**goal_info, "pocket": pocket}
         return result
 
@@ -322,7 +322,8 @@ def _stats(problem: PlanningProblem, outcome) -> dict:
             **{k: v for k, v in outcome.stats.items()
                if k in ("edges_refuted", "edges_probe_refuted", "searches")},
             "target_object": problem.target_object or "", "target_object_from": problem.target_object_from,
-            "finger_draws": problem.fingers.attempts, "collision_checks": local.collision_checks,
+            "finger_draws": problem.fingers.attempts + problem.counts.get("pocket_finger_draws", 0),
+            "collision_checks": local.collision_checks,
             "sampling_time": t["sampling"],
             "local_planning_time": t["local"] + t.get("interpolate", 0.0) + t.get("validate", 0.0)}
 

@@ -132,14 +132,26 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
     """(the way out of the goal's pocket (module docstring) or None, what was found): None when
     the test is off, the goal is not in a pocket or no exit was found within the escape's time
     (the info says which)."""
-    cfg, kin = problem.config, problem.system.kinematics
+    cfg = problem.config
     if not cfg.constrained or cfg.pocket_threshold <= 0 or problem.goal_node.palm is None:
         return None, {}
+    samplers = []
+    try:
+        return _escape(problem, samplers)
+    finally:  # the plan's finger_draws count the pocket's draws too
+        problem.counts["pocket_finger_draws"] = sum(s.attempts for s in samplers)
+
+
+def _escape(problem: PlanningProblem, samplers: list):
+    """escape_pocket's work; the box samplers it makes are appended to `samplers`."""
+    cfg, kin = problem.config, problem.system.kinematics
     t0 = time.perf_counter()
     rng = np.random.default_rng([cfg.seed, 17])
+    samplers.append(box_sampler(problem))
     try:
-        pocket, share = in_pocket(problem, rng, box_sampler(problem))
-    except SamplingInterrupted:
+        pocket, share = in_pocket(problem, rng, samplers[0])
+    except SamplingInterrupted as exc:  # the stop condition fired while the box postures were drawn
+        problem.interrupted = str(exc)
         return None, {}
     info = {"goal_share": share, "in_pocket": bool(pocket)}
     if not pocket:
@@ -147,6 +159,7 @@ def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
         return None, info
     stop = problem.stop.child(problem.stop.remaining() * cfg.pocket_time_share)
     sampler = box_sampler(problem, BOX_POOL)
+    samplers.append(sampler)
     goal = problem.goal_node
     goal = Node(goal.q, np.asarray(goal.palm, float), "goal", ik_branch=kin.branch_of(goal.q))
     nodes, parents, edges = [goal], [-1], [None]
