@@ -89,3 +89,19 @@ def test_a_plan_through_an_escape_verifies_and_ends_at_the_goal():
     assert verify_plan(system, result, start, goal) == []
     np.testing.assert_allclose(result.path[-1], goal, atol=1e-12)
     assert result.phases == [{"name": "reach", "start": 0, "end": len(result.path) - 1}]
+
+
+def test_low_shelf_is_planned_through_its_pocket_and_the_path_verifies():
+    # A real pocket (the board 8 mm above the goal hand): at this seed the tree finds its exit in
+    # well under a second (loaded machine), the roadmap reaches the exit; the time is generous.
+    planner = _planner("low_shelf")
+    system = planner.system
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    result = planner.plan(start, goal, max_time=120.0, seed=2)
+    assert result.success, result.message
+    pocket = result.goal_info["pocket"]
+    assert pocket["in_pocket"] and pocket["goal_share"] < planner.config.pocket_threshold
+    assert pocket["exit"] == "found" and pocket["exit_distance"] >= planner.config.pocket_radius * 0.999
+    assert result.stats["pocket_escape_nodes"] == pocket["chain_nodes"] >= 2
+    assert verify_plan(system, result, start, goal) == []
+    np.testing.assert_allclose(result.path[-1], goal, atol=1e-12)
