@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Messages <-> plain values: JointState -> configuration, TimedTrajectory -> JointTrajectory,
-plan -> DiagnosticStatus and MarkerArray. Every conversion error is a ValueError whose message
-names the field or joint at fault."""
+plan -> MarkerArray, markers -> obstacles (what ~/result says: results.py). Every conversion
+error is a ValueError whose message names the field or joint at fault."""
 from __future__ import annotations
 
 import math
@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 from builtin_interfaces.msg import Duration
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose
 from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -119,29 +118,6 @@ def waypoint_points(traj, waypoints) -> list:
         start += int(hits[0])
         out.append(start)
     return out
-
-
-# --------------------------------------------------------------------------- results
-def _fmt(v) -> str:
-    if isinstance(v, (bool, np.bool_)):
-        return "true" if v else "false"
-    if isinstance(v, (float, np.floating)):
-        return f"{float(v):.9g}"
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return ",".join(_fmt(x) for x in v)
-    return str(v)
-
-
-def diagnostic_status(ok: bool, message: str, values: dict, name: str = "hand_arm_planner/plan",
-                      hardware_id: str = "") -> DiagnosticStatus:
-    """OK or ERROR status; values become key-value pairs (lists comma-separated)."""
-    status = DiagnosticStatus()
-    status.level = DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR
-    status.name = name
-    status.message = message
-    status.hardware_id = hardware_id
-    status.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items() if v is not None]
-    return status
 
 
 # --------------------------------------------------------------------------- markers
@@ -475,23 +451,3 @@ def apply_markers(current: list, msg, world_frame: str, scene_names) -> tuple:
         except ValueError as exc:
             errors.append(str(exc))
     return list(world.values()), errors, counts
-
-
-def goal_values(result) -> dict:
-    """Result key-values of a grasp goal: the IK branch used, solutions, rejections and, for
-    candidates, each one's status ('index:status:reason', ';'-separated) and the one used."""
-    out = {}
-    info = getattr(result, "goal_info", None) or {}
-    if info.get("branch") is not None:
-        out["ik_branch"] = info["branch"]
-    if info.get("type") == "pose":
-        out["ik_solutions"] = info.get("solutions")
-        rej = info.get("rejected") or {}
-        out["ik_rejected"] = ",".join(f"{k}={v}" for k, v in rej.items())
-    cands = getattr(result, "candidates", None) or []
-    if cands:
-        out["candidates"] = ";".join(f"{c['index']}:{c['status']}:{c.get('reason') or ''}" for c in cands)
-        used = [c["index"] for c in cands if c["status"] == "used"]
-        if used:
-            out["candidate_used"] = used[0]
-    return out
