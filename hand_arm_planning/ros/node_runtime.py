@@ -101,7 +101,11 @@ class Outbox:
                 pub.publish(msg)
                 return True
             except Exception as exc:  # noqa: BLE001 - e.g. the context was shut down under us
-                self._log(f"cannot publish on {pub.topic_name}: {exc}")
+                try:
+                    topic = pub.topic_name
+                except Exception:  # noqa: BLE001 - a destroyed publisher cannot say its topic either
+                    topic = "a destroyed publisher"
+                self._log(f"cannot publish on {topic}: {type(exc).__name__}: {exc}")
                 return False
 
     def close(self):
