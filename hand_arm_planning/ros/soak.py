@@ -56,129 +56,152 @@ def _parse(argv):
     return opts
 
 
-def _start_node(ns: str, seed: int):
-    exe = shutil.which("planner_node") or str(Path(sys.executable).parent / "planner_node")
-    args = [exe, "--ros-args", "-r", f"__ns:={ns}", "-p", f"seed:={seed}"]
-    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-
-
-def main(args=None) -> int:
-    opts = _parse(sys.argv[1:] if args is None else args)
-    own = opts.ns is None
-    if own:
-        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
-    # rclpy after the environment above (discovery range, domain id) is set.
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticStatus
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+def hostile_goals(names: list, goal: list, rng: random.Random) -> list:
+    """(JointState, text its ERROR must hold) of each hostile goal sent between two plans."""
     from sensor_msgs.msg import JointState
 
-    model = RobotModel.from_urdf(data_path(DEFAULT_URDF))
-    scene = load_scene(data_path(DEFAULT_SCENE), model)
-    names = list(model.joint_names)
-    goal = [float(v) for v in scene.configuration("goal")]
-    ns = opts.ns or "/soak_" + uuid.uuid4().hex[:8]
-    proc = _start_node(ns, opts.seed) if own else None
-    pid = proc.pid if own else opts.pid
-    stderr_tail = []
+    bad_nan = list(goal)
+    bad_nan[rng.randrange(len(goal))] = math.nan
+    in_table = list(goal)
+    in_table[1] += 0.2
+    k = 60_000
+    return [
+        (JointState(name=[f"j{i}" for i in range(k)], position=[0.0] * k), "limit"),
+        (JointState(name=[f"unknown_{i}" for i in range(1000)], position=[0.0] * 1000), "unknown joint"),
+        (JointState(name=names, position=bad_nan), "non-finite"),
+        (JointState(name=names + names[:3], position=goal + [0.0] * 3), "more than once"),
+        (JointState(name=names, position=in_table), "collision"),
+    ]
 
-    def read_stderr():  # the node logs on stderr: keep the last lines for a failure report
-        for line in proc.stderr:
-            stderr_tail.append(line)
-            del stderr_tail[:-200]
 
-    if own:
-        threading.Thread(target=read_stderr, daemon=True).start()
+class _NodeUnderTest:
+    """The installed planner_node started in `ns` (its last 200 stderr lines kept), or the
+    process `pid` of a node already running."""
 
-    rclpy.init()
-    node = rclpy.create_node("planner_soak_" + uuid.uuid4().hex[:6], namespace=ns)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    threading.Thread(target=executor.spin, daemon=True).start()
-    cv = threading.Condition()
-    results = []
+    def __init__(self, ns: str, seed: int, pid: int | None = None):
+        self.own = pid is None
+        self.proc, self.pid, self.stderr_tail = None, pid, []
+        if self.own:
+            exe = shutil.which("planner_node") or str(Path(sys.executable).parent / "planner_node")
+            args = [exe, "--ros-args", "-r", f"__ns:={ns}", "-p", f"seed:={seed}"]
+            self.proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            self.pid = self.proc.pid
+            threading.Thread(target=self._read_stderr, daemon=True).start()
 
-    def on_result(msg):
-        with cv:
-            results.append(msg)
-            cv.notify_all()
+    def _read_stderr(self):  # the node logs on stderr: keep the last lines for a failure report
+        for line in self.proc.stderr:
+            self.stderr_tail.append(line)
+            del self.stderr_tail[:-200]
 
-    reliable = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(DiagnosticStatus, "hand_arm_planner/result", on_result, reliable)
-    goal_pub = node.create_publisher(JointState, "hand_arm_planner/grasp_goal", reliable)
-    js_pub = node.create_publisher(JointState, "joint_states", 10)
-    rng = random.Random(opts.seed)
+    def stop(self) -> str:
+        """SIGINT our node and wait for it; '' or what went wrong (a node not ours is left alone)."""
+        if not self.own:
+            return ""
+        self.proc.send_signal(2)
+        try:
+            rc = self.proc.wait(30)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            rc = self.proc.wait(10)
+        return "" if rc == 0 else f"planner_node exited with {rc} after SIGINT: {''.join(self.stderr_tail[-20:])}"
 
-    def next_result(n0):
-        with cv:
-            if not cv.wait_for(lambda: len(results) > n0, opts.timeout):
-                raise TimeoutError(f"no result within {opts.timeout} s")
-            return results[n0]
 
-    def hostile():
-        bad_nan = list(goal)
-        bad_nan[rng.randrange(len(goal))] = math.nan
-        in_table = list(goal)
-        in_table[1] += 0.2
-        k = 60_000
-        return [
-            (JointState(name=[f"j{i}" for i in range(k)], position=[0.0] * k), "limit"),
-            (JointState(name=[f"unknown_{i}" for i in range(1000)], position=[0.0] * 1000), "unknown joint"),
-            (JointState(name=names, position=bad_nan), "non-finite"),
-            (JointState(name=names + names[:3], position=goal + [0.0] * 3), "more than once"),
-            (JointState(name=names, position=in_table), "collision"),
-        ]
+class _SoakClient:
+    """A node in `ns` that publishes goals and joint states and collects ~/result."""
 
-    code, failures, rows = 0, [], []
-    t0 = time.monotonic()
-    try:
-        deadline = time.monotonic() + opts.timeout
-        while goal_pub.get_subscription_count() == 0 or node.count_publishers(
-                node.resolve_topic_name("hand_arm_planner/result")) == 0:
+    def __init__(self, ns: str, timeout: float):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        self.rclpy, self.ns, self.timeout = rclpy, ns, timeout
+        rclpy.init()
+        self.node = rclpy.create_node("planner_soak_" + uuid.uuid4().hex[:6], namespace=ns)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        threading.Thread(target=self.executor.spin, daemon=True).start()
+        self.cv = threading.Condition()
+        self.results = []
+        reliable = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(DiagnosticStatus, "hand_arm_planner/result", self._on_result, reliable)
+        self.goal_pub = self.node.create_publisher(JointState, "hand_arm_planner/grasp_goal", reliable)
+        self.js_pub = self.node.create_publisher(JointState, "joint_states", 10)
+
+    def _on_result(self, msg):
+        with self.cv:
+            self.results.append(msg)
+            self.cv.notify_all()
+
+    def wait_for_planner(self):
+        """Until the planner subscribes to our goals and publishes ~/result (TimeoutError)."""
+        deadline = time.monotonic() + self.timeout
+        while self.goal_pub.get_subscription_count() == 0 or self.node.count_publishers(
+                self.node.resolve_topic_name("hand_arm_planner/result")) == 0:
             if time.monotonic() > deadline:
-                raise TimeoutError(f"no planner node in namespace {ns}")
+                raise TimeoutError(f"no planner node in namespace {self.ns}")
             time.sleep(0.05)
         time.sleep(0.5)
-        print(f"soak: {opts.plans} plans against {ns}/hand_arm_planner (pid {pid}), hostile input between them")
+
+    def answer(self, msg):
+        """Publish a goal and wait for its result (the next one on ~/result)."""
+        n0 = len(self.results)
+        self.goal_pub.publish(msg)
+        with self.cv:
+            if not self.cv.wait_for(lambda: len(self.results) > n0, self.timeout):
+                raise TimeoutError(f"no result within {self.timeout} s")
+            return self.results[n0]
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def _one_round(i: int, client, names: list, goal: list, rng) -> list:
+    """The hostile goals, malformed joint states, then the valid goal: the failures seen."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from sensor_msgs.msg import JointState
+
+    failures = []
+    for msg, needle in hostile_goals(names, goal, rng):
+        r = client.answer(msg)
+        if r.level != DiagnosticStatus.ERROR or needle not in r.message:
+            failures.append(f"plan {i}: hostile goal ({needle}) answered {r.message[:200]!r}")
+        if len(r.message) > 2000:
+            failures.append(f"plan {i}: an error message of {len(r.message)} characters")
+    for _ in range(3):  # malformed joint states: ignored by the node
+        client.js_pub.publish(JointState(name=names + names[:1], position=[0.0] * (len(names) + 1)))
+    r = client.answer(JointState(name=names, position=goal))
+    if r.level != DiagnosticStatus.OK:
+        failures.append(f"plan {i} failed: {r.message[:300]}")
+    return failures
+
+
+def _soak(opts, client, node, names, goal, t0) -> tuple[list, list]:
+    """opts.plans rounds, the node's figures printed every opts.every: (rows, failures)."""
+    rng = random.Random(opts.seed)
+    rows, failures = [], []
+    try:
+        client.wait_for_planner()
+        print(f"soak: {opts.plans} plans against {client.ns}/hand_arm_planner (pid {node.pid}), hostile input "
+              "between them")
         print(f"{'plans':>6} {'RSS MB':>8} {'threads':>8} {'fds':>5} {'s':>7}")
         for i in range(1, opts.plans + 1):
-            for msg, needle in hostile():
-                n0 = len(results)
-                goal_pub.publish(msg)
-                r = next_result(n0)
-                if r.level != DiagnosticStatus.ERROR or needle not in r.message:
-                    failures.append(f"plan {i}: hostile goal ({needle}) answered {r.message[:200]!r}")
-                if len(r.message) > 2000:
-                    failures.append(f"plan {i}: an error message of {len(r.message)} characters")
-            for _ in range(3):  # malformed joint states: ignored by the node
-                js_pub.publish(JointState(name=names + names[:1], position=[0.0] * (len(names) + 1)))
-            n0 = len(results)
-            goal_pub.publish(JointState(name=names, position=goal))
-            r = next_result(n0)
-            if r.level != DiagnosticStatus.OK:
-                failures.append(f"plan {i} failed: {r.message[:300]}")
+            failures += _one_round(i, client, names, goal, rng)
             if i == 1 or i % opts.every == 0 or i == opts.plans:
-                s = proc_stats(pid)
+                s = proc_stats(node.pid)
                 rows.append((i, s))
                 print(f"{i:>6} {s['rss_mb']:>8.1f} {s['threads']:>8} {s['fds']:>5} {time.monotonic() - t0:>7.1f}",
                       flush=True)
     except (TimeoutError, FileNotFoundError, ProcessLookupError) as exc:
         failures.append(f"{type(exc).__name__}: {exc}")
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
-        if own:
-            proc.send_signal(2)
-            try:
-                rc = proc.wait(30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                rc = proc.wait(10)
-            if rc != 0:
-                failures.append(f"planner_node exited with {rc} after SIGINT: {''.join(stderr_tail[-20:])}")
+    return rows, failures
+
+
+def _summary(rows, failures, t0) -> int:
+    """The first and last figures, the failures (at most 20 shown); the exit code."""
     if len(rows) >= 2:
         (i0, a), (i1, b) = rows[0], rows[-1]
         print(f"after plan {i0} -> {i1}: RSS {a['rss_mb']:.1f} -> {b['rss_mb']:.1f} MB "
@@ -187,9 +210,29 @@ def main(args=None) -> int:
     for f in failures[:20]:
         print("FAIL:", f, file=sys.stderr)
     if failures:
-        code = 1
         print(f"{len(failures)} failure(s)", file=sys.stderr)
-    return code
+        return 1
+    return 0
+
+
+def main(args=None) -> int:
+    opts = _parse(sys.argv[1:] if args is None else args)
+    if opts.ns is None:
+        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
+    model = RobotModel.from_urdf(data_path(DEFAULT_URDF))
+    names = list(model.joint_names)
+    goal = [float(v) for v in load_scene(data_path(DEFAULT_SCENE), model).configuration("goal")]
+    ns = opts.ns or "/soak_" + uuid.uuid4().hex[:8]
+    node = _NodeUnderTest(ns, opts.seed, opts.pid)
+    client = _SoakClient(ns, opts.timeout)  # rclpy after the environment above (discovery range, domain id)
+    t0 = time.monotonic()
+    try:
+        rows, failures = _soak(opts, client, node, names, goal, t0)
+    finally:
+        client.close()
+        stopped = node.stop()
+    return _summary(rows, failures + ([stopped] if stopped else []), t0)
 
 
 if __name__ == "__main__":
