@@ -81,8 +81,8 @@ def test_every_schema_parameter_is_declared_with_its_default_range_and_descripti
 
 
 def test_start_up_values_are_declared_and_read_back(context):
-    node, params = _node(context, [RosParameter("k_neighbors", value=5), RosParameter("target_point",
-                                                                                       value=[1.0, 2.0, 3.0])])
+    overrides = [RosParameter("k_neighbors", value=5), RosParameter("target_point", value=[1.0, 2.0, 3.0])]
+    node, params = _node(context, overrides)
     try:
         cfg = params.planner_config()
         assert cfg.k_neighbors == 5 and cfg.target_point == (1.0, 2.0, 3.0)

@@ -3,8 +3,8 @@
 
 A `Parameter` holds a key's name, type, default, range and description. From these tables
 come `PlannerConfig` (its fields, defaults and checks), the check of parameter files
-(`read_parameters_file`, `PlannerConfig.from_yaml`), the node's ROS parameter descriptors
-(built in `hand_arm_planning/ros/`, this module imports no ROS) and the help text
+(`read_parameters_file`, `PlannerConfig.from_yaml`), the node's ROS parameters and their
+descriptors (`hand_arm_planning/ros/node_parameters.py`; this module imports no ROS) and the help text
 (`describe_parameters`). A new planner key is one line in PLANNER_PARAMETERS.
 
 Types: 'bool', 'int', 'float', 'str', 'float_list' (with a `length`). `low`/`high` bound a
@@ -328,10 +328,6 @@ class _PlannerConfigMethods:
 
 
 _PLANNER_NAMES = {p.name for p in PLANNER_PARAMETERS}
-# (low, high) of the numeric planner keys but the seed: the node's descriptor tables read
-# PlannerConfig._RANGES until they are generated from the schema.
-_PlannerConfigMethods._RANGES = {p.name: (p.low, p.high) for p in PLANNER_PARAMETERS
-                                 if p.type in ("int", "float") and p.low is not None and p.name != "seed"}
 
 PlannerConfig = make_dataclass(
     "PlannerConfig", [(p.name, object, field(default=p.default)) for p in PLANNER_PARAMETERS],

@@ -1,10 +1,14 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """ROS 2 (rclpy) front end of the planner: the only part of the package that imports ROS.
 
-- `planner_node`: the `hand_arm_planner` node (grasp goals in, JointTrajectory out).
+- `planner_node`: the `hand_arm_planner` node (grasp goals in, JointTrajectory out), a thin
+  shell over `node_parameters` (the ROS parameters from the schema), `results` (what ~/result
+  says), `live_world` (~/obstacles -> the planner's world) and `node_runtime` (signals,
+  shutdown, guarded callbacks).
 - `fake_controller`: follows JointTrajectory messages and publishes `joint_states`.
 - `conversions`: messages <-> plain numpy / planner objects.
 - `example_client`: a short rclpy client (what `ros2 topic pub` / `ros2 service call` do).
+- `soak`: `planner_soak`, plans with hostile input between them, the node's memory as it goes.
 
 See docs/ros.md.
 """
