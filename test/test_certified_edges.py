@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Certified motions (robot/edges.py) against cases with a known answer.
+"""Certified motions (robot/edges.py, the checker's motion validator) against cases with a known answer.
 
 2-D: a box translating in the plane (two prismatic joints) along a diagonal that passes the
 corner of an obstacle at a known distance. 3-D: a box on a revolute joint swept past a sphere
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from hand_arm_planning.robot.collision import CollisionChecker
-from hand_arm_planning.robot.edges import EdgeCertifier, MotionBound, margins_for
+from hand_arm_planning.robot.edges import EdgeVerdict, Motion, MotionBound, margins_for
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Obstacle, Scene
 from hand_arm_planning.robot.transforms import pose_matrix
@@ -43,7 +43,7 @@ def _robot(tmp_path, text, obstacles):
 
 
 def _certifier(checker, padding=0.0):
-    return EdgeCertifier(checker, margins_for(checker, padding))
+    return checker.motion_validator(margins_for(checker, padding))
 
 
 def _planar(tmp_path, gap):
@@ -155,3 +155,79 @@ def test_motion_bound_holds_on_the_hand_arm(system):
         assert np.all(np.abs(d - d[0]).max(axis=(0, 2, 3)) <= rel[0] * (1 + 1e-9) + 1e-12)
         fixed_world, fixed_rel = bound.bounds(np.stack([q0, q1]))  # the configuration-free bound is larger
         assert np.all(fixed_world >= world - 1e-12) and np.all(fixed_rel >= rel - 1e-12)
+
+
+# ----------------------------------------------------------------------------- the checker's edge API
+def _plain_bisection(validator, q0, q1, max_points=100000):
+    """The certification before issue 20 point 11, kept as the test's reference: bisect the
+    steps that are not certified (midpoints, every point checked again each round) until all
+    are, a point breaks a margin, or more than max_points would be needed."""
+    q = np.stack([q0, q1])
+    while True:
+        point_ok, certified = validator.check(q)[:2]
+        if not np.all(point_ok):
+            return False
+        if np.all(certified):
+            return True
+        bad = np.nonzero(~certified)[0]
+        if len(q) + len(bad) > max_points:
+            return False
+        q = np.insert(q, bad + 1, 0.5 * (q[bad] + q[bad + 1]), axis=0)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_checker_refuses_an_edge_through_the_obstacle(tmp_path, case):
+    checker, q0, q1 = CASES[case](tmp_path, -0.02)  # 2 cm into the obstacle at the closest point
+    assert not np.any(checker.in_collision(np.stack([q0, q1])))  # both ends are free
+    assert checker.edge_valid(q0, q1) is False
+    (verdict,) = checker.certify_edges([Motion.straight(q0, q1)])
+    assert isinstance(verdict, EdgeVerdict) and not verdict.valid
+    assert np.array_equal(verdict.points, np.stack([q0, q1]))  # a refused edge keeps its own points
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_checker_certifies_a_clear_edge_with_the_points_it_needed(tmp_path, case):
+    checker, q0, q1 = CASES[case](tmp_path, 1e-3)
+    assert checker.edge_valid(q0, q1) is True
+    (verdict,) = checker.certify_edges([Motion.straight(q0, q1)])
+    assert verdict.valid and len(verdict.points) > 2 and len(verdict.params) == len(verdict.points)
+    assert np.array_equal(verdict.points[0], q0) and np.array_equal(verdict.points[-1], q1)
+    assert np.all(np.diff(verdict.params) > 0)
+    # The inserted points are on the segment at their parameters, and they certify on their own.
+    assert np.allclose(verdict.points, q0 + verdict.params[:, None] * (q1 - q0), atol=1e-12)
+    assert checker.motion_validator().certify_path(verdict.points).ok
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_checker_edges_honour_the_margins(tmp_path, case):
+    """padding 5 mm: a sweep at 5.1 mm certified, one at 4.9 mm refused, with contact-free
+    points and motion either way; one batch holds both cases' verdicts apart."""
+    padding = 0.005
+    verdicts = []
+    for gap in (padding + 1e-4, padding - 1e-4):
+        checker, q0, q1 = CASES[case](tmp_path, gap)
+        margins = margins_for(checker, padding)
+        assert checker.edge_valid(q0, q1) is True  # without the margin: free
+        assert checker.edge_valid(q0, q1, margins) is (gap > padding)
+        verdicts.append(checker.certify_edges([Motion.straight(q0, q1), Motion.straight(q1, q0)], margins))
+    assert [[v.valid for v in vs] for vs in verdicts] == [[True, True], [False, False]]
+
+
+def test_checker_edge_verdicts_agree_with_plain_bisection_on_the_hand_arm(system):
+    """On the two-can scene, random short straight edges between free configurations: the
+    batched, multi-split certification gives the verdicts of the former plain bisection, with
+    the margins of a plan (padding 5 mm) and without."""
+    checker, m = system.checker, system.model
+    rng = np.random.default_rng(20)
+    goal = system.scene.configuration("goal")
+    pairs = []
+    while len(pairs) < 40:
+        q0 = np.clip(goal + rng.normal(0, 0.3, m.dof), m.lower, m.upper)
+        q1 = np.clip(q0 + rng.normal(0, rng.choice([0.05, 0.3, 0.6]), m.dof), m.lower, m.upper)
+        if not np.any(checker.in_collision(np.stack([q0, q1]))):
+            pairs.append((q0, q1))
+    for margins in (None, margins_for(checker, 0.005)):
+        validator = checker.motion_validator(margins)
+        got = [v.valid for v in checker.certify_edges([Motion.straight(a, b) for a, b in pairs], margins)]
+        assert got == [_plain_bisection(validator, a, b) for a, b in pairs]
+        assert 3 <= sum(got) <= len(got) - 3, got  # both verdicts exercised

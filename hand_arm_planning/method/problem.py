@@ -21,7 +21,7 @@ from hand_arm_planning.method.parameters import PlannerConfig
 from hand_arm_planning.method.search import arm_on_branch
 from hand_arm_planning.planning.regions import AdaptiveRegion, gaussian_pair
 from hand_arm_planning.planning.stop import StopCondition
-from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
+from hand_arm_planning.robot.edges import margins_for
 from hand_arm_planning.robot.system import HandArmSystem
 
 
@@ -400,7 +400,7 @@ def goal_margin_problem(system: HandArmSystem, cfg: PlannerConfig):
             margins, _ = request_margins(system, cfg, q)
         except ValueError as exc:
             return str(exc)
-        return EdgeCertifier(system.checker, margins).describe_point(q)
+        return system.checker.motion_validator(margins).describe_point(q)
     return problem
 
 
@@ -411,7 +411,7 @@ def _margins(system: HandArmSystem, cfg: PlannerConfig, target, qs, qg):
         margins, source = request_margins(system, cfg, qg, target)
     except ValueError as exc:
         raise PlanningFailure("invalid_request", str(exc)) from None
-    cert = EdgeCertifier(system.checker, margins)
+    cert = system.checker.motion_validator(margins)
     for q, what, reason in ((qs, "start", "start_invalid"), (qg, "goal", "goal_invalid")):
         problem = cert.describe_point(q)
         if problem:

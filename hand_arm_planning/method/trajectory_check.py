@@ -19,7 +19,7 @@ edges). Checks:
 - collision: both interpolations sampled at `substeps` instants per segment, every sample
   collision-free and keeping the safety margins (robot/edges.py margins_for); also whether
   the points' straight segments are certified and the interpolation stays in the certified
-  tube (trajectory.interpolation_deviation and EdgeCertifier.interpolation_check);
+  tube (trajectory.interpolation_deviation and MotionValidator.interpolation_check);
 - the pointing constraint at every point of the constrained edges (needs target_point);
 - start and goal: the first and last positions equal the given configurations.
 """
@@ -33,7 +33,7 @@ from hand_arm_planning.execution.controller_splines import INTERPOLATIONS, limit
 from hand_arm_planning.execution.trajectory import TimedTrajectory, default_acceleration_limits, interpolation_deviation
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.method.parameters import PARAMETERS
-from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
+from hand_arm_planning.robot.edges import margins_for
 from hand_arm_planning.yamlio import excerpt, listing, numbers
 
 ENDPOINT_TOLERANCE = 1e-6  # rad
@@ -205,7 +205,7 @@ def _margins(system, cfg, pad, target_point, goal, where):
 
 
 def _check_motion(system, margins, t, q, v, a, interps, substeps, report):
-    cert = EdgeCertifier(system.checker, margins)
+    cert = system.checker.motion_validator(margins)
     fail, info = report.failures.append, report.info.append
     if len(t) < 2:
         return

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import fcl
 import numpy as np
-from hand_arm_planning.robot.edges import MotionBound
+from hand_arm_planning.robot.edges import Densified, MotionValidator, densify
 from hand_arm_planning.robot.kernels.fk import geometries_from_links, pose_geometries
 from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, MESH, SPHERE
 from hand_arm_planning.robot.kernels.motion import step_displacements
@@ -34,6 +34,7 @@ from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_cl
                                                      in_collision_posed, min_distance_batch, min_distance_over,
                                                      pair_distance, self_distance_batch)
 from hand_arm_planning.robot.kernels.warmup import warm_up
+from hand_arm_planning.robot.motion_bound import MotionBound
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Scene
 from hand_arm_planning.yamlio import excerpt, load_yaml, one_line, one_line_name
@@ -52,18 +53,6 @@ def _kernel_params(kind, size, half):
     if kind == "capsule":
         return CAPSULE, (size[0], size[1] / 2.0, 0.0)
     return MESH, tuple(half)
-
-
-@dataclass(frozen=True)
-class Densified:
-    """A densified interpolation (`CollisionChecker.densify`): configurations q (M, dof) at
-    interpolation parameters t (M,) (0 at the first end, 1 at the last, increasing), with
-    their geometry poses (M, G, 4, 4) and link poses (M, L, 4, 4)."""
-
-    q: np.ndarray
-    t: np.ndarray
-    geometry_poses: np.ndarray
-    link_poses: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -564,58 +553,28 @@ class CollisionChecker:
         step_displacements(gp, self._geom_radius, out)
         return out
 
-    def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000, refine=None):
-        """Subdivide an interpolation until no primitive moves more than `resolution` per step.
+    # ------------------------------------------------------------------ edges (robot/edges.py)
+    def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000,
+                refine=None) -> Densified | None:
+        """An interpolation subdivided until no primitive moves more than `resolution` per
+        step (`edges.densify`: points(n) -> (n+1, dof) at t = 0, 1/n, ..., 1, or None;
+        refine(t, left, right) inserts points where a step still moves too far). Returns a
+        `Densified` (q, t, geometry poses, link poses), or None."""
+        return densify(self, points, q_from, q_to, resolution, max_points, refine)
 
-        points(n) -> (n+1, dof) configurations at the parameters t = 0, 1/n, ..., 1 from
-        q_from to q_to, or None when the interpolation itself fails. The first step count
-        comes from the endpoints' displacement. Steps that still move too far are then
-        subdivided in place by refine(t (k,), left (k, dof), right (k, dof)) -> (k, dof)
-        configurations at parameters t between their neighbours, or None (then, and without
-        `refine`, the whole interpolation is redone with a larger n): an edge that curves only
-        in part gets points only there, and no pass is thrown away.
+    def motion_validator(self, margins=None) -> MotionValidator:
+        """The motion validator with these `edges.Margins` (None: margin 0, contact-free only):
+        certify_edges, edge_valid, certify_path, points_ok, ... (robot/edges.py)."""
+        return MotionValidator(self, margins)
 
-        Returns a `Densified` (q, t, geometry poses, link poses), or None (the interpolation
-        failed, or more than max_points steps would be needed)."""
-        resolution = float(resolution)
-        ends = self.displacement_bound(np.stack([q_from, q_to]))
-        n = max(2, int(np.ceil(1.5 * float(ends.max()) / resolution)))
-        q = None
-        while True:
-            if q is None:
-                if n > max_points:
-                    return None
-                q = points(n)
-                if q is None:
-                    return None
-                t = np.linspace(0.0, 1.0, len(q))
-                lp = self.link_poses(q)
-                gp = self.geometry_poses_from_links(lp)
-            disp = self.displacement_bound(geometry_poses=gp)
-            worst = float(disp.max()) if len(disp) else 0.0
-            if worst <= resolution:
-                return Densified(q, t, gp, lp)
-            far = np.nonzero(disp > resolution)[0]
-            # Sub-steps per far step, 5 % to spare (the motion within a step is not uniform).
-            extra = np.ceil(disp[far] * (1.05 / resolution)).astype(int) - 1
-            if len(q) - 1 + int(extra.sum()) > max_points:
-                return None
-            new_q = None
-            if refine is not None:
-                at = np.repeat(far, extra)
-                frac = np.concatenate([np.arange(1, k + 1) / (k + 1) for k in extra])
-                tm = t[at] + frac * (t[at + 1] - t[at])
-                new_q = refine(tm, q[at], q[at + 1])
-            if new_q is None:  # redo the whole interpolation, finer
-                n = int(np.ceil((len(q) - 1) * worst / resolution * 1.1)) + 1
-                q = None
-                continue
-            new_lp = self.link_poses(new_q)
-            new_gp = self.geometry_poses_from_links(new_lp)
-            q = np.insert(q, at + 1, new_q, axis=0)
-            t = np.insert(t, at + 1, tm)
-            lp = np.insert(lp, at + 1, new_lp, axis=0)
-            gp = np.insert(gp, at + 1, new_gp, axis=0)
+    def certify_edges(self, edges, margins=None, max_points: int = 4000) -> list:
+        """Per edge (`edges.Motion`: points, params, refine, link_poses) an `edges.EdgeVerdict`
+        (valid, certified points, params): `motion_validator(margins).certify_edges`."""
+        return self.motion_validator(margins).certify_edges(edges, max_points)
+
+    def edge_valid(self, q0, q1, margins=None) -> bool:
+        """Is the straight joint-space motion q0-q1 certified to keep the margins?"""
+        return self.motion_validator(margins).edge_valid(q0, q1)
 
     # ------------------------------------------------------------------ distances
     # Distances come from the compiled kernels: a cheap lower bound per pair (bounding

@@ -1,331 +1,210 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Certified motions: a safety margin kept along a path, proved between the checked points.
+"""The motion validator: edges between configurations, densified and certified to keep the
+safety margins between their points (docs/safety.md). The collision checker owns it
+(`CollisionChecker.densify`, `.motion_validator(margins)`, `.certify_edges`, `.edge_valid`),
+as Drake's collision checker owns its edges; the planners' local planners call it.
 
 The motion between two consecutive configurations q0, q1 of a path is the straight joint-space
 segment q(s) = q0 + s (q1 - q0), s in [0, 1] (what a controller interpolating linearly
 between trajectory points executes; see `trajectory.interpolation_deviation` for cubic).
+`robot/motion_bound.py` bounds how far any point of each primitive moves along it (lambda_g,
+and lambda_ab for a self pair); `robot/margins.py` gives the margins.
 
-The bound (conservative advancement, after Schwarzer, Saha and Latombe's exact path checking):
-a point p of a primitive g moves with velocity dp/ds = sum_j dtheta_j u_j x (p - o_j) over the
-moving joints j that carry g (u_j the axis, o_j a point on it; mimic joints count with their
-multiplier), so along the segment it travels at most
-
-    lambda_g = sum_j |dtheta_j| R_jg,        R_jg >= max over s of dist(p(s), axis j).
-
-R_jg: the primitive lies within its box's circumradius r_g of its box centre c_g, and the
-distance of c_g to axis j changes only through the joints after j (the axis is fixed in j's
-own frame), each moving c_g at most |dtheta_k| L_kg per unit s, where L_kg is a fixed chain
-length bounding |c_g - o_k| in every configuration (the sum of the joint origin offsets
-from k down to g's link plus c_g's offset in it). With a0, a1 the distances of c_g to the axis
-at both ends and mu_jg = sum_{k after j} |dtheta_k| L_kg, the distance at s is at most
-min(a0 + s mu, a1 + (1 - s) mu) <= (a0 + a1 + mu) / 2, so
-
-    R_jg = min(L_jg, (a0 + a1 + mu_jg) / 2) + r_g.
-
-Certification: let e_g = min over obstacles o of (dist(g, o) - margin_go), a function of the
+Certification (conservative advancement, after Schwarzer, Saha and Latombe's exact path
+checking): let e_g = min over obstacles o of (dist(g, o) - margin_go), a function of the
 configuration that changes no faster than the points of g move. At s it is at least
 max(e_g(q0) - s lambda_g, e_g(q1) - (1 - s) lambda_g) >= (e_g(q0) + e_g(q1) - lambda_g) / 2.
 So the segment keeps every margin (distance > margin everywhere on it) when
 
     lambda_g < e_g(q0) + e_g(q1)     for every primitive g,
 
-and a segment that fails is split (the local planner inserts points of its interpolation:
-as many as lambda over the clearances asks, at most MAX_SPLIT - 1 a round) until it passes or a
-point violates a margin. Self-collision pairs (a, b)
-(margin 0, the checker's allowed pairs excluded) use the same test with their relative
-displacement: the joints both links share move them rigidly together, so only the joints
-that carry one of them and not the other count, lambda_ab = sum_{j carries a only} |dtheta_j|
-R_ja + sum_{j carries b only} |dtheta_j| R_jb. Distances are the checker's exact ones (compiled kernels:
-closed forms or GJK to 1e-10 m; fcl for meshes) minus CollisionChecker.DISTANCE_TOLERANCE
-wherever they are small enough to matter, lower bounds (bounding spheres, each sphere against
-the other's box) elsewhere: both err on the safe side.
+and lambda_ab < d_ab(q0) + d_ab(q1) for every checked self pair (margin 0, the checker's
+allowed pairs excluded). A segment that fails is split (`certify_edges`: points of the edge's
+interpolation are inserted, as many as lambda over the clearances asks, at most MAX_SPLIT - 1
+a round) until it passes, a point violates a margin, or the edge would need more than
+max_points points. Distances are the checker's exact ones (compiled kernels: closed forms or
+GJK to 1e-10 m; fcl for meshes) minus CollisionChecker.DISTANCE_TOLERANCE wherever they are
+small enough to matter, lower bounds (bounding spheres, each sphere against the other's box)
+elsewhere: both err on the safe side.
 
-Margins (`Margins`): `padding` between every moving primitive and every obstacle;
-`target_padding` between the hand's primitives and the target object (the one being
-grasped); for the target, a goal that sits closer than its margin relaxes that margin to
-half the goal's distance, per primitive (the goal must be contact-free, never inside the
-margin of another obstacle). Primitives no joint moves (the fixed base) keep margin 0: the
-scene puts them where they are.
+Subdividing an edge is done one way for both of its passes (`split_parameters`): the
+densification (`densify`: no primitive moves more than a resolution between consecutive
+points) and the certification; the inner points are checked coarse to fine
+(`bisection_order`) so that an edge through an obstacle is refuted early.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections import deque
+from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
-from hand_arm_planning.robot.kernels.motion import motion_bounds
-from hand_arm_planning.yamlio import excerpt
+from hand_arm_planning.robot.margins import (Margins, grasped_obstacle, margins_for, nearest_obstacle,
+                                             static_geometries)
+from hand_arm_planning.robot.motion_bound import MotionBound, motion_bound_for
+
+# The bound and the margins are the certificate's parts; callers of the former single module
+# import them from here too.
+__all__ = ["MAX_SPLIT", "SPLIT_SAFETY", "Densified", "EdgeCertifier", "EdgeVerdict", "Margins", "Motion",
+           "MotionBound", "MotionValidator", "PathCertificate", "bisection_order", "densify", "grasped_obstacle",
+           "margins_for", "motion_bound_for", "nearest_obstacle", "split_parameters", "static_geometries"]
+
+# Certification splits a failing step into up to MAX_SPLIT parts at once, SPLIT_SAFETY x as
+# many as its bound over its ends' clearances says (the motion within a step is not uniform).
+MAX_SPLIT = 16
+SPLIT_SAFETY = 1.25
+# Densification: sub-steps per step that moves too far, DENSIFY_SAFETY x as many as its
+# displacement over the resolution says (5 % to spare).
+DENSIFY_SAFETY = 1.05
+CONTACT = 1e-9  # a point's test: "is the clearance above this?" (exact distances only near it)
 
 
-# ------------------------------------------------------------------------------- motion bound
-def motion_bound_for(checker) -> "MotionBound":
-    """The checker's MotionBound (`CollisionChecker.motion_bound`): built once per robot, a
-    few ms; every plan's certifiers use it."""
-    return checker.motion_bound
+# ------------------------------------------------------------------------------- subdivision
+@lru_cache(maxsize=4096)
+def _bisection_order(n: int) -> np.ndarray:
+    out, queue = [], deque([(0, n - 1)])
+    while queue:
+        lo, hi = queue.popleft()
+        if lo > hi:
+            continue
+        mid = (lo + hi) // 2
+        out.append(mid)
+        queue.append((lo, mid - 1))
+        queue.append((mid + 1, hi))
+    order = np.array(out, int)
+    order.setflags(write=False)  # shared by every caller (cached)
+    return order
 
 
-class MotionBound:
-    """lambda_g (world) and lambda_ab (relative) of straight joint-space steps (see above)."""
-
-    def __init__(self, checker):
-        model = checker.model
-        self.checker = checker
-        moving = [j for j in model.joints if j.type != "fixed"]
-        self.joint_names = [j.name for j in moving]
-        self._child = np.array([model.link_index[j.child] for j in moving], int)
-        self._axis = np.array([j.axis for j in moving], float).reshape(-1, 3)
-        self._prismatic = np.array([j.type == "prismatic" for j in moving], bool)
-        src, mult = [], []
-        for j in moving:
-            if j.mimic is not None:
-                src.append(model.joint_index(j.mimic))
-                mult.append(j.multiplier)
-            else:
-                src.append(model.joint_index(j.name))
-                mult.append(1.0)
-        self._src, self._mult = np.array(src, int), np.array(mult, float)
-        jindex = {j.name: i for i, j in enumerate(moving)}
-
-        links = checker.geometry_links
-        g_count, j_count = len(links), len(moving)
-        # Chain of each geometry's link: the joints from the root down, fixed ones included.
-        carries = np.zeros((j_count, g_count), bool)
-        depth = np.zeros(j_count, int)
-        length = np.zeros((j_count, g_count))  # L_jg: fixed bound of |c_g - o_j|
-        q0 = np.clip(np.zeros(model.dof), model.lower, model.upper)
-        lp0 = checker.link_poses(q0)[0]
-        gp0 = checker.geometry_poses_from_links(lp0[None])[0]
-        for g, link in enumerate(links):
-            chain = []
-            name = link
-            while name in model.parent_joint:
-                j = model.parent_joint[name]
-                chain.append(j)
-                name = j.parent
-            chain.reverse()  # root first
-            offset = float(np.linalg.norm(gp0[g, :3, 3] - lp0[model.link_index[link], :3, 3]))
-            below = offset  # sum of the origin offsets strictly below the current joint
-            for j in reversed(chain):
-                if j.type != "fixed":
-                    carries[jindex[j.name], g] = True
-                    length[jindex[j.name], g] = below
-                below += float(np.linalg.norm(j.origin[:3, 3]))
-            for d, j in enumerate(chain):
-                if j.type != "fixed":
-                    depth[jindex[j.name]] = d
-        self.carries = carries
-        self.length = length
-        self.radius = checker.geometry_radius
-        # The chain layout used by the bounds: per primitive its moving joints root first,
-        # padded to K with a dummy joint (index J, step 0).
-        chains = [sorted(np.nonzero(carries[:, g])[0], key=lambda j: depth[j]) for g in range(g_count)]
-        k_max = max([len(c) for c in chains] + [1])
-        self._chain = np.full((g_count, k_max), j_count, int)
-        for g, c in enumerate(chains):
-            self._chain[g, :len(c)] = c
-        real = self._chain < j_count
-        lengths = np.vstack([length, np.zeros((1, g_count))])
-        self._chain_length = np.where(real, lengths[self._chain, np.arange(g_count)[:, None]], 0.0)  # (G, K)
-        self._chain_prismatic = np.append(self._prismatic, False)[self._chain]
-        # Self pairs: the number of moving joints both chains share (a common prefix of both).
-        ia, ib = checker.self_pair_indices()
-        self._pair_a, self._pair_b = ia, ib
-        self._kernel_args = None  # the compiled bounds' arrays, packed on first use
-        self._shared = np.array([int(np.sum(carries[:, a] & carries[:, b])) for a, b in zip(ia, ib)], int)
-
-    def joint_steps(self, q) -> np.ndarray:
-        """(N-1, J) |dtheta_j| of every moving joint (mimic joints with their multiplier)."""
-        q = np.asarray(q, float)
-        return np.abs(np.diff(q[:, self._src], axis=0) * self._mult)
-
-    def contributions(self, q, link_poses, geometry_poses) -> np.ndarray:
-        """(N-1, G, K) |dtheta_j| R_jg of every step, primitive and joint of its chain (root
-        first; `_chain` says which joint, padding contributes 0)."""
-        steps = self.joint_steps(q)
-        g_count, k_max = self._chain.shape
-        if len(steps) == 0:
-            return np.zeros((0, g_count, k_max))
-        frames = link_poses[:, self._child]  # (N, J, 4, 4): each joint's frame (its child link's)
-        o = np.concatenate([frames[..., :3, 3], np.zeros((len(q), 1, 3))], axis=1)[:, self._chain]
-        axes = np.einsum("njab,jb->nja", frames[..., :3, :3], self._axis)
-        u = np.concatenate([axes, np.zeros((len(q), 1, 3))], axis=1)[:, self._chain]  # (N, G, K, 3)
-        v = geometry_poses[..., :3, 3][:, :, None, :] - o
-        along = (v * u).sum(axis=-1)
-        perp = np.sqrt(np.clip((v * v).sum(axis=-1) - along ** 2, 0.0, None))  # (N, G, K)
-        st = np.concatenate([steps, np.zeros((len(steps), 1))], axis=1)[:, self._chain]  # (N-1, G, K)
-        moved = st * self._chain_length  # joint k moves the box centre at most this much
-        # mu at position k: the joints below it on the chain.
-        mu = np.cumsum(moved[:, :, ::-1], axis=2)[:, :, ::-1] - moved
-        reach = np.minimum(self._chain_length, 0.5 * (perp[:-1] + perp[1:] + mu)) + self.radius[None, :, None]
-        reach = np.where(self._chain_prismatic, 1.0, reach)
-        return st * reach
-
-    def bounds(self, q, link_poses=None, geometry_poses=None):
-        """(lambda (N-1, G) world, lambda (N-1, P) relative for the checker's self pairs).
-
-        Without poses: the configuration-free bound R_jg = L_jg + r_g (no FK, larger). With
-        poses: compiled (`kernels/motion.py` `motion_bounds`); `bounds_reference` is the numpy version."""
-        if link_poses is None:
-            st = np.concatenate([self.joint_steps(q), np.zeros((len(q) - 1, 1))], axis=1)[:, self._chain]
-            c = st * np.where(self._chain_prismatic, 1.0, self._chain_length + self.radius[:, None])
-            return self._sum_bounds(c)
-        steps = np.ascontiguousarray(self.joint_steps(q))
-        n, g_count, p_count = max(len(steps), 0), self.carries.shape[1], len(self._pair_a)
-        world, rel = np.empty((n, g_count)), np.empty((n, p_count))
-        if n:
-            if self._kernel_args is None:
-                self._kernel_args = (np.ascontiguousarray(self._child, np.int64), np.ascontiguousarray(self._axis),
-                                     np.ascontiguousarray(self._prismatic), np.ascontiguousarray(self._chain, np.int64),
-                                     np.ascontiguousarray(self.length), np.ascontiguousarray(self.radius),
-                                     np.ascontiguousarray(self._pair_a, np.int64),
-                                     np.ascontiguousarray(self._pair_b, np.int64),
-                                     np.ascontiguousarray(self._shared, np.int64))
-            ch, ax, pr, chain, ln, rd, pa, pb, sh = self._kernel_args
-            motion_bounds(steps, ch, ax, pr, chain, ln, rd, np.ascontiguousarray(link_poses, dtype=float),
-                          np.ascontiguousarray(geometry_poses, dtype=float), pa, pb, sh, world, rel)
-        return world, rel
-
-    def bounds_reference(self, q, link_poses, geometry_poses):
-        """`bounds` with poses, in numpy (the reference the compiled kernel is tested against)."""
-        return self._sum_bounds(self.contributions(q, link_poses, geometry_poses))
-
-    def _sum_bounds(self, c):
-        """World and relative bounds from per-chain contributions c (N-1, G, K)."""
-        world = c.sum(axis=2)
-        # Suffix sums along each chain: the joints below the shared prefix of a pair's chains.
-        tail = np.concatenate([np.cumsum(c[:, :, ::-1], axis=2)[:, :, ::-1], np.zeros(c.shape[:2] + (1,))], axis=2)
-        rel = tail[:, self._pair_a, self._shared] + tail[:, self._pair_b, self._shared]
-        return world, rel
-
-    def step_bounds(self, left, right, lp_left, lp_right, gp_left, gp_right):
-        """bounds() of k independent steps left[i] -> right[i] (arrays with a leading k)."""
-        k = len(left)
-        def inter(a, b): return np.stack([a, b], axis=1).reshape((2 * k,) + a.shape[1:])
-        world, rel = self.bounds(inter(left, right), inter(lp_left, lp_right), inter(gp_left, gp_right))
-        return world[::2], rel[::2]
-
-    def world_bound(self, q) -> np.ndarray:
-        """(N-1, G) lambda_g of the straight steps between the rows of q (N, dof)."""
-        q = np.atleast_2d(np.asarray(q, float))
-        lp = self.checker.link_poses(q)
-        return self.bounds(q, lp, self.checker.geometry_poses_from_links(lp))[0]
-
-    def deviation_bound(self, dq) -> np.ndarray:
-        """(M, G) how far any point of each primitive can lie from where it would be if the
-        configuration were off by at most |dq| (M, dof) per joint: sum_j |dq_j| (L_jg + r_g),
-        valid in every configuration (the fixed chain lengths)."""
-        d = np.abs(np.atleast_2d(dq))[:, self._src] * np.abs(self._mult)
-        reach = np.where(self._prismatic[:, None], 1.0, self.length + self.radius[None])
-        return d @ (reach * self.carries)
+def bisection_order(n: int) -> np.ndarray:
+    """Indices 0..n-1 ordered coarse to fine: the middle, then the middles of each half, ...
+    (read-only: cached per n, every edge of a length shares it)."""
+    return _bisection_order(int(n))
 
 
-# ------------------------------------------------------------------------------- margins
-@dataclass
-class Margins:
-    """Safety margins [m] of each robot primitive against each obstacle.
-
-    matrix: (G, O) the margins used (goal relaxation applied); target: the target obstacle's
-    name (None: no target); padding / target_padding: the requested values."""
-
-    padding: float
-    target_padding: float
-    target: str | None
-    matrix: np.ndarray
-    relaxed: list = field(default_factory=list)  # (link, obstacle, margin) relaxed at the goal
-    target_source: str = "none"  # where `target` came from: 'target_object', 'goal hand', 'target_point', 'none'
-
-    def describe(self) -> str:
-        t = f", target {self.target!r} {self.target_padding * 1000:g} mm for the hand" if self.target else ""
-        return f"padding {self.padding * 1000:g} mm{t}"
+def _offsets(counts) -> np.ndarray:
+    """Where each of consecutive runs of `counts` items starts (the exclusive cumulative sum)."""
+    counts = np.asarray(counts, int)
+    return np.cumsum(counts) - counts
 
 
-def static_geometries(checker) -> np.ndarray:
-    """(G,) True for the primitives that no joint moves (the robot's fixed base)."""
-    model = checker.model
-    out = []
-    for link in checker.geometry_links:
-        moving = False
-        while link in model.parent_joint:
-            j = model.parent_joint[link]
-            moving |= j.type != "fixed"
-            link = j.parent
-        out.append(not moving)
-    return np.array(out, bool)
+def _ranges(starts, counts) -> np.ndarray:
+    """The concatenation of arange(s, s + c) over the pairs of starts and counts."""
+    counts = np.asarray(counts, int)
+    return np.repeat(starts, counts) + (np.arange(int(counts.sum())) - np.repeat(_offsets(counts), counts))
 
 
-def nearest_obstacle(checker, point) -> str | None:
-    """The name of the obstacle nearest to a point (distance 0 inside it; ties: the first)."""
-    d = checker.point_distances(point)
-    return checker.obstacle_names[int(np.argmin(d))] if len(d) else None
+def split_parameters(t, steps, parts):
+    """Split steps of an interpolation into equal parts of its parameter: steps (k,) the
+    indices of the steps (from point i to i + 1) of the parameters t (M,), parts (k,) >= 1.
+    Returns (at (n,), tm (n,)): the new points' parameters tm, each to go after point at
+    (in order: np.insert(q, at + 1, ...) puts them in place)."""
+    parts = np.asarray(parts, int)
+    extra = parts - 1
+    at = np.repeat(np.asarray(steps, int), extra)
+    frac = _ranges(np.ones(len(extra), int), extra) / np.repeat(parts, extra)  # 1/m .. (m-1)/m
+    return at, t[at] + frac * (t[at + 1] - t[at])
 
 
-def grasped_obstacle(checker, goal) -> str | None:
-    """The obstacle the hand grasps at the goal configuration: of the obstacles nearest to
-    some hand primitive, the one the hand's primitives are nearest to on average (distances
-    clipped at 0: touched counts as enclosed). Fingers closed around a can are all within a
-    few mm of it, while the table under it is near the fingertips only. None without obstacles."""
-    names = checker.obstacle_names
-    if not names:
-        return None
-    q = np.asarray(goal, float)[None]
-    hand = checker.geometry_is_hand
-    _, nearest = checker.geometry_clearance(q, 0.0)
-    best, best_score = None, np.inf
-    for o in dict.fromkeys(int(i) for i in nearest[0][hand]):  # first-seen order: ties keep the first
-        only = checker.padding_matrix(0.0, [n for k, n in enumerate(names) if k != o])
-        d = checker.geometry_clearance(q, only)[0][0][hand]
-        score = float(np.clip(d, 0.0, None).mean())
-        if score < best_score:
-            best, best_score = names[o], score
-    return best
+# ------------------------------------------------------------------------------- densification
+@dataclass(frozen=True)
+class Densified:
+    """A densified interpolation (`densify`): configurations q (M, dof) at interpolation
+    parameters t (M,) (0 at the first end, 1 at the last, increasing), with their geometry
+    poses (M, G, 4, 4) and link poses (M, L, 4, 4)."""
+
+    q: np.ndarray
+    t: np.ndarray
+    geometry_poses: np.ndarray
+    link_poses: np.ndarray
 
 
-def margins_for(checker, padding: float, target_padding: float = 0.0, target_object: str | None = None,
-                target_point=None, goal=None) -> Margins:
-    """The margins of a planning problem (see the module docstring).
+def densify(checker, points, q_from, q_to, resolution: float, max_points: int = 4000, refine=None):
+    """Subdivide an interpolation until no primitive moves more than `resolution` per step
+    (`CollisionChecker.displacement_bound`).
 
-    target_object: the obstacle being grasped (an explicit choice); None: the one the goal's
-    hand grasps (`grasped_obstacle`) when a goal is given, else the one nearest to
-    target_point (if given), else no target. goal: the goal configuration, whose distance to
-    the target relaxes the target's margin where it is smaller. Margins.target_source says
-    which rule chose the target. ValueError names a bad value."""
-    values = {}
-    for name, v in (("padding", padding), ("target_padding", target_padding)):
-        try:
-            fv = float(v)
-        except (TypeError, ValueError):
-            fv = np.nan
-        if isinstance(v, bool) or not np.isfinite(fv) or fv < 0:
-            raise ValueError(f"{name} must be a number >= 0 (m), got {excerpt(v)}")
-        values[name] = fv
-    padding, target_padding = values["padding"], values["target_padding"]
-    names = checker.obstacle_names
-    if target_object is not None and target_object not in names:
-        raise ValueError(f"target_object {target_object!r} is not an obstacle of the scene; "
-                         f"its obstacles are {names}")
-    target, source = target_object, "target_object"
-    if target is None and goal is not None:
-        target, source = grasped_obstacle(checker, goal), "goal hand"
-    elif target is None and target_point is not None:
-        target, source = nearest_obstacle(checker, target_point), "target_point"
-    if target is None:
-        source = "none"
-    pad = np.full((len(checker.geometry_links), len(names)), padding)
-    relaxed = []
-    if target is not None:
-        t = names.index(target)
-        pad[checker.geometry_is_hand, t] = target_padding
-        if goal is not None:
-            only_target = checker.padding_matrix(0.0, [n for n in names if n != target])
-            d = checker.geometry_clearance(np.asarray(goal, float)[None], only_target)[0][0]
-            for g in np.nonzero(d < pad[:, t])[0]:
-                pad[g, t] = 0.5 * max(float(d[g]), 0.0)
-                relaxed.append((checker.geometry_links[g], target, float(pad[g, t])))
-    pad[static_geometries(checker)] = 0.0
-    return Margins(padding, target_padding, target, pad, relaxed, source)
+    points(n) -> (n+1, dof) configurations at the parameters t = 0, 1/n, ..., 1 from
+    q_from to q_to, or None when the interpolation itself fails. The first step count
+    comes from the endpoints' displacement. Steps that still move too far are then
+    subdivided in place (`split_parameters`) by refine(t (k,), left (k, dof), right (k, dof))
+    -> (k, dof) configurations at parameters t between their neighbours, or None (then, and
+    without `refine`, the whole interpolation is redone with a larger n): an edge that curves
+    only in part gets points only there, and no pass is thrown away.
+
+    Returns a `Densified` (q, t, geometry poses, link poses), or None (the interpolation
+    failed, or more than max_points steps would be needed)."""
+    resolution = float(resolution)
+    ends = checker.displacement_bound(np.stack([q_from, q_to]))
+    n = max(2, int(np.ceil(1.5 * float(ends.max()) / resolution)))
+    q = None
+    while True:
+        if q is None:
+            if n > max_points:
+                return None
+            q = points(n)
+            if q is None:
+                return None
+            t = np.linspace(0.0, 1.0, len(q))
+            lp = checker.link_poses(q)
+            gp = checker.geometry_poses_from_links(lp)
+        disp = checker.displacement_bound(geometry_poses=gp)
+        worst = float(disp.max()) if len(disp) else 0.0
+        if worst <= resolution:
+            return Densified(q, t, gp, lp)
+        far = np.nonzero(disp > resolution)[0]
+        parts = np.ceil(disp[far] * (DENSIFY_SAFETY / resolution)).astype(int)
+        if len(q) - 1 + int((parts - 1).sum()) > max_points:
+            return None
+        new_q = None
+        if refine is not None:
+            at, tm = split_parameters(t, far, parts)
+            new_q = refine(tm, q[at], q[at + 1])
+        if new_q is None:  # redo the whole interpolation, finer
+            n = int(np.ceil((len(q) - 1) * worst / resolution * 1.1)) + 1
+            q = None
+            continue
+        new_lp = checker.link_poses(new_q)
+        new_gp = checker.geometry_poses_from_links(new_lp)
+        q = np.insert(q, at + 1, new_q, axis=0)
+        t = np.insert(t, at + 1, tm)
+        lp = np.insert(lp, at + 1, new_lp, axis=0)
+        gp = np.insert(gp, at + 1, new_gp, axis=0)
 
 
 # ------------------------------------------------------------------------------- certification
+@dataclass
+class Motion:
+    """An edge to certify (`MotionValidator.certify_edges`; any object with these attributes
+    will do, e.g. the local planner's Edge): its points (M, dof) from one end to the other,
+    both included; params (M,) their interpolation parameters (None: evenly spaced);
+    refine(t (k,), left (k, dof), right (k, dof)) -> (k, dof) the interpolation's
+    configurations at parameters t between neighbours, or None (refine None: the edge cannot
+    be split); link_poses (M, L, 4, 4) of the points if known (saves a forward kinematics)."""
+
+    points: np.ndarray
+    params: np.ndarray | None = None
+    refine: object = None
+    link_poses: np.ndarray | None = None
+
+    @classmethod
+    def straight(cls, q0, q1) -> "Motion":
+        """The straight joint-space segment q0-q1 (its ends only; split on the segment)."""
+        q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
+        return cls(np.stack([q0, q1]), np.array([0.0, 1.0]), lambda t, left, right: q0 + t[:, None] * (q1 - q0))
+
+
+@dataclass(frozen=True)
+class EdgeVerdict:
+    """`certify_edges`' answer for one edge: valid (every segment certified, every point keeps
+    the margins); points (M', dof) and params (M',) the certified points (the edge's with the
+    inserted ones) when valid, the edge's own otherwise."""
+
+    valid: bool
+    points: np.ndarray
+    params: np.ndarray | None
+
+
 @dataclass
 class PathCertificate:
     """What `certify_path` checked and found."""
@@ -346,8 +225,11 @@ class PathCertificate:
         return bool(np.all(self.certified) and np.all(self.point_ok))
 
 
-class EdgeCertifier:
-    """Certification of paths and of edges' segments with given margins (module docstring)."""
+class MotionValidator:
+    """Certification of edges and paths with given margins (module docstring); one per set of
+    margins (`CollisionChecker.motion_validator(margins)`).
+
+    `checked`: the configurations whose clearance `certify_edges` has queried."""
 
     def __init__(self, checker, margins: Margins | None = None, bound: MotionBound | None = None):
         self.checker = checker
@@ -355,6 +237,7 @@ class EdgeCertifier:
         self.margins = margins if margins is not None else margins_for(checker, 0.0)
         self.pad = self.margins.matrix
         self.pairs = np.arange(len(self.checker.self_pairs))
+        self.checked = 0
 
     def evaluate(self, q):
         """(q (N, dof), link poses, geometry poses): one forward kinematics."""
@@ -385,7 +268,7 @@ class EdgeCertifier:
         """(N,) every margin kept and no self-collision at the configurations q (N, dof)."""
         gp = self.checker.geometry_poses(q)
         n = len(gp)
-        env, slf = self.values(gp, np.full((n, gp.shape[1]), 1e-9), np.full((n, len(self.pairs)), 1e-9))
+        env, slf = self.values(gp, np.full((n, gp.shape[1]), CONTACT), np.full((n, len(self.pairs)), CONTACT))
         return np.all(env > 0, axis=1) & np.all(slf > 0, axis=1)
 
     def point_values(self, gp, lam_env, lam_self):
@@ -448,21 +331,16 @@ class EdgeCertifier:
                 q, exclude_obstacles=[n for n in names if n != target])[0])
         return out
 
+    def edge_valid(self, q0, q1, max_points: int = 100000) -> bool:
+        """Is the straight joint-space segment q0-q1 certified (`certify_segment`)?"""
+        return self.certify_segment(q0, q1, max_points)[0]
+
     def certify_segment(self, q0, q1, max_points: int = 100000):
-        """Conservative advancement on the straight joint-space segment q0-q1: bisect the
-        steps that are not certified until all are, or a point violates a margin, or more
-        than max_points would be needed. Returns (certified, points (M, dof))."""
-        q = np.stack([np.asarray(q0, float), np.asarray(q1, float)])
-        while True:
-            point_ok, certified = self.check(q)[:2]
-            if not np.all(point_ok):
-                return False, q
-            if np.all(certified):
-                return True, q
-            bad = np.nonzero(~certified)[0]
-            if len(q) + len(bad) > max_points:
-                return False, q
-            q = np.insert(q, bad + 1, 0.5 * (q[bad] + q[bad + 1]), axis=0)
+        """Certify the straight joint-space segment q0-q1 (`certify_edges` of `Motion.straight`:
+        split on the segment where it must be). Returns (certified, points (M, dof): the
+        certified points, or the two ends when it is not)."""
+        verdict = self.certify_edges([Motion.straight(q0, q1)], max_points)[0]
+        return verdict.valid, verdict.points
 
     def interpolation_check(self, path, deviation) -> dict:
         """Does an interpolation that strays at most `deviation` (M-1, dof) per joint from each
@@ -498,3 +376,182 @@ class EdgeCertifier:
         return PathCertificate(len(q), len(q) - 1, certified, point_ok, c["min_clearance"], c["min_clearance_link"],
                                c["min_clearance_obstacle"], c["min_clearance_index"], c["target_clearance"],
                                float(seg))
+
+    def certify_edges(self, edges, max_points: int = 4000) -> list[EdgeVerdict]:
+        """Certify many edges (`Motion`s) in one batch; an `EdgeVerdict` per edge.
+
+        Stage 1: the coarse eighth of every edge's inner points (in bisection order), one
+        forward kinematics and one distance query for all; an edge with a point inside a margin
+        is refuted. Stage 2: every other point of the survivors, then the segment test (the
+        configuration-free step bound first, the configuration-dependent one where it does not
+        suffice); the segments that fail are split in rounds (`_split_rounds`; all edges' new
+        points of a round in one batch)."""
+        edges = list(edges)
+        verdicts: list = [None] * len(edges)
+        if not edges:
+            return verdicts
+        checker = self.checker
+        sizes = [len(e.points) for e in edges]
+        offs = np.concatenate([[0], np.cumsum(sizes)])
+        q = np.concatenate([e.points for e in edges])
+        if all(e.link_poses is not None for e in edges):
+            lp = np.concatenate([e.link_poses for e in edges])
+        else:
+            lp = checker.link_poses(q)  # one FK for all edges
+        gp = checker.geometry_poses_from_links(lp)
+        # Stage 1: the coarse inner points. Is one inside a margin? (fcl only near 0)
+        none = [np.zeros(0, int)]
+        coarse = []
+        for i in range(len(edges)):
+            order = bisection_order(sizes[i] - 2) + 1
+            coarse.append(offs[i] + order[:max(1, len(order) // 8)] if len(order) else none[0])
+        coarse = np.concatenate(coarse + none)
+        alive = np.ones(len(edges), bool)
+        if len(coarse):
+            self.checked += len(coarse)
+            e1, s1 = self.values(gp[coarse], np.full((len(coarse), gp.shape[1]), CONTACT),
+                                 np.full((len(coarse), len(self.pairs)), CONTACT))
+            bad = ~(np.all(e1 > 0, axis=1) & np.all(s1 > 0, axis=1))
+            alive[np.searchsorted(offs, coarse[bad], side="right") - 1] = False
+        for i in np.nonzero(~alive)[0]:
+            verdicts[i] = EdgeVerdict(False, edges[i].points, edges[i].params)
+        live = np.nonzero(alive)[0]
+        if len(live) == 0:
+            return verdicts
+        # Stage 2: every point of the survivors. The configuration-free step bound first (no
+        # extra work); only the steps it cannot certify get the configuration-dependent one.
+        idx = np.concatenate([np.arange(offs[i], offs[i + 1]) for i in live])
+        q, lp, gp = q[idx], lp[idx], gp[idx]
+        loffs = np.concatenate([[0], np.cumsum([sizes[i] for i in live])])
+        inside = np.ones(len(q) - 1, bool)
+        inside[loffs[1:-1] - 1] = False  # steps from one edge's last point to the next's first
+        lam_env, lam_self = self.bound.bounds(q)
+        cut_env, cut_self = self.cutoffs(lam_env, lam_self, inside)
+        self.checked += len(q)
+        env, slf = self.values(gp, cut_env, cut_self)
+        point_ok = np.all(env > 0, axis=1) & np.all(slf > 0, axis=1)
+        need = np.nonzero(inside & ~(np.all(lam_env < env[:-1] + env[1:], axis=1)
+                                     & np.all(lam_self < slf[:-1] + slf[1:], axis=1)))[0]
+        if len(need):
+            lam_env[need], lam_self[need] = self.bound.step_bounds(q[need], q[need + 1], lp[need], lp[need + 1],
+                                                                   gp[need], gp[need + 1])
+        states = []
+        for k, i in enumerate(live):
+            a, b = loffs[k], loffs[k + 1]
+            if not np.all(point_ok[a:b]):
+                verdicts[i] = EdgeVerdict(False, edges[i].points, edges[i].params)
+                continue
+            states.append(_EdgeState(i, edges[i], q[a:b], lp[a:b], gp[a:b], env[a:b], slf[a:b],
+                                     lam_env[a:b - 1], lam_self[a:b - 1]))
+        self._split_rounds(states, verdicts, max_points)
+        return verdicts
+
+    def _split_rounds(self, states, verdicts, max_points: int) -> None:
+        """Certify the segments of the edges under certification; split those that fail, in
+        batched rounds, writing each edge's verdict.
+
+        A failing step (its motion bound lambda not below the two ends' clearances e0 + e1) is
+        split into m = ceil(SPLIT_SAFETY x max lambda / (e0 + e1)) equal parts (2 to
+        MAX_SPLIT) of its interpolation in one round, where plain bisection would need about
+        log2 of that many rounds: a round costs far more than its points (near the grasp,
+        where the hand is a fraction of a millimetre from the target, up to 9 rounds)."""
+        checker = self.checker
+        while states:
+            work = []
+            for st in states:
+                den_e = st.env[:-1] + st.env[1:]
+                den_s = st.slf[:-1] + st.slf[1:]
+                bad = np.nonzero(~(np.all(st.lam_env < den_e, axis=1) & np.all(st.lam_self < den_s, axis=1)))[0]
+                if len(bad) == 0:
+                    verdicts[st.index] = EdgeVerdict(True, st.q, st.t)
+                    continue
+                # Every point keeps its margins here (e > 0), so the ratios are finite.
+                ratio = np.maximum(np.max(st.lam_env[bad] / den_e[bad], axis=1, initial=0.0),
+                                   np.max(st.lam_self[bad] / den_s[bad], axis=1, initial=0.0))
+                parts = np.clip(np.ceil(ratio * SPLIT_SAFETY), 2, MAX_SPLIT).astype(int)
+                if len(st.q) + int((parts - 1).sum()) > max_points or st.edge.refine is None:
+                    # too many points, or an edge that cannot be refined
+                    verdicts[st.index] = EdgeVerdict(False, st.edge.points, st.edge.params)
+                    continue
+                at, tm = split_parameters(st.t, bad, parts)
+                qm = st.edge.refine(tm, st.q[at], st.q[at + 1])
+                if qm is None:
+                    verdicts[st.index] = EdgeVerdict(False, st.edge.points, st.edge.params)
+                else:
+                    work.append(_Split(st, bad, parts, at, tm, qm))
+            if not work:
+                return
+            # One FK for all new points.
+            qm_all = np.concatenate([w.qm for w in work])
+            lpm_all = checker.link_poses(qm_all)
+            gpm_all = checker.geometry_poses_from_links(lpm_all)
+            # Each split step as a block of its end points with the new points between them
+            # (rows of the edge with its new points inserted); all blocks of all edges in one
+            # bound computation, the steps across blocks dropped.
+            pos = 0
+            for w in work:
+                w.new = slice(pos, pos + len(w.at))
+                pos += len(w.at)
+                w.q = np.insert(w.st.q, w.at + 1, w.qm, axis=0)
+                w.lp = np.insert(w.st.lp, w.at + 1, lpm_all[w.new], axis=0)
+                w.gp = np.insert(w.st.gp, w.at + 1, gpm_all[w.new], axis=0)
+                w.start = w.bad + _offsets(w.parts - 1)  # each split step's first point, new indices
+                w.rows = _ranges(w.start, w.parts + 1)
+            lam_e_rows, lam_s_rows = self.bound.bounds(np.concatenate([w.q[w.rows] for w in work]),
+                                                       np.concatenate([w.lp[w.rows] for w in work]),
+                                                       np.concatenate([w.gp[w.rows] for w in work]))
+            all_parts = np.concatenate([w.parts for w in work])
+            keep = np.ones(len(lam_e_rows), bool)
+            keep[(np.cumsum(all_parts + 1) - 1)[:-1]] = False  # each block's last row to the next block
+            lam_e_sub, lam_s_sub = lam_e_rows[keep], lam_s_rows[keep]  # the sub-steps, block by block
+            # Cutoffs of the new points: a little above their two sub-steps' bounds.
+            inner = _ranges(_offsets(all_parts), all_parts - 1)
+            cut_e = np.maximum(lam_e_sub[inner], lam_e_sub[inner + 1]) * (1 + 1e-9) + 1e-9
+            cut_s = np.maximum(lam_s_sub[inner], lam_s_sub[inner + 1]) * (1 + 1e-9) + 1e-9
+            self.checked += len(qm_all)
+            em, sm = self.values(gpm_all, cut_e, cut_s)
+            nxt, sub_pos = [], 0
+            for w in work:
+                st, n_sub = w.st, int(w.parts.sum())
+                e_m, s_m = em[w.new], sm[w.new]
+                if not (np.all(e_m > 0) and np.all(s_m > 0)):
+                    verdicts[st.index] = EdgeVerdict(False, st.edge.points, st.edge.params)
+                else:
+                    counts = np.ones(len(st.q) - 1, int)
+                    counts[w.bad] = w.parts
+                    lam_env = np.repeat(st.lam_env, counts, axis=0)
+                    lam_self = np.repeat(st.lam_self, counts, axis=0)
+                    steps = _ranges(w.start, w.parts)
+                    lam_env[steps] = lam_e_sub[sub_pos:sub_pos + n_sub]
+                    lam_self[steps] = lam_s_sub[sub_pos:sub_pos + n_sub]
+                    st.q, st.lp, st.gp, st.t = w.q, w.lp, w.gp, np.insert(st.t, w.at + 1, w.tm)
+                    st.env = np.insert(st.env, w.at + 1, e_m, axis=0)
+                    st.slf = np.insert(st.slf, w.at + 1, s_m, axis=0)
+                    st.lam_env, st.lam_self = lam_env, lam_self
+                    nxt.append(st)
+                sub_pos += n_sub
+            states = nxt
+
+
+EdgeCertifier = MotionValidator  # the former name (callers and docs before issue 20 point 11)
+
+
+class _EdgeState:
+    """An edge under certification (`index` in the batch): its points with their poses,
+    values and step bounds."""
+
+    def __init__(self, index, edge, q, lp, gp, env, slf, lam_env, lam_self):
+        self.index, self.edge, self.q, self.lp, self.gp = index, edge, q, lp, gp
+        self.env, self.slf, self.lam_env, self.lam_self = env, slf, lam_env, lam_self
+        self.t = edge.params if edge.params is not None else np.linspace(0.0, 1.0, len(q))
+
+
+class _Split:
+    """One round's split of an edge under certification: its failing steps `bad`, the parts
+    of each, the new points (inserted after `at`, at parameters tm: configurations qm) and,
+    once posed, the edge's rows with them (q, lp, gp), `start` of each split step in those and
+    the block `rows` of each; `new`: the new points' slice in the round's batch."""
+
+    def __init__(self, st, bad, parts, at, tm, qm):
+        self.st, self.bad, self.parts, self.at, self.tm, self.qm = st, bad, parts, at, tm, qm
+        self.new = self.q = self.lp = self.gp = self.start = self.rows = None
