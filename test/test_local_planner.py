@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
-from hand_arm_planning.method.local_planner import HandArmLocalPlanner, bisection_order
+from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.planner import HandArmPlanner, Node
+from hand_arm_planning.robot.edges import bisection_order
 
 
 @pytest.fixture(scope="module")
@@ -260,14 +261,14 @@ def test_densify_subdivides_where_the_edge_moves_most(system, setup):
 def test_multi_split_certification_agrees_with_bisection(system, setup, monkeypatch):
     """Splitting a failing step into many parts at once gives the verdicts of plain bisection
     (MAX_SPLIT = 2), and each valid edge's final points certify on their own."""
-    import hand_arm_planning.method.local_planner as local_planner
+    import hand_arm_planning.robot.edges as motion_validator
 
     c, start, goal = setup
     nodes = _nodes_around_goal(system, c, start, goal, seed=11, count=12)
     pairs = [(a, b) for i, a in enumerate(nodes) for b in nodes[i + 1:]]
     verdicts = {}
-    for split in (2, local_planner.MAX_SPLIT):
-        monkeypatch.setattr(local_planner, "MAX_SPLIT", split)
+    for split in (2, motion_validator.MAX_SPLIT):
+        monkeypatch.setattr(motion_validator, "MAX_SPLIT", split)
         lp = _local(system, c)
         edges = [lp.interpolate(a, b) for a, b in pairs]
         ok = lp.validate_many([e for e in edges if e is not None])
@@ -276,5 +277,5 @@ def test_multi_split_certification_agrees_with_bisection(system, setup, monkeypa
             if e is not None and e.status == "valid":
                 assert lp.certifier.certify_path(e.points).ok
                 assert np.all(np.diff(e.params) > 0)
-    assert verdicts[2] == verdicts[local_planner.MAX_SPLIT]
+    assert verdicts[2] == verdicts[motion_validator.MAX_SPLIT]
     assert 2 <= sum(verdicts[2]) < len(verdicts[2])
