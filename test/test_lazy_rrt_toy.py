@@ -4,7 +4,8 @@ test_prm_toy.py. Every path found is checked against the obstacle independently.
 import numpy as np
 import pytest
 
-from hand_arm_planning.planning.prm import (Roadmap, LazyEdges, build_lazy_prm, build_prm, longest_first,
+from hand_arm_planning.planning.functions import PlannerFunctions
+from hand_arm_planning.planning.prm import (LazyEdges, PrmOptions, Roadmap, build_lazy_prm, build_prm, longest_first,
                                             smooth_path_lazy)
 from hand_arm_planning.planning.rrt_connect import rrt_connect
 
@@ -48,6 +49,15 @@ class Toy:
         self.connects += 1
         return Seg(a, b) if seg_free(a, b) else None
 
+    def lazy_fns(self, **changes) -> PlannerFunctions:
+        """The lazy planners' local-planner protocol over this toy (changes: some replaced)."""
+        return PlannerFunctions(distance=dist, sample=self.sample, interpolate=self.interpolate,
+                                validate=self.validate).updated(**changes)
+
+    def eager_fns(self, **changes) -> PlannerFunctions:
+        """The eager PRM's local-planner protocol over this toy."""
+        return PlannerFunctions(distance=dist, sample=self.sample, connect=self.connect).updated(**changes)
+
 
 def dist(keys, k): return np.linalg.norm(keys - k, axis=1)
 
@@ -58,9 +68,7 @@ START, GOAL = np.array([0.1, 0.1]), np.array([0.9, 0.1])
 @pytest.mark.parametrize("seed", range(5))
 def test_lazy_prm_finds_a_valid_path_through_the_gap(seed):
     toy = Toy(seed)
-    out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist,
-                         interpolate=toy.interpolate, validate=toy.validate, should_stop=lambda: False,
-                         k_neighbors=8, rng=toy.rng)
+    out = build_lazy_prm(START, GOAL, toy.lazy_fns(), toy.rng, PrmOptions(k_neighbors=8))
     assert out.success
     nodes = [out.roadmap.nodes[i] for i in out.path]
     assert np.array_equal(nodes[0], START) and np.array_equal(nodes[-1], GOAL)
@@ -79,14 +87,11 @@ def test_lazy_checks_fewer_edges_than_eager():
     lazy_checks, eager_checks = [], []
     for seed in range(5):
         toy = Toy(seed)
-        out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist,
-                             interpolate=toy.interpolate, validate=toy.validate, should_stop=lambda: False,
-                             k_neighbors=8, rng=toy.rng)
+        out = build_lazy_prm(START, GOAL, toy.lazy_fns(), toy.rng, PrmOptions(k_neighbors=8))
         assert out.success
         lazy_checks.append(toy.validations)
         toy = Toy(seed)
-        out = build_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist, connect=toy.connect,
-                        should_stop=lambda: False, k_neighbors=8, rng=toy.rng)
+        out = build_prm(START, GOAL, toy.eager_fns(), toy.rng, PrmOptions(k_neighbors=8))
         assert out.success
         eager_checks.append(toy.connects)
     assert np.median(lazy_checks) < np.median(eager_checks), (lazy_checks, eager_checks)
@@ -105,7 +110,7 @@ def test_check_path_goes_longest_first_and_stops_at_the_first_refutation():
         seen.append(round(e.cost, 3))
         return seg_free(e.a, e.b)
 
-    lazy = LazyEdges(rm, validate, lambda: False, longest_first)
+    lazy = LazyEdges(rm, PlannerFunctions(distance=dist, validate=validate), longest_first)
     assert lazy.check_path([0, 1, 2, 3]) is False
     assert seen == [0.4]  # the longest edge, through the wall: refuted first, nothing else checked
     assert (1, 2) not in rm.edges and (0, 1) in rm.edges
@@ -118,9 +123,8 @@ def test_check_path_goes_longest_first_and_stops_at_the_first_refutation():
 def test_lazy_prm_stops_when_told():
     toy = Toy(1)
     calls = []
-    out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=lambda: [], distance=dist,
-                         interpolate=toy.interpolate, validate=toy.validate,
-                         should_stop=lambda: calls.append(1) or len(calls) > 5, rng=toy.rng)
+    fns = toy.lazy_fns(sample=lambda: [], should_stop=lambda: calls.append(1) or len(calls) > 5)
+    out = build_lazy_prm(START, GOAL, fns, toy.rng)
     assert not out.success and out.path is None
 
 
@@ -128,13 +132,11 @@ def test_lazy_smoothing_keeps_a_valid_shorter_path():
     shorter = 0
     for seed in range(5):
         toy = Toy(seed)
-        out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist,
-                             interpolate=toy.interpolate, validate=toy.validate, should_stop=lambda: False,
-                             k_neighbors=8, rng=toy.rng)
-        lazy = LazyEdges(out.roadmap, toy.validate, lambda: False)
+        out = build_lazy_prm(START, GOAL, toy.lazy_fns(), toy.rng, PrmOptions(k_neighbors=8))
+        lazy = LazyEdges(out.roadmap, toy.lazy_fns())
         lazy.certified = set(out.certified)
         def length(p): return sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
-        smoothed, added, checked = smooth_path_lazy(out.roadmap, out.path, dist, toy.interpolate, lazy)
+        smoothed, added, checked = smooth_path_lazy(out.roadmap, out.path, lazy)
         assert smoothed[0] == out.path[0] and smoothed[-1] == out.path[-1] and smoothed[1] == out.path[1]
         assert length(smoothed) <= length(out.path) + 1e-12
         for a, b in zip(smoothed, smoothed[1:]):
@@ -145,13 +147,10 @@ def test_lazy_smoothing_keeps_a_valid_shorter_path():
 
 def test_goal_neighbors_connects_the_goal_more():
     toy = Toy(3)
-    out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist,
-                         interpolate=toy.interpolate, validate=toy.validate, should_stop=lambda: False,
-                         k_neighbors=3, rng=toy.rng, goal_neighbors=30)
+    out = build_lazy_prm(START, GOAL, toy.lazy_fns(), toy.rng, PrmOptions(k_neighbors=3, goal_neighbors=30))
     assert out.success
     toy = Toy(3)
-    out = build_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist, connect=toy.connect,
-                    should_stop=lambda: False, k_neighbors=3, rng=toy.rng, goal_neighbors=30)
+    out = build_prm(START, GOAL, toy.eager_fns(), toy.rng, PrmOptions(k_neighbors=3, goal_neighbors=30))
     assert out.success
 
 
@@ -164,14 +163,13 @@ def rrt_toy(seed, step=0.05):
         d = np.linalg.norm(target - a)
         return target.copy() if d <= step else a + (target - a) * (step / d)
 
-    return toy, dict(key=lambda n: n, distance=dist, sample=lambda: rng.uniform(0, 1, 2), steer=steer,
-                     valid=free, interpolate=toy.interpolate, validate=toy.validate)
+    return toy, toy.lazy_fns(sample=lambda: rng.uniform(0, 1, 2), steer=steer, valid=free)
 
 
 @pytest.mark.parametrize("seed", range(5))
 def test_rrt_connect_finds_a_valid_path_through_the_gap(seed):
-    toy, kw = rrt_toy(seed)
-    out = rrt_connect(START, GOAL, should_stop=lambda: False, max_iterations=20000, **kw)
+    toy, fns = rrt_toy(seed)
+    out = rrt_connect(START, GOAL, fns, max_iterations=20000)
     assert out.success
     assert np.array_equal(out.nodes[0], START) and np.array_equal(out.nodes[-1], GOAL)
     assert len(out.edges) == len(out.nodes) - 1
@@ -186,11 +184,11 @@ def test_rrt_connect_finds_a_valid_path_through_the_gap(seed):
 
 
 def test_rrt_connect_reports_failure_when_there_is_no_way():
-    toy, kw = rrt_toy(0)
+    toy, fns = rrt_toy(0)
     def blocked(p): return free(p) and not (0.45 < p[0] < 0.55)  # the gap closed
-    kw["valid"] = blocked
-    kw["validate"] = lambda e: all(blocked(e.a + t * (e.b - e.a)) for t in np.linspace(0, 1, 30))
-    out = rrt_connect(START, GOAL, should_stop=lambda: False, max_iterations=300, **kw)
+    fns = fns.updated(valid=blocked,
+                      validate=lambda e: all(blocked(e.a + t * (e.b - e.a)) for t in np.linspace(0, 1, 30)))
+    out = rrt_connect(START, GOAL, fns, max_iterations=300)
     assert not out.success and out.nodes is None and out.iterations == 300
     assert out.tree_sizes[0] > 1 and out.tree_sizes[1] > 1
 
@@ -213,7 +211,8 @@ def test_deferred_interpolation_searches_again_when_an_edge_costs_more_than_esti
         return e
 
     checked = []
-    lazy = LazyEdges(rm, lambda e: checked.append(e) or True, lambda: False, interpolate=interpolate)
+    lazy = LazyEdges(rm, PlannerFunctions(distance=dist, interpolate=interpolate,
+                                          validate=lambda e: checked.append(e) or True))
     assert lazy.check_path([0, 2]) is AGAIN and checked == []  # nothing certified on the dearer path
     from hand_arm_planning.planning.graph import astar
     path = astar(rm.adjacency, 0, 2, lambda n: 0.0)
@@ -231,9 +230,8 @@ def test_lazy_prm_with_deferred_interpolation_and_cycles(seed):
         calls.append(1)
         return Seg(a, b)
 
-    out = build_lazy_prm(START, GOAL, key=lambda n: n, sample=toy.sample, distance=dist, interpolate=interpolate,
-                         validate=toy.validate, should_stop=lambda: False, k_neighbors=8, rng=toy.rng,
-                         defer_interpolation=True, skip_same_component=False)
+    out = build_lazy_prm(START, GOAL, toy.lazy_fns(interpolate=interpolate), toy.rng,
+                         PrmOptions(k_neighbors=8, skip_same_component=False, defer_interpolation=True))
     assert out.success
     nodes = [out.roadmap.nodes[i] for i in out.path]
     for a, b in zip(nodes, nodes[1:]):
@@ -275,9 +273,10 @@ def test_labels_keep_incompatible_endpoints_apart_also_when_deferred(defer):
     def stop():
         calls[0] += 1
         return calls[0] > 3000
-    out = build_lazy_prm(start, goal, key=lambda n: n, sample=sample, distance=dist, interpolate=interpolate,
-                         validate=lambda e: True, should_stop=stop, k_neighbors=5, endpoint_probability=1.0,
-                         rng=toy.rng, label=label, defer_interpolation=defer)
+    fns = PlannerFunctions(distance=dist, sample=sample, should_stop=stop, interpolate=interpolate,
+                           validate=lambda e: True, label=label)
+    out = build_lazy_prm(start, goal, fns,
+                         toy.rng, PrmOptions(k_neighbors=5, endpoint_probability=1.0, defer_interpolation=defer))
     assert out.success
     for a, b in out.roadmap.edges:
         la, lb = label(out.roadmap.nodes[a]), label(out.roadmap.nodes[b])
@@ -293,7 +292,7 @@ def test_refutations_rebuild_the_components_only_when_they_split():
         rm.add_node(np.array(p, float), np.array(p, float))
     for a, b in ((0, 1), (1, 2), (2, 3), (3, 0)):
         rm.add_edge(a, b, Seg(rm.nodes[a], rm.nodes[b]))
-    lazy = LazyEdges(rm, validate=lambda e: False, should_stop=lambda: False)
+    lazy = LazyEdges(rm, PlannerFunctions(distance=dist, validate=lambda e: False))
     assert lazy.check_path([0, 1]) is False and (0, 1) not in rm.edges
     assert not lazy.components_changed() and rm.connected(0, 1)  # the way round: 0-3-2-1
     assert lazy.check_path([2, 3]) is False
@@ -320,9 +319,9 @@ def test_rrt_connect_stops_extending_when_a_step_makes_no_progress():
         return np.abs(np.atleast_2d(keys) - key).sum(axis=-1)
 
     samples = iter([np.array([5.0])] * 20)
-    out = rrt_connect(np.array([0.0]), np.array([10.0]), key=lambda n: n, distance=distance,
-                      sample=lambda: next(samples, None), steer=lambda a, t: a + np.sign(a - t),  # always away
-                      valid=lambda n: True, interpolate=lambda a, b: Edge(), validate=lambda e: True,
-                      should_stop=should_stop, max_iterations=20)
+    out = rrt_connect(np.array([0.0]), np.array([10.0]), PlannerFunctions(
+        distance=distance, sample=lambda: next(samples, None), should_stop=should_stop, interpolate=lambda a, b: Edge(),
+        validate=lambda e: True, steer=lambda a, t: a + np.sign(a - t), valid=lambda n: True),  # always away
+        max_iterations=20)
     assert not out.success and out.tree_sizes == (1, 1) and out.edges_created == 0
     assert calls[0] < 100  # ended by max_iterations, not by the stop condition

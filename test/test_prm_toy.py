@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from hand_arm_planning.planning.graph import UnionFind, astar
-from hand_arm_planning.planning.prm import build_prm, smooth_path
+from hand_arm_planning.planning.functions import PlannerFunctions
+from hand_arm_planning.planning.prm import PrmOptions, build_prm, smooth_path
 
 
 class Seg:
@@ -35,8 +36,8 @@ def toy_problem(seed):
 def test_prm_finds_a_path_through_the_gap_and_smoothing_shortens_it():
     rng, free, connect, sample, dist = toy_problem(0)
     start, goal = np.array([0.1, 0.1]), np.array([0.9, 0.1])
-    out = build_prm(start, goal, key=lambda n: n, sample=sample, distance=dist, connect=connect,
-                    should_stop=lambda: False, k_neighbors=8, rng=rng)
+    out = build_prm(start, goal, PlannerFunctions(distance=dist, sample=sample, connect=connect), rng,
+                    PrmOptions(k_neighbors=8))
     assert out.success
     nodes = [out.roadmap.nodes[i] for i in out.path]
     assert np.array_equal(nodes[0], start) and np.array_equal(nodes[-1], goal)
@@ -45,7 +46,7 @@ def test_prm_finds_a_path_through_the_gap_and_smoothing_shortens_it():
     # The path must pass through the gap.
     assert any(n[1] > 0.75 for n in nodes)
     def length(p): return sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
-    smoothed, added = smooth_path(out.roadmap, out.path, dist, connect)
+    smoothed, added = smooth_path(out.roadmap, out.path, PlannerFunctions(distance=dist, connect=connect))
     assert smoothed[0] == out.path[0] and smoothed[-1] == out.path[-1]
     assert length(smoothed) <= length(out.path) + 1e-12
     for a, b in zip(smoothed, smoothed[1:]):  # every edge of the smoothed path is valid
@@ -57,11 +58,11 @@ def test_smoothing_takes_shortcuts():
     shorter = 0
     for seed in range(5):
         rng, free, connect, sample, dist = toy_problem(seed)
-        out = build_prm(np.array([0.1, 0.1]), np.array([0.9, 0.1]), key=lambda n: n, sample=sample,
-                        distance=dist, connect=connect, should_stop=lambda: False, k_neighbors=8, rng=rng)
+        fns = PlannerFunctions(distance=dist, sample=sample, connect=connect)
+        out = build_prm(np.array([0.1, 0.1]), np.array([0.9, 0.1]), fns, rng, PrmOptions(k_neighbors=8))
 
         def length(p): return sum(out.roadmap.edge(a, b).cost for a, b in zip(p, p[1:]))
-        smoothed, added = smooth_path(out.roadmap, out.path, dist, connect)
+        smoothed, added = smooth_path(out.roadmap, out.path, PlannerFunctions(distance=dist, connect=connect))
         assert smoothed[1] == out.path[1]  # the start's edge is kept (the paper's exception)
         if added and length(smoothed) < length(out.path) - 1e-9:
             shorter += 1
@@ -72,9 +73,9 @@ def test_smoothing_takes_shortcuts():
 def test_prm_stops_when_told():
     rng, free, connect, sample, dist = toy_problem(1)
     calls = []
-    out = build_prm(np.array([0.1, 0.1]), np.array([0.9, 0.1]), key=lambda n: n, sample=lambda: [],
-                    distance=dist, connect=connect, should_stop=lambda: calls.append(1) or len(calls) > 5,
-                    rng=rng)
+    out = build_prm(np.array([0.1, 0.1]), np.array([0.9, 0.1]),
+                    PlannerFunctions(distance=dist, sample=lambda: [], connect=connect,
+                                     should_stop=lambda: calls.append(1) or len(calls) > 5), rng)
     assert not out.success and out.path is None and len(calls) == 6
 
 
@@ -178,8 +179,7 @@ def test_lazy_probe_refutes_before_interpolating():
         probed.extend((a[0], b[0]) for a, b in pairs)
         return [not (min(a[0], b[0]) == 1.0) for a, b in pairs]  # the edge 1-2 "crosses an obstacle"
 
-    lazy = LazyEdges(rm, validate=lambda e: True, should_stop=lambda: False, interpolate=interpolate,
-                     probe_many=probe)
+    lazy = LazyEdges(rm, PlannerFunctions(interpolate=interpolate, validate=lambda e: True, probe_many=probe))
     assert lazy.check_path([0, 1, 2]) is False
     assert (1, 2) not in rm.edges and (0, 1) in rm.edges
     assert interpolated == [] and sorted(probed) == [(0.0, 1.0), (1.0, 2.0)]
@@ -228,8 +228,8 @@ def pocket_problem(seed, region_fraction, budget=200):
         return [p] if free(p) else []
 
     def dist(keys, k): return np.linalg.norm(keys - k, axis=1)
-    out = build_prm(np.array([0.1, 0.9]), goal, key=lambda n: n, sample=sample, distance=dist, connect=connect,
-                    should_stop=lambda: len(calls) >= budget, k_neighbors=8, rng=rng)
+    fns = PlannerFunctions(distance=dist, sample=sample, connect=connect, should_stop=lambda: len(calls) >= budget)
+    out = build_prm(np.array([0.1, 0.9]), goal, fns, rng, PrmOptions(k_neighbors=8))
     return out, connect, region
 
 
@@ -276,3 +276,23 @@ def test_straight_extend_stops_one_step_short_of_the_first_invalid_point():
     assert i == 3 and np.allclose(point, [0.4, 0.0])  # all free: the end itself
     assert straight_extend([0.0, 0.0], [1.0, 0.0], 10, wall, min_share=0.5) is None  # 0.3 < half the way
     assert straight_extend([0.4, 0.0], [1.0, 0.0], 10, wall) is None  # blocked at the first step
+
+
+def test_the_planners_know_nothing_about_hands():
+    """planning/ is written against the local-planner protocol (planning/functions.py) only:
+    no module of it imports the robot, the hand or the method."""
+    import ast
+    from pathlib import Path
+
+    import hand_arm_planning.planning as planning
+
+    imported = {}
+    for f in sorted(Path(planning.__file__).parent.glob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                imported.setdefault(f.name, []).append(node.module)
+            elif isinstance(node, ast.Import):
+                imported.setdefault(f.name, []).extend(a.name for a in node.names)
+    assert "prm.py" in imported and "rrt_connect.py" in imported
+    own = {m for mods in imported.values() for m in mods if m.startswith("hand_arm_planning")}
+    assert own and all(m.startswith("hand_arm_planning.planning.") for m in own), own

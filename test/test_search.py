@@ -123,9 +123,7 @@ def test_the_lazy_edge_order_reaches_smoothing(planner, task, planner_name):
     start, goal = task
     cfg = planner.config.updated(lazy=True, lazy_edge_order="shortest", planner=planner_name, seed=1, max_time=60)
     p = make_problem(planner.system, cfg, start, goal, StopCondition(cfg.max_time), planner._pmd)
-    out = search(cfg, p.start_node, p.goal_node, sample=p.sample, local=p.local, connect=p.connect,
-                 distance=p.distance, should_stop=p.stop, rng=p.rng, node_type=type(p.start_node),
-                 system=p.system, timers=p.timers)
+    out = search(p)
     assert isinstance(out, SearchOutcome) and out.success and out.lazy is not None
     assert out.lazy.edge_priority is not longest_first
     e = next(iter(out.roadmap.edges.values()))

@@ -287,15 +287,13 @@ def solve(problem: PlanningProblem, approach=None) -> PlanResult:
     the paper's smoothing and the densified result; `approach` (method/approach.Approach, its
     pre-grasp the problem's goal) is appended to the path."""
     cfg, stop = problem.config, problem.stop
-    outcome = search(cfg, problem.start_node, problem.goal_node, sample=problem.sample, local=problem.local,
-                     connect=problem.connect, distance=problem.distance, should_stop=stop, rng=problem.rng,
-                     node_type=type(problem.start_node), system=problem.system, timers=problem.timers)
+    outcome = search(problem)
     if not outcome.success:
         return _failure(problem, outcome, approach)
     first_path_time = stop.elapsed()
     path, added = outcome.path, 0
     if cfg.smoothing:  # only shortens a path already found: it stops at max_time or cancel too
-        path, added, _ = smooth(cfg, outcome, problem.distance, problem.connect, stop)
+        path, added, _ = smooth(problem, outcome)
     return _assemble(problem, outcome, path, added, first_path_time, approach)
 
 

@@ -3,8 +3,10 @@
 RRT-Connect on the same chart, all over the same samplers and local planner.
 
 The planner builds the pieces (start and goal nodes, the sampler, the local planner, the stop
-condition) and calls `search`; it gets back a roadmap, the path's node indices and counts,
-whichever algorithm ran, so the result (PlanResult) is assembled the same way for all.
+condition: a `SearchProblem`, method/problem.py's PlanningProblem) and calls `search`; it gets
+back a roadmap, the path's node indices and counts, whichever algorithm ran, so the result
+(PlanResult) is assembled the same way for all. The algorithms (planning/) know nothing about
+hands: they get the local-planner protocol (`planning.functions.PlannerFunctions`) made here.
 
 - planner 'prm', lazy false: Algorithms 3-4 as in the paper (every neighbour checked when a
   node is added); Table II uses this;
@@ -22,11 +24,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Callable, Protocol
 
 import numpy as np
 
-from hand_arm_planning.method.local_planner import palm_between
-from hand_arm_planning.planning.prm import (LazyEdges, Roadmap, build_lazy_prm, build_prm, longest_first,
+from hand_arm_planning.method.state_space import palm_between
+from hand_arm_planning.planning.functions import PlannerFunctions
+from hand_arm_planning.planning.prm import (LazyEdges, PrmOptions, Roadmap, build_lazy_prm, build_prm, longest_first,
                                             smooth_path, smooth_path_lazy)
 from hand_arm_planning.planning.rrt_connect import rrt_connect
 from hand_arm_planning.robot.angles import wrap_angle
@@ -137,32 +141,56 @@ def arm_on_branch(system, palm_pose, arm_ref, branch: int):
     return arm[0] if ok[0] else None
 
 
-def search(cfg, start_node, goal_node, *, sample, local, connect, distance, should_stop, rng, node_type,
-           system=None, timers=None) -> SearchOutcome:
-    """Run the configured algorithm (cfg.planner, cfg.lazy) up to a first path."""
+class SearchProblem(Protocol):
+    """What `search` reads of a problem (method/problem.py's PlanningProblem is one)."""
+
+    config: object  # PlannerConfig: planner, lazy, k_neighbors, ...
+    system: object  # HandArmSystem
+    local: object  # HandArmLocalPlanner: interpolate, validate(_many), probe_many, configurations_clear
+    start_node: object
+    goal_node: object
+    rng: np.random.Generator
+    stop: Callable[[], bool]
+    timers: dict
+
+    def sample(self) -> list: ...
+
+    def connect(self, a, b): ...
+
+    def distance(self, keys, key): ...
+
+
+def _functions(problem: SearchProblem, split: SplitLocalPlanner | None = None) -> PlannerFunctions:
+    """The local-planner protocol of a problem: eager (connect) without `split`, else lazy (its
+    timed interpolate / validate / probe_many)."""
+    cfg = problem.config
+    label = ik_branch_label(problem.system, problem.local.constraint is not None) \
+        if cfg.same_branch_neighbors else None
+    fns = PlannerFunctions(distance=problem.distance, sample=problem.sample, should_stop=problem.stop,
+                           key=lambda n: n.q, connect=problem.connect, label=label)
+    if split is None:
+        return fns
+    return fns.updated(interpolate=split.interpolate, validate=split.validate, probe_many=split.probe_many)
+
+
+def search(problem: SearchProblem) -> SearchOutcome:
+    """Run the configured algorithm (config.planner, config.lazy) up to a first path."""
+    cfg = problem.config
     planner = cfg.planner
     lazy = bool(cfg.lazy)
-    goal_k = cfg.goal_neighbors or None
-    defer = bool(cfg.defer_interpolation)
-    system = system or local.system
-    label = ik_branch_label(system, local.constraint is not None) \
-        if cfg.same_branch_neighbors else None
+    options = PrmOptions(k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability,
+                         goal_neighbors=cfg.goal_neighbors or None)
     if planner == "prm" and not lazy:
-        out = build_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=distance,
-                        connect=connect, should_stop=should_stop, k_neighbors=cfg.k_neighbors,
-                        endpoint_probability=cfg.endpoint_probability, rng=rng, goal_neighbors=goal_k,
-                        label=label)
+        out = build_prm(problem.start_node, problem.goal_node, _functions(problem), problem.rng, options)
         return SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
                              {"edges_created": out.edges_created, "edges_checked": out.edges_checked})
-    split = SplitLocalPlanner(local, timers)
-    priority = edge_priority(cfg.lazy_edge_order, distance, np.asarray(goal_node.q, float))
+    split = SplitLocalPlanner(problem.local, problem.timers)
+    priority = edge_priority(cfg.lazy_edge_order, problem.distance, np.asarray(problem.goal_node.q, float))
     if planner == "prm":
-        out = build_lazy_prm(start_node, goal_node, key=lambda n: n.q, sample=sample, distance=distance,
-                             interpolate=split.interpolate, validate=split.validate, should_stop=should_stop,
-                             k_neighbors=cfg.k_neighbors, endpoint_probability=cfg.endpoint_probability,
-                             rng=rng, goal_neighbors=goal_k, defer_interpolation=defer, label=label,
-                             edge_priority=priority, skip_same_component=not bool(cfg.lazy_cycles),
-                             probe_many=split.probe_many)
+        options = PrmOptions(options.k_neighbors, options.endpoint_probability, options.goal_neighbors, priority,
+                             skip_same_component=not bool(cfg.lazy_cycles),
+                             defer_interpolation=bool(cfg.defer_interpolation))
+        out = build_lazy_prm(problem.start_node, problem.goal_node, _functions(problem, split), problem.rng, options)
         # The build's own edge checker goes on to smoothing: its edge_priority, certified and
         # probed edges and counts (a rebuilt one dropped the priority: lazy_edge_order).
         return SearchOutcome(out.success, out.roadmap, out.path, out.iterations,
@@ -170,13 +198,13 @@ def search(cfg, start_node, goal_node, *, sample, local, connect, distance, shou
                               "edges_refuted": out.refuted, "edges_probe_refuted": out.probe_refuted,
                               "searches": out.searches}, lazy=out.lazy, split=split)
     if planner == "rrt_connect":
-        return _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system,
-                    priority)
+        return _rrt(problem, split, priority)
     raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
 
 
-def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop, node_type, system, priority):
-    sys_ = system or local.system
+def _rrt(problem: SearchProblem, split: SplitLocalPlanner, priority) -> SearchOutcome:
+    cfg, sys_, local, distance = problem.config, problem.system, problem.local, problem.distance
+    start_node, goal_node, node_type = problem.start_node, problem.goal_node, type(problem.start_node)
     c = local.constraint
     arm, hand = sys_.kinematics.arm_index, sys_.kinematics.hand_index
     step = float(cfg.rrt_range)
@@ -184,7 +212,7 @@ def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop
 
     def draw():
         if not pending:
-            pending.extend(sample())
+            pending.extend(problem.sample())
         return pending.pop() if pending else None
 
     def steer(a, target):
@@ -215,8 +243,8 @@ def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop
         q = node.q[None]
         return bool(sys_.model.within_limits(q)[0] and local.configurations_clear(q)[0])
 
-    out = rrt_connect(start_node, goal_node, key=lambda n: n.q, distance=distance, sample=draw, steer=steer,
-                      valid=valid, interpolate=split.interpolate, validate=split.validate, should_stop=should_stop)
+    fns = _functions(problem, split).updated(sample=draw, steer=steer, valid=valid, label=None, connect=None)
+    out = rrt_connect(start_node, goal_node, fns)
     rm = Roadmap()
     nodes = int(sum(out.tree_sizes))
     trees = {"tree_nodes": nodes, "tree_edges": nodes - 2}  # every node but the two roots has its parent's edge
@@ -229,18 +257,17 @@ def _rrt(cfg, start_node, goal_node, sample, local, split, distance, should_stop
         rm.add_node(n, n.q)
     for i, e in enumerate(out.edges):
         rm.add_edge(i, i + 1, e)
-    lazy = LazyEdges(rm, split.validate, should_stop, priority, interpolate=split.interpolate)
+    lazy = LazyEdges(rm, fns.updated(probe_many=None), priority)
     lazy.certified = {(i, i + 1) for i in range(len(out.edges))}
     lazy.checked = out.edges_checked
     return SearchOutcome(True, rm, list(range(len(out.nodes))), out.iterations, stats, lazy=lazy, split=split,
                          **trees)
 
 
-def smooth(cfg, res: SearchOutcome, distance, connect, should_stop):
+def smooth(problem: SearchProblem, res: SearchOutcome):
     """The paper's smoothing of the first path: returns (path, shortcut edges added, edges checked)."""
     lazy = res.lazy
     if lazy is None:
-        path, added = smooth_path(res.roadmap, res.path, distance, connect, should_stop)
+        path, added = smooth_path(res.roadmap, res.path, _functions(problem))
         return path, added, None
-    return smooth_path_lazy(res.roadmap, res.path, distance, res.split.interpolate, lazy, should_stop,
-                            defer_interpolation=bool(cfg.defer_smoothing))
+    return smooth_path_lazy(res.roadmap, res.path, lazy, defer_interpolation=bool(problem.config.defer_smoothing))

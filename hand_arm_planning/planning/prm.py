@@ -1,17 +1,16 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """A PRM over injected callables (the paper's Algorithms 3 and 4, plus A* and smoothing).
 
-Nothing here knows about hands or arms. The caller provides:
-- `sample()`: a list of new valid nodes (any objects; one palm sample with its cloud of
-  finger samples, in the paper);
-- `key(node)`: a 1-D numpy vector used for nearest-neighbour search;
-- `distance(keys, key)`: distances from many keys (M, d) to one key (d,);
-- `connect(a, b)`: the local planner: an edge object with a `.cost`, or None;
-- `should_stop()`: True when the time budget is spent or the run is cancelled (e.g. a
-  planning.stop.StopCondition); the eager builder asks it before each iteration, between the
-  nodes of one sample and between the neighbours tried for one node; the lazy builder before
-  each iteration and between the edges of a candidate path it validates (its neighbour links
-  are not interpolated, so they are cheap), and smoothing between its shortcuts.
+Nothing here knows about hands or arms. The caller provides the local-planner protocol
+(`planning.functions.PlannerFunctions`): `sample()` (a list of new valid nodes: any objects;
+one palm sample with its cloud of finger samples, in the paper), `key(node)` and
+`distance(keys, key)` for nearest-neighbours, `connect(a, b)` (eager) or `interpolate(a, b)`
+with `validate(edge)` (lazy; `validate_many`, `probe_many` optional), `label(node)`
+(optional) and `should_stop()`. The eager builder asks should_stop before each iteration,
+between the nodes of one sample and between the neighbours tried for one node; the lazy
+builder before each iteration and between the edges of a candidate path it validates (its
+neighbour links are not interpolated, so they are cheap), and smoothing between its
+shortcuts. The algorithms' settings are `PrmOptions`.
 
 Two ways to evaluate edges:
 - eager (`build_prm`, the paper's Algorithms 3-4 as in Table II): every neighbour is tried
@@ -32,6 +31,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from hand_arm_planning.planning.functions import PlannerFunctions
 from hand_arm_planning.planning.graph import UnionFind, astar
 
 
@@ -166,6 +166,34 @@ class PrmOutcome:
     lazy: "LazyEdges | None" = None  # lazy: the edge checker the build used (smoothing goes on with it)
 
 
+def longest_first(edge, key_a=None, key_b=None) -> float:
+    """The default validation order of the lazy PRM: longest edge first. A longer edge sweeps
+    more of the space, so it is more likely to collide; checked coarse to fine, a colliding
+    edge costs a few checks whatever its length, so the likeliest failures are the cheapest
+    refutations, while certifying an edge that another one then refutes is the waste."""
+    return -float(edge.cost)
+
+
+@dataclass(frozen=True)
+class PrmOptions:
+    """The PRM builders' settings.
+
+    k_neighbors: K of ConnectSample; endpoint_probability: the chance that a new node also
+    tries the start and the goal; goal_neighbors: K for the goal's own connection (None:
+    k_neighbors; more makes the goal's region, usually the cluttered one, better connected).
+    Lazy only: edge_priority(edge, key_a, key_b) orders a candidate path's checks (smallest
+    first); skip_same_component: join only nodes of different components of the unchecked
+    roadmap; defer_interpolation: join neighbours with Pending edges (cost: the key
+    distance) and interpolate only the edges a candidate path needs."""
+
+    k_neighbors: int = 10
+    endpoint_probability: float = 0.1
+    goal_neighbors: int | None = None
+    edge_priority: Callable = longest_first
+    skip_same_component: bool = True
+    defer_interpolation: bool = False
+
+
 def _neighbour_distances(roadmap: Roadmap, index: int, distance: Callable, label: Callable | None):
     """Distances from node `index` to every node; inf for itself and, with `label`, for nodes
     whose label differs from its own (a label of None is compatible with every node)."""
@@ -189,49 +217,49 @@ def _neighbour_candidates(roadmap: Roadmap, index: int, k: int, distance: Callab
                                  + [e for e in extra if np.isfinite(d[e])]))
 
 
-def connect_node(roadmap: Roadmap, index: int, k: int, distance: Callable, connect: Callable,
-                 extra: tuple[int, ...] = (), should_stop: Callable[[], bool] | None = None,
-                 label: Callable | None = None, counter: list | None = None) -> None:
-    """ConnectSample (Algorithm 3): try the K nearest nodes in other components.
-
-    label: optional node -> hashable (or None): only nodes with the same label (or None) are
-    neighbours; for a local planner that cannot join nodes of different labels (e.g. IK
-    branches), this skips attempts that would fail anyway."""
+def connect_node(roadmap: Roadmap, index: int, k: int, fns: PlannerFunctions, extra: tuple[int, ...] = (),
+                 counter: list | None = None) -> None:
+    """ConnectSample (Algorithm 3): try the K nearest nodes in other components with
+    fns.connect. fns.label: only nodes with the same label (or None) are neighbours; for a
+    local planner that cannot join nodes of different labels (e.g. IK branches), this skips
+    attempts that would fail anyway."""
     if len(roadmap.nodes) < 2:
         return
-    _, candidates = _neighbour_candidates(roadmap, index, k, distance, label, extra)
+    _, candidates = _neighbour_candidates(roadmap, index, k, fns.distance, fns.label, extra)
     for j in candidates:
         if j == index or roadmap.components.same(index, j):
             continue
-        if should_stop is not None and should_stop():
+        if fns.should_stop():
             return
         if counter is not None:
             counter[0] += 1
-        edge = connect(roadmap.nodes[j], roadmap.nodes[index])
+        edge = fns.connect(roadmap.nodes[j], roadmap.nodes[index])
         if edge is not None:
             roadmap.add_edge(j, index, edge)
 
 
-def build_prm(start, goal, *, key, sample, distance, connect, should_stop, k_neighbors=10,
-              endpoint_probability=0.1, rng: np.random.Generator, goal_neighbors: int | None = None,
-              label: Callable | None = None) -> PrmOutcome:
-    """Algorithm 4: grow the roadmap until start and goal share a component. goal_neighbors:
-    a new node among the goal's goal_neighbors nearest (> k_neighbors) also tries the goal."""
+def build_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
+              options: PrmOptions = PrmOptions()) -> PrmOutcome:
+    """Algorithm 4: grow the roadmap until start and goal share a component (fns: sample,
+    key, distance, connect, should_stop, label). A new node among the goal's
+    options.goal_neighbors nearest (> k_neighbors) also tries the goal."""
+    key, distance, connect, should_stop, label = fns.key, fns.distance, fns.connect, fns.should_stop, fns.label
+    k_neighbors, goal_neighbors = options.k_neighbors, options.goal_neighbors
     rm = Roadmap()
     s = rm.add_node(start, key(start))
     g = rm.add_node(goal, key(goal))
     counter = [0]
-    connect_node(rm, g, k_neighbors, distance, connect, should_stop=should_stop, label=label, counter=counter)
+    connect_node(rm, g, k_neighbors, fns, counter=counter)
     iterations = 0
     while not rm.components.same(s, g):
         if should_stop():
             return PrmOutcome(False, rm, None, iterations, counter[0], counter[0])
         iterations += 1
-        for node in sample():
+        for node in fns.sample():
             i = rm.add_node(node, key(node))
             # With a small probability the start and goal are tried as neighbours too.
-            extra = tuple(e for e in (s, g) if rng.random() < endpoint_probability)
-            connect_node(rm, i, k_neighbors, distance, connect, extra, should_stop, label, counter)
+            extra = tuple(e for e in (s, g) if rng.random() < options.endpoint_probability)
+            connect_node(rm, i, k_neighbors, fns, extra, counter)
             if (goal_neighbors is not None and goal_neighbors > k_neighbors and not rm.components.same(i, g)
                     and compatible(label, rm.nodes[g], rm.nodes[i])
                     and among_nearest(rm, g, i, goal_neighbors, distance)):
@@ -259,14 +287,6 @@ def among_nearest(roadmap: Roadmap, center: int, index: int, k: int, distance: C
     return int(np.sum(d < d[index])) < k
 
 
-def longest_first(edge, key_a=None, key_b=None) -> float:
-    """The default validation order of the lazy PRM: longest edge first. A longer edge sweeps
-    more of the space, so it is more likely to collide; checked coarse to fine, a colliding
-    edge costs a few checks whatever its length, so the likeliest failures are the cheapest
-    refutations, while certifying an edge that another one then refutes is the waste."""
-    return -float(edge.cost)
-
-
 AGAIN = "again"  # LazyEdges.check_path: search again with the real costs
 
 
@@ -283,21 +303,22 @@ class Pending:
 class LazyEdges:
     """The lazy evaluation state over a roadmap: which edges are certified, checking a path.
 
-    interpolate: needed for Pending edges (deferred interpolation): they are interpolated when
-    a candidate path first needs them; a failed interpolation refutes the edge."""
+    fns: validate (validate_many: one batched call per path instead, when given), should_stop,
+    probe_many (optional), interpolate: needed for Pending edges (deferred interpolation):
+    they are interpolated when a candidate path first needs them; a failed interpolation
+    refutes the edge. edge_priority: the checks' order (PrmOptions)."""
 
-    def __init__(self, roadmap: Roadmap, validate: Callable, should_stop: Callable,
-                 edge_priority: Callable = longest_first, validate_many: Callable | None = None,
-                 interpolate: Callable | None = None, probe_many: Callable | None = None):
+    def __init__(self, roadmap: Roadmap, fns: PlannerFunctions, edge_priority: Callable = longest_first):
         self.rm = roadmap
-        self.interpolate = interpolate
+        self.fns = fns
+        self.interpolate = fns.interpolate
         self.interpolated = 0
-        self.probe_many = probe_many
+        self.probe_many = fns.probe_many
         self.probed: set = set()
         self.probe_refuted = 0
-        self.validate = validate
-        self.validate_many = validate_many
-        self.should_stop = should_stop
+        self.validate = fns.validate
+        self.validate_many = fns.validate_many
+        self.should_stop = fns.should_stop
         self.edge_priority = edge_priority
         self.certified: set = set()
         self.checked = 0
@@ -386,15 +407,17 @@ class LazyEdges:
         return True
 
 
-def connect_node_lazy(roadmap: Roadmap, index: int, k: int, distance: Callable, interpolate: Callable | None,
+def connect_node_lazy(roadmap: Roadmap, index: int, k: int, fns: PlannerFunctions, defer: bool = False,
                       extra: tuple[int, ...] = (), counter: list | None = None,
-                      skip_same_component: bool = True, label: Callable | None = None) -> None:
+                      skip_same_component: bool = True) -> None:
     """ConnectSample with unchecked edges: join the K nearest nodes (in other components of the
-    unchecked roadmap, unless skip_same_component is False) whose interpolation succeeds
-    (label: as in connect_node)."""
+    unchecked roadmap, unless skip_same_component is False) whose interpolation
+    (fns.interpolate) succeeds, or with Pending edges when `defer` (label: as in
+    connect_node)."""
     if len(roadmap.nodes) < 2:
         return
-    d, candidates = _neighbour_candidates(roadmap, index, k, distance, label, extra)
+    interpolate = None if defer else fns.interpolate
+    d, candidates = _neighbour_candidates(roadmap, index, k, fns.distance, fns.label, extra)
     for j in candidates:
         if j == index or (skip_same_component and roadmap.components.same(index, j)):
             continue
@@ -410,28 +433,23 @@ def connect_node_lazy(roadmap: Roadmap, index: int, k: int, distance: Callable, 
             roadmap.add_edge(j, index, edge)
 
 
-def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate, should_stop,
-                   k_neighbors=10, endpoint_probability=0.1, rng: np.random.Generator,
-                   edge_priority: Callable = longest_first, validate_many: Callable | None = None,
-                   skip_same_component: bool = True, goal_neighbors: int | None = None,
-                   defer_interpolation: bool = False, label: Callable | None = None,
-                   probe_many: Callable | None = None) -> PrmOutcome:
+def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
+                   options: PrmOptions = PrmOptions()) -> PrmOutcome:
     """Algorithm 4 with lazy edges: grow the unchecked roadmap until start and goal share a
     component, then search it with A* and certify the candidate path (LazyEdges.check_path);
     a refuted edge is removed (splitting the component) and the search repeats; when start and
-    goal fall apart, sampling goes on. goal_neighbors: K for the goal's own connection (None:
-    k_neighbors); more makes the goal's region, usually the cluttered one, better connected.
-    defer_interpolation: join neighbours with Pending edges (cost: the key distance) and
-    interpolate only the edges a candidate path needs. probe_many: see LazyEdges.check_path."""
+    goal fall apart, sampling goes on. fns: sample, key, distance, interpolate, validate
+    (validate_many, probe_many, label optional), should_stop; options: PrmOptions."""
+    key, distance, interpolate, should_stop, label = fns.key, fns.distance, fns.interpolate, fns.should_stop, fns.label
+    k_neighbors, defer, skip = options.k_neighbors, options.defer_interpolation, options.skip_same_component
     rm = Roadmap()
     s = rm.add_node(start, key(start))
     g = rm.add_node(goal, key(goal))
     created = [0]
-    lazy = LazyEdges(rm, validate, should_stop, edge_priority, validate_many, interpolate, probe_many)
-    join = None if defer_interpolation else interpolate
-    gk = k_neighbors if goal_neighbors is None else goal_neighbors
+    lazy = LazyEdges(rm, fns, options.edge_priority)
+    gk = k_neighbors if options.goal_neighbors is None else options.goal_neighbors
     iterations = searches = 0
-    connect_node_lazy(rm, g, k_neighbors, distance, join, (), created, skip_same_component, label)
+    connect_node_lazy(rm, g, k_neighbors, fns, defer, (), created, skip)
 
     def outcome(success, path):
         return PrmOutcome(success, rm, path, iterations, created[0] + lazy.interpolated, lazy.checked,
@@ -456,13 +474,13 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
         if should_stop():
             return outcome(False, None)
         iterations += 1
-        for node in sample():
+        for node in fns.sample():
             i = rm.add_node(node, key(node))
-            extra = tuple(e for e in (s, g) if rng.random() < endpoint_probability)
-            connect_node_lazy(rm, i, k_neighbors, distance, join, extra, created, skip_same_component, label)
+            extra = tuple(e for e in (s, g) if rng.random() < options.endpoint_probability)
+            connect_node_lazy(rm, i, k_neighbors, fns, defer, extra, created, skip)
             if (gk > k_neighbors and not rm.components.same(i, g) and compatible(label, rm.nodes[g], rm.nodes[i])
                     and among_nearest(rm, g, i, gk, distance)):
-                if join is None:
+                if defer:
                     edge = Pending(distance(rm.keys[g][None], rm.keys[i])[0])
                 else:
                     created[0] += 1
@@ -473,10 +491,11 @@ def build_lazy_prm(start, goal, *, key, sample, distance, interpolate, validate,
                 break
 
 
-def smooth_path(roadmap: Roadmap, path: list[int], distance: Callable, connect: Callable,
-                should_stop: Callable[[], bool] = lambda: False) -> tuple[list[int], int]:
-    """The paper's smoothing: connect every pair of path nodes except the start, then A*
-    again on the path's nodes with their edges, the new edges and the start's edge."""
+def smooth_path(roadmap: Roadmap, path: list[int], fns: PlannerFunctions) -> tuple[list[int], int]:
+    """The paper's smoothing: connect every pair of path nodes except the start (fns.connect,
+    fns.should_stop between them), then A* again on the path's nodes with their edges, the new
+    edges and the start's edge (fns.distance)."""
+    distance, connect, should_stop = fns.distance, fns.connect, fns.should_stop
     if len(path) <= 3:
         return path, 0
     adjacency = {n: {} for n in path}
@@ -501,14 +520,14 @@ def smooth_path(roadmap: Roadmap, path: list[int], distance: Callable, connect: 
     return (new if new is not None else path), added
 
 
-def smooth_path_lazy(roadmap: Roadmap, path: list[int], distance: Callable, interpolate: Callable,
-                     lazy: "LazyEdges", should_stop: Callable[[], bool] = lambda: False,
+def smooth_path_lazy(roadmap: Roadmap, path: list[int], lazy: LazyEdges,
                      defer_interpolation: bool = False) -> tuple[list[int], int, int]:
     """The paper's smoothing with lazy edges: interpolate every pair of path nodes but the
     start (no check; with defer_interpolation not even interpolated), A* on that graph, certify
-    the result's unchecked edges (refuted ones are
-    dropped and A* runs again; the original path is certified, so this ends). Returns the path,
-    the shortcut edges added and the edges checked."""
+    the result's unchecked edges with `lazy` (its fns: interpolate, distance, should_stop;
+    refuted ones are dropped and A* runs again; the original path is certified, so this ends).
+    Returns the path, the shortcut edges added and the edges checked."""
+    distance, interpolate, should_stop = lazy.fns.distance, lazy.fns.interpolate, lazy.fns.should_stop
     if len(path) <= 3:
         return path, 0, 0
     before = lazy.checked

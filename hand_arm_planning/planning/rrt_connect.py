@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """RRT-Connect (Kuffner and LaValle, 2000) over injected callables.
 
-Nothing here knows about hands or arms. The caller provides:
+Nothing here knows about hands or arms. The caller provides the local-planner protocol
+(`planning.functions.PlannerFunctions`), of which RRT-Connect reads:
 - `sample()`: a random target node (or None when none could be drawn); it need not be valid,
   only steered towards;
 - `key(node)`: a 1-D numpy vector for nearest-neighbour search, `distance(keys, key)`;
@@ -22,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hand_arm_planning.planning.functions import PlannerFunctions
 TRAPPED, ADVANCED, REACHED = 0, 1, 2
 
 
@@ -66,9 +68,10 @@ class RrtOutcome:
     edges_checked: int
 
 
-def rrt_connect(start, goal, *, key, distance, sample, steer, valid, interpolate, validate,
-                should_stop, max_iterations: int | None = None) -> RrtOutcome:
+def rrt_connect(start, goal, fns: PlannerFunctions, max_iterations: int | None = None) -> RrtOutcome:
     """Grow a tree from each end until they meet; see the module docstring."""
+    key, distance, sample, steer, valid = fns.key, fns.distance, fns.sample, fns.steer, fns.valid
+    interpolate, validate, should_stop = fns.interpolate, fns.validate, fns.should_stop
     ta, tb = Tree(), Tree()
     ta.add(start, key(start), -1, None)
     tb.add(goal, key(goal), -1, None)
