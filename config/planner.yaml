@@ -44,6 +44,11 @@
     approach_distance: 0.0    # m; plan to a pre-grasp this far back along the line of sight, then straight in
     pregrasp_open: 0.5        # default pre-grasp: the preshape this share of the way to the PMD box's open end
     approach_finger_share: 0.5  # the fingers close during this last share of the approach
+    close: false              # pick: close the fingers on the target object, attach it and lift it
+    contact_tolerance: 0.001  # m; close: a finger touches within this distance (never in contact)
+    lift_distance: 0.1        # m; close: the straight lift with the object attached
+    lift_direction: [0.0, 0.0, 1.0]  # close: the lift's direction (world frame)
+    # grasp_posture: [13 hand joint values]  # rad; close: straight to these; not set: the PMD box's closing end
     rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)
     seed: 0
     # target_point: [x, y, z]  # m, P_W in the world frame; not set: the scene's, else 0.14 m along the goal's x_p

@@ -128,6 +128,10 @@ def _base_positive(v) -> str:
     return "" if v[0] > 0 else "must be [base > 0, per_k >= 0]"
 
 
+def _nonzero(v) -> str:
+    return "" if float(np.linalg.norm(v)) > 1e-9 else "must not be the zero vector"
+
+
 def _not_empty(v) -> str:
     return "" if v else "must not be empty"
 
@@ -207,6 +211,18 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "moved this share of the way to the PMD box's open end (0: the preshape itself)"),
     P("approach_finger_share", "float", 0.5, 0.0, 1.0, "approach: the fingers move from the pre-grasp to the "
       "preshape during this last share of the approach (1: along all of it)", low_open=True),
+    P("close", "bool", False, description="pick (method/pick.py): after the approach, close the fingers on the "
+      "target object (each until it touches within contact_tolerance or reaches its limit), attach the object "
+      "to the palm and lift it by lift_distance"),
+    P("contact_tolerance", "float", 0.001, 0.0, 0.01, "m; close: a finger touches the object when its distance "
+      "to it is at most this (and never 0: no penetration)", low_open=True),
+    P("lift_distance", "float", 0.10, 0.0, 1.0, "m; close: the palm moves straight this far along lift_direction "
+      "with the object attached, its orientation held (0: no lift)"),
+    P("lift_direction", "float_list", (0.0, 0.0, 1.0), description="close: the lift's direction in the world "
+      "frame (normalised; default world +z)", length=3, check_extra=_nonzero),
+    P("grasp_posture", "float_list", None, description="close: the closing motion goes straight in joint space "
+      "to these 13 hand joint values (rad, the hand joints' order); not set: to the PMD box's closing end",
+      length=13, optional=True),
     P("rrt_range", "float", 1.0, 1e-3, 100.0, "rrt_connect: the longest step, in the weighted joint-space "
       "distance", low_open=True),
     P("seed", "int", 0, 0, SEED_MAX, "random seed (the same seed gives the same path unless max_time is hit)"),

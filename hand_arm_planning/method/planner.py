@@ -26,6 +26,7 @@ from hand_arm_planning.hand.pmd import SamplingError, load_pmd_for, resolve_pmd_
 from hand_arm_planning.method.approach import approach_request, build_approach, reach_problem
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
+from hand_arm_planning.method.pick import append_pick, build_pick
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, goal_margin_problem, make_problem)
@@ -36,7 +37,8 @@ from hand_arm_planning.robot.system import HandArmSystem, load_system
 from hand_arm_planning.yamlio import duplicates, listing
 
 FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
-                   "target_invalid", "approach_blocked", "sampling_failed", "timeout", "cancelled")
+                   "target_invalid", "approach_blocked", "grasp_failed", "lift_blocked", "sampling_failed", "timeout",
+                   "cancelled")
 
 
 @dataclass
@@ -62,6 +64,12 @@ class PlanResult:
     # [{"name": "reach" | "approach", "start": i, "end": j}]: index ranges of `path` (shared ends);
     # one reach phase without an approach
     phases: list = field(default_factory=list)
+    # A pick (close: true, method/pick.py): the obstacle held from the close on, the fingers'
+    # contacts [{"finger", "link", "distance", "point"}] and the attachment (palm_to_object,
+    # from_index into `path`, the supports it may leave from contact).
+    attached_object: str | None = None
+    contacts: list = field(default_factory=list)
+    attachment: dict = field(default_factory=dict)
 
     def to_json_dict(self) -> dict:
         def arr(a): return None if a is None else np.asarray(a).tolist()
@@ -73,7 +81,8 @@ class PlanResult:
                 "goal_on_subspace": self.goal_on_subspace,
                 "goal_subspace_residual": self.goal_subspace_residual, "stats": self.stats,
                 "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates,
-                "phases": [dict(p) for p in self.phases],
+                "phases": [dict(p) for p in self.phases], "attached_object": self.attached_object,
+                "contacts": [dict(c) for c in self.contacts], "attachment": dict(self.attachment),
                 "roadmap_palm_positions": arr(self.roadmap_palm_positions)}
 
 
@@ -209,7 +218,13 @@ class HandArmPlanner:
         an approach, first the approach (checked at once), then the roadmap to its pre-grasp."""
         problem = make_problem(system, cfg, start, goal, stop, self._pmd)
         goal_info = goal_info or {"type": "configuration", "branch": system.kinematics.branch_of(problem.goal)}
-        path_to = None
+        path_to = pick = None
+        if cfg.close:  # the close and lift at the grasp, checked before any roadmap (method/pick.py)
+            try:
+                pick = build_pick(problem, self._pmd(cfg.pmd_file))
+            except PlanningFailure as f:
+                return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop,
+                                    goal_info={**goal_info, **f.goal_info})
         if approach.distance > 0:
             try:
                 path_to = build_approach(problem, approach, self._pmd(cfg.pmd_file))
@@ -220,6 +235,8 @@ class HandArmPlanner:
             problem = reach_problem(problem, path_to)
         result = solve(problem, path_to)
         result.goal_info = goal_info
+        if pick is not None and result.success:
+            append_pick(result, pick)
         return result
 
     def _plan_candidates(self, system, cfg, start, goals, stop) -> PlanResult:

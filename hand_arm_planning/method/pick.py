@@ -1,0 +1,403 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The rest of a pick (issue 18): close the hand on the target object, attach it, lift it.
+
+With the planner parameter `close` true, a plan to a grasp goes on after the reach and the
+approach (method/approach.py):
+
+- close: from the preshape (the plan's goal hand) the fingers close along a closing motion,
+  the preshape moved to the PMD box's closing end along the PMD directions (the corner
+  opposite approach.open_end), or straight in joint space to `grasp_posture` (13 hand joints)
+  when that is set. Each finger (the joints from one palm joint down) moves on its own along
+  that motion until it touches the target object (distance within `contact_tolerance`, never
+  0: no penetration) or reaches its end, or would come within `padding` of anything else or
+  touch another link (it then stops short, without contact). One batch of distance queries
+  (compiled kernels, the checker's per-primitive clearance to the target alone) on a grid
+  along the motion, then a per-finger bisection, every finger in the same batch. The motion
+  (each finger stopping at its own parameter) is certified like any edge: the hand keeps a
+  margin of 0 from the target (no contact), the rest `padding`. At least two contacts, the
+  thumb's among them, are needed, else failure `grasp_failed` naming the fingers that reached
+  the object. The contacts are reported: finger, link, distance, point (world; the object's
+  nearest point, python-fcl).
+- attach: from the closed grasp on the object is a link of the robot fixed to the palm
+  (robot/attached.py): the grasp-time palm-to-object transform carries it; hand-object pairs
+  are allowed, object-environment pairs keep `padding` except the object's support (what it
+  stands on, `support_obstacles`), which the lift may leave from contact.
+- lift: the palm straight along `lift_direction` by `lift_distance`, its orientation held
+  (`HeldOrientation`, the local planner's palm-line interpolation with the arm by the
+  closed-form IK on the grasp's branch, as the approach's line), certified with the object
+  attached. A lift the arm cannot reach is `invalid_request`; one the certification refutes,
+  `lift_blocked` naming the link (the object's is `attached:<name>`) and the obstacle.
+
+Everything is built and checked before the roadmap (as the approach is): a grasp that cannot
+close or a lift that is blocked fails at once. `append_pick` adds the phases `close` and
+`lift` to a planned result; `verify_pick` certifies them again for verify_plan.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import fcl
+import numpy as np
+
+from hand_arm_planning.method.approach import open_end
+from hand_arm_planning.method.local_planner import HandArmLocalPlanner
+from hand_arm_planning.method.problem import Node, PlanningFailure
+from hand_arm_planning.method.search import arm_on_branch
+from hand_arm_planning.robot.attached import AttachedObject, attach_object, support_obstacles
+from hand_arm_planning.robot.collision import _fcl_geometry
+from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
+from hand_arm_planning.robot.kinematics import PALM_LINK
+
+PICK_PHASES = ("close", "lift")
+BISECTION_STEPS = 40  # per finger: the contact bracket shrinks to 2^-40 of a grid step
+
+
+@dataclass
+class Finger:
+    """One finger: its name, the positions of its joints in the hand vector and its primitives."""
+
+    name: str
+    joints: list
+    geometries: list
+
+
+@dataclass
+class Pick:
+    """A checked close and lift: the close's configurations (from the preshape), the lift's
+    (from the closed hand; None: no lift), the attached object, the contacts, what is reported."""
+
+    close: np.ndarray
+    lift: np.ndarray | None
+    attached: AttachedObject
+    contacts: list
+    supports: list
+    info: dict = field(default_factory=dict)
+
+
+class HeldOrientation:
+    """The lift's chart for the local planner: palm poses at positions (x, y, z) with one fixed
+    orientation (the 4th coordinate, the roll, is unused and 0); no target point to avoid."""
+
+    min_distance = -np.inf
+
+    def __init__(self, rotation):
+        self.rotation = np.asarray(rotation, float)[:3, :3]
+
+    def distance_to_target(self, xyz) -> np.ndarray:
+        return np.full(len(np.atleast_2d(xyz)), np.inf)
+
+    def palm_pose_on_constraint(self, xyz, alpha=None) -> np.ndarray:
+        xyz = np.atleast_2d(np.asarray(xyz, float))
+        out = np.tile(np.eye(4), (len(xyz), 1, 1))
+        out[:, :3, :3] = self.rotation
+        out[:, :3, 3] = xyz
+        return out
+
+    def coordinates(self, palm_pose) -> np.ndarray:
+        return np.append(np.asarray(palm_pose, float)[:3, 3], 0.0)
+
+
+def fingers(system) -> list[Finger]:
+    """The hand's fingers: each palm joint's subtree (its actuated joints and its primitives)."""
+    model, kin, checker = system.model, system.kinematics, system.checker
+
+    def root(link):
+        """The child link of the palm joint above `link` (None: the palm or above it)."""
+        below = None
+        while link in model.parent_joint and link != PALM_LINK:
+            joint = model.parent_joint[link]
+            below, link = joint, joint.parent
+        return below.name if link == PALM_LINK and below is not None else None
+
+    out = {}
+    for i, name in enumerate(kin.hand_joint_names):
+        r = root(model.joints[[j.name for j in model.joints].index(name)].child)
+        out.setdefault(r, Finger(_finger_name(r), [], [])).joints.append(i)
+    for g, link in enumerate(checker.geometry_links):
+        r = root(link)
+        if r in out:
+            out[r].geometries.append(g)
+    return list(out.values())
+
+
+def _finger_name(joint: str) -> str:
+    parts = joint.split("_")
+    return parts[1] if len(parts) > 2 else joint
+
+
+def closing_posture(pmd, preshape, lower, upper) -> np.ndarray:
+    """The default closing motion's end: the preshape moved to the PMD box's closing end (the
+    corner opposite `open_end`) along the PMD directions, within the joint limits."""
+    e, _ = pmd.project(preshape)
+    return np.clip(preshape + pmd.directions @ (-open_end(pmd) - e), lower, upper)
+
+
+def pick_target(problem) -> str:
+    """The obstacle to grasp: the problem's target object; invalid_request without one."""
+    target = problem.target_object
+    if not target:
+        raise PlanningFailure("invalid_request", "close: no target object to grasp (set target_object; the scene "
+                              "has none and no obstacle is near the goal hand)")
+    return target
+
+
+def build_pick(problem, pmd) -> Pick:
+    """The close and lift at problem.goal (see the module docstring), checked."""
+    system, cfg = problem.system, problem.config
+    target = pick_target(problem)
+    t0 = time.perf_counter()
+    close, contacts, finger_info = close_hand(system, cfg, pmd, problem.goal, target)
+    t1 = time.perf_counter()
+    q_closed = close[-1]
+    attached = attach_object(system, target, q_closed)
+    direction = lift_direction(cfg)
+    supports = support_obstacles(attached, q_closed, cfg.padding, direction)
+    lift = build_lift(attached, cfg, q_closed, supports) if cfg.lift_distance > 0 else None
+    t2 = time.perf_counter()
+    info = {"fingers": finger_info, "close_time": t1 - t0, "lift_time": t2 - t1, "supports": supports,
+            "lift_distance": cfg.lift_distance, "lift_direction": direction.tolist()}
+    return Pick(close, lift, attached, contacts, supports, info)
+
+
+def lift_direction(cfg) -> np.ndarray:
+    d = np.asarray(cfg.lift_direction, float)
+    return d / np.linalg.norm(d)
+
+
+def close_margins(system, cfg, target, q_grasp):
+    """The close's margins: the hand 0 from the target (no contact), the rest `padding`."""
+    return margins_for(system.checker, cfg.padding, 0.0, target, goal=q_grasp)
+
+
+def close_hand(system, cfg, pmd, q_grasp, target):
+    """(configurations (M, dof) from q_grasp to the closed hand, contacts, per-finger info);
+    PlanningFailure grasp_failed / invalid_request."""
+    kin, checker = system.kinematics, system.checker
+    hi = kin.hand_index
+    lower, upper = system.model.lower[hi], system.model.upper[hi]
+    pre = q_grasp[hi]
+    if cfg.grasp_posture is not None:
+        end = np.asarray(cfg.grasp_posture, float)
+        bad = [kin.hand_joint_names[i] for i in np.nonzero((end < lower - 1e-9) | (end > upper + 1e-9))[0]]
+        if bad:
+            raise PlanningFailure("invalid_request", f"grasp_posture: outside the joint limits at {bad}")
+    else:
+        end = closing_posture(pmd, pre, lower, upper)
+    hand_fingers = fingers(system)
+    joint_finger = np.zeros(len(pre), int)
+    for f, finger in enumerate(hand_fingers):
+        joint_finger[finger.joints] = f
+    margins = close_margins(system, cfg, target, q_grasp)
+    o_target = checker.obstacle_names.index(target)
+    only_target = checker.padding_matrix(0.0, [n for n in checker.obstacle_names if n != target])
+    others = margins.matrix.copy()
+    others[:, o_target] = np.inf
+    pa, pb = checker.self_pair_indices()
+
+    def at(s):
+        """Configurations (N, dof) with finger f at parameter s[:, f] of the closing motion."""
+        s = np.atleast_2d(s)
+        q = np.repeat(q_grasp[None], len(s), axis=0)
+        q[:, hi] = pre + (end - pre) * s[:, joint_finger]
+        return q
+
+    def measure(s):
+        """Per configuration and finger: (distance to the target, blocked by anything else)."""
+        gp = checker.geometry_poses(at(s))
+        d_target = checker.geometry_clearance(geometry_poses=gp, padding=only_target)[0]
+        free = checker.geometry_clearance(geometry_poses=gp, padding=others, cutoff=1e-9)[0] > 0
+        touching = checker.self_clearance(geometry_poses=gp, cutoff=1e-9) <= 0
+        bad = ~free
+        for p in np.nonzero(touching.any(axis=0))[0]:
+            bad[touching[:, p], pa[p]] = True
+            bad[touching[:, p], pb[p]] = True
+        d = np.stack([d_target[:, f.geometries].min(axis=1) for f in hand_fingers], axis=1)
+        blocked = np.stack([bad[:, f.geometries].any(axis=1) for f in hand_fingers], axis=1)
+        return d, blocked
+
+    k = int(max(16, np.ceil(2.0 * float(checker.displacement_bound(at(np.array([[0.0], [1.0]]) * np.ones(
+        len(hand_fingers))))[0]) / cfg.resolution)))
+    grid = np.linspace(0.0, 1.0, k + 1)
+    tol = cfg.contact_tolerance
+    n_f = len(hand_fingers)
+    stop, status = np.ones(n_f), ["limit"] * n_f
+    moving = np.ones(n_f, bool)
+    while moving.any():  # a round per stopping event: the fingers stopped so far hold still
+        d, blocked = measure(np.minimum(grid[:, None], stop[None]))
+        event = (d <= tol) | blocked
+        event[:, ~moving] = False
+        if not event.any():
+            break  # the rest close to their ends
+        i = int(np.argmax(event.any(axis=1)))
+        hit = np.nonzero(event[i])[0]
+        if i == 0:
+            f = hit[0]
+            if not (0 < d[0, f] <= tol and not blocked[0, f]):
+                raise PlanningFailure("invalid_request", f"close: the {hand_fingers[f].name} finger is already "
+                                      + ("blocked" if blocked[0, f] else "in contact") + " at the preshape")
+        searching = np.zeros(n_f, bool)
+        lo, hi_s = np.full(n_f, grid[max(i - 1, 0)]), np.full(n_f, grid[i])
+        for f in hit:
+            if 0 < d[i, f] <= tol and not blocked[i, f]:
+                stop[f], status[f] = grid[i], "contact"
+            elif blocked[i, f] and d[i, f] > tol:
+                stop[f], status[f] = grid[i - 1], "blocked"
+            else:
+                searching[f] = True
+            moving[f] = False
+        base = np.minimum(grid[max(i - 1, 0)], stop)
+        for _ in range(BISECTION_STEPS):  # the contacts within the step, all searching fingers in one batch
+            if not searching.any():
+                break
+            mid = 0.5 * (lo + hi_s)
+            s = np.where(searching, mid, base)
+            dm, bm = measure(s[None])
+            for f in np.nonzero(searching)[0]:
+                if 0 < dm[0, f] <= tol and not bm[0, f]:
+                    stop[f], status[f], searching[f] = mid[f], "contact", False
+                elif dm[0, f] > tol and not bm[0, f]:
+                    lo[f] = mid[f]
+                else:
+                    hi_s[f] = mid[f]
+        for f in np.nonzero(searching)[0]:  # no contact found in the bracket: stop where it was free
+            stop[f], status[f] = lo[f], "blocked"
+    # The motion: all fingers along the grid, each held at its stop.
+    ts = np.unique(np.concatenate([grid[grid < stop.max()], stop]))
+    points = at(np.minimum(ts[:, None], stop[None]))
+    points = _certified_polyline(EdgeCertifier(checker, margins), points, "close: the closing motion")
+    d_end = measure(stop[None])[0][0]
+    info, contacts = [], []
+    gp_end = checker.geometry_poses(points[-1][None])[0]
+    for f, finger in enumerate(hand_fingers):
+        entry = {"finger": finger.name, "status": status[f], "closed": float(stop[f]), "distance": float(d_end[f])}
+        info.append(entry)
+        if status[f] == "contact":
+            g = finger.geometries[int(np.argmin(
+                checker.geometry_clearance(geometry_poses=gp_end[None], padding=only_target)[0][0, finger.geometries]))]
+            contacts.append({"finger": finger.name, "link": checker.geometry_links[g], "distance": float(d_end[f]),
+                             "point": _nearest_point(system, g, gp_end[g], target)})
+    touching = [c["finger"] for c in contacts]
+    thumb = [f.name for f in hand_fingers if "thumb" in f.name]
+    if len(contacts) < 2 or not any(t in touching for t in thumb):
+        raise PlanningFailure("grasp_failed", f"close: {len(contacts)} finger(s) reached {target!r} "
+                              f"({', '.join(touching) or 'none'}); a grasp needs the thumb and an opposing finger "
+                              "(" + "; ".join(f"{e['finger']}: {e['status']} at {e['closed']:.3f} of the closing "
+                                              f"motion, {e['distance'] * 1000:.2f} mm from it" for e in info) + ")",
+                              {"close": {"fingers": info}})
+    return points, contacts, info
+
+
+def _certified_polyline(cert: EdgeCertifier, points, what: str) -> np.ndarray:
+    """The polyline's points with those certification inserted: every straight segment is
+    certified to keep the margins (bisected where needed); PlanningFailure grasp_failed else."""
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:]):
+        ok, seg = cert.certify_segment(a, b, max_points=4000)
+        if not ok:
+            bad = seg[np.argmin(cert.check(seg)[0])] if len(seg) else a
+            raise PlanningFailure("grasp_failed", f"{what} cannot be certified to keep the margins "
+                                  f"({cert.margins.describe()}): {cert.describe_point(bad) or 'between the points'}")
+        out.append(seg[1:])
+    return np.concatenate(out)
+
+
+def _nearest_point(system, g, pose, target) -> list | None:
+    """The target's point nearest to robot primitive g at world pose `pose` (python-fcl)."""
+    geometry = system.model.geometries[g]
+    if geometry.type == "mesh":
+        return None
+    obstacle = next(o for o in system.scene.obstacles if o.name == target)
+    a = fcl.CollisionObject(_fcl_geometry(geometry.type, geometry.size), fcl.Transform(pose[:3, :3], pose[:3, 3]))
+    b = fcl.CollisionObject(_fcl_geometry(obstacle.type, obstacle.size, obstacle.mesh_file, obstacle.mesh_scale),
+                            fcl.Transform(obstacle.pose[:3, :3], obstacle.pose[:3, 3]))
+    result = fcl.DistanceResult()
+    fcl.distance(a, b, fcl.DistanceRequest(enable_nearest_points=True), result)
+    return [float(v) for v in result.nearest_points[1]]
+
+
+def lift_margins(attached: AttachedObject, cfg, supports):
+    """The lift's margins on the attached system: `padding` everywhere, but the object's
+    support (which it leaves from contact) is not checked against the object."""
+    checker = attached.system.checker
+    margins = margins_for(checker, cfg.padding)
+    for name in supports:
+        margins.matrix[attached.geometry_index, checker.obstacle_names.index(name)] = np.inf
+    return margins
+
+
+def build_lift(attached: AttachedObject, cfg, q_closed, supports) -> np.ndarray:
+    """The lift's densified, certified configurations from q_closed (module docstring)."""
+    system = attached.system
+    kin = system.kinematics
+    branch = kin.branch_of(q_closed)
+    palm = kin.palm_pose(q_closed)
+    top = palm.copy()
+    top[:3, 3] += cfg.lift_distance * lift_direction(cfg)
+    arm = arm_on_branch(system, top, q_closed[kin.arm_index], branch)
+    if arm is None:
+        raise PlanningFailure("invalid_request", f"lift_distance {cfg.lift_distance:g} m along lift_direction "
+                              f"{list(cfg.lift_direction)} leaves the arm's workspace: the lifted palm at "
+                              f"{np.round(top[:3, 3], 4).tolist()} is out of reach on the grasp's IK branch {branch}")
+    chart = HeldOrientation(palm)
+    local = HandArmLocalPlanner(system, chart, cfg.resolution, cfg.max_joint_step, cfg.hand_weight,
+                                margins=lift_margins(attached, cfg, supports))
+    a = Node(q_closed, chart.coordinates(palm), "grasp", ik_branch=branch)
+    b = Node(kin.configuration(arm, q_closed[kin.hand_index]), chart.coordinates(top), "lift", ik_branch=branch)
+    edge = local.interpolate(a, b, keep_poses=True)
+    if edge is None:
+        raise PlanningFailure("invalid_request", f"lift_distance {cfg.lift_distance:g} m: the arm cannot follow the "
+                              f"lift's straight palm line on the grasp's IK branch {branch} (a joint limit, a "
+                              "singularity or a branch change): it leaves the arm's workspace")
+    if not local.validate_many([edge])[0]:
+        clear = local.configurations_clear(edge.points)
+        i = int(np.argmin(clear)) if not clear.all() else int(np.argmin(
+            [min((d - m for _, _, d, m in local.certifier.closest(q)[0]), default=np.inf) for q in edge.points]))
+        world, touching = local.certifier.closest(edge.points[i])
+        what = (f"{touching[0][0]} touches {touching[0][1]}" if touching else
+                f"{world[0][0]} is {world[0][2] * 1000:.2f} mm from {world[0][1]} (margin {world[0][3] * 1000:g} mm)")
+        along = float(np.linalg.norm(kin.palm_pose(edge.points[i])[:3, 3] - palm[:3, 3]))
+        raise PlanningFailure("lift_blocked", f"the lift of {attached.name!r} is blocked {along:.4f} m along it "
+                              f"(lift_distance {cfg.lift_distance:g} m): {what}")
+    return edge.points
+
+
+def append_pick(result, pick: Pick):
+    """Add the close and lift to a successful result (the reach and approach): path, waypoints,
+    phases, attached_object, contacts, the attachment and statistics."""
+    path = [result.path, pick.close[1:]]
+    ends = [len(result.path) - 1 + len(pick.close) - 1]
+    if pick.lift is not None:
+        path.append(pick.lift[1:])
+        ends.append(ends[0] + len(pick.lift) - 1)
+    grasp = len(result.path) - 1
+    result.path = np.concatenate(path)
+    result.waypoints = np.concatenate([result.waypoints] + [result.path[i][None] for i in ends])
+    result.waypoint_index = list(result.waypoint_index) + ends
+    result.edge_constrained = list(result.edge_constrained) + [True] + [False] * (len(ends) - 1)
+    starts = [grasp] + ends[:-1]
+    result.phases = list(result.phases) + [{"name": n, "start": int(a), "end": int(b)}
+                                           for n, a, b in zip(PICK_PHASES, starts, ends)]
+    result.attached_object = pick.attached.name
+    result.contacts = pick.contacts
+    result.attachment = {"object": pick.attached.name, "link": pick.attached.link, "from_index": int(ends[0]),
+                         "palm_to_object": pick.attached.palm_to_object.tolist(), "supports": pick.supports}
+    result.goal_info = {**result.goal_info, "pick": pick.info}
+    result.stats.update(close_points=len(pick.close), lift_points=0 if pick.lift is None else len(pick.lift),
+                        contact_count=len(pick.contacts), close_time=pick.info["close_time"],
+                        lift_time=pick.info["lift_time"])
+    return result
+
+
+def object_poses(system, result) -> np.ndarray | None:
+    """(P, 4, 4) the attached object's world pose at every path point of a pick result (its
+    scene pose before the grasp, carried by the palm from it); None without an attachment."""
+    att = getattr(result, "attachment", None)
+    if not att:
+        return None
+    path = np.asarray(result.path)
+    start = next((o.pose for o in system.scene.obstacles if o.name == att["object"]), None)
+    carried = system.kinematics.palm_pose(path) @ np.asarray(att["palm_to_object"])
+    if start is not None:
+        carried[:att["from_index"]] = start
+    return carried
