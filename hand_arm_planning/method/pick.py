@@ -34,6 +34,7 @@ close or a lift that is blocked fails at once. `append_pick` adds the phases `cl
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -316,11 +317,11 @@ def _nearest_point(system, g, pose, target) -> list | None:
     return [float(v) for v in result.nearest_points[1]]
 
 
-def lift_margins(attached: AttachedObject, cfg, supports):
+def lift_margins(attached: AttachedObject, padding: float, supports):
     """The lift's margins on the attached system: `padding` everywhere, but the object's
     support (which it leaves from contact) is not checked against the object."""
     checker = attached.system.checker
-    margins = margins_for(checker, cfg.padding)
+    margins = margins_for(checker, padding)
     for name in supports:
         margins.matrix[attached.geometry_index, checker.obstacle_names.index(name)] = np.inf
     return margins
@@ -341,7 +342,7 @@ def build_lift(attached: AttachedObject, cfg, q_closed, supports) -> np.ndarray:
                               f"{np.round(top[:3, 3], 4).tolist()} is out of reach on the grasp's IK branch {branch}")
     chart = HeldOrientation(palm)
     local = HandArmLocalPlanner(system, chart, cfg.resolution, cfg.max_joint_step, cfg.hand_weight,
-                                margins=lift_margins(attached, cfg, supports))
+                                margins=lift_margins(attached, cfg.padding, supports))
     a = Node(q_closed, chart.coordinates(palm), "grasp", ik_branch=branch)
     b = Node(kin.configuration(arm, q_closed[kin.hand_index]), chart.coordinates(top), "lift", ik_branch=branch)
     edge = local.interpolate(a, b, keep_poses=True)
@@ -401,3 +402,73 @@ def object_poses(system, result) -> np.ndarray | None:
     if start is not None:
         carried[:att["from_index"]] = start
     return carried
+
+
+def pre_grasp_part(result):
+    """(the result cut at the grasp: reach and approach only, the close's start index) of a pick
+    result; (result, None) for any other."""
+    close = next((p for p in result.phases if p["name"] == "close"), None)
+    if close is None:
+        return result, None
+    g = int(close["start"])
+    keep = [k for k, i in enumerate(result.waypoint_index) if i <= g]
+    cut = dataclasses.replace(result, path=np.asarray(result.path)[:g + 1],
+                              waypoints=np.asarray(result.waypoints)[keep],
+                              waypoint_index=[result.waypoint_index[k] for k in keep],
+                              edge_constrained=list(result.edge_constrained)[:len(keep) - 1],
+                              phases=[p for p in result.phases if p["name"] not in PICK_PHASES])
+    return cut, g
+
+
+def verify_pick(system, result, resolution: float = 0.005) -> list[str]:
+    """Problems of a pick result's close and lift (verify_plan calls it), rebuilt from the
+    scene and the result's config only: every point within the joint limits, no primitive (the
+    object's included) moving more than `resolution` between points, the close certified with
+    the hand kept off the target (distance > 0: no penetration) and the rest at `padding`; at
+    the close's end the attachment is the palm-to-object transform of the object's scene pose;
+    the lift certified with the object attached (it keeps `padding` from everything but its
+    support), the fingers held still."""
+    problems = []
+    _, g = pre_grasp_part(result)
+    if g is None:
+        return problems
+    cfg = result.config or {}
+    phases = {p["name"]: p for p in result.phases}
+    name = result.attached_object
+    path = np.asarray(result.path)
+    if name is None or name not in system.checker.obstacle_names:
+        return [f"pick: the attached object {name!r} is not an obstacle of the scene"]
+    close = path[phases["close"]["start"]:phases["close"]["end"] + 1]
+    inside = system.model.within_limits(path[g:])
+    if not np.all(inside):
+        problems.append(f"pick: {int(np.sum(~inside))} configurations of the close and lift outside the joint limits")
+    margins = margins_for(system.checker, cfg.get("padding", 0.0), 0.0, name, goal=close[0])
+    cert = EdgeCertifier(system.checker, margins).certify_path(close)
+    if not cert.ok:
+        problems.append(f"close: {int(np.sum(~cert.point_ok))} points inside the margins and "
+                        f"{int(np.sum(~cert.certified))} segments not certified ({margins.describe()})")
+    steps = system.checker.displacement_bound(close)
+    if len(steps) and steps.max() > resolution * (1 + 1e-9):
+        problems.append(f"close: a primitive moves {steps.max() * 1000:.2f} mm between checks")
+    attached = attach_object(system, name, close[-1])
+    given = np.asarray((result.attachment or {}).get("palm_to_object", np.full((4, 4), np.nan)))
+    if not np.allclose(given, attached.palm_to_object, atol=1e-9):
+        problems.append("pick: the attachment is not the grasp-time palm-to-object transform")
+    if "lift" in phases:
+        lift = path[phases["lift"]["start"]:phases["lift"]["end"] + 1]
+        hold = np.abs(lift[:, system.hand_index] - close[-1][system.hand_index]).max()
+        if hold > 1e-12:
+            problems.append(f"lift: the fingers move ({hold:.3g} rad) while the object is held")
+        supports = support_obstacles(attached, close[-1], cfg.get("padding", 0.0),
+                                     np.asarray(cfg.get("lift_direction", (0.0, 0.0, 1.0)), float))
+        lm = lift_margins(attached, cfg.get("padding", 0.0), supports)
+        lc = EdgeCertifier(attached.system.checker, lm).certify_path(lift)
+        if not lc.ok:
+            problems.append(f"lift: {int(np.sum(~lc.point_ok))} points inside the margins and "
+                            f"{int(np.sum(~lc.certified))} segments not certified with {name!r} attached "
+                            f"({lm.describe()}; supports {supports})")
+        steps = attached.system.checker.displacement_bound(lift)
+        if len(steps) and steps.max() > resolution * (1 + 1e-9):
+            problems.append(f"lift: a primitive (the object's included) moves {steps.max() * 1000:.2f} mm "
+                            "between checks")
+    return problems

@@ -11,7 +11,8 @@ how far any point of the robot moves along the straight joint-space segment; che
 points alone does not prove the motion between them), keep the pointing error below
 `tolerance` on every constrained edge, and have the fingers on the PMD subspace at every
 waypoint but the start (and but an approach's waypoints with a given pre-grasp hand off the
-subspace). `verify_plan_report` also says what was checked and the minimum
+subspace). A pick's close and lift (method/pick.py) are certified by `verify_pick`, the
+object attached. `verify_plan_report` also says what was checked and the minimum
 clearance found, and where.
 """
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.hand.pmd import load_pmd_for
+from hand_arm_planning.method.pick import pre_grasp_part, verify_pick
 from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
 
 
@@ -77,11 +79,16 @@ def margins_of_result(system, result, goal):
 def verify_plan_report(system, result, start, goal, pmd=None, resolution: float = 0.005,
                        tolerance: float = 1e-6, subspace_tolerance: float = 1e-6) -> VerifyReport:
     """verify_plan's checks, with what was checked (see VerifyReport)."""
-    report = VerifyReport()
+    report, full = VerifyReport(), result
     problems = report.problems
     if not result.success:
         problems.append(f"plan failed: {result.failure_reason}: {result.message}")
         return report
+    # A pick (method/pick.py): the reach and approach to the grasp as below, the close and the
+    # lift (with the object attached) by verify_pick.
+    result, grasp_index = pre_grasp_part(result)
+    if grasp_index is not None:
+        problems.extend(verify_pick(system, full, resolution))
     if pmd is None and result.use_pmd and result.config.get("pmd_file"):
         try:
             pmd = load_pmd_for(result.config["pmd_file"], system.hand_joint_names)

@@ -90,7 +90,7 @@ def attach_object(system: HandArmSystem, name: str, q_grasp) -> AttachedObject:
 
 def support_obstacles(attached: AttachedObject, q_grasp, padding: float, direction, probe: float = 0.002) -> list:
     """Names of the obstacles the object stands on at q_grasp: within `padding` of it (or
-    touching) and farther from it once it is moved `probe` m along `direction`."""
+    touching) and at least probe / 2 farther from it once it is moved `probe` m along `direction`."""
     checker = attached.system.checker
     g = attached.geometry_index
     gp = checker.geometry_poses(np.asarray(q_grasp, float)[None])
@@ -104,6 +104,6 @@ def support_obstacles(attached: AttachedObject, q_grasp, padding: float, directi
         if here >= padding:
             continue
         there = checker.geometry_clearance(geometry_poses=moved, padding=only)[0][0, g]
-        if there > here:
+        if there > here + 0.5 * probe:  # a side neighbour's distance stays (up to round-off)
             out.append(name)
     return out
