@@ -176,3 +176,24 @@ def test_verify_plan_checks_the_carried_object(pick, system, task):
                                                                (0.01, 0.01, 0.01))])
     problems = verify_plan(world, pick, start, goal)
     assert len(problems) == 1 and problems[0].startswith("lift:") and "'goal_can' attached" in problems[0]
+
+
+def test_cli_plan_with_close_and_lift_writes_the_phases_and_contacts(tmp_path):
+    import json
+
+    from hand_arm_planning.cli.main import main
+
+    out = tmp_path / "pick.json"
+    assert main(["plan", "--approach", "0.06", "--close", "--lift", "0.08", "--seed", "1", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert [p["name"] for p in data["phases"]] == ["reach", "approach", "close", "lift"]
+    assert data["attached_object"] == "goal_can" and len(data["contacts"]) >= 2
+    assert data["config"]["lift_distance"] == 0.08 and data["config"]["close"] is True
+    points = data["points"]
+    for p in data["phases"]:
+        for k in ("start_point", "end_point"):
+            assert max(abs(v) for v in points[p[k]]["velocities"]) <= 1e-9
+    assert data["phases"][-1]["end_point"] == len(points) - 1
+    assert main(["plan", "--close", "--lift", "-1", "--out", str(tmp_path / "bad.json")]) == 1
+    bad = json.loads((tmp_path / "bad.json").read_text())
+    assert bad["failure_reason"] == "invalid_request" and "lift_distance" in bad["message"]

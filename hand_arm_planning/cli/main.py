@@ -183,6 +183,10 @@ def cmd_plan(args) -> int:
             overrides[key] = getattr(args, key)
     if args.approach is not None:
         overrides["approach_distance"] = args.approach
+    if args.close:
+        overrides["close"] = True
+    if args.lift is not None:
+        overrides["close"], overrides["lift_distance"] = True, args.lift
     timed = plan_and_time(planner, start, goal, **overrides)
     result = timed.result
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -196,6 +200,8 @@ def cmd_plan(args) -> int:
               f"{_clearance_text(s)}, target object {s.get('target_object') or 'none'} "
               f"({s.get('target_object_from', 'none')})"
               + (f", approach from path index {result.phases[1]['start']}" if len(result.phases) > 1 else "")
+              + (f", picks {result.attached_object!r} with {len(result.contacts)} contacts ("
+                 + ", ".join(c["finger"] for c in result.contacts) + ")" if result.attached_object else "")
               + (f", IK branch {branch}" if branch is not None else "") + f" -> {out}")
         return 0
     print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)} -> {out}",
@@ -520,6 +526,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pregrasp", help="with --approach: the pre-grasp hand, as --preshape ('default': the "
                    "preshape opened by pregrasp_open). With a --goal configuration the goal becomes its palm pose "
                    "and hand (the IK solution nearest the start)")
+    p.add_argument("--close", action="store_true", help="pick: after the approach close the fingers on the target "
+                   "object until each touches it (contact_tolerance) or reaches its limit, attach the object to the "
+                   "palm and lift it (the close parameter; the JSON then has the phases close and lift, "
+                   "attached_object and contacts)")
+    p.add_argument("--lift", type=float, metavar="H", help="pick (implies --close): lift the object H m straight "
+                   "along lift_direction (default world +z) with the palm's orientation held (the lift_distance "
+                   "parameter; 0: no lift)")
     p.add_argument("--obstacles", help="YAML list of obstacles in the scene's format (name, type, size/radius/"
                    "length/file/scale, xyz, rpy), added to the scene's")
     p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
