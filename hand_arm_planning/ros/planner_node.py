@@ -61,6 +61,7 @@ from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import load_system
+from hand_arm_planning.ros.pick_display import attached_markers, pick_values
 from hand_arm_planning.ros import conversions as conv
 from hand_arm_planning.yamlio import one_line
 from hand_arm_planning.viewer.server import start_live_viewer
@@ -562,9 +563,10 @@ class PlannerNode(Node):
         if self.viewer is not None:
             self.viewer.show_result(result, traj, timed.phases)
         if self._param("publish_markers"):
-            self._publish(self.marker_pub, conv.plan_markers(
-                self.system, result, self._param("frame_id"),
-                roadmap_palm=conv.roadmap_palm_positions(self.system, result)))
+            markers = conv.plan_markers(self.system, result, self._param("frame_id"),
+                                        roadmap_palm=conv.roadmap_palm_positions(self.system, result))
+            markers.markers += attached_markers(self.system, result, self._param("frame_id"))  # a pick's object
+            self._publish(self.marker_pub, markers)
         summary = (f"{len(traj)} points, {traj.duration:.2f} s trajectory ({traj.method}); "
                    f"{stats.get('nodes', 0)} nodes, {stats.get('edges', 0)} edges, "
                    f"{stats.get('path_nodes', len(result.waypoints))} waypoints, planned in "
@@ -586,7 +588,8 @@ class PlannerNode(Node):
             "edge_constrained": list(result.edge_constrained),
             "goal_on_subspace": bool(result.goal_on_subspace),
             # The phases' boundaries as trajectory times (reach, and approach with an approach)
-            **{f"phase_{p['name']}_{end}_s": p[f"{end}_time"] for p in timed.phases for end in ("start", "end")}}
+            **{f"phase_{p['name']}_{end}_s": p[f"{end}_time"] for p in timed.phases for end in ("start", "end")},
+            **pick_values(result)}  # a pick's attached object and contacts (ros/pick_display.py)
 
     # ------------------------------------------------------------------ services
     def _refuse(self, response, text):

@@ -1,0 +1,76 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""A whole pick over real DDS (issue 18): the installed planner_node with close and
+lift_distance publishes one JointTrajectory (reach, approach, close, lift, at rest at every
+phase boundary), ~/result gives the phases' times and the contacts, ~/markers the carried can;
+the installed fake_controller executes it to the lifted configuration."""
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("visualization_msgs.msg")
+
+import ros_helpers as rh  # noqa: E402
+
+rh.isolate_dds()
+
+SEED, WAIT = rh.SEED, rh.WAIT
+ros_node = rh.ros_node
+LIFT = 0.08
+
+
+def test_pick_over_dds_is_executed_by_the_fake_controller(ros_node, system):
+    m = system.model
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    controller, _ = ros_node("fake_controller", {"rate": 50.0}, client=False)
+    proc, client = ros_node(params={"seed": SEED, "approach_distance": 0.06, "close": True, "lift_distance": LIFT})
+    rh.ready(proc, client)
+    assert client.wait_for(lambda: client.joint_states, WAIT), controller.output
+    assert rh.wait_until(lambda: client.node.count_subscribers(
+        f"{ros_node.namespace}/hand_arm_planner/trajectory") >= 2, WAIT), controller.output
+    assert client.wait_for(lambda: "first joint_states received" in proc.output, WAIT), proc.output
+    time.sleep(0.5)
+    client.publish_goal(rh.goal_msg(m.joint_names, goal))
+    status = rh.expect_result(client, 0, True, "ok")
+    kv = rh.values(status)
+    traj = client.wait_for(lambda: client.trajectories, WAIT)[0]
+    t, q, v = rh.traj_arrays(traj)
+    np.testing.assert_allclose(q[0], start, atol=1e-12)
+    # the phases' start times, in order, each at rest; the close starts at the grasp
+    names = ("reach", "approach", "close", "lift")
+    starts = [float(kv[f"phase_{n}_start_s"]) for n in names]
+    assert starts == sorted(starts) and float(kv["phase_lift_end_s"]) == pytest.approx(t[-1], abs=1e-6)
+    for s in starts[1:]:
+        k = int(np.argmin(np.abs(t - s)))
+        assert abs(t[k] - s) <= 1e-6 and np.abs(v[k]).max() <= 1e-9
+    k_close = int(np.argmin(np.abs(t - starts[2])))
+    np.testing.assert_allclose(q[k_close], goal, atol=1e-9)
+    # the contacts: thumb and another finger, each within the tolerance
+    assert kv["attached_object"] == "goal_can" and int(kv["contact_count"]) >= 2
+    assert "thumb" in kv["contact_fingers"].split(",")
+    for i in range(int(kv["contact_count"])):
+        assert 0 < float(kv[f"contact_{i}_distance"]) <= 0.001
+    # the lift: the palm 8 cm straight up, orientation held
+    palms = system.palm_pose(q[int(np.argmin(np.abs(t - starts[3]))):])
+    assert palms[-1, 2, 3] - palms[0, 2, 3] == pytest.approx(LIFT, abs=0.002)
+    assert np.abs(palms[:, :3, :3] - palms[0, :3, :3]).max() <= 1e-6
+    # ~/markers: the can drawn along the lift, last at the lifted palm times the grasp transform
+    carried = client.wait_for(lambda: [mk for arr in client.markers for mk in arr.markers
+                                       if mk.ns == "attached_object"], WAIT)
+    can = next(o for o in system.scene.obstacles if o.name == "goal_can")
+    expected = palms[-1] @ np.linalg.inv(palms[0]) @ can.pose
+    last = carried[-1].pose.position
+    np.testing.assert_allclose([last.x, last.y, last.z], expected[:3, 3], atol=1e-6)
+    # the fake controller executes the whole pick: joint_states settle at the lifted configuration
+
+    def settled():
+        js = client.joint_states[-1]
+        got = dict(zip(js.name, js.position))
+        return all(abs(got[n] - q[-1][i]) <= 1e-9 for i, n in enumerate(m.joint_names))
+    assert client.wait_for(settled, WAIT), controller.output
+    assert rh.wait_until(lambda: "trajectory finished" in controller.output, WAIT), controller.output
+    # a bad lift is refused by the parameter's range; the node keeps running
+    res = client.set_parameters("hand_arm_planner", {"lift_distance": -0.1})
+    assert not res[0].successful and "lift_distance" in res[0].reason
+    assert proc.alive()
