@@ -194,6 +194,22 @@ def test_cli_plan_with_close_and_lift_writes_the_phases_and_contacts(tmp_path):
         for k in ("start_point", "end_point"):
             assert max(abs(v) for v in points[p[k]]["velocities"]) <= 1e-9
     assert data["phases"][-1]["end_point"] == len(points) - 1
+    # render: the phases' boundaries drawn, the can where it is carried
+    from hand_arm_planning.cli.render import scene_along
+    from hand_arm_planning.robot.system import load_system
+
+    system = load_system()
+    path = np.asarray(data["path"])
+    scene_at = scene_along(system, path, data["attachment"])
+    can = {o.name: o for o in system.scene.obstacles}["goal_can"]
+    lifted = {o.name: o for o in scene_at(len(path) - 1).obstacles}["goal_can"]
+    assert lifted.pose[2, 3] - can.pose[2, 3] == pytest.approx(0.08, abs=0.002)
+    assert np.array_equal({o.name: o for o in scene_at(0).obstacles}["goal_can"].pose, can.pose)
+    assert main(["render", str(out), "--out", str(tmp_path / "pick.png"), "--count", "3"]) == 0
+    assert (tmp_path / "pick.png").stat().st_size > 1000
+    data["attachment"]["from_index"] = len(path) + 5
+    (tmp_path / "broken.json").write_text(json.dumps(data))
+    assert main(["render", str(tmp_path / "broken.json"), "--out", str(tmp_path / "x.png")]) == 2
     assert main(["plan", "--close", "--lift", "-1", "--out", str(tmp_path / "bad.json")]) == 1
     bad = json.loads((tmp_path / "bad.json").read_text())
     assert bad["failure_reason"] == "invalid_request" and "lift_distance" in bad["message"]

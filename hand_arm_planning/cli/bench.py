@@ -420,7 +420,9 @@ def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs
                          "edges_checked": s.get("edges_checked", s.get("local_plans", 0)),
                          "path_length": s.get("path_length"), "joint_path_length": s.get("joint_path_length"),
                          "verified": (not problems) if r.success and verify else None,
-                         "verify_problems": problems[:3]})
+                         "verify_problems": problems[:3],
+                         # a pick (close: true): the close's and lift's planning times, the contacts
+                         **{k: s.get(k) for k in ("close_time", "lift_time", "contact_count")}})
         if progress:
             _progress(runs, runs, f"{system.scene.name} done")
             print(file=sys.stderr)
@@ -446,6 +448,10 @@ def _scene_summary(rows) -> dict:
             "mean_edges_checked": float(np.mean([r["edges_checked"] for r in rows])),
             "median_path_length": med("path_length"), "median_joint_path_length": med("joint_path_length"),
             "verified": f"{sum(verified)}/{len(verified)}" if verified else "-",
+            "median_close_time": med("close_time"), "median_lift_time": med("lift_time"),
+            "median_contacts": med("contact_count"),
+            "median_reach_approach_time": float(np.median([r["total_time"] - r["close_time"] - r["lift_time"]
+                                                           for r in ok])) if ok and ok[0]["close_time"] else None,
             "failures": sorted({r["failure_reason"] for r in rows if not r["success"]}),
             "verify_problems": [p for r in ok for p in (r["verify_problems"] or [])][:3],
             "per_run": [{k: r[k] for k in ("seed", "success", "total_time", "nodes", "edges_created",
@@ -485,6 +491,10 @@ def scenes_markdown(report) -> str:
              "|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def fmt(v, d=2): return "-" if v is None else f"{v:.{d}f}"
+    pick = any(s.get("median_close_time") is not None for s in report["scenes"].values())
+    if pick:  # close: true: the pick's phases
+        lines[2] += " reach + approach [s] | close [ms] | lift [ms] | contacts | failures |"
+        lines[3] += "---|---|---|---|---|"
     for name, s in report["scenes"].items():
         o = s.get("ompl_rrtconnect")
         ompl = "-" if not o else (o.get("error") or f"{o['success'] * 100:.0f} % of {o['runs']}, "
@@ -492,8 +502,16 @@ def scenes_markdown(report) -> str:
         lines.append(f"| {name} | {s['success'] * 100:.0f} % | {fmt(s['median_time'])} | {fmt(s['p95_time'])} | "
                      f"{fmt(s['max_time'])} | {fmt(s['median_nodes'], 0)} | {fmt(s['median_edges_created'], 0)} | "
                      f"{fmt(s['median_edges_checked'], 0)} | {fmt(s['median_path_length'])} | {s['verified']} | "
-                     f"{ompl} |")
+                     f"{ompl} |" + (_pick_cells(s, fmt) if pick else ""))
     return "\n".join(lines)
+
+
+def _pick_cells(s, fmt) -> str:
+    """A scene's pick columns: reach + approach time, close and lift times, contacts, failures."""
+    def ms(v): return None if v is None else 1000 * v
+    return (f" {fmt(s.get('median_reach_approach_time'))} | {fmt(ms(s.get('median_close_time')), 0)} | "
+            f"{fmt(ms(s.get('median_lift_time')), 0)} | {fmt(s.get('median_contacts'), 0)} | "
+            f"{', '.join(s['failures']) or '-'} |")
 
 
 def add_scenes_command(bsub, run) -> None:

@@ -352,10 +352,21 @@ def cmd_render(args) -> int:
     target = data.get("target_point")
     if target is not None:
         target = numbers(target, f"{where}: target_point", 3)
-    render_snapshots(system, path, args.out, target, count=args.count)
+    phases = data.get("phases") or None  # a plan's phases; a pick's held object (attachment) drawn carried
+    if phases is not None and not (isinstance(phases, list) and all(
+            isinstance(p, dict) and isinstance(p.get("start"), int) and not isinstance(p.get("start"), bool)
+            for p in phases)):
+        raise ValueError(f"{where}: phases must be a list of {{name, start, end}} with integer path indices")
+    attachment = data.get("attachment") or None
+    if attachment is not None and not isinstance(attachment, dict):
+        raise ValueError(f"{where}: attachment must be a mapping")
+    try:
+        render_snapshots(system, path, args.out, target, count=args.count, phases=phases, attachment=attachment)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
     print(f"wrote {args.out}")
     if args.gif:
-        render_animation(system, path, args.gif, target)
+        render_animation(system, path, args.gif, target, attachment=attachment)
         print(f"wrote {args.gif}")
     return 0
 

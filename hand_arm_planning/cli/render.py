@@ -92,15 +92,60 @@ def snapshot_indices(n_points: int, count: int = 6) -> list[int]:
     return sorted({int(round(i)) for i in np.linspace(0, n_points - 1, min(count, n_points))})
 
 
-def render_snapshots(system, path, out, target_point=None, count: int = 6, titles=None, dpi: int = 80):
+def scene_along(system, path, attachment=None):
+    """scene(i): the scene at path point i; with a pick's `attachment` (PlanResult.attachment or
+    its JSON) the held object is where the palm carries it (method/pick.py object_poses)."""
+    if not attachment:
+        return lambda i: system.scene
+    import dataclasses
+    from types import SimpleNamespace
+
+    from hand_arm_planning.method.pick import object_poses
+
+    name = attachment.get("object")
+    if name not in [o.name for o in system.scene.obstacles]:
+        raise ValueError(f"attachment.object {name!r} is not an obstacle of the scene")
+    frm = attachment.get("from_index")
+    if isinstance(frm, bool) or not isinstance(frm, int) or not 0 <= frm < len(path):
+        raise ValueError(f"attachment.from_index must be a path index in [0, {len(path) - 1}], got {frm!r}")
+    t = np.asarray(attachment.get("palm_to_object"), float)
+    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
+        raise ValueError("attachment.palm_to_object must be a finite 4x4 matrix")
+    poses = object_poses(system, SimpleNamespace(attachment=attachment, path=path))
+
+    def scene(i):
+        return dataclasses.replace(system.scene, obstacles=[
+            dataclasses.replace(o, pose=poses[i]) if o.name == name else o for o in system.scene.obstacles])
+    return scene
+
+
+def phase_at(phases, i) -> str:
+    """The name of the phase that path point i belongs to (its end: the next phase's start)."""
+    name = ""
+    for ph in phases or []:
+        if ph["start"] <= i:
+            name = str(ph.get("name", ""))
+    return name
+
+
+def render_snapshots(system, path, out, target_point=None, count: int = 6, titles=None, dpi: int = 80,
+                     phases=None, attachment=None):
     """A row of 3-D snapshots along `path` (like the paper's Fig. 6): robot, obstacles, and
-    the line of sight from the palm to P_W. Writes a PNG to `out`; returns the indices drawn."""
+    the line of sight from the palm to P_W. Writes a PNG to `out`; returns the indices drawn.
+
+    phases ({"name", "start", "end"} path indices): every phase boundary is drawn too, each
+    snapshot titled with its phase; attachment (a pick's): the held object drawn where it is
+    carried (`scene_along`)."""
     _use_agg()
     import matplotlib.pyplot as plt
 
     path = np.asarray(path, float)
     system.model.check_configuration(path, "path", batch=True)
     idx = snapshot_indices(len(path), count)
+    if phases:
+        idx = sorted(set(idx) | {int(p["start"]) for p in phases if 0 <= int(p["start"]) < len(path)})
+        titles = titles or [f"{phase_at(phases, i)}: point {i} of {len(path) - 1}" for i in idx]
+    scene_at = scene_along(system, path, attachment)
     palms = system.palm_pose(path[idx])
     sights = system.sight_pose(path[idx])
     centre = palms[:, :3, 3].mean(axis=0)
@@ -111,7 +156,7 @@ def render_snapshots(system, path, out, target_point=None, count: int = 6, title
     fig = plt.figure(figsize=(3.2 * cols, 3.6))
     for k, (i, sight) in enumerate(zip(idx, sights)):
         ax = fig.add_subplot(1, cols, k + 1, projection="3d")
-        draw_obstacles(ax, system.scene)
+        draw_obstacles(ax, scene_at(i))
         draw_robot(ax, system.checker, path[i], alpha=0.85)
         if target_point is not None:
             o, p = sight[:3, 3], np.asarray(target_point, float)
@@ -128,13 +173,15 @@ def render_snapshots(system, path, out, target_point=None, count: int = 6, title
     return idx
 
 
-def render_animation(system, path, out, target_point=None, frames: int = 40, fps: int = 10):
-    """An animated GIF of the robot moving along `path` (matplotlib + Pillow)."""
+def render_animation(system, path, out, target_point=None, frames: int = 40, fps: int = 10, attachment=None):
+    """An animated GIF of the robot moving along `path` (matplotlib + Pillow); a pick's
+    attachment: the held object carried (`scene_along`)."""
     _use_agg()
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     path = np.asarray(path, float)
+    scene_at = scene_along(system, path, attachment)
     idx = snapshot_indices(len(path), frames)
     palms = system.palm_pose(path[idx])
     centre = palms[:, :3, 3].mean(axis=0)
@@ -146,7 +193,7 @@ def render_animation(system, path, out, target_point=None, frames: int = 40, fps
 
     def frame(k):
         ax.cla()
-        draw_obstacles(ax, system.scene)
+        draw_obstacles(ax, scene_at(idx[k]))
         draw_robot(ax, system.checker, path[idx[k]])
         if target_point is not None:
             o = system.sight_pose(path[idx[k]])[:3, 3]
