@@ -49,6 +49,8 @@
     lift_distance: 0.1        # m; close: the straight lift with the object attached
     lift_direction: [0.0, 0.0, 1.0]  # close: the lift's direction (world frame)
     # grasp_posture: [13 hand joint values]  # rad; close: straight to these; not set: the PMD box's closing end
+    # place_pose: [x, y, z, qx, qy, qz, qw]  # close: carry the object there, put it down, release, retreat
+    carry_constrained: false  # place: keep the line-of-sight constraint while carrying
     rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)
     seed: 0
     # target_point: [x, y, z]  # m, P_W in the world frame; not set: the scene's, else 0.14 m along the goal's x_p

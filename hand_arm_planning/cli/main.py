@@ -187,6 +187,8 @@ def cmd_plan(args) -> int:
         overrides["close"] = True
     if args.lift is not None:
         overrides["close"], overrides["lift_distance"] = True, args.lift
+    if args.place is not None:
+        overrides["close"], overrides["place_pose"] = True, [float(v) for v in args.place]
     timed = plan_and_time(planner, start, goal, **overrides)
     result = timed.result
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -544,6 +546,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lift", type=float, metavar="H", help="pick (implies --close): lift the object H m straight "
                    "along lift_direction (default world +z) with the palm's orientation held (the lift_distance "
                    "parameter; 0: no lift)")
+    p.add_argument("--place", nargs=7, type=float, metavar=("X", "Y", "Z", "QX", "QY", "QZ", "QW"),
+                   help="pick and place (implies --close): after the lift carry the object to this world pose (m, "
+                        "quaternion normalised), put it down, open the fingers back to the pre-grasp and retreat "
+                        "along the line of sight (the place_pose parameter; the JSON adds the phases carry, place, "
+                        "release, retreat)")
     p.add_argument("--obstacles", help="YAML list of obstacles in the scene's format (name, type, size/radius/"
                    "length/file/scale, xyz, rpy), added to the scene's")
     p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")

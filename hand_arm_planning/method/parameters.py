@@ -223,6 +223,12 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("grasp_posture", "float_list", None, description="close: the closing motion goes straight in joint space "
       "to these 13 hand joint values (rad, the hand joints' order); not set: to the PMD box's closing end",
       length=13, optional=True),
+    P("place_pose", "float_list", None, description="close: after the lift, carry the object to this world pose "
+      "[x, y, z, qx, qy, qz, qw] (m; the quaternion is normalised), put it down, open the fingers back to the "
+      "pre-grasp and retreat along the line of sight (method/place.py); not set: no place", length=7,
+      optional=True),
+    P("carry_constrained", "bool", False, description="place: the carry keeps the palm's line of sight on a "
+      "point 0.14 m along the pre-place's line of sight (false: joint-space carry)"),
     P("rrt_range", "float", 1.0, 1e-3, 100.0, "rrt_connect: the longest step, in the weighted joint-space "
       "distance", low_open=True),
     P("seed", "int", 0, 0, SEED_MAX, "random seed (the same seed gives the same path unless max_time is hit)"),

@@ -51,6 +51,7 @@ from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
 from hand_arm_planning.robot.kinematics import PALM_LINK
 
 PICK_PHASES = ("close", "lift")
+AFTER_GRASP = ("close", "lift", "carry", "place", "release", "retreat")  # method/place.py adds the last four
 BISECTION_STEPS = 40  # per finger: the contact bracket shrinks to 2^-40 of a grid step
 
 
@@ -289,15 +290,15 @@ def close_hand(system, cfg, pmd, q_grasp, target):
     return points, contacts, info
 
 
-def _certified_polyline(cert: EdgeCertifier, points, what: str) -> np.ndarray:
+def _certified_polyline(cert: EdgeCertifier, points, what: str, reason: str = "grasp_failed") -> np.ndarray:
     """The polyline's points with those certification inserted: every straight segment is
-    certified to keep the margins (bisected where needed); PlanningFailure grasp_failed else."""
+    certified to keep the margins (bisected where needed); PlanningFailure `reason` else."""
     out = [points[:1]]
     for a, b in zip(points[:-1], points[1:]):
         ok, seg = cert.certify_segment(a, b, max_points=4000)
         if not ok:
             bad = seg[np.argmin(cert.check(seg)[0])] if len(seg) else a
-            raise PlanningFailure("grasp_failed", f"{what} cannot be certified to keep the margins "
+            raise PlanningFailure(reason, f"{what} cannot be certified to keep the margins "
                                   f"({cert.margins.describe()}): {cert.describe_point(bad) or 'between the points'}")
         out.append(seg[1:])
     return np.concatenate(out)
@@ -401,6 +402,8 @@ def object_poses(system, result) -> np.ndarray | None:
     carried = system.kinematics.palm_pose(path) @ np.asarray(att["palm_to_object"])
     if start is not None:
         carried[:att["from_index"]] = start
+    if att.get("until_index") is not None:  # placed: it stays where it was put down
+        carried[att["until_index"]:] = np.asarray(att["place_pose"])
     return carried
 
 
@@ -416,7 +419,7 @@ def pre_grasp_part(result):
                               waypoints=np.asarray(result.waypoints)[keep],
                               waypoint_index=[result.waypoint_index[k] for k in keep],
                               edge_constrained=list(result.edge_constrained)[:len(keep) - 1],
-                              phases=[p for p in result.phases if p["name"] not in PICK_PHASES])
+                              phases=[p for p in result.phases if p["name"] not in AFTER_GRASP])
     return cut, g
 
 
@@ -471,4 +474,8 @@ def verify_pick(system, result, resolution: float = 0.005) -> list[str]:
         if len(steps) and steps.max() > resolution * (1 + 1e-9):
             problems.append(f"lift: a primitive (the object's included) moves {steps.max() * 1000:.2f} mm "
                             "between checks")
+    if "carry" in phases:
+        from hand_arm_planning.method.place import verify_place  # place builds on this module
+
+        problems.extend(verify_place(system, result, attached, resolution))
     return problems

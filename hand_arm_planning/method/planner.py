@@ -27,6 +27,7 @@ from hand_arm_planning.method.approach import approach_request, build_approach, 
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.pick import append_pick, build_pick
+from hand_arm_planning.method.place import append_place, build_place, plan_carry
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, goal_margin_problem, make_problem)
@@ -218,7 +219,10 @@ class HandArmPlanner:
         an approach, first the approach (checked at once), then the roadmap to its pre-grasp."""
         problem = make_problem(system, cfg, start, goal, stop, self._pmd)
         goal_info = goal_info or {"type": "configuration", "branch": system.kinematics.branch_of(problem.goal)}
-        path_to = pick = None
+        path_to = pick = place = None
+        if cfg.place_pose is not None and not cfg.close:
+            return self._failed(cfg, list(system.model.joint_names), "invalid_request",
+                                "place_pose: a place needs a pick (close: true)", stop, goal_info=goal_info)
         if cfg.close:  # the close and lift at the grasp, checked before any roadmap (method/pick.py)
             try:
                 pick = build_pick(problem, self._pmd(cfg.pmd_file))
@@ -232,11 +236,27 @@ class HandArmPlanner:
                 return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop,
                                     goal_info={**goal_info, **f.goal_info})
             goal_info = {**goal_info, "approach": path_to.info}
+        if cfg.place_pose is not None:  # put-down, release and retreat, checked now (method/place.py)
+            pre = (path_to.pregrasp.q if path_to is not None else problem.goal)[system.kinematics.hand_index]
+            try:
+                place = build_place(system, cfg, pick, problem.goal, pre,
+                                    approach.distance if approach.distance > 0 else cfg.lift_distance)
+            except PlanningFailure as f:
+                return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop,
+                                    goal_info={**goal_info, **f.goal_info})
+        if path_to is not None:
             problem = reach_problem(problem, path_to)
         result = solve(problem, path_to)
         result.goal_info = goal_info
         if pick is not None and result.success:
             append_pick(result, pick)
+        if place is not None and result.success:
+            try:
+                carry = plan_carry(system, cfg, pick, place, stop, solve)
+            except PlanningFailure as f:
+                return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop, goal_info=goal_info)
+            append_place(result, place, carry)
+            self.replace_obstacles([place.placed])  # the next plan's world has the object where it was put
         return result
 
     def _plan_candidates(self, system, cfg, start, goals, stop) -> PlanResult:

@@ -1,0 +1,96 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""A pick's place (issue 18, section 1.4): carry, put down, release, retreat; checked from the
+scene and the path (python-fcl for the carried can), by verify_plan, and the world after it."""
+import fcl
+import numpy as np
+import pytest
+
+from hand_arm_planning.method.planner import HandArmPlanner
+from hand_arm_planning.method.verify import verify_plan
+from hand_arm_planning.robot.collision import _fcl_geometry
+
+PLACE = [-0.55, 1.0, 0.5603, 0.0, 0.0, 0.0, 1.0]  # on the table, 11 cm from where the can stood
+APPROACH = 0.06
+
+
+@pytest.fixture(scope="module")
+def placed(system, task):
+    start, goal = task
+    planner = HandArmPlanner(system)  # its own: a place moves the can in the planner's world
+    r = planner.plan(start, goal, approach_distance=APPROACH, close=True, place_pose=PLACE, seed=1)
+    assert r.success, r.message
+    return planner, r
+
+
+def _fcl(o, pose):
+    return fcl.CollisionObject(_fcl_geometry(o.type, o.size, o.mesh_file, o.mesh_scale),
+                               fcl.Transform(pose[:3, :3], pose[:3, 3]))
+
+
+def test_place_phases_verified_and_the_world_after_it(placed, system, task):
+    planner, r = placed
+    start, goal = task
+    assert [p["name"] for p in r.phases] == ["reach", "approach", "close", "lift", "carry", "place", "release",
+                                             "retreat"]
+    for a, b in zip(r.phases, r.phases[1:]):
+        assert a["end"] == b["start"]
+    assert verify_plan(system, r, start, goal) == []
+    can = {o.name: o for o in planner.obstacles}["goal_can"]
+    np.testing.assert_allclose(can.pose[:3, 3], PLACE[:3], atol=1e-9)
+    assert {o.name: o for o in system.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # the plan's world kept
+
+
+def test_the_can_is_carried_rigidly_and_put_down_at_the_place_pose(placed, system):
+    _, r = placed
+    kin = system.kinematics
+    can = {o.name: o for o in system.obstacles}["goal_can"]
+    ph = {p["name"]: p for p in r.phases}
+    path = r.path
+    grasp_palm_to_can = np.linalg.inv(kin.palm_pose(path[ph["close"]["end"]])) @ can.pose
+    held = path[ph["lift"]["start"]:ph["place"]["end"] + 1]
+    carried = kin.palm_pose(held) @ grasp_palm_to_can
+    np.testing.assert_allclose(carried[-1][:3, 3], PLACE[:3], atol=1e-6)
+    np.testing.assert_allclose(carried[-1][:3, :3], np.eye(3), atol=1e-6)
+    # the carried can keeps the padding from every obstacle until the put-down starts (python-fcl)
+    pad = r.config["padding"]
+    carry = carried[ph["carry"]["start"] - ph["lift"]["start"]:ph["carry"]["end"] - ph["lift"]["start"] + 1]
+    for pose in carry:
+        for o in system.obstacles:
+            if o.name != "goal_can":
+                d = fcl.distance(_fcl(can, pose), _fcl(o, o.pose), fcl.DistanceRequest(), fcl.DistanceResult())
+                assert d > pad, (o.name, d)
+    # the fingers do not move from the close's end to the put-down's end
+    hand = held[:, system.hand_index]
+    assert np.abs(hand - hand[0]).max() <= 1e-9
+
+
+def test_release_opens_to_the_pregrasp_and_retreat_backs_out_along_the_line_of_sight(placed, system):
+    _, r = placed
+    kin = system.kinematics
+    ph = {p["name"]: p for p in r.phases}
+    release = r.path[ph["release"]["start"]:ph["release"]["end"] + 1]
+    np.testing.assert_allclose(release[-1][system.hand_index], r.goal_info["approach"]["pregrasp_hand"], atol=1e-12)
+    assert np.abs(release[:, system.arm_index] - release[0, system.arm_index]).max() == 0.0
+    retreat = r.path[ph["retreat"]["start"]:ph["retreat"]["end"] + 1]
+    sight = kin.sight_pose(retreat)
+    axis = sight[0, :3, 0]
+    rel = sight[:, :3, 3] - sight[0, :3, 3]
+    back = -(rel @ axis)
+    assert back[-1] == pytest.approx(APPROACH, abs=1e-6) and np.all(np.diff(back) > 0)
+    assert np.linalg.norm(rel + back[:, None] * axis, axis=1).max() <= 1e-6
+    assert np.abs(sight[:, :3, :3] - sight[0, :3, :3]).max() <= 1e-9
+
+
+def test_bad_place_requests_are_invalid_requests_naming_what_is_wrong(system, task):
+    start, goal = task
+    planner = HandArmPlanner(system)
+    r = planner.plan(start, goal, close=True, place_pose=[-0.35, 1.18, 0.5603, 0, 0, 0, 1])  # into the stack
+    assert r.failure_reason == "invalid_request" and "there is inside [" in r.message and "'can_low'" in r.message
+    assert "'table'" not in r.message  # standing on the table is no fault
+    r = planner.plan(start, goal, close=True, place_pose=[3.0, 3.0, 0.5, 0, 0, 0, 1])
+    assert r.failure_reason == "invalid_request" and "workspace" in r.message
+    r = planner.plan(start, goal, place_pose=PLACE)
+    assert r.failure_reason == "invalid_request" and "close" in r.message
+    r = planner.plan(start, goal, close=True, place_pose=[-0.55, 1.0, 0.5603, 0, 0, 0, 0])
+    assert r.failure_reason == "invalid_request" and "place_pose" in r.message and "zero" in r.message
+    assert {o.name: o for o in planner.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # unchanged
