@@ -74,3 +74,60 @@ def test_pick_over_dds_is_executed_by_the_fake_controller(ros_node, system):
     res = client.set_parameters("hand_arm_planner", {"lift_distance": -0.1})
     assert not res[0].successful and "lift_distance" in res[0].reason
     assert proc.alive()
+
+
+def test_pick_and_place_over_dds_moves_the_can_in_the_world(ros_node, system):
+    """~/place_pose (PoseStamped), then a goal: one trajectory through carry, place, release and
+    retreat; ~/markers then shows the can at its place (the node's world changed); a place pose
+    inside the can stack is refused on ~/result and the node lives on."""
+    from geometry_msgs.msg import PoseStamped
+
+    m = system.model
+    goal = system.scene.configuration("goal")
+    proc, client = ros_node(params={"seed": SEED, "approach_distance": 0.06, "close": True})
+    rh.ready(proc, client)
+    pub = client.node.create_publisher(PoseStamped, "hand_arm_planner/place_pose", client.latched)
+    assert rh.wait_until(lambda: pub.get_subscription_count() >= 1, WAIT)
+
+    def place(xyz, w=1.0):
+        msg = PoseStamped()
+        msg.header.frame_id = "world"
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(c) for c in xyz)
+        msg.pose.orientation.w = w
+        pub.publish(msg)
+
+    place([-0.55, 1.0, 0.5603], w=0.0)  # a zero quaternion: refused at once on ~/result
+    assert client.wait_for(lambda: [s for s in client.results if s.name.endswith("/place_pose")], WAIT)
+    bad = [s for s in client.results if s.name.endswith("/place_pose")][0]
+    assert bad.level == bad.ERROR and "place_pose" in bad.message and "zero" in bad.message
+    place([-0.35, 1.18, 0.5603])  # into the can stack: the plan is refused naming the can
+    assert rh.wait_until(lambda: proc.output.count("place pose set to") >= 1, WAIT), proc.output
+    client.publish_goal(rh.goal_msg(m.joint_names, goal))
+    status = rh.expect_result(client, 1, False, "inside")  # results: 0 the refused place pose
+    assert rh.values(status)["failure_reason"] == "invalid_request" and "can_low" in status.message
+    place([-0.55, 1.0, 0.5603])
+    assert rh.wait_until(lambda: proc.output.count("place pose set to") >= 2, WAIT), proc.output
+    client.publish_goal(rh.goal_msg(m.joint_names, goal))
+    status = rh.expect_result(client, 2, True, "ok")
+    kv = rh.values(status)
+    names = ("reach", "approach", "close", "lift", "carry", "place", "release", "retreat")
+    starts = [float(kv[f"phase_{n}_start_s"]) for n in names]
+    assert starts == sorted(starts)
+    traj = client.wait_for(lambda: client.trajectories, WAIT)[-1]
+    t, q, v = rh.traj_arrays(traj)
+    assert float(kv["phase_retreat_end_s"]) == pytest.approx(t[-1], abs=1e-6)
+    for s in starts[1:]:
+        k = int(np.argmin(np.abs(t - s)))
+        assert np.abs(v[k]).max() <= 1e-9
+    # the world after the place: the can drawn at its new pose among the obstacles
+
+    def can_at_place():
+        for arr in client.markers:
+            for mk in arr.markers:
+                if mk.ns == "obstacles" and mk.text == "goal_can":
+                    p = mk.pose.position
+                    if abs(p.x + 0.55) <= 1e-6 and abs(p.y - 1.0) <= 1e-6:
+                        return True
+        return False
+    assert client.wait_for(can_at_place, WAIT)
+    assert proc.alive()

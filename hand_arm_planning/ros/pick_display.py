@@ -5,7 +5,8 @@
 distance and point (the phases' start and end times come with every plan's phases).
 `attached_markers(system, result, frame_id)`: the held object drawn along the path from the
 grasp on (namespace `attached_object`, one marker per `every`-th point of the close and lift,
-fading in), so ~/markers shows it carried with the hand.
+fading in), so ~/markers shows it carried with the hand. `place_pose_parameter(msg, frames)`:
+a ~/place_pose (geometry_msgs/PoseStamped) as the `place_pose` parameter's value.
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import numpy as np
 
 from hand_arm_planning.method.pick import object_poses
 from hand_arm_planning.robot.scene import Scene
-from hand_arm_planning.ros.conversions import obstacle_markers
+from hand_arm_planning.ros.conversions import obstacle_markers, pose_stamped_to_world, quaternion_xyzw
 
 
 def pick_values(result) -> dict:
@@ -50,3 +51,10 @@ def attached_markers(system, result, frame_id="world", stamp=None, count: int = 
         m.color.r, m.color.g, m.color.b = 1.0, 0.55, 0.1
         m.color.a = float(0.3 + 0.7 * (k + 1) / len(markers))
     return markers
+
+
+def place_pose_parameter(msg, frames) -> list:
+    """The `place_pose` parameter value [x, y, z, qx, qy, qz, qw] (world frame) of a
+    geometry_msgs/PoseStamped ~/place_pose (the object's pose); ValueError naming the field."""
+    pose = pose_stamped_to_world(msg, frames, "place_pose")
+    return [float(v) for v in pose[:3, 3]] + [float(v) for v in quaternion_xyzw(pose)]

@@ -9,6 +9,7 @@ Topics (relative to the node, ~ = /<namespace>/hand_arm_planner):
        ~/grasp_poses (geometry_msgs/PoseArray)  grasp candidates
        ~/hand_preshape (sensor_msgs/JointState) the hand of the next pose goals
        ~/obstacles (visualization_msgs/MarkerArray)  the live world
+       ~/place_pose (geometry_msgs/PoseStamped)  a pick's place: sets the place_pose parameter
        joint_states (sensor_msgs/JointState)    current state, used as the start
   out: ~/trajectory (trajectory_msgs/JointTrajectory, transient local, depth 1)
        ~/result (diagnostic_msgs/DiagnosticStatus)     OK / ERROR per goal, plan, request, world change
@@ -61,7 +62,7 @@ from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import load_system
-from hand_arm_planning.ros.pick_display import attached_markers, pick_values
+from hand_arm_planning.ros.pick_display import attached_markers, pick_values, place_pose_parameter
 from hand_arm_planning.ros import conversions as conv
 from hand_arm_planning.yamlio import one_line
 from hand_arm_planning.viewer.server import start_live_viewer
@@ -223,6 +224,8 @@ class PlannerNode(Node):
         self.create_subscription(PoseArray, "~/grasp_poses", self._on_grasp_poses, GOALS,
                                  callback_group=self._input_group)
         self.create_subscription(JointState, "~/hand_preshape", self._on_hand_preshape, GOALS,
+                                 callback_group=self._input_group)
+        self.create_subscription(PoseStamped, "~/place_pose", self._on_place_pose, GOALS,  # a pick's place
                                  callback_group=self._input_group)
         self.create_subscription(MarkerArray, "~/obstacles", self._on_obstacles, GOALS,
                                  callback_group=self._input_group)
@@ -464,6 +467,22 @@ class PlannerNode(Node):
             return
         self._preshape = pre
         self.get_logger().info("hand preshape set: the next ~/grasp_pose and ~/grasp_poses use it")
+
+    @_guarded
+    def _on_place_pose(self, msg: PoseStamped):
+        """~/place_pose -> the place_pose parameter (the next picks put the object there)."""
+        try:
+            value = place_pose_parameter(msg, self.frames())
+            result = self.set_parameters([Parameter("place_pose", Parameter.Type.DOUBLE_ARRAY, value)])[0]
+            if not result.successful:
+                raise ValueError(result.reason)
+        except ValueError as exc:
+            self.get_logger().error(f"place pose rejected (the previous one stays): {exc}")
+            self._publish_result(False, f"place_pose rejected: {exc}", {"failure_reason": "invalid_request",
+                                                                        "error": str(exc), "field": "place_pose"},
+                                 "place_pose")
+            return
+        self.get_logger().info(f"place pose set to {[round(v, 4) for v in value]}: the next picks put the object there")
 
     @_guarded
     def _on_obstacles(self, msg: MarkerArray):
