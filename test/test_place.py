@@ -94,3 +94,20 @@ def test_bad_place_requests_are_invalid_requests_naming_what_is_wrong(system, ta
     r = planner.plan(start, goal, close=True, place_pose=[-0.55, 1.0, 0.5603, 0, 0, 0, 0])
     assert r.failure_reason == "invalid_request" and "place_pose" in r.message and "zero" in r.message
     assert {o.name: o for o in planner.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # unchanged
+
+
+def test_cli_plan_with_place(tmp_path):
+    import json
+
+    from hand_arm_planning.cli.main import main
+
+    out = tmp_path / "place.json"
+    assert main(["plan", "--approach", "0.06", "--place", *map(str, PLACE), "--seed", "1", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert [p["name"] for p in data["phases"]][-4:] == ["carry", "place", "release", "retreat"]
+    assert data["config"]["close"] is True and data["config"]["place_pose"] == PLACE
+    np.testing.assert_allclose(np.asarray(data["attachment"]["place_pose"])[:3, 3], PLACE[:3], atol=1e-9)
+    assert main(["render", str(out), "--out", str(tmp_path / "place.png"), "--count", "2"]) == 0
+    bad = tmp_path / "bad.json"
+    assert main(["plan", "--place", "3", "3", "0.5", "0", "0", "0", "1", "--out", str(bad)]) == 1
+    assert json.loads(bad.read_text())["failure_reason"] == "invalid_request"
