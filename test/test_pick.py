@@ -213,3 +213,11 @@ def test_cli_plan_with_close_and_lift_writes_the_phases_and_contacts(tmp_path):
     assert main(["plan", "--close", "--lift", "-1", "--out", str(tmp_path / "bad.json")]) == 1
     bad = json.loads((tmp_path / "bad.json").read_text())
     assert bad["failure_reason"] == "invalid_request" and "lift_distance" in bad["message"]
+
+
+def test_a_pick_without_any_object_to_grasp_is_an_invalid_request(system, task):
+    start, goal = task
+    empty = HandArmPlanner(system.with_obstacles([]))
+    r = empty.plan(start, goal, close=True)
+    assert r.failure_reason == "invalid_request" and "no target object" in r.message
+    assert empty.plan(start, goal, max_time=30, seed=1).success  # the same request without close plans
