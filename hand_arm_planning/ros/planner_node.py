@@ -581,6 +581,8 @@ class PlannerNode(Node):
         wp_idx = conv.waypoint_points(traj, result.waypoints)
         if self.viewer is not None:
             self.viewer.show_result(result, traj, timed.phases)
+            if result.attachment.get("until_index") is not None:  # a place moved the object: the new world
+                self.viewer.show_world(self.system.obstacles)
         if self._param("publish_markers"):
             markers = conv.plan_markers(self.system, result, self._param("frame_id"),
                                         roadmap_palm=conv.roadmap_palm_positions(self.system, result))
