@@ -18,6 +18,8 @@ from hand_arm_planning.method.pick import object_poses
 from hand_arm_planning.robot.scene import Scene
 from hand_arm_planning.ros.conversions import obstacle_markers, pose_stamped_to_world, quaternion_xyzw
 
+PLACE_POSE = "place_pose"  # the ~/result name of a refused ~/place_pose
+
 
 def pick_values(result) -> dict:
     """The pick's ~/result key-values ({} for a plan without a pick)."""
