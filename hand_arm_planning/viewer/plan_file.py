@@ -6,8 +6,10 @@ trajectory ({"joint_names", "points"}); a file with only `path` or `waypoints` i
 with the project's time parameterization. Optional keys the viewer shows when present:
 `target_point` [x, y, z], `phases` [{"name", "start", "end"}] (indices into `points`; the
 planner's own phases give them as `start_point` / `end_point`),
-`roadmap_palm_positions` [[x, y, z], ...] and `candidate_poses` [4x4, ...] (world palm poses
-of grasp candidates). Every check raises ValueError naming the file and the field.
+`roadmap_palm_positions` [[x, y, z], ...], `candidate_poses` [4x4, ...] (world palm poses
+of grasp candidates) and a pick's `attachment` (method/pick.py: the held object, carried by the
+palm from the close on; with `path_point_index`). Every check raises ValueError naming the file
+and the field.
 """
 from __future__ import annotations
 
@@ -30,6 +32,43 @@ class Phase:
     end: int
 
 
+@dataclass(frozen=True)
+class Held:
+    """A pick's held object: its name, the palm-to-object transform, the first trajectory point
+    it is held at, the last (None: to the end) and where it stays after (its place pose)."""
+
+    name: str
+    palm_to_object: np.ndarray
+    start: int
+    end: int | None = None
+    place_pose: np.ndarray | None = None
+
+
+def held_of(attachment, path_point_index, n_points: int, where: str) -> Held | None:
+    """The Held of a result's `attachment` (indices into its path) and its path -> point map."""
+    if not attachment:
+        return None
+    if not isinstance(attachment, dict) or not isinstance(attachment.get("object"), str):
+        raise ValueError(f"{where}: attachment must be an object with the held object's name")
+    t = np.asarray(attachment.get("palm_to_object"), float) if attachment.get("palm_to_object") is not None else None
+    if t is None or t.shape != (4, 4) or not np.all(np.isfinite(t)):
+        raise ValueError(f"{where}: attachment.palm_to_object must be a finite 4x4 matrix")
+    index = list(path_point_index or [])
+
+    def point(key):
+        i = int(number(attachment[key], f"{where}: attachment.{key}", integer=True, low=0, high=len(index) - 1))
+        return int(number(index[i], f"{where}: path_point_index[{i}]", integer=True, low=0, high=n_points - 1))
+    if not index:
+        raise ValueError(f"{where}: an attachment needs path_point_index (the path -> points map)")
+    end = point("until_index") if attachment.get("until_index") is not None else None
+    place = None
+    if end is not None:
+        place = np.asarray(attachment.get("place_pose"), float)
+        if place.shape != (4, 4) or not np.all(np.isfinite(place)):
+            raise ValueError(f"{where}: attachment.place_pose must be a finite 4x4 matrix")
+    return Held(attachment["object"], t, point("from_index"), end, place)
+
+
 @dataclass
 class PlanView:
     """A timed motion of the robot and what goes with it, in the scene's world frame."""
@@ -42,6 +81,7 @@ class PlanView:
     roadmap_palm_positions: np.ndarray | None = None  # (N, 3)
     candidate_poses: np.ndarray | None = None  # (K, 4, 4)
     source: str = ""
+    held: Held | None = None  # a pick's held object
 
     @property
     def duration(self) -> float:
@@ -58,6 +98,16 @@ class PlanView:
         span = times[i + 1] - times[i]
         s = 0.0 if span <= 0 else (t - times[i]) / span
         return q[i] + s * (q[i + 1] - q[i])
+
+    def held_pose(self, t: float, palm_pose) -> np.ndarray | None:
+        """The held object's world pose at time t (palm_pose(q) -> 4x4), None before it is held
+        (it stands where the scene has it) or without one."""
+        h = self.held
+        if h is None or t < self.times[h.start]:
+            return None
+        if h.end is not None and t >= self.times[h.end]:
+            return h.place_pose
+        return palm_pose(self.configuration_at(t)) @ h.palm_to_object
 
     def phase_at(self, t: float) -> Phase | None:
         """The phase whose points hold time t (the last one that does), None outside every phase."""
@@ -126,6 +176,7 @@ def read_plan_file(path, model) -> PlanView:
     if data.get("candidate_poses"):
         poses = _rows(data["candidate_poses"], 16, f"{where}: candidate_poses", flatten=True).reshape(-1, 4, 4)
         view.candidate_poses = poses
+    view.held = held_of(data.get("attachment"), data.get("path_point_index"), len(times), where)
     return view
 
 
@@ -158,7 +209,7 @@ def parse_phases(value, n_points: int, where: str) -> list:
 
 
 def plan_view_from_trajectory(joint_names, trajectory, target_point=None, roadmap_palm_positions=None,
-                              candidate_poses=None, phases=None, source: str = "") -> PlanView:
+                              candidate_poses=None, phases=None, source: str = "", attachment=None) -> PlanView:
     """A PlanView of a TimedTrajectory (execution/trajectory.py), e.g. the node's last plan."""
     times = np.asarray(trajectory.time_from_start, float)
     view = PlanView(list(joint_names), times, np.asarray(trajectory.positions, float), source=source)
@@ -168,6 +219,7 @@ def plan_view_from_trajectory(joint_names, trajectory, target_point=None, roadma
     if candidate_poses is not None and len(candidate_poses):
         view.candidate_poses = np.asarray(candidate_poses, float).reshape(-1, 4, 4)
     view.phases = parse_phases(phases, len(times), "phases")
+    view.held = held_of(attachment, getattr(trajectory, "path_point_index", None), len(times), "result")
     return view
 
 

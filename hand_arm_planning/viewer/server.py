@@ -261,6 +261,7 @@ class PlanViewer:
             for handle in self._obstacles.values():
                 handle.remove()
             self._obstacles = {}
+            self._world = list(obstacles)
             for o in obstacles:
                 colour = FLOOR_COLOUR if o.name == "floor" else OBSTACLE_COLOUR
                 self._obstacles[o.name] = self._add_shape(
@@ -438,9 +439,21 @@ class PlanViewer:
             return
         t = min(max(t, 0.0), plan.duration)
         self._pose_robot(plan.configuration_at(t))
+        self._pose_held(plan, t)
         self._slider.value = min(round(t, 2), self._slider.max)
         phase = plan.phase_at(t)
         self._phase_text.content = f"phase: **{phase.name}**" if phase else ("" if not plan.phases else "phase: -")
+
+    def _pose_held(self, plan: PlanView, t: float) -> None:
+        """A pick's held object where the palm carries it at t (where the scene has it before)."""
+        if plan.held is None or plan.held.name not in self._obstacles:
+            return
+        pose = plan.held_pose(t, self.system.palm_pose)
+        if pose is None:
+            pose = next((o.pose for o in self._world if o.name == plan.held.name), None)
+        if pose is not None:
+            handle = self._obstacles[plan.held.name]
+            handle.position, handle.wxyz = pose[:3, 3], _wxyz(pose[:3, :3])
 
     def _play_loop(self) -> None:
         period = 1.0 / FRAME_RATE
@@ -679,7 +692,7 @@ def _plan_of(result, trajectory, phases=None) -> PlanView:
     """The PlanView of the node's last plan (built in the sender thread: arrays only, no FK)."""
     return plan_view_from_trajectory(result.joint_names, trajectory, result.target_point,
                                      getattr(result, "roadmap_palm_positions", None), None, phases,
-                                     source="the node's last plan")
+                                     source="the node's last plan", attachment=getattr(result, "attachment", None))
 
 
 def start_live_viewer(files, host: str, port: int, log=print) -> LiveViewer | None:
