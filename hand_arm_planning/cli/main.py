@@ -183,6 +183,12 @@ def cmd_plan(args) -> int:
             overrides[key] = getattr(args, key)
     if args.approach is not None:
         overrides["approach_distance"] = args.approach
+    if args.close:
+        overrides["close"] = True
+    if args.lift is not None:
+        overrides["close"], overrides["lift_distance"] = True, args.lift
+    if args.place is not None:
+        overrides["close"], overrides["place_pose"] = True, [float(v) for v in args.place]
     timed = plan_and_time(planner, start, goal, **overrides)
     result = timed.result
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -196,6 +202,8 @@ def cmd_plan(args) -> int:
               f"{_clearance_text(s)}, target object {s.get('target_object') or 'none'} "
               f"({s.get('target_object_from', 'none')})"
               + (f", approach from path index {result.phases[1]['start']}" if len(result.phases) > 1 else "")
+              + (f", picks {result.attached_object!r} with {len(result.contacts)} contacts ("
+                 + ", ".join(c["finger"] for c in result.contacts) + ")" if result.attached_object else "")
               + (f", IK branch {branch}" if branch is not None else "") + f" -> {out}")
         return 0
     print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)} -> {out}",
@@ -346,10 +354,21 @@ def cmd_render(args) -> int:
     target = data.get("target_point")
     if target is not None:
         target = numbers(target, f"{where}: target_point", 3)
-    render_snapshots(system, path, args.out, target, count=args.count)
+    phases = data.get("phases") or None  # a plan's phases; a pick's held object (attachment) drawn carried
+    if phases is not None and not (isinstance(phases, list) and all(
+            isinstance(p, dict) and isinstance(p.get("start"), int) and not isinstance(p.get("start"), bool)
+            for p in phases)):
+        raise ValueError(f"{where}: phases must be a list of {{name, start, end}} with integer path indices")
+    attachment = data.get("attachment") or None
+    if attachment is not None and not isinstance(attachment, dict):
+        raise ValueError(f"{where}: attachment must be a mapping")
+    try:
+        render_snapshots(system, path, args.out, target, count=args.count, phases=phases, attachment=attachment)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
     print(f"wrote {args.out}")
     if args.gif:
-        render_animation(system, path, args.gif, target)
+        render_animation(system, path, args.gif, target, attachment=attachment)
         print(f"wrote {args.gif}")
     return 0
 
@@ -520,6 +539,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pregrasp", help="with --approach: the pre-grasp hand, as --preshape ('default': the "
                    "preshape opened by pregrasp_open). With a --goal configuration the goal becomes its palm pose "
                    "and hand (the IK solution nearest the start)")
+    p.add_argument("--close", action="store_true", help="pick: after the approach close the fingers on the target "
+                   "object until each touches it (contact_tolerance) or reaches its limit, attach the object to the "
+                   "palm and lift it (the close parameter; the JSON then has the phases close and lift, "
+                   "attached_object and contacts)")
+    p.add_argument("--lift", type=float, metavar="H", help="pick (implies --close): lift the object H m straight "
+                   "along lift_direction (default world +z) with the palm's orientation held (the lift_distance "
+                   "parameter; 0: no lift)")
+    p.add_argument("--place", nargs=7, type=float, metavar=("X", "Y", "Z", "QX", "QY", "QZ", "QW"),
+                   help="pick and place (implies --close): after the lift carry the object to this world pose (m, "
+                        "quaternion normalised), put it down, open the fingers back to the pre-grasp and retreat "
+                        "along the line of sight (the place_pose parameter; the JSON adds the phases carry, place, "
+                        "release, retreat)")
     p.add_argument("--obstacles", help="YAML list of obstacles in the scene's format (name, type, size/radius/"
                    "length/file/scale, xyz, rpy), added to the scene's")
     p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")

@@ -26,6 +26,8 @@ from hand_arm_planning.hand.pmd import SamplingError, load_pmd_for, resolve_pmd_
 from hand_arm_planning.method.approach import approach_request, build_approach, reach_problem
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
+from hand_arm_planning.method.pick import append_pick, build_pick
+from hand_arm_planning.method.place import append_place, build_place, plan_carry
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.pocket import escape_pocket, escape_problem
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
@@ -37,7 +39,8 @@ from hand_arm_planning.robot.system import HandArmSystem, load_system
 from hand_arm_planning.yamlio import duplicates, listing
 
 FAILURE_REASONS = ("invalid_request", "start_invalid", "goal_invalid", "goal_unreachable",
-                   "target_invalid", "approach_blocked", "sampling_failed", "timeout", "cancelled")
+                   "target_invalid", "approach_blocked", "grasp_failed", "lift_blocked", "sampling_failed", "timeout",
+                   "cancelled")
 
 
 @dataclass
@@ -63,6 +66,12 @@ class PlanResult:
     # [{"name": "reach" | "approach", "start": i, "end": j}]: index ranges of `path` (shared ends);
     # one reach phase without an approach
     phases: list = field(default_factory=list)
+    # A pick (close: true, method/pick.py): the obstacle held from the close on, the fingers'
+    # contacts [{"finger", "link", "distance", "point"}] and the attachment (palm_to_object,
+    # from_index into `path`, the supports it may leave from contact).
+    attached_object: str | None = None
+    contacts: list = field(default_factory=list)
+    attachment: dict = field(default_factory=dict)
 
     def to_json_dict(self) -> dict:
         def arr(a): return None if a is None else np.asarray(a).tolist()
@@ -74,7 +83,8 @@ class PlanResult:
                 "goal_on_subspace": self.goal_on_subspace,
                 "goal_subspace_residual": self.goal_subspace_residual, "stats": self.stats,
                 "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates,
-                "phases": [dict(p) for p in self.phases],
+                "phases": [dict(p) for p in self.phases], "attached_object": self.attached_object,
+                "contacts": [dict(c) for c in self.contacts], "attachment": dict(self.attachment),
                 "roadmap_palm_positions": arr(self.roadmap_palm_positions)}
 
 
@@ -210,7 +220,16 @@ class HandArmPlanner:
         an approach, first the approach (checked at once), then the roadmap to its pre-grasp."""
         problem = make_problem(system, cfg, start, goal, stop, self._pmd)
         goal_info = goal_info or {"type": "configuration", "branch": system.kinematics.branch_of(problem.goal)}
-        path_to = None
+        path_to = pick = place = None
+        if cfg.place_pose is not None and not cfg.close:
+            return self._failed(cfg, list(system.model.joint_names), "invalid_request",
+                                "place_pose: a place needs a pick (close: true)", stop, goal_info=goal_info)
+        if cfg.close:  # the close and lift at the grasp, checked before any roadmap (method/pick.py)
+            try:
+                pick = build_pick(problem, self._pmd(cfg.pmd_file))
+            except PlanningFailure as f:
+                return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop,
+                                    goal_info={**goal_info, **f.goal_info})
         if approach.distance > 0:
             try:
                 path_to = build_approach(problem, approach, self._pmd(cfg.pmd_file))
@@ -218,6 +237,15 @@ class HandArmPlanner:
                 return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop,
                                     goal_info={**goal_info, **f.goal_info})
             goal_info = {**goal_info, "approach": path_to.info}
+        if cfg.place_pose is not None:  # put-down, release and retreat, checked now (method/place.py)
+            pre = (path_to.pregrasp.q if path_to is not None else problem.goal)[system.kinematics.hand_index]
+            try:
+                place = build_place(system, cfg, pick, problem.goal, pre,
+                                    approach.distance if approach.distance > 0 else cfg.lift_distance)
+            except PlanningFailure as f:
+                return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop,
+                                    goal_info={**goal_info, **f.goal_info})
+        if path_to is not None:
             problem = reach_problem(problem, path_to)
         escape, pocket = escape_pocket(problem)  # a goal in a pocket: the roadmap goes to the way out's exit
         problem, escape = escape_problem(problem, escape)
@@ -225,6 +253,15 @@ class HandArmPlanner:
         result.goal_info = goal_info
         if pocket.get("in_pocket"):
             result.goal_info = {**goal_info, "pocket": pocket}
+        if pick is not None and result.success:
+            append_pick(result, pick)
+        if place is not None and result.success:
+            try:
+                carry = plan_carry(system, cfg, pick, place, stop, solve)
+            except PlanningFailure as f:
+                return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop, goal_info=goal_info)
+            append_place(result, place, carry)
+            self.replace_obstacles([place.placed])  # the next plan's world has the object where it was put
         return result
 
     def _plan_candidates(self, system, cfg, start, goals, stop) -> PlanResult:

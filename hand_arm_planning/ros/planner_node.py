@@ -9,6 +9,7 @@ Topics (relative to the node, ~ = /<namespace>/hand_arm_planner):
        ~/grasp_poses (geometry_msgs/PoseArray)  grasp candidates
        ~/hand_preshape (sensor_msgs/JointState) the hand of the next pose goals
        ~/obstacles (visualization_msgs/MarkerArray)  the live world
+       ~/place_pose (geometry_msgs/PoseStamped)  a pick's place: sets the place_pose parameter
        joint_states (sensor_msgs/JointState)    current state, used as the start
   out: ~/trajectory (trajectory_msgs/JointTrajectory, transient local, depth 1)
        ~/result (diagnostic_msgs/DiagnosticStatus)     OK / ERROR per goal, plan, request, world change
@@ -35,6 +36,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 from geometry_msgs.msg import PoseArray, PoseStamped
@@ -58,6 +60,7 @@ from hand_arm_planning.ros import results
 from hand_arm_planning.ros.live_world import LiveWorld
 from hand_arm_planning.ros.node_parameters import NODE_SCHEMA, NodeParameters
 from hand_arm_planning.ros.node_runtime import Inflight, Outbox, StartupError, guarded, run
+from hand_arm_planning.ros.pick_display import PLACE_POSE, attached_markers, pick_values, place_pose_parameter
 from hand_arm_planning.viewer.server import start_live_viewer
 
 NODE_NAME = "hand_arm_planner"
@@ -128,6 +131,7 @@ class PlannerNode(Node):
         self.create_subscription(PoseArray, "~/grasp_poses", self._on_grasp_poses, **inputs)
         self.create_subscription(JointState, "~/hand_preshape", self._on_hand_preshape, **inputs)
         self.create_subscription(MarkerArray, "~/obstacles", self._on_obstacles, **inputs)
+        self.create_subscription(PoseStamped, "~/place_pose", self._on_place_pose, **inputs)  # a pick's place
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data,
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(Trigger, "~/plan", self._on_plan, qos_profile=SERVICES,
@@ -168,8 +172,9 @@ class PlannerNode(Node):
         """~/markers of the world and of a plan's result (with its roadmap's palm positions)."""
         if self._param("publish_markers"):
             palm = conv.roadmap_palm_positions(self.system, result) if roadmap else None
-            self.outbox.publish(self.marker_pub, conv.plan_markers(self.system, result, self._param("frame_id"),
-                                                                   roadmap_palm=palm))
+            markers = conv.plan_markers(self.system, result, self._param("frame_id"), roadmap_palm=palm)
+            markers.markers += attached_markers(self.system, result, self._param("frame_id"))  # a pick's object
+            self.outbox.publish(self.marker_pub, markers)
 
     # ------------------------------------------------------------------ inputs
     @guarded()
@@ -275,6 +280,21 @@ class PlannerNode(Node):
         self._preshape = pre
         self.get_logger().info("hand preshape set: the next ~/grasp_pose and ~/grasp_poses use it")
 
+    @guarded(PLACE_POSE)
+    def _on_place_pose(self, msg: PoseStamped):
+        """~/place_pose -> the place_pose parameter (the next picks put the object there)."""
+        try:
+            value = place_pose_parameter(msg, self.frames())
+            done = self.set_parameters([Parameter("place_pose", Parameter.Type.DOUBLE_ARRAY, value)])[0]
+            if not done.successful:
+                raise ValueError(done.reason)
+        except ValueError as exc:
+            self.get_logger().error(f"place pose rejected (the previous one stays): {exc}")
+            self.publish_result(False, f"place_pose rejected: {exc}", results.refused(str(exc), PLACE_POSE),
+                                PLACE_POSE)
+            return
+        self.get_logger().info(f"place pose set to {[round(v, 4) for v in value]}: the next picks put the object there")
+
     @guarded(results.OBSTACLES)
     def _on_obstacles(self, msg: MarkerArray):
         """Markers -> the live world (live_world.py): a running plan keeps the world it started
@@ -327,9 +347,12 @@ class PlannerNode(Node):
             return self._failed(job, job.cancel_kind, job.cancel_reason, base, warn=True)
         if self.viewer is not None:
             self.viewer.show_result(result, timed.trajectory, timed.phases)
+            if result.attachment.get("until_index") is not None:  # a place moved the object: the new world
+                self.viewer.show_world(self.system.obstacles)
         self._publish_markers(result, roadmap=True)
         waypoints = conv.waypoint_points(timed.trajectory, result.waypoints)  # their indices in the trajectory
         done = results.plan_succeeded(job, timed, base, stats, waypoints)
+        done[2].update(pick_values(result))  # a pick's attached object and contacts (ros/pick_display.py)
         log.info(done[1])
         return done
 
