@@ -30,6 +30,14 @@ class StartupError(Exception):
     """The node cannot start (bad parameter, robot or scene): logged FATAL, exit code 2."""
 
 
+def startup_check(step):
+    """step(); a ValueError (a parameter refused) stops the start-up naming the parameter."""
+    try:
+        return step()
+    except ValueError as exc:
+        raise StartupError(f"invalid parameter: {exc}") from None
+
+
 class Inflight:
     """How many callbacks are running now: shutdown waits until they have all returned."""
 

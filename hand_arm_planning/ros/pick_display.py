@@ -6,13 +6,15 @@ distance and point (the phases' start and end times come with every plan's phase
 `attached_markers(system, result, frame_id)`: the held object drawn along the path from the
 grasp on (namespace `attached_object`, one marker per `every`-th point of the close and lift,
 fading in), so ~/markers shows it carried with the hand. `place_pose_parameter(msg, frames)`:
-a ~/place_pose (geometry_msgs/PoseStamped) as the `place_pose` parameter's value.
+a ~/place_pose (geometry_msgs/PoseStamped) as the `place_pose` parameter's value;
+`set_place_pose(node, msg)` sets it on the node (through its parameter checks).
 """
 from __future__ import annotations
 
 import dataclasses
 
 import numpy as np
+from rclpy.parameter import Parameter
 
 from hand_arm_planning.method.pick import object_poses
 from hand_arm_planning.robot.scene import Scene
@@ -60,3 +62,13 @@ def place_pose_parameter(msg, frames) -> list:
     geometry_msgs/PoseStamped ~/place_pose (the object's pose); ValueError naming the field."""
     pose = pose_stamped_to_world(msg, frames, "place_pose")
     return [float(v) for v in pose[:3, 3]] + [float(v) for v in quaternion_xyzw(pose)]
+
+
+def set_place_pose(node, msg) -> str:
+    """Set the node's `place_pose` parameter from a ~/place_pose message (the schema's checks
+    run as for any parameter set); the log line, or ValueError naming what is wrong."""
+    value = place_pose_parameter(msg, node.frames())
+    done = node.set_parameters([Parameter("place_pose", Parameter.Type.DOUBLE_ARRAY, value)])[0]
+    if not done.successful:
+        raise ValueError(done.reason)
+    return f"place pose set to {[round(v, 4) for v in value]}: the next picks put the object there"

@@ -17,16 +17,13 @@ Topics (relative to the node, ~ = /<namespace>/hand_arm_planner):
        robot_description (std_msgs/String, transient local; parameter publish_robot_description)
 Services: ~/plan, ~/cancel (std_srvs/Trigger).
 
-A thin shell (as rclpy's examples): each callback turns a message into a call of the plain
-Python API and the answer back into messages. Messages <-> values: conversions.py; what
-~/result says: results.py; parameters from the one schema (method/parameters.py):
-node_parameters.py; ~/obstacles -> the planner's world API: live_world.py; signals and
-shutdown: node_runtime.py. The job queue (execution/jobs.py; goals and the requests frozen
-from them: execution/requests.py) runs `plan_and_time` (method/timed_plan.py) in its worker
-thread, so the executor keeps answering while a plan runs. See docs/ros.md.
-
-A new input: a subscription in __init__ (in `inputs` when it changes what is planned) and a
-`@guarded` callback (conversions -> API call -> `publish_result`).
+A thin shell (as rclpy's examples): messages <-> values in conversions.py, ~/result's texts in
+results.py, parameters from the one schema (method/parameters.py) in node_parameters.py,
+~/obstacles -> the planner's world API in live_world.py, QoS in qos.py, signals and shutdown in
+node_runtime.py, a pick's display in pick_display.py. The job queue (execution/jobs.py,
+requests.py) runs `plan_and_time` in its worker thread, so the executor keeps answering while
+a plan runs. A new input: a subscription in __init__ (in `inputs` when it changes what is
+planned) and a `@guarded` callback. See docs/ros.md.
 """
 from __future__ import annotations
 
@@ -36,9 +33,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import qos_profile_sensor_data
 from geometry_msgs.msg import PoseArray, PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -59,23 +54,13 @@ from hand_arm_planning.ros import conversions as conv
 from hand_arm_planning.ros import results
 from hand_arm_planning.ros.live_world import LiveWorld
 from hand_arm_planning.ros.node_parameters import NODE_SCHEMA, NodeParameters
-from hand_arm_planning.ros.node_runtime import Inflight, Outbox, StartupError, guarded, run
-from hand_arm_planning.ros.pick_display import PLACE_POSE, attached_markers, pick_values, place_pose_parameter
+from hand_arm_planning.ros.node_runtime import Inflight, Outbox, StartupError, guarded, run, startup_check
+from hand_arm_planning.ros.pick_display import PLACE_POSE, attached_markers, pick_values, set_place_pose
+from hand_arm_planning.ros.qos import GOALS, LATCHED, RESULTS, SERVICES
 from hand_arm_planning.viewer.server import start_live_viewer
 
 NODE_NAME = "hand_arm_planner"
 MAX_WAITING_PLAN_CALLS = 4  # ~/plan calls waiting at once; more are answered at once
-
-LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-RESULTS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-GOALS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-# Service request queues: deep, so that a burst of callers is queued, not dropped by the
-# middleware before a callback sees it (the default depth 10 lost requests); each queued
-# ~/plan request is then answered, "busy" beyond MAX_WAITING_PLAN_CALLS.
-SERVICE_QUEUE_DEPTH = 1000
-SERVICES = QoSProfile(depth=SERVICE_QUEUE_DEPTH, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE)
 
 
 class PlannerNode(Node):
@@ -88,8 +73,8 @@ class PlannerNode(Node):
         # Every schema key as a ROS parameter; start_configuration is checked once the scene is loaded.
         self.params = NodeParameters(self, PlannerConfig.from_yaml(data_path(DEFAULT_PLANNER_CONFIG)),
                                      {"start_configuration": lambda name: self.system.scene.configuration(name)})
-        self._startup_check(self.params.planner_config)
-        self._startup_check(lambda: self.params.check_current(n for n in NODE_SCHEMA if n != "start_configuration"))
+        startup_check(self.params.planner_config)
+        startup_check(lambda: self.params.check_current(n for n in NODE_SCHEMA if n != "start_configuration"))
         urdf, scene, coll = (self._param(n) or None for n in ("urdf", "scene", "collision_config"))
         try:
             system = load_system(urdf, scene, coll)
@@ -99,13 +84,13 @@ class PlannerNode(Node):
         self.planner = HandArmPlanner(system, self.params.base_config)  # holds the live world
         self.world = LiveWorld(self.planner)  # the one writer of the planner's world (~/obstacles)
         self._preshape: dict | None = None  # the latest ~/hand_preshape (None: DEFAULT_PRESHAPE)
-        self._startup_check(lambda: self.params.check_current(("start_configuration", "pmd_file")))
+        startup_check(lambda: self.params.check_current(("start_configuration", "pmd_file")))
         self.joint_states = JointStateMonitor(self.model.joint_names, self._fallback_start)
         for line in results.loaded(self.system, self.params.planner_config(), self.resolve_topic_name("joint_states"),
                                    self._param("start_configuration"), self._param("plan_on_goal")):
             self.get_logger().info(line)  # what was loaded, where plans start from
         # The 3-D page of the live state (viewer/server.py); it never waits on planning nor planning on it.
-        self.viewer = self._startup_check(lambda: start_live_viewer(
+        self.viewer = startup_check(lambda: start_live_viewer(
             (urdf, scene, coll), self._param("viewer_host"), self._param("viewer_port"), self.get_logger().warning))
         if self.viewer is not None:
             self.get_logger().info(f"viewer: the live state at {self.viewer.url}")
@@ -146,14 +131,6 @@ class PlannerNode(Node):
             f"ready: goals on {self.resolve_topic_name('~/grasp_goal')}, services "
             f"{self.resolve_service_name('~/plan')} and {self.resolve_service_name('~/cancel')}, "
             f"trajectories on {self.resolve_topic_name('~/trajectory')}")
-
-    @staticmethod
-    def _startup_check(step):
-        """step(); a ValueError (a parameter refused) stops the start-up naming the parameter."""
-        try:
-            return step()
-        except ValueError as exc:
-            raise StartupError(f"invalid parameter: {exc}") from None
 
     def _param(self, name):
         return self.params.value(name)
@@ -268,32 +245,28 @@ class PlannerNode(Node):
             self._grasp_goal(T, f"grasp_poses.poses[{i}]")
             for i, T in enumerate(conv.pose_array_to_world(msg, self.frames(), "grasp_poses"))])
 
+    def _setting(self, topic: str, what: str, apply):
+        """A settings input (~/hand_preshape, ~/place_pose): apply() -> the log line; a
+        ValueError refuses it on ~/result naming the field, and the previous setting stays."""
+        try:
+            line = apply()
+        except ValueError as exc:
+            self.get_logger().error(f"{what} rejected (the previous one stays): {exc}")
+            self.publish_result(False, f"{topic} rejected: {exc}", results.refused(str(exc), topic), topic)
+            return
+        self.get_logger().info(line)
+
     @guarded(results.HAND_PRESHAPE)
     def _on_hand_preshape(self, msg: JointState):
-        try:
-            pre = conv.hand_preshape(msg, self.model, self.system.hand_joint_names, "hand_preshape")
-        except ValueError as exc:
-            self.get_logger().error(f"hand preshape rejected (the previous one stays): {exc}")
-            self.publish_result(False, f"hand_preshape rejected: {exc}", results.refused(str(exc), "hand_preshape"),
-                                results.HAND_PRESHAPE)
-            return
-        self._preshape = pre
-        self.get_logger().info("hand preshape set: the next ~/grasp_pose and ~/grasp_poses use it")
+        def apply():
+            self._preshape = conv.hand_preshape(msg, self.model, self.system.hand_joint_names, "hand_preshape")
+            return "hand preshape set: the next ~/grasp_pose and ~/grasp_poses use it"
+        self._setting(results.HAND_PRESHAPE, "hand preshape", apply)
 
     @guarded(PLACE_POSE)
     def _on_place_pose(self, msg: PoseStamped):
         """~/place_pose -> the place_pose parameter (the next picks put the object there)."""
-        try:
-            value = place_pose_parameter(msg, self.frames())
-            done = self.set_parameters([Parameter("place_pose", Parameter.Type.DOUBLE_ARRAY, value)])[0]
-            if not done.successful:
-                raise ValueError(done.reason)
-        except ValueError as exc:
-            self.get_logger().error(f"place pose rejected (the previous one stays): {exc}")
-            self.publish_result(False, f"place_pose rejected: {exc}", results.refused(str(exc), PLACE_POSE),
-                                PLACE_POSE)
-            return
-        self.get_logger().info(f"place pose set to {[round(v, 4) for v in value]}: the next picks put the object there")
+        self._setting(PLACE_POSE, "place pose", lambda: set_place_pose(self, msg))
 
     @guarded(results.OBSTACLES)
     def _on_obstacles(self, msg: MarkerArray):
