@@ -20,10 +20,32 @@ import pytest
 PACKAGE = "hand_arm_planning"
 
 
-def isolate_dds():
-    """Call before any rclpy.init: localhost-only discovery on a random domain for this run."""
+DOMAIN_IDS = range(1, 102)  # the ROS_DOMAIN_IDs the tests use (0 is everyone's default)
+_domain_id = None  # this process's, once isolate_dds has set it
+
+
+def random_domain_id() -> int:
+    return random.SystemRandom().choice(DOMAIN_IDS)
+
+
+def worker_domain_id(base: int, worker_index: int) -> int:
+    """The domain of xdist worker `worker_index` in a run whose base domain is `base`: distinct
+    for the run's workers (up to 101 of them)."""
+    return DOMAIN_IDS[(DOMAIN_IDS.index(base) + worker_index) % len(DOMAIN_IDS)]
+
+
+def isolate_dds(domain_id: int | None = None):
+    """Localhost-only discovery on `domain_id` for this process and the processes it starts;
+    call before any rclpy.init. conftest.py calls it with the worker's own domain before the
+    test modules are imported; a call without a domain (the DDS modules' at import) keeps that
+    one, or draws a random one outside such a run."""
+    global _domain_id
+    if domain_id is not None:
+        _domain_id = int(domain_id)
+    elif _domain_id is None:
+        _domain_id = random_domain_id()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 101))
+    os.environ["ROS_DOMAIN_ID"] = str(_domain_id)
 
 
 def fresh_namespace() -> str:

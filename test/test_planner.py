@@ -20,11 +20,14 @@ def pmd(planner):
 
 
 # The unconstrained baseline (eager, as in Table II) needs more time to reach the two-can goal
-# with a 5 mm margin (docs/benchmarks.md, "cost of safety"): its plan here is checked without it.
-@pytest.mark.parametrize("variant", [{}, {"constrained": False, "lazy": False, "padding": 0.0}, {"use_pmd": False}])
-def test_plans_are_valid(planner, task, pmd, variant):
+# with a 5 mm margin (docs/benchmarks.md, "cost of safety"): its plan here is checked without it,
+# and with seed 0, which solves it with 14 nodes (seed 1 needs over a thousand: 20-60 s, and more
+# than max_time on a loaded machine).
+@pytest.mark.parametrize("seed, variant", [(1, {}), (0, {"constrained": False, "lazy": False, "padding": 0.0}),
+                                           (1, {"use_pmd": False})])
+def test_plans_are_valid(planner, task, pmd, seed, variant):
     start, goal = task
-    r = planner.plan(start, goal, seed=1, max_time=60, **variant)
+    r = planner.plan(start, goal, seed=seed, max_time=60, **variant)
     assert r.success, r.message
     assert verify_plan(planner.system, r, start, goal, pmd) == []
     assert r.constrained == variant.get("constrained", True)

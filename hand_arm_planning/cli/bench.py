@@ -46,13 +46,14 @@ print(t1 - t0, time.perf_counter() - t1)
 """
 
 
-def start_costs() -> dict:
+def start_costs(cold: bool = True) -> dict:
     """Seconds a new process pays for the compiled kernels: importing numba and the kernels
-    module, then compiling them (cold: an empty NUMBA_CACHE_DIR) or loading them from the
-    on-disk cache (warm: the cache a previous run left)."""
+    module, then compiling them (cold: an empty NUMBA_CACHE_DIR; skipped with cold=False) or
+    loading them from the on-disk cache (warm: the cache a previous run left)."""
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for label, env in (("cold", {"NUMBA_CACHE_DIR": tmp}), ("warm", {})):
+        runs = ([("cold", {"NUMBA_CACHE_DIR": tmp})] if cold else []) + [("warm", {})]
+        for label, env in runs:
             if label == "warm":  # make sure the regular cache exists, then time a fresh process
                 subprocess.run([sys.executable, "-c", _START_SCRIPT], check=True, capture_output=True)
             res = subprocess.run([sys.executable, "-c", _START_SCRIPT], check=True, capture_output=True,
@@ -65,7 +66,7 @@ def start_costs() -> dict:
 def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> dict:
     from hand_arm_planning.robot.system import load_system
 
-    starts = start_costs() if cold_start else {}
+    starts = start_costs(cold=cold_start)
     system = load_system()
     m, checker = system.model, system.checker
     rng = np.random.default_rng(seed)

@@ -490,7 +490,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "compiling them, warm: loading numba's disk cache). Medians of --repeats "
                                     "timed calls after 3 untimed ones.")
     p.add_argument("--no-cold-start", action="store_true",
-                   help="skip timing the kernels' cold compilation (it takes 10-30 s)")
+                   help="skip timing the kernels' cold compilation (it takes 10-30 s); the warm start is still timed")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--compact", action="store_true", help="with --json: on one line")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
