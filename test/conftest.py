@@ -60,6 +60,7 @@ if str(ROOT) not in sys.path:  # run from a checkout without installing
 import ros_helpers as rh  # noqa: E402  (test/ is on sys.path: pytest puts the conftest's folder there)
 
 
+@pytest.hookimpl(optionalhook=True)  # a hook of xdist's: no error where xdist is missing
 def pytest_xdist_auto_num_workers(config):
     """`-n auto`: a worker per core, at least 2 (much of the suite waits on processes and DDS)."""
     return max(2, os.cpu_count() or 1)
