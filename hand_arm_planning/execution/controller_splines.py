@@ -12,16 +12,17 @@ D = q1 - q0, V_i = T v_i and A_i = T^2 a_i the polynomial p(sigma) = sum_k b_k s
 
 and its k-th time derivative is p^(k)(sigma) / T^k. `segment_extremes` gives, per segment and
 joint, the largest |velocity|, |acceleration| and |jerk| on the whole segment, analytically:
-the extremes of a polynomial on [0, 1] lie at 0, 1 or a real root of its derivative (roots
-from batched companion matrices; every root's real part, clipped to [0, 1], is a candidate,
-so a spurious one costs nothing), plus a few evenly spaced samples as a safety net.
+the extremes of a polynomial on [0, 1] lie at 0, 1 or a real root of its derivative, plus a
+few evenly spaced samples as a safety net (compiled, over all segments at once:
+robot/kernels/splines.py). `real_roots_in_unit` is the batched numpy root finder (companion
+matrices; every root's real part, clipped to [0, 1], is a candidate, so a spurious one costs
+nothing) that `trajectory.interpolation_deviation` uses.
 """
 from __future__ import annotations
 
 import numpy as np
 
 INTERPOLATIONS = ("cubic", "quintic")
-_SAFETY_SAMPLES = np.linspace(0.0, 1.0, 9)
 
 
 def spline_coefficients(t, q, v, a=None):
@@ -125,24 +126,22 @@ def _cubic_roots(c):
     return out
 
 
-def max_abs_on_unit(b):
-    """(N,) max over sigma in [0, 1] of |p(sigma)| for polynomials b (N, n)."""
-    cand = np.concatenate([np.broadcast_to(_SAFETY_SAMPLES, (b.shape[0], len(_SAFETY_SAMPLES))),
-                           real_roots_in_unit(derivative(b))], axis=1)
-    return np.abs(evaluate(b, cand)).max(axis=1)
-
-
 def segment_extremes(t, q, v, a=None, jerk=True) -> dict:
     """Per segment (S, dof): the largest |velocity|, |acceleration| and (jerk=True) |jerk| of
-    the controller's interpolation over the segment (a=None: cubic Hermite; else quintic)."""
-    T, b = spline_coefficients(t, q, v, a)
-    S, dof, n = b.shape
-    flat = b.reshape(-1, n)
-    out = {}
-    d = flat
-    for k, name in enumerate(("velocity", "acceleration", "jerk")[:3 if jerk else 2], start=1):
-        d = derivative(d)
-        out[name] = max_abs_on_unit(d).reshape(S, dof) / (T[:, None] ** k)
+    the controller's interpolation over the segment (a=None: cubic Hermite; else quintic), all
+    segments at once in the compiled kernel (robot/kernels/splines.py)."""
+    from hand_arm_planning.robot.kernels.splines import segment_extremes_batch
+
+    t = np.ascontiguousarray(t, dtype=float)
+    q = np.ascontiguousarray(q, dtype=float)
+    v = np.ascontiguousarray(v, dtype=float)
+    shape = (max(len(t) - 1, 0), q.shape[1])
+    out = {"velocity": np.zeros(shape), "acceleration": np.zeros(shape)}
+    jerks = np.zeros(shape if jerk else (0, 0))
+    acc = v if a is None else np.ascontiguousarray(a, dtype=float)
+    segment_extremes_batch(t, q, v, acc, a is not None, jerk, out["velocity"], out["acceleration"], jerks)
+    if jerk:
+        out["jerk"] = jerks
     return out
 
 

@@ -9,6 +9,8 @@ per plan), so the inner loops are compiled. Everything is plain arrays in, array
 - `geometry`: the primitives' type codes, support functions, GJK, closest points, box tests;
 - `queries`: distance and collision queries of one pair and of the checker's batches;
 - `motion`: motion bounds of an edge's steps (the certified edges of `robot/edges.py`);
+- `splines`: the extremes of the controller's cubic and quintic segment splines
+  (execution/controller_splines.py, what the trajectory timing checks);
 - `warmup`: `warm_up`, which compiles (or loads) all of the above once per process;
 - `jit`: the numba options they share.
 

@@ -15,6 +15,7 @@ from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_cl
                                                      in_collision_batch, in_collision_posed,
                                                      min_distance_batch, min_distance_over,
                                                      self_distance_batch)
+from hand_arm_planning.robot.kernels.splines import segment_extremes_batch
 
 __all__ = ["warm_up"]
 
@@ -69,4 +70,9 @@ def warm_up():
                   np.full((4, 2), 2, np.int64), np.zeros((2, 4)), np.zeros(4), links, gps,
                   pairs[:, 0].copy(), pairs[:, 1].copy(), np.zeros(3, np.int64),
                   np.empty((0, 4)), np.empty((0, 3)))
+    ts = np.array([0.0, 0.1])
+    qs = np.array([[0.0], [0.1]])
+    ext = np.empty((1, 1))
+    for quintic in (False, True):
+        segment_extremes_batch(ts, qs, qs, qs, quintic, True, ext, ext, ext)
     return time.perf_counter() - t0
