@@ -133,3 +133,71 @@ def test_quintic_deviation_bound_holds():
             assert np.all(np.abs(off) <= dev[i] + 1e-12), (interp, i)
     with pytest.raises(ValueError, match="interpolation"):
         interpolation_deviation(traj, "linear")
+
+
+def test_compiled_extremes_match_reference_on_random_and_degenerate_segments():
+    # the compiled kernel (robot/kernels/splines.py) against spline_reference's per-segment solve,
+    # on random segments and on segments where the polynomials lose degree (rests, equal ends)
+    rng = np.random.default_rng(11)
+    n = 60
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.001, 0.3, n - 1))])
+    q, v, a = rng.normal(size=(n, 2)) * 0.2, rng.normal(size=(n, 2)), rng.normal(size=(n, 2)) * 8
+    v[::3] = 0.0  # rests
+    a[::4] = 0.0
+    q[5:8] = q[5]  # a joint that does not move over two segments
+    v[5:8] = a[5:8] = 0.0
+    for acc in (None, a):
+        ext = cs.segment_extremes(t, q, v, acc)
+        vel, accel, jerk = sampled_derivatives(t, q, v, acc, samples=6001)
+        for key, ref in (("velocity", vel), ("acceleration", accel), ("jerk", jerk)):
+            ref = np.abs(ref).reshape(n - 1, -1, 2).max(axis=1)
+            assert np.all(ext[key] >= ref * (1 - 1e-9) - 1e-12), key
+            assert np.all(ext[key] <= ref * (1 + 1e-5) + 1e-9), key
+
+
+def test_local_slowdown_profile_keeps_divided_limits():
+    # GridProfile.slowed: toppra's profile re-solved with the limits divided locally; at every grid
+    # point the joint accelerations q' u + q'' x (both ends of each interval) and velocities stay
+    # within the divided limits, the profile only gets slower, and it is unchanged where not slowed
+    # (away from the slowed segments' reach)
+    from hand_arm_planning.execution import trajectory as trajmod
+
+    path, _ = polyline([[0, 0, 0], [0.8, 0.3, -0.2]], graded=False)
+    traj, profile = trajmod._time_piece(path, VLIM, ALIM, [f"j{i}" for i in range(3)], centred=True,
+                                        keep_profile=True)
+    assert profile is not None and traj.method == "toppra"
+    slow = np.ones(len(path) - 1)
+    slow[60:70] = 1.5
+    slowed = profile.slowed(slow, path, traj.joint_names)
+    assert slowed is not None and slowed.duration > traj.duration
+    from hand_arm_planning.robot.kernels.path_profile import slowed_profile
+
+    per = np.repeat(slow, profile.sub)
+    factor = np.maximum(np.append(per, per[-1]), np.insert(per, 0, per[0]))
+    cap = np.minimum(profile.xg, profile.velocity_cap / factor ** 2)
+    cap[0] = cap[-1] = 0.0
+    x = np.empty(len(cap))
+    slowed_profile(profile.grid, profile.grid_qs, profile.grid_qss, ALIM, factor, cap, x)
+    assert np.all(x <= profile.xg + 1e-12) and np.all(x >= 0)
+    u = np.diff(x) / (2 * np.diff(profile.grid))
+    for end in (0, 1):
+        rows = slice(end, len(x) - 1 + end)
+        acc = profile.grid_qs[rows] * u[:, None] + profile.grid_qss[rows] * x[rows, None]
+        assert np.all(np.abs(acc) <= ALIM / factor[rows, None] ** 2 * (1 + 1e-9) + 1e-9)
+    vel = np.abs(profile.grid_qs) * np.sqrt(x)[:, None]
+    assert np.all(vel <= VLIM / factor[:, None] * (1 + 1e-9))
+    slowed_knots = np.arange(58 * profile.sub, 72 * profile.sub + 1)
+    assert np.all(x[slowed_knots] < profile.xg[slowed_knots])
+    far = np.r_[: 20 * profile.sub, -20 * profile.sub:]
+    assert np.allclose(x[far], profile.xg[far], rtol=1e-9, atol=1e-12)
+
+
+def test_locally_slowed_pieces_within_limits_under_reference_splines():
+    # a path whose toppra profile breaks the controller's quintic at the ends and at the switch: the
+    # local slow-down rounds run, the result keeps every limit (checked by spline_reference)
+    path, corners = polyline(SHARP["hairpin"])
+    traj = time_parameterize(path, VLIM, ALIM, stops=corners[1:-1])
+    ratios = worst_ratios(traj.time_from_start, traj.positions, traj.velocities, traj.accelerations, VLIM, ALIM)
+    for name, (rv, ra, _) in ratios.items():
+        assert rv <= 1 + TOL and ra <= 1 + TOL, name
+    assert np.all(traj.velocities[traj.stop_points] == 0) and np.all(traj.accelerations[traj.stop_points] == 0)

@@ -50,8 +50,6 @@ point at t = 0 (method "single_point"). `TimedTrajectory.note` says why a fallba
 """
 from __future__ import annotations
 
-import copy
-import functools
 import math
 from dataclasses import dataclass
 
@@ -298,29 +296,31 @@ def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scali
 
 def _controller_piece(q, vmax, amax, jmax, names):
     """One piece from rest to rest (zero velocity and acceleration at both ends) whose cubic
-    and quintic interpolation keep the limits: toppra (accelerations at the points centred
+    and quintic interpolation keep the limits: toppra once (accelerations at the points centred
     between the two intervals' path accelerations), then up to LOCAL_SLOWDOWN_ROUNDS rounds
-    that divide the limits on the segments that break them and, by the square root, on their
-    neighbours (velocity by the factor the segment needs, acceleration by its square:
-    controller_splines.stretch_needed) and time again; what is left, and the jerk limit, is
-    removed by a uniform stretch of the piece (exact: velocities scale with 1/k,
-    accelerations 1/k^2, jerks 1/k^3, and the ends stay at rest). Returns (piece, k)."""
-    slow = None
-    for _ in range(LOCAL_SLOWDOWN_ROUNDS + 1):
-        piece = _time_piece(q, vmax, amax, names, slow, centred=True)
-        for arr in (piece.velocities, piece.accelerations):
-            arr[0] = arr[-1] = 0.0
-        if len(piece) < 3 or piece.method != "toppra":
-            break
-        need = stretch_needed(limit_ratios(piece.time_from_start, q, piece.velocities, piece.accelerations,
-                                           vmax, amax))
-        if need.max() <= 1.0:
-            break
-        # the neighbours too (by the square root): the violation sits where the profile switches
-        spread = need.copy()
-        spread[1:] = np.maximum(spread[1:], np.sqrt(need[:-1]))
-        spread[:-1] = np.maximum(spread[:-1], np.sqrt(need[1:]))
-        slow = spread if slow is None else slow * spread
+    that slow the segments that break a limit down locally (`_local_slowdown`, closed form, no
+    new toppra run); what is left, and the jerk limit, is removed by a uniform stretch of the
+    piece (exact: velocities scale with 1/k, accelerations 1/k^2, jerks 1/k^3, and the ends
+    stay at rest). Returns (piece, k)."""
+    piece, profile = _time_piece(q, vmax, amax, names, centred=True, keep_profile=True)
+    for arr in (piece.velocities, piece.accelerations):
+        arr[0] = arr[-1] = 0.0
+    if profile is not None:
+        slow = None
+        for _ in range(LOCAL_SLOWDOWN_ROUNDS):
+            need = stretch_needed(limit_ratios(piece.time_from_start, q, piece.velocities, piece.accelerations,
+                                               vmax, amax))
+            if need.max() <= 1.0:
+                break
+            # the neighbours too (by the square root): the violation sits where the profile switches
+            spread = need.copy()
+            spread[1:] = np.maximum(spread[1:], np.sqrt(need[:-1]))
+            spread[:-1] = np.maximum(spread[:-1], np.sqrt(need[1:]))
+            slow = spread if slow is None else slow * spread
+            slowed = profile.slowed(slow, q, names)
+            if slowed is None:
+                break
+            piece = slowed
     need = stretch_needed(limit_ratios(piece.time_from_start, piece.positions, piece.velocities,
                                        piece.accelerations, vmax, amax, jmax))
     k = float(need.max()) * (1.0 + 1e-6)  # room for round-off (and for nanosecond message times)
@@ -400,74 +400,83 @@ def pointwise_time_parameterize(path, velocity_limits, acceleration_limits, velo
     return _time_piece(q[_distinct(q)], vmax, amax, names)
 
 
-def _time_piece(q, vmax, amax, names, slow=None, centred=False) -> TimedTrajectory:
-    """pointwise_time_parameterize on checked input without duplicates; slow, centred: see _toppra_profile."""
+def _time_piece(q, vmax, amax, names, centred=False, keep_profile=False):
+    """pointwise_time_parameterize on checked input without duplicates; centred: see
+    _knot_profile. keep_profile: return (trajectory, the toppra GridProfile or None)."""
     dof = q.shape[1]
+    profile = None
     if len(q) == 1:
         z = np.zeros((1, dof))
-        return TimedTrajectory(names, np.zeros(1), q, z, z.copy(), "single_point")
+        traj = TimedTrajectory(names, np.zeros(1), q, z, z.copy(), "single_point")
+        return (traj, profile) if keep_profile else traj
     if len(q) == 2:
-        return _rest_to_rest(q, vmax, amax, names, "two configurations: one rest-to-rest segment")
+        traj = _rest_to_rest(q, vmax, amax, names, "two configurations: one rest-to-rest segment")
+        return (traj, profile) if keep_profile else traj
 
     ds = np.linalg.norm(np.diff(q, axis=0), axis=1)
     s = np.concatenate(([0.0], np.cumsum(ds)))
     if not np.all(np.diff(s) > 0):
-        return _rest_to_rest(q, vmax, amax, names, "arc-length parameter not strictly increasing")
+        traj = _rest_to_rest(q, vmax, amax, names, "arc-length parameter not strictly increasing")
+        return (traj, profile) if keep_profile else traj
     try:
         spline = CubicSpline(s, q, bc_type="not-a-knot")
         qs, qss = spline(s, 1), spline(s, 2)
         if not (np.all(np.isfinite(qs)) and np.all(np.isfinite(qss))):
             raise FloatingPointError("non-finite spline derivatives")
     except Exception as e:  # noqa: BLE001 - any failure here selects the last resort
-        return _rest_to_rest(q, vmax, amax, names, f"spline through the path failed: {e}")
+        traj = _rest_to_rest(q, vmax, amax, names, f"spline through the path failed: {e}")
+        return (traj, profile) if keep_profile else traj
 
     note = ""
     traj = None
     try:
-        x, u, t = _toppra_profile(s, q, vmax, amax, slow, centred)
-        traj = _assemble(q, s, qs, qss, x, u, t, vmax, amax, names, "toppra")
+        grid, sub, xg = _toppra_profile(s, q, vmax, amax)
+        profile = GridProfile(s, q, qs, qss, grid, sub, xg, centred, vmax, amax)
+        traj = profile.trajectory(q, names)
         if traj is None:
+            profile = None
             note = "toppra result not usable (non-finite or non-increasing times); "
     except Exception as e:  # noqa: BLE001 - any toppra failure selects the fallback
+        profile = None
         note = f"toppra failed ({type(e).__name__}: {e}); "
     if traj is None:
         x, u = _conservative_profile(s, qs, qss, vmax, amax)
         traj = _assemble(q, s, qs, qss, x, u, None, vmax, amax, names, "fallback_conservative")
     if traj is None:
-        return _rest_to_rest(q, vmax, amax, names, note + "conservative fallback not well defined")
-    traj.note = (note + traj.note).strip("; ")
-    return traj
+        traj = _rest_to_rest(q, vmax, amax, names, note + "conservative fallback not well defined")
+    else:
+        traj.note = (note + traj.note).strip("; ")
+    return (traj, profile) if keep_profile else traj
 
 
 # ---------------------------------------------------------------------------- profiles
-def _toppra_profile(s, q, vmax, amax, slow=None, centred=False):
-    """x = sdot^2 at each knot and u = sddot of the interval starting there (last: last interval).
-
-    slow: None or (n,) factors >= 1 per knot interval: there the velocity limits are divided
-    by the factor and the acceleration limits by its square (time_parameterize's local slow-down).
-    centred: u at an inner knot is the mean of the path accelerations of the intervals before
-    and after it (the joint accelerations stay within the limits: they are linear in u)."""
+def _toppra_profile(s, q, vmax, amax):
+    """toppra's time-optimal profile on a grid containing every knot s: (grid, sub, xg) with
+    xg = sdot^2 at the grid points, `sub` grid intervals per knot interval."""
     import toppra  # when a path is timed, not at import (it is slow to import)
     import toppra.algorithm as algo
 
     n = len(s) - 1
     sub = max(1, math.ceil(MIN_GRID_INTERVALS / n))
     grid = np.append((s[:-1, None] + np.diff(s)[:, None] * (np.arange(sub) / sub)).ravel(), s[-1])
-    knot = np.arange(n + 1) * sub
     path = toppra.SplineInterpolator(s, q, bc_type="not-a-knot")
-    if slow is None:
-        cons = _toppra_constraints(vmax, amax)
-    else:
-        per_interval = np.repeat(np.asarray(slow, float), sub)  # each grid interval's factor
-        factor = np.maximum(np.append(per_interval, per_interval[-1]), np.insert(per_interval, 0, per_interval[0]))
-        cons = _toppra_constraints(vmax, amax, factor)
-    instance = algo.TOPPRA(cons, path, gridpoints=grid, solver_wrapper="seidel")
+    instance = algo.TOPPRA(_toppra_constraints(vmax, amax), path, gridpoints=grid, solver_wrapper="seidel")
     out = instance.compute_parameterization(0.0, 0.0)
     sd = None if out is None else out[1]
     if sd is None or len(sd) != len(grid) or not np.all(np.isfinite(sd)):
         raise RuntimeError(f"no parameterization ({instance.problem_data.return_code})")
     xg = np.clip(np.asarray(sd, float), 0.0, None) ** 2
     xg[0] = xg[-1] = 0.0
+    return grid, sub, xg
+
+
+def _knot_profile(grid, sub, xg, centred=False):
+    """x = sdot^2 at each knot, u = sddot of the interval starting there (last: last interval)
+    and t, from a grid profile xg (constant path acceleration between grid points).
+
+    centred: u at an inner knot is the mean of the path accelerations of the intervals before
+    and after it (the joint accelerations stay within the limits: they are linear in u)."""
+    knot = np.arange(0, len(grid), sub)
     # path acceleration on each grid interval, consistent with x: x_{i+1} = x_i + 2 u_i ds_i
     ug = np.diff(xg) / (2.0 * np.diff(grid))
     # time over each grid interval, summed per knot interval
@@ -482,64 +491,69 @@ def _toppra_profile(s, q, vmax, amax, slow=None, centred=False):
     return (xg[knot], u, tg[knot])
 
 
+class GridProfile:
+    """A piece's toppra profile on its grid, kept so that the piece can be slowed down locally
+    without a new toppra run (`slowed`); `trajectory()` is the trajectory of the profile, its
+    ends at rest."""
+
+    def __init__(self, s, q, qs, qss, grid, sub, xg, centred, vmax, amax):
+        self.s, self.qs, self.qss, self.grid, self.sub, self.xg, self.centred = s, qs, qss, grid, sub, xg, centred
+        self.vmax, self.amax = vmax, amax
+        spline = CubicSpline(s, q, bc_type="not-a-knot")  # toppra's path: q' and q'' at the grid points
+        self.grid_qs = np.ascontiguousarray(spline(grid, 1))
+        self.grid_qss = np.ascontiguousarray(spline(grid, 2))
+        with np.errstate(divide="ignore"):
+            self.velocity_cap = np.min((vmax / np.abs(self.grid_qs)) ** 2, axis=1)
+
+    def trajectory(self, q, names, xg=None):
+        x, u, t = _knot_profile(self.grid, self.sub, self.xg if xg is None else xg, self.centred)
+        traj = _assemble(q, self.s, self.qs, self.qss, x, u, t, self.vmax, self.amax, names, "toppra")
+        if traj is not None:
+            for arr in (traj.velocities, traj.accelerations):
+                arr[0] = arr[-1] = 0.0
+        return traj
+
+    def slowed(self, slow, q, names):
+        """The trajectory of the time-optimal profile under the limits divided by slow (one
+        factor >= 1 per knot interval; a grid point takes the larger of its two intervals'):
+        velocity limits by the factor, acceleration limits by its square, as toppra would give
+        with those limits, from this profile by a backward and a forward pass
+        (robot/kernels/path_profile.py). None if the result is not usable."""
+        from hand_arm_planning.robot.kernels.path_profile import slowed_profile
+
+        per_interval = np.repeat(np.asarray(slow, float), self.sub)  # each grid interval's factor
+        factor = np.maximum(np.append(per_interval, per_interval[-1]), np.insert(per_interval, 0, per_interval[0]))
+        cap = np.minimum(self.xg, self.velocity_cap / factor ** 2)
+        cap[0] = cap[-1] = 0.0
+        xg = np.empty(len(cap))
+        slowed_profile(self.grid, self.grid_qs, self.grid_qss, self.amax, factor, cap, xg)
+        try:
+            return self.trajectory(q, names, xg)
+        except RuntimeError:  # the profile stops inside the piece
+            return None
+
+
 _CONSTRAINT_PROTOTYPES = {}  # (vmax, amax) bytes -> toppra constraint objects, built once
 
 
-def _toppra_constraints(vmax, amax, factor=None):
-    """toppra's joint velocity and acceleration constraints; with `factor` (one per grid point)
-    the limits at grid point i divided by factor[i] (velocity) and factor[i]^2 (acceleration).
+def _toppra_constraints(vmax, amax):
+    """toppra's joint velocity and acceleration constraints.
 
     toppra's constructors format every joint's limits into a description string (about 15 ms
-    for 19 joints), and a timing builds them up to five times a piece: the constraints are
-    built once per pair of limit vectors and copied (shallow) with this call's factor."""
+    for 19 joints): the constraints are built once per pair of limit vectors (they are
+    stateless during a parameterization)."""
     key = (vmax.tobytes(), amax.tobytes())
     protos = _CONSTRAINT_PROTOTYPES.get(key)
     if protos is None:
         import toppra.constraint as constraint
 
         interp = constraint.DiscretizationType.Interpolation
-        protos = (constraint.JointVelocityConstraint(vmax),
-                  constraint.JointAccelerationConstraint(amax, discretization_scheme=interp),
-                  _slowed_classes()[0](vmax), _slowed_classes()[1](amax, discretization_scheme=interp))
+        protos = [constraint.JointVelocityConstraint(vmax),
+                  constraint.JointAccelerationConstraint(amax, discretization_scheme=interp)]
         if len(_CONSTRAINT_PROTOTYPES) > 64:  # a user timing with many different limits: keep it bounded
             _CONSTRAINT_PROTOTYPES.clear()
         _CONSTRAINT_PROTOTYPES[key] = protos
-    if factor is None:
-        return [protos[0], protos[1]]  # stateless during a parameterization: shared
-    out = [copy.copy(protos[2]), copy.copy(protos[3])]
-    for c in out:
-        c.factor = factor
-    return out
-
-
-@functools.lru_cache(maxsize=None)
-def _slowed_classes():
-    """The slowed-down constraint classes (toppra is imported only when a timing runs)."""
-    import toppra.constraint as constraint
-
-    class SlowedVelocity(constraint.JointVelocityConstraint):
-        factor = None
-
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-            out = list(super().compute_constraint_params(path, gridpoints, *args, **kwargs))
-            out[-1] = np.array(out[-1], float)
-            out[-1][:, 1] /= self.factor ** 2  # the upper bound of x = sdot^2
-            return tuple(out)
-
-    class SlowedAcceleration(constraint.JointAccelerationConstraint):
-        factor = None
-
-        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-            factor = self.factor
-
-            class Scaled:  # the path with q' and q'' multiplied by factor^2: |q' u + q'' x| <= a / factor^2
-                dof = path.dof
-
-                def __call__(self, x, order=0):
-                    return path(x, order) * (factor ** 2)[:, None]
-            return super().compute_constraint_params(Scaled(), gridpoints, *args, **kwargs)
-
-    return SlowedVelocity, SlowedAcceleration
+    return list(protos)
 
 
 def _conservative_profile(s, qs, qss, vmax, amax):

@@ -11,6 +11,7 @@ per plan), so the inner loops are compiled. Everything is plain arrays in, array
 - `motion`: motion bounds of an edge's steps (the certified edges of `robot/edges.py`);
 - `splines`: the extremes of the controller's cubic and quintic segment splines
   (execution/controller_splines.py, what the trajectory timing checks);
+- `path_profile`: a toppra path profile slowed down locally (execution/trajectory.py);
 - `warmup`: `warm_up`, which compiles (or loads) all of the above once per process;
 - `jit`: the numba options they share.
 

@@ -7,7 +7,8 @@ The polynomial p(sigma) of a segment has degree <= 5, so its derivatives p', p''
 degree <= 4, 3, 2. The extremes of |p^(k)| on [0, 1] lie at 0, 1 or a root of p^(k+1):
 p'''' is linear and p''' quadratic (closed forms); the roots of the cubic p'' are bracketed
 between 0, 1 and the roots of p''' (on each piece p'' is monotone) and found by Newton's
-method kept inside the bracket (bisection where a step would leave it), to ~1e-15. Nine
+method kept inside the bracket (bisection where a step would leave it), to 1e-12 in sigma
+(an extreme is flat: the value is then exact to ~1e-24 of the scale). Nine
 evenly spaced samples are candidates too (a safety net, as in the numpy version).
 """
 from __future__ import annotations
@@ -101,26 +102,24 @@ def _bracketed_root(c, n, dc, lo, hi, flo):
             nx = x - fx / d
             if lo < nx < hi:
                 step_ok = True
-                if abs(nx - x) <= 1e-15:
+                if abs(nx - x) <= 1e-12:
                     return nx
                 x = nx
         if not step_ok:
             x = 0.5 * (lo + hi)
-            if hi - lo <= 1e-15:
+            if hi - lo <= 1e-12:
                 return x
     return x
 
 
 @njit(**JIT_OPTIONS)
-def _cubic_roots_in_unit(c, out):
+def _cubic_roots_in_unit(c, out, dc, brk, crit):
     """Real roots in [0, 1] of the cubic c[0] + ... + c[3] x^3 (any degree <= 3), by
-    bracketing between the roots of its derivative; returns how many (written to out)."""
-    dc = np.empty(3)
+    bracketing between the roots of its derivative; returns how many (written to out).
+    dc (3,), brk (4,), crit (2,): scratch."""
     dc[0] = c[1]
     dc[1] = 2.0 * c[2]
     dc[2] = 3.0 * c[3]
-    brk = np.empty(4)
-    crit = np.empty(2)
     nc = _quadratic_roots_in_unit(dc[0], dc[1], dc[2], crit)
     brk[0] = 0.0
     for i in range(nc):
@@ -155,6 +154,9 @@ def segment_extremes_batch(t, q, v, a, quintic, jerk, out_velocity, out_accelera
     p2 = np.zeros(4)
     p3 = np.zeros(3)
     roots = np.empty(4)
+    dc = np.empty(3)
+    brk = np.empty(4)
+    crit = np.empty(2)
     for s in range(S):
         T = t[s + 1] - t[s]
         for j in range(dof):
@@ -182,7 +184,7 @@ def segment_extremes_batch(t, q, v, a, quintic, jerk, out_velocity, out_accelera
             for k in range(3):
                 p3[k] = (k + 1) * p2[k + 1]
             # |p'|: at the roots of the cubic p''
-            n = _cubic_roots_in_unit(p2, roots)
+            n = _cubic_roots_in_unit(p2, roots, dc, brk, crit)
             out_velocity[s, j] = _max_abs(p1, 5, roots, n) / T
             # |p''|: at the roots of the quadratic p'''
             n = _quadratic_roots_in_unit(p3[0], p3[1], p3[2], roots)

@@ -11,6 +11,7 @@ from hand_arm_planning.robot.kernels.fk import (J_FIXED, J_PRISMATIC, J_REV_GENE
                                                 fk_batch, geometries_from_links, pose_geometries)
 from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, SPHERE
 from hand_arm_planning.robot.kernels.motion import motion_bounds, step_displacements
+from hand_arm_planning.robot.kernels.path_profile import slowed_profile
 from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch,
                                                      in_collision_batch, in_collision_posed,
                                                      min_distance_batch, min_distance_over,
@@ -75,4 +76,5 @@ def warm_up():
     ext = np.empty((1, 1))
     for quintic in (False, True):
         segment_extremes_batch(ts, qs, qs, qs, quintic, True, ext, ext, ext)
+    slowed_profile(ts, qs, qs, np.ones(1), np.ones(2), np.zeros(2), np.empty(2))
     return time.perf_counter() - t0
