@@ -201,3 +201,27 @@ def test_locally_slowed_pieces_within_limits_under_reference_splines():
     for name, (rv, ra, _) in ratios.items():
         assert rv <= 1 + TOL and ra <= 1 + TOL, name
     assert np.all(traj.velocities[traj.stop_points] == 0) and np.all(traj.accelerations[traj.stop_points] == 0)
+
+
+def test_checking_only_changed_segments_equals_checking_all():
+    # _need_where_changed re-evaluates only the segments whose duration or end states changed
+    from hand_arm_planning.execution import trajectory as trajmod
+    from hand_arm_planning.execution.controller_splines import limit_ratios, stretch_needed
+
+    rng = np.random.default_rng(4)
+    n = 50
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 0.05, n - 1))])
+    q, v, a = np.cumsum(rng.normal(size=(n, 3)) * 0.01, axis=0), rng.normal(size=(n, 3)) * 0.5, rng.normal(size=(n, 3))
+    old = TimedTrajectory(["a", "b", "c"], t, q, v, a, "test")
+    seg = np.diff(t)
+    seg[20:25] *= 1.3
+    v2, a2 = v.copy(), a.copy()
+    v2[21:25] /= 1.3
+    a2[30] *= 2.0
+    new = TimedTrajectory(["a", "b", "c"], np.concatenate([[0.0], np.cumsum(seg)]), q, v2, a2, "test")
+    jmax = np.array([50.0, 60.0, 70.0])
+    for jerk in (None, jmax):
+        need_old = stretch_needed(limit_ratios(t, q, v, a, VLIM, ALIM, jerk))
+        full = stretch_needed(limit_ratios(new.time_from_start, q, v2, a2, VLIM, ALIM, jerk))
+        assert not np.array_equal(full, need_old)
+        assert np.array_equal(trajmod._need_where_changed(old, new, need_old, VLIM, ALIM, jerk), full)

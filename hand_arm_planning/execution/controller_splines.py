@@ -126,33 +126,41 @@ def _cubic_roots(c):
     return out
 
 
-def segment_extremes(t, q, v, a=None, jerk=True) -> dict:
+def segment_extremes(t, q, v, a=None, jerk=True, segments=None) -> dict:
     """Per segment (S, dof): the largest |velocity|, |acceleration| and (jerk=True) |jerk| of
     the controller's interpolation over the segment (a=None: cubic Hermite; else quintic), all
-    segments at once in the compiled kernel (robot/kernels/splines.py)."""
+    segments at once in the compiled kernel (robot/kernels/splines.py). segments: None (all)
+    or the indices of the segments wanted (rows in that order)."""
     from hand_arm_planning.robot.kernels.splines import segment_extremes_batch
 
     t = np.ascontiguousarray(t, dtype=float)
     q = np.ascontiguousarray(q, dtype=float)
     v = np.ascontiguousarray(v, dtype=float)
-    shape = (max(len(t) - 1, 0), q.shape[1])
+    if segments is None:
+        segments = np.arange(max(len(t) - 1, 0), dtype=np.int64)
+    else:
+        segments = np.ascontiguousarray(segments, dtype=np.int64)
+        if len(segments) and not (segments.min() >= 0 and segments.max() < len(t) - 1):
+            raise ValueError(f"segments must be in [0, {len(t) - 2}]")
+    shape = (len(segments), q.shape[1])
     out = {"velocity": np.zeros(shape), "acceleration": np.zeros(shape)}
     jerks = np.zeros(shape if jerk else (0, 0))
     acc = v if a is None else np.ascontiguousarray(a, dtype=float)
-    segment_extremes_batch(t, q, v, acc, a is not None, jerk, out["velocity"], out["acceleration"], jerks)
+    segment_extremes_batch(t, q, v, acc, segments, a is not None, jerk, out["velocity"], out["acceleration"], jerks)
     if jerk:
         out["jerk"] = jerks
     return out
 
 
-def limit_ratios(t, q, v, a, velocity_limits, acceleration_limits, jerk_limits=None) -> dict:
-    """Largest ratio to the limits of each interpolation, per segment.
+def limit_ratios(t, q, v, a, velocity_limits, acceleration_limits, jerk_limits=None, segments=None) -> dict:
+    """Largest ratio to the limits of each interpolation, per segment (segments: None for all,
+    or the indices of the segments wanted).
 
     Returns {'cubic': {'velocity': (S,), 'acceleration': (S,), 'jerk': (S,) or absent}, 'quintic': ...}:
     max over the joints of the extreme on the segment divided by the joint's limit."""
     out = {}
     for name, acc in (("cubic", None), ("quintic", a)):
-        ext = segment_extremes(t, q, v, acc, jerk=jerk_limits is not None)
+        ext = segment_extremes(t, q, v, acc, jerk=jerk_limits is not None, segments=segments)
         r = {"velocity": (ext["velocity"] / velocity_limits).max(axis=1, initial=0.0),
              "acceleration": (ext["acceleration"] / acceleration_limits).max(axis=1, initial=0.0)}
         if jerk_limits is not None:

@@ -8,13 +8,15 @@
 A joint trajectory controller runs the points by interpolating each segment with a cubic
 (positions, velocities) or a quintic (with accelerations); `time_parameterize` makes both keep
 the limits between the points, not only at them (issue 19): the path is cut at `stops` (the
-motion rests there: zero velocity and acceleration), each piece is timed as below with the
-point accelerations centred between the adjacent grid intervals' path accelerations, the
-limits are divided locally where a segment's cubic or quintic breaks them and the piece is
-timed again (LOCAL_SLOWDOWN_ROUNDS), what is left (and `max_jerk`) is removed by a uniform
-stretch of the piece, and the times are put on whole nanoseconds and checked again
-(execution/controller_splines.py evaluates the splines). `pointwise_time_parameterize` is
-one piece timed as below, limits at the points only (what was published before issue 19).
+motion rests there: zero velocity and acceleration), each piece is timed as below (one toppra run) with
+the point accelerations centred between the adjacent grid intervals' path accelerations, the
+limits are divided locally where a segment's cubic or quintic breaks them and toppra's grid
+profile is re-solved under them by a backward and a forward pass (`GridProfile.slowed`,
+robot/kernels/path_profile.py; LOCAL_SLOWDOWN_ROUNDS), what is left (and `max_jerk`) is
+removed by a uniform stretch of the piece, and the times are put on whole nanoseconds and
+checked again (execution/controller_splines.py gives the splines' exact extremes, compiled).
+`pointwise_time_parameterize` is one piece timed as below, limits at the points only (what was
+published before issue 19).
 
 The trajectory points ARE the planner's densified configurations (`result.path`, minus
 exact consecutive duplicates): on constrained edges the true motion is curved and the
@@ -252,9 +254,10 @@ def time_parameterize(path, velocity_limits, acceleration_limits, velocity_scali
     stops: indices into `path` where the motion comes to rest (zero velocity and acceleration),
     e.g. the waypoint corners of a piecewise-linear path. max_jerk: None or 0 (no jerk limit),
     a positive number (every joint) or one per joint [rad/s^3]. The path is cut at the stops,
-    each piece is timed on its own (`pointwise_time_parameterize`), then each piece is slowed
-    down uniformly (time * k) until the controller's cubic and quintic interpolation between
-    every two consecutive points keep every joint within the limits (controller_splines).
+    each piece is timed on its own (toppra, as `pointwise_time_parameterize`), slowed down
+    locally where the controller's interpolation breaks a limit (`_controller_piece`), then
+    uniformly (time * k) until the controller's cubic and quintic interpolation between every
+    two consecutive points keep every joint within the limits (controller_splines).
     Raises ValueError (naming the field) for bad inputs; otherwise never raises.
     """
     q, vmax, amax, names = _validate(path, velocity_limits, acceleration_limits, velocity_scaling,
@@ -298,31 +301,33 @@ def _controller_piece(q, vmax, amax, jmax, names):
     """One piece from rest to rest (zero velocity and acceleration at both ends) whose cubic
     and quintic interpolation keep the limits: toppra once (accelerations at the points centred
     between the two intervals' path accelerations), then up to LOCAL_SLOWDOWN_ROUNDS rounds
-    that slow the segments that break a limit down locally (`_local_slowdown`, closed form, no
-    new toppra run); what is left, and the jerk limit, is removed by a uniform stretch of the
-    piece (exact: velocities scale with 1/k, accelerations 1/k^2, jerks 1/k^3, and the ends
-    stay at rest). Returns (piece, k)."""
+    that slow the segments that break a limit down locally (`GridProfile.slowed`, closed form,
+    no new toppra run; only the segments a round changed are checked again); what is left,
+    and the jerk limit, is removed by a uniform stretch of the piece (exact: velocities scale
+    with 1/k, accelerations 1/k^2, jerks 1/k^3, and the ends stay at rest). Returns (piece, k)."""
     piece, profile = _time_piece(q, vmax, amax, names, centred=True, keep_profile=True)
     for arr in (piece.velocities, piece.accelerations):
         arr[0] = arr[-1] = 0.0
+    # what the local rounds remove (velocity, acceleration) and all that must hold (with jerk)
+    local = stretch_needed(limit_ratios(piece.time_from_start, q, piece.velocities, piece.accelerations, vmax, amax))
+    need = local if jmax is None else stretch_needed(limit_ratios(piece.time_from_start, q, piece.velocities,
+                                                                  piece.accelerations, vmax, amax, jmax))
     if profile is not None:
         slow = None
         for _ in range(LOCAL_SLOWDOWN_ROUNDS):
-            need = stretch_needed(limit_ratios(piece.time_from_start, q, piece.velocities, piece.accelerations,
-                                               vmax, amax))
-            if need.max() <= 1.0:
+            if local.max() <= 1.0:
                 break
             # the neighbours too (by the square root): the violation sits where the profile switches
-            spread = need.copy()
-            spread[1:] = np.maximum(spread[1:], np.sqrt(need[:-1]))
-            spread[:-1] = np.maximum(spread[:-1], np.sqrt(need[1:]))
+            spread = local.copy()
+            spread[1:] = np.maximum(spread[1:], np.sqrt(local[:-1]))
+            spread[:-1] = np.maximum(spread[:-1], np.sqrt(local[1:]))
             slow = spread if slow is None else slow * spread
             slowed = profile.slowed(slow, q, names)
             if slowed is None:
                 break
+            local = _need_where_changed(piece, slowed, local, vmax, amax, None)
+            need = local if jmax is None else _need_where_changed(piece, slowed, need, vmax, amax, jmax)
             piece = slowed
-    need = stretch_needed(limit_ratios(piece.time_from_start, piece.positions, piece.velocities,
-                                       piece.accelerations, vmax, amax, jmax))
     k = float(need.max()) * (1.0 + 1e-6)  # room for round-off (and for nanosecond message times)
     if k <= 1.0 + 1e-6:
         return piece, 1.0
@@ -330,6 +335,19 @@ def _controller_piece(q, vmax, amax, jmax, names):
     piece.velocities = piece.velocities / k
     piece.accelerations = piece.accelerations / (k * k)
     return piece, k
+
+
+def _need_where_changed(old, new, need, vmax, amax, jmax):
+    """stretch_needed of trajectory `new` from `need` of `old` (same points): only the segments
+    whose duration or an end's velocity or acceleration changed are evaluated again."""
+    moved = np.any((new.velocities != old.velocities) | (new.accelerations != old.accelerations), axis=1)
+    changed = (np.diff(new.time_from_start) != np.diff(old.time_from_start)) | moved[:-1] | moved[1:]
+    segments = np.nonzero(changed)[0]
+    out = need.copy()
+    if len(segments):
+        out[segments] = stretch_needed(limit_ratios(new.time_from_start, new.positions, new.velocities,
+                                                    new.accelerations, vmax, amax, jmax, segments=segments))
+    return out
 
 
 def _on_nanoseconds(t, q, vel, acc, cuts, vmax, amax, jmax, rounds: int = 5):

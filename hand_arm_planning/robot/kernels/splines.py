@@ -142,12 +142,12 @@ def _cubic_roots_in_unit(c, out, dc, brk, crit):
 
 
 @njit(**JIT_OPTIONS)
-def segment_extremes_batch(t, q, v, a, quintic, jerk, out_velocity, out_acceleration, out_jerk):
-    """Per segment s and joint j of the points (t (M,), q, v, a (M, dof)): out_velocity[s, j],
-    out_acceleration[s, j] and (jerk) out_jerk[s, j] <- the largest |velocity|, |acceleration|,
-    |jerk| of the controller's interpolation on the segment (quintic: with the accelerations a,
-    else the cubic Hermite; controller_splines.spline_coefficients has the coefficients)."""
-    S = t.shape[0] - 1
+def segment_extremes_batch(t, q, v, a, segments, quintic, jerk, out_velocity, out_acceleration, out_jerk):
+    """Per listed segment segments[i] = s (from point s to s + 1 of t (M,), q, v, a (M, dof))
+    and joint j: out_velocity[i, j], out_acceleration[i, j] and (jerk) out_jerk[i, j] <- the
+    largest |velocity|, |acceleration|, |jerk| of the controller's interpolation on the segment
+    (quintic: with the accelerations a, else the cubic Hermite; controller_splines.
+    spline_coefficients has the coefficients)."""
     dof = q.shape[1]
     b = np.zeros(6)
     p1 = np.zeros(5)
@@ -157,7 +157,8 @@ def segment_extremes_batch(t, q, v, a, quintic, jerk, out_velocity, out_accelera
     dc = np.empty(3)
     brk = np.empty(4)
     crit = np.empty(2)
-    for s in range(S):
+    for i in range(segments.shape[0]):
+        s = segments[i]
         T = t[s + 1] - t[s]
         for j in range(dof):
             d = q[s + 1, j] - q[s, j]
@@ -185,11 +186,11 @@ def segment_extremes_batch(t, q, v, a, quintic, jerk, out_velocity, out_accelera
                 p3[k] = (k + 1) * p2[k + 1]
             # |p'|: at the roots of the cubic p''
             n = _cubic_roots_in_unit(p2, roots, dc, brk, crit)
-            out_velocity[s, j] = _max_abs(p1, 5, roots, n) / T
+            out_velocity[i, j] = _max_abs(p1, 5, roots, n) / T
             # |p''|: at the roots of the quadratic p'''
             n = _quadratic_roots_in_unit(p3[0], p3[1], p3[2], roots)
-            out_acceleration[s, j] = _max_abs(p2, 4, roots, n) / (T * T)
+            out_acceleration[i, j] = _max_abs(p2, 4, roots, n) / (T * T)
             if jerk:
                 # |p'''|: at the root of the linear p''''
                 n = _quadratic_roots_in_unit(p3[1], 2.0 * p3[2], 0.0, roots)
-                out_jerk[s, j] = _max_abs(p3, 3, roots, n) / (T * T * T)
+                out_jerk[i, j] = _max_abs(p3, 3, roots, n) / (T * T * T)

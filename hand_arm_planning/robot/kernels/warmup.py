@@ -75,6 +75,6 @@ def warm_up():
     qs = np.array([[0.0], [0.1]])
     ext = np.empty((1, 1))
     for quintic in (False, True):
-        segment_extremes_batch(ts, qs, qs, qs, quintic, True, ext, ext, ext)
+        segment_extremes_batch(ts, qs, qs, qs, np.zeros(1, np.int64), quintic, True, ext, ext, ext)
     slowed_profile(ts, qs, qs, np.ones(1), np.ones(2), np.zeros(2), np.empty(2))
     return time.perf_counter() - t0
