@@ -350,25 +350,28 @@ def _need_where_changed(old, new, need, vmax, amax, jmax):
     return out
 
 
-def _on_nanoseconds(t, q, vel, acc, cuts, vmax, amax, jmax, rounds: int = 5):
+def _on_nanoseconds(t, q, vel, acc, cuts, vmax, amax, jmax, rounds: int = 16):
     """Times rounded to whole nanoseconds (what a JointTrajectory message carries), the limits
     checked again on them: on a segment of 1 ms the controller's cubic acceleration
     6 D/T^2 - (4 v0 + 2 v1)/T is a small difference of large terms, and half a nanosecond moves
     it by ~0.05 % of the limit. A piece that breaks a limit after rounding is stretched by what
-    it needs (its ends are at rest) and the times rounded again."""
+    it needs (its ends are at rest) with a margin, and the times rounded and checked again. The
+    margin grows fourfold a round (1e-6, 4e-6, ...): once it is larger than what the rounding
+    moves (~1e-4 on the fastest millisecond segments) the rounded times keep the limits; the
+    times returned are always the rounded ones that were checked last."""
     seg = np.diff(t)
-    for _ in range(rounds):
+    for r in range(rounds):
         t = np.round(np.concatenate(([0.0], np.cumsum(seg))) * 1e9) / 1e9
         if np.any(np.diff(t) <= 0):  # segments below a nanosecond: keep them one long
             t = np.concatenate(([0.0], np.cumsum(np.maximum(np.diff(t), 1e-9))))
         need = stretch_needed(limit_ratios(t, q, vel, acc, vmax, amax, jmax))
-        if need.max() <= 1.0:
+        if need.max() <= 1.0 or r == rounds - 1:
             break
         seg = np.diff(t)
         for a, b in zip(cuts, cuts[1:]):
             k = float(need[a:b].max())
             if k > 1.0:
-                k = 1.0 + 2.0 * (k - 1.0) + 1e-9  # over-correct a little: the rounding moves again
+                k = (1.0 + 2.0 * (k - 1.0)) * (1.0 + 1e-6 * 4.0 ** r)  # over-correct: the rounding moves again
                 seg[a:b] *= k
                 vel[a + 1:b] /= k
                 acc[a + 1:b] /= k * k
