@@ -72,7 +72,7 @@ DEFAULT_HAND_ACCELERATION = 10.0
 # subdivided intervals so the grid has at least this many intervals.
 MIN_GRID_INTERVALS = 100
 # Rounds of local slow-down (time_parameterize) before a uniform stretch removes what is left.
-LOCAL_SLOWDOWN_ROUNDS = 4
+LOCAL_SLOWDOWN_ROUNDS = 8
 # Minimum duration of one rest-to-rest segment [s] (keeps times strictly increasing).
 MIN_SEGMENT_TIME = 1e-6
 # Rest-to-rest segment of length d and duration T: a quintic between rest states peaks at
