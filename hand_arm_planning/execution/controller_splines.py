@@ -12,16 +12,17 @@ D = q1 - q0, V_i = T v_i and A_i = T^2 a_i the polynomial p(sigma) = sum_k b_k s
 
 and its k-th time derivative is p^(k)(sigma) / T^k. `segment_extremes` gives, per segment and
 joint, the largest |velocity|, |acceleration| and |jerk| on the whole segment, analytically:
-the extremes of a polynomial on [0, 1] lie at 0, 1 or a real root of its derivative (roots
-from batched companion matrices; every root's real part, clipped to [0, 1], is a candidate,
-so a spurious one costs nothing), plus a few evenly spaced samples as a safety net.
+the extremes of a polynomial on [0, 1] lie at 0, 1 or a real root of its derivative, plus a
+few evenly spaced samples as a safety net (compiled, over all segments at once:
+robot/kernels/splines.py). `real_roots_in_unit` is the batched numpy root finder (companion
+matrices; every root's real part, clipped to [0, 1], is a candidate, so a spurious one costs
+nothing) that `trajectory.interpolation_deviation` uses.
 """
 from __future__ import annotations
 
 import numpy as np
 
 INTERPOLATIONS = ("cubic", "quintic")
-_SAFETY_SAMPLES = np.linspace(0.0, 1.0, 9)
 
 
 def spline_coefficients(t, q, v, a=None):
@@ -125,35 +126,41 @@ def _cubic_roots(c):
     return out
 
 
-def max_abs_on_unit(b):
-    """(N,) max over sigma in [0, 1] of |p(sigma)| for polynomials b (N, n)."""
-    cand = np.concatenate([np.broadcast_to(_SAFETY_SAMPLES, (b.shape[0], len(_SAFETY_SAMPLES))),
-                           real_roots_in_unit(derivative(b))], axis=1)
-    return np.abs(evaluate(b, cand)).max(axis=1)
-
-
-def segment_extremes(t, q, v, a=None, jerk=True) -> dict:
+def segment_extremes(t, q, v, a=None, jerk=True, segments=None) -> dict:
     """Per segment (S, dof): the largest |velocity|, |acceleration| and (jerk=True) |jerk| of
-    the controller's interpolation over the segment (a=None: cubic Hermite; else quintic)."""
-    T, b = spline_coefficients(t, q, v, a)
-    S, dof, n = b.shape
-    flat = b.reshape(-1, n)
-    out = {}
-    d = flat
-    for k, name in enumerate(("velocity", "acceleration", "jerk")[:3 if jerk else 2], start=1):
-        d = derivative(d)
-        out[name] = max_abs_on_unit(d).reshape(S, dof) / (T[:, None] ** k)
+    the controller's interpolation over the segment (a=None: cubic Hermite; else quintic), all
+    segments at once in the compiled kernel (robot/kernels/splines.py). segments: None (all)
+    or the indices of the segments wanted (rows in that order)."""
+    from hand_arm_planning.robot.kernels.splines import segment_extremes_batch
+
+    t = np.ascontiguousarray(t, dtype=float)
+    q = np.ascontiguousarray(q, dtype=float)
+    v = np.ascontiguousarray(v, dtype=float)
+    if segments is None:
+        segments = np.arange(max(len(t) - 1, 0), dtype=np.int64)
+    else:
+        segments = np.ascontiguousarray(segments, dtype=np.int64)
+        if len(segments) and not (segments.min() >= 0 and segments.max() < len(t) - 1):
+            raise ValueError(f"segments must be in [0, {len(t) - 2}]")
+    shape = (len(segments), q.shape[1])
+    out = {"velocity": np.zeros(shape), "acceleration": np.zeros(shape)}
+    jerks = np.zeros(shape if jerk else (0, 0))
+    acc = v if a is None else np.ascontiguousarray(a, dtype=float)
+    segment_extremes_batch(t, q, v, acc, segments, a is not None, jerk, out["velocity"], out["acceleration"], jerks)
+    if jerk:
+        out["jerk"] = jerks
     return out
 
 
-def limit_ratios(t, q, v, a, velocity_limits, acceleration_limits, jerk_limits=None) -> dict:
-    """Largest ratio to the limits of each interpolation, per segment.
+def limit_ratios(t, q, v, a, velocity_limits, acceleration_limits, jerk_limits=None, segments=None) -> dict:
+    """Largest ratio to the limits of each interpolation, per segment (segments: None for all,
+    or the indices of the segments wanted).
 
     Returns {'cubic': {'velocity': (S,), 'acceleration': (S,), 'jerk': (S,) or absent}, 'quintic': ...}:
     max over the joints of the extreme on the segment divided by the joint's limit."""
     out = {}
     for name, acc in (("cubic", None), ("quintic", a)):
-        ext = segment_extremes(t, q, v, acc, jerk=jerk_limits is not None)
+        ext = segment_extremes(t, q, v, acc, jerk=jerk_limits is not None, segments=segments)
         r = {"velocity": (ext["velocity"] / velocity_limits).max(axis=1, initial=0.0),
              "acceleration": (ext["acceleration"] / acceleration_limits).max(axis=1, initial=0.0)}
         if jerk_limits is not None:

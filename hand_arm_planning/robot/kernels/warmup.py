@@ -11,10 +11,12 @@ from hand_arm_planning.robot.kernels.fk import (J_FIXED, J_PRISMATIC, J_REV_GENE
                                                 fk_batch, geometries_from_links, pose_geometries)
 from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, SPHERE
 from hand_arm_planning.robot.kernels.motion import motion_bounds, step_displacements
+from hand_arm_planning.robot.kernels.path_profile import slowed_profile
 from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch,
                                                      in_collision_batch, in_collision_posed,
                                                      min_distance_batch, min_distance_over,
                                                      self_distance_batch)
+from hand_arm_planning.robot.kernels.splines import segment_extremes_batch
 
 __all__ = ["warm_up"]
 
@@ -69,4 +71,10 @@ def warm_up():
                   np.full((4, 2), 2, np.int64), np.zeros((2, 4)), np.zeros(4), links, gps,
                   pairs[:, 0].copy(), pairs[:, 1].copy(), np.zeros(3, np.int64),
                   np.empty((0, 4)), np.empty((0, 3)))
+    ts = np.array([0.0, 0.1])
+    qs = np.array([[0.0], [0.1]])
+    ext = np.empty((1, 1))
+    for quintic in (False, True):
+        segment_extremes_batch(ts, qs, qs, qs, np.zeros(1, np.int64), quintic, True, ext, ext, ext)
+    slowed_profile(ts, qs, qs, np.ones(1), np.ones(2), np.zeros(2), np.empty(2))
     return time.perf_counter() - t0
