@@ -290,9 +290,9 @@ def test_warm_up_compiles_every_public_kernel_of_the_kernel_modules():
 
     code = """
 from numba.core.registry import CPUDispatcher
-from hand_arm_planning.robot.kernels import fk, geometry, motion, queries, warmup
+from hand_arm_planning.robot.kernels import fk, geometry, motion, path_profile, queries, splines, warmup
 warmup.warm_up()
-cold = [f"{m.__name__}.{n}" for m in (fk, geometry, motion, queries) for n, k in vars(m).items()
+cold = [f"{m.__name__}.{n}" for m in (fk, geometry, motion, queries, splines, path_profile) for n, k in vars(m).items()
         if isinstance(k, CPUDispatcher) and not n.startswith("_") and k.__module__ == m.__name__
         and not k.signatures and n != "sincos_array"]
 public = [n for m in (fk, motion, queries) for n, k in vars(m).items()

@@ -19,7 +19,7 @@ from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.palm_sampling import PalmSampler
 from hand_arm_planning.method.parameters import PlannerConfig
 from hand_arm_planning.method.search import arm_on_branch
-from hand_arm_planning.planning.regions import AdaptiveRegion, gaussian_pair
+from hand_arm_planning.planning.regions import AdaptiveRegion, gaussian_pair, straight_extend
 from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.robot.edges import margins_for
 from hand_arm_planning.robot.system import HandArmSystem
@@ -154,8 +154,6 @@ class PlanningProblem:
         collisions, margins, the target distance) and kept one step short of the first invalid
         point (planning.regions.straight_extend). The PRM connects it like any node; in a pocket
         these moves follow the free directions out, which uniform samples almost never hit."""
-        from hand_arm_planning.hand.pmd import SamplingInterrupted
-        from hand_arm_planning.planning.regions import AdaptiveRegion, straight_extend
 
         cfg, rng, kin, c = self.config, self.rng, self.system.kinematics, self.constraint
         step = cfg.goal_escape_step
