@@ -183,7 +183,7 @@ def _make_constraint(ob, chain: SightResidual, dof, guard):
             super().__init__(dof, 2)
 
         def function(self, x, out):
-            if guard["stop"]():  # past the deadline: make projections fail so OMPL returns
+            if guard.stop():  # past the deadline: make projections fail so OMPL returns
                 out[:] = 1.0
                 return
             out[:] = chain.pointing(np.asarray(x, float))[0]
@@ -230,170 +230,245 @@ def run_ompl(system, start, goal, planner: str, max_time: float, seed: int = 1,
     """
     qs, qg, max_time, seed, resolution = _check_args(system, start, goal, planner, max_time, seed,
                                                      resolution)
-    ob, og, ou = _ompl()
-    t0 = time.perf_counter()
-    model, checker = system.model, system.checker
-    dof = model.dof
-    constrained = planner == "ProjectedRRTConnect"
-    target = pointing_target(system, qg)
-    result = {"planner": planner, "success": False, "time": 0.0, "solve_time": 0.0, "simplify_time": 0.0,
-              "path_length": None, "n_states": 0, "max_pointing_error": None, "message": "",
-              "seed": seed, "seed_effective": None, "resolution": resolution, "max_time": max_time,
-              "path": None}
+    run = _OMPLRun(system, qs, qg, planner, max_time, seed, resolution)
+    try:
+        run.check_endpoints()
+        run.seed_ompl(verbose)
+        ss, si = run.setup()
+        path = run.solve(ss)
+        path = run.simplify(ss, si, path)
+    except _Failure as exc:
+        return run.failed(str(exc))
+    P = run.path_array(path)
+    run.result["time"] = time.perf_counter() - run.t0
+    run.add_metrics(P)
+    return run.result
 
-    def fail(msg):
-        result["time"] = time.perf_counter() - t0
-        result["message"] = msg
-        return result
 
-    for name, q in (("start", qs), ("goal", qg)):
-        if not checker.is_valid(q):
-            return fail(f"{name} configuration is invalid: {checker.describe(q)}")
+class _Failure(Exception):
+    """A planning failure inside run_ompl: reported in the result's message, not raised."""
 
-    ou.setLogLevel(ou.LogLevel.LOG_INFO if verbose else ou.LogLevel.LOG_ERROR)
-    global _RNG_STARTED
-    if not _RNG_STARTED:  # later calls would be ignored, with an error message each time
-        ou.RNG.setSeed(seed)
-    result["seed_effective"] = bool(not _RNG_STARTED and ou.RNG.getSeed() == seed)
-    _RNG_STARTED = True
 
-    space = ob.RealVectorStateSpace(dof)
-    bounds = ob.RealVectorBounds(dof)
-    for i in range(dof):
-        bounds.setLow(i, float(model.lower[i]) - LIMIT_TOLERANCE)
-        bounds.setHigh(i, float(model.upper[i]) + LIMIT_TOLERANCE)
-    space.setBounds(bounds)
-    # Deadline guard (module docstring): past it, states are invalid and projections fail.
-    deadline = t0 + max_time
-    fired = []
+class _DeadlineGuard:
+    """The deadline guard (module docstring): past the deadline `stop()` is True, so states are
+    invalid and projections fail; `fired` records that it was; `enabled = False` turns it off."""
 
-    def past_deadline():
-        if time.perf_counter() > deadline:
-            fired.append(True)
+    def __init__(self, deadline):
+        self.deadline = deadline
+        self.enabled = True
+        self.fired = False
+
+    def stop(self) -> bool:
+        if self.enabled and time.perf_counter() > self.deadline:
+            self.fired = True
             return True
         return False
 
-    guard = {"stop": past_deadline}
-    chain = SightResidual(system, qg, target)
 
-    if constrained:
-        # The goal must be on the manifold, pointing at (not away from) P_W.
-        f, cos, dist = chain.pointing(qg)
+class _OMPLRun:
+    """The state of one run_ompl call (checked arguments, OMPL's modules, the clock, the deadline
+    guard, the result dict) and its steps, in the order run_ompl calls them."""
+
+    def __init__(self, system, qs, qg, planner, max_time, seed, resolution):
+        self.ob, self.og, self.ou = _ompl()
+        self.t0 = time.perf_counter()
+        self.system, self.model, self.checker = system, system.model, system.checker
+        self.dof = self.model.dof
+        self.qs, self.qg, self.planner, self.max_time = qs, qg, planner, max_time
+        self.seed, self.resolution = seed, resolution
+        self.constrained = planner == "ProjectedRRTConnect"
+        self.target = pointing_target(system, qg)
+        self.result = {"planner": planner, "success": False, "time": 0.0, "solve_time": 0.0,
+                       "simplify_time": 0.0, "path_length": None, "n_states": 0, "max_pointing_error": None,
+                       "message": "", "seed": seed, "seed_effective": None, "resolution": resolution,
+                       "max_time": max_time, "path": None}
+        self.guard = _DeadlineGuard(self.t0 + max_time)
+        self.chain = None  # SightResidual, made by setup()
+
+    def failed(self, msg) -> dict:
+        """The result of a failed run: its time so far and the message."""
+        self.result["time"] = time.perf_counter() - self.t0
+        self.result["message"] = msg
+        return self.result
+
+    def check_endpoints(self):
+        """Start and goal must be valid configurations."""
+        for name, q in (("start", self.qs), ("goal", self.qg)):
+            if not self.checker.is_valid(q):
+                raise _Failure(f"{name} configuration is invalid: {self.checker.describe(q)}")
+
+    def seed_ompl(self, verbose):
+        """OMPL's log level and its global seed, if no OMPL random number was drawn yet."""
+        global _RNG_STARTED
+        ou = self.ou
+        ou.setLogLevel(ou.LogLevel.LOG_INFO if verbose else ou.LogLevel.LOG_ERROR)
+        if not _RNG_STARTED:  # later calls would be ignored, with an error message each time
+            ou.RNG.setSeed(self.seed)
+        self.result["seed_effective"] = bool(not _RNG_STARTED and ou.RNG.getSeed() == self.seed)
+        _RNG_STARTED = True
+
+    def joint_space(self):
+        """The joint space bounded by the URDF limits, widened by the checker's tolerance."""
+        space = self.ob.RealVectorStateSpace(self.dof)
+        bounds = self.ob.RealVectorBounds(self.dof)
+        for i in range(self.dof):
+            bounds.setLow(i, float(self.model.lower[i]) - LIMIT_TOLERANCE)
+            bounds.setHigh(i, float(self.model.upper[i]) + LIMIT_TOLERANCE)
+        space.setBounds(bounds)
+        return space
+
+    def setup(self):
+        """SimpleSetup and SpaceInformation with validity checker, planner, start and goal."""
+        og = self.og
+        space = self.joint_space()
+        self.chain = SightResidual(self.system, self.qg, self.target)
+        if self.constrained:
+            ss, si, plan_start = self.constrained_setup(space)
+            valid = self.constrained_validity
+        else:
+            ss = og.SimpleSetup(space)
+            si = ss.getSpaceInformation()
+            plan_start = self.qs
+            valid = self.joint_validity
+        ss.setStateValidityChecker(valid)
+        si.setStateValidityCheckingResolution(self.resolution / space.getMaximumExtent())
+        ss.setPlanner(og.RRTConnect(si) if self.planner != "PRM" else og.PRM(si))
+        s_state, g_state = ss.getStateSpace().allocState(), ss.getStateSpace().allocState()
+        _set_state(s_state, plan_start, self.constrained)
+        _set_state(g_state, self.qg, self.constrained)
+        ss.setStartAndGoalStates(s_state, g_state)
+        ss.setup()
+        return ss, si
+
+    def constrained_setup(self, space):
+        """ProjectedStateSpace setup; plans from the start's projection onto the manifold."""
+        self.check_goal_on_manifold()
+        constraint = _make_constraint(self.ob, self.chain, self.dof, self.guard)
+        cspace = self.ob.ProjectedStateSpace(space, constraint)
+        cspace.setDelta(self.resolution)
+        si = self.ob.ConstrainedSpaceInformation(cspace)
+        ss = self.og.SimpleSetup(si)
+        return ss, si, self.projected_start(constraint)
+
+    def check_goal_on_manifold(self):
+        """The goal must be on the manifold, pointing at (not away from) P_W."""
+        f, cos, dist = self.chain.pointing(self.qg)
         if np.linalg.norm(f) > 1e-6 or cos <= 0 or dist < MIN_TARGET_DISTANCE:
-            return fail(f"target_point {target.tolist()} is not on the goal's line of sight (|f|="
-                        f"{np.linalg.norm(f):.3g}, distance {dist:.3f} m)")
-        constraint = _make_constraint(ob, chain, dof, guard)
-        cspace = ob.ProjectedStateSpace(space, constraint)
-        cspace.setDelta(resolution)
-        si = ob.ConstrainedSpaceInformation(cspace)
-        ss = og.SimpleSetup(si)
-        # Unconstrained first edge: start -> its Newton projection onto the manifold.
-        q1 = qs.copy()
+            raise _Failure(f"target_point {self.target.tolist()} is not on the goal's line of sight (|f|="
+                           f"{np.linalg.norm(f):.3g}, distance {dist:.3f} m)")
+
+    def projected_start(self, constraint):
+        """The start's Newton projection onto the manifold, checked (the first edge too)."""
+        q1 = self.qs.copy()
         if not constraint.project(q1):
-            return fail("the start configuration could not be projected onto the constraint manifold")
-        _, cos1, dist1 = chain.pointing(q1)
+            raise _Failure("the start configuration could not be projected onto the constraint manifold")
+        _, cos1, dist1 = self.chain.pointing(q1)
         if cos1 <= 0 or dist1 < MIN_TARGET_DISTANCE:
-            return fail("the start's projection onto the manifold points away from P_W or is too close to it")
-        if not checker.is_valid(q1):
-            return fail(f"the start's projection onto the manifold is invalid: {checker.describe(q1)}")
-        first_edge = densify(np.stack([qs, q1]), min(resolution, DENSIFY_STEP))
+            raise _Failure("the start's projection onto the manifold points away from P_W or is too close to it")
+        if not self.checker.is_valid(q1):
+            raise _Failure(f"the start's projection onto the manifold is invalid: {self.checker.describe(q1)}")
+        self.check_first_edge(q1)
+        return q1
+
+    def check_first_edge(self, q1):
+        """The unconstrained first edge start -> q1, checked at steps of at most resolution."""
+        qs, checker, result = self.qs, self.checker, self.result
+        first_edge = densify(np.stack([qs, q1]), min(self.resolution, DENSIFY_STEP))
         bad = np.flatnonzero(~checker.valid(first_edge))
         result["first_edge_length"] = float(np.linalg.norm(q1 - qs))
-        result["start_pointing_error"] = float(pointing_error(system, target, qs)[0])
+        result["start_pointing_error"] = float(pointing_error(self.system, self.target, qs)[0])
         if len(bad):
-            return fail("the unconstrained first edge (start -> projected start, "
-                        f"{result['first_edge_length']:.3f} rad) "
-                        f"collides at state {bad[0]} of {len(first_edge)}: {checker.describe(first_edge[bad[0]])}")
-        plan_start = q1
+            raise _Failure("the unconstrained first edge (start -> projected start, "
+                           f"{result['first_edge_length']:.3f} rad) "
+                           f"collides at state {bad[0]} of {len(first_edge)}: "
+                           f"{checker.describe(first_edge[bad[0]])}")
 
-        def valid(state):
-            if guard["stop"]():
-                return False
-            q = np.array([state[i] for i in range(dof)])
-            _, c, d = chain.pointing(q)
-            if not (c > 0 and d >= MIN_TARGET_DISTANCE):
-                return False
-            return bool(checker.is_valid(q))
-    else:
-        ss = og.SimpleSetup(space)
-        si = ss.getSpaceInformation()
-        plan_start = qs
+    def constrained_validity(self, state):
+        """Valid: before the deadline, pointing at P_W from at least 5 cm, and the checker's is_valid."""
+        if self.guard.stop():
+            return False
+        q = np.array([state[i] for i in range(self.dof)])
+        _, c, d = self.chain.pointing(q)
+        if not (c > 0 and d >= MIN_TARGET_DISTANCE):
+            return False
+        return bool(self.checker.is_valid(q))
 
-        def valid(state):
-            if guard["stop"]():
-                return False
-            q = np.array(state[0:dof])
-            return bool(checker.is_valid(q))
+    def joint_validity(self, state):
+        """Valid: before the deadline and the checker's is_valid."""
+        if self.guard.stop():
+            return False
+        q = np.array(state[0:self.dof])
+        return bool(self.checker.is_valid(q))
 
-    ss.setStateValidityChecker(valid)
-    si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
-    ss.setPlanner(og.RRTConnect(si) if planner != "PRM" else og.PRM(si))
-    s_state, g_state = ss.getStateSpace().allocState(), ss.getStateSpace().allocState()
-    _set_state(s_state, plan_start, constrained)
-    _set_state(g_state, qg, constrained)
-    ss.setStartAndGoalStates(s_state, g_state)
-    ss.setup()
-
-    remaining = deadline - time.perf_counter()
-    if remaining <= 0:
-        return fail(f"setup used the whole time limit ({max_time} s)")
-    ts = time.perf_counter()
-    status = ss.solve(remaining)
-    result["solve_time"] = time.perf_counter() - ts
-    result["ompl_status"] = status.asString()
-    if not ss.haveExactSolutionPath():
-        return fail(f"no exact solution within {max_time} s (OMPL status: {status.asString()})")
-    raw = og.PathGeometric(ss.getSolutionPath())  # validated by the planner
-    remaining = deadline - time.perf_counter()
-    result["simplified"] = remaining > 1e-3
-    if result["simplified"]:  # simplifySolution(0) would mean "no time limit"
+    def solve(self, ss):
+        """The planner's exact solution within the time left (a copy: simplification edits it)."""
+        remaining = self.guard.deadline - time.perf_counter()
+        if remaining <= 0:
+            raise _Failure(f"setup used the whole time limit ({self.max_time} s)")
         ts = time.perf_counter()
-        del fired[:]
-        ss.simplifySolution(remaining)
-        result["simplify_time"] = time.perf_counter() - ts
-    guard["stop"] = lambda: False  # the re-check / interpolation below must not be cut off
-    path = ss.getSolutionPath()
-    if result["simplified"] and fired:
-        # The guard fired inside the simplifier. Its final checkAndRepair overwrites states it
-        # cannot validate with random nearby samples, so re-check every segment (this time
-        # counts) and fall back to the planner's own path if any segment fails.
-        states = path.getStates()
-        if not all(si.checkMotion(a, b) for a, b in zip(states[:-1], states[1:])):
-            path = raw
-            result["simplified"] = "interrupted: simplified path failed the re-check, raw path returned"
-        else:
-            result["simplified"] = "interrupted: simplified path re-checked"
-    if constrained:
-        path.interpolate()  # states along the discrete geodesics (spacing ~delta)
-    P = np.array([_get_state(st, dof, constrained) for st in path.getStates()])
-    if constrained and np.abs(P[0] - qs).max() > 0:
-        P = np.concatenate([qs[None], P])
-    result["time"] = time.perf_counter() - t0
+        status = ss.solve(remaining)
+        self.result["solve_time"] = time.perf_counter() - ts
+        self.result["ompl_status"] = status.asString()
+        if not ss.haveExactSolutionPath():
+            raise _Failure(f"no exact solution within {self.max_time} s (OMPL status: {status.asString()})")
+        return self.og.PathGeometric(ss.getSolutionPath())  # validated by the planner
 
-    # ---- honest post-hoc metrics on the densified path
-    result["path"] = P
-    result["n_states"] = len(P)
-    result["path_length"] = path_length(P)
-    dense = densify(P)
-    result["n_dense_states"] = len(dense)
-    ok = checker.valid(dense)
-    if constrained:
-        k = len(densify(P[:2]))  # the first edge's states (excluded from the error)
-        err = pointing_error(system, target, dense[k - 1:])
-    else:
-        err = pointing_error(system, target, dense)
-    result["max_pointing_error"] = float(err.max())
-    msgs = []
-    if np.abs(P[0] - qs).max() > 1e-6 or np.abs(P[-1] - qg).max() > 1e-6:
-        msgs.append("path endpoints differ from start/goal")
-    if not ok.all():
-        i = int(np.flatnonzero(~ok)[0])
-        msgs.append(f"the densified path collides at state {i} of {len(dense)}: {checker.describe(dense[i])}")
-    if constrained and result["max_pointing_error"] > POINTING_TOLERANCE:
-        msgs.append(f"pointing error {result['max_pointing_error']:.3g} rad > {POINTING_TOLERANCE} rad")
-    result["success"] = not msgs
-    result["message"] = "; ".join(msgs)
-    return result
+    def simplify(self, ss, si, raw):
+        """SimpleSetup's simplification in the time left, then the guard off; the simplified path,
+        or raw if the guard fired during simplification and a simplified segment fails."""
+        result = self.result
+        remaining = self.guard.deadline - time.perf_counter()
+        result["simplified"] = remaining > 1e-3
+        if result["simplified"]:  # simplifySolution(0) would mean "no time limit"
+            ts = time.perf_counter()
+            self.guard.fired = False
+            ss.simplifySolution(remaining)
+            result["simplify_time"] = time.perf_counter() - ts
+        self.guard.enabled = False  # the re-check / interpolation below must not be cut off
+        path = ss.getSolutionPath()
+        if result["simplified"] and self.guard.fired:
+            # The guard fired inside the simplifier. Its final checkAndRepair overwrites states it
+            # cannot validate with random nearby samples, so re-check every segment (this time
+            # counts) and fall back to the planner's own path if any segment fails.
+            states = path.getStates()
+            if not all(si.checkMotion(a, b) for a, b in zip(states[:-1], states[1:])):
+                path = raw
+                result["simplified"] = "interrupted: simplified path failed the re-check, raw path returned"
+            else:
+                result["simplified"] = "interrupted: simplified path re-checked"
+        return path
+
+    def path_array(self, path) -> np.ndarray:
+        """The path's states (N, dof); constrained: interpolated along the geodesics, from the start."""
+        if self.constrained:
+            path.interpolate()  # states along the discrete geodesics (spacing ~delta)
+        P = np.array([_get_state(st, self.dof, self.constrained) for st in path.getStates()])
+        if self.constrained and np.abs(P[0] - self.qs).max() > 0:
+            P = np.concatenate([self.qs[None], P])
+        return P
+
+    def add_metrics(self, P):
+        """Honest post-hoc metrics on the densified path, and success with its message."""
+        result, checker = self.result, self.checker
+        result["path"] = P
+        result["n_states"] = len(P)
+        result["path_length"] = path_length(P)
+        dense = densify(P)
+        result["n_dense_states"] = len(dense)
+        ok = checker.valid(dense)
+        # Constrained: the first edge's states are excluded from the pointing error.
+        k = len(densify(P[:2])) if self.constrained else 1
+        result["max_pointing_error"] = float(pointing_error(self.system, self.target, dense[k - 1:]).max())
+        msgs = []
+        if np.abs(P[0] - self.qs).max() > 1e-6 or np.abs(P[-1] - self.qg).max() > 1e-6:
+            msgs.append("path endpoints differ from start/goal")
+        if not ok.all():
+            i = int(np.flatnonzero(~ok)[0])
+            msgs.append(f"the densified path collides at state {i} of {len(dense)}: {checker.describe(dense[i])}")
+        if self.constrained and result["max_pointing_error"] > POINTING_TOLERANCE:
+            msgs.append(f"pointing error {result['max_pointing_error']:.3g} rad > {POINTING_TOLERANCE} rad")
+        result["success"] = not msgs
+        result["message"] = "; ".join(msgs)
 
 
 def _set_state(state, q, constrained):
