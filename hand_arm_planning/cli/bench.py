@@ -216,29 +216,64 @@ def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=
     from hand_arm_planning.method.planner import HandArmPlanner
     from hand_arm_planning.robot.system import load_system
 
-    if runs < 1:
-        raise ValueError(f"--runs must be at least 1, got {runs}")
-    if not max_time > 0:
-        raise ValueError(f"--max-time must be positive, got {max_time}")
+    _check_table2_args(runs, max_time)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     system = load_system(scene=scene)
     planner = HandArmPlanner(system)
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
-    ompl_rows = []
-    planners = []
+    ompl_planners = _table2_ompl_planners(use_ompl)
+    bar = _ProgressBar(runs * (len(TABLE2_VARIANTS) + len(ompl_planners)), progress)
+    rows = _table2_our_rows(planner, start, goal, runs, max_time, bar)
+    rows += _table2_ompl_rows(system, start, goal, ompl_planners, runs, max_time, bar)
+    bar.finish()
+    _write_runs_csv(out / "runs.csv", rows)
+    summary = summarize(rows)
+    (out / "table2.md").write_text(table2_markdown(summary, runs, max_time, system.scene.name))
+    table2_plot(summary, out / "table2.png")
+    return summary
+
+
+class _ProgressBar:
+    """_progress over a known number of runs (silent if not enabled): `step(label)` before each run."""
+
+    def __init__(self, total, enabled=True):
+        self.total, self.enabled, self.done = total, enabled, 0
+
+    def step(self, label):
+        if self.enabled:
+            _progress(self.done, self.total, label)
+        self.done += 1
+
+    def finish(self):
+        if self.enabled:
+            _progress(self.total, self.total, "done")
+            print(file=sys.stderr)
+
+
+def _check_table2_args(runs, max_time):
+    if runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {runs}")
+    if not max_time > 0:
+        raise ValueError(f"--max-time must be positive, got {max_time}")
+
+
+def _table2_ompl_planners(use_ompl) -> list:
+    """The OMPL planners of the table: all of them if use_ompl and ompl is installed, else none."""
     if use_ompl:
         from hand_arm_planning.cli import ompl_baselines
 
         if ompl_baselines.ompl_available():
-            planners = list(OMPL_PLANNERS)
-    total = runs * (len(TABLE2_VARIANTS) + len(planners))
-    done = 0
+            return list(OMPL_PLANNERS)
+    return []
+
+
+def _table2_our_rows(planner, start, goal, runs, max_time, bar) -> list:
+    """runs.csv rows of our planner's variants (TABLE2_VARIANTS), seeds 0 .. runs - 1."""
     rows = []
     for variant, (_, overrides) in TABLE2_VARIANTS.items():
         for seed in range(runs):
-            if progress:
-                _progress(done, total, f"{variant} seed {seed}")
+            bar.step(f"{variant} seed {seed}")
             r = planner.plan(start, goal, seed=seed, max_time=max_time, **overrides)
             s = r.stats
             rows.append({"variant": variant, "seed": seed, "success": int(r.success),
@@ -247,33 +282,32 @@ def table2(out_dir, runs=10, max_time=10.0, scene=None, use_ompl=True, progress=
                          "first_path_time": s.get("first_path_time", ""), "total_time": s.get("total_time", 0.0),
                          "path_length": s.get("joint_path_length", ""),
                          "max_pointing_error": s.get("max_pointing_error", "")})
-            done += 1
-    for name in planners:
+    return rows
+
+
+def _table2_ompl_rows(system, start, goal, names, runs, max_time, bar) -> list:
+    """runs.csv rows of the OMPL planners `names`, OMPL seeds 1 .. runs (OMPL ignores seed 0)."""
+    rows = []
+    for name in names:
         from hand_arm_planning.cli.ompl_baselines import run_ompl
 
         for seed in range(runs):
-            if progress:
-                _progress(done, total, f"OMPL {name} seed {seed}")
+            bar.step(f"OMPL {name} seed {seed}")
             r = run_ompl(system, start, goal, name, max_time, seed + 1)  # OMPL ignores seed 0
-            ompl_rows.append({"variant": f"ompl_{name}", "seed": seed, "success": int(r["success"]),
-                              "failure_reason": "" if r["success"] else r.get("message", "failed"),
-                              "nodes": "", "sampling_time": "", "first_path_time": r.get("solve_time", ""),
-                              "total_time": r["time"],
-                              "path_length": r.get("path_length", ""),
-                              "max_pointing_error": r.get("max_pointing_error", "")})
-            done += 1
-    if progress:
-        _progress(total, total, "done")
-        print(file=sys.stderr)
-    all_rows = rows + ompl_rows
-    with open(out / "runs.csv", "w", newline="") as f:
+            rows.append({"variant": f"ompl_{name}", "seed": seed, "success": int(r["success"]),
+                         "failure_reason": "" if r["success"] else r.get("message", "failed"),
+                         "nodes": "", "sampling_time": "", "first_path_time": r.get("solve_time", ""),
+                         "total_time": r["time"],
+                         "path_length": r.get("path_length", ""),
+                         "max_pointing_error": r.get("max_pointing_error", "")})
+    return rows
+
+
+def _write_runs_csv(path, rows):
+    with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         w.writeheader()
-        w.writerows(all_rows)
-    summary = summarize(all_rows)
-    (out / "table2.md").write_text(table2_markdown(summary, runs, max_time, system.scene.name))
-    table2_plot(summary, out / "table2.png")
-    return summary
+        w.writerows(rows)
 
 
 def summarize(rows) -> dict:
