@@ -80,33 +80,61 @@ def verify_plan_report(system, result, start, goal, pmd=None, resolution: float 
                        tolerance: float = 1e-6, subspace_tolerance: float = 1e-6) -> VerifyReport:
     """verify_plan's checks, with what was checked (see VerifyReport)."""
     report, full = VerifyReport(), result
-    problems = report.problems
     if not result.success:
-        problems.append(f"plan failed: {result.failure_reason}: {result.message}")
+        report.problems.append(f"plan failed: {result.failure_reason}: {result.message}")
         return report
     # A pick (method/pick.py): the reach and approach to the grasp as below, the close and the
     # lift (with the object attached) by verify_pick.
     result, grasp_index = pre_grasp_part(result)
     if grasp_index is not None:
-        problems.extend(verify_pick(system, full, resolution))
-    if pmd is None and result.use_pmd and result.config.get("pmd_file"):
-        try:
-            pmd = load_pmd_for(result.config["pmd_file"], system.hand_joint_names)
-        except (ValueError, OSError) as exc:
-            problems.append(f"pmd_file {result.config['pmd_file']!r} cannot be loaded: {exc}")
-            return report
+        report.problems.extend(verify_pick(system, full, resolution))
+    try:
+        pmd = _pmd_of_result(system, result, pmd)
+    except (ValueError, OSError) as exc:
+        report.problems.append(f"pmd_file {result.config['pmd_file']!r} cannot be loaded: {exc}")
+        return report
     path, wp, idx = np.asarray(result.path), np.asarray(result.waypoints), list(result.waypoint_index)
-    m = system.model
+    _check_ends_and_waypoints(report, path, wp, idx, start, goal)
+    _check_step_resolution(report, system, path, resolution)
+    _check_limits_and_collisions(report, system, path)
+    _check_safety_margins(report, system, result, path, goal)
+    if result.constrained:
+        _check_pointing(report, system, result, path, idx, tolerance)
+    if pmd is not None and result.use_pmd:
+        _check_pmd_subspace(report, system, result, wp, pmd, subspace_tolerance)
+    return report
+
+
+def _pmd_of_result(system, result, pmd):
+    """pmd if given, else the PMD set the plan used (result.config['pmd_file']) or None."""
+    if pmd is None and result.use_pmd and result.config.get("pmd_file"):
+        return load_pmd_for(result.config["pmd_file"], system.hand_joint_names)
+    return pmd
+
+
+def _check_ends_and_waypoints(report, path, wp, idx, start, goal):
+    """The path and its waypoints begin at the start and end at the goal; waypoints are on the path."""
+    problems = report.problems
     if np.abs(path[0] - start).max() > 1e-9 or np.abs(wp[0] - start).max() > 1e-9:
         problems.append("path does not begin at the start")
     if np.abs(path[-1] - goal).max() > 1e-9 or np.abs(wp[-1] - goal).max() > 1e-9:
         problems.append("path does not end at the goal")
     if len(idx) != len(wp) or np.abs(path[idx] - wp).max() > 1e-12:
         problems.append("waypoints are not on the densified path")
+
+
+def _check_step_resolution(report, system, path, resolution):
+    """No collision primitive moves more than resolution between consecutive configurations."""
     steps = system.checker.displacement_bound(path)  # every consecutive pair, in one batch
     step = float(steps.max()) if len(steps) else 0.0
     if step > resolution * (1 + 1e-9):
-        problems.append(f"a primitive moves {step * 1000:.2f} mm between checks (> {resolution * 1000:.2f} mm)")
+        report.problems.append(f"a primitive moves {step * 1000:.2f} mm between checks "
+                               f"(> {resolution * 1000:.2f} mm)")
+
+
+def _check_limits_and_collisions(report, system, path):
+    """Every configuration within the joint limits and collision-free."""
+    m, problems = system.model, report.problems
     inside = m.within_limits(path)
     if not np.all(inside):
         problems.append(f"{np.sum(~inside)} configurations outside joint limits, first: "
@@ -116,50 +144,65 @@ def verify_plan_report(system, result, start, goal, pmd=None, resolution: float 
         bad = path[np.argmax(colliding)]
         problems.append(f"{colliding.sum()} configurations in collision, first: "
                         + ", ".join(str(p) for p in system.checker.colliding_pairs(bad)))
-    # Safety margins at the points and certified between them.
+
+
+def _check_safety_margins(report, system, result, path, goal):
+    """Safety margins at the points and certified between them; the certificate's figures into report."""
+    problems = report.problems
     try:
         margins = margins_of_result(system, result, goal)
     except ValueError as exc:
         problems.append(f"the result's safety margins cannot be rebuilt: {exc}")
-    else:
-        cert = EdgeCertifier(system.checker, margins).certify_path(path)
-        report.points, report.segments = cert.points, cert.segments
-        report.certified_segments = int(np.sum(cert.certified))
-        report.margins = margins.describe()
-        report.min_clearance, report.min_clearance_link = cert.min_clearance, cert.min_clearance_link
-        report.min_clearance_obstacle = cert.min_clearance_obstacle
-        report.min_clearance_index = cert.min_clearance_index
-        report.target_object, report.target_clearance = margins.target, cert.target_clearance
-        report.segment_margin = cert.segment_lower_bound
-        if not np.all(cert.point_ok):
-            i = int(np.argmin(cert.point_ok))
-            problems.append(f"{int(np.sum(~cert.point_ok))} configurations inside the safety margin "
-                            f"({margins.describe()}), first {i}: "
-                            + EdgeCertifier(system.checker, margins).describe_point(path[i]))
-        if not np.all(cert.certified):
-            i = int(np.argmin(cert.certified))
-            problems.append(f"{cert.segments - report.certified_segments} of {cert.segments} segments not "
-                            f"certified to keep the safety margin ({margins.describe()}), first {i}-{i + 1}")
-    if result.constrained:
-        target = np.asarray(result.target_point)
-        sight = system.sight_pose(path)
-        c = PalmConstraint(target, np.eye(4), sight[-1])
-        err = c.pointing_error(sight)
-        for e, (a, b) in enumerate(zip(idx, idx[1:])):
-            if result.edge_constrained[e]:
-                worst = err[a:b + 1].max()
-                if worst > tolerance:
-                    problems.append(f"edge {e}: pointing error {worst:.3g} rad > {tolerance:g}")
-    if pmd is not None and result.use_pmd:
-        approach = (result.goal_info or {}).get("approach") or {}
-        # A given pre-grasp hand off the subspace: the approach's waypoints with it are exempt.
-        off_hand = None if approach.get("pregrasp_on_subspace", True) else np.asarray(approach["pregrasp_hand"])
-        for i, q in enumerate(wp[1:], start=1):
-            if i == len(wp) - 1 and not result.goal_on_subspace:
-                continue
-            if off_hand is not None and np.abs(q[system.hand_index] - off_hand).max() <= 1e-12:
-                continue
-            _, res = pmd.project(q[system.hand_index])
-            if np.abs(res).max() > subspace_tolerance:
-                problems.append(f"waypoint {i}: fingers {np.abs(res).max():.3g} rad off the PMD subspace")
-    return report
+        return
+    cert = EdgeCertifier(system.checker, margins).certify_path(path)
+    _record_certificate(report, cert, margins)
+    if not np.all(cert.point_ok):
+        i = int(np.argmin(cert.point_ok))
+        problems.append(f"{int(np.sum(~cert.point_ok))} configurations inside the safety margin "
+                        f"({margins.describe()}), first {i}: "
+                        + EdgeCertifier(system.checker, margins).describe_point(path[i]))
+    if not np.all(cert.certified):
+        i = int(np.argmin(cert.certified))
+        problems.append(f"{cert.segments - report.certified_segments} of {cert.segments} segments not "
+                        f"certified to keep the safety margin ({margins.describe()}), first {i}-{i + 1}")
+
+
+def _record_certificate(report, cert, margins):
+    """What the path's certificate checked and found (counts, margins, clearances)."""
+    report.points, report.segments = cert.points, cert.segments
+    report.certified_segments = int(np.sum(cert.certified))
+    report.margins = margins.describe()
+    report.min_clearance, report.min_clearance_link = cert.min_clearance, cert.min_clearance_link
+    report.min_clearance_obstacle = cert.min_clearance_obstacle
+    report.min_clearance_index = cert.min_clearance_index
+    report.target_object, report.target_clearance = margins.target, cert.target_clearance
+    report.segment_margin = cert.segment_lower_bound
+
+
+def _check_pointing(report, system, result, path, idx, tolerance):
+    """The pointing error at most tolerance along every constrained edge."""
+    target = np.asarray(result.target_point)
+    sight = system.sight_pose(path)
+    c = PalmConstraint(target, np.eye(4), sight[-1])
+    err = c.pointing_error(sight)
+    for e, (a, b) in enumerate(zip(idx, idx[1:])):
+        if result.edge_constrained[e]:
+            worst = err[a:b + 1].max()
+            if worst > tolerance:
+                report.problems.append(f"edge {e}: pointing error {worst:.3g} rad > {tolerance:g}")
+
+
+def _check_pmd_subspace(report, system, result, wp, pmd, subspace_tolerance):
+    """The fingers on the PMD subspace at every waypoint but the start (exemptions: a goal off
+    the subspace, an approach's waypoints with a given pre-grasp hand off it)."""
+    approach = (result.goal_info or {}).get("approach") or {}
+    # A given pre-grasp hand off the subspace: the approach's waypoints with it are exempt.
+    off_hand = None if approach.get("pregrasp_on_subspace", True) else np.asarray(approach["pregrasp_hand"])
+    for i, q in enumerate(wp[1:], start=1):
+        if i == len(wp) - 1 and not result.goal_on_subspace:
+            continue
+        if off_hand is not None and np.abs(q[system.hand_index] - off_hand).max() <= 1e-12:
+            continue
+        _, res = pmd.project(q[system.hand_index])
+        if np.abs(res).max() > subspace_tolerance:
+            report.problems.append(f"waypoint {i}: fingers {np.abs(res).max():.3g} rad off the PMD subspace")
