@@ -242,6 +242,95 @@ def test_the_planner_owns_the_live_world(planner):
     assert not errors and len(planner.obstacles) == len(scene) + 1
 
 
+def _ball(name, x=1.5):
+    return {"name": name, "type": "sphere", "radius": 0.02, "xyz": [x, -1.5, 0.5]}
+
+
+def test_update_obstacles_is_one_read_modify_write(planner):
+    """update_obstacles: the change sees the world as it is, a copy; None, an exception in the
+    change or a list that cannot be built leaves the world as it was."""
+    before = planner.system
+    names = [o.name for o in planner.obstacles]
+    seen = []
+
+    def add_one(current):
+        seen.append([o.name for o in current])
+        current.append(parse_obstacle(_ball("u/1"), "test"))  # a copy: the world is not touched here
+        assert [o.name for o in planner.obstacles] == names
+        return current
+    world = planner.update_obstacles(add_one)
+    assert seen == [names] and world is planner.system and [o.name for o in planner.obstacles] == names + ["u/1"]
+    assert [o.name for o in before.obstacles] == names  # the old world (a running plan's) is unchanged
+    planner.replace_obstacles([_ball("u/1", x=1.6)])
+    planner.update_obstacles(lambda current: seen.append({o.name: o for o in current}["u/1"]))
+    assert seen[-1].pose[0, 3] == pytest.approx(1.6)  # the replaced obstacle, not the one added first
+    now = planner.system
+
+    def broken(current):
+        current.clear()
+        raise RuntimeError("change failed")
+    with pytest.raises(RuntimeError, match="change failed"):
+        planner.update_obstacles(broken)
+    assert planner.system is now
+    with pytest.raises(ValueError, match="duplicate obstacle name"):
+        planner.update_obstacles(lambda current: current + current[-1:])
+    assert planner.system is now and planner.update_obstacles(lambda current: None) is None
+    assert planner.system is now
+
+
+def test_update_obstacles_holds_off_other_writers(planner):
+    """A write that comes while a change runs (a place's replace_obstacles from the planning
+    thread) waits for it and then acts on its result: neither change is lost."""
+    entered, placed = threading.Event(), threading.Event()
+
+    def place():
+        entered.wait(5.0)
+        planner.replace_obstacles([_ball("placed_can", x=1.7)])
+        placed.set()
+    placer = threading.Thread(target=place)
+    placer.start()
+
+    def markers(current):
+        entered.set()
+        assert not placed.wait(0.2)  # the place's write waits for the lock
+        return current + [parse_obstacle(_ball("marker/0"), "test")]
+    planner.update_obstacles(markers)
+    placer.join(5.0)
+    assert placed.is_set() and {"placed_can", "marker/0"} <= {o.name for o in planner.obstacles}
+
+
+def test_concurrent_world_writes_lose_nothing(planner):
+    """Issue 20 point 7: update_obstacles from several threads, against replace_obstacles and
+    add_obstacles from others, each adding its own obstacles; at the end all are there."""
+    scene = [o.name for o in planner.obstacles]
+    start, errors, rounds = threading.Barrier(6), [], 15
+
+    def writer(kind, k):
+        try:
+            start.wait(5.0)
+            for i in range(rounds):
+                ball = _ball(f"{kind}{k}/{i}", x=1.5 + 0.01 * i)
+                if kind == "update":
+                    planner.update_obstacles(lambda current: current + [parse_obstacle(ball, "test")])
+                elif kind == "replace":
+                    planner.replace_obstacles([ball])
+                else:
+                    planner.add_obstacles([ball])
+        except Exception as exc:  # noqa: BLE001
+            errors.append(exc)
+    jobs = [("update", k) for k in range(3)] + [("replace", 0), ("replace", 1), ("add", 0)]
+    threads = [threading.Thread(target=writer, args=job) for job in jobs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60.0)
+    assert not errors
+    names = [o.name for o in planner.obstacles]
+    expected = scene + [f"{kind}{k}/{i}" for kind, k in jobs for i in range(rounds)]
+    assert sorted(names) == sorted(expected) and len(names) == len(set(names))
+    assert list(planner.system.checker.obstacle_names) == names  # the checker built for this very list
+
+
 # --------------------------------------------------------------------------- margins (issue 20)
 def _sphere(name, centre, radius):
     return parse_obstacle({"name": name, "type": "sphere", "radius": float(radius), "xyz": list(centre)}, "test")

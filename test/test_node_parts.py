@@ -228,6 +228,58 @@ def test_live_world_refuses_an_oversized_message_whole(planner, system):
     assert f"more than the limit of {conv.MAX_MARKERS}" in up.errors[0] and len(planner.obstacles) == n
 
 
+def test_live_world_and_a_place_at_the_same_moment_both_keep_their_change(system, monkeypatch):
+    """Issue 20 point 7: a place's replace_obstacles (the planning thread) that comes while a
+    MarkerArray is being applied waits for it and is not undone by it, and the markers act on
+    the world as it is when they are applied."""
+    import dataclasses
+
+    from hand_arm_planning.method.planner import HandArmPlanner
+
+    planner = HandArmPlanner(system, PlannerConfig())
+    world = LiveWorld(planner)
+    can = planner.obstacles[-1]
+    moved = dataclasses.replace(can, pose=can.pose.copy())
+    moved.pose[0, 3] += 0.1
+    applying, real = threading.Event(), conv.apply_markers
+
+    def slow_apply(*args):
+        applying.set()
+        time.sleep(0.2)  # the place's write comes now
+        return real(*args)
+    monkeypatch.setattr(conv, "apply_markers", slow_apply)
+
+    def place():
+        applying.wait(5.0)
+        planner.replace_obstacles([moved])
+    placer = threading.Thread(target=place)
+    placer.start()
+    up = world.apply(MarkerArray(markers=[_cube(0, 0.5), _cube(1, 0.5, action=99)]), "world")
+    placer.join(5.0)
+    assert up.changed and up.counts["added"] == 1
+    assert len(up.errors) == 1 and "ns 'test', id 1" in up.errors[0]  # the bad marker named, skipped
+    now = {o.name: o for o in planner.obstacles}
+    assert "test/0" in now and "test/1" not in now and now[can.name].pose[0, 3] == pytest.approx(can.pose[0, 3] + 0.1)
+    monkeypatch.setattr(conv, "apply_markers", real)
+    up = world.apply(MarkerArray(markers=[_cube(0, 0.5, action=Marker.DELETE)]), "world")
+    assert up.changed and planner.obstacles[-1] is moved  # applied to the world with the placed can
+
+
+def test_live_world_keeps_the_world_when_it_cannot_be_built(system, monkeypatch):
+    from hand_arm_planning.method.planner import HandArmPlanner
+    from hand_arm_planning.robot.system import HandArmSystem
+
+    planner = HandArmPlanner(system, PlannerConfig())
+    world, before = LiveWorld(planner), planner.system
+
+    def refuse(self, obstacles):
+        raise RuntimeError("fcl says no")
+    monkeypatch.setattr(HandArmSystem, "with_obstacles", refuse)
+    up = world.apply(MarkerArray(markers=[_cube(0, 0.5)]), "world")
+    assert not up.changed and up.size == len(before.obstacles) and planner.system is before
+    assert up.errors == ["the new world could not be built: RuntimeError: fcl says no"]
+
+
 # --------------------------------------------------------------------------- node_runtime
 def test_inflight_waits_for_running_callbacks():
     inflight = Inflight()

@@ -12,7 +12,10 @@ it returns a PlanResult with success=False and a failure reason from FAILURE_REA
 message that names the offending field.
 
 The world can change between plans (`add_obstacles`, `remove_obstacles`,
-`replace_obstacles`); each plan keeps the world it started with.
+`replace_obstacles`, `set_obstacles`, `update_obstacles`); each plan keeps the world it started
+with. Each of these is one step under the planner's world lock. Besides the callers (the
+node's `~/obstacles` markers, through `update_obstacles`), a pick-and-place plan writes the
+world: it puts the placed object into the next plan's world (`replace_obstacles`).
 """
 from __future__ import annotations
 
@@ -99,7 +102,8 @@ class HandArmPlanner:
     @property
     def system(self) -> HandArmSystem:
         """The current world (read-only: it changes only through add_obstacles,
-        remove_obstacles, replace_obstacles and set_obstacles, under the world lock)."""
+        remove_obstacles, replace_obstacles, set_obstacles and update_obstacles, under the
+        world lock)."""
         return self._system
 
     @classmethod
@@ -154,6 +158,21 @@ class HandArmPlanner:
         new = _as_obstacles(obstacles, "set_obstacles")
         with self._world_lock:
             self._system = self._system.with_obstacles(new)
+            return self._system
+
+    def update_obstacles(self, change) -> HandArmSystem | None:
+        """One atomic read-modify-write of the world: `change(obstacles)` gets a copy of the
+        current obstacles and returns the new list (scene.Obstacle or dicts; unique names), or
+        None to leave the world as it is. It runs under the world lock, so no other write (a
+        place's replace_obstacles, another update) comes between its read and the swap. An
+        exception in `change`, or a list that cannot be built, leaves the world as it was and
+        propagates. `change` must not call this planner's world API (the lock is not
+        reentrant). Returns the new world, or None when `change` returned None."""
+        with self._world_lock:
+            new = change(list(self._system.obstacles))
+            if new is None:
+                return None
+            self._system = self._system.with_obstacles(_as_obstacles(new, "update_obstacles"))
             return self._system
 
     # ---------------------------------------------------------------- helpers

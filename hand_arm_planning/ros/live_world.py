@@ -1,12 +1,15 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The node's live world: `~/obstacles` markers applied to the planner's obstacles.
 
-`LiveWorld` is the one writer of the world the node plans in (as moveit_py's planning scene
-monitor): a MarkerArray is applied as RViz applies markers (conversions.apply_markers) and the
-result goes through HandArmPlanner's world API (`set_obstacles`: one swap under the planner's
-world lock, built before the swap). A plan that is running keeps the world it started with;
-the next plan uses the new one. A message that changes nothing, or whose world cannot be built
-(e.g. a mesh python-fcl refuses), leaves the world as it was.
+The planner owns the world (as moveit_py's planning scene monitor) and it has two writers: this
+module, for each MarkerArray, and the planner's own pick-and-place plans, which put the placed
+object into the next plan's world (`replace_obstacles`, from the planning thread). A message is
+applied as RViz applies markers (conversions.apply_markers) inside
+`HandArmPlanner.update_obstacles`: one read-modify-write under the planner's world lock, so the
+markers act on the world as it is at that moment and neither writer's change is lost. A plan
+that is running keeps the world it started with; the next plan uses the new one. A message that
+changes nothing, or whose world cannot be built (e.g. a mesh python-fcl refuses), leaves the
+world as it was.
 """
 from __future__ import annotations
 
@@ -42,19 +45,26 @@ class LiveWorld:
         self.scene_names = [o.name for o in planner.obstacles]
 
     def apply(self, msg, frame: str) -> WorldUpdate:
-        """Apply a MarkerArray; the good markers are applied, the bad ones named in `errors`."""
+        """Apply a MarkerArray to the world as it is now (one locked read-modify-write); the good
+        markers are applied, the bad ones named (ns/id) in `errors` and skipped."""
+        seen = {}  # what the markers did, filled in under the world lock
+
+        def change(current):
+            try:
+                new, errors, counts = conv.apply_markers(current, msg, frame, self.scene_names)
+            except ValueError as exc:  # more markers than allowed: nothing applied
+                new, errors, counts = None, [str(exc)], {}
+            seen.update(errors=errors, counts=counts, size=len(current), built_from=time.perf_counter())
+            return new if new is not None and any(counts.values()) else None
+
         try:
-            new, errors, counts = conv.apply_markers(self.planner.obstacles, msg, frame, self.scene_names)
-        except ValueError as exc:  # more markers than allowed: nothing applied
-            new, errors, counts = None, [str(exc)], {}
-        changed = bool(new is not None and any(counts.values()))
-        ms = 0.0
-        if changed:
-            t0 = time.perf_counter()
-            try:  # the planner owns the live world: one locked swap, all or nothing
-                self.planner.set_obstacles(new)
-            except Exception as exc:  # noqa: BLE001 - e.g. a mesh fcl cannot use: the world stays as it was
-                errors.append(f"the new world could not be built: {type(exc).__name__}: {one_line(exc, 300)}")
-                changed = False
-            ms = (time.perf_counter() - t0) * 1e3
-        return WorldUpdate(new if changed else None, errors, counts, len(self.planner.obstacles), ms)
+            world = self.planner.update_obstacles(change)
+        except Exception as exc:  # noqa: BLE001 - e.g. a mesh fcl cannot use: the world stays as it was
+            if not seen:  # raised before the markers were applied: the guarded callback reports it
+                raise
+            world = None
+            seen["errors"].append(f"the new world could not be built: {type(exc).__name__}: {one_line(exc, 300)}")
+        if world is None:
+            return WorldUpdate(None, seen["errors"], seen["counts"], seen["size"])
+        ms = (time.perf_counter() - seen["built_from"]) * 1e3
+        return WorldUpdate(list(world.obstacles), seen["errors"], seen["counts"], len(world.obstacles), ms)

@@ -82,7 +82,7 @@ class PlannerNode(Node):
             raise StartupError(f"cannot load the robot/scene: {exc}") from None
         self.model = system.model
         self.planner = HandArmPlanner(system, self.params.base_config)  # holds the live world
-        self.world = LiveWorld(self.planner)  # the one writer of the planner's world (~/obstacles)
+        self.world = LiveWorld(self.planner)  # ~/obstacles -> the planner's world (update_obstacles)
         self._preshape: dict | None = None  # the latest ~/hand_preshape (None: DEFAULT_PRESHAPE)
         startup_check(lambda: self.params.check_current(("start_configuration", "pmd_file")))
         self.joint_states = JointStateMonitor(self.model.joint_names, self._fallback_start)
