@@ -111,3 +111,76 @@ def test_cli_plan_with_place(tmp_path):
     bad = tmp_path / "bad.json"
     assert main(["plan", "--place", "3", "3", "0.5", "0", "0", "0", "1", "--out", str(bad)]) == 1
     assert json.loads(bad.read_text())["failure_reason"] == "invalid_request"
+
+
+def test_a_place_without_a_lift_is_refused_before_any_planning(system, task):
+    """With lift_distance 0 the carry would start with the can standing on the table (start_invalid
+    after the reach): refused at once, naming lift_distance, before the close and the roadmap."""
+    start, goal = task
+    planner = HandArmPlanner(system)
+    r = planner.plan(start, goal, approach_distance=APPROACH, close=True, place_pose=PLACE, lift_distance=0.0,
+                     seed=1)
+    assert r.failure_reason == "invalid_request", r.message
+    assert "lift_distance" in r.message and "place_pose" in r.message
+    assert "pick" not in r.goal_info and "close_time" not in r.stats  # nothing was built or planned
+    assert {o.name: o for o in planner.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # unchanged
+
+
+
+def test_a_carry_whose_problem_is_refused_says_it_is_the_carry_and_keeps_its_reason(system, task):
+    """The carry's make_problem refuses a pre-place outside the joint limits: the failure keeps
+    its reason (goal_invalid) and says it is the carry's."""
+    from types import SimpleNamespace
+
+    from hand_arm_planning.method.place import plan_carry
+    from hand_arm_planning.method.problem import PlanningFailure
+    from hand_arm_planning.planning.stop import StopCondition
+
+    start, _ = task
+    planner = HandArmPlanner(system)
+    pick = SimpleNamespace(attached=SimpleNamespace(system=system, name="goal_can"), lift=start[None], close=None)
+    beyond = start.copy()
+    beyond[0] = system.model.upper[0] + 0.5
+    with pytest.raises(PlanningFailure) as info:
+        plan_carry(system, planner.config, pick, SimpleNamespace(preplace=beyond), StopCondition(10.0),
+                   lambda problem: pytest.fail("the carry was planned"))
+    assert info.value.reason == "goal_invalid"
+    assert str(info.value).startswith("carry to the place pose: ") and "joint_1" in str(info.value)
+
+
+def test_release_and_retreat_are_collision_free_in_the_world_after_the_place_by_fcl(placed, system):
+    """python-fcl, not the planner's checker: on the release and the retreat (densified 4x), no
+    robot primitive touches any obstacle of the world after the place, and the moving ones keep
+    the padding from everything but the placed can (which the open hand leaves)."""
+    planner, r = placed
+    world = planner.obstacles  # the can stands at the place pose now
+    pad = r.config["padding"]
+    ph = {p["name"]: p for p in r.phases}
+    segment = r.path[ph["release"]["start"]:ph["retreat"]["end"] + 1]
+    s = np.linspace(0.0, 1.0, 5)[:-1, None, None]
+    steps = segment[:-1][None] * (1 - s) + segment[1:][None] * s  # (4, M-1, dof)
+    dense = np.concatenate([steps.transpose(1, 0, 2).reshape(-1, system.model.dof), segment[-1:]])
+    model = system.model
+    def moved_by_a_joint(link):
+        while link in model.parent_joint:
+            if model.parent_joint[link].type != "fixed":
+                return True
+            link = model.parent_joint[link].parent
+        return False
+    base_links = {link for link in model.link_names if not moved_by_a_joint(link)}
+    obstacles = [(o, _fcl(o, o.pose)) for o in world]
+    placed_can = next(o for o in world if o.name == "goal_can")
+    link_poses = model.fk(dense, system.scene.robot_base)
+    closest = np.inf
+    for k in range(len(dense)):
+        for g in model.geometries:
+            pose = link_poses[k][model.link_index[g.link]] @ g.origin
+            a = fcl.CollisionObject(_fcl_geometry(g.type, g.size, None, (1, 1, 1)), fcl.Transform(pose[:3, :3], pose[:3, 3]))
+            for o, b in obstacles:
+                assert not fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()), (k, g.link, o.name)
+                if o is placed_can or g.link in base_links:
+                    continue
+                d = fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult())
+                closest = min(closest, d)
+                assert d >= pad - 1e-4, (k, g.link, o.name, d)
+    assert np.isfinite(closest)

@@ -71,8 +71,17 @@ def place_matrix(values) -> np.ndarray:
     return out
 
 
+def check_place_request(cfg) -> None:
+    """invalid_request for a place that cannot work whatever the scene: one without a lift (the
+    carry would start with the object standing on its support)."""
+    if cfg.place_pose is not None and not cfg.lift_distance > 0:
+        raise PlanningFailure("invalid_request", f"place_pose needs lift_distance > 0: with lift_distance "
+                              f"{cfg.lift_distance:g} m the carry would start with the object standing on its support")
+
+
 def build_place(system, cfg, pick, q_grasp, pregrasp_hand, retreat_distance) -> Place:
     """The put-down, release and retreat at cfg.place_pose for a checked pick (module docstring)."""
+    check_place_request(cfg)
     attached, kin = pick.attached, system.kinematics
     try:
         pose = place_matrix(cfg.place_pose)
@@ -173,14 +182,18 @@ def held_hand_pmd(system, hand) -> PmdSet:
 
 def plan_carry(system, cfg, pick, place, stop, solve):
     """The carry: `solve` (planner.solve) on the attached system from the lift's end to the
-    pre-place; PlanningFailure (the carry's reason) when it finds no path."""
+    pre-place; PlanningFailure (the carry's reason, the message saying it is the carry's) when
+    its problem is refused or it finds no path."""
     attached = pick.attached
     start = pick.lift[-1] if pick.lift is not None else pick.close[-1]
     carry_cfg = cfg.updated(constrained=cfg.carry_constrained, target_object="", target_point=None,
                             target_padding=cfg.padding, close=False, place_pose=None, approach_distance=0.0)
     pmd = held_hand_pmd(system, start[system.kinematics.hand_index])
     t0 = time.perf_counter()
-    problem = make_problem(attached.system, carry_cfg, start, place.preplace, stop, lambda path: pmd)
+    try:
+        problem = make_problem(attached.system, carry_cfg, start, place.preplace, stop, lambda path: pmd)
+    except PlanningFailure as f:
+        raise PlanningFailure(f.reason, f"carry to the place pose: {f}", f.goal_info) from None
     result = solve(problem)
     result.stats["carry_time"] = time.perf_counter() - t0
     if not result.success:

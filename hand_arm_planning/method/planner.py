@@ -27,7 +27,7 @@ from hand_arm_planning.method.approach import approach_request, build_approach, 
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.pick import append_pick, build_pick
-from hand_arm_planning.method.place import append_place, build_place, plan_carry
+from hand_arm_planning.method.place import append_place, build_place, check_place_request, plan_carry
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.pocket import escape_pocket, escape_problem
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
@@ -224,6 +224,10 @@ class HandArmPlanner:
         if cfg.place_pose is not None and not cfg.close:
             return self._failed(cfg, list(system.model.joint_names), "invalid_request",
                                 "place_pose: a place needs a pick (close: true)", stop, goal_info=goal_info)
+        try:
+            check_place_request(cfg)
+        except PlanningFailure as f:
+            return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop, goal_info=goal_info)
         if cfg.close:  # the close and lift at the grasp, checked before any roadmap (method/pick.py)
             try:
                 pick = build_pick(problem, self._pmd(cfg.pmd_file))
