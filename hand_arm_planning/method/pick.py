@@ -49,6 +49,7 @@ from hand_arm_planning.robot.attached import AttachedObject, attach_object, supp
 from hand_arm_planning.robot.collision import _fcl_geometry
 from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
 from hand_arm_planning.robot.kinematics import PALM_LINK
+from hand_arm_planning.robot.model import LIMIT_TOLERANCE  # the one joint-limit tolerance
 
 PICK_PHASES = ("close", "lift")
 AFTER_GRASP = ("close", "lift", "carry", "place", "release", "retreat")  # method/place.py adds the last four
@@ -181,7 +182,8 @@ def close_hand(system, cfg, pmd, q_grasp, target):
     pre = q_grasp[hi]
     if cfg.grasp_posture is not None:
         end = np.asarray(cfg.grasp_posture, float)
-        bad = [kin.hand_joint_names[i] for i in np.nonzero((end < lower - 1e-9) | (end > upper + 1e-9))[0]]
+        outside = (end < lower - LIMIT_TOLERANCE) | (end > upper + LIMIT_TOLERANCE)
+        bad = [kin.hand_joint_names[i] for i in np.nonzero(outside)[0]]
         if bad:
             raise PlanningFailure("invalid_request", f"grasp_posture: outside the joint limits at {bad}")
     else:
