@@ -335,3 +335,30 @@ def test_ik_choice_prefers_a_solution_that_keeps_the_margin(planner, task):
     r = planner.plan(start, GraspGoal(pose, hand), seed=1, max_time=5)
     assert r.failure_reason != "goal_invalid", r.message
     assert r.goal_info["branch"] == chosen.info["branch"] and r.goal_info["rejected"]["margin"] >= 1
+
+
+def test_a_hand_far_from_everything_grasps_nothing(planner, task):
+    """Issue 20 point 3: the grasped object is the one the hand is at; a goal hand in free space
+    (the start's, 21 cm from the nearest obstacle) grasps none, so the request has no target
+    object and every obstacle keeps the full padding; a pick there is refused naming
+    target_object. Within the reach the nearest enclosing obstacle is taken as before."""
+    from hand_arm_planning.method.problem import request_margins
+    from hand_arm_planning.robot.margins import GRASP_REACH, static_geometries
+
+    start, goal = task
+    system = planner.system
+    hand = system.checker.geometry_is_hand
+    far = system.checker.geometry_clearance(start[None], 0.0)[0][0][hand].min()
+    assert far > GRASP_REACH
+    assert grasped_obstacle(system.checker, start) is None
+    assert grasped_obstacle(system.checker, start, reach=far + 1e-3) is not None  # the reach is what decides
+    margins, source = request_margins(system, planner.config, start)
+    moving = ~static_geometries(system.checker)
+    assert margins.target is None and source == "none" and np.all(margins.matrix[moving] == planner.config.padding)
+    r = planner.plan(goal, start, seed=1, max_time=5)  # from the grasp to free space: the can's full margin
+    assert r.failure_reason == "start_invalid" and "no target object: the goal's hand is near no obstacle" in r.message
+    elsewhere = start.copy()
+    elsewhere[0] += 0.2  # the arm turned: the hand still in free space
+    assert grasped_obstacle(system.checker, elsewhere) is None
+    r = planner.plan(start, elsewhere, close=True, seed=1, max_time=5)
+    assert r.failure_reason == "invalid_request" and "target_object" in r.message, r.message

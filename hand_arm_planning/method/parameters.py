@@ -249,7 +249,8 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("target_padding", "float", 0.0, 0.0, 0.1, "m; margin between the hand and the target object (the "
       "arm keeps `padding` from it); where the goal is closer, half the goal's distance"),
     P("target_object", "str", "", description="name of the obstacle being grasped ('': the scene's "
-      "target_object, else the obstacle the goal's hand grasps: nearest to the hand's primitives)"),
+      "target_object, else the obstacle the goal's hand grasps: nearest to the hand's primitives, "
+      "none when the hand is 2 cm or more from every obstacle)"),
 )
 
 NODE_PARAMETERS: tuple[Parameter, ...] = (

@@ -419,6 +419,8 @@ def _margins(system: HandArmSystem, cfg: PlannerConfig, target, qs, qg):
     for q, what, reason in ((qs, "start", "start_invalid"), (qg, "goal", "goal_invalid")):
         problem = cert.describe_point(q)
         if problem:
-            raise PlanningFailure(reason, f"{what} is inside the safety margin ({margins.describe()}; target object "
-                                  f"from the {source}): {problem}")
+            whence = (f"target object from the {source}" if margins.target else
+                      "no target object: the goal's hand is near no obstacle and none was named")
+            raise PlanningFailure(reason, f"{what} is inside the safety margin ({margins.describe()}; {whence}): "
+                                  f"{problem}")
     return margins, source

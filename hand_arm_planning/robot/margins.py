@@ -55,17 +55,24 @@ def nearest_obstacle(checker, point) -> str | None:
     return checker.obstacle_names[int(np.argmin(d))] if len(d) else None
 
 
-def grasped_obstacle(checker, goal) -> str | None:
+GRASP_REACH = 0.02  # [m] a hand farther than this from every obstacle grasps none
+
+
+def grasped_obstacle(checker, goal, reach: float = GRASP_REACH) -> str | None:
     """The obstacle the hand grasps at the goal configuration: of the obstacles nearest to
     some hand primitive, the one the hand's primitives are nearest to on average (distances
     clipped at 0: touched counts as enclosed). Fingers closed around a can are all within a
-    few mm of it, while the table under it is near the fingertips only. None without obstacles."""
+    few mm of it, while the table under it is near the fingertips only. None without obstacles
+    or when no hand primitive comes within `reach` [m] of one (a hand in free space grasps
+    nothing; the nearest obstacle 30 cm away is not a guess worth making)."""
     names = checker.obstacle_names
     if not names:
         return None
     q = np.asarray(goal, float)[None]
     hand = checker.geometry_is_hand
-    _, nearest = checker.geometry_clearance(q, 0.0)
+    clearance, nearest = checker.geometry_clearance(q, 0.0)
+    if not float(clearance[0][hand].min()) <= reach:
+        return None
     best, best_score = None, np.inf
     for o in dict.fromkeys(int(i) for i in nearest[0][hand]):  # first-seen order: ties keep the first
         only = checker.padding_matrix(0.0, [n for k, n in enumerate(names) if k != o])
