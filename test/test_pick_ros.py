@@ -31,8 +31,20 @@ def test_pick_over_dds_is_executed_by_the_fake_controller(ros_node, system):
         f"{ros_node.namespace}/hand_arm_planner/trajectory") >= 2, WAIT), controller.output
     assert client.wait_for(lambda: "first joint_states received" in proc.output, WAIT), proc.output
     time.sleep(0.5)
+    # hostile picks first (issue 18): each refused on ~/result naming its field, no trajectory
+    assert all(r.successful for r in client.set_parameters("hand_arm_planner", {"target_object": "no_such_can"}))
     client.publish_goal(rh.goal_msg(m.joint_names, goal))
-    status = rh.expect_result(client, 0, True, "ok")
+    status = rh.expect_result(client, 0, False, "no_such_can", "target_object")
+    assert rh.values(status)["failure_reason"] == "invalid_request"
+    res = client.set_parameters("hand_arm_planner", {"target_object": "", "lift_distance": 5.0})
+    assert not res[-1].successful and "lift_distance" in res[-1].reason  # outside the parameter's range
+    assert all(r.successful for r in client.set_parameters("hand_arm_planner", {"lift_distance": 1.0}))
+    client.publish_goal(rh.goal_msg(m.joint_names, goal))
+    status = rh.expect_result(client, 1, False, "lift_distance")  # a metre up leaves the workspace
+    assert rh.values(status)["failure_reason"] == "invalid_request" and proc.alive() and not client.trajectories
+    assert all(r.successful for r in client.set_parameters("hand_arm_planner", {"lift_distance": LIFT}))
+    client.publish_goal(rh.goal_msg(m.joint_names, goal))
+    status = rh.expect_result(client, 2, True, "ok")
     kv = rh.values(status)
     traj = client.wait_for(lambda: client.trajectories, WAIT)[0]
     t, q, v = rh.traj_arrays(traj)
