@@ -126,7 +126,6 @@ def test_a_place_without_a_lift_is_refused_before_any_planning(system, task):
     assert {o.name: o for o in planner.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # unchanged
 
 
-
 def test_a_carry_whose_problem_is_refused_says_it_is_the_carry_and_keeps_its_reason(system, task):
     """The carry's make_problem refuses a pre-place outside the joint limits: the failure keeps
     its reason (goal_invalid) and says it is the carry's."""
@@ -161,6 +160,7 @@ def test_release_and_retreat_are_collision_free_in_the_world_after_the_place_by_
     steps = segment[:-1][None] * (1 - s) + segment[1:][None] * s  # (4, M-1, dof)
     dense = np.concatenate([steps.transpose(1, 0, 2).reshape(-1, system.model.dof), segment[-1:]])
     model = system.model
+
     def moved_by_a_joint(link):
         while link in model.parent_joint:
             if model.parent_joint[link].type != "fixed":
@@ -175,7 +175,8 @@ def test_release_and_retreat_are_collision_free_in_the_world_after_the_place_by_
     for k in range(len(dense)):
         for g in model.geometries:
             pose = link_poses[k][model.link_index[g.link]] @ g.origin
-            a = fcl.CollisionObject(_fcl_geometry(g.type, g.size, None, (1, 1, 1)), fcl.Transform(pose[:3, :3], pose[:3, 3]))
+            geometry = _fcl_geometry(g.type, g.size, None, (1, 1, 1))
+            a = fcl.CollisionObject(geometry, fcl.Transform(pose[:3, :3], pose[:3, 3]))
             for o, b in obstacles:
                 assert not fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()), (k, g.link, o.name)
                 if o is placed_can or g.link in base_links:

@@ -154,7 +154,6 @@ class PlanningProblem:
         collisions, margins, the target distance) and kept one step short of the first invalid
         point (planning.regions.straight_extend). The PRM connects it like any node; in a pocket
         these moves follow the free directions out, which uniform samples almost never hit."""
-
         cfg, rng, kin, c = self.config, self.rng, self.system.kinematics, self.constraint
         step = cfg.goal_escape_step
         if self.escape is None:
