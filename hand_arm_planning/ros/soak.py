@@ -121,7 +121,8 @@ class _SoakClient:
         self.node = rclpy.create_node("planner_soak_" + uuid.uuid4().hex[:6], namespace=ns)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        threading.Thread(target=self.executor.spin, daemon=True).start()
+        self.spinner = threading.Thread(target=self.executor.spin, daemon=True)
+        self.spinner.start()
         self.cv = threading.Condition()
         self.results = []
         reliable = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
@@ -154,7 +155,10 @@ class _SoakClient:
             return self.results[n0]
 
     def close(self):
-        self.executor.shutdown(timeout_sec=1.0)
+        # the spin thread ends before the node and the context go: a thread still inside
+        # rclpy's C++ at exit aborts the process ("terminate called without an active exception")
+        self.executor.shutdown(timeout_sec=5.0)
+        self.spinner.join(5.0)
         self.node.destroy_node()
         self.rclpy.try_shutdown()
 
