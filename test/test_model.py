@@ -158,3 +158,90 @@ def test_compiled_fk_general_joints_against_yourdfpy(tmp_path):
         for link in m.link_names:
             worst = max(worst, np.abs(poses[m.link_index[link]] - urdf.get_transform(link, m.root)).max())
     assert worst < 1e-9
+
+
+MESH_URDF = """<robot name="shapes">
+  <link name="base"><collision><geometry><box size="0.1 0.2 0.3"/></geometry></collision></link>
+  <link name="a">
+    <collision><origin xyz="0 0 0.1" rpy="0.1 0.2 0.3"/><geometry><cylinder radius="0.05" length="0.2"/></geometry>
+    </collision>
+    <collision><geometry><sphere radius="0.04"/></geometry></collision>
+    <collision><geometry><mesh filename="package://x/m.stl" scale="0.001 0.002 0.003"/></geometry></collision>
+    <collision><geometry><mesh filename="m2.stl"/></geometry></collision>
+  </link>
+  <joint name="j" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="2" velocity="3"/></joint>
+</robot>"""
+
+
+@pytest.mark.parametrize("text", [GENERAL_URDF, MESH_URDF, None])
+def test_the_urdf_reader_reads_what_yourdfpy_reads(tmp_path, text):
+    """robot/urdf.py against yourdfpy (the package's URDF, general joints, every geometry):
+    the same joints (type, links, origin, axis, limits, mimic) and collision primitives."""
+    import yourdfpy
+
+    from hand_arm_planning.resources import data_path
+    from hand_arm_planning.robot.urdf import read_urdf
+
+    f = data_path("urdf/tx90_sah.urdf") if text is None else tmp_path / "r.urdf"
+    if text is not None:
+        f.write_text(text)
+    ours = read_urdf(f)
+    theirs = yourdfpy.URDF.load(str(f), build_scene_graph=False, load_meshes=False,
+                                build_collision_scene_graph=False, load_collision_meshes=False).robot
+    assert ours.name == theirs.name and ours.link_names == [link.name for link in theirs.links]
+    assert len(ours.joints) == len(theirs.joints)
+    for a, b in zip(ours.joints, theirs.joints):
+        assert (a.name, a.type, a.parent, a.child) == (b.name, b.type, b.parent, b.child)
+        np.testing.assert_allclose(a.origin, np.eye(4) if b.origin is None else b.origin, atol=1e-15)
+        np.testing.assert_allclose(a.axis, [1, 0, 0] if b.axis is None else b.axis)
+        for field in ("lower", "upper", "velocity", "effort"):
+            assert getattr(a, field) == (None if b.limit is None else getattr(b.limit, field)), (a.name, field)
+        assert a.mimic == (None if b.mimic is None else b.mimic.joint)
+        if b.mimic is not None:
+            assert (a.multiplier, a.offset) == (b.mimic.multiplier, b.mimic.offset)
+    expected = []
+    for link in theirs.links:
+        for c in link.collisions:
+            g = c.geometry
+            origin = np.eye(4) if c.origin is None else c.origin
+            if g.box is not None:
+                expected.append((link.name, "box", origin, tuple(g.box.size), None))
+            elif g.cylinder is not None:
+                expected.append((link.name, "cylinder", origin, (g.cylinder.radius, g.cylinder.length), None))
+            elif g.sphere is not None:
+                expected.append((link.name, "sphere", origin, (g.sphere.radius,), None))
+            else:
+                scale = (1.0, 1.0, 1.0) if g.mesh.scale is None else tuple(np.broadcast_to(g.mesh.scale, (3,)))
+                expected.append((link.name, "mesh", origin, (), (g.mesh.filename, scale)))
+    assert len(ours.collisions) == len(expected)
+    for c, (link, kind, origin, size, mesh) in zip(ours.collisions, expected):
+        assert (c.link, c.kind) == (link, kind) and np.allclose(c.size, size)
+        np.testing.assert_allclose(c.origin, origin, atol=1e-15)
+        if mesh is not None:
+            assert (c.mesh_file, c.mesh_scale) == mesh
+
+
+@pytest.mark.parametrize("body, needle", [
+    ("<link name='a'/><link name='b'/><joint name='j' type='revolute'><parent link='a'/><child link='c'/></joint>",
+     "joint j: child link 'c' is not a link"),
+    ("<link name='a'/><link name='b'/><joint name='j' type='hinge'><parent link='a'/><child link='b'/></joint>",
+     "joint j: unknown type 'hinge'"),
+    ("<link name='a'/><link name='b'/><joint name='j' type='revolute'><parent link='a'/><child link='b'/>"
+     "<origin xyz='0 0 x'/></joint>", "joint j origin: xyz='0 0 x' is not 3 finite number(s)"),
+    ("<link name='a'/><link name='b'/><joint name='j' type='revolute'><parent link='a'/><child link='b'/>"
+     "<limit lower='nan' upper='1'/></joint>", "joint j limit: lower='nan' is not 1 finite number(s)"),
+    ("<link name='a'><collision><geometry><cone radius='1'/></geometry></collision></link>",
+     "link a collision 0: unknown geometry 'cone'"),
+    ("<link name='a'><collision><geometry><box/></geometry></collision></link>", "link a collision 0: no box size"),
+    ("<link name='a'><collision><origin xyz='0 0'/><geometry><sphere radius='1'/></geometry></collision></link>",
+     "link a collision 0 origin: xyz='0 0' is not 3 finite number(s)"),
+    ("<link name='a'/><link name='a'/>", "links named more than once: ['a']"),
+    ("<link/>", "a link: no name"),
+])
+def test_a_bad_urdf_is_named_by_file_element_and_field(tmp_path, body, needle):
+    f = tmp_path / "bad.urdf"
+    f.write_text(f"<robot name='x'>{body}</robot>")
+    with pytest.raises(ValueError) as info:
+        RobotModel.from_urdf(f)
+    assert str(info.value).startswith(f"URDF file {f}: ") and needle in str(info.value), str(info.value)

@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The robot model: joints, limits, kinematic tree and batched forward kinematics.
 
-Built once from a URDF (parsed with yourdfpy); after that everything is arrays. Forward
+Built once from a URDF (read by robot/urdf.py); after that everything is arrays. Forward
 kinematics takes N configurations of the actuated joints and returns the world poses of
 all links at once through a compiled kernel (`kernels/fk.py` `fk_batch`, numba), so samplers and
 edge checks pay the Python overhead once per batch (yourdfpy's own FK costs about 200 us
@@ -9,7 +9,6 @@ per call). `fk_reference` is the plain numpy version the kernel is tested agains
 """
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from hand_arm_planning.robot.kernels.fk import fk_batch, pack_fk_plan
+from hand_arm_planning.robot.urdf import read_urdf
 from hand_arm_planning.yamlio import excerpt, listing, number
 
 __all__ = ["JointInfo", "LinkGeometry", "RobotModel", "LIMIT_TOLERANCE"]
@@ -121,67 +121,37 @@ class RobotModel:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_urdf(cls, path) -> "RobotModel":
-        import yourdfpy  # parsing only; imported here so numpy users need not pay for it
-
+        """The model of URDF file `path` (robot/urdf.py reads it); ValueError naming what is wrong."""
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"URDF file not found: {path}")
-        log = logging.getLogger("yourdfpy")  # it logs "Using different parsing approach." before failing
-        level = log.level
-        log.setLevel(logging.CRITICAL)
-        try:
-            urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
-                                      build_collision_scene_graph=False, load_collision_meshes=False)
-        except Exception as exc:  # yourdfpy raises assorted parser errors
-            raise ValueError(f"URDF file {path}: cannot be parsed: {' '.join(str(exc).split())[:300]}") from exc
-        finally:
-            log.setLevel(level)
-        robot = urdf.robot
+        robot = read_urdf(path)
         joints = []
         for j in robot.joints:
-            origin = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
-            axis = np.array([1.0, 0, 0]) if j.axis is None else np.asarray(j.axis, float)
+            axis = j.axis
             if j.type != "fixed":
                 n = np.linalg.norm(axis)
                 if not n > 0:
                     raise ValueError(f"URDF {path}: joint {j.name} has a zero axis")
                 axis = axis / n
-            lim = j.limit
-            lower = -np.inf if lim is None or lim.lower is None else float(lim.lower)
-            upper = np.inf if lim is None or lim.upper is None else float(lim.upper)
+            lower = -np.inf if j.lower is None else j.lower
+            upper = np.inf if j.upper is None else j.upper
             if j.type == "continuous":
                 lower, upper = -np.inf, np.inf
             if j.type in ("planar", "floating"):
                 raise ValueError(f"URDF {path}: joint {j.name}: type {j.type} is not supported")
             joints.append(JointInfo(
-                name=j.name, type=j.type, parent=j.parent, child=j.child, origin=origin, axis=axis,
+                name=j.name, type=j.type, parent=j.parent, child=j.child, origin=j.origin, axis=axis,
                 lower=lower, upper=upper,
-                velocity=np.inf if lim is None or lim.velocity is None else float(lim.velocity),
-                effort=np.inf if lim is None or lim.effort is None else float(lim.effort),
-                mimic=None if j.mimic is None else j.mimic.joint,
-                multiplier=1.0 if j.mimic is None or j.mimic.multiplier is None else float(j.mimic.multiplier),
-                offset=0.0 if j.mimic is None or j.mimic.offset is None else float(j.mimic.offset)))
+                velocity=np.inf if j.velocity is None else j.velocity,
+                effort=np.inf if j.effort is None else j.effort,
+                mimic=j.mimic, multiplier=j.multiplier, offset=j.offset))
         children = {j.child for j in joints}
-        roots = [link.name for link in robot.links if link.name not in children]
+        roots = [name for name in robot.link_names if name not in children]
         if len(roots) != 1:
             raise ValueError(f"URDF {path}: expected one root link, found {roots}")
-        geoms = []
-        for link in robot.links:
-            for c in link.collisions:
-                origin = np.eye(4) if c.origin is None else np.asarray(c.origin, float)
-                g = c.geometry
-                if g.box is not None:
-                    geoms.append(LinkGeometry(link.name, "box", origin, tuple(map(float, g.box.size))))
-                elif g.cylinder is not None:
-                    geoms.append(LinkGeometry(link.name, "cylinder", origin,
-                                              (float(g.cylinder.radius), float(g.cylinder.length))))
-                elif g.sphere is not None:
-                    geoms.append(LinkGeometry(link.name, "sphere", origin, (float(g.sphere.radius),)))
-                elif g.mesh is not None:
-                    scale = g.mesh.scale if g.mesh.scale is not None else (1.0, 1.0, 1.0)
-                    scale = tuple(np.broadcast_to(np.asarray(scale, float), (3,)))
-                    geoms.append(LinkGeometry(link.name, "mesh", origin, (), g.mesh.filename, scale))
-        return cls(name=robot.name, joints=joints, link_names=[link.name for link in robot.links],
+        geoms = [LinkGeometry(c.link, c.kind, c.origin, c.size, c.mesh_file, c.mesh_scale) for c in robot.collisions]
+        return cls(name=robot.name, joints=joints, link_names=list(robot.link_names),
                    root=roots[0], geometries=geoms, urdf_path=path)
 
     # ------------------------------------------------------------------ configurations
