@@ -35,6 +35,7 @@ obstacle but the goal can, checked the same way:
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
@@ -44,7 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hand_arm_planning.robot.scene import scene_from_dict  # noqa: E402
-from hand_arm_planning.robot.system import load_system  # noqa: E402
+from hand_arm_planning.robot.system import HandArmSystem, load_system  # noqa: E402
 from hand_arm_planning.robot.transforms import pose_matrix  # noqa: E402
 
 MIN_CLEARANCE = 0.012  # m, from every non-target obstacle at the start and the goal
@@ -68,8 +69,9 @@ def box(name, lo, hi):
             "xyz": [round(float(v), 4) for v in (lo + hi) / 2], "rpy": [0, 0, 0]}
 
 
+@functools.lru_cache(maxsize=1)
 def two_cans():
-    return load_system()  # the installed two-can scene
+    return load_system()  # the installed two-can scene (read-only: systems are not changed in place)
 
 
 def clearances(system, q, skip=()):
@@ -281,7 +283,10 @@ def system_with(obstacles, goal, start, target=None):
     data["configurations"] = {"start": config_dict(sys0, start), "goal": config_dict(sys0, goal)}
     if target is not None:
         data["target_point"] = list(target)
-    return load_system(scene=scene_from_dict(data, sys0.model))
+    scene = scene_from_dict(data, sys0.model)
+    # the two-can robot and collision set with these obstacles (the robot is not reloaded:
+    # this runs hundreds of times in the searches above)
+    return HandArmSystem(sys0.model, scene, sys0.checker.with_obstacles(scene.obstacles, scene), sys0.kinematics)
 
 
 def rotation_about(axis, angle):
