@@ -43,7 +43,7 @@ def test_render_and_gif(tmp_path):
 
 def test_table2_tiny(tmp_path, capsys):
     out = tmp_path / "t2"
-    assert main(["bench", "table2", "--runs", "2", "--max-time", "5", "--no-ompl", "--out", str(out)]) == 0
+    assert main(["bench", "table2", "--runs", "2", "--max-time", "2", "--no-ompl", "--out", str(out)]) == 0
     rows = list(csv.DictReader(open(out / "runs.csv")))
     assert len(rows) == 2 * 4
     assert {r["variant"] for r in rows} == {"with", "without", "no_pmd", "lazy"}

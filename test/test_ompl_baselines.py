@@ -84,10 +84,13 @@ def test_densify_and_length():
 @pytest.mark.parametrize("planner", PLANNERS)
 def test_planner_result_is_honest(system, task, planner):
     start, goal = task
-    r = run_ompl(system, start, goal, planner, max_time=15.0, seed=1)
+    # ProjectedRRTConnect finds no path on this problem in 15 s either (0 % in docs/benchmarks.md):
+    # 3 s check its honest failure and the deadline guard as well as 15 did
+    max_time = 3.0 if planner == "ProjectedRRTConnect" else 15.0
+    r = run_ompl(system, start, goal, planner, max_time=max_time, seed=1)
     assert KEYS <= set(r) and r["planner"] == planner
     assert isinstance(r["success"], bool) and r["time"] > 0
-    assert r["time"] < 15.0 + 5.0  # the deadline guard keeps OMPL near the limit
+    assert r["time"] < max_time + 5.0  # the deadline guard keeps OMPL near the limit
     if not r["success"]:
         assert isinstance(r["message"], str) and r["message"]
         return
