@@ -4,8 +4,8 @@
 Joints (type, parent, child, origin, axis, limits, mimic) and the links' collision geometry
 (box, cylinder, sphere, mesh file and scale); visuals, inertials, transmissions and anything
 else are not read. yourdfpy reads URDFs fully, but importing it imports trimesh and with it
-scipy.spatial and networkx: about 1 s of every process start (the CLI, the node, each test
-worker) for the few fields above. It is still what the browser viewer reads visuals with, and
+scipy.spatial and networkx: about 0.5 s more for every process start (the CLI, the node, each
+test worker; measured on top of the planner's other imports) for the few fields above. It is still what the browser viewer reads visuals with, and
 test_model checks this reader's forward kinematics against its.
 
 Values follow the URDF specification (wiki.ros.org/urdf/XML): a missing origin is the
