@@ -86,8 +86,8 @@ def pytest_configure_node(node):
 
 # Modules with the longest single tests (a browser, node processes, DDS waits) run first, so no
 # worker starts one of them when the others are nearly done; the rest keep their order.
-LONG_FIRST = ("test_viewer_node.py", "test_viewer.py", "test_ros_node.py", "test_ros_pipeline.py",
-              "test_ros_reliability.py", "test_cli.py")
+LONG_FIRST = ("test_ros_reliability.py", "test_viewer_node.py", "test_viewer.py", "test_ros_node.py",
+              "test_ros_pipeline.py", "test_cli.py")
 
 
 def pytest_collection_modifyitems(items):

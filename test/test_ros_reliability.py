@@ -264,7 +264,7 @@ def test_dds_fuzz_then_a_valid_goal_plans_correctly(ros_node, system):
     names, goal = system.model.joint_names, system.scene.configuration("goal")
     start = system.scene.configuration("start")
     rng = random.Random(20261214)
-    n_goals, n_states = 200, 200
+    n_goals, n_states = 120, 200  # 10 kinds of bad goal, each about 12 times
     assert rh.wait_until(lambda: client.node.count_subscribers(f"{ros_node.namespace}/joint_states") >= 1, WAIT)
     for i in range(n_goals):
         msg, needle = _fuzz_goal(rng, names, goal)

@@ -5,8 +5,8 @@ Joints (type, parent, child, origin, axis, limits, mimic) and the links' collisi
 (box, cylinder, sphere, mesh file and scale); visuals, inertials, transmissions and anything
 else are not read. yourdfpy reads URDFs fully, but importing it imports trimesh and with it
 scipy.spatial and networkx: about 0.5 s more for every process start (the CLI, the node, each
-test worker; measured on top of the planner's other imports) for the few fields above. It is still what the browser viewer reads visuals with, and
-test_model checks this reader's forward kinematics against its.
+test worker; measured on top of the planner's other imports) for the few fields above. It is
+still what the browser viewer reads visuals with, and test_model checks this reader against it.
 
 Values follow the URDF specification (wiki.ros.org/urdf/XML): a missing origin is the
 identity, a missing axis (1, 0, 0), a missing mimic multiplier 1 and offset 0; a missing limit
