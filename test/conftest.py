@@ -5,8 +5,8 @@ Parallel runs
 -------------
 `python -m pytest test` (what `make test` runs) runs the tests in pytest-xdist worker
 processes: setup.cfg's `addopts` give `-n auto --dist worksteal`, and
-`pytest_xdist_auto_num_workers` below makes `auto` one worker per core, at least 2 (the DDS,
-browser and subprocess tests wait more than they compute). `-n 0` runs everything in this one
+`pytest_xdist_auto_num_workers` below makes `auto` one worker per core and one more, at least
+3 (the DDS, browser and subprocess tests wait more than they compute). `-n 0` runs everything in this one
 process (for a debugger). Each worker imports the test
 modules and builds session/module fixtures itself, so a module fixture may be built once per
 worker that runs a test of the module; keep expensive work in session fixtures or cheap.
@@ -62,8 +62,9 @@ import ros_helpers as rh  # noqa: E402  (test/ is on sys.path: pytest puts the c
 
 @pytest.hookimpl(optionalhook=True)  # a hook of xdist's: no error where xdist is missing
 def pytest_xdist_auto_num_workers(config):
-    """`-n auto`: a worker per core, at least 2 (much of the suite waits on processes and DDS)."""
-    return max(2, os.cpu_count() or 1)
+    """`-n auto`: a worker per core and one more, at least 3 (much of the suite waits on node
+    processes and DDS round trips: on 2 cores, 3 workers took 2:37 against 3:27 with 2)."""
+    return max(3, (os.cpu_count() or 1) + 1)
 
 
 def pytest_configure(config):

@@ -165,3 +165,30 @@ def test_bad_inputs(limits, kwargs, field):
     args.update(kwargs)
     with pytest.raises(ValueError, match=field):
         time_parameterize(**args)
+
+
+def test_toppra_is_imported_without_pyplot_and_pyplot_still_works_after():
+    """A new process times a path: toppra is loaded, matplotlib.pyplot is not (the placeholder
+    is gone from sys.modules); a later `import matplotlib.pyplot` gives the real module, and
+    toppra's own reference to it reads through to the real one."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+import numpy as np
+from hand_arm_planning.execution.trajectory import time_parameterize
+q = np.array([[0.0, 0.0], [0.5, -0.2], [1.0, 0.3]])
+traj = time_parameterize(q, np.array([1.0, 1.0]), np.array([2.0, 2.0]), joint_names=["a", "b"])
+assert "toppra" in sys.modules and "matplotlib.pyplot" not in sys.modules, sorted(sys.modules)[:5]
+assert traj.duration > 0
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import toppra.parametrizer
+assert type(plt).__name__ == "module" and callable(plt.figure)
+assert toppra.parametrizer.plt.figure is plt.figure
+print("ok")
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr

@@ -52,7 +52,10 @@ point at t = 0 (method "single_point"). `TimedTrajectory.note` says why a fallba
 """
 from __future__ import annotations
 
+import importlib
 import math
+import sys
+import types
 from dataclasses import dataclass
 
 import numpy as np
@@ -471,11 +474,45 @@ def _time_piece(q, vmax, amax, names, centred=False, keep_profile=False):
 
 
 # ---------------------------------------------------------------------------- profiles
+class _PyplotOnFirstUse(types.ModuleType):
+    """Stands in for matplotlib.pyplot while toppra is imported (`import_toppra`); the first
+    attribute read imports the real pyplot and reads it there."""
+
+    def __getattr__(self, name):
+        if sys.modules.get("matplotlib.pyplot") is self:
+            del sys.modules["matplotlib.pyplot"]
+        return getattr(importlib.import_module("matplotlib.pyplot"), name)
+
+
+def import_toppra():
+    """toppra with its algorithm and constraint modules, imported when a path is first timed.
+
+    toppra imports matplotlib.pyplot at module level for plotting helpers this package never
+    calls; pyplot's import is about 0.5 s of the first plan of every process (each node start).
+    While toppra is imported a placeholder stands in for pyplot (`_PyplotOnFirstUse`); it is
+    removed afterwards, so any later `import matplotlib.pyplot` gets the real module."""
+    if "toppra" in sys.modules or "matplotlib.pyplot" in sys.modules:
+        import toppra
+        import toppra.algorithm  # noqa: F401
+        import toppra.constraint  # noqa: F401
+        return toppra
+    placeholder = _PyplotOnFirstUse("matplotlib.pyplot")
+    sys.modules["matplotlib.pyplot"] = placeholder
+    try:
+        import toppra
+        import toppra.algorithm  # noqa: F401
+        import toppra.constraint  # noqa: F401
+    finally:
+        if sys.modules.get("matplotlib.pyplot") is placeholder:
+            del sys.modules["matplotlib.pyplot"]
+    return toppra
+
+
 def _toppra_profile(s, q, vmax, amax):
     """toppra's time-optimal profile on a grid containing every knot s: (grid, sub, xg) with
     xg = sdot^2 at the grid points, `sub` grid intervals per knot interval."""
-    import toppra  # when a path is timed, not at import (it is slow to import)
-    import toppra.algorithm as algo
+    toppra = import_toppra()
+    algo = toppra.algorithm
 
     n = len(s) - 1
     sub = max(1, math.ceil(MIN_GRID_INTERVALS / n))
@@ -566,7 +603,7 @@ def _toppra_constraints(vmax, amax):
     key = (vmax.tobytes(), amax.tobytes())
     protos = _CONSTRAINT_PROTOTYPES.get(key)
     if protos is None:
-        import toppra.constraint as constraint
+        constraint = import_toppra().constraint
 
         interp = constraint.DiscretizationType.Interpolation
         protos = [constraint.JointVelocityConstraint(vmax),
