@@ -473,6 +473,7 @@ def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs
 def _scene_summary(rows) -> dict:
     times = [r["total_time"] for r in rows]
     ok = [r for r in rows if r["success"]]
+
     def med(k):  # None when no success has the value (a reach has no close_time: no pick columns)
         values = [r[k] for r in ok if r[k] is not None]
         return float(np.median(values)) if values else None
