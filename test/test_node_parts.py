@@ -30,7 +30,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from hand_arm_planning.method.parameters import NODE_PARAMETERS, PLANNER_PARAMETERS, PlannerConfig  # noqa: E402
 from hand_arm_planning.ros import conversions as conv, results  # noqa: E402
 from hand_arm_planning.ros.live_world import LiveWorld  # noqa: E402
-from hand_arm_planning.ros.node_parameters import SCHEMA, NodeParameters  # noqa: E402
+from hand_arm_planning.ros.node_parameters import SCHEMA, NodeParameters, integers_as_doubles  # noqa: E402
 from hand_arm_planning.ros.node_runtime import Inflight, Outbox, StartupError, guarded, run  # noqa: E402
 
 
@@ -51,6 +51,21 @@ def _node(context, overrides=(), checks=None):
 
 
 # --------------------------------------------------------------------------- node_parameters
+def test_integers_for_floating_point_keys_become_doubles():
+    """The pre-set callback: 5 for max_time is 5.0, [1, 2] for a list of floats is [1.0, 2.0];
+    integers for integer keys, other types and unknown names pass unchanged."""
+    T = RosParameter.Type
+    given = [RosParameter("max_time", T.INTEGER, 5), RosParameter("rho_x", T.INTEGER_ARRAY, [1, 2]),
+             RosParameter("k_neighbors", T.INTEGER, 7), RosParameter("constrained", T.DOUBLE, 1.0),
+             RosParameter("max_time", T.STRING, "5"), RosParameter("no_such_key", T.INTEGER, 3)]
+    out = integers_as_doubles(given)
+    assert [(p.name, p.type_, p.value) for p in out[:2]] == [("max_time", T.DOUBLE, 5.0),
+                                                             ("rho_x", T.DOUBLE_ARRAY, [1.0, 2.0])]
+    assert all(isinstance(v, float) for v in out[1].value)
+    assert out[2:] == given[2:]
+    assert SCHEMA["max_time"].type == "float" and SCHEMA["rho_x"].type == "float_list"
+
+
 def test_every_schema_parameter_is_declared_with_its_default_range_and_description(context):
     node, params = _node(context)
     try:

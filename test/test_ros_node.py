@@ -427,6 +427,12 @@ def test_parameters(ros_node, system, tmp_path):
     assert "nowhere" in res.reason and "start" in res.reason
     res = client.set_parameters("hand_arm_planner", {"max_time": 0.0})[0]
     assert "max_time" in res.reason
+    # an integer for a floating-point parameter is the double it means (`ros2 param set ... max_time 8`)
+    assert client.set_parameters("hand_arm_planner", {"max_time": 8})[0].successful
+    got = client.get_parameters("hand_arm_planner", ["max_time"])["max_time"]
+    assert got == 8.0 and isinstance(got, float)
+    res = client.set_parameters("hand_arm_planner", {"max_time": 0})[0]  # converted, then the schema's check
+    assert not res.successful and "max_time" in res.reason
 
     # plan_on_goal false: a goal does not plan; ~/plan does
     client.publish_goal(goal_msg(system.model.joint_names, system.scene.configuration("goal")))

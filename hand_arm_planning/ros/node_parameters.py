@@ -69,6 +69,22 @@ def check_pmd_file(value: str):
         raise ValueError(f"pmd_file {value!r}: no such file (relative paths are looked up in {data_path('')})")
 
 
+def integers_as_doubles(params) -> list:
+    """rclpy's pre-set-parameters callback: an integer given for a floating-point key
+    (`ros2 param set /hand_arm_planner max_time 5`) becomes the double it means, and a list of
+    integers for a list of floats likewise; rclpy would refuse them as the wrong type. Anything
+    else passes as it is (rclpy refuses other wrong types, the schema bad values)."""
+    out = []
+    for p in params:
+        kind = SCHEMA[p.name].type if p.name in SCHEMA else None
+        if kind == "float" and p.type_ == RosParameter.Type.INTEGER:
+            p = RosParameter(p.name, RosParameter.Type.DOUBLE, float(p.value))
+        elif kind == "float_list" and p.type_ == RosParameter.Type.INTEGER_ARRAY:
+            p = RosParameter(p.name, RosParameter.Type.DOUBLE_ARRAY, [float(v) for v in p.value])
+        out.append(p)
+    return out
+
+
 class NodeParameters:
     """Every schema key declared on `node`: planner keys default to `base_config`'s values
     (config/planner.yaml), node keys to the schema's defaults; then values given at start-up

@@ -53,7 +53,7 @@ from hand_arm_planning.robot.system import load_system
 from hand_arm_planning.ros import conversions as conv
 from hand_arm_planning.ros import results
 from hand_arm_planning.ros.live_world import LiveWorld
-from hand_arm_planning.ros.node_parameters import NODE_SCHEMA, NodeParameters
+from hand_arm_planning.ros.node_parameters import NODE_SCHEMA, NodeParameters, integers_as_doubles
 from hand_arm_planning.ros.node_runtime import Inflight, Outbox, StartupError, guarded, run, startup_check
 from hand_arm_planning.ros.pick_display import PLACE_POSE, attached_markers, pick_values, set_place_pose
 from hand_arm_planning.ros.qos import GOALS, LATCHED, RESULTS, SERVICES
@@ -94,6 +94,7 @@ class PlannerNode(Node):
             (urdf, scene, coll), self._param("viewer_host"), self._param("viewer_port"), self.get_logger().warning))
         if self.viewer is not None:
             self.get_logger().info(f"viewer: the live state at {self.viewer.url}")
+        self.add_pre_set_parameters_callback(integers_as_doubles)  # `max_time 5` means 5.0
         self.add_on_set_parameters_callback(self.params.on_set)
 
         self.traj_pub = self.create_publisher(JointTrajectory, "~/trajectory", LATCHED)
