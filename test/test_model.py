@@ -245,3 +245,23 @@ def test_a_bad_urdf_is_named_by_file_element_and_field(tmp_path, body, needle):
     with pytest.raises(ValueError) as info:
         RobotModel.from_urdf(f)
     assert str(info.value).startswith(f"URDF file {f}: ") and needle in str(info.value), str(info.value)
+
+
+def test_a_capsule_collision_is_read_and_checked(tmp_path):
+    """<capsule> (outside the URDF specification, in some robots' files) becomes a capsule
+    primitive of the checker: its distance to a sphere obstacle is the closed form's."""
+    from hand_arm_planning.robot.collision import CollisionChecker
+    from hand_arm_planning.robot.scene import Scene, parse_obstacle
+
+    f = tmp_path / "capsule.urdf"
+    f.write_text("<robot name='c'><link name='base'/><link name='arm'><collision><origin xyz='0 0 0.5'/>"
+                 "<geometry><capsule radius='0.05' length='0.4'/></geometry></collision></link>"
+                 "<joint name='j' type='prismatic'><parent link='base'/><child link='arm'/><axis xyz='1 0 0'/>"
+                 "<limit lower='-1' upper='1' effort='1' velocity='1'/></joint></robot>")
+    m = RobotModel.from_urdf(f)
+    assert [(g.type, g.size) for g in m.geometries] == [("capsule", (0.05, 0.4))]
+    ball = parse_obstacle({"name": "ball", "type": "sphere", "radius": 0.1, "xyz": [0.5, 0.0, 0.9]}, "test")
+    checker = CollisionChecker(m, Scene(name="t", obstacles=[ball]), [])
+    d = checker.geometry_clearance(np.array([[0.0]]), 0.0)[0][0, 0]
+    # the capsule's axis runs from z 0.3 to 0.7 at x 0; the ball's centre is at (0.5, 0, 0.9)
+    assert d == pytest.approx(np.hypot(0.5, 0.2) - 0.05 - 0.1, abs=1e-9)

@@ -2,7 +2,8 @@
 """The part of a URDF the planner uses, read with the standard library's XML parser.
 
 Joints (type, parent, child, origin, axis, limits, mimic) and the links' collision geometry
-(box, cylinder, sphere, mesh file and scale); visuals, inertials, transmissions and anything
+(box, cylinder, sphere, mesh file and scale; also `<capsule radius length>`, which some robots'
+files use though the specification has none); visuals, inertials, transmissions and anything
 else are not read. yourdfpy reads URDFs fully, but importing it imports trimesh and with it
 scipy.spatial and networkx: about 0.5 s more for every process start (the CLI, the node, each
 test worker; measured on top of the planner's other imports) for the few fields above. It is
@@ -48,9 +49,9 @@ class UrdfJoint:
 @dataclass
 class UrdfCollision:
     link: str
-    kind: str  # 'box', 'cylinder', 'sphere' or 'mesh'
+    kind: str  # 'box', 'cylinder', 'sphere', 'capsule' or 'mesh'
     origin: np.ndarray  # 4x4 in the link frame
-    size: tuple  # box (x, y, z); cylinder (radius, length); sphere (radius,); mesh ()
+    size: tuple  # box (x, y, z); cylinder and capsule (radius, length); sphere (radius,); mesh ()
     mesh_file: str | None = None
     mesh_scale: tuple = (1.0, 1.0, 1.0)
 
@@ -129,6 +130,10 @@ def _collisions(link_element, link: str) -> list:
             radius = _numbers(shape, "radius", 1, f"{where} cylinder") or _missing(where, "cylinder radius")
             length = _numbers(shape, "length", 1, f"{where} cylinder") or _missing(where, "cylinder length")
             out.append(UrdfCollision(link, "cylinder", origin, radius + length))
+        elif tag == "capsule":  # not in the URDF specification, but in some robots' files; the checker has capsules
+            radius = _numbers(shape, "radius", 1, f"{where} capsule") or _missing(where, "capsule radius")
+            length = _numbers(shape, "length", 1, f"{where} capsule") or _missing(where, "capsule length")
+            out.append(UrdfCollision(link, "capsule", origin, radius + length))
         elif tag == "sphere":
             out.append(UrdfCollision(link, "sphere", origin, _numbers(shape, "radius", 1, f"{where} sphere")
                                      or _missing(where, "sphere radius")))
@@ -140,7 +145,7 @@ def _collisions(link_element, link: str) -> list:
                 scale = _numbers(shape, "scale", 3, f"{where} mesh", (1.0, 1.0, 1.0))
             out.append(UrdfCollision(link, "mesh", origin, (), _required(shape, "filename", f"{where} mesh"), scale))
         else:
-            raise ValueError(f"{where}: unknown geometry {tag[:40]!r} (box, cylinder, sphere or mesh)")
+            raise ValueError(f"{where}: unknown geometry {tag[:40]!r} (box, cylinder, sphere, capsule or mesh)")
     return out
 
 
