@@ -247,7 +247,7 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
     requests, failed = [], []
     try:
         with playwright.sync_playwright() as p:
-            browser = launch(p, tmp_path / "profile", viewport={"width": 1100, "height": 720})
+            browser = launch(p, tmp_path / "profile", viewport={"width": 800, "height": 520})  # software GL: fewer pixels
             try:
                 page = browser.new_page()
                 page.on("request", lambda r: requests.append(r.url))

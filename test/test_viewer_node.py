@@ -55,12 +55,16 @@ def test_node_serves_its_live_state(ros_node, system, tmp_path):
         pytest.skip(NO_CHROMIUM)
     playwright = pytest.importorskip("playwright.sync_api")
     with playwright.sync_playwright() as p:
-        browser = launch(p, tmp_path / "profile")
+        # a small window: the page is drawn by software GL (swiftshader), each frame's cost grows
+        # with its pixels, and every browser action waits for the page's busy main thread
+        browser = launch(p, tmp_path / "profile", viewport={"width": 800, "height": 500})
         try:
             page = browser.new_page()
             page.goto(url, wait_until="load", timeout=60_000)
             page.get_by_text("the node's last plan").wait_for(timeout=60_000)  # the plan, with playback
             assert page.get_by_role("button", name="Pause").count() == 1  # playing in a loop
+            page.get_by_role("button", name="Pause").click()  # paused: the page redraws less while we read it
+            page.get_by_role("button", name="Play").wait_for()
             names = client_scene_tree(page, ("/world", "/world/obstacles", "/world/obstacles/perception", "/plan"))
             world = {f"/world/obstacles/{o.name}" for o in system.scene.obstacles} | {"/world/obstacles/perception/7"}
             assert world <= names and "/plan/palm_path" in names, sorted(names)
