@@ -247,7 +247,9 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
     requests, failed = [], []
     try:
         with playwright.sync_playwright() as p:
-            browser = launch(p, tmp_path / "profile", viewport={"width": 800, "height": 520})  # software GL: fewer pixels
+            # software GL (swiftshader) draws on the CPU: a small window, but the docs' picture's size
+            size = (1100, 720) if os.environ.get("HAND_ARM_PLANNING_UPDATE_DOCS") else (800, 520)
+            browser = launch(p, tmp_path / "profile", viewport={"width": size[0], "height": size[1]})
             try:
                 page = browser.new_page()
                 page.on("request", lambda r: requests.append(r.url))
