@@ -520,7 +520,7 @@ def test_example_client_reports_a_service_that_never_answers(ros_node):
     srv = client.node.create_service(Trigger, "hand_arm_planner/cancel", never_in_time)
     try:
         out = subprocess.run([sys.executable, "-m", "hand_arm_planning.ros.example_client", "--ns",
-                              ros_node.namespace, "--cancel", "--timeout", "3"],
+                              ros_node.namespace, "--cancel", "--timeout", "5"],  # 3 s: discovery missed it under load
                              capture_output=True, text=True, timeout=WAIT)
     finally:
         release.set()
