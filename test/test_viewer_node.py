@@ -63,7 +63,9 @@ def test_node_serves_its_live_state(ros_node, system, tmp_path):
             page.goto(url, wait_until="load", timeout=60_000)
             page.get_by_text("the node's last plan").wait_for(timeout=60_000)  # the plan, with playback
             assert page.get_by_role("button", name="Pause").count() == 1  # playing in a loop
-            page.get_by_role("button", name="Pause").click()  # paused: the page redraws less while we read it
+            # paused, the page redraws less while we read it; dispatched, not clicked: a click first
+            # waits for the button to stand still over two animation frames, slow while it plays
+            page.get_by_role("button", name="Pause").dispatch_event("click")
             page.get_by_role("button", name="Play").wait_for()
             names = client_scene_tree(page, ("/world", "/world/obstacles", "/world/obstacles/perception", "/plan"))
             world = {f"/world/obstacles/{o.name}" for o in system.scene.obstacles} | {"/world/obstacles/perception/7"}

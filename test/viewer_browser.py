@@ -23,16 +23,19 @@ def launch(playwright, profile, **kwargs):
 
 def client_scene_tree(page, expand=("/robot", "/world", "/world/obstacles"), timeout=90.0) -> set[str]:
     """The scene node names the page's client has: opens the panel's configuration view, expands
-    the rows `expand` (in order), reads every row's data-scene-node, and returns to the GUI."""
-    page.locator("svg.tabler-icon-adjustments").first.click()
+    the rows `expand` (in order), reads every row's data-scene-node, and returns to the GUI.
+    The clicks are dispatched to the elements once they are there: playwright's click first waits
+    for an element to stand still over two animation frames, and with software GL drawing a
+    moving robot a frame can take a second."""
+    page.locator("svg.tabler-icon-adjustments").first.dispatch_event("click")
     page.get_by_text("Scene tree").wait_for(timeout=timeout * 1000)
     for name in expand:
         row = page.locator(f'[data-scene-node="{name}"]').first
         row.wait_for(timeout=timeout * 1000)
-        row.click()
+        row.dispatch_event("click")
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and not page.locator(f'[data-scene-node^="{name}/"]').count():
             time.sleep(0.1)
     names = set(page.eval_on_selector_all("[data-scene-node]", "rows => rows.map(r => r.dataset.sceneNode)"))
-    page.locator("svg.tabler-icon-arrow-back").first.click()  # the same button, now "Return to GUI"
+    page.locator("svg.tabler-icon-arrow-back").first.dispatch_event("click")  # the same button, now "Return to GUI"
     return names
