@@ -491,19 +491,15 @@ def import_toppra():
     calls; pyplot's import is about 0.5 s of the first plan of every process (each node start).
     While toppra is imported a placeholder stands in for pyplot (`_PyplotOnFirstUse`); it is
     removed afterwards, so any later `import matplotlib.pyplot` gets the real module."""
-    if "toppra" in sys.modules or "matplotlib.pyplot" in sys.modules:
-        import toppra
-        import toppra.algorithm  # noqa: F401
-        import toppra.constraint  # noqa: F401
-        return toppra
-    placeholder = _PyplotOnFirstUse("matplotlib.pyplot")
-    sys.modules["matplotlib.pyplot"] = placeholder
+    placeholder = None  # only for toppra's first import, and only where pyplot is not loaded yet
+    if "toppra" not in sys.modules and "matplotlib.pyplot" not in sys.modules:
+        placeholder = sys.modules["matplotlib.pyplot"] = _PyplotOnFirstUse("matplotlib.pyplot")
     try:
         import toppra
         import toppra.algorithm  # noqa: F401
         import toppra.constraint  # noqa: F401
     finally:
-        if sys.modules.get("matplotlib.pyplot") is placeholder:
+        if placeholder is not None and sys.modules.get("matplotlib.pyplot") is placeholder:
             del sys.modules["matplotlib.pyplot"]
     return toppra
 

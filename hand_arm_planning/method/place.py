@@ -72,16 +72,18 @@ def place_matrix(values) -> np.ndarray:
 
 
 def check_place_request(cfg) -> None:
-    """invalid_request for a place that cannot work whatever the scene: one without a lift (the
-    carry would start with the object standing on its support)."""
+    """invalid_request for a place that cannot work whatever the scene: one without a pick, or
+    without a lift (the carry would start with the object standing on its support)."""
+    if cfg.place_pose is not None and not cfg.close:
+        raise PlanningFailure("invalid_request", "place_pose: a place needs a pick (close: true)")
     if cfg.place_pose is not None and not cfg.lift_distance > 0:
         raise PlanningFailure("invalid_request", f"place_pose needs lift_distance > 0: with lift_distance "
                               f"{cfg.lift_distance:g} m the carry would start with the object standing on its support")
 
 
 def build_place(system, cfg, pick, q_grasp, pregrasp_hand, retreat_distance) -> Place:
-    """The put-down, release and retreat at cfg.place_pose for a checked pick (module docstring)."""
-    check_place_request(cfg)
+    """The put-down, release and retreat at cfg.place_pose for a checked pick (module docstring;
+    the planner has checked the request, `check_place_request`)."""
     attached, kin = pick.attached, system.kinematics
     try:
         pose = place_matrix(cfg.place_pose)

@@ -240,10 +240,7 @@ class HandArmPlanner:
         problem = make_problem(system, cfg, start, goal, stop, self._pmd)
         goal_info = goal_info or {"type": "configuration", "branch": system.kinematics.branch_of(problem.goal)}
         path_to = pick = place = None
-        if cfg.place_pose is not None and not cfg.close:
-            return self._failed(cfg, list(system.model.joint_names), "invalid_request",
-                                "place_pose: a place needs a pick (close: true)", stop, goal_info=goal_info)
-        try:
+        try:  # a place without a pick or without a lift, refused before anything is built
             check_place_request(cfg)
         except PlanningFailure as f:
             return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop, goal_info=goal_info)

@@ -78,6 +78,18 @@ def _numbers(element, attribute: str, count: int, where: str, default=None) -> t
     return values
 
 
+def _size(shape, attribute: str, count: int, where: str) -> tuple:
+    """A shape's required numbers (e.g. a box's size): ValueError 'no <shape> <attribute>'."""
+    values = _numbers(shape, attribute, count, f"{where} {shape.tag}")
+    if values is None:
+        raise ValueError(f"{where}: no {shape.tag} {attribute}")
+    return values
+
+
+def _named_twice(names) -> list:
+    return sorted({n for n in names if names.count(n) > 1})
+
+
 def _origin(element, where: str) -> np.ndarray:
     origin = element.find("origin")
     xyz = _numbers(origin, "xyz", 3, f"{where} origin", (0.0, 0.0, 0.0))
@@ -124,19 +136,12 @@ def _collisions(link_element, link: str) -> list:
             raise ValueError(f"{where}: no geometry")
         origin, tag = _origin(element, where), shape.tag
         if tag == "box":
-            out.append(UrdfCollision(link, "box", origin, _numbers(shape, "size", 3, f"{where} box")
-                                     or _missing(where, "box size")))
-        elif tag == "cylinder":
-            radius = _numbers(shape, "radius", 1, f"{where} cylinder") or _missing(where, "cylinder radius")
-            length = _numbers(shape, "length", 1, f"{where} cylinder") or _missing(where, "cylinder length")
-            out.append(UrdfCollision(link, "cylinder", origin, radius + length))
-        elif tag == "capsule":  # not in the URDF specification, but in some robots' files; the checker has capsules
-            radius = _numbers(shape, "radius", 1, f"{where} capsule") or _missing(where, "capsule radius")
-            length = _numbers(shape, "length", 1, f"{where} capsule") or _missing(where, "capsule length")
-            out.append(UrdfCollision(link, "capsule", origin, radius + length))
+            out.append(UrdfCollision(link, "box", origin, _size(shape, "size", 3, where)))
+        elif tag in ("cylinder", "capsule"):  # capsule: not in the URDF specification, but in some files
+            out.append(UrdfCollision(link, tag, origin, _size(shape, "radius", 1, where)
+                                     + _size(shape, "length", 1, where)))
         elif tag == "sphere":
-            out.append(UrdfCollision(link, "sphere", origin, _numbers(shape, "radius", 1, f"{where} sphere")
-                                     or _missing(where, "sphere radius")))
+            out.append(UrdfCollision(link, "sphere", origin, _size(shape, "radius", 1, where)))
         elif tag == "mesh":
             scale_text = shape.get("scale")
             if scale_text is not None and len(scale_text.split()) == 1:  # one number: all three axes
@@ -147,10 +152,6 @@ def _collisions(link_element, link: str) -> list:
         else:
             raise ValueError(f"{where}: unknown geometry {tag[:40]!r} (box, cylinder, sphere, capsule or mesh)")
     return out
-
-
-def _missing(where: str, what: str):
-    raise ValueError(f"{where}: no {what}")
 
 
 def read_urdf(path) -> UrdfRobot:
@@ -167,13 +168,11 @@ def read_urdf(path) -> UrdfRobot:
             raise ValueError(f"the root element is <{root.tag[:40]}>, not <robot>")
         links = root.findall("link")
         names = [_required(link, "name", "a link") for link in links]
-        if len(set(names)) != len(names):
-            raise ValueError(f"links named more than once: {sorted({n for n in names if names.count(n) > 1})}")
+        if _named_twice(names):
+            raise ValueError(f"links named more than once: {_named_twice(names)}")
         joints = [_joint(j) for j in root.findall("joint")]
-        joint_names = [j.name for j in joints]
-        if len(set(joint_names)) != len(joint_names):
-            raise ValueError(f"joints named more than once: "
-                             f"{sorted({n for n in joint_names if joint_names.count(n) > 1})}")
+        if _named_twice([j.name for j in joints]):
+            raise ValueError(f"joints named more than once: {_named_twice([j.name for j in joints])}")
         known = set(names)
         for j in joints:
             for role, link in (("parent", j.parent), ("child", j.child)):
