@@ -76,3 +76,4 @@
     frame_id: world
     viewer_port: 0            # a 3-D page of the live state in the browser on this port (0 = off; read-only)
     viewer_host: 127.0.0.1    # the viewer's address (0.0.0.0: every interface; read-only)
+    viewer_lighting: environment  # plain: the default lights alone, for a browser without a GPU (read-only)

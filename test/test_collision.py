@@ -224,22 +224,20 @@ def test_primitive_pairs_agree_with_fcl(kind_a, kind_b):
 
 
 def _reference_distance(kind_a, pa, Pa, kind_b, pb, Pb):
-    """Independent exact distances: a convex program over points of both shapes (SLSQP),
-    solved in each shape's local coordinates."""
+    """Independent exact distances: a convex program over points of both shapes (SLSQP with the
+    exact gradients: the squared distance between two points each linear in its local coordinates),
+    solved in each shape's local coordinates (cylinder and capsule axes along z)."""
     from scipy.optimize import minimize
-
-    def point(kind, par, pose, x):
-        if kind == "box":
-            local = x
-        else:  # cylinder or capsule axis along z
-            local = x
-        return pose[:3, :3] @ local + pose[:3, 3]
 
     def cons(kind, par, sl):
         if kind == "box":
             return [], [(-par[0], par[0]), (-par[1], par[1]), (-par[2], par[2])]
         if kind == "cylinder":
-            return [{"type": "ineq", "fun": lambda x: par[0] ** 2 - x[sl][0] ** 2 - x[sl][1] ** 2}], \
+            def jac(x):
+                g = np.zeros(6)
+                g[sl.start], g[sl.start + 1] = -2 * x[sl][0], -2 * x[sl][1]
+                return g
+            return [{"type": "ineq", "fun": lambda x: par[0] ** 2 - x[sl][0] ** 2 - x[sl][1] ** 2, "jac": jac}], \
                 [(-par[0], par[0]), (-par[0], par[0]), (-par[1], par[1])]
         if kind == "capsule":  # the axis segment; the radius is subtracted after
             return [], [(0, 0), (0, 0), (-par[1], par[1])]
@@ -247,10 +245,22 @@ def _reference_distance(kind_a, pa, Pa, kind_b, pb, Pb):
 
     ca, ba = cons(kind_a, pa, slice(0, 3))
     cb, bb = cons(kind_b, pb, slice(3, 6))
-    def f(x): return np.sum((point(kind_a, pa, Pa, x[:3]) - point(kind_b, pb, Pb, x[3:])) ** 2)
+    Ra, Rb = Pa[:3, :3], Pb[:3, :3]
+
+    def gap(x):
+        return Ra @ x[:3] + Pa[:3, 3] - Rb @ x[3:] - Pb[:3, 3]
+
+    def f(x):
+        d = gap(x)
+        return d @ d
+
+    def grad(x):
+        d = gap(x)
+        return np.r_[2 * Ra.T @ d, -2 * Rb.T @ d]
+
     best = np.inf
     for x0 in (np.zeros(6), np.r_[np.array(ba)[:, 1] * 0.5, np.array(bb)[:, 0] * 0.5]):
-        r = minimize(f, x0, method="SLSQP", bounds=ba + bb, constraints=ca + cb,
+        r = minimize(f, x0, jac=grad, method="SLSQP", bounds=ba + bb, constraints=ca + cb,
                      options={"ftol": 1e-16, "maxiter": 500})
         best = min(best, np.sqrt(max(r.fun, 0.0)))
     margin = (pa[0] if kind_a in ("sphere", "capsule") else 0) + (pb[0] if kind_b in ("sphere", "capsule") else 0)

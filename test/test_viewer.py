@@ -8,7 +8,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +22,7 @@ viser = pytest.importorskip("viser", reason="the viewer needs viser: pip install
 from hand_arm_planning.viewer.server import LiveViewer, PlanViewer  # noqa: E402
 
 from ros_helpers import wait_until  # noqa: E402
-from viewer_browser import CHROMIUM, NO_CHROMIUM, client_scene_tree, free_port, launch  # noqa: E402
+from viewer_browser import CHROMIUM, NO_CHROMIUM, client_scene_tree, free_port, launch, steady_screenshot  # noqa: E402
 
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
 
@@ -226,6 +225,16 @@ def test_live_viewer_refuses_a_taken_port(system):
             LiveViewer(port=port)
 
 
+def test_an_unknown_lighting_is_refused_naming_it(system, capsys):
+    with pytest.raises(ValueError, match="--lighting 'dark': must be one of environment, plain"):
+        PlanViewer(system, port=free_port(), lighting="dark")
+    with pytest.raises(ValueError, match="viewer_lighting 'dark': must be one of environment, plain"):
+        LiveViewer(port=free_port(), lighting="dark")
+    with pytest.raises(SystemExit):
+        main(["view", "plan.json", "--lighting", "dark"])
+    assert "--lighting: invalid choice: 'dark'" in capsys.readouterr().err
+
+
 # ---------------------------------------------------------------------------- a real browser
 def changed_pixels(a: Path, b: Path) -> float:
     from PIL import Image
@@ -240,7 +249,10 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
     playwright = pytest.importorskip("playwright.sync_api", reason="playwright is in the test extra: "
                                      "pip install -e '.[test]'")
     plan = read_plan_file(write(tmp_path / "p.json", with_phases(planned)), system.model)
-    viewer = PlanViewer(system, port=free_port())
+    docs = bool(os.environ.get("HAND_ARM_PLANNING_UPDATE_DOCS"))
+    # plain lighting (`view --lighting plain`): software WebGL takes 4-5 s of the page's main
+    # thread to prefilter the environment map; the docs' picture has the default lighting
+    viewer = PlanViewer(system, port=free_port(), lighting="environment" if docs else "plain")
     viewer.set_plan(plan, time_s=0.0)  # as `view --time 0`: paused at the start
     out = ARTIFACTS / "viewer"
     out.mkdir(parents=True, exist_ok=True)
@@ -248,7 +260,7 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
     try:
         with playwright.sync_playwright() as p:
             # software GL (swiftshader) draws on the CPU: a small window, but the docs' picture's size
-            size = (1100, 720) if os.environ.get("HAND_ARM_PLANNING_UPDATE_DOCS") else (800, 520)
+            size = (1100, 720) if docs else (800, 520)
             browser = launch(p, tmp_path / "profile", viewport={"width": size[0], "height": size[1]})
             try:
                 page = browser.new_page()
@@ -265,17 +277,15 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
                 assert not missing, f"not in the page's scene tree: {sorted(missing)}"
                 for button in page.locator(".mantine-Notification-closeButton").all():
                     button.click()  # "software WebGL rendering detected": true here, not for the picture
-                time.sleep(4)  # software GL: let the scene draw
                 first, second = out / "start.png", out / "end.png"
-                page.screenshot(path=str(first))
+                steady_screenshot(page, first)  # software GL: the scene drawn
                 slider = page.locator("[role=slider]").first
                 slider.focus()
                 slider.press("End")  # the time slider to the end, as a user would
                 assert wait_until(lambda: abs(viewer.time - round(plan.duration, 2)) < 0.011, 90, 0.05), viewer.time
                 assert not viewer.playing
                 page.get_by_text("phase: approach").wait_for(timeout=90_000)
-                time.sleep(3)
-                page.screenshot(path=str(second))
+                steady_screenshot(page, second)
             finally:
                 browser.close()
     finally:
@@ -285,7 +295,7 @@ def test_page_in_a_real_browser(system, planned, tmp_path):
     assert changed_pixels(first, second) > 0.002, "moving the slider did not change the picture"
     offsite = [u for u in requests if not u.startswith((viewer.url, "blob:", "data:"))]
     assert not offsite and not failed, (offsite, failed)
-    if os.environ.get("HAND_ARM_PLANNING_UPDATE_DOCS"):  # the docs' screenshot: the start, path and P_W in view
+    if docs:  # the docs' screenshot: the start, path and P_W in view
         shutil.copy(first, Path(__file__).resolve().parent.parent / "docs" / "viewer.png")
 
 

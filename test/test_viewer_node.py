@@ -2,7 +2,6 @@
 """The node's viewer (parameter viewer_port) over real DDS: the installed planner_node serves the
 page of its live state; its last plan and a world change by ~/obstacles reach a real browser;
 a taken port stops the start-up with a reason."""
-import time
 import urllib.request
 
 import pytest
@@ -35,7 +34,8 @@ def sphere_markers():
 
 def test_node_serves_its_live_state(ros_node, system, tmp_path):
     port = free_port()
-    proc, client = ros_node(params={"seed": SEED, "viewer_port": port})
+    # plain lighting: software WebGL would spend 4-5 s of the page's main thread on the environment map
+    proc, client = ros_node(params={"seed": SEED, "viewer_port": port, "viewer_lighting": "plain"})
     ready(proc, client)
     url = f"http://127.0.0.1:{port}"
     assert f"viewer: the live state at {url}" in proc.output
@@ -70,7 +70,6 @@ def test_node_serves_its_live_state(ros_node, system, tmp_path):
             names = client_scene_tree(page, ("/world", "/world/obstacles", "/world/obstacles/perception", "/plan"))
             world = {f"/world/obstacles/{o.name}" for o in system.scene.obstacles} | {"/world/obstacles/perception/7"}
             assert world <= names and "/plan/palm_path" in names, sorted(names)
-            time.sleep(1)
         finally:
             browser.close()
     assert proc.alive()

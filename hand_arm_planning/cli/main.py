@@ -24,7 +24,7 @@ from hand_arm_planning.viewer.bench import add_viewer_command
 from hand_arm_planning.viewer.plan_file import path_of
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
 from hand_arm_planning.method.goals import GraspGoal
-from hand_arm_planning.method.parameters import PARAMETERS, describe_parameters
+from hand_arm_planning.method.parameters import PARAMETERS, VIEWER_LIGHTINGS, describe_parameters
 from hand_arm_planning.robot.scene import MAX_LENGTH, joint_values, parse_obstacles
 from hand_arm_planning.robot.transforms import quaternion_rotation
 from hand_arm_planning.yamlio import (excerpt, listing, load_yaml, numbers, one_line, one_line_name, parse_json,
@@ -386,7 +386,8 @@ def cmd_view(args) -> int:
     plan = read_plan_file(args.file, system.model)
     if args.time is not None and not (np.isfinite(args.time) and 0 <= args.time <= plan.duration):
         raise ValueError(f"--time {args.time:g}: must be in [0, {plan.duration:.3f}] s (the plan's duration)")
-    viewer = PlanViewer(system, args.host, args.port, title=f"hand-arm-plan view {Path(args.file).name}")
+    viewer = PlanViewer(system, args.host, args.port, title=f"hand-arm-plan view {Path(args.file).name}",
+                        lighting=args.lighting)
     viewer.set_plan(plan, args.time)
     state = "playing in a loop" if args.time is None else f"paused at {args.time:g} s"
     print(f"serving {one_line_name(args.file, 200)} ({len(plan.times)} points, {plan.duration:.2f} s, {state}) at "
@@ -496,6 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "every interface)")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     p.add_argument("--time", type=float, help="open paused at this time [s] instead of playing in a loop")
+    p.add_argument("--lighting", choices=VIEWER_LIGHTINGS, default="environment",
+                   help="environment (default: an environment map) or plain (the default lights alone: for a "
+                   "browser without a GPU, where software WebGL spends seconds on the map)")
     p.set_defaults(func=cmd_view)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures",

@@ -132,6 +132,10 @@ def _nonzero(v) -> str:
     return "" if float(np.linalg.norm(v)) > 1e-9 else "must not be the zero vector"
 
 
+# The viewer's page lighting (viewer/server.py): the node's viewer_lighting, `view --lighting`.
+VIEWER_LIGHTINGS = ("environment", "plain")
+
+
 def _not_empty(v) -> str:
     return "" if v else "must not be empty"
 
@@ -282,6 +286,10 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
       read_only=True),
     P("viewer_host", "str", "127.0.0.1", description="address the viewer serves on (0.0.0.0: every "
       "interface)", node_only=True, read_only=True, check_extra=_not_empty),
+    P("viewer_lighting", "str", "environment", description="how the viewer's page lights the scene: environment "
+      "(an environment map) or plain (the default lights alone: for a browser without a GPU, where software "
+      "WebGL spends seconds on the map)", node_only=True, read_only=True,
+      check_extra=lambda v: "" if v in VIEWER_LIGHTINGS else "must be environment or plain"),
 )
 del P
 

@@ -91,7 +91,8 @@ class PlannerNode(Node):
             self.get_logger().info(line)  # what was loaded, where plans start from
         # The 3-D page of the live state (viewer/server.py); it never waits on planning nor planning on it.
         self.viewer = startup_check(lambda: start_live_viewer(
-            (urdf, scene, coll), self._param("viewer_host"), self._param("viewer_port"), self.get_logger().warning))
+            (urdf, scene, coll), self._param("viewer_host"), self._param("viewer_port"), self.get_logger().warning,
+            self._param("viewer_lighting")))
         if self.viewer is not None:
             self.get_logger().info(f"viewer: the live state at {self.viewer.url}")
         self.add_pre_set_parameters_callback(integers_as_doubles)  # `max_time 5` means 5.0

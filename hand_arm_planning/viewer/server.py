@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
+from hand_arm_planning.method.parameters import VIEWER_LIGHTINGS
 from hand_arm_planning.robot.kinematics import SIGHT_LINK
 from hand_arm_planning.viewer.plan_file import PlanView, plan_view_from_trajectory
 from hand_arm_planning.yamlio import one_line_name
@@ -131,14 +132,23 @@ def visual_meshes(urdf_path) -> list[tuple[str, np.ndarray, str, tuple]]:
     return out
 
 
+# How the page lights the scene: "environment" is viser's image-based lighting (an HDR environment
+# map the browser prefilters once); "plain" is the default lights alone, for a browser without a GPU,
+# where software WebGL takes seconds of the page's main thread to prefilter the map.
+def check_lighting(lighting, flag: str = "--lighting") -> None:
+    if lighting not in VIEWER_LIGHTINGS:
+        raise ValueError(f"{flag} {lighting!r}: must be one of {', '.join(VIEWER_LIGHTINGS)}")
+
+
 class PlanViewer:
     """A viser server showing one robot in its world and, once given, a plan to play back."""
 
     def __init__(self, system, host: str = "127.0.0.1", port: int = 8080, title: str = "hand_arm_planning",
-                 port_flag: str = "--port"):
+                 port_flag: str = "--port", lighting: str = "environment", lighting_flag: str = "--lighting"):
         import rich
         import viser
 
+        check_lighting(lighting, lighting_flag)
         check_port(host, port, port_flag)
         rich.get_console().quiet = True  # viser prints a banner and "Server stopped" through rich: the caller says
         self.system = system
@@ -162,6 +172,8 @@ class PlanViewer:
         self._plan_nodes = []
         scene = self.server.scene
         scene.set_up_direction("+z")
+        if lighting == "plain":
+            scene.configure_environment_map(None)
         scene.add_grid("/world/grid", width=4.0, height=4.0, cell_size=0.1, section_size=0.5)
         self._link_frames = self._add_robot()
         self._add_gui()
@@ -507,7 +519,7 @@ class _LiveScene:
                 "phases": [] if v._plan is None else [p.name for p in v._plan.phases]}
 
 
-def _serve(updates, replies, files, host, port, port_flag) -> None:
+def _serve(updates, replies, files, host, port, port_flag, lighting="environment") -> None:
     """The viewer process: draw every update from `updates` until it closes (or the parent dies)."""
     import signal
 
@@ -518,7 +530,8 @@ def _serve(updates, replies, files, host, port, port_flag) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     try:
-        viewer = PlanViewer(load_system(*files), host, port, title="hand_arm_planner (live)", port_flag=port_flag)
+        viewer = PlanViewer(load_system(*files), host, port, title="hand_arm_planner (live)", port_flag=port_flag,
+                            lighting=lighting, lighting_flag="viewer_lighting")
     except Exception as exc:  # noqa: BLE001 - told to the parent, which raises it
         replies.send(("error", f"{exc}" if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"))
         return
@@ -553,15 +566,16 @@ class LiveViewer:
     viewer goes on. files: (urdf, scene, collision_config) as load_system takes them."""
 
     def __init__(self, files=(None, None, None), host: str = "127.0.0.1", port: int = 8080, log=print,
-                 port_flag: str = "viewer_port", timeout: float = 120.0):
+                 port_flag: str = "viewer_port", timeout: float = 120.0, lighting: str = "environment"):
         import multiprocessing
 
+        check_lighting(lighting, "viewer_lighting")
         check_port(host, port, port_flag)
         ctx = multiprocessing.get_context("spawn")  # no fork of a process with ROS threads
         child_updates, self._updates = ctx.Pipe(duplex=False)  # (receiving end, sending end)
         self._replies, child_replies = ctx.Pipe(duplex=False)
         self._process = ctx.Process(target=_serve, name="hand_arm_planning_viewer", daemon=True,
-                                    args=(child_updates, child_replies, tuple(files), host, port, port_flag))
+                                    args=(child_updates, child_replies, tuple(files), host, port, port_flag, lighting))
         self._process.start()
         child_updates.close()
         child_replies.close()
@@ -695,7 +709,7 @@ def _plan_of(result, trajectory, phases=None) -> PlanView:
                                      source="the node's last plan", attachment=getattr(result, "attachment", None))
 
 
-def start_live_viewer(files, host: str, port: int, log=print) -> LiveViewer | None:
+def start_live_viewer(files, host: str, port: int, log=print, lighting: str = "environment") -> LiveViewer | None:
     """The node's viewer: None when port is 0 (off); ValueError naming viewer_port when it cannot serve."""
     if port == 0:
         return None
@@ -704,4 +718,4 @@ def start_live_viewer(files, host: str, port: int, log=print) -> LiveViewer | No
     except ImportError:
         raise ValueError("viewer_port: the viewer needs viser (pip install -e '.[viewer]'; make setup "
                          "installs it)") from None
-    return LiveViewer(files, host, port, log=log, port_flag="viewer_port")
+    return LiveViewer(files, host, port, log=log, port_flag="viewer_port", lighting=lighting)
