@@ -137,11 +137,13 @@ def wait_until(predicate, timeout=30.0, interval=0.02) -> bool:
 
 
 class Client:
-    """A test node in `namespace` on its own Context, spun by a MultiThreadedExecutor thread."""
+    """A test node in `namespace` on its own Context, spun by a SingleThreadedExecutor thread
+    (rclpy's MultiThreadedExecutor polled hot under the suite's message rates: 30 s of CPU in
+    the DDS fuzz alone)."""
 
     def __init__(self, namespace: str, node_name: str = "hand_arm_planner"):
         import rclpy
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
         from diagnostic_msgs.msg import DiagnosticStatus
         from sensor_msgs.msg import JointState
@@ -173,7 +175,7 @@ class Client:
         self.js_pub = n.create_publisher(JointState, "joint_states", 10)
         self.plan_client = n.create_client(Trigger, f"{t}/plan")
         self.cancel_client = n.create_client(Trigger, f"{t}/cancel")
-        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(n)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()

@@ -113,6 +113,24 @@ def test_request_attaches_to_the_same_payload_and_limits_waiters(queue):
     queue.wait(new)
 
 
+def test_on_done_tells_a_caller_that_does_not_block_and_release_frees_its_slot(queue):
+    """What the node's ~/plan coroutine uses: told in the finishing thread, once, after `done`
+    is set and the job reported; told at once for a job already finished."""
+    job, _ = queue.request("a", "service")
+    queue.run.wait_started(job.id)
+    told = []
+    job.on_done(lambda j: told.append((j, j.done.is_set(), list(queue.reports), threading.current_thread().name)))
+    assert told == [] and queue.waiting == 1
+    queue.run.release()
+    assert job.done.wait(WAIT)
+    assert told == [(job, True, [job], "job_worker")]
+    job.on_done(lambda j: told.append("late"))  # already finished: at once, in this thread
+    assert told[-1] == "late" and len(told) == 2
+    assert queue.waiting == 1  # on_done frees nothing: the caller releases once it has answered
+    queue.release(job)
+    assert queue.waiting == 0
+
+
 def test_shutdown_answers_every_waiter_and_refuses_new_jobs(queue):
     payload = "a"
     job = queue.submit(payload)

@@ -408,7 +408,7 @@ class _RunNode(Node):
 
 def test_run_shuts_down_in_order_on_sigint_and_gives_exit_codes():
     previous = signal.getsignal(signal.SIGINT)
-    assert run(_RunNode, "run_test", num_threads=2) == 0
+    assert run(_RunNode, "run_test") == 0
     assert _RunNode.calls == [("shutdown", True), ("close", True)]  # shutdown while the executor still ran
     assert signal.getsignal(signal.SIGINT) is previous and not rclpy.ok()
 
@@ -418,6 +418,6 @@ def test_run_shuts_down_in_order_on_sigint_and_gives_exit_codes():
     def broken():
         raise RuntimeError("a bug")
 
-    assert run(refused, "run_test", num_threads=2) == 2
-    assert run(broken, "run_test", num_threads=2) == 1
+    assert run(refused, "run_test") == 2
+    assert run(broken, "run_test") == 1
     assert signal.getsignal(signal.SIGINT) is previous

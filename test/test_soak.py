@@ -26,13 +26,16 @@ def _soak(*args, timeout=300):
 
 
 def test_soak_plans_with_hostile_input_between_and_prints_the_figures():
-    out = _soak("--plans", "2", "--every", "1")
+    out = _soak("--plans", "2", "--every", "1", "--joint-states-hz", "50")
     assert out.returncode == 0, out.stdout + out.stderr
     lines = out.stdout.splitlines()
-    assert re.match(r"soak: 2 plans against /soak_\w{8}/hand_arm_planner \(pid \d+\), hostile input", lines[0])
-    assert lines[1].split() == ["plans", "RSS", "MB", "threads", "fds", "s"]
+    assert re.match(r"soak: 2 plans against /soak_\w{8}/hand_arm_planner \(pid \d+\), hostile input between "
+                    r"them; joint_states at 50 Hz$", lines[0])
+    assert lines[1].split() == ["plans", "RSS", "MB", "threads", "fds", "CPU", "%", "plan", "s", "s"]
     rows = [line.split() for line in lines[2:4]]
     assert [r[0] for r in rows] == ["1", "2"] and all(float(r[1]) > 0 and int(r[2]) > 0 for r in rows)
+    # the node worked (CPU > 0) and each valid goal was answered after its plan (> 0 s)
+    assert all(float(r[5]) > 0 and 0 < float(r[6]) < 60 for r in rows), rows
     assert lines[4].startswith("after plan 1 -> 2: RSS ") and "FAIL" not in out.stderr
 
 
@@ -44,6 +47,8 @@ def test_soak_reports_a_missing_node_and_bad_arguments():
     assert out.returncode == 2 and "--ns and --pid go together" in out.stderr
     out = _soak("--plans", "0")
     assert out.returncode == 2 and "--plans and --every must be >= 1" in out.stderr
+    out = _soak("--joint-states-hz", "nan")
+    assert out.returncode == 2 and "--joint-states-hz must be in [0, 2000]" in out.stderr
 
 
 def test_hostile_goals_are_what_they_say(system):

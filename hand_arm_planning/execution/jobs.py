@@ -13,7 +13,9 @@ Semantics (what docs/ros.md promises for the node):
 - `request(payload, trigger, same=...)` is what a caller that waits for the answer uses: it
   attaches to the queued or running job whose payload is `same` as this one (no second job),
   else submits one; at most `max_waiting` callers wait at once, more get `Busy`.
-  `wait(job)` then blocks until the job is finished (always: shutdown finishes every job).
+  `wait(job)` then blocks until the job is finished (always: shutdown finishes every job); a
+  caller that must not block registers `job.on_done(callback)` and calls `release(job)` when
+  it has its answer.
 - `cancel(reason)` cancels the queued and the running job; returns the jobs cancelled.
 - `shutdown(reason, timeout)`: stop accepting (`Closed` from submit/request), cancel
   everything, let the running job end, finish any job still unfinished after `timeout` as
@@ -53,6 +55,24 @@ class Job:
     success: bool = False
     message: str = ""
     values: dict = field(default_factory=dict)
+    _done_callbacks: list = field(default_factory=list, repr=False)
+    _callbacks_lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def on_done(self, callback: Callable[[Job], None]) -> None:
+        """Call `callback(job)` once the job is finished (at once, in this thread, if it is
+        already); otherwise in the thread that finishes it, after `done` is set."""
+        with self._callbacks_lock:
+            if not self.done.is_set():
+                self._done_callbacks.append(callback)
+                return
+        callback(self)
+
+    def _set_done(self) -> None:
+        with self._callbacks_lock:
+            self.done.set()
+            callbacks, self._done_callbacks = self._done_callbacks, []
+        for callback in callbacks:
+            callback(self)
 
     @property
     def cancel_kind(self) -> str:
@@ -142,10 +162,15 @@ class JobQueue:
         try:
             job.done.wait()
         finally:
-            with self._cv:
-                self._waiting -= 1
-                self._cv.notify_all()
+            self.release(job)
         return job
+
+    def release(self, job: Job) -> None:
+        """Free the waiting slot `request` gave: for a caller that does not block in `wait`
+        but is told by `job.on_done` (e.g. a coroutine), once it has its answer."""
+        with self._cv:
+            self._waiting -= 1
+            self._cv.notify_all()
 
     # ------------------------------------------------------------------ cancelling
     def cancel(self, reason: str) -> list[Job]:
@@ -177,7 +202,7 @@ class JobQueue:
         except Exception as exc:  # noqa: BLE001 - reporting must not leave a caller waiting
             self._log(f"report of job {job.id} failed: {type(exc).__name__}: {exc}")
         finally:
-            job.done.set()
+            job._set_done()
 
     def _work(self):
         while True:

@@ -2,25 +2,32 @@
 """Running a node as a process: signals, the executor thread, an orderly shutdown and exit
 codes; callbacks that survive any message; publishing that stops once the node closes.
 
-    raise SystemExit(run(PlannerNode, "hand_arm_planner", num_threads=8))
+    raise SystemExit(run(PlannerNode, "hand_arm_planner"))
 
 `run` installs its own SIGINT / SIGTERM handlers (rclpy's are off), spins a
-MultiThreadedExecutor in a thread and, on the first signal (a second one only logs), calls
+SingleThreadedExecutor in a thread and, on the first signal (a second one only logs), calls
 `node.shutdown()` while the executor still runs (so waiting service callers are answered),
 then stops the executor, calls `node.close()` and restores the previous handlers. Exit code
 0; 2 for a StartupError or a parameter refused at declaration (logged FATAL, no traceback); 1
 for anything else.
+
+One executor thread: every callback returns at once, and one that has to wait (the ~/plan
+service until its plan ends) is a coroutine that awaits, so the thread goes on with the other
+callbacks meanwhile. rclpy's MultiThreadedExecutor was tried first: its thread polls again
+while a worker has yet to take a ready message, and with joint_states at 100 Hz the node took
+15-100 % of a core doing nothing, slowing the planner in the same interpreter.
 """
 from __future__ import annotations
 
 import functools
+import inspect
 import signal
 import threading
 import time
 import traceback
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from hand_arm_planning.ros import results
@@ -75,19 +82,32 @@ def guarded(topic: str = results.PLAN):
     `inflight` (an Inflight) and `publish_result(ok, text, values, topic)`; the error is
     reported on ~/result under `topic` (failure_reason internal_error)."""
     def decorate(callback):
+        def failed(node, args, exc):
+            text, log, values = results.internal_error(callback.__name__, exc, traceback.format_exc())
+            node.get_logger().error(log)
+            node.publish_result(False, text, values, topic)
+            if len(args) == 2:  # a service: (request, response)
+                args[1].success, args[1].message = False, text
+                return args[1]
+            return None
+
+        if inspect.iscoroutinefunction(callback):  # the executor awaits it
+            @functools.wraps(callback)
+            async def awaited(node, *args):
+                with node.inflight:
+                    try:
+                        return await callback(node, *args)
+                    except Exception as exc:  # noqa: BLE001
+                        return failed(node, args, exc)
+            return awaited
+
         @functools.wraps(callback)
         def wrapper(node, *args):
             with node.inflight:
                 try:
                     return callback(node, *args)
                 except Exception as exc:  # noqa: BLE001
-                    text, log, values = results.internal_error(callback.__name__, exc, traceback.format_exc())
-                    node.get_logger().error(log)
-                    node.publish_result(False, text, values, topic)
-                    if len(args) == 2:  # a service: (request, response)
-                        args[1].success, args[1].message = False, text
-                        return args[1]
-                    return None
+                    return failed(node, args, exc)
         return wrapper
     return decorate
 
@@ -121,7 +141,7 @@ class Outbox:
             self._closed = True
 
 
-def run(make_node, name: str, num_threads: int, args=None) -> int:
+def run(make_node, name: str, args=None) -> int:
     """Run `make_node()` until SIGINT / SIGTERM (see the module's docstring); the exit code.
     The node has shutdown() (executor still running) and close() (after it stopped)."""
     stop = threading.Event()
@@ -137,7 +157,7 @@ def run(make_node, name: str, num_threads: int, args=None) -> int:
     node, executor, spinner, code = None, None, None, 0
     try:
         node = make_node()
-        executor = MultiThreadedExecutor(num_threads=num_threads)
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         spinner = threading.Thread(target=_spin, args=(executor, stop, logger), name="executor", daemon=True)
         spinner.start()

@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.task import Future
 from geometry_msgs.msg import PoseArray, PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -108,9 +109,10 @@ class PlannerNode(Node):
                              log=self.get_logger().error, label=results.job_label)
         # The latest goal and the plans asked for it, one lock for both (requests.LatestGoal).
         self.goals = LatestGoal(self.jobs, self._freeze, same_request)
-        # Callback groups: goals (and other inputs that change what is planned) one at a time;
-        # joint states on their own; ~/plan callers wait in parallel; ~/cancel never waits
-        # behind any of them.
+        # One executor thread (node_runtime.run): every callback returns at once but ~/plan's,
+        # a coroutine that awaits its plan, so ~/plan callers wait in parallel (a reentrant
+        # group) and everything else goes on meanwhile. The other groups keep goals (and the
+        # inputs that change what is planned) one at a time should the node be spun by more.
         self._input_group = MutuallyExclusiveCallbackGroup()
         inputs = dict(qos_profile=GOALS, callback_group=self._input_group)
         self.create_subscription(JointState, "~/grasp_goal", self._on_goal, **inputs)
@@ -344,7 +346,7 @@ class PlannerNode(Node):
         return response
 
     @guarded()
-    def _on_plan(self, request, response):
+    async def _on_plan(self, request, response):
         if not self._accepting or self.jobs.closed:
             return self._refuse(response, "cancelled: the node is shutting down")
         goal, job, attached, refusal = self.goals.request(  # one step: see LatestGoal
@@ -353,9 +355,24 @@ class PlannerNode(Node):
             return self._refuse(response, refusal)
         self.get_logger().info(f"~/plan: waiting for plan {job.id} (goal #{goal.seq}"
                                + (", already under way)" if attached else ")"))
-        self.jobs.wait(job)
+        try:
+            await self._finished(job)
+        finally:
+            self.jobs.release(job)
         response.success, response.message = job.success, job.message
         return response
+
+    def _finished(self, job) -> Future:
+        """A future the executor awaits (the thread goes on with other callbacks meanwhile),
+        done when `job` is; the executor is woken from the thread that finishes the job."""
+        future, executor = Future(), self.executor
+
+        def done(job):
+            future.set_result(job)
+            if executor is not None:
+                executor.wake()
+        job.on_done(done)
+        return future
 
     @guarded()
     def _on_cancel(self, request, response):
@@ -389,7 +406,7 @@ class PlannerNode(Node):
 def main(args=None) -> int:
     """Start the node; SIGINT / SIGTERM shut it down in order (PlannerNode.shutdown, then
     close), exit code 0; a start-up error is logged as FATAL with exit code 2 (node_runtime.run)."""
-    return run(PlannerNode, NODE_NAME, num_threads=MAX_WAITING_PLAN_CALLS + 4, args=args)
+    return run(PlannerNode, NODE_NAME, args=args)
 
 
 if __name__ == "__main__":

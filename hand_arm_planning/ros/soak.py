@@ -10,7 +10,10 @@ names (over the per-message limit), a goal of 1,000 unknown names, a goal with N
 duplicate names, one in collision, and malformed joint_states (which the node must ignore;
 the start stays the scene's). Then the valid goal (the scene's `goal`), whose plan must
 succeed. Exit code 0 when every plan succeeded and every hostile goal got its ERROR.
-Discovery is kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) when the node is
+With `--joint-states-hz HZ` valid joint_states (the scene's start) arrive at HZ the whole time, as
+from a robot's driver. The figures: resident memory, threads and file descriptors of the node, its
+CPU share since the previous row (100 % = one core) and the median time from publishing the valid
+goal to its result. Discovery is kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) when the node is
 started here, on a random ROS_DOMAIN_ID unless one is set.
 """
 from __future__ import annotations
@@ -20,6 +23,7 @@ import math
 import os
 import random
 import shutil
+import statistics
 import subprocess
 import sys
 import threading
@@ -33,11 +37,14 @@ from hand_arm_planning.robot.scene import load_scene
 
 
 def proc_stats(pid: int) -> dict:
-    """RSS (MB), threads and open fds of a process, from /proc."""
+    """RSS (MB), threads, open fds and CPU time (s, user + system) of a process, from /proc."""
     status = Path(f"/proc/{pid}/status").read_text().splitlines()
     fields = dict(line.split(":", 1) for line in status if ":" in line)
+    stat = Path(f"/proc/{pid}/stat").read_text()
+    ticks = stat[stat.rindex(")") + 2:].split()  # after the command name, which may hold spaces
     return {"rss_mb": int(fields["VmRSS"].split()[0]) / 1024.0, "threads": int(fields["Threads"]),
-            "fds": len(os.listdir(f"/proc/{pid}/fd"))}
+            "fds": len(os.listdir(f"/proc/{pid}/fd")),
+            "cpu_s": (int(ticks[11]) + int(ticks[12])) / os.sysconf("SC_CLK_TCK"), "at": time.monotonic()}
 
 
 def _parse(argv):
@@ -48,7 +55,11 @@ def _parse(argv):
     ap.add_argument("--pid", type=int, default=None, help="process id of the running node (for /proc)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the hostile input and the planner (default 0)")
     ap.add_argument("--timeout", type=float, default=120.0, help="s to wait for any one answer")
+    ap.add_argument("--joint-states-hz", type=float, default=0.0, metavar="HZ",
+                    help="also publish valid joint_states (the scene's start) at HZ throughout (default 0: none)")
     opts = ap.parse_args(argv)
+    if not (math.isfinite(opts.joint_states_hz) and 0 <= opts.joint_states_hz <= 2000):
+        ap.error("--joint-states-hz must be in [0, 2000]")
     if (opts.ns is None) != (opts.pid is None):
         ap.error("--ns and --pid go together")
     if opts.plans < 1 or opts.every < 1:
@@ -129,6 +140,22 @@ class _SoakClient:
         self.node.create_subscription(DiagnosticStatus, "hand_arm_planner/result", self._on_result, reliable)
         self.goal_pub = self.node.create_publisher(JointState, "hand_arm_planner/grasp_goal", reliable)
         self.js_pub = self.node.create_publisher(JointState, "joint_states", 10)
+        self._stream_stop = threading.Event()
+        self._streamer = None
+
+    def stream_joint_states(self, names: list, q: list, hz: float):
+        """Publish JointState(names, q) at hz in a thread of its own until close()."""
+        from sensor_msgs.msg import JointState
+
+        def stream():
+            t0, k = time.monotonic(), 0
+            while not self._stream_stop.wait(max(0.0, t0 + k / hz - time.monotonic())):
+                msg = JointState(name=names, position=q)
+                msg.header.stamp = self.node.get_clock().now().to_msg()
+                self.js_pub.publish(msg)
+                k += 1
+        self._streamer = threading.Thread(target=stream, name="joint_states", daemon=True)
+        self._streamer.start()
 
     def _on_result(self, msg):
         with self.cv:
@@ -155,6 +182,9 @@ class _SoakClient:
             return self.results[n0]
 
     def close(self):
+        self._stream_stop.set()
+        if self._streamer is not None:
+            self._streamer.join(5.0)
         # the spin thread ends before the node and the context go: a thread still inside
         # rclpy's C++ at exit aborts the process ("terminate called without an active exception")
         self.executor.shutdown(timeout_sec=5.0)
@@ -163,8 +193,9 @@ class _SoakClient:
         self.rclpy.try_shutdown()
 
 
-def _one_round(i: int, client, names: list, goal: list, rng) -> list:
-    """The hostile goals, malformed joint states, then the valid goal: the failures seen."""
+def _one_round(i: int, client, names: list, goal: list, rng) -> tuple[list, float]:
+    """The hostile goals, malformed joint states, then the valid goal: the failures seen and
+    the valid goal's time from publishing to its result (s)."""
     from diagnostic_msgs.msg import DiagnosticStatus
     from sensor_msgs.msg import JointState
 
@@ -177,28 +208,39 @@ def _one_round(i: int, client, names: list, goal: list, rng) -> list:
             failures.append(f"plan {i}: an error message of {len(r.message)} characters")
     for _ in range(3):  # malformed joint states: ignored by the node
         client.js_pub.publish(JointState(name=names + names[:1], position=[0.0] * (len(names) + 1)))
+    t = time.monotonic()
     r = client.answer(JointState(name=names, position=goal))
+    answered = time.monotonic() - t
     if r.level != DiagnosticStatus.OK:
         failures.append(f"plan {i} failed: {r.message[:300]}")
-    return failures
+    return failures, answered
 
 
-def _soak(opts, client, node, names, goal, t0) -> tuple[list, list]:
+def _soak(opts, client, node, names, goal, start, t0) -> tuple[list, list]:
     """opts.plans rounds, the node's figures printed every opts.every: (rows, failures)."""
     rng = random.Random(opts.seed)
-    rows, failures = [], []
+    rows, failures, answers = [], [], []
     try:
         client.wait_for_planner()
+        streamed = f"; joint_states at {opts.joint_states_hz:g} Hz" if opts.joint_states_hz else ""
         print(f"soak: {opts.plans} plans against {client.ns}/hand_arm_planner (pid {node.pid}), hostile input "
-              "between them")
-        print(f"{'plans':>6} {'RSS MB':>8} {'threads':>8} {'fds':>5} {'s':>7}")
+              f"between them{streamed}")
+        print(f"{'plans':>6} {'RSS MB':>8} {'threads':>8} {'fds':>5} {'CPU %':>6} {'plan s':>7} {'s':>7}")
+        if opts.joint_states_hz:
+            client.stream_joint_states(names, start, opts.joint_states_hz)
+        last = proc_stats(node.pid)
         for i in range(1, opts.plans + 1):
-            failures += _one_round(i, client, names, goal, rng)
+            round_failures, answered = _one_round(i, client, names, goal, rng)
+            failures += round_failures
+            answers.append(answered)
             if i == 1 or i % opts.every == 0 or i == opts.plans:
                 s = proc_stats(node.pid)
+                s["cpu_share"] = 100.0 * (s["cpu_s"] - last["cpu_s"]) / max(s["at"] - last["at"], 1e-9)
+                s["plan_s"] = statistics.median(answers)
                 rows.append((i, s))
-                print(f"{i:>6} {s['rss_mb']:>8.1f} {s['threads']:>8} {s['fds']:>5} {time.monotonic() - t0:>7.1f}",
-                      flush=True)
+                last, answers = s, []
+                print(f"{i:>6} {s['rss_mb']:>8.1f} {s['threads']:>8} {s['fds']:>5} {s['cpu_share']:>6.0f} "
+                      f"{s['plan_s']:>7.3f} {time.monotonic() - t0:>7.1f}", flush=True)
     except (TimeoutError, FileNotFoundError, ProcessLookupError) as exc:
         failures.append(f"{type(exc).__name__}: {exc}")
     return rows, failures
@@ -226,13 +268,14 @@ def main(args=None) -> int:
         os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
     model = RobotModel.from_urdf(data_path(DEFAULT_URDF))
     names = list(model.joint_names)
-    goal = [float(v) for v in load_scene(data_path(DEFAULT_SCENE), model).configuration("goal")]
+    scene = load_scene(data_path(DEFAULT_SCENE), model)
+    goal, start = ([float(v) for v in scene.configuration(name)] for name in ("goal", "start"))
     ns = opts.ns or "/soak_" + uuid.uuid4().hex[:8]
     node = _NodeUnderTest(ns, opts.seed, opts.pid)
     client = _SoakClient(ns, opts.timeout)  # rclpy after the environment above (discovery range, domain id)
     t0 = time.monotonic()
     try:
-        rows, failures = _soak(opts, client, node, names, goal, t0)
+        rows, failures = _soak(opts, client, node, names, goal, start, t0)
     finally:
         client.close()
         stopped = node.stop()
