@@ -85,8 +85,10 @@ def test_densify_and_length():
 def test_planner_result_is_honest(system, task, planner):
     start, goal = task
     # ProjectedRRTConnect finds no path on this problem in 15 s either (0 % in docs/benchmarks.md):
-    # 3 s check its honest failure and the deadline guard as well as 15 did
-    max_time = 3.0 if planner == "ProjectedRRTConnect" else 15.0
+    # 3 s check its honest failure and the deadline guard as well as 15 did. RRTConnect and PRM
+    # find theirs in 0.5-2 s on an idle machine; OMPL's PRM grows its roadmap in a thread of its
+    # own until the limit when it has not, so 15 s cost 15 s of CPU under load for no more checks.
+    max_time = 3.0 if planner == "ProjectedRRTConnect" else 6.0
     r = run_ompl(system, start, goal, planner, max_time=max_time, seed=1)
     assert KEYS <= set(r) and r["planner"] == planner
     assert isinstance(r["success"], bool) and r["time"] > 0

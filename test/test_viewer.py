@@ -131,10 +131,26 @@ def test_view_serves_the_page_and_stops_on_ctrl_c(planned, tmp_path):
         assert f"--port {port}: port {port} on 127.0.0.1 is in use" in second.stderr
         assert "Traceback" not in second.stderr + second.stdout
     finally:
-        proc.send_signal(signal.SIGINT)
+        # Ctrl-C as the kernel may deliver it: to one of the process's other threads (viser's),
+        # not the main one; `view` then slept on (up to an hour) before it saw the signal
+        _signal_a_thread_other_than_main(proc.pid, signal.SIGINT)
         out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
     assert "Traceback" not in out
+
+
+def _signal_a_thread_other_than_main(pid: int, sig: int) -> None:
+    """tgkill(2) to a thread of process `pid` other than its main thread (Linux)."""
+    import ctypes
+
+    others = sorted(int(t) for t in os.listdir(f"/proc/{pid}/task") if int(t) != pid)
+    assert others, "the process has no thread but its main one"
+    number = {"x86_64": 234, "aarch64": 131}.get(os.uname().machine)  # SYS_tgkill
+    if number is None:
+        os.kill(pid, sig)  # elsewhere: to the process, whichever thread takes it
+        return
+    libc = ctypes.CDLL(None, use_errno=True)
+    assert libc.syscall(number, pid, others[0], sig) == 0, os.strerror(ctypes.get_errno())
 
 
 # ---------------------------------------------------------------------------- the scene

@@ -393,8 +393,8 @@ def cmd_view(args) -> int:
     print(f"serving {one_line_name(args.file, 200)} ({len(plan.times)} points, {plan.duration:.2f} s, {state}) at "
           f"{viewer.url} (Ctrl-C to stop)", flush=True)
     try:
-        while True:
-            time.sleep(3600)
+        while True:  # short sleeps: Ctrl-C may reach one of viser's threads, and the main thread
+            time.sleep(0.2)  # raises KeyboardInterrupt only once it wakes (a sleep(3600) hung for an hour)
     except KeyboardInterrupt:
         pass
     finally:
