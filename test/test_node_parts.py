@@ -366,6 +366,12 @@ class _GuardedNode(Node):
     def on_service(self, request, response):
         return [][1]
 
+    @guarded()
+    async def on_awaited_service(self, request, response):  # as ~/plan: a coroutine the executor awaits
+        self.awaiting = self.inflight.count
+        await self.ready
+        return [][1]
+
 
 def test_guarded_callbacks_report_instead_of_raising(context):
     from std_srvs.srv import Trigger
@@ -379,6 +385,19 @@ def test_guarded_callbacks_report_instead_of_raising(context):
         response = node.on_service(Trigger.Request(), Trigger.Response())
         assert not response.success and response.message.startswith("on_service: internal error: IndexError")
         assert node.results[-1][3] == "plan" and node.inflight.count == 0
+        # a coroutine callback: still counted in flight while it awaits, and its error answered too
+        from rclpy.task import Future
+
+        node.ready = Future()
+        coroutine = node.on_awaited_service(Trigger.Request(), Trigger.Response())
+        coroutine.send(None)  # runs up to the await, as the executor's task does
+        assert node.awaiting == 1 and node.inflight.count == 1
+        node.ready.set_result(None)
+        with pytest.raises(StopIteration) as answer:
+            coroutine.send(None)
+        response = answer.value.value
+        assert not response.success and response.message.startswith("on_awaited_service: internal error: IndexError")
+        assert node.inflight.count == 0
     finally:
         node.destroy_node()
 

@@ -15,7 +15,7 @@ One executor thread: every callback returns at once, and one that has to wait (t
 service until its plan ends) is a coroutine that awaits, so the thread goes on with the other
 callbacks meanwhile. rclpy's MultiThreadedExecutor was tried first: its thread polls again
 while a worker has yet to take a ready message, and with joint_states at 100 Hz the node took
-15-100 % of a core doing nothing, slowing the planner in the same interpreter.
+14-99 % of a core doing nothing, slowing the planner in the same interpreter.
 """
 from __future__ import annotations
 
