@@ -118,11 +118,15 @@ def test_on_done_tells_a_caller_that_does_not_block_and_release_frees_its_slot(q
     is set and the job reported; told at once for a job already finished."""
     job, _ = queue.request("a", "service")
     queue.run.wait_started(job.id)
-    told = []
-    job.on_done(lambda j: told.append((j, j.done.is_set(), list(queue.reports), threading.current_thread().name)))
+    told, called = [], threading.Event()
+
+    def tell(j):
+        told.append((j, j.done.is_set(), list(queue.reports), threading.current_thread().name))
+        called.set()
+    job.on_done(tell)
     assert told == [] and queue.waiting == 1
     queue.run.release()
-    assert job.done.wait(WAIT)
+    assert called.wait(WAIT)  # not job.done: the callbacks run just after it is set
     assert told == [(job, True, [job], "job_worker")]
     job.on_done(lambda j: told.append("late"))  # already finished: at once, in this thread
     assert told[-1] == "late" and len(told) == 2

@@ -289,7 +289,7 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
     P("viewer_lighting", "str", "environment", description="how the viewer's page lights the scene: environment "
       "(an environment map) or plain (the default lights alone: for a browser without a GPU, where software "
       "WebGL spends seconds on the map)", node_only=True, read_only=True,
-      check_extra=lambda v: "" if v in VIEWER_LIGHTINGS else "must be environment or plain"),
+      check_extra=lambda v: "" if v in VIEWER_LIGHTINGS else f"must be {' or '.join(VIEWER_LIGHTINGS)}"),
 )
 del P
 

@@ -13,8 +13,8 @@ succeed. Exit code 0 when every plan succeeded and every hostile goal got its ER
 With `--joint-states-hz HZ` valid joint_states (the scene's start) arrive at HZ the whole time, as
 from a robot's driver. The figures: resident memory, threads and file descriptors of the node, its
 CPU share since the previous row (100 % = one core) and the median time from publishing the valid
-goal to its result. Discovery is kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) when the node is
-started here, on a random ROS_DOMAIN_ID unless one is set.
+goal to its result. Discovery is kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
+when the node is started here, on a random ROS_DOMAIN_ID unless one is set.
 """
 from __future__ import annotations
 
