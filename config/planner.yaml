@@ -42,9 +42,9 @@
     goal_escape_fraction: 0.0  # share of samples grown straight out of the goal (RRT-like extend)
     goal_escape_step: 0.04    # m; the longest goal-escape move
     pocket_threshold: 0.01    # (0: off) a goal where fewer box-finger samples around its palm are valid is in a pocket
-    pocket_radius: 0.04       # m; the pocket test's palm cube half-size
-    pocket_step: 0.03         # m; the escape tree's longest palm move
-    pocket_time_share: 0.5    # the longest share of the time left for the escape tree
+    pocket_radius: 0.04       # m; the pocket test's palm cube half-size; the exit is at least this far out
+    pocket_step: 0.03         # m; a slide's step out of a pocket (palm, roll and fingers together)
+    pocket_time_share: 0.5    # the longest share of the time left for the slides out of a pocket
     approach_distance: 0.0    # m; plan to a pre-grasp this far back along the line of sight, then straight in
     pregrasp_open: 0.5        # default pre-grasp: the preshape this share of the way to the PMD box's open end
     approach_finger_share: 0.5  # the fingers close during this last share of the approach

@@ -135,6 +135,12 @@ class PmdSet:
         residual = np.linalg.norm(d - e @ self.directions.T, axis=-1)
         return e, residual
 
+    def offset(self, theta) -> np.ndarray:
+        """theta (dim,) or (n, dim) minus its least-squares projection onto the subspace (the
+        vector whose norm project() returns as the residual)."""
+        d = np.asarray(theta, float) - self.mean
+        return d - (d @ self._pinv.T) @ self.directions.T
+
     def coordinates(self, theta, tol: float = DEFAULT_TOL, what: str = "posture") -> np.ndarray:
         """PMD coordinates of one posture that must lie on the subspace (ValueError if not)."""
         e, r = self.project(theta)

@@ -209,15 +209,17 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("goal_escape_step", "float", 0.04, 0.0, 0.5, "m; the longest goal-escape move in (x, y, z) (alpha: x "
       "rho_alpha[0] / rho_x[0])", low_open=True),
     P("pocket_threshold", "float", 0.01, 0.0, 1.0, "the goal is in a pocket when fewer than this share of "
-      "palm samples within pocket_radius of its palm, with PMD box fingers, are valid nodes; then a tree grown "
-      "from the goal by finger-only and palm-only moves finds the way out and the roadmap is planned to its exit "
-      "(method/pocket.py; 0: never)"),
+      "palm samples within pocket_radius of its palm, with PMD box fingers, are valid nodes; then slides from the "
+      "goal along the obstacles (palm, roll and fingers together) find the way out and the roadmap is planned to "
+      "its exit (method/pocket.py; 0: never)"),
     P("pocket_radius", "float", 0.04, 0.0, 0.5, "m; half-size of the pocket test's palm cube in (x, y, z) "
-      "(alpha: x rho_alpha[0] / rho_x[0])", low_open=True),
-    P("pocket_step", "float", 0.03, 0.0, 0.5, "m; the escape tree's longest palm move in (x, y, z) (alpha: x "
-      "rho_alpha[0] / rho_x[0])", low_open=True),
-    P("pocket_time_share", "float", 0.5, 0.0, 1.0, "the longest share of the time left that the escape tree "
-      "may take (without an exit by then the roadmap is planned to the goal itself)", low_open=True),
+      "(alpha: x rho_alpha[0] / rho_x[0]); a slide's exit is at least this far from the goal's palm",
+      low_open=True),
+    P("pocket_step", "float", 0.03, 0.0, 0.5, "m; the length of a slide's step out of a pocket: the palm's "
+      "(x, y, z), alpha x rho_x[0] / rho_alpha[0] and 0.05 m per radian of the hand's joints, together",
+      low_open=True),
+    P("pocket_time_share", "float", 0.5, 0.0, 1.0, "the longest share of the time left that the slides out "
+      "of a pocket may take (without an exit by then the roadmap is planned to the goal itself)", low_open=True),
     P("approach_distance", "float", 0.0, 0.0, 1.0, "m; a grasp's approach: plan to the pre-grasp, this far back "
       "along the goal's line of sight, then move the palm straight in (0: the paper's direct reach); a "
       "GraspGoal's own approach_distance wins"),

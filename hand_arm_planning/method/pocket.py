@@ -16,30 +16,34 @@ can above) is the only kind of hand that fits. So:
    two-can goal 3.9-7.8 %, window's 2.0-5.9 %, can_row's 0.4-2.7 %, can_under_can's and
    stacks_and_stick's 0-0.8 %, low_shelf's 0 %; the threshold 1 %). Not in a pocket: nothing
    else happens, the planner's random numbers are untouched (the test costs one batch).
-2. **The escape tree** (`escape_pocket`): a tree from the goal, grown by two kinds of moves
-   that keep what fits: a finger move (the palm and arm fixed: the hand moved a random share
-   of the way towards a PMD box posture, so it leaves the goal's hand towards box postures in
-   place) and a palm move (the hand fixed: a straight chart move (x, y, z, alpha) of up to
-   `pocket_step` in a random direction, the arm by IK on the node's branch nearest its arm).
-   Each move is checked at its points (planning.regions.straight_extend: kept up to a step
-   short of the first invalid point) and its edge interpolated by the local planner
-   (`HandArmLocalPlanner.interpolate`: the same constrained, densified edges as the roadmap's);
-   the edges are certified lazily, those of an exit's chain in one batch
-   (`HandArmLocalPlanner.validate_many`, the request's margins): a failed edge cuts its node's
-   subtree off the tree and the growth goes on. A node is grown from the farther of two tree nodes
-   from the goal's palm (half the time; else any node), so the tree follows the free space out.
-3. **The exit**: the first tree node at least `pocket_radius` from the goal's palm where the
-   PMD box's postures fit (EXIT_FIT of EXIT_SAMPLES box postures valid at its palm and arm)
-   and the finger-only edge from its hand to one of them is certified: that box posture is
-   the exit (on the PMD subspace, like the roadmap's nodes); or a tree node there whose own
-   neighbourhood passes the pocket test (share >= pocket_threshold, half the samples). The
-   roadmap is then planned to the exit, and the tree's branch from it to the goal is appended
-   to the path (part of the reach phase; stats `pocket_escape_nodes`, `pocket_escape_points`;
-   `goal_info['pocket']`).
+2. **The slides** (`escape_pocket`): the way out is a narrow corridor in which the palm, its
+   roll and the fingers must change together (docs/benchmarks.md, issue 17: the free space
+   near `can_under_can`'s goal that reaches out is another component of a dense roadmap, a
+   roll and a hand away, and random trees and samplers did not find the passage). So the
+   escape follows the obstacles instead of sampling: a slide (`SlideChart.slide`) takes small
+   steps (`pocket_step` metres of palm, roll and hand together) from the goal, heading away
+   from P_W (plus a random spread) with the hand heading for a PMD box posture; every step is
+   pushed off what is near and projected onto the margins linearised there (per collision
+   primitive and self pair within SLIDE_ACTIVE over its margin, gradients by finite
+   differences), so it slides along the can above instead of stopping at it, and is kept
+   when it reaches a valid node. The hand moves in (PMD coordinates, beta): mean + E e +
+   beta r, r the goal hand's offset from the subspace, so it leaves the goal's own posture
+   (beta = 1) for the subspace (beta = 0) and every state's fingers are on the subspace but
+   for a share of the goal's offset (`verify_plan` checks that). A slide that ends without an
+   exit is gone on from (half the time) by the next, with a new heading and box posture.
+3. **The exit**: the first state of a slide's way (with those it goes on from) at least
+   `pocket_radius` from the goal's palm, its hand on the subspace, whose neighbourhood is
+   open (the pocket test's share >= EXIT_SHARE there). Every CHAIN_STRIDE-th state of the way
+   from the goal to it is a node of the chain, each edge interpolated by the local planner
+   (`HandArmLocalPlanner.interpolate`: the roadmap's constrained, densified edges) and all of
+   them certified in one batch (`validate_many`, the request's margins; a failed edge is
+   taken state by state). The roadmap is then planned to the exit, and the chain from it to
+   the goal is appended to the path (part of the reach phase; stats `pocket_escape_nodes`,
+   `pocket_escape_points`; `goal_info['pocket']`).
 
 The escape gets at most `pocket_time_share` of the time left. Without an exit by then, the
-roadmap gets the tree's nodes (the first sample hands them over; each is connected to its
-nearest nodes like any sample) and is planned to the goal itself with the time that is left.
+roadmap gets the slides' states as nodes (the first sample hands them over; each is connected
+to its nearest nodes like any sample) and is planned to the goal itself with the time left.
 """
 from __future__ import annotations
 
@@ -51,20 +55,28 @@ import numpy as np
 
 from hand_arm_planning.hand.pmd import FingerSampler, SamplingInterrupted, UniformFingerSampler
 from hand_arm_planning.method.problem import Node, PlanningProblem
-from hand_arm_planning.planning.regions import straight_extend
 
 # The pocket test draws this many palm samples (each with one box posture) around the goal;
-# the exit test around a tree node half as many.
+# the exit test around a slide's state half as many.
 POCKET_SAMPLES = 256
-# Finger moves are checked at steps of at most this many radians of any hand joint; palm moves
-# at steps of this many metres.
-FINGER_STEP = 0.05
-PALM_STEP = 0.004
 BOX_POOL = 512  # the pocket's box sampler draws its postures this many at a time
-# A tree node is the exit when at least EXIT_FIT of EXIT_SAMPLES box postures fit at its palm.
-EXIT_SAMPLES = 64
-MIN_SHARE = 0.1  # a move shorter than this share of its full length is dropped
-EXIT_FIT = 3
+# The slide (SlideChart.slide): what is nearer than SLIDE_ACTIVE over its margin constrains a
+# step, which keeps SLIDE_BUFFER over it (linearised); SLIDE_PUSH: how hard near things push
+# the step away (towards the corridor's middle); at most SLIDE_STEPS steps a slide.
+SLIDE_ACTIVE = 0.02
+SLIDE_BUFFER = 0.0015
+SLIDE_PUSH = 0.5
+SLIDE_STEPS = 120
+SLIDE_SPREAD = 0.7  # the heading: away from P_W plus this much of a random unit direction
+PROJECTIONS = 50  # at most this many projections onto the linearised margins a step
+HAND_METRES_PER_RAD = 0.05  # a radian of the hand's joints counts as this many metres of a step
+HAND_SETTLE = 0.01  # m (of the metric): nearer than this to its goal the hand slows down
+BETA_SNAP = 0.02  # a goal-offset share below this is set to 0: the hand is on the PMD subspace
+# The exit: a state with the hand on the subspace, at least pocket_radius from the goal's
+# palm, whose neighbourhood holds at least EXIT_SHARE valid nodes (the two-can goal's own:
+# 4-8 %; the 1 % of the pocket test gave exits that were pockets for the roadmap).
+EXIT_SHARE = 0.1
+CHAIN_STRIDE = 4  # the chain's nodes: every CHAIN_STRIDE-th state of the slides (finer where needed)
 
 
 @dataclass
@@ -162,142 +174,209 @@ def _escape(problem: PlanningProblem, samplers: list):
     samplers.append(sampler)
     goal = problem.goal_node
     goal = Node(goal.q, np.asarray(goal.palm, float), "goal", ik_branch=kin.branch_of(goal.q))
-    nodes, parents, edges = [goal], [-1], [None]
-    palms = [goal.palm[:3]]
-    heading = [None]  # per node: the unit direction of the last palm move on its branch
-    alpha_scale = cfg.rho_alpha[0] / cfg.rho_x[0]
-    exit_index, exit_kind, moves, tries = None, "", 0, 0
-    dead = set()  # nodes whose edge from their parent failed certification (with their subtrees)
-
-    def usable(j):
-        while j >= 0:
-            if j in dead:
-                return False
-            j = parents[j]
-        return True
-
-    while not stop.stop():
-        if exit_index is not None:
-            # The chain's edges, certified in one batch; a failed one cuts its subtree off the tree.
-            chain = _branch(parents, exit_index)
-            ok = problem.local.validate_many([edges[j] for j in chain[1:]])
-            if all(ok):
-                break
-            dead.update(j for j, good in zip(chain[1:], ok) if not good)
-            exit_index = None
-        tries += 1
-        i = _pick(rng, palms, goal.palm[:3])
-        if not usable(i):
-            continue
-        a = nodes[i]
+    chart = SlideChart(problem, goal)
+    slides = []  # (the slide it goes on from the end of, or -1: the goal; states (n, d); q (n, dof))
+    tried, found = 0, None
+    while found is None and not stop.stop():
+        tried += 1
         try:
             box = sampler.sample(rng, 1, stop=stop)[0]
-        except SamplingInterrupted:
-            break
-        arm_a, hand_a, branch = a.q[kin.arm_index], a.q[kin.hand_index], a.ik_branch
-        if rng.random() < 0.5:  # a finger move: the palm and arm stay
-            end_hand = hand_a + rng.uniform(0.2, 1.0) * (box - hand_a)
-            n = max(2, int(np.ceil(np.abs(end_hand - hand_a).max() / FINGER_STEP)))
-            start, end = np.concatenate([a.palm, hand_a]), np.concatenate([a.palm, end_hand])
-        else:  # a palm move: the hand stays; half of them biased away from P_W (out of the target's way)
-            d = rng.normal(size=3)
-            d /= max(np.linalg.norm(d), 1e-12)
-            way = rng.random()
-            if way < 0.35 and heading[i] is not None:  # on in the direction that led here
-                d = heading[i] + 0.5 * d
-            elif way < 0.7:  # away from P_W
-                out = a.palm[:3] - problem.target
-                d = out / max(np.linalg.norm(out), 1e-12) + 0.5 * d
-            d *= cfg.pocket_step / max(np.linalg.norm(d), 1e-12)
-            target = np.concatenate([a.palm[:3] + d, [a.palm[3] + rng.uniform(-1, 1) * cfg.pocket_step * alpha_scale]])
-            n = max(2, int(np.ceil(cfg.pocket_step / PALM_STEP)))
-            start, end = np.concatenate([a.palm, hand_a]), np.concatenate([target, hand_a])
-        found_q = {}
-
-        def valid(points):
-            found_q["q"], ok = node_configurations(problem, points[:, :4], points[:, 4:], arm_a, branch)
-            return ok
-
-        got = straight_extend(start, end, n, valid, min_share=MIN_SHARE)
-        if got is None:
-            continue
-        k, point = got
-        b = Node(found_q["q"][k], point[:4].copy(), "sample", ik_branch=branch)
-        edge = problem.local.interpolate(a, b)  # certified once it is on an exit's chain
-        if edge is None:
-            continue
-        moves += 1
-        nodes.append(b)
-        parents.append(i)
-        edges.append(edge)
-        palms.append(b.palm[:3])
-        step = b.palm[:3] - a.palm[:3]
-        heading.append(step / np.linalg.norm(step) if np.linalg.norm(step) > 1e-9 else heading[i])
-        if np.linalg.norm(b.palm[:3] - goal.palm[:3]) < cfg.pocket_radius:
-            continue
-        candidate = len(nodes) - 1
-        out = _box_exit(problem, b, sampler, rng, stop)
-        if out is not None:  # box postures fit here: the tree gets one (the finger-only edge to it)
-            nodes.append(out[0])
-            parents.append(candidate)
-            edges.append(out[1])
-            palms.append(b.palm[:3])
-            heading.append(heading[-1])
-            exit_index, exit_kind = len(nodes) - 1, "box posture"
-            continue
-        try:
             hands = sampler.sample(rng, POCKET_SAMPLES // 2, stop=stop)
         except SamplingInterrupted:
             break
-        if pocket_share(problem, b.palm, b.q[kin.arm_index], branch, rng, hands,
-                        cfg.pocket_radius) >= cfg.pocket_threshold:
-            exit_index, exit_kind = candidate, "open neighbourhood"
-    info.update(escape_time=time.perf_counter() - t0, tree_nodes=len(nodes), moves_tried=tries, moves_kept=moves,
-                farthest=float(np.max(np.linalg.norm(np.array(palms) - goal.palm[:3], axis=1))))
-    if exit_index is None or stop.reason is not None:  # no exit (or its chain not certified in time): the
-        info["exit"] = "none found"                     # roadmap gets the tree's nodes, plans to the goal itself
-        return Escape([], [], info, tree=nodes[1:]), info
-    branch = _branch(parents, exit_index)[::-1]  # from the exit to the goal
-    chain, chain_edges = [nodes[j] for j in branch], [edges[j] for j in branch[:-1]]
-    info.update(exit="found", exit_kind=exit_kind, chain_nodes=len(chain),
-                exit_distance=float(np.linalg.norm(nodes[exit_index].palm[:3] - goal.palm[:3])))
-    return Escape(chain, chain_edges, info, tree=nodes[1:]), info
+        parent = -1 if not slides or rng.random() < 0.5 else int(rng.integers(len(slides)))
+        x0, q0 = (chart.x_goal, goal.q) if parent < 0 else (slides[parent][1][-1], slides[parent][2][-1])
+        out = x0[:3] - problem.target
+        heading = out / max(np.linalg.norm(out), 1e-12) + SLIDE_SPREAD * _unit(rng.normal(size=3))
+        states, qs = chart.slide(x0, q0, _unit(heading), chart.box_coordinates(box), stop)
+        if not len(states):
+            continue
+        slides.append((parent, states, qs))
+        found = _slide_exit(problem, chart, slides, len(slides) - 1, hands, rng, stop)
+    states_all = [s for _, st, _ in slides for s in st]
+    info.update(escape_time=time.perf_counter() - t0, slides=tried, slide_states=len(states_all),
+                farthest=float(max((np.linalg.norm(s[:3] - goal.palm[:3]) for s in states_all), default=0.0)))
+    if found is None or stop.reason is not None:  # no exit (or its chain not certified in time): the
+        info["exit"] = "none found"                # roadmap gets slide states as nodes, plans to the goal itself
+        tree = [Node(q, s[:4].copy(), "sample", ik_branch=goal.ik_branch)
+                for _, st, qs in slides for s, q in list(zip(st, qs))[CHAIN_STRIDE - 1::CHAIN_STRIDE]]
+        return Escape([], [], info, tree=tree), info
+    chain, chain_edges, exit_distance = found
+    info.update(exit="found", exit_kind="slide", chain_nodes=len(chain), exit_distance=exit_distance)
+    return Escape(chain, chain_edges, info, tree=[]), info
 
 
-def _box_exit(problem: PlanningProblem, node: Node, sampler, rng, stop):
-    """(exit node, its edge from `node`) when the PMD box's postures fit at node's palm: at
-    least EXIT_FIT of EXIT_SAMPLES box postures are valid there (the same arm), and the
-    finger-only edge from node's hand to one of them can be interpolated (it is certified with
-    the rest of the exit's chain); else None."""
-    kin, system = problem.system.kinematics, problem.system
-    try:
-        hands = sampler.sample(rng, EXIT_SAMPLES, stop=stop)
-    except SamplingInterrupted:
+def _unit(v):
+    return v / max(np.linalg.norm(v), 1e-12)
+
+
+class SlideChart:
+    """The coordinates a slide moves in, and the slide (module docstring, 2).
+
+    x = (palm x, y, z, alpha, PMD coordinates e (k), beta): the palm on the constraint, the arm
+    by IK on the goal's branch, the hand mean + E e + beta r, r the goal hand's offset from the
+    PMD subspace (so x_goal, beta = 1, is the goal hand exactly, and beta = 0 is on the subspace).
+    Without a PMD set the hand coordinates are the hand joints themselves (no beta). A step is
+    measured in metres: the palm's, alpha x rho_x[0] / rho_alpha[0], and HAND_METRES_PER_RAD for
+    each radian the hand's joints move."""
+
+    def __init__(self, problem: PlanningProblem, goal: Node):
+        self.problem, self.goal = problem, goal
+        kin, cfg = problem.system.kinematics, problem.config
+        self.validator = problem.local.validator.certifier
+        self.branch = goal.ik_branch
+        hand = goal.q[kin.hand_index]
+        pmd = getattr(problem.fingers, "pmd", None)
+        if pmd is not None:
+            e, _ = pmd.project(hand)
+            self.mean, self.directions = pmd.mean, pmd.directions
+            offset = hand - (self.mean + self.directions @ e)
+            self.offset = offset if np.linalg.norm(offset) > 1e-12 else None
+            hand_x = np.concatenate([e, [1.0]]) if self.offset is not None else e
+            hand_m = np.full(len(hand_x), HAND_METRES_PER_RAD)
+            if self.offset is not None:
+                hand_m[-1] *= np.linalg.norm(self.offset)
+        else:
+            self.mean, self.directions, self.offset = np.zeros(len(hand)), np.eye(len(hand)), None
+            hand_x, hand_m = hand.copy(), np.full(len(hand), HAND_METRES_PER_RAD)
+        self.x_goal = np.concatenate([goal.palm, hand_x])
+        self.metres = np.concatenate([[1.0, 1.0, 1.0, cfg.rho_x[0] / cfg.rho_alpha[0]], hand_m])
+        self.eps = np.concatenate([[1e-4] * 3, [2e-3], np.full(len(hand_x), 2e-3)])
+        self.eps[4:] = np.minimum(self.eps[4:], 1e-4 / np.maximum(hand_m, 1e-12))
+        self.k = self.directions.shape[1]
+
+    def hands(self, x) -> np.ndarray:
+        """The hand joints (n, 13) of coordinates x (n, d)."""
+        h = self.mean + x[:, 4:4 + self.k] @ self.directions.T
+        if self.offset is not None:
+            h = h + x[:, -1:] * self.offset
+        return h
+
+    def box_coordinates(self, hand) -> np.ndarray:
+        """The hand coordinates of a box posture (on the subspace: beta 0)."""
+        e = np.linalg.lstsq(self.directions, np.asarray(hand, float) - self.mean, rcond=None)[0]
+        return np.concatenate([e, [0.0]]) if self.offset is not None else e
+
+    def evaluate(self, x, arm_ref):
+        """(q (n, dof), valid node (n,), clearance over the margins (n, G + P)) at coordinates x."""
+        q, ok = node_configurations(self.problem, x[:, :4], self.hands(x), arm_ref, self.branch)
+        gp = self.problem.system.checker.geometry_poses(q)
+        n, v = len(q), self.validator
+        cut = 2 * SLIDE_ACTIVE  # exact below it: all a step needs
+        env, slf = v.values(gp, np.full((n, gp.shape[1]), cut), np.full((n, len(v.pairs)), cut))
+        return q, ok, np.hstack([env, slf])
+
+    def slide(self, x, q, heading, hand_goal, stop):
+        """States (n, d) and configurations (n, dof) of one slide from x (configuration q):
+        steps of pocket_step metres (the metric above) towards the palm heading and the hand
+        goal, pushed off and projected along every primitive and self pair nearer than
+        SLIDE_ACTIVE over its margin (linearised by finite differences: the step keeps
+        SLIDE_BUFFER over the margin), each kept when the configuration it reaches is a valid
+        node; until SLIDE_STEPS steps or a step that fails three halvings."""
+        kin, m, h = self.problem.system.kinematics, self.metres, self.problem.config.pocket_step
+        states, qs = [], []
+        arm_ref = q[kin.arm_index]
+        for _ in range(SLIDE_STEPS):
+            if stop.stop():
+                break
+            q_all, ok, c = self.evaluate(np.vstack([x, x + np.diag(self.eps)]), arm_ref)
+            if not ok[0]:
+                break
+            grad = (c[1:] - c[0]) / self.eps[:, None]
+            grad[~ok[1:]] = 0.0  # a coordinate whose nudge leaves the valid nodes does not count
+            active = np.isfinite(c[0]) & (c[0] < SLIDE_ACTIVE)
+            a_rows, values = (grad[:, active] / m[:, None]).T, c[0][active]  # d clearance / d metre
+            u = np.zeros(len(x))
+            u[:3] = heading
+            dh = (hand_goal - x[4:]) * m[4:]
+            u[4:] = _unit(dh) * min(1.0, np.linalg.norm(dh) / HAND_SETTLE)
+            for row, value in zip(a_rows, values):  # away from what is near: the middle of the corridor
+                u += SLIDE_PUSH * (SLIDE_ACTIVE - value) / SLIDE_ACTIVE * _unit(row)
+            u *= h / max(np.linalg.norm(u), 1e-12)
+            for _ in range(PROJECTIONS):  # onto every linearised margin (Kaczmarz: the worst one each time)
+                if not len(values):
+                    break
+                slack = values + a_rows @ u - SLIDE_BUFFER
+                worst = int(np.argmin(slack))
+                if slack[worst] >= -1e-7:
+                    break
+                u -= slack[worst] / max(a_rows[worst] @ a_rows[worst], 1e-12) * a_rows[worst]
+            delta = u / m
+            if self.offset is not None:  # beta stays in [0, 1] and settles at 0 (on the subspace)
+                beta = x[-1] + delta[-1]
+                delta[-1] = (0.0 if beta < BETA_SNAP else min(beta, 1.0)) - x[-1]
+            for _ in range(3):
+                x_new = x + delta
+                q_new, ok_new, c_new = self.evaluate(x_new[None], q_all[0][kin.arm_index])
+                if ok_new[0] and np.all(c_new[0] > 0.5 * SLIDE_BUFFER):
+                    break
+                delta *= 0.5
+            else:
+                break
+            x, arm_ref = x_new, q_new[0][kin.arm_index]
+            states.append(x)
+            qs.append(q_new[0])
+        return np.array(states), np.array(qs)
+
+
+def _slide_exit(problem: PlanningProblem, chart: SlideChart, slides, j, hands, rng, stop):
+    """(chain from the exit to the goal, its certified edges, the exit's palm distance from the
+    goal) when slide j (with the slides it goes on from) leads out, else None. The exit: the
+    first state of the way at least pocket_radius from the goal's palm, with its hand on the
+    PMD subspace (beta 0), whose neighbourhood is open (the pocket test's share >= EXIT_SHARE).
+    The nearest such state: the roadmap reaches it as easily as a farther one (at 10 seeds of
+    can_under_can: 0.25 s median against 0.49 s, and 1 seed of 10 at 8 s) and the path is shorter."""
+    kin, cfg, goal = problem.system.kinematics, problem.config, chart.goal
+    states, qs = [], []
+    while j >= 0:  # the states from the goal to slide j's end (each slide goes on from its parent's end)
+        parent, st, q = slides[j]
+        states[:0], qs[:0] = list(st), list(q)
+        j = parent
+    dist = np.array([np.linalg.norm(s[:3] - goal.palm[:3]) for s in states])
+    exit_k = None
+    for k in range(len(states)):
+        if stop.stop():
+            break
+        if dist[k] < cfg.pocket_radius:
+            continue
+        if chart.offset is not None and abs(states[k][-1]) > 1e-9:
+            continue
+        if pocket_share(problem, states[k][:4], qs[k][kin.arm_index], chart.branch, rng, hands,
+                        cfg.pocket_radius) >= EXIT_SHARE:
+            exit_k = k
+            break
+    if exit_k is None:
         return None
-    q = kin.configuration(node.q[kin.arm_index], hands)
-    ok = system.checker.valid(q)
-    ok[ok] = problem.local.configurations_clear(q[ok])
-    if ok.sum() < EXIT_FIT:
+    nodes = [goal] + [Node(q, s[:4].copy(), "sample", ik_branch=chart.branch)
+                      for s, q in zip(states[:exit_k + 1], qs[:exit_k + 1])]
+    chain, edges = _certified_chain(problem, nodes)
+    if chain is None:
         return None
-    box = Node(q[ok][0], node.palm.copy(), "sample", ik_branch=node.ik_branch)
-    edge = problem.local.interpolate(node, box)
-    return None if edge is None else (box, edge)
+    return chain[::-1], edges[::-1], float(dist[exit_k])
 
 
-def _branch(parents, j) -> list:
-    """The tree's node indices from the root (the goal) to node j."""
-    out = [j]
-    while parents[out[-1]] >= 0:
-        out.append(parents[out[-1]])
-    return out[::-1]
-
-
-def _pick(rng, palms, origin) -> int:
-    """A tree node to grow from: any one half the time, else the farther of two from origin."""
-    a, b = (int(x) for x in rng.integers(len(palms), size=2))
-    if rng.random() < 0.5:
-        return a
-    return a if np.linalg.norm(palms[a] - origin) >= np.linalg.norm(palms[b] - origin) else b
+def _certified_chain(problem: PlanningProblem, nodes):
+    """(nodes, edges) from the goal along a slide's states: every CHAIN_STRIDE-th state a node,
+    a segment whose edge fails taken state by state; (None, None) if one of those fails too."""
+    local = problem.local
+    keep = list(range(0, len(nodes), CHAIN_STRIDE))
+    if keep[-1] != len(nodes) - 1:
+        keep.append(len(nodes) - 1)
+    coarse = [local.interpolate(nodes[a], nodes[b]) for a, b in zip(keep, keep[1:])]
+    ok = local.validate_many([e for e in coarse if e is not None])
+    verdict = iter(ok)
+    chain, edges = [nodes[0]], []
+    for (a, b), edge in zip(zip(keep, keep[1:]), coarse):
+        if edge is not None and next(verdict):
+            chain.append(nodes[b])
+            edges.append(edge)
+            continue
+        fine = [local.interpolate(nodes[i], nodes[i + 1]) for i in range(a, b)]
+        if any(e is None for e in fine) or not all(local.validate_many(fine)):
+            return None, None
+        chain += nodes[a + 1:b + 1]
+        edges += fine
+    return chain, edges
 
 
 def escape_problem(problem: PlanningProblem, escape: Escape | None) -> tuple[PlanningProblem, Escape | None]:

@@ -194,15 +194,22 @@ def _check_pointing(report, system, result, path, idx, tolerance):
 
 def _check_pmd_subspace(report, system, result, wp, pmd, subspace_tolerance):
     """The fingers on the PMD subspace at every waypoint but the start (exemptions: a goal off
-    the subspace, an approach's waypoints with a given pre-grasp hand off it)."""
+    the subspace, an approach's waypoints with a given pre-grasp hand off it). With a goal off
+    the subspace, a waypoint may be off it by a share in [0, 1] of the goal's own offset (the
+    pocket escape's way out of the goal's posture, method/pocket.py), and by nothing else."""
     approach = (result.goal_info or {}).get("approach") or {}
     # A given pre-grasp hand off the subspace: the approach's waypoints with it are exempt.
     off_hand = None if approach.get("pregrasp_on_subspace", True) else np.asarray(approach["pregrasp_hand"])
+    goal_offset = None if result.goal_on_subspace else pmd.offset(np.asarray(wp[-1])[system.hand_index])
     for i, q in enumerate(wp[1:], start=1):
         if i == len(wp) - 1 and not result.goal_on_subspace:
             continue
         if off_hand is not None and np.abs(q[system.hand_index] - off_hand).max() <= 1e-12:
             continue
-        _, res = pmd.project(q[system.hand_index])
-        if np.abs(res).max() > subspace_tolerance:
-            report.problems.append(f"waypoint {i}: fingers {np.abs(res).max():.3g} rad off the PMD subspace")
+        res = pmd.offset(q[system.hand_index])
+        if goal_offset is not None:
+            share = float(np.clip(res @ goal_offset / (goal_offset @ goal_offset), 0.0, 1.0))
+            res = res - share * goal_offset
+        if np.linalg.norm(res) > subspace_tolerance:
+            what = " (but for a share of the goal's offset)" if goal_offset is not None else ""
+            report.problems.append(f"waypoint {i}: fingers {np.linalg.norm(res):.3g} rad off the PMD subspace{what}")
