@@ -114,10 +114,11 @@ def pocket_share(problem: PlanningProblem, palm, arm_ref, branch, rng, hands, ra
     return float(node_configurations(problem, points, hands, arm_ref, branch)[1].mean())
 
 
-def node_configurations(problem: PlanningProblem, palms, hands, arm_ref, branch):
+def node_configurations(problem: PlanningProblem, palms, hands, arm_ref, branch, margins: bool = True):
     """(q (n, dof), valid (n,)): the configurations of chart palms (n, 4) with hands (n, 13),
     the arm by IK on `branch` nearest arm_ref, and whether each is a valid node (reached, the
-    target distance, joint limits, collisions, the request's margins)."""
+    target distance, joint limits, collisions, the request's margins; margins=False: all but
+    the margins, for a caller that measures the clearances itself)."""
     kin, c, system = problem.system.kinematics, problem.constraint, problem.system
     poses = c.palm_pose_on_constraint(palms[:, :3], palms[:, 3])
     arm, ok = kin.nearest_arm_solutions(poses, arm_ref, branch=branch)
@@ -125,7 +126,8 @@ def node_configurations(problem: PlanningProblem, palms, hands, arm_ref, branch)
     ok &= c.distance_to_target(palms[:, :3]) >= c.min_distance
     ok &= system.model.within_limits(q)
     ok[ok] = system.checker.valid(q[ok])
-    ok[ok] = problem.local.configurations_clear(q[ok])
+    if margins:
+        ok[ok] = problem.local.configurations_clear(q[ok])
     return q, ok
 
 
@@ -177,11 +179,14 @@ def _escape(problem: PlanningProblem, samplers: list):
     chart = SlideChart(problem, goal)
     slides = []  # (the slide it goes on from the end of, or -1: the goal; states (n, d); q (n, dof))
     tried, found = 0, None
-    while found is None and not stop.stop():
+    try:  # the exit test's box postures: one set for every state tested
+        hands = sampler.sample(rng, POCKET_SAMPLES // 2, stop=stop)
+    except SamplingInterrupted:
+        hands = None
+    while hands is not None and found is None and not stop.stop():
         tried += 1
         try:
             box = sampler.sample(rng, 1, stop=stop)[0]
-            hands = sampler.sample(rng, POCKET_SAMPLES // 2, stop=stop)
         except SamplingInterrupted:
             break
         parent = -1 if not slides or rng.random() < 0.5 else int(rng.integers(len(slides)))
@@ -258,13 +263,15 @@ class SlideChart:
         return np.concatenate([e, [0.0]]) if self.offset is not None else e
 
     def evaluate(self, x, arm_ref):
-        """(q (n, dof), valid node (n,), clearance over the margins (n, G + P)) at coordinates x."""
-        q, ok = node_configurations(self.problem, x[:, :4], self.hands(x), arm_ref, self.branch)
+        """(q (n, dof), valid node (n,), clearance over the margins (n, G + P)) at coordinates x:
+        a valid node keeps every margin (clearance > 0, the motion validator's point test)."""
+        q, ok = node_configurations(self.problem, x[:, :4], self.hands(x), arm_ref, self.branch, margins=False)
         gp = self.problem.system.checker.geometry_poses(q)
         n, v = len(q), self.validator
-        cut = 2 * SLIDE_ACTIVE  # exact below it: all a step needs
+        cut = SLIDE_ACTIVE + 0.002  # exact below it (a nudge moves a clearance far less): all a step needs
         env, slf = v.values(gp, np.full((n, gp.shape[1]), cut), np.full((n, len(v.pairs)), cut))
-        return q, ok, np.hstack([env, slf])
+        c = np.hstack([env, slf])
+        return q, ok & np.all(c > 0, axis=1), c
 
     def slide(self, x, q, heading, hand_goal, stop):
         """States (n, d) and configurations (n, dof) of one slide from x (configuration q):
@@ -327,14 +334,15 @@ def _slide_exit(problem: PlanningProblem, chart: SlideChart, slides, j, hands, r
     The nearest such state: the roadmap reaches it as easily as a farther one (at 10 seeds of
     can_under_can: 0.25 s median against 0.49 s, and 1 seed of 10 at 8 s) and the path is shorter."""
     kin, cfg, goal = problem.system.kinematics, problem.config, chart.goal
-    states, qs = [], []
+    states, qs, last = [], [], j
     while j >= 0:  # the states from the goal to slide j's end (each slide goes on from its parent's end)
         parent, st, q = slides[j]
         states[:0], qs[:0] = list(st), list(q)
         j = parent
     dist = np.array([np.linalg.norm(s[:3] - goal.palm[:3]) for s in states])
     exit_k = None
-    for k in range(len(states)):
+    for k in range(len(states) - len(slides[last][1]), len(states)):  # slide j's own states: the others
+        # were tested when their slides ended
         if stop.stop():
             break
         if dist[k] < cfg.pocket_radius:
