@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from hand_arm_planning.method.planner import HandArmPlanner
-from hand_arm_planning.method.pocket import SlideChart, escape_pocket, in_pocket
+import hand_arm_planning.method.pocket as pocket_module
+from hand_arm_planning.method.pocket import SlideChart, escape_pocket, escape_problem, in_pocket
 from hand_arm_planning.method.problem import Node, make_problem
 from hand_arm_planning.method.verify import verify_plan
 from hand_arm_planning.planning.stop import StopCondition
@@ -171,3 +172,20 @@ def test_low_shelf_is_planned_through_its_pocket_and_the_path_verifies():
     assert result.stats["pocket_escape_nodes"] == pocket["chain_nodes"] >= 2
     assert verify_plan(system, result, start, goal) == []
     np.testing.assert_allclose(result.path[-1], goal, atol=1e-12)
+
+
+def test_without_an_exit_in_time_the_slides_states_go_to_the_roadmap_as_valid_nodes(monkeypatch):
+    monkeypatch.setattr(pocket_module, "EXIT_SHARE", 1.01)  # no neighbourhood passes: never an exit
+    planner = _planner("can_under_can")
+    problem = _problem(planner, seed=1, max_time=1.0, pocket_time_share=0.5)
+    escape, info = escape_pocket(problem)
+    assert info["in_pocket"] and info["exit"] == "none found" and escape.nodes == [], info
+    assert info["slides"] >= 1
+    seeded, chain = escape_problem(problem, escape)
+    assert chain is None and seeded.seeds == escape.tree
+    assert escape.tree  # whatever the slides reached in their time: valid nodes on the constraint
+    q = np.stack([n.q for n in escape.tree])
+    kin = problem.system.kinematics
+    assert np.all(problem.local.configurations_clear(q)) and np.all(problem.system.model.within_limits(q))
+    assert problem.constraint.pointing_error(kin.sight_pose(q)).max() <= 1e-9
+    assert all(n.ik_branch == kin.branch_of(problem.goal) for n in escape.tree)

@@ -87,7 +87,7 @@ class Escape:
     nodes: list
     edges: list
     info: dict = field(default_factory=dict)
-    tree: list = field(default_factory=list)  # every node of the tree but the goal, parents first
+    tree: list = field(default_factory=list)  # without an exit: the slides' states (every CHAIN_STRIDE-th) as nodes
 
     @property
     def exit(self) -> Node:
@@ -390,8 +390,8 @@ def _certified_chain(problem: PlanningProblem, nodes):
 def escape_problem(problem: PlanningProblem, escape: Escape | None) -> tuple[PlanningProblem, Escape | None]:
     """(the problem of the roadmap, the chain to append to its path or None): with an exit,
     the same problem with the exit as its goal and the chain from it into the goal; without
-    one, the same problem whose first sample hands the tree's nodes to the roadmap (each
-    connected to its nearest nodes like any sample: the tree's edges among them)."""
+    one, the same problem whose first sample hands the slides' states to the roadmap (each
+    connected to its nearest nodes like any sample)."""
     if escape is None:
         return problem, None
     if not escape.nodes:

@@ -87,7 +87,7 @@ class PlanningProblem:
     target_object_from: str = "none"  # 'target_object parameter', 'scene target_object', 'goal hand', 'none'
     region: object = None  # the goal's AdaptiveRegion (planning/regions.py), made at its first sample
     escape: object = None  # the goal-escape nodes' AdaptiveRegion (its points: where the next moves start)
-    seeds: list = field(default_factory=list)  # nodes the first sample() hands over (a pocket's escape tree)
+    seeds: list = field(default_factory=list)  # nodes the first sample() hands over (a pocket's slides)
 
     def __post_init__(self):
         kin = self.system.kinematics
@@ -101,7 +101,7 @@ class PlanningProblem:
         """One palm sample (SamplePalm around a point of the goal-start segment, or in the goal's
         adaptive region: `goal_region_fraction`) with its cloud of finger samples; [] when the
         palm sampler gives up or the stop condition fires."""
-        if self.seeds:  # method/pocket.py: the escape tree's nodes, all at once
+        if self.seeds:  # method/pocket.py: the slides' states, all at once
             seeds, self.seeds = self.seeds, []
             return seeds
         ts = time.perf_counter()
