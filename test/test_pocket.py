@@ -101,8 +101,8 @@ def test_the_slides_lead_out_of_the_pocket_on_certified_constrained_edges(scene,
                                info["exit_distance"], atol=1e-12)
 
 
-@pytest.mark.parametrize("scene, seed", [("can_under_can", 0), ("stacks_and_stick", 3)])
-def test_a_can_under_a_can_is_planned_through_its_pocket_and_the_path_verifies(scene, seed):
+@pytest.mark.parametrize("scene, seed, joins", [("can_under_can", 0, True), ("stacks_and_stick", 3, False)])
+def test_a_can_under_a_can_is_planned_through_its_pocket_and_the_path_verifies(scene, seed, joins):
     planner = _planner(scene)
     system = planner.system
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
@@ -110,7 +110,9 @@ def test_a_can_under_a_can_is_planned_through_its_pocket_and_the_path_verifies(s
     assert result.success, result.message
     pocket = result.goal_info["pocket"]
     assert pocket["in_pocket"] and pocket["exit"] == "found"
-    assert result.stats["pocket_escape_nodes"] == pocket["chain_nodes"] >= 2
+    j = pocket["joined_at"]  # the roadmap's path joins the chain this deep (0: at the exit)
+    assert (j > 0) == joins  # at can_under_can's seed 0 a roadmap node reaches into the pocket
+    assert result.stats["pocket_escape_nodes"] == (pocket["chain_nodes"] - j + 1 if j else pocket["chain_nodes"]) >= 2
     assert verify_plan(system, result, start, goal) == []
     np.testing.assert_allclose(result.path[-1], goal, atol=1e-12)
 
@@ -152,7 +154,8 @@ def test_a_plan_through_an_escape_verifies_and_ends_at_the_goal():
     assert result.success, result.message
     pocket = result.goal_info["pocket"]
     assert pocket["in_pocket"] and pocket["exit"] == "found"
-    assert result.stats["pocket_escape_nodes"] == pocket["chain_nodes"] >= 2
+    j = pocket["joined_at"]
+    assert result.stats["pocket_escape_nodes"] == (pocket["chain_nodes"] - j + 1 if j else pocket["chain_nodes"]) >= 2
     assert verify_plan(system, result, start, goal) == []
     np.testing.assert_allclose(result.path[-1], goal, atol=1e-12)
     assert result.phases == [{"name": "reach", "start": 0, "end": len(result.path) - 1}]
@@ -169,7 +172,8 @@ def test_low_shelf_is_planned_through_its_pocket_and_the_path_verifies():
     pocket = result.goal_info["pocket"]
     assert pocket["in_pocket"] and pocket["goal_share"] < planner.config.pocket_threshold
     assert pocket["exit"] == "found" and pocket["exit_distance"] >= planner.config.pocket_radius * 0.999
-    assert result.stats["pocket_escape_nodes"] == pocket["chain_nodes"] >= 2
+    j = pocket["joined_at"]
+    assert result.stats["pocket_escape_nodes"] == (pocket["chain_nodes"] - j + 1 if j else pocket["chain_nodes"]) >= 2
     assert verify_plan(system, result, start, goal) == []
     np.testing.assert_allclose(result.path[-1], goal, atol=1e-12)
 

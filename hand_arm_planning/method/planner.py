@@ -32,7 +32,7 @@ from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
 from hand_arm_planning.method.pick import append_pick, build_pick
 from hand_arm_planning.method.place import append_place, build_place, check_place_request, plan_carry
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
-from hand_arm_planning.method.pocket import escape_pocket, escape_problem
+from hand_arm_planning.method.pocket import escape_pocket, escape_problem, join_escape
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, goal_margin_problem, make_problem)
 from hand_arm_planning.method.search import search, smooth
@@ -357,6 +357,7 @@ def solve(problem: PlanningProblem, approach=None, escape=None) -> PlanResult:
     path, added = outcome.path, 0
     if cfg.smoothing:  # only shortens a path already found: it stops at max_time or cancel too
         path, added, _ = smooth(problem, outcome)
+        path, escape = join_escape(problem, outcome.roadmap, path, escape)  # a pocket's way in, shortened too
     return _assemble(problem, outcome, path, added, first_path_time, approach, escape)
 
 

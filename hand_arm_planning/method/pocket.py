@@ -207,7 +207,8 @@ def _escape(problem: PlanningProblem, samplers: list):
                 for _, st, qs in slides for s, q in list(zip(st, qs))[CHAIN_STRIDE - 1::CHAIN_STRIDE]]
         return Escape([], [], info, tree=tree), info
     chain, chain_edges, exit_distance = found
-    info.update(exit="found", exit_kind="slide", chain_nodes=len(chain), exit_distance=exit_distance)
+    info.update(exit="found", exit_kind="slide", chain_nodes=len(chain), exit_distance=exit_distance,
+                joined_at=0)  # join_escape: the chain node (from the exit) the roadmap's path joins
     return Escape(chain, chain_edges, info, tree=[]), info
 
 
@@ -360,6 +361,7 @@ def _slide_exit(problem: PlanningProblem, chart: SlideChart, slides, j, hands, r
     chain, edges = _certified_chain(problem, nodes)
     if chain is None:
         return None
+    chain, edges = _shortcut(problem, chain, edges)
     return chain[::-1], edges[::-1], float(dist[exit_k])
 
 
@@ -385,6 +387,47 @@ def _certified_chain(problem: PlanningProblem, nodes):
         chain += nodes[a + 1:b + 1]
         edges += fine
     return chain, edges
+
+
+def _shortcut(problem: PlanningProblem, chain, edges):
+    """A certified chain (goal first) with greedy shortcuts: from each node the farthest later
+    node that a certified edge reaches (else the chain's own edge). Fewer corners, where the
+    timed trajectory comes to rest, and a shorter way out."""
+    local = problem.local
+    nodes, kept, i = [chain[0]], [], 0
+    while i < len(chain) - 1:
+        tries = [(j, local.interpolate(chain[i], chain[j])) for j in range(len(chain) - 1, i + 1, -1)]
+        tries = [(j, e) for j, e in tries if e is not None]
+        verdicts = local.validate_many([e for _, e in tries]) if tries else []
+        j, edge = next(((j, e) for (j, e), good in zip(tries, verdicts) if good), (i + 1, edges[i]))
+        nodes.append(chain[j])
+        kept.append(edge)
+        i = j
+    return nodes, kept
+
+
+def join_escape(problem: PlanningProblem, roadmap, path: list, escape: Escape | None):
+    """(path, escape) with the roadmap's path (node indices, start first, the exit last) joined
+    to the escape's chain as deep into the pocket as a certified edge allows: the first path
+    node after the start (the paper's smoothing leaves the start's edge alone) with such an
+    edge to a chain node nearer the goal than the exit, to the chain node nearest the goal it
+    reaches; the path then ends at that node and the escape starts there. Unchanged when no
+    such edge is certified (or there is no escape). The chain node joined is the escape's
+    info['joined_at'] (0: the exit)."""
+    if escape is None or len(escape.nodes) < 3 or len(path) < 2:
+        return path, escape
+    local, chain = problem.local, escape.nodes
+    for i in range(1, len(path)):
+        a = roadmap.nodes[path[i]]
+        tries = [(j, local.interpolate(a, chain[j])) for j in range(len(chain) - 1, 0 if i < len(path) - 1 else 1, -1)]
+        tries = [(j, e) for j, e in tries if e is not None]
+        verdicts = local.validate_many([e for _, e in tries]) if tries else []
+        hit = next(((j, e) for (j, e), good in zip(tries, verdicts) if good), None)
+        if hit is not None:
+            j, edge = hit
+            escape.info["joined_at"] = j  # reported in goal_info['pocket'] (the same dict)
+            return path[:i + 1], Escape([a] + chain[j:], [edge] + escape.edges[j:], escape.info, escape.tree)
+    return path, escape
 
 
 def escape_problem(problem: PlanningProblem, escape: Escape | None) -> tuple[PlanningProblem, Escape | None]:
