@@ -4,6 +4,7 @@ the test tells the tight goals from the open ones from the problem alone, the sl
 are certified, constrained and off the PMD subspace only by a share of the goal's own offset,
 and plans through the pockets of can_under_can, stacks_and_stick and low_shelf verify."""
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -112,6 +113,7 @@ def test_a_can_under_a_can_is_planned_through_its_pocket_and_the_path_verifies(s
     assert pocket["in_pocket"] and pocket["exit"] == "found"
     j = pocket["joined_at"]  # the roadmap's path joins the chain this deep (0: at the exit)
     assert (j > 0) == joins  # at can_under_can's seed 0 a roadmap node reaches into the pocket
+    json.loads(json.dumps(result.to_json_dict()))  # what `plan` writes: plain JSON types only
     assert result.stats["pocket_escape_nodes"] == (pocket["chain_nodes"] - j + 1 if j else pocket["chain_nodes"]) >= 2
     assert verify_plan(system, result, start, goal) == []
     np.testing.assert_allclose(result.path[-1], goal, atol=1e-12)

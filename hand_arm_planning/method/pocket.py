@@ -77,6 +77,7 @@ BETA_SNAP = 0.02  # a goal-offset share below this is set to 0: the hand is on t
 # 4-8 %; the 1 % of the pocket test gave exits that were pockets for the roadmap).
 EXIT_SHARE = 0.1
 CHAIN_STRIDE = 4  # the chain's nodes: every CHAIN_STRIDE-th state of the slides (finer where needed)
+SHORTCUT_TRIES = 32  # shortcuts from a chain node: to at most this many later ones (a long chain stays cheap)
 
 
 @dataclass
@@ -391,12 +392,15 @@ def _certified_chain(problem: PlanningProblem, nodes):
 
 def _shortcut(problem: PlanningProblem, chain, edges):
     """A certified chain (goal first) with greedy shortcuts: from each node the farthest later
-    node that a certified edge reaches (else the chain's own edge). Fewer corners, where the
-    timed trajectory comes to rest, and a shorter way out."""
+    node that a certified edge reaches among SHORTCUT_TRIES spread over the rest (else the
+    chain's own edge). Fewer corners, where the timed trajectory comes to rest, and a shorter
+    way out."""
     local = problem.local
     nodes, kept, i = [chain[0]], [], 0
     while i < len(chain) - 1:
-        tries = [(j, local.interpolate(chain[i], chain[j])) for j in range(len(chain) - 1, i + 1, -1)]
+        far = np.unique(np.linspace(i + 2, len(chain) - 1, SHORTCUT_TRIES).astype(int))[::-1] \
+            if i + 2 < len(chain) else []
+        tries = [(j, local.interpolate(chain[i], chain[j])) for j in far]
         tries = [(j, e) for j, e in tries if e is not None]
         verdicts = local.validate_many([e for _, e in tries]) if tries else []
         j, edge = next(((j, e) for (j, e), good in zip(tries, verdicts) if good), (i + 1, edges[i]))
@@ -419,13 +423,17 @@ def join_escape(problem: PlanningProblem, roadmap, path: list, escape: Escape | 
     local, chain = problem.local, escape.nodes
     for i in range(1, len(path)):
         a = roadmap.nodes[path[i]]
-        tries = [(j, local.interpolate(a, chain[j])) for j in range(len(chain) - 1, 0 if i < len(path) - 1 else 1, -1)]
+        lowest = 1 if i < len(path) - 1 else 2  # from the exit itself, chain[1] is its own edge
+        if lowest > len(chain) - 1:
+            continue
+        far = np.unique(np.linspace(lowest, len(chain) - 1, SHORTCUT_TRIES).astype(int))[::-1]
+        tries = [(j, local.interpolate(a, chain[j])) for j in far]
         tries = [(j, e) for j, e in tries if e is not None]
         verdicts = local.validate_many([e for _, e in tries]) if tries else []
         hit = next(((j, e) for (j, e), good in zip(tries, verdicts) if good), None)
         if hit is not None:
             j, edge = hit
-            escape.info["joined_at"] = j  # reported in goal_info['pocket'] (the same dict)
+            escape.info["joined_at"] = int(j)  # reported in goal_info['pocket'] (the same dict)
             return path[:i + 1], Escape([a] + chain[j:], [edge] + escape.edges[j:], escape.info, escape.tree)
     return path, escape
 
