@@ -390,20 +390,28 @@ def _certified_chain(problem: PlanningProblem, nodes):
     return chain, edges
 
 
+def _farthest_edge(problem: PlanningProblem, a: Node, chain, lowest: int):
+    """(j, edge) of the farthest chain[j], j >= lowest, that a certified edge from node a
+    reaches, among SHORTCUT_TRIES indices spread from the chain's end down to `lowest` (all
+    of them in a short chain); None when none is reached."""
+    if lowest > len(chain) - 1:
+        return None
+    local = problem.local
+    far = np.unique(np.linspace(lowest, len(chain) - 1, SHORTCUT_TRIES).astype(int))[::-1]
+    tries = [(int(j), local.interpolate(a, chain[j])) for j in far]
+    tries = [(j, e) for j, e in tries if e is not None]
+    verdicts = local.validate_many([e for _, e in tries]) if tries else []
+    return next(((j, e) for (j, e), good in zip(tries, verdicts) if good), None)
+
+
 def _shortcut(problem: PlanningProblem, chain, edges):
     """A certified chain (goal first) with greedy shortcuts: from each node the farthest later
     node that a certified edge reaches among SHORTCUT_TRIES spread over the rest (else the
     chain's own edge). Fewer corners, where the timed trajectory comes to rest, and a shorter
     way out."""
-    local = problem.local
     nodes, kept, i = [chain[0]], [], 0
     while i < len(chain) - 1:
-        far = np.unique(np.linspace(i + 2, len(chain) - 1, SHORTCUT_TRIES).astype(int))[::-1] \
-            if i + 2 < len(chain) else []
-        tries = [(j, local.interpolate(chain[i], chain[j])) for j in far]
-        tries = [(j, e) for j, e in tries if e is not None]
-        verdicts = local.validate_many([e for _, e in tries]) if tries else []
-        j, edge = next(((j, e) for (j, e), good in zip(tries, verdicts) if good), (i + 1, edges[i]))
+        j, edge = _farthest_edge(problem, chain[i], chain, i + 2) or (i + 1, edges[i])
         nodes.append(chain[j])
         kept.append(edge)
         i = j
@@ -420,20 +428,14 @@ def join_escape(problem: PlanningProblem, roadmap, path: list, escape: Escape | 
     info['joined_at'] (0: the exit)."""
     if escape is None or len(escape.nodes) < 3 or len(path) < 2:
         return path, escape
-    local, chain = problem.local, escape.nodes
+    chain = escape.nodes
     for i in range(1, len(path)):
         a = roadmap.nodes[path[i]]
-        lowest = 1 if i < len(path) - 1 else 2  # from the exit itself, chain[1] is its own edge
-        if lowest > len(chain) - 1:
-            continue
-        far = np.unique(np.linspace(lowest, len(chain) - 1, SHORTCUT_TRIES).astype(int))[::-1]
-        tries = [(j, local.interpolate(a, chain[j])) for j in far]
-        tries = [(j, e) for j, e in tries if e is not None]
-        verdicts = local.validate_many([e for _, e in tries]) if tries else []
-        hit = next(((j, e) for (j, e), good in zip(tries, verdicts) if good), None)
+        # from the exit itself (the path's last node), chain[1] is its own edge
+        hit = _farthest_edge(problem, a, chain, 1 if i < len(path) - 1 else 2)
         if hit is not None:
             j, edge = hit
-            escape.info["joined_at"] = int(j)  # reported in goal_info['pocket'] (the same dict)
+            escape.info["joined_at"] = j  # reported in goal_info['pocket'] (the same dict)
             return path[:i + 1], Escape([a] + chain[j:], [edge] + escape.edges[j:], escape.info, escape.tree)
     return path, escape
 
