@@ -3,6 +3,7 @@
 processes, and an rclpy client with its own Context and executor thread."""
 from __future__ import annotations
 
+import atexit
 import os
 import random
 import shutil
@@ -76,6 +77,20 @@ def find_executable(name: str) -> Path:
                             f"pip install -e . or colcon build; or set HAND_ARM_PLANNING_NODE_DIR)")
 
 
+_started: list = []  # every NodeProcess's Popen: killed at exit if a teardown never ran
+
+
+@atexit.register
+def _kill_leftovers():
+    for proc in _started:
+        if proc.poll() is None:
+            proc.kill()
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                pass
+
+
 class NodeProcess:
     """An installed executable run as a process in `namespace`, its output collected."""
 
@@ -87,7 +102,8 @@ class NodeProcess:
         self.args = args
         self.lines: list[str] = []
         self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                                     stdin=subprocess.DEVNULL, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        _started.append(self.proc)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -380,21 +396,41 @@ def ros_node(request):
         return p, c
 
     start.namespace = ns
-    yield start
-    for c in clients:
-        c.close()
-    failures = []
-    for p in procs:
-        if p.expect_exit:
-            p.interrupt()
-            continue
-        if not p.alive():
-            failures.append(f"{p.args[0]} died during the test:\n{p.output[-3000:]}")
-            continue
-        code = p.interrupt()
-        if code != 0:
-            failures.append(f"{p.args[0]} exited with {code} after Ctrl-C:\n{p.output[-3000:]}")
+    try:
+        yield start
+    finally:
+        # Whatever happened: every client closed, every process stopped and reaped.
+        for c in clients:
+            try:
+                c.close()
+            except Exception:  # noqa: BLE001 - the processes below must be reaped regardless
+                pass
+        failures = []
+        for p in procs:
+            if p.expect_exit:
+                p.interrupt()
+                continue
+            if not p.alive():
+                failures.append(f"{p.args[0]} died during the test:\n{p.output[-3000:]}")
+                continue
+            code = p.interrupt()
+            if code != 0:
+                failures.append(f"{p.args[0]} exited with {code} after Ctrl-C:\n{p.output[-3000:]}")
+        for p in procs:
+            failures += log_faults(p)
     assert not failures, "\n".join(failures)
+
+
+LOG_FAULTS = ("Traceback (most recent call last)", "internal_error")
+
+
+def log_faults(proc) -> list:
+    """A line per fault in a node process's log: a traceback or an internal_error (a node
+    must answer every input with its own error, never by an unexpected exception)."""
+    lines = proc.lines
+    return [f"{proc.args[0]} logged {needle!r}:\n" + "\n".join(lines[max(0, i - 5):i + 20])
+            for needle in LOG_FAULTS for i in [next((k for k, ln in enumerate(lines) if needle in ln), None)]
+            if i is not None]
 
 
 def ready(proc, client):

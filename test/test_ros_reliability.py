@@ -337,3 +337,53 @@ def test_dds_fuzz_then_a_valid_goal_plans_correctly(ros_node, system):
     traj = client.wait_for(lambda: client.trajectories, WAIT)[-1]
     check_trajectory(system, traj, status[0], start, goal)
     assert np.isfinite([p.positions for p in traj.points]).all()
+
+
+# --------------------------------------------------------------------------- stale plans
+def test_a_plan_gone_stale_while_timed_is_answered_preempted_after_an_error(ros_node, system):
+    """A new goal while the finished plan is being timed: its trajectory is dropped and the
+    plan is answered `preempted`, although the same place in the node logged an ERROR before
+    (rclpy ties a logging call site to one severity: the warning used to raise there and the
+    plan was answered internal_error). Goals are sent at a sweep of delays after the one
+    before until one lands while its plan is timed."""
+    proc, client = ros_node(params={**SLOW, "max_time": 0.5})
+    ready(proc, client)
+
+    def plan_result(k):
+        found = client.wait_for(lambda: [s for s in client.results if s.message.startswith(f"plan {k} ")], WAIT)
+        assert found, f"no result for plan {k}: {[s.message for s in client.results]}"
+        return found[0]
+
+    names, goal = system.model.joint_names, system.scene.configuration("goal")
+    client.publish_goal(goal_msg(names, goal))  # no edge is valid: fails at max_time, an ERROR
+    assert values(plan_result(1))["failure_reason"] == "timeout"
+    assert client.set_parameters("hand_arm_planner", {"max_joint_step": 0.2, "max_time": 30.0})[0].successful
+    # Two goals that differ by 1 mrad of the wrist, so each is a new request.
+    other = goal.copy()
+    other[names.index("joint_6")] += 1e-3
+    goals = [goal_msg(names, goal), goal_msg(names, other)]
+    client.publish_goal(goals[1])  # an undisturbed plan: how long a plan and its timing take
+    t0 = time.monotonic()
+    status = plan_result(2)
+    whole = time.monotonic() - t0
+    assert status.level == DiagnosticStatus.OK, status.message
+    planning = float(values(status)["total_time"])
+    rng = random.Random(SEED)
+    stale, outcomes, k = None, [], 3
+    for attempt in range(40):
+        client.publish_goal(goals[attempt % 2])
+        # past its planning, within its timing (DDS latency and load move both: swept)
+        time.sleep(rng.uniform(0.5 * planning, whole))
+        client.publish_goal(goals[(attempt + 1) % 2])
+        first, second = plan_result(k), plan_result(k + 1)
+        k += 2
+        assert second.level == DiagnosticStatus.OK, second.message
+        outcomes.append(values(first)["failure_reason"] if first.level == DiagnosticStatus.ERROR else "ok")
+        assert outcomes[-1] in ("ok", "preempted"), first.message  # ok: the second goal came after it
+        if "while timing the trajectory" in first.message:
+            stale = first
+            break
+    assert stale is not None, f"no goal landed while its plan was timed: {outcomes}"
+    assert "preempted by plan" in stale.message
+    assert "Logger severity" not in proc.output
+    assert not rh.log_faults(proc), rh.log_faults(proc)

@@ -308,7 +308,8 @@ class PlannerNode(Node):
         result = timed.result
         base, stats = results.plan_values(req, result)
         if not result.success:
-            failed = self._failed(job, *results.failure_of(job, result), base, stats)
+            reason, error = results.failure_of(job, result)
+            failed = self._failed(job, reason, error, base, stats, warn=reason in ("preempted", "cancelled"))
             self._publish_markers(result)
             return failed
         if timed.trajectory is None:
@@ -321,7 +322,8 @@ class PlannerNode(Node):
             if not stale:
                 self.outbox.publish(self.traj_pub, traj_msg)
         if stale:  # cancelled while timing: do not publish a stale trajectory
-            return self._failed(job, job.cancel_kind, job.cancel_reason, base, warn=True)
+            return self._failed(job, job.cancel_kind, f"{job.cancel_reason} (while timing the trajectory)", base,
+                                warn=True)
         if self.viewer is not None:
             self.viewer.show_result(result, timed.trajectory, timed.phases)
             if result.attachment.get("until_index") is not None:  # a place moved the object: the new world
@@ -335,7 +337,12 @@ class PlannerNode(Node):
 
     def _failed(self, job, reason, error, before=None, after=None, label=None, warn=False):
         failed = results.plan_failed(job, reason, error, before, after, label)
-        (self.get_logger().warning if warn else self.get_logger().error)(failed[1])
+        # One call site per severity: rclpy ties a logging call site to the severity of its
+        # first call and raises on another one.
+        if warn:
+            self.get_logger().warning(failed[1])
+        else:
+            self.get_logger().error(failed[1])
         return failed
 
     # ------------------------------------------------------------------ services
