@@ -118,7 +118,10 @@ def test_view_serves_the_page_and_stops_on_ctrl_c(planned, tmp_path):
     good = write(tmp_path / "good.json", with_phases(planned))
     port = free_port()
     cmd = [sys.executable, "-m", "hand_arm_planning", "view", str(good), "--port", str(port), "--time", "0.5"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    # SIGINT's default restored in the child: a shell's background job (and `make test` started
+    # from one) hands its children SIGINT ignored, and Python then installs no Ctrl-C handler.
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                            text=True, preexec_fn=_default_sigint)
     try:
         line = proc.stdout.readline()
         assert f"at http://127.0.0.1:{port}" in line and "paused at 0.5 s" in line, line
@@ -130,13 +133,29 @@ def test_view_serves_the_page_and_stops_on_ctrl_c(planned, tmp_path):
         assert second.returncode == 2
         assert f"--port {port}: port {port} on 127.0.0.1 is in use" in second.stderr
         assert "Traceback" not in second.stderr + second.stdout
-    finally:
         # Ctrl-C as the kernel may deliver it: to one of the process's other threads (viser's),
         # not the main one; `view` then slept on (up to an hour) before it saw the signal
         _signal_a_thread_other_than_main(proc.pid, signal.SIGINT)
         out, _ = proc.communicate(timeout=30)
+    finally:
+        _reap(proc)  # whatever failed above: the process does not outlive the test
     assert proc.returncode == 0, out
     assert "Traceback" not in out
+
+
+def _default_sigint():
+    """In the child before exec: SIGINT's default disposition, whatever the test run inherited."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _reap(proc: subprocess.Popen) -> None:
+    """Kill `proc` if it still runs, and wait for it."""
+    if proc.poll() is None:
+        proc.kill()
+    try:
+        proc.communicate(timeout=30)
+    except (ValueError, OSError):  # its pipes already read to the end and closed
+        proc.wait(30)
 
 
 def _signal_a_thread_other_than_main(pid: int, sig: int) -> None:
