@@ -77,6 +77,20 @@ def find_executable(name: str) -> Path:
                             f"pip install -e . or colcon build; or set HAND_ARM_PLANNING_NODE_DIR)")
 
 
+def die_with_parent():
+    """In a child before exec (Linux): SIGKILL it when the process that started it dies, even
+    by SIGKILL (a test worker killed never runs its teardown); SIGINT's default restored (a
+    shell's background job hands its children SIGINT ignored). Call only from the main thread:
+    the death signal follows the thread that started the child."""
+    import ctypes
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the teardown and atexit below still reap it
+        pass
+
+
 _started: list = []  # every NodeProcess's Popen: killed at exit if a teardown never ran
 
 
@@ -102,7 +116,8 @@ class NodeProcess:
         self.args = args
         self.lines: list[str] = []
         self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     stdin=subprocess.DEVNULL, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                                     stdin=subprocess.DEVNULL, env=dict(os.environ, PYTHONUNBUFFERED="1"),
+                                     preexec_fn=die_with_parent)
         _started.append(self.proc)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()

@@ -76,7 +76,7 @@ def test_module_entry_point_and_bench_kernels_json():
     """--no-cold-start: the cold compilation (18 s of one core idle; what `make setup`'s warmup
     does) is skipped, the warm start of a new process is still timed."""
     out = subprocess.run([sys.executable, "-m", "hand_arm_planning", "bench", "kernels", "--json", "--repeats", "1",
-                          "--no-cold-start"], capture_output=True, text=True, check=True).stdout
+                          "--no-cold-start"], capture_output=True, text=True, check=True, timeout=600).stdout
     figures = json.loads(out)
     for key in ("fk_configs_per_s", "ik_us_per_pose", "collision_us_per_config", "kernels_warm_start_s"):
         assert figures[key] > 0

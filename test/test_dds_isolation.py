@@ -26,5 +26,6 @@ def test_this_worker_is_on_its_own_domain(pytestconfig):
 
 def test_started_processes_inherit_the_domain():
     out = subprocess.run([sys.executable, "-c", "import os; print(os.environ['ROS_DOMAIN_ID'], "
-                          "os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'])"], capture_output=True, text=True, check=True)
+                          "os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'])"], capture_output=True, text=True, check=True,
+                         timeout=60)
     assert out.stdout.split() == [os.environ["ROS_DOMAIN_ID"], "LOCALHOST"]

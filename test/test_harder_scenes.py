@@ -33,7 +33,7 @@ def test_scene_start_and_goal_are_valid_and_the_goal_is_among_obstacles(name):
 
 def test_the_committed_scenes_are_what_the_generator_writes():
     r = subprocess.run([sys.executable, str(ROOT / "tools" / "make_scenes.py"), "--check"],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
 
 

@@ -21,7 +21,7 @@ HAND = ["sah_thumb_roll", "sah_thumb_base", "sah_thumb_proximal", "sah_thumb_med
 def test_committed_urdf_matches_generator(tmp_path):
     out = tmp_path / "gen.urdf"
     subprocess.run([sys.executable, str(ROOT / "tools" / "generate_urdf.py"), str(out)], check=True,
-                   capture_output=True)
+                   capture_output=True, timeout=120)
     assert out.read_text() == (ROOT / "urdf" / "tx90_sah.urdf").read_text()
 
 

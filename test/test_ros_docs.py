@@ -41,5 +41,5 @@ def test_parameter_tables_are_current():
     import sys
 
     tool = Path(__file__).resolve().parents[1] / "tools" / "ros_param_tables.py"
-    out = subprocess.run([sys.executable, str(tool), "--check"], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, str(tool), "--check"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
