@@ -34,13 +34,6 @@
     same_branch_neighbors: true  # prm: neighbours only on the same arm IK branch
     goal_branch_only: false   # constrained samples take the goal's arm IK branch
     goal_neighbors: 0         # > k_neighbors: a new node among the goal's this many nearest also tries the goal
-    goal_finger_blend: 0.0    # chance that a goal-region sample's fingers blend towards the goal's preshape
-    goal_region_fraction: 0.0  # share of palm samples in the goal's adaptive region
-    goal_region_radius: [0.02, 0.003, 0.1]  # m; [initial, min, max] half-size of the goal region
-    gaussian_fraction: 0.0    # share of samples from the Gaussian narrow-passage test on the chart
-    gaussian_sigma: 0.02      # m; its spread in (x, y, z)
-    goal_escape_fraction: 0.0  # share of samples grown straight out of the goal (RRT-like extend)
-    goal_escape_step: 0.04    # m; the longest goal-escape move
     pocket_threshold: 0.01    # (0: off) a goal where fewer box-finger samples around its palm are valid is in a pocket
     pocket_radius: 0.04       # m; the pocket test's palm cube half-size; the exit is at least this far out
     pocket_step: 0.03         # m; a slide's step out of a pocket (palm, roll and fingers together)

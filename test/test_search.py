@@ -74,7 +74,7 @@ def test_ik_branch_label_and_arm_on_branch(planner, task):
 
 @pytest.mark.parametrize("overrides, text", [
     ({"planner": "rrt"}, "planner"), ({"lazy": "yes"}, "lazy"), ({"goal_neighbors": -1}, "goal_neighbors"),
-    ({"rrt_range": 0}, "rrt_range"), ({"goal_finger_blend": 2}, "goal_finger_blend"),
+    ({"rrt_range": 0}, "rrt_range"), ({"pocket_radius": -1}, "pocket_radius"),
     ({"goal_branch_only": 1}, "goal_branch_only")])
 def test_bad_new_parameters_are_named(planner, task, overrides, text):
     r = planner.plan(*task, **overrides)

@@ -52,17 +52,13 @@ class PalmSampler:
         self.max_attempts = max_attempts
         self.antipode_margin = antipode_margin
 
-    def sample(self, rng: np.random.Generator, position, alpha, k: float, arm_ref, stop=None,
-               rho=None) -> PalmSample | None:
-        """One palm sample around (position, alpha); None after max_attempts rejections or
-        when `stop` (planning.stop.StopCondition or anything with `stop()`) fires. rho:
-        (rho_x, rho_alpha) instead of those of k (the goal region's)."""
+    def sample(self, rng: np.random.Generator, position, alpha, k: float, arm_ref, stop=None) -> PalmSample | None:
+        """One palm sample around (position, alpha), within the half-sizes of k (rho_x,
+        rho_alpha: the paper's rho at k = 0 plus k times their growth); None after max_attempts
+        rejections or when `stop` (planning.stop.StopCondition or anything with `stop()`) fires."""
         sys_, kin = self.system, self.system.kinematics
-        if rho is None:
-            rho_x = self.rho_x[0] + k * self.rho_x[1]
-            rho_a = self.rho_alpha[0] + k * self.rho_alpha[1]
-        else:
-            rho_x, rho_a = rho
+        rho_x = self.rho_x[0] + k * self.rho_x[1]
+        rho_a = self.rho_alpha[0] + k * self.rho_alpha[1]
         tried = 0
         while tried < self.max_attempts:
             if tried and stop is not None and stop.stop():

@@ -189,25 +189,6 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("goal_branch_only", "bool", False, description="constrained samples take the goal's arm IK branch"),
     P("goal_neighbors", "int", 0, 0, 1000, "> k_neighbors: a new node among the goal's this many nearest "
       "nodes also tries the goal (0: off)"),
-    P("goal_finger_blend", "float", 0.0, 0.0, 1.0, "chance that a goal-region sample's fingers are blended "
-      "towards the goal's preshape"),
-    P("goal_region_fraction", "float", 0.0, 0.0, 1.0, "share of palm samples drawn in the goal's adaptive "
-      "region (around the goal's palm or a valid region sample; grows where samples give nodes, shrinks where "
-      "they do not), fingers between the goal's and the PMD box's"),
-    P("goal_region_radius", "float_list", (0.02, 0.003, 0.10), 0.0, None, "m; [initial, min, max] half-size of "
-      "the goal region in (x, y, z) (alpha: x rho_alpha[0] / rho_x[0])", length=3,
-      check_extra=lambda v: "" if 0 < v[1] <= v[0] <= v[2] else "must be [initial, min, max], 0 < min <= initial "
-      "<= max"),
-    P("gaussian_fraction", "float", 0.0, 0.0, 1.0, "share of samples from the Gaussian narrow-passage test "
-      "on the chart (a sample and a partner at a Gaussian distance; the valid one kept when the other is not)"),
-    P("gaussian_sigma", "float", 0.02, 0.0, 1.0, "m; the Gaussian test's spread in (x, y, z) (alpha and the "
-      "PMD coordinates in proportion to rho_alpha[0] and the box)", low_open=True),
-    P("goal_escape_fraction", "float", 0.0, 0.0, 1.0, "share of samples grown from the goal outwards: a straight "
-      "chart move (x, y, z, alpha) of up to goal_escape_step from the goal or an earlier escape node, the fingers "
-      "kept or moved towards a PMD box sample, kept up to one step short of the first invalid point (an RRT-like "
-      "extend out of a pocket)"),
-    P("goal_escape_step", "float", 0.04, 0.0, 0.5, "m; the longest goal-escape move in (x, y, z) (alpha: x "
-      "rho_alpha[0] / rho_x[0])", low_open=True),
     P("pocket_threshold", "float", 0.01, 0.0, 1.0, "the goal is in a pocket when fewer than this share of "
       "palm samples within pocket_radius of its palm, with PMD box fingers, are valid nodes; then slides from the "
       "goal along the obstacles (palm, roll and fingers together) find the way out and the roadmap is planned to "

@@ -19,7 +19,6 @@ from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.palm_sampling import PalmSampler
 from hand_arm_planning.method.parameters import PlannerConfig
 from hand_arm_planning.method.search import arm_on_branch
-from hand_arm_planning.planning.regions import AdaptiveRegion, gaussian_pair, straight_extend
 from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.robot.edges import margins_for
 from hand_arm_planning.robot.system import HandArmSystem
@@ -85,8 +84,6 @@ class PlanningProblem:
     interrupted: str = ""  # the sampler's message when the stop condition cut it short
     target_object: str | None = None  # the obstacle being grasped (the target's margins), None: none
     target_object_from: str = "none"  # 'target_object parameter', 'scene target_object', 'goal hand', 'none'
-    region: object = None  # the goal's AdaptiveRegion (planning/regions.py), made at its first sample
-    escape: object = None  # the goal-escape nodes' AdaptiveRegion (its points: where the next moves start)
     seeds: list = field(default_factory=list)  # nodes the first sample() hands over (a pocket's slides)
 
     def __post_init__(self):
@@ -98,169 +95,27 @@ class PlanningProblem:
 
     # ------------------------------------------------------------ the PRM's callables
     def sample(self) -> list[Node]:
-        """One palm sample (SamplePalm around a point of the goal-start segment, or in the goal's
-        adaptive region: `goal_region_fraction`) with its cloud of finger samples; [] when the
-        palm sampler gives up or the stop condition fires."""
+        """One palm sample (SamplePalm around a point of the goal-start segment) with its cloud of
+        finger samples; [] when the palm sampler gives up or the stop condition fires."""
         if self.seeds:  # method/pocket.py: the slides' states, all at once
             seeds, self.seeds = self.seeds, []
             return seeds
         ts = time.perf_counter()
         cfg, rng, kin = self.config, self.rng, self.system.kinematics
         try:
-            if cfg.goal_region_fraction > 0 and rng.random() < cfg.goal_region_fraction:
-                return self._sample_goal_region()
-            if cfg.gaussian_fraction > 0 and rng.random() < cfg.gaussian_fraction:
-                return self._sample_gaussian()
-            if cfg.goal_escape_fraction > 0 and cfg.constrained and rng.random() < cfg.goal_escape_fraction:
-                return self._sample_goal_escape()
             k = 0.0 if rng.random() < cfg.goal_sample_fraction else float(rng.random())
             # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
             ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
             arm_g, arm_s = self.goal[kin.arm_index], self.start[kin.arm_index]
             arm_ref = arm_g + k * (arm_s - arm_g)
-            return self._cloud(ref, k, arm_ref, None)
+            return self._cloud(ref, k, arm_ref)
         finally:
             self.timers["sampling"] += time.perf_counter() - ts
 
-    def _sample_goal_region(self) -> list[Node]:
-        """A sample in the goal's adaptive region (planning.regions.AdaptiveRegion over the
-        palm chart and the fingers: around the goal or a valid region sample, half-size the
-        region's radius in (x, y, z) and radius x rho_alpha[0] / rho_x[0] in alpha), its
-        fingers between those of that centre and the PMD box's; the region grows when the
-        sample gives a node, shrinks when it gives none."""
-        cfg, kin = self.config, self.system.kinematics
-        if self.region is None:
-            r0, lo, hi = cfg.goal_region_radius
-            # Only the palm part (the first 4) measures the distance to the centre.
-            self.region = AdaptiveRegion(np.concatenate([self._goal_palm, self.goal[kin.hand_index]]), r0, lo, hi,
-                                         dims=4)
-        centre = self.region.pick(self.rng)
-        r = self.region.radius
-        rho = (r, r * cfg.rho_alpha[0] / cfg.rho_x[0])
-        nodes = self._cloud(centre[:4], 0.0, self.goal[kin.arm_index], rho, centre[4:])
-        if nodes or not self.stop.stop():
-            point = np.concatenate([nodes[0].palm, nodes[0].q[kin.hand_index]]) if nodes else centre
-            self.region.report(point, bool(nodes))
-        return nodes
-
-    def _sample_goal_escape(self) -> list[Node]:
-        """A goal-escape node (goal_escape_fraction): from the goal or an earlier escape node
-        (AdaptiveRegion.pick: the farther of two from the goal), a straight chart move (a random
-        direction in (x, y, z) of length goal_escape_step, alpha by up to goal_escape_step x
-        rho_alpha[0] / rho_x[0]) with the fingers kept (half the moves) or moved a random share
-        of the way towards a PMD box sample (so they stay between the goal posture and the
-        box), the arm by IK
-        on the start point's branch, nearest its arm; checked at 2 mm steps like any node (limits,
-        collisions, margins, the target distance) and kept one step short of the first invalid
-        point (planning.regions.straight_extend). The PRM connects it like any node; in a pocket
-        these moves follow the free directions out, which uniform samples almost never hit."""
-        cfg, rng, kin, c = self.config, self.rng, self.system.kinematics, self.constraint
-        step = cfg.goal_escape_step
-        if self.escape is None:
-            self.escape = AdaptiveRegion(np.concatenate([self._goal_palm, self.goal[kin.hand_index]]), step, step,
-                                         step, expand=0.7, dims=4)
-            self._escape_configurations = {self.escape.centre.tobytes(): self.goal}
-        centre = self.escape.pick(rng)
-        q_centre = self._escape_configurations[centre.tobytes()]
-        arm_ref, branch = q_centre[kin.arm_index], kin.branch_of(q_centre)
-        try:
-            box_hand = self.fingers.sample(rng, 1, stop=self.stop)[0]
-        except SamplingInterrupted as exc:
-            self.interrupted = str(exc)
-            return []
-        direction = rng.normal(size=3)
-        direction *= step / max(np.linalg.norm(direction), 1e-12)
-        d_alpha = rng.uniform(-1.0, 1.0) * step * cfg.rho_alpha[0] / cfg.rho_x[0]
-        # Half the moves keep the fingers (a pure palm move), half move them towards the box sample.
-        hand = centre[4:] + (rng.random() if rng.random() < 0.5 else 0.0) * (box_hand - centre[4:])
-        end = np.concatenate([centre[:3] + direction, [centre[3] + d_alpha], hand])
-        self.counts["palm"] += 1
-        arms = {}
-
-        def valid(points):
-            poses = c.palm_pose_on_constraint(points[:, :3], points[:, 3])
-            arm, ok = kin.nearest_arm_solutions(poses, arm_ref, branch=branch)  # the centre's branch
-            q = kin.configuration(arm, points[:, 4:])
-            ok &= c.distance_to_target(points[:, :3]) >= c.min_distance
-            ok[ok] = self.system.checker.valid(q[ok])
-            ok[ok] = self.local.configurations_clear(q[ok])
-            arms["q"] = q
-            return ok
-
-        n = max(2, int(np.ceil(step / 0.002)))
-        found = straight_extend(centre, end, n, valid, min_share=0.1)
-        if found is None:
-            self.escape.report(centre, False)
-            return []
-        i, point = found
-        q = arms["q"][i]
-        self.escape.report(point, True)
-        self._escape_configurations[point.tobytes()] = q
-        self.counts["nodes"] += 1
-        return [Node(q, point[:4].copy(), "sample", ik_branch=kin.branch_of(q))]
-
-    def _sample_gaussian(self) -> list[Node]:
-        """The Gaussian narrow-passage test on the chart (planning.regions.gaussian_pair): a
-        palm sample as SamplePalm draws it (k uniform) with one finger posture, a partner at a
-        Gaussian distance on the chart (sigma gaussian_sigma m in x, y, z; x rho_alpha[0] /
-        rho_x[0] in alpha; x lambda_i / rho_x[0] in each PMD coordinate, or x the joint range
-        without PMDs), the arm by IK nearest the first's; the valid one is kept when exactly one
-        of the two is valid (a node next to an obstacle)."""
-        cfg, rng, kin, c = self.config, self.rng, self.system.kinematics, self.constraint
-        if not cfg.constrained:
-            return self._cloud(self._start_palm, float(rng.random()), self.start[kin.arm_index], None)
-        k = float(rng.random())
-        ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
-        arm_ref = self.goal[kin.arm_index] + k * (self.start[kin.arm_index] - self.goal[kin.arm_index])
-        ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop)
-        if ps is None:
-            return []
-        self.counts["palm"] += 1
-        try:
-            hand = self.fingers.sample(rng, 1, stop=self.stop)[0]
-        except SamplingInterrupted as exc:
-            self.interrupted = str(exc)
-            return []
-        pmd = getattr(self.fingers, "pmd", None)
-        if pmd is not None:
-            basis, spread = pmd.directions, pmd.lambdas
-        else:
-            basis, spread = np.eye(len(hand)), self.fingers.upper - self.fingers.lower
-        e0 = np.linalg.lstsq(basis, hand - (pmd.mean if pmd is not None else 0.0), rcond=None)[0]
-        sigma = cfg.gaussian_sigma * np.concatenate([[1.0, 1.0, 1.0, cfg.rho_alpha[0] / cfg.rho_x[0]],
-                                                     spread / cfg.rho_x[0]])
-        arms = {}
-
-        def configurations(points):
-            palms = c.palm_pose_on_constraint(points[:, :3], points[:, 3])
-            arm, ok = kin.nearest_arm_solutions(palms, ps.arm)
-            hands = hand + (points[:, 4:] - e0) @ basis.T
-            q = kin.configuration(arm, hands)
-            ok &= c.distance_to_target(points[:, :3]) >= c.min_distance
-            return q, ok
-
-        def valid(points):
-            q, ok = configurations(points)
-            ok[ok] = self.system.checker.valid(q[ok])
-            ok[ok] = self.local.configurations_clear(q[ok])
-            for p, qi in zip(points, q):
-                arms[p.tobytes()] = qi
-            return ok
-
-        kept = gaussian_pair(rng, np.concatenate([ps.palm, e0]), sigma, valid)
-        if kept is None:
-            return []
-        q = arms[kept.tobytes()]
-        node = Node(q, kept[:4].copy(), "sample", ik_branch=kin.branch_of(q))
-        self.counts["nodes"] += 1
-        return [node]
-
-    def _cloud(self, ref, k, arm_ref, rho, blend=None) -> list[Node]:
-        """The palm sample around ref (rho: its half-sizes, None: those of k) and its finger
-        cloud; blend: a hand posture the fingers are blended towards (None: the goal's, by
-        goal_finger_blend)."""
+    def _cloud(self, ref, k, arm_ref) -> list[Node]:
+        """The palm sample around ref (its half-sizes those of k) and its finger cloud."""
         cfg, rng, kin = self.config, self.rng, self.system.kinematics
-        ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop, rho=rho)
+        ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop)
         if ps is None:
             return []
         if self.goal_branch is not None:
@@ -279,13 +134,6 @@ class PlanningProblem:
             return []
         # The finger samplers already rejected hand self-collisions.
         categories = ("environment", "arm", "hand_arm")
-        if blend is not None or (k == 0.0 and cfg.goal_finger_blend > 0 and rng.random() < cfg.goal_finger_blend):
-            # Goal-region connectivity (goal_finger_blend, goal-region samples): fingers between
-            # the goal's preshape (or the region sample's) and the sampled postures (on the PMD
-            # subspace when that one is: it is affine), so the samples look like it and connect.
-            g = self.goal[kin.hand_index] if blend is None else blend
-            hands = g + rng.random((len(hands), 1)) * (hands - g)
-            categories = categories + ("hand",)
         q = kin.configuration(ps.arm, hands)
         ok = self.system.checker.valid(q, categories=categories)
         ok[ok] = self.local.configurations_clear(q[ok])  # the safety margins (padding)
