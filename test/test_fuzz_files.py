@@ -653,6 +653,7 @@ def test_render_checks_its_input_and_outputs(work, capsys):
     code, _, err = run(["plan", "--max-time", "30", "--out", good], capsys)
     assert code == 0, err
     data = json.loads(good.read_text())
+    (work / "outdir").mkdir(exist_ok=True)  # its own: xdist may run it on a worker the test above never ran on
     code, _, err = run(["render", good, "--out", work / "outdir"], capsys)
     assert_one_line_error(code, err, "--out", "is a directory", codes=(2,))
     data["path"][3][4] = True
