@@ -125,7 +125,7 @@ def _blocked_planner(planner, system, task):
     g = system.checker.geometry_links.index("sah_thumb_medium_link")
     centre = system.checker.geometry_poses(r.path[int(a + 0.3 * (b - a))][None])[0, g, :3, 3]
     p = HandArmPlanner(load_system())
-    p.add_obstacles([Obstacle("blocker", "sphere", pose_matrix(centre.tolist(), [0, 0, 0]), (0.004,))])
+    p.scene.add_obstacles([Obstacle("blocker", "sphere", pose_matrix(centre.tolist(), [0, 0, 0]), (0.004,))])
     return p
 
 

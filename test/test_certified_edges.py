@@ -179,8 +179,8 @@ def _plain_bisection(validator, q0, q1, max_points=100000):
 def test_checker_refuses_an_edge_through_the_obstacle(tmp_path, case):
     checker, q0, q1 = CASES[case](tmp_path, -0.02)  # 2 cm into the obstacle at the closest point
     assert not np.any(checker.in_collision(np.stack([q0, q1])))  # both ends are free
-    assert checker.edge_valid(q0, q1) is False
-    (verdict,) = checker.certify_edges([Motion.straight(q0, q1)])
+    assert checker.motion_validator().edge_valid(q0, q1) is False
+    (verdict,) = checker.motion_validator().certify_edges([Motion.straight(q0, q1)])
     assert isinstance(verdict, EdgeVerdict) and not verdict.valid
     assert np.array_equal(verdict.points, np.stack([q0, q1]))  # a refused edge keeps its own points
 
@@ -188,8 +188,8 @@ def test_checker_refuses_an_edge_through_the_obstacle(tmp_path, case):
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_checker_certifies_a_clear_edge_with_the_points_it_needed(tmp_path, case):
     checker, q0, q1 = CASES[case](tmp_path, 1e-3)
-    assert checker.edge_valid(q0, q1) is True
-    (verdict,) = checker.certify_edges([Motion.straight(q0, q1)])
+    assert checker.motion_validator().edge_valid(q0, q1) is True
+    (verdict,) = checker.motion_validator().certify_edges([Motion.straight(q0, q1)])
     assert verdict.valid and len(verdict.points) > 2 and len(verdict.params) == len(verdict.points)
     assert np.array_equal(verdict.points[0], q0) and np.array_equal(verdict.points[-1], q1)
     assert np.all(np.diff(verdict.params) > 0)
@@ -207,9 +207,10 @@ def test_checker_edges_honour_the_margins(tmp_path, case):
     for gap in (padding + 1e-4, padding - 1e-4):
         checker, q0, q1 = CASES[case](tmp_path, gap)
         margins = margins_for(checker, padding)
-        assert checker.edge_valid(q0, q1) is True  # without the margin: free
-        assert checker.edge_valid(q0, q1, margins) is (gap > padding)
-        verdicts.append(checker.certify_edges([Motion.straight(q0, q1), Motion.straight(q1, q0)], margins))
+        assert checker.motion_validator().edge_valid(q0, q1) is True  # without the margin: free
+        assert checker.motion_validator(margins).edge_valid(q0, q1) is (gap > padding)
+        validator = checker.motion_validator(margins)
+        verdicts.append(validator.certify_edges([Motion.straight(q0, q1), Motion.straight(q1, q0)]))
     assert [[v.valid for v in vs] for vs in verdicts] == [[True, True], [False, False]]
 
 
@@ -228,6 +229,7 @@ def test_checker_edge_verdicts_agree_with_plain_bisection_on_the_hand_arm(system
             pairs.append((q0, q1))
     for margins in (None, margins_for(checker, 0.005)):
         validator = checker.motion_validator(margins)
-        got = [v.valid for v in checker.certify_edges([Motion.straight(a, b) for a, b in pairs], margins)]
+        validator = checker.motion_validator(margins)
+        got = [v.valid for v in validator.certify_edges([Motion.straight(a, b) for a, b in pairs])]
         assert got == [_plain_bisection(validator, a, b) for a, b in pairs]
         assert 3 <= sum(got) <= len(got) - 3, got  # both verdicts exercised

@@ -78,14 +78,14 @@ def _blocker(planner, path, start, goal):
     goal's forearm ends up, so every link is tried, from the path's middle outwards)."""
     model = planner.system.model
     links = [model.link_index[name] for name in dict.fromkeys(planner.system.checker.geometry_links)]
-    others = tuple(o.name for o in planner.obstacles)
+    others = tuple(o.name for o in planner.scene.obstacles)
     margin = 2 * planner.config.padding
     n = len(path)
     for frac in (0.5, 0.4, 0.6, 0.3, 0.7):
         poses = model.fk(path[int(frac * (n - 1))], planner.system.scene.robot_base)
         for li in links:
             ob = Obstacle("blocker", "sphere", pose_matrix(poses[li][:3, 3], [0, 0, 0]), (0.03,))
-            world = planner.system.with_obstacles(planner.obstacles + [ob])
+            world = planner.system.with_obstacles(planner.scene.obstacles + [ob])
             gap = world.checker.clearance(np.stack([start, goal]), exclude_obstacles=others).distance
             if gap.min() > margin and world.checker.in_collision(path).any():
                 return ob
@@ -97,12 +97,13 @@ def test_an_obstacle_across_the_path_is_avoided_and_removing_it_restores_the_pat
     before = _checked(planner, planner.plan(start, goal, seed=1, max_time=60), start, goal)
     ob = _blocker(planner, before.path, start, goal)
     old_world = planner.system
-    planner.add_obstacles([ob])
-    assert [o.name for o in planner.obstacles][-1] == "blocker" and old_world.checker.obstacle_names[-1] != "blocker"
+    planner.scene.add_obstacles([ob])
+    assert [o.name for o in planner.scene.obstacles][-1] == "blocker"
+    assert old_world.checker.obstacle_names[-1] != "blocker"
     assert planner.system.checker.in_collision(before.path).any()  # the old path is now blocked
     avoid = _checked(planner, planner.plan(start, goal, seed=1, max_time=60), start, goal)
     assert not planner.system.checker.in_collision(avoid.path).any()
-    planner.remove_obstacles(["blocker"])
+    planner.scene.remove_obstacles(["blocker"])
     again = _checked(planner, planner.plan(start, goal, seed=1, max_time=60), start, goal)
     assert np.array_equal(again.path, before.path)
 
@@ -114,7 +115,7 @@ def test_a_running_plan_keeps_its_world(planner, task):
     out = {}
     t = threading.Thread(target=lambda: out.setdefault("r", planner.plan(start, goal, seed=1, max_time=60)))
     t.start()
-    planner.add_obstacles([ob])  # while it plans (seed 1 takes seconds)
+    planner.scene.add_obstacles([ob])  # while it plans (seed 1 takes seconds)
     t.join()
     assert np.array_equal(out["r"].path, reference.path)
 
@@ -122,13 +123,13 @@ def test_a_running_plan_keeps_its_world(planner, task):
 def test_start_or_goal_colliding_with_the_new_world_names_the_pair(planner, task):
     start, goal = task
     kin = planner.system.kinematics
-    planner.add_obstacles([{"name": "on_start", "type": "sphere", "radius": 0.03,
-                            "xyz": kin.palm_pose(start)[:3, 3].tolist()}])
+    planner.scene.add_obstacles([{"name": "on_start", "type": "sphere", "radius": 0.03,
+                                  "xyz": kin.palm_pose(start)[:3, 3].tolist()}])
     r = planner.plan(start, goal)
     assert r.failure_reason == "start_invalid" and "<-> on_start" in r.message
-    planner.replace_obstacles([{"name": "on_start", "type": "sphere", "radius": 0.03,
-                                "xyz": kin.palm_pose(goal)[:3, 3].tolist()}])
-    assert len(planner.obstacles) == len(load_system().obstacles) + 1  # replaced, not added
+    planner.scene.replace_obstacles([{"name": "on_start", "type": "sphere", "radius": 0.03,
+                                      "xyz": kin.palm_pose(goal)[:3, 3].tolist()}])
+    assert len(planner.scene.obstacles) == len(load_system().obstacles) + 1  # replaced, not added
     r = planner.plan(start, goal)
     assert r.failure_reason == "goal_invalid" and "<-> on_start" in r.message
     r = planner.plan(start, GraspGoal(kin.palm_pose(goal)))
@@ -141,12 +142,12 @@ def test_start_or_goal_colliding_with_the_new_world_names_the_pair(planner, task
 
 def test_world_edits_refuse_bad_names(planner):
     with pytest.raises(ValueError, match=r"unknown obstacle name\(s\) \['nothing'\]"):
-        planner.remove_obstacles(["nothing"])
-    name = planner.obstacles[0].name
+        planner.scene.remove_obstacles(["nothing"])
+    name = planner.scene.obstacles[0].name
     with pytest.raises(ValueError, match=f"'{name}'.*already in the world"):
-        planner.add_obstacles([planner.obstacles[0]])
+        planner.scene.add_obstacles([planner.scene.obstacles[0]])
     with pytest.raises(ValueError, match=r"add_obstacles\[0\].*radius"):
-        planner.add_obstacles([{"name": "x", "type": "sphere"}])
+        planner.scene.add_obstacles([{"name": "x", "type": "sphere"}])
 
 
 def _colliding_preshape(system, goal):
@@ -219,19 +220,19 @@ def test_the_planner_owns_the_live_world(planner):
     now changes only through the planner's locked API (set_obstacles for the node's markers)."""
     with pytest.raises(AttributeError):
         planner.system = planner.system.with_obstacles([])
-    scene = list(planner.obstacles)
+    scene = list(planner.scene.obstacles)
     ball = {"name": "det/1", "type": "sphere", "radius": 0.05, "xyz": [1.5, -1.5, 0.5]}
-    world = planner.set_obstacles(scene + [ball])
-    assert world is planner.system and [o.name for o in planner.obstacles][-1] == "det/1"
+    world = planner.scene.set_obstacles(scene + [ball])
+    assert world is planner.system and [o.name for o in planner.scene.obstacles][-1] == "det/1"
     with pytest.raises(ValueError, match="duplicate obstacle name"):
-        planner.set_obstacles(scene + [ball, ball])
+        planner.scene.set_obstacles(scene + [ball, ball])
     assert planner.system is world  # an error leaves the world as it was
     errors = []
 
     def writer(k):
         try:
             for i in range(10):
-                planner.set_obstacles(scene + [dict(ball, name=f"t{k}/{i}")])
+                planner.scene.set_obstacles(scene + [dict(ball, name=f"t{k}/{i}")])
         except Exception as exc:  # noqa: BLE001
             errors.append(exc)
     threads = [threading.Thread(target=writer, args=(k,)) for k in range(3)]
@@ -239,7 +240,7 @@ def test_the_planner_owns_the_live_world(planner):
         t.start()
     for t in threads:
         t.join()
-    assert not errors and len(planner.obstacles) == len(scene) + 1
+    assert not errors and len(planner.scene.obstacles) == len(scene) + 1
 
 
 def _ball(name, x=1.5):
@@ -250,19 +251,19 @@ def test_update_obstacles_is_one_read_modify_write(planner):
     """update_obstacles: the change sees the world as it is, a copy; None, an exception in the
     change or a list that cannot be built leaves the world as it was."""
     before = planner.system
-    names = [o.name for o in planner.obstacles]
+    names = [o.name for o in planner.scene.obstacles]
     seen = []
 
     def add_one(current):
         seen.append([o.name for o in current])
         current.append(parse_obstacle(_ball("u/1"), "test"))  # a copy: the world is not touched here
-        assert [o.name for o in planner.obstacles] == names
+        assert [o.name for o in planner.scene.obstacles] == names
         return current
-    world = planner.update_obstacles(add_one)
-    assert seen == [names] and world is planner.system and [o.name for o in planner.obstacles] == names + ["u/1"]
+    world = planner.scene.update_obstacles(add_one)
+    assert seen == [names] and world is planner.system and [o.name for o in planner.scene.obstacles] == names + ["u/1"]
     assert [o.name for o in before.obstacles] == names  # the old world (a running plan's) is unchanged
-    planner.replace_obstacles([_ball("u/1", x=1.6)])
-    planner.update_obstacles(lambda current: seen.append({o.name: o for o in current}["u/1"]))
+    planner.scene.replace_obstacles([_ball("u/1", x=1.6)])
+    planner.scene.update_obstacles(lambda current: seen.append({o.name: o for o in current}["u/1"]))
     assert seen[-1].pose[0, 3] == pytest.approx(1.6)  # the replaced obstacle, not the one added first
     now = planner.system
 
@@ -270,11 +271,11 @@ def test_update_obstacles_is_one_read_modify_write(planner):
         current.clear()
         raise RuntimeError("change failed")
     with pytest.raises(RuntimeError, match="change failed"):
-        planner.update_obstacles(broken)
+        planner.scene.update_obstacles(broken)
     assert planner.system is now
     with pytest.raises(ValueError, match="duplicate obstacle name"):
-        planner.update_obstacles(lambda current: current + current[-1:])
-    assert planner.system is now and planner.update_obstacles(lambda current: None) is None
+        planner.scene.update_obstacles(lambda current: current + current[-1:])
+    assert planner.system is now and planner.scene.update_obstacles(lambda current: None) is None
     assert planner.system is now
 
 
@@ -285,7 +286,7 @@ def test_update_obstacles_holds_off_other_writers(planner):
 
     def place():
         entered.wait(5.0)
-        planner.replace_obstacles([_ball("placed_can", x=1.7)])
+        planner.scene.replace_obstacles([_ball("placed_can", x=1.7)])
         placed.set()
     placer = threading.Thread(target=place)
     placer.start()
@@ -294,15 +295,15 @@ def test_update_obstacles_holds_off_other_writers(planner):
         entered.set()
         assert not placed.wait(0.2)  # the place's write waits for the lock
         return current + [parse_obstacle(_ball("marker/0"), "test")]
-    planner.update_obstacles(markers)
+    planner.scene.update_obstacles(markers)
     placer.join(5.0)
-    assert placed.is_set() and {"placed_can", "marker/0"} <= {o.name for o in planner.obstacles}
+    assert placed.is_set() and {"placed_can", "marker/0"} <= {o.name for o in planner.scene.obstacles}
 
 
 def test_concurrent_world_writes_lose_nothing(planner):
     """Issue 20 point 7: update_obstacles from several threads, against replace_obstacles and
     add_obstacles from others, each adding its own obstacles; at the end all are there."""
-    scene = [o.name for o in planner.obstacles]
+    scene = [o.name for o in planner.scene.obstacles]
     start, errors, rounds = threading.Barrier(6), [], 15
 
     def writer(kind, k):
@@ -311,11 +312,11 @@ def test_concurrent_world_writes_lose_nothing(planner):
             for i in range(rounds):
                 ball = _ball(f"{kind}{k}/{i}", x=1.5 + 0.01 * i)
                 if kind == "update":
-                    planner.update_obstacles(lambda current: current + [parse_obstacle(ball, "test")])
+                    planner.scene.update_obstacles(lambda current: current + [parse_obstacle(ball, "test")])
                 elif kind == "replace":
-                    planner.replace_obstacles([ball])
+                    planner.scene.replace_obstacles([ball])
                 else:
-                    planner.add_obstacles([ball])
+                    planner.scene.add_obstacles([ball])
         except Exception as exc:  # noqa: BLE001
             errors.append(exc)
     jobs = [("update", k) for k in range(3)] + [("replace", 0), ("replace", 1), ("add", 0)]
@@ -325,7 +326,7 @@ def test_concurrent_world_writes_lose_nothing(planner):
     for t in threads:
         t.join(60.0)
     assert not errors
-    names = [o.name for o in planner.obstacles]
+    names = [o.name for o in planner.scene.obstacles]
     expected = scene + [f"{kind}{k}/{i}" for kind, k in jobs for i in range(rounds)]
     assert sorted(names) == sorted(expected) and len(names) == len(set(names))
     assert list(planner.system.checker.obstacle_names) == names  # the checker built for this very list
@@ -414,7 +415,7 @@ def test_ik_choice_prefers_a_solution_that_keeps_the_margin(planner, task):
     near = _clearance_to(world, q[0], "probe").min()
     assert 0.002 < near < 0.004 and _clearance_to(world, q[1], "probe").min() > 0.01
     assert _clearance_to(world, start, "probe").min() > 0.01
-    planner.add_obstacles([_sphere("probe", centre, radius)])
+    planner.scene.add_obstacles([_sphere("probe", centre, radius)])
     plain = resolve_grasp_goal(planner.system, GraspGoal(pose, hand), start)
     assert np.allclose(plain.q, q[0])  # contact only: the nearest, 3 mm from the sphere
     chosen = resolve_grasp_goal(planner.system, GraspGoal(pose, hand), start,

@@ -6,7 +6,7 @@ import pytest
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
 from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.planner import HandArmPlanner, Node
-from hand_arm_planning.robot.edges import bisection_order
+from hand_arm_planning.robot.edges import bisection_order, densify
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_constrained_edge_keeps_pointing_and_the_step_bound(system, setup):
     lp = _local(system, c)
     other = _node_at(system, c, goal.palm + [0.05, 0.03, 0.03, 0.2], goal.q)
     assert other is not None
-    edge = lp.interpolate(goal, other)
+    edge = lp.space.interpolate(goal, other)
     assert edge is not None and edge.constrained and edge.status == "unchecked"
     assert np.array_equal(edge.points[0], goal.q) and np.array_equal(edge.points[-1], other.q)
     err = c.pointing_error(system.sight_pose(edge.points))
@@ -71,7 +71,7 @@ def test_constrained_edge_keeps_pointing_and_the_step_bound(system, setup):
     steps = system.checker.displacement_bound(edge.points)
     assert steps.max() <= lp.resolution
     assert len(edge.points) > 5 and steps.mean() > 0.3 * lp.resolution
-    finer = _local(system, c, resolution=0.001).interpolate(goal, other)
+    finer = _local(system, c, resolution=0.001).space.interpolate(goal, other)
     assert system.checker.displacement_bound(finer.points).max() <= 0.001
     assert len(finer.points) > 3 * len(edge.points)
     # The fingers move linearly in joint space.
@@ -86,7 +86,7 @@ def test_branch_change_is_rejected(system, setup):
     lp = _local(system, c)
     palm = goal.palm + [0.03, 0.0, 0.02, 0.1]
     near = _node_at(system, c, palm, goal.q, 0)
-    assert lp.interpolate(goal, near) is not None
+    assert lp.space.interpolate(goal, near) is not None
     found = 0
     for which in range(1, 8):
         far = _node_at(system, c, palm, goal.q, which)
@@ -95,7 +95,7 @@ def test_branch_change_is_rejected(system, setup):
         if np.abs(far.q[system.arm_index] - near.q[system.arm_index]).max() < 1e-3:
             continue  # the same arm configuration (a duplicate solution)
         found += 1
-        assert lp.interpolate(goal, far) is None, f"IK solution {which} reached across a branch change"
+        assert lp.space.interpolate(goal, far) is None, f"IK solution {which} reached across a branch change"
         assert lp.connect(goal, far) is None
     assert found >= 1
 
@@ -103,7 +103,7 @@ def test_branch_change_is_rejected(system, setup):
 def test_joint_space_edge_to_the_start(system, setup):
     c, start, goal = setup
     lp = _local(system, c)
-    edge = lp.interpolate(start, goal)
+    edge = lp.space.interpolate(start, goal)
     assert edge is not None and not edge.constrained
     d = edge.points - start.q
     direction = (goal.q - start.q) / np.linalg.norm(goal.q - start.q)
@@ -112,25 +112,25 @@ def test_joint_space_edge_to_the_start(system, setup):
     assert edge.oriented(goal.q)[0] is not None and np.array_equal(edge.oriented(goal.q)[0], goal.q)
     # Without a constraint every edge is a joint-space one.
     free = _local(system, None)
-    e2 = free.interpolate(goal, _node_at(system, c, goal.palm + [0.02, 0, 0, 0], goal.q))
+    e2 = free.space.interpolate(goal, _node_at(system, c, goal.palm + [0.02, 0, 0, 0], goal.q))
     assert e2 is not None and not e2.constrained
 
 
 def test_validate_caches_its_answer(system, setup):
     c, start, goal = setup
     lp = _local(system, c)
-    edge = lp.interpolate(start, goal)
+    edge = lp.space.interpolate(start, goal)
     assert edge.link_poses is None  # not kept unless asked
-    checks = lp.collision_checks
-    ok = lp.validate(edge)
+    checks = lp.validator.collision_checks
+    ok = lp.validator.validate(edge)
     assert edge.status == ("valid" if ok else "invalid")
-    assert lp.collision_checks > checks and lp.validations == 1
-    checks = lp.collision_checks
-    assert lp.validate(edge) is ok and lp.validate_many([edge, edge]) == [ok, ok]
-    assert lp.collision_checks == checks and lp.validations == 1
+    assert lp.validator.collision_checks > checks and lp.validator.validations == 1
+    checks = lp.validator.collision_checks
+    assert lp.validator.validate(edge) is ok and lp.validator.validate_many([edge, edge]) == [ok, ok]
+    assert lp.validator.collision_checks == checks and lp.validator.validations == 1
     edge.status = "maybe"
     with pytest.raises(ValueError, match="edge status"):
-        lp.validate(edge)
+        lp.validator.validate(edge)
 
 
 def test_bisection_order_is_a_permutation():
@@ -148,13 +148,13 @@ def test_validate_many_agrees_with_connect(system, setup):
     lp, ref = _local(system, c), _local(system, c)
     edges, expected = [], []
     for a, b in pairs:
-        e = lp.interpolate(a, b)
-        assert (e is None) == (ref.interpolate(a, b) is None)
+        e = lp.space.interpolate(a, b)
+        assert (e is None) == (ref.space.interpolate(a, b) is None)
         if e is not None:
             edges.append(e)
             expected.append(ref.connect(a, b) is not None)
     assert 3 <= sum(expected) <= len(expected) - 3  # both outcomes exercised
-    got = lp.validate_many(edges)
+    got = lp.validator.validate_many(edges)
     assert got == expected
     assert [e.status for e in edges] == ["valid" if x else "invalid" for x in expected]
     # A valid edge's final points (bisection midpoints included) certify on their own.
@@ -162,7 +162,7 @@ def test_validate_many_agrees_with_connect(system, setup):
         if e.status == "valid":
             assert lp.certifier.certify_path(e.points).ok
     # Batched and coarse-to-fine: fewer configurations checked than all inner points.
-    assert lp.collision_checks < sum(len(e.points) - 2 for e in edges)
+    assert lp.validator.collision_checks < sum(len(e.points) - 2 for e in edges)
 
 
 def test_refine_ends_grades_the_corners_and_recertifies_only_them(system, setup):
@@ -176,24 +176,24 @@ def test_refine_ends_grades_the_corners_and_recertifies_only_them(system, setup)
         b = _node_at(system, c, palm + np.concatenate([rng.uniform(-0.08, 0.08, 3), [0.1]]), goal.q)
         if a is None or b is None or not (system.checker.is_valid(a.q) and system.checker.is_valid(b.q)):
             continue
-        e = lp.interpolate(a, b)
-        if e is not None and lp.validate(e) and len(edges) < 3:
+        e = lp.space.interpolate(a, b)
+        if e is not None and lp.validator.validate(e) and len(edges) < 3:
             edges.append(e)
         if tiny is None:
             near = _node_at(system, c, palm + [0.0, 0.0, 0.001, 0.0], goal.q)
-            t = lp.interpolate(a, near) if near is not None and system.checker.is_valid(near.q) else None
+            t = lp.space.interpolate(a, near) if near is not None and system.checker.is_valid(near.q) else None
             if t is not None:  # its two ends only (interpolate gives at least 3 points)
                 t = type(t)(t.points[[0, -1]], t.cost, True, params=np.array([0.0, 1.0]), refine=t.refine)
-                tiny = t if lp.validate(t) else None
+                tiny = t if lp.validator.validate(t) else None
         if len(edges) == 3 and tiny is not None:
             break
     assert len(edges) == 3 and tiny is not None
     edges.append(tiny)  # one segment: both gradings go into it
     before = [(e.points.copy(), e.params.copy()) for e in edges]
-    unchecked = lp.interpolate(start, goal)
-    checks = lp.collision_checks
+    unchecked = lp.space.interpolate(start, goal)
+    checks = lp.validator.collision_checks
     assert lp.refine_ends(edges + [unchecked], levels=3) == [True, True, True, True, False]
-    assert lp.collision_checks - checks < sum(len(p) for p, _ in before)  # not every point again
+    assert lp.validator.collision_checks - checks < sum(len(p) for p, _ in before)  # not every point again
     for e, (pts, params) in zip(edges, before):
         assert len(e.points) >= len(pts) + (5 if len(pts) == 2 else 6)  # one segment: 1/2 is shared
         assert len(e.params) == len(e.points)
@@ -209,7 +209,7 @@ def test_refine_ends_grades_the_corners_and_recertifies_only_them(system, setup)
         assert c.pointing_error(system.sight_pose(e.points)).max() < 1e-9
         # The whole refined edge certifies from scratch.
         fresh = type(e)(e.points.copy(), e.cost, e.constrained, params=e.params, refine=e.refine)
-        assert lp.validate(fresh)
+        assert lp.validator.validate(fresh)
 
 
 def test_probe_refutes_only_invalid_edges(system, setup):
@@ -219,8 +219,8 @@ def test_probe_refutes_only_invalid_edges(system, setup):
     nodes = _nodes_around_goal(system, c, start, goal, seed=7, count=16)
     pairs = [(a, b) for i, a in enumerate(nodes) for b in nodes[i + 1:]]
     lp = _local(system, c)
-    probe = lp.probe_many(pairs)
-    assert len(probe) == len(pairs) and lp.probe_many([]) == []
+    probe = lp.validator.probe_many(pairs)
+    assert len(probe) == len(pairs) and lp.validator.probe_many([]) == []
     truth = [lp.connect(a, b) is not None for a, b in pairs]
     assert not any(t and not p for t, p in zip(truth, probe)), "a probe refuted a valid edge"
     invalid = [p for t, p in zip(truth, probe) if not t]
@@ -239,7 +239,7 @@ def test_densify_subdivides_where_the_edge_moves_most(system, setup):
     refined = 0
     for i, a in enumerate(nodes):
         for b in nodes[i + 1:]:
-            edge = lp.interpolate(a, b)
+            edge = lp.space.interpolate(a, b)
             if edge is None:
                 continue
             t = edge.params
@@ -250,8 +250,8 @@ def test_densify_subdivides_where_the_edge_moves_most(system, setup):
             if np.ptp(np.diff(t)) < 1e-12:
                 continue  # the first, uniform pass was fine enough
             refined += 1
-            uniform = system.checker.densify(lambda n: lp.constrained_points(a, b, n), a.q, b.q,
-                                             lp.resolution, lp.max_points)  # no refine: redone uniformly
+            uniform = densify(system.checker, lambda n: lp.space.constrained_points(a, b, n), a.q, b.q,
+                              lp.resolution, lp.max_points)  # no refine: redone uniformly
             assert np.allclose(np.diff(uniform.t), 1.0 / (len(uniform.t) - 1))
             assert system.checker.displacement_bound(uniform.q).max() <= lp.resolution
             assert len(edge.points) < len(uniform.q)
@@ -270,8 +270,8 @@ def test_multi_split_certification_agrees_with_bisection(system, setup, monkeypa
     for split in (2, motion_validator.MAX_SPLIT):
         monkeypatch.setattr(motion_validator, "MAX_SPLIT", split)
         lp = _local(system, c)
-        edges = [lp.interpolate(a, b) for a, b in pairs]
-        ok = lp.validate_many([e for e in edges if e is not None])
+        edges = [lp.space.interpolate(a, b) for a, b in pairs]
+        ok = lp.validator.validate_many([e for e in edges if e is not None])
         verdicts[split] = ok
         for e in edges:
             if e is not None and e.status == "valid":

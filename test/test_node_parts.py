@@ -226,21 +226,21 @@ def test_live_world_applies_markers_through_the_planner(planner, system):
     up = world.apply(MarkerArray(markers=[_cube(0, 0.5), _cube(1, 0.4, frame="camera")]), "world")
     assert up.changed and up.counts == {"added": 1, "replaced": 0, "removed": 0}
     assert len(up.errors) == 1 and "camera" in up.errors[0]  # the bad marker named, the good one applied
-    assert [o.name for o in planner.obstacles] == scene + ["test/0"] and up.size == len(scene) + 1
+    assert [o.name for o in planner.scene.obstacles] == scene + ["test/0"] and up.size == len(scene) + 1
     assert planner.system.checker is not system.checker  # a new world; the old one is unchanged
     assert [o.name for o in system.obstacles] == scene
     up = world.apply(MarkerArray(markers=[_cube(7, 0.5, action=Marker.DELETE)]), "world")
     assert not up.changed and not up.errors and up.size == len(scene) + 1  # an unknown marker: nothing
     up = world.apply(MarkerArray(markers=[_cube(0, 0.5, action=Marker.DELETE)]), "world")
-    assert up.changed and up.counts["removed"] == 1 and [o.name for o in planner.obstacles] == scene
+    assert up.changed and up.counts["removed"] == 1 and [o.name for o in planner.scene.obstacles] == scene
 
 
 def test_live_world_refuses_an_oversized_message_whole(planner, system):
     world = LiveWorld(planner)
-    n = len(planner.obstacles)
+    n = len(planner.scene.obstacles)
     up = world.apply(MarkerArray(markers=[_cube(i, 0.5) for i in range(conv.MAX_MARKERS + 1)]), "world")
     assert not up.changed and up.counts == {} and len(up.errors) == 1
-    assert f"more than the limit of {conv.MAX_MARKERS}" in up.errors[0] and len(planner.obstacles) == n
+    assert f"more than the limit of {conv.MAX_MARKERS}" in up.errors[0] and len(planner.scene.obstacles) == n
 
 
 def test_live_world_and_a_place_at_the_same_moment_both_keep_their_change(system, monkeypatch):
@@ -253,7 +253,7 @@ def test_live_world_and_a_place_at_the_same_moment_both_keep_their_change(system
 
     planner = HandArmPlanner(system, PlannerConfig())
     world = LiveWorld(planner)
-    can = planner.obstacles[-1]
+    can = planner.scene.obstacles[-1]
     moved = dataclasses.replace(can, pose=can.pose.copy())
     moved.pose[0, 3] += 0.1
     applying, real = threading.Event(), conv.apply_markers
@@ -266,18 +266,18 @@ def test_live_world_and_a_place_at_the_same_moment_both_keep_their_change(system
 
     def place():
         applying.wait(5.0)
-        planner.replace_obstacles([moved])
+        planner.scene.replace_obstacles([moved])
     placer = threading.Thread(target=place)
     placer.start()
     up = world.apply(MarkerArray(markers=[_cube(0, 0.5), _cube(1, 0.5, action=99)]), "world")
     placer.join(5.0)
     assert up.changed and up.counts["added"] == 1
     assert len(up.errors) == 1 and "ns 'test', id 1" in up.errors[0]  # the bad marker named, skipped
-    now = {o.name: o for o in planner.obstacles}
+    now = {o.name: o for o in planner.scene.obstacles}
     assert "test/0" in now and "test/1" not in now and now[can.name].pose[0, 3] == pytest.approx(can.pose[0, 3] + 0.1)
     monkeypatch.setattr(conv, "apply_markers", real)
     up = world.apply(MarkerArray(markers=[_cube(0, 0.5, action=Marker.DELETE)]), "world")
-    assert up.changed and planner.obstacles[-1] is moved  # applied to the world with the placed can
+    assert up.changed and planner.scene.obstacles[-1] is moved  # applied to the world with the placed can
 
 
 def test_live_world_keeps_the_world_when_it_cannot_be_built(system, monkeypatch):

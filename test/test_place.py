@@ -16,9 +16,14 @@ APPROACH = 0.06
 @pytest.fixture(scope="module")
 def placed(system, task):
     start, goal = task
-    planner = HandArmPlanner(system)  # its own: a place moves the can in the planner's world
+    planner = HandArmPlanner(system)  # its own: applying the place moves the can in its scene
     r = planner.plan(start, goal, approach_distance=APPROACH, close=True, place_pose=PLACE, seed=1)
     assert r.success, r.message
+    # The plan wrote nothing: the scene changes once the plan is applied (as the node does once
+    # it has published the trajectory).
+    assert {o.name: o for o in planner.scene.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)
+    assert [o.name for o in r.moved_obstacles] == ["goal_can"]
+    assert planner.scene.apply(r)
     return planner, r
 
 
@@ -35,7 +40,7 @@ def test_place_phases_verified_and_the_world_after_it(placed, system, task):
     for a, b in zip(r.phases, r.phases[1:]):
         assert a["end"] == b["start"]
     assert verify_plan(system, r, start, goal) == []
-    can = {o.name: o for o in planner.obstacles}["goal_can"]
+    can = {o.name: o for o in planner.scene.obstacles}["goal_can"]
     np.testing.assert_allclose(can.pose[:3, 3], PLACE[:3], atol=1e-9)
     assert {o.name: o for o in system.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # the plan's world kept
 
@@ -93,7 +98,7 @@ def test_bad_place_requests_are_invalid_requests_naming_what_is_wrong(system, ta
     assert r.failure_reason == "invalid_request" and "close" in r.message
     r = planner.plan(start, goal, close=True, place_pose=[-0.55, 1.0, 0.5603, 0, 0, 0, 0])
     assert r.failure_reason == "invalid_request" and "place_pose" in r.message and "zero" in r.message
-    assert {o.name: o for o in planner.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # unchanged
+    assert {o.name: o for o in planner.scene.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # unchanged
 
 
 def test_cli_plan_with_place(tmp_path):
@@ -123,7 +128,7 @@ def test_a_place_without_a_lift_is_refused_before_any_planning(system, task):
     assert r.failure_reason == "invalid_request", r.message
     assert "lift_distance" in r.message and "place_pose" in r.message
     assert "pick" not in r.goal_info and "close_time" not in r.stats  # nothing was built or planned
-    assert {o.name: o for o in planner.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # unchanged
+    assert {o.name: o for o in planner.scene.obstacles}["goal_can"].pose[0, 3] == pytest.approx(-0.47)  # unchanged
 
 
 def test_a_carry_whose_problem_is_refused_says_it_is_the_carry_and_keeps_its_reason(system, task):
@@ -152,7 +157,7 @@ def test_release_and_retreat_are_collision_free_in_the_world_after_the_place_by_
     robot primitive touches any obstacle of the world after the place, and the moving ones keep
     the padding from everything but the placed can (which the open hand leaves)."""
     planner, r = placed
-    world = planner.obstacles  # the can stands at the place pose now
+    world = planner.scene.obstacles  # the can stands at the place pose now
     pad = r.config["padding"]
     ph = {p["name"]: p for p in r.phases}
     segment = r.path[ph["release"]["start"]:ph["retreat"]["end"] + 1]
@@ -185,3 +190,44 @@ def test_release_and_retreat_are_collision_free_in_the_world_after_the_place_by_
                 closest = min(closest, d)
                 assert d >= pad - 1e-4, (k, g.link, o.name, d)
     assert np.isfinite(closest)
+
+
+def test_a_place_whose_trajectory_is_dropped_leaves_the_world_as_it_was(system, placed):
+    """The node's publish step (JobQueue.publish_unless_cancelled, then PlanningScene.apply, as
+    planner_node does): a place preempted while it is timed publishes nothing and leaves the
+    scene's can where it stood; the same place not preempted moves it."""
+    import threading
+
+    from hand_arm_planning.execution.jobs import JobQueue
+    from hand_arm_planning.robot.planning_scene import PlanningScene
+
+    _, r = placed
+    scene = PlanningScene(system)
+    published, timing, newer_submitted = [], threading.Event(), threading.Event()
+
+    def run(job):
+        if job.payload == "place, preempted while timed":
+            timing.set()  # the plan is done; now it is timed, and a newer goal arrives
+            assert newer_submitted.wait(30)
+        if job.payload.startswith("place"):
+            ok = queue.publish_unless_cancelled(job, lambda: (published.append(job.payload), scene.apply(r)))
+            return ok, "published" if ok else "stale", {}
+        return True, "a newer goal's plan", {}
+
+    def can_x():
+        return {o.name: o for o in scene.obstacles}["goal_can"].pose[0, 3]
+
+    queue = JobQueue(run)
+    try:
+        stale = queue.submit("place, preempted while timed")
+        assert timing.wait(30)
+        newer = queue.submit("newer goal")
+        newer_submitted.set()
+        assert stale.done.wait(30) and newer.done.wait(30)
+        assert not stale.success and stale.message.endswith("stale"), stale.message
+        assert published == [] and can_x() == pytest.approx(-0.47)  # the world as it was
+        done = queue.submit("place")
+        assert done.done.wait(30) and done.success
+        assert published == ["place"] and can_x() == pytest.approx(PLACE[0])  # the can where it was put
+    finally:
+        queue.shutdown(timeout=5.0)

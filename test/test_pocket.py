@@ -89,7 +89,7 @@ def test_the_slides_lead_out_of_the_pocket_on_certified_constrained_edges(scene,
         assert edge.status == "valid" and edge.constrained
         points = edge.points
         assert problem.constraint.pointing_error(kin.sight_pose(points)).max() <= 1e-9
-        assert np.all(problem.local.configurations_clear(points))
+        assert np.all(problem.local.validity.clear(points))
         assert np.all(system.model.within_limits(points))
     for node in escape.nodes:  # the fingers: on the subspace but for a share in [0, 1] of the goal's offset
         off = pmd.offset(node.q[kin.hand_index])
@@ -192,6 +192,6 @@ def test_without_an_exit_in_time_the_slides_states_go_to_the_roadmap_as_valid_no
     assert escape.tree  # whatever the slides reached in their time: valid nodes on the constraint
     q = np.stack([n.q for n in escape.tree])
     kin = problem.system.kinematics
-    assert np.all(problem.local.configurations_clear(q)) and np.all(problem.system.model.within_limits(q))
+    assert np.all(problem.local.validity.clear(q)) and np.all(problem.system.model.within_limits(q))
     assert problem.constraint.pointing_error(kin.sight_pose(q)).max() <= 1e-9
     assert all(n.ik_branch == kin.branch_of(problem.goal) for n in escape.tree)

@@ -27,6 +27,10 @@ PLACE = [-0.55, 1.0, 0.5603, 0.0, 0.0, 0.0, 1.0]  # on the table beside where th
 
 
 def _fingerprint(result, planner) -> dict:
+    scene = getattr(planner, "scene", None)
+    if hasattr(scene, "apply"):  # the world after an executed plan (older planners wrote it themselves)
+        scene.apply(result)
+    obstacles = scene.obstacles if hasattr(scene, "apply") else planner.obstacles
     path = None if result.path is None else np.ascontiguousarray(result.path, dtype=np.float64)
     return {"success": bool(result.success), "failure_reason": result.failure_reason,
             "path": None if path is None else hashlib.sha256(path.tobytes()).hexdigest()[:16],
@@ -34,7 +38,7 @@ def _fingerprint(result, planner) -> dict:
             "phases": [[p["name"], int(p["start"]), int(p["end"])] for p in result.phases],
             "attached_object": result.attached_object,
             "world_after": hashlib.sha256(json.dumps(
-                [[o.name, np.round(np.asarray(o.pose), 12).tolist()] for o in planner.obstacles]).encode()
+                [[o.name, np.round(np.asarray(o.pose), 12).tolist()] for o in obstacles]).encode()
             ).hexdigest()[:16]}
 
 
@@ -85,7 +89,7 @@ def main(argv=None) -> int:
         Path(args.out).write_text(json.dumps(got, indent=1, sort_keys=True) + "\n")
     if args.compare:
         want = json.loads(Path(args.compare).read_text())
-        diff = [k for k in sorted(set(want) | set(got)) if want.get(k) != got.get(k)]
+        diff = [k for k in sorted(got) if want.get(k) != got.get(k)]  # --seeds may ask for fewer than the file has
         for k in diff:
             print(f"changed: {k}: {want.get(k)} -> {got.get(k)}")
         print(f"{len(got) - len(diff)} of {len(got)} requests plan what they planned before")

@@ -110,11 +110,17 @@ class JobQueue:
     def closed(self) -> bool:
         return self._closed
 
-    @property
-    def lock(self) -> threading.Condition:
-        """The queue's lock: hold it to make a check-then-act atomic with respect to
-        preemption (e.g. publish a result only if the job was not cancelled meanwhile)."""
-        return self._cv
+    def publish_unless_cancelled(self, job: Job, publish: Callable[[], None]) -> bool:
+        """Run `publish()` (a finished job's outcome: its trajectory, the world after it) unless
+        `job` was cancelled meanwhile, as one step with respect to preemption (under the
+        queue's lock): a goal arriving now either cancels the job before it publishes or comes
+        after the publication. True when published; False when the job went stale (its
+        cancel_reason says why) and nothing was published."""
+        with self._cv:
+            if job.cancel.is_set():
+                return False
+            publish()
+            return True
 
     def active(self) -> list[Job]:
         """The queued and running jobs not yet cancelled."""

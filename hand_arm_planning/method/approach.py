@@ -197,18 +197,18 @@ def _corridor(local, node_at, grasp_node, pre_hand, d, share, where, branch, inf
     if share < 1.0:
         nodes.append(node_at(share * d, pre_hand, "approach"))
     nodes.append(grasp_node)
-    edges = [local.interpolate(a, b, keep_poses=True) for a, b in zip(nodes, nodes[1:])]
+    edges = [local.space.interpolate(a, b, keep_poses=True) for a, b in zip(nodes, nodes[1:])]
     if any(e is None for e in edges):
         raise PlanningFailure("goal_unreachable", f"{where}: the arm cannot follow the approach's straight palm line "
                               f"on the goal's IK branch {branch} (a joint limit, a singularity or a branch change)",
                               {"approach": info})
     points = np.concatenate([edges[0].points] + [e.points[1:] for e in edges[1:]])
-    clear = local.configurations_clear(points)
+    clear = local.validity.clear(points)
     along = np.linalg.norm(kin.sight_pose(points)[:, :3, 3] - kin.sight_pose(points[0])[:3, 3], axis=1)
     if not np.all(clear):
         i = int(np.argmin(clear))
         raise _blocked(local, points[i], along[i], d, where, info, "")
-    ok = local.validate_many(edges)
+    ok = local.validator.validate_many(edges)
     if not all(ok):  # every point keeps the margins, a motion between two of them could not be proved to
         k = ok.index(False)
         lo = sum(len(e.points) - 1 for e in edges[:k])

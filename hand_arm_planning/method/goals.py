@@ -25,6 +25,7 @@ import numpy as np
 
 from hand_arm_planning.robot.angles import wrap_angle
 from hand_arm_planning.robot.scene import MAX_LENGTH
+from hand_arm_planning.robot.validity import StateValidityChecker
 from hand_arm_planning.yamlio import excerpt
 
 # The default hand preshape: the paper's two-can grasp preshape (config/scenes/two_cans.yaml,
@@ -56,6 +57,15 @@ class GoalResolution:
     message: str = ""
     distance: float = np.inf  # joint distance of the chosen arm solution to the start's arm
     info: dict = field(default_factory=dict)
+
+
+def check_goal_configuration(system, q, where: str = "goal") -> np.ndarray:
+    """A goal configuration `q` (the system's joint order) free of collision and within the
+    joint limits; ValueError '<where> is invalid: <the colliding pair or the joint>' otherwise."""
+    problem = StateValidityChecker(system.checker).describe(q, margins=False)
+    if problem:
+        raise ValueError(f"{where} is invalid: {problem}")
+    return q
 
 
 def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray, np.ndarray]:
@@ -126,7 +136,7 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
             info["rejected"]["limits"] += 1
             info["rejections"].append({"branch": b, "reason": "limits"})
     q = kin.configuration(sols, np.tile(hand, (len(sols), 1))) if len(sols) else np.zeros((0, system.model.dof))
-    ok = checker.valid(q) if len(q) else np.zeros(0, bool)
+    ok = StateValidityChecker(checker).valid(q, margins=False) if len(q) else np.zeros(0, bool)
     first_pairs = None
     for i in np.flatnonzero(~ok):
         pairs = [str(p) for p in checker.colliding_pairs(q[i])]

@@ -16,6 +16,7 @@ import numpy as np
 from hand_arm_planning.method.state_space import EDGE_STATUSES, Edge, HandArmStateSpace
 from hand_arm_planning.robot.edges import bisection_order
 from hand_arm_planning.robot.margins import Margins
+from hand_arm_planning.robot.validity import StateValidityChecker
 
 # Where `probe_many` looks along an edge before it is interpolated, coarse to fine (the middle,
 # the quarters, the eighths): 7 points catch 97 % of the edges certification refutes (3
@@ -24,7 +25,8 @@ PROBE_FRACTIONS = tuple(float(f) for f in (bisection_order(7) + 1) / 8)
 
 
 class HandArmMotionValidator:
-    """validate / validate_many / probe_many / configurations_clear with given margins.
+    """validate / validate_many / probe_many with given margins; `validity` is the state
+    validity checker with the same margins (robot/validity.py: the node test).
 
     collision_checks: configurations whose clearance was queried (certification and probes);
     validations: edges certified (cached answers not counted)."""
@@ -34,20 +36,13 @@ class HandArmMotionValidator:
         # The margins kept along every edge (None: no padding, contact-free only).
         self.certifier = space.checker.motion_validator(margins)
         self.margins = self.certifier.margins
+        self.validity = StateValidityChecker(space.checker, certifier=self.certifier)
         self.probes = 0  # configurations the probes queried
         self.validations = 0
 
     @property
     def collision_checks(self) -> int:
         return self.certifier.checked + self.probes
-
-    def configurations_clear(self, q) -> np.ndarray:
-        """(N,) True where configurations keep every margin and are free of self-collision
-        (what every node must satisfy; joint limits not checked here)."""
-        q = np.atleast_2d(np.asarray(q, float))
-        if len(q) == 0:
-            return np.zeros(0, bool)
-        return self.certifier.points_ok(q)
 
     def validate(self, edge: Edge) -> bool:
         """Certify an edge; the answer is cached in edge.status."""
@@ -93,6 +88,6 @@ class HandArmMotionValidator:
         self.probes += int(known.sum()) * len(t)
         clear = np.ones(len(pairs), bool)
         if known.any():
-            ok = self.configurations_clear(q[known].reshape(-1, q.shape[2])).reshape(-1, len(t))
+            ok = self.validity.clear(q[known].reshape(-1, q.shape[2])).reshape(-1, len(t))
             clear[known] = ok.all(axis=1)
         return clear.tolist()

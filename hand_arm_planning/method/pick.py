@@ -29,16 +29,13 @@ approach (method/approach.py):
   `lift_blocked` naming the link (the object's is `attached:<name>`) and the obstacle.
 
 Everything is built and checked before the roadmap (as the approach is): a grasp that cannot
-close or a lift that is blocked fails at once. `append_pick` adds the phases `close` and
-`lift` to a planned result; `verify_pick` certifies them again for verify_plan.
+close or a lift that is blocked fails at once. The stages `close` and `lift` (method/stages.py)
+plan them with the functions here and verify them again for verify_plan, with the same margins.
 """
 from __future__ import annotations
 
-import dataclasses
-import time
 from dataclasses import dataclass, field
 
-import fcl
 import numpy as np
 
 from hand_arm_planning.method.approach import open_end
@@ -46,12 +43,11 @@ from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.problem import Node, PlanningFailure
 from hand_arm_planning.method.search import arm_on_branch
 from hand_arm_planning.robot.attached import AttachedObject, attach_object, support_obstacles
-from hand_arm_planning.robot.collision import _fcl_geometry
 from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
 from hand_arm_planning.robot.kinematics import PALM_LINK
 from hand_arm_planning.robot.model import LIMIT_TOLERANCE  # the one joint-limit tolerance
 
-PICK_PHASES = ("close", "lift")
+PICK_PHASES = ("close", "lift")  # the phases a pick adds after the approach
 AFTER_GRASP = ("close", "lift", "carry", "place", "release", "retreat")  # method/place.py adds the last four
 BISECTION_STEPS = 40  # per finger: the contact bracket shrinks to 2^-40 of a grid step
 
@@ -145,22 +141,15 @@ def pick_target(problem) -> str:
     return target
 
 
-def build_pick(problem, pmd) -> Pick:
-    """The close and lift at problem.goal (see the module docstring), checked."""
-    system, cfg = problem.system, problem.config
-    target = pick_target(problem)
-    t0 = time.perf_counter()
-    close, contacts, finger_info = close_hand(system, cfg, pmd, problem.goal, target)
-    t1 = time.perf_counter()
-    q_closed = close[-1]
-    attached = attach_object(system, target, q_closed)
+def attach_to_close(system, cfg, target, close, contacts, finger_info) -> Pick:
+    """The pick after the close: the object attached at the closed hand, what it stands on there
+    (the supports the lift may leave from contact); the lift is planned next."""
+    attached = attach_object(system, target, close[-1])
     direction = lift_direction(cfg)
-    supports = support_obstacles(attached, q_closed, cfg.padding, direction)
-    lift = build_lift(attached, cfg, q_closed, supports) if cfg.lift_distance > 0 else None
-    t2 = time.perf_counter()
-    info = {"fingers": finger_info, "close_time": t1 - t0, "lift_time": t2 - t1, "supports": supports,
-            "lift_distance": cfg.lift_distance, "lift_direction": direction.tolist()}
-    return Pick(close, lift, attached, contacts, supports, info)
+    supports = support_obstacles(attached, close[-1], cfg.padding, direction)
+    info = {"fingers": finger_info, "supports": supports, "lift_distance": cfg.lift_distance,
+            "lift_direction": direction.tolist()}
+    return Pick(close, None, attached, contacts, supports, info)
 
 
 def lift_direction(cfg) -> np.ndarray:
@@ -168,9 +157,10 @@ def lift_direction(cfg) -> np.ndarray:
     return d / np.linalg.norm(d)
 
 
-def close_margins(system, cfg, target, q_grasp):
-    """The close's margins: the hand 0 from the target (no contact), the rest `padding`."""
-    return margins_for(system.checker, cfg.padding, 0.0, target, goal=q_grasp)
+def close_margins(system, padding: float, target: str, q_grasp):
+    """The close's margins (to plan it and to verify it): the hand 0 from the target (no
+    contact), the rest `padding`."""
+    return margins_for(system.checker, padding, 0.0, target, goal=q_grasp)
 
 
 def close_hand(system, cfg, pmd, q_grasp, target):
@@ -192,7 +182,7 @@ def close_hand(system, cfg, pmd, q_grasp, target):
     joint_finger = np.zeros(len(pre), int)
     for f, finger in enumerate(hand_fingers):
         joint_finger[finger.joints] = f
-    margins = close_margins(system, cfg, target, q_grasp)
+    margins = close_margins(system, cfg.padding, target, q_grasp)
     o_target = checker.obstacle_names.index(target)
     only_target = checker.padding_matrix(0.0, [n for n in checker.obstacle_names if n != target])
     others = margins.matrix.copy()
@@ -269,7 +259,7 @@ def close_hand(system, cfg, pmd, q_grasp, target):
     # The motion: all fingers along the grid, each held at its stop.
     ts = np.unique(np.concatenate([grid[grid < stop.max()], stop]))
     points = at(np.minimum(ts[:, None], stop[None]))
-    points = _certified_polyline(EdgeCertifier(checker, margins), points, "close: the closing motion")
+    points = certified_polyline(EdgeCertifier(checker, margins), points, "close: the closing motion")
     d_end = measure(stop[None])[0][0]
     info, contacts = [], []
     gp_end = checker.geometry_poses(points[-1][None])[0]
@@ -280,7 +270,7 @@ def close_hand(system, cfg, pmd, q_grasp, target):
             g = finger.geometries[int(np.argmin(
                 checker.geometry_clearance(geometry_poses=gp_end[None], padding=only_target)[0][0, finger.geometries]))]
             contacts.append({"finger": finger.name, "link": checker.geometry_links[g], "distance": float(d_end[f]),
-                             "point": _nearest_point(system, g, gp_end[g], target)})
+                             "point": checker.nearest_obstacle_point(g, gp_end[g], target)})
     touching = [c["finger"] for c in contacts]
     thumb = [f.name for f in hand_fingers if "thumb" in f.name]
     if len(contacts) < 2 or not any(t in touching for t in thumb):
@@ -292,7 +282,7 @@ def close_hand(system, cfg, pmd, q_grasp, target):
     return points, contacts, info
 
 
-def _certified_polyline(cert: EdgeCertifier, points, what: str, reason: str = "grasp_failed") -> np.ndarray:
+def certified_polyline(cert: EdgeCertifier, points, what: str, reason: str = "grasp_failed") -> np.ndarray:
     """The polyline's points with those certification inserted: every straight segment is
     certified to keep the margins (bisected where needed); PlanningFailure `reason` else."""
     out = [points[:1]]
@@ -304,20 +294,6 @@ def _certified_polyline(cert: EdgeCertifier, points, what: str, reason: str = "g
                                   f"({cert.margins.describe()}): {cert.describe_point(bad) or 'between the points'}")
         out.append(seg[1:])
     return np.concatenate(out)
-
-
-def _nearest_point(system, g, pose, target) -> list | None:
-    """The target's point nearest to robot primitive g at world pose `pose` (python-fcl)."""
-    geometry = system.model.geometries[g]
-    if geometry.type == "mesh":
-        return None
-    obstacle = next(o for o in system.scene.obstacles if o.name == target)
-    a = fcl.CollisionObject(_fcl_geometry(geometry.type, geometry.size), fcl.Transform(pose[:3, :3], pose[:3, 3]))
-    b = fcl.CollisionObject(_fcl_geometry(obstacle.type, obstacle.size, obstacle.mesh_file, obstacle.mesh_scale),
-                            fcl.Transform(obstacle.pose[:3, :3], obstacle.pose[:3, 3]))
-    result = fcl.DistanceResult()
-    fcl.distance(a, b, fcl.DistanceRequest(enable_nearest_points=True), result)
-    return [float(v) for v in result.nearest_points[1]]
 
 
 def lift_margins(attached: AttachedObject, padding: float, supports):
@@ -348,13 +324,13 @@ def build_lift(attached: AttachedObject, cfg, q_closed, supports) -> np.ndarray:
                                 margins=lift_margins(attached, cfg.padding, supports))
     a = Node(q_closed, chart.coordinates(palm), "grasp", ik_branch=branch)
     b = Node(kin.configuration(arm, q_closed[kin.hand_index]), chart.coordinates(top), "lift", ik_branch=branch)
-    edge = local.interpolate(a, b, keep_poses=True)
+    edge = local.space.interpolate(a, b, keep_poses=True)
     if edge is None:
         raise PlanningFailure("invalid_request", f"lift_distance {cfg.lift_distance:g} m: the arm cannot follow the "
                               f"lift's straight palm line on the grasp's IK branch {branch} (a joint limit, a "
                               "singularity or a branch change): it leaves the arm's workspace")
-    if not local.validate_many([edge])[0]:
-        clear = local.configurations_clear(edge.points)
+    if not local.validator.validate_many([edge])[0]:
+        clear = local.validity.clear(edge.points)
         i = int(np.argmin(clear)) if not clear.all() else int(np.argmin(
             [min((d - m for _, _, d, m in local.certifier.closest(q)[0]), default=np.inf) for q in edge.points]))
         world, touching = local.certifier.closest(edge.points[i])
@@ -364,33 +340,6 @@ def build_lift(attached: AttachedObject, cfg, q_closed, supports) -> np.ndarray:
         raise PlanningFailure("lift_blocked", f"the lift of {attached.name!r} is blocked {along:.4f} m along it "
                               f"(lift_distance {cfg.lift_distance:g} m): {what}")
     return edge.points
-
-
-def append_pick(result, pick: Pick):
-    """Add the close and lift to a successful result (the reach and approach): path, waypoints,
-    phases, attached_object, contacts, the attachment and statistics."""
-    path = [result.path, pick.close[1:]]
-    ends = [len(result.path) - 1 + len(pick.close) - 1]
-    if pick.lift is not None:
-        path.append(pick.lift[1:])
-        ends.append(ends[0] + len(pick.lift) - 1)
-    grasp = len(result.path) - 1
-    result.path = np.concatenate(path)
-    result.waypoints = np.concatenate([result.waypoints] + [result.path[i][None] for i in ends])
-    result.waypoint_index = list(result.waypoint_index) + ends
-    result.edge_constrained = list(result.edge_constrained) + [True] + [False] * (len(ends) - 1)
-    starts = [grasp] + ends[:-1]
-    result.phases = list(result.phases) + [{"name": n, "start": int(a), "end": int(b)}
-                                           for n, a, b in zip(PICK_PHASES, starts, ends)]
-    result.attached_object = pick.attached.name
-    result.contacts = pick.contacts
-    result.attachment = {"object": pick.attached.name, "link": pick.attached.link, "from_index": int(ends[0]),
-                         "palm_to_object": pick.attached.palm_to_object.tolist(), "supports": pick.supports}
-    result.goal_info = {**result.goal_info, "pick": pick.info}
-    result.stats.update(close_points=len(pick.close), lift_points=0 if pick.lift is None else len(pick.lift),
-                        contact_count=len(pick.contacts), close_time=pick.info["close_time"],
-                        lift_time=pick.info["lift_time"])
-    return result
 
 
 def object_poses(system, result) -> np.ndarray | None:
@@ -407,77 +356,3 @@ def object_poses(system, result) -> np.ndarray | None:
     if att.get("until_index") is not None:  # placed: it stays where it was put down
         carried[att["until_index"]:] = np.asarray(att["place_pose"])
     return carried
-
-
-def pre_grasp_part(result):
-    """(the result cut at the grasp: reach and approach only, the close's start index) of a pick
-    result; (result, None) for any other."""
-    close = next((p for p in result.phases if p["name"] == "close"), None)
-    if close is None:
-        return result, None
-    g = int(close["start"])
-    keep = [k for k, i in enumerate(result.waypoint_index) if i <= g]
-    cut = dataclasses.replace(result, path=np.asarray(result.path)[:g + 1],
-                              waypoints=np.asarray(result.waypoints)[keep],
-                              waypoint_index=[result.waypoint_index[k] for k in keep],
-                              edge_constrained=list(result.edge_constrained)[:len(keep) - 1],
-                              phases=[p for p in result.phases if p["name"] not in AFTER_GRASP])
-    return cut, g
-
-
-def verify_pick(system, result, resolution: float = 0.005) -> list[str]:
-    """Problems of a pick result's close and lift (verify_plan calls it), rebuilt from the
-    scene and the result's config only: every point within the joint limits, no primitive (the
-    object's included) moving more than `resolution` between points, the close certified with
-    the hand kept off the target (distance > 0: no penetration) and the rest at `padding`; at
-    the close's end the attachment is the palm-to-object transform of the object's scene pose;
-    the lift certified with the object attached (it keeps `padding` from everything but its
-    support), the fingers held still."""
-    problems = []
-    _, g = pre_grasp_part(result)
-    if g is None:
-        return problems
-    cfg = result.config or {}
-    phases = {p["name"]: p for p in result.phases}
-    name = result.attached_object
-    path = np.asarray(result.path)
-    if name is None or name not in system.checker.obstacle_names:
-        return [f"pick: the attached object {name!r} is not an obstacle of the scene"]
-    close = path[phases["close"]["start"]:phases["close"]["end"] + 1]
-    inside = system.model.within_limits(path[g:])
-    if not np.all(inside):
-        problems.append(f"pick: {int(np.sum(~inside))} configurations of the close and lift outside the joint limits")
-    margins = margins_for(system.checker, cfg.get("padding", 0.0), 0.0, name, goal=close[0])
-    cert = EdgeCertifier(system.checker, margins).certify_path(close)
-    if not cert.ok:
-        problems.append(f"close: {int(np.sum(~cert.point_ok))} points inside the margins and "
-                        f"{int(np.sum(~cert.certified))} segments not certified ({margins.describe()})")
-    steps = system.checker.displacement_bound(close)
-    if len(steps) and steps.max() > resolution * (1 + 1e-9):
-        problems.append(f"close: a primitive moves {steps.max() * 1000:.2f} mm between checks")
-    attached = attach_object(system, name, close[-1])
-    given = np.asarray((result.attachment or {}).get("palm_to_object", np.full((4, 4), np.nan)))
-    if not np.allclose(given, attached.palm_to_object, atol=1e-9):
-        problems.append("pick: the attachment is not the grasp-time palm-to-object transform")
-    if "lift" in phases:
-        lift = path[phases["lift"]["start"]:phases["lift"]["end"] + 1]
-        hold = np.abs(lift[:, system.hand_index] - close[-1][system.hand_index]).max()
-        if hold > 1e-12:
-            problems.append(f"lift: the fingers move ({hold:.3g} rad) while the object is held")
-        supports = support_obstacles(attached, close[-1], cfg.get("padding", 0.0),
-                                     np.asarray(cfg.get("lift_direction", (0.0, 0.0, 1.0)), float))
-        lm = lift_margins(attached, cfg.get("padding", 0.0), supports)
-        lc = EdgeCertifier(attached.system.checker, lm).certify_path(lift)
-        if not lc.ok:
-            problems.append(f"lift: {int(np.sum(~lc.point_ok))} points inside the margins and "
-                            f"{int(np.sum(~lc.certified))} segments not certified with {name!r} attached "
-                            f"({lm.describe()}; supports {supports})")
-        steps = attached.system.checker.displacement_bound(lift)
-        if len(steps) and steps.max() > resolution * (1 + 1e-9):
-            problems.append(f"lift: a primitive (the object's included) moves {steps.max() * 1000:.2f} mm "
-                            "between checks")
-    if "carry" in phases:
-        from hand_arm_planning.method.place import verify_place  # place builds on this module
-
-        problems.extend(verify_place(system, result, attached, resolution))
-    return problems

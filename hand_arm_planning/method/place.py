@@ -20,8 +20,9 @@ goes on after the lift:
   `target_padding` from the placed object beyond its starting distance.
 
 Everything but the carry is built and checked before any roadmap: a place pose inside another
-obstacle, out of the arm's reach or whose put-down is blocked is `invalid_request` at once. After a
-successful place the planner's world holds the object at its new pose.
+obstacle, out of the arm's reach or whose put-down is blocked is `invalid_request` at once. A
+successful place's result holds the object at its new pose (`moved_obstacles`); the planning
+scene takes it once the plan is executed (PlanningScene.apply).
 """
 from __future__ import annotations
 
@@ -29,17 +30,15 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 
-import fcl
 import numpy as np
 
 from hand_arm_planning.hand.pmd import PmdSet
 from hand_arm_planning.method.local_planner import HandArmLocalPlanner
-from hand_arm_planning.method.pick import (HeldOrientation, _certified_polyline, build_lift, lift_direction,
+from hand_arm_planning.method.pick import (HeldOrientation, certified_polyline, build_lift, lift_direction,
                                            lift_margins)
 from hand_arm_planning.method.problem import Node, PlanningFailure, make_problem
 from hand_arm_planning.robot.attached import support_obstacles
-from hand_arm_planning.robot.collision import _fcl_geometry
-from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
+from hand_arm_planning.robot.edges import EdgeCertifier, densify, margins_for
 from hand_arm_planning.robot.transforms import quaternion_rotation
 
 PLACE_PHASES = ("carry", "place", "release", "retreat")
@@ -95,7 +94,7 @@ def build_place(system, cfg, pick, q_grasp, pregrasp_hand, retreat_distance) -> 
     # Standing on a surface is touching it: inside means still touching it 2 contact tolerances up.
     raised = pose.copy()
     raised[:3, 3] += 2 * max(cfg.contact_tolerance, 1e-4) * lift_direction(cfg)
-    inside = [o.name for o in others if _touches(attached.obstacle_at(raised), o)]
+    inside = [o.name for o in others if system.checker.obstacles_touch(attached.obstacle_at(raised), o)]
     if inside:
         raise PlanningFailure("invalid_request", f"place_pose {np.round(cfg.place_pose, 4).tolist()}: "
                               f"{attached.name!r} there is inside {inside}")
@@ -120,22 +119,32 @@ def build_place(system, cfg, pick, q_grasp, pregrasp_hand, retreat_distance) -> 
         raise PlanningFailure("invalid_request" if f.reason == "lift_blocked" else f.reason,
                               f"place_pose: the put-down (the lift onto it, reversed) fails: {f}") from None
     q_open = kin.configuration(q_place[kin.arm_index], pregrasp_hand)
-    release_margins = margins_for(world.checker, cfg.padding, 0.0, placed.name, goal=q_place)
-    dense = world.checker.densify(lambda n: q_place + np.linspace(0.0, 1.0, n + 1)[:, None] * (q_open - q_place),
-                                  q_place, q_open, cfg.resolution)
-    release = _certified_polyline(EdgeCertifier(world.checker, release_margins), dense.q,
-                                  "place_pose: the release (opening the fingers)", "invalid_request")
+    dense = densify(world.checker, lambda n: q_place + np.linspace(0.0, 1.0, n + 1)[:, None] * (q_open - q_place),
+                    q_place, q_open, cfg.resolution)
+    margins = release_margins(world, cfg.padding, placed.name, q_place)
+    release = certified_polyline(EdgeCertifier(world.checker, margins), dense.q,
+                                 "place_pose: the release (opening the fingers)", "invalid_request")
     retreat = _retreat(world, cfg, q_open, placed.name, retreat_distance)
     info = {"place_pose": list(cfg.place_pose), "supports": supports, "retreat_distance": retreat_distance}
     return Place(lower, release, retreat, placed, info)
 
 
-def _touches(a, b) -> bool:
-    """Whether two scene obstacles touch or overlap (python-fcl)."""
-    def obj(o):
-        return fcl.CollisionObject(_fcl_geometry(o.type, o.size, o.mesh_file, o.mesh_scale),
-                                   fcl.Transform(o.pose[:3, :3], o.pose[:3, 3]))
-    return bool(fcl.collide(obj(a), obj(b), fcl.CollisionRequest(), fcl.CollisionResult()))
+def release_margins(world, padding: float, placed: str, q_place):
+    """The release's margins (to plan it and to verify it), in the world with the object placed:
+    the hand kept off it (no contact), the rest `padding`."""
+    return margins_for(world.checker, padding, 0.0, placed, goal=q_place)
+
+
+def retreat_margins(world, padding: float, target_padding: float, placed: str, q_open):
+    """The retreat's margins (to plan it and to verify it): `target_padding` from the placed
+    object beyond its distance at the opened hand, the rest `padding`."""
+    return margins_for(world.checker, padding, target_padding, placed, goal=q_open)
+
+
+def carry_margins(attached, padding: float):
+    """The carry's margins (to plan it and to verify it): the attached system keeps `padding`
+    from everything, the held object included."""
+    return lift_margins(attached, padding, [])
 
 
 def _arm_for(system, palm, q_ref, hand, valid):
@@ -163,12 +172,12 @@ def _retreat(world, cfg, q_open, placed, distance) -> np.ndarray:
         raise PlanningFailure("invalid_request", f"place_pose: the retreat {distance:g} m back along the line of "
                               "sight leaves the arm's workspace")
     chart = HeldOrientation(palm)
-    margins = margins_for(world.checker, cfg.padding, cfg.target_padding, placed, goal=q_open)
+    margins = retreat_margins(world, cfg.padding, cfg.target_padding, placed, q_open)
     local = HandArmLocalPlanner(world, chart, cfg.resolution, cfg.max_joint_step, cfg.hand_weight, margins=margins)
     a = Node(q_open, chart.coordinates(palm), "release", ik_branch=branch)
     b = Node(kin.configuration(arm[0], q_open[kin.hand_index]), chart.coordinates(back), "retreat", ik_branch=branch)
-    edge = local.interpolate(a, b, keep_poses=True)
-    if edge is None or not local.validate_many([edge])[0]:
+    edge = local.space.interpolate(a, b, keep_poses=True)
+    if edge is None or not local.validator.validate_many([edge])[0]:
         raise PlanningFailure("invalid_request", f"place_pose: the retreat {distance:g} m back along the line of "
                               "sight from the released object is "
                               + ("not followable by the arm" if edge is None else "blocked"))
@@ -193,7 +202,8 @@ def plan_carry(system, cfg, pick, place, stop, solve):
     pmd = held_hand_pmd(system, start[system.kinematics.hand_index])
     t0 = time.perf_counter()
     try:
-        problem = make_problem(attached.system, carry_cfg, start, place.preplace, stop, lambda path: pmd)
+        problem = make_problem(attached.system, carry_cfg, start, place.preplace, stop, lambda path: pmd,
+                               carry_margins(attached, cfg.padding))
     except PlanningFailure as f:
         raise PlanningFailure(f.reason, f"carry to the place pose: {f}", f.goal_info) from None
     result = solve(problem)
@@ -203,81 +213,7 @@ def plan_carry(system, cfg, pick, place, stop, solve):
     return result
 
 
-def append_place(result, place: Place, carry) -> None:
-    """Add carry, place, release and retreat to a pick result (after its lift)."""
-    parts = [carry.path, place.lower, place.release, place.retreat]
-    ends, n = [], len(result.path) - 1
-    pieces = [result.path]
-    for part in parts:
-        pieces.append(part[1:])
-        n += len(part) - 1
-        ends.append(n)
-    starts = [len(result.path) - 1] + ends[:-1]
-    result.path = np.concatenate(pieces)
-    result.waypoints = np.concatenate([result.waypoints] + [result.path[i][None] for i in ends])
-    result.waypoint_index = list(result.waypoint_index) + ends
-    result.edge_constrained = list(result.edge_constrained) + [False] * len(ends)
-    result.phases = list(result.phases) + [{"name": nm, "start": int(a), "end": int(b)}
-                                           for nm, a, b in zip(PLACE_PHASES, starts, ends)]
-    result.attachment = {**result.attachment, "until_index": int(ends[1]),
-                         "place_pose": place.placed.pose.tolist(), "place_supports": place.info["supports"]}
-    result.goal_info = {**result.goal_info, "place": place.info}
-    result.stats.update(carry_time=carry.stats["carry_time"], carry_nodes=carry.stats.get("nodes"),
-                        carry_points=len(carry.path))
-
-
 def placed_world(system, name, pose):
     """The system with obstacle `name` moved to `pose`."""
     return system.with_obstacles([dataclasses.replace(o, pose=np.asarray(pose, float)) if o.name == name else o
                                   for o in system.scene.obstacles])
-
-
-def verify_place(system, result, attached, resolution: float = 0.005) -> list[str]:
-    """Problems of a place's phases (verify_pick calls it): the carry and the put-down certified
-    with the object attached (padding from everything; at the put-down's end its supports there
-    exempt), the fingers held, the object then standing where the palm put it; the release
-    (hand off the object) and the retreat certified in the world with the object there."""
-    problems = []
-    phases = {p["name"]: p for p in result.phases}
-    if not all(n in phases for n in PLACE_PHASES):
-        return [f"place: the phases {list(PLACE_PHASES)} are not all there"]
-    cfg = result.config or {}
-    pad = cfg.get("padding", 0.0)
-    path = np.asarray(result.path)
-    kin = system.kinematics
-
-    def part(name):
-        return path[phases[name]["start"]:phases[name]["end"] + 1]
-    carry, lower = part("carry"), part("place")
-    held = np.concatenate([carry, lower])[:, kin.hand_index]
-    if np.abs(held - held[0]).max() > 1e-9:
-        problems.append(f"carry: the fingers move ({np.abs(held - held[0]).max():.3g} rad) while the object is held")
-    checker = attached.system.checker
-    direction = np.asarray(cfg.get("lift_direction", (0.0, 0.0, 1.0)), float)
-    supports = support_obstacles(attached, lower[-1], pad, direction / np.linalg.norm(direction))
-    for name, points, margins in (("carry", carry, lift_margins(attached, pad, [])),
-                                  ("place", lower, lift_margins(attached, pad, supports))):
-        cert = EdgeCertifier(checker, margins).certify_path(points)
-        if not cert.ok:
-            problems.append(f"{name}: {int(np.sum(~cert.point_ok))} points inside the margins and "
-                            f"{int(np.sum(~cert.certified))} segments not certified with {attached.name!r} attached")
-        steps = checker.displacement_bound(points)
-        if len(steps) and steps.max() > resolution * (1 + 1e-9):
-            problems.append(f"{name}: a primitive moves {steps.max() * 1000:.2f} mm between checks")
-    put = attached.poses(lower[-1])[0]
-    given = np.asarray((result.attachment or {}).get("place_pose", np.full((4, 4), np.nan)))
-    if not np.allclose(given, put, atol=1e-9):
-        problems.append("place: the reported place pose is not where the palm put the object")
-    world = placed_world(system, attached.name, put)
-    release, retreat = part("release"), part("retreat")
-    margins = margins_for(world.checker, pad, 0.0, attached.name, goal=release[0])
-    if not EdgeCertifier(world.checker, margins).certify_path(release).ok:
-        problems.append("release: not certified with the hand kept off the placed object")
-    margins = margins_for(world.checker, pad, cfg.get("target_padding", 0.0), attached.name, goal=retreat[0])
-    if not EdgeCertifier(world.checker, margins).certify_path(retreat).ok:
-        problems.append("retreat: not certified to keep the margins from the placed object and the rest")
-    for name, points in (("release", release), ("retreat", retreat)):
-        steps = world.checker.displacement_bound(points)
-        if len(steps) and steps.max() > resolution * (1 + 1e-9):
-            problems.append(f"{name}: a primitive moves {steps.max() * 1000:.2f} mm between checks")
-    return problems

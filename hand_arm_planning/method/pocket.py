@@ -120,15 +120,12 @@ def node_configurations(problem: PlanningProblem, palms, hands, arm_ref, branch,
     the arm by IK on `branch` nearest arm_ref, and whether each is a valid node (reached, the
     target distance, joint limits, collisions, the request's margins; margins=False: all but
     the margins, for a caller that measures the clearances itself)."""
-    kin, c, system = problem.system.kinematics, problem.constraint, problem.system
+    kin, c = problem.system.kinematics, problem.constraint
     poses = c.palm_pose_on_constraint(palms[:, :3], palms[:, 3])
     arm, ok = kin.nearest_arm_solutions(poses, arm_ref, branch=branch)
     q = kin.configuration(arm, hands)
     ok &= c.distance_to_target(palms[:, :3]) >= c.min_distance
-    ok &= system.model.within_limits(q)
-    ok[ok] = system.checker.valid(q[ok])
-    if margins:
-        ok[ok] = problem.local.configurations_clear(q[ok])
+    ok[ok] = problem.local.validity.valid(q[ok], margins=margins)
     return q, ok
 
 
@@ -373,8 +370,8 @@ def _certified_chain(problem: PlanningProblem, nodes):
     keep = list(range(0, len(nodes), CHAIN_STRIDE))
     if keep[-1] != len(nodes) - 1:
         keep.append(len(nodes) - 1)
-    coarse = [local.interpolate(nodes[a], nodes[b]) for a, b in zip(keep, keep[1:])]
-    ok = local.validate_many([e for e in coarse if e is not None])
+    coarse = [local.space.interpolate(nodes[a], nodes[b]) for a, b in zip(keep, keep[1:])]
+    ok = local.validator.validate_many([e for e in coarse if e is not None])
     verdict = iter(ok)
     chain, edges = [nodes[0]], []
     for (a, b), edge in zip(zip(keep, keep[1:]), coarse):
@@ -382,8 +379,8 @@ def _certified_chain(problem: PlanningProblem, nodes):
             chain.append(nodes[b])
             edges.append(edge)
             continue
-        fine = [local.interpolate(nodes[i], nodes[i + 1]) for i in range(a, b)]
-        if any(e is None for e in fine) or not all(local.validate_many(fine)):
+        fine = [local.space.interpolate(nodes[i], nodes[i + 1]) for i in range(a, b)]
+        if any(e is None for e in fine) or not all(local.validator.validate_many(fine)):
             return None, None
         chain += nodes[a + 1:b + 1]
         edges += fine
@@ -398,9 +395,9 @@ def _farthest_edge(problem: PlanningProblem, a: Node, chain, lowest: int):
         return None
     local = problem.local
     far = np.unique(np.linspace(lowest, len(chain) - 1, SHORTCUT_TRIES).astype(int))[::-1]
-    tries = [(int(j), local.interpolate(a, chain[j])) for j in far]
+    tries = [(int(j), local.space.interpolate(a, chain[j])) for j in far]
     tries = [(j, e) for j, e in tries if e is not None]
-    verdicts = local.validate_many([e for _, e in tries]) if tries else []
+    verdicts = local.validator.validate_many([e for _, e in tries]) if tries else []
     return next(((j, e) for (j, e), good in zip(tries, verdicts) if good), None)
 
 

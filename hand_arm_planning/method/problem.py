@@ -22,6 +22,7 @@ from hand_arm_planning.method.search import arm_on_branch
 from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.robot.edges import margins_for
 from hand_arm_planning.robot.system import HandArmSystem
+from hand_arm_planning.robot.validity import StateValidityChecker
 
 
 class PlanningFailure(Exception):
@@ -54,7 +55,7 @@ def check_configuration(system: HandArmSystem, q, what: str, reason: str) -> np.
         q = m.check_configuration(q, what)
     except ValueError as exc:
         raise PlanningFailure(reason, str(exc)) from None
-    problem = system.checker.describe(q)
+    problem = StateValidityChecker(system.checker).describe(q, margins=False)
     if problem:
         raise PlanningFailure(reason, f"{what} is invalid: {problem}")
     return q
@@ -132,11 +133,10 @@ class PlanningProblem:
         except SamplingInterrupted as exc:
             self.interrupted = str(exc)
             return []
-        # The finger samplers already rejected hand self-collisions.
-        categories = ("environment", "arm", "hand_arm")
+        # Joint limits, collisions and the safety margins (padding); the finger samplers
+        # already rejected hand self-collisions.
         q = kin.configuration(ps.arm, hands)
-        ok = self.system.checker.valid(q, categories=categories)
-        ok[ok] = self.local.configurations_clear(q[ok])  # the safety margins (padding)
+        ok = self.local.validity.valid(q, categories=("environment", "arm", "hand_arm"))
         # The cloud shares one arm, hence the sampler's IK branch (the PRM's neighbour label).
         branch = ps.branch if ps.palm is not None else None
         nodes = [Node(qi, ps.palm, "sample", ik_branch=branch) for qi in q[ok]]
@@ -151,7 +151,7 @@ class PlanningProblem:
             self.timers["local"] += time.perf_counter() - tl
 
     def distance(self, keys, key):
-        return self.local.distance(keys, key)
+        return self.local.space.distance(keys, key)
 
 
 def target_point(system: HandArmSystem, goal: np.ndarray, override=None) -> np.ndarray:
@@ -172,11 +172,12 @@ def pointing_constraint(system: HandArmSystem, goal: np.ndarray, target, min_dis
 
 
 def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: StopCondition,
-                 load_pmd) -> PlanningProblem:
+                 load_pmd, margins=None) -> PlanningProblem:
     """Check the request and build the problem; PlanningFailure names what is wrong.
 
     start, goal: 19-vectors or {joint: value} dicts; load_pmd(path) -> the PMD set in the
-    system's hand joint order."""
+    system's hand joint order. margins: the stage's own safety margins (robot.margins.Margins,
+    e.g. the carry's), instead of the request's (`request_margins`)."""
     kin = system.kinematics
     qs = check_configuration(system, start, "start", "start_invalid")
     qg = check_configuration(system, goal, "goal", "goal_invalid")
@@ -207,7 +208,7 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
     residual = float(np.max(np.abs(residual)))
 
     on = constraint if cfg.constrained else None
-    margins, target_source = _margins(system, cfg, target, qs, qg)
+    margins, target_source = _margins(system, cfg, target, qs, qg, margins)
     local = HandArmLocalPlanner(system, on, cfg.resolution, cfg.max_joint_step, cfg.hand_weight, margins=margins)
     pool = FINGER_POOL_CLOUDS * cfg.cloudsize
     if cfg.use_pmd:
@@ -249,20 +250,20 @@ def goal_margin_problem(system: HandArmSystem, cfg: PlannerConfig):
             margins, _ = request_margins(system, cfg, q)
         except ValueError as exc:
             return str(exc)
-        return system.checker.motion_validator(margins).describe_point(q)
+        return StateValidityChecker(system.checker, margins).margin_problem(q)
     return problem
 
 
-def _margins(system: HandArmSystem, cfg: PlannerConfig, target, qs, qg):
-    """The safety margins of the request (`request_margins`); start and goal must keep them
-    (the goal may sit inside the target's margin, never in contact)."""
+def _margins(system: HandArmSystem, cfg: PlannerConfig, target, qs, qg, given=None):
+    """The safety margins of the request (`request_margins`), or `given`; start and goal must
+    keep them (the goal may sit inside the target's margin, never in contact)."""
     try:
-        margins, source = request_margins(system, cfg, qg, target)
+        margins, source = request_margins(system, cfg, qg, target) if given is None else (given, given.target_source)
     except ValueError as exc:
         raise PlanningFailure("invalid_request", str(exc)) from None
-    cert = system.checker.motion_validator(margins)
+    validity = StateValidityChecker(system.checker, margins)
     for q, what, reason in ((qs, "start", "start_invalid"), (qg, "goal", "goal_invalid")):
-        problem = cert.describe_point(q)
+        problem = validity.margin_problem(q)
         if problem:
             whence = (f"target object from the {source}" if margins.target else
                       "no target object: the goal's hand is near no obstacle and none was named")

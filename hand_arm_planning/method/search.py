@@ -54,8 +54,8 @@ def edge_priority(order: str, distance, goal_key):
 
 
 class SplitLocalPlanner:
-    """interpolate / validate over the hand-arm local planner (its split API: `interpolate`
-    makes an unchecked edge, `validate` certifies it; method/local_planner.py), timed and
+    """interpolate / validate over the hand-arm local planner's parts (`space.interpolate`
+    makes an unchecked edge, `validator.validate` certifies it; method/local_planner.py), timed and
     counted: `interpolations` (edges created or tried), `validations` (edges certified)."""
 
     def __init__(self, local, timers: dict | None = None):
@@ -70,7 +70,7 @@ class SplitLocalPlanner:
         t = time.perf_counter()
         self.interpolations += 1
         try:
-            return self.local.interpolate(a, b)
+            return self.local.space.interpolate(a, b)
         finally:
             self.timers["interpolate"] += time.perf_counter() - t
 
@@ -79,15 +79,15 @@ class SplitLocalPlanner:
         if getattr(edge, "status", "unchecked") == "unchecked":
             self.validations += 1
         try:
-            return bool(self.local.validate(edge))
+            return bool(self.local.validator.validate(edge))
         finally:
             self.timers["validate"] += time.perf_counter() - t
 
     def probe_many(self, pairs) -> list:
-        """local.probe_many, timed as validation (a probe is the first look of a check)."""
+        """local.validator.probe_many, timed as validation (a probe is the first look of a check)."""
         t = time.perf_counter()
         try:
-            return self.local.probe_many(pairs)
+            return self.local.validator.probe_many(pairs)
         finally:
             self.timers["validate"] += time.perf_counter() - t
 
@@ -95,7 +95,7 @@ class SplitLocalPlanner:
         t = time.perf_counter()
         self.validations += sum(getattr(e, "status", "unchecked") == "unchecked" for e in edges)
         try:
-            return list(self.local.validate_many(edges))
+            return list(self.local.validator.validate_many(edges))
         finally:
             self.timers["validate"] += time.perf_counter() - t
 
@@ -146,7 +146,7 @@ class SearchProblem(Protocol):
 
     config: object  # PlannerConfig: planner, lazy, k_neighbors, ...
     system: object  # HandArmSystem
-    local: object  # HandArmLocalPlanner: interpolate, validate(_many), probe_many, configurations_clear
+    local: object  # HandArmLocalPlanner: its parts space, validator, validity
     start_node: object
     goal_node: object
     rng: np.random.Generator
@@ -241,7 +241,7 @@ def _rrt(problem: SearchProblem, split: SplitLocalPlanner, priority) -> SearchOu
         if node.kind != "sample":
             return True
         q = node.q[None]
-        return bool(sys_.model.within_limits(q)[0] and local.configurations_clear(q)[0])
+        return bool(sys_.model.within_limits(q)[0] and local.validity.clear(q)[0])
 
     fns = _functions(problem, split).updated(sample=draw, steer=steer, valid=valid, label=None, connect=None)
     out = rrt_connect(start_node, goal_node, fns)

@@ -11,7 +11,7 @@ Two ways to move between two configurations:
   land on the second endpoint's arm configuration) or a joint would jump;
 - in joint space: linear interpolation of all 19 joints (edges to the start, which is not
   on the constraint, and every edge of the unconstrained baseline).
-Edges are densified (`CollisionChecker.densify`) so that no collision primitive moves more
+Edges are densified (`robot.edges.densify`) so that no collision primitive moves more
 than `resolution` metres between consecutive configurations (subdivided in place where the
 first, uniform pass was not fine enough); each edge keeps its points' interpolation
 parameters and how to insert more (`Edge.refine`: on the constraint for constrained edges, on
@@ -26,6 +26,7 @@ import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.robot.angles import wrap_angle
+from hand_arm_planning.robot.edges import densify
 from hand_arm_planning.robot.ik import FOLLOW_OK, follow_branch
 from hand_arm_planning.robot.system import HandArmSystem
 
@@ -159,8 +160,8 @@ class HandArmStateSpace:
         else:
             def refine(t, left, right):
                 return a.q + t[:, None] * (b.q - a.q)  # on the straight edge: its segments do not change
-        dense = self.checker.densify(lambda n: self._points(a, b, constrained, n), a.q, b.q,
-                                     self.resolution, self.max_points, refine=refine)
+        dense = densify(self.checker, lambda n: self._points(a, b, constrained, n), a.q, b.q,
+                        self.resolution, self.max_points, refine=refine)
         if dense is None:
             return None
         q = dense.q

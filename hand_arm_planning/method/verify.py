@@ -11,8 +11,9 @@ how far any point of the robot moves along the straight joint-space segment; che
 points alone does not prove the motion between them), keep the pointing error below
 `tolerance` on every constrained edge, and have the fingers on the PMD subspace at every
 waypoint but the start (and but an approach's waypoints with a given pre-grasp hand off the
-subspace). A pick's close and lift (method/pick.py) are certified by `verify_pick`, the
-object attached. `verify_plan_report` also says what was checked and the minimum
+subspace). A pick's stages after the grasp (close, lift, carry, place, release, retreat) are
+certified by their own verifiers (method/stages.py `verify_after_grasp`), with the margins they
+planned with. `verify_plan_report` also says what was checked and the minimum
 clearance found, and where.
 """
 from __future__ import annotations
@@ -23,8 +24,9 @@ import numpy as np
 
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.hand.pmd import load_pmd_for
-from hand_arm_planning.method.pick import pre_grasp_part, verify_pick
-from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
+from hand_arm_planning.method.stages import pre_grasp_part, verify_after_grasp
+from hand_arm_planning.robot.edges import margins_for
+from hand_arm_planning.robot.validity import StateValidityChecker
 
 
 @dataclass
@@ -83,11 +85,11 @@ def verify_plan_report(system, result, start, goal, pmd=None, resolution: float 
     if not result.success:
         report.problems.append(f"plan failed: {result.failure_reason}: {result.message}")
         return report
-    # A pick (method/pick.py): the reach and approach to the grasp as below, the close and the
-    # lift (with the object attached) by verify_pick.
+    # A pick: the reach and approach to the grasp as below, the stages after the grasp (the
+    # object attached) by their own verifiers (method/stages.py).
     result, grasp_index = pre_grasp_part(result)
     if grasp_index is not None:
-        report.problems.extend(verify_pick(system, full, resolution))
+        report.problems.extend(verify_after_grasp(system, full, resolution))
     try:
         pmd = _pmd_of_result(system, result, pmd)
     except (ValueError, OSError) as exc:
@@ -133,17 +135,17 @@ def _check_step_resolution(report, system, path, resolution):
 
 
 def _check_limits_and_collisions(report, system, path):
-    """Every configuration within the joint limits and collision-free."""
-    m, problems = system.model, report.problems
-    inside = m.within_limits(path)
+    """Every configuration within the joint limits and collision-free (each counted on its own;
+    the first offender described by the state validity checker)."""
+    validity, problems = StateValidityChecker(system.checker), report.problems
+    inside = system.model.within_limits(path)
     if not np.all(inside):
         problems.append(f"{np.sum(~inside)} configurations outside joint limits, first: "
-                        + "; ".join(m.limit_violations(path[np.argmin(inside)])))
+                        + validity.limit_problem(path[np.argmin(inside)]))
     colliding = system.checker.in_collision(path)
     if np.any(colliding):
-        bad = path[np.argmax(colliding)]
         problems.append(f"{colliding.sum()} configurations in collision, first: "
-                        + ", ".join(str(p) for p in system.checker.colliding_pairs(bad)))
+                        + validity.collision_problem(path[np.argmax(colliding)]))
 
 
 def _check_safety_margins(report, system, result, path, goal):
@@ -154,13 +156,13 @@ def _check_safety_margins(report, system, result, path, goal):
     except ValueError as exc:
         problems.append(f"the result's safety margins cannot be rebuilt: {exc}")
         return
-    cert = EdgeCertifier(system.checker, margins).certify_path(path)
+    validity = StateValidityChecker(system.checker, margins)
+    cert = validity.certifier.certify_path(path)  # the points (the validity test) and the segments
     _record_certificate(report, cert, margins)
     if not np.all(cert.point_ok):
         i = int(np.argmin(cert.point_ok))
         problems.append(f"{int(np.sum(~cert.point_ok))} configurations inside the safety margin "
-                        f"({margins.describe()}), first {i}: "
-                        + EdgeCertifier(system.checker, margins).describe_point(path[i]))
+                        f"({margins.describe()}), first {i}: " + validity.margin_problem(path[i]))
     if not np.all(cert.certified):
         i = int(np.argmin(cert.certified))
         problems.append(f"{cert.segments - report.certified_segments} of {cert.segments} segments not "

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import fcl
 import numpy as np
-from hand_arm_planning.robot.edges import Densified, MotionValidator, densify
+from hand_arm_planning.robot.edges import MotionValidator
 from hand_arm_planning.robot.kernels.fk import geometries_from_links, pose_geometries
 from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, MESH, SPHERE
 from hand_arm_planning.robot.kernels.motion import step_displacements
@@ -80,6 +80,12 @@ class CollisionPair:
 
     def __str__(self):
         return f"{self.first} <-> {self.second}"
+
+
+def _fcl_object(o):
+    """A python-fcl object of scene obstacle `o` at its pose."""
+    return fcl.CollisionObject(_fcl_geometry(o.type, o.size, o.mesh_file, o.mesh_scale),
+                               fcl.Transform(o.pose[:3, :3], o.pose[:3, 3]))
 
 
 def _fcl_geometry(kind, size, mesh_file=None, scale=(1, 1, 1)):
@@ -517,6 +523,25 @@ class CollisionChecker:
                 pairs.append(pair)
         return pairs
 
+    # -------------------------------------------------- one-off python-fcl queries (picks, places)
+    def nearest_obstacle_point(self, g: int, pose, obstacle: str) -> list | None:
+        """The point of scene obstacle `obstacle` nearest to robot primitive g at world pose
+        `pose` (4x4), by python-fcl; None for a mesh primitive."""
+        geometry = self.model.geometries[g]
+        if geometry.type == "mesh":
+            return None
+        o = next(o for o in self.scene.obstacles if o.name == obstacle)
+        pose = np.asarray(pose, float)
+        a = fcl.CollisionObject(_fcl_geometry(geometry.type, geometry.size), fcl.Transform(pose[:3, :3], pose[:3, 3]))
+        result = fcl.DistanceResult()
+        fcl.distance(a, _fcl_object(o), fcl.DistanceRequest(enable_nearest_points=True), result)
+        return [float(v) for v in result.nearest_points[1]]
+
+    @staticmethod
+    def obstacles_touch(a, b) -> bool:
+        """Whether two scene obstacles (scene.Obstacle) touch or overlap, by python-fcl."""
+        return bool(fcl.collide(_fcl_object(a), _fcl_object(b), fcl.CollisionRequest(), fcl.CollisionResult()))
+
     def describe(self, q) -> str:
         """'' for a valid configuration, else what is wrong (limits, then colliding pairs)."""
         problems = self.model.limit_violations(q)
@@ -554,27 +579,10 @@ class CollisionChecker:
         return out
 
     # ------------------------------------------------------------------ edges (robot/edges.py)
-    def densify(self, points, q_from, q_to, resolution: float, max_points: int = 4000,
-                refine=None) -> Densified | None:
-        """An interpolation subdivided until no primitive moves more than `resolution` per
-        step (`edges.densify`: points(n) -> (n+1, dof) at t = 0, 1/n, ..., 1, or None;
-        refine(t, left, right) inserts points where a step still moves too far). Returns a
-        `Densified` (q, t, geometry poses, link poses), or None."""
-        return densify(self, points, q_from, q_to, resolution, max_points, refine)
-
     def motion_validator(self, margins=None) -> MotionValidator:
         """The motion validator with these `edges.Margins` (None: margin 0, contact-free only):
         certify_edges, edge_valid, certify_path, points_ok, ... (robot/edges.py)."""
         return MotionValidator(self, margins)
-
-    def certify_edges(self, edges, margins=None, max_points: int = 4000) -> list:
-        """Per edge (`edges.Motion`: points, params, refine, link_poses) an `edges.EdgeVerdict`
-        (valid, certified points, params): `motion_validator(margins).certify_edges`."""
-        return self.motion_validator(margins).certify_edges(edges, max_points)
-
-    def edge_valid(self, q0, q1, margins=None) -> bool:
-        """Is the straight joint-space motion q0-q1 certified to keep the margins?"""
-        return self.motion_validator(margins).edge_valid(q0, q1)
 
     # ------------------------------------------------------------------ distances
     # Distances come from the compiled kernels: a cheap lower bound per pair (bounding

@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The motion validator: edges between configurations, densified and certified to keep the
 safety margins between their points (docs/safety.md). The collision checker owns it
-(`CollisionChecker.densify`, `.motion_validator(margins)`, `.certify_edges`, `.edge_valid`),
+(`CollisionChecker.motion_validator(margins)`: certify_edges, edge_valid, certify_path, ...),
 as Drake's collision checker owns its edges; the planners' local planners call it.
 
 The motion between two consecutive configurations q0, q1 of a path is the straight joint-space

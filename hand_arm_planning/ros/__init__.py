@@ -3,7 +3,7 @@
 
 - `planner_node`: the `hand_arm_planner` node (grasp goals in, JointTrajectory out), a thin
   shell over `node_parameters` (the ROS parameters from the schema), `results` (what ~/result
-  says), `live_world` (~/obstacles -> the planner's world) and `node_runtime` (signals,
+  says), `live_world` (~/obstacles -> the planning scene) and `node_runtime` (signals,
   shutdown, guarded callbacks) and `pick_display` (a pick's ~/result values, its held object on
   ~/markers, ~/place_pose -> the place_pose parameter).
 - `fake_controller`: follows JointTrajectory messages and publishes `joint_states`.

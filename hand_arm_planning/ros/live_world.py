@@ -1,15 +1,15 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""The node's live world: `~/obstacles` markers applied to the planner's obstacles.
+"""The node's live world: `~/obstacles` markers applied to the planning scene.
 
-The planner owns the world (as moveit_py's planning scene monitor) and it has two writers: this
-module, for each MarkerArray, and the planner's own pick-and-place plans, which put the placed
-object into the next plan's world (`replace_obstacles`, from the planning thread). A message is
-applied as RViz applies markers (conversions.apply_markers) inside
-`HandArmPlanner.update_obstacles`: one read-modify-write under the planner's world lock, so the
-markers act on the world as it is at that moment and neither writer's change is lost. A plan
-that is running keeps the world it started with; the next plan uses the new one. A message that
-changes nothing, or whose world cannot be built (e.g. a mesh python-fcl refuses), leaves the
-world as it was.
+The planning scene (robot/planning_scene.py, as moveit_py's planning scene monitor) owns the
+world and it has two writers: this module, for each MarkerArray, and the node's executed
+pick-and-place plans, whose placed object goes into the next plan's world once the trajectory
+is published (`PlanningScene.apply`). A message is applied as RViz applies markers
+(conversions.apply_markers) inside `PlanningScene.update_obstacles`: one read-modify-write
+under the scene's lock, so the markers act on the world as it is at that moment and neither
+writer's change is lost. A plan that is running keeps the world it started with; the next plan
+uses the new one. A message that changes nothing, or whose world cannot be built (e.g. a mesh
+python-fcl refuses), leaves the world as it was.
 """
 from __future__ import annotations
 
@@ -36,13 +36,13 @@ class WorldUpdate:
 
 
 class LiveWorld:
-    """The planner's obstacles, changed by ~/obstacles markers in `frame` (the world frame).
-    The scene's own obstacles (`planner.obstacles` at the start) stay unless a marker in ns
-    'scene' names one."""
+    """The planning scene's obstacles, changed by ~/obstacles markers in `frame` (the world
+    frame). The scene file's own obstacles (`planner.scene.obstacles` at the start) stay
+    unless a marker in ns 'scene' names one."""
 
     def __init__(self, planner):
         self.planner = planner
-        self.scene_names = [o.name for o in planner.obstacles]
+        self.scene_names = [o.name for o in planner.scene.obstacles]
 
     def apply(self, msg, frame: str) -> WorldUpdate:
         """Apply a MarkerArray to the world as it is now (one locked read-modify-write); the good
@@ -58,7 +58,7 @@ class LiveWorld:
             return new if new is not None and any(counts.values()) else None
 
         try:
-            world = self.planner.update_obstacles(change)
+            world = self.planner.scene.update_obstacles(change)
         except Exception as exc:  # noqa: BLE001 - e.g. a mesh fcl cannot use: the world stays as it was
             if not seen:  # raised before the markers were applied: the guarded callback reports it
                 raise
