@@ -2,7 +2,8 @@
 """`hand-arm-plan bench scenes`: seeded runs per scene, verified successes, clear errors."""
 import json
 
-from hand_arm_planning.cli.bench import parse_set_options, scene_files
+from hand_arm_planning.cli.bench.common import scene_files
+from hand_arm_planning.cli.bench.scenes import parse_set_options
 from hand_arm_planning.cli.main import main
 
 
@@ -53,7 +54,7 @@ def test_bench_scenes_pick_columns(capsys):
     assert 0 < s["median_close_time"] < s["median_time"] and 0 < s["median_lift_time"] < s["median_time"]
     assert s["median_contacts"] >= 2  # the thumb and another finger
     assert 0 < s["median_reach_approach_time"] < s["median_time"]
-    from hand_arm_planning.cli.bench import scenes_markdown
+    from hand_arm_planning.cli.bench.scenes import scenes_markdown
 
     report = {"runs": 2, "max_time": 20, "overrides": {}, "machine": "m", "commit": "c", "load_average_start": [0],
               "load_average_end": [0], "scenes": {"two_cans": s}}

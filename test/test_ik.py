@@ -213,7 +213,7 @@ def test_compiled_branches_agree_with_numpy_fk_round_trips():
     rows = np.arange(n)
     assert ok[rows, b].all()
     np.testing.assert_allclose(_wrap(br[rows, b] - q), 0.0, atol=1e-9)
-    assert np.all(br > -np.pi) and np.all(br <= np.pi)  # every angle in (-pi, pi]
+    assert np.all(br >= -np.pi) and np.all(br < np.pi)  # every angle in [-pi, pi) (robot/angles.py)
     # Every reachable branch solves the pose, and lies on the branch its index names.
     F = tx90_fk(br[ok])
     target = np.repeat(poses, ok.sum(axis=1), axis=0)

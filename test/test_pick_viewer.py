@@ -10,7 +10,7 @@ from hand_arm_planning.method.timed_plan import time_result
 from hand_arm_planning.viewer.plan_file import read_plan_file
 
 viser = pytest.importorskip("viser", reason="the viewer needs viser: pip install -e '.[viewer]' (make setup does)")
-from hand_arm_planning.viewer.server import PlanViewer  # noqa: E402
+from hand_arm_planning.viewer.scene_view import PlanViewer  # noqa: E402
 
 from viewer_browser import free_port  # noqa: E402
 

@@ -19,7 +19,8 @@ from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.viewer.plan_file import PlanView, read_plan_file
 
 viser = pytest.importorskip("viser", reason="the viewer needs viser: pip install -e '.[viewer]' (make setup does)")
-from hand_arm_planning.viewer.server import LiveViewer, PlanViewer  # noqa: E402
+from hand_arm_planning.viewer.live import LiveViewer  # noqa: E402
+from hand_arm_planning.viewer.scene_view import PlanViewer  # noqa: E402
 
 from ros_helpers import wait_until  # noqa: E402
 from viewer_browser import CHROMIUM, NO_CHROMIUM, client_scene_tree, free_port, launch, steady_screenshot  # noqa: E402
@@ -199,7 +200,7 @@ def test_scene_has_every_link_and_obstacle_and_follows_the_plan(viewer, system, 
     np.testing.assert_allclose(palm.position, poses[system.model.link_index["sah_palm"], :3, 3], atol=1e-6)
     # The palm path is coloured by phase: the first segment the first phase's colour.
     path = viewer.server.scene._handle_from_node_name["/plan/palm_path"]
-    from hand_arm_planning.viewer.server import PHASE_COLOURS
+    from hand_arm_planning.viewer.scene_view import PHASE_COLOURS
 
     assert tuple(np.asarray(path.colors)[0, 0]) == PHASE_COLOURS[0]
     assert tuple(np.asarray(path.colors)[-1, 0]) == PHASE_COLOURS[1]

@@ -15,12 +15,10 @@ import numpy as np
 
 import hand_arm_planning
 from hand_arm_planning import __version__
-from hand_arm_planning.cli.bench import (add_padding_command, add_scenes_command, add_trajectories_command,
-                                         cmd_bench_scenes, kernel_figures, planner_figures, table2)
+from hand_arm_planning.cli.bench import add_bench_command
 from hand_arm_planning.cli.paths import check_output_file, check_output_folder, is_file
 from hand_arm_planning.cli.pmd_commands import add_pmd_commands
 from hand_arm_planning.cli.render import render_animation, render_snapshots
-from hand_arm_planning.viewer.bench import add_viewer_command
 from hand_arm_planning.viewer.plan_file import path_of
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
 from hand_arm_planning.method.goals import GraspGoal
@@ -64,16 +62,6 @@ def cmd_info(args) -> int:
               f"point P at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m")
         ok &= not problem
     return 0 if ok else 1
-
-
-def cmd_bench_kernels(args) -> int:
-    figures = kernel_figures(seed=args.seed, repeats=args.repeats, cold_start=not args.no_cold_start)
-    if args.json:
-        print(json.dumps(figures, indent=None if args.compact else 2))
-    else:
-        for k, v in figures.items():
-            print(f"{k:32s} {v}")
-    return 0
 
 
 def _load_configuration(system, value, what):
@@ -162,7 +150,7 @@ def cmd_plan(args) -> int:
     system = _system(args)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
     if args.obstacles is not None:
-        planner.add_obstacles(_extra_obstacles(args.obstacles))
+        planner.scene.add_obstacles(_extra_obstacles(args.obstacles))
     start = _load_configuration(system, args.start, "start")
     pregrasp = _preshape(system, args.pregrasp, "--pregrasp")
     if pose is None and pregrasp is not None:  # a configuration goal: its pose, its hand as the preshape
@@ -266,9 +254,16 @@ def cmd_check_trajectory(args) -> int:
     """Check a timed trajectory (JSON: joint_names and points with positions, velocities, optional
     accelerations and time_from_start, e.g. what `plan` or `demo` writes) the way a joint trajectory
     controller runs it: velocity/acceleration (and jerk) limits under the cubic and quintic
-    interpolation between the points, collision and the safety margin at sub-steps, the pointing
-    constraint on the constrained edges, start and goal. Exit 0: every check passed; 1: a check
-    failed (the first reason on the last line); 2: the file or an option is bad."""
+    interpolation between the points, the pointing constraint on the constrained edges, start
+    and goal (the grasp point: the end of the approach, else of the reach). A plan file's phases
+    are checked each by its own rules, with the margins the planner used (from the file's config
+    and the scene): reach and approach (the approach on the grasp's line of sight), close (its
+    contacts, no penetration), lift, carry and place (the held object's clearance, the lift's and
+    put-down's straight lines), release and retreat (around the placed object); collision and
+    margins at sub-steps of both interpolations in each phase's world. A file without phases is
+    checked as one motion, its last point the goal (an info line says what was skipped). Exit 0:
+    every check passed; 1: a check failed (the first reason on the last line; a phase's reason
+    names the phase and the point); 2: the file or an option is bad."""
     from hand_arm_planning.method.trajectory_check import check_trajectory
     from hand_arm_planning.yamlio import read_json
 
@@ -379,7 +374,7 @@ def cmd_view(args) -> int:
     roadmap's palm positions and grasp candidates where the file has them; a time slider and
     play/pause. It plays in a loop when opened; --time T opens it paused at T seconds."""
     from hand_arm_planning.viewer.plan_file import read_plan_file
-    from hand_arm_planning.viewer.server import PlanViewer, check_port
+    from hand_arm_planning.viewer.scene_view import PlanViewer, check_port
 
     check_port(args.host, args.port)  # before loading anything: a taken port costs one line
     system = _system(args)
@@ -399,20 +394,6 @@ def cmd_view(args) -> int:
         pass
     finally:
         viewer.close()
-    return 0
-
-
-def cmd_bench_plan(args) -> int:
-    report = planner_figures(runs=args.runs, max_time=args.max_time, scene=args.scene,
-                             variants=args.variants)
-    print(report)
-    return 0
-
-
-def cmd_bench_table2(args) -> int:
-    check_output_folder(args.out, "--out")  # before the runs, which take minutes
-    table2(args.out, runs=args.runs, max_time=args.max_time, scene=args.scene, use_ompl=not args.no_ompl)
-    print((Path(args.out) / "table2.md").read_text())
     return 0
 
 
@@ -463,13 +444,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_warmup)
 
     p = sub.add_parser("check-trajectory", help="check a timed trajectory as a controller would run it "
-                       "(limits between the points, collision, pointing, start/goal); exit 1 on a failure",
+                       "(limits between the points, collision, pointing, start/goal; a plan's phases each by its "
+                       "own rules); exit 1 on a failure",
                        description=cmd_check_trajectory.__doc__)
     files(p)
     p.add_argument("file", help="trajectory JSON (joint_names, points), e.g. from `plan` or `demo`")
     p.add_argument("--start", help="start configuration (scene name, JSON file or inline JSON; default: the "
                    "scene's 'start' if it has one)")
-    p.add_argument("--goal", help="goal configuration (default: the scene's 'goal' if it has one)")
+    p.add_argument("--goal", help="goal configuration, checked at the grasp point (the end of the approach, else "
+                   "of the reach; without phases the last point); default: the scene's 'goal' if it has one")
     p.add_argument("--velocity-scaling", type=float, default=1.0, help="share of the URDF velocity limits (default 1)")
     p.add_argument("--acceleration-scaling", type=float, default=1.0,
                    help="share of the default acceleration limits, arm 5 and hand 10 rad/s^2 (default 1)")
@@ -477,7 +460,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "not checked)")
     p.add_argument("--substeps", type=int, default=10, help="samples per segment for the collision check "
                    "(default 10)")
-    p.add_argument("--padding", type=float, help="safety margin [m] (default: the file's config, else 0.005)")
+    p.add_argument("--padding", type=float, help="safety margin [m] in every phase (default: the file's config, "
+                   "else 0.005)")
     p.set_defaults(func=cmd_check_trajectory)
 
     p = sub.add_parser("render", help="draw a planned trajectory as snapshots (PNG, optional GIF)",
@@ -502,23 +486,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "browser without a GPU, where software WebGL spends seconds on the map)")
     p.set_defaults(func=cmd_view)
 
-    bench = sub.add_parser("bench", help="benchmarks that print figures",
-                           description="Benchmarks that print figures.")
-    bsub = bench.add_subparsers(dest="bench_command", metavar="BENCH")
-    bsub.required = True
-    p = bsub.add_parser("kernels", help="FK, IK and collision-check throughput",
-                        description="Time batched FK (1,000 configurations a call), IK (all branches), "
-                                    "collision checks and clearance (random valid configurations in the two-can "
-                                    "scene), and a new process's start-up cost of the compiled kernels (cold: "
-                                    "compiling them, warm: loading numba's disk cache). Medians of --repeats "
-                                    "timed calls after 3 untimed ones.")
-    p.add_argument("--no-cold-start", action="store_true",
-                   help="skip timing the kernels' cold compilation (it takes 10-30 s); the warm start is still timed")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--compact", action="store_true", help="with --json: on one line")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--repeats", type=int, default=7, help="timed repeats; medians are reported (default 7)")
-    p.set_defaults(func=cmd_bench_kernels)
+    add_bench_command(sub)  # cli/bench/
 
     p = sub.add_parser("plan", help="plan a reach-to-grasp motion and write it as JSON",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -569,32 +537,6 @@ def build_parser() -> argparse.ArgumentParser:
     # -1e-3 or -inf would be taken for options; they reach the --goal-pose check instead.
     p._negative_number_matcher = NEGATIVE_NUMBER
 
-    p = bsub.add_parser("plan", help="seeded planner runs with and without the constraint",
-                        description="N seeded runs of each variant on the scene's start/goal: success rate, "
-                                    "nodes, sampling and total time (mean +- std, median).")
-    p.add_argument("--runs", type=int, default=30, help="seeds per variant (default 30)")
-    p.add_argument("--max-time", type=float, default=10.0, help="time limit per run in s (default 10)")
-    p.add_argument("--scene", help="scene YAML (default: two_cans)")
-    p.add_argument("--variants", nargs="+", default=["constrained", "unconstrained"],
-                   choices=["constrained", "unconstrained", "no_pmd"], help="variants to run")
-    p.set_defaults(func=cmd_bench_plan)
-
-    p = bsub.add_parser("table2", help="the paper's Table II: our method, its baselines and OMPL planners",
-                        description="N seeded runs of each variant (with the constraint and PMDs, without the "
-                                    "constraint, without PMDs) and, if the optional ompl package is installed, "
-                                    "OMPL's RRTConnect, PRM and constrained RRTConnect on the same problem; "
-                                    "writes DIR/runs.csv, DIR/table2.md and DIR/table2.png.")
-    p.add_argument("--runs", type=int, default=10, help="seeded runs per planner (default 10)")
-    p.add_argument("--max-time", type=float, default=10.0, help="time limit per run in s (default 10)")
-    p.add_argument("--scene", help="scene YAML (default: two_cans)")
-    p.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners even if ompl is installed")
-    p.add_argument("--out", required=True, help="output folder")
-    p.set_defaults(func=cmd_bench_table2)
-
-    add_padding_command(bsub)  # `bench padding` (issue 10), in cli/bench.py
-    add_scenes_command(bsub, cmd_bench_scenes)  # bench scenes (speed helper, issue 11)
-    add_trajectories_command(bsub)  # bench trajectories (issue 19)
-    add_viewer_command(bsub)  # bench viewer (issue 21)
     add_pmd_commands(sub)
     return parser
 

@@ -132,7 +132,7 @@ def _nonzero(v) -> str:
     return "" if float(np.linalg.norm(v)) > 1e-9 else "must not be the zero vector"
 
 
-# The viewer's page lighting (viewer/server.py): the node's viewer_lighting, `view --lighting`.
+# The viewer's page lighting (viewer/scene_view.py): the node's viewer_lighting, `view --lighting`.
 VIEWER_LIGHTINGS = ("environment", "plain")
 
 

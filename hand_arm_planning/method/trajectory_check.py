@@ -25,8 +25,8 @@ retreat_distance), `stats.target_object`, and a pick's `attached_object`, `attac
   approach, else of the reach) the given goal.
 
 Then each phase by its own rules, the ones the planner planned it with (the margins from the
-file's config and the scene, as method/problem.py, method/pick.py `verify_pick` and
-method/place.py `verify_place` build them): collision and margins at `substeps` instants per
+file's config and the scene, as method/problem.py, method/stages.py's verifiers build
+them): collision and margins at `substeps` instants per
 segment of both interpolations, in the phase's world, and whether the points' straight
 segments are certified and the interpolation stays in the certified tube (info:
 trajectory.interpolation_deviation and MotionValidator.interpolation_check); and at its points:
@@ -364,7 +364,7 @@ def _plan(system, traj, cfg, pad, target_point, where, report) -> Plan:
 
 def _pick_spans(system, src, cfg, pad, by, q, plan, reach, approach, where, report):
     """The spans of a pick's close, lift and of a place (method/pick.py, method/place.py:
-    verify_pick's and verify_place's margins, rebuilt from the scene and the file's config)."""
+    the stages' verifiers' margins (method/stages.py), rebuilt from the scene and the file's config)."""
     name = src["attached_object"]
     if name not in system.checker.obstacle_names:
         raise ValueError(f"{where}: attached_object {excerpt(name)} is not an obstacle of the scene "

@@ -33,7 +33,7 @@ import time
 import numpy as np
 from numba import njit
 
-from hand_arm_planning.robot.angles import wrap_angle_scalar
+from hand_arm_planning.robot.angles import wrap_angle_once_scalar, wrap_angle_scalar
 from hand_arm_planning.robot.kernels.jit import JIT_OPTIONS
 
 __all__ = ["TX90_LIMITS", "TX90_GEOMETRY", "tx90_fk", "TX90IK", "tx90_ik_branches", "follow_branch",
@@ -371,22 +371,12 @@ def _matmul4(A, B, out):
 
 
 @njit(inline="always", **JIT_OPTIONS)
-def _wrap(a):
-    """a in [-3 pi, 3 pi] -> (-pi, pi] (atan2 results: only -pi moves)."""
-    if a > _PI:
-        return a - _TWO_PI
-    if a <= -_PI:
-        return a + _TWO_PI
-    return a
-
-
-@njit(inline="always", **JIT_OPTIONS)
 def _branches_one(P, geom, use_singular, q4_singular, q1_free, wrist_tol, q, ok, singular):
     """The closed-form IK of one flange pose P (4x4): every branch into q (8, 6), ok (8,)
     (the branch reaches the pose) and singular (8,) (the wrist is singular, |sin q5| <
     wrist_tol). Branch b = 4 * shoulder + 2 * elbow + wrist (bit set: the negative root).
 
-    Angles are in (-pi, pi] except q1 when the wrist centre is on the joint-1 axis (only
+    Angles are in [-pi, pi) except q1 when the wrist centre is on the joint-1 axis (only
     possible with d = 0: q1 := q1_free) and q4 at a singular wrist when `use_singular`: then
     q4 := q4_singular, q6 takes up the coupled sum, and the wrist-flip branch (the same
     self-motion family) is marked not ok. Without `use_singular` singular wrists are not
@@ -418,7 +408,7 @@ def _branches_one(P, geom, use_singular, q4_singular, q1_free, wrist_tol, q, ok,
     for sh in range(2):
         x = root if sh == 0 else -root
         # Rz(q1) (x, d) = (wx, wy): one atan2, no offset bookkeeping.
-        q1 = q1_free if axis_1 else _wrap(math.atan2(x * wy - d * wx, x * wx + d * wy))
+        q1 = q1_free if axis_1 else wrap_angle_once_scalar(math.atan2(x * wy - d * wx, x * wx + d * wy))
         u = x - a1
         c3 = (u * u + v * v - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
         reach = reach_sh and abs(c3) <= 1.0 + 1e-12
@@ -465,11 +455,11 @@ def _branches_one(P, geom, use_singular, q4_singular, q1_free, wrist_tol, q, ok,
             q6 = math.atan2(-s4 * m00 + c4 * b10, -s4 * m01 + c4 * b11)
             b = 4 * sh + 2 * el
             q[b, 0] = q1
-            q[b, 1] = _wrap(q2)
-            q[b, 2] = _wrap(q3)
-            q[b, 3] = q4 if is_sing else _wrap(q4)
-            q[b, 4] = _wrap(q5)
-            q[b, 5] = _wrap(q6)
+            q[b, 1] = wrap_angle_once_scalar(q2)
+            q[b, 2] = wrap_angle_once_scalar(q3)
+            q[b, 3] = q4 if is_sing else wrap_angle_once_scalar(q4)
+            q[b, 4] = wrap_angle_once_scalar(q5)
+            q[b, 5] = wrap_angle_once_scalar(q6)
             ok[b] = reach
             singular[b] = is_sing
             # The wrist flip (q4 + pi, -q5, q6 + pi): Rz(pi) Ry(-q5) Rz(pi) = Ry(q5). At a
@@ -483,10 +473,10 @@ def _branches_one(P, geom, use_singular, q4_singular, q1_free, wrist_tol, q, ok,
                 q[b, 4] = q[b - 1, 4]
                 q[b, 5] = q[b - 1, 5]
             else:
-                q[b, 3] = _wrap(q4 + _PI if q4 <= 0.0 else q4 - _PI)
-                q[b, 4] = _wrap(-q5)
+                q[b, 3] = wrap_angle_once_scalar(q4 + _PI if q4 <= 0.0 else q4 - _PI)
+                q[b, 4] = wrap_angle_once_scalar(-q5)
                 q6 = q[b - 1, 5]
-                q[b, 5] = q6 + _PI if q6 <= 0.0 else q6 - _PI
+                q[b, 5] = q6 + _PI if q6 < 0.0 else q6 - _PI  # in [-pi, pi)
             ok[b] = reach and not is_sing
             singular[b] = is_sing
 
@@ -523,13 +513,6 @@ def _n_equivalents(q, lo, hi, tol):
         n += 1
         v += _TWO_PI
     return n
-
-
-@njit(inline="always", **JIT_OPTIONS)
-def _mod_two_pi(a):
-    """a mod 2 pi in [0, 2 pi) (Python's float %)."""
-    r = np.fmod(a, _TWO_PI)
-    return r + _TWO_PI if r < 0.0 else r
 
 
 @njit(**JIT_OPTIONS)
@@ -585,10 +568,7 @@ def _solve_kernel(P, tool_inv, has_tool, params, lim, qr, has_qr):
         for k in range(n_kept):
             same = True
             for j in range(6):
-                dq = _mod_two_pi(q[b, j] - q[kept[k], j])
-                if dq > _PI:
-                    dq = _TWO_PI - dq
-                if dq >= dup_tol:
+                if abs(wrap_angle_scalar(q[b, j] - q[kept[k], j])) >= dup_tol:
                     same = False
                     break
             if same:
@@ -809,7 +789,7 @@ def tx90_ik_branches(poses, h=_G["h"], a1=_G["a1"], d=_G["d"], l2=_G["l2"], l3=_
     poses whose flange poses are left @ poses[n] @ right (e.g. world palm poses, the base's
     inverse and the palm -> flange transform), applied inside the kernel.
 
-    Returns (q, ok): q (N, 8, 6) with every angle in (-pi, pi], ok (N, 8) False where the
+    Returns (q, ok): q (N, 8, 6) with every angle in [-pi, pi), ok (N, 8) False where the
     branch does not reach the pose (or the pose is not finite). Branch b = 4 * shoulder +
     2 * elbow + wrist (bits of the sign choices: shoulder x = +-sqrt(r^2 - d^2) in the link_1
     frame, elbow sin q3 >= 0 or <= 0, wrist sin q5 >= 0 or <= 0). Used along edges, where

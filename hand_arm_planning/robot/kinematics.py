@@ -121,7 +121,7 @@ class HandArmKinematics:
 
     def arm_branches(self, palm_world: np.ndarray):
         """The 8 closed-form branches for N world palm poses at once (no limits): q (N, 8, 6)
-        with angles in (-pi, pi], ok (N, 8) where the branch reaches the pose."""
+        with angles in [-pi, pi), ok (N, 8) where the branch reaches the pose."""
         ik = self.ik
         return tx90_ik_branches(palm_world, ik.h, ik.a1, ik.d, ik.l2, ik.l3, ik.l6,
                                 left=self._base_inv, right=self._palm_to_flange)

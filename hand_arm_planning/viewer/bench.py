@@ -63,7 +63,7 @@ def viewer_figures(runs: int = 20, scene=None) -> dict:
     'no_viewer_again'}: (plans/s, CPU s/plan) each."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.robot.system import load_system
-    from hand_arm_planning.viewer.server import LiveViewer
+    from hand_arm_planning.viewer.live import LiveViewer
 
     system = load_system(scene=scene)
     planner = HandArmPlanner(system, PlannerConfig.from_yaml())
