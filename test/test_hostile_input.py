@@ -255,3 +255,29 @@ def test_scene_start_hand_is_a_valid_preshape_everywhere(system, tmp_path):
                  lambda: _preshape(system, __import__("json").dumps(far))):
         with pytest.raises(ValueError, match=outside):
             call()
+
+
+def test_a_binary_stl_whose_count_lies_is_refused_before_trimesh_is_imported(tmp_path):
+    """The count in a binary STL's header against the file's size: a lie is refused naming both,
+    without importing trimesh (a 34 MB import the node would keep); a true one and an ASCII STL
+    are read by trimesh as before."""
+    import struct
+    import subprocess
+    import sys
+
+    liar, good, ascii_stl = tmp_path / "liar.stl", tmp_path / "good.stl", tmp_path / "ascii.stl"
+    triangle = struct.pack("<12fH", 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0)
+    liar.write_bytes(b"\0" * 80 + struct.pack("<I", 0xffffffff) + triangle)
+    good.write_bytes(b"\0" * 80 + struct.pack("<I", 1) + triangle)
+    ascii_stl.write_text("solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
+                         "endloop\nendfacet\nendsolid t\n")
+    code = ("import sys\nfrom hand_arm_planning.ros.conversions import check_mesh_file\n"
+            "try:\n    check_mesh_file(sys.argv[1], 'marker')\nexcept ValueError as exc:\n    print(exc)\n"
+            "print('trimesh' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code, str(liar)], capture_output=True, text=True, timeout=120)
+    lines = out.stdout.splitlines()
+    assert lines[-1] == "False", out.stdout + out.stderr  # refused without the import
+    assert "claims 4294967295 triangles" in lines[0] and "has 134 bytes" in lines[0], lines[0]
+    conv.check_mesh_file(str(good), "marker")  # read by trimesh: no error
+    conv.check_mesh_file(str(ascii_stl), "marker")
+    assert conv.binary_stl_problem(good) == "" and conv.binary_stl_problem(ascii_stl) == ""

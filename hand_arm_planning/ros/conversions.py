@@ -344,6 +344,28 @@ def resolve_mesh_resource(uri: str, where: str) -> str:
 MESH_SUFFIXES = (".stl", ".obj", ".dae")
 
 
+def binary_stl_problem(path) -> str:
+    """What is wrong with a binary STL file's size for the triangle count its header gives
+    (80 bytes, a uint32 count, 50 bytes a triangle); '' for any other file (an ASCII STL starts
+    with 'solid' and does not have the binary size), which trimesh then reads."""
+    p = Path(path)
+    if p.suffix.lower() != ".stl":
+        return ""
+    try:
+        size = p.stat().st_size
+        with p.open("rb") as f:
+            head = f.read(84)
+    except OSError as exc:
+        return f"{type(exc).__name__}: {quoted_name(exc, 120)}"
+    if len(head) < 84:
+        return "" if head.lstrip().lower().startswith(b"solid") else f"{size} bytes: too short for an STL"
+    count = int.from_bytes(head[80:84], "little")
+    if size == 84 + 50 * count or head.lstrip().lower().startswith(b"solid"):
+        return ""  # a binary STL of the size it claims, or an ASCII one
+    return (f"a binary STL whose header claims {count} triangles ({84 + 50 * count} bytes) but the file "
+            f"has {size} bytes")
+
+
 def check_mesh_file(path: str, where: str):
     """The mesh must load as a non-empty triangle mesh (trimesh); ValueError naming it otherwise."""
     if not path.lower().endswith(MESH_SUFFIXES):
@@ -356,6 +378,9 @@ def check_mesh_file(path: str, where: str):
                          f"({quoted_name(getattr(exc, 'strerror', None) or exc, 120)})") from None
     if not found:
         raise ValueError(f"{where}: mesh file not found: {quoted_name(path, 120)}")
+    problem = binary_stl_problem(p)  # before trimesh: a refused file costs no import (34 MB, once)
+    if problem:
+        raise ValueError(f"{where}: cannot read mesh {quoted_name(path, 120)}: {problem}")
     try:
         import trimesh
 

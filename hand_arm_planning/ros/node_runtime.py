@@ -16,21 +16,35 @@ service until its plan ends) is a coroutine that awaits, so the thread goes on w
 callbacks meanwhile. rclpy's MultiThreadedExecutor was tried first: its thread polls again
 while a worker has yet to take a ready message, and with joint_states at 100 Hz the node took
 14-99 % of a core doing nothing, slowing the planner in the same interpreter.
+
+Memory (issue 31): every guarded callback hands its message to `MEMORY` (execution/memory.py),
+which gives freed memory back to the system after a large one; `releasing(run)` does the same
+after each plan. `run` also makes Fast DDS free a message's buffer once it has been taken
+(`dds_memory_env`: history memory policy DYNAMIC instead of rmw_fastrtps's
+PREALLOCATED_WITH_REALLOC, whose pool keeps every buffer at the largest size it ever held: a
+50 MB message on ~/obstacles stayed 48 MB of the node's RSS).
 """
 from __future__ import annotations
 
 import functools
+import hashlib
 import inspect
+import os
 import signal
+import tempfile
 import threading
 import time
 import traceback
+from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from hand_arm_planning.execution.memory import MemoryKeeper
 from hand_arm_planning.ros import results
+
+MEMORY = MemoryKeeper()  # the process's: after large messages (guarded) and plans (releasing)
 
 
 class StartupError(Exception):
@@ -108,8 +122,114 @@ def guarded(topic: str = results.PLAN):
                     return callback(node, *args)
                 except Exception as exc:  # noqa: BLE001
                     return failed(node, args, exc)
+                finally:
+                    if len(args) == 1:  # a message: large ones are followed by a trim
+                        MEMORY.after_message(args[0])
         return wrapper
     return decorate
+
+
+def releasing(run_job):
+    """A job queue's run(job) that gives memory back once each job is finished (after its
+    report, in the thread that finished it: the plan's roadmap and temporaries are gone)."""
+    @functools.wraps(run_job)
+    def run_then_release(job):
+        job.on_done(MEMORY.after_plan)
+        return run_job(job)
+    return run_then_release
+
+
+# Fast DDS profiles as rmw_fastrtps sets them (synchronous publishing, no data sharing,
+# reallocating discovery histories), but DYNAMIC history memory for topics and services.
+_DDS_PROFILES = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="hand_arm_planning_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>  <!-- a 2 s lease (DDS_LEASE_DURATION; docs/ros.md, "Restarts") -->
+          <leaseDuration><sec>2</sec><nanosec>0</nanosec></leaseDuration>
+          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+        </discovery_config>
+        <readerHistoryMemoryPolicy>PREALLOCATED_WITH_REALLOC</readerHistoryMemoryPolicy>
+        <writerHistoryMemoryPolicy>PREALLOCATED_WITH_REALLOC</writerHistoryMemoryPolicy>
+      </builtin>
+    </rtps>
+  </participant>
+  <data_writer profile_name="hand_arm_planning_writer" is_default_profile="true">
+    <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
+    <qos><publishMode><kind>{mode}</kind></publishMode><data_sharing><kind>OFF</kind></data_sharing></qos>
+  </data_writer>
+  <data_reader profile_name="hand_arm_planning_reader" is_default_profile="true">
+    <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
+    <qos><data_sharing><kind>OFF</kind></data_sharing></qos>
+  </data_reader>
+</profiles>
+"""
+# Restarts (docs/ros.md, "Restarts"): the participant lease the node announces in the profile
+# above (Fast DDS's default is 20 s, during which every other process keeps a kill -9'd node's
+# endpoints matched, so an old client's wait_for_service is true at once and its request goes to
+# the dead node only). config/fastdds_profile.xml has the same lease for a user's own profile.
+DDS_LEASE_DURATION = 2.0
+RESTART_PROFILE = "config/fastdds_profile.xml"
+_LEASE_MARGIN = 0.5  # s on top of the lease: the peers' lease timers fire late under load
+_endpoints_after = [0.0]  # monotonic time from which the node may create its endpoints (run)
+
+
+def wait_out_predecessor(log=None) -> float:
+    """Before a node's topics and services: sleep until a predecessor killed before this
+    process started has been dropped by every peer (the lease plus a margin since run()
+    began), so no client still matched with its dead endpoints sees our service as the old
+    one. Only when run() gave Fast DDS the short lease; the seconds slept."""
+    left = _endpoints_after[0] - time.monotonic()
+    if left <= 0:
+        return 0.0
+    if log is not None:
+        log(f"waiting {left:.1f} s for the peers to drop a killed predecessor (lease {DDS_LEASE_DURATION:g} s)")
+    time.sleep(left)
+    return left
+
+
+def _short_lease(env) -> bool:
+    """Fast DDS runs with DDS_LEASE_DURATION: our generated profile, or the installed one."""
+    path = env.get("FASTRTPS_DEFAULT_PROFILES_FILE") or env.get("FASTDDS_DEFAULT_PROFILES_FILE")
+    if not path:
+        return False
+    if Path(path).name.startswith("hand_arm_planning_fastdds_"):
+        return True
+    try:
+        from hand_arm_planning.resources import data_path
+
+        return Path(path).resolve() == data_path(RESTART_PROFILE).resolve()
+    except (OSError, LookupError):
+        return False
+
+
+_DDS_OWN = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE", "RMW_FASTRTPS_USE_QOS_FROM_XML")
+
+
+def dds_memory_env(environ=None, directory: str | None = None) -> dict:
+    """The environment that makes Fast DDS free each message's buffer once it is taken (see
+    the module's docstring): FASTRTPS_DEFAULT_PROFILES_FILE (written to `directory`, the temp
+    dir by default) and RMW_FASTRTPS_USE_QOS_FROM_XML=1. {} when the user configures Fast DDS
+    (any of _DDS_OWN set), the middleware is not Fast DDS, or
+    HAND_ARM_PLANNING_DDS_MEMORY=default."""
+    env = os.environ if environ is None else environ
+    rmw = env.get("RMW_IMPLEMENTATION", "") or "rmw_fastrtps_cpp"
+    if (env.get("HAND_ARM_PLANNING_DDS_MEMORY", "") == "default" or any(env.get(k) for k in _DDS_OWN)
+            or not rmw.startswith("rmw_fastrtps")):
+        return {}
+    mode = "ASYNCHRONOUS" if env.get("RMW_FASTRTPS_PUBLICATION_MODE") == "ASYNCHRONOUS" else "SYNCHRONOUS"
+    text = _DDS_PROFILES.format(mode=mode)
+    path = Path(directory or tempfile.gettempdir()) / (
+        f"hand_arm_planning_fastdds_{hashlib.sha256(text.encode()).hexdigest()[:12]}.xml")
+    try:
+        if not path.is_file() or path.read_text() != text:
+            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+            tmp.write_text(text)
+            os.replace(tmp, path)  # atomic: another node starting now reads a whole file
+    except OSError:
+        return {}  # no writable temp dir: rmw's defaults
+    return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(path), "RMW_FASTRTPS_USE_QOS_FROM_XML": "1"}
 
 
 class Outbox:
@@ -141,12 +261,22 @@ class Outbox:
             self._closed = True
 
 
-def run(make_node, name: str, args=None) -> int:
+def run(make_node, name: str, args=None, dds_memory: bool = False) -> int:
     """Run `make_node()` until SIGINT / SIGTERM (see the module's docstring); the exit code.
-    The node has shutdown() (executor still running) and close() (after it stopped)."""
+    The node has shutdown() (executor still running) and close() (after it stopped).
+    `dds_memory`: Fast DDS frees message buffers (dds_memory_env); only for a process's first
+    ROS context (Fast DDS reads its profiles once per process), i.e. from a node's main()."""
     stop = threading.Event()
+    dds = dds_memory_env() if dds_memory else {}
+    saved = {k: os.environ.get(k) for k in dds}
+    os.environ.update(dds)  # before rclpy.init and the node: Fast DDS reads it for the participant
+    if _short_lease(os.environ):  # the node's endpoints only once a killed predecessor is forgotten
+        _endpoints_after[0] = time.monotonic() + DDS_LEASE_DURATION + _LEASE_MARGIN
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     logger = rclpy.logging.get_logger(name)
+    MEMORY.log = logger.info
+    if dds:
+        logger.debug(f"Fast DDS history memory DYNAMIC ({dds['FASTRTPS_DEFAULT_PROFILES_FILE']})")
 
     def on_signal(signum, frame):
         if stop.is_set():
@@ -157,6 +287,7 @@ def run(make_node, name: str, args=None) -> int:
     node, executor, spinner, code = None, None, None, 0
     try:
         node = make_node()
+        _restore_env(saved)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         spinner = threading.Thread(target=_spin, args=(executor, stop, logger), name="executor", daemon=True)
@@ -188,7 +319,16 @@ def run(make_node, name: str, args=None) -> int:
         rclpy.try_shutdown()
         for s, handler in previous.items():
             signal.signal(s, handler)
+        _restore_env(saved)
     return code
+
+
+def _restore_env(saved: dict):
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 def _spin(executor, stop, logger):

@@ -19,7 +19,7 @@ Services: ~/plan, ~/cancel (std_srvs/Trigger).
 
 A thin shell (as rclpy's examples): messages <-> values in conversions.py, ~/result's texts in
 results.py, parameters from the one schema (method/parameters.py) in node_parameters.py,
-~/obstacles -> the planner's world API in live_world.py, QoS in qos.py, signals and shutdown in
+~/obstacles -> the planning scene in live_world.py, QoS in qos.py, signals and shutdown in
 node_runtime.py, a pick's display in pick_display.py. The job queue (execution/jobs.py,
 requests.py) runs `plan_and_time` in its worker thread, so the executor keeps answering while
 a plan runs. A new input: a subscription in __init__ (in `inputs` when it changes what is
@@ -46,7 +46,7 @@ from hand_arm_planning.execution.jobs import Closed, JobQueue
 from hand_arm_planning.execution.requests import Goal, LatestGoal, Request, same_request
 from hand_arm_planning.execution.joint_state_monitor import JointStateMonitor
 from hand_arm_planning.method.parameters import PlannerConfig
-from hand_arm_planning.method.goals import GraspGoal, check_grasp_goal
+from hand_arm_planning.method.goals import GraspGoal, check_goal_configuration, check_grasp_goal
 from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
@@ -55,10 +55,11 @@ from hand_arm_planning.ros import conversions as conv
 from hand_arm_planning.ros import results
 from hand_arm_planning.ros.live_world import LiveWorld
 from hand_arm_planning.ros.node_parameters import NODE_SCHEMA, NodeParameters, integers_as_doubles
-from hand_arm_planning.ros.node_runtime import Inflight, Outbox, StartupError, guarded, run, startup_check
+from hand_arm_planning.ros.node_runtime import Inflight, Outbox, StartupError, guarded, releasing, run, startup_check
+from hand_arm_planning.ros.node_runtime import wait_out_predecessor
 from hand_arm_planning.ros.pick_display import PLACE_POSE, attached_markers, pick_values, set_place_pose
 from hand_arm_planning.ros.qos import GOALS, LATCHED, RESULTS, SERVICES
-from hand_arm_planning.viewer.server import start_live_viewer
+from hand_arm_planning.viewer.live import start_live_viewer
 
 NODE_NAME = "hand_arm_planner"
 MAX_WAITING_PLAN_CALLS = 4  # ~/plan calls waiting at once; more are answered at once
@@ -83,14 +84,14 @@ class PlannerNode(Node):
             raise StartupError(f"cannot load the robot/scene: {exc}") from None
         self.model = system.model
         self.planner = HandArmPlanner(system, self.params.base_config)  # holds the live world
-        self.world = LiveWorld(self.planner)  # ~/obstacles -> the planner's world (update_obstacles)
+        self.world = LiveWorld(self.planner)  # ~/obstacles -> the planning scene (update_obstacles)
         self._preshape: dict | None = None  # the latest ~/hand_preshape (None: DEFAULT_PRESHAPE)
         startup_check(lambda: self.params.check_current(("start_configuration", "pmd_file")))
         self.joint_states = JointStateMonitor(self.model.joint_names, self._fallback_start)
         for line in results.loaded(self.system, self.params.planner_config(), self.resolve_topic_name("joint_states"),
                                    self._param("start_configuration"), self._param("plan_on_goal")):
             self.get_logger().info(line)  # what was loaded, where plans start from
-        # The 3-D page of the live state (viewer/server.py); it never waits on planning nor planning on it.
+        # The 3-D page of the live state (viewer/live.py); it never waits on planning nor planning on it.
         self.viewer = startup_check(lambda: start_live_viewer(
             (urdf, scene, coll), self._param("viewer_host"), self._param("viewer_port"), self.get_logger().warning,
             self._param("viewer_lighting")))
@@ -99,13 +100,14 @@ class PlannerNode(Node):
         self.add_pre_set_parameters_callback(integers_as_doubles)  # `max_time 5` means 5.0
         self.add_on_set_parameters_callback(self.params.on_set)
 
+        wait_out_predecessor(self.get_logger().info)  # after a kill -9: docs/ros.md, "Restarts"
         self.traj_pub = self.create_publisher(JointTrajectory, "~/trajectory", LATCHED)
         self.result_pub = self.create_publisher(DiagnosticStatus, "~/result", RESULTS)
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", LATCHED)
         self.description_pub = (self.create_publisher(String, "robot_description", LATCHED)
                                 if self._param("publish_robot_description") else None)
-        # The job queue: one worker thread; preemption, cancel, waiting ~/plan callers, shutdown.
-        self.jobs = JobQueue(self._run, self._report, MAX_WAITING_PLAN_CALLS, name="hand_arm_planner_worker",
+        # The job queue: one worker; preemption, cancel, waiting callers, shutdown; memory given back after plans.
+        self.jobs = JobQueue(releasing(self._run), self._report, MAX_WAITING_PLAN_CALLS, name="hand_arm_planner_worker",
                              log=self.get_logger().error, label=results.job_label)
         # The latest goal and the plans asked for it, one lock for both (requests.LatestGoal).
         self.goals = LatestGoal(self.jobs, self._freeze, same_request)
@@ -221,11 +223,7 @@ class PlannerNode(Node):
     @guarded()
     def _on_goal(self, msg: JointState):
         def configuration():
-            q = conv.joint_state_to_configuration(msg, self.model, "goal")
-            problem = self.system.checker.describe(q)
-            if problem:
-                raise ValueError(f"goal is invalid: {problem}")
-            return q
+            return check_goal_configuration(self.system, conv.joint_state_to_configuration(msg, self.model, "goal"))
         self._take_goal("goal", "configuration", configuration)
 
     def frames(self) -> dict:
@@ -315,13 +313,11 @@ class PlannerNode(Node):
         if timed.trajectory is None:
             return self._failed(job, "trajectory_failed", timed.trajectory_error, base, label="trajectory")
         traj_msg = conv.trajectory_to_msg(timed.trajectory)
-        # Check and publish under the lock that preemption takes, so a goal arriving now either
-        # cancels this job before it publishes or comes after the publication.
-        with self.jobs.lock:
-            stale = job.cancel.is_set()
-            if not stale:
-                self.outbox.publish(self.traj_pub, traj_msg)
-        if stale:  # cancelled while timing: do not publish a stale trajectory
+
+        def publish():  # a place's object moves in the world only with its published trajectory
+            self.outbox.publish(self.traj_pub, traj_msg)
+            self.planner.scene.apply(result)
+        if not self.jobs.publish_unless_cancelled(job, publish):  # cancelled while timing: stale
             return self._failed(job, job.cancel_kind, f"{job.cancel_reason} (while timing the trajectory)", base,
                                 warn=True)
         if self.viewer is not None:
@@ -413,7 +409,7 @@ class PlannerNode(Node):
 def main(args=None) -> int:
     """Start the node; SIGINT / SIGTERM shut it down in order (PlannerNode.shutdown, then
     close), exit code 0; a start-up error is logged as FATAL with exit code 2 (node_runtime.run)."""
-    return run(PlannerNode, NODE_NAME, args=args)
+    return run(PlannerNode, NODE_NAME, args=args, dds_memory=True)  # DDS buffers freed once taken
 
 
 if __name__ == "__main__":
