@@ -88,3 +88,12 @@ def test_ros_is_imported_by_the_node_layer_only():
     outside = sorted(name for name, path in modules.items()
                      if not name.startswith("hand_arm_planning.ros") and _imports(name, path, modules)[1] & ros)
     assert outside == []
+
+
+def test_the_node_is_a_thin_shell():
+    """planner_node.py turns messages into calls and back: at most 400 lines, and the goal's
+    collision check and the publish-or-drop decision live below the ROS layer."""
+    text = (PACKAGE / "ros" / "planner_node.py").read_text()
+    assert len(text.splitlines()) <= 400
+    assert "checker.describe" not in text and "cancel.is_set()" not in text
+    assert "check_goal_configuration" in text and "publish_unless_cancelled" in text

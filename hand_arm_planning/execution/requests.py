@@ -47,6 +47,19 @@ class Request:
         return self.goal.kind
 
 
+def freeze_request(goal: Goal, joint_states, param, planner_values: dict) -> Request:
+    """The request of a plan to `goal` as things are now: the start from `joint_states` (a
+    JointStateMonitor: the latest state within `param('joint_states_timeout')`, else its
+    fallback, or why there is none), the planner values and the timing parameters (`param`)."""
+    try:
+        start, source = joint_states.start(float(param("joint_states_timeout")))
+        error = ""
+    except ValueError as exc:
+        start, source, error = None, "", str(exc)
+    return Request(goal, start, source, error, planner_values, param("velocity_scaling"),
+                   param("acceleration_scaling"), param("max_jerk") or None)
+
+
 def same_request(a: Request, b: Request) -> bool:
     """A ~/plan call attaches to a queued or running plan of the same goal and parameters."""
     return a.goal is b.goal and a.values == b.values

@@ -3,27 +3,15 @@
 
     ros2 run hand_arm_planning planner_node --ros-args --params-file config/planner.yaml
 
-Topics (relative to the node, ~ = /<namespace>/hand_arm_planner):
-  in:  ~/grasp_goal (sensor_msgs/JointState)    goal configuration by joint name
-       ~/grasp_pose (geometry_msgs/PoseStamped) goal as a palm pose (world or base frame)
-       ~/grasp_poses (geometry_msgs/PoseArray)  grasp candidates
-       ~/hand_preshape (sensor_msgs/JointState) the hand of the next pose goals
-       ~/obstacles (visualization_msgs/MarkerArray)  the live world
-       ~/place_pose (geometry_msgs/PoseStamped)  a pick's place: sets the place_pose parameter
-       joint_states (sensor_msgs/JointState)    current state, used as the start
-  out: ~/trajectory (trajectory_msgs/JointTrajectory, transient local, depth 1)
-       ~/result (diagnostic_msgs/DiagnosticStatus)     OK / ERROR per goal, plan, request, world change
-       ~/markers (visualization_msgs/MarkerArray, transient local)
-       robot_description (std_msgs/String, transient local; parameter publish_robot_description)
-Services: ~/plan, ~/cancel (std_srvs/Trigger).
-
-A thin shell (as rclpy's examples): messages <-> values in conversions.py, ~/result's texts in
-results.py, parameters from the one schema (method/parameters.py) in node_parameters.py,
-~/obstacles -> the planning scene in live_world.py, QoS in qos.py, signals and shutdown in
-node_runtime.py, a pick's display in pick_display.py. The job queue (execution/jobs.py,
-requests.py) runs `plan_and_time` in its worker thread, so the executor keeps answering while
-a plan runs. A new input: a subscription in __init__ (in `inputs` when it changes what is
-planned) and a `@guarded` callback. See docs/ros.md.
+Goals on ~/grasp_goal, ~/grasp_pose, ~/grasp_poses (with ~/hand_preshape), the live world on
+~/obstacles, the start from joint_states; out on ~/trajectory, ~/result and ~/markers; services
+~/plan and ~/cancel (docs/ros.md lists every interface and parameter). A thin shell, as rclpy's
+examples: messages <-> values in conversions.py, ~/result's texts in results.py, parameters from
+the one schema in node_parameters.py, ~/obstacles -> the planning scene in live_world.py, QoS in
+qos.py, signals, memory and shutdown in node_runtime.py, a pick's display in pick_display.py. The
+job queue (execution/jobs.py, requests.py) plans and times in its worker thread, and publishes a
+trajectory (and applies a place's world after it) only while its plan is current. A new input: a
+subscription in __init__ (in `inputs` when it changes what is planned) and a `@guarded` callback.
 """
 from __future__ import annotations
 
@@ -43,7 +31,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from hand_arm_planning.execution.jobs import Closed, JobQueue
-from hand_arm_planning.execution.requests import Goal, LatestGoal, Request, same_request
+from hand_arm_planning.execution.requests import Goal, LatestGoal, Request, freeze_request, same_request
 from hand_arm_planning.execution.joint_state_monitor import JointStateMonitor
 from hand_arm_planning.method.parameters import PlannerConfig
 from hand_arm_planning.method.goals import GraspGoal, check_goal_configuration, check_grasp_goal
@@ -184,13 +172,7 @@ class PlannerNode(Node):
 
     def _freeze(self, goal: Goal) -> Request:
         """The request of a plan to `goal`, as things are now (see Request)."""
-        try:
-            start, source = self.joint_states.start(float(self._param("joint_states_timeout")))
-            error = ""
-        except ValueError as exc:
-            start, source, error = None, "", str(exc)
-        return Request(goal, start, source, error, self.params.planner_values(), self._param("velocity_scaling"),
-                       self._param("acceleration_scaling"), self._param("max_jerk") or None)
+        return freeze_request(goal, self.joint_states, self._param, self.params.planner_values())
 
     def _accept_goal(self, goal: Goal):
         if self.viewer is not None:

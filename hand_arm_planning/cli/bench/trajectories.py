@@ -35,7 +35,7 @@ def _interpolation_maxima(traj, vmax, amax, jmax=None, per_segment=20) -> dict:
 
 
 def trajectory_figures(runs=50, max_time=10.0, scenes=None, max_jerk=50.0, progress=True) -> dict:
-    """Seeded plans on every scene, each timed three ways: before issue 19 (limits at the points
+    """Seeded plans on every scene, each timed three ways: the old way (limits at the points
     only: `pointwise_time_parameterize`), now (`time_result`: at rest at the corners, both
     interpolations within the limits) and now with `max_jerk` (0: skipped). Per scene: the
     largest velocity/limit and acceleration/limit under cubic and quintic interpolation
