@@ -7,8 +7,11 @@
 # Every planner key can be overridden per request. The section key /**/hand_arm_planner
 # matches the node in any namespace; a /<ns>/hand_arm_planner section applies only to the
 # node in <ns> and wins over it (PlannerConfig.from_yaml(path, node_name, namespace)).
+# The keys are the node's flat ROS names, grouped by the schema's sections (the '# ---' lines);
+# config/planner_sections.yaml holds the same defaults in sections, as the Python API reads them.
 /**/hand_arm_planner:
   ros__parameters:
+    # --- roadmap: the paper's roadmap: sampling, neighbours, the local planner, the search and its smoothing
     cloudsize: 3              # finger samples per palm sample (paper: 3)
     k_neighbors: 10           # K of ConnectSample (Kautham's default for the paper's problem)
     max_time: 10.0            # s; failure (timeout) after this (paper: 300)
@@ -18,7 +21,6 @@
     rho_alpha: [0.7853981633974483, 0.7853981633974483]  # rad; pi/4 + k pi/4
     goal_sample_fraction: 0.5 # share of palm samples drawn around the goal (k = 0)
     endpoint_probability: 0.1 # chance of also trying the start and goal as neighbours
-    min_target_distance: 0.05 # m; palm origins closer to P_W are rejected
     hand_weight: 0.5          # weight of the hand joints in the joint-space distance
     subspace_tolerance: 1.0e-6  # rad; a goal posture farther from the PMD subspace is "off" it
     smoothing: true
@@ -34,38 +36,45 @@
     same_branch_neighbors: true  # prm: neighbours only on the same arm IK branch
     goal_branch_only: false   # constrained samples take the goal's arm IK branch
     goal_neighbors: 0         # > k_neighbors: a new node among the goal's this many nearest also tries the goal
+    rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)
+    seed: 0
+    # --- margins: the safety margins, the target object and P_W
+    padding: 0.005            # m; safety margin to every obstacle along the whole path (docs/safety.md)
+    target_padding: 0.0       # m; the hand's margin to the target object (the goal may be closer)
+    target_object: ''         # obstacle being grasped; '' = the scene's target_object, else the one the goal hand grasps
+    # target_point: [x, y, z]  # m, P_W in the world frame; not set: the scene's, else 0.14 m along the goal's x_p
+    min_target_distance: 0.05 # m; palm origins closer to P_W are rejected
+    # --- pocket: the way out of a goal in a pocket (method/pocket.py)
     pocket_threshold: 0.01    # (0: off) a goal where fewer box-finger samples around its palm are valid is in a pocket
     pocket_radius: 0.04       # m; the pocket test's palm cube half-size; the exit is at least this far out
     pocket_step: 0.03         # m; a slide's step out of a pocket (palm, roll and fingers together)
     pocket_time_share: 0.5    # the longest share of the time left for the slides out of a pocket
+    # --- approach: the approach along the line of sight (method/approach.py)
     approach_distance: 0.0    # m; plan to a pre-grasp this far back along the line of sight, then straight in
     pregrasp_open: 0.5        # default pre-grasp: the preshape this share of the way to the PMD box's open end
     approach_finger_share: 0.5  # the fingers close during this last share of the approach
+    # --- grasp: the close and the lift of a pick (method/pick.py)
     close: false              # pick: close the fingers on the target object, attach it and lift it
     contact_tolerance: 0.001  # m; close: a finger touches within this distance (never in contact)
     lift_distance: 0.1        # m; close: the straight lift with the object attached
     lift_direction: [0.0, 0.0, 1.0]  # close: the lift's direction (world frame)
     # grasp_posture: [13 hand joint values]  # rad; close: straight to these; not set: the PMD box's closing end
+    # --- place: the carry and the put-down of a place (method/place.py)
     # place_pose: [x, y, z, qx, qy, qz, qw]  # close: carry the object there, put it down, release, retreat
     carry_constrained: false  # place: keep the line-of-sight constraint while carrying
-    rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)
-    seed: 0
-    # target_point: [x, y, z]  # m, P_W in the world frame; not set: the scene's, else 0.14 m along the goal's x_p
-    padding: 0.005            # m; safety margin to every obstacle along the whole path (docs/safety.md)
-    target_padding: 0.0       # m; the hand's margin to the target object (the goal may be closer)
-    target_object: ''         # obstacle being grasped; '' = the scene's target_object, else the one the goal hand grasps
-    # Node-only parameters (the ROS node; the Python API checks but ignores them), see docs/ros.md.
-    urdf: ''                  # '' = the installed urdf/tx90_sah.urdf (read-only)
-    scene: ''                 # '' = the installed config/scenes/two_cans.yaml (read-only)
-    collision_config: ''      # '' = the installed config/collision.yaml (read-only)
-    plan_on_goal: true        # every ~/grasp_goal starts a plan
-    joint_states_timeout: 1.0 # s; older joint_states are stale (0 = never)
+    # --- timing: the node's timing of a plan for the controller
     velocity_scaling: 1.0     # (0, 1], times the URDF velocity limits
     acceleration_scaling: 1.0 # (0, 1], times the default acceleration limits
     max_jerk: 0.0             # rad/s^3, every joint; 0 = no jerk limit
+    # --- node: the node's robot, start, outputs and viewer
+    urdf: ''                  # '' = the installed urdf/tx90_sah.urdf (read-only)
+    scene: ''                 # '' = the installed config/scenes/two_cans.yaml (read-only)
+    collision_config: ''      # '' = the installed config/collision.yaml (read-only)
+    start_configuration: start  # scene configuration used until joint_states arrive
+    plan_on_goal: true        # every ~/grasp_goal starts a plan
+    joint_states_timeout: 1.0 # s; older joint_states are stale (0 = never)
     publish_markers: true
     publish_robot_description: true  # false when robot_state_publisher publishes the URDF (read-only)
-    start_configuration: start  # scene configuration used until joint_states arrive
     frame_id: world
     viewer_port: 0            # a 3-D page of the live state in the browser on this port (0 = off; read-only)
     viewer_host: 127.0.0.1    # the viewer's address (0.0.0.0: every interface; read-only)

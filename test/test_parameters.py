@@ -126,3 +126,56 @@ def test_cli_plan_help_lists_the_schema(capsys):
         main(["plan", "--help"])
     out = capsys.readouterr().out
     assert "k_neighbors (int, default 10, range [1, 1000])" in out and "target_point (float_list[3]" in out
+
+
+def test_sections_hold_every_key_once_and_serve_the_python_api():
+    from hand_arm_planning.method.parameters import PARAMETERS, PLANNER_SECTIONS, SECTION_OF, SECTIONS
+
+    assert sorted(SECTION_OF) == sorted(PARAMETERS)
+    assert sum(len(keys) for _, keys in SECTIONS.values()) == len(PARAMETERS)
+    cfg = PlannerConfig()
+    assert set(PLANNER_SECTIONS) == {"roadmap", "margins", "pocket", "approach", "grasp", "place"}
+    assert cfg.grasp.lift_distance == cfg.lift_distance and cfg.section("roadmap").k_neighbors == cfg.k_neighbors
+    assert cfg.grasp.as_dict() == {k: getattr(cfg, k) for k in SECTIONS["grasp"][1]}
+    new = cfg.updated(grasp={"close": True, "lift_distance": 0.05}, seed=3)
+    assert new.close is True and new.lift_distance == 0.05 and new.seed == 3 and cfg.close is False
+    assert new.as_sections()["grasp"]["lift_distance"] == 0.05
+    with pytest.raises(AttributeError, match="read-only"):
+        cfg.grasp.lift_distance = 1.0
+    with pytest.raises(ValueError, match="'k_neighbors' is not a parameter of section 'grasp'"):
+        cfg.updated(grasp={"k_neighbors": 3})
+    with pytest.raises(ValueError, match="'seed' is given twice"):
+        cfg.updated(seed=1, roadmap={"seed": 2})
+    with pytest.raises(ValueError, match="unknown planner parameter.*'gasp'"):
+        cfg.updated(gasp={"close": True})
+    with pytest.raises(ValueError, match="unknown planner section 'node'"):
+        cfg.section("node")
+
+
+def test_a_sectioned_file_is_read_and_a_bad_one_named(tmp_path):
+    good = tmp_path / "mine.yaml"
+    good.write_text("planner:\n  roadmap:\n    k_neighbors: 15\n  grasp:\n    close: true\n")
+    cfg = PlannerConfig.from_yaml(good)
+    assert cfg.k_neighbors == 15 and cfg.close is True and cfg.cloudsize == PlannerConfig().cloudsize
+    shipped = PlannerConfig.from_yaml(data_path("config/planner_sections.yaml"))
+    assert shipped == PlannerConfig.from_yaml()  # every default, in sections
+    for text, needle in [("planner:\n  roadmp:\n    seed: 1\n", "unknown section planner.'roadmp'"),
+                         ("planner:\n  grasp:\n    seed: 1\n", "'seed' is not a parameter of section 'grasp'"),
+                         ("planner:\n  grasp: 3\n", "section planner.grasp must be a mapping"),
+                         ("planner:\n  margins:\n    padding: -1\n", "padding"),
+                         ("planner:\n  grasp: {}\nextra: 1\n", "also found ['extra']")]:
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(text)
+        with pytest.raises(ValueError) as info:
+            PlannerConfig.from_yaml(bad)
+        assert str(bad) in str(info.value) and needle in str(info.value), str(info.value)
+
+
+def test_a_plan_takes_section_overrides(system):
+    from hand_arm_planning.method.planner import HandArmPlanner
+
+    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+    r = HandArmPlanner(system).plan(start, goal, margins={"padding": -1.0})
+    assert r.failure_reason == "invalid_request" and "padding" in r.message
+    r = HandArmPlanner(system).plan(start, goal, roadmap={"seed": 1})
+    assert r.success and r.config["seed"] == 1

@@ -1,8 +1,9 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Rewrite the two parameter tables of docs/ros.md from the schema (method/parameters.py).
+"""Rewrite the two parameter tables of docs/ros.md and config/planner_sections.yaml from the schema
+(method/parameters.py).
 
-    python tools/ros_param_tables.py          # rewrites docs/ros.md in place
-    python tools/ros_param_tables.py --check  # exit 1 when the tables are out of date
+    python tools/ros_param_tables.py          # rewrites both in place
+    python tools/ros_param_tables.py --check  # exit 1 when either is out of date
 
 test/test_ros_docs.py checks the same thing (every key with its default).
 """
@@ -14,15 +15,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hand_arm_planning.method.parameters import NODE_PARAMETERS, PLANNER_PARAMETERS, _shown  # noqa: E402
+from hand_arm_planning.method.parameters import (NODE_PARAMETERS, PLANNER_PARAMETERS, SECTION_OF,  # noqa: E402
+                                                 _shown, sectioned_yaml)
 
-HEAD = "| parameter | type | default | range | description |"
+HEAD = "| parameter | type | default | range | description | section |"
 EXTRA_RANGES = {"pmd_file": "an existing file", "start_configuration": "a scene configuration",
                 "frame_id": "non-empty", "viewer_host": "non-empty"}
 
 
 def table(group) -> str:
-    out = [HEAD, "|---|---|---|---|---|"]
+    out = [HEAD, "|---|---|---|---|---|---|"]
     for p in group:
         default = "[pi/4, pi/4]" if p.name == "rho_alpha" else ("not set" if p.default is None else _shown(p.default))
         rng = p.range_text().replace("9223372036854775807", "2^63-1").replace("3.14159", "pi")
@@ -32,7 +34,7 @@ def table(group) -> str:
         if p.read_only:
             rng = (rng + " " if rng else "") + "read-only"
         kind = p.type + (f"[{p.length}]" if p.length else "")
-        out.append(f"| `{p.name}` | {kind} | {default} | {rng} | {p.description} |")
+        out.append(f"| `{p.name}` | {kind} | {default} | {rng} | {p.description} | {SECTION_OF[p.name]} |")
     return "\n".join(out) + "\n"
 
 
@@ -47,15 +49,15 @@ def rewrite(text: str) -> str:
 
 
 def main(argv) -> int:
-    doc = ROOT / "docs" / "ros.md"
-    old = doc.read_text()
-    new = rewrite(old)
+    doc, sections = ROOT / "docs" / "ros.md", ROOT / "config" / "planner_sections.yaml"
+    outputs = {doc: rewrite(doc.read_text()), sections: sectioned_yaml()}
     if "--check" in argv:
-        if new != old:
-            print("docs/ros.md: the parameter tables are out of date (run tools/ros_param_tables.py)")
-            return 1
-        return 0
-    doc.write_text(new)
+        stale = [str(p.relative_to(ROOT)) for p, text in outputs.items() if not p.is_file() or p.read_text() != text]
+        for name in stale:
+            print(f"{name}: out of date with the schema (run tools/ros_param_tables.py)")
+        return 1 if stale else 0
+    for p, text in outputs.items():
+        p.write_text(text)
     return 0
 
 

@@ -410,6 +410,10 @@ def planner_option(parser, flag: str, key: str, kind) -> None:
 NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
 
+CONFIG_HELP = ("planner parameters YAML: a ROS parameters file, or a sectioned one (planner: {roadmap: ..., grasp: "
+               "...}, as config/planner_sections.yaml); default: the installed config/planner.yaml")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hand-arm-plan",
@@ -431,7 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the main job: plan the paper's two-can task, write trajectory and pictures",
                        description=cmd_demo.__doc__)
     files(p)
-    p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
+    p.add_argument("--config", help=CONFIG_HELP)
     planner_option(p, "--seed", "seed", int)
     planner_option(p, "--max-time", "max_time", float)
     p.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
@@ -440,7 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("warmup", help="compile the numba kernels once (make setup runs it: the first plan then "
                        "loads them)", description=cmd_warmup.__doc__)
     files(p)
-    p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
+    p.add_argument("--config", help=CONFIG_HELP)
     p.set_defaults(func=cmd_warmup)
 
     p = sub.add_parser("check-trajectory", help="check a timed trajectory as a controller would run it "
@@ -525,7 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "release, retreat)")
     p.add_argument("--obstacles", help="YAML list of obstacles in the scene's format (name, type, size/radius/"
                    "length/file/scale, xyz, rpy), added to the scene's")
-    p.add_argument("--config", help="planner parameters YAML (default: the installed config/planner.yaml)")
+    p.add_argument("--config", help=CONFIG_HELP)
     p.add_argument("--no-constraint", action="store_true", help="baseline: palm orientation uniform over SO(3)")
     p.add_argument("--no-pmd", action="store_true", help="baseline: fingers uniform in their 13 joint limits")
     for flag, key, kind in (("--seed", "seed", int), ("--max-time", "max_time", float), ("--pmd-file", "pmd_file", str),

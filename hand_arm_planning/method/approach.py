@@ -156,8 +156,7 @@ def build_approach(problem: PlanningProblem, request: ApproachRequest, pmd) -> A
     c = problem.constraint
     local = problem.local
     if local.constraint is None:  # the unconstrained baseline: the approach still follows the line
-        local = HandArmLocalPlanner(system, c, cfg.resolution, cfg.max_joint_step, cfg.hand_weight,
-                                    margins=problem.local.margins)
+        local = HandArmLocalPlanner.from_config(system, c, cfg, problem.local.margins)
     branch = kin.branch_of(qg)
     sight = kin.sight_pose(qg)
     axis = sight[:3, 0]

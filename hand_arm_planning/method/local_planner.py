@@ -46,6 +46,13 @@ class HandArmLocalPlanner:
         self.certifier = self.validator.certifier  # the checker's MotionValidator with these margins
         self.margins = self.validator.margins
 
+    @classmethod
+    def from_config(cls, system: HandArmSystem, chart, cfg, margins: Margins) -> "HandArmLocalPlanner":
+        """The local planner of a stage: its chart (the palm constraint, a held orientation, or
+        None in joint space) and margins, the resolution, joint step and hand weight of `cfg`
+        (a PlannerConfig)."""
+        return cls(system, chart, cfg.resolution, cfg.max_joint_step, cfg.hand_weight, margins=margins)
+
     def connect(self, a, b) -> Edge | None:
         """LOCALPLAN(a, b): the edge if the motion is certified, else None."""
         edge = self.space.interpolate(a, b, keep_poses=True)

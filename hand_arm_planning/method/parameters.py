@@ -278,6 +278,84 @@ del P
 
 PARAMETERS = {p.name: p for p in PLANNER_PARAMETERS + NODE_PARAMETERS}
 assert len(PARAMETERS) == len(PLANNER_PARAMETERS) + len(NODE_PARAMETERS), "a key is declared twice"
+
+# The sections of the configuration, each the keys of one concern (a stage or the search), for
+# the Python API (`cfg.roadmap.k_neighbors`, `plan(..., grasp={"lift_distance": 0.05})`), the
+# sectioned YAML files (`planner: {roadmap: {...}}`) and the docs; the ROS names stay flat.
+SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "roadmap": ("the paper's roadmap: sampling, neighbours, the local planner, the search and its smoothing",
+                ("cloudsize", "k_neighbors", "max_time", "resolution", "max_joint_step", "rho_x", "rho_alpha",
+                 "goal_sample_fraction", "endpoint_probability", "hand_weight", "subspace_tolerance", "smoothing",
+                 "constrained", "use_pmd", "pmd_file", "planner", "lazy", "defer_interpolation", "lazy_cycles",
+                 "lazy_edge_order", "defer_smoothing", "same_branch_neighbors", "goal_branch_only",
+                 "goal_neighbors", "rrt_range", "seed")),
+    "margins": ("the safety margins, the target object and P_W",
+                ("padding", "target_padding", "target_object", "target_point", "min_target_distance")),
+    "pocket": ("the way out of a goal in a pocket (method/pocket.py)",
+               ("pocket_threshold", "pocket_radius", "pocket_step", "pocket_time_share")),
+    "approach": ("the approach along the line of sight (method/approach.py)",
+                 ("approach_distance", "pregrasp_open", "approach_finger_share")),
+    "grasp": ("the close and the lift of a pick (method/pick.py)",
+              ("close", "contact_tolerance", "lift_distance", "lift_direction", "grasp_posture")),
+    "place": ("the carry and the put-down of a place (method/place.py)", ("place_pose", "carry_constrained")),
+    "timing": ("the node's timing of a plan for the controller",
+               ("velocity_scaling", "acceleration_scaling", "max_jerk")),
+    "node": ("the node's robot, start, outputs and viewer",
+             ("urdf", "scene", "collision_config", "start_configuration", "plan_on_goal", "joint_states_timeout",
+              "publish_markers", "publish_robot_description", "frame_id", "viewer_port", "viewer_host",
+              "viewer_lighting")),
+}
+SECTION_OF = {key: name for name, (_, keys) in SECTIONS.items() for key in keys}
+assert sorted(SECTION_OF) == sorted(PARAMETERS) and len(SECTION_OF) == len(PARAMETERS), \
+    "every parameter in exactly one section"
+PLANNER_SECTIONS = tuple(n for n, (_, keys) in SECTIONS.items() if not PARAMETERS[keys[0]].node_only)
+assert all(PARAMETERS[k].node_only == (n not in PLANNER_SECTIONS) for n, (_, ks) in SECTIONS.items() for k in ks)
+
+
+class ConfigSection:
+    """A read-only view of one section of a PlannerConfig: `cfg.grasp.lift_distance`."""
+
+    def __init__(self, name: str, values: dict):
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_values", dict(values))
+
+    def __getattr__(self, key):
+        try:
+            return self._values[key]
+        except KeyError:
+            raise AttributeError(f"section {self._name!r} has no parameter {key!r}; it has "
+                                 f"{sorted(self._values)}") from None
+
+    def __setattr__(self, key, value):
+        raise AttributeError(f"section {self._name!r} is read-only: PlannerConfig.updated({self._name}={{...}})")
+
+    def as_dict(self) -> dict:
+        return dict(self._values)
+
+    def __repr__(self) -> str:
+        return f"{self._name}({', '.join(f'{k}={v!r}' for k, v in self._values.items())})"
+
+
+def flatten_sections(values: dict, where: str) -> dict:
+    """Keys and sections ({section: {key: value}}) as flat keys; ValueError names a key that is
+    not in its section, an unknown section, or a key given twice."""
+    flat = {}
+    for k, v in values.items():
+        if k in PLANNER_SECTIONS and isinstance(v, dict):
+            for key, value in v.items():
+                if SECTION_OF.get(key) != k:
+                    raise ValueError(f"{where}: {excerpt(key)} is not a parameter of section {k!r} (its keys: "
+                                     f"{list(SECTIONS[k][1])})")
+                if key in flat:
+                    raise ValueError(f"{where}: {key!r} is given twice")
+                flat[key] = value
+        elif k in flat:
+            raise ValueError(f"{where}: {k!r} is given twice")
+        else:
+            flat[k] = v
+    return flat
+
+
 # Parameters every ROS node has; allowed in a parameters file, not checked here.
 ROS_BUILTIN_PARAMETERS = ("use_sim_time", "start_type_description_service", "qos_overrides")
 
@@ -304,6 +382,35 @@ def describe_parameters(node: bool = True, width: int = 100) -> str:
     return "\n".join(lines)
 
 
+def sectioned_yaml() -> str:
+    """config/planner_sections.yaml: every planner default in its section, each key's
+    description as a comment (tools/ros_param_tables.py writes it; a test keeps it in step)."""
+    out = ["# Every planner default in the schema's sections (hand_arm_planning/method/parameters.py",
+           "# SECTIONS), as PlannerConfig.from_yaml reads a sectioned file; written by",
+           "# tools/ros_param_tables.py. Give only the keys you change: the rest keep their defaults.",
+           "planner:"]
+    for name in PLANNER_SECTIONS:
+        out.append(f"  {name}:  # {SECTIONS[name][0]}")
+        for key in SECTIONS[name][1]:
+            p = PARAMETERS[key]
+            text = textwrap.shorten(p.description, 90, placeholder=" ...")
+            if p.default is None:
+                out.append(f"    # {key}: not set  # {text}")
+            else:
+                out.append(f"    {key}: {_yaml_value(p.default)}  # {text}")
+    return "\n".join(out) + "\n"
+
+
+def _yaml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, tuple):
+        return "[" + ", ".join(repr(float(x)) for x in v) + "]"
+    if isinstance(v, str):
+        return repr(v)
+    return repr(v)
+
+
 def _shown(v):
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -323,7 +430,10 @@ class _PlannerConfigMethods:
             object.__setattr__(self, p.name, p.check(getattr(self, p.name)))
 
     def updated(self, **overrides) -> "PlannerConfig":
-        """A copy with overrides applied and every value checked; ValueError names the key."""
+        """A copy with overrides applied and every value checked; ValueError names the key.
+        An override is a key (`lift_distance=0.05`) or a section of keys
+        (`grasp={"lift_distance": 0.05}`)."""
+        overrides = flatten_sections(overrides, "planner parameters")
         known = [p.name for p in PLANNER_PARAMETERS]
         unknown = set(overrides) - set(known)
         if unknown:
@@ -332,6 +442,17 @@ class _PlannerConfigMethods:
         values.update(overrides)
         return PlannerConfig(**values)
 
+    def section(self, name: str) -> ConfigSection:
+        """The values of one section (SECTIONS): also `cfg.roadmap`, `cfg.grasp`, ..."""
+        if name not in PLANNER_SECTIONS:
+            raise ValueError(f"unknown planner section {excerpt(name)}; the sections are {list(PLANNER_SECTIONS)}")
+        return ConfigSection(name, {k: getattr(self, k) for k in SECTIONS[name][1]})
+
+    def as_sections(self) -> dict:
+        """{section: {key: plain value}}: what a sectioned YAML file holds."""
+        plain = self.as_dict()
+        return {name: {k: plain[k] for k in SECTIONS[name][1]} for name in PLANNER_SECTIONS}
+
     def as_dict(self) -> dict:
         """Plain values (lists for tuples), as in PlanResult.config."""
         return {p.name: (list(v) if isinstance(v, tuple) else v)
@@ -339,10 +460,15 @@ class _PlannerConfigMethods:
 
     @classmethod
     def from_yaml(cls, path=None, node_name: str = "hand_arm_planner", namespace: str = "/") -> "PlannerConfig":
-        """The planner keys of a ROS parameters file, from the sections that apply to the node
-        `namespace/node_name` (see `read_parameters_file`); the node's own keys are checked
-        there and left out here. None: the installed config/planner.yaml."""
+        """The planner keys of a YAML file: a sectioned file (`planner:` with the sections of
+        SECTIONS, each a mapping of its keys; any left out keep their defaults), or a ROS
+        parameters file, from the node sections that apply to `namespace/node_name` (see
+        `read_parameters_file`; the node's own keys are checked there and left out here).
+        None: the installed config/planner.yaml."""
         path = Path(path) if path else data_path(DEFAULT_PLANNER_CONFIG)
+        data = read_yaml_mapping(path, "planner config")
+        if isinstance(data.get("planner"), dict) and "ros__parameters" not in data["planner"]:
+            return _from_sections(cls, path, data)  # not a ROS file's section of a node named 'planner'
         values = read_parameters_file(path, node_name, namespace)
         planner = {k: v for k, v in values.items() if k in _PLANNER_NAMES}
         try:
@@ -353,9 +479,38 @@ class _PlannerConfigMethods:
 
 _PLANNER_NAMES = {p.name for p in PLANNER_PARAMETERS}
 
+
+def _from_sections(cls, path, data) -> "PlannerConfig":
+    """A sectioned planner file: {planner: {section: {key: value}}}; ValueError names the file,
+    the section and the key."""
+    extra = sorted(str(k) for k in data if k != "planner")
+    sections = data["planner"]
+    if not sections:
+        raise ValueError(f"planner config {path}: 'planner:' holds no section: a sectioned file names at least "
+                         f"one of {list(PLANNER_SECTIONS)} (a ROS parameters file has '<node>: ros__parameters:')")
+    if extra or not isinstance(sections, dict):
+        raise ValueError(f"planner config {path}: a sectioned file holds one mapping 'planner:' of sections "
+                         f"{list(PLANNER_SECTIONS)}" + (f"; also found {extra}" if extra else ""))
+    for name, keys in sections.items():
+        if name not in PLANNER_SECTIONS:
+            raise ValueError(f"planner config {path}: unknown section planner.{excerpt(name)}; the sections are "
+                             f"{list(PLANNER_SECTIONS)}")
+        if not isinstance(keys, dict):
+            raise ValueError(f"planner config {path}: section planner.{name} must be a mapping of its keys "
+                             f"{list(SECTIONS[name][1])}")
+    try:
+        return cls().updated(**{name: dict(keys) for name, keys in sections.items()})
+    except ValueError as exc:
+        raise ValueError(f"planner config {path}: {exc}") from None
+
+
 PlannerConfig = make_dataclass(
     "PlannerConfig", [(p.name, object, field(default=p.default)) for p in PLANNER_PARAMETERS],
     bases=(_PlannerConfigMethods,), namespace={"__module__": __name__})
+for _name in PLANNER_SECTIONS:
+    setattr(PlannerConfig, _name, property(lambda self, n=_name: self.section(n),
+                                           doc=f"The {_name} section: {SECTIONS[_name][0]}."))
+del _name
 PlannerConfig.__doc__ = ("The planner's parameters (fields: PLANNER_PARAMETERS, checked on construction; "
                          "ValueError names the key).")
 

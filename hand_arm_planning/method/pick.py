@@ -320,8 +320,7 @@ def build_lift(attached: AttachedObject, cfg, q_closed, supports) -> np.ndarray:
                               f"{list(cfg.lift_direction)} leaves the arm's workspace: the lifted palm at "
                               f"{np.round(top[:3, 3], 4).tolist()} is out of reach on the grasp's IK branch {branch}")
     chart = HeldOrientation(palm)
-    local = HandArmLocalPlanner(system, chart, cfg.resolution, cfg.max_joint_step, cfg.hand_weight,
-                                margins=lift_margins(attached, cfg.padding, supports))
+    local = HandArmLocalPlanner.from_config(system, chart, cfg, lift_margins(attached, cfg.padding, supports))
     a = Node(q_closed, chart.coordinates(palm), "grasp", ik_branch=branch)
     b = Node(kin.configuration(arm, q_closed[kin.hand_index]), chart.coordinates(top), "lift", ik_branch=branch)
     edge = local.space.interpolate(a, b, keep_poses=True)

@@ -173,7 +173,7 @@ def _retreat(world, cfg, q_open, placed, distance) -> np.ndarray:
                               "sight leaves the arm's workspace")
     chart = HeldOrientation(palm)
     margins = retreat_margins(world, cfg.padding, cfg.target_padding, placed, q_open)
-    local = HandArmLocalPlanner(world, chart, cfg.resolution, cfg.max_joint_step, cfg.hand_weight, margins=margins)
+    local = HandArmLocalPlanner.from_config(world, chart, cfg, margins)
     a = Node(q_open, chart.coordinates(palm), "release", ik_branch=branch)
     b = Node(kin.configuration(arm[0], q_open[kin.hand_index]), chart.coordinates(back), "retreat", ik_branch=branch)
     edge = local.space.interpolate(a, b, keep_poses=True)
@@ -197,8 +197,9 @@ def plan_carry(system, cfg, pick, place, stop, solve):
     its problem is refused or it finds no path."""
     attached = pick.attached
     start = pick.lift[-1] if pick.lift is not None else pick.close[-1]
-    carry_cfg = cfg.updated(constrained=cfg.carry_constrained, target_object="", target_point=None,
-                            target_padding=cfg.padding, close=False, place_pose=None, approach_distance=0.0)
+    # The carry's problem reads the roadmap section, with its own constraint and P_W (the
+    # pre-place's line of sight); its margins are its own (carry_margins), not the request's.
+    carry_cfg = cfg.updated(constrained=cfg.carry_constrained, target_point=None)
     pmd = held_hand_pmd(system, start[system.kinematics.hand_index])
     t0 = time.perf_counter()
     try:

@@ -209,7 +209,7 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
 
     on = constraint if cfg.constrained else None
     margins, target_source = _margins(system, cfg, target, qs, qg, margins)
-    local = HandArmLocalPlanner(system, on, cfg.resolution, cfg.max_joint_step, cfg.hand_weight, margins=margins)
+    local = HandArmLocalPlanner.from_config(system, on, cfg, margins)
     pool = FINGER_POOL_CLOUDS * cfg.cloudsize
     if cfg.use_pmd:
         fingers = FingerSampler.from_robot(pmd, system.model, system.checker, prefetch=pool)
