@@ -71,7 +71,7 @@ Success
 ``success`` is True only if OMPL reports an exact solution AND the returned path, densified
 linearly in joint space so consecutive states are <= 0.01 rad apart (max-norm), passes
 ``system.checker.valid`` AND (ProjectedRRTConnect) its pointing error after the first edge
-is <= ``POINTING_TOLERANCE``. Otherwise ``success`` is False with a ``message``.
+is <= ``OMPL_POINTING_TOLERANCE``. Otherwise ``success`` is False with a ``message``.
 """
 from __future__ import annotations
 
@@ -87,7 +87,7 @@ from hand_arm_planning.robot.model import LIMIT_TOLERANCE  # the checker's joint
 
 PLANNERS = ("RRTConnect", "PRM", "ProjectedRRTConnect")
 DENSIFY_STEP = 0.01  # rad, max-norm, for the reported metrics and the path check
-POINTING_TOLERANCE = 1e-3  # rad, success criterion of the constrained planner
+OMPL_POINTING_TOLERANCE = 1e-3  # rad, success criterion of the constrained planner
 MIN_TARGET_DISTANCE = 0.05  # m, as the planner's default min_target_distance
 _RNG_STARTED = False  # OMPL's global seed can only be set before its first random number
 
@@ -465,8 +465,8 @@ class _OMPLRun:
         if not ok.all():
             i = int(np.flatnonzero(~ok)[0])
             msgs.append(f"the densified path collides at state {i} of {len(dense)}: {checker.describe(dense[i])}")
-        if self.constrained and result["max_pointing_error"] > POINTING_TOLERANCE:
-            msgs.append(f"pointing error {result['max_pointing_error']:.3g} rad > {POINTING_TOLERANCE} rad")
+        if self.constrained and result["max_pointing_error"] > OMPL_POINTING_TOLERANCE:
+            msgs.append(f"pointing error {result['max_pointing_error']:.3g} rad > {OMPL_POINTING_TOLERANCE} rad")
         result["success"] = not msgs
         result["message"] = "; ".join(msgs)
 

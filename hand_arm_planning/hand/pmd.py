@@ -26,6 +26,7 @@ from typing import Callable, Optional
 import numpy as np
 import yaml
 
+from hand_arm_planning.robot.model import LIMIT_TOLERANCE  # the one joint-limit tolerance
 from hand_arm_planning.resources import data_path
 from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, one_line, read_yaml_mapping
 
@@ -414,7 +415,7 @@ class _RejectionSampler:
     """Common loop: draw a batch, map it, keep what passes the limits and the validity test."""
 
     def __init__(self, joint_names, lower, upper, valid=None, batch_size=8,
-                 max_attempts=200_000, limit_tol=1e-9, prefetch=0):
+                 max_attempts=200_000, limit_tol=LIMIT_TOLERANCE, prefetch=0):
         self.joint_names = list(joint_names)
         self.lower = np.asarray(lower, float)
         self.upper = np.asarray(upper, float)
