@@ -268,3 +268,26 @@ def test_bench_table2_checks_its_folder_first(tmp_path, capsys):
     f.write_text("x")
     assert main(["bench", "table2", "--runs", "1", "--no-ompl", "--out", str(f)]) == 2
     assert "exists and is not a directory" in capsys.readouterr().err
+
+
+def test_a_scene_without_a_goal_configuration_plans_a_pose_goal(system, tmp_path, capsys):
+    """A scene file with only a start: --goal-pose plans (the hand a preshape file); a plan to
+    the configuration goal names what the scene has."""
+    from hand_arm_planning.resources import data_path
+
+    scene = yaml.safe_load(data_path("config/scenes/two_cans.yaml").read_text())
+    goal = scene["configurations"].pop("goal")
+    path = tmp_path / "no_goal.yaml"
+    path.write_text(yaml.safe_dump(scene))
+    hand = tmp_path / "hand.json"
+    hand.write_text(json.dumps({k: v for k, v in goal.items() if k.startswith("sah_")}))
+    values, pose = _goal_pose_argv(system)
+    out = tmp_path / "pose.json"
+    assert main(["plan", "--scene", str(path), "--goal-pose", *values, "--preshape", str(hand), "--max-time", "30",
+                 "--out", str(out)]) == 0, capsys.readouterr().err
+    reached = system.palm_pose(np.array(json.loads(out.read_text())["waypoints"][-1]))
+    assert np.abs(reached[:3, 3] - pose[:3, 3]).max() < 1e-6
+    capsys.readouterr()
+    assert main(["plan", "--scene", str(path), "--out", str(tmp_path / "x.json")]) == 2
+    err = capsys.readouterr().err
+    assert "has no 'goal' configuration (it has ['start']): give --goal or --goal-pose" in err, err

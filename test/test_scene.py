@@ -54,7 +54,7 @@ def base_scene():
     (lambda d: d.update(target_point=[0, "x", 1]), r"target_point\[1\]: expected a number, got 'x'"),
     (lambda d: d.update(colour="red"), r"unknown field\(s\) \['colour'\]"),
     (lambda d: d.pop("name"), r"missing field 'name'"),
-    (lambda d: d["configurations"].pop("goal"), r"configurations must include goal"),
+    (lambda d: d["configurations"].pop("start"), r"configurations must include start"),
 ])
 def test_loading_errors_name_file_and_field(tmp_path, model, base_scene, mutate, message):
     mutate(base_scene)
@@ -112,3 +112,13 @@ def test_target_object_must_name_an_obstacle(tmp_path, model, base_scene):
         load_scene(_write(tmp_path, base_scene), model)
     base_scene["target_object"] = "goal_can"
     assert load_scene(_write(tmp_path, base_scene), model).target_object == "goal_can"
+
+
+def test_a_scene_without_a_goal_configuration_loads(tmp_path, model, base_scene):
+    """A pose goal or an object to pick needs no goal configuration; asking for it names what
+    the scene has."""
+    base_scene["configurations"].pop("goal")
+    scene = load_scene(_write(tmp_path, base_scene), model)
+    assert sorted(scene.configurations) == ["start"]
+    with pytest.raises(ValueError, match=r"no configuration named 'goal'; it has \['start'\]"):
+        scene.configuration("goal")

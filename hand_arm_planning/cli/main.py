@@ -160,6 +160,9 @@ def cmd_plan(args) -> int:
     elif pose is not None:
         goal = GraspGoal(pose, _preshape(system, args.preshape), args.approach, pregrasp)
     else:
+        if args.goal is None and "goal" not in system.scene.configurations:
+            raise ValueError(f"scene {system.scene.name} has no 'goal' configuration (it has "
+                             f"{sorted(system.scene.configurations)}): give --goal or --goal-pose")
         goal = _load_configuration(system, "goal" if args.goal is None else args.goal, "goal")
     overrides = {}
     if args.no_constraint:

@@ -254,9 +254,8 @@ def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
                          f"got {excerpt(cdata)}")
     for cname, values in cdata.items():
         configs[str(cname)] = joint_values(model, values, f"{where}: configurations.{one_line_name(cname)}")
-    missing = [n for n in ("start", "goal") if n not in configs]
-    if missing:
-        raise SceneError(f"{where}: configurations must include {' and '.join(missing)}")
+    if "start" not in configs:  # a goal is optional: a pose goal or an object to pick needs none
+        raise SceneError(f"{where}: configurations must include start")
     target = data.get("target_point")
     if target is not None:
         target = _vector(target, 3, f"{where}: target_point")
