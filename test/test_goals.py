@@ -216,7 +216,7 @@ def test_world_rebuild_figure_is_measured():
 
 
 def test_the_planner_owns_the_live_world(planner):
-    """Issue 20 point 7: the node set `planner.system` directly, past the world lock; the world
+    """The node once set `planner.system` directly, past the world lock; the world
     now changes only through the planner's locked API (set_obstacles for the node's markers)."""
     with pytest.raises(AttributeError):
         planner.system = planner.system.with_obstacles([])
@@ -280,8 +280,8 @@ def test_update_obstacles_is_one_read_modify_write(planner):
 
 
 def test_update_obstacles_holds_off_other_writers(planner):
-    """A write that comes while a change runs (a place's replace_obstacles from the planning
-    thread) waits for it and then acts on its result: neither change is lost."""
+    """A write that comes while a change runs (a place applied to the scene, replace_obstacles,
+    from the planning thread) waits for it and then acts on its result: neither change is lost."""
     entered, placed = threading.Event(), threading.Event()
 
     def place():

@@ -244,7 +244,7 @@ def test_live_world_refuses_an_oversized_message_whole(planner, system):
 
 
 def test_live_world_and_a_place_at_the_same_moment_both_keep_their_change(system, monkeypatch):
-    """Issue 20 point 7: a place's replace_obstacles (the planning thread) that comes while a
+    """A place applied to the planning scene (replace_obstacles, from the planning thread) while a
     MarkerArray is being applied waits for it and is not undone by it, and the markers act on
     the world as it is when they are applied."""
     import dataclasses

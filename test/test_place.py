@@ -193,8 +193,8 @@ def test_release_and_retreat_are_collision_free_in_the_world_after_the_place_by_
 
 
 def test_a_place_whose_trajectory_is_dropped_leaves_the_world_as_it_was(system, placed):
-    """The node's publish step (JobQueue.publish_unless_cancelled, then PlanningScene.apply, as
-    planner_node does): a place preempted while it is timed publishes nothing and leaves the
+    """The node's publish step (JobQueue.publish_unless_cancelled, then PlanningScene.apply when
+    published, as planner_node does): a place preempted while it is timed publishes nothing and leaves the
     scene's can where it stood; the same place not preempted moves it."""
     import threading
 
@@ -210,7 +210,9 @@ def test_a_place_whose_trajectory_is_dropped_leaves_the_world_as_it_was(system, 
             timing.set()  # the plan is done; now it is timed, and a newer goal arrives
             assert newer_submitted.wait(30)
         if job.payload.startswith("place"):
-            ok = queue.publish_unless_cancelled(job, lambda: (published.append(job.payload), scene.apply(r)))
+            ok = queue.publish_unless_cancelled(job, lambda: published.append(job.payload))
+            if ok:  # as planner_node: the world after the place, once published
+                scene.apply(r)
             return ok, "published" if ok else "stale", {}
         return True, "a newer goal's plan", {}
 

@@ -71,8 +71,11 @@ class Job:
         with self._callbacks_lock:
             self.done.set()
             callbacks, self._done_callbacks = self._done_callbacks, []
-        for callback in callbacks:
-            callback(self)
+        for callback in callbacks:  # each one whatever the others do: a waiter must always hear
+            try:
+                callback(self)
+            except Exception:  # noqa: BLE001
+                traceback.print_exc()
 
     @property
     def cancel_kind(self) -> str:

@@ -41,8 +41,6 @@ from hand_arm_planning.method.problem import Node, PlanningFailure, PlanningProb
 from hand_arm_planning.method.search import arm_on_branch
 from hand_arm_planning.yamlio import excerpt
 
-PHASES = ("reach", "approach")
-
 
 @dataclass
 class ApproachRequest:

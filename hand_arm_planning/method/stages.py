@@ -50,7 +50,7 @@ from hand_arm_planning.robot.edges import EdgeCertifier
 @dataclass
 class Segment:
     """A stage's motion: `path` (P, dof) from the configuration the stage before it ends at
-    (path[0]); one waypoint edge to its end, constrained or not; nothing to add with P = 1."""
+    (path[0]); one waypoint edge to its end, constrained or not (P = 1: a phase of length 0)."""
 
     path: np.ndarray
     constrained: bool = False
@@ -136,8 +136,9 @@ class Close(Stage):
         target = pick_target(ctx.problem)
         t0 = time.perf_counter()
         points, contacts, fingers = close_hand(system, cfg, ctx.pmd, ctx.problem.goal, target)
+        ctx.solutions["closed_at"] = t1 = time.perf_counter()  # the lift's time runs from here, as it did
         held = ctx.solutions["close"] = attach_to_close(system, cfg, target, points, contacts, fingers)
-        held.info["close_time"] = time.perf_counter() - t0
+        held.info["close_time"] = t1 - t0
         return Segment(points, constrained=True)  # the palm does not move: the line of sight holds
 
     def annotate(self, result, span, ctx):
@@ -171,9 +172,8 @@ class Lift(Stage):
 
     def plan(self, ctx):
         held, cfg = ctx.solutions["close"], ctx.config
-        t0 = time.perf_counter()
         held.lift = build_lift(held.attached, cfg, held.close[-1], held.supports) if cfg.lift_distance > 0 else None
-        held.info["lift_time"] = time.perf_counter() - t0
+        held.info["lift_time"] = time.perf_counter() - ctx.solutions["closed_at"]  # the attachment included
         return None if held.lift is None else Segment(held.lift)
 
     def annotate(self, result, span, ctx):
@@ -309,8 +309,9 @@ class SerialContainer:
         self.order = list(order) if order is not None else [s for s in self.stages if not s.connector]
 
     def plan(self, ctx: TaskContext) -> PlanResult:
-        """The stitched result; a connector's failed search is returned as it is (failure_reason
-        timeout or cancelled); PlanningFailure from any other stage propagates."""
+        """The stitched result; the reach's failed search is returned as it is (failure_reason
+        timeout or cancelled); PlanningFailure from any other stage (the carry's failed search
+        among them) propagates."""
         check_place_request(ctx.config)  # a place without a pick or a lift, refused before anything is built
         segments = {}
         for stage in self.order:
@@ -332,9 +333,9 @@ class SerialContainer:
         end, spans = len(result.path) - 1, {}
         for stage in self.stages[1:]:
             seg = segments[stage.name]
-            if not isinstance(seg, Segment) or len(seg.path) < 2:
+            if not isinstance(seg, Segment):  # no motion of its own (the approach: in the reach's)
                 spans[stage.name] = None
-                continue
+                continue  # a one-point segment (a close that starts in contact) is a phase of length 0
             start, end = end, end + len(seg.path) - 1
             path.append(seg.path[1:])
             waypoints.append(seg.path[-1:])
@@ -353,8 +354,9 @@ def plan_alternatives(candidates, stop, plan_one, on_failure=None):
     """`Alternatives`: the first success of plan_one(candidate, stop) over the candidates in
     order, the k-th of n with an equal share of the time left (remaining / (n - k), so time a
     fast failure leaves goes to the next). plan_one returns a PlanResult or raises
-    PlanningFailure; on_failure(candidate, reason, message, result) -> True records a failure
-    that is skipped, not failed (e.g. known at once); returns (result or None, the failures)."""
+    PlanningFailure; on_failure(result) -> True records a failed result as skipped, not failed
+    (e.g. known at once); returns (result or None, [(candidate, status, reason, message,
+    result or None)] of the candidates before it)."""
     failures = []
     for k, candidate in enumerate(candidates):
         part = stop.child(stop.remaining() / (len(candidates) - k))
@@ -436,10 +438,11 @@ def verify_after_grasp(system, result, resolution: float = 0.005) -> list[str]:
     check = VerifyContext(system, result, resolution, name)
     check.attached = attach_object(system, name, check.phase("close")[-1])
     present = {p["name"] for p in result.phases}
-    if "carry" in present and not all(n in present for n in PLACE_PHASES):
-        return problems + [f"place: the phases {list(PLACE_PHASES)} are not all there"]
+    placed = [n for n in PLACE_PHASES if n in present]
+    if placed and len(placed) < len(PLACE_PHASES):
+        problems.append(f"place: the phases {list(PLACE_PHASES)} are not all there (only {placed})")
     for stage in AFTER_GRASP_STAGES.values():
-        if stage.name in present:
+        if stage.name in present and (stage.name not in PLACE_PHASES or len(placed) == len(PLACE_PHASES)):
             problems += stage.verify(system, result, check)
     return problems
 

@@ -428,7 +428,8 @@ def _margins(system, cfg, pad, target_point, goal, where):
     the hand grasps at `goal`, the grasp; its margin relaxed at the grasp."""
     target_object = cfg.get("target_object") or system.scene.target_object
     try:
-        return margins_for(system.checker, pad, cfg.get("target_padding", 0.0), target_object or None,
+        return margins_for(system.checker, pad, cfg.get("target_padding", PARAMETERS["target_padding"].default),
+                           target_object or None,
                            target_point=target_point, goal=goal)
     except ValueError as exc:
         raise ValueError(f"{where}: the safety margins cannot be built: {exc}") from None

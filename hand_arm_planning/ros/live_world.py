@@ -45,9 +45,9 @@ class LiveWorld:
         self.scene_names = [o.name for o in planner.scene.obstacles]
 
     def apply(self, msg, frame: str) -> WorldUpdate:
-        """Apply a MarkerArray to the world as it is now (one locked read-modify-write); the good
+        """Apply a MarkerArray to the world as it is now (one read-modify-write under the scene's lock); the good
         markers are applied, the bad ones named (ns/id) in `errors` and skipped."""
-        seen = {}  # what the markers did, filled in under the world lock
+        seen = {}  # what the markers did, filled in under the scene's lock
 
         def change(current):
             try:

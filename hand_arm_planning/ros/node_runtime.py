@@ -124,18 +124,29 @@ def guarded(topic: str = results.PLAN):
                     return failed(node, args, exc)
                 finally:
                     if len(args) == 1:  # a message: large ones are followed by a trim
-                        MEMORY.after_message(args[0])
+                        _release_after(node, args[0])
         return wrapper
     return decorate
 
 
+def _release_after(node, msg):
+    """MEMORY.after_message, never raising out of a callback (the guard's promise)."""
+    try:
+        MEMORY.after_message(msg)
+    except Exception as exc:  # noqa: BLE001 - giving memory back is best effort
+        node.get_logger().warning(f"memory not given back after a message: {type(exc).__name__}: {exc}")
+
+
 def releasing(run_job):
-    """A job queue's run(job) that gives memory back once each job is finished (after its
-    report, in the thread that finished it: the plan's roadmap and temporaries are gone)."""
+    """A job queue's run(job) that gives memory back once each job is finished (in the thread
+    that finished it, after the callbacks registered while it ran, e.g. ~/plan's waiters: the
+    plan's roadmap and temporaries are gone)."""
     @functools.wraps(run_job)
     def run_then_release(job):
-        job.on_done(MEMORY.after_plan)
-        return run_job(job)
+        try:
+            return run_job(job)
+        finally:
+            job.on_done(MEMORY.after_plan)
     return run_then_release
 
 

@@ -296,12 +296,12 @@ class PlannerNode(Node):
             return self._failed(job, "trajectory_failed", timed.trajectory_error, base, label="trajectory")
         traj_msg = conv.trajectory_to_msg(timed.trajectory)
 
-        def publish():  # a place's object moves in the world only with its published trajectory
-            self.outbox.publish(self.traj_pub, traj_msg)
-            self.planner.scene.apply(result)
-        if not self.jobs.publish_unless_cancelled(job, publish):  # cancelled while timing: stale
+        if not self.jobs.publish_unless_cancelled(job, lambda: self.outbox.publish(self.traj_pub, traj_msg)):
             return self._failed(job, job.cancel_kind, f"{job.cancel_reason} (while timing the trajectory)", base,
-                                warn=True)
+                                warn=True)  # cancelled while timing: stale, and the world stays as it was
+        # A place's object moves in the world only with its published trajectory, before this
+        # worker's next plan takes its snapshot (the world's rebuild is not under the queue's lock).
+        self.planner.scene.apply(result)
         if self.viewer is not None:
             self.viewer.show_result(result, timed.trajectory, timed.phases)
             if result.attachment.get("until_index") is not None:  # a place moved the object: the new world
