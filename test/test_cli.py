@@ -13,7 +13,7 @@ from hand_arm_planning.cli.main import build_parser, main
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
                ["bench", "plan"], ["bench", "table2"], ["bench", "padding"], ["bench", "scenes"],
                ["check-trajectory"], ["bench", "trajectories"], ["pmd"], ["pmd", "fit"], ["pmd", "show"],
-               ["warmup"], ["view"], ["bench", "viewer"]]
+               ["warmup"], ["view"], ["bench", "viewer"], ["bench", "families"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")
