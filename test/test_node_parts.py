@@ -440,3 +440,31 @@ def test_run_shuts_down_in_order_on_sigint_and_gives_exit_codes():
     assert run(refused, "run_test") == 2
     assert run(broken, "run_test") == 1
     assert signal.getsignal(signal.SIGINT) is previous
+
+
+def test_a_node_waits_out_a_killed_predecessor_only(tmp_path, monkeypatch):
+    """The live marker (node_runtime.wait_out_predecessor): a predecessor's marker whose process
+    is gone (killed: no clean stop removed it) makes the node wait until the lease has run out;
+    no marker, or one of a live process, waits nothing; a clean stop removes our own."""
+    import subprocess
+    import sys
+
+    from hand_arm_planning.ros import node_runtime as rt
+
+    monkeypatch.setattr(rt.tempfile, "gettempdir", lambda: str(tmp_path))
+    name = "/test_ns/hand_arm_planner"
+    marker = rt.live_marker(name, "7")
+    monkeypatch.setenv("ROS_DOMAIN_ID", "7")
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    for before, waits in ((None, False), (str(dead.pid), True), (str(os.getppid()), False)):
+        if before is None:
+            marker.unlink(missing_ok=True)
+        else:
+            marker.write_text(before + "\n")
+        monkeypatch.setattr(rt, "_endpoints_after", [time.monotonic() + 0.3])
+        slept = rt.wait_out_predecessor(name)
+        assert (slept > 0.1) == waits, (before, slept)
+        assert marker.read_text().split()[0] == str(os.getpid())  # ours now
+    rt._remove_marker()
+    assert not marker.exists()

@@ -184,20 +184,60 @@ DDS_LEASE_DURATION = 2.0
 RESTART_PROFILE = "config/fastdds_profile.xml"
 _LEASE_MARGIN = 0.5  # s on top of the lease: the peers' lease timers fire late under load
 _endpoints_after = [0.0]  # monotonic time from which the node may create its endpoints (run)
+_marker = [None]  # this process's live-node marker (wait_out_predecessor), removed when run() ends
 
 
-def wait_out_predecessor(log=None) -> float:
-    """Before a node's topics and services: sleep until a predecessor killed before this
-    process started has been dropped by every peer (the lease plus a margin since run()
-    began), so no client still matched with its dead endpoints sees our service as the old
-    one. Only when run() gave Fast DDS the short lease; the seconds slept."""
+def live_marker(fully_qualified_name: str, domain: str | None = None) -> Path:
+    """The file a running node of this name and ROS domain keeps (its pid): left behind by a
+    node that was killed (no clean stop removed it), so its successor knows to wait."""
+    domain = os.environ.get("ROS_DOMAIN_ID", "0") if domain is None else domain
+    key = hashlib.sha256(f"{domain}:{fully_qualified_name}".encode()).hexdigest()[:16]
+    return Path(tempfile.gettempdir()) / f"hand_arm_planning_node_{key}.pid"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def wait_out_predecessor(fully_qualified_name: str, log=None) -> float:
+    """Before a node's topics and services: when a node of the same name was killed (its live
+    marker is still there and its process gone), sleep until every peer has dropped it (the
+    lease plus a margin since run() began), so no client still matched with its dead endpoints
+    sees our service as the old one; a clean stop removed its marker and nothing is waited.
+    Only when run() gave Fast DDS the short lease. Writes this node's marker; the seconds slept."""
+    path = live_marker(fully_qualified_name)
+    try:
+        before = int(path.read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        before = None
+    try:
+        path.write_text(f"{os.getpid()}\n")
+        _marker[0] = path
+    except OSError:  # no writable temp dir: every start waits, as if a predecessor was killed
+        before = -1
+    killed = before is not None and before != os.getpid() and (before < 0 or not _pid_alive(before))
     left = _endpoints_after[0] - time.monotonic()
-    if left <= 0:
+    if left <= 0 or not killed:
         return 0.0
     if log is not None:
         log(f"waiting {left:.1f} s for the peers to drop a killed predecessor (lease {DDS_LEASE_DURATION:g} s)")
     time.sleep(left)
     return left
+
+
+def _remove_marker():
+    path, _marker[0] = _marker[0], None
+    try:
+        if path is not None and path.read_text().split()[0] == str(os.getpid()):
+            path.unlink()
+    except (OSError, IndexError):
+        pass
 
 
 def _short_lease(env) -> bool:
@@ -331,6 +371,7 @@ def run(make_node, name: str, args=None, dds_memory: bool = False) -> int:
         for s, handler in previous.items():
             signal.signal(s, handler)
         _restore_env(saved)
+        _remove_marker()  # a clean stop: a successor need not wait
     return code
 
 

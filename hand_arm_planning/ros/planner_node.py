@@ -88,7 +88,7 @@ class PlannerNode(Node):
         self.add_pre_set_parameters_callback(integers_as_doubles)  # `max_time 5` means 5.0
         self.add_on_set_parameters_callback(self.params.on_set)
 
-        wait_out_predecessor(self.get_logger().info)  # after a kill -9: docs/ros.md, "Restarts"
+        wait_out_predecessor(self.get_fully_qualified_name(), self.get_logger().info)  # docs/ros.md, "Restarts"
         self.traj_pub = self.create_publisher(JointTrajectory, "~/trajectory", LATCHED)
         self.result_pub = self.create_publisher(DiagnosticStatus, "~/result", RESULTS)
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", LATCHED)
