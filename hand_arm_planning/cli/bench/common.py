@@ -56,3 +56,26 @@ def git_commit() -> str | None:
         return (r.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")) if r.returncode == 0 else None
     except (OSError, subprocess.SubprocessError):
         return None
+
+
+def print_report(report: dict, groups: str, rows: str, as_json: bool, keep_rows: bool, markdown) -> None:
+    """A bench report on stdout: JSON (without each group's per-run `rows` unless `keep_rows`)
+    or markdown(report)."""
+    import json
+
+    if not as_json:
+        print(markdown(report))
+        return
+    if not keep_rows:
+        for group in report[groups].values():
+            group.pop(rows, None)
+    print(json.dumps(report, indent=1))
+
+
+def report_header(**fields) -> dict:
+    """A bench report's first keys: the machine, the commit, `fields`, the load average now."""
+    import os
+    import platform
+
+    return {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+            "commit": git_commit(), **fields, "load_average_start": [round(x, 2) for x in os.getloadavg()]}

@@ -37,14 +37,13 @@ import copy
 import dataclasses
 import json
 import os
-import platform
 import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hand_arm_planning.cli.bench.common import git_commit, scene_files, show_progress
+from hand_arm_planning.cli.bench.common import print_report, report_header, scene_files, show_progress
 
 FAMILIES = ("can_under_can", "stacks_and_stick", "low_shelf", "can_row")
 SHIFT = 0.02  # m: every object's position, x and y, uniform in +- SHIFT
@@ -408,11 +407,8 @@ def family_figures(variants=50, families=None, max_time=10.0, seed=0, verify=Tru
     bad = [f for f in families if f not in DRAWS]
     if bad:
         raise ValueError(f"--families: no family {bad} (there are {list(FAMILIES)})")
-    load_start = os.getloadavg()
     t_start = time.perf_counter()
-    report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
-              "commit": git_commit(), "variants": variants, "max_time": max_time, "seed": seed,
-              "load_average_start": [round(x, 2) for x in load_start], "families": {}}
+    report = {**report_header(variants=variants, max_time=max_time, seed=seed), "families": {}}
     config = None
     for name in families:
         system = load_system(scene=scene_files([name])[0])
@@ -515,11 +511,5 @@ def cmd_bench_families(args) -> int:
     and max time, the failures and the generator's redraws."""
     report = family_figures(variants=args.variants, families=args.families, max_time=args.max_time, seed=args.seed,
                             verify=not args.no_verify)
-    if args.json:
-        if not args.per_variant:
-            for s in report["families"].values():
-                s.pop("per_variant", None)
-        print(json.dumps(report, indent=1))
-    else:
-        print(families_markdown(report))
+    print_report(report, "families", "per_variant", args.json, args.per_variant, families_markdown)
     return 0

@@ -3,16 +3,15 @@
 edges, path length, the verifier), optionally OMPL RRTConnect beside them."""
 from __future__ import annotations
 
-import json
 import os
-import platform
 import sys
 import time
 
 import numpy as np
 import yaml
 
-from hand_arm_planning.cli.bench.common import add_seeded_command, git_commit, scene_files, show_progress
+from hand_arm_planning.cli.bench.common import (add_seeded_command, print_report, report_header, scene_files,
+                                                show_progress)
 
 # The planner stack (robot.system, method.planner: python-fcl, the URDF, the compiled kernels)
 # and the optional packages are imported by the functions that use them: cli/main.py imports
@@ -41,11 +40,8 @@ def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs
         raise ValueError(f"--ompl-runs must be >= 0, got {ompl_runs}")
     overrides = dict(overrides or {})
     files = scene_files(scenes)
-    load_start = os.getloadavg()
     t_start = time.perf_counter()
-    report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
-              "commit": git_commit(), "runs": runs, "max_time": max_time, "overrides": overrides,
-              "load_average_start": [round(x, 2) for x in load_start], "scenes": {}}
+    report = {**report_header(runs=runs, max_time=max_time, overrides=overrides), "scenes": {}}
     config = None
     for file in files:
         system = load_system(scene=file)
@@ -206,11 +202,5 @@ def cmd_bench_scenes(args) -> int:
     overrides = parse_set_options(args.set, args.planner)
     report = scene_figures(runs=args.runs, max_time=args.max_time, scenes=args.scenes, overrides=overrides,
                            ompl_runs=args.ompl_runs, verify=not args.no_verify)
-    if args.json:
-        if not args.per_run:
-            for s in report["scenes"].values():
-                s.pop("per_run", None)
-        print(json.dumps(report, indent=1))
-    else:
-        print(scenes_markdown(report))
+    print_report(report, "scenes", "per_run", args.json, args.per_run, scenes_markdown)
     return 0
