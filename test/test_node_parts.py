@@ -468,3 +468,53 @@ def test_a_node_waits_out_a_killed_predecessor_only(tmp_path, monkeypatch):
         assert marker.read_text().split()[0] == str(os.getpid())  # ours now
     rt._remove_marker()
     assert not marker.exists()
+
+
+BURST = """
+import os, signal, sys, threading, time
+import rclpy
+from rclpy.node import Node
+from hand_arm_planning.ros.node_runtime import run
+
+class Burst(Node):
+    def __init__(self):
+        super().__init__("burst_" + str(os.getpid()))
+        self.create_timer(0.1, self.fire)
+        self.fired = False
+
+    def fire(self):  # a thread of its own: Ctrl-C pressed again and again for a while
+        if not self.fired:
+            self.fired = True
+            threading.Thread(target=self.press, daemon=True).start()
+
+    @staticmethod
+    def press():
+        end = time.monotonic() + float(sys.argv[1])
+        while time.monotonic() < end:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.0002)
+
+    def shutdown(self):
+        pass
+
+    def close(self):
+        self.destroy_node()
+
+sys.exit(run(Burst, "burst"))
+"""
+
+
+def test_run_survives_a_burst_of_signals():
+    """Signals that come one on top of another (Ctrl-C pressed again, a SIGTERM from a
+    supervisor on top of it): the node still shuts down and exits 0, the later signals counted.
+    The stop flag used to be a threading.Event set from the signal handler: a handler that
+    interrupted another one inside Event.set waited for the lock that one held, and the node hung
+    for good (seen once: a planner_node given SIGINT twice)."""
+    import subprocess
+    import sys
+
+    for _ in range(5):
+        out = subprocess.run([sys.executable, "-c", BURST, "1.5"], capture_output=True, text=True, timeout=60,
+                             stdin=subprocess.DEVNULL)
+        assert out.returncode == 0, out.stderr[-2000:]
+        assert "more signal(s) while shutting down" in out.stderr and "Traceback" not in out.stderr, out.stderr[-2000:]

@@ -5,7 +5,7 @@ codes; callbacks that survive any message; publishing that stops once the node c
     raise SystemExit(run(PlannerNode, "hand_arm_planner"))
 
 `run` installs its own SIGINT / SIGTERM handlers (rclpy's are off), spins a
-SingleThreadedExecutor in a thread and, on the first signal (a second one only logs), calls
+SingleThreadedExecutor in a thread and, on the first signal (later ones are counted), calls
 `node.shutdown()` while the executor still runs (so waiting service callers are answered),
 then stops the executor, calls `node.close()` and restores the previous handlers. Exit code
 0; 2 for a StartupError or a parameter refused at declaration (logged FATAL, no traceback); 1
@@ -317,7 +317,7 @@ def run(make_node, name: str, args=None, dds_memory: bool = False) -> int:
     The node has shutdown() (executor still running) and close() (after it stopped).
     `dds_memory`: Fast DDS frees message buffers (dds_memory_env); only for a process's first
     ROS context (Fast DDS reads its profiles once per process), i.e. from a node's main()."""
-    stop = threading.Event()
+    stop = _StopRequest()
     dds = dds_memory_env() if dds_memory else {}
     saved = {k: os.environ.get(k) for k in dds}
     os.environ.update(dds)  # before rclpy.init and the node: Fast DDS reads it for the participant
@@ -329,9 +329,8 @@ def run(make_node, name: str, args=None, dds_memory: bool = False) -> int:
     if dds:
         logger.debug(f"Fast DDS history memory DYNAMIC ({dds['FASTRTPS_DEFAULT_PROFILES_FILE']})")
 
-    def on_signal(signum, frame):
-        if stop.is_set():
-            logger.warning(f"{signal.Signals(signum).name} again: still shutting down")
+    def on_signal(signum, frame):  # a few bytecodes, no lock: a handler may interrupt another one
+        stop.signals += 1
         stop.set()
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -343,8 +342,8 @@ def run(make_node, name: str, args=None, dds_memory: bool = False) -> int:
         executor.add_node(node)
         spinner = threading.Thread(target=_spin, args=(executor, stop, logger), name="executor", daemon=True)
         spinner.start()
-        while not stop.wait(0.2):
-            pass
+        while not stop.is_set():
+            time.sleep(0.05)
         logger.info("shutting down: refusing new requests, cancelling the running plan")
     except StartupError as exc:
         logger.fatal(str(exc))
@@ -366,6 +365,8 @@ def run(make_node, name: str, args=None, dds_memory: bool = False) -> int:
             spinner.join(5.0)
         if node is not None:
             node.close()
+            if stop.signals > 1:
+                logger.warning(f"{stop.signals - 1} more signal(s) while shutting down: the shutdown went on")
             logger.info("shut down")
         rclpy.try_shutdown()
         for s, handler in previous.items():
@@ -381,6 +382,21 @@ def _restore_env(saved: dict):
             os.environ.pop(k, None)
         else:
             os.environ[k] = v
+
+
+class _StopRequest:
+    """The node's stop request, set by SIGINT / SIGTERM and by the executor thread's end. A
+    plain flag: a threading.Event's lock, taken in a signal handler, deadlocked when a second
+    signal's handler interrupted the first inside Event.set (the node then never exited)."""
+
+    def __init__(self):
+        self.requested, self.signals = False, 0
+
+    def set(self):
+        self.requested = True
+
+    def is_set(self) -> bool:
+        return self.requested
 
 
 def _spin(executor, stop, logger):
