@@ -65,10 +65,11 @@ from hand_arm_planning.execution.controller_splines import INTERPOLATIONS, limit
 from hand_arm_planning.execution.trajectory import TimedTrajectory, default_acceleration_limits, interpolation_deviation
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.method.parameters import PARAMETERS
-from hand_arm_planning.method.pick import AFTER_GRASP, PICK_PHASES, fingers, lift_margins
-from hand_arm_planning.method.place import PLACE_PHASES, place_matrix, placed_world
+from hand_arm_planning.method.pick import AFTER_GRASP, PICK_PHASES, close_margins, fingers, lift_margins
+from hand_arm_planning.method.place import (PLACE_PHASES, carry_margins, place_matrix, placed_world, release_margins,
+                                            retreat_margins)
+from hand_arm_planning.method.verify import margins_of_config
 from hand_arm_planning.robot.attached import attach_object, support_obstacles
-from hand_arm_planning.robot.edges import margins_for
 from hand_arm_planning.yamlio import excerpt, listing, number, numbers
 
 ENDPOINT_TOLERANCE = 1e-6  # rad: a point at a given configuration, joints held
@@ -381,7 +382,7 @@ def _pick_spans(system, src, cfg, pad, by, q, plan, reach, approach, where, repo
     attached = attach_object(system, name, q[ce])
     tol = number(cfg.get("contact_tolerance", PARAMETERS["contact_tolerance"].default),
                  f"{where}: config.contact_tolerance", low=0.0)
-    plan.spans.append(Span("close", a, ce, system.checker, margins_for(system.checker, pad, 0.0, name, goal=q[a]),
+    plan.spans.append(Span("close", a, ce, system.checker, close_margins(system, pad, name, q[a]),
                            rules={"contacts": src["contacts"], "contact_tolerance": tol,
                                   "attachment": src["attachment"], "path_point_index": src.get("path_point_index")}))
     lift = number(cfg.get("lift_distance", PARAMETERS["lift_distance"].default), f"{where}: config.lift_distance",
@@ -399,7 +400,7 @@ def _pick_spans(system, src, cfg, pad, by, q, plan, reach, approach, where, repo
     target = place_matrix(numbers(place_pose, f"{where}: config.place_pose", 7))
     pe = by["place"][1]
     supports = support_obstacles(attached, q[pe], pad, direction)
-    plan.spans.append(Span("carry", *by["carry"], checker, lift_margins(attached, pad, [])))
+    plan.spans.append(Span("carry", *by["carry"], checker, carry_margins(attached, pad)))
     plan.spans.append(Span("place", *by["place"], checker, lift_margins(attached, pad, supports), supports,
                            rules={"direction": direction, "distance": lift, "place_pose": target,
                                   "attachment": src["attachment"]}))
@@ -408,7 +409,7 @@ def _pick_spans(system, src, cfg, pad, by, q, plan, reach, approach, where, repo
     pregrasp = q[a][system.hand_index] if pregrasp is None else numbers(
         pregrasp, f"{where}: goal_info.approach.pregrasp_hand", len(system.hand_index))
     ra, re = by["release"]
-    plan.spans.append(Span("release", ra, re, world.checker, margins_for(world.checker, pad, 0.0, name, goal=q[ra]),
+    plan.spans.append(Span("release", ra, re, world.checker, release_margins(world, pad, name, q[ra]),
                            rules={"pregrasp": pregrasp}))
     place_info = src["goal_info"].get("place") if isinstance(src.get("goal_info"), dict) else None
     back = (place_info or {}).get("retreat_distance")
@@ -417,20 +418,16 @@ def _pick_spans(system, src, cfg, pad, by, q, plan, reach, approach, where, repo
     back = number(back, f"{where}: goal_info.place.retreat_distance", low=0.0)
     target_padding = cfg.get("target_padding", PARAMETERS["target_padding"].default)
     plan.spans.append(Span("retreat", *by["retreat"], world.checker,
-                           margins_for(world.checker, pad, target_padding, name, goal=q[by["retreat"][0]]),
+                           retreat_margins(world, pad, target_padding, name, q[by["retreat"][0]]),
                            rules={"distance": back}))
     return attached
 
 
 def _margins(system, cfg, pad, target_point, goal, where):
-    """The reach's and approach's margins, as the planner built them (method/problem.py
-    request_margins): the target object is the config's, else the scene's, else the obstacle
-    the hand grasps at `goal`, the grasp; its margin relaxed at the grasp."""
-    target_object = cfg.get("target_object") or system.scene.target_object
+    """The reach's and approach's margins, as the planner built them (verify.margins_of_config),
+    the target's relaxed at `goal`, the grasp."""
     try:
-        return margins_for(system.checker, pad, cfg.get("target_padding", PARAMETERS["target_padding"].default),
-                           target_object or None,
-                           target_point=target_point, goal=goal)
+        return margins_of_config(system, cfg, target_point, goal, padding=pad)
     except ValueError as exc:
         raise ValueError(f"{where}: the safety margins cannot be built: {exc}") from None
 

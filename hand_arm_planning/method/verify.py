@@ -72,10 +72,17 @@ def verify_plan(system, result, start, goal, pmd=None, resolution: float = 0.005
 
 def margins_of_result(system, result, goal):
     """The safety margins a result was planned with (its config; 0 if it has none)."""
-    cfg = result.config or {}
+    return margins_of_config(system, result.config or {}, result.target_point, goal)
+
+
+def margins_of_config(system, cfg: dict, target_point, goal, padding=None):
+    """The reach's margins from a plan's config (a dict, as in its JSON), as the planner built
+    them (method/problem.py request_margins): `padding` (default the config's, else 0) from
+    everything, the target object (the config's, else the scene's, else the one the hand grasps
+    at `goal`) at target_padding, relaxed where the goal is closer. ValueError names a bad value."""
     target_object = cfg.get("target_object") or system.scene.target_object
-    return margins_for(system.checker, cfg.get("padding", 0.0), cfg.get("target_padding", 0.0),
-                       target_object, target_point=result.target_point, goal=goal)
+    return margins_for(system.checker, cfg.get("padding", 0.0) if padding is None else padding,
+                       cfg.get("target_padding", 0.0), target_object or None, target_point=target_point, goal=goal)
 
 
 def verify_plan_report(system, result, start, goal, pmd=None, resolution: float = 0.005,

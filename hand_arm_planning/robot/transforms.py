@@ -2,6 +2,8 @@
 """Small rigid-transform helpers shared by the scene, collision and constraint code."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -12,6 +14,17 @@ def rpy_matrix(rpy) -> np.ndarray:
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
                      [-sp, cp * sr, cp * cr]])
+
+
+def matrix_rpy(R) -> list:
+    """URDF roll-pitch-yaw of a rotation (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    R = np.asarray(R, float)
+    pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
+    if abs(R[2, 0]) < 1.0 - 1e-12:
+        roll, yaw = math.atan2(R[2, 1], R[2, 2]), math.atan2(R[1, 0], R[0, 0])
+    else:  # gimbal lock: yaw absorbs the roll
+        roll, yaw = 0.0, math.atan2(-R[0, 1], R[1, 1])
+    return [roll, pitch, yaw]
 
 
 def pose_matrix(xyz=(0, 0, 0), rpy=(0, 0, 0)) -> np.ndarray:

@@ -17,7 +17,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from hand_arm_planning.resources import data_path
 from hand_arm_planning.robot.scene import MAX_LENGTH, parse_obstacle
-from hand_arm_planning.robot.transforms import quaternion_rotation
+from hand_arm_planning.robot.transforms import matrix_rpy, quaternion_rotation
 from hand_arm_planning.yamlio import duplicates
 
 
@@ -256,17 +256,6 @@ def pose_to_matrix(pose, where: str = "pose") -> np.ndarray:
     T[:3, :3] = quaternion_rotation((o.x, o.y, o.z, o.w), f"{where}.orientation")
     T[:3, 3] = p
     return T
-
-
-def matrix_rpy(R) -> list:
-    """URDF roll-pitch-yaw of a rotation (R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    R = np.asarray(R, float)
-    pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
-    if abs(R[2, 0]) < 1.0 - 1e-12:
-        roll, yaw = math.atan2(R[2, 1], R[2, 2]), math.atan2(R[1, 0], R[0, 0])
-    else:  # gimbal lock: yaw absorbs the roll
-        roll, yaw = 0.0, math.atan2(-R[0, 1], R[1, 1])
-    return [roll, pitch, yaw]
 
 
 def frame_transform(frame_id: str, frames: dict, what: str) -> np.ndarray:

@@ -79,3 +79,10 @@ def report_header(**fields) -> dict:
 
     return {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
             "commit": git_commit(), **fields, "load_average_start": [round(x, 2) for x in os.getloadavg()]}
+
+
+def percentile(values, q):
+    """The q-th percentile of `values` (None for none)."""
+    import numpy as np
+
+    return float(np.percentile(np.asarray(values, float), q)) if len(values) else None

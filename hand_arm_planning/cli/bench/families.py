@@ -43,7 +43,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hand_arm_planning.cli.bench.common import print_report, report_header, scene_files, show_progress
+from hand_arm_planning.cli.bench.common import percentile, print_report, report_header, scene_files, show_progress
+from hand_arm_planning.robot.transforms import matrix_rpy, rpy_matrix
 
 FAMILIES = ("can_under_can", "stacks_and_stick", "low_shelf", "can_row")
 SHIFT = 0.02  # m: every object's position, x and y, uniform in +- SHIFT
@@ -105,13 +106,7 @@ def _bottom(o) -> float:
 
 
 def _base_dict(pose) -> dict:
-    return {"xyz": [float(v) for v in pose[:3, 3]], "rpy": [float(v) for v in _rpy(pose[:3, :3])]}
-
-
-def _rpy(R):
-    """Roll, pitch, yaw of a rotation (URDF: R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    return (float(np.arctan2(R[2, 1], R[2, 2])), float(np.arcsin(-np.clip(R[2, 0], -1, 1))),
-            float(np.arctan2(R[1, 0], R[0, 0])))
+    return {"xyz": [float(v) for v in pose[:3, 3]], "rpy": [float(v) for v in matrix_rpy(pose[:3, :3])]}
 
 
 def _shift(rng) -> np.ndarray:
@@ -210,7 +205,7 @@ def draw_stacks_and_stick(rng, obs):
     yaw = float(np.arctan2(d[1], d[0])) + yaw_offset
     pitch = -float(np.arctan2(d[2], np.hypot(d[0], d[1])))  # Ry(pitch) lifts +x towards +z for pitch < 0
     stick = copy.deepcopy(obs["stick"])
-    R = _rotation(0.0, pitch, yaw)
+    R = rpy_matrix((0.0, pitch, yaw))
     up = R[:, 2]
     stick["xyz"] = [float(v) for v in (p1 + p2) / 2 + up * stick["size"][2] / 2]
     stick["rpy"] = [0.0, round(pitch, 6), round(yaw, 6)]
@@ -218,12 +213,6 @@ def draw_stacks_and_stick(rng, obs):
     supports |= {frozenset(("stick", moved[k][-1]["name"])) for k in (1, 2)}
     info.update(stick_yaw_deg=round(float(np.degrees(yaw_offset)), 2), stick_pitch_deg=round(np.degrees(pitch), 2))
     return out, supports, info
-
-
-def _rotation(roll, pitch, yaw):
-    from hand_arm_planning.robot.transforms import rpy_matrix
-
-    return rpy_matrix((roll, pitch, yaw))
 
 
 SHELF_PARTS = ("shelf_board", "shelf_back", "shelf_left", "shelf_right")
@@ -387,10 +376,6 @@ def _check_draw(system, dicts, supports, start, goal, palm_to_can, branch, confi
 
 
 # ----------------------------------------------------------------------------- the benchmark
-def _percentile(values, q):
-    return float(np.percentile(np.asarray(values, float), q)) if len(values) else None
-
-
 def family_figures(variants=50, families=None, max_time=10.0, seed=0, verify=True, progress=True) -> dict:
     """Plan every variant of every family once (seed = the variant's index), verify every
     success (verify_plan): per family success, median, p95 and max time (a failure counts with
@@ -454,8 +439,8 @@ def _family_summary(rows, gen_time) -> dict:
     for r in rows:
         if not r["success"]:
             reasons[r["failure_reason"]] = reasons.get(r["failure_reason"], 0) + 1
-    return {"variants": len(rows), "success": len(ok) / len(rows), "median_time": _percentile(times, 50),
-            "p95_time": _percentile(times, 95), "max_time": max(times),
+    return {"variants": len(rows), "success": len(ok) / len(rows), "median_time": percentile(times, 50),
+            "p95_time": percentile(times, 95), "max_time": max(times),
             "verified": f"{sum(verified)}/{len(verified)}" if verified else "-",
             "failures": reasons, "redrawn": sum(redraws.values()), "redraws": redraws,
             "generation_time": round(gen_time, 2),

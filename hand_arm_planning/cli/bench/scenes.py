@@ -10,16 +10,12 @@ import time
 import numpy as np
 import yaml
 
-from hand_arm_planning.cli.bench.common import (add_seeded_command, print_report, report_header, scene_files,
-                                                show_progress)
+from hand_arm_planning.cli.bench.common import (add_seeded_command, percentile, print_report, report_header,
+                                                scene_files, show_progress)
 
 # The planner stack (robot.system, method.planner: python-fcl, the URDF, the compiled kernels)
 # and the optional packages are imported by the functions that use them: cli/main.py imports
 # this module at every start (the command's parser).
-
-
-def _percentile(values, q):
-    return float(np.percentile(np.asarray(values, float), q)) if len(values) else None
 
 
 def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs=0, verify=True,
@@ -90,7 +86,7 @@ def _scene_summary(rows) -> dict:
         return float(np.median(values)) if values else None
     verified = [r["verified"] for r in ok if r["verified"] is not None]
     return {"runs": len(rows), "success": len(ok) / len(rows),
-            "median_time": _percentile(times, 50), "p95_time": _percentile(times, 95), "max_time": max(times),
+            "median_time": percentile(times, 50), "p95_time": percentile(times, 95), "max_time": max(times),
             "median_nodes": med("nodes"), "median_edges_created": med("edges_created"),
             "median_edges_checked": med("edges_checked"),
             "mean_edges_created": float(np.mean([r["edges_created"] for r in rows])),
@@ -124,9 +120,9 @@ def _ompl_summary(system, start, goal, runs, max_time, progress) -> dict:
     first = [r["solve_time"] for r in rows]
     ok = [r for r in rows if r["success"]]
     return {"runs": runs, "success": len(ok) / runs,
-            "median_first_path_time": _percentile([r["solve_time"] for r in ok], 50) if ok else None,
-            "median_time": _percentile([r["time"] for r in rows], 50), "max_first_path_time": max(first),
-            "median_path_length": _percentile([r["path_length"] for r in ok], 50) if ok else None}
+            "median_first_path_time": percentile([r["solve_time"] for r in ok], 50) if ok else None,
+            "median_time": percentile([r["time"] for r in rows], 50), "max_first_path_time": max(first),
+            "median_path_length": percentile([r["path_length"] for r in ok], 50) if ok else None}
 
 
 def scenes_markdown(report) -> str:
