@@ -569,3 +569,27 @@ def test_min_clearance_over_a_path_matches_the_per_configuration_minimum(system)
             assert abs(d - ref.distance[i]) < 1e-12 and k == i  # the same exact distances
             assert (link, other) == (ref.link[i], ref.other[i]) and link != ""
     assert checker.min_clearance(q, exclude_obstacles=names) == (np.inf, "", "", -1)
+
+
+def test_mesh_clearance_is_exact_below_the_cutoff_and_a_bound_above(system, tmp_path):
+    """A mesh obstacle's distances come from fcl only where its bounding box may be nearer than
+    the cutoff: below the cutoff the values equal the exact ones (no cutoff), above it they are
+    lower bounds at least the cutoff."""
+    import trimesh
+
+    stl = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(subdivisions=1, radius=0.05).export(stl)
+    goal = system.scene.configuration("goal")
+    palm = system.kinematics.palm_pose(goal[None])[0]
+    ball = Obstacle("ball", "mesh", pose_matrix(palm[:3, 3] + palm[:3, 0] * 0.12), (), str(stl))
+    world = system.with_obstacles([ball])
+    rng = np.random.default_rng(3)
+    m = system.model
+    qs = np.clip(goal + rng.normal(0, 0.08, (40, m.dof)), m.lower, m.upper)
+    exact = world.checker.geometry_clearance(qs)[0]
+    assert np.isfinite(exact).all() and (exact < 0.02).any() and (exact > 0.05).any()
+    for cutoff in (0.005, 0.02, 0.05):
+        fast = world.checker.geometry_clearance(qs, cutoff=cutoff)[0]
+        below = exact < cutoff
+        np.testing.assert_allclose(fast[below], exact[below], atol=1e-12)
+        assert np.all(fast[~below] >= cutoff - 1e-9) and np.all(fast[~below] <= exact[~below] + 1e-12)

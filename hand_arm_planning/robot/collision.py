@@ -653,7 +653,15 @@ class CollisionChecker:
                             self._obs_par, self._obs_pose, self._obs_radius, pad, cut, env, nearest)
         for g, o in self._mesh_env:
             if np.isfinite(pad[g, o]):
-                for k in range(n):
+                # A lower bound first (the primitive's bounding sphere against the obstacle's box):
+                # fcl runs only where the mesh may be nearer than the cutoff and than the rest.
+                local = (gp[:, g, :3, 3] - self._obs_centre[o]) @ self._obs_rot[o]
+                lb = np.maximum(np.linalg.norm(np.maximum(np.abs(local) - self._obs_half[o], 0.0), axis=1)
+                                - self._geom_radius[g], 0.0) - pad[g, o]
+                near = lb < np.minimum(cut[:, g], env[:, g])
+                far = ~near & (lb < env[:, g])
+                env[far, g], nearest[far, g] = lb[far], o  # a bound >= the cutoff
+                for k in np.flatnonzero(near):
                     v = self._fcl_pair_distance(gp[k], g, o, 0) - pad[g, o]
                     if v < env[k, g]:
                         env[k, g], nearest[k, g] = v, o
