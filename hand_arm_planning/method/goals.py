@@ -46,6 +46,17 @@ class GraspGoal:
     preshape: dict | None = None  # {hand joint: radians} (all 13) or None: DEFAULT_PRESHAPE
     approach_distance: float | None = None  # m; None: the planner parameter approach_distance
     pregrasp: dict | None = None  # {hand joint: radians} (all 13); None: opened by pregrasp_open
+    # The closing motion (hand waypoints (K, 13), the first the preshape): the close follows it
+    # instead of closing along the PMDs (a generated grasp's, method/grasps.py); None: closed.
+    closing: np.ndarray | None = None
+
+
+@dataclass
+class ObjectGoal:
+    """Pick an obstacle of the world by name: its grasps are generated (method/grasps.py), ranked
+    by quality, and the best `grasp_count` tried in order (the planner's grasp candidates)."""
+
+    name: str
 
 
 @dataclass
