@@ -53,12 +53,14 @@
     approach_distance: 0.0    # m; plan to a pre-grasp this far back along the line of sight, then straight in
     pregrasp_open: 0.5        # default pre-grasp: the preshape this share of the way to the PMD box's open end
     approach_finger_share: 0.5  # the fingers close during this last share of the approach
-    # --- grasp: the close and the lift of a pick (method/pick.py)
+    # --- grasp: the close and the lift of a pick (method/pick.py), grasps generated for an object (method/grasps.py)
     close: false              # pick: close the fingers on the target object, attach it and lift it
     contact_tolerance: 0.001  # m; close: a finger touches within this distance (never in contact)
     lift_distance: 0.1        # m; close: the straight lift with the object attached
     lift_direction: [0.0, 0.0, 1.0]  # close: the lift's direction (world frame)
     # grasp_posture: [13 hand joint values]  # rad; close: straight to these; not set: the PMD box's closing end
+    grasp_friction: 0.5       # an object goal: the contacts' friction coefficient of the grasp quality
+    grasp_count: 10           # an object goal: the best this many generated grasps are tried
     # --- place: the carry and the put-down of a place (method/place.py)
     # place_pose: [x, y, z, qx, qy, qz, qw]  # close: carry the object there, put it down, release, retreat
     carry_constrained: false  # place: keep the line-of-sight constraint while carrying

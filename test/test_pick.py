@@ -221,3 +221,17 @@ def test_a_pick_without_any_object_to_grasp_is_an_invalid_request(system, task):
     r = empty.plan(start, goal, close=True)
     assert r.failure_reason == "invalid_request" and "no target object" in r.message
     assert empty.plan(start, goal, max_time=30, seed=1).success  # the same request without close plans
+
+
+def test_a_given_closing_motion_must_start_at_the_preshape(system):
+    """follow_closing (a generated grasp's closing motion): refused when it does not start at
+    the grasp's own hand, naming the preshape."""
+    from hand_arm_planning.method.parameters import PlannerConfig
+    from hand_arm_planning.method.pick import follow_closing
+    from hand_arm_planning.method.problem import PlanningFailure
+
+    goal = system.scene.configuration("goal")
+    hand = goal[system.kinematics.hand_index]
+    with pytest.raises(PlanningFailure, match="must start at its preshape") as info:
+        follow_closing(system, PlannerConfig(), goal, np.stack([hand + 0.1, hand + 0.2]), "goal_can")
+    assert info.value.reason == "invalid_request"

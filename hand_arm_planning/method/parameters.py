@@ -220,6 +220,10 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("grasp_posture", "float_list", None, description="close: the closing motion goes straight in joint space "
       "to these 13 hand joint values (rad, the hand joints' order); not set: to the PMD box's closing end",
       length=13, optional=True),
+    P("grasp_friction", "float", 0.5, 0.0, 10.0, "an object goal: the contacts' Coulomb friction coefficient of "
+      "the grasp quality measure (Ferrari-Canny epsilon, friction cones linearised)"),
+    P("grasp_count", "int", 10, 1, 1000, "an object goal: the best this many generated grasps are tried, in "
+      "rank order (quality, then opposition)"),
     P("place_pose", "float_list", None, description="close: after the lift, carry the object to this world pose "
       "[x, y, z, qx, qy, qz, qw] (m; the quaternion is normalised), put it down, open the fingers back to the "
       "pre-grasp and retreat along the line of sight (method/place.py); not set: no place", length=7,
@@ -295,8 +299,9 @@ SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
                ("pocket_threshold", "pocket_radius", "pocket_step", "pocket_time_share")),
     "approach": ("the approach along the line of sight (method/approach.py)",
                  ("approach_distance", "pregrasp_open", "approach_finger_share")),
-    "grasp": ("the close and the lift of a pick (method/pick.py)",
-              ("close", "contact_tolerance", "lift_distance", "lift_direction", "grasp_posture")),
+    "grasp": ("the close and the lift of a pick (method/pick.py), grasps generated for an object (method/grasps.py)",
+              ("close", "contact_tolerance", "lift_distance", "lift_direction", "grasp_posture", "grasp_friction",
+               "grasp_count")),
     "place": ("the carry and the put-down of a place (method/place.py)", ("place_pose", "carry_constrained")),
     "timing": ("the node's timing of a plan for the controller",
                ("velocity_scaling", "acceleration_scaling", "max_jerk")),

@@ -282,6 +282,67 @@ def close_hand(system, cfg, pmd, q_grasp, target):
     return points, contacts, info
 
 
+def follow_closing(system, cfg, q_grasp, hands, target):
+    """A given closing motion (hand waypoints (K, H) from the preshape to the closed hand, a
+    generated grasp's, method/grasps.py): (configurations (M, dof), contacts, per-finger info)
+    as close_hand's, and the corners (indices into the configurations where the motion turns,
+    [] when it is one straight line). Each segment is certified to keep the close's margins; the
+    contacts are the fingers within contact_tolerance of the target at its end (the thumb and
+    another finger required). PlanningFailure grasp_failed otherwise."""
+    kin, checker = system.kinematics, system.checker
+    hi = kin.hand_index
+    hands = np.atleast_2d(np.asarray(hands, float))
+    if hands.shape[1] != len(hi) or not np.allclose(hands[0], q_grasp[hi], atol=1e-9):
+        raise PlanningFailure("invalid_request", "close: the grasp's closing motion must start at its preshape "
+                              f"({len(hi)} hand joints)")
+    q = np.repeat(q_grasp[None], len(hands), axis=0)
+    q[:, hi] = hands
+    margins = close_margins(system, cfg.padding, target, q_grasp)
+    cert = EdgeCertifier(checker, margins)
+    # Straight from the preshape to the closed hand where that is free (a trajectory through one
+    # straight segment does not overshoot at corners), else through the waypoints, each corner a
+    # rest point of the trajectory (Segment.corners).
+    straight = q[[0, -1]]
+    try:
+        points, corners = _dense(checker, certified_polyline(cert, straight, "close"), cfg.resolution), []
+    except PlanningFailure:
+        points = _dense(checker, certified_polyline(cert, q, "close: the grasp's closing motion"), cfg.resolution)
+        corners = [int(np.argmin(np.abs(points - w).max(axis=1))) for w in q[1:-1]]
+    only_target = checker.padding_matrix(0.0, [n for n in checker.obstacle_names if n != target])
+    gp_end = checker.geometry_poses(points[-1][None])
+    d = checker.geometry_clearance(geometry_poses=gp_end, padding=only_target)[0][0]
+    tol = cfg.contact_tolerance
+    info, contacts = [], []
+    for finger in fingers(system):
+        g = finger.geometries[int(np.argmin(d[finger.geometries]))]
+        touching = 0 < d[g] <= tol
+        info.append({"finger": finger.name, "status": "contact" if touching else "free", "closed": 1.0,
+                     "distance": float(d[g])})
+        if touching:
+            contacts.append({"finger": finger.name, "link": checker.geometry_links[g], "distance": float(d[g]),
+                             "point": checker.nearest_obstacle_point(g, gp_end[0, g], target)})
+    touching = [c["finger"] for c in contacts]
+    if len(contacts) < 2 or not any("thumb" in t for t in touching):
+        raise PlanningFailure("grasp_failed", f"close: the grasp's closing motion ends with {len(contacts)} finger(s) "
+                              f"on {target!r} ({', '.join(touching) or 'none'}); a grasp needs the thumb and an "
+                              "opposing finger", {"close": {"fingers": info}})
+    return points, contacts, info, corners
+
+
+def _dense(checker, points, resolution: float) -> np.ndarray:
+    """The polyline subdivided until no primitive moves more than `resolution` between two points."""
+    for _ in range(30):
+        steps = checker.displacement_bound(points)
+        if not len(steps) or steps.max() <= resolution:
+            return points
+        k = np.maximum(1, np.ceil(steps / resolution)).astype(int)
+        out = [points[:1]]
+        for a, b, n in zip(points[:-1], points[1:], k):
+            out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+        points = np.concatenate(out)
+    return points
+
+
 def certified_polyline(cert: EdgeCertifier, points, what: str, reason: str = "grasp_failed") -> np.ndarray:
     """The polyline's points with those certification inserted: every straight segment is
     certified to keep the margins (bisected where needed); PlanningFailure `reason` else."""

@@ -4,7 +4,8 @@
     planner = HandArmPlanner.from_files(scene="two_cans.yaml")
     result = planner.plan(start, goal, max_time=5.0, seed=1)
 
-`goal` is a 19-vector, a {joint: value} dict, a `GraspGoal` (palm pose + preshape,
+`goal` is a 19-vector, a {joint: value} dict, an `ObjectGoal` (an obstacle to pick by name: its
+grasps generated, method/grasps.py), a `GraspGoal` (palm pose + preshape,
 method/goals.py) or a list of GraspGoal candidates. Any of them may have an approach
 (method/approach.py: `approach_distance` > 0): the plan then reaches the pre-grasp and moves
 the palm straight in; `PlanResult.phases` says where each part of `path` is. `plan` never raises for a bad request:
@@ -26,7 +27,8 @@ import numpy as np
 from hand_arm_planning.hand.pmd import SamplingError, load_pmd_for, resolve_pmd_path
 from hand_arm_planning.method.approach import approach_request
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
-from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
+from hand_arm_planning.method.goals import GraspGoal, ObjectGoal, resolve_grasp_goal
+from hand_arm_planning.method.grasps import generate_grasps
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, goal_margin_problem, make_problem)
@@ -82,6 +84,8 @@ class HandArmPlanner:
         stop = StopCondition(cfg.max_time, cancel, start=t0)
 
         try:
+            if isinstance(goal, ObjectGoal):
+                return self._timed(self._plan_object(system, cfg, start, goal, stop), stop)
             if isinstance(goal, (list, tuple)) and any(isinstance(g, GraspGoal) for g in goal):
                 return self._timed(self._plan_candidates(system, cfg, start, list(goal), stop), stop)
             goal_info = {}
@@ -89,10 +93,12 @@ class HandArmPlanner:
                 approach = approach_request(cfg, system.kinematics, goal if isinstance(goal, GraspGoal) else None)
             except ValueError as exc:
                 raise PlanningFailure("invalid_request", str(exc)) from None
+            closing = None
             if isinstance(goal, GraspGoal):
                 qs = check_configuration(system, start, "start", "start_invalid")
+                closing = goal.closing
                 goal, goal_info = self._resolve(system, cfg, goal, qs, "goal")
-            return self._timed(self._plan_to(system, cfg, start, goal, stop, goal_info, approach), stop)
+            return self._timed(self._plan_to(system, cfg, start, goal, stop, goal_info, approach, closing), stop)
         except SamplingError as exc:  # e.g. a user's PMD box that holds no posture within limits
             return self._failed(cfg, names, "sampling_failed", str(exc), stop)
         except PlanningFailure as f:
@@ -118,24 +124,59 @@ class HandArmPlanner:
             raise PlanningFailure(res.reason, res.message, res.info)
         return res.q, res.info
 
-    def _plan_to(self, system, cfg, start, goal, stop, goal_info, approach) -> PlanResult:
+    def _plan_to(self, system, cfg, start, goal, stop, goal_info, approach, closing=None) -> PlanResult:
         """One goal configuration: its task (method/stages.py: the reach, and the approach,
         pick and place stages the request asks for) planned over this plan's world; a stage's
-        failure is the failed result."""
+        failure is the failed result. closing: the grasp's own closing motion (or None)."""
         problem = make_problem(system, cfg, start, goal, stop, self._pmd)
         goal_info = goal_info or {"type": "configuration", "branch": system.kinematics.branch_of(problem.goal)}
-        ctx = TaskContext(system, cfg, stop, problem, self._pmd, goal_info, approach)
+        ctx = TaskContext(system, cfg, stop, problem, self._pmd, goal_info, approach, closing=closing)
         try:
             return task_for(cfg, approach).plan(ctx)
         except PlanningFailure as f:
             return self._failed(cfg, list(system.model.joint_names), f.reason, str(f), stop,
                                 goal_info={**ctx.goal_info, **f.goal_info})
 
-    def _plan_candidates(self, system, cfg, start, goals, stop) -> PlanResult:
+    def _plan_object(self, system, cfg, start, goal: ObjectGoal, stop) -> PlanResult:
+        """An object goal: its grasps generated and ranked (method/grasps.py: the generator
+        stage), the best `grasp_count` planned as grasp candidates in that order."""
+        qs = check_configuration(system, start, "start", "start_invalid")
+        try:
+            grasps = generate_grasps(system, goal.name, self._pmd(cfg.pmd_file), padding=cfg.padding,
+                                     contact_tolerance=cfg.contact_tolerance, friction=cfg.grasp_friction, start=qs)
+        except ValueError as exc:  # an unknown object, or one wider than the hand's span
+            raise PlanningFailure("invalid_request", str(exc)) from None
+        counts = grasps.rejected_counts()
+        if not grasps.candidates:
+            if set(counts) == {"unreachable"}:
+                raise PlanningFailure("goal_unreachable", f"{goal.name} is out of reach: none of the "
+                                      f"{counts['unreachable']} grasp poses around it has an arm solution")
+            raise PlanningFailure("grasp_failed", f"no grasp of {goal.name} passes the filters: " + ", ".join(
+                f"{n} {reason}" for reason, n in sorted(counts.items(), key=lambda kv: -kv[1])))
+        best = grasps.candidates[:cfg.grasp_count]
+        cfg = cfg.updated(target_object=goal.name)  # the object picked is the one named, whatever is near
+        result = self._plan_candidates(system, cfg, qs, grasps.goals()[:cfg.grasp_count], stop, by_distance=False)
+        used = next((c["index"] for c in result.candidates if c["status"] == "used"), None)
+        result.grasp = {"object": goal.name, "generated": int(grasps.info.get("generated", 0)),
+                        "accepted": len(grasps.candidates), "rejected": counts,
+                        "tried": used + 1 if used is not None else sum(c["status"] != "not_tried"
+                                                                       for c in result.candidates),
+                        "candidates": [{"palm_pose": c.palm_pose.tolist(), "quality": float(c.quality),
+                                        "opposition": float(c.opposition)} for c in best]}
+        if used is not None:
+            c = best[used]
+            result.grasp.update(rank=int(used), palm_pose=c.palm_pose.tolist(), preshape=c.preshape.tolist(),
+                                quality=float(c.quality), opposition=float(c.opposition), contacts=[
+                                    {k: (np.asarray(v).tolist() if k in ("point", "normal") else v)
+                                     for k, v in contact.items()} for contact in c.contacts])
+        return result
+
+    def _plan_candidates(self, system, cfg, start, goals, stop, by_distance: bool = True) -> PlanResult:
         """Grasp candidates (an alternatives container of tasks, method/stages.py): each
         resolved by IK (unreachable or colliding ones skipped with their reason), the rest
-        tried nearest-first (the IK solution's joint distance to the start's arm), each with
-        an equal share of the time left; an approach blocked is known at once and skipped."""
+        tried nearest-first (the IK solution's joint distance to the start's arm; in the given
+        order, e.g. an object's grasps by quality, without `by_distance`), each with an equal
+        share of the time left; an approach blocked is known at once and skipped."""
         names = list(system.model.joint_names)
         bad = [i for i, g in enumerate(goals) if not isinstance(g, GraspGoal)]
         if bad:
@@ -154,10 +195,12 @@ class HandArmPlanner:
             cands.append({"index": i, "status": "not_tried" if res.q is not None else "skipped",
                           "reason": res.reason, "message": res.message, "distance": res.distance,
                           "goal_info": res.info})
-        order = sorted((i for i, r in enumerate(resolved) if r.q is not None), key=lambda i: resolved[i].distance)
+        order = [i for i, r in enumerate(resolved) if r.q is not None]
+        if by_distance:
+            order.sort(key=lambda i: resolved[i].distance)
         r, failures = plan_alternatives(
             order, stop, lambda i, part: self._plan_to(system, cfg, qs, resolved[i].q, part, resolved[i].info,
-                                                       approaches[i]),
+                                                       approaches[i], goals[i].closing),
             on_failure=lambda r: r.failure_reason == "approach_blocked")
         for i, status, reason, message, failed in failures:
             cands[i].update(status=status, reason=reason, message=message)

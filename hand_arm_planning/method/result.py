@@ -45,6 +45,9 @@ class PlanResult:
     # the plan's with these replaced by name (PlanningScene.apply). Not in the JSON: the
     # attachment's place_pose says the same.
     moved_obstacles: list = field(default_factory=list)
+    # An object goal (goals.ObjectGoal): the grasp used, {object, palm_pose, preshape, quality,
+    # contacts, rank, tried, generated, candidates: [{palm_pose, quality}]}; {} otherwise.
+    grasp: dict = field(default_factory=dict)
 
     def to_json_dict(self) -> dict:
         def arr(a): return None if a is None else np.asarray(a).tolist()
@@ -58,4 +61,5 @@ class PlanResult:
                 "config": self.config, "goal_info": self.goal_info, "candidates": self.candidates,
                 "phases": [dict(p) for p in self.phases], "attached_object": self.attached_object,
                 "contacts": [dict(c) for c in self.contacts], "attachment": dict(self.attachment),
-                "roadmap_palm_positions": arr(self.roadmap_palm_positions)}
+                "roadmap_palm_positions": arr(self.roadmap_palm_positions),
+                **({"grasp": self.grasp} if self.grasp else {})}

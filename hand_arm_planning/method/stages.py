@@ -36,7 +36,7 @@ import numpy as np
 
 from hand_arm_planning.method.approach import build_approach, reach_problem
 from hand_arm_planning.method.pick import (AFTER_GRASP, attach_to_close, build_lift, close_hand, close_margins,
-                                           lift_margins, pick_target)
+                                           follow_closing, lift_margins, pick_target)
 from hand_arm_planning.method.place import (PLACE_PHASES, build_place, carry_margins, check_place_request,
                                             placed_world, plan_carry, release_margins, retreat_margins)
 from hand_arm_planning.method.pocket import escape_pocket, escape_problem
@@ -50,10 +50,12 @@ from hand_arm_planning.robot.edges import EdgeCertifier
 @dataclass
 class Segment:
     """A stage's motion: `path` (P, dof) from the configuration the stage before it ends at
-    (path[0]); one waypoint edge to its end, constrained or not (P = 1: a phase of length 0)."""
+    (path[0]); one waypoint edge to its end, constrained or not (P = 1: a phase of length 0),
+    or several, split at `corners`."""
 
     path: np.ndarray
     constrained: bool = False
+    corners: tuple = ()  # indices into path where it turns: more waypoints (the trajectory rests there)
 
 
 @dataclass
@@ -69,6 +71,7 @@ class TaskContext:
     load_pmd: object
     goal_info: dict
     approach_request: object = None
+    closing: object = None  # the grasp's own closing motion (hand waypoints), or None: close_hand
     solutions: dict = field(default_factory=dict)
 
     @property
@@ -135,11 +138,15 @@ class Close(Stage):
         system, cfg = ctx.system, ctx.config
         target = pick_target(ctx.problem)
         t0 = time.perf_counter()
-        points, contacts, fingers = close_hand(system, cfg, ctx.pmd, ctx.problem.goal, target)
+        corners = ()
+        if ctx.closing is not None:
+            points, contacts, fingers, corners = follow_closing(system, cfg, ctx.problem.goal, ctx.closing, target)
+        else:
+            points, contacts, fingers = close_hand(system, cfg, ctx.pmd, ctx.problem.goal, target)
         ctx.solutions["closed_at"] = t1 = time.perf_counter()  # the lift's time runs from here, as it did
         held = ctx.solutions["close"] = attach_to_close(system, cfg, target, points, contacts, fingers)
         held.info["close_time"] = t1 - t0
-        return Segment(points, constrained=True)  # the palm does not move: the line of sight holds
+        return Segment(points, constrained=True, corners=tuple(corners))  # the palm does not move
 
     def annotate(self, result, span, ctx):
         held = ctx.solutions["close"]
@@ -338,6 +345,10 @@ class SerialContainer:
                 continue  # a one-point segment (a close that starts in contact) is a phase of length 0
             start, end = end, end + len(seg.path) - 1
             path.append(seg.path[1:])
+            for c in sorted(int(c) for c in seg.corners if 0 < int(c) < len(seg.path) - 1):
+                waypoints.append(seg.path[c:c + 1])
+                index.append(start + c)
+                constrained.append(seg.constrained)
             waypoints.append(seg.path[-1:])
             index.append(end)
             constrained.append(seg.constrained)

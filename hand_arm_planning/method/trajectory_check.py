@@ -218,6 +218,28 @@ def check_trajectory(system, data, start=None, goal=None, velocity_scaling=1.0, 
     plan = _plan(system, traj, cfg, pad, target_point, where, report)
 
     # -- start and goal
+    grasp = traj.source.get("grasp") if isinstance(traj.source.get("grasp"), dict) else None
+    if goal is None and grasp is not None and grasp.get("palm_pose") is not None:
+        # An object's pick: the grasp point holds the generated grasp's palm pose and preshape.
+        rows = grasp["palm_pose"] if isinstance(grasp["palm_pose"], list) else []
+        pose = np.array([numbers(r, f"{where}: grasp.palm_pose[{k}]", 4) for k, r in enumerate(rows)], float)
+        if pose.shape != (4, 4):
+            raise ValueError(f"{where}: grasp.palm_pose must be 4 rows of 4 numbers")
+        at = system.kinematics.palm_pose(q[plan.grasp][None])[0]
+        off = float(np.linalg.norm(at[:3, 3] - pose[:3, 3]))
+        turn = float(np.arccos(np.clip((np.trace(at[:3, :3].T @ pose[:3, :3]) - 1) / 2, -1.0, 1.0)))
+        if off > 1e-6 or turn > 1e-6:
+            fail(f"point {plan.grasp} (the grasp) is not the grasp's palm pose: {off * 1000:.3f} mm and "
+                 f"{np.degrees(turn):.4f} deg away")
+        pre = grasp.get("preshape")
+        if pre is not None:
+            hand = np.asarray(numbers(pre, f"{where}: grasp.preshape", len(system.hand_index)))
+            err = np.abs(q[plan.grasp][system.hand_index] - hand)
+            if err.max() > ENDPOINT_TOLERANCE:
+                j = int(np.argmax(err))
+                fail(f"point {plan.grasp} (the grasp) is not the grasp's preshape: "
+                     f"{system.kinematics.hand_joint_names[j]} is off by {err[j]:.3g} rad")
+        info(f"goal: the grasp of {grasp.get('object')!r} (rank {grasp.get('rank')}): its palm pose and preshape")
     for label, ref, i in (("start", start, 0), ("goal", goal, plan.grasp)):
         if ref is None:
             continue
