@@ -13,7 +13,8 @@ from hand_arm_planning.cli.main import build_parser, main
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
                ["bench", "plan"], ["bench", "table2"], ["bench", "padding"], ["bench", "scenes"],
                ["check-trajectory"], ["bench", "trajectories"], ["pmd"], ["pmd", "fit"], ["pmd", "show"],
-               ["warmup"], ["view"], ["bench", "viewer"], ["bench", "families"]]
+               ["warmup"], ["view"], ["bench", "viewer"], ["bench", "families"], ["grasps"],
+               ["bench", "grasps"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")
@@ -170,7 +171,12 @@ def test_preshape_file_with_a_boolean(system, tmp_path, capsys):
 def test_goal_and_goal_pose_together_are_refused(system, tmp_path, capsys):
     values, _ = _goal_pose_argv(system)
     assert main(["plan", "--goal", "goal", "--goal-pose", *values, "--out", str(tmp_path / "x.json")]) == 2
-    assert "give --goal or --goal-pose, not both" in capsys.readouterr().err
+    assert "give one of --goal, --goal-pose and --object, not --goal and --goal-pose" in capsys.readouterr().err
+    assert main(["plan", "--object", "goal_can", "--goal", "goal", "--out", str(tmp_path / "x.json")]) == 2
+    assert "not --goal and --object" in capsys.readouterr().err
+    assert main(["plan", "--object", "no_such_can", "--out", str(tmp_path / "x.json")]) == 2
+    err = capsys.readouterr().err
+    assert "--object: unknown object 'no_such_can'; the world's obstacles are" in err and "goal_can" in err, err
     assert main(["plan", "--preshape", "goal", "--out", str(tmp_path / "x.json")]) == 2
     assert "--preshape goes with --goal-pose" in capsys.readouterr().err
 

@@ -143,3 +143,29 @@ def test_pick_and_place_over_dds_moves_the_can_in_the_world(ros_node, system):
         return False
     assert client.wait_for(can_at_place, WAIT)
     assert proc.alive()
+
+
+def test_pick_object_by_name_over_dds(ros_node, system):
+    """~/pick_object (std_msgs/String): an unknown name is refused listing the world's obstacles;
+    goal_can is picked through its generated grasps (close, lift, the can attached), and ~/result
+    says which grasp was used, its quality and how many were tried."""
+    from hand_arm_planning.method.grasps import OPPOSITION_MIN
+    from std_msgs.msg import String
+    from rclpy.qos import QoSProfile
+
+    proc, client = ros_node(params={"seed": SEED, "approach_distance": 0.06, "lift_distance": LIFT})
+    rh.ready(proc, client)
+    pub = client.node.create_publisher(String, "hand_arm_planner/pick_object", QoSProfile(depth=10))
+    assert rh.wait_until(lambda: pub.get_subscription_count() >= 1, WAIT)
+    pub.publish(String(data="no_such_can"))
+    status = rh.expect_result(client, 0, False, "pick_object.data: unknown object 'no_such_can'", "goal_can")
+    assert rh.values(status)["failure_reason"] == "goal_invalid" and not client.trajectories
+    pub.publish(String(data="goal_can"))
+    status = rh.expect_result(client, 1, True, "ok")
+    kv = rh.values(status)
+    assert kv["grasp_object"] == "goal_can" and kv["attached_object"] == "goal_can", kv
+    assert float(kv["grasp_quality"]) >= 0 and float(kv["grasp_opposition"]) >= OPPOSITION_MIN
+    assert 1 <= int(kv["grasp_tried"]) <= int(kv["grasp_accepted"])
+    assert int(kv["grasp_rank"]) == int(kv["grasp_tried"]) - 1  # the ones before it failed, in rank order
+    traj = client.wait_for(lambda: client.trajectories, WAIT)[0]
+    assert list(traj.joint_names) == list(system.model.joint_names) and len(traj.points) > 2

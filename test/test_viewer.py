@@ -380,3 +380,26 @@ def test_visual_meshes_of_the_urdf_are_shown(tmp_path):
         assert np.ptp(np.asarray(handle.vertices), axis=0) == pytest.approx([0.2, 0.2, 0.2])
     finally:
         v.close()
+
+
+def test_an_object_goals_grasps_are_shown_coloured_by_quality(viewer, system, planned, tmp_path):
+    """A plan of an object goal carries the grasps it tried (grasp.candidates): the viewer shows
+    their palm poses and a dot each, coloured by rank: green the highest quality (then
+    opposition), red the lowest."""
+    poses = np.stack([np.eye(4)] * 4)
+    poses[:, :3, 3] = [[-0.5, 1.0, 0.7], [-0.45, 1.0, 0.7], [-0.4, 1.0, 0.7], [-0.35, 1.0, 0.7]]
+    data = dict(with_phases(planned), grasp={"object": "goal_can", "candidates": [
+        {"palm_pose": p.tolist(), "quality": q, "opposition": o}
+        for p, q, o in zip(poses, (0.2, 0.0, 0.1, 0.0), (0.5, 0.9, 0.3, 0.2))]})
+    plan = read_plan_file(write(tmp_path / "object.json", data), system.model)
+    np.testing.assert_allclose(plan.candidate_qualities, [[0.2, 0.5], [0.0, 0.9], [0.1, 0.3], [0.0, 0.2]])
+    viewer.set_plan(plan, time_s=0.0)
+    assert {"/goal/candidates", "/goal/candidate_quality"} <= set(viewer.scene_node_names())
+    dots = viewer.server.scene._handle_from_node_name["/goal/candidate_quality"]
+    colours = np.asarray(dots.colors, float)
+    colours = colours / colours.max() if colours.max() > 1 else colours
+    green = colours[:, 1] - colours[:, 0]
+    assert list(np.argsort(-green)) == [0, 2, 1, 3]  # by quality, quality ties by opposition
+    bad = dict(data, grasp={"candidates": [{"palm_pose": [1, 2], "quality": 0.1}]})
+    with pytest.raises(ValueError, match="grasp.candidates palm_pose"):
+        read_plan_file(write(tmp_path / "bad.json", bad), system.model)

@@ -21,7 +21,7 @@ from hand_arm_planning.cli.pmd_commands import add_pmd_commands
 from hand_arm_planning.cli.render import render_animation, render_snapshots
 from hand_arm_planning.viewer.plan_file import path_of
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
-from hand_arm_planning.method.goals import GraspGoal
+from hand_arm_planning.method.goals import GraspGoal, ObjectGoal
 from hand_arm_planning.method.parameters import PARAMETERS, VIEWER_LIGHTINGS, describe_parameters
 from hand_arm_planning.robot.scene import MAX_LENGTH, joint_values, parse_obstacles
 from hand_arm_planning.robot.transforms import quaternion_rotation
@@ -132,14 +132,18 @@ def _extra_obstacles(value):
 
 
 def cmd_plan(args) -> int:
-    """Plan from the start to the goal (a configuration, or a palm pose with --goal-pose) and
-    write the result as JSON."""
+    """Plan from the start to the goal (a configuration, a palm pose with --goal-pose, or an
+    object to pick with --object) and write the result as JSON."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
 
     out = check_output_file(args.out, "--out")
-    if args.goal_pose is not None and args.goal is not None:
-        raise ValueError("give --goal or --goal-pose, not both")
+    given = [flag for flag, v in (("--goal", args.goal), ("--goal-pose", args.goal_pose), ("--object", args.object))
+             if v is not None]
+    if len(given) > 1:
+        raise ValueError(f"give one of --goal, --goal-pose and --object, not {' and '.join(given)}")
+    if args.preshape is not None and args.object is not None:
+        raise ValueError("--preshape goes with --goal-pose (an --object's grasps have their own preshapes)")
     if args.preshape is not None and args.goal_pose is None:
         raise ValueError("--preshape goes with --goal-pose (a --goal configuration has its own hand joints)")
     if args.pregrasp is not None and args.approach is None:
@@ -153,12 +157,19 @@ def cmd_plan(args) -> int:
         planner.scene.add_obstacles(_extra_obstacles(args.obstacles))
     start = _load_configuration(system, args.start, "start")
     pregrasp = _preshape(system, args.pregrasp, "--pregrasp")
+    if args.object is not None and pregrasp is not None:
+        raise ValueError("--pregrasp goes with --goal or --goal-pose (an --object's grasps open by pregrasp_open)")
     if pose is None and pregrasp is not None:  # a configuration goal: its pose, its hand as the preshape
         q = _load_configuration(system, "goal" if args.goal is None else args.goal, "goal")
         hand = {n: float(q[i]) for n, i in zip(system.hand_joint_names, system.hand_index)}
         goal = GraspGoal(system.kinematics.palm_pose(q), hand, args.approach, pregrasp)
     elif pose is not None:
         goal = GraspGoal(pose, _preshape(system, args.preshape), args.approach, pregrasp)
+    elif args.object is not None:
+        names = [o.name for o in planner.scene.obstacles]
+        if args.object not in names:
+            raise ValueError(f"--object: unknown object {args.object!r}; the world's obstacles are {names}")
+        goal = ObjectGoal(args.object)
     else:
         if args.goal is None and "goal" not in system.scene.configurations:
             raise ValueError(f"scene {system.scene.name} has no 'goal' configuration (it has "
@@ -195,11 +206,51 @@ def cmd_plan(args) -> int:
               + (f", approach from path index {result.phases[1]['start']}" if len(result.phases) > 1 else "")
               + (f", picks {result.attached_object!r} with {len(result.contacts)} contacts ("
                  + ", ".join(c["finger"] for c in result.contacts) + ")" if result.attached_object else "")
-              + (f", IK branch {branch}" if branch is not None else "") + f" -> {out}")
+              + (f", IK branch {branch}" if branch is not None else "")
+              + (f", grasp {result.grasp['rank']} of {result.grasp['accepted']} for {result.grasp['object']!r} "
+                 f"(quality {result.grasp['quality']:.3g}, {result.grasp['tried']} tried)" if result.grasp else "")
+              + f" -> {out}")
         return 0
     print(f"failure ({timed.failure_reason}): {one_line(result.message or timed.trajectory_error)} -> {out}",
           file=sys.stderr)
     return 1
+
+
+def cmd_grasps(args) -> int:
+    """Generate the grasps of an obstacle of the scene (method/grasps.py): palm poses around it,
+    preshapes on the PMD subspace closed along the PMDs and the finger joints until contact,
+    kept where the thumb opposes another finger, scored by the Ferrari-Canny epsilon of the
+    contacts and filtered by reachability, collision with the margins and a free approach;
+    write the candidates ranked by quality, then opposition (palm pose, preshape, closing
+    motion, closed hand, quality, opposition, contacts) and the rejected ones with their
+    reasons as JSON. Exit 1 when none is accepted."""
+    from hand_arm_planning.hand.pmd import load_pmd_for, resolve_pmd_path
+    from hand_arm_planning.method.grasps import generate_grasps
+    from hand_arm_planning.method.planner import PlannerConfig
+
+    out = check_output_file(args.out, "--out")
+    if args.count is not None and args.count < 1:
+        raise ValueError(f"--count must be at least 1, got {args.count}")
+    system = _system(args)
+    cfg = PlannerConfig.from_yaml(args.config)
+    names = [o.name for o in system.scene.obstacles]
+    if args.object not in names:
+        raise ValueError(f"--object: unknown object {args.object!r}; the world's obstacles are {names}")
+    start = _load_configuration(system, args.start, "start")
+    pmd = load_pmd_for(resolve_pmd_path(cfg.pmd_file), system.hand_joint_names)
+    t0 = time.perf_counter()
+    grasps = generate_grasps(system, args.object, pmd, padding=cfg.padding, contact_tolerance=cfg.contact_tolerance,
+                             friction=cfg.grasp_friction, count=args.count, start=start)
+    seconds = time.perf_counter() - t0
+    data = {**grasps.to_json(), "seconds": seconds}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(data, indent=1))
+    counts = ", ".join(f"{n} {r}" for r, n in sorted(grasps.rejected_counts().items(), key=lambda kv: -kv[1]))
+    best = (f"best quality {grasps.candidates[0].quality:.3g}, opposition {grasps.candidates[0].opposition:.2f}"
+            if grasps.candidates else "none accepted")
+    print(f"{len(grasps.candidates)} grasps of {args.object!r} ({best}) in {seconds:.3f} s; rejected: "
+          f"{counts or 'none'} -> {out}")
+    return 0 if grasps.candidates else 1
 
 
 def _clearance_text(stats) -> str:
@@ -275,8 +326,10 @@ def cmd_check_trajectory(args) -> int:
     configs = system.scene.configurations
     start = _load_configuration(system, args.start, "start") if args.start else (
         system.scene.configuration("start") if "start" in configs else None)
+    goal_info = data.get("goal_info") if isinstance(data, dict) and isinstance(data.get("goal_info"), dict) else {}
+    # A pose or an object's goal is the file's own grasp, not the scene's goal configuration.
     goal = _load_configuration(system, args.goal, "goal") if args.goal else (
-        system.scene.configuration("goal") if "goal" in configs else None)
+        system.scene.configuration("goal") if "goal" in configs and goal_info.get("type") != "pose" else None)
     for flag, value in (("--velocity-scaling", args.velocity_scaling), ("--acceleration-scaling",
                                                                         args.acceleration_scaling)):
         if not (np.isfinite(value) and 0 < value <= 1):
@@ -450,6 +503,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help=CONFIG_HELP)
     p.set_defaults(func=cmd_warmup)
 
+    p = sub.add_parser("grasps", help="the ranked grasps of an obstacle (quality, contacts, why others were "
+                       "rejected) as JSON", description=cmd_grasps.__doc__)
+    files(p)
+    p.add_argument("--object", required=True, metavar="NAME", help="an obstacle of the scene")
+    p.add_argument("--count", type=int, help="keep the best N (default: all accepted)")
+    p.add_argument("--start", default="start", help="start configuration: the reach cost's reference (default: "
+                   "the scene's 'start')")
+    p.add_argument("--config", help=CONFIG_HELP)
+    p.add_argument("--out", required=True, help="output JSON")
+    p.set_defaults(func=cmd_grasps)
+
     p = sub.add_parser("check-trajectory", help="check a timed trajectory as a controller would run it "
                        "(limits between the points, collision, pointing, start/goal; a plan's phases each by its "
                        "own rules); exit 1 on a failure",
@@ -505,6 +569,9 @@ def build_parser() -> argparse.ArgumentParser:
     files(p)
     p.add_argument("--start", default="start", help="start configuration (default: the scene's 'start')")
     p.add_argument("--goal", help="goal configuration (default: the scene's 'goal')")
+    p.add_argument("--object", metavar="NAME", help="instead of --goal: pick this obstacle of the world: its grasps "
+                   "generated and ranked by quality (method/grasps.py), the best grasp_count tried in order (with "
+                   "--approach D --close --lift H as for a palm pose); the JSON gains `grasp`")
     p.add_argument("--goal-pose", nargs=7, metavar=("X", "Y", "Z", "QX", "QY", "QZ", "QW"),
                    help="instead of --goal: the palm (sah_palm) pose in the scene's world frame, position in m "
                         "and quaternion (normalised here; zero or non-finite is an error); the arm goal is the "

@@ -15,10 +15,11 @@ from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from hand_arm_planning.method.goals import ObjectGoal
 from hand_arm_planning.resources import data_path
 from hand_arm_planning.robot.scene import MAX_LENGTH, parse_obstacle
 from hand_arm_planning.robot.transforms import matrix_rpy, quaternion_rotation
-from hand_arm_planning.yamlio import duplicates
+from hand_arm_planning.yamlio import duplicates, listing
 
 
 # --------------------------------------------------------------------------- bounds
@@ -328,6 +329,18 @@ def resolve_mesh_resource(uri: str, where: str) -> str:
                              f"({type(exc).__name__}: {quoted_name(exc, 120)})") from None
     raise ValueError(f"{where}: mesh_resource {quoted_name(uri, 120)}: only local file:// and package:// "
                      "meshes (STL, OBJ, DAE) are supported")
+
+
+def object_goal(msg, obstacle_names, where: str = "pick_object"):
+    """A std_msgs/String ~/pick_object -> goals.ObjectGoal of an obstacle of the world; a
+    ValueError naming the field and listing the world's obstacles otherwise."""
+    name = msg.data
+    if len(name) > MAX_NAME_LENGTH:
+        raise ValueError(f"{where}.data: {quoted_name(name)} is longer than the limit of {MAX_NAME_LENGTH} characters")
+    if name not in obstacle_names:
+        raise ValueError(f"{where}.data: unknown object {quoted_name(name, 120)}; the world's obstacles are "
+                         f"{listing(list(obstacle_names), 30)}")
+    return ObjectGoal(name)
 
 
 MESH_SUFFIXES = (".stl", ".obj", ".dae")

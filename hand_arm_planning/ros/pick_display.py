@@ -24,11 +24,15 @@ PLACE_POSE = "place_pose"  # the ~/result name of a refused ~/place_pose
 
 
 def pick_values(result) -> dict:
-    """The pick's ~/result key-values ({} for a plan without a pick)."""
+    """The pick's ~/result key-values ({} for a plan without a pick): with an object goal
+    (~/pick_object), the grasp used, its quality and how many were generated and tried."""
+    grasp = getattr(result, "grasp", None) or {}
+    out = {f"grasp_{k}": grasp[k] for k in ("object", "rank", "quality", "opposition", "tried", "accepted")
+           if k in grasp}
     if not getattr(result, "attached_object", None):
-        return {}
-    out = {"attached_object": result.attached_object, "contact_count": len(result.contacts),
-           "contact_fingers": [c["finger"] for c in result.contacts]}
+        return out
+    out.update({"attached_object": result.attached_object, "contact_count": len(result.contacts),
+                "contact_fingers": [c["finger"] for c in result.contacts]})
     for i, c in enumerate(result.contacts):
         out[f"contact_{i}_link"] = c["link"]
         out[f"contact_{i}_distance"] = float(c["distance"])

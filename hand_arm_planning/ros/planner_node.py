@@ -99,10 +99,8 @@ class PlannerNode(Node):
                              log=self.get_logger().error, label=results.job_label)
         # The latest goal and the plans asked for it, one lock for both (requests.LatestGoal).
         self.goals = LatestGoal(self.jobs, self._freeze, same_request)
-        # One executor thread (node_runtime.run): every callback returns at once but ~/plan's,
-        # a coroutine that awaits its plan, so ~/plan callers wait in parallel (a reentrant
-        # group) and everything else goes on meanwhile. The other groups keep goals (and the
-        # inputs that change what is planned) one at a time should the node be spun by more.
+        # One executor thread (node_runtime.run); ~/plan awaits its plan (its callers wait in parallel),
+        # the inputs that change what is planned go one at a time should more threads spin the node.
         self._input_group = MutuallyExclusiveCallbackGroup()
         inputs = dict(qos_profile=GOALS, callback_group=self._input_group)
         self.create_subscription(JointState, "~/grasp_goal", self._on_goal, **inputs)
@@ -111,6 +109,7 @@ class PlannerNode(Node):
         self.create_subscription(JointState, "~/hand_preshape", self._on_hand_preshape, **inputs)
         self.create_subscription(MarkerArray, "~/obstacles", self._on_obstacles, **inputs)
         self.create_subscription(PoseStamped, "~/place_pose", self._on_place_pose, **inputs)  # a pick's place
+        self.create_subscription(String, "~/pick_object", self._on_pick_object, **inputs)  # grasps generated
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data,
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(Trigger, "~/plan", self._on_plan, qos_profile=SERVICES,
@@ -171,8 +170,9 @@ class PlannerNode(Node):
         self.publish_result(False, *results.goal_rejected(seq, error, field_name))
 
     def _freeze(self, goal: Goal) -> Request:
-        """The request of a plan to `goal`, as things are now (see Request)."""
-        return freeze_request(goal, self.joint_states, self._param, self.params.planner_values())
+        """The request of a plan to `goal`, as things are now (see Request); ~/pick_object's picks."""
+        values = {**self.params.planner_values(), **({"close": True} if goal.kind == "object" else {})}
+        return freeze_request(goal, self.joint_states, self._param, values)
 
     def _accept_goal(self, goal: Goal):
         if self.viewer is not None:
@@ -209,8 +209,7 @@ class PlannerNode(Node):
         self._take_goal("goal", "configuration", configuration)
 
     def frames(self) -> dict:
-        """The frames a pose may be given in: the world frame (`frame_id`) and the robot's base
-        frame (the URDF root, at the scene's robot_base). There is no tf2 here."""
+        """The frames of a pose: the world (`frame_id`), the robot's base (the URDF root; no tf2)."""
         return {self._param("frame_id"): np.eye(4), self.model.root: np.array(self.system.scene.robot_base)}
 
     def _grasp_goal(self, palm_pose, where: str) -> GraspGoal:
@@ -224,14 +223,17 @@ class PlannerNode(Node):
             conv.pose_stamped_to_world(msg, self.frames(), "grasp_pose"), "grasp_pose"))
 
     @guarded()
+    def _on_pick_object(self, msg: String):  # a pick (close: true) of an obstacle of the live world
+        self._take_goal("pick_object", "object", lambda: conv.object_goal(msg, self.system.checker.obstacle_names))
+
+    @guarded()
     def _on_grasp_poses(self, msg: PoseArray):
         self._take_goal("grasp_poses", "candidates", lambda: [
             self._grasp_goal(T, f"grasp_poses.poses[{i}]")
             for i, T in enumerate(conv.pose_array_to_world(msg, self.frames(), "grasp_poses"))])
 
     def _setting(self, topic: str, what: str, apply):
-        """A settings input (~/hand_preshape, ~/place_pose): apply() -> the log line; a
-        ValueError refuses it on ~/result naming the field, and the previous setting stays."""
+        """A setting (~/hand_preshape, ~/place_pose): apply() -> the log line; a ValueError refuses it."""
         try:
             line = apply()
         except ValueError as exc:

@@ -80,6 +80,7 @@ class PlanView:
     phases: list = field(default_factory=list)  # Phase
     roadmap_palm_positions: np.ndarray | None = None  # (N, 3)
     candidate_poses: np.ndarray | None = None  # (K, 4, 4)
+    candidate_qualities: np.ndarray | None = None  # (K, 2): an object goal's grasps' quality, opposition
     source: str = ""
     held: Held | None = None  # a pick's held object
 
@@ -176,6 +177,16 @@ def read_plan_file(path, model) -> PlanView:
     if data.get("candidate_poses"):
         poses = _rows(data["candidate_poses"], 16, f"{where}: candidate_poses", flatten=True).reshape(-1, 4, 4)
         view.candidate_poses = poses
+    grasps = (data.get("grasp") or {}).get("candidates") if isinstance(data.get("grasp"), dict) else None
+    if grasps:  # an object goal's grasps tried: their palm poses, coloured by quality
+        if not isinstance(grasps, list) or not all(isinstance(g, dict) for g in grasps):
+            raise ValueError(f"{where}: grasp.candidates must be a list of {{palm_pose, quality}}")
+        view.candidate_poses = _rows([g.get("palm_pose") for g in grasps], 16, f"{where}: grasp.candidates palm_pose",
+                                     flatten=True).reshape(-1, 4, 4)
+        quality = numbers([g.get("quality") for g in grasps], f"{where}: grasp.candidates quality", len(grasps))
+        opposed = numbers([g.get("opposition", 0.0) for g in grasps], f"{where}: grasp.candidates opposition",
+                          len(grasps))
+        view.candidate_qualities = np.stack([quality, opposed], axis=1)
     view.held = held_of(data.get("attachment"), data.get("path_point_index"), len(times), where)
     return view
 

@@ -278,9 +278,11 @@ class PlanViewer:
                     f"/world/obstacles/{o.name}", o.type, o.size, o.pose, colour, o.mesh_file,
                     o.mesh_scale, opacity=0.6)
 
-    def set_goal(self, target_point=None, candidate_poses=None, goal_configuration=None) -> None:
+    def set_goal(self, target_point=None, candidate_poses=None, goal_configuration=None, qualities=None) -> None:
         """P_W, the goal's line of sight (from the sight frame of goal_configuration) and the
-        grasp candidates' palm poses (K, 4, 4)."""
+        grasp candidates' palm poses (K, 4, 4), each with a dot coloured by its rank when
+        `qualities` (K, 2: quality, opposition) are given: green the best (the highest
+        quality, then opposition), red the worst."""
         scene = self.server.scene
         with self._lock:
             for handle in self._goal_nodes:
@@ -303,6 +305,14 @@ class PlanViewer:
                 self._goal_nodes.append(scene.add_batched_axes(
                     "/goal/candidates", batched_wxyzs=_wxyz(poses[:, :3, :3]), batched_positions=poses[:, :3, 3],
                     axes_length=0.06, axes_radius=0.004))
+                if qualities is not None and len(qualities) == len(poses):
+                    q = np.asarray(qualities, float).reshape(len(poses), -1)
+                    order = np.lexsort(q.T[::-1])  # ascending by quality, then opposition
+                    share = np.empty(len(q))
+                    share[order] = np.arange(len(q)) / max(len(q) - 1, 1)
+                    colours = np.stack([1.0 - share, share, np.zeros_like(share)], axis=1)
+                    self._goal_nodes.append(scene.add_point_cloud(
+                        "/goal/candidate_quality", points=poses[:, :3, 3], colors=colours, point_size=0.015))
 
     def _show_sight_now(self, sight_pose) -> None:
         """The line of sight now: from the sight frame along its x_p, as far as P_W is."""
@@ -328,7 +338,7 @@ class PlanViewer:
                 self._update_controls()
                 return
             self.set_goal(plan.target_point if plan.target_point is not None else self.system.scene.target_point,
-                          plan.candidate_poses, plan.positions[-1])
+                          plan.candidate_poses, plan.positions[-1], plan.candidate_qualities)
             palms = self.system.palm_pose(plan.positions)[:, :3, 3]
             self._plan_nodes.append(scene.add_line_segments("/plan/palm_path", *self._path_segments(plan, palms),
                                                             thickness=0.008))

@@ -9,6 +9,7 @@ what they share. `bench viewer` is viewer/bench.py's.
 from __future__ import annotations
 
 from hand_arm_planning.cli.bench.families import add_families_command
+from hand_arm_planning.cli.bench.grasps import add_grasps_command
 from hand_arm_planning.cli.bench.kernels import add_kernels_command
 from hand_arm_planning.cli.bench.padding import add_padding_command
 from hand_arm_planning.cli.bench.plan import add_plan_command
@@ -34,4 +35,5 @@ def add_bench_command(sub) -> None:
     add_scenes_command(bsub)  # issue 11
     add_trajectories_command(bsub)  # issue 19
     add_families_command(bsub)
+    add_grasps_command(bsub)
     add_viewer_command(bsub)  # issue 21
