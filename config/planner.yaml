@@ -36,6 +36,7 @@
     same_branch_neighbors: true  # prm: neighbours only on the same arm IK branch
     goal_branch_only: false   # constrained samples take the goal's arm IK branch
     goal_neighbors: 0         # > k_neighbors: a new node among the goal's this many nearest also tries the goal
+    restart_after: 1.0        # s; prm: a roadmap without a path after this long is built anew (then 2x as long; 0: never)
     rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)
     seed: 0
     # --- margins: the safety margins, the target object and P_W

@@ -189,6 +189,8 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("goal_branch_only", "bool", False, description="constrained samples take the goal's arm IK branch"),
     P("goal_neighbors", "int", 0, 0, 1000, "> k_neighbors: a new node among the goal's this many nearest "
       "nodes also tries the goal (0: off)"),
+    P("restart_after", "float", 1.0, 0.0, 3600.0, "s; prm: a roadmap without a path after this long is thrown "
+      "away and built again (the random stream going on), each next one given twice as long (0: never)"),
     P("pocket_threshold", "float", 0.01, 0.0, 1.0, "the goal is in a pocket when fewer than this share of "
       "palm samples within pocket_radius of its palm, with PMD box fingers, are valid nodes; then slides from the "
       "goal along the obstacles (palm, roll and fingers together) find the way out and the roadmap is planned to "
@@ -292,7 +294,7 @@ SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
                  "goal_sample_fraction", "endpoint_probability", "hand_weight", "subspace_tolerance", "smoothing",
                  "constrained", "use_pmd", "pmd_file", "planner", "lazy", "defer_interpolation", "lazy_cycles",
                  "lazy_edge_order", "defer_smoothing", "same_branch_neighbors", "goal_branch_only",
-                 "goal_neighbors", "rrt_range", "seed")),
+                 "goal_neighbors", "restart_after", "rrt_range", "seed")),
     "margins": ("the safety margins, the target object and P_W",
                 ("padding", "target_padding", "target_object", "target_point", "min_target_distance")),
     "pocket": ("the way out of a goal in a pocket (method/pocket.py)",

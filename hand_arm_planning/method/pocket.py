@@ -140,32 +140,34 @@ def in_pocket(problem: PlanningProblem, rng=None, sampler=None) -> tuple[bool, f
     return share < cfg.pocket_threshold, share
 
 
-def escape_pocket(problem: PlanningProblem) -> tuple[Escape | None, dict]:
+def escape_pocket(problem: PlanningProblem, force: bool = False) -> tuple[Escape | None, dict]:
     """(the way out of the goal's pocket (module docstring) or None, what was found): None when
     the test is off, the goal is not in a pocket or no exit was found within the escape's time
-    (the info says which)."""
+    (the info says which). force: slide out whatever the test says (the reach's restart, when
+    a roadmap to the goal itself found no path: the test's share is random, near its threshold)."""
     cfg = problem.config
     if not cfg.constrained or cfg.pocket_threshold <= 0 or problem.goal_node.palm is None:
         return None, {}
     samplers = []
     try:
-        return _escape(problem, samplers)
+        return _escape(problem, samplers, force)
     finally:  # the plan's finger_draws count the pocket's draws too
         problem.counts["pocket_finger_draws"] = sum(s.attempts for s in samplers)
 
 
-def _escape(problem: PlanningProblem, samplers: list):
+def _escape(problem: PlanningProblem, samplers: list, force: bool = False):
     """escape_pocket's work; the box samplers it makes are appended to `samplers`."""
     cfg, kin = problem.config, problem.system.kinematics
     t0 = time.perf_counter()
-    rng = np.random.default_rng([cfg.seed, 17])
+    rng = np.random.default_rng([cfg.seed, 17, 1] if force else [cfg.seed, 17])
     samplers.append(box_sampler(problem))
     try:
         pocket, share = in_pocket(problem, rng, samplers[0])
     except SamplingInterrupted as exc:  # the stop condition fired while the box postures were drawn
         problem.interrupted = str(exc)
         return None, {}
-    info = {"goal_share": share, "in_pocket": bool(pocket)}
+    info = {"goal_share": share, "in_pocket": bool(pocket or force), **({"forced": True} if force else {})}
+    pocket = pocket or force
     if not pocket:
         info["test_time"] = time.perf_counter() - t0
         return None, info

@@ -3,6 +3,8 @@
 result (`solve`); the pick's stages (method/stages.py) run it for the reach and the carry."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from hand_arm_planning.method.pocket import join_escape
@@ -11,12 +13,35 @@ from hand_arm_planning.method.result import PlanResult
 from hand_arm_planning.method.search import search, smooth
 
 
-def solve(problem: PlanningProblem, approach=None, escape=None) -> PlanResult:
+def solve(problem: PlanningProblem, approach=None, escape=None, restart=None) -> PlanResult:
     """The roadmap search on a built problem (method/search.py: the paper's Algorithms 3-4,
     eager or with lazy edges, or RRT-Connect on the same chart, by `planner` and `lazy`), then
     the paper's smoothing and the densified result; `escape` (method/pocket.Escape, its exit
     the problem's goal: the way into the goal's pocket) and `approach` (method/approach.Approach,
-    its pre-grasp the goal the escape leads to) are appended to the path, in that order."""
+    its pre-grasp the goal the escape leads to) are appended to the path, in that order.
+
+    Restarts (`restart_after` > 0): a search without a path after restart_after seconds is
+    thrown away and run again (the random stream going on), each next one given twice as long,
+    as randomized searches restart so that a roadmap grown the wrong way early is not grown on
+    for good. restart(problem, escape) -> (problem, escape) may change the next run's problem
+    (the reach: the goal's pocket's way out, when the pocket test said there is none). The
+    result's stats["restarts"] counts them."""
+    whole, budget, restarts = problem.stop, float(problem.config.restart_after), 0
+    while True:
+        part = whole.child(budget) if budget > 0 else whole
+        result = _solve_once(dataclasses.replace(problem, stop=part), approach, escape)
+        if result.success or budget <= 0 or part.reason != "timeout" or whole.stop():
+            result.stats["restarts"] = restarts
+            if "first_path_time" in result.stats:
+                result.stats["first_path_time"] += part.start - whole.start
+            return result
+        restarts += 1
+        budget *= 2
+        if restart is not None:
+            problem, escape = restart(problem, escape)
+
+
+def _solve_once(problem: PlanningProblem, approach=None, escape=None) -> PlanResult:
     cfg, stop = problem.config, problem.stop
     outcome = search(problem)
     if not outcome.success:
@@ -44,7 +69,7 @@ def _stats(problem: PlanningProblem, outcome) -> dict:
             "lazy": problem.config.lazy,
             # lazy PRM: candidate-path edges refuted (of them by a probe, before interpolation), A* runs
             **{k: v for k, v in outcome.stats.items()
-               if k in ("edges_refuted", "edges_probe_refuted", "searches")},
+               if k in ("edges_refuted", "edges_probe_refuted", "searches", "restarts")},
             "target_object": problem.target_object or "", "target_object_from": problem.target_object_from,
             "finger_draws": problem.fingers.attempts + problem.counts.get("pocket_finger_draws", 0),
             "collision_checks": local.validator.collision_checks,

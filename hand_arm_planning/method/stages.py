@@ -111,8 +111,19 @@ class Reach(Stage):
         if approach is not None:
             problem = reach_problem(problem, approach)
         escape, pocket = escape_pocket(problem)  # a goal in a pocket: the roadmap goes to the way out's exit
+        found = {"pocket": pocket}
+        original = problem
         problem, escape = escape_problem(problem, escape)
-        result = ctx.solutions["reach"] = solve(problem, approach, escape)
+
+        def restart(p, e):
+            """A restart slides out of the goal's pocket where the test said there is none."""
+            if pocket and not pocket.get("in_pocket") and "forced" not in found["pocket"]:
+                e, found["pocket"] = escape_pocket(original, force=True)
+                return escape_problem(original, e)
+            return p, e
+
+        result = ctx.solutions["reach"] = solve(problem, approach, escape, restart)
+        pocket = found["pocket"]
         result.goal_info = {**ctx.goal_info, "pocket": pocket} if pocket.get("in_pocket") else dict(ctx.goal_info)
         return result
 
