@@ -77,14 +77,16 @@ def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=N
         (a parameter s in [0, 1] each), the others held at `start`: a grid, then a root search
         (regula falsi with a bisection now and then) for the first s within `tol`. Returns
         (hands (n, H), found (n, F), primitive (n, F))."""
-        rows = np.repeat(np.arange(n), len(grid))
-        s = np.where(np.repeat(active, len(grid), axis=0), np.tile(grid, n)[:, None], 0.0)
+        moving = np.flatnonzero(active.any(axis=1))  # the candidates with a finger to move
+        rows = np.repeat(moving, len(grid))
+        s = np.where(np.repeat(active[moving], len(grid), axis=0), np.tile(grid, len(moving))[:, None], 0.0)
 
         def hands_at(r, s_r):
             return start[r] + (stop_end[r] - start[r]) * s_r[:, joint_finger]
 
-        d, _ = measure(rows, hands_at(rows, s), select)
-        d = d.reshape(n, len(grid), n_f)
+        d = np.full((n, len(grid), n_f), np.inf)
+        if len(moving):
+            d[moving] = measure(rows, hands_at(rows, s), select)[0].reshape(len(moving), len(grid), n_f)
         event = (d <= tol) & active[:, None]
         has = event.any(axis=1)
         first = np.argmax(event, axis=1)
@@ -122,8 +124,10 @@ def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=N
             d_hi[rr[into], np.nonzero(into)[1]] = dm[into]
         stop = np.where(search & ~found, lo, stop)  # no contact found: held where it was free
         hands = hands_at(np.arange(n), stop)
-        dd, arg = measure(np.arange(n), hands, select)
-        found &= (dd > 0) & (dd <= tol)
+        arg = np.zeros((n, n_f), int)
+        if len(moving):
+            dd, arg[moving] = measure(moving, hands[moving], select)
+            found[moving] &= (dd > 0) & (dd <= tol)
         return hands, found, arg
 
     every = np.ones((n, n_g), bool)
