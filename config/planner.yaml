@@ -37,6 +37,8 @@
     goal_branch_only: false   # constrained samples take the goal's arm IK branch
     goal_neighbors: 0         # > k_neighbors: a new node among the goal's this many nearest also tries the goal
     restart_after: 1.0        # s; prm: a roadmap without a path after this long is built anew (then 2x as long; 0: never)
+    reuse_roadmap: true       # lazy prm: keep the reach's roadmap between plans (same constraint, margins, parameters)
+    roadmap_max_nodes: 5000   # reuse_roadmap: the kept roadmap's nodes at most (the oldest dropped first)
     rrt_range: 1.0            # rrt_connect: the longest step (weighted joint-space distance)
     seed: 0
     # --- margins: the safety margins, the target object and P_W

@@ -14,7 +14,7 @@ SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench"
                ["bench", "plan"], ["bench", "table2"], ["bench", "padding"], ["bench", "scenes"],
                ["check-trajectory"], ["bench", "trajectories"], ["pmd"], ["pmd", "fit"], ["pmd", "show"],
                ["warmup"], ["view"], ["bench", "viewer"], ["bench", "families"], ["grasps"],
-               ["bench", "grasps"]]
+               ["bench", "grasps"], ["bench", "reuse"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")

@@ -94,26 +94,31 @@ def _blocker(planner, path, start, goal):
 
 def test_an_obstacle_across_the_path_is_avoided_and_removing_it_restores_the_path(planner, task):
     start, goal = task
-    before = _checked(planner, planner.plan(start, goal, seed=1, max_time=60), start, goal)
+    # Fresh roadmaps and no restarts: the world alone decides (the kept roadmap: test_roadmap_memory.py).
+    fixed = {"seed": 1, "max_time": 60, "reuse_roadmap": False, "restart_after": 0.0}
+    before = _checked(planner, planner.plan(start, goal, **fixed), start, goal)
     ob = _blocker(planner, before.path, start, goal)
     old_world = planner.system
     planner.scene.add_obstacles([ob])
     assert [o.name for o in planner.scene.obstacles][-1] == "blocker"
     assert old_world.checker.obstacle_names[-1] != "blocker"
     assert planner.system.checker.in_collision(before.path).any()  # the old path is now blocked
-    avoid = _checked(planner, planner.plan(start, goal, seed=1, max_time=60), start, goal)
+    avoid = _checked(planner, planner.plan(start, goal, **fixed), start, goal)
     assert not planner.system.checker.in_collision(avoid.path).any()
     planner.scene.remove_obstacles(["blocker"])
-    again = _checked(planner, planner.plan(start, goal, seed=1, max_time=60), start, goal)
+    again = _checked(planner, planner.plan(start, goal, **fixed), start, goal)
     assert np.array_equal(again.path, before.path)
 
 
 def test_a_running_plan_keeps_its_world(planner, task):
     start, goal = task
-    reference = planner.plan(start, goal, seed=1, max_time=60)
+    # Deterministic plans: no kept roadmap, and no restarts (they start after 1 s of wall time,
+    # which two threads on 2 cores reach at different points of the search).
+    fixed = {"seed": 1, "max_time": 60, "reuse_roadmap": False, "restart_after": 0.0}
+    reference = planner.plan(start, goal, **fixed)
     ob = _blocker(planner, reference.path, start, goal)
     out = {}
-    t = threading.Thread(target=lambda: out.setdefault("r", planner.plan(start, goal, seed=1, max_time=60)))
+    t = threading.Thread(target=lambda: out.setdefault("r", planner.plan(start, goal, **fixed)))
     t.start()
     planner.scene.add_obstacles([ob])  # while it plans (seed 1 takes seconds)
     t.join()

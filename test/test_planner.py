@@ -43,8 +43,10 @@ def test_plans_are_valid(planner, task, pmd, seed, variant):
 
 
 def test_same_seed_same_path(planner, task):
-    a = planner.plan(*task, seed=3, max_time=60)
-    b = planner.plan(*task, seed=3, max_time=60)
+    # The same seed from a fresh roadmap (a kept one would be another start: test_roadmap_memory.py),
+    # without restarts (they start after 1 s of wall time: a loaded machine gets there elsewhere).
+    a = planner.plan(*task, seed=3, max_time=60, reuse_roadmap=False, restart_after=0.0)
+    b = planner.plan(*task, seed=3, max_time=60, reuse_roadmap=False, restart_after=0.0)
     assert a.success and b.success
     assert np.array_equal(a.path, b.path)
     assert verify_plan(planner.system, a, *task) == []

@@ -48,8 +48,9 @@ def test_an_open_goal_is_planned_as_without_the_pocket_test():
     assert planner.config.pocket_threshold > 0  # on by default
     assert escape_pocket(_problem(planner, pocket_threshold=0.0)) == (None, {})
     start, goal = planner.system.scene.configuration("start"), planner.system.scene.configuration("goal")
-    plain = planner.plan(start, goal, max_time=20.0, seed=1, pocket_threshold=0.0)
-    tested = planner.plan(start, goal, max_time=20.0, seed=1)
+    fixed = {"max_time": 20.0, "seed": 1, "reuse_roadmap": False, "restart_after": 0.0}
+    plain = planner.plan(start, goal, pocket_threshold=0.0, **fixed)
+    tested = planner.plan(start, goal, **fixed)
     assert plain.success and tested.success
     assert "pocket" not in tested.goal_info and "pocket" not in plain.goal_info  # reported for pockets only
     np.testing.assert_array_equal(plain.path, tested.path)

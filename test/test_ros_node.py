@@ -31,7 +31,8 @@ ready, expect_result, ros_node = rh.ready, rh.expect_result, rh.ros_node
 
 # --------------------------------------------------------------------------- the main path
 def test_goal_plan_trajectory_over_dds(ros_node, system):
-    proc, client = ros_node(params={"seed": SEED})
+    # reuse_roadmap off, no restarts: ~/plan below plans again and must give the same trajectory.
+    proc, client = ros_node(params={"seed": SEED, "reuse_roadmap": False, "restart_after": 0.0})
     ready(proc, client)
     assert "URDF" in proc.output and "scene" in proc.output  # start-up log says what was loaded
     names = system.model.joint_names

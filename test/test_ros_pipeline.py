@@ -178,7 +178,8 @@ def test_candidates_skipped_with_reasons(ros_node, system):
 
 # --------------------------------------------------------------------------- a live world
 def test_obstacle_across_the_path_is_avoided_and_delete_restores(ros_node, system):
-    proc, client = ros_node(params={"seed": SEED, "max_time": 60.0})
+    # Fresh roadmaps: the world alone decides the seeded path (reuse_roadmap: test_roadmap_memory.py).
+    proc, client = ros_node(params={"seed": SEED, "max_time": 60.0, "reuse_roadmap": False, "restart_after": 0.0})
     ready(proc, client)
     pipe = Pipeline(client)
     names = system.model.joint_names

@@ -42,8 +42,9 @@ def test_every_search_variant_gives_a_verified_path(planner, task, variant):
 
 def test_lazy_is_deterministic_per_seed(planner, task):
     start, goal = task
-    a = planner.plan(start, goal, seed=4, max_time=60, lazy=True)
-    b = planner.plan(start, goal, seed=4, max_time=60, lazy=True)
+    fixed = {"seed": 4, "max_time": 60, "lazy": True, "reuse_roadmap": False, "restart_after": 0.0}
+    a = planner.plan(start, goal, **fixed)
+    b = planner.plan(start, goal, **fixed)
     assert a.success and b.success
     assert np.array_equal(a.path, b.path)
 

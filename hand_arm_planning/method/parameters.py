@@ -23,7 +23,7 @@ from typing import Callable
 import numpy as np
 
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
-from hand_arm_planning.yamlio import excerpt, read_yaml_mapping
+from hand_arm_planning.yamlio import excerpt, listing, read_yaml_mapping
 
 SEED_MAX = 2 ** 63 - 1  # one range for the API, the node and the files
 
@@ -189,6 +189,11 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("goal_branch_only", "bool", False, description="constrained samples take the goal's arm IK branch"),
     P("goal_neighbors", "int", 0, 0, 1000, "> k_neighbors: a new node among the goal's this many nearest "
       "nodes also tries the goal (0: off)"),
+    P("reuse_roadmap", "bool", True, description="prm (lazy): keep the reach's roadmap between plans and start "
+      "the next plan from it where its constraint, margins and parameters are the same (another world: its nodes "
+      "checked again, its edges certified again as used; method/roadmap_memory.py)"),
+    P("roadmap_max_nodes", "int", 5000, 1, 1000000, "reuse_roadmap: the kept roadmap's nodes at most (the "
+      "oldest dropped first)"),
     P("restart_after", "float", 1.0, 0.0, 3600.0, "s; prm: a roadmap without a path after this long is thrown "
       "away and built again (the random stream going on), each next one given twice as long (0: never)"),
     P("pocket_threshold", "float", 0.01, 0.0, 1.0, "the goal is in a pocket when fewer than this share of "
@@ -294,7 +299,7 @@ SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
                  "goal_sample_fraction", "endpoint_probability", "hand_weight", "subspace_tolerance", "smoothing",
                  "constrained", "use_pmd", "pmd_file", "planner", "lazy", "defer_interpolation", "lazy_cycles",
                  "lazy_edge_order", "defer_smoothing", "same_branch_neighbors", "goal_branch_only",
-                 "goal_neighbors", "restart_after", "rrt_range", "seed")),
+                 "goal_neighbors", "restart_after", "reuse_roadmap", "roadmap_max_nodes", "rrt_range", "seed")),
     "margins": ("the safety margins, the target object and P_W",
                 ("padding", "target_padding", "target_object", "target_point", "min_target_distance")),
     "pocket": ("the way out of a goal in a pocket (method/pocket.py)",
@@ -444,7 +449,8 @@ class _PlannerConfigMethods:
         known = [p.name for p in PLANNER_PARAMETERS]
         unknown = set(overrides) - set(known)
         if unknown:
-            raise ValueError(f"unknown planner parameter(s) {sorted(unknown)}; known: {sorted(known)}")
+            raise ValueError(f"unknown planner parameter(s) {listing(sorted(unknown), 5)}{_near(unknown, known)} "
+                             "(every parameter: docs/ros.md)")
         values = {k: getattr(self, k) for k in known}
         values.update(overrides)
         return PlannerConfig(**values)
@@ -544,6 +550,14 @@ def applicable_sections(data: dict, node_name: str = "hand_arm_planner", namespa
     return tiers[0] + tiers[1] + tiers[2]
 
 
+def _near(names, known) -> str:
+    """'; did you mean ...' with the known parameters closest to `names` (or '')."""
+    import difflib
+
+    close = sorted({m for n in names for m in difflib.get_close_matches(str(n)[:100], list(known), 3, 0.6)})
+    return f"; did you mean {listing(close, 5)}?" if close else ""
+
+
 def read_parameters_file(path, node_name: str = "hand_arm_planner", namespace: str = "/") -> dict:
     """The parameter values of a ROS parameters file that apply to the node, checked.
 
@@ -567,8 +581,8 @@ def read_parameters_file(path, node_name: str = "hand_arm_planner", namespace: s
             if p is None:
                 if str(key) == "/**" or name in ROS_BUILTIN_PARAMETERS:
                     continue
-                raise ValueError(f"planner config {path}: unknown parameter {excerpt(name)} (section {excerpt(key)}); "
-                                 f"known: {sorted(PARAMETERS)}")
+                raise ValueError(f"planner config {path}: unknown parameter {excerpt(name)} (section {excerpt(key)})"
+                                 f"{_near([str(name)], PARAMETERS)} (every parameter: docs/ros.md)")
             try:
                 values[p.name] = p.check(value, "node parameter" if p.node_only else "planner parameter")
             except ValueError as exc:

@@ -33,6 +33,7 @@ from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, goal_margin_problem, make_problem)
 from hand_arm_planning.method.reach import solve  # noqa: F401 (re-exported)
+from hand_arm_planning.method.roadmap_memory import RoadmapMemory
 from hand_arm_planning.method.result import FAILURE_REASONS, PlanResult  # noqa: F401 (re-exported)
 from hand_arm_planning.method.stages import TaskContext, plan_alternatives, task_for
 from hand_arm_planning.planning.stop import StopCondition
@@ -46,6 +47,7 @@ class HandArmPlanner:
         self.scene = system if isinstance(system, PlanningScene) else PlanningScene(system)
         self.config = config or PlannerConfig.from_yaml()
         self._pmd_cache = {}
+        self.roadmaps = RoadmapMemory()  # the reach's roadmap, kept between plans (reuse_roadmap)
         constraint_warm_up()  # the constraint map's compiled kernel: loaded here, not in the first plan
 
     @property
@@ -56,6 +58,10 @@ class HandArmPlanner:
     @classmethod
     def from_files(cls, urdf=None, scene=None, config=None, collision_config=None) -> "HandArmPlanner":
         return cls(load_system(urdf, scene, collision_config), PlannerConfig.from_yaml(config))
+
+    def clear_roadmap(self) -> None:
+        """Forget the kept roadmap: the next plan builds afresh."""
+        self.roadmaps.clear()
 
     @property
     def palm_to_sight(self) -> np.ndarray:
@@ -130,7 +136,8 @@ class HandArmPlanner:
         failure is the failed result. closing: the grasp's own closing motion (or None)."""
         problem = make_problem(system, cfg, start, goal, stop, self._pmd)
         goal_info = goal_info or {"type": "configuration", "branch": system.kinematics.branch_of(problem.goal)}
-        ctx = TaskContext(system, cfg, stop, problem, self._pmd, goal_info, approach, closing=closing)
+        ctx = TaskContext(system, cfg, stop, problem, self._pmd, goal_info, approach, closing=closing,
+                          roadmaps=self.roadmaps)
         try:
             return task_for(cfg, approach).plan(ctx)
         except PlanningFailure as f:

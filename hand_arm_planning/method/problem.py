@@ -86,6 +86,7 @@ class PlanningProblem:
     target_object: str | None = None  # the obstacle being grasped (the target's margins), None: none
     target_object_from: str = "none"  # 'target_object parameter', 'scene target_object', 'goal hand', 'none'
     seeds: list = field(default_factory=list)  # nodes the first sample() hands over (a pocket's slides)
+    kept_roadmap: object = None  # planning.prm.KeptRoadmap of earlier plans to start from (method/roadmap_memory.py)
 
     def __post_init__(self):
         kin = self.system.kinematics

@@ -13,7 +13,7 @@ from hand_arm_planning.method.result import PlanResult
 from hand_arm_planning.method.search import search, smooth
 
 
-def solve(problem: PlanningProblem, approach=None, escape=None, restart=None) -> PlanResult:
+def solve(problem: PlanningProblem, approach=None, escape=None, restart=None, memory=None) -> PlanResult:
     """The roadmap search on a built problem (method/search.py: the paper's Algorithms 3-4,
     eager or with lazy edges, or RRT-Connect on the same chart, by `planner` and `lazy`), then
     the paper's smoothing and the densified result; `escape` (method/pocket.Escape, its exit
@@ -25,15 +25,26 @@ def solve(problem: PlanningProblem, approach=None, escape=None, restart=None) ->
     as randomized searches restart so that a roadmap grown the wrong way early is not grown on
     for good. restart(problem, escape) -> (problem, escape) may change the next run's problem
     (the reach: the goal's pocket's way out, when the pocket test said there is none). The
-    result's stats["restarts"] counts them."""
+    result's stats["restarts"] counts them.
+
+    memory (method/roadmap_memory.RoadmapMemory): the first run starts from the roadmap kept
+    from earlier plans where it fits (a restart builds afresh), and the last run's roadmap is
+    kept; stats "roadmap" ('built' or 'reused'; a reuse: roadmap_kept_nodes / _edges it started
+    from, roadmap_world_changed, roadmap_dropped_nodes) and roadmap_size_nodes / _edges (kept now)."""
     whole, budget, restarts = problem.stop, float(problem.config.restart_after), 0
+    kept, info = memory.recall(problem) if memory is not None else (None, {"roadmap": "built"})
     while True:
         part = whole.child(budget) if budget > 0 else whole
-        result = _solve_once(dataclasses.replace(problem, stop=part), approach, escape)
+        run = dataclasses.replace(problem, stop=part, kept_roadmap=kept if restarts == 0 else None)
+        result, outcome = _solve_once(run, approach, escape)
         if result.success or budget <= 0 or part.reason != "timeout" or whole.stop():
             result.stats["restarts"] = restarts
             if "first_path_time" in result.stats:
                 result.stats["first_path_time"] += part.start - whole.start
+            result.stats.update(info if restarts == 0 else {"roadmap": "built"})
+            if memory is not None and outcome is not None and outcome.lazy is not None:
+                memory.keep(problem, outcome.roadmap, outcome.lazy.certified)
+                result.stats["roadmap_size_nodes"], result.stats["roadmap_size_edges"] = memory.size
             return result
         restarts += 1
         budget *= 2
@@ -41,17 +52,18 @@ def solve(problem: PlanningProblem, approach=None, escape=None, restart=None) ->
             problem, escape = restart(problem, escape)
 
 
-def _solve_once(problem: PlanningProblem, approach=None, escape=None) -> PlanResult:
+def _solve_once(problem: PlanningProblem, approach=None, escape=None):
+    """(PlanResult, the search's outcome or None): one search, its smoothing, the result."""
     cfg, stop = problem.config, problem.stop
     outcome = search(problem)
     if not outcome.success:
-        return _failure(problem, outcome, approach)
+        return _failure(problem, outcome, approach), outcome
     first_path_time = stop.elapsed()
     path, added = outcome.path, 0
     if cfg.smoothing:  # only shortens a path already found: it stops at max_time or cancel too
         path, added, _ = smooth(problem, outcome)
         path, escape = join_escape(problem, outcome.roadmap, path, escape)  # a pocket's way in, shortened too
-    return _assemble(problem, outcome, path, added, first_path_time, approach, escape)
+    return _assemble(problem, outcome, path, added, first_path_time, approach, escape), outcome
 
 
 def _stats(problem: PlanningProblem, outcome) -> dict:

@@ -190,7 +190,8 @@ def search(problem: SearchProblem) -> SearchOutcome:
         options = PrmOptions(options.k_neighbors, options.endpoint_probability, options.goal_neighbors, priority,
                              skip_same_component=not bool(cfg.lazy_cycles),
                              defer_interpolation=bool(cfg.defer_interpolation))
-        out = build_lazy_prm(problem.start_node, problem.goal_node, _functions(problem, split), problem.rng, options)
+        out = build_lazy_prm(problem.start_node, problem.goal_node, _functions(problem, split), problem.rng, options,
+                             kept=problem.kept_roadmap)
         # The build's own edge checker goes on to smoothing: its edge_priority, certified and
         # probed edges and counts (a rebuilt one dropped the priority: lazy_edge_order).
         return SearchOutcome(out.success, out.roadmap, out.path, out.iterations,

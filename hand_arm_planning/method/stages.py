@@ -72,6 +72,7 @@ class TaskContext:
     goal_info: dict
     approach_request: object = None
     closing: object = None  # the grasp's own closing motion (hand waypoints), or None: close_hand
+    roadmaps: object = None  # the planner's method/roadmap_memory.RoadmapMemory (the reach's kept roadmap)
     solutions: dict = field(default_factory=dict)
 
     @property
@@ -122,7 +123,8 @@ class Reach(Stage):
                 return escape_problem(original, e)
             return p, e
 
-        result = ctx.solutions["reach"] = solve(problem, approach, escape, restart)
+        memory = ctx.roadmaps if ctx.config.reuse_roadmap else None
+        result = ctx.solutions["reach"] = solve(problem, approach, escape, restart, memory)
         pocket = found["pocket"]
         result.goal_info = {**ctx.goal_info, "pocket": pocket} if pocket.get("in_pocket") else dict(ctx.goal_info)
         return result

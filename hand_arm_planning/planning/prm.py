@@ -433,13 +433,55 @@ def connect_node_lazy(roadmap: Roadmap, index: int, k: int, fns: PlannerFunction
             roadmap.add_edge(j, index, edge)
 
 
+@dataclass
+class KeptRoadmap:
+    """A lazy roadmap kept from earlier queries (multi-query use): its nodes with their keys, its
+    edges ((i, j) with i < j, indices into `nodes`: interpolated edges or Pending estimates)
+    and which of them are certified (valid in the world they were kept for)."""
+
+    nodes: list
+    keys: list
+    edges: dict
+    certified: set
+
+    @classmethod
+    def of(cls, roadmap: Roadmap, certified: set, drop=(0, 1), certified_only: bool = False) -> "KeptRoadmap":
+        """The roadmap without the nodes `drop` (a query's start and goal) and their edges;
+        certified_only: only the certified edges and the nodes they join (the paths found)."""
+        gone = set(drop)
+        if certified_only:
+            used = {i for e in certified for i in e}
+            gone |= set(range(len(roadmap.nodes))) - used
+        index = {}
+        for i in range(len(roadmap.nodes)):
+            if i not in gone:
+                index[i] = len(index)
+        nodes = [roadmap.nodes[i] for i in index]
+        keys = [roadmap.keys[i] for i in index]
+        keep = certified if certified_only else roadmap.edges
+        edges = {(index[a], index[b]): roadmap.edges[(a, b)] for (a, b) in keep
+                 if a in index and b in index and (a, b) in roadmap.edges}
+        return cls(nodes, keys, edges, {(index[a], index[b]) for a, b in certified if a in index and b in index})
+
+    def newest(self, max_nodes: int) -> "KeptRoadmap":
+        """At most `max_nodes` nodes: the newest (the oldest dropped first) and the edges among them."""
+        if len(self.nodes) <= max_nodes:
+            return self
+        first = len(self.nodes) - int(max_nodes)
+        edges = {(a - first, b - first): e for (a, b), e in self.edges.items() if a >= first}
+        return KeptRoadmap(self.nodes[first:], self.keys[first:], edges,
+                           {(a - first, b - first) for a, b in self.certified if a >= first})
+
+
 def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
-                   options: PrmOptions = PrmOptions()) -> PrmOutcome:
+                   options: PrmOptions = PrmOptions(), kept: KeptRoadmap | None = None) -> PrmOutcome:
     """Algorithm 4 with lazy edges: grow the unchecked roadmap until start and goal share a
     component, then search it with A* and certify the candidate path (LazyEdges.check_path);
     a refuted edge is removed (splitting the component) and the search repeats; when start and
     goal fall apart, sampling goes on. fns: sample, key, distance, interpolate, validate
-    (validate_many, probe_many, label optional), should_stop; options: PrmOptions."""
+    (validate_many, probe_many, label optional), should_stop; options: PrmOptions. kept: a
+    roadmap of earlier queries to start from (its certified edges stay certified; start and
+    goal are joined to it as any new node is)."""
     key, distance, interpolate, should_stop, label = fns.key, fns.distance, fns.interpolate, fns.should_stop, fns.label
     k_neighbors, defer, skip = options.k_neighbors, options.defer_interpolation, options.skip_same_component
     rm = Roadmap()
@@ -447,6 +489,13 @@ def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
     g = rm.add_node(goal, key(goal))
     created = [0]
     lazy = LazyEdges(rm, fns, options.edge_priority)
+    if kept is not None and kept.nodes:
+        for node, k in zip(kept.nodes, kept.keys):
+            rm.add_node(node, k)
+        for (a, b), edge in kept.edges.items():
+            rm.add_edge(a + 2, b + 2, edge)
+        lazy.certified.update((a + 2, b + 2) for a, b in kept.certified)
+        connect_node_lazy(rm, s, k_neighbors, fns, defer, (), created, skip)
     gk = k_neighbors if options.goal_neighbors is None else options.goal_neighbors
     iterations = searches = 0
     connect_node_lazy(rm, g, k_neighbors, fns, defer, (), created, skip)

@@ -551,6 +551,12 @@ class CollisionChecker:
         return "; ".join(problems)
 
     # ------------------------------------------------------------------ geometry and edges
+    def obstacle_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) (O, 3) each: the world axis-aligned boxes around the obstacles (their
+        culling boxes: a mesh's too)."""
+        reach = np.einsum("oij,oj->oi", np.abs(self._obs_rot), self._obs_half)
+        return self._obs_centre - reach, self._obs_centre + reach
+
     @property
     def geometry_half_extents(self) -> np.ndarray:
         """(G, 3) half extents of each primitive's box (exact for boxes, bounding otherwise)."""

@@ -13,6 +13,7 @@ from hand_arm_planning.cli.bench.grasps import add_grasps_command
 from hand_arm_planning.cli.bench.kernels import add_kernels_command
 from hand_arm_planning.cli.bench.padding import add_padding_command
 from hand_arm_planning.cli.bench.plan import add_plan_command
+from hand_arm_planning.cli.bench.reuse import add_reuse_command
 from hand_arm_planning.cli.bench.scenes import add_scenes_command
 from hand_arm_planning.cli.bench.table2 import add_table2_command
 from hand_arm_planning.cli.bench.trajectories import add_trajectories_command
@@ -36,4 +37,5 @@ def add_bench_command(sub) -> None:
     add_trajectories_command(bsub)  # issue 19
     add_families_command(bsub)
     add_grasps_command(bsub)
+    add_reuse_command(bsub)  # issue 30
     add_viewer_command(bsub)  # issue 21

@@ -98,6 +98,7 @@ def grasp_figures(runs: int = 10, max_time: float = 10.0, objects=OBJECTS, repea
             planner, picks = HandArmPlanner(system, cfg), []
             for seed in range(runs):
                 t0 = time.perf_counter()
+                planner.clear_roadmap()  # each run a first query (the kept roadmap: bench reuse)
                 r = planner.plan(start, ObjectGoal(target), approach_distance=0.06, close=True, lift_distance=0.1,
                                  seed=seed, max_time=max_time)
                 seconds = time.perf_counter() - t0

@@ -43,6 +43,7 @@ def padding_runs(runs: int = 50, max_time: float = 10.0, scenes=None, paddings=(
     for seed in range(runs):
         for system, planner, start, goal in problems:
             for pad in paddings:
+                planner.clear_roadmap()  # each run a first query (the kept roadmap: bench reuse)
                 r = planner.plan(start, goal, seed=seed, max_time=max_time, padding=pad)
                 row = {"scene": system.scene.name, "padding": pad, "seed": seed, "success": r.success,
                        "failure_reason": r.failure_reason, "total_time": r.stats.get("total_time"),

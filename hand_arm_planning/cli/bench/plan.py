@@ -36,6 +36,7 @@ def planner_figures(runs=30, max_time=10.0, scene=None, variants=("constrained",
     for name in variants:
         rows = []
         for seed in range(runs):
+            planner.clear_roadmap()  # each run a first query (the kept roadmap: bench reuse)
             r = planner.plan(start, goal, seed=seed, max_time=max_time, **VARIANTS[name])
             print(f"\r{name}: run {seed + 1}/{runs}", end="", file=sys.stderr, flush=True)
             rows.append((r.success, r.stats.get("nodes", 0), r.stats.get("sampling_time", 0.0),

@@ -53,6 +53,7 @@ def scene_figures(runs=20, max_time=10.0, scenes=None, overrides=None, ompl_runs
         for seed in range(runs):
             if progress:
                 show_progress(seed, runs, f"{system.scene.name} seed {seed}")
+            planner.clear_roadmap()  # each run a first query (the kept roadmap: bench reuse)
             r = planner.plan(start, goal, seed=seed, max_time=max_time, **overrides)
             s = r.stats
             problems = verify_plan(system, r, start, goal) if (verify and r.success) else []

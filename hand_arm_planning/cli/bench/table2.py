@@ -107,6 +107,7 @@ def _table2_our_rows(planner, start, goal, runs, max_time, bar) -> list:
     for variant, (_, overrides) in TABLE2_VARIANTS.items():
         for seed in range(runs):
             bar.step(f"{variant} seed {seed}")
+            planner.clear_roadmap()  # each run a first query (the kept roadmap: bench reuse)
             r = planner.plan(start, goal, seed=seed, max_time=max_time, **overrides)
             s = r.stats
             rows.append({"variant": variant, "seed": seed, "success": int(r.success),

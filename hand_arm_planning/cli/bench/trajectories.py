@@ -67,6 +67,7 @@ def trajectory_figures(runs=50, max_time=10.0, scenes=None, max_jerk=50.0, progr
         for seed in range(runs):
             if progress:
                 show_progress(seed, runs, f"{system.scene.name} seed {seed}")
+            planner.clear_roadmap()  # each run a first query (the kept roadmap: bench reuse)
             r = planner.plan(start, goal, seed=seed, max_time=max_time)
             if not r.success:
                 rows.append(None)

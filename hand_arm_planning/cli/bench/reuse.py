@@ -1,0 +1,148 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""`hand-arm-plan bench reuse`: the reach's kept roadmap (method/roadmap_memory.py) in one
+long-lived process on the two-can task, seeded runs of each:
+
+- first: a first query, the roadmap built (reuse_roadmap false: as a new planner);
+- another start: the same goal from a start moved ~0.05 rad a joint, the roadmap of a first
+  query kept;
+- another grasp: a new palm pose for the same can (the goal's palm 2-3 cm back along its line of
+  sight and rolled +-5 degrees about it, the hand opened half way, the arm by IK; P_W set as the target point, so both
+  queries share the line-of-sight constraint: a new P_W is another manifold, whose nodes the
+  kept ones are not);
+- can moved: the first query's goal again after can_low moved 2 cm in a random direction in
+  the table's plane (the kept roadmap checked again in the new world); a direction that puts
+  the can inside the goal's margins is drawn again.
+
+Every plan is verified (`verify_plan`); the figures are the plan calls' wall times."""
+from __future__ import annotations
+
+import dataclasses
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from hand_arm_planning.cli.bench.common import add_seeded_command, percentile, print_report, report_header
+
+CASES = ("first", "another_start", "another_grasp", "can_moved")
+
+
+def _on_the_same_line(palm, sight, back, roll) -> np.ndarray:
+    """The palm pose (4x4) moved `back` m along its line of sight (away from P_W) and rolled by
+    `roll` rad about it: its line of sight still passes through the same P_W."""
+    axis, origin = sight[:3, 0], sight[:3, 3]
+    c, s = np.cos(roll), np.sin(roll)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    R = np.eye(3) + s * k + (1 - c) * (k @ k)
+    out = np.array(palm, float)
+    out[:3, :3] = R @ out[:3, :3]
+    out[:3, 3] = origin + R @ (out[:3, 3] - origin) - back * axis
+    return out
+
+
+def reuse_figures(runs: int = 20, max_time: float = 10.0) -> dict:
+    """Per case: success, verified, median, p95 and max wall time of `runs` seeded plans."""
+    from hand_arm_planning.method.approach import open_end
+    from hand_arm_planning.method.goals import GraspGoal
+    from hand_arm_planning.method.planner import HandArmPlanner
+    from hand_arm_planning.method.verify import verify_plan
+    from hand_arm_planning.robot.system import load_system
+
+    if runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {runs}")
+    system = load_system()
+    scene = system.scene
+    start, goal = scene.configuration("start"), scene.configuration("goal")
+    kin, model = system.kinematics, system.model
+    rng = np.random.default_rng(7)
+    planner = HandArmPlanner(system)
+    planner.plan(start, goal, seed=0, max_time=min(max_time, 2.0))  # warm-up: imports, caches
+    target = planner.plan(start, goal, seed=0, reuse_roadmap=False).target_point
+    # The new grasp's hand: the preshape opened half way to the PMD box's open end (a wrapped
+    # hand moved back would drag its fingertips through the can).
+    pmd = planner._pmd(planner.config.pmd_file)
+    e, _ = pmd.project(goal[kin.hand_index])
+    opened = np.clip(goal[kin.hand_index] + pmd.directions @ (0.5 * (open_end(pmd) - e)),
+                     model.lower[kin.hand_index], model.upper[kin.hand_index])
+    open_hand = {n: float(v) for n, v in zip(kin.hand_joint_names, opened)}
+    rows = {c: [] for c in CASES}
+
+    def run(case, world, q0, g, **kw):
+        t0 = time.perf_counter()
+        r = planner.plan(q0, g, max_time=max_time, **kw)
+        seconds = time.perf_counter() - t0
+        q_goal = g if not isinstance(g, GraspGoal) else (r.path[-1] if r.success else None)
+        problems = verify_plan(world, r, q0, q_goal) if r.success else []
+        ok = r.success and not problems
+        rows[case].append({"success": bool(r.success), "verified": bool(ok), "seconds": seconds,
+                           "roadmap": r.stats.get("roadmap"), "nodes": r.stats.get("nodes"),
+                           "failure_reason": r.failure_reason, "message": None if r.success else r.message[:200],
+                           "verify_problems": problems[:3]})
+
+    for seed in range(runs):
+        print(f"\rbench reuse: run {seed + 1}/{runs}", end="", file=sys.stderr, flush=True)
+        planner.scene.set_obstacles(list(scene.obstacles))
+        planner.clear_roadmap()
+        run("first", planner.system, start, goal, seed=seed, reuse_roadmap=False, target_point=target.tolist())
+        planner.plan(start, goal, seed=seed, target_point=target.tolist())  # the roadmap of a first query, kept
+        q = start.copy()
+        q[kin.arm_index] += rng.normal(0.0, 0.05, len(kin.arm_index))
+        q = np.clip(q, model.lower, model.upper)
+        run("another_start", planner.system, q, goal, seed=seed, target_point=target.tolist())
+        pose = _on_the_same_line(kin.palm_pose(goal), kin.sight_pose(goal), rng.uniform(0.02, 0.03),
+                                 np.radians(rng.uniform(-5.0, 5.0)))
+        run("another_grasp", planner.system, start, GraspGoal(pose, open_hand), seed=seed,
+            target_point=target.tolist())
+        for _ in range(20):  # a direction that leaves the goal outside the margins
+            obstacles = list(scene.obstacles)
+            i = next(k for k, o in enumerate(obstacles) if o.name == "can_low")
+            moved = obstacles[i].pose.copy()
+            turn = rng.uniform(0.0, 2 * np.pi)
+            moved[:2, 3] += 0.02 * np.array([np.cos(turn), np.sin(turn)])
+            obstacles[i] = dataclasses.replace(obstacles[i], pose=moved)
+            world = system.with_obstacles(obstacles)
+            rest = [n for n in world.checker.obstacle_names if n != "can_low"]
+            if world.checker.geometry_clearance(goal[None], padding=world.checker.padding_matrix(0.0, rest))[0].min() \
+                    > 0.006:  # the moved can keeps more than the padding from the goal
+                break
+        planner.scene.set_obstacles(obstacles)
+        run("can_moved", planner.system, start, goal, seed=seed, target_point=target.tolist())
+    print(file=sys.stderr)
+    out = {**report_header(runs=runs, max_time=max_time), "cases": {}}
+    for case, rs in rows.items():
+        times = [r["seconds"] for r in rs]
+        out["cases"][case] = {
+            "success": sum(r["success"] for r in rs) / len(rs), "verified": sum(r["verified"] for r in rs),
+            "median_s": statistics.median(times), "p95_s": percentile(times, 95), "max_s": max(times),
+            "reused": sum(r["roadmap"] == "reused" for r in rs), "rows": rs}
+    return out
+
+
+def reuse_markdown(report) -> str:
+    lines = [f"{report['runs']} seeded runs of each case in one process (two_cans), max_time {report['max_time']} s; "
+             f"{report['machine']}, commit {report['commit']}, load {report['load_average_start'][0]}", "",
+             "| case | success | verified | roadmap reused | median [ms] | p95 [ms] | max [ms] |",
+             "|---|---|---|---|---|---|---|"]
+    for case, r in report["cases"].items():
+        lines.append(f"| {case} | {100 * r['success']:.0f} % | {r['verified']}/{report['runs']} | {r['reused']} | "
+                     f"{1000 * r['median_s']:.0f} | {1000 * r['p95_s']:.0f} | {1000 * r['max_s']:.0f} |")
+    return "\n".join(lines)
+
+
+def cmd_bench_reuse(args) -> int:
+    """The reach's kept roadmap on the two-can task, in one process: a first query (built), the
+    same goal from another start, a new grasp pose for the same can (the same P_W), the goal
+    again after a can moved 2 cm; per case success, verified, how often the roadmap was
+    reused, median, p95 and max time."""
+    report = reuse_figures(args.runs, args.max_time)
+    print_report(report, "cases", "rows", args.json, args.per_run, reuse_markdown)
+    return 0
+
+
+def add_reuse_command(bsub) -> None:
+    p = add_seeded_command(bsub, "reuse", 20, "runs of each case", "the kept roadmap: second queries, a replan "
+                           "after a can moved, against a first query", cmd_bench_reuse.__doc__)
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the markdown table")
+    p.add_argument("--per-run", action="store_true", help="with --json: keep each run's row")
+    p.set_defaults(func=cmd_bench_reuse)

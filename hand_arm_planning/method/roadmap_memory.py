@@ -1,0 +1,179 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The reach's roadmap kept between plans (a PRM is a multi-query planner): `RoadmapMemory`.
+
+What a plan's lazy roadmap (planning/prm.py) certified is kept: its certified edges (the paths
+found and their shortcuts) and the nodes they join, the query's start and goal left out. (All
+of it was kept first: the uncertified edges of a goal-biased lazy roadmap sent the next search
+through refutation after refutation, slower than building afresh; `bench reuse`.) It serves the
+next plan of the same planner whose roadmap means the same:
+
+- the same robot, the same palm constraint (P_W and its minimum distance: every constrained
+  node points its palm at P_W), the same margins (padding, target object and its padding)
+  and the same parameters that shape nodes and edges (the chart, the samplers, the local
+  planner's resolution and steps, the neighbours). Anything else builds afresh.
+- The same world and margins: every certified edge stays certified. Another world (an obstacle
+  moved, added or removed) or other margins (a goal's relaxation differs from another's): the
+  nodes are checked again in one batch (those now invalid are dropped, with their edges); an
+  edge stays certified unless the box its motion sweeps (every primitive's bounding sphere at
+  its points, grown by the farthest a primitive moves between two of them) comes within the
+  margin of an obstacle added or moved there, or of one whose margin grew; the rest are kept
+  uncertified and the lazy search certifies what its candidate path uses, as it does a new
+  edge. Every path is thus certified in the world it is planned in, whatever was kept.
+- At most `roadmap_max_nodes` nodes are kept (the newest; the oldest dropped first), so a
+  node replanning all day does not grow without end.
+
+Only the lazy PRM (the default) starts from a kept roadmap; the eager PRM and RRT-Connect
+build afresh. No ROS here.
+"""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from hand_arm_planning.planning.prm import KeptRoadmap
+
+CERTIFIED_ONLY = True  # keep only the certified edges and their nodes (module docstring)
+
+# The parameters that shape the roadmap's nodes and edges: a change builds afresh.
+ROADMAP_KEYS = ("constrained", "use_pmd", "pmd_file", "rho_x", "rho_alpha", "resolution", "max_joint_step",
+                "hand_weight", "k_neighbors", "same_branch_neighbors", "goal_branch_only", "subspace_tolerance",
+                "defer_interpolation", "lazy_cycles", "planner", "lazy")
+
+
+def world_record(problem) -> dict:
+    """{obstacle name: (its entry as comparable values, its margins column)}: what the kept
+    certifications were made against."""
+    checker, matrix = problem.system.checker, np.asarray(problem.local.margins.matrix, float)
+    out = {}
+    for k, o in enumerate(problem.system.scene.obstacles):
+        entry = (o.type, tuple(np.round(np.asarray(o.size, float), 12)),
+                 np.round(np.asarray(o.pose, float), 12).tobytes(), str(o.mesh_file or ""),
+                 tuple(np.asarray(o.mesh_scale, float)) if o.mesh_scale is not None else ())
+        out[o.name] = (entry, matrix[:, checker.obstacle_names.index(o.name)].copy())
+    return out
+
+
+def roadmap_signature(problem) -> tuple:
+    """What a kept roadmap must share with a problem, the world aside."""
+    cfg, m = problem.config, problem.local.margins
+    return (id(problem.system.model), tuple(np.round(np.asarray(problem.target, float), 12)),
+            float(cfg.min_target_distance), float(m.padding), float(m.target_padding), m.target,
+            tuple((k, str(getattr(cfg, k))) for k in ROADMAP_KEYS))
+
+
+class RoadmapMemory:
+    """The kept roadmap of one planner (module docstring); thread-safe."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._kept = None  # (signature, world signature, KeptRoadmap)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._kept = None
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(nodes, edges) kept now."""
+        with self._lock:
+            kept = self._kept
+        return (0, 0) if kept is None else (len(kept[2].nodes), len(kept[2].edges))
+
+    def recall(self, problem) -> tuple[KeptRoadmap | None, dict]:
+        """The kept roadmap for this problem (None: build afresh) and what was done, for the
+        result's stats: roadmap 'reused' or 'built', and for a reuse the nodes and edges kept
+        (of them certified), the nodes dropped as invalid and whether the world had changed."""
+        with self._lock:
+            kept = self._kept
+        if kept is None or problem.config.planner != "prm" or not problem.config.lazy:
+            return None, {"roadmap": "built"}
+        signature, world, roadmap = kept
+        if signature != roadmap_signature(problem):
+            return None, {"roadmap": "built"}
+        info = {"roadmap": "reused", "roadmap_world_changed": False, "roadmap_dropped_nodes": 0}
+        now = world_record(problem)
+        if not _same(world, now):
+            roadmap = _revalidated(problem, roadmap, _changed_boxes(problem, world, now))
+            info.update(roadmap_world_changed=True, roadmap_dropped_nodes=len(kept[2].nodes) - len(roadmap.nodes))
+        if not roadmap.nodes:
+            return None, {"roadmap": "built"}
+        info.update(roadmap_kept_nodes=len(roadmap.nodes), roadmap_kept_edges=len(roadmap.edges),
+                    roadmap_kept_certified=len(roadmap.certified))
+        return roadmap, info
+
+    def keep(self, problem, roadmap, certified) -> None:
+        """Keep a query's roadmap (planning.prm.Roadmap and its certified edges), its start and
+        goal (nodes 0 and 1) left out, at most roadmap_max_nodes nodes; each certified edge's
+        swept box computed once."""
+        kept = KeptRoadmap.of(roadmap, certified, certified_only=CERTIFIED_ONLY).newest(
+            int(problem.config.roadmap_max_nodes))
+        checker = problem.system.checker
+        for e in kept.certified:
+            edge = kept.edges[e]
+            if getattr(edge, "swept_box", None) is None:
+                edge.swept_box = swept_box(checker, edge.points)
+        with self._lock:
+            self._kept = (roadmap_signature(problem), world_record(problem), kept)
+
+
+def swept_box(checker, points) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (3,): a world box holding every primitive along a motion through `points`
+    (M, dof): their bounding spheres at the points, grown by the farthest any primitive moves
+    between two consecutive points (the certified motion between them stays that close)."""
+    gp = checker.geometry_poses(np.atleast_2d(points))
+    centres, radius = gp[..., :3, 3], checker.geometry_radius
+    step = float(checker.displacement_bound(geometry_poses=gp).max()) if len(gp) > 1 else 0.0
+    lo = (centres - radius[None, :, None]).min(axis=(0, 1)) - step
+    hi = (centres + radius[None, :, None]).max(axis=(0, 1)) + step
+    return lo, hi
+
+
+def _same(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(a[k][0] == b[k][0] and np.array_equal(a[k][1], b[k][1]) for k in a)
+
+
+def _changed_boxes(problem, before: dict, now: dict) -> np.ndarray:
+    """(K, 2, 3): the boxes (each grown by its largest margin) of the obstacles that may break a
+    kept certification: added, moved or resized, or whose margin grew for some primitive (a
+    removed obstacle, or a smaller margin, breaks none)."""
+    lo, hi = problem.system.checker.obstacle_boxes()
+    names = problem.system.checker.obstacle_names
+    out = []
+    for k, name in enumerate(names):
+        entry, column = now[name]
+        old = before.get(name)
+        if old is None or old[0] != entry or np.any(column > old[1] + 1e-12):
+            grow = float(np.max(column[np.isfinite(column)], initial=0.0))
+            out.append((lo[k] - grow, hi[k] + grow))
+    return np.array(out, float).reshape(-1, 2, 3)
+
+
+def _revalidated(problem, roadmap: KeptRoadmap, changed: np.ndarray) -> KeptRoadmap:
+    """The kept roadmap in the problem's world: its nodes checked again (one batch, the
+    problem's margins), the invalid ones dropped with their edges; an edge stays certified
+    unless its swept box meets one of the `changed` boxes."""
+    if not roadmap.nodes:
+        return roadmap
+    q = np.array([n.q for n in roadmap.nodes])
+    valid = problem.local.validity.valid(q)
+    index = {i: k for k, i in enumerate(np.flatnonzero(valid))}
+    edges = {(index[a], index[b]): e for (a, b), e in roadmap.edges.items() if a in index and b in index}
+    certified = set()
+    for a, b in roadmap.certified:
+        if a in index and b in index:
+            box = getattr(roadmap.edges[(a, b)], "swept_box", None)
+            if box is not None and not _meets(box, changed):
+                certified.add((index[a], index[b]))
+    for e, edge in edges.items():
+        if e not in certified and getattr(edge, "status", None) == "valid":
+            edge.status = "unchecked"  # the validator caches its verdict on the edge: made in the old world
+    return KeptRoadmap([roadmap.nodes[i] for i in index], [roadmap.keys[i] for i in index], edges, certified)
+
+
+def _meets(box, boxes: np.ndarray) -> bool:
+    """Whether the box (lo, hi) overlaps any of `boxes` (K, 2, 3)."""
+    if not len(boxes):
+        return False
+    lo, hi = box
+    return bool(np.any(np.all((boxes[:, 0] <= hi) & (boxes[:, 1] >= lo), axis=1)))

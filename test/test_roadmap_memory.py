@@ -1,0 +1,177 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The reach's roadmap kept between plans (method/roadmap_memory.py): reused for the same
+constraint, margins and parameters, checked again in a changed world, built afresh otherwise,
+bounded; every plan still verified."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hand_arm_planning.method.planner import HandArmPlanner
+from hand_arm_planning.method.verify import verify_plan
+
+
+@pytest.fixture()
+def planner(system):
+    return HandArmPlanner(system)
+
+
+def _two_can(planner):
+    scene = planner.system.scene
+    return scene.configuration("start"), scene.configuration("goal")
+
+
+def test_the_second_plan_starts_from_the_first_ones_roadmap(planner):
+    start, goal = _two_can(planner)
+    first = planner.plan(start, goal, seed=0)
+    assert first.success and first.stats["roadmap"] == "built"
+    kept_nodes = first.stats["roadmap_size_nodes"]
+    kept = planner.roadmaps._kept[2]
+    # The paths found are kept: the certified edges and their nodes, the query's start and goal left out.
+    assert kept_nodes <= first.stats["nodes"] - 2 and set(kept.edges) == kept.certified
+    assert all(n.kind != "start" for n in kept.nodes)
+    moved = start.copy()
+    moved[:6] += 0.03
+    second = planner.plan(moved, goal, seed=1)
+    assert second.success and second.stats["roadmap"] == "reused"
+    assert second.stats["roadmap_kept_nodes"] == kept_nodes and not second.stats["roadmap_world_changed"]
+    assert second.stats["nodes"] >= kept_nodes + 2
+    assert verify_plan(planner.system, second, moved, goal) == []
+
+
+def _starts(planner, start, count, seed=4):
+    """Starts near `start` (the arm moved up to ~0.05 rad a joint) within the joint limits."""
+    rng, m = np.random.default_rng(seed), planner.system.model
+    out = []
+    for _ in range(count):
+        q = start.copy()
+        q[:6] += rng.normal(0, 0.05, 6)
+        out.append(np.clip(q, m.lower, m.upper))
+    return out
+
+
+def test_a_moved_can_reuses_the_roadmap_checked_again(planner):
+    """One can moved 2 cm: the kept roadmap is reused, its nodes checked again in the new
+    world, no edge certified beforehand; the plan is verified in the new world."""
+    start, goal = _two_can(planner)
+    for k, q in enumerate([start] + _starts(planner, start, 3)):
+        assert planner.plan(q, goal, seed=k).success
+    kept = planner.roadmaps.size[0]
+    obstacles = list(planner.scene.obstacles)
+    i = next(i for i, o in enumerate(obstacles) if o.name == "can_low")
+    pose = obstacles[i].pose.copy()
+    pose[0, 3] += 0.02
+    obstacles[i] = dataclasses.replace(obstacles[i], pose=pose)
+    planner.scene.set_obstacles(obstacles)
+    r = planner.plan(start, goal, seed=9)
+    assert r.success, r.message
+    assert r.stats["roadmap"] == "reused" and r.stats["roadmap_world_changed"]
+    assert r.stats["roadmap_kept_nodes"] == kept - r.stats["roadmap_dropped_nodes"]
+    assert verify_plan(planner.system, r, start, goal) == []
+
+
+def test_a_changed_world_drops_the_nodes_it_invalidates_and_the_certifications_it_touches(planner):
+    """The kept roadmap checked again: a node invalid in the problem's world is dropped with its
+    edges, the others kept; an edge stays certified unless its swept box meets a changed box."""
+    from hand_arm_planning.method.problem import Node, make_problem
+    from hand_arm_planning.method.roadmap_memory import _revalidated
+    from hand_arm_planning.planning.prm import KeptRoadmap, Pending
+    from hand_arm_planning.planning.stop import StopCondition
+
+    start, goal = _two_can(planner)
+    for k, q in enumerate([start] + _starts(planner, start, 5, seed=11)):  # a roadmap of a few plans
+        assert planner.plan(q, goal, seed=k).success
+    kept = planner.roadmaps._kept[2]
+    system = planner.system
+    problem = make_problem(system, planner.config, start, goal, StopCondition(5.0), planner._pmd)
+    # One more node, its arm down through the table, joined to the first kept node.
+    bad_q = kept.nodes[0].q.copy()
+    bad_q[1] = system.model.upper[1]
+    assert not problem.local.validity.valid(bad_q[None])[0]
+    n = len(kept.nodes)
+    roadmap = KeptRoadmap(kept.nodes + [Node(bad_q, None, "sample")], kept.keys + [bad_q],
+                          {**kept.edges, (0, n): Pending(1.0)}, set(kept.certified))
+    assert kept.certified
+    e0 = sorted(kept.certified)[0]
+    mid = system.palm_pose(kept.edges[e0].points[len(kept.edges[e0].points) // 2])[:3, 3]
+    changed = np.array([[mid - 0.01, mid + 0.01]])
+    out = _revalidated(problem, roadmap, changed)
+    valid = problem.local.validity.valid(np.array([x.q for x in kept.nodes]))
+    alive = [i for i, ok in enumerate(valid) if ok]
+    assert [id(x) for x in out.nodes] == [id(kept.nodes[i]) for i in alive]  # the bad node dropped
+    assert len(out.edges) == sum(a in alive and b in alive for a, b in kept.edges)
+
+    def meets(e):
+        lo, hi = kept.edges[e].swept_box
+        return bool(np.all(lo <= changed[0, 1]) and np.all(hi >= changed[0, 0]))
+
+    assert meets(e0)  # the change on that edge's way: it is certified no more
+    assert out.certified == {(alive.index(a), alive.index(b)) for a, b in kept.certified
+                             if a in alive and b in alive and not meets((a, b))}
+    assert all(0 <= a < b < len(out.nodes) for a, b in out.edges)
+    # An edge certified no more is checked again when used: the validator's cached verdict (made
+    # in the old world) is cleared.
+    assert all(getattr(e, "status", "unchecked") != "valid" for k, e in out.edges.items() if k not in out.certified)
+
+
+def test_replans_as_a_can_moves_about_are_each_verified(planner):
+    """A can moved 2 cm again and again (in directions that leave the goal clear): the plans mostly
+    start from the roadmap kept from the ones before, and every one is verified in its own world."""
+    start, goal = _two_can(planner)
+    rng = np.random.default_rng(12)
+    base = list(planner.scene.obstacles)
+    i = next(k for k, o in enumerate(base) if o.name == "can_low")
+    planned = reused = 0
+    for k in range(12):
+        turn = rng.uniform(0, 2 * np.pi)
+        pose = base[i].pose.copy()
+        pose[:2, 3] += 0.02 * np.array([np.cos(turn), np.sin(turn)])
+        obstacles = list(base)
+        obstacles[i] = dataclasses.replace(base[i], pose=pose)
+        planner.scene.set_obstacles(obstacles)
+        r = planner.plan(start, goal, seed=k)
+        if r.failure_reason == "goal_invalid":  # the can moved into the goal's margin
+            continue
+        assert r.success, r.message
+        assert verify_plan(planner.system, r, start, goal) == []
+        planned += 1
+        reused += r.stats["roadmap"] == "reused"  # 'built' where nothing certified was kept, or after a restart
+    assert planned >= 5 and reused >= planned // 2
+
+
+def test_another_constraint_or_reuse_off_builds_afresh(planner, system):
+    start, goal = _two_can(planner)
+    assert planner.plan(start, goal, seed=0).success
+    assert planner.plan(start, goal, seed=0, padding=0.006).stats["roadmap"] == "built"  # other margins
+    assert planner.plan(start, goal, seed=0, k_neighbors=12).stats["roadmap"] == "built"  # other neighbours
+    off = planner.plan(start, goal, seed=0, reuse_roadmap=False, restart_after=0.0)
+    fresh = HandArmPlanner(system).plan(start, goal, seed=0, restart_after=0.0)
+    assert off.stats["roadmap"] == "built" and np.array_equal(off.path, fresh.path)  # as a new planner's
+    planner.clear_roadmap()
+    assert planner.roadmaps.size == (0, 0) and planner.plan(start, goal, seed=0).stats["roadmap"] == "built"
+
+
+def test_the_kept_roadmap_is_bounded(planner):
+    start, goal = _two_can(planner)
+    for k, q in enumerate(_starts(planner, start, 4)):
+        r = planner.plan(q, goal, seed=k, roadmap_max_nodes=20)
+        assert r.success, r.message
+        assert r.stats["roadmap_size_nodes"] <= 20
+        kept = planner.roadmaps._kept[2]
+        assert all(0 <= a < b < len(kept.nodes) for a, b in kept.edges)
+        assert kept.certified <= set(kept.edges)
+
+
+def test_bench_reuse_prints_its_cases(capsys):
+    """`bench reuse --runs 1 --json`: each case planned and verified, the reuses reported."""
+    import json
+
+    from hand_arm_planning.cli.main import main
+
+    assert main(["bench", "reuse", "--runs", "1", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report["cases"]) == {"first", "another_start", "another_grasp", "can_moved"}
+    for case, r in report["cases"].items():
+        assert r["success"] == 1.0 and r["verified"] == 1, (case, r)
+        assert r["reused"] == (0 if case == "first" else 1), (case, r)
+        assert 0 < r["median_s"] <= r["max_s"]
