@@ -593,3 +593,29 @@ def test_mesh_clearance_is_exact_below_the_cutoff_and_a_bound_above(system, tmp_
         below = exact < cutoff
         np.testing.assert_allclose(fast[below], exact[below], atol=1e-12)
         assert np.all(fast[~below] >= cutoff - 1e-9) and np.all(fast[~below] <= exact[~below] + 1e-12)
+
+
+@pytest.mark.parametrize("kind", ["sphere", "mesh"])
+def test_environment_geometries_limit_the_primitives_checked_against_the_obstacles(system, tmp_path, kind):
+    """in_collision / valid with environment_geometries: an obstacle touching only the hand is a
+    collision for the whole robot and none for the arm alone (primitives and meshes alike)."""
+    import trimesh
+
+    goal = system.scene.configuration("goal")
+    palm = system.kinematics.palm_pose(goal[None])[0]
+    at = (palm @ np.array([0.073, -0.033, 0.17, 1.0]))[:3]  # where the goal's fingers hold the can
+    if kind == "mesh":
+        stl = tmp_path / "ball.stl"
+        trimesh.creation.icosphere(subdivisions=1, radius=0.045).export(stl)
+        ball = Obstacle("ball", "mesh", pose_matrix(at), (), str(stl))
+    else:
+        ball = Obstacle("ball", "sphere", pose_matrix(at), (0.045,))
+    checker = system.with_obstacles([ball]).checker
+    arm = ~checker.geometry_is_hand
+    assert checker.in_collision(goal[None])[0]
+    assert not checker.in_collision(goal[None], environment_geometries=arm)[0]
+    assert not checker.valid(goal[None])[0] and checker.valid(goal[None], environment_geometries=arm)[0]
+    # The arm alone is still checked: an obstacle on the forearm is a collision for it.
+    elbow = checker.geometry_poses(goal[None])[0, checker.geometry_links.index("link_4"), :3, 3]
+    other = system.with_obstacles([Obstacle("block", "sphere", pose_matrix(elbow), (0.03,))]).checker
+    assert other.in_collision(goal[None], environment_geometries=arm)[0]

@@ -660,13 +660,11 @@ def _arm_solutions(system, poses, arm_ref, padding):
         return arm, ok
     hand = np.clip(np.zeros(len(kin.hand_index)), system.model.lower[kin.hand_index],
                    system.model.upper[kin.hand_index])
-    pad = checker.padding_matrix(padding)
-    pad[checker.geometry_is_hand] = np.inf
+    arm_only = ~checker.geometry_is_hand
 
     def free(a):
-        q = kin.configuration(a, hand)
-        env = checker.geometry_clearance(q, padding=pad, cutoff=0.0)[0].min(axis=1) > 0.0
-        return env & checker.valid(q, categories=("arm", "hand_arm"))
+        return checker.valid(kin.configuration(a, hand), categories=("environment", "arm", "hand_arm"),
+                             padding=padding, environment_geometries=arm_only)
 
     good = np.zeros_like(ok)
     good[ok] = free(arm[ok])

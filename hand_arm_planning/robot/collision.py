@@ -408,11 +408,13 @@ class CollisionChecker:
 
     def _mesh_pairs(self, gp_k, env_on, pair_on, margin):
         """The mesh pairs of one configuration (through fcl) that collide: list of
-        (kind, a, b), kind 0 = primitive a vs obstacle b, 1 = self pair index a."""
+        (kind, a, b), kind 0 = primitive a vs obstacle b, 1 = self pair index a. env_on: a bool
+        (every primitive against the obstacles, or none) or (G,) per primitive."""
         hits = []
+        env_on = np.broadcast_to(np.asarray(env_on, bool), (len(self._geom_type),))
         with self._fcl_lock:
             for g, o in self._mesh_env:
-                if not env_on or margin[o] < 0:
+                if not env_on[g] or margin[o] < 0:
                     continue
                 d = np.linalg.norm(gp_k[g, :3, 3] - self._obs_centre[o])
                 if d > self._geom_radius[g] + self._obs_radius[o] + margin[o]:
@@ -440,12 +442,16 @@ class CollisionChecker:
 
     # ------------------------------------------------------------------ public API
     def in_collision(self, q, categories=CATEGORIES, geometry_poses=None, padding=0.0,
-                     obstacle_padding=None) -> np.ndarray:
+                     obstacle_padding=None, environment_geometries=None) -> np.ndarray:
         """Bool (N,) for a batch q (N, dof): True where some pair collides (or an obstacle is
         closer than its padding).
 
-        geometry_poses: the (N, G, 4, 4) result of `geometry_poses(q)` if the caller has it."""
+        geometry_poses: the (N, G, 4, 4) result of `geometry_poses(q)` if the caller has it;
+        environment_geometries: (G,) bool, the primitives checked against the obstacles (None:
+        all; e.g. the arm alone, without the hand)."""
         env, pair_on, cats = self._masks(categories)
+        if environment_geometries is not None:
+            env = np.ascontiguousarray(env & np.asarray(environment_geometries, bool))
         q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
         margin = self._margins(padding, obstacle_padding) if (padding or obstacle_padding) else \
             self._zero_margin()
@@ -469,7 +475,7 @@ class CollisionChecker:
                            self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
                            margin, env, self._pairs, pair_on, out)
         if self._mesh_env or self._mesh_self:
-            env_on = "environment" in cats
+            env_on = env if "environment" in cats else False
             for k in np.flatnonzero(~out):
                 if self._mesh_pairs(gp[k], env_on, pair_on, margin):
                     out[k] = True
@@ -481,14 +487,17 @@ class CollisionChecker:
             z = self._mask_cache["zero_margin"] = np.zeros(len(self.obstacle_names))
         return z
 
-    def valid(self, q, categories=CATEGORIES, padding=0.0, obstacle_padding=None) -> np.ndarray:
-        """Bool (N,): within joint limits and collision-free."""
+    def valid(self, q, categories=CATEGORIES, padding=0.0, obstacle_padding=None,
+              environment_geometries=None) -> np.ndarray:
+        """Bool (N,): within joint limits and collision-free (in_collision's options)."""
         q = self.model.check_configuration(q, batch=True)
         ok = self.model.within_limits(q)
+        opts = {"padding": padding, "obstacle_padding": obstacle_padding,
+                "environment_geometries": environment_geometries}
         if ok.all():
-            return ~self.in_collision(q, categories, padding=padding, obstacle_padding=obstacle_padding)
+            return ~self.in_collision(q, categories, **opts)
         if np.any(ok):
-            ok[ok] = ~self.in_collision(q[ok], categories, padding=padding, obstacle_padding=obstacle_padding)
+            ok[ok] = ~self.in_collision(q[ok], categories, **opts)
         return ok
 
     def is_valid(self, q, categories=CATEGORIES, padding=0.0, obstacle_padding=None) -> bool:
