@@ -28,14 +28,13 @@ from hand_arm_planning.hand.pmd import SamplingError, load_pmd_for, resolve_pmd_
 from hand_arm_planning.method.approach import approach_request
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, ObjectGoal, resolve_grasp_goal
-from hand_arm_planning.method.grasps import generate_grasps
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, goal_margin_problem, make_problem)
 from hand_arm_planning.method.reach import solve  # noqa: F401 (re-exported)
 from hand_arm_planning.method.roadmap_memory import RoadmapMemory
 from hand_arm_planning.method.result import FAILURE_REASONS, PlanResult  # noqa: F401 (re-exported)
-from hand_arm_planning.method.stages import TaskContext, plan_alternatives, task_for
+from hand_arm_planning.method.stages import GenerateGrasps, TaskContext, plan_alternatives, task_for
 from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.robot.planning_scene import PlanningScene
 from hand_arm_planning.robot.system import HandArmSystem, load_system
@@ -145,21 +144,11 @@ class HandArmPlanner:
                                 goal_info={**ctx.goal_info, **f.goal_info})
 
     def _plan_object(self, system, cfg, start, goal: ObjectGoal, stop) -> PlanResult:
-        """An object goal: its grasps generated and ranked (method/grasps.py: the generator
+        """An object goal: its grasps generated and ranked (stages.GenerateGrasps, the generator
         stage), the best `grasp_count` planned as grasp candidates in that order."""
         qs = check_configuration(system, start, "start", "start_invalid")
-        try:
-            grasps = generate_grasps(system, goal.name, self._pmd(cfg.pmd_file), padding=cfg.padding,
-                                     contact_tolerance=cfg.contact_tolerance, friction=cfg.grasp_friction, start=qs)
-        except ValueError as exc:  # an unknown object, or one wider than the hand's span
-            raise PlanningFailure("invalid_request", str(exc)) from None
+        grasps = GenerateGrasps(goal.name).plan(system, cfg, qs, self._pmd(cfg.pmd_file))
         counts = grasps.rejected_counts()
-        if not grasps.candidates:
-            if set(counts) == {"unreachable"}:
-                raise PlanningFailure("goal_unreachable", f"{goal.name} is out of reach: none of the "
-                                      f"{counts['unreachable']} grasp poses around it has an arm solution")
-            raise PlanningFailure("grasp_failed", f"no grasp of {goal.name} passes the filters: " + ", ".join(
-                f"{n} {reason}" for reason, n in sorted(counts.items(), key=lambda kv: -kv[1])))
         best = grasps.candidates[:cfg.grasp_count]
         cfg = cfg.updated(target_object=goal.name)  # the object picked is the one named, whatever is near
         result = self._plan_candidates(system, cfg, qs, grasps.goals()[:cfg.grasp_count], stop, by_distance=False)

@@ -23,7 +23,9 @@ segments into one PlanResult once (path, waypoints, phases, the attached object,
 after) and turns a stage's failure (PlanningFailure) into the result once. The approach's
 corridor is densified with the reach's edges (its corners graded in the same pass), so the
 reach's segment holds the phases `reach` and `approach`. `Alternatives` tries tasks in order
-(grasp candidates), each with its share of the time left.
+(grasp candidates), each with its share of the time left. A third kind, a generator
+(`GenerateGrasps`), yields those candidates for an object named by the request: its grasps,
+ranked (method/grasps.py), each close following the closing motion found for it.
 """
 from __future__ import annotations
 
@@ -35,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hand_arm_planning.method.approach import build_approach, reach_problem
+from hand_arm_planning.method.grasps import generate_grasps
 from hand_arm_planning.method.pick import (AFTER_GRASP, attach_to_close, build_lift, close_hand, close_margins,
                                            follow_closing, lift_margins, pick_target)
 from hand_arm_planning.method.place import (PLACE_PHASES, build_place, carry_margins, check_place_request,
@@ -372,6 +375,36 @@ class SerialContainer:
         for stage in self.stages[1:]:
             stage.annotate(result, spans[stage.name], ctx)
         return result
+
+
+class GenerateGrasps:
+    """A generator stage (MoveIt Task Constructor's kind): an obstacle's grasps (method/grasps.py),
+    ranked, each a grasp goal for the alternatives container of the pick's tasks."""
+
+    name = "generate_grasps"
+
+    def __init__(self, object_name: str):
+        self.object_name = object_name
+
+    def plan(self, system, cfg, start, pmd):
+        """The GraspSet of the object (its accepted candidates ranked; at least one), or
+        PlanningFailure: invalid_request (an unknown object, one wider than the hand's span),
+        goal_unreachable (no grasp pose around it has an arm solution), grasp_failed (none
+        passes the filters: the counts per reason)."""
+        name = self.object_name
+        try:
+            grasps = generate_grasps(system, name, pmd, padding=cfg.padding, contact_tolerance=cfg.contact_tolerance,
+                                     friction=cfg.grasp_friction, start=start)
+        except ValueError as exc:
+            raise PlanningFailure("invalid_request", str(exc)) from None
+        counts = grasps.rejected_counts()
+        if not grasps.candidates:
+            if set(counts) == {"unreachable"}:
+                raise PlanningFailure("goal_unreachable", f"{name} is out of reach: none of the "
+                                      f"{counts['unreachable']} grasp poses around it has an arm solution")
+            raise PlanningFailure("grasp_failed", f"no grasp of {name} passes the filters: " + ", ".join(
+                f"{n} {reason}" for reason, n in sorted(counts.items(), key=lambda kv: -kv[1])))
+        return grasps
 
 
 def plan_alternatives(candidates, stop, plan_one, on_failure=None):
