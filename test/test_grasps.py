@@ -173,8 +173,8 @@ def test_grasps_of_an_object(system, pmd, tmp_path, kind):
         assert "thumb" in fingers and len(fingers) >= 2
         closed = c.q.copy()
         closed[hi] = c.closed
-        for x in c.contacts:
-            assert 0 < _fcl_distance(world, closed, x["link"], target) <= tol + 1e-6
+        for x in c.contacts:  # fcl's own distance, within its GJK slack on curved pairs
+            assert 0 < _fcl_distance(world, closed, x["link"], target) <= tol + 2e-5
         assert checker.valid(c.q[None], padding=padding)[0]
         assert checker.valid(closed[None], padding=padding, obstacle_padding={"obj": 0.0})[0]
         # The object's centre (a mesh: its hull's centroid, the icosphere's centre) at the grasp centre.

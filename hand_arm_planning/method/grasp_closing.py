@@ -8,8 +8,9 @@ import numpy as np
 from hand_arm_planning.method.pick import closing_posture, fingers
 
 CLOSE_CUTOFF = 0.02  # m: the closing measures distances exactly below this (lower bounds above)
-GRID = 12  # closing motion: grid steps before the per-finger root search
+GRID = 8  # closing motion: grid steps before the per-finger root search
 ROOT_STEPS = 24  # root search iterations at most
+BRACKET = 1e-3  # the root search gives up on a finger whose bracket is narrower (a share of the motion)
 
 
 def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=None):
@@ -100,12 +101,15 @@ def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=N
         d_hi = np.take_along_axis(d, first[:, None], axis=1)[:, 0]
         found = at0.copy()
         for it in range(ROOT_STEPS):
-            todo = search & ~found
+            # A bracket this narrow holds no contact within the tolerance: the finger meets the hand
+            # (a blocked finger's distance jumps to -1) or the object's surface too steeply.
+            todo = search & ~found & (hi_s - lo > BRACKET)
             if not todo.any():
                 break
             with np.errstate(invalid="ignore"):  # a finger not moving here has no distances (inf): bisected
                 frac = np.clip((d_lo - aim) / np.maximum(d_lo - d_hi, 1e-12), 0.02, 0.98)
-            frac = np.where(np.isfinite(frac), frac, 0.5)
+            # Bisected too: a blocked end (-1 is no distance) and a finger not moving here (inf).
+            frac = np.where(np.isfinite(frac) & (d_hi > -0.5), frac, 0.5)
             if it % 3 == 2:
                 frac = np.full_like(frac, 0.5)  # the bracket always shrinks
             mid = lo + (hi_s - lo) * frac

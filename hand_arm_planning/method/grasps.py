@@ -113,17 +113,28 @@ class GraspSet:
     object: str
     hand_joint_names: list
     candidates: list = field(default_factory=list)
-    rejected: list = field(default_factory=list)  # (GraspCandidate, reason)
     span: float = 0.0
     info: dict = field(default_factory=dict)
+    # The rejected ones: their reasons, and how to make their records (made when first asked:
+    # thousands of records nobody reads cost a generation 15-25 ms).
+    rejected_reasons: list = field(default_factory=list)
+    _make_rejected: object = field(default=None, repr=False)
+    _rejected: list | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return len(self.candidates)
 
+    @property
+    def rejected(self) -> list:
+        """[(GraspCandidate, reason)] of the rejected candidates."""
+        if self._rejected is None:
+            self._rejected = self._make_rejected() if self._make_rejected is not None else []
+        return self._rejected
+
     def rejected_counts(self) -> dict:
         """{reason: number of candidates rejected for it}."""
         out = {}
-        for _, reason in self.rejected:
+        for reason in self.rejected_reasons:
             out[reason] = out.get(reason, 0) + 1
         return out
 
@@ -469,9 +480,12 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
         return cand
 
     accepted = []
+    rejected = np.flatnonzero(reason != "")
+    gs.rejected_reasons = [str(r) for r in reason[rejected]]
+    gs._make_rejected = lambda: [(candidate(c, full=reason[c] == "collision_closed"), str(reason[c]))
+                                 for c in rejected]
     for c in range(n_c):
         if reason[c]:
-            gs.rejected.append((candidate(c, full=reason[c] == "collision_closed"), str(reason[c])))
             continue
         t = templates[key[c]]
         if t["memo"]["quality"].get(friction) is None:  # once per template: its copies have the same quality
