@@ -13,6 +13,14 @@ ROOT_STEPS = 24  # root search iterations at most
 BRACKET = 1e-3  # the root search gives up on a finger whose bracket is narrower (a share of the motion)
 
 
+def hand_target_padding(checker, target) -> np.ndarray:
+    """(G, O) margins that check the hand's primitives against the target alone (0) and nothing
+    else (+inf): the closing's distances."""
+    pad = checker.padding_only(target)
+    pad[~checker.geometry_is_hand] = np.inf
+    return pad
+
+
 def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=None):
     """Close every candidate's hand until contact with the target (within `tol`, never 0).
 
@@ -38,8 +46,7 @@ def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=N
     joint_finger = np.zeros(len(hi), int)
     for f, finger in enumerate(hand_fingers):
         joint_finger[finger.joints] = f
-    only_target = checker.padding_matrix(0.0, [o for o in checker.obstacle_names if o != target])
-    only_target[~checker.geometry_is_hand] = np.inf
+    only_target = hand_target_padding(checker, target)
     cut = max(CLOSE_CUTOFF, 4 * tol)
     pa, pb = checker.self_pair_indices()
     geometry_finger = np.full(len(checker.geometry_links), -1)
@@ -240,12 +247,13 @@ def _beyond(system, hand_fingers):
             out_j[g], out_g[g] = np.array(js, int), np.array(gs, int)
     roots = []
     for finger in hand_fingers:
-        top = min((joints[names[i]] for i in finger.joints), key=lambda j: _depth(model, j.child))
+        top = min((joints[names[i]] for i in finger.joints), key=lambda j: link_depth(model, j.child))
         roots.append(np.array([i for i in finger.joints if below(joints[names[i]].child, top.child)], int))
     return out_j, out_g, roots
 
 
-def _depth(model, link) -> int:
+def link_depth(model, link) -> int:
+    """How many joints lie between `link` and the model's root."""
     n = 0
     while link in model.parent_joint:
         link = model.parent_joint[link].parent

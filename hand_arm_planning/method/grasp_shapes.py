@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from hand_arm_planning.robot.transforms import axis_angle_matrix
+
 CYLINDER_TILTS = (0.0, 0.25, -0.25)  # rad: the wrap axis tilted from a cylinder's (a box's) axis about the grip
 SPHERE_AXES = 24  # a sphere's or a mesh's wrap axes (a Fibonacci sphere)
 
@@ -138,7 +140,7 @@ class ObjectShape:
         mesh: the identity only."""
         rot = self.rot
         if self.kind == "cylinder":
-            return np.array([_rotation_about(rot[:, 2], 2 * np.pi * k / int(spins)) for k in range(int(spins))])
+            return np.array([axis_angle_matrix(rot[:, 2], 2 * np.pi * k / int(spins)) for k in range(int(spins))])
         if self.kind == "box":
             return np.array([np.eye(3)] + [rot @ np.diag(d) @ rot.T
                                            for d in ((1, -1, -1), (-1, 1, -1), (-1, -1, 1))], float)
@@ -169,12 +171,6 @@ def _axis_frames(axis, e1, e2, spins, tilts, signs=(1.0, -1.0)):
                 grips.append(g)
                 out_spin.append(phi)
     return np.array(wraps), np.array(grips), np.array(out_spin)
-
-
-def _rotation_about(axis, angle) -> np.ndarray:
-    a = np.asarray(axis, float) / np.linalg.norm(axis)
-    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * (k @ k)
 
 
 def _fibonacci_axes(n: int) -> np.ndarray:

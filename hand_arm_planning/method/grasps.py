@@ -56,7 +56,7 @@ import numpy as np
 
 from hand_arm_planning.method.approach import open_end
 from hand_arm_planning.method.goals import GraspGoal
-from hand_arm_planning.method.grasp_closing import close_on_target
+from hand_arm_planning.method.grasp_closing import close_on_target, hand_target_padding, link_depth
 from hand_arm_planning.method.grasp_quality import OPPOSITION_MIN, grasp_quality, opposition
 from hand_arm_planning.method.grasp_shapes import ObjectShape
 from hand_arm_planning.method.pick import fingers
@@ -155,6 +155,21 @@ class GraspSet:
                 "info": dict(self.info)}
 
 
+def pmd_line(pmd, shares, lower, upper) -> np.ndarray:
+    """(T, H) hands on the PMD line, within the joint limits: share 0 the PMD box's closing end,
+    1 its open end (approach.open_end), the PMD mean half way."""
+    shares = np.atleast_1d(np.asarray(shares, float))
+    return np.clip(pmd.mean + ((2 * shares[:, None] - 1) * open_end(pmd)) @ pmd.directions.T, lower, upper)
+
+
+_SIGNS = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+
+
+def _box_corners(gp, half, geometries) -> np.ndarray:
+    """(8 k, 3) the corners of primitives' boxes (poses gp (G, 4, 4), half extents (G, 3))."""
+    return np.vstack([gp[g, :3, 3] + (_SIGNS * half[g]) @ gp[g, :3, :3].T for g in geometries])
+
+
 def hand_span(system, pmd) -> float:
     """The hand's span: the widest distance between a point of the thumb and a point of another
     finger with the hand at the PMD box's open end (within the joint limits), from the model's
@@ -166,18 +181,12 @@ def hand_span(system, pmd) -> float:
     kin, checker = system.kinematics, system.checker
     hi = kin.hand_index
     lower, upper = system.model.lower[hi], system.model.upper[hi]
-    hand = np.clip(pmd.mean + pmd.directions @ open_end(pmd), lower, upper)
-    q = kin.configuration(np.zeros(6), hand)
-    gp = checker.geometry_poses(q[None])[0]
+    q = kin.configuration(np.zeros(len(kin.arm_index)), pmd_line(pmd, 1.0, lower, upper))
+    gp = checker.geometry_poses(q)[0]
     half = checker.geometry_half_extents
-    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
-
-    def corners(gs):
-        return np.vstack([gp[g, :3, 3] + (signs * half[g]) @ gp[g, :3, :3].T for g in gs])
-
     fs = fingers(system)
-    thumb = corners([g for f in fs if "thumb" in f.name for g in f.geometries])
-    others = corners([g for f in fs if "thumb" not in f.name for g in f.geometries])
+    thumb = _box_corners(gp, half, [g for f in fs if "thumb" in f.name for g in f.geometries])
+    others = _box_corners(gp, half, [g for f in fs if "thumb" not in f.name for g in f.geometries])
     span = float(np.linalg.norm(thumb[:, None] - others[None], axis=2).max())
     _SPANS[key] = (system.model, span)
     return span
@@ -217,8 +226,8 @@ _FRAMES = {}  # (id(model), id(pmd)) -> (model, pmd, HandGraspFrame)
 
 def hand_grasp_frame(system, pmd, samples: int = 21) -> HandGraspFrame:
     """The hand's grasp frame (see HandGraspFrame) from the model's FK and collision primitives,
-    the hand on the PMD line clip(mean + directions @ ((2t - 1) open_end)) for t in [0, 1].
-    Computed once per model and PMD."""
+    the hand on the PMD line (`pmd_line`) at `samples` shares from 0 to 1. Computed once per
+    model and PMD."""
     key = (id(system.model), id(pmd))
     hit = _FRAMES.get(key)
     if hit is not None and hit[0] is system.model and hit[1] is pmd:
@@ -226,33 +235,26 @@ def hand_grasp_frame(system, pmd, samples: int = 21) -> HandGraspFrame:
     model, kin, checker = system.model, system.kinematics, system.checker
     hi = kin.hand_index
     lower, upper = model.lower[hi], model.upper[hi]
-    ts = np.linspace(0.0, 1.0, int(samples))
-    hands = np.clip(pmd.mean + ((2 * ts[:, None] - 1) * open_end(pmd)) @ pmd.directions.T, lower, upper)
-    q = kin.configuration(np.zeros(6), hands)
+    hands = pmd_line(pmd, np.linspace(0.0, 1.0, int(samples)), lower, upper)
+    q = kin.configuration(np.zeros((len(hands), len(kin.arm_index))), hands)
     links = model.fk(q)
     li = model.link_index
     palm_inv = np.linalg.inv(links[:, li[PALM_LINK]])
     # The checker's poses are in the world (the robot's base applied).
     gp = np.linalg.inv(kin.palm_pose(q))[:, None] @ checker.geometry_poses(q)  # (T, G, 4, 4) in the palm frame
 
-    def depth(link):
-        n = 0
-        while link in model.parent_joint and link != PALM_LINK:
-            link = model.parent_joint[link].parent
-            n += 1
-        return n
-
     hand_fingers = fingers(system)
-    tips = [max(f.geometries, key=lambda g: depth(checker.geometry_links[g])) for f in hand_fingers]
+    tips = [max(f.geometries, key=lambda g: link_depth(model, checker.geometry_links[g])) for f in hand_fingers]
     thumb = np.array(["thumb" in f.name for f in hand_fingers])
     # The flexion axis: the non-thumb joints below the finger's base, at the closing end.
     names = kin.hand_joint_names
+    joints = {j.name: j for j in model.joints}
     axes = []
     for f in hand_fingers:
         if "thumb" in f.name:
             continue
         for i in f.joints:
-            j = next(j for j in model.joints if j.name == names[i])
+            j = joints[names[i]]
             if j.parent == PALM_LINK:
                 continue
             a = (palm_inv[0] @ links[0, li[j.child]])[:3, :3] @ np.asarray(j.axis, float)
@@ -261,8 +263,8 @@ def hand_grasp_frame(system, pmd, samples: int = 21) -> HandGraspFrame:
     wrap /= np.linalg.norm(wrap)
     tip_points = gp[:, tips][:, :, :3, 3]  # (T, F, 3)
     # The grip: the fingers' direction when open (their bases to their tips, the thumb left out).
-    roots = [min((next(j for j in model.joints if j.name == names[i]) for i in f.joints),
-                 key=lambda j: depth(j.child)) for f in hand_fingers]
+    roots = [min((joints[names[i]] for i in f.joints), key=lambda j: link_depth(model, j.child))
+             for f in hand_fingers]
     bases = np.array([(palm_inv[-1] @ links[-1, li[r.child]])[:3, 3] for r in roots])  # at the open end
     grip = (tip_points[-1, ~thumb] - bases[~thumb]).mean(axis=0)
     grip -= (grip @ wrap) * wrap
@@ -274,10 +276,7 @@ def hand_grasp_frame(system, pmd, samples: int = 21) -> HandGraspFrame:
     coords = tip_points.reshape(-1, 3) @ basis
     finger_geometries = {g for f in hand_fingers for g in f.geometries}
     palm = [g for g in np.flatnonzero(checker.geometry_is_hand) if g not in finger_geometries]
-    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
-    half = checker.geometry_half_extents
-    front = max((float(((gp[0, g, :3, 3] + (signs * half[g]) @ gp[0, g, :3, :3].T) @ normal).max())
-                 for g in palm), default=0.0)
+    front = float((_box_corners(gp[0], checker.geometry_half_extents, palm) @ normal).max()) if palm else 0.0
     knuckles = float(np.mean(bases[~thumb] @ grip))
     frame = HandGraspFrame(wrap, grip, normal, coords.min(axis=0), coords.max(axis=0), knuckles, front)
     _FRAMES[key] = (system.model, pmd, frame)
@@ -312,21 +311,15 @@ def _placements(system, pmd, frame, shape, name, rots, half_back, depths, grips,
     coords[..., 1] = along_g[None, :, None]
     coords[..., 2] = along_n[:, None, :]
     pts = coords @ frame.basis.T  # (K, Q, S, 3) palm frame
-    hand = np.clip(pmd.mean + open_end(pmd) @ pmd.directions.T, system.model.lower[kin.hand_index],
-                   system.model.upper[kin.hand_index])
-    if OPENINGS:
-        e = open_end(pmd)
-        hand = np.clip(pmd.mean + (-e + OPENINGS[-1] * 2 * e) @ pmd.directions.T,
-                       system.model.lower[kin.hand_index], system.model.upper[kin.hand_index])
-    q0 = kin.configuration(np.zeros(6), hand[None])
+    hand = pmd_line(pmd, OPENINGS[-1], system.model.lower[kin.hand_index], system.model.upper[kin.hand_index])
+    q0 = kin.configuration(np.zeros((1, len(kin.arm_index))), hand)
     g0 = np.linalg.inv(kin.palm_pose(q0)[0]) @ checker.geometry_poses(q0)[0]  # (G, 4, 4) palm frame
     poses = np.tile(np.eye(4), pts.shape[:3] + (1, 1))
     poses[..., :3, :3] = rots[:, None, None]
     poses[..., :3, 3] = shape.centre - np.einsum("kij,kqsj->kqsi", rots, pts)
     gp = poses.reshape(-1, 1, 4, 4) @ g0[None]
-    only_target = checker.padding_matrix(0.0, [n for n in checker.obstacle_names if n != name])
-    only_target[~checker.geometry_is_hand] = np.inf
-    clr = checker.geometry_clearance(geometry_poses=gp, padding=only_target, cutoff=gap)[0].min(axis=1)
+    clr = checker.geometry_clearance(geometry_poses=gp, padding=hand_target_padding(checker, name),
+                                     cutoff=gap)[0].min(axis=1)
     hit = (clr <= gap).reshape(n_k, n_q, STANDOFF_STEPS)
     # The first position clear of the hand coming from beyond the fingertips.
     last_hit = np.where(hit.any(axis=2), STANDOFF_STEPS - 1 - np.argmax(hit[..., ::-1], axis=2), -1)
@@ -341,7 +334,7 @@ def _placements(system, pmd, frame, shape, name, rots, half_back, depths, grips,
 
 
 def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolerance: float = 0.001,
-                    friction: float = 0.5, count=None, start=None, seed: int = 0, approach: float = 0.06,
+                    friction: float = 0.5, count=None, start=None, approach: float = 0.06,
                     spins: int = 12, depths=DEPTHS, grips=GRIPS, slides=SLIDES) -> GraspSet:
     """Grasp candidates for obstacle `name` (see the module docstring), ranked.
 
@@ -349,13 +342,12 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
     contacts) the closed hand; contact_tolerance: a finger touches within it (never 0);
     friction: the contacts' Coulomb coefficient; count: keep the best `count` (None: all);
     start: a configuration (the reach cost's reference and the IK's; None: the arm at 0);
-    seed: unused (the generation is deterministic), kept for the signature; approach: m of
-    free corridor back along the line of sight; spins: orientations about a cylinder's axis
-    (a sphere's: half as many about each of SPHERE_AXES axes); depths, grips, slides: where
-    the object's centre is put in the hand (HandGraspFrame.placements), every combination.
-    ValueError for an unknown object or one wider than the hand's span.
+    approach: m of free corridor back along the line of sight; spins: orientations about a
+    cylinder's axis (a sphere's: half as many about each of SPHERE_AXES axes); depths, grips,
+    slides: where the object's centre is put in the hand (`_placements`), every combination.
+    The generation is deterministic. ValueError for an unknown object or one wider than the
+    hand's span.
     """
-    del seed  # deterministic
     obstacles = {o.name: o for o in system.scene.obstacles}
     if name not in obstacles:
         raise ValueError(f"unknown object {name!r}; the world's obstacles are {sorted(obstacles)}")
@@ -366,7 +358,7 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
     kin, checker, model = system.kinematics, system.checker, system.model
     hi = kin.hand_index
     lower, upper = model.lower[hi], model.upper[hi]
-    arm_ref = np.zeros(6) if start is None else np.asarray(start, float)[kin.arm_index]
+    arm_ref = np.zeros(len(kin.arm_index)) if start is None else np.asarray(start, float)[kin.arm_index]
     gs = GraspSet(name, list(kin.hand_joint_names), span=span)
     frame = hand_grasp_frame(system, pmd)
 
@@ -412,28 +404,30 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
         memo["clear"] = np.full((n_k * n_p, len(OPENINGS)), -1, np.int8)  # -1: not looked at, 0 / 1
     clear = memo["clear"]
     lev = np.full(n_c, -1)
-    pending = np.flatnonzero(reason == "")
     world_why = np.full(n_c, "", dtype=object)
+
+    def try_opening(copies, lv) -> np.ndarray:
+        """The copies whose hand at opening lv clears the object, through the world filters:
+        those that pass get that opening; returns the ones tried."""
+        hand_only.find_clear(clear, np.unique(rows[copies]), lv, padding)
+        at = copies[clear[rows[copies], lv] == 1]
+        if len(at):
+            why = _world_filter(system, poses[at], arm[at], np.repeat(hand_only.hands[lv][None], len(at), axis=0),
+                                app[at], padding, approach)
+            lev[at[why == ""]] = lv
+            world_why[at] = why
+        return at
+
+    pending = np.flatnonzero(reason == "")
     for lv in range(len(OPENINGS)):
         if not len(pending):
             break
-        hand_only.find_clear(clear, np.unique(rows[pending]), lv, padding)
-        at = pending[clear[rows[pending], lv] == 1]
-        why = _world_filter(system, poses[at], arm[at], np.repeat(hand_only.hands[lv][None], len(at), axis=0),
-                            app[at], padding, approach) if len(at) else np.zeros(0, object)
-        lev[at[why == ""]] = lv
-        world_why[at] = why
-        pending = np.setdiff1d(pending, at)
+        pending = np.setdiff1d(pending, try_opening(pending, lv))
     # The most open, for the copies whose least opened preshape the world blocked.
     top = len(OPENINGS) - 1
     again = np.flatnonzero((reason == "") & np.isin(world_why, ("collision_preshape", "approach_blocked")))
-    again = again[(lev[again] < top)]
-    if len(again):
-        hand_only.find_clear(clear, np.unique(rows[again]), top, padding)
-        again = again[clear[rows[again], top] == 1]
-        why = _world_filter(system, poses[again], arm[again], np.repeat(hand_only.hands[top][None], len(again), 0),
-                            app[again], padding, approach)
-        lev[again[why == ""]] = top
+    if len(again[lev[again] < top]):
+        try_opening(again[lev[again] < top], top)
     left = (reason == "") & (lev < 0)
     reason[left] = np.where(world_why[left] != "", world_why[left], "preshape_blocked")
     # Closing: each (row, opening) with a copy still in, once (kept).
@@ -444,17 +438,14 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
                                         shape, contact_tolerance)
         to_local = np.linalg.inv(shape.pose)
         for t in made.values():  # kept in the object's frame
-            t["contacts"] = [{**x, "point": (to_local @ np.append(x["point"], 1.0))[:3],
-                              "normal": to_local[:3, :3] @ x["normal"]} for x in t["contacts"]]
+            t["contacts"] = _moved(t["contacts"], to_local)
         memo["templates"].update(made)
         memo["reasons"].update(why_not)
     templates = {}
     for k in need:
         t = memo["templates"].get(k)
         if t is not None:  # its contacts in the world, at the row's own pose
-            templates[k] = {**t, "contacts": [{**x, "point": (shape.pose @ np.append(x["point"], 1.0))[:3],
-                                               "normal": shape.rot @ x["normal"]} for x in t["contacts"]],
-                            "memo": t}
+            templates[k] = {**t, "contacts": _moved(t["contacts"], shape.pose), "memo": t}
     key = list(zip(rows.tolist(), lev.tolist()))
     for c in np.flatnonzero(reason == ""):
         if key[c] not in templates:
@@ -471,10 +462,11 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
         cand = GraspCandidate(poses[c].copy(), approach=app[c].copy(), grasp_centre=points[rows[c]].copy(),
                               standoff=float(points[rows[c]] @ frame.normal))
         if t is not None and full:
-            S = syms[ms[c]]
+            turn = np.eye(4)  # the symmetry: a rotation about the object's centre
+            turn[:3, :3] = syms[ms[c]]
+            turn[:3, 3] = shape.centre - syms[ms[c]] @ shape.centre
             cand.preshape, cand.closed, cand.closing = t["preshape"].copy(), t["closed"].copy(), t["closing"].copy()
-            cand.contacts = [{**x, "point": shape.centre + S @ (x["point"] - shape.centre), "normal": S @ x["normal"]}
-                             for x in t["contacts"]]
+            cand.contacts = _moved(t["contacts"], turn)
             cand.opposition = t["opposition"]
             cand.q = kin.configuration(arm[c][None], t["preshape"][None])[0]
         return cand
@@ -501,6 +493,13 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
                                  x.reach_cost))
     gs.candidates = accepted if count is None else accepted[:int(count)]
     return gs
+
+
+def _moved(contacts, transform) -> list:
+    """The contacts (dicts with a point and a surface normal) moved rigidly by a 4x4 transform."""
+    R, t = transform[:3, :3], transform[:3, 3]
+    return [{**x, "point": R @ np.asarray(x["point"], float) + t, "normal": R @ np.asarray(x["normal"], float)}
+            for x in contacts]
 
 
 _MEMO = {}  # the hand-object results by (model, PMD, object shape, parameters), the newest MEMO_SIZE
@@ -562,13 +561,10 @@ class _HandAlone:
         self.system, self.pmd, self.name, self.base = system, pmd, name, base
         self.lower, self.upper = lower, upper
         kin, checker = system.kinematics, system.checker
-        levels = np.array(OPENINGS)
-        e = open_end(pmd)
-        self.hands = np.clip(pmd.mean + (-e + levels[:, None] * 2 * e) @ pmd.directions.T, lower, upper)
-        self.q0 = kin.configuration(np.zeros(6), self.hands)
+        self.hands = pmd_line(pmd, OPENINGS, lower, upper)
+        self.q0 = kin.configuration(np.zeros((len(self.hands), len(kin.arm_index))), self.hands)
         self.moves = base @ np.linalg.inv(kin.palm_pose(self.q0[:1])[0])  # the hand at arm 0 -> the virtual pose
-        self.only_target = checker.padding_matrix(0.0, [n for n in checker.obstacle_names if n != name])
-        self.only_target[~checker.geometry_is_hand] = np.inf
+        self.only_target = hand_target_padding(checker, name)
 
     def find_clear(self, clear, rows, lv, padding) -> None:
         """clear[rows, lv] (those still -1) <- 1 where the hand at opening `lv` keeps `padding`

@@ -43,7 +43,7 @@ from hand_arm_planning.method.local_planner import HandArmLocalPlanner
 from hand_arm_planning.method.problem import Node, PlanningFailure
 from hand_arm_planning.method.search import arm_on_branch
 from hand_arm_planning.robot.attached import AttachedObject, attach_object, support_obstacles
-from hand_arm_planning.robot.edges import EdgeCertifier, margins_for
+from hand_arm_planning.robot.edges import EdgeCertifier, densify, margins_for
 from hand_arm_planning.robot.kinematics import PALM_LINK
 from hand_arm_planning.robot.model import LIMIT_TOLERANCE  # the one joint-limit tolerance
 
@@ -184,7 +184,7 @@ def close_hand(system, cfg, pmd, q_grasp, target):
         joint_finger[finger.joints] = f
     margins = close_margins(system, cfg.padding, target, q_grasp)
     o_target = checker.obstacle_names.index(target)
-    only_target = checker.padding_matrix(0.0, [n for n in checker.obstacle_names if n != target])
+    only_target = checker.padding_only(target)
     others = margins.matrix.copy()
     others[:, o_target] = np.inf
     pa, pb = checker.self_pair_indices()
@@ -308,7 +308,7 @@ def follow_closing(system, cfg, q_grasp, hands, target):
     except PlanningFailure:
         points = _dense(checker, certified_polyline(cert, q, "close: the grasp's closing motion"), cfg.resolution)
         corners = [int(np.argmin(np.abs(points - w).max(axis=1))) for w in q[1:-1]]
-    only_target = checker.padding_matrix(0.0, [n for n in checker.obstacle_names if n != target])
+    only_target = checker.padding_only(target)
     gp_end = checker.geometry_poses(points[-1][None])
     d = checker.geometry_clearance(geometry_poses=gp_end, padding=only_target)[0][0]
     tol = cfg.contact_tolerance
@@ -330,17 +330,22 @@ def follow_closing(system, cfg, q_grasp, hands, target):
 
 
 def _dense(checker, points, resolution: float) -> np.ndarray:
-    """The polyline subdivided until no primitive moves more than `resolution` between two points."""
-    for _ in range(30):
-        steps = checker.displacement_bound(points)
-        if not len(steps) or steps.max() <= resolution:
-            return points
-        k = np.maximum(1, np.ceil(steps / resolution)).astype(int)
-        out = [points[:1]]
-        for a, b, n in zip(points[:-1], points[1:], k):
-            out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
-        points = np.concatenate(out)
-    return points
+    """The polyline, each straight segment subdivided (robot.edges.densify) until no primitive
+    moves more than `resolution` between two points."""
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:]):
+        def along(n, a=a, b=b):
+            return a + (b - a) * np.linspace(0.0, 1.0, n + 1)[:, None]
+
+        def between(t, left, right, a=a, b=b):
+            return a + (b - a) * t[:, None]
+
+        d = densify(checker, along, a, b, resolution, refine=between)
+        if d is None:
+            raise PlanningFailure("grasp_failed", "close: the grasp's closing motion needs more than "
+                                  "4000 points at the resolution")
+        out.append(d.q[1:])
+    return np.concatenate(out)
 
 
 def certified_polyline(cert: EdgeCertifier, points, what: str, reason: str = "grasp_failed") -> np.ndarray:

@@ -45,12 +45,13 @@ def world_record(problem) -> dict:
     """{obstacle name: (its entry as comparable values, its margins column)}: what the kept
     certifications were made against."""
     checker, matrix = problem.system.checker, np.asarray(problem.local.margins.matrix, float)
+    column = {n: k for k, n in enumerate(checker.obstacle_names)}
     out = {}
-    for k, o in enumerate(problem.system.scene.obstacles):
+    for o in problem.system.scene.obstacles:
         entry = (o.type, tuple(np.round(np.asarray(o.size, float), 12)),
                  np.round(np.asarray(o.pose, float), 12).tobytes(), str(o.mesh_file or ""),
                  tuple(np.asarray(o.mesh_scale, float)) if o.mesh_scale is not None else ())
-        out[o.name] = (entry, matrix[:, checker.obstacle_names.index(o.name)].copy())
+        out[o.name] = (entry, matrix[:, column[o.name]].copy())
     return out
 
 

@@ -537,7 +537,7 @@ def _check_contacts(system, plan, span, q, report):
     fail = report.failures.append
     ce, name = span.end, plan.attached.name
     checker = system.checker
-    only = checker.padding_matrix(0.0, [n for n in checker.obstacle_names if n != name])
+    only = checker.padding_only(name)
     d_end = checker.geometry_clearance(q[ce][None], only)[0][0]
     finger_of = {g: f.name for f in fingers(system) for g in f.geometries}
     tol = span.rules["contact_tolerance"]

@@ -627,6 +627,10 @@ class CollisionChecker:
             pad[:, self._obstacle(name, "exclude_obstacles")] = np.inf
         return pad
 
+    def padding_only(self, name: str, padding=0.0) -> np.ndarray:
+        """(G, O) margins that check obstacle `name` alone (`padding`; the others +inf)."""
+        return self.padding_matrix(padding, [n for n in self.obstacle_names if n != name])
+
     def _posed(self, q, geometry_poses):
         if geometry_poses is None:
             if q is None:

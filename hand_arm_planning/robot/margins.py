@@ -119,7 +119,7 @@ def margins_for(checker, padding: float, target_padding: float = 0.0, target_obj
         t = names.index(target)
         pad[checker.geometry_is_hand, t] = target_padding
         if goal is not None:
-            only_target = checker.padding_matrix(0.0, [n for n in names if n != target])
+            only_target = checker.padding_only(target)
             d = checker.geometry_clearance(np.asarray(goal, float)[None], only_target)[0][0]
             for g in np.nonzero(d < pad[:, t])[0]:
                 pad[g, t] = 0.5 * max(float(d[g]), 0.0)

@@ -31,10 +31,10 @@ CASES = ("first", "another_start", "another_grasp", "can_moved")
 def _on_the_same_line(palm, sight, back, roll) -> np.ndarray:
     """The palm pose (4x4) moved `back` m along its line of sight (away from P_W) and rolled by
     `roll` rad about it: its line of sight still passes through the same P_W."""
+    from hand_arm_planning.robot.transforms import axis_angle_matrix
+
     axis, origin = sight[:3, 0], sight[:3, 3]
-    c, s = np.cos(roll), np.sin(roll)
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    R = np.eye(3) + s * k + (1 - c) * (k @ k)
+    R = axis_angle_matrix(axis, roll)
     out = np.array(palm, float)
     out[:3, :3] = R @ out[:3, :3]
     out[:3, 3] = origin + R @ (out[:3, 3] - origin) - back * axis
