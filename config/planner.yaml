@@ -25,8 +25,8 @@
     subspace_tolerance: 1.0e-6  # rad; a goal posture farther from the PMD subspace is "off" it
     smoothing: true
     constrained: true         # the palm constraint (false: the unconstrained baseline)
-    use_pmd: true             # PMD fingers (false: uniform in the 13 joint limits)
-    pmd_file: config/pmd_sah_paper.yaml   # relative paths: to the package's share directory
+    use_pmd: true             # PMD fingers (false: uniform in the hand joints' limits)
+    pmd_file: ""              # "": the robot file's pmd_file; relative paths: to the package's share directory
     planner: prm              # prm (the paper's roadmap) | rrt_connect (two trees on the same chart)
     lazy: true                # prm: certify only the candidate path's edges (false: the paper's eager PRM, Table II)
     defer_interpolation: true   # lazy prm: interpolate an edge only when a candidate path needs it

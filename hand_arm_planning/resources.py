@@ -17,6 +17,7 @@ DEFAULT_URDF = "urdf/tx90_sah.urdf"
 DEFAULT_SCENE = "config/scenes/two_cans.yaml"
 DEFAULT_PLANNER_CONFIG = "config/planner.yaml"
 DEFAULT_COLLISION_CONFIG = "config/collision.yaml"
+DEFAULT_ROBOT = "config/robots/tx90_sah.yaml"
 
 
 def _candidates():

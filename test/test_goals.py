@@ -10,7 +10,10 @@ import threading
 import numpy as np
 import pytest
 
-from hand_arm_planning.method.goals import DEFAULT_PRESHAPE, GraspGoal, resolve_grasp_goal
+from hand_arm_planning.method.goals import GraspGoal, resolve_grasp_goal
+from hand_arm_planning.resources import DEFAULT_ROBOT, data_path
+from hand_arm_planning.robot.robot_file import load_robot_file
+
 from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.method.problem import goal_margin_problem
 from hand_arm_planning.method.verify import verify_plan
@@ -18,6 +21,9 @@ from hand_arm_planning.robot.edges import grasped_obstacle
 from hand_arm_planning.robot.scene import Obstacle, parse_obstacle
 from hand_arm_planning.robot.system import bench_world_rebuild, load_system
 from hand_arm_planning.robot.transforms import axis_angle_matrix, pose_matrix
+
+# The default preshape: the robot file's (config/robots/tx90_sah.yaml).
+DEFAULT_PRESHAPE = load_robot_file(data_path(DEFAULT_ROBOT)).default_preshape
 
 
 @pytest.fixture()

@@ -49,7 +49,7 @@ def test_one_kinematics_object_through_the_system(system):
     m = system.model
     qs = rng.uniform(m.lower, m.upper, (50, m.dof))
     palms = kin.palm_pose(qs)
-    br, ok = kin.arm_branches(palms)  # batched, world palm poses
+    br, ok = kin.solver.branches(palms)  # the closed form: batched, world palm poses
     for q, b_all, ok_all, palm in zip(qs, br, ok, palms):
         b = kin.branch_of(q)
         assert ok_all[b]

@@ -55,7 +55,7 @@ def test_rests_at_corners_and_phase_ends_and_profile(system, tmp_path):
     from hand_arm_planning.cli.render import phase_spans, render_profile
     from hand_arm_planning.execution.trajectory import default_acceleration_limits
     from hand_arm_planning.method.timed_plan import rest_indices
-    from hand_arm_planning.robot.system import ARM_JOINTS
+    ARM_JOINTS = [f"joint_{i}" for i in range(1, 7)]  # the TX90 scene's arm
 
     planner = HandArmPlanner(system)
     start, goal = system.scene.configuration("start"), system.scene.configuration("goal")

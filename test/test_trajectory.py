@@ -52,7 +52,11 @@ def test_default_acceleration_limits(model):
     a = default_acceleration_limits(model)
     assert a.shape == (len(model.joint_names),) and np.all(a > 0)
     arm = [i for i, n in enumerate(model.joint_names) if n.startswith("joint_")]
-    assert np.all(a[arm] == trajmod.DEFAULT_ARM_ACCELERATION)
+    # The robot file's controller limits (config/robots/tx90_sah.yaml).
+    assert np.all(a[arm] == 5.0) and np.all(np.delete(a, arm) == 10.0)
+    bare = type(model).from_urdf(model.urdf_path)  # a URDF alone has none: refused, not guessed
+    with pytest.raises(ValueError, match="no acceleration limits"):
+        default_acceleration_limits(bare)
 
 
 @pytest.mark.parametrize("which", ["constrained", "baseline"])

@@ -37,7 +37,7 @@ def _system(args):
     from hand_arm_planning.robot.system import load_system
 
     return load_system(urdf=getattr(args, "urdf", None), scene=getattr(args, "scene", None),
-                       collision_config=getattr(args, "collision_config", None))
+                       collision_config=getattr(args, "collision_config", None), robot=getattr(args, "robot", None))
 
 
 def cmd_info(args) -> int:
@@ -232,7 +232,7 @@ def cmd_grasps(args) -> int:
     if args.count is not None and args.count < 1:
         raise ValueError(f"--count must be at least 1, got {args.count}")
     system = _system(args)
-    cfg = PlannerConfig.from_yaml(args.config)
+    cfg = PlannerConfig.from_yaml(args.config).for_robot(system.robot)
     names = [o.name for o in system.scene.obstacles]
     if args.object not in names:
         raise ValueError(f"--object: unknown object {args.object!r}; the world's obstacles are {names}")
@@ -290,10 +290,9 @@ def cmd_demo(args) -> int:
     idx = render_snapshots(system, result.path, out / "snapshots.png", result.target_point)
     from hand_arm_planning.cli.render import render_profile
     from hand_arm_planning.execution.trajectory import default_acceleration_limits
-    from hand_arm_planning.robot.system import ARM_JOINTS
 
     render_profile(timed.trajectory, system.model.velocity_limits, default_acceleration_limits(system.model),
-                   out / "profile.png", ARM_JOINTS, getattr(result, "phases", None))
+                   out / "profile.png", system.kinematics.arm_joint_names, getattr(result, "phases", None))
     s = result.stats
     print(f"success: {s['nodes']} nodes, sampling {s['sampling_time']:.2f} s, total {s['total_time']:.2f} s")
     print(f"path: {len(result.waypoints)} waypoints, length {s['path_length']:.2f} (weighted joint space), "
@@ -473,15 +472,19 @@ CONFIG_HELP = ("planner parameters YAML: a ROS parameters file, or a sectioned o
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hand-arm-plan",
-        description="Reach-to-grasp planning for a TX90 arm with a SAH hand (PMDs + palm constraint + PRM).")
+        description="Reach-to-grasp planning for an arm with an anthropomorphic hand (PMDs + palm constraint + "
+        "PRM); the reference robot, a TX90 with a SAH hand, unless --robot names another.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
     def files(p):
-        p.add_argument("--urdf", help="robot URDF (default: the installed urdf/tx90_sah.urdf)")
+        p.add_argument("--robot", help="robot file YAML (default: the installed config/robots/tx90_sah.yaml; "
+                       "docs/robots.md)")
+        p.add_argument("--urdf", help="robot URDF instead of the robot file's urdf")
         p.add_argument("--scene", help="scene YAML (default: the installed config/scenes/two_cans.yaml)")
-        p.add_argument("--collision-config", help="allowed collision pairs YAML (default: config/collision.yaml)")
+        p.add_argument("--collision-config", help="allowed collision pairs YAML instead of the robot file's "
+                       "allowed_pairs")
 
     p = sub.add_parser("info", help="print the robot's joints and check the scene's configurations",
                        description=cmd_info.__doc__)

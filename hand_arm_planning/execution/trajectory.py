@@ -63,13 +63,6 @@ from scipy.interpolate import CubicSpline
 
 from hand_arm_planning.execution.controller_splines import (derivative, evaluate, limit_ratios, real_roots_in_unit,
                                                             stretch_needed)
-from hand_arm_planning.robot.system import ARM_JOINTS
-
-# Default joint acceleration limits [rad/s^2] (the URDF has none). Conservative values in
-# the spirit of MoveIt's joint_limits.yaml: the TX90 arm joints reach their 7-13 rad/s URDF
-# velocity limits in 1.4-2.7 s, the SAH finger joints (2 rad/s) theirs in 0.2 s.
-DEFAULT_ARM_ACCELERATION = 5.0
-DEFAULT_HAND_ACCELERATION = 10.0
 
 # Grid for toppra: every dense configuration is a grid point; short paths get evenly
 # subdivided intervals so the grid has at least this many intervals.
@@ -118,11 +111,14 @@ class TimedTrajectory:
 
 
 def default_acceleration_limits(model) -> np.ndarray:
-    """Per-joint acceleration limits [rad/s^2] for `model.joint_names`: the arm joints
-    (system.ARM_JOINTS) DEFAULT_ARM_ACCELERATION, every other joint DEFAULT_HAND_ACCELERATION."""
-    arm = set(ARM_JOINTS)
-    return np.array([DEFAULT_ARM_ACCELERATION if n in arm else DEFAULT_HAND_ACCELERATION
-                     for n in model.joint_names], float)
+    """Per-joint acceleration limits [rad/s^2] for `model.joint_names`: the robot file's
+    (`controller.arm_acceleration` for the arm's joints, `hand_acceleration` for the hand's;
+    robot.system.load_robot puts them on the model). ValueError for a model read from a URDF
+    alone."""
+    if model.acceleration_limits is None:
+        raise ValueError(f"robot {model.name}: no acceleration limits (the robot file gives them: load the model "
+                         "with robot.system.load_robot)")
+    return np.array(model.acceleration_limits, float)
 
 
 # ---------------------------------------------------------------------------- interpolation

@@ -3,17 +3,19 @@
 
     GraspGoal(palm_pose, preshape=None, approach_distance=None, pregrasp=None)
 
-palm_pose: the 4x4 pose of the `sah_palm` frame in the scene's world frame. preshape: the
-13 hand joints by name ({joint: radians}, all of them), or None for DEFAULT_PRESHAPE.
-approach_distance (m) and pregrasp (13 hand joints by name): the goal's approach
+palm_pose: the 4x4 pose of the palm frame (the robot file's `palm_link`, `sah_palm` on the
+SAH) in the scene's world frame. preshape: the hand joints by name ({joint: radians}, all of
+them), or None for the robot file's `default_preshape`.
+approach_distance (m) and pregrasp (the hand joints by name): the goal's approach
 (method/approach.py); None takes the planner parameters `approach_distance` and
 `pregrasp_open`.
 
-The arm goal comes from the closed-form IK (`resolve_grasp_goal`): every solution within the
-joint limits (up to 8 branches, each with its 2 pi equivalents of joints 1, 4 and 6), those
+The arm goal comes from the IK (`resolve_grasp_goal`): every solution within the joint
+limits (the TX90's closed form: up to 8 branches, each with its 2 pi equivalents of joints 1,
+4 and 6; the numeric IK: the distinct solutions from its seeds), those
 in collision with the preshape (the world or the robot itself) dropped, and the one nearest
 the start's arm kept, preferring those that keep the request's safety margins (padding) over
-those only free of contact (the planner's joint distance: Euclidean over the 6 arm joints, the
+those only free of contact (the planner's joint distance: Euclidean over the arm joints, the
 hand being the same for all). The result says which branch was used and why the others were
 not (`GoalResolution.info`).
 """
@@ -23,30 +25,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hand_arm_planning.robot.angles import wrap_angle
 from hand_arm_planning.robot.scene import MAX_LENGTH
 from hand_arm_planning.robot.validity import StateValidityChecker
 from hand_arm_planning.yamlio import excerpt
 
-# The default hand preshape: the paper's two-can grasp preshape (config/scenes/two_cans.yaml,
-# `goal`), half-open around a 6.5 cm can; within the SAH's limits, free of self-collision
-# and on the PMD subspace of config/pmd_sah_paper.yaml (test_goals.py checks all three).
-DEFAULT_PRESHAPE = {
-    "sah_thumb_roll": 1.334159058, "sah_thumb_base": -0.182920298, "sah_thumb_proximal": 0.740573718,
-    "sah_thumb_medium": 0.742645945, "sah_index_base": -0.141145616, "sah_index_proximal": 0.142045820,
-    "sah_index_medium": 0.816062549, "sah_middle_base": 0.0, "sah_middle_proximal": 0.007603610,
-    "sah_middle_medium": 1.117733641, "sah_ring_base": 0.120427123, "sah_ring_proximal": 0.135893763,
-    "sah_ring_medium": 0.984077451,
-}
-
 
 @dataclass
 class GraspGoal:
-    palm_pose: np.ndarray  # 4x4 world pose of sah_palm
-    preshape: dict | None = None  # {hand joint: radians} (all 13) or None: DEFAULT_PRESHAPE
+    palm_pose: np.ndarray  # 4x4 world pose of the palm link
+    preshape: dict | None = None  # {hand joint: radians} (all of them) or None: the robot's default_preshape
     approach_distance: float | None = None  # m; None: the planner parameter approach_distance
-    pregrasp: dict | None = None  # {hand joint: radians} (all 13); None: opened by pregrasp_open
-    # The closing motion (hand waypoints (K, 13), the first the preshape): the close follows it
+    pregrasp: dict | None = None  # {hand joint: radians} (all of them); None: opened by pregrasp_open
+    # The closing motion (hand waypoints (K, hand joints), the first the preshape): the close follows it
     # instead of closing along the PMDs (a generated grasp's, method/grasps.py); None: closed.
     closing: np.ndarray | None = None
 
@@ -103,7 +93,7 @@ def check_grasp_goal(goal, kinematics, where: str = "goal") -> tuple[np.ndarray,
         raise ValueError(f"{where}.palm_pose: the rotation is a reflection (det < 0)")
     if np.abs(pose[3] - [0, 0, 0, 1]).max() > 1e-9:
         raise ValueError(f"{where}.palm_pose: the bottom row must be [0, 0, 0, 1], got {pose[3].tolist()}")
-    pre = DEFAULT_PRESHAPE if goal.preshape is None else goal.preshape
+    pre = kinematics.default_preshape if goal.preshape is None else goal.preshape
     hand = hand_vector(pre, kinematics, f"{where}.preshape")
     # The rotation made exactly orthonormal (the nearest rotation, by SVD): the 1e-6 accepted
     # above would otherwise reach the IK and the constraint as a slightly non-rigid pose.
@@ -132,20 +122,14 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
     kin, checker = system.kinematics, system.checker
     pose, hand = check_grasp_goal(goal, kin, where)
     start = np.asarray(start, float)
-    branches, reach = kin.arm_branches(pose[None])
-    branches, reach = branches[0], reach[0]
-    sols = kin.arm_solutions(pose, start)  # within limits, nearest to the start's arm first
+    sols, sol_branch, reachable, limited = kin.goal_report(pose, start[kin.arm_index])  # nearest the start first
     info = {"type": "pose", "preshape": "default" if goal.preshape is None else "given",
-            "branches_reachable": int(reach.sum()), "solutions": int(len(sols)),
-            "rejected": {"limits": 0, "collision": 0, "margin": 0}, "rejections": [], "branch": None}
-    if not reach.any():
+            "branches_reachable": reachable, "solutions": int(len(sols)),
+            "rejected": {"limits": len(limited), "collision": 0, "margin": 0},
+            "rejections": [{"branch": b, "reason": "limits"} for b in limited], "branch": None}
+    if not reachable:
         return GoalResolution(None, "goal_unreachable", f"{where}: no IK branch reaches the palm pose "
                               f"(out of the arm's reach)", info=info)
-    sol_branch = [_branch(branches, reach, s) for s in sols]
-    for b in range(len(branches)):
-        if reach[b] and b not in sol_branch:
-            info["rejected"]["limits"] += 1
-            info["rejections"].append({"branch": b, "reason": "limits"})
     q = kin.configuration(sols, np.tile(hand, (len(sols), 1))) if len(sols) else np.zeros((0, system.model.dof))
     ok = StateValidityChecker(checker).valid(q, margins=False) if len(q) else np.zeros(0, bool)
     first_pairs = None
@@ -156,7 +140,7 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
         info["rejections"].append({"branch": sol_branch[i], "reason": "collision", "pairs": pairs})
     if not ok.any():
         if not len(sols):
-            return GoalResolution(None, "goal_unreachable", f"{where}: {int(reach.sum())} IK branch(es) reach "
+            return GoalResolution(None, "goal_unreachable", f"{where}: {reachable} IK branch(es) reach "
                                   "the palm pose, none within the joint limits", info=info)
         return GoalResolution(None, "goal_invalid", f"{where}: every IK solution within limits "
                               f"({len(sols)}) collides with the preshape, e.g. in collision: "
@@ -176,10 +160,3 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
     dist = float(np.linalg.norm(sols[i] - start[kin.arm_index]))
     info.update(branch=sol_branch[i], distance=dist)
     return GoalResolution(q[i].copy(), None, "ok", dist, info)
-
-
-def _branch(branches, reach, arm) -> int | None:
-    d = np.abs(wrap_angle(branches - arm)).max(axis=1)
-    d[~reach] = np.inf
-    b = int(np.argmin(d))
-    return b if d[b] < 1e-6 else None

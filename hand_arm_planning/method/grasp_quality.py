@@ -60,9 +60,10 @@ def grasp_quality(points, normals, friction: float = 0.5, cone_edges: int = 8, t
 
 def opposition(contacts) -> float:
     """How squarely the thumb opposes another finger: the largest -n_t . n_f over a thumb
-    contact t and another finger's contact f (outward normals; 1 antipodal, <= 0 none)."""
-    thumb = [c["normal"] for c in contacts if "thumb" in c["finger"]]
-    other = [c["normal"] for c in contacts if "thumb" not in c["finger"]]
+    contact t and another finger's contact f (outward normals; 1 antipodal, <= 0 none).
+    contacts: [{"normal", "thumb": whether the contact is the thumb's, ...}]."""
+    thumb = [c["normal"] for c in contacts if c["thumb"]]
+    other = [c["normal"] for c in contacts if not c["thumb"]]
     if not thumb or not other:
         return 0.0
     return float(np.max(-np.asarray(thumb) @ np.asarray(other).T))

@@ -60,7 +60,6 @@ from hand_arm_planning.method.grasp_closing import close_on_target, hand_target_
 from hand_arm_planning.method.grasp_quality import OPPOSITION_MIN, grasp_quality, opposition
 from hand_arm_planning.method.grasp_shapes import ObjectShape
 from hand_arm_planning.method.pick import fingers
-from hand_arm_planning.robot.kinematics import N_BRANCHES, PALM_LINK
 
 OPENINGS = (0.3, 0.45, 0.6, 0.8, 1.0)  # preshape openings tried: share of the way closing end -> open end
 DEPTHS = (0.0, 0.15, 0.3)  # the object's back in front of the palm (and 2 paddings): shares of the fingers' reach
@@ -185,8 +184,8 @@ def hand_span(system, pmd) -> float:
     gp = checker.geometry_poses(q)[0]
     half = checker.geometry_half_extents
     fs = fingers(system)
-    thumb = _box_corners(gp, half, [g for f in fs if "thumb" in f.name for g in f.geometries])
-    others = _box_corners(gp, half, [g for f in fs if "thumb" not in f.name for g in f.geometries])
+    thumb = _box_corners(gp, half, [g for f in fs if f.thumb for g in f.geometries])
+    others = _box_corners(gp, half, [g for f in fs if not f.thumb for g in f.geometries])
     span = float(np.linalg.norm(thumb[:, None] - others[None], axis=2).max())
     _SPANS[key] = (system.model, span)
     return span
@@ -239,23 +238,23 @@ def hand_grasp_frame(system, pmd, samples: int = 21) -> HandGraspFrame:
     q = kin.configuration(np.zeros((len(hands), len(kin.arm_index))), hands)
     links = model.fk(q)
     li = model.link_index
-    palm_inv = np.linalg.inv(links[:, li[PALM_LINK]])
+    palm_inv = np.linalg.inv(links[:, li[kin.palm_link]])
     # The checker's poses are in the world (the robot's base applied).
     gp = np.linalg.inv(kin.palm_pose(q))[:, None] @ checker.geometry_poses(q)  # (T, G, 4, 4) in the palm frame
 
     hand_fingers = fingers(system)
     tips = [max(f.geometries, key=lambda g: link_depth(model, checker.geometry_links[g])) for f in hand_fingers]
-    thumb = np.array(["thumb" in f.name for f in hand_fingers])
+    thumb = np.array([f.thumb for f in hand_fingers])
     # The flexion axis: the non-thumb joints below the finger's base, at the closing end.
     names = kin.hand_joint_names
     joints = {j.name: j for j in model.joints}
     axes = []
     for f in hand_fingers:
-        if "thumb" in f.name:
+        if f.thumb:
             continue
         for i in f.joints:
             j = joints[names[i]]
-            if j.parent == PALM_LINK:
+            if j.parent == kin.palm_link:
                 continue
             a = (palm_inv[0] @ links[0, li[j.child]])[:3, :3] @ np.asarray(j.axis, float)
             axes.append(a if not axes or a @ axes[0] >= 0 else -a)
@@ -602,7 +601,7 @@ class _HandAlone:
         for j, r in enumerate(rows):
             k = (int(r), int(levels[j]))
             touching = touches[j]
-            if not any("thumb" in hand_fingers[f].name for f, _, _ in touching):
+            if not any(hand_fingers[f].thumb for f, _, _ in touching):
                 why[k] = "no_thumb_contact"
                 continue
             if len({f for f, _, _ in touching}) < 2:
@@ -611,7 +610,8 @@ class _HandAlone:
             contacts = []
             for f, g, dist in touching:
                 point = np.array(checker.nearest_obstacle_point(g, gp[j, g], self.name))
-                contacts.append({"finger": hand_fingers[f].name, "link": checker.geometry_links[g], "point": point,
+                contacts.append({"finger": hand_fingers[f].name, "thumb": hand_fingers[f].thumb,
+                                 "link": checker.geometry_links[g], "point": point,
                                  "normal": shape.normal(point), "distance": dist})
             opposed = opposition(contacts)
             if opposed < OPPOSITION_MIN:
@@ -680,7 +680,7 @@ def _arm_solutions(system, poses, arm_ref, padding):
     good[ok] = free(arm[ok])
     bad = np.flatnonzero(ok & ~good)
     if len(bad):
-        sols = [kin.nearest_arm_solutions(poses[bad], arm_ref, branch=b) for b in range(N_BRANCHES)]
+        sols = [kin.nearest_arm_solutions(poses[bad], arm_ref, branch=b) for b in range(kin.n_branches)]
         alt = np.stack([s[0] for s in sols])  # (B, n, 6)
         reach = np.stack([s[1] for s in sols])
         usable = np.zeros_like(reach)

@@ -165,10 +165,10 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("constrained", "bool", True,
       description="keep the palm's line of sight on P_W (false: the unconstrained baseline)"),
     P("use_pmd", "bool", True,
-      description="sample fingers on the PMD subspace (false: uniform in the 13 joint limits)"),
-    P("pmd_file", "str", "config/pmd_sah_paper.yaml",
-      description="PMD file; relative paths are resolved in the package's share directory",
-      check_extra=_not_empty),
+      description="sample fingers on the PMD subspace (false: uniform in the hand joints' limits)"),
+    P("pmd_file", "str", "",
+      description="PMD file; empty: the robot file's pmd_file; relative paths are resolved in the package's "
+      "share directory"),
     P("planner", "str", "prm", description="the search: prm (the paper's roadmap) or rrt_connect (two trees on "
       "the same chart: (x, y, z, alpha) + fingers)", check_extra=lambda v: "" if v in ("prm", "rrt_connect")
       else "must be prm or rrt_connect"),
@@ -225,8 +225,8 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("lift_direction", "float_list", (0.0, 0.0, 1.0), description="close: the lift's direction in the world "
       "frame (normalised; default world +z)", length=3, check_extra=_nonzero),
     P("grasp_posture", "float_list", None, description="close: the closing motion goes straight in joint space "
-      "to these 13 hand joint values (rad, the hand joints' order); not set: to the PMD box's closing end",
-      length=13, optional=True),
+      "to these hand joint values (rad, one per hand joint in the hand joints' order: 13 on the SAH); not set: "
+      "to the PMD box's closing end", optional=True),
     P("grasp_friction", "float", 0.5, 0.0, 10.0, "an object goal: the contacts' Coulomb friction coefficient of "
       "the grasp quality measure (Ferrari-Canny epsilon, friction cones linearised)"),
     P("grasp_count", "int", 10, 1, 1000, "an object goal: the best this many generated grasps are tried, in "
@@ -454,6 +454,13 @@ class _PlannerConfigMethods:
         values = {k: getattr(self, k) for k in known}
         values.update(overrides)
         return PlannerConfig(**values)
+
+    def for_robot(self, robot) -> "PlannerConfig":
+        """This config with the robot file's defaults where it leaves them to the robot
+        (pmd_file empty: the robot file's pmd_file). robot: a robot_file.RobotSpec or None."""
+        if self.pmd_file or robot is None or robot.pmd_file is None:
+            return self
+        return self.updated(pmd_file=str(robot.pmd_file))
 
     def section(self, name: str) -> ConfigSection:
         """The values of one section (SECTIONS): also `cfg.roadmap`, `cfg.grasp`, ..."""

@@ -6,7 +6,7 @@ approach (method/approach.py):
 
 - close: from the preshape (the plan's goal hand) the fingers close along a closing motion,
   the preshape moved to the PMD box's closing end along the PMD directions (the corner
-  opposite approach.open_end), or straight in joint space to `grasp_posture` (13 hand joints)
+  opposite approach.open_end), or straight in joint space to `grasp_posture` (every hand joint)
   when that is set. Each finger (the joints from one palm joint down) moves on its own along
   that motion until it touches the target object (distance within `contact_tolerance`, never
   0: no penetration) or reaches its end, or would come within `padding` of anything else or
@@ -44,7 +44,6 @@ from hand_arm_planning.method.problem import Node, PlanningFailure
 from hand_arm_planning.method.search import arm_on_branch
 from hand_arm_planning.robot.attached import AttachedObject, attach_object, support_obstacles
 from hand_arm_planning.robot.edges import EdgeCertifier, densify, margins_for
-from hand_arm_planning.robot.kinematics import PALM_LINK
 from hand_arm_planning.robot.model import LIMIT_TOLERANCE  # the one joint-limit tolerance
 
 PICK_PHASES = ("close", "lift")  # the phases a pick adds after the approach
@@ -59,6 +58,7 @@ class Finger:
     name: str
     joints: list
     geometries: list
+    thumb: bool = False  # the finger of the robot file's hand.thumb joint
 
 
 @dataclass
@@ -100,19 +100,22 @@ class HeldOrientation:
 def fingers(system) -> list[Finger]:
     """The hand's fingers: each palm joint's subtree (its actuated joints and its primitives)."""
     model, kin, checker = system.model, system.kinematics, system.checker
+    palm = kin.palm_link
 
     def root(link):
         """The child link of the palm joint above `link` (None: the palm or above it)."""
         below = None
-        while link in model.parent_joint and link != PALM_LINK:
+        while link in model.parent_joint and link != palm:
             joint = model.parent_joint[link]
             below, link = joint, joint.parent
-        return below.name if link == PALM_LINK and below is not None else None
+        return below.name if link == palm and below is not None else None
 
     out = {}
     for i, name in enumerate(kin.hand_joint_names):
         r = root(model.joints[[j.name for j in model.joints].index(name)].child)
-        out.setdefault(r, Finger(_finger_name(r), [], [])).joints.append(i)
+        finger = out.setdefault(r, Finger(_finger_name(r), [], []))
+        finger.joints.append(i)
+        finger.thumb = finger.thumb or name == kin.robot.thumb_joint
     for g, link in enumerate(checker.geometry_links):
         r = root(link)
         if r in out:
@@ -172,6 +175,9 @@ def close_hand(system, cfg, pmd, q_grasp, target):
     pre = q_grasp[hi]
     if cfg.grasp_posture is not None:
         end = np.asarray(cfg.grasp_posture, float)
+        if end.shape != pre.shape:
+            raise PlanningFailure("invalid_request", f"grasp_posture: {end.size} values for the {len(pre)} hand joints "
+                                  f"({', '.join(kin.hand_joint_names)})")
         outside = (end < lower - LIMIT_TOLERANCE) | (end > upper + LIMIT_TOLERANCE)
         bad = [kin.hand_joint_names[i] for i in np.nonzero(outside)[0]]
         if bad:
@@ -269,11 +275,11 @@ def close_hand(system, cfg, pmd, q_grasp, target):
         if status[f] == "contact":
             g = finger.geometries[int(np.argmin(
                 checker.geometry_clearance(geometry_poses=gp_end[None], padding=only_target)[0][0, finger.geometries]))]
-            contacts.append({"finger": finger.name, "link": checker.geometry_links[g], "distance": float(d_end[f]),
+            contacts.append({"finger": finger.name, "thumb": finger.thumb, "link": checker.geometry_links[g],
+                             "distance": float(d_end[f]),
                              "point": checker.nearest_obstacle_point(g, gp_end[g], target)})
     touching = [c["finger"] for c in contacts]
-    thumb = [f.name for f in hand_fingers if "thumb" in f.name]
-    if len(contacts) < 2 or not any(t in touching for t in thumb):
+    if len(contacts) < 2 or not any(c["thumb"] for c in contacts):
         raise PlanningFailure("grasp_failed", f"close: {len(contacts)} finger(s) reached {target!r} "
                               f"({', '.join(touching) or 'none'}); a grasp needs the thumb and an opposing finger "
                               "(" + "; ".join(f"{e['finger']}: {e['status']} at {e['closed']:.3f} of the closing "
@@ -319,10 +325,11 @@ def follow_closing(system, cfg, q_grasp, hands, target):
         info.append({"finger": finger.name, "status": "contact" if touching else "free", "closed": 1.0,
                      "distance": float(d[g])})
         if touching:
-            contacts.append({"finger": finger.name, "link": checker.geometry_links[g], "distance": float(d[g]),
+            contacts.append({"finger": finger.name, "thumb": finger.thumb, "link": checker.geometry_links[g],
+                             "distance": float(d[g]),
                              "point": checker.nearest_obstacle_point(g, gp_end[0, g], target)})
     touching = [c["finger"] for c in contacts]
-    if len(contacts) < 2 or not any("thumb" in t for t in touching):
+    if len(contacts) < 2 or not any(c["thumb"] for c in contacts):
         raise PlanningFailure("grasp_failed", f"close: the grasp's closing motion ends with {len(contacts)} finger(s) "
                               f"on {target!r} ({', '.join(touching) or 'none'}); a grasp needs the thumb and an "
                               "opposing finger", {"close": {"fingers": info}})

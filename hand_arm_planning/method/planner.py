@@ -44,6 +44,7 @@ class HandArmPlanner:
     def __init__(self, system: HandArmSystem | PlanningScene, config: PlannerConfig | None = None):
         # The live world, apart from the planner: a plan takes one snapshot of it at its start.
         self.scene = system if isinstance(system, PlanningScene) else PlanningScene(system)
+        self._config = None
         self.config = config or PlannerConfig.from_yaml()
         self._pmd_cache = {}
         self.roadmaps = RoadmapMemory()  # the reach's roadmap, kept between plans (reuse_roadmap)
@@ -54,9 +55,20 @@ class HandArmPlanner:
         """The current world (`scene.snapshot()`; it changes only through the scene's writers)."""
         return self.scene.snapshot()
 
+    @property
+    def config(self) -> PlannerConfig:
+        """The planner parameters (what the robot file leaves to the robot filled in: the PMD file)."""
+        return self._config
+
+    @config.setter
+    def config(self, value: PlannerConfig) -> None:
+        self._config = value.for_robot(self.scene.snapshot().robot)
+
     @classmethod
-    def from_files(cls, urdf=None, scene=None, config=None, collision_config=None) -> "HandArmPlanner":
-        return cls(load_system(urdf, scene, collision_config), PlannerConfig.from_yaml(config))
+    def from_files(cls, urdf=None, scene=None, config=None, collision_config=None, robot=None) -> "HandArmPlanner":
+        """The planner of files: a robot file (None: config/robots/tx90_sah.yaml), a scene, a
+        planner config; `urdf` and `collision_config` replace the robot file's."""
+        return cls(load_system(urdf, scene, collision_config, robot=robot), PlannerConfig.from_yaml(config))
 
     def clear_roadmap(self) -> None:
         """Forget the kept roadmap: the next plan builds afresh."""
@@ -83,7 +95,7 @@ class HandArmPlanner:
         system = self.system  # this plan's world, whatever happens to self.system meanwhile
         names = list(system.model.joint_names)
         try:
-            cfg = self.config.updated(**overrides)
+            cfg = self.config.updated(**overrides).for_robot(system.robot)
         except ValueError as exc:
             return PlanResult(False, names, "invalid_request", str(exc))
         stop = StopCondition(cfg.max_time, cancel, start=t0)

@@ -33,7 +33,6 @@ from hand_arm_planning.planning.functions import PlannerFunctions
 from hand_arm_planning.planning.prm import (LazyEdges, PrmOptions, Roadmap, build_lazy_prm, build_prm, longest_first,
                                             smooth_path, smooth_path_lazy)
 from hand_arm_planning.planning.rrt_connect import rrt_connect
-from hand_arm_planning.robot.angles import wrap_angle
 
 PLANNERS = ("prm", "rrt_connect")
 EDGE_ORDERS = ("longest", "shortest", "goal_first")
@@ -114,7 +113,7 @@ class SearchOutcome:
 
 
 def ik_branch_label(system, constrained: bool):
-    """node -> the index of the closed-form IK branch its arm is on (cached on the node), or
+    """node -> the index of the IK branch its arm is on (cached on the node), or
     None for nodes off the constraint (the start: its edges are in joint space, any branch).
     The constrained local planner follows one branch, so nodes on different branches never
     connect: with this label the PRM does not try them."""
@@ -133,7 +132,7 @@ def ik_branch_label(system, constrained: bool):
 
 
 def arm_on_branch(system, palm_pose, arm_ref, branch: int):
-    """The arm solution for palm_pose on closed-form IK branch `branch` within the joint
+    """The arm solution for palm_pose on IK branch `branch` within the joint
     limits, each joint's turn (+- 2 pi k) nearest arm_ref (which also minimises the largest
     joint difference, as the palm sampler's choice does), or None when that branch does not
     reach the pose or no turn of some joint is within its limits."""
@@ -226,15 +225,11 @@ def _rrt(problem: SearchProblem, split: SplitLocalPlanner, priority) -> SearchOu
         if c.distance_to_target(palm[None, :3])[0] < c.min_distance:
             return None
         pose = c.palm_pose_on_constraint(palm[None, :3], palm[None, 3])
-        branches, reach = sys_.kinematics.arm_branches(pose)
-        diff = np.abs(wrap_angle(branches[0] - a.q[arm])).max(axis=1)
-        diff[~reach[0]] = np.inf
-        bi = int(np.argmin(diff))
-        if not np.isfinite(diff[bi]):
+        arm_q = sys_.kinematics.arm_step(pose[0], a.q[arm])
+        if arm_q is None:
             return None
         q = a.q.copy()
-        # The same turn of each joint as a's (unwrapped), then the fingers linearly.
-        q[arm] = a.q[arm] + wrap_angle(branches[0, bi] - a.q[arm])
+        q[arm] = arm_q
         q[hand] = a.q[hand] + t * (target.q[hand] - a.q[hand])
         return node_type(q, palm, "sample")
 

@@ -6,10 +6,11 @@ interpolation of the motion between two nodes, densified; no collision check her
 Two ways to move between two configurations:
 - on the constraint: the palm is interpolated linearly in (x, y, z, alpha), the fingers
   linearly in joint space (on the PMD subspace that is linear in the PMD coordinates too,
-  Eq. 1 being affine), and the arm follows by closed-form IK, continuing the IK branch of
-  the first endpoint; the edge is invalid if the branch would change (the last point must
-  land on the second endpoint's arm configuration) or a joint would jump;
-- in joint space: linear interpolation of all 19 joints (edges to the start, which is not
+  Eq. 1 being affine), and the arm follows by IK (`kinematics.follow_arm`: the closed form
+  continues the IK branch of the first endpoint, the numeric IK solves each point from the
+  joint-space interpolation); the edge is invalid if the branch would change (the last point
+  must land on the second endpoint's arm configuration) or a joint would jump;
+- in joint space: linear interpolation of all the joints (edges to the start, which is not
   on the constraint, and every edge of the unconstrained baseline).
 Edges are densified (`robot.edges.densify`) so that no collision primitive moves more
 than `resolution` metres between consecutive configurations (subdivided in place where the
@@ -27,7 +28,7 @@ import numpy as np
 from hand_arm_planning.method.constraint import PalmConstraint
 from hand_arm_planning.robot.angles import wrap_angle
 from hand_arm_planning.robot.edges import densify
-from hand_arm_planning.robot.ik import FOLLOW_OK, follow_branch
+from hand_arm_planning.robot.ik import FOLLOW_OK
 from hand_arm_planning.robot.system import HandArmSystem
 
 EDGE_STATUSES = ("unchecked", "valid", "invalid")
@@ -107,11 +108,10 @@ class HandArmStateSpace:
         palms = c.palm_pose_on_constraint(xyz, alpha)
         q = a.q + t[:, None] * (b.q - a.q)  # fingers linear; the arm is replaced below
         arm = sys_.arm_index
-        branches, reach = sys_.kinematics.arm_branches(palms)
-        # The branch of the first endpoint, followed along the edge with unwrapped angles;
-        # None on a singularity or branch change (a joint jump), or when b is on another
-        # branch (or another turn of joints 4 and 6).
-        code, arm_q = follow_branch(branches, reach, a.q[arm], b.q[arm], self.max_joint_step)
+        # The arm continued from a's configuration along the edge (the closed form: a's branch,
+        # unwrapped); None on a singularity or branch change (a joint jump), or when b is on
+        # another branch (or another turn of a joint).
+        code, arm_q = sys_.kinematics.follow_arm(palms, a.q[arm], b.q[arm], self.max_joint_step)
         if code != FOLLOW_OK:
             return None
         q[:, arm] = arm_q
@@ -125,15 +125,10 @@ class HandArmStateSpace:
         palms = c.palm_pose_on_constraint(*palm_between(a.palm, b.palm, t))
         q = a.q + t[:, None] * (b.q - a.q)
         arm = sys_.arm_index
-        branches, reach = sys_.kinematics.arm_branches(palms)  # (k, 8, 6), (k, 8)
-        lo = left[:, None, arm] + wrap_angle(branches - left[:, None, arm])
-        step = np.maximum(np.abs(lo - left[:, None, arm]).max(axis=2), np.abs(lo - right[:, None, arm]).max(axis=2))
-        step[~reach] = np.inf
-        bi = np.argmin(step, axis=1)
-        best = step[np.arange(len(t)), bi]
+        arm_q, best = sys_.kinematics.arm_between(palms, left[:, arm], right[:, arm])
         if np.any(best > self.max_joint_step):
             return None
-        q[:, arm] = lo[np.arange(len(t)), bi]
+        q[:, arm] = arm_q
         if not np.all(self.system.model.within_limits(q)):
             return None
         return q
@@ -194,18 +189,17 @@ class HandArmStateSpace:
             pb = np.stack([pairs[i][1].palm for i in idx])[:, None]
             xyz, alpha = palm_between(pa, pb, t)  # (k, t, 3), (k, t)
             palms = c.palm_pose_on_constraint(xyz.reshape(-1, 3), alpha.reshape(-1))
-            branches, reach = kin.arm_branches(palms)  # (n t, 8, 6), (n t, 8)
             branch = np.repeat([self.branch(pairs[i][0]) for i in idx], len(t))
-            rows = np.arange(len(branch))
-            arm_q = branches[rows, branch].reshape(len(idx), len(t), -1)
-            reached = reach[rows, branch].reshape(len(idx), len(t)).all(axis=1)
+            arm_q, reach = kin.arm_along(palms, branch, q[idx][:, :, arm].reshape(len(branch), -1))
+            arm_q = arm_q.reshape(len(idx), len(t), -1)
+            reached = reach.reshape(len(idx), len(t)).all(axis=1)
             reached &= c.distance_to_target(xyz.reshape(-1, 3)).reshape(len(idx), len(t)).min(axis=1) >= c.min_distance
             q[np.ix_(idx, np.arange(len(t)), arm)] = arm_q
             known[idx[~reached]] = False  # the interpolation itself decides those
         return q, known
 
     def branch(self, node) -> int:
-        """The closed-form IK branch of a node's arm (its ik_branch when it has one)."""
+        """The IK branch of a node's arm (its ik_branch when it has one)."""
         branch = getattr(node, "ik_branch", None)
         if branch is None:
             branch = self.system.kinematics.branch_of(node.q)

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from hand_arm_planning.robot.collision import CollisionChecker
-from hand_arm_planning.robot.kinematics import PALM_LINK
 from hand_arm_planning.robot.model import JointInfo, LinkGeometry, RobotModel
 from hand_arm_planning.robot.system import HandArmSystem
 
@@ -74,17 +73,19 @@ def attach_object(system: HandArmSystem, name: str, q_grasp) -> AttachedObject:
     palm = system.kinematics.palm_pose(np.asarray(q_grasp, float))
     palm_to_object = np.linalg.inv(palm) @ obstacle.pose
     link = ATTACHED_PREFIX + name
-    joint = JointInfo(f"attach_{name}", "fixed", PALM_LINK, link, np.eye(4), np.array([1.0, 0.0, 0.0]),
+    palm_link = system.kinematics.palm_link
+    joint = JointInfo(f"attach_{name}", "fixed", palm_link, link, np.eye(4), np.array([1.0, 0.0, 0.0]),
                       0.0, 0.0, 0.0, 0.0)
     geometry = LinkGeometry(link, obstacle.type, palm_to_object, tuple(obstacle.size), obstacle.mesh_file,
                             tuple(obstacle.mesh_scale))
     extended = RobotModel(model.name, list(model.joints) + [joint], list(model.link_names) + [link], model.root,
-                          list(model.geometries) + [geometry], model.urdf_path)
+                          list(model.geometries) + [geometry], model.urdf_path, model.acceleration_limits)
     checker = system.checker
-    hand_links = sorted({g for g, h in zip(checker.geometry_links, checker.geometry_is_hand) if h} | {PALM_LINK})
+    hand_links = sorted({g for g, h in zip(checker.geometry_links, checker.geometry_is_hand) if h} | {palm_link})
     allowed = [tuple(p) for p in checker.allowed_pairs if len(p) == 2] + [(h, link) for h in hand_links]
     scene = dataclasses.replace(system.scene, obstacles=[o for o in system.scene.obstacles if o.name != name])
-    attached = HandArmSystem(extended, scene, CollisionChecker(extended, scene, allowed), system.kinematics)
+    extended_checker = CollisionChecker(extended, scene, allowed, hand_links=checker.hand_links)
+    attached = HandArmSystem(extended, scene, extended_checker, system.kinematics)
     return AttachedObject(name, palm_to_object, attached, obstacle)
 
 

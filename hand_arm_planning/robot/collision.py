@@ -186,8 +186,10 @@ def load_allowed_pairs(path) -> list[tuple[str, str]]:
 class CollisionChecker:
     """Validity of configurations: collisions with the scene and self-collisions.
 
-    `hand_links`: links that belong to the hand (default: every link whose name starts with
-    'sah_'); they decide which self-collision category a pair falls in.
+    `hand_links`: the links that belong to the hand (the robot file's palm and the links below
+    it: robot/system.py passes them); they decide which self-collision category a pair falls
+    in. Without it, the links whose names start with `hand_prefix` (the SAH's 'sah_': for
+    tests that build a checker from a URDF alone).
     `padding` (in_collision, valid, is_valid): a distance (m) within which an obstacle counts
     as hit; `obstacle_padding` ({name: m}) overrides it per obstacle. Self-collision pairs
     never have padding.
@@ -196,7 +198,7 @@ class CollisionChecker:
     categories = CATEGORIES
 
     def __init__(self, model: RobotModel, scene: Scene | None = None, allowed_pairs=(),
-                 hand_prefix: str = "sah_"):
+                 hand_prefix: str = "sah_", hand_links=None):
         self.model = model
         self.scene = scene or Scene(name="empty")
         self.base = np.ascontiguousarray(self.scene.robot_base, dtype=float)
@@ -220,7 +222,10 @@ class CollisionChecker:
         self._box_to_fcl[:, :3, 3] = -np.array(off)
         self._geom_fcl = [fcl.CollisionObject(_fcl_geometry(g.type, g.size, g.mesh_file, g.mesh_scale))
                           for g in geoms]
-        self._geom_is_hand = np.array([g.link.startswith(hand_prefix) for g in geoms])
+        if hand_links is None:
+            hand_links = {n for n in model.link_names if n.startswith(hand_prefix)}
+        self.hand_links = frozenset(hand_links)
+        self._geom_is_hand = np.array([g.link in self.hand_links for g in geoms])
         params = [_kernel_params(g.type, g.size, h) for g, h in zip(geoms, half)]
         self._geom_type = np.array([p[0] for p in params], np.int64)
         self._geom_par = np.array([p[1] for p in params], float).reshape(-1, 3)

@@ -70,6 +70,9 @@ class RobotModel:
     root: str
     geometries: list[LinkGeometry]
     urdf_path: Path | None = None
+    # Per actuated joint [rad/s^2]: the controller's limits, from the robot file (URDFs hold
+    # none); None for a model read from a URDF alone (robot.system.load_robot sets them).
+    acceleration_limits: np.ndarray | None = None
     joint_names: list[str] = field(init=False)
     lower: np.ndarray = field(init=False)
     upper: np.ndarray = field(init=False)

@@ -15,6 +15,8 @@ A scene is a YAML file in SI units:
       goal: {joint_1: 0.0, ...}
     target_point: [x, y, z]                              # optional P_W
     target_object: NAME                                  # optional: the obstacle being grasped
+    robot: ../robots/iiwa14_sah.yaml                     # optional: the scene's robot file
+                                                         # (relative to the scene; default: the TX90)
 
 Every loading error names the file and the field.
 """
@@ -231,7 +233,27 @@ def load_scene(path, model: RobotModel) -> Scene:
     return scene_from_dict(data, model, path)
 
 
-SCENE_FIELDS = ("name", "robot_base", "obstacles", "configurations", "target_point", "target_object")
+SCENE_FIELDS = ("name", "robot_base", "obstacles", "configurations", "target_point", "target_object", "robot")
+
+
+def scene_robot_file(path) -> Path | None:
+    """The robot file a scene file names (`robot:`, relative to the scene), or None (no such
+    key, or the scene file cannot be read: load_scene then says why). SceneError for a
+    `robot` value that is not a path to a file."""
+    path = Path(path)
+    try:
+        data = load_yaml(path, "scene") if path.is_file() else None
+    except (ValueError, OSError):
+        return None
+    if not isinstance(data, dict) or data.get("robot") is None:
+        return None
+    robot = data["robot"]
+    if not isinstance(robot, str) or not robot:
+        raise SceneError(f"scene {path}: robot must be the path of a robot file, got {excerpt(robot)}")
+    full = Path(robot) if Path(robot).is_absolute() else path.parent / robot
+    if not full.is_file():
+        raise SceneError(f"scene {path}: robot: robot file not found: {excerpt(robot, 200)} (looked for {full})")
+    return full
 
 
 def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
@@ -265,5 +287,8 @@ def scene_from_dict(data, model: RobotModel, path: Path | None = None) -> Scene:
         if not isinstance(target_object, str) or target_object not in names:
             raise SceneError(f"{where}: target_object {excerpt(target_object)} is not one of the obstacles "
                              f"{listing(names)}")
+    robot = data.get("robot")
+    if robot is not None and (not isinstance(robot, str) or not robot):
+        raise SceneError(f"{where}: robot must be the path of a robot file, got {excerpt(robot)}")
     return Scene(name=name, robot_base=base, obstacles=obstacles, configurations=configs,
                  target_point=target, path=path, target_object=target_object)

@@ -6,16 +6,16 @@ import dataclasses
 import statistics
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from hand_arm_planning.robot.collision import CollisionChecker, load_allowed_pairs
-from hand_arm_planning.robot.ik import TX90IK
-from hand_arm_planning.robot.kinematics import (ARM_JOINTS, FLANGE_LINK, PALM_LINK, SIGHT_LINK,  # noqa: F401
-                                                HandArmKinematics)
-from hand_arm_planning.resources import DEFAULT_COLLISION_CONFIG, DEFAULT_SCENE, DEFAULT_URDF, data_path
+from hand_arm_planning.robot.kinematics import HandArmKinematics
+from hand_arm_planning.resources import DEFAULT_ROBOT, DEFAULT_SCENE, data_path
 from hand_arm_planning.robot.model import RobotModel
-from hand_arm_planning.robot.scene import Obstacle, Scene, load_scene
+from hand_arm_planning.robot.robot_file import RobotSpec, load_robot_file
+from hand_arm_planning.robot.scene import Obstacle, Scene, load_scene, scene_robot_file
 from hand_arm_planning.robot.transforms import pose_matrix
 
 
@@ -28,11 +28,16 @@ class HandArmSystem:
 
     # The kinematics' data, for the many callers that index configurations.
     @property
-    def ik(self) -> TX90IK:
+    def robot(self) -> RobotSpec:
+        """The robot file this system was built from."""
+        return self.kinematics.robot
+
+    @property
+    def ik(self):
         return self.kinematics.ik
 
     @property
-    def arm_index(self) -> np.ndarray:  # positions of the 6 arm joints in a configuration vector
+    def arm_index(self) -> np.ndarray:  # positions of the arm joints in a configuration vector
         return self.kinematics.arm_index
 
     @property
@@ -40,7 +45,7 @@ class HandArmSystem:
         return self.kinematics.hand_index
 
     @property
-    def flange_to_palm(self) -> np.ndarray:  # 4x4 fixed transform link_6 -> palm
+    def flange_to_palm(self) -> np.ndarray:  # 4x4 fixed transform: the last arm link -> palm
         return self.kinematics.flange_to_palm
 
     @property
@@ -56,11 +61,11 @@ class HandArmSystem:
         return self.kinematics.sight_pose(q)
 
     def flange_poses(self, palm_world: np.ndarray) -> np.ndarray:
-        """Flange (link_6) poses in the robot base frame for world palm poses (..., 4, 4)."""
+        """Flange (the last arm link) poses in the robot base frame for world palm poses (..., 4, 4)."""
         return self.kinematics.flange_poses(palm_world)
 
     def arm_solutions(self, palm_world: np.ndarray, q_ref=None) -> np.ndarray:
-        """All arm joint solutions (M, 6) within limits that put the palm at palm_world."""
+        """Arm joint solutions (M, arm dof) within limits that put the palm at palm_world."""
         return self.kinematics.arm_solutions(palm_world, q_ref)
 
     # ------------------------------------------------------------------ the world
@@ -85,14 +90,32 @@ class HandArmSystem:
         return HandArmSystem(self.model, scene, self.checker.with_obstacles(obstacles, scene), self.kinematics)
 
 
-def load_system(urdf=None, scene=None, collision_config=None) -> HandArmSystem:
-    """Build the system from files; None means the installed default of each."""
-    model = RobotModel.from_urdf(urdf or data_path(DEFAULT_URDF))
-    HandArmKinematics.check_model(model)
+def load_robot(robot=None, urdf=None, collision_config=None) -> tuple[RobotSpec, RobotModel]:
+    """The robot file (a path, a RobotSpec, or None: the installed config/robots/tx90_sah.yaml)
+    and its URDF's model, checked against each other; `urdf` and `collision_config` replace
+    the file's `urdf` and `allowed_pairs`. ValueError naming the file, the key and the value."""
+    spec = robot if isinstance(robot, RobotSpec) else load_robot_file(robot or data_path(DEFAULT_ROBOT))
+    if urdf is not None:
+        spec = dataclasses.replace(spec, urdf=Path(urdf))
+    if collision_config is not None:
+        spec = dataclasses.replace(spec, allowed_pairs_file=Path(collision_config))
+    model = RobotModel.from_urdf(spec.urdf)
+    spec.check_model(model)
+    model.acceleration_limits = spec.acceleration_limits(model.joint_names)
+    return spec, model
+
+
+def load_system(urdf=None, scene=None, collision_config=None, robot=None) -> HandArmSystem:
+    """Build the system from files; None means the installed default of each (the robot: the
+    scene file's `robot`, else config/robots/tx90_sah.yaml; `urdf` and `collision_config`
+    override the robot file's)."""
+    if robot is None and scene is not None and not isinstance(scene, Scene):
+        robot = scene_robot_file(scene)
+    spec, model = load_robot(robot, urdf, collision_config)
     scene_obj = scene if isinstance(scene, Scene) else load_scene(scene or data_path(DEFAULT_SCENE), model)
-    allowed = load_allowed_pairs(collision_config or data_path(DEFAULT_COLLISION_CONFIG))
-    checker = CollisionChecker(model, scene_obj, allowed)
-    return HandArmSystem(model, scene_obj, checker, HandArmKinematics(model, scene_obj.robot_base))
+    allowed = load_allowed_pairs(spec.allowed_pairs_file)
+    checker = CollisionChecker(model, scene_obj, allowed, hand_links=spec.hand_links(model))
+    return HandArmSystem(model, scene_obj, checker, HandArmKinematics(model, scene_obj.robot_base, spec))
 
 
 def bench_world_rebuild(system: HandArmSystem | None = None, n: int = 100, repeats: int = 5,

@@ -63,7 +63,10 @@ def ros_value(p: Parameter, value):
 
 
 def check_pmd_file(value: str):
-    """What only the node checks of pmd_file: the file exists (relative: in the share directory)."""
+    """What only the node checks of pmd_file: the file exists (relative: in the share directory;
+    empty: the robot file's, checked with the robot file)."""
+    if value == "":
+        return
     p = Path(value)
     if not (p.is_file() or (not p.is_absolute() and data_path(value).is_file())):
         raise ValueError(f"pmd_file {value!r}: no such file (relative paths are looked up in {data_path('')})")

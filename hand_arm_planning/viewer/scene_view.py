@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from hand_arm_planning.method.parameters import VIEWER_LIGHTINGS
-from hand_arm_planning.robot.kinematics import SIGHT_LINK
 from hand_arm_planning.viewer.plan_file import PlanView
 from hand_arm_planning.yamlio import one_line_name
 
@@ -151,6 +150,7 @@ class PlanViewer:
         rich.get_console().quiet = True  # viser prints a banner and "Server stopped" through rich: the caller says
         self.system = system
         self.model = system.model
+        self._sight_link = system.kinematics.sight_link
         self.base = np.asarray(system.scene.robot_base, float)
         self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
         if self.server.get_port() != port:  # viser moves on to the next free port: taken in the meantime
@@ -262,7 +262,7 @@ class PlanViewer:
                 frame.wxyz = quat
                 frame.position = pos
             if self._sight_now is not None:
-                self._show_sight_now(poses[index[SIGHT_LINK]])
+                self._show_sight_now(poses[index[self._sight_link]])
 
     # ------------------------------------------------------------------ world and goal
     def set_world(self, obstacles) -> None:

@@ -73,7 +73,7 @@ def grasp_figures(runs: int = 10, max_time: float = 10.0, objects=OBJECTS, repea
     if unknown:
         raise ValueError(f"--objects: unknown {unknown}; the objects are {list(OBJECTS)}")
     base = load_system()
-    cfg = PlannerConfig.from_yaml()
+    cfg = PlannerConfig.from_yaml().for_robot(base.robot)
     pmd = load_pmd_for(resolve_pmd_path(cfg.pmd_file), base.hand_joint_names)
     start = base.scene.configuration("start")
     out = {**report_header(runs=runs, max_time=max_time, repeats=repeats), "objects": {}}
