@@ -6,6 +6,8 @@ The finger half of the paper's dimension reduction (Sec. III):
   (a number, or the fewest reaching a variance fraction), and the sampling box: half-widths
   lambda_i = c * sigma_i with one factor c chosen so that the box holds `box_fraction` of the
   samples (their projections onto the kept subspace).
+- `default_pmds_from_limits`: a subspace without posture data, one open-to-closed sweep per
+  finger between the joint limits (a fallback for a new hand, not a synergy).
 - `PmdSet`: b (mean), E' (directions, one column per PMD), lambdas; Eq. (1)
   theta = E' e + b, uniform coordinates e in the box, and least-squares projection (the
   directions need not be orthonormal: the paper's are not).
@@ -273,6 +275,82 @@ def box_coverage(pmd: PmdSet, postures) -> float:
     """Fraction of postures whose least-squares projections lie in the sampling box."""
     e, _ = pmd.project(np.asarray(postures, float))
     return float(np.mean(pmd.in_box(e)))
+
+
+DEFAULT_KIND = "default_from_limits"  # PmdSet.extra['kind'] of the sets made below
+
+
+def default_pmds_from_limits(joint_names, lower, upper, groups=None, name="default", source="") -> PmdSet:
+    """A PMD subspace for a hand without posture data: one open-to-closed sweep per finger.
+
+    mean b: the middle of each joint's range. Direction i: the unit vector from group i's
+    lower limits to its upper limits (the group's joints only, zero elsewhere), and
+    lambda_i half that span's norm, so that e_i = -lambda_i puts the group's joints at their
+    lower limits ("open"), e_i = +lambda_i at their upper limits ("closed") and the box
+    covers each group's sweep exactly: every box corner is a posture at the limits, every
+    point of the box within them (no draw is rejected for the limits).
+
+    groups: lists of joint indices (each finger's joints), disjoint and non-empty; None means
+    one group of all joints (the whole hand closes at once). A joint in no group stays at
+    the middle of its range. Directions are ordered as the groups, all components >= 0.
+
+    What this is not: a synergy. It is a fallback that makes the PMD planner usable on a hand
+    before postures are recorded for it, and it has the limits of a guess from the URDF
+    alone:
+    - "closed" is each joint's upper limit: right when a joint's upper limit flexes (the
+      convention of this package's URDFs); a joint that flexes towards its lower limit opens
+      while the others close;
+    - within a group every joint moves in proportion to its range, abduction or rotation
+      joints (a thumb's roll, a finger's base) included: they sweep from one limit to the
+      other together with flexion, not held at a neutral angle;
+    - fingers are independent coordinates: nothing couples them (k = the number of groups),
+      so pre-shapes that need several fingers to move together take several coordinates;
+    - joints with infinite limits (continuous joints) have no range to sweep: refused.
+    The set has no variance figures (explained_variance_ratio None); extra records
+    kind 'default_from_limits' and the groups' joint names.
+    """
+    joint_names = [str(j) for j in joint_names]
+    n = len(joint_names)
+    lower = np.asarray(lower, float).reshape(-1)
+    upper = np.asarray(upper, float).reshape(-1)
+    if lower.shape != (n,) or upper.shape != (n,):
+        raise ValueError(f"default PMDs: {lower.size} lower and {upper.size} upper limits for {n} joints")
+    bad = [joint_names[i] for i in range(n) if not (np.isfinite(lower[i]) and np.isfinite(upper[i]))]
+    if bad:
+        raise ValueError(f"default PMDs: joint(s) {listing(bad)} have no finite limits (no range to sweep)")
+    bad = [joint_names[i] for i in range(n) if lower[i] > upper[i]]
+    if bad:
+        raise ValueError(f"default PMDs: joint(s) {listing(bad)} have a lower limit above the upper")
+    if groups is None:
+        groups = [list(range(n))]
+    groups = [list(g) for g in groups]
+    if not groups:
+        raise ValueError("default PMDs: no groups")
+    owner = {}
+    for gi, g in enumerate(groups):
+        if not g:
+            raise ValueError(f"default PMDs: group {gi + 1} is empty")
+        for i in g:
+            if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)) or not 0 <= i < n:
+                raise ValueError(f"default PMDs: group {gi + 1}: {excerpt(i)} is not a joint index in 0 .. {n - 1}")
+            if int(i) in owner:
+                raise ValueError(f"default PMDs: joint {joint_names[i]} is in group {owner[int(i)] + 1} and "
+                                 f"group {gi + 1} (groups must be disjoint)")
+            owner[int(i)] = gi
+    mean = (lower + upper) / 2
+    dirs = np.zeros((n, len(groups)))
+    lambdas = np.zeros(len(groups))
+    for gi, g in enumerate(groups):
+        span = np.zeros(n)
+        span[g] = upper[g] - lower[g]
+        norm = float(np.linalg.norm(span))
+        if not norm > 0:
+            raise ValueError(f"default PMDs: group {gi + 1} ({listing([joint_names[i] for i in g])}) "
+                             f"has no range (lower = upper limits)")
+        dirs[:, gi] = span / norm
+        lambdas[gi] = norm / 2
+    extra = {"kind": DEFAULT_KIND, "groups": [[joint_names[i] for i in g] for g in groups]}
+    return PmdSet(joint_names, mean, dirs, lambdas, name=name, source=source, extra=extra)
 
 
 # ---------------------------------------------------------------------------- files
