@@ -12,7 +12,8 @@ from hand_arm_planning.cli.main import build_parser, main
 
 SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench", "kernels"],
                ["bench", "plan"], ["bench", "table2"], ["bench", "padding"], ["bench", "scenes"],
-               ["check-trajectory"], ["bench", "trajectories"], ["pmd"], ["pmd", "fit"], ["pmd", "show"],
+               ["check-trajectory"], ["bench", "trajectories"], ["pmd"], ["pmd", "fit"], ["pmd", "default"],
+               ["pmd", "show"],
                ["warmup"], ["view"], ["bench", "viewer"], ["bench", "families"], ["grasps"],
                ["bench", "grasps"], ["bench", "reuse"]]
 

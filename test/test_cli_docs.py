@@ -30,7 +30,7 @@ def test_reference_is_current():
 def test_every_subcommand_has_its_section():
     names = _tool().subcommand_names(build_parser())
     assert {"plan", "demo", "view", "check-trajectory", "warmup", "bench scenes", "bench kernels",
-            "pmd fit", "pmd show"} <= set(names)
+            "pmd fit", "pmd default", "pmd show"} <= set(names)
     headings = set(re.findall(r"^### hand-arm-plan (.+)$", DOC, re.M))
     missing = [n for n in names if n not in headings]
     assert not missing, f"docs/cli.md has no section for {missing} (run tools/cli_reference.py --write)"

@@ -415,6 +415,28 @@ def test_fuzz_glove_csv(work, capsys, header, cells, gz):
     assert not (work / "glove_fit.yaml").exists()
 
 
+SAH_JOINT_NAMES = PMD["joint_names"]
+
+
+@FUZZ
+@given(header=st.booleans(), cells=st.lists(st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "1e999", "x", "", '"', "1,2", "0.1", "\x00", "9", "#"]),
+    st.text(max_size=8)), min_size=1, max_size=60))
+def test_fuzz_postures_csv(work, capsys, header, cells):
+    """`pmd fit --robot --postures` on a CSV with (or without) the hand's joints and hostile cells:
+    one line naming the file."""
+    head = ",".join(SAH_JOINT_NAMES) if header else ",".join(cells[:3])
+    n = len(SAH_JOINT_NAMES)
+    rows = [",".join(cells[i:i + n]) for i in range(0, len(cells), n)]
+    rows.append(",".join(["oops"] * n))  # at least one bad row: never a valid file
+    path = work / "postures.csv"
+    path.write_bytes(("\n".join([head] + rows) + "\n").encode("utf-8"))
+    code, _, err = run(["pmd", "fit", "--robot", data_path("urdf/tx90_sah.urdf"), "--postures", path,
+                        "--out", work / "postures_fit.yaml"], capsys)
+    assert_one_line_error(code, err, str(path), codes=(2,))
+    assert not (work / "postures_fit.yaml").exists()
+
+
 # ---------------------------------------------------------------------------- item 6: aliases
 def _bomb(levels=9):
     """A billion-laughs anchor chain: 10^levels values once expanded, 1 KB as text."""
