@@ -15,7 +15,7 @@ SUBCOMMANDS = [[], ["info"], ["demo"], ["render"], ["plan"], ["bench"], ["bench"
                ["check-trajectory"], ["bench", "trajectories"], ["pmd"], ["pmd", "fit"], ["pmd", "default"],
                ["pmd", "show"],
                ["warmup"], ["view"], ["bench", "viewer"], ["bench", "families"], ["grasps"],
-               ["bench", "grasps"], ["bench", "reuse"]]
+               ["bench", "grasps"], ["bench", "reuse"], ["robot"], ["robot", "check"], ["robot", "pairs"]]
 
 
 @pytest.mark.parametrize("words", SUBCOMMANDS, ids=lambda w: " ".join(w) or "top")

@@ -91,9 +91,9 @@ def test_hand_of_a_toy_urdf(tmp_path):
         pmd_cli.hand_of_robot(urdf)
     with pytest.raises(ValueError, match="no actuated joints below link 'cam'"):
         pmd_cli.hand_of_robot(urdf, "cam")
-    with pytest.raises(ValueError, match="robot YAML files are not read yet"):
+    with pytest.raises(ValueError, match="robot.yaml: file not found"):
         pmd_cli.hand_of_robot(tmp_path / "robot.yaml")
-    with pytest.raises(ValueError, match=r"expected a URDF file \(.urdf\)"):
+    with pytest.raises(ValueError, match=r"expected a robot file \(.yaml\) or a URDF \(.urdf\)"):
         pmd_cli.hand_of_robot(tmp_path / "robot.xml")
     with pytest.raises(ValueError, match="not found"):
         pmd_cli.hand_of_robot(tmp_path / "none.urdf")
@@ -271,7 +271,7 @@ def test_fit_command_needs_exactly_one_way(tmp_path, capsys):
         (["--mapping", "map.yaml"], "glove data needs both DATA"),
         (["--robot", str(URDF)], "hand postures need both --robot URDF and --postures CSV"),
         (["--postures", str(csv)], "hand postures need both"),
-        (["--robot", str(tmp_path / "robot.yaml"), "--postures", str(csv)], "robot YAML files are not read yet"),
+        (["--robot", str(tmp_path / "robot.yaml"), "--postures", str(csv)], "robot.yaml: file not found"),
         (["--robot", str(URDF), "--palm-link", "hand", "--postures", str(csv)], "no link 'hand'"),
         (["--robot", str(URDF), "--palm-link", "sah_index_knuckle_link", "--postures", str(csv)],
          "line 1, column 1: unknown joint 'sah_thumb_roll'"),
@@ -320,3 +320,15 @@ def test_help(argv, capsys):
     assert exc.value.code == 0
     out = capsys.readouterr().out
     assert "--robot" in out and "--palm-link" in out
+
+
+def test_hand_of_a_robot_file_is_its_hand_joints():
+    """A robot file gives its own hand: the same 13 SAH joints and 4 fingers as the bare URDF
+    below sah_palm, and a --palm-link that contradicts the file is refused."""
+    robot = data_path("config/robots/tx90_sah.yaml")
+    names, lower, upper, fingers = pmd_cli.hand_of_robot(robot)
+    bare = pmd_cli.hand_of_robot(URDF)
+    assert names == bare[0] and len(names) == 13 and fingers == bare[3] and len(fingers) == 4
+    np.testing.assert_array_equal(lower, bare[1])
+    with pytest.raises(ValueError, match="names its palm sah_palm"):
+        pmd_cli.hand_of_robot(robot, "link_6")

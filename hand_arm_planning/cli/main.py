@@ -18,6 +18,7 @@ from hand_arm_planning import __version__
 from hand_arm_planning.cli.bench import add_bench_command
 from hand_arm_planning.cli.paths import check_output_file, check_output_folder, is_file
 from hand_arm_planning.cli.pmd_commands import add_pmd_commands
+from hand_arm_planning.cli.robot_commands import add_robot_commands
 from hand_arm_planning.cli.render import render_animation, render_snapshots
 from hand_arm_planning.viewer.plan_file import path_of
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE
@@ -615,6 +616,7 @@ def build_parser() -> argparse.ArgumentParser:
     p._negative_number_matcher = NEGATIVE_NUMBER
 
     add_pmd_commands(sub)
+    add_robot_commands(sub)
     return parser
 
 

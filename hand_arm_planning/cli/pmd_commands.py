@@ -36,25 +36,35 @@ def _sha256(path) -> str:
 DEFAULT_PALM_LINK = "sah_palm"
 
 
-def hand_of_robot(path, palm_link=DEFAULT_PALM_LINK):
-    """(names, lower, upper, fingers) of the hand of robot file `path`.
+def hand_of_robot(path, palm_link=None):
+    """(names, lower, upper, fingers) of the hand of robot `path`.
 
-    The one place that knows where a robot's hand joints come from, so that the robot-file
-    reader can replace it. For now `path` is a URDF (.urdf): the hand joints are its actuated,
-    non-mimic joints below link `palm_link`, in URDF order (RobotModel.joint_names); fingers
-    lists them grouped by the joint on the palm above them (each joint whose parent is the
-    palm link starts a finger: its subtree's hand joints), fingers without actuated joints
-    left out. ValueError for another kind of file, an unknown palm link, no hand joints.
+    The one place that knows where a robot's hand joints come from. `path` is a robot file
+    (.yaml, robot/robot_file.py: its hand.joints, below its hand.palm_link; `palm_link` must
+    be None or that link) or a bare URDF (.urdf: its actuated, non-mimic joints below link
+    `palm_link`, default sah_palm), in URDF order (RobotModel.joint_names); fingers lists them
+    grouped by the joint on the palm above them (each joint whose parent is the palm link
+    starts a finger: its subtree's hand joints), fingers without actuated joints left out.
+    ValueError for another kind of file, an unknown palm link, no hand joints.
     """
     from hand_arm_planning.robot.model import RobotModel
 
     path = Path(path)
     suffix = path.suffix.lower()
+    hand_joints = None
     if suffix in (".yaml", ".yml"):
-        raise ValueError(f"--robot {path}: robot YAML files are not read yet; give the robot's URDF (.urdf)")
-    if suffix != ".urdf":
-        raise ValueError(f"--robot {path}: expected a URDF file (.urdf)")
-    model = RobotModel.from_urdf(path)
+        from hand_arm_planning.robot.system import load_robot
+
+        spec, model = load_robot(path, missing_ok=("pmd_file", "allowed_pairs"))  # may be written next
+        if palm_link not in (None, spec.palm_link):
+            raise ValueError(f"--palm-link {palm_link}: robot file {path} names its palm {spec.palm_link} "
+                             "(leave --palm-link out with a robot file)")
+        palm_link, hand_joints = spec.palm_link, set(spec.hand_joints)
+    elif suffix == ".urdf":
+        model = RobotModel.from_urdf(path)
+        palm_link = palm_link or DEFAULT_PALM_LINK
+    else:
+        raise ValueError(f"--robot {path}: expected a robot file (.yaml) or a URDF (.urdf)")
     if palm_link not in model.link_index:
         raise ValueError(f"URDF {path}: no link {palm_link!r} (--palm-link); its links are "
                          f"{listing(model.link_names, len(model.link_names))}")
@@ -70,7 +80,7 @@ def hand_of_robot(path, palm_link=DEFAULT_PALM_LINK):
             if j.name in actuated:
                 finger_of[j.name] = f
             stack.extend(children.get(j.child, []))
-    names = [j for j in model.joint_names if j in finger_of]
+    names = [j for j in model.joint_names if j in finger_of and (hand_joints is None or j in hand_joints)]
     if not names:
         raise ValueError(f"URDF {path}: no actuated joints below link {palm_link!r} (--palm-link)")
     idx = [model.joint_index(j) for j in names]
@@ -80,7 +90,7 @@ def hand_of_robot(path, palm_link=DEFAULT_PALM_LINK):
     return names, model.lower[idx].copy(), model.upper[idx].copy(), [fingers[f] for f in sorted(fingers)]
 
 
-def hand_joints_of_robot(path, palm_link=DEFAULT_PALM_LINK):
+def hand_joints_of_robot(path, palm_link=None):
     """(names, lower, upper) of the hand joints of robot file `path` (see hand_of_robot)."""
     names, lower, upper, _ = hand_of_robot(path, palm_link)
     return names, lower, upper
@@ -124,12 +134,12 @@ def _hand_postures(args):
     postures = load_posture_csv(args.postures, names, lower, upper)
     digest = _sha256(args.postures)
     source = (f"{Path(args.postures).name} (sha256 {digest[:16]}) in the joints of "
-              f"{Path(args.robot).name} below {args.palm_link}")
+              f"{Path(args.robot).name} below {_palm_name(args)}")
     summary = (f"{args.postures}: {len(postures)} postures of the {len(names)} joints below "
-               f"{args.palm_link} in {args.robot}")
+               f"{_palm_name(args)} in {args.robot}")
     header = [f"PMDs fitted from hand postures ({len(postures)} postures)",
               f"postures: {args.postures} (sha256 {digest})",
-              f"robot: {args.robot}, palm link {args.palm_link}; joints {', '.join(names)}"]
+              f"robot: {args.robot}, palm link {_palm_name(args)}; joints {', '.join(names)}"]
     return postures, names, source, header, summary
 
 
@@ -173,7 +183,7 @@ def _fit_argv(args, way="glove"):
         out = [str(args.data), "--mapping", str(args.mapping)]
     else:
         out = ["--robot", str(args.robot)]
-        if args.palm_link != DEFAULT_PALM_LINK:
+        if args.palm_link:
             out += ["--palm-link", args.palm_link]
         out += ["--postures", str(args.postures)]
     if args.k is not None:
@@ -199,7 +209,7 @@ def default_command(args) -> int:
         name = args.name or Path(args.out).stem.removeprefix("pmd_")
         default = pmdmod.default_pmds_from_limits(
             names, lower, upper, groups, name=name,
-            source=f"joint limits of {Path(args.robot).name} below {args.palm_link}")
+            source=f"joint limits of {Path(args.robot).name} below {_palm_name(args)}")
     except (ValueError, OSError) as exc:
         return _error(exc)
     lines = [f"  PMD {i + 1}: lambda {default.lambdas[i]:.4f} rad, {', '.join(f)}" for i, f in enumerate(fingers)]
@@ -207,7 +217,7 @@ def default_command(args) -> int:
     header = "\n".join([
         f"Default PMDs from the joint limits (no posture data): one per finger, {default.k} in all.",
         f"command: {cmd}",
-        f"robot: {args.robot}, palm link {args.palm_link}",
+        f"robot: {args.robot}, palm link {_palm_name(args)}",
         "mean: the middle of each joint's range; PMD i: the unit vector from finger i's lower",
         "limits (e_i = -lambda_i, open) to its upper limits (e_i = +lambda_i, closed), lambda_i",
         "half that span's norm. No synergy between fingers; abduction/roll joints sweep with",
@@ -218,7 +228,7 @@ def default_command(args) -> int:
         pmdmod.save_pmd(default, args.out, header=header)
     except OSError as exc:
         return _error(f"cannot write {args.out}: {exc}")
-    print(f"{default.name}: {default.k} PMDs (one per finger below {args.palm_link}) from the joint limits")
+    print(f"{default.name}: {default.k} PMDs (one per finger below {_palm_name(args)}) from the joint limits")
     print("\n".join(lines))
     print(f"wrote {args.out}")
     return 0
@@ -226,7 +236,7 @@ def default_command(args) -> int:
 
 def _default_argv(args):
     out = ["--robot", str(args.robot)]
-    if args.palm_link != DEFAULT_PALM_LINK:
+    if args.palm_link:
         out += ["--palm-link", args.palm_link]
     if args.name:
         out += ["--name", args.name]
@@ -301,10 +311,22 @@ def show_command(args) -> int:
 
 
 def _robot_arguments(parser, what, required=False):
-    parser.add_argument("--robot", required=required, help=f"the robot: a URDF file (.urdf); {what}")
-    parser.add_argument("--palm-link", default=DEFAULT_PALM_LINK,
-                        help="the hand's palm link in --robot: its actuated, non-mimic joints below "
-                             f"it are the hand joints (default {DEFAULT_PALM_LINK})")
+    parser.add_argument("--robot", required=required, help=f"the robot: a robot file (.yaml, docs/robots.md: its "
+                        f"hand joints) or a bare URDF (.urdf: the joints below --palm-link); {what}")
+    parser.add_argument("--palm-link", default=None,
+                        help="with a URDF: the hand's palm link, its actuated, non-mimic joints below it are "
+                             f"the hand joints (default {DEFAULT_PALM_LINK}); a robot file names its own")
+
+
+def _palm_name(args) -> str:
+    """The palm link the command used (for its messages and the file's header)."""
+    if args.palm_link:
+        return args.palm_link
+    if Path(args.robot).suffix.lower() in (".yaml", ".yml"):
+        from hand_arm_planning.robot.robot_file import load_robot_file
+
+        return load_robot_file(args.robot).palm_link
+    return DEFAULT_PALM_LINK
 
 
 def add_pmd_commands(subparsers):

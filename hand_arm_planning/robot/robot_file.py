@@ -217,20 +217,22 @@ def _mapping(data, key: str, where: str, allowed, required=()) -> dict:
     return value
 
 
-def _file(base: Path, value, where: str, key: str) -> Path:
+def _file(base: Path, value, where: str, key: str, missing_ok=()) -> Path:
     if not isinstance(value, str) or not value:
         raise ValueError(f"{where}: {key} must be a file path (a string), got {excerpt(value)}")
     path = Path(value)
     path = path if path.is_absolute() else (base / path)
-    if not path.is_file():
+    if not path.is_file() and key not in missing_ok:
         raise ValueError(f"{where}: {key}: file not found: {one_line_name(value, 200)} "
                          f"(looked for {one_line_name(path.resolve(), 300)})")
     return path.resolve()
 
 
-def load_robot_file(path) -> RobotSpec:
+def load_robot_file(path, missing_ok=()) -> RobotSpec:
     """Read and check a robot file (the URDF is checked against it by `check_model`, which
-    `robot.system.load_system` calls). ValueError naming the file, the key and the value."""
+    `robot.system.load_system` calls). ValueError naming the file, the key and the value.
+    missing_ok: keys whose files may not exist yet ('pmd_file', 'allowed_pairs': the commands
+    that write them)."""
     path = Path(path)
     where = f"robot file {one_line_name(path, 200)}"
     if not path.is_file():
@@ -290,6 +292,6 @@ def load_robot_file(path) -> RobotSpec:
         sight_frame=_name(hand["sight_frame"], where, "hand.sight_frame"),
         thumb_joint=_name(hand["thumb"], where, "hand.thumb"), ik=ik, ik_seeds=seeds, ik_iterations=iterations,
         redundant_joint=redundant, default_preshape=preshape,
-        pmd_file=_file(base, data["pmd_file"], where, "pmd_file"),
-        allowed_pairs_file=_file(base, data["allowed_pairs"], where, "allowed_pairs"),
+        pmd_file=_file(base, data["pmd_file"], where, "pmd_file", missing_ok),
+        allowed_pairs_file=_file(base, data["allowed_pairs"], where, "allowed_pairs", missing_ok),
         arm_acceleration=acc["arm_acceleration"], hand_acceleration=acc["hand_acceleration"])

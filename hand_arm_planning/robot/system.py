@@ -90,11 +90,12 @@ class HandArmSystem:
         return HandArmSystem(self.model, scene, self.checker.with_obstacles(obstacles, scene), self.kinematics)
 
 
-def load_robot(robot=None, urdf=None, collision_config=None) -> tuple[RobotSpec, RobotModel]:
+def load_robot(robot=None, urdf=None, collision_config=None, missing_ok=()) -> tuple[RobotSpec, RobotModel]:
     """The robot file (a path, a RobotSpec, or None: the installed config/robots/tx90_sah.yaml)
     and its URDF's model, checked against each other; `urdf` and `collision_config` replace
-    the file's `urdf` and `allowed_pairs`. ValueError naming the file, the key and the value."""
-    spec = robot if isinstance(robot, RobotSpec) else load_robot_file(robot or data_path(DEFAULT_ROBOT))
+    the file's `urdf` and `allowed_pairs`; missing_ok: as load_robot_file's. ValueError naming
+    the file, the key and the value."""
+    spec = robot if isinstance(robot, RobotSpec) else load_robot_file(robot or data_path(DEFAULT_ROBOT), missing_ok)
     if urdf is not None:
         spec = dataclasses.replace(spec, urdf=Path(urdf))
     if collision_config is not None:
