@@ -2,11 +2,12 @@
 # the KUKA LBR iiwa 14 R820 with the SAH hand (config/robots/iiwa14_sah.yaml), written by
 # tools/make_iiwa_scene.py: the iiwa stands in front of the table facing it; the goal is the
 # TX90 goal's palm pose and hand, the arm from the numeric IK (the collision-free solution
-# with the most clearance of 23: 18.6 mm); the start, the TX90 start's hand
+# farthest from its joint limits of 25: 65 degrees, 18.6 mm from the
+# other obstacles); the start, the TX90 start's hand
 # with the arm upright.
 name: iiwa_two_cans
 robot: ../robots/iiwa14_sah.yaml
-robot_base: {xyz: [-0.42, 0.5, 0.0], rpy: [0.0, 0.0, 1.5707963267948966]}
+robot_base: {xyz: [-0.42, 0.15, 0.0], rpy: [0.0, 0.0, 1.5707963267948966]}
 obstacles:
   - {name: floor, type: box, size: [1.5, 2.5, 0.01], xyz: [-0.75, 1.25, -0.011], rpy: [0, 0, 0]}
   - {name: table, type: box, size: [0.5, 0.5, 0.5], xyz: [-0.5, 1.15, 0.25], rpy: [0, 0, 0]}
@@ -36,13 +37,13 @@ configurations:
     sah_ring_proximal: 0.692300290
     sah_ring_medium: 0.634168837
   goal:
-    iiwa_joint_1: 1.129848067
-    iiwa_joint_2: 0.749971416
-    iiwa_joint_3: 1.214600374
-    iiwa_joint_4: 2.066285286
-    iiwa_joint_5: -0.863625429
-    iiwa_joint_6: 1.237067482
-    iiwa_joint_7: -0.224776972
+    iiwa_joint_1: -0.488055918
+    iiwa_joint_2: 0.869699085
+    iiwa_joint_3: 0.847731351
+    iiwa_joint_4: -0.964359827
+    iiwa_joint_5: 1.186266569
+    iiwa_joint_6: 0.035583756
+    iiwa_joint_7: -0.319046094
     sah_thumb_roll: 1.334159058
     sah_thumb_base: -0.182920298
     sah_thumb_proximal: 0.740573718

@@ -146,18 +146,17 @@ class NumericSolver:
         return 0
 
     def follow(self, palms, arm_from, arm_to, max_step):
-        """Each pose solved from the joint-space interpolation arm_from -> arm_to at its
-        place along the path (the last from arm_to itself); FOLLOW_JUMP where consecutive
-        solutions are more than max_step apart."""
-        n = len(palms)
-        t = np.linspace(0.0, 1.0, n)[:, None]
-        seeds = arm_from + t * (arm_to - arm_from)
-        arm, ok, _ = self.ik.solve(self._root(palms), seeds)
+        """The arm continued pose to pose from arm_from (each solved from the last, moved by
+        the joint-space interpolation's step and pulled a little towards it: a 7-joint arm's
+        self-motion follows the interpolation; the last pose from arm_to): FOLLOW_UNREACHED
+        where a pose is not reached, FOLLOW_JUMP where consecutive solutions are more than
+        max_step apart, FOLLOW_END where the last is not arm_to."""
+        arm, solved = self.ik.follow(self._root(palms), arm_from, arm_to)
         if np.abs(arm[0] - arm_from).max() > 1e-6:
             return FOLLOW_NO_START, arm
-        if not ok.all():
+        if solved < len(palms):
             return FOLLOW_UNREACHED, arm
-        if n > 1 and np.abs(np.diff(arm, axis=0)).max() > max_step:
+        if len(palms) > 1 and np.abs(np.diff(arm, axis=0)).max() > max_step:
             return FOLLOW_JUMP, arm
         if np.abs(arm[-1] - arm_to).max() > 1e-6:
             return FOLLOW_END, arm
