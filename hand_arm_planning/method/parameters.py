@@ -252,12 +252,14 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
 )
 
 NODE_PARAMETERS: tuple[Parameter, ...] = (
-    P("urdf", "str", "", description="robot URDF ('' = the installed urdf/tx90_sah.urdf)",
+    P("robot_file", "str", "", description="robot file YAML (docs/robots.md; '' = the scene's robot, else the "
+      "installed config/robots/tx90_sah.yaml)", node_only=True, read_only=True),
+    P("urdf", "str", "", description="robot URDF instead of the robot file's ('' = the robot file's urdf)",
       node_only=True, read_only=True),
     P("scene", "str", "", description="scene YAML ('' = the installed config/scenes/two_cans.yaml)",
       node_only=True, read_only=True),
-    P("collision_config", "str", "", description="allowed collision pairs ('' = the installed "
-      "config/collision.yaml)", node_only=True, read_only=True),
+    P("collision_config", "str", "", description="allowed collision pairs instead of the robot file's ('' = the "
+      "robot file's allowed_pairs)", node_only=True, read_only=True),
     P("start_configuration", "str", "start", description="scene configuration used as the start while no "
       "joint_states has been received", node_only=True, check_extra=_not_empty),
     P("plan_on_goal", "bool", True, description="every goal (~/grasp_goal, ~/grasp_pose, ~/grasp_poses) "
@@ -313,7 +315,8 @@ SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
     "timing": ("the node's timing of a plan for the controller",
                ("velocity_scaling", "acceleration_scaling", "max_jerk")),
     "node": ("the node's robot, start, outputs and viewer",
-             ("urdf", "scene", "collision_config", "start_configuration", "plan_on_goal", "joint_states_timeout",
+             ("robot_file", "urdf", "scene", "collision_config", "start_configuration", "plan_on_goal",
+              "joint_states_timeout",
               "publish_markers", "publish_robot_description", "frame_id", "viewer_port", "viewer_host",
               "viewer_lighting")),
 }

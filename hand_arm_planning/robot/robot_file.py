@@ -141,7 +141,7 @@ class RobotSpec:
         if self.ik == "tx90" and len(self.arm_joints) != 6:
             raise ValueError(f"{where}: arm.ik: tx90 is the closed form of a 6-joint arm; "
                              f"this arm has {len(self.arm_joints)} (use ik: numeric)")
-        if self.default_preshape:
+        if self.default_preshape:  # every hand joint, within its limits
             model.joint_values(self.default_preshape, f"{where}: hand.default_preshape", list(self.hand_joints),
                                limits=True, kind="hand joint")
         # Bodies without collision geometry: every arm joint's body and the palm need one, and
@@ -271,13 +271,6 @@ def load_robot_file(path, missing_ok=()) -> RobotSpec:
     if not isinstance(preshape, dict):
         raise ValueError(f"{where}: hand.default_preshape must be a mapping joint -> radians, got {excerpt(preshape)}")
     preshape = {str(k): number(v, f"{where}: hand.default_preshape.{k}") for k, v in preshape.items()}
-    if preshape:
-        missing = [j for j in hand_joints if j not in preshape]
-        extra = [j for j in preshape if j not in hand_joints]
-        if extra:
-            raise ValueError(f"{where}: hand.default_preshape: {listing(extra)} not in hand.joints")
-        if missing:
-            raise ValueError(f"{where}: hand.default_preshape: missing hand joint(s) {listing(missing)}")
     controller = _mapping(data, "controller", where, _CONTROLLER) if "controller" in data else {}
     acc = {k: number(controller.get(k, d), f"{where}: controller.{k}", low=0.0)
            for k, d in (("arm_acceleration", 5.0), ("hand_acceleration", 10.0))}

@@ -197,12 +197,12 @@ def _send_pose(session) -> int:
 def _send_goal(session) -> int:
     """Publish the scene configuration --goal on ~/grasp_goal; the index of its result."""
     # The robot model (and its compiled FK) only when a goal is sent.
-    from hand_arm_planning.resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
-    from hand_arm_planning.robot.model import RobotModel
-    from hand_arm_planning.robot.scene import load_scene
+    from hand_arm_planning.resources import DEFAULT_SCENE, data_path
+    from hand_arm_planning.robot.scene import load_scene, scene_robot_file
+    from hand_arm_planning.robot.system import load_robot
 
     opts = session.opts
-    model = RobotModel.from_urdf(data_path(DEFAULT_URDF))
+    model = load_robot(scene_robot_file(opts.scene) if opts.scene else None)[1]
     q = load_scene(opts.scene or data_path(DEFAULT_SCENE), model).configuration(opts.goal)
     session.matched(session.goal_pub)
     n0 = len(session.results)

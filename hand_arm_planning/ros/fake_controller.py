@@ -27,9 +27,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from hand_arm_planning.resources import DEFAULT_SCENE, DEFAULT_URDF, data_path
-from hand_arm_planning.robot.model import RobotModel
-from hand_arm_planning.robot.scene import load_scene
+from hand_arm_planning.resources import DEFAULT_SCENE, data_path
+from hand_arm_planning.robot.scene import load_scene, scene_robot_file
+from hand_arm_planning.robot.system import load_robot
 from hand_arm_planning.ros.conversions import duration_to_seconds
 
 NODE_NAME = "fake_controller"
@@ -83,7 +83,9 @@ class FakeController(Node):
         self.declare_parameter("joint_states_topic", "joint_states", d("where joint states are published"))
         self.declare_parameter("rate", 50.0, d("Hz; joint_states publishing rate", floating_point_range=[
             FloatingPointRange(from_value=1.0, to_value=1000.0)]))
-        self.declare_parameter("urdf", "", d(f"robot URDF ('' = the installed {DEFAULT_URDF}): the joints"))
+        self.declare_parameter("robot_file", "", d("robot file YAML ('' = the scene's robot, else the installed "
+                                                   "config/robots/tx90_sah.yaml): the joints"))
+        self.declare_parameter("urdf", "", d("robot URDF instead of the robot file's"))
         self.declare_parameter("scene", "", d(f"scene ('' = the installed {DEFAULT_SCENE}) holding "
                                               "initial_configuration"))
         self.declare_parameter("initial_configuration", "start", d("scene configuration the robot starts in"))
@@ -93,7 +95,8 @@ class FakeController(Node):
         def p(name):
             return self.get_parameter(name).value
 
-        self.model = RobotModel.from_urdf(p("urdf") or data_path(DEFAULT_URDF))
+        robot = p("robot_file") or (scene_robot_file(p("scene")) if p("scene") else None)
+        self.model = load_robot(robot, p("urdf") or None)[1]
         names = self.model.joint_names
         try:
             init = list(p("initial_positions"))

@@ -65,15 +65,16 @@ class PlannerNode(Node):
                                      {"start_configuration": lambda name: self.system.scene.configuration(name)})
         startup_check(self.params.planner_config)
         startup_check(lambda: self.params.check_current(n for n in NODE_SCHEMA if n != "start_configuration"))
-        urdf, scene, coll = (self._param(n) or None for n in ("urdf", "scene", "collision_config"))
+        urdf, scene, coll, robot = (self._param(n) or None
+                                    for n in ("urdf", "scene", "collision_config", "robot_file"))
         try:
-            system = load_system(urdf, scene, coll)
+            system = load_system(urdf, scene, coll, robot)
         except (ValueError, OSError) as exc:
             raise StartupError(f"cannot load the robot/scene: {exc}") from None
         self.model = system.model
         self.planner = HandArmPlanner(system, self.params.base_config)  # holds the live world
         self.world = LiveWorld(self.planner)  # ~/obstacles -> the planning scene (update_obstacles)
-        self._preshape: dict | None = None  # the latest ~/hand_preshape (None: DEFAULT_PRESHAPE)
+        self._preshape: dict | None = None  # the latest ~/hand_preshape (None: the robot file's default_preshape)
         startup_check(lambda: self.params.check_current(("start_configuration", "pmd_file")))
         self.joint_states = JointStateMonitor(self.model.joint_names, self._fallback_start)
         for line in results.loaded(self.system, self.params.planner_config(), self.resolve_topic_name("joint_states"),
@@ -81,7 +82,8 @@ class PlannerNode(Node):
             self.get_logger().info(line)  # what was loaded, where plans start from
         # The 3-D page of the live state (viewer/live.py); it never waits on planning nor planning on it.
         self.viewer = startup_check(lambda: start_live_viewer(
-            (urdf, scene, coll), self._param("viewer_host"), self._param("viewer_port"), self.get_logger().warning,
+            (urdf, scene, coll, robot), self._param("viewer_host"), self._param("viewer_port"),
+            self.get_logger().warning,
             self._param("viewer_lighting")))
         if self.viewer is not None:
             self.get_logger().info(f"viewer: the live state at {self.viewer.url}")

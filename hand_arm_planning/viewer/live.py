@@ -98,9 +98,9 @@ class LiveViewer:
     thread sends the newest of each to the viewer process (older ones not yet sent are
     dropped), which draws them: the viewer's work (drawing, playback, the clients' traffic)
     never takes the planner's interpreter. A drawing error comes back through `log` and the
-    viewer goes on. files: (urdf, scene, collision_config) as load_system takes them."""
+    viewer goes on. files: (urdf, scene, collision_config, robot) as load_system takes them."""
 
-    def __init__(self, files=(None, None, None), host: str = "127.0.0.1", port: int = 8080, log=print,
+    def __init__(self, files=(None, None, None, None), host: str = "127.0.0.1", port: int = 8080, log=print,
                  port_flag: str = "viewer_port", timeout: float = 120.0, lighting: str = "environment"):
         import multiprocessing
 
