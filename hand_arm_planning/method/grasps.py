@@ -660,12 +660,12 @@ class _HandAlone:
 
 
 def _arm_solutions(system, poses, arm_ref, padding):
-    """(arm (N, 6), ok (N,)): per palm pose the arm solution nearest to arm_ref (max norm)
+    """(arm (N, arm dof), ok (N,)): per palm pose the arm solution nearest to arm_ref (max norm)
     among those whose arm keeps `padding` from the world and is free of itself and the hand
     (the hand at rest: the arm-hand pairs are the wrist's), over every IK branch; the nearest
     solution where none is free (the filters reject it later); ok False: no solution."""
     kin, checker = system.kinematics, system.checker
-    arm, ok = kin.nearest_arm_solutions(poses, arm_ref)
+    arm, ok = kin.nearest_arm_solutions(poses, arm_ref, thorough=True)  # grasps all around: far from arm_ref
     if not ok.any():
         return arm, ok
     hand = np.clip(np.zeros(len(kin.hand_index)), system.model.lower[kin.hand_index],

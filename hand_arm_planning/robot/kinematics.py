@@ -57,7 +57,7 @@ class TX90Solver:
     def solutions(self, palm_world, arm_ref):
         return self.ik.solve(self.kin.flange_poses(np.asarray(palm_world, float)), arm_ref)
 
-    def nearest(self, palm_world, arm_ref, branch=None):
+    def nearest(self, palm_world, arm_ref, branch=None, thorough=False):
         branches, reach = self.branches(palm_world)
         if branch is not None:
             branches, reach = branches[:, branch:branch + 1], reach[:, branch:branch + 1]
@@ -134,12 +134,12 @@ class NumericSolver:
         pose = _check_transform(_as_matrix(palm_world, "pose"), "pose", 1e-6)
         return self.ik.solutions(self._root(pose), None if arm_ref is None else np.asarray(arm_ref, float))
 
-    def nearest(self, palm_world, arm_ref, branch=None):
+    def nearest(self, palm_world, arm_ref, branch=None, thorough=False):
         palm_world = np.asarray(palm_world, float)
         if branch not in (None, 0):
             n = len(palm_world)
             return np.zeros((n, self.ik.chain.n)), np.zeros(n, bool), np.full(n, -1, np.int64)
-        arm, ok = self.ik.nearest(self._root(palm_world), arm_ref)
+        arm, ok = self.ik.nearest(self._root(palm_world), arm_ref, thorough)
         return arm, ok, np.where(ok, 0, -1).astype(np.int64)
 
     def branch_of(self, arm, palm_world) -> int:
@@ -293,11 +293,12 @@ class HandArmKinematics:
         return self.solver.solutions(np.asarray(palm_world, float), ref)
 
     def nearest_arm_solutions(self, palm_world: np.ndarray, arm_ref, branch: int | None = None,
-                              return_branch: bool = False):
+                              return_branch: bool = False, thorough: bool = False):
         """For N world palm poses at once, the arm solution within the joint limits nearest
         to arm_ref: closed form, over every branch (or only `branch`) and every turn (+- 2 pi
         k) of each joint, in the largest joint difference (max norm); numeric, the solution
-        reached from arm_ref (else from the solver's fixed seeds).
+        reached from arm_ref (else from the last solution found and, `thorough`, from the
+        solver's fixed seeds: poses far from arm_ref).
 
         arm_ref: (arm dof,) or (N, arm dof). Returns (arm (N, n), ok (N,)): ok False where no
         solution within the joint limits was found; with return_branch also the branch (N,)
@@ -307,7 +308,7 @@ class HandArmKinematics:
             n = self.arm_dof
             empty = (np.zeros((0, n)), np.zeros(0, bool), np.zeros(0, np.int64))
             return empty if return_branch else empty[:2]
-        arm, ok, which = self.solver.nearest(palm_world, arm_ref, branch)
+        arm, ok, which = self.solver.nearest(palm_world, arm_ref, branch, thorough)
         return (arm, ok, which) if return_branch else (arm, ok)
 
     def branch_of(self, q) -> int:

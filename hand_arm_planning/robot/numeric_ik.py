@@ -367,16 +367,19 @@ class NumericArmIK:
         (arm (N, n), solved)."""
         return continue_along(self.chain, targets, arm_from, arm_to, self.lower, self.upper, self.iterations)
 
-    def nearest(self, targets, ref):
+    def nearest(self, targets, ref, thorough: bool = False):
         """Per target (N, 4, 4, root frame) the solution reached from ref (N, n) or (n,), or
         where that fails from the last solution this solver found (samplers draw poses near
         each other; on the iiwa's two-can plans this finds 60 % more than ref alone for a
-        third of the fixed seeds' cost): (arm (N, n), ok (N,))."""
+        third of the fixed seeds' cost) and, `thorough`, from the fixed seeds in turn (poses
+        far from ref: generated grasps): (arm (N, n), ok (N,))."""
         targets = np.asarray(targets, float)
         arm, ok, _ = self.solve(targets, np.broadcast_to(np.asarray(ref, float), (len(targets), self.chain.n)))
-        if self._last is not None and not ok.all():
+        for seed in ([] if self._last is None else [self._last]) + (list(self.seeds) if thorough else []):
             todo = np.flatnonzero(~ok)
-            again, found, _ = self.solve(targets[todo], self._last)
+            if not len(todo):
+                break
+            again, found, _ = self.solve(targets[todo], seed, stall_ratio=1.0 if thorough else STALL_RATIO)
             arm[todo[found]] = again[found]
             ok[todo[found]] = True
         if ok.any():
