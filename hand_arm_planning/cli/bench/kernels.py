@@ -79,6 +79,61 @@ def start_costs(cold: bool = True) -> dict:
     return out
 
 
+def numeric_ik_figures(system, q, rng, repeats: int) -> dict:
+    """The numeric IK (robot/numeric_ik.py) against the TX90's closed form on the same poses (the
+    palm poses of configurations q): the TX90 with `ik: numeric` in its robot file, and the iiwa.
+    near: from a reference 0.05 rad (normal, per joint) from the pose's own arm, batched (the
+    samplers' and edges' case), against the closed form's batched nearest; far: from the fixed
+    seeds (the grasp generator's `thorough`), its success; all: the distinct solutions of one
+    pose (a goal's), us per pose and the share of the closed form's branches found."""
+    import dataclasses
+
+    from hand_arm_planning.resources import data_path
+    from hand_arm_planning.robot.scene import Scene
+    from hand_arm_planning.robot.system import load_system
+
+    kin = system.kinematics
+    numeric = load_system(robot=dataclasses.replace(system.robot, ik="numeric"), scene=system.scene).kinematics
+    palms = kin.palm_pose(q)
+    arm = q[:, kin.arm_index]
+    ref = arm + rng.normal(0.0, 0.05, arm.shape)
+    out = {}
+    for name, k in (("closed_form", kin), ("numeric", numeric)):
+        times = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            _, ok = k.nearest_arm_solutions(palms, ref)
+            times.append((time.perf_counter() - t) / len(palms))
+        out[f"ik_{name}_near_us_per_pose"] = round(float(np.median(times)) * 1e6, 2)
+        out[f"ik_{name}_near_success"] = round(float(ok.mean()), 4)
+    far = np.clip(np.zeros(len(kin.arm_index)), kin.arm_limits[:, 0], kin.arm_limits[:, 1])
+    _, ok = numeric.nearest_arm_solutions(palms[:300], far, thorough=True)
+    out["ik_numeric_far_success"] = round(float(ok.mean()), 4)
+    found = total = 0
+    t_all = 0.0
+    for p in palms[:100]:
+        t = time.perf_counter()
+        sols = numeric.arm_solutions(p)
+        t_all += time.perf_counter() - t
+        found += len({kin.branch_of(kin.configuration(s, q[0, kin.hand_index])) for s in sols})
+        total += len({kin.branch_of(kin.configuration(s, q[0, kin.hand_index])) for s in kin.arm_solutions(p)})
+    out["ik_numeric_all_us_per_pose"] = round(t_all / 100 * 1e6, 1)
+    out["ik_numeric_all_branch_share"] = round(found / max(total, 1), 3)
+    iiwa = load_system(robot=data_path("config/robots/iiwa14_sah.yaml"), scene=Scene(name="empty"))
+    ik, m = iiwa.kinematics, iiwa.model
+    qi = rng.uniform(np.maximum(m.lower, -np.pi), np.minimum(m.upper, np.pi), (len(q), m.dof))
+    pi = ik.palm_pose(qi)
+    refi = qi[:, ik.arm_index] + rng.normal(0.0, 0.05, (len(qi), len(ik.arm_index)))
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        _, ok = ik.nearest_arm_solutions(pi, refi)
+        times.append((time.perf_counter() - t) / len(pi))
+    out["ik_iiwa_near_us_per_pose"] = round(float(np.median(times)) * 1e6, 2)
+    out["ik_iiwa_near_success"] = round(float(ok.mean()), 4)
+    return out
+
+
 def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> dict:
     """The figures of `bench kernels` (see its description), with the machine and its load."""
     from hand_arm_planning.robot.system import bench_world_rebuild, load_system
@@ -108,6 +163,7 @@ def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> 
             system.arm_solutions(p)
         per_pose.append((time.perf_counter() - t) / len(palms))
     ik_us = float(np.median(per_pose)) * 1e6
+    numeric = numeric_ik_figures(system, q_arm, rng, repeats)
 
     # Collision: random configurations that are valid in the scene, checked in batches of 100.
     valid = []
@@ -130,6 +186,7 @@ def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> 
         "fk_configs_per_s": round(1000 / t_fk),
         "fk_configs_per_cpu_s": round(1000 / t_fk_cpu) if t_fk_cpu > 0 else None,
         "ik_us_per_pose": round(ik_us, 1),
+        **numeric,
         "collision_us_per_config": round(float(np.median(per_cfg)) * 1e6, 1),
         "collision_us_single_call": round(float(np.median(single)) * 1e6, 1),
         "clearance_us_per_config": round(float(np.median(clear)) * 1e6, 1),
@@ -143,10 +200,11 @@ def kernel_figures(seed: int = 0, repeats: int = 7, cold_start: bool = True) -> 
 
 
 def cmd_bench_kernels(args) -> int:
-    """Time batched FK (1,000 configurations a call), IK (all branches), collision checks and
-    clearance (random valid configurations in the two-can scene), and a new process's start-up cost
-    of the compiled kernels (cold: compiling them, warm: loading numba's disk cache). Medians of
-    --repeats timed calls after 3 untimed ones."""
+    """Time batched FK (1,000 configurations a call), IK (the closed form's all branches; the
+    numeric IK against it on the same TX90 poses, near a reference and from afar, and on the
+    iiwa), collision checks and clearance (random valid configurations in the two-can scene), and
+    a new process's start-up cost of the compiled kernels (cold: compiling them, warm: loading
+    numba's disk cache). Medians of --repeats timed calls after 3 untimed ones."""
     figures = kernel_figures(seed=args.seed, repeats=args.repeats, cold_start=not args.no_cold_start)
     if args.json:
         print(json.dumps(figures, indent=None if args.compact else 2))
