@@ -158,3 +158,36 @@ def test_a_scene_naming_a_missing_robot_file_is_refused(tmp_path):
     (tmp_path / "scene.yaml").write_text(scene)
     with pytest.raises(ValueError, match=r"scene .*scene\.yaml: robot: robot file not found: '?\.\./robots/nothing"):
         load_system(scene=tmp_path / "scene.yaml")
+
+
+def test_a_collision_mesh_of_the_robot_becomes_a_capsule_that_holds_it(tmp_path):
+    """URDF collision meshes are replaced by enclosing capsules (robot/mesh_approximation.py):
+    every vertex inside, the error bound stated, the kernels check it like any capsule."""
+    import trimesh
+
+    from hand_arm_planning.robot.model import RobotModel
+
+    box = trimesh.creation.box((0.08, 0.1, 0.3))
+    box.apply_translation([0.0, 0.02, 0.15])
+    box.export(tmp_path / "forearm.stl")
+    urdf = data_path("urdf/tx90_sah.urdf").read_text()
+    start = urdf.index('<link name="link_4">')
+    end = urdf.index("</link>", start)
+    body = re.sub(r"<collision>.*?</collision>",
+                  '<collision><geometry><mesh filename="forearm.stl" scale="1 1 1"/></geometry></collision>',
+                  urdf[start:end], flags=re.S)
+    (tmp_path / "meshy.urdf").write_text(urdf[:start] + body + urdf[end:])
+    model = RobotModel.from_urdf(tmp_path / "meshy.urdf")
+    (g,) = [g for g in model.geometries if g.link == "link_4"]
+    assert g.type == "capsule" and "forearm.stl" in g.approximation
+    radius, length = g.size
+    # Every vertex within the capsule (its axis the frame's z, through its origin).
+    local = (box.vertices - g.origin[:3, 3]) @ g.origin[:3, :3]
+    z = np.clip(local[:, 2], -length / 2, length / 2)
+    assert np.linalg.norm(local - np.column_stack([0 * z, 0 * z, z]), axis=1).max() <= radius + 1e-9
+    # The error bound: positive, and no more than the capsule's own size beyond the box.
+    assert 0 < g.approximation_error <= radius + 1e-9
+    missing = (tmp_path / "meshy.urdf").read_text().replace("forearm.stl", "nowhere.stl")
+    (tmp_path / "missing.urdf").write_text(missing)
+    with pytest.raises(ValueError, match=r"link link_4: collision mesh 'nowhere\.stl' not found"):
+        RobotModel.from_urdf(tmp_path / "missing.urdf")

@@ -42,6 +42,10 @@ def check_command(args) -> int:
              if spec.ik == "numeric" else ""))
     print(f"  hand: {len(kin.hand_index)} joints, palm {kin.palm_link}, sight frame {kin.sight_link}, "
           f"thumb {spec.thumb_joint}")
+    for g in model.geometries:
+        if g.approximation:
+            print(f"  link {g.link}: {g.approximation}; reaches at most {1000 * g.approximation_error:.1f} mm beyond "
+                  "the mesh's convex hull")
     print(f"  pmd_file: {spec.pmd_file}")
     print(f"  allowed_pairs: {spec.allowed_pairs_file} ({len(system.checker.allowed_pairs)} pairs not checked, "
           f"the adjacent ones included; {len(system.checker.self_pairs)} checked)")

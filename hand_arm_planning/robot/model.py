@@ -54,6 +54,10 @@ class LinkGeometry:
     size: tuple = ()  # box: (x, y, z); cylinder: (radius, length); sphere: (radius,)
     mesh_file: str | None = None
     mesh_scale: tuple = (1.0, 1.0, 1.0)
+    # For a URDF mesh replaced by its enclosing capsule (robot/mesh_approximation.py): what it
+    # approximates and how far beyond the mesh's convex hull the capsule reaches at most.
+    approximation: str | None = None
+    approximation_error: float = 0.0
 
 
 @dataclass
@@ -153,7 +157,7 @@ class RobotModel:
         roots = [name for name in robot.link_names if name not in children]
         if len(roots) != 1:
             raise ValueError(f"URDF {path}: expected one root link, found {roots}")
-        geoms = [LinkGeometry(c.link, c.kind, c.origin, c.size, c.mesh_file, c.mesh_scale) for c in robot.collisions]
+        geoms = [_link_geometry(c, path) for c in robot.collisions]
         return cls(name=robot.name, joints=joints, link_names=list(robot.link_names),
                    root=roots[0], geometries=geoms, urdf_path=path)
 
@@ -298,6 +302,29 @@ class RobotModel:
 
 
 _EYE4 = np.eye(4)
+
+
+def _link_geometry(c, urdf_path) -> LinkGeometry:
+    """A URDF collision element as the model keeps it: primitives as they are, a mesh as its
+    enclosing capsule (robot/mesh_approximation.py), the bound of its error stated."""
+    if c.kind != "mesh":
+        return LinkGeometry(c.link, c.kind, c.origin, c.size, c.mesh_file, c.mesh_scale)
+    from hand_arm_planning.robot.collision import _load_mesh
+    from hand_arm_planning.robot.mesh_approximation import enclosing_capsule
+    from hand_arm_planning.robot.urdf import mesh_path
+
+    found = mesh_path(c.mesh_file, urdf_path)
+    if found is None:
+        raise ValueError(f"URDF {urdf_path}: link {c.link}: collision mesh {c.mesh_file!r} not found (relative names "
+                         "from the URDF's folder, package://<package>/<path> in a folder above it)")
+    try:
+        verts, _ = _load_mesh(found, c.mesh_scale)
+    except ValueError as exc:
+        raise ValueError(f"link {c.link}: collision {exc}") from None
+    frame, radius, length, error = enclosing_capsule(verts)
+    return LinkGeometry(c.link, "capsule", c.origin @ frame, (radius, length),
+                        approximation=f"capsule r={radius:.4f} m, length {length:.4f} m holding mesh {c.mesh_file}",
+                        approximation_error=error)
 
 
 def _axis_rotations(axis: np.ndarray, theta: np.ndarray) -> np.ndarray:

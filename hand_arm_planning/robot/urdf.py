@@ -154,6 +154,20 @@ def _collisions(link_element, link: str) -> list:
     return out
 
 
+def mesh_path(name: str, urdf_path) -> Path | None:
+    """The file of a URDF mesh filename, or None when there is none: relative names from the
+    URDF's folder, file:// names as paths, package://<package>/<rest> looked up in the folders
+    above the URDF (<folder>/<package>/<rest>)."""
+    urdf_path = Path(urdf_path)
+    if name.startswith("package://"):
+        rest = name[len("package://"):]
+        candidates = [folder / rest for folder in urdf_path.resolve().parents]
+    else:
+        path = Path(name[len("file://"):] if name.startswith("file://") else name)
+        candidates = [path if path.is_absolute() else urdf_path.parent / path]
+    return next((c for c in candidates if c.is_file()), None)
+
+
 def read_urdf(path) -> UrdfRobot:
     """The robot in URDF file `path` (see the module docstring); ValueError naming what is wrong."""
     path = Path(path)

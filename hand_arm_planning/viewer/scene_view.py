@@ -104,6 +104,8 @@ def visual_meshes(urdf_path) -> list[tuple[str, np.ndarray, str, tuple]]:
     are looked up in the folders above the URDF (<folder>/<package>/<rest>); others are skipped."""
     import yourdfpy
 
+    from hand_arm_planning.robot.urdf import mesh_path
+
     urdf_path = Path(urdf_path)
     robot = yourdfpy.URDF.load(str(urdf_path), build_scene_graph=False, load_meshes=False,
                                build_collision_scene_graph=False, load_collision_meshes=False).robot
@@ -112,15 +114,7 @@ def visual_meshes(urdf_path) -> list[tuple[str, np.ndarray, str, tuple]]:
         for v in link.visuals:
             if v.geometry is None or v.geometry.mesh is None:
                 continue
-            name = v.geometry.mesh.filename
-            candidates = []
-            if name.startswith("package://"):
-                rest = name[len("package://"):]
-                candidates = [folder / rest for folder in urdf_path.resolve().parents]
-            else:
-                path = Path(name[len("file://"):] if name.startswith("file://") else name)
-                candidates = [path if path.is_absolute() else urdf_path.parent / path]
-            found = next((c for c in candidates if c.is_file()), None)
+            found = mesh_path(v.geometry.mesh.filename, urdf_path)
             if found is None:
                 continue
             scale = v.geometry.mesh.scale if v.geometry.mesh.scale is not None else (1.0, 1.0, 1.0)

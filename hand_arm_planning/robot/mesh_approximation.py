@@ -1,0 +1,89 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""A robot link's collision mesh as a capsule that holds it, with the bound of the error.
+
+The compiled collision kernels check primitives exactly (box, cylinder, sphere, capsule) and
+leave meshes to python-fcl one configuration at a time, which a robot made of meshes would pay
+on every check. So a URDF collision mesh of the robot (not an obstacle's) is replaced, when the
+model is read, by an enclosing capsule: its axis the principal axis of the mesh's convex hull,
+its radius the largest distance of a hull vertex from that axis, its two ends as close as every
+vertex allows. The capsule contains the mesh (it contains every vertex, and a capsule is
+convex), so a configuration found free is free; the price is the volume it adds, bounded by
+`error`: the largest distance from a point of the capsule's surface to the mesh's convex hull
+(sampled on 2,000 points of the surface and measured exactly by python-fcl), stated for each
+mesh (`LinkGeometry.approximation`, `hand-arm-plan robot check`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["enclosing_capsule", "SURFACE_SAMPLES"]
+
+SURFACE_SAMPLES = 2000
+
+
+def enclosing_capsule(vertices: np.ndarray):
+    """(frame 4x4 in the mesh's frame: the capsule's centre, its axis the frame's z; radius;
+    length of the axis segment; error [m]: see the module docstring) of mesh vertices (V, 3)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    v = np.asarray(vertices, float)
+    try:
+        hull = ConvexHull(v)
+        pts = v[hull.vertices]
+    except (QhullError, ValueError):  # flat or degenerate: every vertex counts
+        hull, pts = None, v
+    centre = pts.mean(axis=0)
+    d = pts - centre
+    _, _, vt = np.linalg.svd(d, full_matrices=False)
+    axis = vt[0] / np.linalg.norm(vt[0])
+    s = d @ axis
+    rho = np.linalg.norm(d - s[:, None] * axis, axis=1)
+    radius = float(rho.max()) + 1e-6  # a micrometre more: mesh files store float32 vertices
+    reach = np.sqrt(np.maximum(radius ** 2 - rho ** 2, 0.0))
+    hi, lo = float(np.max(s - reach)), float(np.min(s + reach))  # the ends every vertex allows
+    if lo > hi:
+        lo = hi = 0.5 * (lo + hi)
+    frame = np.eye(4)
+    z = axis
+    x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    frame[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    frame[:3, 3] = centre + axis * 0.5 * (lo + hi)
+    length = hi - lo
+    return frame, radius, float(length), _error(frame, radius, length, v if hull is None else v[hull.vertices],
+                                                hull)
+
+
+def _error(frame, radius, length, pts, hull) -> float:
+    """The largest distance from sampled points of the capsule's surface to the convex hull."""
+    import fcl
+
+    rng = np.random.default_rng(0)
+    # Points of the surface, by area: the cylinder's side and the two half-sphere caps.
+    n_side = int(round(SURFACE_SAMPLES * length / (length + 2.0 * radius)))
+    theta = rng.uniform(0.0, 2.0 * np.pi, n_side)
+    side = np.column_stack([radius * np.cos(theta), radius * np.sin(theta),
+                            rng.uniform(-0.5, 0.5, n_side) * length])
+    u = rng.normal(size=(SURFACE_SAMPLES - n_side, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    caps = u * radius
+    caps[:, 2] += np.where(u[:, 2] >= 0.0, 0.5, -0.5) * length
+    local = np.vstack([side, caps])
+    world = local @ frame[:3, :3].T + frame[:3, 3]
+    if hull is None:
+        return float(np.min(np.linalg.norm(world[:, None] - pts[None], axis=2), axis=1).max())
+    tris = np.asarray(hull.simplices, np.int64)
+    verts = np.asarray(hull.points, float)
+    model = fcl.BVHModel()
+    model.beginModel(len(verts), len(tris))
+    model.addSubModel(verts, tris)
+    model.endModel()
+    body = fcl.CollisionObject(model)
+    point = fcl.CollisionObject(fcl.Sphere(1e-9))
+    request, worst = fcl.DistanceRequest(), 0.0
+    inside = hull.equations[:, :3] @ world.T + hull.equations[:, 3:4]  # (F, S) <= 0 inside
+    for k in np.flatnonzero((inside > 1e-12).any(axis=0)):
+        point.setTranslation(world[k])
+        result = fcl.DistanceResult()
+        worst = max(worst, fcl.distance(point, body, request, result))
+    return float(worst)
