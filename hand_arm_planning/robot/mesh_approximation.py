@@ -38,7 +38,7 @@ def enclosing_capsule(vertices: np.ndarray):
     axis = vt[0] / np.linalg.norm(vt[0])
     s = d @ axis
     rho = np.linalg.norm(d - s[:, None] * axis, axis=1)
-    radius = float(rho.max()) + 1e-6  # a micrometre more: mesh files store float32 vertices
+    radius = float(max(rho.max(), 1e-9))
     reach = np.sqrt(np.maximum(radius ** 2 - rho ** 2, 0.0))
     hi, lo = float(np.max(s - reach)), float(np.min(s + reach))  # the ends every vertex allows
     if lo > hi:
@@ -50,6 +50,7 @@ def enclosing_capsule(vertices: np.ndarray):
     frame[:3, :3] = np.column_stack([x, np.cross(z, x), z])
     frame[:3, 3] = centre + axis * 0.5 * (lo + hi)
     length = hi - lo
+    radius += 1e-6  # a micrometre more, the ends kept: mesh files store float32 vertices
     return frame, radius, float(length), _error(frame, radius, length, v if hull is None else v[hull.vertices],
                                                 hull)
 
