@@ -403,3 +403,27 @@ def test_an_object_goals_grasps_are_shown_coloured_by_quality(viewer, system, pl
     bad = dict(data, grasp={"candidates": [{"palm_pose": [1, 2], "quality": 0.1}]})
     with pytest.raises(ValueError, match="grasp.candidates palm_pose"):
         read_plan_file(write(tmp_path / "bad.json", bad), system.model)
+
+
+def test_the_iiwa_is_drawn_and_follows_its_plan(tmp_path):
+    """Another robot (the iiwa's robot file, named by its scene): every link drawn, the plan file
+    `plan` writes read against its 20 joints, the palm where FK puts it."""
+    from hand_arm_planning.resources import data_path
+    from hand_arm_planning.robot.system import load_system
+
+    iiwa = load_system(scene=data_path("config/scenes/iiwa_two_cans.yaml"))
+    timed = plan_and_time(HandArmPlanner(iiwa), iiwa.scene.configuration("start"), iiwa.scene.configuration("goal"),
+                          seed=1)
+    assert timed.success, timed.result.message
+    viewer = PlanViewer(iiwa, port=free_port())
+    try:
+        assert link_nodes(iiwa) <= set(viewer.scene_node_names())
+        plan = read_plan_file(write(tmp_path / "iiwa.json", timed.to_json_dict()), iiwa.model)
+        assert list(plan.joint_names) == iiwa.model.joint_names and len(plan.joint_names) == 20
+        viewer.set_plan(plan, time_s=plan.duration / 2)
+        poses = iiwa.model.fk(plan.configuration_at(plan.duration / 2), iiwa.scene.robot_base)
+        palm = viewer.server.scene._handle_from_node_name["/robot/sah_palm"]
+        np.testing.assert_allclose(palm.position, poses[iiwa.model.link_index["sah_palm"], :3, 3], atol=1e-6)
+        assert "/goal/sight_now" in set(viewer.scene_node_names())
+    finally:
+        viewer.close()

@@ -34,11 +34,27 @@ from hand_arm_planning.yamlio import (excerpt, listing, load_yaml, numbers, one_
 # run: `--help`, `info --help` and the pmd commands start without it.
 
 
-def _system(args):
+def _system(args, plan_file=None):
+    """The system of the command's --robot, --urdf, --scene and --collision-config; a plan file
+    (check-trajectory, render, view) gives the scene and robot it was planned in where none of
+    them is given (`plan` writes them into the file)."""
     from hand_arm_planning.robot.system import load_system
 
-    return load_system(urdf=getattr(args, "urdf", None), scene=getattr(args, "scene", None),
-                       collision_config=getattr(args, "collision_config", None), robot=getattr(args, "robot", None))
+    robot, scene = getattr(args, "robot", None), getattr(args, "scene", None)
+    given = [getattr(args, k, None) for k in ("robot", "urdf", "scene", "collision_config")]
+    if plan_file is not None and not any(given):
+        from hand_arm_planning.yamlio import read_json
+
+        try:
+            data = read_json(plan_file, "trajectory")
+        except ValueError:
+            data = None  # the command reads it again and says what is wrong
+        if isinstance(data, dict):
+            files = [data.get(k) for k in ("robot", "scene")]
+            if all(isinstance(f, str) and Path(f).is_file() for f in files):
+                robot, scene = files
+    return load_system(urdf=getattr(args, "urdf", None), scene=scene,
+                       collision_config=getattr(args, "collision_config", None), robot=robot)
 
 
 def cmd_info(args) -> int:
@@ -195,7 +211,10 @@ def cmd_plan(args) -> int:
     timed = plan_and_time(planner, start, goal, **overrides)
     result = timed.result
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(timed.to_json_dict(), indent=1))
+    data = timed.to_json_dict()
+    # Where it was planned: check-trajectory, render and view take them when not told.
+    data["robot"], data["scene"] = str(system.robot.path), str(Path(system.scene.path).resolve())
+    out.write_text(json.dumps(data, indent=1))
     s = result.stats
     if timed.success:
         branch = result.goal_info.get("branch") if pose is not None else None
@@ -321,7 +340,7 @@ def cmd_check_trajectory(args) -> int:
     from hand_arm_planning.method.trajectory_check import check_trajectory
     from hand_arm_planning.yamlio import read_json
 
-    system = _system(args)
+    system = _system(args, args.file)
     data = read_json(args.file, "trajectory")
     configs = system.scene.configurations
     start = _load_configuration(system, args.start, "start") if args.start else (
@@ -398,7 +417,7 @@ def cmd_render(args) -> int:
     check_output_file(args.out, "--out")
     if args.gif:
         check_output_file(args.gif, "--gif")
-    system = _system(args)
+    system = _system(args, args.file)
     data = read_json(args.file, "trajectory")
     where = f"trajectory {one_line_name(args.file, 200)}"
     path = path_of(data, system.model, where)
@@ -433,7 +452,7 @@ def cmd_view(args) -> int:
     from hand_arm_planning.viewer.scene_view import PlanViewer, check_port
 
     check_port(args.host, args.port)  # before loading anything: a taken port costs one line
-    system = _system(args)
+    system = _system(args, args.file)
     plan = read_plan_file(args.file, system.model)
     if args.time is not None and not (np.isfinite(args.time) and 0 <= args.time <= plan.duration):
         raise ValueError(f"--time {args.time:g}: must be in [0, {plan.duration:.3f}] s (the plan's duration)")
