@@ -72,9 +72,10 @@
     acceleration_scaling: 1.0 # (0, 1], times the default acceleration limits
     max_jerk: 0.0             # rad/s^3, every joint; 0 = no jerk limit
     # --- node: the node's robot, start, outputs and viewer
-    urdf: ''                  # '' = the installed urdf/tx90_sah.urdf (read-only)
+    robot_file: ''            # '' = the scene's robot, else the installed config/robots/tx90_sah.yaml (read-only)
+    urdf: ''                  # '' = the robot file's urdf (read-only)
     scene: ''                 # '' = the installed config/scenes/two_cans.yaml (read-only)
-    collision_config: ''      # '' = the installed config/collision.yaml (read-only)
+    collision_config: ''      # '' = the robot file's allowed_pairs (read-only)
     start_configuration: start  # scene configuration used until joint_states arrive
     plan_on_goal: true        # every ~/grasp_goal starts a plan
     joint_states_timeout: 1.0 # s; older joint_states are stale (0 = never)

@@ -29,6 +29,7 @@ import numpy as np
 from hand_arm_planning.robot.edges import MotionValidator
 from hand_arm_planning.robot.kernels.fk import geometries_from_links, pose_geometries
 from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, MESH, SPHERE
+from hand_arm_planning.robot.mesh_approximation import load_mesh as _load_mesh
 from hand_arm_planning.robot.kernels.motion import step_displacements
 from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch, in_collision_batch,
                                                      in_collision_posed, min_distance_batch, min_distance_over,
@@ -37,7 +38,7 @@ from hand_arm_planning.robot.kernels.warmup import warm_up
 from hand_arm_planning.robot.motion_bound import MotionBound
 from hand_arm_planning.robot.model import RobotModel
 from hand_arm_planning.robot.scene import Scene
-from hand_arm_planning.yamlio import excerpt, load_yaml, one_line, one_line_name
+from hand_arm_planning.yamlio import excerpt, load_yaml, one_line_name
 
 CATEGORIES = ("environment", "arm", "hand", "hand_arm")
 
@@ -105,25 +106,6 @@ def _fcl_geometry(kind, size, mesh_file=None, scale=(1, 1, 1)):
         m.endModel()
         return m
     raise ValueError(f"unsupported geometry type {kind!r}")
-
-
-def _load_mesh(mesh_file, scale):
-    import trimesh  # comes with yourdfpy; only needed for mesh obstacles
-
-    try:
-        mesh = trimesh.load(mesh_file, force="mesh")
-    except Exception as exc:
-        raise ValueError(f"mesh file {mesh_file}: cannot be read: {one_line(exc, 200)}") from None
-    try:
-        verts = np.asarray(mesh.vertices, float) * np.asarray(scale, float)
-        tris = np.asarray(mesh.faces, np.int64)
-    except (AttributeError, TypeError, ValueError) as exc:
-        raise ValueError(f"mesh file {mesh_file}: not a triangle mesh: {one_line(exc, 200)}") from None
-    if len(verts) == 0 or len(tris) == 0 or tris.ndim != 2 or tris.shape[1] != 3:
-        raise ValueError(f"mesh file {mesh_file}: no triangles")
-    if not np.all(np.isfinite(verts)):
-        raise ValueError(f"mesh file {mesh_file}: vertices not finite")
-    return verts, tris
 
 
 def _half_extents(kind, size, mesh_file=None, scale=(1, 1, 1)):

@@ -16,9 +16,31 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["enclosing_capsule", "SURFACE_SAMPLES"]
+from hand_arm_planning.yamlio import one_line
+
+__all__ = ["enclosing_capsule", "load_mesh", "SURFACE_SAMPLES"]
 
 SURFACE_SAMPLES = 2000
+
+
+def load_mesh(mesh_file, scale):
+    """(vertices (V, 3) scaled, triangles (T, 3)) of a mesh file; ValueError naming it."""
+    import trimesh  # comes with yourdfpy; only needed for mesh obstacles
+
+    try:
+        mesh = trimesh.load(mesh_file, force="mesh")
+    except Exception as exc:
+        raise ValueError(f"mesh file {mesh_file}: cannot be read: {one_line(exc, 200)}") from None
+    try:
+        verts = np.asarray(mesh.vertices, float) * np.asarray(scale, float)
+        tris = np.asarray(mesh.faces, np.int64)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ValueError(f"mesh file {mesh_file}: not a triangle mesh: {one_line(exc, 200)}") from None
+    if len(verts) == 0 or len(tris) == 0 or tris.ndim != 2 or tris.shape[1] != 3:
+        raise ValueError(f"mesh file {mesh_file}: no triangles")
+    if not np.all(np.isfinite(verts)):
+        raise ValueError(f"mesh file {mesh_file}: vertices not finite")
+    return verts, tris
 
 
 def enclosing_capsule(vertices: np.ndarray):

@@ -309,8 +309,7 @@ def _link_geometry(c, urdf_path) -> LinkGeometry:
     enclosing capsule (robot/mesh_approximation.py), the bound of its error stated."""
     if c.kind != "mesh":
         return LinkGeometry(c.link, c.kind, c.origin, c.size, c.mesh_file, c.mesh_scale)
-    from hand_arm_planning.robot.collision import _load_mesh
-    from hand_arm_planning.robot.mesh_approximation import enclosing_capsule
+    from hand_arm_planning.robot.mesh_approximation import enclosing_capsule, load_mesh
     from hand_arm_planning.robot.urdf import mesh_path
 
     found = mesh_path(c.mesh_file, urdf_path)
@@ -318,7 +317,7 @@ def _link_geometry(c, urdf_path) -> LinkGeometry:
         raise ValueError(f"URDF {urdf_path}: link {c.link}: collision mesh {c.mesh_file!r} not found (relative names "
                          "from the URDF's folder, package://<package>/<path> in a folder above it)")
     try:
-        verts, _ = _load_mesh(found, c.mesh_scale)
+        verts, _ = load_mesh(found, c.mesh_scale)
     except ValueError as exc:
         raise ValueError(f"link {c.link}: collision {exc}") from None
     frame, radius, length, error = enclosing_capsule(verts)

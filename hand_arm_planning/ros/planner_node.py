@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""The `hand_arm_planner` node: grasp goals in, a JointTrajectory for the 19 joints out.
+"""The `hand_arm_planner` node: grasp goals in, a JointTrajectory for the robot's joints out.
 
     ros2 run hand_arm_planning planner_node --ros-args --params-file config/planner.yaml
 
@@ -65,16 +65,15 @@ class PlannerNode(Node):
                                      {"start_configuration": lambda name: self.system.scene.configuration(name)})
         startup_check(self.params.planner_config)
         startup_check(lambda: self.params.check_current(n for n in NODE_SCHEMA if n != "start_configuration"))
-        urdf, scene, coll, robot = (self._param(n) or None
-                                    for n in ("urdf", "scene", "collision_config", "robot_file"))
+        files = tuple(self._param(n) or None for n in ("urdf", "scene", "collision_config", "robot_file"))
         try:
-            system = load_system(urdf, scene, coll, robot)
+            system = load_system(*files)
         except (ValueError, OSError) as exc:
             raise StartupError(f"cannot load the robot/scene: {exc}") from None
         self.model = system.model
         self.planner = HandArmPlanner(system, self.params.base_config)  # holds the live world
         self.world = LiveWorld(self.planner)  # ~/obstacles -> the planning scene (update_obstacles)
-        self._preshape: dict | None = None  # the latest ~/hand_preshape (None: the robot file's default_preshape)
+        self._preshape: dict | None = None  # the latest ~/hand_preshape (None: the robot's default_preshape)
         startup_check(lambda: self.params.check_current(("start_configuration", "pmd_file")))
         self.joint_states = JointStateMonitor(self.model.joint_names, self._fallback_start)
         for line in results.loaded(self.system, self.params.planner_config(), self.resolve_topic_name("joint_states"),
@@ -82,9 +81,8 @@ class PlannerNode(Node):
             self.get_logger().info(line)  # what was loaded, where plans start from
         # The 3-D page of the live state (viewer/live.py); it never waits on planning nor planning on it.
         self.viewer = startup_check(lambda: start_live_viewer(
-            (urdf, scene, coll, robot), self._param("viewer_host"), self._param("viewer_port"),
-            self.get_logger().warning,
-            self._param("viewer_lighting")))
+            files, self._param("viewer_host"), self._param("viewer_port"),
+            self.get_logger().warning, self._param("viewer_lighting")))
         if self.viewer is not None:
             self.get_logger().info(f"viewer: the live state at {self.viewer.url}")
         self.add_pre_set_parameters_callback(integers_as_doubles)  # `max_time 5` means 5.0
