@@ -298,7 +298,13 @@ def show_command(args) -> int:
     try:
         check_output_file(args.out, "--out")
         pmd_set = pmdmod.load_pmd(args.pmd)
-        notes = render_pmd(pmd_set, args.out)
+        system = None
+        if args.robot:
+            from hand_arm_planning.robot.scene import Scene
+            from hand_arm_planning.robot.system import load_system
+
+            system = load_system(robot=args.robot, scene=Scene(name="empty"))
+        notes = render_pmd(pmd_set, args.out, system)
     except (ValueError, OSError) as exc:
         return _error(exc)
     print(f"{pmd_set.name}: {pmd_set.k} PMDs, lambdas {np.round(pmd_set.lambdas, 4).tolist()}")
@@ -376,6 +382,7 @@ def add_pmd_commands(subparsers):
         "as a PNG grid of small 3-D renders."))
     s.add_argument("pmd", help="PMD YAML (pmd-v1)")
     s.add_argument("--out", required=True, help="output PNG")
+    s.add_argument("--robot", help="the hand's robot file (default: the installed config/robots/tx90_sah.yaml)")
     s.set_defaults(func=show_command)
     return p
 
