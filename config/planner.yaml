@@ -76,6 +76,7 @@
     urdf: ''                  # '' = the robot file's urdf (read-only)
     scene: ''                 # '' = the installed config/scenes/two_cans.yaml (read-only)
     collision_config: ''      # '' = the robot file's allowed_pairs (read-only)
+    roadmap_file: ''          # a static cell's roadmap, loaded at start-up, saved after each plan (read-only)
     start_configuration: start  # scene configuration used until joint_states arrive
     plan_on_goal: true        # every ~/grasp_goal starts a plan
     joint_states_timeout: 1.0 # s; older joint_states are stale (0 = never)

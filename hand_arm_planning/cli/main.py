@@ -208,8 +208,25 @@ def cmd_plan(args) -> int:
         overrides["close"], overrides["lift_distance"] = True, args.lift
     if args.place is not None:
         overrides["close"], overrides["place_pose"] = True, [float(v) for v in args.place]
+    save_roadmap = args.roadmap is not None
+    if args.roadmap is not None and Path(args.roadmap).exists():
+        from hand_arm_planning.method.roadmap_file import RoadmapFileError
+
+        try:
+            planner.roadmaps.load(args.roadmap, planner.system)
+        except RoadmapFileError as exc:
+            save_roadmap = exc.mismatch  # a roadmap for something else is replaced; any other file kept
+            print(f"note: --roadmap: {one_line(exc)}; the roadmap is built afresh"
+                  + ("" if save_roadmap else f" and {args.roadmap} is not overwritten"), file=sys.stderr)
     timed = plan_and_time(planner, start, goal, **overrides)
     result = timed.result
+    if save_roadmap:
+        saved = planner.roadmaps.save(args.roadmap)
+        if saved is not None:
+            nodes, edges = planner.roadmaps.size
+            print(f"roadmap: {result.stats.get('roadmap', 'built')}"
+                  + (f" ({result.stats['roadmap_file']})" if "roadmap_file" in result.stats else "")
+                  + f"; {nodes} nodes and {edges} certified edges saved to {args.roadmap}", file=sys.stderr)
     out.parent.mkdir(parents=True, exist_ok=True)
     data = timed.to_json_dict()
     # Where it was planned: check-trajectory, render and view take them when not told.
@@ -379,8 +396,9 @@ def numba_cache_files() -> list:
 
 def cmd_warmup(args) -> int:
     """Compile every cached kernel with the types a plan uses (or load them, when the cache is
-    warm): the kernels' own warm-ups, then a seeded plan of the demo task to a configuration and
-    to a palm pose, timed as the node times them. `make setup` runs it, so that the first
+    warm): the kernels' own warm-ups, then seeded plans of the demo task and of the iiwa's
+    two-can task (the numeric IK) to a configuration and to a palm pose, timed as the node
+    times them. `make setup` runs it, so that the first
     `hand-arm-plan demo` and a started node load machine code instead of compiling it."""
     from hand_arm_planning.method.planner import HandArmPlanner, PlannerConfig
     from hand_arm_planning.method.timed_plan import plan_and_time
@@ -391,15 +409,20 @@ def cmd_warmup(args) -> int:
     t0 = time.perf_counter()
     kernel_warmup.warm_up()
     ik.warm_up()
-    system = _system(args)
-    planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
-    start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
-    hand = {n: float(goal[i]) for n, i in zip(system.hand_joint_names, system.hand_index)}
-    for target in (goal, GraspGoal(system.palm_pose(goal), hand)):
-        timed = plan_and_time(planner, start, target, seed=1, max_time=60)
-        if not timed.success:
-            print(f"warmup: a plan failed ({timed.failure_reason}): {one_line(timed.result.message)}", file=sys.stderr)
-            return 1
+    from hand_arm_planning.resources import data_path
+    from hand_arm_planning.robot.system import load_system
+
+    # The demo task, then the iiwa's (the numeric IK's kernels, with the types a plan passes).
+    for system in (_system(args), load_system(scene=data_path("config/scenes/iiwa_two_cans.yaml"))):
+        planner = HandArmPlanner(system, PlannerConfig.from_yaml(args.config))
+        start, goal = system.scene.configuration("start"), system.scene.configuration("goal")
+        hand = {n: float(goal[i]) for n, i in zip(system.hand_joint_names, system.hand_index)}
+        for target in (goal, GraspGoal(system.palm_pose(goal), hand)):
+            timed = plan_and_time(planner, start, target, seed=1, max_time=60)
+            if not timed.success:
+                print(f"warmup: a plan failed ({timed.failure_reason}): {one_line(timed.result.message)}",
+                      file=sys.stderr)
+                return 1
     after = numba_cache_files()
     written = [p for p in after if before.get(p) != p.stat().st_mtime]
     print(f"warmup: {time.perf_counter() - t0:.1f} s; numba cache {len(after)} kernels in "
@@ -592,6 +615,10 @@ def build_parser() -> argparse.ArgumentParser:
     files(p)
     p.add_argument("--start", default="start", help="start configuration (default: the scene's 'start')")
     p.add_argument("--goal", help="goal configuration (default: the scene's 'goal')")
+    p.add_argument("--roadmap", metavar="FILE", help="a static cell's roadmap: start from FILE's kept roadmap where it "
+                   "exists and matches (the robot, world, P_W, margins and roadmap parameters; else a note says what "
+                   "differs and the roadmap is built afresh), then save the kept roadmap to FILE (a file that is "
+                   "not a roadmap, or is truncated or corrupt, is left as it is)")
     p.add_argument("--object", metavar="NAME", help="instead of --goal: pick this obstacle of the world: its grasps "
                    "generated and ranked by quality (method/grasps.py), the best grasp_count tried in order (with "
                    "--approach D --close --lift H as for a palm pose); the JSON gains `grasp`")

@@ -260,6 +260,9 @@ NODE_PARAMETERS: tuple[Parameter, ...] = (
       node_only=True, read_only=True),
     P("collision_config", "str", "", description="allowed collision pairs instead of the robot file's ('' = the "
       "robot file's allowed_pairs)", node_only=True, read_only=True),
+    P("roadmap_file", "str", "", description="a static cell's roadmap: loaded at start-up where it matches "
+      "(method/roadmap_file.py; else a warning says what differs), saved after each plan ('' = none)",
+      node_only=True, read_only=True),
     P("start_configuration", "str", "start", description="scene configuration used as the start while no "
       "joint_states has been received", node_only=True, check_extra=_not_empty),
     P("plan_on_goal", "bool", True, description="every goal (~/grasp_goal, ~/grasp_pose, ~/grasp_poses) "
@@ -315,7 +318,7 @@ SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
     "timing": ("the node's timing of a plan for the controller",
                ("velocity_scaling", "acceleration_scaling", "max_jerk")),
     "node": ("the node's robot, start, outputs and viewer",
-             ("robot_file", "urdf", "scene", "collision_config", "start_configuration", "plan_on_goal",
+             ("robot_file", "urdf", "scene", "collision_config", "roadmap_file", "start_configuration", "plan_on_goal",
               "joint_states_timeout",
               "publish_markers", "publish_robot_description", "frame_id", "viewer_port", "viewer_host",
               "viewer_lighting")),

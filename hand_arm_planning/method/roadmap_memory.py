@@ -21,6 +21,8 @@ next plan of the same planner whose roadmap means the same:
   edge. Every path is thus certified in the world it is planned in, whatever was kept.
 - At most `roadmap_max_nodes` nodes are kept (the newest; the oldest dropped first), so a
   node replanning all day does not grow without end.
+- `save(path)` / `load(path, system)`: the kept roadmap in a file with a fingerprint of the
+  robot, world, constraint, margins and parameters (method/roadmap_file.py), for a static cell.
 
 Only the lazy PRM (the default) starts from a kept roadmap; the eager PRM and RRT-Connect
 build afresh. No ROS here.
@@ -31,14 +33,11 @@ import threading
 
 import numpy as np
 
+from hand_arm_planning.method.roadmap_file import (ROADMAP_KEYS, load_roadmap, query_fingerprint, robot_fingerprint,
+                                                   save_roadmap, world_fingerprint)
 from hand_arm_planning.planning.prm import KeptRoadmap
 
 CERTIFIED_ONLY = True  # keep only the certified edges and their nodes (module docstring)
-
-# The parameters that shape the roadmap's nodes and edges: a change builds afresh.
-ROADMAP_KEYS = ("constrained", "use_pmd", "pmd_file", "rho_x", "rho_alpha", "resolution", "max_joint_step",
-                "hand_weight", "k_neighbors", "same_branch_neighbors", "goal_branch_only", "subspace_tolerance",
-                "defer_interpolation", "lazy_cycles", "planner", "lazy")
 
 
 def world_record(problem) -> dict:
@@ -68,11 +67,31 @@ class RoadmapMemory:
 
     def __init__(self):
         self._lock = threading.Lock()
-        self._kept = None  # (signature, world signature, KeptRoadmap)
+        self._kept = None  # (signature, world signature, KeptRoadmap, file fingerprint)
+        self._loaded = None  # a roadmap_file.LoadedRoadmap not yet asked for by a plan
 
     def clear(self) -> None:
         with self._lock:
             self._kept = None
+            self._loaded = None
+
+    # ---------------------------------------------------------------- files
+    def load(self, path, system):
+        """Read a roadmap file (method/roadmap_file.py) for `system`; the next plan whose P_W,
+        margins and parameters match starts from it (else builds afresh, saying why in its
+        stats['roadmap_file']). RoadmapFileError naming the file and what differs otherwise."""
+        loaded = load_roadmap(path, system)
+        with self._lock:
+            self._loaded, self._kept = loaded, None
+        return loaded
+
+    def save(self, path):
+        """Write the kept roadmap to `path` (None and nothing written when none is kept)."""
+        with self._lock:
+            kept = self._kept
+        if kept is None:
+            return None
+        return save_roadmap(path, kept[3], kept[2])
 
     @property
     def size(self) -> tuple[int, int]:
@@ -86,19 +105,29 @@ class RoadmapMemory:
         result's stats: roadmap 'reused' or 'built', and for a reuse the nodes and edges kept
         (of them certified), the nodes dropped as invalid and whether the world had changed."""
         with self._lock:
-            kept = self._kept
+            kept, loaded = self._kept, self._loaded
+            self._loaded = None
+        file_info = {}
+        if loaded is not None:
+            refused = loaded.refused_for(problem)
+            if refused:
+                file_info = {"roadmap_file": f"refused: {loaded.path} was made for {refused}"}
+            else:
+                roadmap = loaded.adopt(problem)
+                kept = (roadmap_signature(problem), world_record(problem), roadmap, loaded.fingerprint)
+                file_info = {"roadmap_file": f"loaded {loaded.path}"}
         if kept is None or problem.config.planner != "prm" or not problem.config.lazy:
-            return None, {"roadmap": "built"}
-        signature, world, roadmap = kept
+            return None, {"roadmap": "built", **file_info}
+        signature, world, roadmap, _ = kept
         if signature != roadmap_signature(problem):
-            return None, {"roadmap": "built"}
-        info = {"roadmap": "reused", "roadmap_world_changed": False, "roadmap_dropped_nodes": 0}
+            return None, {"roadmap": "built", **file_info}
+        info = {"roadmap": "reused", "roadmap_world_changed": False, "roadmap_dropped_nodes": 0, **file_info}
         now = world_record(problem)
         if not _same(world, now):
             roadmap = _revalidated(problem, roadmap, _changed_boxes(problem, world, now))
             info.update(roadmap_world_changed=True, roadmap_dropped_nodes=len(kept[2].nodes) - len(roadmap.nodes))
         if not roadmap.nodes:
-            return None, {"roadmap": "built"}
+            return None, {"roadmap": "built", **file_info}
         info.update(roadmap_kept_nodes=len(roadmap.nodes), roadmap_kept_edges=len(roadmap.edges),
                     roadmap_kept_certified=len(roadmap.certified))
         return roadmap, info
@@ -114,8 +143,10 @@ class RoadmapMemory:
             edge = kept.edges[e]
             if getattr(edge, "swept_box", None) is None:
                 edge.swept_box = swept_box(checker, edge.points)
+        fingerprint = {"robot": robot_fingerprint(problem.system), "world": world_fingerprint(problem.system),
+                       "query": query_fingerprint(problem)}
         with self._lock:
-            self._kept = (roadmap_signature(problem), world_record(problem), kept)
+            self._kept = (roadmap_signature(problem), world_record(problem), kept, fingerprint)
 
 
 def swept_box(checker, points) -> tuple[np.ndarray, np.ndarray]:

@@ -140,6 +140,17 @@ class HandArmStateSpace:
         """Whether the edge a-b moves on the constraint (else linearly in joint space)."""
         return self.constraint is not None and a.palm is not None and b.palm is not None
 
+    def refiner(self, a, b, constrained: bool):
+        """refine(t (k,), left (k, dof), right (k, dof)) -> configurations at parameters t of the
+        edge from node a to node b (Edge.refine): on the constraint, or on the straight line."""
+        if constrained:
+            def refine(t, left, right):
+                return self.constrained_midpoints(a, b, t, left, right)
+        else:
+            def refine(t, left, right):
+                return a.q + t[:, None] * (b.q - a.q)  # on the straight edge: its segments do not change
+        return refine
+
     def interpolate(self, a, b, keep_poses: bool = False) -> Edge | None:
         """The densified edge from node a to node b, not checked for collision (status
         'unchecked'); None when the interpolation fails (IK branch change, a joint jump,
@@ -149,12 +160,7 @@ class HandArmStateSpace:
         forward kinematics; `connect` does it, lazy planners should not: memory)."""
         self.local_plans += 1
         constrained = self.is_constrained(a, b)
-        if constrained:
-            def refine(t, left, right):
-                return self.constrained_midpoints(a, b, t, left, right)
-        else:
-            def refine(t, left, right):
-                return a.q + t[:, None] * (b.q - a.q)  # on the straight edge: its segments do not change
+        refine = self.refiner(a, b, constrained)
         dense = densify(self.checker, lambda n: self._points(a, b, constrained, n), a.q, b.q,
                         self.resolution, self.max_points, refine=refine)
         if dense is None:

@@ -298,10 +298,10 @@ def continue_along(chain: ArmChain, targets, arm_from, arm_to, lower, upper, ite
     """(arm (N, n), solved): the arm along tool poses `targets` (N, 4, 4, root frame) by
     continuation from arm_from (see `_continue_batch`); solved < N where point `solved` was
     not reached."""
-    targets = np.ascontiguousarray(targets, float)
+    targets = np.array(targets, dtype=float, order="C")
     out = np.empty((len(targets), chain.n))
-    solved = _continue_batch(targets, np.ascontiguousarray(arm_from, float), np.ascontiguousarray(arm_to, float),
-                             np.ascontiguousarray(lower, float), np.ascontiguousarray(upper, float), float(pull),
+    solved = _continue_batch(targets, np.array(arm_from, dtype=float), np.array(arm_to, dtype=float),
+                             np.array(lower, dtype=float), np.array(upper, dtype=float), float(pull),
                              chain.rot, chain.pos, chain.axes, int(iterations), chain.reach, out)
     return out, int(solved)
 
@@ -311,15 +311,17 @@ def solve_batch(chain: ArmChain, targets, seeds, lower, upper, iterations: int =
     """One solve per row: tool poses `targets` (N, 4, 4) in the root frame from `seeds`
     (N, n). Returns (q (N, n), ok (N,), iterations used (N,)). locked (N, n) bool: joints held
     at their seed. stall_ratio: see `_solve_one` (1: give up only when the error stops falling)."""
-    targets = np.ascontiguousarray(targets, float)
+    # Fresh writable C arrays: numba compiles read-only or strided arrays apart (a version each,
+    # 5-10 s at a plan's first call).
+    targets = np.array(targets, dtype=float, order="C")
     n = chain.n
-    seeds = np.ascontiguousarray(np.broadcast_to(np.asarray(seeds, float), (len(targets), n)))
+    seeds = np.array(np.broadcast_to(np.asarray(seeds, float), (len(targets), n)), dtype=float, order="C")
     locked = (np.zeros((len(targets), n), np.bool_) if locked is None
-              else np.ascontiguousarray(np.broadcast_to(locked, (len(targets), n)), np.bool_))
+              else np.array(np.broadcast_to(locked, (len(targets), n)), dtype=np.bool_, order="C"))
     out = np.empty((len(targets), n))
     ok = np.zeros(len(targets), np.bool_)
     used = np.zeros(len(targets), np.int64)
-    _solve_batch(targets, seeds, np.ascontiguousarray(lower, float), np.ascontiguousarray(upper, float), locked,
+    _solve_batch(targets, seeds, np.array(lower, dtype=float), np.array(upper, dtype=float), locked,
                  chain.rot, chain.pos, chain.axes, int(iterations), chain.reach, float(stall_ratio), out, ok, used)
     return out, ok, used
 

@@ -3,15 +3,14 @@
 
     ros2 run hand_arm_planning planner_node --ros-args --params-file config/planner.yaml
 
-Goals on ~/grasp_goal, ~/grasp_pose, ~/grasp_poses (with ~/hand_preshape), the live world on
-~/obstacles, the start from joint_states; out on ~/trajectory, ~/result and ~/markers; services
-~/plan and ~/cancel (docs/ros.md lists every interface and parameter). A thin shell, as rclpy's
-examples: messages <-> values in conversions.py, ~/result's texts in results.py, parameters from
-the one schema in node_parameters.py, ~/obstacles -> the planning scene in live_world.py, QoS in
-qos.py, signals, memory and shutdown in node_runtime.py, a pick's display in pick_display.py. The
-job queue (execution/jobs.py, requests.py) plans and times in its worker thread, and publishes a
-trajectory (and applies a place's world after it) only while its plan is current. A new input: a
-subscription in __init__ (in `inputs` when it changes what is planned) and a `@guarded` callback.
+Goals on ~/grasp_goal, ~/grasp_pose, ~/grasp_poses (with ~/hand_preshape), the live world on ~/obstacles, the start
+from joint_states; out on ~/trajectory, ~/result and ~/markers; services ~/plan and ~/cancel (docs/ros.md lists
+every interface and parameter). A thin shell, as rclpy's examples: messages <-> values in conversions.py, ~/result's
+texts in results.py, parameters from the one schema in node_parameters.py, ~/obstacles -> the planning scene in
+live_world.py, QoS in qos.py, signals, memory and shutdown in node_runtime.py, a pick's display in pick_display.py,
+the roadmap_file in roadmap_keeper.py. The job queue (execution/jobs.py, requests.py) plans and times in its worker
+thread, and publishes a trajectory (and applies a place's world after it) only while its plan is current. A new
+input: a subscription in __init__ (in `inputs` when it changes what is planned) and a `@guarded` callback.
 """
 from __future__ import annotations
 
@@ -39,12 +38,12 @@ from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import load_system
-from hand_arm_planning.ros import conversions as conv
-from hand_arm_planning.ros import results
+from hand_arm_planning.ros.roadmap_keeper import RoadmapKeeper
+from hand_arm_planning.ros import conversions as conv, results
 from hand_arm_planning.ros.live_world import LiveWorld
 from hand_arm_planning.ros.node_parameters import NODE_SCHEMA, NodeParameters, integers_as_doubles
-from hand_arm_planning.ros.node_runtime import Inflight, Outbox, StartupError, guarded, releasing, run, startup_check
-from hand_arm_planning.ros.node_runtime import wait_out_predecessor
+from hand_arm_planning.ros.node_runtime import (Inflight, Outbox, StartupError, guarded, releasing, run, startup_check,
+                                                wait_out_predecessor)
 from hand_arm_planning.ros.pick_display import PLACE_POSE, attached_markers, pick_values, set_place_pose
 from hand_arm_planning.ros.qos import GOALS, LATCHED, RESULTS, SERVICES
 from hand_arm_planning.viewer.live import start_live_viewer
@@ -72,6 +71,7 @@ class PlannerNode(Node):
             raise StartupError(f"cannot load the robot/scene: {exc}") from None
         self.model = system.model
         self.planner = HandArmPlanner(system, self.params.base_config)  # holds the live world
+        self.roadmap_file = RoadmapKeeper(self.planner, self._param("roadmap_file"), self.get_logger())
         self.world = LiveWorld(self.planner)  # ~/obstacles -> the planning scene (update_obstacles)
         self._preshape: dict | None = None  # the latest ~/hand_preshape (None: the robot's default_preshape)
         startup_check(lambda: self.params.check_current(("start_configuration", "pmd_file")))
@@ -80,9 +80,8 @@ class PlannerNode(Node):
                                    self._param("start_configuration"), self._param("plan_on_goal")):
             self.get_logger().info(line)  # what was loaded, where plans start from
         # The 3-D page of the live state (viewer/live.py); it never waits on planning nor planning on it.
-        self.viewer = startup_check(lambda: start_live_viewer(
-            files, self._param("viewer_host"), self._param("viewer_port"),
-            self.get_logger().warning, self._param("viewer_lighting")))
+        self.viewer = startup_check(lambda: start_live_viewer(files, self._param("viewer_host"), self._param(
+            "viewer_port"), self.get_logger().warning, self._param("viewer_lighting")))
         if self.viewer is not None:
             self.get_logger().info(f"viewer: the live state at {self.viewer.url}")
         self.add_pre_set_parameters_callback(integers_as_doubles)  # `max_time 5` means 5.0
@@ -313,6 +312,7 @@ class PlannerNode(Node):
         done = results.plan_succeeded(job, timed, base, stats, waypoints)
         done[2].update(pick_values(result))  # a pick's attached object and contacts (ros/pick_display.py)
         log.info(done[1])
+        self.roadmap_file.save()  # after the result is composed: the trajectory is out already
         return done
 
     def _failed(self, job, reason, error, before=None, after=None, label=None, warn=False):

@@ -1,0 +1,234 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""A kept roadmap (method/roadmap_memory.py) saved to a file and loaded again: a static cell's
+roadmap survives the process (`plan --roadmap FILE`, the node's `roadmap_file`).
+
+The file (numpy's .npz: a zip of arrays, each with its CRC) holds the nodes (configurations,
+palm coordinates, IK branches), the certified edges (their densified points, parameters, costs
+and swept boxes) and a fingerprint of what they were certified for:
+
+- the robot: the URDF's and the allowed pairs' SHA-256, the robot file's joints, palm, sight
+  frame and IK;
+- the world: every obstacle (type, size, pose, mesh);
+- the query's constraint and margins: P_W, the minimum target distance, the padding, the
+  target object and its padding;
+- the parameters that shape nodes and edges (roadmap_memory.ROADMAP_KEYS).
+
+`load_roadmap` checks the robot and the world against the system it is loaded for; the rest is
+checked when a plan asks for the roadmap (its P_W and margins are known then). A file that does
+not match, is truncated or corrupt is refused with a RoadmapFileError naming the file and what
+differs; the planner then builds afresh. No ROS here.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hand_arm_planning.method.state_space import Edge
+from hand_arm_planning.planning.prm import KeptRoadmap
+from hand_arm_planning.yamlio import one_line, one_line_name
+
+__all__ = ["ROADMAP_KEYS", "RoadmapFileError", "LoadedRoadmap", "save_roadmap", "load_roadmap", "robot_fingerprint",
+           "world_fingerprint", "query_fingerprint", "ROADMAP_FILE_FORMAT"]
+
+ROADMAP_FILE_FORMAT = "hand_arm_planning/roadmap-v1"
+# The parameters that shape the roadmap's nodes and edges: a change builds afresh.
+ROADMAP_KEYS = ("constrained", "use_pmd", "pmd_file", "rho_x", "rho_alpha", "resolution", "max_joint_step",
+                "hand_weight", "k_neighbors", "same_branch_neighbors", "goal_branch_only", "subspace_tolerance",
+                "defer_interpolation", "lazy_cycles", "planner", "lazy")
+MAX_BYTES = 512 * 1024 * 1024
+
+
+class RoadmapFileError(ValueError):
+    """A roadmap file that cannot serve: unreadable, truncated, corrupt, or made for another
+    robot, world, constraint, margins or parameters (the message says which). `mismatch`: a
+    roadmap file of this format made for something else (so writing a new roadmap over it
+    loses nothing of another kind)."""
+
+    def __init__(self, message: str, mismatch: bool = False):
+        super().__init__(message)
+        self.mismatch = mismatch
+
+
+def _sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def robot_fingerprint(system) -> dict:
+    spec = system.robot
+    return {"urdf_sha256": _sha256(system.model.urdf_path),
+            "allowed_pairs_sha256": _sha256(spec.allowed_pairs_file) if spec.allowed_pairs_file else "",
+            "arm_joints": list(spec.arm_joints), "hand_joints": list(spec.hand_joints),
+            "palm_link": spec.palm_link, "sight_frame": spec.sight_frame, "ik": spec.ik,
+            "robot_base": np.round(np.asarray(system.scene.robot_base, float), 9).tolist()}
+
+
+def world_fingerprint(system) -> dict:
+    return {o.name: [o.type, [round(float(v), 9) for v in o.size],
+                     np.round(np.asarray(o.pose, float), 9).tolist(), str(o.mesh_file or "")]
+            for o in system.scene.obstacles}
+
+
+def query_fingerprint(problem) -> dict:
+    cfg, m = problem.config, problem.local.margins
+    return {"target_point": [round(float(v), 9) for v in problem.target],
+            "min_target_distance": float(cfg.min_target_distance), "padding": float(m.padding),
+            "target_padding": float(m.target_padding), "target_object": m.target,
+            "parameters": {k: str(getattr(cfg, k)) for k in ROADMAP_KEYS}}
+
+
+def differences(saved: dict, now: dict, prefix: str = "") -> list[str]:
+    """The keys (dotted) whose values differ between two fingerprints, with both values short."""
+    out = []
+    for k in sorted(set(saved) | set(now)):
+        a, b = saved.get(k, "<none>"), now.get(k, "<none>")
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += differences(a, b, f"{prefix}{k}.")
+        elif a != b:
+            out.append(f"{prefix}{k}: the file's {one_line(json.dumps(a), 60)}, now {one_line(json.dumps(b), 60)}")
+    return out
+
+
+@dataclass
+class LoadedRoadmap:
+    """A roadmap read from a file: its fingerprint and the kept roadmap (edges without their
+    refine functions, which the plan that adopts it gives them: `adopt`)."""
+
+    path: Path
+    fingerprint: dict
+    roadmap: KeptRoadmap
+    orientation: list  # per edge (a, b): True when its points run from node a to node b
+
+    def refused_for(self, problem) -> str:
+        """'' when the query may use it, else what differs (the constraint, margins, parameters;
+        the world, which may have changed since the file was loaded)."""
+        diff = differences(self.fingerprint["query"], query_fingerprint(problem)) + differences(
+            self.fingerprint["world"], world_fingerprint(problem.system), "world.")
+        return "; ".join(diff[:4]) + (f"; and {len(diff) - 4} more" if len(diff) > 4 else "")
+
+    def adopt(self, problem) -> KeptRoadmap:
+        """The roadmap with each edge's refine function from the problem's state space."""
+        space = problem.local.space
+        for ((a, b), edge), forward in zip(self.roadmap.edges.items(), self.orientation):
+            first, second = (self.roadmap.nodes[a], self.roadmap.nodes[b]) if forward else \
+                (self.roadmap.nodes[b], self.roadmap.nodes[a])
+            edge.refine = space.refiner(first, second, edge.constrained)
+        return self.roadmap
+
+
+def save_roadmap(path, fingerprint: dict, roadmap: KeptRoadmap) -> Path:
+    """Write a kept roadmap with its fingerprint ({robot, world, query}) to `path` (written to a
+    temporary file and renamed: a reader sees the old file or the whole new one)."""
+    path = Path(path)
+    nodes = roadmap.nodes
+    q = np.array([n.q for n in nodes], float).reshape(len(nodes), -1)
+    palm = np.array([np.full(4, np.nan) if n.palm is None else np.asarray(n.palm, float) for n in nodes],
+                    float).reshape(len(nodes), 4)
+    branch = np.array([-1 if n.ik_branch is None else int(n.ik_branch) for n in nodes], np.int64)
+    keys = np.array([np.asarray(k, float) for k in roadmap.keys], float).reshape(len(nodes), -1)
+    pairs = list(roadmap.edges)
+    edges = [roadmap.edges[e] for e in pairs]
+    lengths = np.array([len(e.points) for e in edges], np.int64)
+    points = np.concatenate([e.points for e in edges]) if edges else np.zeros((0, q.shape[1]))
+    params = np.concatenate([np.asarray(e.params, float) if e.params is not None else
+                             np.linspace(0, 1, len(e.points)) for e in edges]) if edges else np.zeros(0)
+    forward = np.array([np.abs(e.points[0] - q[a]).max() <= np.abs(e.points[0] - q[b]).max()
+                        for (a, b), e in zip(pairs, edges)], bool)
+    boxes = np.array([np.stack(getattr(e, "swept_box", None) or (np.full(3, np.nan), np.full(3, np.nan)))
+                      for e in edges], float).reshape(len(edges), 2, 3)
+    header = {"format": ROADMAP_FILE_FORMAT, "fingerprint": fingerprint, "nodes": len(nodes), "edges": len(edges)}
+    arrays = dict(header=np.frombuffer(json.dumps(header).encode(), np.uint8), q=q, palm=palm, branch=branch,
+                  keys=keys, pairs=np.array(pairs, np.int64).reshape(-1, 2), lengths=lengths, points=points,
+                  params=params, costs=np.array([e.cost for e in edges], float),
+                  constrained=np.array([e.constrained for e in edges], bool), forward=forward, boxes=boxes,
+                  certified=np.array(sorted(roadmap.certified), np.int64).reshape(-1, 2))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez_compressed(f, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_roadmap(path, system) -> LoadedRoadmap:
+    """Read a roadmap file for `system`: RoadmapFileError naming the file and what is wrong (not
+    a file, too large, truncated or corrupt, another format, another robot or world)."""
+    path = Path(path)
+    where = f"roadmap file {one_line_name(path, 200)}"
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise RoadmapFileError(f"{where}: cannot be read: {one_line(exc, 200)}") from None
+    if not path.is_file():
+        raise RoadmapFileError(f"{where}: not a file")
+    if size > MAX_BYTES:
+        raise RoadmapFileError(f"{where}: {size} bytes, more than {MAX_BYTES}")
+    raw = path.read_bytes()
+    if not zipfile.is_zipfile(io.BytesIO(raw)):
+        raise RoadmapFileError(f"{where}: not a roadmap file, or truncated (not a zip archive of arrays)")
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+        header = json.loads(bytes(arrays["header"]).decode())
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, UnicodeDecodeError) as exc:
+        raise RoadmapFileError(f"{where}: truncated or corrupt ({one_line(exc, 120)})") from None
+    if not isinstance(header, dict) or header.get("format") != ROADMAP_FILE_FORMAT:
+        got = header.get("format") if isinstance(header, dict) else header
+        raise RoadmapFileError(f"{where}: format {one_line(repr(got), 60)}, expected {ROADMAP_FILE_FORMAT}")
+    fp = header.get("fingerprint")
+    if not isinstance(fp, dict) or not all(isinstance(fp.get(k), dict) for k in ("robot", "world", "query")):
+        raise RoadmapFileError(f"{where}: no fingerprint of the robot, world and query")
+    for name, now in (("robot", robot_fingerprint(system)), ("world", world_fingerprint(system))):
+        diff = differences(fp[name], now, f"{name}.")
+        if diff:
+            raise RoadmapFileError(f"{where}: made for another {name}: " + "; ".join(diff[:4])
+                                   + (f"; and {len(diff) - 4} more" if len(diff) > 4 else ""), mismatch=True)
+    try:
+        roadmap, forward = _roadmap(arrays, system.model.dof)
+    except (KeyError, ValueError, IndexError) as exc:
+        raise RoadmapFileError(f"{where}: corrupt ({one_line(exc, 120)})") from None
+    return LoadedRoadmap(path, fp, roadmap, forward)
+
+
+def _roadmap(a: dict, dof: int) -> tuple[KeptRoadmap, list]:
+    from hand_arm_planning.method.problem import Node
+
+    q, palm, branch, keys = a["q"], a["palm"], a["branch"], a["keys"]
+    n = len(q)
+    if q.ndim != 2 or q.shape[1] != dof or palm.shape != (n, 4) or branch.shape != (n,) or len(keys) != n:
+        raise ValueError(f"node arrays of the wrong shape (q {q.shape}, robot dof {dof})")
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(keys))):
+        raise ValueError("non-finite node values")
+    nodes = [Node(q[i].copy(), None if np.isnan(palm[i]).any() else palm[i].copy(), "sample",
+                  None if branch[i] < 0 else int(branch[i])) for i in range(n)]
+    pairs, lengths, points, params = a["pairs"], a["lengths"], a["points"], a["params"]
+    m = len(pairs)
+    if lengths.shape != (m,) or lengths.sum() != len(points) or len(params) != len(points) or \
+            points.shape[1:] != (dof,) or a["costs"].shape != (m,) or a["boxes"].shape != (m, 2, 3):
+        raise ValueError("edge arrays of the wrong shape")
+    if m and (pairs.min() < 0 or pairs.max() >= n or np.any(lengths < 2)):
+        raise ValueError("edges naming nodes that are not there")
+    if not np.all(np.isfinite(points)):
+        raise ValueError("non-finite edge points")
+    edges, start = {}, 0
+    for (i, j), k, cost, constrained, box in zip(pairs, lengths, a["costs"], a["constrained"], a["boxes"]):
+        e = Edge(points[start:start + k].copy(), float(cost), bool(constrained), status="valid",
+                 params=params[start:start + k].copy())
+        e.swept_box = None if np.isnan(box).any() else (box[0].copy(), box[1].copy())
+        edges[(int(i), int(j))] = e
+        start += k
+    certified = {(int(i), int(j)) for i, j in a["certified"]}
+    if not certified <= set(edges):
+        raise ValueError("certified edges that are not edges")
+    return KeptRoadmap(nodes, [keys[i].copy() for i in range(n)], edges, certified), list(a["forward"])
