@@ -22,7 +22,6 @@ Conventions of the generated model:
 Usage: python tools/generate_iiwa_urdf.py [OUT]   (default: urdf/iiwa14_sah.urdf)
 """
 import sys
-from pathlib import Path
 
 import generate_urdf as sah  # the SAH hand and the XML helpers (this script's folder is on sys.path)
 
@@ -117,9 +116,7 @@ def build():
 
 
 def main(argv):
-    out = Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[1] / "urdf" / "iiwa14_sah.urdf"
-    out.write_text(build())
-    print(f"wrote {out}")
+    sah.write(argv, build, "iiwa14_sah.urdf")
 
 
 if __name__ == "__main__":

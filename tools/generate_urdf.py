@@ -216,10 +216,15 @@ def build():
     return "".join(s)
 
 
-def main(argv):
-    out = Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[1] / "urdf" / "tx90_sah.urdf"
+def write(argv, build, default_name: str) -> None:
+    """Write build()'s URDF to argv[1], or urdf/<default_name> of the checkout."""
+    out = Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[1] / "urdf" / default_name
     out.write_text(build())
     print(f"wrote {out}")
+
+
+def main(argv):
+    write(argv, build, "tx90_sah.urdf")
 
 
 if __name__ == "__main__":

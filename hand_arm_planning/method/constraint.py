@@ -20,25 +20,11 @@ import math
 import numpy as np
 from numba import njit
 
+from hand_arm_planning.robot.kernels.rotation import rotation_about
 from hand_arm_planning.robot.transforms import axis_angle_matrix, invert
 from hand_arm_planning.yamlio import excerpt
 
 SIGHT_DISTANCE = 0.14  # P is 14 cm along x_p from the palm origin (paper Sec. II)
-
-
-@njit(inline="always", cache=True, nogil=True)
-def _rotation_about(x, y, z, c, s, out):
-    """Rodrigues: out (3, 3) = Rot(angle, (x, y, z)) from c = cos(angle), s = sin(angle)."""
-    cc = 1.0 - c
-    out[0, 0] = c + x * x * cc
-    out[0, 1] = x * y * cc - z * s
-    out[0, 2] = x * z * cc + y * s
-    out[1, 0] = y * x * cc + z * s
-    out[1, 1] = c + y * y * cc
-    out[1, 2] = y * z * cc - x * s
-    out[2, 0] = z * x * cc - y * s
-    out[2, 1] = z * y * cc + x * s
-    out[2, 2] = c + z * z * cc
 
 
 @njit(cache=True, nogil=True)
@@ -65,8 +51,8 @@ def palm_poses_kernel(xyz, alpha, target, x_ref, perp, reference, sight_to_palm,
             nx, ny, nz = cx / s, cy / s, cz / s
         else:
             nx, ny, nz = perp[0], perp[1], perp[2]
-        _rotation_about(nx, ny, nz, math.cos(beta), math.sin(beta), align)
-        _rotation_about(rx, ry, rz, math.cos(alpha[i]), math.sin(alpha[i]), roll)
+        rotation_about(nx, ny, nz, math.cos(beta), math.sin(beta), align)
+        rotation_about(rx, ry, rz, math.cos(alpha[i]), math.sin(alpha[i]), roll)
         for a in range(3):
             for b in range(3):
                 tmp[a, b] = roll[a, 0] * align[0, b] + roll[a, 1] * align[1, b] + roll[a, 2] * align[2, b]

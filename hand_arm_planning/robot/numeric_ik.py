@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 
 from hand_arm_planning.robot.kernels.jit import JIT_OPTIONS
+from hand_arm_planning.robot.kernels.rotation import rotation_about
 
 __all__ = ["ArmChain", "NumericArmIK", "solve_batch"]
 
@@ -71,22 +72,6 @@ class ArmChain:
         self.reach = float(np.linalg.norm(pos[1:], axis=1).sum())
 
 
-@njit(inline="always", **JIT_OPTIONS)
-def _rotation(axis, angle, out):
-    c, s = math.cos(angle), math.sin(angle)
-    x, y, z = axis[0], axis[1], axis[2]
-    t = 1.0 - c
-    out[0, 0] = c + x * x * t
-    out[0, 1] = x * y * t - z * s
-    out[0, 2] = x * z * t + y * s
-    out[1, 0] = y * x * t + z * s
-    out[1, 1] = c + y * y * t
-    out[1, 2] = y * z * t - x * s
-    out[2, 0] = z * x * t - y * s
-    out[2, 1] = z * y * t + x * s
-    out[2, 2] = c + z * z * t
-
-
 @njit(**JIT_OPTIONS)
 def _forward(q, rot, pos, axes, R, p, origins, zs):
     """The tool's rotation R and position p at q; each joint's origin and world axis."""
@@ -109,7 +94,7 @@ def _forward(q, rot, pos, axes, R, p, origins, zs):
         for a in range(3):
             origins[i, a] = p[a]
             zs[i, a] = tmp[a, 0] * axes[i, 0] + tmp[a, 1] * axes[i, 1] + tmp[a, 2] * axes[i, 2]
-        _rotation(axes[i], q[i], Rj)
+        rotation_about(axes[i, 0], axes[i, 1], axes[i, 2], math.cos(q[i]), math.sin(q[i]), Rj)
         for a in range(3):
             for b in range(3):
                 R[a, b] = tmp[a, 0] * Rj[0, b] + tmp[a, 1] * Rj[1, b] + tmp[a, 2] * Rj[2, b]

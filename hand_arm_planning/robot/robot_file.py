@@ -204,17 +204,22 @@ def _name(value, where: str, key: str) -> str:
     return value
 
 
+def _keys(value: dict, where: str, allowed, required=()) -> dict:
+    """value, with no key outside `allowed` and every key of `required`; ValueError otherwise."""
+    unknown = [k for k in value if k not in allowed]
+    if unknown:
+        raise ValueError(f"{where}unknown key(s) {listing(unknown)} (known: {', '.join(allowed)})")
+    missing = [k for k in required if k not in value]
+    if missing:
+        raise ValueError(f"{where}missing key(s) {', '.join(missing)}")
+    return value
+
+
 def _mapping(data, key: str, where: str, allowed, required=()) -> dict:
     value = data.get(key)
     if not isinstance(value, dict):
         raise ValueError(f"{where}: {key} must be a mapping, got {excerpt(value)}")
-    unknown = [k for k in value if k not in allowed]
-    if unknown:
-        raise ValueError(f"{where}: {key}: unknown key(s) {listing(unknown)} (known: {', '.join(allowed)})")
-    missing = [k for k in required if k not in value]
-    if missing:
-        raise ValueError(f"{where}: {key}: missing key(s) {', '.join(missing)}")
-    return value
+    return _keys(value, f"{where}: {key}: ", allowed, required)
 
 
 def _file(base: Path, value, where: str, key: str, missing_ok=()) -> Path:
@@ -237,13 +242,7 @@ def load_robot_file(path, missing_ok=()) -> RobotSpec:
     where = f"robot file {one_line_name(path, 200)}"
     if not path.is_file():
         raise ValueError(f"{where}: file not found")
-    data = read_yaml_mapping(path, "robot file")
-    unknown = [k for k in data if k not in _TOP]
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {listing(unknown)} (known: {', '.join(_TOP)})")
-    missing = [k for k in _REQUIRED_TOP if k not in data]
-    if missing:
-        raise ValueError(f"{where}: missing key(s) {', '.join(missing)}")
+    data = _keys(read_yaml_mapping(path, "robot file"), f"{where}: ", _TOP, _REQUIRED_TOP)
     fmt = data.get("format", ROBOT_FORMAT)
     if fmt != ROBOT_FORMAT:
         raise ValueError(f"{where}: format: {excerpt(fmt)} is not {ROBOT_FORMAT}")
