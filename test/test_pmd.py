@@ -8,12 +8,16 @@ import numpy as np
 import pytest
 
 from hand_arm_planning.cli import pmd_commands as pmd_cli
-from hand_arm_planning.hand.pmd import (SAH_JOINTS, FingerSampler, PmdSet, SamplingError,
+from hand_arm_planning.hand.pmd import (FingerSampler, PmdSet, SamplingError,
                                         UniformFingerSampler, box_coverage, choose_k, fit_pmds,
                                         load_pmd, save_pmd)
 from hand_arm_planning.resources import data_path
+from hand_arm_planning.robot.robot_file import load_robot_file
 
 from glove_data import GLOVE_CSV, needs_glove
+
+# The SAH's 13 independent joints in the paper's Table I order (the robot file's hand.joints).
+SAH_JOINTS = list(load_robot_file(data_path("config/robots/tx90_sah.yaml")).hand_joints)
 
 
 def _orthonormal(rng, d, k):

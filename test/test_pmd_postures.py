@@ -10,10 +10,14 @@ import numpy as np
 import pytest
 
 from hand_arm_planning.cli import pmd_commands as pmd_cli
-from hand_arm_planning.hand.pmd import (SAH_JOINTS, FingerSampler, PmdSet, default_pmds_from_limits,
+from hand_arm_planning.hand.pmd import (FingerSampler, PmdSet, default_pmds_from_limits,
                                         fit_pmds, load_pmd, save_pmd)
 from hand_arm_planning.hand.postures import load_posture_csv
 from hand_arm_planning.resources import data_path
+from hand_arm_planning.robot.robot_file import load_robot_file
+
+# The SAH's 13 independent joints in the paper's Table I order (the robot file's hand.joints).
+SAH_JOINTS = list(load_robot_file(data_path("config/robots/tx90_sah.yaml")).hand_joints)
 
 URDF = data_path("urdf/tx90_sah.urdf")
 

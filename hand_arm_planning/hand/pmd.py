@@ -33,11 +33,6 @@ from hand_arm_planning.resources import data_path
 from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, one_line, read_yaml_mapping
 
 FORMAT = "hand_arm_planning/pmd-v1"
-# The SAH's 13 independent joints in the paper's Table I order.
-SAH_JOINTS = ["sah_thumb_roll", "sah_thumb_base", "sah_thumb_proximal", "sah_thumb_medium",
-              "sah_index_base", "sah_index_proximal", "sah_index_medium",
-              "sah_middle_base", "sah_middle_proximal", "sah_middle_medium",
-              "sah_ring_base", "sah_ring_proximal", "sah_ring_medium"]
 DEFAULT_TOL = 1e-6  # rad: a posture farther than this from the subspace is "off" it
 
 
