@@ -187,6 +187,22 @@ def test_a_collision_mesh_of_the_robot_becomes_a_capsule_that_holds_it(tmp_path)
     assert np.linalg.norm(local - np.column_stack([0 * z, 0 * z, z]), axis=1).max() <= radius + 1e-9
     # The error bound: positive, and no more than the capsule's own size beyond the box.
     assert 0 < g.approximation_error <= radius + 1e-9
+    # python-fcl gets the convex hull (in the capsule's frame: its points inside the capsule).
+    points, triangles = g.hull
+    z = np.clip(points[:, 2], -length / 2, length / 2)
+    assert len(triangles) == 12 and np.linalg.norm(points - np.column_stack([0 * z, 0 * z, z]), axis=1).max() <= radius
+    from hand_arm_planning.robot.collision import CollisionChecker
+
+    import fcl
+
+    checker = CollisionChecker(model, allowed_pairs=[])
+    bvh = fcl.BVHModel()
+    bvh.beginModel(3, 1)
+    bvh.addSubModel(np.eye(3), np.array([[0, 1, 2]]))
+    bvh.endModel()
+    kind = fcl.CollisionObject(bvh).getObjectType()  # a mesh model, not a geometric primitive
+    assert checker._geom_fcl[model.geometries.index(g)].getObjectType() == kind
+    assert fcl.CollisionObject(fcl.Capsule(radius, length)).getObjectType() != kind
     missing = (tmp_path / "meshy.urdf").read_text().replace("forearm.stl", "nowhere.stl")
     (tmp_path / "missing.urdf").write_text(missing)
     with pytest.raises(ValueError, match=r"link link_4: collision mesh 'nowhere\.stl' not found"):

@@ -99,13 +99,17 @@ def _fcl_geometry(kind, size, mesh_file=None, scale=(1, 1, 1)):
     if kind == "capsule":
         return fcl.Capsule(size[0], size[1])
     if kind == "mesh":
-        verts, tris = _load_mesh(mesh_file, scale)
-        m = fcl.BVHModel()
-        m.beginModel(len(verts), len(tris))
-        m.addSubModel(verts, tris)
-        m.endModel()
-        return m
+        return _fcl_mesh(*_load_mesh(mesh_file, scale))
     raise ValueError(f"unsupported geometry type {kind!r}")
+
+
+def _fcl_mesh(points, triangles):
+    """A python-fcl model of a triangle mesh (an obstacle's, or a robot mesh's convex hull)."""
+    m = fcl.BVHModel()
+    m.beginModel(len(points), len(triangles))
+    m.addSubModel(np.asarray(points, float), np.asarray(triangles, np.int64))
+    m.endModel()
+    return m
 
 
 def _half_extents(kind, size, mesh_file=None, scale=(1, 1, 1)):
@@ -202,8 +206,8 @@ class CollisionChecker:
         # vertices need not be centred on their box).
         self._box_to_fcl = np.tile(np.eye(4), (len(geoms), 1, 1))
         self._box_to_fcl[:, :3, 3] = -np.array(off)
-        self._geom_fcl = [fcl.CollisionObject(_fcl_geometry(g.type, g.size, g.mesh_file, g.mesh_scale))
-                          for g in geoms]
+        self._geom_fcl = [fcl.CollisionObject(_fcl_geometry(g.type, g.size, g.mesh_file, g.mesh_scale)
+                                              if g.hull is None else _fcl_mesh(*g.hull)) for g in geoms]
         if hand_links is None:
             hand_links = {n for n in model.link_names if n.startswith(hand_prefix)}
         self.hand_links = frozenset(hand_links)

@@ -4,7 +4,8 @@
 The compiled collision kernels check primitives exactly (box, cylinder, sphere, capsule) and
 leave meshes to python-fcl one configuration at a time, which a robot made of meshes would pay
 on every check. So a URDF collision mesh of the robot (not an obstacle's) is replaced, when the
-model is read, by an enclosing capsule: its axis the principal axis of the mesh's convex hull,
+model is read, by an enclosing capsule for the kernels and its convex hull for python-fcl (the
+point queries: a contact's nearest point); the capsule: its axis the principal axis of the mesh's convex hull,
 its radius the largest distance of a hull vertex from that axis, its two ends as close as every
 vertex allows. The capsule contains the mesh (it contains every vertex, and a capsule is
 convex), so a configuration found free is free; the price is the volume it adds, bounded by
@@ -45,7 +46,9 @@ def load_mesh(mesh_file, scale):
 
 def enclosing_capsule(vertices: np.ndarray):
     """(frame 4x4 in the mesh's frame: the capsule's centre, its axis the frame's z; radius;
-    length of the axis segment; error [m]: see the module docstring) of mesh vertices (V, 3)."""
+    length of the axis segment; error [m]: see the module docstring; the convex hull (points
+    (H, 3) in the capsule's frame, triangles (T, 3)), None for a flat mesh) of mesh vertices
+    (V, 3)."""
     from scipy.spatial import ConvexHull, QhullError
 
     v = np.asarray(vertices, float)
@@ -73,8 +76,12 @@ def enclosing_capsule(vertices: np.ndarray):
     frame[:3, 3] = centre + axis * 0.5 * (lo + hi)
     length = hi - lo
     radius += 1e-6  # a micrometre more, the ends kept: mesh files store float32 vertices
-    return frame, radius, float(length), _error(frame, radius, length, v if hull is None else v[hull.vertices],
-                                                hull)
+    error = _error(frame, radius, length, v if hull is None else v[hull.vertices], hull)
+    mesh = None
+    if hull is not None:
+        inv = np.linalg.inv(frame)
+        mesh = (np.asarray(hull.points, float) @ inv[:3, :3].T + inv[:3, 3], np.asarray(hull.simplices, np.int64))
+    return frame, radius, float(length), error, mesh
 
 
 def _error(frame, radius, length, pts, hull) -> float:

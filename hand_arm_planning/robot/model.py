@@ -58,6 +58,7 @@ class LinkGeometry:
     # approximates and how far beyond the mesh's convex hull the capsule reaches at most.
     approximation: str | None = None
     approximation_error: float = 0.0
+    hull: tuple | None = None  # the mesh's convex hull in this frame (points, triangles): python-fcl's shape
 
 
 @dataclass
@@ -306,7 +307,8 @@ _EYE4 = np.eye(4)
 
 def _link_geometry(c, urdf_path) -> LinkGeometry:
     """A URDF collision element as the model keeps it: primitives as they are, a mesh as its
-    enclosing capsule (robot/mesh_approximation.py), the bound of its error stated."""
+    enclosing capsule (robot/mesh_approximation.py; python-fcl gets its convex hull), the bound
+    of its error stated."""
     if c.kind != "mesh":
         return LinkGeometry(c.link, c.kind, c.origin, c.size, c.mesh_file, c.mesh_scale)
     from hand_arm_planning.robot.mesh_approximation import enclosing_capsule, load_mesh
@@ -320,10 +322,10 @@ def _link_geometry(c, urdf_path) -> LinkGeometry:
         verts, _ = load_mesh(found, c.mesh_scale)
     except ValueError as exc:
         raise ValueError(f"link {c.link}: collision {exc}") from None
-    frame, radius, length, error = enclosing_capsule(verts)
+    frame, radius, length, error, hull = enclosing_capsule(verts)
     return LinkGeometry(c.link, "capsule", c.origin @ frame, (radius, length),
                         approximation=f"capsule r={radius:.4f} m, length {length:.4f} m holding mesh {c.mesh_file}",
-                        approximation_error=error)
+                        approximation_error=error, hull=hull)
 
 
 def _axis_rotations(axis: np.ndarray, theta: np.ndarray) -> np.ndarray:
