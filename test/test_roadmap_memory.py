@@ -170,8 +170,29 @@ def test_bench_reuse_prints_its_cases(capsys):
 
     assert main(["bench", "reuse", "--runs", "1", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report["cases"]) == {"first", "another_start", "another_grasp", "can_moved"}
+    assert set(report["cases"]) == {"first", "another_start", "from_file", "another_grasp", "can_moved"}
     for case, r in report["cases"].items():
         assert r["success"] == 1.0 and r["verified"] == 1, (case, r)
         assert r["reused"] == (0 if case == "first" else 1), (case, r)
         assert 0 < r["median_s"] <= r["max_s"]
+
+
+def test_the_swept_box_grid_finds_exactly_the_edges_a_box_meets():
+    """The spatial index over the certified edges' swept boxes gives the same edges as testing
+    every box: random boxes of every size, changes small and large."""
+    from hand_arm_planning.method.roadmap_memory import SweptBoxIndex
+
+    rng = np.random.default_rng(4)
+    lo = rng.uniform(-1, 1, (300, 3))
+    size = rng.choice([0.02, 0.2, 1.5], (300, 1)) * rng.uniform(0.5, 1, (300, 3))
+    boxes = [(a, a + s) for a, s in zip(lo, size)] + [None]  # an edge without a box meets every change
+    keys = [(i, i + 1) for i in range(len(boxes))]
+    index = SweptBoxIndex(keys, boxes, cell=0.1)
+    for trial in range(40):
+        c = rng.uniform(-1.2, 1.2, 3)
+        half = rng.choice([0.01, 0.1, 0.6, 3.0]) * rng.uniform(0.5, 1, 3)
+        change = np.array([[c - half, c + half]])
+        brute = {k for k, b in zip(keys, boxes)
+                 if b is None or (np.all(b[0] <= c + half) and np.all(b[1] >= c - half))}
+        assert index.meeting(change) == brute, trial
+    assert index.meeting(np.zeros((0, 2, 3))) == set()

@@ -191,21 +191,75 @@ def _revalidated(problem, roadmap: KeptRoadmap, changed: np.ndarray) -> KeptRoad
     valid = problem.local.validity.valid(q)
     index = {i: k for k, i in enumerate(np.flatnonzero(valid))}
     edges = {(index[a], index[b]): e for (a, b), e in roadmap.edges.items() if a in index and b in index}
+    # The certified edges a change may touch, from the grid over their swept boxes.
+    touched = SweptBoxIndex.of(roadmap).meeting(changed)
     certified = set()
     for a, b in roadmap.certified:
-        if a in index and b in index:
-            box = getattr(roadmap.edges[(a, b)], "swept_box", None)
-            if box is not None and not _meets(box, changed):
-                certified.add((index[a], index[b]))
+        if a in index and b in index and (a, b) not in touched:
+            certified.add((index[a], index[b]))
     for e, edge in edges.items():
         if e not in certified and getattr(edge, "status", None) == "valid":
             edge.status = "unchecked"  # the validator caches its verdict on the edge: made in the old world
     return KeptRoadmap([roadmap.nodes[i] for i in index], [roadmap.keys[i] for i in index], edges, certified)
 
 
-def _meets(box, boxes: np.ndarray) -> bool:
-    """Whether the box (lo, hi) overlaps any of `boxes` (K, 2, 3)."""
-    if not len(boxes):
-        return False
-    lo, hi = box
-    return bool(np.any(np.all((boxes[:, 0] <= hi) & (boxes[:, 1] >= lo), axis=1)))
+class SweptBoxIndex:
+    """A uniform grid over the certified edges' swept boxes (world, m): the edges a changed
+    obstacle's box may meet are found from the cells it covers, not by testing every edge. An
+    edge without a box (none computed) meets everything. Built once per kept roadmap (`of`)."""
+
+    MAX_CELLS = 4096  # cells an edge's box may cover; a larger one is tested against every change
+
+    def __init__(self, keys, boxes, cell: float):
+        self.cell = float(cell)
+        self.boxes = dict(zip(keys, boxes))
+        self.cells: dict = {}
+        self.unbounded = []  # no box, or one over more than MAX_CELLS cells: tested against each change
+        for k, b in self.boxes.items():
+            cells = None if b is None else self._cells(*b)
+            if cells is None:
+                self.unbounded.append(k)
+                continue
+            for c in cells:
+                self.cells.setdefault(c, []).append(k)
+
+    @classmethod
+    def of(cls, roadmap: KeptRoadmap) -> "SweptBoxIndex":
+        cached = getattr(roadmap, "box_index", None)
+        if cached is not None:
+            return cached
+        keys = sorted(roadmap.certified)
+        boxes = [getattr(roadmap.edges[k], "swept_box", None) for k in keys]
+        sizes = [float(np.max(hi - lo)) for b in boxes if b is not None for lo, hi in [b]]
+        cell = max(0.05, float(np.median(sizes)) if sizes else 0.1)  # about one cell an edge
+        index = cls(keys, boxes, cell)
+        roadmap.box_index = index
+        return index
+
+    def _cells(self, lo, hi):
+        """The cells the box covers, or None when more than MAX_CELLS."""
+        a = np.floor(np.asarray(lo) / self.cell).astype(np.int64)
+        b = np.floor(np.asarray(hi) / self.cell).astype(np.int64)
+        if int(np.prod(b - a + 1)) > self.MAX_CELLS:
+            return None
+        return [(int(x), int(y), int(z)) for x in range(a[0], b[0] + 1) for y in range(a[1], b[1] + 1)
+                for z in range(a[2], b[2] + 1)]
+
+    def meeting(self, boxes: np.ndarray) -> set:
+        """The keys of the edges whose swept box overlaps one of `boxes` (K, 2, 3)."""
+        out = set()
+        for lo, hi in np.asarray(boxes, float).reshape(-1, 2, 3):
+            a = np.floor(lo / self.cell).astype(np.int64)
+            b = np.floor(hi / self.cell).astype(np.int64)
+            candidates = set(self.unbounded)
+            if int(np.prod(b - a + 1)) > 8 * self.MAX_CELLS:  # a change over the whole cell: every edge
+                candidates = set(self.boxes)
+            else:
+                for c in ((x, y, z) for x in range(a[0], b[0] + 1) for y in range(a[1], b[1] + 1)
+                          for z in range(a[2], b[2] + 1)):
+                    candidates.update(self.cells.get(c, ()))
+            for k in candidates:
+                box = self.boxes[k]
+                if box is None or (np.all(box[0] <= hi) and np.all(box[1] >= lo)):
+                    out.add(k)
+        return out

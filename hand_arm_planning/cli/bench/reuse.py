@@ -5,6 +5,8 @@ long-lived process on the two-can task, seeded runs of each:
 - first: a first query, the roadmap built (reuse_roadmap false: as a new planner);
 - another start: the same goal from a start moved ~0.05 rad a joint, the roadmap of a first
   query kept;
+- from file: another start's query by a new planner (a restarted node) that loads the roadmap
+  file of the first query (method/roadmap_file.py), the load timed with the plan;
 - another grasp: a new palm pose for the same can (the goal's palm 2-3 cm back along its line of
   sight and rolled +-5 degrees about it, the hand opened half way, the arm by IK; P_W set as the target point, so both
   queries share the line-of-sight constraint: a new P_W is another manifold, whose nodes the
@@ -17,15 +19,18 @@ Every plan is verified (`verify_plan`); the figures are the plan calls' wall tim
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import statistics
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from hand_arm_planning.cli.bench.common import add_seeded_command, percentile, print_report, report_header
 
-CASES = ("first", "another_start", "another_grasp", "can_moved")
+CASES = ("first", "another_start", "from_file", "another_grasp", "can_moved")
 
 
 def _on_the_same_line(palm, sight, back, roll) -> np.ndarray:
@@ -67,10 +72,14 @@ def reuse_figures(runs: int = 20, max_time: float = 10.0) -> dict:
                      model.lower[kin.hand_index], model.upper[kin.hand_index])
     open_hand = {n: float(v) for n, v in zip(kin.hand_joint_names, opened)}
     rows = {c: [] for c in CASES}
+    folder = Path(tempfile.mkdtemp(prefix="bench_reuse_"))
 
-    def run(case, world, q0, g, **kw):
+    def run(case, world, q0, g, by=None, before=None, **kw):
+        by = by or planner
         t0 = time.perf_counter()
-        r = planner.plan(q0, g, max_time=max_time, **kw)
+        if before is not None:
+            before(by)
+        r = by.plan(q0, g, max_time=max_time, **kw)
         seconds = time.perf_counter() - t0
         q_goal = g if not isinstance(g, GraspGoal) else (r.path[-1] if r.success else None)
         problems = verify_plan(world, r, q0, q_goal) if r.success else []
@@ -90,6 +99,14 @@ def reuse_figures(runs: int = 20, max_time: float = 10.0) -> dict:
         q[kin.arm_index] += rng.normal(0.0, 0.05, len(kin.arm_index))
         q = np.clip(q, model.lower, model.upper)
         run("another_start", planner.system, q, goal, seed=seed, target_point=target.tolist())
+        # A new planner (a restarted node) from the roadmap file of that first query: load + plan.
+        planner.roadmaps.save(folder / "roadmap.npz")
+        fresh = HandArmPlanner(system)
+
+        def load(p):
+            p.roadmaps.load(folder / "roadmap.npz", p.system)
+
+        run("from_file", fresh.system, q, goal, by=fresh, before=load, seed=seed, target_point=target.tolist())
         pose = _on_the_same_line(kin.palm_pose(goal), kin.sight_pose(goal), rng.uniform(0.02, 0.03),
                                  np.radians(rng.uniform(-5.0, 5.0)))
         run("another_grasp", planner.system, start, GraspGoal(pose, open_hand), seed=seed,
@@ -109,6 +126,7 @@ def reuse_figures(runs: int = 20, max_time: float = 10.0) -> dict:
         planner.scene.set_obstacles(obstacles)
         run("can_moved", planner.system, start, goal, seed=seed, target_point=target.tolist())
     print(file=sys.stderr)
+    shutil.rmtree(folder, ignore_errors=True)
     out = {**report_header(runs=runs, max_time=max_time), "cases": {}}
     for case, rs in rows.items():
         times = [r["seconds"] for r in rs]
