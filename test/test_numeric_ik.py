@@ -151,3 +151,16 @@ def test_an_iiwa_pose_goal_and_pick(iiwa):
     assert [p["name"] for p in r.phases] == ["reach", "approach", "close", "lift"]
     assert r.attached_object == "goal_can"
     assert np.all(iiwa.model.within_limits(r.path))
+
+
+def test_an_iiwa_pick_and_place(iiwa):
+    """The approach, close, lift, carry, put-down, release and retreat on the numeric IK."""
+    planner = HandArmPlanner(iiwa)
+    start, goal = iiwa.scene.configuration("start"), iiwa.scene.configuration("goal")
+    r = planner.plan(start, goal, seed=1, max_time=30, approach_distance=0.06, close=True, lift_distance=0.05,
+                     place_pose=[-0.55, 1.0, 0.5603, 0.0, 0.0, 0.0, 1.0])
+    assert r.success, r.message
+    assert [p["name"] for p in r.phases] == ["reach", "approach", "close", "lift", "carry", "place", "release",
+                                             "retreat"]
+    assert np.all(iiwa.model.within_limits(r.path))
+    assert np.abs(r.path[0] - start).max() < 1e-12
