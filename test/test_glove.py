@@ -8,10 +8,13 @@ import pytest
 import yaml
 
 from hand_arm_planning.hand.glove import load_glove_postures, load_mapping, read_columns
-from hand_arm_planning.hand.pmd import SAH_JOINTS
 from hand_arm_planning.resources import data_path
+from hand_arm_planning.robot.robot_file import load_robot_file
 
 from glove_data import GLOVE_CSV, needs_glove
+
+# The SAH's 13 independent joints in the paper's Table I order (the robot file's hand.joints).
+SAH_JOINTS = list(load_robot_file(data_path("config/robots/tx90_sah.yaml")).hand_joints)
 
 MAPPING = data_path("config/glove_mapping_cyberglove.yaml")
 COLUMNS = ["thumb_rot", "thumb_mcp", "thumb_ip", "thumb_abd", "index_mcp", "index_pip", "index_dip",
