@@ -164,3 +164,18 @@ def test_an_iiwa_pick_and_place(iiwa):
                                              "retreat"]
     assert np.all(iiwa.model.within_limits(r.path))
     assert np.abs(r.path[0] - start).max() < 1e-12
+
+
+def test_the_default_subspace_from_the_joint_limits_lets_a_new_robot_plan(iiwa, tmp_path):
+    """`pmd default --robot FILE`: no glove data, yet the iiwa plans its two-can task with it,
+    the fingers on that subspace (verify_plan checks them against the file's PMDs)."""
+    from hand_arm_planning.cli.main import main
+    from hand_arm_planning.hand.pmd import load_pmd_for
+
+    out = tmp_path / "pmd_default.yaml"
+    assert main(["pmd", "default", "--robot", str(iiwa.robot.path), "--out", str(out)]) == 0
+    planner = HandArmPlanner(iiwa)
+    start, goal = iiwa.scene.configuration("start"), iiwa.scene.configuration("goal")
+    r = planner.plan(start, goal, seed=1, max_time=30, pmd_file=str(out))
+    assert r.success, r.message
+    assert verify_plan(iiwa, r, start, goal, pmd=load_pmd_for(out, iiwa.hand_joint_names)) == []

@@ -207,3 +207,32 @@ def test_a_collision_mesh_of_the_robot_becomes_a_capsule_that_holds_it(tmp_path)
     (tmp_path / "missing.urdf").write_text(missing)
     with pytest.raises(ValueError, match=r"link link_4: collision mesh 'nowhere\.stl' not found"):
         RobotModel.from_urdf(tmp_path / "missing.urdf")
+
+
+def test_robot_check_and_pairs_on_the_command_line(tmp_path, capsys):
+    """`robot check` prints what the planner takes from a robot file; `robot pairs` writes the
+    allowed pairs of a robot file whose pairs file does not exist yet, which the checker then
+    reads; a bad robot file is one error line and exit 2."""
+    from hand_arm_planning.cli.main import main
+    from hand_arm_planning.robot.collision import load_allowed_pairs
+
+    assert main(["robot", "check", "--robot", str(IIWA)]) == 0
+    out = capsys.readouterr().out
+    assert "arm: 7 joints iiwa_joint_1" in out and "IK numeric" in out and "redundancy swept over iiwa_joint_3" in out
+    assert re.search(r"IK: \d+ of 200 random palm poses solved", out)
+    data = yaml.safe_load(IIWA.read_text())
+    for key in ("urdf", "pmd_file"):
+        data[key] = str((IIWA.parent / data[key]).resolve())
+    data["allowed_pairs"] = "pairs.yaml"  # written next
+    robot = _write(tmp_path, data)
+    assert main(["robot", "pairs", "--robot", str(robot), "--out", str(tmp_path / "pairs.yaml"),
+                 "--samples", "2000"]) == 0
+    out = capsys.readouterr().out
+    assert "2000 random configurations" in out and "allowed pairs" in out
+    pairs = load_allowed_pairs(tmp_path / "pairs.yaml")
+    assert pairs and all(a.startswith(("iiwa_", "sah_")) and b.startswith(("iiwa_", "sah_")) for a, b in pairs)
+    system = load_system(robot=robot, scene=Scene(name="empty"))  # the file now exists and is used
+    assert system.robot.allowed_pairs_file == (tmp_path / "pairs.yaml").resolve()
+    assert main(["robot", "check", "--robot", str(tmp_path / "nothing.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: robot file") and "nothing.yaml: file not found" in err and err.count("\n") == 1
