@@ -3,6 +3,7 @@
 in order of quality, and says which one it used; the command line's `plan --object` and
 `grasps`; bad objects refused naming them."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -93,8 +94,11 @@ def test_an_object_no_grasp_passes_gives_the_counts_per_reason(system):
     assert r.failure_reason == "grasp_failed", r.message
     assert r.message.startswith("no grasp of crated_can passes the filters: ")
     counts = dict((reason, int(n)) for n, reason in (part.split(" ", 1) for part in
-                                                     r.message.split(": ", 1)[1].split(", ")))
+                                                     r.message.split(": ", 1)[1].split("; ")[0].split(", ")))
     assert sum(counts.values()) > 100 and set(counts) <= {
         "unreachable", "preshape_blocked", "collision_preshape", "approach_unreachable", "approach_blocked",
         "no_thumb_contact", "too_few_contacts", "no_opposition", "closing_blocked", "collision_closed"}
     assert counts.get("collision_preshape", 0) > 0
+    # One of them explained: the robot link and what it meets or comes too near.
+    assert re.search(r"; what blocks a collision_preshape one: \S+ "
+                     r"(<-> \S+ in contact|[\d.]+ mm from \S+ \(padding 5 mm\))$", r.message), r.message

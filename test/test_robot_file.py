@@ -236,3 +236,21 @@ def test_robot_check_and_pairs_on_the_command_line(tmp_path, capsys):
     assert main(["robot", "check", "--robot", str(tmp_path / "nothing.yaml")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: robot file") and "nothing.yaml: file not found" in err and err.count("\n") == 1
+
+
+def test_the_commands_that_write_a_robots_files_take_it_before_they_exist(tmp_path, capsys):
+    """A new robot file names its PMD and pairs files before they are written: `pmd default` and
+    `robot pairs` run on it (docs/robots.md steps 3 and 4), then the robot loads."""
+    from hand_arm_planning.cli.main import main
+
+    data = _tx90_data()
+    data["pmd_file"], data["allowed_pairs"] = "my_pmd.yaml", "my_pairs.yaml"
+    robot = _write(tmp_path, data)
+    with pytest.raises(ValueError, match="pmd_file: file not found: my_pmd.yaml"):
+        load_system(robot=robot)
+    assert main(["pmd", "default", "--robot", str(robot), "--out", str(tmp_path / "my_pmd.yaml")]) == 0
+    assert main(["robot", "pairs", "--robot", str(robot), "--out", str(tmp_path / "my_pairs.yaml"),
+                 "--samples", "500"]) == 0
+    capsys.readouterr()
+    system = load_system(robot=robot)
+    assert system.robot.pmd_file == (tmp_path / "my_pmd.yaml").resolve()

@@ -57,7 +57,11 @@ def test_client_from_before_the_restart_is_answered(system, how):
             _stop(procs[-1], how)
             procs.append(rh.NodeProcess("planner_node", ns))  # same namespace, same node name
             t_ready = _ready_again(procs[-1], client)
+            # The goal, and its own plan's result (plan_on_goal): a topic and a service are not
+            # ordered, so ~/plan called at once could reach the node before the goal.
+            seen = len(client.results)
             client.publish_goal(rh.goal_msg(names, goal))
+            assert client.wait_for(lambda: len(client.results) > seen, rh.WAIT), procs[-1].output[-3000:]
             future = client.plan_client.call_async(Trigger.Request())
             answered = client.wait_for(future.done, ANSWER_WITHIN)
             answers.append(round(time.monotonic() - t_ready, 2))

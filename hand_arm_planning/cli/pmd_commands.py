@@ -331,7 +331,7 @@ def _palm_name(args) -> str:
     if Path(args.robot).suffix.lower() in (".yaml", ".yml"):
         from hand_arm_planning.robot.robot_file import load_robot_file
 
-        return load_robot_file(args.robot).palm_link
+        return load_robot_file(args.robot, missing_ok=("pmd_file", "allowed_pairs")).palm_link
     return DEFAULT_PALM_LINK
 
 

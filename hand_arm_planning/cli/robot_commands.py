@@ -47,8 +47,8 @@ def check_command(args) -> int:
             print(f"  link {g.link}: {g.approximation}; reaches at most {1000 * g.approximation_error:.1f} mm beyond "
                   "the mesh's convex hull")
     print(f"  pmd_file: {spec.pmd_file}")
-    print(f"  allowed_pairs: {spec.allowed_pairs_file} ({len(system.checker.allowed_pairs)} pairs not checked, "
-          f"the adjacent ones included; {len(system.checker.self_pairs)} checked)")
+    print(f"  allowed_pairs: {spec.allowed_pairs_file} ({len(system.checker.allowed_pairs)} link pairs never checked, "
+          f"the adjacent ones included; {len(system.checker.self_pairs)} pairs of collision primitives checked)")
     # The IK on the palm poses of random configurations: how many it solves.
     rng = np.random.default_rng(0)
     q = rng.uniform(np.maximum(model.lower, -np.pi), np.minimum(model.upper, np.pi), (args.ik_samples, model.dof))
@@ -57,8 +57,9 @@ def check_command(args) -> int:
     arm, ok = kin.nearest_arm_solutions(palms, np.clip(np.zeros(len(kin.arm_index)), kin.arm_limits[:, 0],
                                                        kin.arm_limits[:, 1]))
     dt = time.perf_counter() - t
-    print(f"  IK: {int(ok.sum())} of {len(q)} random palm poses solved from one reference "
-          f"({1e6 * dt / max(len(q), 1):.0f} us each)")
+    print(f"  IK: {int(ok.sum())} of {len(q)} random palm poses solved from one reference (the arm at 0; "
+          f"{1e6 * dt / max(len(q), 1):.0f} us each): a reach measure only, the planner seeds from nearby "
+          "configurations")
     return 0
 
 

@@ -473,6 +473,11 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
     accepted = []
     rejected = np.flatnonzero(reason != "")
     gs.rejected_reasons = [str(r) for r in reason[rejected]]
+    blocked = np.flatnonzero(reason == "collision_preshape")
+    if len(blocked):  # what blocks them, shown on one (the failure's message names it)
+        c = int(blocked[0])
+        gs.info["collision_preshape_example"] = _what_blocks(
+            system, kin.configuration(arm[c][None], hand_only.hands[max(int(lev[c]), 0)][None])[0], padding)
     gs._make_rejected = lambda: [(candidate(c, full=reason[c] == "collision_closed"), str(reason[c]))
                                  for c in rejected]
     for c in range(n_c):
@@ -522,6 +527,17 @@ def _hand_memo(model, pmd, shape, params) -> dict:
 def forget_hand_results() -> None:
     """Drop the kept hand-object results (the next generation of any object runs cold)."""
     _MEMO.clear()
+
+
+def _what_blocks(system, q, padding) -> str:
+    """What keeps configuration q from being valid with `padding`: a colliding pair, else the
+    robot link and obstacle nearer than the padding, with their distance."""
+    checker = system.checker
+    pairs = checker.colliding_pairs(q)
+    if pairs:
+        return f"{pairs[0]} in contact"
+    c = checker.clearance(q)
+    return f"{c.link[0]} {1000 * c.distance[0]:.1f} mm from {c.other[0]} (padding {1000 * padding:.0f} mm)"
 
 
 def _world_filter(system, poses, arm, preshapes, app, padding, approach) -> np.ndarray:

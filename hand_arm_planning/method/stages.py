@@ -402,8 +402,10 @@ class GenerateGrasps:
             if set(counts) == {"unreachable"}:
                 raise PlanningFailure("goal_unreachable", f"{name} is out of reach: none of the "
                                       f"{counts['unreachable']} grasp poses around it has an arm solution")
+            example = grasps.info.get("collision_preshape_example")
             raise PlanningFailure("grasp_failed", f"no grasp of {name} passes the filters: " + ", ".join(
-                f"{n} {reason}" for reason, n in sorted(counts.items(), key=lambda kv: -kv[1])))
+                f"{n} {reason}" for reason, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+                + (f"; what blocks a collision_preshape one: {example}" if example else ""))
         return grasps
 
 
