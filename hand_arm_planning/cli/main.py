@@ -10,6 +10,7 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -34,23 +35,24 @@ from hand_arm_planning.yamlio import (excerpt, listing, load_yaml, numbers, one_
 # run: `--help`, `info --help` and the pmd commands start without it.
 
 
-def _system(args, plan_file=None):
-    """The system of the command's --robot, --urdf, --scene and --collision-config; a plan file
-    (check-trajectory, render, view) gives the scene and robot it was planned in where none of
-    them is given (`plan` writes them into the file)."""
+def _system(args, plan=None):
+    """The system of the command's --robot, --urdf, --scene and --collision-config; a plan
+    (check-trajectory, render, view: the file's parsed JSON, or its path) gives the scene and
+    robot it was planned in where none of them is given (`plan` writes them into the file)."""
     from hand_arm_planning.robot.system import load_system
 
     robot, scene = getattr(args, "robot", None), getattr(args, "scene", None)
     given = [getattr(args, k, None) for k in ("robot", "urdf", "scene", "collision_config")]
-    if plan_file is not None and not any(given):
-        from hand_arm_planning.yamlio import read_json
+    if plan is not None and not any(given):
+        if not isinstance(plan, dict):
+            from hand_arm_planning.yamlio import read_json
 
-        try:
-            data = read_json(plan_file, "trajectory")
-        except ValueError:
-            data = None  # the command reads it again and says what is wrong
-        if isinstance(data, dict):
-            files = [data.get(k) for k in ("robot", "scene")]
+            try:
+                plan = read_json(plan, "trajectory")
+            except ValueError:
+                plan = None  # the command reads it again and says what is wrong
+        if isinstance(plan, dict):
+            files = [plan.get(k) for k in ("robot", "scene")]
             if all(isinstance(f, str) and Path(f).is_file() for f in files):
                 robot, scene = files
     return load_system(urdf=getattr(args, "urdf", None), scene=scene,
@@ -208,21 +210,16 @@ def cmd_plan(args) -> int:
         overrides["close"], overrides["lift_distance"] = True, args.lift
     if args.place is not None:
         overrides["close"], overrides["place_pose"] = True, [float(v) for v in args.place]
-    save_roadmap = args.roadmap is not None
-    if args.roadmap is not None and Path(args.roadmap).exists():
-        from hand_arm_planning.method.roadmap_file import RoadmapFileError
+    roadmap = None
+    if args.roadmap is not None:
+        from hand_arm_planning.method.roadmap_file import PlannerRoadmapFile
 
-        try:
-            planner.roadmaps.load(args.roadmap, planner.system)
-        except RoadmapFileError as exc:
-            save_roadmap = exc.mismatch  # a roadmap for something else is replaced; any other file kept
-            print(f"note: --roadmap: {one_line(exc)}; the roadmap is built afresh"
-                  + ("" if save_roadmap else f" and {args.roadmap} is not overwritten"), file=sys.stderr)
+        log = SimpleNamespace(info=lambda m: None, warning=lambda m: print(f"note: {m}", file=sys.stderr))
+        roadmap = PlannerRoadmapFile(args.roadmap, planner, log, "--roadmap")
     timed = plan_and_time(planner, start, goal, **overrides)
     result = timed.result
-    if save_roadmap:
-        saved = planner.roadmaps.save(args.roadmap)
-        if saved is not None:
+    if roadmap is not None:
+        if roadmap.save():
             nodes, edges = planner.roadmaps.size
             print(f"roadmap: {result.stats.get('roadmap', 'built')}"
                   + (f" ({result.stats['roadmap_file']})" if "roadmap_file" in result.stats else "")
@@ -357,8 +354,8 @@ def cmd_check_trajectory(args) -> int:
     from hand_arm_planning.method.trajectory_check import check_trajectory
     from hand_arm_planning.yamlio import read_json
 
-    system = _system(args, args.file)
     data = read_json(args.file, "trajectory")
+    system = _system(args, data)
     configs = system.scene.configurations
     start = _load_configuration(system, args.start, "start") if args.start else (
         system.scene.configuration("start") if "start" in configs else None)
@@ -440,8 +437,8 @@ def cmd_render(args) -> int:
     check_output_file(args.out, "--out")
     if args.gif:
         check_output_file(args.gif, "--gif")
-    system = _system(args, args.file)
     data = read_json(args.file, "trajectory")
+    system = _system(args, data)
     where = f"trajectory {one_line_name(args.file, 200)}"
     path = path_of(data, system.model, where)
     target = data.get("target_point")

@@ -35,7 +35,8 @@ from hand_arm_planning.method.state_space import Edge
 from hand_arm_planning.planning.prm import KeptRoadmap
 from hand_arm_planning.yamlio import one_line, one_line_name
 
-__all__ = ["ROADMAP_KEYS", "RoadmapFileError", "LoadedRoadmap", "save_roadmap", "load_roadmap", "robot_fingerprint",
+__all__ = ["ROADMAP_KEYS", "RoadmapFileError", "PlannerRoadmapFile",
+           "LoadedRoadmap", "save_roadmap", "load_roadmap", "robot_fingerprint",
            "world_fingerprint", "query_fingerprint", "ROADMAP_FILE_FORMAT"]
 
 ROADMAP_FILE_FORMAT = "hand_arm_planning/roadmap-v1"
@@ -70,10 +71,14 @@ def robot_fingerprint(system) -> dict:
             "robot_base": np.round(np.asarray(system.scene.robot_base, float), 9).tolist()}
 
 
+def obstacle_entry(o) -> list:
+    """An obstacle as comparable, JSON-able values: type, size, pose, mesh file and scale."""
+    return [o.type, [round(float(v), 12) for v in o.size], np.round(np.asarray(o.pose, float), 12).tolist(),
+            str(o.mesh_file or ""), [float(v) for v in (o.mesh_scale if o.mesh_scale is not None else ())]]
+
+
 def world_fingerprint(system) -> dict:
-    return {o.name: [o.type, [round(float(v), 9) for v in o.size],
-                     np.round(np.asarray(o.pose, float), 9).tolist(), str(o.mesh_file or "")]
-            for o in system.scene.obstacles}
+    return {o.name: obstacle_entry(o) for o in system.scene.obstacles}
 
 
 def query_fingerprint(problem) -> dict:
@@ -232,3 +237,36 @@ def _roadmap(a: dict, dof: int) -> tuple[KeptRoadmap, list]:
     if not certified <= set(edges):
         raise ValueError("certified edges that are not edges")
     return KeptRoadmap(nodes, [keys[i].copy() for i in range(n)], edges, certified), list(a["forward"])
+
+
+class PlannerRoadmapFile:
+    """A planner's roadmap file (`plan --roadmap FILE`, the node's `roadmap_file`): loaded into
+    the planner's kept roadmap when it exists (refused: `warn` says what differs, the roadmap is
+    built afresh), saved by `save()` after a plan. A file that is not a roadmap, or is truncated
+    or corrupt, is never overwritten. log: has info(text) and warning(text) (an rclpy logger);
+    `what` names the option in the messages; an empty path: no file (nothing loaded or saved)."""
+
+    def __init__(self, path, planner, log, what: str = "roadmap_file"):
+        self.path, self.planner = (Path(path) if path else None), planner
+        self.info, self.warn = log.info, log.warning
+        self.writable = self.path is not None
+        if self.path is None or not self.path.exists():
+            return
+        try:
+            loaded = planner.roadmaps.load(self.path, planner.system)
+            self.info(f"{what} {self.path}: {len(loaded.roadmap.nodes)} nodes, "
+                      f"{len(loaded.roadmap.certified)} certified edges loaded")
+        except RoadmapFileError as exc:
+            self.writable = exc.mismatch  # a roadmap for something else is replaced; another file is kept
+            self.warn(f"{what}: {one_line(exc)}; the roadmap is built afresh"
+                      + ("" if self.writable else f" and {self.path} is not overwritten"))
+
+    def save(self) -> bool:
+        """Write the planner's kept roadmap (True when written; a failure to write is warned)."""
+        if not self.writable:
+            return False
+        try:
+            return self.planner.roadmaps.save(self.path) is not None
+        except OSError as exc:
+            self.warn(f"{self.path}: cannot be written: {one_line(exc)}")
+            return False

@@ -33,8 +33,8 @@ import threading
 
 import numpy as np
 
-from hand_arm_planning.method.roadmap_file import (ROADMAP_KEYS, load_roadmap, query_fingerprint, robot_fingerprint,
-                                                   save_roadmap, world_fingerprint)
+from hand_arm_planning.method.roadmap_file import (ROADMAP_KEYS, load_roadmap, obstacle_entry, query_fingerprint,
+                                                   robot_fingerprint, save_roadmap, world_fingerprint)
 from hand_arm_planning.planning.prm import KeptRoadmap
 
 CERTIFIED_ONLY = True  # keep only the certified edges and their nodes (module docstring)
@@ -47,10 +47,7 @@ def world_record(problem) -> dict:
     column = {n: k for k, n in enumerate(checker.obstacle_names)}
     out = {}
     for o in problem.system.scene.obstacles:
-        entry = (o.type, tuple(np.round(np.asarray(o.size, float), 12)),
-                 np.round(np.asarray(o.pose, float), 12).tobytes(), str(o.mesh_file or ""),
-                 tuple(np.asarray(o.mesh_scale, float)) if o.mesh_scale is not None else ())
-        out[o.name] = (entry, matrix[:, column[o.name]].copy())
+        out[o.name] = (obstacle_entry(o), matrix[:, column[o.name]].copy())
     return out
 
 
@@ -216,7 +213,7 @@ class SweptBoxIndex:
         self.cells: dict = {}
         self.unbounded = []  # no box, or one over more than MAX_CELLS cells: tested against each change
         for k, b in self.boxes.items():
-            cells = None if b is None else self._cells(*b)
+            cells = None if b is None else self._cells(*b, self.MAX_CELLS)
             if cells is None:
                 self.unbounded.append(k)
                 continue
@@ -236,11 +233,11 @@ class SweptBoxIndex:
         roadmap.box_index = index
         return index
 
-    def _cells(self, lo, hi):
-        """The cells the box covers, or None when more than MAX_CELLS."""
+    def _cells(self, lo, hi, limit: int):
+        """The cells the box covers, or None when more than `limit`."""
         a = np.floor(np.asarray(lo) / self.cell).astype(np.int64)
         b = np.floor(np.asarray(hi) / self.cell).astype(np.int64)
-        if int(np.prod(b - a + 1)) > self.MAX_CELLS:
+        if int(np.prod(b - a + 1)) > limit:
             return None
         return [(int(x), int(y), int(z)) for x in range(a[0], b[0] + 1) for y in range(a[1], b[1] + 1)
                 for z in range(a[2], b[2] + 1)]
@@ -249,15 +246,11 @@ class SweptBoxIndex:
         """The keys of the edges whose swept box overlaps one of `boxes` (K, 2, 3)."""
         out = set()
         for lo, hi in np.asarray(boxes, float).reshape(-1, 2, 3):
-            a = np.floor(lo / self.cell).astype(np.int64)
-            b = np.floor(hi / self.cell).astype(np.int64)
-            candidates = set(self.unbounded)
-            if int(np.prod(b - a + 1)) > 8 * self.MAX_CELLS:  # a change over the whole cell: every edge
+            cells = self._cells(lo, hi, 8 * self.MAX_CELLS)
+            if cells is None:  # a change over the whole grid: every edge is a candidate
                 candidates = set(self.boxes)
             else:
-                for c in ((x, y, z) for x in range(a[0], b[0] + 1) for y in range(a[1], b[1] + 1)
-                          for z in range(a[2], b[2] + 1)):
-                    candidates.update(self.cells.get(c, ()))
+                candidates = set(self.unbounded).union(*(self.cells.get(c, ()) for c in cells))
             for k in candidates:
                 box = self.boxes[k]
                 if box is None or (np.all(box[0] <= hi) and np.all(box[1] >= lo)):

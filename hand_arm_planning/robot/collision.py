@@ -29,7 +29,7 @@ import numpy as np
 from hand_arm_planning.robot.edges import MotionValidator
 from hand_arm_planning.robot.kernels.fk import geometries_from_links, pose_geometries
 from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, MESH, SPHERE
-from hand_arm_planning.robot.mesh_approximation import load_mesh as _load_mesh
+from hand_arm_planning.robot.mesh_approximation import fcl_mesh as _fcl_mesh, load_mesh as _load_mesh
 from hand_arm_planning.robot.kernels.motion import step_displacements
 from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch, in_collision_batch,
                                                      in_collision_posed, min_distance_batch, min_distance_over,
@@ -101,15 +101,6 @@ def _fcl_geometry(kind, size, mesh_file=None, scale=(1, 1, 1)):
     if kind == "mesh":
         return _fcl_mesh(*_load_mesh(mesh_file, scale))
     raise ValueError(f"unsupported geometry type {kind!r}")
-
-
-def _fcl_mesh(points, triangles):
-    """A python-fcl model of a triangle mesh (an obstacle's, or a robot mesh's convex hull)."""
-    m = fcl.BVHModel()
-    m.beginModel(len(points), len(triangles))
-    m.addSubModel(np.asarray(points, float), np.asarray(triangles, np.int64))
-    m.endModel()
-    return m
 
 
 def _half_extents(kind, size, mesh_file=None, scale=(1, 1, 1)):

@@ -15,11 +15,12 @@ mesh (`LinkGeometry.approximation`, `hand-arm-plan robot check`).
 """
 from __future__ import annotations
 
+import fcl
 import numpy as np
 
 from hand_arm_planning.yamlio import one_line
 
-__all__ = ["enclosing_capsule", "load_mesh", "SURFACE_SAMPLES"]
+__all__ = ["enclosing_capsule", "fcl_mesh", "load_mesh", "SURFACE_SAMPLES"]
 
 SURFACE_SAMPLES = 2000
 
@@ -42,6 +43,15 @@ def load_mesh(mesh_file, scale):
     if not np.all(np.isfinite(verts)):
         raise ValueError(f"mesh file {mesh_file}: vertices not finite")
     return verts, tris
+
+
+def fcl_mesh(points, triangles):
+    """A python-fcl model of a triangle mesh (an obstacle's, or a robot mesh's convex hull)."""
+    m = fcl.BVHModel()
+    m.beginModel(len(points), len(triangles))
+    m.addSubModel(np.asarray(points, float), np.asarray(triangles, np.int64))
+    m.endModel()
+    return m
 
 
 def enclosing_capsule(vertices: np.ndarray):
@@ -86,8 +96,6 @@ def enclosing_capsule(vertices: np.ndarray):
 
 def _error(frame, radius, length, pts, hull) -> float:
     """The largest distance from sampled points of the capsule's surface to the convex hull."""
-    import fcl
-
     rng = np.random.default_rng(0)
     # Points of the surface, by area: the cylinder's side and the two half-sphere caps.
     n_side = int(round(SURFACE_SAMPLES * length / (length + 2.0 * radius)))
@@ -102,13 +110,7 @@ def _error(frame, radius, length, pts, hull) -> float:
     world = local @ frame[:3, :3].T + frame[:3, 3]
     if hull is None:
         return float(np.min(np.linalg.norm(world[:, None] - pts[None], axis=2), axis=1).max())
-    tris = np.asarray(hull.simplices, np.int64)
-    verts = np.asarray(hull.points, float)
-    model = fcl.BVHModel()
-    model.beginModel(len(verts), len(tris))
-    model.addSubModel(verts, tris)
-    model.endModel()
-    body = fcl.CollisionObject(model)
+    body = fcl.CollisionObject(fcl_mesh(hull.points, hull.simplices))
     point = fcl.CollisionObject(fcl.Sphere(1e-9))
     request, worst = fcl.DistanceRequest(), 0.0
     inside = hull.equations[:, :3] @ world.T + hull.equations[:, 3:4]  # (F, S) <= 0 inside

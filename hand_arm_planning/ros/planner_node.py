@@ -7,10 +7,10 @@ Goals on ~/grasp_goal, ~/grasp_pose, ~/grasp_poses (with ~/hand_preshape), the l
 from joint_states; out on ~/trajectory, ~/result and ~/markers; services ~/plan and ~/cancel (docs/ros.md lists
 every interface and parameter). A thin shell, as rclpy's examples: messages <-> values in conversions.py, ~/result's
 texts in results.py, parameters from the one schema in node_parameters.py, ~/obstacles -> the planning scene in
-live_world.py, QoS in qos.py, signals, memory and shutdown in node_runtime.py, a pick's display in pick_display.py,
-the roadmap_file in roadmap_keeper.py. The job queue (execution/jobs.py, requests.py) plans and times in its worker
-thread, and publishes a trajectory (and applies a place's world after it) only while its plan is current. A new
-input: a subscription in __init__ (in `inputs` when it changes what is planned) and a `@guarded` callback.
+live_world.py, QoS in qos.py, signals, memory and shutdown in node_runtime.py, a pick's display in pick_display.py.
+The job queue (execution/jobs.py, requests.py) plans and times in its worker thread, and publishes a trajectory (and
+applies a place's world after it) only while its plan is current. A new input: a subscription in __init__ (in
+`inputs` when it changes what is planned) and a `@guarded` callback.
 """
 from __future__ import annotations
 
@@ -35,10 +35,10 @@ from hand_arm_planning.execution.joint_state_monitor import JointStateMonitor
 from hand_arm_planning.method.parameters import PlannerConfig
 from hand_arm_planning.method.goals import GraspGoal, check_goal_configuration, check_grasp_goal
 from hand_arm_planning.method.planner import HandArmPlanner
+from hand_arm_planning.method.roadmap_file import PlannerRoadmapFile
 from hand_arm_planning.method.timed_plan import plan_and_time
 from hand_arm_planning.resources import DEFAULT_PLANNER_CONFIG, data_path
 from hand_arm_planning.robot.system import load_system
-from hand_arm_planning.ros.roadmap_keeper import RoadmapKeeper
 from hand_arm_planning.ros import conversions as conv, results
 from hand_arm_planning.ros.live_world import LiveWorld
 from hand_arm_planning.ros.node_parameters import NODE_SCHEMA, NodeParameters, integers_as_doubles
@@ -71,7 +71,7 @@ class PlannerNode(Node):
             raise StartupError(f"cannot load the robot/scene: {exc}") from None
         self.model = system.model
         self.planner = HandArmPlanner(system, self.params.base_config)  # holds the live world
-        self.roadmap_file = RoadmapKeeper(self.planner, self._param("roadmap_file"), self.get_logger())
+        self.roadmap_file = PlannerRoadmapFile(self._param("roadmap_file"), self.planner, self.get_logger())
         self.world = LiveWorld(self.planner)  # ~/obstacles -> the planning scene (update_obstacles)
         self._preshape: dict | None = None  # the latest ~/hand_preshape (None: the robot's default_preshape)
         startup_check(lambda: self.params.check_current(("start_configuration", "pmd_file")))
