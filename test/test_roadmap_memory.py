@@ -27,16 +27,39 @@ def test_the_second_plan_starts_from_the_first_ones_roadmap(planner):
     assert first.success and first.stats["roadmap"] == "built"
     kept_nodes = first.stats["roadmap_size_nodes"]
     kept = planner.roadmaps._kept[2]
-    # The paths found are kept: the certified edges and their nodes, the query's start and goal left out.
-    assert kept_nodes <= first.stats["nodes"] - 2 and set(kept.edges) == kept.certified
-    assert all(n.kind != "start" for n in kept.nodes)
+    # The paths found are kept: the certified edges and their nodes, the query's start left out;
+    # the goal is kept as a node like the others.
+    assert kept_nodes <= first.stats["nodes"] - 1 and set(kept.edges) == kept.certified
+    assert all(n.kind == "sample" for n in kept.nodes)
+    at_goal = [i for i, n in enumerate(kept.nodes) if np.array_equal(n.q, goal)]
+    assert len(at_goal) == 1 and any(at_goal[0] in e for e in kept.certified)
+    assert not any(np.array_equal(n.q, start) for n in kept.nodes)
     moved = start.copy()
     moved[:6] += 0.03
     second = planner.plan(moved, goal, seed=1)
     assert second.success and second.stats["roadmap"] == "reused"
     assert second.stats["roadmap_kept_nodes"] == kept_nodes and not second.stats["roadmap_world_changed"]
-    assert second.stats["nodes"] >= kept_nodes + 2
+    # The kept goal is the query's goal (node 1), not a second node at the same configuration.
+    assert second.stats["nodes"] >= kept_nodes + 1
+    again = planner.roadmaps._kept[2]
+    assert sum(np.array_equal(n.q, goal) for n in again.nodes) == 1
     assert verify_plan(planner.system, second, moved, goal) == []
+
+
+def test_a_query_to_a_kept_goal_uses_its_certified_edges():
+    """planning.prm._join_kept: a kept node at the query's goal is the goal (its certified edges
+    serve), a kept node elsewhere is a node of its own."""
+    from hand_arm_planning.planning.prm import KeptRoadmap, Roadmap, _join_kept
+
+    class E:
+        cost = 1.0
+
+    rm = Roadmap()
+    rm.add_node("start", np.zeros(2))
+    rm.add_node("goal", np.ones(2))
+    kept = KeptRoadmap(["a", "b"], [np.array([0.5, 0.5]), np.ones(2)], {(0, 1): E()}, {(0, 1)})
+    index = _join_kept(rm, kept, (0, 1))
+    assert index == [2, 1] and len(rm.nodes) == 3 and rm.nodes[2] == "a"
 
 
 def _starts(planner, start, count, seed=4):

@@ -2,10 +2,13 @@
 """The reach's roadmap kept between plans (a PRM is a multi-query planner): `RoadmapMemory`.
 
 What a plan's lazy roadmap (planning/prm.py) certified is kept: its certified edges (the paths
-found and their shortcuts) and the nodes they join, the query's start and goal left out. (All
-of it was kept first: the uncertified edges of a goal-biased lazy roadmap sent the next search
-through refutation after refutation, slower than building afresh; `bench reuse`.) It serves the
-next plan of the same planner whose roadmap means the same:
+found and their shortcuts) and the nodes they join, the query's start left out (its edge
+leaves the constraint). The goal stays, a node like any other: a next query to the same goal
+is that node (planning.prm's kept nodes at a query's end), its certified edges, the costly
+ones a fraction of a millimetre from the target, serving again. (All of it was kept first:
+the uncertified edges of a goal-biased lazy roadmap sent the next search through refutation
+after refutation, slower than building afresh; `bench reuse`.) It serves the next plan of the
+same planner whose roadmap means the same:
 
 - the same robot, the same palm constraint (P_W and its minimum distance: every constrained
   node points its palm at P_W), the same margins (padding, target object and its padding)
@@ -29,6 +32,7 @@ build afresh. No ROS here.
 """
 from __future__ import annotations
 
+import dataclasses
 import threading
 
 import numpy as np
@@ -133,8 +137,13 @@ class RoadmapMemory:
         """Keep a query's roadmap (planning.prm.Roadmap and its certified edges), its start and
         goal (nodes 0 and 1) left out, at most roadmap_max_nodes nodes; each certified edge's
         swept box computed once."""
-        kept = KeptRoadmap.of(roadmap, certified, certified_only=CERTIFIED_ONLY).newest(
-            int(problem.config.roadmap_max_nodes))
+        # The goal stays (as a node like any other): a next query to the same goal is joined to
+        # it and its certified edges (the costly ones, a fraction of a millimetre from the
+        # target) serve again. The start goes: its edge leaves the constraint.
+        kept = KeptRoadmap.of(roadmap, certified, drop=(0,), certified_only=CERTIFIED_ONLY)
+        if kept.nodes and roadmap.nodes[1] is kept.nodes[0]:
+            kept.nodes[0] = dataclasses.replace(kept.nodes[0], kind="sample")
+        kept = kept.newest(int(problem.config.roadmap_max_nodes))
         checker = problem.system.checker
         for e in kept.certified:
             edge = kept.edges[e]

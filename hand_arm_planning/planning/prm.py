@@ -473,6 +473,19 @@ class KeptRoadmap:
                            {(a - first, b - first) for a, b in self.certified if a >= first})
 
 
+def _join_kept(rm: Roadmap, kept: KeptRoadmap, ends) -> list[int]:
+    """Add a kept roadmap's nodes to `rm`; a kept node at the very configuration of one of the
+    query's `ends` (a goal planned to before) is that end, so its certified edges serve it.
+    Returns each kept node's index in `rm`."""
+    keys = np.asarray(kept.keys, float)
+    alias = {}
+    for end in ends:
+        for j in np.flatnonzero(np.all(keys == rm.keys[end][None], axis=1)):
+            alias.setdefault(int(j), end)
+    return [alias[j] if j in alias else rm.add_node(node, k)
+            for j, (node, k) in enumerate(zip(kept.nodes, kept.keys))]
+
+
 def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
                    options: PrmOptions = PrmOptions(), kept: KeptRoadmap | None = None) -> PrmOutcome:
     """Algorithm 4 with lazy edges: grow the unchecked roadmap until start and goal share a
@@ -490,11 +503,13 @@ def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
     created = [0]
     lazy = LazyEdges(rm, fns, options.edge_priority)
     if kept is not None and kept.nodes:
-        for node, k in zip(kept.nodes, kept.keys):
-            rm.add_node(node, k)
+        index = _join_kept(rm, kept, (s, g))
         for (a, b), edge in kept.edges.items():
-            rm.add_edge(a + 2, b + 2, edge)
-        lazy.certified.update((a + 2, b + 2) for a, b in kept.certified)
+            i, j = index[a], index[b]
+            if i != j and (min(i, j), max(i, j)) not in rm.edges:
+                rm.add_edge(i, j, edge)
+        lazy.certified.update((min(index[a], index[b]), max(index[a], index[b])) for a, b in kept.certified
+                              if index[a] != index[b])
         connect_node_lazy(rm, s, k_neighbors, fns, defer, (), created, skip)
     gk = k_neighbors if options.goal_neighbors is None else options.goal_neighbors
     iterations = searches = 0
