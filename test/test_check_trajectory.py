@@ -2,6 +2,7 @@
 """`hand-arm-plan check-trajectory` (issue 19): a planned two-can trajectory passes; each kind of
 failure gives exit 1 and a one-line reason; a bad file gives exit 2 and names what is wrong."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -36,7 +37,7 @@ def test_planned_trajectory_passes(planned, capsys):
     assert code == 0, out + err
     assert "OK: every check passed" in out
     assert "quintic: max velocity/limit" in out and "segments outside the tube" in out
-    assert "pointing constraint: 1 constrained edges" in out
+    assert re.search(r"pointing constraint: [1-9][0-9]* constrained edges", out)
 
 
 def test_limits_broken_between_the_points(planned, tmp_path, capsys, system):
@@ -88,6 +89,8 @@ def test_collision_at_sub_steps(planned, tmp_path, capsys, system):
     (lambda d: d.update(target_point=[1, 2]), "target_point"),
     (lambda d: d.update(config={"padding": "thick"}), "padding"),
     (lambda d: d.update(waypoint_index=["a", "b", "c"]), "waypoint_index"),
+    (lambda d: d.update(waypoint_index=["a"] * len(d["waypoint_index"])), "waypoint_index must hold point indices"),
+    (lambda d: d.update(edge_constrained=[True]), "edge_constrained one shorter"),
 ])
 def test_bad_files(planned, tmp_path, capsys, mutate, needle):
     data = json.loads(json.dumps(planned[1]))

@@ -675,9 +675,15 @@ def _check_pointing(system, traj, target_point, report):
         report.info.append("pointing constraint: not checked (no target_point, or not a constrained plan)")
         return
     idx, flags, mapping = src.get("waypoint_index"), src.get("edge_constrained"), src.get("path_point_index")
-    if not (isinstance(idx, list) and isinstance(flags, list) and len(flags) == len(idx) - 1):
+    if idx is None and flags is None:
         report.info.append("pointing constraint: not checked (no waypoint_index/edge_constrained)")
         return
+    if not (isinstance(idx, list) and isinstance(flags, list) and len(idx) >= 1 and len(flags) == len(idx) - 1):
+        raise ValueError("trajectory: waypoint_index and edge_constrained must be lists, edge_constrained one "
+                         f"shorter (got {type(idx).__name__} of {len(idx) if isinstance(idx, list) else '-'} and "
+                         f"{type(flags).__name__} of {len(flags) if isinstance(flags, list) else '-'})")
+    if not all(isinstance(i, int) and not isinstance(i, bool) for i in idx):
+        raise ValueError("trajectory: waypoint_index must hold point indices (integers)")
     n = len(traj.q)
     if mapping is None:
         mapping = list(range(n))
