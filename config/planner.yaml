@@ -13,6 +13,7 @@
   ros__parameters:
     # --- roadmap: the paper's roadmap: sampling, neighbours, the local planner, the search and its smoothing
     cloudsize: 3              # finger samples per palm sample (paper: 3)
+    sample_batch: 16          # palm samples (with their finger clouds) drawn and checked in one batch
     k_neighbors: 10           # K of ConnectSample (Kautham's default for the paper's problem)
     max_time: 10.0            # s; failure (timeout) after this (paper: 300)
     resolution: 0.005         # m; no collision primitive moves more than this between checks

@@ -82,3 +82,31 @@ def test_the_stop_condition_ends_the_attempts(system, setup):
     counting = StopCondition(None)
     assert sampler.sample(np.random.default_rng(0), far, 0.0, 0.0, goal[kin.arm_index], stop=counting) is None
     assert counting.checks == 10_000 // sampler.batch - 1  # without a stop: every batch, asked between them
+
+
+def test_many_requests_at_once_each_sampled_in_its_own_box(system, setup):
+    """sample_many: B requests in one call, each sample on the constraint, in its own request's
+    cube and roll interval (its own k), with an arm free of itself that solves its pose."""
+    kin, goal, constraint, ref = setup
+    sampler = PalmSampler(system, constraint, goal[kin.hand_index])
+    rng = np.random.default_rng(9)
+    ks = np.array([0.0, 1.0, 0.25, 0.0, 0.5, 0.75, 0.0, 0.1])
+    positions = ref[:3] + np.outer(ks, [0.05, -0.1, 0.08])
+    alphas = ref[3] + 0.3 * ks
+    arm_refs = np.repeat(goal[kin.arm_index][None], len(ks), axis=0)
+    got = sampler.sample_many(rng, positions, alphas, ks, arm_refs)
+    assert len(got) == len(ks) and sum(s is not None for s in got) >= 6
+    for k, p, a, s in zip(ks, positions, alphas, got):
+        if s is None:
+            continue
+        q = sampler.hand_full(s.arm)
+        assert system.checker.valid(q[None], categories={"arm"})[0] and np.all(system.model.within_limits(q[None]))
+        np.testing.assert_allclose(kin.palm_pose(q), s.pose, atol=1e-9)
+        assert constraint.pointing_error(kin.sight_pose(q)) < 1e-9
+        assert np.all(np.abs(s.palm[:3] - p) <= 0.05 + k * 0.20 + 1e-12)
+        assert abs(np.angle(np.exp(1j * (s.palm[3] - a)))) <= np.pi / 4 * (1 + k) + 1e-12
+    # A request out of reach gets None, the others their samples.
+    positions[2] += [5.0, 0.0, 0.0]
+    got = PalmSampler(system, constraint, goal[kin.hand_index], max_attempts=64).sample_many(
+        rng, positions, alphas, ks, arm_refs)
+    assert got[2] is None and sum(s is not None for s in got) >= 5

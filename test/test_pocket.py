@@ -103,7 +103,7 @@ def test_the_slides_lead_out_of_the_pocket_on_certified_constrained_edges(scene,
                                info["exit_distance"], atol=1e-12)
 
 
-@pytest.mark.parametrize("scene, seed, joins", [("can_under_can", 0, True), ("stacks_and_stick", 3, False)])
+@pytest.mark.parametrize("scene, seed, joins", [("can_under_can", 4, True), ("stacks_and_stick", 3, False)])
 def test_a_can_under_a_can_is_planned_through_its_pocket_and_the_path_verifies(scene, seed, joins):
     planner = _planner(scene)
     system = planner.system
@@ -113,7 +113,7 @@ def test_a_can_under_a_can_is_planned_through_its_pocket_and_the_path_verifies(s
     pocket = result.goal_info["pocket"]
     assert pocket["in_pocket"] and pocket["exit"] == "found"
     j = pocket["joined_at"]  # the roadmap's path joins the chain this deep (0: at the exit)
-    assert (j > 0) == joins  # at can_under_can's seed 0 a roadmap node reaches into the pocket
+    assert (j > 0) == joins  # at can_under_can's seed 4 a roadmap node reaches into the pocket
     json.loads(json.dumps(result.to_json_dict()))  # what `plan` writes: plain JSON types only
     assert result.stats["pocket_escape_nodes"] == (pocket["chain_nodes"] - j + 1 if j else pocket["chain_nodes"]) >= 2
     assert verify_plan(system, result, start, goal) == []

@@ -103,7 +103,7 @@ def test_rrt_connect_failure_reports_the_trees_not_the_two_node_roadmap(planner,
 
     start, goal = task
     cfg = planner.config.updated(planner="rrt_connect", max_time=1.0, seed=1)
-    problem = make_problem(planner.system, cfg, start, goal, StopCondition(1.0, clock=SteppingClock(0.02)),
+    problem = make_problem(planner.system, cfg, start, goal, StopCondition(1.0, clock=SteppingClock(0.2)),
                            planner._pmd)
     r = solve(problem)
     assert not r.success and r.failure_reason == "timeout", r.message

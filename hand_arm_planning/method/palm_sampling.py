@@ -56,41 +56,63 @@ class PalmSampler:
         """One palm sample around (position, alpha), within the half-sizes of k (rho_x,
         rho_alpha: the paper's rho at k = 0 plus k times their growth); None after max_attempts
         rejections or when `stop` (planning.stop.StopCondition or anything with `stop()`) fires."""
-        sys_, kin = self.system, self.system.kinematics
-        rho_x = self.rho_x[0] + k * self.rho_x[1]
-        rho_a = self.rho_alpha[0] + k * self.rho_alpha[1]
-        tried = 0
-        while tried < self.max_attempts:
+        return self.sample_many(rng, np.asarray(position, float)[None], np.array([alpha], float),
+                                np.array([k], float), np.asarray(arm_ref, float)[None], stop)[0]
+
+    def sample_many(self, rng: np.random.Generator, positions, alphas, ks, arm_refs, stop=None) -> list:
+        """`sample` for B requests at once (positions (B, 3), alphas (B,), ks (B,), arm_refs
+        (B, arm dof)), each drawn as `sample` draws it: `batch` candidates a round, the first
+        (in draw order) with an IK solution whose arm is free of itself taken. One IK and one
+        self-collision call serve every request of a round (each request's next candidate in
+        a further call only where its first collides), so B samples cost little more than one.
+        A list of B PalmSample or None (max_attempts rejections, or `stop` fired)."""
+        kin, c = self.system.kinematics, self.constraint
+        positions, alphas = np.asarray(positions, float), np.asarray(alphas, float)
+        ks, arm_refs = np.asarray(ks, float), np.asarray(arm_refs, float)
+        out = [None] * len(ks)
+        todo = np.arange(len(ks))
+        tried, n = 0, self.batch
+        while len(todo) and tried < self.max_attempts:
             if tried and stop is not None and stop.stop():
-                return None
-            xyz = position + rng.uniform(-rho_x, rho_x, (self.batch, 3))
-            if self.constraint is not None:
-                c = self.constraint
-                a = alpha + rng.uniform(-rho_a, rho_a, self.batch)
+                break
+            m = len(todo)
+            rho_x = self.rho_x[0] + ks[todo] * self.rho_x[1]
+            xyz = (positions[todo, None, :] + rng.uniform(-1.0, 1.0, (m, n, 3)) * rho_x[:, None, None]).reshape(-1, 3)
+            owner = np.repeat(todo, n)
+            if c is not None:
+                rho_a = self.rho_alpha[0] + ks[todo] * self.rho_alpha[1]
+                a = (alphas[todo, None] + rng.uniform(-1.0, 1.0, (m, n)) * rho_a[:, None]).ravel()
                 d = c.target - xyz
                 r = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
                 keep = (c.distance_to_target(xyz) >= c.min_distance) & (r @ c.x_ref > -1 + self.antipode_margin)
-                xyz, a = xyz[keep], a[keep]
+                xyz, a, owner = xyz[keep], a[keep], owner[keep]
                 poses = c.palm_pose_on_constraint(xyz, a) if len(xyz) else np.zeros((0, 4, 4))
             else:
                 a = np.zeros(len(xyz))
                 poses = np.tile(np.eye(4), (len(xyz), 1, 1))
                 poses[:, :3, :3] = random_rotations(rng, len(xyz))
                 poses[:, :3, 3] = xyz
-            tried += self.batch
-            # IK for the whole batch at once (the solution nearest arm_ref), then the arm's
-            # self-collision test of those that have one, a few at a time (usually the first
-            # passes); the first that passes is taken.
-            arms, ok, branches = kin.nearest_arm_solutions(poses, arm_ref, return_branch=True)
-            cand = np.flatnonzero(ok)
-            for lo in range(0, len(cand), self.CHECK_CHUNK):
-                chunk = cand[lo:lo + self.CHECK_CHUNK]
-                free = sys_.checker.valid(self.hand_full(arms[chunk]), categories={"arm"})
-                if free.any():
-                    i = chunk[np.argmax(free)]
-                    palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
-                    return PalmSample(arms[i], palm, poses[i], int(branches[i]))
-        return None
+            tried += n
+            arms, ok, branches = kin.nearest_arm_solutions(poses, arm_refs[owner], return_branch=True)
+            self._take_free(np.flatnonzero(ok), owner, arms, branches, poses, xyz, a, out)
+            todo = np.array([t for t in todo if out[t] is None], int)
+        return out
+
+    def _take_free(self, cand, owner, arms, branches, poses, xyz, a, out) -> None:
+        """For each owner of the candidates `cand` (in draw order, owners ascending), the first
+        whose arm is free of itself, into out[owner]: every owner's next untested candidate in
+        one self-collision call, until each has one or has none left."""
+        while len(cand):
+            own = owner[cand]
+            head = np.ones(len(cand), bool)
+            head[1:] = own[1:] != own[:-1]
+            first = cand[head]
+            free = self.system.checker.valid(self.hand_full(arms[first]), categories={"arm"})
+            for i in first[free]:
+                palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
+                out[owner[i]] = PalmSample(arms[i], palm, poses[i], int(branches[i]))
+            served = owner[first[free]]
+            cand = cand[~head & ~np.isin(own, served)]
 
     def hand_full(self, arm):
         return self.system.kinematics.configuration(arm, self.hand_posture)

@@ -8,6 +8,7 @@ long loop asks. `HandArmPlanner.plan` then runs the algorithm over it (`solve`).
 """
 from __future__ import annotations
 
+import collections
 import time
 from dataclasses import dataclass, field
 
@@ -94,55 +95,74 @@ class PlanningProblem:
                             else None)
         self._start_palm = self.constraint.coordinates(kin.palm_pose(self.start))
         self._goal_palm = self.constraint.coordinates(kin.palm_pose(self.goal))
+        self._ready = collections.deque()  # palm samples drawn, not yet handed over (sample)
 
     # ------------------------------------------------------------ the PRM's callables
     def sample(self) -> list[Node]:
         """One palm sample (SamplePalm around a point of the goal-start segment) with its cloud of
-        finger samples; [] when the palm sampler gives up or the stop condition fires."""
+        finger samples; [] when the palm sampler gives up or the stop condition fires. Drawn
+        `sample_batch` at a time (`_clouds`) and handed over one by one."""
         if self.seeds:  # method/pocket.py: the slides' states, all at once
             seeds, self.seeds = self.seeds, []
             return seeds
-        ts = time.perf_counter()
-        cfg, rng, kin = self.config, self.rng, self.system.kinematics
-        try:
-            k = 0.0 if rng.random() < cfg.goal_sample_fraction else float(rng.random())
-            # INTERPOLATE(c_goal, c_ini): k = 0 at the goal, 1 at the start.
-            ref = self._goal_palm + k * (self._start_palm - self._goal_palm)
-            arm_g, arm_s = self.goal[kin.arm_index], self.start[kin.arm_index]
-            arm_ref = arm_g + k * (arm_s - arm_g)
-            return self._cloud(ref, k, arm_ref)
-        finally:
-            self.timers["sampling"] += time.perf_counter() - ts
+        if not self._ready:
+            ts = time.perf_counter()
+            try:
+                self._ready.extend(self._clouds(int(self.config.sample_batch)))
+            finally:
+                self.timers["sampling"] += time.perf_counter() - ts
+        palm_ok, nodes = self._ready.popleft()
+        self.counts["palm"] += palm_ok
+        self.counts["nodes"] += len(nodes)
+        return nodes
 
-    def _cloud(self, ref, k, arm_ref) -> list[Node]:
-        """The palm sample around ref (its half-sizes those of k) and its finger cloud."""
+    def _clouds(self, n: int) -> list[tuple[bool, list[Node]]]:
+        """n palm samples, each around its own point of the goal-start segment (INTERPOLATE(c_goal,
+        c_ini): k = 0 at the goal, 1 at the start; k = 0 for a goal_sample_fraction share), each
+        with its cloud of cloudsize finger samples: [(palm found, its valid nodes)]. One IK, one
+        arm check and one validity check for all."""
         cfg, rng, kin = self.config, self.rng, self.system.kinematics
-        ps = self.palms.sample(rng, ref[:3], ref[3], k, arm_ref, stop=self.stop)
-        if ps is None:
-            return []
+        k = np.where(rng.random(n) < cfg.goal_sample_fraction, 0.0, rng.random(n))
+        refs = self._goal_palm + k[:, None] * (self._start_palm - self._goal_palm)
+        arm_g, arm_s = self.goal[kin.arm_index], self.start[kin.arm_index]
+        arm_refs = arm_g + k[:, None] * (arm_s - arm_g)
+        samples = self.palms.sample_many(rng, refs[:, :3], refs[:, 3], k, arm_refs, stop=self.stop)
         if self.goal_branch is not None:
             # One IK branch for every constrained node, the goal's (goal_branch_only): the
             # constrained local planner cannot change branch, so nodes on another branch
             # reach the goal only through the start's joint-space edges (method/search.py).
-            arm = arm_on_branch(self.system, ps.pose, arm_ref, self.goal_branch)
-            if arm is None:
-                return []
-            ps.arm, ps.branch = arm, self.goal_branch
-        self.counts["palm"] += 1
+            for i, ps in enumerate(samples):
+                if ps is None:
+                    continue
+                arm = arm_on_branch(self.system, ps.pose, arm_refs[i], self.goal_branch)
+                if arm is None:
+                    samples[i] = None
+                else:
+                    ps.arm, ps.branch = arm, self.goal_branch
+        found = [ps for ps in samples if ps is not None]
+        if not found:
+            return [(False, [])] * n
         try:
-            hands = self.fingers.sample(rng, cfg.cloudsize, stop=self.stop)
+            hands = self.fingers.sample(rng, cfg.cloudsize * len(found), stop=self.stop)
         except SamplingInterrupted as exc:
             self.interrupted = str(exc)
-            return []
+            return [(False, [])] * n
         # Joint limits, collisions and the safety margins (padding); the finger samplers
         # already rejected hand self-collisions.
-        q = kin.configuration(ps.arm, hands)
+        arms = np.repeat(np.array([ps.arm for ps in found]), cfg.cloudsize, axis=0)
+        q = kin.configuration(arms, hands)
         ok = self.local.validity.valid(q, categories=("environment", "arm", "hand_arm"))
-        # The cloud shares one arm, hence the sampler's IK branch (the PRM's neighbour label).
-        branch = ps.branch if ps.palm is not None else None
-        nodes = [Node(qi, ps.palm, "sample", ik_branch=branch) for qi in q[ok]]
-        self.counts["nodes"] += len(nodes)
-        return nodes
+        out, at = [], 0
+        for ps in samples:
+            if ps is None:
+                out.append((False, []))
+                continue
+            # The cloud shares one arm, hence the sampler's IK branch (the PRM's neighbour label).
+            branch = ps.branch if ps.palm is not None else None
+            cloud = slice(at, at + cfg.cloudsize)
+            out.append((True, [Node(qi, ps.palm, "sample", ik_branch=branch) for qi in q[cloud][ok[cloud]]]))
+            at += cfg.cloudsize
+        return out
 
     def connect(self, a: Node, b: Node):
         tl = time.perf_counter()
