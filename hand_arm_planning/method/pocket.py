@@ -14,8 +14,9 @@ can above) is the only kind of hand that fits. So:
    (limits, collisions, margins, the target distance). Below `pocket_threshold` the goal is
    in a pocket. Decided from the problem only (POCKET_SAMPLES samples, 4 cm, seeds 0-9: the
    two-can goal 3.9-7.8 %, window's 2.0-5.9 %, can_row's 0.4-2.7 %, can_under_can's and
-   stacks_and_stick's 0-0.8 %, low_shelf's 0 %; the threshold 1 %). Not in a pocket: nothing
-   else happens, the planner's random numbers are untouched (the test costs one batch).
+   stacks_and_stick's 0-0.8 %, low_shelf's 0 %; the threshold 1 %). The samples are drawn
+   in chunks, and the test stops once enough are valid (`in_pocket`: an open goal costs one
+   chunk). Not in a pocket: nothing else happens, the planner's random numbers are untouched.
 2. **The slides** (`escape_pocket`): the way out is a narrow corridor in which the palm, its
    roll and the fingers must change together (docs/benchmarks.md, issue 17: the free space
    near `can_under_can`'s goal that reaches out is another component of a dense roadmap, a
@@ -59,6 +60,7 @@ from hand_arm_planning.method.problem import Node, PlanningProblem
 # The pocket test draws this many palm samples (each with one box posture) around the goal;
 # the exit test around a slide's state half as many.
 POCKET_SAMPLES = 256
+POCKET_CHUNK = 32  # the pocket test draws its samples this many at a time (in_pocket)
 BOX_POOL = 512  # the pocket's box sampler draws its postures this many at a time
 # The slide (SlideChart.slide): what is nearer than SLIDE_ACTIVE over its margin constrains a
 # step, which keeps SLIDE_BUFFER over it (linearised); SLIDE_PUSH: how hard near things push
@@ -130,13 +132,25 @@ def node_configurations(problem: PlanningProblem, palms, hands, arm_ref, branch,
 
 
 def in_pocket(problem: PlanningProblem, rng=None, sampler=None) -> tuple[bool, float]:
-    """(whether the goal is in a pocket, its share): the pocket test at the goal."""
+    """(whether the goal is in a pocket, its share): the pocket test at the goal, POCKET_SAMPLES
+    samples drawn POCKET_CHUNK at a time; it stops as soon as pocket_threshold x POCKET_SAMPLES
+    of them are valid (the goal is then not in a pocket whatever the rest would give: the same
+    verdict at a fraction of the cost where the goal is open). The share is over the samples
+    drawn."""
     cfg, kin, goal = problem.config, problem.system.kinematics, problem.goal_node
     rng = np.random.default_rng([cfg.seed, 17]) if rng is None else rng
     sampler = box_sampler(problem) if sampler is None else sampler
-    hands = sampler.sample(rng, POCKET_SAMPLES, stop=problem.stop)
-    share = pocket_share(problem, goal.palm, goal.q[kin.arm_index], kin.branch_of(goal.q), rng, hands,
-                         cfg.pocket_radius)
+    enough = cfg.pocket_threshold * POCKET_SAMPLES
+    branch, arm_ref = kin.branch_of(goal.q), goal.q[kin.arm_index]
+    half = np.array([1.0, 1.0, 1.0, cfg.rho_alpha[0] / cfg.rho_x[0]]) * cfg.pocket_radius
+    valid = drawn = 0
+    while drawn < POCKET_SAMPLES and valid < enough:
+        n = min(POCKET_CHUNK, POCKET_SAMPLES - drawn)
+        hands = sampler.sample(rng, n, stop=problem.stop)
+        points = np.asarray(goal.palm, float) + rng.uniform(-1.0, 1.0, (n, 4)) * half
+        valid += int(node_configurations(problem, points, hands, arm_ref, branch)[1].sum())
+        drawn += n
+    share = valid / drawn
     return share < cfg.pocket_threshold, share
 
 
