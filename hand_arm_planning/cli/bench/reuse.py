@@ -10,7 +10,8 @@ long-lived process on the two-can task, seeded runs of each:
 - another grasp: a new palm pose for the same can (the goal's palm 2-3 cm back along its line of
   sight and rolled +-5 degrees about it, the hand opened half way, the arm by IK; P_W set as the target point, so both
   queries share the line-of-sight constraint: a new P_W is another manifold, whose nodes the
-  kept ones are not);
+  kept ones are not); another grasp built: the same new grasp as a first query (the roadmap
+  built, none kept), for what reuse gains on it;
 - can moved: the first query's goal again after can_low moved 2 cm in a random direction in
   the table's plane (the kept roadmap checked again in the new world); a direction that puts
   the can inside the goal's margins is drawn again.
@@ -30,7 +31,7 @@ import numpy as np
 
 from hand_arm_planning.cli.bench.common import add_seeded_command, percentile, print_report, report_header
 
-CASES = ("first", "another_start", "from_file", "another_grasp", "can_moved")
+CASES = ("first", "another_start", "from_file", "another_grasp", "another_grasp_built", "can_moved")
 
 
 def _on_the_same_line(palm, sight, back, roll) -> np.ndarray:
@@ -111,6 +112,9 @@ def reuse_figures(runs: int = 20, max_time: float = 10.0) -> dict:
                                  np.radians(rng.uniform(-5.0, 5.0)))
         run("another_grasp", planner.system, start, GraspGoal(pose, open_hand), seed=seed,
             target_point=target.tolist())
+        # The same new grasp as a first query (nothing kept, nothing kept after): what reuse gains on it.
+        run("another_grasp_built", planner.system, start, GraspGoal(pose, open_hand), seed=seed,
+            reuse_roadmap=False, target_point=target.tolist())
         for _ in range(20):  # a direction that leaves the goal outside the margins
             obstacles = list(scene.obstacles)
             i = next(k for k, o in enumerate(obstacles) if o.name == "can_low")
