@@ -193,10 +193,11 @@ def test_bench_reuse_prints_its_cases(capsys):
 
     assert main(["bench", "reuse", "--runs", "1", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report["cases"]) == {"first", "another_start", "from_file", "another_grasp", "can_moved"}
+    assert set(report["cases"]) == {"first", "another_start", "from_file", "another_grasp", "another_grasp_built",
+                                    "can_moved"}
     for case, r in report["cases"].items():
         assert r["success"] == 1.0 and r["verified"] == 1, (case, r)
-        assert r["reused"] == (0 if case == "first" else 1), (case, r)
+        assert r["reused"] == (0 if case in ("first", "another_grasp_built") else 1), (case, r)
         assert 0 < r["median_s"] <= r["max_s"]
 
 
@@ -219,3 +220,44 @@ def test_the_swept_box_grid_finds_exactly_the_edges_a_box_meets():
                  if b is None or (np.all(b[0] <= c + half) and np.all(b[1] >= c - half))}
         assert index.meeting(change) == brute, trial
     assert index.meeting(np.zeros((0, 2, 3))) == set()
+
+
+def test_a_grasp_with_another_roll_reads_the_kept_nodes_in_its_own_chart(planner):
+    """alpha = 0 is the goal's roll (PalmConstraint.reference): a new grasp of the same P_W
+    rolled about its line of sight has another chart. The kept nodes' coordinates are
+    computed again in it (roadmap_memory.in_chart): each node's palm pose on the constraint
+    is its configuration's, the kept edges still certified, and the plan verified."""
+    from hand_arm_planning.method.goals import GraspGoal
+    from hand_arm_planning.robot.transforms import axis_angle_matrix
+
+    system = planner.system
+    kin = system.kinematics
+    start, goal = _two_can(planner)
+    first = planner.plan(start, goal, seed=0)
+    assert first.success
+    target = first.target_point
+    sight = kin.sight_pose(goal)
+    pose = kin.palm_pose(goal).copy()
+    turn = axis_angle_matrix(sight[:3, 0], np.radians(8.0))
+    pose[:3, :3] = turn @ pose[:3, :3]
+    pose[:3, 3] = sight[:3, 3] + turn @ (pose[:3, 3] - sight[:3, 3]) - 0.025 * sight[:3, 0]
+    from hand_arm_planning.method.approach import open_end
+
+    pmd = planner._pmd(planner.config.pmd_file)
+    e, _ = pmd.project(goal[kin.hand_index])  # the hand opened half way to the PMD box's open end
+    opened = np.clip(goal[kin.hand_index] + pmd.directions @ (0.5 * (open_end(pmd) - e)),
+                     system.model.lower[kin.hand_index], system.model.upper[kin.hand_index])
+    hand = {n: float(v) for n, v in zip(kin.hand_joint_names, opened)}
+    second = planner.plan(start, GraspGoal(pose, hand), seed=1, target_point=target.tolist())
+    assert second.success and second.stats["roadmap"] == "reused", second.message
+    assert verify_plan(system, second, start, second.path[-1]) == []
+    kept = planner.roadmaps._kept[2]
+    problem_constraint = planner.roadmaps._kept[4]
+    assert problem_constraint is not None and not np.allclose(problem_constraint, sight[:3, :3])
+    from hand_arm_planning.method.constraint import PalmConstraint
+    chart = PalmConstraint(target, kin.palm_to_sight, np.block([[problem_constraint, np.zeros((3, 1))],
+                                                                [np.zeros((1, 3)), np.ones((1, 1))]]))
+    on = [n for n in kept.nodes if n.palm is not None]
+    q = np.array([n.q for n in on])
+    palms = np.array([n.palm for n in on])
+    np.testing.assert_allclose(chart.palm_pose_on_constraint(palms[:, :3], palms[:, 3]), kin.palm_pose(q), atol=1e-9)

@@ -19,6 +19,11 @@ from hand_arm_planning.robot.system import HandArmSystem
 from hand_arm_planning.robot.transforms import unit_quaternion_matrix
 
 
+# Palm origins whose direction to P_W is within this of -x_ref (1 + cos) are not sampled: the
+# chart (x, y, z, alpha) is singular at the antipode of the reference line of sight.
+ANTIPODE_MARGIN = 0.05
+
+
 @dataclass
 class PalmSample:
     arm: np.ndarray  # (6,) arm joints
@@ -42,7 +47,7 @@ class PalmSampler:
 
     def __init__(self, system: HandArmSystem, constraint: PalmConstraint | None, hand_posture: np.ndarray,
                  rho_x=(0.05, 0.20), rho_alpha=(np.pi / 4, np.pi / 4), batch: int = 16,
-                 max_attempts: int = 200, antipode_margin: float = 0.05):
+                 max_attempts: int = 200, antipode_margin: float = ANTIPODE_MARGIN):
         self.system = system
         self.constraint = constraint
         self.hand_posture = np.asarray(hand_posture, float)  # for the arm self-collision test

@@ -39,6 +39,7 @@ import numpy as np
 
 from hand_arm_planning.method.roadmap_file import (ROADMAP_KEYS, load_roadmap, obstacle_entry, query_fingerprint,
                                                    robot_fingerprint, save_roadmap, world_fingerprint)
+from hand_arm_planning.method.palm_sampling import ANTIPODE_MARGIN
 from hand_arm_planning.planning.prm import KeptRoadmap
 
 CERTIFIED_ONLY = True  # keep only the certified edges and their nodes (module docstring)
@@ -68,7 +69,7 @@ class RoadmapMemory:
 
     def __init__(self):
         self._lock = threading.Lock()
-        self._kept = None  # (signature, world signature, KeptRoadmap, file fingerprint)
+        self._kept = None  # (signature, world signature, KeptRoadmap, file fingerprint, chart or None)
         self._loaded = None  # a roadmap_file.LoadedRoadmap not yet asked for by a plan
 
     def clear(self) -> None:
@@ -115,11 +116,11 @@ class RoadmapMemory:
                 file_info = {"roadmap_file": f"refused: {loaded.path} was made for {refused}"}
             else:
                 roadmap = loaded.adopt(problem)
-                kept = (roadmap_signature(problem), world_record(problem), roadmap, loaded.fingerprint)
+                kept = (roadmap_signature(problem), world_record(problem), roadmap, loaded.fingerprint, None)
                 file_info = {"roadmap_file": f"loaded {loaded.path}"}
         if kept is None or problem.config.planner != "prm" or not problem.config.lazy:
             return None, {"roadmap": "built", **file_info}
-        signature, world, roadmap, _ = kept
+        signature, world, roadmap = kept[:3]
         if signature != roadmap_signature(problem):
             return None, {"roadmap": "built", **file_info}
         info = {"roadmap": "reused", "roadmap_world_changed": False, "roadmap_dropped_nodes": 0, **file_info}
@@ -127,6 +128,13 @@ class RoadmapMemory:
         if not _same(world, now):
             roadmap = _revalidated(problem, roadmap, _changed_boxes(problem, world, now))
             info.update(roadmap_world_changed=True, roadmap_dropped_nodes=len(kept[2].nodes) - len(roadmap.nodes))
+        chart = chart_of(problem)
+        if not _same_chart(kept[4], chart):  # a file's: unknown
+            roadmap = in_chart(problem, roadmap)
+            if not info["roadmap_world_changed"]:
+                with self._lock:  # the next query in this chart need not do it again
+                    if self._kept is kept:
+                        self._kept = (*kept[:2], roadmap, kept[3], chart)
         if not roadmap.nodes:
             return None, {"roadmap": "built", **file_info}
         info.update(roadmap_kept_nodes=len(roadmap.nodes), roadmap_kept_edges=len(roadmap.edges),
@@ -134,9 +142,9 @@ class RoadmapMemory:
         return roadmap, info
 
     def keep(self, problem, roadmap, certified) -> None:
-        """Keep a query's roadmap (planning.prm.Roadmap and its certified edges), its start and
-        goal (nodes 0 and 1) left out, at most roadmap_max_nodes nodes; each certified edge's
-        swept box computed once."""
+        """Keep a query's roadmap (planning.prm.Roadmap and its certified edges), its start (node
+        0) left out, at most roadmap_max_nodes nodes, with the chart its nodes' coordinates are
+        in; each certified edge's swept box computed once."""
         # The goal stays (as a node like any other): a next query to the same goal is joined to
         # it and its certified edges (the costly ones, a fraction of a millimetre from the
         # target) serve again. The start goes: its edge leaves the constraint.
@@ -152,7 +160,51 @@ class RoadmapMemory:
         fingerprint = {"robot": robot_fingerprint(problem.system), "world": world_fingerprint(problem.system),
                        "query": query_fingerprint(problem)}
         with self._lock:
-            self._kept = (roadmap_signature(problem), world_record(problem), kept, fingerprint)
+            self._kept = (roadmap_signature(problem), world_record(problem), kept, fingerprint, chart_of(problem))
+
+
+def _same_chart(a, b) -> bool:
+    return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+
+
+def chart_of(problem) -> np.ndarray | None:
+    """The chart's reference (the goal's sight rotation: alpha = 0), None off the constraint."""
+    c = problem.local.constraint
+    return None if c is None else np.array(c.reference)
+
+
+def in_chart(problem, roadmap: KeptRoadmap) -> KeptRoadmap:
+    """The kept roadmap in the problem's chart. A node's (x, y, z, alpha) are coordinates of
+    its palm pose in the chart of the query that made it, whose alpha = 0 is that goal's roll
+    (PalmConstraint.reference): another grasp with the same P_W has another. So every node's
+    coordinates are computed again from its configuration, those at the chart's antipode
+    (where the sampler draws none) dropped with their edges, and every edge's refinement bound
+    to the new nodes (its certified points are the same motion)."""
+    c, kin, space = problem.local.constraint, problem.system.kinematics, problem.local.space
+    on = np.array([n.palm is not None for n in roadmap.nodes], bool)
+    keep = np.ones(len(roadmap.nodes), bool)
+    palms = np.full((len(on), 4), np.nan)
+    if on.any() and c is not None:
+        q = np.array([n.q for n in roadmap.nodes])[on]
+        palms[on] = c.coordinates(kin.palm_pose(q))
+        d = c.target - palms[on, :3]
+        r = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
+        keep[on] = r @ c.x_ref > -1 + ANTIPODE_MARGIN
+    elif on.any():  # an unconstrained problem has no chart: its nodes are not on one
+        keep[on] = False
+    index = {int(i): k for k, i in enumerate(np.flatnonzero(keep))}
+    nodes = [dataclasses.replace(roadmap.nodes[i], palm=palms[i].copy() if on[i] else None) for i in index]
+    edges = {}
+    for (a, b), edge in roadmap.edges.items():
+        if a in index and b in index:
+            first, second = nodes[index[a]], nodes[index[b]]
+            if np.abs(edge.points[0] - second.q).max() < np.abs(edge.points[0] - first.q).max():
+                first, second = second, first
+            if getattr(edge, "refine", None) is not None:
+                edge.refine = space.refiner(first, second, edge.constrained)
+            edges[(index[a], index[b])] = edge
+    certified = {(index[a], index[b]) for a, b in roadmap.certified if a in index and b in index}
+    return KeptRoadmap(nodes, [roadmap.keys[i] for i in index], edges, certified)
 
 
 def swept_box(checker, points) -> tuple[np.ndarray, np.ndarray]:
