@@ -10,7 +10,7 @@ from hand_arm_planning.method.pick import closing_posture, fingers
 # m: the closing measures distances exactly below this (lower bounds above: a root search step
 # from a lower bound lands nearer its bracket's free end, and the bracket still holds). 2 cm
 # before: as many grasps accepted for each of the bench's objects, their qualities within 2e-4,
-# at 13 % less cold generation time (most fingers of a grasp are within 2 cm of the object).
+# at 8-11 % less cold generation time (most fingers of a grasp are within 2 cm of the object).
 CLOSE_CUTOFF = 0.008
 GRID = 8  # closing motion: grid steps before the per-finger root search
 ROOT_STEPS = 24  # root search iterations at most
