@@ -261,3 +261,34 @@ def test_a_grasp_with_another_roll_reads_the_kept_nodes_in_its_own_chart(planner
     q = np.array([n.q for n in on])
     palms = np.array([n.palm for n in on])
     np.testing.assert_allclose(chart.palm_pose_on_constraint(palms[:, :3], palms[:, 3]), kin.palm_pose(q), atol=1e-9)
+
+
+def test_a_reused_paths_clearance_and_corners_are_not_computed_again(planner):
+    """The path's clearance from its edges' own (kept on them per world and target) is the
+    whole path's exact one; a kept edge's ends are graded once (refine_ends leaves a graded
+    edge as it is), and its clearance is not computed again in the same world."""
+    from hand_arm_planning.method.problem import request_margins
+    from hand_arm_planning.robot.edges import MotionValidator
+
+    start, goal = _two_can(planner)
+    first = planner.plan(start, goal, seed=0)
+    assert first.success
+    margins, _ = request_margins(planner.system, planner.config, goal)
+    whole = MotionValidator(planner.system.checker, margins).path_clearance(first.path)
+    assert first.stats["min_clearance"] == pytest.approx(whole["min_clearance"], abs=1e-12)
+    assert first.stats["target_clearance"] == pytest.approx(whole["target_clearance"], abs=1e-12)
+    assert first.stats["min_clearance_link"] == whole["min_clearance_link"]
+    kept = planner.roadmaps._kept[2]
+    points = {e: kept.edges[e].points for e in kept.certified}
+    memos = {e: kept.edges[e].clearance_memo for e in kept.certified}
+    assert any(m is not None for m in memos.values())  # the path's edges carry their clearance
+    assert all(kept.edges[e].ends_refined > 0 for e in kept.certified if len(points[e]) > 2)
+    moved = start.copy()
+    moved[:6] += 0.02
+    second = planner.plan(moved, goal, seed=1)
+    assert second.success and second.stats["roadmap"] == "reused"
+    reused = [e for e in kept.certified if kept.edges[e].clearance_memo is not memos[e]]
+    assert all(kept.edges[e].points is points[e] for e in kept.certified)  # no corner graded twice
+    assert not reused  # the same world: no kept edge's clearance computed again
+    again = MotionValidator(planner.system.checker, margins).path_clearance(second.path)
+    assert second.stats["min_clearance"] == pytest.approx(again["min_clearance"], abs=1e-12)

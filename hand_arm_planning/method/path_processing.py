@@ -16,11 +16,13 @@ def refine_ends(edges, validate_many, levels: int = 4) -> list[bool]:
     1/2^levels of them (on each edge's interpolation, `Edge.refine`). Only the two refined
     segments are certified again, by validate_many(list of Edge) -> list of bool (the rest of
     an edge already is), all edges' in one batch; an edge whose refined segments fail keeps
-    its points. Returns, per edge, whether points were added."""
+    its points. An edge graded before (a kept roadmap's, `Edge.ends_refined`) is left as it
+    is. Returns, per edge, whether points were added."""
     pieces, plans = [], []
     for edge in edges:
         plans.append(None)
-        if edge.status != "valid" or edge.refine is None or len(edge.points) < 2 or levels < 1:
+        if edge.status != "valid" or edge.refine is None or len(edge.points) < 2 or levels < 1 \
+                or getattr(edge, "ends_refined", 0) >= levels:
             continue
         q, t = edge.points, edge.params
         frac = 0.5 ** np.arange(1, levels + 1)
@@ -53,5 +55,6 @@ def refine_ends(edges, validate_many, levels: int = 4) -> list[bool]:
             lo, hi = pieces[first], pieces[first + 1]
             edge.points = np.concatenate([lo.points[:-1], edge.points[1:-1], hi.points[1:]])
             edge.params = np.concatenate([lo.params[:-1], edge.params[1:-1], hi.params[1:]])
+        edge.ends_refined = levels
         added.append(True)
     return added

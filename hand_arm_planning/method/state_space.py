@@ -48,6 +48,10 @@ class Edge:
     # how validation inserts points.
     params: np.ndarray | None = field(default=None, repr=False, compare=False)
     refine: object = field(default=None, repr=False, compare=False)
+    # path_processing.refine_ends graded its end segments to this many levels (0: not yet).
+    ends_refined: int = field(default=0, repr=False, compare=False)
+    # MotionValidator.path_clearance_along: its points' exact clearance, per world and target.
+    clearance_memo: object = field(default=None, repr=False, compare=False)
 
     def oriented(self, q_from: np.ndarray) -> np.ndarray:
         """The points in the direction that starts at q_from."""

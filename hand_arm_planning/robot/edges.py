@@ -331,6 +331,31 @@ class MotionValidator:
                 q, exclude_obstacles=[n for n in names if n != target])[0])
         return out
 
+    def path_clearance_along(self, edges) -> dict:
+        """`path_clearance` of the path through `edges` [(edge, forward)] (its points, the
+        shared ends once, each edge forward or reversed), from each edge's own minimum: those
+        are computed once per world and target and kept on the edge (`clearance_memo`, valid
+        while its points are the same array), so a path through a kept roadmap's edges pays
+        only for its new ones. The index is where the minimum first occurs in the path but
+        within a reversed edge (its last occurrence there, where there are ties)."""
+        best, where, offset, target_best = np.inf, ("", "", 0), 0, np.inf
+        target = self.margins.target
+        for edge, forward in edges:
+            memo = getattr(edge, "clearance_memo", None)
+            if memo is None or memo[0] is not self.checker or memo[1] != target or memo[2] is not edge.points:
+                memo = (self.checker, target, edge.points, self.path_clearance(edge.points))
+                edge.clearance_memo = memo
+            c, n = memo[3], len(edge.points)
+            if c["min_clearance"] < best:
+                k = c["min_clearance_index"] if forward else n - 1 - c["min_clearance_index"]
+                best, where = c["min_clearance"], (c["min_clearance_link"], c["min_clearance_obstacle"], offset + k)
+            if c["target_clearance"] is not None:
+                target_best = min(target_best, c["target_clearance"])
+            offset += n - 1
+        return {"min_clearance": float(best), "min_clearance_link": where[0], "min_clearance_obstacle": where[1],
+                "min_clearance_index": int(where[2]), "target_object": target,
+                "target_clearance": None if target is None else float(target_best)}
+
     def edge_valid(self, q0, q1, max_points: int = 100000) -> bool:
         """Is the straight joint-space segment q0-q1 certified (`certify_segment`)?"""
         return self.certify_segment(q0, q1, max_points)[0]
