@@ -94,7 +94,7 @@ def test_truncated_corrupt_or_foreign_files_are_refused(saved, tmp_path):
             load_roadmap(tmp_path / name, system)
     # A zip of arrays whose header is not ours.
     np.savez(tmp_path / "other.npz", header=np.frombuffer(json.dumps({"format": "x"}).encode(), np.uint8))
-    with pytest.raises(RoadmapFileError, match=r"format 'x', expected hand_arm_planning/roadmap-v1"):
+    with pytest.raises(RoadmapFileError, match=r"format 'x', expected hand_arm_planning/roadmap-v2"):
         load_roadmap(tmp_path / "other.npz", system)
     # A member's bytes flipped: the zip's CRC catches it.
     with zipfile.ZipFile(path) as z:

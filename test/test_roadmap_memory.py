@@ -28,11 +28,10 @@ def test_the_second_plan_starts_from_the_first_ones_roadmap(planner):
     kept_nodes = first.stats["roadmap_size_nodes"]
     kept = planner.roadmaps._kept[2]
     # The paths found are kept: the certified edges and their nodes, the query's start left out;
-    # the goal is kept as a node like the others.
+    # the goal is kept as an end only.
     assert kept_nodes <= first.stats["nodes"] - 1 and set(kept.edges) == kept.certified
-    assert all(n.kind == "sample" for n in kept.nodes)
     at_goal = [i for i, n in enumerate(kept.nodes) if np.array_equal(n.q, goal)]
-    assert len(at_goal) == 1 and any(at_goal[0] in e for e in kept.certified)
+    assert len(at_goal) == 1 and any(at_goal[0] in e for e in kept.certified) and kept.end_only == {at_goal[0]}
     assert not any(np.array_equal(n.q, start) for n in kept.nodes)
     moved = start.copy()
     moved[:6] += 0.03
@@ -60,6 +59,59 @@ def test_a_query_to_a_kept_goal_uses_its_certified_edges():
     kept = KeptRoadmap(["a", "b"], [np.array([0.5, 0.5]), np.ones(2)], {(0, 1): E()}, {(0, 1)})
     index = _join_kept(rm, kept, (0, 1))
     assert index == [2, 1] and len(rm.nodes) == 3 and rm.nodes[2] == "a"
+    # An end-only node (a goal planned to before) joins only a query that ends there.
+    kept = KeptRoadmap(["a", "old goal"], [np.array([0.5, 0.5]), np.array([2.0, 2.0])], {(0, 1): E()}, {(0, 1)},
+                       frozenset({1}))
+    rm = Roadmap()
+    rm.add_node("start", np.zeros(2))
+    rm.add_node("goal", np.ones(2))
+    assert _join_kept(rm, kept, (0, 1)) == [2, None] and len(rm.nodes) == 3
+
+
+def test_a_goal_planned_to_before_is_never_a_waypoint_of_another_goals_path(planner):
+    """A kept goal's hand is the user's (here half open, off the PMD subspace): it serves a
+    next query to that goal, never as a node on the way to another (verify_plan requires the
+    waypoints' fingers on the subspace). Goal A, goal B, then A again after a can moved: every
+    plan verified."""
+    from hand_arm_planning.method.approach import open_end
+    from hand_arm_planning.method.goals import GraspGoal
+    from hand_arm_planning.robot.transforms import axis_angle_matrix
+
+    system = planner.system
+    kin = system.kinematics
+    start, goal = _two_can(planner)
+    first = planner.plan(start, goal, seed=0)
+    assert first.success
+    target = first.target_point.tolist()
+    pmd = planner._pmd(planner.config.pmd_file)
+    e, _ = pmd.project(goal[kin.hand_index])
+    opened = np.clip(goal[kin.hand_index] + pmd.directions @ (0.5 * (open_end(pmd) - e)),
+                     system.model.lower[kin.hand_index], system.model.upper[kin.hand_index])
+    sight = kin.sight_pose(goal)
+    plans = []
+    for k, (roll, back) in enumerate([(4.0, 0.025), (-3.0, 0.02), (0.0, 0.03)]):
+        turn = axis_angle_matrix(sight[:3, 0], np.radians(roll))
+        pose = kin.palm_pose(goal).copy()
+        pose[:3, :3] = turn @ pose[:3, :3]
+        pose[:3, 3] = sight[:3, 3] + turn @ (pose[:3, 3] - sight[:3, 3]) - back * sight[:3, 0]
+        r = planner.plan(start, GraspGoal(pose, dict(zip(kin.hand_joint_names, opened))), seed=k + 1,
+                         target_point=target)
+        assert r.success, r.message
+        plans.append((r, r.path[-1]))
+        kept = planner.roadmaps._kept[2]
+        assert [i for i in kept.end_only] == [i for i, n in enumerate(kept.nodes) if np.array_equal(n.q, r.path[-1])]
+    obstacles = list(planner.scene.obstacles)
+    i = next(k for k, o in enumerate(obstacles) if o.name == "can_low")
+    moved = obstacles[i].pose.copy()
+    moved[1, 3] += 0.02
+    obstacles[i] = dataclasses.replace(obstacles[i], pose=moved)
+    planner.scene.set_obstacles(obstacles)
+    again = planner.plan(start, goal, seed=9, target_point=target)
+    assert again.success, again.message
+    plans.append((again, goal))
+    for r, q_goal in plans[:-1]:
+        assert verify_plan(system, r, start, q_goal) == []
+    assert verify_plan(planner.system, again, start, goal) == []
 
 
 def _starts(planner, start, count, seed=4):

@@ -39,7 +39,7 @@ __all__ = ["ROADMAP_KEYS", "RoadmapFileError", "PlannerRoadmapFile",
            "LoadedRoadmap", "save_roadmap", "load_roadmap", "robot_fingerprint",
            "world_fingerprint", "query_fingerprint", "ROADMAP_FILE_FORMAT"]
 
-ROADMAP_FILE_FORMAT = "hand_arm_planning/roadmap-v1"
+ROADMAP_FILE_FORMAT = "hand_arm_planning/roadmap-v2"  # v2: the nodes that serve only as ends
 # The parameters that shape the roadmap's nodes and edges: a change builds afresh.
 ROADMAP_KEYS = ("constrained", "use_pmd", "pmd_file", "rho_x", "rho_alpha", "resolution", "max_joint_step",
                 "hand_weight", "k_neighbors", "same_branch_neighbors", "goal_branch_only", "subspace_tolerance",
@@ -153,7 +153,8 @@ def save_roadmap(path, fingerprint: dict, roadmap: KeptRoadmap) -> Path:
                   keys=keys, pairs=np.array(pairs, np.int64).reshape(-1, 2), lengths=lengths, points=points,
                   params=params, costs=np.array([e.cost for e in edges], float),
                   constrained=np.array([e.constrained for e in edges], bool), forward=forward, boxes=boxes,
-                  certified=np.array(sorted(roadmap.certified), np.int64).reshape(-1, 2))
+                  certified=np.array(sorted(roadmap.certified), np.int64).reshape(-1, 2),
+                  end_only=np.array(sorted(roadmap.end_only), np.int64))
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
@@ -236,7 +237,10 @@ def _roadmap(a: dict, dof: int) -> tuple[KeptRoadmap, list]:
     certified = {(int(i), int(j)) for i, j in a["certified"]}
     if not certified <= set(edges):
         raise ValueError("certified edges that are not edges")
-    return KeptRoadmap(nodes, [keys[i].copy() for i in range(n)], edges, certified), list(a["forward"])
+    end_only = frozenset(int(i) for i in a["end_only"])
+    if any(not 0 <= i < n for i in end_only):
+        raise ValueError("end-only nodes that are not there")
+    return KeptRoadmap(nodes, [keys[i].copy() for i in range(n)], edges, certified, end_only), list(a["forward"])
 
 
 class PlannerRoadmapFile:

@@ -145,12 +145,11 @@ class RoadmapMemory:
         """Keep a query's roadmap (planning.prm.Roadmap and its certified edges), its start (node
         0) left out, at most roadmap_max_nodes nodes, with the chart its nodes' coordinates are
         in; each certified edge's swept box computed once."""
-        # The goal stays (as a node like any other): a next query to the same goal is joined to
-        # it and its certified edges (the costly ones, a fraction of a millimetre from the
-        # target) serve again. The start goes: its edge leaves the constraint.
-        kept = KeptRoadmap.of(roadmap, certified, drop=(0,), certified_only=CERTIFIED_ONLY)
-        if kept.nodes and roadmap.nodes[1] is kept.nodes[0]:
-            kept.nodes[0] = dataclasses.replace(kept.nodes[0], kind="sample")
+        # The goal stays, as an end only (its hand is the user's, often off the PMD subspace:
+        # not a roadmap node's): a next query to the same goal is joined to it and its certified
+        # edges (the costly ones, a fraction of a millimetre from the target) serve again. The
+        # start goes: its edge leaves the constraint.
+        kept = KeptRoadmap.of(roadmap, certified, drop=(0,), certified_only=CERTIFIED_ONLY, end_only=(1,))
         kept = kept.newest(int(problem.config.roadmap_max_nodes))
         checker = problem.system.checker
         for e in kept.certified:
@@ -192,19 +191,16 @@ def in_chart(problem, roadmap: KeptRoadmap) -> KeptRoadmap:
         keep[on] = r @ c.x_ref > -1 + ANTIPODE_MARGIN
     elif on.any():  # an unconstrained problem has no chart: its nodes are not on one
         keep[on] = False
-    index = {int(i): k for k, i in enumerate(np.flatnonzero(keep))}
-    nodes = [dataclasses.replace(roadmap.nodes[i], palm=palms[i].copy() if on[i] else None) for i in index]
-    edges = {}
-    for (a, b), edge in roadmap.edges.items():
-        if a in index and b in index:
-            first, second = nodes[index[a]], nodes[index[b]]
-            if np.abs(edge.points[0] - second.q).max() < np.abs(edge.points[0] - first.q).max():
-                first, second = second, first
-            if getattr(edge, "refine", None) is not None:
-                edge.refine = space.refiner(first, second, edge.constrained)
-            edges[(index[a], index[b])] = edge
-    certified = {(index[a], index[b]) for a, b in roadmap.certified if a in index and b in index}
-    return KeptRoadmap(nodes, [roadmap.keys[i] for i in index], edges, certified)
+    keep = np.flatnonzero(keep)
+    out = roadmap.subset(keep, [dataclasses.replace(roadmap.nodes[i], palm=palms[i].copy() if on[i] else None)
+                                for i in keep])
+    for (a, b), edge in out.edges.items():
+        first, second = out.nodes[a], out.nodes[b]
+        if np.abs(edge.points[0] - second.q).max() < np.abs(edge.points[0] - first.q).max():
+            first, second = second, first
+        if getattr(edge, "refine", None) is not None:
+            edge.refine = space.refiner(first, second, edge.constrained)
+    return out
 
 
 def swept_box(checker, points) -> tuple[np.ndarray, np.ndarray]:
@@ -247,18 +243,13 @@ def _revalidated(problem, roadmap: KeptRoadmap, changed: np.ndarray) -> KeptRoad
         return roadmap
     q = np.array([n.q for n in roadmap.nodes])
     valid = problem.local.validity.valid(q)
-    index = {i: k for k, i in enumerate(np.flatnonzero(valid))}
-    edges = {(index[a], index[b]): e for (a, b), e in roadmap.edges.items() if a in index and b in index}
     # The certified edges a change may touch, from the grid over their swept boxes.
     touched = SweptBoxIndex.of(roadmap).meeting(changed)
-    certified = set()
-    for a, b in roadmap.certified:
-        if a in index and b in index and (a, b) not in touched:
-            certified.add((index[a], index[b]))
-    for e, edge in edges.items():
-        if e not in certified and getattr(edge, "status", None) == "valid":
+    out = dataclasses.replace(roadmap, certified=roadmap.certified - touched).subset(np.flatnonzero(valid))
+    for e, edge in out.edges.items():
+        if e not in out.certified and getattr(edge, "status", None) == "valid":
             edge.status = "unchecked"  # the validator caches its verdict on the edge: made in the old world
-    return KeptRoadmap([roadmap.nodes[i] for i in index], [roadmap.keys[i] for i in index], edges, certified)
+    return out
 
 
 class SweptBoxIndex:

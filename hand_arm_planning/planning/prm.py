@@ -436,53 +436,61 @@ def connect_node_lazy(roadmap: Roadmap, index: int, k: int, fns: PlannerFunction
 @dataclass
 class KeptRoadmap:
     """A lazy roadmap kept from earlier queries (multi-query use): its nodes with their keys, its
-    edges ((i, j) with i < j, indices into `nodes`: interpolated edges or Pending estimates)
-    and which of them are certified (valid in the world they were kept for)."""
+    edges ((i, j) with i < j, indices into `nodes`: interpolated edges or Pending estimates),
+    which of them are certified (valid in the world they were kept for) and which nodes serve
+    only as a query's start or goal (`end_only`: a goal planned to before, whose configuration
+    need not be one a roadmap node may have; `build_lazy_prm` joins it only to a query that
+    ends there)."""
 
     nodes: list
     keys: list
     edges: dict
     certified: set
+    end_only: frozenset = frozenset()
 
     @classmethod
-    def of(cls, roadmap: Roadmap, certified: set, drop=(0, 1), certified_only: bool = False) -> "KeptRoadmap":
+    def of(cls, roadmap: Roadmap, certified: set, drop=(0, 1), certified_only: bool = False,
+           end_only=()) -> "KeptRoadmap":
         """The roadmap without the nodes `drop` (a query's start and goal) and their edges;
-        certified_only: only the certified edges and the nodes they join (the paths found)."""
+        certified_only: only the certified edges and the nodes they join (the paths found);
+        end_only: the roadmap's nodes to keep as ends only (a query's goal)."""
         gone = set(drop)
         if certified_only:
             used = {i for e in certified for i in e}
             gone |= set(range(len(roadmap.nodes))) - used
-        index = {}
-        for i in range(len(roadmap.nodes)):
-            if i not in gone:
-                index[i] = len(index)
-        nodes = [roadmap.nodes[i] for i in index]
-        keys = [roadmap.keys[i] for i in index]
         keep = certified if certified_only else roadmap.edges
-        edges = {(index[a], index[b]): roadmap.edges[(a, b)] for (a, b) in keep
-                 if a in index and b in index and (a, b) in roadmap.edges}
-        return cls(nodes, keys, edges, {(index[a], index[b]) for a, b in certified if a in index and b in index})
+        whole = cls(list(roadmap.nodes), list(roadmap.keys), {e: roadmap.edges[e] for e in keep if e in roadmap.edges},
+                    set(certified), frozenset(end_only))
+        return whole.subset([i for i in range(len(roadmap.nodes)) if i not in gone])
+
+    def subset(self, keep, nodes=None) -> "KeptRoadmap":
+        """The nodes `keep` (ascending indices) with the edges among them, renumbered; `nodes`:
+        new objects for them (e.g. their coordinates in another chart)."""
+        index = {int(i): k for k, i in enumerate(keep)}
+        edges = {(index[a], index[b]): e for (a, b), e in self.edges.items() if a in index and b in index}
+        return KeptRoadmap([self.nodes[i] for i in index] if nodes is None else list(nodes),
+                           [self.keys[i] for i in index], edges,
+                           {(index[a], index[b]) for a, b in self.certified if a in index and b in index},
+                           frozenset(index[i] for i in self.end_only if i in index))
 
     def newest(self, max_nodes: int) -> "KeptRoadmap":
         """At most `max_nodes` nodes: the newest (the oldest dropped first) and the edges among them."""
         if len(self.nodes) <= max_nodes:
             return self
-        first = len(self.nodes) - int(max_nodes)
-        edges = {(a - first, b - first): e for (a, b), e in self.edges.items() if a >= first}
-        return KeptRoadmap(self.nodes[first:], self.keys[first:], edges,
-                           {(a - first, b - first) for a, b in self.certified if a >= first})
+        return self.subset(range(len(self.nodes) - int(max_nodes), len(self.nodes)))
 
 
-def _join_kept(rm: Roadmap, kept: KeptRoadmap, ends) -> list[int]:
+def _join_kept(rm: Roadmap, kept: KeptRoadmap, ends) -> list:
     """Add a kept roadmap's nodes to `rm`; a kept node at the very configuration of one of the
-    query's `ends` (a goal planned to before) is that end, so its certified edges serve it.
-    Returns each kept node's index in `rm`."""
+    query's `ends` (a goal planned to before) is that end, so its certified edges serve it; a
+    kept end-only node elsewhere is left out. Returns each kept node's index in `rm` (None:
+    left out)."""
     keys = np.asarray(kept.keys, float)
     alias = {}
     for end in ends:
         for j in np.flatnonzero(np.all(keys == rm.keys[end][None], axis=1)):
             alias.setdefault(int(j), end)
-    return [alias[j] if j in alias else rm.add_node(node, k)
+    return [alias[j] if j in alias else None if j in kept.end_only else rm.add_node(node, k)
             for j, (node, k) in enumerate(zip(kept.nodes, kept.keys))]
 
 
@@ -506,10 +514,10 @@ def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
         index = _join_kept(rm, kept, (s, g))
         for (a, b), edge in kept.edges.items():
             i, j = index[a], index[b]
-            if i != j and (min(i, j), max(i, j)) not in rm.edges:
+            if i is not None and j is not None and i != j and (min(i, j), max(i, j)) not in rm.edges:
                 rm.add_edge(i, j, edge)
         lazy.certified.update((min(index[a], index[b]), max(index[a], index[b])) for a, b in kept.certified
-                              if index[a] != index[b])
+                              if index[a] is not None and index[b] is not None and index[a] != index[b])
         connect_node_lazy(rm, s, k_neighbors, fns, defer, (), created, skip)
     gk = k_neighbors if options.goal_neighbors is None else options.goal_neighbors
     iterations = searches = 0
