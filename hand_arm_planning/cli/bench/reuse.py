@@ -154,7 +154,8 @@ def reuse_markdown(report) -> str:
 
 def cmd_bench_reuse(args) -> int:
     """The reach's kept roadmap on the two-can task, in one process: a first query (built), the
-    same goal from another start, a new grasp pose for the same can (the same P_W), the goal
+    same goal from another start (also by a new planner from the roadmap file), a new grasp
+    pose for the same can (the same P_W; also as a first query, for comparison), the goal
     again after a can moved 2 cm; per case success, verified, how often the roadmap was
     reused, median, p95 and max time."""
     report = reuse_figures(args.runs, args.max_time)
