@@ -3,8 +3,10 @@
 roadmap survives the process (`plan --roadmap FILE`, the node's `roadmap_file`).
 
 The file (numpy's .npz: a zip of arrays, each with its CRC) holds the nodes (configurations,
-palm coordinates, IK branches), the certified edges (their densified points, parameters, costs
-and swept boxes) and a fingerprint of what they were certified for:
+palm coordinates, IK branches; which serve only as ends: a goal planned to), the certified
+edges (their densified points, parameters, costs and swept boxes) and a fingerprint of what
+they were certified for (the palm coordinates are the saving query's chart's: a query reads
+them in its own, `roadmap_memory.in_chart`):
 
 - the robot: the URDF's and the allowed pairs' SHA-256, the robot file's joints, palm, sight
   frame and IK;
