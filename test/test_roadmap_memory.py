@@ -21,6 +21,37 @@ def _two_can(planner):
     return scene.configuration("start"), scene.configuration("goal")
 
 
+def _new_grasp(planner, goal, roll_deg, back):
+    """A grasp of the goal's can with the same line of sight (so the same P_W): the palm
+    `back` m back along it, rolled `roll_deg` about it, the hand half way to the PMD box's open
+    end (a wrapped hand moved back would drag its fingertips through the can)."""
+    from hand_arm_planning.method.approach import open_end
+    from hand_arm_planning.method.goals import GraspGoal
+    from hand_arm_planning.robot.transforms import axis_angle_matrix
+
+    kin, model = planner.system.kinematics, planner.system.model
+    pmd = planner._pmd(planner.config.pmd_file)
+    e, _ = pmd.project(goal[kin.hand_index])
+    opened = np.clip(goal[kin.hand_index] + pmd.directions @ (0.5 * (open_end(pmd) - e)),
+                     model.lower[kin.hand_index], model.upper[kin.hand_index])
+    sight = kin.sight_pose(goal)
+    turn = axis_angle_matrix(sight[:3, 0], np.radians(roll_deg))
+    pose = kin.palm_pose(goal).copy()
+    pose[:3, :3] = turn @ pose[:3, :3]
+    pose[:3, 3] = sight[:3, 3] + turn @ (pose[:3, 3] - sight[:3, 3]) - back * sight[:3, 0]
+    return GraspGoal(pose, dict(zip(kin.hand_joint_names, opened)))
+
+
+def _move_can(planner, dx, dy, name="can_low"):
+    """The world with obstacle `name` moved (dx, dy) m in the table's plane."""
+    obstacles = list(planner.scene.obstacles)
+    i = next(k for k, o in enumerate(obstacles) if o.name == name)
+    pose = obstacles[i].pose.copy()
+    pose[:2, 3] += (dx, dy)
+    obstacles[i] = dataclasses.replace(obstacles[i], pose=pose)
+    planner.scene.set_obstacles(obstacles)
+
+
 def test_the_second_plan_starts_from_the_first_ones_roadmap(planner):
     start, goal = _two_can(planner)
     first = planner.plan(start, goal, seed=0)
@@ -73,39 +104,19 @@ def test_a_goal_planned_to_before_is_never_a_waypoint_of_another_goals_path(plan
     next query to that goal, never as a node on the way to another (verify_plan requires the
     waypoints' fingers on the subspace). Goal A, goal B, then A again after a can moved: every
     plan verified."""
-    from hand_arm_planning.method.approach import open_end
-    from hand_arm_planning.method.goals import GraspGoal
-    from hand_arm_planning.robot.transforms import axis_angle_matrix
-
     system = planner.system
-    kin = system.kinematics
     start, goal = _two_can(planner)
     first = planner.plan(start, goal, seed=0)
     assert first.success
     target = first.target_point.tolist()
-    pmd = planner._pmd(planner.config.pmd_file)
-    e, _ = pmd.project(goal[kin.hand_index])
-    opened = np.clip(goal[kin.hand_index] + pmd.directions @ (0.5 * (open_end(pmd) - e)),
-                     system.model.lower[kin.hand_index], system.model.upper[kin.hand_index])
-    sight = kin.sight_pose(goal)
     plans = []
     for k, (roll, back) in enumerate([(4.0, 0.025), (-3.0, 0.02), (0.0, 0.03)]):
-        turn = axis_angle_matrix(sight[:3, 0], np.radians(roll))
-        pose = kin.palm_pose(goal).copy()
-        pose[:3, :3] = turn @ pose[:3, :3]
-        pose[:3, 3] = sight[:3, 3] + turn @ (pose[:3, 3] - sight[:3, 3]) - back * sight[:3, 0]
-        r = planner.plan(start, GraspGoal(pose, dict(zip(kin.hand_joint_names, opened))), seed=k + 1,
-                         target_point=target)
+        r = planner.plan(start, _new_grasp(planner, goal, roll, back), seed=k + 1, target_point=target)
         assert r.success, r.message
         plans.append((r, r.path[-1]))
         kept = planner.roadmaps._kept[2]
         assert [i for i in kept.end_only] == [i for i, n in enumerate(kept.nodes) if np.array_equal(n.q, r.path[-1])]
-    obstacles = list(planner.scene.obstacles)
-    i = next(k for k, o in enumerate(obstacles) if o.name == "can_low")
-    moved = obstacles[i].pose.copy()
-    moved[1, 3] += 0.02
-    obstacles[i] = dataclasses.replace(obstacles[i], pose=moved)
-    planner.scene.set_obstacles(obstacles)
+    _move_can(planner, 0.0, 0.02)
     again = planner.plan(start, goal, seed=9, target_point=target)
     assert again.success, again.message
     plans.append((again, goal))
@@ -132,12 +143,7 @@ def test_a_moved_can_reuses_the_roadmap_checked_again(planner):
     for k, q in enumerate([start] + _starts(planner, start, 3)):
         assert planner.plan(q, goal, seed=k).success
     kept = planner.roadmaps.size[0]
-    obstacles = list(planner.scene.obstacles)
-    i = next(i for i, o in enumerate(obstacles) if o.name == "can_low")
-    pose = obstacles[i].pose.copy()
-    pose[0, 3] += 0.02
-    obstacles[i] = dataclasses.replace(obstacles[i], pose=pose)
-    planner.scene.set_obstacles(obstacles)
+    _move_can(planner, 0.02, 0.0)
     r = planner.plan(start, goal, seed=9)
     assert r.success, r.message
     assert r.stats["roadmap"] == "reused" and r.stats["roadmap_world_changed"]
@@ -279,8 +285,7 @@ def test_a_grasp_with_another_roll_reads_the_kept_nodes_in_its_own_chart(planner
     rolled about its line of sight has another chart. The kept nodes' coordinates are
     computed again in it (roadmap_memory.in_chart): each node's palm pose on the constraint
     is its configuration's, the kept edges still certified, and the plan verified."""
-    from hand_arm_planning.method.goals import GraspGoal
-    from hand_arm_planning.robot.transforms import axis_angle_matrix
+    from hand_arm_planning.method.constraint import PalmConstraint
 
     system = planner.system
     kin = system.kinematics
@@ -288,27 +293,15 @@ def test_a_grasp_with_another_roll_reads_the_kept_nodes_in_its_own_chart(planner
     first = planner.plan(start, goal, seed=0)
     assert first.success
     target = first.target_point
-    sight = kin.sight_pose(goal)
-    pose = kin.palm_pose(goal).copy()
-    turn = axis_angle_matrix(sight[:3, 0], np.radians(8.0))
-    pose[:3, :3] = turn @ pose[:3, :3]
-    pose[:3, 3] = sight[:3, 3] + turn @ (pose[:3, 3] - sight[:3, 3]) - 0.025 * sight[:3, 0]
-    from hand_arm_planning.method.approach import open_end
-
-    pmd = planner._pmd(planner.config.pmd_file)
-    e, _ = pmd.project(goal[kin.hand_index])  # the hand opened half way to the PMD box's open end
-    opened = np.clip(goal[kin.hand_index] + pmd.directions @ (0.5 * (open_end(pmd) - e)),
-                     system.model.lower[kin.hand_index], system.model.upper[kin.hand_index])
-    hand = {n: float(v) for n, v in zip(kin.hand_joint_names, opened)}
-    second = planner.plan(start, GraspGoal(pose, hand), seed=1, target_point=target.tolist())
+    second = planner.plan(start, _new_grasp(planner, goal, 8.0, 0.025), seed=1, target_point=target.tolist())
     assert second.success and second.stats["roadmap"] == "reused", second.message
     assert verify_plan(system, second, start, second.path[-1]) == []
     kept = planner.roadmaps._kept[2]
-    problem_constraint = planner.roadmaps._kept[4]
-    assert problem_constraint is not None and not np.allclose(problem_constraint, sight[:3, :3])
-    from hand_arm_planning.method.constraint import PalmConstraint
-    chart = PalmConstraint(target, kin.palm_to_sight, np.block([[problem_constraint, np.zeros((3, 1))],
-                                                                [np.zeros((1, 3)), np.ones((1, 1))]]))
+    reference = planner.roadmaps._kept[4]  # the chart the kept nodes are in: the second goal's
+    assert reference is not None and not np.allclose(reference, kin.sight_pose(goal)[:3, :3])
+    frame = np.eye(4)
+    frame[:3, :3] = reference
+    chart = PalmConstraint(target, kin.palm_to_sight, frame)
     on = [n for n in kept.nodes if n.palm is not None]
     q = np.array([n.q for n in on])
     palms = np.array([n.palm for n in on])
