@@ -43,8 +43,6 @@ class PalmSampler:
     """SamplePalm: rho_x = rho_x0 + k rho_x1, rho_alpha = rho_a0 + k rho_a1 (paper: 5 + 20k cm,
     pi/4 + k pi/4), k = 0 at the goal and 1 at the start."""
 
-    CHECK_CHUNK = 4  # candidates per arm self-collision call
-
     def __init__(self, system: HandArmSystem, constraint: PalmConstraint | None, hand_posture: np.ndarray,
                  rho_x=(0.05, 0.20), rho_alpha=(np.pi / 4, np.pi / 4), batch: int = 16,
                  max_attempts: int = 200, antipode_margin: float = ANTIPODE_MARGIN):
