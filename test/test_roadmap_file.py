@@ -94,8 +94,16 @@ def test_truncated_corrupt_or_foreign_files_are_refused(saved, tmp_path):
             load_roadmap(tmp_path / name, system)
     # A zip of arrays whose header is not ours.
     np.savez(tmp_path / "other.npz", header=np.frombuffer(json.dumps({"format": "x"}).encode(), np.uint8))
-    with pytest.raises(RoadmapFileError, match=r"format 'x', expected hand_arm_planning/roadmap-v2"):
+    with pytest.raises(RoadmapFileError, match=r"format 'x', expected hand_arm_planning/roadmap-v2") as refused:
         load_roadmap(tmp_path / "other.npz", system)
+    assert not refused.value.mismatch  # not ours: a planner never overwrites it
+    # Another version's roadmap file: refused, and a planner may replace it.
+    v1 = json.dumps({"format": "hand_arm_planning/roadmap-v1"}).encode()
+    np.savez(tmp_path / "v1.npz", header=np.frombuffer(v1, np.uint8))
+    with pytest.raises(RoadmapFileError, match=r"format 'hand_arm_planning/roadmap-v1', expected "
+                       r"hand_arm_planning/roadmap-v2 \(made by another version\)") as older:
+        load_roadmap(tmp_path / "v1.npz", system)
+    assert older.value.mismatch
     # A member's bytes flipped: the zip's CRC catches it.
     with zipfile.ZipFile(path) as z:
         names = z.namelist()

@@ -193,7 +193,11 @@ def load_roadmap(path, system) -> LoadedRoadmap:
         raise RoadmapFileError(f"{where}: truncated or corrupt ({one_line(exc, 120)})") from None
     if not isinstance(header, dict) or header.get("format") != ROADMAP_FILE_FORMAT:
         got = header.get("format") if isinstance(header, dict) else header
-        raise RoadmapFileError(f"{where}: format {one_line(repr(got), 60)}, expected {ROADMAP_FILE_FORMAT}")
+        older = isinstance(got, str) and got.startswith(ROADMAP_FILE_FORMAT.rsplit("-", 1)[0] + "-")
+        # Another version's roadmap file is a roadmap for something else (replaced on save);
+        # anything else is not ours (kept).
+        raise RoadmapFileError(f"{where}: format {one_line(repr(got), 60)}, expected {ROADMAP_FILE_FORMAT}"
+                               + (" (made by another version)" if older else ""), mismatch=older)
     fp = header.get("fingerprint")
     if not isinstance(fp, dict) or not all(isinstance(fp.get(k), dict) for k in ("robot", "world", "query")):
         raise RoadmapFileError(f"{where}: no fingerprint of the robot, world and query")
