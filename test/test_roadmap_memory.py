@@ -62,7 +62,7 @@ def test_the_second_plan_starts_from_the_first_ones_roadmap(planner):
     # the goal is kept as an end only.
     assert kept_nodes <= first.stats["nodes"] - 1 and set(kept.edges) == kept.certified
     at_goal = [i for i, n in enumerate(kept.nodes) if np.array_equal(n.q, goal)]
-    assert len(at_goal) == 1 and any(at_goal[0] in e for e in kept.certified) and kept.end_only == {at_goal[0]}
+    assert len(at_goal) == 1 and any(at_goal[0] in e for e in kept.certified) and kept.end_only == (at_goal[0],)
     assert not any(np.array_equal(n.q, start) for n in kept.nodes)
     moved = start.copy()
     moved[:6] += 0.03
@@ -92,7 +92,7 @@ def test_a_query_to_a_kept_goal_uses_its_certified_edges():
     assert index == [2, 1] and len(rm.nodes) == 3 and rm.nodes[2] == "a"
     # An end-only node (a goal planned to before) joins only a query that ends there.
     kept = KeptRoadmap(["a", "old goal"], [np.array([0.5, 0.5]), np.array([2.0, 2.0])], {(0, 1): E()}, {(0, 1)},
-                       frozenset({1}))
+                       (1,))
     rm = Roadmap()
     rm.add_node("start", np.zeros(2))
     rm.add_node("goal", np.ones(2))
@@ -115,7 +115,9 @@ def test_a_goal_planned_to_before_is_never_a_waypoint_of_another_goals_path(plan
         assert r.success, r.message
         plans.append((r, r.path[-1]))
         kept = planner.roadmaps._kept[2]
-        assert [i for i in kept.end_only] == [i for i, n in enumerate(kept.nodes) if np.array_equal(n.q, r.path[-1])]
+        # The query's goal is the first end; earlier goals are carried over after it.
+        assert kept.end_only[:1] == tuple(i for i, n in enumerate(kept.nodes) if np.array_equal(n.q, r.path[-1]))
+    assert len(kept.end_only) >= 2  # an earlier goal carried over
     _move_can(planner, 0.0, 0.02)
     again = planner.plan(start, goal, seed=9, target_point=target)
     assert again.success, again.message
@@ -252,7 +254,7 @@ def test_bench_reuse_prints_its_cases(capsys):
     assert main(["bench", "reuse", "--runs", "1", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert set(report["cases"]) == {"first", "another_start", "from_file", "another_grasp", "another_grasp_built",
-                                    "can_moved"}
+                                    "goal_again", "can_moved"}
     for case, r in report["cases"].items():
         assert r["success"] == 1.0 and r["verified"] == 1, (case, r)
         assert r["reused"] == (0 if case in ("first", "another_grasp_built") else 1), (case, r)
@@ -337,3 +339,24 @@ def test_a_reused_paths_clearance_and_corners_are_not_computed_again(planner):
     assert not reused  # the same world: no kept edge's clearance computed again
     again = MotionValidator(planner.system.checker, margins).path_clearance(second.path)
     assert second.stats["min_clearance"] == pytest.approx(again["min_clearance"], abs=1e-12)
+
+
+def test_earlier_goals_are_carried_over_as_ends_with_their_certified_edges():
+    """with_earlier_ends: an earlier goal the query did not end at is carried over with its
+    certified edges to the nodes still kept (a goal without such an edge, or one the query's
+    roadmap has, is not); the query's own goal stays first; at most max_ends ends."""
+    from hand_arm_planning.method.roadmap_memory import with_earlier_ends
+    from hand_arm_planning.planning.prm import KeptRoadmap
+
+    def key(v):
+        return np.array([float(v), 0.0])
+
+    kept = KeptRoadmap(["goal B", "n1", "n2"], [key(10), key(1), key(2)], {(0, 1): "e B1", (1, 2): "e 12"},
+                       {(0, 1), (1, 2)}, (0,))
+    earlier = KeptRoadmap(["n1", "goal A", "goal C", "n9", "goal B"], [key(1), key(20), key(30), key(9), key(10)],
+                          {(0, 1): "e 1A", (2, 3): "e C9", (0, 4): "e 1B"}, {(0, 1), (2, 3), (0, 4)}, (4, 1, 2))
+    out = with_earlier_ends(kept, earlier)
+    assert out.end_only == (0, 3) and out.nodes[3] == "goal A"  # B first (the query's own), then A
+    assert out.edges[(1, 3)] == "e 1A" and (1, 3) in out.certified  # A's edge to n1, which is kept
+    assert "goal C" not in out.nodes  # its only edge goes to n9, which is not kept
+    assert len(with_earlier_ends(kept, earlier, max_ends=1).end_only) == 1

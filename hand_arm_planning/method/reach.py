@@ -43,7 +43,7 @@ def solve(problem: PlanningProblem, approach=None, escape=None, restart=None, me
                 result.stats["first_path_time"] += part.start - whole.start
             result.stats.update(info if restarts == 0 else {"roadmap": "built"})
             if memory is not None and outcome is not None and outcome.lazy is not None:
-                memory.keep(problem, outcome.roadmap, outcome.lazy.certified)
+                memory.keep(problem, outcome.roadmap, outcome.lazy.certified, kept if restarts == 0 else None)
                 result.stats["roadmap_size_nodes"], result.stats["roadmap_size_edges"] = memory.size
             return result
         restarts += 1

@@ -156,7 +156,7 @@ def save_roadmap(path, fingerprint: dict, roadmap: KeptRoadmap) -> Path:
                   params=params, costs=np.array([e.cost for e in edges], float),
                   constrained=np.array([e.constrained for e in edges], bool), forward=forward, boxes=boxes,
                   certified=np.array(sorted(roadmap.certified), np.int64).reshape(-1, 2),
-                  end_only=np.array(sorted(roadmap.end_only), np.int64))
+                  end_only=np.array(list(roadmap.end_only), np.int64))
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
@@ -243,9 +243,9 @@ def _roadmap(a: dict, dof: int) -> tuple[KeptRoadmap, list]:
     certified = {(int(i), int(j)) for i, j in a["certified"]}
     if not certified <= set(edges):
         raise ValueError("certified edges that are not edges")
-    end_only = frozenset(int(i) for i in a["end_only"])
-    if any(not 0 <= i < n for i in end_only):
-        raise ValueError("end-only nodes that are not there")
+    end_only = tuple(int(i) for i in a["end_only"])
+    if any(not 0 <= i < n for i in end_only) or len(set(end_only)) != len(end_only):
+        raise ValueError("end-only nodes that are not there, or named twice")
     return KeptRoadmap(nodes, [keys[i].copy() for i in range(n)], edges, certified, end_only), list(a["forward"])
 
 

@@ -143,15 +143,19 @@ class RoadmapMemory:
                     roadmap_kept_certified=len(roadmap.certified))
         return roadmap, info
 
-    def keep(self, problem, roadmap, certified) -> None:
+    def keep(self, problem, roadmap, certified, started_from=None) -> None:
         """Keep a query's roadmap (planning.prm.Roadmap and its certified edges), its start (node
         0) left out, at most roadmap_max_nodes nodes, with the chart its nodes' coordinates are
-        in; each certified edge's swept box computed once."""
+        in; each certified edge's swept box computed once. started_from: the kept roadmap the
+        query started from (as recalled: in its world and chart), whose goals the query did not
+        end at are carried over (`with_earlier_ends`)."""
         # The goal stays, as an end only (its hand is the user's, often off the PMD subspace:
         # not a roadmap node's): a next query to the same goal is joined to it and its certified
         # edges (the costly ones, a fraction of a millimetre from the target) serve again. The
         # start goes: its edge leaves the constraint.
         kept = KeptRoadmap.of(roadmap, certified, drop=(0,), certified_only=CERTIFIED_ONLY, end_only=(1,))
+        if started_from is not None:
+            kept = with_earlier_ends(kept, started_from)
         kept = kept.newest(int(problem.config.roadmap_max_nodes))
         checker = problem.system.checker
         for e in kept.certified:
@@ -162,6 +166,39 @@ class RoadmapMemory:
                        "query": query_fingerprint(problem)}
         with self._lock:
             self._kept = (roadmap_signature(problem), world_record(problem), kept, fingerprint, chart_of(problem))
+
+
+MAX_ENDS = 8  # goals planned to that a kept roadmap keeps as ends at most (the most recent)
+
+
+def with_earlier_ends(kept: KeptRoadmap, earlier: KeptRoadmap, max_ends: int = MAX_ENDS) -> KeptRoadmap:
+    """`kept` with the goals of `earlier` that it lacks (a query to another goal joins them to
+    nothing) carried over, each with its certified edges to nodes `kept` still has: a cell that
+    plans to a goal, then another, then the first again finds the first's certified edges (the
+    costly ones, near the grasp). At most `max_ends` ends: the query's own, then the earlier
+    ones, the most recent first."""
+    where = {k.tobytes(): i for i, k in enumerate(kept.keys)}
+    nodes, keys, edges, certified = list(kept.nodes), list(kept.keys), dict(kept.edges), set(kept.certified)
+    ends = list(kept.end_only)
+    for end in earlier.end_only:
+        if len(ends) >= max_ends:
+            break
+        if earlier.keys[end].tobytes() in where:
+            continue  # the query's own goal, or kept anyway
+        links = [(a, b, b if a == end else a) for a, b in earlier.certified if end in (a, b)]
+        links = [(a, b, other) for a, b, other in links if earlier.keys[other].tobytes() in where]
+        if not links:
+            continue
+        i = len(nodes)
+        nodes.append(earlier.nodes[end])
+        keys.append(earlier.keys[end])
+        ends.append(i)
+        for a, b, other in links:
+            j = where[earlier.keys[other].tobytes()]
+            pair = (min(i, j), max(i, j))
+            edges[pair] = earlier.edges[(a, b)]
+            certified.add(pair)
+    return KeptRoadmap(nodes, keys, edges, certified, tuple(ends))
 
 
 def _same_chart(a, b) -> bool:

@@ -438,15 +438,15 @@ class KeptRoadmap:
     """A lazy roadmap kept from earlier queries (multi-query use): its nodes with their keys, its
     edges ((i, j) with i < j, indices into `nodes`: interpolated edges or Pending estimates),
     which of them are certified (valid in the world they were kept for) and which nodes serve
-    only as a query's start or goal (`end_only`: a goal planned to before, whose configuration
-    need not be one a roadmap node may have; `build_lazy_prm` joins it only to a query that
-    ends there)."""
+    only as a query's start or goal (`end_only`, the most recent first: goals planned to
+    before, whose configurations need not be ones a roadmap node may have; `build_lazy_prm`
+    joins such a node only to a query that ends there)."""
 
     nodes: list
     keys: list
     edges: dict
     certified: set
-    end_only: frozenset = frozenset()
+    end_only: tuple = ()
 
     @classmethod
     def of(cls, roadmap: Roadmap, certified: set, drop=(0, 1), certified_only: bool = False,
@@ -460,7 +460,7 @@ class KeptRoadmap:
             gone |= set(range(len(roadmap.nodes))) - used
         keep = certified if certified_only else roadmap.edges
         whole = cls(list(roadmap.nodes), list(roadmap.keys), {e: roadmap.edges[e] for e in keep if e in roadmap.edges},
-                    set(certified), frozenset(end_only))
+                    set(certified), tuple(end_only))
         return whole.subset([i for i in range(len(roadmap.nodes)) if i not in gone])
 
     def subset(self, keep, nodes=None) -> "KeptRoadmap":
@@ -471,7 +471,7 @@ class KeptRoadmap:
         return KeptRoadmap([self.nodes[i] for i in index] if nodes is None else list(nodes),
                            [self.keys[i] for i in index], edges,
                            {(index[a], index[b]) for a, b in self.certified if a in index and b in index},
-                           frozenset(index[i] for i in self.end_only if i in index))
+                           tuple(index[i] for i in self.end_only if i in index))
 
     def newest(self, max_nodes: int) -> "KeptRoadmap":
         """At most `max_nodes` nodes: the newest (the oldest dropped first) and the edges among them."""

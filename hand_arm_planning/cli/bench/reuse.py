@@ -12,9 +12,11 @@ long-lived process on the two-can task, seeded runs of each:
   queries share the line-of-sight constraint: a new P_W is another manifold, whose nodes the
   kept ones are not); another grasp built: the same new grasp as a first query (the roadmap
   built, none kept), for what reuse gains on it;
-- can moved: the first query's goal again after can_low moved 2 cm in a random direction in
-  the table's plane (the kept roadmap checked again in the new world); a direction that puts
-  the can inside the goal's margins is drawn again.
+- goal again: the first goal again after the new grasp, in the same world (a cell going back
+  to a grasp it planned before: that goal was carried over as an end of the kept roadmap);
+- can moved: that goal once more after can_low moved 2 cm in a random direction in the
+  table's plane (a replan of the goal just planned to; the kept roadmap checked again in the
+  new world); a direction that puts the can inside the goal's margins is drawn again.
 
 Every plan is verified (`verify_plan`); the figures are the plan calls' wall times."""
 from __future__ import annotations
@@ -31,7 +33,7 @@ import numpy as np
 
 from hand_arm_planning.cli.bench.common import add_seeded_command, percentile, print_report, report_header
 
-CASES = ("first", "another_start", "from_file", "another_grasp", "another_grasp_built", "can_moved")
+CASES = ("first", "another_start", "from_file", "another_grasp", "another_grasp_built", "goal_again", "can_moved")
 
 
 def _on_the_same_line(palm, sight, back, roll) -> np.ndarray:
@@ -115,6 +117,8 @@ def reuse_figures(runs: int = 20, max_time: float = 10.0) -> dict:
         # The same new grasp as a first query (nothing kept, nothing kept after): what reuse gains on it.
         run("another_grasp_built", planner.system, start, GraspGoal(pose, open_hand), seed=seed,
             reuse_roadmap=False, target_point=target.tolist())
+        # Back to the first goal (its certified edges carried over as an end by the new grasp's query).
+        run("goal_again", planner.system, start, goal, seed=seed, target_point=target.tolist())
         for _ in range(20):  # a direction that leaves the goal outside the margins
             obstacles = list(scene.obstacles)
             i = next(k for k, o in enumerate(obstacles) if o.name == "can_low")
@@ -155,9 +159,9 @@ def reuse_markdown(report) -> str:
 def cmd_bench_reuse(args) -> int:
     """The reach's kept roadmap on the two-can task, in one process: a first query (built), the
     same goal from another start (also by a new planner from the roadmap file), a new grasp
-    pose for the same can (the same P_W; also as a first query, for comparison), the goal
-    again after a can moved 2 cm; per case success, verified, how often the roadmap was
-    reused, median, p95 and max time."""
+    pose for the same can (the same P_W; also as a first query, for comparison), the first
+    goal again, and again after a can moved 2 cm; per case success, verified, how often the
+    roadmap was reused, median, p95 and max time."""
     report = reuse_figures(args.runs, args.max_time)
     print_report(report, "cases", "rows", args.json, args.per_run, reuse_markdown)
     return 0
