@@ -6,7 +6,8 @@ found and their shortcuts) and the nodes they join, the query's start left out (
 leaves the constraint). The goal stays as an end only (`KeptRoadmap.end_only`): a next query
 to the same goal is that node, its certified edges, the costly ones a fraction of a
 millimetre from the target, serving again; it is never a waypoint on the way to another goal
-(its hand is the user's, often off the PMD subspace). The nodes' (x, y, z, alpha) are read in
+(its hand is the user's, often off the PMD subspace). A query to another goal carries the
+earlier goals over (`with_earlier_ends`, at most MAX_ENDS). The nodes' (x, y, z, alpha) are read in
 each query's own chart (`in_chart`: alpha = 0 is the goal's roll). (All of it was kept first:
 the uncertified edges of a goal-biased lazy roadmap sent the next search through refutation
 after refutation, slower than building afresh; `bench reuse`.) It serves the next plan of the
