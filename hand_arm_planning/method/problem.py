@@ -141,12 +141,12 @@ class PlanningProblem:
                     ps.arm, ps.branch = arm, self.goal_branch
         found = [ps for ps in samples if ps is not None]
         if not found:
-            return [(False, [])] * n
+            return [(False, []) for _ in range(n)]
         try:
             hands = self.fingers.sample(rng, cfg.cloudsize * len(found), stop=self.stop)
         except SamplingInterrupted as exc:
             self.interrupted = str(exc)
-            return [(False, [])] * n
+            return [(False, []) for _ in range(n)]
         # Joint limits, collisions and the safety margins (padding); the finger samplers
         # already rejected hand self-collisions.
         arms = np.repeat(np.array([ps.arm for ps in found]), cfg.cloudsize, axis=0)

@@ -168,7 +168,6 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time, a
     if escape is not None:
         stats.update(pocket_escape_nodes=len(escape.nodes), pocket_escape_points=reach_end - index[len(path) - 1])
     # min_clearance and where (issue 10), from the edges' own (kept on them: a reused edge's once)
-    stats.update(local.certifier.path_clearance_along(
-        [(e, np.abs(e.points[0] - q_from).max() <= np.abs(e.points[-1] - q_from).max()) for q_from, e in steps]))
+    stats.update(local.certifier.path_clearance_along([(e, e.runs_from(q_from)) for q_from, e in steps]))
     return PlanResult(True, list(problem.system.model.joint_names), None, "ok", waypoints, dense, index, edge_c,
                       stats=stats, phases=phases, **_common(problem, outcome))

@@ -146,8 +146,7 @@ def save_roadmap(path, fingerprint: dict, roadmap: KeptRoadmap) -> Path:
     points = np.concatenate([e.points for e in edges]) if edges else np.zeros((0, q.shape[1]))
     params = np.concatenate([np.asarray(e.params, float) if e.params is not None else
                              np.linspace(0, 1, len(e.points)) for e in edges]) if edges else np.zeros(0)
-    forward = np.array([np.abs(e.points[0] - q[a]).max() <= np.abs(e.points[0] - q[b]).max()
-                        for (a, b), e in zip(pairs, edges)], bool)
+    forward = np.array([e.runs_from(q[a]) for (a, b), e in zip(pairs, edges)], bool)
     boxes = np.array([np.stack(getattr(e, "swept_box", None) or (np.full(3, np.nan), np.full(3, np.nan)))
                       for e in edges], float).reshape(len(edges), 2, 3)
     header = {"format": ROADMAP_FILE_FORMAT, "fingerprint": fingerprint, "nodes": len(nodes), "edges": len(edges)}

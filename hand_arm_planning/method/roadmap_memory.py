@@ -235,9 +235,7 @@ def in_chart(problem, roadmap: KeptRoadmap) -> KeptRoadmap:
     out = roadmap.subset(keep, [dataclasses.replace(roadmap.nodes[i], palm=palms[i].copy() if on[i] else None)
                                 for i in keep])
     for (a, b), edge in out.edges.items():
-        first, second = out.nodes[a], out.nodes[b]
-        if np.abs(edge.points[0] - second.q).max() < np.abs(edge.points[0] - first.q).max():
-            first, second = second, first
+        first, second = (out.nodes[a], out.nodes[b]) if edge.runs_from(out.nodes[a].q) else (out.nodes[b], out.nodes[a])
         if getattr(edge, "refine", None) is not None:
             edge.refine = space.refiner(first, second, edge.constrained)
     return out

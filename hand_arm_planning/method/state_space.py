@@ -53,11 +53,13 @@ class Edge:
     # MotionValidator.path_clearance_along: its points' exact clearance, per world and target.
     clearance_memo: object = field(default=None, repr=False, compare=False)
 
+    def runs_from(self, q_from: np.ndarray) -> bool:
+        """Whether the points start at q_from (nearer their first end than their last)."""
+        return bool(np.abs(self.points[0] - q_from).max() <= np.abs(self.points[-1] - q_from).max())
+
     def oriented(self, q_from: np.ndarray) -> np.ndarray:
         """The points in the direction that starts at q_from."""
-        if np.abs(self.points[0] - q_from).max() <= np.abs(self.points[-1] - q_from).max():
-            return self.points
-        return self.points[::-1]
+        return self.points if self.runs_from(q_from) else self.points[::-1]
 
 
 def palm_between(pa, pb, t):

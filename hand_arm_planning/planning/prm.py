@@ -514,10 +514,13 @@ def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
         index = _join_kept(rm, kept, (s, g))
         for (a, b), edge in kept.edges.items():
             i, j = index[a], index[b]
-            if i is not None and j is not None and i != j and (min(i, j), max(i, j)) not in rm.edges:
+            if i is None or j is None or i == j:
+                continue
+            pair = (min(i, j), max(i, j))
+            if pair not in rm.edges:
                 rm.add_edge(i, j, edge)
-        lazy.certified.update((min(index[a], index[b]), max(index[a], index[b])) for a, b in kept.certified
-                              if index[a] is not None and index[b] is not None and index[a] != index[b])
+            if (a, b) in kept.certified:
+                lazy.certified.add(pair)
         connect_node_lazy(rm, s, k_neighbors, fns, defer, (), created, skip)
     gk = k_neighbors if options.goal_neighbors is None else options.goal_neighbors
     iterations = searches = 0
