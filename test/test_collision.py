@@ -300,12 +300,13 @@ def test_warm_up_compiles_every_public_kernel_of_the_kernel_modules():
 
     code = """
 from numba.core.registry import CPUDispatcher
-from hand_arm_planning.robot.kernels import fk, geometry, motion, path_profile, queries, splines, warmup
+from hand_arm_planning.robot.kernels import fk, geometry, grouped, motion, path_profile, queries, splines, warmup
 warmup.warm_up()
-cold = [f"{m.__name__}.{n}" for m in (fk, geometry, motion, queries, splines, path_profile) for n, k in vars(m).items()
+modules = (fk, geometry, grouped, motion, queries, splines, path_profile)
+cold = [f"{m.__name__}.{n}" for m in modules for n, k in vars(m).items()
         if isinstance(k, CPUDispatcher) and not n.startswith("_") and k.__module__ == m.__name__
         and not k.signatures and n != "sincos_array"]
-public = [n for m in (fk, motion, queries) for n, k in vars(m).items()
+public = [n for m in (fk, grouped, motion, queries) for n, k in vars(m).items()
           if isinstance(k, CPUDispatcher) and not n.startswith("_") and k.__module__ == m.__name__]
 print(len(public), cold)
 """
@@ -619,3 +620,51 @@ def test_environment_geometries_limit_the_primitives_checked_against_the_obstacl
     elbow = checker.geometry_poses(goal[None])[0, checker.geometry_links.index("link_4"), :3, 3]
     other = system.with_obstacles([Obstacle("block", "sphere", pose_matrix(elbow), (0.03,))]).checker
     assert other.in_collision(goal[None], environment_geometries=arm)[0]
+
+
+@pytest.mark.parametrize("kind, size", [("sphere", (0.035,)), ("box", (0.05, 0.06, 0.08)),
+                                        ("cylinder", (0.0317, 0.12))])
+def test_group_clearance_compiled_equals_the_general_queries(system, kind, size):
+    """The closing's per-finger query (one kernel: the hand moved by frames, each finger's
+    clearance to one obstacle, the fingers a touching pair blocks) against geometry_clearance
+    and self_clearance, on random hands around an object in front of the palm."""
+    from hand_arm_planning.method.pick import fingers
+
+    kin, m = system.kinematics, system.model
+    rng = np.random.default_rng(21)
+    n = 300
+    q = np.tile(_home(m), (n, 1))
+    q[:, kin.hand_index] = rng.uniform(m.lower[kin.hand_index], m.upper[kin.hand_index], (n, len(kin.hand_index)))
+    palm = kin.palm_pose(q[:1])[0]
+    centre = palm[:3, 3] + 0.07 * palm[:3, 2]
+    world = system.with_obstacles([Obstacle("target", kind, pose_matrix(centre, [0.3, 0.2, 0.1]), size)])
+    checker = world.checker
+    frames = np.tile(np.eye(4), (n, 1, 1))  # small turns about the palm and shifts
+    frames[:, :3, :3] = Rotation.from_rotvec(rng.uniform(-0.4, 0.4, (n, 3))).as_matrix()
+    frames[:, :3, 3] = palm[:3, 3] - frames[:, :3, :3] @ palm[:3, 3] + rng.uniform(-0.03, 0.03, (n, 3))
+    group = np.full(len(checker.geometry_links), -1)
+    hand_fingers = fingers(world)
+    for f, finger in enumerate(hand_fingers):
+        group[finger.geometries] = f
+    pa, pb = checker.self_pair_indices()
+    pairs = np.flatnonzero((group[pa] >= 0) | (group[pb] >= 0))
+    select = rng.random((n, len(group))) < 0.8
+    cut = 0.008
+    fast = checker.group_clearance(q, "target", group, select, cut, frames=frames, pairs=pairs)
+    slow = checker.group_clearance(q, "target", group, select, cut, frames=frames, pairs=pairs, compiled=False)
+    for (d, a), name in ((fast, "compiled"), (slow, "general")):
+        assert d.shape == a.shape == (n, len(hand_fingers)), name
+    (d1, a1), (d2, a2) = fast, slow
+    blocked = d1 == -1.0
+    assert (blocked == (d2 == -1.0)).all()
+    near = ~blocked & (d1 < cut)
+    assert np.allclose(d1[near], d2[near], atol=1e-9) and (a1[near] == a2[near]).all()
+    far = ~blocked & (d1 >= cut)
+    assert (d2[far] >= cut - 1e-9).all() and np.isinf(d1[~blocked & (a1 < 0)]).all()
+    # Every case is there: blocked fingers, fingers within the cutoff (touching too), beyond it.
+    assert blocked.any() and near.any() and (d1[near] <= 0).any() and far.any()
+    # A finger with nothing selected is not asked about: inf, even where it is blocked.
+    none = checker.group_clearance(q, "target", group, np.zeros_like(select), cut, frames=frames, pairs=pairs)
+    assert np.isinf(none[0]).all() and (none[1] == -1).all()
+    with pytest.raises(ValueError, match="unknown obstacle 'nothing'"):
+        checker.group_clearance(q, "nothing", group, select, cut)

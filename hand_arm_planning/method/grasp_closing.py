@@ -57,29 +57,22 @@ def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=N
     for f, finger in enumerate(hand_fingers):
         geometry_finger[finger.geometries] = f
     hand_pairs = np.flatnonzero((geometry_finger[pa] >= 0) | (geometry_finger[pb] >= 0))
-    pair_finger = np.zeros((len(hand_pairs), n_f), np.int64)  # which fingers a touching pair blocks
-    for col, p in enumerate(hand_pairs):
-        for g in (pa[p], pb[p]):
-            if geometry_finger[g] >= 0:
-                pair_finger[col, geometry_finger[g]] = 1
     n_g = len(checker.geometry_links)
 
-    def measure(rows, hands, select):
+    finger_geoms = np.flatnonzero(geometry_finger >= 0)
+
+    def measure(rows, hands, select, want):
         """Per row: (distance of each finger's selected primitives to the target, -1 where the
-        finger is blocked by another part of the hand (n, F); the nearest primitive (n, F))."""
+        finger is blocked by another part of the hand (n, F); the nearest primitive (n, F)),
+        for the fingers `want` (n, F) (the others inf: no caller reads them)."""
         q = q_pre[rows].copy()
         q[:, hi] = hands
-        gp = checker.geometry_poses(q)
-        if frames is not None:  # the hand moved rigidly (the palm's virtual poses)
-            gp = frames[rows][:, None] @ gp
-        d = checker.geometry_clearance(geometry_poses=gp, padding=only_target, cutoff=cut)[0]
-        d = np.where(select[rows], d, np.inf)
-        touching = checker.self_clearance(geometry_poses=gp, pairs=hand_pairs, cutoff=1e-9) <= 0
-        dist = np.stack([d[:, f.geometries].min(axis=1) for f in hand_fingers], axis=1)
-        arg = np.stack([np.asarray(f.geometries)[np.argmin(d[:, f.geometries], axis=1)] for f in hand_fingers], 1)
-        blocked = (touching.astype(np.int64) @ pair_finger) > 0
+        asked = np.zeros((len(rows), n_g), bool)
+        asked[:, finger_geoms] = select[rows][:, finger_geoms] & want[:, geometry_finger[finger_geoms]]
         # A blocked finger counts as inside (the search stops it short, free, with no contact).
-        return np.where(blocked, -1.0, dist), arg
+        return checker.group_clearance(q, target, geometry_finger, asked, cut,
+                                       frames=None if frames is None else frames[rows], pairs=hand_pairs,
+                                       groups=n_f)
 
     grid = np.linspace(0.0, 1.0, GRID + 1)
     aim = 0.5 * tol
@@ -98,7 +91,8 @@ def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=N
 
         d = np.full((n, len(grid), n_f), np.inf)
         if len(moving):
-            d[moving] = measure(rows, hands_at(rows, s), select)[0].reshape(len(moving), len(grid), n_f)
+            wanted = np.repeat(active[moving], len(grid), axis=0)
+            d[moving] = measure(rows, hands_at(rows, s), select, wanted)[0].reshape(len(moving), len(grid), n_f)
         event = (d <= tol) & active[:, None]
         has = event.any(axis=1)
         first = np.argmax(event, axis=1)
@@ -126,7 +120,7 @@ def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=N
             mid = lo + (hi_s - lo) * frac
             r = np.flatnonzero(todo.any(axis=1))
             s_rows = np.where(todo[r], mid[r], np.where(found[r] | ~active[r], stop[r], lo[r]))
-            dm, _ = measure(r, hands_at(r, s_rows), select)
+            dm, _ = measure(r, hands_at(r, s_rows), select, todo[r])
             hit = (dm > 0) & (dm <= tol) & todo[r]
             out = (dm > tol) & todo[r]
             into = (dm <= 0) & todo[r]
@@ -141,7 +135,7 @@ def close_on_target(system, q_pre, pre, pmd, target, tol, lower, upper, frames=N
         hands = hands_at(np.arange(n), stop)
         arg = np.zeros((n, n_f), int)
         if len(moving):
-            dd, arg[moving] = measure(moving, hands[moving], select)
+            dd, arg[moving] = measure(moving, hands[moving], select, found[moving])
             found[moving] &= (dd > 0) & (dd <= tol)
         return hands, found, arg
 
@@ -218,8 +212,8 @@ def _towards_target(measure, hands, active, moving, select, lower, upper, step: 
         js = joints(i, f)
         up_h[i, js] = np.minimum(hands[i, js] + step, upper[js])
         down_h[i, js] = np.maximum(hands[i, js] - step, lower[js])
-    d_up, _ = measure(np.arange(n), up_h, select)
-    d_down, _ = measure(np.arange(n), down_h, select)
+    d_up, _ = measure(np.arange(n), up_h, select, active)
+    d_down, _ = measure(np.arange(n), down_h, select, active)
     for i, f in pairs:
         js = joints(i, f)
         end[i, js] = upper[js] if d_up[i, f] <= d_down[i, f] else lower[js]

@@ -29,6 +29,7 @@ import numpy as np
 from hand_arm_planning.robot.edges import MotionValidator
 from hand_arm_planning.robot.kernels.fk import geometries_from_links, pose_geometries
 from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, MESH, SPHERE
+from hand_arm_planning.robot.kernels.grouped import group_clearance_batch
 from hand_arm_planning.robot.mesh_approximation import fcl_mesh as _fcl_mesh, load_mesh as _load_mesh
 from hand_arm_planning.robot.kernels.motion import step_displacements
 from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch, in_collision_batch,
@@ -669,6 +670,54 @@ class CollisionChecker:
         env -= self.DISTANCE_TOLERANCE
         nearest[nearest < 0] = 0
         return env, nearest
+
+    def group_clearance(self, q, obstacle: str, group, select, cutoff=np.inf, frames=None, pairs=(),
+                        groups=None, compiled: bool = True):
+        """Per configuration, each group of primitives' (a hand's fingers') clearance to one obstacle.
+
+        q (N, dof); group (G,) int: each primitive's group (-1: none); select (N, G) bool: the
+        primitives counted; frames (N, 4, 4) or None: the robot moved rigidly by them (the
+        palm's virtual poses); pairs: indices into `self_pairs` whose contact blocks both
+        primitives' groups; groups: how many (F; None: the largest in `group` + 1). compiled
+        False: through `geometry_clearance` and `self_clearance` (the same values; always so
+        for meshes).
+
+        Returns (dist (N, F): per group the minimum of `geometry_clearance` over its selected
+        primitives (exact below cutoff, else a lower bound >= cutoff; inf: none selected), -1.0
+        where one is selected and a blocking pair touches; arg (N, F): that primitive, -1 where none is selected)."""
+        o = self._obstacle(obstacle, "obstacle")
+        group = np.ascontiguousarray(group, np.int64)
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        n, n_g = len(q), len(self._geom_link)
+        select = np.ascontiguousarray(np.broadcast_to(select, (n, n_g)), np.bool_)
+        pairs = np.asarray(pairs, np.int64).reshape(-1)
+        n_f = (int(group.max()) + 1 if len(group) else 0) if groups is None else int(groups)
+        frames = np.tile(np.eye(4), (n, 1, 1)) if frames is None else np.ascontiguousarray(frames, float)
+        involved = np.concatenate([np.flatnonzero(group >= 0), self._self_i[pairs], self._self_j[pairs]])
+        if compiled and self._obs_type[o] != MESH and not (self._geom_type[involved] == MESH).any():
+            dist, arg = np.empty((n, n_f)), np.empty((n, n_f), np.int64)
+            m = self.model
+            group_clearance_batch(q, frames, self.base, *m.fk_tables, len(m.link_names), self._geom_link,
+                                  self._geom_box_origin, self._geom_type, self._geom_par, self._geom_radius,
+                                  self._obs_type, self._obs_par, self._obs_pose, self._obs_radius, o,
+                                  np.zeros(n_g), group, select, float(cutoff),
+                                  np.ascontiguousarray(self._pairs[pairs].reshape(-1, 2)), self.DISTANCE_TOLERANCE,
+                                  dist, arg)
+            return dist, arg
+        gp = frames[:, None] @ self.geometry_poses(q)
+        pad = self.padding_only(obstacle)
+        pad[group < 0] = np.inf
+        d = np.where(select, self.geometry_clearance(geometry_poses=gp, padding=pad, cutoff=cutoff)[0], np.inf)
+        touching = self.self_clearance(geometry_poses=gp, pairs=pairs, cutoff=1e-9) <= 0
+        dist, arg = np.full((n, n_f), np.inf), np.full((n, n_f), -1, np.int64)
+        for f in range(n_f):
+            members = np.flatnonzero(group == f)
+            near = members[np.argmin(d[:, members], axis=1)]
+            dist[:, f] = d[np.arange(n), near]
+            arg[:, f] = np.where(np.isfinite(dist[:, f]), near, -1)
+            hit = np.isin(self._self_i[pairs], members) | np.isin(self._self_j[pairs], members)
+            dist[touching[:, hit].any(axis=1) & (arg[:, f] >= 0), f] = -1.0
+        return dist, arg
 
     def self_clearance(self, q=None, pairs=None, cutoff=np.inf, geometry_poses=None) -> np.ndarray:
         """(N, P') distances of the checked self pairs `pairs` (indices into `self_pairs`;
