@@ -227,3 +227,32 @@ def test_the_hand_results_kept_for_a_shape_give_what_a_fresh_generation_gives(sy
         assert a.quality == pytest.approx(b.quality, abs=1e-12) and a.opposition == pytest.approx(b.opposition)
         # The contact points are fcl's witness points: equal within its GJK tolerance.
         np.testing.assert_allclose([c["point"] for c in a.contacts], [c["point"] for c in b.contacts], atol=1e-4)
+
+
+def test_the_arm_search_skips_only_poses_whose_every_preshape_meets_the_world(system, pmd):
+    """_arm_solutions looks at the other IK branches of a pose only where one of the preshapes
+    is free of the world there (the hand is the same on every branch): elsewhere it keeps the
+    nearest solution, which the world filter rejects anyway; everywhere else the choice is the
+    full search's."""
+    from hand_arm_planning.method.grasps import OPENINGS, _arm_solutions, pmd_line
+
+    kin, m = system.kinematics, system.model
+    gs = generate_grasps(system, "goal_can", pmd, start=system.scene.configuration("start"))
+    poses = np.array([c.palm_pose for c, _ in gs.rejected] + [c.palm_pose for c in gs.candidates])
+    ref = system.scene.configuration("start")[kin.arm_index]
+    hands = pmd_line(pmd, OPENINGS, m.lower[kin.hand_index], m.upper[kin.hand_index])
+    pad = 0.005
+    arm_s, ok_s = _arm_solutions(system, poses, ref, pad, hands)
+    arm_f, ok_f = _arm_solutions(system, poses, ref, pad)
+    nearest, ok_n = kin.nearest_arm_solutions(poses, ref, thorough=True)
+    assert (ok_s == ok_f).all() and (ok_s == ok_n).all() and ok_s.sum() > 100
+    free = np.zeros(len(poses), bool)
+    for h in hands:
+        free[ok_s] |= system.checker.valid(kin.configuration(arm_f[ok_s], h), categories=("environment",),
+                                           padding=pad, environment_geometries=system.checker.geometry_is_hand)
+    np.testing.assert_allclose(arm_s[free], arm_f[free], atol=1e-12)
+    np.testing.assert_allclose(arm_s[ok_s & ~free], nearest[ok_s & ~free], atol=1e-12)
+    # Both kinds are there: the skipped poses where the full search found another branch, and
+    # poses whose free preshape got another branch than the nearest.
+    other = np.abs(arm_f - nearest).max(axis=1) > 1e-6
+    assert (ok_s & ~free & other).any() and (free & other).any()

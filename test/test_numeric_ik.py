@@ -179,3 +179,26 @@ def test_the_default_subspace_from_the_joint_limits_lets_a_new_robot_plan(iiwa, 
     r = planner.plan(start, goal, seed=1, max_time=30, pmd_file=str(out))
     assert r.success, r.message
     assert verify_plan(iiwa, r, start, goal, pmd=load_pmd_for(out, iiwa.hand_joint_names)) == []
+
+
+def test_each_branch_at_once_equals_one_branch_at_a_time(system, iiwa):
+    """nearest_arm_solutions_each_branch (the closed form solved once) against per-branch calls
+    on the TX90 (8 branches); on the iiwa's numeric IK (1 branch; seeded from its last
+    solution, so not call for call the same) every solution reaches its pose."""
+    for s in (system, iiwa):
+        kin = s.kinematics
+        q = _random_configurations(s, 40, 12)
+        palms = kin.palm_pose(q)
+        palms[::7, :3, 3] += 5.0  # out of reach
+        ref = q[0, kin.arm_index]
+        arm, ok = kin.nearest_arm_solutions_each_branch(palms, ref)
+        assert arm.shape == (kin.n_branches, len(q), len(kin.arm_index)) and ok.shape == (kin.n_branches, len(q))
+        assert not ok[:, ::7].any() and ok.any()
+        for b in range(kin.n_branches):
+            full = kin.configuration(arm[b][ok[b]], q[ok[b]][:, kin.hand_index])
+            assert np.abs(kin.palm_pose(full) - palms[ok[b]]).max() < 1e-8
+            if s is system:
+                arm_b, ok_b = kin.nearest_arm_solutions(palms, ref, branch=b)
+                assert (ok_b == ok[b]).all() and np.allclose(arm_b[ok_b], arm[b][ok_b], atol=1e-12)
+        empty = kin.nearest_arm_solutions_each_branch(np.zeros((0, 4, 4)), ref)
+        assert empty[0].shape == (kin.n_branches, 0, len(kin.arm_index))

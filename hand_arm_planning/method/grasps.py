@@ -394,7 +394,7 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
     reason = np.full(n_c, "", dtype=object)
 
     hand_only = _HandAlone(system, pmd, name, base, lower, upper)
-    arm, reach = _arm_solutions(system, poses, arm_ref, padding)
+    arm, reach = _arm_solutions(system, poses, arm_ref, padding, hand_only.hands)
     reason[~reach] = "unreachable"
     # Preshapes on the PMD line: per copy the least opened opening whose hand keeps `padding`
     # from the object and is free of itself (per row, found as needed and kept), then, where
@@ -675,11 +675,15 @@ class _HandAlone:
         return [bool(free[owner == k].all()) for k in range(len(rows))]
 
 
-def _arm_solutions(system, poses, arm_ref, padding):
+def _arm_solutions(system, poses, arm_ref, padding, hands=None):
     """(arm (N, arm dof), ok (N,)): per palm pose the arm solution nearest to arm_ref (max norm)
     among those whose arm keeps `padding` from the world and is free of itself and the hand
     (the hand at rest: the arm-hand pairs are the wrist's), over every IK branch; the nearest
-    solution where none is free (the filters reject it later); ok False: no solution."""
+    solution where none is free (the filters reject it later); ok False: no solution.
+
+    hands (L, H) or None: the preshapes a pose may get; a pose where every one of them meets
+    the world (with `padding`) keeps the nearest solution: the world filter rejects it
+    whatever its arm, so its other branches are not looked at."""
     kin, checker = system.kinematics, system.checker
     arm, ok = kin.nearest_arm_solutions(poses, arm_ref, thorough=True)  # grasps all around: far from arm_ref
     if not ok.any():
@@ -695,10 +699,18 @@ def _arm_solutions(system, poses, arm_ref, padding):
     good = np.zeros_like(ok)
     good[ok] = free(arm[ok])
     bad = np.flatnonzero(ok & ~good)
+    if len(bad) and hands is not None:  # the hand at the pose is the same on every branch
+        hand_free = np.zeros(len(bad), bool)
+        for h in hands:
+            todo = np.flatnonzero(~hand_free)
+            if not len(todo):
+                break
+            hand_free[todo] = checker.valid(kin.configuration(arm[bad[todo]], np.repeat(h[None], len(todo), axis=0)),
+                                            categories=("environment",), padding=padding,
+                                            environment_geometries=checker.geometry_is_hand)
+        bad = bad[hand_free]
     if len(bad):
-        sols = [kin.nearest_arm_solutions(poses[bad], arm_ref, branch=b) for b in range(kin.n_branches)]
-        alt = np.stack([s[0] for s in sols])  # (B, n, 6)
-        reach = np.stack([s[1] for s in sols])
+        alt, reach = kin.nearest_arm_solutions_each_branch(poses[bad], arm_ref)  # (B, n, 6), (B, n)
         usable = np.zeros_like(reach)
         usable[reach] = free(alt[reach])
         dist = np.where(usable, np.abs(alt - np.asarray(arm_ref, float)).max(axis=2), np.inf)

@@ -66,6 +66,12 @@ class TX90Solver:
             which[ok] = branch
         return arm, ok, which
 
+    def nearest_each_branch(self, palm_world, arm_ref):
+        branches, reach = self.branches(palm_world)  # once for all branches
+        sols = [nearest_solutions(branches[:, b:b + 1], reach[:, b:b + 1], self.kin.arm_limits, arm_ref)
+                for b in range(self.n_branches)]
+        return np.stack([s[0] for s in sols]), np.stack([s[1] for s in sols])
+
     def branch_of(self, arm, palm_world) -> int:
         br, ok = self.branches(palm_world[None])
         d = np.abs(wrap_angle(br[0] - arm)).max(axis=1)
@@ -141,6 +147,10 @@ class NumericSolver:
             return np.zeros((n, self.ik.chain.n)), np.zeros(n, bool), np.full(n, -1, np.int64)
         arm, ok = self.ik.nearest(self._root(palm_world), arm_ref, thorough)
         return arm, ok, np.where(ok, 0, -1).astype(np.int64)
+
+    def nearest_each_branch(self, palm_world, arm_ref):
+        arm, ok, _ = self.nearest(palm_world, arm_ref)
+        return arm[None], ok[None]
 
     def branch_of(self, arm, palm_world) -> int:
         return 0
@@ -310,6 +320,14 @@ class HandArmKinematics:
             return empty if return_branch else empty[:2]
         arm, ok, which = self.solver.nearest(palm_world, arm_ref, branch, thorough)
         return (arm, ok, which) if return_branch else (arm, ok)
+
+    def nearest_arm_solutions_each_branch(self, palm_world: np.ndarray, arm_ref):
+        """nearest_arm_solutions on each branch alone, at once (the closed form solved once):
+        (arm (B, N, n), ok (B, N))."""
+        palm_world = np.asarray(palm_world, float)
+        if len(palm_world) == 0:
+            return np.zeros((self.n_branches, 0, self.arm_dof)), np.zeros((self.n_branches, 0), bool)
+        return self.solver.nearest_each_branch(palm_world, arm_ref)
 
     def branch_of(self, q) -> int:
         """Which branch configuration q's arm is on (the closed form's 8: 4 shoulder + 2
