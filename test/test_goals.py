@@ -463,3 +463,31 @@ def test_a_hand_far_from_everything_grasps_nothing(planner, task):
     assert grasped_obstacle(system.checker, elsewhere) is None
     r = planner.plan(start, elsewhere, close=True, seed=1, max_time=5)
     assert r.failure_reason == "invalid_request" and "target_object" in r.message, r.message
+
+
+def test_the_request_margins_kept_for_the_next_ask_follow_the_world_and_the_request(planner, task):
+    """request_margins keeps its newest answer (the goal's IK choice asks, then make_problem
+    asks again): the same request gets equal margins, each a copy of its own; another world
+    (a can moved next to the goal's hand) or another padding gets its own."""
+    import dataclasses
+
+    from hand_arm_planning.method.problem import request_margins
+
+    start, goal = task
+    system, cfg = planner.system, planner.config
+    a, _ = request_margins(system, cfg, goal)
+    a.matrix[:] = -1.0  # a caller changing its copy changes nobody else's
+    b, _ = request_margins(system, cfg, goal)
+    assert b.target == "goal_can" and (b.matrix >= 0).all() and b.matrix is not a.matrix
+    fresh = system.with_obstacles(list(system.scene.obstacles))  # the same obstacles, a new world
+    assert np.array_equal(request_margins(fresh, cfg, goal)[0].matrix, b.matrix)
+    palm = system.kinematics.palm_pose(goal)[:3, 3]
+    near = Obstacle("near_can", "cylinder", pose_matrix(palm + [0.0, 0.0, 0.25]), (0.03, 0.1))
+    moved = system.with_obstacles(list(system.scene.obstacles) + [near])
+    c, _ = request_margins(moved, cfg, goal)
+    assert c.matrix.shape[1] == b.matrix.shape[1] + 1
+    wider = dataclasses.replace(cfg, padding=cfg.padding + 0.002)
+    d, _ = request_margins(system, wider, goal)
+    o = next(k for k, n in enumerate(system.checker.obstacle_names) if n != b.target)
+    moving = d.matrix[:, o] > 0
+    assert moving.any() and np.allclose(d.matrix[moving, o], b.matrix[moving, o] + 0.002)

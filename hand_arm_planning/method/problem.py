@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import collections
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -247,16 +247,28 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
         target_object=margins.target, target_object_from=target_source)
 
 
+_LAST_MARGINS = None  # (checker, request key, Margins): the newest request's, one slot
+
+
 def request_margins(system: HandArmSystem, cfg: PlannerConfig, qg, target=None):
     """The safety margins of a request to goal `qg` (robot.edges.margins_for): the target
     object is `target_object` (the parameter, else the scene's), else the obstacle the goal's
     hand grasps. target: P_W (default: target_point(system, qg, cfg.target_point)).
     Returns (margins, where the target came from: 'target_object parameter', 'scene
     target_object', 'goal hand' or 'none'); ValueError names a bad value."""
+    global _LAST_MARGINS
     target = target_point(system, qg, cfg.target_point) if target is None else target
     explicit = cfg.target_object or system.scene.target_object
-    margins = margins_for(system.checker, cfg.padding, cfg.target_padding, explicit or None, target_point=target,
-                          goal=qg)
+    key = (repr(cfg.padding), repr(cfg.target_padding), explicit or None,
+           None if target is None else np.asarray(target, float).tobytes(), np.asarray(qg, float).tobytes())
+    last = _LAST_MARGINS
+    if last is not None and last[0] is system.checker and last[1] == key:
+        margins = last[2]  # the goal's IK choice asked just before make_problem does
+    else:
+        margins = margins_for(system.checker, cfg.padding, cfg.target_padding, explicit or None,
+                              target_point=target, goal=qg)
+        _LAST_MARGINS = (system.checker, key, margins)
+    margins = replace(margins, matrix=margins.matrix.copy(), relaxed=list(margins.relaxed))
     source = ("target_object parameter" if cfg.target_object else "scene target_object" if explicit
               else margins.target_source)
     return margins, source

@@ -595,8 +595,12 @@ class CollisionChecker:
     def self_pairs(self) -> list[tuple[str, str, str]]:
         """The checked robot-robot pairs: (link_a, link_b, category), in the order of the
         self-pair axis of `self_clearance`."""
-        return [(self._geom_names[a], self._geom_names[b], str(c))
-                for a, b, c in zip(self._self_i, self._self_j, self._self_cat)]
+        named = self.__dict__.get("_self_pairs_named")
+        if named is None:  # built once: every motion validator and report asks
+            named = tuple((self._geom_names[a], self._geom_names[b], str(c))
+                          for a, b, c in zip(self._self_i, self._self_j, self._self_cat))
+            self._self_pairs_named = named
+        return list(named)
 
     def self_pair_indices(self) -> tuple[np.ndarray, np.ndarray]:
         """(P,) geometry indices of both primitives of each checked self pair."""

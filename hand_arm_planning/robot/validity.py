@@ -85,4 +85,6 @@ class StateValidityChecker:
     def margin_problem(self, q) -> str:
         """'' or which primitive of q (dof,) is how close to what (the closest offence
         first): the margins' part of `describe`."""
+        if self.certifier.points_ok(np.asarray(q, float)[None])[0]:
+            return ""  # the boolean test first: naming every primitive's distance costs more
         return self.certifier.describe_point(q)
