@@ -37,6 +37,12 @@ def test_box_obstacle_next_to_forearm(model, gap, expected):
     assert bool(checker.in_collision(q[None])[0]) is expected
     pairs = checker.colliding_pairs(q)
     assert ([str(p) for p in pairs] == ["link_4 <-> cube"]) is expected
+    # An obstacle excluded is not checked, with or without padding; an unknown name is named.
+    assert not checker.in_collision(q[None], exclude_obstacles=["cube"])[0]
+    assert checker.valid(q[None], padding=0.01, exclude_obstacles=("cube",))[0]
+    assert bool(checker.valid(q[None], padding=0.01)[0]) is False
+    with pytest.raises(ValueError, match="exclude_obstacles: unknown obstacle 'ball'"):
+        checker.valid(q[None], exclude_obstacles=("ball",))
 
 
 @pytest.mark.parametrize("gap, expected", [(-0.0005, True), (0.0005, False)])

@@ -394,7 +394,7 @@ def generate_grasps(system, name, pmd, *, padding: float = 0.005, contact_tolera
     reason = np.full(n_c, "", dtype=object)
 
     hand_only = _HandAlone(system, pmd, name, base, lower, upper)
-    arm, reach = _arm_solutions(system, poses, arm_ref, padding, hand_only.hands)
+    arm, reach = _arm_solutions(system, poses, arm_ref, padding, hand_only.hands, name)
     reason[~reach] = "unreachable"
     # Preshapes on the PMD line: per copy the least opened opening whose hand keeps `padding`
     # from the object and is free of itself (per row, found as needed and kept), then, where
@@ -675,15 +675,16 @@ class _HandAlone:
         return [bool(free[owner == k].all()) for k in range(len(rows))]
 
 
-def _arm_solutions(system, poses, arm_ref, padding, hands=None):
+def _arm_solutions(system, poses, arm_ref, padding, hands=None, target=None):
     """(arm (N, arm dof), ok (N,)): per palm pose the arm solution nearest to arm_ref (max norm)
     among those whose arm keeps `padding` from the world and is free of itself and the hand
     (the hand at rest: the arm-hand pairs are the wrist's), over every IK branch; the nearest
     solution where none is free (the filters reject it later); ok False: no solution.
 
     hands (L, H) or None: the preshapes a pose may get; a pose where every one of them meets
-    the world (with `padding`) keeps the nearest solution: the world filter rejects it
-    whatever its arm, so its other branches are not looked at."""
+    the world but the target (with `padding`; the target is the hand-alone test's) keeps the
+    nearest solution: the world filter rejects it whatever its arm, so its other branches are
+    not looked at."""
     kin, checker = system.kinematics, system.checker
     arm, ok = kin.nearest_arm_solutions(poses, arm_ref, thorough=True)  # grasps all around: far from arm_ref
     if not ok.any():
@@ -707,7 +708,8 @@ def _arm_solutions(system, poses, arm_ref, padding, hands=None):
                 break
             hand_free[todo] = checker.valid(kin.configuration(arm[bad[todo]], np.repeat(h[None], len(todo), axis=0)),
                                             categories=("environment",), padding=padding,
-                                            environment_geometries=checker.geometry_is_hand)
+                                            environment_geometries=checker.geometry_is_hand,
+                                            exclude_obstacles=() if target is None else (target,))
         bad = bad[hand_free]
     if len(bad):
         alt, reach = kin.nearest_arm_solutions_each_branch(poses[bad], arm_ref)  # (B, n, 6), (B, n)

@@ -425,19 +425,19 @@ class CollisionChecker:
 
     # ------------------------------------------------------------------ public API
     def in_collision(self, q, categories=CATEGORIES, geometry_poses=None, padding=0.0,
-                     obstacle_padding=None, environment_geometries=None) -> np.ndarray:
+                     obstacle_padding=None, environment_geometries=None, exclude_obstacles=()) -> np.ndarray:
         """Bool (N,) for a batch q (N, dof): True where some pair collides (or an obstacle is
         closer than its padding).
 
         geometry_poses: the (N, G, 4, 4) result of `geometry_poses(q)` if the caller has it;
         environment_geometries: (G,) bool, the primitives checked against the obstacles (None:
-        all; e.g. the arm alone, without the hand)."""
+        all; e.g. the arm alone, without the hand); exclude_obstacles: names not checked."""
         env, pair_on, cats = self._masks(categories)
         if environment_geometries is not None:
             env = np.ascontiguousarray(env & np.asarray(environment_geometries, bool))
         q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
-        margin = self._margins(padding, obstacle_padding) if (padding or obstacle_padding) else \
-            self._zero_margin()
+        margin = self._margins(padding, obstacle_padding, exclude_obstacles) \
+            if (padding or obstacle_padding or len(exclude_obstacles)) else self._zero_margin()
         out = np.empty(q.shape[0], bool)
         m = self.model
         if geometry_poses is None:
@@ -471,12 +471,12 @@ class CollisionChecker:
         return z
 
     def valid(self, q, categories=CATEGORIES, padding=0.0, obstacle_padding=None,
-              environment_geometries=None) -> np.ndarray:
+              environment_geometries=None, exclude_obstacles=()) -> np.ndarray:
         """Bool (N,): within joint limits and collision-free (in_collision's options)."""
         q = self.model.check_configuration(q, batch=True)
         ok = self.model.within_limits(q)
         opts = {"padding": padding, "obstacle_padding": obstacle_padding,
-                "environment_geometries": environment_geometries}
+                "environment_geometries": environment_geometries, "exclude_obstacles": exclude_obstacles}
         if ok.all():
             return ~self.in_collision(q, categories, **opts)
         if np.any(ok):
@@ -732,9 +732,9 @@ class CollisionChecker:
         cut = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, float), (gp.shape[0], len(pairs))))
         out = np.empty((gp.shape[0], len(pairs)))
         self_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, sel, cut, out)
-        mesh = set(self._mesh_self)
-        for col, p in enumerate(pairs):
-            if p in mesh:
+        if self._mesh_self:  # the mesh pairs through fcl (most robots have none: no loop over the pairs)
+            for col in np.flatnonzero(np.isin(pairs, self._mesh_self)):
+                p = pairs[col]
                 for k in range(gp.shape[0]):
                     out[k, col] = self._fcl_pair_distance(gp[k], self._self_i[p], self._self_j[p], 1)
         return out - self.DISTANCE_TOLERANCE
