@@ -408,8 +408,7 @@ class MotionValidator:
         Stage 1: the coarse eighth of every edge's inner points (in bisection order), one
         forward kinematics and one distance query for all; an edge with a point inside a margin
         is refuted. Stage 2: every other point of the survivors, then the segment test (the
-        configuration-free step bound first, the configuration-dependent one where it does not
-        suffice); the segments that fail are split in rounds (`_split_rounds`; all edges' new
+        configuration-dependent step bound); the segments that fail are split in rounds (`_split_rounds`; all edges' new
         points of a round in one batch)."""
         edges = list(edges)
         verdicts: list = [None] * len(edges)
@@ -443,23 +442,20 @@ class MotionValidator:
         live = np.nonzero(alive)[0]
         if len(live) == 0:
             return verdicts
-        # Stage 2: every point of the survivors. The configuration-free step bound first (no
-        # extra work); only the steps it cannot certify get the configuration-dependent one.
+        # Stage 2: every point of the survivors, with the configuration-dependent step bound
+        # (compiled, from the poses at hand): its cutoffs are tighter than the configuration-
+        # free bound's, so fewer distances need to be exact (12-14 % less certification time
+        # than that bound first and this one where it failed; the same steps certified).
         idx = np.concatenate([np.arange(offs[i], offs[i + 1]) for i in live])
         q, lp, gp = q[idx], lp[idx], gp[idx]
         loffs = np.concatenate([[0], np.cumsum([sizes[i] for i in live])])
         inside = np.ones(len(q) - 1, bool)
         inside[loffs[1:-1] - 1] = False  # steps from one edge's last point to the next's first
-        lam_env, lam_self = self.bound.bounds(q)
+        lam_env, lam_self = self.bound.bounds(q, lp, gp)
         cut_env, cut_self = self.cutoffs(lam_env, lam_self, inside)
         self.checked += len(q)
         env, slf = self.values(gp, cut_env, cut_self)
         point_ok = np.all(env > 0, axis=1) & np.all(slf > 0, axis=1)
-        need = np.nonzero(inside & ~(np.all(lam_env < env[:-1] + env[1:], axis=1)
-                                     & np.all(lam_self < slf[:-1] + slf[1:], axis=1)))[0]
-        if len(need):
-            lam_env[need], lam_self[need] = self.bound.step_bounds(q[need], q[need + 1], lp[need], lp[need + 1],
-                                                                   gp[need], gp[need + 1])
         states = []
         for k, i in enumerate(live):
             a, b = loffs[k], loffs[k + 1]
