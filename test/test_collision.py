@@ -629,11 +629,14 @@ def test_environment_geometries_limit_the_primitives_checked_against_the_obstacl
 
 
 @pytest.mark.parametrize("kind, size", [("sphere", (0.035,)), ("box", (0.05, 0.06, 0.08)),
-                                        ("cylinder", (0.0317, 0.12))])
-def test_group_clearance_compiled_equals_the_general_queries(system, kind, size):
-    """The closing's per-finger query (one kernel: the hand moved by frames, each finger's
-    clearance to one obstacle, the fingers a touching pair blocks) against geometry_clearance
-    and self_clearance, on random hands around an object in front of the palm."""
+                                        ("cylinder", (0.0317, 0.12)), ("mesh", ())])
+def test_group_clearance_is_the_minimum_over_each_groups_primitives(system, kind, size, tmp_path):
+    """The closing's per-finger query (the hand moved by frames, each finger's clearance to one
+    obstacle, the fingers a touching pair blocks; what no selected primitive needs only bounded)
+    against geometry_clearance and self_clearance asked everything, on random hands around an
+    object in front of the palm (a mesh goes through fcl, the others through one compiled pass)."""
+    import trimesh
+
     from hand_arm_planning.method.pick import fingers
 
     kin, m = system.kinematics, system.model
@@ -643,7 +646,14 @@ def test_group_clearance_compiled_equals_the_general_queries(system, kind, size)
     q[:, kin.hand_index] = rng.uniform(m.lower[kin.hand_index], m.upper[kin.hand_index], (n, len(kin.hand_index)))
     palm = kin.palm_pose(q[:1])[0]
     centre = palm[:3, 3] + 0.07 * palm[:3, 2]
-    world = system.with_obstacles([Obstacle("target", kind, pose_matrix(centre, [0.3, 0.2, 0.1]), size)])
+    mesh = None
+    if kind == "mesh":
+        mesh = str(tmp_path / "ball.stl")
+        trimesh.creation.icosphere(subdivisions=1, radius=0.035).export(mesh)
+        n = 60  # fcl: slower
+        q = q[:n]
+    target = Obstacle("target", kind, pose_matrix(centre, [0.3, 0.2, 0.1]), size, mesh)
+    world = system.with_obstacles([target])
     checker = world.checker
     frames = np.tile(np.eye(4), (n, 1, 1))  # small turns about the palm and shifts
     frames[:, :3, :3] = Rotation.from_rotvec(rng.uniform(-0.4, 0.4, (n, 3))).as_matrix()
@@ -654,23 +664,28 @@ def test_group_clearance_compiled_equals_the_general_queries(system, kind, size)
         group[finger.geometries] = f
     pa, pb = checker.self_pair_indices()
     pairs = np.flatnonzero((group[pa] >= 0) | (group[pb] >= 0))
-    select = rng.random((n, len(group))) < 0.8
+    select = rng.random((n, len(group))) < 0.5
     cut = 0.008
-    fast = checker.group_clearance(q, "target", group, select, cut, frames=frames, pairs=pairs)
-    slow = checker.group_clearance(q, "target", group, select, cut, frames=frames, pairs=pairs, compiled=False)
-    for (d, a), name in ((fast, "compiled"), (slow, "general")):
-        assert d.shape == a.shape == (n, len(hand_fingers)), name
-    (d1, a1), (d2, a2) = fast, slow
-    blocked = d1 == -1.0
-    assert (blocked == (d2 == -1.0)).all()
-    near = ~blocked & (d1 < cut)
-    assert np.allclose(d1[near], d2[near], atol=1e-9) and (a1[near] == a2[near]).all()
-    far = ~blocked & (d1 >= cut)
-    assert (d2[far] >= cut - 1e-9).all() and np.isinf(d1[~blocked & (a1 < 0)]).all()
+    d1, a1 = checker.group_clearance(q, "target", group, select, cut, frames=frames, pairs=pairs)
+    assert d1.shape == a1.shape == (n, len(hand_fingers))
+    # The reference: every primitive's clearance and every pair's distance, exact below the cutoff.
+    gp = frames[:, None] @ checker.geometry_poses(q)
+    every = checker.geometry_clearance(geometry_poses=gp, padding=checker.padding_only("target"), cutoff=cut)[0]
+    touching = checker.self_clearance(geometry_poses=gp, pairs=pairs, cutoff=1e-9) <= 0
+    for f in range(len(hand_fingers)):
+        mine = select & (group == f)
+        has = mine.any(axis=1)
+        best = np.where(mine, every, np.inf).min(axis=1)
+        blocked = has & touching[:, (group[pa[pairs]] == f) | (group[pb[pairs]] == f)].any(axis=1)
+        assert (d1[blocked, f] == -1.0).all() and (d1[~blocked & has, f] > -1.0).all()
+        near = ~blocked & has & (best < cut)
+        assert np.allclose(d1[near, f], best[near], atol=1e-12)
+        assert (every[near, a1[near, f]] == best[near]).all() and mine[near, a1[near, f]].all()
+        far = ~blocked & has & (best >= cut)
+        assert (d1[far, f] >= cut - 1e-9).all()
+        assert np.isinf(d1[~has, f]).all() and (a1[~has, f] == -1).all()
     # Every case is there: blocked fingers, fingers within the cutoff (touching too), beyond it.
-    assert blocked.any() and near.any() and (d1[near] <= 0).any() and far.any()
-    # A finger with nothing selected is not asked about: inf, even where it is blocked.
-    none = checker.group_clearance(q, "target", group, np.zeros_like(select), cut, frames=frames, pairs=pairs)
-    assert np.isinf(none[0]).all() and (none[1] == -1).all()
+    assert (d1 == -1.0).any() and ((d1 > -1.0) & (d1 < cut)).any() and ((d1 > -1.0) & (d1 <= 0)).any()
+    assert ((d1 >= cut) & np.isfinite(d1)).any() and np.isinf(d1).any()
     with pytest.raises(ValueError, match="unknown obstacle 'nothing'"):
         checker.group_clearance(q, "nothing", group, select, cut)

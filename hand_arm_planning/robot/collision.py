@@ -675,52 +675,60 @@ class CollisionChecker:
         nearest[nearest < 0] = 0
         return env, nearest
 
-    def group_clearance(self, q, obstacle: str, group, select, cutoff=np.inf, frames=None, pairs=(),
-                        groups=None, compiled: bool = True):
+    def group_clearance(self, q, obstacle: str, group, select, cutoff=np.inf, frames=None, pairs=(), groups=None):
         """Per configuration, each group of primitives' (a hand's fingers') clearance to one obstacle.
 
         q (N, dof); group (G,) int: each primitive's group (-1: none); select (N, G) bool: the
         primitives counted; frames (N, 4, 4) or None: the robot moved rigidly by them (the
         palm's virtual poses); pairs: indices into `self_pairs` whose contact blocks both
-        primitives' groups; groups: how many (F; None: the largest in `group` + 1). compiled
-        False: through `geometry_clearance` and `self_clearance` (the same values; always so
-        for meshes).
+        primitives' groups; groups: how many (F; None: the largest in `group` + 1).
 
         Returns (dist (N, F): per group the minimum of `geometry_clearance` over its selected
         primitives (exact below cutoff, else a lower bound >= cutoff; inf: none selected), -1.0
-        where one is selected and a blocking pair touches; arg (N, F): that primitive, -1 where none is selected)."""
+        where one is selected and a blocking pair touches; arg (N, F): that primitive, -1 where
+        none is selected). One compiled pass (kernels/grouped.py) but with meshes (fcl): what no
+        selected primitive needs is not computed, or only bounded: the grasp closing asks
+        thousands of these, most of them about one finger or two."""
         o = self._obstacle(obstacle, "obstacle")
         group = np.ascontiguousarray(group, np.int64)
-        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        q = self.model.check_configuration(q, batch=True)
         n, n_g = len(q), len(self._geom_link)
-        select = np.ascontiguousarray(np.broadcast_to(select, (n, n_g)), np.bool_)
+        select = np.ascontiguousarray(np.broadcast_to(np.asarray(select, bool), (n, n_g)) & (group >= 0))
         pairs = np.asarray(pairs, np.int64).reshape(-1)
         n_f = (int(group.max()) + 1 if len(group) else 0) if groups is None else int(groups)
         frames = np.tile(np.eye(4), (n, 1, 1)) if frames is None else np.ascontiguousarray(frames, float)
+        gp = self.geometry_poses(q)
         involved = np.concatenate([np.flatnonzero(group >= 0), self._self_i[pairs], self._self_j[pairs]])
-        if compiled and self._obs_type[o] != MESH and not (self._geom_type[involved] == MESH).any():
-            dist, arg = np.empty((n, n_f)), np.empty((n, n_f), np.int64)
-            m = self.model
-            group_clearance_batch(q, frames, self.base, *m.fk_tables, len(m.link_names), self._geom_link,
-                                  self._geom_box_origin, self._geom_type, self._geom_par, self._geom_radius,
-                                  self._obs_type, self._obs_par, self._obs_pose, self._obs_radius, o,
-                                  np.zeros(n_g), group, select, float(cutoff),
+        dist, arg = np.empty((n, n_f)), np.empty((n, n_f), np.int64)
+        if self._obs_type[o] != MESH and not (self._geom_type[involved] == MESH).any():
+            group_clearance_batch(gp, frames, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
+                                  self._obs_par, self._obs_pose, self._obs_radius, o, group, select, float(cutoff),
                                   np.ascontiguousarray(self._pairs[pairs].reshape(-1, 2)), self.DISTANCE_TOLERANCE,
                                   dist, arg)
             return dist, arg
-        gp = frames[:, None] @ self.geometry_poses(q)
-        pad = self.padding_only(obstacle)
-        pad[group < 0] = np.inf
-        d = np.where(select, self.geometry_clearance(geometry_poses=gp, padding=pad, cutoff=cutoff)[0], np.inf)
-        touching = self.self_clearance(geometry_poses=gp, pairs=pairs, cutoff=1e-9) <= 0
-        dist, arg = np.full((n, n_f), np.inf), np.full((n, n_f), -1, np.int64)
+        # Meshes (fcl): the general queries, what no asked group needs only bounded (cutoff -inf).
+        gp = frames[:, None] @ gp
+        pad = np.full((n_g, len(self.obstacle_names)), np.inf)
+        pad[group >= 0, o] = 0.0
+        d = self.geometry_clearance(geometry_poses=gp, padding=pad, cutoff=np.where(select, float(cutoff), -np.inf))[0]
+        d = np.where(select, d, np.inf)
+        dist[:], arg[:] = np.inf, -1
         for f in range(n_f):
             members = np.flatnonzero(group == f)
-            near = members[np.argmin(d[:, members], axis=1)]
-            dist[:, f] = d[np.arange(n), near]
-            arg[:, f] = np.where(np.isfinite(dist[:, f]), near, -1)
-            hit = np.isin(self._self_i[pairs], members) | np.isin(self._self_j[pairs], members)
-            dist[touching[:, hit].any(axis=1) & (arg[:, f] >= 0), f] = -1.0
+            if len(members):
+                near = members[np.argmin(d[:, members], axis=1)]
+                dist[:, f] = d[np.arange(n), near]
+                arg[:, f] = np.where(np.isfinite(dist[:, f]), near, -1)
+        if len(pairs):
+            asked = arg >= 0
+            ga, gb = group[self._self_i[pairs]], group[self._self_j[pairs]]
+            rel = (np.where(ga >= 0, asked[:, np.maximum(ga, 0)], False)
+                   | np.where(gb >= 0, asked[:, np.maximum(gb, 0)], False))
+            touching = rel & (self.self_clearance(geometry_poses=gp, pairs=pairs,
+                                                  cutoff=np.where(rel, 1e-9, -np.inf)) <= 0)
+            for f in range(n_f):
+                hit = (ga == f) | (gb == f)
+                dist[touching[:, hit].any(axis=1) & asked[:, f], f] = -1.0
         return dist, arg
 
     def self_clearance(self, q=None, pairs=None, cutoff=np.inf, geometry_poses=None) -> np.ndarray:

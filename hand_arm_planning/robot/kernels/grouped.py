@@ -1,20 +1,22 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""A compiled grouped clearance: per configuration, the robot moved rigidly by a frame, each
-group of primitives' (a hand's fingers') clearance to one obstacle, and which groups a pair of
-primitives in contact blocks. The closing of a grasp (method/grasp_closing.py) asks this
-thousands of times; in one pass it saves the arm's primitives, a numpy 4x4 product per
-primitive and the per-group reductions.
+"""A compiled grouped clearance: per configuration, the robot's primitives moved rigidly by a
+frame, each group of primitives' (a hand's fingers') clearance to one obstacle, and the groups
+a touching pair of primitives blocks. The grasp closing (method/grasp_closing.py, through
+`CollisionChecker.group_clearance`) asks this thousands of times, mostly about one finger or
+two: in one pass it saves a numpy 4x4 product per primitive, every distance no asked group
+needs and the per-group reductions.
 
 The distances are `env_clearance_batch`'s (exact below the cutoff, a lower bound >= it
-above) and the contacts `self_distance_batch`'s with a cutoff of 0, so the results match
-the checker's general queries. Meshes are not handled here (the checker's caller falls back).
+above) and the contacts `self_distance_batch`'s with a cutoff of 0, so the results match the
+checker's general queries. Meshes are not handled here (the checker answers those itself).
+The poses come in (`pose_geometries`' output): the forward kinematics inlined here would
+double this kernel's compile time (5 s instead of 3 s on a cold numba cache).
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from hand_arm_planning.robot.kernels.fk import _fk_one
 from hand_arm_planning.robot.kernels.jit import JIT_OPTIONS
 from hand_arm_planning.robot.kernels.queries import _lower_bound, _pair_distance
 
@@ -22,23 +24,19 @@ __all__ = ["group_clearance_batch"]
 
 
 @njit(**JIT_OPTIONS)
-def group_clearance_batch(q, frames, base, root, fi, ff, n_links, glink, gorigin, gtype, gpar, grad,
-                          otype, opar, opose, orad, o, pad, group, select, cutoff, pairs, tol, dist, arg):
-    """Per configuration n (q (N, dof), the robot moved by frames[n] (N, 4, 4)):
+def group_clearance_batch(gps, frames, gtype, gpar, grad, otype, opar, opose, orad, o, group, select, cutoff,
+                          pairs, tol, dist, arg):
+    """Per configuration n (primitive poses gps (N, G, 4, 4), moved by frames[n] (N, 4, 4)):
 
     dist[n, f] <- min over the primitives g of group f (group[g] == f) with select[n, g] of
-    max(distance to obstacle o, 0) - pad[g] - tol (exact below cutoff, else a lower bound
-    >= cutoff - tol; inf: none selected), arg[n, f] <- that primitive (the first of equal
-    values; -1: none); then -1.0 in dist[n, f] where a pair of pairs (P, 2) whose primitives
-    touch (distance <= tol) has a primitive in group f, for the groups with a primitive
-    selected (the others stay inf: a caller selects only what it asks about). Only the
-    primitives in a group or a pair are posed."""
-    G = glink.shape[0]
+    max(distance to obstacle o, 0) - tol (exact below cutoff, else a lower bound >= cutoff -
+    tol; inf: none selected), arg[n, f] <- that primitive (the first of equal values; -1:
+    none); then -1.0 in dist[n, f] where a pair of pairs (P, 2) whose primitives touch
+    (distance <= tol) has a primitive in group f, for the groups with a primitive selected
+    (the others stay inf: a caller selects only what it asks about)."""
+    G = gps.shape[1]
     F = dist.shape[1]
-    links = np.empty((n_links, 4, 4))
-    local = np.empty((G, 4, 4))
     gp = np.empty((G, 4, 4))
-    sc = np.empty((2, fi.shape[0]))
     simplex = np.empty((8, 3))
     used = np.zeros(G, np.bool_)
     blocked = np.zeros(F, np.bool_)
@@ -47,28 +45,19 @@ def group_clearance_batch(q, frames, base, root, fi, ff, n_links, glink, gorigin
     for p in range(pairs.shape[0]):
         used[pairs[p, 0]] = True
         used[pairs[p, 1]] = True
-    for n in range(q.shape[0]):
-        _fk_one(q, n, base, root, fi, ff, links, 0, sc, False)
+    for n in range(gps.shape[0]):
         for g in range(G):
             if not used[g]:
                 continue
-            lk = glink[g]
-            for r in range(3):  # the primitive in the world: links[lk] @ gorigin[g]
+            for r in range(3):  # frames[n] @ gps[n, g]
                 for c in range(4):
-                    local[g, r, c] = (links[lk, r, 0] * gorigin[g, 0, c] + links[lk, r, 1] * gorigin[g, 1, c]
-                                      + links[lk, r, 2] * gorigin[g, 2, c])
-                local[g, r, 3] += links[lk, r, 3]
-            for r in range(3):  # moved: frames[n] @ local
-                for c in range(4):
-                    v = frames[n, r, 0] * local[g, 0, c] + frames[n, r, 1] * local[g, 1, c] \
-                        + frames[n, r, 2] * local[g, 2, c]
+                    v = frames[n, r, 0] * gps[n, g, 0, c] + frames[n, r, 1] * gps[n, g, 1, c] \
+                        + frames[n, r, 2] * gps[n, g, 2, c]
                     if c == 3:
                         v += frames[n, r, 3]
                     gp[g, r, c] = v
-            gp[g, 3, 0] = 0.0
-            gp[g, 3, 1] = 0.0
-            gp[g, 3, 2] = 0.0
-            gp[g, 3, 3] = 1.0
+            for c in range(4):
+                gp[g, 3, c] = gps[n, g, 3, c]
         for f in range(F):
             dist[n, f] = np.inf
             arg[n, f] = -1
@@ -78,13 +67,13 @@ def group_clearance_batch(q, frames, base, root, fi, ff, n_links, glink, gorigin
             if f < 0 or not select[n, g]:
                 continue
             lb = max(_lower_bound(gp, g, gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
-                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o]), 0.0) - pad[g]
+                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o]), 0.0)
             if lb >= cutoff:
                 val = lb  # a lower bound >= the cutoff is the answer
             else:
                 d, _ = _pair_distance(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gp, g,
-                                      otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o, cutoff + pad[g], simplex)
-                val = max(d, 0.0) - pad[g]
+                                      otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o, cutoff, simplex)
+                val = max(d, 0.0)
             val -= tol
             if val < dist[n, f]:
                 dist[n, f] = val

@@ -67,9 +67,9 @@ def warm_up():
     env_clearance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, np.zeros((4, 4)), np.full((1, 4), np.inf),
                         np.empty((1, 4)), np.empty((1, 4), np.int64))
     self_distance_batch(gps, gtype, gpar, grad, pairs, np.full((1, 3), np.inf), np.empty((1, 3)))
-    group_clearance_batch(q, eye[None], eye, 0, fi, ff, 7, glink, gorigin, gtype, gpar, grad, gtype, gpar, opose, grad,
-                          1, np.zeros(4), np.array([0, 0, 1, -1], np.int64), np.ones((1, 4), np.bool_), 0.01, pairs,
-                          1e-9, np.empty((1, 2)), np.empty((1, 2), np.int64))
+    group_clearance_batch(gps, np.tile(eye, (1, 1, 1)), gtype, gpar, grad, gtype, gpar, opose, grad, 1,
+                          np.array([0, 0, 1, -1], np.int64), np.ones((1, 4), np.bool_), 0.01, pairs, 1e-9,
+                          np.empty((1, 2)), np.empty((1, 2), np.int64))
     step_displacements(gps, grad, np.empty(0))
     motion_bounds(np.zeros((0, 2)), np.array([1, 2], np.int64), np.zeros((2, 3)), np.zeros(2, np.bool_),
                   np.full((4, 2), 2, np.int64), np.zeros((2, 4)), np.zeros(4), links, gps,
