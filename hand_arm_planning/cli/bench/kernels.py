@@ -219,7 +219,8 @@ def add_kernels_command(bsub) -> None:
     p = bsub.add_parser("kernels", help="FK, IK and collision-check throughput",
                         description=cmd_bench_kernels.__doc__)
     p.add_argument("--no-cold-start", action="store_true",
-                   help="skip timing the kernels' cold compilation (it takes 30-40 s on 2 cores); the warm start is still timed")
+                   help="skip timing the kernels' cold compilation (it takes 30-40 s on 2 cores); "
+                        "the warm start is still timed")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--compact", action="store_true", help="with --json: on one line")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
