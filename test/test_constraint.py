@@ -80,3 +80,30 @@ def test_compiled_map_matches_the_numpy_equations(setup):
     assert np.allclose(c.palm_pose_on_constraint(xyz[:1], 0.3), c.palm_pose_on_constraint(xyz[:1], [0.3]))
     with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
         c.palm_pose_on_constraint(np.zeros((2, 2)), [0.0, 0.0])
+
+
+def test_compiled_coordinates_match_the_numpy_equations(setup):
+    """coordinates (compiled) against the inverse in numpy: on the constraint (the map's
+    round trip, beta = 0 and pi included) and off it (random palms: the roll of the nearest
+    constrained pose, measured on the sight y axis projected normal to r)."""
+    system, c, _ = setup
+    rng = np.random.default_rng(4)
+    q = rng.uniform(system.model.lower, system.model.upper, (300, system.model.dof))
+    palms = system.palm_pose(q)
+    sight = palms @ c.palm_to_sight
+    r = c.target - sight[:, :3, 3]
+    r /= np.linalg.norm(r, axis=1)[:, None]
+    y0 = (c._align(r) @ c.reference)[:, :, 1]
+    y1 = sight[:, :3, 1] - np.sum(sight[:, :3, 1] * r, axis=1)[:, None] * r
+    alpha = np.arctan2(np.sum(np.cross(y0, y1) * r, axis=1), np.sum(y0 * y1, axis=1))
+    got = c.coordinates(palms)
+    assert np.abs(got[:, :3] - sight[:, :3, 3]).max() < 1e-12
+    assert np.abs(np.angle(np.exp(1j * (got[:, 3] - alpha)))).max() < 1e-12
+    xyz = np.concatenate([c.target + rng.uniform(-0.4, 0.4, (100, 3)),
+                          c.target - 0.2 * c.x_ref[None], c.target + 0.2 * c.x_ref[None]])
+    roll = rng.uniform(-3, 3, len(xyz))
+    back = c.coordinates(c.palm_pose_on_constraint(xyz, roll))
+    assert np.abs(back[:, :3] - xyz).max() < 1e-12 and np.abs(np.angle(np.exp(1j * (back[:, 3] - roll)))).max() < 1e-9
+    assert c.coordinates(palms[0]).shape == (4,) and np.allclose(c.coordinates(palms[0]), got[0])
+    with pytest.raises(ValueError, match=r"shape \(N, 4, 4\)"):
+        c.coordinates(np.zeros((2, 3, 3)))

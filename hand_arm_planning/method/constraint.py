@@ -70,10 +70,54 @@ def palm_poses_kernel(xyz, alpha, target, x_ref, perp, reference, sight_to_palm,
         out[i, 3, 3] = 1.0
 
 
+@njit(cache=True, nogil=True)
+def palm_coordinates_kernel(palms, palm_to_sight, target, x_ref, perp, reference, out):
+    """Compiled inverse of the map (PalmConstraint.coordinates): out (N, 4) = (x, y, z, alpha)
+    of palm poses (N, 4, 4). The roll is measured on the reference y axis turned onto r (normal
+    to r), against the sight frame's y axis projected normal to r (a pose off the constraint:
+    the nearest constrained pose's roll)."""
+    align = np.empty((3, 3))
+    sight = np.empty((3, 4))
+    for i in range(palms.shape[0]):
+        for a in range(3):  # sight = palm @ palm_to_sight (rows 0..2)
+            for b in range(4):
+                sight[a, b] = (palms[i, a, 0] * palm_to_sight[0, b] + palms[i, a, 1] * palm_to_sight[1, b]
+                               + palms[i, a, 2] * palm_to_sight[2, b] + palms[i, a, 3] * palm_to_sight[3, b])
+        dx, dy, dz = target[0] - sight[0, 3], target[1] - sight[1, 3], target[2] - sight[2, 3]
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        rx, ry, rz = dx / dist, dy / dist, dz / dist
+        cx = x_ref[1] * rz - x_ref[2] * ry
+        cy = x_ref[2] * rx - x_ref[0] * rz
+        cz = x_ref[0] * ry - x_ref[1] * rx
+        s = math.sqrt(cx * cx + cy * cy + cz * cz)
+        c = rx * x_ref[0] + ry * x_ref[1] + rz * x_ref[2]
+        beta = math.atan2(s, c)
+        if s > 1e-12:
+            nx, ny, nz = cx / s, cy / s, cz / s
+        else:
+            nx, ny, nz = perp[0], perp[1], perp[2]
+        rotation_about(nx, ny, nz, math.cos(beta), math.sin(beta), align)
+        # y0: column 1 of Rot(beta, n) @ R_ref; y1: the sight's y axis, projected normal to r.
+        y0x = align[0, 0] * reference[0, 1] + align[0, 1] * reference[1, 1] + align[0, 2] * reference[2, 1]
+        y0y = align[1, 0] * reference[0, 1] + align[1, 1] * reference[1, 1] + align[1, 2] * reference[2, 1]
+        y0z = align[2, 0] * reference[0, 1] + align[2, 1] * reference[1, 1] + align[2, 2] * reference[2, 1]
+        along = sight[0, 1] * rx + sight[1, 1] * ry + sight[2, 1] * rz
+        y1x, y1y, y1z = sight[0, 1] - along * rx, sight[1, 1] - along * ry, sight[2, 1] - along * rz
+        crx = y0y * y1z - y0z * y1y
+        cry = y0z * y1x - y0x * y1z
+        crz = y0x * y1y - y0y * y1x
+        out[i, 0] = sight[0, 3]
+        out[i, 1] = sight[1, 3]
+        out[i, 2] = sight[2, 3]
+        out[i, 3] = math.atan2(crx * rx + cry * ry + crz * rz, y0x * y1x + y0y * y1y + y0z * y1z)
+
+
 def warm_up() -> None:
-    """Load (or compile) palm_poses_kernel once per process, outside any plan's time."""
+    """Load (or compile) the map's kernels once per process, outside any plan's time."""
     palm_poses_kernel(np.zeros((1, 3)), np.zeros(1), np.ones(3), np.array([1.0, 0.0, 0.0]),
                       np.array([0.0, 1.0, 0.0]), np.eye(3), np.eye(4), np.empty((1, 4, 4)))
+    palm_coordinates_kernel(np.tile(np.eye(4), (1, 1, 1)), np.eye(4), np.ones(3), np.array([1.0, 0.0, 0.0]),
+                            np.array([0.0, 1.0, 0.0]), np.eye(3), np.empty((1, 4)))
 
 
 class PalmConstraint:
@@ -103,6 +147,7 @@ class PalmConstraint:
         self._perp = perp / np.linalg.norm(perp)
         self._reference = np.ascontiguousarray(self.reference)
         self._sight_to_palm = np.ascontiguousarray(self.sight_to_palm)
+        self._palm_to_sight = np.ascontiguousarray(self.palm_to_sight, dtype=float)
 
     # -------------------------------------------------------------- the map
     def _align(self, r):
@@ -153,19 +198,14 @@ class PalmConstraint:
         with the same origin (the start configuration uses this)."""
         palm_pose = np.asarray(palm_pose, float)
         single = palm_pose.ndim == 2
-        palm_pose = np.atleast_3d(palm_pose) if not single else palm_pose[None]
-        sight = palm_pose @ self.palm_to_sight
-        xyz = sight[:, :3, 3]
-        d = self.target - xyz
-        r = d / np.linalg.norm(d, axis=1)[:, None]
+        palms = np.ascontiguousarray(palm_pose[None] if single else palm_pose, dtype=float)
+        if palms.ndim != 3 or palms.shape[1:] != (4, 4):
+            raise ValueError(f"palm poses must have shape (N, 4, 4) or (4, 4), got {palm_pose.shape}")
         # Rot(alpha, r) = R_sight R_ref^T Rot(beta, n)^T restricted to the plane normal to r;
-        # measure it on the reference y axis, which is normal to r after alignment.
-        base = self._align(r) @ self.reference
-        y0 = base[:, :, 1]
-        y1 = sight[:, :3, 1]
-        y1 = y1 - np.sum(y1 * r, axis=1)[:, None] * r  # off the constraint: project first
-        alpha = np.arctan2(np.sum(np.cross(y0, y1) * r, axis=1), np.sum(y0 * y1, axis=1))
-        out = np.concatenate([xyz, alpha[:, None]], axis=1)
+        # measured on the reference y axis, which is normal to r after alignment (compiled:
+        # a reused roadmap's query reads its kept nodes' coordinates, a few poses a call).
+        out = np.empty((len(palms), 4))
+        palm_coordinates_kernel(palms, self._palm_to_sight, self.target, self.x_ref, self._perp, self._reference, out)
         return out[0] if single else out
 
     def pointing_error(self, sight_pose) -> np.ndarray:
