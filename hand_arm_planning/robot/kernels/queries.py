@@ -323,30 +323,131 @@ def min_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on,
         ib[n] = b
 
 
+@njit(inline="always", **JIT_OPTIONS)
+def _moved_by(gps, n, g, radius):
+    """How far any point of primitive g's box can lie from where it was at configuration
+    n - 1: |centre displacement| + rotation angle x circumradius (as `step_displacements`)."""
+    dx = gps[n, g, 0, 3] - gps[n - 1, g, 0, 3]
+    dy = gps[n, g, 1, 3] - gps[n - 1, g, 1, 3]
+    dz = gps[n, g, 2, 3] - gps[n - 1, g, 2, 3]
+    tr = 0.0
+    for i in range(3):
+        for j in range(3):
+            tr += gps[n - 1, g, i, j] * gps[n, g, i, j]
+    c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
+    return math.sqrt(dx * dx + dy * dy + dz * dz) + math.acos(c) * radius[g]
+
+
 @njit(**JIT_OPTIONS)
 def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
                       pairs, pair_on, out_i):
     """The minimum of `min_distance_batch` over all N configurations of gps, the running
     minimum bounding every configuration's search (most pairs of most configurations are never
     computed). Returns the distance (inf: none); out_i (4,) <- kind, ia, ib and the first
-    configuration where it occurs (-1s when none)."""
+    configuration where it occurs (-1s when none).
+
+    Each pair carries a lower bound from one configuration to the next: its distance there
+    (less DISTANCE_TOLERANCE's 1e-9, GJK's accuracy) or its bound, less how far its primitives
+    moved between the two (`_moved_by`; obstacles stand still). A pair whose carried bound is
+    not below the running minimum is skipped without even its own bound: along a path the
+    pairs far from everything are looked at once in many configurations."""
+    N = gps.shape[0]
     G = gps.shape[1]
-    cap = G * otype.shape[0] + pairs.shape[0] + 1
+    O = otype.shape[0]  # noqa: E741
+    P = pairs.shape[0]
+    cap = G * O + P + 1
     lbs = np.empty(cap)
     idx = np.empty(cap, np.int64)
     simplex = np.empty((8, 3))
-    best = np.inf
     for k in range(4):
         out_i[k] = -1
-    for n in range(gps.shape[0]):
-        d, k, a, b = _distances_one(gps[n], gtype, gpar, grad, otype, opar, opose, orad, env_on,
-                                    env_geoms, pairs, pair_on, lbs, idx, simplex, best, n == 0)
-        if k >= 0 and d < best:
-            best = d
-            out_i[0] = k
-            out_i[1] = a
-            out_i[2] = b
-            out_i[3] = n
+    # The active pairs: robot primitive g against obstacle o (code g * O + o), then self pairs.
+    m = 0
+    for g in range(G):
+        if gtype[g] == MESH or not env_geoms[g]:
+            continue
+        for o in range(O):
+            if otype[o] != MESH and env_on[o]:
+                idx[m] = g * O + o
+                m += 1
+    for p in range(P):
+        if pair_on[p] and gtype[pairs[p, 0]] != MESH and gtype[pairs[p, 1]] != MESH:
+            idx[m] = G * O + p
+            m += 1
+    if m == 0 or N == 0:
+        return np.inf
+    carried = np.empty(m)
+    moved = np.zeros(G)
+    best = np.inf
+    # The first configuration: branch and bound in increasing order of the pairs' bounds.
+    for k in range(m):
+        code = idx[k]
+        if code < G * O:
+            a = code // O
+            o = code % O
+            lbs[k] = _lower_bound(gps[0], a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
+        else:
+            p = code - G * O
+            a = pairs[p, 0]
+            b = pairs[p, 1]
+            lbs[k] = _lower_bound(gps[0], a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                                  gps[0], b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b])
+        carried[k] = lbs[k]
+    order = np.argsort(lbs[:m])
+    for n in range(N):
+        if n > 0:
+            for g in range(G):
+                moved[g] = _moved_by(gps, n, g, grad)
+            for k in range(m):
+                code = idx[k]
+                if code < G * O:
+                    carried[k] -= moved[code // O]
+                else:
+                    p = code - G * O
+                    carried[k] -= moved[pairs[p, 0]] + moved[pairs[p, 1]]
+        gp = gps[n]
+        for kk in range(m):
+            k = order[kk] if n == 0 else kk
+            if carried[k] >= best:
+                if n == 0:
+                    break  # in increasing order of the bounds: no later pair can be nearer
+                continue
+            code = idx[k]
+            if code < G * O:
+                a = code // O
+                o = code % O
+                if n > 0:
+                    carried[k] = max(carried[k], _lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2],
+                                                              grad[a], opose, o, otype[o], opar[o, 0], opar[o, 1],
+                                                              opar[o, 2], orad[o]))
+                    if carried[k] >= best:
+                        continue
+                d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
+                                          best, simplex)
+                kind, b = 0, o
+            else:
+                p = code - G * O
+                a = pairs[p, 0]
+                b = pairs[p, 1]
+                if n > 0:
+                    carried[k] = max(carried[k], _lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2],
+                                                              grad[a], gp, b, gtype[b], gpar[b, 0], gpar[b, 1],
+                                                              gpar[b, 2], grad[b]))
+                    if carried[k] >= best:
+                        continue
+                d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                          gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b,
+                                          best, simplex)
+                kind = 1
+            carried[k] = max(carried[k], d - 1e-9 if exact else d)
+            if exact and d < best:
+                best = d
+                out_i[0] = kind
+                out_i[1] = a
+                out_i[2] = b
+                out_i[3] = n
     return best
 
 
