@@ -27,6 +27,21 @@ from hand_arm_planning.yamlio import excerpt
 SIGHT_DISTANCE = 0.14  # P is 14 cm along x_p from the palm origin (paper Sec. II)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _align_onto(x_ref, perp, rx, ry, rz, out):
+    """out <- Rot(beta, n), the rotation taking x_ref onto the unit vector r: n = x_ref x r /
+    |x_ref x r|, cos(beta) = x_ref . r, sin(beta) = |x_ref x r| (perp where r is parallel to x_ref)."""
+    cx = x_ref[1] * rz - x_ref[2] * ry
+    cy = x_ref[2] * rx - x_ref[0] * rz
+    cz = x_ref[0] * ry - x_ref[1] * rx
+    s = math.sqrt(cx * cx + cy * cy + cz * cz)
+    beta = math.atan2(s, rx * x_ref[0] + ry * x_ref[1] + rz * x_ref[2])
+    if s > 1e-12:
+        rotation_about(cx / s, cy / s, cz / s, math.cos(beta), math.sin(beta), out)
+    else:
+        rotation_about(perp[0], perp[1], perp[2], math.cos(beta), math.sin(beta), out)
+
+
 @njit(cache=True, nogil=True)
 def palm_poses_kernel(xyz, alpha, target, x_ref, perp, reference, sight_to_palm, out):
     """Compiled Eq. 4 for N palm origins: out (N, 4, 4) = [Rot(alpha, r) Rot(beta, n) R_ref | O_p]
@@ -40,18 +55,7 @@ def palm_poses_kernel(xyz, alpha, target, x_ref, perp, reference, sight_to_palm,
         dx, dy, dz = target[0] - xyz[i, 0], target[1] - xyz[i, 1], target[2] - xyz[i, 2]
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         rx, ry, rz = dx / dist, dy / dist, dz / dist
-        # n = x_ref x r / |x_ref x r|, cos(beta) = x_ref . r, sin(beta) = |x_ref x r|
-        cx = x_ref[1] * rz - x_ref[2] * ry
-        cy = x_ref[2] * rx - x_ref[0] * rz
-        cz = x_ref[0] * ry - x_ref[1] * rx
-        s = math.sqrt(cx * cx + cy * cy + cz * cz)
-        c = rx * x_ref[0] + ry * x_ref[1] + rz * x_ref[2]
-        beta = math.atan2(s, c)
-        if s > 1e-12:
-            nx, ny, nz = cx / s, cy / s, cz / s
-        else:
-            nx, ny, nz = perp[0], perp[1], perp[2]
-        rotation_about(nx, ny, nz, math.cos(beta), math.sin(beta), align)
+        _align_onto(x_ref, perp, rx, ry, rz, align)
         rotation_about(rx, ry, rz, math.cos(alpha[i]), math.sin(alpha[i]), roll)
         for a in range(3):
             for b in range(3):
@@ -86,17 +90,7 @@ def palm_coordinates_kernel(palms, palm_to_sight, target, x_ref, perp, reference
         dx, dy, dz = target[0] - sight[0, 3], target[1] - sight[1, 3], target[2] - sight[2, 3]
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         rx, ry, rz = dx / dist, dy / dist, dz / dist
-        cx = x_ref[1] * rz - x_ref[2] * ry
-        cy = x_ref[2] * rx - x_ref[0] * rz
-        cz = x_ref[0] * ry - x_ref[1] * rx
-        s = math.sqrt(cx * cx + cy * cy + cz * cz)
-        c = rx * x_ref[0] + ry * x_ref[1] + rz * x_ref[2]
-        beta = math.atan2(s, c)
-        if s > 1e-12:
-            nx, ny, nz = cx / s, cy / s, cz / s
-        else:
-            nx, ny, nz = perp[0], perp[1], perp[2]
-        rotation_about(nx, ny, nz, math.cos(beta), math.sin(beta), align)
+        _align_onto(x_ref, perp, rx, ry, rz, align)
         # y0: column 1 of Rot(beta, n) @ R_ref; y1: the sight's y axis, projected normal to r.
         y0x = align[0, 0] * reference[0, 1] + align[0, 1] * reference[1, 1] + align[0, 2] * reference[2, 1]
         y0y = align[1, 0] * reference[0, 1] + align[1, 1] * reference[1, 1] + align[1, 2] * reference[2, 1]

@@ -338,6 +338,38 @@ def _moved_by(gps, n, g, radius):
     return math.sqrt(dx * dx + dy * dy + dz * dz) + math.acos(c) * radius[g]
 
 
+@njit(inline="always", **JIT_OPTIONS)
+def _code_bound(code, gp, gtype, gpar, grad, otype, opar, opose, orad, pairs, G, n_obs):
+    """`_lower_bound` of an active pair by its code: robot primitive g against obstacle o
+    (g * O + o), or self pair p (G * O + p), with O = n_obs."""
+    if code < G * n_obs:
+        a = code // n_obs
+        o = code % n_obs
+        return _lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                            opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
+    a = pairs[code - G * n_obs, 0]
+    b = pairs[code - G * n_obs, 1]
+    return _lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                        gp, b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b])
+
+
+@njit(inline="always", **JIT_OPTIONS)
+def _code_distance(code, gp, gtype, gpar, grad, otype, opar, opose, orad, pairs, G, n_obs, prune, simplex):
+    """`_pair_distance` of an active pair by its code (as `_code_bound`): (distance, exact,
+    kind 0 / 1, a, b)."""
+    if code < G * n_obs:
+        a = code // n_obs
+        o = code % n_obs
+        d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                  otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o, prune, simplex)
+        return d, exact, 0, a, o
+    a = pairs[code - G * n_obs, 0]
+    b = pairs[code - G * n_obs, 1]
+    d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                              gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b, prune, simplex)
+    return d, exact, 1, a, b
+
+
 @njit(**JIT_OPTIONS)
 def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, env_geoms,
                       pairs, pair_on, out_i):
@@ -381,18 +413,7 @@ def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, 
     best = np.inf
     # The first configuration: branch and bound in increasing order of the pairs' bounds.
     for k in range(m):
-        code = idx[k]
-        if code < G * O:
-            a = code // O
-            o = code % O
-            lbs[k] = _lower_bound(gps[0], a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
-                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
-        else:
-            p = code - G * O
-            a = pairs[p, 0]
-            b = pairs[p, 1]
-            lbs[k] = _lower_bound(gps[0], a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
-                                  gps[0], b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b])
+        lbs[k] = _code_bound(idx[k], gps[0], gtype, gpar, grad, otype, opar, opose, orad, pairs, G, O)
         carried[k] = lbs[k]
     order = np.argsort(lbs[:m])
     for n in range(N):
@@ -404,8 +425,7 @@ def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, 
                 if code < G * O:
                     carried[k] -= moved[code // O]
                 else:
-                    p = code - G * O
-                    carried[k] -= moved[pairs[p, 0]] + moved[pairs[p, 1]]
+                    carried[k] -= moved[pairs[code - G * O, 0]] + moved[pairs[code - G * O, 1]]
         gp = gps[n]
         for kk in range(m):
             k = order[kk] if n == 0 else kk
@@ -413,34 +433,13 @@ def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, 
                 if n == 0:
                     break  # in increasing order of the bounds: no later pair can be nearer
                 continue
-            code = idx[k]
-            if code < G * O:
-                a = code // O
-                o = code % O
-                if n > 0:
-                    carried[k] = max(carried[k], _lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2],
-                                                              grad[a], opose, o, otype[o], opar[o, 0], opar[o, 1],
-                                                              opar[o, 2], orad[o]))
-                    if carried[k] >= best:
-                        continue
-                d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
-                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
-                                          best, simplex)
-                kind, b = 0, o
-            else:
-                p = code - G * O
-                a = pairs[p, 0]
-                b = pairs[p, 1]
-                if n > 0:
-                    carried[k] = max(carried[k], _lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2],
-                                                              grad[a], gp, b, gtype[b], gpar[b, 0], gpar[b, 1],
-                                                              gpar[b, 2], grad[b]))
-                    if carried[k] >= best:
-                        continue
-                d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
-                                          gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b,
-                                          best, simplex)
-                kind = 1
+            if n > 0:
+                carried[k] = max(carried[k], _code_bound(idx[k], gp, gtype, gpar, grad, otype, opar, opose, orad,
+                                                         pairs, G, O))
+                if carried[k] >= best:
+                    continue
+            d, exact, kind, a, b = _code_distance(idx[k], gp, gtype, gpar, grad, otype, opar, opose, orad, pairs,
+                                                  G, O, best, simplex)
             carried[k] = max(carried[k], d - 1e-9 if exact else d)
             if exact and d < best:
                 best = d
