@@ -25,6 +25,9 @@ from hand_arm_planning.robot.transforms import axis_angle_matrix, invert
 from hand_arm_planning.yamlio import excerpt
 
 SIGHT_DISTANCE = 0.14  # P is 14 cm along x_p from the palm origin (paper Sec. II)
+# Palm origins whose direction to P_W is within this of -x_ref (1 + cos) are off the chart's
+# use: (x, y, z, alpha) is singular at the antipode of the reference line of sight.
+ANTIPODE_MARGIN = 0.05
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -237,3 +240,10 @@ class PalmConstraint:
 
     def distance_to_target(self, xyz) -> np.ndarray:
         return np.linalg.norm(self.target - np.atleast_2d(xyz), axis=1)
+
+    def off_antipode(self, xyz, margin: float = ANTIPODE_MARGIN) -> np.ndarray:
+        """(N,) True for the palm origins xyz (N, 3) whose direction to P_W keeps `margin`
+        (1 + cos) from -x_ref, the chart's singular antipode."""
+        d = self.target - np.atleast_2d(xyz)
+        r = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
+        return r @ self.x_ref > -1 + margin

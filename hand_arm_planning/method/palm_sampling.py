@@ -14,14 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hand_arm_planning.method.constraint import PalmConstraint
+from hand_arm_planning.method.constraint import ANTIPODE_MARGIN, PalmConstraint
 from hand_arm_planning.robot.system import HandArmSystem
 from hand_arm_planning.robot.transforms import unit_quaternion_matrix
-
-
-# Palm origins whose direction to P_W is within this of -x_ref (1 + cos) are not sampled: the
-# chart (x, y, z, alpha) is singular at the antipode of the reference line of sight.
-ANTIPODE_MARGIN = 0.05
 
 
 @dataclass
@@ -85,9 +80,7 @@ class PalmSampler:
             if c is not None:
                 rho_a = self.rho_alpha[0] + ks[todo] * self.rho_alpha[1]
                 a = (alphas[todo, None] + rng.uniform(-1.0, 1.0, (m, n)) * rho_a[:, None]).ravel()
-                d = c.target - xyz
-                r = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
-                keep = (c.distance_to_target(xyz) >= c.min_distance) & (r @ c.x_ref > -1 + self.antipode_margin)
+                keep = (c.distance_to_target(xyz) >= c.min_distance) & c.off_antipode(xyz, self.antipode_margin)
                 xyz, a, owner = xyz[keep], a[keep], owner[keep]
                 poses = c.palm_pose_on_constraint(xyz, a) if len(xyz) else np.zeros((0, 4, 4))
             else:

@@ -42,7 +42,6 @@ import numpy as np
 
 from hand_arm_planning.method.roadmap_file import (ROADMAP_KEYS, load_roadmap, obstacle_entry, query_fingerprint,
                                                    robot_fingerprint, save_roadmap, world_fingerprint)
-from hand_arm_planning.method.palm_sampling import ANTIPODE_MARGIN
 from hand_arm_planning.planning.prm import KeptRoadmap
 
 CERTIFIED_ONLY = True  # keep only the certified edges and their nodes (module docstring)
@@ -226,9 +225,7 @@ def in_chart(problem, roadmap: KeptRoadmap) -> KeptRoadmap:
     if on.any() and c is not None:
         q = np.array([n.q for n in roadmap.nodes])[on]
         palms[on] = c.coordinates(kin.palm_pose(q))
-        d = c.target - palms[on, :3]
-        r = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
-        keep[on] = r @ c.x_ref > -1 + ANTIPODE_MARGIN
+        keep[on] = c.off_antipode(palms[on, :3])
     elif on.any():  # an unconstrained problem has no chart: its nodes are not on one
         keep[on] = False
     keep = np.flatnonzero(keep)

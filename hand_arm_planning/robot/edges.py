@@ -408,8 +408,8 @@ class MotionValidator:
         Stage 1: the coarse eighth of every edge's inner points (in bisection order), one
         forward kinematics and one distance query for all; an edge with a point inside a margin
         is refuted. Stage 2: every other point of the survivors, then the segment test (the
-        configuration-dependent step bound); the segments that fail are split in rounds (`_split_rounds`; all edges' new
-        points of a round in one batch)."""
+        configuration-dependent step bound); the segments that fail are split in rounds
+        (`_split_rounds`; all edges' new points of a round in one batch)."""
         edges = list(edges)
         verdicts: list = [None] * len(edges)
         if not edges:

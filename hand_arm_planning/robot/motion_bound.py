@@ -171,13 +171,6 @@ class MotionBound:
         rel = tail[:, self._pair_a, self._shared] + tail[:, self._pair_b, self._shared]
         return world, rel
 
-    def step_bounds(self, left, right, lp_left, lp_right, gp_left, gp_right):
-        """bounds() of k independent steps left[i] -> right[i] (arrays with a leading k)."""
-        k = len(left)
-        def inter(a, b): return np.stack([a, b], axis=1).reshape((2 * k,) + a.shape[1:])
-        world, rel = self.bounds(inter(left, right), inter(lp_left, lp_right), inter(gp_left, gp_right))
-        return world[::2], rel[::2]
-
     def world_bound(self, q) -> np.ndarray:
         """(N-1, G) lambda_g of the straight steps between the rows of q (N, dof)."""
         q = np.atleast_2d(np.asarray(q, float))

@@ -74,23 +74,30 @@ def motion_bounds(steps, child, axis, prismatic, chain, length, radius, link_pos
             rel[n, p] = tail[pair_a[p], shared[p]] + tail[pair_b[p], shared[p]]
 
 
+@njit(inline="always", **JIT_OPTIONS)
+def _moved_by(gps, n, g, radius):
+    """How far any point of primitive g's box can lie from where it was at configuration
+    n - 1 of posed geometry sets gps (N, G, 4, 4): |centre displacement| + rotation angle x
+    circumradius; trace(R0^T R1) gives the angle."""
+    dx = gps[n, g, 0, 3] - gps[n - 1, g, 0, 3]
+    dy = gps[n, g, 1, 3] - gps[n - 1, g, 1, 3]
+    dz = gps[n, g, 2, 3] - gps[n - 1, g, 2, 3]
+    tr = 0.0
+    for i in range(3):
+        for j in range(3):
+            tr += gps[n - 1, g, i, j] * gps[n, g, i, j]
+    c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
+    return math.sqrt(dx * dx + dy * dy + dz * dz) + math.acos(c) * radius[g]
+
+
 @njit(**JIT_OPTIONS)
 def step_displacements(gps, radius, out):
     """out (N-1,): per step of N posed geometry sets (N, G, 4, 4), the largest over the
-    primitives of |centre displacement| + rotation angle x circumradius (an upper bound of how
-    far any point of the primitive's box moved); trace(R0^T R1) gives the angle."""
+    primitives of `_moved_by` (an upper bound of how far any point of the primitive's box moved)."""
     for n in range(gps.shape[0] - 1):
         worst = 0.0
         for g in range(gps.shape[1]):
-            dx = gps[n + 1, g, 0, 3] - gps[n, g, 0, 3]
-            dy = gps[n + 1, g, 1, 3] - gps[n, g, 1, 3]
-            dz = gps[n + 1, g, 2, 3] - gps[n, g, 2, 3]
-            tr = 0.0
-            for i in range(3):
-                for j in range(3):
-                    tr += gps[n, g, i, j] * gps[n + 1, g, i, j]
-            c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
-            d = math.sqrt(dx * dx + dy * dy + dz * dz) + math.acos(c) * radius[g]
+            d = _moved_by(gps, n + 1, g, radius)
             if d > worst:
                 worst = d
         out[n] = worst

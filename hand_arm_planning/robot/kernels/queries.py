@@ -21,6 +21,7 @@ from hand_arm_planning.robot.kernels.geometry import (BOX, CAPSULE, CYLINDER, ME
                                                       _core_distance, _half, _margin, _obb_separated,
                                                       _point_box_at)
 from hand_arm_planning.robot.kernels.jit import JIT_OPTIONS
+from hand_arm_planning.robot.kernels.motion import _moved_by
 
 __all__ = ["pair_distance", "pair_collide", "in_collision_batch", "in_collision_posed", "colliding_pair_mask",
            "min_distance_batch", "min_distance_over", "env_clearance_batch", "self_distance_batch"]
@@ -321,21 +322,6 @@ def min_distance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on,
         kind[n] = k
         ia[n] = a
         ib[n] = b
-
-
-@njit(inline="always", **JIT_OPTIONS)
-def _moved_by(gps, n, g, radius):
-    """How far any point of primitive g's box can lie from where it was at configuration
-    n - 1: |centre displacement| + rotation angle x circumradius (as `step_displacements`)."""
-    dx = gps[n, g, 0, 3] - gps[n - 1, g, 0, 3]
-    dy = gps[n, g, 1, 3] - gps[n - 1, g, 1, 3]
-    dz = gps[n, g, 2, 3] - gps[n - 1, g, 2, 3]
-    tr = 0.0
-    for i in range(3):
-        for j in range(3):
-            tr += gps[n - 1, g, i, j] * gps[n, g, i, j]
-    c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
-    return math.sqrt(dx * dx + dy * dy + dz * dz) + math.acos(c) * radius[g]
 
 
 @njit(inline="always", **JIT_OPTIONS)
