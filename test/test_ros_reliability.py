@@ -375,9 +375,14 @@ def test_a_plan_gone_stale_while_timed_is_answered_preempted_after_an_error(ros_
         # past its planning, within its timing (DDS latency and load move both: swept)
         time.sleep(rng.uniform(0.5 * planning, whole))
         client.publish_goal(goals[(attempt + 1) % 2])
+        t0 = time.monotonic()
         first, second = plan_result(k), plan_result(k + 1)
         k += 2
         assert second.level == DiagnosticStatus.OK, second.message
+        # The next sweep from the latest plan: plans to goals planned to before get faster (the
+        # kept roadmap), so the first plan's figures would put every goal after its timing.
+        if "while timing the trajectory" not in first.message:
+            planning, whole = float(values(second)["total_time"]), max(time.monotonic() - t0, 1e-3)
         outcomes.append(values(first)["failure_reason"] if first.level == DiagnosticStatus.ERROR else "ok")
         assert outcomes[-1] in ("ok", "preempted"), first.message  # ok: the second goal came after it
         if "while timing the trajectory" in first.message:
