@@ -446,8 +446,9 @@ class MotionValidator:
         # (compiled, from the poses at hand): its cutoffs are tighter than the configuration-
         # free bound's, so fewer distances need to be exact (12-14 % less certification time
         # than that bound first and this one where it failed; the same steps certified).
-        idx = np.concatenate([np.arange(offs[i], offs[i + 1]) for i in live])
-        q, lp, gp = q[idx], lp[idx], gp[idx]
+        if len(live) < len(edges):  # (the poses are large: not copied when every edge is alive)
+            idx = np.concatenate([np.arange(offs[i], offs[i + 1]) for i in live])
+            q, lp, gp = q[idx], lp[idx], gp[idx]
         loffs = np.concatenate([[0], np.cumsum([sizes[i] for i in live])])
         inside = np.ones(len(q) - 1, bool)
         inside[loffs[1:-1] - 1] = False  # steps from one edge's last point to the next's first
@@ -462,8 +463,7 @@ class MotionValidator:
             if not np.all(point_ok[a:b]):
                 verdicts[i] = EdgeVerdict(False, edges[i].points, edges[i].params)
                 continue
-            states.append(_EdgeState(i, edges[i], q[a:b], lp[a:b], gp[a:b], env[a:b], slf[a:b],
-                                     lam_env[a:b - 1], lam_self[a:b - 1]))
+            states.append(_EdgeState(i, edges[i], q[a:b], env[a:b], slf[a:b], lam_env[a:b - 1], lam_self[a:b - 1]))
         self._split_rounds(states, verdicts, max_points)
         return verdicts
 
@@ -502,25 +502,19 @@ class MotionValidator:
                     work.append(_Split(st, bad, parts, at, tm, qm))
             if not work:
                 return
-            # One FK for all new points.
-            qm_all = np.concatenate([w.qm for w in work])
-            lpm_all = checker.link_poses(qm_all)
-            gpm_all = checker.geometry_poses_from_links(lpm_all)
             # Each split step as a block of its end points with the new points between them
-            # (rows of the edge with its new points inserted); all blocks of all edges in one
-            # bound computation, the steps across blocks dropped.
-            pos = 0
+            # (rows of the edge with its new points inserted); one FK for all blocks of all
+            # edges (the end points' poses computed again: cheaper than carrying every point's
+            # poses from round to round) and one bound computation, the steps across blocks
+            # dropped.
             for w in work:
-                w.new = slice(pos, pos + len(w.at))
-                pos += len(w.at)
                 w.q = np.insert(w.st.q, w.at + 1, w.qm, axis=0)
-                w.lp = np.insert(w.st.lp, w.at + 1, lpm_all[w.new], axis=0)
-                w.gp = np.insert(w.st.gp, w.at + 1, gpm_all[w.new], axis=0)
                 w.start = w.bad + _offsets(w.parts - 1)  # each split step's first point, new indices
                 w.rows = _ranges(w.start, w.parts + 1)
-            lam_e_rows, lam_s_rows = self.bound.bounds(np.concatenate([w.q[w.rows] for w in work]),
-                                                       np.concatenate([w.lp[w.rows] for w in work]),
-                                                       np.concatenate([w.gp[w.rows] for w in work]))
+            q_rows = np.concatenate([w.q[w.rows] for w in work])
+            lp_rows = checker.link_poses(q_rows)
+            gp_rows = checker.geometry_poses_from_links(lp_rows)
+            lam_e_rows, lam_s_rows = self.bound.bounds(q_rows, lp_rows, gp_rows)
             all_parts = np.concatenate([w.parts for w in work])
             keep = np.ones(len(lam_e_rows), bool)
             keep[(np.cumsum(all_parts + 1) - 1)[:-1]] = False  # each block's last row to the next block
@@ -529,12 +523,15 @@ class MotionValidator:
             inner = _ranges(_offsets(all_parts), all_parts - 1)
             cut_e = np.maximum(lam_e_sub[inner], lam_e_sub[inner + 1]) * (1 + 1e-9) + 1e-9
             cut_s = np.maximum(lam_s_sub[inner], lam_s_sub[inner + 1]) * (1 + 1e-9) + 1e-9
-            self.checked += len(qm_all)
-            em, sm = self.values(gpm_all, cut_e, cut_s)
-            nxt, sub_pos = [], 0
+            new_rows = _ranges(_offsets(all_parts + 1) + 1, all_parts - 1)  # the blocks' inner rows
+            self.checked += len(new_rows)
+            em, sm = self.values(gp_rows[new_rows], cut_e, cut_s)
+            nxt, sub_pos, new_pos = [], 0, 0
             for w in work:
                 st, n_sub = w.st, int(w.parts.sum())
-                e_m, s_m = em[w.new], sm[w.new]
+                new = slice(new_pos, new_pos + len(w.at))
+                new_pos += len(w.at)
+                e_m, s_m = em[new], sm[new]
                 if not (np.all(e_m > 0) and np.all(s_m > 0)):
                     verdicts[st.index] = EdgeVerdict(False, st.edge.points, st.edge.params)
                 else:
@@ -545,7 +542,7 @@ class MotionValidator:
                     steps = _ranges(w.start, w.parts)
                     lam_env[steps] = lam_e_sub[sub_pos:sub_pos + n_sub]
                     lam_self[steps] = lam_s_sub[sub_pos:sub_pos + n_sub]
-                    st.q, st.lp, st.gp, st.t = w.q, w.lp, w.gp, np.insert(st.t, w.at + 1, w.tm)
+                    st.q, st.t = w.q, np.insert(st.t, w.at + 1, w.tm)
                     st.env = np.insert(st.env, w.at + 1, e_m, axis=0)
                     st.slf = np.insert(st.slf, w.at + 1, s_m, axis=0)
                     st.lam_env, st.lam_self = lam_env, lam_self
@@ -558,21 +555,21 @@ EdgeCertifier = MotionValidator  # the former name (callers and docs before issu
 
 
 class _EdgeState:
-    """An edge under certification (`index` in the batch): its points with their poses,
-    values and step bounds."""
+    """An edge under certification (`index` in the batch): its points with their values and
+    step bounds."""
 
-    def __init__(self, index, edge, q, lp, gp, env, slf, lam_env, lam_self):
-        self.index, self.edge, self.q, self.lp, self.gp = index, edge, q, lp, gp
+    def __init__(self, index, edge, q, env, slf, lam_env, lam_self):
+        self.index, self.edge, self.q = index, edge, q
         self.env, self.slf, self.lam_env, self.lam_self = env, slf, lam_env, lam_self
         self.t = edge.params if edge.params is not None else np.linspace(0.0, 1.0, len(q))
 
 
 class _Split:
     """One round's split of an edge under certification: its failing steps `bad`, the parts
-    of each, the new points (inserted after `at`, at parameters tm: configurations qm) and,
-    once posed, the edge's rows with them (q, lp, gp), `start` of each split step in those and
-    the block `rows` of each; `new`: the new points' slice in the round's batch."""
+    of each, the new points (inserted after `at`, at parameters tm: configurations qm) and the
+    edge's points with them (q), `start` of each split step in those and the block `rows` of
+    each."""
 
     def __init__(self, st, bad, parts, at, tm, qm):
         self.st, self.bad, self.parts, self.at, self.tm, self.qm = st, bad, parts, at, tm, qm
-        self.new = self.q = self.lp = self.gp = self.start = self.rows = None
+        self.q = self.start = self.rows = None
