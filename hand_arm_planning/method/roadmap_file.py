@@ -61,7 +61,18 @@ class RoadmapFileError(ValueError):
 
 
 def _sha256(path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    """The file's SHA-256, hashed again only when its size or modification time changed (every
+    kept roadmap records the robot's: a plan should not read the URDF)."""
+    path = Path(path)
+    st = path.stat()
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    digest = _DIGESTS.get(key)
+    if digest is None:
+        digest = _DIGESTS[key] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return digest
+
+
+_DIGESTS: dict = {}  # (path, size, mtime_ns) -> SHA-256 (_sha256)
 
 
 def robot_fingerprint(system) -> dict:

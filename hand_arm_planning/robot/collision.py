@@ -777,13 +777,15 @@ class CollisionChecker:
                 env[[g for g, name in enumerate(self._geom_names) if name == link]] = False
         return env, pair_on, env_on
 
-    def min_clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=()):
+    def min_clearance(self, q, categories=("environment",), exclude_obstacles=(), exclude_links=(),
+                      geometry_poses=None):
         """The smallest `clearance` over the configurations q (N, dof): (distance, link, other,
         index of the first configuration where it occurs); (inf, '', '', -1) when nothing is
         checked. One branch and bound over the whole sequence: what a path's minimum needs,
-        at a fraction of the per-configuration values' cost."""
+        at a fraction of the per-configuration values' cost. geometry_poses: `geometry_poses(q)`
+        if the caller has them."""
         q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
-        gp = self._posed(q, None)
+        gp = self._posed(q, geometry_poses)
         env, pair_on, env_on = self._clearance_masks(categories, exclude_obstacles, exclude_links)
         info = np.empty(4, np.int64)
         best = min_distance_over(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,

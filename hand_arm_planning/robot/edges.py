@@ -322,13 +322,14 @@ class MotionValidator:
         names = self.checker.obstacle_names
         target = self.margins.target
         static = [self.checker.geometry_links[g] for g in np.nonzero(static_geometries(self.checker))[0]]
+        gp = self.checker.geometry_poses(q)  # one FK for both minima
         d, link, other, k = self.checker.min_clearance(q, exclude_obstacles=[target] if target else [],
-                                                       exclude_links=static)
+                                                       exclude_links=static, geometry_poses=gp)
         out = {"min_clearance": float(d), "min_clearance_link": link, "min_clearance_obstacle": other,
                "min_clearance_index": max(k, 0), "target_object": target, "target_clearance": None}
         if target is not None:
             out["target_clearance"] = float(self.checker.min_clearance(
-                q, exclude_obstacles=[n for n in names if n != target])[0])
+                q, exclude_obstacles=[n for n in names if n != target], geometry_poses=gp)[0])
         return out
 
     def path_clearance_along(self, edges) -> dict:
