@@ -161,6 +161,16 @@ def load_allowed_pairs(path) -> list[tuple[str, str]]:
     return out
 
 
+def _is_static(model, link: str) -> bool:
+    """Whether no joint moves `link` (every joint from it to the root is fixed)."""
+    while link in model.parent_joint:
+        joint = model.parent_joint[link]
+        if joint.type != "fixed":
+            return False
+        link = joint.parent
+    return True
+
+
 class CollisionChecker:
     """Validity of configurations: collisions with the scene and self-collisions.
 
@@ -204,6 +214,7 @@ class CollisionChecker:
             hand_links = {n for n in model.link_names if n.startswith(hand_prefix)}
         self.hand_links = frozenset(hand_links)
         self._geom_is_hand = np.array([g.link in self.hand_links for g in geoms])
+        self._geom_is_static = np.array([_is_static(model, g.link) for g in geoms], bool)
         params = [_kernel_params(g.type, g.size, h) for g, h in zip(geoms, half)]
         self._geom_type = np.array([p[0] for p in params], np.int64)
         self._geom_par = np.array([p[1] for p in params], float).reshape(-1, 3)
@@ -564,6 +575,11 @@ class CollisionChecker:
     def geometry_is_hand(self) -> np.ndarray:
         """(G,) True for the hand's primitives."""
         return self._geom_is_hand.copy()
+
+    @property
+    def geometry_is_static(self) -> np.ndarray:
+        """(G,) True for the primitives that no joint moves (the robot's fixed base)."""
+        return self._geom_is_static.copy()
 
     def displacement_bound(self, q_points=None, geometry_poses=None) -> np.ndarray:
         """(N-1,) per step of a sequence of N configurations: an upper bound of how far any

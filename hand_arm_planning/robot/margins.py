@@ -37,16 +37,7 @@ class Margins:
 
 def static_geometries(checker) -> np.ndarray:
     """(G,) True for the primitives that no joint moves (the robot's fixed base)."""
-    model = checker.model
-    out = []
-    for link in checker.geometry_links:
-        moving = False
-        while link in model.parent_joint:
-            j = model.parent_joint[link]
-            moving |= j.type != "fixed"
-            link = j.parent
-        out.append(not moving)
-    return np.array(out, bool)
+    return checker.geometry_is_static
 
 
 def nearest_obstacle(checker, point) -> str | None:
@@ -65,22 +56,26 @@ def grasped_obstacle(checker, goal, reach: float = GRASP_REACH) -> str | None:
     few mm of it, while the table under it is near the fingertips only. None without obstacles
     or when no hand primitive comes within `reach` [m] of one (a hand in free space grasps
     nothing; the nearest obstacle 30 cm away is not a guess worth making)."""
+    return _grasped(checker, goal, reach)[0]
+
+
+def _grasped(checker, goal, reach: float = GRASP_REACH):
+    """(grasped_obstacle, every primitive's distance (G,) to it alone; None without one)."""
     names = checker.obstacle_names
     if not names:
-        return None
+        return None, None
     q = np.asarray(goal, float)[None]
     hand = checker.geometry_is_hand
     clearance, nearest = checker.geometry_clearance(q, 0.0)
     if not float(clearance[0][hand].min()) <= reach:
-        return None
-    best, best_score = None, np.inf
+        return None, None
+    best, best_d, best_score = None, None, np.inf
     for o in dict.fromkeys(int(i) for i in nearest[0][hand]):  # first-seen order: ties keep the first
-        only = checker.padding_matrix(0.0, [n for k, n in enumerate(names) if k != o])
-        d = checker.geometry_clearance(q, only)[0][0][hand]
-        score = float(np.clip(d, 0.0, None).mean())
+        d = checker.geometry_clearance(q, checker.padding_only(names[o]))[0][0]
+        score = float(np.clip(d[hand], 0.0, None).mean())
         if score < best_score:
-            best, best_score = names[o], score
-    return best
+            best, best_d, best_score = names[o], d, score
+    return best, best_d
 
 
 def margins_for(checker, padding: float, target_padding: float = 0.0, target_object: str | None = None,
@@ -106,9 +101,9 @@ def margins_for(checker, padding: float, target_padding: float = 0.0, target_obj
     if target_object is not None and target_object not in names:
         raise ValueError(f"target_object {target_object!r} is not an obstacle of the scene; "
                          f"its obstacles are {names}")
-    target, source = target_object, "target_object"
+    target, source, target_d = target_object, "target_object", None
     if target is None and goal is not None:
-        target, source = grasped_obstacle(checker, goal), "goal hand"
+        (target, target_d), source = _grasped(checker, goal), "goal hand"
     elif target is None and target_point is not None:
         target, source = nearest_obstacle(checker, target_point), "target_point"
     if target is None:
@@ -118,9 +113,9 @@ def margins_for(checker, padding: float, target_padding: float = 0.0, target_obj
     if target is not None:
         t = names.index(target)
         pad[checker.geometry_is_hand, t] = target_padding
-        if goal is not None:
-            only_target = checker.padding_only(target)
-            d = checker.geometry_clearance(np.asarray(goal, float)[None], only_target)[0][0]
+        if goal is not None:  # the goal's distances to the target (the grasp test's, when it chose it)
+            d = target_d if target_d is not None else \
+                checker.geometry_clearance(np.asarray(goal, float)[None], checker.padding_only(target))[0][0]
             for g in np.nonzero(d < pad[:, t])[0]:
                 pad[g, t] = 0.5 * max(float(d[g]), 0.0)
                 relaxed.append((checker.geometry_links[g], target, float(pad[g, t])))
