@@ -284,35 +284,22 @@ def test_labels_keep_incompatible_endpoints_apart_also_when_deferred(defer):
     assert all(np.isfinite(e.cost) for e in out.roadmap.edges.values())
 
 
-@pytest.mark.parametrize("seed", range(5))
-def test_refutations_rebuild_the_components_only_when_start_and_goal_fall_apart(seed, monkeypatch):
-    """A refuted edge does not rebuild the union-find by itself: the next A* runs at once, and
-    the components are rebuilt exactly when it finds start and goal apart (the sampling that
-    follows needs them right). The path found is still free; with the lazy cycles (every
-    neighbour joined) most refutations leave a way round, so they outnumber the rebuilds."""
-    import hand_arm_planning.planning.prm as prm
-
-    failed, rebuilt = [0], [0]
-    real_astar, real_rebuild = prm.astar, prm.Roadmap.rebuild_components
-
-    def counted_astar(*args):
-        path = real_astar(*args)
-        failed[0] += path is None
-        return path
-
-    def counted_rebuild(self):
-        rebuilt[0] += 1
-        real_rebuild(self)
-
-    monkeypatch.setattr(prm, "astar", counted_astar)
-    monkeypatch.setattr(prm.Roadmap, "rebuild_components", counted_rebuild)
-    toy = Toy(seed)
-    out = build_lazy_prm(START, GOAL, toy.lazy_fns(), toy.rng, PrmOptions(k_neighbors=8, skip_same_component=False))
-    assert out.success
-    nodes = [out.roadmap.nodes[i] for i in out.path]
-    assert all(seg_free(a, b) for a, b in zip(nodes, nodes[1:]))
-    assert rebuilt[0] == failed[0]
-    assert out.refuted > rebuilt[0]
+def test_refutations_rebuild_the_components_only_when_they_split():
+    """components_changed: False while a refuted edge's ends stay connected (a cycle), True
+    once one is cut off; the union-find then agrees with reachability."""
+    rm = Roadmap()
+    for p in ([0, 0], [1, 0], [1, 1], [0, 1], [5, 5]):
+        rm.add_node(np.array(p, float), np.array(p, float))
+    for a, b in ((0, 1), (1, 2), (2, 3), (3, 0)):
+        rm.add_edge(a, b, Seg(rm.nodes[a], rm.nodes[b]))
+    lazy = LazyEdges(rm, PlannerFunctions(distance=dist, validate=lambda e: False))
+    assert lazy.check_path([0, 1]) is False and (0, 1) not in rm.edges
+    assert not lazy.components_changed() and rm.connected(0, 1)  # the way round: 0-3-2-1
+    assert lazy.check_path([2, 3]) is False
+    assert lazy.components_changed()  # {0, 3} and {1, 2} now
+    rm.rebuild_components()
+    assert rm.components.same(0, 3) and rm.components.same(1, 2) and not rm.components.same(0, 1)
+    assert not rm.connected(0, 4) and lazy.removed == []
 
 
 def test_rrt_connect_stops_extending_when_a_step_makes_no_progress():

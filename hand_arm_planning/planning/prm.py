@@ -323,10 +323,19 @@ class LazyEdges:
         self.certified: set = set()
         self.checked = 0
         self.refuted = 0
+        self.removed: list = []  # refuted edges since the caller last looked (`components_changed`)
 
     def _refute(self, e) -> None:
         self.rm.remove_edge(*e)
         self.refuted += 1
+        self.removed.append(e)
+
+    def components_changed(self) -> bool:
+        """After refutations: whether removing the refuted edges split a component (some
+        refuted edge's ends are no longer connected). If not, the union-find is still right
+        and need not be rebuilt (with cycles it mostly is: a rebuild is a union per edge)."""
+        removed, self.removed = self.removed, []
+        return any(not self.rm.connected(a, b) for a, b in removed)
 
     def check_path(self, path: list[int], adjacency: dict | None = None):
         """Validate the path's unchecked edges in priority order until one fails (Pending edges
@@ -525,7 +534,7 @@ def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
         while rm.components.same(s, g):
             path = astar(rm.adjacency, s, g, rm.heuristic_to(g, distance))
             searches += 1
-            if path is None:  # a refutation split them (the components are stale until rebuilt)
+            if path is None:  # cannot happen while the components agree; be safe
                 rm.rebuild_components()
                 break
             verdict = lazy.check_path(path)
@@ -535,10 +544,8 @@ def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
                 continue
             if verdict is True:
                 return outcome(True, path)
-            # A refuted edge may have split start from goal: the next A* says so (it returns
-            # None), and only then are the components rebuilt, for the sampling that follows.
-            # Testing each refuted edge's ends and rebuilding whenever any component split cost
-            # more than the failed searches (a rebuild per 1.5 refutations on the two-can task).
+            if lazy.components_changed():
+                rm.rebuild_components()
         if should_stop():
             return outcome(False, None)
         iterations += 1
