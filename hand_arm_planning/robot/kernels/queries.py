@@ -217,6 +217,16 @@ def colliding_pair_mask(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin
 
 
 @njit(inline="always", **JIT_OPTIONS)
+def _sphere_bound(A, i, ra, B, j, rb):
+    """The bounding spheres' lower bound of the distance of primitives A[i] and B[j] (the
+    first term of `_lower_bound`, at a third of its cost: enough for a pair far apart)."""
+    dx = A[i, 0, 3] - B[j, 0, 3]
+    dy = A[i, 1, 3] - B[j, 1, 3]
+    dz = A[i, 2, 3] - B[j, 2, 3]
+    return math.sqrt(dx * dx + dy * dy + dz * dz) - ra - rb
+
+
+@njit(inline="always", **JIT_OPTIONS)
 def _lower_bound(A, i, ta, a0, a1, a2, ra, B, j, tb, b0, b1, b2, rb):
     """A cheap lower bound of the distance of primitives A[i] and B[j]: their bounding
     spheres, and each one's bounding sphere against the other's box."""
@@ -449,23 +459,28 @@ def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, c
     ids = np.empty(O + 1, np.int64)
     simplex = np.empty((8, 3))
     for n in range(gps.shape[0]):
+        gp = gps[n]
         for g in range(G):
             out[n, g] = np.inf
             nearest[n, g] = -1
             if gtype[g] == MESH:
                 continue
+            cut = cutoff[n, g]
             m = 0
             for o in range(O):
                 if otype[o] == MESH or not (pad[g, o] < np.inf):
                     continue
-                lb = _lower_bound(gps[n], g, gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
-                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
+                # The spheres' bound first: where it reaches the cutoff it is the answer's
+                # candidate as it is (only its being >= cutoff matters), else the tighter one.
+                lb = _sphere_bound(gp, g, grad[g], opose, o, orad[o])
+                if max(lb, 0.0) - pad[g, o] < cut:
+                    lb = _lower_bound(gp, g, gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
+                                      opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
                 lbs[m] = max(lb, 0.0) - pad[g, o]
                 ids[m] = o
                 m += 1
             best = np.inf
             best_o = -1
-            cut = cutoff[n, g]
             for _ in range(m):
                 k = 0
                 for i in range(1, m):
@@ -482,7 +497,7 @@ def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, c
                         best_o = o
                     break
                 lbs[k] = np.inf
-                d, exact = _pair_distance(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gps[n], g,
+                d, exact = _pair_distance(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gp, g,
                                           otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
                                           bound + pad[g, o], simplex)
                 val = max(d, 0.0) - pad[g, o]
