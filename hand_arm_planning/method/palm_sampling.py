@@ -34,6 +34,15 @@ def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
     return unit_quaternion_matrix(unit[:, [1, 2, 3, 0]])  # the draws' columns are (w, x, y, z)
 
 
+# A request draws as many candidates a round as make all of them fail with at most this
+# probability, by the acceptance seen so far (at most `batch`; FIRST_ROUND before it has seen
+# ROUND_EVIDENCE candidates): on the two-can task 99 % of the candidates are accepted, and
+# 16 a round computed the IK of 16 poses for every sample taken.
+ROUND_MISS = 0.05
+FIRST_ROUND = 4
+ROUND_EVIDENCE = 32
+
+
 class PalmSampler:
     """SamplePalm: rho_x = rho_x0 + k rho_x1, rho_alpha = rho_a0 + k rho_a1 (paper: 5 + 20k cm,
     pi/4 + k pi/4), k = 0 at the goal and 1 at the start."""
@@ -49,6 +58,20 @@ class PalmSampler:
         self.batch = batch
         self.max_attempts = max_attempts
         self.antipode_margin = antipode_margin
+        # What the candidates gave so far (round_size): drawn, with a pose and an IK solution,
+        # their arms tested for self-collision, free.
+        self.drawn = self.solved = self.tested = self.free = 0
+
+    def round_size(self) -> int:
+        """Candidates a request draws in the next round (ROUND_MISS): 1 to `batch`."""
+        if self.drawn < ROUND_EVIDENCE:
+            return min(FIRST_ROUND, self.batch)
+        rate = self.solved / self.drawn * (self.free / self.tested if self.tested else 1.0)
+        if rate >= 1.0:
+            return 1
+        if rate <= 0.0:
+            return self.batch
+        return int(np.clip(np.ceil(np.log(ROUND_MISS) / np.log1p(-rate)), 1, self.batch))
 
     def sample(self, rng: np.random.Generator, position, alpha, k: float, arm_ref, stop=None) -> PalmSample | None:
         """One palm sample around (position, alpha), within the half-sizes of k (rho_x,
@@ -59,7 +82,7 @@ class PalmSampler:
 
     def sample_many(self, rng: np.random.Generator, positions, alphas, ks, arm_refs, stop=None) -> list:
         """`sample` for B requests at once (positions (B, 3), alphas (B,), ks (B,), arm_refs
-        (B, arm dof)), each drawn as `sample` draws it: `batch` candidates a round, the first
+        (B, arm dof)), each drawn as `sample` draws it: `round_size()` candidates a round, the first
         (in draw order) with an IK solution whose arm is free of itself taken. One IK and one
         self-collision call serve every request of a round (each request's next candidate in
         a further call only where its first collides), so B samples cost little more than one.
@@ -69,11 +92,11 @@ class PalmSampler:
         ks, arm_refs = np.asarray(ks, float), np.asarray(arm_refs, float)
         out = [None] * len(ks)
         todo = np.arange(len(ks))
-        tried, n = 0, self.batch
+        tried = 0
         while len(todo) and tried < self.max_attempts:
             if tried and stop is not None and stop.stop():
                 break
-            m = len(todo)
+            m, n = len(todo), min(self.round_size(), self.max_attempts - tried)
             rho_x = self.rho_x[0] + ks[todo] * self.rho_x[1]
             xyz = (positions[todo, None, :] + rng.uniform(-1.0, 1.0, (m, n, 3)) * rho_x[:, None, None]).reshape(-1, 3)
             owner = np.repeat(todo, n)
@@ -90,6 +113,8 @@ class PalmSampler:
                 poses[:, :3, 3] = xyz
             tried += n
             arms, ok, branches = kin.nearest_arm_solutions(poses, arm_refs[owner], return_branch=True)
+            self.drawn += m * n
+            self.solved += int(ok.sum())
             self._take_free(np.flatnonzero(ok), owner, arms, branches, poses, xyz, a, out)
             todo = np.array([t for t in todo if out[t] is None], int)
         return out
@@ -104,6 +129,8 @@ class PalmSampler:
             head[1:] = own[1:] != own[:-1]
             first = cand[head]
             free = self.system.checker.valid(self.hand_full(arms[first]), categories={"arm"})
+            self.tested += len(first)
+            self.free += int(free.sum())
             for i in first[free]:
                 palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
                 out[owner[i]] = PalmSample(arms[i], palm, poses[i], int(branches[i]))
