@@ -103,9 +103,7 @@ def test_rrt_connect_failure_reports_the_trees_not_the_two_node_roadmap(planner,
 
     start, goal = task
     cfg = planner.config.updated(planner="rrt_connect", max_time=1.0, seed=1)
-    # 20 readings: the palm sampler asks the stop condition between its rounds, and draws few
-    # candidates a round once it has seen most accepted (a few more rounds than 16 a round).
-    problem = make_problem(planner.system, cfg, start, goal, StopCondition(1.0, clock=SteppingClock(0.05)),
+    problem = make_problem(planner.system, cfg, start, goal, StopCondition(1.0, clock=SteppingClock(0.2)),
                            planner._pmd)
     r = solve(problem)
     assert not r.success and r.failure_reason == "timeout", r.message
