@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from hand_arm_planning.method.constraint import SIGHT_DISTANCE, PalmConstraint
-from hand_arm_planning.method.palm_sampling import (FIRST_ROUND, ROUND_EVIDENCE, ROUND_MISS, PalmSampler,
-                                                    random_rotations)
+from hand_arm_planning.method.palm_sampling import CHUNK_MISS, FIRST_CHUNK, PalmSampler, random_rotations
 from hand_arm_planning.planning.stop import StopCondition
 
 
@@ -81,31 +80,39 @@ def test_the_stop_condition_ends_the_attempts(system, setup):
     assert sampler.sample(np.random.default_rng(0), far, 0.0, 0.0, goal[kin.arm_index], stop=stop) is None
     assert stop.checks == 1 and stop.reason == "timeout"  # one batch, then it asked and stopped
     counting = StopCondition(None)
-    sampler = PalmSampler(system, constraint, goal[kin.hand_index], max_attempts=10_000)
     assert sampler.sample(np.random.default_rng(0), far, 0.0, 0.0, goal[kin.arm_index], stop=counting) is None
-    # Without a stop: every round, asked between them: FIRST_ROUND candidates a round until
-    # ROUND_EVIDENCE are seen, then (none accepted) the whole batch.
-    rounds = ROUND_EVIDENCE // FIRST_ROUND + int(np.ceil((10_000 - ROUND_EVIDENCE) / sampler.batch))
-    assert counting.checks == rounds - 1 and sampler.drawn == 10_000 and sampler.solved == 0
+    assert counting.checks == 10_000 // sampler.batch - 1  # without a stop: every batch, asked between them
 
 
-def test_a_round_draws_as_many_candidates_as_the_acceptance_asks(system, setup):
-    """round_size: FIRST_ROUND before any evidence, 1 where nearly every candidate is taken,
-    the whole batch where none is, and in between enough that all fail with <= ROUND_MISS."""
+def test_candidates_are_evaluated_as_many_columns_at_a_time_as_the_acceptance_asks(system, setup):
+    """chunk_size: FIRST_CHUNK before any evidence, 1 where nearly every candidate is taken,
+    the whole batch where none is, in between enough that all fail with <= CHUNK_MISS; and the
+    samples are those of evaluating every candidate of a round at once (the first acceptable
+    in draw order), the same random stream."""
     kin, goal, constraint, ref = setup
     sampler = PalmSampler(system, constraint, goal[kin.hand_index])
-    assert sampler.round_size() == FIRST_ROUND
-    sampler.drawn, sampler.solved, sampler.tested, sampler.free = 1000, 995, 995, 990
-    assert sampler.round_size() == 1
+    assert sampler.chunk_size() == FIRST_CHUNK
+    sampler.evaluated, sampler.solved, sampler.tested, sampler.free = 1000, 995, 995, 990
+    assert sampler.chunk_size() == 1
     sampler.solved = sampler.free = 0
-    assert sampler.round_size() == sampler.batch
+    assert sampler.chunk_size() == sampler.batch
     sampler.solved, sampler.tested, sampler.free = 500, 500, 500  # half accepted
-    n = sampler.round_size()
-    assert 0.5 ** n <= ROUND_MISS < 0.5 ** (n - 1)
-    # What a sampling run saw: on the goal's own neighbourhood nearly every candidate is taken.
-    got = sampler.sample_many(np.random.default_rng(3), np.repeat(ref[None, :3], 16, 0), np.full(16, ref[3]),
-                              np.zeros(16), np.repeat(goal[kin.arm_index][None], 16, 0))
-    assert all(g is not None for g in got) and sampler.drawn >= 16 and sampler.free <= sampler.tested
+    n = sampler.chunk_size()
+    assert 0.5 ** n <= CHUNK_MISS < 0.5 ** (n - 1)
+    ks = np.array([0.0, 1.0, 0.25, 0.0, 0.5, 0.75, 0.0, 0.1] * 4)
+    positions = ref[:3] + np.outer(ks, [0.05, -0.1, 0.08])
+    alphas, arm_refs = ref[3] + 0.3 * ks, np.repeat(goal[kin.arm_index][None], len(ks), axis=0)
+    chunked = PalmSampler(system, constraint, goal[kin.hand_index])
+    whole = PalmSampler(system, constraint, goal[kin.hand_index])
+    whole.chunk_size = lambda: whole.batch  # every candidate of a round at once
+    for seed in range(3):
+        got = chunked.sample_many(np.random.default_rng(seed), positions, alphas, ks, arm_refs)
+        want = whole.sample_many(np.random.default_rng(seed), positions, alphas, ks, arm_refs)
+        assert [g is None for g in got] == [w is None for w in want]
+        for g, w in zip(got, want):
+            if g is not None:
+                assert np.array_equal(g.arm, w.arm) and np.array_equal(g.palm, w.palm) and g.branch == w.branch
+    assert chunked.evaluated < whole.evaluated / 2  # most requests took their first candidates
 
 
 def test_many_requests_at_once_each_sampled_in_its_own_box(system, setup):

@@ -34,13 +34,15 @@ def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
     return unit_quaternion_matrix(unit[:, [1, 2, 3, 0]])  # the draws' columns are (w, x, y, z)
 
 
-# A request draws as many candidates a round as make all of them fail with at most this
-# probability, by the acceptance seen so far (at most `batch`; FIRST_ROUND before it has seen
-# ROUND_EVIDENCE candidates): on the two-can task 99 % of the candidates are accepted, and
-# 16 a round computed the IK of 16 poses for every sample taken.
-ROUND_MISS = 0.05
-FIRST_ROUND = 4
-ROUND_EVIDENCE = 32
+# A round draws `batch` candidates a request (the random stream is that of drawing them all),
+# but their poses and IK are computed a few columns at a time, the next columns only for the
+# requests not served yet: as many as make all of them fail with at most CHUNK_MISS, by the
+# acceptance seen so far (FIRST_CHUNK before CHUNK_EVIDENCE candidates were evaluated). On the
+# two-can task 99 % of the candidates are accepted: computing all 16 computed the IK of 16
+# poses for each sample taken.
+CHUNK_MISS = 0.05
+FIRST_CHUNK = 4
+CHUNK_EVIDENCE = 32
 
 
 class PalmSampler:
@@ -58,20 +60,24 @@ class PalmSampler:
         self.batch = batch
         self.max_attempts = max_attempts
         self.antipode_margin = antipode_margin
-        # What the candidates gave so far (round_size): drawn, with a pose and an IK solution,
-        # their arms tested for self-collision, free.
-        self.drawn = self.solved = self.tested = self.free = 0
+        # What the candidates gave so far (chunk_size): evaluated, with a pose and an IK
+        # solution, their arms tested for self-collision, free.
+        self.evaluated = self.solved = self.tested = self.free = 0
 
-    def round_size(self) -> int:
-        """Candidates a request draws in the next round (ROUND_MISS): 1 to `batch`."""
-        if self.drawn < ROUND_EVIDENCE:
-            return min(FIRST_ROUND, self.batch)
-        rate = self.solved / self.drawn * (self.free / self.tested if self.tested else 1.0)
+    def chunk_size(self) -> int:
+        """How many of a request's candidates of a round are evaluated next (CHUNK_MISS): 1
+        to `batch`; the whole batch for an IK whose answers depend on the batch (the numeric
+        IK's retries: splitting it would change the samples)."""
+        if not getattr(self.system.kinematics.solver, "batch_independent", False):
+            return self.batch
+        if self.evaluated < CHUNK_EVIDENCE:
+            return min(FIRST_CHUNK, self.batch)
+        rate = self.solved / self.evaluated * (self.free / self.tested if self.tested else 1.0)
         if rate >= 1.0:
             return 1
         if rate <= 0.0:
             return self.batch
-        return int(np.clip(np.ceil(np.log(ROUND_MISS) / np.log1p(-rate)), 1, self.batch))
+        return int(np.clip(np.ceil(np.log(CHUNK_MISS) / np.log1p(-rate)), 1, self.batch))
 
     def sample(self, rng: np.random.Generator, position, alpha, k: float, arm_ref, stop=None) -> PalmSample | None:
         """One palm sample around (position, alpha), within the half-sizes of k (rho_x,
@@ -82,42 +88,60 @@ class PalmSampler:
 
     def sample_many(self, rng: np.random.Generator, positions, alphas, ks, arm_refs, stop=None) -> list:
         """`sample` for B requests at once (positions (B, 3), alphas (B,), ks (B,), arm_refs
-        (B, arm dof)), each drawn as `sample` draws it: `round_size()` candidates a round, the first
-        (in draw order) with an IK solution whose arm is free of itself taken. One IK and one
-        self-collision call serve every request of a round (each request's next candidate in
-        a further call only where its first collides), so B samples cost little more than one.
-        A list of B PalmSample or None (max_attempts rejections, or `stop` fired)."""
-        kin, c = self.system.kinematics, self.constraint
+        (B, arm dof)), each drawn as `sample` draws it: `batch` candidates a round, the first
+        (in draw order) with an IK solution whose arm is free of itself taken (the candidates
+        evaluated `chunk_size()` columns at a time, the next ones only for the requests not
+        served). One IK and one self-collision call serve every request of a chunk (each
+        request's next candidate in a further call only where its first collides), so B
+        samples cost little more than one. A list of B PalmSample or None (max_attempts
+        rejections, or `stop` fired)."""
+        c = self.constraint
         positions, alphas = np.asarray(positions, float), np.asarray(alphas, float)
         ks, arm_refs = np.asarray(ks, float), np.asarray(arm_refs, float)
         out = [None] * len(ks)
         todo = np.arange(len(ks))
-        tried = 0
+        tried, n = 0, self.batch
         while len(todo) and tried < self.max_attempts:
             if tried and stop is not None and stop.stop():
                 break
-            m, n = len(todo), min(self.round_size(), self.max_attempts - tried)
+            m = len(todo)
             rho_x = self.rho_x[0] + ks[todo] * self.rho_x[1]
-            xyz = (positions[todo, None, :] + rng.uniform(-1.0, 1.0, (m, n, 3)) * rho_x[:, None, None]).reshape(-1, 3)
-            owner = np.repeat(todo, n)
+            xyz = positions[todo, None, :] + rng.uniform(-1.0, 1.0, (m, n, 3)) * rho_x[:, None, None]
             if c is not None:
                 rho_a = self.rho_alpha[0] + ks[todo] * self.rho_alpha[1]
-                a = (alphas[todo, None] + rng.uniform(-1.0, 1.0, (m, n)) * rho_a[:, None]).ravel()
-                keep = (c.distance_to_target(xyz) >= c.min_distance) & c.off_antipode(xyz, self.antipode_margin)
-                xyz, a, owner = xyz[keep], a[keep], owner[keep]
-                poses = c.palm_pose_on_constraint(xyz, a) if len(xyz) else np.zeros((0, 4, 4))
+                a, rot = alphas[todo, None] + rng.uniform(-1.0, 1.0, (m, n)) * rho_a[:, None], None
             else:
-                a = np.zeros(len(xyz))
-                poses = np.tile(np.eye(4), (len(xyz), 1, 1))
-                poses[:, :3, :3] = random_rotations(rng, len(xyz))
-                poses[:, :3, 3] = xyz
+                a, rot = np.zeros((m, n)), random_rotations(rng, m * n).reshape(m, n, 3, 3)
             tried += n
-            arms, ok, branches = kin.nearest_arm_solutions(poses, arm_refs[owner], return_branch=True)
-            self.drawn += m * n
-            self.solved += int(ok.sum())
-            self._take_free(np.flatnonzero(ok), owner, arms, branches, poses, xyz, a, out)
+            rows, lo = np.arange(m), 0
+            while len(rows) and lo < n:
+                hi = min(n, lo + self.chunk_size())
+                self._evaluate(todo[rows], xyz[rows, lo:hi], a[rows, lo:hi],
+                               None if rot is None else rot[rows, lo:hi], arm_refs, out)
+                rows = np.array([r for r in rows if out[todo[r]] is None], int)
+                lo = hi
             todo = np.array([t for t in todo if out[t] is None], int)
         return out
+
+    def _evaluate(self, owners, xyz, a, rot, arm_refs, out) -> None:
+        """Candidates (k, j, .) of the requests `owners` (k,): poses, IK and the arm test, the
+        first acceptable of each owner (in column order) into out[owner]."""
+        kin, c = self.system.kinematics, self.constraint
+        j = xyz.shape[1]
+        xyz, a = xyz.reshape(-1, 3), a.reshape(-1)
+        owner = np.repeat(owners, j)
+        if c is not None:
+            keep = (c.distance_to_target(xyz) >= c.min_distance) & c.off_antipode(xyz, self.antipode_margin)
+            xyz, a, owner = xyz[keep], a[keep], owner[keep]
+            poses = c.palm_pose_on_constraint(xyz, a) if len(xyz) else np.zeros((0, 4, 4))
+        else:
+            poses = np.tile(np.eye(4), (len(xyz), 1, 1))
+            poses[:, :3, :3] = rot.reshape(-1, 3, 3)
+            poses[:, :3, 3] = xyz
+        self.evaluated += len(owners) * j
+        arms, ok, branches = kin.nearest_arm_solutions(poses, arm_refs[owner], return_branch=True)
+        self.solved += int(ok.sum())
+        self._take_free(np.flatnonzero(ok), owner, arms, branches, poses, xyz, a, out)
 
     def _take_free(self, cand, owner, arms, branches, poses, xyz, a, out) -> None:
         """For each owner of the candidates `cand` (in draw order, owners ascending), the first

@@ -32,6 +32,10 @@ N_BRANCHES = 8  # the TX90's closed form: shoulder x elbow x wrist
 class TX90Solver:
     """The closed-form IK of the TX90 (the arm joints' chain must be the TX90's)."""
 
+    # A pose's solutions do not depend on the other poses of its batch (a caller may split a
+    # batch without changing any answer).
+    batch_independent = True
+
     def __init__(self, kin: "HandArmKinematics"):
         self.kin = kin
         self.n_branches = N_BRANCHES
@@ -127,6 +131,9 @@ class NumericSolver:
     interpolation along an edge), so the arm stays near it; one branch, 0."""
 
     n_branches = 1
+    # `nearest` retries a pose that fails from the last solution found in its batch: the
+    # answers depend on how poses are batched.
+    batch_independent = False
 
     def __init__(self, kin: "HandArmKinematics", seeds: int, iterations: int, redundant_joint: int | None):
         self.kin = kin
