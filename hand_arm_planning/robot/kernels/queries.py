@@ -407,6 +407,22 @@ def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, 
     carried = np.empty(m)
     moved = np.zeros(G)
     best = np.inf
+    # The last configuration's minimum first, a threshold for the whole pass: a path's minimum
+    # is often at its end (the hand at the grasp), and a pair whose bound is above it is never
+    # computed. The pass still records the first configuration where the minimum occurs (its
+    # value is below the threshold, which is the last configuration's minimum plus 1e-12).
+    thresh = np.inf
+    if N > 1:
+        last = gps[N - 1]
+        for k in range(m):
+            lbs[k] = _code_bound(idx[k], last, gtype, gpar, grad, otype, opar, opose, orad, pairs, G, O)
+        for k in np.argsort(lbs[:m]):
+            if lbs[k] >= thresh:
+                break
+            d, exact, kind, a, b = _code_distance(idx[k], last, gtype, gpar, grad, otype, opar, opose, orad, pairs,
+                                                  G, O, thresh, simplex)
+            if exact and d + 1e-12 < thresh:
+                thresh = d + 1e-12
     # The first configuration: branch and bound in increasing order of the pairs' bounds.
     for k in range(m):
         lbs[k] = _code_bound(idx[k], gps[0], gtype, gpar, grad, otype, opar, opose, orad, pairs, G, O)
@@ -425,17 +441,18 @@ def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, 
         gp = gps[n]
         for kk in range(m):
             k = order[kk] if n == 0 else kk
-            if carried[k] >= best:
+            bound = min(best, thresh)
+            if carried[k] >= bound:
                 if n == 0:
                     break  # in increasing order of the bounds: no later pair can be nearer
                 continue
             if n > 0:
                 carried[k] = max(carried[k], _code_bound(idx[k], gp, gtype, gpar, grad, otype, opar, opose, orad,
                                                          pairs, G, O))
-                if carried[k] >= best:
+                if carried[k] >= bound:
                     continue
             d, exact, kind, a, b = _code_distance(idx[k], gp, gtype, gpar, grad, otype, opar, opose, orad, pairs,
-                                                  G, O, best, simplex)
+                                                  G, O, bound, simplex)
             carried[k] = max(carried[k], d - 1e-9 if exact else d)
             if exact and d < best:
                 best = d
