@@ -24,6 +24,7 @@ Two ways to evaluate edges:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -216,8 +217,10 @@ def _neighbour_candidates(roadmap: Roadmap, index: int, k: int, distance: Callab
     to it would join the components with a cost of inf that A* cannot cross)."""
     d = _neighbour_distances(roadmap, index, distance, label)
     order = np.argsort(d, kind="stable")[:k]
-    return d, list(dict.fromkeys([int(i) for i in order if np.isfinite(d[i])]
-                                 + [e for e in extra if np.isfinite(d[e])]))
+    near = order[np.isfinite(d[order])].tolist()
+    if extra:
+        near += [e for e in extra if math.isfinite(d[e])]
+    return d, list(dict.fromkeys(near))
 
 
 def connect_node(roadmap: Roadmap, index: int, k: int, fns: PlannerFunctions, extra: tuple[int, ...] = (),
