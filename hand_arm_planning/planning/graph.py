@@ -40,8 +40,9 @@ def astar(adjacency: dict[int, dict[int, float]], start: int, goal: int,
     parent = {start: None}
     heap = [(heuristic(start), 0.0, start)]
     closed = set()
+    push, pop, known, inf, empty = heapq.heappush, heapq.heappop, best.get, float("inf"), {}
     while heap:
-        _, g, u = heapq.heappop(heap)
+        _, g, u = pop(heap)
         if u in closed:
             continue
         if u == goal:
@@ -50,10 +51,10 @@ def astar(adjacency: dict[int, dict[int, float]], start: int, goal: int,
                 path.append(parent[path[-1]])
             return path[::-1]
         closed.add(u)
-        for v, cost in adjacency.get(u, {}).items():
+        for v, cost in adjacency.get(u, empty).items():
             ng = g + cost
-            if ng < best.get(v, float("inf")):
+            if ng < known(v, inf):
                 best[v] = ng
                 parent[v] = u
-                heapq.heappush(heap, (ng + heuristic(v), ng, v))
+                push(heap, (ng + heuristic(v), ng, v))
     return None
