@@ -3,6 +3,8 @@
 constraint, margins and parameters, checked again in a changed world, built afresh otherwise,
 bounded; every plan still verified."""
 import dataclasses
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -259,6 +261,24 @@ def test_bench_reuse_prints_its_cases(capsys):
         assert r["success"] == 1.0 and r["verified"] == 1, (case, r)
         assert r["reused"] == (0 if case in ("first", "another_grasp_built") else 1), (case, r)
         assert 0 < r["median_s"] <= r["max_s"]
+
+
+def test_swept_boxes_are_made_when_needed_and_are_those_of_one_edge_at_a_time(planner):
+    """keep() leaves the certified edges' swept boxes for later; a save (or a world change)
+    computes every missing one in one batch, the very boxes swept_box gives edge by edge."""
+    from hand_arm_planning.method.roadmap_memory import swept_box
+
+    start, goal = _two_can(planner)
+    assert planner.plan(start, goal, seed=3).success
+    kept = planner.roadmaps._kept[2]
+    edges = [kept.edges[e] for e in sorted(kept.certified)]
+    assert edges and all(getattr(e, "swept_box", None) is None for e in edges)
+    reference = [swept_box(planner.system.checker, e.points) for e in edges]
+    with tempfile.TemporaryDirectory() as folder:
+        planner.roadmaps.save(Path(folder) / "roadmap.npz")
+    for e, (lo, hi) in zip(edges, reference):
+        assert np.array_equal(e.swept_box[0], lo) and np.array_equal(e.swept_box[1], hi)
+        assert np.all(lo < hi)
 
 
 def test_the_swept_box_grid_finds_exactly_the_edges_a_box_meets():

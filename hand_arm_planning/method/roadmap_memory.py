@@ -73,6 +73,7 @@ class RoadmapMemory:
         self._lock = threading.Lock()
         self._kept = None  # (signature, world signature, KeptRoadmap, file fingerprint, chart or None)
         self._loaded = None  # a roadmap_file.LoadedRoadmap not yet asked for by a plan
+        self._checker = None  # the checker of the last plan kept (the robot's geometry)
 
     def clear(self) -> None:
         with self._lock:
@@ -95,6 +96,8 @@ class RoadmapMemory:
             kept = self._kept
         if kept is None:
             return None
+        if self._checker is not None:
+            fill_swept_boxes(self._checker, [kept[2].edges[e] for e in kept[2].certified])
         return save_roadmap(path, kept[3], kept[2])
 
     @property
@@ -146,9 +149,10 @@ class RoadmapMemory:
     def keep(self, problem, roadmap, certified, started_from=None) -> None:
         """Keep a query's roadmap (planning.prm.Roadmap and its certified edges), its start (node
         0) left out, at most roadmap_max_nodes nodes, with the chart its nodes' coordinates are
-        in; each certified edge's swept box computed once. started_from: the kept roadmap the
-        query started from (as recalled: in its world and chart), whose goals the query did not
-        end at are carried over (`with_earlier_ends`)."""
+        in (the certified edges' swept boxes are computed when first needed, all missing ones in
+        one batch: a world change, a save). started_from: the kept roadmap the query started
+        from (as recalled: in its world and chart), whose goals the query did not end at are
+        carried over (`with_earlier_ends`)."""
         # The goal stays, as an end only (its hand is the user's, often off the PMD subspace:
         # not a roadmap node's): a next query to the same goal is joined to it and its certified
         # edges (the costly ones, a fraction of a millimetre from the target) serve again. The
@@ -157,11 +161,7 @@ class RoadmapMemory:
         if started_from is not None:
             kept = with_earlier_ends(kept, started_from)
         kept = kept.newest(int(problem.config.roadmap_max_nodes))
-        checker = problem.system.checker
-        for e in kept.certified:
-            edge = kept.edges[e]
-            if getattr(edge, "swept_box", None) is None:
-                edge.swept_box = swept_box(checker, edge.points)
+        self._checker = problem.system.checker  # the robot's geometry, for the swept boxes of a save
         fingerprint = {"robot": robot_fingerprint(problem.system), "world": world_fingerprint(problem.system),
                        "query": query_fingerprint(problem)}
         with self._lock:
@@ -238,6 +238,27 @@ def in_chart(problem, roadmap: KeptRoadmap) -> KeptRoadmap:
     return out
 
 
+def fill_swept_boxes(checker, edges) -> None:
+    """`swept_box` of each of `edges` that has none, as edge.swept_box: all their points in one
+    forward kinematics and one displacement bound (the steps across edges left out), the same
+    boxes as one edge at a time."""
+    todo = [e for e in edges if getattr(e, "swept_box", None) is None]
+    if not todo:
+        return
+    points = [np.atleast_2d(e.points) for e in todo]
+    gp = checker.geometry_poses(np.concatenate(points))
+    steps = checker.displacement_bound(geometry_poses=gp) if len(gp) > 1 else np.zeros(0)
+    centres, radius = gp[..., :3, 3], checker.geometry_radius
+    lo_at = (centres - radius[None, :, None]).min(axis=1)  # per point
+    hi_at = (centres + radius[None, :, None]).max(axis=1)
+    at = 0
+    for e, p in zip(todo, points):
+        n = len(p)
+        step = float(steps[at:at + n - 1].max()) if n > 1 else 0.0
+        e.swept_box = (lo_at[at:at + n].min(axis=0) - step, hi_at[at:at + n].max(axis=0) + step)
+        at += n
+
+
 def swept_box(checker, points) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) (3,): a world box holding every primitive along a motion through `points`
     (M, dof): their bounding spheres at the points, grown by the farthest any primitive moves
@@ -279,7 +300,7 @@ def _revalidated(problem, roadmap: KeptRoadmap, changed: np.ndarray) -> KeptRoad
     q = np.array([n.q for n in roadmap.nodes])
     valid = problem.local.validity.valid(q)
     # The certified edges a change may touch, from the grid over their swept boxes.
-    touched = SweptBoxIndex.of(roadmap).meeting(changed)
+    touched = SweptBoxIndex.of(roadmap, problem.system.checker).meeting(changed)
     out = dataclasses.replace(roadmap, certified=roadmap.certified - touched).subset(np.flatnonzero(valid))
     for e, edge in out.edges.items():
         if e not in out.certified and getattr(edge, "status", None) == "valid":
@@ -308,11 +329,15 @@ class SweptBoxIndex:
                 self.cells.setdefault(c, []).append(k)
 
     @classmethod
-    def of(cls, roadmap: KeptRoadmap) -> "SweptBoxIndex":
+    def of(cls, roadmap: KeptRoadmap, checker=None) -> "SweptBoxIndex":
+        """The index of the roadmap's certified edges (cached on it); with `checker`, the boxes
+        they lack computed first (`fill_swept_boxes`)."""
         cached = getattr(roadmap, "box_index", None)
         if cached is not None:
             return cached
         keys = sorted(roadmap.certified)
+        if checker is not None:
+            fill_swept_boxes(checker, [roadmap.edges[k] for k in keys])
         boxes = [getattr(roadmap.edges[k], "swept_box", None) for k in keys]
         sizes = [float(np.max(hi - lo)) for b in boxes if b is not None for lo, hi in [b]]
         cell = max(0.05, float(np.median(sizes)) if sizes else 0.1)  # about one cell an edge
