@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import weakref
 
 import numpy as np
 
@@ -74,6 +75,7 @@ class RoadmapMemory:
         self._kept = None  # (signature, world signature, KeptRoadmap, file fingerprint, chart or None)
         self._loaded = None  # a roadmap_file.LoadedRoadmap not yet asked for by a plan
         self._checker = None  # the checker of the last plan kept (the robot's geometry)
+        self._last_records = None  # (weakref to a problem, its signature, its world record): `_records`
 
     def clear(self) -> None:
         with self._lock:
@@ -121,15 +123,15 @@ class RoadmapMemory:
                 file_info = {"roadmap_file": f"refused: {loaded.path} was made for {refused}"}
             else:
                 roadmap = loaded.adopt(problem)
-                kept = (roadmap_signature(problem), world_record(problem), roadmap, loaded.fingerprint, None)
+                kept = (*self._records(problem), roadmap, loaded.fingerprint, None)
                 file_info = {"roadmap_file": f"loaded {loaded.path}"}
         if kept is None or problem.config.planner != "prm" or not problem.config.lazy:
             return None, {"roadmap": "built", **file_info}
         signature, world, roadmap = kept[:3]
-        if signature != roadmap_signature(problem):
+        now_signature, now = self._records(problem)
+        if signature != now_signature:
             return None, {"roadmap": "built", **file_info}
         info = {"roadmap": "reused", "roadmap_world_changed": False, "roadmap_dropped_nodes": 0, **file_info}
-        now = world_record(problem)
         if not _same(world, now):
             roadmap = _revalidated(problem, roadmap, _changed_boxes(problem, world, now))
             info.update(roadmap_world_changed=True, roadmap_dropped_nodes=len(kept[2].nodes) - len(roadmap.nodes))
@@ -164,8 +166,19 @@ class RoadmapMemory:
         self._checker = problem.system.checker  # the robot's geometry, for the swept boxes of a save
         fingerprint = {"robot": robot_fingerprint(problem.system), "world": world_fingerprint(problem.system),
                        "query": query_fingerprint(problem)}
+        signature, world = self._records(problem)
         with self._lock:
-            self._kept = (roadmap_signature(problem), world_record(problem), kept, fingerprint, chart_of(problem))
+            self._kept = (signature, world, kept, fingerprint, chart_of(problem))
+
+    def _records(self, problem) -> tuple:
+        """(roadmap_signature, world_record) of a problem: recall's, when keep asks for the same
+        problem (one plan's)."""
+        last = self._last_records
+        if last is not None and last[0]() is problem:
+            return last[1], last[2]
+        signature, world = roadmap_signature(problem), world_record(problem)
+        self._last_records = (weakref.ref(problem), signature, world)
+        return signature, world
 
 
 MAX_ENDS = 8  # goals planned to that a kept roadmap keeps as ends at most (the most recent)
