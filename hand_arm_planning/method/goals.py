@@ -133,8 +133,9 @@ def resolve_grasp_goal(system, goal: GraspGoal, start: np.ndarray, where: str = 
     q = kin.configuration(sols, np.tile(hand, (len(sols), 1))) if len(sols) else np.zeros((0, system.model.dof))
     ok = StateValidityChecker(checker).valid(q, margins=False) if len(q) else np.zeros(0, bool)
     first_pairs = None
-    for i in np.flatnonzero(~ok):
-        pairs = [str(p) for p in checker.colliding_pairs(q[i])]
+    rejected = np.flatnonzero(~ok)
+    for i, gp in zip(rejected, checker.geometry_poses(q[rejected])):  # one FK for all of them
+        pairs = [str(p) for p in checker.colliding_pairs(q[i], geometry_poses=gp)]
         first_pairs = first_pairs or pairs
         info["rejected"]["collision"] += 1
         info["rejections"].append({"branch": sol_branch[i], "reason": "collision", "pairs": pairs})

@@ -499,11 +499,12 @@ class CollisionChecker:
         q = self.model.check_configuration(q)
         return bool(self.valid(q[None], categories, padding, obstacle_padding)[0])
 
-    def colliding_pairs(self, q, categories=CATEGORIES) -> list[CollisionPair]:
-        """Every colliding pair of one configuration, by link and obstacle names."""
+    def colliding_pairs(self, q, categories=CATEGORIES, geometry_poses=None) -> list[CollisionPair]:
+        """Every colliding pair of one configuration, by link and obstacle names
+        (geometry_poses: its (G, 4, 4) primitives' poses, if the caller has them)."""
         env, pair_on, cats = self._masks(categories)
         q = self.model.check_configuration(q)
-        gp = self.geometry_poses(q[None])
+        gp = self.geometry_poses(q[None]) if geometry_poses is None else self._posed(None, geometry_poses[None])
         env_hit = np.zeros((len(self._geom_type), len(self.obstacle_names)), bool)
         self_hit = np.zeros(len(self._pair_code), bool)
         colliding_pair_mask(gp[0], self._geom_type, self._geom_par, self._geom_radius,
