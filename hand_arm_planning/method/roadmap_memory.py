@@ -24,7 +24,9 @@ same planner whose roadmap means the same:
   its points, grown by the farthest a primitive moves between two of them) comes within the
   margin of an obstacle added or moved there, or of one whose margin grew; the rest are kept
   uncertified and the lazy search certifies what its candidate path uses, as it does a new
-  edge. Every path is thus certified in the world it is planned in, whatever was kept.
+  edge. Every path is thus certified in the world it is planned in, whatever was kept. (The
+  boxes are computed when a world change or a save first needs them, all missing ones in one
+  batch: `fill_swept_boxes`.)
 - At most `roadmap_max_nodes` nodes are kept (the newest; the oldest dropped first), so a
   node replanning all day does not grow without end.
 - `save(path)` / `load(path, system)`: the kept roadmap in a file with a fingerprint of the
@@ -324,7 +326,8 @@ def _revalidated(problem, roadmap: KeptRoadmap, changed: np.ndarray) -> KeptRoad
 class SweptBoxIndex:
     """A uniform grid over the certified edges' swept boxes (world, m): the edges a changed
     obstacle's box may meet are found from the cells it covers, not by testing every edge. An
-    edge without a box (none computed) meets everything. Built once per kept roadmap (`of`)."""
+    edge without a box (a file's that has none, with no checker to compute it) meets
+    everything. Built once per kept roadmap (`of`)."""
 
     MAX_CELLS = 4096  # cells an edge's box may cover; a larger one is tested against every change
 
