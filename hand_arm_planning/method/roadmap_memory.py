@@ -254,36 +254,39 @@ def in_chart(problem, roadmap: KeptRoadmap) -> KeptRoadmap:
 
 
 def fill_swept_boxes(checker, edges) -> None:
-    """`swept_box` of each of `edges` that has none, as edge.swept_box: all their points in one
-    forward kinematics and one displacement bound (the steps across edges left out), the same
-    boxes as one edge at a time."""
+    """`swept_box` of each of `edges` that has none, as edge.swept_box, all in one batch
+    (`swept_boxes`)."""
     todo = [e for e in edges if getattr(e, "swept_box", None) is None]
-    if not todo:
-        return
-    points = [np.atleast_2d(e.points) for e in todo]
-    gp = checker.geometry_poses(np.concatenate(points))
-    steps = checker.displacement_bound(geometry_poses=gp) if len(gp) > 1 else np.zeros(0)
-    centres, radius = gp[..., :3, 3], checker.geometry_radius
-    lo_at = (centres - radius[None, :, None]).min(axis=1)  # per point
-    hi_at = (centres + radius[None, :, None]).max(axis=1)
-    at = 0
-    for e, p in zip(todo, points):
-        n = len(p)
-        step = float(steps[at:at + n - 1].max()) if n > 1 else 0.0
-        e.swept_box = (lo_at[at:at + n].min(axis=0) - step, hi_at[at:at + n].max(axis=0) + step)
-        at += n
+    for e, box in zip(todo, swept_boxes(checker, [e.points for e in todo])):
+        e.swept_box = box
 
 
 def swept_box(checker, points) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) (3,): a world box holding every primitive along a motion through `points`
     (M, dof): their bounding spheres at the points, grown by the farthest any primitive moves
     between two consecutive points (the certified motion between them stays that close)."""
-    gp = checker.geometry_poses(np.atleast_2d(points))
+    return swept_boxes(checker, [points])[0]
+
+
+def swept_boxes(checker, motions) -> list:
+    """`swept_box` of each motion (a list of (M_i, dof) point arrays): all their points in one
+    forward kinematics and one displacement bound, the steps from one motion to the next left
+    out."""
+    if not motions:
+        return []
+    points = [np.atleast_2d(p) for p in motions]
+    gp = checker.geometry_poses(np.concatenate(points))
+    steps = checker.displacement_bound(geometry_poses=gp) if len(gp) > 1 else np.zeros(0)
     centres, radius = gp[..., :3, 3], checker.geometry_radius
-    step = float(checker.displacement_bound(geometry_poses=gp).max()) if len(gp) > 1 else 0.0
-    lo = (centres - radius[None, :, None]).min(axis=(0, 1)) - step
-    hi = (centres + radius[None, :, None]).max(axis=(0, 1)) + step
-    return lo, hi
+    lo_at = (centres - radius[None, :, None]).min(axis=1)  # per point
+    hi_at = (centres + radius[None, :, None]).max(axis=1)
+    out, at = [], 0
+    for p in points:
+        n = len(p)
+        step = float(steps[at:at + n - 1].max()) if n > 1 else 0.0
+        out.append((lo_at[at:at + n].min(axis=0) - step, hi_at[at:at + n].max(axis=0) + step))
+        at += n
+    return out
 
 
 def _same(a: dict, b: dict) -> bool:
