@@ -476,13 +476,16 @@ class MotionValidator:
         split into m = ceil(SPLIT_SAFETY x max lambda / (e0 + e1)) equal parts (2 to
         MAX_SPLIT) of its interpolation in one round, where plain bisection would need about
         log2 of that many rounds: a round costs far more than its points (near the grasp,
-        where the hand is a fraction of a millimetre from the target, up to 9 rounds)."""
+        where the hand is a fraction of a millimetre from the target, up to 9 rounds). A step
+        that passes stays certified (its ends and bound do not change), so a round tests only
+        the sub-steps of the steps split in the round before (`_EdgeState`: their bounds and
+        their ends' values; the edge's points and parameters in full)."""
         checker = self.checker
         while states:
             work = []
             for st in states:
-                den_e = st.env[:-1] + st.env[1:]
-                den_s = st.slf[:-1] + st.slf[1:]
+                den_e = st.e0 + st.e1
+                den_s = st.s0 + st.s1
                 bad = np.nonzero(~(np.all(st.lam_env < den_e, axis=1) & np.all(st.lam_self < den_s, axis=1)))[0]
                 if len(bad) == 0:
                     verdicts[st.index] = EdgeVerdict(True, st.q, st.t)
@@ -495,12 +498,13 @@ class MotionValidator:
                     # too many points, or an edge that cannot be refined
                     verdicts[st.index] = EdgeVerdict(False, st.edge.points, st.edge.params)
                     continue
-                at, tm = split_parameters(st.t, bad, parts)
+                steps = st.steps[bad]
+                at, tm = split_parameters(st.t, steps, parts)
                 qm = st.edge.refine(tm, st.q[at], st.q[at + 1])
                 if qm is None:
                     verdicts[st.index] = EdgeVerdict(False, st.edge.points, st.edge.params)
                 else:
-                    work.append(_Split(st, bad, parts, at, tm, qm))
+                    work.append(_Split(st, bad, steps, parts, at, tm, qm))
             if not work:
                 return
             # Each split step as a block of its end points with the new points between them
@@ -510,7 +514,7 @@ class MotionValidator:
             # dropped.
             for w in work:
                 w.q = np.insert(w.st.q, w.at + 1, w.qm, axis=0)
-                w.start = w.bad + _offsets(w.parts - 1)  # each split step's first point, new indices
+                w.start = w.steps + _offsets(w.parts - 1)  # each split step's first point, new indices
                 w.rows = _ranges(w.start, w.parts + 1)
             q_rows = np.concatenate([w.q[w.rows] for w in work])
             lp_rows = checker.link_poses(q_rows)
@@ -536,41 +540,54 @@ class MotionValidator:
                 if not (np.all(e_m > 0) and np.all(s_m > 0)):
                     verdicts[st.index] = EdgeVerdict(False, st.edge.points, st.edge.params)
                 else:
-                    counts = np.ones(len(st.q) - 1, int)
-                    counts[w.bad] = w.parts
-                    lam_env = np.repeat(st.lam_env, counts, axis=0)
-                    lam_self = np.repeat(st.lam_self, counts, axis=0)
-                    steps = _ranges(w.start, w.parts)
-                    lam_env[steps] = lam_e_sub[sub_pos:sub_pos + n_sub]
-                    lam_self[steps] = lam_s_sub[sub_pos:sub_pos + n_sub]
+                    # The next round's candidates: the sub-steps, each block's values its split
+                    # step's two ends with the new points between them.
+                    first = _offsets(w.parts + 1)  # each block's first row
+                    mid = _ranges(first + 1, w.parts - 1)
+                    heads = _ranges(first, w.parts)  # each sub-step's first row
+                    st.e0, st.e1 = _block_values(st.e0[w.bad], st.e1[w.bad], e_m, first, w.parts, mid, heads)
+                    st.s0, st.s1 = _block_values(st.s0[w.bad], st.s1[w.bad], s_m, first, w.parts, mid, heads)
+                    st.lam_env = lam_e_sub[sub_pos:sub_pos + n_sub]
+                    st.lam_self = lam_s_sub[sub_pos:sub_pos + n_sub]
+                    st.steps = _ranges(w.start, w.parts)
                     st.q, st.t = w.q, np.insert(st.t, w.at + 1, w.tm)
-                    st.env = np.insert(st.env, w.at + 1, e_m, axis=0)
-                    st.slf = np.insert(st.slf, w.at + 1, s_m, axis=0)
-                    st.lam_env, st.lam_self = lam_env, lam_self
                     nxt.append(st)
                 sub_pos += n_sub
             states = nxt
+
+
+def _block_values(v0, v1, v_new, first, parts, mid, heads):
+    """(values at the first ends, at the last ends) of the sub-steps of split steps: block by
+    block, a split step's first end's values v0, its new points' v_new, its last end's v1."""
+    rows = np.empty((len(first) + int(parts.sum()), v0.shape[1]))
+    rows[first] = v0
+    rows[first + parts] = v1
+    rows[mid] = v_new
+    return rows[heads], rows[heads + 1]
 
 
 EdgeCertifier = MotionValidator  # the former name (callers and docs before issue 20 point 11)
 
 
 class _EdgeState:
-    """An edge under certification (`index` in the batch): its points with their values and
-    step bounds."""
+    """An edge under certification (`index` in the batch): its points q and parameters t, and
+    the steps still to certify (`steps`: indices into them) with their bounds lam_env, lam_self
+    and their ends' values e0, e1 (env) and s0, s1 (self pairs)."""
 
     def __init__(self, index, edge, q, env, slf, lam_env, lam_self):
         self.index, self.edge, self.q = index, edge, q
-        self.env, self.slf, self.lam_env, self.lam_self = env, slf, lam_env, lam_self
+        self.steps = np.arange(len(q) - 1)
+        self.e0, self.e1, self.s0, self.s1 = env[:-1], env[1:], slf[:-1], slf[1:]
+        self.lam_env, self.lam_self = lam_env, lam_self
         self.t = edge.params if edge.params is not None else np.linspace(0.0, 1.0, len(q))
 
 
 class _Split:
-    """One round's split of an edge under certification: its failing steps `bad`, the parts
-    of each, the new points (inserted after `at`, at parameters tm: configurations qm) and the
-    edge's points with them (q), `start` of each split step in those and the block `rows` of
-    each."""
+    """One round's split of an edge under certification: its failing candidates `bad` (the
+    steps `steps` of its points), the parts of each, the new points (inserted after `at`, at
+    parameters tm: configurations qm) and the edge's points with them (q), `start` of each
+    split step in those and the block `rows` of each."""
 
-    def __init__(self, st, bad, parts, at, tm, qm):
-        self.st, self.bad, self.parts, self.at, self.tm, self.qm = st, bad, parts, at, tm, qm
+    def __init__(self, st, bad, steps, parts, at, tm, qm):
+        self.st, self.bad, self.steps, self.parts, self.at, self.tm, self.qm = st, bad, steps, parts, at, tm, qm
         self.q = self.start = self.rows = None
