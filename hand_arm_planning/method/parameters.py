@@ -14,6 +14,7 @@ number (each element of a float_list); `low_open` makes the lower bound exclusiv
 """
 from __future__ import annotations
 
+import copy
 import math
 import textwrap
 from dataclasses import dataclass, field, make_dataclass
@@ -459,9 +460,12 @@ class _PlannerConfigMethods:
         if unknown:
             raise ValueError(f"unknown planner parameter(s) {listing(sorted(unknown), 5)}{_near(unknown, known)} "
                              "(every parameter: docs/ros.md)")
-        values = {k: getattr(self, k) for k in known}
-        values.update(overrides)
-        return PlannerConfig(**values)
+        # The other values were checked when this config was made: only the overrides are
+        # checked again (every plan call makes a copy; checking all ~70 keys was 0.1 ms of it).
+        out = copy.copy(self)
+        for k, v in overrides.items():
+            object.__setattr__(out, k, PARAMETERS[k].check(v))
+        return out
 
     def for_robot(self, robot) -> "PlannerConfig":
         """This config with the robot file's defaults where it leaves them to the robot

@@ -153,7 +153,8 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time, a
     phases = [{"name": "reach", "start": 0, "end": reach_end}]
     if approach is not None:
         phases.append({"name": "approach", "start": reach_end, "end": len(dense) - 1})
-    palm_xyz = kin.palm_pose(dense)[:, :3, 3]
+    palms, sights = kin.palm_and_sight_poses(dense)
+    palm_xyz = palms[:, :3, 3]
     stats = _stats(problem, outcome)
     stats.update(
         total_time=problem.stop.elapsed(), first_path_time=first_path_time,
@@ -161,7 +162,7 @@ def _assemble(problem: PlanningProblem, outcome, path, added, first_path_time, a
         path_length=local.space.path_cost(dense),
         joint_path_length=float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum()),
         palm_path_length=float(np.linalg.norm(np.diff(palm_xyz, axis=0), axis=1).sum()),
-        max_pointing_error=float(problem.constraint.pointing_error(kin.sight_pose(dense[index[1]:])).max())
+        max_pointing_error=float(problem.constraint.pointing_error(sights[index[1]:]).max())
         if len(index) > 1 else 0.0)
     if approach is not None:
         stats["approach_points"] = len(dense) - reach_end

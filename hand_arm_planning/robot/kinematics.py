@@ -277,6 +277,13 @@ class HandArmKinematics:
         """World pose(s) of the line-of-sight frame (its +x is the paper's x_p)."""
         return self.model.link_pose(q, self.sight_link, self.base)
 
+    def palm_and_sight_poses(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """(palm_pose(q), sight_pose(q)) from one forward kinematics (a path's statistics
+        need both)."""
+        poses = self.model.fk(q, self.base)
+        li = self.model.link_index
+        return poses[..., li[self.palm_link], :, :], poses[..., li[self.sight_link], :, :]
+
     def sight_jacobian(self, q):
         """(sight pose 4x4, J (6, dof)) for one configuration: J's rows are the sight frame's
         angular velocity (0:3) and its origin's linear velocity (3:6), world frame, per joint

@@ -80,6 +80,9 @@ class StateValidityChecker:
 
     def collision_problem(self, q, categories=CATEGORIES) -> str:
         """'' or the colliding pairs of q (dof,) in `categories` ('a <-> b, c <-> d')."""
+        q = self.model.check_configuration(q)
+        if not self.checker.in_collision(q[None], categories)[0]:
+            return ""  # the boolean test first (a plan checks its start and goal): naming pairs costs more
         return ", ".join(str(p) for p in self.checker.colliding_pairs(q, categories))
 
     def margin_problem(self, q) -> str:
