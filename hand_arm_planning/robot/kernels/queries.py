@@ -538,12 +538,19 @@ def self_distance_batch(gps, gtype, gpar, grad, pairs, cutoff, out):
             if gtype[a] == MESH or gtype[b] == MESH:
                 out[n, p] = np.inf
                 continue
+            cut = cutoff[n, p]
+            # The spheres' bound first: most pairs of a hand are that far apart (it is a third of
+            # the full bound's cost); the full bound where it does not reach the cutoff.
+            lb = _sphere_bound(gp, a, grad[a], gp, b, grad[b])
+            if lb >= cut:
+                out[n, p] = max(lb, 0.0)
+                continue
             lb = max(_lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
                                   gp, b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b]), 0.0)
-            if lb >= cutoff[n, p]:
+            if lb >= cut:
                 out[n, p] = lb
                 continue
             d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
                                       gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b,
-                                      cutoff[n, p], simplex)
+                                      cut, simplex)
             out[n, p] = max(d, 0.0)
