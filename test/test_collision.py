@@ -416,6 +416,40 @@ def test_self_clearance_matches_pairs(system):
     assert np.allclose(per_pair.min(axis=1), res.distance, atol=2e-9)
 
 
+def test_fixed_base_distances_are_computed_once_and_agree_with_every_configuration(system):
+    """A base no joint moves keeps its distance to each obstacle in every configuration: the
+    checker computes it once (`_fixed_distances`), and the clearances it gives are those of
+    computing it at each configuration; a world with the floor moved gets its own."""
+    from hand_arm_planning.robot.kernels.queries import env_clearance_batch
+
+    checker, m = system.checker, system.model
+    fixed = checker._fixed_distances()
+    static = np.flatnonzero(checker.geometry_is_static)
+    assert len(static) and np.all(fixed[static] >= 0) and np.all(np.delete(fixed, static, axis=0) == -1)
+    rng = np.random.default_rng(12)
+    qs = rng.uniform(m.lower, m.upper, (60, m.dof))
+    gp = checker.geometry_poses(qs)
+    pad = checker.padding_matrix(0.005)
+    for cutoff in (np.inf, 0.003, 1e-9):
+        cut = np.full((len(qs), gp.shape[1]), cutoff)
+        env, nearest = checker.geometry_clearance(geometry_poses=gp, padding=pad, cutoff=cut)
+        ref, ref_nearest = np.empty_like(env), np.empty_like(nearest)
+        env_clearance_batch(gp, checker._geom_type, checker._geom_par, checker._geom_radius, checker._obs_type,
+                            checker._obs_par, checker._obs_pose, checker._obs_radius, pad, cut,
+                            np.full_like(fixed, -1.0), ref, ref_nearest)
+        ref -= checker.DISTANCE_TOLERANCE
+        moving = ~checker.geometry_is_static
+        assert np.array_equal(env[:, moving], ref[:, moving])
+        exact = ref < cut - checker.DISTANCE_TOLERANCE  # below the cutoff both are exact
+        assert np.allclose(env[exact], ref[exact], atol=1e-12)
+        assert np.all(env[~exact] >= cut[~exact] - checker.DISTANCE_TOLERANCE - 1e-12)  # above: bounds >= it
+    floor = next(o for o in system.scene.obstacles if o.name == "floor")
+    lower = Obstacle("floor", floor.type, floor.pose @ pose_matrix((0.0, 0.0, -0.05)), floor.size)
+    moved = checker.with_obstacles([lower if o.name == "floor" else o for o in system.scene.obstacles])
+    o = moved.obstacle_names.index("floor")
+    assert np.allclose(moved._fixed_distances()[static, o], fixed[static, o] + 0.05, atol=1e-9)
+
+
 # ---------------------------------------------------------------- world updates and meshes
 def test_with_obstacles_shares_the_robot(system):
     checker = system.checker

@@ -287,6 +287,24 @@ class CollisionChecker:
         self._mesh_env = [(g, o) for g in range(len(self._geom_type)) for o in range(len(obs))
                           if MESH in (self._geom_type[g], self._obs_type[o])]
         self._mask_cache = {}
+        self._fixed = None  # `_fixed_distances`, computed when first asked
+
+    def _fixed_distances(self) -> np.ndarray:
+        """(G, O) max(distance, 0) of each fixed primitive (a base no joint moves) to each
+        obstacle, the same in every configuration; -1 for the others (and meshes): the
+        distance queries take these instead of computing them at every configuration (a base
+        standing a few mm above the floor needed an exact distance at each)."""
+        if self._fixed is None:
+            fixed = np.full((len(self._geom_type), len(self.obstacle_names)), -1.0)
+            static = np.flatnonzero(self._geom_is_static & (self._geom_type != MESH))
+            if len(static):
+                gp = self.geometry_poses(np.clip(np.zeros(self.model.dof), self.model.lower, self.model.upper)[None])[0]
+                for g in static:
+                    for o in np.flatnonzero(self._obs_type != MESH):
+                        fixed[g, o] = max(pair_distance(self._geom_type[g], self._geom_par[g], gp[g], self._obs_type[o],
+                                                        self._obs_par[o], self._obs_pose[o]), 0.0)
+            self._fixed = np.ascontiguousarray(fixed)
+        return self._fixed
 
     def with_obstacles(self, obstacles, scene: Scene | None = None) -> "CollisionChecker":
         """A checker for the same robot in a world with exactly these obstacles (a list of
@@ -673,7 +691,8 @@ class CollisionChecker:
         env = np.empty((n, g_count))
         nearest = np.empty((n, g_count), np.int64)
         env_clearance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
-                            self._obs_par, self._obs_pose, self._obs_radius, pad, cut, env, nearest)
+                            self._obs_par, self._obs_pose, self._obs_radius, pad, cut, self._fixed_distances(),
+                            env, nearest)
         for g, o in self._mesh_env:
             if np.isfinite(pad[g, o]):
                 # A lower bound first (the primitive's bounding sphere against the obstacle's box):

@@ -464,16 +464,19 @@ def min_distance_over(gps, gtype, gpar, grad, otype, opar, opose, orad, env_on, 
 
 
 @njit(**JIT_OPTIONS)
-def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, cutoff, out, nearest):
+def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, cutoff, known, out, nearest):
     """Per configuration n and robot primitive g: out[n, g] <- the minimum over obstacles o
     with a finite pad[g, o] of max(distance, 0) - pad[g, o]; exact where it is below
     cutoff[n, g], elsewhere a lower bound >= cutoff[n, g] (so a question "is it at least c?"
     pays exact distances only near c). nearest[n, g]: the obstacle of that minimum (-1: none;
-    inf in out). Mesh primitives and obstacles are skipped (the checker adds them)."""
+    inf in out). known (G, O): max(distance, 0) of the pairs whose distance is the same in every
+    configuration (a fixed base's primitives), < 0 for the others. Mesh primitives and
+    obstacles are skipped (the checker adds them)."""
     G = gps.shape[1]
     O = otype.shape[0]  # noqa: E741
     lbs = np.empty(O + 1)
     ids = np.empty(O + 1, np.int64)
+    exact_lb = np.zeros(O + 1, np.bool_)
     simplex = np.empty((8, 3))
     for n in range(gps.shape[0]):
         gp = gps[n]
@@ -487,6 +490,12 @@ def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, c
             for o in range(O):
                 if otype[o] == MESH or not (pad[g, o] < np.inf):
                     continue
+                ids[m] = o
+                if known[g, o] >= 0.0:  # the same distance in every configuration, exact
+                    lbs[m] = known[g, o] - pad[g, o]
+                    exact_lb[m] = True
+                    m += 1
+                    continue
                 # The spheres' bound first: where it reaches the cutoff it is the answer's
                 # candidate as it is (only its being >= cutoff matters), else the tighter one.
                 lb = _sphere_bound(gp, g, grad[g], opose, o, orad[o])
@@ -494,7 +503,7 @@ def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, c
                     lb = _lower_bound(gp, g, gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
                                       opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
                 lbs[m] = max(lb, 0.0) - pad[g, o]
-                ids[m] = o
+                exact_lb[m] = False
                 m += 1
             best = np.inf
             best_o = -1
@@ -514,10 +523,13 @@ def env_clearance_batch(gps, gtype, gpar, grad, otype, opar, opose, orad, pad, c
                         best_o = o
                     break
                 lbs[k] = np.inf
-                d, exact = _pair_distance(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gp, g,
-                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
-                                          bound + pad[g, o], simplex)
-                val = max(d, 0.0) - pad[g, o]
+                if exact_lb[k]:
+                    val = lb
+                else:
+                    d, exact = _pair_distance(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gp, g,
+                                              otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
+                                              bound + pad[g, o], simplex)
+                    val = max(d, 0.0) - pad[g, o]
                 if val < best:  # exact, or a lower bound above min(best, cut): see the docstring
                     best = val
                     best_o = o

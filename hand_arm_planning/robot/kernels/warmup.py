@@ -65,7 +65,7 @@ def warm_up():
     min_distance_over(gps, gtype, gpar, grad, gtype, gpar, opose, grad, env_on, env_geoms,
                       pairs, pair_on, np.empty(4, np.int64))
     env_clearance_batch(gps, gtype, gpar, grad, gtype, gpar, opose, grad, np.zeros((4, 4)), np.full((1, 4), np.inf),
-                        np.empty((1, 4)), np.empty((1, 4), np.int64))
+                        np.full((4, 4), -1.0), np.empty((1, 4)), np.empty((1, 4), np.int64))
     self_distance_batch(gps, gtype, gpar, grad, pairs, np.full((1, 3), np.inf), np.empty((1, 3)))
     group_clearance_batch(gps, np.tile(eye, (1, 1, 1)), gtype, gpar, grad, gtype, gpar, opose, grad, 1,
                           np.array([0, 0, 1, -1], np.int64), np.ones((1, 4), np.bool_), 0.01, pairs, 1e-9,
