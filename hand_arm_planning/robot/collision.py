@@ -161,6 +161,14 @@ def load_allowed_pairs(path) -> list[tuple[str, str]]:
     return out
 
 
+def _as_matrix(value, shape) -> np.ndarray:
+    """A number or an array broadcast to `shape` as a C-contiguous float array (the array
+    itself when it already is one: the per-point cutoffs of the hot paths)."""
+    if type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64 and value.flags.c_contiguous:
+        return value
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, float), shape))
+
+
 def _is_static(model, link: str) -> bool:
     """Whether no joint moves `link` (every joint from it to the root is fixed)."""
     while link in model.parent_joint:
@@ -687,7 +695,7 @@ class CollisionChecker:
         if pad.shape != (g_count, len(self.obstacle_names)):
             raise ValueError(f"padding must be a number or a ({g_count}, {len(self.obstacle_names)}) matrix, "
                              f"got shape {pad.shape}")
-        cut = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, float), (n, g_count)))
+        cut = _as_matrix(cutoff, (n, g_count))
         env = np.empty((n, g_count))
         nearest = np.empty((n, g_count), np.int64)
         env_clearance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, self._obs_type,
@@ -771,17 +779,22 @@ class CollisionChecker:
         """(N, P') distances of the checked self pairs `pairs` (indices into `self_pairs`;
         default: all), exact where below cutoff (a number or (N, P')), else lower bounds >= cutoff."""
         gp = self._posed(q, geometry_poses)
-        pairs = np.arange(len(self._self_i)) if pairs is None else np.asarray(pairs, np.int64).reshape(-1)
-        sel = np.ascontiguousarray(self._pairs[pairs].reshape(-1, 2))
-        cut = np.ascontiguousarray(np.broadcast_to(np.asarray(cutoff, float), (gp.shape[0], len(pairs))))
-        out = np.empty((gp.shape[0], len(pairs)))
+        if pairs is None:  # every pair: the kernel's array as it is (the certifiers' case, many calls)
+            sel = self._pairs
+        else:
+            pairs = np.asarray(pairs, np.int64).reshape(-1)
+            sel = np.ascontiguousarray(self._pairs[pairs].reshape(-1, 2))
+        cut = _as_matrix(cutoff, (gp.shape[0], len(sel)))
+        out = np.empty((gp.shape[0], len(sel)))
         self_distance_batch(gp, self._geom_type, self._geom_par, self._geom_radius, sel, cut, out)
         if self._mesh_self:  # the mesh pairs through fcl (most robots have none: no loop over the pairs)
+            pairs = np.arange(len(self._self_i)) if pairs is None else pairs
             for col in np.flatnonzero(np.isin(pairs, self._mesh_self)):
                 p = pairs[col]
                 for k in range(gp.shape[0]):
                     out[k, col] = self._fcl_pair_distance(gp[k], self._self_i[p], self._self_j[p], 1)
-        return out - self.DISTANCE_TOLERANCE
+        out -= self.DISTANCE_TOLERANCE
+        return out
 
     def point_distances(self, point) -> np.ndarray:
         """(O,) distance of a world point to each obstacle (0 inside it)."""

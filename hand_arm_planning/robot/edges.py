@@ -259,17 +259,17 @@ class MotionValidator:
 
     def values(self, gp, cut_env, cut_self):
         """Padded clearance e (N, G) and self-pair distances s (N, P) at configurations with
-        geometry poses gp, exact below the cutoffs (N, G), (N, P), lower bounds above."""
+        geometry poses gp, exact below the cutoffs ((N, G), (N, P) or numbers), lower bounds
+        above."""
         env, _ = self.checker.geometry_clearance(geometry_poses=gp, padding=self.pad, cutoff=cut_env)
-        slf = self.checker.self_clearance(geometry_poses=gp, pairs=self.pairs, cutoff=cut_self)
+        slf = self.checker.self_clearance(geometry_poses=gp, cutoff=cut_self)  # every checked pair (self.pairs)
         return env, slf
 
     def points_ok(self, q) -> np.ndarray:
         """(N,) every margin kept and no self-collision at the configurations q (N, dof)."""
         gp = self.checker.geometry_poses(q)
-        n = len(gp)
-        env, slf = self.values(gp, np.full((n, gp.shape[1]), CONTACT), np.full((n, len(self.pairs)), CONTACT))
-        return np.all(env > 0, axis=1) & np.all(slf > 0, axis=1)
+        env, slf = self.values(gp, CONTACT, CONTACT)
+        return (env > 0).all(axis=1) & (slf > 0).all(axis=1)
 
     def point_values(self, gp, lam_env, lam_self):
         """values() with the cutoffs of consecutive points' steps lam (N-1, .)."""
@@ -434,8 +434,7 @@ class MotionValidator:
         alive = np.ones(len(edges), bool)
         if len(coarse):
             self.checked += len(coarse)
-            e1, s1 = self.values(gp[coarse], np.full((len(coarse), gp.shape[1]), CONTACT),
-                                 np.full((len(coarse), len(self.pairs)), CONTACT))
+            e1, s1 = self.values(gp[coarse], CONTACT, CONTACT)
             bad = ~(np.all(e1 > 0, axis=1) & np.all(s1 > 0, axis=1))
             alive[np.searchsorted(offs, coarse[bad], side="right") - 1] = False
         for i in np.nonzero(~alive)[0]:
