@@ -22,6 +22,8 @@ from hand_arm_planning.robot.validity import StateValidityChecker
 # the quarters, the eighths): 7 points catch 97 % of the edges certification refutes (3
 # points: 90 %; two-can task).
 PROBE_FRACTIONS = tuple(float(f) for f in (bisection_order(7) + 1) / 8)
+_PROBE_T = np.array(PROBE_FRACTIONS)
+_PROBE_T.setflags(write=False)
 
 
 class HandArmMotionValidator:
@@ -83,11 +85,14 @@ class HandArmMotionValidator:
         pairs = list(pairs)
         if not pairs:
             return []
-        t = np.asarray(PROBE_FRACTIONS if fractions is None else fractions, float)
+        t = _PROBE_T if fractions is None else np.asarray(fractions, float)
         q, known = self.space.configurations_between(pairs, t)
-        self.probes += int(known.sum()) * len(t)
+        n_known = int(known.sum())
+        self.probes += n_known * len(t)
+        if n_known == len(pairs):  # the common case: no boolean-index copy
+            return self.validity.clear(q.reshape(-1, q.shape[2])).reshape(-1, len(t)).all(axis=1).tolist()
         clear = np.ones(len(pairs), bool)
-        if known.any():
+        if n_known:
             ok = self.validity.clear(q[known].reshape(-1, q.shape[2])).reshape(-1, len(t))
             clear[known] = ok.all(axis=1)
         return clear.tolist()

@@ -187,28 +187,44 @@ class HandArmStateSpace:
         branch of a (the branch the interpolation follows; the turn of a joint does not change
         the geometry): a point of the curve whose polyline the densified edge is."""
         t = np.asarray(t, float)
-        sys_, kin = self.system, self.system.kinematics
-        arm = sys_.arm_index
-        qa = np.stack([a.q for a, _ in pairs])[:, None]
-        qb = np.stack([b.q for _, b in pairs])[:, None]
+        kin, n_t = self.system.kinematics, len(t)
+        arm = self._arm_slice()
+        qa = np.array([a.q for a, _ in pairs])[:, None]
+        qb = np.array([b.q for _, b in pairs])[:, None]
         q = qa + t[None, :, None] * (qb - qa)  # (pairs, t, dof): the fingers (and joint-space edges)
-        constrained = np.array([self.is_constrained(a, b) for a, b in pairs], bool)
         known = np.ones(len(pairs), bool)
-        idx = np.nonzero(constrained)[0]
-        if len(idx):
+        idx = [i for i, (a, b) in enumerate(pairs) if self.is_constrained(a, b)]
+        if idx:
             c = self.constraint
-            pa = np.stack([pairs[i][0].palm for i in idx])[:, None]
-            pb = np.stack([pairs[i][1].palm for i in idx])[:, None]
+            pa = np.array([pairs[i][0].palm for i in idx])[:, None]
+            pb = np.array([pairs[i][1].palm for i in idx])[:, None]
             xyz, alpha = palm_between(pa, pb, t)  # (k, t, 3), (k, t)
-            palms = c.palm_pose_on_constraint(xyz.reshape(-1, 3), alpha.reshape(-1))
-            branch = np.repeat([self.branch(pairs[i][0]) for i in idx], len(t))
-            arm_q, reach = kin.arm_along(palms, branch, q[idx][:, :, arm].reshape(len(branch), -1))
-            arm_q = arm_q.reshape(len(idx), len(t), -1)
-            reached = reach.reshape(len(idx), len(t)).all(axis=1)
-            reached &= c.distance_to_target(xyz.reshape(-1, 3)).reshape(len(idx), len(t)).min(axis=1) >= c.min_distance
-            q[np.ix_(idx, np.arange(len(t)), arm)] = arm_q
-            known[idx[~reached]] = False  # the interpolation itself decides those
+            xyz = xyz.reshape(-1, 3)
+            palms = c.palm_pose_on_constraint(xyz, alpha.reshape(-1))
+            branch = np.repeat([self.branch(pairs[i][0]) for i in idx], n_t)
+            all_constrained = len(idx) == len(pairs)
+            sub = q if all_constrained else q[idx]
+            arm_q, reach = kin.arm_along(palms, branch, sub[:, :, arm].reshape(len(branch), -1))
+            reached = reach.reshape(len(idx), n_t).all(axis=1)
+            reached &= c.distance_to_target(xyz).reshape(len(idx), n_t).min(axis=1) >= c.min_distance
+            if all_constrained:
+                q[:, :, arm] = arm_q.reshape(len(idx), n_t, -1)
+            else:
+                sub[:, :, arm] = arm_q.reshape(len(idx), n_t, -1)
+                q[idx] = sub
+            known[np.array(idx)[~reached]] = False  # the interpolation itself decides those
         return q, known
+
+    def _arm_slice(self):
+        """The arm's joints in a configuration vector: a slice where they are consecutive (basic
+        indexing, no copy), else their indices."""
+        arm = self.__dict__.get("_arm_columns")
+        if arm is None:
+            index = np.asarray(self.system.arm_index)
+            consecutive = len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index)))
+            arm = slice(int(index[0]), int(index[0]) + len(index)) if consecutive else index
+            self._arm_columns = arm
+        return arm
 
     def branch(self, node) -> int:
         """The IK branch of a node's arm (its ik_branch when it has one)."""
