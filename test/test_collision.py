@@ -450,6 +450,31 @@ def test_fixed_base_distances_are_computed_once_and_agree_with_every_configurati
     assert np.allclose(moved._fixed_distances()[static, o], fixed[static, o] + 0.05, atol=1e-9)
 
 
+def test_margins_kept_agrees_with_the_clearances(system, task):
+    """The compiled point test (`margins_kept`: forward kinematics, margins and self pairs in
+    one pass) says what the clearances at the contact cutoff say, for configurations near
+    the grasp (inside and outside the margins) and anywhere in the limits."""
+    from hand_arm_planning.robot.edges import CONTACT
+    from hand_arm_planning.robot.margins import margins_for
+
+    checker, m = system.checker, system.model
+    _, goal = task
+    rng = np.random.default_rng(13)
+    near = np.clip(goal + rng.normal(0.0, 0.02, (300, m.dof)), m.lower, m.upper)
+    anywhere = rng.uniform(m.lower, m.upper, (200, m.dof))
+    for padding in (0.0, 0.005, 0.03):
+        pad = margins_for(checker, padding, 0.0, None, goal=goal).matrix
+        for qs in (near, anywhere):
+            env = checker.geometry_clearance(qs, padding=pad, cutoff=CONTACT)[0]
+            slf = checker.self_clearance(qs, cutoff=CONTACT)
+            expected = (env > 0).all(axis=1) & (slf > 0).all(axis=1)
+            kept = checker.margins_kept(qs, pad, CONTACT)
+            assert np.array_equal(kept, expected)
+            assert expected.any() and (~expected).any()
+    with pytest.raises(ValueError, match="padding"):
+        checker.margins_kept(near, np.zeros(3), CONTACT)
+
+
 # ---------------------------------------------------------------- world updates and meshes
 def test_with_obstacles_shares_the_robot(system):
     checker = system.checker
@@ -618,6 +643,8 @@ def test_mesh_clearance_is_exact_below_the_cutoff_and_a_bound_above(system, tmp_
     lower bounds at least the cutoff."""
     import trimesh
 
+    from hand_arm_planning.robot.margins import margins_for
+
     stl = tmp_path / "ball.stl"
     trimesh.creation.icosphere(subdivisions=1, radius=0.05).export(stl)
     goal = system.scene.configuration("goal")
@@ -634,6 +661,14 @@ def test_mesh_clearance_is_exact_below_the_cutoff_and_a_bound_above(system, tmp_
         below = exact < cutoff
         np.testing.assert_allclose(fast[below], exact[below], atol=1e-12)
         assert np.all(fast[~below] >= cutoff - 1e-9) and np.all(fast[~below] <= exact[~below] + 1e-12)
+    # The compiled point test leaves meshes to fcl: the motion validator's point test then
+    # asks the clearances, and a margin around the ball refutes what it should.
+    pad = world.checker.padding_matrix(0.03)
+    assert world.checker.margins_kept(qs, pad, 1e-9) is None
+    ok = world.checker.motion_validator(margins_for(world.checker, 0.03)).points_ok(qs)
+    touching = (world.checker.self_clearance(qs, cutoff=1e-9) <= 0).any(axis=1)
+    assert np.array_equal(ok, (exact > 0.03).all(axis=1) & ~touching)
+    assert ok.any() and (~ok).any()
 
 
 @pytest.mark.parametrize("kind", ["sphere", "mesh"])

@@ -266,7 +266,12 @@ class MotionValidator:
         return env, slf
 
     def points_ok(self, q) -> np.ndarray:
-        """(N,) every margin kept and no self-collision at the configurations q (N, dof)."""
+        """(N,) every margin kept and no self-collision at the configurations q (N, dof): the
+        clearances at the CONTACT cutoff above 0 (`values`; compiled in one pass where the
+        robot and the world have no meshes, `CollisionChecker.margins_kept`)."""
+        kept = self.checker.margins_kept(q, self.pad, CONTACT)
+        if kept is not None:
+            return kept
         gp = self.checker.geometry_poses(q)
         env, slf = self.values(gp, CONTACT, CONTACT)
         return (env > 0).all(axis=1) & (slf > 0).all(axis=1)

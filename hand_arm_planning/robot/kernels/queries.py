@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Compiled distance and collision queries: one pair (`pair_distance`, `pair_collide`) and
 the checker's batches (`in_collision_batch`/`_posed`, `colliding_pair_mask`,
-`min_distance_batch`/`_over`, `env_clearance_batch`, `self_distance_batch`).
+`min_distance_batch`/`_over`, `env_clearance_batch`, `self_distance_batch`, `margins_kept_batch`).
 
 Distances: `pair_distance` is exact (to 1e-10 m for GJK pairs) when the shapes are apart and
 <= 0 when they touch or overlap. A negative value is the depth of the overlap of the margins
@@ -24,7 +24,8 @@ from hand_arm_planning.robot.kernels.jit import JIT_OPTIONS
 from hand_arm_planning.robot.kernels.motion import _moved_by
 
 __all__ = ["pair_distance", "pair_collide", "in_collision_batch", "in_collision_posed", "colliding_pair_mask",
-           "min_distance_batch", "min_distance_over", "env_clearance_batch", "self_distance_batch"]
+           "min_distance_batch", "min_distance_over", "env_clearance_batch", "self_distance_batch",
+           "margins_kept_batch"]
 
 
 @njit(**JIT_OPTIONS)
@@ -566,3 +567,65 @@ def self_distance_batch(gps, gtype, gpar, grad, pairs, cutoff, out):
                                       gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b,
                                       cut, simplex)
             out[n, p] = max(d, 0.0)
+
+
+@njit(**JIT_OPTIONS)
+def margins_kept_batch(q, base, root, fi, ff, n_links, glink, gorigin, gtype, gpar, grad, otype, opar, opose, orad,
+                       pad, known, pairs, contact, tol, out):
+    """out (N,) bool <- configuration n keeps every margin and no self pair touches: what
+    `env_clearance_batch` and `self_distance_batch` with the cutoff `contact` tell, less
+    `tol` (the checker's DISTANCE_TOLERANCE), all above 0 (robot/edges.py MotionValidator.points_ok),
+    from the configurations q (N, dof) themselves (forward kinematics here) and stopping at a
+    configuration's first pair that does not keep its margin. pad (G, O): the margins (+inf:
+    not checked); known (G, O): the fixed base's distances (`env_clearance_batch`). Meshes:
+    not handled (the checker asks this only without them)."""
+    G = glink.shape[0]
+    O = otype.shape[0]  # noqa: E741
+    links = np.empty((n_links, 4, 4))
+    gp = np.empty((G, 4, 4))
+    sc = np.empty((2, fi.shape[0]))
+    simplex = np.empty((8, 3))
+    for n in range(q.shape[0]):
+        _fk_one(q, n, base, root, fi, ff, links, 0, sc, False)
+        _pose_geoms_one(links, glink, gorigin, gp)
+        out[n] = _margins_kept_one(gp, gtype, gpar, grad, otype, opar, opose, orad, pad, known, pairs, contact, tol,
+                                   G, O, simplex)
+
+
+@njit(**JIT_OPTIONS)
+def _margins_kept_one(gp, gtype, gpar, grad, otype, opar, opose, orad, pad, known, pairs, contact, tol, n_geom,
+                      n_obs, simplex):
+    for g in range(n_geom):
+        for o in range(n_obs):
+            if not (pad[g, o] < np.inf):
+                continue
+            if known[g, o] >= 0.0:
+                if not (known[g, o] - pad[g, o] - tol > 0.0):
+                    return False
+                continue
+            lb = _sphere_bound(gp, g, grad[g], opose, o, orad[o])
+            if max(lb, 0.0) - pad[g, o] < contact:
+                lb = _lower_bound(gp, g, gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], grad[g],
+                                  opose, o, otype[o], opar[o, 0], opar[o, 1], opar[o, 2], orad[o])
+            v = max(lb, 0.0) - pad[g, o]
+            if v < contact:
+                d, exact = _pair_distance(gtype[g], gpar[g, 0], gpar[g, 1], gpar[g, 2], gp, g,
+                                          otype[o], opar[o, 0], opar[o, 1], opar[o, 2], opose, o,
+                                          contact + pad[g, o], simplex)
+                v = max(d, 0.0) - pad[g, o]
+            if not (v - tol > 0.0):
+                return False
+    for p in range(pairs.shape[0]):
+        a = pairs[p, 0]
+        b = pairs[p, 1]
+        lb = _sphere_bound(gp, a, grad[a], gp, b, grad[b])
+        if lb < contact:
+            lb = max(_lower_bound(gp, a, gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], grad[a],
+                                  gp, b, gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], grad[b]), 0.0)
+            if lb < contact:
+                d, exact = _pair_distance(gtype[a], gpar[a, 0], gpar[a, 1], gpar[a, 2], gp, a,
+                                          gtype[b], gpar[b, 0], gpar[b, 1], gpar[b, 2], gp, b, contact, simplex)
+                lb = d
+        if not (max(lb, 0.0) - tol > 0.0):
+            return False
+    return True
