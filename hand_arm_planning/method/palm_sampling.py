@@ -158,8 +158,11 @@ class PalmSampler:
             for i in first[free]:
                 palm = None if self.constraint is None else np.array([*xyz[i], a[i]])
                 out[owner[i]] = PalmSample(arms[i], palm, poses[i], int(branches[i]))
-            served = owner[first[free]]
-            cand = cand[~head & ~np.isin(own, served)]
+            # The owners served drop their other candidates (a mask over the owners: np.isin
+            # sorts, and this runs a dozen times a batch).
+            served = np.zeros(int(owner.max()) + 1, bool)
+            served[owner[first[free]]] = True
+            cand = cand[~head & ~served[own]]
 
     def hand_full(self, arm):
         return self.system.kinematics.configuration(arm, self.hand_posture)

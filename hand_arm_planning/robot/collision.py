@@ -32,7 +32,8 @@ from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, MES
 from hand_arm_planning.robot.kernels.grouped import group_clearance_batch
 from hand_arm_planning.robot.mesh_approximation import fcl_mesh as _fcl_mesh, load_mesh as _load_mesh
 from hand_arm_planning.robot.kernels.motion import step_displacements
-from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch, in_collision_batch,
+from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch,
+                                                     free_and_margins_kept_batch, in_collision_batch,
                                                      in_collision_posed, margins_kept_batch, min_distance_batch,
                                                      min_distance_over, pair_distance, self_distance_batch)
 from hand_arm_planning.robot.kernels.warmup import warm_up
@@ -738,6 +739,26 @@ class CollisionChecker:
                            self._geom_type, self._geom_par, self._geom_radius, self._obs_type, self._obs_par,
                            self._obs_pose, self._obs_radius, pad, self._fixed_distances(), self._pairs, float(contact),
                            self.DISTANCE_TOLERANCE, out)
+        return out
+
+    def free_and_margins_kept(self, q, categories, padding, contact: float) -> np.ndarray | None:
+        """(N,): `in_collision` False in `categories` and `margins_kept` True, from one forward
+        kinematics a configuration (joint limits not tested); None with meshes."""
+        if self._mesh_env or self._mesh_self:
+            return None
+        env, pair_on, _ = self._masks(categories)
+        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
+        pad = np.ascontiguousarray(padding, dtype=float)
+        if pad.shape != (len(self._geom_link), len(self.obstacle_names)):
+            raise ValueError(f"padding must be a ({len(self._geom_link)}, {len(self.obstacle_names)}) matrix, "
+                             f"got shape {pad.shape}")
+        m = self.model
+        out = np.empty(len(q), bool)
+        free_and_margins_kept_batch(q, self.base, *m.fk_tables, len(m.link_names), self._geom_link,
+                                    self._geom_box_origin, self._geom_type, self._geom_par, self._geom_radius,
+                                    self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
+                                    self._zero_margin(), np.ascontiguousarray(env), np.ascontiguousarray(pair_on), pad,
+                                    self._fixed_distances(), self._pairs, float(contact), self.DISTANCE_TOLERANCE, out)
         return out
 
     def group_clearance(self, q, obstacle: str, group, select, cutoff=np.inf, frames=None, pairs=(), groups=None):

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from hand_arm_planning.robot.collision import CATEGORIES
+from hand_arm_planning.robot.edges import CONTACT
 
 
 class StateValidityChecker:
@@ -47,6 +48,11 @@ class StateValidityChecker:
     def valid(self, q, categories=CATEGORIES, margins: bool = True) -> np.ndarray:
         """(n,) True where a configuration of q (n, dof) is within the joint limits, free of
         collision in `categories` and (margins=True) keeps every safety margin."""
+        if margins:  # both tests from one forward kinematics where it can (no meshes)
+            q = self.model.check_configuration(q, batch=True)
+            both = self.checker.free_and_margins_kept(q, categories, self.certifier.pad, CONTACT)
+            if both is not None:
+                return self.model.within_limits(q) & both
         ok = self.checker.valid(q, categories=categories)
         if margins and ok.any():
             ok[ok] = self.clear(np.asarray(q, float)[ok])
