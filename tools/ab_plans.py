@@ -3,6 +3,7 @@
 plan by plan, on the same seeds (docs/benchmarks.md, "Comparing two versions").
 
     python tools/ab_plans.py --base 1730000 --seeds 100
+    python tools/ab_plans.py --base 1730000 --seeds 20 --scenes all   # bench scenes' first queries too
 
 The machine this runs on changes speed by 30-50 % over tens of seconds, so two benchmark
 processes run one after the other compare the spells more than the code. Here both versions
@@ -13,7 +14,8 @@ switched from seed to seed. Per query kind: the median and p95 of each, the medi
 per-seed ratios (after / before) and how many plans are the same point for point.
 
 The queries are bench reuse's first two on the two-can scene: a first query (the roadmap
-built) and another grasp of the same can with the roadmap kept. The copy compiles its own
+built) and another grasp of the same can with the roadmap kept; with --scenes, also each
+scene's start to its goal as `bench scenes` plans it (nothing kept). The copy compiles its own
 kernels on its first run (about 40 s; kept in the temporary folder's numba cache when
 --keep names a folder).
 """
@@ -108,11 +110,45 @@ def compare(seeds: int, max_time: float = 10.0) -> dict:
     return out
 
 
+def compare_scenes(names, seeds: int, max_time: float = 10.0) -> dict:
+    """Per scene of config/scenes/ (names, or all): both versions' start-to-goal plans on seeds
+    0..seeds-1, interleaved as in `compare`."""
+    scenes = sorted(p.stem for p in (ROOT / "config" / "scenes").glob("*.yaml")) if names == ["all"] else names
+    out = {}
+    for name in scenes:
+        path = ROOT / "config" / "scenes" / f"{name}.yaml"
+        if not path.is_file():
+            raise SystemExit(f"--scenes: no scene {name!r} in config/scenes/")
+        versions = {}
+        for w, package in (("before", BASE_PACKAGE), ("after", "hand_arm_planning")):
+            system = importlib.import_module(f"{package}.robot.system").load_system(scene=path)
+            planner = importlib.import_module(f"{package}.method.planner").HandArmPlanner(system)
+            q0, q1 = system.scene.configuration("start"), system.scene.configuration("goal")
+            planner.plan(q0, q1, seed=0, max_time=max_time)  # warm-up
+            versions[w] = (planner, q0, q1)
+        times, same = {"before": [], "after": []}, 0
+        for seed in range(seeds):
+            paths = {}
+            for w in (("before", "after") if seed % 2 == 0 else ("after", "before")):
+                planner, q0, q1 = versions[w]
+                t0 = time.perf_counter()
+                r = planner.plan(q0, q1, seed=seed, max_time=max_time, reuse_roadmap=False)
+                times[w].append(time.perf_counter() - t0)
+                paths[w] = r.path.tobytes() if r.success else r.failure_reason
+            same += paths["before"] == paths["after"]
+        b, a = np.array(times["before"]), np.array(times["after"])
+        out[name] = {"before_median_ms": 1000 * float(np.median(b)), "after_median_ms": 1000 * float(np.median(a)),
+                     "ratio_median": float(np.median(a / b)), "same_plans": same}
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", required=True, help="the commit to compare the checkout with (any git revision)")
     ap.add_argument("--seeds", type=int, default=100, help="seeds 0 .. N-1 (default 100)")
     ap.add_argument("--keep", type=Path, help="a folder for the base's copy (kept: its compiled kernels too)")
+    ap.add_argument("--scenes", nargs="+", metavar="NAME",
+                    help="also these scenes' first queries (file stems in config/scenes/, or all)")
     args = ap.parse_args(argv)
     if args.seeds < 1:
         ap.error(f"--seeds must be at least 1, got {args.seeds}")
@@ -130,6 +166,12 @@ def main(argv=None) -> int:
         c = out[case]
         print(f"| {case} | {c['before_median_ms']:.1f} / {c['before_p95_ms']:.1f} ms | "
               f"{c['after_median_ms']:.1f} / {c['after_p95_ms']:.1f} ms | {c['ratio_median']:.3f} |")
+    if args.scenes:
+        print(f"\n| scene ({args.seeds} seeds) | before median | after median | per-seed after/before | same plans |")
+        print("|---|---|---|---|---|")
+        for name, c in compare_scenes(args.scenes, args.seeds).items():
+            print(f"| {name} | {c['before_median_ms']:.1f} ms | {c['after_median_ms']:.1f} ms | "
+                  f"{c['ratio_median']:.3f} | {c['same_plans']} |")
     return 0
 
 
