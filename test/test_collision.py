@@ -472,7 +472,7 @@ def test_margins_kept_agrees_with_the_clearances(system, task):
             assert np.array_equal(kept, expected)
             assert expected.any() and (~expected).any()
             for categories in (("environment", "arm", "hand_arm"), ("hand",), ("environment",)):
-                both = checker.free_and_margins_kept(qs, categories, pad, CONTACT)
+                both = checker.margins_kept(qs, pad, CONTACT, collision_categories=categories)
                 assert np.array_equal(both, ~checker.in_collision(qs, categories) & expected)
     with pytest.raises(ValueError, match="padding"):
         checker.margins_kept(near, np.zeros(3), CONTACT)

@@ -32,8 +32,7 @@ from hand_arm_planning.robot.kernels.geometry import BOX, CAPSULE, CYLINDER, MES
 from hand_arm_planning.robot.kernels.grouped import group_clearance_batch
 from hand_arm_planning.robot.mesh_approximation import fcl_mesh as _fcl_mesh, load_mesh as _load_mesh
 from hand_arm_planning.robot.kernels.motion import step_displacements
-from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch,
-                                                     free_and_margins_kept_batch, in_collision_batch,
+from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch, in_collision_batch,
                                                      in_collision_posed, margins_kept_batch, min_distance_batch,
                                                      min_distance_over, pair_distance, self_distance_batch)
 from hand_arm_planning.robot.kernels.warmup import warm_up
@@ -720,12 +719,13 @@ class CollisionChecker:
         nearest[nearest < 0] = 0
         return env, nearest
 
-    def margins_kept(self, q, padding, contact: float) -> np.ndarray | None:
+    def margins_kept(self, q, padding, contact: float, collision_categories=None) -> np.ndarray | None:
         """(N,) for configurations q (N, dof): True where every primitive's clearance to every
         obstacle less its padding (G, O) (`geometry_clearance`) and every checked self pair's
-        distance (`self_clearance`), both at the cutoff `contact`, are above 0: one compiled
-        pass from the configurations, each stopping at its first offence. None with meshes
-        (fcl): the caller asks those two then."""
+        distance (`self_clearance`), both at the cutoff `contact`, are above 0, and (with
+        `collision_categories`) `in_collision` in those categories is False: one compiled pass
+        from the configurations, each stopping at its first offence (joint limits not tested).
+        None with meshes (fcl): the caller asks those queries then."""
         if self._mesh_env or self._mesh_self:
             return None
         q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
@@ -733,32 +733,15 @@ class CollisionChecker:
         if pad.shape != (len(self._geom_link), len(self.obstacle_names)):
             raise ValueError(f"padding must be a ({len(self._geom_link)}, {len(self.obstacle_names)}) matrix, "
                              f"got shape {pad.shape}")
+        collisions = collision_categories is not None
+        env, pair_on, _ = self._masks(collision_categories if collisions else ())
         m = self.model
         out = np.empty(len(q), bool)
         margins_kept_batch(q, self.base, *m.fk_tables, len(m.link_names), self._geom_link, self._geom_box_origin,
                            self._geom_type, self._geom_par, self._geom_radius, self._obs_type, self._obs_par,
-                           self._obs_pose, self._obs_radius, pad, self._fixed_distances(), self._pairs, float(contact),
-                           self.DISTANCE_TOLERANCE, out)
-        return out
-
-    def free_and_margins_kept(self, q, categories, padding, contact: float) -> np.ndarray | None:
-        """(N,): `in_collision` False in `categories` and `margins_kept` True, from one forward
-        kinematics a configuration (joint limits not tested); None with meshes."""
-        if self._mesh_env or self._mesh_self:
-            return None
-        env, pair_on, _ = self._masks(categories)
-        q = np.ascontiguousarray(self.model.check_configuration(q, batch=True))
-        pad = np.ascontiguousarray(padding, dtype=float)
-        if pad.shape != (len(self._geom_link), len(self.obstacle_names)):
-            raise ValueError(f"padding must be a ({len(self._geom_link)}, {len(self.obstacle_names)}) matrix, "
-                             f"got shape {pad.shape}")
-        m = self.model
-        out = np.empty(len(q), bool)
-        free_and_margins_kept_batch(q, self.base, *m.fk_tables, len(m.link_names), self._geom_link,
-                                    self._geom_box_origin, self._geom_type, self._geom_par, self._geom_radius,
-                                    self._obs_type, self._obs_par, self._obs_pose, self._obs_radius,
-                                    self._zero_margin(), np.ascontiguousarray(env), np.ascontiguousarray(pair_on), pad,
-                                    self._fixed_distances(), self._pairs, float(contact), self.DISTANCE_TOLERANCE, out)
+                           self._obs_pose, self._obs_radius, collisions, self._zero_margin(),
+                           np.ascontiguousarray(env), np.ascontiguousarray(pair_on), pad, self._fixed_distances(),
+                           self._pairs, float(contact), self.DISTANCE_TOLERANCE, out)
         return out
 
     def group_clearance(self, q, obstacle: str, group, select, cutoff=np.inf, frames=None, pairs=(), groups=None):

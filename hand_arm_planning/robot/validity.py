@@ -50,7 +50,7 @@ class StateValidityChecker:
         collision in `categories` and (margins=True) keeps every safety margin."""
         if margins:  # both tests from one forward kinematics where it can (no meshes)
             q = self.model.check_configuration(q, batch=True)
-            both = self.checker.free_and_margins_kept(q, categories, self.certifier.pad, CONTACT)
+            both = self.checker.margins_kept(q, self.certifier.pad, CONTACT, collision_categories=categories)
             if both is not None:
                 return self.model.within_limits(q) & both
         ok = self.checker.valid(q, categories=categories)

@@ -1,8 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Compiled distance and collision queries: one pair (`pair_distance`, `pair_collide`) and
 the checker's batches (`in_collision_batch`/`_posed`, `colliding_pair_mask`,
-`min_distance_batch`/`_over`, `env_clearance_batch`, `self_distance_batch`, `margins_kept_batch`,
-`free_and_margins_kept_batch`).
+`min_distance_batch`/`_over`, `env_clearance_batch`, `self_distance_batch`, `margins_kept_batch`).
 
 Distances: `pair_distance` is exact (to 1e-10 m for GJK pairs) when the shapes are apart and
 <= 0 when they touch or overlap. A negative value is the depth of the overlap of the margins
@@ -26,7 +25,7 @@ from hand_arm_planning.robot.kernels.motion import _moved_by
 
 __all__ = ["pair_distance", "pair_collide", "in_collision_batch", "in_collision_posed", "colliding_pair_mask",
            "min_distance_batch", "min_distance_over", "env_clearance_batch", "self_distance_batch",
-           "margins_kept_batch", "free_and_margins_kept_batch"]
+           "margins_kept_batch"]
 
 
 @njit(**JIT_OPTIONS)
@@ -572,14 +571,15 @@ def self_distance_batch(gps, gtype, gpar, grad, pairs, cutoff, out):
 
 @njit(**JIT_OPTIONS)
 def margins_kept_batch(q, base, root, fi, ff, n_links, glink, gorigin, gtype, gpar, grad, otype, opar, opose, orad,
-                       pad, known, pairs, contact, tol, out):
+                       collisions, omargin, env_geoms, pair_on, pad, known, pairs, contact, tol, out):
     """out (N,) bool <- configuration n keeps every margin and no self pair touches: what
     `env_clearance_batch` and `self_distance_batch` with the cutoff `contact` tell, less
     `tol` (the checker's DISTANCE_TOLERANCE), all above 0 (robot/edges.py MotionValidator.points_ok),
     from the configurations q (N, dof) themselves (forward kinematics here) and stopping at a
-    configuration's first pair that does not keep its margin. pad (G, O): the margins (+inf:
-    not checked); known (G, O): the fixed base's distances (`env_clearance_batch`). Meshes:
-    not handled (the checker asks this only without them)."""
+    configuration's first pair that does not keep its margin; with `collisions`, also nothing
+    collides that `in_collision_batch` checks (omargin, env_geoms, pair_on as there), that test
+    first. pad (G, O): the margins (+inf: not checked); known (G, O): the fixed base's distances
+    (`env_clearance_batch`). Meshes: not handled (the checker asks this only without them)."""
     G = glink.shape[0]
     O = otype.shape[0]  # noqa: E741
     links = np.empty((n_links, 4, 4))
@@ -589,29 +589,12 @@ def margins_kept_batch(q, base, root, fi, ff, n_links, glink, gorigin, gtype, gp
     for n in range(q.shape[0]):
         _fk_one(q, n, base, root, fi, ff, links, 0, sc, False)
         _pose_geoms_one(links, glink, gorigin, gp)
+        if collisions and _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms, pairs,
+                                        pair_on, simplex):
+            out[n] = False
+            continue
         out[n] = _margins_kept_one(gp, gtype, gpar, grad, otype, opar, opose, orad, pad, known, pairs, contact, tol,
                                    G, O, simplex)
-
-
-@njit(**JIT_OPTIONS)
-def free_and_margins_kept_batch(q, base, root, fi, ff, n_links, glink, gorigin, gtype, gpar, grad, otype, opar, opose,
-                                orad, omargin, env_geoms, pair_on, pad, known, pairs, contact, tol, out):
-    """out (N,) bool <- configuration n collides with nothing `in_collision_batch` checks
-    (omargin, env_geoms, pair_on as there) and keeps every margin (`margins_kept_batch`: pad,
-    known, contact, tol): both tests after one forward kinematics. Meshes: not handled."""
-    G = glink.shape[0]
-    O = otype.shape[0]  # noqa: E741
-    links = np.empty((n_links, 4, 4))
-    gp = np.empty((G, 4, 4))
-    sc = np.empty((2, fi.shape[0]))
-    simplex = np.empty((8, 3))
-    for n in range(q.shape[0]):
-        _fk_one(q, n, base, root, fi, ff, links, 0, sc, False)
-        _pose_geoms_one(links, glink, gorigin, gp)
-        out[n] = (not _collides_one(gp, gtype, gpar, grad, otype, opar, opose, orad, omargin, env_geoms, pairs, pair_on,
-                                    simplex)
-                  and _margins_kept_one(gp, gtype, gpar, grad, otype, opar, opose, orad, pad, known, pairs, contact,
-                                        tol, G, O, simplex))
 
 
 @njit(**JIT_OPTIONS)

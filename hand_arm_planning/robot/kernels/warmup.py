@@ -14,9 +14,8 @@ from hand_arm_planning.robot.kernels.grouped import group_clearance_batch
 from hand_arm_planning.robot.kernels.motion import motion_bounds, step_displacements
 from hand_arm_planning.robot.kernels.path_profile import slowed_profile
 from hand_arm_planning.robot.kernels.queries import (colliding_pair_mask, env_clearance_batch,
-                                                     free_and_margins_kept_batch, in_collision_batch,
-                                                     in_collision_posed, margins_kept_batch, min_distance_batch,
-                                                     min_distance_over, self_distance_batch)
+                                                     in_collision_batch, in_collision_posed, margins_kept_batch,
+                                                     min_distance_batch, min_distance_over, self_distance_batch)
 from hand_arm_planning.robot.kernels.splines import segment_extremes_batch
 
 __all__ = ["warm_up"]
@@ -56,11 +55,8 @@ def warm_up():
                        opose, grad, omargin, env_geoms, pairs, pair_on, out)
     in_collision_posed(gps, gtype, gpar, grad, gtype, gpar, opose, grad, omargin, env_geoms,
                        pairs, pair_on, out)
-    margins_kept_batch(q, eye, 0, fi, ff, 7, glink, gorigin, gtype, gpar, grad, gtype, gpar, opose, grad,
-                       np.zeros((4, 4)), np.full((4, 4), -1.0), pairs, 1e-9, 1e-9, out)
-    free_and_margins_kept_batch(q, eye, 0, fi, ff, 7, glink, gorigin, gtype, gpar, grad, gtype, gpar, opose, grad,
-                                omargin, env_geoms, pair_on, np.zeros((4, 4)), np.full((4, 4), -1.0), pairs, 1e-9,
-                                1e-9, out)
+    margins_kept_batch(q, eye, 0, fi, ff, 7, glink, gorigin, gtype, gpar, grad, gtype, gpar, opose, grad, True,
+                       omargin, env_geoms, pair_on, np.zeros((4, 4)), np.full((4, 4), -1.0), pairs, 1e-9, 1e-9, out)
     colliding_pair_mask(gps[0], gtype, gpar, grad, gtype, gpar, opose, grad, omargin, env_geoms,
                         pairs, pair_on, np.zeros((4, 4), np.bool_), np.zeros(3, np.bool_))
     env_on = np.ones(4, np.bool_)
