@@ -270,9 +270,11 @@ class MotionValidator:
         clearances at the CONTACT cutoff above 0 (`values`; compiled in one pass where the
         robot and the world have no meshes, `CollisionChecker.margins_kept`)."""
         kept = self.checker.margins_kept(q, self.pad, CONTACT)
-        if kept is not None:
-            return kept
-        gp = self.checker.geometry_poses(q)
+        return kept if kept is not None else self.posed_points_ok(self.checker.geometry_poses(q))
+
+    def posed_points_ok(self, gp) -> np.ndarray:
+        """`points_ok` of configurations posed as gp (N, G, 4, 4): the clearances at the
+        CONTACT cutoff (`values`) above 0."""
         env, slf = self.values(gp, CONTACT, CONTACT)
         return (env > 0).all(axis=1) & (slf > 0).all(axis=1)
 
@@ -439,8 +441,7 @@ class MotionValidator:
         alive = np.ones(len(edges), bool)
         if len(coarse):
             self.checked += len(coarse)
-            e1, s1 = self.values(gp[coarse], CONTACT, CONTACT)
-            bad = ~(np.all(e1 > 0, axis=1) & np.all(s1 > 0, axis=1))
+            bad = ~self.posed_points_ok(gp[coarse])
             alive[np.searchsorted(offs, coarse[bad], side="right") - 1] = False
         for i in np.nonzero(~alive)[0]:
             verdicts[i] = EdgeVerdict(False, edges[i].points, edges[i].params)
