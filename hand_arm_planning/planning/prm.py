@@ -54,8 +54,12 @@ class Roadmap:
     # Row i: keys[i], grown by doubling (neighbour queries read all keys at every new node).
     _key_rows: np.ndarray | None = field(default=None, repr=False)
     _key_filled: int = field(default=0, repr=False)
-    # (label function, codes, code of label), reset when another label function asks.
-    _labels: tuple = field(default_factory=lambda: (None, [], {}), repr=False)
+    # (label function, codes (an array grown by doubling), how many filled, code of label),
+    # reset when another label function asks.
+    _labels: tuple = field(default_factory=lambda: (None, np.zeros(0, np.int64), 0, {}), repr=False)
+    # (goal, distance function, table): A*'s heuristic, kept while the goal and the function
+    # are the same (keys never change once added; a build searches tens of times).
+    _heuristic: tuple = field(default=(None, None, None), repr=False)
 
     def add_node(self, node, key) -> int:
         self.nodes.append(node)
@@ -80,22 +84,33 @@ class Roadmap:
 
     def label_codes(self, label: Callable) -> np.ndarray:
         """(N,) an integer per node for label(node) (equal labels, equal codes; -1 for None),
-        each node's label computed once."""
-        fn, codes, code_of = self._labels
+        each node's label computed once (a view: do not modify)."""
+        fn, codes, filled, code_of = self._labels
         if fn is not label:
-            fn, codes, code_of = label, [], {}
-            self._labels = (fn, codes, code_of)
-        for node in self.nodes[len(codes):]:
-            value = label(node)
-            codes.append(-1 if value is None else code_of.setdefault(value, len(code_of)))
-        return np.asarray(codes)
+            fn, codes, filled, code_of = label, np.zeros(0, np.int64), 0, {}
+        n = len(self.nodes)
+        if filled < n:
+            if len(codes) < n:
+                grown = np.empty(max(64, 2 * n), np.int64)
+                grown[:filled] = codes[:filled]
+                codes = grown
+            for i in range(filled, n):
+                value = label(self.nodes[i])
+                codes[i] = -1 if value is None else code_of.setdefault(value, len(code_of))
+            filled = n
+        self._labels = (fn, codes, filled, code_of)
+        return codes[:n]
 
     def heuristic_to(self, goal: int, distance: Callable) -> Callable[[int], float]:
-        """node -> distance(key, goal's key), for A*: one batched distance call for all the
-        current nodes, looked up by a dict's own __getitem__ (A* calls it per edge it relaxes);
-        nodes added later are computed when first asked."""
-        h = _DistanceTable(zip(range(len(self.keys)), distance(self.key_matrix(), self.keys[goal]).tolist()))
-        h.fill = lambda n: float(distance(self.keys[n][None], self.keys[goal])[0])
+        """node -> distance(key, goal's key), for A*: one batched distance call for the current
+        nodes, looked up by a dict's own __getitem__ (A* calls it per edge it relaxes); nodes
+        added later are computed when first asked. The table is kept for the next search to the
+        same goal with the same function."""
+        kept_goal, kept_fn, h = self._heuristic
+        if h is None or kept_goal != goal or kept_fn is not distance:
+            h = _DistanceTable(zip(range(len(self.keys)), distance(self.key_matrix(), self.keys[goal]).tolist()))
+            h.fill = lambda n: float(distance(self.keys[n][None], self.keys[goal])[0])
+            self._heuristic = (goal, distance, h)
         return h.__getitem__
 
     def add_edge(self, i: int, j: int, edge) -> None:
