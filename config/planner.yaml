@@ -14,6 +14,7 @@
     # --- roadmap: the paper's roadmap: sampling, neighbours, the local planner, the search and its smoothing
     cloudsize: 3              # finger samples per palm sample (paper: 3)
     sample_batch: 16          # palm samples (with their finger clouds) drawn and checked in one batch
+    finger_pool: 16384        # valid finger postures kept per process (hand/posture_pool.py; 0: fresh draws)
     k_neighbors: 10           # K of ConnectSample (Kautham's default for the paper's problem)
     max_time: 10.0            # s; failure (timeout) after this (paper: 300)
     resolution: 0.005         # m; no collision primitive moves more than this between checks

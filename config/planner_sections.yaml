@@ -5,6 +5,7 @@ planner:
   roadmap:  # the paper's roadmap: sampling, neighbours, the local planner, the search and its smoothing
     cloudsize: 3  # finger samples per palm sample (paper: 3)
     sample_batch: 16  # palm samples (each with its finger cloud) drawn and checked in one batch, then handed ...
+    finger_pool: 16384  # valid finger postures kept per process for each hand and PMD set (drawn once, in ...
     k_neighbors: 10  # K nearest neighbours tried per new roadmap node
     max_time: 10.0  # s; a plan fails with 'timeout' after this (paper: 300)
     resolution: 0.005  # m; no collision primitive moves more than this between checks

@@ -110,19 +110,20 @@ def test_bench_families_prints_the_figures():
 
 
 def test_a_reach_without_a_path_restarts_and_slides_out_of_the_pocket():
-    """stacks_and_stick's variant 30 with planner seed 66: the pocket test's random share says the
+    """stacks_and_stick's variant 30 with planner seed 5: the pocket test's random share says the
     goal can (under another can) is not in a pocket, and the roadmap to the goal itself finds no
     path. Without restarts the plan times out; with them (restart_after 1 s, the default) the
-    restart slides out of the pocket anyway, and the plan is found and verified. (Of seeds 0-199,
-    7 have the test say so; the 5 tried all behave like this one.)"""
+    restart slides out of the pocket anyway, and the plan is found and verified. (Of seeds 0-299,
+    23 have the test say so with the finger posture pool, 17 with fresh draws (66 among them);
+    the 8 tried all behave like this one.)"""
     from hand_arm_planning.method.planner import HandArmPlanner
     from hand_arm_planning.method.verify import verify_plan
 
     v = family_variants("stacks_and_stick", 31, 0, system=_system("stacks_and_stick"))[30]
     planner = HandArmPlanner(v.system)
-    stuck = planner.plan(v.start, v.goal, seed=66, max_time=2.5, restart_after=0.0)
+    stuck = planner.plan(v.start, v.goal, seed=5, max_time=2.5, restart_after=0.0)
     assert stuck.failure_reason == "timeout" and "pocket" not in stuck.goal_info
-    r = planner.plan(v.start, v.goal, seed=66, max_time=10.0)
+    r = planner.plan(v.start, v.goal, seed=5, max_time=10.0)
     assert r.success, r.message
     assert r.stats["restarts"] >= 1 and r.goal_info["pocket"]["forced"] and r.goal_info["pocket"]["in_pocket"]
     assert verify_plan(v.system, r, v.start, v.goal) == []

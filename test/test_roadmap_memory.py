@@ -349,7 +349,9 @@ def test_a_reused_paths_clearance_and_corners_are_not_computed_again(planner):
     points = {e: kept.edges[e].points for e in kept.certified}
     memos = {e: kept.edges[e].clearance_memo for e in kept.certified}
     assert any(m is not None for m in memos.values())  # the path's edges carry their clearance
-    assert all(kept.edges[e].ends_refined > 0 for e in kept.certified if len(points[e]) > 2)
+    # the path's edges (those carrying a clearance) were graded; an edge certified during the
+    # search that the smoothed path left out was not
+    assert all(kept.edges[e].ends_refined > 0 for e in kept.certified if len(points[e]) > 2 and memos[e] is not None)
     moved = start.copy()
     moved[:6] += 0.02
     second = planner.plan(moved, goal, seed=1)

@@ -102,7 +102,9 @@ def test_rrt_connect_failure_reports_the_trees_not_the_two_node_roadmap(planner,
     from hand_arm_planning.planning.stop import StopCondition
 
     start, goal = task
-    cfg = planner.config.updated(planner="rrt_connect", max_time=1.0, seed=1)
+    # finger_pool 0: the stepping clock counts the finger sampler's stop checks too, and a pool
+    # filled by the tests before would make fewer of them
+    cfg = planner.config.updated(planner="rrt_connect", max_time=1.0, seed=1, finger_pool=0)
     problem = make_problem(planner.system, cfg, start, goal, StopCondition(1.0, clock=SteppingClock(0.2)),
                            planner._pmd)
     r = solve(problem)

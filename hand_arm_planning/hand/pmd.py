@@ -13,7 +13,9 @@ The finger half of the paper's dimension reduction (Sec. III):
   directions need not be orthonormal: the paper's are not).
 - `FingerSampler` (Algorithm 1's finger part): draw in the box, map, reject postures outside
   the joint limits or in self-collision (never clipped). `UniformFingerSampler`: the baseline
-  without PMDs, uniform in the joints' own limits, same rejection.
+  without PMDs, uniform in the joints' own limits, same rejection. Either reads its valid
+  postures from a pool kept per process (`use_pool`, hand/posture_pool.py) when the planner
+  asks (`finger_pool`).
 
 Units are radians, flexion positive (the URDF's). No ROS here.
 """
@@ -28,6 +30,7 @@ from typing import Callable, Optional
 import numpy as np
 import yaml
 
+from hand_arm_planning.hand.posture_pool import shared_pool
 from hand_arm_planning.robot.model import LIMIT_TOLERANCE  # the one joint-limit tolerance
 from hand_arm_planning.resources import data_path
 from hand_arm_planning.yamlio import duplicates, excerpt, listing, number, one_line, read_yaml_mapping
@@ -479,6 +482,12 @@ def hand_validity_from_robot(model, checker, joint_names) -> Callable[[np.ndarra
     return valid
 
 
+def hand_validity_key(checker) -> tuple:
+    """What `hand_validity_from_robot`'s test depends on besides the robot model: the checker's
+    hand self pairs (its collision configuration may leave some out)."""
+    return tuple(p for p in checker.self_pairs if p[2] == "hand")
+
+
 def robot_limits(model, joint_names):
     idx = np.array([model.joint_index(j) for j in joint_names])
     return model.lower[idx].copy(), model.upper[idx].copy()
@@ -513,9 +522,63 @@ class _RejectionSampler:
         if self.prefetch < 0:
             raise ValueError(f"prefetch must be >= 0, got {prefetch}")
         self._pool_q = self._pool_e = None
+        # A process-wide pool of valid postures (hand/posture_pool.py; `use_pool`), read from
+        # an entry drawn from the plan's random stream on the first request.
+        self.pool = None
+        self._pool_next = None
 
     def _draw(self, rng, n):  # -> (coords, postures)
         raise NotImplementedError
+
+    def distribution_key(self) -> tuple:
+        """What the distribution of the valid postures depends on besides the robot model (the
+        validity test's hand): the sampler's kind, joints, limits and tolerance (and PMD set)."""
+        return (type(self).__name__, tuple(self.joint_names), self.lower.tobytes(), self.upper.tobytes(),
+                float(self.limit_tol))
+
+    def use_pool(self, model, size: int, validity_key=()) -> None:
+        """Read valid postures from the process's pool of `size` entries for this distribution on
+        `model` (posture_pool.shared_pool; validity_key: what the validity test depends on
+        besides the model, e.g. the checked hand self pairs), instead of rejecting afresh."""
+        self.pool = shared_pool(model, (self.distribution_key(), tuple(validity_key)), size)
+        self._pool_next = None
+
+    def draw_fixed(self, rng, count: int, batch: int, stop=None, what: str = ""):
+        """The first `count` valid postures (and coordinates) of draws from rng in batches of
+        `batch` (a fixed schedule: the same rng gives the same postures, whatever the sampler
+        drew before); SamplingError / SamplingInterrupted (its message ending with `what`) as
+        `sample_with_coordinates`."""
+        got_q, got_e, have, tries = [], [], 0, 0
+        while have < count:
+            if stop is not None and tries and stop.stop():
+                raise SamplingInterrupted(
+                    f"{type(self).__name__}: stopped ({stop.reason}) with {have} of {count} valid postures after "
+                    f"{tries} draws {what}".rstrip() + f" ({self.rejected_limits} outside the joint limits, "
+                    f"{self.rejected_collision} in self-collision so far)", stop.reason, tries)
+            if tries >= self.max_attempts:
+                raise SamplingError(
+                    f"{type(self).__name__}: only {have} of {count} valid postures after {tries} draws "
+                    f"(max_attempts={self.max_attempts}; {self.rejected_limits} outside the joint limits, "
+                    f"{self.rejected_collision} in self-collision so far) {what}".rstrip())
+            e, q = self._draw(rng, min(batch, self.max_attempts - tries))
+            tries += len(q)
+            ok = self._accept(q)
+            got_q.append(q[ok])
+            got_e.append(e[ok])
+            have += int(ok.sum())
+        return np.concatenate(got_q)[:count], np.concatenate(got_e)[:count]
+
+    def _accept(self, q) -> np.ndarray:
+        """(n,) which postures q (n, joints) pass the joint limits and the validity test,
+        counted in the sampler's rejections."""
+        ok = np.all((q >= self.lower - self.limit_tol) & (q <= self.upper + self.limit_tol), axis=1)
+        self.rejected_limits += int(np.sum(~ok))
+        if self.valid is not None and np.any(ok):
+            free = np.asarray(self.valid(q[ok]), bool)
+            self.rejected_collision += int(np.sum(~free))
+            ok[np.nonzero(ok)[0][~free]] = False
+        self.attempts += len(q)
+        return ok
 
     def acceptance_rate(self) -> float:
         accepted = self.attempts - self.rejected_limits - self.rejected_collision
@@ -525,8 +588,17 @@ class _RejectionSampler:
         """n valid postures (n, dim) and their sampler coordinates; SamplingError if more than
         max_attempts draws are needed, SamplingInterrupted when `stop` (an object with
         `stop()` and `reason`, e.g. planning.stop.StopCondition) fires between batches.
-        With `prefetch`, from the pool of postures drawn earlier, refilled when short."""
+        With `prefetch`, from the pool of postures drawn earlier, refilled when short; after
+        `use_pool`, from the process's posture pool, read on from a start drawn from `rng` at
+        the first request (the same postures for the same stream, whatever ran before)."""
         n = int(n)
+        if self.pool is not None:
+            if self._pool_next is None:  # where this sampler's reading starts: the plan's own draw
+                self._pool_next = self.pool.start(rng)
+            q, e = self.pool.take(self, self._pool_next, n, stop)
+            self._pool_next = (self._pool_next + n) % self.pool.size
+            self.last_coordinates = e
+            return q, e
         if self.prefetch <= n:
             q, e = self._draw_valid(rng, n, n, stop)
         else:
@@ -567,13 +639,7 @@ class _RejectionSampler:
             m = min(self.max_attempts - tries, max(self.batch_size, wanted))
             e, q = self._draw(rng, m)
             tries += m
-            self.attempts += m
-            ok = np.all((q >= self.lower - self.limit_tol) & (q <= self.upper + self.limit_tol), axis=1)
-            self.rejected_limits += int(np.sum(~ok))
-            if self.valid is not None and np.any(ok):
-                free = np.asarray(self.valid(q[ok]), bool)
-                self.rejected_collision += int(np.sum(~free))
-                ok[np.nonzero(ok)[0][~free]] = False
+            ok = self._accept(q)
             got_q.append(q[ok])
             got_e.append(e[ok])
             have += int(ok.sum())
@@ -599,10 +665,18 @@ class FingerSampler(_RejectionSampler):
         self.pmd = pmd
 
     @classmethod
-    def from_robot(cls, pmd: PmdSet, model, checker, **kw) -> "FingerSampler":
-        """Limits from the robot model, validity = no hand self-collision (checker)."""
+    def from_robot(cls, pmd: PmdSet, model, checker, pool_size: int = 0, **kw) -> "FingerSampler":
+        """Limits from the robot model, validity = no hand self-collision (checker); pool_size
+        > 0: valid postures from the process's pool of that many (`use_pool`)."""
         lo, hi = robot_limits(model, pmd.joint_names)
-        return cls(pmd, lo, hi, hand_validity_from_robot(model, checker, pmd.joint_names), **kw)
+        sampler = cls(pmd, lo, hi, hand_validity_from_robot(model, checker, pmd.joint_names), **kw)
+        if pool_size:
+            sampler.use_pool(model, pool_size, hand_validity_key(checker))
+        return sampler
+
+    def distribution_key(self) -> tuple:
+        pmd = self.pmd
+        return super().distribution_key() + (pmd.mean.tobytes(), pmd.directions.tobytes(), pmd.lambdas.tobytes())
 
     def _draw(self, rng, n):
         e = self.pmd.sample_coordinates(rng, n)
@@ -614,9 +688,12 @@ class UniformFingerSampler(_RejectionSampler):
     self-collisions. Its coordinates are the postures themselves."""
 
     @classmethod
-    def from_robot(cls, joint_names, model, checker, **kw) -> "UniformFingerSampler":
+    def from_robot(cls, joint_names, model, checker, pool_size: int = 0, **kw) -> "UniformFingerSampler":
         lo, hi = robot_limits(model, joint_names)
-        return cls(joint_names, lo, hi, hand_validity_from_robot(model, checker, joint_names), **kw)
+        sampler = cls(joint_names, lo, hi, hand_validity_from_robot(model, checker, joint_names), **kw)
+        if pool_size:
+            sampler.use_pool(model, pool_size, hand_validity_key(checker))
+        return sampler
 
     def _draw(self, rng, n):
         q = rng.uniform(self.lower, self.upper, size=(n, len(self.joint_names)))

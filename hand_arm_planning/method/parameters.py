@@ -146,6 +146,10 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("cloudsize", "int", 3, 1, 1000, "finger samples per palm sample (paper: 3)"),
     P("sample_batch", "int", 16, 1, 1024, "palm samples (each with its finger cloud) drawn and checked in one "
       "batch, then handed to the roadmap one at a time (the same draws as one by one, at a fraction of the calls)"),
+    P("finger_pool", "int", 16384, 0, 10_000_000, "valid finger postures kept per process for each hand and "
+      "PMD set (drawn once, in chunks of 256 from a fixed seed, each when a plan first reads it; a plan reads on "
+      "from an entry its own seed draws: postures as fresh draws would give them, without their self-collision "
+      "checks once filled; hand/posture_pool.py); 0: every plan rejects afresh"),
     P("k_neighbors", "int", 10, 1, 1000, "K nearest neighbours tried per new roadmap node"),
     P("max_time", "float", 10.0, 0.0, 3600.0, "s; a plan fails with 'timeout' after this (paper: 300)",
       low_open=True),
@@ -303,11 +307,12 @@ assert len(PARAMETERS) == len(PLANNER_PARAMETERS) + len(NODE_PARAMETERS), "a key
 # sectioned YAML files (`planner: {roadmap: {...}}`) and the docs; the ROS names stay flat.
 SECTIONS: dict[str, tuple[str, tuple[str, ...]]] = {
     "roadmap": ("the paper's roadmap: sampling, neighbours, the local planner, the search and its smoothing",
-                ("cloudsize", "sample_batch", "k_neighbors", "max_time", "resolution", "max_joint_step", "rho_x",
-                 "rho_alpha", "goal_sample_fraction", "endpoint_probability", "hand_weight", "subspace_tolerance",
-                 "smoothing", "constrained", "use_pmd", "pmd_file", "planner", "lazy", "defer_interpolation",
-                 "lazy_cycles", "lazy_edge_order", "defer_smoothing", "same_branch_neighbors", "goal_branch_only",
-                 "goal_neighbors", "restart_after", "reuse_roadmap", "roadmap_max_nodes", "rrt_range", "seed")),
+                ("cloudsize", "sample_batch", "finger_pool", "k_neighbors", "max_time", "resolution",
+                 "max_joint_step", "rho_x", "rho_alpha", "goal_sample_fraction", "endpoint_probability",
+                 "hand_weight", "subspace_tolerance", "smoothing", "constrained", "use_pmd", "pmd_file", "planner",
+                 "lazy", "defer_interpolation", "lazy_cycles", "lazy_edge_order", "defer_smoothing",
+                 "same_branch_neighbors", "goal_branch_only", "goal_neighbors", "restart_after", "reuse_roadmap",
+                 "roadmap_max_nodes", "rrt_range", "seed")),
     "margins": ("the safety margins, the target object and P_W",
                 ("padding", "target_padding", "target_object", "target_point", "min_target_distance")),
     "pocket": ("the way out of a goal in a pocket (method/pocket.py)",

@@ -98,14 +98,15 @@ class Escape:
 
 
 def box_sampler(problem: PlanningProblem, prefetch: int = 0):
-    """A finger sampler like the problem's with its own pool (so the pocket's draws leave the
-    planner's own random stream and pool as they are)."""
-    system, fingers = problem.system, problem.fingers
+    """A finger sampler like the problem's with its own prefetch and its own reading of the
+    posture pool (so the pocket's draws leave the planner's own random stream and reading as
+    they are)."""
+    system, fingers, size = problem.system, problem.fingers, problem.config.finger_pool
     pmd = getattr(fingers, "pmd", None)
     if pmd is not None:
-        return FingerSampler.from_robot(pmd, system.model, system.checker, prefetch=prefetch)
+        return FingerSampler.from_robot(pmd, system.model, system.checker, size, prefetch=prefetch)
     return UniformFingerSampler.from_robot(system.kinematics.hand_joint_names, system.model, system.checker,
-                                           prefetch=prefetch)
+                                           size, prefetch=prefetch)
 
 
 def pocket_share(problem: PlanningProblem, palm, arm_ref, branch, rng, hands, radius: float) -> float:

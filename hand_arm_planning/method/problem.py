@@ -233,10 +233,10 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
     local = HandArmLocalPlanner.from_config(system, on, cfg, margins)
     pool = FINGER_POOL_CLOUDS * cfg.cloudsize
     if cfg.use_pmd:
-        fingers = FingerSampler.from_robot(pmd, system.model, system.checker, prefetch=pool)
+        fingers = FingerSampler.from_robot(pmd, system.model, system.checker, cfg.finger_pool, prefetch=pool)
     else:
         fingers = UniformFingerSampler.from_robot(kin.hand_joint_names, system.model, system.checker,
-                                                  prefetch=pool)
+                                                  cfg.finger_pool, prefetch=pool)
     palms = PalmSampler(system, on, qg[kin.hand_index], cfg.rho_x, cfg.rho_alpha)
     return PlanningProblem(
         system=system, config=cfg, start=qs, goal=qg, stop=stop, rng=np.random.default_rng(cfg.seed),

@@ -1,0 +1,100 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Valid finger postures drawn once per process and read by every plan (`finger_pool`).
+
+A finger sampler's valid postures (hand/pmd.py: uniform in the PMD box, or in the joints'
+limits, rejected outside the limits or in hand self-collision) depend on the hand alone: not on
+the world, the palm or the plan. So instead of rejecting afresh in every plan (about 1,200 hand
+self-collision checks a two-can first query, for some 360 postures), the planner keeps them:
+
+- the pool holds `size` entries in chunks of CHUNK; chunk c is the first CHUNK valid postures of
+  the sampler's draws from `np.random.default_rng([POOL_SEED, c])`, in fixed batches: what an
+  entry holds depends neither on the plans before nor on the order chunks are filled in;
+- a plan (each sampler made for it) starts at an entry drawn from its own random stream and
+  reads on from there, wrapping round; chunks are filled when a plan first reaches them (the
+  plan's `finger_draws` counts those draws: 0 once the chunks it reads are filled). A two-can
+  first query reads one to three chunks, so with the default 64 chunks the pool serves most
+  plans after the first hundred or so in a process (each chunk's fill costs about what fresh
+  draws of as many postures would).
+
+Consecutive entries are independent draws of the same distribution, so a plan that reads fewer
+than `size` postures gets what fresh draws would give it (one that reads more meets its first
+ones again), and the same plan (seed) gets the same postures whatever ran before; plans of
+different seeds read different parts of the pool (a start anywhere, not one of a few: what a
+plan decides from its fingers, e.g. the pocket test, stays as random from seed to seed). Pools
+are shared by the samplers of one robot model with the same distribution (joints, limits, PMD
+set, the hand's checked self pairs): `shared_pool`. No ROS here.
+"""
+from __future__ import annotations
+
+import threading
+import weakref
+
+import numpy as np
+
+__all__ = ["CHUNK", "POOL_SEED", "PosturePool", "shared_pool"]
+
+CHUNK = 256  # entries filled at once (the draws for about 256 valid postures: ~1.5 ms on the SAH)
+POOL_SEED = 20261225  # the pool's own random stream, never a plan's
+
+
+class PosturePool:
+    """`size` valid postures (rounded up to a multiple of CHUNK) of one sampler's distribution,
+    filled chunk by chunk as plans reach them (module docstring)."""
+
+    def __init__(self, size: int):
+        size = int(size)
+        if size < 1:
+            raise ValueError(f"a posture pool needs at least 1 entry, got {size}")
+        self.chunks = -(-size // CHUNK)
+        self.size = self.chunks * CHUNK
+        self.filled = np.zeros(self.chunks, bool)
+        self.q = self.e = None  # (size, joints), (size, coordinates): allocated at the first fill
+        self._lock = threading.Lock()  # planners in several threads may share a pool
+
+    def start(self, rng) -> int:
+        """Where a reader starts: any entry, drawn from rng."""
+        return int(rng.integers(self.size))
+
+    def take(self, sampler, start: int, n: int, stop=None) -> tuple[np.ndarray, np.ndarray]:
+        """Entries start, start + 1, ... (n of them, modulo size) as (postures (n, joints),
+        coordinates (n, .)), filling the chunks they fall in with `sampler`'s draws (its
+        counters count them); SamplingError/SamplingInterrupted as the sampler's own loop."""
+        idx = (int(start) + np.arange(int(n))) % self.size
+        for c in np.unique(idx // CHUNK):
+            if not self.filled[c]:
+                with self._lock:
+                    if not self.filled[c]:
+                        self._fill(sampler, int(c), stop)
+        return self.q[idx], self.e[idx]
+
+    def _fill(self, sampler, c: int, stop) -> None:
+        # Fixed batches (not sized by the acceptance seen so far): the chunk is the same every time.
+        q, e = sampler.draw_fixed(np.random.default_rng([POOL_SEED, c]), CHUNK, 2 * CHUNK, stop,
+                                  f"while filling the finger posture pool (chunk {c})")
+        if self.q is None:
+            self.q = np.empty((self.size, q.shape[1]))
+            self.e = np.empty((self.size, e.shape[1]))
+        self.q[c * CHUNK:(c + 1) * CHUNK] = q
+        self.e[c * CHUNK:(c + 1) * CHUNK] = e
+        self.filled[c] = True
+
+
+# id(model) -> (weak reference to the model, {(distribution key, size): PosturePool}); an entry
+# goes when its model does (models compare by value, so they cannot be weak dictionary keys).
+_POOLS: dict = {}
+_POOLS_LOCK = threading.Lock()
+
+
+def shared_pool(model, key: tuple, size: int) -> PosturePool:
+    """The process's pool of `size` entries for samplers of robot `model` whose distribution is
+    `key` (hashable: what the postures and their validity depend on besides the model)."""
+    with _POOLS_LOCK:
+        entry = _POOLS.get(id(model))
+        if entry is None or entry[0]() is not model:
+            entry = _POOLS[id(model)] = (weakref.ref(model), {})
+            weakref.finalize(model, _POOLS.pop, id(model), None)
+        pools = entry[1]
+        pool = pools.get((key, int(size)))
+        if pool is None:
+            pool = pools[(key, int(size))] = PosturePool(size)
+        return pool
