@@ -31,3 +31,7 @@ def test_the_base_copy_imports_only_itself(tmp_path):
     planner = (copy / "method" / "planner.py").read_text()
     assert f"from {tool.BASE_PACKAGE}." in planner
     assert tool.copy_package("HEAD", tmp_path) == copy  # an existing copy is reused as it is
+    # its data files are its commit's own (config/, urdf/ beside it), looked up first
+    assert (tmp_path / "config" / "planner.yaml").is_file() and (tmp_path / "urdf").is_dir()
+    resources = (copy / "resources.py").read_text()
+    assert "yield Path(__file__).resolve().parents[1]  # ab_plans" in resources

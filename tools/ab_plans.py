@@ -8,8 +8,9 @@ plan by plan, on the same seeds (docs/benchmarks.md, "Comparing two versions").
 The machine this runs on changes speed by 30-50 % over tens of seconds, so two benchmark
 processes run one after the other compare the spells more than the code. Here both versions
 live in one process: the base commit's `hand_arm_planning` is copied (git archive) into a
-temporary folder as the package `hap_base` (its imports renamed; the data files are the
-checkout's, through HAND_ARM_PLANNING_SHARE), and every seed plans with both, the order
+temporary folder as the package `hap_base` (its imports renamed; its data files, config/ and
+urdf/, are the base commit's own: a checkout's new parameter in config/planner.yaml would be
+unknown to it), and every seed plans with both, the order
 switched from seed to seed. Per query kind: the median and p95 of each, the median of the
 per-seed ratios (after / before) and how many plans are the same point for point.
 
@@ -38,14 +39,22 @@ BASE_PACKAGE = "hap_base"
 
 
 def copy_package(rev: str, folder: Path) -> Path:
-    """The package at `rev` in folder/hap_base, its own imports renamed to hap_base."""
+    """The package at `rev` in folder/hap_base, its own imports renamed to hap_base, with that
+    commit's config/ and urdf/ in folder, which the copy reads its data files from."""
     target = folder / BASE_PACKAGE
     if target.exists():
         return target
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "hand_arm_planning"], check=True,
-                             capture_output=True).stdout
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "hand_arm_planning", "config", "urdf"],
+                             check=True, capture_output=True).stdout
     subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
     (folder / "hand_arm_planning").rename(target)
+    resources = target / "resources.py"
+    text = resources.read_text()
+    hook = "def _candidates():\n"
+    if hook not in text:
+        raise SystemExit(f"{rev}: its resources.py has no _candidates() to point at its own data files")
+    own = "    yield Path(__file__).resolve().parents[1]  # ab_plans: the base's own data\n"
+    resources.write_text(text.replace(hook, hook + own, 1))
     pattern = re.compile(r"\b(from|import) hand_arm_planning\b")
     quoted = re.compile(r"([\"'])hand_arm_planning\.")
     for path in target.rglob("*.py"):
@@ -121,7 +130,9 @@ def compare_scenes(names, seeds: int, max_time: float = 10.0) -> dict:
             raise SystemExit(f"--scenes: no scene {name!r} in config/scenes/")
         versions = {}
         for w, package in (("before", BASE_PACKAGE), ("after", "hand_arm_planning")):
-            system = importlib.import_module(f"{package}.robot.system").load_system(scene=path)
+            own = Path(importlib.import_module(package).__file__).resolve().parents[1] / "config" / "scenes"
+            scene = own / path.name if w == "before" and (own / path.name).is_file() else path
+            system = importlib.import_module(f"{package}.robot.system").load_system(scene=scene)
             planner = importlib.import_module(f"{package}.method.planner").HandArmPlanner(system)
             q0, q1 = system.scene.configuration("start"), system.scene.configuration("goal")
             planner.plan(q0, q1, seed=0, max_time=max_time)  # warm-up
