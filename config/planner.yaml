@@ -22,7 +22,7 @@
     rho_x: [0.05, 0.20]       # m; palm cube half-size rho_x = rho_x[0] + k rho_x[1] (paper: 5 + 20k cm)
     rho_alpha: [0.7853981633974483, 0.7853981633974483]  # rad; pi/4 + k pi/4
     goal_sample_fraction: 0.5 # share of palm samples drawn around the goal (k = 0)
-    endpoint_probability: 0.1 # chance of also trying the start and goal as neighbours
+    endpoint_probability: 0.5 # chance of also trying the start and goal as neighbours
     hand_weight: 0.5          # weight of the hand joints in the joint-space distance
     subspace_tolerance: 1.0e-6  # rad; a goal posture farther from the PMD subspace is "off" it
     smoothing: true

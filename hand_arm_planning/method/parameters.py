@@ -163,7 +163,8 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
       "rad; [base, per_k]: palm roll interval half-width (paper: pi/4 + k pi/4)", length=2,
       check_extra=_base_positive),
     P("goal_sample_fraction", "float", 0.5, 0.0, 1.0, "share of palm samples drawn around the goal (k = 0)"),
-    P("endpoint_probability", "float", 0.1, 0.0, 1.0, "chance of also trying the start and goal as neighbours"),
+    P("endpoint_probability", "float", 0.5, 0.0, 1.0, "chance of also trying the start and goal as neighbours "
+      "(0.5 against 0.1: the same medians, a third lower means and p95s on the harder scenes; docs/benchmarks.md)"),
     P("min_target_distance", "float", 0.05, 0.0, 1.0, "m; palm origins closer to P_W are rejected"),
     P("hand_weight", "float", 0.5, 0.0, 100.0, "weight of the hand joints in the joint-space distance"),
     P("subspace_tolerance", "float", 1e-6, 0.0, 1.0,

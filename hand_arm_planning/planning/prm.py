@@ -206,7 +206,7 @@ class PrmOptions:
     distance) and interpolate only the edges a candidate path needs."""
 
     k_neighbors: int = 10
-    endpoint_probability: float = 0.1
+    endpoint_probability: float = 0.5
     goal_neighbors: int | None = None
     edge_priority: Callable = longest_first
     skip_same_component: bool = True
