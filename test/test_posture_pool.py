@@ -115,3 +115,16 @@ def test_a_plan_does_not_depend_on_the_plans_before_it(system, task):
     assert fresh.success and fresh.stats["finger_draws"] > 0
     bad = planner.plan(start, goal, finger_pool=-1)
     assert bad.failure_reason == "invalid_request" and "finger_pool" in bad.message
+
+
+def test_systems_of_the_same_robot_share_a_pool_another_robot_has_its_own(system, paper):
+    from hand_arm_planning.resources import data_path as path
+    from hand_arm_planning.robot.system import load_system
+
+    clutter = load_system(scene=path("config/scenes/clutter.yaml"))
+    iiwa = load_system(scene=path("config/scenes/iiwa_two_cans.yaml"))
+    assert clutter.model is not system.model
+    mine = _sampler(system, paper, pool_size=4 * CHUNK).pool
+    assert _sampler(clutter, paper, pool_size=4 * CHUNK).pool is mine  # every scene loads its own model
+    iiwa_pmd = paper.reorder(iiwa.hand_joint_names)
+    assert FingerSampler.from_robot(iiwa_pmd, iiwa.model, iiwa.checker, pool_size=4 * CHUNK).pool is not mine

@@ -21,17 +21,19 @@ than `size` postures gets what fresh draws would give it (one that reads more me
 ones again), and the same plan (seed) gets the same postures whatever ran before; plans of
 different seeds read different parts of the pool (a start anywhere, not one of a few: what a
 plan decides from its fingers, e.g. the pocket test, stays as random from seed to seed). Pools
-are shared by the samplers of one robot model with the same distribution (joints, limits, PMD
-set, the hand's checked self pairs): `shared_pool`. No ROS here.
+are shared by the samplers of robot models of the same content (`model_digest`: every scene
+loads its own model of the same robot) with the same distribution (joints, limits, PMD set, the
+hand's checked self pairs): `shared_pool`. No ROS here.
 """
 from __future__ import annotations
 
+import hashlib
 import threading
 import weakref
 
 import numpy as np
 
-__all__ = ["CHUNK", "POOL_SEED", "PosturePool", "shared_pool"]
+__all__ = ["CHUNK", "POOL_SEED", "PosturePool", "model_digest", "shared_pool"]
 
 CHUNK = 256  # entries filled at once (the draws for about 256 valid postures: ~1.5 ms on the SAH)
 POOL_SEED = 20261225  # the pool's own random stream, never a plan's
@@ -79,22 +81,44 @@ class PosturePool:
         self.filled[c] = True
 
 
-# id(model) -> (weak reference to the model, {(distribution key, size): PosturePool}); an entry
-# goes when its model does (models compare by value, so they cannot be weak dictionary keys).
+# (the model's content, distribution key, size) -> PosturePool. By content, not identity: every
+# scene's system loads its own model of the same robot, and they should share one pool.
 _POOLS: dict = {}
 _POOLS_LOCK = threading.Lock()
+_DIGESTS: dict = {}  # id(model) -> (weak reference, digest): a model's content hashed once
+
+
+def model_digest(model) -> str:
+    """A hash of what a robot model's postures and self-collisions depend on: its joints (order,
+    limits), links, packed kinematics and collision geometry."""
+    entry = _DIGESTS.get(id(model))
+    if entry is not None and entry[0]() is model:
+        return entry[1]
+    h = hashlib.sha256()
+    root, fk_int, fk_float = model.fk_tables
+    for part in (repr(model.joint_names), repr(model.link_names), repr(root)):
+        h.update(part.encode())
+    for arr in (fk_int, fk_float, model.lower, model.upper):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    for g in model.geometries:
+        h.update(repr((g.link, g.type, tuple(map(float, g.size)), g.mesh_file, tuple(map(float, g.mesh_scale)),
+                       g.approximation)).encode())
+        h.update(np.ascontiguousarray(g.origin, dtype=float).tobytes())
+        for arr in (g.hull or ()):
+            h.update(np.ascontiguousarray(arr).tobytes())
+    digest = h.hexdigest()
+    _DIGESTS[id(model)] = (weakref.ref(model), digest)
+    weakref.finalize(model, _DIGESTS.pop, id(model), None)
+    return digest
 
 
 def shared_pool(model, key: tuple, size: int) -> PosturePool:
-    """The process's pool of `size` entries for samplers of robot `model` whose distribution is
-    `key` (hashable: what the postures and their validity depend on besides the model)."""
+    """The process's pool of `size` entries for samplers of a robot model like `model` (the same
+    content: `model_digest`) whose distribution is `key` (hashable: what the postures and their
+    validity depend on besides the model)."""
+    full = (model_digest(model), key, int(size))
     with _POOLS_LOCK:
-        entry = _POOLS.get(id(model))
-        if entry is None or entry[0]() is not model:
-            entry = _POOLS[id(model)] = (weakref.ref(model), {})
-            weakref.finalize(model, _POOLS.pop, id(model), None)
-        pools = entry[1]
-        pool = pools.get((key, int(size)))
+        pool = _POOLS.get(full)
         if pool is None:
-            pool = pools[(key, int(size))] = PosturePool(size)
+            pool = _POOLS[full] = PosturePool(size)
         return pool
