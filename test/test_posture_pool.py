@@ -128,3 +128,28 @@ def test_systems_of_the_same_robot_share_a_pool_another_robot_has_its_own(system
     assert _sampler(clutter, paper, pool_size=4 * CHUNK).pool is mine  # every scene loads its own model
     iiwa_pmd = paper.reorder(iiwa.hand_joint_names)
     assert FingerSampler.from_robot(iiwa_pmd, iiwa.model, iiwa.checker, pool_size=4 * CHUNK).pool is not mine
+
+
+def test_threads_filling_one_pool_get_what_one_thread_gets(system, paper):
+    """Planners in several threads may share a pool: each chunk is filled once, under a lock, and
+    every reader sees the same entries as a reader alone would."""
+    import threading
+
+    alone = PosturePool(6 * CHUNK)
+    want, _ = alone.take(_sampler(system, paper), 0, 6 * CHUNK)
+    shared, got, errors = PosturePool(6 * CHUNK), {}, []
+
+    def read(k):
+        try:
+            got[k] = shared.take(_sampler(system, paper), k * 100, 3 * CHUNK)[0]
+        except Exception as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=read, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and shared.filled[:5].all()
+    for k, q in got.items():
+        np.testing.assert_array_equal(q, want[(k * 100 + np.arange(3 * CHUNK)) % (6 * CHUNK)])
