@@ -543,31 +543,6 @@ class _RejectionSampler:
         self.pool = shared_pool(model, (self.distribution_key(), tuple(validity_key)), size)
         self._pool_next = None
 
-    def draw_fixed(self, rng, count: int, batch: int, stop=None, what: str = ""):
-        """The first `count` valid postures (and coordinates) of draws from rng in batches of
-        `batch` (a fixed schedule: the same rng gives the same postures, whatever the sampler
-        drew before); SamplingError / SamplingInterrupted (its message ending with `what`) as
-        `sample_with_coordinates`."""
-        got_q, got_e, have, tries = [], [], 0, 0
-        while have < count:
-            if stop is not None and tries and stop.stop():
-                raise SamplingInterrupted(
-                    f"{type(self).__name__}: stopped ({stop.reason}) with {have} of {count} valid postures after "
-                    f"{tries} draws {what}".rstrip() + f" ({self.rejected_limits} outside the joint limits, "
-                    f"{self.rejected_collision} in self-collision so far)", stop.reason, tries)
-            if tries >= self.max_attempts:
-                raise SamplingError(
-                    f"{type(self).__name__}: only {have} of {count} valid postures after {tries} draws "
-                    f"(max_attempts={self.max_attempts}; {self.rejected_limits} outside the joint limits, "
-                    f"{self.rejected_collision} in self-collision so far) {what}".rstrip())
-            e, q = self._draw(rng, min(batch, self.max_attempts - tries))
-            tries += len(q)
-            ok = self._accept(q)
-            got_q.append(q[ok])
-            got_e.append(e[ok])
-            have += int(ok.sum())
-        return np.concatenate(got_q)[:count], np.concatenate(got_e)[:count]
-
     def _accept(self, q) -> np.ndarray:
         """(n,) which postures q (n, joints) pass the joint limits and the validity test,
         counted in the sampler's rejections."""
@@ -600,11 +575,11 @@ class _RejectionSampler:
             self.last_coordinates = e
             return q, e
         if self.prefetch <= n:
-            q, e = self._draw_valid(rng, n, n, stop)
+            q, e = self.draw_valid(rng, n, n, stop)
         else:
             have = 0 if self._pool_q is None else len(self._pool_q)
             if have < n:
-                q, e = self._draw_valid(rng, n - have, self.prefetch, stop)
+                q, e = self.draw_valid(rng, n - have, self.prefetch, stop)
                 if have:
                     q, e = np.concatenate([self._pool_q, q]), np.concatenate([self._pool_e, e])
             else:
@@ -614,16 +589,28 @@ class _RejectionSampler:
         self.last_coordinates = e
         return q, e
 
-    def _draw_valid(self, rng, need: int, want: int, stop):
-        """At least `need` (up to `want`) valid postures and their coordinates."""
+    def _pooled(self, model, checker, pool_size: int):
+        """from_robot's last step: `use_pool` with the robot's hand validity key when
+        pool_size > 0; returns the sampler."""
+        if pool_size:
+            self.use_pool(model, pool_size, hand_validity_key(checker))
+        return self
+
+    def draw_valid(self, rng, need: int, want: int, stop=None, batch: int | None = None, what: str = ""):
+        """At least `need` (up to `want`) valid postures and their coordinates, drawn from rng.
+        batch: draws a round (a fixed schedule: the same rng gives the same postures whatever
+        the sampler drew before, as the posture pool needs); None: about what the acceptance
+        rate so far says is needed. SamplingError / SamplingInterrupted as
+        `sample_with_coordinates`, their message naming `what` the draws were for."""
         got_q, got_e, have, tries = [], [], 0, 0
+        for_what = f" {what}" if what else ""
         while have < want:
             if stop is not None and tries and stop.stop():
                 if have >= need:
                     break
                 raise SamplingInterrupted(
                     f"{type(self).__name__}: stopped ({stop.reason}) with {have} of {need} valid postures "
-                    f"after {tries} draws ({self.rejected_limits} outside the joint limits, "
+                    f"after {tries} draws{for_what} ({self.rejected_limits} outside the joint limits, "
                     f"{self.rejected_collision} in self-collision so far)", stop.reason, tries)
             if tries >= self.max_attempts:
                 if have >= need:
@@ -631,12 +618,15 @@ class _RejectionSampler:
                 raise SamplingError(
                     f"{type(self).__name__}: only {have} of {need} valid postures after {tries} draws "
                     f"(max_attempts={self.max_attempts}; {self.rejected_limits} outside the joint "
-                    f"limits, {self.rejected_collision} in self-collision so far)")
-            # Draw about what the acceptance rate so far says is needed (self-collision checks
-            # dominate the cost, so a large fixed batch would waste most of them).
-            rate = self.acceptance_rate() if self.attempts >= 50 else 0.5
-            wanted = math.ceil(1.3 * (want - have) / max(rate, 0.02))
-            m = min(self.max_attempts - tries, max(self.batch_size, wanted))
+                    f"limits, {self.rejected_collision} in self-collision so far){for_what}")
+            if batch is None:
+                # Draw about what the acceptance rate so far says is needed (self-collision checks
+                # dominate the cost, so a large fixed batch would waste most of them).
+                rate = self.acceptance_rate() if self.attempts >= 50 else 0.5
+                wanted = math.ceil(1.3 * (want - have) / max(rate, 0.02))
+                m = min(self.max_attempts - tries, max(self.batch_size, wanted))
+            else:
+                m = min(self.max_attempts - tries, int(batch))
             e, q = self._draw(rng, m)
             tries += m
             ok = self._accept(q)
@@ -669,10 +659,8 @@ class FingerSampler(_RejectionSampler):
         """Limits from the robot model, validity = no hand self-collision (checker); pool_size
         > 0: valid postures from the process's pool of that many (`use_pool`)."""
         lo, hi = robot_limits(model, pmd.joint_names)
-        sampler = cls(pmd, lo, hi, hand_validity_from_robot(model, checker, pmd.joint_names), **kw)
-        if pool_size:
-            sampler.use_pool(model, pool_size, hand_validity_key(checker))
-        return sampler
+        return cls(pmd, lo, hi, hand_validity_from_robot(model, checker, pmd.joint_names), **kw)._pooled(
+            model, checker, pool_size)
 
     def distribution_key(self) -> tuple:
         pmd = self.pmd
@@ -690,10 +678,8 @@ class UniformFingerSampler(_RejectionSampler):
     @classmethod
     def from_robot(cls, joint_names, model, checker, pool_size: int = 0, **kw) -> "UniformFingerSampler":
         lo, hi = robot_limits(model, joint_names)
-        sampler = cls(joint_names, lo, hi, hand_validity_from_robot(model, checker, joint_names), **kw)
-        if pool_size:
-            sampler.use_pool(model, pool_size, hand_validity_key(checker))
-        return sampler
+        return cls(joint_names, lo, hi, hand_validity_from_robot(model, checker, joint_names), **kw)._pooled(
+            model, checker, pool_size)
 
     def _draw(self, rng, n):
         q = rng.uniform(self.lower, self.upper, size=(n, len(self.joint_names)))

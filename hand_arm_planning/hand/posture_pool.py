@@ -71,8 +71,8 @@ class PosturePool:
 
     def _fill(self, sampler, c: int, stop) -> None:
         # Fixed batches (not sized by the acceptance seen so far): the chunk is the same every time.
-        q, e = sampler.draw_fixed(np.random.default_rng([POOL_SEED, c]), CHUNK, 2 * CHUNK, stop,
-                                  f"while filling the finger posture pool (chunk {c})")
+        q, e = sampler.draw_valid(np.random.default_rng([POOL_SEED, c]), CHUNK, CHUNK, stop, batch=2 * CHUNK,
+                                  what=f"while filling the finger posture pool (chunk {c})")
         if self.q is None:
             self.q = np.empty((self.size, q.shape[1]))
             self.e = np.empty((self.size, e.shape[1]))

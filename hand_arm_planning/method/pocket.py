@@ -54,8 +54,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hand_arm_planning.hand.pmd import FingerSampler, SamplingInterrupted, UniformFingerSampler
-from hand_arm_planning.method.problem import Node, PlanningProblem
+from hand_arm_planning.hand.pmd import SamplingInterrupted
+from hand_arm_planning.method.problem import Node, PlanningProblem, finger_sampler
 
 # The pocket test draws this many palm samples (each with one box posture) around the goal;
 # the exit test around a slide's state half as many.
@@ -101,12 +101,8 @@ def box_sampler(problem: PlanningProblem, prefetch: int = 0):
     """A finger sampler like the problem's with its own prefetch and its own reading of the
     posture pool (so the pocket's draws leave the planner's own random stream and reading as
     they are)."""
-    system, fingers, size = problem.system, problem.fingers, problem.config.finger_pool
-    pmd = getattr(fingers, "pmd", None)
-    if pmd is not None:
-        return FingerSampler.from_robot(pmd, system.model, system.checker, size, prefetch=prefetch)
-    return UniformFingerSampler.from_robot(system.kinematics.hand_joint_names, system.model, system.checker,
-                                           size, prefetch=prefetch)
+    return finger_sampler(problem.system, getattr(problem.fingers, "pmd", None), problem.config.finger_pool,
+                          prefetch)
 
 
 def pocket_share(problem: PlanningProblem, palm, arm_ref, branch, rng, hands, radius: float) -> float:

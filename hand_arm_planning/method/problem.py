@@ -192,6 +192,16 @@ def pointing_constraint(system: HandArmSystem, goal: np.ndarray, target, min_dis
     return PalmConstraint(target, kin.palm_to_sight, kin.sight_pose(goal), min_distance)
 
 
+def finger_sampler(system: HandArmSystem, pmd, pool_size: int, prefetch: int = 0):
+    """The finger sampler of a plan: on the PMD set `pmd` (None: uniform in the hand joints'
+    limits, the baseline), rejecting hand self-collisions, reading the process's posture pool
+    of `pool_size` entries (0: none), `prefetch` postures drawn at a time."""
+    if pmd is not None:
+        return FingerSampler.from_robot(pmd, system.model, system.checker, pool_size, prefetch=prefetch)
+    return UniformFingerSampler.from_robot(system.kinematics.hand_joint_names, system.model, system.checker,
+                                           pool_size, prefetch=prefetch)
+
+
 def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: StopCondition,
                  load_pmd, margins=None) -> PlanningProblem:
     """Check the request and build the problem; PlanningFailure names what is wrong.
@@ -231,12 +241,8 @@ def make_problem(system: HandArmSystem, cfg: PlannerConfig, start, goal, stop: S
     on = constraint if cfg.constrained else None
     margins, target_source = _margins(system, cfg, target, qs, qg, margins)
     local = HandArmLocalPlanner.from_config(system, on, cfg, margins)
-    pool = FINGER_POOL_CLOUDS * cfg.cloudsize
-    if cfg.use_pmd:
-        fingers = FingerSampler.from_robot(pmd, system.model, system.checker, cfg.finger_pool, prefetch=pool)
-    else:
-        fingers = UniformFingerSampler.from_robot(kin.hand_joint_names, system.model, system.checker,
-                                                  cfg.finger_pool, prefetch=pool)
+    fingers = finger_sampler(system, pmd if cfg.use_pmd else None, cfg.finger_pool,
+                             FINGER_POOL_CLOUDS * cfg.cloudsize)
     palms = PalmSampler(system, on, qg[kin.hand_index], cfg.rho_x, cfg.rho_alpha)
     return PlanningProblem(
         system=system, config=cfg, start=qs, goal=qg, stop=stop, rng=np.random.default_rng(cfg.seed),

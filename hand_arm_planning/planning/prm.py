@@ -44,6 +44,17 @@ class _DistanceTable(dict):
         return value
 
 
+def _with_room(rows, filled: int, n: int, tail: tuple, dtype) -> np.ndarray:
+    """`rows` (None or an array whose first `filled` rows hold values) with room for n rows:
+    itself when it has it, else a copy grown by doubling (at least 64 rows)."""
+    if rows is not None and len(rows) >= n:
+        return rows
+    grown = np.empty((max(64, 2 * n), *tail), dtype)
+    if rows is not None:
+        grown[:filled] = rows[:filled]
+    return grown
+
+
 @dataclass
 class Roadmap:
     nodes: list = field(default_factory=list)
@@ -70,13 +81,8 @@ class Roadmap:
     def key_matrix(self) -> np.ndarray:
         """(N, d) all keys, in node order (a view: do not modify)."""
         n = len(self.keys)
-        rows = self._key_rows
         filled = self._key_filled
-        if rows is None or len(rows) < n:
-            grown = np.empty((max(64, 2 * n), len(self.keys[0])))
-            if rows is not None:
-                grown[:filled] = rows[:filled]
-            self._key_rows = rows = grown
+        self._key_rows = rows = _with_room(self._key_rows, filled, n, (len(self.keys[0]),), float)
         if filled < n:
             rows[filled:n] = self.keys[filled:n]
             self._key_filled = n
@@ -90,10 +96,7 @@ class Roadmap:
             fn, codes, filled, code_of = label, np.zeros(0, np.int64), 0, {}
         n = len(self.nodes)
         if filled < n:
-            if len(codes) < n:
-                grown = np.empty(max(64, 2 * n), np.int64)
-                grown[:filled] = codes[:filled]
-                codes = grown
+            codes = _with_room(codes, filled, n, (), np.int64)
             for i in range(filled, n):
                 value = label(self.nodes[i])
                 codes[i] = -1 if value is None else code_of.setdefault(value, len(code_of))
