@@ -131,3 +131,67 @@ def test_the_lazy_edge_order_reaches_smoothing(planner, task, planner_name):
     assert out.lazy.edge_priority is not longest_first
     e = next(iter(out.roadmap.edges.values()))
     assert out.lazy.edge_priority(e, None, None) == float(e.cost)  # 'shortest': the edge's cost
+
+
+class CancelledAsAPartEnds:
+    """Test double for the whole run's stop condition: a real StopCondition whose parts
+    (`child`) set the cancel event the moment their own time runs out. That is the race a
+    preemption or ~/cancel can meet on a running node, made certain: the part ended by its
+    time, the whole run by a cancel (CI met it once: a preempted plan said 'timeout')."""
+
+    def __new__(cls, max_time):
+        import threading
+
+        from hand_arm_planning.planning.stop import StopCondition
+
+        class Part(StopCondition):
+            def stop(self):
+                stopped = super().stop()
+                if self.reason == "timeout":
+                    self.cancel.set()
+                return stopped
+
+            __call__ = stop
+
+        class Whole(StopCondition):
+            def child(self, max_time):
+                c = Part(None, self.cancel, clock=self.clock)
+                c.deadline = min(self.deadline, c.start + max(0.0, float(max_time)))
+                return c
+
+        return Whole(max_time, threading.Event())
+
+
+def test_a_cancel_as_a_restart_budget_runs_out_is_a_cancel(planner, task):
+    """reach.solve's restarts: the part's 'timeout' was reported although the whole run was
+    cancelled (then the node told a preempted client 'timeout', not 'preempted')."""
+    from hand_arm_planning.method.planner import solve
+    from hand_arm_planning.method.problem import make_problem
+
+    start, goal = task
+    # max_joint_step tiny: no edge is valid, so the first part runs out of its 0.1 s
+    cfg = planner.config.updated(max_joint_step=0.001, restart_after=0.1, max_time=60, seed=1,
+                                 reuse_roadmap=False)
+    stop = CancelledAsAPartEnds(cfg.max_time)
+    r = solve(make_problem(planner.system, cfg, start, goal, stop, planner._pmd))
+    assert stop.cancel.is_set() and not r.success
+    assert r.failure_reason == "cancelled" and r.message.startswith("cancelled after"), r.message
+    assert r.stats["restarts"] == 0 and r.stats["total_time"] < 30
+
+
+def test_a_cancel_as_the_last_candidates_share_runs_out_is_a_cancel(planner, task):
+    """The grasp-candidate alternatives: the last candidate's share of the time ran out and the
+    cancel came then; the plan said 'timeout'."""
+    from hand_arm_planning.method.goals import GraspGoal
+
+    start, goal = task
+    system = planner.system
+    hand = {n: float(v) for n, v in zip(system.hand_joint_names, goal[system.hand_index])}
+    goals = [GraspGoal(system.kinematics.palm_pose(goal), hand)]
+    cfg = planner.config.updated(max_joint_step=0.001, restart_after=0.0, max_time=0.3, seed=1,
+                                 reuse_roadmap=False)
+    stop = CancelledAsAPartEnds(cfg.max_time)
+    r = planner._plan_candidates(system, cfg, start, goals, stop)
+    assert stop.cancel.is_set() and not r.success
+    assert r.failure_reason == "cancelled", r.message
+    assert "goal[0] failed: timeout" in r.message  # the candidate's own part did run out

@@ -227,8 +227,8 @@ class HandArmPlanner:
         if not tried:  # every candidate skipped: their one reason, else goal_unreachable
             reasons = {c["reason"] for c in cands}
             reason = reasons.pop() if len(reasons) == 1 else "goal_unreachable"
-        elif any(c["reason"] == "cancelled" for c in tried):
-            reason = "cancelled"
+        elif any(c["reason"] == "cancelled" for c in tried) or (stop() and stop.reason == "cancelled"):
+            reason = "cancelled"  # also a cancel that came as the last candidate's share of time ran out
         else:
             reason = "timeout" if any(c["reason"] == "timeout" for c in tried) else tried[-1]["reason"]
         message = f"none of the {len(goals)} grasp candidates could be planned: " + "; ".join(

@@ -38,6 +38,10 @@ def solve(problem: PlanningProblem, approach=None, escape=None, restart=None, me
         run = dataclasses.replace(problem, stop=part, kept_roadmap=kept if restarts == 0 else None)
         result, outcome = _solve_once(run, approach, escape)
         if result.success or budget <= 0 or part.reason != "timeout" or whole.stop():
+            if not result.success and part is not whole and whole.stop():
+                # the whole run's reason, not the part's: a cancel (preemption, ~/cancel) that
+                # came as the part's time ran out is a cancel, not a timeout
+                result = _failure(dataclasses.replace(run, stop=whole), outcome, approach)
             result.stats["restarts"] = restarts
             if "first_path_time" in result.stats:
                 result.stats["first_path_time"] += part.start - whole.start
