@@ -47,6 +47,38 @@ def test_entries_do_not_depend_on_the_fill_order(system, paper):
     assert backward.filled.all()
 
 
+def test_fill_fills_every_chunk_with_what_reading_fills(system, paper):
+    read, filled = PosturePool(3 * CHUNK), PosturePool(3 * CHUNK)
+    s = _sampler(system, paper)
+    a, _ = read.take(s, 0, 3 * CHUNK)
+    filled.take(s, CHUNK, 1)  # one chunk read first: fill fills the other two
+    assert filled.fill(s) == 2 and filled.filled.all()
+    assert filled.fill(s) == 0  # full: nothing to do
+    np.testing.assert_array_equal(filled.q, a)
+
+
+def test_a_planner_fills_its_samplers_pool_when_it_is_made(system, task, tmp_path):
+    from hand_arm_planning.method.planner import HandArmPlanner
+    from hand_arm_planning.method.problem import finger_sampler
+
+    planner = HandArmPlanner(system)
+    cfg = planner.config
+    pool = finger_sampler(system, planner._pmd(cfg.pmd_file), cfg.finger_pool).pool
+    assert pool is not None and pool.filled.all() and planner.fill_finger_pool() == 0
+    r = planner.plan(*task, seed=11, max_time=60, reuse_roadmap=False)
+    assert r.success and r.stats["finger_draws"] == 0  # no plan pays for a fill
+    # the uniform baseline's sampler has a pool of its own, filled when the config asks for it
+    planner.config = cfg.updated(use_pmd=False)
+    uniform = finger_sampler(system, None, cfg.finger_pool).pool
+    assert uniform is not pool and uniform.filled.all()
+    # a PMD file that does not load is the plans' to report, not the constructor's
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("not: a pmd set\n")
+    other = HandArmPlanner(system, cfg.updated(pmd_file=str(broken)))
+    bad = other.plan(*task, seed=1, max_time=5)
+    assert bad.failure_reason == "invalid_request" and "pmd_file" in bad.message, bad.message
+
+
 def test_reading_wraps_round_and_the_size_is_whole_chunks(system, paper):
     pool = PosturePool(CHUNK + 1)
     assert pool.size == 2 * CHUNK and pool.chunks == 2
@@ -109,7 +141,7 @@ def test_a_plan_does_not_depend_on_the_plans_before_it(system, task):
     again = planner.plan(start, goal, seed=5, max_time=60, reuse_roadmap=False)
     assert first.success and again.success
     np.testing.assert_array_equal(first.path, again.path)
-    assert again.stats["finger_draws"] == 0  # the chunks it reads were filled by the first run
+    assert again.stats["finger_draws"] == 0  # the pool was filled when the planner was made
     # finger_pool 0: each plan rejects afresh, as the paper's sampler does
     fresh = planner.plan(start, goal, seed=5, max_time=60, reuse_roadmap=False, finger_pool=0)
     assert fresh.success and fresh.stats["finger_draws"] > 0

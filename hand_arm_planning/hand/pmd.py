@@ -589,6 +589,11 @@ class _RejectionSampler:
         self.last_coordinates = e
         return q, e
 
+    def fill_pool(self, stop=None) -> int:
+        """Fill the process's posture pool this sampler reads (`use_pool`) now: the chunks
+        filled (0 without a pool or when it is full)."""
+        return self.pool.fill(self, stop) if self.pool is not None else 0
+
     def _pooled(self, model, checker, pool_size: int):
         """from_robot's last step: `use_pool` with the robot's hand validity key when
         pool_size > 0; returns the sampler."""

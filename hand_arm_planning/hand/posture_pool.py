@@ -10,11 +10,13 @@ self-collision checks a two-can first query, for some 360 postures), the planner
   the sampler's draws from `np.random.default_rng([POOL_SEED, c])`, in fixed batches: what an
   entry holds depends neither on the plans before nor on the order chunks are filled in;
 - a plan (each sampler made for it) starts at an entry drawn from its own random stream and
-  reads on from there, wrapping round; chunks are filled when a plan first reaches them (the
-  plan's `finger_draws` counts those draws: 0 once the chunks it reads are filled). A two-can
-  first query reads one to three chunks, so with the default 64 chunks the pool serves most
-  plans after the first hundred or so in a process (each chunk's fill costs about what fresh
-  draws of as many postures would).
+  reads on from there, wrapping round; a chunk is filled when a plan first reaches it (the
+  plan's `finger_draws` counts those draws: 0 once the chunks it reads are filled), unless the
+  whole pool was filled before (`fill`): a planner fills the pool of its configuration's
+  sampler when it is made (HandArmPlanner.fill_finger_pool; about 0.1 s for the default 64
+  chunks on the SAH, once a process), since a two-can first query reads one to three chunks
+  and would otherwise pay about a millisecond a plan for its fills over the first hundred or
+  so plans in a process.
 
 Consecutive entries are independent draws of the same distribution, so a plan that reads fewer
 than `size` postures gets what fresh draws would give it (one that reads more meets its first
@@ -68,6 +70,19 @@ class PosturePool:
                     if not self.filled[c]:
                         self._fill(sampler, int(c), stop)
         return self.q[idx], self.e[idx]
+
+    def fill(self, sampler, stop=None) -> int:
+        """Fill every chunk not filled yet with `sampler`'s draws (what reading them would fill:
+        the same entries); the number of chunks filled. A planner does this when it is made
+        (HandArmPlanner.fill_finger_pool), so that its plans never pay for a fill."""
+        filled = 0
+        for c in range(self.chunks):
+            if not self.filled[c]:
+                with self._lock:
+                    if not self.filled[c]:
+                        self._fill(sampler, c, stop)
+                        filled += 1
+        return filled
 
     def _fill(self, sampler, c: int, stop) -> None:
         # Fixed batches (not sized by the acceptance seen so far): the chunk is the same every time.

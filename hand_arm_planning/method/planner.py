@@ -30,7 +30,8 @@ from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, ObjectGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
-                                              check_configuration, goal_margin_problem, make_problem)
+                                              check_configuration, finger_sampler, goal_margin_problem,
+                                              make_problem)
 from hand_arm_planning.method.reach import solve  # noqa: F401 (re-exported)
 from hand_arm_planning.method.roadmap_memory import RoadmapMemory
 from hand_arm_planning.method.result import FAILURE_REASONS, PlanResult  # noqa: F401 (re-exported)
@@ -45,8 +46,8 @@ class HandArmPlanner:
         # The live world, apart from the planner: a plan takes one snapshot of it at its start.
         self.scene = system if isinstance(system, PlanningScene) else PlanningScene(system)
         self._config = None
-        self.config = config or PlannerConfig.from_yaml()
         self._pmd_cache = {}
+        self.config = config or PlannerConfig.from_yaml()  # (fills the finger posture pool)
         self.roadmaps = RoadmapMemory()  # the reach's roadmap, kept between plans (reuse_roadmap)
         constraint_warm_up()  # the constraint map's compiled kernel: loaded here, not in the first plan
 
@@ -63,6 +64,23 @@ class HandArmPlanner:
     @config.setter
     def config(self, value: PlannerConfig) -> None:
         self._config = value.for_robot(self.scene.snapshot().robot)
+        self.fill_finger_pool()
+
+    def fill_finger_pool(self) -> int:
+        """Fill the process's finger posture pool (`finger_pool`, hand/posture_pool.py) of the
+        configuration's finger sampler now, so that no plan pays for a chunk's fill: about 0.1 s
+        for the default 16384 entries on the SAH, once a process (planners of the same robot
+        and sampler share the pool), done when the planner is made and its configuration set.
+        Returns the chunks filled (0: finger_pool 0, or full already). A PMD file that does
+        not load is left to the plans to report (invalid_request)."""
+        cfg = self._config
+        if not cfg.finger_pool:
+            return 0
+        try:
+            pmd = self._pmd(cfg.pmd_file) if cfg.use_pmd else None
+        except (ValueError, OSError):
+            return 0
+        return finger_sampler(self.scene.snapshot(), pmd, cfg.finger_pool).fill_pool()
 
     @classmethod
     def from_files(cls, urdf=None, scene=None, config=None, collision_config=None, robot=None) -> "HandArmPlanner":
