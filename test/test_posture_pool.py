@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hand_arm_planning.hand.pmd import FingerSampler, PmdSet, SamplingInterrupted, UniformFingerSampler, load_pmd
-from hand_arm_planning.hand.posture_pool import CHUNK, PosturePool, shared_pool
+from hand_arm_planning.hand.posture_pool import CHUNK, EAGER_FILL_ENTRIES, PosturePool, shared_pool
 from hand_arm_planning.resources import data_path
 
 
@@ -71,6 +71,10 @@ def test_a_planner_fills_its_samplers_pool_when_it_is_made(system, task, tmp_pat
     planner.config = cfg.updated(use_pmd=False)
     uniform = finger_sampler(system, None, cfg.finger_pool).pool
     assert uniform is not pool and uniform.filled.all()
+    # a pool too large to fill at once is left to the reads
+    big = EAGER_FILL_ENTRIES + CHUNK
+    HandArmPlanner(system, cfg.updated(finger_pool=big))
+    assert not finger_sampler(system, planner._pmd(cfg.pmd_file), big).pool.filled.any()
     # a PMD file that does not load is the plans' to report, not the constructor's
     broken = tmp_path / "broken.yaml"
     broken.write_text("not: a pmd set\n")

@@ -14,9 +14,9 @@ self-collision checks a two-can first query, for some 360 postures), the planner
   plan's `finger_draws` counts those draws: 0 once the chunks it reads are filled), unless the
   whole pool was filled before (`fill`): a planner fills the pool of its configuration's
   sampler when it is made (HandArmPlanner.fill_finger_pool; about 0.1 s for the default 64
-  chunks on the SAH, once a process), since a two-can first query reads one to three chunks
-  and would otherwise pay about a millisecond a plan for its fills over the first hundred or
-  so plans in a process.
+  chunks on the SAH, once a process; pools above EAGER_FILL_ENTRIES are left to the reads),
+  since a two-can first query reads one to three chunks and would otherwise pay about a
+  millisecond a plan for its fills over the first hundred or so plans in a process.
 
 Consecutive entries are independent draws of the same distribution, so a plan that reads fewer
 than `size` postures gets what fresh draws would give it (one that reads more meets its first
@@ -35,10 +35,13 @@ import weakref
 
 import numpy as np
 
-__all__ = ["CHUNK", "POOL_SEED", "PosturePool", "model_digest", "shared_pool"]
+__all__ = ["CHUNK", "EAGER_FILL_ENTRIES", "POOL_SEED", "PosturePool", "model_digest", "shared_pool"]
 
 CHUNK = 256  # entries filled at once (the draws for about 256 valid postures: ~1.5 ms on the SAH)
 POOL_SEED = 20261225  # the pool's own random stream, never a plan's
+# A planner fills a pool of at most this many entries when it is made (about 0.4 s on the SAH);
+# a larger one is filled chunk by chunk as plans read it (10 million entries would take minutes).
+EAGER_FILL_ENTRIES = 65536
 
 
 class PosturePool:

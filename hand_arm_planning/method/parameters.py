@@ -147,8 +147,9 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("sample_batch", "int", 16, 1, 1024, "palm samples (each with its finger cloud) drawn and checked in one "
       "batch, then handed to the roadmap one at a time (the same draws as one by one, at a fraction of the calls)"),
     P("finger_pool", "int", 16384, 0, 10_000_000, "valid finger postures kept per process for each hand and "
-      "PMD set (drawn once, in chunks of 256 from a fixed seed: the planner's own sampler's pool when the planner "
-      "is made or its configuration set, about 0.1 s, another's each chunk when a plan first reads it; a plan "
+      "PMD set (drawn once, in chunks of 256 from a fixed seed: the planner's own sampler's pool of at most 65536 "
+      "when the planner is made or its configuration set, about 0.1 s for 16384, others each chunk when a plan "
+      "first reads it; a plan "
       "reads on from an entry its own seed draws: postures as fresh draws would give them, without their "
       "self-collision checks; hand/posture_pool.py); 0: every plan rejects afresh"),
     P("k_neighbors", "int", 10, 1, 1000, "K nearest neighbours tried per new roadmap node"),

@@ -29,6 +29,7 @@ from hand_arm_planning.method.approach import approach_request
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
 from hand_arm_planning.method.goals import GraspGoal, ObjectGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
+from hand_arm_planning.hand.posture_pool import EAGER_FILL_ENTRIES
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, finger_sampler, goal_margin_problem,
                                               make_problem)
@@ -66,15 +67,16 @@ class HandArmPlanner:
         self._config = value.for_robot(self.scene.snapshot().robot)
         self.fill_finger_pool()
 
-    def fill_finger_pool(self) -> int:
+    def fill_finger_pool(self, max_entries: int = EAGER_FILL_ENTRIES) -> int:
         """Fill the process's finger posture pool (`finger_pool`, hand/posture_pool.py) of the
         configuration's finger sampler now, so that no plan pays for a chunk's fill: about 0.1 s
         for the default 16384 entries on the SAH, once a process (planners of the same robot
         and sampler share the pool), done when the planner is made and its configuration set.
-        Returns the chunks filled (0: finger_pool 0, or full already). A PMD file that does
+        A pool of more than `max_entries` is left to fill as plans read it. Returns the chunks
+        filled (0: finger_pool 0 or above max_entries, or full already). A PMD file that does
         not load is left to the plans to report (invalid_request)."""
         cfg = self._config
-        if not cfg.finger_pool:
+        if not cfg.finger_pool or cfg.finger_pool > max_entries:
             return 0
         try:
             pmd = self._pmd(cfg.pmd_file) if cfg.use_pmd else None
