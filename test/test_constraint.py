@@ -80,6 +80,15 @@ def test_compiled_map_matches_the_numpy_equations(setup):
     assert np.allclose(c.palm_pose_on_constraint(xyz[:1], 0.3), c.palm_pose_on_constraint(xyz[:1], [0.3]))
     with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
         c.palm_pose_on_constraint(np.zeros((2, 2)), [0.0, 0.0])
+    # an origin at P_W (the direction to it undefined), first or among others
+    for bad in (c.target, c.target + 1e-10):
+        for at in (0, 150, len(xyz) - 1):
+            pts = xyz.copy()
+            pts[at] = bad
+            with pytest.raises(ValueError, match="palm origin at the target point"):
+                c.palm_pose_on_constraint(pts, alpha)
+    near = c.target + np.array([2e-9, 0.0, 0.0])  # 2 nm away: defined
+    assert np.isfinite(c.palm_pose_on_constraint(near[None], [0.0])).all()
 
 
 def test_compiled_coordinates_match_the_numpy_equations(setup):

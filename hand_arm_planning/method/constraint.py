@@ -49,7 +49,9 @@ def _align_onto(x_ref, perp, rx, ry, rz, out):
 def palm_poses_kernel(xyz, alpha, target, x_ref, perp, reference, sight_to_palm, out):
     """Compiled Eq. 4 for N palm origins: out (N, 4, 4) = [Rot(alpha, r) Rot(beta, n) R_ref | O_p]
     @ sight_to_palm (see PalmConstraint.sight_rotation; perp: the fixed axis used where r is
-    parallel to x_ref). numpy's cost per call dominated the planner's many small batches."""
+    parallel to x_ref). numpy's cost per call dominated the planner's many small batches.
+    Returns -1, or the index of the first origin at the target (closer than 1e-9 m: the
+    direction to P_W is undefined; out is then not filled from there on)."""
     align = np.empty((3, 3))
     roll = np.empty((3, 3))
     tmp = np.empty((3, 3))
@@ -57,6 +59,8 @@ def palm_poses_kernel(xyz, alpha, target, x_ref, perp, reference, sight_to_palm,
     for i in range(xyz.shape[0]):
         dx, dy, dz = target[0] - xyz[i, 0], target[1] - xyz[i, 1], target[2] - xyz[i, 2]
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if dist < 1e-9:
+            return i
         rx, ry, rz = dx / dist, dy / dist, dz / dist
         _align_onto(x_ref, perp, rx, ry, rz, align)
         rotation_about(rx, ry, rz, math.cos(alpha[i]), math.sin(alpha[i]), roll)
@@ -75,6 +79,7 @@ def palm_poses_kernel(xyz, alpha, target, x_ref, perp, reference, sight_to_palm,
         out[i, 3, 1] = 0.0
         out[i, 3, 2] = 0.0
         out[i, 3, 3] = 1.0
+    return -1
 
 
 @njit(cache=True, nogil=True)
@@ -92,6 +97,8 @@ def palm_coordinates_kernel(palms, palm_to_sight, target, x_ref, perp, reference
                                + palms[i, a, 2] * palm_to_sight[2, b] + palms[i, a, 3] * palm_to_sight[3, b])
         dx, dy, dz = target[0] - sight[0, 3], target[1] - sight[1, 3], target[2] - sight[2, 3]
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if dist < 1e-9:
+            return i
         rx, ry, rz = dx / dist, dy / dist, dz / dist
         _align_onto(x_ref, perp, rx, ry, rz, align)
         # y0: column 1 of Rot(beta, n) @ R_ref; y1: the sight's y axis, projected normal to r.
@@ -182,10 +189,11 @@ class PalmConstraint:
         alphas = np.empty(len(xyz))
         alphas[:] = np.asarray(alpha, float)
         alpha = alphas
-        if np.any(np.linalg.norm(self.target - xyz, axis=1) < 1e-9):
-            raise ValueError("palm origin at the target point: the direction to P_W is undefined")
         out = np.empty((len(xyz), 4, 4))
-        palm_poses_kernel(xyz, alpha, self.target, self.x_ref, self._perp, self._reference, self._sight_to_palm, out)
+        # the kernel tests the distance to P_W too (a numpy norm here cost twice the kernel)
+        if palm_poses_kernel(xyz, alpha, self.target, self.x_ref, self._perp, self._reference, self._sight_to_palm,
+                             out) >= 0:
+            raise ValueError("palm origin at the target point: the direction to P_W is undefined")
         return out
 
     def coordinates(self, palm_pose) -> np.ndarray:
@@ -239,7 +247,8 @@ class PalmConstraint:
         return np.stack([r @ np.cross(w.T, y).T + y @ dr, r @ np.cross(w.T, z).T + z @ dr])
 
     def distance_to_target(self, xyz) -> np.ndarray:
-        return np.linalg.norm(self.target - np.atleast_2d(xyz), axis=1)
+        d = self.target - np.atleast_2d(xyz)
+        return np.sqrt((d * d).sum(axis=1))  # np.linalg.norm's own sum, without its call overhead
 
     def off_antipode(self, xyz, margin: float = ANTIPODE_MARGIN) -> np.ndarray:
         """(N,) True for the palm origins xyz (N, 3) whose direction to P_W keeps `margin`
