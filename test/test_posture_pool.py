@@ -90,6 +90,12 @@ def test_reading_wraps_round_and_the_size_is_whole_chunks(system, paper):
     q, _ = pool.take(s, pool.size - 10, 30)
     np.testing.assert_array_equal(q[:10], pool.q[-10:])
     np.testing.assert_array_equal(q[10:], pool.q[:20])
+    # a read longer than the pool meets its first entries again, every chunk filled
+    longer = PosturePool(3 * CHUNK)
+    q, _ = longer.take(s, CHUNK + 7, 3 * CHUNK + 20)
+    assert longer.filled.all() and len(q) == 3 * CHUNK + 20
+    np.testing.assert_array_equal(q[:20], q[3 * CHUNK:])
+    assert longer.take(s, 0, 0)[0].shape == (0, 13)  # nothing read, nothing filled
     with pytest.raises(ValueError, match="at least 1 entry"):
         PosturePool(0)
 

@@ -66,8 +66,10 @@ class PosturePool:
         """Entries start, start + 1, ... (n of them, modulo size) as (postures (n, joints),
         coordinates (n, .)), filling the chunks they fall in with `sampler`'s draws (its
         counters count them); SamplingError/SamplingInterrupted as the sampler's own loop."""
-        idx = (int(start) + np.arange(int(n))) % self.size
-        for c in np.unique(idx // CHUNK):
+        start, n = int(start), int(n)
+        idx = (start + np.arange(n)) % self.size
+        first, last = start // CHUNK, (start + n - 1) // CHUNK  # the chunks read (before wrapping round)
+        for c in sorted({c % self.chunks for c in range(first, min(last, first + self.chunks - 1) + 1)}):
             if not self.filled[c]:
                 with self._lock:
                     if not self.filled[c]:

@@ -254,5 +254,5 @@ class PalmConstraint:
         """(N,) True for the palm origins xyz (N, 3) whose direction to P_W keeps `margin`
         (1 + cos) from -x_ref, the chart's singular antipode."""
         d = self.target - np.atleast_2d(xyz)
-        r = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
+        r = d / np.maximum(np.sqrt((d * d).sum(axis=1)), 1e-12)[:, None]
         return r @ self.x_ref > -1 + margin

@@ -166,6 +166,8 @@ def _as_matrix(value, shape) -> np.ndarray:
     itself when it already is one: the per-point cutoffs of the hot paths)."""
     if type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64 and value.flags.c_contiguous:
         return value
+    if type(value) in (float, int):  # a number (the contact cutoff): one fill
+        return np.full(shape, float(value))
     return np.ascontiguousarray(np.broadcast_to(np.asarray(value, float), shape))
 
 

@@ -462,11 +462,11 @@ class MotionValidator:
         cut_env, cut_self = self.cutoffs(lam_env, lam_self, inside)
         self.checked += len(q)
         env, slf = self.values(gp, cut_env, cut_self)
-        point_ok = np.all(env > 0, axis=1) & np.all(slf > 0, axis=1)
+        point_ok = (env > 0).all(axis=1) & (slf > 0).all(axis=1)  # (array methods: no numpy wrapper call)
         states = []
         for k, i in enumerate(live):
             a, b = loffs[k], loffs[k + 1]
-            if not np.all(point_ok[a:b]):
+            if not point_ok[a:b].all():
                 verdicts[i] = EdgeVerdict(False, edges[i].points, edges[i].params)
                 continue
             states.append(_EdgeState(i, edges[i], q[a:b], env[a:b], slf[a:b], lam_env[a:b - 1], lam_self[a:b - 1]))
@@ -491,13 +491,13 @@ class MotionValidator:
             for st in states:
                 den_e = st.e0 + st.e1
                 den_s = st.s0 + st.s1
-                bad = np.nonzero(~(np.all(st.lam_env < den_e, axis=1) & np.all(st.lam_self < den_s, axis=1)))[0]
+                bad = np.nonzero(~((st.lam_env < den_e).all(axis=1) & (st.lam_self < den_s).all(axis=1)))[0]
                 if len(bad) == 0:
                     verdicts[st.index] = EdgeVerdict(True, st.q, st.t)
                     continue
                 # Every point keeps its margins here (e > 0), so the ratios are finite.
-                ratio = np.maximum(np.max(st.lam_env[bad] / den_e[bad], axis=1, initial=0.0),
-                                   np.max(st.lam_self[bad] / den_s[bad], axis=1, initial=0.0))
+                ratio = np.maximum((st.lam_env[bad] / den_e[bad]).max(axis=1, initial=0.0),
+                                   (st.lam_self[bad] / den_s[bad]).max(axis=1, initial=0.0))
                 parts = np.clip(np.ceil(ratio * SPLIT_SAFETY), 2, MAX_SPLIT).astype(int)
                 if len(st.q) + int((parts - 1).sum()) > max_points or st.edge.refine is None:
                     # too many points, or an edge that cannot be refined
@@ -542,7 +542,7 @@ class MotionValidator:
                 new = slice(new_pos, new_pos + len(w.at))
                 new_pos += len(w.at)
                 e_m, s_m = em[new], sm[new]
-                if not (np.all(e_m > 0) and np.all(s_m > 0)):
+                if not ((e_m > 0).all() and (s_m > 0).all()):
                     verdicts[st.index] = EdgeVerdict(False, st.edge.points, st.edge.params)
                 else:
                     # The next round's candidates: the sub-steps, each block's values its split

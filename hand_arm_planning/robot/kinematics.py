@@ -262,7 +262,9 @@ class HandArmKinematics:
     def configuration(self, arm, hand) -> np.ndarray:
         """Full configuration(s) from arm (..., arm dof) and hand (..., hand dof) joints."""
         arm, hand = np.asarray(arm, float), np.asarray(hand, float)
-        shape = np.broadcast_shapes(arm.shape[:-1], hand.shape[:-1])
+        shape = arm.shape[:-1]
+        if hand.shape[:-1] != shape:
+            shape = np.broadcast_shapes(shape, hand.shape[:-1])
         q = np.empty(shape + (self.model.dof,))
         q[..., self.arm_index] = arm
         q[..., self.hand_index] = hand

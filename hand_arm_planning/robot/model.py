@@ -250,7 +250,7 @@ class RobotModel:
 
     def within_limits(self, q, tol: float = LIMIT_TOLERANCE) -> np.ndarray:
         q = np.asarray(q, float)
-        return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=-1)
+        return ((q >= self.lower - tol) & (q <= self.upper + tol)).all(axis=-1)
 
     # ------------------------------------------------------------------ kinematics
     def fk(self, q, base: np.ndarray | None = None) -> np.ndarray:
