@@ -27,6 +27,7 @@ import numpy as np
 from hand_arm_planning.hand.pmd import SamplingError, load_pmd_for, resolve_pmd_path
 from hand_arm_planning.method.approach import approach_request
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
+from hand_arm_planning.planning.adjacency import warm_up as graph_warm_up
 from hand_arm_planning.method.goals import GraspGoal, ObjectGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
 from hand_arm_planning.hand.posture_pool import EAGER_FILL_ENTRIES
@@ -51,6 +52,7 @@ class HandArmPlanner:
         self.config = config or PlannerConfig.from_yaml()  # (fills the finger posture pool)
         self.roadmaps = RoadmapMemory()  # the reach's roadmap, kept between plans (reuse_roadmap)
         constraint_warm_up()  # the constraint map's compiled kernel: loaded here, not in the first plan
+        graph_warm_up()  # and the roadmap's (planning/adjacency.py)
 
     @property
     def system(self) -> HandArmSystem:

@@ -24,14 +24,14 @@ Two ways to evaluate edges:
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
+from hand_arm_planning.planning.adjacency import Adjacency, ArrayUnionFind, nearest_candidates
 from hand_arm_planning.planning.functions import PlannerFunctions
-from hand_arm_planning.planning.graph import UnionFind, astar
+from hand_arm_planning.planning.graph import astar
 
 
 class _DistanceTable(dict):
@@ -57,11 +57,15 @@ def _with_room(rows, filled: int, n: int, tail: tuple, dtype) -> np.ndarray:
 
 @dataclass
 class Roadmap:
+    """Nodes, their keys, the edge objects ((i, j) with i < j -> edge) and, for the searches,
+    the same edges' costs as arrays (`graph`, planning/adjacency.py: compiled A*, components,
+    reachability and joining) with the components' union-find (`components`)."""
+
     nodes: list = field(default_factory=list)
     keys: list = field(default_factory=list)
     edges: dict = field(default_factory=dict)  # (i, j) with i < j -> edge
-    adjacency: dict = field(default_factory=dict)  # i -> {j: cost}
-    components: UnionFind = field(default_factory=UnionFind)
+    graph: Adjacency = field(default_factory=Adjacency, repr=False)
+    components: ArrayUnionFind = field(default_factory=ArrayUnionFind)
     # Row i: keys[i], grown by doubling (neighbour queries read all keys at every new node).
     _key_rows: np.ndarray | None = field(default=None, repr=False)
     _key_filled: int = field(default=0, repr=False)
@@ -69,14 +73,21 @@ class Roadmap:
     # reset when another label function asks.
     _labels: tuple = field(default_factory=lambda: (None, np.zeros(0, np.int64), 0, {}), repr=False)
     # (goal, distance function, table): A*'s heuristic, kept while the goal and the function
-    # are the same (keys never change once added; a build searches tens of times).
+    # are the same (keys never change once added; a build searches tens of times); the same
+    # values as an array for the compiled A* (goal, function, array, nodes filled).
     _heuristic: tuple = field(default=(None, None, None), repr=False)
+    _heuristic_rows: tuple = field(default=(None, None, None, 0), repr=False)
 
     def add_node(self, node, key) -> int:
         self.nodes.append(node)
         self.keys.append(np.asarray(key, float))
-        self.adjacency[len(self.nodes) - 1] = {}
+        self.graph.add_node()
         return self.components.add()
+
+    @property
+    def adjacency(self) -> dict:
+        """{i: {j: cost}} of the current edges (a copy built from `graph`, for reading)."""
+        return {i: self.graph.neighbours(i) for i in range(len(self.nodes))}
 
     def key_matrix(self) -> np.ndarray:
         """(N, d) all keys, in node order (a view: do not modify)."""
@@ -116,12 +127,47 @@ class Roadmap:
             self._heuristic = (goal, distance, h)
         return h.__getitem__
 
+    def heuristic_rows(self, goal: int, distance: Callable) -> np.ndarray:
+        """`heuristic_to`'s values as an array over the current nodes (the same numbers: one
+        batched distance call, for the nodes added since the last one only)."""
+        kept_goal, kept_fn, h, filled = self._heuristic_rows
+        n = len(self.keys)
+        if h is None or kept_goal != goal or kept_fn is not distance:
+            h, filled = np.empty(max(64, 2 * n)), 0
+        elif len(h) < n:
+            h = _with_room(h, filled, n, (), float)
+        if filled < n:
+            h[filled:n] = distance(self.key_matrix()[filled:n], self.keys[goal])
+        self._heuristic_rows = (goal, distance, h, n)
+        return h
+
+    def shortest_path(self, start: int, goal: int, distance: Callable) -> list[int] | None:
+        """A* from start to goal over the current edges (compiled; the heuristic: `distance` to
+        the goal's key); None when the goal is unreachable."""
+        return self.graph.shortest_path(start, goal, self.heuristic_rows(goal, distance))
+
     def add_edge(self, i: int, j: int, edge) -> None:
         a, b = (i, j) if i < j else (j, i)
         self.edges[(a, b)] = edge
-        self.adjacency[i][j] = edge.cost
-        self.adjacency[j][i] = edge.cost
-        self.components.union(i, j)
+        if self.graph.set(i, j, edge.cost):
+            self.components.union(i, j)
+
+    def add_edges(self, edges) -> None:
+        """add_edge of each (i, j, edge) in order, the costs in one compiled call (a kept
+        roadmap's edges)."""
+        edges = list(edges)
+        for i, j, edge in edges:
+            self.edges[(i, j) if i < j else (j, i)] = edge
+        if edges:
+            ii, jj, cc = zip(*((i, j, edge.cost) for i, j, edge in edges))
+            self.graph.set_many(ii, jj, cc, self.components._parent)
+
+    def join_pending(self, index: int, candidates, d, skip_same_component: bool) -> None:
+        """connect_node_lazy's deferred joining (compiled): each candidate j in order, unless
+        in index's component (skip_same_component) or joined already, gets a Pending edge of
+        cost d[j]; the components merge as they are joined."""
+        for j in self.graph.join(self.components._parent, index, candidates, d, skip_same_component).tolist():
+            self.edges[(j, index) if j < index else (index, j)] = Pending(d[j])
 
     def edge(self, i: int, j: int):
         return self.edges[(i, j) if i < j else (j, i)]
@@ -130,46 +176,16 @@ class Roadmap:
         """Drop an edge; components are then stale until `rebuild_components`."""
         a, b = (i, j) if i < j else (j, i)
         del self.edges[(a, b)]
-        self.adjacency[i].pop(j, None)
-        self.adjacency[j].pop(i, None)
+        self.graph.remove(i, j)
 
     def connected(self, a: int, b: int) -> bool:
         """Whether b is reachable from a over the current edges (breadth-first, stops at b)."""
-        if a == b:
-            return True
-        seen, frontier = {a}, [a]
-        while frontier:
-            nxt = []
-            for u in frontier:
-                for v in self.adjacency[u]:
-                    if v == b:
-                        return True
-                    if v not in seen:
-                        seen.add(v)
-                        nxt.append(v)
-            frontier = nxt
-        return False
+        return self.graph.reachable(a, b)
 
     def rebuild_components(self) -> None:
         """The union-find from the current edges (after removals): each node's parent is the
-        smallest node of its component (one depth-first labelling over the adjacency; 4-13 x
-        faster than scipy's connected_components with its sparse matrix built from the edges,
-        for roadmaps of 50-300 nodes)."""
-        n = len(self.nodes)
-        parent = [-1] * n
-        adjacency = self.adjacency
-        for i in range(n):
-            if parent[i] < 0:  # the smallest node of a component not labelled yet
-                parent[i] = i
-                stack = [i]
-                while stack:
-                    for v in adjacency[stack.pop()]:
-                        if parent[v] < 0:
-                            parent[v] = i
-                            stack.append(v)
-        uf = UnionFind()
-        uf.parent = parent
-        self.components = uf
+        smallest node of its component (one compiled depth-first labelling)."""
+        self.components = ArrayUnionFind(self.graph.component_labels())
 
 
 @dataclass
@@ -234,11 +250,9 @@ def _neighbour_candidates(roadmap: Roadmap, index: int, k: int, distance: Callab
     nodes of `extra`, once each (an incompatible node is never a neighbour: a deferred edge
     to it would join the components with a cost of inf that A* cannot cross)."""
     d = _neighbour_distances(roadmap, index, distance, label)
-    order = np.argsort(d, kind="stable")[:k]
-    near = order[np.isfinite(d[order])].tolist()
-    if extra:
-        near += [e for e in extra if math.isfinite(d[e])]
-    return d, list(dict.fromkeys(near))
+    out = np.empty(k + len(extra), np.int64)
+    n = nearest_candidates(d, k, np.asarray(extra, np.int64), out)  # compiled: a stable argsort's k first
+    return d, out[:n]
 
 
 def connect_node(roadmap: Roadmap, index: int, k: int, fns: PlannerFunctions, extra: tuple[int, ...] = (),
@@ -250,7 +264,7 @@ def connect_node(roadmap: Roadmap, index: int, k: int, fns: PlannerFunctions, ex
     if len(roadmap.nodes) < 2:
         return
     _, candidates = _neighbour_candidates(roadmap, index, k, fns.distance, fns.label, extra)
-    for j in candidates:
+    for j in candidates.tolist():
         if j == index or roadmap.components.same(index, j):
             continue
         if fns.should_stop():
@@ -293,7 +307,7 @@ def build_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
                     rm.add_edge(g, i, edge)
             if rm.components.same(s, g) or should_stop():
                 break
-    path = astar(rm.adjacency, s, g, rm.heuristic_to(g, distance))
+    path = rm.shortest_path(s, g, distance)
     return PrmOutcome(path is not None, rm, path, iterations, counter[0], counter[0])
 
 
@@ -442,13 +456,13 @@ def connect_node_lazy(roadmap: Roadmap, index: int, k: int, fns: PlannerFunction
         return
     interpolate = None if defer else fns.interpolate
     d, candidates = _neighbour_candidates(roadmap, index, k, fns.distance, fns.label, extra)
-    for j in candidates:
+    if interpolate is None:  # deferred: estimates now, interpolated when a path needs them (compiled)
+        roadmap.join_pending(index, candidates, d, skip_same_component)
+        return
+    for j in candidates.tolist():
         if j == index or (skip_same_component and roadmap.components.same(index, j)):
             continue
         if (min(j, index), max(j, index)) in roadmap.edges:
-            continue
-        if interpolate is None:  # deferred: an estimate now, interpolated when a path needs it
-            roadmap.add_edge(j, index, Pending(d[j]))
             continue
         if counter is not None:
             counter[0] += 1
@@ -536,15 +550,18 @@ def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
     lazy = LazyEdges(rm, fns, options.edge_priority)
     if kept is not None and kept.nodes:
         index = _join_kept(rm, kept, (s, g))
+        joined = []
         for (a, b), edge in kept.edges.items():
             i, j = index[a], index[b]
             if i is None or j is None or i == j:
                 continue
             pair = (min(i, j), max(i, j))
             if pair not in rm.edges:
-                rm.add_edge(i, j, edge)
+                rm.edges[pair] = edge  # (a placeholder until add_edges: the first of a pair wins)
+                joined.append((i, j, edge))
             if (a, b) in kept.certified:
                 lazy.certified.add(pair)
+        rm.add_edges(joined)
         connect_node_lazy(rm, s, k_neighbors, fns, defer, (), created, skip)
     gk = k_neighbors if options.goal_neighbors is None else options.goal_neighbors
     iterations = searches = 0
@@ -556,7 +573,7 @@ def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
 
     while True:
         while rm.components.same(s, g):
-            path = astar(rm.adjacency, s, g, rm.heuristic_to(g, distance))
+            path = rm.shortest_path(s, g, distance)
             searches += 1
             if path is None:  # cannot happen while the components agree; be safe
                 rm.rebuild_components()
