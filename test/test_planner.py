@@ -254,12 +254,15 @@ def test_first_plan_uses_the_warmed_up_kernels_only():
 from hand_arm_planning.method import constraint
 from hand_arm_planning.method.planner import HandArmPlanner
 from hand_arm_planning.robot import ik
+from hand_arm_planning.planning import adjacency
 from hand_arm_planning.robot.kernels import fk, motion, queries
 from hand_arm_planning.robot.system import load_system
 system = load_system()
 planner = HandArmPlanner(system)
 KERNELS = (constraint.palm_poses_kernel, ik._nearest_turns, ik._follow_branch, motion.step_displacements,
-           motion.motion_bounds, queries.min_distance_over, fk.fk_batch)
+           motion.motion_bounds, queries.min_distance_over, fk.fk_batch, adjacency.astar, adjacency.join,
+           adjacency.nearest_candidates, adjacency.set_edge, adjacency.reachable, adjacency.component_labels,
+           adjacency.remove_edge)
 before = {k.__name__: len(k.signatures) for k in KERNELS}
 r = planner.plan(system.scene.configuration("start"), system.scene.configuration("goal"), seed=1)
 after = {k.__name__: len(k.signatures) for k in KERNELS}
