@@ -116,7 +116,7 @@ def test_the_joining_kernel_is_the_python_loop(skip_same_component):
     assert fast.adjacency == slow.adjacency
     assert all(fast.components.same(0, i) == slow.components.same(0, i) for i in range(120))
     fast.rebuild_components()
-    assert fast.components.parent.tolist() == _labels(slow.adjacency, 120)
+    assert [fast.components.find(i) for i in range(120)] == _labels(slow.adjacency, 120)
 
 
 def test_nearest_candidates_are_a_stable_argsorts_first_k():

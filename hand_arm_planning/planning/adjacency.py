@@ -21,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from hand_arm_planning.planning.graph import UnionFind
+
 # The options of the package's other kernels (robot/kernels/jit.py: compiled code cached on disk,
 # no GIL, numpy's division semantics), written here: planning/ imports nothing of the robot.
 JIT_OPTIONS = dict(cache=True, nogil=True, error_model="numpy")
@@ -52,49 +54,25 @@ def _union(parent, a, b):
             parent[ra] = rb
 
 
-class ArrayUnionFind:
-    """Connected components of the roadmap (the paper's SAMECOMP / UPDATE), planning/graph.py's
-    UnionFind with its parents in a numpy array (`parent[:n]`, grown by doubling), which the
-    joining kernel updates in place."""
+class ArrayUnionFind(UnionFind):
+    """planning/graph.py's UnionFind (its find, union and same) with the parents in a numpy
+    array grown by doubling (`parent`: room beyond the `n` nodes), which the joining kernel
+    updates in place."""
 
     def __init__(self, parent=None):
-        if parent is None:
-            self._parent, self.n = np.empty(64, np.int64), 0
-        else:
-            parent = np.asarray(parent, np.int64)
-            self.n = len(parent)
-            self._parent = np.empty(max(64, 2 * self.n), np.int64)
-            self._parent[:self.n] = parent
-
-    @property
-    def parent(self) -> np.ndarray:
-        return self._parent[:self.n]
+        parent = np.zeros(0, np.int64) if parent is None else np.asarray(parent, np.int64)
+        self.n = len(parent)
+        self.parent = np.empty(max(64, 2 * self.n), np.int64)
+        self.parent[:self.n] = parent
 
     def add(self) -> int:
-        if self.n == len(self._parent):
+        if self.n == len(self.parent):
             grown = np.empty(2 * self.n, np.int64)
-            grown[:self.n] = self._parent[:self.n]
-            self._parent = grown
-        self._parent[self.n] = self.n
+            grown[:self.n] = self.parent[:self.n]
+            self.parent = grown
+        self.parent[self.n] = self.n
         self.n += 1
         return self.n - 1
-
-    def find(self, i: int) -> int:
-        parent = self._parent
-        root = i
-        while parent[root] != root:
-            root = int(parent[root])
-        while parent[i] != root:  # path compression
-            parent[i], i = root, int(parent[i])
-        return root
-
-    def union(self, a: int, b: int) -> None:
-        ra, rb = self.find(a), self.find(b)
-        if ra != rb:
-            self._parent[max(ra, rb)] = min(ra, rb)
-
-    def same(self, a: int, b: int) -> bool:
-        return self.find(a) == self.find(b)
 
 
 # ------------------------------------------------------------------------------ kernels
@@ -429,8 +407,8 @@ def warm_up() -> None:
         a.add_node()
         uf.add()
     a.set(0, 1, 1.0)
-    a.set_many([1], [2], [1.0], uf._parent)
-    a.join(uf._parent, 2, [0, 1], np.ones(3), True)
+    a.set_many([1], [2], [1.0], uf.parent)
+    a.join(uf.parent, 2, [0, 1], np.ones(3), True)
     a.shortest_path(0, 2, np.zeros(3))
     a.reachable(0, 2)
     a.component_labels()

@@ -160,13 +160,13 @@ class Roadmap:
             self.edges[(i, j) if i < j else (j, i)] = edge
         if edges:
             ii, jj, cc = zip(*((i, j, edge.cost) for i, j, edge in edges))
-            self.graph.set_many(ii, jj, cc, self.components._parent)
+            self.graph.set_many(ii, jj, cc, self.components.parent)
 
     def join_pending(self, index: int, candidates, d, skip_same_component: bool) -> None:
         """connect_node_lazy's deferred joining (compiled): each candidate j in order, unless
         in index's component (skip_same_component) or joined already, gets a Pending edge of
         cost d[j]; the components merge as they are joined."""
-        for j in self.graph.join(self.components._parent, index, candidates, d, skip_same_component).tolist():
+        for j in self.graph.join(self.components.parent, index, candidates, d, skip_same_component).tolist():
             self.edges[(j, index) if j < index else (index, j)] = Pending(d[j])
 
     def edge(self, i: int, j: int):
