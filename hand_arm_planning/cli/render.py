@@ -53,8 +53,10 @@ def draw_robot(ax, checker, q, color="#c8a020", hand_color="#8090a0", alpha=0.9,
         f = box_faces(gp[g], half[g])
         faces += f
         colours += [hand_color if is_hand[g] else color] * len(f)
+    # autolim=False: every caller sets the view itself (set_view); mplot3d's autoscaling from a
+    # collection once overflowed into infinite limits in a GIF's first frame (under xdist)
     ax.add_collection3d(Poly3DCollection(faces, facecolors=colours, edgecolors="k",
-                                         linewidths=0.2, alpha=alpha))
+                                         linewidths=0.2, alpha=alpha), autolim=False)
     return gp[:, :3, 3]
 
 
@@ -73,7 +75,7 @@ def draw_obstacles(ax, scene, skip=("floor",), alpha=0.35):
         else:
             continue
         ax.add_collection3d(Poly3DCollection(f, facecolors="#d05050", edgecolors="#802020",
-                                             linewidths=0.2, alpha=alpha))
+                                             linewidths=0.2, alpha=alpha), autolim=False)  # (as draw_robot)
 
 
 def set_view(ax, centre, half_size, elev=20, azim=-60):
