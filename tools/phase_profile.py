@@ -57,6 +57,7 @@ def profile(runs: int) -> dict:
     for owner, name, label in ((planner_module, "make_problem", PHASES[0]), (stages, "escape_pocket", PHASES[1]),
                                (PlanningProblem, "sample", PHASES[2]), (prm, "connect_node_lazy", PHASES[3]),
                                (prm.Roadmap, "rebuild_components", PHASES[4]), (prm, "astar", PHASES[5]),
+                               (prm.Roadmap, "shortest_path", PHASES[5]),  # the roadmap's A* (compiled)
                                (prm.LazyEdges, "check_path", PHASES[6]), (reach, "smooth", PHASES[9]),
                                (reach, "join_escape", PHASES[9]), (reach, "_assemble", PHASES[10]),
                                (MotionValidator, "path_clearance", PHASES[11])):
