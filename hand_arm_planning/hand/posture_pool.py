@@ -70,24 +70,25 @@ class PosturePool:
         idx = (start + np.arange(n)) % self.size
         first, last = start // CHUNK, (start + n - 1) // CHUNK  # the chunks read (before wrapping round)
         for c in sorted({c % self.chunks for c in range(first, min(last, first + self.chunks - 1) + 1)}):
-            if not self.filled[c]:
-                with self._lock:
-                    if not self.filled[c]:
-                        self._fill(sampler, int(c), stop)
+            self._ensure(sampler, c, stop)
         return self.q[idx], self.e[idx]
 
     def fill(self, sampler, stop=None) -> int:
         """Fill every chunk not filled yet with `sampler`'s draws (what reading them would fill:
         the same entries); the number of chunks filled. A planner does this when it is made
         (HandArmPlanner.fill_finger_pool), so that its plans never pay for a fill."""
-        filled = 0
-        for c in range(self.chunks):
-            if not self.filled[c]:
-                with self._lock:
-                    if not self.filled[c]:
-                        self._fill(sampler, c, stop)
-                        filled += 1
-        return filled
+        return sum(self._ensure(sampler, c, stop) for c in range(self.chunks))
+
+    def _ensure(self, sampler, c: int, stop) -> bool:
+        """Fill chunk c unless it is (the check again under the lock: another thread may have
+        filled it meanwhile); True when this call filled it."""
+        if self.filled[c]:
+            return False
+        with self._lock:
+            if self.filled[c]:
+                return False
+            self._fill(sampler, c, stop)
+            return True
 
     def _fill(self, sampler, c: int, stop) -> None:
         # Fixed batches (not sized by the acceptance seen so far): the chunk is the same every time.

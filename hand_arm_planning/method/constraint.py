@@ -97,8 +97,6 @@ def palm_coordinates_kernel(palms, palm_to_sight, target, x_ref, perp, reference
                                + palms[i, a, 2] * palm_to_sight[2, b] + palms[i, a, 3] * palm_to_sight[3, b])
         dx, dy, dz = target[0] - sight[0, 3], target[1] - sight[1, 3], target[2] - sight[2, 3]
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if dist < 1e-9:
-            return i
         rx, ry, rz = dx / dist, dy / dist, dz / dist
         _align_onto(x_ref, perp, rx, ry, rz, align)
         # y0: column 1 of Rot(beta, n) @ R_ref; y1: the sight's y axis, projected normal to r.

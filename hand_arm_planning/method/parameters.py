@@ -149,9 +149,8 @@ PLANNER_PARAMETERS: tuple[Parameter, ...] = (
     P("finger_pool", "int", 16384, 0, 10_000_000, "valid finger postures kept per process for each hand and "
       "PMD set (drawn once, in chunks of 256 from a fixed seed: the planner's own sampler's pool of at most 65536 "
       "when the planner is made or its configuration set, about 0.1 s for 16384, others each chunk when a plan "
-      "first reads it; a plan "
-      "reads on from an entry its own seed draws: postures as fresh draws would give them, without their "
-      "self-collision checks; hand/posture_pool.py); 0: every plan rejects afresh"),
+      "first reads it; a plan reads on from an entry its own seed draws: postures as fresh draws would give "
+      "them, without their self-collision checks; hand/posture_pool.py); 0: every plan rejects afresh"),
     P("k_neighbors", "int", 10, 1, 1000, "K nearest neighbours tried per new roadmap node"),
     P("max_time", "float", 10.0, 0.0, 3600.0, "s; a plan fails with 'timeout' after this (paper: 300)",
       low_open=True),

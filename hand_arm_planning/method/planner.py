@@ -25,12 +25,11 @@ import time
 import numpy as np
 
 from hand_arm_planning.hand.pmd import SamplingError, load_pmd_for, resolve_pmd_path
+from hand_arm_planning.hand.posture_pool import EAGER_FILL_ENTRIES
 from hand_arm_planning.method.approach import approach_request
 from hand_arm_planning.method.constraint import warm_up as constraint_warm_up
-from hand_arm_planning.planning.adjacency import warm_up as graph_warm_up
 from hand_arm_planning.method.goals import GraspGoal, ObjectGoal, resolve_grasp_goal
 from hand_arm_planning.method.parameters import PlannerConfig  # noqa: F401 (re-exported)
-from hand_arm_planning.hand.posture_pool import EAGER_FILL_ENTRIES
 from hand_arm_planning.method.problem import (Node, PlanningFailure, PlanningProblem,  # noqa: F401
                                               check_configuration, finger_sampler, goal_margin_problem,
                                               make_problem)
@@ -38,6 +37,7 @@ from hand_arm_planning.method.reach import solve  # noqa: F401 (re-exported)
 from hand_arm_planning.method.roadmap_memory import RoadmapMemory
 from hand_arm_planning.method.result import FAILURE_REASONS, PlanResult  # noqa: F401 (re-exported)
 from hand_arm_planning.method.stages import GenerateGrasps, TaskContext, plan_alternatives, task_for
+from hand_arm_planning.planning.adjacency import warm_up as graph_warm_up
 from hand_arm_planning.planning.stop import StopCondition
 from hand_arm_planning.robot.planning_scene import PlanningScene
 from hand_arm_planning.robot.system import HandArmSystem, load_system

@@ -34,16 +34,6 @@ from hand_arm_planning.planning.functions import PlannerFunctions
 from hand_arm_planning.planning.graph import astar
 
 
-class _DistanceTable(dict):
-    """node -> heuristic value; `fill(node)` for a node not in the table yet."""
-
-    fill: Callable[[int], float]
-
-    def __missing__(self, n: int) -> float:
-        value = self[n] = self.fill(n)
-        return value
-
-
 def _with_room(rows, filled: int, n: int, tail: tuple, dtype) -> np.ndarray:
     """`rows` (None or an array whose first `filled` rows hold values) with room for n rows:
     itself when it has it, else a copy grown by doubling (at least 64 rows)."""
@@ -72,10 +62,8 @@ class Roadmap:
     # (label function, codes (an array grown by doubling), how many filled, code of label),
     # reset when another label function asks.
     _labels: tuple = field(default_factory=lambda: (None, np.zeros(0, np.int64), 0, {}), repr=False)
-    # (goal, distance function, table): A*'s heuristic, kept while the goal and the function
-    # are the same (keys never change once added; a build searches tens of times); the same
-    # values as an array for the compiled A* (goal, function, array, nodes filled).
-    _heuristic: tuple = field(default=(None, None, None), repr=False)
+    # (goal, distance function, array, nodes filled): A*'s heuristic, kept while the goal and
+    # the function are the same (keys never change once added; a build searches tens of times).
     _heuristic_rows: tuple = field(default=(None, None, None, 0), repr=False)
 
     def add_node(self, node, key) -> int:
@@ -116,20 +104,14 @@ class Roadmap:
         return codes[:n]
 
     def heuristic_to(self, goal: int, distance: Callable) -> Callable[[int], float]:
-        """node -> distance(key, goal's key), for A*: one batched distance call for the current
-        nodes, looked up by a dict's own __getitem__ (A* calls it per edge it relaxes); nodes
-        added later are computed when first asked. The table is kept for the next search to the
-        same goal with the same function."""
-        kept_goal, kept_fn, h = self._heuristic
-        if h is None or kept_goal != goal or kept_fn is not distance:
-            h = _DistanceTable(zip(range(len(self.keys)), distance(self.key_matrix(), self.keys[goal]).tolist()))
-            h.fill = lambda n: float(distance(self.keys[n][None], self.keys[goal])[0])
-            self._heuristic = (goal, distance, h)
-        return h.__getitem__
+        """node -> distance(key, goal's key), for the dict A* (smoothing's graph): the values of
+        `heuristic_rows`, nodes added later computed when first asked."""
+        return lambda n: float(self.heuristic_rows(goal, distance)[n])
 
     def heuristic_rows(self, goal: int, distance: Callable) -> np.ndarray:
-        """`heuristic_to`'s values as an array over the current nodes (the same numbers: one
-        batched distance call, for the nodes added since the last one only)."""
+        """distance(key, goal's key) of every current node as an array (room beyond them), for
+        the compiled A*: kept for the next search to the same goal with the same function, the
+        nodes added since computed in one batched call (a row's value is the same in any batch)."""
         kept_goal, kept_fn, h, filled = self._heuristic_rows
         n = len(self.keys)
         if h is None or kept_goal != goal or kept_fn is not distance:
@@ -550,18 +532,17 @@ def build_lazy_prm(start, goal, fns: PlannerFunctions, rng: np.random.Generator,
     lazy = LazyEdges(rm, fns, options.edge_priority)
     if kept is not None and kept.nodes:
         index = _join_kept(rm, kept, (s, g))
-        joined = []
+        joined = {}  # pair -> (i, j, edge): the first kept edge of a pair wins
         for (a, b), edge in kept.edges.items():
             i, j = index[a], index[b]
             if i is None or j is None or i == j:
                 continue
             pair = (min(i, j), max(i, j))
             if pair not in rm.edges:
-                rm.edges[pair] = edge  # (a placeholder until add_edges: the first of a pair wins)
-                joined.append((i, j, edge))
+                joined.setdefault(pair, (i, j, edge))
             if (a, b) in kept.certified:
                 lazy.certified.add(pair)
-        rm.add_edges(joined)
+        rm.add_edges(joined.values())
         connect_node_lazy(rm, s, k_neighbors, fns, defer, (), created, skip)
     gk = k_neighbors if options.goal_neighbors is None else options.goal_neighbors
     iterations = searches = 0
